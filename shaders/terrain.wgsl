@@ -1,0 +1,174 @@
+// Terrain pass: every selected quadtree node draws the same (P+1)² grid patch, instanced.
+// Positions are rebuilt from integer sample coordinates relative to a per-frame anchor sample near the
+// camera, so neighbouring nodes compute bit-identical positions for shared vertices (no cracks) and large
+// world coordinates never enter f32 (no shimmer).
+
+struct Frame {
+    clip_from_world_rel: mat4x4<f32>,
+    // Unit vector towards the sun; w unused.
+    sun_dir: vec4<f32>,
+    // Sun irradiance (rgb) on a surface facing it.
+    sun_irradiance: vec4<f32>,
+    // Constant sky radiance L_i (rgb) for the ambient term.
+    sky_radiance: vec4<f32>,
+    // Fog colour (rgb), w = fog density at height 0, per metre.
+    fog_color: vec4<f32>,
+    // x = height falloff per metre, y = camera height (m), z = exposure, w unused.
+    fog_params: vec4<f32>,
+    // width, height, 1/width, 1/height (pixels).
+    viewport: vec4<f32>,
+};
+
+struct TerrainUniform {
+    // World position of the anchor sample at height 0, minus the camera position (metres).
+    anchor_offset_m: vec4<f32>,
+    // Grid coordinates (x, z) of the anchor sample.
+    anchor_sample: vec4<i32>,
+    // x, z sample spacing (m); z = 1 / side; w unused.
+    spacing_m: vec4<f32>,
+    // x = patch cells P, y = debug view (0 shaded, 1 LOD level colours), z = grid side, w unused.
+    params: vec4<u32>,
+    // Lowest and highest height of the map (m), for elevation tinting.
+    height_range_m: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> frame: Frame;
+@group(1) @binding(0) var<uniform> terrain: TerrainUniform;
+@group(1) @binding(1) var heights: texture_2d<f32>;
+@group(1) @binding(2) var normals: texture_2d<f32>;
+@group(1) @binding(3) var normal_sampler: sampler;
+
+// Null samples are stored as -3e38: WGSL implementations may assume floats are never NaN.
+const NULL_BELOW: f32 = -1.0e38;
+
+struct NodeInstance {
+    @location(0) origin_sample: vec2<i32>,
+    // x = stride in samples between vertices, y = quadtree depth.
+    @location(1) stride_depth: vec2<u32>,
+    // Snap factor per edge (west, east, north, south), in this node's vertices; 1 = no stitching.
+    @location(2) snap: vec4<u32>,
+    // Finite height for null vertices (their triangles are discarded anyway).
+    @location(3) fallback_height_m: f32,
+};
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) rel_pos_m: vec3<f32>,
+    @location(1) normal_uv: vec2<f32>,
+    // 0 at non-null vertices, 1 at null ones: any fragment with a positive value touches a null.
+    @location(2) null_weight: f32,
+    @location(3) @interpolate(flat) depth: u32,
+};
+
+fn load_height(g: vec2<i32>) -> f32 {
+    let last = i32(terrain.params.z) - 1;
+    return textureLoad(heights, clamp(g, vec2<i32>(0), vec2<i32>(last)), 0).r;
+}
+
+@vertex
+fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOut {
+    let p = terrain.params.x;
+    let i = vertex_index % (p + 1u);
+    let j = vertex_index / (p + 1u);
+    let stride = i32(node.stride_depth.x);
+    var g = node.origin_sample + vec2<i32>(i32(i), i32(j)) * stride;
+
+    // Seams: a vertex on an edge whose neighbour is coarser moves onto the neighbour's edge.
+    // West/east edges run along z, north/south along x.
+    var factor = 1u;
+    var axis = 0;
+    if (i == 0u && node.snap.x > 1u) {
+        factor = node.snap.x;
+        axis = 1;
+    } else if (i == p && node.snap.y > 1u) {
+        factor = node.snap.y;
+        axis = 1;
+    } else if (j == 0u && node.snap.z > 1u) {
+        factor = node.snap.z;
+    } else if (j == p && node.snap.w > 1u) {
+        factor = node.snap.w;
+    }
+    var h = load_height(g);
+    if (factor > 1u) {
+        let coarse = i32(factor) * stride;
+        let along = g[axis];
+        let g0 = (along / coarse) * coarse;
+        var a = g;
+        a[axis] = g0;
+        if (factor <= p) {
+            // Collapse onto the neighbour's vertex below: shared edges then have identical vertices.
+            g = a;
+            h = load_height(g);
+        } else {
+            // The neighbour's cell is wider than this node: lie on its edge line (a T-junction).
+            var b = a;
+            b[axis] = g0 + coarse;
+            let ha = load_height(a);
+            let hb = load_height(b);
+            let t = f32(along - g0) / f32(coarse);
+            h = select(mix(ha, hb, t), -3.0e38, ha < NULL_BELOW || hb < NULL_BELOW);
+        }
+    }
+
+    var out: VsOut;
+    out.null_weight = select(0.0, 1.0, h < NULL_BELOW);
+    let height = select(h, node.fallback_height_m, h < NULL_BELOW);
+    let d = vec2<f32>(g - terrain.anchor_sample.xy) * terrain.spacing_m.xy;
+    let rel = terrain.anchor_offset_m.xyz + vec3<f32>(d.x, height, d.y);
+    out.clip = frame.clip_from_world_rel * vec4<f32>(rel, 1.0);
+    out.rel_pos_m = rel;
+    out.normal_uv = (vec2<f32>(g) + 0.5) * terrain.spacing_m.z;
+    out.depth = node.stride_depth.y;
+    return out;
+}
+
+fn lod_colour(depth: u32) -> vec3<f32> {
+    let palette = array<vec3<f32>, 6>(
+        vec3<f32>(0.9, 0.2, 0.2), vec3<f32>(0.9, 0.6, 0.1), vec3<f32>(0.8, 0.9, 0.2),
+        vec3<f32>(0.2, 0.8, 0.3), vec3<f32>(0.2, 0.6, 0.9), vec3<f32>(0.6, 0.3, 0.9));
+    return palette[depth % 6u];
+}
+
+fn albedo(n: vec3<f32>, height_m: f32) -> vec3<f32> {
+    let range = max(terrain.height_range_m.y - terrain.height_range_m.x, 1.0);
+    let elevation = clamp((height_m - terrain.height_range_m.x) / range, 0.0, 1.0);
+    let meadow = mix(vec3<f32>(0.16, 0.24, 0.08), vec3<f32>(0.30, 0.30, 0.17), elevation);
+    let rock = vec3<f32>(0.34, 0.31, 0.28);
+    let steep = smoothstep(0.18, 0.45, 1.0 - n.y);
+    return mix(meadow, rock, steep);
+}
+
+// Exponential height fog: optical depth along the ray from the camera to the point.
+fn fog_transmittance(rel: vec3<f32>) -> f32 {
+    let density = frame.fog_color.w;
+    let falloff = frame.fog_params.x;
+    let distance = length(rel);
+    let dy = rel.y * falloff;
+    var integral = 1.0;
+    if (abs(dy) > 1.0e-4) {
+        integral = (1.0 - exp(-dy)) / dy;
+    }
+    let optical_depth = density * exp(-falloff * frame.fog_params.y) * integral * distance;
+    return exp(-max(optical_depth, 0.0));
+}
+
+@fragment
+fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+    let n = normalize(textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0).xyz);
+    if (in.null_weight > 0.0) {
+        discard;
+    }
+    let height_m = in.rel_pos_m.y + frame.fog_params.y;
+    var base = albedo(n, height_m);
+    if (terrain.params.y == 1u) {
+        base = lod_colour(in.depth) * 0.6;
+    }
+    let l = frame.sun_dir.xyz;
+    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0);
+    // Sky ambient: constant L_i over the visible part of the hemisphere (cosine-weighted, no occlusion yet).
+    let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y);
+    let radiance = base / 3.14159265 * (sun + sky) * frame.fog_params.z;
+    let t = fog_transmittance(in.rel_pos_m);
+    let colour = mix(frame.fog_color.rgb, radiance, t);
+    return vec4<f32>(colour, 1.0);
+}

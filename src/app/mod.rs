@@ -1,0 +1,281 @@
+//! The interactive viewer: a winit window, a fly camera and the shared renderer.
+
+pub mod fly;
+
+use std::collections::HashSet;
+use std::sync::Arc;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use glam::Vec2;
+use winit::application::ApplicationHandler;
+use winit::event::{DeviceEvent, ElementState, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event_loop::{ActiveEventLoop, EventLoop, OwnedDisplayHandle};
+use winit::keyboard::{KeyCode, PhysicalKey};
+use winit::window::{Window, WindowId};
+
+use crate::camera::Camera;
+use crate::render::gpu::Gpu;
+use crate::render::{RenderOptions, Renderer};
+use crate::scene::Scene;
+use crate::visibility::{build_draw_list, Techniques};
+use fly::{FlyInput, FlySettings};
+
+struct WindowState {
+    window: Arc<Window>,
+    gpu: Gpu,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    renderer: Renderer,
+}
+
+/// The viewer's state across events.
+pub struct Viewer {
+    scene: Scene,
+    camera: Camera,
+    techniques: Techniques,
+    options: RenderOptions,
+    display: OwnedDisplayHandle,
+    state: Option<WindowState>,
+    held: HashSet<KeyCode>,
+    looking: bool,
+    look_px: Vec2,
+    fly: FlySettings,
+    last_frame: Instant,
+    fps_window: (Instant, u32),
+    error: Option<anyhow::Error>,
+}
+
+/// Opens the window and runs until it is closed.
+pub fn run_viewer(
+    scene: Scene,
+    camera: Camera,
+    techniques: Techniques,
+    options: RenderOptions,
+) -> Result<()> {
+    let event_loop =
+        EventLoop::new().context("cannot open a window (no display? use `heritage-lod render`)")?;
+    let mut viewer = Viewer {
+        scene,
+        camera,
+        techniques,
+        options,
+        display: event_loop.owned_display_handle(),
+        state: None,
+        held: HashSet::new(),
+        looking: false,
+        look_px: Vec2::ZERO,
+        fly: FlySettings::default(),
+        last_frame: Instant::now(),
+        fps_window: (Instant::now(), 0),
+        error: None,
+    };
+    event_loop.run_app(&mut viewer)?;
+    match viewer.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+impl Viewer {
+    fn open_window(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
+        let attributes = Window::default_attributes()
+            .with_title("heritage-lod")
+            .with_inner_size(winit::dpi::LogicalSize::new(1280.0, 720.0));
+        let window = Arc::new(event_loop.create_window(attributes)?);
+        let (gpu, surface) = Gpu::for_window(window.clone(), self.display.clone())?;
+        log::info!("adapter: {}", gpu.describe());
+        println!("adapter: {}", gpu.describe());
+        let size = window.inner_size();
+        let caps = surface.get_capabilities(&gpu.adapter);
+        let format = caps
+            .formats
+            .iter()
+            .copied()
+            .find(wgpu::TextureFormat::is_srgb)
+            .or_else(|| caps.formats.first().copied())
+            .context("the surface offers no formats")?;
+        let mut config = surface
+            .get_default_config(&gpu.adapter, size.width.max(1), size.height.max(1))
+            .context("the surface is not supported by the adapter")?;
+        config.format = format;
+        config.present_mode = wgpu::PresentMode::AutoVsync;
+        surface.configure(&gpu.device, &config);
+        let renderer = Renderer::new(&gpu, &self.scene.terrain, format)?;
+        self.camera.viewport_px = (config.width, config.height);
+        self.state = Some(WindowState {
+            window,
+            gpu,
+            surface,
+            config,
+            renderer,
+        });
+        Ok(())
+    }
+
+    fn resize(&mut self, width: u32, height: u32) {
+        let Some(state) = &mut self.state else { return };
+        if width == 0 || height == 0 {
+            return; // minimised: keep the old configuration, skip frames
+        }
+        state.config.width = width;
+        state.config.height = height;
+        state.surface.configure(&state.gpu.device, &state.config);
+        self.camera.viewport_px = (width, height);
+    }
+
+    fn input(&mut self) -> FlyInput {
+        let axis = |plus: KeyCode, minus: KeyCode| {
+            f32::from(u8::from(self.held.contains(&plus)))
+                - f32::from(u8::from(self.held.contains(&minus)))
+        };
+        FlyInput {
+            forward: axis(KeyCode::KeyW, KeyCode::KeyS),
+            right: axis(KeyCode::KeyD, KeyCode::KeyA),
+            up: axis(KeyCode::KeyE, KeyCode::KeyQ),
+            fast: self.held.contains(&KeyCode::ShiftLeft)
+                || self.held.contains(&KeyCode::ShiftRight),
+            look_px: std::mem::take(&mut self.look_px),
+        }
+    }
+
+    fn redraw(&mut self) -> Result<()> {
+        let now = Instant::now();
+        let dt = (now - self.last_frame).as_secs_f32().min(0.25);
+        self.last_frame = now;
+        let input = self.input();
+        fly::update(&mut self.camera, &input, &self.fly, dt);
+        let Some(state) = &mut self.state else {
+            return Ok(());
+        };
+        if state.config.width == 0 || state.config.height == 0 {
+            return Ok(());
+        }
+        let frame = match state.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
+            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+                state.surface.configure(&state.gpu.device, &state.config);
+                return Ok(());
+            }
+            _ => return Ok(()),
+        };
+        let view = frame.texture.create_view(&Default::default());
+        let list = build_draw_list(&self.scene.terrain, &self.camera, &self.techniques);
+        let stats = state.renderer.prepare(
+            &state.gpu,
+            &self.scene.terrain,
+            &self.camera,
+            &list,
+            &self.options,
+        );
+        let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
+        state.renderer.record(&mut encoder, &view);
+        state.gpu.queue.submit([encoder.finish()]);
+        state.window.pre_present_notify();
+        state.gpu.queue.present(frame);
+        let (since, frames) = &mut self.fps_window;
+        *frames += 1;
+        let elapsed = since.elapsed().as_secs_f64();
+        if elapsed > 0.5 {
+            state.window.set_title(&format!(
+                "heritage-lod — {:.1} fps, {} triangles, {} draw call(s), max error {:.2} px, τ {} px{}",
+                f64::from(*frames) / elapsed,
+                stats.triangles,
+                stats.draw_calls,
+                list.stats.max_error_px,
+                self.techniques.tau_px,
+                if self.techniques.lod { "" } else { ", LOD off" },
+            ));
+            self.fps_window = (Instant::now(), 0);
+        }
+        Ok(())
+    }
+}
+
+impl ApplicationHandler for Viewer {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.state.is_none() {
+            if let Err(e) = self.open_window(event_loop) {
+                self.error = Some(e);
+                event_loop.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        match event {
+            WindowEvent::CloseRequested => event_loop.exit(),
+            WindowEvent::Resized(size) => self.resize(size.width, size.height),
+            WindowEvent::KeyboardInput { event, .. } => {
+                if let PhysicalKey::Code(code) = event.physical_key {
+                    match event.state {
+                        ElementState::Pressed => {
+                            if code == KeyCode::Escape {
+                                event_loop.exit();
+                            }
+                            if code == KeyCode::KeyL {
+                                self.techniques.lod = !self.techniques.lod;
+                            }
+                            if code == KeyCode::Equal || code == KeyCode::NumpadAdd {
+                                fly::scroll_speed(&mut self.fly, 1.0);
+                            }
+                            if code == KeyCode::Minus || code == KeyCode::NumpadSubtract {
+                                fly::scroll_speed(&mut self.fly, -1.0);
+                            }
+                            self.held.insert(code);
+                        }
+                        ElementState::Released => {
+                            self.held.remove(&code);
+                        }
+                    }
+                }
+            }
+            WindowEvent::MouseInput {
+                state,
+                button: MouseButton::Right,
+                ..
+            } => {
+                self.looking = state == ElementState::Pressed;
+                if let Some(s) = &self.state {
+                    let mode = if self.looking {
+                        winit::window::CursorGrabMode::Confined
+                    } else {
+                        winit::window::CursorGrabMode::None
+                    };
+                    // Not every platform can confine the cursor; looking works without it.
+                    let _ = s.window.set_cursor_grab(mode);
+                    s.window.set_cursor_visible(!self.looking);
+                }
+            }
+            WindowEvent::MouseWheel { delta, .. } => {
+                let notches = match delta {
+                    MouseScrollDelta::LineDelta(_, y) => y,
+                    MouseScrollDelta::PixelDelta(p) => (p.y / 40.0) as f32,
+                };
+                fly::scroll_speed(&mut self.fly, notches);
+            }
+            WindowEvent::RedrawRequested => {
+                if let Err(e) = self.redraw() {
+                    self.error = Some(e);
+                    event_loop.exit();
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn device_event(&mut self, _: &ActiveEventLoop, _: winit::event::DeviceId, event: DeviceEvent) {
+        if let DeviceEvent::MouseMotion { delta } = event {
+            if self.looking {
+                self.look_px += Vec2::new(delta.0 as f32, delta.1 as f32);
+            }
+        }
+    }
+
+    fn about_to_wait(&mut self, _: &ActiveEventLoop) {
+        if let Some(state) = &self.state {
+            state.window.request_redraw();
+        }
+    }
+}

@@ -1,0 +1,327 @@
+//! Command-line interface: argument types and the `render` command. `main` parses and dispatches.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Args, Parser, Subcommand};
+use glam::{DVec2, DVec3};
+
+use crate::camera::Camera;
+use crate::render::gpu::Gpu;
+use crate::render::headless::Headless;
+use crate::render::terrain_pass::TerrainDebugView;
+use crate::render::RenderOptions;
+use crate::scene::{load_scene, sidecar, Scene, TerrainConfig};
+use crate::terrain::heightmap::{HeightSource, RawFormat};
+use crate::terrain::select::DEFAULT_TAU_PX;
+use crate::terrain::Terrain;
+use crate::visibility::{build_draw_list, Techniques};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "heritage-lod",
+    version,
+    about = "Real-time LOD + occlusion renderer for heritage landscapes",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// With no command: the viewer's arguments.
+    #[command(flatten)]
+    pub view: ViewArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Open the interactive viewer (the default).
+    View(ViewArgs),
+    /// Render one frame headless to a PNG.
+    Render(RenderArgs),
+    /// Measure frame time and triangles: full resolution vs LOD, same run.
+    Bench(crate::bench::BenchArgs),
+}
+
+/// Which world to load: a scene file, or a bare heightmap.
+#[derive(Debug, Args, Clone, Default)]
+pub struct WorldArgs {
+    /// Scene file (default: the bundled real DEM scene).
+    pub scene: Option<PathBuf>,
+    /// Load a heightmap directly (PNG, TIFF, or raw with --raw-format/--raw-size). A `FILE.json`
+    /// sidecar beside it may give vertical_scale/scale_m, vertical_offset_m/offset_m and spacing_m.
+    #[arg(long, conflicts_with = "scene")]
+    pub heightmap: Option<PathBuf>,
+    /// Metres per raw height unit.
+    #[arg(long)]
+    pub vertical_scale: Option<f64>,
+    /// Metres added to every height.
+    #[arg(long, allow_hyphen_values = true)]
+    pub vertical_offset: Option<f64>,
+    /// Horizontal sample spacing in metres: `X` or `X,Z`.
+    #[arg(long)]
+    pub spacing: Option<String>,
+    /// Raw sample format: f32 or u16 (little-endian).
+    #[arg(long)]
+    pub raw_format: Option<String>,
+    /// Raw size: WIDTHxHEIGHT.
+    #[arg(long)]
+    pub raw_size: Option<String>,
+}
+
+/// Shared view options.
+#[derive(Debug, Args, Clone)]
+pub struct ViewOptions {
+    /// Camera: x,y,z (metres), yaw, pitch (degrees; yaw 0 looks north, 90 east). Default: frame the
+    /// whole terrain.
+    #[arg(long, allow_hyphen_values = true)]
+    pub camera: Option<String>,
+    /// Draw every visible node at full resolution.
+    #[arg(long)]
+    pub no_lod: bool,
+    /// Screen-space error budget, pixels.
+    #[arg(long, default_value_t = DEFAULT_TAU_PX)]
+    pub tau: f32,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = crate::camera::DEFAULT_FOV_Y_DEG)]
+    pub fov: f32,
+    /// Colour the terrain by LOD level.
+    #[arg(long)]
+    pub debug_lod: bool,
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    #[command(flatten)]
+    pub view: ViewOptions,
+}
+
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    #[command(flatten)]
+    pub view: ViewOptions,
+    /// Image size: WIDTHxHEIGHT.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
+    /// Output PNG.
+    #[arg(long, default_value = "frame.png")]
+    pub out: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// Parses `WIDTHxHEIGHT`.
+pub fn parse_size(text: &str) -> Result<(u32, u32)> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .with_context(|| format!("size {text:?} is not WIDTHxHEIGHT"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .with_context(|| format!("width in {text:?}"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .with_context(|| format!("height in {text:?}"))?;
+    Ok((w, h))
+}
+
+/// Parses `x,y,z,yaw,pitch` into a camera for the given viewport.
+pub fn parse_camera(text: &str, viewport_px: (u32, u32)) -> Result<Camera> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("camera {text:?} is not x,y,z,yaw,pitch numbers"))?;
+    let [x, y, z, yaw, pitch] = values[..] else {
+        bail!(
+            "camera {text:?} needs 5 values x,y,z,yaw,pitch, got {}",
+            values.len()
+        );
+    };
+    if values.iter().any(|v| !v.is_finite()) {
+        bail!("camera {text:?} has a non-finite value");
+    }
+    Ok(Camera::new(
+        DVec3::new(x, y, z),
+        yaw as f32,
+        pitch as f32,
+        viewport_px,
+    ))
+}
+
+/// A camera south of the terrain, high enough to see all of it, looking north and down.
+pub fn framing_camera(terrain: &Terrain, viewport_px: (u32, u32)) -> Camera {
+    let hm = &terrain.heightmap;
+    let extent = hm.data_extent_m();
+    let (lo, hi) = hm.height_range_m();
+    let size = extent.x.max(extent.y).max(1.0);
+    let centre =
+        hm.origin_m() + DVec3::new(extent.x * 0.5, f64::from(lo + hi) * 0.5, extent.y * 0.5);
+    let eye = centre + DVec3::new(0.0, f64::from(hi - lo) * 0.5 + 0.45 * size, 0.95 * size);
+    let to_centre = centre - eye;
+    let pitch = (to_centre.y / DVec2::new(to_centre.x, to_centre.z).length()).atan();
+    Camera::new(eye, 0.0, pitch.to_degrees() as f32, viewport_px)
+}
+
+impl WorldArgs {
+    /// Loads the scene, the heightmap, or the bundled default.
+    pub fn load(&self) -> Result<Scene> {
+        if let Some(path) = &self.heightmap {
+            let config = self.heightmap_config(path)?;
+            let terrain = config.load()?;
+            return Ok(Scene {
+                label: terrain.label.clone(),
+                terrain,
+                start_camera: None,
+            });
+        }
+        let path = self
+            .scene
+            .clone()
+            .unwrap_or_else(crate::scene::default_scene_path);
+        Ok(load_scene(&path)?)
+    }
+
+    fn heightmap_config(&self, path: &Path) -> Result<TerrainConfig> {
+        let mut spec = sidecar::spec_for(path)?;
+        if let Some(s) = self.vertical_scale {
+            spec.vertical_scale = s;
+        }
+        if let Some(o) = self.vertical_offset {
+            spec.vertical_offset_m = o;
+        }
+        if let Some(text) = &self.spacing {
+            let parts: Vec<f64> = text
+                .split(',')
+                .map(|v| v.trim().parse::<f64>())
+                .collect::<Result<_, _>>()
+                .with_context(|| format!("--spacing {text:?} is not X or X,Z metres"))?;
+            spec.spacing_m = match parts[..] {
+                [s] => DVec2::splat(s),
+                [x, z] => DVec2::new(x, z),
+                _ => bail!("--spacing {text:?} is not X or X,Z metres"),
+            };
+        }
+        let source = match (&self.raw_format, &self.raw_size) {
+            (Some(format), Some(size)) => {
+                let format = match format.as_str() {
+                    "f32" => RawFormat::F32,
+                    "u16" => RawFormat::U16,
+                    other => bail!("--raw-format {other:?}: use f32 or u16"),
+                };
+                let (width, height) = parse_size(size)?;
+                HeightSource::Raw {
+                    path: path.to_path_buf(),
+                    format,
+                    width,
+                    height,
+                }
+            }
+            (None, None) => HeightSource::Image(path.to_path_buf()),
+            _ => bail!("--raw-format and --raw-size must be given together"),
+        };
+        Ok(TerrainConfig {
+            source,
+            spec,
+            label: format!("heightmap {}", path.display()),
+        })
+    }
+}
+
+impl ViewOptions {
+    pub fn techniques(&self) -> Techniques {
+        Techniques {
+            lod: !self.no_lod,
+            tau_px: self.tau,
+            ..Techniques::default()
+        }
+    }
+
+    /// The camera from `--camera`, else the scene's start camera, else a framing view.
+    pub fn camera(&self, scene: &Scene, viewport_px: (u32, u32)) -> Result<Camera> {
+        if !(self.fov > 0.0 && self.fov < 180.0) {
+            bail!("--fov {} must be between 0 and 180 degrees", self.fov);
+        }
+        if self.tau.is_nan() || self.tau < 0.0 {
+            bail!("--tau {} must be a number ≥ 0", self.tau);
+        }
+        let mut camera = match (&self.camera, &scene.start_camera) {
+            (Some(text), _) => parse_camera(text, viewport_px)?,
+            (None, Some(c)) => Camera::new(
+                DVec3::from_array(c.position_m),
+                c.yaw_deg,
+                c.pitch_deg,
+                viewport_px,
+            ),
+            (None, None) => framing_camera(&scene.terrain, viewport_px),
+        };
+        camera.fov_y_rad = self.fov.to_radians();
+        Ok(camera)
+    }
+
+    pub fn render_options(&self) -> RenderOptions {
+        RenderOptions {
+            debug_view: if self.debug_lod {
+                TerrainDebugView::LodLevels
+            } else {
+                TerrainDebugView::Shaded
+            },
+            ..RenderOptions::default()
+        }
+    }
+}
+
+/// `heritage-lod render`: one frame to a PNG.
+pub fn run_render(args: &RenderArgs) -> Result<()> {
+    if args.out.exists() && !args.overwrite {
+        bail!(
+            "{}: already exists; pass --overwrite to replace it",
+            args.out.display()
+        );
+    }
+    let size = parse_size(&args.size)?;
+    if size.0 == 0 || size.1 == 0 {
+        bail!("--size {}: width and height must be at least 1", args.size);
+    }
+    let scene = args.world.load()?;
+    let camera = args.view.camera(&scene, size)?;
+    let gpu = Gpu::headless()?;
+    log::info!("adapter: {}", gpu.describe());
+    let mut headless = Headless::new(&gpu, &scene.terrain)?;
+    let draw_list = build_draw_list(&scene.terrain, &camera, &args.view.techniques());
+    let (image, stats) = headless.render_image(
+        &gpu,
+        &scene.terrain,
+        &camera,
+        &draw_list,
+        &args.view.render_options(),
+    )?;
+    save_png_atomically(&image, &args.out)?;
+    println!(
+        "{}: {}x{}, {} terrain nodes, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
+        args.out.display(),
+        size.0,
+        size.1,
+        draw_list.stats.terrain_nodes,
+        stats.triangles,
+        stats.draw_calls,
+        draw_list.stats.max_error_px,
+        gpu.describe()
+    );
+    Ok(())
+}
+
+/// Writes a PNG through a temporary file, so a failure leaves no partial output.
+pub fn save_png_atomically(image: &image::RgbaImage, out: &Path) -> Result<()> {
+    let tmp = out.with_extension("png.partial");
+    image
+        .save_with_format(&tmp, image::ImageFormat::Png)
+        .with_context(|| format!("{}: cannot write PNG", tmp.display()))?;
+    std::fs::rename(&tmp, out).with_context(|| format!("{}: cannot write", out.display()))?;
+    Ok(())
+}

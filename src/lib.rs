@@ -1,0 +1,13 @@
+//! heritage-lod: a real-time renderer for large cultural-heritage landscapes.
+//!
+//! CPU modules (`terrain`, `visibility`, `camera`, `scene`) never touch wgpu; `render` consumes their
+//! [`visibility::DrawList`] and draws it. See README.md and ARCHITECTURE.md.
+
+pub mod app;
+pub mod bench;
+pub mod camera;
+pub mod cli;
+pub mod render;
+pub mod scene;
+pub mod terrain;
+pub mod visibility;

@@ -1,0 +1,41 @@
+//! Shader-facing structs, each the twin of a WGSL struct (a test checks the sizes against naga).
+
+use bytemuck::{Pod, Zeroable};
+
+/// Height value that marks a null sample on the GPU (WGSL may assume floats are never NaN).
+pub const NULL_HEIGHT_SENTINEL: f32 = -3.0e38;
+
+/// `Frame` in every shader, bind group 0.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct FrameUniform {
+    pub clip_from_world_rel: [[f32; 4]; 4],
+    pub sun_dir: [f32; 4],
+    pub sun_irradiance: [f32; 4],
+    pub sky_radiance: [f32; 4],
+    pub fog_color: [f32; 4],
+    pub fog_params: [f32; 4],
+    pub viewport: [f32; 4],
+}
+
+/// `TerrainUniform` in `terrain.wgsl`, bind group 1.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+pub struct TerrainUniform {
+    pub anchor_offset_m: [f32; 4],
+    pub anchor_sample: [i32; 4],
+    pub spacing_m: [f32; 4],
+    pub params: [u32; 4],
+    pub height_range_m: [f32; 4],
+}
+
+/// Per-node instance attributes of the terrain patch (`NodeInstance` in `terrain.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct NodeInstance {
+    pub origin_sample: [i32; 2],
+    pub stride_depth: [u32; 2],
+    pub snap: [u32; 4],
+    pub fallback_height_m: f32,
+    pub _pad: [f32; 3],
+}

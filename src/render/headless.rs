@@ -1,0 +1,78 @@
+//! Offscreen rendering of single frames: the path `render`, `bench` and the tests use.
+
+use std::time::Instant;
+
+use super::gpu::Gpu;
+use super::target::{OffscreenTarget, OFFSCREEN_FORMAT};
+use super::{RenderError, RenderOptions, RenderStats, Renderer};
+use crate::camera::Camera;
+use crate::terrain::Terrain;
+use crate::visibility::DrawList;
+
+/// A renderer with its own offscreen target.
+pub struct Headless {
+    pub renderer: Renderer,
+    target: Option<OffscreenTarget>,
+}
+
+/// One finished frame.
+pub struct FrameResult {
+    pub stats: RenderStats,
+    /// Wall time from recording to the GPU finishing, milliseconds.
+    pub gpu_wait_ms: f64,
+}
+
+impl Headless {
+    pub fn new(gpu: &Gpu, terrain: &Terrain) -> Result<Self, RenderError> {
+        Ok(Self {
+            renderer: Renderer::new(gpu, terrain, OFFSCREEN_FORMAT)?,
+            target: None,
+        })
+    }
+
+    /// Draws one frame and waits for the GPU to finish it.
+    pub fn draw(
+        &mut self,
+        gpu: &Gpu,
+        terrain: &Terrain,
+        camera: &Camera,
+        draw_list: &DrawList,
+        options: &RenderOptions,
+    ) -> Result<FrameResult, wgpu::PollError> {
+        let size = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
+        if self.target.as_ref().map(|t| t.size) != Some(size) {
+            self.target = Some(OffscreenTarget::new(gpu, size));
+        }
+        let start = Instant::now();
+        let stats = self
+            .renderer
+            .prepare(gpu, terrain, camera, draw_list, options);
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        if let Some(target) = &self.target {
+            self.renderer.record(&mut encoder, &target.view);
+        }
+        gpu.queue.submit([encoder.finish()]);
+        gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+        Ok(FrameResult {
+            stats,
+            gpu_wait_ms: start.elapsed().as_secs_f64() * 1e3,
+        })
+    }
+
+    /// Draws one frame and reads it back.
+    pub fn render_image(
+        &mut self,
+        gpu: &Gpu,
+        terrain: &Terrain,
+        camera: &Camera,
+        draw_list: &DrawList,
+        options: &RenderOptions,
+    ) -> Result<(image::RgbaImage, RenderStats), wgpu::PollError> {
+        let frame = self.draw(gpu, terrain, camera, draw_list, options)?;
+        let image = match &self.target {
+            Some(target) => target.read_rgba(gpu)?,
+            None => image::RgbaImage::new(1, 1),
+        };
+        Ok((image, frame.stats))
+    }
+}

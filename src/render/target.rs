@@ -1,0 +1,87 @@
+//! Offscreen colour target and PNG-ready readback.
+
+use super::gpu::Gpu;
+
+/// Colour format of offscreen targets (the window uses its surface's sRGB format).
+pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
+
+/// A colour texture to render into and read back.
+pub struct OffscreenTarget {
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    pub size: (u32, u32),
+}
+
+impl OffscreenTarget {
+    pub fn new(gpu: &Gpu, size: (u32, u32)) -> Self {
+        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("OffscreenTarget::colour"),
+            size: wgpu::Extent3d {
+                width: size.0.max(1),
+                height: size.1.max(1),
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: OFFSCREEN_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            view_formats: &[],
+        });
+        let view = texture.create_view(&Default::default());
+        Self {
+            texture,
+            view,
+            size,
+        }
+    }
+
+    /// Copies the target to the CPU as tightly packed RGBA8 (sRGB) rows.
+    pub fn read_rgba(&self, gpu: &Gpu) -> Result<image::RgbaImage, wgpu::PollError> {
+        let (w, h) = (self.size.0.max(1), self.size.1.max(1));
+        let row_bytes = w * 4;
+        let padded = row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("OffscreenTarget::readback"),
+            size: u64::from(padded) * u64::from(h),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        encoder.copy_texture_to_buffer(
+            self.texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded),
+                    rows_per_image: Some(h),
+                },
+            },
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        gpu.queue.submit([encoder.finish()]);
+        buffer.map_async(wgpu::MapMode::Read, .., |_| {});
+        gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+        let mut pixels = Vec::with_capacity((row_bytes * h) as usize);
+        {
+            // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
+            #[allow(clippy::expect_used)]
+            let view = buffer
+                .get_mapped_range(..)
+                .expect("buffer mapped by the poll above");
+            for row in view.chunks(padded as usize) {
+                pixels.extend_from_slice(&row[..row_bytes as usize]);
+            }
+        }
+        buffer.unmap();
+        // The length is w·h·4 by construction.
+        #[allow(clippy::expect_used)]
+        Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w·h·4 bytes"))
+    }
+}

@@ -1,0 +1,399 @@
+//! Terrain pass: one instanced draw of a shared grid patch for all selected quadtree nodes.
+//!
+//! Seams between nodes of different levels are closed by **stitching in the vertex shader**: a vertex on
+//! an edge whose neighbour is `k` levels coarser moves onto the neighbour's vertices (collapse, when the
+//! neighbour's cell fits within this node) or onto its edge line (when it is wider). Collapsing makes both
+//! sides of a seam use identical vertices, so the seam is watertight, with no skirts (which would hang
+//! below real data and at its null-padded border) and no restriction on level differences. Null samples
+//! discard every triangle that touches them, so padding draws nothing.
+
+use glam::{DVec3, Vec3};
+use wgpu::util::DeviceExt;
+
+use super::gpu::Gpu;
+use super::gpu_data::{NodeInstance, TerrainUniform, NULL_HEIGHT_SENTINEL};
+use super::shaders;
+use crate::camera::Camera;
+use crate::terrain::normals::packed_normals;
+use crate::terrain::select::Selection;
+use crate::terrain::Terrain;
+
+/// The heightmap does not fit this device.
+#[derive(Debug, thiserror::Error)]
+#[error("heightmap grid {side}x{side} exceeds this adapter's largest 2D texture ({max}x{max})")]
+pub struct TextureTooLarge {
+    pub side: u32,
+    pub max: u32,
+}
+
+/// What the pass draws beyond plain shading.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TerrainDebugView {
+    #[default]
+    Shaded,
+    /// Colour by quadtree depth.
+    LodLevels,
+}
+
+/// GPU state of the terrain: height and normal textures, the patch, the per-node instance buffer.
+pub struct TerrainPass {
+    pipeline: wgpu::RenderPipeline,
+    bind_group: wgpu::BindGroup,
+    uniform: wgpu::Buffer,
+    index_buffer: wgpu::Buffer,
+    index_count: u32,
+    instances: wgpu::Buffer,
+    instance_capacity: usize,
+    instance_count: u32,
+    patch_cells: u32,
+    side: u32,
+    spacing_m: glam::DVec2,
+    origin_m: DVec3,
+    height_range_m: (f32, f32),
+}
+
+impl TerrainPass {
+    pub fn new(
+        gpu: &Gpu,
+        frame_layout: &wgpu::BindGroupLayout,
+        terrain: &Terrain,
+        color_format: wgpu::TextureFormat,
+        depth_format: wgpu::TextureFormat,
+    ) -> Result<Self, TextureTooLarge> {
+        let device = &gpu.device;
+        let heightmap = &terrain.heightmap;
+        let side = heightmap.side();
+        let max = device.limits().max_texture_dimension_2d;
+        if side > max {
+            return Err(TextureTooLarge { side, max });
+        }
+        let heights: Vec<f32> = heightmap
+            .raw_heights()
+            .iter()
+            .map(|h| {
+                if h.is_finite() {
+                    *h
+                } else {
+                    NULL_HEIGHT_SENTINEL
+                }
+            })
+            .collect();
+        let heights_tex = upload_texture(
+            gpu,
+            "TerrainPass::heights",
+            side,
+            wgpu::TextureFormat::R32Float,
+            bytemuck::cast_slice(&heights),
+        );
+        let normals = packed_normals(heightmap);
+        let normals_tex = upload_texture(
+            gpu,
+            "TerrainPass::normals",
+            side,
+            wgpu::TextureFormat::Rgba8Snorm,
+            bytemuck::cast_slice(&normals),
+        );
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("TerrainPass::normal_sampler"),
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            ..Default::default()
+        });
+        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("TerrainPass::uniform"),
+            size: std::mem::size_of::<TerrainUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("TerrainPass::layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                texture_entry(1, false),
+                texture_entry(2, true),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 3,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let heights_view = heights_tex.create_view(&Default::default());
+        let normals_view = normals_tex.create_view(&Default::default());
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("TerrainPass::bind_group"),
+            layout: &layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&heights_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: wgpu::BindingResource::TextureView(&normals_view),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: wgpu::BindingResource::Sampler(&sampler),
+                },
+            ],
+        });
+        let patch_cells = terrain.pyramid.patch_cells();
+        let indices = patch_indices(patch_cells);
+        let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("TerrainPass::patch_indices"),
+            contents: bytemuck::cast_slice(&indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+        let pipeline = create_pipeline(gpu, frame_layout, &layout, color_format, depth_format);
+        let instance_capacity = 256;
+        Ok(Self {
+            pipeline,
+            bind_group,
+            uniform,
+            index_buffer,
+            index_count: indices.len() as u32,
+            instances: create_instance_buffer(gpu, instance_capacity),
+            instance_capacity,
+            instance_count: 0,
+            patch_cells,
+            side,
+            spacing_m: heightmap.spacing_m(),
+            origin_m: heightmap.origin_m(),
+            height_range_m: heightmap.height_range_m(),
+        })
+    }
+
+    /// Uploads this frame's nodes and the camera-relative anchor.
+    pub fn prepare(
+        &mut self,
+        gpu: &Gpu,
+        camera: &Camera,
+        selection: &Selection,
+        pyramid: &crate::terrain::pyramid::Pyramid,
+        debug_view: TerrainDebugView,
+    ) {
+        let instances: Vec<NodeInstance> = selection
+            .nodes
+            .iter()
+            .map(|n| {
+                let (x, z) = pyramid.origin_sample(n.id);
+                let max_snap = 1u32 << pyramid.leaf_depth();
+                NodeInstance {
+                    origin_sample: [x as i32, z as i32],
+                    stride_depth: [pyramid.stride(n.id.depth), n.id.depth],
+                    snap: n
+                        .neighbour_coarser_by
+                        .map(|k| (1u32 << k.min(31)).min(max_snap)),
+                    fallback_height_m: if n.min_height_m.is_finite() {
+                        n.min_height_m
+                    } else {
+                        0.0
+                    },
+                    _pad: [0.0; 3],
+                }
+            })
+            .collect();
+        if instances.len() > self.instance_capacity {
+            self.instance_capacity = instances.len().next_power_of_two();
+            self.instances = create_instance_buffer(gpu, self.instance_capacity);
+        }
+        gpu.queue
+            .write_buffer(&self.instances, 0, bytemuck::cast_slice(&instances));
+        self.instance_count = instances.len() as u32;
+        gpu.queue.write_buffer(
+            &self.uniform,
+            0,
+            bytemuck::bytes_of(&self.uniform_for(camera, debug_view)),
+        );
+    }
+
+    /// The anchor is the grid sample nearest the camera: positions are `(g − anchor)·spacing + offset`,
+    /// with the small offset computed in f64.
+    fn uniform_for(&self, camera: &Camera, debug_view: TerrainDebugView) -> TerrainUniform {
+        let local = camera.position_m - self.origin_m;
+        let last = f64::from(self.side - 1);
+        let ax = (local.x / self.spacing_m.x).round().clamp(0.0, last);
+        let az = (local.z / self.spacing_m.y).round().clamp(0.0, last);
+        let anchor_world =
+            self.origin_m + DVec3::new(ax * self.spacing_m.x, 0.0, az * self.spacing_m.y);
+        let offset: Vec3 = (anchor_world - camera.position_m).as_vec3();
+        TerrainUniform {
+            anchor_offset_m: [offset.x, offset.y, offset.z, 0.0],
+            anchor_sample: [ax as i32, az as i32, 0, 0],
+            spacing_m: [
+                self.spacing_m.x as f32,
+                self.spacing_m.y as f32,
+                1.0 / self.side as f32,
+                0.0,
+            ],
+            params: [
+                self.patch_cells,
+                match debug_view {
+                    TerrainDebugView::Shaded => 0,
+                    TerrainDebugView::LodLevels => 1,
+                },
+                self.side,
+                0,
+            ],
+            height_range_m: [self.height_range_m.0, self.height_range_m.1, 0.0, 0.0],
+        }
+    }
+
+    /// Records the single instanced draw.
+    pub fn record(&self, pass: &mut wgpu::RenderPass<'_>, frame_bind_group: &wgpu::BindGroup) {
+        if self.instance_count == 0 {
+            return;
+        }
+        pass.push_debug_group("TerrainPass");
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, frame_bind_group, &[]);
+        pass.set_bind_group(1, &self.bind_group, &[]);
+        pass.set_vertex_buffer(0, self.instances.slice(..));
+        pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(0..self.index_count, 0, 0..self.instance_count);
+        pass.pop_debug_group();
+    }
+
+    /// Draw calls this pass issues this frame.
+    pub fn draw_calls(&self) -> u32 {
+        u32::from(self.instance_count > 0)
+    }
+}
+
+/// Index list of a `cells × cells` patch; each quad split along its (0,0)–(1,1) diagonal, counter-clockwise
+/// seen from above (+y), matching `pyramid::quad_surface_height`.
+pub fn patch_indices(cells: u32) -> Vec<u32> {
+    let row = cells + 1;
+    let mut indices = Vec::with_capacity((cells * cells * 6) as usize);
+    for j in 0..cells {
+        for i in 0..cells {
+            let v00 = j * row + i;
+            let (v10, v01, v11) = (v00 + 1, v00 + row, v00 + row + 1);
+            indices.extend_from_slice(&[v00, v11, v10, v00, v01, v11]);
+        }
+    }
+    indices
+}
+
+fn texture_entry(binding: u32, filterable: bool) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
+fn upload_texture(
+    gpu: &Gpu,
+    label: &str,
+    side: u32,
+    format: wgpu::TextureFormat,
+    data: &[u8],
+) -> wgpu::Texture {
+    gpu.device.create_texture_with_data(
+        &gpu.queue,
+        &wgpu::TextureDescriptor {
+            label: Some(label),
+            size: wgpu::Extent3d {
+                width: side,
+                height: side,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        },
+        wgpu::util::TextureDataOrder::LayerMajor,
+        data,
+    )
+}
+
+fn create_instance_buffer(gpu: &Gpu, capacity: usize) -> wgpu::Buffer {
+    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("TerrainPass::instances"),
+        size: (capacity * std::mem::size_of::<NodeInstance>()) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+fn create_pipeline(
+    gpu: &Gpu,
+    frame_layout: &wgpu::BindGroupLayout,
+    terrain_layout: &wgpu::BindGroupLayout,
+    color_format: wgpu::TextureFormat,
+    depth_format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
+    let device = &gpu.device;
+    let module = shaders::TERRAIN.module(device);
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("TerrainPass::pipeline_layout"),
+        bind_group_layouts: &[Some(frame_layout), Some(terrain_layout)],
+        immediate_size: 0,
+    });
+    let attributes = wgpu::vertex_attr_array![
+        0 => Sint32x2,
+        1 => Uint32x2,
+        2 => Uint32x4,
+        3 => Float32,
+    ];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("TerrainPass::pipeline"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<NodeInstance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode: Some(wgpu::Face::Back),
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: depth_format,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Greater),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_main"),
+            compilation_options: Default::default(),
+            targets: &[Some(color_format.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}

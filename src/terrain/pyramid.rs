@@ -1,0 +1,284 @@
+//! The quadtree LOD pyramid over a (2^n+1)² heightmap: per node, its height bounds and the geometric
+//! error of the surface it draws.
+//!
+//! Every node draws the same `patch_cells × patch_cells` grid patch; a node at depth `d` samples the
+//! heightmap every `stride = 2^(leaf_depth - d)` samples. Each grid quad is split along the diagonal from
+//! its (0,0) to its (1,1) corner, exactly as the GPU patch is (see `render::terrain_pass`), so the error
+//! measured here is the error of what is drawn.
+//!
+//! Error of a node, metres: the largest vertical distance between a full-resolution sample it covers and
+//! its drawn surface. Where null samples make the coarse surface cover more or less ground than the full
+//! resolution does (the edge of real data), the error is the size of that coarse cell
+//! (`hypot(stride·dx, stride·dz, local relief)`), which bounds how far the silhouette can move.
+//! Errors are made monotone (a parent is at least as large as each child), so the selection can stop
+//! at the first node that is good enough.
+
+use glam::DVec3;
+use rayon::prelude::*;
+
+use super::heightmap::Heightmap;
+
+/// Default cells per patch side. 32 keeps the node count small (4097² → 21,845 nodes, so selection stays
+/// far under 0.5 ms) while each instance still carries 2,048 triangles, which amortises per-instance cost.
+pub const DEFAULT_PATCH_CELLS: u32 = 32;
+
+/// Where a node sits in the quadtree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct NodeId {
+    /// 0 is the root.
+    pub depth: u32,
+    pub x: u32,
+    pub z: u32,
+}
+
+/// What the pyramid stores per node.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NodeBounds {
+    /// Lowest and highest non-null height covered, metres; `min_m > max_m` when every sample is null.
+    pub min_m: f32,
+    pub max_m: f32,
+    /// Geometric error of the surface this node draws, metres (0 at leaves).
+    pub error_m: f32,
+}
+
+impl NodeBounds {
+    /// True when the node covers no non-null sample and so draws nothing.
+    pub fn is_empty(&self) -> bool {
+        self.min_m > self.max_m
+    }
+}
+
+/// The pyramid: a complete quadtree stored level by level.
+#[derive(Clone, Debug)]
+pub struct Pyramid {
+    side: u32,
+    patch_cells: u32,
+    leaf_depth: u32,
+    level_offsets: Vec<usize>,
+    nodes: Vec<NodeBounds>,
+}
+
+impl Pyramid {
+    /// Builds the pyramid with [`DEFAULT_PATCH_CELLS`] (fewer for maps smaller than one patch).
+    pub fn build(heightmap: &Heightmap) -> Self {
+        Self::build_with_patch(heightmap, DEFAULT_PATCH_CELLS)
+    }
+
+    /// Builds the pyramid; `patch_cells` must be a power of two and is capped at the map's cell count.
+    pub fn build_with_patch(heightmap: &Heightmap, patch_cells: u32) -> Self {
+        let side = heightmap.side();
+        let cells = side - 1;
+        let patch_cells = patch_cells.max(1).next_power_of_two().min(cells);
+        let leaf_depth = (cells / patch_cells).trailing_zeros();
+        let mut level_offsets = Vec::with_capacity(leaf_depth as usize + 2);
+        let mut total = 0usize;
+        for depth in 0..=leaf_depth {
+            level_offsets.push(total);
+            total += 1usize << (2 * depth);
+        }
+        level_offsets.push(total);
+        let mut pyramid = Self {
+            side,
+            patch_cells,
+            leaf_depth,
+            level_offsets,
+            nodes: vec![
+                NodeBounds {
+                    min_m: f32::INFINITY,
+                    max_m: f32::NEG_INFINITY,
+                    error_m: 0.0,
+                };
+                total
+            ],
+        };
+        for depth in 0..=leaf_depth {
+            let n = 1u32 << depth;
+            let start = pyramid.level_offsets[depth as usize];
+            let level: Vec<NodeBounds> = (0..n * n)
+                .into_par_iter()
+                .map(|i| {
+                    pyramid.measure_node(
+                        heightmap,
+                        NodeId {
+                            depth,
+                            x: i % n,
+                            z: i / n,
+                        },
+                    )
+                })
+                .collect();
+            pyramid.nodes[start..start + level.len()].copy_from_slice(&level);
+        }
+        pyramid.make_errors_monotone();
+        pyramid
+    }
+
+    pub fn side(&self) -> u32 {
+        self.side
+    }
+    pub fn patch_cells(&self) -> u32 {
+        self.patch_cells
+    }
+    /// Depth of the leaves (the root is depth 0).
+    pub fn leaf_depth(&self) -> u32 {
+        self.leaf_depth
+    }
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+    /// Flat index of a node, for per-node arrays.
+    pub fn index(&self, id: NodeId) -> usize {
+        self.level_offsets[id.depth as usize]
+            + (id.z as usize) * (1usize << id.depth)
+            + id.x as usize
+    }
+    pub fn bounds(&self, id: NodeId) -> &NodeBounds {
+        &self.nodes[self.index(id)]
+    }
+    /// Samples between drawn vertices at this depth.
+    pub fn stride(&self, depth: u32) -> u32 {
+        1 << (self.leaf_depth - depth)
+    }
+    /// Cells along a node side at this depth, in full-resolution samples.
+    pub fn node_size(&self, depth: u32) -> u32 {
+        self.patch_cells * self.stride(depth)
+    }
+    /// Grid coordinates of the node's first sample.
+    pub fn origin_sample(&self, id: NodeId) -> (u32, u32) {
+        let size = self.node_size(id.depth);
+        (id.x * size, id.z * size)
+    }
+    /// The four children of a non-leaf node.
+    pub fn children(&self, id: NodeId) -> [NodeId; 4] {
+        let (d, x, z) = (id.depth + 1, id.x * 2, id.z * 2);
+        [
+            NodeId { depth: d, x, z },
+            NodeId {
+                depth: d,
+                x: x + 1,
+                z,
+            },
+            NodeId {
+                depth: d,
+                x,
+                z: z + 1,
+            },
+            NodeId {
+                depth: d,
+                x: x + 1,
+                z: z + 1,
+            },
+        ]
+    }
+    /// World-space box of a node (min, max); `None` when it covers only null samples.
+    pub fn world_aabb(&self, heightmap: &Heightmap, id: NodeId) -> Option<(DVec3, DVec3)> {
+        let b = self.bounds(id);
+        if b.is_empty() {
+            return None;
+        }
+        let (x0, z0) = self.origin_sample(id);
+        let size = f64::from(self.node_size(id.depth));
+        let lo = heightmap.world_position(f64::from(x0), f64::from(z0), f64::from(b.min_m));
+        let hi = heightmap.world_position(
+            f64::from(x0) + size,
+            f64::from(z0) + size,
+            f64::from(b.max_m),
+        );
+        Some((lo, hi))
+    }
+
+    fn measure_node(&self, heightmap: &Heightmap, id: NodeId) -> NodeBounds {
+        let (x0, z0) = self.origin_sample(id);
+        let size = self.node_size(id.depth);
+        let stride = self.stride(id.depth);
+        let (mut min_m, mut max_m) = (f32::INFINITY, f32::NEG_INFINITY);
+        for z in z0..=z0 + size {
+            for x in x0..=x0 + size {
+                if let Some(h) = heightmap.get(x, z) {
+                    min_m = min_m.min(h);
+                    max_m = max_m.max(h);
+                }
+            }
+        }
+        let mut error_m = 0.0f32;
+        if stride > 1 && min_m <= max_m {
+            for cz in 0..self.patch_cells {
+                for cx in 0..self.patch_cells {
+                    let cell_error =
+                        cell_error_m(heightmap, x0 + cx * stride, z0 + cz * stride, stride);
+                    error_m = error_m.max(cell_error);
+                }
+            }
+        }
+        NodeBounds {
+            min_m,
+            max_m,
+            error_m,
+        }
+    }
+
+    fn make_errors_monotone(&mut self) {
+        for depth in (0..self.leaf_depth).rev() {
+            let n = 1u32 << depth;
+            for z in 0..n {
+                for x in 0..n {
+                    let id = NodeId { depth, x, z };
+                    let child_max = self
+                        .children(id)
+                        .iter()
+                        .map(|c| self.bounds(*c).error_m)
+                        .fold(0.0f32, f32::max);
+                    let i = self.index(id);
+                    self.nodes[i].error_m = self.nodes[i].error_m.max(child_max);
+                }
+            }
+        }
+    }
+}
+
+/// Height of the drawn surface at (u, v) ∈ [0,1]² inside a quad split along its (0,0)–(1,1) diagonal.
+pub fn quad_surface_height(h00: f32, h10: f32, h01: f32, h11: f32, u: f32, v: f32) -> f32 {
+    if u >= v {
+        h00 + u * (h10 - h00) + v * (h11 - h10)
+    } else {
+        h00 + v * (h01 - h00) + u * (h11 - h01)
+    }
+}
+
+/// Error of one coarse cell of `stride × stride` full-resolution cells whose first sample is (x0, z0).
+fn cell_error_m(heightmap: &Heightmap, x0: u32, z0: u32, stride: u32) -> f32 {
+    let corners = [
+        heightmap.get(x0, z0),
+        heightmap.get(x0 + stride, z0),
+        heightmap.get(x0, z0 + stride),
+        heightmap.get(x0 + stride, z0 + stride),
+    ];
+    let inv = 1.0 / stride as f32;
+    let (mut any_null, mut any_valid) = (false, false);
+    let (mut lo, mut hi, mut vertical) = (f32::INFINITY, f32::NEG_INFINITY, 0.0f32);
+    for j in 0..=stride {
+        for i in 0..=stride {
+            let Some(h) = heightmap.get(x0 + i, z0 + j) else {
+                any_null = true;
+                continue;
+            };
+            any_valid = true;
+            lo = lo.min(h);
+            hi = hi.max(h);
+            if let [Some(a), Some(b), Some(c), Some(d)] = corners {
+                let drawn = quad_surface_height(a, b, c, d, i as f32 * inv, j as f32 * inv);
+                vertical = vertical.max((h - drawn).abs());
+            }
+        }
+    }
+    if !any_valid {
+        0.0
+    } else if any_null {
+        let spacing = heightmap.spacing_m();
+        let s = f64::from(stride);
+        let (dx, dz, dy) = (s * spacing.x, s * spacing.y, f64::from(hi - lo));
+        (dx * dx + dz * dz + dy * dy).sqrt() as f32
+    } else {
+        vertical
+    }
+}

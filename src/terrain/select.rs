@@ -1,0 +1,199 @@
+//! Per-frame node selection: refine a node while its projected error exceeds τ pixels, cull nodes
+//! outside the frustum, and record for each selected node how coarse its four neighbours are so the
+//! renderer can stitch the seams (see `render::terrain_pass`).
+
+use glam::DVec3;
+
+use super::heightmap::Heightmap;
+use super::pyramid::{NodeId, Pyramid};
+use crate::camera::Camera;
+use crate::visibility::frustum::{distance_to_aabb, Containment, Frustum};
+
+/// Default error budget, pixels: one pixel is where geometric change stops being visible.
+pub const DEFAULT_TAU_PX: f32 = 1.0;
+
+/// How to select.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelectParams {
+    /// Largest accepted screen-space error, pixels.
+    pub tau_px: f32,
+    /// When false every visible leaf is drawn (full resolution).
+    pub lod: bool,
+    /// When false no node is frustum-culled.
+    pub frustum_cull: bool,
+}
+
+impl Default for SelectParams {
+    fn default() -> Self {
+        Self {
+            tau_px: DEFAULT_TAU_PX,
+            lod: true,
+            frustum_cull: true,
+        }
+    }
+}
+
+/// Edge order used by [`SelectedNode::neighbour_coarser_by`]: west (−x), east (+x), north (−z), south (+z).
+pub const EDGES: [(i32, i32); 4] = [(-1, 0), (1, 0), (0, -1), (0, 1)];
+
+/// A node chosen for drawing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelectedNode {
+    pub id: NodeId,
+    /// Its projected error, pixels.
+    pub error_px: f32,
+    /// Levels by which the drawn neighbour across each edge (see [`EDGES`]) is coarser; 0 when it is as
+    /// fine or finer, or absent.
+    pub neighbour_coarser_by: [u32; 4],
+    /// Lowest height of the node, metres (a finite fallback for null vertices).
+    pub min_height_m: f32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum State {
+    Unvisited,
+    Culled,
+    Refined,
+    Selected,
+}
+
+/// The result of one selection.
+#[derive(Clone, Debug, Default)]
+pub struct Selection {
+    pub nodes: Vec<SelectedNode>,
+    /// Largest projected error among the selected nodes, pixels (the frame's own error bound).
+    pub max_error_px: f32,
+    /// Nodes rejected by the frustum test.
+    pub frustum_culled: u32,
+    /// Nodes visited.
+    pub visited: u32,
+}
+
+/// Chooses the nodes to draw for a camera.
+pub fn select(
+    pyramid: &Pyramid,
+    heightmap: &Heightmap,
+    camera: &Camera,
+    params: &SelectParams,
+) -> Selection {
+    let frustum =
+        Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
+    select_with_frustum(pyramid, heightmap, camera, &frustum, params)
+}
+
+/// As [`select`], with a given frustum (portal culling narrows it).
+pub fn select_with_frustum(
+    pyramid: &Pyramid,
+    heightmap: &Heightmap,
+    camera: &Camera,
+    frustum: &Frustum,
+    params: &SelectParams,
+) -> Selection {
+    let mut states = vec![State::Unvisited; pyramid.node_count()];
+    let mut selection = Selection::default();
+    let pixels_per_radian = f64::from(camera.pixels_per_radian());
+    let tau_px = f64::from(params.tau_px.max(0.0));
+    let mut stack = vec![NodeId {
+        depth: 0,
+        x: 0,
+        z: 0,
+    }];
+    while let Some(id) = stack.pop() {
+        selection.visited += 1;
+        let index = pyramid.index(id);
+        let Some((lo, hi)) = pyramid.world_aabb(heightmap, id) else {
+            states[index] = State::Culled;
+            continue;
+        };
+        if params.frustum_cull && frustum.classify_aabb(lo, hi) == Containment::Outside {
+            states[index] = State::Culled;
+            selection.frustum_culled += 1;
+            continue;
+        }
+        let error_px = projected_error_px(
+            pyramid.bounds(id).error_m,
+            camera.position_m,
+            lo,
+            hi,
+            pixels_per_radian,
+        );
+        let is_leaf = id.depth == pyramid.leaf_depth();
+        let refine = !is_leaf && (!params.lod || error_px > tau_px);
+        if refine {
+            states[index] = State::Refined;
+            stack.extend(pyramid.children(id).iter().rev());
+        } else {
+            states[index] = State::Selected;
+            selection.max_error_px = selection.max_error_px.max(error_px as f32);
+            selection.nodes.push(SelectedNode {
+                id,
+                error_px: error_px as f32,
+                neighbour_coarser_by: [0; 4],
+                min_height_m: pyramid.bounds(id).min_m,
+            });
+        }
+    }
+    for node in &mut selection.nodes {
+        for (edge, (dx, dz)) in EDGES.iter().enumerate() {
+            node.neighbour_coarser_by[edge] =
+                neighbour_coarser_by(pyramid, &states, node.id, *dx, *dz);
+        }
+    }
+    selection
+}
+
+/// `ε · pixels_per_radian / distance`, with the distance to the nearest point of the box; 0 error is
+/// 0 pixels even at distance 0, and any positive error at distance 0 is infinite.
+pub fn projected_error_px(
+    error_m: f32,
+    eye_m: DVec3,
+    min_m: DVec3,
+    max_m: DVec3,
+    pixels_per_radian: f64,
+) -> f64 {
+    if error_m <= 0.0 {
+        return 0.0;
+    }
+    let distance = distance_to_aabb(eye_m, min_m, max_m);
+    if distance <= 0.0 {
+        f64::INFINITY
+    } else {
+        f64::from(error_m) * pixels_per_radian / distance
+    }
+}
+
+/// Finds the drawn node covering the sample just across one edge of `id` (at the edge's midpoint) and
+/// returns how many levels coarser it is. Finer or missing neighbours return 0: the finer side stitches.
+fn neighbour_coarser_by(pyramid: &Pyramid, states: &[State], id: NodeId, dx: i32, dz: i32) -> u32 {
+    let size = i64::from(pyramid.node_size(id.depth));
+    let (x0, z0) = pyramid.origin_sample(id);
+    let half = size / 2;
+    let probe_x = match dx {
+        -1 => i64::from(x0) - 1,
+        1 => i64::from(x0) + size + 1,
+        _ => i64::from(x0) + half,
+    };
+    let probe_z = match dz {
+        -1 => i64::from(z0) - 1,
+        1 => i64::from(z0) + size + 1,
+        _ => i64::from(z0) + half,
+    };
+    let cells = i64::from(pyramid.side()) - 1;
+    if probe_x < 0 || probe_z < 0 || probe_x >= cells || probe_z >= cells {
+        return 0;
+    }
+    for depth in 0..id.depth {
+        let node_size = i64::from(pyramid.node_size(depth));
+        let node = NodeId {
+            depth,
+            x: (probe_x / node_size) as u32,
+            z: (probe_z / node_size) as u32,
+        };
+        match states[pyramid.index(node)] {
+            State::Selected => return id.depth - depth,
+            State::Refined => continue,
+            State::Culled | State::Unvisited => return 0,
+        }
+    }
+    0
+}
