@@ -291,7 +291,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     let scene = args.world.load()?;
     let camera = args.view.camera(&scene, size)?;
     let gpu = Gpu::headless()?;
-    log::info!("adapter: {}", gpu.describe());
+    eprintln!("adapter: {}", gpu.describe());
     let mut headless = Headless::new(&gpu, &scene.terrain)?;
     let draw_list = build_draw_list(&scene.terrain, &camera, &args.view.techniques());
     let (image, stats) = headless.render_image(

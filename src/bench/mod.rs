@@ -12,6 +12,7 @@ use crate::cli::{parse_size, WorldArgs};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::RenderOptions;
+use crate::terrain::resample::bilinear_upsample;
 use crate::terrain::Terrain;
 use crate::visibility::{build_draw_list, Techniques};
 
@@ -31,6 +32,9 @@ pub struct BenchArgs {
     /// Error budget of the LOD configuration, pixels.
     #[arg(long, default_value_t = 1.0)]
     pub tau: f32,
+    /// Bilinearly up-sample the terrain to SIDE² first (adds no detail; labelled as such).
+    #[arg(long)]
+    pub upsample: Option<u32>,
 }
 
 /// A deterministic low flight across the terrain: from its south-west to its north-east quarter,
@@ -103,7 +107,18 @@ pub fn measure(
 /// `heritage-lod bench`.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
     let size = parse_size(&args.size)?;
-    let scene = args.world.load()?;
+    let mut scene = args.world.load()?;
+    if let Some(side) = args.upsample {
+        let map = bilinear_upsample(&scene.terrain.heightmap, side)?;
+        let label = format!(
+            "{} — bilinearly up-sampled to {}², no added detail",
+            scene.terrain.label,
+            map.side()
+        );
+        let start = Instant::now();
+        scene.terrain = Terrain::new(map, label);
+        println!("pyramid build: {:.2} s", start.elapsed().as_secs_f64());
+    }
     let gpu = Gpu::headless()?;
     let adapter = gpu.describe();
     println!("adapter: {adapter}");

@@ -60,6 +60,9 @@ pub struct RenderOptions {
     pub debug_view: TerrainDebugView,
     /// Overrides the clear colour (tests use a colour the shading never produces).
     pub clear_color: Option<[f64; 4]>,
+    /// Close seams between nodes of different levels. Always on, except in the test that proves the
+    /// crack test can see cracks.
+    pub stitch_seams: bool,
 }
 
 impl Default for RenderOptions {
@@ -68,6 +71,7 @@ impl Default for RenderOptions {
             lighting: Lighting::default(),
             debug_view: TerrainDebugView::Shaded,
             clear_color: None,
+            stitch_seams: true,
         }
     }
 }
@@ -167,13 +171,8 @@ impl Renderer {
         };
         gpu.queue
             .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&uniform));
-        self.terrain.prepare(
-            gpu,
-            camera,
-            &draw_list.terrain,
-            &terrain.pyramid,
-            options.debug_view,
-        );
+        self.terrain
+            .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
         let [r, g, b, a] = options.clear_color.unwrap_or([
             f64::from(l.fog_color.x),
             f64::from(l.fog_color.y),

@@ -23,3 +23,68 @@ impl ShaderSource {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse_and_validate(source: &ShaderSource) -> Result<naga::Module, String> {
+        let module = naga::front::wgsl::parse_str(source.code)
+            .map_err(|e| format!("{}: {}", source.file_name, e.emit_to_string(source.code)))?;
+        naga::valid::Validator::new(
+            naga::valid::ValidationFlags::all(),
+            naga::valid::Capabilities::all(),
+        )
+        .validate(&module)
+        .map_err(|e| format!("{}: {}", source.file_name, e.emit_to_string(source.code)))?;
+        Ok(module)
+    }
+
+    #[test]
+    fn every_shader_file_is_registered_parses_and_validates() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+        let mut on_disk: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.ends_with(".wgsl"))
+            .collect();
+        on_disk.sort();
+        let mut registered: Vec<String> = ALL.iter().map(|s| s.file_name.to_string()).collect();
+        registered.sort();
+        assert_eq!(on_disk, registered, "shaders/ and shaders::ALL differ");
+        let failures: Vec<String> = ALL
+            .iter()
+            .filter_map(|s| parse_and_validate(s).err())
+            .collect();
+        assert!(failures.is_empty(), "{}", failures.join("\n\n"));
+    }
+
+    /// Size naga computes for a named struct type.
+    fn wgsl_struct_size(module: &naga::Module, name: &str) -> u32 {
+        let mut layouter = naga::proc::Layouter::default();
+        layouter
+            .update(module.to_ctx())
+            .unwrap_or_else(|e| panic!("layout: {e}"));
+        let (handle, _) = module
+            .types
+            .iter()
+            .find(|(_, t)| t.name.as_deref() == Some(name))
+            .unwrap_or_else(|| panic!("no struct {name}"));
+        layouter[handle].size
+    }
+
+    #[test]
+    fn gpu_data_structs_match_their_wgsl_twins() {
+        use crate::render::gpu_data::*;
+        let module = parse_and_validate(&TERRAIN).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            wgsl_struct_size(&module, "Frame") as usize,
+            std::mem::size_of::<FrameUniform>()
+        );
+        assert_eq!(
+            wgsl_struct_size(&module, "TerrainUniform") as usize,
+            std::mem::size_of::<TerrainUniform>()
+        );
+    }
+}

@@ -185,14 +185,18 @@ impl TerrainPass {
         camera: &Camera,
         selection: &Selection,
         pyramid: &crate::terrain::pyramid::Pyramid,
-        debug_view: TerrainDebugView,
+        options: &super::RenderOptions,
     ) {
+        let max_snap = if options.stitch_seams {
+            1u32 << pyramid.leaf_depth()
+        } else {
+            1
+        };
         let instances: Vec<NodeInstance> = selection
             .nodes
             .iter()
             .map(|n| {
                 let (x, z) = pyramid.origin_sample(n.id);
-                let max_snap = 1u32 << pyramid.leaf_depth();
                 NodeInstance {
                     origin_sample: [x as i32, z as i32],
                     stride_depth: [pyramid.stride(n.id.depth), n.id.depth],
@@ -218,7 +222,7 @@ impl TerrainPass {
         gpu.queue.write_buffer(
             &self.uniform,
             0,
-            bytemuck::bytes_of(&self.uniform_for(camera, debug_view)),
+            bytemuck::bytes_of(&self.uniform_for(camera, options.debug_view)),
         );
     }
 

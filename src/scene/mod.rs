@@ -112,7 +112,16 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     })?;
     let file: SceneFile = toml::from_str(&text).map_err(|e| SceneError::Parse {
         path: path.to_path_buf(),
-        message: e.to_string().trim_end().to_string(),
+        message: match e.span() {
+            Some(span) => {
+                let (line, column) = line_column(&text, span.start);
+                format!(
+                    "line {line}, column {column}: {}",
+                    e.message().replace('\n', " ")
+                )
+            }
+            None => e.message().replace('\n', " "),
+        },
     })?;
     let base = path.parent().unwrap_or(Path::new("."));
     let t = &file.terrain;
@@ -165,4 +174,12 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         terrain,
         start_camera: file.camera,
     })
+}
+
+/// 1-based line and column of a byte offset.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    (line, column)
 }

@@ -3,6 +3,7 @@
 pub mod heightmap;
 pub mod normals;
 pub mod pyramid;
+pub mod resample;
 pub mod select;
 
 use heightmap::Heightmap;

@@ -1,0 +1,129 @@
+//! The command line: `render` writes a PNG, refuses to overwrite, and bad input exits 2 with one clear line.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::process::Command;
+
+fn heritage_lod() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
+}
+
+#[test]
+fn render_writes_a_png_and_never_overwrites_without_being_asked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("frame.png");
+    let run = || {
+        heritage_lod()
+            .args(["render", "--size", "320x180", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let first = run();
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let image = image::open(&out).unwrap().to_rgba8();
+    assert_eq!(image.dimensions(), (320, 180));
+    let before = std::fs::read(&out).unwrap();
+    let second = run();
+    assert_eq!(second.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&second.stderr).contains("already exists"));
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        before,
+        "the existing file was changed"
+    );
+}
+
+#[test]
+fn a_bare_heightmap_with_cli_spacing_renders() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = dir.path().join("ramp.png");
+    let pixels: Vec<u16> = (0..64 * 48)
+        .map(|i| {
+            let (x, z) = ((i % 64) as f32, (i / 64) as f32);
+            (20000.0 + 8000.0 * (x * 0.3).sin() * (z * 0.25).cos()) as u16
+        })
+        .collect();
+    image::ImageBuffer::<image::Luma<u16>, _>::from_raw(64, 48, pixels)
+        .unwrap()
+        .save(&map)
+        .unwrap();
+    let out = dir.path().join("ramp-view.png");
+    let result = heritage_lod()
+        .args([
+            "render",
+            "--size",
+            "200x100",
+            "--vertical-scale",
+            "0.05",
+            "--spacing",
+            "10,12",
+            "--heightmap",
+        ])
+        .arg(&map)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let image = image::open(&out).unwrap().to_rgba8();
+    let colours: std::collections::HashSet<[u8; 4]> = image.pixels().map(|p| p.0).collect();
+    assert!(colours.len() > 20, "the ramp view is nearly uniform");
+}
+
+#[test]
+fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
+    let dir = tempfile::tempdir().unwrap();
+    let colour = dir.path().join("colour.png");
+    image::RgbImage::new(8, 8).save(&colour).unwrap();
+    let scene = dir.path().join("broken.toml");
+    std::fs::write(
+        &scene,
+        "[terrain]\nheightmap = \"x.png\"\nspacing_m = [1.0,\n",
+    )
+    .unwrap();
+    let unknown = dir.path().join("unknown.toml");
+    std::fs::write(&unknown, "[terrain]\nheightmap = \"x.png\"\nwobble = 3\n").unwrap();
+    let out = dir.path().join("never.png");
+    let cases: Vec<(Vec<std::ffi::OsString>, &str)> = vec![
+        (
+            vec!["--heightmap".into(), colour.clone().into()],
+            "colour.png",
+        ),
+        (vec![scene.clone().into()], "line 3"),
+        (vec![unknown.clone().into()], "wobble"),
+        (
+            vec!["--heightmap".into(), dir.path().join("missing.png").into()],
+            "missing.png",
+        ),
+        (vec!["--camera".into(), "1,2,NaN,0,0".into()], "non-finite"),
+    ];
+    for (args, expected) in cases {
+        let result = heritage_lod()
+            .arg("render")
+            .args(&args)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
+        let error_line = stderr
+            .lines()
+            .find(|l| l.starts_with("error: "))
+            .unwrap_or_default();
+        assert!(
+            error_line.contains(expected),
+            "{args:?}: expected {expected:?} in {stderr:?}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+        assert!(!out.exists(), "{args:?} left output behind");
+    }
+}

@@ -1,0 +1,155 @@
+//! The LOD pyramid: bounds contain their samples, errors are monotone and exact where they must be.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use heritage_lod::terrain::heightmap::Heightmap;
+use heritage_lod::terrain::pyramid::{NodeId, Pyramid};
+
+fn all_nodes(p: &Pyramid) -> Vec<NodeId> {
+    (0..=p.leaf_depth())
+        .flat_map(|depth| {
+            let n = 1u32 << depth;
+            (0..n * n).map(move |i| NodeId {
+                depth,
+                x: i % n,
+                z: i / n,
+            })
+        })
+        .collect()
+}
+
+fn covers(p: &Pyramid, id: NodeId, x: u32, z: u32) -> bool {
+    let (x0, z0) = p.origin_sample(id);
+    let size = p.node_size(id.depth);
+    (x0..=x0 + size).contains(&x) && (z0..=z0 + size).contains(&z)
+}
+
+fn check_invariants(map: &Heightmap, p: &Pyramid) {
+    for id in all_nodes(p) {
+        let b = p.bounds(id);
+        let (x0, z0) = p.origin_sample(id);
+        let size = p.node_size(id.depth);
+        for z in z0..=z0 + size {
+            for x in x0..=x0 + size {
+                if let Some(h) = map.get(x, z) {
+                    assert!(
+                        b.min_m <= h && h <= b.max_m,
+                        "{id:?} misses sample ({x},{z})={h}"
+                    );
+                }
+            }
+        }
+        assert!(b.error_m.is_finite() && b.error_m >= 0.0, "{id:?}: {b:?}");
+        if id.depth == p.leaf_depth() {
+            assert_eq!(b.error_m, 0.0, "leaf {id:?}");
+        } else {
+            for c in p.children(id) {
+                assert!(
+                    p.bounds(c).error_m <= b.error_m,
+                    "{c:?} exceeds its parent {id:?}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn bounds_contain_samples_and_errors_are_monotone() {
+    for (w, h, patch) in [
+        (65, 65, 8),
+        (100, 77, 8),
+        (129, 129, 32),
+        (3, 3, 32),
+        (2, 2, 32),
+    ] {
+        let map = common::synthetic(w, h, 10.0, common::rugged);
+        let p = Pyramid::build_with_patch(&map, patch);
+        check_invariants(&map, &p);
+    }
+}
+
+#[test]
+fn a_flat_map_has_zero_error_everywhere() {
+    let map = common::synthetic(129, 129, 5.0, |_, _| 42.0);
+    let p = Pyramid::build_with_patch(&map, 8);
+    assert!(all_nodes(&p).iter().all(|id| p.bounds(*id).error_m == 0.0));
+}
+
+#[test]
+fn a_spike_is_reflected_in_exactly_the_nodes_that_contain_it() {
+    let (sx, sz) = (37, 90);
+    let map = common::synthetic(129, 129, 5.0, |x, z| {
+        if (x, z) == (sx, sz) {
+            5000.0
+        } else {
+            100.0
+        }
+    });
+    let p = Pyramid::build_with_patch(&map, 8);
+    for id in all_nodes(&p) {
+        let e = p.bounds(id).error_m;
+        let leaf = id.depth == p.leaf_depth();
+        if covers(&p, id, sx, sz) && !leaf {
+            assert!(e > 1000.0, "{id:?} contains the spike but has error {e}");
+        } else {
+            assert_eq!(
+                e, 0.0,
+                "{id:?} does not contain the spike (or is a leaf) but has error {e}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_error_is_the_largest_vertical_distance_to_the_drawn_surface() {
+    // A ridge along x = 2 on a 5x5 map with one 4-cell patch: the coarse node (stride 2) draws the
+    // ridge vertices exactly, so its error comes from the odd row z = 1 only.
+    let map = common::synthetic(5, 5, 1.0, |x, z| if z == 1 { 10.0 } else { x as f32 });
+    let p = Pyramid::build_with_patch(&map, 2);
+    assert_eq!(p.leaf_depth(), 1);
+    let root = p.bounds(NodeId {
+        depth: 0,
+        x: 0,
+        z: 0,
+    });
+    // At z = 1 the drawn surface interpolates between rows 0 and 2 (heights x), so the error is
+    // max(10 - x) over x in 0..=4 = 10.
+    assert_eq!(root.error_m, 10.0);
+}
+
+#[test]
+fn null_padding_never_enters_bounds_and_empty_nodes_are_empty() {
+    let map = common::synthetic(40, 20, 10.0, |x, _| x as f32);
+    let p = Pyramid::build_with_patch(&map, 8);
+    check_invariants(&map, &p);
+    let last = (1u32 << p.leaf_depth()) - 1;
+    let corner = p.bounds(NodeId {
+        depth: p.leaf_depth(),
+        x: last,
+        z: last,
+    });
+    assert!(
+        corner.is_empty(),
+        "a node of only padding is empty: {corner:?}"
+    );
+    assert_eq!(
+        p.bounds(NodeId {
+            depth: 0,
+            x: 0,
+            z: 0
+        })
+        .max_m,
+        39.0
+    );
+}
+
+#[test]
+fn build_time_of_a_1025_map_is_reasonable() {
+    // Not a speed target (see benches/terrain.rs): this only catches an accidental O(n² log n) blow-up.
+    let map = common::synthetic(1025, 1025, 10.0, common::rugged);
+    let start = std::time::Instant::now();
+    let p = Pyramid::build(&map);
+    assert!(start.elapsed().as_secs() < 60, "took {:?}", start.elapsed());
+    assert_eq!(p.leaf_depth(), 5);
+}

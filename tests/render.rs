@@ -1,0 +1,312 @@
+//! Headless renders on the real adapter (lavapipe in CI). No adapter is a failure, not a skip.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use glam::DVec3;
+use heritage_lod::camera::Camera;
+use heritage_lod::cli::framing_camera;
+use heritage_lod::render::gpu::Gpu;
+use heritage_lod::render::headless::Headless;
+use heritage_lod::render::RenderOptions;
+use heritage_lod::terrain::Terrain;
+use heritage_lod::visibility::{build_draw_list, Techniques};
+
+/// A clear colour the terrain shading never produces (pure magenta).
+const MAGENTA: [f64; 4] = [1.0, 0.0, 1.0, 1.0];
+
+fn gpu() -> Gpu {
+    Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
+}
+
+fn render(
+    gpu: &Gpu,
+    terrain: &Terrain,
+    camera: &Camera,
+    techniques: &Techniques,
+    options: &RenderOptions,
+) -> image::RgbaImage {
+    let mut headless = Headless::new(gpu, terrain).unwrap();
+    let list = build_draw_list(terrain, camera, techniques);
+    headless
+        .render_image(gpu, terrain, camera, &list, options)
+        .unwrap()
+        .0
+}
+
+fn lod(tau_px: f32) -> Techniques {
+    Techniques {
+        tau_px,
+        ..Techniques::default()
+    }
+}
+
+fn full() -> Techniques {
+    Techniques {
+        lod: false,
+        ..Techniques::default()
+    }
+}
+
+fn magenta() -> RenderOptions {
+    RenderOptions {
+        clear_color: Some(MAGENTA),
+        ..RenderOptions::default()
+    }
+}
+
+fn is_clear(p: &image::Rgba<u8>) -> bool {
+    p.0 == [255, 0, 255, 255]
+}
+
+/// Peak signal-to-noise ratio over RGB, dB.
+fn psnr(a: &image::RgbaImage, b: &image::RgbaImage) -> f64 {
+    let mut sum = 0.0f64;
+    for (p, q) in a.pixels().zip(b.pixels()) {
+        for c in 0..3 {
+            let d = f64::from(p.0[c]) - f64::from(q.0[c]);
+            sum += d * d;
+        }
+    }
+    let mse = sum / (a.width() * a.height() * 3) as f64;
+    if mse == 0.0 {
+        f64::INFINITY
+    } else {
+        10.0 * (255.0f64 * 255.0 / mse).log10()
+    }
+}
+
+/// Pixels that are background in `lod` but deep inside terrain in `full`: every full-resolution pixel
+/// within `margin` px is terrain, so a silhouette moved by the allowed error cannot explain them.
+fn crack_pixels(lod: &image::RgbaImage, full: &image::RgbaImage, margin: i64) -> usize {
+    let (w, h) = (i64::from(full.width()), i64::from(full.height()));
+    let terrain_in_full = |x: i64, y: i64| {
+        x >= 0 && y >= 0 && x < w && y < h && !is_clear(full.get_pixel(x as u32, y as u32))
+    };
+    let mut cracks = 0;
+    for y in 0..h {
+        for x in 0..w {
+            if !is_clear(lod.get_pixel(x as u32, y as u32)) {
+                continue;
+            }
+            let deep = (-margin..=margin)
+                .all(|dy| (-margin..=margin).all(|dx| terrain_in_full(x + dx, y + dy)));
+            if deep {
+                cracks += 1;
+            }
+        }
+    }
+    cracks
+}
+
+#[test]
+fn the_default_scene_renders_a_varied_image_and_renders_are_repeatable() {
+    let gpu = gpu();
+    let terrain = common::default_terrain();
+    let camera = framing_camera(&terrain, (640, 360));
+    let a = render(&gpu, &terrain, &camera, &lod(1.0), &magenta());
+    let b = render(&gpu, &terrain, &camera, &lod(1.0), &magenta());
+    assert!(
+        a.as_raw() == b.as_raw(),
+        "two renders of the same camera differ"
+    );
+    let terrain_pixels = a.pixels().filter(|p| !is_clear(p)).count();
+    let fraction = terrain_pixels as f64 / f64::from(640 * 360);
+    assert!(
+        fraction > 0.2,
+        "only {:.1}% of the frame is terrain",
+        fraction * 100.0
+    );
+    let colours: std::collections::HashSet<[u8; 4]> = a.pixels().map(|p| p.0).collect();
+    assert!(
+        colours.len() > 500,
+        "only {} distinct colours: flat shading?",
+        colours.len()
+    );
+}
+
+#[test]
+fn lod_at_one_pixel_is_close_to_full_resolution() {
+    let gpu = gpu();
+    let terrain = common::default_terrain();
+    let (lo, hi) = terrain.heightmap.height_range_m();
+    let cameras = [
+        framing_camera(&terrain, (640, 360)),
+        Camera::new(
+            DVec3::new(15000.0, f64::from(hi) + 300.0, 30000.0),
+            10.0,
+            -10.0,
+            (640, 360),
+        ),
+        Camera::new(
+            DVec3::new(5000.0, f64::from(lo) + 900.0, 12000.0),
+            120.0,
+            -6.0,
+            (640, 360),
+        ),
+    ];
+    for camera in cameras {
+        let a = render(&gpu, &terrain, &camera, &full(), &RenderOptions::default());
+        let b = render(
+            &gpu,
+            &terrain,
+            &camera,
+            &lod(1.0),
+            &RenderOptions::default(),
+        );
+        let p = psnr(&a, &b);
+        println!("PSNR full vs τ=1 at {:?}: {p:.2} dB", camera.position_m);
+        // τ = 1 px moves geometry by at most a pixel and the shading uses full-resolution normals,
+        // so differences are confined to silhouettes and sub-pixel shifts (measured 48-58 dB on lavapipe).
+        // 40 dB (RMS error 1% of full scale) leaves room for drivers; a missing or misplaced node costs far more.
+        assert!(p > 40.0, "PSNR {p:.2} dB");
+    }
+}
+
+fn crack_views(terrain: &Terrain) -> Vec<Camera> {
+    let hm = &terrain.heightmap;
+    let ext = hm.data_extent_m();
+    let (_, hi) = hm.height_range_m();
+    let vp = (640, 360);
+    vec![
+        // Low over a ridge, grazing.
+        Camera::new(
+            hm.origin_m() + DVec3::new(0.3 * ext.x, f64::from(hi) + 30.0, 0.7 * ext.y),
+            30.0,
+            -4.0,
+            vp,
+        ),
+        // Steep look down across many levels.
+        Camera::new(
+            hm.origin_m() + DVec3::new(0.5 * ext.x, f64::from(hi) + 800.0, 0.9 * ext.y),
+            0.0,
+            -35.0,
+            vp,
+        ),
+        Camera::new(
+            hm.origin_m() + DVec3::new(0.1 * ext.x, f64::from(hi) + 200.0, 0.1 * ext.y),
+            135.0,
+            -12.0,
+            vp,
+        ),
+    ]
+}
+
+#[test]
+fn lod_seams_leave_no_cracks_and_the_test_sees_cracks_when_stitching_is_off() {
+    let gpu = gpu();
+    let terrains = [
+        common::default_terrain(),
+        Terrain::new(
+            common::synthetic(513, 513, 30.0, common::rugged),
+            "rugged test relief",
+        ),
+    ];
+    let mut unstitched_cracks = 0;
+    for terrain in &terrains {
+        for camera in crack_views(terrain) {
+            let reference = render(&gpu, terrain, &camera, &full(), &magenta());
+            for tau in [1.0, 4.0, 16.0] {
+                let image = render(&gpu, terrain, &camera, &lod(tau), &magenta());
+                let margin = tau as i64 + 2;
+                let cracks = crack_pixels(&image, &reference, margin);
+                assert_eq!(
+                    cracks, 0,
+                    "{}: τ {tau}: {cracks} crack pixels at {:?}",
+                    terrain.label, camera.position_m
+                );
+                let open = RenderOptions {
+                    stitch_seams: false,
+                    ..magenta()
+                };
+                let image = render(&gpu, terrain, &camera, &lod(tau), &open);
+                unstitched_cracks += crack_pixels(&image, &reference, margin);
+            }
+        }
+    }
+    println!("crack pixels with stitching off: {unstitched_cracks}");
+    assert!(
+        unstitched_cracks > 0,
+        "the crack detector found nothing even with stitching off"
+    );
+}
+
+#[test]
+fn null_samples_draw_nothing() {
+    let gpu = gpu();
+    // 100x100 relief with a NaN hole; padded to 129² with null.
+    let map = common::synthetic(100, 100, 10.0, |x, z| {
+        if (40..60).contains(&x) && (40..60).contains(&z) {
+            f32::NAN
+        } else {
+            50.0 + common::rugged(x, z) * 0.1
+        }
+    });
+    let terrain = Terrain::new(map, "holed");
+    // Straight down over the hole's centre, high enough to see the whole map.
+    let camera = Camera::new(DVec3::new(500.0, 2000.0, 500.0), 0.0, -90.0, (256, 256));
+    let image = render(&gpu, &terrain, &camera, &full(), &magenta());
+    let project = |x: f64, z: f64| {
+        let c = camera.clip_from_world_rel()
+            * (DVec3::new(x, 50.0, z) - camera.position_m)
+                .as_vec3()
+                .extend(1.0);
+        let ndc = c / c.w;
+        (
+            ((ndc.x + 1.0) * 0.5 * 256.0) as u32,
+            ((1.0 - ndc.y) * 0.5 * 256.0) as u32,
+        )
+    };
+    let (hx, hy) = project(500.0, 500.0);
+    assert!(
+        is_clear(image.get_pixel(hx, hy)),
+        "the hole's centre is drawn"
+    );
+    let (vx, vy) = project(200.0, 200.0);
+    assert!(!is_clear(image.get_pixel(vx, vy)), "real data is not drawn");
+    // Padding beyond x = 99 (990 m) draws nothing: no walls, no skirts.
+    let (px, py) = project(1100.0, 500.0);
+    assert!(
+        is_clear(image.get_pixel(px, py.min(255))),
+        "padding is drawn"
+    );
+    let hole_side = (project(590.0, 500.0).0 - project(410.0, 500.0).0) as usize;
+    let clear_in_row = (0..256)
+        .filter(|x| is_clear(image.get_pixel(*x, hy)))
+        .count();
+    assert!(
+        clear_in_row >= hole_side,
+        "the hole row shows {clear_in_row} background pixels, hole is {hole_side}"
+    );
+}
+
+#[test]
+fn a_terrain_a_million_metres_from_the_origin_renders_like_one_at_the_origin() {
+    let gpu = gpu();
+    let mut terrain = common::default_terrain();
+    let camera = framing_camera(&terrain, (640, 360));
+    let near = render(
+        &gpu,
+        &terrain,
+        &camera,
+        &lod(1.0),
+        &RenderOptions::default(),
+    );
+    for offset in [1.0e6, 1.0e7] {
+        let shift = DVec3::new(offset, 0.0, offset);
+        terrain.heightmap.set_origin_m(shift);
+        let mut moved_camera = camera;
+        moved_camera.position_m += shift;
+        let far = render(
+            &gpu,
+            &terrain,
+            &moved_camera,
+            &lod(1.0),
+            &RenderOptions::default(),
+        );
+        let p = psnr(&near, &far);
+        println!("PSNR origin vs {offset} m: {p:.2} dB");
+        // Camera-relative positions keep vertices within f32 rounding of their untranslated values.
+        assert!(p > 40.0, "translated by {offset} m: PSNR {p:.2} dB");
+    }
+}

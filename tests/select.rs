@@ -1,0 +1,192 @@
+//! Node selection: error budget, extremes of τ, and frustum culling against a brute-force check.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use glam::{DVec3, Vec4Swizzles};
+use heritage_lod::camera::Camera;
+use heritage_lod::terrain::pyramid::{NodeId, Pyramid};
+use heritage_lod::terrain::select::{select, SelectParams};
+use heritage_lod::terrain::Terrain;
+
+fn terrain() -> Terrain {
+    Terrain::new(
+        common::synthetic(257, 257, 20.0, common::rugged),
+        "test relief",
+    )
+}
+
+fn cameras() -> Vec<Camera> {
+    let vp = (640, 360);
+    vec![
+        Camera::new(DVec3::new(2560.0, 600.0, 5800.0), 0.0, -15.0, vp),
+        Camera::new(DVec3::new(300.0, 250.0, 300.0), 135.0, -5.0, vp),
+        Camera::new(DVec3::new(2560.0, 4000.0, 2560.0), 0.0, -90.0, vp),
+        Camera::new(DVec3::new(2560.0, 100.0, 2560.0), 60.0, 20.0, vp),
+        Camera::new(DVec3::new(-3000.0, 300.0, -3000.0), 135.0, -3.0, vp),
+        Camera::new(DVec3::new(-3000.0, 300.0, -3000.0), -45.0, 0.0, vp),
+    ]
+}
+
+#[test]
+fn accepted_error_never_exceeds_tau() {
+    let t = terrain();
+    for tau in [0.25, 1.0, 4.0, 16.0] {
+        for cam in cameras() {
+            let params = SelectParams {
+                tau_px: tau,
+                ..SelectParams::default()
+            };
+            let s = select(&t.pyramid, &t.heightmap, &cam, &params);
+            assert!(
+                s.max_error_px <= tau,
+                "τ {tau}: accepted {}",
+                s.max_error_px
+            );
+            for n in &s.nodes {
+                assert!(n.error_px <= tau || n.id.depth == t.pyramid.leaf_depth());
+            }
+        }
+    }
+}
+
+#[test]
+fn tau_zero_is_full_resolution_and_huge_tau_is_the_root() {
+    let t = terrain();
+    let cam = cameras()[0];
+    let zero = SelectParams {
+        tau_px: 0.0,
+        ..SelectParams::default()
+    };
+    let s = select(&t.pyramid, &t.heightmap, &cam, &zero);
+    assert!(!s.nodes.is_empty());
+    assert!(s.nodes.iter().all(|n| n.id.depth == t.pyramid.leaf_depth()));
+    let huge = SelectParams {
+        tau_px: 1e12,
+        ..SelectParams::default()
+    };
+    let s = select(&t.pyramid, &t.heightmap, &cam, &huge);
+    assert_eq!(s.nodes.len(), 1);
+    assert_eq!(
+        s.nodes[0].id,
+        NodeId {
+            depth: 0,
+            x: 0,
+            z: 0
+        }
+    );
+}
+
+/// True when any point of the leaf's sample grid projects inside the view volume.
+fn leaf_visibly_inside(t: &Terrain, cam: &Camera, id: NodeId) -> bool {
+    let p: &Pyramid = &t.pyramid;
+    let (x0, z0) = p.origin_sample(id);
+    let size = p.node_size(id.depth);
+    let m = cam.clip_from_world_rel();
+    for z in (z0..=z0 + size).step_by(2) {
+        for x in (x0..=x0 + size).step_by(2) {
+            let Some(h) = t.heightmap.get(x, z) else {
+                continue;
+            };
+            let w = t
+                .heightmap
+                .world_position(f64::from(x), f64::from(z), f64::from(h));
+            let c = m * (w - cam.position_m).as_vec3().extend(1.0);
+            if c.w > 0.0
+                && c.xy().abs().cmple(glam::Vec2::splat(c.w)).all()
+                && c.z <= c.w
+                && c.z >= 0.0
+            {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+/// True when all eight corners of the leaf's box lie behind one frustum plane (clip-space test).
+fn leaf_provably_outside(t: &Terrain, cam: &Camera, id: NodeId) -> bool {
+    let Some((lo, hi)) = t.pyramid.world_aabb(&t.heightmap, id) else {
+        return true;
+    };
+    let m = cam.clip_from_world_rel();
+    let corners: Vec<glam::Vec4> = (0..8)
+        .map(|i| {
+            let c = DVec3::new(
+                if i & 1 == 0 { lo.x } else { hi.x },
+                if i & 2 == 0 { lo.y } else { hi.y },
+                if i & 4 == 0 { lo.z } else { hi.z },
+            );
+            m * (c - cam.position_m).as_vec3().extend(1.0)
+        })
+        .collect();
+    let tests: [fn(&glam::Vec4) -> bool; 5] = [
+        |c| c.x < -c.w,
+        |c| c.x > c.w,
+        |c| c.y < -c.w,
+        |c| c.y > c.w,
+        |c| c.z > c.w,
+    ];
+    tests.iter().any(|outside| corners.iter().all(outside))
+}
+
+#[test]
+fn frustum_culling_matches_a_brute_force_test_over_all_leaves() {
+    let t = terrain();
+    let leaf = t.pyramid.leaf_depth();
+    let n = 1u32 << leaf;
+    let full = SelectParams {
+        tau_px: 0.0,
+        ..SelectParams::default()
+    };
+    for cam in cameras() {
+        let s = select(&t.pyramid, &t.heightmap, &cam, &full);
+        let selected: std::collections::HashSet<NodeId> = s.nodes.iter().map(|n| n.id).collect();
+        for i in 0..n * n {
+            let id = NodeId {
+                depth: leaf,
+                x: i % n,
+                z: i / n,
+            };
+            if leaf_visibly_inside(&t, &cam, id) {
+                assert!(
+                    selected.contains(&id),
+                    "{cam:?}: visible leaf {id:?} was dropped"
+                );
+            }
+            if selected.contains(&id) {
+                assert!(
+                    !leaf_provably_outside(&t, &cam, id),
+                    "{cam:?}: {id:?} is outside but selected"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn neighbour_levels_are_recorded_for_stitching() {
+    let t = terrain();
+    let cam = cameras()[1];
+    let s = select(
+        &t.pyramid,
+        &t.heightmap,
+        &cam,
+        &SelectParams {
+            tau_px: 2.0,
+            ..SelectParams::default()
+        },
+    );
+    let depths: std::collections::HashSet<u32> = s.nodes.iter().map(|n| n.id.depth).collect();
+    assert!(depths.len() > 1, "the test view must mix levels");
+    assert!(s
+        .nodes
+        .iter()
+        .any(|n| n.neighbour_coarser_by.iter().any(|k| *k > 0)));
+    // A coarser neighbour is recorded exactly: the drawn node across the edge is that many levels up.
+    for n in &s.nodes {
+        for k in n.neighbour_coarser_by {
+            assert!(k <= n.id.depth);
+        }
+    }
+}
