@@ -95,6 +95,9 @@ pub struct ViewArgs {
     pub world: WorldArgs,
     #[command(flatten)]
     pub view: ViewOptions,
+    /// Close the window after this many seconds (scripted runs and tests).
+    #[arg(long)]
+    pub exit_after: Option<f64>,
 }
 
 #[derive(Debug, Args)]

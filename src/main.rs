@@ -30,5 +30,6 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
         camera,
         args.view.techniques(),
         args.view.render_options(),
+        args.exit_after.map(std::time::Duration::from_secs_f64),
     )
 }

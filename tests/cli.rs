@@ -127,3 +127,27 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
         assert!(!out.exists(), "{args:?} left output behind");
     }
 }
+
+#[test]
+fn the_viewer_opens_a_window_under_xvfb_and_draws_frames() {
+    // CI installs xvfb; a machine without it fails here rather than skipping.
+    let result = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 800x600x24"])
+        .arg(env!("CARGO_BIN_EXE_heritage-lod"))
+        .args(["view", "--exit-after", "3"])
+        .output()
+        .expect("xvfb-run must be installed (apt-get install -y xvfb)");
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(stdout.contains("adapter: "), "{stdout}");
+    let frames: u64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("frames drawn: "))
+        .and_then(|n| n.trim().parse().ok())
+        .unwrap_or(0);
+    assert!(frames >= 2, "only {frames} frames drawn in 3 s: {stdout}");
+}

@@ -44,6 +44,9 @@ pub struct Viewer {
     last_frame: Instant,
     fps_window: (Instant, u32),
     error: Option<anyhow::Error>,
+    /// Close after this long (scripted runs); frames drawn so far are counted.
+    exit_at: Option<Instant>,
+    frames_drawn: u64,
 }
 
 /// Opens the window and runs until it is closed.
@@ -52,6 +55,7 @@ pub fn run_viewer(
     camera: Camera,
     techniques: Techniques,
     options: RenderOptions,
+    exit_after: Option<std::time::Duration>,
 ) -> Result<()> {
     let event_loop =
         EventLoop::new().context("cannot open a window (no display? use `heritage-lod render`)")?;
@@ -69,8 +73,11 @@ pub fn run_viewer(
         last_frame: Instant::now(),
         fps_window: (Instant::now(), 0),
         error: None,
+        exit_at: exit_after.map(|d| Instant::now() + d),
+        frames_drawn: 0,
     };
     event_loop.run_app(&mut viewer)?;
+    println!("frames drawn: {}", viewer.frames_drawn);
     match viewer.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -174,6 +181,7 @@ impl Viewer {
         state.gpu.queue.submit([encoder.finish()]);
         state.window.pre_present_notify();
         state.gpu.queue.present(frame);
+        self.frames_drawn += 1;
         let (since, frames) = &mut self.fps_window;
         *frames += 1;
         let elapsed = since.elapsed().as_secs_f64();
@@ -273,7 +281,11 @@ impl ApplicationHandler for Viewer {
         }
     }
 
-    fn about_to_wait(&mut self, _: &ActiveEventLoop) {
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        if self.exit_at.is_some_and(|t| Instant::now() >= t) {
+            event_loop.exit();
+            return;
+        }
         if let Some(state) = &self.state {
             state.window.request_redraw();
         }
