@@ -1,6 +1,6 @@
 //! Fly-camera control as pure functions of input state and elapsed time (testable without a window).
 
-use glam::{DVec3, Vec2};
+use glam::Vec2;
 
 use crate::camera::Camera;
 
@@ -59,9 +59,4 @@ pub fn update(camera: &mut Camera, input: &FlyInput, settings: &FlySettings, dt_
 /// Scroll changes speed by factors of 1.25 per notch, kept between 1 mm/s and 100 km/s.
 pub fn scroll_speed(settings: &mut FlySettings, notches: f32) {
     settings.speed_mps = (settings.speed_mps * 1.25f32.powf(notches)).clamp(1e-3, 1e5);
-}
-
-/// Camera position as a DVec3, for tests.
-pub fn position(camera: &Camera) -> DVec3 {
-    camera.position_m
 }
