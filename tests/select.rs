@@ -190,3 +190,23 @@ fn neighbour_levels_are_recorded_for_stitching() {
         }
     }
 }
+
+#[test]
+fn nodes_come_near_first_for_front_to_back_drawing() {
+    let t = terrain();
+    for cam in cameras() {
+        let s = select(&t.pyramid, &t.heightmap, &cam, &SelectParams::default());
+        let d: Vec<f64> = s
+            .nodes
+            .iter()
+            .map(|n| {
+                let (lo, hi) = t.pyramid.world_aabb(&t.heightmap, n.id).unwrap();
+                heritage_lod::visibility::frustum::distance_to_aabb(cam.position_m, lo, hi)
+            })
+            .collect();
+        assert!(
+            d.windows(2).all(|w| w[0] <= w[1]),
+            "{cam:?}: not sorted near to far"
+        );
+    }
+}

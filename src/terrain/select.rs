@@ -133,6 +133,19 @@ pub fn select_with_frustum(
             });
         }
     }
+    // Near nodes first: instances draw in order, so the depth test rejects hidden far terrain before
+    // it is shaded (front-to-back order cuts overdraw shading on CPU rasterisers like lavapipe).
+    let distance = |n: &SelectedNode| {
+        pyramid
+            .world_aabb(heightmap, n.id)
+            .map_or(f64::INFINITY, |(lo, hi)| {
+                distance_to_aabb(camera.position_m, lo, hi)
+            })
+    };
+    // Distances are ≥ 0, where the bit patterns of f64 sort like the values.
+    selection
+        .nodes
+        .sort_by_cached_key(|n| distance(n).to_bits());
     for node in &mut selection.nodes {
         for (edge, (dx, dz)) in EDGES.iter().enumerate() {
             node.neighbour_coarser_by[edge] =
