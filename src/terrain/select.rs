@@ -2,8 +2,6 @@
 //! outside the frustum, and record for each selected node how coarse its four neighbours are so the
 //! renderer can stitch the seams (see `render::terrain_pass`).
 
-use glam::DVec3;
-
 use super::heightmap::Heightmap;
 use super::pyramid::{NodeId, Pyramid};
 use crate::camera::Camera;
@@ -47,6 +45,8 @@ pub struct SelectedNode {
     pub neighbour_coarser_by: [u32; 4],
     /// Lowest height of the node, metres (a finite fallback for null vertices).
     pub min_height_m: f32,
+    /// Distance from the camera to the node's box, metres (nodes are returned near first).
+    pub distance_m: f64,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -110,13 +110,9 @@ pub fn select_with_frustum(
             selection.frustum_culled += 1;
             continue;
         }
-        let error_px = projected_error_px(
-            pyramid.bounds(id).error_m,
-            camera.position_m,
-            lo,
-            hi,
-            pixels_per_radian,
-        );
+        let distance_m = distance_to_aabb(camera.position_m, lo, hi);
+        let error_px =
+            projected_error_px(pyramid.bounds(id).error_m, distance_m, pixels_per_radian);
         let is_leaf = id.depth == pyramid.leaf_depth();
         let refine = !is_leaf && (!params.lod || error_px > tau_px);
         if refine {
@@ -130,22 +126,15 @@ pub fn select_with_frustum(
                 error_px: error_px as f32,
                 neighbour_coarser_by: [0; 4],
                 min_height_m: pyramid.bounds(id).min_m,
+                distance_m,
             });
         }
     }
     // Near nodes first: instances draw in order, so the depth test rejects hidden far terrain before
     // it is shaded (front-to-back order cuts overdraw shading on CPU rasterisers like lavapipe).
-    let distance = |n: &SelectedNode| {
-        pyramid
-            .world_aabb(heightmap, n.id)
-            .map_or(f64::INFINITY, |(lo, hi)| {
-                distance_to_aabb(camera.position_m, lo, hi)
-            })
-    };
-    // Distances are ≥ 0, where the bit patterns of f64 sort like the values.
     selection
         .nodes
-        .sort_by_cached_key(|n| distance(n).to_bits());
+        .sort_by(|a, b| a.distance_m.total_cmp(&b.distance_m));
     for node in &mut selection.nodes {
         for (edge, (dx, dz)) in EDGES.iter().enumerate() {
             node.neighbour_coarser_by[edge] =
@@ -155,19 +144,12 @@ pub fn select_with_frustum(
     selection
 }
 
-/// `ε · pixels_per_radian / distance`, with the distance to the nearest point of the box; 0 error is
-/// 0 pixels even at distance 0, and any positive error at distance 0 is infinite.
-pub fn projected_error_px(
-    error_m: f32,
-    eye_m: DVec3,
-    min_m: DVec3,
-    max_m: DVec3,
-    pixels_per_radian: f64,
-) -> f64 {
+/// `ε · pixels_per_radian / distance`, with the distance from the camera to the nearest point of the
+/// node's box; 0 error is 0 pixels even at distance 0, and any positive error at distance 0 is infinite.
+pub fn projected_error_px(error_m: f32, distance: f64, pixels_per_radian: f64) -> f64 {
     if error_m <= 0.0 {
         return 0.0;
     }
-    let distance = distance_to_aabb(eye_m, min_m, max_m);
     if distance <= 0.0 {
         f64::INFINITY
     } else {
