@@ -11,7 +11,7 @@ use heritage_lod::terrain::select::{select, SelectParams};
 use heritage_lod::terrain::Terrain;
 
 fn upsampled_dem(side: u32) -> Heightmap {
-    let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::default_scene_path())
+    let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::real_dem_scene_path())
         .expect("bundled scene");
     bilinear_upsample(&scene.terrain.heightmap, side).expect("valid map")
 }

@@ -1,23 +1,7 @@
 // Terrain pass: every selected quadtree node draws the same (P+1)² grid patch, instanced.
 // Positions are rebuilt from integer sample coordinates relative to a per-frame anchor sample near the
 // camera, so neighbouring nodes compute bit-identical positions for shared vertices (no cracks) and large
-// world coordinates never enter f32 (no shimmer).
-
-struct Frame {
-    clip_from_world_rel: mat4x4<f32>,
-    // Unit vector towards the sun; w unused.
-    sun_dir: vec4<f32>,
-    // Sun irradiance (rgb) on a surface facing it.
-    sun_irradiance: vec4<f32>,
-    // Constant sky radiance L_i (rgb) for the ambient term.
-    sky_radiance: vec4<f32>,
-    // Fog colour (rgb), w = fog density at height 0, per metre.
-    fog_color: vec4<f32>,
-    // x = height falloff per metre, y = camera height (m), z = exposure, w unused.
-    fog_params: vec4<f32>,
-    // width, height, 1/width, 1/height (pixels).
-    viewport: vec4<f32>,
-};
+// world coordinates never enter f32 (no shimmer). `common.wgsl` is prepended (Frame, fog, dither).
 
 struct TerrainUniform {
     // World position of the anchor sample at height 0, minus the camera position (metres).
@@ -32,7 +16,6 @@ struct TerrainUniform {
     height_range_m: vec4<f32>,
 };
 
-@group(0) @binding(0) var<uniform> frame: Frame;
 @group(1) @binding(0) var<uniform> terrain: TerrainUniform;
 @group(1) @binding(1) var heights: texture_2d<f32>;
 @group(1) @binding(2) var normals: texture_2d<f32>;
@@ -139,19 +122,6 @@ fn albedo(n: vec3<f32>, height_m: f32) -> vec3<f32> {
 }
 
 // Exponential height fog: optical depth along the ray from the camera to the point.
-fn fog_transmittance(rel: vec3<f32>) -> f32 {
-    let density = frame.fog_color.w;
-    let falloff = frame.fog_params.x;
-    let distance = length(rel);
-    let dy = rel.y * falloff;
-    var integral = 1.0;
-    if (abs(dy) > 1.0e-4) {
-        integral = (1.0 - exp(-dy)) / dy;
-    }
-    let optical_depth = density * exp(-falloff * frame.fog_params.y) * integral * distance;
-    return exp(-max(optical_depth, 0.0));
-}
-
 @fragment
 fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     let n = normalize(textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0).xyz);

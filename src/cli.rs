@@ -15,7 +15,7 @@ use crate::scene::{load_scene, sidecar, Scene, TerrainConfig};
 use crate::terrain::heightmap::{HeightSource, RawFormat};
 use crate::terrain::select::DEFAULT_TAU_PX;
 use crate::terrain::Terrain;
-use crate::visibility::{build_draw_list, Techniques};
+use crate::visibility::{build_scene_draw_list, Techniques};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -40,6 +40,8 @@ pub enum Command {
     Render(RenderArgs),
     /// Measure frame time and triangles: full resolution vs LOD, same run.
     Bench(crate::bench::BenchArgs),
+    /// Report what a scene or a `.glb` model contains (triangles, LOD chains, load times, parts).
+    Inspect(crate::inspect::InspectArgs),
 }
 
 /// Which world to load: a scene file, or a bare heightmap.
@@ -89,6 +91,17 @@ pub struct ViewOptions {
     pub debug_lod: bool,
 }
 
+impl ViewOptions {
+    /// Render options with the scene's sun, if it sets one.
+    pub fn render_options_for(&self, scene: &Scene) -> RenderOptions {
+        let mut options = self.render_options();
+        if let Some(sun) = scene.sun_direction {
+            options.lighting.sun_dir = sun;
+        }
+        options
+    }
+}
+
 #[derive(Debug, Args)]
 pub struct ViewArgs {
     #[command(flatten)]
@@ -115,6 +128,12 @@ pub struct RenderArgs {
     /// Replace the output file if it exists.
     #[arg(long)]
     pub overwrite: bool,
+    /// Scene time, seconds (poses the movers).
+    #[arg(long, default_value_t = 0.0)]
+    pub time: f64,
+    /// Take the camera from the scene's camera path at this time, seconds (also sets --time).
+    #[arg(long, conflicts_with = "camera")]
+    pub path_time: Option<f64>,
 }
 
 /// Parses `WIDTHxHEIGHT`.
@@ -177,11 +196,7 @@ impl WorldArgs {
         if let Some(path) = &self.heightmap {
             let config = self.heightmap_config(path)?;
             let terrain = config.load()?;
-            return Ok(Scene {
-                label: terrain.label.clone(),
-                terrain,
-                start_camera: None,
-            });
+            return Ok(Scene::terrain_only(terrain));
         }
         let path = self
             .scene
@@ -255,12 +270,7 @@ impl ViewOptions {
         }
         let mut camera = match (&self.camera, &scene.start_camera) {
             (Some(text), _) => parse_camera(text, viewport_px)?,
-            (None, Some(c)) => Camera::new(
-                DVec3::from_array(c.position_m),
-                c.yaw_deg,
-                c.pitch_deg,
-                viewport_px,
-            ),
+            (None, Some(c)) => Camera::new(c.position_m, c.yaw_deg, c.pitch_deg, viewport_px),
             (None, None) => framing_camera(&scene.terrain, viewport_px),
         };
         camera.fov_y_rad = self.fov.to_radians();
@@ -292,25 +302,43 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         bail!("--size {}: width and height must be at least 1", args.size);
     }
     let scene = args.world.load()?;
-    let camera = args.view.camera(&scene, size)?;
+    let mut camera = args.view.camera(&scene, size)?;
+    let mut time = args.time;
+    if let Some(t) = args.path_time {
+        let Some(path) = &scene.camera_path else {
+            bail!("--path-time: the scene has no camera path");
+        };
+        if !t.is_finite() {
+            bail!("--path-time {t} must be a finite number of seconds");
+        }
+        let fov = camera.fov_y_rad;
+        camera = path.camera_at(t, size);
+        camera.fov_y_rad = fov;
+        time = t;
+    }
     let gpu = Gpu::headless()?;
     eprintln!("adapter: {}", gpu.describe());
-    let mut headless = Headless::new(&gpu, &scene.terrain)?;
-    let draw_list = build_draw_list(&scene.terrain, &camera, &args.view.techniques());
+    if !time.is_finite() {
+        bail!("--time {time} must be a finite number of seconds");
+    }
+    let mut headless = Headless::for_scene(&gpu, &scene)?;
+    let draw_list = build_scene_draw_list(&scene, &camera, &args.view.techniques(), time);
     let (image, stats) = headless.render_image(
         &gpu,
         &scene.terrain,
         &camera,
         &draw_list,
-        &args.view.render_options(),
+        &args.view.render_options_for(&scene),
     )?;
     save_png_atomically(&image, &args.out)?;
     println!(
-        "{}: {}x{}, {} terrain nodes, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
+        "{}: {}x{}, stages {}, {} terrain nodes, {} instances, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
         args.out.display(),
         size.0,
         size.1,
+        draw_list.stats.stages.describe(),
         draw_list.stats.terrain_nodes,
+        draw_list.stats.instances.visible,
         stats.triangles,
         stats.draw_calls,
         draw_list.stats.max_error_px,

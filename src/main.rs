@@ -12,6 +12,7 @@ fn main() -> ExitCode {
         Command::View(args) => run_view(&args),
         Command::Render(args) => heritage_lod::cli::run_render(&args),
         Command::Bench(args) => heritage_lod::bench::run_bench(&args),
+        Command::Inspect(args) => heritage_lod::inspect::run_inspect(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -25,11 +26,12 @@ fn main() -> ExitCode {
 fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
     let scene = args.world.load()?;
     let camera = args.view.camera(&scene, (1280, 720))?;
+    let options = args.view.render_options_for(&scene);
     heritage_lod::app::run_viewer(
         scene,
         camera,
         args.view.techniques(),
-        args.view.render_options(),
+        options,
         args.exit_after.map(std::time::Duration::from_secs_f64),
     )
 }

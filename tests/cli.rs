@@ -135,6 +135,7 @@ fn the_viewer_opens_a_window_under_xvfb_and_draws_frames() {
         .args(["-a", "-s", "-screen 0 800x600x24"])
         .arg(env!("CARGO_BIN_EXE_heritage-lod"))
         .args(["view", "--exit-after", "3"])
+        .arg(heritage_lod::scene::real_dem_scene_path())
         .output()
         .expect("xvfb-run must be installed (apt-get install -y xvfb)");
     let stdout = String::from_utf8_lossy(&result.stdout);

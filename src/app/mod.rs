@@ -18,7 +18,7 @@ use crate::camera::Camera;
 use crate::render::gpu::Gpu;
 use crate::render::{RenderOptions, Renderer};
 use crate::scene::Scene;
-use crate::visibility::{build_draw_list, Techniques};
+use crate::visibility::{build_scene_draw_list, Techniques};
 use fly::{FlyInput, FlySettings};
 
 struct WindowState {
@@ -47,6 +47,8 @@ pub struct Viewer {
     /// Close after this long (scripted runs); frames drawn so far are counted.
     exit_at: Option<Instant>,
     frames_drawn: u64,
+    /// Scene time zero (movers are posed from it).
+    started: Instant,
 }
 
 /// Opens the window and runs until it is closed.
@@ -75,6 +77,7 @@ pub fn run_viewer(
         error: None,
         exit_at: exit_after.map(|d| Instant::now() + d),
         frames_drawn: 0,
+        started: Instant::now(),
     };
     event_loop.run_app(&mut viewer)?;
     println!("frames drawn: {}", viewer.frames_drawn);
@@ -108,7 +111,7 @@ impl Viewer {
         config.format = format;
         config.present_mode = wgpu::PresentMode::AutoVsync;
         surface.configure(&gpu.device, &config);
-        let renderer = Renderer::new(&gpu, &self.scene.terrain, format)?;
+        let renderer = Renderer::for_scene(&gpu, &self.scene, format)?;
         self.camera.viewport_px = (config.width, config.height);
         self.state = Some(WindowState {
             window,
@@ -168,7 +171,8 @@ impl Viewer {
             _ => return Ok(()),
         };
         let view = frame.texture.create_view(&Default::default());
-        let list = build_draw_list(&self.scene.terrain, &self.camera, &self.techniques);
+        let t_s = self.started.elapsed().as_secs_f64();
+        let list = build_scene_draw_list(&self.scene, &self.camera, &self.techniques, t_s);
         let stats = state.renderer.prepare(
             &state.gpu,
             &self.scene.terrain,

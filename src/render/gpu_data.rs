@@ -39,3 +39,23 @@ pub struct NodeInstance {
     pub fallback_height_m: f32,
     pub _pad: [f32; 3],
 }
+
+/// `ModelUniform` in `mesh.wgsl`, bind group 1: one per model.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct ModelUniform {
+    /// Half width, bottom, top (model metres), impostor texture layer.
+    pub impostor: [f32; 4],
+    /// x = 1: unlit capture mode.
+    pub params: [u32; 4],
+}
+
+/// Per-instance attributes of the mesh pass (`InstanceIn` in `mesh.wgsl`).
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct MeshInstance {
+    /// Model origin relative to the camera (metres), scale.
+    pub rel_pos_scale: [f32; 4],
+    /// cos(yaw), sin(yaw), fade range lo, hi.
+    pub rotation_fade: [f32; 4],
+}

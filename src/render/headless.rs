@@ -6,6 +6,7 @@ use super::gpu::Gpu;
 use super::target::{OffscreenTarget, OFFSCREEN_FORMAT};
 use super::{RenderError, RenderOptions, RenderStats, Renderer};
 use crate::camera::Camera;
+use crate::scene::Scene;
 use crate::terrain::Terrain;
 use crate::visibility::DrawList;
 
@@ -26,6 +27,14 @@ impl Headless {
     pub fn new(gpu: &Gpu, terrain: &Terrain) -> Result<Self, RenderError> {
         Ok(Self {
             renderer: Renderer::new(gpu, terrain, OFFSCREEN_FORMAT)?,
+            target: None,
+        })
+    }
+
+    /// A headless renderer for a whole scene.
+    pub fn for_scene(gpu: &Gpu, scene: &Scene) -> Result<Self, RenderError> {
+        Ok(Self {
+            renderer: Renderer::for_scene(gpu, scene, OFFSCREEN_FORMAT)?,
             target: None,
         })
     }

@@ -5,17 +5,21 @@
 pub mod gpu;
 pub mod gpu_data;
 pub mod headless;
+pub mod mesh_pass;
 pub mod shaders;
 pub mod target;
 pub mod terrain_pass;
+pub mod texture_array;
 
 use glam::Vec3;
 
 use crate::camera::Camera;
+use crate::scene::{Objects, Scene};
 use crate::terrain::Terrain;
 use crate::visibility::DrawList;
 use gpu::Gpu;
 use gpu_data::FrameUniform;
+use mesh_pass::MeshPass;
 use terrain_pass::{TerrainDebugView, TerrainPass, TextureTooLarge};
 
 /// Depth format: 32-bit float, used reversed (1 near, 0 at infinity) for even precision with distance.
@@ -95,14 +99,35 @@ pub struct Renderer {
     frame_uniform: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
     terrain: TerrainPass,
+    /// Only when the scene has objects.
+    mesh: Option<MeshPass>,
     depth: Option<(wgpu::TextureView, (u32, u32))>,
     clear: wgpu::Color,
 }
 
 impl Renderer {
+    /// A renderer for a bare terrain.
     pub fn new(
         gpu: &Gpu,
         terrain: &Terrain,
+        color_format: wgpu::TextureFormat,
+    ) -> Result<Self, RenderError> {
+        Self::with_objects(gpu, terrain, &Objects::default(), color_format)
+    }
+
+    /// A renderer for a scene: terrain, and a mesh pass if it has objects.
+    pub fn for_scene(
+        gpu: &Gpu,
+        scene: &Scene,
+        color_format: wgpu::TextureFormat,
+    ) -> Result<Self, RenderError> {
+        Self::with_objects(gpu, &scene.terrain, &scene.objects, color_format)
+    }
+
+    fn with_objects(
+        gpu: &Gpu,
+        terrain: &Terrain,
+        objects: &Objects,
         color_format: wgpu::TextureFormat,
     ) -> Result<Self, RenderError> {
         let device = &gpu.device;
@@ -134,10 +159,13 @@ impl Renderer {
             }],
         });
         let terrain = TerrainPass::new(gpu, &frame_layout, terrain, color_format, DEPTH_FORMAT)?;
+        let mesh = (!objects.models.is_empty())
+            .then(|| MeshPass::new(gpu, &frame_layout, objects, color_format, DEPTH_FORMAT));
         Ok(Self {
             frame_uniform,
             frame_bind_group,
             terrain,
+            mesh,
             depth: None,
             clear: wgpu::Color::BLACK,
         })
@@ -173,6 +201,9 @@ impl Renderer {
             .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&uniform));
         self.terrain
             .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
+        if let Some(mesh) = &mut self.mesh {
+            mesh.prepare(gpu, camera, draw_list);
+        }
         let [r, g, b, a] = options.clear_color.unwrap_or([
             f64::from(l.fog_color.x),
             f64::from(l.fog_color.y),
@@ -181,8 +212,9 @@ impl Renderer {
         ]);
         self.clear = wgpu::Color { r, g, b, a };
         RenderStats {
-            draw_calls: self.terrain.draw_calls(),
-            triangles: draw_list.stats.terrain_triangles,
+            draw_calls: self.terrain.draw_calls()
+                + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
+            triangles: draw_list.triangles(),
         }
     }
 
@@ -215,6 +247,9 @@ impl Renderer {
             multiview_mask: None,
         });
         self.terrain.record(&mut pass, &self.frame_bind_group);
+        if let Some(mesh) = &self.mesh {
+            mesh.record(&mut pass, &self.frame_bind_group);
+        }
     }
 
     fn ensure_depth(&mut self, gpu: &Gpu, size: (u32, u32)) {

@@ -7,13 +7,30 @@ pub struct ShaderSource {
     pub code: &'static str,
 }
 
+/// Declarations every pass shares (frame uniform, fog, dither); prepended to the others.
+pub const COMMON: ShaderSource = ShaderSource {
+    file_name: "common.wgsl",
+    code: include_str!("../../shaders/common.wgsl"),
+};
+
 pub const TERRAIN: ShaderSource = ShaderSource {
     file_name: "terrain.wgsl",
-    code: include_str!("../../shaders/terrain.wgsl"),
+    code: concat!(
+        include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/terrain.wgsl")
+    ),
+};
+
+pub const MESH: ShaderSource = ShaderSource {
+    file_name: "mesh.wgsl",
+    code: concat!(
+        include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/mesh.wgsl")
+    ),
 };
 
 /// All shaders; a test checks this matches the files in `shaders/`.
-pub const ALL: &[ShaderSource] = &[TERRAIN];
+pub const ALL: &[ShaderSource] = &[COMMON, TERRAIN, MESH];
 
 impl ShaderSource {
     pub fn module(&self, device: &wgpu::Device) -> wgpu::ShaderModule {
@@ -85,6 +102,11 @@ mod tests {
         assert_eq!(
             wgsl_struct_size(&module, "TerrainUniform") as usize,
             std::mem::size_of::<TerrainUniform>()
+        );
+        let mesh = parse_and_validate(&MESH).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            wgsl_struct_size(&mesh, "ModelUniform") as usize,
+            std::mem::size_of::<ModelUniform>()
         );
     }
 }

@@ -1,23 +1,66 @@
 //! Scene files (`assets/scenes/*.toml`): what world to load. Every path is relative to the scene file.
-//! For now a scene holds a terrain and an optional start camera; forests, buildings and movers come
-//! with issue #3.
+//! A scene has a terrain (optionally up-sampled with synthetic detail), and may have forests, buildings,
+//! movers, a sun direction, a start camera and a camera path. What a scene lacks costs nothing: no
+//! forest means no tree models, no movers means no dynamic objects, and the renderer builds its passes
+//! from what is here.
 
+pub mod building;
+pub mod camera_path;
+pub mod forest;
+pub mod instance;
+pub mod model;
+pub mod movers;
 pub mod sidecar;
 
 use std::path::{Path, PathBuf};
+use std::time::Instant;
 
-use glam::{DVec2, DVec3};
+use glam::{DVec2, DVec3, Vec3};
 use serde::Deserialize;
 
+use crate::mesh::gltf_load::MeshError;
+use crate::mesh::lod::LodChain;
+use crate::mesh::tree_gen::{TreeKind, TreeParams, PAPER_TREE_TRIANGLES};
+use crate::terrain::detail::{upsample_with_detail, DetailParams};
 use crate::terrain::heightmap::{
     HeightSource, Heightmap, HeightmapError, HeightmapSpec, RawFormat,
 };
 use crate::terrain::Terrain;
+use camera_path::{CameraPath, PathError};
+use forest::ForestParams;
+use instance::{Instance, InstanceGrid};
+use model::{Model, ModelRole};
+use movers::{Mover, MoverKind, Route};
 
-/// The bundled default scene (the real Jacksboro fault DEM).
+/// The bundled default scene (the full heritage site: terrain, forest, temple, house, movers).
 pub fn default_scene_path() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/default.toml")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes/shennongjia.toml")
 }
+
+/// The real DEM alone, unmodified (no up-sampling, no objects).
+pub fn real_dem_scene_path() -> PathBuf {
+    bundled_scenes_dir().join("real-dem.toml")
+}
+
+/// A bundled scene by name (`terrain`, `forest`, ...).
+pub fn bundled_scene_path(name: &str) -> PathBuf {
+    bundled_scenes_dir().join(format!("{name}.toml"))
+}
+
+/// Folder of the bundled scenes.
+pub fn bundled_scenes_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes")
+}
+
+/// The six bundled benchmark scenes, in the paper's order of growing content.
+pub const BUNDLED_SCENES: [&str; 6] = [
+    "terrain",
+    "forest",
+    "temple",
+    "house",
+    "movers",
+    "shennongjia",
+];
 
 /// A scene file could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -34,6 +77,10 @@ pub enum SceneError {
     Heightmap(#[from] HeightmapError),
     #[error("{path}: {message}")]
     Sidecar { path: PathBuf, message: String },
+    #[error("{scene}: {source}")]
+    Model { scene: PathBuf, source: MeshError },
+    #[error("{scene}: camera path: {source}")]
+    Path { scene: PathBuf, source: PathError },
 }
 
 #[derive(Debug, Deserialize)]
@@ -42,6 +89,16 @@ struct SceneFile {
     label: Option<String>,
     terrain: TerrainSection,
     camera: Option<CameraSection>,
+    /// Direction towards the sun (x east, y up, z south).
+    sun_direction: Option<[f32; 3]>,
+    /// Camera path file for the benchmark and `view --path`.
+    camera_path: Option<PathBuf>,
+    #[serde(default)]
+    forest: Vec<ForestSection>,
+    #[serde(default)]
+    building: Vec<BuildingSection>,
+    #[serde(default)]
+    mover: Vec<MoverSection>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -57,6 +114,104 @@ struct TerrainSection {
     raw_format: Option<RawFormatName>,
     raw_size: Option<[u32; 2]>,
     label: Option<String>,
+    upsample: Option<UpsampleSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct UpsampleSection {
+    side: u32,
+    #[serde(default = "default_seed")]
+    seed: u64,
+    relief_fraction: Option<f64>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ForestSection {
+    /// A glTF tree, or `procedural`.
+    model: Option<PathBuf>,
+    /// Authored coarser levels of `model`, finest first. Without them a chain is built.
+    #[serde(default)]
+    lod_chain: Vec<PathBuf>,
+    procedural: Option<ProceduralTree>,
+    count: u32,
+    #[serde(default = "default_seed")]
+    seed: u64,
+    centre_m: [f64; 2],
+    radius_m: f64,
+    #[serde(default = "default_max_slope")]
+    max_slope_deg: f64,
+    elevation_m: Option<[f64; 2]>,
+    scale: Option<[f32; 2]>,
+    min_spacing_m: Option<f64>,
+    /// Draw as an impostor below this projected height in pixels (0: never).
+    impostor_below_px: Option<f32>,
+}
+
+fn default_max_slope() -> f64 {
+    35.0
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ProceduralTree {
+    kind: TreeKind,
+    #[serde(default = "default_seed")]
+    seed: u64,
+    triangles: Option<u32>,
+    height_m: Option<f32>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct BuildingSection {
+    model: PathBuf,
+    /// Ground point (x, z) of the model origin.
+    ground_m: [f64; 2],
+    /// Origin height; default: the model's lowest point on the (levelled) ground.
+    height_m: Option<f64>,
+    #[serde(default)]
+    yaw_deg: f32,
+    #[serde(default = "one")]
+    scale: f32,
+    /// Flatten the ground under the footprint (blended over `site_margin_m`).
+    #[serde(default)]
+    level_site: bool,
+    site_margin_m: Option<f64>,
+    /// Cell-and-portal description (for portal culling).
+    portals: Option<PathBuf>,
+    /// Parts (glTF node names) not drawn, by name prefix, e.g. IFC space volumes and site plots.
+    #[serde(default)]
+    hide_parts: Vec<String>,
+}
+
+fn one() -> f32 {
+    1.0
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct MoverSection {
+    kind: MoverKind,
+    count: u32,
+    #[serde(default = "default_seed")]
+    seed: u64,
+    speed_mps: f64,
+    #[serde(default)]
+    above_ground_m: f64,
+    /// A circle route...
+    centre_m: Option<[f64; 2]>,
+    radius_m: Option<f64>,
+    /// ...or a closed loop of waypoints (x, z).
+    waypoints: Option<Vec<[f64; 2]>>,
+    /// Spread of the movers across parallel lanes, metres.
+    #[serde(default)]
+    spread_m: f64,
 }
 
 #[derive(Debug, Deserialize)]
@@ -73,13 +228,16 @@ enum RawFormatName {
     U16,
 }
 
-/// Camera start pose: position (m) and heading/elevation (degrees).
+/// Camera start pose: `position_m = [x, y, z]`, or `ground_m = [x, z]` with `above_ground_m`; heading
+/// and elevation in degrees.
 #[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
 #[serde(deny_unknown_fields)]
-pub struct CameraSection {
-    pub position_m: [f64; 3],
-    pub yaw_deg: f32,
-    pub pitch_deg: f32,
+struct CameraSection {
+    position_m: Option<[f64; 3]>,
+    ground_m: Option<[f64; 2]>,
+    above_ground_m: Option<f64>,
+    yaw_deg: f32,
+    pitch_deg: f32,
 }
 
 /// Everything needed to load a terrain; built from a scene file or from the CLI.
@@ -90,11 +248,85 @@ pub struct TerrainConfig {
     pub label: String,
 }
 
-/// A loaded scene.
+/// A placed building and its cell-and-portal file, if any.
+#[derive(Clone, Debug)]
+pub struct Building {
+    pub instance: Instance,
+    pub portals: Option<PathBuf>,
+}
+
+/// A loaded scene: the world the visibility stage and the renderer work on.
 pub struct Scene {
     pub label: String,
     pub terrain: Terrain,
-    pub start_camera: Option<CameraSection>,
+    /// Start pose: the scene's `[camera]`, else its camera path's first key.
+    pub start_camera: Option<camera_path::Key>,
+    pub sun_direction: Option<Vec3>,
+    pub objects: Objects,
+    pub camera_path: Option<CameraPath>,
+    /// Time of each load stage, milliseconds.
+    pub load_times_ms: Vec<(&'static str, f64)>,
+}
+
+/// Everything on the terrain: models and their instances.
+#[derive(Clone, Debug, Default)]
+pub struct Objects {
+    /// Every model any instance refers to (by index).
+    pub models: Vec<Model>,
+    /// Static tree instances, and the grid over them.
+    pub trees: Vec<Instance>,
+    pub tree_grid: InstanceGrid,
+    pub buildings: Vec<Building>,
+    pub movers: Vec<Mover>,
+}
+
+/// Grid cell for tree culling: about eight trees of 15 m spacing per cell.
+pub const TREE_GRID_CELL_M: f64 = 48.0;
+
+impl Scene {
+    /// A scene of a bare terrain.
+    pub fn terrain_only(terrain: Terrain) -> Self {
+        Self {
+            label: terrain.label.clone(),
+            terrain,
+            start_camera: None,
+            sun_direction: None,
+            objects: Objects::default(),
+            camera_path: None,
+            load_times_ms: Vec::new(),
+        }
+    }
+
+    /// Triangles drawn with every object at its finest level and the terrain at full resolution.
+    pub fn full_detail_triangles(&self) -> u64 {
+        self.terrain.full_resolution_triangles() + self.objects.full_detail_triangles()
+    }
+}
+
+impl Objects {
+    /// Triangles of every object at its finest level.
+    pub fn full_detail_triangles(&self) -> u64 {
+        let model = |i: &Instance| self.models[i.model as usize].full_detail_triangles();
+        self.trees.iter().map(model).sum::<u64>()
+            + self
+                .buildings
+                .iter()
+                .map(|b| model(&b.instance))
+                .sum::<u64>()
+            + self
+                .movers
+                .iter()
+                .map(|m| self.models[m.model as usize].full_detail_triangles())
+                .sum::<u64>()
+    }
+
+    /// Mover poses at time `t_s`.
+    pub fn mover_instances(&self, t_s: f64, terrain: &Heightmap) -> Vec<Instance> {
+        self.movers
+            .iter()
+            .map(|m| m.instance_at(t_s, &self.models[m.model as usize], terrain))
+            .collect()
+    }
 }
 
 impl TerrainConfig {
@@ -104,27 +336,337 @@ impl TerrainConfig {
     }
 }
 
+/// Formats a toml error as "line L, column C (`the line`): message", so the key is always named.
+pub fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(span) => {
+            let (line, column) = line_column(text, span.start);
+            let source = text.lines().nth(line - 1).unwrap_or("").trim();
+            format!(
+                "line {line}, column {column} (`{source}`): {}",
+                e.message().replace('\n', " ")
+            )
+        }
+        None => e.message().replace('\n', " "),
+    }
+}
+
 /// Reads and loads a scene file.
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
+    let mut clock = Clock::new();
     let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
         path: path.to_path_buf(),
         source,
     })?;
-    let file: SceneFile = toml::from_str(&text).map_err(|e| SceneError::Parse {
+    let parse_error = |message: String| SceneError::Parse {
         path: path.to_path_buf(),
-        message: match e.span() {
-            Some(span) => {
-                let (line, column) = line_column(&text, span.start);
-                format!(
-                    "line {line}, column {column}: {}",
-                    e.message().replace('\n', " ")
-                )
-            }
-            None => e.message().replace('\n', " "),
-        },
-    })?;
+        message,
+    };
+    let file: SceneFile = toml::from_str(&text).map_err(|e| parse_error(toml_error(&text, &e)))?;
+    validate(&file).map_err(parse_error)?;
     let base = path.parent().unwrap_or(Path::new("."));
-    let t = &file.terrain;
+    let model_error = |source: MeshError| SceneError::Model {
+        scene: path.to_path_buf(),
+        source,
+    };
+
+    // Terrain samples (not yet the pyramid: building sites are levelled first).
+    let (mut heightmap, mut terrain_label) = load_heightmap(path, base, &file.terrain)?;
+    clock.lap("heightmap");
+    if let Some(up) = &file.terrain.upsample {
+        let params = DetailParams {
+            side: up.side,
+            seed: up.seed,
+            relief_fraction: up
+                .relief_fraction
+                .unwrap_or(DetailParams::default().relief_fraction),
+        };
+        heightmap = upsample_with_detail(&heightmap, &params)?;
+        terrain_label = format!(
+            "real DEM + synthetic detail ({}², seed {}): {terrain_label}",
+            heightmap.side(),
+            up.seed
+        );
+        clock.lap("synthetic detail");
+    }
+
+    let mut models: Vec<Model> = Vec::new();
+    let mut buildings = Vec::new();
+    let mut footprints = Vec::new();
+    for b in &file.building {
+        let model_path = base.join(&b.model);
+        let mut mesh = crate::mesh::gltf_load::load_gltf(&model_path).map_err(model_error)?;
+        mesh.remove_parts(|name| b.hide_parts.iter().any(|p| name.starts_with(p.as_str())));
+        let model = Model::new(
+            &name_of(&model_path),
+            ModelRole::Building,
+            LodChain::single(mesh),
+        );
+        let placement = building::Placement {
+            ground_m: DVec2::from_array(b.ground_m),
+            height_m: b.height_m,
+            yaw_rad: b.yaw_deg.to_radians(),
+            scale: b.scale,
+        };
+        let print = building::footprint(&model, &placement);
+        let ground = building::mean_ground_m(&heightmap, &print).ok_or_else(|| {
+            parse_error(format!(
+                "[[building]] {}: ground_m {:?} is not on the terrain",
+                b.model.display(),
+                b.ground_m
+            ))
+        })?;
+        if b.level_site {
+            building::level_site(
+                &mut heightmap,
+                &print,
+                ground,
+                b.site_margin_m.unwrap_or(30.0),
+            );
+        }
+        let origin = building::origin_on_ground(&model, &placement, ground);
+        let index = models.len() as u32;
+        buildings.push(Building {
+            instance: Instance::new(index, &model, origin, placement.yaw_rad, placement.scale),
+            portals: b.portals.as_ref().map(|p| base.join(p)),
+        });
+        footprints.push(print);
+        models.push(model);
+    }
+    clock.lap("buildings");
+    let terrain = Terrain::new(heightmap, terrain_label);
+    clock.lap("pyramid");
+
+    let mut trees = Vec::new();
+    for f in &file.forest {
+        let model = forest_model(base, f).map_err(model_error)?;
+        let index = models.len() as u32;
+        let crown = f64::from(model.chain.bounds.size().x.max(model.chain.bounds.size().z));
+        let params = ForestParams {
+            count: f.count,
+            seed: f.seed,
+            centre_m: DVec2::from_array(f.centre_m),
+            radius_m: f.radius_m,
+            max_slope_deg: f.max_slope_deg,
+            elevation_m: f.elevation_m.map_or((f64::MIN, f64::MAX), |[a, b]| (a, b)),
+            scale: f.scale.map_or((0.85, 1.15), |[a, b]| (a, b)),
+            min_spacing_m: f.min_spacing_m.unwrap_or(crown * 0.45),
+        };
+        trees.extend(forest::place_forest(
+            &terrain.heightmap,
+            &params,
+            index,
+            &model,
+            &footprints,
+        ));
+        models.push(model);
+    }
+    let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
+    clock.lap("forest");
+
+    let mut movers = Vec::new();
+    for m in &file.mover {
+        let index = models.len() as u32;
+        let kind_name = format!("{:?}", m.kind).to_lowercase();
+        models.push(Model::new(
+            &kind_name,
+            ModelRole::Mover,
+            LodChain::single(movers::mover_mesh(m.kind)),
+        ));
+        movers.extend(mover_group(m, index));
+    }
+    clock.lap("movers");
+
+    let camera_path =
+        match &file.camera_path {
+            Some(p) => Some(CameraPath::load(&base.join(p), &terrain.heightmap).map_err(
+                |source| SceneError::Path {
+                    scene: path.to_path_buf(),
+                    source,
+                },
+            )?),
+            None => None,
+        };
+    let start_camera = match file.camera {
+        Some(c) => {
+            let position_m = camera_path::resolve_position(
+                c.position_m,
+                c.ground_m,
+                c.above_ground_m,
+                &terrain.heightmap,
+            )
+            .map_err(|m| parse_error(format!("[camera]: {m}")))?;
+            Some(camera_path::Key {
+                t_s: 0.0,
+                position_m,
+                yaw_deg: c.yaw_deg,
+                pitch_deg: c.pitch_deg,
+            })
+        }
+        None => camera_path.as_ref().and_then(|p| p.keys.first().copied()),
+    };
+    Ok(Scene {
+        label: file.label.unwrap_or_else(|| terrain.label.clone()),
+        terrain,
+        start_camera,
+        sun_direction: file.sun_direction.map(Vec3::from_array),
+        objects: Objects {
+            models,
+            trees,
+            tree_grid,
+            buildings,
+            movers,
+        },
+        camera_path,
+        load_times_ms: clock.laps,
+    })
+}
+
+/// Checks the values serde cannot: counts, ranges, one-of choices. Messages name the section and key.
+fn validate(file: &SceneFile) -> Result<(), String> {
+    for (i, f) in file.forest.iter().enumerate() {
+        let at = format!("[[forest]] {}", i + 1);
+        if f.model.is_some() == f.procedural.is_some() {
+            return Err(format!("{at}: give exactly one of `model` or `procedural`"));
+        }
+        if f.count > 100_000 {
+            return Err(format!(
+                "{at}: count {} is above the limit of 100000",
+                f.count
+            ));
+        }
+        if !(f.radius_m.is_finite() && f.radius_m > 0.0) {
+            return Err(format!("{at}: radius_m must be a positive number"));
+        }
+        if let Some([a, b]) = f.scale {
+            if !(a > 0.0 && b >= a && b.is_finite()) {
+                return Err(format!(
+                    "{at}: scale must be [min, max] with 0 < min <= max"
+                ));
+            }
+        }
+    }
+    for (i, b) in file.building.iter().enumerate() {
+        if !(b.scale.is_finite() && b.scale > 0.0) {
+            return Err(format!(
+                "[[building]] {}: scale must be a positive number",
+                i + 1
+            ));
+        }
+    }
+    for (i, m) in file.mover.iter().enumerate() {
+        let at = format!("[[mover]] {}", i + 1);
+        let circle = m.centre_m.is_some() && m.radius_m.is_some();
+        if circle == m.waypoints.is_some() {
+            return Err(format!(
+                "{at}: give either centre_m with radius_m, or waypoints"
+            ));
+        }
+        if m.waypoints.as_ref().is_some_and(|w| w.len() < 2) {
+            return Err(format!("{at}: waypoints needs at least 2 points"));
+        }
+        if !m.speed_mps.is_finite() {
+            return Err(format!("{at}: speed_mps must be a number"));
+        }
+    }
+    Ok(())
+}
+
+fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {
+    let mut model = match (&f.model, &f.procedural) {
+        (Some(path), _) => {
+            let path = base.join(path);
+            let lods: Vec<PathBuf> = f.lod_chain.iter().map(|p| base.join(p)).collect();
+            let lod_refs: Vec<&Path> = lods.iter().map(PathBuf::as_path).collect();
+            Model::from_gltf(&name_of(&path), ModelRole::Tree, &path, &lod_refs, true)?
+        }
+        (None, Some(p)) => {
+            let params = TreeParams {
+                kind: p.kind,
+                seed: p.seed,
+                target_triangles: p.triangles.unwrap_or(PAPER_TREE_TRIANGLES),
+                height_m: p.height_m.unwrap_or(TreeParams::default().height_m),
+            };
+            Model::procedural_tree(&format!("procedural {:?} #{}", p.kind, p.seed), &params)
+        }
+        (None, None) => unreachable!("validated: a forest has a model"),
+    };
+    if let Some(px) = f.impostor_below_px {
+        model.impostor_below_px = (px > 0.0).then_some(px);
+    }
+    Ok(model)
+}
+
+fn mover_group(m: &MoverSection, model: u32) -> Vec<Mover> {
+    let mut rng = crate::rng::Rng::new(m.seed);
+    (0..m.count)
+        .map(|i| {
+            let lane = if m.count > 1 {
+                (f64::from(i) / f64::from(m.count - 1) - 0.5) * m.spread_m
+            } else {
+                0.0
+            };
+            let route = match (&m.waypoints, m.centre_m, m.radius_m) {
+                (Some(points), _, _) => Route::Loop(
+                    points
+                        .iter()
+                        .map(|p| DVec2::from_array(*p) + DVec2::splat(lane))
+                        .collect(),
+                ),
+                (None, Some(c), Some(r)) => Route::Circle {
+                    centre_m: DVec2::from_array(c),
+                    radius_m: r + lane,
+                },
+                _ => Route::Loop(vec![DVec2::ZERO, DVec2::X]),
+            };
+            let length = route.length_m();
+            Mover {
+                model,
+                phase_m: length * f64::from(i) / f64::from(m.count.max(1))
+                    + rng.range_f64(0.0, 3.0),
+                route,
+                speed_mps: m.speed_mps * rng.range_f64(0.85, 1.15),
+                above_ground_m: m.above_ground_m,
+                bob_m: if m.kind == MoverKind::Bird { 2.0 } else { 0.0 },
+            }
+        })
+        .collect()
+}
+
+fn name_of(path: &Path) -> String {
+    path.file_stem().map_or_else(
+        || path.display().to_string(),
+        |s| s.to_string_lossy().into_owned(),
+    )
+}
+
+/// Stage timer for the load report.
+struct Clock {
+    last: Instant,
+    laps: Vec<(&'static str, f64)>,
+}
+
+impl Clock {
+    fn new() -> Self {
+        Self {
+            last: Instant::now(),
+            laps: Vec::new(),
+        }
+    }
+    fn lap(&mut self, name: &'static str) {
+        let now = Instant::now();
+        self.laps
+            .push((name, (now - self.last).as_secs_f64() * 1e3));
+        self.last = now;
+    }
+}
+
+/// Loads the heightmap a `[terrain]` section names, with its sidecar and overrides.
+fn load_heightmap(
+    scene: &Path,
+    base: &Path,
+    t: &TerrainSection,
+) -> Result<(Heightmap, String), SceneError> {
     let heightmap_path = base.join(&t.heightmap);
     let mut spec = sidecar::spec_for(&heightmap_path)?;
     if let Some(s) = t.vertical_scale {
@@ -154,7 +696,7 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         (None, None) => HeightSource::Image(heightmap_path.clone()),
         _ => {
             return Err(SceneError::Parse {
-                path: path.to_path_buf(),
+                path: scene.to_path_buf(),
                 message: "[terrain] raw_format and raw_size must be given together".into(),
             })
         }
@@ -163,17 +705,7 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         .label
         .clone()
         .unwrap_or_else(|| format!("heightmap {}", heightmap_path.display()));
-    let config = TerrainConfig {
-        source,
-        spec,
-        label,
-    };
-    let terrain = config.load()?;
-    Ok(Scene {
-        label: file.label.unwrap_or_else(|| terrain.label.clone()),
-        terrain,
-        start_camera: file.camera,
-    })
+    Ok((Heightmap::load(&source, &spec)?, label))
 }
 
 /// 1-based line and column of a byte offset.

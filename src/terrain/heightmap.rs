@@ -247,6 +247,27 @@ impl Heightmap {
     pub fn raw_heights(&self) -> &[f32] {
         &self.heights_m
     }
+    /// Changes non-null samples in place (site levelling), then refreshes the height range. `edit` gets
+    /// the sample's grid (x, z) and its height; null samples are never passed and stay null.
+    pub fn edit_heights(&mut self, mut edit: impl FnMut(u32, u32, &mut f32)) {
+        let side = self.side as usize;
+        let (mut min_m, mut max_m) = (f32::INFINITY, f32::NEG_INFINITY);
+        for (i, h) in self.heights_m.iter_mut().enumerate() {
+            if h.is_finite() {
+                edit((i % side) as u32, (i / side) as u32, h);
+                if !h.is_finite() {
+                    *h = f32::NAN;
+                    self.null_count += 1;
+                    continue;
+                }
+                min_m = min_m.min(*h);
+                max_m = max_m.max(*h);
+            }
+        }
+        if min_m <= max_m {
+            (self.min_m, self.max_m) = (min_m, max_m);
+        }
+    }
     /// World position of grid sample (x, z) at height `h`.
     pub fn world_position(&self, x: f64, z: f64, h: f64) -> DVec3 {
         self.origin_m + DVec3::new(x * self.spacing_m.x, h, z * self.spacing_m.y)

@@ -33,9 +33,9 @@ pub fn rugged(x: u32, z: u32) -> f32 {
         + 15.0 * (x * 0.61).sin() * (z * 0.53).sin()
 }
 
-/// The bundled default scene's terrain (the real DEM).
+/// The bundled real-DEM scene's terrain (unmodified data).
 pub fn default_terrain() -> Terrain {
-    heritage_lod::scene::load_scene(&heritage_lod::scene::default_scene_path())
+    heritage_lod::scene::load_scene(&heritage_lod::scene::real_dem_scene_path())
         .expect("the bundled default scene loads")
         .terrain
 }

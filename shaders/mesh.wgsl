@@ -1,0 +1,131 @@
+// Mesh pass: trees, buildings and movers. One instanced draw per (model, LOD level); materials live in
+// the vertices (base colour, texture layer, alpha mode), textures in one array per model.
+// `common.wgsl` is prepended (Frame, fog, dither).
+
+struct ModelUniform {
+    // Impostor quad: x = half width, y = bottom, z = top (model metres), w = impostor texture layer.
+    impostor: vec4<f32>,
+    // x = 1: output unlit base colour with alpha (impostor capture), else 0.
+    params: vec4<u32>,
+};
+
+@group(1) @binding(0) var<uniform> model: ModelUniform;
+@group(1) @binding(1) var textures: texture_2d_array<f32>;
+@group(1) @binding(2) var texture_sampler: sampler;
+
+struct VertexIn {
+    @location(0) position: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+    @location(3) color: vec4<f32>,
+    @location(4) material: u32,
+};
+
+struct InstanceIn {
+    // Model origin relative to the camera (metres), and uniform scale.
+    @location(5) rel_pos_scale: vec4<f32>,
+    // cos(yaw), sin(yaw), fade range [lo, hi) of the dither threshold this draw covers.
+    @location(6) rotation_fade: vec4<f32>,
+};
+
+struct VsOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) rel_pos_m: vec3<f32>,
+    @location(1) normal: vec3<f32>,
+    @location(2) uv: vec2<f32>,
+    @location(3) color: vec4<f32>,
+    @location(4) @interpolate(flat) material: u32,
+    @location(5) @interpolate(flat) fade: vec2<f32>,
+};
+
+const ALPHA_OPAQUE: u32 = 0u;
+const ALPHA_MASK: u32 = 1u;
+const ALPHA_DITHER: u32 = 2u;
+const FOLIAGE_NORMALS: u32 = 262144u; // 1 << 18
+
+// Turns a model-space vector by the instance's yaw (rotation about +y, as glam's from_rotation_y).
+fn turn(v: vec3<f32>, c: f32, s: f32) -> vec3<f32> {
+    return vec3<f32>(c * v.x + s * v.z, v.y, -s * v.x + c * v.z);
+}
+
+@vertex
+fn vs_main(v: VertexIn, inst: InstanceIn) -> VsOut {
+    let c = inst.rotation_fade.x;
+    let s = inst.rotation_fade.y;
+    let rel = inst.rel_pos_scale.xyz + turn(v.position * inst.rel_pos_scale.w, c, s);
+    var out: VsOut;
+    out.clip = frame.clip_from_world_rel * vec4<f32>(rel, 1.0);
+    out.rel_pos_m = rel;
+    out.normal = turn(v.normal, c, s);
+    out.uv = v.uv;
+    out.color = v.color;
+    out.material = v.material;
+    out.fade = inst.rotation_fade.zw;
+    return out;
+}
+
+// A camera-facing (about +y) quad per instance, textured with the model's captured side view.
+@vertex
+fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
+    var corners = array<vec2<f32>, 6>(
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 0.0), vec2<f32>(1.0, 1.0),
+        vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 1.0), vec2<f32>(0.0, 1.0),
+    );
+    let corner = corners[index % 6u];
+    let scale = inst.rel_pos_scale.w;
+    let to_instance = inst.rel_pos_scale.xz;
+    let len = max(length(to_instance), 1.0e-3);
+    let forward = to_instance / len;
+    let right = vec3<f32>(-forward.y, 0.0, forward.x);
+    let half_width = model.impostor.x * scale;
+    let y = mix(model.impostor.y, model.impostor.z, corner.y) * scale;
+    let rel = inst.rel_pos_scale.xyz + right * (corner.x * 2.0 - 1.0) * half_width + vec3<f32>(0.0, y, 0.0);
+    var out: VsOut;
+    out.clip = frame.clip_from_world_rel * vec4<f32>(rel, 1.0);
+    out.rel_pos_m = rel;
+    // A rounded crown: the normal turns with the position across the quad, towards the camera.
+    let toward = -vec3<f32>(forward.x, 0.0, forward.y);
+    out.normal = normalize(right * (corner.x * 2.0 - 1.0) * 0.8 + toward * 0.6 + vec3<f32>(0.0, corner.y * 0.6, 0.0));
+    out.uv = vec2<f32>(corner.x, 1.0 - corner.y);
+    out.color = vec4<f32>(1.0);
+    out.material = (u32(model.impostor.w) + 1u) | (ALPHA_MASK << 16u) | FOLIAGE_NORMALS;
+    out.fade = inst.rotation_fade.zw;
+    return out;
+}
+
+@fragment
+fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+    // Sampled unconditionally: implicit-derivative sampling must stay in uniform control flow.
+    let layer = in.material & 0xffffu;
+    let texel = textureSample(textures, texture_sampler, in.uv, max(layer, 1u) - 1u);
+    var base = in.color;
+    if (layer > 0u) {
+        base = base * texel;
+    }
+    let threshold = dither(in.clip.xy);
+    if (threshold < in.fade.x || threshold >= in.fade.y) {
+        discard;
+    }
+    let alpha_mode = (in.material >> 16u) & 3u;
+    if (alpha_mode == ALPHA_MASK && base.a < 0.5) {
+        discard;
+    }
+    if (alpha_mode == ALPHA_DITHER && base.a <= threshold) {
+        discard;
+    }
+    if (model.params.x == 1u) {
+        return vec4<f32>(base.rgb, 1.0);
+    }
+    var n = normalize(in.normal);
+    if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
+        n = -n;
+    }
+    let l = frame.sun_dir.xyz;
+    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0);
+    // Sky from above, plus a dim bounce from the ground below (so ceilings and undersides are not
+    // black before the AO pass lands).
+    let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y + 0.3 * (0.5 - 0.5 * n.y));
+    let radiance = base.rgb / 3.14159265 * (sun + sky) * frame.fog_params.z;
+    let t = fog_transmittance(in.rel_pos_m);
+    return vec4<f32>(mix(frame.fog_color.rgb, radiance, t), 1.0);
+}

@@ -1,0 +1,128 @@
+//! `heritage-lod inspect`: what a scene or a model contains: triangles at full detail, LOD chains with
+//! their errors, load time per stage, bounds and named parts.
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Args;
+
+use crate::mesh::gltf_load::load_gltf;
+use crate::mesh::lod::LodChain;
+use crate::scene::{default_scene_path, load_scene};
+
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// Scene file (default: the bundled default scene), or a `.glb` model.
+    pub file: Option<PathBuf>,
+    /// List a model's named parts with their boxes.
+    #[arg(long)]
+    pub parts: bool,
+}
+
+/// Prints the report.
+pub fn run_inspect(args: &InspectArgs) -> Result<()> {
+    let path = args.file.clone().unwrap_or_else(default_scene_path);
+    let is_model = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"));
+    if is_model {
+        let mesh = load_gltf(&path)?;
+        let b = mesh.bounds();
+        println!(
+            "{}: {} triangles, {} vertices, {} textures, bounds {:.2?} .. {:.2?}",
+            path.display(),
+            mesh.triangle_count(),
+            mesh.vertices.len(),
+            mesh.textures.len(),
+            b.min.to_array(),
+            b.max.to_array()
+        );
+        if args.parts {
+            for p in &mesh.parts {
+                let part = crate::mesh::Mesh {
+                    vertices: mesh.vertices.clone(),
+                    indices: mesh.indices
+                        [p.first_index as usize..(p.first_index + p.index_count) as usize]
+                        .to_vec(),
+                    ..Default::default()
+                };
+                let mut part = part;
+                part.compact();
+                let pb = part.bounds();
+                println!(
+                    "  {:<60} {:>7} tris  {:.2?} .. {:.2?}",
+                    p.name,
+                    p.index_count / 3,
+                    pb.min.to_array(),
+                    pb.max.to_array()
+                );
+            }
+        }
+        return Ok(());
+    }
+    let start = Instant::now();
+    let scene = load_scene(&path)?;
+    let load_s = start.elapsed().as_secs_f64();
+    println!("{}: {}", path.display(), scene.label);
+    println!("  terrain: {}", scene.terrain.label);
+    let hm = &scene.terrain.heightmap;
+    let extent = hm.data_extent_m();
+    println!(
+        "    grid {}², spacing {:.2} × {:.2} m, extent {:.0} × {:.0} m, heights {:.0}..{:.0} m, {} full-resolution triangles",
+        hm.side(),
+        hm.spacing_m().x,
+        hm.spacing_m().y,
+        extent.x,
+        extent.y,
+        hm.height_range_m().0,
+        hm.height_range_m().1,
+        scene.terrain.full_resolution_triangles()
+    );
+    let o = &scene.objects;
+    for (i, m) in o.models.iter().enumerate() {
+        let count = o.trees.iter().filter(|t| t.model == i as u32).count()
+            + o.buildings
+                .iter()
+                .filter(|b| b.instance.model == i as u32)
+                .count()
+            + o.movers.iter().filter(|v| v.model == i as u32).count();
+        println!(
+            "  model {i} {:?} \"{}\": {} instance(s), impostor below {:?} px",
+            m.role, m.name, count, m.impostor_below_px
+        );
+        print_chain(&m.chain);
+    }
+    println!(
+        "  triangles at full detail: {} (terrain {}, objects {})",
+        scene.full_detail_triangles(),
+        scene.terrain.full_resolution_triangles(),
+        o.full_detail_triangles()
+    );
+    let stages: Vec<String> = scene
+        .load_times_ms
+        .iter()
+        .map(|(n, ms)| format!("{n} {ms:.0} ms"))
+        .collect();
+    println!("  load: {load_s:.2} s ({})", stages.join(", "));
+    if let Some(p) = &scene.camera_path {
+        println!(
+            "  camera path: {} keys, {:.1} s",
+            p.keys.len(),
+            p.duration_s()
+        );
+    }
+    Ok(())
+}
+
+fn print_chain(chain: &LodChain) {
+    for (l, level) in chain.levels.iter().enumerate() {
+        println!(
+            "    level {l}: {:>7} triangles, error {:.3} m ({:?})",
+            level.mesh.triangle_count(),
+            level.error_m,
+            level.origin
+        );
+    }
+}

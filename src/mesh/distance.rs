@@ -1,0 +1,201 @@
+//! Distances between meshes, for measuring the geometric error of LOD levels that no simplifier
+//! reported (authored levels, thinned leaf cards). Exact point-to-triangle distances, accelerated by a
+//! uniform grid over the target triangles.
+
+use glam::{IVec3, Vec3};
+use rayon::prelude::*;
+
+use super::Mesh;
+
+/// Largest distance from either mesh's vertices to the other mesh's surface: a vertex-sampled
+/// Hausdorff distance (exact at the vertices; between vertices it can under-estimate by at most half
+/// a triangle's size).
+pub fn two_sided_distance(a: &Mesh, b: &Mesh) -> f32 {
+    one_sided(a, b).max(one_sided(b, a))
+}
+
+/// Largest distance from `from`'s vertices to `to`'s surface. 0 when either is empty.
+pub fn one_sided(from: &Mesh, to: &Mesh) -> f32 {
+    let mut points: Vec<[u32; 3]> = from
+        .vertices
+        .iter()
+        .map(|v| v.position.map(f32::to_bits))
+        .collect();
+    points.sort_unstable();
+    points.dedup();
+    let grid = TriangleGrid::new(to);
+    if grid.triangles.is_empty() {
+        return 0.0;
+    }
+    points
+        .par_iter()
+        .map(|p| grid.distance(Vec3::from_array(p.map(f32::from_bits))))
+        .reduce(|| 0.0, f32::max)
+}
+
+/// Triangles binned into cubic cells by their boxes.
+struct TriangleGrid {
+    triangles: Vec<[Vec3; 3]>,
+    origin: Vec3,
+    cell: f32,
+    dims: IVec3,
+    /// Per cell: range into `items`.
+    starts: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl TriangleGrid {
+    fn new(mesh: &Mesh) -> Self {
+        let triangles: Vec<[Vec3; 3]> = mesh
+            .indices
+            .chunks_exact(3)
+            .map(|t| {
+                [t[0], t[1], t[2]].map(|i| Vec3::from_array(mesh.vertices[i as usize].position))
+            })
+            .collect();
+        let bounds = mesh.bounds();
+        let size = bounds.size().max(Vec3::splat(1e-3));
+        // Fine cells (about 8 per triangle on average, at most 96³): a point's nearest triangles are
+        // then found in a few small cells.
+        let n = ((triangles.len().max(1) as f32).cbrt() * 2.0).clamp(1.0, 96.0);
+        let cell = size.max_element() / n;
+        let dims = ((size / cell).ceil().as_ivec3() + IVec3::ONE).min(IVec3::splat(97));
+        let origin = bounds.min;
+        let cell_of = |p: Vec3| {
+            ((p - origin) / cell)
+                .floor()
+                .as_ivec3()
+                .clamp(IVec3::ZERO, dims - 1)
+        };
+        let index = |c: IVec3| (c.x + dims.x * (c.y + dims.y * c.z)) as usize;
+        let cells = (dims.x * dims.y * dims.z) as usize;
+        let mut counts = vec![0u32; cells + 1];
+        let ranges: Vec<(IVec3, IVec3)> = triangles
+            .iter()
+            .map(|t| {
+                let lo = t[0].min(t[1]).min(t[2]);
+                let hi = t[0].max(t[1]).max(t[2]);
+                (cell_of(lo), cell_of(hi))
+            })
+            .collect();
+        for (lo, hi) in &ranges {
+            for z in lo.z..=hi.z {
+                for y in lo.y..=hi.y {
+                    for x in lo.x..=hi.x {
+                        counts[index(IVec3::new(x, y, z)) + 1] += 1;
+                    }
+                }
+            }
+        }
+        for i in 1..counts.len() {
+            counts[i] += counts[i - 1];
+        }
+        let mut fill = counts.clone();
+        let mut items = vec![0u32; counts[cells] as usize];
+        for (t, (lo, hi)) in ranges.iter().enumerate() {
+            for z in lo.z..=hi.z {
+                for y in lo.y..=hi.y {
+                    for x in lo.x..=hi.x {
+                        let c = index(IVec3::new(x, y, z));
+                        items[fill[c] as usize] = t as u32;
+                        fill[c] += 1;
+                    }
+                }
+            }
+        }
+        Self {
+            triangles,
+            origin,
+            cell,
+            dims,
+            starts: counts,
+            items,
+        }
+    }
+
+    /// Distance from `p` to the nearest triangle: searches shells of cells around `p` until the best
+    /// distance found is no more than the distance to the next shell.
+    fn distance(&self, p: Vec3) -> f32 {
+        let centre = ((p - self.origin) / self.cell).floor().as_ivec3();
+        let mut best = f32::INFINITY;
+        let max_ring = self.dims.max_element() + centre.abs().max_element() + 1;
+        for ring in 0..=max_ring {
+            // Any triangle in a cell of this ring or beyond is at least this far from p.
+            let reach = (ring - 1).max(0) as f32 * self.cell;
+            if best.sqrt() <= reach {
+                break;
+            }
+            for z in -ring..=ring {
+                for y in -ring..=ring {
+                    for x in -ring..=ring {
+                        if x.abs().max(y.abs()).max(z.abs()) != ring {
+                            continue;
+                        }
+                        let c = centre + IVec3::new(x, y, z);
+                        if c.cmplt(IVec3::ZERO).any() || c.cmpge(self.dims).any() {
+                            continue;
+                        }
+                        // Skip cells whose box is already farther than the best triangle.
+                        let lo = self.origin + c.as_vec3() * self.cell;
+                        let gap = (lo - p).max(p - (lo + self.cell)).max(Vec3::ZERO);
+                        if gap.length_squared() >= best {
+                            continue;
+                        }
+                        let i = (c.x + self.dims.x * (c.y + self.dims.y * c.z)) as usize;
+                        for &t in &self.items[self.starts[i] as usize..self.starts[i + 1] as usize]
+                        {
+                            best = best
+                                .min(point_triangle_distance_sq(p, &self.triangles[t as usize]));
+                        }
+                    }
+                }
+            }
+        }
+        best.sqrt()
+    }
+}
+
+/// Squared distance from `p` to triangle `t` (Ericson, Real-Time Collision Detection §5.1.5).
+pub fn point_triangle_distance_sq(p: Vec3, t: &[Vec3; 3]) -> f32 {
+    let [a, b, c] = *t;
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
+    if d1 <= 0.0 && d2 <= 0.0 {
+        return ap.length_squared();
+    }
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
+    if d3 >= 0.0 && d4 <= d3 {
+        return bp.length_squared();
+    }
+    let vc = d1 * d4 - d3 * d2;
+    if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
+        let v = d1 / (d1 - d3);
+        return (p - (a + ab * v)).length_squared();
+    }
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
+    if d6 >= 0.0 && d5 <= d6 {
+        return cp.length_squared();
+    }
+    let vb = d5 * d2 - d1 * d6;
+    if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
+        let w = d2 / (d2 - d6);
+        return (p - (a + ac * w)).length_squared();
+    }
+    let va = d3 * d6 - d5 * d4;
+    if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
+        let w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+        return (p - (b + (c - b) * w)).length_squared();
+    }
+    let denom = va + vb + vc;
+    if denom.abs() < f32::MIN_POSITIVE {
+        // Degenerate triangle: distance to its longest edge's end points is good enough.
+        return ap
+            .length_squared()
+            .min(bp.length_squared())
+            .min(cp.length_squared());
+    }
+    let (v, w) = (vb / denom, vc / denom);
+    (p - (a + ab * v + ac * w)).length_squared()
+}

@@ -1,0 +1,238 @@
+//! glTF 2.0 binary (`.glb`) import through the `gltf` crate: every mesh node of the default scene, with
+//! its world transform, flattened into one [`Mesh`]. Base colour factor and texture, alpha mode and
+//! per-node names are kept; normals are computed (flat, as the spec requires) when absent.
+//! Bad files give a [`MeshError`] naming the file; nothing here panics on input.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Mat3, Mat4, Vec3, Vec4};
+
+use super::{material_word, with_flat_normals, AlphaMode, Mesh, Part, Vertex};
+
+/// A model file could not be used.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    #[error("{path}: cannot read: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path}: not a valid glTF file: {message}")]
+    Gltf { path: PathBuf, message: String },
+    #[error("{path}: {message}")]
+    Invalid { path: PathBuf, message: String },
+}
+
+/// Loads a `.glb` (or `.gltf` with its buffers) file.
+pub fn load_gltf(path: &Path) -> Result<Mesh, MeshError> {
+    let bytes = std::fs::read(path).map_err(|source| MeshError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let gltf_error = |e: gltf::Error| MeshError::Gltf {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    };
+    let gltf = gltf::Gltf::from_slice(&bytes).map_err(gltf_error)?;
+    let base = path.parent();
+    let buffers =
+        gltf::import_buffers(&gltf.document, base, gltf.blob.clone()).map_err(gltf_error)?;
+    let images = gltf::import_images(&gltf.document, base, &buffers).map_err(gltf_error)?;
+    let mut loader = Loader {
+        path,
+        buffers: &buffers,
+        mesh: Mesh::default(),
+    };
+    for (i, data) in images.iter().enumerate() {
+        let texture = to_rgba(data).ok_or_else(|| {
+            loader.invalid(format!(
+                "image {i} has an unsupported pixel format {:?}",
+                data.format
+            ))
+        })?;
+        loader.mesh.textures.push(texture);
+    }
+    let scene = gltf
+        .document
+        .default_scene()
+        .or_else(|| gltf.document.scenes().next())
+        .ok_or_else(|| loader.invalid("has no scene"))?;
+    for node in scene.nodes() {
+        loader.node(&node, Mat4::IDENTITY, 0)?;
+    }
+    if loader.mesh.indices.is_empty() {
+        return Err(loader.invalid("contains no triangles"));
+    }
+    Ok(loader.mesh)
+}
+
+struct Loader<'a> {
+    path: &'a Path,
+    buffers: &'a [gltf::buffer::Data],
+    mesh: Mesh,
+}
+
+impl Loader<'_> {
+    fn invalid(&self, message: impl Into<String>) -> MeshError {
+        MeshError::Invalid {
+            path: self.path.to_path_buf(),
+            message: message.into(),
+        }
+    }
+
+    fn node(&mut self, node: &gltf::Node<'_>, parent: Mat4, depth: u32) -> Result<(), MeshError> {
+        if depth > 64 {
+            return Err(self.invalid("node hierarchy deeper than 64 (a cycle?)"));
+        }
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if let Some(mesh) = node.mesh() {
+            let first_index = self.mesh.indices.len() as u32;
+            for primitive in mesh.primitives() {
+                self.primitive(&primitive, world, node.name().unwrap_or(""))?;
+            }
+            self.mesh.parts.push(Part {
+                name: node.name().unwrap_or("").to_string(),
+                first_index,
+                index_count: self.mesh.indices.len() as u32 - first_index,
+            });
+        }
+        for child in node.children() {
+            self.node(&child, world, depth + 1)?;
+        }
+        Ok(())
+    }
+
+    fn primitive(
+        &mut self,
+        primitive: &gltf::Primitive<'_>,
+        world: Mat4,
+        node_name: &str,
+    ) -> Result<(), MeshError> {
+        if primitive.mode() != gltf::mesh::Mode::Triangles {
+            return Ok(()); // Lines and points are not surfaces; nothing to draw or occlude.
+        }
+        let reader = primitive.reader(|b| self.buffers.get(b.index()).map(|d| &d.0[..]));
+        let positions: Vec<[f32; 3]> = reader
+            .read_positions()
+            .ok_or_else(|| {
+                self.invalid(format!("node {node_name:?}: a primitive has no POSITION"))
+            })?
+            .collect();
+        if positions.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(self.invalid(format!(
+                "node {node_name:?}: non-finite (NaN or infinite) vertex position"
+            )));
+        }
+        let indices: Vec<u32> = match reader.read_indices() {
+            Some(i) => i.into_u32().collect(),
+            None => (0..positions.len() as u32).collect(),
+        };
+        if let Some(bad) = indices.iter().find(|&&i| i as usize >= positions.len()) {
+            return Err(self.invalid(format!(
+                "node {node_name:?}: index {bad} out of range (the primitive has {} vertices)",
+                positions.len()
+            )));
+        }
+        if !indices.len().is_multiple_of(3) {
+            return Err(self.invalid(format!(
+                "node {node_name:?}: {} indices is not a whole number of triangles",
+                indices.len()
+            )));
+        }
+        let normals: Option<Vec<[f32; 3]>> = reader.read_normals().map(|n| n.collect());
+        let uvs: Option<Vec<[f32; 2]>> = reader.read_tex_coords(0).map(|t| t.into_f32().collect());
+        let colors: Option<Vec<[f32; 4]>> =
+            reader.read_colors(0).map(|c| c.into_rgba_f32().collect());
+        for (what, len) in [
+            ("NORMAL", normals.as_ref().map(Vec::len)),
+            ("TEXCOORD_0", uvs.as_ref().map(Vec::len)),
+            ("COLOR_0", colors.as_ref().map(Vec::len)),
+        ] {
+            if len.is_some_and(|l| l != positions.len()) {
+                return Err(self.invalid(format!(
+                    "node {node_name:?}: {what} count differs from POSITION count"
+                )));
+            }
+        }
+
+        let material = primitive.material();
+        let pbr = material.pbr_metallic_roughness();
+        let factor = Vec4::from_array(pbr.base_color_factor());
+        let texture = pbr
+            .base_color_texture()
+            .map(|t| t.texture().source().index() as u32)
+            .filter(|&i| (i as usize) < self.mesh.textures.len());
+        let alpha = match material.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => AlphaMode::Mask,
+            gltf::material::AlphaMode::Blend => AlphaMode::Dither,
+        };
+        let word = material_word(texture, alpha);
+        let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
+        let mirrored = Mat3::from_mat4(world).determinant() < 0.0;
+
+        let mut vertices: Vec<Vertex> = positions
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let colour = factor
+                    * colors
+                        .as_ref()
+                        .map_or(Vec4::ONE, |c| Vec4::from_array(c[i]));
+                Vertex {
+                    position: world.transform_point3(Vec3::from_array(*p)).to_array(),
+                    normal: normals.as_ref().map_or([0.0, 1.0, 0.0], |n| {
+                        (normal_matrix * Vec3::from_array(n[i]))
+                            .normalize_or(Vec3::Y)
+                            .to_array()
+                    }),
+                    uv: uvs.as_ref().map_or([0.0; 2], |t| t[i]),
+                    color: (colour.clamp(Vec4::ZERO, Vec4::ONE) * 255.0)
+                        .round()
+                        .to_array()
+                        .map(|c| c as u8),
+                    material: word,
+                }
+            })
+            .collect();
+        let mut indices = indices;
+        if mirrored {
+            for tri in indices.chunks_exact_mut(3) {
+                tri.swap(1, 2);
+            }
+        }
+        if normals.is_none() {
+            (vertices, indices) = with_flat_normals(&vertices, &indices);
+        }
+        let base = self.mesh.vertices.len() as u32;
+        self.mesh.vertices.extend(vertices);
+        self.mesh.indices.extend(indices.iter().map(|i| i + base));
+        Ok(())
+    }
+}
+
+fn to_rgba(data: &gltf::image::Data) -> Option<image::RgbaImage> {
+    use gltf::image::Format;
+    let (w, h) = (data.width, data.height);
+    let px = &data.pixels;
+    let rgba: Vec<u8> = match data.format {
+        Format::R8G8B8A8 => px.clone(),
+        Format::R8G8B8 => px
+            .chunks_exact(3)
+            .flat_map(|c| [c[0], c[1], c[2], 255])
+            .collect(),
+        Format::R8G8 => px
+            .chunks_exact(2)
+            .flat_map(|c| [c[0], c[0], c[0], c[1]])
+            .collect(),
+        Format::R8 => px.iter().flat_map(|&c| [c, c, c, 255]).collect(),
+        // 16-bit and float images: keep the high byte of each channel.
+        Format::R16G16B16A16 => px.chunks_exact(2).map(|c| c[1]).collect(),
+        Format::R16G16B16 => px
+            .chunks_exact(6)
+            .flat_map(|c| [c[1], c[3], c[5], 255])
+            .collect(),
+        _ => return None,
+    };
+    image::RgbaImage::from_raw(w, h, rgba)
+}

@@ -1,0 +1,171 @@
+//! Level-of-detail chains for models: an artist's chain (errors measured here), or one built with
+//! meshoptimizer at about ¼, 1/16 and 1/64 of the triangles (errors as the simplifier reports them).
+//! Every level carries a geometric error in model metres, so a level is chosen by its projected error
+//! in pixels against the same budget τ as the terrain.
+
+use super::distance::two_sided_distance;
+use super::foliage::{split_foliage, thin_cards};
+use super::{Aabb, Mesh, Vertex};
+
+/// How a level was made (reported with its error).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LevelOrigin {
+    /// The model as loaded: error 0.
+    Original,
+    /// An artist-made level; error = measured two-sided vertex-to-surface distance to level 0.
+    Authored,
+    /// meshopt `simplify` (topology-preserving); error reported by the simplifier.
+    Simplified,
+    /// meshopt `simplify_sloppy` (used where topology blocks the target).
+    SimplifiedSloppy,
+    /// Leaf cards only, thinned; error measured as for authored levels.
+    CardThinning,
+}
+
+/// One level: vertices and indices (textures live in the chain), and its geometric error.
+#[derive(Clone, Debug)]
+pub struct LodLevel {
+    pub mesh: Mesh,
+    /// Largest distance, model metres, between this level's surface and level 0's. Non-decreasing
+    /// along the chain.
+    pub error_m: f32,
+    pub origin: LevelOrigin,
+}
+
+/// A model's levels, finest first, sharing one texture list.
+#[derive(Clone, Debug)]
+pub struct LodChain {
+    pub levels: Vec<LodLevel>,
+    pub textures: Vec<image::RgbaImage>,
+    /// Bounds of level 0, model space.
+    pub bounds: Aabb,
+}
+
+/// Default triangle fractions for built chains: about ¼, 1/16, 1/64 of level 0.
+pub const BUILT_FRACTIONS: [f32; 3] = [0.25, 1.0 / 16.0, 1.0 / 64.0];
+
+impl LodChain {
+    /// A chain of one level (buildings, movers).
+    pub fn single(mut mesh: Mesh) -> Self {
+        let textures = std::mem::take(&mut mesh.textures);
+        let bounds = mesh.bounds();
+        Self {
+            levels: vec![LodLevel {
+                mesh,
+                error_m: 0.0,
+                origin: LevelOrigin::Original,
+            }],
+            textures,
+            bounds,
+        }
+    }
+
+    /// An artist-made chain, finest first. Each level's error is measured against level 0.
+    pub fn authored(meshes: Vec<Mesh>) -> Self {
+        let mut chain: Option<LodChain> = None;
+        for mesh in meshes {
+            match &mut chain {
+                None => chain = Some(Self::single(mesh)),
+                Some(c) => {
+                    let layer_base = c.textures.len() as u32;
+                    let mut level = mesh;
+                    for v in &mut level.vertices {
+                        if v.material & 0xffff != 0 {
+                            v.material += layer_base;
+                        }
+                    }
+                    c.textures.append(&mut level.textures);
+                    let measured = two_sided_distance(&c.levels[0].mesh, &level);
+                    let error_m = measured.max(c.levels.last().map_or(0.0, |l| l.error_m));
+                    c.levels.push(LodLevel {
+                        mesh: level,
+                        error_m,
+                        origin: LevelOrigin::Authored,
+                    });
+                }
+            }
+        }
+        chain.unwrap_or_else(|| Self::single(Mesh::default()))
+    }
+
+    /// Builds coarser levels of `mesh` at the given triangle fractions: its solid part with
+    /// meshoptimizer, its alpha-masked leaf cards by card thinning (see [`super::foliage`]).
+    pub fn simplified(mesh: Mesh, fractions: &[f32]) -> Self {
+        let mut chain = Self::single(mesh);
+        let (solid, foliage) = split_foliage(&chain.levels[0].mesh);
+        for (k, &fraction) in fractions.iter().enumerate() {
+            let (mut level, mut error, mut origin) = simplify_solid(&solid, fraction);
+            if !foliage.indices.is_empty() {
+                let thinned = thin_cards(&foliage, fraction, k as u64 + 1);
+                error = error.max(two_sided_distance(&foliage, &thinned));
+                level.append(&thinned);
+                if solid.indices.is_empty() {
+                    origin = LevelOrigin::CardThinning;
+                }
+            }
+            let previous = chain.levels.last().map_or(0.0, |l| l.error_m);
+            chain.levels.push(LodLevel {
+                mesh: level,
+                error_m: error.max(previous),
+                origin,
+            });
+        }
+        chain
+    }
+
+    pub fn full_detail_triangles(&self) -> u64 {
+        self.levels.first().map_or(0, |l| l.mesh.triangle_count())
+    }
+
+    /// Coarsest level whose error, scaled by `metres_to_px`, stays within `tau_px`.
+    pub fn choose_level(&self, metres_to_px: f32, tau_px: f32) -> usize {
+        self.levels
+            .iter()
+            .rposition(|l| l.error_m * metres_to_px <= tau_px)
+            .unwrap_or(0)
+    }
+}
+
+/// meshopt simplification of a solid mesh to about `fraction` of its triangles; falls back to the
+/// sloppy simplifier when topology stops the exact one far above the target. Returns the level, its
+/// error in model metres, and how it was made.
+fn simplify_solid(mesh: &Mesh, fraction: f32) -> (Mesh, f32, LevelOrigin) {
+    if mesh.indices.is_empty() {
+        return (Mesh::default(), 0.0, LevelOrigin::Simplified);
+    }
+    let bytes: &[u8] = bytemuck::cast_slice(&mesh.vertices);
+    let Ok(adapter) = meshopt::VertexDataAdapter::new(bytes, std::mem::size_of::<Vertex>(), 0)
+    else {
+        return (mesh.clone(), 0.0, LevelOrigin::Original);
+    };
+    let target = ((mesh.indices.len() as f32 * fraction) as usize / 3).max(1) * 3;
+    let mut error = 0.0f32;
+    let mut indices = meshopt::simplify(
+        &mesh.indices,
+        &adapter,
+        target,
+        f32::MAX,
+        meshopt::SimplifyOptions::ErrorAbsolute,
+        Some(&mut error),
+    );
+    let mut origin = LevelOrigin::Simplified;
+    if indices.len() > target + target / 3 {
+        let mut relative = 0.0f32;
+        indices = meshopt::simplify_sloppy(
+            &mesh.indices,
+            &adapter,
+            target,
+            f32::MAX,
+            Some(&mut relative),
+        );
+        error = relative * meshopt::simplify_scale(&adapter);
+        origin = LevelOrigin::SimplifiedSloppy;
+    }
+    let mut level = Mesh {
+        vertices: mesh.vertices.clone(),
+        indices,
+        ..Mesh::default()
+    };
+    level.compact();
+    (level, error, origin)
+}

@@ -1,0 +1,532 @@
+//! Mesh pass: every (model, LOD level) batch of the [`DrawList`] is one instanced draw. Each model's
+//! levels share one vertex and one index buffer and one texture array (its textures, plus the impostor
+//! captured here from level 0 when the model has one). Only built when the scene has objects.
+
+use glam::Mat4;
+use wgpu::util::DeviceExt;
+
+use super::gpu::Gpu;
+use super::gpu_data::{FrameUniform, MeshInstance, ModelUniform};
+use super::shaders;
+use super::target::{OffscreenTarget, OFFSCREEN_FORMAT};
+use super::texture_array::{mip_chain, upload_array};
+use crate::camera::Camera;
+use crate::mesh::Vertex;
+use crate::scene::model::Model;
+use crate::scene::Objects;
+use crate::visibility::instances::BatchLevel;
+use crate::visibility::DrawList;
+
+/// Side of a captured impostor view, pixels.
+pub const IMPOSTOR_SIZE: u32 = 256;
+
+struct LevelRange {
+    first_index: u32,
+    index_count: u32,
+    base_vertex: i32,
+}
+
+struct GpuModel {
+    vertices: wgpu::Buffer,
+    indices: wgpu::Buffer,
+    levels: Vec<LevelRange>,
+    bind_group: wgpu::BindGroup,
+}
+
+/// One batch as recorded: which model and level, which instances.
+struct DrawRange {
+    model: usize,
+    level: BatchLevel,
+    instances: std::ops::Range<u32>,
+}
+
+/// GPU state of all models.
+pub struct MeshPass {
+    pipeline: wgpu::RenderPipeline,
+    impostor_pipeline: wgpu::RenderPipeline,
+    models: Vec<GpuModel>,
+    instances: wgpu::Buffer,
+    instance_capacity: usize,
+    draws: Vec<DrawRange>,
+}
+
+impl MeshPass {
+    pub fn new(
+        gpu: &Gpu,
+        frame_layout: &wgpu::BindGroupLayout,
+        objects: &Objects,
+        color_format: wgpu::TextureFormat,
+        depth_format: wgpu::TextureFormat,
+    ) -> Self {
+        let device = &gpu.device;
+        let model_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("MeshPass::model_layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 2,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                    count: None,
+                },
+            ],
+        });
+        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("MeshPass::pipeline_layout"),
+            bind_group_layouts: &[Some(frame_layout), Some(&model_layout)],
+            immediate_size: 0,
+        });
+        let pipeline = create_pipeline(gpu, &layout, color_format, depth_format, false);
+        let impostor_pipeline = create_pipeline(gpu, &layout, color_format, depth_format, true);
+        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("MeshPass::sampler"),
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
+            mag_filter: wgpu::FilterMode::Linear,
+            min_filter: wgpu::FilterMode::Linear,
+            mipmap_filter: wgpu::MipmapFilterMode::Linear,
+            ..Default::default()
+        });
+        let capture = objects
+            .models
+            .iter()
+            .any(|m| m.impostor_below_px.is_some())
+            .then(|| {
+                let pipeline = if color_format == OFFSCREEN_FORMAT {
+                    None
+                } else {
+                    Some(create_pipeline(
+                        gpu,
+                        &layout,
+                        OFFSCREEN_FORMAT,
+                        depth_format,
+                        false,
+                    ))
+                };
+                (pipeline, frame_layout)
+            });
+        let mut models = Vec::with_capacity(objects.models.len());
+        for model in &objects.models {
+            let (vertices, indices, levels) = upload_levels(gpu, model);
+            let mut layers: Vec<image::RgbaImage> = model.chain.textures.clone();
+            let mut uniform = ModelUniform {
+                impostor: impostor_extent(model),
+                params: [0; 4],
+            };
+            if let (Some(_), Some((own, frame_layout))) = (model.impostor_below_px, &capture) {
+                let capture_pipeline = own.as_ref().unwrap_or(&pipeline);
+                let bind = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform, 1);
+                let view = capture_impostor(
+                    gpu,
+                    capture_pipeline,
+                    frame_layout,
+                    &bind,
+                    &vertices,
+                    &indices,
+                    &levels[0],
+                    model,
+                );
+                uniform.impostor[3] = layers.len() as f32;
+                layers.push(view);
+            }
+            let bind_group = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform, 0);
+            models.push(GpuModel {
+                vertices,
+                indices,
+                levels,
+                bind_group,
+            });
+        }
+        let instance_capacity = 1024;
+        Self {
+            pipeline,
+            impostor_pipeline,
+            models,
+            instances: create_instance_buffer(gpu, instance_capacity),
+            instance_capacity,
+            draws: Vec::new(),
+        }
+    }
+
+    /// Uploads this frame's instances, camera-relative (computed in f64), nearest first per batch.
+    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
+        let mut data = Vec::new();
+        self.draws.clear();
+        for batch in &draw_list.batches {
+            let first = data.len() as u32;
+            let mut rows: Vec<(f64, MeshInstance)> = batch
+                .instances
+                .iter()
+                .map(|i| {
+                    let rel = i.position_m - camera.position_m;
+                    let (s, c) = i.yaw_rad.sin_cos();
+                    let row = MeshInstance {
+                        rel_pos_scale: [rel.x as f32, rel.y as f32, rel.z as f32, i.scale],
+                        rotation_fade: [c, s, i.fade[0], i.fade[1]],
+                    };
+                    (rel.length_squared(), row)
+                })
+                .collect();
+            rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+            data.extend(rows.into_iter().map(|(_, r)| r));
+            self.draws.push(DrawRange {
+                model: batch.model as usize,
+                level: batch.level,
+                instances: first..data.len() as u32,
+            });
+        }
+        if data.len() > self.instance_capacity {
+            self.instance_capacity = data.len().next_power_of_two();
+            self.instances = create_instance_buffer(gpu, self.instance_capacity);
+        }
+        gpu.queue
+            .write_buffer(&self.instances, 0, bytemuck::cast_slice(&data));
+    }
+
+    /// Records one draw per batch.
+    pub fn record(&self, pass: &mut wgpu::RenderPass<'_>, frame_bind_group: &wgpu::BindGroup) {
+        if self.draws.is_empty() {
+            return;
+        }
+        pass.push_debug_group("MeshPass");
+        pass.set_bind_group(0, frame_bind_group, &[]);
+        for draw in &self.draws {
+            let Some(model) = self.models.get(draw.model) else {
+                continue;
+            };
+            pass.set_bind_group(1, &model.bind_group, &[]);
+            match draw.level {
+                BatchLevel::Mesh(level) => {
+                    let Some(range) = model.levels.get(level as usize) else {
+                        continue;
+                    };
+                    pass.set_pipeline(&self.pipeline);
+                    pass.set_vertex_buffer(0, model.vertices.slice(..));
+                    pass.set_vertex_buffer(1, self.instances.slice(..));
+                    pass.set_index_buffer(model.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(
+                        range.first_index..range.first_index + range.index_count,
+                        range.base_vertex,
+                        draw.instances.clone(),
+                    );
+                }
+                BatchLevel::Impostor => {
+                    pass.set_pipeline(&self.impostor_pipeline);
+                    pass.set_vertex_buffer(0, self.instances.slice(..));
+                    pass.draw(0..6, draw.instances.clone());
+                }
+            }
+        }
+        pass.pop_debug_group();
+    }
+
+    /// Draw calls this pass issues this frame.
+    pub fn draw_calls(&self) -> u32 {
+        self.draws.len() as u32
+    }
+}
+
+/// Impostor quad extent of a model: half width (largest horizontal half-extent), bottom, top.
+fn impostor_extent(model: &Model) -> [f32; 4] {
+    let b = model.chain.bounds;
+    let half = b
+        .min
+        .x
+        .abs()
+        .max(b.max.x.abs())
+        .max(b.min.z.abs())
+        .max(b.max.z.abs());
+    [half, b.min.y, b.max.y, 0.0]
+}
+
+/// Concatenates the model's levels into one vertex and one index buffer.
+fn upload_levels(gpu: &Gpu, model: &Model) -> (wgpu::Buffer, wgpu::Buffer, Vec<LevelRange>) {
+    let mut vertices: Vec<Vertex> = Vec::new();
+    let mut indices: Vec<u32> = Vec::new();
+    let mut levels = Vec::new();
+    for level in &model.chain.levels {
+        levels.push(LevelRange {
+            first_index: indices.len() as u32,
+            index_count: level.mesh.indices.len() as u32,
+            base_vertex: vertices.len() as i32,
+        });
+        vertices.extend_from_slice(&level.mesh.vertices);
+        indices.extend_from_slice(&level.mesh.indices);
+    }
+    if vertices.is_empty() {
+        vertices.push(Vertex::default());
+        indices.extend_from_slice(&[0, 0, 0]);
+    }
+    let vb = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(&format!("MeshPass::vertices {}", model.name)),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+    let ib = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(&format!("MeshPass::indices {}", model.name)),
+            contents: bytemuck::cast_slice(&indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+    (vb, ib, levels)
+}
+
+fn model_bind_group(
+    gpu: &Gpu,
+    layout: &wgpu::BindGroupLayout,
+    sampler: &wgpu::Sampler,
+    layers: &[image::RgbaImage],
+    uniform: &ModelUniform,
+    capture: u32,
+) -> wgpu::BindGroup {
+    let mut uniform = *uniform;
+    uniform.params[0] = capture;
+    let buffer = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("MeshPass::model_uniform"),
+            contents: bytemuck::bytes_of(&uniform),
+            usage: wgpu::BufferUsages::UNIFORM,
+        });
+    let chains: Vec<Vec<image::RgbaImage>> = layers.iter().map(mip_chain).collect();
+    let view = upload_array(gpu, "MeshPass::textures", &chains);
+    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("MeshPass::model_bind_group"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::Sampler(sampler),
+            },
+        ],
+    })
+}
+
+/// Renders level 0 unlit from the side (looking along −z) with an orthographic camera into an
+/// `IMPOSTOR_SIZE`² RGBA image whose alpha is coverage.
+#[allow(clippy::too_many_arguments)]
+fn capture_impostor(
+    gpu: &Gpu,
+    pipeline: &wgpu::RenderPipeline,
+    frame_layout: &wgpu::BindGroupLayout,
+    model_bind: &wgpu::BindGroup,
+    vertices: &wgpu::Buffer,
+    indices: &wgpu::Buffer,
+    level: &LevelRange,
+    model: &Model,
+) -> image::RgbaImage {
+    let device = &gpu.device;
+    let [half, bottom, top, _] = impostor_extent(model);
+    let radius = model.bounding_radius().max(0.1);
+    let distance = radius * 2.0 + 1.0;
+    // Reversed depth: near maps to 1, far to 0.
+    let projection = Mat4::orthographic_rh(-half, half, bottom, top, distance + radius + 1.0, 0.1);
+    let frame = FrameUniform {
+        clip_from_world_rel: projection.to_cols_array_2d(),
+        sun_dir: [0.0, 1.0, 0.0, 0.0],
+        sun_irradiance: [0.0; 4],
+        sky_radiance: [0.0; 4],
+        fog_color: [0.0; 4],
+        fog_params: [0.0, 0.0, 1.0, 0.0],
+        viewport: [
+            IMPOSTOR_SIZE as f32,
+            IMPOSTOR_SIZE as f32,
+            1.0 / IMPOSTOR_SIZE as f32,
+            1.0 / IMPOSTOR_SIZE as f32,
+        ],
+    };
+    let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("MeshPass::capture_frame"),
+        contents: bytemuck::bytes_of(&frame),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let frame_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("MeshPass::capture_frame_bind_group"),
+        layout: frame_layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: frame_buffer.as_entire_binding(),
+        }],
+    });
+    let instance = MeshInstance {
+        rel_pos_scale: [0.0, 0.0, -distance, 1.0],
+        rotation_fade: [1.0, 0.0, 0.0, 1.0],
+    };
+    let instance_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("MeshPass::capture_instance"),
+        contents: bytemuck::bytes_of(&instance),
+        usage: wgpu::BufferUsages::VERTEX,
+    });
+    let target = OffscreenTarget::new(gpu, (IMPOSTOR_SIZE, IMPOSTOR_SIZE));
+    let depth = device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("MeshPass::capture_depth"),
+        size: wgpu::Extent3d {
+            width: IMPOSTOR_SIZE,
+            height: IMPOSTOR_SIZE,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: super::DEPTH_FORMAT,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+        view_formats: &[],
+    });
+    let depth_view = depth.create_view(&Default::default());
+    let mut encoder = device.create_command_encoder(&Default::default());
+    {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("MeshPass::capture_impostor"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &target.view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(0.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, &frame_bind, &[]);
+        pass.set_bind_group(1, model_bind, &[]);
+        pass.set_vertex_buffer(0, vertices.slice(..));
+        pass.set_vertex_buffer(1, instance_buffer.slice(..));
+        pass.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(
+            level.first_index..level.first_index + level.index_count,
+            level.base_vertex,
+            0..1,
+        );
+    }
+    gpu.queue.submit([encoder.finish()]);
+    match target.read_rgba(gpu) {
+        Ok(image) => image,
+        Err(e) => {
+            log::warn!("impostor capture of {} failed: {e}", model.name);
+            image::RgbaImage::new(IMPOSTOR_SIZE, IMPOSTOR_SIZE)
+        }
+    }
+}
+
+fn create_instance_buffer(gpu: &Gpu, capacity: usize) -> wgpu::Buffer {
+    gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("MeshPass::instances"),
+        size: (capacity * std::mem::size_of::<MeshInstance>()) as u64,
+        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    })
+}
+
+fn create_pipeline(
+    gpu: &Gpu,
+    layout: &wgpu::PipelineLayout,
+    color_format: wgpu::TextureFormat,
+    depth_format: wgpu::TextureFormat,
+    impostor: bool,
+) -> wgpu::RenderPipeline {
+    let module = shaders::MESH.module(&gpu.device);
+    let vertex_attributes = wgpu::vertex_attr_array![
+        0 => Float32x3,
+        1 => Float32x3,
+        2 => Float32x2,
+        3 => Unorm8x4,
+        4 => Uint32,
+    ];
+    let instance_attributes = wgpu::vertex_attr_array![5 => Float32x4, 6 => Float32x4];
+    let vertex_layout = wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<Vertex>() as u64,
+        step_mode: wgpu::VertexStepMode::Vertex,
+        attributes: &vertex_attributes,
+    };
+    let instance_layout = wgpu::VertexBufferLayout {
+        array_stride: std::mem::size_of::<MeshInstance>() as u64,
+        step_mode: wgpu::VertexStepMode::Instance,
+        attributes: &instance_attributes,
+    };
+    let mesh_buffers = [Some(vertex_layout), Some(instance_layout.clone())];
+    let impostor_buffers = [Some(instance_layout)];
+    gpu.device
+        .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some(if impostor {
+                "MeshPass::impostor_pipeline"
+            } else {
+                "MeshPass::pipeline"
+            }),
+            layout: Some(layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some(if impostor { "vs_impostor" } else { "vs_main" }),
+                compilation_options: Default::default(),
+                buffers: if impostor {
+                    &impostor_buffers
+                } else {
+                    &mesh_buffers
+                },
+            },
+            // No back-face culling: glTF double-sided materials and leaf cards need both faces;
+            // the fragment shader flips normals on back faces.
+            primitive: wgpu::PrimitiveState {
+                topology: wgpu::PrimitiveTopology::TriangleList,
+                cull_mode: None,
+                ..Default::default()
+            },
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: depth_format,
+                depth_write_enabled: Some(true),
+                depth_compare: Some(wgpu::CompareFunction::Greater),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_main"),
+                compilation_options: Default::default(),
+                targets: &[Some(color_format.into())],
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+}

@@ -1,0 +1,162 @@
+//! Texture arrays for models: every layer resized to one size, with a mip chain built on the CPU.
+//! Mips of alpha-tested layers keep their coverage (Castaño's alpha-test scaling), so leaf cards do not
+//! thin out with distance.
+
+use image::imageops::{resize, FilterType};
+use image::RgbaImage;
+
+use super::gpu::Gpu;
+
+/// Largest layer side; bigger textures are scaled down.
+pub const MAX_LAYER_SIDE: u32 = 512;
+/// The alpha-test threshold the mesh shader uses.
+const ALPHA_CUTOFF: u8 = 128;
+
+/// The image and its mips down to 1×1, alpha-coverage preserved.
+pub fn mip_chain(image: &RgbaImage) -> Vec<RgbaImage> {
+    let mut base = image.clone();
+    bleed_colour_into_transparency(&mut base);
+    let coverage = coverage(&base, 1.0);
+    let masked = coverage > 0.0 && coverage < 1.0;
+    let mut chain = vec![base];
+    loop {
+        let last = chain.last().map_or((1, 1), |m| m.dimensions());
+        if last == (1, 1) {
+            break;
+        }
+        let (w, h) = ((last.0 / 2).max(1), (last.1 / 2).max(1));
+        let mut mip = resize(&chain[0], w, h, FilterType::Triangle);
+        if masked {
+            let scale = coverage_scale(&mip, coverage);
+            for p in mip.pixels_mut() {
+                p[3] = (f32::from(p[3]) * scale).round().min(255.0) as u8;
+            }
+        }
+        chain.push(mip);
+    }
+    chain
+}
+
+/// Fraction of pixels passing the alpha test after scaling alpha by `scale`.
+fn coverage(image: &RgbaImage, scale: f32) -> f32 {
+    let n = image
+        .pixels()
+        .filter(|p| f32::from(p[3]) * scale >= f32::from(ALPHA_CUTOFF))
+        .count();
+    n as f32 / (image.width() * image.height()).max(1) as f32
+}
+
+/// Alpha scale that makes `image` cover `target`, by bisection.
+fn coverage_scale(image: &RgbaImage, target: f32) -> f32 {
+    let (mut lo, mut hi) = (0.0f32, 8.0f32);
+    for _ in 0..16 {
+        let mid = 0.5 * (lo + hi);
+        if coverage(image, mid) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+/// Transparent pixels take the mean colour of the opaque ones, so filtering does not pull dark
+/// (usually black) borders into the visible edge.
+fn bleed_colour_into_transparency(image: &mut RgbaImage) {
+    let (mut sum, mut n) = ([0u64; 3], 0u64);
+    for p in image.pixels().filter(|p| p[3] >= ALPHA_CUTOFF) {
+        for c in 0..3 {
+            sum[c] += u64::from(p[c]);
+        }
+        n += 1;
+    }
+    if n == 0 {
+        return;
+    }
+    let mean = sum.map(|s| (s / n) as u8);
+    for p in image.pixels_mut().filter(|p| p[3] < ALPHA_CUTOFF / 2) {
+        p[0] = mean[0];
+        p[1] = mean[1];
+        p[2] = mean[2];
+    }
+}
+
+/// Uploads mip chains as one `Rgba8UnormSrgb` 2D array (layers resized to the largest side, capped at
+/// [`MAX_LAYER_SIDE`]). No layers: one white layer, so untextured models bind the same way.
+pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::TextureView {
+    let white = [mip_chain(&RgbaImage::from_pixel(
+        4,
+        4,
+        image::Rgba([255; 4]),
+    ))];
+    let chains = if chains.is_empty() {
+        &white[..]
+    } else {
+        chains
+    };
+    let side = chains
+        .iter()
+        .filter_map(|c| c.first())
+        .map(|i| i.width().max(i.height()))
+        .max()
+        .unwrap_or(4)
+        .clamp(1, MAX_LAYER_SIDE)
+        .next_power_of_two()
+        .min(MAX_LAYER_SIDE);
+    let levels = side.ilog2() + 1;
+    let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: side,
+            height: side,
+            depth_or_array_layers: chains.len() as u32,
+        },
+        mip_level_count: levels,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba8UnormSrgb,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    });
+    for (layer, chain) in chains.iter().enumerate() {
+        // Re-derive the chain at the array's size when the source differs.
+        let resized;
+        let chain = match chain.first() {
+            Some(first) if first.dimensions() != (side, side) => {
+                resized = mip_chain(&resize(first, side, side, FilterType::Triangle));
+                &resized
+            }
+            _ => chain,
+        };
+        for (level, mip) in chain.iter().enumerate().take(levels as usize) {
+            let (w, h) = mip.dimensions();
+            gpu.queue.write_texture(
+                wgpu::TexelCopyTextureInfo {
+                    texture: &texture,
+                    mip_level: level as u32,
+                    origin: wgpu::Origin3d {
+                        x: 0,
+                        y: 0,
+                        z: layer as u32,
+                    },
+                    aspect: wgpu::TextureAspect::All,
+                },
+                mip.as_raw(),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(w * 4),
+                    rows_per_image: Some(h),
+                },
+                wgpu::Extent3d {
+                    width: w,
+                    height: h,
+                    depth_or_array_layers: 1,
+                },
+            );
+        }
+    }
+    texture.create_view(&wgpu::TextureViewDescriptor {
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    })
+}

@@ -1,0 +1,148 @@
+//! Camera paths: timed key poses, flown by the benchmark and by `view --path`. A file is TOML with
+//! `[[key]]` tables; a key gives either `position_m = [x, y, z]` or `ground_m = [x, z]` with
+//! `above_ground_m` (resolved against the terrain when the scene loads).
+
+use std::path::{Path, PathBuf};
+
+use glam::DVec3;
+use serde::{Deserialize, Serialize};
+
+use super::toml_error;
+use crate::camera::Camera;
+use crate::terrain::heightmap::Heightmap;
+
+/// One key as written in a file.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct KeyFile {
+    pub t_s: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub position_m: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_m: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub above_ground_m: Option<f64>,
+    pub yaw_deg: f32,
+    pub pitch_deg: f32,
+}
+
+#[derive(Clone, Debug, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+struct PathFile {
+    key: Vec<KeyFile>,
+}
+
+/// A resolved key pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Key {
+    pub t_s: f64,
+    pub position_m: DVec3,
+    pub yaw_deg: f32,
+    pub pitch_deg: f32,
+}
+
+/// A camera path: keys in increasing time.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraPath {
+    pub keys: Vec<Key>,
+}
+
+/// A path file could not be used.
+#[derive(Debug, thiserror::Error)]
+#[error("{path}: {message}")]
+pub struct PathError {
+    pub path: PathBuf,
+    pub message: String,
+}
+
+impl CameraPath {
+    /// Reads a path file, resolving ground-relative keys against `terrain`.
+    pub fn load(path: &Path, terrain: &Heightmap) -> Result<Self, PathError> {
+        let fail = |message: String| PathError {
+            path: path.to_path_buf(),
+            message,
+        };
+        let text = std::fs::read_to_string(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+        let file: PathFile = toml::from_str(&text).map_err(|e| fail(toml_error(&text, &e)))?;
+        let mut keys = Vec::with_capacity(file.key.len());
+        for (i, k) in file.key.iter().enumerate() {
+            let n = i + 1;
+            let position_m = resolve_position(k.position_m, k.ground_m, k.above_ground_m, terrain)
+                .map_err(|m| fail(format!("key {n}: {m}")))?;
+            let finite = position_m.is_finite()
+                && k.t_s.is_finite()
+                && k.yaw_deg.is_finite()
+                && k.pitch_deg.is_finite();
+            if !finite {
+                return Err(fail(format!("key {n}: a value is not a finite number")));
+            }
+            if keys.last().is_some_and(|p: &Key| k.t_s <= p.t_s) {
+                return Err(fail(format!("key {n}: t_s {} does not increase", k.t_s)));
+            }
+            keys.push(Key {
+                t_s: k.t_s,
+                position_m,
+                yaw_deg: k.yaw_deg,
+                pitch_deg: k.pitch_deg.clamp(-89.9, 89.9),
+            });
+        }
+        if keys.is_empty() {
+            return Err(fail("has no [[key]] entries".into()));
+        }
+        Ok(Self { keys })
+    }
+
+    pub fn duration_s(&self) -> f64 {
+        self.keys.last().map_or(0.0, |k| k.t_s) - self.keys.first().map_or(0.0, |k| k.t_s)
+    }
+
+    /// The pose at time `t_s` (clamped to the path): Catmull-Rom through positions, linear angles
+    /// (yaw along the shorter way round).
+    pub fn camera_at(&self, t_s: f64, viewport_px: (u32, u32)) -> Camera {
+        let keys = &self.keys;
+        let t = t_s.clamp(keys[0].t_s, keys[keys.len() - 1].t_s);
+        let i = keys
+            .partition_point(|k| k.t_s <= t)
+            .clamp(1, keys.len().max(2) - 1);
+        if keys.len() == 1 {
+            let k = keys[0];
+            return Camera::new(k.position_m, k.yaw_deg, k.pitch_deg, viewport_px);
+        }
+        let (a, b) = (keys[i - 1], keys[i]);
+        let s = (t - a.t_s) / (b.t_s - a.t_s);
+        let p0 = keys[i.saturating_sub(2)].position_m;
+        let p3 = keys[(i + 1).min(keys.len() - 1)].position_m;
+        let position = catmull_rom(p0, a.position_m, b.position_m, p3, s);
+        let dyaw = (b.yaw_deg - a.yaw_deg + 540.0).rem_euclid(360.0) - 180.0;
+        let yaw = a.yaw_deg + dyaw * s as f32;
+        let pitch = a.pitch_deg + (b.pitch_deg - a.pitch_deg) * s as f32;
+        Camera::new(position, yaw, pitch, viewport_px)
+    }
+}
+
+/// A position given absolutely, or as a ground point and a height above the terrain there.
+pub fn resolve_position(
+    position_m: Option<[f64; 3]>,
+    ground_m: Option<[f64; 2]>,
+    above_ground_m: Option<f64>,
+    terrain: &Heightmap,
+) -> Result<DVec3, String> {
+    match (position_m, ground_m, above_ground_m) {
+        (Some(p), None, None) => Ok(DVec3::from_array(p)),
+        (None, Some([x, z]), Some(above)) => {
+            let ground = terrain
+                .height_at_world(x, z)
+                .ok_or_else(|| format!("ground_m [{x}, {z}] is outside the terrain"))?;
+            Ok(DVec3::new(x, ground + above, z))
+        }
+        _ => Err("give position_m, or ground_m with above_ground_m".into()),
+    }
+}
+
+fn catmull_rom(p0: DVec3, p1: DVec3, p2: DVec3, p3: DVec3, t: f64) -> DVec3 {
+    let (t2, t3) = (t * t, t * t * t);
+    0.5 * ((2.0 * p1)
+        + (p2 - p0) * t
+        + (2.0 * p0 - 5.0 * p1 + 4.0 * p2 - p3) * t2
+        + (3.0 * p1 - p0 - 3.0 * p2 + p3) * t3)
+}

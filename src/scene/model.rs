@@ -1,0 +1,82 @@
+//! Models a scene draws: each a LOD chain (one level for buildings and movers) plus how it is used.
+
+use std::path::Path;
+
+use glam::Vec3;
+
+use crate::mesh::gltf_load::{load_gltf, MeshError};
+use crate::mesh::lod::{LodChain, BUILT_FRACTIONS};
+use crate::mesh::tree_gen::{generate_tree, TreeParams};
+
+/// What a model is for: decides its pass, its culling and whether it moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ModelRole {
+    Tree,
+    Building,
+    Mover,
+}
+
+/// A drawable model.
+#[derive(Clone, Debug)]
+pub struct Model {
+    pub name: String,
+    pub role: ModelRole,
+    pub chain: LodChain,
+    /// Below this projected height (pixels) the model is drawn as a camera-facing impostor.
+    pub impostor_below_px: Option<f32>,
+}
+
+/// Default impostor switch: a tree smaller than this on screen is a billboard.
+pub const DEFAULT_IMPOSTOR_BELOW_PX: f32 = 24.0;
+
+impl Model {
+    /// Radius of the sphere around level 0's box, about the box centre, model units.
+    pub fn bounding_radius(&self) -> f32 {
+        self.chain.bounds.size().length() * 0.5
+    }
+    pub fn bounds_centre(&self) -> Vec3 {
+        self.chain.bounds.centre()
+    }
+    pub fn full_detail_triangles(&self) -> u64 {
+        self.chain.full_detail_triangles()
+    }
+
+    /// A glTF model with an authored chain (`lod_paths` coarser levels, finest first), or with a chain
+    /// built by meshoptimizer when `build_chain` and no authored levels are given.
+    pub fn from_gltf(
+        name: &str,
+        role: ModelRole,
+        path: &Path,
+        lod_paths: &[&Path],
+        build_chain: bool,
+    ) -> Result<Self, MeshError> {
+        let base = load_gltf(path)?;
+        let chain = if !lod_paths.is_empty() {
+            let mut meshes = vec![base];
+            for p in lod_paths {
+                meshes.push(load_gltf(p)?);
+            }
+            LodChain::authored(meshes)
+        } else if build_chain {
+            LodChain::simplified(base, &BUILT_FRACTIONS)
+        } else {
+            LodChain::single(base)
+        };
+        Ok(Self::new(name, role, chain))
+    }
+
+    /// A procedural tree with a chain built by meshoptimizer.
+    pub fn procedural_tree(name: &str, params: &TreeParams) -> Self {
+        let chain = LodChain::simplified(generate_tree(params), &BUILT_FRACTIONS);
+        Self::new(name, ModelRole::Tree, chain)
+    }
+
+    pub fn new(name: &str, role: ModelRole, chain: LodChain) -> Self {
+        Self {
+            name: name.to_string(),
+            role,
+            chain,
+            impostor_below_px: (role == ModelRole::Tree).then_some(DEFAULT_IMPOSTOR_BELOW_PX),
+        }
+    }
+}

@@ -1,0 +1,238 @@
+//! Instances (trees, buildings, movers): frustum culling (trees through their grid) and the LOD choice
+//! by projected error against τ, with a dithered cross-fade band at each level switch.
+//!
+//! **Why a dithered cross-fade.** Levels made by meshoptimizer, card thinning or an artist share no
+//! vertex correspondence, so they cannot morph. Within the last `FADE_BAND` of a level's error budget
+//! an instance is drawn in both that level and the next finer one, with complementary screen-space
+//! dither masks; both levels are within τ, so the error bound holds through the fade, and nothing
+//! needs sorting or blending (depth writes and alpha testing stay as they are).
+
+use glam::DVec3;
+
+use super::frustum::{Containment, Frustum};
+use crate::camera::Camera;
+use crate::scene::instance::Instance;
+use crate::scene::model::Model;
+use crate::scene::Objects;
+
+/// Fraction of τ over which a level fades into the next finer one (and of the impostor threshold).
+pub const FADE_BAND: f32 = 0.3;
+
+/// Which representation of a model a batch draws.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum BatchLevel {
+    Mesh(u32),
+    Impostor,
+}
+
+/// One instance to draw: where (world metres), turned and scaled, and which dither range it covers
+/// (`[0, 1)` is the whole instance; a fading pair splits it).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InstanceDraw {
+    pub position_m: DVec3,
+    pub yaw_rad: f32,
+    pub scale: f32,
+    pub fade: [f32; 2],
+}
+
+/// All visible instances of one (model, level): one instanced draw.
+#[derive(Clone, Debug, PartialEq)]
+pub struct InstanceBatch {
+    pub model: u32,
+    pub level: BatchLevel,
+    pub instances: Vec<InstanceDraw>,
+}
+
+/// Counters of the instance stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct InstanceStats {
+    pub candidates: u32,
+    pub visible: u32,
+    pub frustum_culled: u32,
+    /// Grid cells tested, and cells accepted or rejected whole.
+    pub grid_cells_tested: u32,
+    /// Instances drawn twice because they are in a fade band.
+    pub fading: u32,
+    pub impostors: u32,
+    /// Largest projected error of a chosen mesh level, pixels (≤ τ).
+    pub max_error_px: f32,
+    /// Largest projected depth error of an impostor drawn (its half-depth flattened), pixels.
+    pub impostor_max_error_px: f32,
+}
+
+/// Inputs of the stage that do not change per instance.
+pub struct InstanceParams<'a> {
+    pub camera: &'a Camera,
+    pub frustum: Option<&'a Frustum>,
+    pub lod: bool,
+    pub tau_px: f32,
+}
+
+/// Collects batches for trees (via the grid), buildings and movers (already posed for this frame).
+pub fn select_instances(
+    scene: &Objects,
+    movers: &[Instance],
+    params: &InstanceParams<'_>,
+) -> (Vec<InstanceBatch>, InstanceStats) {
+    let mut collector = Collector::new(&scene.models, params);
+    // Trees: grid cells first.
+    for cell in &scene.tree_grid.cells {
+        let containment = match params.frustum {
+            Some(f) => {
+                collector.stats.grid_cells_tested += 1;
+                f.classify_aabb(cell.min_m, cell.max_m)
+            }
+            None => Containment::Inside,
+        };
+        let ids = scene.tree_grid.cell_instances(cell);
+        match containment {
+            Containment::Outside => {
+                collector.stats.candidates += ids.len() as u32;
+                collector.stats.frustum_culled += ids.len() as u32;
+            }
+            Containment::Inside => {
+                for &i in ids {
+                    collector.add(&scene.trees[i as usize], false);
+                }
+            }
+            Containment::Intersects => {
+                for &i in ids {
+                    collector.add(&scene.trees[i as usize], true);
+                }
+            }
+        }
+    }
+    for b in &scene.buildings {
+        collector.add(&b.instance, true);
+    }
+    for m in movers {
+        collector.add(m, true);
+    }
+    collector.finish()
+}
+
+struct Collector<'a> {
+    models: &'a [Model],
+    params: &'a InstanceParams<'a>,
+    /// Per model: one list per mesh level, then the impostor list.
+    lists: Vec<Vec<Vec<InstanceDraw>>>,
+    stats: InstanceStats,
+    pixels_per_radian: f32,
+}
+
+impl<'a> Collector<'a> {
+    fn new(models: &'a [Model], params: &'a InstanceParams<'a>) -> Self {
+        Self {
+            models,
+            params,
+            lists: models
+                .iter()
+                .map(|m| vec![Vec::new(); m.chain.levels.len() + 1])
+                .collect(),
+            stats: InstanceStats::default(),
+            pixels_per_radian: params.camera.pixels_per_radian(),
+        }
+    }
+
+    fn add(&mut self, instance: &Instance, test_frustum: bool) {
+        self.stats.candidates += 1;
+        if test_frustum {
+            if let Some(f) = self.params.frustum {
+                let (lo, hi) = instance.box_m();
+                if f.classify_aabb(lo, hi) == Containment::Outside {
+                    self.stats.frustum_culled += 1;
+                    return;
+                }
+            }
+        }
+        self.stats.visible += 1;
+        let model = &self.models[instance.model as usize];
+        let levels = &model.chain.levels;
+        let draw = |fade: [f32; 2]| InstanceDraw {
+            position_m: instance.position_m,
+            yaw_rad: instance.yaw_rad,
+            scale: instance.scale,
+            fade,
+        };
+        let lists = &mut self.lists[instance.model as usize];
+        if !self.params.lod || levels.len() <= 1 && model.impostor_below_px.is_none() {
+            lists[0].push(draw([0.0, 1.0]));
+            return;
+        }
+        // Nearest distance to the bounding sphere: projected errors are upper bounds.
+        let centre_distance = (instance.sphere_centre_m - self.params.camera.position_m).length();
+        let distance = (centre_distance - f64::from(instance.sphere_radius_m))
+            .max(f64::from(self.params.camera.near_m)) as f32;
+        let metres_to_px = instance.scale * self.pixels_per_radian / distance;
+        let tau = self.params.tau_px;
+
+        let level = model.chain.choose_level(metres_to_px, tau);
+        let error_px = levels[level].error_m * metres_to_px;
+
+        // Impostor band, by projected size of the whole model; it fades with the level τ allows.
+        if let Some(below) = model.impostor_below_px {
+            let size_px = 2.0 * instance.sphere_radius_m * self.pixels_per_radian
+                / (centre_distance as f32).max(1e-3);
+            if size_px < below {
+                let start = below * (1.0 - FADE_BAND);
+                let t = ((size_px - start) / (below - start)).clamp(0.0, 1.0);
+                let size = model.chain.bounds.size();
+                let depth_error = size.x.max(size.z) * 0.5 * metres_to_px;
+                self.stats.impostors += 1;
+                self.stats.impostor_max_error_px =
+                    self.stats.impostor_max_error_px.max(depth_error);
+                let impostor = levels.len();
+                if t >= 1.0 {
+                    self.stats.max_error_px = self.stats.max_error_px.max(error_px);
+                    lists[level].push(draw([0.0, 1.0]));
+                } else if t > 0.0 {
+                    self.stats.fading += 1;
+                    self.stats.max_error_px = self.stats.max_error_px.max(error_px);
+                    lists[level].push(draw([0.0, t]));
+                    lists[impostor].push(draw([t, 1.0]));
+                } else {
+                    lists[impostor].push(draw([0.0, 1.0]));
+                }
+                return;
+            }
+        }
+
+        self.stats.max_error_px = self.stats.max_error_px.max(error_px);
+        let start = tau * (1.0 - FADE_BAND);
+        if level > 0 && error_px > start && tau > 0.0 {
+            // Fading towards the finer level as the error nears τ.
+            let t = ((error_px - start) / (tau - start)).clamp(0.0, 1.0);
+            if t >= 1.0 {
+                lists[level - 1].push(draw([0.0, 1.0]));
+            } else {
+                self.stats.fading += 1;
+                lists[level - 1].push(draw([0.0, t]));
+                lists[level].push(draw([t, 1.0]));
+            }
+        } else {
+            lists[level].push(draw([0.0, 1.0]));
+        }
+    }
+
+    fn finish(self) -> (Vec<InstanceBatch>, InstanceStats) {
+        let mut batches = Vec::new();
+        for (model, lists) in self.lists.into_iter().enumerate() {
+            let levels = lists.len() - 1;
+            for (level, instances) in lists.into_iter().enumerate() {
+                if instances.is_empty() {
+                    continue;
+                }
+                batches.push(InstanceBatch {
+                    model: model as u32,
+                    level: if level == levels {
+                        BatchLevel::Impostor
+                    } else {
+                        BatchLevel::Mesh(level as u32)
+                    },
+                    instances,
+                });
+            }
+        }
+        (batches, self.stats)
+    }
+}

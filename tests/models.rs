@@ -1,0 +1,173 @@
+//! Models: glTF import, the procedural tree, LOD chains.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::{Path, PathBuf};
+
+use heritage_lod::mesh::glb_write::write_glb;
+use heritage_lod::mesh::gltf_load::load_gltf;
+use heritage_lod::mesh::lod::{LevelOrigin, LodChain, BUILT_FRACTIONS};
+use heritage_lod::mesh::tree_gen::{generate_tree, TreeKind, TreeParams, PAPER_TREE_TRIANGLES};
+
+fn model(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/models")
+        .join(name)
+}
+
+#[test]
+fn bundled_models_load_with_their_triangle_counts() {
+    for (file, triangles) in [
+        ("stk_pinetree_a_lod0.glb", 2808),
+        ("stk_pinetree_a_lod1.glb", 1176),
+        ("stk_pinetree_a_lod2.glb", 87),
+        ("pybullet_samurai_monastry.glb", 124_789),
+        ("FZK-Haus.glb", 36_406),
+    ] {
+        let mesh = load_gltf(&model(file)).unwrap();
+        assert_eq!(mesh.triangle_count(), triangles, "{file}");
+        // None of these files has normals: flat normals were computed, unit length.
+        for v in &mesh.vertices {
+            let n = glam::Vec3::from_array(v.normal);
+            assert!((n.length() - 1.0).abs() < 1e-3, "{file}: normal {n}");
+        }
+    }
+}
+
+#[test]
+fn the_pine_keeps_its_alpha_masked_textures() {
+    let mesh = load_gltf(&model("stk_pinetree_a_lod0.glb")).unwrap();
+    assert_eq!(mesh.textures.len(), 2);
+    let masked = mesh
+        .vertices
+        .iter()
+        .filter(|v| (v.material >> 16) & 3 == 1)
+        .count();
+    assert!(masked > 0, "the branch material is MASK");
+    let leaves = &mesh.textures[0];
+    assert!(leaves.pixels().any(|p| p[3] < 128) && leaves.pixels().any(|p| p[3] > 128));
+}
+
+#[test]
+fn the_house_keeps_its_named_parts() {
+    let mesh = load_gltf(&model("FZK-Haus.glb")).unwrap();
+    assert!(mesh
+        .parts
+        .iter()
+        .any(|p| p.name.starts_with("IfcDoor#17904")));
+    assert!(mesh
+        .parts
+        .iter()
+        .any(|p| p.name.starts_with("IfcWallStandardCase")));
+    let indexed: u32 = mesh.parts.iter().map(|p| p.index_count).sum();
+    assert_eq!(indexed as usize, mesh.indices.len());
+}
+
+#[test]
+fn a_malformed_glb_is_an_error_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let bytes = std::fs::read(model("stk_pinetree_a_lod2.glb")).unwrap();
+    let truncated = dir.path().join("truncated.glb");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    let garbage = dir.path().join("garbage.glb");
+    std::fs::write(&garbage, b"glTF this is not a model").unwrap();
+    for path in [truncated, garbage] {
+        let e = load_gltf(&path).unwrap_err().to_string();
+        assert!(e.contains(&path.display().to_string()), "{e}");
+    }
+}
+
+#[test]
+fn the_procedural_tree_has_the_papers_triangle_count_and_round_trips_through_glb() {
+    for kind in [TreeKind::Broadleaf, TreeKind::Conifer] {
+        let params = TreeParams {
+            kind,
+            ..TreeParams::default()
+        };
+        let tree = generate_tree(&params);
+        let t = tree.triangle_count();
+        assert!(
+            t.abs_diff(u64::from(PAPER_TREE_TRIANGLES)) <= 2,
+            "{kind:?}: {t} triangles"
+        );
+        let b = tree.bounds();
+        assert!(b.size().y > 10.0 && b.min.y < 0.0, "{kind:?}: {b:?}");
+        assert_eq!(
+            generate_tree(&params).vertices,
+            tree.vertices,
+            "deterministic"
+        );
+
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("tree.glb");
+        write_glb(&tree, &path).unwrap();
+        let back = load_gltf(&path).unwrap();
+        assert_eq!(back.triangle_count(), t);
+        assert_eq!(back.textures.len(), 1);
+    }
+}
+
+#[test]
+fn built_chains_shrink_and_their_error_grows() {
+    let tree = generate_tree(&TreeParams::default());
+    let full = tree.triangle_count() as f32;
+    let chain = LodChain::simplified(tree, &BUILT_FRACTIONS);
+    assert_eq!(chain.levels.len(), 4);
+    for (i, pair) in chain.levels.windows(2).enumerate() {
+        let (a, b) = (&pair[0], &pair[1]);
+        assert!(
+            b.mesh.triangle_count() < a.mesh.triangle_count(),
+            "level {}",
+            i + 1
+        );
+        assert!(b.error_m >= a.error_m, "level {}", i + 1);
+        assert!(b.error_m > 0.0);
+        let ratio = b.mesh.triangle_count() as f32 / full;
+        let want = BUILT_FRACTIONS[i];
+        assert!(
+            ratio < want * 1.5 && ratio > want * 0.4,
+            "level {}: {ratio}",
+            i + 1
+        );
+        println!(
+            "level {}: {} triangles, error {:.3} m, {:?}",
+            i + 1,
+            b.mesh.triangle_count(),
+            b.error_m,
+            b.origin
+        );
+    }
+}
+
+#[test]
+fn the_authored_pine_chain_has_measured_growing_errors() {
+    let meshes = [
+        "stk_pinetree_a_lod0.glb",
+        "stk_pinetree_a_lod1.glb",
+        "stk_pinetree_a_lod2.glb",
+    ]
+    .map(|f| load_gltf(&model(f)).unwrap());
+    let chain = LodChain::authored(meshes.to_vec());
+    assert_eq!(chain.levels.len(), 3);
+    assert_eq!(chain.textures.len(), 2 + 2 + 1);
+    assert_eq!(chain.levels[0].error_m, 0.0);
+    assert!(chain.levels[1].error_m > 0.0);
+    assert!(chain.levels[2].error_m >= chain.levels[1].error_m);
+    assert!(chain.levels[1..]
+        .iter()
+        .all(|l| l.origin == LevelOrigin::Authored));
+    // Choosing: far away the coarsest level, close up level 0, never above τ.
+    for metres_to_px in [0.01f32, 0.1, 1.0, 10.0, 100.0] {
+        let level = chain.choose_level(metres_to_px, 1.0);
+        let e = chain.levels[level].error_m * metres_to_px;
+        assert!(
+            level == 0 || e <= 1.0,
+            "{metres_to_px}: level {level} error {e} px"
+        );
+    }
+    assert_eq!(chain.choose_level(1e-6, 1.0), 2);
+    assert_eq!(chain.choose_level(1e6, 1.0), 0);
+    println!(
+        "pine errors: {:?}",
+        chain.levels.iter().map(|l| l.error_m).collect::<Vec<_>>()
+    );
+}

@@ -1,0 +1,429 @@
+//! Scenes: parsing and its errors, forest placement, instance LOD and culling, movers, camera paths,
+//! and headless renders of every bundled scene against small golden images.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use std::path::Path;
+use std::sync::OnceLock;
+
+use glam::{DVec2, DVec3};
+use heritage_lod::camera::Camera;
+use heritage_lod::render::gpu::Gpu;
+use heritage_lod::render::headless::Headless;
+use heritage_lod::render::RenderOptions;
+use heritage_lod::scene::forest::slope_deg_at;
+use heritage_lod::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
+use heritage_lod::visibility::frustum::{Containment, Frustum};
+use heritage_lod::visibility::instances::BatchLevel;
+use heritage_lod::visibility::{build_scene_draw_list, Techniques};
+
+/// The six bundled scenes, loaded once for all tests in this file.
+fn scenes() -> &'static Vec<(String, Scene)> {
+    static SCENES: OnceLock<Vec<(String, Scene)>> = OnceLock::new();
+    SCENES.get_or_init(|| {
+        BUNDLED_SCENES
+            .iter()
+            .map(|name| {
+                let scene = load_scene(&bundled_scene_path(name))
+                    .unwrap_or_else(|e| panic!("bundled scene {name}: {e}"));
+                (name.to_string(), scene)
+            })
+            .collect()
+    })
+}
+
+fn scene(name: &str) -> &'static Scene {
+    &scenes().iter().find(|(n, _)| n == name).unwrap().1
+}
+
+/// Cameras along a scene's path.
+fn path_cameras(scene: &Scene, count: usize, viewport: (u32, u32)) -> Vec<(f64, Camera)> {
+    let path = scene
+        .camera_path
+        .as_ref()
+        .expect("every bundled scene has a path");
+    (0..count)
+        .map(|i| {
+            let t = path.keys[0].t_s + path.duration_s() * i as f64 / (count - 1).max(1) as f64;
+            (t, path.camera_at(t, viewport))
+        })
+        .collect()
+}
+
+#[test]
+fn every_bundled_scene_loads_with_a_path_and_what_it_promises() {
+    for (name, s) in scenes() {
+        assert!(s.camera_path.is_some(), "{name}: no camera path");
+        assert!(s.start_camera.is_some(), "{name}: no start camera");
+        assert!(
+            s.terrain.label.contains("real DEM + synthetic detail"),
+            "{name}: terrain label {:?}",
+            s.terrain.label
+        );
+    }
+    let forest = scene("forest");
+    assert_eq!(forest.objects.trees.len(), 1000);
+    let full = forest.objects.full_detail_triangles();
+    assert!(
+        (48_000_000..=50_000_000).contains(&full),
+        "forest: {full} triangles at full detail"
+    );
+    assert!(scene("terrain").objects.models.is_empty());
+    assert!(scene("movers").objects.movers.len() >= 24);
+    assert!(scene("house").objects.buildings[0].portals.is_some());
+    let all = scene("shennongjia");
+    assert!(!all.objects.trees.is_empty() && !all.objects.buildings.is_empty());
+    assert!(!all.objects.movers.is_empty());
+}
+
+#[test]
+fn a_scene_pays_only_for_what_it_has() {
+    let cases = [
+        ("terrain", "terrain"),
+        ("forest", "terrain+trees"),
+        ("movers", "terrain+movers"),
+        ("shennongjia", "terrain+trees+buildings+movers"),
+    ];
+    for (name, stages) in cases {
+        let s = scene(name);
+        let camera = path_cameras(s, 2, (640, 360))[0].1;
+        let list = build_scene_draw_list(s, &camera, &Techniques::default(), 0.0);
+        assert_eq!(list.stats.stages.describe(), stages, "{name}");
+        if name == "terrain" {
+            assert!(list.batches.is_empty());
+            assert_eq!(list.stats.instance_select_ms, 0.0);
+        }
+    }
+}
+
+fn write_scene(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
+    let path = dir.join(name);
+    let heightmap = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/terrain/jacksboro_fault_dem_403x344.png");
+    let text = format!(
+        "[terrain]\nheightmap = {:?}\n{body}",
+        heightmap.display().to_string()
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+#[test]
+fn bad_scenes_name_the_file_the_line_and_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("wrong_type.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\" }\ncount = \"many\"\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 5", "count"]),
+        ("unknown_key.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\" }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\ncolour = 3\n", vec!["line 8", "colour"]),
+        ("negative.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\" }\ncount = -4\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 5", "count"]),
+        ("both_models.toml", "[[forest]]\nmodel = \"a.glb\"\nprocedural = { kind = \"conifer\" }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["[[forest]] 1", "model"]),
+        ("bad_kind.toml", "[[mover]]\nkind = \"dragon\"\ncount = 1\nspeed_mps = 1.0\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 4", "dragon"]),
+    ];
+    for (file, body, needles) in cases {
+        let path = write_scene(dir.path(), file, body);
+        let message = match load_scene(&path) {
+            Ok(_) => panic!("{file}: loaded"),
+            Err(e) => e.to_string(),
+        };
+        assert!(
+            message.contains(&path.display().to_string()),
+            "{file}: {message}"
+        );
+        for n in needles {
+            assert!(message.contains(n), "{file}: {message:?} lacks {n:?}");
+        }
+    }
+    // A missing model names the scene and the model file.
+    let path = write_scene(
+        dir.path(),
+        "missing.toml",
+        "[[building]]\nmodel = \"no_such_house.glb\"\nground_m = [1000.0, 1000.0]\n",
+    );
+    let message = load_scene(&path).err().unwrap().to_string();
+    assert!(
+        message.contains("missing.toml") && message.contains("no_such_house.glb"),
+        "{message}"
+    );
+}
+
+#[test]
+fn trees_sit_on_the_ground_off_steep_slopes_and_outside_buildings() {
+    let s = scene("shennongjia");
+    let hm = &s.terrain.heightmap;
+    let footprints: Vec<(DVec2, DVec2)> = s
+        .objects
+        .buildings
+        .iter()
+        .map(|b| {
+            let (lo, hi) = b.instance.box_m();
+            (DVec2::new(lo.x, lo.z), DVec2::new(hi.x, hi.z))
+        })
+        .collect();
+    for t in &s.objects.trees {
+        let ground = hm.height_at_world(t.position_m.x, t.position_m.z).unwrap();
+        assert!(
+            (t.position_m.y - ground).abs() < 1e-3,
+            "tree at {:?} is off the ground",
+            t.position_m
+        );
+        let slope = slope_deg_at(hm, t.position_m.x, t.position_m.z).unwrap();
+        assert!(slope <= 35.0 + 1e-9, "tree on a {slope:.1}° slope");
+        let p = DVec2::new(t.position_m.x, t.position_m.z);
+        // The building's bounding sphere box is larger than its footprint; the trunk must at least be
+        // outside the footprint proper, which lies inside it.
+        for (i, b) in s.objects.buildings.iter().enumerate() {
+            let model = &s.objects.models[b.instance.model as usize];
+            let bb = model.chain.bounds;
+            let local = p - DVec2::new(b.instance.position_m.x, b.instance.position_m.z);
+            let inside = local.x >= f64::from(bb.min.x)
+                && local.x <= f64::from(bb.max.x)
+                && local.y >= f64::from(bb.min.z)
+                && local.y <= f64::from(bb.max.z);
+            assert!(
+                !inside,
+                "tree at {p:?} inside building {i} ({:?})",
+                footprints[i]
+            );
+        }
+    }
+    // Same seed, same forest.
+    let again = load_scene(&bundled_scene_path("temple")).unwrap();
+    assert_eq!(again.objects.trees, scene("temple").objects.trees);
+}
+
+#[test]
+fn chosen_levels_stay_within_tau_and_the_grid_culls_like_brute_force() {
+    let s = scene("shennongjia");
+    for tau in [0.5f32, 1.0, 4.0] {
+        let techniques = Techniques {
+            tau_px: tau,
+            ..Techniques::default()
+        };
+        for (t, camera) in path_cameras(s, 8, (640, 360)) {
+            let list = build_scene_draw_list(s, &camera, &techniques, t);
+            assert!(
+                list.stats.instances.max_error_px <= tau * 1.0001,
+                "τ {tau}: instance error {} px",
+                list.stats.instances.max_error_px
+            );
+            // Check each mesh batch directly.
+            let ppr = camera.pixels_per_radian();
+            for b in &list.batches {
+                let BatchLevel::Mesh(level) = b.level else {
+                    continue;
+                };
+                let model = &s.objects.models[b.model as usize];
+                for i in &b.instances {
+                    let inst = s
+                        .objects
+                        .trees
+                        .iter()
+                        .chain(s.objects.buildings.iter().map(|b| &b.instance))
+                        .find(|x| x.position_m == i.position_m);
+                    let Some(inst) = inst else { continue }; // movers
+                    let d = ((inst.sphere_centre_m - camera.position_m).length()
+                        - f64::from(inst.sphere_radius_m))
+                    .max(f64::from(camera.near_m)) as f32;
+                    let e = model.chain.levels[level as usize].error_m * inst.scale * ppr / d;
+                    assert!(
+                        e <= tau * 1.001,
+                        "τ {tau}: level {level} of {} at {e} px",
+                        model.name
+                    );
+                }
+            }
+            // Grid culling keeps exactly the trees a per-tree test keeps.
+            let frustum =
+                Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
+            let brute = s
+                .objects
+                .trees
+                .iter()
+                .filter(|i| {
+                    let (lo, hi) = i.box_m();
+                    frustum.classify_aabb(lo, hi) != Containment::Outside
+                })
+                .count() as u32;
+            let culled_trees =
+                list.stats.instances.frustum_culled - count_culled_non_trees(s, &frustum, t);
+            assert_eq!(
+                s.objects.trees.len() as u32 - culled_trees,
+                brute,
+                "grid and brute force disagree"
+            );
+        }
+    }
+}
+
+fn count_culled_non_trees(s: &Scene, frustum: &Frustum, t: f64) -> u32 {
+    let movers = s.objects.mover_instances(t, &s.terrain.heightmap);
+    s.objects
+        .buildings
+        .iter()
+        .map(|b| &b.instance)
+        .chain(movers.iter())
+        .filter(|i| {
+            let (lo, hi) = i.box_m();
+            frustum.classify_aabb(lo, hi) == Containment::Outside
+        })
+        .count() as u32
+}
+
+#[test]
+fn fading_instances_cover_each_pixel_once() {
+    let s = scene("forest");
+    for (t, camera) in path_cameras(s, 6, (640, 360)) {
+        let list = build_scene_draw_list(s, &camera, &Techniques::default(), t);
+        // Every instance's fade ranges, over all batches, tile [0, 1) exactly.
+        let mut ranges: std::collections::HashMap<[u64; 3], Vec<[f32; 2]>> = Default::default();
+        for b in &list.batches {
+            for i in &b.instances {
+                ranges
+                    .entry(i.position_m.to_array().map(f64::to_bits))
+                    .or_default()
+                    .push(i.fade);
+            }
+        }
+        for (_, mut r) in ranges {
+            r.sort_by(|a, b| a[0].total_cmp(&b[0]));
+            assert_eq!(r[0][0], 0.0);
+            assert_eq!(r[r.len() - 1][1], 1.0);
+            for pair in r.windows(2) {
+                assert_eq!(pair[0][1], pair[1][0], "gap or overlap in {r:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn movers_are_a_pure_function_of_time() {
+    let s = scene("movers");
+    let hm = &s.terrain.heightmap;
+    let a = s.objects.mover_instances(12.5, hm);
+    assert_eq!(a, s.objects.mover_instances(12.5, hm));
+    let b = s.objects.mover_instances(13.5, hm);
+    let moved = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| x.position_m.distance(y.position_m) > 0.5)
+        .count();
+    assert_eq!(moved, a.len(), "every mover moves within a second");
+    for m in &a {
+        assert!(m.position_m.is_finite());
+    }
+}
+
+#[test]
+fn camera_paths_pass_through_their_keys() {
+    let s = scene("house");
+    let path = s.camera_path.as_ref().unwrap();
+    for k in &path.keys {
+        let c = path.camera_at(k.t_s, (64, 36));
+        assert!(c.position_m.distance(k.position_m) < 1e-6);
+        assert!((c.yaw_rad.to_degrees() - k.yaw_deg).abs() < 1e-3);
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        "[[key]]\nt_s = 1.0\nposition_m = [0.0, nan, 0.0]\nyaw_deg = 0.0\npitch_deg = 0.0\n",
+    )
+    .unwrap();
+    let e = heritage_lod::scene::camera_path::CameraPath::load(&bad, &s.terrain.heightmap)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("bad.toml") && e.contains("key 1"), "{e}");
+}
+
+// ---- Headless renders against golden images -----------------------------------------------------
+
+const GOLDEN_SIZE: (u32, u32) = (160, 90);
+/// Tolerance against the golden image (both at 160×90, box-filtered down from the 640×360 render):
+/// mean absolute difference ≤ 1.5/255 per channel and at most 1% of pixels off by more than 24/255.
+/// Small rasteriser or driver differences move single edge pixels; a wrong scene moves many.
+const MEAN_TOLERANCE: f64 = 1.5;
+const OUTLIER_TOLERANCE: u8 = 24;
+const OUTLIER_FRACTION: f64 = 0.01;
+
+fn golden_path(name: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("tests/golden/{name}.png"))
+}
+
+#[test]
+fn every_scene_renders_non_uniform_deterministic_and_like_its_golden_image() {
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    let bless = std::env::var_os("HERITAGE_LOD_BLESS").is_some();
+    let mut failures = Vec::new();
+    for (name, s) in scenes() {
+        let (t, camera) = path_cameras(s, 5, (640, 360))[2];
+        let list = build_scene_draw_list(s, &camera, &Techniques::default(), t);
+        let mut options = RenderOptions::default();
+        if let Some(sun) = s.sun_direction {
+            options.lighting.sun_dir = sun;
+        }
+        let mut headless = Headless::for_scene(&gpu, s).unwrap();
+        let (first, _) = headless
+            .render_image(&gpu, &s.terrain, &camera, &list, &options)
+            .unwrap();
+        let (second, _) = headless
+            .render_image(&gpu, &s.terrain, &camera, &list, &options)
+            .unwrap();
+        assert!(first == second, "{name}: two renders of one frame differ");
+        let distinct: std::collections::HashSet<[u8; 4]> = first.pixels().map(|p| p.0).collect();
+        assert!(
+            distinct.len() > 500,
+            "{name}: only {} colours",
+            distinct.len()
+        );
+        let small = image::imageops::resize(
+            &first,
+            GOLDEN_SIZE.0,
+            GOLDEN_SIZE.1,
+            image::imageops::FilterType::Triangle,
+        );
+        let golden = golden_path(name);
+        if bless {
+            std::fs::create_dir_all(golden.parent().unwrap()).unwrap();
+            small.save(&golden).unwrap();
+            continue;
+        }
+        let want = image::open(&golden)
+            .unwrap_or_else(|e| {
+                panic!("{}: {e} (HERITAGE_LOD_BLESS=1 writes it)", golden.display())
+            })
+            .to_rgba8();
+        let (mut sum, mut outliers) = (0u64, 0u64);
+        for (a, b) in small.pixels().zip(want.pixels()) {
+            for c in 0..3 {
+                let d = a[c].abs_diff(b[c]);
+                sum += u64::from(d);
+                if d > OUTLIER_TOLERANCE {
+                    outliers += 1;
+                }
+            }
+        }
+        let n = f64::from(GOLDEN_SIZE.0 * GOLDEN_SIZE.1 * 3);
+        let (mean, fraction) = (sum as f64 / n, outliers as f64 / n);
+        if mean > MEAN_TOLERANCE || fraction > OUTLIER_FRACTION {
+            let out = std::env::temp_dir().join(format!("heritage-lod-{name}-actual.png"));
+            small.save(&out).unwrap();
+            failures.push(format!(
+                "{name}: mean diff {mean:.2}/255, {:.2}% outliers (actual written to {})",
+                fraction * 100.0,
+                out.display()
+            ));
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+#[test]
+fn the_world_position_of_a_tree_matches_its_instance_transform() {
+    let s = scene("temple");
+    let t = &s.objects.trees[0];
+    let model = &s.objects.models[t.model as usize];
+    let top = t.to_world(glam::Vec3::new(0.0, model.chain.bounds.max.y, 0.0));
+    assert!((top.y - t.position_m.y - f64::from(model.chain.bounds.max.y * t.scale)).abs() < 1e-3);
+    assert_eq!(
+        DVec3::new(top.x, 0.0, top.z),
+        DVec3::new(t.position_m.x, 0.0, t.position_m.z)
+    );
+}
