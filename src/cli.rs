@@ -42,6 +42,8 @@ pub enum Command {
     Bench(crate::bench::BenchArgs),
     /// Report what a scene or a `.glb` model contains (triangles, LOD chains, load times, parts).
     Inspect(crate::inspect::InspectArgs),
+    /// Grow a procedural tree and write it as a `.glb`.
+    Tree(TreeArgs),
 }
 
 /// Which world to load: a scene file, or a bare heightmap.
@@ -134,6 +136,65 @@ pub struct RenderArgs {
     /// Take the camera from the scene's camera path at this time, seconds (also sets --time).
     #[arg(long, conflicts_with = "camera")]
     pub path_time: Option<f64>,
+}
+
+#[derive(Debug, Args)]
+pub struct TreeArgs {
+    /// broadleaf or conifer.
+    #[arg(long, default_value = "broadleaf")]
+    pub kind: String,
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Triangle count to aim for (met within 2).
+    #[arg(long, default_value_t = crate::mesh::tree_gen::PAPER_TREE_TRIANGLES)]
+    pub triangles: u32,
+    /// Height, metres.
+    #[arg(long, default_value_t = 14.0)]
+    pub height: f32,
+    /// Output `.glb`.
+    #[arg(long, default_value = "tree.glb")]
+    pub out: PathBuf,
+    /// Replace the output file if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
+}
+
+/// `heritage-lod tree`: a procedural tree to `.glb`.
+pub fn run_tree(args: &TreeArgs) -> Result<()> {
+    use crate::mesh::tree_gen::{generate_tree, TreeKind, TreeParams};
+    if args.out.exists() && !args.overwrite {
+        bail!(
+            "{}: already exists; pass --overwrite to replace it",
+            args.out.display()
+        );
+    }
+    let kind = match args.kind.as_str() {
+        "broadleaf" => TreeKind::Broadleaf,
+        "conifer" => TreeKind::Conifer,
+        other => bail!("--kind {other:?}: use broadleaf or conifer"),
+    };
+    if !(args.height.is_finite() && args.height > 0.0) {
+        bail!(
+            "--height {} must be a positive number of metres",
+            args.height
+        );
+    }
+    let tree = generate_tree(&TreeParams {
+        kind,
+        seed: args.seed,
+        target_triangles: args.triangles,
+        height_m: args.height,
+    });
+    crate::mesh::glb_write::write_glb(&tree, &args.out)
+        .with_context(|| format!("{}: cannot write", args.out.display()))?;
+    println!(
+        "{}: {:?} tree, {} triangles, {} vertices",
+        args.out.display(),
+        kind,
+        tree.triangle_count(),
+        tree.vertices.len()
+    );
+    Ok(())
 }
 
 /// Parses `WIDTHxHEIGHT`.

@@ -13,6 +13,7 @@ fn main() -> ExitCode {
         Command::Render(args) => heritage_lod::cli::run_render(&args),
         Command::Bench(args) => heritage_lod::bench::run_bench(&args),
         Command::Inspect(args) => heritage_lod::inspect::run_inspect(&args),
+        Command::Tree(args) => heritage_lod::cli::run_tree(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -152,3 +152,68 @@ fn the_viewer_opens_a_window_under_xvfb_and_draws_frames() {
         .unwrap_or(0);
     assert!(frames >= 2, "only {frames} frames drawn in 3 s: {stdout}");
 }
+
+#[test]
+fn tree_writes_a_glb_that_loads_and_is_not_overwritten_unasked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("conifer.glb");
+    let run = || {
+        heritage_lod()
+            .args([
+                "tree",
+                "--kind",
+                "conifer",
+                "--seed",
+                "4",
+                "--triangles",
+                "5000",
+                "--out",
+            ])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let first = run();
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    let mesh = heritage_lod::mesh::gltf_load::load_gltf(&out).unwrap();
+    assert!(
+        mesh.triangle_count().abs_diff(5000) <= 2,
+        "{}",
+        mesh.triangle_count()
+    );
+    let second = run();
+    assert_eq!(second.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&second.stderr).contains("already exists"));
+}
+
+#[test]
+fn inspect_reports_a_scene_and_a_model() {
+    let scene = heritage_lod::scene::bundled_scene_path("temple");
+    let out = heritage_lod().arg("inspect").arg(&scene).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains("triangles at full detail") && text.contains("Authored"),
+        "{text}"
+    );
+    let model = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models/FZK-Haus.glb");
+    let out = heritage_lod()
+        .arg("inspect")
+        .arg(&model)
+        .arg("--parts")
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("36406 triangles") && text.contains("IfcDoor#6834"),
+        "{text}"
+    );
+}

@@ -171,3 +171,74 @@ fn the_authored_pine_chain_has_measured_growing_errors() {
         chain.levels.iter().map(|l| l.error_m).collect::<Vec<_>>()
     );
 }
+
+/// Splits a `.glb` into its JSON and binary chunks.
+fn glb_parts(bytes: &[u8]) -> (serde_json::Value, Vec<u8>) {
+    let json_len = u32::from_le_bytes(bytes[12..16].try_into().unwrap()) as usize;
+    let json = serde_json::from_slice(&bytes[20..20 + json_len]).unwrap();
+    let bin_at = 20 + json_len;
+    let bin_len = u32::from_le_bytes(bytes[bin_at..bin_at + 4].try_into().unwrap()) as usize;
+    (json, bytes[bin_at + 8..bin_at + 8 + bin_len].to_vec())
+}
+
+/// Joins JSON and binary chunks into a `.glb`.
+fn glb_join(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
+    let mut text = json.to_string().into_bytes();
+    while !text.len().is_multiple_of(4) {
+        text.push(b' ');
+    }
+    let total = 12 + 8 + text.len() + 8 + bin.len();
+    let mut out = Vec::new();
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(text.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(bin);
+    out
+}
+
+#[test]
+fn glbs_with_bad_indices_or_nan_positions_are_errors_not_panics() {
+    let tree = generate_tree(&TreeParams {
+        target_triangles: 600,
+        ..TreeParams::default()
+    });
+    let (json, bin) = glb_parts(&heritage_lod::mesh::glb_write::glb_bytes(&tree));
+    let dir = tempfile::tempdir().unwrap();
+
+    // Indices beyond the vertex count: shrink the first POSITION accessor.
+    let mut few = json.clone();
+    let pos = few["meshes"][0]["primitives"][0]["attributes"]["POSITION"]
+        .as_u64()
+        .unwrap() as usize;
+    few["accessors"][pos]["count"] = serde_json::json!(3);
+    let path = dir.path().join("bad_indices.glb");
+    std::fs::write(&path, glb_join(&few, &bin)).unwrap();
+    let e = load_gltf(&path).unwrap_err().to_string();
+    assert!(
+        e.contains("bad_indices.glb") && e.contains("out of range"),
+        "{e}"
+    );
+
+    // An accessor pointing at a buffer view that does not exist.
+    let mut dangling = json.clone();
+    dangling["accessors"][pos]["bufferView"] = serde_json::json!(999);
+    let path = dir.path().join("dangling.glb");
+    std::fs::write(&path, glb_join(&dangling, &bin)).unwrap();
+    let e = load_gltf(&path).unwrap_err().to_string();
+    assert!(e.contains("dangling.glb"), "{e}");
+
+    // A NaN vertex position.
+    let view = json["accessors"][pos]["bufferView"].as_u64().unwrap() as usize;
+    let offset = json["bufferViews"][view]["byteOffset"].as_u64().unwrap() as usize;
+    let mut nan_bin = bin.clone();
+    nan_bin[offset..offset + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    let path = dir.path().join("nan.glb");
+    std::fs::write(&path, glb_join(&json, &nan_bin)).unwrap();
+    let e = load_gltf(&path).unwrap_err().to_string();
+    assert!(e.contains("nan.glb") && e.contains("non-finite"), "{e}");
+}

@@ -1,9 +1,10 @@
-//! `heritage-lod bench`: fly a fixed path headless and compare full resolution with LOD in one run.
-//! Minimal for now (issue #7 grows it into the paper's comparisons).
+//! `heritage-lod bench`: fly a scene's camera path headless and compare full detail with LOD in one
+//! run; `--scenes all` does it for each bundled scene with its load time and memory. Issue #7 grows
+//! this into the paper's comparisons (occlusion configurations, reports, plots).
 
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{bail, Result};
 use clap::Args;
 use glam::DVec3;
 
@@ -12,20 +13,27 @@ use crate::cli::{parse_size, WorldArgs};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::RenderOptions;
+use crate::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
 use crate::terrain::resample::bilinear_upsample;
 use crate::terrain::Terrain;
-use crate::visibility::{build_draw_list, Techniques};
+use crate::visibility::{build_scene_draw_list, Techniques};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
     #[command(flatten)]
     pub world: WorldArgs,
+    /// Bench these bundled scenes instead (comma-separated names, or `all` for the six).
+    #[arg(long, conflicts_with_all = ["scene", "heightmap"])]
+    pub scenes: Option<String>,
     /// Measured frames per configuration.
     #[arg(long, default_value_t = 60)]
     pub frames: u32,
     /// Warm-up frames per configuration (not measured).
     #[arg(long, default_value_t = 3)]
     pub warmup: u32,
+    /// Stop measuring a configuration after this many seconds (the frames measured are reported).
+    #[arg(long, default_value_t = 120.0)]
+    pub max_seconds: f64,
     /// Viewport: WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720")]
     pub size: String,
@@ -58,54 +66,100 @@ pub fn default_flight(terrain: &Terrain, frames: u32, viewport_px: (u32, u32)) -
 #[derive(Clone, Debug, Default)]
 pub struct RunSummary {
     pub name: String,
+    pub frames: usize,
     pub frame_ms_mean: f64,
     pub frame_ms_p95: f64,
     pub select_ms_mean: f64,
     pub triangles_mean: f64,
+    pub draw_calls_mean: f64,
     pub max_error_px: f32,
 }
 
-/// Flies the path with the given techniques and summarises it.
+/// A timed camera: scene time (poses movers) and pose.
+pub type Shot = (f64, Camera);
+
+/// The frames to fly: the scene's camera path sampled evenly, else [`default_flight`].
+pub fn shots(scene: &Scene, frames: u32, viewport_px: (u32, u32)) -> Vec<Shot> {
+    match &scene.camera_path {
+        Some(path) => (0..frames.max(1))
+            .map(|i| {
+                let t = path.keys[0].t_s
+                    + path.duration_s() * f64::from(i) / f64::from(frames.max(2) - 1);
+                (t, path.camera_at(t, viewport_px))
+            })
+            .collect(),
+        None => default_flight(&scene.terrain, frames, viewport_px)
+            .into_iter()
+            .map(|c| (0.0, c))
+            .collect(),
+    }
+}
+
+/// Flies the shots with the given techniques and summarises them.
+#[allow(clippy::too_many_arguments)]
 pub fn measure(
     gpu: &Gpu,
     headless: &mut Headless,
-    terrain: &Terrain,
-    path: &[Camera],
+    scene: &Scene,
+    shots: &[Shot],
     techniques: &Techniques,
     warmup: u32,
+    max_seconds: f64,
     name: &str,
 ) -> Result<RunSummary> {
-    let options = RenderOptions::default();
-    for camera in path.iter().take(warmup as usize) {
-        let list = build_draw_list(terrain, camera, techniques);
-        headless.draw(gpu, terrain, camera, &list, &options)?;
+    let mut options = RenderOptions::default();
+    if let Some(sun) = scene.sun_direction {
+        options.lighting.sun_dir = sun;
     }
-    let (mut frame_ms, mut select_ms, mut triangles, mut max_error) = (vec![], 0.0, 0.0, 0.0f32);
-    for camera in path {
+    for (t, camera) in shots.iter().take(warmup as usize) {
+        let list = build_scene_draw_list(scene, camera, techniques, *t);
+        headless.draw(gpu, &scene.terrain, camera, &list, &options)?;
+    }
+    let began = Instant::now();
+    let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
+        (vec![], 0.0, 0.0, 0.0, 0.0f32);
+    for (t, camera) in shots {
+        if began.elapsed().as_secs_f64() > max_seconds && !frame_ms.is_empty() {
+            break;
+        }
         let start = Instant::now();
-        let list = build_draw_list(terrain, camera, techniques);
-        headless.draw(gpu, terrain, camera, &list, &options)?;
+        let list = build_scene_draw_list(scene, camera, techniques, *t);
+        let frame = headless.draw(gpu, &scene.terrain, camera, &list, &options)?;
         frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
-        select_ms += list.stats.terrain_select_ms;
-        triangles += list.stats.terrain_triangles as f64;
+        select_ms += list.stats.terrain_select_ms + list.stats.instance_select_ms;
+        triangles += list.triangles() as f64;
+        draws += f64::from(frame.stats.draw_calls);
         max_error = max_error.max(list.stats.max_error_px);
     }
-    let n = path.len().max(1) as f64;
+    let n = frame_ms.len().max(1) as f64;
     let mut sorted = frame_ms.clone();
     sorted.sort_by(f64::total_cmp);
     let p95 = sorted[((sorted.len() as f64 * 0.95) as usize).min(sorted.len() - 1)];
     Ok(RunSummary {
         name: name.to_string(),
+        frames: frame_ms.len(),
         frame_ms_mean: frame_ms.iter().sum::<f64>() / n,
         frame_ms_p95: p95,
         select_ms_mean: select_ms / n,
         triangles_mean: triangles / n,
+        draw_calls_mean: draws / n,
         max_error_px: max_error,
     })
 }
 
+/// Resident memory of this process, MiB (Linux `/proc/self/status`; `None` elsewhere).
+pub fn resident_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
 /// `heritage-lod bench`.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
+    if let Some(list) = &args.scenes {
+        return run_scene_bench(args, list);
+    }
     let size = parse_size(&args.size)?;
     let mut scene = args.world.load()?;
     if let Some(side) = args.upsample {
@@ -120,8 +174,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         println!("pyramid build: {:.2} s", start.elapsed().as_secs_f64());
     }
     let gpu = Gpu::headless()?;
-    let adapter = gpu.describe();
-    println!("adapter: {adapter}");
+    println!("adapter: {}", gpu.describe());
     println!(
         "terrain: {} ({}x{} padded to {}², {} full-resolution triangles)",
         scene.terrain.label,
@@ -130,8 +183,28 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         scene.terrain.heightmap.side(),
         scene.terrain.full_resolution_triangles()
     );
-    let path = default_flight(&scene.terrain, args.frames, size);
-    let mut headless = Headless::new(&gpu, &scene.terrain)?;
+    let shots = shots(&scene, args.frames, size);
+    let mut headless = Headless::for_scene(&gpu, &scene)?;
+    let runs = lod_on_off(args, &gpu, &mut headless, &scene, &shots)?;
+    print_runs(&runs);
+    println!(
+        "LOD vs full: {:.2}% of the triangles, {:.2}x the frame rate ({}x{})",
+        100.0 * runs[1].triangles_mean / runs[0].triangles_mean.max(1.0),
+        runs[0].frame_ms_mean / runs[1].frame_ms_mean,
+        size.0,
+        size.1
+    );
+    Ok(())
+}
+
+/// Full detail (no LOD: every terrain leaf, every object at level 0) and LOD at τ, same shots.
+fn lod_on_off(
+    args: &BenchArgs,
+    gpu: &Gpu,
+    headless: &mut Headless,
+    scene: &Scene,
+    shots: &[Shot],
+) -> Result<[RunSummary; 2]> {
     let full = Techniques {
         lod: false,
         ..Techniques::default()
@@ -140,49 +213,117 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         tau_px: args.tau,
         ..Techniques::default()
     };
-    let runs = [
+    Ok([
         measure(
-            &gpu,
-            &mut headless,
-            &scene.terrain,
-            &path,
+            gpu,
+            headless,
+            scene,
+            shots,
             &full,
             args.warmup,
-            "full resolution",
+            args.max_seconds,
+            "full detail",
         )?,
         measure(
-            &gpu,
-            &mut headless,
-            &scene.terrain,
-            &path,
+            gpu,
+            headless,
+            scene,
+            shots,
             &lod,
             args.warmup,
+            args.max_seconds,
             &format!("LOD τ={}", args.tau),
         )?,
-    ];
+    ])
+}
+
+fn print_runs(runs: &[RunSummary]) {
     println!(
-        "{:<18} {:>10} {:>10} {:>8} {:>12} {:>12} {:>10}",
-        "config", "frame ms", "p95 ms", "fps", "select ms", "triangles", "max err px"
+        "{:<14} {:>7} {:>10} {:>10} {:>8} {:>10} {:>12} {:>7} {:>10}",
+        "config",
+        "frames",
+        "frame ms",
+        "p95 ms",
+        "fps",
+        "select ms",
+        "triangles",
+        "draws",
+        "max err px"
     );
-    for r in &runs {
+    for r in runs {
         println!(
-            "{:<18} {:>10.2} {:>10.2} {:>8.1} {:>12.4} {:>12.0} {:>10.3}",
+            "{:<14} {:>7} {:>10.2} {:>10.2} {:>8.2} {:>10.3} {:>12.0} {:>7.1} {:>10.3}",
             r.name,
+            r.frames,
             r.frame_ms_mean,
             r.frame_ms_p95,
             1e3 / r.frame_ms_mean,
             r.select_ms_mean,
             r.triangles_mean,
+            r.draw_calls_mean,
             r.max_error_px
         );
     }
+}
+
+/// Per bundled scene: load time, memory, triangles at full detail, and LOD on vs off on its path.
+fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
+    let size = parse_size(&args.size)?;
+    let names: Vec<String> = if list == "all" {
+        BUNDLED_SCENES.iter().map(|s| s.to_string()).collect()
+    } else {
+        list.split(',').map(|s| s.trim().to_string()).collect()
+    };
+    let gpu = Gpu::headless()?;
+    println!("adapter: {}", gpu.describe());
+    let mut rows = Vec::new();
+    for name in &names {
+        let path = bundled_scene_path(name);
+        if !path.exists() {
+            bail!(
+                "--scenes: no bundled scene {name:?} (have {})",
+                BUNDLED_SCENES.join(", ")
+            );
+        }
+        let rss_before = resident_mib();
+        let start = Instant::now();
+        let scene = load_scene(&path)?;
+        let mut headless = Headless::for_scene(&gpu, &scene)?;
+        let load_s = start.elapsed().as_secs_f64();
+        let rss_after = resident_mib();
+        println!("== {name}: {} (load {load_s:.2} s)", scene.label);
+        let shots = shots(&scene, args.frames, size);
+        let runs = lod_on_off(args, &gpu, &mut headless, &scene, &shots)?;
+        print_runs(&runs);
+        rows.push((
+            name.clone(),
+            scene.full_detail_triangles(),
+            load_s,
+            rss_after.zip(rss_before).map(|(a, b)| a - b),
+            runs,
+        ));
+    }
     println!(
-        "LOD vs full: {:.2}% of the triangles, {:.2}x the frame rate ({} frames each, {}x{})",
-        100.0 * runs[1].triangles_mean / runs[0].triangles_mean.max(1.0),
-        runs[0].frame_ms_mean / runs[1].frame_ms_mean,
-        path.len(),
+        "\n{}x{}, τ = {} px, adapter {}",
         size.0,
-        size.1
+        size.1,
+        args.tau,
+        gpu.describe()
     );
+    println!(
+        "| scene | full-detail triangles | load s | memory MiB | full ms | LOD ms | speed-up | LOD triangles |"
+    );
+    println!("|---|---|---|---|---|---|---|---|");
+    for (name, full_tris, load_s, mib, runs) in rows {
+        println!(
+            "| {name} | {:.2} M | {load_s:.2} | {} | {:.0} | {:.0} | {:.1}× | {:.2} M |",
+            full_tris as f64 / 1e6,
+            mib.map_or("?".to_string(), |m| format!("{m:.0}")),
+            runs[0].frame_ms_mean,
+            runs[1].frame_ms_mean,
+            runs[0].frame_ms_mean / runs[1].frame_ms_mean,
+            runs[1].triangles_mean / 1e6
+        );
+    }
     Ok(())
 }
