@@ -79,9 +79,13 @@ pub struct ViewOptions {
     /// whole terrain.
     #[arg(long, allow_hyphen_values = true)]
     pub camera: Option<String>,
-    /// Draw every visible node at full resolution.
+    /// Draw every visible node at full resolution (same as leaving `lod` out of --techniques).
     #[arg(long)]
     pub no_lod: bool,
+    /// Optimisations: `none`, or `lod`, `frustum`, `occlusion` joined by `+` (`occlusion` includes
+    /// frustum culling).
+    #[arg(long, default_value = "lod+occlusion")]
+    pub techniques: String,
     /// Screen-space error budget, pixels.
     #[arg(long, default_value_t = DEFAULT_TAU_PX)]
     pub tau: f32,
@@ -313,12 +317,13 @@ impl WorldArgs {
 }
 
 impl ViewOptions {
-    pub fn techniques(&self) -> Techniques {
-        Techniques {
-            lod: !self.no_lod,
-            tau_px: self.tau,
-            ..Techniques::default()
+    pub fn techniques(&self) -> Result<Techniques> {
+        let mut t = Techniques::parse(&self.techniques, self.tau)
+            .map_err(|e| anyhow::anyhow!("--techniques {:?}: {e}", self.techniques))?;
+        if self.no_lod {
+            t.lod = false;
         }
+        Ok(t)
     }
 
     /// The camera from `--camera`, else the scene's start camera, else a framing view.
@@ -383,7 +388,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         bail!("--time {time} must be a finite number of seconds");
     }
     let mut headless = Headless::for_scene(&gpu, &scene)?;
-    let draw_list = build_scene_draw_list(&scene, &camera, &args.view.techniques(), time);
+    let draw_list = build_scene_draw_list(&scene, &camera, &args.view.techniques()?, time);
     let (image, stats) = headless.render_image(
         &gpu,
         &scene.terrain,
@@ -393,13 +398,15 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     )?;
     save_png_atomically(&image, &args.out)?;
     println!(
-        "{}: {}x{}, stages {}, {} terrain nodes, {} instances, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
+        "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
         args.out.display(),
         size.0,
         size.1,
+        args.view.techniques()?.name(),
         draw_list.stats.stages.describe(),
         draw_list.stats.terrain_nodes,
         draw_list.stats.instances.visible,
+        draw_list.stats.occlusion.terrain_culled + draw_list.stats.occlusion.instances_culled,
         stats.triangles,
         stats.draw_calls,
         draw_list.stats.max_error_px,

@@ -31,7 +31,7 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
     heritage_lod::app::run_viewer(
         scene,
         camera,
-        args.view.techniques(),
+        args.view.techniques()?,
         options,
         args.exit_after.map(std::time::Duration::from_secs_f64),
     )

@@ -18,7 +18,7 @@ use crate::camera::Camera;
 use crate::render::gpu::Gpu;
 use crate::render::{RenderOptions, Renderer};
 use crate::scene::Scene;
-use crate::visibility::{build_scene_draw_list, Techniques};
+use crate::visibility::{Techniques, Visibility};
 use fly::{FlyInput, FlySettings};
 
 struct WindowState {
@@ -49,6 +49,8 @@ pub struct Viewer {
     frames_drawn: u64,
     /// Scene time zero (movers are posed from it).
     started: Instant,
+    /// Occlusion buffers kept across frames.
+    visibility: Visibility,
 }
 
 /// Opens the window and runs until it is closed.
@@ -78,6 +80,7 @@ pub fn run_viewer(
         exit_at: exit_after.map(|d| Instant::now() + d),
         frames_drawn: 0,
         started: Instant::now(),
+        visibility: Visibility::default(),
     };
     event_loop.run_app(&mut viewer)?;
     println!("frames drawn: {}", viewer.frames_drawn);
@@ -172,7 +175,9 @@ impl Viewer {
         };
         let view = frame.texture.create_view(&Default::default());
         let t_s = self.started.elapsed().as_secs_f64();
-        let list = build_scene_draw_list(&self.scene, &self.camera, &self.techniques, t_s);
+        let list =
+            self.visibility
+                .build_for_scene(&self.scene, &self.camera, &self.techniques, t_s);
         let stats = state.renderer.prepare(
             &state.gpu,
             &self.scene.terrain,

@@ -16,7 +16,7 @@ use crate::render::RenderOptions;
 use crate::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
 use crate::terrain::resample::bilinear_upsample;
 use crate::terrain::Terrain;
-use crate::visibility::{build_scene_draw_list, Techniques};
+use crate::visibility::{Techniques, Visibility};
 
 #[derive(Debug, Args)]
 pub struct BenchArgs {
@@ -40,6 +40,10 @@ pub struct BenchArgs {
     /// Error budget of the LOD configuration, pixels.
     #[arg(long, default_value_t = 1.0)]
     pub tau: f32,
+    /// Configurations to compare, comma-separated (each `none` or techniques joined by `+`). The
+    /// paper's four: none,lod,occlusion,lod+occlusion.
+    #[arg(long, default_value = "none,lod,occlusion,lod+occlusion")]
+    pub techniques: String,
     /// Bilinearly up-sample the terrain to SIDE² first (adds no detail; labelled as such).
     #[arg(long)]
     pub upsample: Option<u32>,
@@ -111,8 +115,9 @@ pub fn measure(
     if let Some(sun) = scene.sun_direction {
         options.lighting.sun_dir = sun;
     }
+    let mut visibility = Visibility::default();
     for (t, camera) in shots.iter().take(warmup as usize) {
-        let list = build_scene_draw_list(scene, camera, techniques, *t);
+        let list = visibility.build_for_scene(scene, camera, techniques, *t);
         headless.draw(gpu, &scene.terrain, camera, &list, &options)?;
     }
     let began = Instant::now();
@@ -123,10 +128,10 @@ pub fn measure(
             break;
         }
         let start = Instant::now();
-        let list = build_scene_draw_list(scene, camera, techniques, *t);
+        let list = visibility.build_for_scene(scene, camera, techniques, *t);
         let frame = headless.draw(gpu, &scene.terrain, camera, &list, &options)?;
         frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
-        select_ms += list.stats.terrain_select_ms + list.stats.instance_select_ms;
+        select_ms += list.stats.total_ms;
         triangles += list.triangles() as f64;
         draws += f64::from(frame.stats.draw_calls);
         max_error = max_error.max(list.stats.max_error_px);
@@ -185,56 +190,52 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     );
     let shots = shots(&scene, args.frames, size);
     let mut headless = Headless::for_scene(&gpu, &scene)?;
-    let runs = lod_on_off(args, &gpu, &mut headless, &scene, &shots)?;
+    let runs = configurations(args, &gpu, &mut headless, &scene, &shots)?;
     print_runs(&runs);
-    println!(
-        "LOD vs full: {:.2}% of the triangles, {:.2}x the frame rate ({}x{})",
-        100.0 * runs[1].triangles_mean / runs[0].triangles_mean.max(1.0),
-        runs[0].frame_ms_mean / runs[1].frame_ms_mean,
-        size.0,
-        size.1
-    );
+    print_ratios(&runs, size);
     Ok(())
 }
 
-/// Full detail (no LOD: every terrain leaf, every object at level 0) and LOD at τ, same shots.
-fn lod_on_off(
+/// Every configuration of `--techniques`, same shots, in order.
+fn configurations(
     args: &BenchArgs,
     gpu: &Gpu,
     headless: &mut Headless,
     scene: &Scene,
     shots: &[Shot],
-) -> Result<[RunSummary; 2]> {
-    let full = Techniques {
-        lod: false,
-        ..Techniques::default()
-    };
-    let lod = Techniques {
-        tau_px: args.tau,
-        ..Techniques::default()
-    };
-    Ok([
-        measure(
+) -> Result<Vec<RunSummary>> {
+    let mut runs = Vec::new();
+    for name in args.techniques.split(',').map(str::trim) {
+        let techniques = Techniques::parse(name, args.tau)
+            .map_err(|e| anyhow::anyhow!("--techniques {name:?}: {e}"))?;
+        runs.push(measure(
             gpu,
             headless,
             scene,
             shots,
-            &full,
+            &techniques,
             args.warmup,
             args.max_seconds,
-            "full detail",
-        )?,
-        measure(
-            gpu,
-            headless,
-            scene,
-            shots,
-            &lod,
-            args.warmup,
-            args.max_seconds,
-            &format!("LOD τ={}", args.tau),
-        )?,
-    ])
+            &techniques.name(),
+        )?);
+    }
+    Ok(runs)
+}
+
+/// Each configuration against the first (usually `none`), measured in the same run.
+fn print_ratios(runs: &[RunSummary], size: (u32, u32)) {
+    let Some(base) = runs.first() else { return };
+    for r in &runs[1..] {
+        println!(
+            "{} vs {}: {:.2}% of the triangles, {:.2}x the frame rate ({}x{})",
+            r.name,
+            base.name,
+            100.0 * r.triangles_mean / base.triangles_mean.max(1.0),
+            base.frame_ms_mean / r.frame_ms_mean,
+            size.0,
+            size.1
+        );
+    }
 }
 
 fn print_runs(runs: &[RunSummary]) {
@@ -293,8 +294,9 @@ fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
         let rss_after = resident_mib();
         println!("== {name}: {} (load {load_s:.2} s)", scene.label);
         let shots = shots(&scene, args.frames, size);
-        let runs = lod_on_off(args, &gpu, &mut headless, &scene, &shots)?;
+        let runs = configurations(args, &gpu, &mut headless, &scene, &shots)?;
         print_runs(&runs);
+        print_ratios(&runs, size);
         rows.push((
             name.clone(),
             scene.full_detail_triangles(),
@@ -310,19 +312,25 @@ fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
         args.tau,
         gpu.describe()
     );
-    println!(
-        "| scene | full-detail triangles | load s | memory MiB | full ms | LOD ms | speed-up | LOD triangles |"
-    );
-    println!("|---|---|---|---|---|---|---|---|");
+    let configs: Vec<String> = rows
+        .first()
+        .map(|r| r.4.iter().map(|c| c.name.clone()).collect())
+        .unwrap_or_default();
+    let header: String = configs
+        .iter()
+        .map(|c| format!(" {c} ms (M tris) |"))
+        .collect();
+    println!("| scene | full-detail triangles | load s | memory MiB |{header}");
+    println!("|---|---|---|---|{}", "---|".repeat(configs.len()));
     for (name, full_tris, load_s, mib, runs) in rows {
+        let cells: String = runs
+            .iter()
+            .map(|r| format!(" {:.0} ({:.2}) |", r.frame_ms_mean, r.triangles_mean / 1e6))
+            .collect();
         println!(
-            "| {name} | {:.2} M | {load_s:.2} | {} | {:.0} | {:.0} | {:.1}× | {:.2} M |",
+            "| {name} | {:.2} M | {load_s:.2} | {} |{cells}",
             full_tris as f64 / 1e6,
             mib.map_or("?".to_string(), |m| format!("{m:.0}")),
-            runs[0].frame_ms_mean,
-            runs[1].frame_ms_mean,
-            runs[0].frame_ms_mean / runs[1].frame_ms_mean,
-            runs[1].triangles_mean / 1e6
         );
     }
     Ok(())

@@ -10,6 +10,7 @@
 use glam::DVec3;
 
 use super::frustum::{Containment, Frustum};
+use super::occlusion::OcclusionCuller;
 use crate::camera::Camera;
 use crate::scene::instance::Instance;
 use crate::scene::model::Model;
@@ -49,6 +50,7 @@ pub struct InstanceStats {
     pub candidates: u32,
     pub visible: u32,
     pub frustum_culled: u32,
+    pub occlusion_culled: u32,
     /// Grid cells tested, and cells accepted or rejected whole.
     pub grid_cells_tested: u32,
     /// Instances drawn twice because they are in a fade band.
@@ -64,6 +66,8 @@ pub struct InstanceStats {
 pub struct InstanceParams<'a> {
     pub camera: &'a Camera,
     pub frustum: Option<&'a Frustum>,
+    /// Eq. 7 occlusion test, when on.
+    pub occlusion: Option<&'a OcclusionCuller>,
     pub lod: bool,
     pub tau_px: f32,
 }
@@ -143,6 +147,13 @@ impl<'a> Collector<'a> {
                     self.stats.frustum_culled += 1;
                     return;
                 }
+            }
+        }
+        if let Some(occlusion) = self.params.occlusion {
+            let (lo, hi) = instance.box_m();
+            if occlusion.is_occluded(lo, hi) {
+                self.stats.occlusion_culled += 1;
+                return;
             }
         }
         self.stats.visible += 1;

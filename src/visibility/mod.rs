@@ -2,6 +2,7 @@
 
 pub mod frustum;
 pub mod instances;
+pub mod occlusion;
 
 use std::time::Instant;
 
@@ -11,23 +12,86 @@ use crate::terrain::select::{select, SelectParams, Selection};
 use crate::terrain::Terrain;
 use frustum::Frustum;
 use instances::{select_instances, BatchLevel, InstanceBatch, InstanceParams, InstanceStats};
+use occlusion::{OcclusionCuller, OcclusionStats};
 
 /// Which optimisations are on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Techniques {
     pub lod: bool,
     pub frustum_cull: bool,
+    /// Occlusion test against `min(D_static, D_dynamic)` (eq. 7).
+    pub occlusion: bool,
     /// Error budget, pixels.
     pub tau_px: f32,
+    /// Occlusion-buffer width, pixels.
+    pub occlusion_width: u32,
 }
 
 impl Default for Techniques {
+    /// LOD and frustum culling (the library default; the command line adds occlusion).
     fn default() -> Self {
         let p = SelectParams::default();
         Self {
             lod: p.lod,
             frustum_cull: p.frustum_cull,
+            occlusion: false,
             tau_px: p.tau_px,
+            occlusion_width: occlusion::DEFAULT_WIDTH,
+        }
+    }
+}
+
+impl Techniques {
+    /// Parses `none`, or techniques joined by `+`: `lod`, `frustum`, `occlusion` (which implies
+    /// frustum culling, as in the paper's "occlusion" configuration). `portal` is refused until portal
+    /// culling exists.
+    pub fn parse(text: &str, tau_px: f32) -> Result<Self, String> {
+        let mut t = Techniques {
+            lod: false,
+            frustum_cull: false,
+            occlusion: false,
+            tau_px,
+            ..Techniques::default()
+        };
+        if text.trim() == "none" {
+            return Ok(t);
+        }
+        for part in text.split('+').map(str::trim) {
+            match part {
+                "lod" => t.lod = true,
+                "frustum" => t.frustum_cull = true,
+                "occlusion" => {
+                    t.occlusion = true;
+                    t.frustum_cull = true;
+                }
+                "portal" => {
+                    return Err(
+                        "technique \"portal\": portal culling is not implemented yet".into(),
+                    )
+                }
+                other => return Err(format!(
+                    "unknown technique {other:?}: use none, or lod, frustum, occlusion joined by +"
+                )),
+            }
+        }
+        Ok(t)
+    }
+
+    /// The canonical name, e.g. "lod+occlusion".
+    pub fn name(&self) -> String {
+        let mut parts = Vec::new();
+        if self.lod {
+            parts.push("lod");
+        }
+        if self.occlusion {
+            parts.push("occlusion");
+        } else if self.frustum_cull {
+            parts.push("frustum");
+        }
+        if parts.is_empty() {
+            "none".into()
+        } else {
+            parts.join("+")
         }
     }
 }
@@ -49,6 +113,9 @@ pub struct VisibilityStats {
     pub instance_draw_calls: u32,
     /// Which stages ran this frame.
     pub stages: Stages,
+    pub occlusion: OcclusionStats,
+    /// CPU time of the whole visibility stage, milliseconds.
+    pub total_ms: f64,
 }
 
 /// The visibility stages that ran (a scene pays only for what it has).
@@ -58,6 +125,7 @@ pub struct Stages {
     pub trees: bool,
     pub buildings: bool,
     pub movers: bool,
+    pub occlusion: bool,
 }
 
 impl Stages {
@@ -68,6 +136,7 @@ impl Stages {
             (self.trees, "trees"),
             (self.buildings, "buildings"),
             (self.movers, "movers"),
+            (self.occlusion, "occlusion"),
         ];
         let on: Vec<&str> = names.iter().filter(|(b, _)| *b).map(|(_, n)| *n).collect();
         on.join("+")
@@ -92,83 +161,139 @@ impl DrawList {
 
 /// Runs the enabled visibility stages for a bare terrain.
 pub fn build_draw_list(terrain: &Terrain, camera: &Camera, techniques: &Techniques) -> DrawList {
-    draw_list_for(terrain, &Objects::default(), camera, techniques, 0.0)
+    Visibility::default().build(terrain, &Objects::default(), camera, techniques, 0.0)
 }
 
-/// Runs the enabled visibility stages for a scene at time `t_s` (which poses the movers).
+/// Runs the enabled visibility stages for a scene at time `t_s` (which poses the movers). Stateless:
+/// a viewer or benchmark keeps a [`Visibility`] instead, so `D_static` can be reused.
 pub fn build_scene_draw_list(
     scene: &Scene,
     camera: &Camera,
     techniques: &Techniques,
     t_s: f64,
 ) -> DrawList {
-    draw_list_for(&scene.terrain, &scene.objects, camera, techniques, t_s)
+    Visibility::default().build(&scene.terrain, &scene.objects, camera, techniques, t_s)
 }
 
-fn draw_list_for(
-    terrain: &Terrain,
-    objects: &Objects,
-    camera: &Camera,
-    techniques: &Techniques,
-    t_s: f64,
-) -> DrawList {
-    let start = Instant::now();
-    let params = SelectParams {
-        tau_px: techniques.tau_px,
-        lod: techniques.lod,
-        frustum_cull: techniques.frustum_cull,
-    };
-    let selection = select(&terrain.pyramid, &terrain.heightmap, camera, &params);
-    let patch = u64::from(terrain.pyramid.patch_cells());
-    let mut stats = VisibilityStats {
-        terrain_select_ms: start.elapsed().as_secs_f64() * 1e3,
-        terrain_nodes: selection.nodes.len() as u32,
-        terrain_frustum_culled: selection.frustum_culled,
-        terrain_triangles: selection.nodes.len() as u64 * patch * patch * 2,
-        max_error_px: selection.max_error_px,
-        stages: Stages {
-            terrain: true,
-            trees: !objects.trees.is_empty(),
-            buildings: !objects.buildings.is_empty(),
-            movers: !objects.movers.is_empty(),
-        },
-        ..VisibilityStats::default()
-    };
-    let mut batches = Vec::new();
-    if !objects.models.is_empty() {
-        let start = Instant::now();
-        let movers = objects.mover_instances(t_s, &terrain.heightmap);
-        let frustum = techniques.frustum_cull.then(|| {
-            Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m)
-        });
-        let params = InstanceParams {
-            camera,
-            frustum: frustum.as_ref(),
-            lod: techniques.lod,
-            tau_px: techniques.tau_px,
-        };
-        let (found, instance_stats) = select_instances(objects, &movers, &params);
-        batches = found;
-        stats.instance_select_ms = start.elapsed().as_secs_f64() * 1e3;
-        stats.instances = instance_stats;
-        stats.max_error_px = stats.max_error_px.max(instance_stats.max_error_px);
-        stats.instance_draw_calls = batches.len() as u32;
-        stats.instance_triangles = batches
-            .iter()
-            .map(|b| {
-                let model = &objects.models[b.model as usize];
-                let per_instance = match b.level {
-                    BatchLevel::Mesh(l) => model.chain.levels[l as usize].mesh.triangle_count(),
-                    BatchLevel::Impostor => IMPOSTOR_TRIANGLES,
-                };
-                per_instance * b.instances.len() as u64
-            })
-            .sum();
+/// Visibility state kept across frames (the occlusion buffers).
+#[derive(Default)]
+pub struct Visibility {
+    occlusion: Option<OcclusionCuller>,
+}
+
+impl Visibility {
+    /// The occlusion culler, once occlusion has run.
+    pub fn occlusion(&self) -> Option<&OcclusionCuller> {
+        self.occlusion.as_ref()
     }
-    DrawList {
-        terrain: selection,
-        batches,
-        stats,
+
+    /// The draw list of a scene at time `t_s`.
+    pub fn build_for_scene(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+        techniques: &Techniques,
+        t_s: f64,
+    ) -> DrawList {
+        self.build(&scene.terrain, &scene.objects, camera, techniques, t_s)
+    }
+
+    /// Runs the enabled stages: terrain selection, mover poses, occluder rasterisation, then the
+    /// occlusion test of terrain nodes and the instance stage.
+    pub fn build(
+        &mut self,
+        terrain: &Terrain,
+        objects: &Objects,
+        camera: &Camera,
+        techniques: &Techniques,
+        t_s: f64,
+    ) -> DrawList {
+        let began = Instant::now();
+        let start = Instant::now();
+        let params = SelectParams {
+            tau_px: techniques.tau_px,
+            lod: techniques.lod,
+            frustum_cull: techniques.frustum_cull,
+        };
+        let mut selection = select(&terrain.pyramid, &terrain.heightmap, camera, &params);
+        let mut stats = VisibilityStats {
+            terrain_select_ms: start.elapsed().as_secs_f64() * 1e3,
+            terrain_frustum_culled: selection.frustum_culled,
+            max_error_px: selection.max_error_px,
+            stages: Stages {
+                terrain: true,
+                trees: !objects.trees.is_empty(),
+                buildings: !objects.buildings.is_empty(),
+                movers: !objects.movers.is_empty(),
+                occlusion: techniques.occlusion,
+            },
+            ..VisibilityStats::default()
+        };
+        let movers = objects.mover_instances(t_s, &terrain.heightmap);
+
+        let culler = if techniques.occlusion {
+            let culler = match self.occlusion.take() {
+                Some(c) if c.width == techniques.occlusion_width.max(8) => c,
+                _ => OcclusionCuller::new(terrain, objects, techniques.occlusion_width),
+            };
+            let culler = self.occlusion.insert(culler);
+            stats.occlusion = culler.prepare(terrain, &selection, camera, &movers);
+            let test = Instant::now();
+            let before = selection.nodes.len();
+            selection.nodes.retain(|n| {
+                terrain
+                    .pyramid
+                    .world_aabb(&terrain.heightmap, n.id)
+                    .is_none_or(|(lo, hi)| !culler.is_occluded(lo, hi))
+            });
+            stats.occlusion.terrain_culled = (before - selection.nodes.len()) as u32;
+            stats.occlusion.test_ms += test.elapsed().as_secs_f64() * 1e3;
+            Some(&*culler)
+        } else {
+            None
+        };
+        let patch = u64::from(terrain.pyramid.patch_cells());
+        stats.terrain_nodes = selection.nodes.len() as u32;
+        stats.terrain_triangles = selection.nodes.len() as u64 * patch * patch * 2;
+
+        let mut batches = Vec::new();
+        if !objects.models.is_empty() {
+            let start = Instant::now();
+            let frustum = techniques.frustum_cull.then(|| {
+                Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m)
+            });
+            let params = InstanceParams {
+                camera,
+                frustum: frustum.as_ref(),
+                occlusion: culler,
+                lod: techniques.lod,
+                tau_px: techniques.tau_px,
+            };
+            let (found, instance_stats) = select_instances(objects, &movers, &params);
+            batches = found;
+            stats.instance_select_ms = start.elapsed().as_secs_f64() * 1e3;
+            stats.instances = instance_stats;
+            stats.occlusion.instances_culled = instance_stats.occlusion_culled;
+            stats.max_error_px = stats.max_error_px.max(instance_stats.max_error_px);
+            stats.instance_draw_calls = batches.len() as u32;
+            stats.instance_triangles = batches
+                .iter()
+                .map(|b| {
+                    let model = &objects.models[b.model as usize];
+                    let per_instance = match b.level {
+                        BatchLevel::Mesh(l) => model.chain.levels[l as usize].mesh.triangle_count(),
+                        BatchLevel::Impostor => IMPOSTOR_TRIANGLES,
+                    };
+                    per_instance * b.instances.len() as u64
+                })
+                .sum();
+        }
+        stats.total_ms = began.elapsed().as_secs_f64() * 1e3;
+        DrawList {
+            terrain: selection,
+            batches,
+            stats,
+        }
     }
 }
 

@@ -1,0 +1,220 @@
+//! Terrain occlusion as an occlusion horizon around the camera.
+//!
+//! The terrain's part of `D_static` is kept as a horizon rather than rasterised: a conservative
+//! (inner-coverage) rasteriser leaves a crack along every shared edge of a heightfield mesh, and the
+//! cracks let nearly every distant box through. The horizon has no cracks by construction.
+//!
+//! Around the camera, azimuth is cut into `BINS` wedges and distance into rings growing by a few
+//! percent. For each wedge cell the *lowest* terrain height is read (over the cell's box, grown by
+//! how far the drawn LOD triangles there reach for their samples), and turned into the lowest slope
+//! `(h − eye_y) / r` any ray could have while staying above it. `H(bin, k)` is the largest such slope
+//! over the rings nearer than ring k. A box whose highest slope is below `H` over all its bins at its
+//! nearest distance is hidden: each ray to it passes below the drawn surface at some nearer distance,
+//! and since the camera is above the surface and the surface is continuous over the data, the ray
+//! met the surface first.
+
+use glam::{DVec2, DVec3};
+use rayon::prelude::*;
+
+use super::cells::CellPyramid;
+use crate::terrain::heightmap::Heightmap;
+use crate::terrain::pyramid::Pyramid;
+use crate::terrain::select::Selection;
+
+/// Azimuth wedges around the camera.
+pub const BINS: usize = 512;
+/// Ring depth as a fraction of its distance.
+const RING_GROWTH: f64 = 0.04;
+/// Side of the reach grid (cells over the map).
+const REACH_GRID: u32 = 64;
+
+/// The horizon for one camera and terrain selection.
+#[derive(Clone, Debug, Default)]
+pub struct Horizon {
+    eye_m: DVec3,
+    /// Ring boundaries, horizontal metres from the eye.
+    radii: Vec<f64>,
+    /// `slopes[bin * rings + k]`: largest lowest-slope of the terrain nearer than `radii[k]`.
+    slopes: Vec<f64>,
+}
+
+/// How far (samples) the drawn triangles over each part of the map reach for their samples: a node's
+/// stride, times 2^k where a neighbour is k levels coarser (stitching pulls edge vertices onto it).
+struct ReachGrid {
+    cell: u32,
+    reach: Vec<u32>,
+}
+
+impl ReachGrid {
+    fn build(pyramid: &Pyramid, selection: &Selection) -> Self {
+        let cell = (pyramid.side() - 1).div_ceil(REACH_GRID).max(1);
+        let mut reach = vec![0u32; (REACH_GRID * REACH_GRID) as usize];
+        for n in &selection.nodes {
+            let k = n
+                .neighbour_coarser_by
+                .iter()
+                .copied()
+                .max()
+                .unwrap_or(0)
+                .min(20);
+            let r = pyramid.stride(n.id.depth) << k;
+            let (x0, z0) = pyramid.origin_sample(n.id);
+            let size = pyramid.node_size(n.id.depth);
+            for gz in z0 / cell..=((z0 + size) / cell).min(REACH_GRID - 1) {
+                for gx in x0 / cell..=((x0 + size) / cell).min(REACH_GRID - 1) {
+                    let slot = &mut reach[(gz * REACH_GRID + gx) as usize];
+                    *slot = (*slot).max(r);
+                }
+            }
+        }
+        Self { cell, reach }
+    }
+
+    fn over(&self, x0: u32, z0: u32, x1: u32, z1: u32) -> u32 {
+        let mut r = 0;
+        for gz in z0 / self.cell..=(z1 / self.cell).min(REACH_GRID - 1) {
+            for gx in x0 / self.cell..=(x1 / self.cell).min(REACH_GRID - 1) {
+                r = r.max(self.reach[(gz * REACH_GRID + gx) as usize]);
+            }
+        }
+        r
+    }
+}
+
+impl Horizon {
+    /// Builds the horizon for an eye over the terrain (the caller checks the eye is above the drawn
+    /// surface and the map has no interior nulls).
+    pub fn build(
+        eye_m: DVec3,
+        hm: &Heightmap,
+        pyramid: &Pyramid,
+        cells: &CellPyramid,
+        selection: &Selection,
+    ) -> Self {
+        let reach = ReachGrid::build(pyramid, selection);
+        let spacing = hm.spacing_m();
+        let origin = hm.origin_m();
+        let extent = hm.data_extent_m();
+        let eye = DVec2::new(eye_m.x - origin.x, eye_m.z - origin.z);
+        let far = [
+            DVec2::ZERO,
+            DVec2::new(extent.x, 0.0),
+            DVec2::new(0.0, extent.y),
+            extent,
+        ]
+        .iter()
+        .map(|c| c.distance(eye))
+        .fold(0.0, f64::max);
+        let step = spacing.min_element();
+        let mut radii = vec![0.5 * step];
+        while *radii.last().unwrap_or(&far) < far {
+            let r = radii[radii.len() - 1];
+            radii.push(r + (r * RING_GROWTH).max(0.5 * step));
+        }
+        let rings = radii.len();
+        let dphi = std::f64::consts::TAU / BINS as f64;
+        let (w, h) = hm.data_size();
+        let slopes: Vec<f64> = (0..BINS)
+            .into_par_iter()
+            .flat_map_iter(|b| {
+                let (a0, a1) = (b as f64 * dphi, (b + 1) as f64 * dphi);
+                let (d0, d1) = (DVec2::from_angle(a0), DVec2::from_angle(a1));
+                let mid = DVec2::from_angle(0.5 * (a0 + a1)) / (0.5 * dphi).cos();
+                let mut best = f64::NEG_INFINITY;
+                let mut row = Vec::with_capacity(rings);
+                for k in 0..rings {
+                    // Terrain strictly nearer than radii[k].
+                    row.push(best);
+                    if k + 1 == rings {
+                        break;
+                    }
+                    let (r0, r1) = (radii[k], radii[k + 1]);
+                    let pts = [
+                        eye + d0 * r0,
+                        eye + d1 * r0,
+                        eye + d0 * r1,
+                        eye + d1 * r1,
+                        eye + mid * r1,
+                    ];
+                    let lo = pts
+                        .iter()
+                        .fold(DVec2::splat(f64::INFINITY), |a, p| a.min(*p));
+                    let hi = pts
+                        .iter()
+                        .fold(DVec2::splat(f64::NEG_INFINITY), |a, p| a.max(*p));
+                    let (gx0, gz0) = ((lo.x / spacing.x).floor(), (lo.y / spacing.y).floor());
+                    let (gx1, gz1) = ((hi.x / spacing.x).ceil(), (hi.y / spacing.y).ceil());
+                    if gx0 < 0.0 || gz0 < 0.0 || gx1 > f64::from(w - 1) || gz1 > f64::from(h - 1) {
+                        continue; // reaches off the data: no surface to hide behind there
+                    }
+                    let (x0, z0, x1, z1) = (gx0 as u32, gz0 as u32, gx1 as u32, gz1 as u32);
+                    let grow = reach.over(x0, z0, x1, z1);
+                    let (x0, z0) = (x0.saturating_sub(grow), z0.saturating_sub(grow));
+                    let (x1, z1) = ((x1 + grow).min(w - 1), (z1 + grow).min(h - 1));
+                    let Some(min) = cells.min_over(hm, x0, z0, x1, z1) else {
+                        continue;
+                    };
+                    let dy = f64::from(min) + origin.y - eye_m.y;
+                    let slope = if dy >= 0.0 { dy / r1 } else { dy / r0 };
+                    best = best.max(slope);
+                }
+                row
+            })
+            .collect();
+        Self {
+            eye_m,
+            radii,
+            slopes,
+        }
+    }
+
+    /// True when the box lies wholly below the horizon formed by nearer terrain.
+    pub fn hides(&self, min_m: DVec3, max_m: DVec3) -> bool {
+        let rings = self.radii.len();
+        if rings == 0 {
+            return false;
+        }
+        let eye = DVec2::new(self.eye_m.x, self.eye_m.z);
+        let (lo, hi) = (DVec2::new(min_m.x, min_m.z), DVec2::new(max_m.x, max_m.z));
+        let nearest = (lo - eye).max(eye - hi).max(DVec2::ZERO).length();
+        if nearest <= 0.0 {
+            return false; // the eye is over the box
+        }
+        let farthest = [lo, hi, DVec2::new(lo.x, hi.y), DVec2::new(hi.x, lo.y)]
+            .iter()
+            .map(|c| c.distance(eye))
+            .fold(0.0, f64::max);
+        let dy = max_m.y - self.eye_m.y;
+        let box_slope = if dy >= 0.0 {
+            dy / nearest
+        } else {
+            dy / farthest
+        };
+        // Ring k: the last boundary at or before the box's nearest distance.
+        let k = self
+            .radii
+            .partition_point(|&r| r <= nearest)
+            .saturating_sub(1);
+        // Azimuth range of the box (the eye is outside it, so it spans less than half a turn).
+        let corners = [lo, hi, DVec2::new(lo.x, hi.y), DVec2::new(hi.x, lo.y)];
+        let centre = ((lo + hi) * 0.5 - eye).to_angle();
+        let (mut a_min, mut a_max) = (0.0f64, 0.0f64);
+        for c in corners {
+            let a = (c - eye).to_angle();
+            let d = (a - centre + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            a_min = a_min.min(d);
+            a_max = a_max.max(d);
+        }
+        let dphi = std::f64::consts::TAU / BINS as f64;
+        let first = ((centre + a_min) / dphi).floor() as i64;
+        let last = ((centre + a_max) / dphi).floor() as i64;
+        for b in first..=last {
+            let bin = b.rem_euclid(BINS as i64) as usize;
+            if box_slope >= self.slopes[bin * rings + k] {
+                return false;
+            }
+        }
+        true
+    }
+}

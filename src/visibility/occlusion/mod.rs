@@ -1,0 +1,305 @@
+//! Occlusion culling by eq. 7 of the paper: a candidate is kept when its nearest depth is not behind
+//! `min(D_static, D_dynamic)` over its screen footprint.
+//!
+//! `D_static` is the static occluders: the terrain, kept as an occlusion horizon built from per-cell
+//! minimum heights ([`horizon`], [`cells`]), and the opaque triangles of buildings, rasterised. It is
+//! reused while the camera and the terrain selection are unchanged. `D_dynamic` holds the movers'
+//! triangles; it exists only when the scene has movers and is redrawn every frame. Both are drawn by
+//! a conservative rasteriser ([`raster`]) and merged per pixel (the nearer wins); candidates are
+//! tested against the horizon and against a farthest-depth pyramid ([`hiz`]), a few texels a box.
+
+pub mod cells;
+pub mod hiz;
+pub mod horizon;
+pub mod raster;
+
+use std::time::Instant;
+
+use glam::{DVec3, Mat4, Vec3, Vec4};
+
+use crate::camera::Camera;
+use crate::mesh::Mesh;
+use crate::scene::instance::Instance;
+use crate::scene::model::ModelRole;
+use crate::scene::Objects;
+use crate::terrain::select::Selection;
+use crate::terrain::Terrain;
+use cells::CellPyramid;
+use hiz::{HiZ, PixelRect};
+use horizon::Horizon;
+use raster::DepthBuffer;
+
+/// Default occlusion-buffer width, pixels (the height follows the viewport's aspect).
+pub const DEFAULT_WIDTH: u32 = 320;
+/// Building triangles smaller than this (m²) are not worth rasterising as occluders.
+pub const MIN_OCCLUDER_AREA_M2: f32 = 0.25;
+/// A candidate counts as behind only when nearer by less than this relative margin (depth ties).
+const DEPTH_TIE: f32 = 1e-5;
+
+/// Per-frame counters and times of the occlusion stage.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct OcclusionStats {
+    pub raster_ms: f64,
+    pub test_ms: f64,
+    pub occluder_triangles: u32,
+    /// `D_static` was reused from the previous frame.
+    pub static_reused: bool,
+    pub dynamic_drawn: bool,
+    pub terrain_occluders_used: bool,
+    pub terrain_culled: u32,
+    pub instances_culled: u32,
+}
+
+/// The state kept across frames.
+pub struct OcclusionCuller {
+    pub width: u32,
+    cells: CellPyramid,
+    /// Static building occluder triangles, world metres.
+    building_triangles: Vec<[DVec3; 3]>,
+    /// Per mover model: its opaque triangles in model space (empty for non-movers).
+    mover_triangles: Vec<Vec<[Vec3; 3]>>,
+    static_depth: DepthBuffer,
+    dynamic_depth: Option<DepthBuffer>,
+    hiz: HiZ,
+    /// Terrain occlusion, when the camera is above the drawn surface over real data.
+    horizon: Option<Horizon>,
+    static_key: Option<StaticKey>,
+    clip_from_world_rel: Mat4,
+    eye_m: DVec3,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+struct StaticKey {
+    camera: Camera,
+    width: u32,
+    nodes: Vec<crate::terrain::pyramid::NodeId>,
+}
+
+impl OcclusionCuller {
+    /// Prepares the occluders of a world: the terrain's cell pyramid, the buildings' opaque triangles
+    /// and the movers' models.
+    pub fn new(terrain: &Terrain, objects: &Objects, width: u32) -> Self {
+        let mut building_triangles = Vec::new();
+        for b in &objects.buildings {
+            let model = &objects.models[b.instance.model as usize];
+            for tri in opaque_triangles(&model.chain.levels[0].mesh, MIN_OCCLUDER_AREA_M2) {
+                building_triangles.push(tri.map(|p| b.instance.to_world(p)));
+            }
+        }
+        let mover_triangles = objects
+            .models
+            .iter()
+            .map(|m| {
+                if m.role == ModelRole::Mover {
+                    opaque_triangles(&m.chain.levels[0].mesh, 0.0)
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
+        Self {
+            width: width.max(8),
+            cells: CellPyramid::build(&terrain.heightmap),
+            building_triangles,
+            mover_triangles,
+            static_depth: DepthBuffer::new(1, 1),
+            dynamic_depth: None,
+            hiz: HiZ::default(),
+            horizon: None,
+            static_key: None,
+            clip_from_world_rel: Mat4::IDENTITY,
+            eye_m: DVec3::ZERO,
+        }
+    }
+
+    /// Size of the occlusion buffer for a viewport.
+    pub fn buffer_size(&self, viewport_px: (u32, u32)) -> (u32, u32) {
+        let aspect = viewport_px.1.max(1) as f32 / viewport_px.0.max(1) as f32;
+        (
+            self.width,
+            ((self.width as f32 * aspect).round() as u32).max(1),
+        )
+    }
+
+    /// Draws this frame's occluders and builds the pyramid. `movers` are this frame's mover poses.
+    pub fn prepare(
+        &mut self,
+        terrain: &Terrain,
+        selection: &Selection,
+        camera: &Camera,
+        movers: &[Instance],
+    ) -> OcclusionStats {
+        let start = Instant::now();
+        let mut stats = OcclusionStats::default();
+        let (w, h) = self.buffer_size(camera.viewport_px);
+        self.clip_from_world_rel = camera.clip_from_world_rel();
+        self.eye_m = camera.position_m;
+        let key = StaticKey {
+            camera: *camera,
+            width: self.width,
+            nodes: selection.nodes.iter().map(|n| n.id).collect(),
+        };
+        if self.static_key.as_ref() == Some(&key) {
+            stats.static_reused = true;
+        } else {
+            self.static_depth = DepthBuffer::new(w, h);
+            self.horizon = (self.cells.usable
+                && self.camera_above_terrain(terrain, selection, camera))
+            .then(|| {
+                Horizon::build(
+                    camera.position_m,
+                    &terrain.heightmap,
+                    &terrain.pyramid,
+                    &self.cells,
+                    selection,
+                )
+            });
+            stats.terrain_occluders_used = self.horizon.is_some();
+            for tri in &self.building_triangles {
+                let clip = tri.map(|p| self.to_clip(p));
+                self.static_depth.draw_clip_triangle(clip);
+            }
+            stats.occluder_triangles += self.building_triangles.len() as u32;
+            self.static_key = Some(key);
+        }
+        let mut combined = self.static_depth.clone();
+        if !movers.is_empty() {
+            let mut dynamic = match self.dynamic_depth.take() {
+                Some(mut d) if (d.width, d.height) == (w, h) => {
+                    d.clear();
+                    d
+                }
+                _ => DepthBuffer::new(w, h),
+            };
+            for m in movers {
+                let Some(tris) = self.mover_triangles.get(m.model as usize) else {
+                    continue;
+                };
+                for tri in tris {
+                    let clip = tri.map(|p| self.to_clip(m.to_world(p)));
+                    dynamic.draw_clip_triangle(clip);
+                }
+                stats.occluder_triangles += tris.len() as u32;
+            }
+            combined.merge_nearest(&dynamic);
+            self.dynamic_depth = Some(dynamic);
+            stats.dynamic_drawn = true;
+        }
+        self.hiz = HiZ::build(&combined);
+        stats.raster_ms = start.elapsed().as_secs_f64() * 1e3;
+        stats
+    }
+
+    /// The depth buffers as they stand: static, dynamic (if any), and the combined level 0.
+    pub fn buffers(&self) -> (&DepthBuffer, Option<&DepthBuffer>, Option<&DepthBuffer>) {
+        (
+            &self.static_depth,
+            self.dynamic_depth.as_ref(),
+            self.hiz.levels.first(),
+        )
+    }
+
+    fn to_clip(&self, p: DVec3) -> Vec4 {
+        self.clip_from_world_rel * (p - self.eye_m).as_vec3().extend(1.0)
+    }
+
+    /// True when the camera is over the data rectangle and above the drawn surface there (the highest
+    /// nearby sample plus the geometric error of the node it is over).
+    fn camera_above_terrain(
+        &self,
+        terrain: &Terrain,
+        selection: &Selection,
+        camera: &Camera,
+    ) -> bool {
+        let hm = &terrain.heightmap;
+        let local = camera.position_m - hm.origin_m();
+        let (gx, gz) = (local.x / hm.spacing_m().x, local.z / hm.spacing_m().y);
+        let (w, h) = hm.data_size();
+        if !(gx >= 0.0 && gz >= 0.0 && gx <= f64::from(w - 1) && gz <= f64::from(h - 1)) {
+            return false;
+        }
+        let Some(ground_max) = self.cells.local_max(gx, gz) else {
+            return false;
+        };
+        let pyramid = &terrain.pyramid;
+        let error = selection
+            .nodes
+            .iter()
+            .find(|n| {
+                let (x0, z0) = pyramid.origin_sample(n.id);
+                let size = f64::from(pyramid.node_size(n.id.depth));
+                gx >= f64::from(x0)
+                    && gx <= f64::from(x0) + size
+                    && gz >= f64::from(z0)
+                    && gz <= f64::from(z0) + size
+            })
+            .map_or(f32::INFINITY, |n| pyramid.bounds(n.id).error_m);
+        local.y > f64::from(ground_max) + f64::from(error)
+    }
+
+    /// Eq. 7: true when the box is wholly behind the nearer of the two depth buffers over its
+    /// footprint. Boxes reaching the near plane or behind the camera are never occluded.
+    pub fn is_occluded(&self, min_m: DVec3, max_m: DVec3) -> bool {
+        if self.horizon.as_ref().is_some_and(|h| h.hides(min_m, max_m)) {
+            return true;
+        }
+        if self.building_triangles.is_empty() && self.dynamic_depth.is_none() {
+            return false; // nothing rasterised
+        }
+        let Some(base) = self.hiz.levels.first() else {
+            return false;
+        };
+        let (w, h) = (base.width as f32, base.height as f32);
+        let (mut lo_x, mut lo_y, mut hi_x, mut hi_y) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+        let mut nearest = 0.0f32;
+        for i in 0..8 {
+            let p = DVec3::new(
+                if i & 1 == 0 { min_m.x } else { max_m.x },
+                if i & 2 == 0 { min_m.y } else { max_m.y },
+                if i & 4 == 0 { min_m.z } else { max_m.z },
+            );
+            let c = self.to_clip(p);
+            if c.w <= 0.0 || c.z >= c.w {
+                return false;
+            }
+            let inv = 1.0 / c.w;
+            let (x, y) = ((c.x * inv * 0.5 + 0.5) * w, (0.5 - c.y * inv * 0.5) * h);
+            lo_x = lo_x.min(x);
+            hi_x = hi_x.max(x);
+            lo_y = lo_y.min(y);
+            hi_y = hi_y.max(y);
+            nearest = nearest.max(c.z * inv);
+        }
+        if !(lo_x.is_finite() && hi_x.is_finite() && lo_y.is_finite() && hi_y.is_finite()) {
+            return false;
+        }
+        if hi_x < 0.0 || hi_y < 0.0 || lo_x >= w || lo_y >= h {
+            return false; // off-screen: the frustum test's business, not ours
+        }
+        let rect = PixelRect {
+            x0: lo_x.floor().max(0.0) as u32,
+            y0: lo_y.floor().max(0.0) as u32,
+            x1: (hi_x.floor().max(0.0) as u32).min(base.width - 1),
+            y1: (hi_y.floor().max(0.0) as u32).min(base.height - 1),
+        };
+        // Partly off-screen boxes are judged on their on-screen part only; the rest is not drawn.
+        let farthest = self.hiz.farthest_over(rect);
+        nearest * (1.0 + DEPTH_TIE) < farthest
+    }
+}
+
+/// Opaque triangles of a mesh with at least `min_area_m2` of area, model space.
+fn opaque_triangles(mesh: &Mesh, min_area_m2: f32) -> Vec<[Vec3; 3]> {
+    mesh.indices
+        .chunks_exact(3)
+        .filter_map(|t| {
+            let v = [t[0], t[1], t[2]].map(|i| mesh.vertices[i as usize]);
+            if v.iter().any(|v| (v.material >> 16) & 3 != 0) {
+                return None; // alpha-tested or transparent: not a solid occluder
+            }
+            let p = v.map(|v| Vec3::from_array(v.position));
+            let area = 0.5 * (p[1] - p[0]).cross(p[2] - p[0]).length();
+            (area >= min_area_m2).then_some(p)
+        })
+        .collect()
+}

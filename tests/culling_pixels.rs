@@ -1,0 +1,162 @@
+//! Culling never changes a pixel: every bundled scene, rendered from at least 50 poses (along its
+//! camera path, random poses around it, and the hard cases — inside the house, at the temple gate, low
+//! over a ridge) with occlusion culling on and off at the same LOD choice, on the real adapter.
+//!
+//! Tolerance: none. Culling removes only instances and terrain nodes that are hidden; the ones left
+//! are drawn with identical data in the same order, so even depth ties resolve the same way. (A tie
+//! between a culled and a kept surface could in principle flip a pixel; it has never happened here,
+//! and if it does the failure names the pose so it can be looked at.)
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use glam::{DVec2, DVec3};
+use heritage_lod::camera::Camera;
+use heritage_lod::render::gpu::Gpu;
+use heritage_lod::render::headless::Headless;
+use heritage_lod::render::RenderOptions;
+use heritage_lod::rng::Rng;
+use heritage_lod::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
+use heritage_lod::visibility::{Techniques, Visibility};
+
+const SIZE: (u32, u32) = (320, 180);
+
+/// Poses for one scene: 30 along the path, 20 random within 300 m of it, and the named hard cases.
+fn poses(name: &str, scene: &Scene) -> Vec<(String, f64, Camera)> {
+    let path = scene.camera_path.as_ref().unwrap();
+    let hm = &scene.terrain.heightmap;
+    let mut out = Vec::new();
+    for i in 0..30 {
+        let t = path.keys[0].t_s + path.duration_s() * f64::from(i) / 29.0;
+        out.push((format!("path t={t:.1}"), t, path.camera_at(t, SIZE)));
+    }
+    let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+    for k in &path.keys {
+        lo = lo.min(DVec2::new(k.position_m.x, k.position_m.z));
+        hi = hi.max(DVec2::new(k.position_m.x, k.position_m.z));
+    }
+    let mut rng = Rng::new(7);
+    while out.len() < 50 {
+        let x = rng.range_f64(lo.x - 300.0, hi.x + 300.0);
+        let z = rng.range_f64(lo.y - 300.0, hi.y + 300.0);
+        let Some(ground) = hm.height_at_world(x, z) else {
+            continue;
+        };
+        let above = [2.0, 10.0, 50.0, 200.0][out.len() % 4];
+        let pose = Camera::new(
+            DVec3::new(x, ground + above, z),
+            rng.range(-180.0, 180.0),
+            rng.range(-35.0, 10.0),
+            SIZE,
+        );
+        out.push((
+            format!("random {}", out.len()),
+            f64::from(rng.range(0.0, 30.0)),
+            pose,
+        ));
+    }
+    // Low over the highest ridge within 2 km of the path, looking back at the site.
+    let centre = (lo + hi) * 0.5;
+    let mut best = (f64::NEG_INFINITY, centre);
+    for i in 0..400 {
+        let a = f64::from(i) * 0.7;
+        let p = centre + DVec2::new(a.cos(), a.sin()) * (f64::from(i % 20) + 1.0) * 100.0;
+        if let Some(h) = hm.height_at_world(p.x, p.y) {
+            if h > best.0 {
+                best = (h, p);
+            }
+        }
+    }
+    let to_site = centre - best.1;
+    let yaw = to_site.x.atan2(-to_site.y).to_degrees() as f32;
+    out.push((
+        "low over the ridge".into(),
+        0.0,
+        Camera::new(
+            DVec3::new(best.1.x, best.0 + 3.0, best.1.y),
+            yaw,
+            -5.0,
+            SIZE,
+        ),
+    ));
+    if name == "house" || name == "shennongjia" {
+        // Inside the hall and the living room of the FZK-Haus (its origin is at its ground point).
+        let b = &scene.objects.buildings.last().unwrap().instance;
+        for (dx, dz, yaw) in [(3.0, -5.0, 90.0), (6.0, -2.5, 180.0), (2.0, -8.0, 0.0)] {
+            let eye = b.position_m + DVec3::new(dx, 1.7, dz);
+            out.push((
+                format!("inside the house {dx},{dz}"),
+                0.0,
+                Camera::new(eye, yaw, 0.0, SIZE),
+            ));
+        }
+    }
+    if name == "temple" || name == "shennongjia" {
+        // At the south gate of the temple compound, looking in.
+        let b = &scene.objects.buildings[0].instance;
+        let model = &scene.objects.models[b.model as usize];
+        let south = f64::from(model.chain.bounds.max.z) + 3.0;
+        let eye = b.position_m + DVec3::new(0.0, 0.0, south);
+        let ground = hm.height_at_world(eye.x, eye.z).unwrap_or(eye.y);
+        out.push((
+            "temple gate".into(),
+            0.0,
+            Camera::new(DVec3::new(eye.x, ground + 1.7, eye.z), 0.0, 0.0, SIZE),
+        ));
+    }
+    out
+}
+
+#[test]
+fn occlusion_culling_never_changes_a_pixel() {
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    let without = Techniques::default(); // LOD + frustum
+    let with = Techniques {
+        occlusion: true,
+        ..without
+    };
+    let mut failures = Vec::new();
+    let mut culled_total = 0u64;
+    for name in BUNDLED_SCENES {
+        let scene = load_scene(&bundled_scene_path(name)).unwrap();
+        let mut options = RenderOptions::default();
+        if let Some(sun) = scene.sun_direction {
+            options.lighting.sun_dir = sun;
+        }
+        let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+        let mut occluding = Visibility::default();
+        let poses = poses(name, &scene);
+        assert!(poses.len() >= 50);
+        for (label, t, camera) in &poses {
+            let plain = Visibility::default().build_for_scene(&scene, camera, &without, *t);
+            let culled = occluding.build_for_scene(&scene, camera, &with, *t);
+            culled_total += u64::from(
+                culled.stats.occlusion.terrain_culled + culled.stats.occlusion.instances_culled,
+            );
+            let (a, _) = headless
+                .render_image(&gpu, &scene.terrain, camera, &plain, &options)
+                .unwrap();
+            let (b, _) = headless
+                .render_image(&gpu, &scene.terrain, camera, &culled, &options)
+                .unwrap();
+            let differing = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
+            if differing > 0 {
+                let out = std::env::temp_dir().join(format!(
+                    "heritage-lod-culling-{name}-{}.png",
+                    failures.len()
+                ));
+                b.save(&out).unwrap();
+                failures.push(format!(
+                    "{name} / {label} at {:?} yaw {:.0} pitch {:.0}: {differing} pixels differ (culled render: {})",
+                    camera.position_m,
+                    camera.yaw_rad.to_degrees(),
+                    camera.pitch_rad.to_degrees(),
+                    out.display()
+                ));
+            }
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert!(
+        culled_total > 1000,
+        "occlusion culled almost nothing ({culled_total}) — is it on?"
+    );
+}

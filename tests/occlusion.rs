@@ -1,0 +1,273 @@
+//! Occlusion culling: the conservative rasteriser against brute force, the Hi-Z pyramid, the terrain
+//! horizon, eq. 7's `min(D_static, D_dynamic)`, and the pixel-for-pixel test that culling never
+//! changes what is drawn.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+mod common;
+
+use glam::{DVec3, Vec2, Vec4};
+use heritage_lod::camera::Camera;
+use heritage_lod::rng::Rng;
+use heritage_lod::visibility::occlusion::hiz::{HiZ, PixelRect};
+use heritage_lod::visibility::occlusion::raster::{DepthBuffer, ScreenVertex};
+use heritage_lod::visibility::{Techniques, Visibility};
+
+fn random_triangle(rng: &mut Rng, size: f32, w: f32, h: f32) -> [ScreenVertex; 3] {
+    let c = Vec2::new(rng.range(0.0, w), rng.range(0.0, h));
+    [0, 1, 2].map(|_| ScreenVertex {
+        xy: c + Vec2::new(rng.range(-size, size), rng.range(-size, size)),
+        depth: rng.range(0.05, 1.0),
+    })
+}
+
+/// Exact (f64) inside test of a point, and the triangle's depth plane there.
+fn inside_and_depth(v: &[ScreenVertex; 3], p: (f64, f64)) -> (bool, f64) {
+    let q = v.map(|v| (f64::from(v.xy.x), f64::from(v.xy.y), f64::from(v.depth)));
+    let area = (q[1].0 - q[0].0) * (q[2].1 - q[0].1) - (q[2].0 - q[0].0) * (q[1].1 - q[0].1);
+    let bary = |a: (f64, f64, f64), b: (f64, f64, f64)| {
+        ((b.0 - a.0) * (p.1 - a.1) - (p.0 - a.0) * (b.1 - a.1)) / area
+    };
+    let (w0, w1, w2) = (bary(q[1], q[2]), bary(q[2], q[0]), bary(q[0], q[1]));
+    let inside = w0 >= -1e-9 && w1 >= -1e-9 && w2 >= -1e-9;
+    (inside, w0 * q[0].2 + w1 * q[1].2 + w2 * q[2].2)
+}
+
+#[test]
+fn the_rasteriser_only_writes_fully_covered_pixels_never_nearer_than_the_surface() {
+    let mut rng = Rng::new(42);
+    let (w, h) = (96u32, 64u32);
+    let mut written_total = 0;
+    for size in [3.0f32, 10.0, 40.0] {
+        for _ in 0..300 {
+            let tri = random_triangle(&mut rng, size, w as f32, h as f32);
+            let mut buffer = DepthBuffer::new(w, h);
+            buffer.draw_screen_triangle(tri);
+            for y in 0..h {
+                for x in 0..w {
+                    let d = buffer.at(x, y);
+                    if d == 0.0 {
+                        continue;
+                    }
+                    written_total += 1;
+                    for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                        let corner = (f64::from(x) + dx, f64::from(y) + dy);
+                        let (inside, true_depth) = inside_and_depth(&tri, corner);
+                        assert!(
+                            inside,
+                            "pixel ({x},{y}) written but corner {corner:?} is outside {tri:?}"
+                        );
+                        assert!(
+                            f64::from(d) <= true_depth + 1e-5,
+                            "pixel ({x},{y}) depth {d} nearer than the surface {true_depth}"
+                        );
+                    }
+                }
+            }
+            // Completeness: a pixel well inside (all corners inside by a margin) is written.
+            for y in 0..h {
+                for x in 0..w {
+                    let c = (f64::from(x) + 0.5, f64::from(y) + 0.5);
+                    let deep = [(-0.6, -0.6), (0.6, -0.6), (-0.6, 0.6), (0.6, 0.6)]
+                        .iter()
+                        .all(|(dx, dy)| inside_and_depth(&tri, (c.0 + dx, c.1 + dy)).0);
+                    if deep {
+                        assert!(
+                            buffer.at(x, y) > 0.0,
+                            "pixel ({x},{y}) deep inside {tri:?} not written"
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(
+        written_total > 10_000,
+        "the test wrote almost nothing ({written_total})"
+    );
+}
+
+#[test]
+fn near_plane_clipping_keeps_the_front_part_only() {
+    let mut buffer = DepthBuffer::new(64, 64);
+    // A triangle crossing the near plane (clip z > w behind it); reversed-Z depth = z / w.
+    buffer.draw_clip_triangle([
+        Vec4::new(-1.0, -1.0, 0.5, 1.0),
+        Vec4::new(1.0, -1.0, 0.5, 1.0),
+        Vec4::new(0.0, 1.0, 2.0, 1.0),
+    ]);
+    assert!(buffer.depth.iter().all(|d| *d <= 1.0));
+    assert!(buffer.depth.iter().any(|d| *d > 0.0));
+    let mut behind = DepthBuffer::new(16, 16);
+    behind.draw_clip_triangle([
+        Vec4::new(-1.0, -1.0, 2.0, 1.0),
+        Vec4::new(1.0, -1.0, 2.0, 1.0),
+        Vec4::new(0.0, 1.0, 2.0, 1.0),
+    ]);
+    assert!(behind.depth.iter().all(|d| *d == 0.0));
+}
+
+#[test]
+fn hiz_levels_keep_the_farthest_and_boxes_peeking_by_a_pixel_are_kept() {
+    let mut base = DepthBuffer::new(64, 32);
+    // A wall at depth 0.5 covering x < 40, nothing beyond.
+    for y in 0..32 {
+        for x in 0..40 {
+            base.depth[(y * 64 + x) as usize] = 0.5;
+        }
+    }
+    let hiz = HiZ::build(&base);
+    for pair in hiz.levels.windows(2) {
+        let (fine, coarse) = (&pair[0], &pair[1]);
+        for y in 0..coarse.height {
+            for x in 0..coarse.width {
+                let mut want = f32::INFINITY;
+                for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+                    want = want.min(fine.at(
+                        (2 * x + dx).min(fine.width - 1),
+                        (2 * y + dy).min(fine.height - 1),
+                    ));
+                }
+                assert_eq!(coarse.at(x, y), want);
+            }
+        }
+    }
+    let behind = PixelRect {
+        x0: 5,
+        y0: 3,
+        x1: 30,
+        y1: 20,
+    };
+    assert_eq!(
+        hiz.farthest_over(behind),
+        0.5,
+        "a box behind the wall sees the wall"
+    );
+    let peeking = PixelRect {
+        x0: 5,
+        y0: 3,
+        x1: 40,
+        y1: 20,
+    };
+    assert_eq!(
+        hiz.farthest_over(peeking),
+        0.0,
+        "one pixel past the edge sees past the wall"
+    );
+}
+
+#[test]
+fn a_mover_in_front_of_a_wall_occludes_and_moving_it_away_unoccludes() {
+    // Eq. 7 on synthetic buffers: static wall far, dynamic mover near, candidate between them.
+    let (w, h) = (32, 32);
+    let mut static_depth = DepthBuffer::new(w, h);
+    let mut dynamic = DepthBuffer::new(w, h);
+    for y in 0..h {
+        for x in 0..w {
+            static_depth.depth[(y * w + x) as usize] = 0.1; // far wall
+            if (8..24).contains(&x) && (8..24).contains(&y) {
+                dynamic.depth[(y * w + x) as usize] = 0.8; // near mover
+            }
+        }
+    }
+    let candidate_depth = 0.5; // between the two
+    let rect = PixelRect {
+        x0: 10,
+        y0: 10,
+        x1: 20,
+        y1: 20,
+    };
+    let combined = |d: &DepthBuffer| {
+        let mut c = static_depth.clone();
+        c.merge_nearest(d);
+        HiZ::build(&c)
+    };
+    assert!(
+        candidate_depth < combined(&dynamic).farthest_over(rect),
+        "hidden behind the mover"
+    );
+    assert!(
+        candidate_depth > HiZ::build(&static_depth).farthest_over(rect),
+        "in front of the wall"
+    );
+    let mut moved = DepthBuffer::new(w, h);
+    for y in 0..h {
+        for x in 24..w {
+            moved.depth[(y * w + x) as usize] = 0.8;
+        }
+    }
+    assert!(
+        candidate_depth > combined(&moved).farthest_over(rect),
+        "visible once the mover left"
+    );
+}
+
+#[test]
+fn the_terrain_horizon_hides_what_is_behind_a_ridge_and_nothing_above_it() {
+    // A ridge 300 m high across the middle of a flat map; camera low on the south side.
+    let hm = common::synthetic(257, 257, 10.0, |_, z| {
+        if (120..=136).contains(&z) {
+            300.0
+        } else {
+            0.0
+        }
+    });
+    let terrain = heritage_lod::terrain::Terrain::new(hm, "ridge");
+    let camera = Camera::new(DVec3::new(1280.0, 20.0, 2400.0), 0.0, 0.0, (640, 360));
+    let techniques = Techniques {
+        occlusion: true,
+        ..Techniques::default()
+    };
+    let mut visibility = Visibility::default();
+    let objects = heritage_lod::scene::Objects::default();
+    let list = visibility.build(&terrain, &objects, &camera, &techniques, 0.0);
+    assert!(list.stats.occlusion.terrain_occluders_used);
+    assert!(
+        list.stats.occlusion.terrain_culled > 0,
+        "nothing behind the ridge was culled"
+    );
+    let culler = visibility.occlusion().unwrap();
+    // A box on the ground behind the ridge is hidden; one towering above the ridge is not.
+    let behind = (
+        DVec3::new(1200.0, 0.0, 600.0),
+        DVec3::new(1300.0, 50.0, 700.0),
+    );
+    assert!(culler.is_occluded(behind.0, behind.1));
+    let tower = (
+        DVec3::new(1200.0, 0.0, 600.0),
+        DVec3::new(1300.0, 900.0, 700.0),
+    );
+    assert!(!culler.is_occluded(tower.0, tower.1));
+    // In front of the ridge nothing is hidden.
+    let front = (
+        DVec3::new(1200.0, 0.0, 1800.0),
+        DVec3::new(1300.0, 10.0, 1900.0),
+    );
+    assert!(!culler.is_occluded(front.0, front.1));
+    // A camera below the surface gets no terrain occlusion at all.
+    let under = Camera::new(DVec3::new(1280.0, -5.0, 2400.0), 0.0, 0.0, (640, 360));
+    let list = Visibility::default().build(&terrain, &objects, &under, &techniques, 0.0);
+    assert!(!list.stats.occlusion.terrain_occluders_used);
+    assert_eq!(list.stats.occlusion.terrain_culled, 0);
+}
+
+#[test]
+fn a_map_with_interior_holes_gets_no_terrain_occlusion() {
+    let hm = common::synthetic(129, 129, 10.0, |x, z| {
+        if x == 64 && z == 64 {
+            f32::NAN
+        } else if (60..=68).contains(&z) {
+            300.0
+        } else {
+            0.0
+        }
+    });
+    let terrain = heritage_lod::terrain::Terrain::new(hm, "holed ridge");
+    let camera = Camera::new(DVec3::new(640.0, 20.0, 1200.0), 0.0, 0.0, (320, 180));
+    let techniques = Techniques {
+        occlusion: true,
+        ..Techniques::default()
+    };
+    let list =
+        Visibility::default().build(&terrain, &Default::default(), &camera, &techniques, 0.0);
+    assert!(!list.stats.occlusion.terrain_occluders_used);
+}
