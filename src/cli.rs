@@ -398,7 +398,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     )?;
     save_png_atomically(&image, &args.out)?;
     println!(
-        "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
+        "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
         args.out.display(),
         size.0,
         size.1,
@@ -406,7 +406,10 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         draw_list.stats.stages.describe(),
         draw_list.stats.terrain_nodes,
         draw_list.stats.instances.visible,
-        draw_list.stats.occlusion.terrain_culled + draw_list.stats.occlusion.instances_culled,
+        draw_list.stats.occlusion.terrain_culled
+            + draw_list.stats.occlusion.instances_culled
+            + draw_list.stats.portal_terrain_culled
+            + draw_list.stats.instances.portal_culled,
         stats.triangles,
         stats.draw_calls,
         draw_list.stats.max_error_px,

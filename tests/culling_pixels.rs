@@ -1,6 +1,7 @@
 //! Culling never changes a pixel: every bundled scene, rendered from at least 50 poses (along its
 //! camera path, random poses around it, and the hard cases — inside the house, at the temple gate, low
-//! over a ridge) with occlusion culling on and off at the same LOD choice, on the real adapter.
+//! over a ridge) with portal and occlusion culling on and off at the same LOD choice, on the real
+//! adapter.
 //!
 //! Tolerance: none. Culling removes only instances and terrain nodes that are hidden; the ones left
 //! are drawn with identical data in the same order, so even depth ties resolve the same way. (A tie
@@ -106,7 +107,7 @@ fn poses(name: &str, scene: &Scene) -> Vec<(String, f64, Camera)> {
 }
 
 #[test]
-fn occlusion_culling_never_changes_a_pixel() {
+fn portal_and_occlusion_culling_never_change_a_pixel() {
     let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
     let without = Techniques::default(); // LOD + frustum
     let with = Techniques {
@@ -125,12 +126,16 @@ fn occlusion_culling_never_changes_a_pixel() {
         let mut occluding = Visibility::default();
         let poses = poses(name, &scene);
         assert!(poses.len() >= 50);
+        let mut scene_culled = 0u64;
         for (label, t, camera) in &poses {
             let plain = Visibility::default().build_for_scene(&scene, camera, &without, *t);
             let culled = occluding.build_for_scene(&scene, camera, &with, *t);
-            culled_total += u64::from(
-                culled.stats.occlusion.terrain_culled + culled.stats.occlusion.instances_culled,
-            );
+            let removed = culled.stats.occlusion.terrain_culled
+                + culled.stats.occlusion.instances_culled
+                + culled.stats.portal_terrain_culled
+                + culled.stats.instances.portal_culled;
+            culled_total += u64::from(removed);
+            scene_culled += u64::from(removed);
             let (a, _) = headless
                 .render_image(&gpu, &scene.terrain, camera, &plain, &options)
                 .unwrap();
@@ -153,6 +158,10 @@ fn occlusion_culling_never_changes_a_pixel() {
                 ));
             }
         }
+        eprintln!(
+            "{name}: {} poses, {scene_culled} candidates culled, no pixel changed",
+            poses.len()
+        );
     }
     assert!(failures.is_empty(), "{}", failures.join("\n"));
     assert!(

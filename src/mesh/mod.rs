@@ -159,6 +159,26 @@ impl Mesh {
         self.compact();
     }
 
+    /// A mesh of the given parts only (by index into `parts`), with its own compact vertices.
+    pub fn subset(&self, parts: &[usize]) -> Mesh {
+        let mut out = Mesh {
+            vertices: self.vertices.clone(),
+            textures: self.textures.clone(),
+            ..Mesh::default()
+        };
+        for &i in parts {
+            let p = &self.parts[i];
+            let range = p.first_index as usize..(p.first_index + p.index_count) as usize;
+            out.parts.push(Part {
+                first_index: out.indices.len() as u32,
+                ..p.clone()
+            });
+            out.indices.extend_from_slice(&self.indices[range]);
+        }
+        out.compact();
+        out
+    }
+
     /// Keeps only the vertices the indices use, in first-use order.
     pub fn compact(&mut self) {
         let mut remap = vec![u32::MAX; self.vertices.len()];

@@ -6,6 +6,7 @@
 
 pub mod building;
 pub mod camera_path;
+pub mod cpg;
 pub mod forest;
 pub mod instance;
 pub mod model;
@@ -27,6 +28,7 @@ use crate::terrain::heightmap::{
 };
 use crate::terrain::Terrain;
 use camera_path::{CameraPath, PathError};
+use cpg::Cpg;
 use forest::ForestParams;
 use instance::{Instance, InstanceGrid};
 use model::{Model, ModelRole};
@@ -253,6 +255,8 @@ pub struct TerrainConfig {
 pub struct Building {
     pub instance: Instance,
     pub portals: Option<PathBuf>,
+    /// The CPG cell whose contents this is; `None`: always drawn (no cells, or the shell).
+    pub cell: Option<usize>,
 }
 
 /// A loaded scene: the world the visibility stage and the renderer work on.
@@ -278,6 +282,8 @@ pub struct Objects {
     pub tree_grid: InstanceGrid,
     pub buildings: Vec<Building>,
     pub movers: Vec<Mover>,
+    /// Cells and portals, when any building has them (everything else is outdoors).
+    pub cpg: Option<Cpg>,
 }
 
 /// Grid cell for tree culling: about eight trees of 15 m spacing per cell.
@@ -392,15 +398,17 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
 
     let mut models: Vec<Model> = Vec::new();
     let mut buildings = Vec::new();
+    let mut cpg: Option<Cpg> = None;
     let mut footprints = Vec::new();
     for b in &file.building {
         let model_path = base.join(&b.model);
-        let mut mesh = crate::mesh::gltf_load::load_gltf(&model_path).map_err(model_error)?;
+        let full_mesh = crate::mesh::gltf_load::load_gltf(&model_path).map_err(model_error)?;
+        let mut mesh = full_mesh.clone();
         mesh.remove_parts(|name| b.hide_parts.iter().any(|p| name.starts_with(p.as_str())));
         let model = Model::new(
             &name_of(&model_path),
             ModelRole::Building,
-            LodChain::single(mesh),
+            LodChain::single(mesh.clone()),
         );
         let placement = building::Placement {
             ground_m: DVec2::from_array(b.ground_m),
@@ -426,12 +434,54 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         }
         let origin = building::origin_on_ground(&model, &placement, ground);
         let index = models.len() as u32;
-        buildings.push(Building {
-            instance: Instance::new(index, &model, origin, placement.yaw_rad, placement.scale),
-            portals: b.portals.as_ref().map(|p| base.join(p)),
-        });
+        let instance = Instance::new(index, &model, origin, placement.yaw_rad, placement.scale);
         footprints.push(print);
-        models.push(model);
+        let Some(portals) = b.portals.as_ref().map(|p| base.join(p)) else {
+            buildings.push(Building {
+                instance,
+                portals: None,
+                cell: None,
+            });
+            models.push(model);
+            continue;
+        };
+        // With cells: one model per cell's contents, plus the shell (parts spanning cells).
+        let graph = cpg.get_or_insert_with(Cpg::new);
+        let cells_of_full = graph
+            .add_ifc_building(&full_mesh, &instance, &portals)
+            .map_err(parse_error)?;
+        let cell_by_name: std::collections::HashMap<&str, Option<usize>> = full_mesh
+            .parts
+            .iter()
+            .zip(&cells_of_full)
+            .map(|(p, c)| (p.name.as_str(), *c))
+            .collect();
+        let mut groups: std::collections::BTreeMap<Option<usize>, Vec<usize>> = Default::default();
+        for (i, p) in mesh.parts.iter().enumerate() {
+            let cell = cell_by_name.get(p.name.as_str()).copied().flatten();
+            groups.entry(cell).or_default().push(i);
+        }
+        for (cell, parts) in groups {
+            let sub = mesh.subset(&parts);
+            let label = match cell {
+                Some(c) => format!("{} / {}", name_of(&model_path), graph.cells[c].name),
+                None => format!("{} / shell", name_of(&model_path)),
+            };
+            let sub_model = Model::new(&label, ModelRole::Building, LodChain::single(sub));
+            let index = models.len() as u32;
+            buildings.push(Building {
+                instance: Instance::new(
+                    index,
+                    &sub_model,
+                    origin,
+                    placement.yaw_rad,
+                    placement.scale,
+                ),
+                portals: Some(portals.clone()),
+                cell,
+            });
+            models.push(sub_model);
+        }
     }
     clock.lap("buildings");
     let terrain = Terrain::new(heightmap, terrain_label);
@@ -516,6 +566,7 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
             tree_grid,
             buildings,
             movers,
+            cpg,
         },
         camera_path,
         load_times_ms: clock.laps,

@@ -11,7 +11,9 @@ use glam::DVec3;
 
 use super::frustum::{Containment, Frustum};
 use super::occlusion::OcclusionCuller;
+use super::portal::PortalView;
 use crate::camera::Camera;
+use crate::scene::cpg::OUTDOORS;
 use crate::scene::instance::Instance;
 use crate::scene::model::Model;
 use crate::scene::Objects;
@@ -51,6 +53,7 @@ pub struct InstanceStats {
     pub visible: u32,
     pub frustum_culled: u32,
     pub occlusion_culled: u32,
+    pub portal_culled: u32,
     /// Grid cells tested, and cells accepted or rejected whole.
     pub grid_cells_tested: u32,
     /// Instances drawn twice because they are in a fade band.
@@ -66,6 +69,8 @@ pub struct InstanceStats {
 pub struct InstanceParams<'a> {
     pub camera: &'a Camera,
     pub frustum: Option<&'a Frustum>,
+    /// Portal culling, when on and the camera is in a cell.
+    pub portal: Option<&'a PortalView>,
     /// Eq. 7 occlusion test, when on.
     pub occlusion: Option<&'a OcclusionCuller>,
     pub lod: bool,
@@ -96,21 +101,21 @@ pub fn select_instances(
             }
             Containment::Inside => {
                 for &i in ids {
-                    collector.add(&scene.trees[i as usize], false);
+                    collector.add(&scene.trees[i as usize], false, Some(OUTDOORS));
                 }
             }
             Containment::Intersects => {
                 for &i in ids {
-                    collector.add(&scene.trees[i as usize], true);
+                    collector.add(&scene.trees[i as usize], true, Some(OUTDOORS));
                 }
             }
         }
     }
     for b in &scene.buildings {
-        collector.add(&b.instance, true);
+        collector.add(&b.instance, true, b.cell);
     }
     for m in movers {
-        collector.add(m, true);
+        collector.add(m, true, Some(OUTDOORS));
     }
     collector.finish()
 }
@@ -138,7 +143,8 @@ impl<'a> Collector<'a> {
         }
     }
 
-    fn add(&mut self, instance: &Instance, test_frustum: bool) {
+    /// `cell`: the CPG cell the instance is in (`None`: not subject to portal culling).
+    fn add(&mut self, instance: &Instance, test_frustum: bool, cell: Option<usize>) {
         self.stats.candidates += 1;
         if test_frustum {
             if let Some(f) = self.params.frustum {
@@ -147,6 +153,13 @@ impl<'a> Collector<'a> {
                     self.stats.frustum_culled += 1;
                     return;
                 }
+            }
+        }
+        if let (Some(view), Some(cell)) = (self.params.portal, cell) {
+            let (lo, hi) = instance.box_m();
+            if !view.visible(cell, lo, hi) {
+                self.stats.portal_culled += 1;
+                return;
             }
         }
         if let Some(occlusion) = self.params.occlusion {

@@ -3,6 +3,7 @@
 pub mod frustum;
 pub mod instances;
 pub mod occlusion;
+pub mod portal;
 
 use std::time::Instant;
 
@@ -19,6 +20,8 @@ use occlusion::{OcclusionCuller, OcclusionStats};
 pub struct Techniques {
     pub lod: bool,
     pub frustum_cull: bool,
+    /// Portal culling over the scene's cells (when it has any).
+    pub portal: bool,
     /// Occlusion test against `min(D_static, D_dynamic)` (eq. 7).
     pub occlusion: bool,
     /// Error budget, pixels.
@@ -34,6 +37,7 @@ impl Default for Techniques {
         Self {
             lod: p.lod,
             frustum_cull: p.frustum_cull,
+            portal: false,
             occlusion: false,
             tau_px: p.tau_px,
             occlusion_width: occlusion::DEFAULT_WIDTH,
@@ -42,13 +46,13 @@ impl Default for Techniques {
 }
 
 impl Techniques {
-    /// Parses `none`, or techniques joined by `+`: `lod`, `frustum`, `occlusion` (which implies
-    /// frustum culling, as in the paper's "occlusion" configuration). `portal` is refused until portal
-    /// culling exists.
+    /// Parses `none`, or techniques joined by `+`: `lod`, `frustum`, `portal`, `occlusion` (which
+    /// implies frustum and portal culling, as in the paper's "occlusion" configuration).
     pub fn parse(text: &str, tau_px: f32) -> Result<Self, String> {
         let mut t = Techniques {
             lod: false,
             frustum_cull: false,
+            portal: false,
             occlusion: false,
             tau_px,
             ..Techniques::default()
@@ -60,18 +64,17 @@ impl Techniques {
             match part {
                 "lod" => t.lod = true,
                 "frustum" => t.frustum_cull = true,
+                "portal" => t.portal = true,
                 "occlusion" => {
                     t.occlusion = true;
+                    t.portal = true;
                     t.frustum_cull = true;
                 }
-                "portal" => {
-                    return Err(
-                        "technique \"portal\": portal culling is not implemented yet".into(),
-                    )
+                other => {
+                    return Err(format!(
+                        "unknown technique {other:?}: use none, or lod, frustum, portal, occlusion joined by +"
+                    ))
                 }
-                other => return Err(format!(
-                    "unknown technique {other:?}: use none, or lod, frustum, occlusion joined by +"
-                )),
             }
         }
         Ok(t)
@@ -83,10 +86,18 @@ impl Techniques {
         if self.lod {
             parts.push("lod");
         }
-        if self.occlusion {
+        if self.occlusion && self.portal && self.frustum_cull {
             parts.push("occlusion");
-        } else if self.frustum_cull {
-            parts.push("frustum");
+        } else {
+            if self.frustum_cull {
+                parts.push("frustum");
+            }
+            if self.portal {
+                parts.push("portal");
+            }
+            if self.occlusion {
+                parts.push("occlusion");
+            }
         }
         if parts.is_empty() {
             "none".into()
@@ -114,6 +125,11 @@ pub struct VisibilityStats {
     /// Which stages ran this frame.
     pub stages: Stages,
     pub occlusion: OcclusionStats,
+    pub portal_ms: f64,
+    /// Terrain nodes culled by portals (the camera indoors, the outdoors seen through openings).
+    pub portal_terrain_culled: u32,
+    /// The camera's CPG cell, when portal culling ran.
+    pub camera_cell: Option<usize>,
     /// CPU time of the whole visibility stage, milliseconds.
     pub total_ms: f64,
 }
@@ -125,6 +141,7 @@ pub struct Stages {
     pub trees: bool,
     pub buildings: bool,
     pub movers: bool,
+    pub portal: bool,
     pub occlusion: bool,
 }
 
@@ -136,6 +153,7 @@ impl Stages {
             (self.trees, "trees"),
             (self.buildings, "buildings"),
             (self.movers, "movers"),
+            (self.portal, "portal"),
             (self.occlusion, "occlusion"),
         ];
         let on: Vec<&str> = names.iter().filter(|(b, _)| *b).map(|(_, n)| *n).collect();
@@ -225,11 +243,39 @@ impl Visibility {
                 trees: !objects.trees.is_empty(),
                 buildings: !objects.buildings.is_empty(),
                 movers: !objects.movers.is_empty(),
+                portal: false,
                 occlusion: techniques.occlusion,
             },
             ..VisibilityStats::default()
         };
         let movers = objects.mover_instances(t_s, &terrain.heightmap);
+
+        // Portals: only when the scene has cells and the camera is in one.
+        let portal_view = match (&objects.cpg, techniques.portal) {
+            (Some(cpg), true) => {
+                let start = Instant::now();
+                let view = portal::traverse(cpg, camera);
+                stats.stages.portal = true;
+                if let Some(v) = &view {
+                    stats.camera_cell = Some(v.camera_cell);
+                    if !v.outdoors_unrestricted() {
+                        let before = selection.nodes.len();
+                        selection.nodes.retain(|n| {
+                            terrain
+                                .pyramid
+                                .world_aabb(&terrain.heightmap, n.id)
+                                .is_none_or(|(lo, hi)| {
+                                    v.visible(crate::scene::cpg::OUTDOORS, lo, hi)
+                                })
+                        });
+                        stats.portal_terrain_culled = (before - selection.nodes.len()) as u32;
+                    }
+                }
+                stats.portal_ms = start.elapsed().as_secs_f64() * 1e3;
+                view
+            }
+            _ => None,
+        };
 
         let culler = if techniques.occlusion {
             let culler = match self.occlusion.take() {
@@ -265,6 +311,7 @@ impl Visibility {
             let params = InstanceParams {
                 camera,
                 frustum: frustum.as_ref(),
+                portal: portal_view.as_ref(),
                 occlusion: culler,
                 lod: techniques.lod,
                 tau_px: techniques.tau_px,

@@ -1,0 +1,238 @@
+//! The cell-and-portal graph (CPG): rooms (cells) as boxes, openings (portals) as boxes joining two
+//! cells, and the outdoors as cell 0. Built for a building from its IFC parts: `IfcSpace` volumes are
+//! the cells, doors and windows listed in the building's portals file are the portals (an opening
+//! listing one room leads outdoors), a stair joins every room it comes near, and rooms whose volumes
+//! touch are joined through their shared face (an open doorway). World metres.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use glam::{DVec3, Vec3};
+
+use super::instance::Instance;
+use crate::mesh::{Aabb, Mesh, Part};
+
+/// The outdoors.
+pub const OUTDOORS: usize = 0;
+/// Openings are grown by this much on every side (window frames sit mid-wall; the hole is as wide).
+const PORTAL_MARGIN_M: f64 = 0.15;
+/// Room volumes closer than this touch (no wall between them).
+const TOUCH_M: f64 = 0.05;
+/// A stair joins rooms within this distance of its box.
+const STAIR_REACH_M: f64 = 0.5;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Cell {
+    pub name: String,
+    /// The cell's volume (empty for the outdoors).
+    pub boxes: Vec<(DVec3, DVec3)>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Portal {
+    pub name: String,
+    pub cells: [usize; 2],
+    pub min_m: DVec3,
+    pub max_m: DVec3,
+}
+
+/// Where a point is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Location {
+    Cell(usize),
+    /// Inside a building but in no cell (a wall, the attic): portal culling must not be used.
+    Unknown,
+}
+
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Cpg {
+    pub cells: Vec<Cell>,
+    pub portals: Vec<Portal>,
+    /// Whole-building boxes: outside all of them is outdoors.
+    pub enclosures: Vec<(DVec3, DVec3)>,
+}
+
+fn contains(b: &(DVec3, DVec3), p: DVec3) -> bool {
+    p.cmpge(b.0).all() && p.cmple(b.1).all()
+}
+
+impl Cpg {
+    pub fn new() -> Self {
+        Self {
+            cells: vec![Cell {
+                name: "outdoors".into(),
+                boxes: Vec::new(),
+            }],
+            ..Self::default()
+        }
+    }
+
+    pub fn locate(&self, p: DVec3) -> Location {
+        for (i, c) in self.cells.iter().enumerate().skip(1) {
+            if c.boxes.iter().any(|b| contains(b, p)) {
+                return Location::Cell(i);
+            }
+        }
+        if self.enclosures.iter().any(|b| contains(b, p)) {
+            Location::Unknown
+        } else {
+            Location::Cell(OUTDOORS)
+        }
+    }
+
+    /// Adds a building's cells and portals from its parts and portals file; returns, per part of
+    /// `mesh`, the cell it lies wholly inside (`None`: it spans cells, like walls, and is always drawn).
+    pub fn add_ifc_building(
+        &mut self,
+        mesh: &Mesh,
+        instance: &Instance,
+        portals_file: &Path,
+    ) -> Result<Vec<Option<usize>>, String> {
+        let text = std::fs::read_to_string(portals_file)
+            .map_err(|e| format!("{}: cannot read: {e}", portals_file.display()))?;
+        let openings: HashMap<String, Vec<String>> = serde_json::from_str(&text).map_err(|e| {
+            format!(
+                "{}: not a portals file ({{\"opening\": [rooms]}}): {e}",
+                portals_file.display()
+            )
+        })?;
+        let world_box = |p: &Part| -> (DVec3, DVec3) {
+            let mut b = Aabb::EMPTY;
+            for &i in
+                &mesh.indices[p.first_index as usize..(p.first_index + p.index_count) as usize]
+            {
+                b.include(Vec3::from_array(mesh.vertices[i as usize].position));
+            }
+            world_aabb(instance, b)
+        };
+        let id = |name: &str| name.split(':').next().unwrap_or(name).to_string();
+        let first_cell = self.cells.len();
+        let mut cell_of_id: HashMap<String, usize> = HashMap::new();
+        for p in mesh.parts.iter().filter(|p| p.name.starts_with("IfcSpace")) {
+            cell_of_id.insert(id(&p.name), self.cells.len());
+            self.cells.push(Cell {
+                name: p.name.clone(),
+                boxes: vec![world_box(p)],
+            });
+        }
+        if self.cells.len() == first_cell {
+            return Err(format!(
+                "{}: the model has no IfcSpace parts to make cells from",
+                portals_file.display()
+            ));
+        }
+        let part_by_id: HashMap<String, &Part> =
+            mesh.parts.iter().map(|p| (id(&p.name), p)).collect();
+        let grow = DVec3::splat(PORTAL_MARGIN_M);
+        let mut names: Vec<&String> = openings.keys().collect();
+        names.sort();
+        for opening in names {
+            let rooms = &openings[opening];
+            let part = part_by_id.get(&id(opening)).ok_or_else(|| {
+                format!(
+                    "{}: opening {opening} is not a part of the model",
+                    portals_file.display()
+                )
+            })?;
+            let mut cells = Vec::new();
+            for r in rooms {
+                let c = cell_of_id.get(&id(r)).ok_or_else(|| {
+                    format!(
+                        "{}: room {r} of {opening} is not an IfcSpace of the model",
+                        portals_file.display()
+                    )
+                })?;
+                cells.push(*c);
+            }
+            let pair = match cells[..] {
+                [a] => [a, OUTDOORS],
+                [a, b] => [a, b],
+                _ => {
+                    return Err(format!(
+                        "{}: {opening} must join one or two rooms",
+                        portals_file.display()
+                    ))
+                }
+            };
+            let (lo, hi) = world_box(part);
+            self.portals.push(Portal {
+                name: opening.clone(),
+                cells: pair,
+                min_m: lo - grow,
+                max_m: hi + grow,
+            });
+        }
+        // Stairs join every room they come near (the stairwell is an opening no file lists).
+        for p in mesh.parts.iter().filter(|p| p.name.starts_with("IfcStair")) {
+            let (lo, hi) = world_box(p);
+            let reach = DVec3::splat(STAIR_REACH_M);
+            let near: Vec<usize> = (first_cell..self.cells.len())
+                .filter(|&c| {
+                    self.cells[c]
+                        .boxes
+                        .iter()
+                        .any(|b| b.0.cmple(hi + reach).all() && b.1.cmpge(lo - reach).all())
+                })
+                .collect();
+            for (i, &a) in near.iter().enumerate() {
+                for &b in &near[i + 1..] {
+                    self.portals.push(Portal {
+                        name: p.name.clone(),
+                        cells: [a, b],
+                        min_m: lo - reach,
+                        max_m: hi + reach,
+                    });
+                }
+            }
+        }
+        // Rooms whose volumes touch have no wall between them (an open doorway): the shared face is
+        // a portal no file lists.
+        for a in first_cell..self.cells.len() {
+            for b in a + 1..self.cells.len() {
+                let (ba, bb) = (self.cells[a].boxes[0], self.cells[b].boxes[0]);
+                let lo = ba.0.max(bb.0);
+                let hi = ba.1.min(bb.1);
+                if (lo - hi).max_element() <= TOUCH_M {
+                    self.portals.push(Portal {
+                        name: format!("open {} / {}", self.cells[a].name, self.cells[b].name),
+                        cells: [a, b],
+                        min_m: lo.min(hi) - grow,
+                        max_m: hi.max(lo) + grow,
+                    });
+                }
+            }
+        }
+        let bounds = world_aabb(instance, mesh.bounds());
+        self.enclosures.push((bounds.0 - grow, bounds.1 + grow));
+        let slack = DVec3::splat(0.1);
+        Ok(mesh
+            .parts
+            .iter()
+            .map(|p| {
+                let (lo, hi) = world_box(p);
+                (first_cell..self.cells.len()).find(|&c| {
+                    self.cells[c]
+                        .boxes
+                        .iter()
+                        .any(|b| lo.cmpge(b.0 - slack).all() && hi.cmple(b.1 + slack).all())
+                })
+            })
+            .collect())
+    }
+}
+
+/// World box of a model-space box under an instance's yaw and scale.
+fn world_aabb(instance: &Instance, b: Aabb) -> (DVec3, DVec3) {
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for i in 0..8 {
+        let p = Vec3::new(
+            if i & 1 == 0 { b.min.x } else { b.max.x },
+            if i & 2 == 0 { b.min.y } else { b.max.y },
+            if i & 4 == 0 { b.min.z } else { b.max.z },
+        );
+        let w = instance.to_world(p);
+        lo = lo.min(w);
+        hi = hi.max(w);
+    }
+    (lo, hi)
+}
