@@ -396,6 +396,18 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         &draw_list,
         &args.view.render_options_for(&scene),
     )?;
+    let v = &draw_list.stats;
+    eprintln!(
+        "visibility: {:.2} ms (selection {:.2}, portals {:.2}, occluders {:.2} (horizon {:.2}, {} triangles), occlusion tests {:.2}, instances {:.2})",
+        v.total_ms,
+        v.terrain_select_ms,
+        v.portal_ms,
+        v.occlusion.raster_ms,
+        v.occlusion.horizon_ms,
+        v.occlusion.occluder_triangles,
+        v.occlusion.test_ms,
+        v.instance_select_ms
+    );
     save_png_atomically(&image, &args.out)?;
     println!(
         "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",

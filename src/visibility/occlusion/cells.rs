@@ -87,23 +87,6 @@ impl CellPyramid {
         Self { levels, usable }
     }
 
-    /// Highest sample within one level-0 cell of the grid point nearest (x, z) in samples.
-    pub fn local_max(&self, gx: f64, gz: f64) -> Option<f32> {
-        let l = self.levels.first()?;
-        let cx = (gx / f64::from(BASE_CELL)).floor() as i64;
-        let cz = (gz / f64::from(BASE_CELL)).floor() as i64;
-        let mut max = f32::NEG_INFINITY;
-        for z in cz - 1..=cz + 1 {
-            for x in cx - 1..=cx + 1 {
-                if x < 0 || z < 0 || x >= i64::from(l.cells) || z >= i64::from(l.cells) {
-                    continue;
-                }
-                max = max.max(l.max[(z as u32 * l.cells + x as u32) as usize]);
-            }
-        }
-        max.is_finite().then_some(max)
-    }
-
     /// Lowest sample over the sample box `[x0, x1] × [z0, z1]` (inclusive), read from the level whose
     /// cells span it with at most 2×2 cells; `None` if any covering cell has a null.
     pub fn min_over(&self, hm: &Heightmap, x0: u32, z0: u32, x1: u32, z1: u32) -> Option<f32> {
@@ -136,5 +119,35 @@ impl CellPyramid {
             }
         }
         min.is_finite().then_some(min)
+    }
+
+    /// Highest sample over the sample box (inclusive): exact for small boxes, else the covering
+    /// cells' maximum (never below the true one).
+    pub fn max_over(&self, hm: &Heightmap, x0: u32, z0: u32, x1: u32, z1: u32) -> Option<f32> {
+        if x1 - x0 <= 2 * BASE_CELL && z1 - z0 <= 2 * BASE_CELL {
+            let mut max = f32::NEG_INFINITY;
+            for z in z0..=z1 {
+                for x in x0..=x1 {
+                    max = max.max(hm.get(x, z)?);
+                }
+            }
+            return Some(max);
+        }
+        let mut level = 0usize;
+        let mut size = BASE_CELL;
+        while level + 1 < self.levels.len()
+            && ((x1 / size) - (x0 / size) > 1 || (z1 / size) - (z0 / size) > 1)
+        {
+            level += 1;
+            size *= 2;
+        }
+        let l = &self.levels[level];
+        let mut max = f32::NEG_INFINITY;
+        for cz in z0 / size..=(z1 / size).min(l.cells - 1) {
+            for cx in x0 / size..=(x1 / size).min(l.cells - 1) {
+                max = max.max(l.max[(cz * l.cells + cx) as usize]);
+            }
+        }
+        max.is_finite().then_some(max)
     }
 }

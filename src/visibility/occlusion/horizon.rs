@@ -17,9 +17,35 @@ use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
 use super::cells::CellPyramid;
+use crate::camera::Camera;
 use crate::terrain::heightmap::Heightmap;
 use crate::terrain::pyramid::Pyramid;
 use crate::terrain::select::Selection;
+
+/// The azimuth range (centre, half-width; radians, x towards +x, angle towards +z) a camera's view
+/// covers, or `None` when it sees all azimuths (it looks up or down far enough to include the
+/// vertical).
+pub fn view_azimuths(camera: &Camera) -> Option<(f64, f64)> {
+    let half_y = f64::from(camera.fov_y_rad) * 0.5;
+    let pitch = f64::from(camera.pitch_rad);
+    if pitch.abs() + half_y >= 1.45 {
+        return None;
+    }
+    let tan_y = half_y.tan();
+    let tan_x = tan_y * f64::from(camera.aspect());
+    let q = camera.orientation();
+    let f = q * glam::Vec3::NEG_Z;
+    let centre = f64::from(f.z).atan2(f64::from(f.x));
+    let mut half: f64 = 0.0;
+    for (sx, sy) in [(-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0), (1.0, 1.0)] {
+        let d = q * glam::Vec3::new((sx * tan_x) as f32, (sy * tan_y) as f32, -1.0);
+        let a = f64::from(d.z).atan2(f64::from(d.x));
+        let diff = (a - centre + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+            - std::f64::consts::PI;
+        half = half.max(diff.abs());
+    }
+    (half < std::f64::consts::FRAC_PI_2 * 1.9).then_some((centre, half))
+}
 
 /// Azimuth wedges around the camera.
 pub const BINS: usize = 512;
@@ -84,12 +110,17 @@ impl ReachGrid {
 impl Horizon {
     /// Builds the horizon for an eye over the terrain (the caller checks the eye is above the drawn
     /// surface and the map has no interior nulls).
+    ///
+    /// Only the wedges the view can see are built (`view_azimuths`: centre and half-width, radians,
+    /// or `None` for all); the others stay at −∞ and hide nothing, so a wrong range costs culling,
+    /// never correctness.
     pub fn build(
         eye_m: DVec3,
         hm: &Heightmap,
         pyramid: &Pyramid,
         cells: &CellPyramid,
         selection: &Selection,
+        view_azimuths: Option<(f64, f64)>,
     ) -> Self {
         let reach = ReachGrid::build(pyramid, selection);
         let spacing = hm.spacing_m();
@@ -114,9 +145,21 @@ impl Horizon {
         let rings = radii.len();
         let dphi = std::f64::consts::TAU / BINS as f64;
         let (w, h) = hm.data_size();
+        let wanted = |b: usize| match view_azimuths {
+            None => true,
+            Some((centre, half)) => {
+                let mid = (b as f64 + 0.5) * dphi;
+                let d = (mid - centre + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                d.abs() <= half + 2.0 * dphi
+            }
+        };
         let slopes: Vec<f64> = (0..BINS)
             .into_par_iter()
             .flat_map_iter(|b| {
+                if !wanted(b) {
+                    return vec![f64::NEG_INFINITY; rings];
+                }
                 let (a0, a1) = (b as f64 * dphi, (b + 1) as f64 * dphi);
                 let (d0, d1) = (DVec2::from_angle(a0), DVec2::from_angle(a1));
                 let mid = DVec2::from_angle(0.5 * (a0 + a1)) / (0.5 * dphi).cos();

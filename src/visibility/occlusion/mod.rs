@@ -31,15 +31,19 @@ use raster::DepthBuffer;
 
 /// Default occlusion-buffer width, pixels (the height follows the viewport's aspect).
 pub const DEFAULT_WIDTH: u32 = 320;
-/// Building triangles smaller than this (m²) are not worth rasterising as occluders.
-pub const MIN_OCCLUDER_AREA_M2: f32 = 0.25;
+/// Building triangles smaller than this (m²) are not worth rasterising as occluders (walls, roofs
+/// and floors are far bigger; trim and furniture are not).
+pub const MIN_OCCLUDER_AREA_M2: f32 = 1.0;
 /// A candidate counts as behind only when nearer by less than this relative margin (depth ties).
 const DEPTH_TIE: f32 = 1e-5;
 
 /// Per-frame counters and times of the occlusion stage.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct OcclusionStats {
+    /// Building the occluders: horizon and rasterisation together.
     pub raster_ms: f64,
+    /// Of which the terrain horizon.
+    pub horizon_ms: f64,
     pub test_ms: f64,
     pub occluder_triangles: u32,
     /// `D_static` was reused from the previous frame.
@@ -143,6 +147,7 @@ impl OcclusionCuller {
             stats.static_reused = true;
         } else {
             self.static_depth = DepthBuffer::new(w, h);
+            let horizon_start = Instant::now();
             self.horizon = (self.cells.usable
                 && self.camera_above_terrain(terrain, selection, camera))
             .then(|| {
@@ -152,13 +157,12 @@ impl OcclusionCuller {
                     &terrain.pyramid,
                     &self.cells,
                     selection,
+                    horizon::view_azimuths(camera),
                 )
             });
             stats.terrain_occluders_used = self.horizon.is_some();
-            for tri in &self.building_triangles {
-                let clip = tri.map(|p| self.to_clip(p));
-                self.static_depth.draw_clip_triangle(clip);
-            }
+            stats.horizon_ms = horizon_start.elapsed().as_secs_f64() * 1e3;
+            self.draw_buildings(w, h);
             stats.occluder_triangles += self.building_triangles.len() as u32;
             self.static_key = Some(key);
         }
@@ -199,12 +203,33 @@ impl OcclusionCuller {
         )
     }
 
+    /// Rasterises the building occluders into `D_static`, split over both cores when there are many
+    /// (each half into its own buffer, merged per pixel after).
+    fn draw_buildings(&mut self, w: u32, h: u32) {
+        let tris = &self.building_triangles;
+        let (m, eye) = (self.clip_from_world_rel, self.eye_m);
+        let draw = |part: &[[DVec3; 3]], buffer: &mut DepthBuffer| {
+            for tri in part {
+                buffer.draw_clip_triangle(tri.map(|p| m * (p - eye).as_vec3().extend(1.0)));
+            }
+        };
+        if tris.len() < 2000 {
+            draw(tris, &mut self.static_depth);
+            return;
+        }
+        let (a, b) = tris.split_at(tris.len() / 2);
+        let mut other = DepthBuffer::new(w, h);
+        rayon::join(|| draw(a, &mut self.static_depth), || draw(b, &mut other));
+        self.static_depth.merge_nearest(&other);
+    }
+
     fn to_clip(&self, p: DVec3) -> Vec4 {
         self.clip_from_world_rel * (p - self.eye_m).as_vec3().extend(1.0)
     }
 
-    /// True when the camera is over the data rectangle and above the drawn surface there (the highest
-    /// nearby sample plus the geometric error of the node it is over).
+    /// True when the camera is over the data rectangle and above the drawn surface there: above every
+    /// sample the drawn triangle under it can interpolate (the node's stride, widened where a
+    /// neighbour is coarser, around the camera's grid point).
     fn camera_above_terrain(
         &self,
         terrain: &Terrain,
@@ -218,23 +243,44 @@ impl OcclusionCuller {
         if !(gx >= 0.0 && gz >= 0.0 && gx <= f64::from(w - 1) && gz <= f64::from(h - 1)) {
             return false;
         }
-        let Some(ground_max) = self.cells.local_max(gx, gz) else {
-            return false;
-        };
         let pyramid = &terrain.pyramid;
-        let error = selection
-            .nodes
+        let under = selection.nodes.iter().find(|n| {
+            let (x0, z0) = pyramid.origin_sample(n.id);
+            let size = f64::from(pyramid.node_size(n.id.depth));
+            gx >= f64::from(x0)
+                && gx <= f64::from(x0) + size
+                && gz >= f64::from(z0)
+                && gz <= f64::from(z0) + size
+        });
+        let Some(under) = under else {
+            // The node under the camera was frustum-culled, so the camera lies outside its box;
+            // above the leaf it covers, it is above that box too (and above anything drawn there).
+            let leaf = pyramid.leaf_depth();
+            let size = f64::from(pyramid.node_size(leaf));
+            let id = crate::terrain::pyramid::NodeId {
+                depth: leaf,
+                x: (gx / size) as u32,
+                z: (gz / size) as u32,
+            };
+            let b = pyramid.bounds(id);
+            return !b.is_empty() && local.y > f64::from(b.max_m);
+        };
+        let k = under
+            .neighbour_coarser_by
             .iter()
-            .find(|n| {
-                let (x0, z0) = pyramid.origin_sample(n.id);
-                let size = f64::from(pyramid.node_size(n.id.depth));
-                gx >= f64::from(x0)
-                    && gx <= f64::from(x0) + size
-                    && gz >= f64::from(z0)
-                    && gz <= f64::from(z0) + size
-            })
-            .map_or(f32::INFINITY, |n| pyramid.bounds(n.id).error_m);
-        local.y > f64::from(ground_max) + f64::from(error)
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .min(20);
+        let reach = pyramid.stride(under.id.depth) << k;
+        let clamp = |v: f64, hi: u32| (v.max(0.0) as u32).min(hi - 1);
+        let x0 = clamp(gx - f64::from(reach), w);
+        let x1 = clamp(gx + f64::from(reach) + 1.0, w);
+        let z0 = clamp(gz - f64::from(reach), h);
+        let z1 = clamp(gz + f64::from(reach) + 1.0, h);
+        self.cells
+            .max_over(hm, x0, z0, x1, z1)
+            .is_some_and(|top| local.y > f64::from(top))
     }
 
     /// Eq. 7: true when the box is wholly behind the nearer of the two depth buffers over its

@@ -135,25 +135,38 @@ impl DepthBuffer {
         let y_start = lo.y.floor().max(0.0) as i64;
         let y_end = (hi.y.ceil() as i64).min(i64::from(self.height));
         let width = i64::from(self.width);
+        // Per edge, the bound on pixel-centre x as a linear function of the row's centre y:
+        // a·xc + b·yc + c − need ≥ 0  ⇔  xc ≥ (or ≤) k0 + k1·yc.
+        let mut lower: [(f32, f32); 3] = [(f32::NEG_INFINITY, 0.0); 3];
+        let mut upper: [(f32, f32); 3] = [(f32::INFINITY, 0.0); 3];
+        let mut flat: [(f32, f32); 3] = [(0.0, 0.0); 3]; // b·yc + (c − need) ≥ 0 when a = 0
+        let (mut n_lower, mut n_upper, mut n_flat) = (0, 0, 0);
+        for &(a, b, c) in &edges {
+            let need = 0.5 * a.abs() + 0.5 * b.abs() + COVERAGE_EPSILON_PX * (a.abs() + b.abs());
+            let rest0 = c - need;
+            if a > 0.0 {
+                lower[n_lower] = (-rest0 / a, -b / a);
+                n_lower += 1;
+            } else if a < 0.0 {
+                upper[n_upper] = (-rest0 / a, -b / a);
+                n_upper += 1;
+            } else {
+                flat[n_flat] = (rest0, b);
+                n_flat += 1;
+            }
+        }
         for y in y_start..y_end {
             let yc = y as f32 + 0.5;
-            // Pixel centres xc with every edge ≥ its half-pixel margin at the worst corner.
-            let (mut x_min, mut x_max) = (lo.x.floor() + 0.5, hi.x.ceil() - 0.5);
-            let mut empty = false;
-            for &(a, b, c) in &edges {
-                let need =
-                    0.5 * a.abs() + 0.5 * b.abs() + COVERAGE_EPSILON_PX * (a.abs() + b.abs());
-                let rest = b * yc + c - need; // a·xc + rest ≥ 0
-                if a > 0.0 {
-                    x_min = x_min.max(-rest / a);
-                } else if a < 0.0 {
-                    x_max = x_max.min(-rest / a);
-                } else if rest < 0.0 {
-                    empty = true;
-                }
-            }
-            if empty {
+            if flat[..n_flat].iter().any(|&(r, b)| b * yc + r < 0.0) {
                 continue;
+            }
+            let mut x_min = lo.x.floor() + 0.5;
+            let mut x_max = hi.x.ceil() - 0.5;
+            for &(k0, k1) in &lower[..n_lower] {
+                x_min = x_min.max(k0 + k1 * yc);
+            }
+            for &(k0, k1) in &upper[..n_upper] {
+                x_max = x_max.min(k0 + k1 * yc);
             }
             // Centres are at k + 0.5.
             let first = ((x_min - 0.5).ceil() as i64).max(0);
@@ -162,13 +175,15 @@ impl DepthBuffer {
                 continue;
             }
             let row = &mut self.depth[(y * width) as usize..((y + 1) * width) as usize];
-            let mut d = plane_a * (first as f32 + 0.5) + plane_b * yc + plane_c - corner_drop;
-            for slot in &mut row[first as usize..=last as usize] {
-                let farthest = d.max(depth_floor);
-                if farthest > *slot {
-                    *slot = farthest;
-                }
-                d += plane_a;
+            let base = plane_a * (first as f32 + 0.5) + plane_b * yc + plane_c - corner_drop;
+            // Compare-selects (not NaN-aware `max`) so the compiler vectorises the span.
+            let span = &mut row[first as usize..=last as usize];
+            let mut k = 0.0f32;
+            for slot in span.iter_mut() {
+                let d = base + plane_a * k;
+                let farthest = if d > depth_floor { d } else { depth_floor };
+                *slot = if farthest > *slot { farthest } else { *slot };
+                k += 1.0;
             }
         }
     }

@@ -1,0 +1,113 @@
+//! Criterion benches of the CPU visibility stages.
+//!
+//! - `raster/10px`, `raster/50px`: the conservative occluder rasteriser filling batches of 10×10 and
+//!   50×50 px triangles into a 1280×720 buffer — the throughput Intel's Masked Occlusion Culling is
+//!   quoted at (9.9 M/s and 7.1 M/s on one core of this machine). Triangles/s = batch / time.
+//! - `frame/shennongjia`: the whole visibility stage (selection, portals, occluders, tests) for one
+//!   view of the default scene (4097² terrain, 1400 trees, buildings, movers).
+//! - `frame/trees_N`: the instance stage over N trees on the `forest` terrain, for sub-linear scaling.
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use glam::{DVec2, DVec3, Vec2};
+use heritage_lod::rng::Rng;
+use heritage_lod::scene::instance::{Instance, InstanceGrid};
+use heritage_lod::scene::{bundled_scene_path, load_scene, TREE_GRID_CELL_M};
+use heritage_lod::visibility::occlusion::raster::{DepthBuffer, ScreenVertex};
+use heritage_lod::visibility::{Techniques, Visibility};
+
+fn triangles(count: usize, size: f32) -> Vec<[ScreenVertex; 3]> {
+    let mut rng = Rng::new(3);
+    (0..count)
+        .map(|_| {
+            let c = Vec2::new(rng.range(0.0, 1280.0 - size), rng.range(0.0, 720.0 - size));
+            let d = rng.range(0.1, 0.9);
+            // Right triangles of `size` px legs: half a size×size square, as MOC's figures use.
+            [c, c + Vec2::new(size, 0.0), c + Vec2::new(0.0, size)]
+                .map(|xy| ScreenVertex { xy, depth: d })
+        })
+        .collect()
+}
+
+fn raster(c: &mut Criterion) {
+    let mut group = c.benchmark_group("raster");
+    for size in [10.0f32, 50.0] {
+        let batch = triangles(10_000, size);
+        group.throughput(Throughput::Elements(batch.len() as u64));
+        group.bench_function(format!("{size}px"), |b| {
+            let mut buffer = DepthBuffer::new(1280, 720);
+            b.iter(|| {
+                buffer.clear();
+                for t in &batch {
+                    buffer.draw_screen_triangle(*t);
+                }
+            })
+        });
+    }
+    group.finish();
+}
+
+fn frame(c: &mut Criterion) {
+    let mut group = c.benchmark_group("frame");
+    group.sample_size(10);
+    let scene = load_scene(&bundled_scene_path("shennongjia")).expect("bundled scene");
+    let path = scene.camera_path.as_ref().expect("path");
+    let camera = path.camera_at(20.0, (1280, 720));
+    let all = Techniques {
+        portal: true,
+        occlusion: true,
+        ..Techniques::default()
+    };
+    group.bench_function("shennongjia_lod+occlusion_flying", |b| {
+        let mut t = 0.0;
+        let mut visibility = Visibility::default();
+        b.iter(|| {
+            // The camera moves every frame: D_static is redrawn too.
+            t = (t + 0.5) % path.duration_s();
+            let camera = path.camera_at(t, (1280, 720));
+            visibility.build_for_scene(&scene, &camera, &all, t)
+        })
+    });
+    group.bench_function("shennongjia_lod+occlusion_still", |b| {
+        let mut t = 0.0;
+        let mut visibility = Visibility::default();
+        b.iter(|| {
+            // A new time each frame: movers move, so D_dynamic is redrawn; D_static is reused.
+            t += 0.033;
+            visibility.build_for_scene(&scene, &camera, &all, t)
+        })
+    });
+
+    let mut forest = load_scene(&bundled_scene_path("forest")).expect("bundled scene");
+    let model = forest.objects.models[0].clone();
+    let fpath = forest.camera_path.clone().expect("path");
+    let camera = fpath.camera_at(10.0, (1280, 720));
+    for count in [1_000usize, 10_000, 100_000] {
+        let mut rng = Rng::new(9);
+        let centre = DVec2::new(12700.0, 20300.0);
+        let radius = 380.0 * (count as f64 / 1000.0).sqrt();
+        forest.objects.trees = (0..count)
+            .filter_map(|_| {
+                let p = centre
+                    + DVec2::new(
+                        rng.range_f64(-radius, radius),
+                        rng.range_f64(-radius, radius),
+                    );
+                let h = forest.terrain.heightmap.height_at_world(p.x, p.y)?;
+                Some(Instance::new(0, &model, DVec3::new(p.x, h, p.y), 0.0, 1.0))
+            })
+            .collect();
+        forest.objects.tree_grid = InstanceGrid::build(&forest.objects.trees, TREE_GRID_CELL_M);
+        group.bench_with_input(
+            BenchmarkId::new("trees_lod+frustum", count),
+            &count,
+            |b, _| {
+                let mut visibility = Visibility::default();
+                b.iter(|| visibility.build_for_scene(&forest, &camera, &Techniques::default(), 0.0))
+            },
+        );
+    }
+    group.finish();
+}
+
+criterion_group!(benches, raster, frame);
+criterion_main!(benches);
