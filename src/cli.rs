@@ -15,7 +15,7 @@ use crate::scene::{load_scene, sidecar, Scene, TerrainConfig};
 use crate::terrain::heightmap::{HeightSource, RawFormat};
 use crate::terrain::select::DEFAULT_TAU_PX;
 use crate::terrain::Terrain;
-use crate::visibility::{build_scene_draw_list, Techniques};
+use crate::visibility::{Techniques, Visibility};
 
 #[derive(Debug, Parser)]
 #[command(
@@ -140,6 +140,17 @@ pub struct RenderArgs {
     /// Take the camera from the scene's camera path at this time, seconds (also sets --time).
     #[arg(long, conflicts_with = "camera")]
     pub path_time: Option<f64>,
+    /// Take the camera from frame N of the camera path flown in --path-frames even steps, as the
+    /// benchmark does (so any configuration can be compared on a benchmark frame).
+    #[arg(long, conflicts_with_all = ["camera", "path_time"])]
+    pub path_frame: Option<u32>,
+    /// Frames the path is divided into for --path-frame (the benchmark's --frames).
+    #[arg(long, default_value_t = 60)]
+    pub path_frames: u32,
+    /// Also write the occlusion buffers (OUT.occlusion-static/dynamic/horizon/combined.png) and the
+    /// portal regions (OUT.portals.png) as images.
+    #[arg(long)]
+    pub debug_occlusion: bool,
 }
 
 #[derive(Debug, Args)]
@@ -370,7 +381,24 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     let scene = args.world.load()?;
     let mut camera = args.view.camera(&scene, size)?;
     let mut time = args.time;
-    if let Some(t) = args.path_time {
+    let frame_time = match (args.path_frame, &scene.camera_path) {
+        (Some(n), Some(path)) => {
+            if n >= args.path_frames {
+                bail!(
+                    "--path-frame {n}: the path has {} frames (0 to {})",
+                    args.path_frames,
+                    args.path_frames.saturating_sub(1)
+                );
+            }
+            Some(
+                path.keys[0].t_s
+                    + path.duration_s() * f64::from(n) / f64::from(args.path_frames.max(2) - 1),
+            )
+        }
+        (Some(_), None) => bail!("--path-frame: the scene has no camera path"),
+        (None, _) => None,
+    };
+    if let Some(t) = args.path_time.or(frame_time) {
         let Some(path) = &scene.camera_path else {
             bail!("--path-time: the scene has no camera path");
         };
@@ -388,7 +416,8 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         bail!("--time {time} must be a finite number of seconds");
     }
     let mut headless = Headless::for_scene(&gpu, &scene)?;
-    let draw_list = build_scene_draw_list(&scene, &camera, &args.view.techniques()?, time);
+    let mut visibility = Visibility::default();
+    let draw_list = visibility.build_for_scene(&scene, &camera, &args.view.techniques()?, time);
     let (image, stats) = headless.render_image(
         &gpu,
         &scene.terrain,
@@ -409,6 +438,9 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         v.instance_select_ms
     );
     save_png_atomically(&image, &args.out)?;
+    if args.debug_occlusion {
+        write_debug_views(&visibility, &camera, &args.out, args.overwrite)?;
+    }
     println!(
         "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
         args.out.display(),
@@ -427,6 +459,45 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         draw_list.stats.max_error_px,
         gpu.describe()
     );
+    Ok(())
+}
+
+/// The occlusion buffers and portal regions of the frame, beside `out`.
+fn write_debug_views(
+    visibility: &Visibility,
+    camera: &Camera,
+    out: &Path,
+    overwrite: bool,
+) -> Result<()> {
+    let stem = out.with_extension("");
+    let mut images: Vec<(String, image::RgbaImage)> = Vec::new();
+    if let Some(culler) = visibility.occlusion() {
+        for (name, gray) in culler.debug_images(camera) {
+            let rgba = image::DynamicImage::ImageLuma8(gray).to_rgba8();
+            images.push((format!("occlusion-{name}"), rgba));
+        }
+    }
+    if let Some(view) = visibility.portal_view() {
+        let rgb = view.debug_image(camera.viewport_px);
+        images.push((
+            "portals".into(),
+            image::DynamicImage::ImageRgb8(rgb).to_rgba8(),
+        ));
+    }
+    if images.is_empty() {
+        eprintln!("--debug-occlusion: no occlusion or portal stage ran (see --techniques)");
+    }
+    for (name, img) in images {
+        let path = PathBuf::from(format!("{}.{name}.png", stem.display()));
+        if path.exists() && !overwrite {
+            bail!(
+                "{}: already exists; pass --overwrite to replace it",
+                path.display()
+            );
+        }
+        save_png_atomically(&img, &path)?;
+        eprintln!("wrote {}", path.display());
+    }
     Ok(())
 }
 

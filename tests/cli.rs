@@ -217,3 +217,50 @@ fn inspect_reports_a_scene_and_a_model() {
         "{text}"
     );
 }
+
+#[test]
+fn render_writes_a_path_frame_with_its_occlusion_buffers_and_portal_regions() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("hall.png");
+    let scene = heritage_lod::scene::bundled_scene_path("house");
+    let result = heritage_lod()
+        .arg("render")
+        .arg(&scene)
+        .args([
+            "--size",
+            "320x180",
+            "--path-frame",
+            "25",
+            "--path-frames",
+            "60",
+            "--debug-occlusion",
+            "--out",
+        ])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    for name in [
+        "occlusion-static",
+        "occlusion-horizon",
+        "occlusion-combined",
+        "portals",
+    ] {
+        let path = dir.path().join(format!("hall.{name}.png"));
+        let img = image::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        assert!(img.width() > 0);
+    }
+    let bad = heritage_lod()
+        .arg("render")
+        .arg(&scene)
+        .args(["--path-frame", "60", "--out"])
+        .arg(dir.path().join("x.png"))
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--path-frame 60"));
+}

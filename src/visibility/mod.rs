@@ -197,12 +197,19 @@ pub fn build_scene_draw_list(
 #[derive(Default)]
 pub struct Visibility {
     occlusion: Option<OcclusionCuller>,
+    /// The last portal traversal, for debug views.
+    portal_view: Option<portal::PortalView>,
 }
 
 impl Visibility {
     /// The occlusion culler, once occlusion has run.
     pub fn occlusion(&self) -> Option<&OcclusionCuller> {
         self.occlusion.as_ref()
+    }
+
+    /// The last portal traversal, when portal culling ran with the camera in a cell.
+    pub fn portal_view(&self) -> Option<&portal::PortalView> {
+        self.portal_view.as_ref()
     }
 
     /// The draw list of a scene at time `t_s`.
@@ -336,6 +343,7 @@ impl Visibility {
                 .sum();
         }
         stats.total_ms = began.elapsed().as_secs_f64() * 1e3;
+        self.portal_view = portal_view;
         DrawList {
             terrain: selection,
             batches,

@@ -218,4 +218,36 @@ impl PortalView {
     pub fn outdoors_unrestricted(&self) -> bool {
         self.camera_cell == OUTDOORS
     }
+
+    /// Debug image: each cell's regions outlined (a colour per cell), on black.
+    pub fn debug_image(&self, size: (u32, u32)) -> image::RgbImage {
+        let (w, h) = (size.0.max(1), size.1.max(1));
+        let mut img = image::RgbImage::new(w, h);
+        for (cell, regions) in self.regions.iter().enumerate() {
+            let hue = crate::rng::mix64(cell as u64 + 1);
+            let colour = image::Rgb([
+                (hue & 0xff) as u8 | 0x40,
+                ((hue >> 8) & 0xff) as u8 | 0x40,
+                ((hue >> 16) & 0xff) as u8 | 0x40,
+            ]);
+            for r in regions {
+                let px = |x: f32| {
+                    (((x * 0.5 + 0.5) * w as f32) as i64).clamp(0, i64::from(w) - 1) as u32
+                };
+                let py = |y: f32| {
+                    (((0.5 - y * 0.5) * h as f32) as i64).clamp(0, i64::from(h) - 1) as u32
+                };
+                let (x0, x1, y0, y1) = (px(r.x0), px(r.x1), py(r.y1), py(r.y0));
+                for x in x0..=x1 {
+                    img.put_pixel(x, y0, colour);
+                    img.put_pixel(x, y1, colour);
+                }
+                for y in y0..=y1 {
+                    img.put_pixel(x0, y, colour);
+                    img.put_pixel(x1, y, colour);
+                }
+            }
+        }
+        img
+    }
 }

@@ -260,4 +260,20 @@ impl Horizon {
         }
         true
     }
+
+    /// Horizontal distance beyond which the horizon hides a ray of direction `dir` (world), or
+    /// `None` when it is never hidden. For the debug image of the terrain occluder.
+    pub fn hidden_beyond_m(&self, dir: glam::Vec3) -> Option<f64> {
+        let rings = self.radii.len();
+        let flat = f64::from(dir.x).hypot(f64::from(dir.z));
+        if rings == 0 || flat <= 1e-9 {
+            return None;
+        }
+        let slope = f64::from(dir.y) / flat;
+        let azimuth = f64::from(dir.z).atan2(f64::from(dir.x));
+        let dphi = std::f64::consts::TAU / BINS as f64;
+        let bin = ((azimuth / dphi).floor() as i64).rem_euclid(BINS as i64) as usize;
+        let row = &self.slopes[bin * rings..(bin + 1) * rings];
+        row.iter().position(|&h| slope < h).map(|k| self.radii[k])
+    }
 }

@@ -223,6 +223,43 @@ impl OcclusionCuller {
         self.static_depth.merge_nearest(&other);
     }
 
+    /// Debug images of the occluders for the last prepared view, grey = nearer (log scale), black =
+    /// nothing: `static` (buildings), `dynamic` (movers, if any), `horizon` (where the terrain horizon
+    /// hides the ray) and `combined` (what candidates are tested against).
+    pub fn debug_images(&self, camera: &Camera) -> Vec<(&'static str, image::GrayImage)> {
+        let (w, h) = (self.static_depth.width, self.static_depth.height);
+        let mut horizon = DepthBuffer::new(w, h);
+        if let Some(hz) = &self.horizon {
+            let inverse = self.clip_from_world_rel.inverse();
+            for y in 0..h {
+                for x in 0..w {
+                    let ndc = glam::Vec2::new(
+                        (x as f32 + 0.5) / w as f32 * 2.0 - 1.0,
+                        1.0 - (y as f32 + 0.5) / h as f32 * 2.0,
+                    );
+                    let p = inverse * Vec4::new(ndc.x, ndc.y, 1.0, 1.0);
+                    let dir = (p.truncate() / p.w).normalize_or_zero();
+                    if let Some(r) = hz.hidden_beyond_m(dir) {
+                        let flat = dir.x.hypot(dir.z).max(1e-6);
+                        let along = r as f32 / flat;
+                        horizon.depth[(y * w + x) as usize] = (camera.near_m / along).min(1.0);
+                    }
+                }
+            }
+        }
+        let mut out = vec![("static", to_gray(&self.static_depth))];
+        if let Some(d) = &self.dynamic_depth {
+            out.push(("dynamic", to_gray(d)));
+        }
+        out.push(("horizon", to_gray(&horizon)));
+        if let Some(c) = self.hiz.levels.first() {
+            let mut combined = c.clone();
+            combined.merge_nearest(&horizon);
+            out.push(("combined", to_gray(&combined)));
+        }
+        out
+    }
+
     fn to_clip(&self, p: DVec3) -> Vec4 {
         self.clip_from_world_rel * (p - self.eye_m).as_vec3().extend(1.0)
     }
@@ -332,6 +369,19 @@ impl OcclusionCuller {
         let farthest = self.hiz.farthest_over(rect);
         nearest * (1.0 + DEPTH_TIE) < farthest
     }
+}
+
+/// Reversed-Z depth as grey: log scale from 1e-6 (black) to 1 (white); nothing drawn is black.
+fn to_gray(d: &DepthBuffer) -> image::GrayImage {
+    image::GrayImage::from_fn(d.width, d.height, |x, y| {
+        let v = d.at(x, y);
+        let g = if v > 0.0 {
+            (1.0 - v.max(1e-6).ln() / 1e-6f32.ln()).clamp(0.0, 1.0) * 235.0 + 20.0
+        } else {
+            0.0
+        };
+        image::Luma([g as u8])
+    })
 }
 
 /// Opaque triangles of a mesh with at least `min_area_m2` of area, model space.
