@@ -150,17 +150,22 @@ pub fn glb_bytes(mesh: &Mesh) -> Vec<u8> {
     let mut text = document.to_string().into_bytes();
     pad(&mut text, b' ');
     pad(&mut bin, 0);
-    let total = 12 + 8 + text.len() + 8 + bin.len();
+    glb_container(&text, &bin)
+}
+
+/// The GLB container around a JSON chunk and a binary chunk (both padded to 4 bytes by the caller).
+pub fn glb_container(json: &[u8], bin: &[u8]) -> Vec<u8> {
+    let total = 12 + 8 + json.len() + 8 + bin.len();
     let mut out = Vec::with_capacity(total);
     out.extend_from_slice(b"glTF");
     out.extend_from_slice(&2u32.to_le_bytes());
     out.extend_from_slice(&(total as u32).to_le_bytes());
-    out.extend_from_slice(&(text.len() as u32).to_le_bytes());
+    out.extend_from_slice(&(json.len() as u32).to_le_bytes());
     out.extend_from_slice(b"JSON");
-    out.extend_from_slice(&text);
+    out.extend_from_slice(json);
     out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
     out.extend_from_slice(b"BIN\0");
-    out.extend_from_slice(&bin);
+    out.extend_from_slice(bin);
     out
 }
 

@@ -25,6 +25,31 @@ use terrain_pass::{TerrainDebugView, TerrainPass, TextureTooLarge};
 /// Depth format: 32-bit float, used reversed (1 near, 0 at infinity) for even precision with distance.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
+/// Depth state of every opaque pass: reversed-Z (nearer is greater), writing depth.
+pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format,
+        depth_write_enabled: Some(true),
+        depth_compare: Some(wgpu::CompareFunction::Greater),
+        stencil: Default::default(),
+        bias: Default::default(),
+    }
+}
+
+/// A uniform-buffer binding visible to vertex and fragment stages.
+pub fn uniform_layout_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    }
+}
+
 /// Light, sky and fog. Units: irradiance and radiance in display-relative linear units (1 ≈ white).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lighting {
@@ -133,16 +158,7 @@ impl Renderer {
         let device = &gpu.device;
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("Renderer::frame_layout"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
+            entries: &[uniform_layout_entry(0)],
         });
         let frame_uniform = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("Renderer::frame_uniform"),

@@ -7,6 +7,7 @@
 pub mod building;
 pub mod camera_path;
 pub mod cpg;
+pub mod file;
 pub mod forest;
 pub mod instance;
 pub mod model;
@@ -17,11 +18,10 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::{DVec2, DVec3, Vec3};
-use serde::Deserialize;
 
 use crate::mesh::gltf_load::MeshError;
 use crate::mesh::lod::LodChain;
-use crate::mesh::tree_gen::{TreeKind, TreeParams, PAPER_TREE_TRIANGLES};
+use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
 use crate::terrain::detail::{upsample_with_detail, DetailParams};
 use crate::terrain::heightmap::{
     HeightSource, Heightmap, HeightmapError, HeightmapSpec, RawFormat,
@@ -29,6 +29,10 @@ use crate::terrain::heightmap::{
 use crate::terrain::Terrain;
 use camera_path::{CameraPath, PathError};
 use cpg::Cpg;
+pub use file::toml_error;
+use file::{
+    validate, ForestSection, MoverSection, RawFormatName, SceneFile, Spacing, TerrainSection,
+};
 use forest::ForestParams;
 use instance::{Instance, InstanceGrid};
 use model::{Model, ModelRole};
@@ -83,163 +87,6 @@ pub enum SceneError {
     Model { scene: PathBuf, source: MeshError },
     #[error("{scene}: camera path: {source}")]
     Path { scene: PathBuf, source: PathError },
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct SceneFile {
-    label: Option<String>,
-    terrain: TerrainSection,
-    camera: Option<CameraSection>,
-    /// Direction towards the sun (x east, y up, z south).
-    sun_direction: Option<[f32; 3]>,
-    /// Camera path file for the benchmark and `view --path`.
-    camera_path: Option<PathBuf>,
-    #[serde(default)]
-    forest: Vec<ForestSection>,
-    #[serde(default)]
-    building: Vec<BuildingSection>,
-    #[serde(default)]
-    mover: Vec<MoverSection>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct TerrainSection {
-    heightmap: PathBuf,
-    /// Metres per raw unit (default: from the sidecar, else 1).
-    vertical_scale: Option<f64>,
-    vertical_offset_m: Option<f64>,
-    /// One value for both axes, or [x, z].
-    spacing_m: Option<Spacing>,
-    origin_m: Option<[f64; 3]>,
-    raw_format: Option<RawFormatName>,
-    raw_size: Option<[u32; 2]>,
-    label: Option<String>,
-    upsample: Option<UpsampleSection>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct UpsampleSection {
-    side: u32,
-    #[serde(default = "default_seed")]
-    seed: u64,
-    relief_fraction: Option<f64>,
-}
-
-fn default_seed() -> u64 {
-    1
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ForestSection {
-    /// A glTF tree, or `procedural`.
-    model: Option<PathBuf>,
-    /// Authored coarser levels of `model`, finest first. Without them a chain is built.
-    #[serde(default)]
-    lod_chain: Vec<PathBuf>,
-    procedural: Option<ProceduralTree>,
-    count: u32,
-    #[serde(default = "default_seed")]
-    seed: u64,
-    centre_m: [f64; 2],
-    radius_m: f64,
-    #[serde(default = "default_max_slope")]
-    max_slope_deg: f64,
-    elevation_m: Option<[f64; 2]>,
-    scale: Option<[f32; 2]>,
-    min_spacing_m: Option<f64>,
-    /// Draw as an impostor below this projected height in pixels (0: never).
-    impostor_below_px: Option<f32>,
-}
-
-fn default_max_slope() -> f64 {
-    35.0
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct ProceduralTree {
-    kind: TreeKind,
-    #[serde(default = "default_seed")]
-    seed: u64,
-    triangles: Option<u32>,
-    height_m: Option<f32>,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct BuildingSection {
-    model: PathBuf,
-    /// Ground point (x, z) of the model origin.
-    ground_m: [f64; 2],
-    /// Origin height; default: the model's lowest point on the (levelled) ground.
-    height_m: Option<f64>,
-    #[serde(default)]
-    yaw_deg: f32,
-    #[serde(default = "one")]
-    scale: f32,
-    /// Flatten the ground under the footprint (blended over `site_margin_m`).
-    #[serde(default)]
-    level_site: bool,
-    site_margin_m: Option<f64>,
-    /// Cell-and-portal description (for portal culling).
-    portals: Option<PathBuf>,
-    /// Parts (glTF node names) not drawn, by name prefix, e.g. IFC space volumes and site plots.
-    #[serde(default)]
-    hide_parts: Vec<String>,
-}
-
-fn one() -> f32 {
-    1.0
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct MoverSection {
-    kind: MoverKind,
-    count: u32,
-    #[serde(default = "default_seed")]
-    seed: u64,
-    speed_mps: f64,
-    #[serde(default)]
-    above_ground_m: f64,
-    /// A circle route...
-    centre_m: Option<[f64; 2]>,
-    radius_m: Option<f64>,
-    /// ...or a closed loop of waypoints (x, z).
-    waypoints: Option<Vec<[f64; 2]>>,
-    /// Spread of the movers across parallel lanes, metres.
-    #[serde(default)]
-    spread_m: f64,
-}
-
-#[derive(Debug, Deserialize)]
-#[serde(untagged)]
-enum Spacing {
-    Both(f64),
-    Xz([f64; 2]),
-}
-
-#[derive(Debug, Deserialize, Clone, Copy)]
-#[serde(rename_all = "lowercase")]
-enum RawFormatName {
-    F32,
-    U16,
-}
-
-/// Camera start pose: `position_m = [x, y, z]`, or `ground_m = [x, z]` with `above_ground_m`; heading
-/// and elevation in degrees.
-#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
-#[serde(deny_unknown_fields)]
-struct CameraSection {
-    position_m: Option<[f64; 3]>,
-    ground_m: Option<[f64; 2]>,
-    above_ground_m: Option<f64>,
-    yaw_deg: f32,
-    pitch_deg: f32,
 }
 
 /// Everything needed to load a terrain; built from a scene file or from the CLI.
@@ -339,21 +186,6 @@ impl TerrainConfig {
     pub fn load(&self) -> Result<Terrain, HeightmapError> {
         let heightmap = Heightmap::load(&self.source, &self.spec)?;
         Ok(Terrain::new(heightmap, self.label.clone()))
-    }
-}
-
-/// Formats a toml error as "line L, column C (`the line`): message", so the key is always named.
-pub fn toml_error(text: &str, e: &toml::de::Error) -> String {
-    match e.span() {
-        Some(span) => {
-            let (line, column) = line_column(text, span.start);
-            let source = text.lines().nth(line - 1).unwrap_or("").trim();
-            format!(
-                "line {line}, column {column} (`{source}`): {}",
-                e.message().replace('\n', " ")
-            )
-        }
-        None => e.message().replace('\n', " "),
     }
 }
 
@@ -573,56 +405,6 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     })
 }
 
-/// Checks the values serde cannot: counts, ranges, one-of choices. Messages name the section and key.
-fn validate(file: &SceneFile) -> Result<(), String> {
-    for (i, f) in file.forest.iter().enumerate() {
-        let at = format!("[[forest]] {}", i + 1);
-        if f.model.is_some() == f.procedural.is_some() {
-            return Err(format!("{at}: give exactly one of `model` or `procedural`"));
-        }
-        if f.count > 100_000 {
-            return Err(format!(
-                "{at}: count {} is above the limit of 100000",
-                f.count
-            ));
-        }
-        if !(f.radius_m.is_finite() && f.radius_m > 0.0) {
-            return Err(format!("{at}: radius_m must be a positive number"));
-        }
-        if let Some([a, b]) = f.scale {
-            if !(a > 0.0 && b >= a && b.is_finite()) {
-                return Err(format!(
-                    "{at}: scale must be [min, max] with 0 < min <= max"
-                ));
-            }
-        }
-    }
-    for (i, b) in file.building.iter().enumerate() {
-        if !(b.scale.is_finite() && b.scale > 0.0) {
-            return Err(format!(
-                "[[building]] {}: scale must be a positive number",
-                i + 1
-            ));
-        }
-    }
-    for (i, m) in file.mover.iter().enumerate() {
-        let at = format!("[[mover]] {}", i + 1);
-        let circle = m.centre_m.is_some() && m.radius_m.is_some();
-        if circle == m.waypoints.is_some() {
-            return Err(format!(
-                "{at}: give either centre_m with radius_m, or waypoints"
-            ));
-        }
-        if m.waypoints.as_ref().is_some_and(|w| w.len() < 2) {
-            return Err(format!("{at}: waypoints needs at least 2 points"));
-        }
-        if !m.speed_mps.is_finite() {
-            return Err(format!("{at}: speed_mps must be a number"));
-        }
-    }
-    Ok(())
-}
-
 fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {
     let mut model = match (&f.model, &f.procedural) {
         (Some(path), _) => {
@@ -757,12 +539,4 @@ fn load_heightmap(
         .clone()
         .unwrap_or_else(|| format!("heightmap {}", heightmap_path.display()));
     Ok((Heightmap::load(&source, &spec)?, label))
-}
-
-/// 1-based line and column of a byte offset.
-fn line_column(text: &str, offset: usize) -> (usize, usize) {
-    let before = &text[..offset.min(text.len())];
-    let line = before.matches('\n').count() + 1;
-    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
-    (line, column)
 }

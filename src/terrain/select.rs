@@ -49,6 +49,22 @@ pub struct SelectedNode {
     pub distance_m: f64,
 }
 
+impl SelectedNode {
+    /// How far (full-resolution samples) the triangles this node draws reach for their samples: its
+    /// stride, widened 2^k times where a neighbour is k levels coarser (stitching pulls edge vertices
+    /// onto that neighbour's samples). Conservative terrain bounds look this far around a point.
+    pub fn sample_reach(&self, pyramid: &Pyramid) -> u32 {
+        let k = self
+            .neighbour_coarser_by
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .min(20);
+        pyramid.stride(self.id.depth) << k
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum State {
     Unvisited,

@@ -87,6 +87,19 @@ impl CellPyramid {
         Self { levels, usable }
     }
 
+    /// The coarsest level needed for a sample box to span at most 2×2 of its cells, and its cell size.
+    fn covering_level(&self, x0: u32, z0: u32, x1: u32, z1: u32) -> (&CellLevel, u32) {
+        let mut level = 0usize;
+        let mut size = BASE_CELL;
+        while level + 1 < self.levels.len()
+            && ((x1 / size) - (x0 / size) > 1 || (z1 / size) - (z0 / size) > 1)
+        {
+            level += 1;
+            size *= 2;
+        }
+        (&self.levels[level], size)
+    }
+
     /// Lowest sample over the sample box `[x0, x1] × [z0, z1]` (inclusive), read from the level whose
     /// cells span it with at most 2×2 cells; `None` if any covering cell has a null.
     pub fn min_over(&self, hm: &Heightmap, x0: u32, z0: u32, x1: u32, z1: u32) -> Option<f32> {
@@ -99,15 +112,7 @@ impl CellPyramid {
             }
             return Some(min);
         }
-        let mut level = 0usize;
-        let mut size = BASE_CELL;
-        while level + 1 < self.levels.len()
-            && ((x1 / size) - (x0 / size) > 1 || (z1 / size) - (z0 / size) > 1)
-        {
-            level += 1;
-            size *= 2;
-        }
-        let l = &self.levels[level];
+        let (l, size) = self.covering_level(x0, z0, x1, z1);
         let mut min = f32::INFINITY;
         for cz in z0 / size..=(z1 / size).min(l.cells - 1) {
             for cx in x0 / size..=(x1 / size).min(l.cells - 1) {
@@ -133,15 +138,7 @@ impl CellPyramid {
             }
             return Some(max);
         }
-        let mut level = 0usize;
-        let mut size = BASE_CELL;
-        while level + 1 < self.levels.len()
-            && ((x1 / size) - (x0 / size) > 1 || (z1 / size) - (z0 / size) > 1)
-        {
-            level += 1;
-            size *= 2;
-        }
-        let l = &self.levels[level];
+        let (l, size) = self.covering_level(x0, z0, x1, z1);
         let mut max = f32::NEG_INFINITY;
         for cz in z0 / size..=(z1 / size).min(l.cells - 1) {
             for cx in x0 / size..=(x1 / size).min(l.cells - 1) {

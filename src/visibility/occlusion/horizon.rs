@@ -76,14 +76,7 @@ impl ReachGrid {
         let cell = (pyramid.side() - 1).div_ceil(REACH_GRID).max(1);
         let mut reach = vec![0u32; (REACH_GRID * REACH_GRID) as usize];
         for n in &selection.nodes {
-            let k = n
-                .neighbour_coarser_by
-                .iter()
-                .copied()
-                .max()
-                .unwrap_or(0)
-                .min(20);
-            let r = pyramid.stride(n.id.depth) << k;
+            let r = n.sample_reach(pyramid);
             let (x0, z0) = pyramid.origin_sample(n.id);
             let size = pyramid.node_size(n.id.depth);
             for gz in z0 / cell..=((z0 + size) / cell).min(REACH_GRID - 1) {

@@ -302,14 +302,7 @@ impl OcclusionCuller {
             let b = pyramid.bounds(id);
             return !b.is_empty() && local.y > f64::from(b.max_m);
         };
-        let k = under
-            .neighbour_coarser_by
-            .iter()
-            .copied()
-            .max()
-            .unwrap_or(0)
-            .min(20);
-        let reach = pyramid.stride(under.id.depth) << k;
+        let reach = under.sample_reach(pyramid);
         let clamp = |v: f64, hi: u32| (v.max(0.0) as u32).min(hi - 1);
         let x0 = clamp(gx - f64::from(reach), w);
         let x1 = clamp(gx + f64::from(reach) + 1.0, w);

@@ -1,0 +1,239 @@
+//! The scene file format (TOML, serde): the sections as written, and the checks serde cannot make.
+//! Loading them into a [`super::Scene`] is `super::load_scene`'s job.
+
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+use super::movers::MoverKind;
+use crate::mesh::tree_gen::TreeKind;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct SceneFile {
+    pub(super) label: Option<String>,
+    pub(super) terrain: TerrainSection,
+    pub(super) camera: Option<CameraSection>,
+    /// Direction towards the sun (x east, y up, z south).
+    pub(super) sun_direction: Option<[f32; 3]>,
+    /// Camera path file for the benchmark and `view --path`.
+    pub(super) camera_path: Option<PathBuf>,
+    #[serde(default)]
+    pub(super) forest: Vec<ForestSection>,
+    #[serde(default)]
+    pub(super) building: Vec<BuildingSection>,
+    #[serde(default)]
+    pub(super) mover: Vec<MoverSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct TerrainSection {
+    pub(super) heightmap: PathBuf,
+    /// Metres per raw unit (default: from the sidecar, else 1).
+    pub(super) vertical_scale: Option<f64>,
+    pub(super) vertical_offset_m: Option<f64>,
+    /// One value for both axes, or [x, z].
+    pub(super) spacing_m: Option<Spacing>,
+    pub(super) origin_m: Option<[f64; 3]>,
+    pub(super) raw_format: Option<RawFormatName>,
+    pub(super) raw_size: Option<[u32; 2]>,
+    pub(super) label: Option<String>,
+    pub(super) upsample: Option<UpsampleSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct UpsampleSection {
+    pub(super) side: u32,
+    #[serde(default = "default_seed")]
+    pub(super) seed: u64,
+    pub(super) relief_fraction: Option<f64>,
+}
+
+pub(super) fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ForestSection {
+    /// A glTF tree, or `procedural`.
+    pub(super) model: Option<PathBuf>,
+    /// Authored coarser levels of `model`, finest first. Without them a chain is built.
+    #[serde(default)]
+    pub(super) lod_chain: Vec<PathBuf>,
+    pub(super) procedural: Option<ProceduralTree>,
+    pub(super) count: u32,
+    #[serde(default = "default_seed")]
+    pub(super) seed: u64,
+    pub(super) centre_m: [f64; 2],
+    pub(super) radius_m: f64,
+    #[serde(default = "default_max_slope")]
+    pub(super) max_slope_deg: f64,
+    pub(super) elevation_m: Option<[f64; 2]>,
+    pub(super) scale: Option<[f32; 2]>,
+    pub(super) min_spacing_m: Option<f64>,
+    /// Draw as an impostor below this projected height in pixels (0: never).
+    pub(super) impostor_below_px: Option<f32>,
+}
+
+pub(super) fn default_max_slope() -> f64 {
+    35.0
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ProceduralTree {
+    pub(super) kind: TreeKind,
+    #[serde(default = "default_seed")]
+    pub(super) seed: u64,
+    pub(super) triangles: Option<u32>,
+    pub(super) height_m: Option<f32>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct BuildingSection {
+    pub(super) model: PathBuf,
+    /// Ground point (x, z) of the model origin.
+    pub(super) ground_m: [f64; 2],
+    /// Origin height; default: the model's lowest point on the (levelled) ground.
+    pub(super) height_m: Option<f64>,
+    #[serde(default)]
+    pub(super) yaw_deg: f32,
+    #[serde(default = "one")]
+    pub(super) scale: f32,
+    /// Flatten the ground under the footprint (blended over `site_margin_m`).
+    #[serde(default)]
+    pub(super) level_site: bool,
+    pub(super) site_margin_m: Option<f64>,
+    /// Cell-and-portal description (for portal culling).
+    pub(super) portals: Option<PathBuf>,
+    /// Parts (glTF node names) not drawn, by name prefix, e.g. IFC space volumes and site plots.
+    #[serde(default)]
+    pub(super) hide_parts: Vec<String>,
+}
+
+pub(super) fn one() -> f32 {
+    1.0
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct MoverSection {
+    pub(super) kind: MoverKind,
+    pub(super) count: u32,
+    #[serde(default = "default_seed")]
+    pub(super) seed: u64,
+    pub(super) speed_mps: f64,
+    #[serde(default)]
+    pub(super) above_ground_m: f64,
+    /// A circle route...
+    pub(super) centre_m: Option<[f64; 2]>,
+    pub(super) radius_m: Option<f64>,
+    /// ...or a closed loop of waypoints (x, z).
+    pub(super) waypoints: Option<Vec<[f64; 2]>>,
+    /// Spread of the movers across parallel lanes, metres.
+    #[serde(default)]
+    pub(super) spread_m: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+pub(super) enum Spacing {
+    Both(f64),
+    Xz([f64; 2]),
+}
+
+#[derive(Debug, Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+pub(super) enum RawFormatName {
+    F32,
+    U16,
+}
+
+/// Camera start pose: `position_m = [x, y, z]`, or `ground_m = [x, z]` with `above_ground_m`; heading
+/// and elevation in degrees.
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub(super) struct CameraSection {
+    pub(super) position_m: Option<[f64; 3]>,
+    pub(super) ground_m: Option<[f64; 2]>,
+    pub(super) above_ground_m: Option<f64>,
+    pub(super) yaw_deg: f32,
+    pub(super) pitch_deg: f32,
+}
+
+/// Checks the values serde cannot: counts, ranges, one-of choices. Messages name the section and key.
+pub(super) fn validate(file: &SceneFile) -> Result<(), String> {
+    for (i, f) in file.forest.iter().enumerate() {
+        let at = format!("[[forest]] {}", i + 1);
+        if f.model.is_some() == f.procedural.is_some() {
+            return Err(format!("{at}: give exactly one of `model` or `procedural`"));
+        }
+        if f.count > 100_000 {
+            return Err(format!(
+                "{at}: count {} is above the limit of 100000",
+                f.count
+            ));
+        }
+        if !(f.radius_m.is_finite() && f.radius_m > 0.0) {
+            return Err(format!("{at}: radius_m must be a positive number"));
+        }
+        if let Some([a, b]) = f.scale {
+            if !(a > 0.0 && b >= a && b.is_finite()) {
+                return Err(format!(
+                    "{at}: scale must be [min, max] with 0 < min <= max"
+                ));
+            }
+        }
+    }
+    for (i, b) in file.building.iter().enumerate() {
+        if !(b.scale.is_finite() && b.scale > 0.0) {
+            return Err(format!(
+                "[[building]] {}: scale must be a positive number",
+                i + 1
+            ));
+        }
+    }
+    for (i, m) in file.mover.iter().enumerate() {
+        let at = format!("[[mover]] {}", i + 1);
+        let circle = m.centre_m.is_some() && m.radius_m.is_some();
+        if circle == m.waypoints.is_some() {
+            return Err(format!(
+                "{at}: give either centre_m with radius_m, or waypoints"
+            ));
+        }
+        if m.waypoints.as_ref().is_some_and(|w| w.len() < 2) {
+            return Err(format!("{at}: waypoints needs at least 2 points"));
+        }
+        if !m.speed_mps.is_finite() {
+            return Err(format!("{at}: speed_mps must be a number"));
+        }
+    }
+    Ok(())
+}
+
+/// Formats a toml error as "line L, column C (`the line`): message", so the key is always named.
+pub fn toml_error(text: &str, e: &toml::de::Error) -> String {
+    match e.span() {
+        Some(span) => {
+            let (line, column) = line_column(text, span.start);
+            let source = text.lines().nth(line - 1).unwrap_or("").trim();
+            format!(
+                "line {line}, column {column} (`{source}`): {}",
+                e.message().replace('\n', " ")
+            )
+        }
+        None => e.message().replace('\n', " "),
+    }
+}
+
+/// 1-based line and column of a byte offset.
+fn line_column(text: &str, offset: usize) -> (usize, usize) {
+    let before = &text[..offset.min(text.len())];
+    let line = before.matches('\n').count() + 1;
+    let column = before.len() - before.rfind('\n').map_or(0, |i| i + 1) + 1;
+    (line, column)
+}
