@@ -9,6 +9,7 @@ use glam::{DVec2, DVec3};
 use crate::camera::Camera;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
+use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, OverlayPass};
 use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::RenderOptions;
 use crate::scene::{load_scene, sidecar, Scene, TerrainConfig};
@@ -147,6 +148,9 @@ pub struct RenderArgs {
     /// Frames the path is divided into for --path-frame (the benchmark's --frames).
     #[arg(long, default_value_t = 60)]
     pub path_frames: u32,
+    /// Draw the stats overlay into the image, as the viewer shows it.
+    #[arg(long)]
+    pub overlay: bool,
     /// Also write the occlusion buffers (OUT.occlusion-static/dynamic/horizon/combined.png) and the
     /// portal regions (OUT.portals.png) as images.
     #[arg(long)]
@@ -418,12 +422,53 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     let mut headless = Headless::for_scene(&gpu, &scene)?;
     let mut visibility = Visibility::default();
     let draw_list = visibility.build_for_scene(&scene, &camera, &args.view.techniques()?, time);
-    let (image, stats) = headless.render_image(
+    let techniques = args.view.techniques()?;
+    let mut overlay = args.overlay.then(|| {
+        OverlayPass::new(
+            &gpu,
+            crate::render::target::OFFSCREEN_FORMAT.remove_srgb_suffix(),
+        )
+    });
+    let info = OverlayInfo {
+        scene_label: scene.label.clone(),
+        terrain_label: scene.terrain.label.clone(),
+        adapter: gpu.describe(),
+        techniques: techniques.name(),
+        tau_px: techniques.tau_px,
+        full_detail_triangles: scene.full_detail_triangles(),
+        triangles: draw_list.triangles(),
+        draw_calls: draw_list.stats.instance_draw_calls
+            + u32::from(draw_list.stats.terrain_nodes > 0),
+        visibility: draw_list.stats,
+        ..OverlayInfo::default()
+    };
+    let mut controls = OverlayControls {
+        techniques,
+        debug_lod: args.view.debug_lod,
+    };
+    if let Some(o) = overlay.as_mut() {
+        o.prime(&gpu, headless_input(size), &info, &mut controls);
+    }
+    let (image, stats) = headless.render_image_with(
         &gpu,
         &scene.terrain,
         &camera,
         &draw_list,
         &args.view.render_options_for(&scene),
+        &mut |encoder, view| {
+            if let Some(o) = overlay.as_mut() {
+                let _ = o.draw(
+                    &gpu,
+                    encoder,
+                    view,
+                    size,
+                    1.0,
+                    headless_input(size),
+                    &info,
+                    &mut controls,
+                );
+            }
+        },
     )?;
     let v = &draw_list.stats;
     eprintln!(

@@ -2,7 +2,7 @@
 
 pub mod fly;
 
-use std::collections::HashSet;
+use std::collections::{HashSet, VecDeque};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -16,6 +16,8 @@ use winit::window::{Window, WindowId};
 
 use crate::camera::Camera;
 use crate::render::gpu::Gpu;
+use crate::render::overlay::{OverlayControls, OverlayInfo, OverlayPass};
+use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::{RenderOptions, Renderer};
 use crate::scene::Scene;
 use crate::visibility::{Techniques, Visibility};
@@ -27,7 +29,12 @@ struct WindowState {
     surface: wgpu::Surface<'static>,
     config: wgpu::SurfaceConfiguration,
     renderer: Renderer,
+    overlay: OverlayPass,
+    egui: egui_winit::State,
 }
+
+/// Frames kept for the overlay's frame-time graph.
+const FRAME_HISTORY: usize = 120;
 
 /// The viewer's state across events.
 pub struct Viewer {
@@ -51,6 +58,10 @@ pub struct Viewer {
     started: Instant,
     /// Occlusion buffers kept across frames.
     visibility: Visibility,
+    /// What the overlay's switches say; applied at the start of each frame.
+    controls: OverlayControls,
+    frame_history_ms: VecDeque<f32>,
+    full_detail_triangles: u64,
 }
 
 /// Opens the window and runs until it is closed.
@@ -81,7 +92,14 @@ pub fn run_viewer(
         frames_drawn: 0,
         started: Instant::now(),
         visibility: Visibility::default(),
+        controls: OverlayControls {
+            techniques,
+            debug_lod: options.debug_view == TerrainDebugView::LodLevels,
+        },
+        frame_history_ms: VecDeque::new(),
+        full_detail_triangles: 0,
     };
+    viewer.full_detail_triangles = viewer.scene.full_detail_triangles();
     event_loop.run_app(&mut viewer)?;
     println!("frames drawn: {}", viewer.frames_drawn);
     match viewer.error {
@@ -113,8 +131,19 @@ impl Viewer {
             .context("the surface is not supported by the adapter")?;
         config.format = format;
         config.present_mode = wgpu::PresentMode::AutoVsync;
+        // A linear view of the same surface for egui, which writes gamma-encoded colours.
+        config.view_formats = vec![format.remove_srgb_suffix()];
         surface.configure(&gpu.device, &config);
         let renderer = Renderer::for_scene(&gpu, &self.scene, format)?;
+        let overlay = OverlayPass::new(&gpu, format.remove_srgb_suffix());
+        let egui = egui_winit::State::new(
+            overlay.ctx.clone(),
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            Some(gpu.device.limits().max_texture_dimension_2d as usize),
+        );
         self.camera.viewport_px = (config.width, config.height);
         self.state = Some(WindowState {
             window,
@@ -122,6 +151,8 @@ impl Viewer {
             surface,
             config,
             renderer,
+            overlay,
+            egui,
         });
         Ok(())
     }
@@ -174,6 +205,17 @@ impl Viewer {
             _ => return Ok(()),
         };
         let view = frame.texture.create_view(&Default::default());
+        let linear_view = frame.texture.create_view(&wgpu::TextureViewDescriptor {
+            format: Some(state.config.format.remove_srgb_suffix()),
+            ..Default::default()
+        });
+        // Switches changed in the overlay last frame take effect now.
+        self.techniques = self.controls.techniques;
+        self.options.debug_view = if self.controls.debug_lod {
+            TerrainDebugView::LodLevels
+        } else {
+            TerrainDebugView::Shaded
+        };
         let t_s = self.started.elapsed().as_secs_f64();
         let list =
             self.visibility
@@ -187,6 +229,36 @@ impl Viewer {
         );
         let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
         state.renderer.record(&mut encoder, &view);
+        self.frame_history_ms.push_back(dt * 1e3);
+        while self.frame_history_ms.len() > FRAME_HISTORY {
+            self.frame_history_ms.pop_front();
+        }
+        let history: Vec<f32> = self.frame_history_ms.iter().copied().collect();
+        let info = OverlayInfo {
+            scene_label: self.scene.label.clone(),
+            terrain_label: self.scene.terrain.label.clone(),
+            adapter: state.gpu.describe(),
+            techniques: self.techniques.name(),
+            tau_px: self.techniques.tau_px,
+            frame_ms: f64::from(history.iter().sum::<f32>() / history.len().max(1) as f32),
+            frame_history_ms: history,
+            draw_calls: stats.draw_calls,
+            triangles: stats.triangles,
+            full_detail_triangles: self.full_detail_triangles,
+            visibility: list.stats,
+        };
+        let input = state.egui.take_egui_input(&state.window);
+        let platform = state.overlay.draw(
+            &state.gpu,
+            &mut encoder,
+            &linear_view,
+            (state.config.width, state.config.height),
+            state.window.scale_factor() as f32,
+            input,
+            &info,
+            &mut self.controls,
+        );
+        state.egui.handle_platform_output(&state.window, platform);
         state.gpu.queue.submit([encoder.finish()]);
         state.window.pre_present_notify();
         state.gpu.queue.present(frame);
@@ -221,6 +293,27 @@ impl ApplicationHandler for Viewer {
     }
 
     fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        // The overlay sees every event first; what it uses (a click on a switch, a drag of the
+        // slider) does not also steer the camera.
+        let consumed = match &mut self.state {
+            Some(s) => {
+                let response = s.egui.on_window_event(&s.window, &event);
+                if response.repaint {
+                    s.window.request_redraw();
+                }
+                response.consumed
+            }
+            None => false,
+        };
+        let input_event = matches!(
+            event,
+            WindowEvent::KeyboardInput { .. }
+                | WindowEvent::MouseInput { .. }
+                | WindowEvent::MouseWheel { .. }
+        );
+        if consumed && input_event && !self.looking {
+            return;
+        }
         match event {
             WindowEvent::CloseRequested => event_loop.exit(),
             WindowEvent::Resized(size) => self.resize(size.width, size.height),
@@ -232,7 +325,12 @@ impl ApplicationHandler for Viewer {
                                 event_loop.exit();
                             }
                             if code == KeyCode::KeyL {
-                                self.techniques.lod = !self.techniques.lod;
+                                self.controls.techniques.lod = !self.controls.techniques.lod;
+                            }
+                            if code == KeyCode::F1 {
+                                if let Some(s) = &mut self.state {
+                                    s.overlay.visible = !s.overlay.visible;
+                                }
                             }
                             if code == KeyCode::Equal || code == KeyCode::NumpadAdd {
                                 fly::scroll_speed(&mut self.fly, 1.0);

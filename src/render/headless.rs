@@ -48,6 +48,20 @@ impl Headless {
         draw_list: &DrawList,
         options: &RenderOptions,
     ) -> Result<FrameResult, wgpu::PollError> {
+        self.draw_with(gpu, terrain, camera, draw_list, options, &mut |_, _| {})
+    }
+
+    /// Draws one frame, lets `after` record more passes into the same target (the overlay; it gets
+    /// the target's linear `Rgba8Unorm` view), and waits for the GPU.
+    pub fn draw_with(
+        &mut self,
+        gpu: &Gpu,
+        terrain: &Terrain,
+        camera: &Camera,
+        draw_list: &DrawList,
+        options: &RenderOptions,
+        after: &mut dyn FnMut(&mut wgpu::CommandEncoder, &wgpu::TextureView),
+    ) -> Result<FrameResult, wgpu::PollError> {
         let size = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
         if self.target.as_ref().map(|t| t.size) != Some(size) {
             self.target = Some(OffscreenTarget::new(gpu, size));
@@ -59,6 +73,7 @@ impl Headless {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         if let Some(target) = &self.target {
             self.renderer.record(&mut encoder, &target.view);
+            after(&mut encoder, &target.linear_view);
         }
         gpu.queue.submit([encoder.finish()]);
         gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
@@ -77,7 +92,20 @@ impl Headless {
         draw_list: &DrawList,
         options: &RenderOptions,
     ) -> Result<(image::RgbaImage, RenderStats), wgpu::PollError> {
-        let frame = self.draw(gpu, terrain, camera, draw_list, options)?;
+        self.render_image_with(gpu, terrain, camera, draw_list, options, &mut |_, _| {})
+    }
+
+    /// [`Headless::render_image`] with extra passes recorded after the frame (see `draw_with`).
+    pub fn render_image_with(
+        &mut self,
+        gpu: &Gpu,
+        terrain: &Terrain,
+        camera: &Camera,
+        draw_list: &DrawList,
+        options: &RenderOptions,
+        after: &mut dyn FnMut(&mut wgpu::CommandEncoder, &wgpu::TextureView),
+    ) -> Result<(image::RgbaImage, RenderStats), wgpu::PollError> {
+        let frame = self.draw_with(gpu, terrain, camera, draw_list, options, after)?;
         let image = match &self.target {
             Some(target) => target.read_rgba(gpu)?,
             None => image::RgbaImage::new(1, 1),

@@ -6,6 +6,7 @@ pub mod gpu;
 pub mod gpu_data;
 pub mod headless;
 pub mod mesh_pass;
+pub mod overlay;
 pub mod shaders;
 pub mod target;
 pub mod terrain_pass;

@@ -9,6 +9,9 @@ pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unor
 pub struct OffscreenTarget {
     pub texture: wgpu::Texture,
     pub view: wgpu::TextureView,
+    /// The same texture seen as linear `Rgba8Unorm`: egui writes gamma-encoded colours and must
+    /// not be encoded again.
+    pub linear_view: wgpu::TextureView,
     pub size: (u32, u32),
 }
 
@@ -26,12 +29,17 @@ impl OffscreenTarget {
             dimension: wgpu::TextureDimension::D2,
             format: OFFSCREEN_FORMAT,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
+            view_formats: &[OFFSCREEN_FORMAT.remove_srgb_suffix()],
         });
         let view = texture.create_view(&Default::default());
+        let linear_view = texture.create_view(&wgpu::TextureViewDescriptor {
+            format: Some(OFFSCREEN_FORMAT.remove_srgb_suffix()),
+            ..Default::default()
+        });
         Self {
             texture,
             view,
+            linear_view,
             size,
         }
     }

@@ -1,0 +1,99 @@
+//! The stats overlay: its text is the frame's numbers, and `render --overlay` draws it into the image.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use heritage_lod::camera::Camera;
+use heritage_lod::render::overlay::{overlay_lines, OverlayInfo};
+use heritage_lod::scene::{bundled_scene_path, load_scene};
+use heritage_lod::visibility::{Techniques, Visibility};
+
+#[test]
+fn the_overlay_text_shows_this_frames_stats() {
+    let scene = load_scene(&bundled_scene_path("house")).unwrap();
+    let camera: Camera = scene
+        .camera_path
+        .as_ref()
+        .unwrap()
+        .camera_at(14.0, (640, 360));
+    let techniques = Techniques {
+        portal: true,
+        occlusion: true,
+        ..Techniques::default()
+    };
+    let list = Visibility::default().build_for_scene(&scene, &camera, &techniques, 14.0);
+    let s = &list.stats;
+    let info = OverlayInfo {
+        scene_label: scene.label.clone(),
+        terrain_label: scene.terrain.label.clone(),
+        adapter: "test adapter".into(),
+        techniques: techniques.name(),
+        tau_px: techniques.tau_px,
+        frame_ms: 40.0,
+        frame_history_ms: vec![40.0; 3],
+        draw_calls: 7,
+        triangles: list.triangles(),
+        full_detail_triangles: scene.full_detail_triangles(),
+        visibility: *s,
+    };
+    let text = overlay_lines(&info).join("\n");
+    for needle in [
+        "technique: lod+occlusion (τ = 1 px)".to_string(),
+        "25.0 fps, 40.0 ms".to_string(),
+        format!(
+            "7 draw calls, {} triangles of {} at full detail",
+            list.triangles(),
+            scene.full_detail_triangles()
+        ),
+        format!(
+            "culled: {} by frustum, {} by portals, {} by occlusion",
+            s.terrain_frustum_culled + s.instances.frustum_culled,
+            s.portal_terrain_culled + s.instances.portal_culled,
+            s.occlusion.terrain_culled + s.occlusion.instances_culled
+        ),
+        format!("largest screen-space error: {:.3} px", s.max_error_px),
+        format!("stages: {}", s.stages.describe()),
+        "real DEM + synthetic detail".to_string(),
+        "adapter: test adapter".to_string(),
+    ] {
+        assert!(text.contains(&needle), "overlay lacks {needle:?}:\n{text}");
+    }
+}
+
+#[test]
+fn render_with_overlay_draws_the_panel_into_the_image() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = bundled_scene_path("movers");
+    let run = |name: &str, overlay: bool| {
+        let out = dir.path().join(name);
+        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"));
+        cmd.arg("render")
+            .arg(&scene)
+            .args(["--size", "640x360", "--path-frame", "10", "--out"])
+            .arg(&out);
+        if overlay {
+            cmd.arg("--overlay");
+        }
+        let result = cmd.output().unwrap();
+        assert!(
+            result.status.success(),
+            "{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        image::open(&out).unwrap().to_rgba8()
+    };
+    // (Two overlay renders are not byte-equal: the panel shows this run's CPU stage times.)
+    let plain = run("plain.png", false);
+    let with = run("overlay.png", true);
+    // The panel sits at the top left; the far corner is untouched.
+    let changed = |x0: u32, y0: u32, x1: u32, y1: u32| {
+        (y0..y1)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter(|&(x, y)| plain.get_pixel(x, y) != with.get_pixel(x, y))
+            .count()
+    };
+    assert!(changed(0, 0, 200, 150) > 10_000, "no panel drawn");
+    assert_eq!(
+        changed(560, 300, 640, 360),
+        0,
+        "the overlay changed pixels far from the panel"
+    );
+}
