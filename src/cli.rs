@@ -118,6 +118,15 @@ pub struct ViewArgs {
     /// Close the window after this many seconds (scripted runs and tests).
     #[arg(long)]
     pub exit_after: Option<f64>,
+    /// Fly this camera path file (as recorded with R, or a scene's `paths/*.toml`).
+    #[arg(long)]
+    pub path: Option<PathBuf>,
+    /// With --exit-after: save the last frame (with the overlay) to this PNG.
+    #[arg(long, requires = "exit_after")]
+    pub screenshot: Option<PathBuf>,
+    /// Replace the --screenshot file if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Args)]

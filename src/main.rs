@@ -28,11 +28,30 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
     let scene = args.world.load()?;
     let camera = args.view.camera(&scene, (1280, 720))?;
     let options = args.view.render_options_for(&scene);
-    heritage_lod::app::run_viewer(
-        scene,
-        camera,
-        args.view.techniques()?,
-        options,
-        args.exit_after.map(std::time::Duration::from_secs_f64),
-    )
+    if let Some(out) = &args.screenshot {
+        if out.exists() && !args.overwrite {
+            anyhow::bail!(
+                "{}: already exists; pass --overwrite to replace it",
+                out.display()
+            );
+        }
+    }
+    if let Some(t) = args.exit_after {
+        if !(t.is_finite() && t >= 0.0) {
+            anyhow::bail!("--exit-after {t} must be a number of seconds ≥ 0");
+        }
+    }
+    let path = match &args.path {
+        Some(p) => Some(heritage_lod::scene::camera_path::CameraPath::load(
+            p,
+            &scene.terrain.heightmap,
+        )?),
+        None => None,
+    };
+    let config = heritage_lod::app::ViewerConfig {
+        exit_after: args.exit_after.map(std::time::Duration::from_secs_f64),
+        path,
+        screenshot_at_exit: args.screenshot.clone(),
+    };
+    heritage_lod::app::run_viewer(scene, camera, args.view.techniques()?, options, config)
 }

@@ -264,3 +264,35 @@ fn render_writes_a_path_frame_with_its_occlusion_buffers_and_portal_regions() {
     assert_eq!(bad.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--path-frame 60"));
 }
+
+#[test]
+fn the_viewer_flies_a_path_and_exits_with_a_screenshot_under_xvfb() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("shot.png");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let result = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 640x360x24"])
+        .arg(env!("CARGO_BIN_EXE_heritage-lod"))
+        .arg("view")
+        .arg(root.join("assets/scenes/house.toml"))
+        .arg("--path")
+        .arg(root.join("assets/scenes/paths/house.toml"))
+        .args(["--exit-after", "4", "--screenshot"])
+        .arg(&shot)
+        .output()
+        .expect("xvfb-run must be installed (apt-get install -y xvfb)");
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(stdout.contains("screenshot: "), "{stdout}");
+    let img = image::open(&shot).unwrap().to_rgba8();
+    let distinct: std::collections::HashSet<[u8; 4]> = img.pixels().map(|p| p.0).collect();
+    assert!(
+        distinct.len() > 100,
+        "a flat screenshot: {} colours",
+        distinct.len()
+    );
+}

@@ -1,8 +1,10 @@
 //! The interactive viewer: a winit window, a fly camera and the shared renderer.
 
+pub mod capture;
 pub mod fly;
 
 use std::collections::{HashSet, VecDeque};
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -19,6 +21,7 @@ use crate::render::gpu::Gpu;
 use crate::render::overlay::{OverlayControls, OverlayInfo, OverlayPass};
 use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::{RenderOptions, Renderer};
+use crate::scene::camera_path::{CameraPath, KeyFile};
 use crate::scene::Scene;
 use crate::visibility::{Techniques, Visibility};
 use fly::{FlyInput, FlySettings};
@@ -54,8 +57,15 @@ pub struct Viewer {
     /// Close after this long (scripted runs); frames drawn so far are counted.
     exit_at: Option<Instant>,
     frames_drawn: u64,
-    /// Scene time zero (movers are posed from it).
+    /// Scene time zero (movers are posed from it; a played path starts here).
     started: Instant,
+    config: ViewerConfig,
+    /// Where the next presented frame is saved, if anywhere.
+    screenshot: Option<PathBuf>,
+    /// The recording in progress (R toggles) and when its last key was taken.
+    recording: Option<(Vec<KeyFile>, f64)>,
+    /// Set once the final screenshot is written: leave at the next chance.
+    exit_now: bool,
     /// Occlusion buffers kept across frames.
     visibility: Visibility,
     /// What the overlay's switches say; applied at the start of each frame.
@@ -64,14 +74,29 @@ pub struct Viewer {
     full_detail_triangles: u64,
 }
 
+/// Scripted-run settings of the viewer.
+#[derive(Clone, Debug, Default)]
+pub struct ViewerConfig {
+    /// Close after this long.
+    pub exit_after: Option<std::time::Duration>,
+    /// Fly this path from the start instead of the keyboard.
+    pub path: Option<CameraPath>,
+    /// Save the last frame here when closing after `exit_after`.
+    pub screenshot_at_exit: Option<PathBuf>,
+}
+
+/// Seconds between keys of a recorded path.
+const RECORD_INTERVAL_S: f64 = 0.25;
+
 /// Opens the window and runs until it is closed.
 pub fn run_viewer(
     scene: Scene,
     camera: Camera,
     techniques: Techniques,
     options: RenderOptions,
-    exit_after: Option<std::time::Duration>,
+    config: ViewerConfig,
 ) -> Result<()> {
+    let exit_after = config.exit_after;
     let event_loop =
         EventLoop::new().context("cannot open a window (no display? use `heritage-lod render`)")?;
     let mut viewer = Viewer {
@@ -91,6 +116,10 @@ pub fn run_viewer(
         exit_at: exit_after.map(|d| Instant::now() + d),
         frames_drawn: 0,
         started: Instant::now(),
+        config,
+        screenshot: None,
+        recording: None,
+        exit_now: false,
         visibility: Visibility::default(),
         controls: OverlayControls {
             techniques,
@@ -109,6 +138,41 @@ pub fn run_viewer(
 }
 
 impl Viewer {
+    /// R: start recording the flight, or stop and write it as a path file (never overwriting).
+    fn toggle_recording(&mut self) {
+        match self.recording.take() {
+            None => {
+                self.recording = Some((Vec::new(), f64::NEG_INFINITY));
+                println!("recording the camera path (R stops)");
+            }
+            Some((keys, _)) => {
+                let out = capture::timestamped_path(Path::new("."), "path", "toml");
+                match CameraPath::write_keys(&keys, &out) {
+                    Ok(()) => println!("recorded {} keys: {}", keys.len(), out.display()),
+                    Err(e) => self.error = Some(e.into()),
+                }
+            }
+        }
+    }
+
+    fn record_key(&mut self, t_s: f64) {
+        let Some((keys, last)) = &mut self.recording else {
+            return;
+        };
+        if t_s - *last < RECORD_INTERVAL_S {
+            return;
+        }
+        *last = t_s;
+        keys.push(KeyFile {
+            t_s,
+            position_m: Some(self.camera.position_m.to_array()),
+            ground_m: None,
+            above_ground_m: None,
+            yaw_deg: self.camera.yaw_rad.to_degrees(),
+            pitch_deg: self.camera.pitch_rad.to_degrees(),
+        });
+    }
+
     fn open_window(&mut self, event_loop: &ActiveEventLoop) -> Result<()> {
         let attributes = Window::default_attributes()
             .with_title("heritage-lod")
@@ -133,6 +197,9 @@ impl Viewer {
         config.present_mode = wgpu::PresentMode::AutoVsync;
         // A linear view of the same surface for egui, which writes gamma-encoded colours.
         config.view_formats = vec![format.remove_srgb_suffix()];
+        if caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
+            config.usage |= wgpu::TextureUsages::COPY_SRC; // screenshots
+        }
         surface.configure(&gpu.device, &config);
         let renderer = Renderer::for_scene(&gpu, &self.scene, format)?;
         let overlay = OverlayPass::new(&gpu, format.remove_srgb_suffix());
@@ -189,6 +256,13 @@ impl Viewer {
         self.last_frame = now;
         let input = self.input();
         fly::update(&mut self.camera, &input, &self.fly, dt);
+        let t_now = self.started.elapsed().as_secs_f64();
+        if let Some(path) = &self.config.path {
+            let fov = self.camera.fov_y_rad;
+            self.camera = path.camera_at(path.keys[0].t_s + t_now, self.camera.viewport_px);
+            self.camera.fov_y_rad = fov;
+        }
+        self.record_key(t_now);
         let Some(state) = &mut self.state else {
             return Ok(());
         };
@@ -260,6 +334,17 @@ impl Viewer {
         );
         state.egui.handle_platform_output(&state.window, platform);
         state.gpu.queue.submit([encoder.finish()]);
+        if let Some(out) = self.screenshot.take() {
+            let saved = capture::read_surface(&state.gpu, &frame.texture)
+                .and_then(|img| crate::cli::save_png_atomically(&img, &out));
+            match saved {
+                Ok(()) => println!("screenshot: {}", out.display()),
+                Err(e) => self.error = Some(e),
+            }
+            if self.exit_at.is_some_and(|t| Instant::now() >= t) {
+                self.exit_now = true;
+            }
+        }
         state.window.pre_present_notify();
         state.gpu.queue.present(frame);
         self.frames_drawn += 1;
@@ -327,6 +412,16 @@ impl ApplicationHandler for Viewer {
                             if code == KeyCode::KeyL {
                                 self.controls.techniques.lod = !self.controls.techniques.lod;
                             }
+                            if code == KeyCode::F12 {
+                                self.screenshot = Some(capture::timestamped_path(
+                                    Path::new("."),
+                                    "heritage-lod",
+                                    "png",
+                                ));
+                            }
+                            if code == KeyCode::KeyR {
+                                self.toggle_recording();
+                            }
                             if code == KeyCode::F1 {
                                 if let Some(s) = &mut self.state {
                                     s.overlay.visible = !s.overlay.visible;
@@ -389,9 +484,20 @@ impl ApplicationHandler for Viewer {
     }
 
     fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
-        if self.exit_at.is_some_and(|t| Instant::now() >= t) {
+        if self.exit_now || self.error.is_some() {
             event_loop.exit();
             return;
+        }
+        if self.exit_at.is_some_and(|t| Instant::now() >= t) {
+            match self.config.screenshot_at_exit.take() {
+                // One more frame, saved, then exit.
+                Some(out) => self.screenshot = Some(out),
+                None if self.screenshot.is_none() => {
+                    event_loop.exit();
+                    return;
+                }
+                None => {}
+            }
         }
         if let Some(state) = &self.state {
             state.window.request_redraw();

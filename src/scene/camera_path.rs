@@ -92,6 +92,20 @@ impl CameraPath {
         Ok(Self { keys })
     }
 
+    /// Writes recorded keys as a path file (refusing to replace an existing file).
+    pub fn write_keys(keys: &[KeyFile], out: &Path) -> Result<(), PathError> {
+        let fail = |message: String| PathError {
+            path: out.to_path_buf(),
+            message,
+        };
+        if out.exists() {
+            return Err(fail("already exists".into()));
+        }
+        let file = PathFile { key: keys.to_vec() };
+        let text = toml::to_string(&file).map_err(|e| fail(format!("cannot encode: {e}")))?;
+        std::fs::write(out, text).map_err(|e| fail(format!("cannot write: {e}")))
+    }
+
     pub fn duration_s(&self) -> f64 {
         self.keys.last().map_or(0.0, |k| k.t_s) - self.keys.first().map_or(0.0, |k| k.t_s)
     }
