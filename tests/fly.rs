@@ -62,3 +62,40 @@ fn straight_up_and_down_views_have_finite_matrices() {
         assert!((cam.forward().y - pitch.signum()).abs() < 1e-5);
     }
 }
+
+#[test]
+fn walk_mode_keeps_the_eye_above_the_ground_and_on_the_house_floor() {
+    use heritage_lod::app::fly::{walk_ground_m, walk_update, WALK_EYE_HEIGHT_M};
+    let scene =
+        heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("house")).unwrap();
+    let hm = &scene.terrain.heightmap;
+    let house = scene.objects.buildings[0].instance.position_m;
+    // Start high above a slope and walk in a circle for a while: the eye follows the ground.
+    let start = DVec3::new(house.x + 60.0, 2000.0, house.z + 60.0);
+    let mut cam = Camera::new(start, 0.0, -20.0, (100, 100));
+    let settings = FlySettings::default();
+    for step in 0..400 {
+        let input = FlyInput {
+            forward: 1.0,
+            fast: true,
+            look_px: Vec2::new(if step % 50 == 0 { 80.0 } else { 0.0 }, 0.0),
+            ..FlyInput::default()
+        };
+        walk_update(&mut cam, &input, &settings, 0.1, &scene);
+        let ground = hm
+            .height_at_world(cam.position_m.x, cam.position_m.z)
+            .unwrap();
+        assert!(
+            cam.position_m.y >= ground + WALK_EYE_HEIGHT_M - 1e-6,
+            "eye below the terrain at step {step}"
+        );
+    }
+    // In the hall the floor is the room's floor.
+    let hall = house + DVec3::new(3.0, 1.0, -5.0);
+    let floor = walk_ground_m(&scene, hall).unwrap();
+    assert!(
+        (floor - house.y).abs() < 0.5,
+        "floor {floor} vs house origin {}",
+        house.y
+    );
+}

@@ -66,6 +66,8 @@ pub struct Viewer {
     recording: Option<(Vec<KeyFile>, f64)>,
     /// Set once the final screenshot is written: leave at the next chance.
     exit_now: bool,
+    /// G: walk on the ground (and on building floors) instead of flying.
+    walking: bool,
     /// Occlusion buffers kept across frames.
     visibility: Visibility,
     /// What the overlay's switches say; applied at the start of each frame.
@@ -120,6 +122,7 @@ pub fn run_viewer(
         screenshot: None,
         recording: None,
         exit_now: false,
+        walking: false,
         visibility: Visibility::default(),
         controls: OverlayControls {
             techniques,
@@ -255,7 +258,11 @@ impl Viewer {
         let dt = (now - self.last_frame).as_secs_f32().min(0.25);
         self.last_frame = now;
         let input = self.input();
-        fly::update(&mut self.camera, &input, &self.fly, dt);
+        if self.walking {
+            fly::walk_update(&mut self.camera, &input, &self.fly, dt, &self.scene);
+        } else {
+            fly::update(&mut self.camera, &input, &self.fly, dt);
+        }
         let t_now = self.started.elapsed().as_secs_f64();
         if let Some(path) = &self.config.path {
             let fov = self.camera.fov_y_rad;
@@ -421,6 +428,9 @@ impl ApplicationHandler for Viewer {
                             }
                             if code == KeyCode::KeyR {
                                 self.toggle_recording();
+                            }
+                            if code == KeyCode::KeyG {
+                                self.walking = !self.walking;
                             }
                             if code == KeyCode::F1 {
                                 if let Some(s) = &mut self.state {
