@@ -127,6 +127,9 @@ pub struct ViewArgs {
     /// Replace the --screenshot file if it exists.
     #[arg(long)]
     pub overwrite: bool,
+    /// Present frames as fast as they come instead of waiting for the display's refresh.
+    #[arg(long)]
+    pub no_vsync: bool,
 }
 
 #[derive(Debug, Args)]

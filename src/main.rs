@@ -52,6 +52,7 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
         exit_after: args.exit_after.map(std::time::Duration::from_secs_f64),
         path,
         screenshot_at_exit: args.screenshot.clone(),
+        vsync: !args.no_vsync,
     };
     heritage_lod::app::run_viewer(scene, camera, args.view.techniques()?, options, config)
 }

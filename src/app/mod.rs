@@ -77,7 +77,7 @@ pub struct Viewer {
 }
 
 /// Scripted-run settings of the viewer.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct ViewerConfig {
     /// Close after this long.
     pub exit_after: Option<std::time::Duration>,
@@ -85,6 +85,8 @@ pub struct ViewerConfig {
     pub path: Option<CameraPath>,
     /// Save the last frame here when closing after `exit_after`.
     pub screenshot_at_exit: Option<PathBuf>,
+    /// Wait for the display refresh (default) or present immediately.
+    pub vsync: bool,
 }
 
 /// Seconds between keys of a recorded path.
@@ -197,7 +199,11 @@ impl Viewer {
             .get_default_config(&gpu.adapter, size.width.max(1), size.height.max(1))
             .context("the surface is not supported by the adapter")?;
         config.format = format;
-        config.present_mode = wgpu::PresentMode::AutoVsync;
+        config.present_mode = if self.config.vsync {
+            wgpu::PresentMode::AutoVsync
+        } else {
+            wgpu::PresentMode::AutoNoVsync
+        };
         // A linear view of the same surface for egui, which writes gamma-encoded colours.
         config.view_formats = vec![format.remove_srgb_suffix()];
         if caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
