@@ -7,6 +7,7 @@ use std::time::{SystemTime, UNIX_EPOCH};
 use anyhow::{Context, Result};
 
 use crate::render::gpu::Gpu;
+use crate::render::target::read_texture_rgba;
 
 /// `DIR/PREFIX-YYYYMMDD-HHMMSS.EXT` (UTC), with `-2`, `-3`, … added until the name is free.
 pub fn timestamped_path(dir: &Path, prefix: &str, ext: &str) -> PathBuf {
@@ -43,58 +44,13 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
 
-/// Copies a presented-to-be surface texture (needs `COPY_SRC`) into an RGBA image.
+/// Copies a surface texture about to be presented (configured with `COPY_SRC`) into an image.
 pub fn read_surface(gpu: &Gpu, texture: &wgpu::Texture) -> Result<image::RgbaImage> {
-    let (w, h) = (texture.width(), texture.height());
-    let row = w * 4;
-    let padded =
-        row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("capture::screenshot"),
-        size: u64::from(padded) * u64::from(h),
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
-    let mut encoder = gpu.device.create_command_encoder(&Default::default());
-    encoder.copy_texture_to_buffer(
-        texture.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded),
-                rows_per_image: Some(h),
-            },
-        },
-        texture.size(),
-    );
-    gpu.queue.submit([encoder.finish()]);
-    let slice = buffer.slice(..);
-    slice.map_async(wgpu::MapMode::Read, |_| {});
-    gpu.device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .context("waiting for the screenshot copy")?;
-    let data = buffer
-        .get_mapped_range(..)
-        .map_err(|e| anyhow::anyhow!("screenshot buffer not mapped: {e:?}"))?;
-    let bgra = matches!(
-        texture.format(),
-        wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-    );
-    let mut pixels = Vec::with_capacity((row * h) as usize);
-    for y in 0..h as usize {
-        let line = &data[y * padded as usize..y * padded as usize + row as usize];
-        for px in line.chunks_exact(4) {
-            if bgra {
-                pixels.extend_from_slice(&[px[2], px[1], px[0], 255]);
-            } else {
-                pixels.extend_from_slice(&[px[0], px[1], px[2], 255]);
-            }
-        }
+    let mut img = read_texture_rgba(gpu, texture).context("waiting for the screenshot copy")?;
+    for p in img.pixels_mut() {
+        p[3] = 255; // a surface's alpha means nothing on screen
     }
-    drop(data);
-    buffer.unmap();
-    image::RgbaImage::from_raw(w, h, pixels).context("screenshot size mismatch")
+    Ok(img)
 }
 
 #[cfg(test)]

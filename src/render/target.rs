@@ -46,50 +46,70 @@ impl OffscreenTarget {
 
     /// Copies the target to the CPU as tightly packed RGBA8 (sRGB) rows.
     pub fn read_rgba(&self, gpu: &Gpu) -> Result<image::RgbaImage, wgpu::PollError> {
-        let (w, h) = (self.size.0.max(1), self.size.1.max(1));
-        let row_bytes = w * 4;
-        let padded = row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("OffscreenTarget::readback"),
-            size: u64::from(padded) * u64::from(h),
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        encoder.copy_texture_to_buffer(
-            self.texture.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &buffer,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(padded),
-                    rows_per_image: Some(h),
-                },
+        read_texture_rgba(gpu, &self.texture)
+    }
+}
+
+/// Copies an 8-bit RGBA or BGRA texture (with `COPY_SRC`) to the CPU as RGBA rows, alpha kept for
+/// RGBA and set opaque for BGRA (a window surface).
+pub fn read_texture_rgba(
+    gpu: &Gpu,
+    texture: &wgpu::Texture,
+) -> Result<image::RgbaImage, wgpu::PollError> {
+    let (w, h) = (texture.width().max(1), texture.height().max(1));
+    let row_bytes = w * 4;
+    let padded =
+        row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("target::readback"),
+        size: u64::from(padded) * u64::from(h),
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(padded),
+                rows_per_image: Some(h),
             },
-            wgpu::Extent3d {
-                width: w,
-                height: h,
-                depth_or_array_layers: 1,
-            },
-        );
-        gpu.queue.submit([encoder.finish()]);
-        buffer.map_async(wgpu::MapMode::Read, .., |_| {});
-        gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
-        let mut pixels = Vec::with_capacity((row_bytes * h) as usize);
-        {
-            // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
-            #[allow(clippy::expect_used)]
-            let view = buffer
-                .get_mapped_range(..)
-                .expect("buffer mapped by the poll above");
-            for row in view.chunks(padded as usize) {
-                pixels.extend_from_slice(&row[..row_bytes as usize]);
+        },
+        wgpu::Extent3d {
+            width: w,
+            height: h,
+            depth_or_array_layers: 1,
+        },
+    );
+    gpu.queue.submit([encoder.finish()]);
+    buffer.map_async(wgpu::MapMode::Read, .., |_| {});
+    gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+    let bgra = matches!(
+        texture.format(),
+        wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+    );
+    let mut pixels = Vec::with_capacity((row_bytes * h) as usize);
+    {
+        // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
+        #[allow(clippy::expect_used)]
+        let view = buffer
+            .get_mapped_range(..)
+            .expect("buffer mapped by the poll above");
+        for row in view.chunks(padded as usize) {
+            let row = &row[..row_bytes as usize];
+            if bgra {
+                for px in row.chunks_exact(4) {
+                    pixels.extend_from_slice(&[px[2], px[1], px[0], 255]);
+                }
+            } else {
+                pixels.extend_from_slice(row);
             }
         }
-        buffer.unmap();
-        // The length is w·h·4 by construction.
-        #[allow(clippy::expect_used)]
-        Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w·h·4 bytes"))
     }
+    buffer.unmap();
+    // The length is w·h·4 by construction.
+    #[allow(clippy::expect_used)]
+    Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w·h·4 bytes"))
 }
