@@ -1,6 +1,6 @@
 //! Bilinear up-sampling of a heightmap onto a finer grid covering the same ground. It adds no detail:
 //! the result is the real data, smoothly interpolated, and is labelled as such wherever it is shown.
-//! (Synthetic sub-sample detail is issue #3.)
+//! (Up-sampling with synthetic detail below the data's resolution is `detail.rs`.)
 
 use std::path::Path;
 

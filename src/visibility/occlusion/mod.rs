@@ -166,6 +166,11 @@ impl OcclusionCuller {
             stats.occluder_triangles += self.building_triangles.len() as u32;
             self.static_key = Some(key);
         }
+        if stats.static_reused && movers.is_empty() {
+            // Nothing changed since the last frame: the pyramid stands.
+            stats.raster_ms = start.elapsed().as_secs_f64() * 1e3;
+            return stats;
+        }
         let mut combined = self.static_depth.clone();
         if !movers.is_empty() {
             let mut dynamic = match self.dynamic_depth.take() {
@@ -192,15 +197,6 @@ impl OcclusionCuller {
         self.hiz = HiZ::build(&combined);
         stats.raster_ms = start.elapsed().as_secs_f64() * 1e3;
         stats
-    }
-
-    /// The depth buffers as they stand: static, dynamic (if any), and the combined level 0.
-    pub fn buffers(&self) -> (&DepthBuffer, Option<&DepthBuffer>, Option<&DepthBuffer>) {
-        (
-            &self.static_depth,
-            self.dynamic_depth.as_ref(),
-            self.hiz.levels.first(),
-        )
     }
 
     /// Rasterises the building occluders into `D_static`, split over both cores when there are many
