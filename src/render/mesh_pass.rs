@@ -7,6 +7,7 @@ use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{FrameUniform, MeshInstance, ModelUniform};
+use super::instance_buffer::InstanceBuffer;
 use super::shaders;
 use super::target::{OffscreenTarget, OFFSCREEN_FORMAT};
 use super::texture_array::{mip_chain, upload_array};
@@ -45,8 +46,7 @@ pub struct MeshPass {
     pipeline: wgpu::RenderPipeline,
     impostor_pipeline: wgpu::RenderPipeline,
     models: Vec<GpuModel>,
-    instances: wgpu::Buffer,
-    instance_capacity: usize,
+    instances: InstanceBuffer<MeshInstance>,
     draws: Vec<DrawRange>,
 }
 
@@ -147,13 +147,11 @@ impl MeshPass {
                 bind_group,
             });
         }
-        let instance_capacity = 1024;
         Self {
             pipeline,
             impostor_pipeline,
             models,
-            instances: create_instance_buffer(gpu, instance_capacity),
-            instance_capacity,
+            instances: InstanceBuffer::new(gpu, "MeshPass::instances", 1024),
             draws: Vec::new(),
         }
     }
@@ -185,12 +183,7 @@ impl MeshPass {
                 instances: first..data.len() as u32,
             });
         }
-        if data.len() > self.instance_capacity {
-            self.instance_capacity = data.len().next_power_of_two();
-            self.instances = create_instance_buffer(gpu, self.instance_capacity);
-        }
-        gpu.queue
-            .write_buffer(&self.instances, 0, bytemuck::cast_slice(&data));
+        self.instances.write(gpu, &data);
     }
 
     /// Records one draw per batch.
@@ -212,7 +205,7 @@ impl MeshPass {
                     };
                     pass.set_pipeline(&self.pipeline);
                     pass.set_vertex_buffer(0, model.vertices.slice(..));
-                    pass.set_vertex_buffer(1, self.instances.slice(..));
+                    pass.set_vertex_buffer(1, self.instances.slice());
                     pass.set_index_buffer(model.indices.slice(..), wgpu::IndexFormat::Uint32);
                     pass.draw_indexed(
                         range.first_index..range.first_index + range.index_count,
@@ -222,7 +215,7 @@ impl MeshPass {
                 }
                 BatchLevel::Impostor => {
                     pass.set_pipeline(&self.impostor_pipeline);
-                    pass.set_vertex_buffer(0, self.instances.slice(..));
+                    pass.set_vertex_buffer(0, self.instances.slice());
                     pass.draw(0..6, draw.instances.clone());
                 }
             }
@@ -439,15 +432,6 @@ fn capture_impostor(
             image::RgbaImage::new(IMPOSTOR_SIZE, IMPOSTOR_SIZE)
         }
     }
-}
-
-fn create_instance_buffer(gpu: &Gpu, capacity: usize) -> wgpu::Buffer {
-    gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("MeshPass::instances"),
-        size: (capacity * std::mem::size_of::<MeshInstance>()) as u64,
-        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    })
 }
 
 fn create_pipeline(

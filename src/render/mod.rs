@@ -5,6 +5,7 @@
 pub mod gpu;
 pub mod gpu_data;
 pub mod headless;
+pub mod instance_buffer;
 pub mod mesh_pass;
 pub mod overlay;
 pub mod shaders;

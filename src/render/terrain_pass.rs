@@ -12,6 +12,7 @@ use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{NodeInstance, TerrainUniform, NULL_HEIGHT_SENTINEL};
+use super::instance_buffer::InstanceBuffer;
 use super::shaders;
 use crate::camera::Camera;
 use crate::terrain::normals::packed_normals;
@@ -42,8 +43,7 @@ pub struct TerrainPass {
     uniform: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
     index_count: u32,
-    instances: wgpu::Buffer,
-    instance_capacity: usize,
+    instances: InstanceBuffer<NodeInstance>,
     instance_count: u32,
     patch_cells: u32,
     side: u32,
@@ -151,15 +151,13 @@ impl TerrainPass {
             usage: wgpu::BufferUsages::INDEX,
         });
         let pipeline = create_pipeline(gpu, frame_layout, &layout, color_format, depth_format);
-        let instance_capacity = 256;
         Ok(Self {
             pipeline,
             bind_group,
             uniform,
             index_buffer,
             index_count: indices.len() as u32,
-            instances: create_instance_buffer(gpu, instance_capacity),
-            instance_capacity,
+            instances: InstanceBuffer::new(gpu, "TerrainPass::instances", 256),
             instance_count: 0,
             patch_cells,
             side,
@@ -203,12 +201,7 @@ impl TerrainPass {
                 }
             })
             .collect();
-        if instances.len() > self.instance_capacity {
-            self.instance_capacity = instances.len().next_power_of_two();
-            self.instances = create_instance_buffer(gpu, self.instance_capacity);
-        }
-        gpu.queue
-            .write_buffer(&self.instances, 0, bytemuck::cast_slice(&instances));
+        self.instances.write(gpu, &instances);
         self.instance_count = instances.len() as u32;
         gpu.queue.write_buffer(
             &self.uniform,
@@ -258,7 +251,7 @@ impl TerrainPass {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, frame_bind_group, &[]);
         pass.set_bind_group(1, &self.bind_group, &[]);
-        pass.set_vertex_buffer(0, self.instances.slice(..));
+        pass.set_vertex_buffer(0, self.instances.slice());
         pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
         pass.draw_indexed(0..self.index_count, 0, 0..self.instance_count);
         pass.pop_debug_group();
@@ -324,15 +317,6 @@ fn upload_texture(
         wgpu::util::TextureDataOrder::LayerMajor,
         data,
     )
-}
-
-fn create_instance_buffer(gpu: &Gpu, capacity: usize) -> wgpu::Buffer {
-    gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("TerrainPass::instances"),
-        size: (capacity * std::mem::size_of::<NodeInstance>()) as u64,
-        usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    })
 }
 
 fn create_pipeline(
