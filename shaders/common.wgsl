@@ -14,9 +14,28 @@ struct Frame {
     fog_params: vec4<f32>,
     // width, height, 1/width, 1/height (pixels).
     viewport: vec4<f32>,
+    // x = near plane (m), yzw unused.
+    depth_params: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> frame: Frame;
+
+// What a geometry pass writes: the light that needs no AO (sun, and fog in front of the surface), and
+// the sky term still to be multiplied by the AO visibility V (eq. 3), already attenuated by the fog.
+// The composite pass (composite.wgsl) adds them: colour + ambient · V.
+struct Shaded {
+    @location(0) color: vec4<f32>,
+    @location(1) ambient: vec4<f32>,
+};
+
+// Splits `mix(fog, direct + ambient · V, t)` into its V-free and V-scaled parts.
+fn shaded(direct: vec3<f32>, ambient: vec3<f32>, rel_pos_m: vec3<f32>) -> Shaded {
+    let t = fog_transmittance(rel_pos_m);
+    var out: Shaded;
+    out.color = vec4<f32>(mix(frame.fog_color.rgb, direct, t), 1.0);
+    out.ambient = vec4<f32>(ambient * t, 1.0);
+    return out;
+}
 
 // Exponential height fog: transmittance along the ray from the camera to a camera-relative point.
 fn fog_transmittance(rel: vec3<f32>) -> f32 {

@@ -5,8 +5,6 @@
 struct ModelUniform {
     // Impostor quad: x = half width, y = bottom, z = top (model metres), w = impostor texture layer.
     impostor: vec4<f32>,
-    // x = 1: output unlit base colour with alpha (impostor capture), else 0.
-    params: vec4<u32>,
 };
 
 @group(1) @binding(0) var<uniform> model: ModelUniform;
@@ -93,39 +91,56 @@ fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
     return out;
 }
 
-@fragment
-fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
+// Base colour with alpha, and whether this fragment is cut away (LOD cross-fade dither, alpha mask or
+// dithered blend).
+struct Surface {
+    base: vec4<f32>,
+    cut: bool,
+};
+
+fn surface(in: VsOut) -> Surface {
     // Sampled unconditionally: implicit-derivative sampling must stay in uniform control flow.
     let layer = in.material & 0xffffu;
     let texel = textureSample(textures, texture_sampler, in.uv, max(layer, 1u) - 1u);
-    var base = in.color;
+    var out: Surface;
+    out.base = in.color;
     if (layer > 0u) {
-        base = base * texel;
+        out.base = out.base * texel;
     }
     let threshold = dither(in.clip.xy);
-    if (threshold < in.fade.x || threshold >= in.fade.y) {
-        discard;
-    }
     let alpha_mode = (in.material >> 16u) & 3u;
-    if (alpha_mode == ALPHA_MASK && base.a < 0.5) {
+    out.cut = threshold < in.fade.x || threshold >= in.fade.y
+        || (alpha_mode == ALPHA_MASK && out.base.a < 0.5)
+        || (alpha_mode == ALPHA_DITHER && out.base.a <= threshold);
+    return out;
+}
+
+// Impostor capture: unlit base colour, alpha = coverage.
+@fragment
+fn fs_unlit(in: VsOut) -> @location(0) vec4<f32> {
+    let s = surface(in);
+    if (s.cut) {
         discard;
     }
-    if (alpha_mode == ALPHA_DITHER && base.a <= threshold) {
+    return vec4<f32>(s.base.rgb, 1.0);
+}
+
+@fragment
+fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
+    let s = surface(in);
+    if (s.cut) {
         discard;
     }
-    if (model.params.x == 1u) {
-        return vec4<f32>(base.rgb, 1.0);
-    }
+    let base = s.base;
     var n = normalize(in.normal);
     if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
         n = -n;
     }
     let l = frame.sun_dir.xyz;
     let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0);
-    // Sky from above, plus a dim bounce from the ground below (so ceilings and undersides are not
-    // black before the AO pass lands).
+    // Eq. 3 (V multiplied in by the composite); the far field is the sky from above plus a dim bounce
+    // from the ground below (so ceilings and undersides are not black).
     let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y + 0.3 * (0.5 - 0.5 * n.y));
-    let radiance = base.rgb / 3.14159265 * (sun + sky) * frame.fog_params.z;
-    let t = fog_transmittance(in.rel_pos_m);
-    return vec4<f32>(mix(frame.fog_color.rgb, radiance, t), 1.0);
+    let k = base.rgb / 3.14159265 * frame.fog_params.z;
+    return shaded(k * sun, k * sky, in.rel_pos_m);
 }

@@ -121,9 +121,8 @@ fn albedo(n: vec3<f32>, height_m: f32) -> vec3<f32> {
     return mix(meadow, rock, steep);
 }
 
-// Exponential height fog: optical depth along the ray from the camera to the point.
 @fragment
-fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
+fn fs_main(in: VsOut) -> Shaded {
     let n = normalize(textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0).xyz);
     if (in.null_weight > 0.0) {
         discard;
@@ -135,10 +134,10 @@ fn fs_main(in: VsOut) -> @location(0) vec4<f32> {
     }
     let l = frame.sun_dir.xyz;
     let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0);
-    // Sky ambient: constant L_i over the visible part of the hemisphere (cosine-weighted, no occlusion yet).
+    // Eq. 3: constant sky radiance L_i times the cosine-weighted visible part of the hemisphere. The
+    // composite multiplies in V, the AO pass's near-field visibility (within its radius);
+    // (0.5 + 0.5 n.y) is the far field, the part of the hemisphere above the horizon plane.
     let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y);
-    let radiance = base / 3.14159265 * (sun + sky) * frame.fog_params.z;
-    let t = fog_transmittance(in.rel_pos_m);
-    let colour = mix(frame.fog_color.rgb, radiance, t);
-    return vec4<f32>(colour, 1.0);
+    let k = base / 3.14159265 * frame.fog_params.z;
+    return shaded(k * sun, k * sky, in.rel_pos_m);
 }

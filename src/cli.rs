@@ -7,6 +7,7 @@ use clap::{Args, Parser, Subcommand};
 use glam::{DVec2, DVec3};
 
 use crate::camera::Camera;
+use crate::render::ao_pass::{AoQuality, AoSettings};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, OverlayPass};
@@ -41,6 +42,8 @@ pub enum Command {
     Render(RenderArgs),
     /// Measure frame time and triangles: full resolution vs LOD, same run.
     Bench(crate::bench::BenchArgs),
+    /// AO error against a ray-marched reference, per quality setting, with its GPU time.
+    AoError(crate::bench::ao_error::AoErrorArgs),
     /// Report what a scene or a `.glb` model contains (triangles, LOD chains, load times, parts).
     Inspect(crate::inspect::InspectArgs),
     /// Grow a procedural tree and write it as a `.glb`.
@@ -94,8 +97,44 @@ pub struct ViewOptions {
     #[arg(long, default_value_t = crate::camera::DEFAULT_FOV_Y_DEG)]
     pub fov: f32,
     /// Colour the terrain by LOD level.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "debug_ao")]
     pub debug_lod: bool,
+    /// Show the AO visibility alone, as grey.
+    #[arg(long)]
+    pub debug_ao: bool,
+    /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra` (see the README for their costs).
+    #[arg(long, default_value = "medium", value_parser = parse_ao_quality)]
+    pub ao: AoChoice,
+    /// AO radius, metres: occluders farther than this from a point do not shade it.
+    #[arg(long, default_value_t = AoSettings::default().radius_m)]
+    pub ao_radius: f32,
+    /// Let the AO noise pattern change every frame (default: fixed, so frames are repeatable).
+    #[arg(long)]
+    pub ao_animated_noise: bool,
+}
+
+/// `--ao`: off, or a quality.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AoChoice(pub Option<AoQuality>);
+
+impl AoChoice {
+    /// The default settings with this choice.
+    pub fn settings(self) -> AoSettings {
+        AoSettings {
+            enabled: self.0.is_some(),
+            quality: self.0.unwrap_or_default(),
+            ..AoSettings::default()
+        }
+    }
+}
+
+pub fn parse_ao_quality(s: &str) -> std::result::Result<AoChoice, String> {
+    if s == "off" {
+        return Ok(AoChoice(None));
+    }
+    AoQuality::parse(s)
+        .map(|q| AoChoice(Some(q)))
+        .ok_or_else(|| format!("unknown AO setting {s:?}: use off, low, medium, high or ultra"))
 }
 
 impl ViewOptions {
@@ -374,8 +413,15 @@ impl ViewOptions {
         RenderOptions {
             debug_view: if self.debug_lod {
                 TerrainDebugView::LodLevels
+            } else if self.debug_ao {
+                TerrainDebugView::AmbientOcclusion
             } else {
                 TerrainDebugView::Shaded
+            },
+            ao: AoSettings {
+                radius_m: self.ao_radius,
+                deterministic: !self.ao_animated_noise,
+                ..self.ao.settings()
             },
             ..RenderOptions::default()
         }
@@ -452,22 +498,25 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         draw_calls: draw_list.stats.instance_draw_calls
             + u32::from(draw_list.stats.terrain_nodes > 0),
         visibility: draw_list.stats,
+        ao: args.view.render_options().ao.describe(),
         ..OverlayInfo::default()
     };
+    let options = args.view.render_options_for(&scene);
     let mut controls = OverlayControls {
         techniques,
-        debug_lod: args.view.debug_lod,
+        debug_view: options.debug_view,
+        ao: options.ao,
     };
     if let Some(o) = overlay.as_mut() {
         o.prime(&gpu, headless_input(size), &info, &mut controls);
     }
-    let (image, stats) = headless.render_image_with(
+    let (image, frame) = headless.render_image_with(
         &gpu,
         &scene.terrain,
         &camera,
         &draw_list,
         &args.view.render_options_for(&scene),
-        &mut |encoder, view| {
+        &mut |encoder, view, timestamps| {
             if let Some(o) = overlay.as_mut() {
                 let _ = o.draw(
                     &gpu,
@@ -478,7 +527,11 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
                     headless_input(size),
                     &info,
                     &mut controls,
+                    timestamps,
                 );
+                true
+            } else {
+                false
             }
         },
     )?;
@@ -494,6 +547,12 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         v.occlusion.test_ms,
         v.instance_select_ms
     );
+    eprintln!(
+        "{} (AO {})",
+        crate::render::overlay::pass_times_line(&frame.pass_ms),
+        options.ao.describe()
+    );
+    let stats = frame.stats;
     save_png_atomically(&image, &args.out)?;
     if args.debug_occlusion {
         write_debug_views(&visibility, &camera, &args.out, args.overwrite)?;

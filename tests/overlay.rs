@@ -3,6 +3,7 @@
 
 use heritage_lod::camera::Camera;
 use heritage_lod::render::overlay::{overlay_lines, OverlayInfo};
+use heritage_lod::render::timing::{PassTimes, TimingSource};
 use heritage_lod::scene::{bundled_scene_path, load_scene};
 use heritage_lod::visibility::{Techniques, Visibility};
 
@@ -33,11 +34,18 @@ fn the_overlay_text_shows_this_frames_stats() {
         triangles: list.triangles(),
         full_detail_triangles: scene.full_detail_triangles(),
         visibility: *s,
+        pass_ms: PassTimes {
+            source: TimingSource::Timestamps,
+            ms: [Some(12.5), None, Some(3.25), Some(1.0), Some(4.0), None],
+        },
+        ao: "medium, 8 m radius".into(),
     };
     let text = overlay_lines(&info).join("\n");
     for needle in [
         "technique: lod+occlusion (τ = 1 px)".to_string(),
         "25.0 fps, 40.0 ms".to_string(),
+        "AO: medium, 8 m radius".to_string(),
+        "GPU ms: static 12.50, AO 3.25, AO blur 1.00, composite 4.00 (total 20.75)".to_string(),
         format!(
             "7 draw calls, {} triangles of {} at full detail",
             list.triangles(),

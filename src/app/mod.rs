@@ -19,7 +19,7 @@ use winit::window::{Window, WindowId};
 use crate::camera::Camera;
 use crate::render::gpu::Gpu;
 use crate::render::overlay::{OverlayControls, OverlayInfo, OverlayPass};
-use crate::render::terrain_pass::TerrainDebugView;
+use crate::render::timing::PassTimes;
 use crate::render::{RenderOptions, Renderer};
 use crate::scene::camera_path::{CameraPath, KeyFile};
 use crate::scene::Scene;
@@ -72,6 +72,8 @@ pub struct Viewer {
     visibility: Visibility,
     /// What the overlay's switches say; applied at the start of each frame.
     controls: OverlayControls,
+    /// GPU time per pass of the last frame.
+    pass_times: PassTimes,
     frame_history_ms: VecDeque<f32>,
     full_detail_triangles: u64,
 }
@@ -128,8 +130,10 @@ pub fn run_viewer(
         visibility: Visibility::default(),
         controls: OverlayControls {
             techniques,
-            debug_lod: options.debug_view == TerrainDebugView::LodLevels,
+            debug_view: options.debug_view,
+            ao: options.ao,
         },
+        pass_times: PassTimes::default(),
         frame_history_ms: VecDeque::new(),
         full_detail_triangles: 0,
     };
@@ -298,11 +302,8 @@ impl Viewer {
         });
         // Switches changed in the overlay last frame take effect now.
         self.techniques = self.controls.techniques;
-        self.options.debug_view = if self.controls.debug_lod {
-            TerrainDebugView::LodLevels
-        } else {
-            TerrainDebugView::Shaded
-        };
+        self.options.debug_view = self.controls.debug_view;
+        self.options.ao = self.controls.ao;
         let t_s = self.started.elapsed().as_secs_f64();
         let list =
             self.visibility
@@ -333,6 +334,8 @@ impl Viewer {
             triangles: stats.triangles,
             full_detail_triangles: self.full_detail_triangles,
             visibility: list.stats,
+            pass_ms: self.pass_times,
+            ao: self.options.ao.describe(),
         };
         let input = state.egui.take_egui_input(&state.window);
         let platform = state.overlay.draw(
@@ -344,9 +347,16 @@ impl Viewer {
             input,
             &info,
             &mut self.controls,
+            state.renderer.overlay_timestamps(),
         );
         state.egui.handle_platform_output(&state.window, platform);
+        state.renderer.finish(&mut encoder);
         state.gpu.queue.submit([encoder.finish()]);
+        // Shown by the overlay next frame.
+        match state.renderer.read_pass_times(&state.gpu) {
+            Ok(times) => self.pass_times = times,
+            Err(e) => log::warn!("reading pass times: {e}"),
+        }
         if let Some(out) = self.screenshot.take() {
             let saved = capture::read_surface(&state.gpu, &frame.texture)
                 .and_then(|img| crate::cli::save_png_atomically(&img, &out));

@@ -2,6 +2,8 @@
 //! run; `--scenes all` does it for each bundled scene with its load time and memory. Issue #7 grows
 //! this into the paper's comparisons (occlusion configurations, reports, plots).
 
+pub mod ao_error;
+
 use std::time::Instant;
 
 use anyhow::{bail, Result};
@@ -10,8 +12,11 @@ use glam::DVec3;
 
 use crate::camera::Camera;
 use crate::cli::{parse_size, WorldArgs};
+use crate::render::ao_pass::AoSettings;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
+use crate::render::overlay::pass_times_line;
+use crate::render::timing::{Pass, PassTimes, TimingSource};
 use crate::render::RenderOptions;
 use crate::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
 use crate::terrain::resample::bilinear_upsample;
@@ -47,6 +52,9 @@ pub struct BenchArgs {
     /// Bilinearly up-sample the terrain to SIDE² first (adds no detail; labelled as such).
     #[arg(long)]
     pub upsample: Option<u32>,
+    /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra`.
+    #[arg(long, default_value = "medium", value_parser = crate::cli::parse_ao_quality)]
+    pub ao: crate::cli::AoChoice,
 }
 
 /// A deterministic low flight across the terrain: from its south-west to its north-east quarter,
@@ -77,6 +85,9 @@ pub struct RunSummary {
     pub triangles_mean: f64,
     pub draw_calls_mean: f64,
     pub max_error_px: f32,
+    /// Mean GPU time per pass over the frames it ran in (`None`: never ran or not timed).
+    pub pass_ms_mean: [Option<f64>; Pass::ALL.len()],
+    pub timing: TimingSource,
 }
 
 /// A timed camera: scene time (poses movers) and pose.
@@ -110,8 +121,12 @@ pub fn measure(
     warmup: u32,
     max_seconds: f64,
     name: &str,
+    ao: AoSettings,
 ) -> Result<RunSummary> {
-    let mut options = RenderOptions::default();
+    let mut options = RenderOptions {
+        ao,
+        ..RenderOptions::default()
+    };
     if let Some(sun) = scene.sun_direction {
         options.lighting.sun_dir = sun;
     }
@@ -123,6 +138,8 @@ pub fn measure(
     let began = Instant::now();
     let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
         (vec![], 0.0, 0.0, 0.0, 0.0f32);
+    let mut pass_sums = [(0.0, 0u32); Pass::ALL.len()];
+    let mut timing = TimingSource::default();
     for (t, camera) in shots {
         if began.elapsed().as_secs_f64() > max_seconds && !frame_ms.is_empty() {
             break;
@@ -135,6 +152,12 @@ pub fn measure(
         triangles += list.triangles() as f64;
         draws += f64::from(frame.stats.draw_calls);
         max_error = max_error.max(list.stats.max_error_px);
+        timing = frame.pass_ms.source;
+        for (sum, ms) in pass_sums.iter_mut().zip(frame.pass_ms.ms) {
+            if let Some(ms) = ms {
+                *sum = (sum.0 + ms, sum.1 + 1);
+            }
+        }
     }
     let n = frame_ms.len().max(1) as f64;
     let mut sorted = frame_ms.clone();
@@ -149,6 +172,8 @@ pub fn measure(
         triangles_mean: triangles / n,
         draw_calls_mean: draws / n,
         max_error_px: max_error,
+        pass_ms_mean: pass_sums.map(|(sum, k)| (k > 0).then(|| sum / f64::from(k))),
+        timing,
     })
 }
 
@@ -217,6 +242,7 @@ fn configurations(
             args.warmup,
             args.max_seconds,
             &techniques.name(),
+            args.ao.settings(),
         )?);
     }
     Ok(runs)
@@ -264,6 +290,13 @@ fn print_runs(runs: &[RunSummary]) {
             r.draw_calls_mean,
             r.max_error_px
         );
+    }
+    for r in runs {
+        let times = PassTimes {
+            source: r.timing,
+            ms: r.pass_ms_mean,
+        };
+        println!("{:<14} {}", r.name, pass_times_line(&times));
     }
 }
 

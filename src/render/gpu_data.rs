@@ -7,7 +7,7 @@ pub const NULL_HEIGHT_SENTINEL: f32 = -3.0e38;
 
 /// `Frame` in every shader, bind group 0.
 #[repr(C)]
-#[derive(Clone, Copy, Debug, Pod, Zeroable)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct FrameUniform {
     pub clip_from_world_rel: [[f32; 4]; 4],
     pub sun_dir: [f32; 4],
@@ -16,6 +16,28 @@ pub struct FrameUniform {
     pub fog_color: [f32; 4],
     pub fog_params: [f32; 4],
     pub viewport: [f32; 4],
+    /// Near plane (m), unused ×3.
+    pub depth_params: [f32; 4],
+}
+
+/// `CompositeUniform` in `composite.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct CompositeUniform {
+    /// Near plane (m), pixels per AO texel, AO on, show V alone.
+    pub params: [f32; 4],
+}
+
+/// `AoUniform` in `ao.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct AoUniform {
+    /// P00, P11, near plane (m), radius (m).
+    pub projection: [f32; 4],
+    /// Full-resolution width, height (px), pixels per AO texel, noise offset.
+    pub screen: [f32; 4],
+    /// Slices, steps per side, unused, largest radius (px).
+    pub params: [u32; 4],
 }
 
 /// `TerrainUniform` in `terrain.wgsl`, bind group 1.
@@ -46,8 +68,6 @@ pub struct NodeInstance {
 pub struct ModelUniform {
     /// Half width, bottom, top (model metres), impostor texture layer.
     pub impostor: [f32; 4],
-    /// x = 1: unlit capture mode.
-    pub params: [u32; 4],
 }
 
 /// Per-instance attributes of the mesh pass (`InstanceIn` in `mesh.wgsl`).

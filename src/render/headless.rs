@@ -4,6 +4,7 @@ use std::time::Instant;
 
 use super::gpu::Gpu;
 use super::target::{OffscreenTarget, OFFSCREEN_FORMAT};
+use super::timing::PassTimes;
 use super::{RenderError, RenderOptions, RenderStats, Renderer};
 use crate::camera::Camera;
 use crate::scene::Scene;
@@ -21,7 +22,19 @@ pub struct FrameResult {
     pub stats: RenderStats,
     /// Wall time from recording to the GPU finishing, milliseconds.
     pub gpu_wait_ms: f64,
+    /// GPU time of each pass that ran.
+    pub pass_ms: PassTimes,
 }
+
+/// Records passes after the frame into the same target: gets the encoder, the target's linear
+/// `Rgba8Unorm` view and timestamp writes for its pass (the overlay); returns whether it recorded a
+/// pass with them.
+pub type AfterFrame<'a> = dyn FnMut(
+        &mut wgpu::CommandEncoder,
+        &wgpu::TextureView,
+        Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> bool
+    + 'a;
 
 impl Headless {
     pub fn new(gpu: &Gpu, terrain: &Terrain) -> Result<Self, RenderError> {
@@ -48,7 +61,9 @@ impl Headless {
         draw_list: &DrawList,
         options: &RenderOptions,
     ) -> Result<FrameResult, wgpu::PollError> {
-        self.draw_with(gpu, terrain, camera, draw_list, options, &mut |_, _| {})
+        self.draw_with(gpu, terrain, camera, draw_list, options, &mut |_, _, _| {
+            false
+        })
     }
 
     /// Draws one frame, lets `after` record more passes into the same target (the overlay; it gets
@@ -60,7 +75,7 @@ impl Headless {
         camera: &Camera,
         draw_list: &DrawList,
         options: &RenderOptions,
-        after: &mut dyn FnMut(&mut wgpu::CommandEncoder, &wgpu::TextureView),
+        after: &mut AfterFrame<'_>,
     ) -> Result<FrameResult, wgpu::PollError> {
         let size = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
         if self.target.as_ref().map(|t| t.size) != Some(size) {
@@ -73,13 +88,24 @@ impl Headless {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         if let Some(target) = &self.target {
             self.renderer.record(&mut encoder, &target.view);
-            after(&mut encoder, &target.linear_view);
+            let used = after(
+                &mut encoder,
+                &target.linear_view,
+                self.renderer.overlay_timestamps(),
+            );
+            if !used {
+                self.renderer.overlay_not_timed();
+            }
         }
+        self.renderer.finish(&mut encoder);
         gpu.queue.submit([encoder.finish()]);
         gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+        let gpu_wait_ms = start.elapsed().as_secs_f64() * 1e3;
+        let pass_ms = self.renderer.read_pass_times(gpu)?;
         Ok(FrameResult {
             stats,
-            gpu_wait_ms: start.elapsed().as_secs_f64() * 1e3,
+            gpu_wait_ms,
+            pass_ms,
         })
     }
 
@@ -92,7 +118,11 @@ impl Headless {
         draw_list: &DrawList,
         options: &RenderOptions,
     ) -> Result<(image::RgbaImage, RenderStats), wgpu::PollError> {
-        self.render_image_with(gpu, terrain, camera, draw_list, options, &mut |_, _| {})
+        let (image, frame) =
+            self.render_image_with(gpu, terrain, camera, draw_list, options, &mut |_, _, _| {
+                false
+            })?;
+        Ok((image, frame.stats))
     }
 
     /// [`Headless::render_image`] with extra passes recorded after the frame (see `draw_with`).
@@ -103,13 +133,13 @@ impl Headless {
         camera: &Camera,
         draw_list: &DrawList,
         options: &RenderOptions,
-        after: &mut dyn FnMut(&mut wgpu::CommandEncoder, &wgpu::TextureView),
-    ) -> Result<(image::RgbaImage, RenderStats), wgpu::PollError> {
+        after: &mut AfterFrame<'_>,
+    ) -> Result<(image::RgbaImage, FrameResult), wgpu::PollError> {
         let frame = self.draw_with(gpu, terrain, camera, draw_list, options, after)?;
         let image = match &self.target {
             Some(target) => target.read_rgba(gpu)?,
             None => image::RgbaImage::new(1, 1),
         };
-        Ok((image, frame.stats))
+        Ok((image, frame))
     }
 }

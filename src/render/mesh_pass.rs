@@ -11,6 +11,7 @@ use super::instance_buffer::InstanceBuffer;
 use super::shaders;
 use super::target::{OffscreenTarget, OFFSCREEN_FORMAT};
 use super::texture_array::{mip_chain, upload_array};
+use super::Output;
 use crate::camera::Camera;
 use crate::mesh::Vertex;
 use crate::scene::model::Model;
@@ -39,6 +40,8 @@ struct DrawRange {
     model: usize,
     level: BatchLevel,
     instances: std::ops::Range<u32>,
+    /// A mover's batch: drawn into Dd, not Ds.
+    dynamic: bool,
 }
 
 /// GPU state of all models.
@@ -46,8 +49,14 @@ pub struct MeshPass {
     pipeline: wgpu::RenderPipeline,
     impostor_pipeline: wgpu::RenderPipeline,
     models: Vec<GpuModel>,
+    /// Per model: used by a mover.
+    dynamic_models: Vec<bool>,
     instances: InstanceBuffer<MeshInstance>,
     draws: Vec<DrawRange>,
+    /// The static draws' uploaded data, and whether it equals the previous frame's (then Ds can be
+    /// reused).
+    static_snapshot: Vec<u8>,
+    static_unchanged: bool,
 }
 
 impl MeshPass {
@@ -55,7 +64,6 @@ impl MeshPass {
         gpu: &Gpu,
         frame_layout: &wgpu::BindGroupLayout,
         objects: &Objects,
-        color_format: wgpu::TextureFormat,
         depth_format: wgpu::TextureFormat,
     ) -> Self {
         let device = &gpu.device;
@@ -86,8 +94,8 @@ impl MeshPass {
             bind_group_layouts: &[Some(frame_layout), Some(&model_layout)],
             immediate_size: 0,
         });
-        let pipeline = create_pipeline(gpu, &layout, color_format, depth_format, false);
-        let impostor_pipeline = create_pipeline(gpu, &layout, color_format, depth_format, true);
+        let pipeline = create_pipeline(gpu, &layout, depth_format, Output::Layer, false);
+        let impostor_pipeline = create_pipeline(gpu, &layout, depth_format, Output::Layer, true);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("MeshPass::sampler"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -102,17 +110,13 @@ impl MeshPass {
             .iter()
             .any(|m| m.impostor_below_px.is_some())
             .then(|| {
-                let pipeline = if color_format == OFFSCREEN_FORMAT {
-                    None
-                } else {
-                    Some(create_pipeline(
-                        gpu,
-                        &layout,
-                        OFFSCREEN_FORMAT,
-                        depth_format,
-                        false,
-                    ))
-                };
+                let pipeline = create_pipeline(
+                    gpu,
+                    &layout,
+                    depth_format,
+                    Output::Unlit(OFFSCREEN_FORMAT),
+                    false,
+                );
                 (pipeline, frame_layout)
             });
         let mut models = Vec::with_capacity(objects.models.len());
@@ -121,11 +125,11 @@ impl MeshPass {
             let mut layers: Vec<image::RgbaImage> = model.chain.textures.clone();
             let mut uniform = ModelUniform {
                 impostor: impostor_extent(model),
-                params: [0; 4],
             };
-            if let (Some(_), Some((own, frame_layout))) = (model.impostor_below_px, &capture) {
-                let capture_pipeline = own.as_ref().unwrap_or(&pipeline);
-                let bind = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform, 1);
+            if let (Some(_), Some((capture_pipeline, frame_layout))) =
+                (model.impostor_below_px, &capture)
+            {
+                let bind = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform);
                 let view = capture_impostor(
                     gpu,
                     capture_pipeline,
@@ -139,7 +143,7 @@ impl MeshPass {
                 uniform.impostor[3] = layers.len() as f32;
                 layers.push(view);
             }
-            let bind_group = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform, 0);
+            let bind_group = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform);
             models.push(GpuModel {
                 vertices,
                 indices,
@@ -147,20 +151,37 @@ impl MeshPass {
                 bind_group,
             });
         }
+        let mut dynamic_models = vec![false; models.len()];
+        for mover in &objects.movers {
+            if let Some(d) = dynamic_models.get_mut(mover.model as usize) {
+                *d = true;
+            }
+        }
         Self {
             pipeline,
             impostor_pipeline,
             models,
+            dynamic_models,
             instances: InstanceBuffer::new(gpu, "MeshPass::instances", 1024),
             draws: Vec::new(),
+            static_snapshot: Vec::new(),
+            static_unchanged: false,
         }
     }
 
-    /// Uploads this frame's instances, camera-relative (computed in f64), nearest first per batch.
+    /// Uploads this frame's instances, camera-relative (computed in f64), nearest first per batch;
+    /// static batches first, then movers'.
     pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
         let mut data = Vec::new();
         self.draws.clear();
-        for batch in &draw_list.batches {
+        let mut batches: Vec<_> = draw_list
+            .batches
+            .iter()
+            .map(|b| (self.is_dynamic(b.model as usize), b))
+            .collect();
+        batches.sort_by_key(|(dynamic, _)| *dynamic);
+        let mut snapshot = Vec::new();
+        for (dynamic, batch) in batches {
             let first = data.len() as u32;
             let mut rows: Vec<(f64, MeshInstance)> = batch
                 .instances
@@ -177,23 +198,54 @@ impl MeshPass {
                 .collect();
             rows.sort_by(|a, b| a.0.total_cmp(&b.0));
             data.extend(rows.into_iter().map(|(_, r)| r));
-            self.draws.push(DrawRange {
+            let draw = DrawRange {
                 model: batch.model as usize,
                 level: batch.level,
                 instances: first..data.len() as u32,
-            });
+                dynamic,
+            };
+            if !dynamic {
+                snapshot.extend_from_slice(bytemuck::cast_slice(&data[first as usize..]));
+                snapshot.extend_from_slice(bytemuck::cast_slice(&[
+                    draw.model as u64,
+                    level_key(draw.level),
+                ]));
+            }
+            self.draws.push(draw);
         }
+        self.static_unchanged = snapshot == self.static_snapshot;
+        self.static_snapshot = snapshot;
         self.instances.write(gpu, &data);
     }
 
-    /// Records one draw per batch.
-    pub fn record(&self, pass: &mut wgpu::RenderPass<'_>, frame_bind_group: &wgpu::BindGroup) {
+    fn is_dynamic(&self, model: usize) -> bool {
+        self.dynamic_models.get(model).copied().unwrap_or(false)
+    }
+
+    /// Whether any mover is drawn this frame.
+    pub fn has_dynamic_draws(&self) -> bool {
+        self.draws.iter().any(|d| d.dynamic)
+    }
+
+    /// Whether the static draws uploaded exactly what they did last frame (positions are
+    /// camera-relative, so any camera move counts as a change).
+    pub fn static_unchanged(&self) -> bool {
+        self.static_unchanged
+    }
+
+    /// Records one draw per batch of the static models (`dynamic` false) or of the movers.
+    pub fn record(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        frame_bind_group: &wgpu::BindGroup,
+        dynamic: bool,
+    ) {
         if self.draws.is_empty() {
             return;
         }
         pass.push_debug_group("MeshPass");
         pass.set_bind_group(0, frame_bind_group, &[]);
-        for draw in &self.draws {
+        for draw in self.draws.iter().filter(|d| d.dynamic == dynamic) {
             let Some(model) = self.models.get(draw.model) else {
                 continue;
             };
@@ -223,9 +275,16 @@ impl MeshPass {
         pass.pop_debug_group();
     }
 
-    /// Draw calls this pass issues this frame.
+    /// Draw calls this frame.
     pub fn draw_calls(&self) -> u32 {
         self.draws.len() as u32
+    }
+}
+
+fn level_key(level: BatchLevel) -> u64 {
+    match level {
+        BatchLevel::Mesh(l) => u64::from(l),
+        BatchLevel::Impostor => u64::MAX,
     }
 }
 
@@ -283,15 +342,12 @@ fn model_bind_group(
     sampler: &wgpu::Sampler,
     layers: &[image::RgbaImage],
     uniform: &ModelUniform,
-    capture: u32,
 ) -> wgpu::BindGroup {
-    let mut uniform = *uniform;
-    uniform.params[0] = capture;
     let buffer = gpu
         .device
         .create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("MeshPass::model_uniform"),
-            contents: bytemuck::bytes_of(&uniform),
+            contents: bytemuck::bytes_of(uniform),
             usage: wgpu::BufferUsages::UNIFORM,
         });
     let chains: Vec<Vec<image::RgbaImage>> = layers.iter().map(mip_chain).collect();
@@ -348,6 +404,7 @@ fn capture_impostor(
             1.0 / IMPOSTOR_SIZE as f32,
             1.0 / IMPOSTOR_SIZE as f32,
         ],
+        depth_params: [0.1, 0.0, 0.0, 0.0],
     };
     let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
         label: Some("MeshPass::capture_frame"),
@@ -437,8 +494,8 @@ fn capture_impostor(
 fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
-    color_format: wgpu::TextureFormat,
     depth_format: wgpu::TextureFormat,
+    output: Output,
     impostor: bool,
 ) -> wgpu::RenderPipeline {
     let module = shaders::MESH.module(&gpu.device);
@@ -464,11 +521,10 @@ fn create_pipeline(
     let impostor_buffers = [Some(instance_layout)];
     gpu.device
         .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(if impostor {
-                "MeshPass::impostor_pipeline"
-            } else {
-                "MeshPass::pipeline"
-            }),
+            label: Some(&format!(
+                "MeshPass::{}{output:?}",
+                if impostor { "impostor_" } else { "" }
+            )),
             layout: Some(layout),
             vertex: wgpu::VertexState {
                 module: &module,
@@ -491,9 +547,9 @@ fn create_pipeline(
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {
                 module: &module,
-                entry_point: Some("fs_main"),
+                entry_point: Some(output.fragment_entry()),
                 compilation_options: Default::default(),
-                targets: &[Some(color_format.into())],
+                targets: &output.targets(),
             }),
             multiview_mask: None,
             cache: None,

@@ -2,16 +2,20 @@
 //! target), so the window, `render`, `bench` and the tests share one code path. It decides nothing about
 //! visibility.
 
+pub mod ao_pass;
+pub mod composite_pass;
 pub mod gpu;
 pub mod gpu_data;
 pub mod headless;
 pub mod instance_buffer;
+pub mod layers;
 pub mod mesh_pass;
 pub mod overlay;
 pub mod shaders;
 pub mod target;
 pub mod terrain_pass;
 pub mod texture_array;
+pub mod timing;
 
 use glam::Vec3;
 
@@ -19,15 +23,19 @@ use crate::camera::Camera;
 use crate::scene::{Objects, Scene};
 use crate::terrain::Terrain;
 use crate::visibility::DrawList;
+use ao_pass::{AoPass, AoSettings};
+use composite_pass::CompositePass;
 use gpu::Gpu;
-use gpu_data::FrameUniform;
+use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
+use layers::{FrameLayers, LAYER_FORMAT};
 use mesh_pass::MeshPass;
 use terrain_pass::{TerrainDebugView, TerrainPass, TextureTooLarge};
+use timing::{GpuTimer, Pass, PassTimes};
 
 /// Depth format: 32-bit float, used reversed (1 near, 0 at infinity) for even precision with distance.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
-/// Depth state of every opaque pass: reversed-Z (nearer is greater), writing depth.
+/// Depth state of an opaque pass with its own depth: reversed-Z (nearer is greater), writing depth.
 pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState {
     wgpu::DepthStencilState {
         format,
@@ -36,6 +44,62 @@ pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState 
         stencil: Default::default(),
         bias: Default::default(),
     }
+}
+
+/// What a geometry pipeline writes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Output {
+    /// A layer's colour and ambient targets (`fs_main`).
+    Layer,
+    /// Unlit base colour into one target of this format (`fs_unlit`, impostor capture).
+    Unlit(wgpu::TextureFormat),
+}
+
+impl Output {
+    pub fn fragment_entry(self) -> &'static str {
+        match self {
+            Output::Layer => "fs_main",
+            Output::Unlit(_) => "fs_unlit",
+        }
+    }
+
+    pub fn targets(self) -> Vec<Option<wgpu::ColorTargetState>> {
+        match self {
+            Output::Layer => vec![Some(LAYER_FORMAT.into()), Some(LAYER_FORMAT.into())],
+            Output::Unlit(format) => vec![Some(format.into())],
+        }
+    }
+}
+
+/// A pipeline drawing one full-screen triangle (`vs_fullscreen`) with fragment entry `entry` into one
+/// target; its bind group layouts are derived from the shader, each entry point's own bindings only.
+pub fn fullscreen_pipeline(
+    device: &wgpu::Device,
+    module: &wgpu::ShaderModule,
+    entry: &str,
+    format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(entry),
+        layout: None,
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some("vs_fullscreen"),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: Default::default(),
+        depth_stencil: None,
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module,
+            entry_point: Some(entry),
+            compilation_options: Default::default(),
+            targets: &[Some(format.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 /// A uniform-buffer binding visible to vertex and fragment stages.
@@ -89,6 +153,7 @@ impl Default for Lighting {
 pub struct RenderOptions {
     pub lighting: Lighting,
     pub debug_view: TerrainDebugView,
+    pub ao: AoSettings,
     /// Overrides the clear colour (tests use a colour the shading never produces).
     pub clear_color: Option<[f64; 4]>,
     /// Close seams between nodes of different levels. Always on, except in the test that proves the
@@ -101,6 +166,7 @@ impl Default for RenderOptions {
         Self {
             lighting: Lighting::default(),
             debug_view: TerrainDebugView::Shaded,
+            ao: AoSettings::default(),
             clear_color: None,
             stitch_seams: true,
         }
@@ -112,6 +178,11 @@ impl Default for RenderOptions {
 pub struct RenderStats {
     pub draw_calls: u32,
     pub triangles: u64,
+    /// Whether the static layer (with Ds) was kept from the previous frame (camera and static world
+    /// unchanged).
+    pub static_layer_reused: bool,
+    /// Whether the AO (and its blur) was reused from the previous frame.
+    pub ao_reused: bool,
 }
 
 /// Could not set up rendering for this terrain.
@@ -121,41 +192,67 @@ pub enum RenderError {
     TextureTooLarge(#[from] TextureTooLarge),
 }
 
+/// What this frame's `record` does, decided in `prepare`.
+#[derive(Clone, Copy, Debug, Default)]
+struct FramePlan {
+    /// Redraw the static layer (else it is kept from the last frame).
+    static_layer: bool,
+    /// Copy the static layer and draw the movers over it.
+    movers: bool,
+    ao: bool,
+}
+
 /// Long-lived GPU state: pipelines, frame uniforms and size-dependent targets.
+///
+/// A frame: the static layer (terrain, trees, buildings → colour, ambient, Ds), redrawn only when the
+/// camera or the static world changed; when movers are drawn, a copy of it with the movers added
+/// (depth min(Ds, Dd)); AO from that depth and its blur (skipped when neither depth nor settings
+/// changed); then the composite, colour + ambient · V, into the target.
 pub struct Renderer {
     frame_uniform: wgpu::Buffer,
     frame_bind_group: wgpu::BindGroup,
     terrain: TerrainPass,
     /// Only when the scene has objects.
     mesh: Option<MeshPass>,
-    depth: Option<(wgpu::TextureView, (u32, u32))>,
+    ao: AoPass,
+    composite: CompositePass,
+    timer: GpuTimer,
+    /// Only a scene with movers gets a movers' layer.
+    scene_has_movers: bool,
+    layers: Option<FrameLayers>,
     clear: wgpu::Color,
+    plan: FramePlan,
+    /// The frame uniform the static layer was drawn with; `None` when it holds nothing reusable.
+    static_layer_frame: Option<FrameUniform>,
+    /// The AO uniform and depth source of the AO currently in its target.
+    ao_state: Option<(AoUniform, usize)>,
+    ao_quality: ao_pass::AoQuality,
 }
 
 impl Renderer {
-    /// A renderer for a bare terrain.
+    /// A renderer for a bare terrain, drawing into targets of `target_format`.
     pub fn new(
         gpu: &Gpu,
         terrain: &Terrain,
-        color_format: wgpu::TextureFormat,
+        target_format: wgpu::TextureFormat,
     ) -> Result<Self, RenderError> {
-        Self::with_objects(gpu, terrain, &Objects::default(), color_format)
+        Self::with_objects(gpu, terrain, &Objects::default(), target_format)
     }
 
     /// A renderer for a scene: terrain, and a mesh pass if it has objects.
     pub fn for_scene(
         gpu: &Gpu,
         scene: &Scene,
-        color_format: wgpu::TextureFormat,
+        target_format: wgpu::TextureFormat,
     ) -> Result<Self, RenderError> {
-        Self::with_objects(gpu, &scene.terrain, &scene.objects, color_format)
+        Self::with_objects(gpu, &scene.terrain, &scene.objects, target_format)
     }
 
     fn with_objects(
         gpu: &Gpu,
         terrain: &Terrain,
         objects: &Objects,
-        color_format: wgpu::TextureFormat,
+        target_format: wgpu::TextureFormat,
     ) -> Result<Self, RenderError> {
         let device = &gpu.device;
         let frame_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -176,20 +273,29 @@ impl Renderer {
                 resource: frame_uniform.as_entire_binding(),
             }],
         });
-        let terrain = TerrainPass::new(gpu, &frame_layout, terrain, color_format, DEPTH_FORMAT)?;
+        let terrain = TerrainPass::new(gpu, &frame_layout, terrain, DEPTH_FORMAT)?;
         let mesh = (!objects.models.is_empty())
-            .then(|| MeshPass::new(gpu, &frame_layout, objects, color_format, DEPTH_FORMAT));
+            .then(|| MeshPass::new(gpu, &frame_layout, objects, DEPTH_FORMAT));
         Ok(Self {
             frame_uniform,
             frame_bind_group,
             terrain,
             mesh,
-            depth: None,
+            ao: AoPass::new(gpu),
+            composite: CompositePass::new(gpu, target_format),
+            timer: GpuTimer::new(gpu),
+            scene_has_movers: !objects.movers.is_empty(),
+            layers: None,
             clear: wgpu::Color::BLACK,
+            plan: FramePlan::default(),
+            static_layer_frame: None,
+            ao_state: None,
+            ao_quality: ao_pass::AoQuality::default(),
         })
     }
 
-    /// Uploads this frame's data; call before [`Renderer::record`].
+    /// Uploads this frame's data and decides which passes must run; call before
+    /// [`Renderer::record`].
     pub fn prepare(
         &mut self,
         gpu: &Gpu,
@@ -198,7 +304,7 @@ impl Renderer {
         draw_list: &DrawList,
         options: &RenderOptions,
     ) -> RenderStats {
-        self.ensure_depth(gpu, camera.viewport_px);
+        self.ensure_targets(gpu, camera.viewport_px, options.ao.quality);
         let l = &options.lighting;
         let (w, h) = (
             camera.viewport_px.0.max(1) as f32,
@@ -214,6 +320,7 @@ impl Renderer {
             fog_color: l.fog_color.extend(l.fog_density_per_m).to_array(),
             fog_params: [l.fog_falloff_per_m, camera_height, l.exposure, 0.0],
             viewport: [w, h, 1.0 / w, 1.0 / h],
+            depth_params: [camera.near_m, 0.0, 0.0, 0.0],
         };
         gpu.queue
             .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&uniform));
@@ -228,67 +335,128 @@ impl Renderer {
             f64::from(l.fog_color.z),
             1.0,
         ]);
-        self.clear = wgpu::Color { r, g, b, a };
+        let clear = wgpu::Color { r, g, b, a };
+        let static_unchanged = self.terrain.unchanged()
+            && self.mesh.as_ref().is_none_or(MeshPass::static_unchanged)
+            && self.static_layer_frame == Some(uniform)
+            && self.clear == clear;
+        self.clear = clear;
+        self.plan.static_layer = !static_unchanged;
+        self.plan.movers = self.mesh.as_ref().is_some_and(MeshPass::has_dynamic_draws);
+        self.static_layer_frame = Some(uniform);
+        let depth_source = usize::from(self.plan.movers);
+        self.plan.ao = false;
+        if options.ao.enabled {
+            let ao_uniform = self.ao.prepare(gpu, camera, &options.ao);
+            let ao_unchanged = static_unchanged
+                && !self.plan.movers
+                && self.ao_state == Some((ao_uniform, depth_source));
+            self.plan.ao = !ao_unchanged;
+            self.ao_state = Some((ao_uniform, depth_source));
+        } else {
+            self.ao_state = None;
+        }
+        let (ao_scale, _, _) = options.ao.quality.params();
+        self.composite.prepare(
+            gpu,
+            &CompositeUniform {
+                params: [
+                    camera.near_m,
+                    ao_scale as f32,
+                    if options.ao.enabled { 1.0 } else { 0.0 },
+                    if options.debug_view == TerrainDebugView::AmbientOcclusion {
+                        1.0
+                    } else {
+                        0.0
+                    },
+                ],
+            },
+        );
         RenderStats {
             draw_calls: self.terrain.draw_calls()
                 + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
             triangles: draw_list.triangles(),
+            static_layer_reused: static_unchanged,
+            ao_reused: options.ao.enabled && !self.plan.ao,
         }
     }
 
-    /// Records the frame's passes into `encoder`, drawing into `target`.
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView) {
-        let Some((depth_view, _)) = &self.depth else {
+    /// Records the frame's passes into `encoder`, drawing into `target`. Call
+    /// [`Renderer::finish`] after any passes recorded into the same target afterwards (the overlay).
+    pub fn record(&mut self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView) {
+        self.timer.begin_frame();
+        let Some(layers) = &self.layers else {
             return;
         };
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("Renderer::main_pass"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: target,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(self.clear),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                view: depth_view,
-                depth_ops: Some(wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(0.0),
-                    store: wgpu::StoreOp::Store,
-                }),
-                stencil_ops: None,
-            }),
-            timestamp_writes: None,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
-        self.terrain.record(&mut pass, &self.frame_bind_group);
-        if let Some(mesh) = &self.mesh {
-            mesh.record(&mut pass, &self.frame_bind_group);
+        if self.plan.static_layer {
+            let mut pass = layers.static_layer.begin_pass(
+                encoder,
+                "static layer",
+                Some(self.clear),
+                self.timer.writes(Pass::Static),
+            );
+            self.terrain.record(&mut pass, &self.frame_bind_group);
+            if let Some(mesh) = &self.mesh {
+                mesh.record(&mut pass, &self.frame_bind_group, false);
+            }
         }
+        let mover_layer = layers.mover_layer.as_ref().filter(|_| self.plan.movers);
+        if let (Some(layer), Some(mesh)) = (mover_layer, &self.mesh) {
+            layers.copy_static_to_movers(encoder);
+            let mut pass =
+                layer.begin_pass(encoder, "movers", None, self.timer.writes(Pass::Movers));
+            mesh.record(&mut pass, &self.frame_bind_group, true);
+        }
+        let source = usize::from(mover_layer.is_some());
+        if self.plan.ao {
+            self.ao.record(encoder, &mut self.timer, source);
+        }
+        self.composite
+            .record(encoder, target, source, self.timer.writes(Pass::Composite));
     }
 
-    fn ensure_depth(&mut self, gpu: &Gpu, size: (u32, u32)) {
+    /// Timestamp writes for the overlay's pass, recorded after [`Renderer::record`].
+    pub fn overlay_timestamps(&mut self) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+        self.timer.writes(Pass::Overlay)
+    }
+
+    /// The overlay did not use the timestamps of [`Renderer::overlay_timestamps`].
+    pub fn overlay_not_timed(&mut self) {
+        self.timer.forget(Pass::Overlay);
+    }
+
+    /// Ends the frame's recording (resolves its timestamps).
+    pub fn finish(&mut self, encoder: &mut wgpu::CommandEncoder) {
+        self.timer.resolve(encoder);
+    }
+
+    /// GPU time of each pass of the last finished frame; waits for the GPU.
+    pub fn read_pass_times(&mut self, gpu: &Gpu) -> Result<PassTimes, wgpu::PollError> {
+        self.timer.read(gpu)
+    }
+
+    fn ensure_targets(&mut self, gpu: &Gpu, size: (u32, u32), quality: ao_pass::AoQuality) {
         let size = (size.0.max(1), size.1.max(1));
-        if matches!(&self.depth, Some((_, s)) if *s == size) {
+        let layers_fit = self.layers.as_ref().is_some_and(|d| d.size == size);
+        if !layers_fit {
+            self.layers = Some(FrameLayers::new(gpu, size, self.scene_has_movers));
+            self.static_layer_frame = None;
+        }
+        if layers_fit && self.ao_quality == quality && self.ao.size().is_some() {
             return;
         }
-        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("Renderer::depth"),
-            size: wgpu::Extent3d {
-                width: size.0,
-                height: size.1,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: DEPTH_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
-            view_formats: &[],
-        });
-        self.depth = Some((texture.create_view(&Default::default()), size));
+        let Some(layers) = &self.layers else {
+            return;
+        };
+        let depth_views: Vec<&wgpu::TextureView> = std::iter::once(&layers.static_layer)
+            .chain(layers.mover_layer.as_ref())
+            .map(|l| &l.depth_view)
+            .collect();
+        self.ao.resize(gpu, size, quality, &depth_views);
+        if let Some(ao) = self.ao.output_view() {
+            self.composite.rebind(gpu, layers, ao);
+        }
+        self.ao_quality = quality;
+        self.ao_state = None;
     }
 }

@@ -4,7 +4,10 @@
 //! The text is made by [`overlay_lines`], a pure function of the frame's numbers, so a test can check
 //! exactly what egui is given.
 
+use super::ao_pass::{AoQuality, AoSettings};
 use super::gpu::Gpu;
+use super::terrain_pass::TerrainDebugView;
+use super::timing::PassTimes;
 use crate::visibility::{Techniques, VisibilityStats};
 
 /// Numbers one overlay frame shows.
@@ -22,13 +25,18 @@ pub struct OverlayInfo {
     pub triangles: u64,
     pub full_detail_triangles: u64,
     pub visibility: VisibilityStats,
+    /// GPU time per pass of the last finished frame.
+    pub pass_ms: PassTimes,
+    /// AO setting in use, e.g. "medium, 8 m" or "off".
+    pub ao: String,
 }
 
 /// The switches the overlay offers; the caller applies them to the next frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct OverlayControls {
     pub techniques: Techniques,
-    pub debug_lod: bool,
+    pub debug_view: TerrainDebugView,
+    pub ao: AoSettings,
 }
 
 /// The overlay's text lines, in order.
@@ -69,7 +77,26 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             v.instance_select_ms
         ),
         format!("stages: {}", v.stages.describe()),
+        format!("AO: {}", info.ao),
+        pass_times_line(&info.pass_ms),
     ]
+}
+
+/// "GPU ms: static depth 1.20, AO 3.40, … (total 9.10)", or why there are none.
+pub fn pass_times_line(times: &PassTimes) -> String {
+    let parts: Vec<String> = times
+        .ran()
+        .map(|(pass, ms)| format!("{} {ms:.2}", pass.name()))
+        .collect();
+    if parts.is_empty() {
+        format!("GPU ms: n/a ({})", times.source.describe())
+    } else {
+        format!(
+            "GPU ms: {} (total {:.2})",
+            parts.join(", "),
+            times.total_ms()
+        )
+    }
 }
 
 /// egui state and its wgpu renderer.
@@ -126,6 +153,7 @@ impl OverlayPass {
         input: egui::RawInput,
         info: &OverlayInfo,
         controls: &mut OverlayControls,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> egui::PlatformOutput {
         let visible = self.visible;
         let output = self.ctx.run_pass(input, |ctx| {
@@ -161,7 +189,7 @@ impl OverlayPass {
                     },
                 })],
                 depth_stencil_attachment: None,
-                timestamp_writes: None,
+                timestamp_writes,
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
@@ -215,7 +243,19 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
                     .logarithmic(true)
                     .text("τ px"),
             );
-            ui.checkbox(&mut controls.debug_lod, "colour terrain by LOD level");
+            ui.horizontal(|ui| {
+                ui.checkbox(&mut controls.ao.enabled, "AO");
+                for q in AoQuality::ALL {
+                    ui.radio_value(&mut controls.ao.quality, q, q.name());
+                }
+            });
+            ui.horizontal(|ui| {
+                ui.label("view:");
+                let view = &mut controls.debug_view;
+                ui.radio_value(view, TerrainDebugView::Shaded, "shaded");
+                ui.radio_value(view, TerrainDebugView::LodLevels, "LOD levels");
+                ui.radio_value(view, TerrainDebugView::AmbientOcclusion, "AO only");
+            });
             ui.label("F1 hides this panel");
         });
 }

@@ -29,8 +29,20 @@ pub const MESH: ShaderSource = ShaderSource {
     ),
 };
 
+/// AO visibility and its blur; self-contained.
+pub const AO: ShaderSource = ShaderSource {
+    file_name: "ao.wgsl",
+    code: include_str!("../../shaders/ao.wgsl"),
+};
+
+/// colour + ambient · V into the final target; self-contained.
+pub const COMPOSITE: ShaderSource = ShaderSource {
+    file_name: "composite.wgsl",
+    code: include_str!("../../shaders/composite.wgsl"),
+};
+
 /// All shaders; a test checks this matches the files in `shaders/`.
-pub const ALL: &[ShaderSource] = &[COMMON, TERRAIN, MESH];
+pub const ALL: &[ShaderSource] = &[COMMON, TERRAIN, MESH, AO, COMPOSITE];
 
 impl ShaderSource {
     pub fn module(&self, device: &wgpu::Device) -> wgpu::ShaderModule {
@@ -102,6 +114,16 @@ mod tests {
         assert_eq!(
             wgsl_struct_size(&module, "TerrainUniform") as usize,
             std::mem::size_of::<TerrainUniform>()
+        );
+        let ao = parse_and_validate(&AO).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            wgsl_struct_size(&ao, "AoUniform") as usize,
+            std::mem::size_of::<AoUniform>()
+        );
+        let composite = parse_and_validate(&COMPOSITE).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            wgsl_struct_size(&composite, "CompositeUniform") as usize,
+            std::mem::size_of::<CompositeUniform>()
         );
         let mesh = parse_and_validate(&MESH).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(

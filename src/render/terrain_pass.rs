@@ -34,11 +34,16 @@ pub enum TerrainDebugView {
     Shaded,
     /// Colour by quadtree depth.
     LodLevels,
+    /// The AO visibility V alone, as grey (linear), on every surface.
+    AmbientOcclusion,
 }
 
 /// GPU state of the terrain: height and normal textures, the patch, the per-node instance buffer.
 pub struct TerrainPass {
     pipeline: wgpu::RenderPipeline,
+    /// This frame's nodes and uniform, and whether they equal the previous frame's.
+    snapshot: Vec<u8>,
+    unchanged: bool,
     bind_group: wgpu::BindGroup,
     uniform: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
@@ -57,7 +62,6 @@ impl TerrainPass {
         gpu: &Gpu,
         frame_layout: &wgpu::BindGroupLayout,
         terrain: &Terrain,
-        color_format: wgpu::TextureFormat,
         depth_format: wgpu::TextureFormat,
     ) -> Result<Self, TextureTooLarge> {
         let device = &gpu.device;
@@ -150,9 +154,11 @@ impl TerrainPass {
             contents: bytemuck::cast_slice(&indices),
             usage: wgpu::BufferUsages::INDEX,
         });
-        let pipeline = create_pipeline(gpu, frame_layout, &layout, color_format, depth_format);
+        let pipeline = create_pipeline(gpu, frame_layout, &layout, depth_format);
         Ok(Self {
             pipeline,
+            snapshot: Vec::new(),
+            unchanged: false,
             bind_group,
             uniform,
             index_buffer,
@@ -203,11 +209,18 @@ impl TerrainPass {
             .collect();
         self.instances.write(gpu, &instances);
         self.instance_count = instances.len() as u32;
-        gpu.queue.write_buffer(
-            &self.uniform,
-            0,
-            bytemuck::bytes_of(&self.uniform_for(camera, options.debug_view)),
-        );
+        let uniform = self.uniform_for(camera, options.debug_view);
+        gpu.queue
+            .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
+        let mut snapshot: Vec<u8> = bytemuck::cast_slice(&instances).to_vec();
+        snapshot.extend_from_slice(bytemuck::bytes_of(&uniform));
+        self.unchanged = snapshot == self.snapshot;
+        self.snapshot = snapshot;
+    }
+
+    /// Whether this frame uploaded exactly what the previous one did.
+    pub fn unchanged(&self) -> bool {
+        self.unchanged
     }
 
     /// The anchor is the grid sample nearest the camera: positions are `(g − anchor)·spacing + offset`,
@@ -232,7 +245,7 @@ impl TerrainPass {
             params: [
                 self.patch_cells,
                 match debug_view {
-                    TerrainDebugView::Shaded => 0,
+                    TerrainDebugView::Shaded | TerrainDebugView::AmbientOcclusion => 0,
                     TerrainDebugView::LodLevels => 1,
                 },
                 self.side,
@@ -323,7 +336,6 @@ fn create_pipeline(
     gpu: &Gpu,
     frame_layout: &wgpu::BindGroupLayout,
     terrain_layout: &wgpu::BindGroupLayout,
-    color_format: wgpu::TextureFormat,
     depth_format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
     let device = &gpu.device;
@@ -364,7 +376,7 @@ fn create_pipeline(
             module: &module,
             entry_point: Some("fs_main"),
             compilation_options: Default::default(),
-            targets: &[Some(color_format.into())],
+            targets: &super::Output::Layer.targets(),
         }),
         multiview_mask: None,
         cache: None,

@@ -107,6 +107,7 @@ pub struct Building {
 }
 
 /// A loaded scene: the world the visibility stage and the renderer work on.
+#[derive(Clone)]
 pub struct Scene {
     pub label: String,
     pub terrain: Terrain,

@@ -1,5 +1,6 @@
 //! Terrain: heightmap ingest, the quadtree LOD pyramid and per-frame node selection. CPU only.
 
+pub mod ambient_reference;
 pub mod detail;
 pub mod heightmap;
 pub mod normals;

@@ -1,0 +1,172 @@
+// Ambient-occlusion visibility (the V of the paper's eq. 3) from the scene depth min(Ds, Dd) (eq. 7:
+// the movers are drawn, depth-tested, into a copy of Ds, so the depth read here is that minimum),
+// horizon-based as in GTAO (Jimenez et al. 2016): per screen-space slice, the two horizon angles found
+// within `radius` metres bound the visible arc, and the arc's cosine-weighted integral (against the
+// normal projected into the slice) is the slice's visibility. Averaged over slices this estimates
+// (1/π)∫Ω+ V cosθ dω within the radius. A second entry point is the depth-aware blur.
+// Self-contained (does not include common.wgsl).
+
+struct AoUniform {
+    // x = P00 = 1/(aspect·tan(fov/2)), y = P11 = 1/tan(fov/2), z = near plane (m), w = radius (m).
+    projection: vec4<f32>,
+    // x, y = full-resolution size (px); z = pixels per AO texel (1 or 2); w = noise offset (frames).
+    screen: vec4<f32>,
+    // x = slices, y = steps per side of a slice, z unused, w = largest radius (px).
+    params: vec4<u32>,
+};
+
+@group(0) @binding(0) var<uniform> ao: AoUniform;
+@group(0) @binding(1) var scene_depth_texture: texture_depth_2d;
+
+const PI: f32 = 3.14159265;
+const HALF_PI: f32 = 1.5707963;
+// Stored view distances are clamped here (Rg16Float holds up to 65504).
+const FAR_M: f32 = 60000.0;
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
+    let uv = vec2<f32>(f32((index << 1u) & 2u), f32(index & 2u));
+    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
+}
+
+// Reversed-Z depth of min(Ds, Dd) at a pixel (clamped to the screen); 0 is the sky.
+fn scene_depth(pixel: vec2<i32>) -> f32 {
+    let size = vec2<i32>(textureDimensions(scene_depth_texture));
+    return textureLoad(scene_depth_texture, clamp(pixel, vec2<i32>(0), size - 1), 0);
+}
+
+// View-space position (camera looks down -z) of a pixel's centre; sky reads as very far.
+fn view_position(pixel: vec2<i32>) -> vec3<f32> {
+    let d = scene_depth(pixel);
+    let z = min(ao.projection.z / max(d, 1.0e-30), 1.0e9);
+    let ndc = vec2<f32>(
+        (f32(pixel.x) + 0.5) / ao.screen.x * 2.0 - 1.0,
+        1.0 - (f32(pixel.y) + 0.5) / ao.screen.y * 2.0,
+    );
+    return vec3<f32>(ndc.x * z / ao.projection.x, ndc.y * z / ao.projection.y, -z);
+}
+
+// Normal from depth: on each axis the neighbour nearer in depth, so silhouettes do not bend normals.
+fn view_normal(pixel: vec2<i32>, p: vec3<f32>) -> vec3<f32> {
+    let l = view_position(pixel - vec2<i32>(1, 0));
+    let r = view_position(pixel + vec2<i32>(1, 0));
+    let u = view_position(pixel - vec2<i32>(0, 1));
+    let d = view_position(pixel + vec2<i32>(0, 1));
+    let dx = select(p - l, r - p, abs(r.z - p.z) < abs(p.z - l.z));
+    let dy = select(p - u, d - p, abs(d.z - p.z) < abs(p.z - u.z));
+    var n = normalize(cross(dy, dx));
+    if (dot(n, -p) < 0.0) {
+        n = -n;
+    }
+    return n;
+}
+
+// Interleaved gradient noise (Jimenez 2014) in [0, 1).
+fn ign(pixel: vec2<f32>) -> f32 {
+    return fract(52.9829189 * fract(dot(pixel, vec2<f32>(0.06711056, 0.00583715))));
+}
+
+@fragment
+fn fs_ao(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    let scale = ao.screen.z;
+    let pixel = vec2<i32>(floor(frag.xy)) * i32(scale);
+    if (scene_depth(pixel) <= 0.0) {
+        return vec4<f32>(1.0, FAR_M, 0.0, 0.0);
+    }
+    let p = view_position(pixel);
+    let distance = -p.z;
+    let n = view_normal(pixel, p);
+    let v = normalize(-p);
+    let radius = ao.projection.w;
+    // Projected radius in pixels, capped so near surfaces do not sample the whole screen.
+    let radius_px = min(radius * ao.projection.x * 0.5 * ao.screen.x / distance, f32(ao.params.w));
+    if (radius_px < 1.0) {
+        return vec4<f32>(1.0, min(distance, FAR_M), 0.0, 0.0);
+    }
+    let noise_pixel = floor(frag.xy) + vec2<f32>(ao.screen.w * 5.588238, ao.screen.w * 3.1);
+    let rotation = ign(noise_pixel);
+    let jitter = ign(noise_pixel.yx + vec2<f32>(17.0, 41.0));
+    let slices = ao.params.x;
+    let steps = ao.params.y;
+    // Ratio estimator: the slices' visible integral over what the same slices would see unoccluded.
+    // Both tend to their true values with many slices (the open one to 1); with few, the ratio is
+    // exactly 1 on open ground instead of scattering around it.
+    var visibility = 0.0;
+    var open = 0.0;
+    for (var s = 0u; s < slices; s++) {
+        let phi = (f32(s) + rotation) / f32(slices) * PI;
+        let omega = vec2<f32>(cos(phi), sin(phi));
+        // Screen y runs down, view y up.
+        let direction = vec3<f32>(omega.x, -omega.y, 0.0);
+        let ortho = direction - dot(direction, v) * v;
+        let axis = cross(direction, v);
+        let projected = n - axis * dot(n, axis);
+        let projected_len = length(projected);
+        if (projected_len < 1.0e-4) {
+            continue;
+        }
+        let cos_n = clamp(dot(projected, v) / projected_len, -1.0, 1.0);
+        let angle_n = sign(dot(ortho, projected)) * acos(cos_n);
+        var horizons = vec2<f32>(0.0);
+        for (var side = 0; side < 2; side++) {
+            let sgn = f32(side * 2 - 1);
+            // Start at the tangent plane: nothing below it can occlude.
+            let tangent_cos = cos(angle_n + sgn * HALF_PI);
+            var horizon_cos = tangent_cos;
+            for (var k = 0u; k < steps; k++) {
+                let t = (f32(k) + jitter) / f32(steps);
+                let offset = sgn * omega * max(t * radius_px, 1.0);
+                let sample_pixel = vec2<i32>(floor(vec2<f32>(pixel) + 0.5 + offset));
+                let q = view_position(sample_pixel);
+                let delta = q - p;
+                let len = length(delta);
+                // Samples on (or within depth precision of) the tangent plane occlude nothing: without
+                // this, reconstruction noise darkens flat ground seen at grazing angles.
+                if (len < 1.0e-4 || dot(delta, n) < 0.01 * len + 2.0e-4 * distance) {
+                    continue;
+                }
+                // Occluders count fully up to 0.8 of the radius and fade out by the radius (the
+                // definition the reference integrates has a hard cut at the radius; the short fade
+                // avoids a visible ring).
+                let weight = clamp((radius - len) / (0.2 * radius), 0.0, 1.0);
+                let c = mix(tangent_cos, dot(delta / len, v), weight);
+                horizon_cos = max(horizon_cos, c);
+            }
+            horizons[side] = sgn * acos(clamp(horizon_cos, -1.0, 1.0));
+        }
+        let h0 = angle_n + max(horizons.x - angle_n, -HALF_PI);
+        let h1 = angle_n + min(horizons.y - angle_n, HALF_PI);
+        let sin_n = sin(angle_n);
+        let arc = -cos(2.0 * h0 - angle_n) + cos_n + 2.0 * h0 * sin_n
+            + -cos(2.0 * h1 - angle_n) + cos_n + 2.0 * h1 * sin_n;
+        visibility += projected_len * 0.25 * arc;
+        // The same integral with the horizons at the tangent plane (h = n ± π/2).
+        open += projected_len * (cos_n + angle_n * sin_n);
+    }
+    visibility = select(1.0, clamp(visibility / open, 0.0, 1.0), open > 1.0e-4);
+    return vec4<f32>(visibility, min(distance, FAR_M), 0.0, 0.0);
+}
+
+// Depth-aware 4×4 blur of the raw AO (the noise tiles 4×4): neighbours at a different distance (another
+// surface) get no weight, so edges stay sharp.
+@group(0) @binding(3) var ao_raw: texture_2d<f32>;
+
+@fragment
+fn fs_blur(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    let centre = vec2<i32>(floor(frag.xy));
+    let size = vec2<i32>(textureDimensions(ao_raw));
+    let own = textureLoad(ao_raw, centre, 0).xy;
+    var sum = 0.0;
+    var total = 0.0;
+    for (var j = -2; j < 2; j++) {
+        for (var i = -2; i < 2; i++) {
+            let c = clamp(centre + vec2<i32>(i, j), vec2<i32>(0), size - 1);
+            let s = textureLoad(ao_raw, c, 0).xy;
+            let w = max(1.0 - abs(s.y - own.y) / (0.05 * own.y + 0.1), 0.0);
+            sum += s.x * w;
+            total += w;
+        }
+    }
+    let blurred = select(own.x, sum / total, total > 0.0);
+    return vec4<f32>(blurred, own.y, 0.0, 0.0);
+}

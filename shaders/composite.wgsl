@@ -1,0 +1,67 @@
+// Composite: the frame's final colour from the geometry pass's two targets and the blurred AO,
+// colour + ambient · V (eq. 3), with V upsampled depth-aware to full resolution. Self-contained.
+
+struct CompositeUniform {
+    // x = near plane (m), y = pixels per AO texel, z = 1 when AO is on, w = 1 to show V alone.
+    params: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> composite: CompositeUniform;
+@group(0) @binding(1) var color_texture: texture_2d<f32>;
+@group(0) @binding(2) var ambient_texture: texture_2d<f32>;
+@group(0) @binding(3) var depth_texture: texture_depth_2d;
+// x = AO visibility V, y = view distance (m) of the surface it was computed for.
+@group(0) @binding(4) var ao_texture: texture_2d<f32>;
+
+@vertex
+fn vs_fullscreen(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
+    let uv = vec2<f32>(f32((index << 1u) & 2u), f32(index & 2u));
+    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
+}
+
+// AO visibility at a full-resolution pixel at `distance` metres: the bilinear neighbours in the AO
+// texture, each weighted by how close its surface's distance is to this pixel's, so AO does not
+// bleed across silhouettes; the nearest in distance when none is close.
+fn ambient_visibility(frag_xy: vec2<f32>, distance: f32) -> f32 {
+    let size = vec2<i32>(textureDimensions(ao_texture));
+    let q = frag_xy / composite.params.y - 0.5;
+    let base = vec2<i32>(floor(q));
+    let f = q - floor(q);
+    var sum = 0.0;
+    var total = 0.0;
+    var nearest = 1.0;
+    var nearest_gap = 1.0e30;
+    for (var j = 0; j < 2; j++) {
+        for (var i = 0; i < 2; i++) {
+            let c = clamp(base + vec2<i32>(i, j), vec2<i32>(0), size - 1);
+            let s = textureLoad(ao_texture, c, 0).xy;
+            let bilinear = select(1.0 - f.x, f.x, i == 1) * select(1.0 - f.y, f.y, j == 1);
+            let gap = abs(s.y - distance);
+            let w = bilinear * max(1.0 - gap / (0.05 * distance + 0.1), 0.0);
+            sum += s.x * w;
+            total += w;
+            if (gap < nearest_gap) {
+                nearest_gap = gap;
+                nearest = s.x;
+            }
+        }
+    }
+    return select(nearest, sum / total, total > 1.0e-3);
+}
+
+@fragment
+fn fs_composite(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+    let pixel = vec2<i32>(floor(frag.xy));
+    let color = textureLoad(color_texture, pixel, 0).rgb;
+    let ambient = textureLoad(ambient_texture, pixel, 0).rgb;
+    let depth = textureLoad(depth_texture, pixel, 0);
+    var v = 1.0;
+    if (composite.params.z == 1.0 && depth > 0.0) {
+        // Reversed-Z infinite far: depth = near / distance.
+        v = ambient_visibility(frag.xy, composite.params.x / depth);
+    }
+    if (composite.params.w == 1.0) {
+        return vec4<f32>(select(vec3<f32>(v), color, depth <= 0.0), 1.0);
+    }
+    return vec4<f32>(color + ambient * v, 1.0);
+}

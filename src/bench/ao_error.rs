@@ -1,0 +1,300 @@
+//! Error of the AO pass against run time: for each quality setting, the AO visibility the GPU shows
+//! (the `AO only` debug view) against [`ambient_reference`] at a grid of pixels, and the GPU time of
+//! the AO pass and its blur. Terrain only (the reference ray-marches the heightmap), drawn at full
+//! detail with no culling so the drawn surface is the one the reference integrates over.
+
+use anyhow::Result;
+use clap::Args;
+use glam::{DVec3, Vec3};
+use rayon::prelude::*;
+
+use crate::camera::Camera;
+use crate::cli::{parse_size, WorldArgs};
+use crate::render::ao_pass::{AoQuality, AoSettings};
+use crate::render::gpu::Gpu;
+use crate::render::headless::Headless;
+use crate::render::terrain_pass::TerrainDebugView;
+use crate::render::timing::Pass;
+use crate::render::RenderOptions;
+use crate::scene::Scene;
+use crate::terrain::ambient_reference::{ambient_visibility, cast_ray, surface_normal};
+use crate::terrain::Terrain;
+use crate::visibility::{build_draw_list, Techniques};
+
+#[derive(Debug, Args)]
+pub struct AoErrorArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    /// Viewport: WIDTHxHEIGHT.
+    #[arg(long, default_value = "1280x720")]
+    pub size: String,
+    /// AO radius, metres.
+    #[arg(long, default_value_t = AoSettings::default().radius_m)]
+    pub radius: f32,
+    /// Reference rays per pixel.
+    #[arg(long, default_value_t = 1024)]
+    pub rays: u32,
+    /// Compare every STRIDE-th pixel in x and y.
+    #[arg(long, default_value_t = 24)]
+    pub stride: u32,
+    /// Frames timed per setting.
+    #[arg(long, default_value_t = 8)]
+    pub frames: u32,
+}
+
+/// One reference pixel.
+#[derive(Clone, Copy, Debug)]
+pub struct ReferencePixel {
+    pub x: u32,
+    pub y: u32,
+    pub visibility: f64,
+}
+
+/// Error and cost of one setting.
+#[derive(Clone, Debug)]
+pub struct AoErrorRow {
+    pub quality: AoQuality,
+    /// Pixels compared (reference and GPU both on terrain).
+    pub pixels: usize,
+    /// Mean reference visibility over them (how occluded the views are).
+    pub mean_reference: f64,
+    pub mean_abs_error: f64,
+    pub p95_abs_error: f64,
+    /// Mean of GPU − reference: negative means the pass darkens more than the truth.
+    pub mean_bias: f64,
+    /// Mean GPU time of the AO pass plus its blur, ms (`None` without timestamp queries).
+    pub gpu_ms: Option<f64>,
+}
+
+/// Direction of the ray through the centre of pixel (x, y).
+pub fn pixel_ray(camera: &Camera, x: u32, y: u32) -> DVec3 {
+    let (w, h) = (camera.viewport_px.0 as f32, camera.viewport_px.1 as f32);
+    let p = camera.clip_from_view();
+    let ndc_x = (x as f32 + 0.5) / w * 2.0 - 1.0;
+    let ndc_y = 1.0 - (y as f32 + 0.5) / h * 2.0;
+    let view = Vec3::new(ndc_x / p.x_axis.x, ndc_y / p.y_axis.y, -1.0);
+    (camera.orientation() * view).normalize().as_dvec3()
+}
+
+/// Reference visibility at every `stride`-th pixel whose ray meets the terrain within 50 km.
+pub fn reference_pixels(
+    terrain: &Terrain,
+    camera: &Camera,
+    radius_m: f64,
+    rays: u32,
+    stride: u32,
+) -> Vec<ReferencePixel> {
+    let hm = &terrain.heightmap;
+    let (w, h) = camera.viewport_px;
+    let stride = stride.max(1);
+    let coords: Vec<(u32, u32)> = (stride / 2..h)
+        .step_by(stride as usize)
+        .flat_map(|y| {
+            (stride / 2..w)
+                .step_by(stride as usize)
+                .map(move |x| (x, y))
+        })
+        .collect();
+    coords
+        .par_iter()
+        .filter_map(|&(x, y)| {
+            let hit = cast_ray(hm, camera.position_m, pixel_ray(camera, x, y), 50_000.0)?;
+            let normal = surface_normal(hm, hit.x, hit.z)?;
+            Some(ReferencePixel {
+                x,
+                y,
+                visibility: ambient_visibility(hm, hit, normal, radius_m, rays),
+            })
+        })
+        .collect()
+}
+
+/// sRGB-encoded byte to linear.
+fn srgb_to_linear(c: u8) -> f64 {
+    let c = f64::from(c) / 255.0;
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// The AO visibility the GPU shows at a pixel of an `AO only` image; `None` where it is not grey
+/// (sky).
+pub fn gpu_visibility(image: &image::RgbaImage, x: u32, y: u32) -> Option<f64> {
+    let p = image.get_pixel(x, y).0;
+    let grey = p[0].abs_diff(p[1]) <= 1 && p[1].abs_diff(p[2]) <= 1;
+    grey.then(|| srgb_to_linear(p[1]))
+}
+
+/// Renders the `AO only` view of `camera` with `ao`.
+pub fn render_ao_view(
+    gpu: &Gpu,
+    headless: &mut Headless,
+    terrain: &Terrain,
+    camera: &Camera,
+    ao: AoSettings,
+) -> Result<image::RgbaImage> {
+    let list = build_draw_list(terrain, camera, &Techniques::default());
+    let options = RenderOptions {
+        debug_view: TerrainDebugView::AmbientOcclusion,
+        ao,
+        ..RenderOptions::default()
+    };
+    let (image, _) = headless.render_image(gpu, terrain, camera, &list, &options)?;
+    Ok(image)
+}
+
+/// Absolute errors of the GPU against the reference, and their signed mean.
+pub fn compare(image: &image::RgbaImage, reference: &[ReferencePixel]) -> (Vec<f64>, f64) {
+    let diffs: Vec<f64> = reference
+        .iter()
+        .filter_map(|r| gpu_visibility(image, r.x, r.y).map(|g| g - r.visibility))
+        .collect();
+    let bias = diffs.iter().sum::<f64>() / diffs.len().max(1) as f64;
+    (diffs.iter().map(|d| d.abs()).collect(), bias)
+}
+
+/// Mean GPU time of the AO pass plus blur over `frames` shaded frames (animated noise, so every frame
+/// recomputes the AO even though the camera is still).
+fn time_ao(
+    gpu: &Gpu,
+    headless: &mut Headless,
+    terrain: &Terrain,
+    camera: &Camera,
+    ao: AoSettings,
+    frames: u32,
+) -> Result<Option<f64>> {
+    let list = build_draw_list(terrain, camera, &Techniques::default());
+    let options = RenderOptions {
+        ao: AoSettings {
+            deterministic: false,
+            ..ao
+        },
+        ..RenderOptions::default()
+    };
+    let mut sum = 0.0;
+    let mut timed = 0u32;
+    for i in 0..frames + 1 {
+        let frame = headless.draw(gpu, terrain, camera, &list, &options)?;
+        let ms = frame
+            .pass_ms
+            .get(Pass::Ao)
+            .zip(frame.pass_ms.get(Pass::AoBlur));
+        if let (Some((a, b)), true) = (ms, i > 0) {
+            sum += a + b;
+            timed += 1;
+        }
+    }
+    Ok((timed > 0).then(|| sum / f64::from(timed)))
+}
+
+/// The error-against-time table over the given cameras, one row per quality.
+pub fn ao_error_table(
+    gpu: &Gpu,
+    terrain: &Terrain,
+    cameras: &[Camera],
+    radius_m: f32,
+    rays: u32,
+    stride: u32,
+    frames: u32,
+) -> Result<Vec<AoErrorRow>> {
+    let references: Vec<Vec<ReferencePixel>> = cameras
+        .iter()
+        .map(|c| reference_pixels(terrain, c, f64::from(radius_m), rays, stride))
+        .collect();
+    let mut headless = Headless::new(gpu, terrain)?;
+    let mut rows = Vec::new();
+    for quality in AoQuality::ALL {
+        let ao = AoSettings {
+            quality,
+            radius_m,
+            ..AoSettings::default()
+        };
+        let (mut errors, mut bias_sum) = (Vec::new(), 0.0);
+        let reference_values: Vec<f64> =
+            references.iter().flatten().map(|r| r.visibility).collect();
+        let mean_reference =
+            reference_values.iter().sum::<f64>() / reference_values.len().max(1) as f64;
+        let mut gpu_ms = Vec::new();
+        for (camera, reference) in cameras.iter().zip(&references) {
+            let image = render_ao_view(gpu, &mut headless, terrain, camera, ao)?;
+            let (e, bias) = compare(&image, reference);
+            bias_sum += bias * e.len() as f64;
+            errors.extend(e);
+            gpu_ms.extend(time_ao(gpu, &mut headless, terrain, camera, ao, frames)?);
+        }
+        let n = errors.len();
+        errors.sort_by(f64::total_cmp);
+        rows.push(AoErrorRow {
+            quality,
+            pixels: n,
+            mean_reference,
+            mean_abs_error: errors.iter().sum::<f64>() / n.max(1) as f64,
+            p95_abs_error: errors
+                .get(((n as f64 * 0.95) as usize).min(n.saturating_sub(1)))
+                .copied()
+                .unwrap_or(0.0),
+            mean_bias: bias_sum / n.max(1) as f64,
+            gpu_ms: (!gpu_ms.is_empty()).then(|| gpu_ms.iter().sum::<f64>() / gpu_ms.len() as f64),
+        });
+    }
+    Ok(rows)
+}
+
+/// The cameras of the table: the scene's path at its start, middle and end (else its start camera).
+pub fn table_cameras(scene: &Scene, size: (u32, u32)) -> Vec<Camera> {
+    match &scene.camera_path {
+        Some(path) => {
+            let t0 = path.keys[0].t_s;
+            [0.0, 0.5, 1.0]
+                .iter()
+                .map(|f| path.camera_at(t0 + f * path.duration_s(), size))
+                .collect()
+        }
+        None => vec![crate::bench::default_flight(&scene.terrain, 1, size)[0]],
+    }
+}
+
+/// `heritage-lod ao-error`: prints the table.
+pub fn run_ao_error(args: &AoErrorArgs) -> Result<()> {
+    let size = parse_size(&args.size)?;
+    let scene = args.world.load()?;
+    let gpu = Gpu::headless()?;
+    let cameras = table_cameras(&scene, size);
+    let rows = ao_error_table(
+        &gpu,
+        &scene.terrain,
+        &cameras,
+        args.radius,
+        args.rays,
+        args.stride,
+        args.frames,
+    )?;
+    println!(
+        "AO error against a ray-marched reference ({} rays/pixel, radius {} m), {} views of {} at {}x{}, adapter {}",
+        args.rays,
+        args.radius,
+        cameras.len(),
+        scene.terrain.label,
+        size.0,
+        size.1,
+        gpu.describe()
+    );
+    println!("| setting | res | slices × steps | pixels | mean reference V | mean abs error | p95 abs error | mean bias | AO + blur GPU ms |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for r in rows {
+        let (scale, slices, steps) = r.quality.params();
+        println!(
+            "| {} | 1/{scale} | {slices} × {steps} | {} | {:.3} | {:.4} | {:.4} | {:+.4} | {} |",
+            r.quality.name(),
+            r.pixels,
+            r.mean_reference,
+            r.mean_abs_error,
+            r.p95_abs_error,
+            r.mean_bias,
+            r.gpu_ms.map_or("n/a".to_string(), |ms| format!("{ms:.2}"))
+        );
+    }
+    Ok(())
+}

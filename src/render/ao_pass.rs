@@ -1,0 +1,308 @@
+//! Ambient-occlusion pass: the visibility V of the paper's eq. 3, estimated from the scene depth
+//! `min(Ds, Dd)` (eq. 7) by `shaders/ao.wgsl` (horizon-based, GTAO-style), then a depth-aware blur. The
+//! result (V, view distance) is read by the colour passes with a depth-aware upsample.
+
+use super::gpu::Gpu;
+use super::gpu_data::AoUniform;
+use super::shaders;
+use crate::camera::Camera;
+
+/// Format of the AO textures: visibility and the view distance it belongs to.
+pub const AO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg16Float;
+
+/// Cost/quality presets: resolution, slices and steps per side of a slice. Priced on lavapipe (2 cores)
+/// at 1280×720, where the default must cost at most two full-screen passes (≈ 8 ms) with its blur;
+/// the README has the measured error and time of each.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum AoQuality {
+    /// Quarter resolution, 2 slices × 4 steps.
+    Low,
+    /// Quarter resolution, 2 slices × 6 steps.
+    #[default]
+    Medium,
+    /// Half resolution, 3 slices × 6 steps.
+    High,
+    /// Full resolution, 8 slices × 16 steps: close to the estimator's limit, for error tables.
+    Ultra,
+}
+
+impl AoQuality {
+    pub const ALL: [AoQuality; 4] = [
+        AoQuality::Low,
+        AoQuality::Medium,
+        AoQuality::High,
+        AoQuality::Ultra,
+    ];
+
+    /// (pixels per AO texel, slices, steps per side).
+    pub fn params(self) -> (u32, u32, u32) {
+        match self {
+            AoQuality::Low => (4, 2, 4),
+            AoQuality::Medium => (4, 2, 6),
+            AoQuality::High => (2, 3, 6),
+            AoQuality::Ultra => (1, 8, 16),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            AoQuality::Low => "low",
+            AoQuality::Medium => "medium",
+            AoQuality::High => "high",
+            AoQuality::Ultra => "ultra",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|q| q.name() == s)
+    }
+}
+
+/// AO settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AoSettings {
+    pub enabled: bool,
+    pub quality: AoQuality,
+    /// World-space radius within which occluders count, metres.
+    pub radius_m: f32,
+    /// Fixed noise (the same image every frame for the same view); off, the noise pattern shifts every
+    /// frame.
+    pub deterministic: bool,
+}
+
+impl Default for AoSettings {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            quality: AoQuality::Medium,
+            radius_m: 8.0,
+            deterministic: true,
+        }
+    }
+}
+
+impl AoSettings {
+    /// "medium, 8 m radius" or "off".
+    pub fn describe(&self) -> String {
+        if self.enabled {
+            format!(
+                "{}, {} m radius{}",
+                self.quality.name(),
+                self.radius_m,
+                if self.deterministic {
+                    ""
+                } else {
+                    ", animated noise"
+                }
+            )
+        } else {
+            "off".to_string()
+        }
+    }
+}
+
+/// Largest projected radius, pixels: near surfaces sample at most this far.
+const MAX_RADIUS_PX: u32 = 96;
+
+struct Targets {
+    size: (u32, u32),
+    /// Raw AO, then blurred AO (what the colour passes read).
+    raw_view: wgpu::TextureView,
+    blurred_view: wgpu::TextureView,
+    /// One per depth source (the static layer's Ds, the movers' layer's min(Ds, Dd)).
+    ao_bind_groups: Vec<wgpu::BindGroup>,
+    blur_bind_group: wgpu::BindGroup,
+}
+
+/// Pipelines and size-dependent targets of the AO and blur passes.
+pub struct AoPass {
+    ao_pipeline: wgpu::RenderPipeline,
+    blur_pipeline: wgpu::RenderPipeline,
+    uniform: wgpu::Buffer,
+    targets: Option<Targets>,
+    /// Noise offset of non-deterministic mode, advanced every frame.
+    frame_index: u32,
+}
+
+impl AoPass {
+    pub fn new(gpu: &Gpu) -> Self {
+        let device = &gpu.device;
+        let module = shaders::AO.module(device);
+        Self {
+            ao_pipeline: super::fullscreen_pipeline(device, &module, "fs_ao", AO_FORMAT),
+            blur_pipeline: super::fullscreen_pipeline(device, &module, "fs_blur", AO_FORMAT),
+            uniform: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("AoPass::uniform"),
+                size: std::mem::size_of::<AoUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            targets: None,
+            frame_index: 0,
+        }
+    }
+
+    /// (Re)creates the AO targets for a full-resolution `size`, and a bind group for each depth view
+    /// the AO may read.
+    pub fn resize(
+        &mut self,
+        gpu: &Gpu,
+        size: (u32, u32),
+        quality: AoQuality,
+        depth_views: &[&wgpu::TextureView],
+    ) {
+        let (scale, _, _) = quality.params();
+        let ao_size = (size.0.div_ceil(scale).max(1), size.1.div_ceil(scale).max(1));
+        let device = &gpu.device;
+        let texture = |label: &str| {
+            device
+                .create_texture(&wgpu::TextureDescriptor {
+                    label: Some(label),
+                    size: wgpu::Extent3d {
+                        width: ao_size.0,
+                        height: ao_size.1,
+                        depth_or_array_layers: 1,
+                    },
+                    mip_level_count: 1,
+                    sample_count: 1,
+                    dimension: wgpu::TextureDimension::D2,
+                    format: AO_FORMAT,
+                    usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                        | wgpu::TextureUsages::TEXTURE_BINDING
+                        | wgpu::TextureUsages::COPY_SRC,
+                    view_formats: &[],
+                })
+                .create_view(&Default::default())
+        };
+        let raw_view = texture("AoPass::raw");
+        let blurred_view = texture("AoPass::blurred");
+        let ao_layout = self.ao_pipeline.get_bind_group_layout(0);
+        let ao_bind_groups = depth_views
+            .iter()
+            .map(|depth| {
+                device.create_bind_group(&wgpu::BindGroupDescriptor {
+                    label: Some("AoPass::ao_bind_group"),
+                    layout: &ao_layout,
+                    entries: &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: self.uniform.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: wgpu::BindingResource::TextureView(depth),
+                        },
+                    ],
+                })
+            })
+            .collect();
+        let blur_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("AoPass::blur_bind_group"),
+            layout: &self.blur_pipeline.get_bind_group_layout(0),
+            entries: &[wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(&raw_view),
+            }],
+        });
+        self.targets = Some(Targets {
+            size: ao_size,
+            raw_view,
+            blurred_view,
+            ao_bind_groups,
+            blur_bind_group,
+        });
+    }
+
+    /// The blurred AO the colour passes read (after [`AoPass::resize`]).
+    pub fn output_view(&self) -> Option<&wgpu::TextureView> {
+        self.targets.as_ref().map(|t| &t.blurred_view)
+    }
+
+    /// Size of the AO textures.
+    pub fn size(&self) -> Option<(u32, u32)> {
+        self.targets.as_ref().map(|t| t.size)
+    }
+
+    /// Uploads this frame's parameters. Returns the uniform, whose change means the AO must be redrawn.
+    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, settings: &AoSettings) -> AoUniform {
+        let (scale, slices, steps) = settings.quality.params();
+        let projection = camera.clip_from_view();
+        let (w, h) = (
+            camera.viewport_px.0.max(1) as f32,
+            camera.viewport_px.1.max(1) as f32,
+        );
+        if !settings.deterministic {
+            self.frame_index = self.frame_index.wrapping_add(1);
+        }
+        let noise = if settings.deterministic {
+            0.0
+        } else {
+            (self.frame_index % 64) as f32
+        };
+        let uniform = AoUniform {
+            projection: [
+                projection.x_axis.x,
+                projection.y_axis.y,
+                camera.near_m,
+                settings.radius_m.max(1e-3),
+            ],
+            screen: [w, h, scale as f32, noise],
+            params: [slices, steps, 0, MAX_RADIUS_PX],
+        };
+        gpu.queue
+            .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
+        uniform
+    }
+
+    /// Records the AO pass, reading depth view `depth` of those given to `resize`, and its blur
+    /// (`timer` gives each its timestamp writes).
+    pub fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        timer: &mut super::timing::GpuTimer,
+        depth: usize,
+    ) {
+        let Some(t) = &self.targets else {
+            return;
+        };
+        let Some(ao_bind_group) = t.ao_bind_groups.get(depth) else {
+            return;
+        };
+        let steps = [
+            (
+                super::timing::Pass::Ao,
+                &self.ao_pipeline,
+                ao_bind_group,
+                &t.raw_view,
+            ),
+            (
+                super::timing::Pass::AoBlur,
+                &self.blur_pipeline,
+                &t.blur_bind_group,
+                &t.blurred_view,
+            ),
+        ];
+        for (pass_kind, pipeline, bind_group, target) in steps {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some(pass_kind.name()),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::WHITE),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: timer.writes(pass_kind),
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind_group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+    }
+}

@@ -1,0 +1,107 @@
+//! Composite pass: colour + ambient · V into the final target (`shaders/composite.wgsl`), reading the
+//! layer that holds the whole scene (the movers' layer when movers were drawn, else the static one).
+
+use super::gpu::Gpu;
+use super::gpu_data::CompositeUniform;
+use super::layers::{FrameLayers, Layer};
+use super::shaders;
+
+pub struct CompositePass {
+    pipeline: wgpu::RenderPipeline,
+    uniform: wgpu::Buffer,
+    /// Per layer (static, then movers'), reading that layer and the blurred AO.
+    bind_groups: Vec<wgpu::BindGroup>,
+}
+
+impl CompositePass {
+    pub fn new(gpu: &Gpu, target_format: wgpu::TextureFormat) -> Self {
+        let device = &gpu.device;
+        let module = shaders::COMPOSITE.module(device);
+        let pipeline = super::fullscreen_pipeline(device, &module, "fs_composite", target_format);
+        Self {
+            pipeline,
+            uniform: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("CompositePass::uniform"),
+                size: std::mem::size_of::<CompositeUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            bind_groups: Vec::new(),
+        }
+    }
+
+    /// Rebinds after the layers or the AO target changed.
+    pub fn rebind(&mut self, gpu: &Gpu, layers: &FrameLayers, ao: &wgpu::TextureView) {
+        let layout = self.pipeline.get_bind_group_layout(0);
+        let bind = |layer: &Layer| {
+            let view = wgpu::BindingResource::TextureView;
+            gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("CompositePass::bind_group"),
+                layout: &layout,
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: self.uniform.as_entire_binding(),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: view(&layer.color_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 2,
+                        resource: view(&layer.ambient_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 3,
+                        resource: view(&layer.depth_view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 4,
+                        resource: view(ao),
+                    },
+                ],
+            })
+        };
+        self.bind_groups = std::iter::once(&layers.static_layer)
+            .chain(layers.mover_layer.as_ref())
+            .map(bind)
+            .collect();
+    }
+
+    pub fn prepare(&self, gpu: &Gpu, uniform: &CompositeUniform) {
+        gpu.queue
+            .write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
+    }
+
+    /// Records the composite into `target`, reading layer `layer` (0 static, 1 movers').
+    pub fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        layer: usize,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) {
+        let Some(bind_group) = self.bind_groups.get(layer) else {
+            return;
+        };
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("composite"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: target,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: None,
+            timestamp_writes,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, bind_group, &[]);
+        pass.draw(0..3, 0..1);
+    }
+}
