@@ -137,7 +137,7 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
         n = -n;
     }
     let l = frame.sun_dir.xyz;
-    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0);
+    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m);
     // Eq. 3 (V multiplied in by the composite); the far field is the sky from above plus a dim bounce
     // from the ground below (so ceilings and undersides are not black).
     let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y + 0.3 * (0.5 - 0.5 * n.y));

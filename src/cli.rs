@@ -111,6 +111,9 @@ pub struct ViewOptions {
     /// Let the AO noise pattern change every frame (default: fixed, so frames are repeatable).
     #[arg(long)]
     pub ao_animated_noise: bool,
+    /// No terrain shadows from the sun.
+    #[arg(long)]
+    pub no_shadows: bool,
 }
 
 /// `--ao`: off, or a quality.
@@ -423,6 +426,7 @@ impl ViewOptions {
                 deterministic: !self.ao_animated_noise,
                 ..self.ao.settings()
             },
+            shadows: !self.no_shadows,
             ..RenderOptions::default()
         }
     }
@@ -506,6 +510,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         techniques,
         debug_view: options.debug_view,
         ao: options.ao,
+        shadows: options.shadows,
     };
     if let Some(o) = overlay.as_mut() {
         o.prime(&gpu, headless_input(size), &info, &mut controls);

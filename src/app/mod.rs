@@ -132,6 +132,7 @@ pub fn run_viewer(
             techniques,
             debug_view: options.debug_view,
             ao: options.ao,
+            shadows: options.shadows,
         },
         pass_times: PassTimes::default(),
         frame_history_ms: VecDeque::new(),
@@ -304,6 +305,7 @@ impl Viewer {
         self.techniques = self.controls.techniques;
         self.options.debug_view = self.controls.debug_view;
         self.options.ao = self.controls.ao;
+        self.options.shadows = self.controls.shadows;
         let t_s = self.started.elapsed().as_secs_f64();
         let list =
             self.visibility

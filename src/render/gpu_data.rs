@@ -20,6 +20,16 @@ pub struct FrameUniform {
     pub depth_params: [f32; 4],
 }
 
+/// `SunShadow` in `sun_shadow.wgsl`, bind group 2 of the geometry passes.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct SunShadowUniform {
+    /// x, z of texel (0, 0) relative to the camera (m), texel size (m), on.
+    pub grid: [f32; 4],
+    /// Texels per side, penumbra half-width (m), unused ×2.
+    pub params: [f32; 4],
+}
+
 /// `CompositeUniform` in `composite.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]

@@ -63,6 +63,7 @@ impl MeshPass {
     pub fn new(
         gpu: &Gpu,
         frame_layout: &wgpu::BindGroupLayout,
+        shadow_layout: &wgpu::BindGroupLayout,
         objects: &Objects,
         depth_format: wgpu::TextureFormat,
     ) -> Self {
@@ -91,6 +92,12 @@ impl MeshPass {
         });
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("MeshPass::pipeline_layout"),
+            bind_group_layouts: &[Some(frame_layout), Some(&model_layout), Some(shadow_layout)],
+            immediate_size: 0,
+        });
+        // The unlit capture reads no shadows.
+        let capture_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("MeshPass::capture_pipeline_layout"),
             bind_group_layouts: &[Some(frame_layout), Some(&model_layout)],
             immediate_size: 0,
         });
@@ -112,7 +119,7 @@ impl MeshPass {
             .then(|| {
                 let pipeline = create_pipeline(
                     gpu,
-                    &layout,
+                    &capture_layout,
                     depth_format,
                     Output::Unlit(OFFSCREEN_FORMAT),
                     false,
@@ -238,6 +245,7 @@ impl MeshPass {
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         frame_bind_group: &wgpu::BindGroup,
+        shadow_bind_group: &wgpu::BindGroup,
         dynamic: bool,
     ) {
         if self.draws.is_empty() {
@@ -245,6 +253,7 @@ impl MeshPass {
         }
         pass.push_debug_group("MeshPass");
         pass.set_bind_group(0, frame_bind_group, &[]);
+        pass.set_bind_group(2, shadow_bind_group, &[]);
         for draw in self.draws.iter().filter(|d| d.dynamic == dynamic) {
             let Some(model) = self.models.get(draw.model) else {
                 continue;

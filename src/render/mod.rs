@@ -12,6 +12,7 @@ pub mod layers;
 pub mod mesh_pass;
 pub mod overlay;
 pub mod shaders;
+pub mod sun_shadow;
 pub mod target;
 pub mod terrain_pass;
 pub mod texture_array;
@@ -29,6 +30,7 @@ use gpu::Gpu;
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::{FrameLayers, LAYER_FORMAT};
 use mesh_pass::MeshPass;
+use sun_shadow::SunShadow;
 use terrain_pass::{TerrainDebugView, TerrainPass, TextureTooLarge};
 use timing::{GpuTimer, Pass, PassTimes};
 
@@ -154,6 +156,8 @@ pub struct RenderOptions {
     pub lighting: Lighting,
     pub debug_view: TerrainDebugView,
     pub ao: AoSettings,
+    /// Terrain shadows from the sun (on terrain, trees, buildings and movers).
+    pub shadows: bool,
     /// Overrides the clear colour (tests use a colour the shading never produces).
     pub clear_color: Option<[f64; 4]>,
     /// Close seams between nodes of different levels. Always on, except in the test that proves the
@@ -167,6 +171,7 @@ impl Default for RenderOptions {
             lighting: Lighting::default(),
             debug_view: TerrainDebugView::Shaded,
             ao: AoSettings::default(),
+            shadows: true,
             clear_color: None,
             stitch_seams: true,
         }
@@ -216,6 +221,9 @@ pub struct Renderer {
     mesh: Option<MeshPass>,
     ao: AoPass,
     composite: CompositePass,
+    sun_shadow: SunShadow,
+    /// The shadow placement the static layer was drawn with.
+    static_layer_shadow: Option<gpu_data::SunShadowUniform>,
     timer: GpuTimer,
     /// Only a scene with movers gets a movers' layer.
     scene_has_movers: bool,
@@ -273,9 +281,23 @@ impl Renderer {
                 resource: frame_uniform.as_entire_binding(),
             }],
         });
-        let terrain = TerrainPass::new(gpu, &frame_layout, terrain, DEPTH_FORMAT)?;
-        let mesh = (!objects.models.is_empty())
-            .then(|| MeshPass::new(gpu, &frame_layout, objects, DEPTH_FORMAT));
+        let sun_shadow = SunShadow::new(gpu);
+        let terrain = TerrainPass::new(
+            gpu,
+            &frame_layout,
+            &sun_shadow.layout,
+            terrain,
+            DEPTH_FORMAT,
+        )?;
+        let mesh = (!objects.models.is_empty()).then(|| {
+            MeshPass::new(
+                gpu,
+                &frame_layout,
+                &sun_shadow.layout,
+                objects,
+                DEPTH_FORMAT,
+            )
+        });
         Ok(Self {
             frame_uniform,
             frame_bind_group,
@@ -283,6 +305,8 @@ impl Renderer {
             mesh,
             ao: AoPass::new(gpu),
             composite: CompositePass::new(gpu, target_format),
+            sun_shadow,
+            static_layer_shadow: None,
             timer: GpuTimer::new(gpu),
             scene_has_movers: !objects.movers.is_empty(),
             layers: None,
@@ -324,6 +348,9 @@ impl Renderer {
         };
         gpu.queue
             .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&uniform));
+        let shadow = self
+            .sun_shadow
+            .prepare(gpu, terrain, camera.position_m, sun, options.shadows);
         self.terrain
             .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
         if let Some(mesh) = &mut self.mesh {
@@ -339,7 +366,9 @@ impl Renderer {
         let static_unchanged = self.terrain.unchanged()
             && self.mesh.as_ref().is_none_or(MeshPass::static_unchanged)
             && self.static_layer_frame == Some(uniform)
+            && self.static_layer_shadow == Some(shadow)
             && self.clear == clear;
+        self.static_layer_shadow = Some(shadow);
         self.clear = clear;
         self.plan.static_layer = !static_unchanged;
         self.plan.movers = self.mesh.as_ref().is_some_and(MeshPass::has_dynamic_draws);
@@ -395,9 +424,11 @@ impl Renderer {
                 Some(self.clear),
                 self.timer.writes(Pass::Static),
             );
-            self.terrain.record(&mut pass, &self.frame_bind_group);
+            let shadow = self.sun_shadow.bind_group();
+            self.terrain
+                .record(&mut pass, &self.frame_bind_group, shadow);
             if let Some(mesh) = &self.mesh {
-                mesh.record(&mut pass, &self.frame_bind_group, false);
+                mesh.record(&mut pass, &self.frame_bind_group, shadow, false);
             }
         }
         let mover_layer = layers.mover_layer.as_ref().filter(|_| self.plan.movers);
@@ -405,7 +436,12 @@ impl Renderer {
             layers.copy_static_to_movers(encoder);
             let mut pass =
                 layer.begin_pass(encoder, "movers", None, self.timer.writes(Pass::Movers));
-            mesh.record(&mut pass, &self.frame_bind_group, true);
+            mesh.record(
+                &mut pass,
+                &self.frame_bind_group,
+                self.sun_shadow.bind_group(),
+                true,
+            );
         }
         let source = usize::from(mover_layer.is_some());
         if self.plan.ao {

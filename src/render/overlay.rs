@@ -37,6 +37,7 @@ pub struct OverlayControls {
     pub techniques: Techniques,
     pub debug_view: TerrainDebugView,
     pub ao: AoSettings,
+    pub shadows: bool,
 }
 
 /// The overlay's text lines, in order.
@@ -244,6 +245,7 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
                     .text("τ px"),
             );
             ui.horizontal(|ui| {
+                ui.checkbox(&mut controls.shadows, "sun shadows");
                 ui.checkbox(&mut controls.ao.enabled, "AO");
                 for q in AoQuality::ALL {
                     ui.radio_value(&mut controls.ao.quality, q, q.name());

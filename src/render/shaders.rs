@@ -13,10 +13,20 @@ pub const COMMON: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/common.wgsl"),
 };
 
+/// Terrain shadows from the lit-height map; needs `common.wgsl`.
+pub const SUN_SHADOW: ShaderSource = ShaderSource {
+    file_name: "sun_shadow.wgsl",
+    code: concat!(
+        include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/sun_shadow.wgsl")
+    ),
+};
+
 pub const TERRAIN: ShaderSource = ShaderSource {
     file_name: "terrain.wgsl",
     code: concat!(
         include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/sun_shadow.wgsl"),
         include_str!("../../shaders/terrain.wgsl")
     ),
 };
@@ -25,6 +35,7 @@ pub const MESH: ShaderSource = ShaderSource {
     file_name: "mesh.wgsl",
     code: concat!(
         include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/sun_shadow.wgsl"),
         include_str!("../../shaders/mesh.wgsl")
     ),
 };
@@ -42,7 +53,7 @@ pub const COMPOSITE: ShaderSource = ShaderSource {
 };
 
 /// All shaders; a test checks this matches the files in `shaders/`.
-pub const ALL: &[ShaderSource] = &[COMMON, TERRAIN, MESH, AO, COMPOSITE];
+pub const ALL: &[ShaderSource] = &[COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE];
 
 impl ShaderSource {
     pub fn module(&self, device: &wgpu::Device) -> wgpu::ShaderModule {
@@ -119,6 +130,10 @@ mod tests {
         assert_eq!(
             wgsl_struct_size(&ao, "AoUniform") as usize,
             std::mem::size_of::<AoUniform>()
+        );
+        assert_eq!(
+            wgsl_struct_size(&module, "SunShadow") as usize,
+            std::mem::size_of::<SunShadowUniform>()
         );
         let composite = parse_and_validate(&COMPOSITE).unwrap_or_else(|e| panic!("{e}"));
         assert_eq!(

@@ -61,6 +61,7 @@ impl TerrainPass {
     pub fn new(
         gpu: &Gpu,
         frame_layout: &wgpu::BindGroupLayout,
+        shadow_layout: &wgpu::BindGroupLayout,
         terrain: &Terrain,
         depth_format: wgpu::TextureFormat,
     ) -> Result<Self, TextureTooLarge> {
@@ -154,7 +155,7 @@ impl TerrainPass {
             contents: bytemuck::cast_slice(&indices),
             usage: wgpu::BufferUsages::INDEX,
         });
-        let pipeline = create_pipeline(gpu, frame_layout, &layout, depth_format);
+        let pipeline = create_pipeline(gpu, &[frame_layout, &layout, shadow_layout], depth_format);
         Ok(Self {
             pipeline,
             snapshot: Vec::new(),
@@ -256,13 +257,19 @@ impl TerrainPass {
     }
 
     /// Records the single instanced draw.
-    pub fn record(&self, pass: &mut wgpu::RenderPass<'_>, frame_bind_group: &wgpu::BindGroup) {
+    pub fn record(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        frame_bind_group: &wgpu::BindGroup,
+        shadow_bind_group: &wgpu::BindGroup,
+    ) {
         if self.instance_count == 0 {
             return;
         }
         pass.push_debug_group("TerrainPass");
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, frame_bind_group, &[]);
+        pass.set_bind_group(2, shadow_bind_group, &[]);
         pass.set_bind_group(1, &self.bind_group, &[]);
         pass.set_vertex_buffer(0, self.instances.slice());
         pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
@@ -304,7 +311,8 @@ fn texture_entry(binding: u32, filterable: bool) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
-fn upload_texture(
+/// A `side`² texture of `format` filled with `data`, for sampling.
+pub(super) fn upload_texture(
     gpu: &Gpu,
     label: &str,
     side: u32,
@@ -334,15 +342,16 @@ fn upload_texture(
 
 fn create_pipeline(
     gpu: &Gpu,
-    frame_layout: &wgpu::BindGroupLayout,
-    terrain_layout: &wgpu::BindGroupLayout,
+    bind_group_layouts: &[&wgpu::BindGroupLayout],
     depth_format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
     let device = &gpu.device;
     let module = shaders::TERRAIN.module(device);
+    let layouts: Vec<Option<&wgpu::BindGroupLayout>> =
+        bind_group_layouts.iter().map(|l| Some(*l)).collect();
     let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
         label: Some("TerrainPass::pipeline_layout"),
-        bind_group_layouts: &[Some(frame_layout), Some(terrain_layout)],
+        bind_group_layouts: &layouts,
         immediate_size: 0,
     });
     let attributes = wgpu::vertex_attr_array![

@@ -142,17 +142,7 @@ pub fn ambient_visibility(
 mod tests {
     use super::*;
 
-    fn map(side: u32, height: impl Fn(u32, u32) -> f32) -> Heightmap {
-        let samples: Vec<f32> = (0..side * side)
-            .map(|i| height(i % side, i / side))
-            .collect();
-        let spec = crate::terrain::heightmap::HeightmapSpec {
-            spacing_m: glam::DVec2::splat(1.0),
-            ..Default::default()
-        };
-        Heightmap::from_samples(std::path::Path::new("test"), side, side, &samples, &spec)
-            .unwrap_or_else(|e| panic!("{e}"))
-    }
+    use crate::terrain::heightmap::test_map as map;
 
     #[test]
     fn a_flat_plane_is_fully_visible() {

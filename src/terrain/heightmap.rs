@@ -289,6 +289,21 @@ impl Heightmap {
     }
 }
 
+/// A `side`² map with 1 m spacing at the origin, heights from `height(x, z)` (unit tests).
+#[cfg(test)]
+pub fn test_map(side: u32, height: impl Fn(u32, u32) -> f32) -> Heightmap {
+    let samples: Vec<f32> = (0..side * side)
+        .map(|i| height(i % side, i / side))
+        .collect();
+    let spec = HeightmapSpec {
+        spacing_m: DVec2::splat(1.0),
+        origin_m: DVec3::ZERO,
+        ..Default::default()
+    };
+    Heightmap::from_samples(Path::new("test"), side, side, &samples, &spec)
+        .unwrap_or_else(|e| panic!("{e}"))
+}
+
 fn validate_spec(path: &Path, spec: &HeightmapSpec) -> Result<(), HeightmapError> {
     let bad = |detail: String| HeightmapError::BadSpec {
         path: path.to_path_buf(),

@@ -7,6 +7,7 @@ pub mod normals;
 pub mod pyramid;
 pub mod resample;
 pub mod select;
+pub mod sun_shadow;
 
 use heightmap::Heightmap;
 use pyramid::Pyramid;

@@ -1,0 +1,148 @@
+//! GPU side of the terrain's sun shadows: the lit-height map ([`crate::terrain::sun_shadow`]) as an
+//! R32Float texture with its camera-relative placement, bind group 2 of the geometry passes. Rebuilt
+//! only when the sun direction changes.
+
+use glam::{DVec3, Vec3};
+
+use super::gpu::Gpu;
+use super::gpu_data::SunShadowUniform;
+use crate::terrain::sun_shadow::{lit_heights, LitHeights};
+use crate::terrain::Terrain;
+
+/// Largest lit-height map side: 1024² texels, 4 MiB.
+const MAX_SIDE: u32 = 1024;
+
+pub struct SunShadow {
+    pub layout: wgpu::BindGroupLayout,
+    uniform: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    /// The sun direction the map was built for, and the map's placement.
+    built_for: Option<Vec3>,
+    map: Option<LitHeights>,
+}
+
+impl SunShadow {
+    pub fn new(gpu: &Gpu) -> Self {
+        let device = &gpu.device;
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("SunShadow::layout"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: None,
+                    },
+                    count: None,
+                },
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                        view_dimension: wgpu::TextureViewDimension::D2,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let uniform = device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("SunShadow::uniform"),
+            size: std::mem::size_of::<SunShadowUniform>() as u64,
+            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+            mapped_at_creation: false,
+        });
+        // Until a map is built: a 2×2 "always lit" texture.
+        let placeholder = LitHeights {
+            side: 2,
+            origin_m: glam::DVec2::ZERO,
+            texel_m: 1.0,
+            heights: vec![crate::terrain::sun_shadow::ALWAYS_LIT_M; 4],
+            tan_elevation: 0.0,
+        };
+        let bind_group = Self::bind(gpu, &layout, &uniform, &placeholder);
+        Self {
+            layout,
+            uniform,
+            bind_group,
+            built_for: None,
+            map: None,
+        }
+    }
+
+    fn bind(
+        gpu: &Gpu,
+        layout: &wgpu::BindGroupLayout,
+        uniform: &wgpu::Buffer,
+        map: &LitHeights,
+    ) -> wgpu::BindGroup {
+        let texture = super::terrain_pass::upload_texture(
+            gpu,
+            "SunShadow::lit_heights",
+            map.side,
+            wgpu::TextureFormat::R32Float,
+            bytemuck::cast_slice(&map.heights),
+        );
+        let view = texture.create_view(&Default::default());
+        gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("SunShadow::bind_group"),
+            layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: uniform.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&view),
+                },
+            ],
+        })
+    }
+
+    /// Builds the map if the sun moved (or on first use) and uploads this frame's placement. Returns
+    /// the uniform (part of what decides whether the static layer can be reused).
+    pub fn prepare(
+        &mut self,
+        gpu: &Gpu,
+        terrain: &Terrain,
+        camera_m: DVec3,
+        sun_dir: Vec3,
+        enabled: bool,
+    ) -> SunShadowUniform {
+        if enabled && self.built_for != Some(sun_dir) {
+            let map = lit_heights(&terrain.heightmap, sun_dir, MAX_SIDE);
+            self.bind_group = Self::bind(gpu, &self.layout, &self.uniform, &map);
+            self.map = Some(map);
+            self.built_for = Some(sun_dir);
+        }
+        let uniform = match (&self.map, enabled) {
+            (Some(map), true) => {
+                let origin = (map.origin_m - glam::DVec2::new(camera_m.x, camera_m.z)).as_vec2();
+                SunShadowUniform {
+                    grid: [origin.x, origin.y, map.texel_m as f32, 1.0],
+                    params: [
+                        map.side as f32,
+                        (0.75 * map.texel_m as f32 * map.tan_elevation).max(0.25),
+                        0.0,
+                        0.0,
+                    ],
+                }
+            }
+            _ => SunShadowUniform {
+                grid: [0.0, 0.0, 1.0, 0.0],
+                params: [2.0, 1.0, 0.0, 0.0],
+            },
+        };
+        gpu.queue
+            .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
+        uniform
+    }
+
+    pub fn bind_group(&self) -> &wgpu::BindGroup {
+        &self.bind_group
+    }
+}
