@@ -114,6 +114,9 @@ pub struct ViewOptions {
     /// No terrain shadows from the sun.
     #[arg(long)]
     pub no_shadows: bool,
+    /// Draw triangle edges only (needs an adapter with line polygon mode; AO is off in this view).
+    #[arg(long)]
+    pub wireframe: bool,
 }
 
 /// `--ao`: off, or a quality.
@@ -172,6 +175,13 @@ pub struct ViewArgs {
     /// Present frames as fast as they come instead of waiting for the display's refresh.
     #[arg(long)]
     pub no_vsync: bool,
+    /// Start with the stats overlay hidden (F1 shows it).
+    #[arg(long)]
+    pub no_overlay: bool,
+    /// With --exit-after: resize the window (640x360, 333x187, 1x1), minimise it and restore it at
+    /// 800x450 during the run, to test the window path.
+    #[arg(long, requires = "exit_after")]
+    pub exercise_window: bool,
 }
 
 #[derive(Debug, Args)]
@@ -427,6 +437,7 @@ impl ViewOptions {
                 ..self.ao.settings()
             },
             shadows: !self.no_shadows,
+            wireframe: self.wireframe,
             ..RenderOptions::default()
         }
     }
@@ -503,15 +514,19 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
             + u32::from(draw_list.stats.terrain_nodes > 0),
         visibility: draw_list.stats,
         ao: args.view.render_options().ao.describe(),
+        wireframe_supported: gpu.supports_wireframe(),
+        // With --debug-occlusion the panel shows the buffers too, as the viewer's switch does.
+        debug_buffers: if args.debug_occlusion {
+            visibility.debug_images(&camera, (320, 180))
+        } else {
+            Vec::new()
+        },
         ..OverlayInfo::default()
     };
     let options = args.view.render_options_for(&scene);
-    let mut controls = OverlayControls {
-        techniques,
-        debug_view: options.debug_view,
-        ao: options.ao,
-        shadows: options.shadows,
-    };
+    options.check(&gpu)?;
+    let mut controls = OverlayControls::new(techniques, &options);
+    controls.show_buffers = args.debug_occlusion;
     if let Some(o) = overlay.as_mut() {
         o.prime(&gpu, headless_input(size), &info, &mut controls);
     }
@@ -591,20 +606,7 @@ fn write_debug_views(
     overwrite: bool,
 ) -> Result<()> {
     let stem = out.with_extension("");
-    let mut images: Vec<(String, image::RgbaImage)> = Vec::new();
-    if let Some(culler) = visibility.occlusion() {
-        for (name, gray) in culler.debug_images(camera) {
-            let rgba = image::DynamicImage::ImageLuma8(gray).to_rgba8();
-            images.push((format!("occlusion-{name}"), rgba));
-        }
-    }
-    if let Some(view) = visibility.portal_view() {
-        let rgb = view.debug_image(camera.viewport_px);
-        images.push((
-            "portals".into(),
-            image::DynamicImage::ImageRgb8(rgb).to_rgba8(),
-        ));
-    }
+    let images = visibility.debug_images(camera, camera.viewport_px);
     if images.is_empty() {
         eprintln!("--debug-occlusion: no occlusion or portal stage ran (see --techniques)");
     }

@@ -54,6 +54,8 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
         path,
         screenshot_at_exit: args.screenshot.clone(),
         vsync: !args.no_vsync,
+        overlay: !args.no_overlay,
+        exercise_window: args.exercise_window,
     };
     heritage_lod::app::run_viewer(scene, camera, args.view.techniques()?, options, config)
 }

@@ -265,34 +265,149 @@ fn render_writes_a_path_frame_with_its_occlusion_buffers_and_portal_regions() {
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--path-frame 60"));
 }
 
-#[test]
-fn the_viewer_flies_a_path_and_exits_with_a_screenshot_under_xvfb() {
-    let dir = tempfile::tempdir().unwrap();
-    let shot = dir.path().join("shot.png");
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+/// Runs `view` under Xvfb with `args` and returns its stdout (asserting it exited 0).
+fn view_under_xvfb(screen: &str, args: &[&std::ffi::OsStr]) -> String {
     let result = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 640x360x24"])
+        .args(["-a", "-s", &format!("-screen 0 {screen}x24")])
         .arg(env!("CARGO_BIN_EXE_heritage-lod"))
         .arg("view")
-        .arg(root.join("assets/scenes/house.toml"))
-        .arg("--path")
-        .arg(root.join("assets/scenes/paths/house.toml"))
-        .args(["--exit-after", "4", "--screenshot"])
-        .arg(&shot)
+        .args(args)
         .output()
         .expect("xvfb-run must be installed (apt-get install -y xvfb)");
-    let stdout = String::from_utf8_lossy(&result.stdout);
+    let stdout = String::from_utf8_lossy(&result.stdout).into_owned();
     assert!(
         result.status.success(),
         "{stdout}\n{}",
         String::from_utf8_lossy(&result.stderr)
     );
-    assert!(stdout.contains("screenshot: "), "{stdout}");
-    let img = image::open(&shot).unwrap().to_rgba8();
-    let distinct: std::collections::HashSet<[u8; 4]> = img.pixels().map(|p| p.0).collect();
+    stdout
+}
+
+/// Share of the pixels in the overlay's corner that are the panel's dark, neutral grey.
+fn panel_share(img: &image::RgbaImage) -> f64 {
+    let (mut dark, mut all) = (0u32, 0u32);
+    for y in 40..160 {
+        for x in 12..300 {
+            let [r, g, b, _] = img.get_pixel(x, y).0;
+            let grey = r.abs_diff(g) < 6 && g.abs_diff(b) < 6 && r < 50;
+            dark += u32::from(grey);
+            all += 1;
+        }
+    }
+    f64::from(dark) / f64::from(all)
+}
+
+#[test]
+fn the_viewer_flies_a_path_and_exits_with_a_screenshot_with_and_without_the_overlay() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = root.join("assets/scenes/house.toml");
+    let path = root.join("assets/scenes/paths/house.toml");
+    let mut shares = Vec::new();
+    for (name, overlay) in [("with.png", true), ("without.png", false)] {
+        let shot = dir.path().join(name);
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            scene.as_os_str(),
+            "--path".as_ref(),
+            path.as_os_str(),
+            "--exit-after".as_ref(),
+            "3".as_ref(),
+            "--screenshot".as_ref(),
+            shot.as_os_str(),
+        ];
+        if !overlay {
+            args.push("--no-overlay".as_ref());
+        }
+        let stdout = view_under_xvfb("640x360", &args);
+        assert!(stdout.contains("screenshot: "), "{stdout}");
+        assert!(stdout.contains("frame time: mean "), "{stdout}");
+        let img = image::open(&shot).unwrap().to_rgba8();
+        let distinct: std::collections::HashSet<[u8; 4]> = img.pixels().map(|p| p.0).collect();
+        assert!(
+            distinct.len() > 100,
+            "a flat screenshot: {} colours",
+            distinct.len()
+        );
+        shares.push(panel_share(&img));
+    }
     assert!(
-        distinct.len() > 100,
-        "a flat screenshot: {} colours",
-        distinct.len()
+        shares[0] > 0.5 && shares[1] < 0.1,
+        "panel-grey share of the corner with / without the overlay: {shares:?}"
     );
+}
+
+#[test]
+fn the_viewer_survives_resizes_to_one_pixel_and_a_minimise_under_xvfb() {
+    let dir = tempfile::tempdir().unwrap();
+    let shot = dir.path().join("after-resizes.png");
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = root.join("assets/scenes/house.toml");
+    let stdout = view_under_xvfb(
+        "1280x720",
+        &[
+            scene.as_os_str(),
+            "--exit-after".as_ref(),
+            "6".as_ref(),
+            "--exercise-window".as_ref(),
+            "--screenshot".as_ref(),
+            shot.as_os_str(),
+        ],
+    );
+    // Every scripted size arrived as a resize the viewer handled.
+    for size in ["640x360", "333x187", "1x1", "0x0", "800x450"] {
+        assert!(
+            stdout.contains(&format!("window size: {size} ")),
+            "{size}: {stdout}"
+        );
+    }
+    // Frames were drawn again after the restore, at the restored size.
+    let restored_after: u64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("window size: 800x450 (after "))
+        .and_then(|rest| rest.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .expect("restore line");
+    let drawn: u64 = stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("frames drawn: "))
+        .and_then(|n| n.trim().parse().ok())
+        .expect("frames line");
+    assert!(drawn > restored_after, "{stdout}");
+    let img = image::open(&shot).unwrap().to_rgba8();
+    assert_eq!(img.dimensions(), (800, 450));
+}
+
+#[test]
+fn render_with_overlay_and_debug_occlusion_shows_the_buffers_in_the_panel() {
+    let dir = tempfile::tempdir().unwrap();
+    let render = |name: &str, debug: bool| {
+        let out = dir.path().join(name);
+        let mut cmd = heritage_lod();
+        cmd.args(["render", "--overlay", "--size", "1280x720", "--out"])
+            .arg(&out);
+        if debug {
+            cmd.arg("--debug-occlusion");
+        }
+        let result = cmd.output().unwrap();
+        assert!(
+            result.status.success(),
+            "{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        image::open(&out).unwrap().to_rgba8()
+    };
+    let plain = render("plain.png", false);
+    let debug = render("debug.png", true);
+    // The buffers window is anchored top right; the top of the stats panel's text (labels and counts,
+    // above the CPU times that vary run to run; below the title bar, which egui shades by focus) is
+    // the same in both.
+    let region_differs = |x0: u32, x1: u32, y1: u32| {
+        (45..y1)
+            .flat_map(|y| (x0..x1).map(move |x| (x, y)))
+            .filter(|&(x, y)| plain.get_pixel(x, y) != debug.get_pixel(x, y))
+            .count()
+    };
+    assert!(region_differs(900, 1270, 300) > 20_000);
+    assert_eq!(region_differs(10, 300, 200), 0);
+    assert!(dir.path().join("debug.occlusion-static.png").exists());
 }

@@ -39,6 +39,7 @@ fn the_overlay_text_shows_this_frames_stats() {
             ms: [Some(12.5), None, Some(3.25), Some(1.0), Some(4.0), None],
         },
         ao: "medium, 8 m radius".into(),
+        ..OverlayInfo::default()
     };
     let text = overlay_lines(&info).join("\n");
     for needle in [

@@ -310,3 +310,40 @@ fn a_terrain_a_million_metres_from_the_origin_renders_like_one_at_the_origin() {
         assert!(p > 40.0, "translated by {offset} m: PSNR {p:.2} dB");
     }
 }
+
+#[test]
+fn the_wireframe_view_draws_edges_only_or_is_refused() {
+    let gpu = gpu();
+    let terrain = common::default_terrain();
+    let camera = framing_camera(&terrain, (640, 360));
+    let wire = RenderOptions {
+        wireframe: true,
+        ..magenta()
+    };
+    if !gpu.supports_wireframe() {
+        // No silently filled "wireframe": the option is refused, naming the adapter.
+        let err = wire.check(&gpu).unwrap_err().to_string();
+        assert!(err.contains(&gpu.describe()), "{err}");
+        return;
+    }
+    wire.check(&gpu).unwrap();
+    // A coarse τ, so that triangles span several pixels and edges leave gaps between them.
+    let filled = render(&gpu, &terrain, &camera, &lod(16.0), &magenta());
+    let lines = render(&gpu, &terrain, &camera, &lod(16.0), &wire);
+    // Among the pixels the filled terrain covers, the wireframe leaves many showing the clear colour
+    // (the gaps between edges) and draws terrain colours on others (the edges).
+    let covered: Vec<(&image::Rgba<u8>, &image::Rgba<u8>)> = filled
+        .pixels()
+        .zip(lines.pixels())
+        .filter(|(f, _)| !is_clear(f))
+        .collect();
+    assert!(covered.len() > 10_000, "the view must see terrain");
+    let gaps = covered.iter().filter(|(_, l)| is_clear(l)).count();
+    let edges = covered.len() - gaps;
+    let gap_share = gaps as f64 / covered.len() as f64;
+    assert!(
+        gap_share > 0.2 && edges > 1000,
+        "gaps {gaps}, edges {edges} of {} terrain pixels",
+        covered.len()
+    );
+}

@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use glam::Vec2;
 use winit::application::ApplicationHandler;
 use winit::event::{DeviceEvent, ElementState, MouseButton, MouseScrollDelta, WindowEvent};
-use winit::event_loop::{ActiveEventLoop, EventLoop, OwnedDisplayHandle};
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, OwnedDisplayHandle};
 use winit::keyboard::{KeyCode, PhysicalKey};
 use winit::window::{Window, WindowId};
 
@@ -35,6 +35,9 @@ struct WindowState {
     overlay: OverlayPass,
     egui: egui_winit::State,
 }
+
+/// Size the portal regions are drawn at in the overlay (the occlusion buffers keep their own).
+const DEBUG_BUFFER_SIZE: (u32, u32) = (320, 180);
 
 /// Frames kept for the overlay's frame-time graph.
 const FRAME_HISTORY: usize = 120;
@@ -76,6 +79,11 @@ pub struct Viewer {
     pass_times: PassTimes,
     frame_history_ms: VecDeque<f32>,
     full_detail_triangles: u64,
+    /// The window reported a 0×0 size: draw nothing until it has a size again.
+    minimised: bool,
+    /// Scripted window changes still to come (`exercise_window`).
+    window_script: Vec<(Instant, WindowStep)>,
+    times: RunTimes,
 }
 
 /// Scripted-run settings of the viewer.
@@ -89,6 +97,78 @@ pub struct ViewerConfig {
     pub screenshot_at_exit: Option<PathBuf>,
     /// Wait for the display refresh (default) or present immediately.
     pub vsync: bool,
+    /// Start with the overlay shown (F1 toggles it either way).
+    pub overlay: bool,
+    /// With `exit_after`: resize the window, minimise and restore it on a schedule (tests of the
+    /// window path under Xvfb).
+    pub exercise_window: bool,
+}
+
+/// One scripted window change of [`ViewerConfig::exercise_window`].
+#[derive(Clone, Copy, Debug)]
+enum WindowStep {
+    Resize(u32, u32),
+    /// Minimise: winit's request, and the 0×0 size some platforms report for it (Xvfb has no window
+    /// manager to act on the request, so the size event is sent through the viewer's own handler).
+    Minimise,
+    /// Restore from minimised at this size.
+    Restore(u32, u32),
+}
+
+/// When (as a fraction of `exit_after`) each scripted window change happens.
+const WINDOW_SCRIPT: [(f64, WindowStep); 5] = [
+    (0.15, WindowStep::Resize(640, 360)),
+    (0.3, WindowStep::Resize(333, 187)),
+    (0.45, WindowStep::Resize(1, 1)),
+    (0.6, WindowStep::Minimise),
+    (0.75, WindowStep::Restore(800, 450)),
+];
+
+/// Frame-time statistics of a run, printed when the viewer closes.
+#[derive(Debug, Default)]
+struct RunTimes {
+    frame_ms: Vec<f32>,
+    overlay_cpu_ms: Vec<f64>,
+    overlay_gpu_ms: Vec<f64>,
+    skipped_minimised: u64,
+}
+
+impl RunTimes {
+    /// Frames left out of the means: the first ones build pipelines and buffers.
+    const WARM_UP: usize = 2;
+
+    fn report(&self) -> String {
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let mut frames: Vec<f64> = self
+            .frame_ms
+            .iter()
+            .skip(Self::WARM_UP)
+            .map(|&ms| f64::from(ms))
+            .collect();
+        frames.sort_by(f64::total_cmp);
+        let pct = |p: f64| {
+            frames
+                .get(((frames.len() as f64 - 1.0) * p).round().max(0.0) as usize)
+                .copied()
+                .unwrap_or(f64::NAN)
+        };
+        let skip = Self::WARM_UP.min(self.overlay_cpu_ms.len());
+        format!(
+            "frame time: mean {:.1} ms, p50 {:.1}, p95 {:.1} over {} frames (first {} left out); overlay: CPU {:.2} ms, GPU {} per frame; frames skipped while minimised: {}",
+            mean(&frames),
+            pct(0.5),
+            pct(0.95),
+            frames.len(),
+            Self::WARM_UP,
+            mean(&self.overlay_cpu_ms[skip..]),
+            if self.overlay_gpu_ms.is_empty() {
+                "n/a".to_string()
+            } else {
+                format!("{:.2} ms", mean(&self.overlay_gpu_ms))
+            },
+            self.skipped_minimised,
+        )
+    }
 }
 
 /// Seconds between keys of a recorded path.
@@ -128,19 +208,24 @@ pub fn run_viewer(
         exit_now: false,
         walking: false,
         visibility: Visibility::default(),
-        controls: OverlayControls {
-            techniques,
-            debug_view: options.debug_view,
-            ao: options.ao,
-            shadows: options.shadows,
-        },
+        controls: OverlayControls::new(techniques, &options),
         pass_times: PassTimes::default(),
         frame_history_ms: VecDeque::new(),
         full_detail_triangles: 0,
+        minimised: false,
+        window_script: Vec::new(),
+        times: RunTimes::default(),
     };
+    if let (Some(after), true) = (exit_after, viewer.config.exercise_window) {
+        viewer.window_script = WINDOW_SCRIPT
+            .iter()
+            .map(|&(at, step)| (viewer.started + after.mul_f64(at), step))
+            .collect();
+    }
     viewer.full_detail_triangles = viewer.scene.full_detail_triangles();
     event_loop.run_app(&mut viewer)?;
     println!("frames drawn: {}", viewer.frames_drawn);
+    println!("{}", viewer.times.report());
     match viewer.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -189,6 +274,7 @@ impl Viewer {
             .with_inner_size(winit::dpi::LogicalSize::new(1280.0, 720.0));
         let window = Arc::new(event_loop.create_window(attributes)?);
         let (gpu, surface) = Gpu::for_window(window.clone(), self.display.clone())?;
+        self.options.check(&gpu)?;
         log::info!("adapter: {}", gpu.describe());
         println!("adapter: {}", gpu.describe());
         let size = window.inner_size();
@@ -216,7 +302,8 @@ impl Viewer {
         }
         surface.configure(&gpu.device, &config);
         let renderer = Renderer::for_scene(&gpu, &self.scene, format)?;
-        let overlay = OverlayPass::new(&gpu, format.remove_srgb_suffix());
+        let mut overlay = OverlayPass::new(&gpu, format.remove_srgb_suffix());
+        overlay.visible = self.config.overlay;
         let egui = egui_winit::State::new(
             overlay.ctx.clone(),
             egui::ViewportId::ROOT,
@@ -240,8 +327,13 @@ impl Viewer {
 
     fn resize(&mut self, width: u32, height: u32) {
         let Some(state) = &mut self.state else { return };
-        if width == 0 || height == 0 {
-            return; // minimised: keep the old configuration, skip frames
+        println!(
+            "window size: {width}x{height} (after {} frames)",
+            self.frames_drawn
+        );
+        self.minimised = width == 0 || height == 0;
+        if self.minimised {
+            return; // keep the old configuration; frames are skipped until a size comes back
         }
         state.config.width = width;
         state.config.height = height;
@@ -265,8 +357,14 @@ impl Viewer {
     }
 
     fn redraw(&mut self) -> Result<()> {
+        if self.minimised {
+            self.times.skipped_minimised += 1;
+            return Ok(());
+        }
         let now = Instant::now();
-        let dt = (now - self.last_frame).as_secs_f32().min(0.25);
+        let frame_s = (now - self.last_frame).as_secs_f32();
+        // The camera moves by at most a quarter second per frame, so a stall does not fling it.
+        let dt = frame_s.min(0.25);
         self.last_frame = now;
         let input = self.input();
         if self.walking {
@@ -303,9 +401,7 @@ impl Viewer {
         });
         // Switches changed in the overlay last frame take effect now.
         self.techniques = self.controls.techniques;
-        self.options.debug_view = self.controls.debug_view;
-        self.options.ao = self.controls.ao;
-        self.options.shadows = self.controls.shadows;
+        self.controls.apply_to(&mut self.options);
         let t_s = self.started.elapsed().as_secs_f64();
         let list =
             self.visibility
@@ -319,7 +415,8 @@ impl Viewer {
         );
         let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
         state.renderer.record(&mut encoder, &view);
-        self.frame_history_ms.push_back(dt * 1e3);
+        self.frame_history_ms.push_back(frame_s * 1e3);
+        self.times.frame_ms.push(frame_s * 1e3);
         while self.frame_history_ms.len() > FRAME_HISTORY {
             self.frame_history_ms.pop_front();
         }
@@ -338,8 +435,15 @@ impl Viewer {
             visibility: list.stats,
             pass_ms: self.pass_times,
             ao: self.options.ao.describe(),
+            wireframe_supported: state.gpu.supports_wireframe(),
+            debug_buffers: if self.controls.show_buffers {
+                self.visibility.debug_images(&self.camera, DEBUG_BUFFER_SIZE)
+            } else {
+                Vec::new()
+            },
         };
         let input = state.egui.take_egui_input(&state.window);
+        let overlay_started = Instant::now();
         let platform = state.overlay.draw(
             &state.gpu,
             &mut encoder,
@@ -351,12 +455,20 @@ impl Viewer {
             &mut self.controls,
             state.renderer.overlay_timestamps(),
         );
+        self.times
+            .overlay_cpu_ms
+            .push(overlay_started.elapsed().as_secs_f64() * 1e3);
         state.egui.handle_platform_output(&state.window, platform);
         state.renderer.finish(&mut encoder);
         state.gpu.queue.submit([encoder.finish()]);
         // Shown by the overlay next frame.
         match state.renderer.read_pass_times(&state.gpu) {
-            Ok(times) => self.pass_times = times,
+            Ok(times) => {
+                self.pass_times = times;
+                if let Some(ms) = times.get(crate::render::timing::Pass::Overlay) {
+                    self.times.overlay_gpu_ms.push(ms);
+                }
+            }
             Err(e) => log::warn!("reading pass times: {e}"),
         }
         if let Some(out) = self.screenshot.take() {
@@ -408,7 +520,7 @@ impl ApplicationHandler for Viewer {
         let consumed = match &mut self.state {
             Some(s) => {
                 let response = s.egui.on_window_event(&s.window, &event);
-                if response.repaint {
+                if response.repaint && !self.minimised {
                     s.window.request_redraw();
                 }
                 response.consumed
@@ -527,8 +639,52 @@ impl ApplicationHandler for Viewer {
                 None => {}
             }
         }
+        self.run_window_script(event_loop);
+        if self.minimised {
+            // Nothing to draw: sleep until the next scripted change or the exit time, if any.
+            let wake = self.window_script.first().map(|(at, _)| *at).or(self.exit_at);
+            event_loop.set_control_flow(match wake {
+                Some(at) => ControlFlow::WaitUntil(at),
+                None => ControlFlow::Wait,
+            });
+            return;
+        }
+        event_loop.set_control_flow(ControlFlow::Poll);
         if let Some(state) = &self.state {
             state.window.request_redraw();
+        }
+    }
+}
+
+impl Viewer {
+    /// Carries out the scripted window changes that are due.
+    fn run_window_script(&mut self, event_loop: &ActiveEventLoop) {
+        let now = Instant::now();
+        while self.window_script.first().is_some_and(|(at, _)| *at <= now) {
+            let (_, step) = self.window_script.remove(0);
+            let Some(state) = &self.state else { return };
+            let window = state.window.clone();
+            println!("window script: {step:?}");
+            match step {
+                WindowStep::Resize(w, h) => self.request_size(&window, w, h),
+                WindowStep::Minimise => {
+                    window.set_minimized(true);
+                    let zero = WindowEvent::Resized(winit::dpi::PhysicalSize::new(0, 0));
+                    self.window_event(event_loop, window.id(), zero);
+                }
+                WindowStep::Restore(w, h) => {
+                    window.set_minimized(false);
+                    self.request_size(&window, w, h);
+                }
+            }
+        }
+    }
+
+    /// Asks for a new inner size; on X11 it arrives later as a resize event, elsewhere it may be
+    /// applied at once with no event.
+    fn request_size(&mut self, window: &Window, width: u32, height: u32) {
+        if let Some(now) = window.request_inner_size(winit::dpi::PhysicalSize::new(width, height)) {
+            self.resize(now.width, now.height);
         }
     }
 }

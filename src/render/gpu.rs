@@ -100,7 +100,8 @@ impl Gpu {
         // Ask for everything the adapter has: large heightmaps need large textures.
         let desc = wgpu::DeviceDescriptor {
             label: Some("heritage-lod device"),
-            required_features: adapter.features() & wgpu::Features::TIMESTAMP_QUERY,
+            required_features: adapter.features()
+                & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::POLYGON_MODE_LINE),
             required_limits: adapter.limits(),
             ..Default::default()
         };
@@ -117,6 +118,13 @@ impl Gpu {
             device,
             queue,
         }))
+    }
+
+    /// Whether the device can draw triangles as lines (the wireframe view).
+    pub fn supports_wireframe(&self) -> bool {
+        self.device
+            .features()
+            .contains(wgpu::Features::POLYGON_MODE_LINE)
     }
 
     /// "name (backend, driver)", for logs, overlays and reports.

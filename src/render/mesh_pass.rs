@@ -48,6 +48,11 @@ struct DrawRange {
 pub struct MeshPass {
     pipeline: wgpu::RenderPipeline,
     impostor_pipeline: wgpu::RenderPipeline,
+    /// Mesh and impostor pipelines drawing lines, made the first time the wireframe view is asked for.
+    wireframe_pipelines: Option<(wgpu::RenderPipeline, wgpu::RenderPipeline)>,
+    wireframe: bool,
+    layout: wgpu::PipelineLayout,
+    depth_format: wgpu::TextureFormat,
     models: Vec<GpuModel>,
     /// Per model: used by a mover.
     dynamic_models: Vec<bool>,
@@ -101,8 +106,10 @@ impl MeshPass {
             bind_group_layouts: &[Some(frame_layout), Some(&model_layout)],
             immediate_size: 0,
         });
-        let pipeline = create_pipeline(gpu, &layout, depth_format, Output::Layer, false);
-        let impostor_pipeline = create_pipeline(gpu, &layout, depth_format, Output::Layer, true);
+        let fill = wgpu::PolygonMode::Fill;
+        let pipeline = create_pipeline(gpu, &layout, depth_format, Output::Layer, false, fill);
+        let impostor_pipeline =
+            create_pipeline(gpu, &layout, depth_format, Output::Layer, true, fill);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("MeshPass::sampler"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -123,6 +130,7 @@ impl MeshPass {
                     depth_format,
                     Output::Unlit(OFFSCREEN_FORMAT),
                     false,
+                    fill,
                 );
                 (pipeline, frame_layout)
             });
@@ -167,6 +175,10 @@ impl MeshPass {
         Self {
             pipeline,
             impostor_pipeline,
+            wireframe_pipelines: None,
+            wireframe: false,
+            layout,
+            depth_format,
             models,
             dynamic_models,
             instances: InstanceBuffer::new(gpu, "MeshPass::instances", 1024),
@@ -178,7 +190,16 @@ impl MeshPass {
 
     /// Uploads this frame's instances, camera-relative (computed in f64), nearest first per batch;
     /// static batches first, then movers'.
-    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
+    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList, wireframe: bool) {
+        self.wireframe = wireframe && gpu.supports_wireframe();
+        if self.wireframe && self.wireframe_pipelines.is_none() {
+            let line = wgpu::PolygonMode::Line;
+            let (layout, depth) = (&self.layout, self.depth_format);
+            self.wireframe_pipelines = Some((
+                create_pipeline(gpu, layout, depth, Output::Layer, false, line),
+                create_pipeline(gpu, layout, depth, Output::Layer, true, line),
+            ));
+        }
         let mut data = Vec::new();
         self.draws.clear();
         let mut batches: Vec<_> = draw_list
@@ -252,6 +273,10 @@ impl MeshPass {
             return;
         }
         pass.push_debug_group("MeshPass");
+        let (mesh_pipeline, impostor_pipeline) = match &self.wireframe_pipelines {
+            Some((mesh, impostor)) if self.wireframe => (mesh, impostor),
+            _ => (&self.pipeline, &self.impostor_pipeline),
+        };
         pass.set_bind_group(0, frame_bind_group, &[]);
         pass.set_bind_group(2, shadow_bind_group, &[]);
         for draw in self.draws.iter().filter(|d| d.dynamic == dynamic) {
@@ -264,7 +289,7 @@ impl MeshPass {
                     let Some(range) = model.levels.get(level as usize) else {
                         continue;
                     };
-                    pass.set_pipeline(&self.pipeline);
+                    pass.set_pipeline(mesh_pipeline);
                     pass.set_vertex_buffer(0, model.vertices.slice(..));
                     pass.set_vertex_buffer(1, self.instances.slice());
                     pass.set_index_buffer(model.indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -275,7 +300,7 @@ impl MeshPass {
                     );
                 }
                 BatchLevel::Impostor => {
-                    pass.set_pipeline(&self.impostor_pipeline);
+                    pass.set_pipeline(impostor_pipeline);
                     pass.set_vertex_buffer(0, self.instances.slice());
                     pass.draw(0..6, draw.instances.clone());
                 }
@@ -506,6 +531,7 @@ fn create_pipeline(
     depth_format: wgpu::TextureFormat,
     output: Output,
     impostor: bool,
+    polygon_mode: wgpu::PolygonMode,
 ) -> wgpu::RenderPipeline {
     let module = shaders::MESH.module(&gpu.device);
     let vertex_attributes = wgpu::vertex_attr_array![
@@ -531,7 +557,7 @@ fn create_pipeline(
     gpu.device
         .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some(&format!(
-                "MeshPass::{}{output:?}",
+                "MeshPass::{}{output:?}_{polygon_mode:?}",
                 if impostor { "impostor_" } else { "" }
             )),
             layout: Some(layout),
@@ -550,6 +576,7 @@ fn create_pipeline(
             primitive: wgpu::PrimitiveState {
                 topology: wgpu::PrimitiveTopology::TriangleList,
                 cull_mode: None,
+                polygon_mode,
                 ..Default::default()
             },
             depth_stencil: Some(super::reversed_z_depth(depth_format)),

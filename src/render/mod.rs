@@ -158,6 +158,9 @@ pub struct RenderOptions {
     pub ao: AoSettings,
     /// Terrain shadows from the sun (on terrain, trees, buildings and movers).
     pub shadows: bool,
+    /// Draw triangle edges only (where the adapter can: [`Gpu::supports_wireframe`]); AO is off in
+    /// this view, since lines leave no surfaces to occlude.
+    pub wireframe: bool,
     /// Overrides the clear colour (tests use a colour the shading never produces).
     pub clear_color: Option<[f64; 4]>,
     /// Close seams between nodes of different levels. Always on, except in the test that proves the
@@ -172,6 +175,7 @@ impl Default for RenderOptions {
             debug_view: TerrainDebugView::Shaded,
             ao: AoSettings::default(),
             shadows: true,
+            wireframe: false,
             clear_color: None,
             stitch_seams: true,
         }
@@ -195,6 +199,20 @@ pub struct RenderStats {
 pub enum RenderError {
     #[error(transparent)]
     TextureTooLarge(#[from] TextureTooLarge),
+    #[error("the wireframe view needs line polygon mode, which the adapter {adapter} does not offer")]
+    WireframeUnsupported { adapter: String },
+}
+
+impl RenderOptions {
+    /// Refuses options the adapter cannot honour (rather than quietly drawing something else).
+    pub fn check(&self, gpu: &Gpu) -> Result<(), RenderError> {
+        if self.wireframe && !gpu.supports_wireframe() {
+            return Err(RenderError::WireframeUnsupported {
+                adapter: gpu.describe(),
+            });
+        }
+        Ok(())
+    }
 }
 
 /// What this frame's `record` does, decided in `prepare`.
@@ -224,6 +242,7 @@ pub struct Renderer {
     sun_shadow: SunShadow,
     /// The shadow placement the static layer was drawn with.
     static_layer_shadow: Option<gpu_data::SunShadowUniform>,
+    static_layer_wireframe: bool,
     timer: GpuTimer,
     /// Only a scene with movers gets a movers' layer.
     scene_has_movers: bool,
@@ -307,6 +326,7 @@ impl Renderer {
             composite: CompositePass::new(gpu, target_format),
             sun_shadow,
             static_layer_shadow: None,
+            static_layer_wireframe: false,
             timer: GpuTimer::new(gpu),
             scene_has_movers: !objects.movers.is_empty(),
             layers: None,
@@ -354,7 +374,7 @@ impl Renderer {
         self.terrain
             .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
         if let Some(mesh) = &mut self.mesh {
-            mesh.prepare(gpu, camera, draw_list);
+            mesh.prepare(gpu, camera, draw_list, options.wireframe);
         }
         let [r, g, b, a] = options.clear_color.unwrap_or([
             f64::from(l.fog_color.x),
@@ -367,7 +387,9 @@ impl Renderer {
             && self.mesh.as_ref().is_none_or(MeshPass::static_unchanged)
             && self.static_layer_frame == Some(uniform)
             && self.static_layer_shadow == Some(shadow)
+            && self.static_layer_wireframe == options.wireframe
             && self.clear == clear;
+        self.static_layer_wireframe = options.wireframe;
         self.static_layer_shadow = Some(shadow);
         self.clear = clear;
         self.plan.static_layer = !static_unchanged;
@@ -375,7 +397,8 @@ impl Renderer {
         self.static_layer_frame = Some(uniform);
         let depth_source = usize::from(self.plan.movers);
         self.plan.ao = false;
-        if options.ao.enabled {
+        let ao_enabled = options.ao.enabled && !options.wireframe;
+        if ao_enabled {
             let ao_uniform = self.ao.prepare(gpu, camera, &options.ao);
             let ao_unchanged = static_unchanged
                 && !self.plan.movers
@@ -392,7 +415,7 @@ impl Renderer {
                 params: [
                     camera.near_m,
                     ao_scale as f32,
-                    if options.ao.enabled { 1.0 } else { 0.0 },
+                    if ao_enabled { 1.0 } else { 0.0 },
                     if options.debug_view == TerrainDebugView::AmbientOcclusion {
                         1.0
                     } else {
@@ -406,7 +429,7 @@ impl Renderer {
                 + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
             triangles: draw_list.triangles(),
             static_layer_reused: static_unchanged,
-            ao_reused: options.ao.enabled && !self.plan.ao,
+            ao_reused: ao_enabled && !self.plan.ao,
         }
     }
 

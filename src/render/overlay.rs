@@ -8,6 +8,7 @@ use super::ao_pass::{AoQuality, AoSettings};
 use super::gpu::Gpu;
 use super::terrain_pass::TerrainDebugView;
 use super::timing::PassTimes;
+use super::RenderOptions;
 use crate::visibility::{Techniques, VisibilityStats};
 
 /// Numbers one overlay frame shows.
@@ -29,6 +30,11 @@ pub struct OverlayInfo {
     pub pass_ms: PassTimes,
     /// AO setting in use, e.g. "medium, 8 m" or "off".
     pub ao: String,
+    /// Whether the adapter can draw the wireframe view.
+    pub wireframe_supported: bool,
+    /// The occlusion buffers and portal regions (`Visibility::debug_images`), when
+    /// [`OverlayControls::show_buffers`] asks for them.
+    pub debug_buffers: Vec<(String, image::RgbaImage)>,
 }
 
 /// The switches the overlay offers; the caller applies them to the next frame.
@@ -38,6 +44,31 @@ pub struct OverlayControls {
     pub debug_view: TerrainDebugView,
     pub ao: AoSettings,
     pub shadows: bool,
+    pub wireframe: bool,
+    /// Show the occlusion buffers and portal regions in a window of their own.
+    pub show_buffers: bool,
+}
+
+impl OverlayControls {
+    /// The switches as `techniques` and `options` set them.
+    pub fn new(techniques: Techniques, options: &RenderOptions) -> Self {
+        Self {
+            techniques,
+            debug_view: options.debug_view,
+            ao: options.ao,
+            shadows: options.shadows,
+            wireframe: options.wireframe,
+            show_buffers: false,
+        }
+    }
+
+    /// Writes the rendering switches into `options`.
+    pub fn apply_to(&self, options: &mut RenderOptions) {
+        options.debug_view = self.debug_view;
+        options.ao = self.ao;
+        options.shadows = self.shadows;
+        options.wireframe = self.wireframe;
+    }
 }
 
 /// The overlay's text lines, in order.
@@ -105,6 +136,8 @@ pub struct OverlayPass {
     pub ctx: egui::Context,
     renderer: egui_wgpu::Renderer,
     pub visible: bool,
+    /// egui textures of the debug buffers shown, by name.
+    buffer_textures: Vec<(String, egui::TextureHandle)>,
 }
 
 impl OverlayPass {
@@ -113,7 +146,36 @@ impl OverlayPass {
             ctx: egui::Context::default(),
             renderer: egui_wgpu::Renderer::new(&gpu.device, color_format, Default::default()),
             visible: true,
+            buffer_textures: Vec::new(),
         }
+    }
+
+    /// Uploads this frame's debug buffers as egui textures (before the pass that shows them) and
+    /// frees those no longer shown.
+    fn update_buffer_textures(&mut self, info: &OverlayInfo) {
+        let shown = self.visible && !info.debug_buffers.is_empty();
+        let mut kept = Vec::new();
+        for (name, img) in info.debug_buffers.iter().filter(|_| shown) {
+            let colour = egui::ColorImage::from_rgba_unmultiplied(
+                [img.width() as usize, img.height() as usize],
+                img.as_raw(),
+            );
+            let options = egui::TextureOptions::NEAREST;
+            let existing = self
+                .buffer_textures
+                .iter()
+                .position(|(n, _)| n == name)
+                .map(|i| self.buffer_textures.swap_remove(i).1);
+            let handle = match existing {
+                Some(mut h) => {
+                    h.set(colour, options);
+                    h
+                }
+                None => self.ctx.load_texture(name, colour, options),
+            };
+            kept.push((name.clone(), handle));
+        }
+        self.buffer_textures = kept; // dropping a handle frees its texture
     }
 
     /// Runs the UI once without drawing, keeping its texture uploads: egui lays new windows out on
@@ -125,10 +187,13 @@ impl OverlayPass {
         info: &OverlayInfo,
         controls: &mut OverlayControls,
     ) {
+        self.update_buffer_textures(info);
         let visible = self.visible;
+        let buffers = &self.buffer_textures;
         let output = self.ctx.run_pass(input, |ctx| {
             if visible {
                 stats_window(ctx, info, controls);
+                buffers_window(ctx, buffers);
             }
         });
         let mut textures = output.textures_delta;
@@ -156,10 +221,13 @@ impl OverlayPass {
         controls: &mut OverlayControls,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> egui::PlatformOutput {
+        self.update_buffer_textures(info);
         let visible = self.visible;
+        let buffers = &self.buffer_textures;
         let output = self.ctx.run_pass(input, |ctx| {
             if visible {
                 stats_window(ctx, info, controls);
+                buffers_window(ctx, buffers);
             }
         });
         let mut textures = output.textures_delta;
@@ -258,7 +326,41 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
                 ui.radio_value(view, TerrainDebugView::LodLevels, "LOD levels");
                 ui.radio_value(view, TerrainDebugView::AmbientOcclusion, "AO only");
             });
+            ui.horizontal(|ui| {
+                ui.add_enabled(
+                    info.wireframe_supported,
+                    egui::Checkbox::new(&mut controls.wireframe, "wireframe"),
+                )
+                .on_disabled_hover_text("this adapter has no line polygon mode");
+                ui.checkbox(&mut controls.show_buffers, "occlusion buffers");
+            });
             ui.label("F1 hides this panel");
+        });
+}
+
+/// The occlusion buffers and portal regions, each scaled to a fixed width.
+fn buffers_window(ctx: &egui::Context, buffers: &[(String, egui::TextureHandle)]) {
+    if buffers.is_empty() {
+        return;
+    }
+    egui::Window::new("occlusion buffers")
+        .anchor(egui::Align2::RIGHT_TOP, egui::vec2(-8.0, 8.0))
+        .resizable(false)
+        .fade_in(false)
+        .show(ctx, |ui| {
+            ui.label("grey: nearer occluder (log depth), black: none");
+            for row in buffers.chunks(2) {
+                ui.horizontal(|ui| {
+                    for (name, texture) in row {
+                        let [w, h] = texture.size();
+                        let size = egui::vec2(200.0, 200.0 * h as f32 / w.max(1) as f32);
+                        ui.vertical(|ui| {
+                            ui.label(name.as_str());
+                            ui.image((texture.id(), size));
+                        });
+                    }
+                });
+            }
         });
 }
 

@@ -41,6 +41,11 @@ pub enum TerrainDebugView {
 /// GPU state of the terrain: height and normal textures, the patch, the per-node instance buffer.
 pub struct TerrainPass {
     pipeline: wgpu::RenderPipeline,
+    /// The same pipeline drawing lines, made the first time the wireframe view is asked for.
+    wireframe_pipeline: Option<wgpu::RenderPipeline>,
+    wireframe: bool,
+    pipeline_layout: wgpu::PipelineLayout,
+    depth_format: wgpu::TextureFormat,
     /// This frame's nodes and uniform, and whether they equal the previous frame's.
     snapshot: Vec<u8>,
     unchanged: bool,
@@ -155,9 +160,23 @@ impl TerrainPass {
             contents: bytemuck::cast_slice(&indices),
             usage: wgpu::BufferUsages::INDEX,
         });
-        let pipeline = create_pipeline(gpu, &[frame_layout, &layout, shadow_layout], depth_format);
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("TerrainPass::pipeline_layout"),
+            bind_group_layouts: &[Some(frame_layout), Some(&layout), Some(shadow_layout)],
+            immediate_size: 0,
+        });
+        let pipeline = create_pipeline(
+            gpu,
+            &pipeline_layout,
+            depth_format,
+            wgpu::PolygonMode::Fill,
+        );
         Ok(Self {
             pipeline,
+            wireframe_pipeline: None,
+            wireframe: false,
+            pipeline_layout,
+            depth_format,
             snapshot: Vec::new(),
             unchanged: false,
             bind_group,
@@ -210,6 +229,15 @@ impl TerrainPass {
             .collect();
         self.instances.write(gpu, &instances);
         self.instance_count = instances.len() as u32;
+        self.wireframe = options.wireframe && gpu.supports_wireframe();
+        if self.wireframe && self.wireframe_pipeline.is_none() {
+            self.wireframe_pipeline = Some(create_pipeline(
+                gpu,
+                &self.pipeline_layout,
+                self.depth_format,
+                wgpu::PolygonMode::Line,
+            ));
+        }
         let uniform = self.uniform_for(camera, options.debug_view);
         gpu.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
@@ -267,7 +295,11 @@ impl TerrainPass {
             return;
         }
         pass.push_debug_group("TerrainPass");
-        pass.set_pipeline(&self.pipeline);
+        let pipeline = match &self.wireframe_pipeline {
+            Some(line) if self.wireframe => line,
+            _ => &self.pipeline,
+        };
+        pass.set_pipeline(pipeline);
         pass.set_bind_group(0, frame_bind_group, &[]);
         pass.set_bind_group(2, shadow_bind_group, &[]);
         pass.set_bind_group(1, &self.bind_group, &[]);
@@ -342,18 +374,12 @@ pub(super) fn upload_texture(
 
 fn create_pipeline(
     gpu: &Gpu,
-    bind_group_layouts: &[&wgpu::BindGroupLayout],
+    layout: &wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
+    polygon_mode: wgpu::PolygonMode,
 ) -> wgpu::RenderPipeline {
     let device = &gpu.device;
     let module = shaders::TERRAIN.module(device);
-    let layouts: Vec<Option<&wgpu::BindGroupLayout>> =
-        bind_group_layouts.iter().map(|l| Some(*l)).collect();
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some("TerrainPass::pipeline_layout"),
-        bind_group_layouts: &layouts,
-        immediate_size: 0,
-    });
     let attributes = wgpu::vertex_attr_array![
         0 => Sint32x2,
         1 => Uint32x2,
@@ -361,8 +387,8 @@ fn create_pipeline(
         3 => Float32,
     ];
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("TerrainPass::pipeline"),
-        layout: Some(&layout),
+        label: Some(&format!("TerrainPass::pipeline_{polygon_mode:?}")),
+        layout: Some(layout),
         vertex: wgpu::VertexState {
             module: &module,
             entry_point: Some("vs_main"),
@@ -377,6 +403,7 @@ fn create_pipeline(
             topology: wgpu::PrimitiveTopology::TriangleList,
             front_face: wgpu::FrontFace::Ccw,
             cull_mode: Some(wgpu::Face::Back),
+            polygon_mode,
             ..Default::default()
         },
         depth_stencil: Some(super::reversed_z_depth(depth_format)),

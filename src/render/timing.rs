@@ -51,8 +51,10 @@ pub enum TimingSource {
     /// GPU timestamp queries.
     Timestamps,
     /// The adapter has no timestamp queries: no per-pass times.
-    #[default]
     Unavailable,
+    /// No frame has finished yet (the overlay of a single headless frame).
+    #[default]
+    NoFrameYet,
 }
 
 impl TimingSource {
@@ -62,6 +64,7 @@ impl TimingSource {
             TimingSource::Unavailable => {
                 "no timestamp queries on this adapter: per-pass times unavailable"
             }
+            TimingSource::NoFrameYet => "no frame has finished yet",
         }
     }
 }

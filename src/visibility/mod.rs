@@ -212,6 +212,31 @@ impl Visibility {
         self.portal_view.as_ref()
     }
 
+    /// The last frame's occlusion buffers and portal regions as images, named `occlusion-static`,
+    /// `-dynamic`, `-horizon`, `-combined` and `portals` (the portal regions drawn at `portal_size`);
+    /// only those of stages that ran.
+    pub fn debug_images(
+        &self,
+        camera: &Camera,
+        portal_size: (u32, u32),
+    ) -> Vec<(String, image::RgbaImage)> {
+        let mut images = Vec::new();
+        if let Some(culler) = &self.occlusion {
+            for (name, gray) in culler.debug_images(camera) {
+                let rgba = image::DynamicImage::ImageLuma8(gray).to_rgba8();
+                images.push((format!("occlusion-{name}"), rgba));
+            }
+        }
+        if let Some(view) = &self.portal_view {
+            let rgb = view.debug_image(portal_size);
+            images.push((
+                "portals".into(),
+                image::DynamicImage::ImageRgb8(rgb).to_rgba8(),
+            ));
+        }
+        images
+    }
+
     /// The draw list of a scene at time `t_s`.
     pub fn build_for_scene(
         &mut self,
