@@ -411,3 +411,32 @@ fn render_with_overlay_and_debug_occlusion_shows_the_buffers_in_the_panel() {
     assert_eq!(region_differs(10, 300, 200), 0);
     assert!(dir.path().join("debug.occlusion-static.png").exists());
 }
+
+#[test]
+fn bench_flies_a_users_own_path() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("my-flight.toml");
+    std::fs::write(
+        &path,
+        "[[key]]\nt_s = 0.0\nground_m = [9000.0, 24000.0]\nabove_ground_m = 120.0\nyaw_deg = 45.0\npitch_deg = -6.0\n\n\
+         [[key]]\nt_s = 4.0\nground_m = [9500.0, 23500.0]\nabove_ground_m = 90.0\nyaw_deg = 50.0\npitch_deg = -8.0\n",
+    )
+    .unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let result = heritage_lod()
+        .arg("bench")
+        .arg(root.join("assets/scenes/terrain.toml"))
+        .arg("--path")
+        .arg(&path)
+        .args(["--frames", "2", "--warmup", "0", "--size", "160x90"])
+        .args(["--techniques", "lod"])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(stdout.contains("my-flight.toml (2 keys, 4.0 s)"), "{stdout}");
+}

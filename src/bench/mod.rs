@@ -55,6 +55,9 @@ pub struct BenchArgs {
     /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra`.
     #[arg(long, default_value = "medium", value_parser = crate::cli::parse_ao_quality)]
     pub ao: crate::cli::AoChoice,
+    /// Fly this camera path (as the viewer records with R) instead of the scene's own.
+    #[arg(long, conflicts_with = "scenes")]
+    pub path: Option<std::path::PathBuf>,
 }
 
 /// A deterministic low flight across the terrain: from its south-west to its north-east quarter,
@@ -202,6 +205,16 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         let start = Instant::now();
         scene.terrain = Terrain::new(map, label);
         println!("pyramid build: {:.2} s", start.elapsed().as_secs_f64());
+    }
+    if let Some(file) = &args.path {
+        let path = crate::scene::camera_path::CameraPath::load(file, &scene.terrain.heightmap)?;
+        println!(
+            "camera path: {} ({} keys, {:.1} s)",
+            file.display(),
+            path.keys.len(),
+            path.duration_s()
+        );
+        scene.camera_path = Some(path);
     }
     let gpu = Gpu::headless()?;
     println!("adapter: {}", gpu.describe());
