@@ -103,17 +103,22 @@ pub struct ViewOptions {
     #[arg(long)]
     pub debug_ao: bool,
     /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra` (see the README for their costs).
-    #[arg(long, default_value = "medium", value_parser = parse_ao_quality)]
-    pub ao: AoChoice,
-    /// AO radius, metres: occluders farther than this from a point do not shade it.
-    #[arg(long, default_value_t = AoSettings::default().radius_m)]
-    pub ao_radius: f32,
+    /// Default: the scene's `[shading] ao`, else medium.
+    #[arg(long, value_parser = parse_ao_quality)]
+    pub ao: Option<AoChoice>,
+    /// AO radius, metres: occluders farther than this from a point do not shade it. Default: the
+    /// scene's `[shading] ao_radius_m`, else 8.
+    #[arg(long, value_parser = parse_positive_metres)]
+    pub ao_radius: Option<f32>,
     /// Let the AO noise pattern change every frame (default: fixed, so frames are repeatable).
     #[arg(long)]
     pub ao_animated_noise: bool,
     /// No terrain shadows from the sun.
     #[arg(long)]
     pub no_shadows: bool,
+    /// Terrain shadows from the sun even where the scene's `[shading] shadows` turns them off.
+    #[arg(long, conflicts_with = "no_shadows")]
+    pub shadows: bool,
     /// Draw triangle edges only (needs an adapter with line polygon mode; AO is off in this view).
     #[arg(long)]
     pub wireframe: bool,
@@ -134,6 +139,13 @@ impl AoChoice {
     }
 }
 
+fn parse_positive_metres(s: &str) -> std::result::Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive number of metres")),
+    }
+}
+
 pub fn parse_ao_quality(s: &str) -> std::result::Result<AoChoice, String> {
     if s == "off" {
         return Ok(AoChoice(None));
@@ -144,14 +156,51 @@ pub fn parse_ao_quality(s: &str) -> std::result::Result<AoChoice, String> {
 }
 
 impl ViewOptions {
-    /// Render options with the scene's sun, if it sets one.
+    /// Render options: the scene's sun and `[shading]`, then whatever the command line names.
     pub fn render_options_for(&self, scene: &Scene) -> RenderOptions {
-        let mut options = self.render_options();
-        if let Some(sun) = scene.sun_direction {
-            options.lighting.sun_dir = sun;
+        let mut options = scene_render_options(scene, self.ao, self.ao_radius);
+        options.debug_view = if self.debug_lod {
+            TerrainDebugView::LodLevels
+        } else if self.debug_ao {
+            TerrainDebugView::AmbientOcclusion
+        } else {
+            TerrainDebugView::Shaded
+        };
+        options.wireframe = self.wireframe;
+        options.ao.deterministic = !self.ao_animated_noise;
+        if self.no_shadows {
+            options.shadows = false;
+        }
+        if self.shadows {
+            options.shadows = true;
         }
         options
     }
+}
+
+/// The scene's sun and `[shading]` (AO, its radius, shadows), with `ao` and `ao_radius`, where given,
+/// in place of the scene's.
+pub fn scene_render_options(
+    scene: &Scene,
+    ao: Option<AoChoice>,
+    ao_radius_m: Option<f32>,
+) -> RenderOptions {
+    let mut options = RenderOptions::default();
+    if let Some(sun) = scene.sun_direction {
+        options.lighting.sun_dir = sun;
+    }
+    let shading = &scene.shading;
+    let ao = ao
+        .or(shading.ao.map(AoChoice))
+        .unwrap_or(AoChoice(Some(AoQuality::default())));
+    options.ao = AoSettings {
+        radius_m: ao_radius_m
+            .or(shading.ao_radius_m)
+            .unwrap_or(options.ao.radius_m),
+        ..ao.settings()
+    };
+    options.shadows = shading.shadows.unwrap_or(options.shadows);
+    options
 }
 
 #[derive(Debug, Args)]
@@ -422,25 +471,6 @@ impl ViewOptions {
         Ok(camera)
     }
 
-    pub fn render_options(&self) -> RenderOptions {
-        RenderOptions {
-            debug_view: if self.debug_lod {
-                TerrainDebugView::LodLevels
-            } else if self.debug_ao {
-                TerrainDebugView::AmbientOcclusion
-            } else {
-                TerrainDebugView::Shaded
-            },
-            ao: AoSettings {
-                radius_m: self.ao_radius,
-                deterministic: !self.ao_animated_noise,
-                ..self.ao.settings()
-            },
-            shadows: !self.no_shadows,
-            wireframe: self.wireframe,
-            ..RenderOptions::default()
-        }
-    }
 }
 
 /// `heritage-lod render`: one frame to a PNG.
@@ -513,7 +543,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         draw_calls: draw_list.stats.instance_draw_calls
             + u32::from(draw_list.stats.terrain_nodes > 0),
         visibility: draw_list.stats,
-        ao: args.view.render_options().ao.describe(),
+        ao: args.view.render_options_for(&scene).ao.describe(),
         wireframe_supported: gpu.supports_wireframe(),
         // With --debug-occlusion the panel shows the buffers too, as the viewer's switch does.
         debug_buffers: if args.debug_occlusion {

@@ -116,6 +116,8 @@ fn bad_scenes_name_the_file_the_line_and_the_key() {
         ("negative.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\" }\ncount = -4\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 5", "count"]),
         ("both_models.toml", "[[forest]]\nmodel = \"a.glb\"\nprocedural = { kind = \"conifer\" }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["[[forest]] 1", "model"]),
         ("bad_kind.toml", "[[mover]]\nkind = \"dragon\"\ncount = 1\nspeed_mps = 1.0\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 4", "dragon"]),
+        ("bad_ao.toml", "[shading]\nao = \"extreme\"\n", vec!["line 4", "extreme"]),
+        ("bad_radius.toml", "[shading]\nao_radius_m = -2.0\n", vec!["line 4", "positive number of metres"]),
     ];
     for (file, body, needles) in cases {
         let path = write_scene(dir.path(), file, body);
@@ -426,4 +428,30 @@ fn the_world_position_of_a_tree_matches_its_instance_transform() {
         DVec3::new(top.x, 0.0, top.z),
         DVec3::new(t.position_m.x, 0.0, t.position_m.z)
     );
+}
+
+#[test]
+fn a_scenes_shading_settings_apply_and_the_command_line_overrides_them() {
+    use heritage_lod::cli::{scene_render_options, AoChoice};
+    use heritage_lod::render::ao_pass::AoQuality;
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_scene(
+        dir.path(),
+        "shading.toml",
+        "[shading]\nao = \"high\"\nao_radius_m = 16.0\nshadows = false\n",
+    );
+    let scene = load_scene(&path).unwrap();
+    let from_scene = scene_render_options(&scene, None, None);
+    assert!(from_scene.ao.enabled);
+    assert_eq!(from_scene.ao.quality, AoQuality::High);
+    assert_eq!(from_scene.ao.radius_m, 16.0);
+    assert!(!from_scene.shadows);
+    let overridden = scene_render_options(&scene, Some(AoChoice(None)), Some(4.0));
+    assert!(!overridden.ao.enabled);
+    assert_eq!(overridden.ao.radius_m, 4.0);
+    // A scene without [shading] gets the defaults.
+    let plain = write_scene(dir.path(), "plain.toml", "");
+    let defaults = scene_render_options(&load_scene(&plain).unwrap(), None, None);
+    assert_eq!(defaults.ao, heritage_lod::render::ao_pass::AoSettings::default());
+    assert!(defaults.shadows);
 }

@@ -12,7 +12,6 @@ use glam::DVec3;
 
 use crate::camera::Camera;
 use crate::cli::{parse_size, WorldArgs};
-use crate::render::ao_pass::AoSettings;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::overlay::pass_times_line;
@@ -52,9 +51,10 @@ pub struct BenchArgs {
     /// Bilinearly up-sample the terrain to SIDE² first (adds no detail; labelled as such).
     #[arg(long)]
     pub upsample: Option<u32>,
-    /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra`.
-    #[arg(long, default_value = "medium", value_parser = crate::cli::parse_ao_quality)]
-    pub ao: crate::cli::AoChoice,
+    /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra`. Default: the scene's
+    /// `[shading] ao`, else medium.
+    #[arg(long, value_parser = crate::cli::parse_ao_quality)]
+    pub ao: Option<crate::cli::AoChoice>,
     /// Fly this camera path (as the viewer records with R) instead of the scene's own.
     #[arg(long, conflicts_with = "scenes")]
     pub path: Option<std::path::PathBuf>,
@@ -124,19 +124,12 @@ pub fn measure(
     warmup: u32,
     max_seconds: f64,
     name: &str,
-    ao: AoSettings,
+    options: &RenderOptions,
 ) -> Result<RunSummary> {
-    let mut options = RenderOptions {
-        ao,
-        ..RenderOptions::default()
-    };
-    if let Some(sun) = scene.sun_direction {
-        options.lighting.sun_dir = sun;
-    }
     let mut visibility = Visibility::default();
     for (t, camera) in shots.iter().take(warmup as usize) {
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
-        headless.draw(gpu, &scene.terrain, camera, &list, &options)?;
+        headless.draw(gpu, &scene.terrain, camera, &list, options)?;
     }
     let began = Instant::now();
     let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
@@ -149,7 +142,7 @@ pub fn measure(
         }
         let start = Instant::now();
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
-        let frame = headless.draw(gpu, &scene.terrain, camera, &list, &options)?;
+        let frame = headless.draw(gpu, &scene.terrain, camera, &list, options)?;
         frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
         select_ms += list.stats.total_ms;
         triangles += list.triangles() as f64;
@@ -255,7 +248,7 @@ fn configurations(
             args.warmup,
             args.max_seconds,
             &techniques.name(),
-            args.ao.settings(),
+            &crate::cli::scene_render_options(scene, args.ao, None),
         )?);
     }
     Ok(runs)

@@ -24,6 +24,40 @@ pub(super) struct SceneFile {
     pub(super) building: Vec<BuildingSection>,
     #[serde(default)]
     pub(super) mover: Vec<MoverSection>,
+    pub(super) shading: Option<ShadingSection>,
+}
+
+/// `[shading]`: the scene's AO and shadow settings (the command line overrides them).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(super) struct ShadingSection {
+    pub(super) ao: Option<AoName>,
+    #[serde(default, deserialize_with = "positive_metres")]
+    pub(super) ao_radius_m: Option<f32>,
+    pub(super) shadows: Option<bool>,
+}
+
+/// `ao = "off" | "low" | "medium" | "high" | "ultra"`.
+#[derive(Clone, Copy, Debug, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub(super) enum AoName {
+    Off,
+    Low,
+    Medium,
+    High,
+    Ultra,
+}
+
+/// A finite length above zero; serde's error carries the value's line and column.
+fn positive_metres<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f32>, D::Error> {
+    let v = f32::deserialize(d)?;
+    if v.is_finite() && v > 0.0 {
+        Ok(Some(v))
+    } else {
+        Err(serde::de::Error::custom(format!(
+            "must be a positive number of metres, not {v}"
+        )))
+    }
 }
 
 #[derive(Debug, Deserialize)]

@@ -27,6 +27,7 @@ use crate::terrain::heightmap::{
     HeightSource, Heightmap, HeightmapError, HeightmapSpec, RawFormat,
 };
 use crate::terrain::Terrain;
+use crate::render::ao_pass::AoQuality;
 use camera_path::{CameraPath, PathError};
 use cpg::Cpg;
 pub use file::toml_error;
@@ -114,10 +115,40 @@ pub struct Scene {
     /// Start pose: the scene's `[camera]`, else its camera path's first key.
     pub start_camera: Option<camera_path::Key>,
     pub sun_direction: Option<Vec3>,
+    /// The scene's `[shading]` settings, each `None` where it leaves the default.
+    pub shading: SceneShading,
     pub objects: Objects,
     pub camera_path: Option<CameraPath>,
     /// Time of each load stage, milliseconds.
     pub load_times_ms: Vec<(&'static str, f64)>,
+}
+
+/// A scene's AO and shadow settings; the command line overrides each one it names.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SceneShading {
+    /// `Some(None)`: AO off; `Some(Some(q))`: AO at quality `q`.
+    pub ao: Option<Option<AoQuality>>,
+    pub ao_radius_m: Option<f32>,
+    pub shadows: Option<bool>,
+}
+
+impl SceneShading {
+    fn from_file(section: Option<&file::ShadingSection>) -> Self {
+        let Some(s) = section else {
+            return Self::default();
+        };
+        Self {
+            ao: s.ao.map(|name| match name {
+                file::AoName::Off => None,
+                file::AoName::Low => Some(AoQuality::Low),
+                file::AoName::Medium => Some(AoQuality::Medium),
+                file::AoName::High => Some(AoQuality::High),
+                file::AoName::Ultra => Some(AoQuality::Ultra),
+            }),
+            ao_radius_m: s.ao_radius_m,
+            shadows: s.shadows,
+        }
+    }
 }
 
 /// Everything on the terrain: models and their instances.
@@ -145,6 +176,7 @@ impl Scene {
             terrain,
             start_camera: None,
             sun_direction: None,
+            shading: SceneShading::default(),
             objects: Objects::default(),
             camera_path: None,
             load_times_ms: Vec::new(),
@@ -393,6 +425,7 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         terrain,
         start_camera,
         sun_direction: file.sun_direction.map(Vec3::from_array),
+        shading: SceneShading::from_file(file.shading.as_ref()),
         objects: Objects {
             models,
             trees,
