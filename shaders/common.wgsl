@@ -1,4 +1,5 @@
-// Shared by every pass; prepended to each shader file by the shader registry (src/render/shaders.rs).
+// Shared by every geometry pass; prepended to each shader file by the shader registry
+// (src/render/shaders.rs), after sky.wgsl.
 
 struct Frame {
     clip_from_world_rel: mat4x4<f32>,
@@ -8,7 +9,7 @@ struct Frame {
     sun_irradiance: vec4<f32>,
     // Constant sky radiance L_i (rgb) for the ambient term.
     sky_radiance: vec4<f32>,
-    // Fog colour (rgb), w = fog density at height 0, per metre.
+    // rgb unused (fog fades to the sky's colour, `sky_radiance`), w = fog density at height 0, per metre.
     fog_color: vec4<f32>,
     // x = height falloff per metre, y = camera height (m), z = exposure, w unused.
     fog_params: vec4<f32>,
@@ -19,23 +20,6 @@ struct Frame {
 };
 
 @group(0) @binding(0) var<uniform> frame: Frame;
-
-// What a geometry pass writes: the light that needs no AO (sun, and fog in front of the surface), and
-// the sky term still to be multiplied by the AO visibility V (eq. 3), already attenuated by the fog.
-// The composite pass (composite.wgsl) adds them: colour + ambient · V.
-struct Shaded {
-    @location(0) color: vec4<f32>,
-    @location(1) ambient: vec4<f32>,
-};
-
-// Splits `mix(fog, direct + ambient · V, t)` into its V-free and V-scaled parts.
-fn shaded(direct: vec3<f32>, ambient: vec3<f32>, rel_pos_m: vec3<f32>) -> Shaded {
-    let t = fog_transmittance(rel_pos_m);
-    var out: Shaded;
-    out.color = vec4<f32>(mix(frame.fog_color.rgb, direct, t), 1.0);
-    out.ambient = vec4<f32>(ambient * t, 1.0);
-    return out;
-}
 
 // Exponential height fog: transmittance along the ray from the camera to a camera-relative point.
 fn fog_transmittance(rel: vec3<f32>) -> f32 {

@@ -1,7 +1,12 @@
 // Composite: the frame's final colour from the geometry pass's two targets and the blurred AO,
-// colour + ambient · V (eq. 3), with V upsampled depth-aware to full resolution. Self-contained.
+// colour + ambient · V (eq. 3), with V upsampled depth-aware to full resolution, and the sky
+// (sky.wgsl, prepended) where nothing was drawn.
 
 struct CompositeUniform {
+    // Camera-relative world direction from clip space (inverse of the frame's clip_from_world_rel).
+    world_rel_from_clip: mat4x4<f32>,
+    // Unit vector towards the sun; w = 1 to draw the sky behind everything, 0 to keep the clear colour.
+    sun_dir: vec4<f32>,
     // x = near plane (m), y = pixels per AO texel, z = 1 when AO is on, w = 1 to show V alone.
     params: vec4<f32>,
 };
@@ -12,6 +17,20 @@ struct CompositeUniform {
 @group(0) @binding(3) var depth_texture: texture_depth_2d;
 // x = AO visibility V, y = view distance (m) of the surface it was computed for.
 @group(0) @binding(4) var ao_texture: texture_2d<f32>;
+@group(0) @binding(5) var sky_lut: texture_2d<f32>;
+@group(0) @binding(6) var sky_sampler: sampler;
+
+// Angular radius of the sun's disc (0.27°) as a cosine, and its radiance (clipped by the display).
+const SUN_DISC_COS: f32 = 0.999989;
+const SUN_DISC_RADIANCE: f32 = 20.0;
+
+// The sky from the table, with the sun's disc.
+fn sky_background(dir: vec3<f32>) -> vec3<f32> {
+    let sun = composite.sun_dir.xyz;
+    let sky = textureSampleLevel(sky_lut, sky_sampler, sky_lut_uv(dir, sun), 0.0).rgb;
+    let disc = smoothstep(SUN_DISC_COS - 4.0e-6, SUN_DISC_COS, dot(dir, sun));
+    return sky + vec3<f32>(disc * SUN_DISC_RADIANCE);
+}
 
 @vertex
 fn vs_fullscreen(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
@@ -49,12 +68,25 @@ fn ambient_visibility(frag_xy: vec2<f32>, distance: f32) -> f32 {
     return select(nearest, sum / total, total > 1.0e-3);
 }
 
+// Unit world direction (camera-relative) through the pixel centre at `frag_xy`.
+fn view_dir(frag_xy: vec2<f32>) -> vec3<f32> {
+    let size = vec2<f32>(textureDimensions(color_texture));
+    let ndc = vec2<f32>(frag_xy.x / size.x * 2.0 - 1.0, 1.0 - frag_xy.y / size.y * 2.0);
+    // Reversed-Z: the far plane is at depth 0; a point on it (w may be ~0 for an infinite far plane,
+    // so take the direction from the near-plane point instead).
+    let p = composite.world_rel_from_clip * vec4<f32>(ndc, 1.0, 1.0);
+    return normalize(p.xyz / p.w);
+}
+
 @fragment
 fn fs_composite(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let pixel = vec2<i32>(floor(frag.xy));
     let color = textureLoad(color_texture, pixel, 0).rgb;
     let ambient = textureLoad(ambient_texture, pixel, 0).rgb;
     let depth = textureLoad(depth_texture, pixel, 0);
+    if (depth <= 0.0 && composite.sun_dir.w == 1.0) {
+        return vec4<f32>(sky_background(view_dir(frag.xy)), 1.0);
+    }
     var v = 1.0;
     if (composite.params.z == 1.0 && depth > 0.0) {
         // Reversed-Z infinite far: depth = near / distance.

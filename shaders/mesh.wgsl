@@ -115,6 +115,15 @@ fn surface(in: VsOut) -> Surface {
     return out;
 }
 
+// Shadow casters (object_shadow.rs): depth only, with the same cut-outs as the colour pass, so
+// alpha-tested leaves cast dappled shadows.
+@fragment
+fn fs_shadow(in: VsOut) {
+    if (surface(in).cut) {
+        discard;
+    }
+}
+
 // Impostor capture: unlit base colour, alpha = coverage.
 @fragment
 fn fs_unlit(in: VsOut) -> @location(0) vec4<f32> {
@@ -137,7 +146,8 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
         n = -n;
     }
     let l = frame.sun_dir.xyz;
-    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m);
+    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
+        * object_sun_visibility(in.rel_pos_m, n);
     // Eq. 3 (V multiplied in by the composite); the far field is the sky from above plus a dim bounce
     // from the ground below (so ceilings and undersides are not black).
     let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y + 0.3 * (0.5 - 0.5 * n.y));

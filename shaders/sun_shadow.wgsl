@@ -1,15 +1,51 @@
-// Terrain shadows from the sun (bind group 2 of the geometry passes): the lit-height map of
-// src/terrain/sun_shadow.rs. Prepended after common.wgsl to terrain.wgsl and mesh.wgsl.
+// Sun and sky of the geometry passes (bind group 2): terrain shadows from the lit-height map of
+// src/terrain/sun_shadow.rs, and the sky table that fog fades to. Prepended after common.wgsl to
+// terrain.wgsl and mesh.wgsl.
 
 struct SunShadow {
     // x, z of texel (0, 0) relative to the camera (m); texel size (m); 1 when shadows are on.
     grid: vec4<f32>,
     // x = texels per side, y = penumbra half-width (m), zw unused.
     params: vec4<f32>,
+    // Object shadow cascades: light clip space from camera-relative world.
+    cascades: array<mat4x4<f32>, 2>,
+    // x, y = texel size (m) of cascades 0 and 1, z = view distance (m) where they end, w = 1 when on.
+    cascade_params: vec4<f32>,
 };
 
 @group(2) @binding(0) var<uniform> sun_shadow: SunShadow;
 @group(2) @binding(1) var lit_heights: texture_2d<f32>;
+@group(2) @binding(2) var sky_lut: texture_2d<f32>;
+@group(2) @binding(3) var sky_sampler: sampler;
+@group(2) @binding(4) var object_shadow_map: texture_depth_2d_array;
+@group(2) @binding(5) var object_shadow_sampler: sampler_comparison;
+
+// The sky's radiance in unit direction `dir` (at the horizon for rays below it).
+fn sky_inscatter(dir: vec3<f32>) -> vec3<f32> {
+    return textureSampleLevel(sky_lut, sky_sampler, sky_lut_uv(dir, frame.sun_dir.xyz), 0.0).rgb;
+}
+
+// What a geometry pass writes: the light that needs no AO (sun, and fog in front of the surface), and
+// the sky term still to be multiplied by the AO visibility V (eq. 3), already attenuated by the fog.
+// The composite pass (composite.wgsl) adds them: colour + ambient · V.
+struct Shaded {
+    @location(0) color: vec4<f32>,
+    @location(1) ambient: vec4<f32>,
+};
+
+// Splits `mix(fog, direct + ambient · V, t)` into its V-free and V-scaled parts. The fog's colour is
+// the sky's in the same direction (at the horizon for rays below it): aerial perspective, so far
+// terrain fades into the sky behind it.
+fn shaded(direct: vec3<f32>, ambient: vec3<f32>, rel_pos_m: vec3<f32>) -> Shaded {
+    let t = fog_transmittance(rel_pos_m);
+    let dir = select(vec3<f32>(0.0, 1.0, 0.0), normalize(rel_pos_m), dot(rel_pos_m, rel_pos_m) > 1.0e-12);
+    let inscatter = sky_inscatter(dir);
+    var out: Shaded;
+    out.color = vec4<f32>(mix(inscatter, direct, t), 1.0);
+    out.ambient = vec4<f32>(ambient * t, 1.0);
+    return out;
+}
+
 
 // 1 where a camera-relative point sees the sun past the terrain, 0 in the terrain's shadow, with a
 // penumbra of the map's resolution.
@@ -33,4 +69,47 @@ fn terrain_sun_visibility(rel: vec3<f32>) -> f32 {
     let height = rel.y + frame.fog_params.y;
     let soft = sun_shadow.params.y;
     return smoothstep(-soft, soft, height - lit_height);
+}
+
+// Lit fraction of cascade `i`'s map at a camera-relative point: four filtered comparisons half a texel
+// apart (each a bilinear 2×2 compare), so 16 texels in a 3×3-texel footprint.
+fn cascade_visibility(i: i32, rel: vec3<f32>) -> f32 {
+    let p = sun_shadow.cascades[i] * vec4<f32>(rel, 1.0);
+    let uv = vec2<f32>(p.x * 0.5 + 0.5, 0.5 - p.y * 0.5);
+    let texel = 1.0 / f32(textureDimensions(object_shadow_map).x);
+    var lit = 0.0;
+    for (var k = 0; k < 4; k++) {
+        let o = vec2<f32>(f32(k & 1) - 0.5, f32(k >> 1u) - 0.5) * texel;
+        lit += textureSampleCompareLevel(object_shadow_map, object_shadow_sampler, uv + o, i, p.z);
+    }
+    return lit * 0.25;
+}
+
+// Whether cascade `i` covers a camera-relative point (inside its map, a filter's width from the edge).
+fn in_cascade(i: i32, rel: vec3<f32>) -> bool {
+    let p = sun_shadow.cascades[i] * vec4<f32>(rel, 1.0);
+    return all(abs(p.xy) < vec2<f32>(0.99)) && p.z >= 0.0 && p.z <= 1.0;
+}
+
+// 1 where a camera-relative point with unit normal `n` sees the sun past the trees and buildings,
+// 0 in their shadow: the finest cascade that covers it, offset along the normal by a texel and a
+// half against self-shadowing, faded out over the last tenth of the range.
+fn object_sun_visibility(rel: vec3<f32>, n: vec3<f32>) -> f32 {
+    if (sun_shadow.cascade_params.w == 0.0) {
+        return 1.0;
+    }
+    let far = sun_shadow.cascade_params.z;
+    let distance = length(rel);
+    if (distance >= far) {
+        return 1.0;
+    }
+    var v = 1.0;
+    let near_offset = rel + n * (1.5 * sun_shadow.cascade_params.x);
+    let far_offset = rel + n * (1.5 * sun_shadow.cascade_params.y);
+    if (in_cascade(0, near_offset)) {
+        v = cascade_visibility(0, near_offset);
+    } else if (in_cascade(1, far_offset)) {
+        v = cascade_visibility(1, far_offset);
+    }
+    return mix(v, 1.0, smoothstep(0.9 * far, far, distance));
 }

@@ -133,7 +133,8 @@ fn fs_main(in: VsOut) -> Shaded {
         base = lod_colour(in.depth) * 0.6;
     }
     let l = frame.sun_dir.xyz;
-    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m);
+    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
+        * object_sun_visibility(in.rel_pos_m, n);
     // Eq. 3: constant sky radiance L_i times the cosine-weighted visible part of the hemisphere. The
     // composite multiplies in V, the AO pass's near-field visibility (within its radius);
     // (0.5 + 0.5 n.y) is the far field, the part of the hemisphere above the horizon plane.

@@ -470,7 +470,6 @@ impl ViewOptions {
         camera.fov_y_rad = self.fov.to_radians();
         Ok(camera)
     }
-
 }
 
 /// `heritage-lod render`: one frame to a PNG.

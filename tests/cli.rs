@@ -438,5 +438,8 @@ fn bench_flies_a_users_own_path() {
         "{stdout}\n{}",
         String::from_utf8_lossy(&result.stderr)
     );
-    assert!(stdout.contains("my-flight.toml (2 keys, 4.0 s)"), "{stdout}");
+    assert!(
+        stdout.contains("my-flight.toml (2 keys, 4.0 s)"),
+        "{stdout}"
+    );
 }

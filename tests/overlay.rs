@@ -36,7 +36,16 @@ fn the_overlay_text_shows_this_frames_stats() {
         visibility: *s,
         pass_ms: PassTimes {
             source: TimingSource::Timestamps,
-            ms: [Some(12.5), None, Some(3.25), Some(1.0), Some(4.0), None],
+            frame_wait_ms: None,
+            ms: [
+                None,
+                Some(12.5),
+                None,
+                Some(3.25),
+                Some(1.0),
+                Some(4.0),
+                None,
+            ],
         },
         ao: "medium, 8 m radius".into(),
         ..OverlayInfo::default()

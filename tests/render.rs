@@ -347,3 +347,43 @@ fn the_wireframe_view_draws_edges_only_or_is_refused() {
         covered.len()
     );
 }
+
+#[test]
+fn without_timestamp_queries_the_timer_falls_back_to_cpu_submit_wait_timing() {
+    use heritage_lod::render::overlay::pass_times_line;
+    use heritage_lod::render::target::OffscreenTarget;
+    use heritage_lod::render::timing::{GpuTimer, Pass, TimingSource};
+    let gpu = gpu();
+    let mut timer = GpuTimer::with_timestamps(&gpu, false);
+    assert_eq!(timer.source(), TimingSource::CpuSubmitWait);
+    timer.begin_frame();
+    assert!(timer.writes(Pass::Static).is_none(), "no per-pass writes");
+    let target = OffscreenTarget::new(&gpu, (512, 512));
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("clear"),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: &target.view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Clear(wgpu::Color::RED),
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: None,
+        timestamp_writes: None,
+        occlusion_query_set: None,
+        multiview_mask: None,
+    });
+    timer.resolve(&mut encoder);
+    gpu.queue.submit([encoder.finish()]);
+    let times = timer.read(&gpu).unwrap();
+    assert!(times.ms.iter().all(Option::is_none));
+    let ms = times.frame_wait_ms.expect("the whole frame is timed");
+    assert!(ms.is_finite() && ms >= 0.0, "{ms}");
+    let line = pass_times_line(&times);
+    assert!(line.contains("CPU submit/wait"), "{line}");
+    // The next read has no frame to time.
+    assert_eq!(timer.read(&gpu).unwrap().frame_wait_ms, None);
+}

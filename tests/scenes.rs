@@ -79,15 +79,20 @@ fn every_bundled_scene_loads_with_a_path_and_what_it_promises() {
 fn a_scene_pays_only_for_what_it_has() {
     let cases = [
         ("terrain", "terrain"),
-        ("forest", "terrain+trees"),
+        ("forest", "terrain+trees+shadows"),
+        // Movers cast no object shadows: no cascades without trees or buildings.
         ("movers", "terrain+movers"),
-        ("shennongjia", "terrain+trees+buildings+movers"),
+        ("shennongjia", "terrain+trees+buildings+movers+shadows"),
     ];
     for (name, stages) in cases {
         let s = scene(name);
         let camera = path_cameras(s, 2, (640, 360))[0].1;
         let list = build_scene_draw_list(s, &camera, &Techniques::default(), 0.0);
         assert_eq!(list.stats.stages.describe(), stages, "{name}");
+        if name == "terrain" || name == "movers" {
+            assert!(list.shadow_casters.is_none(), "{name}");
+            assert_eq!(list.stats.shadow_ms, 0.0);
+        }
         if name == "terrain" {
             assert!(list.batches.is_empty());
             assert_eq!(list.stats.instance_select_ms, 0.0);
@@ -452,6 +457,9 @@ fn a_scenes_shading_settings_apply_and_the_command_line_overrides_them() {
     // A scene without [shading] gets the defaults.
     let plain = write_scene(dir.path(), "plain.toml", "");
     let defaults = scene_render_options(&load_scene(&plain).unwrap(), None, None);
-    assert_eq!(defaults.ao, heritage_lod::render::ao_pass::AoSettings::default());
+    assert_eq!(
+        defaults.ao,
+        heritage_lod::render::ao_pass::AoSettings::default()
+    );
     assert!(defaults.shadows);
 }

@@ -437,7 +437,8 @@ impl Viewer {
             ao: self.options.ao.describe(),
             wireframe_supported: state.gpu.supports_wireframe(),
             debug_buffers: if self.controls.show_buffers {
-                self.visibility.debug_images(&self.camera, DEBUG_BUFFER_SIZE)
+                self.visibility
+                    .debug_images(&self.camera, DEBUG_BUFFER_SIZE)
             } else {
                 Vec::new()
             },
@@ -642,7 +643,11 @@ impl ApplicationHandler for Viewer {
         self.run_window_script(event_loop);
         if self.minimised {
             // Nothing to draw: sleep until the next scripted change or the exit time, if any.
-            let wake = self.window_script.first().map(|(at, _)| *at).or(self.exit_at);
+            let wake = self
+                .window_script
+                .first()
+                .map(|(at, _)| *at)
+                .or(self.exit_at);
             event_loop.set_control_flow(match wake {
                 Some(at) => ControlFlow::WaitUntil(at),
                 None => ControlFlow::Wait,

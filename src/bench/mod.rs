@@ -55,6 +55,9 @@ pub struct BenchArgs {
     /// `[shading] ao`, else medium.
     #[arg(long, value_parser = crate::cli::parse_ao_quality)]
     pub ao: Option<crate::cli::AoChoice>,
+    /// No sun shadows (terrain and objects), whatever the scene says, to price them.
+    #[arg(long)]
+    pub no_shadows: bool,
     /// Fly this camera path (as the viewer records with R) instead of the scene's own.
     #[arg(long, conflicts_with = "scenes")]
     pub path: Option<std::path::PathBuf>,
@@ -90,6 +93,8 @@ pub struct RunSummary {
     pub max_error_px: f32,
     /// Mean GPU time per pass over the frames it ran in (`None`: never ran or not timed).
     pub pass_ms_mean: [Option<f64>; Pass::ALL.len()],
+    /// Without timestamp queries: mean whole-frame submit-to-idle time, milliseconds.
+    pub frame_wait_ms_mean: Option<f64>,
     pub timing: TimingSource,
 }
 
@@ -136,6 +141,7 @@ pub fn measure(
         (vec![], 0.0, 0.0, 0.0, 0.0f32);
     let mut pass_sums = [(0.0, 0u32); Pass::ALL.len()];
     let mut timing = TimingSource::default();
+    let mut wait_sum = (0.0, 0u32);
     for (t, camera) in shots {
         if began.elapsed().as_secs_f64() > max_seconds && !frame_ms.is_empty() {
             break;
@@ -149,6 +155,9 @@ pub fn measure(
         draws += f64::from(frame.stats.draw_calls);
         max_error = max_error.max(list.stats.max_error_px);
         timing = frame.pass_ms.source;
+        if let Some(ms) = frame.pass_ms.frame_wait_ms {
+            wait_sum = (wait_sum.0 + ms, wait_sum.1 + 1);
+        }
         for (sum, ms) in pass_sums.iter_mut().zip(frame.pass_ms.ms) {
             if let Some(ms) = ms {
                 *sum = (sum.0 + ms, sum.1 + 1);
@@ -169,6 +178,7 @@ pub fn measure(
         draw_calls_mean: draws / n,
         max_error_px: max_error,
         pass_ms_mean: pass_sums.map(|(sum, k)| (k > 0).then(|| sum / f64::from(k))),
+        frame_wait_ms_mean: (wait_sum.1 > 0).then(|| wait_sum.0 / f64::from(wait_sum.1)),
         timing,
     })
 }
@@ -236,6 +246,7 @@ fn configurations(
     shots: &[Shot],
 ) -> Result<Vec<RunSummary>> {
     let mut runs = Vec::new();
+    let options = crate::cli::scene_render_options(scene, args.ao, None);
     for name in args.techniques.split(',').map(str::trim) {
         let techniques = Techniques::parse(name, args.tau)
             .map_err(|e| anyhow::anyhow!("--techniques {name:?}: {e}"))?;
@@ -248,7 +259,10 @@ fn configurations(
             args.warmup,
             args.max_seconds,
             &techniques.name(),
-            &crate::cli::scene_render_options(scene, args.ao, None),
+            &RenderOptions {
+                shadows: !args.no_shadows && options.shadows,
+                ..options
+            },
         )?);
     }
     Ok(runs)
@@ -301,6 +315,7 @@ fn print_runs(runs: &[RunSummary]) {
         let times = PassTimes {
             source: r.timing,
             ms: r.pass_ms_mean,
+            frame_wait_ms: r.frame_wait_ms_mean,
         };
         println!("{:<14} {}", r.name, pass_times_line(&times));
     }

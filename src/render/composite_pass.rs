@@ -1,10 +1,12 @@
 //! Composite pass: colour + ambient · V into the final target (`shaders/composite.wgsl`), reading the
-//! layer that holds the whole scene (the movers' layer when movers were drawn, else the static one).
+//! layer that holds the whole scene (the movers' layer when movers were drawn, else the static one),
+//! and the sky table where nothing was drawn.
 
 use super::gpu::Gpu;
 use super::gpu_data::CompositeUniform;
 use super::layers::{FrameLayers, Layer};
 use super::shaders;
+use super::sky::SkyLut;
 
 pub struct CompositePass {
     pipeline: wgpu::RenderPipeline,
@@ -31,7 +33,13 @@ impl CompositePass {
     }
 
     /// Rebinds after the layers or the AO target changed.
-    pub fn rebind(&mut self, gpu: &Gpu, layers: &FrameLayers, ao: &wgpu::TextureView) {
+    pub fn rebind(
+        &mut self,
+        gpu: &Gpu,
+        layers: &FrameLayers,
+        ao: &wgpu::TextureView,
+        sky: &SkyLut,
+    ) {
         let layout = self.pipeline.get_bind_group_layout(0);
         let bind = |layer: &Layer| {
             let view = wgpu::BindingResource::TextureView;
@@ -39,27 +47,31 @@ impl CompositePass {
                 label: Some("CompositePass::bind_group"),
                 layout: &layout,
                 entries: &[
-                    wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: self.uniform.as_entire_binding(),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 1,
-                        resource: view(&layer.color_view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 2,
-                        resource: view(&layer.ambient_view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 3,
-                        resource: view(&layer.depth_view),
-                    },
-                    wgpu::BindGroupEntry {
-                        binding: 4,
-                        resource: view(ao),
-                    },
-                ],
+                    &[
+                        wgpu::BindGroupEntry {
+                            binding: 0,
+                            resource: self.uniform.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 1,
+                            resource: view(&layer.color_view),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: view(&layer.ambient_view),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 3,
+                            resource: view(&layer.depth_view),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 4,
+                            resource: view(ao),
+                        },
+                    ][..],
+                    &sky.entries(5),
+                ]
+                .concat(),
             })
         };
         self.bind_groups = std::iter::once(&layers.static_layer)

@@ -28,12 +28,20 @@ pub struct SunShadowUniform {
     pub grid: [f32; 4],
     /// Texels per side, penumbra half-width (m), unused ×2.
     pub params: [f32; 4],
+    /// Object shadow cascades: light clip from camera-relative world, per cascade.
+    pub cascades: [[[f32; 4]; 4]; crate::visibility::shadow::CASCADE_FAR_M.len()],
+    /// Texel size (m) of each cascade, far distance (m) of the last, 1 when object shadows are on.
+    pub cascade_params: [f32; 4],
 }
 
 /// `CompositeUniform` in `composite.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct CompositeUniform {
+    /// Camera-relative world from clip space, for the sky's view directions.
+    pub world_rel_from_clip: [[f32; 4]; 4],
+    /// Towards the sun; w = 1 to draw the sky where nothing was drawn.
+    pub sun_dir: [f32; 4],
     /// Near plane (m), pixels per AO texel, AO on, show V alone.
     pub params: [f32; 4],
 }

@@ -16,7 +16,7 @@ use crate::camera::Camera;
 use crate::mesh::Vertex;
 use crate::scene::model::Model;
 use crate::scene::Objects;
-use crate::visibility::instances::BatchLevel;
+use crate::visibility::instances::{BatchLevel, InstanceBatch};
 use crate::visibility::DrawList;
 
 /// Side of a captured impostor view, pixels.
@@ -53,6 +53,8 @@ pub struct MeshPass {
     wireframe: bool,
     layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
+    /// Bind group 1 of every mesh pipeline (model uniform, textures, sampler).
+    pub(super) model_layout: wgpu::BindGroupLayout,
     models: Vec<GpuModel>,
     /// Per model: used by a mover.
     dynamic_models: Vec<bool>,
@@ -179,6 +181,7 @@ impl MeshPass {
             wireframe: false,
             layout,
             depth_format,
+            model_layout,
             models,
             dynamic_models,
             instances: InstanceBuffer::new(gpu, "MeshPass::instances", 1024),
@@ -211,21 +214,7 @@ impl MeshPass {
         let mut snapshot = Vec::new();
         for (dynamic, batch) in batches {
             let first = data.len() as u32;
-            let mut rows: Vec<(f64, MeshInstance)> = batch
-                .instances
-                .iter()
-                .map(|i| {
-                    let rel = i.position_m - camera.position_m;
-                    let (s, c) = i.yaw_rad.sin_cos();
-                    let row = MeshInstance {
-                        rel_pos_scale: [rel.x as f32, rel.y as f32, rel.z as f32, i.scale],
-                        rotation_fade: [c, s, i.fade[0], i.fade[1]],
-                    };
-                    (rel.length_squared(), row)
-                })
-                .collect();
-            rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-            data.extend(rows.into_iter().map(|(_, r)| r));
+            data.extend(instance_rows(batch, camera));
             let draw = DrawRange {
                 model: batch.model as usize,
                 level: batch.level,
@@ -286,18 +275,9 @@ impl MeshPass {
             pass.set_bind_group(1, &model.bind_group, &[]);
             match draw.level {
                 BatchLevel::Mesh(level) => {
-                    let Some(range) = model.levels.get(level as usize) else {
-                        continue;
-                    };
                     pass.set_pipeline(mesh_pipeline);
-                    pass.set_vertex_buffer(0, model.vertices.slice(..));
                     pass.set_vertex_buffer(1, self.instances.slice());
-                    pass.set_index_buffer(model.indices.slice(..), wgpu::IndexFormat::Uint32);
-                    pass.draw_indexed(
-                        range.first_index..range.first_index + range.index_count,
-                        range.base_vertex,
-                        draw.instances.clone(),
-                    );
+                    self.draw_level(pass, draw.model, level, draw.instances.clone());
                 }
                 BatchLevel::Impostor => {
                     pass.set_pipeline(impostor_pipeline);
@@ -309,13 +289,62 @@ impl MeshPass {
         pass.pop_debug_group();
     }
 
+    /// Draws mesh level `level` of model `model` (its geometry and bind group 1) for `instances` of
+    /// the instance buffer bound at vertex slot 1. The coarsest level stands in for a level the model
+    /// lacks.
+    pub(super) fn draw_level(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        model: usize,
+        level: u32,
+        instances: std::ops::Range<u32>,
+    ) {
+        let Some(model) = self.models.get(model) else {
+            return;
+        };
+        let Some(range) = model
+            .levels
+            .get(level as usize)
+            .or_else(|| model.levels.last())
+        else {
+            return;
+        };
+        pass.set_bind_group(1, &model.bind_group, &[]);
+        pass.set_vertex_buffer(0, model.vertices.slice(..));
+        pass.set_index_buffer(model.indices.slice(..), wgpu::IndexFormat::Uint32);
+        pass.draw_indexed(
+            range.first_index..range.first_index + range.index_count,
+            range.base_vertex,
+            instances,
+        );
+    }
+
     /// Draw calls this frame.
     pub fn draw_calls(&self) -> u32 {
         self.draws.len() as u32
     }
 }
 
-fn level_key(level: BatchLevel) -> u64 {
+/// A batch's instances as uploaded: camera-relative (computed in f64), nearest first.
+pub(super) fn instance_rows(batch: &InstanceBatch, camera: &Camera) -> Vec<MeshInstance> {
+    let mut rows: Vec<(f64, MeshInstance)> = batch
+        .instances
+        .iter()
+        .map(|i| {
+            let rel = i.position_m - camera.position_m;
+            let (s, c) = i.yaw_rad.sin_cos();
+            let row = MeshInstance {
+                rel_pos_scale: [rel.x as f32, rel.y as f32, rel.z as f32, i.scale],
+                rotation_fade: [c, s, i.fade[0], i.fade[1]],
+            };
+            (rel.length_squared(), row)
+        })
+        .collect();
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rows.into_iter().map(|(_, r)| r).collect()
+}
+
+pub(super) fn level_key(level: BatchLevel) -> u64 {
     match level {
         BatchLevel::Mesh(l) => u64::from(l),
         BatchLevel::Impostor => u64::MAX,
@@ -525,6 +554,32 @@ fn capture_impostor(
     }
 }
 
+const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] = wgpu::vertex_attr_array![
+    0 => Float32x3,
+    1 => Float32x3,
+    2 => Float32x2,
+    3 => Unorm8x4,
+    4 => Uint32,
+];
+const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 2] =
+    wgpu::vertex_attr_array![5 => Float32x4, 6 => Float32x4];
+
+/// The mesh vertex buffer (slot 0) and the per-instance buffer (slot 1) of every mesh pipeline.
+pub(super) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 2] {
+    [
+        wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Vertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &VERTEX_ATTRIBUTES,
+        },
+        wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<MeshInstance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &INSTANCE_ATTRIBUTES,
+        },
+    ]
+}
+
 fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
@@ -534,24 +589,7 @@ fn create_pipeline(
     polygon_mode: wgpu::PolygonMode,
 ) -> wgpu::RenderPipeline {
     let module = shaders::MESH.module(&gpu.device);
-    let vertex_attributes = wgpu::vertex_attr_array![
-        0 => Float32x3,
-        1 => Float32x3,
-        2 => Float32x2,
-        3 => Unorm8x4,
-        4 => Uint32,
-    ];
-    let instance_attributes = wgpu::vertex_attr_array![5 => Float32x4, 6 => Float32x4];
-    let vertex_layout = wgpu::VertexBufferLayout {
-        array_stride: std::mem::size_of::<Vertex>() as u64,
-        step_mode: wgpu::VertexStepMode::Vertex,
-        attributes: &vertex_attributes,
-    };
-    let instance_layout = wgpu::VertexBufferLayout {
-        array_stride: std::mem::size_of::<MeshInstance>() as u64,
-        step_mode: wgpu::VertexStepMode::Instance,
-        attributes: &instance_attributes,
-    };
+    let [vertex_layout, instance_layout] = vertex_layouts();
     let mesh_buffers = [Some(vertex_layout), Some(instance_layout.clone())];
     let impostor_buffers = [Some(instance_layout)];
     gpu.device

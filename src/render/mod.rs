@@ -10,8 +10,10 @@ pub mod headless;
 pub mod instance_buffer;
 pub mod layers;
 pub mod mesh_pass;
+pub mod object_shadow;
 pub mod overlay;
 pub mod shaders;
+pub mod sky;
 pub mod sun_shadow;
 pub mod target;
 pub mod terrain_pass;
@@ -139,12 +141,12 @@ pub struct Lighting {
 impl Default for Lighting {
     fn default() -> Self {
         Self {
-            sun_dir: Vec3::new(-0.55, 0.57, 0.6),
+            sun_dir: crate::scene::DEFAULT_SUN_DIRECTION,
             sun_irradiance: Vec3::new(3.2, 3.0, 2.7),
             sky_radiance: Vec3::new(0.20, 0.26, 0.36),
             fog_color: Vec3::new(0.62, 0.72, 0.85),
-            fog_density_per_m: 2.5e-5,
-            fog_falloff_per_m: 1.0 / 1500.0,
+            fog_density_per_m: 6.0e-5,
+            fog_falloff_per_m: 1.0 / 2000.0,
             exposure: 1.0,
         }
     }
@@ -199,7 +201,9 @@ pub struct RenderStats {
 pub enum RenderError {
     #[error(transparent)]
     TextureTooLarge(#[from] TextureTooLarge),
-    #[error("the wireframe view needs line polygon mode, which the adapter {adapter} does not offer")]
+    #[error(
+        "the wireframe view needs line polygon mode, which the adapter {adapter} does not offer"
+    )]
     WireframeUnsupported { adapter: String },
 }
 
@@ -240,6 +244,13 @@ pub struct Renderer {
     ao: AoPass,
     composite: CompositePass,
     sun_shadow: SunShadow,
+    /// The sky table (background and fog colour), rewritten when the sun moves.
+    sky: sky::SkyLut,
+    /// Trees' and buildings' shadows: the map, and the pass drawing them (scenes with casters only).
+    shadow_map: object_shadow::ShadowMap,
+    casters: Option<object_shadow::ShadowCasterPass>,
+    /// Whether this frame's geometry reads the object shadow map.
+    object_shadows: bool,
     /// The shadow placement the static layer was drawn with.
     static_layer_shadow: Option<gpu_data::SunShadowUniform>,
     static_layer_wireframe: bool,
@@ -300,7 +311,16 @@ impl Renderer {
                 resource: frame_uniform.as_entire_binding(),
             }],
         });
-        let sun_shadow = SunShadow::new(gpu);
+        let sky = sky::SkyLut::new(gpu);
+        let has_casters = !objects.trees.is_empty() || !objects.buildings.is_empty();
+        let shadow_map = object_shadow::ShadowMap::new(gpu, has_casters);
+        let sun_shadow = SunShadow::new(
+            gpu,
+            sun_shadow::Bound {
+                sky: &sky,
+                objects: &shadow_map,
+            },
+        );
         let terrain = TerrainPass::new(
             gpu,
             &frame_layout,
@@ -317,7 +337,14 @@ impl Renderer {
                 DEPTH_FORMAT,
             )
         });
+        let casters = mesh
+            .as_ref()
+            .filter(|_| has_casters)
+            .map(|m| object_shadow::ShadowCasterPass::new(gpu, &frame_layout, m));
         Ok(Self {
+            shadow_map,
+            casters,
+            object_shadows: false,
             frame_uniform,
             frame_bind_group,
             terrain,
@@ -325,6 +352,7 @@ impl Renderer {
             ao: AoPass::new(gpu),
             composite: CompositePass::new(gpu, target_format),
             sun_shadow,
+            sky,
             static_layer_shadow: None,
             static_layer_wireframe: false,
             timer: GpuTimer::new(gpu),
@@ -368,9 +396,34 @@ impl Renderer {
         };
         gpu.queue
             .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&uniform));
-        let shadow = self
-            .sun_shadow
-            .prepare(gpu, terrain, camera.position_m, sun, options.shadows);
+        self.sky.prepare(gpu, sun);
+        // Object shadows need casters chosen for this sun (the draw list's); none rather than wrong.
+        let casters = draw_list
+            .shadow_casters
+            .as_ref()
+            .filter(|c| options.shadows && (c.sun_dir - sun).length() < 1e-4);
+        self.object_shadows = false;
+        if let (Some(pass), Some(c)) = (&mut self.casters, casters) {
+            pass.prepare(gpu, camera, c);
+            self.object_shadows = true;
+        }
+        let shadow = self.sun_shadow.prepare(
+            gpu,
+            terrain,
+            camera.position_m,
+            sun,
+            options.shadows,
+            sun_shadow::Bound {
+                sky: &self.sky,
+                objects: &self.shadow_map,
+            },
+            casters.filter(|_| self.object_shadows),
+        );
+        let shadow_map_redrawn = self.object_shadows
+            && self
+                .casters
+                .as_ref()
+                .is_some_and(object_shadow::ShadowCasterPass::pending);
         self.terrain
             .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
         if let Some(mesh) = &mut self.mesh {
@@ -388,6 +441,7 @@ impl Renderer {
             && self.static_layer_frame == Some(uniform)
             && self.static_layer_shadow == Some(shadow)
             && self.static_layer_wireframe == options.wireframe
+            && !shadow_map_redrawn
             && self.clear == clear;
         self.static_layer_wireframe = options.wireframe;
         self.static_layer_shadow = Some(shadow);
@@ -412,6 +466,14 @@ impl Renderer {
         self.composite.prepare(
             gpu,
             &CompositeUniform {
+                world_rel_from_clip: camera.clip_from_world_rel().inverse().to_cols_array_2d(),
+                sun_dir: sun
+                    .extend(if options.clear_color.is_none() {
+                        1.0
+                    } else {
+                        0.0
+                    })
+                    .to_array(),
                 params: [
                     camera.near_m,
                     ao_scale as f32,
@@ -440,6 +502,11 @@ impl Renderer {
         let Some(layers) = &self.layers else {
             return;
         };
+        if self.plan.static_layer && self.object_shadows {
+            if let (Some(casters), Some(mesh)) = (&mut self.casters, &self.mesh) {
+                casters.record(encoder, &self.shadow_map, mesh, &mut self.timer);
+            }
+        }
         if self.plan.static_layer {
             let mut pass = layers.static_layer.begin_pass(
                 encoder,
@@ -513,7 +580,7 @@ impl Renderer {
             .collect();
         self.ao.resize(gpu, size, quality, &depth_views);
         if let Some(ao) = self.ao.output_view() {
-            self.composite.rebind(gpu, layers, ao);
+            self.composite.rebind(gpu, layers, ao, &self.sky);
         }
         self.ao_quality = quality;
         self.ao_state = None;

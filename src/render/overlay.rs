@@ -120,7 +120,9 @@ pub fn pass_times_line(times: &PassTimes) -> String {
         .ran()
         .map(|(pass, ms)| format!("{} {ms:.2}", pass.name()))
         .collect();
-    if parts.is_empty() {
+    if let (true, Some(ms)) = (parts.is_empty(), times.frame_wait_ms) {
+        format!("GPU ms: frame {ms:.2} ({})", times.source.describe())
+    } else if parts.is_empty() {
         format!("GPU ms: n/a ({})", times.source.describe())
     } else {
         format!(

@@ -7,16 +7,24 @@ pub struct ShaderSource {
     pub code: &'static str,
 }
 
-/// Declarations every pass shares (frame uniform, fog, dither); prepended to the others.
+/// Where the sky table holds a direction; prepended to the passes that read the sky.
+pub const SKY: ShaderSource = ShaderSource {
+    file_name: "sky.wgsl",
+    code: include_str!("../../shaders/sky.wgsl"),
+};
+
+/// Declarations every geometry pass shares (frame uniform, fog, dither); prepended to them.
 pub const COMMON: ShaderSource = ShaderSource {
     file_name: "common.wgsl",
     code: include_str!("../../shaders/common.wgsl"),
 };
 
-/// Terrain shadows from the lit-height map; needs `common.wgsl`.
+/// Sun and sky of the geometry passes (lit-height shadows, sky table, fog); needs `sky.wgsl` and
+/// `common.wgsl`.
 pub const SUN_SHADOW: ShaderSource = ShaderSource {
     file_name: "sun_shadow.wgsl",
     code: concat!(
+        include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl")
     ),
@@ -25,6 +33,7 @@ pub const SUN_SHADOW: ShaderSource = ShaderSource {
 pub const TERRAIN: ShaderSource = ShaderSource {
     file_name: "terrain.wgsl",
     code: concat!(
+        include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl"),
         include_str!("../../shaders/terrain.wgsl")
@@ -34,6 +43,7 @@ pub const TERRAIN: ShaderSource = ShaderSource {
 pub const MESH: ShaderSource = ShaderSource {
     file_name: "mesh.wgsl",
     code: concat!(
+        include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl"),
         include_str!("../../shaders/mesh.wgsl")
@@ -46,14 +56,17 @@ pub const AO: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/ao.wgsl"),
 };
 
-/// colour + ambient · V into the final target; self-contained.
+/// colour + ambient · V, and the sky behind everything, into the final target; needs `sky.wgsl`.
 pub const COMPOSITE: ShaderSource = ShaderSource {
     file_name: "composite.wgsl",
-    code: include_str!("../../shaders/composite.wgsl"),
+    code: concat!(
+        include_str!("../../shaders/sky.wgsl"),
+        include_str!("../../shaders/composite.wgsl")
+    ),
 };
 
 /// All shaders; a test checks this matches the files in `shaders/`.
-pub const ALL: &[ShaderSource] = &[COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE];
+pub const ALL: &[ShaderSource] = &[SKY, COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE];
 
 impl ShaderSource {
     pub fn module(&self, device: &wgpu::Device) -> wgpu::ShaderModule {

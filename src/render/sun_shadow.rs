@@ -1,16 +1,26 @@
 //! GPU side of the terrain's sun shadows: the lit-height map ([`crate::terrain::sun_shadow`]) as an
-//! R32Float texture with its camera-relative placement, bind group 2 of the geometry passes. Rebuilt
-//! only when the sun direction changes.
+//! R32Float texture with its camera-relative placement, and the sky table fog fades to: bind group 2
+//! of the geometry passes. Rebuilt only when the sun direction changes.
 
 use glam::{DVec3, Vec3};
 
 use super::gpu::Gpu;
 use super::gpu_data::SunShadowUniform;
+use super::object_shadow::ShadowMap;
+use super::sky::SkyLut;
 use crate::terrain::sun_shadow::{lit_heights, LitHeights};
 use crate::terrain::Terrain;
+use crate::visibility::shadow::ShadowCasters;
 
 /// Largest lit-height map side: 1024² texels, 4 MiB.
 const MAX_SIDE: u32 = 1024;
+
+/// The textures bound beside the lit-height map (owned by the renderer).
+#[derive(Clone, Copy)]
+pub struct Bound<'a> {
+    pub sky: &'a SkyLut,
+    pub objects: &'a ShadowMap,
+}
 
 pub struct SunShadow {
     pub layout: wgpu::BindGroupLayout,
@@ -22,7 +32,7 @@ pub struct SunShadow {
 }
 
 impl SunShadow {
-    pub fn new(gpu: &Gpu) -> Self {
+    pub fn new(gpu: &Gpu, bound: Bound<'_>) -> Self {
         let device = &gpu.device;
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("SunShadow::layout"),
@@ -47,6 +57,10 @@ impl SunShadow {
                     },
                     count: None,
                 },
+                SkyLut::layout_entries(2)[0],
+                SkyLut::layout_entries(2)[1],
+                ShadowMap::layout_entries(4)[0],
+                ShadowMap::layout_entries(4)[1],
             ],
         });
         let uniform = device.create_buffer(&wgpu::BufferDescriptor {
@@ -63,7 +77,7 @@ impl SunShadow {
             heights: vec![crate::terrain::sun_shadow::ALWAYS_LIT_M; 4],
             tan_elevation: 0.0,
         };
-        let bind_group = Self::bind(gpu, &layout, &uniform, &placeholder);
+        let bind_group = Self::bind(gpu, &layout, &uniform, &placeholder, bound);
         Self {
             layout,
             uniform,
@@ -78,6 +92,7 @@ impl SunShadow {
         layout: &wgpu::BindGroupLayout,
         uniform: &wgpu::Buffer,
         map: &LitHeights,
+        bound: Bound<'_>,
     ) -> wgpu::BindGroup {
         let texture = super::terrain_pass::upload_texture(
             gpu,
@@ -87,6 +102,8 @@ impl SunShadow {
             bytemuck::cast_slice(&map.heights),
         );
         let view = texture.create_view(&Default::default());
+        let sky_entries = bound.sky.entries(2);
+        let object_entries = bound.objects.entries(4);
         gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("SunShadow::bind_group"),
             layout,
@@ -99,12 +116,17 @@ impl SunShadow {
                     binding: 1,
                     resource: wgpu::BindingResource::TextureView(&view),
                 },
+                sky_entries[0].clone(),
+                sky_entries[1].clone(),
+                object_entries[0].clone(),
+                object_entries[1].clone(),
             ],
         })
     }
 
     /// Builds the map if the sun moved (or on first use) and uploads this frame's placement. Returns
     /// the uniform (part of what decides whether the static layer can be reused).
+    #[allow(clippy::too_many_arguments)]
     pub fn prepare(
         &mut self,
         gpu: &Gpu,
@@ -112,14 +134,16 @@ impl SunShadow {
         camera_m: DVec3,
         sun_dir: Vec3,
         enabled: bool,
+        bound: Bound<'_>,
+        casters: Option<&ShadowCasters>,
     ) -> SunShadowUniform {
         if enabled && self.built_for != Some(sun_dir) {
             let map = lit_heights(&terrain.heightmap, sun_dir, MAX_SIDE);
-            self.bind_group = Self::bind(gpu, &self.layout, &self.uniform, &map);
+            self.bind_group = Self::bind(gpu, &self.layout, &self.uniform, &map, bound);
             self.map = Some(map);
             self.built_for = Some(sun_dir);
         }
-        let uniform = match (&self.map, enabled) {
+        let mut uniform = match (&self.map, enabled) {
             (Some(map), true) => {
                 let origin = (map.origin_m - glam::DVec2::new(camera_m.x, camera_m.z)).as_vec2();
                 SunShadowUniform {
@@ -130,13 +154,23 @@ impl SunShadow {
                         0.0,
                         0.0,
                     ],
+                    ..bytemuck::Zeroable::zeroed()
                 }
             }
             _ => SunShadowUniform {
                 grid: [0.0, 0.0, 1.0, 0.0],
                 params: [2.0, 1.0, 0.0, 0.0],
+                ..bytemuck::Zeroable::zeroed()
             },
         };
+        if let (Some(casters), true) = (casters, enabled) {
+            for (slot, c) in uniform.cascades.iter_mut().zip(&casters.cascades) {
+                *slot = c.clip_from_world_rel.to_cols_array_2d();
+            }
+            let texel = |i: usize| casters.cascades.get(i).map_or(1.0, |c| c.texel_m);
+            let far = casters.cascades.last().map_or(0.0, |c| c.far_m);
+            uniform.cascade_params = [texel(0), texel(1), far, 1.0];
+        }
         gpu.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
         uniform

@@ -165,12 +165,8 @@ impl TerrainPass {
             bind_group_layouts: &[Some(frame_layout), Some(&layout), Some(shadow_layout)],
             immediate_size: 0,
         });
-        let pipeline = create_pipeline(
-            gpu,
-            &pipeline_layout,
-            depth_format,
-            wgpu::PolygonMode::Fill,
-        );
+        let pipeline =
+            create_pipeline(gpu, &pipeline_layout, depth_format, wgpu::PolygonMode::Fill);
         Ok(Self {
             pipeline,
             wireframe_pipeline: None,

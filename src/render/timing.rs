@@ -8,6 +8,8 @@ use super::gpu::Gpu;
 /// The passes of a frame, in recording order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Pass {
+    /// Trees and buildings depth-only from the sun into the object shadow map's cascades.
+    Shadow,
     /// Terrain, trees and buildings into the static layer (colour, ambient, Ds).
     Static,
     /// Movers over the copy of the static layer (their depth test resolves min(Ds, Dd)).
@@ -20,7 +22,8 @@ pub enum Pass {
 }
 
 impl Pass {
-    pub const ALL: [Pass; 6] = [
+    pub const ALL: [Pass; 7] = [
+        Pass::Shadow,
         Pass::Static,
         Pass::Movers,
         Pass::Ao,
@@ -31,6 +34,7 @@ impl Pass {
 
     pub fn name(self) -> &'static str {
         match self {
+            Pass::Shadow => "shadow map",
             Pass::Static => "static",
             Pass::Movers => "movers",
             Pass::Ao => "AO",
@@ -50,8 +54,9 @@ impl Pass {
 pub enum TimingSource {
     /// GPU timestamp queries.
     Timestamps,
-    /// The adapter has no timestamp queries: no per-pass times.
-    Unavailable,
+    /// The adapter has no timestamp queries: no per-pass split, only the whole frame from submit to
+    /// the GPU going idle, timed on the CPU.
+    CpuSubmitWait,
     /// No frame has finished yet (the overlay of a single headless frame).
     #[default]
     NoFrameYet,
@@ -61,8 +66,8 @@ impl TimingSource {
     pub fn describe(self) -> &'static str {
         match self {
             TimingSource::Timestamps => "GPU timestamp queries",
-            TimingSource::Unavailable => {
-                "no timestamp queries on this adapter: per-pass times unavailable"
+            TimingSource::CpuSubmitWait => {
+                "no timestamp queries on this adapter: whole frame by CPU submit/wait"
             }
             TimingSource::NoFrameYet => "no frame has finished yet",
         }
@@ -74,6 +79,8 @@ impl TimingSource {
 pub struct PassTimes {
     pub source: TimingSource,
     pub ms: [Option<f64>; Pass::ALL.len()],
+    /// With [`TimingSource::CpuSubmitWait`]: the whole frame, submit to idle, milliseconds.
+    pub frame_wait_ms: Option<f64>,
 }
 
 impl PassTimes {
@@ -100,6 +107,8 @@ pub struct GpuTimer {
     /// Passes given timestamp writes since [`GpuTimer::begin_frame`].
     used: [bool; Pass::ALL.len()],
     resolved: bool,
+    /// When the frame was closed by [`GpuTimer::resolve`] (just before its submit).
+    resolved_at: Option<std::time::Instant>,
 }
 
 struct Queries {
@@ -113,37 +122,49 @@ const QUERY_COUNT: u32 = 2 * Pass::ALL.len() as u32;
 
 impl GpuTimer {
     pub fn new(gpu: &Gpu) -> Self {
-        let queries = gpu
+        let has = gpu
             .device
             .features()
-            .contains(wgpu::Features::TIMESTAMP_QUERY)
-            .then(|| {
-                let bytes = u64::from(QUERY_COUNT) * 8;
-                Queries {
-                    set: gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
-                        label: Some("GpuTimer::set"),
-                        ty: wgpu::QueryType::Timestamp,
-                        count: QUERY_COUNT,
-                    }),
-                    resolve: gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some("GpuTimer::resolve"),
-                        size: bytes,
-                        usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                        mapped_at_creation: false,
-                    }),
-                    readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                        label: Some("GpuTimer::readback"),
-                        size: bytes,
-                        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                        mapped_at_creation: false,
-                    }),
-                    period_ns: f64::from(gpu.queue.get_timestamp_period()),
-                }
-            });
+            .contains(wgpu::Features::TIMESTAMP_QUERY);
+        Self::with_timestamps(gpu, has)
+    }
+
+    /// A timer that uses timestamp queries only when `timestamps` (and the device has them); without,
+    /// it falls back to CPU submit/wait timing of the whole frame.
+    pub fn with_timestamps(gpu: &Gpu, timestamps: bool) -> Self {
+        let queries = (timestamps
+            && gpu
+                .device
+                .features()
+                .contains(wgpu::Features::TIMESTAMP_QUERY))
+        .then(|| {
+            let bytes = u64::from(QUERY_COUNT) * 8;
+            Queries {
+                set: gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+                    label: Some("GpuTimer::set"),
+                    ty: wgpu::QueryType::Timestamp,
+                    count: QUERY_COUNT,
+                }),
+                resolve: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("GpuTimer::resolve"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                    mapped_at_creation: false,
+                }),
+                readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                    label: Some("GpuTimer::readback"),
+                    size: bytes,
+                    usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                    mapped_at_creation: false,
+                }),
+                period_ns: f64::from(gpu.queue.get_timestamp_period()),
+            }
+        });
         Self {
             queries,
             used: [false; Pass::ALL.len()],
             resolved: false,
+            resolved_at: None,
         }
     }
 
@@ -151,7 +172,7 @@ impl GpuTimer {
         if self.queries.is_some() {
             TimingSource::Timestamps
         } else {
-            TimingSource::Unavailable
+            TimingSource::CpuSubmitWait
         }
     }
 
@@ -179,6 +200,7 @@ impl GpuTimer {
     /// Records the copy of this frame's timestamps to the CPU-readable buffer; call once, after the
     /// last timed pass.
     pub fn resolve(&mut self, encoder: &mut wgpu::CommandEncoder) {
+        self.resolved_at = Some(std::time::Instant::now());
         let Some(q) = &self.queries else {
             return;
         };
@@ -196,7 +218,15 @@ impl GpuTimer {
         let mut times = PassTimes {
             source: self.source(),
             ms: [None; Pass::ALL.len()],
+            frame_wait_ms: None,
         };
+        if self.queries.is_none() {
+            if let Some(at) = self.resolved_at.take() {
+                gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+                times.frame_wait_ms = Some(at.elapsed().as_secs_f64() * 1e3);
+            }
+            return Ok(times);
+        }
         let Some(q) = self.queries.as_ref().filter(|_| self.resolved) else {
             return Ok(times);
         };

@@ -22,12 +22,12 @@ use glam::{DVec2, DVec3, Vec3};
 use crate::mesh::gltf_load::MeshError;
 use crate::mesh::lod::LodChain;
 use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
+use crate::render::ao_pass::AoQuality;
 use crate::terrain::detail::{upsample_with_detail, DetailParams};
 use crate::terrain::heightmap::{
     HeightSource, Heightmap, HeightmapError, HeightmapSpec, RawFormat,
 };
 use crate::terrain::Terrain;
-use crate::render::ao_pass::AoQuality;
 use camera_path::{CameraPath, PathError};
 use cpg::Cpg;
 pub use file::toml_error;
@@ -151,6 +151,9 @@ impl SceneShading {
     }
 }
 
+/// Towards the sun when a scene names none: south-west (x east, y up, z south), 35° up.
+pub const DEFAULT_SUN_DIRECTION: Vec3 = Vec3::new(-0.55, 0.57, 0.6);
+
 /// Everything on the terrain: models and their instances.
 #[derive(Clone, Debug, Default)]
 pub struct Objects {
@@ -181,6 +184,13 @@ impl Scene {
             camera_path: None,
             load_times_ms: Vec::new(),
         }
+    }
+
+    /// Unit vector towards the sun: the scene's, else [`DEFAULT_SUN_DIRECTION`].
+    pub fn sun(&self) -> Vec3 {
+        self.sun_direction
+            .unwrap_or(DEFAULT_SUN_DIRECTION)
+            .normalize_or(Vec3::Y)
     }
 
     /// Triangles drawn with every object at its finest level and the terrain at full resolution.

@@ -4,6 +4,7 @@ pub mod frustum;
 pub mod instances;
 pub mod occlusion;
 pub mod portal;
+pub mod shadow;
 
 use std::time::Instant;
 
@@ -130,6 +131,10 @@ pub struct VisibilityStats {
     pub portal_terrain_culled: u32,
     /// The camera's CPG cell, when portal culling ran.
     pub camera_cell: Option<usize>,
+    /// Shadow cascades: CPU time of their caster selection, and casters over all cascades (trees and
+    /// buildings; an instance in two cascades counts twice).
+    pub shadow_ms: f64,
+    pub shadow_casters: u32,
     /// CPU time of the whole visibility stage, milliseconds.
     pub total_ms: f64,
 }
@@ -143,6 +148,8 @@ pub struct Stages {
     pub movers: bool,
     pub portal: bool,
     pub occlusion: bool,
+    /// Object shadow cascades (scenes with trees or buildings).
+    pub shadows: bool,
 }
 
 impl Stages {
@@ -155,6 +162,7 @@ impl Stages {
             (self.movers, "movers"),
             (self.portal, "portal"),
             (self.occlusion, "occlusion"),
+            (self.shadows, "shadows"),
         ];
         let on: Vec<&str> = names.iter().filter(|(b, _)| *b).map(|(_, n)| *n).collect();
         on.join("+")
@@ -167,6 +175,9 @@ pub struct DrawList {
     pub terrain: Selection,
     /// One entry per (model, level) with visible instances.
     pub batches: Vec<InstanceBatch>,
+    /// Trees and buildings casting the sun's object shadows, per cascade; `None` when the scene has
+    /// none.
+    pub shadow_casters: Option<shadow::ShadowCasters>,
     pub stats: VisibilityStats,
 }
 
@@ -190,7 +201,7 @@ pub fn build_scene_draw_list(
     techniques: &Techniques,
     t_s: f64,
 ) -> DrawList {
-    Visibility::default().build(&scene.terrain, &scene.objects, camera, techniques, t_s)
+    Visibility::default().build_for_scene(scene, camera, techniques, t_s)
 }
 
 /// Visibility state kept across frames (the occlusion buffers).
@@ -245,7 +256,30 @@ impl Visibility {
         techniques: &Techniques,
         t_s: f64,
     ) -> DrawList {
-        self.build(&scene.terrain, &scene.objects, camera, techniques, t_s)
+        let mut list = self.build(&scene.terrain, &scene.objects, camera, techniques, t_s);
+        let objects = &scene.objects;
+        if !objects.trees.is_empty() || !objects.buildings.is_empty() {
+            let start = Instant::now();
+            let casters = shadow::shadow_casters(
+                objects,
+                camera,
+                scene.sun(),
+                techniques.lod,
+                techniques.tau_px,
+            );
+            let ms = start.elapsed().as_secs_f64() * 1e3;
+            list.stats.stages.shadows = true;
+            list.stats.shadow_ms = ms;
+            list.stats.shadow_casters = casters
+                .batches
+                .iter()
+                .flatten()
+                .map(|b| b.instances.len() as u32)
+                .sum();
+            list.stats.total_ms += ms;
+            list.shadow_casters = Some(casters);
+        }
+        list
     }
 
     /// Runs the enabled stages: terrain selection, mover poses, occluder rasterisation, then the
@@ -277,6 +311,7 @@ impl Visibility {
                 movers: !objects.movers.is_empty(),
                 portal: false,
                 occlusion: techniques.occlusion,
+                shadows: false,
             },
             ..VisibilityStats::default()
         };
@@ -372,6 +407,7 @@ impl Visibility {
         DrawList {
             terrain: selection,
             batches,
+            shadow_casters: None,
             stats,
         }
     }
