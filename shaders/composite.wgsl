@@ -24,18 +24,42 @@ struct CompositeUniform {
 const SUN_DISC_COS: f32 = 0.999989;
 const SUN_DISC_RADIANCE: f32 = 20.0;
 
-// The sky from the table, with the sun's disc.
-fn sky_background(dir: vec3<f32>) -> vec3<f32> {
-    let sun = composite.sun_dir.xyz;
-    let sky = textureSampleLevel(sky_lut, sky_sampler, sky_lut_uv(dir, sun), 0.0).rgb;
-    let disc = smoothstep(SUN_DISC_COS - 4.0e-6, SUN_DISC_COS, dot(dir, sun));
+// The sky (interpolated from the vertices) with the sun's disc in unit direction `dir`.
+fn sky_background(sky: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
+    let disc = smoothstep(SUN_DISC_COS - 4.0e-6, SUN_DISC_COS, dot(dir, composite.sun_dir.xyz));
     return sky + vec3<f32>(disc * SUN_DISC_RADIANCE);
 }
 
+// The screen is drawn as a grid of quads so the sky table is read per vertex (its colour varies
+// slowly across the screen) rather than per pixel; the view direction is interpolated exactly.
+const SKY_GRID: vec2<u32> = vec2<u32>(32u, 18u);
+
+struct CompositeVs {
+    @builtin(position) position: vec4<f32>,
+    // The sky's colour at this vertex, and the camera-relative direction through it (not unit:
+    // linear across the screen, normalised per pixel).
+    @location(0) sky: vec3<f32>,
+    @location(1) dir: vec3<f32>,
+};
+
 @vertex
-fn vs_fullscreen(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
-    let uv = vec2<f32>(f32((index << 1u) & 2u), f32(index & 2u));
-    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
+fn vs_fullscreen(@builtin(vertex_index) index: u32) -> CompositeVs {
+    var corners = array<vec2<u32>, 6>(
+        vec2<u32>(0u, 0u), vec2<u32>(1u, 0u), vec2<u32>(1u, 1u),
+        vec2<u32>(0u, 0u), vec2<u32>(1u, 1u), vec2<u32>(0u, 1u),
+    );
+    let cell = index / 6u;
+    let grid = vec2<u32>(cell % SKY_GRID.x, cell / SKY_GRID.x) + corners[index % 6u];
+    let uv = vec2<f32>(grid) / vec2<f32>(SKY_GRID);
+    let ndc = vec2<f32>(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
+    // A point on the near plane (reversed-Z: depth 1) gives the direction through this vertex.
+    let p = composite.world_rel_from_clip * vec4<f32>(ndc, 1.0, 1.0);
+    var out: CompositeVs;
+    out.position = vec4<f32>(ndc, 0.0, 1.0);
+    out.dir = p.xyz / p.w;
+    let sun = composite.sun_dir.xyz;
+    out.sky = textureSampleLevel(sky_lut, sky_sampler, sky_lut_uv(normalize(out.dir), sun), 0.0).rgb;
+    return out;
 }
 
 // AO visibility at a full-resolution pixel at `distance` metres: the bilinear neighbours in the AO
@@ -68,24 +92,15 @@ fn ambient_visibility(frag_xy: vec2<f32>, distance: f32) -> f32 {
     return select(nearest, sum / total, total > 1.0e-3);
 }
 
-// Unit world direction (camera-relative) through the pixel centre at `frag_xy`.
-fn view_dir(frag_xy: vec2<f32>) -> vec3<f32> {
-    let size = vec2<f32>(textureDimensions(color_texture));
-    let ndc = vec2<f32>(frag_xy.x / size.x * 2.0 - 1.0, 1.0 - frag_xy.y / size.y * 2.0);
-    // Reversed-Z: the far plane is at depth 0; a point on it (w may be ~0 for an infinite far plane,
-    // so take the direction from the near-plane point instead).
-    let p = composite.world_rel_from_clip * vec4<f32>(ndc, 1.0, 1.0);
-    return normalize(p.xyz / p.w);
-}
-
 @fragment
-fn fs_composite(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
+fn fs_composite(in: CompositeVs) -> @location(0) vec4<f32> {
+    let frag = in.position;
     let pixel = vec2<i32>(floor(frag.xy));
     let color = textureLoad(color_texture, pixel, 0).rgb;
     let ambient = textureLoad(ambient_texture, pixel, 0).rgb;
     let depth = textureLoad(depth_texture, pixel, 0);
     if (depth <= 0.0 && composite.sun_dir.w == 1.0) {
-        return vec4<f32>(sky_background(view_dir(frag.xy)), 1.0);
+        return vec4<f32>(sky_background(in.sky, normalize(in.dir)), 1.0);
     }
     var v = 1.0;
     if (composite.params.z == 1.0 && depth > 0.0) {

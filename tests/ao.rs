@@ -43,7 +43,8 @@ fn terrain(side: u32, spacing_m: f64, height: impl Fn(u32, u32) -> f32) -> Terra
 
 fn ao_view(gpu: &Gpu, terrain: &Terrain, camera: &Camera, ao: AoSettings) -> image::RgbaImage {
     let mut headless = Headless::new(gpu, terrain).unwrap();
-    render_ao_view(gpu, &mut headless, terrain, camera, ao).unwrap()
+    let scene = heritage_lod::scene::Scene::terrain_only(terrain.clone());
+    render_ao_view(gpu, &mut headless, &scene, camera, ao).unwrap()
 }
 
 /// Visibility at the pixels of the image that show terrain.
@@ -186,9 +187,9 @@ fn default_ao_is_close_to_the_ray_marched_reference_on_the_bundled_dem() {
     let gpu = gpu();
     let scene = load_scene(&bundled_scene_path("terrain")).unwrap();
     let cameras = table_cameras(&scene, (640, 360));
-    let reference = reference_pixels(&scene.terrain, &cameras[1], 8.0, 256, 16);
+    let (reference, _) = reference_pixels(&scene.terrain, &cameras[1], 8.0, 256, 16, None);
     assert!(reference.len() > 300, "the view shows terrain");
-    let rows = ao_error_table(&gpu, &scene.terrain, &cameras[1..2], 8.0, 256, 16, 1).unwrap();
+    let rows = ao_error_table(&gpu, &scene, &cameras[1..2], 8.0, 256, 16, 1).unwrap();
     let default = rows
         .iter()
         .find(|r| r.quality == AoQuality::default())
@@ -196,6 +197,28 @@ fn default_ao_is_close_to_the_ray_marched_reference_on_the_bundled_dem() {
     assert!(default.pixels > 300);
     assert!(
         default.mean_abs_error < 0.015,
+        "mean abs error {} (p95 {})",
+        default.mean_abs_error,
+        default.p95_abs_error
+    );
+}
+
+/// AO against the reference with meshes, on the temple's courtyard views (buildings are ray-cast;
+/// pixels near trees are left out). Bound 0.03: measured 0.011 at 640×360 with 256 rays (README);
+/// the reference's noise at 256 rays is about 0.01 where V is near 1.
+#[test]
+fn default_ao_is_close_to_the_reference_with_buildings_in_the_temple_scene() {
+    let gpu = gpu();
+    let scene = load_scene(&bundled_scene_path("temple")).unwrap();
+    let cameras = table_cameras(&scene, (640, 360));
+    let rows = ao_error_table(&gpu, &scene, &cameras[1..2], 8.0, 256, 12, 1).unwrap();
+    let default = rows
+        .iter()
+        .find(|r| r.quality == AoQuality::default())
+        .unwrap();
+    assert!(default.pixels > 100, "{} pixels compared", default.pixels);
+    assert!(
+        default.mean_abs_error < 0.03,
         "mean abs error {} (p95 {})",
         default.mean_abs_error,
         default.p95_abs_error

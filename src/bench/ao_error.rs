@@ -1,7 +1,8 @@
 //! Error of the AO pass against run time: for each quality setting, the AO visibility the GPU shows
 //! (the `AO only` debug view) against [`ambient_reference`] at a grid of pixels, and the GPU time of
-//! the AO pass and its blur. Terrain only (the reference ray-marches the heightmap), drawn at full
-//! detail with no culling so the drawn surface is the one the reference integrates over.
+//! the AO pass and its blur. The reference ray-marches the heightmap and casts rays against the
+//! buildings' opaque triangles as drawn ([`MeshOccluders`]); pixels whose rays could meet trees or
+//! movers (alpha-tested or moving, which it does not model) are left out and counted.
 
 use anyhow::Result;
 use clap::Args;
@@ -17,9 +18,11 @@ use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::timing::Pass;
 use crate::render::RenderOptions;
 use crate::scene::Scene;
-use crate::terrain::ambient_reference::{ambient_visibility, cast_ray, surface_normal};
+use crate::terrain::ambient_reference::{
+    ambient_visibility_with, blocked, cast_ray, surface_normal,
+};
 use crate::terrain::Terrain;
-use crate::visibility::{build_draw_list, Techniques};
+use crate::visibility::{build_scene_draw_list, Techniques};
 
 #[derive(Debug, Args)]
 pub struct AoErrorArgs {
@@ -54,8 +57,10 @@ pub struct ReferencePixel {
 #[derive(Clone, Debug)]
 pub struct AoErrorRow {
     pub quality: AoQuality,
-    /// Pixels compared (reference and GPU both on terrain).
+    /// Pixels compared (reference and GPU both on a surface).
     pub pixels: usize,
+    /// Pixels left out: a tree or mover (not modelled by the reference) near or in front.
+    pub left_out: usize,
     /// Mean reference visibility over them (how occluded the views are).
     pub mean_reference: f64,
     pub mean_abs_error: f64,
@@ -76,14 +81,99 @@ pub fn pixel_ray(camera: &Camera, x: u32, y: u32) -> DVec3 {
     (camera.orientation() * view).normalize().as_dvec3()
 }
 
-/// Reference visibility at every `stride`-th pixel whose ray meets the terrain within 50 km.
+/// Opaque building triangles as drawn this frame (camera-relative, in a BVH), and spheres around
+/// everything else drawn (trees, movers) that the reference does not model.
+pub struct MeshOccluders {
+    origin_m: DVec3,
+    bvh: crate::mesh::bvh::TriangleBvh,
+    unmodelled: Vec<(DVec3, f64)>,
+}
+
+impl MeshOccluders {
+    pub fn new(scene: &Scene, draw_list: &crate::visibility::DrawList, origin_m: DVec3) -> Self {
+        use crate::mesh::{material_word, AlphaMode};
+        use crate::scene::model::ModelRole;
+        let opaque_mode = material_word(None, AlphaMode::Opaque) >> 16 & 3;
+        use crate::visibility::instances::BatchLevel;
+        let mut triangles = Vec::new();
+        let mut unmodelled = Vec::new();
+        for batch in &draw_list.batches {
+            let model = &scene.objects.models[batch.model as usize];
+            let level = match batch.level {
+                BatchLevel::Mesh(l) => l as usize,
+                BatchLevel::Impostor => model.chain.levels.len() - 1,
+            };
+            let mesh = &model.chain.levels[level.min(model.chain.levels.len() - 1)].mesh;
+            for i in &batch.instances {
+                let (s, c) = i.yaw_rad.sin_cos();
+                // Model space to camera-relative world, as the mesh shader's `turn` does.
+                let rel = (i.position_m - origin_m).as_vec3();
+                let place = |v: [f32; 3]| {
+                    let p = Vec3::from_array(v) * i.scale;
+                    rel + Vec3::new(c * p.x + s * p.z, p.y, -s * p.x + c * p.z)
+                };
+                if model.role != ModelRole::Building {
+                    let centre = origin_m + place(model.bounds_centre().to_array()).as_dvec3();
+                    let radius = f64::from(model.bounding_radius() * i.scale);
+                    unmodelled.push((centre, radius));
+                    continue;
+                }
+                for t in mesh.indices.chunks_exact(3) {
+                    let vs = [0, 1, 2].map(|k| &mesh.vertices[t[k] as usize]);
+                    let opaque = vs.iter().all(|v| v.material >> 16 & 3 == opaque_mode);
+                    if opaque {
+                        triangles.push(vs.map(|v| place(v.position)));
+                    }
+                }
+            }
+        }
+        Self {
+            origin_m,
+            bvh: crate::mesh::bvh::TriangleBvh::new(triangles),
+            unmodelled,
+        }
+    }
+
+    /// Nearest building hit of a ray within `max_m`: distance and normal facing the ray.
+    fn first_hit(&self, origin: DVec3, dir: DVec3, max_m: f64) -> Option<(f64, DVec3)> {
+        let o = (origin - self.origin_m).as_vec3();
+        self.bvh
+            .first_hit(o, dir.as_vec3(), max_m as f32)
+            .map(|h| (f64::from(h.t), h.normal.as_dvec3()))
+    }
+
+    fn any_hit(&self, origin: DVec3, dir: DVec3, max_m: f64) -> bool {
+        let o = (origin - self.origin_m).as_vec3();
+        self.bvh.any_hit(o, dir.as_vec3(), max_m as f32)
+    }
+
+    /// Whether something the reference does not model could change this pixel: a tree or mover near
+    /// the point (within the AO radius) or in front of it.
+    fn unmodelled_near(&self, eye: DVec3, point: DVec3, radius_m: f64) -> bool {
+        let view = point - eye;
+        let length = view.length();
+        let dir = view / length.max(1e-9);
+        self.unmodelled.iter().any(|&(c, r)| {
+            if (c - point).length() < r + radius_m {
+                return true;
+            }
+            let along = (c - eye).dot(dir).clamp(0.0, length);
+            (eye + dir * along - c).length() < r
+        })
+    }
+}
+
+/// Reference visibility at every `stride`-th pixel whose ray meets the terrain or a building within
+/// 50 km, with the buildings of `occluders` (if any) blocking rays too; and how many such pixels were
+/// left out because a tree or mover is near or in front.
 pub fn reference_pixels(
     terrain: &Terrain,
     camera: &Camera,
     radius_m: f64,
     rays: u32,
     stride: u32,
-) -> Vec<ReferencePixel> {
+    occluders: Option<&MeshOccluders>,
+) -> (Vec<ReferencePixel>, usize) {
     let hm = &terrain.heightmap;
     let (w, h) = camera.viewport_px;
     let stride = stride.max(1);
@@ -95,18 +185,37 @@ pub fn reference_pixels(
                 .map(move |x| (x, y))
         })
         .collect();
-    coords
+    let eye = camera.position_m;
+    let results: Vec<Option<ReferencePixel>> = coords
         .par_iter()
         .filter_map(|&(x, y)| {
-            let hit = cast_ray(hm, camera.position_m, pixel_ray(camera, x, y), 50_000.0)?;
-            let normal = surface_normal(hm, hit.x, hit.z)?;
-            Some(ReferencePixel {
-                x,
-                y,
-                visibility: ambient_visibility(hm, hit, normal, radius_m, rays),
-            })
+            let dir = pixel_ray(camera, x, y);
+            let terrain_hit = cast_ray(hm, eye, dir, 50_000.0)
+                .and_then(|p| surface_normal(hm, p.x, p.z).map(|n| ((p - eye).length(), p, n)));
+            let mesh_hit = occluders
+                .and_then(|o| o.first_hit(eye, dir, 50_000.0))
+                .map(|(t, n)| (t, eye + dir * t, n));
+            let (_, point, normal) = match (terrain_hit, mesh_hit) {
+                (Some(a), Some(b)) => {
+                    if b.0 < a.0 {
+                        b
+                    } else {
+                        a
+                    }
+                }
+                (a, b) => a.or(b)?,
+            };
+            if occluders.is_some_and(|o| o.unmodelled_near(eye, point, radius_m)) {
+                return Some(None);
+            }
+            let visibility = ambient_visibility_with(point, normal, radius_m, rays, |o, d, max| {
+                blocked(hm, o, d, max) || occluders.is_some_and(|m| m.any_hit(o, d, max))
+            });
+            Some(Some(ReferencePixel { x, y, visibility }))
         })
-        .collect()
+        .collect();
+    let left_out = results.iter().filter(|r| r.is_none()).count();
+    (results.into_iter().flatten().collect(), left_out)
 }
 
 /// sRGB-encoded byte to linear.
@@ -131,11 +240,12 @@ pub fn gpu_visibility(image: &image::RgbaImage, x: u32, y: u32) -> Option<f64> {
 pub fn render_ao_view(
     gpu: &Gpu,
     headless: &mut Headless,
-    terrain: &Terrain,
+    scene: &Scene,
     camera: &Camera,
     ao: AoSettings,
 ) -> Result<image::RgbaImage> {
-    let list = build_draw_list(terrain, camera, &Techniques::default());
+    let terrain = &scene.terrain;
+    let list = build_scene_draw_list(scene, camera, &Techniques::default(), 0.0);
     let options = RenderOptions {
         debug_view: TerrainDebugView::AmbientOcclusion,
         ao,
@@ -160,12 +270,13 @@ pub fn compare(image: &image::RgbaImage, reference: &[ReferencePixel]) -> (Vec<f
 fn time_ao(
     gpu: &Gpu,
     headless: &mut Headless,
-    terrain: &Terrain,
+    scene: &Scene,
     camera: &Camera,
     ao: AoSettings,
     frames: u32,
 ) -> Result<Option<f64>> {
-    let list = build_draw_list(terrain, camera, &Techniques::default());
+    let terrain = &scene.terrain;
+    let list = build_scene_draw_list(scene, camera, &Techniques::default(), 0.0);
     let options = RenderOptions {
         ao: AoSettings {
             deterministic: false,
@@ -192,18 +303,32 @@ fn time_ao(
 /// The error-against-time table over the given cameras, one row per quality.
 pub fn ao_error_table(
     gpu: &Gpu,
-    terrain: &Terrain,
+    scene: &Scene,
     cameras: &[Camera],
     radius_m: f32,
     rays: u32,
     stride: u32,
     frames: u32,
 ) -> Result<Vec<AoErrorRow>> {
+    let mut left_out = 0;
     let references: Vec<Vec<ReferencePixel>> = cameras
         .iter()
-        .map(|c| reference_pixels(terrain, c, f64::from(radius_m), rays, stride))
+        .map(|c| {
+            let list = build_scene_draw_list(scene, c, &Techniques::default(), 0.0);
+            let meshes = MeshOccluders::new(scene, &list, c.position_m);
+            let (pixels, skipped) = reference_pixels(
+                &scene.terrain,
+                c,
+                f64::from(radius_m),
+                rays,
+                stride,
+                Some(&meshes),
+            );
+            left_out += skipped;
+            pixels
+        })
         .collect();
-    let mut headless = Headless::new(gpu, terrain)?;
+    let mut headless = Headless::for_scene(gpu, scene)?;
     let mut rows = Vec::new();
     for quality in AoQuality::ALL {
         let ao = AoSettings {
@@ -218,17 +343,18 @@ pub fn ao_error_table(
             reference_values.iter().sum::<f64>() / reference_values.len().max(1) as f64;
         let mut gpu_ms = Vec::new();
         for (camera, reference) in cameras.iter().zip(&references) {
-            let image = render_ao_view(gpu, &mut headless, terrain, camera, ao)?;
+            let image = render_ao_view(gpu, &mut headless, scene, camera, ao)?;
             let (e, bias) = compare(&image, reference);
             bias_sum += bias * e.len() as f64;
             errors.extend(e);
-            gpu_ms.extend(time_ao(gpu, &mut headless, terrain, camera, ao, frames)?);
+            gpu_ms.extend(time_ao(gpu, &mut headless, scene, camera, ao, frames)?);
         }
         let n = errors.len();
         errors.sort_by(f64::total_cmp);
         rows.push(AoErrorRow {
             quality,
             pixels: n,
+            left_out,
             mean_reference,
             mean_abs_error: errors.iter().sum::<f64>() / n.max(1) as f64,
             p95_abs_error: errors
@@ -264,7 +390,7 @@ pub fn run_ao_error(args: &AoErrorArgs) -> Result<()> {
     let cameras = table_cameras(&scene, size);
     let rows = ao_error_table(
         &gpu,
-        &scene.terrain,
+        &scene,
         &cameras,
         args.radius,
         args.rays,
@@ -272,23 +398,24 @@ pub fn run_ao_error(args: &AoErrorArgs) -> Result<()> {
         args.frames,
     )?;
     println!(
-        "AO error against a ray-marched reference ({} rays/pixel, radius {} m), {} views of {} at {}x{}, adapter {}",
+        "AO error against a ray-marched reference (terrain and buildings; {} rays/pixel, radius {} m), {} views of {} at {}x{}, adapter {}",
         args.rays,
         args.radius,
         cameras.len(),
-        scene.terrain.label,
+        scene.label,
         size.0,
         size.1,
         gpu.describe()
     );
-    println!("| setting | res | slices × steps | pixels | mean reference V | mean abs error | p95 abs error | mean bias | AO + blur GPU ms |");
+    println!("| setting | res | slices × steps | pixels (left out) | mean reference V | mean abs error | p95 abs error | mean bias | AO + blur GPU ms |");
     println!("|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         let (scale, slices, steps) = r.quality.params();
         println!(
-            "| {} | 1/{scale} | {slices} × {steps} | {} | {:.3} | {:.4} | {:.4} | {:+.4} | {} |",
+            "| {} | 1/{scale} | {slices} × {steps} | {} ({}) | {:.3} | {:.4} | {:.4} | {:+.4} | {} |",
             r.quality.name(),
             r.pixels,
+            r.left_out,
             r.mean_reference,
             r.mean_abs_error,
             r.p95_abs_error,

@@ -5,6 +5,7 @@
 //! word (texture layer, alpha mode), and a model's textures become one texture array. That is what lets
 //! a multi-material glTF draw in a single call.
 
+pub mod bvh;
 pub mod distance;
 pub mod foliage;
 pub mod glb_write;

@@ -8,6 +8,9 @@ use super::layers::{FrameLayers, Layer};
 use super::shaders;
 use super::sky::SkyLut;
 
+/// Vertices of `SKY_GRID` in composite.wgsl (32 × 18 quads, 6 vertices each).
+const SKY_GRID_VERTICES: u32 = 32 * 18 * 6;
+
 pub struct CompositePass {
     pipeline: wgpu::RenderPipeline,
     uniform: wgpu::Buffer,
@@ -114,6 +117,7 @@ impl CompositePass {
         });
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, bind_group, &[]);
-        pass.draw(0..3, 0..1);
+        // The sky grid of composite.wgsl: 32 × 18 quads.
+        pass.draw(0..SKY_GRID_VERTICES, 0..1);
     }
 }

@@ -84,7 +84,7 @@ pub fn cast_ray(hm: &Heightmap, origin: DVec3, dir: DVec3, max_m: f64) -> Option
 
 /// Whether the ray meets the surface within `max_m` (marched at a quarter cell, or finer for short
 /// rays).
-fn blocked(hm: &Heightmap, origin: DVec3, dir: DVec3, max_m: f64) -> bool {
+pub fn blocked(hm: &Heightmap, origin: DVec3, dir: DVec3, max_m: f64) -> bool {
     let step = (0.25 * hm.spacing_m().min_element()).min(max_m / 16.0);
     let mut t = step;
     while t <= max_m {
@@ -106,6 +106,20 @@ pub fn ambient_visibility(
     normal: DVec3,
     radius_m: f64,
     rays: u32,
+) -> f64 {
+    ambient_visibility_with(point, normal, radius_m, rays, |o, d, max| {
+        blocked(hm, o, d, max)
+    })
+}
+
+/// [`ambient_visibility`] against any occluders: `is_blocked(origin, dir, max_m)` says whether a ray
+/// meets one within `max_m` (the terrain, meshes, or both).
+pub fn ambient_visibility_with(
+    point: DVec3,
+    normal: DVec3,
+    radius_m: f64,
+    rays: u32,
+    is_blocked: impl Fn(DVec3, DVec3, f64) -> bool,
 ) -> f64 {
     let side = (f64::from(rays).sqrt().ceil() as u32).max(1);
     // An orthonormal frame around the normal.
@@ -130,7 +144,7 @@ pub fn ambient_visibility(
                 + bitangent * (r * phi.sin())
                 + normal * (1.0 - u).max(0.0).sqrt())
             .normalize();
-            if !blocked(hm, origin, dir, radius_m) {
+            if !is_blocked(origin, dir, radius_m) {
                 open += 1;
             }
         }
@@ -180,5 +194,78 @@ mod tests {
         let hit = cast_ray(&hm, origin, DVec3::NEG_Y, 100.0).unwrap_or_default();
         assert!((hit.y - 1.0).abs() < 1e-6, "{hit}");
         assert!(cast_ray(&hm, origin, DVec3::Y, 100.0).is_none());
+    }
+
+    #[test]
+    fn mesh_occluders_close_the_sky_inside_a_box_and_an_opening_lets_it_in() {
+        use crate::mesh::bvh::TriangleBvh;
+        use glam::Vec3;
+        // A 4 m cube around the origin, as 12 triangles; the roof is the last two.
+        let v = |x: f32, y: f32, z: f32| Vec3::new(x, y, z) * 2.0;
+        let quads = [
+            [
+                v(-1., -1., -1.),
+                v(1., -1., -1.),
+                v(1., 1., -1.),
+                v(-1., 1., -1.),
+            ],
+            [
+                v(-1., -1., 1.),
+                v(1., -1., 1.),
+                v(1., 1., 1.),
+                v(-1., 1., 1.),
+            ],
+            [
+                v(-1., -1., -1.),
+                v(-1., 1., -1.),
+                v(-1., 1., 1.),
+                v(-1., -1., 1.),
+            ],
+            [
+                v(1., -1., -1.),
+                v(1., 1., -1.),
+                v(1., 1., 1.),
+                v(1., -1., 1.),
+            ],
+            [
+                v(-1., -1., -1.),
+                v(1., -1., -1.),
+                v(1., -1., 1.),
+                v(-1., -1., 1.),
+            ],
+            [
+                v(-1., 1., -1.),
+                v(1., 1., -1.),
+                v(1., 1., 1.),
+                v(-1., 1., 1.),
+            ],
+        ];
+        let tris: Vec<[Vec3; 3]> = quads
+            .iter()
+            .flat_map(|[a, b, c, d]| [[*a, *b, *c], [*a, *c, *d]])
+            .collect();
+        let closed = TriangleBvh::new(tris.clone());
+        let open = TriangleBvh::new(tris[..10].to_vec());
+        let floor = DVec3::new(0.0, -2.0, 0.0);
+        let v_of = |bvh: &TriangleBvh| {
+            ambient_visibility_with(floor, DVec3::Y, 8.0, 256, |o, d, max| {
+                bvh.any_hit(o.as_vec3(), d.as_vec3(), max as f32)
+            })
+        };
+        assert_eq!(v_of(&closed), 0.0);
+        // Through a 4 m square opening 4 m up: its form factor from the floor's centre, about 0.22
+        // (0.24 for the disc of the same area, r² / (r² + h²)).
+        let through_roof = v_of(&open);
+        assert!(
+            (0.19..0.25).contains(&through_roof),
+            "V through the opening {through_roof}"
+        );
+        // Beyond the radius nothing counts: a roof 10 m up is ignored with R = 8 m.
+        let far = TriangleBvh::new(vec![[
+            Vec3::new(-100.0, 10.0, -100.0),
+            Vec3::new(100.0, 10.0, -100.0),
+            Vec3::new(0.0, 10.0, 200.0),
+        ]]);
+        assert_eq!(v_of(&far), 1.0);
     }
 }

@@ -8,14 +8,17 @@
 //! whole texels and shadow edges do not crawl.
 //!
 //! **Casters** are culled against the light's box (stretched towards the sun by [`CASTER_REACH_M`] so
-//! that tall trees and buildings up-sun of the view are kept) with the camera's LOD choice, so an
-//! object's shadow comes from the same level as the object drawn. Movers cast none (they would force a
-//! shadow-map redraw every frame and with it the static layer).
+//! that tall trees and buildings up-sun of the view are kept), then against the camera's view: a
+//! caster whose shadow — its bounding sphere swept away from the sun by the length a shadow of its
+//! height can have — misses the view frustum cannot darken anything seen. Levels are the camera's
+//! LOD choice, coarsened only where the map cannot show the difference: to the coarsest level whose
+//! error is within the shadow filter's footprint ([`FILTER_TEXELS`] texels of the cascade). Movers cast
+//! none (they would force a shadow-map redraw every frame and with it the static layer).
 
 use glam::{DVec3, Mat4, Vec3};
 
-use super::frustum::Frustum;
-use super::instances::{select_instances, InstanceBatch, InstanceParams};
+use super::frustum::{Containment, Frustum};
+use super::instances::{select_instances, BatchLevel, InstanceBatch, InstanceDraw, InstanceParams};
 use crate::camera::Camera;
 use crate::scene::Objects;
 
@@ -26,6 +29,11 @@ pub const CASCADE_FAR_M: [f32; 2] = [60.0, 320.0];
 pub const SHADOW_MAP_SIDE: u32 = 1024;
 /// How far up-sun of a cascade's box casters are looked for, metres.
 pub const CASTER_REACH_M: f32 = 400.0;
+/// Width of the receivers' shadow filter, texels (a 3×3-texel footprint): a caster level whose error
+/// is within it changes a shadow by less than the filter blurs it.
+pub const FILTER_TEXELS: f32 = 3.0;
+/// Lowest sun elevation's tangent used to bound shadow lengths (about 6°).
+const MIN_SUN_TAN: f64 = 0.1;
 
 /// One cascade's light view.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -112,6 +120,7 @@ pub fn shadow_casters(
     tau_px: f32,
 ) -> ShadowCasters {
     let cascades = cascades(camera, sun);
+    let view = Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
     let batches = cascades
         .iter()
         .map(|c| {
@@ -125,7 +134,8 @@ pub fn shadow_casters(
                 lod,
                 tau_px,
             };
-            select_instances(objects, &[], &params).0
+            let found = select_instances(objects, &[], &params).0;
+            keep_shadows_in_view(objects, found, &view, sun, c.texel_m * FILTER_TEXELS)
         })
         .collect();
     ShadowCasters {
@@ -133,6 +143,52 @@ pub fn shadow_casters(
         cascades,
         batches,
     }
+}
+
+/// Drops casters whose shadow cannot reach the view and coarsens levels to what a filter of
+/// `footprint_m` can show; regroups by (model, level).
+fn keep_shadows_in_view(
+    objects: &Objects,
+    batches: Vec<InstanceBatch>,
+    view: &Frustum,
+    sun: Vec3,
+    footprint_m: f32,
+) -> Vec<InstanceBatch> {
+    let away = -sun.as_dvec3().normalize();
+    let tan_elevation = (away.y.abs() / away.with_y(0.0).length().max(1e-9)).max(MIN_SUN_TAN);
+    let mut groups: std::collections::BTreeMap<(u32, BatchLevel), Vec<InstanceDraw>> =
+        Default::default();
+    for batch in batches {
+        let model = &objects.models[batch.model as usize];
+        let coarsest = model.chain.levels.len().saturating_sub(1) as u32;
+        for i in batch.instances {
+            let radius = f64::from(model.bounding_radius() * i.scale);
+            let centre = i.position_m + (model.bounds_centre() * i.scale).as_dvec3();
+            // The shadow of something 2r tall is at most 2r / tan(elevation) long.
+            let end = centre + away * (2.0 * radius / tan_elevation).min(2000.0);
+            let lo = centre.min(end) - glam::DVec3::splat(radius);
+            let hi = centre.max(end) + glam::DVec3::splat(radius);
+            if view.classify_aabb(lo, hi) == Containment::Outside {
+                continue;
+            }
+            let level = match batch.level {
+                BatchLevel::Mesh(l) => {
+                    let filter = model.chain.choose_level(i.scale / footprint_m, 1.0) as u32;
+                    BatchLevel::Mesh(l.max(filter).min(coarsest))
+                }
+                BatchLevel::Impostor => BatchLevel::Impostor,
+            };
+            groups.entry((batch.model, level)).or_default().push(i);
+        }
+    }
+    groups
+        .into_iter()
+        .map(|((model, level), instances)| InstanceBatch {
+            model,
+            level,
+            instances,
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -190,7 +246,7 @@ mod tests {
     }
 
     #[test]
-    fn a_caster_up_sun_of_the_view_is_kept_and_one_behind_the_camera_down_sun_is_not() {
+    fn casters_are_those_whose_shadows_can_reach_the_view_within_the_cascade() {
         use crate::mesh::lod::LodChain;
         use crate::scene::instance::Instance;
         use crate::scene::model::{Model, ModelRole};
@@ -200,14 +256,15 @@ mod tests {
         });
         let model = Model::new("tree", ModelRole::Tree, LodChain::single(mesh));
         let camera = Camera::new(DVec3::new(0.0, 2.0, 0.0), 0.0, 0.0, (640, 360));
-        // Looking north (−z) with the sun in the south-west (−x, +z): up-sun of a point ahead is
-        // south-west of it, behind and left of the camera.
+        // Looking north (−z) with the sun in the south-west (−x, +z): shadows fall to the north-east.
         let s = sun();
         let ahead = DVec3::new(0.0, 0.0, -30.0);
-        let up_sun = ahead + (s.as_dvec3() * 60.0).with_y(0.0);
+        let up_sun = ahead + (s.as_dvec3() * 10.0).with_y(0.0);
         let down_sun = ahead - (s.as_dvec3() * 200.0).with_y(0.0);
+        // Behind the camera: its shadow, falling north-east, ends before the view begins.
+        let behind = DVec3::new(0.0, 0.0, 35.0);
         let mut objects = Objects::default();
-        for p in [up_sun, down_sun] {
+        for p in [up_sun, down_sun, behind] {
             objects.trees.push(Instance::new(0, &model, p, 0.0, 1.0));
         }
         objects.models.push(model);
@@ -224,6 +281,13 @@ mod tests {
             kept.contains(&up_sun),
             "the up-sun tree casts into the view"
         );
-        assert!(!kept.contains(&down_sun), "the tree far down-sun cannot");
+        assert!(
+            !kept.contains(&down_sun),
+            "the tree far down-sun is outside the cascade"
+        );
+        assert!(
+            !kept.contains(&behind),
+            "a shadow that cannot reach the view"
+        );
     }
 }
