@@ -7,7 +7,6 @@ use clap::{Args, Parser, Subcommand};
 use glam::{DVec2, DVec3};
 
 use crate::camera::Camera;
-use crate::render::ao_pass::{AoQuality, AoSettings};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, OverlayPass};
@@ -124,37 +123,6 @@ pub struct ViewOptions {
     pub wireframe: bool,
 }
 
-/// `--ao`: off, or a quality.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AoChoice(pub Option<AoQuality>);
-
-impl AoChoice {
-    /// The default settings with this choice.
-    pub fn settings(self) -> AoSettings {
-        AoSettings {
-            enabled: self.0.is_some(),
-            quality: self.0.unwrap_or_default(),
-            ..AoSettings::default()
-        }
-    }
-}
-
-fn parse_positive_metres(s: &str) -> std::result::Result<f32, String> {
-    match s.parse::<f32>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("{s:?} is not a positive number of metres")),
-    }
-}
-
-pub fn parse_ao_quality(s: &str) -> std::result::Result<AoChoice, String> {
-    if s == "off" {
-        return Ok(AoChoice(None));
-    }
-    AoQuality::parse(s)
-        .map(|q| AoChoice(Some(q)))
-        .ok_or_else(|| format!("unknown AO setting {s:?}: use off, low, medium, high or ultra"))
-}
-
 impl ViewOptions {
     /// Render options: the scene's sun and `[shading]`, then whatever the command line names.
     pub fn render_options_for(&self, scene: &Scene) -> RenderOptions {
@@ -176,31 +144,6 @@ impl ViewOptions {
         }
         options
     }
-}
-
-/// The scene's sun and `[shading]` (AO, its radius, shadows), with `ao` and `ao_radius`, where given,
-/// in place of the scene's.
-pub fn scene_render_options(
-    scene: &Scene,
-    ao: Option<AoChoice>,
-    ao_radius_m: Option<f32>,
-) -> RenderOptions {
-    let mut options = RenderOptions::default();
-    if let Some(sun) = scene.sun_direction {
-        options.lighting.sun_dir = sun;
-    }
-    let shading = &scene.shading;
-    let ao = ao
-        .or(shading.ao.map(AoChoice))
-        .unwrap_or(AoChoice(Some(AoQuality::default())));
-    options.ao = AoSettings {
-        radius_m: ao_radius_m
-            .or(shading.ao_radius_m)
-            .unwrap_or(options.ao.radius_m),
-        ..ao.settings()
-    };
-    options.shadows = shading.shadows.unwrap_or(options.shadows);
-    options
 }
 
 #[derive(Debug, Args)]
@@ -329,7 +272,10 @@ pub fn run_tree(args: &TreeArgs) -> Result<()> {
     Ok(())
 }
 
+use crate::shading_settings::parse_positive_metres;
 /// Parses `WIDTHxHEIGHT`.
+pub use crate::shading_settings::{parse_ao_quality, scene_render_options, AoChoice};
+
 pub fn parse_size(text: &str) -> Result<(u32, u32)> {
     let (w, h) = text
         .split_once(['x', 'X'])

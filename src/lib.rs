@@ -12,5 +12,6 @@ pub mod mesh;
 pub mod render;
 pub mod rng;
 pub mod scene;
+pub mod shading_settings;
 pub mod terrain;
 pub mod visibility;

@@ -2,6 +2,8 @@
 
 pub mod capture;
 pub mod fly;
+mod run_times;
+mod window_script;
 
 use std::collections::{HashSet, VecDeque};
 use std::path::{Path, PathBuf};
@@ -25,6 +27,8 @@ use crate::scene::camera_path::{CameraPath, KeyFile};
 use crate::scene::Scene;
 use crate::visibility::{Techniques, Visibility};
 use fly::{FlyInput, FlySettings};
+use run_times::RunTimes;
+use window_script::{WindowStep, WINDOW_SCRIPT};
 
 struct WindowState {
     window: Arc<Window>,
@@ -102,73 +106,6 @@ pub struct ViewerConfig {
     /// With `exit_after`: resize the window, minimise and restore it on a schedule (tests of the
     /// window path under Xvfb).
     pub exercise_window: bool,
-}
-
-/// One scripted window change of [`ViewerConfig::exercise_window`].
-#[derive(Clone, Copy, Debug)]
-enum WindowStep {
-    Resize(u32, u32),
-    /// Minimise: winit's request, and the 0×0 size some platforms report for it (Xvfb has no window
-    /// manager to act on the request, so the size event is sent through the viewer's own handler).
-    Minimise,
-    /// Restore from minimised at this size.
-    Restore(u32, u32),
-}
-
-/// When (as a fraction of `exit_after`) each scripted window change happens.
-const WINDOW_SCRIPT: [(f64, WindowStep); 5] = [
-    (0.15, WindowStep::Resize(640, 360)),
-    (0.3, WindowStep::Resize(333, 187)),
-    (0.45, WindowStep::Resize(1, 1)),
-    (0.6, WindowStep::Minimise),
-    (0.75, WindowStep::Restore(800, 450)),
-];
-
-/// Frame-time statistics of a run, printed when the viewer closes.
-#[derive(Debug, Default)]
-struct RunTimes {
-    frame_ms: Vec<f32>,
-    overlay_cpu_ms: Vec<f64>,
-    overlay_gpu_ms: Vec<f64>,
-    skipped_minimised: u64,
-}
-
-impl RunTimes {
-    /// Frames left out of the means: the first ones build pipelines and buffers.
-    const WARM_UP: usize = 2;
-
-    fn report(&self) -> String {
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-        let mut frames: Vec<f64> = self
-            .frame_ms
-            .iter()
-            .skip(Self::WARM_UP)
-            .map(|&ms| f64::from(ms))
-            .collect();
-        frames.sort_by(f64::total_cmp);
-        let pct = |p: f64| {
-            frames
-                .get(((frames.len() as f64 - 1.0) * p).round().max(0.0) as usize)
-                .copied()
-                .unwrap_or(f64::NAN)
-        };
-        let skip = Self::WARM_UP.min(self.overlay_cpu_ms.len());
-        format!(
-            "frame time: mean {:.1} ms, p50 {:.1}, p95 {:.1} over {} frames (first {} left out); overlay: CPU {:.2} ms, GPU {} per frame; frames skipped while minimised: {}",
-            mean(&frames),
-            pct(0.5),
-            pct(0.95),
-            frames.len(),
-            Self::WARM_UP,
-            mean(&self.overlay_cpu_ms[skip..]),
-            if self.overlay_gpu_ms.is_empty() {
-                "n/a".to_string()
-            } else {
-                format!("{:.2} ms", mean(&self.overlay_gpu_ms))
-            },
-            self.skipped_minimised,
-        )
-    }
 }
 
 /// Seconds between keys of a recorded path.
@@ -657,39 +594,6 @@ impl ApplicationHandler for Viewer {
         event_loop.set_control_flow(ControlFlow::Poll);
         if let Some(state) = &self.state {
             state.window.request_redraw();
-        }
-    }
-}
-
-impl Viewer {
-    /// Carries out the scripted window changes that are due.
-    fn run_window_script(&mut self, event_loop: &ActiveEventLoop) {
-        let now = Instant::now();
-        while self.window_script.first().is_some_and(|(at, _)| *at <= now) {
-            let (_, step) = self.window_script.remove(0);
-            let Some(state) = &self.state else { return };
-            let window = state.window.clone();
-            println!("window script: {step:?}");
-            match step {
-                WindowStep::Resize(w, h) => self.request_size(&window, w, h),
-                WindowStep::Minimise => {
-                    window.set_minimized(true);
-                    let zero = WindowEvent::Resized(winit::dpi::PhysicalSize::new(0, 0));
-                    self.window_event(event_loop, window.id(), zero);
-                }
-                WindowStep::Restore(w, h) => {
-                    window.set_minimized(false);
-                    self.request_size(&window, w, h);
-                }
-            }
-        }
-    }
-
-    /// Asks for a new inner size; on X11 it arrives later as a resize event, elsewhere it may be
-    /// applied at once with no event.
-    fn request_size(&mut self, window: &Window, width: u32, height: u32) {
-        if let Some(now) = window.request_inner_size(winit::dpi::PhysicalSize::new(width, height)) {
-            self.resize(now.width, now.height);
         }
     }
 }

@@ -193,66 +193,64 @@ fn intersect(t: &[Vec3; 3], origin: Vec3, dir: Vec3) -> Option<f32> {
     Some(e2.dot(q) * inv)
 }
 
+/// The 12 triangles of an axis-aligned cube of half-size `half` centred on `c` (tests).
+#[cfg(test)]
+pub(crate) fn cube(c: Vec3, half: f32) -> Vec<[Vec3; 3]> {
+    let v = |x: f32, y: f32, z: f32| c + Vec3::new(x, y, z) * half;
+    let faces = [
+        [
+            v(-1., -1., -1.),
+            v(1., -1., -1.),
+            v(1., 1., -1.),
+            v(-1., 1., -1.),
+        ],
+        [
+            v(-1., -1., 1.),
+            v(1., -1., 1.),
+            v(1., 1., 1.),
+            v(-1., 1., 1.),
+        ],
+        [
+            v(-1., -1., -1.),
+            v(-1., 1., -1.),
+            v(-1., 1., 1.),
+            v(-1., -1., 1.),
+        ],
+        [
+            v(1., -1., -1.),
+            v(1., 1., -1.),
+            v(1., 1., 1.),
+            v(1., -1., 1.),
+        ],
+        [
+            v(-1., -1., -1.),
+            v(1., -1., -1.),
+            v(1., -1., 1.),
+            v(-1., -1., 1.),
+        ],
+        [
+            v(-1., 1., -1.),
+            v(1., 1., -1.),
+            v(1., 1., 1.),
+            v(-1., 1., 1.),
+        ],
+    ];
+    faces
+        .iter()
+        .flat_map(|[a, b, c, d]| [[*a, *b, *c], [*a, *c, *d]])
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// A unit cube's 12 triangles centred on `c`.
-    fn cube(c: Vec3) -> Vec<[Vec3; 3]> {
-        let v = |x: f32, y: f32, z: f32| c + Vec3::new(x, y, z) * 0.5;
-        let faces = [
-            [
-                v(-1., -1., -1.),
-                v(1., -1., -1.),
-                v(1., 1., -1.),
-                v(-1., 1., -1.),
-            ],
-            [
-                v(-1., -1., 1.),
-                v(1., -1., 1.),
-                v(1., 1., 1.),
-                v(-1., 1., 1.),
-            ],
-            [
-                v(-1., -1., -1.),
-                v(-1., 1., -1.),
-                v(-1., 1., 1.),
-                v(-1., -1., 1.),
-            ],
-            [
-                v(1., -1., -1.),
-                v(1., 1., -1.),
-                v(1., 1., 1.),
-                v(1., -1., 1.),
-            ],
-            [
-                v(-1., -1., -1.),
-                v(1., -1., -1.),
-                v(1., -1., 1.),
-                v(-1., -1., 1.),
-            ],
-            [
-                v(-1., 1., -1.),
-                v(1., 1., -1.),
-                v(1., 1., 1.),
-                v(-1., 1., 1.),
-            ],
-        ];
-        faces
-            .iter()
-            .flat_map(|[a, b, c, d]| [[*a, *b, *c], [*a, *c, *d]])
-            .collect()
-    }
 
     #[test]
     fn rays_find_the_nearest_of_many_cubes_and_brute_force_agrees() {
         let mut tris = Vec::new();
         for i in 0..50 {
-            tris.extend(cube(Vec3::new(
-                i as f32 * 3.0,
-                (i % 7) as f32,
-                (i % 5) as f32 * 2.0,
-            )));
+            let centre = Vec3::new(i as f32 * 3.0, (i % 7) as f32, (i % 5) as f32 * 2.0);
+            tris.extend(cube(centre, 0.5));
         }
         let bvh = TriangleBvh::new(tris.clone());
         assert_eq!(bvh.len(), 600);
@@ -278,7 +276,7 @@ mod tests {
 
     #[test]
     fn a_hit_normal_faces_the_ray_and_max_t_limits_the_search() {
-        let bvh = TriangleBvh::new(cube(Vec3::ZERO));
+        let bvh = TriangleBvh::new(cube(Vec3::ZERO, 0.5));
         let hit = bvh
             .first_hit(Vec3::new(0.0, 0.0, 5.0), Vec3::NEG_Z, 10.0)
             .expect("the cube is ahead");

@@ -7,6 +7,7 @@ pub mod composite_pass;
 pub mod gpu;
 pub mod gpu_data;
 pub mod headless;
+mod impostor_capture;
 pub mod instance_buffer;
 pub mod layers;
 pub mod mesh_pass;

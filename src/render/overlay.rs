@@ -189,6 +189,18 @@ impl OverlayPass {
         info: &OverlayInfo,
         controls: &mut OverlayControls,
     ) {
+        let mut textures = self.run_ui(gpu, input, info, controls).textures_delta;
+        textures.clear(); // applied by `run_ui`; egui checks that nothing is dropped unapplied
+    }
+
+    /// Lays the UI out for `input` and uploads the textures it set; returns egui's output.
+    fn run_ui(
+        &mut self,
+        gpu: &Gpu,
+        input: egui::RawInput,
+        info: &OverlayInfo,
+        controls: &mut OverlayControls,
+    ) -> egui::FullOutput {
         self.update_buffer_textures(info);
         let visible = self.visible;
         let buffers = &self.buffer_textures;
@@ -198,14 +210,13 @@ impl OverlayPass {
                 buffers_window(ctx, buffers);
             }
         });
-        let mut textures = output.textures_delta;
-        for (id, deltas) in &textures.set {
+        for (id, deltas) in &output.textures_delta.set {
             for delta in deltas {
                 self.renderer
                     .update_texture(&gpu.device, &gpu.queue, *id, delta);
             }
         }
-        textures.clear(); // applied above; egui checks that nothing is dropped unapplied
+        output
     }
 
     /// Runs the UI for `input` and records its drawing into `target` (which already holds the frame).
@@ -223,27 +234,13 @@ impl OverlayPass {
         controls: &mut OverlayControls,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> egui::PlatformOutput {
-        self.update_buffer_textures(info);
-        let visible = self.visible;
-        let buffers = &self.buffer_textures;
-        let output = self.ctx.run_pass(input, |ctx| {
-            if visible {
-                stats_window(ctx, info, controls);
-                buffers_window(ctx, buffers);
-            }
-        });
+        let output = self.run_ui(gpu, input, info, controls);
         let mut textures = output.textures_delta;
         let jobs = self.ctx.tessellate(output.shapes, output.pixels_per_point);
         let screen = egui_wgpu::ScreenDescriptor {
             size_in_pixels: [size_px.0.max(1), size_px.1.max(1)],
             pixels_per_point,
         };
-        for (id, deltas) in &textures.set {
-            for delta in deltas {
-                self.renderer
-                    .update_texture(&gpu.device, &gpu.queue, *id, delta);
-            }
-        }
         let extra = self
             .renderer
             .update_buffers(&gpu.device, &gpu.queue, encoder, &jobs, &screen);

@@ -200,50 +200,8 @@ mod tests {
     fn mesh_occluders_close_the_sky_inside_a_box_and_an_opening_lets_it_in() {
         use crate::mesh::bvh::TriangleBvh;
         use glam::Vec3;
-        // A 4 m cube around the origin, as 12 triangles; the roof is the last two.
-        let v = |x: f32, y: f32, z: f32| Vec3::new(x, y, z) * 2.0;
-        let quads = [
-            [
-                v(-1., -1., -1.),
-                v(1., -1., -1.),
-                v(1., 1., -1.),
-                v(-1., 1., -1.),
-            ],
-            [
-                v(-1., -1., 1.),
-                v(1., -1., 1.),
-                v(1., 1., 1.),
-                v(-1., 1., 1.),
-            ],
-            [
-                v(-1., -1., -1.),
-                v(-1., 1., -1.),
-                v(-1., 1., 1.),
-                v(-1., -1., 1.),
-            ],
-            [
-                v(1., -1., -1.),
-                v(1., 1., -1.),
-                v(1., 1., 1.),
-                v(1., -1., 1.),
-            ],
-            [
-                v(-1., -1., -1.),
-                v(1., -1., -1.),
-                v(1., -1., 1.),
-                v(-1., -1., 1.),
-            ],
-            [
-                v(-1., 1., -1.),
-                v(1., 1., -1.),
-                v(1., 1., 1.),
-                v(-1., 1., 1.),
-            ],
-        ];
-        let tris: Vec<[Vec3; 3]> = quads
-            .iter()
-            .flat_map(|[a, b, c, d]| [[*a, *b, *c], [*a, *c, *d]])
-            .collect();
+        // A 4 m cube around the origin; its roof (+y face) is the last two triangles.
+        let tris = crate::mesh::bvh::cube(Vec3::ZERO, 2.0);
         let closed = TriangleBvh::new(tris.clone());
         let open = TriangleBvh::new(tris[..10].to_vec());
         let floor = DVec3::new(0.0, -2.0, 0.0);
