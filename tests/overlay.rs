@@ -48,6 +48,7 @@ fn the_overlay_text_shows_this_frames_stats() {
             ],
         },
         ao: "medium, 8 m radius".into(),
+        static_layer_reused: true,
         ..OverlayInfo::default()
     };
     let text = overlay_lines(&info).join("\n");
@@ -69,6 +70,11 @@ fn the_overlay_text_shows_this_frames_stats() {
         ),
         format!("largest screen-space error: {:.3} px", s.max_error_px),
         format!("stages: {}", s.stages.describe()),
+        format!(
+            "shadow casters: {}; static layer (Ds) kept, AO recomputed",
+            s.shadow_casters
+        ),
+        format!("shadow casters {:.2}", s.shadow_ms),
         "real DEM + synthetic detail".to_string(),
         "adapter: test adapter".to_string(),
     ] {

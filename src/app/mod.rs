@@ -373,6 +373,8 @@ impl Viewer {
             pass_ms: self.pass_times,
             ao: self.options.ao.describe(),
             wireframe_supported: state.gpu.supports_wireframe(),
+            static_layer_reused: stats.static_layer_reused,
+            ao_reused: stats.ao_reused,
             debug_buffers: if self.controls.show_buffers {
                 self.visibility
                     .debug_images(&self.camera, DEBUG_BUFFER_SIZE)

@@ -32,6 +32,9 @@ pub struct OverlayInfo {
     pub ao: String,
     /// Whether the adapter can draw the wireframe view.
     pub wireframe_supported: bool,
+    /// Whether this frame kept the static layer (and Ds) from the last one, and the AO with it.
+    pub static_layer_reused: bool,
+    pub ao_reused: bool,
     /// The occlusion buffers and portal regions (`Visibility::debug_images`), when
     /// [`OverlayControls::show_buffers`] asks for them.
     pub debug_buffers: Vec<(String, image::RgbaImage)>,
@@ -101,12 +104,19 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         ),
         format!("largest screen-space error: {:.3} px", v.max_error_px),
         format!(
-            "CPU ms: selection {:.2}, portals {:.2}, occluders {:.2}, occlusion tests {:.2}, instances {:.2}",
+            "CPU ms: selection {:.2}, portals {:.2}, occluders {:.2}, occlusion tests {:.2}, instances {:.2}, shadow casters {:.2}",
             v.terrain_select_ms,
             v.portal_ms,
             v.occlusion.raster_ms,
             v.occlusion.test_ms,
-            v.instance_select_ms
+            v.instance_select_ms,
+            v.shadow_ms
+        ),
+        format!(
+            "shadow casters: {}; static layer (Ds) {}, AO {}",
+            v.shadow_casters,
+            if info.static_layer_reused { "kept" } else { "redrawn" },
+            if info.ao_reused { "kept" } else { "recomputed" }
         ),
         format!("stages: {}", v.stages.describe()),
         format!("AO: {}", info.ao),
