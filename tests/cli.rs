@@ -429,7 +429,8 @@ fn bench_flies_a_users_own_path() {
         .arg("--path")
         .arg(&path)
         .args(["--frames", "2", "--warmup", "0", "--size", "160x90"])
-        .args(["--techniques", "lod"])
+        .args(["--techniques", "lod", "--out"])
+        .arg(dir.path().join("results"))
         .output()
         .unwrap();
     let stdout = String::from_utf8_lossy(&result.stdout);
@@ -442,4 +443,55 @@ fn bench_flies_a_users_own_path() {
         stdout.contains("my-flight.toml (2 keys, 4.0 s)"),
         "{stdout}"
     );
+}
+
+#[test]
+fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
+    use heritage_lod::bench::results;
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("runs");
+    let run = || {
+        let result = heritage_lod()
+            .args(["bench", "--quick", "--out"])
+            .arg(&out)
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&result.stdout).into_owned();
+        assert!(
+            result.status.success(),
+            "{stdout}\n{}",
+            String::from_utf8_lossy(&result.stderr)
+        );
+        let folder = stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("results: "))
+            .expect("the run names its folder")
+            .to_string();
+        std::path::PathBuf::from(folder)
+    };
+    let first = run();
+    let parsed = results::read(&first.join("results.json")).unwrap();
+    assert_eq!(parsed.schema, results::SCHEMA);
+    assert_eq!(parsed.settings.size, [640, 360]);
+    let scene = &parsed.scenes[0];
+    assert_eq!(scene.name, "movers");
+    let configs: Vec<&str> = scene.runs.iter().map(|r| r.config.as_str()).collect();
+    assert_eq!(configs, ["none", "lod", "occlusion", "lod+occlusion"]);
+    for r in &scene.runs {
+        assert_eq!(r.frames, 4);
+        assert!(r.frame_ms.mean > 0.0 && r.frame_ms.p50 <= r.frame_ms.p99);
+        assert!(r.pass_ms.contains_key("static"), "{:?}", r.pass_ms);
+    }
+    let report = std::fs::read_to_string(first.join("report.md")).unwrap();
+    for c in &configs {
+        assert!(
+            report.contains(&format!("| {c} |")),
+            "{c} missing from report.md"
+        );
+    }
+    let csv = std::fs::read_to_string(first.join("results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + configs.len());
+    let second = run();
+    assert_ne!(first, second, "a second run must get its own folder");
+    assert!(first.join("results.json").exists());
 }

@@ -9,19 +9,24 @@ use anyhow::{Context, Result};
 use crate::render::gpu::Gpu;
 use crate::render::target::read_texture_rgba;
 
-/// `DIR/PREFIX-YYYYMMDD-HHMMSS.EXT` (UTC), with `-2`, `-3`, … added until the name is free.
-pub fn timestamped_path(dir: &Path, prefix: &str, ext: &str) -> PathBuf {
+/// `PREFIX-YYYYMMDD-HHMMSS` for now (UTC).
+pub fn timestamp_stem(prefix: &str) -> String {
     let secs = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map_or(0, |d| d.as_secs());
     let (y, m, d) = civil_from_days((secs / 86_400) as i64);
     let t = secs % 86_400;
-    let stem = format!(
+    format!(
         "{prefix}-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
         t / 3600,
         t / 60 % 60,
         t % 60
-    );
+    )
+}
+
+/// `DIR/PREFIX-YYYYMMDD-HHMMSS.EXT` (UTC), with `-2`, `-3`, … added until the name is free.
+pub fn timestamped_path(dir: &Path, prefix: &str, ext: &str) -> PathBuf {
+    let stem = timestamp_stem(prefix);
     let mut path = dir.join(format!("{stem}.{ext}"));
     let mut n = 2;
     while path.exists() {

@@ -3,6 +3,7 @@
 //! this into the paper's comparisons (occlusion configurations, reports, plots).
 
 pub mod ao_error;
+pub mod results;
 
 use std::time::Instant;
 
@@ -58,6 +59,14 @@ pub struct BenchArgs {
     /// No sun shadows (terrain and objects), whatever the scene says, to price them.
     #[arg(long)]
     pub no_shadows: bool,
+    /// Write results.json, results.csv and report.md into a new folder under this one (never an
+    /// existing folder).
+    #[arg(long, default_value = "bench-results")]
+    pub out: std::path::PathBuf,
+    /// A smoke test of the whole pipeline: the movers scene, 640x360, 4 frames after 1 warm-up, the
+    /// paper's four configurations (overrides --scenes, --size, --frames, --warmup).
+    #[arg(long)]
+    pub quick: bool,
     /// Fly this camera path (as the viewer records with R) instead of the scene's own.
     #[arg(long, conflicts_with = "scenes")]
     pub path: Option<std::path::PathBuf>,
@@ -85,8 +94,7 @@ pub fn default_flight(terrain: &Terrain, frames: u32, viewport_px: (u32, u32)) -
 pub struct RunSummary {
     pub name: String,
     pub frames: usize,
-    pub frame_ms_mean: f64,
-    pub frame_ms_p95: f64,
+    pub frame_ms: results::FrameStats,
     pub select_ms_mean: f64,
     pub triangles_mean: f64,
     pub draw_calls_mean: f64,
@@ -165,14 +173,10 @@ pub fn measure(
         }
     }
     let n = frame_ms.len().max(1) as f64;
-    let mut sorted = frame_ms.clone();
-    sorted.sort_by(f64::total_cmp);
-    let p95 = sorted[((sorted.len() as f64 * 0.95) as usize).min(sorted.len() - 1)];
     Ok(RunSummary {
         name: name.to_string(),
         frames: frame_ms.len(),
-        frame_ms_mean: frame_ms.iter().sum::<f64>() / n,
-        frame_ms_p95: p95,
+        frame_ms: results::FrameStats::of(&frame_ms),
         select_ms_mean: select_ms / n,
         triangles_mean: triangles / n,
         draw_calls_mean: draws / n,
@@ -193,11 +197,17 @@ pub fn resident_mib() -> Option<f64> {
 
 /// `heritage-lod bench`.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
+    if args.quick {
+        return run_scene_bench(args, "movers");
+    }
     if let Some(list) = &args.scenes {
         return run_scene_bench(args, list);
     }
-    let size = parse_size(&args.size)?;
+    let plan = Plan::of(args)?;
+    let size = plan.size;
+    let load_start = Instant::now();
     let mut scene = args.world.load()?;
+    let load_s = load_start.elapsed().as_secs_f64();
     if let Some(side) = args.upsample {
         let map = bilinear_upsample(&scene.terrain.heightmap, side)?;
         let label = format!(
@@ -229,17 +239,98 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         scene.terrain.heightmap.side(),
         scene.terrain.full_resolution_triangles()
     );
-    let shots = shots(&scene, args.frames, size);
+    let shots = shots(&scene, plan.frames, size);
     let mut headless = Headless::for_scene(&gpu, &scene)?;
-    let runs = configurations(args, &gpu, &mut headless, &scene, &shots)?;
+    let runs = configurations(args, &plan, &gpu, &mut headless, &scene, &shots)?;
     print_runs(&runs);
     print_ratios(&runs, size);
+    let name = args
+        .world
+        .scene
+        .as_ref()
+        .and_then(|p| p.file_stem())
+        .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned());
+    let result = scene_result(&name, &scene, load_s, None, &runs);
+    write_results(args, &plan, &gpu, vec![result])
+}
+
+/// Size and frame counts of a run (`--quick` replaces the given ones).
+struct Plan {
+    size: (u32, u32),
+    frames: u32,
+    warmup: u32,
+}
+
+impl Plan {
+    fn of(args: &BenchArgs) -> Result<Self> {
+        Ok(if args.quick {
+            Self {
+                size: (640, 360),
+                frames: 4,
+                warmup: 1,
+            }
+        } else {
+            Self {
+                size: parse_size(&args.size)?,
+                frames: args.frames,
+                warmup: args.warmup,
+            }
+        })
+    }
+}
+
+fn scene_result(
+    name: &str,
+    scene: &Scene,
+    load_s: f64,
+    memory_mib: Option<f64>,
+    runs: &[RunSummary],
+) -> results::SceneResult {
+    results::SceneResult {
+        name: name.to_string(),
+        label: scene.label.clone(),
+        full_detail_triangles: scene.full_detail_triangles(),
+        load_s,
+        memory_mib,
+        runs: runs.iter().map(results::RunResult::from_summary).collect(),
+    }
+}
+
+/// Writes the run's folder under `--out` and says where.
+fn write_results(
+    args: &BenchArgs,
+    plan: &Plan,
+    gpu: &Gpu,
+    scenes: Vec<results::SceneResult>,
+) -> Result<()> {
+    let file = results::ResultsFile {
+        schema: results::SCHEMA.to_string(),
+        git_revision: results::git_revision(),
+        adapter: gpu.describe(),
+        machine: results::machine(),
+        settings: results::Settings {
+            size: [plan.size.0, plan.size.1],
+            tau_px: args.tau,
+            frames: plan.frames,
+            warmup: plan.warmup,
+            max_seconds: args.max_seconds,
+            ao: args.ao.map_or("as each scene sets".to_string(), |a| {
+                a.settings().describe()
+            }),
+            shadows: !args.no_shadows,
+        },
+        scenes,
+    };
+    let dir = results::new_run_dir(&args.out, &crate::app::capture::timestamp_stem("bench"))?;
+    results::write(&dir, &file)?;
+    println!("results: {}", dir.display());
     Ok(())
 }
 
 /// Every configuration of `--techniques`, same shots, in order.
 fn configurations(
     args: &BenchArgs,
+    plan: &Plan,
     gpu: &Gpu,
     headless: &mut Headless,
     scene: &Scene,
@@ -256,7 +347,7 @@ fn configurations(
             scene,
             shots,
             &techniques,
-            args.warmup,
+            plan.warmup,
             args.max_seconds,
             &techniques.name(),
             &RenderOptions {
@@ -277,7 +368,7 @@ fn print_ratios(runs: &[RunSummary], size: (u32, u32)) {
             r.name,
             base.name,
             100.0 * r.triangles_mean / base.triangles_mean.max(1.0),
-            base.frame_ms_mean / r.frame_ms_mean,
+            base.frame_ms.mean / r.frame_ms.mean,
             size.0,
             size.1
         );
@@ -302,9 +393,9 @@ fn print_runs(runs: &[RunSummary]) {
             "{:<14} {:>7} {:>10.2} {:>10.2} {:>8.2} {:>10.3} {:>12.0} {:>7.1} {:>10.3}",
             r.name,
             r.frames,
-            r.frame_ms_mean,
-            r.frame_ms_p95,
-            1e3 / r.frame_ms_mean,
+            r.frame_ms.mean,
+            r.frame_ms.p95,
+            1e3 / r.frame_ms.mean,
             r.select_ms_mean,
             r.triangles_mean,
             r.draw_calls_mean,
@@ -323,7 +414,8 @@ fn print_runs(runs: &[RunSummary]) {
 
 /// Per bundled scene: load time, memory, triangles at full detail, and LOD on vs off on its path.
 fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
-    let size = parse_size(&args.size)?;
+    let plan = Plan::of(args)?;
+    let size = plan.size;
     let names: Vec<String> = if list == "all" {
         BUNDLED_SCENES.iter().map(|s| s.to_string()).collect()
     } else {
@@ -331,7 +423,7 @@ fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
     };
     let gpu = Gpu::headless()?;
     println!("adapter: {}", gpu.describe());
-    let mut rows = Vec::new();
+    let mut results = Vec::new();
     for name in &names {
         let path = bundled_scene_path(name);
         if !path.exists() {
@@ -347,17 +439,12 @@ fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
         let load_s = start.elapsed().as_secs_f64();
         let rss_after = resident_mib();
         println!("== {name}: {} (load {load_s:.2} s)", scene.label);
-        let shots = shots(&scene, args.frames, size);
-        let runs = configurations(args, &gpu, &mut headless, &scene, &shots)?;
+        let shots = shots(&scene, plan.frames, size);
+        let runs = configurations(args, &plan, &gpu, &mut headless, &scene, &shots)?;
         print_runs(&runs);
         print_ratios(&runs, size);
-        rows.push((
-            name.clone(),
-            scene.full_detail_triangles(),
-            load_s,
-            rss_after.zip(rss_before).map(|(a, b)| a - b),
-            runs,
-        ));
+        let memory = rss_after.zip(rss_before).map(|(a, b)| a - b);
+        results.push(scene_result(name, &scene, load_s, memory, &runs));
     }
     println!(
         "\n{}x{}, τ = {} px, adapter {}",
@@ -366,9 +453,9 @@ fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
         args.tau,
         gpu.describe()
     );
-    let configs: Vec<String> = rows
+    let configs: Vec<String> = results
         .first()
-        .map(|r| r.4.iter().map(|c| c.name.clone()).collect())
+        .map(|r| r.runs.iter().map(|c| c.config.clone()).collect())
         .unwrap_or_default();
     let header: String = configs
         .iter()
@@ -376,16 +463,25 @@ fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
         .collect();
     println!("| scene | full-detail triangles | load s | memory MiB |{header}");
     println!("|---|---|---|---|{}", "---|".repeat(configs.len()));
-    for (name, full_tris, load_s, mib, runs) in rows {
-        let cells: String = runs
+    for r in &results {
+        let cells: String = r
+            .runs
             .iter()
-            .map(|r| format!(" {:.0} ({:.2}) |", r.frame_ms_mean, r.triangles_mean / 1e6))
+            .map(|run| {
+                format!(
+                    " {:.0} ({:.2}) |",
+                    run.frame_ms.mean,
+                    run.triangles_mean / 1e6
+                )
+            })
             .collect();
         println!(
-            "| {name} | {:.2} M | {load_s:.2} | {} |{cells}",
-            full_tris as f64 / 1e6,
-            mib.map_or("?".to_string(), |m| format!("{m:.0}")),
+            "| {} | {:.2} M | {:.2} | {} |{cells}",
+            r.name,
+            r.full_detail_triangles as f64 / 1e6,
+            r.load_s,
+            r.memory_mib.map_or("?".to_string(), |m| format!("{m:.0}")),
         );
     }
-    Ok(())
+    write_results(args, &plan, &gpu, results)
 }

@@ -1,0 +1,390 @@
+//! The benchmark's output folder, one per run and never overwritten: `results.json`, `results.csv`
+//! and `report.md`.
+//!
+//! **`results.json`, schema `heritage-lod-bench/1`**: `schema`; `git_revision` (the commit, `-dirty`
+//! with uncommitted changes, or "unknown"); `adapter`; `machine` {`cpus`, `os`}; `settings` {`size` [w, h], `tau_px`, `frames`,
+//! `warmup`, `max_seconds`, `ao`, `shadows`}; `scenes` [{`name`, `label`, `full_detail_triangles`,
+//! `load_s`, `memory_mib` (RSS growth while loading, or null), `runs` [{`config`, `frames`,
+//! `fps_mean`, `frame_ms` {`mean`, `p50`, `p95`, `p99`}, `triangles_mean`, `draw_calls_mean`,
+//! `visibility_cpu_ms_mean`, `max_error_px`, `pass_ms` {pass name: mean GPU ms}, `frame_wait_ms`
+//! (whole frame by CPU submit/wait, without timestamp queries, or null), `timing`}]}]. A reader
+//! should refuse another `schema`.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+
+use super::RunSummary;
+use crate::render::timing::Pass;
+
+pub const SCHEMA: &str = "heritage-lod-bench/1";
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ResultsFile {
+    pub schema: String,
+    pub git_revision: String,
+    pub adapter: String,
+    pub machine: Machine,
+    pub settings: Settings,
+    pub scenes: Vec<SceneResult>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Machine {
+    pub cpus: usize,
+    pub os: String,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Settings {
+    pub size: [u32; 2],
+    pub tau_px: f32,
+    pub frames: u32,
+    pub warmup: u32,
+    pub max_seconds: f64,
+    pub ao: String,
+    pub shadows: bool,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SceneResult {
+    pub name: String,
+    pub label: String,
+    pub full_detail_triangles: u64,
+    pub load_s: f64,
+    pub memory_mib: Option<f64>,
+    pub runs: Vec<RunResult>,
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FrameStats {
+    pub mean: f64,
+    pub p50: f64,
+    pub p95: f64,
+    pub p99: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    pub config: String,
+    pub frames: usize,
+    pub fps_mean: f64,
+    pub frame_ms: FrameStats,
+    pub triangles_mean: f64,
+    pub draw_calls_mean: f64,
+    pub visibility_cpu_ms_mean: f64,
+    pub max_error_px: f32,
+    pub pass_ms: BTreeMap<String, f64>,
+    pub frame_wait_ms: Option<f64>,
+    pub timing: String,
+}
+
+/// Nearest-rank percentile `p` (0..=1) of `sorted` (ascending); NaN when empty.
+pub fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let rank = (p.clamp(0.0, 1.0) * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
+}
+
+impl FrameStats {
+    pub fn of(samples: &[f64]) -> Self {
+        let mut sorted = samples.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        Self {
+            mean: samples.iter().sum::<f64>() / samples.len().max(1) as f64,
+            p50: percentile(&sorted, 0.5),
+            p95: percentile(&sorted, 0.95),
+            p99: percentile(&sorted, 0.99),
+        }
+    }
+}
+
+impl RunResult {
+    pub fn from_summary(r: &RunSummary) -> Self {
+        let pass_ms = Pass::ALL
+            .iter()
+            .zip(r.pass_ms_mean)
+            .filter_map(|(p, ms)| ms.map(|ms| (p.name().to_string(), ms)))
+            .collect();
+        Self {
+            config: r.name.clone(),
+            frames: r.frames,
+            fps_mean: 1e3 / r.frame_ms.mean,
+            frame_ms: r.frame_ms.clone(),
+            triangles_mean: r.triangles_mean,
+            draw_calls_mean: r.draw_calls_mean,
+            visibility_cpu_ms_mean: r.select_ms_mean,
+            max_error_px: r.max_error_px,
+            pass_ms,
+            frame_wait_ms: r.frame_wait_ms_mean,
+            timing: r.timing.describe().to_string(),
+        }
+    }
+}
+
+/// The git revision of the checkout this binary was built from (run from anywhere), with `-dirty`
+/// when it has uncommitted changes, or "unknown".
+pub fn git_revision() -> String {
+    std::process::Command::new("git")
+        .arg("-C")
+        .arg(env!("CARGO_MANIFEST_DIR"))
+        .args(["describe", "--always", "--dirty", "--abbrev=40"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .and_then(|o| String::from_utf8(o.stdout).ok())
+        .map(|s| s.trim().to_string())
+        .unwrap_or_else(|| "unknown".into())
+}
+
+pub fn machine() -> Machine {
+    Machine {
+        cpus: std::thread::available_parallelism().map_or(1, usize::from),
+        os: std::env::consts::OS.to_string(),
+    }
+}
+
+/// A new folder under `base` named `stem`, `stem-2`, … — never one that exists.
+pub fn new_run_dir(base: &Path, stem: &str) -> Result<PathBuf> {
+    std::fs::create_dir_all(base).with_context(|| format!("{}: cannot create", base.display()))?;
+    for n in 1.. {
+        let name = if n == 1 {
+            stem.to_string()
+        } else {
+            format!("{stem}-{n}")
+        };
+        let dir = base.join(name);
+        match std::fs::create_dir(&dir) {
+            Ok(()) => return Ok(dir),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e).with_context(|| format!("{}: cannot create", dir.display())),
+        }
+    }
+    unreachable!("an unbounded range ends only by returning")
+}
+
+/// The paper's forest comparison (Table 1 / Fig. 8): fps and rendered triangles (millions).
+const PAPER_FOREST: [(&str, f64, f64); 4] = [
+    ("none", 5.32, 55.65),
+    ("lod", 18.02, 3.64),
+    ("occlusion", 79.88, 16.78),
+    ("lod+occlusion", 132.65, 1.05),
+];
+
+/// `report.md`: per scene, every configuration with its speed-up and triangle share against the
+/// first, and the paper's forest numbers beside ours.
+pub fn report_markdown(results: &ResultsFile) -> String {
+    let mut md = format!(
+        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), {}×{}, τ = {} px, AO {}, shadows {}.\n",
+        results.git_revision,
+        results.adapter,
+        results.machine.cpus,
+        results.machine.os,
+        results.settings.size[0],
+        results.settings.size[1],
+        results.settings.tau_px,
+        results.settings.ao,
+        if results.settings.shadows { "on" } else { "off" },
+    );
+    for scene in &results.scenes {
+        md += &format!(
+            "\n## {} — {}\n\n{:.2} M triangles at full detail, loaded in {:.2} s.\n\n",
+            scene.name,
+            scene.label,
+            scene.full_detail_triangles as f64 / 1e6,
+            scene.load_s
+        );
+        md += "| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles | draw calls | speed-up | triangles vs first |\n|---|---|---|---|---|---|---|---|\n";
+        let first = scene.runs.first();
+        for r in &scene.runs {
+            let (speed, share) = first.map_or((1.0, 1.0), |f| {
+                (
+                    f.frame_ms.mean / r.frame_ms.mean,
+                    r.triangles_mean / f.triangles_mean.max(1.0),
+                )
+            });
+            md += &format!(
+                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {:.2} | {:.1} | {:.2}× | {:.1} % |\n",
+                r.config,
+                r.frames,
+                r.fps_mean,
+                r.frame_ms.mean,
+                r.frame_ms.p50,
+                r.frame_ms.p95,
+                r.frame_ms.p99,
+                r.triangles_mean / 1e6,
+                r.draw_calls_mean,
+                speed,
+                100.0 * share
+            );
+        }
+        if scene.name == "forest" {
+            md += "\nThe paper's 1000-tree forest (its Table 1), beside ours:\n\n| config | paper fps | paper M triangles | our fps | our M triangles |\n|---|---|---|---|---|\n";
+            for (config, fps, tris) in PAPER_FOREST {
+                let ours = scene.runs.iter().find(|r| r.config == config);
+                md += &format!(
+                    "| {config} | {fps} | {tris} | {} | {} |\n",
+                    ours.map_or("–".into(), |r| format!("{:.2}", r.fps_mean)),
+                    ours.map_or("–".into(), |r| format!("{:.2}", r.triangles_mean / 1e6)),
+                );
+            }
+        }
+    }
+    md
+}
+
+/// `results.csv`: one row per (scene, configuration).
+pub fn results_csv(results: &ResultsFile) -> String {
+    let mut csv = String::from(
+        "scene,config,frames,fps_mean,frame_ms_mean,frame_ms_p50,frame_ms_p95,frame_ms_p99,triangles_mean,draw_calls_mean,visibility_cpu_ms_mean,max_error_px\n",
+    );
+    for s in &results.scenes {
+        for r in &s.runs {
+            csv += &format!(
+                "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.1},{:.2},{:.4},{:.4}\n",
+                s.name,
+                r.config,
+                r.frames,
+                r.fps_mean,
+                r.frame_ms.mean,
+                r.frame_ms.p50,
+                r.frame_ms.p95,
+                r.frame_ms.p99,
+                r.triangles_mean,
+                r.draw_calls_mean,
+                r.visibility_cpu_ms_mean,
+                r.max_error_px
+            );
+        }
+    }
+    csv
+}
+
+/// Writes the three files into `dir` (a folder made by [`new_run_dir`]).
+pub fn write(dir: &Path, results: &ResultsFile) -> Result<()> {
+    let json = serde_json::to_string_pretty(results)?;
+    for (name, text) in [
+        ("results.json", json),
+        ("results.csv", results_csv(results)),
+        ("report.md", report_markdown(results)),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    Ok(())
+}
+
+/// Reads a `results.json`, refusing other schemas.
+pub fn read(path: &Path) -> Result<ResultsFile> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    let results: ResultsFile = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not a benchmark results file", path.display()))?;
+    if results.schema != SCHEMA {
+        anyhow::bail!(
+            "{}: schema {:?}, this build reads {SCHEMA:?}",
+            path.display(),
+            results.schema
+        );
+    }
+    Ok(results)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_and_means_match_hand_computed_values() {
+        let samples = [4.0, 1.0, 3.0, 2.0, 10.0, 6.0, 5.0, 8.0, 7.0, 9.0];
+        let s = FrameStats::of(&samples);
+        assert_eq!(s.mean, 5.5);
+        // Nearest rank: p50 of 10 samples is the 5th smallest, p95 and p99 the 10th.
+        assert_eq!(s.p50, 5.0);
+        assert_eq!(s.p95, 10.0);
+        assert_eq!(s.p99, 10.0);
+        assert_eq!(percentile(&[1.0, 2.0, 3.0, 4.0], 0.25), 1.0);
+        assert_eq!(percentile(&[1.0, 2.0, 3.0, 4.0], 0.75), 3.0);
+        assert_eq!(percentile(&[7.0], 0.99), 7.0);
+        assert!(percentile(&[], 0.5).is_nan());
+    }
+
+    fn sample() -> ResultsFile {
+        let run = |config: &str, ms: f64, tris: f64| RunResult {
+            config: config.into(),
+            frames: 3,
+            fps_mean: 1e3 / ms,
+            frame_ms: FrameStats {
+                mean: ms,
+                p50: ms,
+                p95: ms * 1.5,
+                p99: ms * 2.0,
+            },
+            triangles_mean: tris,
+            draw_calls_mean: 4.0,
+            visibility_cpu_ms_mean: 1.5,
+            max_error_px: 0.9,
+            pass_ms: [("static".to_string(), ms * 0.8)].into_iter().collect(),
+            frame_wait_ms: None,
+            timing: "GPU timestamp queries".into(),
+        };
+        ResultsFile {
+            schema: SCHEMA.into(),
+            git_revision: "abc".into(),
+            adapter: "test adapter".into(),
+            machine: machine(),
+            settings: Settings {
+                size: [640, 360],
+                tau_px: 1.0,
+                frames: 3,
+                warmup: 1,
+                max_seconds: 10.0,
+                ao: "medium".into(),
+                shadows: true,
+            },
+            scenes: vec![SceneResult {
+                name: "forest".into(),
+                label: "a forest".into(),
+                full_detail_triangles: 57_600_000,
+                load_s: 1.2,
+                memory_mib: Some(100.0),
+                runs: vec![run("none", 400.0, 5e7), run("lod+occlusion", 100.0, 1e6)],
+            }],
+        }
+    }
+
+    #[test]
+    fn results_round_trip_and_the_report_has_every_configuration() {
+        let dir = tempfile::tempdir().unwrap();
+        let results = sample();
+        let run_dir = new_run_dir(dir.path(), "run").unwrap();
+        write(&run_dir, &results).unwrap();
+        assert_eq!(read(&run_dir.join("results.json")).unwrap(), results);
+        let report = std::fs::read_to_string(run_dir.join("report.md")).unwrap();
+        for config in ["| none |", "| lod+occlusion |", "4.00×", "132.65"] {
+            assert!(report.contains(config), "{config} not in report:\n{report}");
+        }
+        let csv = std::fs::read_to_string(run_dir.join("results.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 3);
+        // A second run never lands in the first's folder.
+        let again = new_run_dir(dir.path(), "run").unwrap();
+        assert_ne!(again, run_dir);
+        assert!(again.ends_with("run-2"));
+    }
+
+    #[test]
+    fn another_schema_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut results = sample();
+        results.schema = "heritage-lod-bench/0".into();
+        write(dir.path(), &results).unwrap();
+        let err = read(&dir.path().join("results.json"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("schema"), "{err}");
+    }
+}
