@@ -17,6 +17,10 @@ struct SunShadow {
 @group(2) @binding(1) var lit_heights: texture_2d<f32>;
 @group(2) @binding(2) var sky_lut: texture_2d<f32>;
 @group(2) @binding(3) var sky_sampler: sampler;
+// Off for scenes without trees or buildings: the pipeline is then built without the object-shadow
+// code, which a CPU rasteriser would otherwise run under masks even when the flag below is 0.
+override OBJECT_SHADOWS: bool = true;
+
 @group(2) @binding(4) var object_shadow_map: texture_depth_2d_array;
 @group(2) @binding(5) var object_shadow_sampler: sampler_comparison;
 
@@ -95,7 +99,7 @@ fn in_cascade(i: i32, rel: vec3<f32>) -> bool {
 // 0 in their shadow: the finest cascade that covers it, offset along the normal by a texel and a
 // half against self-shadowing, faded out over the last tenth of the range.
 fn object_sun_visibility(rel: vec3<f32>, n: vec3<f32>) -> f32 {
-    if (sun_shadow.cascade_params.w == 0.0) {
+    if (!OBJECT_SHADOWS || sun_shadow.cascade_params.w == 0.0) {
         return 1.0;
     }
     let far = sun_shadow.cascade_params.z;

@@ -52,6 +52,8 @@ pub struct MeshPass {
     wireframe: bool,
     layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
+    /// The lit output (with or without the object-shadow code) of the colour pipelines.
+    lit: Output,
     /// Bind group 1 of every mesh pipeline (model uniform, textures, sampler).
     pub(super) model_layout: wgpu::BindGroupLayout,
     models: Vec<GpuModel>,
@@ -72,6 +74,7 @@ impl MeshPass {
         shadow_layout: &wgpu::BindGroupLayout,
         objects: &Objects,
         depth_format: wgpu::TextureFormat,
+        object_shadows: bool,
     ) -> Self {
         let device = &gpu.device;
         let model_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -108,9 +111,9 @@ impl MeshPass {
             immediate_size: 0,
         });
         let fill = wgpu::PolygonMode::Fill;
-        let pipeline = create_pipeline(gpu, &layout, depth_format, Output::Layer, false, fill);
-        let impostor_pipeline =
-            create_pipeline(gpu, &layout, depth_format, Output::Layer, true, fill);
+        let lit = Output::Layer { object_shadows };
+        let pipeline = create_pipeline(gpu, &layout, depth_format, lit, false, fill);
+        let impostor_pipeline = create_pipeline(gpu, &layout, depth_format, lit, true, fill);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("MeshPass::sampler"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -180,6 +183,7 @@ impl MeshPass {
             wireframe: false,
             layout,
             depth_format,
+            lit,
             model_layout,
             models,
             dynamic_models,
@@ -198,8 +202,8 @@ impl MeshPass {
             let line = wgpu::PolygonMode::Line;
             let (layout, depth) = (&self.layout, self.depth_format);
             self.wireframe_pipelines = Some((
-                create_pipeline(gpu, layout, depth, Output::Layer, false, line),
-                create_pipeline(gpu, layout, depth, Output::Layer, true, line),
+                create_pipeline(gpu, layout, depth, self.lit, false, line),
+                create_pipeline(gpu, layout, depth, self.lit, true, line),
             ));
         }
         let mut data = Vec::new();
@@ -470,6 +474,7 @@ fn create_pipeline(
 ) -> wgpu::RenderPipeline {
     let module = shaders::MESH.module(&gpu.device);
     let [vertex_layout, instance_layout] = vertex_layouts();
+    let constants = output.constants();
     let mesh_buffers = [Some(vertex_layout), Some(instance_layout.clone())];
     let impostor_buffers = [Some(instance_layout)];
     gpu.device
@@ -502,7 +507,10 @@ fn create_pipeline(
             fragment: Some(wgpu::FragmentState {
                 module: &module,
                 entry_point: Some(output.fragment_entry()),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    ..Default::default()
+                },
                 targets: &output.targets(),
             }),
             multiview_mask: None,

@@ -54,8 +54,8 @@ pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState 
 /// What a geometry pipeline writes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Output {
-    /// A layer's colour and ambient targets (`fs_main`).
-    Layer,
+    /// A layer's colour and ambient targets (`fs_main`), with or without the object-shadow code.
+    Layer { object_shadows: bool },
     /// Unlit base colour into one target of this format (`fs_unlit`, impostor capture).
     Unlit(wgpu::TextureFormat),
 }
@@ -63,15 +63,27 @@ pub enum Output {
 impl Output {
     pub fn fragment_entry(self) -> &'static str {
         match self {
-            Output::Layer => "fs_main",
+            Output::Layer { .. } => "fs_main",
             Output::Unlit(_) => "fs_unlit",
         }
     }
 
     pub fn targets(self) -> Vec<Option<wgpu::ColorTargetState>> {
         match self {
-            Output::Layer => vec![Some(LAYER_FORMAT.into()), Some(LAYER_FORMAT.into())],
+            Output::Layer { .. } => {
+                vec![Some(LAYER_FORMAT.into()), Some(LAYER_FORMAT.into())]
+            }
             Output::Unlit(format) => vec![Some(format.into())],
+        }
+    }
+
+    /// Pipeline-overridable constants of the fragment stage (`OBJECT_SHADOWS` in sun_shadow.wgsl).
+    pub fn constants(self) -> Vec<(&'static str, f64)> {
+        match self {
+            Output::Layer { object_shadows } => {
+                vec![("OBJECT_SHADOWS", f64::from(u8::from(object_shadows)))]
+            }
+            Output::Unlit(_) => Vec::new(),
         }
     }
 }
@@ -328,6 +340,7 @@ impl Renderer {
             &sun_shadow.layout,
             terrain,
             DEPTH_FORMAT,
+            has_casters,
         )?;
         let mesh = (!objects.models.is_empty()).then(|| {
             MeshPass::new(
@@ -336,6 +349,7 @@ impl Renderer {
                 &sun_shadow.layout,
                 objects,
                 DEPTH_FORMAT,
+                has_casters,
             )
         });
         let casters = mesh

@@ -46,6 +46,8 @@ pub struct TerrainPass {
     wireframe: bool,
     pipeline_layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
+    /// Built with the object-shadow code (the scene has trees or buildings).
+    object_shadows: bool,
     /// This frame's nodes and uniform, and whether they equal the previous frame's.
     snapshot: Vec<u8>,
     unchanged: bool,
@@ -69,6 +71,7 @@ impl TerrainPass {
         shadow_layout: &wgpu::BindGroupLayout,
         terrain: &Terrain,
         depth_format: wgpu::TextureFormat,
+        object_shadows: bool,
     ) -> Result<Self, TextureTooLarge> {
         let device = &gpu.device;
         let heightmap = &terrain.heightmap;
@@ -165,14 +168,20 @@ impl TerrainPass {
             bind_group_layouts: &[Some(frame_layout), Some(&layout), Some(shadow_layout)],
             immediate_size: 0,
         });
-        let pipeline =
-            create_pipeline(gpu, &pipeline_layout, depth_format, wgpu::PolygonMode::Fill);
+        let pipeline = create_pipeline(
+            gpu,
+            &pipeline_layout,
+            depth_format,
+            wgpu::PolygonMode::Fill,
+            object_shadows,
+        );
         Ok(Self {
             pipeline,
             wireframe_pipeline: None,
             wireframe: false,
             pipeline_layout,
             depth_format,
+            object_shadows,
             snapshot: Vec::new(),
             unchanged: false,
             bind_group,
@@ -232,6 +241,7 @@ impl TerrainPass {
                 &self.pipeline_layout,
                 self.depth_format,
                 wgpu::PolygonMode::Line,
+                self.object_shadows,
             ));
         }
         let uniform = self.uniform_for(camera, options.debug_view);
@@ -373,7 +383,10 @@ fn create_pipeline(
     layout: &wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
     polygon_mode: wgpu::PolygonMode,
+    object_shadows: bool,
 ) -> wgpu::RenderPipeline {
+    let output = super::Output::Layer { object_shadows };
+    let constants = output.constants();
     let device = &gpu.device;
     let module = shaders::TERRAIN.module(device);
     let attributes = wgpu::vertex_attr_array![
@@ -407,8 +420,11 @@ fn create_pipeline(
         fragment: Some(wgpu::FragmentState {
             module: &module,
             entry_point: Some("fs_main"),
-            compilation_options: Default::default(),
-            targets: &super::Output::Layer.targets(),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                ..Default::default()
+            },
+            targets: &output.targets(),
         }),
         multiview_mask: None,
         cache: None,
