@@ -494,4 +494,16 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     let second = run();
     assert_ne!(first, second, "a second run must get its own folder");
     assert!(first.join("results.json").exists());
+    // The two runs compared: a ratio per metric for each configuration.
+    let compared = heritage_lod()
+        .args(["bench", "--compare"])
+        .arg(&first)
+        .arg(second.join("results.json"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&compared.stdout);
+    assert!(compared.status.success(), "{text}");
+    for c in &configs {
+        assert!(text.contains(&format!("movers {c}: fps ")), "{c}: {text}");
+    }
 }

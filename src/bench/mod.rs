@@ -67,6 +67,10 @@ pub struct BenchArgs {
     /// paper's four configurations (overrides --scenes, --size, --frames, --warmup).
     #[arg(long)]
     pub quick: bool,
+    /// Compare two earlier runs (result folders or their results.json) instead of running: the ratio
+    /// B / A of each metric, per scene and configuration both have.
+    #[arg(long, num_args = 2, value_names = ["A", "B"])]
+    pub compare: Option<Vec<std::path::PathBuf>>,
     /// Fly this camera path (as the viewer records with R) instead of the scene's own.
     #[arg(long, conflicts_with = "scenes")]
     pub path: Option<std::path::PathBuf>,
@@ -197,6 +201,11 @@ pub fn resident_mib() -> Option<f64> {
 
 /// `heritage-lod bench`.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
+    if let Some([a, b]) = args.compare.as_deref() {
+        let (a, b) = (results::read_run(a)?, results::read_run(b)?);
+        print!("{}", results::compare(&a, &b));
+        return Ok(());
+    }
     if args.quick {
         return run_scene_bench(args, "movers");
     }

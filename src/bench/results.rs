@@ -294,6 +294,57 @@ pub fn read(path: &Path) -> Result<ResultsFile> {
     Ok(results)
 }
 
+/// A run's results from its folder or its `results.json`.
+pub fn read_run(path: &Path) -> Result<ResultsFile> {
+    if path.is_dir() {
+        read(&path.join("results.json"))
+    } else {
+        read(path)
+    }
+}
+
+/// The ratio B / A of each metric for every (scene, configuration) in both runs, as text.
+pub fn compare(a: &ResultsFile, b: &ResultsFile) -> String {
+    let mut out = format!(
+        "A: {} on {}\nB: {} on {}\nratios B / A (fps above 1 and times below 1 mean B is faster):\n",
+        a.git_revision, a.adapter, b.git_revision, b.adapter
+    );
+    let mut matched = 0;
+    for sa in &a.scenes {
+        let Some(sb) = b.scenes.iter().find(|s| s.name == sa.name) else {
+            continue;
+        };
+        for ra in &sa.runs {
+            let Some(rb) = sb.runs.iter().find(|r| r.config == ra.config) else {
+                continue;
+            };
+            matched += 1;
+            let ratio = |x: f64, y: f64| if x > 0.0 { y / x } else { f64::NAN };
+            out += &format!(
+                "{} {}: fps {:.3}, frame ms mean {:.3}, p95 {:.3}, triangles {:.3}, draw calls {:.3}, visibility CPU {:.3}",
+                sa.name,
+                ra.config,
+                ratio(ra.fps_mean, rb.fps_mean),
+                ratio(ra.frame_ms.mean, rb.frame_ms.mean),
+                ratio(ra.frame_ms.p95, rb.frame_ms.p95),
+                ratio(ra.triangles_mean, rb.triangles_mean),
+                ratio(ra.draw_calls_mean, rb.draw_calls_mean),
+                ratio(ra.visibility_cpu_ms_mean, rb.visibility_cpu_ms_mean),
+            );
+            for (pass, ms) in &ra.pass_ms {
+                if let Some(other) = rb.pass_ms.get(pass) {
+                    out += &format!(", {pass} {:.3}", ratio(*ms, *other));
+                }
+            }
+            out += "\n";
+        }
+    }
+    if matched == 0 {
+        out += "no scene and configuration in common\n";
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -374,6 +425,26 @@ mod tests {
         let again = new_run_dir(dir.path(), "run").unwrap();
         assert_ne!(again, run_dir);
         assert!(again.ends_with("run-2"));
+    }
+
+    #[test]
+    fn compare_gives_the_ratio_of_each_metric_for_what_both_runs_have() {
+        let a = sample();
+        let mut b = sample();
+        for r in &mut b.scenes[0].runs {
+            r.fps_mean *= 2.0;
+            r.frame_ms.mean *= 0.5;
+        }
+        b.scenes[0].runs.pop(); // B lacks lod+occlusion
+        let text = compare(&a, &b);
+        assert!(
+            text.contains("forest none: fps 2.000, frame ms mean 0.500"),
+            "{text}"
+        );
+        assert!(text.contains("static 1.000"), "{text}");
+        assert!(!text.contains("forest lod+occlusion"), "{text}");
+        b.scenes.clear();
+        assert!(compare(&a, &b).contains("no scene and configuration in common"));
     }
 
     #[test]
