@@ -50,6 +50,10 @@ pub struct MeshPass {
     /// Mesh and impostor pipelines drawing lines, made the first time the wireframe view is asked for.
     wireframe_pipelines: Option<(wgpu::RenderPipeline, wgpu::RenderPipeline)>,
     wireframe: bool,
+    /// Mesh and impostor fill pipelines without the object-shadow code, made the first time shadows
+    /// are switched off in a scene that has casters.
+    unshadowed_pipelines: Option<(wgpu::RenderPipeline, wgpu::RenderPipeline)>,
+    unshadowed: bool,
     layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
     /// The lit output (with or without the object-shadow code) of the colour pipelines.
@@ -181,6 +185,8 @@ impl MeshPass {
             impostor_pipeline,
             wireframe_pipelines: None,
             wireframe: false,
+            unshadowed_pipelines: None,
+            unshadowed: false,
             layout,
             depth_format,
             lit,
@@ -196,8 +202,32 @@ impl MeshPass {
 
     /// Uploads this frame's instances, camera-relative (computed in f64), nearest first per batch;
     /// static batches first, then movers'.
-    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList, wireframe: bool) {
-        self.wireframe = wireframe && gpu.supports_wireframe();
+    pub fn prepare(
+        &mut self,
+        gpu: &Gpu,
+        camera: &Camera,
+        draw_list: &DrawList,
+        options: &super::RenderOptions,
+    ) {
+        let shadows_compiled_in = self.lit
+            == (Output::Layer {
+                object_shadows: true,
+            });
+        self.unshadowed = shadows_compiled_in && !options.shadows;
+        if self.unshadowed && self.unshadowed_pipelines.is_none() {
+            let (fill, plain) = (
+                wgpu::PolygonMode::Fill,
+                Output::Layer {
+                    object_shadows: false,
+                },
+            );
+            let (layout, depth) = (&self.layout, self.depth_format);
+            self.unshadowed_pipelines = Some((
+                create_pipeline(gpu, layout, depth, plain, false, fill),
+                create_pipeline(gpu, layout, depth, plain, true, fill),
+            ));
+        }
+        self.wireframe = options.wireframe && gpu.supports_wireframe();
         if self.wireframe && self.wireframe_pipelines.is_none() {
             let line = wgpu::PolygonMode::Line;
             let (layout, depth) = (&self.layout, self.depth_format);
@@ -265,10 +295,12 @@ impl MeshPass {
             return;
         }
         pass.push_debug_group("MeshPass");
-        let (mesh_pipeline, impostor_pipeline) = match &self.wireframe_pipelines {
-            Some((mesh, impostor)) if self.wireframe => (mesh, impostor),
-            _ => (&self.pipeline, &self.impostor_pipeline),
-        };
+        let (mesh_pipeline, impostor_pipeline) =
+            match (&self.wireframe_pipelines, &self.unshadowed_pipelines) {
+                (Some((mesh, impostor)), _) if self.wireframe => (mesh, impostor),
+                (_, Some((mesh, impostor))) if self.unshadowed => (mesh, impostor),
+                _ => (&self.pipeline, &self.impostor_pipeline),
+            };
         pass.set_bind_group(0, frame_bind_group, &[]);
         pass.set_bind_group(2, shadow_bind_group, &[]);
         for draw in self.draws.iter().filter(|d| d.dynamic == dynamic) {

@@ -442,7 +442,7 @@ impl Renderer {
         self.terrain
             .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
         if let Some(mesh) = &mut self.mesh {
-            mesh.prepare(gpu, camera, draw_list, options.wireframe);
+            mesh.prepare(gpu, camera, draw_list, options);
         }
         let [r, g, b, a] = options.clear_color.unwrap_or([
             f64::from(l.fog_color.x),

@@ -44,6 +44,10 @@ pub struct TerrainPass {
     /// The same pipeline drawing lines, made the first time the wireframe view is asked for.
     wireframe_pipeline: Option<wgpu::RenderPipeline>,
     wireframe: bool,
+    /// The fill pipeline without the object-shadow code, made the first time shadows are switched
+    /// off in a scene that has casters (a CPU rasteriser runs a disabled branch anyway).
+    unshadowed_pipeline: Option<wgpu::RenderPipeline>,
+    unshadowed: bool,
     pipeline_layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
     /// Built with the object-shadow code (the scene has trees or buildings).
@@ -179,6 +183,8 @@ impl TerrainPass {
             pipeline,
             wireframe_pipeline: None,
             wireframe: false,
+            unshadowed_pipeline: None,
+            unshadowed: false,
             pipeline_layout,
             depth_format,
             object_shadows,
@@ -234,6 +240,16 @@ impl TerrainPass {
             .collect();
         self.instances.write(gpu, &instances);
         self.instance_count = instances.len() as u32;
+        self.unshadowed = self.object_shadows && !options.shadows;
+        if self.unshadowed && self.unshadowed_pipeline.is_none() {
+            self.unshadowed_pipeline = Some(create_pipeline(
+                gpu,
+                &self.pipeline_layout,
+                self.depth_format,
+                wgpu::PolygonMode::Fill,
+                false,
+            ));
+        }
         self.wireframe = options.wireframe && gpu.supports_wireframe();
         if self.wireframe && self.wireframe_pipeline.is_none() {
             self.wireframe_pipeline = Some(create_pipeline(
@@ -301,8 +317,9 @@ impl TerrainPass {
             return;
         }
         pass.push_debug_group("TerrainPass");
-        let pipeline = match &self.wireframe_pipeline {
-            Some(line) if self.wireframe => line,
+        let pipeline = match (&self.wireframe_pipeline, &self.unshadowed_pipeline) {
+            (Some(line), _) if self.wireframe => line,
+            (_, Some(unshadowed)) if self.unshadowed => unshadowed,
             _ => &self.pipeline,
         };
         pass.set_pipeline(pipeline);
