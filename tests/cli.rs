@@ -3,6 +3,8 @@
 
 use std::process::Command;
 
+mod common;
+
 fn heritage_lod() -> Command {
     Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
 }
@@ -381,20 +383,11 @@ fn the_viewer_survives_resizes_to_one_pixel_and_a_minimise_under_xvfb() {
 fn render_with_overlay_and_debug_occlusion_shows_the_buffers_in_the_panel() {
     let dir = tempfile::tempdir().unwrap();
     let render = |name: &str, debug: bool| {
-        let out = dir.path().join(name);
-        let mut cmd = heritage_lod();
-        cmd.args(["render", "--overlay", "--size", "1280x720", "--out"])
-            .arg(&out);
+        let mut args = vec!["--overlay", "--size", "1280x720"];
         if debug {
-            cmd.arg("--debug-occlusion");
+            args.push("--debug-occlusion");
         }
-        let result = cmd.output().unwrap();
-        assert!(
-            result.status.success(),
-            "{}",
-            String::from_utf8_lossy(&result.stderr)
-        );
-        image::open(&out).unwrap().to_rgba8()
+        common::render_png(dir.path(), name, &args)
     };
     let plain = render("plain.png", false);
     let debug = render("debug.png", true);

@@ -2,6 +2,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use heritage_lod::camera::Camera;
+
+mod common;
 use heritage_lod::render::overlay::{overlay_lines, OverlayInfo};
 use heritage_lod::render::timing::{PassTimes, TimingSource};
 use heritage_lod::scene::{bundled_scene_path, load_scene};
@@ -87,22 +89,12 @@ fn render_with_overlay_draws_the_panel_into_the_image() {
     let dir = tempfile::tempdir().unwrap();
     let scene = bundled_scene_path("movers");
     let run = |name: &str, overlay: bool| {
-        let out = dir.path().join(name);
-        let mut cmd = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"));
-        cmd.arg("render")
-            .arg(&scene)
-            .args(["--size", "640x360", "--path-frame", "10", "--out"])
-            .arg(&out);
+        let scene = scene.to_str().unwrap();
+        let mut args = vec![scene, "--size", "640x360", "--path-frame", "10"];
         if overlay {
-            cmd.arg("--overlay");
+            args.push("--overlay");
         }
-        let result = cmd.output().unwrap();
-        assert!(
-            result.status.success(),
-            "{}",
-            String::from_utf8_lossy(&result.stderr)
-        );
-        image::open(&out).unwrap().to_rgba8()
+        common::render_png(dir.path(), name, &args)
     };
     // (Two overlay renders are not byte-equal: the panel shows this run's CPU stage times.)
     let plain = run("plain.png", false);

@@ -1,10 +1,11 @@
 //! The sky behind the terrain and the aerial perspective in front of it, on the real adapter.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
+use heritage_lod::camera::Camera;
 use heritage_lod::render::gpu::Gpu;
 use heritage_lod::render::headless::Headless;
 use heritage_lod::render::RenderOptions;
-use heritage_lod::scene::{bundled_scene_path, load_scene};
+use heritage_lod::scene::{bundled_scene_path, load_scene, Scene};
 use heritage_lod::visibility::{build_scene_draw_list, Techniques};
 
 const MAGENTA: [f64; 4] = [1.0, 0.0, 1.0, 1.0];
@@ -20,18 +21,23 @@ fn mean(pixels: &[[f32; 3]]) -> [f32; 3] {
     m
 }
 
+/// The adapter, a bundled scene and its start camera at `size`.
+fn start_view(name: &str, size: (u32, u32)) -> (Gpu, Scene, Camera) {
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    let scene = load_scene(&bundled_scene_path(name)).unwrap();
+    let key = scene.start_camera.expect("bundled scenes have a camera");
+    let camera = Camera::new(key.position_m, key.yaw_deg, key.pitch_deg, size);
+    (gpu, scene, camera)
+}
+
 fn distance(a: [f32; 3], b: [f32; 3]) -> f32 {
     (0..3).map(|c| (a[c] - b[c]).powi(2)).sum::<f32>().sqrt()
 }
 
 #[test]
 fn the_sky_is_blue_overhead_pale_at_the_horizon_and_far_terrain_fades_into_it() {
-    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
-    let scene = load_scene(&bundled_scene_path("terrain")).unwrap();
     let size = (320, 180);
-    let key = scene.start_camera.expect("the terrain scene has a camera");
-    let camera =
-        heritage_lod::camera::Camera::new(key.position_m, key.yaw_deg, key.pitch_deg, size);
+    let (gpu, scene, camera) = start_view("terrain", size);
     let list = build_scene_draw_list(&scene, &camera, &Techniques::default(), 0.0);
     let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
     let mut render = |options: &RenderOptions| {
@@ -104,12 +110,8 @@ fn the_sky_is_blue_overhead_pale_at_the_horizon_and_far_terrain_fades_into_it() 
 
 #[test]
 fn trees_and_buildings_cast_shadows_that_only_darken() {
-    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
-    let scene = load_scene(&bundled_scene_path("house")).unwrap();
     let size = (320, 180);
-    let key = scene.start_camera.expect("the house scene has a camera");
-    let camera =
-        heritage_lod::camera::Camera::new(key.position_m, key.yaw_deg, key.pitch_deg, size);
+    let (gpu, scene, camera) = start_view("house", size);
     let with = build_scene_draw_list(&scene, &camera, &Techniques::default(), 0.0);
     let casters = with
         .shadow_casters

@@ -12,6 +12,7 @@ pub mod instance_buffer;
 pub mod layers;
 pub mod mesh_pass;
 pub mod object_shadow;
+mod output;
 pub mod overlay;
 pub mod shaders;
 pub mod sky;
@@ -31,8 +32,9 @@ use ao_pass::{AoPass, AoSettings};
 use composite_pass::CompositePass;
 use gpu::Gpu;
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
-use layers::{FrameLayers, LAYER_FORMAT};
+use layers::FrameLayers;
 use mesh_pass::MeshPass;
+pub use output::Output;
 use sun_shadow::SunShadow;
 use terrain_pass::{TerrainDebugView, TerrainPass, TextureTooLarge};
 use timing::{GpuTimer, Pass, PassTimes};
@@ -48,43 +50,6 @@ pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState 
         depth_compare: Some(wgpu::CompareFunction::Greater),
         stencil: Default::default(),
         bias: Default::default(),
-    }
-}
-
-/// What a geometry pipeline writes.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Output {
-    /// A layer's colour and ambient targets (`fs_main`), with or without the object-shadow code.
-    Layer { object_shadows: bool },
-    /// Unlit base colour into one target of this format (`fs_unlit`, impostor capture).
-    Unlit(wgpu::TextureFormat),
-}
-
-impl Output {
-    pub fn fragment_entry(self) -> &'static str {
-        match self {
-            Output::Layer { .. } => "fs_main",
-            Output::Unlit(_) => "fs_unlit",
-        }
-    }
-
-    pub fn targets(self) -> Vec<Option<wgpu::ColorTargetState>> {
-        match self {
-            Output::Layer { .. } => {
-                vec![Some(LAYER_FORMAT.into()), Some(LAYER_FORMAT.into())]
-            }
-            Output::Unlit(format) => vec![Some(format.into())],
-        }
-    }
-
-    /// Pipeline-overridable constants of the fragment stage (`OBJECT_SHADOWS` in sun_shadow.wgsl).
-    pub fn constants(self) -> Vec<(&'static str, f64)> {
-        match self {
-            Output::Layer { object_shadows } => {
-                vec![("OBJECT_SHADOWS", f64::from(u8::from(object_shadows)))]
-            }
-            Output::Unlit(_) => Vec::new(),
-        }
     }
 }
 

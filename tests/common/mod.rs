@@ -39,3 +39,21 @@ pub fn default_terrain() -> Terrain {
         .expect("the bundled default scene loads")
         .terrain
 }
+
+/// Runs `heritage-lod render ARGS --out DIR/NAME` (asserting it exits 0) and returns the image.
+pub fn render_png(dir: &Path, name: &str, args: &[&str]) -> image::RgbaImage {
+    let out = dir.join(name);
+    let result = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
+        .arg("render")
+        .args(args)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(
+        result.status.success(),
+        "{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    image::open(&out).unwrap().to_rgba8()
+}
