@@ -39,8 +39,11 @@ pub enum Command {
     View(ViewArgs),
     /// Render one frame headless to a PNG.
     Render(RenderArgs),
-    /// Measure frame time and triangles: full resolution vs LOD, same run.
+    /// The paper's comparisons: each scene's path under each technique configuration and size,
+    /// into a results folder (JSON, CSV, report beside the paper's tables, plots).
     Bench(crate::bench::BenchArgs),
+    /// Image error against run time: τ and impostor settings against a full-detail reference.
+    Sweep(crate::bench::sweep::SweepArgs),
     /// AO error against a ray-marched reference, per quality setting, with its GPU time.
     AoError(crate::bench::ao_error::AoErrorArgs),
     /// Report what a scene or a `.glb` model contains (triangles, LOD chains, load times, parts).

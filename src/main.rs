@@ -12,6 +12,7 @@ fn main() -> ExitCode {
         Command::View(args) => run_view(&args),
         Command::Render(args) => heritage_lod::cli::run_render(&args),
         Command::Bench(args) => heritage_lod::bench::run_bench(&args),
+        Command::Sweep(args) => heritage_lod::bench::sweep::run_sweep(&args),
         Command::AoError(args) => heritage_lod::bench::ao_error::run_ao_error(&args),
         Command::Inspect(args) => heritage_lod::inspect::run_inspect(&args),
         Command::Tree(args) => heritage_lod::cli::run_tree(&args),

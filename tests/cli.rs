@@ -80,6 +80,18 @@ fn a_bare_heightmap_with_cli_spacing_renders() {
     assert!(colours.len() > 20, "the ramp view is nearly uniform");
 }
 
+/// CRC-32 (ISO-HDLC, as PNG chunks use), bit by bit.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = 0xffff_ffffu32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xedb8_8320 } else { crc >> 1 };
+        }
+    }
+    !crc
+}
+
 #[test]
 fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
     let dir = tempfile::tempdir().unwrap();
@@ -94,7 +106,50 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
     let unknown = dir.path().join("unknown.toml");
     std::fs::write(&unknown, "[terrain]\nheightmap = \"x.png\"\nwobble = 3\n").unwrap();
     let out = dir.path().join("never.png");
+    // A PNG cut in half.
+    let good = dir.path().join("good.png");
+    image::GrayImage::new(64, 64).save(&good).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    let truncated = dir.path().join("truncated.png");
+    std::fs::write(&truncated, &bytes[..bytes.len() / 2]).unwrap();
+    // A PNG whose header claims 100,000² samples (its data is a 64² image's): refused from the
+    // header, before any allocation.
+    let huge = dir.path().join("huge.png");
+    let mut header = bytes.clone();
+    header[16..20].copy_from_slice(&100_000u32.to_be_bytes());
+    header[20..24].copy_from_slice(&100_000u32.to_be_bytes());
+    let crc = crc32(&header[12..29]);
+    header[29..33].copy_from_slice(&crc.to_be_bytes());
+    std::fs::write(&huge, &header).unwrap();
+    // A colour TIFF (only grey 8/16/32-bit samples are heights).
+    let rgb_tiff = dir.path().join("rgb.tif");
+    {
+        use tiff::encoder::{colortype, TiffEncoder};
+        let mut enc = TiffEncoder::new(std::fs::File::create(&rgb_tiff).unwrap()).unwrap();
+        enc.write_image::<colortype::RGB8>(2, 2, &[0; 12]).unwrap();
+    }
+    let raw = dir.path().join("heights.raw");
+    std::fs::write(&raw, [0u8; 4 * 10]).unwrap();
+    let raw_args = |size: &str| -> Vec<std::ffi::OsString> {
+        vec![
+            "--heightmap".into(),
+            raw.clone().into(),
+            "--raw-format".into(),
+            "f32".into(),
+            "--raw-size".into(),
+            size.into(),
+        ]
+    };
     let cases: Vec<(Vec<std::ffi::OsString>, &str)> = vec![
+        (
+            vec!["--heightmap".into(), truncated.clone().into()],
+            "truncated.png",
+        ),
+        (vec!["--heightmap".into(), huge.clone().into()], "over the budget"),
+        (vec!["--heightmap".into(), rgb_tiff.clone().into()], "rgb.tif"),
+        (raw_args("4x4"), "heights.raw"),
+        (raw_args("0x0"), "heights.raw"),
+
         (
             vec!["--heightmap".into(), colour.clone().into()],
             "colour.png",
@@ -465,15 +520,29 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     let first = run();
     let parsed = results::read(&first.join("results.json")).unwrap();
     assert_eq!(parsed.schema, results::SCHEMA);
-    assert_eq!(parsed.settings.size, [640, 360]);
+    assert_eq!(parsed.settings.sizes, [[640, 360]]);
     let scene = &parsed.scenes[0];
     assert_eq!(scene.name, "movers");
+    assert_eq!(scene.hash.len(), 16);
     let configs: Vec<&str> = scene.runs.iter().map(|r| r.config.as_str()).collect();
     assert_eq!(configs, ["none", "lod", "occlusion", "lod+occlusion"]);
     for r in &scene.runs {
         assert_eq!(r.frames, 4);
+        assert_eq!(r.size, [640, 360]);
         assert!(r.frame_ms.mean > 0.0 && r.frame_ms.p50 <= r.frame_ms.p99);
         assert!(r.pass_ms.contains_key("static"), "{:?}", r.pass_ms);
+        assert!(r.visibility_ms.contains_key("selection"), "{:?}", r.visibility_ms);
+    }
+    // The whole pipeline culls: lod+occlusion draws fewer triangles than none, and occlusion
+    // culled something on this path.
+    assert!(scene.runs[3].triangles_mean < scene.runs[0].triangles_mean);
+    assert!(scene.runs[2].culled.occlusion + scene.runs[2].culled.frustum > 0.0);
+    if let Some(peak) = scene.peak_memory_mib {
+        assert!(peak >= scene.memory_mib.unwrap_or(0.0), "{peak}");
+    }
+    for plot in ["fps-640x360.png", "triangles-640x360.png", "pass-times-640x360.png"] {
+        let image = image::open(first.join(plot)).unwrap_or_else(|e| panic!("{plot}: {e}"));
+        assert_eq!((image.width(), image.height()), (1200, 700), "{plot}");
     }
     let report = std::fs::read_to_string(first.join("report.md")).unwrap();
     for c in &configs {
@@ -497,6 +566,47 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     let text = String::from_utf8_lossy(&compared.stdout);
     assert!(compared.status.success(), "{text}");
     for c in &configs {
-        assert!(text.contains(&format!("movers {c}: fps ")), "{c}: {text}");
+        assert!(text.contains(&format!("movers {c} 640x360: fps ")), "{c}: {text}");
     }
+}
+
+#[test]
+fn sweep_reports_error_against_time_and_that_culling_changes_no_pixel() {
+    use heritage_lod::bench::sweep::SweepFile;
+    let dir = tempfile::tempdir().unwrap();
+    let result = heritage_lod()
+        .args(["sweep", "--scenes", "movers", "--frames", "1", "--size", "320x180"])
+        .args(["--taus", "1,8", "--out"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    let folder = std::path::PathBuf::from(
+        stdout
+            .lines()
+            .find_map(|l| l.strip_prefix("results: "))
+            .expect("the sweep names its folder"),
+    );
+    let file: SweepFile =
+        serde_json::from_str(&std::fs::read_to_string(folder.join("sweep.json")).unwrap()).unwrap();
+    let scene = &file.scenes[0];
+    let taus: Vec<f32> = scene.settings.iter().map(|s| s.tau_px).collect();
+    assert_eq!(taus, [1.0, 8.0], "movers have no trees, so no impostor settings");
+    for s in &scene.settings {
+        assert_eq!(s.culling_differing_pixels, Some(0), "τ {}", s.tau_px);
+        assert!(s.max_error_px <= s.tau_px + 1e-4, "τ {}: {}", s.tau_px, s.max_error_px);
+        assert!(s.psnr_db > 20.0 && s.flip_mean >= 0.0 && s.flip_mean < 0.2, "{s:?}");
+        assert!(s.triangles_mean < scene.reference_triangles_mean);
+    }
+    // A coarser budget draws fewer triangles and is not more faithful.
+    assert!(scene.settings[1].triangles_mean < scene.settings[0].triangles_mean);
+    assert!(scene.settings[1].flip_mean >= scene.settings[0].flip_mean);
+    let md = std::fs::read_to_string(folder.join("sweep.md")).unwrap();
+    assert!(md.contains("changed no pixel"), "{md}");
+    assert!(image::open(folder.join("pareto-movers.png")).is_ok());
 }

@@ -93,3 +93,56 @@ fn extreme_cameras_cull_and_render_without_nan_or_panic() {
         assert!(image.width() >= 1 && image.height() >= 1, "{name}");
     }
 }
+
+/// The world moved 10⁶ m and 10⁷ m east and south (x and z; heights stay, as fog depends on them):
+/// rendering is camera-relative (f64 on the CPU, small offsets on the GPU), so the same view of the
+/// translated terrain must match the untranslated one to within a stated error.
+#[test]
+fn a_world_translated_far_from_the_origin_renders_the_same_image() {
+    use heritage_lod::bench::image_error::pixel_error;
+    use heritage_lod::terrain::Terrain;
+    let scene = load_scene(&bundled_scene_path("real-dem")).unwrap();
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    let techniques = Techniques::default();
+    let render = |offset_m: f64| {
+        let mut map = scene.terrain.heightmap.clone();
+        map.set_origin_m(map.origin_m() + DVec3::new(offset_m, 0.0, offset_m));
+        let terrain = Terrain::new(map, "translated");
+        let cameras = heritage_lod::bench::default_flight(&terrain, 5, (320, 180));
+        let mut headless = Headless::new(&gpu, &terrain).unwrap();
+        cameras
+            .iter()
+            .map(|camera| {
+                let list = heritage_lod::visibility::build_draw_list(&terrain, camera, &techniques);
+                assert!(list.stats.max_error_px.is_finite());
+                let (image, _) = headless
+                    .render_image(&gpu, &terrain, camera, &list, &RenderOptions::default())
+                    .unwrap();
+                (image, list.triangles())
+            })
+            .collect::<Vec<_>>()
+    };
+    let home = render(0.0);
+    let lit = home[2]
+        .0
+        .pixels()
+        .filter(|p| p.0[1] > 20 && p.0[1] < 250)
+        .count();
+    assert!(lit > 320 * 180 / 4, "the reference view shows terrain ({lit} lit pixels)");
+    // Measured: 6 of 57,600 pixels off by one level in one view, at 10⁶ and 10⁷ m alike (92.7 dB).
+    for (offset, min_psnr_db) in [(1e6, 70.0), (1e7, 70.0)] {
+        let far = render(offset);
+        for (k, ((a, tris_a), (b, tris_b))) in home.iter().zip(&far).enumerate() {
+            assert_eq!(tris_a, tris_b, "{offset} m, view {k}: the same selection");
+            let e = pixel_error(a, b).unwrap();
+            println!(
+                "{offset:e} m, view {k}: PSNR {:.2} dB, {} pixels differ, {:.4} % visibly",
+                e.psnr_db,
+                e.differing_pixels,
+                100.0 * e.visible_fraction
+            );
+            assert!(e.psnr_db >= min_psnr_db, "{offset} m, view {k}: {e:?}");
+            assert_eq!(e.visible_fraction, 0.0, "{offset} m, view {k}: {e:?}");
+        }
+    }
+}

@@ -3,55 +3,13 @@
 
 mod common;
 
-use heritage_lod::terrain::heightmap::Heightmap;
+use common::{all_nodes, check_invariants};
 use heritage_lod::terrain::pyramid::{NodeId, Pyramid};
-
-fn all_nodes(p: &Pyramid) -> Vec<NodeId> {
-    (0..=p.leaf_depth())
-        .flat_map(|depth| {
-            let n = 1u32 << depth;
-            (0..n * n).map(move |i| NodeId {
-                depth,
-                x: i % n,
-                z: i / n,
-            })
-        })
-        .collect()
-}
 
 fn covers(p: &Pyramid, id: NodeId, x: u32, z: u32) -> bool {
     let (x0, z0) = p.origin_sample(id);
     let size = p.node_size(id.depth);
     (x0..=x0 + size).contains(&x) && (z0..=z0 + size).contains(&z)
-}
-
-fn check_invariants(map: &Heightmap, p: &Pyramid) {
-    for id in all_nodes(p) {
-        let b = p.bounds(id);
-        let (x0, z0) = p.origin_sample(id);
-        let size = p.node_size(id.depth);
-        for z in z0..=z0 + size {
-            for x in x0..=x0 + size {
-                if let Some(h) = map.get(x, z) {
-                    assert!(
-                        b.min_m <= h && h <= b.max_m,
-                        "{id:?} misses sample ({x},{z})={h}"
-                    );
-                }
-            }
-        }
-        assert!(b.error_m.is_finite() && b.error_m >= 0.0, "{id:?}: {b:?}");
-        if id.depth == p.leaf_depth() {
-            assert_eq!(b.error_m, 0.0, "leaf {id:?}");
-        } else {
-            for c in p.children(id) {
-                assert!(
-                    p.bounds(c).error_m <= b.error_m,
-                    "{c:?} exceeds its parent {id:?}"
-                );
-            }
-        }
-    }
 }
 
 #[test]

@@ -1,9 +1,12 @@
-//! `heritage-lod bench`: fly a scene's camera path headless and compare full detail with LOD in one
-//! run; `--scenes all` does it for each bundled scene with its load time and memory. Issue #7 grows
-//! this into the paper's comparisons (occlusion configurations, reports, plots).
+//! `heritage-lod bench`: fly each scene's camera path headless under each technique configuration
+//! and size, and write the run's folder (results, report beside the paper's tables, plots).
 
 pub mod ao_error;
+pub mod image_error;
+pub mod plots;
+pub mod report;
 pub mod results;
+pub mod sweep;
 
 use std::time::Instant;
 
@@ -27,21 +30,24 @@ use crate::visibility::{Techniques, Visibility};
 pub struct BenchArgs {
     #[command(flatten)]
     pub world: WorldArgs,
-    /// Bench these bundled scenes instead (comma-separated names, or `all` for the six).
+    /// Bench these bundled scenes (comma-separated names, or `all` for the six). Default: all six,
+    /// unless a scene file, heightmap or --path is given.
     #[arg(long, conflicts_with_all = ["scene", "heightmap"])]
     pub scenes: Option<String>,
-    /// Measured frames per configuration.
-    #[arg(long, default_value_t = 60)]
+    /// Measured frames per configuration (fewer when --max-seconds runs out first).
+    #[arg(long, default_value_t = 30)]
     pub frames: u32,
-    /// Warm-up frames per configuration (not measured).
-    #[arg(long, default_value_t = 3)]
+    /// Warm-up frames per configuration (not measured; they stop early after a quarter of
+    /// --max-seconds, keeping at least one).
+    #[arg(long, default_value_t = 2)]
     pub warmup: u32,
-    /// Stop measuring a configuration after this many seconds (the frames measured are reported).
-    #[arg(long, default_value_t = 120.0)]
+    /// Stop measuring a configuration after this many seconds (the frames measured are reported;
+    /// it bounds `none` on tens of millions of triangles).
+    #[arg(long, default_value_t = 8.0)]
     pub max_seconds: f64,
-    /// Viewport: WIDTHxHEIGHT.
-    #[arg(long, default_value = "1280x720")]
-    pub size: String,
+    /// Viewports, comma-separated WIDTHxHEIGHT: each scene and configuration runs at each.
+    #[arg(long, alias = "size", default_value = "1280x720,1920x1080")]
+    pub sizes: String,
     /// Error budget of the LOD configuration, pixels.
     #[arg(long, default_value_t = 1.0)]
     pub tau: f32,
@@ -64,7 +70,7 @@ pub struct BenchArgs {
     #[arg(long, default_value = "bench-results")]
     pub out: std::path::PathBuf,
     /// A smoke test of the whole pipeline: the movers scene, 640x360, 4 frames after 1 warm-up, the
-    /// paper's four configurations (overrides --scenes, --size, --frames, --warmup).
+    /// paper's four configurations (overrides --scenes, --sizes, --frames, --warmup).
     #[arg(long)]
     pub quick: bool,
     /// Compare two earlier runs (result folders or their results.json) instead of running: the ratio
@@ -97,11 +103,15 @@ pub fn default_flight(terrain: &Terrain, frames: u32, viewport_px: (u32, u32)) -
 #[derive(Clone, Debug, Default)]
 pub struct RunSummary {
     pub name: String,
+    pub size: (u32, u32),
     pub frames: usize,
     pub frame_ms: results::FrameStats,
     pub select_ms_mean: f64,
     pub triangles_mean: f64,
     pub draw_calls_mean: f64,
+    pub culled: results::Culled,
+    /// Mean CPU ms of each visibility stage ([`crate::visibility::VisibilityStats::stage_ms`]).
+    pub stage_ms_mean: Vec<(&'static str, f64)>,
     pub max_error_px: f32,
     /// Mean GPU time per pass over the frames it ran in (`None`: never ran or not timed).
     pub pass_ms_mean: [Option<f64>; Pass::ALL.len()],
@@ -144,13 +154,19 @@ pub fn measure(
     options: &RenderOptions,
 ) -> Result<RunSummary> {
     let mut visibility = Visibility::default();
-    for (t, camera) in shots.iter().take(warmup as usize) {
+    let warm_began = Instant::now();
+    for (i, (t, camera)) in shots.iter().take(warmup as usize).enumerate() {
+        if i > 0 && warm_began.elapsed().as_secs_f64() > max_seconds / 4.0 {
+            break;
+        }
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         headless.draw(gpu, &scene.terrain, camera, &list, options)?;
     }
     let began = Instant::now();
     let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
         (vec![], 0.0, 0.0, 0.0, 0.0f32);
+    let mut culled = results::Culled::default();
+    let mut stage_sums: Vec<(&'static str, f64)> = Vec::new();
     let mut pass_sums = [(0.0, 0u32); Pass::ALL.len()];
     let mut timing = TimingSource::default();
     let mut wait_sum = (0.0, 0u32);
@@ -166,6 +182,14 @@ pub fn measure(
         triangles += list.triangles() as f64;
         draws += f64::from(frame.stats.draw_calls);
         max_error = max_error.max(list.stats.max_error_px);
+        culled.frustum += f64::from(list.stats.culled_by_frustum());
+        culled.portal += f64::from(list.stats.culled_by_portals());
+        culled.occlusion += f64::from(list.stats.culled_by_occlusion());
+        let stages = list.stats.stage_ms();
+        stage_sums.resize(stages.len(), ("", 0.0));
+        for (sum, (name, ms)) in stage_sums.iter_mut().zip(stages) {
+            *sum = (name, sum.1 + ms);
+        }
         timing = frame.pass_ms.source;
         if let Some(ms) = frame.pass_ms.frame_wait_ms {
             wait_sum = (wait_sum.0 + ms, wait_sum.1 + 1);
@@ -179,11 +203,18 @@ pub fn measure(
     let n = frame_ms.len().max(1) as f64;
     Ok(RunSummary {
         name: name.to_string(),
+        size: shots.first().map_or((0, 0), |(_, c)| c.viewport_px),
         frames: frame_ms.len(),
         frame_ms: results::FrameStats::of(&frame_ms),
         select_ms_mean: select_ms / n,
         triangles_mean: triangles / n,
         draw_calls_mean: draws / n,
+        culled: results::Culled {
+            frustum: culled.frustum / n,
+            portal: culled.portal / n,
+            occlusion: culled.occlusion / n,
+        },
+        stage_ms_mean: stage_sums.iter().map(|(name, ms)| (*name, ms / n)).collect(),
         max_error_px: max_error,
         pass_ms_mean: pass_sums.map(|(sum, k)| (k > 0).then(|| sum / f64::from(k))),
         frame_wait_ms_mean: (wait_sum.1 > 0).then(|| wait_sum.0 / f64::from(wait_sum.1)),
@@ -199,6 +230,20 @@ pub fn resident_mib() -> Option<f64> {
     Some(kib / 1024.0)
 }
 
+/// The process's peak resident memory since the last [`reset_peak_memory`], MiB (Linux `VmHWM`).
+pub fn peak_resident_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}
+
+/// Restarts the peak-memory count at the current RSS (Linux ≥ 4.0: `clear_refs` value 5); false
+/// where that is not possible, and the peak then covers the process so far.
+pub fn reset_peak_memory() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
 /// `heritage-lod bench`.
 pub fn run_bench(args: &BenchArgs) -> Result<()> {
     if let Some([a, b]) = args.compare.as_deref() {
@@ -206,17 +251,116 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         print!("{}", results::compare(&a, &b));
         return Ok(());
     }
-    if args.quick {
-        return run_scene_bench(args, "movers");
-    }
-    if let Some(list) = &args.scenes {
-        return run_scene_bench(args, list);
-    }
     let plan = Plan::of(args)?;
-    let size = plan.size;
-    let load_start = Instant::now();
+    let one_scene = args.world.scene.is_some() || args.world.heightmap.is_some() || args.path.is_some();
+    let jobs: Vec<SceneJob> = if args.quick {
+        vec![SceneJob::Bundled("movers".into())]
+    } else if let Some(list) = args.scenes.as_deref().filter(|_| !one_scene) {
+        scene_list(list)?
+    } else if one_scene {
+        vec![SceneJob::World]
+    } else {
+        scene_list("all")?
+    };
+    let gpu = Gpu::headless()?;
+    println!("adapter: {}", gpu.describe());
+    let configs = config_list(args)?;
+    let progress = progress_bar((jobs.len() * plan.sizes.len() * configs.len()) as u64);
+    let mut scenes = Vec::new();
+    for job in &jobs {
+        let reset = reset_peak_memory();
+        let rss_before = resident_mib();
+        let start = Instant::now();
+        let (name, scene) = job.load(args)?;
+        let mut headless = Headless::for_scene(&gpu, &scene)?;
+        let load_s = start.elapsed().as_secs_f64();
+        let memory = resident_mib().zip(rss_before).map(|(a, b)| a - b);
+        // (`ProgressBar::println` prints nothing when the bar is hidden, e.g. into a pipe.)
+        progress.suspend(|| println!("== {name}: {} (load {load_s:.2} s)", scene.label));
+        let mut runs = Vec::new();
+        for &size in &plan.sizes {
+            let shots = shots(&scene, plan.frames, size);
+            let these = configurations(args, &plan, &configs, &gpu, &mut headless, &scene, &shots, &progress, &name)?;
+            progress.suspend(|| {
+                print_runs(&these);
+                print_ratios(&these, size);
+            });
+            runs.extend(these);
+        }
+        let memory = SceneMemory {
+            load_mib: memory,
+            start_mib: rss_before,
+            peak_mib: peak_resident_mib().filter(|_| reset),
+        };
+        scenes.push(scene_result(&name, &scene, load_s, &memory, &runs));
+    }
+    progress.finish_and_clear();
+    print_summary(&plan, args.tau, &gpu, &scenes);
+    write_results(args, &plan, &gpu, scenes)
+}
+
+/// A progress bar on standard error with what runs and the time left (hidden when it is not a
+/// terminal).
+fn progress_bar(total: u64) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(total);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{bar:30} {pos}/{len} runs, {elapsed} spent, ETA {eta}: {msg}",
+    ) {
+        bar.set_style(style);
+    }
+    bar
+}
+
+/// What a benchmark loads: a bundled scene by name, or the scene the world arguments name.
+enum SceneJob {
+    Bundled(String),
+    World,
+}
+
+impl SceneJob {
+    fn load(&self, args: &BenchArgs) -> Result<(String, Scene)> {
+        match self {
+            SceneJob::Bundled(name) => Ok((name.clone(), load_scene(&bundled_scene_path(name))?)),
+            SceneJob::World => {
+                let name = args
+                    .world
+                    .scene
+                    .as_ref()
+                    .or(args.world.heightmap.as_ref())
+                    .and_then(|p| p.file_stem())
+                    .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned());
+                Ok((name, world_scene(args)?))
+            }
+        }
+    }
+}
+
+/// `--scenes`: `all`, or bundled names.
+fn scene_list(list: &str) -> Result<Vec<SceneJob>> {
+    Ok(scene_names(list)?.into_iter().map(SceneJob::Bundled).collect())
+}
+
+/// The bundled scenes `list` names (`all`: the six), refusing unknown names.
+pub fn scene_names(list: &str) -> Result<Vec<String>> {
+    let names: Vec<String> = if list == "all" {
+        BUNDLED_SCENES.iter().map(|s| s.to_string()).collect()
+    } else {
+        list.split(',').map(|s| s.trim().to_string()).collect()
+    };
+    for name in &names {
+        if !bundled_scene_path(name).exists() {
+            bail!(
+                "--scenes: no bundled scene {name:?} (have {})",
+                BUNDLED_SCENES.join(", ")
+            );
+        }
+    }
+    Ok(names)
+}
+
+/// The world arguments' scene, up-sampled and given `--path` as asked.
+fn world_scene(args: &BenchArgs) -> Result<Scene> {
     let mut scene = args.world.load()?;
-    let load_s = load_start.elapsed().as_secs_f64();
     if let Some(side) = args.upsample {
         let map = bilinear_upsample(&scene.terrain.heightmap, side)?;
         let label = format!(
@@ -238,8 +382,6 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         );
         scene.camera_path = Some(path);
     }
-    let gpu = Gpu::headless()?;
-    println!("adapter: {}", gpu.describe());
     println!(
         "terrain: {} ({}x{} padded to {}², {} full-resolution triangles)",
         scene.terrain.label,
@@ -248,24 +390,12 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         scene.terrain.heightmap.side(),
         scene.terrain.full_resolution_triangles()
     );
-    let shots = shots(&scene, plan.frames, size);
-    let mut headless = Headless::for_scene(&gpu, &scene)?;
-    let runs = configurations(args, &plan, &gpu, &mut headless, &scene, &shots)?;
-    print_runs(&runs);
-    print_ratios(&runs, size);
-    let name = args
-        .world
-        .scene
-        .as_ref()
-        .and_then(|p| p.file_stem())
-        .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned());
-    let result = scene_result(&name, &scene, load_s, None, &runs);
-    write_results(args, &plan, &gpu, vec![result])
+    Ok(scene)
 }
 
-/// Size and frame counts of a run (`--quick` replaces the given ones).
+/// Sizes and frame counts of a run (`--quick` replaces the given ones).
 struct Plan {
-    size: (u32, u32),
+    sizes: Vec<(u32, u32)>,
     frames: u32,
     warmup: u32,
 }
@@ -274,13 +404,17 @@ impl Plan {
     fn of(args: &BenchArgs) -> Result<Self> {
         Ok(if args.quick {
             Self {
-                size: (640, 360),
+                sizes: vec![(640, 360)],
                 frames: 4,
                 warmup: 1,
             }
         } else {
             Self {
-                size: parse_size(&args.size)?,
+                sizes: args
+                    .sizes
+                    .split(',')
+                    .map(|s| parse_size(s.trim()))
+                    .collect::<Result<_>>()?,
                 frames: args.frames,
                 warmup: args.warmup,
             }
@@ -288,19 +422,30 @@ impl Plan {
     }
 }
 
+/// Resident memory around one scene, MiB.
+struct SceneMemory {
+    /// Growth while loading the scene and building its renderer.
+    load_mib: Option<f64>,
+    start_mib: Option<f64>,
+    peak_mib: Option<f64>,
+}
+
 fn scene_result(
     name: &str,
     scene: &Scene,
     load_s: f64,
-    memory_mib: Option<f64>,
+    memory: &SceneMemory,
     runs: &[RunSummary],
 ) -> results::SceneResult {
     results::SceneResult {
         name: name.to_string(),
         label: scene.label.clone(),
+        hash: results::files_hash(&scene.source_files),
         full_detail_triangles: scene.full_detail_triangles(),
         load_s,
-        memory_mib,
+        memory_mib: memory.load_mib,
+        start_memory_mib: memory.start_mib,
+        peak_memory_mib: memory.peak_mib,
         runs: runs.iter().map(results::RunResult::from_summary).collect(),
     }
 }
@@ -318,7 +463,7 @@ fn write_results(
         adapter: gpu.describe(),
         machine: results::machine(),
         settings: results::Settings {
-            size: [plan.size.0, plan.size.1],
+            sizes: plan.sizes.iter().map(|s| [s.0, s.1]).collect(),
             tau_px: args.tau,
             frames: plan.frames,
             warmup: plan.warmup,
@@ -336,26 +481,47 @@ fn write_results(
     Ok(())
 }
 
-/// Every configuration of `--techniques`, same shots, in order.
+/// `--techniques`, parsed.
+fn config_list(args: &BenchArgs) -> Result<Vec<Techniques>> {
+    args.techniques
+        .split(',')
+        .map(str::trim)
+        .map(|name| {
+            Techniques::parse(name, args.tau)
+                .map_err(|e| anyhow::anyhow!("--techniques {name:?}: {e}"))
+        })
+        .collect()
+}
+
+/// Every configuration, same shots, in order.
+#[allow(clippy::too_many_arguments)]
 fn configurations(
     args: &BenchArgs,
     plan: &Plan,
+    configs: &[Techniques],
     gpu: &Gpu,
     headless: &mut Headless,
     scene: &Scene,
     shots: &[Shot],
+    progress: &indicatif::ProgressBar,
+    scene_name: &str,
 ) -> Result<Vec<RunSummary>> {
     let mut runs = Vec::new();
     let options = crate::cli::scene_render_options(scene, args.ao, None);
-    for name in args.techniques.split(',').map(str::trim) {
-        let techniques = Techniques::parse(name, args.tau)
-            .map_err(|e| anyhow::anyhow!("--techniques {name:?}: {e}"))?;
+    let size = shots.first().map_or((0, 0), |(_, c)| c.viewport_px);
+    for techniques in configs {
+        progress.set_message(format!(
+            "{scene_name} {}x{} {}",
+            size.0,
+            size.1,
+            techniques.name()
+        ));
         runs.push(measure(
             gpu,
             headless,
             scene,
             shots,
-            &techniques,
+            techniques,
             plan.warmup,
             args.max_seconds,
             &techniques.name(),
@@ -364,6 +530,7 @@ fn configurations(
                 ..options
             },
         )?);
+        progress.inc(1);
     }
     Ok(runs)
 }
@@ -386,8 +553,9 @@ fn print_ratios(runs: &[RunSummary], size: (u32, u32)) {
 
 fn print_runs(runs: &[RunSummary]) {
     println!(
-        "{:<14} {:>7} {:>10} {:>10} {:>8} {:>10} {:>12} {:>7} {:>10}",
+        "{:<14} {:>9} {:>7} {:>10} {:>10} {:>8} {:>10} {:>12} {:>7} {:>10}",
         "config",
+        "size",
         "frames",
         "frame ms",
         "p95 ms",
@@ -399,8 +567,9 @@ fn print_runs(runs: &[RunSummary]) {
     );
     for r in runs {
         println!(
-            "{:<14} {:>7} {:>10.2} {:>10.2} {:>8.2} {:>10.3} {:>12.0} {:>7.1} {:>10.3}",
+            "{:<14} {:>9} {:>7} {:>10.2} {:>10.2} {:>8.2} {:>10.3} {:>12.0} {:>7.1} {:>10.3}",
             r.name,
+            format!("{}x{}", r.size.0, r.size.1),
             r.frames,
             r.frame_ms.mean,
             r.frame_ms.p95,
@@ -421,76 +590,47 @@ fn print_runs(runs: &[RunSummary]) {
     }
 }
 
-/// Per bundled scene: load time, memory, triangles at full detail, and LOD on vs off on its path.
-fn run_scene_bench(args: &BenchArgs, list: &str) -> Result<()> {
-    let plan = Plan::of(args)?;
-    let size = plan.size;
-    let names: Vec<String> = if list == "all" {
-        BUNDLED_SCENES.iter().map(|s| s.to_string()).collect()
-    } else {
-        list.split(',').map(|s| s.trim().to_string()).collect()
-    };
-    let gpu = Gpu::headless()?;
-    println!("adapter: {}", gpu.describe());
-    let mut results = Vec::new();
-    for name in &names {
-        let path = bundled_scene_path(name);
-        if !path.exists() {
-            bail!(
-                "--scenes: no bundled scene {name:?} (have {})",
-                BUNDLED_SCENES.join(", ")
-            );
-        }
-        let rss_before = resident_mib();
-        let start = Instant::now();
-        let scene = load_scene(&path)?;
-        let mut headless = Headless::for_scene(&gpu, &scene)?;
-        let load_s = start.elapsed().as_secs_f64();
-        let rss_after = resident_mib();
-        println!("== {name}: {} (load {load_s:.2} s)", scene.label);
-        let shots = shots(&scene, plan.frames, size);
-        let runs = configurations(args, &plan, &gpu, &mut headless, &scene, &shots)?;
-        print_runs(&runs);
-        print_ratios(&runs, size);
-        let memory = rss_after.zip(rss_before).map(|(a, b)| a - b);
-        results.push(scene_result(name, &scene, load_s, memory, &runs));
-    }
-    println!(
-        "\n{}x{}, τ = {} px, adapter {}",
-        size.0,
-        size.1,
-        args.tau,
-        gpu.describe()
-    );
+/// One line per scene and size: frame ms (M triangles) of each configuration.
+fn print_summary(plan: &Plan, tau: f32, gpu: &Gpu, results: &[results::SceneResult]) {
+    println!("\nτ = {tau} px, adapter {}", gpu.describe());
     let configs: Vec<String> = results
         .first()
-        .map(|r| r.runs.iter().map(|c| c.config.clone()).collect())
+        .map(|r| {
+            let mut c: Vec<String> = Vec::new();
+            for run in &r.runs {
+                if !c.contains(&run.config) {
+                    c.push(run.config.clone());
+                }
+            }
+            c
+        })
         .unwrap_or_default();
     let header: String = configs
         .iter()
         .map(|c| format!(" {c} ms (M tris) |"))
         .collect();
-    println!("| scene | full-detail triangles | load s | memory MiB |{header}");
-    println!("|---|---|---|---|{}", "---|".repeat(configs.len()));
-    for r in &results {
-        let cells: String = r
-            .runs
-            .iter()
-            .map(|run| {
-                format!(
-                    " {:.0} ({:.2}) |",
-                    run.frame_ms.mean,
-                    run.triangles_mean / 1e6
-                )
-            })
-            .collect();
-        println!(
-            "| {} | {:.2} M | {:.2} | {} |{cells}",
-            r.name,
-            r.full_detail_triangles as f64 / 1e6,
-            r.load_s,
-            r.memory_mib.map_or("?".to_string(), |m| format!("{m:.0}")),
-        );
+    println!("| scene | size | full-detail triangles | load s | memory MiB (peak) |{header}");
+    println!("|---|---|---|---|---|{}", "---|".repeat(configs.len()));
+    for r in results {
+        for size in &plan.sizes {
+            let cells: String = configs
+                .iter()
+                .map(|c| {
+                    report::run_of(r, c, [size.0, size.1]).map_or(" – |".into(), |run| {
+                        format!(" {:.0} ({:.2}) |", run.frame_ms.mean, run.triangles_mean / 1e6)
+                    })
+                })
+                .collect();
+            println!(
+                "| {} | {}x{} | {:.2} M | {:.2} | {} ({}) |{cells}",
+                r.name,
+                size.0,
+                size.1,
+                r.full_detail_triangles as f64 / 1e6,
+                r.load_s,
+                r.memory_mib.map_or("?".to_string(), |m| format!("{m:.0}")),
+                r.peak_memory_mib.map_or("?".to_string(), |m| format!("{m:.0}")),
+            );
+        }
     }
-    write_results(args, &plan, &gpu, results)
 }

@@ -1,14 +1,19 @@
-//! The benchmark's output folder, one per run and never overwritten: `results.json`, `results.csv`
-//! and `report.md`.
+//! The benchmark's output folder, one per run and never overwritten: `results.json`, `results.csv`,
+//! `report.md` ([`super::report`]) and PNG plots ([`super::plots`]).
 //!
-//! **`results.json`, schema `heritage-lod-bench/1`**: `schema`; `git_revision` (the commit, `-dirty`
-//! with uncommitted changes, or "unknown"); `adapter`; `machine` {`cpus`, `os`}; `settings` {`size` [w, h], `tau_px`, `frames`,
-//! `warmup`, `max_seconds`, `ao`, `shadows`}; `scenes` [{`name`, `label`, `full_detail_triangles`,
-//! `load_s`, `memory_mib` (RSS growth while loading, or null), `runs` [{`config`, `frames`,
-//! `fps_mean`, `frame_ms` {`mean`, `p50`, `p95`, `p99`}, `triangles_mean`, `draw_calls_mean`,
-//! `visibility_cpu_ms_mean`, `max_error_px`, `pass_ms` {pass name: mean GPU ms}, `frame_wait_ms`
-//! (whole frame by CPU submit/wait, without timestamp queries, or null), `timing`}]}]. A reader
-//! should refuse another `schema`.
+//! **`results.json`, schema `heritage-lod-bench/2`**: `schema`; `git_revision` (the commit, `-dirty`
+//! with uncommitted changes, or "unknown"); `adapter` (name, backend, driver); `machine` {`cpus`,
+//! `os`}; `settings` {`sizes` [[w, h], …], `tau_px`, `frames`, `warmup`, `max_seconds`, `ao`,
+//! `shadows`}; `scenes` [{`name`, `label`, `hash` (FNV-1a 64 of every file the scene was made from,
+//! hex), `full_detail_triangles`, `load_s`, `memory_mib` (RSS growth while loading, or null),
+//! `start_memory_mib` (RSS before loading), `peak_memory_mib` (the process's peak RSS while this
+//! scene ran — it includes what earlier scenes left resident — or null), `runs` [{`config`,
+//! `size` [w, h], `frames`, `fps_mean`, `frame_ms` {`mean`, `p50`, `p95`, `p99`}, `triangles_mean`,
+//! `draw_calls_mean`, `culled` {`frustum`, `portal`, `occlusion`} (means per frame),
+//! `visibility_cpu_ms_mean`, `visibility_ms` {stage: mean CPU ms}, `max_error_px`, `pass_ms` {pass
+//! name: mean GPU ms}, `frame_wait_ms` (whole frame by CPU submit/wait, without timestamp queries,
+//! or null), `timing`}]}]. A reader refuses another `schema`. Version 2 added per-run sizes, scene
+//! hashes, peak memory, culled counts and per-stage CPU times (version 1 had one `settings.size`).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -16,10 +21,10 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
-use super::RunSummary;
+use super::{report, RunSummary};
 use crate::render::timing::Pass;
 
-pub const SCHEMA: &str = "heritage-lod-bench/1";
+pub const SCHEMA: &str = "heritage-lod-bench/2";
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ResultsFile {
@@ -39,7 +44,7 @@ pub struct Machine {
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Settings {
-    pub size: [u32; 2],
+    pub sizes: Vec<[u32; 2]>,
     pub tau_px: f32,
     pub frames: u32,
     pub warmup: u32,
@@ -52,9 +57,12 @@ pub struct Settings {
 pub struct SceneResult {
     pub name: String,
     pub label: String,
+    pub hash: String,
     pub full_detail_triangles: u64,
     pub load_s: f64,
     pub memory_mib: Option<f64>,
+    pub start_memory_mib: Option<f64>,
+    pub peak_memory_mib: Option<f64>,
     pub runs: Vec<RunResult>,
 }
 
@@ -69,16 +77,27 @@ pub struct FrameStats {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct RunResult {
     pub config: String,
+    pub size: [u32; 2],
     pub frames: usize,
     pub fps_mean: f64,
     pub frame_ms: FrameStats,
     pub triangles_mean: f64,
     pub draw_calls_mean: f64,
+    pub culled: Culled,
     pub visibility_cpu_ms_mean: f64,
+    pub visibility_ms: BTreeMap<String, f64>,
     pub max_error_px: f32,
     pub pass_ms: BTreeMap<String, f64>,
     pub frame_wait_ms: Option<f64>,
     pub timing: String,
+}
+
+/// Candidates culled per frame (means), by the stage that culled them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Culled {
+    pub frustum: f64,
+    pub portal: f64,
+    pub occlusion: f64,
 }
 
 /// Nearest-rank percentile `p` (0..=1) of `sorted` (ascending); NaN when empty.
@@ -112,12 +131,19 @@ impl RunResult {
             .collect();
         Self {
             config: r.name.clone(),
+            size: [r.size.0, r.size.1],
             frames: r.frames,
             fps_mean: 1e3 / r.frame_ms.mean,
             frame_ms: r.frame_ms.clone(),
             triangles_mean: r.triangles_mean,
             draw_calls_mean: r.draw_calls_mean,
+            culled: r.culled,
             visibility_cpu_ms_mean: r.select_ms_mean,
+            visibility_ms: r
+                .stage_ms_mean
+                .iter()
+                .map(|(name, ms)| (name.to_string(), *ms))
+                .collect(),
             max_error_px: r.max_error_px,
             pass_ms,
             frame_wait_ms: r.frame_wait_ms_mean,
@@ -167,115 +193,37 @@ pub fn new_run_dir(base: &Path, stem: &str) -> Result<PathBuf> {
     unreachable!("an unbounded range ends only by returning")
 }
 
-/// The paper's forest comparison (Table 1 / Fig. 8): fps and rendered triangles (millions).
-const PAPER_FOREST: [(&str, f64, f64); 4] = [
-    ("none", 5.32, 55.65),
-    ("lod", 18.02, 3.64),
-    ("occlusion", 79.88, 16.78),
-    ("lod+occlusion", 132.65, 1.05),
-];
-
-/// `report.md`: per scene, every configuration with its speed-up and triangle share against the
-/// first, and the paper's forest numbers beside ours.
-pub fn report_markdown(results: &ResultsFile) -> String {
-    let mut md = format!(
-        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), {}×{}, τ = {} px, AO {}, shadows {}.\n",
-        results.git_revision,
-        results.adapter,
-        results.machine.cpus,
-        results.machine.os,
-        results.settings.size[0],
-        results.settings.size[1],
-        results.settings.tau_px,
-        results.settings.ao,
-        if results.settings.shadows { "on" } else { "off" },
-    );
-    for scene in &results.scenes {
-        md += &format!(
-            "\n## {} — {}\n\n{:.2} M triangles at full detail, loaded in {:.2} s.\n\n",
-            scene.name,
-            scene.label,
-            scene.full_detail_triangles as f64 / 1e6,
-            scene.load_s
-        );
-        md += "| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles | draw calls | speed-up | triangles vs first |\n|---|---|---|---|---|---|---|---|\n";
-        let first = scene.runs.first();
-        for r in &scene.runs {
-            let (speed, share) = first.map_or((1.0, 1.0), |f| {
-                (
-                    f.frame_ms.mean / r.frame_ms.mean,
-                    r.triangles_mean / f.triangles_mean.max(1.0),
-                )
-            });
-            md += &format!(
-                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {:.2} | {:.1} | {:.2}× | {:.1} % |\n",
-                r.config,
-                r.frames,
-                r.fps_mean,
-                r.frame_ms.mean,
-                r.frame_ms.p50,
-                r.frame_ms.p95,
-                r.frame_ms.p99,
-                r.triangles_mean / 1e6,
-                r.draw_calls_mean,
-                speed,
-                100.0 * share
-            );
-        }
-        if scene.name == "forest" {
-            md += "\nThe paper's 1000-tree forest (its Table 1), beside ours:\n\n| config | paper fps | paper M triangles | our fps | our M triangles |\n|---|---|---|---|---|\n";
-            for (config, fps, tris) in PAPER_FOREST {
-                let ours = scene.runs.iter().find(|r| r.config == config);
-                md += &format!(
-                    "| {config} | {fps} | {tris} | {} | {} |\n",
-                    ours.map_or("–".into(), |r| format!("{:.2}", r.fps_mean)),
-                    ours.map_or("–".into(), |r| format!("{:.2}", r.triangles_mean / 1e6)),
-                );
-            }
-        }
-    }
-    md
-}
-
-/// `results.csv`: one row per (scene, configuration).
-pub fn results_csv(results: &ResultsFile) -> String {
-    let mut csv = String::from(
-        "scene,config,frames,fps_mean,frame_ms_mean,frame_ms_p50,frame_ms_p95,frame_ms_p99,triangles_mean,draw_calls_mean,visibility_cpu_ms_mean,max_error_px\n",
-    );
-    for s in &results.scenes {
-        for r in &s.runs {
-            csv += &format!(
-                "{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.1},{:.2},{:.4},{:.4}\n",
-                s.name,
-                r.config,
-                r.frames,
-                r.fps_mean,
-                r.frame_ms.mean,
-                r.frame_ms.p50,
-                r.frame_ms.p95,
-                r.frame_ms.p99,
-                r.triangles_mean,
-                r.draw_calls_mean,
-                r.visibility_cpu_ms_mean,
-                r.max_error_px
-            );
-        }
-    }
-    csv
-}
-
-/// Writes the three files into `dir` (a folder made by [`new_run_dir`]).
+/// Writes `results.json`, `results.csv`, `report.md` and the plots into `dir` (a folder made by
+/// [`new_run_dir`]).
 pub fn write(dir: &Path, results: &ResultsFile) -> Result<()> {
     let json = serde_json::to_string_pretty(results)?;
     for (name, text) in [
         ("results.json", json),
-        ("results.csv", results_csv(results)),
-        ("report.md", report_markdown(results)),
+        ("results.csv", report::results_csv(results)),
+        ("report.md", report::report_markdown(results)),
     ] {
         let path = dir.join(name);
         std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))?;
     }
-    Ok(())
+    super::plots::write_bench_plots(dir, results)
+}
+
+/// FNV-1a 64 over the bytes of each file in order (and its name, so that a renamed file changes
+/// it), as 16 hex digits; files that cannot be read count as their name only.
+pub fn files_hash(files: &[PathBuf]) -> String {
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            hash = (hash ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for file in files {
+        eat(file.file_name().map_or(&[][..], |n| n.as_encoded_bytes()));
+        if let Ok(bytes) = std::fs::read(file) {
+            eat(&bytes);
+        }
+    }
+    format!("{hash:016x}")
 }
 
 /// Reads a `results.json`, refusing other schemas.
@@ -315,15 +263,21 @@ pub fn compare(a: &ResultsFile, b: &ResultsFile) -> String {
             continue;
         };
         for ra in &sa.runs {
-            let Some(rb) = sb.runs.iter().find(|r| r.config == ra.config) else {
+            let Some(rb) = sb
+                .runs
+                .iter()
+                .find(|r| r.config == ra.config && r.size == ra.size)
+            else {
                 continue;
             };
             matched += 1;
             let ratio = |x: f64, y: f64| if x > 0.0 { y / x } else { f64::NAN };
             out += &format!(
-                "{} {}: fps {:.3}, frame ms mean {:.3}, p95 {:.3}, triangles {:.3}, draw calls {:.3}, visibility CPU {:.3}",
+                "{} {} {}x{}: fps {:.3}, frame ms mean {:.3}, p95 {:.3}, triangles {:.3}, draw calls {:.3}, visibility CPU {:.3}",
                 sa.name,
                 ra.config,
+                ra.size[0],
+                ra.size[1],
                 ratio(ra.fps_mean, rb.fps_mean),
                 ratio(ra.frame_ms.mean, rb.frame_ms.mean),
                 ratio(ra.frame_ms.p95, rb.frame_ms.p95),
@@ -340,13 +294,13 @@ pub fn compare(a: &ResultsFile, b: &ResultsFile) -> String {
         }
     }
     if matched == 0 {
-        out += "no scene and configuration in common\n";
+        out += "no scene, configuration and size in common\n";
     }
     out
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -364,9 +318,10 @@ mod tests {
         assert!(percentile(&[], 0.5).is_nan());
     }
 
-    fn sample() -> ResultsFile {
+    pub(crate) fn sample() -> ResultsFile {
         let run = |config: &str, ms: f64, tris: f64| RunResult {
             config: config.into(),
+            size: [640, 360],
             frames: 3,
             fps_mean: 1e3 / ms,
             frame_ms: FrameStats {
@@ -377,7 +332,13 @@ mod tests {
             },
             triangles_mean: tris,
             draw_calls_mean: 4.0,
+            culled: Culled {
+                frustum: 10.0,
+                portal: 0.0,
+                occlusion: 5.0,
+            },
             visibility_cpu_ms_mean: 1.5,
+            visibility_ms: [("selection".to_string(), 0.5)].into_iter().collect(),
             max_error_px: 0.9,
             pass_ms: [("static".to_string(), ms * 0.8)].into_iter().collect(),
             frame_wait_ms: None,
@@ -389,7 +350,7 @@ mod tests {
             adapter: "test adapter".into(),
             machine: machine(),
             settings: Settings {
-                size: [640, 360],
+                sizes: vec![[640, 360]],
                 tau_px: 1.0,
                 frames: 3,
                 warmup: 1,
@@ -400,9 +361,12 @@ mod tests {
             scenes: vec![SceneResult {
                 name: "forest".into(),
                 label: "a forest".into(),
+                hash: "0123456789abcdef".into(),
                 full_detail_triangles: 57_600_000,
                 load_s: 1.2,
                 memory_mib: Some(100.0),
+                start_memory_mib: Some(50.0),
+                peak_memory_mib: Some(400.0),
                 runs: vec![run("none", 400.0, 5e7), run("lod+occlusion", 100.0, 1e6)],
             }],
         }
@@ -416,11 +380,15 @@ mod tests {
         write(&run_dir, &results).unwrap();
         assert_eq!(read(&run_dir.join("results.json")).unwrap(), results);
         let report = std::fs::read_to_string(run_dir.join("report.md")).unwrap();
-        for config in ["| none |", "| lod+occlusion |", "4.00×", "132.65"] {
+        for config in ["| none |", "| lod+occlusion |", "4.00×", "| lod | 18.02 | 16.78 |"] {
             assert!(report.contains(config), "{config} not in report:\n{report}");
         }
         let csv = std::fs::read_to_string(run_dir.join("results.csv")).unwrap();
         assert_eq!(csv.lines().count(), 3);
+        for plot in ["fps-640x360.png", "triangles-640x360.png", "pass-times-640x360.png"] {
+            let image = image::open(run_dir.join(plot)).unwrap();
+            assert!(image.width() > 100 && image.height() > 100, "{plot}");
+        }
         // A second run never lands in the first's folder.
         let again = new_run_dir(dir.path(), "run").unwrap();
         assert_ne!(again, run_dir);
@@ -438,13 +406,19 @@ mod tests {
         b.scenes[0].runs.pop(); // B lacks lod+occlusion
         let text = compare(&a, &b);
         assert!(
-            text.contains("forest none: fps 2.000, frame ms mean 0.500"),
+            text.contains("forest none 640x360: fps 2.000, frame ms mean 0.500"),
             "{text}"
         );
         assert!(text.contains("static 1.000"), "{text}");
         assert!(!text.contains("forest lod+occlusion"), "{text}");
+        // Runs at another size are not compared.
+        let mut c = sample();
+        for r in &mut c.scenes[0].runs {
+            r.size = [1280, 720];
+        }
+        assert!(compare(&a, &c).contains("in common"));
         b.scenes.clear();
-        assert!(compare(&a, &b).contains("no scene and configuration in common"));
+        assert!(compare(&a, &b).contains("no scene, configuration and size in common"));
     }
 
     #[test]
@@ -457,5 +431,25 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(err.contains("schema"), "{err}");
+    }
+}
+
+#[cfg(test)]
+mod hash_tests {
+    use super::files_hash;
+
+    #[test]
+    fn the_files_hash_changes_with_content_and_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let a = dir.path().join("a.toml");
+        std::fs::write(&a, "x = 1").unwrap();
+        let first = files_hash(std::slice::from_ref(&a));
+        assert_eq!(first.len(), 16);
+        assert_eq!(first, files_hash(std::slice::from_ref(&a)));
+        std::fs::write(&a, "x = 2").unwrap();
+        assert_ne!(first, files_hash(std::slice::from_ref(&a)));
+        let b = dir.path().join("b.toml");
+        std::fs::write(&b, "x = 2").unwrap();
+        assert_ne!(files_hash(&[a]), files_hash(&[b]));
     }
 }

@@ -82,9 +82,11 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
     } else {
         0.0
     };
-    let culled_occlusion = v.occlusion.terrain_culled + v.occlusion.instances_culled;
-    let culled_portal = v.portal_terrain_culled + v.instances.portal_culled;
-    let culled_frustum = v.terrain_frustum_culled + v.instances.frustum_culled;
+    let stage_ms: Vec<String> = v
+        .stage_ms()
+        .iter()
+        .map(|(name, ms)| format!("{name} {ms:.2}"))
+        .collect();
     vec![
         info.scene_label.clone(),
         format!("terrain: {}", info.terrain_label),
@@ -100,18 +102,13 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             info.draw_calls, info.triangles, info.full_detail_triangles
         ),
         format!(
-            "culled: {culled_frustum} by frustum, {culled_portal} by portals, {culled_occlusion} by occlusion"
+            "culled: {} by frustum, {} by portals, {} by occlusion",
+            v.culled_by_frustum(),
+            v.culled_by_portals(),
+            v.culled_by_occlusion()
         ),
         format!("largest screen-space error: {:.3} px", v.max_error_px),
-        format!(
-            "CPU ms: selection {:.2}, portals {:.2}, occluders {:.2}, occlusion tests {:.2}, instances {:.2}, shadow casters {:.2}",
-            v.terrain_select_ms,
-            v.portal_ms,
-            v.occlusion.raster_ms,
-            v.occlusion.test_ms,
-            v.instance_select_ms,
-            v.shadow_ms
-        ),
+        format!("CPU ms: {}", stage_ms.join(", ")),
         format!(
             "shadow casters: {}; static layer (Ds) {}, AO {}",
             v.shadow_casters,

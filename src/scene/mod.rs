@@ -121,6 +121,8 @@ pub struct Scene {
     pub camera_path: Option<CameraPath>,
     /// Time of each load stage, milliseconds.
     pub load_times_ms: Vec<(&'static str, f64)>,
+    /// Every file the scene was made from (scene file first), for the benchmark's scene hash.
+    pub source_files: Vec<PathBuf>,
 }
 
 /// A scene's AO and shadow settings; the command line overrides each one it names.
@@ -183,6 +185,7 @@ impl Scene {
             objects: Objects::default(),
             camera_path: None,
             load_times_ms: Vec::new(),
+            source_files: Vec::new(),
         }
     }
 
@@ -430,6 +433,7 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         }
         None => camera_path.as_ref().and_then(|p| p.keys.first().copied()),
     };
+    let source_files = source_files(path, base, &file);
     Ok(Scene {
         label: file.label.unwrap_or_else(|| terrain.label.clone()),
         terrain,
@@ -446,7 +450,24 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         },
         camera_path,
         load_times_ms: clock.laps,
+        source_files,
     })
+}
+
+/// The files a scene file names, itself first; a heightmap's sidecar where there is one.
+fn source_files(path: &Path, base: &Path, file: &SceneFile) -> Vec<PathBuf> {
+    let heightmap = base.join(&file.terrain.heightmap);
+    let mut files = vec![path.to_path_buf(), sidecar::sidecar_path(&heightmap), heightmap];
+    for b in &file.building {
+        files.push(base.join(&b.model));
+        files.extend(b.portals.iter().map(|p| base.join(p)));
+    }
+    for f in &file.forest {
+        files.extend(f.model.iter().chain(&f.lod_chain).map(|p| base.join(p)));
+    }
+    files.extend(file.camera_path.iter().map(|p| base.join(p)));
+    files.retain(|f| f.is_file());
+    files
 }
 
 fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {

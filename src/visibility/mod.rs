@@ -139,6 +139,35 @@ pub struct VisibilityStats {
     pub total_ms: f64,
 }
 
+impl VisibilityStats {
+    /// Terrain nodes and instances culled by the view frustum.
+    pub fn culled_by_frustum(&self) -> u32 {
+        self.terrain_frustum_culled + self.instances.frustum_culled
+    }
+
+    /// Terrain nodes and instances culled by portals.
+    pub fn culled_by_portals(&self) -> u32 {
+        self.portal_terrain_culled + self.instances.portal_culled
+    }
+
+    /// Terrain nodes and instances culled by the eq. 7 occlusion test.
+    pub fn culled_by_occlusion(&self) -> u32 {
+        self.occlusion.terrain_culled + self.occlusion.instances_culled
+    }
+
+    /// CPU milliseconds of each visibility stage, named as the overlay and benchmark show them.
+    pub fn stage_ms(&self) -> [(&'static str, f64); 6] {
+        [
+            ("selection", self.terrain_select_ms),
+            ("portals", self.portal_ms),
+            ("occluders", self.occlusion.raster_ms),
+            ("occlusion tests", self.occlusion.test_ms),
+            ("instances", self.instance_select_ms),
+            ("shadow casters", self.shadow_ms),
+        ]
+    }
+}
+
 /// The visibility stages that ran (a scene pays only for what it has).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct Stages {
