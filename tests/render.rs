@@ -61,19 +61,9 @@ fn is_clear(p: &image::Rgba<u8>) -> bool {
 
 /// Peak signal-to-noise ratio over RGB, dB.
 fn psnr(a: &image::RgbaImage, b: &image::RgbaImage) -> f64 {
-    let mut sum = 0.0f64;
-    for (p, q) in a.pixels().zip(b.pixels()) {
-        for c in 0..3 {
-            let d = f64::from(p.0[c]) - f64::from(q.0[c]);
-            sum += d * d;
-        }
-    }
-    let mse = sum / (a.width() * a.height() * 3) as f64;
-    if mse == 0.0 {
-        f64::INFINITY
-    } else {
-        10.0 * (255.0f64 * 255.0 / mse).log10()
-    }
+    heritage_lod::bench::image_error::pixel_error(a, b)
+        .unwrap()
+        .psnr_db
 }
 
 /// Pixels that are background in `lod` but deep inside terrain in `full`: every full-resolution pixel
@@ -386,4 +376,27 @@ fn without_timestamp_queries_the_timer_falls_back_to_cpu_submit_wait_timing() {
     assert!(line.contains("CPU submit/wait"), "{line}");
     // The next read has no frame to time.
     assert_eq!(timer.read(&gpu).unwrap().frame_wait_ms, None);
+}
+
+#[test]
+fn a_heightmap_over_the_adapters_texture_limit_is_refused_naming_the_limit() {
+    // The real adapter with its 2D texture limit narrowed to 1024 (wgpu enforces it): a 1100² map
+    // pads to 2049², which the terrain pass must refuse rather than split silently or crash.
+    let gpu = Gpu::headless_with_limits(|l| l.max_texture_dimension_2d = 1024)
+        .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    assert_eq!(gpu.device.limits().max_texture_dimension_2d, 1024);
+    let big = Terrain::new(common::synthetic(1100, 1100, 10.0, common::rugged), "big");
+    let err = Headless::new(&gpu, &big).err().expect("refused").to_string();
+    assert!(
+        err.contains("2049x2049") && err.contains("max_texture_dimension_2d = 1024"),
+        "{err}"
+    );
+    // A map that fits the same device renders.
+    let small = Terrain::new(common::synthetic(500, 500, 10.0, common::rugged), "small");
+    let mut headless = Headless::new(&gpu, &small).unwrap();
+    let camera = framing_camera(&small, (160, 90));
+    let list = build_draw_list(&small, &camera, &Techniques::default());
+    headless
+        .render_image(&gpu, &small, &camera, &list, &RenderOptions::default())
+        .unwrap();
 }

@@ -210,3 +210,56 @@ fn nodes_come_near_first_for_front_to_back_drawing() {
         );
     }
 }
+
+/// Issue 8's stability: a still camera gets the same selection every frame (with the occlusion
+/// buffers kept across frames), and under a smooth monotone motion each node's drawn state changes
+/// at most once per crossing of its threshold. Measured on a vertical descent over the centre of
+/// the map with LOD alone: every box's distance to the camera then only shrinks, so each node's
+/// projected error only grows and it can appear once (its parent splits) and vanish once (it
+/// splits) — two changes at most. Flicker would show as more.
+#[test]
+fn the_selection_is_stable_for_a_still_camera_and_changes_once_per_crossing_in_motion() {
+    use heritage_lod::visibility::{Techniques, Visibility};
+    use std::collections::HashMap;
+    let t = terrain();
+    let still = Camera::new(DVec3::new(2560.0, 600.0, 5800.0), 0.0, -15.0, (640, 360));
+    let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
+    let mut visibility = Visibility::default();
+    let objects = heritage_lod::scene::Objects::default();
+    let first = visibility.build(&t, &objects, &still, &techniques, 0.0);
+    for frame in 1..20 {
+        let again = visibility.build(&t, &objects, &still, &techniques, f64::from(frame) * 0.1);
+        let ids = |l: &heritage_lod::visibility::DrawList| {
+            l.terrain.nodes.iter().map(|n| n.id).collect::<Vec<_>>()
+        };
+        assert_eq!(ids(&again), ids(&first), "frame {frame}");
+    }
+
+    let (_, hi) = t.heightmap.height_range_m();
+    let params = SelectParams {
+        frustum_cull: false,
+        ..SelectParams::default()
+    };
+    let mut drawn: HashMap<NodeId, bool> = HashMap::new();
+    let mut changes: HashMap<NodeId, u32> = HashMap::new();
+    let steps = 400;
+    for step in 0..=steps {
+        // From 20 km down to 50 m over the highest point, in even steps of log height.
+        let f = f64::from(step) / f64::from(steps);
+        let height = f64::from(hi) + 20_000.0 * (50.0f64 / 20_000.0).powf(f);
+        let camera = Camera::new(DVec3::new(2570.0, height, 2570.0), 0.0, -90.0, (640, 360));
+        let selection = select(&t.pyramid, &t.heightmap, &camera, &params);
+        let now: std::collections::HashSet<NodeId> =
+            selection.nodes.iter().map(|n| n.id).collect();
+        for id in now.iter().chain(drawn.keys()).copied().collect::<Vec<_>>() {
+            let is = now.contains(&id);
+            let was = drawn.insert(id, is).unwrap_or(false);
+            if was != is {
+                *changes.entry(id).or_default() += 1;
+            }
+        }
+    }
+    let most = changes.values().copied().max().unwrap_or(0);
+    assert!(changes.len() > 50, "the descent refined the map ({} nodes changed)", changes.len());
+    assert!(most <= 2, "a node changed {most} times on a monotone descent");
+}

@@ -47,11 +47,17 @@ fn new_instance(
 impl Gpu {
     /// Opens a device for offscreen rendering.
     pub fn headless() -> Result<Self, GpuError> {
+        Self::headless_with_limits(|_| {})
+    }
+
+    /// Opens an offscreen device with the adapter's limits narrowed by `narrow` (a smaller adapter,
+    /// for testing what happens at a limit; wgpu enforces the narrowed limits).
+    pub fn headless_with_limits(narrow: impl Fn(&mut wgpu::Limits)) -> Result<Self, GpuError> {
         let mut tried = Vec::new();
         for backends in backend_order() {
             tried.push(format!("{backends:?}"));
             let instance = new_instance(backends, None);
-            if let Some(gpu) = Self::open(instance, None)? {
+            if let Some(gpu) = Self::open(instance, None, &narrow)? {
                 return Ok(gpu);
             }
         }
@@ -75,7 +81,7 @@ impl Gpu {
             let Ok(surface) = instance.create_surface(window.clone()) else {
                 continue;
             };
-            if let Some(gpu) = Self::open(instance, Some(&surface))? {
+            if let Some(gpu) = Self::open(instance, Some(&surface), &|_| {})? {
                 return Ok((gpu, surface));
             }
         }
@@ -87,6 +93,7 @@ impl Gpu {
     fn open(
         instance: wgpu::Instance,
         surface: Option<&wgpu::Surface<'_>>,
+        narrow: &dyn Fn(&mut wgpu::Limits),
     ) -> Result<Option<Self>, GpuError> {
         let request = wgpu::RequestAdapterOptions {
             power_preference: wgpu::PowerPreference::HighPerformance,
@@ -98,11 +105,13 @@ impl Gpu {
             return Ok(None);
         };
         // Ask for everything the adapter has: large heightmaps need large textures.
+        let mut limits = adapter.limits();
+        narrow(&mut limits);
         let desc = wgpu::DeviceDescriptor {
             label: Some("heritage-lod device"),
             required_features: adapter.features()
                 & (wgpu::Features::TIMESTAMP_QUERY | wgpu::Features::POLYGON_MODE_LINE),
-            required_limits: adapter.limits(),
+            required_limits: limits,
             ..Default::default()
         };
         let (device, queue) =

@@ -21,7 +21,7 @@ use crate::terrain::Terrain;
 
 /// The heightmap does not fit this device.
 #[derive(Debug, thiserror::Error)]
-#[error("heightmap grid {side}x{side} exceeds this adapter's largest 2D texture ({max}x{max})")]
+#[error("heightmap grid {side}x{side} exceeds this adapter's largest 2D texture (limit max_texture_dimension_2d = {max}); down-sample the heightmap or use a larger adapter")]
 pub struct TextureTooLarge {
     pub side: u32,
     pub max: u32,
