@@ -86,7 +86,11 @@ fn crc32(bytes: &[u8]) -> u32 {
     for &b in bytes {
         crc ^= u32::from(b);
         for _ in 0..8 {
-            crc = if crc & 1 == 1 { (crc >> 1) ^ 0xedb8_8320 } else { crc >> 1 };
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xedb8_8320
+            } else {
+                crc >> 1
+            };
         }
     }
     !crc
@@ -145,11 +149,16 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
             vec!["--heightmap".into(), truncated.clone().into()],
             "truncated.png",
         ),
-        (vec!["--heightmap".into(), huge.clone().into()], "over the budget"),
-        (vec!["--heightmap".into(), rgb_tiff.clone().into()], "rgb.tif"),
+        (
+            vec!["--heightmap".into(), huge.clone().into()],
+            "over the budget",
+        ),
+        (
+            vec!["--heightmap".into(), rgb_tiff.clone().into()],
+            "rgb.tif",
+        ),
         (raw_args("4x4"), "heights.raw"),
         (raw_args("0x0"), "heights.raw"),
-
         (
             vec!["--heightmap".into(), colour.clone().into()],
             "colour.png",
@@ -531,7 +540,11 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
         assert_eq!(r.size, [640, 360]);
         assert!(r.frame_ms.mean > 0.0 && r.frame_ms.p50 <= r.frame_ms.p99);
         assert!(r.pass_ms.contains_key("static"), "{:?}", r.pass_ms);
-        assert!(r.visibility_ms.contains_key("selection"), "{:?}", r.visibility_ms);
+        assert!(
+            r.visibility_ms.contains_key("selection"),
+            "{:?}",
+            r.visibility_ms
+        );
     }
     // The whole pipeline culls: lod+occlusion draws fewer triangles than none, and occlusion
     // culled something on this path.
@@ -540,7 +553,11 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     if let Some(peak) = scene.peak_memory_mib {
         assert!(peak >= scene.memory_mib.unwrap_or(0.0), "{peak}");
     }
-    for plot in ["fps-640x360.png", "triangles-640x360.png", "pass-times-640x360.png"] {
+    for plot in [
+        "fps-640x360.png",
+        "triangles-640x360.png",
+        "pass-times-640x360.png",
+    ] {
         let image = image::open(first.join(plot)).unwrap_or_else(|e| panic!("{plot}: {e}"));
         assert_eq!((image.width(), image.height()), (1200, 700), "{plot}");
     }
@@ -566,7 +583,10 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     let text = String::from_utf8_lossy(&compared.stdout);
     assert!(compared.status.success(), "{text}");
     for c in &configs {
-        assert!(text.contains(&format!("movers {c} 640x360: fps ")), "{c}: {text}");
+        assert!(
+            text.contains(&format!("movers {c} 640x360: fps ")),
+            "{c}: {text}"
+        );
     }
 }
 
@@ -575,7 +595,9 @@ fn sweep_reports_error_against_time_and_that_culling_changes_no_pixel() {
     use heritage_lod::bench::sweep::SweepFile;
     let dir = tempfile::tempdir().unwrap();
     let result = heritage_lod()
-        .args(["sweep", "--scenes", "movers", "--frames", "1", "--size", "320x180"])
+        .args([
+            "sweep", "--scenes", "movers", "--frames", "1", "--size", "320x180",
+        ])
         .args(["--taus", "1,8", "--out"])
         .arg(dir.path())
         .output()
@@ -596,11 +618,23 @@ fn sweep_reports_error_against_time_and_that_culling_changes_no_pixel() {
         serde_json::from_str(&std::fs::read_to_string(folder.join("sweep.json")).unwrap()).unwrap();
     let scene = &file.scenes[0];
     let taus: Vec<f32> = scene.settings.iter().map(|s| s.tau_px).collect();
-    assert_eq!(taus, [1.0, 8.0], "movers have no trees, so no impostor settings");
+    assert_eq!(
+        taus,
+        [1.0, 8.0],
+        "movers have no trees, so no impostor settings"
+    );
     for s in &scene.settings {
         assert_eq!(s.culling_differing_pixels, Some(0), "τ {}", s.tau_px);
-        assert!(s.max_error_px <= s.tau_px + 1e-4, "τ {}: {}", s.tau_px, s.max_error_px);
-        assert!(s.psnr_db > 20.0 && s.flip_mean >= 0.0 && s.flip_mean < 0.2, "{s:?}");
+        assert!(
+            s.max_error_px <= s.tau_px + 1e-4,
+            "τ {}: {}",
+            s.tau_px,
+            s.max_error_px
+        );
+        assert!(
+            s.psnr_db > 20.0 && s.flip_mean >= 0.0 && s.flip_mean < 0.2,
+            "{s:?}"
+        );
         assert!(s.triangles_mean < scene.reference_triangles_mean);
     }
     // A coarser budget draws fewer triangles and is not more faithful.

@@ -128,7 +128,10 @@ fn a_world_translated_far_from_the_origin_renders_the_same_image() {
         .pixels()
         .filter(|p| p.0[1] > 20 && p.0[1] < 250)
         .count();
-    assert!(lit > 320 * 180 / 4, "the reference view shows terrain ({lit} lit pixels)");
+    assert!(
+        lit > 320 * 180 / 4,
+        "the reference view shows terrain ({lit} lit pixels)"
+    );
     // Measured: 6 of 57,600 pixels off by one level in one view, at 10⁶ and 10⁷ m alike (92.7 dB).
     for (offset, min_psnr_db) in [(1e6, 70.0), (1e7, 70.0)] {
         let far = render(offset);

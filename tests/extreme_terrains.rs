@@ -29,14 +29,23 @@ fn maps() -> Vec<(&'static str, Heightmap)> {
         ("flat", synthetic(65, 65, 10.0, |_, _| 120.0)),
         (
             "a 5,000 m spike",
-            synthetic(65, 65, 10.0, |x, z| if (x, z) == (20, 41) { 5_100.0 } else { 100.0 }),
+            synthetic(65, 65, 10.0, |x, z| {
+                if (x, z) == (20, 41) {
+                    5_100.0
+                } else {
+                    100.0
+                }
+            }),
         ),
         (
             "a 2,000 m cliff",
             synthetic(65, 65, 10.0, |x, _| if x < 33 { 0.0 } else { 2_000.0 }),
         ),
         ("0.01 m spacing", synthetic(65, 65, 0.01, common::rugged)),
-        ("1,000 m spacing", synthetic(65, 65, 1_000.0, common::rugged)),
+        (
+            "1,000 m spacing",
+            synthetic(65, 65, 1_000.0, common::rugged),
+        ),
         ("1×1", synthetic(1, 1, 10.0, |_, _| 50.0)),
         ("2×2", synthetic(2, 2, 10.0, |x, z| (x * 10 + z) as f32)),
         ("3×3", synthetic(3, 3, 10.0, |x, z| (x * z) as f32 * 100.0)),
@@ -68,7 +77,11 @@ fn extreme_maps_keep_exact_bounds_and_finite_errors() {
         check_invariants(&map, &pyramid);
         let (lo, hi) = map.height_range_m();
         let root = pyramid.bounds(all_nodes(&pyramid)[0]);
-        assert_eq!((root.min_m, root.max_m), (lo, hi), "{name}: the root spans the data");
+        assert_eq!(
+            (root.min_m, root.max_m),
+            (lo, hi),
+            "{name}: the root spans the data"
+        );
         for id in all_nodes(&pyramid) {
             let b = pyramid.bounds(id);
             // The error of any node is at most the height range it spans.
@@ -81,7 +94,9 @@ fn extreme_maps_keep_exact_bounds_and_finite_errors() {
 fn a_flat_map_has_no_error_and_a_spike_is_exact() {
     let maps = maps();
     let flat = Pyramid::build_with_patch(&maps[1].1, 8);
-    assert!(all_nodes(&flat).iter().all(|&id| flat.bounds(id).error_m == 0.0));
+    assert!(all_nodes(&flat)
+        .iter()
+        .all(|&id| flat.bounds(id).error_m == 0.0));
     let spike = Pyramid::build_with_patch(&maps[2].1, 8);
     let root = spike.bounds(all_nodes(&spike)[0]);
     // The root draws the spike's neighbourhood at 100 m unless the spike is one of its vertices.
@@ -120,9 +135,51 @@ fn extreme_maps_select_within_tau_and_render_with_finite_stats() {
                 let mut colours: Vec<[u8; 4]> = image.pixels().map(|p| p.0).collect();
                 colours.sort_unstable();
                 colours.dedup();
-                assert!(colours.len() > 20, "{name}: {} colours from above", colours.len());
+                assert!(
+                    colours.len() > 20,
+                    "{name}: {} colours from above",
+                    colours.len()
+                );
             }
             assert!(stats.draw_calls < 1000, "{name}, camera {k}: {stats:?}");
         }
+    }
+}
+
+#[test]
+fn an_entirely_null_map_loads_selects_nothing_and_renders_only_sky() {
+    let map = synthetic(65, 65, 10.0, |_, _| f32::NAN);
+    assert_eq!(map.null_count(), 65 * 65);
+    assert_eq!(map.height_range_m(), (0.0, 0.0));
+    let terrain = Terrain::new(map, "all null");
+    let pyramid = &terrain.pyramid;
+    assert!(all_nodes(pyramid)
+        .iter()
+        .all(|&id| pyramid.bounds(id).is_empty()));
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    let mut headless = Headless::new(&gpu, &terrain).unwrap();
+    for camera in cameras(&terrain.heightmap) {
+        let list = build_draw_list(&terrain, &camera, &Techniques::default());
+        assert!(
+            list.terrain.nodes.is_empty(),
+            "{} nodes",
+            list.terrain.nodes.len()
+        );
+        assert_eq!(list.triangles(), 0);
+        let (image, _) = headless
+            .render_image(&gpu, &terrain, &camera, &list, &RenderOptions::default())
+            .unwrap();
+        // Sky only: the same as the same view with nothing drawn at all.
+        let (sky, _) = headless
+            .render_image(
+                &gpu,
+                &terrain,
+                &camera,
+                &Default::default(),
+                &RenderOptions::default(),
+            )
+            .unwrap();
+        assert_eq!(image, sky);
+        assert!(image.pixels().any(|p| p.0[2] > 100), "the sky is drawn");
     }
 }

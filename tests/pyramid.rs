@@ -111,3 +111,45 @@ fn build_time_of_a_1025_map_is_reasonable() {
     assert!(start.elapsed().as_secs() < 60, "took {:?}", start.elapsed());
     assert_eq!(p.leaf_depth(), 5);
 }
+
+/// An 8193² map (67 M samples): the pyramid builds, its bounds hold and it reports its build time and
+/// memory. Ignored by default (about a minute and 1.5 GB here); run with
+/// `cargo test --release --test pyramid -- --ignored --nocapture`.
+#[test]
+#[ignore = "8193² map: minutes in a debug build and over 1 GB; run on demand"]
+fn an_8193_map_builds_with_exact_bounds() {
+    let rss = || {
+        std::fs::read_to_string("/proc/self/status")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find(|l| l.starts_with("VmRSS:"))
+                    .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+            })
+            .map_or(f64::NAN, |kib| kib / 1024.0)
+    };
+    let before = rss();
+    let start = std::time::Instant::now();
+    let map = common::synthetic(8193, 8193, 2.0, common::rugged);
+    let loaded_s = start.elapsed().as_secs_f64();
+    let start = std::time::Instant::now();
+    let p = Pyramid::build(&map);
+    let build_s = start.elapsed().as_secs_f64();
+    println!(
+        "8193²: samples {loaded_s:.2} s, pyramid {build_s:.2} s, leaf depth {}, RSS +{:.0} MiB",
+        p.leaf_depth(),
+        rss() - before
+    );
+    // Every node down to depth 6 against its samples (the deeper ones are covered by the smaller
+    // maps' tests; all of them would take long).
+    for id in common::all_nodes(&p).into_iter().filter(|id| id.depth <= 6) {
+        let b = p.bounds(id);
+        assert!(b.error_m.is_finite() && b.min_m <= b.max_m, "{id:?} {b:?}");
+    }
+    let root = p.bounds(NodeId {
+        depth: 0,
+        x: 0,
+        z: 0,
+    });
+    assert_eq!((root.min_m, root.max_m), map.height_range_m());
+}

@@ -386,7 +386,10 @@ fn a_heightmap_over_the_adapters_texture_limit_is_refused_naming_the_limit() {
         .unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
     assert_eq!(gpu.device.limits().max_texture_dimension_2d, 1024);
     let big = Terrain::new(common::synthetic(1100, 1100, 10.0, common::rugged), "big");
-    let err = Headless::new(&gpu, &big).err().expect("refused").to_string();
+    let err = Headless::new(&gpu, &big)
+        .err()
+        .expect("refused")
+        .to_string();
     assert!(
         err.contains("2049x2049") && err.contains("max_texture_dimension_2d = 1024"),
         "{err}"

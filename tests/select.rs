@@ -249,8 +249,7 @@ fn the_selection_is_stable_for_a_still_camera_and_changes_once_per_crossing_in_m
         let height = f64::from(hi) + 20_000.0 * (50.0f64 / 20_000.0).powf(f);
         let camera = Camera::new(DVec3::new(2570.0, height, 2570.0), 0.0, -90.0, (640, 360));
         let selection = select(&t.pyramid, &t.heightmap, &camera, &params);
-        let now: std::collections::HashSet<NodeId> =
-            selection.nodes.iter().map(|n| n.id).collect();
+        let now: std::collections::HashSet<NodeId> = selection.nodes.iter().map(|n| n.id).collect();
         for id in now.iter().chain(drawn.keys()).copied().collect::<Vec<_>>() {
             let is = now.contains(&id);
             let was = drawn.insert(id, is).unwrap_or(false);
@@ -260,6 +259,13 @@ fn the_selection_is_stable_for_a_still_camera_and_changes_once_per_crossing_in_m
         }
     }
     let most = changes.values().copied().max().unwrap_or(0);
-    assert!(changes.len() > 50, "the descent refined the map ({} nodes changed)", changes.len());
-    assert!(most <= 2, "a node changed {most} times on a monotone descent");
+    assert!(
+        changes.len() > 50,
+        "the descent refined the map ({} nodes changed)",
+        changes.len()
+    );
+    assert!(
+        most <= 2,
+        "a node changed {most} times on a monotone descent"
+    );
 }

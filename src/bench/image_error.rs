@@ -125,9 +125,16 @@ mod tests {
         }
         let e = image_error(&a, &b).unwrap();
         let expected = 10.0 * (255.0f64.powi(2) / (100.0 / 3.0)).log10();
-        assert!((e.psnr_db - expected).abs() < 1e-9, "{} vs {expected}", e.psnr_db);
+        assert!(
+            (e.psnr_db - expected).abs() < 1e-9,
+            "{} vs {expected}",
+            e.psnr_db
+        );
         assert!((e.mean_abs_error - 10.0 / 3.0 / 255.0).abs() < 1e-12);
-        assert_eq!(e.visible_fraction, 1.0, "a step of 10 is over the visible step");
+        assert_eq!(
+            e.visible_fraction, 1.0,
+            "a step of 10 is over the visible step"
+        );
         assert_eq!(e.differing_pixels, 32 * 32);
         assert!(e.flip_mean > 0.0 && e.flip_mean < 0.2, "{}", e.flip_mean);
         // Alpha is not colour.

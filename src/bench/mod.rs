@@ -214,7 +214,10 @@ pub fn measure(
             portal: culled.portal / n,
             occlusion: culled.occlusion / n,
         },
-        stage_ms_mean: stage_sums.iter().map(|(name, ms)| (*name, ms / n)).collect(),
+        stage_ms_mean: stage_sums
+            .iter()
+            .map(|(name, ms)| (*name, ms / n))
+            .collect(),
         max_error_px: max_error,
         pass_ms_mean: pass_sums.map(|(sum, k)| (k > 0).then(|| sum / f64::from(k))),
         frame_wait_ms_mean: (wait_sum.1 > 0).then(|| wait_sum.0 / f64::from(wait_sum.1)),
@@ -252,7 +255,8 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         return Ok(());
     }
     let plan = Plan::of(args)?;
-    let one_scene = args.world.scene.is_some() || args.world.heightmap.is_some() || args.path.is_some();
+    let one_scene =
+        args.world.scene.is_some() || args.world.heightmap.is_some() || args.path.is_some();
     let jobs: Vec<SceneJob> = if args.quick {
         vec![SceneJob::Bundled("movers".into())]
     } else if let Some(list) = args.scenes.as_deref().filter(|_| !one_scene) {
@@ -280,7 +284,17 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         let mut runs = Vec::new();
         for &size in &plan.sizes {
             let shots = shots(&scene, plan.frames, size);
-            let these = configurations(args, &plan, &configs, &gpu, &mut headless, &scene, &shots, &progress, &name)?;
+            let these = configurations(
+                args,
+                &plan,
+                &configs,
+                &gpu,
+                &mut headless,
+                &scene,
+                &shots,
+                &progress,
+                &name,
+            )?;
             progress.suspend(|| {
                 print_runs(&these);
                 print_ratios(&these, size);
@@ -337,7 +351,10 @@ impl SceneJob {
 
 /// `--scenes`: `all`, or bundled names.
 fn scene_list(list: &str) -> Result<Vec<SceneJob>> {
-    Ok(scene_names(list)?.into_iter().map(SceneJob::Bundled).collect())
+    Ok(scene_names(list)?
+        .into_iter()
+        .map(SceneJob::Bundled)
+        .collect())
 }
 
 /// The bundled scenes `list` names (`all`: the six), refusing unknown names.
@@ -617,7 +634,11 @@ fn print_summary(plan: &Plan, tau: f32, gpu: &Gpu, results: &[results::SceneResu
                 .iter()
                 .map(|c| {
                     report::run_of(r, c, [size.0, size.1]).map_or(" – |".into(), |run| {
-                        format!(" {:.0} ({:.2}) |", run.frame_ms.mean, run.triangles_mean / 1e6)
+                        format!(
+                            " {:.0} ({:.2}) |",
+                            run.frame_ms.mean,
+                            run.triangles_mean / 1e6
+                        )
                     })
                 })
                 .collect();
@@ -629,7 +650,8 @@ fn print_summary(plan: &Plan, tau: f32, gpu: &Gpu, results: &[results::SceneResu
                 r.full_detail_triangles as f64 / 1e6,
                 r.load_s,
                 r.memory_mib.map_or("?".to_string(), |m| format!("{m:.0}")),
-                r.peak_memory_mib.map_or("?".to_string(), |m| format!("{m:.0}")),
+                r.peak_memory_mib
+                    .map_or("?".to_string(), |m| format!("{m:.0}")),
             );
         }
     }

@@ -51,7 +51,9 @@ pub struct ScatterSeries {
 /// Renders a chart into an RGB buffer and writes it as PNG at `path`.
 fn write_png(
     path: &Path,
-    draw: impl FnOnce(DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<(), Box<dyn Error>>,
+    draw: impl FnOnce(
+        DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>,
+    ) -> Result<(), Box<dyn Error>>,
 ) -> Result<()> {
     register_font();
     let mut buffer = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
@@ -109,14 +111,22 @@ fn draw_bars(
         for (g, v) in vals.iter().enumerate().take(groups) {
             if let Some(v) = v.filter(|v| v.is_finite() && (*v > 0.0 || !c.log_y)) {
                 values.push(v);
-                tops[g] = if c.stacked { tops[g] + v } else { tops[g].max(v) };
+                tops[g] = if c.stacked {
+                    tops[g] + v
+                } else {
+                    tops[g].max(v)
+                };
             }
         }
     }
     let max = tops.iter().copied().fold(0.0, f64::max);
     let (y_lo, y_hi) = if c.log_y {
         let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
-        let lo = if lo.is_finite() { lo.log10().floor() } else { 0.0 };
+        let lo = if lo.is_finite() {
+            lo.log10().floor()
+        } else {
+            0.0
+        };
         (lo, (max.max(1e-9).log10() + 0.3).max(lo + 1.0))
     } else {
         (0.0, (max * 1.1).max(1e-9))
@@ -203,7 +213,12 @@ fn draw_scatter(
     series: &[ScatterSeries],
 ) -> Result<(), Box<dyn Error>> {
     root.fill(&WHITE)?;
-    let points = || series.iter().flat_map(|s| &s.points).filter(|p| p.0.is_finite() && p.1.is_finite());
+    let points = || {
+        series
+            .iter()
+            .flat_map(|s| &s.points)
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+    };
     let x_hi = points().map(|p| p.0).fold(0.0, f64::max).max(1e-9) * 1.1;
     let y_hi = points().map(|p| p.1).fold(0.0, f64::max).max(1e-9) * 1.15;
     let mut chart = ChartBuilder::on(&root)
@@ -226,7 +241,10 @@ fn draw_scatter(
             .filter(|p| p.0.is_finite() && p.1.is_finite())
             .collect();
         chart
-            .draw_series(LineSeries::new(finite.iter().map(|p| (p.0, p.1)), style.stroke_width(2)))?
+            .draw_series(LineSeries::new(
+                finite.iter().map(|p| (p.0, p.1)),
+                style.stroke_width(2),
+            ))?
             .label(s.name.as_str())
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], style.filled()));
         chart.draw_series(finite.iter().map(|p| {
@@ -234,9 +252,12 @@ fn draw_scatter(
                 + Circle::new((0, 0), 4, style.filled())
                 + Text::new(p.2.clone(), (6, -16), (FONT, 14))
         }))?;
-        chart.draw_series(s.marked.iter().filter_map(|&k| s.points.get(k)).map(|p| {
-            Circle::new((p.0, p.1), 10, BLACK.stroke_width(2))
-        }))?;
+        chart.draw_series(
+            s.marked
+                .iter()
+                .filter_map(|&k| s.points.get(k))
+                .map(|p| Circle::new((p.0, p.1), 10, BLACK.stroke_width(2))),
+        )?;
     }
     chart
         .configure_series_labels()
@@ -337,7 +358,10 @@ mod tests {
     fn pixels_of(path: &Path, rgb: RGBColor) -> usize {
         let image = image::open(path).expect("a valid PNG").into_rgb8();
         assert_eq!(image.dimensions(), SIZE);
-        image.pixels().filter(|p| p.0 == [rgb.0, rgb.1, rgb.2]).count()
+        image
+            .pixels()
+            .filter(|p| p.0 == [rgb.0, rgb.1, rgb.2])
+            .count()
     }
 
     #[test]

@@ -31,7 +31,7 @@ const PAPER_TABLE2: [(&str, [f64; 2], [f64; 2]); 2] = [
 ];
 
 /// The runs of one scene at one size, in the order they ran.
-pub fn runs_at<'a>(scene: &'a SceneResult, size: [u32; 2]) -> Vec<&'a RunResult> {
+pub fn runs_at(scene: &SceneResult, size: [u32; 2]) -> Vec<&RunResult> {
     scene.runs.iter().filter(|r| r.size == size).collect()
 }
 
@@ -144,7 +144,10 @@ fn forest_table(results: &ResultsFile) -> String {
                 cell(&|r| format!("{:.2}", r.fps_mean)),
                 cell(&|r| format!("{:.2}", r.triangles_mean / 1e6)),
                 cell(&|r| none.map_or("–".into(), |n| format!("{:.2}×", against(n, r).0))),
-                cell(&|r| none.map_or("–".into(), |n| format!("{:.2} %", 100.0 * against(n, r).1))),
+                cell(&|r| none.map_or("–".into(), |n| format!(
+                    "{:.2} %",
+                    100.0 * against(n, r).1
+                ))),
             );
         }
     }
@@ -170,7 +173,11 @@ fn pass_time_table(results: &ResultsFile) -> String {
         };
         let cells: Vec<String> = passes
             .iter()
-            .map(|p| r.pass_ms.get(*p).map_or("–".into(), |ms| format!("{ms:.1}")))
+            .map(|p| {
+                r.pass_ms
+                    .get(*p)
+                    .map_or("–".into(), |ms| format!("{ms:.1}"))
+            })
             .collect();
         let total: f64 = r.pass_ms.values().sum();
         md += &format!(
@@ -314,7 +321,11 @@ mod tests {
         ] {
             assert!(md.contains(row), "{row} not in:\n{md}");
         }
-        assert_eq!(md.matches("\n1280×720:\n").count(), 2, "forest table and scene section");
+        assert_eq!(
+            md.matches("\n1280×720:\n").count(),
+            2,
+            "forest table and scene section"
+        );
         let csv = results_csv(&results);
         assert_eq!(csv.lines().count(), 1 + 4);
         assert!(csv.contains("forest,1280,720,lod+occlusion,"), "{csv}");

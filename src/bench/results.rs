@@ -380,12 +380,21 @@ pub(crate) mod tests {
         write(&run_dir, &results).unwrap();
         assert_eq!(read(&run_dir.join("results.json")).unwrap(), results);
         let report = std::fs::read_to_string(run_dir.join("report.md")).unwrap();
-        for config in ["| none |", "| lod+occlusion |", "4.00×", "| lod | 18.02 | 16.78 |"] {
+        for config in [
+            "| none |",
+            "| lod+occlusion |",
+            "4.00×",
+            "| lod | 18.02 | 16.78 |",
+        ] {
             assert!(report.contains(config), "{config} not in report:\n{report}");
         }
         let csv = std::fs::read_to_string(run_dir.join("results.csv")).unwrap();
         assert_eq!(csv.lines().count(), 3);
-        for plot in ["fps-640x360.png", "triangles-640x360.png", "pass-times-640x360.png"] {
+        for plot in [
+            "fps-640x360.png",
+            "triangles-640x360.png",
+            "pass-times-640x360.png",
+        ] {
             let image = image::open(run_dir.join(plot)).unwrap();
             assert!(image.width() > 100 && image.height() > 100, "{plot}");
         }

@@ -127,7 +127,15 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     for name in &names {
         let mut scene = load_scene(&bundled_scene_path(name))?;
         println!("== {name}: {}", scene.label);
-        scenes.push(sweep_scene(&gpu, name, &mut scene, size, args.frames, &taus, &impostors)?);
+        scenes.push(sweep_scene(
+            &gpu,
+            name,
+            &mut scene,
+            size,
+            args.frames,
+            &taus,
+            &impostors,
+        )?);
     }
     let file = SweepFile {
         schema: SCHEMA.into(),
@@ -182,8 +190,14 @@ fn render_shots(
         let start = Instant::now();
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         let visibility_ms = start.elapsed().as_secs_f64() * 1e3;
-        let (image, frame) =
-            headless.render_image_with(gpu, &scene.terrain, camera, &list, options, &mut |_, _, _| false)?;
+        let (image, frame) = headless.render_image_with(
+            gpu,
+            &scene.terrain,
+            camera,
+            &list,
+            options,
+            &mut |_, _, _| false,
+        )?;
         ms += visibility_ms + frame.gpu_wait_ms;
         triangles += list.triangles() as f64;
         max_error = max_error.max(list.stats.max_error_px);
@@ -209,10 +223,26 @@ fn sweep_scene(
     let default_tau = SelectParams::default().tau_px;
     let parse = |text: &str, tau: f32| Techniques::parse(text, tau).map_err(anyhow::Error::msg);
     // Each pipeline compiles on first use (lavapipe JITs shaders): one throw-away frame first.
-    render_shots(gpu, &mut headless, scene, &shots[..1], &parse("lod+occlusion", default_tau)?, &options)?;
-    let (reference, reference_ms, reference_triangles, _, _) =
-        render_shots(gpu, &mut headless, scene, &shots, &parse("none", default_tau)?, &options)?;
-    println!("reference (none): {reference_ms:.1} ms, {:.2} M triangles", reference_triangles / 1e6);
+    render_shots(
+        gpu,
+        &mut headless,
+        scene,
+        &shots[..1],
+        &parse("lod+occlusion", default_tau)?,
+        &options,
+    )?;
+    let (reference, reference_ms, reference_triangles, _, _) = render_shots(
+        gpu,
+        &mut headless,
+        scene,
+        &shots,
+        &parse("none", default_tau)?,
+        &options,
+    )?;
+    println!(
+        "reference (none): {reference_ms:.1} ms, {:.2} M triangles",
+        reference_triangles / 1e6
+    );
     let with_impostors = impostor_models(scene);
     let default_impostor = (!with_impostors.is_empty()).then_some(DEFAULT_IMPOSTOR_BELOW_PX);
     let mut settings_to_run: Vec<(f32, Option<f32>)> =
@@ -228,8 +258,14 @@ fn sweep_scene(
     let mut settings = Vec::new();
     for (tau, impostor) in settings_to_run {
         set_impostors(scene, &with_impostors, impostor);
-        let (images, ms, triangles, max_error, impostor_error) =
-            render_shots(gpu, &mut headless, scene, &shots, &parse("lod+occlusion", tau)?, &options)?;
+        let (images, ms, triangles, max_error, impostor_error) = render_shots(
+            gpu,
+            &mut headless,
+            scene,
+            &shots,
+            &parse("lod+occlusion", tau)?,
+            &options,
+        )?;
         let (mut squared, mut abs, mut visible, mut flip) = (0.0, 0.0, 0.0, 0.0);
         for (r, image) in reference.iter().zip(&images) {
             let e = image_error(r, image)?;
@@ -240,8 +276,14 @@ fn sweep_scene(
         }
         // Culling against no culling at the same τ (only once per τ: impostors do not cull).
         let culling_differing_pixels = if impostor == default_impostor {
-            let (plain, ..) =
-                render_shots(gpu, &mut headless, scene, &shots, &parse("lod", tau)?, &options)?;
+            let (plain, ..) = render_shots(
+                gpu,
+                &mut headless,
+                scene,
+                &shots,
+                &parse("lod", tau)?,
+                &options,
+            )?;
             let mut differing = 0;
             for (a, b) in plain.iter().zip(&images) {
                 differing += pixel_error(a, b)?.differing_pixels;
@@ -286,9 +328,10 @@ pub fn mark_pareto(settings: &mut [SettingResult]) {
     let points: Vec<(f64, f64)> = settings.iter().map(|s| (s.frame_ms, s.flip_mean)).collect();
     for (i, s) in settings.iter_mut().enumerate() {
         let (ms, err) = points[i];
-        s.pareto = !points.iter().enumerate().any(|(j, &(m, e))| {
-            j != i && m <= ms && e <= err && (m < ms || e < err)
-        });
+        s.pareto = !points
+            .iter()
+            .enumerate()
+            .any(|(j, &(m, e))| j != i && m <= ms && e <= err && (m < ms || e < err));
     }
 }
 
@@ -333,8 +376,7 @@ pub fn markdown(file: &SweepFile) -> String {
             scene.name, scene.label, scene.frames, scene.reference_frame_ms, scene.reference_triangles_mean / 1e6
         );
         for s in &scene.settings {
-            let default =
-                s.tau_px == file.default_tau_px && s.impostor_below_px == scene_impostor;
+            let default = s.tau_px == file.default_tau_px && s.impostor_below_px == scene_impostor;
             md += &format!(
                 "| {}{} | {} | {:.1} | {:.2}× | {:.2} | {:.2} | {:.4} | {:.3} | {:.4} | {:.2} | {:.2} | {} | {} |\n",
                 s.tau_px,
@@ -353,7 +395,11 @@ pub fn markdown(file: &SweepFile) -> String {
                 if s.pareto { "yes" } else { "" },
             );
         }
-        let changed: u64 = scene.settings.iter().filter_map(|s| s.culling_differing_pixels).sum();
+        let changed: u64 = scene
+            .settings
+            .iter()
+            .filter_map(|s| s.culling_differing_pixels)
+            .sum();
         md += &if changed == 0 {
             "\nCulling (lod+occlusion against lod at each τ) changed no pixel.\n".to_string()
         } else {
@@ -380,7 +426,8 @@ fn csv(file: &SweepFile) -> String {
                 s.flip_mean,
                 s.max_error_px,
                 s.impostor_max_error_px,
-                s.culling_differing_pixels.map_or(String::new(), |d| d.to_string()),
+                s.culling_differing_pixels
+                    .map_or(String::new(), |d| d.to_string()),
                 s.pareto
             );
         }
@@ -438,7 +485,10 @@ pub fn write(dir: &Path, file: &SweepFile) -> Result<()> {
         }
         scatter_chart(
             &dir.join(format!("pareto-{}.png", scene.name)),
-            &format!("{}: FLIP error against frame time (ringed: default τ)", scene.name),
+            &format!(
+                "{}: FLIP error against frame time (ringed: default τ)",
+                scene.name
+            ),
             "frame ms (CPU visibility + GPU)",
             "FLIP mean against full detail",
             &all,
@@ -490,7 +540,10 @@ mod tests {
             frames: 2,
             reference_frame_ms: 100.0,
             reference_triangles_mean: 5e7,
-            settings: vec![setting(1.0, 20.0, 0.005, Some(culled)), setting(4.0, 10.0, 0.02, None)],
+            settings: vec![
+                setting(1.0, 20.0, 0.005, Some(culled)),
+                setting(4.0, 10.0, 0.02, None),
+            ],
         };
         let mut file = SweepFile {
             schema: SCHEMA.into(),
@@ -506,7 +559,10 @@ mod tests {
         };
         let md = markdown(&file);
         assert!(md.contains("changed no pixel"), "{md}");
-        assert!(md.contains("| 1 (default) | 24 px | 20.0 | 5.00× |"), "{md}");
+        assert!(
+            md.contains("| 1 (default) | 24 px | 20.0 | 5.00× |"),
+            "{md}"
+        );
         file.scenes = vec![scene(12)];
         assert!(markdown(&file).contains("**Culling changed 12 pixels**"));
         let dir = tempfile::tempdir().unwrap();

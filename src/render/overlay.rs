@@ -112,7 +112,11 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         format!(
             "shadow casters: {}; static layer (Ds) {}, AO {}",
             v.shadow_casters,
-            if info.static_layer_reused { "kept" } else { "redrawn" },
+            if info.static_layer_reused {
+                "kept"
+            } else {
+                "redrawn"
+            },
             if info.ao_reused { "kept" } else { "recomputed" }
         ),
         format!("stages: {}", v.stages.describe()),

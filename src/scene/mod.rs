@@ -457,7 +457,11 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
 /// The files a scene file names, itself first; a heightmap's sidecar where there is one.
 fn source_files(path: &Path, base: &Path, file: &SceneFile) -> Vec<PathBuf> {
     let heightmap = base.join(&file.terrain.heightmap);
-    let mut files = vec![path.to_path_buf(), sidecar::sidecar_path(&heightmap), heightmap];
+    let mut files = vec![
+        path.to_path_buf(),
+        sidecar::sidecar_path(&heightmap),
+        heightmap,
+    ];
     for b in &file.building {
         files.push(base.join(&b.model));
         files.extend(b.portals.iter().map(|p| base.join(p)));

@@ -103,4 +103,3 @@ pub fn check_invariants(map: &Heightmap, p: &Pyramid) {
         }
     }
 }
-
