@@ -231,3 +231,27 @@ fn glbs_with_bad_indices_or_nan_positions_are_errors_not_panics() {
     let e = load_gltf(&path).unwrap_err().to_string();
     assert!(e.contains("nan.glb") && e.contains("non-finite"), "{e}");
 }
+
+/// Every input the fuzzers (`fuzz/`) crashed on, kept as a regression test: each must be an error
+/// naming its file, not a panic.
+#[test]
+fn inputs_the_fuzzers_crashed_on_are_errors() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fuzz_regressions");
+    let mut tried = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_name().unwrap().to_string_lossy().into_owned();
+        if name.starts_with("gltf-") {
+            tried += 1;
+            let err = heritage_lod::mesh::gltf_load::load_gltf(&path)
+                .err()
+                .unwrap_or_else(|| panic!("{name} loaded"));
+            assert!(err.to_string().contains(&name), "{err}");
+        }
+    }
+    assert!(
+        tried >= 1,
+        "no regression inputs found in {}",
+        dir.display()
+    );
+}

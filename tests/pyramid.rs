@@ -113,7 +113,7 @@ fn build_time_of_a_1025_map_is_reasonable() {
 }
 
 /// An 8193² map (67 M samples): the pyramid builds, its bounds hold and it reports its build time and
-/// memory. Ignored by default (about a minute and 1.5 GB here); run with
+/// memory. Ignored by default (measured here, release: samples 2.5 s, pyramid 2.9 s, +257 MiB); run with
 /// `cargo test --release --test pyramid -- --ignored --nocapture`.
 #[test]
 #[ignore = "8193² map: minutes in a debug build and over 1 GB; run on demand"]

@@ -25,6 +25,24 @@ pub enum MeshError {
 
 /// Loads a `.glb` (or `.gltf` with its buffers) file.
 pub fn load_gltf(path: &Path) -> Result<Mesh, MeshError> {
+    // The gltf crate unwraps what it assumes validation guaranteed; the known holes are checked
+    // first (`check_before_validation`), and any other panic becomes this file's error.
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| load_unguarded(path))).unwrap_or_else(
+        |panic| {
+            let what = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_default();
+            Err(MeshError::Gltf {
+                path: path.to_path_buf(),
+                message: format!("the glTF importer failed on it ({what})"),
+            })
+        },
+    )
+}
+
+fn load_unguarded(path: &Path) -> Result<Mesh, MeshError> {
     let bytes = std::fs::read(path).map_err(|source| MeshError::Io {
         path: path.to_path_buf(),
         source,
@@ -33,7 +51,18 @@ pub fn load_gltf(path: &Path) -> Result<Mesh, MeshError> {
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let gltf = gltf::Gltf::from_slice(&bytes).map_err(gltf_error)?;
+    // Parsed without validation first: gltf-json 1.4's validation indexes a primitive's POSITION
+    // accessor before checking it exists, and panics on a dangling one (found by fuzzing, as was
+    // the image check).
+    let unchecked = gltf::Gltf::from_slice_without_validation(&bytes).map_err(gltf_error)?;
+    check_before_validation(unchecked.document.as_json()).map_err(|message| MeshError::Gltf {
+        path: path.to_path_buf(),
+        message,
+    })?;
+    let gltf = gltf::Gltf {
+        document: gltf::Document::from_json(unchecked.document.into_json()).map_err(gltf_error)?,
+        blob: unchecked.blob,
+    };
     let base = path.parent();
     let buffers =
         gltf::import_buffers(&gltf.document, base, gltf.blob.clone()).map_err(gltf_error)?;
@@ -64,6 +93,49 @@ pub fn load_gltf(path: &Path) -> Result<Mesh, MeshError> {
         return Err(loader.invalid("contains no triangles"));
     }
     Ok(loader.mesh)
+}
+
+/// What gltf 1.4 assumes without checking (found by fuzzing): every accessor a mesh primitive names
+/// (attributes, indices, morph targets) exists, and every image has a URI or a buffer view with a
+/// MIME type.
+fn check_before_validation(root: &gltf::json::Root) -> Result<(), String> {
+    for (i, image) in root.images.iter().enumerate() {
+        match (&image.buffer_view, &image.mime_type, &image.uri) {
+            (Some(view), Some(_), _) if view.value() < root.buffer_views.len() => {}
+            (Some(_), Some(_), _) => return Err(format!("image {i} names a missing buffer view")),
+            (Some(_), None, _) => {
+                return Err(format!("image {i} is in a buffer view but has no mimeType"))
+            }
+            (None, _, Some(_)) => {}
+            (None, _, None) => return Err(format!("image {i} has neither a uri nor a bufferView")),
+        }
+    }
+    let count = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, primitive) in mesh.primitives.iter().enumerate() {
+            let targets = primitive.targets.iter().flatten().flat_map(|t| {
+                [&t.positions, &t.normals, &t.tangents]
+                    .into_iter()
+                    .flatten()
+                    .copied()
+            });
+            let named = primitive
+                .attributes
+                .values()
+                .copied()
+                .chain(primitive.indices)
+                .chain(targets);
+            for index in named {
+                if index.value() >= count {
+                    return Err(format!(
+                        "mesh {m} primitive {p} names accessor {} of {count}",
+                        index.value()
+                    ));
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 struct Loader<'a> {
