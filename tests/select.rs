@@ -269,3 +269,40 @@ fn the_selection_is_stable_for_a_still_camera_and_changes_once_per_crossing_in_m
         "a node changed {most} times on a monotone descent"
     );
 }
+
+/// Frustum culling removes nodes but never changes how the drawn ones stitch: every node it keeps
+/// is selected, with the same neighbour levels, without culling (a culled neighbour counts at the
+/// level LOD alone gives it). Before, a node at the screen edge stitched to nothing across a culled
+/// neighbour, and the sweep saw one pixel change in Shennongjia.
+#[test]
+fn frustum_culling_keeps_the_stitching_of_the_nodes_it_draws() {
+    use std::collections::HashMap;
+    let t = terrain();
+    for (k, cam) in cameras().into_iter().enumerate() {
+        for tau_px in [1.0, 8.0] {
+            let with = |frustum_cull| {
+                let params = SelectParams {
+                    tau_px,
+                    frustum_cull,
+                    ..SelectParams::default()
+                };
+                select(&t.pyramid, &t.heightmap, &cam, &params)
+            };
+            let all: HashMap<NodeId, [u32; 4]> = with(false)
+                .nodes
+                .iter()
+                .map(|n| (n.id, n.neighbour_coarser_by))
+                .collect();
+            let culled = with(true);
+            for n in &culled.nodes {
+                assert_eq!(
+                    all.get(&n.id),
+                    Some(&n.neighbour_coarser_by),
+                    "camera {k}, τ {tau_px}: {:?}",
+                    n.id
+                );
+            }
+            assert!(culled.nodes.len() <= all.len());
+        }
+    }
+}

@@ -174,6 +174,44 @@ impl Loader<'_> {
         Ok(())
     }
 
+    /// The component types and shapes the spec allows for the attributes read here; gltf 1.4's
+    /// readers hit `unreachable!` on any other (found by fuzzing).
+    fn check_attribute_types(
+        &self,
+        primitive: &gltf::Primitive<'_>,
+        node_name: &str,
+    ) -> Result<(), MeshError> {
+        use gltf::accessor::{DataType as T, Dimensions as D};
+        use gltf::Semantic as S;
+        let allowed = |semantic: &S, t: T, d: D| match semantic {
+            S::Positions | S::Normals => (t, d) == (T::F32, D::Vec3),
+            S::TexCoords(_) => matches!(t, T::U8 | T::U16 | T::F32) && d == D::Vec2,
+            S::Colors(_) => matches!(t, T::U8 | T::U16 | T::F32) && matches!(d, D::Vec3 | D::Vec4),
+            _ => true, // not read
+        };
+        for (semantic, accessor) in primitive.attributes() {
+            if !allowed(&semantic, accessor.data_type(), accessor.dimensions()) {
+                return Err(self.invalid(format!(
+                    "node {node_name:?}: attribute {semantic:?} is {:?} {:?}, which glTF does not allow",
+                    accessor.data_type(),
+                    accessor.dimensions()
+                )));
+            }
+        }
+        if let Some(indices) = primitive.indices() {
+            if !matches!(indices.data_type(), T::U8 | T::U16 | T::U32)
+                || indices.dimensions() != D::Scalar
+            {
+                return Err(self.invalid(format!(
+                    "node {node_name:?}: indices are {:?} {:?}, not unsigned integer scalars",
+                    indices.data_type(),
+                    indices.dimensions()
+                )));
+            }
+        }
+        Ok(())
+    }
+
     fn primitive(
         &mut self,
         primitive: &gltf::Primitive<'_>,
@@ -183,6 +221,7 @@ impl Loader<'_> {
         if primitive.mode() != gltf::mesh::Mode::Triangles {
             return Ok(()); // Lines and points are not surfaces; nothing to draw or occlude.
         }
+        self.check_attribute_types(primitive, node_name)?;
         let reader = primitive.reader(|b| self.buffers.get(b.index()).map(|d| &d.0[..]));
         let positions: Vec<[f32; 3]> = reader
             .read_positions()

@@ -2,6 +2,8 @@
 //! outside the frustum, and record for each selected node how coarse its four neighbours are so the
 //! renderer can stitch the seams (see `render::terrain_pass`).
 
+use glam::DVec3;
+
 use super::heightmap::Heightmap;
 use super::pyramid::{NodeId, Pyramid};
 use crate::camera::Camera;
@@ -68,7 +70,10 @@ impl SelectedNode {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum State {
     Unvisited,
+    /// No data under it.
     Culled,
+    /// Outside the frustum: not drawn, but its drawn neighbours stitch to the level it would have.
+    FrustumCulled,
     Refined,
     Selected,
 }
@@ -109,6 +114,26 @@ pub fn select_with_frustum(
     let mut selection = Selection::default();
     let pixels_per_radian = f64::from(camera.pixels_per_radian());
     let tau_px = f64::from(params.tau_px.max(0.0));
+    // Whether a node with this box is refined (its projected error over τ), its error and distance:
+    // the LOD choice alone, the same with or without culling.
+    let lod_choice = |id: NodeId, lo: DVec3, hi: DVec3| {
+        let distance_m = distance_to_aabb(camera.position_m, lo, hi);
+        let error_px =
+            projected_error_px(pyramid.bounds(id).error_m, distance_m, pixels_per_radian);
+        let is_leaf = id.depth == pyramid.leaf_depth();
+        (
+            !is_leaf && (!params.lod || error_px > tau_px),
+            error_px,
+            distance_m,
+        )
+    };
+    // Whether a frustum-culled node would have been refined (`None`: it has no data), for its
+    // neighbours' stitching.
+    let would_refine = |id: NodeId| {
+        pyramid
+            .world_aabb(heightmap, id)
+            .map(|(lo, hi)| lod_choice(id, lo, hi).0)
+    };
     let mut stack = vec![NodeId {
         depth: 0,
         x: 0,
@@ -122,15 +147,11 @@ pub fn select_with_frustum(
             continue;
         };
         if params.frustum_cull && frustum.classify_aabb(lo, hi) == Containment::Outside {
-            states[index] = State::Culled;
+            states[index] = State::FrustumCulled;
             selection.frustum_culled += 1;
             continue;
         }
-        let distance_m = distance_to_aabb(camera.position_m, lo, hi);
-        let error_px =
-            projected_error_px(pyramid.bounds(id).error_m, distance_m, pixels_per_radian);
-        let is_leaf = id.depth == pyramid.leaf_depth();
-        let refine = !is_leaf && (!params.lod || error_px > tau_px);
+        let (refine, error_px, distance_m) = lod_choice(id, lo, hi);
         if refine {
             states[index] = State::Refined;
             stack.extend(pyramid.children(id).iter().rev());
@@ -154,7 +175,7 @@ pub fn select_with_frustum(
     for node in &mut selection.nodes {
         for (edge, (dx, dz)) in EDGES.iter().enumerate() {
             node.neighbour_coarser_by[edge] =
-                neighbour_coarser_by(pyramid, &states, node.id, *dx, *dz);
+                neighbour_coarser_by(pyramid, &states, &would_refine, node.id, *dx, *dz);
         }
     }
     selection
@@ -175,7 +196,16 @@ pub fn projected_error_px(error_m: f32, distance: f64, pixels_per_radian: f64) -
 
 /// Finds the drawn node covering the sample just across one edge of `id` (at the edge's midpoint) and
 /// returns how many levels coarser it is. Finer or missing neighbours return 0: the finer side stitches.
-fn neighbour_coarser_by(pyramid: &Pyramid, states: &[State], id: NodeId, dx: i32, dz: i32) -> u32 {
+/// A frustum-culled neighbour counts at the level the LOD choice alone gives it (`would_refine`
+/// followed down from it), so culling never changes the stitching of what is drawn.
+fn neighbour_coarser_by(
+    pyramid: &Pyramid,
+    states: &[State],
+    would_refine: &dyn Fn(NodeId) -> Option<bool>,
+    id: NodeId,
+    dx: i32,
+    dz: i32,
+) -> u32 {
     let size = i64::from(pyramid.node_size(id.depth));
     let (x0, z0) = pyramid.origin_sample(id);
     let half = size / 2;
@@ -193,16 +223,28 @@ fn neighbour_coarser_by(pyramid: &Pyramid, states: &[State], id: NodeId, dx: i32
     if probe_x < 0 || probe_z < 0 || probe_x >= cells || probe_z >= cells {
         return 0;
     }
-    for depth in 0..id.depth {
+    let at = |depth: u32| {
         let node_size = i64::from(pyramid.node_size(depth));
-        let node = NodeId {
+        NodeId {
             depth,
             x: (probe_x / node_size) as u32,
             z: (probe_z / node_size) as u32,
-        };
-        match states[pyramid.index(node)] {
+        }
+    };
+    for depth in 0..id.depth {
+        match states[pyramid.index(at(depth))] {
             State::Selected => return id.depth - depth,
             State::Refined => continue,
+            State::FrustumCulled => {
+                for d in depth..id.depth {
+                    match would_refine(at(d)) {
+                        Some(true) => continue,
+                        Some(false) => return id.depth - d,
+                        None => return 0,
+                    }
+                }
+                return 0;
+            }
             State::Culled | State::Unvisited => return 0,
         }
     }
