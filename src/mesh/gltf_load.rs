@@ -99,6 +99,13 @@ fn load_unguarded(path: &Path) -> Result<Mesh, MeshError> {
 /// (attributes, indices, morph targets) exists, and every image has a URI or a buffer view with a
 /// MIME type.
 fn check_before_validation(root: &gltf::json::Root) -> Result<(), String> {
+    // gltf unwraps the percent-decoding of a relative URI as UTF-8.
+    let uris = root.buffers.iter().filter_map(|b| b.uri.as_deref());
+    for uri in uris.chain(root.images.iter().filter_map(|i| i.uri.as_deref())) {
+        if !uri.contains(':') && !percent_decodes_to_utf8(uri) {
+            return Err(format!("URI {uri:?} does not decode to UTF-8"));
+        }
+    }
     for (i, image) in root.images.iter().enumerate() {
         match (&image.buffer_view, &image.mime_type, &image.uri) {
             (Some(view), Some(_), _) if view.value() < root.buffer_views.len() => {}
@@ -136,6 +143,31 @@ fn check_before_validation(root: &gltf::json::Root) -> Result<(), String> {
         }
     }
     Ok(())
+}
+
+/// Whether `%XX` escapes in `uri` decode to valid UTF-8 (malformed escapes stay as they are).
+fn percent_decodes_to_utf8(uri: &str) -> bool {
+    let bytes = uri.as_bytes();
+    let mut out = Vec::with_capacity(bytes.len());
+    let mut i = 0;
+    while i < bytes.len() {
+        let hex = |b: u8| (b as char).to_digit(16);
+        match (
+            bytes[i],
+            bytes.get(i + 1).copied().and_then(hex),
+            bytes.get(i + 2).copied().and_then(hex),
+        ) {
+            (b'%', Some(hi), Some(lo)) => {
+                out.push((hi * 16 + lo) as u8);
+                i += 3;
+            }
+            (b, _, _) => {
+                out.push(b);
+                i += 1;
+            }
+        }
+    }
+    std::str::from_utf8(&out).is_ok()
 }
 
 struct Loader<'a> {
@@ -346,4 +378,17 @@ fn to_rgba(data: &gltf::image::Data) -> Option<image::RgbaImage> {
         _ => return None,
     };
     image::RgbaImage::from_raw(w, h, rgba)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::percent_decodes_to_utf8;
+
+    #[test]
+    fn percent_escapes_are_checked_for_utf8() {
+        assert!(percent_decodes_to_utf8("tree%20bark.png"));
+        assert!(percent_decodes_to_utf8("caf%C3%A9.png"));
+        assert!(percent_decodes_to_utf8("50%.png") && percent_decodes_to_utf8("%zz"));
+        assert!(!percent_decodes_to_utf8("bad%AA.png"));
+    }
 }
