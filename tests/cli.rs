@@ -480,21 +480,15 @@ fn bench_flies_a_users_own_path() {
     )
     .unwrap();
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
-    let result = heritage_lod()
-        .arg("bench")
-        .arg(root.join("assets/scenes/terrain.toml"))
-        .arg("--path")
-        .arg(&path)
-        .args(["--frames", "2", "--warmup", "0", "--size", "160x90"])
-        .args(["--techniques", "lod", "--out"])
-        .arg(dir.path().join("results"))
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&result.stdout);
-    assert!(
-        result.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&result.stderr)
+    let stdout = common::stdout_of_success(
+        heritage_lod()
+            .arg("bench")
+            .arg(root.join("assets/scenes/terrain.toml"))
+            .arg("--path")
+            .arg(&path)
+            .args(["--frames", "2", "--warmup", "0", "--size", "160x90"])
+            .args(["--techniques", "lod", "--out"])
+            .arg(dir.path().join("results")),
     );
     assert!(
         stdout.contains("my-flight.toml (2 keys, 4.0 s)"),
@@ -508,23 +502,9 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("runs");
     let run = || {
-        let result = heritage_lod()
-            .args(["bench", "--quick", "--out"])
-            .arg(&out)
-            .output()
-            .unwrap();
-        let stdout = String::from_utf8_lossy(&result.stdout).into_owned();
-        assert!(
-            result.status.success(),
-            "{stdout}\n{}",
-            String::from_utf8_lossy(&result.stderr)
-        );
-        let folder = stdout
-            .lines()
-            .find_map(|l| l.strip_prefix("results: "))
-            .expect("the run names its folder")
-            .to_string();
-        std::path::PathBuf::from(folder)
+        common::results_folder(&common::stdout_of_success(
+            heritage_lod().args(["bench", "--quick", "--out"]).arg(&out),
+        ))
     };
     let first = run();
     let parsed = results::read(&first.join("results.json")).unwrap();
@@ -594,26 +574,12 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
 fn sweep_reports_error_against_time_and_that_culling_changes_no_pixel() {
     use heritage_lod::bench::sweep::SweepFile;
     let dir = tempfile::tempdir().unwrap();
-    let result = heritage_lod()
-        .args([
-            "sweep", "--scenes", "movers", "--frames", "1", "--size", "320x180",
-        ])
-        .args(["--taus", "1,8", "--out"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&result.stdout);
-    assert!(
-        result.status.success(),
-        "{stdout}\n{}",
-        String::from_utf8_lossy(&result.stderr)
-    );
-    let folder = std::path::PathBuf::from(
-        stdout
-            .lines()
-            .find_map(|l| l.strip_prefix("results: "))
-            .expect("the sweep names its folder"),
-    );
+    let folder = common::results_folder(&common::stdout_of_success(
+        heritage_lod()
+            .args(["sweep", "--scenes", "movers", "--frames", "1"])
+            .args(["--size", "320x180", "--taus", "1,8", "--out"])
+            .arg(dir.path()),
+    ));
     let file: SweepFile =
         serde_json::from_str(&std::fs::read_to_string(folder.join("sweep.json")).unwrap()).unwrap();
     let scene = &file.scenes[0];

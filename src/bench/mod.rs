@@ -4,6 +4,7 @@
 pub mod ao_error;
 pub mod image_error;
 pub mod plots;
+mod print;
 pub mod report;
 pub mod results;
 pub mod sweep;
@@ -18,8 +19,7 @@ use crate::camera::Camera;
 use crate::cli::{parse_size, WorldArgs};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
-use crate::render::overlay::pass_times_line;
-use crate::render::timing::{Pass, PassTimes, TimingSource};
+use crate::render::timing::{Pass, TimingSource};
 use crate::render::RenderOptions;
 use crate::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
 use crate::terrain::resample::bilinear_upsample;
@@ -296,8 +296,8 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
                 &name,
             )?;
             progress.suspend(|| {
-                print_runs(&these);
-                print_ratios(&these, size);
+                print::print_runs(&these);
+                print::print_ratios(&these, size);
             });
             runs.extend(these);
         }
@@ -309,7 +309,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         scenes.push(scene_result(&name, &scene, load_s, &memory, &runs));
     }
     progress.finish_and_clear();
-    print_summary(&plan, args.tau, &gpu, &scenes);
+    print::print_summary(&plan, args.tau, &gpu, &scenes);
     write_results(args, &plan, &gpu, scenes)
 }
 
@@ -411,8 +411,8 @@ fn world_scene(args: &BenchArgs) -> Result<Scene> {
 }
 
 /// Sizes and frame counts of a run (`--quick` replaces the given ones).
-struct Plan {
-    sizes: Vec<(u32, u32)>,
+pub(super) struct Plan {
+    pub(super) sizes: Vec<(u32, u32)>,
     frames: u32,
     warmup: u32,
 }
@@ -550,109 +550,4 @@ fn configurations(
         progress.inc(1);
     }
     Ok(runs)
-}
-
-/// Each configuration against the first (usually `none`), measured in the same run.
-fn print_ratios(runs: &[RunSummary], size: (u32, u32)) {
-    let Some(base) = runs.first() else { return };
-    for r in &runs[1..] {
-        println!(
-            "{} vs {}: {:.2}% of the triangles, {:.2}x the frame rate ({}x{})",
-            r.name,
-            base.name,
-            100.0 * r.triangles_mean / base.triangles_mean.max(1.0),
-            base.frame_ms.mean / r.frame_ms.mean,
-            size.0,
-            size.1
-        );
-    }
-}
-
-fn print_runs(runs: &[RunSummary]) {
-    println!(
-        "{:<14} {:>9} {:>7} {:>10} {:>10} {:>8} {:>10} {:>12} {:>7} {:>10}",
-        "config",
-        "size",
-        "frames",
-        "frame ms",
-        "p95 ms",
-        "fps",
-        "select ms",
-        "triangles",
-        "draws",
-        "max err px"
-    );
-    for r in runs {
-        println!(
-            "{:<14} {:>9} {:>7} {:>10.2} {:>10.2} {:>8.2} {:>10.3} {:>12.0} {:>7.1} {:>10.3}",
-            r.name,
-            format!("{}x{}", r.size.0, r.size.1),
-            r.frames,
-            r.frame_ms.mean,
-            r.frame_ms.p95,
-            1e3 / r.frame_ms.mean,
-            r.select_ms_mean,
-            r.triangles_mean,
-            r.draw_calls_mean,
-            r.max_error_px
-        );
-    }
-    for r in runs {
-        let times = PassTimes {
-            source: r.timing,
-            ms: r.pass_ms_mean,
-            frame_wait_ms: r.frame_wait_ms_mean,
-        };
-        println!("{:<14} {}", r.name, pass_times_line(&times));
-    }
-}
-
-/// One line per scene and size: frame ms (M triangles) of each configuration.
-fn print_summary(plan: &Plan, tau: f32, gpu: &Gpu, results: &[results::SceneResult]) {
-    println!("\nτ = {tau} px, adapter {}", gpu.describe());
-    let configs: Vec<String> = results
-        .first()
-        .map(|r| {
-            let mut c: Vec<String> = Vec::new();
-            for run in &r.runs {
-                if !c.contains(&run.config) {
-                    c.push(run.config.clone());
-                }
-            }
-            c
-        })
-        .unwrap_or_default();
-    let header: String = configs
-        .iter()
-        .map(|c| format!(" {c} ms (M tris) |"))
-        .collect();
-    println!("| scene | size | full-detail triangles | load s | memory MiB (peak) |{header}");
-    println!("|---|---|---|---|---|{}", "---|".repeat(configs.len()));
-    for r in results {
-        for size in &plan.sizes {
-            let cells: String = configs
-                .iter()
-                .map(|c| {
-                    report::run_of(r, c, [size.0, size.1]).map_or(" – |".into(), |run| {
-                        format!(
-                            " {:.0} ({:.2}) |",
-                            run.frame_ms.mean,
-                            run.triangles_mean / 1e6
-                        )
-                    })
-                })
-                .collect();
-            println!(
-                "| {} | {}x{} | {:.2} M | {:.2} | {} ({}) |{cells}",
-                r.name,
-                size.0,
-                size.1,
-                r.full_detail_triangles as f64 / 1e6,
-                r.load_s,
-                r.memory_mib.map_or("?".to_string(), |m| format!("{m:.0}")),
-                r.peak_memory_mib
-                    .map_or("?".to_string(), |m| format!("{m:.0}")),
-            );
-        }
-    }
 }

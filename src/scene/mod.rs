@@ -13,27 +13,24 @@ pub mod instance;
 pub mod model;
 pub mod movers;
 pub mod sidecar;
+mod terrain_source;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use glam::{DVec2, DVec3, Vec3};
+use glam::{DVec2, Vec3};
 
 use crate::mesh::gltf_load::MeshError;
 use crate::mesh::lod::LodChain;
 use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
 use crate::render::ao_pass::AoQuality;
 use crate::terrain::detail::{upsample_with_detail, DetailParams};
-use crate::terrain::heightmap::{
-    HeightSource, Heightmap, HeightmapError, HeightmapSpec, RawFormat,
-};
+use crate::terrain::heightmap::{HeightSource, Heightmap, HeightmapError, HeightmapSpec};
 use crate::terrain::Terrain;
 use camera_path::{CameraPath, PathError};
 use cpg::Cpg;
 pub use file::toml_error;
-use file::{
-    validate, ForestSection, MoverSection, RawFormatName, SceneFile, Spacing, TerrainSection,
-};
+use file::{validate, ForestSection, MoverSection, SceneFile};
 use forest::ForestParams;
 use instance::{Instance, InstanceGrid};
 use model::{Model, ModelRole};
@@ -255,7 +252,8 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     };
 
     // Terrain samples (not yet the pyramid: building sites are levelled first).
-    let (mut heightmap, mut terrain_label) = load_heightmap(path, base, &file.terrain)?;
+    let (mut heightmap, mut terrain_label) =
+        terrain_source::load_heightmap(path, base, &file.terrain)?;
     clock.lap("heightmap");
     if let Some(up) = &file.terrain.upsample {
         let params = DetailParams {
@@ -561,51 +559,4 @@ impl Clock {
             .push((name, (now - self.last).as_secs_f64() * 1e3));
         self.last = now;
     }
-}
-
-/// Loads the heightmap a `[terrain]` section names, with its sidecar and overrides.
-fn load_heightmap(
-    scene: &Path,
-    base: &Path,
-    t: &TerrainSection,
-) -> Result<(Heightmap, String), SceneError> {
-    let heightmap_path = base.join(&t.heightmap);
-    let mut spec = sidecar::spec_for(&heightmap_path)?;
-    if let Some(s) = t.vertical_scale {
-        spec.vertical_scale = s;
-    }
-    if let Some(o) = t.vertical_offset_m {
-        spec.vertical_offset_m = o;
-    }
-    match t.spacing_m {
-        Some(Spacing::Both(s)) => spec.spacing_m = DVec2::splat(s),
-        Some(Spacing::Xz([x, z])) => spec.spacing_m = DVec2::new(x, z),
-        None => {}
-    }
-    if let Some(o) = t.origin_m {
-        spec.origin_m = DVec3::from_array(o);
-    }
-    let source = match (t.raw_format, t.raw_size) {
-        (Some(format), Some([width, height])) => HeightSource::Raw {
-            path: heightmap_path.clone(),
-            format: match format {
-                RawFormatName::F32 => RawFormat::F32,
-                RawFormatName::U16 => RawFormat::U16,
-            },
-            width,
-            height,
-        },
-        (None, None) => HeightSource::Image(heightmap_path.clone()),
-        _ => {
-            return Err(SceneError::Parse {
-                path: scene.to_path_buf(),
-                message: "[terrain] raw_format and raw_size must be given together".into(),
-            })
-        }
-    };
-    let label = t
-        .label
-        .clone()
-        .unwrap_or_else(|| format!("heightmap {}", heightmap_path.display()));
-    Ok((Heightmap::load(&source, &spec)?, label))
 }

@@ -41,20 +41,36 @@ pub fn default_terrain() -> Terrain {
         .terrain
 }
 
+/// Runs `command`, asserting it exits 0 (showing both streams when not); returns its stdout.
+pub fn stdout_of_success(command: &mut std::process::Command) -> String {
+    let result = command.output().unwrap();
+    let stdout = String::from_utf8_lossy(&result.stdout).into_owned();
+    assert!(
+        result.status.success(),
+        "{command:?}\n{stdout}\n{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    stdout
+}
+
+/// The folder a `bench` or `sweep` run names on its `results: DIR` line.
+pub fn results_folder(stdout: &str) -> std::path::PathBuf {
+    stdout
+        .lines()
+        .find_map(|l| l.strip_prefix("results: "))
+        .map(std::path::PathBuf::from)
+        .unwrap_or_else(|| panic!("the run names no results folder:\n{stdout}"))
+}
+
 /// Runs `heritage-lod render ARGS --out DIR/NAME` (asserting it exits 0) and returns the image.
 pub fn render_png(dir: &Path, name: &str, args: &[&str]) -> image::RgbaImage {
     let out = dir.join(name);
-    let result = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
-        .arg("render")
-        .args(args)
-        .arg("--out")
-        .arg(&out)
-        .output()
-        .unwrap();
-    assert!(
-        result.status.success(),
-        "{}",
-        String::from_utf8_lossy(&result.stderr)
+    stdout_of_success(
+        std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
+            .arg("render")
+            .args(args)
+            .arg("--out")
+            .arg(&out),
     );
     image::open(&out).unwrap().to_rgba8()
 }
