@@ -10,6 +10,7 @@ pub mod cli;
 pub mod inspect;
 pub mod mesh;
 pub mod render;
+pub mod render_command;
 pub mod rng;
 pub mod scene;
 pub mod shading_settings;
