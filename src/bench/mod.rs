@@ -65,8 +65,8 @@ pub struct BenchArgs {
     /// No sun shadows (terrain and objects), whatever the scene says, to price them.
     #[arg(long)]
     pub no_shadows: bool,
-    /// Write results.json, results.csv and report.md into a new folder under this one (never an
-    /// existing folder).
+    /// Write results.json, results.csv, report.md and the plots into a new folder under this one
+    /// (never an existing folder).
     #[arg(long, default_value = "bench-results")]
     pub out: std::path::PathBuf,
     /// A smoke test of the whole pipeline: the movers scene, 640x360, 4 frames after 1 warm-up, the
@@ -74,7 +74,7 @@ pub struct BenchArgs {
     #[arg(long)]
     pub quick: bool,
     /// Compare two earlier runs (result folders or their results.json) instead of running: the ratio
-    /// B / A of each metric, per scene and configuration both have.
+    /// B / A of each metric, per scene, configuration and size both have.
     #[arg(long, num_args = 2, value_names = ["A", "B"])]
     pub compare: Option<Vec<std::path::PathBuf>>,
     /// Fly this camera path (as the viewer records with R) instead of the scene's own.
@@ -166,7 +166,7 @@ pub fn measure(
     let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
         (vec![], 0.0, 0.0, 0.0, 0.0f32);
     let mut culled = results::Culled::default();
-    let mut stage_sums: Vec<(&'static str, f64)> = Vec::new();
+    let mut stage_sums = crate::visibility::VisibilityStats::default().stage_ms();
     let mut pass_sums = [(0.0, 0u32); Pass::ALL.len()];
     let mut timing = TimingSource::default();
     let mut wait_sum = (0.0, 0u32);
@@ -185,10 +185,8 @@ pub fn measure(
         culled.frustum += f64::from(list.stats.culled_by_frustum());
         culled.portal += f64::from(list.stats.culled_by_portals());
         culled.occlusion += f64::from(list.stats.culled_by_occlusion());
-        let stages = list.stats.stage_ms();
-        stage_sums.resize(stages.len(), ("", 0.0));
-        for (sum, (name, ms)) in stage_sums.iter_mut().zip(stages) {
-            *sum = (name, sum.1 + ms);
+        for (sum, (_, ms)) in stage_sums.iter_mut().zip(list.stats.stage_ms()) {
+            sum.1 += ms;
         }
         timing = frame.pass_ms.source;
         if let Some(ms) = frame.pass_ms.frame_wait_ms {

@@ -173,39 +173,73 @@ fn set_impostors(scene: &mut Scene, models: &[usize], below_px: Option<f32>) {
     }
 }
 
-/// Renders every shot under `techniques`: images, mean frame ms, mean triangles, largest accepted
-/// error and largest impostor error.
-fn render_shots(
-    gpu: &Gpu,
-    headless: &mut Headless,
-    scene: &Scene,
-    shots: &[Shot],
-    techniques: &Techniques,
-    options: &RenderOptions,
-) -> Result<(Vec<RgbaImage>, f64, f64, f32, f32)> {
-    let mut visibility = Visibility::default();
-    let (mut images, mut ms, mut triangles, mut max_error, mut impostor_error) =
-        (Vec::new(), 0.0, 0.0, 0.0f32, 0.0f32);
-    for (t, camera) in shots {
-        let start = Instant::now();
-        let list = visibility.build_for_scene(scene, camera, techniques, *t);
-        let visibility_ms = start.elapsed().as_secs_f64() * 1e3;
-        let (image, frame) = headless.render_image_with(
-            gpu,
-            &scene.terrain,
-            camera,
-            &list,
-            options,
-            &mut |_, _, _| false,
-        )?;
-        ms += visibility_ms + frame.gpu_wait_ms;
-        triangles += list.triangles() as f64;
-        max_error = max_error.max(list.stats.max_error_px);
-        impostor_error = impostor_error.max(list.stats.instances.impostor_max_error_px);
-        images.push(image);
+/// One configuration's renders of a scene's shots.
+struct Renders {
+    images: Vec<RgbaImage>,
+    /// Mean CPU visibility + GPU draw, milliseconds.
+    frame_ms: f64,
+    triangles_mean: f64,
+    max_error_px: f32,
+    impostor_max_error_px: f32,
+}
+
+/// Renders a scene's shots headless under any configuration.
+struct ShotRenderer<'a> {
+    gpu: &'a Gpu,
+    headless: Headless,
+    options: RenderOptions,
+    shots: Vec<Shot>,
+}
+
+impl ShotRenderer<'_> {
+    /// Renders the first `count` shots under `config` (e.g. "lod+occlusion") at `tau_px`.
+    fn render(
+        &mut self,
+        scene: &Scene,
+        config: &str,
+        tau_px: f32,
+        count: usize,
+    ) -> Result<Renders> {
+        let techniques = Techniques::parse(config, tau_px).map_err(anyhow::Error::msg)?;
+        let shots = &self.shots[..count.min(self.shots.len())];
+        let mut visibility = Visibility::default();
+        let mut r = Renders {
+            images: Vec::new(),
+            frame_ms: 0.0,
+            triangles_mean: 0.0,
+            max_error_px: 0.0,
+            impostor_max_error_px: 0.0,
+        };
+        for (t, camera) in shots {
+            let start = Instant::now();
+            let list = visibility.build_for_scene(scene, camera, &techniques, *t);
+            let visibility_ms = start.elapsed().as_secs_f64() * 1e3;
+            let (image, frame) = self.headless.render_image_with(
+                self.gpu,
+                &scene.terrain,
+                camera,
+                &list,
+                &self.options,
+                &mut |_, _, _| false,
+            )?;
+            r.frame_ms += visibility_ms + frame.gpu_wait_ms;
+            r.triangles_mean += list.triangles() as f64;
+            r.max_error_px = r.max_error_px.max(list.stats.max_error_px);
+            r.impostor_max_error_px = r
+                .impostor_max_error_px
+                .max(list.stats.instances.impostor_max_error_px);
+            r.images.push(image);
+        }
+        let n = shots.len().max(1) as f64;
+        r.frame_ms /= n;
+        r.triangles_mean /= n;
+        Ok(r)
     }
-    let n = shots.len().max(1) as f64;
-    Ok((images, ms / n, triangles / n, max_error, impostor_error))
+
+    /// All shots.
+    fn render_all(&mut self, scene: &Scene, config: &str, tau_px: f32) -> Result<Renders> {
+        self.render(scene, config, tau_px, self.shots.len())
+    }
 }
 
 fn sweep_scene(
@@ -217,31 +251,20 @@ fn sweep_scene(
     taus: &[f32],
     impostors: &[f32],
 ) -> Result<SweepScene> {
-    let shots = shots(scene, frames, size);
-    let mut headless = Headless::for_scene(gpu, scene)?;
-    let options = crate::cli::scene_render_options(scene, None, None);
+    let mut renderer = ShotRenderer {
+        gpu,
+        headless: Headless::for_scene(gpu, scene)?,
+        options: crate::cli::scene_render_options(scene, None, None),
+        shots: shots(scene, frames, size),
+    };
     let default_tau = SelectParams::default().tau_px;
-    let parse = |text: &str, tau: f32| Techniques::parse(text, tau).map_err(anyhow::Error::msg);
     // Each pipeline compiles on first use (lavapipe JITs shaders): one throw-away frame first.
-    render_shots(
-        gpu,
-        &mut headless,
-        scene,
-        &shots[..1],
-        &parse("lod+occlusion", default_tau)?,
-        &options,
-    )?;
-    let (reference, reference_ms, reference_triangles, _, _) = render_shots(
-        gpu,
-        &mut headless,
-        scene,
-        &shots,
-        &parse("none", default_tau)?,
-        &options,
-    )?;
+    renderer.render(scene, "lod+occlusion", default_tau, 1)?;
+    let reference = renderer.render_all(scene, "none", default_tau)?;
     println!(
-        "reference (none): {reference_ms:.1} ms, {:.2} M triangles",
-        reference_triangles / 1e6
+        "reference (none): {:.1} ms, {:.2} M triangles",
+        reference.frame_ms,
+        reference.triangles_mean / 1e6
     );
     let with_impostors = impostor_models(scene);
     let default_impostor = (!with_impostors.is_empty()).then_some(DEFAULT_IMPOSTOR_BELOW_PX);
@@ -258,16 +281,10 @@ fn sweep_scene(
     let mut settings = Vec::new();
     for (tau, impostor) in settings_to_run {
         set_impostors(scene, &with_impostors, impostor);
-        let (images, ms, triangles, max_error, impostor_error) = render_shots(
-            gpu,
-            &mut headless,
-            scene,
-            &shots,
-            &parse("lod+occlusion", tau)?,
-            &options,
-        )?;
+        let culled = renderer.render_all(scene, "lod+occlusion", tau)?;
+        let images = &culled.images;
         let (mut squared, mut abs, mut visible, mut flip) = (0.0, 0.0, 0.0, 0.0);
-        for (r, image) in reference.iter().zip(&images) {
+        for (r, image) in reference.images.iter().zip(images) {
             let e = image_error(r, image)?;
             squared += e.mse;
             abs += e.mean_abs_error;
@@ -276,16 +293,9 @@ fn sweep_scene(
         }
         // Culling against no culling at the same τ (only once per τ: impostors do not cull).
         let culling_differing_pixels = if impostor == default_impostor {
-            let (plain, ..) = render_shots(
-                gpu,
-                &mut headless,
-                scene,
-                &shots,
-                &parse("lod", tau)?,
-                &options,
-            )?;
+            let plain = renderer.render_all(scene, "lod", tau)?;
             let mut differing = 0;
-            for (a, b) in plain.iter().zip(&images) {
+            for (a, b) in plain.images.iter().zip(images) {
                 differing += pixel_error(a, b)?.differing_pixels;
             }
             Some(differing)
@@ -296,14 +306,14 @@ fn sweep_scene(
         let result = SettingResult {
             tau_px: tau,
             impostor_below_px: impostor,
-            frame_ms: ms,
-            triangles_mean: triangles,
+            frame_ms: culled.frame_ms,
+            triangles_mean: culled.triangles_mean,
             psnr_db: psnr_of_mse(squared / n),
             mean_abs_error: abs / n,
             visible_fraction: visible / n,
             flip_mean: flip / n,
-            max_error_px: max_error,
-            impostor_max_error_px: impostor_error,
+            max_error_px: culled.max_error_px,
+            impostor_max_error_px: culled.impostor_max_error_px,
             culling_differing_pixels,
             pareto: false,
         };
@@ -316,9 +326,9 @@ fn sweep_scene(
         name: name.to_string(),
         label: scene.label.clone(),
         hash: results::files_hash(&scene.source_files),
-        frames: shots.len(),
-        reference_frame_ms: reference_ms,
-        reference_triangles_mean: reference_triangles,
+        frames: renderer.shots.len(),
+        reference_frame_ms: reference.frame_ms,
+        reference_triangles_mean: reference.triangles_mean,
         settings,
     })
 }
