@@ -37,7 +37,8 @@ fn the_rasteriser_only_writes_fully_covered_pixels_never_nearer_than_the_surface
     let mut rng = Rng::new(42);
     let (w, h) = (96u32, 64u32);
     let mut written_total = 0;
-    for size in [3.0f32, 10.0, 40.0] {
+    // 120 px: spans longer than the buffer, many eight-pixel chunks and an overlapping tail.
+    for size in [3.0f32, 10.0, 40.0, 120.0] {
         for _ in 0..300 {
             let tri = random_triangle(&mut rng, size, w as f32, h as f32);
             let mut buffer = DepthBuffer::new(w, h);
@@ -84,6 +85,30 @@ fn the_rasteriser_only_writes_fully_covered_pixels_never_nearer_than_the_surface
         written_total > 10_000,
         "the test wrote almost nothing ({written_total})"
     );
+}
+
+/// The span fill is compiled twice (AVX2 chosen at run time, and the portable build): both must write
+/// the same bits, on triangles of every size, partly off the buffer, drawn over each other.
+#[test]
+fn the_avx2_and_portable_rasterisers_write_the_same_bits() {
+    let mut rng = Rng::new(7);
+    let (mut dispatched, mut portable) = (DepthBuffer::new(200, 120), DepthBuffer::new(200, 120));
+    for size in [1.0f32, 4.0, 9.0, 17.0, 60.0, 250.0] {
+        for _ in 0..400 {
+            let tri = random_triangle(&mut rng, size, 200.0, 120.0);
+            dispatched.draw_screen_triangle(tri);
+            portable.draw_screen_triangle_portable(tri);
+        }
+    }
+    let written = dispatched.depth.iter().filter(|&&d| d > 0.0).count();
+    assert!(written > 10_000, "only {written} pixels written");
+    let differing = dispatched
+        .depth
+        .iter()
+        .zip(&portable.depth)
+        .filter(|(a, b)| a.to_bits() != b.to_bits())
+        .count();
+    assert_eq!(differing, 0, "pixels differing between the two builds");
 }
 
 #[test]

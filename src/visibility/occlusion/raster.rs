@@ -8,7 +8,9 @@
 //! - **depth**: the value written is the *farthest* depth of the triangle over that square (the plane at
 //!   the square's farthest corner), so it is never nearer than the true surface anywhere in the pixel.
 //!
-//! Each row is filled as one span computed from the three edge functions (no per-pixel edge tests).
+//! Each row is filled as one span computed from the three edge functions (no per-pixel edge tests);
+//! the spans of eight rows are found at once and filled eight pixels per step (AVX2 where the CPU
+//! has it, chosen at run time; SSE2 otherwise), with bit-identical results either way.
 
 use glam::{Vec2, Vec4};
 
@@ -106,6 +108,31 @@ impl DepthBuffer {
 
     /// Rasterises a screen-space triangle conservatively (see the module comment). Either winding.
     pub fn draw_screen_triangle(&mut self, v: [ScreenVertex; 3]) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU supports AVX2, checked just above.
+            unsafe { self.draw_screen_triangle_avx2(v) };
+            return;
+        }
+        self.rasterise(v);
+    }
+
+    /// The same code compiled for AVX2: the span fill runs 8 pixels per instruction instead of 4.
+    /// Results are bit-identical to the portable build (no FMA: every pixel rounds the same way).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn draw_screen_triangle_avx2(&mut self, v: [ScreenVertex; 3]) {
+        self.rasterise(v);
+    }
+
+    /// The portable build, whatever the CPU (for tests comparing the two).
+    #[doc(hidden)]
+    pub fn draw_screen_triangle_portable(&mut self, v: [ScreenVertex; 3]) {
+        self.rasterise(v);
+    }
+
+    #[inline(always)]
+    fn rasterise(&mut self, v: [ScreenVertex; 3]) {
         let [p0, p1, p2] = [v[0].xy, v[1].xy, v[2].xy];
         let area = (p1 - p0).perp_dot(p2 - p0);
         if !area.is_finite() || area.abs() <= 1e-8 {
@@ -129,62 +156,128 @@ impl DepthBuffer {
         let depth_floor = d0.min(d1).min(d2);
         // Farthest depth in a pixel square = the plane at its centre minus half of each slope.
         let corner_drop = 0.5 * plane_a.abs() + 0.5 * plane_b.abs();
+        // Skipping a triangle only loses occlusion; a non-finite plane would write NaN or ∞.
+        if ![plane_a, plane_b, plane_c, depth_floor, corner_drop]
+            .iter()
+            .all(|v| v.is_finite())
+        {
+            return;
+        }
 
         let lo = p0.min(p1).min(p2);
         let hi = p0.max(p1).max(p2);
-        let y_start = lo.y.floor().max(0.0) as i64;
-        let y_end = (hi.y.ceil() as i64).min(i64::from(self.height));
-        let width = i64::from(self.width);
         // Per edge, the bound on pixel-centre x as a linear function of the row's centre y:
-        // a·xc + b·yc + c − need ≥ 0  ⇔  xc ≥ (or ≤) k0 + k1·yc.
-        let mut lower: [(f32, f32); 3] = [(f32::NEG_INFINITY, 0.0); 3];
-        let mut upper: [(f32, f32); 3] = [(f32::INFINITY, 0.0); 3];
-        let mut flat: [(f32, f32); 3] = [(0.0, 0.0); 3]; // b·yc + (c − need) ≥ 0 when a = 0
-        let (mut n_lower, mut n_upper, mut n_flat) = (0, 0, 0);
-        for &(a, b, c) in &edges {
+        // a·xc + b·yc + c − need ≥ 0  ⇔  xc ≥ (or ≤) k0 + k1·yc. Edges that bound x from the
+        // other side stand in as the bounding box, so every row takes three `max` and three `min`;
+        // a horizontal edge (a = 0) bounds the rows instead.
+        let mut lower = [(lo.x.floor() + 0.5, 0.0f32); 3];
+        let mut upper = [(hi.x.ceil() - 0.5, 0.0f32); 3];
+        let (mut yc_min, mut yc_max) = (lo.y.floor() + 0.5, hi.y.ceil() - 0.5);
+        for (i, &(a, b, c)) in edges.iter().enumerate() {
             let need = 0.5 * a.abs() + 0.5 * b.abs() + COVERAGE_EPSILON_PX * (a.abs() + b.abs());
             let rest0 = c - need;
             if a > 0.0 {
-                lower[n_lower] = (-rest0 / a, -b / a);
-                n_lower += 1;
+                lower[i] = (-rest0 / a, -b / a);
             } else if a < 0.0 {
-                upper[n_upper] = (-rest0 / a, -b / a);
-                n_upper += 1;
-            } else {
-                flat[n_flat] = (rest0, b);
-                n_flat += 1;
+                upper[i] = (-rest0 / a, -b / a);
+            } else if b > 0.0 {
+                yc_min = yc_min.max(-rest0 / b);
+            } else if b < 0.0 {
+                yc_max = yc_max.min(-rest0 / b);
             }
         }
-        for y in y_start..y_end {
-            let yc = y as f32 + 0.5;
-            if flat[..n_flat].iter().any(|&(r, b)| b * yc + r < 0.0) {
-                continue;
-            }
-            let mut x_min = lo.x.floor() + 0.5;
-            let mut x_max = hi.x.ceil() - 0.5;
-            for &(k0, k1) in &lower[..n_lower] {
-                x_min = x_min.max(k0 + k1 * yc);
-            }
-            for &(k0, k1) in &upper[..n_upper] {
-                x_max = x_max.min(k0 + k1 * yc);
-            }
-            // Centres are at k + 0.5.
-            let first = ((x_min - 0.5).ceil() as i64).max(0);
-            let last = ((x_max - 0.5).floor() as i64).min(width - 1);
-            if first > last {
-                continue;
-            }
-            let row = &mut self.depth[(y * width) as usize..((y + 1) * width) as usize];
-            let base = plane_a * (first as f32 + 0.5) + plane_b * yc + plane_c - corner_drop;
-            // Compare-selects (not NaN-aware `max`) so the compiler vectorises the span.
-            let span = &mut row[first as usize..=last as usize];
-            let mut k = 0.0f32;
-            for slot in span.iter_mut() {
-                let d = base + plane_a * k;
-                let farthest = if d > depth_floor { d } else { depth_floor };
-                *slot = if farthest > *slot { farthest } else { *slot };
-                k += 1.0;
+        // Rows whose centre lies in [yc_min, yc_max] and on the buffer (centres at k + 0.5).
+        let y_first = (yc_min - 0.5).ceil().max(0.0);
+        let y_last = (yc_max - 0.5).floor().min(self.height as f32 - 1.0);
+        let any_rows = y_first <= y_last; // false for NaN too
+        if !any_rows {
+            return;
+        }
+        let width = self.width as usize;
+        let (xc_lowest, xc_highest) = (0.5, self.width as f32 - 0.5);
+        // Spans are found for LANES rows at a time (the bounds vectorise across rows), then filled.
+        let (y_first, y_last) = (y_first as usize, y_last as usize);
+        for band in (y_first..=y_last).step_by(LANES) {
+            let yc: [f32; LANES] = std::array::from_fn(|i| (band + i) as f32 + 0.5);
+            let bound = |(k0, k1): (f32, f32), yc: f32| k0 + k1 * yc;
+            let first: [f32; LANES] = std::array::from_fn(|i| {
+                let x_min = bound(lower[0], yc[i])
+                    .max(bound(lower[1], yc[i]))
+                    .max(bound(lower[2], yc[i]))
+                    .max(xc_lowest);
+                (x_min - 0.5).ceil()
+            });
+            let last: [f32; LANES] = std::array::from_fn(|i| {
+                let x_max = bound(upper[0], yc[i])
+                    .min(bound(upper[1], yc[i]))
+                    .min(bound(upper[2], yc[i]))
+                    .min(xc_highest);
+                (x_max - 0.5).floor()
+            });
+            for i in 0..LANES.min(y_last + 1 - band) {
+                let (first, last) = (first[i], last[i]);
+                let any_pixels = first <= last; // false for NaN too
+                if !any_pixels {
+                    continue;
+                }
+                let base = plane_a * (first + 0.5) + plane_b * yc[i] + plane_c - corner_drop;
+                let row_start = (band + i) * width;
+                fill_span(
+                    &mut self.depth[row_start + first as usize..=row_start + last as usize],
+                    base,
+                    plane_a,
+                    depth_floor,
+                );
             }
         }
     }
+}
+
+/// Lanes per step of the span fill: one AVX2 register of `f32`, two SSE2 ones.
+const LANES: usize = 8;
+
+/// `span[k] = max(span[k], max(base + step·k, floor))`, in fixed-width chunks the compiler turns
+/// into vector code. Each pixel's depth is computed from its index (not accumulated), so rounding
+/// does not drift along a long span, and a pixel gets the same value whichever chunk computes it.
+/// That lets the tail be one more full chunk overlapping the last instead of a scalar loop: it is
+/// read before the loop writes anything (a load overlapping a just-written chunk would stall on
+/// store forwarding) and written after it, with the same values in the lanes both cover.
+#[inline(always)]
+fn fill_span(span: &mut [f32], base: f32, step: f32, floor: f32) {
+    let lane_offsets: [f32; LANES] = std::array::from_fn(|i| i as f32);
+    let chunk_update = |current: [f32; LANES], k0: f32| -> [f32; LANES] {
+        std::array::from_fn(|l| kept_depth(current[l], base + step * (k0 + lane_offsets[l]), floor))
+    };
+    let n = span.len();
+    let Some(&tail) = span.last_chunk::<LANES>() else {
+        for (slot, offset) in span.iter_mut().zip(lane_offsets) {
+            *slot = kept_depth(*slot, base + step * offset, floor);
+        }
+        return;
+    };
+    let tail = chunk_update(tail, (n - LANES) as f32);
+    let mut start = 0;
+    while let Some(chunk) = span[start..].first_chunk_mut::<LANES>() {
+        *chunk = chunk_update(*chunk, start as f32);
+        start += LANES;
+    }
+    if let Some(chunk) = span.last_chunk_mut::<LANES>() {
+        *chunk = tail;
+    }
+}
+
+/// The value a pixel keeps: the nearer (larger, reversed-Z) of what it has and the triangle's
+/// depth clamped to the triangle's farthest vertex.
+#[inline(always)]
+fn kept_depth(current: f32, depth: f32, floor: f32) -> f32 {
+    let clamped = if depth > floor { depth } else { floor };
+    // The larger as bit patterns, which orders finite floats like their values where one of them is
+    // ≥ +0 (the buffer holds ≥ 0; planes are finite, see `rasterise`): one integer `max` per lane.
+    // A compare-select against `current` instead becomes a masked store (`vmaskmovps`), microcoded
+    // on AMD Zen; `f32::max` costs two more instructions for NaN, which cannot occur here.
+    f32::from_bits(
+        (current.to_bits() as i32)
+            .max(clamped.to_bits() as i32)
+            .cast_unsigned(),
+    )
 }
