@@ -55,7 +55,7 @@ pub enum Command {
 /// Which world to load: a scene file, or a bare heightmap.
 #[derive(Debug, Args, Clone, Default)]
 pub struct WorldArgs {
-    /// Scene file (default: the bundled real DEM scene).
+    /// Scene file, or a bundled scene by name (`temple`, `forest`, ...); default: `shennongjia`.
     pub scene: Option<PathBuf>,
     /// Load a heightmap directly (PNG, TIFF, or raw with --raw-format/--raw-size). A `FILE.json`
     /// sidecar beside it may give vertical_scale/scale_m, vertical_offset_m/offset_m and spacing_m.
@@ -303,10 +303,10 @@ impl WorldArgs {
             let terrain = config.load()?;
             return Ok(Scene::terrain_only(terrain));
         }
-        let path = self
-            .scene
-            .clone()
-            .unwrap_or_else(crate::scene::default_scene_path);
+        let path = self.scene.as_deref().map_or_else(
+            crate::scene::default_scene_path,
+            crate::scene::resolve_scene_path,
+        );
         Ok(load_scene(&path)?)
     }
 

@@ -13,7 +13,7 @@ use crate::scene::{default_scene_path, load_scene};
 
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// Scene file (default: the bundled default scene), or a `.glb` model.
+    /// Scene file or bundled scene name (default: `shennongjia`), or a `.glb` model.
     pub file: Option<PathBuf>,
     /// List a model's named parts with their boxes.
     #[arg(long)]
@@ -22,7 +22,10 @@ pub struct InspectArgs {
 
 /// Prints the report.
 pub fn run_inspect(args: &InspectArgs) -> Result<()> {
-    let path = args.file.clone().unwrap_or_else(default_scene_path);
+    let path = args
+        .file
+        .as_deref()
+        .map_or_else(default_scene_path, crate::scene::resolve_scene_path);
     let is_model = path
         .extension()
         .and_then(|e| e.to_str())

@@ -610,3 +610,25 @@ fn sweep_reports_error_against_time_and_that_culling_changes_no_pixel() {
     assert!(md.contains("changed no pixel"), "{md}");
     assert!(image::open(folder.join("pareto-movers.png")).is_ok());
 }
+
+#[test]
+fn a_bundled_scene_can_be_named_and_a_missing_one_is_said_once() {
+    let named = heritage_lod().args(["inspect", "temple"]).output().unwrap();
+    assert!(
+        named.status.success(),
+        "{}",
+        String::from_utf8_lossy(&named.stderr)
+    );
+    assert!(String::from_utf8_lossy(&named.stdout).contains("temple: monastery"));
+    let missing = heritage_lod()
+        .args(["inspect", "no_such_scene"])
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&missing.stderr);
+    assert_eq!(stderr.matches("os error").count(), 1, "{stderr}");
+    assert!(
+        stderr.contains("no_such_scene: cannot read") && stderr.contains("temple"),
+        "{stderr}"
+    );
+}

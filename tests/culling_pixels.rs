@@ -102,6 +102,30 @@ fn poses(name: &str, scene: &Scene) -> Vec<(String, f64, Camera)> {
             0.0,
             Camera::new(DVec3::new(eye.x, ground + 1.7, eye.z), 0.0, 0.0, SIZE),
         ));
+        // Around and inside the walled courtyard (a cell: tests/cells_file.rs), in model space.
+        for (label, p, yaw, pitch) in [
+            ("at the east gate, looking in", [36.0, 2.5, 0.0], -90.0, 0.0),
+            (
+                "in the courtyard, looking out",
+                [0.0, 3.4, 20.0],
+                120.0,
+                5.0,
+            ),
+            (
+                "in the courtyard, looking up",
+                [-5.0, 2.0, -5.0],
+                30.0,
+                50.0,
+            ),
+            ("under the south wall, low", [0.0, 0.6, 42.0], 0.0, 5.0),
+            ("over the north wall", [0.0, 15.0, -45.0], 180.0, -30.0),
+        ] {
+            out.push((
+                format!("temple: {label}"),
+                0.0,
+                Camera::new(b.position_m + DVec3::from_array(p), yaw, pitch, SIZE),
+            ));
+        }
     }
     out
 }

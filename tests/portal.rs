@@ -20,6 +20,7 @@ fn portal(a: usize, b: usize, lo: [f64; 3], hi: [f64; 3]) -> Portal {
         cells: [a, b],
         min_m: DVec3::from_array(lo),
         max_m: DVec3::from_array(hi),
+        entry: None,
     }
 }
 
@@ -157,4 +158,43 @@ fn the_house_graph_has_its_rooms_doors_and_windows() {
         list.stats.portal_terrain_culled,
         list.stats.portal_terrain_culled + list.stats.terrain_nodes
     );
+}
+
+#[test]
+fn a_face_portal_is_entered_only_from_outside_its_face() {
+    // A walled yard open to the sky: the sky portal lies in the yard's top face (+y).
+    let mut g = Cpg::new();
+    g.cells
+        .push(cell("yard", [0.0, 0.0, -20.0], [20.0, 30.0, 0.0]));
+    let mut sky = portal(1, OUTDOORS, [0.0, 29.9, -20.0], [20.0, 30.0, 0.0]);
+    sky.entry = Some(heritage_lod::scene::cpg::Entry {
+        cell: 1,
+        normal: DVec3::Y,
+        offset: 30.0,
+    });
+    g.portals.push(sky);
+    let inside = (DVec3::new(9.0, 1.0, -11.0), DVec3::new(11.0, 3.0, -9.0));
+    // From below the top face (outside the yard, beside it), looking across: the sky portal's box
+    // is on screen, but sight cannot enter the yard downwards through it from below.
+    let low = Camera::new(DVec3::new(10.0, 20.0, 40.0), 0.0, -20.0, (640, 360));
+    let view = traverse(&g, &low).unwrap();
+    assert_eq!(view.camera_cell, OUTDOORS);
+    assert!(
+        view.regions[1].is_empty(),
+        "entered the yard from below its top face"
+    );
+    assert!(!view.visible(1, inside.0, inside.1));
+    // Without the face, the same box would let it in (the region rule alone is weaker).
+    let mut open = g.clone();
+    open.portals[0].entry = None;
+    assert!(!traverse(&open, &low).unwrap().regions[1].is_empty());
+    // From above the top face: seen into, and the box on the yard floor is visible.
+    let high = Camera::new(DVec3::new(10.0, 60.0, 5.0), 0.0, -75.0, (640, 360));
+    let view = traverse(&g, &high).unwrap();
+    assert!(view.visible(1, inside.0, inside.1));
+    // From inside, sight leaves through the face: the outdoors above is reached.
+    let up = Camera::new(DVec3::new(10.0, 2.0, -10.0), 0.0, 60.0, (640, 360));
+    let view = traverse(&g, &up).unwrap();
+    assert_eq!(view.camera_cell, 1);
+    assert!(!view.regions[OUTDOORS].is_empty());
 }

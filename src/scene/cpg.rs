@@ -2,7 +2,8 @@
 //! cells, and the outdoors as cell 0. Built for a building from its IFC parts: `IfcSpace` volumes are
 //! the cells, doors and windows listed in the building's portals file are the portals (an opening
 //! listing one room leads outdoors), a stair joins every room it comes near, and rooms whose volumes
-//! touch are joined through their shared face (an open doorway). World metres.
+//! touch are joined through their shared face (an open doorway). A building without room volumes (the
+//! temple) has its cells drawn by hand instead (`cells_file`). World metres.
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -34,7 +35,28 @@ pub struct Portal {
     pub cells: [usize; 2],
     pub min_m: DVec3,
     pub max_m: DVec3,
+    /// For a portal in a face of a convex cell: a line of sight enters the cell through it only
+    /// from outside that face (`None`: from anywhere).
+    pub entry: Option<Entry>,
 }
+
+/// The face a portal opens in: the cell, the face's outward normal and `normal · x` on the face.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Entry {
+    pub cell: usize,
+    pub normal: DVec3,
+    pub offset: f64,
+}
+
+impl Entry {
+    /// True when an eye at `eye_m` can look into the cell through this face (on it counts).
+    pub fn admits(&self, eye_m: DVec3) -> bool {
+        self.normal.dot(eye_m) >= self.offset - FACE_TOLERANCE_M
+    }
+}
+
+/// An eye this close inside a portal's face still counts as outside it (rounding of the boxes).
+const FACE_TOLERANCE_M: f64 = 1e-3;
 
 /// Where a point is.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -160,6 +182,7 @@ impl Cpg {
                 cells: pair,
                 min_m: lo - grow,
                 max_m: hi + grow,
+                entry: None,
             });
         }
         // Stairs join every room they come near (the stairwell is an opening no file lists).
@@ -181,6 +204,7 @@ impl Cpg {
                         cells: [a, b],
                         min_m: lo - reach,
                         max_m: hi + reach,
+                        entry: None,
                     });
                 }
             }
@@ -198,6 +222,7 @@ impl Cpg {
                         cells: [a, b],
                         min_m: lo.min(hi) - grow,
                         max_m: hi.max(lo) + grow,
+                        entry: None,
                     });
                 }
             }
@@ -222,7 +247,7 @@ impl Cpg {
 }
 
 /// World box of a model-space box under an instance's yaw and scale.
-fn world_aabb(instance: &Instance, b: Aabb) -> (DVec3, DVec3) {
+pub(super) fn world_aabb(instance: &Instance, b: Aabb) -> (DVec3, DVec3) {
     let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
     for i in 0..8 {
         let p = Vec3::new(

@@ -142,8 +142,10 @@ pub(super) struct BuildingSection {
     #[serde(default)]
     pub(super) level_site: bool,
     pub(super) site_margin_m: Option<f64>,
-    /// Cell-and-portal description (for portal culling).
+    /// Cell-and-portal description from the model's IFC rooms: a JSON file of openings and rooms.
     pub(super) portals: Option<PathBuf>,
+    /// Cell-and-portal description as hand-made boxes in model space (`scene::cells_file`).
+    pub(super) cells: Option<PathBuf>,
     /// Parts (glTF node names) not drawn, by name prefix, e.g. IFC space volumes and site plots.
     #[serde(default)]
     pub(super) hide_parts: Vec<String>,
@@ -224,6 +226,12 @@ pub(super) fn validate(file: &SceneFile) -> Result<(), String> {
         }
     }
     for (i, b) in file.building.iter().enumerate() {
+        if b.portals.is_some() && b.cells.is_some() {
+            return Err(format!(
+                "[[building]] {}: give `portals` (IFC rooms) or `cells` (boxes), not both",
+                i + 1
+            ));
+        }
         if !(b.scale.is_finite() && b.scale > 0.0) {
             return Err(format!(
                 "[[building]] {}: scale must be a positive number",

@@ -6,6 +6,7 @@
 
 pub mod building;
 pub mod camera_path;
+pub mod cells_file;
 pub mod cpg;
 pub mod file;
 pub mod forest;
@@ -51,6 +52,16 @@ pub fn bundled_scene_path(name: &str) -> PathBuf {
     bundled_scenes_dir().join(format!("{name}.toml"))
 }
 
+/// A scene argument as given, or the bundled scene of that name (`temple`) when no such file exists.
+pub fn resolve_scene_path(arg: &Path) -> PathBuf {
+    let name = arg.to_str().unwrap_or("");
+    if !arg.exists() && (BUNDLED_SCENES.contains(&name) || name == "real-dem") {
+        bundled_scene_path(name)
+    } else {
+        arg.to_path_buf()
+    }
+}
+
 /// Folder of the bundled scenes.
 pub fn bundled_scenes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes")
@@ -69,10 +80,13 @@ pub const BUNDLED_SCENES: [&str; 6] = [
 /// A scene file could not be used.
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("{path}: cannot read: {source}")]
+    // Not `source`: the message already carries it, and a source would print it twice.
+    #[error("{path}: cannot read: {error}{hint}")]
     Io {
         path: PathBuf,
-        source: std::io::Error,
+        error: std::io::Error,
+        /// What to try instead (the bundled scene names, for a name that is not a file).
+        hint: String,
     },
     /// The toml message carries the line and column.
     #[error("{path}: {message}")]
@@ -235,9 +249,17 @@ impl TerrainConfig {
 /// Reads and loads a scene file.
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     let mut clock = Clock::new();
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+    let text = std::fs::read_to_string(path).map_err(|error| SceneError::Io {
         path: path.to_path_buf(),
-        source,
+        hint: if error.kind() == std::io::ErrorKind::NotFound {
+            format!(
+                " (a bundled scene can be named alone: {})",
+                BUNDLED_SCENES.join(", ")
+            )
+        } else {
+            String::new()
+        },
+        error,
     })?;
     let parse_error = |message: String| SceneError::Parse {
         path: path.to_path_buf(),
@@ -312,7 +334,12 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         let index = models.len() as u32;
         let instance = Instance::new(index, &model, origin, placement.yaw_rad, placement.scale);
         footprints.push(print);
-        let Some(portals) = b.portals.as_ref().map(|p| base.join(p)) else {
+        let cells_source = b
+            .portals
+            .as_ref()
+            .or(b.cells.as_ref())
+            .map(|p| base.join(p));
+        let Some(portals) = cells_source else {
             buildings.push(Building {
                 instance,
                 portals: None,
@@ -323,25 +350,39 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         };
         // With cells: one model per cell's contents, plus the shell (parts spanning cells).
         let graph = cpg.get_or_insert_with(Cpg::new);
-        let cells_of_full = graph
-            .add_ifc_building(&full_mesh, &instance, &portals)
-            .map_err(parse_error)?;
+        let cells_of_full = if b.cells.is_some() {
+            graph.add_cells_file(&full_mesh, &instance, &portals)
+        } else {
+            graph.add_ifc_building(&full_mesh, &instance, &portals)
+        }
+        .map_err(parse_error)?;
         let cell_by_name: std::collections::HashMap<&str, Option<usize>> = full_mesh
             .parts
             .iter()
             .zip(&cells_of_full)
             .map(|(p, c)| (p.name.as_str(), *c))
             .collect();
-        let mut groups: std::collections::BTreeMap<Option<usize>, Vec<usize>> = Default::default();
+        // An IFC room's furniture is small and goes as one; a hand-celled building's parts are
+        // whole halls (one material each), so each part in a cell is culled on its own box.
+        let part_by_part = b.cells.is_some();
+        let mut groups: std::collections::BTreeMap<(Option<usize>, Option<usize>), Vec<usize>> =
+            Default::default();
         for (i, p) in mesh.parts.iter().enumerate() {
             let cell = cell_by_name.get(p.name.as_str()).copied().flatten();
-            groups.entry(cell).or_default().push(i);
+            let own = (part_by_part && cell.is_some()).then_some(i);
+            groups.entry((cell, own)).or_default().push(i);
         }
-        for (cell, parts) in groups {
+        for ((cell, own), parts) in groups {
             let sub = mesh.subset(&parts);
-            let label = match cell {
-                Some(c) => format!("{} / {}", name_of(&model_path), graph.cells[c].name),
-                None => format!("{} / shell", name_of(&model_path)),
+            let label = match (cell, own) {
+                (Some(c), Some(i)) => format!(
+                    "{} / {} / {}",
+                    name_of(&model_path),
+                    graph.cells[c].name,
+                    mesh.parts[i].name
+                ),
+                (Some(c), None) => format!("{} / {}", name_of(&model_path), graph.cells[c].name),
+                (None, _) => format!("{} / shell", name_of(&model_path)),
             };
             let sub_model = Model::new(&label, ModelRole::Building, LodChain::single(sub));
             let index = models.len() as u32;
@@ -462,7 +503,7 @@ fn source_files(path: &Path, base: &Path, file: &SceneFile) -> Vec<PathBuf> {
     ];
     for b in &file.building {
         files.push(base.join(&b.model));
-        files.extend(b.portals.iter().map(|p| base.join(p)));
+        files.extend(b.portals.iter().chain(&b.cells).map(|p| base.join(p)));
     }
     for f in &file.forest {
         files.extend(f.model.iter().chain(&f.lod_chain).map(|p| base.join(p)));

@@ -32,9 +32,10 @@ pub fn spec_for(heightmap: &Path) -> Result<HeightmapSpec, SceneError> {
     if !path.exists() || path == heightmap {
         return Ok(spec);
     }
-    let text = std::fs::read_to_string(&path).map_err(|source| SceneError::Io {
+    let text = std::fs::read_to_string(&path).map_err(|error| SceneError::Io {
         path: path.clone(),
-        source,
+        error,
+        hint: String::new(),
     })?;
     let sidecar: Sidecar = serde_json::from_str(&text).map_err(|e| SceneError::Sidecar {
         path: path.clone(),

@@ -2,7 +2,9 @@
 //!
 //! From the camera's cell, with the whole screen as its region, the traversal goes through each portal
 //! whose projected rectangle overlaps the current region, narrowing the region to the overlap, and
-//! stops on empty regions and on cycles (a cell already on the current path). An object is kept when
+//! stops on empty regions and on cycles (a cell already on the current path). A portal that opens a
+//! face of its cell (`Portal::entry`) is not entered from an eye inside that face's plane: a straight
+//! line can enter a box only through a face it sees from outside. An object is kept when
 //! its projected box overlaps any region its cell was reached with. Anything that projects badly (a
 //! box reaching behind the near plane, a camera inside a portal) takes the whole current region, so
 //! the result is conservative. A camera in no cell but inside a building turns the stage off.
@@ -132,6 +134,12 @@ impl PortalView {
             };
             if path.contains(&other) {
                 continue;
+            }
+            if portal
+                .entry
+                .is_some_and(|e| e.cell == other && !e.admits(self.eye_m))
+            {
+                continue; // a face seen from inside its cell: sight leaves through it, never enters
             }
             self.portals_visited += 1;
             let projected = match self.project(portal.min_m, portal.max_m) {
