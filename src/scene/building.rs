@@ -1,11 +1,17 @@
 //! Buildings on the terrain: a footprint from the model's box under its transform, and optional site
 //! levelling (the ground under the footprint set to one height, blended back to the natural surface
-//! over a margin) so a building sits on a terrace instead of floating or sinking.
+//! over a margin) so a building sits on a terrace instead of floating or sinking; and a building with
+//! cells split into models by cell, so portal culling can drop what a cell holds.
+
+use std::collections::{BTreeMap, HashMap};
 
 use glam::{DVec2, DVec3, Quat, Vec3};
 
+use super::cpg::Cpg;
 use super::forest::Footprint;
-use super::model::Model;
+use super::model::{Model, ModelRole};
+use crate::mesh::lod::LodChain;
+use crate::mesh::Mesh;
 use crate::terrain::heightmap::Heightmap;
 
 /// Where a building goes.
@@ -88,4 +94,44 @@ pub fn origin_on_ground(model: &Model, placement: &Placement, ground_m: f64) -> 
         .height_m
         .unwrap_or(ground_m - f64::from(model.chain.bounds.min.y * placement.scale));
     DVec3::new(placement.ground_m.x, y, placement.ground_m.y)
+}
+
+/// A building with cells as drawable models: the parts of each cell (one model per cell for IFC rooms,
+/// whose furniture is small; one per part with `per_part`, for hand-made cells whose parts are whole
+/// halls), and the shell (parts spanning cells, always drawn). `cells_of_full` gives the cell of each
+/// part of `full` (the model before hidden parts were removed), matched to `drawn`'s parts by name.
+pub fn split_by_cell(
+    full: &Mesh,
+    drawn: &Mesh,
+    cells_of_full: &[Option<usize>],
+    per_part: bool,
+    graph: &Cpg,
+    name: &str,
+) -> Vec<(Option<usize>, Model)> {
+    let cell_by_name: HashMap<&str, Option<usize>> = full
+        .parts
+        .iter()
+        .zip(cells_of_full)
+        .map(|(p, c)| (p.name.as_str(), *c))
+        .collect();
+    let mut groups: BTreeMap<(Option<usize>, Option<usize>), Vec<usize>> = BTreeMap::new();
+    for (i, p) in drawn.parts.iter().enumerate() {
+        let cell = cell_by_name.get(p.name.as_str()).copied().flatten();
+        let own = (per_part && cell.is_some()).then_some(i);
+        groups.entry((cell, own)).or_default().push(i);
+    }
+    groups
+        .into_iter()
+        .map(|((cell, own), parts)| {
+            let label = match (cell, own) {
+                (Some(c), Some(i)) => {
+                    format!("{name} / {} / {}", graph.cells[c].name, drawn.parts[i].name)
+                }
+                (Some(c), None) => format!("{name} / {}", graph.cells[c].name),
+                (None, _) => format!("{name} / shell"),
+            };
+            let chain = LodChain::single(drawn.subset(&parts));
+            (cell, Model::new(&label, ModelRole::Building, chain))
+        })
+        .collect()
 }

@@ -356,35 +356,15 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
             graph.add_ifc_building(&full_mesh, &instance, &portals)
         }
         .map_err(parse_error)?;
-        let cell_by_name: std::collections::HashMap<&str, Option<usize>> = full_mesh
-            .parts
-            .iter()
-            .zip(&cells_of_full)
-            .map(|(p, c)| (p.name.as_str(), *c))
-            .collect();
-        // An IFC room's furniture is small and goes as one; a hand-celled building's parts are
-        // whole halls (one material each), so each part in a cell is culled on its own box.
-        let part_by_part = b.cells.is_some();
-        let mut groups: std::collections::BTreeMap<(Option<usize>, Option<usize>), Vec<usize>> =
-            Default::default();
-        for (i, p) in mesh.parts.iter().enumerate() {
-            let cell = cell_by_name.get(p.name.as_str()).copied().flatten();
-            let own = (part_by_part && cell.is_some()).then_some(i);
-            groups.entry((cell, own)).or_default().push(i);
-        }
-        for ((cell, own), parts) in groups {
-            let sub = mesh.subset(&parts);
-            let label = match (cell, own) {
-                (Some(c), Some(i)) => format!(
-                    "{} / {} / {}",
-                    name_of(&model_path),
-                    graph.cells[c].name,
-                    mesh.parts[i].name
-                ),
-                (Some(c), None) => format!("{} / {}", name_of(&model_path), graph.cells[c].name),
-                (None, _) => format!("{} / shell", name_of(&model_path)),
-            };
-            let sub_model = Model::new(&label, ModelRole::Building, LodChain::single(sub));
+        let name = name_of(&model_path);
+        for (cell, sub_model) in building::split_by_cell(
+            &full_mesh,
+            &mesh,
+            &cells_of_full,
+            b.cells.is_some(),
+            graph,
+            &name,
+        ) {
             let index = models.len() as u32;
             buildings.push(Building {
                 instance: Instance::new(
