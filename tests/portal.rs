@@ -198,3 +198,26 @@ fn a_face_portal_is_entered_only_from_outside_its_face() {
     assert_eq!(view.camera_cell, 1);
     assert!(!view.regions[OUTDOORS].is_empty());
 }
+
+#[test]
+fn a_camera_in_a_doorway_nearer_than_the_near_plane_still_sees_through_it() {
+    // A door 4 cm thick, and the eye 3 cm in front of it: the whole door box lies nearer than the
+    // near plane (10 cm), yet every line of sight through the doorway crosses it.
+    let mut g = Cpg::new();
+    g.cells.push(cell("A", [0.0, 0.0, -10.0], [10.0, 3.0, 0.0]));
+    g.cells
+        .push(cell("B", [0.0, 0.0, -20.0], [10.0, 3.0, -10.04]));
+    g.portals
+        .push(portal(1, 2, [4.0, 0.0, -10.04], [6.0, 2.5, -10.0]));
+    g.enclosures
+        .push((DVec3::new(-0.5, -0.5, -20.5), DVec3::new(10.5, 3.5, 0.5)));
+    for eye_z in [-9.97, -9.99, -9.9999] {
+        let camera = Camera::new(DVec3::new(5.0, 1.5, eye_z), 0.0, 0.0, (640, 360));
+        assert!(camera.near_m >= 0.05);
+        let view = traverse(&g, &camera).unwrap();
+        assert!(
+            view.visible(2, DVec3::new(4.5, 0.5, -15.0), DVec3::new(5.5, 1.5, -14.0)),
+            "eye at z = {eye_z}: the room behind the door was culled"
+        );
+    }
+}

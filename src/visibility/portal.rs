@@ -5,9 +5,11 @@
 //! stops on empty regions and on cycles (a cell already on the current path). A portal that opens a
 //! face of its cell (`Portal::entry`) is not entered from an eye inside that face's plane: a straight
 //! line can enter a box only through a face it sees from outside. An object is kept when
-//! its projected box overlaps any region its cell was reached with. Anything that projects badly (a
-//! box reaching behind the near plane, a camera inside a portal) takes the whole current region, so
-//! the result is conservative. A camera in no cell but inside a building turns the stage off.
+//! its projected box overlaps any region its cell was reached with. Objects are clipped at the near
+//! plane (the GPU draws nothing nearer); portals just in front of the eye, since sight passes a
+//! portal nearer than the near plane too (a camera standing in a doorway). Anything that projects
+//! badly (non-finite corners, a portal touching the eye) takes the whole current region, so the
+//! result is conservative. A camera in no cell but inside a building turns the stage off.
 
 use glam::{DVec3, Mat4, Vec4};
 
@@ -76,6 +78,10 @@ const BOX_EDGES: [(usize, usize); 12] = [
     (3, 7),
 ];
 
+/// Portals are clipped this fraction of the near distance in front of the eye. A line of sight in the
+/// view crosses a portal nearer than that only if the portal comes that close to the eye (give or
+/// take the field of view's slant), and such a portal takes the whole current region.
+const PORTAL_CLIP_W: f32 = 1e-3;
 /// Most regions kept per cell; beyond it they merge into their bounding rectangle.
 const MAX_REGIONS: usize = 16;
 /// Deepest portal chain followed.
@@ -91,6 +97,9 @@ pub struct PortalView {
     clip_from_world_rel: Mat4,
     eye_m: DVec3,
     near_m: f32,
+    /// How far from the eye the view's slice `0 < w < PORTAL_CLIP_W · near` reaches (its corners):
+    /// a portal nearer than this takes the whole current region.
+    touch_reach_m: f64,
 }
 
 /// Traverses the graph for a camera; `None` when the camera is in no cell (the stage is off).
@@ -105,6 +114,11 @@ pub fn traverse(cpg: &Cpg, camera: &Camera) -> Option<PortalView> {
         clip_from_world_rel: camera.clip_from_world_rel(),
         eye_m: camera.position_m,
         near_m: camera.near_m,
+        touch_reach_m: {
+            let t = f64::from(camera.fov_y_rad * 0.5).tan();
+            let slant = t * t * (1.0 + f64::from(camera.aspect()).powi(2));
+            f64::from(PORTAL_CLIP_W * camera.near_m) * (1.0 + slant).sqrt()
+        },
     };
     let mut path = vec![start];
     view.add_region(start, ScreenRect::FULL);
@@ -142,10 +156,18 @@ impl PortalView {
                 continue; // a face seen from inside its cell: sight leaves through it, never enters
             }
             self.portals_visited += 1;
-            let projected = match self.project(portal.min_m, portal.max_m) {
-                Projection::Behind => continue, // nothing is seen through it
-                Projection::Straddles => region,
-                Projection::Rect(r) => r,
+            // Sight passes a portal wherever it crosses it, nearer than the near plane too: clip
+            // at a sliver in front of the eye, not at the near plane (a camera standing in a
+            // doorway still sees through it).
+            let clip_w = PORTAL_CLIP_W * self.near_m;
+            let projected = if self.touches(portal.min_m, portal.max_m) {
+                region
+            } else {
+                match self.project(portal.min_m, portal.max_m, clip_w) {
+                    Projection::Behind => continue, // nothing is seen through it
+                    Projection::Straddles => region,
+                    Projection::Rect(r) => r,
+                }
             };
             let Some(narrowed) = region.intersect(&projected) else {
                 continue;
@@ -157,9 +179,9 @@ impl PortalView {
         }
     }
 
-    /// Screen rectangle of the part of a box in front of the near plane: its corners there, and
-    /// where its edges cross the near plane (exact, so a box beside the camera is not "everywhere").
-    fn project(&self, min_m: DVec3, max_m: DVec3) -> Projection {
+    /// Screen rectangle of the part of a box at view depth `w ≥ clip_w`: its corners there, and
+    /// where its edges cross that plane (exact, so a box beside the camera is not "everywhere").
+    fn project(&self, min_m: DVec3, max_m: DVec3, clip_w: f32) -> Projection {
         let corners: [Vec4; 8] = std::array::from_fn(|i| {
             let p = DVec3::new(
                 if i & 1 == 0 { min_m.x } else { max_m.x },
@@ -168,7 +190,7 @@ impl PortalView {
             );
             self.clip_from_world_rel * (p - self.eye_m).as_vec3().extend(1.0)
         });
-        let near = self.near_m;
+        let near = clip_w;
         let mut r = ScreenRect {
             x0: f32::MAX,
             y0: f32::MAX,
@@ -209,13 +231,20 @@ impl PortalView {
         }
     }
 
+    /// True when the box comes within [`PortalView::touch_reach_m`] of the eye.
+    fn touches(&self, min_m: DVec3, max_m: DVec3) -> bool {
+        let nearest = self.eye_m.clamp(min_m, max_m);
+        let far_enough = nearest.distance(self.eye_m) > self.touch_reach_m;
+        !far_enough // true for NaN too
+    }
+
     /// True when a box in `cell` may be visible.
     pub fn visible(&self, cell: usize, min_m: DVec3, max_m: DVec3) -> bool {
         let regions = &self.regions[cell.min(self.regions.len() - 1)];
         if regions.is_empty() {
             return false;
         }
-        match self.project(min_m, max_m) {
+        match self.project(min_m, max_m, self.near_m) {
             Projection::Behind => false,
             Projection::Straddles => true,
             Projection::Rect(r) => regions.iter().any(|g| g.intersect(&r).is_some()),
