@@ -24,7 +24,7 @@
 use std::collections::HashMap;
 use std::path::Path;
 
-use glam::{DVec3, Vec3};
+use glam::DVec3;
 use serde::Deserialize;
 
 use super::cpg::{world_aabb as world_box, Cell, Cpg, Entry, Portal, OUTDOORS};
@@ -195,23 +195,6 @@ impl Cpg {
             let b = model_box(&u.bounds, &format!("[[unknown]] {}", i + 1)).map_err(at)?;
             self.enclosures.push(world_box(instance, b));
         }
-        let slack = DVec3::splat(0.1);
-        Ok(mesh
-            .parts
-            .iter()
-            .map(|part| {
-                let mut b = Aabb::EMPTY;
-                let range =
-                    part.first_index as usize..(part.first_index + part.index_count) as usize;
-                for &i in &mesh.indices[range] {
-                    b.include(Vec3::from_array(mesh.vertices[i as usize].position));
-                }
-                let (lo, hi) = world_box(instance, b);
-                (first_cell..self.cells.len()).find(|&c| {
-                    let (clo, chi) = self.cells[c].boxes[0];
-                    lo.cmpge(clo - slack).all() && hi.cmple(chi + slack).all()
-                })
-            })
-            .collect())
+        Ok(self.cell_of_each_part(mesh, instance, first_cell))
     }
 }

@@ -19,6 +19,8 @@ pub const OUTDOORS: usize = 0;
 const PORTAL_MARGIN_M: f64 = 0.15;
 /// Room volumes closer than this touch (no wall between them).
 const TOUCH_M: f64 = 0.05;
+/// A part this far outside a cell's box still counts as inside it (models' floors sit on the box).
+const PART_SLACK_M: f64 = 0.1;
 /// A stair joins rooms within this distance of its box.
 const STAIR_REACH_M: f64 = 0.5;
 
@@ -118,15 +120,7 @@ impl Cpg {
                 portals_file.display()
             )
         })?;
-        let world_box = |p: &Part| -> (DVec3, DVec3) {
-            let mut b = Aabb::EMPTY;
-            for &i in
-                &mesh.indices[p.first_index as usize..(p.first_index + p.index_count) as usize]
-            {
-                b.include(Vec3::from_array(mesh.vertices[i as usize].position));
-            }
-            world_aabb(instance, b)
-        };
+        let world_box = |p: &Part| part_world_box(mesh, p, instance);
         let id = |name: &str| name.split(':').next().unwrap_or(name).to_string();
         let first_cell = self.cells.len();
         let mut cell_of_id: HashMap<String, usize> = HashMap::new();
@@ -229,12 +223,22 @@ impl Cpg {
         }
         let bounds = world_aabb(instance, mesh.bounds());
         self.enclosures.push((bounds.0 - grow, bounds.1 + grow));
-        let slack = DVec3::splat(0.1);
-        Ok(mesh
-            .parts
+        Ok(self.cell_of_each_part(mesh, instance, first_cell))
+    }
+
+    /// Per part of `mesh`, the first cell from `first_cell` on whose box holds the part wholly (give
+    /// or take [`PART_SLACK_M`]); `None`: the part crosses a cell boundary.
+    pub(super) fn cell_of_each_part(
+        &self,
+        mesh: &Mesh,
+        instance: &Instance,
+        first_cell: usize,
+    ) -> Vec<Option<usize>> {
+        let slack = DVec3::splat(PART_SLACK_M);
+        mesh.parts
             .iter()
             .map(|p| {
-                let (lo, hi) = world_box(p);
+                let (lo, hi) = part_world_box(mesh, p, instance);
                 (first_cell..self.cells.len()).find(|&c| {
                     self.cells[c]
                         .boxes
@@ -242,8 +246,18 @@ impl Cpg {
                         .any(|b| lo.cmpge(b.0 - slack).all() && hi.cmple(b.1 + slack).all())
                 })
             })
-            .collect())
+            .collect()
     }
+}
+
+/// World box of one part of a mesh under an instance's yaw and scale.
+fn part_world_box(mesh: &Mesh, part: &Part, instance: &Instance) -> (DVec3, DVec3) {
+    let mut b = Aabb::EMPTY;
+    let range = part.first_index as usize..(part.first_index + part.index_count) as usize;
+    for &i in &mesh.indices[range] {
+        b.include(Vec3::from_array(mesh.vertices[i as usize].position));
+    }
+    world_aabb(instance, b)
 }
 
 /// World box of a model-space box under an instance's yaw and scale.
