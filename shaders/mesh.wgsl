@@ -27,7 +27,8 @@ struct InstanceIn {
 };
 
 struct VsOut {
-    @builtin(position) clip: vec4<f32>,
+    // Invariant: the depth pre-pass and the colour pass after it must compute bit-identical depths.
+    @builtin(position) @invariant clip: vec4<f32>,
     @location(0) rel_pos_m: vec3<f32>,
     @location(1) normal: vec3<f32>,
     @location(2) uv: vec2<f32>,
@@ -134,13 +135,8 @@ fn fs_unlit(in: VsOut) -> @location(0) vec4<f32> {
     return vec4<f32>(s.base.rgb, 1.0);
 }
 
-@fragment
-fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
-    let s = surface(in);
-    if (s.cut) {
-        discard;
-    }
-    let base = s.base;
+// Lit colour of a surface that was not cut away.
+fn lit(in: VsOut, front: bool, base: vec4<f32>) -> Shaded {
     var n = normalize(in.normal);
     if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
         n = -n;
@@ -153,4 +149,22 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
     let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y + 0.3 * (0.5 - 0.5 * n.y));
     let k = base.rgb / 3.14159265 * frame.fog_params.z;
     return shaded(k * sun, k * sky, in.rel_pos_m);
+}
+
+// Wireframe view: one pass that tests, cuts and writes depth itself.
+@fragment
+fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
+    let s = surface(in);
+    if (s.cut) {
+        discard;
+    }
+    return lit(in, front, s.base);
+}
+
+// The fill passes run after a depth pre-pass (`fs_shadow`, which does the cutting) and test depth
+// for equality, so only the one visible fragment per pixel gets here. No `discard`: that would make
+// the rasteriser shade every fragment before testing its depth (late Z).
+@fragment
+fn fs_main_prepassed(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
+    return lit(in, front, surface(in).base);
 }

@@ -124,6 +124,10 @@ pub struct ViewOptions {
     /// Draw triangle edges only (needs an adapter with line polygon mode; AO is off in this view).
     #[arg(long)]
     pub wireframe: bool,
+    /// Draw every tree and building in one pass, without the depth pre-pass that lights each pixel
+    /// once (same image; for measuring what the pre-pass saves).
+    #[arg(long)]
+    pub no_depth_prepass: bool,
 }
 
 impl ViewOptions {
@@ -138,6 +142,7 @@ impl ViewOptions {
             TerrainDebugView::Shaded
         };
         options.wireframe = self.wireframe;
+        options.depth_prepass = !self.no_depth_prepass;
         options.ao.deterministic = !self.ao_animated_noise;
         if self.no_shadows {
             options.shadows = false;

@@ -463,3 +463,54 @@ fn a_scenes_shading_settings_apply_and_the_command_line_overrides_them() {
     );
     assert!(defaults.shadows);
 }
+
+/// Pixels of a pre-passed render that may differ from the one-pass render: exact depth ties (see
+/// `render::mesh_pipelines`), 0.01 % of the image. Measured: 1 pixel off by more than 8/255 on the
+/// forest frame below, 8 on a Shennongjia frame at 1280×720.
+const PREPASS_TIE_FRACTION: f64 = 1e-4;
+
+#[test]
+fn the_depth_prepass_changes_which_fragments_are_lit_not_the_image() {
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    for (name, s) in scenes() {
+        if s.objects.models.is_empty() {
+            continue;
+        }
+        // τ = 8 px: coarse levels and impostors, the instances the pre-pass is for.
+        let techniques = Techniques {
+            tau_px: 8.0,
+            ..Techniques::default()
+        };
+        let mut headless = Headless::for_scene(&gpu, s).unwrap();
+        let mut prepassed_somewhere = false;
+        for (t, camera) in path_cameras(s, 3, (640, 360)) {
+            let list = build_scene_draw_list(s, &camera, &techniques, t);
+            let mut options = RenderOptions::default();
+            if let Some(sun) = s.sun_direction {
+                options.lighting.sun_dir = sun;
+            }
+            let (with, with_stats) = headless
+                .render_image(&gpu, &s.terrain, &camera, &list, &options)
+                .unwrap();
+            options.depth_prepass = false;
+            let (without, without_stats) = headless
+                .render_image(&gpu, &s.terrain, &camera, &list, &options)
+                .unwrap();
+            // A batch split into pre-passed and one-pass instances is two draws.
+            prepassed_somewhere |= with_stats.draw_calls > without_stats.draw_calls;
+            let off = with
+                .pixels()
+                .zip(without.pixels())
+                .filter(|(a, b)| a.0.iter().zip(b.0).any(|(x, y)| x.abs_diff(y) > 8))
+                .count();
+            let allowed = (PREPASS_TIE_FRACTION * f64::from(with.width() * with.height())).ceil();
+            assert!(
+                off as f64 <= allowed,
+                "{name} at t = {t:.1} s: {off} pixels differ with the depth pre-pass (at most {allowed})"
+            );
+        }
+        if name == "forest" {
+            assert!(prepassed_somewhere, "forest: no instance took the pre-pass");
+        }
+    }
+}

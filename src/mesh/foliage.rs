@@ -12,7 +12,8 @@ use crate::rng::mix64;
 pub fn split_foliage(mesh: &Mesh) -> (Mesh, Mesh) {
     let (mut solid, mut foliage) = (Mesh::default(), Mesh::default());
     for tri in mesh.indices.chunks_exact(3) {
-        let masked = (mesh.vertices[tri[0] as usize].material >> 16) & 3 == 1;
+        let masked =
+            super::alpha_mode(mesh.vertices[tri[0] as usize].material) == super::AlphaMode::Mask;
         let into = if masked { &mut foliage } else { &mut solid };
         into.indices.extend_from_slice(tri);
     }

@@ -55,6 +55,15 @@ pub fn material_word(texture_layer: Option<u32>, alpha: AlphaMode) -> u32 {
     layer | (mode << 16)
 }
 
+/// The alpha mode packed into a material word by [`material_word`].
+pub fn alpha_mode(word: u32) -> AlphaMode {
+    match (word >> 16) & 3 {
+        1 => AlphaMode::Mask,
+        2 => AlphaMode::Dither,
+        _ => AlphaMode::Opaque,
+    }
+}
+
 /// Axis-aligned box.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Aabb {

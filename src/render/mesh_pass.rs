@@ -1,4 +1,5 @@
-//! Mesh pass: every (model, LOD level) batch of the [`DrawList`] is one instanced draw. Each model's
+//! Mesh pass: every (model, LOD level) batch of the [`DrawList`] is one instanced draw, or two when some
+//! of its instances take the depth pre-pass ([`super::mesh_pipelines`]). Each model's
 //! levels share one vertex and one index buffer and one texture array (its textures, plus the impostor
 //! captured here from level 0 when the model has one). Only built when the scene has objects.
 
@@ -7,15 +8,15 @@ use wgpu::util::DeviceExt;
 use super::gpu::Gpu;
 use super::gpu_data::{MeshInstance, ModelUniform};
 use super::instance_buffer::InstanceBuffer;
-use super::shaders;
+use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair};
 use super::target::OFFSCREEN_FORMAT;
 use super::texture_array::{mip_chain, upload_array};
 use super::Output;
 use crate::camera::Camera;
-use crate::mesh::Vertex;
+use crate::mesh::{alpha_mode, AlphaMode, Vertex};
 use crate::scene::model::Model;
 use crate::scene::Objects;
-use crate::visibility::instances::{BatchLevel, InstanceBatch};
+use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use crate::visibility::DrawList;
 
 /// Side of a captured impostor view, pixels.
@@ -32,6 +33,10 @@ struct GpuModel {
     indices: wgpu::Buffer,
     levels: Vec<LevelRange>,
     bind_group: wgpu::BindGroup,
+    /// Radius of the model's bounding sphere, model units.
+    radius: f32,
+    /// Whether any material is alpha-tested (leaf cards; see [`MeshPass::takes_prepass`]).
+    has_cards: bool,
 }
 
 /// One batch as recorded: which model and level, which instances.
@@ -41,23 +46,21 @@ struct DrawRange {
     instances: std::ops::Range<u32>,
     /// A mover's batch: drawn into Dd, not Ds.
     dynamic: bool,
+    /// Drawn in the depth pre-pass first, then lit with an `Equal` depth test.
+    prepassed: bool,
 }
+
+/// An instance takes the depth pre-pass when its level has at most this many triangles per pixel its
+/// bounding disc covers (see [`super::mesh_pipelines`]). Measured on the forest (lavapipe,
+/// 1280×720, path frame 15): the pre-pass makes coarse levels and impostors cheaper and near trees at
+/// full detail, with several triangles per pixel, dearer.
+const PREPASS_MAX_TRIANGLES_PER_PIXEL: f32 = 1.0;
 
 /// GPU state of all models.
 pub struct MeshPass {
-    pipeline: wgpu::RenderPipeline,
-    impostor_pipeline: wgpu::RenderPipeline,
-    /// Mesh and impostor pipelines drawing lines, made the first time the wireframe view is asked for.
-    wireframe_pipelines: Option<(wgpu::RenderPipeline, wgpu::RenderPipeline)>,
+    pipelines: MeshPipelines,
     wireframe: bool,
-    /// Mesh and impostor fill pipelines without the object-shadow code, made the first time shadows
-    /// are switched off in a scene that has casters.
-    unshadowed_pipelines: Option<(wgpu::RenderPipeline, wgpu::RenderPipeline)>,
     unshadowed: bool,
-    layout: wgpu::PipelineLayout,
-    depth_format: wgpu::TextureFormat,
-    /// The lit output (with or without the object-shadow code) of the colour pipelines.
-    lit: Output,
     /// Bind group 1 of every mesh pipeline (model uniform, textures, sampler).
     pub(super) model_layout: wgpu::BindGroupLayout,
     models: Vec<GpuModel>,
@@ -116,8 +119,7 @@ impl MeshPass {
         });
         let fill = wgpu::PolygonMode::Fill;
         let lit = Output::Layer { object_shadows };
-        let pipeline = create_pipeline(gpu, &layout, depth_format, lit, false, fill);
-        let impostor_pipeline = create_pipeline(gpu, &layout, depth_format, lit, true, fill);
+        let pipelines = MeshPipelines::new(gpu, layout, depth_format, lit);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("MeshPass::sampler"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -139,6 +141,7 @@ impl MeshPass {
                     Output::Unlit(OFFSCREEN_FORMAT),
                     false,
                     fill,
+                    DepthUse::Own,
                 );
                 (pipeline, frame_layout)
             });
@@ -172,6 +175,13 @@ impl MeshPass {
                 indices,
                 levels,
                 bind_group,
+                radius: model.bounding_radius(),
+                has_cards: model.chain.levels.iter().any(|l| {
+                    l.mesh
+                        .vertices
+                        .iter()
+                        .any(|v| alpha_mode(v.material) == AlphaMode::Mask)
+                }),
             });
         }
         let mut dynamic_models = vec![false; models.len()];
@@ -181,15 +191,9 @@ impl MeshPass {
             }
         }
         Self {
-            pipeline,
-            impostor_pipeline,
-            wireframe_pipelines: None,
+            pipelines,
             wireframe: false,
-            unshadowed_pipelines: None,
             unshadowed: false,
-            layout,
-            depth_format,
-            lit,
             model_layout,
             models,
             dynamic_models,
@@ -209,33 +213,10 @@ impl MeshPass {
         draw_list: &DrawList,
         options: &super::RenderOptions,
     ) {
-        let shadows_compiled_in = self.lit
-            == (Output::Layer {
-                object_shadows: true,
-            });
-        self.unshadowed = shadows_compiled_in && !options.shadows;
-        if self.unshadowed && self.unshadowed_pipelines.is_none() {
-            let (fill, plain) = (
-                wgpu::PolygonMode::Fill,
-                Output::Layer {
-                    object_shadows: false,
-                },
-            );
-            let (layout, depth) = (&self.layout, self.depth_format);
-            self.unshadowed_pipelines = Some((
-                create_pipeline(gpu, layout, depth, plain, false, fill),
-                create_pipeline(gpu, layout, depth, plain, true, fill),
-            ));
-        }
+        self.unshadowed = self.pipelines.shadows_compiled_in() && !options.shadows;
         self.wireframe = options.wireframe && gpu.supports_wireframe();
-        if self.wireframe && self.wireframe_pipelines.is_none() {
-            let line = wgpu::PolygonMode::Line;
-            let (layout, depth) = (&self.layout, self.depth_format);
-            self.wireframe_pipelines = Some((
-                create_pipeline(gpu, layout, depth, self.lit, false, line),
-                create_pipeline(gpu, layout, depth, self.lit, true, line),
-            ));
-        }
+        self.pipelines.ensure(gpu, self.unshadowed, self.wireframe);
+        let prepass = options.depth_prepass && !self.wireframe;
         let mut data = Vec::new();
         self.draws.clear();
         let mut batches: Vec<_> = draw_list
@@ -246,26 +227,65 @@ impl MeshPass {
         batches.sort_by_key(|(dynamic, _)| *dynamic);
         let mut snapshot = Vec::new();
         for (dynamic, batch) in batches {
-            let first = data.len() as u32;
-            data.extend(instance_rows(batch, camera));
-            let draw = DrawRange {
-                model: batch.model as usize,
-                level: batch.level,
-                instances: first..data.len() as u32,
-                dynamic,
-            };
-            if !dynamic {
-                snapshot.extend_from_slice(bytemuck::cast_slice(&data[first as usize..]));
-                snapshot.extend_from_slice(bytemuck::cast_slice(&[
-                    draw.model as u64,
-                    level_key(draw.level),
-                ]));
+            let (prepassed, own): (Vec<&InstanceDraw>, Vec<&InstanceDraw>) = batch
+                .instances
+                .iter()
+                .partition(|i| prepass && self.takes_prepass(batch, i, camera));
+            for (prepassed, instances) in [(true, prepassed), (false, own)] {
+                if instances.is_empty() {
+                    continue;
+                }
+                let first = data.len() as u32;
+                data.extend(rows_nearest_first(instances.into_iter(), camera));
+                let draw = DrawRange {
+                    model: batch.model as usize,
+                    level: batch.level,
+                    instances: first..data.len() as u32,
+                    dynamic,
+                    prepassed,
+                };
+                if !dynamic {
+                    snapshot.extend_from_slice(bytemuck::cast_slice(&data[first as usize..]));
+                    snapshot.extend_from_slice(bytemuck::cast_slice(&[
+                        draw.model as u64,
+                        level_key(draw.level),
+                        u64::from(prepassed),
+                    ]));
+                }
+                self.draws.push(draw);
             }
-            self.draws.push(draw);
         }
         self.static_unchanged = snapshot == self.static_snapshot;
         self.static_snapshot = snapshot;
         self.instances.write(gpu, &data);
+    }
+
+    /// Whether an instance of a batch takes the pre-pass: it is drawn with alpha-tested cards (an
+    /// impostor, or a model with leaf cards), whose overlapping layers the pre-pass keeps from being
+    /// lit, and has few enough triangles per pixel it may cover for that to pay. Other models
+    /// (buildings, glass) keep one pass: a pre-pass would turn their coplanar faces (a roof's edge, a
+    /// window in its wall) from first-drawn-wins into last-drawn-wins (measured: 179 pixels along the
+    /// house's roof at 640×360).
+    fn takes_prepass(
+        &self,
+        batch: &InstanceBatch,
+        instance: &InstanceDraw,
+        camera: &Camera,
+    ) -> bool {
+        let Some(model) = self.models.get(batch.model as usize) else {
+            return false;
+        };
+        let triangles = match batch.level {
+            BatchLevel::Impostor => 2.0,
+            BatchLevel::Mesh(_) if !model.has_cards => return false,
+            BatchLevel::Mesh(level) => model
+                .levels
+                .get(level as usize)
+                .or_else(|| model.levels.last())
+                .map_or(0.0, |l| l.index_count as f32 / 3.0),
+        };
+        triangles
+            <= PREPASS_MAX_TRIANGLES_PER_PIXEL * covered_pixels(instance, camera, model.radius)
     }
 
     fn is_dynamic(&self, model: usize) -> bool {
@@ -283,7 +303,26 @@ impl MeshPass {
         self.static_unchanged
     }
 
-    /// Records one draw per batch of the static models (`dynamic` false) or of the movers.
+    /// Records the depth pre-pass of the static models' (`dynamic` false) or the movers' batches that
+    /// take it: record it before the terrain, and [`MeshPass::record`] after.
+    pub fn record_prepass(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        frame_bind_group: &wgpu::BindGroup,
+        shadow_bind_group: &wgpu::BindGroup,
+        dynamic: bool,
+    ) {
+        let draws = self
+            .draws
+            .iter()
+            .filter(|d| d.dynamic == dynamic && d.prepassed);
+        let prepass = self.pipelines.prepass();
+        self.record_draws(pass, frame_bind_group, shadow_bind_group, draws, |_| {
+            prepass
+        });
+    }
+
+    /// Records one lit draw per batch of the static models (`dynamic` false) or of the movers.
     pub fn record(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
@@ -291,31 +330,47 @@ impl MeshPass {
         shadow_bind_group: &wgpu::BindGroup,
         dynamic: bool,
     ) {
-        if self.draws.is_empty() {
+        let draws = self.draws.iter().filter(|d| d.dynamic == dynamic);
+        let pipelines = |draw: &DrawRange| {
+            let depth_use = if draw.prepassed {
+                DepthUse::AfterPrepass
+            } else {
+                DepthUse::Own
+            };
+            self.pipelines
+                .lit(depth_use, self.unshadowed, self.wireframe)
+        };
+        self.record_draws(pass, frame_bind_group, shadow_bind_group, draws, pipelines);
+    }
+
+    fn record_draws<'d, 'p>(
+        &'p self,
+        pass: &mut wgpu::RenderPass<'_>,
+        frame_bind_group: &wgpu::BindGroup,
+        shadow_bind_group: &wgpu::BindGroup,
+        draws: impl Iterator<Item = &'d DrawRange>,
+        pipelines: impl Fn(&DrawRange) -> &'p PipelinePair,
+    ) {
+        let mut draws = draws.peekable();
+        if draws.peek().is_none() {
             return;
         }
         pass.push_debug_group("MeshPass");
-        let (mesh_pipeline, impostor_pipeline) =
-            match (&self.wireframe_pipelines, &self.unshadowed_pipelines) {
-                (Some((mesh, impostor)), _) if self.wireframe => (mesh, impostor),
-                (_, Some((mesh, impostor))) if self.unshadowed => (mesh, impostor),
-                _ => (&self.pipeline, &self.impostor_pipeline),
-            };
         pass.set_bind_group(0, frame_bind_group, &[]);
         pass.set_bind_group(2, shadow_bind_group, &[]);
-        for draw in self.draws.iter().filter(|d| d.dynamic == dynamic) {
+        for draw in draws {
             let Some(model) = self.models.get(draw.model) else {
                 continue;
             };
             pass.set_bind_group(1, &model.bind_group, &[]);
             match draw.level {
                 BatchLevel::Mesh(level) => {
-                    pass.set_pipeline(mesh_pipeline);
+                    pass.set_pipeline(&pipelines(draw).mesh);
                     pass.set_vertex_buffer(1, self.instances.slice());
                     self.draw_level(pass, draw.model, level, draw.instances.clone());
                 }
                 BatchLevel::Impostor => {
-                    pass.set_pipeline(impostor_pipeline);
+                    pass.set_pipeline(&pipelines(draw).impostor);
                     pass.set_vertex_buffer(0, self.instances.slice());
                     pass.draw(0..6, draw.instances.clone());
                 }
@@ -360,11 +415,26 @@ impl MeshPass {
     }
 }
 
+/// Pixels the bounding disc of an instance covers, at most the whole viewport: an upper bound on
+/// what it can shade, for [`MeshPass::takes_prepass`].
+fn covered_pixels(instance: &InstanceDraw, camera: &Camera, radius: f32) -> f32 {
+    let r = radius * instance.scale;
+    let distance = ((instance.position_m - camera.position_m).length() as f32).max(r);
+    let r_px = r * camera.pixels_per_radian() / distance.max(camera.near_m);
+    let viewport = camera.viewport_px.0 as f32 * camera.viewport_px.1 as f32;
+    (std::f32::consts::PI * r_px * r_px).min(viewport)
+}
+
 /// A batch's instances as uploaded: camera-relative (computed in f64), nearest first.
 pub(super) fn instance_rows(batch: &InstanceBatch, camera: &Camera) -> Vec<MeshInstance> {
-    let mut rows: Vec<(f64, MeshInstance)> = batch
-        .instances
-        .iter()
+    rows_nearest_first(batch.instances.iter(), camera)
+}
+
+fn rows_nearest_first<'a>(
+    instances: impl Iterator<Item = &'a InstanceDraw>,
+    camera: &Camera,
+) -> Vec<MeshInstance> {
+    let mut rows: Vec<(f64, MeshInstance)> = instances
         .map(|i| {
             let rel = i.position_m - camera.position_m;
             let (s, c) = i.yaw_rad.sin_cos();
@@ -494,58 +564,4 @@ pub(super) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 2] {
             attributes: &INSTANCE_ATTRIBUTES,
         },
     ]
-}
-
-fn create_pipeline(
-    gpu: &Gpu,
-    layout: &wgpu::PipelineLayout,
-    depth_format: wgpu::TextureFormat,
-    output: Output,
-    impostor: bool,
-    polygon_mode: wgpu::PolygonMode,
-) -> wgpu::RenderPipeline {
-    let module = shaders::MESH.module(&gpu.device);
-    let [vertex_layout, instance_layout] = vertex_layouts();
-    let constants = output.constants();
-    let mesh_buffers = [Some(vertex_layout), Some(instance_layout.clone())];
-    let impostor_buffers = [Some(instance_layout)];
-    gpu.device
-        .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some(&format!(
-                "MeshPass::{}{output:?}_{polygon_mode:?}",
-                if impostor { "impostor_" } else { "" }
-            )),
-            layout: Some(layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some(if impostor { "vs_impostor" } else { "vs_main" }),
-                compilation_options: Default::default(),
-                buffers: if impostor {
-                    &impostor_buffers
-                } else {
-                    &mesh_buffers
-                },
-            },
-            // No back-face culling: glTF double-sided materials and leaf cards need both faces;
-            // the fragment shader flips normals on back faces.
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull_mode: None,
-                polygon_mode,
-                ..Default::default()
-            },
-            depth_stencil: Some(super::reversed_z_depth(depth_format)),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some(output.fragment_entry()),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &constants,
-                    ..Default::default()
-                },
-                targets: &output.targets(),
-            }),
-            multiview_mask: None,
-            cache: None,
-        })
 }

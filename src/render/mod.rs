@@ -11,6 +11,7 @@ mod impostor_capture;
 pub mod instance_buffer;
 pub mod layers;
 pub mod mesh_pass;
+mod mesh_pipelines;
 pub mod object_shadow;
 mod output;
 pub mod overlay;
@@ -146,6 +147,9 @@ pub struct RenderOptions {
     /// Close seams between nodes of different levels. Always on, except in the test that proves the
     /// crack test can see cracks.
     pub stitch_seams: bool,
+    /// Let trees and buildings with few triangles per pixel take the depth pre-pass (see
+    /// `mesh_pipelines`): the same image, each pixel lit once.
+    pub depth_prepass: bool,
 }
 
 impl Default for RenderOptions {
@@ -158,6 +162,7 @@ impl Default for RenderOptions {
             wireframe: false,
             clear_color: None,
             stitch_seams: true,
+            depth_prepass: true,
         }
     }
 }
@@ -495,6 +500,9 @@ impl Renderer {
                 self.timer.writes(Pass::Static),
             );
             let shadow = self.sun_shadow.bind_group();
+            if let Some(mesh) = &self.mesh {
+                mesh.record_prepass(&mut pass, &self.frame_bind_group, shadow, false);
+            }
             self.terrain
                 .record(&mut pass, &self.frame_bind_group, shadow);
             if let Some(mesh) = &self.mesh {
@@ -506,12 +514,9 @@ impl Renderer {
             layers.copy_static_to_movers(encoder);
             let mut pass =
                 layer.begin_pass(encoder, "movers", None, self.timer.writes(Pass::Movers));
-            mesh.record(
-                &mut pass,
-                &self.frame_bind_group,
-                self.sun_shadow.bind_group(),
-                true,
-            );
+            let shadow = self.sun_shadow.bind_group();
+            mesh.record_prepass(&mut pass, &self.frame_bind_group, shadow, true);
+            mesh.record(&mut pass, &self.frame_bind_group, shadow, true);
         }
         let source = usize::from(mover_layer.is_some());
         if self.plan.ao {
