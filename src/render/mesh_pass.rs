@@ -39,6 +39,15 @@ struct GpuModel {
     has_cards: bool,
 }
 
+impl GpuModel {
+    /// Mesh level `level`, the coarsest standing in for a level the model lacks.
+    fn level(&self, level: u32) -> Option<&LevelRange> {
+        self.levels
+            .get(level as usize)
+            .or_else(|| self.levels.last())
+    }
+}
+
 /// One batch as recorded: which model and level, which instances.
 struct DrawRange {
     model: usize,
@@ -279,9 +288,7 @@ impl MeshPass {
             BatchLevel::Impostor => 2.0,
             BatchLevel::Mesh(_) if !model.has_cards => return false,
             BatchLevel::Mesh(level) => model
-                .levels
-                .get(level as usize)
-                .or_else(|| model.levels.last())
+                .level(level)
                 .map_or(0.0, |l| l.index_count as f32 / 3.0),
         };
         triangles
@@ -392,11 +399,7 @@ impl MeshPass {
         let Some(model) = self.models.get(model) else {
             return;
         };
-        let Some(range) = model
-            .levels
-            .get(level as usize)
-            .or_else(|| model.levels.last())
-        else {
+        let Some(range) = model.level(level) else {
             return;
         };
         pass.set_bind_group(1, &model.bind_group, &[]);
