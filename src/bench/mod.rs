@@ -65,6 +65,9 @@ pub struct BenchArgs {
     /// No sun shadows (terrain and objects), whatever the scene says, to price them.
     #[arg(long)]
     pub no_shadows: bool,
+    /// Draw every tree in one pass, without the leaf cards' depth pre-pass, to price it.
+    #[arg(long)]
+    pub no_depth_prepass: bool,
     /// Write results.json, results.csv, report.md and the plots into a new folder under this one
     /// (never an existing folder).
     #[arg(long, default_value = "bench-results")]
@@ -487,6 +490,7 @@ fn write_results(
                 a.settings().describe()
             }),
             shadows: !args.no_shadows,
+            depth_prepass: !args.no_depth_prepass,
         },
         scenes,
     };
@@ -542,6 +546,7 @@ fn configurations(
             &techniques.name(),
             &RenderOptions {
                 shadows: !args.no_shadows && options.shadows,
+                depth_prepass: !args.no_depth_prepass,
                 ..options
             },
         )?);

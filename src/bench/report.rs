@@ -60,7 +60,7 @@ fn size_name(size: [u32; 2]) -> String {
 pub fn report_markdown(results: &ResultsFile) -> String {
     let sizes = &results.settings.sizes;
     let mut md = format!(
-        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), sizes {}, τ = {} px, AO {}, shadows {}, {} measured frames per run after {} warm-up (at most {} s each).\n",
+        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), sizes {}, τ = {} px, AO {}, shadows {}, depth pre-pass {}, {} measured frames per run after {} warm-up (at most {} s each).\n",
         results.git_revision,
         results.adapter,
         results.machine.cpus,
@@ -69,6 +69,7 @@ pub fn report_markdown(results: &ResultsFile) -> String {
         results.settings.tau_px,
         results.settings.ao,
         if results.settings.shadows { "on" } else { "off" },
+        if results.settings.depth_prepass { "on" } else { "off" },
         results.settings.frames,
         results.settings.warmup,
         results.settings.max_seconds,

@@ -51,6 +51,13 @@ pub struct Settings {
     pub max_seconds: f64,
     pub ao: String,
     pub shadows: bool,
+    /// Leaf cards drawn with the depth pre-pass (absent in results written before it existed).
+    #[serde(default = "written_before_the_pre_pass")]
+    pub depth_prepass: bool,
+}
+
+fn written_before_the_pre_pass() -> bool {
+    false
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -357,6 +364,7 @@ pub(crate) mod tests {
                 max_seconds: 10.0,
                 ao: "medium".into(),
                 shadows: true,
+                depth_prepass: true,
             },
             scenes: vec![SceneResult {
                 name: "forest".into(),
