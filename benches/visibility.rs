@@ -3,6 +3,7 @@
 //! - `raster/10px`, `raster/50px`: the conservative occluder rasteriser filling batches of 10×10 and
 //!   50×50 px triangles into a 1280×720 buffer — the throughput Intel's Masked Occlusion Culling is
 //!   quoted at (9.9 M/s and 7.1 M/s on one core of this machine). Triangles/s = batch / time.
+//! - `raster/resolve_1280x720`: turning the blocks into per-pixel depths (pixels/s), done once a frame.
 //! - `frame/shennongjia`: the whole visibility stage (selection, portals, occluders, tests) for one
 //!   view of the default scene (4097² terrain, 1400 trees, buildings, movers).
 //! - `frame/trees_N`: the instance stage over N trees on the `forest` terrain, for sub-linear scaling.
@@ -12,7 +13,7 @@ use glam::{DVec2, DVec3, Vec2};
 use heritage_lod::rng::Rng;
 use heritage_lod::scene::instance::{Instance, InstanceGrid};
 use heritage_lod::scene::{bundled_scene_path, load_scene, TREE_GRID_CELL_M};
-use heritage_lod::visibility::occlusion::raster::{DepthBuffer, ScreenVertex};
+use heritage_lod::visibility::occlusion::raster::{MaskedDepth, ScreenVertex};
 use heritage_lod::visibility::{Techniques, Visibility};
 
 fn triangles(count: usize, size: f32) -> Vec<[ScreenVertex; 3]> {
@@ -34,7 +35,7 @@ fn raster(c: &mut Criterion) {
         let batch = triangles(10_000, size);
         group.throughput(Throughput::Elements(batch.len() as u64));
         group.bench_function(format!("{size}px"), |b| {
-            let mut buffer = DepthBuffer::new(1280, 720);
+            let mut buffer = MaskedDepth::new(1280, 720);
             b.iter(|| {
                 buffer.clear();
                 for t in &batch {
@@ -43,6 +44,13 @@ fn raster(c: &mut Criterion) {
             })
         });
     }
+    // Turning the blocks into per-pixel depths for the pyramid, once per frame (not per triangle).
+    let mut buffer = MaskedDepth::new(1280, 720);
+    for t in &triangles(10_000, 50.0) {
+        buffer.draw_screen_triangle(*t);
+    }
+    group.throughput(Throughput::Elements(1280 * 720));
+    group.bench_function("resolve_1280x720", |b| b.iter(|| buffer.resolve()));
     group.finish();
 }
 

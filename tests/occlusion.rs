@@ -9,7 +9,7 @@ use glam::{DVec3, Vec2, Vec4};
 use heritage_lod::camera::Camera;
 use heritage_lod::rng::Rng;
 use heritage_lod::visibility::occlusion::hiz::{HiZ, PixelRect};
-use heritage_lod::visibility::occlusion::raster::{DepthBuffer, ScreenVertex};
+use heritage_lod::visibility::occlusion::raster::{DepthBuffer, MaskedDepth, ScreenVertex};
 use heritage_lod::visibility::{Techniques, Visibility};
 
 fn random_triangle(rng: &mut Rng, size: f32, w: f32, h: f32) -> [ScreenVertex; 3] {
@@ -41,8 +41,9 @@ fn the_rasteriser_only_writes_fully_covered_pixels_never_nearer_than_the_surface
     for size in [3.0f32, 10.0, 40.0, 120.0] {
         for _ in 0..300 {
             let tri = random_triangle(&mut rng, size, w as f32, h as f32);
-            let mut buffer = DepthBuffer::new(w, h);
-            buffer.draw_screen_triangle(tri);
+            let mut blocks = MaskedDepth::new(w, h);
+            blocks.draw_screen_triangle(tri);
+            let buffer = blocks.resolve();
             for y in 0..h {
                 for x in 0..w {
                     let d = buffer.at(x, y);
@@ -87,12 +88,97 @@ fn the_rasteriser_only_writes_fully_covered_pixels_never_nearer_than_the_surface
     );
 }
 
+/// Many overlapping triangles in one buffer: every written pixel must lie wholly inside one of them,
+/// no nearer than that triangle anywhere in the pixel. This is what the blocks' merging of
+/// triangles (layers folded into the reference, layers restarted) must preserve.
+#[test]
+fn overlapping_triangles_keep_every_pixel_behind_one_triangle_that_covers_it() {
+    let mut rng = Rng::new(11);
+    let (w, h) = (80u32, 48u32);
+    let mut written_total = 0;
+    for trial in 0..60 {
+        let mut blocks = MaskedDepth::new(w, h);
+        let sizes = [6.0f32, 20.0, 60.0, 150.0];
+        let tris: Vec<_> = (0..24)
+            .map(|i| random_triangle(&mut rng, sizes[(i + trial) % 4], w as f32, h as f32))
+            .collect();
+        for t in &tris {
+            blocks.draw_screen_triangle(*t);
+        }
+        let buffer = blocks.resolve();
+        for y in 0..h {
+            for x in 0..w {
+                let d = buffer.at(x, y);
+                if d == 0.0 {
+                    continue;
+                }
+                written_total += 1;
+                let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                    .map(|(dx, dy)| (f64::from(x) + dx, f64::from(y) + dy));
+                let behind_one = tris.iter().any(|t| {
+                    corners.iter().all(|&c| {
+                        let (inside, depth) = inside_and_depth(t, c);
+                        inside && f64::from(d) <= depth + 1e-5
+                    })
+                });
+                assert!(
+                    behind_one,
+                    "trial {trial}: pixel ({x},{y}) at {d} is behind no triangle covering it"
+                );
+            }
+        }
+    }
+    assert!(
+        written_total > 20_000,
+        "the test wrote almost nothing ({written_total})"
+    );
+}
+
+/// A wall of two triangles at one depth: every pixel is written with that depth except those its
+/// shared diagonal crosses (no triangle covers them wholly), so blocks complete and the reference
+/// rises where both halves meet.
+#[test]
+fn a_quad_of_two_triangles_is_written_everywhere_but_along_its_diagonal() {
+    let (w, h) = (96u32, 64u32);
+    let v = |x: f32, y: f32| ScreenVertex {
+        xy: Vec2::new(x, y),
+        depth: 0.5,
+    };
+    // Corners past the buffer, so only the diagonal cuts pixels.
+    let (a, b) = ((-8.0, -8.0), (104.0, 72.0));
+    let mut blocks = MaskedDepth::new(w, h);
+    blocks.draw_screen_triangle([v(a.0, a.1), v(b.0, a.1), v(b.0, b.1)]);
+    blocks.draw_screen_triangle([v(a.0, a.1), v(b.0, b.1), v(a.0, b.1)]);
+    let buffer = blocks.resolve();
+    let line_y = |x: f32| a.1 + (x - a.0) * (b.1 - a.1) / (b.0 - a.0);
+    let mut on_diagonal = 0;
+    for y in 0..h {
+        for x in 0..w {
+            // The diagonal's heights over the pixel's columns, against its rows (a 0.01 px band
+            // either side is left to rounding).
+            let (lo, hi) = (line_y(x as f32), line_y(x as f32 + 1.0));
+            let (top, bottom) = (y as f32, (y + 1) as f32);
+            let d = buffer.at(x, y);
+            if hi > top + 0.01 && lo < bottom - 0.01 {
+                on_diagonal += 1;
+                assert_eq!(d, 0.0, "pixel ({x},{y}) on the diagonal written");
+            } else if hi < top - 0.01 || lo > bottom + 0.01 {
+                assert_eq!(d, 0.5, "pixel ({x},{y}) off the diagonal not written");
+            }
+        }
+    }
+    assert!(
+        on_diagonal > 100,
+        "the diagonal crossed {on_diagonal} pixels"
+    );
+}
+
 /// The span fill is compiled twice (AVX2 chosen at run time, and the portable build): both must write
 /// the same bits, on triangles of every size, partly off the buffer, drawn over each other.
 #[test]
 fn the_avx2_and_portable_rasterisers_write_the_same_bits() {
     let mut rng = Rng::new(7);
-    let (mut dispatched, mut portable) = (DepthBuffer::new(200, 120), DepthBuffer::new(200, 120));
+    let (mut dispatched, mut portable) = (MaskedDepth::new(200, 120), MaskedDepth::new(200, 120));
     for size in [1.0f32, 4.0, 9.0, 17.0, 60.0, 250.0] {
         for _ in 0..400 {
             let tri = random_triangle(&mut rng, size, 200.0, 120.0);
@@ -100,6 +186,7 @@ fn the_avx2_and_portable_rasterisers_write_the_same_bits() {
             portable.draw_screen_triangle_portable(tri);
         }
     }
+    let (dispatched, portable) = (dispatched.resolve(), portable.resolve());
     let written = dispatched.depth.iter().filter(|&&d| d > 0.0).count();
     assert!(written > 10_000, "only {written} pixels written");
     let differing = dispatched
@@ -113,22 +200,23 @@ fn the_avx2_and_portable_rasterisers_write_the_same_bits() {
 
 #[test]
 fn near_plane_clipping_keeps_the_front_part_only() {
-    let mut buffer = DepthBuffer::new(64, 64);
+    let mut buffer = MaskedDepth::new(64, 64);
     // A triangle crossing the near plane (clip z > w behind it); reversed-Z depth = z / w.
     buffer.draw_clip_triangle([
         Vec4::new(-1.0, -1.0, 0.5, 1.0),
         Vec4::new(1.0, -1.0, 0.5, 1.0),
         Vec4::new(0.0, 1.0, 2.0, 1.0),
     ]);
+    let buffer = buffer.resolve();
     assert!(buffer.depth.iter().all(|d| *d <= 1.0));
     assert!(buffer.depth.iter().any(|d| *d > 0.0));
-    let mut behind = DepthBuffer::new(16, 16);
+    let mut behind = MaskedDepth::new(16, 16);
     behind.draw_clip_triangle([
         Vec4::new(-1.0, -1.0, 2.0, 1.0),
         Vec4::new(1.0, -1.0, 2.0, 1.0),
         Vec4::new(0.0, 1.0, 2.0, 1.0),
     ]);
-    assert!(behind.depth.iter().all(|d| *d == 0.0));
+    assert!(behind.resolve().depth.iter().all(|d| *d == 0.0));
 }
 
 #[test]

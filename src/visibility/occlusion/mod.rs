@@ -27,7 +27,7 @@ use crate::terrain::Terrain;
 use cells::CellPyramid;
 use hiz::{HiZ, PixelRect};
 use horizon::Horizon;
-use raster::DepthBuffer;
+use raster::{DepthBuffer, MaskedDepth};
 
 /// Default occlusion-buffer width, pixels (the height follows the viewport's aspect).
 pub const DEFAULT_WIDTH: u32 = 320;
@@ -146,7 +146,6 @@ impl OcclusionCuller {
         if self.static_key.as_ref() == Some(&key) {
             stats.static_reused = true;
         } else {
-            self.static_depth = DepthBuffer::new(w, h);
             let horizon_start = Instant::now();
             self.horizon = (self.cells.usable
                 && self.camera_above_terrain(terrain, selection, camera))
@@ -173,13 +172,7 @@ impl OcclusionCuller {
         }
         let mut combined = self.static_depth.clone();
         if !movers.is_empty() {
-            let mut dynamic = match self.dynamic_depth.take() {
-                Some(mut d) if (d.width, d.height) == (w, h) => {
-                    d.clear();
-                    d
-                }
-                _ => DepthBuffer::new(w, h),
-            };
+            let mut dynamic = MaskedDepth::new(w, h);
             for m in movers {
                 let Some(tris) = self.mover_triangles.get(m.model as usize) else {
                     continue;
@@ -190,6 +183,7 @@ impl OcclusionCuller {
                 }
                 stats.occluder_triangles += tris.len() as u32;
             }
+            let dynamic = dynamic.resolve();
             combined.merge_nearest(&dynamic);
             self.dynamic_depth = Some(dynamic);
             stats.dynamic_drawn = true;
@@ -204,19 +198,21 @@ impl OcclusionCuller {
     fn draw_buildings(&mut self, w: u32, h: u32) {
         let tris = &self.building_triangles;
         let (m, eye) = (self.clip_from_world_rel, self.eye_m);
-        let draw = |part: &[[DVec3; 3]], buffer: &mut DepthBuffer| {
+        let draw = |part: &[[DVec3; 3]]| {
+            let mut buffer = MaskedDepth::new(w, h);
             for tri in part {
                 buffer.draw_clip_triangle(tri.map(|p| m * (p - eye).as_vec3().extend(1.0)));
             }
+            buffer.resolve()
         };
         if tris.len() < 2000 {
-            draw(tris, &mut self.static_depth);
+            self.static_depth = draw(tris);
             return;
         }
         let (a, b) = tris.split_at(tris.len() / 2);
-        let mut other = DepthBuffer::new(w, h);
-        rayon::join(|| draw(a, &mut self.static_depth), || draw(b, &mut other));
-        self.static_depth.merge_nearest(&other);
+        let (mut first, second) = rayon::join(|| draw(a), || draw(b));
+        first.merge_nearest(&second);
+        self.static_depth = first;
     }
 
     /// Debug images of the occluders for the last prepared view, grey = nearer (log scale), black =
