@@ -58,8 +58,9 @@ pub struct OcclusionStats {
 pub struct OcclusionCuller {
     pub width: u32,
     cells: CellPyramid,
-    /// Static building occluder triangles, world metres.
+    /// Static building occluder triangles, world metres, grouped by [`OccluderCell`].
     building_triangles: Vec<[DVec3; 3]>,
+    building_cells: Vec<OccluderCell>,
     /// Per mover model: its opaque triangles in model space (empty for non-movers).
     mover_triangles: Vec<Vec<[Vec3; 3]>>,
     static_depth: DepthBuffer,
@@ -83,12 +84,14 @@ impl OcclusionCuller {
     /// Prepares the occluders of a world: the terrain's cell pyramid, the buildings' opaque triangles
     /// and the movers' models.
     pub fn new(terrain: &Terrain, objects: &Objects, width: u32) -> Self {
-        let mut building_triangles = Vec::new();
+        let (mut building_triangles, mut building_cells) = (Vec::new(), Vec::new());
         for b in &objects.buildings {
             let model = &objects.models[b.instance.model as usize];
-            for tri in opaque_triangles(&model.chain.levels[0].mesh, MIN_OCCLUDER_AREA_M2) {
-                building_triangles.push(tri.map(|p| b.instance.to_world(p)));
-            }
+            let tris: Vec<_> = opaque_triangles(&model.chain.levels[0].mesh, MIN_OCCLUDER_AREA_M2)
+                .iter()
+                .map(|tri| tri.map(|p| b.instance.to_world(p)))
+                .collect();
+            OccluderCell::group(tris, &mut building_triangles, &mut building_cells);
         }
         let mover_triangles = objects
             .models
@@ -105,6 +108,7 @@ impl OcclusionCuller {
             width: width.max(8),
             cells: CellPyramid::build(&terrain.heightmap),
             building_triangles,
+            building_cells,
             mover_triangles,
             static_depth: DepthBuffer::new(1, 1),
             dynamic_depth: None,
@@ -173,7 +177,14 @@ impl OcclusionCuller {
         let mut combined = self.static_depth.clone();
         if !movers.is_empty() {
             let mut dynamic = MaskedDepth::new(w, h);
-            for m in movers {
+            // Nearest first, as the buildings.
+            let mut nearest_first: Vec<&Instance> = movers.iter().collect();
+            let eye = self.eye_m;
+            nearest_first.sort_unstable_by(|a, b| {
+                let distance = |m: &Instance| (m.sphere_centre_m - eye).length_squared();
+                distance(a).total_cmp(&distance(b))
+            });
+            for m in nearest_first {
                 let Some(tris) = self.mover_triangles.get(m.model as usize) else {
                     continue;
                 };
@@ -193,24 +204,37 @@ impl OcclusionCuller {
         stats
     }
 
-    /// Rasterises the building occluders into `D_static`, split over both cores when there are many
-    /// (each half into its own buffer, merged per pixel after).
+    /// Rasterises the building occluders into `D_static`, nearest cells first (the blocks' layer
+    /// heuristic keeps more of what comes first), split over both cores when there are many (each
+    /// half into its own buffer, merged per pixel after).
     fn draw_buildings(&mut self, w: u32, h: u32) {
-        let tris = &self.building_triangles;
         let (m, eye) = (self.clip_from_world_rel, self.eye_m);
-        let draw = |part: &[[DVec3; 3]]| {
+        let mut cells: Vec<&OccluderCell> = self.building_cells.iter().collect();
+        cells.sort_unstable_by(|a, b| {
+            let (da, db) = (
+                (a.centre_m - eye).length_squared(),
+                (b.centre_m - eye).length_squared(),
+            );
+            da.total_cmp(&db)
+        });
+        let tris = &self.building_triangles;
+        let draw = |cells: &[&OccluderCell]| {
             let mut buffer = MaskedDepth::new(w, h);
-            for tri in part {
+            for tri in cells.iter().flat_map(|c| &tris[c.triangles.clone()]) {
                 buffer.draw_clip_triangle(tri.map(|p| m * (p - eye).as_vec3().extend(1.0)));
             }
             buffer.resolve()
         };
         if tris.len() < 2000 {
-            self.static_depth = draw(tris);
+            self.static_depth = draw(&cells);
             return;
         }
-        let (a, b) = tris.split_at(tris.len() / 2);
-        let (mut first, second) = rayon::join(|| draw(a), || draw(b));
+        // Alternate cells between the halves, so both start near the eye and share the work.
+        let half = |parity: usize| -> Vec<&OccluderCell> {
+            cells.iter().skip(parity).step_by(2).copied().collect()
+        };
+        let (even, odd) = (half(0), half(1));
+        let (mut first, second) = rayon::join(|| draw(&even), || draw(&odd));
         first.merge_nearest(&second);
         self.static_depth = first;
     }
@@ -353,6 +377,46 @@ impl OcclusionCuller {
         // Partly off-screen boxes are judged on their on-screen part only; the rest is not drawn.
         let farthest = self.hiz.farthest_over(rect);
         nearest * (1.0 + DEPTH_TIE) < farthest
+    }
+}
+
+/// A group of a building's occluder triangles, for drawing them roughly front to back: the
+/// building's footprint is cut into `OCCLUDER_GRID`² cells by triangle centroid.
+#[derive(Clone, Debug)]
+struct OccluderCell {
+    /// The mean of the triangles' centroids.
+    centre_m: DVec3,
+    triangles: std::ops::Range<usize>,
+}
+
+const OCCLUDER_GRID: usize = 4;
+
+impl OccluderCell {
+    /// Appends `tris` to `all`, grouped by cell, and the cells to `cells`.
+    fn group(tris: Vec<[DVec3; 3]>, all: &mut Vec<[DVec3; 3]>, cells: &mut Vec<OccluderCell>) {
+        let centroid = |t: &[DVec3; 3]| (t[0] + t[1] + t[2]) / 3.0;
+        let (lo, hi) = tris.iter().fold((DVec3::MAX, DVec3::MIN), |(lo, hi), t| {
+            (lo.min(centroid(t)), hi.max(centroid(t)))
+        });
+        let size = (hi - lo).max(DVec3::splat(1e-9));
+        let cell_of = |t: &[DVec3; 3]| {
+            let f = (centroid(t) - lo) / size * OCCLUDER_GRID as f64;
+            let index = |v: f64| (v.max(0.0) as usize).min(OCCLUDER_GRID - 1);
+            index(f.z) * OCCLUDER_GRID + index(f.x)
+        };
+        let mut by_cell = vec![Vec::new(); OCCLUDER_GRID * OCCLUDER_GRID];
+        for t in tris {
+            by_cell[cell_of(&t)].push(t);
+        }
+        for group in by_cell.into_iter().filter(|g| !g.is_empty()) {
+            let centre_m = group.iter().map(centroid).sum::<DVec3>() / group.len() as f64;
+            let start = all.len();
+            all.extend(group);
+            cells.push(OccluderCell {
+                centre_m,
+                triangles: start..all.len(),
+            });
+        }
     }
 }
 
