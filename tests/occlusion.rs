@@ -173,20 +173,22 @@ fn a_quad_of_two_triangles_is_written_everywhere_but_along_its_diagonal() {
     );
 }
 
-/// The span fill is compiled twice (AVX2 chosen at run time, and the portable build): both must write
-/// the same bits, on triangles of every size, partly off the buffer, drawn over each other.
+/// The rasteriser and the blocks-to-pixels step exist twice (AVX2 kernels chosen at run time, and
+/// the portable code): both must give the same bits, on triangles of every size, partly off the
+/// buffer, drawn over each other (so layers complete, restart and lift the reference).
 #[test]
 fn the_avx2_and_portable_rasterisers_write_the_same_bits() {
     let mut rng = Rng::new(7);
-    let (mut dispatched, mut portable) = (MaskedDepth::new(200, 120), MaskedDepth::new(200, 120));
+    // 203 × 124: partial tiles, and a last block of 3 pixels in each row.
+    let (mut dispatched, mut portable) = (MaskedDepth::new(203, 124), MaskedDepth::new(203, 124));
     for size in [1.0f32, 4.0, 9.0, 17.0, 60.0, 250.0] {
         for _ in 0..400 {
-            let tri = random_triangle(&mut rng, size, 200.0, 120.0);
+            let tri = random_triangle(&mut rng, size, 203.0, 124.0);
             dispatched.draw_screen_triangle(tri);
             portable.draw_screen_triangle_portable(tri);
         }
     }
-    let (dispatched, portable) = (dispatched.resolve(), portable.resolve());
+    let (dispatched, portable) = (dispatched.resolve(), portable.resolve_portable());
     let written = dispatched.depth.iter().filter(|&&d| d > 0.0).count();
     assert!(written > 10_000, "only {written} pixels written");
     let differing = dispatched

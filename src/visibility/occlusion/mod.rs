@@ -64,7 +64,7 @@ pub struct OcclusionCuller {
     /// Per mover model: its opaque triangles in model space (empty for non-movers).
     mover_triangles: Vec<Vec<[Vec3; 3]>>,
     static_depth: DepthBuffer,
-    dynamic_depth: Option<DepthBuffer>,
+    dynamic_depth: Option<MaskedDepth>,
     hiz: HiZ,
     /// Terrain occlusion, when the camera is above the drawn surface over real data.
     horizon: Option<Horizon>,
@@ -194,8 +194,7 @@ impl OcclusionCuller {
                 }
                 stats.occluder_triangles += tris.len() as u32;
             }
-            let dynamic = dynamic.resolve();
-            combined.merge_nearest(&dynamic);
+            dynamic.merge_into(&mut combined);
             self.dynamic_depth = Some(dynamic);
             stats.dynamic_drawn = true;
         }
@@ -223,10 +222,10 @@ impl OcclusionCuller {
             for tri in cells.iter().flat_map(|c| &tris[c.triangles.clone()]) {
                 buffer.draw_clip_triangle(tri.map(|p| m * (p - eye).as_vec3().extend(1.0)));
             }
-            buffer.resolve()
+            buffer
         };
         if tris.len() < 2000 {
-            self.static_depth = draw(&cells);
+            self.static_depth = draw(&cells).resolve();
             return;
         }
         // Alternate cells between the halves, so both start near the eye and share the work.
@@ -234,9 +233,9 @@ impl OcclusionCuller {
             cells.iter().skip(parity).step_by(2).copied().collect()
         };
         let (even, odd) = (half(0), half(1));
-        let (mut first, second) = rayon::join(|| draw(&even), || draw(&odd));
-        first.merge_nearest(&second);
-        self.static_depth = first;
+        let (first, second) = rayon::join(|| draw(&even), || draw(&odd));
+        self.static_depth = first.resolve();
+        second.merge_into(&mut self.static_depth);
     }
 
     /// Debug images of the occluders for the last prepared view, grey = nearer (log scale), black =
@@ -265,7 +264,7 @@ impl OcclusionCuller {
         }
         let mut out = vec![("static", to_gray(&self.static_depth))];
         if let Some(d) = &self.dynamic_depth {
-            out.push(("dynamic", to_gray(d)));
+            out.push(("dynamic", to_gray(&d.resolve())));
         }
         out.push(("horizon", to_gray(&horizon)));
         if let Some(c) = self.hiz.levels.first() {

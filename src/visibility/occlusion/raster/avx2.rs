@@ -4,7 +4,7 @@
 
 use std::arch::x86_64::*;
 
-use super::kernel::{Kernel, TileRow, Triangle, FULL};
+use super::kernel::{merge_block, BlockRow, Kernel, TileRow, Triangle, FULL};
 use super::{BLOCK_H, BLOCK_W, EMPTY_LAYER, LANES, NO_SPAN, TILE_W};
 
 pub(super) struct Avx2;
@@ -80,6 +80,31 @@ impl Kernel for Avx2 {
                 _mm256_storeu_ps(working.as_mut_ptr(), z1);
                 _mm256_storeu_si256(coverage.as_mut_ptr().cast(), m);
             }
+        }
+    }
+}
+
+/// `kernel::merge_row` eight pixels per step; a partial block at the row's end goes the portable way.
+#[target_feature(enable = "avx2")]
+pub(super) fn merge_row(blocks: &BlockRow<'_>, row: &mut [f32]) {
+    let bit = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    for (bx, pixels) in row.chunks_mut(BLOCK_W).enumerate() {
+        let (reference, covered, bits) = blocks.block(bx);
+        let Some(pixels) = pixels.first_chunk_mut::<BLOCK_W>() else {
+            merge_block((reference, covered, bits), pixels);
+            continue;
+        };
+        let selected =
+            _mm256_cmpeq_epi32(_mm256_and_si256(_mm256_set1_epi32(bits as i32), bit), bit);
+        let depth = _mm256_blendv_ps(
+            _mm256_set1_ps(reference),
+            _mm256_set1_ps(covered),
+            _mm256_castsi256_ps(selected),
+        );
+        // SAFETY: `pixels` holds eight f32.
+        unsafe {
+            let current = _mm256_loadu_ps(pixels.as_ptr());
+            _mm256_storeu_ps(pixels.as_mut_ptr(), _mm256_max_ps(current, depth));
         }
     }
 }

@@ -37,6 +37,47 @@ pub(super) struct TileRow<'a> {
     pub coverage: &'a mut [u32],
 }
 
+/// One pixel row's blocks: its tile row's three arrays, which lanes hold its blocks (`lane_row` to
+/// `lane_row + 3` of each tile) and where its bits sit in their masks.
+pub(super) struct BlockRow<'a> {
+    pub reference: &'a [f32],
+    pub working: &'a [f32],
+    pub coverage: &'a [u32],
+    pub lane_row: usize,
+    pub shift: usize,
+}
+
+impl BlockRow<'_> {
+    /// Block `bx` of the row: its reference, its covered pixels' depth and its row's 8 mask bits.
+    #[inline(always)]
+    pub fn block(&self, bx: usize) -> (f32, f32, u32) {
+        let b = (bx / TILE_COLUMNS) * LANES + self.lane_row + bx % TILE_COLUMNS;
+        let reference = self.reference[b];
+        let covered = max(reference, self.working[b]);
+        (reference, covered, (self.coverage[b] >> self.shift) & 0xFF)
+    }
+}
+
+/// `row[x] = max(row[x], depth the blocks guarantee at x)`.
+pub(super) fn merge_row(blocks: &BlockRow<'_>, row: &mut [f32]) {
+    for (bx, pixels) in row.chunks_mut(BLOCK_W).enumerate() {
+        merge_block(blocks.block(bx), pixels);
+    }
+}
+
+/// One block's part of a row (up to 8 pixels).
+#[inline(always)]
+pub(super) fn merge_block((reference, covered, bits): (f32, f32, u32), pixels: &mut [f32]) {
+    for (c, pixel) in pixels.iter_mut().enumerate() {
+        let depth = if bits >> c & 1 != 0 {
+            covered
+        } else {
+            reference
+        };
+        *pixel = max(*pixel, depth);
+    }
+}
+
 /// A triangle's depth plane `d = a·x + b·y + c` and its farthest vertex depth.
 pub(super) struct Plane {
     pub a: f32,

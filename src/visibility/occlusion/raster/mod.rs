@@ -14,7 +14,7 @@
 //! in `coverage` reach: a layer being assembled from triangles. When the layer's mask becomes full it
 //! is folded into the reference. A triangle much nearer than the layer starts a new one (MOC's
 //! heuristic), which loses some precision, never conservativeness: every update keeps both
-//! statements true. [`MaskedDepth::resolve_into`] turns the blocks into per-pixel depths for the
+//! statements true. [`MaskedDepth::resolve`] turns the blocks into per-pixel depths for the
 //! pyramid: `max(reference, working)` on covered pixels, `reference` elsewhere.
 //!
 //! Blocks are stored by tiles of 4×2 blocks (32×8 pixels, MOC's tile). Per band of eight rows, each
@@ -119,31 +119,52 @@ impl MaskedDepth {
     /// The per-pixel depths the blocks guarantee.
     pub fn resolve(&self) -> DepthBuffer {
         let mut out = DepthBuffer::new(self.width, self.height);
-        self.resolve_into(&mut out);
+        self.merge_into(&mut out);
         out
     }
 
-    /// [`Self::resolve`] into an existing buffer (resized to fit).
-    pub fn resolve_into(&self, out: &mut DepthBuffer) {
+    /// Keeps, per pixel of `out`, the nearer of its depth and the one the blocks guarantee
+    /// ([`Self::resolve`] is this into an empty buffer). `out` must be this buffer's size.
+    pub fn merge_into(&self, out: &mut DepthBuffer) {
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::arch::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
+        self.merge_rows(out, avx2);
+    }
+
+    /// [`Self::resolve`] by the portable code, whatever the CPU (for tests comparing the two).
+    #[doc(hidden)]
+    pub fn resolve_portable(&self) -> DepthBuffer {
+        let mut out = DepthBuffer::new(self.width, self.height);
+        self.merge_rows(&mut out, false);
+        out
+    }
+
+    fn merge_rows(&self, out: &mut DepthBuffer, avx2: bool) {
         if (out.width, out.height) != (self.width, self.height) {
-            *out = DepthBuffer::new(self.width, self.height);
+            debug_assert!(false, "merging buffers of different sizes");
+            return;
         }
         for (y, row) in out.depth.chunks_exact_mut(self.width as usize).enumerate() {
-            let tiles = (y / TILE_H) * self.tiles_x * LANES;
-            let lane_row = (y % TILE_H) / BLOCK_H * 4;
-            let shift = (y % BLOCK_H) * BLOCK_W;
-            for (bx, pixels) in row.chunks_mut(BLOCK_W).enumerate() {
-                let b = tiles + (bx / 4) * LANES + lane_row + bx % 4;
-                let (reference, bits) = (self.reference[b], self.coverage[b] >> shift);
-                let covered = reference.max(self.working[b]);
-                for (c, pixel) in pixels.iter_mut().enumerate() {
-                    *pixel = if bits >> c & 1 != 0 {
-                        covered
-                    } else {
-                        reference
-                    };
-                }
+            let tiles =
+                (y / TILE_H) * self.tiles_x * LANES..(y / TILE_H + 1) * self.tiles_x * LANES;
+            let blocks = kernel::BlockRow {
+                reference: &self.reference[tiles.clone()],
+                working: &self.working[tiles.clone()],
+                coverage: &self.coverage[tiles],
+                lane_row: (y % TILE_H) / BLOCK_H * 4,
+                shift: (y % BLOCK_H) * BLOCK_W,
+            };
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: callers pass `avx2` only when the CPU has it.
+                unsafe { avx2::merge_row(&blocks, row) };
+                continue;
             }
+            #[cfg(not(target_arch = "x86_64"))]
+            let _ = avx2;
+            kernel::merge_row(&blocks, row);
         }
     }
 
