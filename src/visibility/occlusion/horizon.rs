@@ -100,6 +100,23 @@ impl ReachGrid {
     }
 }
 
+/// The samples `floor(lo) ..= ceil(hi)` (grid units), or `None` when that leaves `0 ..= last`.
+/// Integer conversions instead of `floor`/`ceil`, which are library calls on baseline x86-64 and
+/// were a fifth of the horizon's cost.
+fn sample_range(lo: f64, hi: f64, last: u32) -> Option<(u32, u32)> {
+    // floor(lo) < 0 ⇔ lo < 0, and ceil(hi) > last ⇔ hi > last (last is whole); NaN fails both.
+    if !(lo >= 0.0 && hi <= f64::from(last)) {
+        return None;
+    }
+    let truncated = hi as u32;
+    let ceil = if f64::from(truncated) < hi {
+        truncated + 1
+    } else {
+        truncated
+    };
+    Some((lo as u32, ceil))
+}
+
 impl Horizon {
     /// Builds the horizon for an eye over the terrain (the caller checks the eye is above the drawn
     /// surface and the map has no interior nulls).
@@ -178,12 +195,12 @@ impl Horizon {
                     let hi = pts
                         .iter()
                         .fold(DVec2::splat(f64::NEG_INFINITY), |a, p| a.max(*p));
-                    let (gx0, gz0) = ((lo.x / spacing.x).floor(), (lo.y / spacing.y).floor());
-                    let (gx1, gz1) = ((hi.x / spacing.x).ceil(), (hi.y / spacing.y).ceil());
-                    if gx0 < 0.0 || gz0 < 0.0 || gx1 > f64::from(w - 1) || gz1 > f64::from(h - 1) {
+                    let (Some((x0, x1)), Some((z0, z1))) = (
+                        sample_range(lo.x / spacing.x, hi.x / spacing.x, w - 1),
+                        sample_range(lo.y / spacing.y, hi.y / spacing.y, h - 1),
+                    ) else {
                         continue; // reaches off the data: no surface to hide behind there
-                    }
-                    let (x0, z0, x1, z1) = (gx0 as u32, gz0 as u32, gx1 as u32, gz1 as u32);
+                    };
                     let grow = reach.over(x0, z0, x1, z1);
                     let (x0, z0) = (x0.saturating_sub(grow), z0.saturating_sub(grow));
                     let (x1, z1) = ((x1 + grow).min(w - 1), (z1 + grow).min(h - 1));

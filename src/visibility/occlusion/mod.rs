@@ -24,6 +24,7 @@ use crate::scene::model::ModelRole;
 use crate::scene::Objects;
 use crate::terrain::select::Selection;
 use crate::terrain::Terrain;
+use crate::visibility::frustum::{Containment, Frustum};
 use cells::CellPyramid;
 use hiz::{HiZ, PixelRect};
 use horizon::Horizon;
@@ -165,8 +166,7 @@ impl OcclusionCuller {
             });
             stats.terrain_occluders_used = self.horizon.is_some();
             stats.horizon_ms = horizon_start.elapsed().as_secs_f64() * 1e3;
-            self.draw_buildings(w, h);
-            stats.occluder_triangles += self.building_triangles.len() as u32;
+            stats.occluder_triangles += self.draw_buildings(w, h);
             self.static_key = Some(key);
         }
         if stats.static_reused && movers.is_empty() {
@@ -177,9 +177,16 @@ impl OcclusionCuller {
         let mut combined = self.static_depth.clone();
         if !movers.is_empty() {
             let mut dynamic = MaskedDepth::new(w, h);
-            // Nearest first, as the buildings.
-            let mut nearest_first: Vec<&Instance> = movers.iter().collect();
+            // In view only, nearest first, as the buildings.
             let eye = self.eye_m;
+            let frustum = Frustum::from_clip_from_world_rel(self.clip_from_world_rel, eye);
+            let mut nearest_first: Vec<&Instance> = movers
+                .iter()
+                .filter(|m| {
+                    let (lo, hi) = m.box_m();
+                    frustum.classify_aabb(lo, hi) != Containment::Outside
+                })
+                .collect();
             nearest_first.sort_unstable_by(|a, b| {
                 let distance = |m: &Instance| (m.sphere_centre_m - eye).length_squared();
                 distance(a).total_cmp(&distance(b))
@@ -206,9 +213,16 @@ impl OcclusionCuller {
     /// Rasterises the building occluders into `D_static`, nearest cells first (the blocks' layer
     /// heuristic keeps more of what comes first), split over both cores when there are many (each
     /// half into its own buffer, merged per pixel after).
-    fn draw_buildings(&mut self, w: u32, h: u32) {
+    /// Returns how many triangles it drew (those of groups in view).
+    fn draw_buildings(&mut self, w: u32, h: u32) -> u32 {
         let (m, eye) = (self.clip_from_world_rel, self.eye_m);
-        let mut cells: Vec<&OccluderCell> = self.building_cells.iter().collect();
+        // Groups wholly outside the view draw nothing: skip them before any triangle set-up.
+        let frustum = Frustum::from_clip_from_world_rel(m, eye);
+        let mut cells: Vec<&OccluderCell> = self
+            .building_cells
+            .iter()
+            .filter(|c| frustum.classify_aabb(c.min_m, c.max_m) != Containment::Outside)
+            .collect();
         cells.sort_unstable_by(|a, b| {
             let (da, db) = (
                 (a.centre_m - eye).length_squared(),
@@ -224,9 +238,10 @@ impl OcclusionCuller {
             }
             buffer
         };
-        if tris.len() < 2000 {
+        let drawn: usize = cells.iter().map(|c| c.triangles.len()).sum();
+        if drawn < 2000 {
             self.static_depth = draw(&cells).resolve();
-            return;
+            return drawn as u32;
         }
         // Alternate cells between the halves, so both start near the eye and share the work.
         let half = |parity: usize| -> Vec<&OccluderCell> {
@@ -236,6 +251,7 @@ impl OcclusionCuller {
         let (first, second) = rayon::join(|| draw(&even), || draw(&odd));
         self.static_depth = first.resolve();
         second.merge_into(&mut self.static_depth);
+        drawn as u32
     }
 
     /// Debug images of the occluders for the last prepared view, grey = nearer (log scale), black =
@@ -385,6 +401,9 @@ impl OcclusionCuller {
 struct OccluderCell {
     /// The mean of the triangles' centroids.
     centre_m: DVec3,
+    /// The box of the triangles' vertices.
+    min_m: DVec3,
+    max_m: DVec3,
     triangles: std::ops::Range<usize>,
 }
 
@@ -409,10 +428,18 @@ impl OccluderCell {
         }
         for group in by_cell.into_iter().filter(|g| !g.is_empty()) {
             let centre_m = group.iter().map(centroid).sum::<DVec3>() / group.len() as f64;
+            let (min_m, max_m) = group
+                .iter()
+                .flatten()
+                .fold((DVec3::MAX, DVec3::MIN), |(lo, hi), &p| {
+                    (lo.min(p), hi.max(p))
+                });
             let start = all.len();
             all.extend(group);
             cells.push(OccluderCell {
                 centre_m,
+                min_m,
+                max_m,
                 triangles: start..all.len(),
             });
         }
