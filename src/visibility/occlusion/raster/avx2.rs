@@ -34,7 +34,8 @@ impl Kernel for Avx2 {
             } else {
                 rows.trailing_zeros()
             };
-            plane.b * ((band_y + h * BLOCK_H) as f32 + edge as f32) + plane.c
+            // Via u32: a usize to f32 conversion branches on the sign bit.
+            plane.b * ((band_y + h * BLOCK_H) as u32 as f32 + edge as f32) + plane.c
         };
         let row_depth = _mm256_setr_m128(_mm_set1_ps(row_depth(0)), _mm_set1_ps(row_depth(1)));
         let (a, floor) = (_mm256_set1_ps(plane.a), _mm256_set1_ps(plane.floor));

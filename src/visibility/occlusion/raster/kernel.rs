@@ -131,7 +131,7 @@ impl Band {
             } else {
                 covered.trailing_zeros()
             };
-            let y_far = (band_y + h * BLOCK_H) as f32 + edge as f32;
+            let y_far = (band_y + h * BLOCK_H) as u32 as f32 + edge as f32;
             let lanes = h * TILE_COLUMNS..(h + 1) * TILE_COLUMNS;
             band.lane_lo[lanes.clone()].fill(lo);
             band.lane_end[lanes.clone()].fill(hi + 1);
@@ -315,7 +315,7 @@ fn spans(t: &Triangle, band: usize) -> RowSpans<LANES> {
     };
     for i in 0..LANES {
         let row = band + i;
-        let yc = row as f32 + 0.5;
+        let yc = row as u32 as f32 + 0.5;
         let bound = |(k0, k1): (f32, f32)| k0 + k1 * yc;
         let x_min = max(
             max(max(bound(t.lower[0]), bound(t.lower[1])), bound(t.lower[2])),
