@@ -32,37 +32,38 @@ fn inside_and_depth(v: &[ScreenVertex; 3], p: (f64, f64)) -> (bool, f64) {
     (inside, w0 * q[0].2 + w1 * q[1].2 + w2 * q[2].2)
 }
 
+/// The pixels a buffer has a depth for: `(x, y, depth)`.
+fn written(buffer: &DepthBuffer) -> impl Iterator<Item = (u32, u32, f32)> + '_ {
+    (0..buffer.height)
+        .flat_map(move |y| (0..buffer.width).map(move |x| (x, y, buffer.at(x, y))))
+        .filter(|&(_, _, d)| d > 0.0)
+}
+
 #[test]
 fn the_rasteriser_only_writes_fully_covered_pixels_never_nearer_than_the_surface() {
     let mut rng = Rng::new(42);
     let (w, h) = (96u32, 64u32);
     let mut written_total = 0;
-    // 120 px: spans longer than the buffer, many eight-pixel chunks and an overlapping tail.
+    // 120 px: spans longer than the buffer, and triangles over many tiles.
     for size in [3.0f32, 10.0, 40.0, 120.0] {
         for _ in 0..300 {
             let tri = random_triangle(&mut rng, size, w as f32, h as f32);
             let mut blocks = MaskedDepth::new(w, h);
             blocks.draw_screen_triangle(tri);
             let buffer = blocks.resolve();
-            for y in 0..h {
-                for x in 0..w {
-                    let d = buffer.at(x, y);
-                    if d == 0.0 {
-                        continue;
-                    }
-                    written_total += 1;
-                    for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
-                        let corner = (f64::from(x) + dx, f64::from(y) + dy);
-                        let (inside, true_depth) = inside_and_depth(&tri, corner);
-                        assert!(
-                            inside,
-                            "pixel ({x},{y}) written but corner {corner:?} is outside {tri:?}"
-                        );
-                        assert!(
-                            f64::from(d) <= true_depth + 1e-5,
-                            "pixel ({x},{y}) depth {d} nearer than the surface {true_depth}"
-                        );
-                    }
+            for (x, y, d) in written(&buffer) {
+                written_total += 1;
+                for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
+                    let corner = (f64::from(x) + dx, f64::from(y) + dy);
+                    let (inside, true_depth) = inside_and_depth(&tri, corner);
+                    assert!(
+                        inside,
+                        "pixel ({x},{y}) written but corner {corner:?} is outside {tri:?}"
+                    );
+                    assert!(
+                        f64::from(d) <= true_depth + 1e-5,
+                        "pixel ({x},{y}) depth {d} nearer than the surface {true_depth}"
+                    );
                 }
             }
             // Completeness: a pixel well inside (all corners inside by a margin) is written.
@@ -106,26 +107,20 @@ fn overlapping_triangles_keep_every_pixel_behind_one_triangle_that_covers_it() {
             blocks.draw_screen_triangle(*t);
         }
         let buffer = blocks.resolve();
-        for y in 0..h {
-            for x in 0..w {
-                let d = buffer.at(x, y);
-                if d == 0.0 {
-                    continue;
-                }
-                written_total += 1;
-                let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
-                    .map(|(dx, dy)| (f64::from(x) + dx, f64::from(y) + dy));
-                let behind_one = tris.iter().any(|t| {
-                    corners.iter().all(|&c| {
-                        let (inside, depth) = inside_and_depth(t, c);
-                        inside && f64::from(d) <= depth + 1e-5
-                    })
-                });
-                assert!(
-                    behind_one,
-                    "trial {trial}: pixel ({x},{y}) at {d} is behind no triangle covering it"
-                );
-            }
+        for (x, y, d) in written(&buffer) {
+            written_total += 1;
+            let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)]
+                .map(|(dx, dy)| (f64::from(x) + dx, f64::from(y) + dy));
+            let behind_one = tris.iter().any(|t| {
+                corners.iter().all(|&c| {
+                    let (inside, depth) = inside_and_depth(t, c);
+                    inside && f64::from(d) <= depth + 1e-5
+                })
+            });
+            assert!(
+                behind_one,
+                "trial {trial}: pixel ({x},{y}) at {d} is behind no triangle covering it"
+            );
         }
     }
     assert!(

@@ -5,14 +5,14 @@
 use std::arch::x86_64::*;
 
 use super::kernel::{merge_block, BlockRow, Kernel, TileRow, Triangle, FULL};
-use super::{BLOCK_H, BLOCK_W, EMPTY_LAYER, LANES, NO_SPAN, TILE_W};
+use super::{BLOCK_H, BLOCK_W, EMPTY_LAYER, NO_SPAN, TILE_W};
 
 pub(super) struct Avx2;
 
 impl Kernel for Avx2 {
     #[inline]
     #[target_feature(enable = "avx2")]
-    unsafe fn draw_band(t: &Triangle, band_y: usize, tiles: TileRow<'_>) {
+    unsafe fn draw_band(t: &Triangle, band_y: usize, mut tiles: TileRow<'_>) {
         let (first, last, covered) = spans(t, band_y);
         if covered == 0 {
             return;
@@ -60,13 +60,8 @@ impl Kernel for Avx2 {
                 _mm256_add_ps(_mm256_mul_ps(a, _mm256_cvtepi32_ps(x_far)), row_depth),
                 floor,
             );
-            let at = tile_x * LANES;
-            let (Some(reference), Some(working), Some(coverage)) = (
-                tiles.reference.get_mut(at..at + LANES),
-                tiles.working.get_mut(at..at + LANES),
-                tiles.coverage.get_mut(at..at + LANES),
-            ) else {
-                return; // cannot happen: spans lie on the buffer, the tiles cover it
+            let Some((reference, working, coverage)) = tiles.tile(tile_x) else {
+                return;
             };
             // SAFETY: each slice holds eight 4-byte lanes.
             unsafe {

@@ -37,6 +37,22 @@ pub(super) struct TileRow<'a> {
     pub coverage: &'a mut [u32],
 }
 
+/// One tile's eight blocks: reference, working and coverage lanes.
+pub(super) type TileLanes<'a> = (&'a mut [f32], &'a mut [f32], &'a mut [u32]);
+
+impl TileRow<'_> {
+    /// Tile `tile_x`'s lanes; `None` past the row (which spans on the buffer never reach).
+    #[inline(always)]
+    pub fn tile(&mut self, tile_x: usize) -> Option<TileLanes<'_>> {
+        let lanes = tile_x * LANES..(tile_x + 1) * LANES;
+        Some((
+            self.reference.get_mut(lanes.clone())?,
+            self.working.get_mut(lanes.clone())?,
+            self.coverage.get_mut(lanes)?,
+        ))
+    }
+}
+
 /// One pixel row's blocks: its tile row's three arrays, which lanes hold its blocks (`lane_row` to
 /// `lane_row + 3` of each tile) and where its bits sit in their masks.
 pub(super) struct BlockRow<'a> {
@@ -282,18 +298,13 @@ pub(super) struct Portable;
 
 impl Kernel for Portable {
     #[inline(always)]
-    unsafe fn draw_band(t: &Triangle, band_y: usize, tiles: TileRow<'_>) {
+    unsafe fn draw_band(t: &Triangle, band_y: usize, mut tiles: TileRow<'_>) {
         let Some(band) = Band::new(&spans(t, band_y), &t.plane, band_y) else {
             return;
         };
         for tile_x in band.lo as usize / TILE_W..=band.hi as usize / TILE_W {
-            let at = tile_x * LANES;
-            let (Some(reference), Some(working), Some(coverage)) = (
-                tiles.reference.get_mut(at..at + LANES),
-                tiles.working.get_mut(at..at + LANES),
-                tiles.coverage.get_mut(at..at + LANES),
-            ) else {
-                return; // cannot happen: spans lie on the buffer, the tiles cover it
+            let Some((reference, working, coverage)) = tiles.tile(tile_x) else {
+                return;
             };
             let x0 = (tile_x * TILE_W) as i32;
             for k in 0..LANES {
