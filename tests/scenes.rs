@@ -10,6 +10,7 @@ use heritage_lod::camera::Camera;
 use heritage_lod::render::gpu::Gpu;
 use heritage_lod::render::headless::Headless;
 use heritage_lod::render::RenderOptions;
+use heritage_lod::scene::camera_path::PATH_GROUND_CLEARANCE_M;
 use heritage_lod::scene::forest::slope_deg_at;
 use heritage_lod::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
 use heritage_lod::visibility::frustum::{Containment, Frustum};
@@ -47,6 +48,28 @@ fn path_cameras(scene: &Scene, count: usize, viewport: (u32, u32)) -> Vec<(f64, 
             (t, path.camera_at(t, viewport))
         })
         .collect()
+}
+
+/// A spline through keys above the ground can dip under a rise between them (Shennongjia's path
+/// did, at 41 s); the path keeps the eye above the terrain everywhere, not only at its keys.
+#[test]
+fn every_bundled_path_keeps_the_eye_above_the_terrain() {
+    for (name, s) in scenes() {
+        let hm = &s.terrain.heightmap;
+        for (t, camera) in path_cameras(s, 3000, (640, 360)) {
+            let p = camera.position_m;
+            let Some(ground) = hm.height_at_world(p.x, p.z) else {
+                continue;
+            };
+            // Between the path's 0.1 s ground samples the terrain can bulge a little above the
+            // interpolated floor: half the clearance is allowed for it.
+            assert!(
+                p.y >= ground + 0.5 * PATH_GROUND_CLEARANCE_M,
+                "{name}: eye {:.2} m above the ground at t = {t:.2} s",
+                p.y - ground
+            );
+        }
+    }
 }
 
 #[test]

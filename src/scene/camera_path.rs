@@ -45,7 +45,15 @@ pub struct Key {
 #[derive(Clone, Debug, PartialEq)]
 pub struct CameraPath {
     pub keys: Vec<Key>,
+    /// The terrain height under the spline every `floor_step_s` from the first key, for keeping the
+    /// eye above the ground between keys (`above_ground_m` holds at the keys only).
+    floor_m: Vec<f64>,
+    floor_step_s: f64,
 }
+
+/// The least height of the eye above the terrain anywhere on a path, metres. Under the house path's
+/// 1.7 m eye, so walking paths keep their keys.
+pub const PATH_GROUND_CLEARANCE_M: f64 = 1.0;
 
 /// A path file could not be used.
 #[derive(Debug, thiserror::Error)]
@@ -89,7 +97,52 @@ impl CameraPath {
         if keys.is_empty() {
             return Err(fail("has no [[key]] entries".into()));
         }
-        Ok(Self { keys })
+        let mut path = Self {
+            keys,
+            floor_m: Vec::new(),
+            floor_step_s: 0.0,
+        };
+        path.sample_floor(terrain);
+        Ok(path)
+    }
+
+    /// Samples the terrain under the spline (every 0.1 s, at most 100,000 samples).
+    fn sample_floor(&mut self, terrain: &Heightmap) {
+        let duration = self.duration_s();
+        if duration <= 0.0 {
+            return;
+        }
+        let step = (duration / 100_000.0).max(0.1);
+        let count = (duration / step).ceil() as usize + 1;
+        let t0 = self.keys[0].t_s;
+        self.floor_m = (0..count)
+            .map(|i| {
+                let p = self.spline_position(t0 + i as f64 * step);
+                terrain
+                    .height_at_world(p.x, p.z)
+                    .unwrap_or(f64::NEG_INFINITY)
+            })
+            .collect();
+        self.floor_step_s = step;
+    }
+
+    /// The sampled terrain height under the path at `t_s`, linearly between samples.
+    fn floor_at(&self, t_s: f64) -> f64 {
+        let Some(&last) = self.floor_m.last() else {
+            return f64::NEG_INFINITY;
+        };
+        let x = ((t_s - self.keys[0].t_s) / self.floor_step_s).max(0.0);
+        let i = x.floor() as usize;
+        if i + 1 >= self.floor_m.len() {
+            return last;
+        }
+        let f = x - i as f64;
+        let (a, b) = (self.floor_m[i], self.floor_m[i + 1]);
+        if a.is_finite() && b.is_finite() {
+            a + (b - a) * f
+        } else {
+            a.max(b) // off the terrain on one side: the other side's height, or −∞
+        }
     }
 
     /// Writes recorded keys as a path file (refusing to replace an existing file).
@@ -111,26 +164,48 @@ impl CameraPath {
     }
 
     /// The pose at time `t_s` (clamped to the path): Catmull-Rom through positions, linear angles
-    /// (yaw along the shorter way round).
+    /// (yaw along the shorter way round), and the eye kept [`PATH_GROUND_CLEARANCE_M`] above the
+    /// terrain (a spline between two keys above the ground can dip under a rise between them).
     pub fn camera_at(&self, t_s: f64, viewport_px: (u32, u32)) -> Camera {
         let keys = &self.keys;
         let t = t_s.clamp(keys[0].t_s, keys[keys.len() - 1].t_s);
-        let i = keys
-            .partition_point(|k| k.t_s <= t)
-            .clamp(1, keys.len().max(2) - 1);
+        let mut position = self.spline_position(t);
+        position.y = position.y.max(self.floor_at(t) + PATH_GROUND_CLEARANCE_M);
         if keys.len() == 1 {
             let k = keys[0];
-            return Camera::new(k.position_m, k.yaw_deg, k.pitch_deg, viewport_px);
+            return Camera::new(position, k.yaw_deg, k.pitch_deg, viewport_px);
         }
+        let (i, s) = self.segment(t);
         let (a, b) = (keys[i - 1], keys[i]);
-        let s = (t - a.t_s) / (b.t_s - a.t_s);
-        let p0 = keys[i.saturating_sub(2)].position_m;
-        let p3 = keys[(i + 1).min(keys.len() - 1)].position_m;
-        let position = catmull_rom(p0, a.position_m, b.position_m, p3, s);
         let dyaw = (b.yaw_deg - a.yaw_deg + 540.0).rem_euclid(360.0) - 180.0;
         let yaw = a.yaw_deg + dyaw * s as f32;
         let pitch = a.pitch_deg + (b.pitch_deg - a.pitch_deg) * s as f32;
         Camera::new(position, yaw, pitch, viewport_px)
+    }
+
+    /// For `t` within the path (two keys or more): the index of the key ending its segment, and
+    /// how far along the segment `t` is.
+    fn segment(&self, t: f64) -> (usize, f64) {
+        let keys = &self.keys;
+        let i = keys
+            .partition_point(|k| k.t_s <= t)
+            .clamp(1, keys.len() - 1);
+        let (a, b) = (keys[i - 1], keys[i]);
+        (i, ((t - a.t_s) / (b.t_s - a.t_s)).clamp(0.0, 1.0))
+    }
+
+    /// The spline's position at `t` (clamped to the path), before the ground clearance.
+    fn spline_position(&self, t: f64) -> DVec3 {
+        let keys = &self.keys;
+        if keys.len() == 1 {
+            return keys[0].position_m;
+        }
+        let t = t.clamp(keys[0].t_s, keys[keys.len() - 1].t_s);
+        let (i, s) = self.segment(t);
+        let (a, b) = (keys[i - 1], keys[i]);
+        let p0 = keys[i.saturating_sub(2)].position_m;
+        let p3 = keys[(i + 1).min(keys.len() - 1)].position_m;
+        catmull_rom(p0, a.position_m, b.position_m, p3, s)
     }
 }
 
