@@ -3,7 +3,7 @@
 //! almost exactly: wood is sized first, the rest goes to leaf cards (2 triangles each). The default,
 //! 49,207, is the paper's tree.
 
-use glam::{Quat, Vec3};
+use glam::{Quat, Vec2, Vec3};
 
 use super::{material_word, AlphaMode, Mesh, Vertex, FOLIAGE_NORMALS};
 use crate::rng::Rng;
@@ -60,8 +60,9 @@ struct Axis {
 /// Grows a tree (y up, base at the origin, the trunk reaching 0.3 m below ground so it never floats).
 pub fn generate_tree(params: &TreeParams) -> Mesh {
     let mut rng = Rng::new(params.seed);
+    let frame = LeafFrame::of(params.kind);
     let mut mesh = Mesh {
-        textures: vec![leaf_texture(params.kind)],
+        textures: vec![leaf_texture(params.kind, &frame)],
         ..Mesh::default()
     };
     let h = params.height_m.max(1.0);
@@ -150,6 +151,7 @@ pub fn generate_tree(params: &TreeParams) -> Mesh {
             &mut mesh,
             centre,
             card_size * rng.range(0.8, 1.25),
+            &frame,
             crown_centre,
             leaf_word,
             &mut rng,
@@ -218,9 +220,18 @@ fn sweep(
     }
 }
 
-/// A randomly turned square card; its normal leans outward from the crown so the crown shades as a
+/// A randomly turned card `size` wide in the leaf picture's design space (see [`LeafFrame`]), cut to
+/// the frame around its opaque part; its normal leans outward from the crown so the crown shades as a
 /// volume, not as a cloud of flat cards.
-fn leaf_card(mesh: &mut Mesh, centre: Vec3, size: f32, crown: Vec3, word: u32, rng: &mut Rng) {
+fn leaf_card(
+    mesh: &mut Mesh,
+    centre: Vec3,
+    size: f32,
+    frame: &LeafFrame,
+    crown: Vec3,
+    word: u32,
+    rng: &mut Rng,
+) {
     let n = random_unit(rng);
     let t = any_perpendicular(n);
     let b = n.cross(t);
@@ -239,14 +250,10 @@ fn leaf_card(mesh: &mut Mesh, centre: Vec3, size: f32, crown: Vec3, word: u32, r
         255,
     ];
     let base = mesh.vertices.len() as u32;
-    for (corner, uv) in [
-        (-ex - ey, [0.0, 1.0]),
-        (ex - ey, [1.0, 1.0]),
-        (ex + ey, [1.0, 0.0]),
-        (-ex + ey, [0.0, 0.0]),
-    ] {
+    for uv in [[0.0, 1.0], [1.0, 1.0], [1.0, 0.0], [0.0, 0.0]] {
+        let p = frame.design_point(uv);
         mesh.vertices.push(Vertex {
-            position: (centre + corner).to_array(),
+            position: (centre + ex * p.x - ey * p.y).to_array(),
             normal: normal.to_array(),
             uv,
             color,
@@ -269,29 +276,95 @@ fn random_unit(rng: &mut Rng) -> Vec3 {
     Vec3::new(r * a.cos(), z, r * a.sin())
 }
 
-/// A 64×64 card texture: a few leaves (broadleaf) or a spray of needles (conifer), alpha-masked.
-fn leaf_texture(kind: TreeKind) -> image::RgbaImage {
-    let size = 64u32;
-    image::RgbaImage::from_fn(size, size, |x, y| {
-        let p = glam::Vec2::new(x as f32 + 0.5, y as f32 + 0.5) / size as f32 * 2.0 - 1.0;
-        let inside = match kind {
-            TreeKind::Broadleaf => [
-                (0.0f32, 0.2f32, 0.0f32),
-                (-0.4, -0.3, 0.6),
-                (0.4, -0.3, -0.6),
-            ]
-            .iter()
-            .any(|&(cx, cy, rot)| {
-                let q = glam::Vec2::from_angle(rot).rotate(p - glam::Vec2::new(cx, cy));
-                (q.x / 0.28).powi(2) + (q.y / 0.5).powi(2) < 1.0
-            }),
-            TreeKind::Conifer => {
-                let stem = p.x.abs() < 0.05;
-                let needle =
-                    ((p.y * 8.0).fract() - (p.x.abs() * 0.9)).abs() < 0.12 && p.x.abs() < 0.8;
-                (stem || needle) && p.y.abs() < 0.92
+/// Texels per side of the leaf texture.
+const LEAF_TEXTURE_SIDE: u32 = 64;
+/// Transparent texels kept around the leaves: more than one, so bilinear filtering (which wraps at the
+/// texture's edge) never reaches an opaque texel across the border.
+const LEAF_MARGIN_TEXELS: f32 = 1.5;
+
+/// Whether a point of the leaf picture's design space ([-1, 1]² over a card's full width; x along the
+/// texture's u, y along its v) is leaf.
+fn is_leaf(kind: TreeKind, p: Vec2) -> bool {
+    match kind {
+        TreeKind::Broadleaf => [
+            (0.0f32, 0.2f32, 0.0f32),
+            (-0.4, -0.3, 0.6),
+            (0.4, -0.3, -0.6),
+        ]
+        .iter()
+        .any(|&(cx, cy, rot)| {
+            let q = Vec2::from_angle(rot).rotate(p - Vec2::new(cx, cy));
+            (q.x / 0.28).powi(2) + (q.y / 0.5).powi(2) < 1.0
+        }),
+        TreeKind::Conifer => {
+            let stem = p.x.abs() < 0.05;
+            let needle = ((p.y * 8.0).fract() - (p.x.abs() * 0.9)).abs() < 0.12 && p.x.abs() < 0.8;
+            (stem || needle) && p.y.abs() < 0.92
+        }
+    }
+}
+
+/// The part of the design space a card and its texture cover: the leaves' bounding box with a margin.
+///
+/// Why not the whole square: a broadleaf card's leaves fill 29 % of it, and the rasteriser pays for
+/// every pixel of a card, leaf or not (a crown is dozens of cards deep). The box is 58 % of the
+/// square, and what the leaves look like is unchanged: they keep their size, and every texel that
+/// can pass the alpha test, at any mip level, lies on the card, because the texture is the card.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LeafFrame {
+    pub min: Vec2,
+    pub max: Vec2,
+}
+
+impl LeafFrame {
+    /// Found on a grid 8× finer than the texture (a leaf narrower than that step could slip between
+    /// samples, but the margin is 12 steps wide).
+    pub fn of(kind: TreeKind) -> Self {
+        let steps = LEAF_TEXTURE_SIDE * 8;
+        let step = 2.0 / steps as f32;
+        let (mut min, mut max) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
+        for j in 0..=steps {
+            for i in 0..=steps {
+                let p = Vec2::new(i as f32, j as f32) * step - 1.0;
+                if is_leaf(kind, p) {
+                    min = min.min(p);
+                    max = max.max(p);
+                }
             }
-        };
+        }
+        // Each axis's texel size follows from the frame it lands in: margin m of a frame whose
+        // leaves span s is m·(s + 2·margin)/side, solved for the margin.
+        let span = (max - min).max(Vec2::splat(step));
+        let side = LEAF_TEXTURE_SIDE as f32;
+        let margin = span * LEAF_MARGIN_TEXELS / (side - 2.0 * LEAF_MARGIN_TEXELS) + step;
+        Self {
+            min: (min - margin).max(Vec2::splat(-1.0)),
+            max: (max + margin).min(Vec2::splat(1.0)),
+        }
+    }
+
+    /// The design-space point at texture coordinates `uv`.
+    pub fn design_point(&self, uv: [f32; 2]) -> Vec2 {
+        self.min + (self.max - self.min) * Vec2::from_array(uv)
+    }
+
+    /// The share of the whole card's square this frame covers.
+    pub fn area_fraction(&self) -> f32 {
+        let size = self.max - self.min;
+        size.x * size.y / 4.0
+    }
+}
+
+/// The card texture over `frame`: a few leaves (broadleaf) or a spray of needles (conifer),
+/// alpha-masked.
+pub fn leaf_texture(kind: TreeKind, frame: &LeafFrame) -> image::RgbaImage {
+    let side = LEAF_TEXTURE_SIDE;
+    image::RgbaImage::from_fn(side, side, |x, y| {
+        let uv = [
+            (x as f32 + 0.5) / side as f32,
+            (y as f32 + 0.5) / side as f32,
+        ];
+        let p = frame.design_point(uv);
         let shade = 0.75 + 0.25 * (1.0 - p.length()).clamp(0.0, 1.0);
         let (r, g, b) = match kind {
             TreeKind::Broadleaf => (70.0, 120.0, 40.0),
@@ -301,7 +374,66 @@ fn leaf_texture(kind: TreeKind) -> image::RgbaImage {
             (r * shade) as u8,
             (g * shade) as u8,
             (b * shade) as u8,
-            if inside { 255 } else { 0 },
+            if is_leaf(kind, p) { 255 } else { 0 },
         ])
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const KINDS: [TreeKind; 2] = [TreeKind::Broadleaf, TreeKind::Conifer];
+
+    #[test]
+    fn every_leaf_point_of_the_square_card_lies_inside_the_frame() {
+        for kind in KINDS {
+            let frame = LeafFrame::of(kind);
+            let n = 1500;
+            for j in 0..=n {
+                for i in 0..=n {
+                    let p = Vec2::new(i as f32, j as f32) * (2.0 / n as f32) - 1.0;
+                    if is_leaf(kind, p) {
+                        assert!(
+                            p.cmpge(frame.min).all() && p.cmple(frame.max).all(),
+                            "{kind:?}: leaf at {p} outside {frame:?}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_leaf_texture_fills_its_card_but_for_a_transparent_border() {
+        for kind in KINDS {
+            let frame = LeafFrame::of(kind);
+            let texture = leaf_texture(kind, &frame);
+            let side = texture.width();
+            let (mut lo, mut hi) = ([side; 2], [0u32; 2]);
+            for (x, y, p) in texture.enumerate_pixels() {
+                if p[3] == 0 {
+                    continue;
+                }
+                lo = [lo[0].min(x), lo[1].min(y)];
+                hi = [hi[0].max(x), hi[1].max(y)];
+            }
+            // One transparent texel at least on every side (bilinear wraps at the edge), at most
+            // three where the square allows it: the card is no larger than its leaves need.
+            for axis in 0..2 {
+                let before = lo[axis];
+                let after = side - 1 - hi[axis];
+                assert!(
+                    before >= 1 && after >= 1,
+                    "{kind:?}: leaves touch the border"
+                );
+                let square_edge = [frame.min[axis] <= -1.0, frame.max[axis] >= 1.0];
+                assert!(
+                    (before <= 3 || square_edge[0]) && (after <= 3 || square_edge[1]),
+                    "{kind:?}: {before} and {after} empty texels along axis {axis}"
+                );
+            }
+        }
+        assert!(LeafFrame::of(TreeKind::Broadleaf).area_fraction() < 0.62);
+    }
 }
