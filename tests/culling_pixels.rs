@@ -147,12 +147,15 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
             options.lighting.sun_dir = sun;
         }
         let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+        // Both keep the previous pose's camera (the terrain's hysteresis), so they choose the same
+        // levels.
         let mut occluding = Visibility::default();
+        let mut plain_visibility = Visibility::default();
         let poses = poses(name, &scene);
         assert!(poses.len() >= 50);
         let mut scene_culled = 0u64;
         for (label, t, camera) in &poses {
-            let plain = Visibility::default().build_for_scene(&scene, camera, &without, *t);
+            let plain = plain_visibility.build_for_scene(&scene, camera, &without, *t);
             let culled = occluding.build_for_scene(&scene, camera, &with, *t);
             let removed = culled.stats.occlusion.terrain_culled
                 + culled.stats.occlusion.instances_culled

@@ -6,7 +6,7 @@ mod common;
 use glam::{DVec3, Vec4Swizzles};
 use heritage_lod::camera::Camera;
 use heritage_lod::terrain::pyramid::{NodeId, Pyramid};
-use heritage_lod::terrain::select::{select, SelectParams};
+use heritage_lod::terrain::select::{select, PreviousView, SelectParams};
 use heritage_lod::terrain::Terrain;
 
 fn terrain() -> Terrain {
@@ -305,4 +305,61 @@ fn frustum_culling_keeps_the_stitching_of_the_nodes_it_draws() {
             assert!(culled.nodes.len() <= all.len());
         }
     }
+}
+
+/// Hysteresis: a camera jittering between two heights 5 % apart splits and merges nodes on every
+/// frame without it; with the previous frame's camera remembered, both positions draw the same nodes
+/// (those either camera alone refines), and every drawn node is still within τ.
+#[test]
+fn a_camera_jittering_between_two_heights_does_not_flip_nodes() {
+    // Finer than `terrain()`, so that a few nodes lie near τ at each height.
+    let t = Terrain::new(
+        common::synthetic(1025, 1025, 5.0, common::rugged),
+        "test relief",
+    );
+    let (_, hi) = t.heightmap.height_range_m();
+    let at = |height: f64| {
+        Camera::new(
+            DVec3::new(2570.0, f64::from(hi) + height, 2570.0),
+            20.0,
+            -35.0,
+            (640, 360),
+        )
+    };
+    let ids = |s: &heritage_lod::terrain::select::Selection| {
+        let mut v: Vec<NodeId> = s.nodes.iter().map(|n| n.id).collect();
+        v.sort_by_key(|id| (id.depth, id.x, id.z));
+        v
+    };
+    let mut jitters_seen = 0;
+    for base in [40.0, 60.0, 90.0, 150.0, 250.0, 400.0, 650.0, 1000.0] {
+        let (a, b) = (at(base), at(base * 1.05));
+        // Without frustum culling: moving up also widens the view, which changes the set legitimately.
+        let lod_only = SelectParams {
+            frustum_cull: false,
+            ..SelectParams::default()
+        };
+        let plain = |cam: &Camera| select(&t.pyramid, &t.heightmap, cam, &lod_only);
+        if ids(&plain(&a)) != ids(&plain(&b)) {
+            jitters_seen += 1;
+        }
+        let after = |cam: &Camera, previous: &Camera| {
+            let params = SelectParams {
+                previous: Some(PreviousView::of(previous)),
+                ..lod_only
+            };
+            select(&t.pyramid, &t.heightmap, cam, &params)
+        };
+        let (at_a, at_b) = (after(&a, &b), after(&b, &a));
+        assert_eq!(ids(&at_a), ids(&at_b), "{base} m: the jitter flips nodes");
+        for s in [&at_a, &at_b] {
+            assert!(s.max_error_px <= 1.0, "{base} m: error {}", s.max_error_px);
+        }
+        // No hysteresis without a previous camera, and a still camera is its own previous one.
+        assert_eq!(ids(&after(&a, &a)), ids(&plain(&a)));
+    }
+    assert!(
+        jitters_seen >= 4,
+        "only {jitters_seen} jitters changed the plain selection"
+    );
 }

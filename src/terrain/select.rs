@@ -1,6 +1,14 @@
 //! Per-frame node selection: refine a node while its projected error exceeds τ pixels, cull nodes
 //! outside the frustum, and record for each selected node how coarse its four neighbours are so the
 //! renderer can stitch the seams (see `render::terrain_pass`).
+//!
+//! **Hysteresis against the previous frame's camera.** A node whose error hovers at τ would split and
+//! merge on alternate frames as the camera jitters (a walker's bob, a hand on the mouse). A node the
+//! previous camera refined therefore stays refined until its error falls below
+//! `(1 − HYSTERESIS)·τ`. What "refined before" means is the plain rule applied to the previous
+//! camera, not the previous frame's selection: it is a pure function of two cameras, so it is the
+//! same with or without culling (a frame remembers nothing culling removed) and the bound holds, since
+//! hysteresis only ever refines more: every drawn node is still within τ.
 
 use glam::DVec3;
 
@@ -11,6 +19,24 @@ use crate::visibility::frustum::{distance_to_aabb, Containment, Frustum};
 
 /// Default error budget, pixels: one pixel is where geometric change stops being visible.
 pub const DEFAULT_TAU_PX: f32 = 1.0;
+/// Fraction of τ below which a node the previous camera refined may merge again.
+pub const HYSTERESIS: f64 = 0.2;
+
+/// Where the previous frame's camera was, for hysteresis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PreviousView {
+    pub position_m: DVec3,
+    pub pixels_per_radian: f32,
+}
+
+impl PreviousView {
+    pub fn of(camera: &Camera) -> Self {
+        Self {
+            position_m: camera.position_m,
+            pixels_per_radian: camera.pixels_per_radian(),
+        }
+    }
+}
 
 /// How to select.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -21,6 +47,8 @@ pub struct SelectParams {
     pub lod: bool,
     /// When false no node is frustum-culled.
     pub frustum_cull: bool,
+    /// The previous frame's camera (`None`: no hysteresis, the first frame or a cut).
+    pub previous: Option<PreviousView>,
 }
 
 impl Default for SelectParams {
@@ -29,6 +57,7 @@ impl Default for SelectParams {
             tau_px: DEFAULT_TAU_PX,
             lod: true,
             frustum_cull: true,
+            previous: None,
         }
     }
 }
@@ -117,15 +146,20 @@ pub fn select_with_frustum(
     // Whether a node with this box is refined (its projected error over τ), its error and distance:
     // the LOD choice alone, the same with or without culling.
     let lod_choice = |id: NodeId, lo: DVec3, hi: DVec3| {
+        let error_m = pyramid.bounds(id).error_m;
         let distance_m = distance_to_aabb(camera.position_m, lo, hi);
-        let error_px =
-            projected_error_px(pyramid.bounds(id).error_m, distance_m, pixels_per_radian);
+        let error_px = projected_error_px(error_m, distance_m, pixels_per_radian);
+        let refined_before = || {
+            params.previous.is_some_and(|p| {
+                let d = distance_to_aabb(p.position_m, lo, hi);
+                projected_error_px(error_m, d, f64::from(p.pixels_per_radian)) > tau_px
+            })
+        };
         let is_leaf = id.depth == pyramid.leaf_depth();
-        (
-            !is_leaf && (!params.lod || error_px > tau_px),
-            error_px,
-            distance_m,
-        )
+        let refine = !params.lod
+            || error_px > tau_px
+            || (error_px > tau_px * (1.0 - HYSTERESIS) && refined_before());
+        (!is_leaf && refine, error_px, distance_m)
     };
     // Whether a frustum-culled node would have been refined (`None`: it has no data), for its
     // neighbours' stitching.

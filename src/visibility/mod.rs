@@ -10,7 +10,7 @@ use std::time::Instant;
 
 use crate::camera::Camera;
 use crate::scene::{Objects, Scene};
-use crate::terrain::select::{select, SelectParams, Selection};
+use crate::terrain::select::{select, PreviousView, SelectParams, Selection};
 use crate::terrain::Terrain;
 use frustum::Frustum;
 use instances::{select_instances, BatchLevel, InstanceBatch, InstanceParams, InstanceStats};
@@ -237,6 +237,8 @@ pub fn build_scene_draw_list(
 #[derive(Default)]
 pub struct Visibility {
     occlusion: Option<OcclusionCuller>,
+    /// The last frame's camera, for the terrain selection's hysteresis.
+    previous_view: Option<PreviousView>,
     /// The last portal traversal, for debug views.
     portal_view: Option<portal::PortalView>,
 }
@@ -327,6 +329,7 @@ impl Visibility {
             tau_px: techniques.tau_px,
             lod: techniques.lod,
             frustum_cull: techniques.frustum_cull,
+            previous: self.previous_view.replace(PreviousView::of(camera)),
         };
         let mut selection = select(&terrain.pyramid, &terrain.heightmap, camera, &params);
         let mut stats = VisibilityStats {
