@@ -1,6 +1,7 @@
 //! The interactive viewer: a winit window, a fly camera and the shared renderer.
 
 pub mod capture;
+mod events;
 pub mod fly;
 mod run_times;
 mod window_script;
@@ -12,11 +13,9 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use glam::Vec2;
-use winit::application::ApplicationHandler;
-use winit::event::{DeviceEvent, ElementState, MouseButton, MouseScrollDelta, WindowEvent};
-use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop, OwnedDisplayHandle};
-use winit::keyboard::{KeyCode, PhysicalKey};
-use winit::window::{Window, WindowId};
+use winit::event_loop::{ActiveEventLoop, EventLoop, OwnedDisplayHandle};
+use winit::keyboard::KeyCode;
+use winit::window::Window;
 
 use crate::camera::Camera;
 use crate::render::gpu::Gpu;
@@ -441,161 +440,5 @@ impl Viewer {
             self.fps_window = (Instant::now(), 0);
         }
         Ok(())
-    }
-}
-
-impl ApplicationHandler for Viewer {
-    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
-        if self.state.is_none() {
-            if let Err(e) = self.open_window(event_loop) {
-                self.error = Some(e);
-                event_loop.exit();
-            }
-        }
-    }
-
-    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        // The overlay sees every event first; what it uses (a click on a switch, a drag of the
-        // slider) does not also steer the camera.
-        let consumed = match &mut self.state {
-            Some(s) => {
-                let response = s.egui.on_window_event(&s.window, &event);
-                if response.repaint && !self.minimised {
-                    s.window.request_redraw();
-                }
-                response.consumed
-            }
-            None => false,
-        };
-        let input_event = matches!(
-            event,
-            WindowEvent::KeyboardInput { .. }
-                | WindowEvent::MouseInput { .. }
-                | WindowEvent::MouseWheel { .. }
-        );
-        if consumed && input_event && !self.looking {
-            return;
-        }
-        match event {
-            WindowEvent::CloseRequested => event_loop.exit(),
-            WindowEvent::Resized(size) => self.resize(size.width, size.height),
-            WindowEvent::KeyboardInput { event, .. } => {
-                if let PhysicalKey::Code(code) = event.physical_key {
-                    match event.state {
-                        ElementState::Pressed => {
-                            if code == KeyCode::Escape {
-                                event_loop.exit();
-                            }
-                            if code == KeyCode::KeyL {
-                                self.controls.techniques.lod = !self.controls.techniques.lod;
-                            }
-                            if code == KeyCode::F12 {
-                                self.screenshot = Some(capture::timestamped_path(
-                                    Path::new("."),
-                                    "heritage-lod",
-                                    "png",
-                                ));
-                            }
-                            if code == KeyCode::KeyR {
-                                self.toggle_recording();
-                            }
-                            if code == KeyCode::KeyG {
-                                self.walking = !self.walking;
-                            }
-                            if code == KeyCode::F1 {
-                                if let Some(s) = &mut self.state {
-                                    s.overlay.visible = !s.overlay.visible;
-                                }
-                            }
-                            if code == KeyCode::Equal || code == KeyCode::NumpadAdd {
-                                fly::scroll_speed(&mut self.fly, 1.0);
-                            }
-                            if code == KeyCode::Minus || code == KeyCode::NumpadSubtract {
-                                fly::scroll_speed(&mut self.fly, -1.0);
-                            }
-                            self.held.insert(code);
-                        }
-                        ElementState::Released => {
-                            self.held.remove(&code);
-                        }
-                    }
-                }
-            }
-            WindowEvent::MouseInput {
-                state,
-                button: MouseButton::Right,
-                ..
-            } => {
-                self.looking = state == ElementState::Pressed;
-                if let Some(s) = &self.state {
-                    let mode = if self.looking {
-                        winit::window::CursorGrabMode::Confined
-                    } else {
-                        winit::window::CursorGrabMode::None
-                    };
-                    // Not every platform can confine the cursor; looking works without it.
-                    let _ = s.window.set_cursor_grab(mode);
-                    s.window.set_cursor_visible(!self.looking);
-                }
-            }
-            WindowEvent::MouseWheel { delta, .. } => {
-                let notches = match delta {
-                    MouseScrollDelta::LineDelta(_, y) => y,
-                    MouseScrollDelta::PixelDelta(p) => (p.y / 40.0) as f32,
-                };
-                fly::scroll_speed(&mut self.fly, notches);
-            }
-            WindowEvent::RedrawRequested => {
-                if let Err(e) = self.redraw() {
-                    self.error = Some(e);
-                    event_loop.exit();
-                }
-            }
-            _ => {}
-        }
-    }
-
-    fn device_event(&mut self, _: &ActiveEventLoop, _: winit::event::DeviceId, event: DeviceEvent) {
-        if let DeviceEvent::MouseMotion { delta } = event {
-            if self.looking {
-                self.look_px += Vec2::new(delta.0 as f32, delta.1 as f32);
-            }
-        }
-    }
-
-    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
-        if self.exit_now || self.error.is_some() {
-            event_loop.exit();
-            return;
-        }
-        if self.exit_at.is_some_and(|t| Instant::now() >= t) {
-            match self.config.screenshot_at_exit.take() {
-                // One more frame, saved, then exit.
-                Some(out) => self.screenshot = Some(out),
-                None if self.screenshot.is_none() => {
-                    event_loop.exit();
-                    return;
-                }
-                None => {}
-            }
-        }
-        self.run_window_script(event_loop);
-        if self.minimised {
-            // Nothing to draw: sleep until the next scripted change or the exit time, if any.
-            let wake = self
-                .window_script
-                .first()
-                .map(|(at, _)| *at)
-                .or(self.exit_at);
-            event_loop.set_control_flow(match wake {
-                Some(at) => ControlFlow::WaitUntil(at),
-                None => ControlFlow::Wait,
-            });
-            return;
-        }
-        event_loop.set_control_flow(ControlFlow::Poll);
-        if let Some(state) = &self.state {
-            state.window.request_redraw();
-        }
     }
 }
