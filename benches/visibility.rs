@@ -5,7 +5,9 @@
 //!   quoted at (9.9 M/s and 7.1 M/s on one core of this machine). Triangles/s = batch / time.
 //! - `raster/resolve_1280x720`: turning the blocks into per-pixel depths (pixels/s), done once a frame.
 //! - `frame/shennongjia`: the whole visibility stage (selection, portals, occluders, tests) for one
-//!   view of the default scene (4097² terrain, 1400 trees, buildings, movers).
+//!   view of the default scene (4097² terrain, 1400 trees, buildings, movers), camera flying or
+//!   still; `frame/terrain4097_trees1000`: the same flight over that terrain with its 1000 broadleaf
+//!   trees alone, the workload the ≤ 3 ms target names.
 //! - `frame/trees_N`: the instance stage over N trees on the `forest` terrain, for sub-linear scaling.
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -82,6 +84,35 @@ fn frame(c: &mut Criterion) {
             // A new time each frame: movers move, so D_dynamic is redrawn; D_static is reused.
             t += 0.033;
             visibility.build_for_scene(&scene, &camera, &all, t)
+        })
+    });
+
+    // The workload as stated: the default scene's 4097² terrain and its 1000 broadleaf trees
+    // alone (no buildings, pines or movers), on the same flight.
+    let mut trees_only = load_scene(&bundled_scene_path("shennongjia")).expect("bundled scene");
+    let broadleaf = (0..trees_only.objects.models.len() as u32)
+        .max_by_key(|&m| {
+            trees_only
+                .objects
+                .trees
+                .iter()
+                .filter(|t| t.model == m)
+                .count()
+        })
+        .expect("models");
+    trees_only.objects.trees.retain(|t| t.model == broadleaf);
+    assert_eq!(trees_only.objects.trees.len(), 1000);
+    trees_only.objects.tree_grid = InstanceGrid::build(&trees_only.objects.trees, TREE_GRID_CELL_M);
+    trees_only.objects.buildings.clear();
+    trees_only.objects.movers.clear();
+    trees_only.objects.cpg = None;
+    group.bench_function("terrain4097_trees1000_lod+occlusion_flying", |b| {
+        let mut t = 0.0;
+        let mut visibility = Visibility::default();
+        b.iter(|| {
+            t = (t + 0.5) % path.duration_s();
+            let camera = path.camera_at(t, (1280, 720));
+            visibility.build_for_scene(&trees_only, &camera, &all, t)
         })
     });
 
