@@ -10,11 +10,12 @@
 //!   trees alone, the workload the ≤ 3 ms target names.
 //! - `frame/trees_N`: the instance stage over N trees on the `forest` terrain, for sub-linear scaling.
 
-use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use criterion::{criterion_group, criterion_main, Bencher, BenchmarkId, Criterion, Throughput};
 use glam::{DVec2, DVec3, Vec2};
 use heritage_lod::rng::Rng;
+use heritage_lod::scene::camera_path::CameraPath;
 use heritage_lod::scene::instance::{Instance, InstanceGrid};
-use heritage_lod::scene::{bundled_scene_path, load_scene, TREE_GRID_CELL_M};
+use heritage_lod::scene::{bundled_scene_path, load_scene, Scene, TREE_GRID_CELL_M};
 use heritage_lod::visibility::occlusion::raster::{MaskedDepth, ScreenVertex};
 use heritage_lod::visibility::{Techniques, Visibility};
 
@@ -56,6 +57,18 @@ fn raster(c: &mut Criterion) {
     group.finish();
 }
 
+/// The whole visibility stage once per iteration, the camera half a second further along `path`
+/// each time, so `D_static` is redrawn too.
+fn flying(b: &mut Bencher<'_>, scene: &Scene, path: &CameraPath, techniques: &Techniques) {
+    let mut t = 0.0;
+    let mut visibility = Visibility::default();
+    b.iter(|| {
+        t = (t + 0.5) % path.duration_s();
+        let camera = path.camera_at(t, (1280, 720));
+        visibility.build_for_scene(scene, &camera, techniques, t)
+    })
+}
+
 fn frame(c: &mut Criterion) {
     let mut group = c.benchmark_group("frame");
     group.sample_size(10);
@@ -68,14 +81,7 @@ fn frame(c: &mut Criterion) {
         ..Techniques::default()
     };
     group.bench_function("shennongjia_lod+occlusion_flying", |b| {
-        let mut t = 0.0;
-        let mut visibility = Visibility::default();
-        b.iter(|| {
-            // The camera moves every frame: D_static is redrawn too.
-            t = (t + 0.5) % path.duration_s();
-            let camera = path.camera_at(t, (1280, 720));
-            visibility.build_for_scene(&scene, &camera, &all, t)
-        })
+        flying(b, &scene, path, &all)
     });
     group.bench_function("shennongjia_lod+occlusion_still", |b| {
         let mut t = 0.0;
@@ -107,13 +113,7 @@ fn frame(c: &mut Criterion) {
     trees_only.objects.movers.clear();
     trees_only.objects.cpg = None;
     group.bench_function("terrain4097_trees1000_lod+occlusion_flying", |b| {
-        let mut t = 0.0;
-        let mut visibility = Visibility::default();
-        b.iter(|| {
-            t = (t + 0.5) % path.duration_s();
-            let camera = path.camera_at(t, (1280, 720));
-            visibility.build_for_scene(&trees_only, &camera, &all, t)
-        })
+        flying(b, &trees_only, path, &all)
     });
 
     let mut forest = load_scene(&bundled_scene_path("forest")).expect("bundled scene");
