@@ -311,15 +311,15 @@ fn is_leaf(kind: TreeKind, p: Vec2) -> bool {
 /// square, and what the leaves look like is unchanged: they keep their size, and every texel that
 /// can pass the alpha test, at any mip level, lies on the card, because the texture is the card.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct LeafFrame {
-    pub min: Vec2,
-    pub max: Vec2,
+struct LeafFrame {
+    min: Vec2,
+    max: Vec2,
 }
 
 impl LeafFrame {
     /// Found on a grid 8× finer than the texture (a leaf narrower than that step could slip between
     /// samples, but the margin is 12 steps wide).
-    pub fn of(kind: TreeKind) -> Self {
+    fn of(kind: TreeKind) -> Self {
         let steps = LEAF_TEXTURE_SIDE * 8;
         let step = 2.0 / steps as f32;
         let (mut min, mut max) = (Vec2::splat(f32::MAX), Vec2::splat(f32::MIN));
@@ -344,20 +344,14 @@ impl LeafFrame {
     }
 
     /// The design-space point at texture coordinates `uv`.
-    pub fn design_point(&self, uv: [f32; 2]) -> Vec2 {
+    fn design_point(&self, uv: [f32; 2]) -> Vec2 {
         self.min + (self.max - self.min) * Vec2::from_array(uv)
-    }
-
-    /// The share of the whole card's square this frame covers.
-    pub fn area_fraction(&self) -> f32 {
-        let size = self.max - self.min;
-        size.x * size.y / 4.0
     }
 }
 
 /// The card texture over `frame`: a few leaves (broadleaf) or a spray of needles (conifer),
 /// alpha-masked.
-pub fn leaf_texture(kind: TreeKind, frame: &LeafFrame) -> image::RgbaImage {
+fn leaf_texture(kind: TreeKind, frame: &LeafFrame) -> image::RgbaImage {
     let side = LEAF_TEXTURE_SIDE;
     image::RgbaImage::from_fn(side, side, |x, y| {
         let uv = [
@@ -434,6 +428,9 @@ mod tests {
                 );
             }
         }
-        assert!(LeafFrame::of(TreeKind::Broadleaf).area_fraction() < 0.62);
+        // The share of the whole square the broadleaf's card keeps.
+        let broadleaf = LeafFrame::of(TreeKind::Broadleaf);
+        let size = broadleaf.max - broadleaf.min;
+        assert!(size.x * size.y / 4.0 < 0.62);
     }
 }
