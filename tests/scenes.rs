@@ -222,6 +222,36 @@ fn trees_sit_on_the_ground_off_steep_slopes_and_outside_buildings() {
 #[test]
 fn chosen_levels_stay_within_tau_and_the_grid_culls_like_brute_force() {
     let s = scene("shennongjia");
+    // Per model, the corners of the box around every vertex of every level; and every vertex lies in
+    // the bounding sphere, so the nearest distance to either bounds every drawn point.
+    let all_levels_corners: Vec<Vec<glam::Vec3>> = s
+        .objects
+        .models
+        .iter()
+        .map(|m| {
+            let points = m.chain.levels.iter().flat_map(|l| &l.mesh.vertices);
+            for v in points.clone() {
+                let off = (glam::Vec3::from(v.position) - m.bounds_centre()).length();
+                assert!(
+                    off <= m.bounding_radius() * 1.0001 + 1e-5,
+                    "{}: outside its sphere",
+                    m.name
+                );
+            }
+            let (lo, hi) = points.fold(
+                (
+                    glam::Vec3::splat(f32::INFINITY),
+                    glam::Vec3::splat(f32::NEG_INFINITY),
+                ),
+                |(lo, hi), v| (lo.min(v.position.into()), hi.max(v.position.into())),
+            );
+            (0..8)
+                .map(|i| {
+                    glam::Vec3::select(glam::BVec3::new(i & 1 == 0, i & 2 == 0, i & 4 == 0), lo, hi)
+                })
+                .collect()
+        })
+        .collect();
     for tau in [0.5f32, 1.0, 4.0] {
         let techniques = Techniques {
             tau_px: tau,
@@ -249,9 +279,23 @@ fn chosen_levels_stay_within_tau_and_the_grid_culls_like_brute_force() {
                         .chain(s.objects.buildings.iter().map(|b| &b.instance))
                         .find(|x| x.position_m == i.position_m);
                     let Some(inst) = inst else { continue }; // movers
-                    let d = ((inst.sphere_centre_m - camera.position_m).length()
-                        - f64::from(inst.sphere_radius_m))
-                    .max(f64::from(camera.near_m)) as f32;
+                                                             // Nearest distance to the box around every vertex of every level, turned
+                                                             // (computed here from the vertices): no drawn point is nearer.
+                    let mut lo = DVec3::splat(f64::INFINITY);
+                    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+                    for p in &all_levels_corners[b.model as usize] {
+                        let w = inst.to_world(*p);
+                        lo = lo.min(w);
+                        hi = hi.max(w);
+                    }
+                    let nearest = (lo - camera.position_m).max(camera.position_m - hi);
+                    let to_sphere = (inst.sphere_centre_m - camera.position_m).length()
+                        - f64::from(inst.sphere_radius_m);
+                    let d = nearest
+                        .max(DVec3::ZERO)
+                        .length()
+                        .max(to_sphere)
+                        .max(f64::from(camera.near_m)) as f32;
                     let e = model.chain.levels[level as usize].error_m * inst.scale * ppr / d;
                     assert!(
                         e <= tau * 1.001,

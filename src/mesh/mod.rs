@@ -93,6 +93,12 @@ impl Aabb {
     pub fn centre(&self) -> Vec3 {
         (self.min + self.max) * 0.5
     }
+    pub fn union(self, other: Aabb) -> Aabb {
+        Aabb {
+            min: self.min.min(other.min),
+            max: self.max.max(other.max),
+        }
+    }
 }
 
 /// An indexed triangle list with its textures (RGBA8, sRGB-encoded, as glTF stores them).

@@ -461,15 +461,8 @@ pub(super) fn level_key(level: BatchLevel) -> u64 {
 
 /// Impostor quad extent of a model: half width (largest horizontal half-extent), bottom, top.
 pub(super) fn impostor_extent(model: &Model) -> [f32; 4] {
-    let b = model.chain.bounds;
-    let half = b
-        .min
-        .x
-        .abs()
-        .max(b.max.x.abs())
-        .max(b.min.z.abs())
-        .max(b.max.z.abs());
-    [half, b.min.y, b.max.y, 0.0]
+    let [half, bottom, top] = model.impostor_extent();
+    [half, bottom, top, 0.0]
 }
 
 /// Concatenates the model's levels into one vertex and one index buffer.

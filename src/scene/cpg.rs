@@ -262,16 +262,5 @@ fn part_world_box(mesh: &Mesh, part: &Part, instance: &Instance) -> (DVec3, DVec
 
 /// World box of a model-space box under an instance's yaw and scale.
 pub(super) fn world_aabb(instance: &Instance, b: Aabb) -> (DVec3, DVec3) {
-    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-    for i in 0..8 {
-        let p = Vec3::new(
-            if i & 1 == 0 { b.min.x } else { b.max.x },
-            if i & 2 == 0 { b.min.y } else { b.max.y },
-            if i & 4 == 0 { b.min.z } else { b.max.z },
-        );
-        let w = instance.to_world(p);
-        lo = lo.min(w);
-        hi = hi.max(w);
-    }
-    (lo, hi)
+    super::instance::world_box(b, instance.position_m, instance.yaw_rad, instance.scale)
 }

@@ -5,9 +5,10 @@
 use glam::{DVec2, DVec3, Quat, Vec3};
 
 use super::model::Model;
+use crate::mesh::Aabb;
 
-/// One placed model: position of its origin (world metres), heading about +y, uniform scale, and its
-/// bounding sphere in world space.
+/// One placed model: position of its origin (world metres), heading about +y, uniform scale, its
+/// bounding sphere and its culling box in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Instance {
     pub model: u32,
@@ -16,6 +17,9 @@ pub struct Instance {
     pub scale: f32,
     pub sphere_centre_m: DVec3,
     pub sphere_radius_m: f32,
+    /// Box around everything the instance can draw: every level, turned, and its impostor.
+    pub box_min_m: DVec3,
+    pub box_max_m: DVec3,
 }
 
 impl Instance {
@@ -28,6 +32,7 @@ impl Instance {
     ) -> Self {
         let rotation = Quat::from_rotation_y(yaw_rad);
         let centre = rotation * (model.bounds_centre() * scale);
+        let (box_min_m, box_max_m) = culling_box(model, position_m, yaw_rad, scale);
         Self {
             model: model_index,
             position_m,
@@ -35,13 +40,15 @@ impl Instance {
             scale,
             sphere_centre_m: position_m + centre.as_dvec3(),
             sphere_radius_m: model.bounding_radius() * scale,
+            box_min_m,
+            box_max_m,
         }
     }
 
-    /// World-space box around the bounding sphere.
+    /// World-space box around everything the instance draws (tighter than the sphere's cube: a tree
+    /// is taller than it is wide).
     pub fn box_m(&self) -> (DVec3, DVec3) {
-        let r = DVec3::splat(f64::from(self.sphere_radius_m));
-        (self.sphere_centre_m - r, self.sphere_centre_m + r)
+        (self.box_min_m, self.box_max_m)
     }
 
     /// Rotation and scale applied to model-space points.
@@ -55,6 +62,44 @@ impl Instance {
     }
 }
 
+/// World box of a model-space box turned by `yaw_rad`, scaled and placed at `position_m`.
+pub fn world_box(b: Aabb, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3, DVec3) {
+    let rotation = Quat::from_rotation_y(yaw_rad);
+    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+    for i in 0..8 {
+        let p = Vec3::new(
+            if i & 1 == 0 { b.min.x } else { b.max.x },
+            if i & 2 == 0 { b.min.y } else { b.max.y },
+            if i & 4 == 0 { b.min.z } else { b.max.z },
+        );
+        let w = position_m + (rotation * (p * scale)).as_dvec3();
+        lo = lo.min(w);
+        hi = hi.max(w);
+    }
+    (lo, hi)
+}
+
+/// The box an instance is culled by: every level turned, and the impostor, a camera-facing card about
+/// the origin (so a disc of its half-width), when the model has one. An empty model is a point.
+fn culling_box(model: &Model, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3, DVec3) {
+    let b = model.levels_bounds;
+    if b.is_empty() {
+        return (position_m, position_m);
+    }
+    let (mut lo, mut hi) = world_box(b, position_m, yaw_rad, scale);
+    if model.impostor_below_px.is_some() {
+        let [half, bottom, top] = model.impostor_extent();
+        let card = Aabb {
+            min: Vec3::new(-half, bottom, -half),
+            max: Vec3::new(half, top, half),
+        };
+        let (card_lo, card_hi) = world_box(card, position_m, 0.0, scale);
+        lo = lo.min(card_lo);
+        hi = hi.max(card_hi);
+    }
+    (lo, hi)
+}
+
 /// One grid cell: the box around its instances' spheres and its range in [`InstanceGrid::order`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridCell {
@@ -64,7 +109,7 @@ pub struct GridCell {
     pub count: u32,
 }
 
-/// Instances bucketed by the xz cell of their sphere centre. Only non-empty cells are stored.
+/// Instances bucketed by the xz cell of their sphere centre (each cell's box holds its instances' boxes). Only non-empty cells are stored.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct InstanceGrid {
     pub cell_size_m: f64,
@@ -116,5 +161,70 @@ impl InstanceGrid {
     /// The instances of one cell.
     pub fn cell_instances(&self, cell: &GridCell) -> &[u32] {
         &self.order[cell.first as usize..(cell.first + cell.count) as usize]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::lod::{LodChain, BUILT_FRACTIONS};
+    use crate::mesh::tree_gen::{generate_tree, TreeParams};
+    use crate::scene::model::ModelRole;
+
+    #[test]
+    fn the_culling_box_holds_every_level_and_the_impostor_and_is_lower_than_the_spheres_cube() {
+        let mesh = generate_tree(&TreeParams {
+            target_triangles: 4000,
+            ..Default::default()
+        });
+        let model = Model::new(
+            "tree",
+            ModelRole::Tree,
+            LodChain::simplified(mesh, &BUILT_FRACTIONS),
+        );
+        assert!(model.impostor_below_px.is_some());
+        let position = DVec3::new(120.0, 35.0, -40.0);
+        for yaw_deg in [0.0f32, 17.0, 45.0, 133.0, 260.0] {
+            let yaw = yaw_deg.to_radians();
+            let i = Instance::new(0, &model, position, yaw, 1.3);
+            let (lo, hi) = i.box_m();
+            let inside = |p: DVec3| p.cmpge(lo - 1e-4).all() && p.cmple(hi + 1e-4).all();
+            for level in &model.chain.levels {
+                for v in &level.mesh.vertices {
+                    let p = i.to_world(Vec3::from(v.position));
+                    assert!(inside(p), "yaw {yaw_deg}: vertex {p} outside {lo}..{hi}");
+                }
+            }
+            // The impostor card faces the camera from any side: its corners at every facing.
+            let [half, bottom, top] = model.impostor_extent();
+            for facing_deg in (0..360).step_by(15) {
+                let (s, c) = (facing_deg as f32).to_radians().sin_cos();
+                for (x, y) in [(-half, bottom), (half, bottom), (-half, top), (half, top)] {
+                    let p = position + (Vec3::new(c * x, y, s * x) * 1.3).as_dvec3();
+                    assert!(inside(p), "impostor corner {p} outside {lo}..{hi}");
+                }
+            }
+            // Tighter than the sphere's cube where it matters for a tree: its height.
+            let (slo, shi) = {
+                let r = DVec3::splat(f64::from(i.sphere_radius_m));
+                (i.sphere_centre_m - r, i.sphere_centre_m + r)
+            };
+            assert!(
+                hi.y - lo.y < 0.8 * (shi.y - slo.y),
+                "{lo}..{hi} against {slo}..{shi}"
+            );
+        }
+    }
+
+    #[test]
+    fn an_empty_model_is_culled_as_a_point() {
+        let model = Model::new(
+            "empty",
+            ModelRole::Building,
+            LodChain::single(crate::mesh::Mesh::default()),
+        );
+        let p = DVec3::new(1.0, 2.0, 3.0);
+        let i = Instance::new(0, &model, p, 0.3, 2.0);
+        assert_eq!(i.box_m(), (p, p));
     }
 }

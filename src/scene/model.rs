@@ -7,6 +7,7 @@ use glam::Vec3;
 use crate::mesh::gltf_load::{load_gltf, MeshError};
 use crate::mesh::lod::{LodChain, BUILT_FRACTIONS};
 use crate::mesh::tree_gen::{generate_tree, TreeParams};
+use crate::mesh::Aabb;
 
 /// What a model is for: decides its pass, its culling and whether it moves.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -24,6 +25,9 @@ pub struct Model {
     pub chain: LodChain,
     /// Below this projected height (pixels) the model is drawn as a camera-facing impostor.
     pub impostor_below_px: Option<f32>,
+    /// Box around every level (a thinned level's cards may reach past level 0's), model space:
+    /// what an instance's culling box is made from.
+    pub levels_bounds: Aabb,
 }
 
 /// Default impostor switch: a tree smaller than this on screen is a billboard.
@@ -36,6 +40,19 @@ impl Model {
     }
     pub fn bounds_centre(&self) -> Vec3 {
         self.chain.bounds.centre()
+    }
+    /// The impostor card turns about the origin to face the camera: its half-width (level 0's largest
+    /// |x| or |z|), bottom and top, model units.
+    pub fn impostor_extent(&self) -> [f32; 3] {
+        let b = self.chain.bounds;
+        let half = b
+            .min
+            .x
+            .abs()
+            .max(b.max.x.abs())
+            .max(b.min.z.abs())
+            .max(b.max.z.abs());
+        [half, b.min.y, b.max.y]
     }
     pub fn full_detail_triangles(&self) -> u64 {
         self.chain.full_detail_triangles()
@@ -72,7 +89,12 @@ impl Model {
     }
 
     pub fn new(name: &str, role: ModelRole, chain: LodChain) -> Self {
+        let levels_bounds = chain
+            .levels
+            .iter()
+            .fold(chain.bounds, |b, level| b.union(level.mesh.bounds()));
         Self {
+            levels_bounds,
             name: name.to_string(),
             role,
             chain,

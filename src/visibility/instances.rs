@@ -9,7 +9,7 @@
 
 use glam::DVec3;
 
-use super::frustum::{Containment, Frustum};
+use super::frustum::{distance_to_aabb, Containment, Frustum};
 use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
 use crate::camera::Camera;
@@ -183,9 +183,13 @@ impl<'a> Collector<'a> {
             lists[0].push(draw([0.0, 1.0]));
             return;
         }
-        // Nearest distance to the bounding sphere: projected errors are upper bounds.
-        let centre_distance = (instance.sphere_centre_m - self.params.camera.position_m).length();
+        // Nearest distance to anything the instance draws (the farther of the bounding sphere's and
+        // the culling box's nearest points; both hold every level): projected errors are upper bounds.
+        let eye = self.params.camera.position_m;
+        let centre_distance = (instance.sphere_centre_m - eye).length();
+        let (lo, hi) = instance.box_m();
         let distance = (centre_distance - f64::from(instance.sphere_radius_m))
+            .max(distance_to_aabb(eye, lo, hi))
             .max(f64::from(self.params.camera.near_m)) as f32;
         let metres_to_px = instance.scale * self.pixels_per_radian / distance;
         let tau = self.params.tau_px;
