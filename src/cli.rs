@@ -178,8 +178,9 @@ pub struct ViewArgs {
     /// Start with the stats overlay hidden (F1 shows it).
     #[arg(long)]
     pub no_overlay: bool,
-    /// With --exit-after: resize the window (640x360, 333x187, 1x1), minimise it and restore it at
-    /// 800x450 during the run, to test the window path.
+    /// With --exit-after: resize the window (640x360, 333x187), lose the GPU device (as a driver
+    /// reset would), resize to 1x1, minimise and restore at 800x450 during the run, to test the
+    /// window path.
     #[arg(long, requires = "exit_after")]
     pub exercise_window: bool,
 }

@@ -403,7 +403,7 @@ fn the_viewer_flies_a_path_and_exits_with_a_screenshot_with_and_without_the_over
 }
 
 #[test]
-fn the_viewer_survives_resizes_to_one_pixel_and_a_minimise_under_xvfb() {
+fn the_viewer_survives_resizes_to_one_pixel_a_lost_device_and_a_minimise_under_xvfb() {
     let dir = tempfile::tempdir().unwrap();
     let shot = dir.path().join("after-resizes.png");
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -439,8 +439,21 @@ fn the_viewer_survives_resizes_to_one_pixel_and_a_minimise_under_xvfb() {
         .and_then(|n| n.trim().parse().ok())
         .expect("frames line");
     assert!(drawn > restored_after, "{stdout}");
+    // The device was destroyed between the 333x187 and 1x1 resizes: the viewer noticed, opened a new
+    // one and drew on it (the restore's frames and the screenshot come from the new device).
+    let lost = stdout
+        .find("the GPU device was lost (Destroyed)")
+        .unwrap_or_else(|| panic!("no device loss reported: {stdout}"));
+    assert!(
+        stdout[..lost].contains("window script: LoseDevice"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("GPU reopened: 1"), "{stdout}");
     let img = image::open(&shot).unwrap().to_rgba8();
     assert_eq!(img.dimensions(), (800, 450));
+    // Not a blank image: the house scene has sky, meadow and walls.
+    let distinct: std::collections::HashSet<[u8; 4]> = img.pixels().map(|p| p.0).collect();
+    assert!(distinct.len() > 100, "{} colours", distinct.len());
 }
 
 #[test]

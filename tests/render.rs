@@ -403,3 +403,21 @@ fn a_heightmap_over_the_adapters_texture_limit_is_refused_naming_the_limit() {
         .render_image(&gpu, &small, &camera, &list, &RenderOptions::default())
         .unwrap();
 }
+
+#[test]
+fn a_render_on_a_lost_device_is_an_error_not_an_image() {
+    let gpu = gpu();
+    let terrain = common::default_terrain();
+    let camera = framing_camera(&terrain, (160, 90));
+    let mut headless = Headless::new(&gpu, &terrain).unwrap();
+    let list = build_draw_list(&terrain, &camera, &lod(1.0));
+    assert!(headless
+        .render_image(&gpu, &terrain, &camera, &list, &magenta())
+        .is_ok());
+    // What a driver reset does to a device, as far as the program can tell.
+    gpu.device.destroy();
+    let err = headless
+        .render_image(&gpu, &terrain, &camera, &list, &magenta())
+        .expect_err("an image read from a lost device");
+    assert!(err.to_string().contains("the GPU device was lost"), "{err}");
+}

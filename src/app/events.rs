@@ -12,6 +12,10 @@ use winit::window::WindowId;
 
 use super::{capture, fly, Viewer};
 
+/// How long past `--exit-after` a scripted run may take to draw its last frame (a forest frame at full
+/// detail takes seconds on a CPU driver).
+const EXIT_GRACE: std::time::Duration = std::time::Duration::from_secs(60);
+
 impl Viewer {
     /// What a key does the moment it goes down (held keys steer the camera in `input`).
     fn key_pressed(&mut self, code: KeyCode, event_loop: &ActiveEventLoop) {
@@ -128,6 +132,18 @@ impl ApplicationHandler for Viewer {
 
     fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
         if self.exit_now || self.error.is_some() {
+            event_loop.exit();
+            return;
+        }
+        if self
+            .exit_at
+            .is_some_and(|t| Instant::now() >= t + EXIT_GRACE)
+        {
+            // A scripted run must end even when no frame can be drawn any more.
+            self.error = Some(anyhow::anyhow!(
+                "--exit-after: the last frame could not be drawn within {} s of the exit time",
+                EXIT_GRACE.as_secs()
+            ));
             event_loop.exit();
             return;
         }

@@ -209,6 +209,12 @@ impl Viewer {
             .with_title("heritage-lod")
             .with_inner_size(winit::dpi::LogicalSize::new(1280.0, 720.0));
         let window = Arc::new(event_loop.create_window(attributes)?);
+        self.attach_gpu(window)
+    }
+
+    /// Opens a device and surface for `window` and builds the renderer and overlay on them: when the
+    /// window opens, and again when the device or the surface is lost.
+    fn attach_gpu(&mut self, window: Arc<Window>) -> Result<()> {
         let (gpu, surface) = Gpu::for_window(window.clone(), self.display.clone())?;
         self.options.check(&gpu)?;
         log::info!("adapter: {}", gpu.describe());
@@ -258,6 +264,28 @@ impl Viewer {
             overlay,
             egui,
         });
+        Ok(())
+    }
+
+    /// Drops the device and everything made on it, then opens a new one for the same window at its
+    /// current size. CPU state (camera, occlusion buffers, overlay switches) carries over.
+    fn reattach_gpu(&mut self) -> Result<()> {
+        let Some(old) = self.state.take() else {
+            return Ok(());
+        };
+        let (window, size) = (old.window.clone(), (old.config.width, old.config.height));
+        drop(old);
+        self.attach_gpu(window)?;
+        self.times.gpu_reopened += 1;
+        if let Some(state) = &mut self.state {
+            if (state.config.width, state.config.height) != size {
+                // The window's reported size may lag a scripted resize; keep the one last configured.
+                state.config.width = size.0;
+                state.config.height = size.1;
+                state.surface.configure(&state.gpu.device, &state.config);
+                self.camera.viewport_px = size;
+            }
+        }
         Ok(())
     }
 
@@ -321,14 +349,28 @@ impl Viewer {
         if state.config.width == 0 || state.config.height == 0 {
             return Ok(());
         }
+        if let Some(why) = state.gpu.check_lost() {
+            println!("the GPU device was lost ({why}); opening a new one");
+            return self.reattach_gpu();
+        }
         let frame = match state.surface.get_current_texture() {
             wgpu::CurrentSurfaceTexture::Success(t)
             | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
-            wgpu::CurrentSurfaceTexture::Outdated | wgpu::CurrentSurfaceTexture::Lost => {
+            wgpu::CurrentSurfaceTexture::Outdated => {
                 state.surface.configure(&state.gpu.device, &state.config);
                 return Ok(());
             }
-            _ => return Ok(()),
+            wgpu::CurrentSurfaceTexture::Lost => {
+                println!("the window surface was lost; making a new one");
+                return self.reattach_gpu();
+            }
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
+                return Ok(());
+            }
+            other => {
+                log::warn!("no frame from the surface: {other:?}");
+                return Ok(());
+            }
         };
         let view = frame.texture.create_view(&Default::default());
         let linear_view = frame.texture.create_view(&wgpu::TextureViewDescriptor {

@@ -8,6 +8,8 @@ pub(super) struct RunTimes {
     pub overlay_cpu_ms: Vec<f64>,
     pub overlay_gpu_ms: Vec<f64>,
     pub skipped_minimised: u64,
+    /// Times the device or surface was lost and opened again.
+    pub gpu_reopened: u64,
 }
 
 impl RunTimes {
@@ -31,7 +33,7 @@ impl RunTimes {
         };
         let skip = Self::WARM_UP.min(self.overlay_cpu_ms.len());
         format!(
-            "frame time: mean {:.1} ms, p50 {:.1}, p95 {:.1} over {} frames (first {} left out); overlay: CPU {:.2} ms, GPU {} per frame; frames skipped while minimised: {}",
+            "frame time: mean {:.1} ms, p50 {:.1}, p95 {:.1} over {} frames (first {} left out); overlay: CPU {:.2} ms, GPU {} per frame; frames skipped while minimised: {}; GPU reopened: {}",
             mean(&frames),
             pct(0.5),
             pct(0.95),
@@ -44,6 +46,7 @@ impl RunTimes {
                 format!("{:.2} ms", mean(&self.overlay_gpu_ms))
             },
             self.skipped_minimised,
+            self.gpu_reopened,
         )
     }
 }
@@ -59,6 +62,7 @@ mod tests {
             overlay_cpu_ms: vec![9.0, 9.0, 1.0, 1.0, 1.0, 1.0, 1.0],
             overlay_gpu_ms: vec![2.0, 4.0],
             skipped_minimised: 3,
+            gpu_reopened: 1,
         };
         let text = times.report();
         for needle in [
@@ -69,6 +73,7 @@ mod tests {
             "CPU 1.00 ms",
             "GPU 3.00 ms",
             "minimised: 3",
+            "GPU reopened: 1",
         ] {
             assert!(text.contains(needle), "{needle:?} not in {text:?}");
         }

@@ -1,5 +1,5 @@
-//! The scripted window changes of `view --exercise-window`: resizes, a minimise and a restore, each at
-//! a fraction of the run, so the window path can be tested under Xvfb.
+//! The scripted window changes of `view --exercise-window`: resizes, a lost device, a minimise and a
+//! restore, each at a fraction of the run, so the window path can be tested under Xvfb.
 
 use std::time::Instant;
 
@@ -19,12 +19,15 @@ pub(super) enum WindowStep {
     Minimise,
     /// Restore from minimised at this size.
     Restore(u32, u32),
+    /// Destroy the device, as a driver reset would lose it: the viewer must open a new one.
+    LoseDevice,
 }
 
 /// When (as a fraction of `exit_after`) each scripted window change happens.
-pub(super) const WINDOW_SCRIPT: [(f64, WindowStep); 5] = [
+pub(super) const WINDOW_SCRIPT: [(f64, WindowStep); 6] = [
     (0.15, WindowStep::Resize(640, 360)),
     (0.3, WindowStep::Resize(333, 187)),
+    (0.38, WindowStep::LoseDevice),
     (0.45, WindowStep::Resize(1, 1)),
     (0.6, WindowStep::Minimise),
     (0.75, WindowStep::Restore(800, 450)),
@@ -50,6 +53,7 @@ impl Viewer {
                     window.set_minimized(false);
                     self.request_size(&window, w, h);
                 }
+                WindowStep::LoseDevice => state.gpu.device.destroy(),
             }
         }
     }

@@ -1,7 +1,7 @@
 //! The GPU: instance, adapter, device and queue. Prefers Vulkan (lavapipe on a machine without a GPU)
 //! and falls back to GL (EGL, e.g. llvmpipe) when no Vulkan driver exists.
 
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, PoisonError};
 
 /// No adapter could be opened.
 #[derive(Debug, thiserror::Error)]
@@ -17,12 +17,23 @@ pub enum GpuError {
     Surface(#[from] wgpu::CreateSurfaceError),
 }
 
+/// Waiting for the GPU failed: nothing it drew can be read.
+#[derive(Debug, thiserror::Error)]
+pub enum WaitError {
+    #[error(transparent)]
+    Poll(#[from] wgpu::PollError),
+    #[error("the GPU device was lost ({0}); nothing drawn on it can be read")]
+    DeviceLost(String),
+}
+
 /// An open device and what it is.
 pub struct Gpu {
     pub instance: wgpu::Instance,
     pub adapter: wgpu::Adapter,
     pub device: wgpu::Device,
     pub queue: wgpu::Queue,
+    /// Why the device was lost, once it has been (a driver reset, a GPU unplugged, `destroy`).
+    lost: Arc<Mutex<Option<String>>>,
 }
 
 /// Backends to try, in order: `WGPU_BACKEND` if set, else Vulkan then GL.
@@ -121,12 +132,60 @@ impl Gpu {
                     source,
                 }
             })?;
+        let lost = Arc::new(Mutex::new(None));
+        let on_lost = lost.clone();
+        device.set_device_lost_callback(move |reason, message| {
+            log::warn!("GPU device lost ({reason:?}): {message}");
+            let why = if message.is_empty() {
+                format!("{reason:?}")
+            } else {
+                format!("{reason:?}: {message}")
+            };
+            *on_lost.lock().unwrap_or_else(PoisonError::into_inner) = Some(why);
+        });
+        // Errors are bugs and stay fatal (as wgpu's default handler makes them), except those of a
+        // lost device: every call fails until its owner opens a new one.
+        let errors_lost = lost.clone();
+        device.on_uncaptured_error(Arc::new(move |error: wgpu::Error| {
+            if errors_lost
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .is_some()
+            {
+                log::warn!("on the lost device: {error}");
+            } else {
+                panic!("wgpu error: {error}");
+            }
+        }));
         Ok(Some(Self {
             instance,
             adapter,
             device,
             queue,
+            lost,
         }))
+    }
+
+    /// Why the device was lost, if it has been: nothing drawn on it shows any more, and a new
+    /// [`Gpu`] (with everything made on this one) is needed. Polls the device without waiting, since
+    /// wgpu reports a loss only from a poll.
+    pub fn check_lost(&self) -> Option<String> {
+        // A poll error is the loss itself, or a timeout that cannot happen without waiting.
+        let _ = self.device.poll(wgpu::PollType::Poll);
+        self.lost
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .clone()
+    }
+
+    /// Waits until the GPU has done all submitted work, and fails if the device was lost (its
+    /// results, and any buffer mapped for them, would not exist).
+    pub fn wait(&self) -> Result<(), WaitError> {
+        self.device.poll(wgpu::PollType::wait_indefinitely())?;
+        match self.check_lost() {
+            Some(why) => Err(WaitError::DeviceLost(why)),
+            None => Ok(()),
+        }
     }
 
     /// Whether the device can draw triangles as lines (the wireframe view).

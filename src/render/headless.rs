@@ -2,7 +2,7 @@
 
 use std::time::Instant;
 
-use super::gpu::Gpu;
+use super::gpu::{Gpu, WaitError};
 use super::target::{OffscreenTarget, OFFSCREEN_FORMAT};
 use super::timing::PassTimes;
 use super::{RenderError, RenderOptions, RenderStats, Renderer};
@@ -60,7 +60,7 @@ impl Headless {
         camera: &Camera,
         draw_list: &DrawList,
         options: &RenderOptions,
-    ) -> Result<FrameResult, wgpu::PollError> {
+    ) -> Result<FrameResult, WaitError> {
         self.draw_with(gpu, terrain, camera, draw_list, options, &mut |_, _, _| {
             false
         })
@@ -76,7 +76,7 @@ impl Headless {
         draw_list: &DrawList,
         options: &RenderOptions,
         after: &mut AfterFrame<'_>,
-    ) -> Result<FrameResult, wgpu::PollError> {
+    ) -> Result<FrameResult, WaitError> {
         let size = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
         if self.target.as_ref().map(|t| t.size) != Some(size) {
             self.target = Some(OffscreenTarget::new(gpu, size));
@@ -99,7 +99,7 @@ impl Headless {
         }
         self.renderer.finish(&mut encoder);
         gpu.queue.submit([encoder.finish()]);
-        gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+        gpu.wait()?;
         let gpu_wait_ms = start.elapsed().as_secs_f64() * 1e3;
         let pass_ms = self.renderer.read_pass_times(gpu)?;
         Ok(FrameResult {
@@ -117,7 +117,7 @@ impl Headless {
         camera: &Camera,
         draw_list: &DrawList,
         options: &RenderOptions,
-    ) -> Result<(image::RgbaImage, RenderStats), wgpu::PollError> {
+    ) -> Result<(image::RgbaImage, RenderStats), WaitError> {
         let (image, frame) =
             self.render_image_with(gpu, terrain, camera, draw_list, options, &mut |_, _, _| {
                 false
@@ -134,7 +134,7 @@ impl Headless {
         draw_list: &DrawList,
         options: &RenderOptions,
         after: &mut AfterFrame<'_>,
-    ) -> Result<(image::RgbaImage, FrameResult), wgpu::PollError> {
+    ) -> Result<(image::RgbaImage, FrameResult), WaitError> {
         let frame = self.draw_with(gpu, terrain, camera, draw_list, options, after)?;
         let image = match &self.target {
             Some(target) => target.read_rgba(gpu)?,

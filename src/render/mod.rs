@@ -31,7 +31,7 @@ use crate::terrain::Terrain;
 use crate::visibility::DrawList;
 use ao_pass::{AoPass, AoSettings};
 use composite_pass::CompositePass;
-use gpu::Gpu;
+use gpu::{Gpu, WaitError};
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::FrameLayers;
 use mesh_pass::MeshPass;
@@ -542,7 +542,7 @@ impl Renderer {
     }
 
     /// GPU time of each pass of the last finished frame; waits for the GPU.
-    pub fn read_pass_times(&mut self, gpu: &Gpu) -> Result<PassTimes, wgpu::PollError> {
+    pub fn read_pass_times(&mut self, gpu: &Gpu) -> Result<PassTimes, WaitError> {
         self.timer.read(gpu)
     }
 

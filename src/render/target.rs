@@ -1,6 +1,6 @@
 //! Offscreen colour target and PNG-ready readback.
 
-use super::gpu::Gpu;
+use super::gpu::{Gpu, WaitError};
 
 /// Colour format of offscreen targets (the window uses its surface's sRGB format).
 pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
@@ -45,7 +45,7 @@ impl OffscreenTarget {
     }
 
     /// Copies the target to the CPU as tightly packed RGBA8 (sRGB) rows.
-    pub fn read_rgba(&self, gpu: &Gpu) -> Result<image::RgbaImage, wgpu::PollError> {
+    pub fn read_rgba(&self, gpu: &Gpu) -> Result<image::RgbaImage, WaitError> {
         read_texture_rgba(gpu, &self.texture)
     }
 }
@@ -55,7 +55,7 @@ impl OffscreenTarget {
 pub fn read_texture_rgba(
     gpu: &Gpu,
     texture: &wgpu::Texture,
-) -> Result<image::RgbaImage, wgpu::PollError> {
+) -> Result<image::RgbaImage, WaitError> {
     let (w, h) = (texture.width().max(1), texture.height().max(1));
     let row_bytes = w * 4;
     let padded =
@@ -85,7 +85,7 @@ pub fn read_texture_rgba(
     );
     gpu.queue.submit([encoder.finish()]);
     buffer.map_async(wgpu::MapMode::Read, .., |_| {});
-    gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+    gpu.wait()?;
     let bgra = matches!(
         texture.format(),
         wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb

@@ -3,7 +3,7 @@
 //! [`GpuTimer::read`] turns them into milliseconds. Without the feature, passes report no time and
 //! [`PassTimes::source`] says so (the frame's submit-to-idle wall time is then the only GPU figure).
 
-use super::gpu::Gpu;
+use super::gpu::{Gpu, WaitError};
 
 /// The passes of a frame, in recording order.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
@@ -214,7 +214,7 @@ impl GpuTimer {
 
     /// This frame's pass times; waits for the GPU. Call after submitting the encoder given to
     /// [`GpuTimer::resolve`].
-    pub fn read(&mut self, gpu: &Gpu) -> Result<PassTimes, wgpu::PollError> {
+    pub fn read(&mut self, gpu: &Gpu) -> Result<PassTimes, WaitError> {
         let mut times = PassTimes {
             source: self.source(),
             ms: [None; Pass::ALL.len()],
@@ -222,7 +222,7 @@ impl GpuTimer {
         };
         if self.queries.is_none() {
             if let Some(at) = self.resolved_at.take() {
-                gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+                gpu.wait()?;
                 times.frame_wait_ms = Some(at.elapsed().as_secs_f64() * 1e3);
             }
             return Ok(times);
@@ -231,7 +231,7 @@ impl GpuTimer {
             return Ok(times);
         };
         q.readback.map_async(wgpu::MapMode::Read, .., |_| {});
-        gpu.device.poll(wgpu::PollType::wait_indefinitely())?;
+        gpu.wait()?;
         {
             // The map was waited for above; a failure here is a wgpu bug.
             #[allow(clippy::expect_used)]
