@@ -95,6 +95,10 @@ pub struct ViewOptions {
     /// Screen-space error budget, pixels.
     #[arg(long, default_value_t = DEFAULT_TAU_PX)]
     pub tau: f32,
+    /// Fraction of τ over which tree levels cross-fade (0: switch at once; 1: the whole budget).
+    /// Each fading tree is drawn twice: a wider band is smoother and dearer (see the README).
+    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND)]
+    pub fade_band: f32,
     /// Vertical field of view, degrees.
     #[arg(long, default_value_t = crate::camera::DEFAULT_FOV_Y_DEG)]
     pub fov: f32,
@@ -362,6 +366,14 @@ impl WorldArgs {
     }
 }
 
+/// `--fade-band`, refused outside 0..=1.
+pub fn checked_fade_band(band: f32) -> Result<f32> {
+    if !(0.0..=1.0).contains(&band) {
+        bail!("--fade-band {band} must be between 0 and 1 (a fraction of τ)");
+    }
+    Ok(band)
+}
+
 impl ViewOptions {
     pub fn techniques(&self) -> Result<Techniques> {
         let mut t = Techniques::parse(&self.techniques, self.tau)
@@ -369,6 +381,7 @@ impl ViewOptions {
         if self.no_lod {
             t.lod = false;
         }
+        t.fade_band = checked_fade_band(self.fade_band)?;
         Ok(t)
     }
 

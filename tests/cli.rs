@@ -170,6 +170,7 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
             "missing.png",
         ),
         (vec!["--camera".into(), "1,2,NaN,0,0".into()], "non-finite"),
+        (vec!["--fade-band".into(), "1.5".into()], "--fade-band 1.5"),
     ];
     for (args, expected) in cases {
         let result = heritage_lod()

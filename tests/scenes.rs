@@ -368,6 +368,37 @@ fn fading_instances_cover_each_pixel_once() {
 }
 
 #[test]
+fn the_fade_band_sets_how_many_trees_are_drawn_twice_and_the_bound_holds_at_every_band() {
+    let s = scene("forest");
+    let cameras = path_cameras(s, 6, (640, 360));
+    let mut fading_at = Vec::new();
+    for band in [0.0f32, 0.1, 0.3] {
+        let techniques = Techniques {
+            fade_band: band,
+            ..Techniques::default()
+        };
+        let (mut fading, mut triangles) = (0u32, 0u64);
+        for (t, camera) in &cameras {
+            let list = build_scene_draw_list(s, camera, &techniques, *t);
+            assert!(list.stats.instances.max_error_px <= techniques.tau_px * 1.0001);
+            fading += list.stats.instances.fading;
+            triangles += list.stats.instance_triangles;
+        }
+        fading_at.push((band, fading, triangles));
+    }
+    assert_eq!(
+        fading_at[0].1, 0,
+        "a band of 0 fades nothing: {fading_at:?}"
+    );
+    for pair in fading_at.windows(2) {
+        assert!(
+            pair[0].1 < pair[1].1 && pair[0].2 < pair[1].2,
+            "a wider band fades more trees and draws more triangles: {fading_at:?}"
+        );
+    }
+}
+
+#[test]
 fn movers_are_a_pure_function_of_time() {
     let s = scene("movers");
     let hm = &s.terrain.heightmap;

@@ -51,6 +51,9 @@ pub struct BenchArgs {
     /// Error budget of the LOD configuration, pixels.
     #[arg(long, default_value_t = 1.0)]
     pub tau: f32,
+    /// Fraction of τ over which tree levels cross-fade (see `view --help`).
+    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND)]
+    pub fade_band: f32,
     /// Configurations to compare, comma-separated (each `none` or techniques joined by `+`). The
     /// paper's four: none,lod,occlusion,lod+occlusion.
     #[arg(long, default_value = "none,lod,occlusion,lod+occlusion")]
@@ -483,6 +486,7 @@ fn write_results(
         settings: results::Settings {
             sizes: plan.sizes.iter().map(|s| [s.0, s.1]).collect(),
             tau_px: args.tau,
+            fade_band: args.fade_band,
             frames: plan.frames,
             warmup: plan.warmup,
             max_seconds: args.max_seconds,
@@ -502,11 +506,13 @@ fn write_results(
 
 /// `--techniques`, parsed.
 fn config_list(args: &BenchArgs) -> Result<Vec<Techniques>> {
+    let fade_band = crate::cli::checked_fade_band(args.fade_band)?;
     args.techniques
         .split(',')
         .map(str::trim)
         .map(|name| {
             Techniques::parse(name, args.tau)
+                .map(|t| Techniques { fade_band, ..t })
                 .map_err(|e| anyhow::anyhow!("--techniques {name:?}: {e}"))
         })
         .collect()

@@ -60,13 +60,14 @@ fn size_name(size: [u32; 2]) -> String {
 pub fn report_markdown(results: &ResultsFile) -> String {
     let sizes = &results.settings.sizes;
     let mut md = format!(
-        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), sizes {}, τ = {} px, AO {}, shadows {}, depth pre-pass {}, {} measured frames per run after {} warm-up (at most {} s each).\n",
+        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), sizes {}, τ = {} px (fade band {} of τ), AO {}, shadows {}, depth pre-pass {}, {} measured frames per run after {} warm-up (at most {} s each).\n",
         results.git_revision,
         results.adapter,
         results.machine.cpus,
         results.machine.os,
         sizes.iter().map(|s| size_name(*s)).collect::<Vec<_>>().join(", "),
         results.settings.tau_px,
+        results.settings.fade_band,
         results.settings.ao,
         if results.settings.shadows { "on" } else { "off" },
         if results.settings.depth_prepass { "on" } else { "off" },

@@ -3,7 +3,7 @@
 //!
 //! **`results.json`, schema `heritage-lod-bench/2`**: `schema`; `git_revision` (the commit, `-dirty`
 //! with uncommitted changes, or "unknown"); `adapter` (name, backend, driver); `machine` {`cpus`,
-//! `os`}; `settings` {`sizes` [[w, h], …], `tau_px`, `frames`, `warmup`, `max_seconds`, `ao`,
+//! `os`}; `settings` {`sizes` [[w, h], …], `tau_px`, `fade_band`, `frames`, `warmup`, `max_seconds`, `ao`,
 //! `shadows`}; `scenes` [{`name`, `label`, `hash` (FNV-1a 64 of every file the scene was made from,
 //! hex), `full_detail_triangles`, `load_s`, `memory_mib` (RSS growth while loading, or null),
 //! `start_memory_mib` (RSS before loading), `peak_memory_mib` (the process's peak RSS while this
@@ -46,6 +46,9 @@ pub struct Machine {
 pub struct Settings {
     pub sizes: Vec<[u32; 2]>,
     pub tau_px: f32,
+    /// Fraction of τ over which tree levels cross-fade (files from before it was recorded: 0.3).
+    #[serde(default = "fade_band_before_it_was_recorded")]
+    pub fade_band: f32,
     pub frames: u32,
     pub warmup: u32,
     pub max_seconds: f64,
@@ -233,6 +236,11 @@ pub fn files_hash(files: &[PathBuf]) -> String {
     format!("{hash:016x}")
 }
 
+/// Every run before `settings.fade_band` existed cross-faded over 0.3 of τ.
+fn fade_band_before_it_was_recorded() -> f32 {
+    0.3
+}
+
 /// Reads a `results.json`, refusing other schemas.
 pub fn read(path: &Path) -> Result<ResultsFile> {
     let text = std::fs::read_to_string(path)
@@ -359,6 +367,7 @@ pub(crate) mod tests {
             settings: Settings {
                 sizes: vec![[640, 360]],
                 tau_px: 1.0,
+                fade_band: 0.1,
                 frames: 3,
                 warmup: 1,
                 max_seconds: 10.0,

@@ -2,10 +2,18 @@
 //! by projected error against τ, with a dithered cross-fade band at each level switch.
 //!
 //! **Why a dithered cross-fade.** Levels made by meshoptimizer, card thinning or an artist share no
-//! vertex correspondence, so they cannot morph. Within the last `FADE_BAND` of a level's error budget
-//! an instance is drawn in both that level and the next finer one, with complementary screen-space
-//! dither masks; both levels are within τ, so the error bound holds through the fade, and nothing
-//! needs sorting or blending (depth writes and alpha testing stay as they are).
+//! vertex correspondence, so they cannot morph. Within the last fade band of a level's error budget
+//! (a fraction of τ, [`FADE_BAND`] by default) an instance is drawn in both that level and the next
+//! finer one, with complementary screen-space dither masks; both levels are within τ, so the error
+//! bound holds through the fade, and nothing needs sorting or blending (depth writes and alpha
+//! testing stay as they are).
+//!
+//! **Why 0.1 of τ.** A fading tree is drawn twice, the finer level four times the coarser's
+//! triangles. With a band of 0.3 of τ, 39 % of the forest's visible trees were fading and 42 % of its
+//! triangles were theirs (τ = 1 px, 30 path frames); 0.1 draws 24 % fewer triangles. What the band
+//! buys is smoothness: pixels that LOD changes alone flip (by more than 8/255) in one 1/30 s step of the
+//! forest path at 640×360, over 48 steps: band 0.3 mean 100, largest 196; band 0.1 mean 140, largest
+//! 248; no fade mean 149, largest 649 (whole crowns switching at once).
 
 use glam::DVec3;
 
@@ -18,8 +26,9 @@ use crate::scene::instance::Instance;
 use crate::scene::model::Model;
 use crate::scene::Objects;
 
-/// Fraction of τ over which a level fades into the next finer one (and of the impostor threshold).
-pub const FADE_BAND: f32 = 0.3;
+/// Default fraction of τ over which a level fades into the next finer one (and of the impostor
+/// threshold).
+pub const FADE_BAND: f32 = 0.1;
 
 /// Which representation of a model a batch draws.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -75,6 +84,8 @@ pub struct InstanceParams<'a> {
     pub occlusion: Option<&'a OcclusionCuller>,
     pub lod: bool,
     pub tau_px: f32,
+    /// Fraction of τ (and of the impostor threshold) over which levels cross-fade, 0 to 1.
+    pub fade_band: f32,
 }
 
 /// Collects batches for trees (via the grid), buildings and movers (already posed for this frame).
@@ -202,7 +213,7 @@ impl<'a> Collector<'a> {
             let size_px = 2.0 * instance.sphere_radius_m * self.pixels_per_radian
                 / (centre_distance as f32).max(1e-3);
             if size_px < below {
-                let start = below * (1.0 - FADE_BAND);
+                let start = below * (1.0 - self.params.fade_band);
                 let t = ((size_px - start) / (below - start)).clamp(0.0, 1.0);
                 let size = model.chain.bounds.size();
                 let depth_error = size.x.max(size.z) * 0.5 * metres_to_px;
@@ -226,7 +237,7 @@ impl<'a> Collector<'a> {
         }
 
         self.stats.max_error_px = self.stats.max_error_px.max(error_px);
-        let start = tau * (1.0 - FADE_BAND);
+        let start = tau * (1.0 - self.params.fade_band);
         if level > 0 && error_px > start && tau > 0.0 {
             // Fading towards the finer level as the error nears τ.
             let t = ((error_px - start) / (tau - start)).clamp(0.0, 1.0);

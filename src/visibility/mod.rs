@@ -27,6 +27,8 @@ pub struct Techniques {
     pub occlusion: bool,
     /// Error budget, pixels.
     pub tau_px: f32,
+    /// Fraction of τ over which instance levels cross-fade (see [`instances`]).
+    pub fade_band: f32,
     /// Occlusion-buffer width, pixels.
     pub occlusion_width: u32,
 }
@@ -41,6 +43,7 @@ impl Default for Techniques {
             portal: false,
             occlusion: false,
             tau_px: p.tau_px,
+            fade_band: instances::FADE_BAND,
             occlusion_width: occlusion::DEFAULT_WIDTH,
         }
     }
@@ -291,13 +294,7 @@ impl Visibility {
         let objects = &scene.objects;
         if !objects.trees.is_empty() || !objects.buildings.is_empty() {
             let start = Instant::now();
-            let casters = shadow::shadow_casters(
-                objects,
-                camera,
-                scene.sun(),
-                techniques.lod,
-                techniques.tau_px,
-            );
+            let casters = shadow::shadow_casters(objects, camera, scene.sun(), techniques);
             let ms = start.elapsed().as_secs_f64() * 1e3;
             list.stats.stages.shadows = true;
             list.stats.shadow_ms = ms;
@@ -414,6 +411,7 @@ impl Visibility {
                 occlusion: culler,
                 lod: techniques.lod,
                 tau_px: techniques.tau_px,
+                fade_band: techniques.fade_band,
             };
             let (found, instance_stats) = select_instances(objects, &movers, &params);
             batches = found;

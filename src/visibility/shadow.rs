@@ -111,13 +111,12 @@ pub fn cascades(camera: &Camera, sun: Vec3) -> Vec<Cascade> {
 }
 
 /// The cascades and casters (trees and buildings) of `objects` for `camera`, at the camera's LOD
-/// choice (`lod`, `tau_px`).
+/// choice (`techniques`: LOD, τ and fade band).
 pub fn shadow_casters(
     objects: &Objects,
     camera: &Camera,
     sun: Vec3,
-    lod: bool,
-    tau_px: f32,
+    techniques: &super::Techniques,
 ) -> ShadowCasters {
     let cascades = cascades(camera, sun);
     let view = Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
@@ -131,8 +130,9 @@ pub fn shadow_casters(
                 frustum: Some(&frustum),
                 portal: None,
                 occlusion: None,
-                lod,
-                tau_px,
+                lod: techniques.lod,
+                tau_px: techniques.tau_px,
+                fade_band: techniques.fade_band,
             };
             let found = select_instances(objects, &[], &params).0;
             keep_shadows_in_view(objects, found, &view, sun, c.texel_m * FILTER_TEXELS)
@@ -272,7 +272,12 @@ mod tests {
             &objects.trees,
             crate::scene::TREE_GRID_CELL_M,
         );
-        let casters = shadow_casters(&objects, &camera, s, true, 1.0);
+        let casters = shadow_casters(
+            &objects,
+            &camera,
+            s,
+            &crate::visibility::Techniques::default(),
+        );
         let kept: Vec<DVec3> = casters.batches[0]
             .iter()
             .flat_map(|b| b.instances.iter().map(|i| i.position_m))
