@@ -377,19 +377,34 @@ fn the_fade_band_sets_how_many_trees_are_drawn_twice_and_the_bound_holds_at_ever
             fade_band: band,
             ..Techniques::default()
         };
-        let (mut fading, mut triangles) = (0u32, 0u64);
+        let (mut fading, mut triangles, mut in_two_meshes) = (0u32, 0u64, 0usize);
         for (t, camera) in &cameras {
             let list = build_scene_draw_list(s, camera, &techniques, *t);
             assert!(list.stats.instances.max_error_px <= techniques.tau_px * 1.0001);
             fading += list.stats.instances.fading;
             triangles += list.stats.instance_triangles;
+            // Instances drawn in two mesh levels (the impostor fade has its own, fixed band).
+            let mut meshes: std::collections::HashMap<[u64; 3], u32> = Default::default();
+            for b in list
+                .batches
+                .iter()
+                .filter(|b| b.level != BatchLevel::Impostor)
+            {
+                for i in &b.instances {
+                    *meshes
+                        .entry(i.position_m.to_array().map(f64::to_bits))
+                        .or_default() += 1;
+                }
+            }
+            in_two_meshes += meshes.values().filter(|&&n| n > 1).count();
         }
         fading_at.push((band, fading, triangles));
+        if band == 0.0 {
+            assert_eq!(in_two_meshes, 0, "a band of 0 fades no mesh level");
+        } else {
+            assert!(in_two_meshes > 0, "band {band}: no mesh level fades");
+        }
     }
-    assert_eq!(
-        fading_at[0].1, 0,
-        "a band of 0 fades nothing: {fading_at:?}"
-    );
     for pair in fading_at.windows(2) {
         assert!(
             pair[0].1 < pair[1].1 && pair[0].2 < pair[1].2,

@@ -10,7 +10,7 @@
 //!
 //! **Why 0.1 of τ.** A fading tree is drawn twice, the finer level four times the coarser's
 //! triangles. With a band of 0.3 of τ, 39 % of the forest's visible trees were fading and 42 % of its
-//! triangles were theirs (τ = 1 px, 30 path frames); 0.1 draws 24 % fewer triangles. What the band
+//! triangles were theirs (τ = 1 px, 30 path frames); 0.1 draws 22 % fewer triangles. What the band
 //! buys is smoothness: pixels that LOD changes alone flip (by more than 8/255) in one 1/30 s step of the
 //! forest path at 640×360, over 48 steps: band 0.3 mean 100, largest 196; band 0.1 mean 140, largest
 //! 248; no fade mean 149, largest 649 (whole crowns switching at once).
@@ -26,9 +26,12 @@ use crate::scene::instance::Instance;
 use crate::scene::model::Model;
 use crate::scene::Objects;
 
-/// Default fraction of τ over which a level fades into the next finer one (and of the impostor
-/// threshold).
+/// Default fraction of τ over which a level fades into the next finer one.
 pub const FADE_BAND: f32 = 0.1;
+/// Fraction of the impostor threshold over which the coarsest mesh fades into the impostor. Wider
+/// than [`FADE_BAND`]: that mesh, at 17–24 px, costs little, and the impostor is most of a forest's
+/// far error (the temple's PSNR at τ = 1 px fell from 42.6 to 40.0 dB when this band was 0.1 too).
+pub const IMPOSTOR_FADE_BAND: f32 = 0.3;
 
 /// Which representation of a model a batch draws.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -84,7 +87,7 @@ pub struct InstanceParams<'a> {
     pub occlusion: Option<&'a OcclusionCuller>,
     pub lod: bool,
     pub tau_px: f32,
-    /// Fraction of τ (and of the impostor threshold) over which levels cross-fade, 0 to 1.
+    /// Fraction of τ over which mesh levels cross-fade, 0 to 1.
     pub fade_band: f32,
 }
 
@@ -213,7 +216,7 @@ impl<'a> Collector<'a> {
             let size_px = 2.0 * instance.sphere_radius_m * self.pixels_per_radian
                 / (centre_distance as f32).max(1e-3);
             if size_px < below {
-                let start = below * (1.0 - self.params.fade_band);
+                let start = below * (1.0 - IMPOSTOR_FADE_BAND);
                 let t = ((size_px - start) / (below - start)).clamp(0.0, 1.0);
                 let size = model.chain.bounds.size();
                 let depth_error = size.x.max(size.z) * 0.5 * metres_to_px;
