@@ -7,6 +7,7 @@ pub mod plots;
 mod print;
 pub mod report;
 pub mod results;
+mod shot_order;
 pub mod sweep;
 
 use std::time::Instant;
@@ -126,31 +127,6 @@ pub struct RunSummary {
     pub timing: TimingSource,
 }
 
-/// `0..n` in base-2 radical-inverse (van der Corput) order: the first k of them are spread evenly over
-/// `0..n` for every k (0, n/2, n/4, 3n/4, …).
-fn spread_order(n: usize) -> Vec<usize> {
-    if n == 0 {
-        return Vec::new();
-    }
-    let bits = n.next_power_of_two().trailing_zeros();
-    let mut seen = vec![false; n];
-    let mut order = Vec::with_capacity(n);
-    for k in 0..(1usize << bits) {
-        let reversed = if bits == 0 {
-            0
-        } else {
-            k.reverse_bits() >> (usize::BITS - bits)
-        };
-        // reversed / 2^bits in [0, 1), scaled to 0..n; every index is hit since n ≤ 2^bits.
-        let i = (reversed * n) >> bits;
-        if !seen[i] {
-            seen[i] = true;
-            order.push(i);
-        }
-    }
-    order
-}
-
 /// A timed camera: scene time (poses movers) and pose.
 pub type Shot = (f64, Camera);
 
@@ -203,7 +179,10 @@ pub fn measure(
     let mut wait_sum = (0.0, 0u32);
     // In an order whose every prefix spreads over the whole flight: a run that `max_seconds` cuts
     // short (`none` on the forest measures 2–3 of 30) still samples all of it, not its start.
-    for (t, camera) in spread_order(shots.len()).into_iter().map(|i| &shots[i]) {
+    for (t, camera) in shot_order::spread_order(shots.len())
+        .into_iter()
+        .map(|i| &shots[i])
+    {
         if began.elapsed().as_secs_f64() > max_seconds && !frame_ms.is_empty() {
             break;
         }
@@ -586,36 +565,4 @@ fn configurations(
         progress.inc(1);
     }
     Ok(runs)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::spread_order;
-
-    #[test]
-    fn the_measuring_order_is_a_permutation_whose_prefixes_spread_over_the_flight() {
-        for n in [0usize, 1, 2, 3, 7, 30, 32, 33] {
-            let order = spread_order(n);
-            let mut sorted = order.clone();
-            sorted.sort_unstable();
-            assert_eq!(sorted, (0..n).collect::<Vec<_>>(), "n = {n}");
-        }
-        let order = spread_order(30);
-        assert_eq!(&order[..4], &[0, 15, 7, 22]);
-        // Any prefix of k leaves no gap wider than about 2n/k.
-        for k in 2..=30 {
-            let mut prefix = order[..k].to_vec();
-            prefix.sort_unstable();
-            let widest = prefix
-                .windows(2)
-                .map(|w| w[1] - w[0])
-                .chain([30 - prefix[k - 1]])
-                .max()
-                .unwrap_or(0);
-            assert!(
-                widest <= 2 * 30 / k + 1,
-                "k = {k}: gap {widest} in {prefix:?}"
-            );
-        }
-    }
 }
