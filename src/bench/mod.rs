@@ -113,6 +113,10 @@ pub struct RunSummary {
     pub size: (u32, u32),
     pub frames: usize,
     pub frame_ms: results::FrameStats,
+    /// Each measured frame's time and triangles, in measuring order: every configuration measures
+    /// the same shots in the same order, so two runs' first `n` frames are the same views.
+    pub frame_ms_in_order: Vec<f64>,
+    pub triangles_in_order: Vec<u64>,
     pub select_ms_mean: f64,
     pub triangles_mean: f64,
     pub draw_calls_mean: f64,
@@ -171,7 +175,7 @@ pub fn measure(
     }
     let began = Instant::now();
     let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
-        (vec![], 0.0, 0.0, 0.0, 0.0f32);
+        (vec![], 0.0, vec![], 0.0, 0.0f32);
     let mut culled = results::Culled::default();
     let mut stage_sums = crate::visibility::VisibilityStats::default().stage_ms();
     let mut pass_sums = [(0.0, 0u32); Pass::ALL.len()];
@@ -191,7 +195,7 @@ pub fn measure(
         let frame = headless.draw(gpu, &scene.terrain, camera, &list, options)?;
         frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
         select_ms += list.stats.total_ms;
-        triangles += list.triangles() as f64;
+        triangles.push(list.triangles());
         draws += f64::from(frame.stats.draw_calls);
         max_error = max_error.max(list.stats.max_error_px);
         culled.frustum += f64::from(list.stats.culled_by_frustum());
@@ -217,7 +221,9 @@ pub fn measure(
         frames: frame_ms.len(),
         frame_ms: results::FrameStats::of(&frame_ms),
         select_ms_mean: select_ms / n,
-        triangles_mean: triangles / n,
+        triangles_mean: triangles.iter().sum::<u64>() as f64 / n,
+        frame_ms_in_order: frame_ms,
+        triangles_in_order: triangles,
         draw_calls_mean: draws / n,
         culled: results::Culled {
             frustum: culled.frustum / n,

@@ -9,15 +9,18 @@ use crate::render::timing::PassTimes;
 /// Each configuration against the first (usually `none`), measured in the same run.
 pub(super) fn print_ratios(runs: &[RunSummary], size: (u32, u32)) {
     let Some(base) = runs.first() else { return };
+    let base_result = results::RunResult::from_summary(base);
     for r in &runs[1..] {
+        let a = results::RunResult::from_summary(r).against(&base_result);
         println!(
-            "{} vs {}: {:.2}% of the triangles, {:.2}x the frame rate ({}x{})",
+            "{} vs {}: {:.2}% of the triangles, {:.2}x the frame rate ({}x{}, over the {} frames both measured)",
             r.name,
             base.name,
-            100.0 * r.triangles_mean / base.triangles_mean.max(1.0),
-            base.frame_ms.mean / r.frame_ms.mean,
+            100.0 * a.triangle_share,
+            a.speed_up,
             size.0,
-            size.1
+            size.1,
+            a.shared_frames.unwrap_or(0)
         );
     }
 }

@@ -44,11 +44,10 @@ pub fn run_of<'a>(scene: &'a SceneResult, config: &str, size: [u32; 2]) -> Optio
 }
 
 /// How many times faster `r` is than `base`, and its share of `base`'s triangles.
-fn against(base: &RunResult, r: &RunResult) -> (f64, f64) {
-    (
-        base.frame_ms.mean / r.frame_ms.mean,
-        r.triangles_mean / base.triangles_mean.max(1.0),
-    )
+/// "3" when compared over 3 shared frames, "means" when an older file has no per-frame record.
+fn frames_compared(a: &super::results::Against) -> String {
+    a.shared_frames
+        .map_or_else(|| "means".to_string(), |n| n.to_string())
 }
 
 fn size_name(size: [u32; 2]) -> String {
@@ -87,7 +86,7 @@ pub fn report_markdown(results: &ResultsFile) -> String {
 /// lod+occlusion against none per scene and size, and the paper's Table 1.
 fn headline(results: &ResultsFile) -> String {
     let mut md = String::from(
-        "\n## LOD + occlusion against no optimisation\n\n| scene | size | none fps | lod+occlusion fps | speed-up | improvement | triangles of none's |\n|---|---|---|---|---|---|---|\n",
+        "\n## LOD + occlusion against no optimisation\n\nThe fps columns are each run's own frames; speed-up and triangles are over the frames both measured (a run cut short by `--max-seconds` measured a prefix of the same views in the same order).\n\n| scene | size | none fps | lod+occlusion fps | speed-up | improvement | triangles of none's | frames compared |\n|---|---|---|---|---|---|---|---|\n",
     );
     let mut rows = 0;
     for scene in &results.scenes {
@@ -99,21 +98,22 @@ fn headline(results: &ResultsFile) -> String {
                 continue;
             };
             rows += 1;
-            let (speed, share) = against(none, both);
+            let a = both.against(none);
             md += &format!(
-                "| {} | {} | {:.2} | {:.2} | {:.2}× | {:+.0} % | {:.2} % |\n",
+                "| {} | {} | {:.2} | {:.2} | {:.2}× | {:+.0} % | {:.2} % | {} |\n",
                 scene.name,
                 size_name(size),
                 none.fps_mean,
                 both.fps_mean,
-                speed,
-                100.0 * (speed - 1.0),
-                100.0 * share
+                a.speed_up,
+                100.0 * (a.speed_up - 1.0),
+                100.0 * a.triangle_share,
+                frames_compared(&a)
             );
         }
     }
     if rows == 0 {
-        md += "| (this run had no `none` and `lod+occlusion` pair) | | | | | | |\n";
+        md += "| (this run had no `none` and `lod+occlusion` pair) | | | | | | | |\n";
     }
     md += "\nThe paper's Table 1 (its Shennongjia scene, fps):\n\n| machine | size | none fps | LOD + occlusion fps | improvement stated |\n|---|---|---|---|---|\n";
     for (machine, size, none, both, stated) in PAPER_TABLE1 {
@@ -145,10 +145,10 @@ fn forest_table(results: &ResultsFile) -> String {
                 fps / PAPER_FOREST[0].1,
                 cell(&|r| format!("{:.2}", r.fps_mean)),
                 cell(&|r| format!("{:.2}", r.triangles_mean / 1e6)),
-                cell(&|r| none.map_or("–".into(), |n| format!("{:.2}×", against(n, r).0))),
+                cell(&|r| none.map_or("–".into(), |n| format!("{:.2}×", r.against(n).speed_up))),
                 cell(&|r| none.map_or("–".into(), |n| format!(
                     "{:.2} %",
-                    100.0 * against(n, r).1
+                    100.0 * r.against(n).triangle_share
                 ))),
             );
         }
@@ -227,13 +227,13 @@ fn scene_section(scene: &SceneResult, sizes: &[[u32; 2]]) -> String {
         let runs = runs_at(scene, size);
         let Some(first) = runs.first() else { continue };
         md += &format!(
-            "\n{}:\n\n| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles | draw calls | culled frustum / portal / occlusion | visibility CPU ms | speed-up | triangles vs first |\n|---|---|---|---|---|---|---|---|---|---|\n",
+            "\n{}:\n\n| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles | draw calls | culled frustum / portal / occlusion | visibility CPU ms | speed-up | triangles vs first | frames compared |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
             size_name(size)
         );
         for r in &runs {
-            let (speed, share) = against(first, r);
+            let a = r.against(first);
             md += &format!(
-                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {:.2} | {:.1} | {:.0} / {:.0} / {:.0} | {:.2} | {:.2}× | {:.1} % |\n",
+                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {:.2} | {:.1} | {:.0} / {:.0} / {:.0} | {:.2} | {:.2}× | {:.1} % | {} |\n",
                 r.config,
                 r.frames,
                 r.fps_mean,
@@ -247,8 +247,9 @@ fn scene_section(scene: &SceneResult, sizes: &[[u32; 2]]) -> String {
                 r.culled.portal,
                 r.culled.occlusion,
                 r.visibility_cpu_ms_mean,
-                speed,
-                100.0 * share
+                a.speed_up,
+                100.0 * a.triangle_share,
+                frames_compared(&a)
             );
         }
     }
@@ -315,8 +316,8 @@ mod tests {
         let md = report_markdown(&results);
         // none 400 ms, lod+occlusion 100 ms at both sizes: 4×, +300 %, 2 % of the triangles.
         for row in [
-            "| forest | 640×360 | 2.50 | 10.00 | 4.00× | +300 % | 2.00 % |",
-            "| forest | 1280×720 | 1.25 | 5.00 | 4.00× | +300 % | 2.00 % |",
+            "| forest | 640×360 | 2.50 | 10.00 | 4.00× | +300 % | 2.00 % | 3 |",
+            "| forest | 1280×720 | 1.25 | 5.00 | 4.00× | +300 % | 2.00 % | 3 |",
             "| fast | 1920×1080 | 10 | 88 | +1061 % |",
             "| lod+occlusion | 132.65 | 1.05 | 24.9× | 10.00 | 1.00 | 4.00× | 2.00 % |",
             "| lod | 18.02 | 16.78 | 3.4× | – |",

@@ -12,7 +12,8 @@
 //! `draw_calls_mean`, `culled` {`frustum`, `portal`, `occlusion`} (means per frame),
 //! `visibility_cpu_ms_mean`, `visibility_ms` {stage: mean CPU ms}, `max_error_px`, `pass_ms` {pass
 //! name: mean GPU ms}, `frame_wait_ms` (whole frame by CPU submit/wait, without timestamp queries,
-//! or null), `timing`}]}]. A reader refuses another `schema`. Version 2 added per-run sizes, scene
+//! or null), `timing`, `frame_ms_in_order` and `triangles_in_order` (each measured frame, in the
+//! measuring order every configuration shares; absent in older files)}]}]. A reader refuses another `schema`. Version 2 added per-run sizes, scene
 //! hashes, peak memory, culled counts and per-stage CPU times (version 1 had one `settings.size`).
 
 use std::collections::BTreeMap;
@@ -100,6 +101,51 @@ pub struct RunResult {
     pub pass_ms: BTreeMap<String, f64>,
     pub frame_wait_ms: Option<f64>,
     pub timing: String,
+    /// Each measured frame's time and triangles, in measuring order (empty in files written
+    /// before they were recorded).
+    #[serde(default)]
+    pub frame_ms_in_order: Vec<f64>,
+    #[serde(default)]
+    pub triangles_in_order: Vec<u64>,
+}
+
+/// One configuration against another: how much faster, and what share of the triangles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Against {
+    /// Base frame time over this run's frame time.
+    pub speed_up: f64,
+    /// This run's triangles over the base's.
+    pub triangle_share: f64,
+    /// The frames both runs measured, compared frame for frame; `None` when the per-frame record is
+    /// missing (older files) and whole-run means were compared.
+    pub shared_frames: Option<usize>,
+}
+
+impl RunResult {
+    /// This run against `base` over the frames both measured. A run that `--max-seconds` cut short
+    /// measured a prefix of the shared measuring order, so comparing whole-run means would set, say,
+    /// `none`'s 3 views against `lod+occlusion`'s 5; over the shared prefix both saw the same views.
+    pub fn against(&self, base: &RunResult) -> Against {
+        let n = self
+            .frame_ms_in_order
+            .len()
+            .min(base.frame_ms_in_order.len());
+        let recorded = |r: &RunResult| r.triangles_in_order.len() == r.frame_ms_in_order.len();
+        if n == 0 || !recorded(self) || !recorded(base) {
+            return Against {
+                speed_up: base.frame_ms.mean / self.frame_ms.mean,
+                triangle_share: self.triangles_mean / base.triangles_mean.max(1.0),
+                shared_frames: None,
+            };
+        }
+        let ms = |r: &RunResult| r.frame_ms_in_order[..n].iter().sum::<f64>();
+        let tris = |r: &RunResult| r.triangles_in_order[..n].iter().sum::<u64>() as f64;
+        Against {
+            speed_up: ms(base) / ms(self),
+            triangle_share: tris(self) / tris(base).max(1.0),
+            shared_frames: Some(n),
+        }
+    }
 }
 
 /// Candidates culled per frame (means), by the stage that culled them.
@@ -158,6 +204,8 @@ impl RunResult {
             pass_ms,
             frame_wait_ms: r.frame_wait_ms_mean,
             timing: r.timing.describe().to_string(),
+            frame_ms_in_order: r.frame_ms_in_order.clone(),
+            triangles_in_order: r.triangles_in_order.clone(),
         }
     }
 }
@@ -333,6 +381,31 @@ pub(crate) mod tests {
         assert!(percentile(&[], 0.5).is_nan());
     }
 
+    #[test]
+    fn a_run_cut_short_is_compared_over_the_frames_both_measured() {
+        let file = sample();
+        let mut none = file.scenes[0].runs[0].clone();
+        let mut fast = none.clone();
+        // `none` measured 3 views; the faster run the same 3, then 2 cheap ones its longer budget
+        // reached. Its whole-run mean (43 ms) would flatter it against none's 200 ms.
+        none.frame_ms_in_order = vec![100.0, 200.0, 300.0];
+        none.triangles_in_order = vec![1000, 2000, 3000];
+        none.frame_ms.mean = 200.0;
+        fast.frame_ms_in_order = vec![50.0, 100.0, 50.0, 10.0, 5.0];
+        fast.triangles_in_order = vec![10, 20, 30, 1, 1];
+        fast.frame_ms.mean = 43.0;
+        let a = fast.against(&none);
+        assert_eq!(a.shared_frames, Some(3));
+        assert!((a.speed_up - 600.0 / 200.0).abs() < 1e-12, "{a:?}");
+        assert!((a.triangle_share - 60.0 / 6000.0).abs() < 1e-12, "{a:?}");
+        // A file from before the per-frame record compares whole-run means.
+        fast.frame_ms_in_order.clear();
+        fast.triangles_in_order.clear();
+        let old = fast.against(&none);
+        assert_eq!(old.shared_frames, None);
+        assert!((old.speed_up - 200.0 / 43.0).abs() < 1e-12, "{old:?}");
+    }
+
     pub(crate) fn sample() -> ResultsFile {
         let run = |config: &str, ms: f64, tris: f64| RunResult {
             config: config.into(),
@@ -358,6 +431,8 @@ pub(crate) mod tests {
             pass_ms: [("static".to_string(), ms * 0.8)].into_iter().collect(),
             frame_wait_ms: None,
             timing: "GPU timestamp queries".into(),
+            frame_ms_in_order: vec![ms; 3],
+            triangles_in_order: vec![tris as u64; 3],
         };
         ResultsFile {
             schema: SCHEMA.into(),
