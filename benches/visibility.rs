@@ -8,7 +8,9 @@
 //!   view of the default scene (4097² terrain, 1400 trees, buildings, movers), camera flying or
 //!   still; `frame/terrain4097_trees1000`: the same flight over that terrain with its 1000 broadleaf
 //!   trees alone, the workload the ≤ 3 ms target names.
-//! - `frame/trees_N`: the instance stage over N trees on the `forest` terrain, for sub-linear scaling.
+//! - `frame/trees_lod+frustum/N`, `frame/trees_lod+occlusion/N`: the visibility stage over N trees at
+//!   constant density on the `forest` terrain (one still view, so `D_static` is reused), for
+//!   sub-linear scaling.
 
 use criterion::{criterion_group, criterion_main, Bencher, BenchmarkId, Criterion, Throughput};
 use glam::{DVec2, DVec3, Vec2};
@@ -136,14 +138,15 @@ fn frame(c: &mut Criterion) {
             })
             .collect();
         forest.objects.tree_grid = InstanceGrid::build(&forest.objects.trees, TREE_GRID_CELL_M);
-        group.bench_with_input(
-            BenchmarkId::new("trees_lod+frustum", count),
-            &count,
-            |b, _| {
+        for (name, techniques) in [
+            ("trees_lod+frustum", Techniques::default()),
+            ("trees_lod+occlusion", all),
+        ] {
+            group.bench_with_input(BenchmarkId::new(name, count), &count, |b, _| {
                 let mut visibility = Visibility::default();
-                b.iter(|| visibility.build_for_scene(&forest, &camera, &Techniques::default(), 0.0))
-            },
-        );
+                b.iter(|| visibility.build_for_scene(&forest, &camera, &techniques, 0.0))
+            });
+        }
     }
     group.finish();
 }

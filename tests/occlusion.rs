@@ -381,3 +381,64 @@ fn a_map_with_interior_holes_gets_no_terrain_occlusion() {
         Visibility::default().build(&terrain, &Default::default(), &camera, &techniques, 0.0);
     assert!(!list.stats.occlusion.terrain_occluders_used);
 }
+
+/// The trees a frame draws, by position (a fading tree is drawn twice, once per level).
+fn drawn_trees(
+    scene: &heritage_lod::scene::Scene,
+    list: &heritage_lod::visibility::DrawList,
+) -> std::collections::BTreeSet<(u64, u64, u64)> {
+    let key = |p: DVec3| (p.x.to_bits(), p.y.to_bits(), p.z.to_bits());
+    let trees: std::collections::BTreeSet<_> = scene
+        .objects
+        .trees
+        .iter()
+        .map(|t| key(t.position_m))
+        .collect();
+    list.batches
+        .iter()
+        .flat_map(|b| &b.instances)
+        .map(|d| key(d.position_m))
+        .filter(|k| trees.contains(k))
+        .collect()
+}
+
+#[test]
+fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tree() {
+    use heritage_lod::visibility::frustum::{Containment, Frustum};
+    let mut checked = (0usize, 0usize);
+    for name in ["shennongjia", "forest"] {
+        let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path(name))
+            .unwrap();
+        let path = scene.camera_path.as_ref().unwrap();
+        let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
+        let mut visibility = Visibility::default();
+        for i in 0..24 {
+            let t = path.duration_s() * f64::from(i) / 23.0;
+            let camera = path.camera_at(t, (1280, 720));
+            let list = visibility.build_for_scene(&scene, &camera, &techniques, t);
+            let culler = visibility.occlusion().expect("occlusion ran");
+            let frustum =
+                Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
+            let one_by_one: std::collections::BTreeSet<_> = scene
+                .objects
+                .trees
+                .iter()
+                .filter(|tree| {
+                    let (lo, hi) = tree.box_m();
+                    frustum.classify_aabb(lo, hi) != Containment::Outside
+                        && !culler.is_occluded(lo, hi)
+                })
+                .map(|tree| {
+                    let p = tree.position_m;
+                    (p.x.to_bits(), p.y.to_bits(), p.z.to_bits())
+                })
+                .collect();
+            let drawn = drawn_trees(&scene, &list);
+            assert_eq!(drawn, one_by_one, "{name} at t = {t:.1} s");
+            checked.0 += drawn.len();
+            checked.1 += scene.objects.trees.len() - drawn.len();
+        }
+    }
+    // Both kinds must occur, or the comparison proves nothing.
+    assert!(checked.0 > 1000 && checked.1 > 1000, "{checked:?}");
+}

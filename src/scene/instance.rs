@@ -100,7 +100,7 @@ fn culling_box(model: &Model, position_m: DVec3, yaw_rad: f32, scale: f32) -> (D
     (lo, hi)
 }
 
-/// One grid cell: the box around its instances' spheres and its range in [`InstanceGrid::order`].
+/// One grid cell: the box around its instances' culling boxes and its range in [`InstanceGrid::order`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GridCell {
     pub min_m: DVec3,
@@ -109,10 +109,28 @@ pub struct GridCell {
     pub count: u32,
 }
 
-/// Instances bucketed by the xz cell of their sphere centre (each cell's box holds its instances' boxes). Only non-empty cells are stored.
+/// A square of up to [`BLOCK_CELLS`]² cells: the box around theirs, its range in
+/// [`InstanceGrid::cells`] and how many instances they hold.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridBlock {
+    pub min_m: DVec3,
+    pub max_m: DVec3,
+    pub first_cell: u32,
+    pub cell_count: u32,
+    pub instances: u32,
+}
+
+/// Cells per side of a [`GridBlock`]. Culling tests a block's box before its cells', so what lies
+/// wholly outside the view or behind the occluders costs a test per block, not per instance.
+pub const BLOCK_CELLS: i64 = 8;
+
+/// Instances bucketed by the xz cell of their sphere centre (each cell's box holds its instances'
+/// boxes), and cells grouped into blocks. Only non-empty cells and blocks are stored; a block's cells,
+/// and a cell's instances, are contiguous.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct InstanceGrid {
     pub cell_size_m: f64,
+    pub blocks: Vec<GridBlock>,
     pub cells: Vec<GridCell>,
     /// Instance indices, grouped by cell.
     pub order: Vec<u32>,
@@ -122,26 +140,55 @@ impl InstanceGrid {
     /// Builds a grid with cells of `cell_size_m` (about 8 instances per cell suits the forests here).
     pub fn build(instances: &[Instance], cell_size_m: f64) -> Self {
         let cell_size_m = cell_size_m.max(1.0);
-        let key = |i: &Instance| {
+        let cell_key = |i: &Instance| {
             let c = DVec2::new(i.sphere_centre_m.x, i.sphere_centre_m.z) / cell_size_m;
             (c.y.floor() as i64, c.x.floor() as i64)
+        };
+        let block_key = |(z, x): (i64, i64)| (z.div_euclid(BLOCK_CELLS), x.div_euclid(BLOCK_CELLS));
+        let key = |i: &Instance| {
+            let cell = cell_key(i);
+            (block_key(cell), cell)
         };
         let mut order: Vec<u32> = (0..instances.len() as u32).collect();
         order.sort_by_key(|&i| key(&instances[i as usize]));
         let mut cells: Vec<GridCell> = Vec::new();
+        let mut blocks: Vec<GridBlock> = Vec::new();
         let mut current = None;
         for (slot, &i) in order.iter().enumerate() {
             let inst = &instances[i as usize];
             let (lo, hi) = inst.box_m();
             let k = key(inst);
-            match cells.last_mut() {
-                Some(cell) if current == Some(k) => {
+            match (cells.last_mut(), blocks.last_mut()) {
+                (Some(cell), Some(block)) if current == Some(k) => {
                     cell.min_m = cell.min_m.min(lo);
                     cell.max_m = cell.max_m.max(hi);
                     cell.count += 1;
+                    block.min_m = block.min_m.min(lo);
+                    block.max_m = block.max_m.max(hi);
+                    block.instances += 1;
+                }
+                (_, Some(block)) if current.map(|c| c.0) == Some(k.0) => {
+                    current = Some(k);
+                    cells.push(GridCell {
+                        min_m: lo,
+                        max_m: hi,
+                        first: slot as u32,
+                        count: 1,
+                    });
+                    block.min_m = block.min_m.min(lo);
+                    block.max_m = block.max_m.max(hi);
+                    block.cell_count += 1;
+                    block.instances += 1;
                 }
                 _ => {
                     current = Some(k);
+                    blocks.push(GridBlock {
+                        min_m: lo,
+                        max_m: hi,
+                        first_cell: cells.len() as u32,
+                        cell_count: 1,
+                        instances: 1,
+                    });
                     cells.push(GridCell {
                         min_m: lo,
                         max_m: hi,
@@ -153,9 +200,15 @@ impl InstanceGrid {
         }
         Self {
             cell_size_m,
+            blocks,
             cells,
             order,
         }
+    }
+
+    /// The cells of one block.
+    pub fn block_cells(&self, block: &GridBlock) -> &[GridCell] {
+        &self.cells[block.first_cell as usize..(block.first_cell + block.cell_count) as usize]
     }
 
     /// The instances of one cell.
@@ -214,6 +267,56 @@ mod tests {
                 "{lo}..{hi} against {slo}..{shi}"
             );
         }
+    }
+
+    #[test]
+    fn grid_blocks_hold_their_cells_and_every_instance_is_in_one_cell() {
+        let mesh = generate_tree(&TreeParams {
+            target_triangles: 500,
+            ..Default::default()
+        });
+        let model = Model::new("tree", ModelRole::Tree, LodChain::single(mesh));
+        let mut rng = crate::rng::Rng::new(5);
+        // Negative and positive coordinates, so blocks straddle the origin's cell rows.
+        let trees: Vec<Instance> = (0..3000)
+            .map(|_| {
+                let p = DVec3::new(
+                    rng.range_f64(-900.0, 700.0),
+                    rng.range_f64(0.0, 50.0),
+                    rng.range_f64(-600.0, 800.0),
+                );
+                Instance::new(0, &model, p, 0.0, 1.0)
+            })
+            .collect();
+        let grid = InstanceGrid::build(&trees, 20.0);
+        let contains =
+            |lo: DVec3, hi: DVec3, (a, b): (DVec3, DVec3)| a.cmpge(lo).all() && b.cmple(hi).all();
+        let mut seen = vec![0u32; trees.len()];
+        let mut cells_seen = 0;
+        for block in &grid.blocks {
+            let cells = grid.block_cells(block);
+            assert!(cells.len() as i64 <= BLOCK_CELLS * BLOCK_CELLS);
+            assert_eq!(cells.iter().map(|c| c.count).sum::<u32>(), block.instances);
+            // A block spans at most BLOCK_CELLS cells a side (plus the instances' reach).
+            let reach = 2.0 * f64::from(trees[0].sphere_radius_m);
+            let extent = BLOCK_CELLS as f64 * grid.cell_size_m + reach;
+            assert!(block.max_m.x - block.min_m.x <= extent);
+            assert!(block.max_m.z - block.min_m.z <= extent);
+            for cell in cells {
+                assert!(contains(block.min_m, block.max_m, (cell.min_m, cell.max_m)));
+                for &i in grid.cell_instances(cell) {
+                    assert!(contains(cell.min_m, cell.max_m, trees[i as usize].box_m()));
+                    seen[i as usize] += 1;
+                }
+            }
+            cells_seen += cells.len();
+        }
+        assert_eq!(cells_seen, grid.cells.len());
+        assert!(
+            seen.iter().all(|&n| n == 1),
+            "an instance in no cell or in two"
+        );
+        assert!(grid.blocks.len() > 4 && grid.blocks.len() < grid.cells.len() / 4);
     }
 
     #[test]

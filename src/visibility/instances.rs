@@ -66,7 +66,8 @@ pub struct InstanceStats {
     pub frustum_culled: u32,
     pub occlusion_culled: u32,
     pub portal_culled: u32,
-    /// Grid cells tested, and cells accepted or rejected whole.
+    /// Grid blocks and cells tested against the frustum (a block or cell may be accepted or rejected
+    /// whole).
     pub grid_cells_tested: u32,
     /// Instances drawn twice because they are in a fade band.
     pub fading: u32,
@@ -98,30 +99,24 @@ pub fn select_instances(
     params: &InstanceParams<'_>,
 ) -> (Vec<InstanceBatch>, InstanceStats) {
     let mut collector = Collector::new(&scene.models, params);
-    // Trees: grid cells first.
-    for cell in &scene.tree_grid.cells {
-        let containment = match params.frustum {
-            Some(f) => {
-                collector.stats.grid_cells_tested += 1;
-                f.classify_aabb(cell.min_m, cell.max_m)
+    // Trees: blocks, then their cells, then instances; a box culled culls all it holds.
+    let grid = &scene.tree_grid;
+    for block in &grid.blocks {
+        let in_view = collector.classify_group(block.min_m, block.max_m);
+        if collector.culled_whole(block.min_m, block.max_m, in_view, block.instances) {
+            continue;
+        }
+        for cell in grid.block_cells(block) {
+            let containment = match in_view {
+                Containment::Inside => Containment::Inside,
+                _ => collector.classify_group(cell.min_m, cell.max_m),
+            };
+            if collector.culled_whole(cell.min_m, cell.max_m, containment, cell.count) {
+                continue;
             }
-            None => Containment::Inside,
-        };
-        let ids = scene.tree_grid.cell_instances(cell);
-        match containment {
-            Containment::Outside => {
-                collector.stats.candidates += ids.len() as u32;
-                collector.stats.frustum_culled += ids.len() as u32;
-            }
-            Containment::Inside => {
-                for &i in ids {
-                    collector.add(&scene.trees[i as usize], false, Some(OUTDOORS));
-                }
-            }
-            Containment::Intersects => {
-                for &i in ids {
-                    collector.add(&scene.trees[i as usize], true, Some(OUTDOORS));
-                }
+            let test_frustum = containment == Containment::Intersects;
+            for &i in grid.cell_instances(cell) {
+                collector.add(&scene.trees[i as usize], test_frustum, Some(OUTDOORS));
             }
         }
     }
@@ -155,6 +150,49 @@ impl<'a> Collector<'a> {
             stats: InstanceStats::default(),
             pixels_per_radian: params.camera.pixels_per_radian(),
         }
+    }
+
+    /// Where a group of trees' box lies against the frustum (inside, without one), counting the test.
+    fn classify_group(&mut self, min_m: DVec3, max_m: DVec3) -> Containment {
+        match self.params.frustum {
+            Some(f) => {
+                self.stats.grid_cells_tested += 1;
+                f.classify_aabb(min_m, max_m)
+            }
+            None => Containment::Inside,
+        }
+    }
+
+    /// Whether a group of `count` outdoor trees in the box `min_m..max_m` is culled whole: outside
+    /// the frustum, outside every portal region of the outdoors, or behind the occluders. Each test
+    /// holds for anything inside the box, so nothing it culls could have been drawn.
+    fn culled_whole(
+        &mut self,
+        min_m: DVec3,
+        max_m: DVec3,
+        containment: Containment,
+        count: u32,
+    ) -> bool {
+        let culled = if containment == Containment::Outside {
+            &mut self.stats.frustum_culled
+        } else if self
+            .params
+            .portal
+            .is_some_and(|view| !view.visible(OUTDOORS, min_m, max_m))
+        {
+            &mut self.stats.portal_culled
+        } else if self
+            .params
+            .occlusion
+            .is_some_and(|o| o.is_occluded(min_m, max_m))
+        {
+            &mut self.stats.occlusion_culled
+        } else {
+            return false;
+        };
+        *culled += count;
+        self.stats.candidates += count;
+        true
     }
 
     /// `cell`: the CPG cell the instance is in (`None`: not subject to portal culling).
