@@ -421,3 +421,39 @@ fn a_render_on_a_lost_device_is_an_error_not_an_image() {
         .expect_err("an image read from a lost device");
     assert!(err.to_string().contains("the GPU device was lost"), "{err}");
 }
+
+#[test]
+fn a_benchmark_never_measures_a_frame_that_reused_its_warm_up() {
+    let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("house"))
+        .expect("bundled scene");
+    let gpu = gpu();
+    let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+    // One shot: the warm-up draws the very view measured next.
+    let shots = heritage_lod::bench::shots(&scene, 1, (160, 90));
+    let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
+    let options = RenderOptions::default();
+    let run = heritage_lod::bench::measure(
+        &gpu,
+        &mut headless,
+        &scene,
+        &shots,
+        &techniques,
+        1,
+        10.0,
+        "lod+occlusion",
+        &options,
+    )
+    .unwrap();
+    assert_eq!(run.frames, 1);
+    assert_eq!(
+        run.static_layer_reused_frames, 0,
+        "the measured frame kept the warm-up's"
+    );
+    // And the renderer does reuse an unchanged view when not told to forget it: the count can fail.
+    let list =
+        heritage_lod::visibility::build_scene_draw_list(&scene, &shots[0].1, &techniques, 0.0);
+    let again = headless
+        .draw(&gpu, &scene.terrain, &shots[0].1, &list, &options)
+        .unwrap();
+    assert!(again.stats.static_layer_reused);
+}

@@ -117,6 +117,8 @@ pub struct RunSummary {
     /// the same shots in the same order, so two runs' first `n` frames are the same views.
     pub frame_ms_in_order: Vec<f64>,
     pub triangles_in_order: Vec<u64>,
+    /// Measured frames that kept the previous frame's static layer (the camera did not move).
+    pub static_layer_reused_frames: usize,
     pub select_ms_mean: f64,
     pub triangles_mean: f64,
     pub draw_calls_mean: f64,
@@ -173,6 +175,11 @@ pub fn measure(
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         headless.draw(gpu, &scene.terrain, camera, &list, options)?;
     }
+    // The first measured view may be the last warm-up's (a slow run warms up on one frame): it must
+    // not reuse that frame's occluders or static layer, as no frame of a flight can.
+    let mut visibility = Visibility::default();
+    headless.renderer.forget_last_frame();
+    let mut static_layer_reused_frames = 0;
     let began = Instant::now();
     let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
         (vec![], 0.0, vec![], 0.0, 0.0f32);
@@ -194,6 +201,7 @@ pub fn measure(
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         let frame = headless.draw(gpu, &scene.terrain, camera, &list, options)?;
         frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
+        static_layer_reused_frames += usize::from(frame.stats.static_layer_reused);
         select_ms += list.stats.total_ms;
         triangles.push(list.triangles());
         draws += f64::from(frame.stats.draw_calls);
@@ -222,6 +230,7 @@ pub fn measure(
         frame_ms: results::FrameStats::of(&frame_ms),
         select_ms_mean: select_ms / n,
         triangles_mean: triangles.iter().sum::<u64>() as f64 / n,
+        static_layer_reused_frames,
         frame_ms_in_order: frame_ms,
         triangles_in_order: triangles,
         draw_calls_mean: draws / n,

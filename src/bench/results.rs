@@ -13,7 +13,8 @@
 //! `visibility_cpu_ms_mean`, `visibility_ms` {stage: mean CPU ms}, `max_error_px`, `pass_ms` {pass
 //! name: mean GPU ms}, `frame_wait_ms` (whole frame by CPU submit/wait, without timestamp queries,
 //! or null), `timing`, `frame_ms_in_order` and `triangles_in_order` (each measured frame, in the
-//! measuring order every configuration shares; absent in older files)}]}]. A reader refuses another `schema`. Version 2 added per-run sizes, scene
+//! measuring order every configuration shares), `static_layer_reused_frames` (measured frames that
+//! kept the last frame's static layer); the last three absent in older files}]}]. A reader refuses another `schema`. Version 2 added per-run sizes, scene
 //! hashes, peak memory, culled counts and per-stage CPU times (version 1 had one `settings.size`).
 
 use std::collections::BTreeMap;
@@ -107,6 +108,9 @@ pub struct RunResult {
     pub frame_ms_in_order: Vec<f64>,
     #[serde(default)]
     pub triangles_in_order: Vec<u64>,
+    /// Measured frames that kept the previous frame's static layer (a still camera).
+    #[serde(default)]
+    pub static_layer_reused_frames: usize,
 }
 
 /// One configuration against another: how much faster, and what share of the triangles.
@@ -206,6 +210,7 @@ impl RunResult {
             timing: r.timing.describe().to_string(),
             frame_ms_in_order: r.frame_ms_in_order.clone(),
             triangles_in_order: r.triangles_in_order.clone(),
+            static_layer_reused_frames: r.static_layer_reused_frames,
         }
     }
 }
@@ -433,6 +438,7 @@ pub(crate) mod tests {
             timing: "GPU timestamp queries".into(),
             frame_ms_in_order: vec![ms; 3],
             triangles_in_order: vec![tris as u64; 3],
+            static_layer_reused_frames: 0,
         };
         ResultsFile {
             schema: SCHEMA.into(),

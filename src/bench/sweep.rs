@@ -203,6 +203,8 @@ impl ShotRenderer<'_> {
         let techniques = Techniques::parse(config, tau_px).map_err(anyhow::Error::msg)?;
         let shots = &self.shots[..count.min(self.shots.len())];
         let mut visibility = Visibility::default();
+        // With one shot, the last call drew this very view: time it afresh, not reused.
+        self.headless.renderer.forget_last_frame();
         let mut r = Renders {
             images: Vec::new(),
             frame_ms: 0.0,

@@ -526,6 +526,13 @@ impl Renderer {
             .record(encoder, target, source, self.timer.writes(Pass::Composite));
     }
 
+    /// Forgets what the last frame drew, so the next one draws every pass even for the same camera
+    /// (a benchmark's first measured frame must not reuse its warm-up's static layer).
+    pub fn forget_last_frame(&mut self) {
+        self.static_layer_frame = None;
+        self.ao_state = None;
+    }
+
     /// Timestamp writes for the overlay's pass, recorded after [`Renderer::record`].
     pub fn overlay_timestamps(&mut self) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
         self.timer.writes(Pass::Overlay)
