@@ -432,14 +432,18 @@ fn a_benchmark_never_measures_a_frame_that_reused_its_warm_up() {
     let shots = heritage_lod::bench::shots(&scene, 1, (160, 90));
     let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
     let options = RenderOptions::default();
+    let budget = heritage_lod::bench::FrameBudget {
+        warmup: 1,
+        max_seconds: 10.0,
+        min_frames: 1,
+    };
     let run = heritage_lod::bench::measure(
         &gpu,
         &mut headless,
         &scene,
         &shots,
         &techniques,
-        1,
-        10.0,
+        &budget,
         "lod+occlusion",
         &options,
     )
@@ -456,4 +460,38 @@ fn a_benchmark_never_measures_a_frame_that_reused_its_warm_up() {
         .draw(&gpu, &scene.terrain, &shots[0].1, &list, &options)
         .unwrap();
     assert!(again.stats.static_layer_reused);
+}
+
+#[test]
+fn a_benchmark_run_measures_its_minimum_frames_past_the_time_cap_and_no_more() {
+    let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("house"))
+        .expect("bundled scene");
+    let gpu = gpu();
+    let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+    let shots = heritage_lod::bench::shots(&scene, 5, (160, 90));
+    let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
+    let mut frames = |min_frames: u32| {
+        let budget = heritage_lod::bench::FrameBudget {
+            warmup: 0,
+            max_seconds: 0.0,
+            min_frames,
+        };
+        let run = heritage_lod::bench::measure(
+            &gpu,
+            &mut headless,
+            &scene,
+            &shots,
+            &techniques,
+            &budget,
+            "lod+occlusion",
+            &RenderOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(run.frame_ms_in_order.len(), run.frames);
+        run.frames
+    };
+    // The cap has passed before the first frame: each run stops as soon as it has its minimum.
+    assert_eq!(frames(0), 1, "at least one frame");
+    assert_eq!(frames(3), 3);
+    assert_eq!(frames(9), 5, "no more frames than the path has");
 }

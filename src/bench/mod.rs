@@ -43,9 +43,13 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 2)]
     pub warmup: u32,
     /// Stop measuring a configuration after this many seconds (the frames measured are reported;
-    /// it bounds `none` on tens of millions of triangles).
+    /// it bounds `none` on tens of millions of triangles), once it has --min-frames.
     #[arg(long, default_value_t = 8.0)]
     pub max_seconds: f64,
+    /// Frames every configuration measures however long they take (fewer only when the path has
+    /// fewer): a ratio over one view is one view's, not the flight's.
+    #[arg(long, default_value_t = 3)]
+    pub min_frames: u32,
     /// Viewports, comma-separated WIDTHxHEIGHT: each scene and configuration runs at each.
     #[arg(long, alias = "size", default_value = "1280x720,1920x1080")]
     pub sizes: String,
@@ -153,6 +157,16 @@ pub fn shots(scene: &Scene, frames: u32, viewport_px: (u32, u32)) -> Vec<Shot> {
     }
 }
 
+/// How many frames a configuration draws: `warmup` unmeasured ones (stopping early after a quarter of
+/// `max_seconds`, keeping one), then measured ones until `max_seconds` has passed and at least
+/// `min_frames` were measured.
+#[derive(Clone, Copy, Debug)]
+pub struct FrameBudget {
+    pub warmup: u32,
+    pub max_seconds: f64,
+    pub min_frames: u32,
+}
+
 /// Flies the shots with the given techniques and summarises them.
 #[allow(clippy::too_many_arguments)]
 pub fn measure(
@@ -161,11 +175,15 @@ pub fn measure(
     scene: &Scene,
     shots: &[Shot],
     techniques: &Techniques,
-    warmup: u32,
-    max_seconds: f64,
+    budget: &FrameBudget,
     name: &str,
     options: &RenderOptions,
 ) -> Result<RunSummary> {
+    let FrameBudget {
+        warmup,
+        max_seconds,
+        min_frames,
+    } = *budget;
     let mut visibility = Visibility::default();
     let warm_began = Instant::now();
     for (i, (t, camera)) in shots.iter().take(warmup as usize).enumerate() {
@@ -194,7 +212,9 @@ pub fn measure(
         .into_iter()
         .map(|i| &shots[i])
     {
-        if began.elapsed().as_secs_f64() > max_seconds && !frame_ms.is_empty() {
+        if began.elapsed().as_secs_f64() > max_seconds
+            && frame_ms.len() >= min_frames.max(1) as usize
+        {
             break;
         }
         let start = Instant::now();
@@ -511,6 +531,7 @@ fn write_results(
             frames: plan.frames,
             warmup: plan.warmup,
             max_seconds: args.max_seconds,
+            min_frames: args.min_frames,
             ao: args.ao.map_or("as each scene sets".to_string(), |a| {
                 a.settings().describe()
             }),
@@ -568,8 +589,11 @@ fn configurations(
             scene,
             shots,
             techniques,
-            plan.warmup,
-            args.max_seconds,
+            &FrameBudget {
+                warmup: plan.warmup,
+                max_seconds: args.max_seconds,
+                min_frames: args.min_frames,
+            },
             &techniques.name(),
             &RenderOptions {
                 shadows: !args.no_shadows && options.shadows,

@@ -59,7 +59,7 @@ fn size_name(size: [u32; 2]) -> String {
 pub fn report_markdown(results: &ResultsFile) -> String {
     let sizes = &results.settings.sizes;
     let mut md = format!(
-        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), sizes {}, τ = {} px (fade band {} of τ), AO {}, shadows {}, depth pre-pass {}, {} measured frames per run after {} warm-up (at most {} s each).\n",
+        "# heritage-lod benchmark\n\nRevision `{}`, adapter {}, {} CPUs ({}), sizes {}, τ = {} px (fade band {} of τ), AO {}, shadows {}, depth pre-pass {}, {} measured frames per run after {} warm-up (at most {} s each, but at least {} frames).\n",
         results.git_revision,
         results.adapter,
         results.machine.cpus,
@@ -73,6 +73,7 @@ pub fn report_markdown(results: &ResultsFile) -> String {
         results.settings.frames,
         results.settings.warmup,
         results.settings.max_seconds,
+        results.settings.min_frames,
     );
     md += &headline(results);
     md += &forest_table(results);

@@ -3,7 +3,7 @@
 //!
 //! **`results.json`, schema `heritage-lod-bench/2`**: `schema`; `git_revision` (the commit, `-dirty`
 //! with uncommitted changes, or "unknown"); `adapter` (name, backend, driver); `machine` {`cpus`,
-//! `os`}; `settings` {`sizes` [[w, h], …], `tau_px`, `fade_band`, `frames`, `warmup`, `max_seconds`, `ao`,
+//! `os`}; `settings` {`sizes` [[w, h], …], `tau_px`, `fade_band`, `frames`, `warmup`, `max_seconds`, `min_frames`, `ao`,
 //! `shadows`}; `scenes` [{`name`, `label`, `hash` (FNV-1a 64 of every file the scene was made from,
 //! hex), `full_detail_triangles`, `load_s`, `memory_mib` (RSS growth while loading, or null),
 //! `start_memory_mib` (RSS before loading), `peak_memory_mib` (the process's peak RSS while this
@@ -54,11 +54,18 @@ pub struct Settings {
     pub frames: u32,
     pub warmup: u32,
     pub max_seconds: f64,
+    /// Frames measured however long they take (files from before it existed: 1).
+    #[serde(default = "one_frame_before_it_was_recorded")]
+    pub min_frames: u32,
     pub ao: String,
     pub shadows: bool,
     /// Leaf cards drawn with the depth pre-pass (absent in results written before it existed).
     #[serde(default = "written_before_the_pre_pass")]
     pub depth_prepass: bool,
+}
+
+fn one_frame_before_it_was_recorded() -> u32 {
+    1
 }
 
 fn written_before_the_pre_pass() -> bool {
@@ -452,6 +459,7 @@ pub(crate) mod tests {
                 frames: 3,
                 warmup: 1,
                 max_seconds: 10.0,
+                min_frames: 3,
                 ao: "medium".into(),
                 shadows: true,
                 depth_prepass: true,
