@@ -442,3 +442,23 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
     // Both kinds must occur, or the comparison proves nothing.
     assert!(checked.0 > 1000 && checked.1 > 1000, "{checked:?}");
 }
+
+#[test]
+fn forgetting_the_last_frame_redraws_the_static_occluders_for_the_same_camera() {
+    let scene =
+        heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("house")).unwrap();
+    let path = scene.camera_path.as_ref().unwrap();
+    let camera = path.camera_at(0.0, (640, 360));
+    let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
+    let mut visibility = Visibility::default();
+    let reused = |v: &mut Visibility| {
+        v.build_for_scene(&scene, &camera, &techniques, 0.0)
+            .stats
+            .occlusion
+            .static_reused
+    };
+    assert!(!reused(&mut visibility));
+    assert!(reused(&mut visibility), "an unchanged view keeps D_static");
+    visibility.forget_last_frame();
+    assert!(!reused(&mut visibility));
+}

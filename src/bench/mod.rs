@@ -195,7 +195,7 @@ pub fn measure(
     }
     // The first measured view may be the last warm-up's (a slow run warms up on one frame): it must
     // not reuse that frame's occluders or static layer, as no frame of a flight can.
-    let mut visibility = Visibility::default();
+    visibility.forget_last_frame();
     headless.renderer.forget_last_frame();
     let mut static_layer_reused_frames = 0;
     let began = Instant::now();

@@ -252,6 +252,14 @@ impl Visibility {
         self.occlusion.as_ref()
     }
 
+    /// Forgets the last frame's occluders, so the next frame draws them even for the same camera
+    /// (what it built from the scene alone, such as the terrain's cell pyramid, is kept).
+    pub fn forget_last_frame(&mut self) {
+        if let Some(o) = &mut self.occlusion {
+            o.forget_static_occluders();
+        }
+    }
+
     /// The last portal traversal, when portal culling ran with the camera in a cell.
     pub fn portal_view(&self) -> Option<&portal::PortalView> {
         self.portal_view.as_ref()

@@ -121,6 +121,11 @@ impl OcclusionCuller {
         }
     }
 
+    /// The next [`OcclusionCuller::prepare`] redraws `D_static` whatever the camera.
+    pub fn forget_static_occluders(&mut self) {
+        self.static_key = None;
+    }
+
     /// Size of the occlusion buffer for a viewport.
     pub fn buffer_size(&self, viewport_px: (u32, u32)) -> (u32, u32) {
         let aspect = viewport_px.1.max(1) as f32 / viewport_px.0.max(1) as f32;
