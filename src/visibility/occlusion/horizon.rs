@@ -248,20 +248,10 @@ impl Horizon {
             .radii
             .partition_point(|&r| r <= nearest)
             .saturating_sub(1);
-        // Azimuth range of the box (the eye is outside it, so it spans less than half a turn).
-        let corners = [lo, hi, DVec2::new(lo.x, hi.y), DVec2::new(hi.x, lo.y)];
-        let centre = ((lo + hi) * 0.5 - eye).to_angle();
-        let (mut a_min, mut a_max) = (0.0f64, 0.0f64);
-        for c in corners {
-            let a = (c - eye).to_angle();
-            let d = (a - centre + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
-            a_min = a_min.min(d);
-            a_max = a_max.max(d);
-        }
+        let (start, span) = azimuth_range(eye, lo, hi);
         let dphi = std::f64::consts::TAU / BINS as f64;
-        let first = ((centre + a_min) / dphi).floor() as i64;
-        let last = ((centre + a_max) / dphi).floor() as i64;
+        let first = (start / dphi).floor() as i64;
+        let last = ((start + span) / dphi).floor() as i64;
         for b in first..=last {
             let bin = b.rem_euclid(BINS as i64) as usize;
             if box_slope >= self.slopes[bin * rings + k] {
@@ -285,5 +275,85 @@ impl Horizon {
         let bin = ((azimuth / dphi).floor() as i64).rem_euclid(BINS as i64) as usize;
         let row = &self.slopes[bin * rings..(bin + 1) * rings];
         row.iter().position(|&h| slope < h).map(|k| self.radii[k])
+    }
+}
+/// The azimuths (radians, x towards +x, angle towards +z) an xz box spans seen from `eye` outside
+/// it: `(start, span)`, widened by a hair so rounding never narrows it. Only the two silhouette
+/// corners, which the eye's side of the box names, need an angle.
+fn azimuth_range(eye: DVec2, lo: DVec2, hi: DVec2) -> (f64, f64) {
+    let side = |e: f64, lo: f64, hi: f64| {
+        if e < lo {
+            -1
+        } else if e > hi {
+            1
+        } else {
+            0
+        }
+    };
+    let (sx, sz) = (side(eye.x, lo.x, hi.x), side(eye.y, lo.y, hi.y));
+    let (a, b) = match (sx, sz) {
+        (-1, 0) => (lo, DVec2::new(lo.x, hi.y)),
+        (1, 0) => (DVec2::new(hi.x, lo.y), hi),
+        (0, -1) => (lo, DVec2::new(hi.x, lo.y)),
+        (0, 1) => (DVec2::new(lo.x, hi.y), hi),
+        (-1, -1) | (1, 1) => (DVec2::new(lo.x, hi.y), DVec2::new(hi.x, lo.y)),
+        _ => (lo, hi), // (−1, 1), (1, −1); (0, 0) is the eye over the box, excluded by the caller
+    };
+    let (a0, a1) = ((a - eye).to_angle(), (b - eye).to_angle());
+    let d =
+        (a1 - a0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+    let start = if d >= 0.0 { a0 } else { a1 };
+    (start - 1e-9, d.abs() + 2e-9)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The range by brute force: every corner's angle about the centre's.
+    fn all_corners(eye: DVec2, lo: DVec2, hi: DVec2) -> (f64, f64) {
+        let centre = ((lo + hi) * 0.5 - eye).to_angle();
+        let (mut a_min, mut a_max) = (0.0f64, 0.0f64);
+        for c in [lo, hi, DVec2::new(lo.x, hi.y), DVec2::new(hi.x, lo.y)] {
+            let d = ((c - eye).to_angle() - centre + std::f64::consts::PI)
+                .rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            a_min = a_min.min(d);
+            a_max = a_max.max(d);
+        }
+        (centre + a_min, a_max - a_min)
+    }
+
+    #[test]
+    fn the_silhouette_corners_span_what_all_four_corners_span() {
+        let mut rng = crate::rng::Rng::new(11);
+        let mut sides = std::collections::BTreeSet::new();
+        for _ in 0..20_000 {
+            let lo = DVec2::new(rng.range_f64(-50.0, 50.0), rng.range_f64(-50.0, 50.0));
+            let hi = lo + DVec2::new(rng.range_f64(0.0, 30.0), rng.range_f64(0.0, 30.0));
+            // Eyes all round, on the box's edge lines too.
+            let mut eye = DVec2::new(rng.range_f64(-120.0, 120.0), rng.range_f64(-120.0, 120.0));
+            if rng.range_f64(0.0, 1.0) < 0.1 {
+                eye.x = lo.x;
+            }
+            let inside = eye.cmpge(lo).all() && eye.cmple(hi).all();
+            if inside {
+                continue;
+            }
+            sides.insert((
+                (eye.x > hi.x) as i32 - (eye.x < lo.x) as i32,
+                (eye.y > hi.y) as i32 - (eye.y < lo.y) as i32,
+            ));
+            let (start, span) = azimuth_range(eye, lo, hi);
+            let (want_start, want_span) = all_corners(eye, lo, hi);
+            assert!(span < std::f64::consts::PI + 1e-6);
+            assert!(span >= want_span, "narrower: {span} < {want_span}");
+            assert!(span - want_span < 1e-8, "wider than needed");
+            let offset = (start - want_start + std::f64::consts::PI)
+                .rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            assert!(offset <= 0.0 && offset > -1e-8, "starts {offset} off");
+        }
+        assert_eq!(sides.len(), 8, "every side of the box: {sides:?}");
     }
 }
