@@ -422,71 +422,95 @@ fn a_render_on_a_lost_device_is_an_error_not_an_image() {
     assert!(err.to_string().contains("the GPU device was lost"), "{err}");
 }
 
+/// The house scene, cheap to draw, with a renderer, for benchmark runs of `shot_count` shots at
+/// 160×90 under lod+occlusion.
+struct HouseBench {
+    scene: heritage_lod::scene::Scene,
+    gpu: Gpu,
+    headless: Headless,
+    shots: Vec<heritage_lod::bench::Shot>,
+    techniques: Techniques,
+}
+
+impl HouseBench {
+    fn new(shot_count: u32) -> Self {
+        let scene =
+            heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("house"))
+                .expect("bundled scene");
+        let gpu = gpu();
+        let headless = Headless::for_scene(&gpu, &scene).unwrap();
+        let shots = heritage_lod::bench::shots(&scene, shot_count, (160, 90));
+        Self {
+            scene,
+            gpu,
+            headless,
+            shots,
+            techniques: Techniques::parse("lod+occlusion", 1.0).unwrap(),
+        }
+    }
+
+    fn measure(
+        &mut self,
+        budget: heritage_lod::bench::FrameBudget,
+    ) -> heritage_lod::bench::RunSummary {
+        heritage_lod::bench::measure(
+            &self.gpu,
+            &mut self.headless,
+            &self.scene,
+            &self.shots,
+            &self.techniques,
+            &budget,
+            "lod+occlusion",
+            &RenderOptions::default(),
+        )
+        .unwrap()
+    }
+}
+
 #[test]
 fn a_benchmark_never_measures_a_frame_that_reused_its_warm_up() {
-    let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("house"))
-        .expect("bundled scene");
-    let gpu = gpu();
-    let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
     // One shot: the warm-up draws the very view measured next.
-    let shots = heritage_lod::bench::shots(&scene, 1, (160, 90));
-    let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
-    let options = RenderOptions::default();
-    let budget = heritage_lod::bench::FrameBudget {
+    let mut bench = HouseBench::new(1);
+    let run = bench.measure(heritage_lod::bench::FrameBudget {
         warmup: 1,
         max_seconds: 10.0,
         min_frames: 1,
-    };
-    let run = heritage_lod::bench::measure(
-        &gpu,
-        &mut headless,
-        &scene,
-        &shots,
-        &techniques,
-        &budget,
-        "lod+occlusion",
-        &options,
-    )
-    .unwrap();
+    });
     assert_eq!(run.frames, 1);
     assert_eq!(
         run.static_layer_reused_frames, 0,
         "the measured frame kept the warm-up's"
     );
     // And the renderer does reuse an unchanged view when not told to forget it: the count can fail.
-    let list =
-        heritage_lod::visibility::build_scene_draw_list(&scene, &shots[0].1, &techniques, 0.0);
-    let again = headless
-        .draw(&gpu, &scene.terrain, &shots[0].1, &list, &options)
+    let (t, camera) = bench.shots[0];
+    let list = heritage_lod::visibility::build_scene_draw_list(
+        &bench.scene,
+        &camera,
+        &bench.techniques,
+        t,
+    );
+    let again = bench
+        .headless
+        .draw(
+            &bench.gpu,
+            &bench.scene.terrain,
+            &camera,
+            &list,
+            &RenderOptions::default(),
+        )
         .unwrap();
     assert!(again.stats.static_layer_reused);
 }
 
 #[test]
 fn a_benchmark_run_measures_its_minimum_frames_past_the_time_cap_and_no_more() {
-    let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("house"))
-        .expect("bundled scene");
-    let gpu = gpu();
-    let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
-    let shots = heritage_lod::bench::shots(&scene, 5, (160, 90));
-    let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
+    let mut bench = HouseBench::new(5);
     let mut frames = |min_frames: u32| {
-        let budget = heritage_lod::bench::FrameBudget {
+        let run = bench.measure(heritage_lod::bench::FrameBudget {
             warmup: 0,
             max_seconds: 0.0,
             min_frames,
-        };
-        let run = heritage_lod::bench::measure(
-            &gpu,
-            &mut headless,
-            &scene,
-            &shots,
-            &techniques,
-            &budget,
-            "lod+occlusion",
-            &RenderOptions::default(),
-        )
-        .unwrap();
+        });
         assert_eq!(run.frame_ms_in_order.len(), run.frames);
         run.frames
     };
