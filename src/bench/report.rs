@@ -43,7 +43,6 @@ pub fn run_of<'a>(scene: &'a SceneResult, config: &str, size: [u32; 2]) -> Optio
         .find(|r| r.config == config && r.size == size)
 }
 
-/// How many times faster `r` is than `base`, and its share of `base`'s triangles.
 /// "3" when compared over 3 shared frames, "means" when an older file has no per-frame record.
 fn frames_compared(a: &super::results::Against) -> String {
     a.shared_frames

@@ -156,46 +156,36 @@ impl InstanceGrid {
         let mut current = None;
         for (slot, &i) in order.iter().enumerate() {
             let inst = &instances[i as usize];
-            let (lo, hi) = inst.box_m();
             let k = key(inst);
-            match (cells.last_mut(), blocks.last_mut()) {
-                (Some(cell), Some(block)) if current == Some(k) => {
-                    cell.min_m = cell.min_m.min(lo);
-                    cell.max_m = cell.max_m.max(hi);
-                    cell.count += 1;
-                    block.min_m = block.min_m.min(lo);
-                    block.max_m = block.max_m.max(hi);
-                    block.instances += 1;
-                }
-                (_, Some(block)) if current.map(|c| c.0) == Some(k.0) => {
-                    current = Some(k);
-                    cells.push(GridCell {
-                        min_m: lo,
-                        max_m: hi,
-                        first: slot as u32,
-                        count: 1,
-                    });
-                    block.min_m = block.min_m.min(lo);
-                    block.max_m = block.max_m.max(hi);
+            if current.map(|c: ((i64, i64), (i64, i64))| c.0) != Some(k.0) {
+                blocks.push(GridBlock {
+                    min_m: DVec3::INFINITY,
+                    max_m: DVec3::NEG_INFINITY,
+                    first_cell: cells.len() as u32,
+                    cell_count: 0,
+                    instances: 0,
+                });
+            }
+            if current != Some(k) {
+                cells.push(GridCell {
+                    min_m: DVec3::INFINITY,
+                    max_m: DVec3::NEG_INFINITY,
+                    first: slot as u32,
+                    count: 0,
+                });
+                if let Some(block) = blocks.last_mut() {
                     block.cell_count += 1;
-                    block.instances += 1;
                 }
-                _ => {
-                    current = Some(k);
-                    blocks.push(GridBlock {
-                        min_m: lo,
-                        max_m: hi,
-                        first_cell: cells.len() as u32,
-                        cell_count: 1,
-                        instances: 1,
-                    });
-                    cells.push(GridCell {
-                        min_m: lo,
-                        max_m: hi,
-                        first: slot as u32,
-                        count: 1,
-                    });
-                }
+            }
+            current = Some(k);
+            let (lo, hi) = inst.box_m();
+            if let (Some(cell), Some(block)) = (cells.last_mut(), blocks.last_mut()) {
+                cell.min_m = cell.min_m.min(lo);
+                cell.max_m = cell.max_m.max(hi);
+                cell.count += 1;
+                block.min_m = block.min_m.min(lo);
+                block.max_m = block.max_m.max(hi);
+                block.instances += 1;
             }
         }
         Self {
