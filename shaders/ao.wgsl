@@ -16,7 +16,9 @@ struct AoUniform {
 };
 
 @group(0) @binding(0) var<uniform> ao: AoUniform;
-@group(0) @binding(1) var scene_depth_texture: texture_depth_2d;
+// Bound as a plain float texture, not `texture_depth_2d`: GLSL cannot `textureLoad` a depth texture,
+// and wgpu accepts a depth view for an unfilterable-float binding on every backend.
+@group(0) @binding(1) var scene_depth_texture: texture_2d<f32>;
 
 const PI: f32 = 3.14159265;
 const HALF_PI: f32 = 1.5707963;
@@ -32,7 +34,7 @@ fn vs_fullscreen(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f
 // Reversed-Z depth of min(Ds, Dd) at a pixel (clamped to the screen); 0 is the sky.
 fn scene_depth(pixel: vec2<i32>) -> f32 {
     let size = vec2<i32>(textureDimensions(scene_depth_texture));
-    return textureLoad(scene_depth_texture, clamp(pixel, vec2<i32>(0), size - 1), 0);
+    return textureLoad(scene_depth_texture, clamp(pixel, vec2<i32>(0), size - 1), 0).r;
 }
 
 // View-space position (camera looks down -z) of a pixel's centre; sky reads as very far.

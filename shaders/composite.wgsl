@@ -14,7 +14,8 @@ struct CompositeUniform {
 @group(0) @binding(0) var<uniform> composite: CompositeUniform;
 @group(0) @binding(1) var color_texture: texture_2d<f32>;
 @group(0) @binding(2) var ambient_texture: texture_2d<f32>;
-@group(0) @binding(3) var depth_texture: texture_depth_2d;
+// A depth view bound as unfilterable float (GLSL cannot `textureLoad` a depth texture).
+@group(0) @binding(3) var depth_texture: texture_2d<f32>;
 // x = AO visibility V, y = view distance (m) of the surface it was computed for.
 @group(0) @binding(4) var ao_texture: texture_2d<f32>;
 @group(0) @binding(5) var sky_lut: texture_2d<f32>;
@@ -98,7 +99,7 @@ fn fs_composite(in: CompositeVs) -> @location(0) vec4<f32> {
     let pixel = vec2<i32>(floor(frag.xy));
     let color = textureLoad(color_texture, pixel, 0).rgb;
     let ambient = textureLoad(ambient_texture, pixel, 0).rgb;
-    let depth = textureLoad(depth_texture, pixel, 0);
+    let depth = textureLoad(depth_texture, pixel, 0).r;
     if (depth <= 0.0 && composite.sun_dir.w == 1.0) {
         return vec4<f32>(sky_background(in.sky, normalize(in.dir)), 1.0);
     }

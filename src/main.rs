@@ -5,8 +5,15 @@ use std::process::ExitCode;
 use clap::Parser;
 use heritage_lod::cli::{Cli, Command, ViewArgs};
 
+/// Warnings and errors, less two that are not ours to act on: wgpu's GL backend logs an error for
+/// every EGL platform it probes and skips (`eglInitialize … DRI2: failed to load driver` without a
+/// display) before it opens the one that works, and egui-wgpu warns when it draws into an sRGB view
+/// (what the overlay must do where the device has no view formats). `RUST_LOG` replaces this.
+const DEFAULT_LOG_FILTER: &str = "warn,wgpu_hal::gles::egl=off,egui_wgpu::renderer=error";
+
 fn main() -> ExitCode {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn")).init();
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG_FILTER))
+        .init();
     let cli = Cli::parse();
     let result = match cli.command.unwrap_or(Command::View(cli.view)) {
         Command::View(args) => run_view(&args),

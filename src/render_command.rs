@@ -95,7 +95,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         time = t;
     }
     let gpu = Gpu::headless()?;
-    eprintln!("adapter: {}", gpu.describe());
+    eprintln!("{}", gpu.adapter_lines());
     if !time.is_finite() {
         bail!("--time {time} must be a finite number of seconds");
     }
@@ -106,13 +106,14 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     let mut overlay = args.overlay.then(|| {
         OverlayPass::new(
             &gpu,
-            crate::render::target::OFFSCREEN_FORMAT.remove_srgb_suffix(),
+            gpu.overlay_format(crate::render::target::OFFSCREEN_FORMAT, false),
         )
     });
     let info = OverlayInfo {
         scene_label: scene.label.clone(),
         terrain_label: scene.terrain.label.clone(),
         adapter: gpu.describe(),
+        adapter_lacks: gpu.limitations(),
         techniques: techniques.name(),
         tau_px: techniques.tau_px,
         full_detail_triangles: scene.full_detail_triangles(),

@@ -28,6 +28,7 @@ fn the_overlay_text_shows_this_frames_stats() {
         scene_label: scene.label.clone(),
         terrain_label: scene.terrain.label.clone(),
         adapter: "test adapter".into(),
+        adapter_lacks: vec!["line polygon mode (no wireframe view)".into()],
         techniques: techniques.name(),
         tau_px: techniques.tau_px,
         frame_ms: 40.0,
@@ -55,6 +56,7 @@ fn the_overlay_text_shows_this_frames_stats() {
     };
     let text = overlay_lines(&info).join("\n");
     for needle in [
+        "adapter lacks: line polygon mode (no wireframe view)".to_string(),
         "technique: lod+occlusion (τ = 1 px)".to_string(),
         "25.0 fps, 40.0 ms".to_string(),
         "AO: medium, 8 m radius".to_string(),

@@ -378,6 +378,77 @@ fn without_timestamp_queries_the_timer_falls_back_to_cpu_submit_wait_timing() {
     assert_eq!(timer.read(&gpu).unwrap().frame_wait_ms, None);
 }
 
+/// One timed clear of `target` as a frame: begin, a timed pass, resolve, submit.
+fn timed_clear_frame(
+    gpu: &Gpu,
+    timer: &mut heritage_lod::render::timing::GpuTimer,
+    target: &heritage_lod::render::target::OffscreenTarget,
+) {
+    use heritage_lod::render::timing::Pass;
+    timer.begin_frame();
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+        label: Some("clear"),
+        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+            view: &target.view,
+            depth_slice: None,
+            resolve_target: None,
+            ops: wgpu::Operations {
+                load: wgpu::LoadOp::Clear(wgpu::Color::RED),
+                store: wgpu::StoreOp::Store,
+            },
+        })],
+        depth_stencil_attachment: None,
+        timestamp_writes: timer.writes(Pass::Static),
+        occlusion_query_set: None,
+        multiview_mask: None,
+    });
+    timer.resolve(&mut encoder);
+    gpu.queue.submit([encoder.finish()]);
+}
+
+#[test]
+fn the_viewers_timer_reads_timestamps_frames_later_without_waiting() {
+    use heritage_lod::render::target::OffscreenTarget;
+    use heritage_lod::render::timing::{GpuTimer, Pass, TimingSource, READBACK_SLOTS};
+    let gpu = gpu();
+    let target = OffscreenTarget::new(&gpu, (256, 256));
+    let mut timer = GpuTimer::new(&gpu);
+    if timer.source() != TimingSource::Timestamps {
+        // Without timestamp queries the viewer times nothing, and says so (it would have to wait).
+        timed_clear_frame(&gpu, &mut timer, &target);
+        assert_eq!(timer.poll(&gpu).unwrap().source, TimingSource::NotTimed);
+        return;
+    }
+    // More frames than readback buffers, never polled in between: the frames that find every
+    // buffer busy go untimed, nothing panics or blocks.
+    for _ in 0..READBACK_SLOTS + 3 {
+        timed_clear_frame(&gpu, &mut timer, &target);
+    }
+    gpu.wait().unwrap();
+    // The first poll after the GPU finished maps the buffers; a later one reads them. Until then a
+    // poll returns nothing rather than waiting.
+    let mut got = None;
+    for _ in 0..100 {
+        if let Some(times) = timer.poll(&gpu) {
+            got = Some(times);
+            break;
+        }
+        gpu.wait().unwrap();
+    }
+    let times = got.expect("timestamps arrive once the GPU is idle");
+    assert_eq!(times.source, TimingSource::Timestamps);
+    let ms = times.get(Pass::Static).expect("the timed pass");
+    assert!(ms.is_finite() && ms >= 0.0, "{ms}");
+    assert_eq!(times.get(Pass::Composite), None, "a pass that did not run");
+    // Everything in flight was read at once: nothing more arrives until another frame is drawn.
+    assert!(timer.poll(&gpu).is_none());
+    // The buffers are free again: a new frame is timed.
+    timed_clear_frame(&gpu, &mut timer, &target);
+    let read = timer.read(&gpu).unwrap();
+    assert!(read.get(Pass::Static).is_some(), "{read:?}");
+}
+
 #[test]
 fn a_heightmap_over_the_adapters_texture_limit_is_refused_naming_the_limit() {
     // The real adapter with its 2D texture limit narrowed to 1024 (wgpu enforces it): a 1100² map

@@ -522,6 +522,12 @@ fn every_scene_renders_non_uniform_deterministic_and_like_its_golden_image() {
         }
         let n = f64::from(GOLDEN_SIZE.0 * GOLDEN_SIZE.1 * 3);
         let (mean, fraction) = (sum as f64 / n, outliers as f64 / n);
+        // Shown with --nocapture: how close this backend comes to the goldens (made on Vulkan).
+        eprintln!(
+            "{name} on {}: mean diff {mean:.3}/255, {:.3}% outliers",
+            gpu.describe(),
+            fraction * 100.0
+        );
         if mean > MEAN_TOLERANCE || fraction > OUTLIER_FRACTION {
             let out = std::env::temp_dir().join(format!("heritage-lod-{name}-actual.png"));
             small.save(&out).unwrap();

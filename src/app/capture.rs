@@ -49,6 +49,65 @@ fn civil_from_days(z: i64) -> (i64, u32, u32) {
     (yoe + era * 400 + i64::from(m <= 2), m, d)
 }
 
+/// Where a frame that is to be saved is drawn when the window's surface cannot be copied (GL
+/// surfaces offer no `COPY_SRC`): a texture of the surface's format and size that can, shown on
+/// the surface by a blit in the same encoder.
+pub struct ShotTarget {
+    pub texture: wgpu::Texture,
+    pub view: wgpu::TextureView,
+    /// In the overlay's format (see [`Gpu::overlay_format`]).
+    pub overlay_view: wgpu::TextureView,
+}
+
+impl ShotTarget {
+    pub fn new(
+        gpu: &Gpu,
+        config: &wgpu::SurfaceConfiguration,
+        overlay_format: wgpu::TextureFormat,
+    ) -> Self {
+        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("screenshot target"),
+            size: wgpu::Extent3d {
+                width: config.width.max(1),
+                height: config.height.max(1),
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: config.format,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                | wgpu::TextureUsages::COPY_SRC
+                | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &config.view_formats,
+        });
+        Self {
+            view: texture.create_view(&Default::default()),
+            overlay_view: texture.create_view(&wgpu::TextureViewDescriptor {
+                format: Some(overlay_format),
+                ..Default::default()
+            }),
+            texture,
+        }
+    }
+
+    /// Records the drawn frame's blit onto the surface's view (same size, so texel for texel).
+    pub fn show_on(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, surface: &SurfaceView) {
+        wgpu::util::TextureBlitter::new(&gpu.device, surface.format).copy(
+            &gpu.device,
+            encoder,
+            &self.view,
+            &surface.view,
+        );
+    }
+}
+
+/// A surface texture's view with its format.
+pub struct SurfaceView {
+    pub view: wgpu::TextureView,
+    pub format: wgpu::TextureFormat,
+}
+
 /// Copies a surface texture about to be presented (configured with `COPY_SRC`) into an image.
 pub fn read_surface(gpu: &Gpu, texture: &wgpu::Texture) -> Result<image::RgbaImage> {
     let mut img = read_texture_rgba(gpu, texture).context("waiting for the screenshot copy")?;

@@ -218,7 +218,7 @@ impl Viewer {
         let (gpu, surface) = Gpu::for_window(window.clone(), self.display.clone())?;
         self.options.check(&gpu)?;
         log::info!("adapter: {}", gpu.describe());
-        println!("adapter: {}", gpu.describe());
+        println!("{}", gpu.adapter_lines());
         let size = window.inner_size();
         let caps = surface.get_capabilities(&gpu.adapter);
         let format = caps
@@ -237,14 +237,19 @@ impl Viewer {
         } else {
             wgpu::PresentMode::AutoNoVsync
         };
-        // A linear view of the same surface for egui, which writes gamma-encoded colours.
-        config.view_formats = vec![format.remove_srgb_suffix()];
+        // A linear view of the same surface for egui, which writes gamma-encoded colours, where
+        // the device has view formats.
+        let overlay_format = gpu.overlay_format(format, true);
+        config.view_formats = [overlay_format]
+            .into_iter()
+            .filter(|f| *f != format)
+            .collect();
         if caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
             config.usage |= wgpu::TextureUsages::COPY_SRC; // screenshots
         }
         surface.configure(&gpu.device, &config);
         let renderer = Renderer::for_scene(&gpu, &self.scene, format)?;
-        let mut overlay = OverlayPass::new(&gpu, format.remove_srgb_suffix());
+        let mut overlay = OverlayPass::new(&gpu, overlay_format);
         overlay.visible = self.config.overlay;
         let egui = egui_winit::State::new(
             overlay.ctx.clone(),
@@ -372,11 +377,23 @@ impl Viewer {
                 return Ok(());
             }
         };
-        let view = frame.texture.create_view(&Default::default());
-        let linear_view = frame.texture.create_view(&wgpu::TextureViewDescriptor {
-            format: Some(state.config.format.remove_srgb_suffix()),
+        let overlay_format = state.gpu.overlay_format(state.config.format, true);
+        let surface_view = capture::SurfaceView {
+            view: frame.texture.create_view(&Default::default()),
+            format: state.config.format,
+        };
+        let surface_overlay_view = frame.texture.create_view(&wgpu::TextureViewDescriptor {
+            format: Some(overlay_format),
             ..Default::default()
         });
+        // A frame to be saved from a surface that cannot be copied is drawn offscreen and shown.
+        let copyable = state.config.usage.contains(wgpu::TextureUsages::COPY_SRC);
+        let shot = (self.screenshot.is_some() && !copyable)
+            .then(|| capture::ShotTarget::new(&state.gpu, &state.config, overlay_format));
+        let (view, overlay_view) = match &shot {
+            Some(s) => (&s.view, &s.overlay_view),
+            None => (&surface_view.view, &surface_overlay_view),
+        };
         // Switches changed in the overlay last frame take effect now.
         self.techniques = self.controls.techniques;
         self.controls.apply_to(&mut self.options);
@@ -392,7 +409,7 @@ impl Viewer {
             &self.options,
         );
         let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
-        state.renderer.record(&mut encoder, &view);
+        state.renderer.record(&mut encoder, view);
         self.frame_history_ms.push_back(frame_s * 1e3);
         self.times.frame_ms.push(frame_s * 1e3);
         while self.frame_history_ms.len() > FRAME_HISTORY {
@@ -403,6 +420,7 @@ impl Viewer {
             scene_label: self.scene.label.clone(),
             terrain_label: self.scene.terrain.label.clone(),
             adapter: state.gpu.describe(),
+            adapter_lacks: state.gpu.limitations(),
             techniques: self.techniques.name(),
             tau_px: self.techniques.tau_px,
             frame_ms: f64::from(history.iter().sum::<f32>() / history.len().max(1) as f32),
@@ -428,7 +446,7 @@ impl Viewer {
         let platform = state.overlay.draw(
             &state.gpu,
             &mut encoder,
-            &linear_view,
+            overlay_view,
             (state.config.width, state.config.height),
             state.window.scale_factor() as f32,
             input,
@@ -440,20 +458,21 @@ impl Viewer {
             .overlay_cpu_ms
             .push(overlay_started.elapsed().as_secs_f64() * 1e3);
         state.egui.handle_platform_output(&state.window, platform);
+        if let Some(shot) = &shot {
+            shot.show_on(&state.gpu, &mut encoder, &surface_view);
+        }
         state.renderer.finish(&mut encoder);
         state.gpu.queue.submit([encoder.finish()]);
-        // Shown by the overlay next frame.
-        match state.renderer.read_pass_times(&state.gpu) {
-            Ok(times) => {
-                self.pass_times = times;
-                if let Some(ms) = times.get(crate::render::timing::Pass::Overlay) {
-                    self.times.overlay_gpu_ms.push(ms);
-                }
+        // Shown by the overlay when they arrive (a few frames late): never waits for the GPU.
+        if let Some(times) = state.renderer.poll_pass_times(&state.gpu) {
+            self.pass_times = times;
+            if let Some(ms) = times.get(crate::render::timing::Pass::Overlay) {
+                self.times.overlay_gpu_ms.push(ms);
             }
-            Err(e) => log::warn!("reading pass times: {e}"),
         }
         if let Some(out) = self.screenshot.take() {
-            let saved = capture::read_surface(&state.gpu, &frame.texture)
+            let drawn = shot.as_ref().map_or(&frame.texture, |s| &s.texture);
+            let saved = capture::read_surface(&state.gpu, drawn)
                 .and_then(|img| crate::cli::save_png_atomically(&img, &out));
             match saved {
                 Ok(()) => println!("screenshot: {}", out.display()),

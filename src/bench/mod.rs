@@ -202,7 +202,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
         scene_list("all")?
     };
     let gpu = Gpu::headless()?;
-    println!("adapter: {}", gpu.describe());
+    println!("{}", gpu.adapter_lines());
     let configs = config_list(args)?;
     let progress = progress_bar((jobs.len() * plan.sizes.len() * configs.len()) as u64);
     let mut scenes = Vec::new();

@@ -122,7 +122,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     let size = parse_size(&args.size)?;
     let names = super::scene_names(&args.scenes)?;
     let gpu = Gpu::headless()?;
-    println!("adapter: {}", gpu.describe());
+    println!("{}", gpu.adapter_lines());
     let mut scenes = Vec::new();
     for name in &names {
         let mut scene = load_scene(&bundled_scene_path(name))?;

@@ -195,6 +195,69 @@ impl Gpu {
             .contains(wgpu::Features::POLYGON_MODE_LINE)
     }
 
+    /// The format the overlay draws in over a target of sRGB `format` (`surface`: a window's): its
+    /// linear twin where the device can view a texture in another format (egui blends in gamma
+    /// space, as it prefers), else `format` itself (GL without view formats; egui then decodes its
+    /// colours and blends in linear space, a slightly different edge on translucent panels).
+    pub fn overlay_format(
+        &self,
+        format: wgpu::TextureFormat,
+        surface: bool,
+    ) -> wgpu::TextureFormat {
+        let flag = if surface {
+            wgpu::DownlevelFlags::SURFACE_VIEW_FORMATS
+        } else {
+            wgpu::DownlevelFlags::VIEW_FORMATS
+        };
+        if self
+            .adapter
+            .get_downlevel_capabilities()
+            .flags
+            .contains(flag)
+        {
+            format.remove_srgb_suffix()
+        } else {
+            format
+        }
+    }
+
+    /// What this adapter lacks that the renderer would use, each with what it turns off, probed
+    /// once from the device; empty on a full adapter. Printed at start (`adapter_lines`) and shown
+    /// in the overlay.
+    pub fn limitations(&self) -> Vec<String> {
+        let features = self.device.features();
+        let flags = self.adapter.get_downlevel_capabilities().flags;
+        let mut lacks = Vec::new();
+        if !features.contains(wgpu::Features::TIMESTAMP_QUERY) {
+            lacks.push("timestamp queries (no GPU time per pass)".to_string());
+        }
+        if !features.contains(wgpu::Features::POLYGON_MODE_LINE) {
+            lacks.push("line polygon mode (no wireframe view)".to_string());
+        }
+        if !flags.contains(wgpu::DownlevelFlags::VIEW_FORMATS) {
+            lacks.push(
+                "texture view formats (the overlay blends in linear light, its edges a shade lighter)"
+                    .to_string(),
+            );
+        }
+        lacks
+    }
+
+    /// "adapter: …" and, where it lacks something, a second line saying what, for the start of a
+    /// command's output.
+    pub fn adapter_lines(&self) -> String {
+        let lacks = self.limitations();
+        let mut lines = format!(
+            "adapter: {} (textures up to {} px)",
+            self.describe(),
+            self.device.limits().max_texture_dimension_2d
+        );
+        if !lacks.is_empty() {
+            lines.push_str(&format!("\nadapter lacks: {}", lacks.join("; ")));
+        }
+        lines
+    }
+
     /// "name (backend, driver)", for logs, overlays and reports.
     pub fn describe(&self) -> String {
         let info = self.adapter.get_info();

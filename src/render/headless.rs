@@ -67,7 +67,7 @@ impl Headless {
     }
 
     /// Draws one frame, lets `after` record more passes into the same target (the overlay; it gets
-    /// the target's linear `Rgba8Unorm` view), and waits for the GPU.
+    /// the target's overlay view, in [`Gpu::overlay_format`]), and waits for the GPU.
     pub fn draw_with(
         &mut self,
         gpu: &Gpu,
@@ -90,7 +90,7 @@ impl Headless {
             self.renderer.record(&mut encoder, &target.view);
             let used = after(
                 &mut encoder,
-                &target.linear_view,
+                &target.overlay_view,
                 self.renderer.overlay_timestamps(),
             );
             if !used {

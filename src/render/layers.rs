@@ -1,11 +1,13 @@
 //! The geometry passes' targets. A layer is what a geometry pass writes: colour (the light that needs
 //! no AO), ambient (the sky term still to be multiplied by V) and depth. The static layer holds terrain,
 //! trees and buildings, with depth `Ds`; it is kept across frames and redrawn only when the camera or the
-//! static world changed. Scenes with movers have a second layer: each frame the static layer is copied
-//! into it and the movers are drawn over it, depth-tested, so its depth is min(Ds, Dd) (the paper's
-//! eq. 7) resolved by the depth test, and its colour is the whole scene.
+//! static world changed. Scenes with movers have a second layer: each frame the static layer is drawn
+//! into it (`layer_copy.wgsl`, the pass's first draw) and the movers are drawn over it, depth-tested,
+//! so its depth is min(Ds, Dd) (the paper's eq. 7) resolved by the depth test, and its colour is the
+//! whole scene.
 
 use super::gpu::Gpu;
+use super::shaders::LAYER_COPY;
 use super::DEPTH_FORMAT;
 
 /// Format of the colour and ambient targets: linear, with headroom above 1 for bright sun.
@@ -13,9 +15,6 @@ pub const LAYER_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba16Float;
 
 /// One layer's three targets.
 pub struct Layer {
-    color: wgpu::Texture,
-    ambient: wgpu::Texture,
-    depth: wgpu::Texture,
     pub color_view: wgpu::TextureView,
     pub ambient_view: wgpu::TextureView,
     pub depth_view: wgpu::TextureView,
@@ -23,10 +22,7 @@ pub struct Layer {
 
 impl Layer {
     fn new(gpu: &Gpu, size: (u32, u32), name: &str) -> Self {
-        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT
-            | wgpu::TextureUsages::TEXTURE_BINDING
-            | wgpu::TextureUsages::COPY_SRC
-            | wgpu::TextureUsages::COPY_DST;
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING;
         let texture = |what: &str, format| {
             gpu.device.create_texture(&wgpu::TextureDescriptor {
                 label: Some(&format!("{name} {what}")),
@@ -46,9 +42,6 @@ impl Layer {
             color_view: color.create_view(&Default::default()),
             ambient_view: ambient.create_view(&Default::default()),
             depth_view: depth.create_view(&Default::default()),
-            color,
-            ambient,
-            depth,
         }
     }
 
@@ -107,33 +100,89 @@ pub struct FrameLayers {
     pub size: (u32, u32),
     pub static_layer: Layer,
     pub mover_layer: Option<Layer>,
+    /// Draws the static layer into the movers' layer (with the movers' layer).
+    copy: Option<LayerCopy>,
 }
 
 impl FrameLayers {
     pub fn new(gpu: &Gpu, size: (u32, u32), movers: bool) -> Self {
+        let static_layer = Layer::new(gpu, size, "static layer (Ds)");
+        let copy = movers.then(|| LayerCopy::new(gpu, &static_layer));
         Self {
             size,
-            static_layer: Layer::new(gpu, size, "static layer (Ds)"),
             mover_layer: movers.then(|| Layer::new(gpu, size, "mover layer (min(Ds, Dd))")),
+            static_layer,
+            copy,
         }
     }
 
-    /// Records the copy of the static layer into the movers' layer (when there is one).
-    pub fn copy_static_to_movers(&self, encoder: &mut wgpu::CommandEncoder) {
-        let Some(m) = &self.mover_layer else {
-            return;
-        };
-        let s = &self.static_layer;
-        for (from, to) in [
-            (&s.color, &m.color),
-            (&s.ambient, &m.ambient),
-            (&s.depth, &m.depth),
-        ] {
-            encoder.copy_texture_to_texture(
-                from.as_image_copy(),
-                to.as_image_copy(),
-                extent(self.size),
-            );
+    /// Records, as the first draw of a pass into the movers' layer, the static layer's colour,
+    /// ambient and depth, every pixel replaced (no blending, depth test off).
+    pub fn record_static_copy(&self, pass: &mut wgpu::RenderPass<'_>) {
+        if let Some(copy) = &self.copy {
+            pass.set_pipeline(&copy.pipeline);
+            pass.set_bind_group(0, &copy.bind_group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+    }
+}
+
+/// A full-screen draw of the static layer's three targets into another layer's.
+struct LayerCopy {
+    pipeline: wgpu::RenderPipeline,
+    bind_group: wgpu::BindGroup,
+}
+
+impl LayerCopy {
+    fn new(gpu: &Gpu, from: &Layer) -> Self {
+        let module = LAYER_COPY.module(&gpu.device);
+        let target = Some(wgpu::ColorTargetState::from(LAYER_FORMAT));
+        let pipeline = gpu
+            .device
+            .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("layer copy"),
+                layout: None,
+                vertex: wgpu::VertexState {
+                    module: &module,
+                    entry_point: Some("vs_fullscreen"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                primitive: Default::default(),
+                depth_stencil: Some(wgpu::DepthStencilState {
+                    format: DEPTH_FORMAT,
+                    depth_write_enabled: Some(true),
+                    depth_compare: Some(wgpu::CompareFunction::Always),
+                    stencil: Default::default(),
+                    bias: Default::default(),
+                }),
+                multisample: Default::default(),
+                fragment: Some(wgpu::FragmentState {
+                    module: &module,
+                    entry_point: Some("fs_copy"),
+                    compilation_options: Default::default(),
+                    targets: &[target.clone(), target],
+                }),
+                multiview_mask: None,
+                cache: None,
+            });
+        let views = [&from.color_view, &from.ambient_view, &from.depth_view];
+        let entries: Vec<wgpu::BindGroupEntry<'_>> = views
+            .iter()
+            .enumerate()
+            .map(|(binding, view)| wgpu::BindGroupEntry {
+                binding: binding as u32,
+                resource: wgpu::BindingResource::TextureView(view),
+            })
+            .collect();
+        let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("layer copy"),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        Self {
+            pipeline,
+            bind_group,
         }
     }
 }

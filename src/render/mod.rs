@@ -511,9 +511,9 @@ impl Renderer {
         }
         let mover_layer = layers.mover_layer.as_ref().filter(|_| self.plan.movers);
         if let (Some(layer), Some(mesh)) = (mover_layer, &self.mesh) {
-            layers.copy_static_to_movers(encoder);
             let mut pass =
                 layer.begin_pass(encoder, "movers", None, self.timer.writes(Pass::Movers));
+            layers.record_static_copy(&mut pass);
             let shadow = self.sun_shadow.bind_group();
             mesh.record_prepass(&mut pass, &self.frame_bind_group, shadow, true);
             mesh.record(&mut pass, &self.frame_bind_group, shadow, true);
@@ -551,6 +551,12 @@ impl Renderer {
     /// GPU time of each pass of the last finished frame; waits for the GPU.
     pub fn read_pass_times(&mut self, gpu: &Gpu) -> Result<PassTimes, WaitError> {
         self.timer.read(gpu)
+    }
+
+    /// GPU time of each pass of the newest frame the GPU has finished since the last call, if any;
+    /// never waits (the viewer, so that CPU and GPU overlap).
+    pub fn poll_pass_times(&mut self, gpu: &Gpu) -> Option<PassTimes> {
+        self.timer.poll(gpu)
     }
 
     fn ensure_targets(&mut self, gpu: &Gpu, size: (u32, u32), quality: ao_pass::AoQuality) {

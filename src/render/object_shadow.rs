@@ -35,7 +35,7 @@ impl ShadowMap {
             size: wgpu::Extent3d {
                 width: side,
                 height: side,
-                depth_or_array_layers: CASCADES as u32,
+                depth_or_array_layers: super::texture_array::array_layer_count(CASCADES as u32),
             },
             mip_level_count: 1,
             sample_count: 1,

@@ -17,6 +17,8 @@ pub struct OverlayInfo {
     pub scene_label: String,
     pub terrain_label: String,
     pub adapter: String,
+    /// What the adapter lacks and what that turns off ([`Gpu::limitations`]).
+    pub adapter_lacks: Vec<String>,
     pub techniques: String,
     pub tau_px: f32,
     /// Frame time, milliseconds (smoothed by the caller), and its recent history for the graph.
@@ -87,10 +89,16 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         .iter()
         .map(|(name, ms)| format!("{name} {ms:.2}"))
         .collect();
-    vec![
+    let lacks = (!info.adapter_lacks.is_empty())
+        .then(|| format!("adapter lacks: {}", info.adapter_lacks.join("; ")));
+    [
         info.scene_label.clone(),
         format!("terrain: {}", info.terrain_label),
         format!("adapter: {}", info.adapter),
+    ]
+    .into_iter()
+    .chain(lacks)
+    .chain([
         format!("technique: {} (τ = {} px)", info.techniques, info.tau_px),
         if info.frame_ms > 0.0 {
             format!("{fps:.1} fps, {:.1} ms", info.frame_ms)
@@ -122,7 +130,8 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         format!("stages: {}", v.stages.describe()),
         format!("AO: {}", info.ao),
         pass_times_line(&info.pass_ms),
-    ]
+    ])
+    .collect()
 }
 
 /// "GPU ms: static depth 1.20, AO 3.40, … (total 9.10)", or why there are none.

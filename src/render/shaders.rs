@@ -65,8 +65,16 @@ pub const COMPOSITE: ShaderSource = ShaderSource {
     ),
 };
 
+/// The static layer drawn into the movers' layer; self-contained.
+pub const LAYER_COPY: ShaderSource = ShaderSource {
+    file_name: "layer_copy.wgsl",
+    code: include_str!("../../shaders/layer_copy.wgsl"),
+};
+
 /// All shaders; a test checks this matches the files in `shaders/`.
-pub const ALL: &[ShaderSource] = &[SKY, COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE];
+pub const ALL: &[ShaderSource] = &[
+    SKY, COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE, LAYER_COPY,
+];
 
 impl ShaderSource {
     pub fn module(&self, device: &wgpu::Device) -> wgpu::ShaderModule {

@@ -9,14 +9,20 @@ pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unor
 pub struct OffscreenTarget {
     pub texture: wgpu::Texture,
     pub view: wgpu::TextureView,
-    /// The same texture seen as linear `Rgba8Unorm`: egui writes gamma-encoded colours and must
-    /// not be encoded again.
-    pub linear_view: wgpu::TextureView,
+    /// The view the overlay draws into, in [`Gpu::overlay_format`]: the same texture seen as
+    /// linear `Rgba8Unorm` where the device can (egui writes gamma-encoded colours, which must not
+    /// be encoded again), else the sRGB view itself.
+    pub overlay_view: wgpu::TextureView,
     pub size: (u32, u32),
 }
 
 impl OffscreenTarget {
     pub fn new(gpu: &Gpu, size: (u32, u32)) -> Self {
+        let overlay_format = gpu.overlay_format(OFFSCREEN_FORMAT, false);
+        let overlay_formats: Vec<_> = [overlay_format]
+            .into_iter()
+            .filter(|f| *f != OFFSCREEN_FORMAT)
+            .collect();
         let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("OffscreenTarget::colour"),
             size: wgpu::Extent3d {
@@ -29,17 +35,17 @@ impl OffscreenTarget {
             dimension: wgpu::TextureDimension::D2,
             format: OFFSCREEN_FORMAT,
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[OFFSCREEN_FORMAT.remove_srgb_suffix()],
+            view_formats: &overlay_formats,
         });
         let view = texture.create_view(&Default::default());
-        let linear_view = texture.create_view(&wgpu::TextureViewDescriptor {
-            format: Some(OFFSCREEN_FORMAT.remove_srgb_suffix()),
+        let overlay_view = texture.create_view(&wgpu::TextureViewDescriptor {
+            format: Some(overlay_format),
             ..Default::default()
         });
         Self {
             texture,
             view,
-            linear_view,
+            overlay_view,
             size,
         }
     }

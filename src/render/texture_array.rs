@@ -81,6 +81,21 @@ fn bleed_colour_into_transparency(image: &mut RgbaImage) {
     }
 }
 
+/// The layers to allocate for a 2D array of `layers` square layers: at least `layers`, and a
+/// count GL's backend takes for an array. wgpu's GL backend picks a texture's GL target from its
+/// layer count when it is created: 1 layer makes it `TEXTURE_2D`, a multiple of 6 on a square
+/// texture a cube map, and neither can then be bound as `texture_2d_array`. The extra layer is
+/// never written or read.
+pub fn array_layer_count(layers: u32) -> u32 {
+    if layers <= 1 {
+        2
+    } else if layers.is_multiple_of(6) {
+        layers + 1
+    } else {
+        layers
+    }
+}
+
 /// Uploads mip chains as one `Rgba8UnormSrgb` 2D array (layers resized to the largest side, capped at
 /// [`MAX_LAYER_SIDE`]). No layers: one white layer, so untextured models bind the same way.
 pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::TextureView {
@@ -109,7 +124,7 @@ pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::
         size: wgpu::Extent3d {
             width: side,
             height: side,
-            depth_or_array_layers: chains.len() as u32,
+            depth_or_array_layers: array_layer_count(chains.len() as u32),
         },
         mip_level_count: levels,
         sample_count: 1,
@@ -159,4 +174,22 @@ pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::
         dimension: Some(wgpu::TextureViewDimension::D2Array),
         ..Default::default()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::array_layer_count;
+
+    #[test]
+    fn array_layer_counts_are_never_a_single_layer_or_a_cube_multiple() {
+        assert_eq!(array_layer_count(0), 2);
+        assert_eq!(array_layer_count(1), 2);
+        assert_eq!(array_layer_count(2), 2);
+        assert_eq!(array_layer_count(6), 7);
+        assert_eq!(array_layer_count(12), 13);
+        for n in 0..100 {
+            let c = array_layer_count(n);
+            assert!(c >= n.max(2) && !c.is_multiple_of(6), "{n} → {c}");
+        }
+    }
 }

@@ -1,7 +1,11 @@
 //! GPU time per pass from timestamp queries, where the adapter has them (`TIMESTAMP_QUERY`). Each pass
 //! that runs writes a timestamp at its start and end; after the frame's submission has finished,
-//! [`GpuTimer::read`] turns them into milliseconds. Without the feature, passes report no time and
+//! [`GpuTimer::poll`] (without waiting, frames later) or [`GpuTimer::read`] (waiting) turns them into
+//! milliseconds. Without the feature, passes report no time and
 //! [`PassTimes::source`] says so (the frame's submit-to-idle wall time is then the only GPU figure).
+
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::Arc;
 
 use super::gpu::{Gpu, WaitError};
 
@@ -57,6 +61,9 @@ pub enum TimingSource {
     /// The adapter has no timestamp queries: no per-pass split, only the whole frame from submit to
     /// the GPU going idle, timed on the CPU.
     CpuSubmitWait,
+    /// The adapter has no timestamp queries, and this caller does not wait for the GPU (the viewer):
+    /// nothing is timed.
+    NotTimed,
     /// No frame has finished yet (the overlay of a single headless frame).
     #[default]
     NoFrameYet,
@@ -68,6 +75,9 @@ impl TimingSource {
             TimingSource::Timestamps => "GPU timestamp queries",
             TimingSource::CpuSubmitWait => {
                 "no timestamp queries on this adapter: whole frame by CPU submit/wait"
+            }
+            TimingSource::NotTimed => {
+                "no timestamp queries on this adapter: the viewer does not wait for the GPU to time it"
             }
             TimingSource::NoFrameYet => "no frame has finished yet",
         }
@@ -101,24 +111,53 @@ impl PassTimes {
     }
 }
 
-/// Timestamp queries of one frame.
+/// Timestamp queries, read back without stalling: each frame's timestamps are copied into one of
+/// [`READBACK_SLOTS`] buffers, mapped after its submit and read when the GPU has got there
+/// ([`GpuTimer::poll`], a few frames later, what the viewer does), or at once by waiting
+/// ([`GpuTimer::read`], what `render`, `bench` and the tests do).
 pub struct GpuTimer {
     queries: Option<Queries>,
     /// Passes given timestamp writes since [`GpuTimer::begin_frame`].
     used: [bool; Pass::ALL.len()],
-    resolved: bool,
     /// When the frame was closed by [`GpuTimer::resolve`] (just before its submit).
     resolved_at: Option<std::time::Instant>,
+    /// Frames closed by [`GpuTimer::resolve`]; numbers the readbacks.
+    frame: u64,
 }
+
+/// Frames whose timestamps can be in flight at once; a frame that finds every slot busy goes
+/// untimed (the overlay keeps the last times it had).
+pub const READBACK_SLOTS: usize = 4;
 
 struct Queries {
     set: wgpu::QuerySet,
     resolve: wgpu::Buffer,
-    readback: wgpu::Buffer,
+    slots: Vec<Readback>,
     period_ns: f64,
 }
 
+/// One frame's timestamps on their way to the CPU.
+struct Readback {
+    buffer: wgpu::Buffer,
+    state: ReadbackState,
+    /// The passes that wrote timestamps into it.
+    used: [bool; Pass::ALL.len()],
+    frame: u64,
+}
+
+enum ReadbackState {
+    Free,
+    /// The copy is recorded; the buffer may be mapped once its encoder is submitted.
+    Recorded,
+    /// Mapping requested; the callback sets [`MAPPED`] or [`MAP_FAILED`] (a lost device).
+    Mapping(Arc<AtomicU8>),
+}
+
+const MAPPED: u8 = 1;
+const MAP_FAILED: u8 = 2;
+
 const QUERY_COUNT: u32 = 2 * Pass::ALL.len() as u32;
+const QUERY_BYTES: u64 = QUERY_COUNT as u64 * 8;
 
 impl GpuTimer {
     pub fn new(gpu: &Gpu) -> Self {
@@ -137,34 +176,38 @@ impl GpuTimer {
                 .device
                 .features()
                 .contains(wgpu::Features::TIMESTAMP_QUERY))
-        .then(|| {
-            let bytes = u64::from(QUERY_COUNT) * 8;
-            Queries {
-                set: gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
-                    label: Some("GpuTimer::set"),
-                    ty: wgpu::QueryType::Timestamp,
-                    count: QUERY_COUNT,
-                }),
-                resolve: gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("GpuTimer::resolve"),
-                    size: bytes,
-                    usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
-                    mapped_at_creation: false,
-                }),
-                readback: gpu.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("GpuTimer::readback"),
-                    size: bytes,
-                    usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-                    mapped_at_creation: false,
-                }),
-                period_ns: f64::from(gpu.queue.get_timestamp_period()),
-            }
+        .then(|| Queries {
+            set: gpu.device.create_query_set(&wgpu::QuerySetDescriptor {
+                label: Some("GpuTimer::set"),
+                ty: wgpu::QueryType::Timestamp,
+                count: QUERY_COUNT,
+            }),
+            resolve: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("GpuTimer::resolve"),
+                size: QUERY_BYTES,
+                usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+                mapped_at_creation: false,
+            }),
+            slots: (0..READBACK_SLOTS)
+                .map(|_| Readback {
+                    buffer: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                        label: Some("GpuTimer::readback"),
+                        size: QUERY_BYTES,
+                        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                        mapped_at_creation: false,
+                    }),
+                    state: ReadbackState::Free,
+                    used: [false; Pass::ALL.len()],
+                    frame: 0,
+                })
+                .collect(),
+            period_ns: f64::from(gpu.queue.get_timestamp_period()),
         });
         Self {
             queries,
             used: [false; Pass::ALL.len()],
-            resolved: false,
             resolved_at: None,
+            frame: 0,
         }
     }
 
@@ -178,7 +221,6 @@ impl GpuTimer {
 
     pub fn begin_frame(&mut self) {
         self.used = [false; Pass::ALL.len()];
-        self.resolved = false;
     }
 
     /// Timestamp writes for `pass`'s render pass descriptor (none without the feature).
@@ -197,59 +239,139 @@ impl GpuTimer {
         self.used[pass.slot() as usize] = false;
     }
 
-    /// Records the copy of this frame's timestamps to the CPU-readable buffer; call once, after the
-    /// last timed pass.
+    /// Records the copy of this frame's timestamps to a free readback buffer; call once, after the
+    /// last timed pass. (The query set and resolve buffer are reused every frame: the GPU runs the
+    /// next frame's writes after this frame's copy.)
     pub fn resolve(&mut self, encoder: &mut wgpu::CommandEncoder) {
         self.resolved_at = Some(std::time::Instant::now());
-        let Some(q) = &self.queries else {
+        self.frame += 1;
+        let Some(q) = &mut self.queries else {
             return;
         };
         if !self.used.iter().any(|u| *u) {
             return;
         }
+        let Some(slot) = q
+            .slots
+            .iter_mut()
+            .find(|s| matches!(s.state, ReadbackState::Free))
+        else {
+            return;
+        };
         encoder.resolve_query_set(&q.set, 0..QUERY_COUNT, &q.resolve, 0);
-        encoder.copy_buffer_to_buffer(&q.resolve, 0, &q.readback, 0, u64::from(QUERY_COUNT) * 8);
-        self.resolved = true;
+        encoder.copy_buffer_to_buffer(&q.resolve, 0, &slot.buffer, 0, QUERY_BYTES);
+        slot.state = ReadbackState::Recorded;
+        slot.used = self.used;
+        slot.frame = self.frame;
+    }
+
+    /// The newest pass times the GPU has finished, without waiting: `None` while none has arrived
+    /// since the last call. Call after submitting the encoder given to [`GpuTimer::resolve`]. Without
+    /// timestamp queries nothing is timed here (timing the frame would mean waiting for it).
+    pub fn poll(&mut self, gpu: &Gpu) -> Option<PassTimes> {
+        if self.queries.is_none() {
+            return Some(PassTimes {
+                source: TimingSource::NotTimed,
+                ..self.empty_times()
+            });
+        }
+        self.request_maps();
+        let _ = gpu.device.poll(wgpu::PollType::Poll);
+        self.take_newest_ready().map(|(_, times)| times)
     }
 
     /// This frame's pass times; waits for the GPU. Call after submitting the encoder given to
     /// [`GpuTimer::resolve`].
     pub fn read(&mut self, gpu: &Gpu) -> Result<PassTimes, WaitError> {
-        let mut times = PassTimes {
-            source: self.source(),
-            ms: [None; Pass::ALL.len()],
-            frame_wait_ms: None,
-        };
         if self.queries.is_none() {
+            let mut times = self.empty_times();
             if let Some(at) = self.resolved_at.take() {
                 gpu.wait()?;
                 times.frame_wait_ms = Some(at.elapsed().as_secs_f64() * 1e3);
             }
             return Ok(times);
         }
-        let Some(q) = self.queries.as_ref().filter(|_| self.resolved) else {
-            return Ok(times);
-        };
-        q.readback.map_async(wgpu::MapMode::Read, .., |_| {});
+        self.request_maps();
         gpu.wait()?;
-        {
-            // The map was waited for above; a failure here is a wgpu bug.
-            #[allow(clippy::expect_used)]
-            let view = q
-                .readback
-                .get_mapped_range(..)
-                .expect("buffer mapped by the poll above");
-            let ticks: &[u64] = bytemuck::cast_slice(&view);
-            for pass in Pass::ALL {
-                let s = pass.slot() as usize;
-                if self.used[s] {
-                    let (start, end) = (ticks[2 * s], ticks[2 * s + 1]);
-                    times.ms[s] = Some(end.saturating_sub(start) as f64 * q.period_ns * 1e-6);
-                }
+        let frame = self.frame;
+        Ok(self
+            .take_newest_ready()
+            .filter(|(at, _)| *at == frame)
+            .map_or_else(|| self.empty_times(), |(_, t)| t))
+    }
+
+    fn empty_times(&self) -> PassTimes {
+        PassTimes {
+            source: self.source(),
+            ms: [None; Pass::ALL.len()],
+            frame_wait_ms: None,
+        }
+    }
+
+    /// Maps every buffer whose copy has been submitted.
+    fn request_maps(&mut self) {
+        let Some(q) = &mut self.queries else {
+            return;
+        };
+        for slot in &mut q.slots {
+            if matches!(slot.state, ReadbackState::Recorded) {
+                let done = Arc::new(AtomicU8::new(0));
+                let flag = done.clone();
+                slot.buffer.map_async(wgpu::MapMode::Read, .., move |r| {
+                    flag.store(
+                        if r.is_ok() { MAPPED } else { MAP_FAILED },
+                        Ordering::Release,
+                    );
+                });
+                slot.state = ReadbackState::Mapping(done);
             }
         }
-        q.readback.unmap();
-        self.resolved = false;
-        Ok(times)
+    }
+
+    /// Reads and frees every mapped buffer; returns the newest one's times, with its frame number.
+    fn take_newest_ready(&mut self) -> Option<(u64, PassTimes)> {
+        let source = self.source();
+        let q = self.queries.as_mut()?;
+        let mut newest: Option<(u64, PassTimes)> = None;
+        for slot in &mut q.slots {
+            let ReadbackState::Mapping(done) = &slot.state else {
+                continue;
+            };
+            match done.load(Ordering::Acquire) {
+                MAPPED => {}
+                MAP_FAILED => {
+                    slot.state = ReadbackState::Free;
+                    continue;
+                }
+                _ => continue,
+            }
+            let mut times = PassTimes {
+                source,
+                ms: [None; Pass::ALL.len()],
+                frame_wait_ms: None,
+            };
+            {
+                // The map callback reported success; a failure here is a wgpu bug.
+                #[allow(clippy::expect_used)]
+                let view = slot
+                    .buffer
+                    .get_mapped_range(..)
+                    .expect("buffer whose map succeeded");
+                let ticks: &[u64] = bytemuck::cast_slice(&view);
+                for pass in Pass::ALL {
+                    let s = pass.slot() as usize;
+                    if slot.used[s] {
+                        let (start, end) = (ticks[2 * s], ticks[2 * s + 1]);
+                        times.ms[s] = Some(end.saturating_sub(start) as f64 * q.period_ns * 1e-6);
+                    }
+                }
+            }
+            slot.buffer.unmap();
+            slot.state = ReadbackState::Free;
+            if newest.as_ref().is_none_or(|(f, _)| *f < slot.frame) {
+                newest = Some((slot.frame, times));
+            }
+        }
+        newest
     }
 }
