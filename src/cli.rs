@@ -187,6 +187,11 @@ pub struct ViewArgs {
     /// window path.
     #[arg(long, requires = "exit_after")]
     pub exercise_window: bool,
+    /// Frame budget: each frame chooses τ (up to 16 px) and then a render scale (down to 0.5 of
+    /// each axis, upscaled) to hold this many frames per second; 0 turns it off (τ stays as given,
+    /// full resolution).
+    #[arg(long, default_value_t = crate::app::DEFAULT_TARGET_FPS)]
+    pub target_fps: f64,
 }
 
 #[derive(Debug, Args)]

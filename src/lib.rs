@@ -7,6 +7,7 @@ pub mod app;
 pub mod bench;
 pub mod camera;
 pub mod cli;
+pub mod frame_budget;
 pub mod inspect;
 pub mod mesh;
 pub mod render;

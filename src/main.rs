@@ -50,6 +50,12 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
             anyhow::bail!("--exit-after {t} must be a number of seconds ≥ 0");
         }
     }
+    if !(args.target_fps.is_finite() && args.target_fps >= 0.0) {
+        anyhow::bail!(
+            "--target-fps {} must be a number of frames per second ≥ 0 (0 turns the budget off)",
+            args.target_fps
+        );
+    }
     let path = match &args.path {
         Some(p) => Some(heritage_lod::scene::camera_path::CameraPath::load(
             p,
@@ -64,6 +70,7 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
         vsync: !args.no_vsync,
         overlay: !args.no_overlay,
         exercise_window: args.exercise_window,
+        target_fps: args.target_fps,
     };
     heritage_lod::app::run_viewer(scene, camera, args.view.techniques()?, options, config)
 }

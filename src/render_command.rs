@@ -8,9 +8,11 @@ use clap::Args;
 
 use crate::camera::Camera;
 use crate::cli::{parse_size, ViewOptions, WorldArgs};
+use crate::frame_budget::BudgetChoice;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, OverlayPass};
+use crate::render::upscale::at_render_scale;
 use crate::visibility::Visibility;
 
 #[derive(Debug, Args)]
@@ -48,6 +50,10 @@ pub struct RenderArgs {
     /// portal regions (OUT.portals.png) as images.
     #[arg(long)]
     pub debug_occlusion: bool,
+    /// Draw at this fraction of --size on each axis (0.1 to 1) and upscale (Catmull-Rom), with τ
+    /// kept in output pixels: what the viewer's frame budget does.
+    #[arg(long, default_value_t = 1.0)]
+    pub render_scale: f32,
 }
 
 /// `heritage-lod render`: one frame to a PNG.
@@ -99,10 +105,25 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     if !time.is_finite() {
         bail!("--time {time} must be a finite number of seconds");
     }
+    if !(0.1..=1.0).contains(&args.render_scale) {
+        bail!(
+            "--render-scale {} must be between 0.1 and 1 (a fraction of --size)",
+            args.render_scale
+        );
+    }
     let mut headless = Headless::for_scene(&gpu, &scene)?;
     let mut visibility = Visibility::default();
-    let draw_list = visibility.build_for_scene(&scene, &camera, &args.view.techniques()?, time);
     let techniques = args.view.techniques()?;
+    let (camera, scaled_techniques, options) = at_render_scale(
+        &camera,
+        &techniques,
+        &args.view.render_options_for(&scene),
+        BudgetChoice {
+            tau_px: techniques.tau_px,
+            scale: args.render_scale,
+        },
+    );
+    let draw_list = visibility.build_for_scene(&scene, &camera, &scaled_techniques, time);
     let mut overlay = args.overlay.then(|| {
         OverlayPass::new(
             &gpu,
@@ -131,7 +152,6 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         },
         ..OverlayInfo::default()
     };
-    let options = args.view.render_options_for(&scene);
     options.check(&gpu)?;
     let mut controls = OverlayControls::new(techniques, &options);
     controls.show_buffers = args.debug_occlusion;
@@ -143,7 +163,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         &scene.terrain,
         &camera,
         &draw_list,
-        &args.view.render_options_for(&scene),
+        &options,
         &mut |encoder, view, timestamps| {
             if let Some(o) = overlay.as_mut() {
                 let _ = o.draw(
@@ -200,7 +220,7 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
             + draw_list.stats.instances.portal_culled,
         stats.triangles,
         stats.draw_calls,
-        draw_list.stats.max_error_px,
+        draw_list.stats.max_error_px / args.render_scale,
         gpu.describe()
     );
     Ok(())

@@ -48,6 +48,7 @@ fn the_overlay_text_shows_this_frames_stats() {
                 Some(1.0),
                 Some(4.0),
                 None,
+                None,
             ],
         },
         ao: "medium, 8 m radius".into(),

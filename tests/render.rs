@@ -153,6 +153,35 @@ fn lod_at_one_pixel_is_close_to_full_resolution() {
     }
 }
 
+#[test]
+fn a_frame_drawn_at_half_scale_is_upscaled_to_the_target_closer_than_nearest_neighbour() {
+    let gpu = gpu();
+    let terrain = common::default_terrain();
+    let full_size = (640, 360);
+    let camera = framing_camera(&terrain, full_size);
+    let full_res = render(&gpu, &terrain, &camera, &lod(1.0), &RenderOptions::default());
+    let mut half = camera;
+    half.viewport_px = (320, 180);
+    let options = RenderOptions {
+        output_size: Some(full_size),
+        ..RenderOptions::default()
+    };
+    // τ in the half-size image's pixels: the same screen-space error as τ = 1 at full size.
+    let upscaled = render(&gpu, &terrain, &half, &lod(0.5), &options);
+    assert_eq!(upscaled.dimensions(), full_res.dimensions());
+    let small = render(&gpu, &terrain, &half, &lod(0.5), &RenderOptions::default());
+    let nearest = image::imageops::resize(
+        &small,
+        full_size.0,
+        full_size.1,
+        image::imageops::FilterType::Nearest,
+    );
+    let (p_up, p_nearest) = (psnr(&full_res, &upscaled), psnr(&full_res, &nearest));
+    println!("PSNR against full resolution: upscaled {p_up:.2} dB, nearest {p_nearest:.2} dB");
+    assert!(p_up > p_nearest, "{p_up:.2} dB against nearest's {p_nearest:.2}");
+    assert!(p_up > 30.0, "{p_up:.2} dB");
+}
+
 fn crack_views(terrain: &Terrain) -> Vec<Camera> {
     let hm = &terrain.heightmap;
     let ext = hm.data_extent_m();

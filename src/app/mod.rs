@@ -1,5 +1,6 @@
 //! The interactive viewer: a winit window, a fly camera and the shared renderer.
 
+mod budget;
 pub mod capture;
 mod events;
 pub mod fly;
@@ -21,6 +22,7 @@ use crate::camera::Camera;
 use crate::render::gpu::Gpu;
 use crate::render::overlay::{OverlayControls, OverlayInfo, OverlayPass};
 use crate::render::timing::PassTimes;
+use crate::render::upscale::at_render_scale;
 use crate::render::{RenderOptions, Renderer};
 use crate::scene::camera_path::{CameraPath, KeyFile};
 use crate::scene::Scene;
@@ -41,6 +43,10 @@ struct WindowState {
 
 /// Size the portal regions are drawn at in the overlay (the occlusion buffers keep their own).
 const DEBUG_BUFFER_SIZE: (u32, u32) = (320, 180);
+
+/// The viewer's frame budget unless `--target-fps` says otherwise: an interactive rate that a
+/// slow adapter can reach with coarser τ and a smaller render scale, and a fast one never notices.
+pub const DEFAULT_TARGET_FPS: f64 = 30.0;
 
 /// Frames kept for the overlay's frame-time graph.
 const FRAME_HISTORY: usize = 120;
@@ -87,6 +93,10 @@ pub struct Viewer {
     /// Scripted window changes still to come (`exercise_window`).
     window_script: Vec<(Instant, WindowStep)>,
     times: RunTimes,
+    /// The frame budget (`--target-fps`), when on.
+    budget: Option<budget::ViewerBudget>,
+    /// Whether the last frame redrew the static layer (the budget judges only such frames).
+    last_redrew_static: bool,
 }
 
 /// Scripted-run settings of the viewer.
@@ -105,6 +115,8 @@ pub struct ViewerConfig {
     /// With `exit_after`: resize the window, minimise and restore it on a schedule (tests of the
     /// window path under Xvfb).
     pub exercise_window: bool,
+    /// Frame budget, frames per second; 0 is none.
+    pub target_fps: f64,
 }
 
 /// Seconds between keys of a recorded path.
@@ -151,7 +163,15 @@ pub fn run_viewer(
         minimised: false,
         window_script: Vec::new(),
         times: RunTimes::default(),
+        budget: None,
+        last_redrew_static: false,
     };
+    if viewer.config.target_fps > 0.0 {
+        viewer.budget = Some(budget::ViewerBudget::new(
+            viewer.config.target_fps,
+            techniques.tau_px,
+        ));
+    }
     if let (Some(after), true) = (exit_after, viewer.config.exercise_window) {
         viewer.window_script = WINDOW_SCRIPT
             .iter()
@@ -397,17 +417,28 @@ impl Viewer {
         // Switches changed in the overlay last frame take effect now.
         self.techniques = self.controls.techniques;
         self.controls.apply_to(&mut self.options);
+        let budget = self.budget.as_mut().map(|b| {
+            let ms = f64::from(frame_s) * 1e3;
+            b.plan(
+                &self.camera,
+                self.techniques.tau_px,
+                ms,
+                self.last_redrew_static,
+            )
+        });
+        let (camera, techniques, options) = match &budget {
+            Some(b) => at_render_scale(&self.camera, &self.techniques, &self.options, b.choice),
+            None => (self.camera, self.techniques, self.options),
+        };
         let t_s = self.started.elapsed().as_secs_f64();
-        let list =
-            self.visibility
-                .build_for_scene(&self.scene, &self.camera, &self.techniques, t_s);
-        let stats = state.renderer.prepare(
-            &state.gpu,
-            &self.scene.terrain,
-            &self.camera,
-            &list,
-            &self.options,
-        );
+        let list = self
+            .visibility
+            .build_for_scene(&self.scene, &camera, &techniques, t_s);
+        let stats =
+            state
+                .renderer
+                .prepare(&state.gpu, &self.scene.terrain, &camera, &list, &options);
+        self.last_redrew_static = !stats.static_layer_reused;
         let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
         state.renderer.record(&mut encoder, view);
         self.frame_history_ms.push_back(frame_s * 1e3);
@@ -430,6 +461,7 @@ impl Viewer {
             full_detail_triangles: self.full_detail_triangles,
             visibility: list.stats,
             pass_ms: self.pass_times,
+            budget,
             ao: self.options.ao.describe(),
             wireframe_supported: state.gpu.supports_wireframe(),
             static_layer_reused: stats.static_layer_reused,
@@ -494,8 +526,8 @@ impl Viewer {
                 f64::from(*frames) / elapsed,
                 stats.triangles,
                 stats.draw_calls,
-                list.stats.max_error_px,
-                self.techniques.tau_px,
+                list.stats.max_error_px / budget.map_or(1.0, |b| b.choice.scale),
+                budget.map_or(self.techniques.tau_px, |b| b.choice.tau_px),
                 if self.techniques.lod { "" } else { ", LOD off" },
             ));
             self.fps_window = (Instant::now(), 0);

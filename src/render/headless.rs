@@ -77,7 +77,9 @@ impl Headless {
         options: &RenderOptions,
         after: &mut AfterFrame<'_>,
     ) -> Result<FrameResult, WaitError> {
-        let size = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
+        // The target is the output's size: the viewport's, or larger with a render scale.
+        let size = options.output_size.unwrap_or(camera.viewport_px);
+        let size = (size.0.max(1), size.1.max(1));
         if self.target.as_ref().map(|t| t.size) != Some(size) {
             self.target = Some(OffscreenTarget::new(gpu, size));
         }

@@ -22,6 +22,7 @@ pub mod target;
 pub mod terrain_pass;
 pub mod texture_array;
 pub mod timing;
+pub mod upscale;
 
 use glam::Vec3;
 
@@ -39,6 +40,7 @@ pub use output::Output;
 use sun_shadow::SunShadow;
 use terrain_pass::{TerrainDebugView, TerrainPass, TextureTooLarge};
 use timing::{GpuTimer, Pass, PassTimes};
+use upscale::UpscalePass;
 
 /// Depth format: 32-bit float, used reversed (1 near, 0 at infinity) for even precision with distance.
 pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
@@ -150,6 +152,10 @@ pub struct RenderOptions {
     /// Let trees and buildings with few triangles per pixel take the depth pre-pass (see
     /// `mesh_pipelines`): the same image, each pixel lit once.
     pub depth_prepass: bool,
+    /// The target's size when it is larger than the camera's viewport (the viewer's frame budget
+    /// chose a render scale below 1): the frame is drawn at the viewport and upscaled onto the
+    /// target. `None`: the target is the viewport's size.
+    pub output_size: Option<(u32, u32)>,
 }
 
 impl Default for RenderOptions {
@@ -163,6 +169,7 @@ impl Default for RenderOptions {
             clear_color: None,
             stitch_seams: true,
             depth_prepass: true,
+            output_size: None,
         }
     }
 }
@@ -210,6 +217,8 @@ struct FramePlan {
     /// Copy the static layer and draw the movers over it.
     movers: bool,
     ao: bool,
+    /// Composite into the upscale pass's intermediate and upscale onto the target.
+    upscale: bool,
 }
 
 /// Long-lived GPU state: pipelines, frame uniforms and size-dependent targets.
@@ -226,6 +235,7 @@ pub struct Renderer {
     mesh: Option<MeshPass>,
     ao: AoPass,
     composite: CompositePass,
+    upscale: UpscalePass,
     sun_shadow: SunShadow,
     /// The sky table (background and fog colour), rewritten when the sun moves.
     sky: sky::SkyLut,
@@ -336,6 +346,7 @@ impl Renderer {
             mesh,
             ao: AoPass::new(gpu),
             composite: CompositePass::new(gpu, target_format),
+            upscale: UpscalePass::new(gpu, target_format),
             sun_shadow,
             sky,
             static_layer_shadow: None,
@@ -362,6 +373,13 @@ impl Renderer {
         options: &RenderOptions,
     ) -> RenderStats {
         self.ensure_targets(gpu, camera.viewport_px, options.ao.quality);
+        let viewport = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
+        self.plan.upscale = options.output_size.is_some_and(|s| s != viewport);
+        if self.plan.upscale {
+            self.upscale.ensure_source(gpu, viewport);
+        } else {
+            self.upscale.release();
+        }
         let l = &options.lighting;
         let (w, h) = (
             camera.viewport_px.0.max(1) as f32,
@@ -522,8 +540,18 @@ impl Renderer {
         if self.plan.ao {
             self.ao.record(encoder, &mut self.timer, source);
         }
-        self.composite
-            .record(encoder, target, source, self.timer.writes(Pass::Composite));
+        match self.upscale.source_view().filter(|_| self.plan.upscale) {
+            Some(scaled) => {
+                self.composite
+                    .record(encoder, scaled, source, self.timer.writes(Pass::Composite));
+                self.upscale
+                    .record(encoder, target, self.timer.writes(Pass::Upscale));
+            }
+            None => {
+                self.composite
+                    .record(encoder, target, source, self.timer.writes(Pass::Composite));
+            }
+        }
     }
 
     /// Forgets what the last frame drew, so the next one draws every pass even for the same camera

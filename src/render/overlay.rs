@@ -9,6 +9,7 @@ use super::gpu::Gpu;
 use super::terrain_pass::TerrainDebugView;
 use super::timing::PassTimes;
 use super::RenderOptions;
+use crate::frame_budget::BudgetFrame;
 use crate::visibility::{Techniques, VisibilityStats};
 
 /// Numbers one overlay frame shows.
@@ -28,8 +29,10 @@ pub struct OverlayInfo {
     pub triangles: u64,
     pub full_detail_triangles: u64,
     pub visibility: VisibilityStats,
-    /// GPU time per pass of the last finished frame.
+    /// GPU time per pass of the newest frame whose timestamps have arrived.
     pub pass_ms: PassTimes,
+    /// The viewer's frame budget and what it chose, when it has one.
+    pub budget: Option<BudgetFrame>,
     /// AO setting in use, e.g. "medium, 8 m" or "off".
     pub ao: String,
     /// Whether the adapter can draw the wireframe view.
@@ -89,6 +92,23 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         .iter()
         .map(|(name, ms)| format!("{name} {ms:.2}"))
         .collect();
+    // With a render scale below 1 the selection ran on a smaller image: its error in display
+    // pixels is larger by 1/scale.
+    let scale = info.budget.map_or(1.0, |b| b.choice.scale);
+    let budget = info.budget.map(|b| {
+        format!(
+            "frame budget {:.0} fps ({:.1} ms): τ {} px, render scale {:.3}{}",
+            b.target_fps,
+            1e3 / b.target_fps,
+            b.choice.tau_px,
+            b.choice.scale,
+            if b.still {
+                " (camera still: full detail)"
+            } else {
+                ""
+            }
+        )
+    });
     let lacks = (!info.adapter_lacks.is_empty())
         .then(|| format!("adapter lacks: {}", info.adapter_lacks.join("; ")));
     [
@@ -98,8 +118,12 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
     ]
     .into_iter()
     .chain(lacks)
+    .chain([format!(
+        "technique: {} (τ = {} px)",
+        info.techniques, info.tau_px
+    )])
+    .chain(budget)
     .chain([
-        format!("technique: {} (τ = {} px)", info.techniques, info.tau_px),
         if info.frame_ms > 0.0 {
             format!("{fps:.1} fps, {:.1} ms", info.frame_ms)
         } else {
@@ -115,7 +139,10 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             v.culled_by_portals(),
             v.culled_by_occlusion()
         ),
-        format!("largest screen-space error: {:.3} px", v.max_error_px),
+        format!(
+            "largest screen-space error: {:.3} px",
+            v.max_error_px / scale
+        ),
         format!("CPU ms: {}", stage_ms.join(", ")),
         format!(
             "shadow casters: {}; static layer (Ds) {}, AO {}",

@@ -71,9 +71,15 @@ pub const LAYER_COPY: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/layer_copy.wgsl"),
 };
 
+/// The frame drawn at a render scale below 1, upscaled to the target; self-contained.
+pub const UPSCALE: ShaderSource = ShaderSource {
+    file_name: "upscale.wgsl",
+    code: include_str!("../../shaders/upscale.wgsl"),
+};
+
 /// All shaders; a test checks this matches the files in `shaders/`.
 pub const ALL: &[ShaderSource] = &[
-    SKY, COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE, LAYER_COPY,
+    SKY, COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE, LAYER_COPY, UPSCALE,
 ];
 
 impl ShaderSource {

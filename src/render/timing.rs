@@ -22,17 +22,20 @@ pub enum Pass {
     AoBlur,
     /// colour + ambient · V into the target.
     Composite,
+    /// The frame drawn at a render scale below 1, onto the target (the viewer's frame budget).
+    Upscale,
     Overlay,
 }
 
 impl Pass {
-    pub const ALL: [Pass; 7] = [
+    pub const ALL: [Pass; 8] = [
         Pass::Shadow,
         Pass::Static,
         Pass::Movers,
         Pass::Ao,
         Pass::AoBlur,
         Pass::Composite,
+        Pass::Upscale,
         Pass::Overlay,
     ];
 
@@ -44,6 +47,7 @@ impl Pass {
             Pass::Ao => "AO",
             Pass::AoBlur => "AO blur",
             Pass::Composite => "composite",
+            Pass::Upscale => "upscale",
             Pass::Overlay => "overlay",
         }
     }

@@ -1,0 +1,317 @@
+//! A frame-time budget: each frame, from the wall time of the frames before, choose the screen-space
+//! error τ (terrain and instances) and, when τ alone is not enough, a render scale (the frame drawn
+//! smaller and upscaled), within stated bounds. Pure: the viewer feeds it frame times and applies
+//! its choice; a test drives it with a cost model.
+//!
+//! The rule: coarsen one step when the smoothed frame time is over the budget by more than
+//! [`OVER`], refine one step when it is under [`UNDER`] of it, else hold (the dead band between
+//! them is the hysteresis). After each step the controller waits [`SETTLE_FRAMES`] frames and
+//! restarts its average, so it judges a step by frames drawn with it (the viewer's timestamps and
+//! presents lag a frame or two). Far over the budget it takes one step per doubling of the
+//! overshoot (up to four). Coarsening raises τ first (×2 up to [`BudgetBounds::tau_max_px`]),
+//! then lowers the scale (by [`SCALE_STEP`] down to [`BudgetBounds::scale_min`]); refining undoes
+//! the scale first, then τ, so the image gets back to full resolution before it gets back its
+//! detail. τ is in display pixels: with a render scale s the selection runs at τ·s of the smaller
+//! image, so the error it accepts, divided by s, stays within τ on the screen.
+
+/// Over the budget by more than this factor: coarsen.
+pub const OVER: f64 = 1.15;
+/// Under this fraction of the budget: refine (a step back up must fit: τ halves, the scale rises
+/// by one step, which costs at most about 2× and 1.6×).
+pub const UNDER: f64 = 0.6;
+/// Frames drawn after a step before the controller judges it.
+pub const SETTLE_FRAMES: u32 = 3;
+/// Render-scale step (of each axis).
+pub const SCALE_STEP: f32 = 0.125;
+/// Weight of a new frame in the smoothed frame time.
+const SMOOTHING: f64 = 0.35;
+
+/// The range the budget may move in.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BudgetBounds {
+    /// The user's τ (px): the budget never asks for more detail than this.
+    pub tau_min_px: f32,
+    /// The coarsest τ it may choose (px). Default 16: the forest sweep's FLIP is 0.062 there.
+    pub tau_max_px: f32,
+    /// The smallest render scale (of each axis). Default 0.5: a quarter of the pixels.
+    pub scale_min: f32,
+}
+
+impl BudgetBounds {
+    pub fn new(tau_min_px: f32) -> Self {
+        Self {
+            tau_min_px,
+            tau_max_px: tau_min_px.max(16.0),
+            scale_min: 0.5,
+        }
+    }
+}
+
+/// What the budget chose for the next frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BudgetChoice {
+    /// Screen-space error threshold, display pixels.
+    pub tau_px: f32,
+    /// Render scale of each axis, in (0, 1].
+    pub scale: f32,
+}
+
+impl BudgetChoice {
+    /// The viewport to draw at for a window of `size`: at least 1×1.
+    pub fn viewport(&self, size: (u32, u32)) -> (u32, u32) {
+        let scaled = |n: u32| ((n as f32 * self.scale).round() as u32).clamp(1, n.max(1));
+        (scaled(size.0), scaled(size.1))
+    }
+
+    /// τ for the selection over the scaled viewport (rendered pixels).
+    pub fn render_tau_px(&self) -> f32 {
+        self.tau_px * self.scale
+    }
+}
+
+/// What a frame budget decided for one frame (shown by the overlay).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BudgetFrame {
+    pub target_fps: f64,
+    pub choice: BudgetChoice,
+    /// The camera stood still: full detail instead of the budget's choice.
+    pub still: bool,
+}
+
+/// The controller's state across frames.
+#[derive(Clone, Debug)]
+pub struct FrameBudget {
+    pub target_ms: f64,
+    pub bounds: BudgetBounds,
+    choice: BudgetChoice,
+    smoothed_ms: Option<f64>,
+    settle: u32,
+    /// Steps taken so far (coarser or finer).
+    pub steps: u32,
+}
+
+impl FrameBudget {
+    /// A budget of `target_fps` frames per second (> 0), starting at full detail and scale.
+    pub fn new(target_fps: f64, bounds: BudgetBounds) -> Self {
+        Self {
+            target_ms: 1e3 / target_fps,
+            bounds,
+            choice: BudgetChoice {
+                tau_px: bounds.tau_min_px,
+                scale: 1.0,
+            },
+            smoothed_ms: None,
+            settle: 0,
+            steps: 0,
+        }
+    }
+
+    pub fn choice(&self) -> BudgetChoice {
+        self.choice
+    }
+
+    /// The smoothed frame time the controller is judging, if it has one.
+    pub fn smoothed_ms(&self) -> Option<f64> {
+        self.smoothed_ms
+    }
+
+    /// Takes the wall time of the frame just presented and returns the choice for the next one.
+    pub fn update(&mut self, frame_ms: f64) -> BudgetChoice {
+        if !frame_ms.is_finite() || frame_ms < 0.0 {
+            return self.choice;
+        }
+        if self.settle > 0 {
+            self.settle -= 1;
+            return self.choice;
+        }
+        let smoothed = match self.smoothed_ms {
+            Some(s) => s + SMOOTHING * (frame_ms - s),
+            None => frame_ms,
+        };
+        self.smoothed_ms = Some(smoothed);
+        let mut next = self.choice;
+        if smoothed > OVER * self.target_ms {
+            // Far over the budget (a slow adapter's first frames): one step per doubling, up to
+            // four at once, so a 3 s frame reaches the bounds in two judgements, not eight.
+            let steps = (smoothed / self.target_ms).log2().ceil().clamp(1.0, 4.0) as u32;
+            for _ in 0..steps {
+                match self.coarser(next) {
+                    Some(c) => next = c,
+                    None => break,
+                }
+            }
+        } else if smoothed < UNDER * self.target_ms {
+            next = self.finer(next).unwrap_or(next);
+        }
+        if next != self.choice {
+            self.choice = next;
+            self.smoothed_ms = None;
+            self.settle = SETTLE_FRAMES;
+            self.steps += 1;
+        }
+        self.choice
+    }
+
+    fn coarser(&self, from: BudgetChoice) -> Option<BudgetChoice> {
+        let BudgetChoice { tau_px, scale } = from;
+        if tau_px < self.bounds.tau_max_px {
+            Some(BudgetChoice {
+                tau_px: (tau_px * 2.0).min(self.bounds.tau_max_px),
+                scale,
+            })
+        } else if scale > self.bounds.scale_min {
+            Some(BudgetChoice {
+                tau_px,
+                scale: (scale - SCALE_STEP).max(self.bounds.scale_min),
+            })
+        } else {
+            None
+        }
+    }
+
+    fn finer(&self, from: BudgetChoice) -> Option<BudgetChoice> {
+        let BudgetChoice { tau_px, scale } = from;
+        if scale < 1.0 {
+            Some(BudgetChoice {
+                tau_px,
+                scale: (scale + SCALE_STEP).min(1.0),
+            })
+        } else if tau_px > self.bounds.tau_min_px {
+            Some(BudgetChoice {
+                tau_px: (tau_px / 2.0).max(self.bounds.tau_min_px),
+                scale,
+            })
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A frame's cost: a fixed part plus parts that fall with τ and with the pixel count.
+    fn cost_ms(c: BudgetChoice, fixed: f64, geometry_at_tau1: f64, pixels_at_full: f64) -> f64 {
+        fixed
+            + geometry_at_tau1 / f64::from(c.tau_px).sqrt()
+            + pixels_at_full * f64::from(c.scale * c.scale)
+    }
+
+    fn run(
+        budget: &mut FrameBudget,
+        frames: usize,
+        cost: impl Fn(BudgetChoice) -> f64,
+    ) -> Vec<BudgetChoice> {
+        (0..frames)
+            .map(|_| {
+                let c = budget.choice();
+                budget.update(cost(c))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_fast_scene_keeps_full_detail_and_scale() {
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let choices = run(&mut b, 200, |c| cost_ms(c, 2.0, 10.0, 5.0));
+        assert!(choices.iter().all(|c| c.tau_px == 1.0 && c.scale == 1.0));
+        assert_eq!(b.steps, 0);
+    }
+
+    #[test]
+    fn a_slow_scene_coarsens_tau_first_then_scale_and_settles_within_the_budget() {
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let cost = |c| cost_ms(c, 5.0, 60.0, 25.0);
+        let choices = run(&mut b, 300, cost);
+        let last = *choices.last().unwrap();
+        assert!(
+            cost(last) <= OVER * b.target_ms,
+            "{last:?}: {} ms",
+            cost(last)
+        );
+        // τ was raised before the scale was lowered.
+        let first_scaled = choices.iter().position(|c| c.scale < 1.0);
+        if let Some(i) = first_scaled {
+            assert_eq!(choices[i].tau_px, 16.0, "{:?}", &choices[..=i]);
+        }
+        // Settled: no oscillation over the last 100 frames.
+        assert!(
+            choices[200..].iter().all(|c| *c == last),
+            "{:?}",
+            &choices[200..]
+        );
+    }
+
+    #[test]
+    fn a_scene_that_never_fits_stops_at_the_bounds() {
+        let mut b = FrameBudget::new(60.0, BudgetBounds::new(1.0));
+        let choices = run(&mut b, 300, |c| cost_ms(c, 200.0, 100.0, 100.0));
+        let last = *choices.last().unwrap();
+        assert_eq!(
+            last,
+            BudgetChoice {
+                tau_px: 16.0,
+                scale: 0.5
+            }
+        );
+    }
+
+    #[test]
+    fn when_the_load_drops_detail_comes_back_scale_first() {
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        run(&mut b, 300, |c| cost_ms(c, 200.0, 100.0, 100.0));
+        let back = run(&mut b, 300, |c| cost_ms(c, 1.0, 4.0, 2.0));
+        let first_finer_tau = back.iter().position(|c| c.tau_px < 16.0).unwrap();
+        assert_eq!(back[first_finer_tau].scale, 1.0);
+        assert_eq!(
+            *back.last().unwrap(),
+            BudgetChoice {
+                tau_px: 1.0,
+                scale: 1.0
+            }
+        );
+    }
+
+    #[test]
+    fn a_cost_on_the_edge_of_a_step_does_not_flip_every_frame() {
+        // Costs that put one step just over the budget and the next just under it: the dead band
+        // and the settling frames keep the choice from alternating.
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let choices = run(&mut b, 400, |c| if c.tau_px < 4.0 { 36.0 } else { 25.0 });
+        let changes = choices.windows(2).filter(|w| w[0] != w[1]).count();
+        assert!(changes <= 3, "{changes} changes: {:?}", &choices[..40]);
+    }
+
+    #[test]
+    fn a_frame_far_over_the_budget_takes_several_steps_at_once() {
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        // 3 s against 33 ms: four steps, τ 1 → 16.
+        assert_eq!(b.update(3000.0), BudgetChoice { tau_px: 16.0, scale: 1.0 });
+        for _ in 0..SETTLE_FRAMES {
+            b.update(3000.0);
+        }
+        assert_eq!(b.update(3000.0), BudgetChoice { tau_px: 16.0, scale: 0.5 });
+        // Just over: one step.
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        assert_eq!(b.update(40.0).tau_px, 2.0);
+    }
+
+    #[test]
+    fn the_viewport_and_render_tau_follow_the_scale() {
+        let c = BudgetChoice {
+            tau_px: 4.0,
+            scale: 0.5,
+        };
+        assert_eq!(c.viewport((1280, 720)), (640, 360));
+        assert_eq!(c.render_tau_px(), 2.0);
+        assert_eq!(
+            BudgetChoice {
+                tau_px: 1.0,
+                scale: 0.5
+            }
+            .viewport((1, 1)),
+            (1, 1)
+        );
+    }
+}
