@@ -1,7 +1,9 @@
 // Upscales the composited frame, drawn at a render scale below 1, to the window: Catmull-Rom
-// (bicubic, sharper than bilinear and without its blur), in nine bilinear taps (the four middle
-// weights of each axis folded into one tap at their weighted centre). The source is sRGB, so the
-// hardware decodes before filtering and the filter works in linear light.
+// (bicubic, sharper than bilinear and without its blur) in five bilinear taps: the four middle
+// weights of each axis folded into one tap at their weighted centre, and the four corner taps,
+// whose weights are small, left out and the rest renormalised (as temporal upsamplers do; nine
+// taps cost 30-40 ms at 1280x720 on lavapipe). The source is sRGB, so the hardware decodes before
+// filtering and the filter works in linear light.
 
 @group(0) @binding(0) var source: texture_2d<f32>;
 @group(0) @binding(1) var source_sampler: sampler;
@@ -39,15 +41,14 @@ fn fs_upscale(in: UpscaleVs) -> @location(0) vec4<f32> {
     let t0 = (centre1 - 1.0) / size;
     let t12 = (centre1 + w2 / w12) / size;
     let t3 = (centre1 + 2.0) / size;
-    var c = tap(vec2<f32>(t0.x, t0.y)) * w0.x * w0.y;
-    c += tap(vec2<f32>(t12.x, t0.y)) * w12.x * w0.y;
-    c += tap(vec2<f32>(t3.x, t0.y)) * w3.x * w0.y;
-    c += tap(vec2<f32>(t0.x, t12.y)) * w0.x * w12.y;
-    c += tap(vec2<f32>(t12.x, t12.y)) * w12.x * w12.y;
-    c += tap(vec2<f32>(t3.x, t12.y)) * w3.x * w12.y;
-    c += tap(vec2<f32>(t0.x, t3.y)) * w0.x * w3.y;
-    c += tap(vec2<f32>(t12.x, t3.y)) * w12.x * w3.y;
-    c += tap(vec2<f32>(t3.x, t3.y)) * w3.x * w3.y;
+    let cross = vec4<f32>(w12.x * w0.y, w0.x * w12.y, w12.x * w12.y, w3.x * w12.y);
+    let below = w12.x * w3.y;
+    var c = tap(vec2<f32>(t12.x, t0.y)) * cross.x;
+    c += tap(vec2<f32>(t0.x, t12.y)) * cross.y;
+    c += tap(vec2<f32>(t12.x, t12.y)) * cross.z;
+    c += tap(vec2<f32>(t3.x, t12.y)) * cross.w;
+    c += tap(vec2<f32>(t12.x, t3.y)) * below;
+    c /= cross.x + cross.y + cross.z + cross.w + below;
     // The negative lobes can overshoot below 0 at hard edges.
     return vec4<f32>(max(c, vec3<f32>(0.0)), 1.0);
 }

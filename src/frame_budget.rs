@@ -287,11 +287,23 @@ mod tests {
     fn a_frame_far_over_the_budget_takes_several_steps_at_once() {
         let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
         // 3 s against 33 ms: four steps, τ 1 → 16.
-        assert_eq!(b.update(3000.0), BudgetChoice { tau_px: 16.0, scale: 1.0 });
+        assert_eq!(
+            b.update(3000.0),
+            BudgetChoice {
+                tau_px: 16.0,
+                scale: 1.0
+            }
+        );
         for _ in 0..SETTLE_FRAMES {
             b.update(3000.0);
         }
-        assert_eq!(b.update(3000.0), BudgetChoice { tau_px: 16.0, scale: 0.5 });
+        assert_eq!(
+            b.update(3000.0),
+            BudgetChoice {
+                tau_px: 16.0,
+                scale: 0.5
+            }
+        );
         // Just over: one step.
         let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
         assert_eq!(b.update(40.0).tau_px, 2.0);

@@ -513,6 +513,45 @@ fn bench_flies_a_users_own_path() {
 }
 
 #[test]
+fn bench_target_fps_reports_the_tau_and_scale_a_budget_needs() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("runs");
+    let run = |fps: &str| {
+        let stdout = common::stdout_of_success(
+            heritage_lod()
+                .args(["bench", "--quick", "--target-fps", fps, "--out"])
+                .arg(&out),
+        );
+        let folder = common::results_folder(&stdout);
+        let table = std::fs::read_to_string(folder.join("budget.md")).unwrap();
+        assert!(stdout.contains(&table), "{stdout}");
+        let row = table
+            .lines()
+            .find(|l| l.starts_with("| movers | 640x360 |"))
+            .unwrap_or_else(|| panic!("no movers row:\n{table}"))
+            .to_string();
+        row.split('|')
+            .map(|c| c.trim().to_string())
+            .collect::<Vec<_>>()
+    };
+    // No adapter draws this scene at 10,000 fps: the budget coarsens to its bounds, says it did
+    // not hold, and the error it accepted is over the 1 px it started at.
+    let fast = run("10000");
+    assert_eq!(fast[5], "no", "{fast:?}");
+    assert!(fast[6].starts_with("16 "), "{fast:?}");
+    assert!(fast[7].starts_with("0.500 "), "{fast:?}");
+    let error: f64 = fast[8].parse().unwrap();
+    assert!(error > 1.0, "{fast:?}");
+    // A budget of one frame in 1000 s holds at full detail.
+    let slow = run("0.001");
+    assert_eq!(slow[5], "yes", "{slow:?}");
+    assert!(
+        slow[6].starts_with("1 ") && slow[7].starts_with("1.000 "),
+        "{slow:?}"
+    );
+}
+
+#[test]
 fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     use heritage_lod::bench::results;
     let dir = tempfile::tempdir().unwrap();

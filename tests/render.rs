@@ -159,7 +159,13 @@ fn a_frame_drawn_at_half_scale_is_upscaled_to_the_target_closer_than_nearest_nei
     let terrain = common::default_terrain();
     let full_size = (640, 360);
     let camera = framing_camera(&terrain, full_size);
-    let full_res = render(&gpu, &terrain, &camera, &lod(1.0), &RenderOptions::default());
+    let full_res = render(
+        &gpu,
+        &terrain,
+        &camera,
+        &lod(1.0),
+        &RenderOptions::default(),
+    );
     let mut half = camera;
     half.viewport_px = (320, 180);
     let options = RenderOptions {
@@ -178,7 +184,10 @@ fn a_frame_drawn_at_half_scale_is_upscaled_to_the_target_closer_than_nearest_nei
     );
     let (p_up, p_nearest) = (psnr(&full_res, &upscaled), psnr(&full_res, &nearest));
     println!("PSNR against full resolution: upscaled {p_up:.2} dB, nearest {p_nearest:.2} dB");
-    assert!(p_up > p_nearest, "{p_up:.2} dB against nearest's {p_nearest:.2}");
+    assert!(
+        p_up > p_nearest,
+        "{p_up:.2} dB against nearest's {p_nearest:.2}"
+    );
     assert!(p_up > 30.0, "{p_up:.2} dB");
 }
 

@@ -2,6 +2,7 @@
 //! and size, and write the run's folder (results, report beside the paper's tables, plots).
 
 pub mod ao_error;
+pub mod hold_budget;
 pub mod image_error;
 mod measure;
 pub mod plots;
@@ -15,7 +16,7 @@ pub use measure::{measure, FrameBudget};
 
 use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::{bail, Context, Result};
 use clap::Args;
 use glam::DVec3;
 
@@ -94,6 +95,11 @@ pub struct BenchArgs {
     /// Fly this camera path (as the viewer records with R) instead of the scene's own.
     #[arg(long, conflicts_with = "scenes")]
     pub path: Option<std::path::PathBuf>,
+    /// Instead of the comparison: fly each scene under a frame budget of this many frames per
+    /// second (the viewer's controller, lod+occlusion at --tau) and report the τ, render scale and
+    /// screen-space error it needed to hold it.
+    #[arg(long)]
+    pub target_fps: Option<f64>,
 }
 
 /// A deterministic low flight across the terrain: from its south-west to its north-east quarter,
@@ -203,6 +209,9 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     };
     let gpu = Gpu::headless()?;
     println!("{}", gpu.adapter_lines());
+    if let Some(fps) = args.target_fps {
+        return run_budget_bench(args, &plan, &jobs, &gpu, fps);
+    }
     let configs = config_list(args)?;
     let progress = progress_bar((jobs.len() * plan.sizes.len() * configs.len()) as u64);
     let mut scenes = Vec::new();
@@ -246,6 +255,64 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     progress.finish_and_clear();
     print::print_summary(&plan, args.tau, &gpu, &scenes);
     write_results(args, &plan, &gpu, scenes)
+}
+
+/// `bench --target-fps`: every scene and size flown under the budget, as a table in
+/// `DIR/budget-<time>/budget.md`.
+fn run_budget_bench(
+    args: &BenchArgs,
+    plan: &Plan,
+    jobs: &[SceneJob],
+    gpu: &Gpu,
+    target_fps: f64,
+) -> Result<()> {
+    if !(target_fps.is_finite() && target_fps > 0.0) {
+        bail!("--target-fps {target_fps} must be a positive number of frames per second");
+    }
+    let techniques = Techniques::parse("lod+occlusion", args.tau)
+        .map_err(|e| anyhow::anyhow!("--tau {}: {e}", args.tau))?;
+    let mut runs = Vec::new();
+    for job in jobs {
+        let (name, scene) = job.load(args)?;
+        let mut headless = Headless::for_scene(gpu, &scene)?;
+        let options = crate::cli::scene_render_options(&scene, args.ao, None);
+        let options = RenderOptions {
+            shadows: !args.no_shadows && options.shadows,
+            depth_prepass: !args.no_depth_prepass,
+            ..options
+        };
+        for &size in &plan.sizes {
+            let shots = shots(&scene, plan.frames, size);
+            let run = hold_budget::hold_budget(
+                gpu,
+                &mut headless,
+                &name,
+                &scene,
+                &shots,
+                &techniques,
+                &options,
+                target_fps,
+                2 * shots.len(),
+            )?;
+            println!(
+                "{name} {}x{}: {:.1} ms a settled frame, τ {} px, scale {:.3}, max error {:.2} px",
+                size.0,
+                size.1,
+                run.settled_ms_mean,
+                run.final_choice.tau_px,
+                run.final_choice.scale,
+                run.max_error_display_px
+            );
+            runs.push(run);
+        }
+    }
+    let table = hold_budget::table(&runs, &gpu.describe());
+    print!("{table}");
+    let dir = results::new_run_dir(&args.out, &crate::app::capture::timestamp_stem("budget"))?;
+    std::fs::write(dir.join("budget.md"), &table)
+        .with_context(|| format!("{}: cannot write budget.md", dir.display()))?;
+    println!("results: {}", dir.display());
+    Ok(())
 }
 
 /// A progress bar on standard error with what runs and the time left (hidden when it is not a

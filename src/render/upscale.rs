@@ -1,6 +1,6 @@
 //! Render scale: when the target is larger than the frame's viewport (the viewer's frame budget drew
 //! it smaller), the composite goes into an intermediate texture of the viewport's size, and this
-//! pass draws it onto the target with a Catmull-Rom filter (`shaders/upscale.wgsl`).
+//! pass draws it onto the target with a five-tap Catmull-Rom filter (`shaders/upscale.wgsl`).
 
 use super::gpu::Gpu;
 use super::{shaders, RenderOptions};
