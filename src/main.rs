@@ -11,7 +11,33 @@ use heritage_lod::cli::{Cli, Command, ViewArgs};
 /// (what the overlay must do where the device has no view formats). `RUST_LOG` replaces this.
 const DEFAULT_LOG_FILTER: &str = "warn,wgpu_hal::gles::egl=off,egui_wgpu::renderer=error";
 
+/// libwayland (loaded by Mesa's Vulkan drivers even headless) prints "error: XDG_RUNTIME_DIR is
+/// invalid or not set" on every device it opens when that variable is unset (an ssh shell, a test
+/// harness). Give it a private empty one, as a login session would: it then finds no compositor,
+/// silently.
+fn ensure_runtime_dir() {
+    if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
+        return;
+    }
+    let dir = std::env::temp_dir().join("heritage-lod-xdg-runtime");
+    let private = std::fs::create_dir_all(&dir).is_ok() && {
+        #[cfg(unix)]
+        {
+            // Fails on another user's folder of the same name: then leave the variable unset.
+            use std::os::unix::fs::PermissionsExt;
+            std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok()
+        }
+        #[cfg(not(unix))]
+        true
+    };
+    if private {
+        // Single-threaded here, before anything reads the environment.
+        std::env::set_var("XDG_RUNTIME_DIR", &dir);
+    }
+}
+
 fn main() -> ExitCode {
+    ensure_runtime_dir();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG_FILTER))
         .init();
     let cli = Cli::parse();

@@ -182,11 +182,9 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
             .unwrap();
         let stderr = String::from_utf8_lossy(&result.stderr);
         assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
-        // libwayland, loaded by the Vulkan driver, prints its own "error: XDG_RUNTIME_DIR …" line
-        // where that variable is unset (a test harness, a fresh shell); it is not ours.
         let error_line = stderr
             .lines()
-            .find(|l| l.starts_with("error: ") && !l.contains("XDG_RUNTIME_DIR"))
+            .find(|l| l.starts_with("error: "))
             .unwrap_or_default();
         assert!(
             error_line.contains(expected),
