@@ -1,6 +1,7 @@
 // Copies the static layer (colour, ambient, depth Ds) into the movers' layer as the first draw of
-// the movers' pass. A draw rather than `copy_texture_to_texture`: GL cannot copy a depth texture
-// (its copy reads through a framebuffer, and a depth texture is no colour attachment). The values
+// the movers' pass, where the device cannot `copy_texture_to_texture` a depth texture (GL: its copy
+// reads through a framebuffer, and a depth texture is no colour attachment); elsewhere texture
+// copies do it, cheaper. The values
 // pass through unchanged: 16-bit floats into the same format, Ds written as `frag_depth` into the
 // same Depth32Float.
 

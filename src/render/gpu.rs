@@ -195,6 +195,12 @@ impl Gpu {
             .contains(wgpu::Features::POLYGON_MODE_LINE)
     }
 
+    /// Whether the device can copy a depth texture to another (`copy_texture_to_texture`): not on
+    /// wgpu's GL backend, which copies through a framebuffer and cannot attach depth as colour.
+    pub fn copies_depth_textures(&self) -> bool {
+        self.adapter.get_info().backend != wgpu::Backend::Gl
+    }
+
     /// The format the overlay draws in over a target of sRGB `format` (`surface`: a window's): its
     /// linear twin where the device can view a texture in another format (egui blends in gamma
     /// space, as it prefers), else `format` itself (GL without view formats; egui then decodes its

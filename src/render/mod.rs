@@ -529,6 +529,7 @@ impl Renderer {
         }
         let mover_layer = layers.mover_layer.as_ref().filter(|_| self.plan.movers);
         if let (Some(layer), Some(mesh)) = (mover_layer, &self.mesh) {
+            layers.copy_static_to_movers(encoder);
             let mut pass =
                 layer.begin_pass(encoder, "movers", None, self.timer.writes(Pass::Movers));
             layers.record_static_copy(&mut pass);
