@@ -1,7 +1,7 @@
 //! Command-line interface: argument types, parsing helpers and the `tree` command (`render` is in
 //! [`crate::render_command`]). `main` parses and dispatches.
 
-pub use crate::render_command::{run_render, save_png_atomically, RenderArgs};
+pub use crate::render_command::{run_render, RenderArgs};
 
 use std::path::{Path, PathBuf};
 

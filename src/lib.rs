@@ -10,6 +10,7 @@ pub mod cli;
 pub mod frame_budget;
 pub mod inspect;
 pub mod mesh;
+pub mod output_files;
 pub mod render;
 pub mod render_command;
 pub mod rng;

@@ -3,12 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Context, Result};
+use anyhow::{bail, Result};
 use clap::Args;
 
 use crate::camera::Camera;
 use crate::cli::{parse_size, ViewOptions, WorldArgs};
 use crate::frame_budget::BudgetChoice;
+use crate::output_files::save_png_atomically;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, OverlayPass};
@@ -249,15 +250,5 @@ fn write_debug_views(
         save_png_atomically(&img, &path)?;
         eprintln!("wrote {}", path.display());
     }
-    Ok(())
-}
-
-/// Writes a PNG through a temporary file, so a failure leaves no partial output.
-pub fn save_png_atomically(image: &image::RgbaImage, out: &Path) -> Result<()> {
-    let tmp = out.with_extension("png.partial");
-    image
-        .save_with_format(&tmp, image::ImageFormat::Png)
-        .with_context(|| format!("{}: cannot write PNG", tmp.display()))?;
-    std::fs::rename(&tmp, out).with_context(|| format!("{}: cannot write", out.display()))?;
     Ok(())
 }

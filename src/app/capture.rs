@@ -1,53 +1,10 @@
-//! Screenshots and camera-path recordings from the viewer: files with timestamped names that never
-//! replace an existing file.
-
-use std::path::{Path, PathBuf};
-use std::time::{SystemTime, UNIX_EPOCH};
+//! Screenshots from the viewer: reading a presented frame back, also from a surface that cannot be
+//! copied. (Their timestamped names are `crate::output_files`'.)
 
 use anyhow::{Context, Result};
 
 use crate::render::gpu::Gpu;
 use crate::render::target::read_texture_rgba;
-
-/// `PREFIX-YYYYMMDD-HHMMSS` for now (UTC).
-pub fn timestamp_stem(prefix: &str) -> String {
-    let secs = SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_secs());
-    let (y, m, d) = civil_from_days((secs / 86_400) as i64);
-    let t = secs % 86_400;
-    format!(
-        "{prefix}-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
-        t / 3600,
-        t / 60 % 60,
-        t % 60
-    )
-}
-
-/// `DIR/PREFIX-YYYYMMDD-HHMMSS.EXT` (UTC), with `-2`, `-3`, … added until the name is free.
-pub fn timestamped_path(dir: &Path, prefix: &str, ext: &str) -> PathBuf {
-    let stem = timestamp_stem(prefix);
-    let mut path = dir.join(format!("{stem}.{ext}"));
-    let mut n = 2;
-    while path.exists() {
-        path = dir.join(format!("{stem}-{n}.{ext}"));
-        n += 1;
-    }
-    path
-}
-
-/// Gregorian date of a day count since 1970-01-01 (Howard Hinnant's algorithm).
-fn civil_from_days(z: i64) -> (i64, u32, u32) {
-    let z = z + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z.rem_euclid(146_097);
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let d = (doy - (153 * mp + 2) / 5 + 1) as u32;
-    let m = if mp < 10 { mp + 3 } else { mp - 9 } as u32;
-    (yoe + era * 400 + i64::from(m <= 2), m, d)
-}
 
 /// Where a frame that is to be saved is drawn when the window's surface cannot be copied (GL
 /// surfaces offer no `COPY_SRC`): a texture of the surface's format and size that can, shown on
@@ -115,16 +72,4 @@ pub fn read_surface(gpu: &Gpu, texture: &wgpu::Texture) -> Result<image::RgbaIma
         p[3] = 255; // a surface's alpha means nothing on screen
     }
     Ok(img)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::civil_from_days;
-
-    #[test]
-    fn day_counts_become_dates() {
-        assert_eq!(civil_from_days(0), (1970, 1, 1));
-        assert_eq!(civil_from_days(20_434), (2025, 12, 12));
-        assert_eq!(civil_from_days(11_016), (2000, 2, 29));
-    }
 }

@@ -10,7 +10,7 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow};
 use winit::keyboard::{KeyCode, PhysicalKey};
 use winit::window::WindowId;
 
-use super::{capture, fly, Viewer};
+use super::{fly, Viewer};
 
 /// How long past `--exit-after` a scripted run may take to draw its last frame (a forest frame at full
 /// detail takes seconds on a CPU driver).
@@ -23,7 +23,8 @@ impl Viewer {
             KeyCode::Escape => event_loop.exit(),
             KeyCode::KeyL => self.controls.techniques.lod = !self.controls.techniques.lod,
             KeyCode::F12 => {
-                let out = capture::timestamped_path(Path::new("."), "heritage-lod", "png");
+                let out =
+                    crate::output_files::timestamped_path(Path::new("."), "heritage-lod", "png");
                 self.screenshot = Some(out);
             }
             KeyCode::KeyR => self.toggle_recording(),

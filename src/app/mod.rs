@@ -197,7 +197,7 @@ impl Viewer {
                 println!("recording the camera path (R stops)");
             }
             Some((keys, _)) => {
-                let out = capture::timestamped_path(Path::new("."), "path", "toml");
+                let out = crate::output_files::timestamped_path(Path::new("."), "path", "toml");
                 match CameraPath::write_keys(&keys, &out) {
                     Ok(()) => println!("recorded {} keys: {}", keys.len(), out.display()),
                     Err(e) => self.error = Some(e.into()),
@@ -505,7 +505,7 @@ impl Viewer {
         if let Some(out) = self.screenshot.take() {
             let drawn = shot.as_ref().map_or(&frame.texture, |s| &s.texture);
             let saved = capture::read_surface(&state.gpu, drawn)
-                .and_then(|img| crate::cli::save_png_atomically(&img, &out));
+                .and_then(|img| crate::output_files::save_png_atomically(&img, &out));
             match saved {
                 Ok(()) => println!("screenshot: {}", out.display()),
                 Err(e) => self.error = Some(e),

@@ -308,7 +308,7 @@ fn run_budget_bench(
     }
     let table = hold_budget::table(&runs, &gpu.describe());
     print!("{table}");
-    let dir = results::new_run_dir(&args.out, &crate::app::capture::timestamp_stem("budget"))?;
+    let dir = results::new_run_dir(&args.out, &crate::output_files::timestamp_stem("budget"))?;
     std::fs::write(dir.join("budget.md"), &table)
         .with_context(|| format!("{}: cannot write budget.md", dir.display()))?;
     println!("results: {}", dir.display());
@@ -497,7 +497,7 @@ fn write_results(
         },
         scenes,
     };
-    let dir = results::new_run_dir(&args.out, &crate::app::capture::timestamp_stem("bench"))?;
+    let dir = results::new_run_dir(&args.out, &crate::output_files::timestamp_stem("bench"))?;
     results::write(&dir, &file)?;
     println!("results: {}", dir.display());
     Ok(())

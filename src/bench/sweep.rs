@@ -149,7 +149,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
         flip_pixels_per_degree: nv_flip::DEFAULT_PIXELS_PER_DEGREE,
         scenes,
     };
-    let dir = results::new_run_dir(&args.out, &crate::app::capture::timestamp_stem("sweep"))?;
+    let dir = results::new_run_dir(&args.out, &crate::output_files::timestamp_stem("sweep"))?;
     write(&dir, &file)?;
     print!("{}", markdown(&file));
     println!("results: {}", dir.display());
