@@ -3,11 +3,13 @@
 //! CPU modules (`terrain`, `visibility`, `camera`, `scene`) never touch wgpu; `render` consumes their
 //! [`visibility::DrawList`] and draws it. See README.md and ARCHITECTURE.md.
 
+pub mod ao_quality;
 pub mod app;
 pub mod bench;
 pub mod camera;
 pub mod cli;
 pub mod frame_budget;
+pub mod frustum;
 pub mod inspect;
 pub mod mesh;
 pub mod output_files;

@@ -60,6 +60,12 @@ fn main() -> ExitCode {
 }
 
 fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
+    if !(args.target_fps.is_finite() && args.target_fps >= 0.0) {
+        anyhow::bail!(
+            "--target-fps {} must be a number of frames per second ≥ 0 (0 turns the budget off)",
+            args.target_fps
+        );
+    }
     let scene = args.world.load()?;
     let camera = args.view.camera(&scene, (1280, 720))?;
     let options = args.view.render_options_for(&scene);
@@ -75,12 +81,6 @@ fn run_view(args: &ViewArgs) -> anyhow::Result<()> {
         if !(t.is_finite() && t >= 0.0) {
             anyhow::bail!("--exit-after {t} must be a number of seconds ≥ 0");
         }
-    }
-    if !(args.target_fps.is_finite() && args.target_fps >= 0.0) {
-        anyhow::bail!(
-            "--target-fps {} must be a number of frames per second ≥ 0 (0 turns the budget off)",
-            args.target_fps
-        );
     }
     let path = match &args.path {
         Some(p) => Some(heritage_lod::scene::camera_path::CameraPath::load(

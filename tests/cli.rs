@@ -171,6 +171,14 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
         ),
         (vec!["--camera".into(), "1,2,NaN,0,0".into()], "non-finite"),
         (vec!["--fade-band".into(), "1.5".into()], "--fade-band 1.5"),
+        (
+            vec!["--render-scale".into(), "0".into()],
+            "--render-scale 0",
+        ),
+        (
+            vec!["--render-scale".into(), "1.5".into()],
+            "--render-scale 1.5",
+        ),
     ];
     for (args, expected) in cases {
         let result = heritage_lod()
@@ -547,6 +555,26 @@ fn bench_target_fps_reports_the_tau_and_scale_a_budget_needs() {
         slow[6].starts_with("1 ") && slow[7].starts_with("1.000 "),
         "{slow:?}"
     );
+}
+
+#[test]
+fn a_bad_frame_budget_is_refused_before_a_window_opens() {
+    for (value, expected) in [("-1", "--target-fps -1"), ("NaN", "--target-fps NaN")] {
+        let result = heritage_lod()
+            .args(["view", &format!("--target-fps={value}")])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{value}: {stderr}");
+        assert!(stderr.contains(expected), "{value}: {stderr}");
+    }
+    let result = heritage_lod()
+        .args(["bench", "--quick", "--target-fps", "0"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr);
+    assert_eq!(result.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("--target-fps 0"), "{stderr}");
 }
 
 #[test]

@@ -387,25 +387,7 @@ fn without_timestamp_queries_the_timer_falls_back_to_cpu_submit_wait_timing() {
     timer.begin_frame();
     assert!(timer.writes(Pass::Static).is_none(), "no per-pass writes");
     let target = OffscreenTarget::new(&gpu, (512, 512));
-    let mut encoder = gpu.device.create_command_encoder(&Default::default());
-    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-        label: Some("clear"),
-        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-            view: &target.view,
-            depth_slice: None,
-            resolve_target: None,
-            ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(wgpu::Color::RED),
-                store: wgpu::StoreOp::Store,
-            },
-        })],
-        depth_stencil_attachment: None,
-        timestamp_writes: None,
-        occlusion_query_set: None,
-        multiview_mask: None,
-    });
-    timer.resolve(&mut encoder);
-    gpu.queue.submit([encoder.finish()]);
+    timed_clear_frame(&gpu, &mut timer, &target);
     let times = timer.read(&gpu).unwrap();
     assert!(times.ms.iter().all(Option::is_none));
     let ms = times.frame_wait_ms.expect("the whole frame is timed");

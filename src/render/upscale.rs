@@ -118,22 +118,7 @@ impl UpscalePass {
         let Some(source) = &self.source else {
             return;
         };
-        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-            label: Some("upscale"),
-            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                view: target,
-                depth_slice: None,
-                resolve_target: None,
-                ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                    store: wgpu::StoreOp::Store,
-                },
-            })],
-            depth_stencil_attachment: None,
-            timestamp_writes,
-            occlusion_query_set: None,
-            multiview_mask: None,
-        });
+        let mut pass = super::fullscreen_pass(encoder, "upscale", target, timestamp_writes);
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &source.bind_group, &[]);
         pass.draw(0..3, 0..1);

@@ -21,10 +21,10 @@ use std::time::Instant;
 
 use glam::{DVec2, Vec3};
 
+use crate::ao_quality::AoQuality;
 use crate::mesh::gltf_load::MeshError;
 use crate::mesh::lod::LodChain;
 use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
-use crate::render::ao_pass::AoQuality;
 use crate::terrain::detail::{upsample_with_detail, DetailParams};
 use crate::terrain::heightmap::{HeightSource, Heightmap, HeightmapError, HeightmapSpec};
 use crate::terrain::Terrain;

@@ -15,7 +15,7 @@ use glam::DVec3;
 use super::heightmap::Heightmap;
 use super::pyramid::{NodeId, Pyramid};
 use crate::camera::Camera;
-use crate::visibility::frustum::{distance_to_aabb, Containment, Frustum};
+use crate::frustum::{distance_to_aabb, Containment, Frustum};
 
 /// Default error budget, pixels: one pixel is where geometric change stops being visible.
 pub const DEFAULT_TAU_PX: f32 = 1.0;

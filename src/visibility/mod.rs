@@ -1,6 +1,7 @@
 //! Visibility: decides what is drawn this frame and hands the renderer a [`DrawList`]. CPU only.
 
-pub mod frustum;
+// The frustum lives below terrain (whose selection tests against it); re-exported at its old path.
+pub use crate::frustum;
 pub mod instances;
 pub mod occlusion;
 pub mod portal;

@@ -1,0 +1,116 @@
+//! What a frame is asked to draw (light, debug views, AO, shadows, render scale) and what it
+//! reports back, and the options an adapter cannot honour.
+
+use glam::Vec3;
+
+use super::ao_pass::AoSettings;
+use super::gpu::Gpu;
+use super::terrain_pass::{TerrainDebugView, TextureTooLarge};
+
+/// Light, sky and fog. Units: irradiance and radiance in display-relative linear units (1 ≈ white).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lighting {
+    /// Direction towards the sun (normalised on use). Default: 35° above the south-west horizon, a
+    /// raking afternoon light that shows relief.
+    pub sun_dir: Vec3,
+    pub sun_irradiance: Vec3,
+    /// Constant sky radiance `L_i` of the ambient term.
+    pub sky_radiance: Vec3,
+    /// Fog and clear colour: the horizon sky.
+    pub fog_color: Vec3,
+    /// Fog density at height 0, per metre. Default 2.5e-5: about 22% extinction at 10 km.
+    pub fog_density_per_m: f32,
+    /// Fog height falloff, per metre. Default 1/1500: fog thins over a typical relief.
+    pub fog_falloff_per_m: f32,
+    pub exposure: f32,
+}
+
+impl Default for Lighting {
+    fn default() -> Self {
+        Self {
+            sun_dir: crate::scene::DEFAULT_SUN_DIRECTION,
+            sun_irradiance: Vec3::new(3.2, 3.0, 2.7),
+            sky_radiance: Vec3::new(0.20, 0.26, 0.36),
+            fog_color: Vec3::new(0.62, 0.72, 0.85),
+            fog_density_per_m: 6.0e-5,
+            fog_falloff_per_m: 1.0 / 2000.0,
+            exposure: 1.0,
+        }
+    }
+}
+
+/// Per-frame render options.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RenderOptions {
+    pub lighting: Lighting,
+    pub debug_view: TerrainDebugView,
+    pub ao: AoSettings,
+    /// Terrain shadows from the sun (on terrain, trees, buildings and movers).
+    pub shadows: bool,
+    /// Draw triangle edges only (where the adapter can: [`Gpu::supports_wireframe`]); AO is off in
+    /// this view, since lines leave no surfaces to occlude.
+    pub wireframe: bool,
+    /// Overrides the clear colour (tests use a colour the shading never produces).
+    pub clear_color: Option<[f64; 4]>,
+    /// Close seams between nodes of different levels. Always on, except in the test that proves the
+    /// crack test can see cracks.
+    pub stitch_seams: bool,
+    /// Let trees and buildings with few triangles per pixel take the depth pre-pass (see
+    /// `mesh_pipelines`): the same image, each pixel lit once.
+    pub depth_prepass: bool,
+    /// The target's size when it is larger than the camera's viewport (the viewer's frame budget
+    /// chose a render scale below 1): the frame is drawn at the viewport and upscaled onto the
+    /// target. `None`: the target is the viewport's size.
+    pub output_size: Option<(u32, u32)>,
+}
+
+impl Default for RenderOptions {
+    fn default() -> Self {
+        Self {
+            lighting: Lighting::default(),
+            debug_view: TerrainDebugView::Shaded,
+            ao: AoSettings::default(),
+            shadows: true,
+            wireframe: false,
+            clear_color: None,
+            stitch_seams: true,
+            depth_prepass: true,
+            output_size: None,
+        }
+    }
+}
+
+/// What the GPU was asked to draw this frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RenderStats {
+    pub draw_calls: u32,
+    pub triangles: u64,
+    /// Whether the static layer (with Ds) was kept from the previous frame (camera and static world
+    /// unchanged).
+    pub static_layer_reused: bool,
+    /// Whether the AO (and its blur) was reused from the previous frame.
+    pub ao_reused: bool,
+}
+
+/// Could not set up rendering for this terrain.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error(transparent)]
+    TextureTooLarge(#[from] TextureTooLarge),
+    #[error(
+        "the wireframe view needs line polygon mode, which the adapter {adapter} does not offer"
+    )]
+    WireframeUnsupported { adapter: String },
+}
+
+impl RenderOptions {
+    /// Refuses options the adapter cannot honour (rather than quietly drawing something else).
+    pub fn check(&self, gpu: &Gpu) -> Result<(), RenderError> {
+        if self.wireframe && !gpu.supports_wireframe() {
+            return Err(RenderError::WireframeUnsupported {
+                adapter: gpu.describe(),
+            });
+        }
+        Ok(())
+    }
+}
