@@ -253,24 +253,9 @@ pub fn run_tree(args: &TreeArgs) -> Result<()> {
     Ok(())
 }
 
+pub use crate::arg_values::{checked_fade_band, parse_size};
 use crate::shading_settings::parse_positive_metres;
-/// Parses `WIDTHxHEIGHT`.
 pub use crate::shading_settings::{parse_ao_quality, scene_render_options, AoChoice};
-
-pub fn parse_size(text: &str) -> Result<(u32, u32)> {
-    let (w, h) = text
-        .split_once(['x', 'X'])
-        .with_context(|| format!("size {text:?} is not WIDTHxHEIGHT"))?;
-    let w: u32 = w
-        .trim()
-        .parse()
-        .with_context(|| format!("width in {text:?}"))?;
-    let h: u32 = h
-        .trim()
-        .parse()
-        .with_context(|| format!("height in {text:?}"))?;
-    Ok((w, h))
-}
 
 /// Parses `x,y,z,yaw,pitch` into a camera for the given viewport.
 pub fn parse_camera(text: &str, viewport_px: (u32, u32)) -> Result<Camera> {
@@ -369,14 +354,6 @@ impl WorldArgs {
             label: format!("heightmap {}", path.display()),
         })
     }
-}
-
-/// `--fade-band`, refused outside 0..=1.
-pub fn checked_fade_band(band: f32) -> Result<f32> {
-    if !(0.0..=1.0).contains(&band) {
-        bail!("--fade-band {band} must be between 0 and 1 (a fraction of τ)");
-    }
-    Ok(band)
 }
 
 impl ViewOptions {

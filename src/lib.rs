@@ -5,6 +5,7 @@
 
 pub mod ao_quality;
 pub mod app;
+pub mod arg_values;
 pub mod bench;
 pub mod camera;
 pub mod cli;

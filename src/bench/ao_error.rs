@@ -9,8 +9,9 @@ use clap::Args;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
+use crate::arg_values::parse_size;
 use crate::camera::Camera;
-use crate::cli::{parse_size, WorldArgs};
+use crate::cli::WorldArgs;
 use crate::render::ao_pass::{AoQuality, AoSettings};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;

@@ -20,8 +20,9 @@ use anyhow::{bail, Context, Result};
 use clap::Args;
 use glam::DVec3;
 
+use crate::arg_values::parse_size;
 use crate::camera::Camera;
-use crate::cli::{parse_size, WorldArgs};
+use crate::cli::WorldArgs;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::timing::{Pass, TimingSource};
@@ -72,8 +73,8 @@ pub struct BenchArgs {
     pub upsample: Option<u32>,
     /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra`. Default: the scene's
     /// `[shading] ao`, else medium.
-    #[arg(long, value_parser = crate::cli::parse_ao_quality)]
-    pub ao: Option<crate::cli::AoChoice>,
+    #[arg(long, value_parser = crate::shading_settings::parse_ao_quality)]
+    pub ao: Option<crate::shading_settings::AoChoice>,
     /// No sun shadows (terrain and objects), whatever the scene says, to price them.
     #[arg(long)]
     pub no_shadows: bool,
@@ -275,7 +276,7 @@ fn run_budget_bench(
     for job in jobs {
         let (name, scene) = job.load(args)?;
         let mut headless = Headless::for_scene(gpu, &scene)?;
-        let options = crate::cli::scene_render_options(&scene, args.ao, None);
+        let options = crate::shading_settings::scene_render_options(&scene, args.ao, None);
         let options = RenderOptions {
             shadows: !args.no_shadows && options.shadows,
             depth_prepass: !args.no_depth_prepass,
@@ -505,7 +506,7 @@ fn write_results(
 
 /// `--techniques`, parsed.
 fn config_list(args: &BenchArgs) -> Result<Vec<Techniques>> {
-    let fade_band = crate::cli::checked_fade_band(args.fade_band)?;
+    let fade_band = crate::arg_values::checked_fade_band(args.fade_band)?;
     args.techniques
         .split(',')
         .map(str::trim)
@@ -531,7 +532,7 @@ fn configurations(
     scene_name: &str,
 ) -> Result<Vec<RunSummary>> {
     let mut runs = Vec::new();
-    let options = crate::cli::scene_render_options(scene, args.ao, None);
+    let options = crate::shading_settings::scene_render_options(scene, args.ao, None);
     let size = shots.first().map_or((0, 0), |(_, c)| c.viewport_px);
     for techniques in configs {
         progress.set_message(format!(

@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 use super::image_error::{image_error, pixel_error, psnr_of_mse, VISIBLE_STEP};
 use super::plots::{scatter_chart, ScatterSeries};
 use super::{results, shots, Shot};
-use crate::cli::parse_size;
+use crate::arg_values::parse_size;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::RenderOptions;
@@ -256,7 +256,7 @@ fn sweep_scene(
     let mut renderer = ShotRenderer {
         gpu,
         headless: Headless::for_scene(gpu, scene)?,
-        options: crate::cli::scene_render_options(scene, None, None),
+        options: crate::shading_settings::scene_render_options(scene, None, None),
         shots: shots(scene, frames, size),
     };
     let default_tau = SelectParams::default().tau_px;
