@@ -69,6 +69,12 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     if size.0 == 0 || size.1 == 0 {
         bail!("--size {}: width and height must be at least 1", args.size);
     }
+    if !(0.1..=1.0).contains(&args.render_scale) {
+        bail!(
+            "--render-scale {} must be between 0.1 and 1 (a fraction of --size)",
+            args.render_scale
+        );
+    }
     let scene = args.world.load()?;
     let mut camera = args.view.camera(&scene, size)?;
     let mut time = args.time;
@@ -103,14 +109,10 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     }
     let gpu = Gpu::headless()?;
     eprintln!("{}", gpu.adapter_lines());
+    gpu.check_target_size(size)
+        .map_err(|e| anyhow::anyhow!("--size {}: {e}", args.size))?;
     if !time.is_finite() {
         bail!("--time {time} must be a finite number of seconds");
-    }
-    if !(0.1..=1.0).contains(&args.render_scale) {
-        bail!(
-            "--render-scale {} must be between 0.1 and 1 (a fraction of --size)",
-            args.render_scale
-        );
     }
     let mut headless = Headless::for_scene(&gpu, &scene)?;
     let mut visibility = Visibility::default();

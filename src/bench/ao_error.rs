@@ -388,6 +388,7 @@ pub fn run_ao_error(args: &AoErrorArgs) -> Result<()> {
     let size = parse_size(&args.size)?;
     let scene = args.world.load()?;
     let gpu = Gpu::headless()?;
+    gpu.check_target_size(size)?;
     let cameras = table_cameras(&scene, size);
     let rows = ao_error_table(
         &gpu,

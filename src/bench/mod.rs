@@ -210,6 +210,9 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     };
     let gpu = Gpu::headless()?;
     println!("{}", gpu.adapter_lines());
+    for &size in &plan.sizes {
+        gpu.check_target_size(size)?;
+    }
     if let Some(fps) = args.target_fps {
         return run_budget_bench(args, &plan, &jobs, &gpu, fps);
     }

@@ -123,6 +123,7 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
     let names = super::scene_names(&args.scenes)?;
     let gpu = Gpu::headless()?;
     println!("{}", gpu.adapter_lines());
+    gpu.check_target_size(size)?;
     let mut scenes = Vec::new();
     for name in &names {
         let mut scene = load_scene(&bundled_scene_path(name))?;

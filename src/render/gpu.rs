@@ -17,6 +17,16 @@ pub enum GpuError {
     Surface(#[from] wgpu::CreateSurfaceError),
 }
 
+/// An image size the adapter cannot render into.
+#[derive(Debug, thiserror::Error)]
+#[error("{width}x{height} is larger than this adapter's largest texture (max_texture_dimension_2d = {limit} on {adapter})")]
+pub struct TargetTooLarge {
+    pub width: u32,
+    pub height: u32,
+    pub limit: u32,
+    pub adapter: String,
+}
+
 /// Waiting for the GPU failed: nothing it drew can be read.
 #[derive(Debug, thiserror::Error)]
 pub enum WaitError {
@@ -225,6 +235,21 @@ impl Gpu {
         } else {
             format
         }
+    }
+
+    /// Refuses a render-target size over the device's 2D texture limit (rather than a wgpu
+    /// validation panic when the first texture of that size is made).
+    pub fn check_target_size(&self, size: (u32, u32)) -> Result<(), TargetTooLarge> {
+        let limit = self.device.limits().max_texture_dimension_2d;
+        if size.0 > limit || size.1 > limit {
+            return Err(TargetTooLarge {
+                width: size.0,
+                height: size.1,
+                limit,
+                adapter: self.describe(),
+            });
+        }
+        Ok(())
     }
 
     /// What this adapter lacks that the renderer would use, each with what it turns off, probed
