@@ -65,6 +65,61 @@ pub struct SurfaceView {
     pub format: wgpu::TextureFormat,
 }
 
+/// Where one viewer frame is drawn: the surface (its view and the overlay's view of it), or, when
+/// the frame is to be saved and the surface cannot be copied, a [`ShotTarget`] shown on it.
+pub struct FrameTargets<'t> {
+    surface_texture: &'t wgpu::Texture,
+    surface: SurfaceView,
+    surface_overlay_view: wgpu::TextureView,
+    shot: Option<ShotTarget>,
+}
+
+impl<'t> FrameTargets<'t> {
+    pub fn new(
+        gpu: &Gpu,
+        config: &wgpu::SurfaceConfiguration,
+        surface_texture: &'t wgpu::Texture,
+        saving: bool,
+    ) -> Self {
+        let overlay_format = gpu.overlay_format(config.format, true);
+        let copyable = config.usage.contains(wgpu::TextureUsages::COPY_SRC);
+        Self {
+            surface: SurfaceView {
+                view: surface_texture.create_view(&Default::default()),
+                format: config.format,
+            },
+            surface_overlay_view: surface_texture.create_view(&wgpu::TextureViewDescriptor {
+                format: Some(overlay_format),
+                ..Default::default()
+            }),
+            shot: (saving && !copyable).then(|| ShotTarget::new(gpu, config, overlay_format)),
+            surface_texture,
+        }
+    }
+
+    /// The views the scene and the overlay draw into.
+    pub fn views(&self) -> (&wgpu::TextureView, &wgpu::TextureView) {
+        match &self.shot {
+            Some(s) => (&s.view, &s.overlay_view),
+            None => (&self.surface.view, &self.surface_overlay_view),
+        }
+    }
+
+    /// Records the blit of an offscreen frame onto the surface (nothing when drawn on it).
+    pub fn show_on_surface(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder) {
+        if let Some(shot) = &self.shot {
+            shot.show_on(gpu, encoder, &self.surface);
+        }
+    }
+
+    /// The texture holding the drawn frame, to read back.
+    pub fn drawn_texture(&self) -> &wgpu::Texture {
+        self.shot
+            .as_ref()
+            .map_or(self.surface_texture, |s| &s.texture)
+    }
+}
+
 /// Copies a surface texture about to be presented (configured with `COPY_SRC`) into an image.
 pub fn read_surface(gpu: &Gpu, texture: &wgpu::Texture) -> Result<image::RgbaImage> {
     let mut img = read_texture_rgba(gpu, texture).context("waiting for the screenshot copy")?;

@@ -397,23 +397,13 @@ impl Viewer {
                 return Ok(());
             }
         };
-        let overlay_format = state.gpu.overlay_format(state.config.format, true);
-        let surface_view = capture::SurfaceView {
-            view: frame.texture.create_view(&Default::default()),
-            format: state.config.format,
-        };
-        let surface_overlay_view = frame.texture.create_view(&wgpu::TextureViewDescriptor {
-            format: Some(overlay_format),
-            ..Default::default()
-        });
-        // A frame to be saved from a surface that cannot be copied is drawn offscreen and shown.
-        let copyable = state.config.usage.contains(wgpu::TextureUsages::COPY_SRC);
-        let shot = (self.screenshot.is_some() && !copyable)
-            .then(|| capture::ShotTarget::new(&state.gpu, &state.config, overlay_format));
-        let (view, overlay_view) = match &shot {
-            Some(s) => (&s.view, &s.overlay_view),
-            None => (&surface_view.view, &surface_overlay_view),
-        };
+        let targets = capture::FrameTargets::new(
+            &state.gpu,
+            &state.config,
+            &frame.texture,
+            self.screenshot.is_some(),
+        );
+        let (view, overlay_view) = targets.views();
         // Switches changed in the overlay last frame take effect now.
         self.techniques = self.controls.techniques;
         self.controls.apply_to(&mut self.options);
@@ -490,9 +480,7 @@ impl Viewer {
             .overlay_cpu_ms
             .push(overlay_started.elapsed().as_secs_f64() * 1e3);
         state.egui.handle_platform_output(&state.window, platform);
-        if let Some(shot) = &shot {
-            shot.show_on(&state.gpu, &mut encoder, &surface_view);
-        }
+        targets.show_on_surface(&state.gpu, &mut encoder);
         state.renderer.finish(&mut encoder);
         state.gpu.queue.submit([encoder.finish()]);
         // Shown by the overlay when they arrive (a few frames late): never waits for the GPU.
@@ -503,8 +491,7 @@ impl Viewer {
             }
         }
         if let Some(out) = self.screenshot.take() {
-            let drawn = shot.as_ref().map_or(&frame.texture, |s| &s.texture);
-            let saved = capture::read_surface(&state.gpu, drawn)
+            let saved = capture::read_surface(&state.gpu, targets.drawn_texture())
                 .and_then(|img| crate::output_files::save_png_atomically(&img, &out));
             match saved {
                 Ok(()) => println!("screenshot: {}", out.display()),
@@ -514,6 +501,7 @@ impl Viewer {
                 self.exit_now = true;
             }
         }
+        drop(targets); // its views borrow the frame, which presenting consumes
         state.window.pre_present_notify();
         state.gpu.queue.present(frame);
         self.frames_drawn += 1;
