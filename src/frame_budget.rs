@@ -74,8 +74,26 @@ impl BudgetChoice {
 pub struct BudgetFrame {
     pub target_fps: f64,
     pub choice: BudgetChoice,
-    /// The camera stood still: full detail instead of the budget's choice.
-    pub still: bool,
+    /// Why this frame is drawn at full detail instead of the budget's choice, if it is.
+    pub full_detail: Option<FullDetail>,
+}
+
+/// Frames the viewer draws at the user's τ and full scale whatever the budget says.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FullDetail {
+    /// The camera stood still: the sharp frame is kept while nothing moves.
+    Still,
+    /// The frame is saved (F12, `--screenshot`): a picture is not degraded for speed.
+    Screenshot,
+}
+
+impl FullDetail {
+    pub fn describe(self) -> &'static str {
+        match self {
+            FullDetail::Still => "camera still: full detail",
+            FullDetail::Screenshot => "screenshot: full detail",
+        }
+    }
 }
 
 /// The controller's state across frames.

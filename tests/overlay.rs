@@ -88,6 +88,51 @@ fn the_overlay_text_shows_this_frames_stats() {
 }
 
 #[test]
+fn the_overlay_shows_the_frame_budget_and_the_error_in_display_pixels() {
+    use heritage_lod::frame_budget::{BudgetChoice, BudgetFrame, FullDetail};
+    let mut info = OverlayInfo::default();
+    // The selection ran at half scale: 3 px of the small image are 6 display pixels.
+    info.visibility.max_error_px = 3.0;
+    info.budget = Some(BudgetFrame {
+        target_fps: 30.0,
+        choice: BudgetChoice {
+            tau_px: 8.0,
+            scale: 0.5,
+        },
+        full_detail: None,
+    });
+    let text = overlay_lines(&info).join("\n");
+    assert!(
+        text.contains("frame budget 30 fps (33.3 ms): τ 8 px, render scale 0.500\n"),
+        "{text}"
+    );
+    assert!(
+        text.contains("largest screen-space error: 6.000 px"),
+        "{text}"
+    );
+    info.budget = Some(BudgetFrame {
+        choice: BudgetChoice {
+            tau_px: 1.0,
+            scale: 1.0,
+        },
+        full_detail: Some(FullDetail::Still),
+        ..info.budget.unwrap()
+    });
+    let text = overlay_lines(&info).join("\n");
+    assert!(
+        text.contains("render scale 1.000 (camera still: full detail)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("largest screen-space error: 3.000 px"),
+        "{text}"
+    );
+    // Without a budget there is no budget line.
+    info.budget = None;
+    assert!(!overlay_lines(&info).join("\n").contains("frame budget"));
+}
+
+#[test]
 fn render_with_overlay_draws_the_panel_into_the_image() {
     let dir = tempfile::tempdir().unwrap();
     let scene = bundled_scene_path("movers");

@@ -5,10 +5,10 @@
 //! a composite and says nothing about what moving costs. A camera that has not moved for
 //! [`STILL_FRAMES`] frames gets one frame at the user's τ and full resolution, which the renderer
 //! then keeps while nothing moves, so a view you stop at sharpens; moving again returns to the
-//! budget's choice.
+//! budget's choice. A frame being saved as a screenshot is drawn at full detail too.
 
 use crate::camera::Camera;
-use crate::frame_budget::{BudgetBounds, BudgetChoice, BudgetFrame, FrameBudget};
+use crate::frame_budget::{BudgetBounds, BudgetChoice, BudgetFrame, FrameBudget, FullDetail};
 
 /// Frames of an unmoved camera before it is drawn at full detail.
 pub const STILL_FRAMES: u32 = 2;
@@ -58,13 +58,15 @@ impl ViewerBudget {
 
     /// Chooses this frame's τ and scale. `previous_frame_ms`: the wall time since the previous
     /// frame began; `previous_redrew`: whether that frame redrew the static layer; `user_tau_px`:
-    /// the τ the user set (the overlay's slider may have moved it).
+    /// the τ the user set (the overlay's slider may have moved it); `saving`: this frame is a
+    /// screenshot.
     pub fn plan(
         &mut self,
         camera: &Camera,
         user_tau_px: f32,
         previous_frame_ms: f64,
         previous_redrew: bool,
+        saving: bool,
     ) -> BudgetFrame {
         if self.controller.bounds.tau_min_px != user_tau_px {
             // The previous frame was drawn for the old τ: not a judgement of the new one.
@@ -81,20 +83,24 @@ impl ViewerBudget {
             0
         };
         self.last_pose = Some(pose);
-        let still = self.still_for >= STILL_FRAMES;
-        self.judge_previous = !still;
-        let choice = if still {
-            BudgetChoice {
+        let full_detail = if saving {
+            Some(FullDetail::Screenshot)
+        } else {
+            (self.still_for >= STILL_FRAMES).then_some(FullDetail::Still)
+        };
+        // A full-detail frame's time says nothing about the budget's choice.
+        self.judge_previous = full_detail.is_none();
+        let choice = match full_detail {
+            Some(_) => BudgetChoice {
                 tau_px: user_tau_px,
                 scale: 1.0,
-            }
-        } else {
-            self.controller.choice()
+            },
+            None => self.controller.choice(),
         };
         BudgetFrame {
             target_fps: self.target_fps,
             choice,
-            still,
+            full_detail,
         }
     }
 }
@@ -111,19 +117,19 @@ mod tests {
     #[test]
     fn slow_moving_frames_coarsen_and_a_still_camera_gets_full_detail() {
         let mut b = ViewerBudget::new(30.0, 1.0);
-        let mut frame = b.plan(&camera_at(0.0), 1.0, 0.0, false);
+        let mut frame = b.plan(&camera_at(0.0), 1.0, 0.0, false, false);
         for i in 1..40 {
-            frame = b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true);
+            frame = b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true, false);
         }
-        assert!(!frame.still);
+        assert_eq!(frame.full_detail, None);
         assert!(frame.choice.tau_px > 1.0, "{frame:?}");
         // Standing still: full detail after STILL_FRAMES frames, however slow frames were.
         let still: Vec<BudgetFrame> = (0..4)
-            .map(|_| b.plan(&camera_at(39.0), 1.0, 500.0, true))
+            .map(|_| b.plan(&camera_at(39.0), 1.0, 500.0, true, false))
             .collect();
-        assert!(!still[0].still);
+        assert_eq!(still[0].full_detail, None);
         assert!(
-            still[2].still
+            still[2].full_detail == Some(FullDetail::Still)
                 && still[2].choice
                     == BudgetChoice {
                         tau_px: 1.0,
@@ -132,8 +138,29 @@ mod tests {
         );
         // The full-detail frame was slow, but it is not held against the budget: moving again
         // returns to the coarse choice, not a coarser one.
-        let moving = b.plan(&camera_at(40.0), 1.0, 2000.0, true);
+        let moving = b.plan(&camera_at(40.0), 1.0, 2000.0, true, false);
         assert_eq!(moving.choice, frame.choice);
+    }
+
+    #[test]
+    fn a_screenshot_is_drawn_at_full_detail_and_not_held_against_the_budget() {
+        let mut b = ViewerBudget::new(30.0, 1.0);
+        let mut frame = b.plan(&camera_at(0.0), 1.0, 0.0, false, false);
+        for i in 1..40 {
+            frame = b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true, false);
+        }
+        let shot = b.plan(&camera_at(40.0), 1.0, 500.0, true, true);
+        assert_eq!(shot.full_detail, Some(FullDetail::Screenshot));
+        assert_eq!(
+            shot.choice,
+            BudgetChoice {
+                tau_px: 1.0,
+                scale: 1.0
+            }
+        );
+        // The slow screenshot frame is not judged: the next moving frame keeps the coarse choice.
+        let after = b.plan(&camera_at(41.0), 1.0, 5000.0, true, false);
+        assert_eq!(after.choice, frame.choice);
     }
 
     #[test]
@@ -141,7 +168,7 @@ mod tests {
         let mut b = ViewerBudget::new(30.0, 1.0);
         for i in 0..40 {
             // Fast frames that redrew nothing must not refine, slow ones must not coarsen.
-            let f = b.plan(&camera_at(f64::from(i)), 1.0, 900.0, false);
+            let f = b.plan(&camera_at(f64::from(i)), 1.0, 900.0, false, false);
             assert_eq!(f.choice.tau_px, 1.0);
         }
     }
@@ -150,9 +177,9 @@ mod tests {
     fn moving_the_tau_slider_restarts_the_budget_at_the_new_tau() {
         let mut b = ViewerBudget::new(30.0, 1.0);
         for i in 0..40 {
-            b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true);
+            b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true, false);
         }
-        let f = b.plan(&camera_at(50.0), 2.0, 500.0, true);
+        let f = b.plan(&camera_at(50.0), 2.0, 500.0, true, false);
         assert_eq!(
             f.choice,
             BudgetChoice {

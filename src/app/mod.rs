@@ -409,11 +409,13 @@ impl Viewer {
         self.controls.apply_to(&mut self.options);
         let budget = self.budget.as_mut().map(|b| {
             let ms = f64::from(frame_s) * 1e3;
+            let saving = self.screenshot.is_some();
             b.plan(
                 &self.camera,
                 self.techniques.tau_px,
                 ms,
                 self.last_redrew_static,
+                saving,
             )
         });
         let (camera, techniques, options) = match &budget {

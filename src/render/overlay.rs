@@ -102,11 +102,9 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             1e3 / b.target_fps,
             b.choice.tau_px,
             b.choice.scale,
-            if b.still {
-                " (camera still: full detail)"
-            } else {
-                ""
-            }
+            b.full_detail
+                .map(|f| format!(" ({})", f.describe()))
+                .unwrap_or_default()
         )
     });
     let lacks = (!info.adapter_lacks.is_empty())
