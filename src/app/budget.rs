@@ -114,13 +114,19 @@ mod tests {
         Camera::new(DVec3::new(x, 100.0, 0.0), 0.0, 0.0, (1280, 720))
     }
 
-    #[test]
-    fn slow_moving_frames_coarsen_and_a_still_camera_gets_full_detail() {
-        let mut b = ViewerBudget::new(30.0, 1.0);
+    /// 40 slow moving frames (500 ms against 33): the last frame's decision.
+    fn after_slow_flight(b: &mut ViewerBudget) -> BudgetFrame {
         let mut frame = b.plan(&camera_at(0.0), 1.0, 0.0, false, false);
         for i in 1..40 {
             frame = b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true, false);
         }
+        frame
+    }
+
+    #[test]
+    fn slow_moving_frames_coarsen_and_a_still_camera_gets_full_detail() {
+        let mut b = ViewerBudget::new(30.0, 1.0);
+        let frame = after_slow_flight(&mut b);
         assert_eq!(frame.full_detail, None);
         assert!(frame.choice.tau_px > 1.0, "{frame:?}");
         // Standing still: full detail after STILL_FRAMES frames, however slow frames were.
@@ -145,10 +151,7 @@ mod tests {
     #[test]
     fn a_screenshot_is_drawn_at_full_detail_and_not_held_against_the_budget() {
         let mut b = ViewerBudget::new(30.0, 1.0);
-        let mut frame = b.plan(&camera_at(0.0), 1.0, 0.0, false, false);
-        for i in 1..40 {
-            frame = b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true, false);
-        }
+        let frame = after_slow_flight(&mut b);
         let shot = b.plan(&camera_at(40.0), 1.0, 500.0, true, true);
         assert_eq!(shot.full_detail, Some(FullDetail::Screenshot));
         assert_eq!(

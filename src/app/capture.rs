@@ -4,7 +4,7 @@
 use anyhow::{Context, Result};
 
 use crate::render::gpu::Gpu;
-use crate::render::target::read_texture_rgba;
+use crate::render::target::{read_texture_rgba, target_texture};
 
 /// Where a frame that is to be saved is drawn when the window's surface cannot be copied (GL
 /// surfaces offer no `COPY_SRC`): a texture of the surface's format and size that can, shown on
@@ -22,22 +22,16 @@ impl ShotTarget {
         config: &wgpu::SurfaceConfiguration,
         overlay_format: wgpu::TextureFormat,
     ) -> Self {
-        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("screenshot target"),
-            size: wgpu::Extent3d {
-                width: config.width.max(1),
-                height: config.height.max(1),
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: config.format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+        let texture = target_texture(
+            gpu,
+            "screenshot target",
+            (config.width, config.height),
+            config.format,
+            wgpu::TextureUsages::RENDER_ATTACHMENT
                 | wgpu::TextureUsages::COPY_SRC
                 | wgpu::TextureUsages::TEXTURE_BINDING,
-            view_formats: &config.view_formats,
-        });
+            &config.view_formats,
+        );
         Self {
             view: texture.create_view(&Default::default()),
             overlay_view: texture.create_view(&wgpu::TextureViewDescriptor {

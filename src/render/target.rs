@@ -5,6 +5,31 @@ use super::gpu::{Gpu, WaitError};
 /// Colour format of offscreen targets (the window uses its surface's sRGB format).
 pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 
+/// A single 2D texture of `size` (at least 1×1) to render into.
+pub fn target_texture(
+    gpu: &Gpu,
+    label: &str,
+    size: (u32, u32),
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+    view_formats: &[wgpu::TextureFormat],
+) -> wgpu::Texture {
+    gpu.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: size.0.max(1),
+            height: size.1.max(1),
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats,
+    })
+}
+
 /// A colour texture to render into and read back.
 pub struct OffscreenTarget {
     pub texture: wgpu::Texture,
@@ -23,20 +48,14 @@ impl OffscreenTarget {
             .into_iter()
             .filter(|f| *f != OFFSCREEN_FORMAT)
             .collect();
-        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("OffscreenTarget::colour"),
-            size: wgpu::Extent3d {
-                width: size.0.max(1),
-                height: size.1.max(1),
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: OFFSCREEN_FORMAT,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &overlay_formats,
-        });
+        let texture = target_texture(
+            gpu,
+            "OffscreenTarget::colour",
+            size,
+            OFFSCREEN_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+            &overlay_formats,
+        );
         let view = texture.create_view(&Default::default());
         let overlay_view = texture.create_view(&wgpu::TextureViewDescriptor {
             format: Some(overlay_format),
