@@ -9,15 +9,15 @@ use crate::render::target::{read_texture_rgba, target_texture};
 /// Where a frame that is to be saved is drawn when the window's surface cannot be copied (GL
 /// surfaces offer no `COPY_SRC`): a texture of the surface's format and size that can, shown on
 /// the surface by a blit in the same encoder.
-pub struct ShotTarget {
-    pub texture: wgpu::Texture,
-    pub view: wgpu::TextureView,
+struct ShotTarget {
+    texture: wgpu::Texture,
+    view: wgpu::TextureView,
     /// In the overlay's format (see [`Gpu::overlay_format`]).
-    pub overlay_view: wgpu::TextureView,
+    overlay_view: wgpu::TextureView,
 }
 
 impl ShotTarget {
-    pub fn new(
+    fn new(
         gpu: &Gpu,
         config: &wgpu::SurfaceConfiguration,
         overlay_format: wgpu::TextureFormat,
@@ -42,28 +42,30 @@ impl ShotTarget {
         }
     }
 
-    /// Records the drawn frame's blit onto the surface's view (same size, so texel for texel).
-    pub fn show_on(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder, surface: &SurfaceView) {
-        wgpu::util::TextureBlitter::new(&gpu.device, surface.format).copy(
+    /// Records the drawn frame's blit onto the surface's `view` of `format` (same size, so texel
+    /// for texel).
+    fn show_on(
+        &self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        format: wgpu::TextureFormat,
+    ) {
+        wgpu::util::TextureBlitter::new(&gpu.device, format).copy(
             &gpu.device,
             encoder,
             &self.view,
-            &surface.view,
+            view,
         );
     }
-}
-
-/// A surface texture's view with its format.
-pub struct SurfaceView {
-    pub view: wgpu::TextureView,
-    pub format: wgpu::TextureFormat,
 }
 
 /// Where one viewer frame is drawn: the surface (its view and the overlay's view of it), or, when
 /// the frame is to be saved and the surface cannot be copied, a [`ShotTarget`] shown on it.
 pub struct FrameTargets<'t> {
     surface_texture: &'t wgpu::Texture,
-    surface: SurfaceView,
+    surface_format: wgpu::TextureFormat,
+    surface_view: wgpu::TextureView,
     surface_overlay_view: wgpu::TextureView,
     shot: Option<ShotTarget>,
 }
@@ -78,10 +80,8 @@ impl<'t> FrameTargets<'t> {
         let overlay_format = gpu.overlay_format(config.format, true);
         let copyable = config.usage.contains(wgpu::TextureUsages::COPY_SRC);
         Self {
-            surface: SurfaceView {
-                view: surface_texture.create_view(&Default::default()),
-                format: config.format,
-            },
+            surface_format: config.format,
+            surface_view: surface_texture.create_view(&Default::default()),
             surface_overlay_view: surface_texture.create_view(&wgpu::TextureViewDescriptor {
                 format: Some(overlay_format),
                 ..Default::default()
@@ -95,14 +95,14 @@ impl<'t> FrameTargets<'t> {
     pub fn views(&self) -> (&wgpu::TextureView, &wgpu::TextureView) {
         match &self.shot {
             Some(s) => (&s.view, &s.overlay_view),
-            None => (&self.surface.view, &self.surface_overlay_view),
+            None => (&self.surface_view, &self.surface_overlay_view),
         }
     }
 
     /// Records the blit of an offscreen frame onto the surface (nothing when drawn on it).
     pub fn show_on_surface(&self, gpu: &Gpu, encoder: &mut wgpu::CommandEncoder) {
         if let Some(shot) = &self.shot {
-            shot.show_on(gpu, encoder, &self.surface);
+            shot.show_on(gpu, encoder, &self.surface_view, self.surface_format);
         }
     }
 

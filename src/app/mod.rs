@@ -39,6 +39,8 @@ struct WindowState {
     renderer: Renderer,
     overlay: OverlayPass,
     egui: egui_winit::State,
+    /// What the adapter lacks (`Gpu::limitations`), probed once, for the overlay.
+    adapter_lacks: Vec<String>,
 }
 
 /// Size the portal regions are drawn at in the overlay (the occlusion buffers keep their own).
@@ -260,10 +262,7 @@ impl Viewer {
         // A linear view of the same surface for egui, which writes gamma-encoded colours, where
         // the device has view formats.
         let overlay_format = gpu.overlay_format(format, true);
-        config.view_formats = [overlay_format]
-            .into_iter()
-            .filter(|f| *f != format)
-            .collect();
+        config.view_formats = gpu.overlay_view_formats(format, true);
         if caps.usages.contains(wgpu::TextureUsages::COPY_SRC) {
             config.usage |= wgpu::TextureUsages::COPY_SRC; // screenshots
         }
@@ -280,6 +279,7 @@ impl Viewer {
             Some(gpu.device.limits().max_texture_dimension_2d as usize),
         );
         self.camera.viewport_px = (config.width, config.height);
+        let gpu_lacks = gpu.limitations();
         self.state = Some(WindowState {
             window,
             gpu,
@@ -288,6 +288,7 @@ impl Viewer {
             renderer,
             overlay,
             egui,
+            adapter_lacks: gpu_lacks,
         });
         Ok(())
     }
@@ -443,7 +444,7 @@ impl Viewer {
             scene_label: self.scene.label.clone(),
             terrain_label: self.scene.terrain.label.clone(),
             adapter: state.gpu.describe(),
-            adapter_lacks: state.gpu.limitations(),
+            adapter_lacks: state.adapter_lacks.clone(),
             techniques: self.techniques.name(),
             tau_px: self.techniques.tau_px,
             frame_ms: f64::from(history.iter().sum::<f32>() / history.len().max(1) as f32),

@@ -279,12 +279,7 @@ fn run_budget_bench(
     for job in jobs {
         let (name, scene) = job.load(args)?;
         let mut headless = Headless::for_scene(gpu, &scene)?;
-        let options = crate::shading_settings::scene_render_options(&scene, args.ao, None);
-        let options = RenderOptions {
-            shadows: !args.no_shadows && options.shadows,
-            depth_prepass: !args.no_depth_prepass,
-            ..options
-        };
+        let options = bench_render_options(args, &scene);
         for &size in &plan.sizes {
             let shots = shots(&scene, plan.frames, size);
             let run = hold_budget::hold_budget(
@@ -521,6 +516,16 @@ fn config_list(args: &BenchArgs) -> Result<Vec<Techniques>> {
         .collect()
 }
 
+/// The scene's shading as `--ao`, `--no-shadows` and `--no-depth-prepass` adjust it.
+fn bench_render_options(args: &BenchArgs, scene: &Scene) -> RenderOptions {
+    let options = crate::shading_settings::scene_render_options(scene, args.ao, None);
+    RenderOptions {
+        shadows: !args.no_shadows && options.shadows,
+        depth_prepass: !args.no_depth_prepass,
+        ..options
+    }
+}
+
 /// Every configuration, same shots, in order.
 #[allow(clippy::too_many_arguments)]
 fn configurations(
@@ -535,7 +540,7 @@ fn configurations(
     scene_name: &str,
 ) -> Result<Vec<RunSummary>> {
     let mut runs = Vec::new();
-    let options = crate::shading_settings::scene_render_options(scene, args.ao, None);
+    let options = bench_render_options(args, scene);
     let size = shots.first().map_or((0, 0), |(_, c)| c.viewport_px);
     for techniques in configs {
         progress.set_message(format!(
@@ -556,11 +561,7 @@ fn configurations(
                 min_frames: args.min_frames,
             },
             &techniques.name(),
-            &RenderOptions {
-                shadows: !args.no_shadows && options.shadows,
-                depth_prepass: !args.no_depth_prepass,
-                ..options
-            },
+            &options,
         )?);
         progress.inc(1);
     }

@@ -237,6 +237,21 @@ impl Gpu {
         }
     }
 
+    /// The view formats a texture of `format` needs for the overlay's view of it: its linear twin,
+    /// or none where the overlay draws in `format` itself (see [`Gpu::overlay_format`]).
+    pub fn overlay_view_formats(
+        &self,
+        format: wgpu::TextureFormat,
+        surface: bool,
+    ) -> Vec<wgpu::TextureFormat> {
+        let overlay = self.overlay_format(format, surface);
+        if overlay == format {
+            Vec::new()
+        } else {
+            vec![overlay]
+        }
+    }
+
     /// Refuses a render-target size over the device's 2D texture limit (rather than a wgpu
     /// validation panic when the first texture of that size is made).
     pub fn check_target_size(&self, size: (u32, u32)) -> Result<(), TargetTooLarge> {

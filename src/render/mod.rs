@@ -137,8 +137,6 @@ struct FramePlan {
     /// Copy the static layer and draw the movers over it.
     movers: bool,
     ao: bool,
-    /// Composite into the upscale pass's intermediate and upscale onto the target.
-    upscale: bool,
 }
 
 /// Long-lived GPU state: pipelines, frame uniforms and size-dependent targets.
@@ -294,8 +292,9 @@ impl Renderer {
     ) -> RenderStats {
         self.ensure_targets(gpu, camera.viewport_px, options.ao.quality);
         let viewport = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
-        self.plan.upscale = options.output_size.is_some_and(|s| s != viewport);
-        if self.plan.upscale {
+        // The upscale pass holds an intermediate exactly when this frame is drawn below the
+        // target's size; `record` composites into it then.
+        if options.output_size.is_some_and(|s| s != viewport) {
             self.upscale.ensure_source(gpu, viewport);
         } else {
             self.upscale.release();
@@ -461,7 +460,7 @@ impl Renderer {
         if self.plan.ao {
             self.ao.record(encoder, &mut self.timer, source);
         }
-        match self.upscale.source_view().filter(|_| self.plan.upscale) {
+        match self.upscale.source_view() {
             Some(scaled) => {
                 self.composite
                     .record(encoder, scaled, source, self.timer.writes(Pass::Composite));

@@ -44,10 +44,7 @@ pub struct OffscreenTarget {
 impl OffscreenTarget {
     pub fn new(gpu: &Gpu, size: (u32, u32)) -> Self {
         let overlay_format = gpu.overlay_format(OFFSCREEN_FORMAT, false);
-        let overlay_formats: Vec<_> = [overlay_format]
-            .into_iter()
-            .filter(|f| *f != OFFSCREEN_FORMAT)
-            .collect();
+        let overlay_formats = gpu.overlay_view_formats(OFFSCREEN_FORMAT, false);
         let texture = target_texture(
             gpu,
             "OffscreenTarget::colour",

@@ -334,7 +334,7 @@ impl GpuTimer {
 
     /// Reads and frees every mapped buffer; returns the newest one's times, with its frame number.
     fn take_newest_ready(&mut self) -> Option<(u64, PassTimes)> {
-        let source = self.source();
+        let empty = self.empty_times();
         let q = self.queries.as_mut()?;
         let mut newest: Option<(u64, PassTimes)> = None;
         for slot in &mut q.slots {
@@ -349,11 +349,7 @@ impl GpuTimer {
                 }
                 _ => continue,
             }
-            let mut times = PassTimes {
-                source,
-                ms: [None; Pass::ALL.len()],
-                frame_wait_ms: None,
-            };
+            let mut times = empty;
             {
                 // The map callback reported success; a failure here is a wgpu bug.
                 #[allow(clippy::expect_used)]
