@@ -6,13 +6,22 @@
 // (1/π)∫Ω+ V cosθ dω within the radius. A second entry point is the depth-aware blur.
 // Self-contained (does not include common.wgsl).
 
+// Twin of `AoUniform` (src/render/gpu_data.rs).
 struct AoUniform {
-    // x = P00 = 1/(aspect·tan(fov/2)), y = P11 = 1/tan(fov/2), z = near plane (m), w = radius (m).
-    projection: vec4<f32>,
-    // x, y = full-resolution size (px); z = pixels per AO texel (1 or 2); w = noise offset (frames).
-    screen: vec4<f32>,
-    // x = slices, y = steps per side of a slice, z unused, w = largest radius (px).
-    params: vec4<u32>,
+    // P00 = 1/(aspect·tan(fov/2)), P11 = 1/tan(fov/2).
+    p00: f32,
+    p11: f32,
+    near_m: f32,
+    radius_m: f32,
+    // Full-resolution size (px).
+    screen_px: vec2<f32>,
+    // Full-resolution pixels per AO texel (1, 2 or 4).
+    pixels_per_texel: f32,
+    // Noise offset (frames).
+    noise_offset: f32,
+    slices: u32,
+    steps_per_side: u32,
+    max_radius_px: u32,
 };
 
 @group(0) @binding(0) var<uniform> ao: AoUniform;
@@ -40,12 +49,12 @@ fn scene_depth(pixel: vec2<i32>) -> f32 {
 // View-space position (camera looks down -z) of a pixel's centre; sky reads as very far.
 fn view_position(pixel: vec2<i32>) -> vec3<f32> {
     let d = scene_depth(pixel);
-    let z = min(ao.projection.z / max(d, 1.0e-30), 1.0e9);
+    let z = min(ao.near_m / max(d, 1.0e-30), 1.0e9);
     let ndc = vec2<f32>(
-        (f32(pixel.x) + 0.5) / ao.screen.x * 2.0 - 1.0,
-        1.0 - (f32(pixel.y) + 0.5) / ao.screen.y * 2.0,
+        (f32(pixel.x) + 0.5) / ao.screen_px.x * 2.0 - 1.0,
+        1.0 - (f32(pixel.y) + 0.5) / ao.screen_px.y * 2.0,
     );
-    return vec3<f32>(ndc.x * z / ao.projection.x, ndc.y * z / ao.projection.y, -z);
+    return vec3<f32>(ndc.x * z / ao.p00, ndc.y * z / ao.p11, -z);
 }
 
 // Normal from depth: on each axis the neighbour nearer in depth, so silhouettes do not bend normals.
@@ -70,7 +79,7 @@ fn ign(pixel: vec2<f32>) -> f32 {
 
 @fragment
 fn fs_ao(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
-    let scale = ao.screen.z;
+    let scale = ao.pixels_per_texel;
     let pixel = vec2<i32>(floor(frag.xy)) * i32(scale);
     if (scene_depth(pixel) <= 0.0) {
         return vec4<f32>(1.0, FAR_M, 0.0, 0.0);
@@ -79,17 +88,17 @@ fn fs_ao(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let distance = -p.z;
     let n = view_normal(pixel, p);
     let v = normalize(-p);
-    let radius = ao.projection.w;
+    let radius = ao.radius_m;
     // Projected radius in pixels, capped so near surfaces do not sample the whole screen.
-    let radius_px = min(radius * ao.projection.x * 0.5 * ao.screen.x / distance, f32(ao.params.w));
+    let radius_px = min(radius * ao.p00 * 0.5 * ao.screen_px.x / distance, f32(ao.max_radius_px));
     if (radius_px < 1.0) {
         return vec4<f32>(1.0, min(distance, FAR_M), 0.0, 0.0);
     }
-    let noise_pixel = floor(frag.xy) + vec2<f32>(ao.screen.w * 5.588238, ao.screen.w * 3.1);
+    let noise_pixel = floor(frag.xy) + vec2<f32>(ao.noise_offset * 5.588238, ao.noise_offset * 3.1);
     let rotation = ign(noise_pixel);
     let jitter = ign(noise_pixel.yx + vec2<f32>(17.0, 41.0));
-    let slices = ao.params.x;
-    let steps = ao.params.y;
+    let slices = ao.slices;
+    let steps = ao.steps_per_side;
     // Ratio estimator: the slices' visible integral over what the same slices would see unoccluded.
     // Both tend to their true values with many slices (the open one to 1); with few, the ratio is
     // exactly 1 on open ground instead of scattering around it.

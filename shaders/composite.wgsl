@@ -2,13 +2,20 @@
 // colour + ambient · V (eq. 3), with V upsampled depth-aware to full resolution, and the sky
 // (sky.wgsl, prepended) where nothing was drawn.
 
+// Twin of `CompositeUniform` (src/render/gpu_data.rs).
 struct CompositeUniform {
     // Camera-relative world direction from clip space (inverse of the frame's clip_from_world_rel).
     world_rel_from_clip: mat4x4<f32>,
-    // Unit vector towards the sun; w = 1 to draw the sky behind everything, 0 to keep the clear colour.
-    sun_dir: vec4<f32>,
-    // x = near plane (m), y = pixels per AO texel, z = 1 when AO is on, w = 1 to show V alone.
-    params: vec4<f32>,
+    // Unit vector towards the sun.
+    sun_dir: vec3<f32>,
+    // 1 to draw the sky behind everything, 0 to keep the clear colour.
+    draw_sky: u32,
+    near_m: f32,
+    pixels_per_ao_texel: f32,
+    // 1 when AO is on.
+    ao_on: u32,
+    // 1 to show the AO visibility V alone.
+    show_ao_alone: u32,
 };
 
 @group(0) @binding(0) var<uniform> composite: CompositeUniform;
@@ -27,7 +34,7 @@ const SUN_DISC_RADIANCE: f32 = 20.0;
 
 // The sky (interpolated from the vertices) with the sun's disc in unit direction `dir`.
 fn sky_background(sky: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
-    let disc = smoothstep(SUN_DISC_COS - 4.0e-6, SUN_DISC_COS, dot(dir, composite.sun_dir.xyz));
+    let disc = smoothstep(SUN_DISC_COS - 4.0e-6, SUN_DISC_COS, dot(dir, composite.sun_dir));
     return sky + vec3<f32>(disc * SUN_DISC_RADIANCE);
 }
 
@@ -58,7 +65,7 @@ fn vs_fullscreen(@builtin(vertex_index) index: u32) -> CompositeVs {
     var out: CompositeVs;
     out.position = vec4<f32>(ndc, 0.0, 1.0);
     out.dir = p.xyz / p.w;
-    let sun = composite.sun_dir.xyz;
+    let sun = composite.sun_dir;
     out.sky = textureSampleLevel(sky_lut, sky_sampler, sky_lut_uv(normalize(out.dir), sun), 0.0).rgb;
     return out;
 }
@@ -68,7 +75,7 @@ fn vs_fullscreen(@builtin(vertex_index) index: u32) -> CompositeVs {
 // bleed across silhouettes; the nearest in distance when none is close.
 fn ambient_visibility(frag_xy: vec2<f32>, distance: f32) -> f32 {
     let size = vec2<i32>(textureDimensions(ao_texture));
-    let q = frag_xy / composite.params.y - 0.5;
+    let q = frag_xy / composite.pixels_per_ao_texel - 0.5;
     let base = vec2<i32>(floor(q));
     let f = q - floor(q);
     var sum = 0.0;
@@ -100,15 +107,15 @@ fn fs_composite(in: CompositeVs) -> @location(0) vec4<f32> {
     let color = textureLoad(color_texture, pixel, 0).rgb;
     let ambient = textureLoad(ambient_texture, pixel, 0).rgb;
     let depth = textureLoad(depth_texture, pixel, 0).r;
-    if (depth <= 0.0 && composite.sun_dir.w == 1.0) {
+    if (depth <= 0.0 && composite.draw_sky == 1u) {
         return vec4<f32>(sky_background(in.sky, normalize(in.dir)), 1.0);
     }
     var v = 1.0;
-    if (composite.params.z == 1.0 && depth > 0.0) {
+    if (composite.ao_on == 1u && depth > 0.0) {
         // Reversed-Z infinite far: depth = near / distance.
-        v = ambient_visibility(frag.xy, composite.params.x / depth);
+        v = ambient_visibility(frag.xy, composite.near_m / depth);
     }
-    if (composite.params.w == 1.0) {
+    if (composite.show_ao_alone == 1u) {
         return vec4<f32>(select(vec3<f32>(v), color, depth <= 0.0), 1.0);
     }
     return vec4<f32>(color + ambient * v, 1.0);

@@ -2,9 +2,14 @@
 // the vertices (base colour, texture layer, alpha mode), textures in one array per model.
 // `common.wgsl` is prepended (Frame, fog, dither).
 
+// Twin of `ModelUniform` (src/render/gpu_data.rs).
 struct ModelUniform {
-    // Impostor quad: x = half width, y = bottom, z = top (model metres), w = impostor texture layer.
-    impostor: vec4<f32>,
+    // Impostor quad (model metres).
+    impostor_half_width: f32,
+    impostor_bottom: f32,
+    impostor_top: f32,
+    // The impostor's layer in the texture array.
+    impostor_layer: u32,
 };
 
 @group(1) @binding(0) var<uniform> model: ModelUniform;
@@ -76,8 +81,8 @@ fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
     let len = max(length(to_instance), 1.0e-3);
     let forward = to_instance / len;
     let right = vec3<f32>(-forward.y, 0.0, forward.x);
-    let half_width = model.impostor.x * scale;
-    let y = mix(model.impostor.y, model.impostor.z, corner.y) * scale;
+    let half_width = model.impostor_half_width * scale;
+    let y = mix(model.impostor_bottom, model.impostor_top, corner.y) * scale;
     let rel = inst.rel_pos_scale.xyz + right * (corner.x * 2.0 - 1.0) * half_width + vec3<f32>(0.0, y, 0.0);
     var out: VsOut;
     out.clip = frame.clip_from_world_rel * vec4<f32>(rel, 1.0);
@@ -87,7 +92,7 @@ fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
     out.normal = normalize(right * (corner.x * 2.0 - 1.0) * 0.8 + toward * 0.6 + vec3<f32>(0.0, corner.y * 0.6, 0.0));
     out.uv = vec2<f32>(corner.x, 1.0 - corner.y);
     out.color = vec4<f32>(1.0);
-    out.material = (u32(model.impostor.w) + 1u) | (ALPHA_MASK << 16u) | FOLIAGE_NORMALS;
+    out.material = (model.impostor_layer + 1u) | (ALPHA_MASK << 16u) | FOLIAGE_NORMALS;
     out.fade = inst.rotation_fade.zw;
     return out;
 }
@@ -141,13 +146,13 @@ fn lit(in: VsOut, front: bool, base: vec4<f32>) -> Shaded {
     if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
         n = -n;
     }
-    let l = frame.sun_dir.xyz;
-    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
+    let l = frame.sun_dir;
+    let sun = frame.sun_irradiance * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
         * object_sun_visibility(in.rel_pos_m, n);
     // Eq. 3 (V multiplied in by the composite); the far field is the sky from above plus a dim bounce
     // from the ground below (so ceilings and undersides are not black).
-    let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y + 0.3 * (0.5 - 0.5 * n.y));
-    let k = base.rgb / 3.14159265 * frame.fog_params.z;
+    let sky = frame.sky_radiance * 3.14159265 * (0.5 + 0.5 * n.y + 0.3 * (0.5 - 0.5 * n.y));
+    let k = base.rgb / 3.14159265 * frame.exposure;
     return shaded(k * sun, k * sky, in.rel_pos_m);
 }
 

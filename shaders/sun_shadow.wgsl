@@ -2,15 +2,24 @@
 // src/terrain/sun_shadow.rs, and the sky table that fog fades to. Prepended after common.wgsl to
 // terrain.wgsl and mesh.wgsl.
 
+// Twin of `SunShadowUniform` (src/render/gpu_data.rs).
 struct SunShadow {
-    // x, z of texel (0, 0) relative to the camera (m); texel size (m); 1 when shadows are on.
-    grid: vec4<f32>,
-    // x = texels per side, y = penumbra half-width (m), zw unused.
-    params: vec4<f32>,
+    // x, z of lit-height texel (0, 0) relative to the camera (m).
+    grid_origin_rel_m: vec2<f32>,
+    grid_texel_m: f32,
+    // 1 when terrain shadows are on.
+    terrain_shadows: u32,
+    // Lit-height texels per side.
+    grid_side: f32,
+    penumbra_half_width_m: f32,
     // Object shadow cascades: light clip space from camera-relative world.
     cascades: array<mat4x4<f32>, 2>,
-    // x, y = texel size (m) of cascades 0 and 1, z = view distance (m) where they end, w = 1 when on.
-    cascade_params: vec4<f32>,
+    // Texel size (m) of cascades 0 and 1.
+    cascade_texel_m: vec2<f32>,
+    // View distance (m) where the cascades end.
+    cascade_far_m: f32,
+    // 1 when object shadows are on.
+    object_shadows: u32,
 };
 
 @group(2) @binding(0) var<uniform> sun_shadow: SunShadow;
@@ -26,7 +35,7 @@ override OBJECT_SHADOWS: bool = true;
 
 // The sky's radiance in unit direction `dir` (at the horizon for rays below it).
 fn sky_inscatter(dir: vec3<f32>) -> vec3<f32> {
-    return textureSampleLevel(sky_lut, sky_sampler, sky_lut_uv(dir, frame.sun_dir.xyz), 0.0).rgb;
+    return textureSampleLevel(sky_lut, sky_sampler, sky_lut_uv(dir, frame.sun_dir), 0.0).rgb;
 }
 
 // What a geometry pass writes: the light that needs no AO (sun, and fog in front of the surface), and
@@ -54,11 +63,11 @@ fn shaded(direct: vec3<f32>, ambient: vec3<f32>, rel_pos_m: vec3<f32>) -> Shaded
 // 1 where a camera-relative point sees the sun past the terrain, 0 in the terrain's shadow, with a
 // penumbra of the map's resolution.
 fn terrain_sun_visibility(rel: vec3<f32>) -> f32 {
-    if (sun_shadow.grid.w == 0.0) {
+    if (sun_shadow.terrain_shadows == 0u) {
         return 1.0;
     }
-    let g = (rel.xz - sun_shadow.grid.xy) / sun_shadow.grid.z;
-    let last = sun_shadow.params.x - 1.0;
+    let g = (rel.xz - sun_shadow.grid_origin_rel_m) / sun_shadow.grid_texel_m;
+    let last = sun_shadow.grid_side - 1.0;
     if (any(g < vec2<f32>(0.0)) || any(g > vec2<f32>(last))) {
         return 1.0;
     }
@@ -70,8 +79,8 @@ fn terrain_sun_visibility(rel: vec3<f32>) -> f32 {
     let l01 = textureLoad(lit_heights, c + vec2<i32>(0, 1), 0).r;
     let l11 = textureLoad(lit_heights, c + vec2<i32>(1, 1), 0).r;
     let lit_height = mix(mix(l00, l10, f.x), mix(l01, l11, f.x), f.y);
-    let height = rel.y + frame.fog_params.y;
-    let soft = sun_shadow.params.y;
+    let height = rel.y + frame.camera_height_m;
+    let soft = sun_shadow.penumbra_half_width_m;
     return smoothstep(-soft, soft, height - lit_height);
 }
 
@@ -99,17 +108,17 @@ fn in_cascade(i: i32, rel: vec3<f32>) -> bool {
 // 0 in their shadow: the finest cascade that covers it, offset along the normal by a texel and a
 // half against self-shadowing, faded out over the last tenth of the range.
 fn object_sun_visibility(rel: vec3<f32>, n: vec3<f32>) -> f32 {
-    if (!OBJECT_SHADOWS || sun_shadow.cascade_params.w == 0.0) {
+    if (!OBJECT_SHADOWS || sun_shadow.object_shadows == 0u) {
         return 1.0;
     }
-    let far = sun_shadow.cascade_params.z;
+    let far = sun_shadow.cascade_far_m;
     let distance = length(rel);
     if (distance >= far) {
         return 1.0;
     }
     var v = 1.0;
-    let near_offset = rel + n * (1.5 * sun_shadow.cascade_params.x);
-    let far_offset = rel + n * (1.5 * sun_shadow.cascade_params.y);
+    let near_offset = rel + n * (1.5 * sun_shadow.cascade_texel_m.x);
+    let far_offset = rel + n * (1.5 * sun_shadow.cascade_texel_m.y);
     if (in_cascade(0, near_offset)) {
         v = cascade_visibility(0, near_offset);
     } else if (in_cascade(1, far_offset)) {

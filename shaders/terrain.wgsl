@@ -3,17 +3,24 @@
 // camera, so neighbouring nodes compute bit-identical positions for shared vertices (no cracks) and large
 // world coordinates never enter f32 (no shimmer). `common.wgsl` is prepended (Frame, fog, dither).
 
+// Twin of `TerrainUniform` (src/render/gpu_data.rs).
 struct TerrainUniform {
     // World position of the anchor sample at height 0, minus the camera position (metres).
-    anchor_offset_m: vec4<f32>,
+    anchor_offset_m: vec3<f32>,
+    // 1 / samples per side.
+    inv_side: f32,
     // Grid coordinates (x, z) of the anchor sample.
-    anchor_sample: vec4<i32>,
-    // x, z sample spacing (m); z = 1 / side; w unused.
-    spacing_m: vec4<f32>,
-    // x = patch cells P, y = debug view (0 shaded, 1 LOD level colours), z = grid side, w unused.
-    params: vec4<u32>,
+    anchor_sample: vec2<i32>,
+    // x, z sample spacing (m).
+    spacing_m: vec2<f32>,
+    // Cells per side of the patch P.
+    patch_cells: u32,
+    // 0 shaded, 1 LOD level colours.
+    debug_view: u32,
+    // Samples per side of the map.
+    side: u32,
     // Lowest and highest height of the map (m), for elevation tinting.
-    height_range_m: vec4<f32>,
+    height_range_m: vec2<f32>,
 };
 
 @group(1) @binding(0) var<uniform> terrain: TerrainUniform;
@@ -44,13 +51,13 @@ struct VsOut {
 };
 
 fn load_height(g: vec2<i32>) -> f32 {
-    let last = i32(terrain.params.z) - 1;
+    let last = i32(terrain.side) - 1;
     return textureLoad(heights, clamp(g, vec2<i32>(0), vec2<i32>(last)), 0).r;
 }
 
 @vertex
 fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOut {
-    let p = terrain.params.x;
+    let p = terrain.patch_cells;
     let i = vertex_index % (p + 1u);
     let j = vertex_index / (p + 1u);
     let stride = i32(node.stride_depth.x);
@@ -96,11 +103,11 @@ fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOu
     var out: VsOut;
     out.null_weight = select(0.0, 1.0, h < NULL_BELOW);
     let height = select(h, node.fallback_height_m, h < NULL_BELOW);
-    let d = vec2<f32>(g - terrain.anchor_sample.xy) * terrain.spacing_m.xy;
-    let rel = terrain.anchor_offset_m.xyz + vec3<f32>(d.x, height, d.y);
+    let d = vec2<f32>(g - terrain.anchor_sample) * terrain.spacing_m;
+    let rel = terrain.anchor_offset_m + vec3<f32>(d.x, height, d.y);
     out.clip = frame.clip_from_world_rel * vec4<f32>(rel, 1.0);
     out.rel_pos_m = rel;
-    out.normal_uv = (vec2<f32>(g) + 0.5) * terrain.spacing_m.z;
+    out.normal_uv = (vec2<f32>(g) + 0.5) * terrain.inv_side;
     out.depth = node.stride_depth.y;
     return out;
 }
@@ -127,18 +134,18 @@ fn fs_main(in: VsOut) -> Shaded {
     if (in.null_weight > 0.0) {
         discard;
     }
-    let height_m = in.rel_pos_m.y + frame.fog_params.y;
+    let height_m = in.rel_pos_m.y + frame.camera_height_m;
     var base = albedo(n, height_m);
-    if (terrain.params.y == 1u) {
+    if (terrain.debug_view == 1u) {
         base = lod_colour(in.depth) * 0.6;
     }
-    let l = frame.sun_dir.xyz;
-    let sun = frame.sun_irradiance.rgb * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
+    let l = frame.sun_dir;
+    let sun = frame.sun_irradiance * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
         * object_sun_visibility(in.rel_pos_m, n);
     // Eq. 3: constant sky radiance L_i times the cosine-weighted visible part of the hemisphere. The
     // composite multiplies in V, the AO pass's near-field visibility (within its radius);
     // (0.5 + 0.5 n.y) is the far field, the part of the hemisphere above the horizon plane.
-    let sky = frame.sky_radiance.rgb * 3.14159265 * (0.5 + 0.5 * n.y);
-    let k = base / 3.14159265 * frame.fog_params.z;
+    let sky = frame.sky_radiance * 3.14159265 * (0.5 + 0.5 * n.y);
+    let k = base / 3.14159265 * frame.exposure;
     return shaded(k * sun, k * sky, in.rel_pos_m);
 }

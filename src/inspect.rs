@@ -5,23 +5,22 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Result;
-use clap::Args;
 
 use crate::mesh::gltf_load::load_gltf;
 use crate::mesh::lod::LodChain;
 use crate::scene::{default_scene_path, load_scene};
 
-#[derive(Debug, Args)]
-pub struct InspectArgs {
-    /// Scene file or bundled scene name (default: `shennongjia`), or a `.glb` model.
+/// What `inspect` reports on.
+#[derive(Clone, Debug, Default)]
+pub struct InspectConfig {
+    /// Scene file or bundled scene name (`None`: the default scene), or a `.glb` model.
     pub file: Option<PathBuf>,
     /// List a model's named parts with their boxes.
-    #[arg(long)]
     pub parts: bool,
 }
 
 /// Prints the report.
-pub fn run_inspect(args: &InspectArgs) -> Result<()> {
+pub fn run_inspect(args: &InspectConfig) -> Result<()> {
     let path = args
         .file
         .as_deref()

@@ -2,10 +2,30 @@
 //!
 //! CPU modules (`terrain`, `visibility`, `camera`, `scene`) never touch wgpu; `render` consumes their
 //! [`visibility::DrawList`] and draws it. See README.md and ARCHITECTURE.md.
+//!
+//! # Layers
+//!
+//! Every `crate::…` path points up this list: a module may name the modules above it, never one
+//! below it, and clap is named only in `cli` (and `main.rs`). `tests/layers.rs` reads this list and
+//! fails on a path that points down it, on a module missing from it, and on files of one folder
+//! that name each other in a cycle.
+//!
+//! <!-- layers -->
+//! 1. `rng`, `camera`, `frustum`, `settings`, `frame_budget`, `output_files`: core types, plain
+//!    settings, the frame-budget controller, atomic file writes
+//! 2. `mesh`: meshes, glTF, tree growth, LOD chains
+//! 3. `terrain`: heightmaps, the pyramid, selection
+//! 4. `scene`: the scene file, placement, cells and portals, movers, which world to load
+//! 5. `visibility`: frustum, portal and occlusion culling into a draw list (CPU only)
+//! 6. `render`: wgpu passes that draw a draw list
+//! 7. `view_settings`, `render_command`: what a view shows; one frame to a PNG
+//! 8. `inspect`, `bench`, `app`: reports, benchmarks, the window
+//! 9. `cli`: arguments into the config structs the layers above take
+//! <!-- /layers -->
+//!
+//! Within a line, too, a module names only those before it.
 
-pub mod ao_quality;
 pub mod app;
-pub mod arg_values;
 pub mod bench;
 pub mod camera;
 pub mod cli;
@@ -18,6 +38,7 @@ pub mod render;
 pub mod render_command;
 pub mod rng;
 pub mod scene;
-pub mod shading_settings;
+pub mod settings;
 pub mod terrain;
+pub mod view_settings;
 pub mod visibility;

@@ -4,136 +4,168 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
-use clap::Args;
 
 use crate::camera::Camera;
-use crate::cli::{parse_size, ViewOptions, WorldArgs};
 use crate::frame_budget::BudgetChoice;
 use crate::output_files::save_png_atomically;
 use crate::render::gpu::Gpu;
-use crate::render::headless::Headless;
+use crate::render::headless::{FrameResult, Headless};
 use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, OverlayPass};
 use crate::render::upscale::at_render_scale;
-use crate::visibility::Visibility;
+use crate::render::{RenderOptions, RenderStats};
+use crate::scene::{Scene, WorldSource};
+use crate::view_settings::ViewSettings;
+use crate::visibility::{DrawList, Techniques, Visibility, VisibilityStats};
 
-#[derive(Debug, Args)]
-pub struct RenderArgs {
-    #[command(flatten)]
-    pub world: WorldArgs,
-    #[command(flatten)]
-    pub view: ViewOptions,
-    /// Image size: WIDTHxHEIGHT.
-    #[arg(long, default_value = "1280x720")]
-    pub size: String,
-    /// Output PNG.
-    #[arg(long, default_value = "frame.png")]
+/// What `render` draws and where it writes it.
+#[derive(Clone, Debug)]
+pub struct RenderConfig {
+    pub world: WorldSource,
+    pub view: ViewSettings,
+    pub size: (u32, u32),
     pub out: PathBuf,
-    /// Replace the output file if it exists.
-    #[arg(long)]
+    /// Replace `out` (and the debug images beside it) if it exists.
     pub overwrite: bool,
     /// Scene time, seconds (poses the movers).
-    #[arg(long, default_value_t = 0.0)]
     pub time: f64,
-    /// Take the camera from the scene's camera path at this time, seconds (also sets --time).
-    #[arg(long, conflicts_with = "camera")]
+    /// Take the camera from the scene's camera path at this time, seconds (also sets the time).
     pub path_time: Option<f64>,
-    /// Take the camera from frame N of the camera path flown in --path-frames even steps, as the
-    /// benchmark does (so any configuration can be compared on a benchmark frame).
-    #[arg(long, conflicts_with_all = ["camera", "path_time"])]
+    /// Take the camera from frame N of the camera path flown in `path_frames` even steps.
     pub path_frame: Option<u32>,
-    /// Frames the path is divided into for --path-frame (the benchmark's --frames).
-    #[arg(long, default_value_t = 60)]
     pub path_frames: u32,
-    /// Draw the stats overlay into the image, as the viewer shows it.
-    #[arg(long)]
+    /// Draw the stats overlay into the image.
     pub overlay: bool,
-    /// Also write the occlusion buffers (OUT.occlusion-static/dynamic/horizon/combined.png) and the
-    /// portal regions (OUT.portals.png) as images.
-    #[arg(long)]
+    /// Also write the occlusion buffers and portal regions as images beside `out`.
     pub debug_occlusion: bool,
-    /// Draw at this fraction of --size on each axis (0.1 to 1) and upscale (Catmull-Rom), with τ
-    /// kept in output pixels: what the viewer's frame budget does.
-    #[arg(long, default_value_t = 1.0)]
+    /// Draw at this fraction of `size` on each axis (0.1 to 1) and upscale.
     pub render_scale: f32,
 }
 
 /// `heritage-lod render`: one frame to a PNG.
-pub fn run_render(args: &RenderArgs) -> Result<()> {
-    if args.out.exists() && !args.overwrite {
+pub fn run_render(config: &RenderConfig) -> Result<()> {
+    refuse_existing(&config.out, config.overwrite)?;
+    let size = config.size;
+    let scene = config.world.load()?;
+    let (camera, time) = frame_camera(config, &scene)?;
+    let gpu = Gpu::headless()?;
+    eprintln!("{}", gpu.adapter_lines());
+    gpu.check_target_size(size)
+        .map_err(|e| anyhow::anyhow!("--size {}x{}: {e}", size.0, size.1))?;
+    let mut headless = Headless::for_scene(&gpu, &scene)?;
+    let mut visibility = Visibility::default();
+    let techniques = config.view.techniques;
+    let (camera, scaled_techniques, options) = at_render_scale(
+        &camera,
+        &techniques,
+        &config.view.render_options_for(&scene),
+        BudgetChoice {
+            tau_px: techniques.tau_px,
+            scale: config.render_scale,
+        },
+    );
+    let draw_list = visibility.build_for_scene(&scene, &camera, &scaled_techniques, time);
+    options.check(&gpu)?;
+    let frame = Frame {
+        scene: &scene,
+        camera: &camera,
+        draw_list: &draw_list,
+        options: &options,
+    };
+    let (image, result) = if config.overlay {
+        let info = overlay_info(config, &gpu, &frame, &visibility);
+        draw_with_overlay(
+            &gpu,
+            &mut headless,
+            &frame,
+            &info,
+            techniques,
+            config.debug_occlusion,
+        )?
+    } else {
+        headless.render_image_with(
+            &gpu,
+            &scene.terrain,
+            &camera,
+            &draw_list,
+            &options,
+            &mut |_, _, _| false,
+        )?
+    };
+    print_visibility_times(&draw_list.stats);
+    eprintln!(
+        "{} (AO {})",
+        crate::render::overlay::pass_times_line(&result.pass_ms),
+        options.ao.describe()
+    );
+    save_png_atomically(&image, &config.out)?;
+    if config.debug_occlusion {
+        write_debug_views(&visibility, &camera, &config.out, config.overwrite)?;
+    }
+    print_summary(config, &gpu, &draw_list.stats, &result.stats);
+    Ok(())
+}
+
+fn refuse_existing(path: &Path, overwrite: bool) -> Result<()> {
+    if path.exists() && !overwrite {
         bail!(
             "{}: already exists; pass --overwrite to replace it",
-            args.out.display()
+            path.display()
         );
     }
-    let size = parse_size(&args.size)?;
-    if size.0 == 0 || size.1 == 0 {
-        bail!("--size {}: width and height must be at least 1", args.size);
-    }
-    if !(0.1..=1.0).contains(&args.render_scale) {
-        bail!(
-            "--render-scale {} must be between 0.1 and 1 (a fraction of --size)",
-            args.render_scale
-        );
-    }
-    let scene = args.world.load()?;
-    let mut camera = args.view.camera(&scene, size)?;
-    let mut time = args.time;
-    let frame_time = match (args.path_frame, &scene.camera_path) {
+    Ok(())
+}
+
+/// The camera (from the settings, or the scene's path at `path_time` or `path_frame`) and the
+/// scene time of the frame.
+fn frame_camera(config: &RenderConfig, scene: &Scene) -> Result<(Camera, f64)> {
+    let size = config.size;
+    let camera = config.view.camera(scene, size);
+    let frame_time = match (config.path_frame, &scene.camera_path) {
         (Some(n), Some(path)) => {
-            if n >= args.path_frames {
+            if n >= config.path_frames {
                 bail!(
                     "--path-frame {n}: the path has {} frames (0 to {})",
-                    args.path_frames,
-                    args.path_frames.saturating_sub(1)
+                    config.path_frames,
+                    config.path_frames.saturating_sub(1)
                 );
             }
             Some(
                 path.keys[0].t_s
-                    + path.duration_s() * f64::from(n) / f64::from(args.path_frames.max(2) - 1),
+                    + path.duration_s() * f64::from(n) / f64::from(config.path_frames.max(2) - 1),
             )
         }
         (Some(_), None) => bail!("--path-frame: the scene has no camera path"),
         (None, _) => None,
     };
-    if let Some(t) = args.path_time.or(frame_time) {
-        let Some(path) = &scene.camera_path else {
-            bail!("--path-time: the scene has no camera path");
-        };
-        if !t.is_finite() {
-            bail!("--path-time {t} must be a finite number of seconds");
-        }
-        let fov = camera.fov_y_rad;
-        camera = path.camera_at(t, size);
-        camera.fov_y_rad = fov;
-        time = t;
-    }
-    let gpu = Gpu::headless()?;
-    eprintln!("{}", gpu.adapter_lines());
-    gpu.check_target_size(size)
-        .map_err(|e| anyhow::anyhow!("--size {}: {e}", args.size))?;
-    if !time.is_finite() {
-        bail!("--time {time} must be a finite number of seconds");
-    }
-    let mut headless = Headless::for_scene(&gpu, &scene)?;
-    let mut visibility = Visibility::default();
-    let techniques = args.view.techniques()?;
-    let (camera, scaled_techniques, options) = at_render_scale(
-        &camera,
-        &techniques,
-        &args.view.render_options_for(&scene),
-        BudgetChoice {
-            tau_px: techniques.tau_px,
-            scale: args.render_scale,
-        },
-    );
-    let draw_list = visibility.build_for_scene(&scene, &camera, &scaled_techniques, time);
-    let mut overlay = args.overlay.then(|| {
-        OverlayPass::new(
-            &gpu,
-            gpu.overlay_format(crate::render::target::OFFSCREEN_FORMAT, false),
-        )
-    });
-    let info = OverlayInfo {
+    let Some(t) = config.path_time.or(frame_time) else {
+        return Ok((camera, config.time));
+    };
+    let Some(path) = &scene.camera_path else {
+        bail!("--path-time: the scene has no camera path");
+    };
+    let mut on_path = path.camera_at(t, size);
+    on_path.fov_y_rad = camera.fov_y_rad;
+    Ok((on_path, t))
+}
+
+/// One frame's inputs.
+struct Frame<'a> {
+    scene: &'a Scene,
+    camera: &'a Camera,
+    draw_list: &'a DrawList,
+    options: &'a RenderOptions,
+}
+
+/// What the overlay shows for this frame.
+fn overlay_info(
+    config: &RenderConfig,
+    gpu: &Gpu,
+    frame: &Frame<'_>,
+    visibility: &Visibility,
+) -> OverlayInfo {
+    let (scene, draw_list) = (frame.scene, frame.draw_list);
+    let techniques = config.view.techniques;
+    OverlayInfo {
         scene_label: scene.label.clone(),
         terrain_label: scene.terrain.label.clone(),
         adapter: gpu.describe(),
@@ -145,48 +177,60 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         draw_calls: draw_list.stats.instance_draw_calls
             + u32::from(draw_list.stats.terrain_nodes > 0),
         visibility: draw_list.stats,
-        ao: args.view.render_options_for(&scene).ao.describe(),
+        ao: frame.options.ao.describe(),
         wireframe_supported: gpu.supports_wireframe(),
         // With --debug-occlusion the panel shows the buffers too, as the viewer's switch does.
-        debug_buffers: if args.debug_occlusion {
-            visibility.debug_images(&camera, (320, 180))
+        debug_buffers: if config.debug_occlusion {
+            visibility.debug_images(frame.camera, (320, 180))
         } else {
             Vec::new()
         },
         ..OverlayInfo::default()
-    };
-    options.check(&gpu)?;
-    let mut controls = OverlayControls::new(techniques, &options);
-    controls.show_buffers = args.debug_occlusion;
-    if let Some(o) = overlay.as_mut() {
-        o.prime(&gpu, headless_input(size), &info, &mut controls);
     }
-    let (image, frame) = headless.render_image_with(
-        &gpu,
-        &scene.terrain,
-        &camera,
-        &draw_list,
-        &options,
+}
+
+/// The frame with the stats overlay drawn over it.
+fn draw_with_overlay(
+    gpu: &Gpu,
+    headless: &mut Headless,
+    frame: &Frame<'_>,
+    info: &OverlayInfo,
+    techniques: Techniques,
+    show_buffers: bool,
+) -> Result<(image::RgbaImage, FrameResult)> {
+    let size = frame.camera.viewport_px;
+    let size = frame.options.output_size.unwrap_or(size);
+    let mut overlay = OverlayPass::new(
+        gpu,
+        gpu.overlay_format(crate::render::target::OFFSCREEN_FORMAT, false),
+    );
+    let mut controls = OverlayControls::new(techniques, frame.options);
+    controls.show_buffers = show_buffers;
+    overlay.prime(gpu, headless_input(size), info, &mut controls);
+    Ok(headless.render_image_with(
+        gpu,
+        &frame.scene.terrain,
+        frame.camera,
+        frame.draw_list,
+        frame.options,
         &mut |encoder, view, timestamps| {
-            if let Some(o) = overlay.as_mut() {
-                let _ = o.draw(
-                    &gpu,
-                    encoder,
-                    view,
-                    size,
-                    1.0,
-                    headless_input(size),
-                    &info,
-                    &mut controls,
-                    timestamps,
-                );
-                true
-            } else {
-                false
-            }
+            let _ = overlay.draw(
+                gpu,
+                encoder,
+                view,
+                size,
+                1.0,
+                headless_input(size),
+                info,
+                &mut controls,
+                timestamps,
+            );
+            true
         },
-    )?;
-    let v = &draw_list.stats;
+    )?)
+}
+
+fn print_visibility_times(v: &VisibilityStats) {
     eprintln!(
         "visibility: {:.2} ms (selection {:.2}, portals {:.2}, occluders {:.2} (horizon {:.2}, {} triangles), occlusion tests {:.2}, instances {:.2})",
         v.total_ms,
@@ -198,35 +242,27 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
         v.occlusion.test_ms,
         v.instance_select_ms
     );
-    eprintln!(
-        "{} (AO {})",
-        crate::render::overlay::pass_times_line(&frame.pass_ms),
-        options.ao.describe()
-    );
-    let stats = frame.stats;
-    save_png_atomically(&image, &args.out)?;
-    if args.debug_occlusion {
-        write_debug_views(&visibility, &camera, &args.out, args.overwrite)?;
-    }
+}
+
+fn print_summary(config: &RenderConfig, gpu: &Gpu, v: &VisibilityStats, stats: &RenderStats) {
     println!(
         "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
-        args.out.display(),
-        size.0,
-        size.1,
-        args.view.techniques()?.name(),
-        draw_list.stats.stages.describe(),
-        draw_list.stats.terrain_nodes,
-        draw_list.stats.instances.visible,
-        draw_list.stats.occlusion.terrain_culled
-            + draw_list.stats.occlusion.instances_culled
-            + draw_list.stats.portal_terrain_culled
-            + draw_list.stats.instances.portal_culled,
+        config.out.display(),
+        config.size.0,
+        config.size.1,
+        config.view.techniques.name(),
+        v.stages.describe(),
+        v.terrain_nodes,
+        v.instances.visible,
+        v.occlusion.terrain_culled
+            + v.occlusion.instances_culled
+            + v.portal_terrain_culled
+            + v.instances.portal_culled,
         stats.triangles,
         stats.draw_calls,
-        draw_list.stats.max_error_px / args.render_scale,
+        v.max_error_px / config.render_scale,
         gpu.describe()
     );
-    Ok(())
 }
 
 /// The occlusion buffers and portal regions of the frame, beside `out`.

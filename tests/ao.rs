@@ -8,12 +8,12 @@ use heritage_lod::bench::ao_error::{
     ao_error_table, gpu_visibility, reference_pixels, render_ao_view, table_cameras,
 };
 use heritage_lod::camera::Camera;
-use heritage_lod::render::ao_pass::{AoQuality, AoSettings};
 use heritage_lod::render::gpu::Gpu;
 use heritage_lod::render::headless::Headless;
 use heritage_lod::render::terrain_pass::TerrainDebugView;
 use heritage_lod::render::RenderOptions;
 use heritage_lod::scene::{bundled_scene_path, load_scene, Scene};
+use heritage_lod::settings::{AoQuality, AoSettings};
 use heritage_lod::terrain::heightmap::{Heightmap, HeightmapSpec};
 use heritage_lod::terrain::Terrain;
 use heritage_lod::visibility::{Techniques, Visibility};
@@ -60,7 +60,7 @@ fn a_flat_plane_is_unoccluded_everywhere() {
     let gpu = gpu();
     let flat = terrain(257, 1.0, |_, _| 10.0);
     let camera = Camera::new(DVec3::new(128.0, 14.0, 200.0), 0.0, -25.0, (320, 180));
-    for quality in AoQuality::ALL {
+    for quality in AoQuality::PRESETS {
         let ao = AoSettings {
             quality,
             ..AoSettings::default()

@@ -142,10 +142,7 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     let mut culled_total = 0u64;
     for name in BUNDLED_SCENES {
         let scene = load_scene(&bundled_scene_path(name)).unwrap();
-        let mut options = RenderOptions::default();
-        if let Some(sun) = scene.sun_direction {
-            options.lighting.sun_dir = sun;
-        }
+        let options = RenderOptions::default();
         let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
         // Both keep the previous pose's camera (the terrain's hysteresis), so they choose the same
         // levels.

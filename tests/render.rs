@@ -5,11 +5,11 @@ mod common;
 
 use glam::DVec3;
 use heritage_lod::camera::Camera;
-use heritage_lod::cli::framing_camera;
 use heritage_lod::render::gpu::Gpu;
 use heritage_lod::render::headless::Headless;
 use heritage_lod::render::RenderOptions;
 use heritage_lod::terrain::Terrain;
+use heritage_lod::view_settings::framing_camera;
 use heritage_lod::visibility::{build_draw_list, Techniques};
 
 /// A clear colour the terrain shading never produces (pure magenta).

@@ -475,10 +475,7 @@ fn every_scene_renders_non_uniform_deterministic_and_like_its_golden_image() {
     for (name, s) in scenes() {
         let (t, camera) = path_cameras(s, 5, (640, 360))[2];
         let list = build_scene_draw_list(s, &camera, &Techniques::default(), t);
-        let mut options = RenderOptions::default();
-        if let Some(sun) = s.sun_direction {
-            options.lighting.sun_dir = sun;
-        }
+        let options = RenderOptions::default();
         let mut headless = Headless::for_scene(&gpu, s).unwrap();
         let (first, _) = headless
             .render_image(&gpu, &s.terrain, &camera, &list, &options)
@@ -556,8 +553,8 @@ fn the_world_position_of_a_tree_matches_its_instance_transform() {
 
 #[test]
 fn a_scenes_shading_settings_apply_and_the_command_line_overrides_them() {
-    use heritage_lod::cli::{scene_render_options, AoChoice};
-    use heritage_lod::render::ao_pass::AoQuality;
+    use heritage_lod::settings::AoQuality;
+    use heritage_lod::view_settings::scene_render_options;
     let dir = tempfile::tempdir().unwrap();
     let path = write_scene(
         dir.path(),
@@ -566,20 +563,17 @@ fn a_scenes_shading_settings_apply_and_the_command_line_overrides_them() {
     );
     let scene = load_scene(&path).unwrap();
     let from_scene = scene_render_options(&scene, None, None);
-    assert!(from_scene.ao.enabled);
+    assert!(from_scene.ao.enabled());
     assert_eq!(from_scene.ao.quality, AoQuality::High);
     assert_eq!(from_scene.ao.radius_m, 16.0);
     assert!(!from_scene.shadows);
-    let overridden = scene_render_options(&scene, Some(AoChoice(None)), Some(4.0));
-    assert!(!overridden.ao.enabled);
+    let overridden = scene_render_options(&scene, Some(AoQuality::Off), Some(4.0));
+    assert!(!overridden.ao.enabled());
     assert_eq!(overridden.ao.radius_m, 4.0);
     // A scene without [shading] gets the defaults.
     let plain = write_scene(dir.path(), "plain.toml", "");
     let defaults = scene_render_options(&load_scene(&plain).unwrap(), None, None);
-    assert_eq!(
-        defaults.ao,
-        heritage_lod::render::ao_pass::AoSettings::default()
-    );
+    assert_eq!(defaults.ao, heritage_lod::settings::AoSettings::default());
     assert!(defaults.shadows);
 }
 
@@ -605,9 +599,6 @@ fn the_depth_prepass_changes_which_fragments_are_lit_not_the_image() {
         for (t, camera) in path_cameras(s, 3, (640, 360)) {
             let list = build_scene_draw_list(s, &camera, &techniques, t);
             let mut options = RenderOptions::default();
-            if let Some(sun) = s.sun_direction {
-                options.lighting.sun_dir = sun;
-            }
             let (with, with_stats) = headless
                 .render_image(&gpu, &s.terrain, &camera, &list, &options)
                 .unwrap();

@@ -46,10 +46,7 @@ fn the_sky_is_blue_overhead_pale_at_the_horizon_and_far_terrain_fades_into_it() 
             .unwrap()
             .0
     };
-    let mut options = RenderOptions::default();
-    if let Some(sun) = scene.sun_direction {
-        options.lighting.sun_dir = sun;
-    }
+    let options = RenderOptions::default();
     let sky_image = render(&options);
     // The same frame with a clear colour instead of the sky marks which pixels are sky.
     let mask = render(&RenderOptions {
@@ -57,7 +54,7 @@ fn the_sky_is_blue_overhead_pale_at_the_horizon_and_far_terrain_fades_into_it() 
         ..options
     });
     let no_fog = render(&RenderOptions {
-        lighting: heritage_lod::render::Lighting {
+        lighting: heritage_lod::settings::Lighting {
             fog_density_per_m: 0.0,
             ..options.lighting
         },
@@ -124,8 +121,7 @@ fn trees_and_buildings_cast_shadows_that_only_darken() {
     let mut without = with.clone();
     without.shadow_casters = None;
     let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
-    let mut options = RenderOptions::default();
-    options.lighting.sun_dir = scene.sun();
+    let options = RenderOptions::default();
     let mut render = |list| {
         headless
             .render_image(&gpu, &scene.terrain, &camera, list, &options)

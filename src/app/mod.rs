@@ -4,6 +4,7 @@ mod budget;
 pub mod capture;
 mod events;
 pub mod fly;
+mod frame;
 mod run_times;
 mod window_script;
 
@@ -20,9 +21,8 @@ use winit::window::Window;
 
 use crate::camera::Camera;
 use crate::render::gpu::Gpu;
-use crate::render::overlay::{OverlayControls, OverlayInfo, OverlayPass};
+use crate::render::overlay::{OverlayControls, OverlayPass};
 use crate::render::timing::PassTimes;
-use crate::render::upscale::at_render_scale;
 use crate::render::{RenderOptions, Renderer};
 use crate::scene::camera_path::{CameraPath, KeyFile};
 use crate::scene::Scene;
@@ -344,185 +344,5 @@ impl Viewer {
                 || self.held.contains(&KeyCode::ShiftRight),
             look_px: std::mem::take(&mut self.look_px),
         }
-    }
-
-    fn redraw(&mut self) -> Result<()> {
-        if self.minimised {
-            self.times.skipped_minimised += 1;
-            return Ok(());
-        }
-        let now = Instant::now();
-        let frame_s = (now - self.last_frame).as_secs_f32();
-        // The camera moves by at most a quarter second per frame, so a stall does not fling it.
-        let dt = frame_s.min(0.25);
-        self.last_frame = now;
-        let input = self.input();
-        if self.walking {
-            fly::walk_update(&mut self.camera, &input, &self.fly, dt, &self.scene);
-        } else {
-            fly::update(&mut self.camera, &input, &self.fly, dt);
-        }
-        let t_now = self.started.elapsed().as_secs_f64();
-        if let Some(path) = &self.config.path {
-            let fov = self.camera.fov_y_rad;
-            self.camera = path.camera_at(path.keys[0].t_s + t_now, self.camera.viewport_px);
-            self.camera.fov_y_rad = fov;
-        }
-        self.record_key(t_now);
-        let Some(state) = &mut self.state else {
-            return Ok(());
-        };
-        if state.config.width == 0 || state.config.height == 0 {
-            return Ok(());
-        }
-        if let Some(why) = state.gpu.check_lost() {
-            println!("the GPU device was lost ({why}); opening a new one");
-            return self.reattach_gpu();
-        }
-        let frame = match state.surface.get_current_texture() {
-            wgpu::CurrentSurfaceTexture::Success(t)
-            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => t,
-            wgpu::CurrentSurfaceTexture::Outdated => {
-                state.surface.configure(&state.gpu.device, &state.config);
-                return Ok(());
-            }
-            wgpu::CurrentSurfaceTexture::Lost => {
-                println!("the window surface was lost; making a new one");
-                return self.reattach_gpu();
-            }
-            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
-                return Ok(());
-            }
-            other => {
-                log::warn!("no frame from the surface: {other:?}");
-                return Ok(());
-            }
-        };
-        let targets = capture::FrameTargets::new(
-            &state.gpu,
-            &state.config,
-            &frame.texture,
-            self.screenshot.is_some(),
-        );
-        let (view, overlay_view) = targets.views();
-        // Switches changed in the overlay last frame take effect now.
-        self.techniques = self.controls.techniques;
-        self.controls.apply_to(&mut self.options);
-        let budget = self.budget.as_mut().map(|b| {
-            let ms = f64::from(frame_s) * 1e3;
-            let saving = self.screenshot.is_some();
-            b.plan(
-                &self.camera,
-                self.techniques.tau_px,
-                ms,
-                self.last_redrew_static,
-                saving,
-            )
-        });
-        let (camera, techniques, options) = match &budget {
-            Some(b) => at_render_scale(&self.camera, &self.techniques, &self.options, b.choice),
-            None => (self.camera, self.techniques, self.options),
-        };
-        let t_s = self.started.elapsed().as_secs_f64();
-        let list = self
-            .visibility
-            .build_for_scene(&self.scene, &camera, &techniques, t_s);
-        let stats =
-            state
-                .renderer
-                .prepare(&state.gpu, &self.scene.terrain, &camera, &list, &options);
-        self.last_redrew_static = !stats.static_layer_reused;
-        let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
-        state.renderer.record(&mut encoder, view);
-        self.frame_history_ms.push_back(frame_s * 1e3);
-        self.times.frame_ms.push(frame_s * 1e3);
-        while self.frame_history_ms.len() > FRAME_HISTORY {
-            self.frame_history_ms.pop_front();
-        }
-        let history: Vec<f32> = self.frame_history_ms.iter().copied().collect();
-        let info = OverlayInfo {
-            scene_label: self.scene.label.clone(),
-            terrain_label: self.scene.terrain.label.clone(),
-            adapter: state.gpu.describe(),
-            adapter_lacks: state.adapter_lacks.clone(),
-            techniques: self.techniques.name(),
-            tau_px: self.techniques.tau_px,
-            frame_ms: f64::from(history.iter().sum::<f32>() / history.len().max(1) as f32),
-            frame_history_ms: history,
-            draw_calls: stats.draw_calls,
-            triangles: stats.triangles,
-            full_detail_triangles: self.full_detail_triangles,
-            visibility: list.stats,
-            pass_ms: self.pass_times,
-            budget,
-            ao: self.options.ao.describe(),
-            wireframe_supported: state.gpu.supports_wireframe(),
-            static_layer_reused: stats.static_layer_reused,
-            ao_reused: stats.ao_reused,
-            debug_buffers: if self.controls.show_buffers {
-                self.visibility
-                    .debug_images(&self.camera, DEBUG_BUFFER_SIZE)
-            } else {
-                Vec::new()
-            },
-        };
-        let input = state.egui.take_egui_input(&state.window);
-        let overlay_started = Instant::now();
-        let platform = state.overlay.draw(
-            &state.gpu,
-            &mut encoder,
-            overlay_view,
-            (state.config.width, state.config.height),
-            state.window.scale_factor() as f32,
-            input,
-            &info,
-            &mut self.controls,
-            state.renderer.overlay_timestamps(),
-        );
-        self.times
-            .overlay_cpu_ms
-            .push(overlay_started.elapsed().as_secs_f64() * 1e3);
-        state.egui.handle_platform_output(&state.window, platform);
-        targets.show_on_surface(&state.gpu, &mut encoder);
-        state.renderer.finish(&mut encoder);
-        state.gpu.queue.submit([encoder.finish()]);
-        // Shown by the overlay when they arrive (a few frames late): never waits for the GPU.
-        if let Some(times) = state.renderer.poll_pass_times(&state.gpu) {
-            self.pass_times = times;
-            if let Some(ms) = times.get(crate::render::timing::Pass::Overlay) {
-                self.times.overlay_gpu_ms.push(ms);
-            }
-        }
-        if let Some(out) = self.screenshot.take() {
-            let saved = capture::read_surface(&state.gpu, targets.drawn_texture())
-                .and_then(|img| crate::output_files::save_png_atomically(&img, &out));
-            match saved {
-                Ok(()) => println!("screenshot: {}", out.display()),
-                Err(e) => self.error = Some(e),
-            }
-            if self.exit_at.is_some_and(|t| Instant::now() >= t) {
-                self.exit_now = true;
-            }
-        }
-        drop(targets); // its views borrow the frame, which presenting consumes
-        state.window.pre_present_notify();
-        state.gpu.queue.present(frame);
-        self.frames_drawn += 1;
-        let (since, frames) = &mut self.fps_window;
-        *frames += 1;
-        let elapsed = since.elapsed().as_secs_f64();
-        if elapsed > 0.5 {
-            state.window.set_title(&format!(
-                "heritage-lod — {:.1} fps, {} triangles, {} draw call(s), max error {:.2} px, τ {} px{}",
-                f64::from(*frames) / elapsed,
-                stats.triangles,
-                stats.draw_calls,
-                list.stats.max_error_px / budget.map_or(1.0, |b| b.choice.scale),
-                budget.map_or(self.techniques.tau_px, |b| b.choice.tau_px),
-                if self.techniques.lod { "" } else { ", LOD off" },
-            ));
-            self.fps_window = (Instant::now(), 0);
-        }
-        Ok(())
     }
 }

@@ -5,44 +5,35 @@
 //! movers (alpha-tested or moving, which it does not model) are left out and counted.
 
 use anyhow::Result;
-use clap::Args;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
 
-use crate::arg_values::parse_size;
 use crate::camera::Camera;
-use crate::cli::WorldArgs;
-use crate::render::ao_pass::{AoQuality, AoSettings};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::timing::Pass;
 use crate::render::RenderOptions;
-use crate::scene::Scene;
+use crate::scene::{Scene, WorldSource};
+use crate::settings::{AoQuality, AoSettings};
 use crate::terrain::ambient_reference::{
     ambient_visibility_with, blocked, cast_ray, surface_normal,
 };
 use crate::terrain::Terrain;
 use crate::visibility::{build_scene_draw_list, Techniques};
 
-#[derive(Debug, Args)]
-pub struct AoErrorArgs {
-    #[command(flatten)]
-    pub world: WorldArgs,
-    /// Viewport: WIDTHxHEIGHT.
-    #[arg(long, default_value = "1280x720")]
-    pub size: String,
+/// What `ao-error` measures (the command line's arguments, parsed and checked).
+#[derive(Clone, Debug)]
+pub struct AoErrorConfig {
+    pub world: WorldSource,
+    pub size: (u32, u32),
     /// AO radius, metres.
-    #[arg(long, default_value_t = AoSettings::default().radius_m)]
     pub radius: f32,
     /// Reference rays per pixel.
-    #[arg(long, default_value_t = 1024)]
     pub rays: u32,
     /// Compare every STRIDE-th pixel in x and y.
-    #[arg(long, default_value_t = 24)]
     pub stride: u32,
     /// Frames timed per setting.
-    #[arg(long, default_value_t = 8)]
     pub frames: u32,
 }
 
@@ -331,7 +322,7 @@ pub fn ao_error_table(
         .collect();
     let mut headless = Headless::for_scene(gpu, scene)?;
     let mut rows = Vec::new();
-    for quality in AoQuality::ALL {
+    for quality in AoQuality::PRESETS {
         let ao = AoSettings {
             quality,
             radius_m,
@@ -384,8 +375,8 @@ pub fn table_cameras(scene: &Scene, size: (u32, u32)) -> Vec<Camera> {
 }
 
 /// `heritage-lod ao-error`: prints the table.
-pub fn run_ao_error(args: &AoErrorArgs) -> Result<()> {
-    let size = parse_size(&args.size)?;
+pub fn run_ao_error(args: &AoErrorConfig) -> Result<()> {
+    let size = args.size;
     let scene = args.world.load()?;
     let gpu = Gpu::headless()?;
     gpu.check_target_size(size)?;
@@ -412,7 +403,8 @@ pub fn run_ao_error(args: &AoErrorArgs) -> Result<()> {
     println!("| setting | res | slices × steps | pixels (left out) | mean reference V | mean abs error | p95 abs error | mean bias | AO + blur GPU ms |");
     println!("|---|---|---|---|---|---|---|---|---|");
     for r in rows {
-        let (scale, slices, steps) = r.quality.params();
+        let p = r.quality.params();
+        let (scale, slices, steps) = (p.pixels_per_texel, p.slices, p.steps_per_side);
         println!(
             "| {} | 1/{scale} | {slices} × {steps} | {} ({}) | {:.3} | {:.4} | {:.4} | {:+.4} | {} |",
             r.quality.name(),

@@ -14,92 +14,60 @@ pub mod sweep;
 
 pub use measure::{measure, FrameBudget};
 
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use clap::Args;
 use glam::DVec3;
 
-use crate::arg_values::parse_size;
 use crate::camera::Camera;
-use crate::cli::WorldArgs;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::timing::{Pass, TimingSource};
 use crate::render::RenderOptions;
-use crate::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
+use crate::scene::{bundled_scene_path, load_scene, Scene, WorldSource, BUNDLED_SCENES};
+use crate::settings::AoQuality;
 use crate::terrain::resample::bilinear_upsample;
 use crate::terrain::Terrain;
 use crate::visibility::Techniques;
 
-#[derive(Debug, Args)]
-pub struct BenchArgs {
-    #[command(flatten)]
-    pub world: WorldArgs,
-    /// Bench these bundled scenes (comma-separated names, or `all` for the six). Default: all six,
-    /// unless a scene file, heightmap or --path is given.
-    #[arg(long, conflicts_with_all = ["scene", "heightmap"])]
+/// What `bench` runs (the command line's `bench` arguments, parsed and checked).
+#[derive(Clone, Debug)]
+pub struct BenchConfig {
+    /// One world to bench instead of the bundled scenes (the default: the bundled scenes).
+    pub world: WorldSource,
+    /// Bundled scene names, comma-separated, or `all`; `None`: all six, unless `world` or `path`
+    /// names one.
     pub scenes: Option<String>,
-    /// Measured frames per configuration (fewer when --max-seconds runs out first).
-    #[arg(long, default_value_t = 30)]
+    /// Measured frames per configuration.
     pub frames: u32,
-    /// Warm-up frames per configuration (not measured; they stop early after a quarter of
-    /// --max-seconds, keeping at least one).
-    #[arg(long, default_value_t = 2)]
+    /// Warm-up frames per configuration.
     pub warmup: u32,
-    /// Stop measuring a configuration after this many seconds (the frames measured are reported;
-    /// it bounds `none` on tens of millions of triangles), once it has --min-frames.
-    #[arg(long, default_value_t = 8.0)]
+    /// Stop measuring a configuration after this many seconds, once it has `min_frames`.
     pub max_seconds: f64,
-    /// Frames every configuration measures however long they take (fewer only when the path has
-    /// fewer): a ratio over one view is one view's, not the flight's.
-    #[arg(long, default_value_t = 3)]
     pub min_frames: u32,
-    /// Viewports, comma-separated WIDTHxHEIGHT: each scene and configuration runs at each.
-    #[arg(long, alias = "size", default_value = "1280x720,1920x1080")]
-    pub sizes: String,
-    /// Error budget of the LOD configuration, pixels.
-    #[arg(long, default_value_t = 1.0)]
+    /// Each scene and configuration runs at each of these viewports.
+    pub sizes: Vec<(u32, u32)>,
+    /// Error budget of the LOD configurations, pixels.
     pub tau: f32,
-    /// Fraction of τ over which tree levels cross-fade (see `view --help`).
-    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND)]
     pub fade_band: f32,
-    /// Configurations to compare, comma-separated (each `none` or techniques joined by `+`). The
-    /// paper's four: none,lod,occlusion,lod+occlusion.
-    #[arg(long, default_value = "none,lod,occlusion,lod+occlusion")]
-    pub techniques: String,
-    /// Bilinearly up-sample the terrain to SIDE² first (adds no detail; labelled as such).
-    #[arg(long)]
+    /// The configurations compared, each with `tau` and `fade_band`.
+    pub techniques: Vec<Techniques>,
+    /// Bilinearly up-sample the terrain to SIDE² first.
     pub upsample: Option<u32>,
-    /// Ambient occlusion: `off`, `low`, `medium`, `high` or `ultra`. Default: the scene's
-    /// `[shading] ao`, else medium.
-    #[arg(long, value_parser = crate::shading_settings::parse_ao_quality)]
-    pub ao: Option<crate::shading_settings::AoChoice>,
-    /// No sun shadows (terrain and objects), whatever the scene says, to price them.
-    #[arg(long)]
+    /// `None`: as each scene sets.
+    pub ao: Option<AoQuality>,
     pub no_shadows: bool,
-    /// Draw every tree in one pass, without the leaf cards' depth pre-pass, to price it.
-    #[arg(long)]
     pub no_depth_prepass: bool,
-    /// Write results.json, results.csv, report.md and the plots into a new folder under this one
-    /// (never an existing folder).
-    #[arg(long, default_value = "bench-results")]
-    pub out: std::path::PathBuf,
-    /// A smoke test of the whole pipeline: the movers scene, 640x360, 4 frames after 1 warm-up, the
-    /// paper's four configurations (overrides --scenes, --sizes, --frames, --warmup).
-    #[arg(long)]
+    /// The run's folder is made under this one.
+    pub out: PathBuf,
+    /// The smoke test: movers, 640x360, 4 frames after 1 warm-up.
     pub quick: bool,
-    /// Compare two earlier runs (result folders or their results.json) instead of running: the ratio
-    /// B / A of each metric, per scene, configuration and size both have.
-    #[arg(long, num_args = 2, value_names = ["A", "B"])]
-    pub compare: Option<Vec<std::path::PathBuf>>,
-    /// Fly this camera path (as the viewer records with R) instead of the scene's own.
-    #[arg(long, conflicts_with = "scenes")]
-    pub path: Option<std::path::PathBuf>,
-    /// Instead of the comparison: fly each scene under a frame budget of this many frames per
-    /// second (the viewer's controller, lod+occlusion at --tau) and report the τ, render scale and
-    /// screen-space error it needed to hold it.
-    #[arg(long)]
+    /// Compare two earlier runs instead of running.
+    pub compare: Option<[PathBuf; 2]>,
+    /// Fly this camera path instead of the scene's own.
+    pub path: Option<PathBuf>,
+    /// Fly each scene under a frame budget of this many frames per second instead.
     pub target_fps: Option<f64>,
 }
 
@@ -190,15 +158,14 @@ pub fn reset_peak_memory() -> bool {
 }
 
 /// `heritage-lod bench`.
-pub fn run_bench(args: &BenchArgs) -> Result<()> {
-    if let Some([a, b]) = args.compare.as_deref() {
+pub fn run_bench(args: &BenchConfig) -> Result<()> {
+    if let Some([a, b]) = &args.compare {
         let (a, b) = (results::read_run(a)?, results::read_run(b)?);
         print!("{}", results::compare(&a, &b));
         return Ok(());
     }
     let plan = Plan::of(args)?;
-    let one_scene =
-        args.world.scene.is_some() || args.world.heightmap.is_some() || args.path.is_some();
+    let one_scene = args.world.is_named() || args.path.is_some();
     let jobs: Vec<SceneJob> = if args.quick {
         vec![SceneJob::Bundled("movers".into())]
     } else if let Some(list) = args.scenes.as_deref().filter(|_| !one_scene) {
@@ -216,7 +183,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
     if let Some(fps) = args.target_fps {
         return run_budget_bench(args, &plan, &jobs, &gpu, fps);
     }
-    let configs = config_list(args)?;
+    let configs = &args.techniques;
     let progress = progress_bar((jobs.len() * plan.sizes.len() * configs.len()) as u64);
     let mut scenes = Vec::new();
     for job in &jobs {
@@ -235,7 +202,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
             let these = configurations(
                 args,
                 &plan,
-                &configs,
+                configs,
                 &gpu,
                 &mut headless,
                 &scene,
@@ -264,7 +231,7 @@ pub fn run_bench(args: &BenchArgs) -> Result<()> {
 /// `bench --target-fps`: every scene and size flown under the budget, as a table in
 /// `DIR/budget-<time>/budget.md`.
 fn run_budget_bench(
-    args: &BenchArgs,
+    args: &BenchConfig,
     plan: &Plan,
     jobs: &[SceneJob],
     gpu: &Gpu,
@@ -333,17 +300,14 @@ enum SceneJob {
 }
 
 impl SceneJob {
-    fn load(&self, args: &BenchArgs) -> Result<(String, Scene)> {
+    fn load(&self, args: &BenchConfig) -> Result<(String, Scene)> {
         match self {
             SceneJob::Bundled(name) => Ok((name.clone(), load_scene(&bundled_scene_path(name))?)),
             SceneJob::World => {
                 let name = args
                     .world
-                    .scene
-                    .as_ref()
-                    .or(args.world.heightmap.as_ref())
-                    .and_then(|p| p.file_stem())
-                    .map_or_else(|| "scene".to_string(), |s| s.to_string_lossy().into_owned());
+                    .file_stem()
+                    .unwrap_or_else(|| "scene".to_string());
                 Ok((name, world_scene(args)?))
             }
         }
@@ -377,7 +341,7 @@ pub fn scene_names(list: &str) -> Result<Vec<String>> {
 }
 
 /// The world arguments' scene, up-sampled and given `--path` as asked.
-fn world_scene(args: &BenchArgs) -> Result<Scene> {
+fn world_scene(args: &BenchConfig) -> Result<Scene> {
     let mut scene = args.world.load()?;
     if let Some(side) = args.upsample {
         let map = bilinear_upsample(&scene.terrain.heightmap, side)?;
@@ -419,7 +383,7 @@ pub(super) struct Plan {
 }
 
 impl Plan {
-    fn of(args: &BenchArgs) -> Result<Self> {
+    fn of(args: &BenchConfig) -> Result<Self> {
         Ok(if args.quick {
             Self {
                 sizes: vec![(640, 360)],
@@ -428,11 +392,7 @@ impl Plan {
             }
         } else {
             Self {
-                sizes: args
-                    .sizes
-                    .split(',')
-                    .map(|s| parse_size(s.trim()))
-                    .collect::<Result<_>>()?,
+                sizes: args.sizes.clone(),
                 frames: args.frames,
                 warmup: args.warmup,
             }
@@ -470,7 +430,7 @@ fn scene_result(
 
 /// Writes the run's folder under `--out` and says where.
 fn write_results(
-    args: &BenchArgs,
+    args: &BenchConfig,
     plan: &Plan,
     gpu: &Gpu,
     scenes: Vec<results::SceneResult>,
@@ -488,8 +448,12 @@ fn write_results(
             warmup: plan.warmup,
             max_seconds: args.max_seconds,
             min_frames: args.min_frames,
-            ao: args.ao.map_or("as each scene sets".to_string(), |a| {
-                a.settings().describe()
+            ao: args.ao.map_or("as each scene sets".to_string(), |quality| {
+                crate::settings::AoSettings {
+                    quality,
+                    ..Default::default()
+                }
+                .describe()
             }),
             shadows: !args.no_shadows,
             depth_prepass: !args.no_depth_prepass,
@@ -497,28 +461,14 @@ fn write_results(
         scenes,
     };
     let dir = results::new_run_dir(&args.out, &crate::output_files::timestamp_stem("bench"))?;
-    results::write(&dir, &file)?;
+    write_run_files(&dir, &file)?;
     println!("results: {}", dir.display());
     Ok(())
 }
 
-/// `--techniques`, parsed.
-fn config_list(args: &BenchArgs) -> Result<Vec<Techniques>> {
-    let fade_band = crate::arg_values::checked_fade_band(args.fade_band)?;
-    args.techniques
-        .split(',')
-        .map(str::trim)
-        .map(|name| {
-            Techniques::parse(name, args.tau)
-                .map(|t| Techniques { fade_band, ..t })
-                .map_err(|e| anyhow::anyhow!("--techniques {name:?}: {e}"))
-        })
-        .collect()
-}
-
 /// The scene's shading as `--ao`, `--no-shadows` and `--no-depth-prepass` adjust it.
-fn bench_render_options(args: &BenchArgs, scene: &Scene) -> RenderOptions {
-    let options = crate::shading_settings::scene_render_options(scene, args.ao, None);
+fn bench_render_options(args: &BenchConfig, scene: &Scene) -> RenderOptions {
+    let options = crate::view_settings::scene_render_options(scene, args.ao, None);
     RenderOptions {
         shadows: !args.no_shadows && options.shadows,
         depth_prepass: !args.no_depth_prepass,
@@ -529,7 +479,7 @@ fn bench_render_options(args: &BenchArgs, scene: &Scene) -> RenderOptions {
 /// Every configuration, same shots, in order.
 #[allow(clippy::too_many_arguments)]
 fn configurations(
-    args: &BenchArgs,
+    args: &BenchConfig,
     plan: &Plan,
     configs: &[Techniques],
     gpu: &Gpu,
@@ -566,4 +516,19 @@ fn configurations(
         progress.inc(1);
     }
     Ok(runs)
+}
+
+/// Writes `results.json`, `results.csv`, `report.md` and the plots into `dir` (a folder made by
+/// [`results::new_run_dir`]).
+pub fn write_run_files(dir: &Path, results: &results::ResultsFile) -> Result<()> {
+    let json = serde_json::to_string_pretty(results)?;
+    for (name, text) in [
+        ("results.json", json),
+        ("results.csv", report::results_csv(results)),
+        ("report.md", report::report_markdown(results)),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))?;
+    }
+    plots::write_bench_plots(dir, results)
 }

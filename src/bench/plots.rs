@@ -9,7 +9,7 @@ use anyhow::{anyhow, Context, Result};
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
-use super::report::run_of;
+use super::results::run_of;
 use super::results::ResultsFile;
 use crate::render::timing::Pass;
 

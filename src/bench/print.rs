@@ -1,7 +1,7 @@
 //! What `bench` prints while it runs: each configuration's frame times, pass times and ratios, and
 //! the closing table of every scene and size.
 
-use super::{report, results, Plan, RunSummary};
+use super::{results, Plan, RunSummary};
 use crate::render::gpu::Gpu;
 use crate::render::overlay::pass_times_line;
 use crate::render::timing::PassTimes;
@@ -90,7 +90,7 @@ pub(super) fn print_summary(plan: &Plan, tau: f32, gpu: &Gpu, results: &[results
             let cells: String = configs
                 .iter()
                 .map(|c| {
-                    report::run_of(r, c, [size.0, size.1]).map_or(" – |".into(), |run| {
+                    super::results::run_of(r, c, [size.0, size.1]).map_or(" – |".into(), |run| {
                         format!(
                             " {:.0} ({:.2}) |",
                             run.frame_ms.mean,

@@ -1,7 +1,7 @@
 //! `report.md` and `results.csv` of a benchmark run: our numbers per scene, size and configuration,
 //! with the paper's beside them.
 
-use super::results::{ResultsFile, RunResult, SceneResult};
+use super::results::{run_of, ResultsFile, RunResult, SceneResult};
 
 /// The paper's forest comparison (its Fig. 8 and §3.2, 1000 trees of 49,207 triangles): fps and
 /// rendered triangles (millions). Its text gives LOD 16.78 M and occlusion 3.64 M ("LOD reduces
@@ -33,14 +33,6 @@ const PAPER_TABLE2: [(&str, [f64; 2], [f64; 2]); 2] = [
 /// The runs of one scene at one size, in the order they ran.
 pub fn runs_at(scene: &SceneResult, size: [u32; 2]) -> Vec<&RunResult> {
     scene.runs.iter().filter(|r| r.size == size).collect()
-}
-
-/// `config` at `size` in `scene`.
-pub fn run_of<'a>(scene: &'a SceneResult, config: &str, size: [u32; 2]) -> Option<&'a RunResult> {
-    scene
-        .runs
-        .iter()
-        .find(|r| r.config == config && r.size == size)
 }
 
 /// "3" when compared over 3 shared frames, "means" when an older file has no per-frame record.

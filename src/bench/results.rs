@@ -1,5 +1,5 @@
 //! The benchmark's output folder, one per run and never overwritten: `results.json`, `results.csv`,
-//! `report.md` ([`super::report`]) and PNG plots ([`super::plots`]).
+//! `report.md` ([`super::report`]) and PNG plots ([`super::plots`]), which read these types.
 //!
 //! **`results.json`, schema `heritage-lod-bench/2`**: `schema`; `git_revision` (the commit, `-dirty`
 //! with uncommitted changes, or "unknown"); `adapter` (name, backend, driver); `machine` {`cpus`,
@@ -23,7 +23,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use serde::{Deserialize, Serialize};
 
-use super::{report, RunSummary};
+use super::RunSummary;
 use crate::render::timing::Pass;
 
 pub const SCHEMA: &str = "heritage-lod-bench/2";
@@ -263,19 +263,12 @@ pub fn new_run_dir(base: &Path, stem: &str) -> Result<PathBuf> {
     unreachable!("an unbounded range ends only by returning")
 }
 
-/// Writes `results.json`, `results.csv`, `report.md` and the plots into `dir` (a folder made by
-/// [`new_run_dir`]).
-pub fn write(dir: &Path, results: &ResultsFile) -> Result<()> {
-    let json = serde_json::to_string_pretty(results)?;
-    for (name, text) in [
-        ("results.json", json),
-        ("results.csv", report::results_csv(results)),
-        ("report.md", report::report_markdown(results)),
-    ] {
-        let path = dir.join(name);
-        std::fs::write(&path, text).with_context(|| format!("{}: cannot write", path.display()))?;
-    }
-    super::plots::write_bench_plots(dir, results)
+/// `config` at `size` in `scene`.
+pub fn run_of<'a>(scene: &'a SceneResult, config: &str, size: [u32; 2]) -> Option<&'a RunResult> {
+    scene
+        .runs
+        .iter()
+        .find(|r| r.config == config && r.size == size)
 }
 
 /// FNV-1a 64 over the bytes of each file in order (and its name, so that a renamed file changes
@@ -483,7 +476,7 @@ pub(crate) mod tests {
         let dir = tempfile::tempdir().unwrap();
         let results = sample();
         let run_dir = new_run_dir(dir.path(), "run").unwrap();
-        write(&run_dir, &results).unwrap();
+        crate::bench::write_run_files(&run_dir, &results).unwrap();
         assert_eq!(read(&run_dir.join("results.json")).unwrap(), results);
         let report = std::fs::read_to_string(run_dir.join("report.md")).unwrap();
         for config in [
@@ -541,7 +534,7 @@ pub(crate) mod tests {
         let dir = tempfile::tempdir().unwrap();
         let mut results = sample();
         results.schema = "heritage-lod-bench/0".into();
-        write(dir.path(), &results).unwrap();
+        crate::bench::write_run_files(dir.path(), &results).unwrap();
         let err = read(&dir.path().join("results.json"))
             .unwrap_err()
             .to_string();

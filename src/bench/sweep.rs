@@ -9,14 +9,12 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context, Result};
-use clap::Args;
 use image::RgbaImage;
 use serde::{Deserialize, Serialize};
 
 use super::image_error::{image_error, pixel_error, psnr_of_mse, VISIBLE_STEP};
 use super::plots::{scatter_chart, ScatterSeries};
 use super::{results, shots, Shot};
-use crate::arg_values::parse_size;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::RenderOptions;
@@ -27,26 +25,19 @@ use crate::visibility::{Techniques, Visibility};
 
 pub const SCHEMA: &str = "heritage-lod-sweep/1";
 
-#[derive(Debug, Args)]
-pub struct SweepArgs {
+/// What `sweep` measures (the command line's `sweep` arguments, parsed and checked).
+#[derive(Clone, Debug)]
+pub struct SweepConfig {
     /// Bundled scenes, comma-separated, or `all`.
-    #[arg(long, default_value = "all")]
     pub scenes: String,
-    /// Error budgets to sweep, pixels.
-    #[arg(long, default_value = "0.25,0.5,1,2,4,8,16")]
-    pub taus: String,
+    /// Error budgets to sweep, pixels (each > 0).
+    pub taus: Vec<f32>,
     /// Tree impostor thresholds to sweep at the default τ, projected pixels (0: no impostors).
-    /// Scenes whose trees have impostors off keep them off.
-    #[arg(long, default_value = "0,48")]
-    pub impostors: String,
+    pub impostors: Vec<f32>,
     /// Path frames per scene.
-    #[arg(long, default_value_t = 4)]
     pub frames: u32,
-    /// Viewport: WIDTHxHEIGHT.
-    #[arg(long, default_value = "1280x720")]
-    pub size: String,
-    /// Write sweep.json, sweep.csv, sweep.md and the plots into a new folder under this one.
-    #[arg(long, default_value = "sweep-results")]
+    pub size: (u32, u32),
+    /// The run's folder is made under this one.
     pub out: PathBuf,
 }
 
@@ -100,26 +91,9 @@ pub struct SweepFile {
     pub scenes: Vec<SweepScene>,
 }
 
-fn parse_list(flag: &str, text: &str) -> Result<Vec<f32>> {
-    text.split(',')
-        .map(|t| {
-            t.trim()
-                .parse::<f32>()
-                .ok()
-                .filter(|v| v.is_finite() && *v >= 0.0)
-                .with_context(|| format!("{flag}: {t:?} is not a number ≥ 0"))
-        })
-        .collect()
-}
-
 /// `heritage-lod sweep`.
-pub fn run_sweep(args: &SweepArgs) -> Result<()> {
-    let taus = parse_list("--taus", &args.taus)?;
-    if taus.iter().any(|t| *t <= 0.0) {
-        anyhow::bail!("--taus: an error budget must be above 0 px");
-    }
-    let impostors = parse_list("--impostors", &args.impostors)?;
-    let size = parse_size(&args.size)?;
+pub fn run_sweep(args: &SweepConfig) -> Result<()> {
+    let (taus, impostors, size) = (&args.taus, &args.impostors, args.size);
     let names = super::scene_names(&args.scenes)?;
     let gpu = Gpu::headless()?;
     println!("{}", gpu.adapter_lines());
@@ -134,8 +108,8 @@ pub fn run_sweep(args: &SweepArgs) -> Result<()> {
             &mut scene,
             size,
             args.frames,
-            &taus,
-            &impostors,
+            taus,
+            impostors,
         )?);
     }
     let file = SweepFile {
@@ -257,7 +231,7 @@ fn sweep_scene(
     let mut renderer = ShotRenderer {
         gpu,
         headless: Headless::for_scene(gpu, scene)?,
-        options: crate::shading_settings::scene_render_options(scene, None, None),
+        options: crate::view_settings::scene_render_options(scene, None, None),
         shots: shots(scene, frames, size),
     };
     let default_tau = SelectParams::default().tau_px;

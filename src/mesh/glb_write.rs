@@ -105,20 +105,7 @@ pub fn glb_bytes(mesh: &Mesh) -> Vec<u8> {
         chunks.accessors.push(json!({ "bufferView": view, "componentType": 5125, "count": part.indices.len(), "type": "SCALAR" }));
         let idx = chunks.accessors.len() - 1;
 
-        let layer = word & 0xffff;
-        let alpha = match (word >> 16) & 3 {
-            1 => AlphaMode::Mask,
-            2 => AlphaMode::Dither,
-            _ => AlphaMode::Opaque,
-        };
-        let mut material = json!({
-            "pbrMetallicRoughness": { "metallicFactor": 0.0, "roughnessFactor": 1.0 },
-            "alphaMode": match alpha { AlphaMode::Opaque => "OPAQUE", AlphaMode::Mask => "MASK", AlphaMode::Dither => "BLEND" },
-            "doubleSided": alpha != AlphaMode::Opaque || word & FOLIAGE_NORMALS != 0,
-        });
-        if layer > 0 && (layer as usize) <= images.len() {
-            material["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": layer - 1 });
-        }
+        let material = material_for(word, images.len());
         materials.push(material);
         primitives.push(json!({
             "attributes": { "POSITION": pos, "NORMAL": nrm, "TEXCOORD_0": uv, "COLOR_0": col },
@@ -151,6 +138,25 @@ pub fn glb_bytes(mesh: &Mesh) -> Vec<u8> {
     pad(&mut text, b' ');
     pad(&mut bin, 0);
     glb_container(&text, &bin)
+}
+
+/// The glTF material of a vertex material word: its alpha mode, sidedness and texture layer.
+fn material_for(word: u32, image_count: usize) -> Value {
+    let layer = word & 0xffff;
+    let alpha = match (word >> 16) & 3 {
+        1 => AlphaMode::Mask,
+        2 => AlphaMode::Dither,
+        _ => AlphaMode::Opaque,
+    };
+    let mut material = json!({
+        "pbrMetallicRoughness": { "metallicFactor": 0.0, "roughnessFactor": 1.0 },
+        "alphaMode": match alpha { AlphaMode::Opaque => "OPAQUE", AlphaMode::Mask => "MASK", AlphaMode::Dither => "BLEND" },
+        "doubleSided": alpha != AlphaMode::Opaque || word & FOLIAGE_NORMALS != 0,
+    });
+    if layer > 0 && (layer as usize) <= image_count {
+        material["pbrMetallicRoughness"]["baseColorTexture"] = json!({ "index": layer - 1 });
+    }
+    material
 }
 
 /// The GLB container around a JSON chunk and a binary chunk (both padded to 4 bytes by the caller).

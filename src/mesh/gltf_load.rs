@@ -298,19 +298,7 @@ impl Loader<'_> {
             }
         }
 
-        let material = primitive.material();
-        let pbr = material.pbr_metallic_roughness();
-        let factor = Vec4::from_array(pbr.base_color_factor());
-        let texture = pbr
-            .base_color_texture()
-            .map(|t| t.texture().source().index() as u32)
-            .filter(|&i| (i as usize) < self.mesh.textures.len());
-        let alpha = match material.alpha_mode() {
-            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
-            gltf::material::AlphaMode::Mask => AlphaMode::Mask,
-            gltf::material::AlphaMode::Blend => AlphaMode::Dither,
-        };
-        let word = material_word(texture, alpha);
+        let (factor, word) = self.material_of(primitive);
         let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
         let mirrored = Mat3::from_mat4(world).determinant() < 0.0;
 
@@ -351,6 +339,23 @@ impl Loader<'_> {
         self.mesh.vertices.extend(vertices);
         self.mesh.indices.extend(indices.iter().map(|i| i + base));
         Ok(())
+    }
+
+    /// A primitive's base colour factor and vertex material word (texture layer, alpha mode).
+    fn material_of(&self, primitive: &gltf::Primitive<'_>) -> (Vec4, u32) {
+        let material = primitive.material();
+        let pbr = material.pbr_metallic_roughness();
+        let factor = Vec4::from_array(pbr.base_color_factor());
+        let texture = pbr
+            .base_color_texture()
+            .map(|t| t.texture().source().index() as u32)
+            .filter(|&i| (i as usize) < self.mesh.textures.len());
+        let alpha = match material.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => AlphaMode::Opaque,
+            gltf::material::AlphaMode::Mask => AlphaMode::Mask,
+            gltf::material::AlphaMode::Blend => AlphaMode::Dither,
+        };
+        (factor, material_word(texture, alpha))
     }
 }
 

@@ -136,6 +136,20 @@ pub fn generate_tree(params: &TreeParams) -> Mesh {
         }
     }
 
+    add_leaf_cards(&mut mesh, params, &twigs, &frame, &mut rng);
+    mesh
+}
+
+/// Leaf cards along the twigs, up to the triangle target (`generate_tree`'s last step).
+fn add_leaf_cards(
+    mesh: &mut Mesh,
+    params: &TreeParams,
+    twigs: &[Axis],
+    frame: &LeafFrame,
+    rng: &mut Rng,
+) {
+    let h = params.height_m.max(1.0);
+    let conifer = params.kind == TreeKind::Conifer;
     let wood = mesh.triangle_count() as u32;
     let cards = params.target_triangles.saturating_sub(wood) / 2;
     let leaf_word = material_word(Some(0), AlphaMode::Mask) | FOLIAGE_NORMALS;
@@ -145,19 +159,17 @@ pub fn generate_tree(params: &TreeParams) -> Mesh {
     for c in 0..cards {
         let twig = &twigs[(c % twig_count) as usize];
         let s = rng.range(0.15, 1.0);
-        let centre =
-            twig.start + twig.dir * twig.length * s + random_unit(&mut rng) * card_size * 0.8;
+        let centre = twig.start + twig.dir * twig.length * s + random_unit(rng) * card_size * 0.8;
         leaf_card(
-            &mut mesh,
+            mesh,
             centre,
             card_size * rng.range(0.8, 1.25),
-            &frame,
+            frame,
             crown_centre,
             leaf_word,
-            &mut rng,
+            rng,
         );
     }
-    mesh
 }
 
 fn point_on(axis: &Axis, s: f32, droop: f32) -> Vec3 {

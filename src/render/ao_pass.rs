@@ -6,54 +6,10 @@ use super::gpu::Gpu;
 use super::gpu_data::AoUniform;
 use super::shaders;
 use crate::camera::Camera;
+use crate::settings::{AoQuality, AoSettings};
 
 /// Format of the AO textures: visibility and the view distance it belongs to.
 pub const AO_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rg16Float;
-
-pub use crate::ao_quality::AoQuality;
-
-/// AO settings.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AoSettings {
-    pub enabled: bool,
-    pub quality: AoQuality,
-    /// World-space radius within which occluders count, metres.
-    pub radius_m: f32,
-    /// Fixed noise (the same image every frame for the same view); off, the noise pattern shifts every
-    /// frame.
-    pub deterministic: bool,
-}
-
-impl Default for AoSettings {
-    fn default() -> Self {
-        Self {
-            enabled: true,
-            quality: AoQuality::Medium,
-            radius_m: 8.0,
-            deterministic: true,
-        }
-    }
-}
-
-impl AoSettings {
-    /// "medium, 8 m radius" or "off".
-    pub fn describe(&self) -> String {
-        if self.enabled {
-            format!(
-                "{}, {} m radius{}",
-                self.quality.name(),
-                self.radius_m,
-                if self.deterministic {
-                    ""
-                } else {
-                    ", animated noise"
-                }
-            )
-        } else {
-            "off".to_string()
-        }
-    }
-}
 
 /// Largest projected radius, pixels: near surfaces sample at most this far.
 const MAX_RADIUS_PX: u32 = 96;
@@ -105,7 +61,7 @@ impl AoPass {
         quality: AoQuality,
         depth_views: &[&wgpu::TextureView],
     ) {
-        let (scale, _, _) = quality.params();
+        let scale = quality.params().pixels_per_texel;
         let ao_size = (size.0.div_ceil(scale).max(1), size.1.div_ceil(scale).max(1));
         let device = &gpu.device;
         let texture = |label: &str| {
@@ -179,7 +135,11 @@ impl AoPass {
 
     /// Uploads this frame's parameters. Returns the uniform, whose change means the AO must be redrawn.
     pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, settings: &AoSettings) -> AoUniform {
-        let (scale, slices, steps) = settings.quality.params();
+        let crate::settings::AoParams {
+            pixels_per_texel: scale,
+            slices,
+            steps_per_side: steps,
+        } = settings.quality.params();
         let projection = camera.clip_from_view();
         let (w, h) = (
             camera.viewport_px.0.max(1) as f32,
@@ -194,14 +154,17 @@ impl AoPass {
             (self.frame_index % 64) as f32
         };
         let uniform = AoUniform {
-            projection: [
-                projection.x_axis.x,
-                projection.y_axis.y,
-                camera.near_m,
-                settings.radius_m.max(1e-3),
-            ],
-            screen: [w, h, scale as f32, noise],
-            params: [slices, steps, 0, MAX_RADIUS_PX],
+            p00: projection.x_axis.x,
+            p11: projection.y_axis.y,
+            near_m: camera.near_m,
+            radius_m: settings.radius_m.max(1e-3),
+            screen_px: [w, h],
+            pixels_per_texel: scale as f32,
+            noise_offset: noise,
+            slices,
+            steps_per_side: steps,
+            max_radius_px: MAX_RADIUS_PX,
+            _pad: 0,
         };
         gpu.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));

@@ -1,38 +1,84 @@
-//! Shader-facing structs, each the twin of a WGSL struct (a test checks the sizes against naga).
+//! Shader-facing structs, each the twin of a WGSL struct: named fields, explicit padding, and a
+//! test (`shaders::tests`) that checks every field's name and offset against naga's layout.
 
 use bytemuck::{Pod, Zeroable};
 
 /// Height value that marks a null sample on the GPU (WGSL may assume floats are never NaN).
 pub const NULL_HEIGHT_SENTINEL: f32 = -3.0e38;
 
-/// `Frame` in every shader, bind group 0.
+/// A struct's fields by name and byte offset, for the test that checks each struct against its
+/// WGSL twin's layout as naga computes it. Fields named `_pad…` are explicit padding with no twin.
+pub trait GpuLayout {
+    /// The WGSL struct's name.
+    const WGSL_NAME: &'static str;
+    fn fields() -> Vec<(&'static str, usize)>;
+}
+
+macro_rules! gpu_layout {
+    ($ty:ident as $wgsl:literal { $($field:ident),* $(,)? }) => {
+        impl GpuLayout for $ty {
+            const WGSL_NAME: &'static str = $wgsl;
+            fn fields() -> Vec<(&'static str, usize)> {
+                vec![$((stringify!($field), std::mem::offset_of!($ty, $field))),*]
+            }
+        }
+    };
+}
+
+/// `Frame` in every geometry shader, bind group 0.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct FrameUniform {
     pub clip_from_world_rel: [[f32; 4]; 4],
-    pub sun_dir: [f32; 4],
-    pub sun_irradiance: [f32; 4],
-    pub sky_radiance: [f32; 4],
-    pub fog_color: [f32; 4],
-    pub fog_params: [f32; 4],
-    pub viewport: [f32; 4],
-    /// Near plane (m), unused ×3.
-    pub depth_params: [f32; 4],
+    /// Unit vector towards the sun.
+    pub sun_dir: [f32; 3],
+    /// Multiplies the final radiance.
+    pub exposure: f32,
+    /// Sun irradiance on a surface facing it.
+    pub sun_irradiance: [f32; 3],
+    /// Fog density at height 0, per metre.
+    pub fog_density_per_m: f32,
+    /// Constant sky radiance `L_i` of the ambient term.
+    pub sky_radiance: [f32; 3],
+    /// Fog height falloff, per metre.
+    pub fog_falloff_per_m: f32,
+    /// Camera height above the map's origin, metres (where the fog's density is taken).
+    pub camera_height_m: f32,
+    pub _pad: [f32; 3],
 }
+gpu_layout!(FrameUniform as "Frame" {
+    clip_from_world_rel, sun_dir, exposure, sun_irradiance, fog_density_per_m, sky_radiance,
+    fog_falloff_per_m, camera_height_m, _pad,
+});
 
 /// `SunShadow` in `sun_shadow.wgsl`, bind group 2 of the geometry passes.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct SunShadowUniform {
-    /// x, z of texel (0, 0) relative to the camera (m), texel size (m), on.
-    pub grid: [f32; 4],
-    /// Texels per side, penumbra half-width (m), unused ×2.
-    pub params: [f32; 4],
+    /// x, z of lit-height texel (0, 0) relative to the camera, metres.
+    pub grid_origin_rel_m: [f32; 2],
+    /// Lit-height texel size, metres.
+    pub grid_texel_m: f32,
+    /// 1 when terrain shadows are on.
+    pub terrain_shadows: u32,
+    /// Lit-height texels per side.
+    pub grid_side: f32,
+    /// Penumbra half-width, metres.
+    pub penumbra_half_width_m: f32,
+    pub _pad: [f32; 2],
     /// Object shadow cascades: light clip from camera-relative world, per cascade.
     pub cascades: [[[f32; 4]; 4]; crate::visibility::shadow::CASCADE_FAR_M.len()],
-    /// Texel size (m) of each cascade, far distance (m) of the last, 1 when object shadows are on.
-    pub cascade_params: [f32; 4],
+    /// Texel size of each cascade, metres.
+    pub cascade_texel_m: [f32; 2],
+    /// View distance where the last cascade ends, metres.
+    pub cascade_far_m: f32,
+    /// 1 when object shadows are on.
+    pub object_shadows: u32,
 }
+gpu_layout!(SunShadowUniform as "SunShadow" {
+    grid_origin_rel_m, grid_texel_m, terrain_shadows, grid_side, penumbra_half_width_m, _pad,
+    cascades, cascade_texel_m, cascade_far_m, object_shadows,
+});
 
 /// `CompositeUniform` in `composite.wgsl`.
 #[repr(C)]
@@ -40,34 +86,78 @@ pub struct SunShadowUniform {
 pub struct CompositeUniform {
     /// Camera-relative world from clip space, for the sky's view directions.
     pub world_rel_from_clip: [[f32; 4]; 4],
-    /// Towards the sun; w = 1 to draw the sky where nothing was drawn.
-    pub sun_dir: [f32; 4],
-    /// Near plane (m), pixels per AO texel, AO on, show V alone.
-    pub params: [f32; 4],
+    /// Unit vector towards the sun.
+    pub sun_dir: [f32; 3],
+    /// 1: draw the sky where nothing was drawn; 0: keep the clear colour.
+    pub draw_sky: u32,
+    /// Near plane, metres.
+    pub near_m: f32,
+    /// Full-resolution pixels per AO texel.
+    pub pixels_per_ao_texel: f32,
+    /// 1 when AO is on.
+    pub ao_on: u32,
+    /// 1 to show the AO visibility V alone.
+    pub show_ao_alone: u32,
 }
+gpu_layout!(CompositeUniform as "CompositeUniform" {
+    world_rel_from_clip, sun_dir, draw_sky, near_m, pixels_per_ao_texel, ao_on, show_ao_alone,
+});
 
 /// `AoUniform` in `ao.wgsl`.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct AoUniform {
-    /// P00, P11, near plane (m), radius (m).
-    pub projection: [f32; 4],
-    /// Full-resolution width, height (px), pixels per AO texel, noise offset.
-    pub screen: [f32; 4],
-    /// Slices, steps per side, unused, largest radius (px).
-    pub params: [u32; 4],
+    /// P00 = 1/(aspect·tan(fov/2)) and P11 = 1/tan(fov/2) of the projection.
+    pub p00: f32,
+    pub p11: f32,
+    /// Near plane, metres.
+    pub near_m: f32,
+    /// Occluders within this distance count, metres.
+    pub radius_m: f32,
+    /// Full-resolution width and height, pixels.
+    pub screen_px: [f32; 2],
+    /// Full-resolution pixels per AO texel (1, 2 or 4).
+    pub pixels_per_texel: f32,
+    /// Shifts the noise pattern (frames), 0 for a fixed pattern.
+    pub noise_offset: f32,
+    pub slices: u32,
+    pub steps_per_side: u32,
+    /// Largest projected radius, pixels.
+    pub max_radius_px: u32,
+    pub _pad: u32,
 }
+gpu_layout!(AoUniform as "AoUniform" {
+    p00, p11, near_m, radius_m, screen_px, pixels_per_texel, noise_offset, slices, steps_per_side,
+    max_radius_px, _pad,
+});
 
 /// `TerrainUniform` in `terrain.wgsl`, bind group 1.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct TerrainUniform {
-    pub anchor_offset_m: [f32; 4],
-    pub anchor_sample: [i32; 4],
-    pub spacing_m: [f32; 4],
-    pub params: [u32; 4],
-    pub height_range_m: [f32; 4],
+    /// World position of the anchor sample at height 0, minus the camera position, metres.
+    pub anchor_offset_m: [f32; 3],
+    /// 1 / samples per side (normal texture coordinates from sample coordinates).
+    pub inv_side: f32,
+    /// Grid coordinates (x, z) of the anchor sample.
+    pub anchor_sample: [i32; 2],
+    /// x, z sample spacing, metres.
+    pub spacing_m: [f32; 2],
+    /// Cells per side of the grid patch every node draws.
+    pub patch_cells: u32,
+    /// 0 shaded, 1 LOD level colours.
+    pub debug_view: u32,
+    /// Samples per side of the map.
+    pub side: u32,
+    pub _pad: u32,
+    /// Lowest and highest height of the map, metres (for elevation tinting).
+    pub height_range_m: [f32; 2],
+    pub _pad_end: [f32; 2],
 }
+gpu_layout!(TerrainUniform as "TerrainUniform" {
+    anchor_offset_m, inv_side, anchor_sample, spacing_m, patch_cells, debug_view, side, _pad,
+    height_range_m, _pad_end,
+});
 
 /// Per-node instance attributes of the terrain patch (`NodeInstance` in `terrain.wgsl`).
 #[repr(C)]
@@ -84,9 +174,16 @@ pub struct NodeInstance {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct ModelUniform {
-    /// Half width, bottom, top (model metres), impostor texture layer.
-    pub impostor: [f32; 4],
+    /// The impostor quad: half width, bottom and top, model metres.
+    pub impostor_half_width: f32,
+    pub impostor_bottom: f32,
+    pub impostor_top: f32,
+    /// The impostor's layer in the model's texture array.
+    pub impostor_layer: u32,
 }
+gpu_layout!(ModelUniform as "ModelUniform" {
+    impostor_half_width, impostor_bottom, impostor_top, impostor_layer,
+});
 
 /// Per-instance attributes of the mesh pass (`InstanceIn` in `mesh.wgsl`).
 #[repr(C)]

@@ -6,7 +6,7 @@ use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{FrameUniform, MeshInstance};
-use super::mesh_pass::{impostor_extent, LevelRange, IMPOSTOR_SIZE};
+use super::mesh_data::{impostor_extent, LevelRange, IMPOSTOR_SIZE};
 use super::target::OffscreenTarget;
 use crate::scene::model::Model;
 
@@ -24,39 +24,7 @@ pub(super) fn capture_impostor(
     model: &Model,
 ) -> image::RgbaImage {
     let device = &gpu.device;
-    let [half, bottom, top, _] = impostor_extent(model);
-    let radius = model.bounding_radius().max(0.1);
-    let distance = radius * 2.0 + 1.0;
-    // Reversed depth: near maps to 1, far to 0.
-    let projection = Mat4::orthographic_rh(-half, half, bottom, top, distance + radius + 1.0, 0.1);
-    let frame = FrameUniform {
-        clip_from_world_rel: projection.to_cols_array_2d(),
-        sun_dir: [0.0, 1.0, 0.0, 0.0],
-        sun_irradiance: [0.0; 4],
-        sky_radiance: [0.0; 4],
-        fog_color: [0.0; 4],
-        fog_params: [0.0, 0.0, 1.0, 0.0],
-        viewport: [
-            IMPOSTOR_SIZE as f32,
-            IMPOSTOR_SIZE as f32,
-            1.0 / IMPOSTOR_SIZE as f32,
-            1.0 / IMPOSTOR_SIZE as f32,
-        ],
-        depth_params: [0.1, 0.0, 0.0, 0.0],
-    };
-    let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-        label: Some("MeshPass::capture_frame"),
-        contents: bytemuck::bytes_of(&frame),
-        usage: wgpu::BufferUsages::UNIFORM,
-    });
-    let frame_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("MeshPass::capture_frame_bind_group"),
-        layout: frame_layout,
-        entries: &[wgpu::BindGroupEntry {
-            binding: 0,
-            resource: frame_buffer.as_entire_binding(),
-        }],
-    });
+    let (frame_bind, distance) = capture_frame(gpu, frame_layout, model);
     let instance = MeshInstance {
         rel_pos_scale: [0.0, 0.0, -distance, 1.0],
         rotation_fade: [1.0, 0.0, 0.0, 1.0],
@@ -127,4 +95,44 @@ pub(super) fn capture_impostor(
             image::RgbaImage::new(IMPOSTOR_SIZE, IMPOSTOR_SIZE)
         }
     }
+}
+
+/// The capture's frame: an orthographic view of the model's impostor quad from `distance` in
+/// front of it (returned with it), unlit.
+fn capture_frame(
+    gpu: &Gpu,
+    frame_layout: &wgpu::BindGroupLayout,
+    model: &Model,
+) -> (wgpu::BindGroup, f32) {
+    let device = &gpu.device;
+    let extent = impostor_extent(model);
+    let (half, bottom, top) = (
+        extent.impostor_half_width,
+        extent.impostor_bottom,
+        extent.impostor_top,
+    );
+    let radius = model.bounding_radius().max(0.1);
+    let distance = radius * 2.0 + 1.0;
+    // Reversed depth: near maps to 1, far to 0.
+    let projection = Mat4::orthographic_rh(-half, half, bottom, top, distance + radius + 1.0, 0.1);
+    let frame = FrameUniform {
+        clip_from_world_rel: projection.to_cols_array_2d(),
+        sun_dir: [0.0, 1.0, 0.0],
+        exposure: 1.0,
+        ..bytemuck::Zeroable::zeroed()
+    };
+    let frame_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some("MeshPass::capture_frame"),
+        contents: bytemuck::bytes_of(&frame),
+        usage: wgpu::BufferUsages::UNIFORM,
+    });
+    let frame_bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("MeshPass::capture_frame_bind_group"),
+        layout: frame_layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: frame_buffer.as_entire_binding(),
+        }],
+    });
+    (frame_bind, distance)
 }

@@ -8,25 +8,18 @@ use wgpu::util::DeviceExt;
 use super::gpu::Gpu;
 use super::gpu_data::{MeshInstance, ModelUniform};
 use super::instance_buffer::InstanceBuffer;
+use super::mesh_data::{impostor_extent, level_key, rows_nearest_first, upload_levels, LevelRange};
 use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair};
 use super::target::OFFSCREEN_FORMAT;
 use super::texture_array::{mip_chain, upload_array};
+use super::upload_version::UploadVersion;
 use super::Output;
 use crate::camera::Camera;
-use crate::mesh::{alpha_mode, AlphaMode, Vertex};
+use crate::mesh::{alpha_mode, AlphaMode};
 use crate::scene::model::Model;
 use crate::scene::Objects;
 use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use crate::visibility::DrawList;
-
-/// Side of a captured impostor view, pixels.
-pub const IMPOSTOR_SIZE: u32 = 256;
-
-pub(super) struct LevelRange {
-    pub(super) first_index: u32,
-    pub(super) index_count: u32,
-    pub(super) base_vertex: i32,
-}
 
 struct GpuModel {
     vertices: wgpu::Buffer,
@@ -77,10 +70,8 @@ pub struct MeshPass {
     dynamic_models: Vec<bool>,
     instances: InstanceBuffer<MeshInstance>,
     draws: Vec<DrawRange>,
-    /// The static draws' uploaded data, and whether it equals the previous frame's (then Ds can be
-    /// reused).
-    static_snapshot: Vec<u8>,
-    static_unchanged: bool,
+    /// The static draws' uploaded data (when it is unchanged, Ds can be reused).
+    static_upload: UploadVersion,
 }
 
 impl MeshPass {
@@ -93,28 +84,7 @@ impl MeshPass {
         object_shadows: bool,
     ) -> Self {
         let device = &gpu.device;
-        let model_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("MeshPass::model_layout"),
-            entries: &[
-                super::uniform_layout_entry(0),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: true },
-                        view_dimension: wgpu::TextureViewDimension::D2Array,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 2,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
+        let model_layout = model_layout(device);
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("MeshPass::pipeline_layout"),
             bind_group_layouts: &[Some(frame_layout), Some(&model_layout), Some(shadow_layout)],
@@ -154,45 +124,11 @@ impl MeshPass {
                 );
                 (pipeline, frame_layout)
             });
-        let mut models = Vec::with_capacity(objects.models.len());
-        for model in &objects.models {
-            let (vertices, indices, levels) = upload_levels(gpu, model);
-            let mut layers: Vec<image::RgbaImage> = model.chain.textures.clone();
-            let mut uniform = ModelUniform {
-                impostor: impostor_extent(model),
-            };
-            if let (Some(_), Some((capture_pipeline, frame_layout))) =
-                (model.impostor_below_px, &capture)
-            {
-                let bind = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform);
-                let view = super::impostor_capture::capture_impostor(
-                    gpu,
-                    capture_pipeline,
-                    frame_layout,
-                    &bind,
-                    &vertices,
-                    &indices,
-                    &levels[0],
-                    model,
-                );
-                uniform.impostor[3] = layers.len() as f32;
-                layers.push(view);
-            }
-            let bind_group = model_bind_group(gpu, &model_layout, &sampler, &layers, &uniform);
-            models.push(GpuModel {
-                vertices,
-                indices,
-                levels,
-                bind_group,
-                radius: model.bounding_radius(),
-                has_cards: model.chain.levels.iter().any(|l| {
-                    l.mesh
-                        .vertices
-                        .iter()
-                        .any(|v| alpha_mode(v.material) == AlphaMode::Mask)
-                }),
-            });
-        }
+        let models = objects
+            .models
+            .iter()
+            .map(|model| gpu_model(gpu, model, &model_layout, &sampler, capture.as_ref()))
+            .collect::<Vec<_>>();
         let mut dynamic_models = vec![false; models.len()];
         for mover in &objects.movers {
             if let Some(d) = dynamic_models.get_mut(mover.model as usize) {
@@ -208,8 +144,7 @@ impl MeshPass {
             dynamic_models,
             instances: InstanceBuffer::new(gpu, "MeshPass::instances", 1024),
             draws: Vec::new(),
-            static_snapshot: Vec::new(),
-            static_unchanged: false,
+            static_upload: UploadVersion::default(),
         }
     }
 
@@ -264,8 +199,7 @@ impl MeshPass {
                 self.draws.push(draw);
             }
         }
-        self.static_unchanged = snapshot == self.static_snapshot;
-        self.static_snapshot = snapshot;
+        self.static_upload.record(snapshot);
         self.instances.write(gpu, &data);
     }
 
@@ -304,10 +238,10 @@ impl MeshPass {
         self.draws.iter().any(|d| d.dynamic)
     }
 
-    /// Whether the static draws uploaded exactly what they did last frame (positions are
-    /// camera-relative, so any camera move counts as a change).
-    pub fn static_unchanged(&self) -> bool {
-        self.static_unchanged
+    /// The version of the static draws' upload: equal to an earlier frame's exactly when they
+    /// uploaded the same (positions are camera-relative, so any camera move counts as a change).
+    pub fn static_upload_version(&self) -> u64 {
+        self.static_upload.current()
     }
 
     /// Records the depth pre-pass of the static models' (`dynamic` false) or the movers' batches that
@@ -428,76 +362,73 @@ fn covered_pixels(instance: &InstanceDraw, camera: &Camera, radius: f32) -> f32 
     (std::f32::consts::PI * r_px * r_px).min(viewport)
 }
 
-/// A batch's instances as uploaded: camera-relative (computed in f64), nearest first.
-pub(super) fn instance_rows(batch: &InstanceBatch, camera: &Camera) -> Vec<MeshInstance> {
-    rows_nearest_first(batch.instances.iter(), camera)
+/// The mesh pass's bind group 1: the model uniform, its texture array and their sampler.
+fn model_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("MeshPass::model_layout"),
+        entries: &[
+            super::uniform_layout_entry(0),
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D2Array,
+                    multisampled: false,
+                },
+                count: None,
+            },
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+        ],
+    })
 }
 
-fn rows_nearest_first<'a>(
-    instances: impl Iterator<Item = &'a InstanceDraw>,
-    camera: &Camera,
-) -> Vec<MeshInstance> {
-    let mut rows: Vec<(f64, MeshInstance)> = instances
-        .map(|i| {
-            let rel = i.position_m - camera.position_m;
-            let (s, c) = i.yaw_rad.sin_cos();
-            let row = MeshInstance {
-                rel_pos_scale: [rel.x as f32, rel.y as f32, rel.z as f32, i.scale],
-                rotation_fade: [c, s, i.fade[0], i.fade[1]],
-            };
-            (rel.length_squared(), row)
-        })
-        .collect();
-    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
-    rows.into_iter().map(|(_, r)| r).collect()
-}
-
-pub(super) fn level_key(level: BatchLevel) -> u64 {
-    match level {
-        BatchLevel::Mesh(l) => u64::from(l),
-        BatchLevel::Impostor => u64::MAX,
+/// A model's buffers and bind group, with its impostor captured into its texture array when it
+/// has one (`capture`: the capture pipeline and its frame layout).
+fn gpu_model(
+    gpu: &Gpu,
+    model: &Model,
+    model_layout: &wgpu::BindGroupLayout,
+    sampler: &wgpu::Sampler,
+    capture: Option<&(wgpu::RenderPipeline, &wgpu::BindGroupLayout)>,
+) -> GpuModel {
+    let (vertices, indices, levels) = upload_levels(gpu, model);
+    let mut layers: Vec<image::RgbaImage> = model.chain.textures.clone();
+    let mut uniform = impostor_extent(model);
+    if let (Some(_), Some((capture_pipeline, frame_layout))) = (model.impostor_below_px, capture) {
+        let bind = model_bind_group(gpu, model_layout, sampler, &layers, &uniform);
+        let view = super::impostor_capture::capture_impostor(
+            gpu,
+            capture_pipeline,
+            frame_layout,
+            &bind,
+            &vertices,
+            &indices,
+            &levels[0],
+            model,
+        );
+        uniform.impostor_layer = layers.len() as u32;
+        layers.push(view);
     }
-}
-
-/// Impostor quad extent of a model: half width (largest horizontal half-extent), bottom, top.
-pub(super) fn impostor_extent(model: &Model) -> [f32; 4] {
-    let [half, bottom, top] = model.impostor_extent();
-    [half, bottom, top, 0.0]
-}
-
-/// Concatenates the model's levels into one vertex and one index buffer.
-fn upload_levels(gpu: &Gpu, model: &Model) -> (wgpu::Buffer, wgpu::Buffer, Vec<LevelRange>) {
-    let mut vertices: Vec<Vertex> = Vec::new();
-    let mut indices: Vec<u32> = Vec::new();
-    let mut levels = Vec::new();
-    for level in &model.chain.levels {
-        levels.push(LevelRange {
-            first_index: indices.len() as u32,
-            index_count: level.mesh.indices.len() as u32,
-            base_vertex: vertices.len() as i32,
-        });
-        vertices.extend_from_slice(&level.mesh.vertices);
-        indices.extend_from_slice(&level.mesh.indices);
+    let bind_group = model_bind_group(gpu, model_layout, sampler, &layers, &uniform);
+    GpuModel {
+        vertices,
+        indices,
+        levels,
+        bind_group,
+        radius: model.bounding_radius(),
+        has_cards: model.chain.levels.iter().any(|l| {
+            l.mesh
+                .vertices
+                .iter()
+                .any(|v| alpha_mode(v.material) == AlphaMode::Mask)
+        }),
     }
-    if vertices.is_empty() {
-        vertices.push(Vertex::default());
-        indices.extend_from_slice(&[0, 0, 0]);
-    }
-    let vb = gpu
-        .device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(&format!("MeshPass::vertices {}", model.name)),
-            contents: bytemuck::cast_slice(&vertices),
-            usage: wgpu::BufferUsages::VERTEX,
-        });
-    let ib = gpu
-        .device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some(&format!("MeshPass::indices {}", model.name)),
-            contents: bytemuck::cast_slice(&indices),
-            usage: wgpu::BufferUsages::INDEX,
-        });
-    (vb, ib, levels)
 }
 
 fn model_bind_group(
@@ -534,30 +465,4 @@ fn model_bind_group(
             },
         ],
     })
-}
-
-const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] = wgpu::vertex_attr_array![
-    0 => Float32x3,
-    1 => Float32x3,
-    2 => Float32x2,
-    3 => Unorm8x4,
-    4 => Uint32,
-];
-const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 2] =
-    wgpu::vertex_attr_array![5 => Float32x4, 6 => Float32x4];
-
-/// The mesh vertex buffer (slot 0) and the per-instance buffer (slot 1) of every mesh pipeline.
-pub(super) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 2] {
-    [
-        wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<Vertex>() as u64,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &VERTEX_ATTRIBUTES,
-        },
-        wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<MeshInstance>() as u64,
-            step_mode: wgpu::VertexStepMode::Instance,
-            attributes: &INSTANCE_ATTRIBUTES,
-        },
-    ]
 }

@@ -17,7 +17,7 @@
 //! Shennongjia frame, none on the temple, house and movers frames.
 
 use super::gpu::Gpu;
-use super::mesh_pass::vertex_layouts;
+use super::mesh_data::vertex_layouts;
 use super::output::Output;
 use super::shaders;
 

@@ -10,6 +10,7 @@ pub mod headless;
 mod impostor_capture;
 pub mod instance_buffer;
 pub mod layers;
+mod mesh_data;
 pub mod mesh_pass;
 mod mesh_pipelines;
 pub mod object_shadow;
@@ -23,12 +24,14 @@ pub mod target;
 pub mod terrain_pass;
 pub mod texture_array;
 pub mod timing;
+pub mod upload_version;
 pub mod upscale;
 
 use glam::Vec3;
 
 use crate::camera::Camera;
 use crate::scene::{Objects, Scene};
+use crate::settings::Lighting;
 use crate::terrain::Terrain;
 use crate::visibility::DrawList;
 use ao_pass::AoPass;
@@ -37,7 +40,7 @@ use gpu::{Gpu, WaitError};
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::FrameLayers;
 use mesh_pass::MeshPass;
-pub use options::{Lighting, RenderError, RenderOptions, RenderStats};
+pub use options::{RenderError, RenderOptions, RenderStats};
 pub use output::Output;
 use sun_shadow::SunShadow;
 use terrain_pass::{TerrainDebugView, TerrainPass};
@@ -137,6 +140,40 @@ struct FramePlan {
     /// Copy the static layer and draw the movers over it.
     movers: bool,
     ao: bool,
+    /// The static layer's clear colour.
+    clear: wgpu::Color,
+}
+
+/// Everything the static layer's pixels depend on. The layer is kept while this equals the key it
+/// was drawn with.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct StaticLayerKey {
+    frame: FrameUniform,
+    sun_shadow: gpu_data::SunShadowUniform,
+    wireframe: bool,
+    clear: wgpu::Color,
+    /// Upload versions: the terrain's nodes, the static meshes' instances, and (when object
+    /// shadows are drawn) the shadow casters the map was drawn from.
+    terrain: u64,
+    static_meshes: Option<u64>,
+    shadow_map: Option<u64>,
+}
+
+/// Everything the AO target depends on: its parameters, the depth it reads, and that depth's
+/// content. Never kept in a frame with movers (their depth is redrawn every frame).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct AoKey {
+    uniform: AoUniform,
+    /// 0: the static layer's depth; 1: the movers' layer's.
+    depth_source: usize,
+    static_layer: StaticLayerKey,
+}
+
+/// What the size-dependent targets were made for.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct TargetsKey {
+    size: (u32, u32),
+    ao_quality: crate::settings::AoQuality,
 }
 
 /// Long-lived GPU state: pipelines, frame uniforms and size-dependent targets.
@@ -162,20 +199,16 @@ pub struct Renderer {
     casters: Option<object_shadow::ShadowCasterPass>,
     /// Whether this frame's geometry reads the object shadow map.
     object_shadows: bool,
-    /// The shadow placement the static layer was drawn with.
-    static_layer_shadow: Option<gpu_data::SunShadowUniform>,
-    static_layer_wireframe: bool,
     timer: GpuTimer,
     /// Only a scene with movers gets a movers' layer.
     scene_has_movers: bool,
     layers: Option<FrameLayers>,
-    clear: wgpu::Color,
     plan: FramePlan,
-    /// The frame uniform the static layer was drawn with; `None` when it holds nothing reusable.
-    static_layer_frame: Option<FrameUniform>,
-    /// The AO uniform and depth source of the AO currently in its target.
-    ao_state: Option<(AoUniform, usize)>,
-    ao_quality: ao_pass::AoQuality,
+    /// What the static layer holds; `None` when it holds nothing reusable.
+    static_layer_key: Option<StaticLayerKey>,
+    /// What the AO target holds; `None` when nothing reusable.
+    ao_key: Option<AoKey>,
+    targets_key: Option<TargetsKey>,
 }
 
 impl Renderer {
@@ -267,16 +300,13 @@ impl Renderer {
             upscale: UpscalePass::new(gpu, target_format),
             sun_shadow,
             sky,
-            static_layer_shadow: None,
-            static_layer_wireframe: false,
             timer: GpuTimer::new(gpu),
             scene_has_movers: !objects.movers.is_empty(),
             layers: None,
-            clear: wgpu::Color::BLACK,
             plan: FramePlan::default(),
-            static_layer_frame: None,
-            ao_state: None,
-            ao_quality: ao_pass::AoQuality::default(),
+            static_layer_key: None,
+            ao_key: None,
+            targets_key: None,
         })
     }
 
@@ -299,37 +329,82 @@ impl Renderer {
         } else {
             self.upscale.release();
         }
-        let l = &options.lighting;
-        let (w, h) = (
-            camera.viewport_px.0.max(1) as f32,
-            camera.viewport_px.1.max(1) as f32,
-        );
-        let camera_height = (camera.position_m.y - terrain.heightmap.origin_m().y) as f32;
-        let sun = l.sun_dir.normalize_or(Vec3::Y);
-        let uniform = FrameUniform {
-            clip_from_world_rel: camera.clip_from_world_rel().to_cols_array_2d(),
-            sun_dir: sun.extend(0.0).to_array(),
-            sun_irradiance: l.sun_irradiance.extend(0.0).to_array(),
-            sky_radiance: l.sky_radiance.extend(0.0).to_array(),
-            fog_color: l.fog_color.extend(l.fog_density_per_m).to_array(),
-            fog_params: [l.fog_falloff_per_m, camera_height, l.exposure, 0.0],
-            viewport: [w, h, 1.0 / w, 1.0 / h],
-            depth_params: [camera.near_m, 0.0, 0.0, 0.0],
-        };
+        let sun = draw_list.sun_dir.normalize_or(Vec3::Y);
+        let frame = frame_uniform(terrain, camera, &options.lighting, sun);
         gpu.queue
-            .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&uniform));
+            .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&frame));
         self.sky.prepare(gpu, sun);
-        // Object shadows need casters chosen for this sun (the draw list's); none rather than wrong.
+        let sun_shadow = self.prepare_shadows(gpu, terrain, camera, draw_list, options, sun);
+        self.terrain
+            .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
+        if let Some(mesh) = &mut self.mesh {
+            mesh.prepare(gpu, camera, draw_list, options);
+        }
+        let l = &options.lighting;
+        let [r, g, b, a] = options.clear_color.unwrap_or([
+            f64::from(l.fog_color.x),
+            f64::from(l.fog_color.y),
+            f64::from(l.fog_color.z),
+            1.0,
+        ]);
+        let static_key = StaticLayerKey {
+            frame,
+            sun_shadow,
+            wireframe: options.wireframe,
+            clear: wgpu::Color { r, g, b, a },
+            terrain: self.terrain.upload_version(),
+            static_meshes: self.mesh.as_ref().map(MeshPass::static_upload_version),
+            shadow_map: self
+                .casters
+                .as_ref()
+                .filter(|_| self.object_shadows)
+                .map(object_shadow::ShadowCasterPass::upload_version),
+        };
+        let static_reused = self.static_layer_key == Some(static_key);
+        self.static_layer_key = Some(static_key);
+        self.plan = FramePlan {
+            static_layer: !static_reused,
+            movers: self.mesh.as_ref().is_some_and(MeshPass::has_dynamic_draws),
+            ao: false,
+            clear: static_key.clear,
+        };
+        let ao_enabled = options.ao.enabled() && !options.wireframe;
+        self.plan.ao = ao_enabled && self.prepare_ao(gpu, camera, options, static_key);
+        if !ao_enabled {
+            self.ao_key = None;
+        }
+        self.composite
+            .prepare(gpu, &composite_uniform(camera, options, sun, ao_enabled));
+        RenderStats {
+            draw_calls: self.terrain.draw_calls()
+                + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
+            triangles: draw_list.triangles(),
+            static_layer_reused: static_reused,
+            ao_reused: ao_enabled && !self.plan.ao,
+        }
+    }
+
+    /// The terrain's sun shadows and the object shadow casters for this frame; returns the
+    /// shadows' uniform.
+    fn prepare_shadows(
+        &mut self,
+        gpu: &Gpu,
+        terrain: &Terrain,
+        camera: &Camera,
+        draw_list: &DrawList,
+        options: &RenderOptions,
+        sun: Vec3,
+    ) -> gpu_data::SunShadowUniform {
         let casters = draw_list
             .shadow_casters
             .as_ref()
-            .filter(|c| options.shadows && (c.sun_dir - sun).length() < 1e-4);
+            .filter(|_| options.shadows);
         self.object_shadows = false;
         if let (Some(pass), Some(c)) = (&mut self.casters, casters) {
             pass.prepare(gpu, camera, c);
             self.object_shadows = true;
         }
-        let shadow = self.sun_shadow.prepare(
+        self.sun_shadow.prepare(
             gpu,
             terrain,
             camera.position_m,
@@ -340,81 +415,26 @@ impl Renderer {
                 objects: &self.shadow_map,
             },
             casters.filter(|_| self.object_shadows),
-        );
-        let shadow_map_redrawn = self.object_shadows
-            && self
-                .casters
-                .as_ref()
-                .is_some_and(object_shadow::ShadowCasterPass::pending);
-        self.terrain
-            .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
-        if let Some(mesh) = &mut self.mesh {
-            mesh.prepare(gpu, camera, draw_list, options);
-        }
-        let [r, g, b, a] = options.clear_color.unwrap_or([
-            f64::from(l.fog_color.x),
-            f64::from(l.fog_color.y),
-            f64::from(l.fog_color.z),
-            1.0,
-        ]);
-        let clear = wgpu::Color { r, g, b, a };
-        let static_unchanged = self.terrain.unchanged()
-            && self.mesh.as_ref().is_none_or(MeshPass::static_unchanged)
-            && self.static_layer_frame == Some(uniform)
-            && self.static_layer_shadow == Some(shadow)
-            && self.static_layer_wireframe == options.wireframe
-            && !shadow_map_redrawn
-            && self.clear == clear;
-        self.static_layer_wireframe = options.wireframe;
-        self.static_layer_shadow = Some(shadow);
-        self.clear = clear;
-        self.plan.static_layer = !static_unchanged;
-        self.plan.movers = self.mesh.as_ref().is_some_and(MeshPass::has_dynamic_draws);
-        self.static_layer_frame = Some(uniform);
-        let depth_source = usize::from(self.plan.movers);
-        self.plan.ao = false;
-        let ao_enabled = options.ao.enabled && !options.wireframe;
-        if ao_enabled {
-            let ao_uniform = self.ao.prepare(gpu, camera, &options.ao);
-            let ao_unchanged = static_unchanged
-                && !self.plan.movers
-                && self.ao_state == Some((ao_uniform, depth_source));
-            self.plan.ao = !ao_unchanged;
-            self.ao_state = Some((ao_uniform, depth_source));
-        } else {
-            self.ao_state = None;
-        }
-        let (ao_scale, _, _) = options.ao.quality.params();
-        self.composite.prepare(
-            gpu,
-            &CompositeUniform {
-                world_rel_from_clip: camera.clip_from_world_rel().inverse().to_cols_array_2d(),
-                sun_dir: sun
-                    .extend(if options.clear_color.is_none() {
-                        1.0
-                    } else {
-                        0.0
-                    })
-                    .to_array(),
-                params: [
-                    camera.near_m,
-                    ao_scale as f32,
-                    if ao_enabled { 1.0 } else { 0.0 },
-                    if options.debug_view == TerrainDebugView::AmbientOcclusion {
-                        1.0
-                    } else {
-                        0.0
-                    },
-                ],
-            },
-        );
-        RenderStats {
-            draw_calls: self.terrain.draw_calls()
-                + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
-            triangles: draw_list.triangles(),
-            static_layer_reused: static_unchanged,
-            ao_reused: ao_enabled && !self.plan.ao,
-        }
+        )
+    }
+
+    /// Uploads the AO parameters; returns whether the AO must be redrawn (else its target holds
+    /// this frame's AO already).
+    fn prepare_ao(
+        &mut self,
+        gpu: &Gpu,
+        camera: &Camera,
+        options: &RenderOptions,
+        static_layer: StaticLayerKey,
+    ) -> bool {
+        let key = AoKey {
+            uniform: self.ao.prepare(gpu, camera, &options.ao),
+            depth_source: usize::from(self.plan.movers),
+            static_layer,
+        };
+        let reused = !self.plan.movers && self.ao_key == Some(key);
+        self.ao_key = Some(key);
+        !reused
     }
 
     /// Records the frame's passes into `encoder`, drawing into `target`. Call
@@ -433,7 +453,7 @@ impl Renderer {
             let mut pass = layers.static_layer.begin_pass(
                 encoder,
                 "static layer",
-                Some(self.clear),
+                Some(self.plan.clear),
                 self.timer.writes(Pass::Static),
             );
             let shadow = self.sun_shadow.bind_group();
@@ -477,8 +497,8 @@ impl Renderer {
     /// Forgets what the last frame drew, so the next one draws every pass even for the same camera
     /// (a benchmark's first measured frame must not reuse its warm-up's static layer).
     pub fn forget_last_frame(&mut self) {
-        self.static_layer_frame = None;
-        self.ao_state = None;
+        self.static_layer_key = None;
+        self.ao_key = None;
     }
 
     /// Timestamp writes for the overlay's pass, recorded after [`Renderer::record`].
@@ -507,15 +527,22 @@ impl Renderer {
         self.timer.poll(gpu)
     }
 
-    fn ensure_targets(&mut self, gpu: &Gpu, size: (u32, u32), quality: ao_pass::AoQuality) {
-        let size = (size.0.max(1), size.1.max(1));
-        let layers_fit = self.layers.as_ref().is_some_and(|d| d.size == size);
-        if !layers_fit {
-            self.layers = Some(FrameLayers::new(gpu, size, self.scene_has_movers));
-            self.static_layer_frame = None;
-        }
-        if layers_fit && self.ao_quality == quality && self.ao.size().is_some() {
+    fn ensure_targets(
+        &mut self,
+        gpu: &Gpu,
+        size: (u32, u32),
+        ao_quality: crate::settings::AoQuality,
+    ) {
+        let key = TargetsKey {
+            size: (size.0.max(1), size.1.max(1)),
+            ao_quality,
+        };
+        if self.targets_key == Some(key) {
             return;
+        }
+        if self.targets_key.is_none_or(|k| k.size != key.size) {
+            self.layers = Some(FrameLayers::new(gpu, key.size, self.scene_has_movers));
+            self.static_layer_key = None;
         }
         let Some(layers) = &self.layers else {
             return;
@@ -524,11 +551,43 @@ impl Renderer {
             .chain(layers.mover_layer.as_ref())
             .map(|l| &l.depth_view)
             .collect();
-        self.ao.resize(gpu, size, quality, &depth_views);
+        self.ao.resize(gpu, key.size, ao_quality, &depth_views);
         if let Some(ao) = self.ao.output_view() {
             self.composite.rebind(gpu, layers, ao, &self.sky);
         }
-        self.ao_quality = quality;
-        self.ao_state = None;
+        self.targets_key = Some(key);
+        self.ao_key = None;
+    }
+}
+
+/// The frame uniform: the camera, and the lighting under the draw list's sun.
+fn frame_uniform(terrain: &Terrain, camera: &Camera, l: &Lighting, sun: Vec3) -> FrameUniform {
+    FrameUniform {
+        clip_from_world_rel: camera.clip_from_world_rel().to_cols_array_2d(),
+        sun_dir: sun.to_array(),
+        exposure: l.exposure,
+        sun_irradiance: l.sun_irradiance.to_array(),
+        fog_density_per_m: l.fog_density_per_m,
+        sky_radiance: l.sky_radiance.to_array(),
+        fog_falloff_per_m: l.fog_falloff_per_m,
+        camera_height_m: (camera.position_m.y - terrain.heightmap.origin_m().y) as f32,
+        _pad: [0.0; 3],
+    }
+}
+
+fn composite_uniform(
+    camera: &Camera,
+    options: &RenderOptions,
+    sun: Vec3,
+    ao_enabled: bool,
+) -> CompositeUniform {
+    CompositeUniform {
+        world_rel_from_clip: camera.clip_from_world_rel().inverse().to_cols_array_2d(),
+        sun_dir: sun.to_array(),
+        draw_sky: u32::from(options.clear_color.is_none()),
+        near_m: camera.near_m,
+        pixels_per_ao_texel: options.ao.quality.params().pixels_per_texel as f32,
+        ao_on: u32::from(ao_enabled),
+        show_ao_alone: u32::from(options.debug_view == TerrainDebugView::AmbientOcclusion),
     }
 }

@@ -7,9 +7,11 @@
 use super::gpu::Gpu;
 use super::gpu_data::{FrameUniform, MeshInstance};
 use super::instance_buffer::InstanceBuffer;
-use super::mesh_pass::{instance_rows, level_key, MeshPass};
+use super::mesh_data::{instance_rows, level_key, vertex_layouts};
+use super::mesh_pass::MeshPass;
 use super::shaders;
 use super::timing::{GpuTimer, Pass};
+use super::upload_version::UploadVersion;
 use crate::camera::Camera;
 use crate::visibility::instances::BatchLevel;
 use crate::visibility::shadow::{ShadowCasters, CASCADE_FAR_M, SHADOW_MAP_SIDE};
@@ -126,11 +128,11 @@ pub struct ShadowCasterPass {
     frames: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
     instances: InstanceBuffer<MeshInstance>,
     draws: Vec<Vec<CasterDraw>>,
-    /// What this frame uploaded, to skip the pass when it equals the last drawn one.
+    /// This frame's upload as it is gathered, then its version; the pass is skipped when the
+    /// version drawn last is this one.
     snapshot: Vec<u8>,
-    drawn_snapshot: Option<Vec<u8>>,
-    /// Draw this frame.
-    pending: bool,
+    upload: UploadVersion,
+    drawn_version: Option<u64>,
 }
 
 impl ShadowCasterPass {
@@ -142,7 +144,7 @@ impl ShadowCasterPass {
             bind_group_layouts: &[Some(frame_layout), Some(&mesh.model_layout)],
             immediate_size: 0,
         });
-        let [vertex_layout, instance_layout] = super::mesh_pass::vertex_layouts();
+        let [vertex_layout, instance_layout] = vertex_layouts();
         let buffers = [Some(vertex_layout), Some(instance_layout)];
         let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("ShadowCasterPass::pipeline"),
@@ -205,8 +207,8 @@ impl ShadowCasterPass {
             instances: InstanceBuffer::new(gpu, "ShadowCasterPass::instances", 1024),
             draws: Vec::new(),
             snapshot: Vec::new(),
-            drawn_snapshot: None,
-            pending: false,
+            upload: UploadVersion::default(),
+            drawn_version: None,
         }
     }
 
@@ -223,13 +225,6 @@ impl ShadowCasterPass {
         {
             let frame = FrameUniform {
                 clip_from_world_rel: cascade.clip_from_world_rel.to_cols_array_2d(),
-                viewport: [
-                    SHADOW_MAP_SIDE as f32,
-                    SHADOW_MAP_SIDE as f32,
-                    1.0 / SHADOW_MAP_SIDE as f32,
-                    1.0 / SHADOW_MAP_SIDE as f32,
-                ],
-                depth_params: [camera.near_m, 0.0, 0.0, 0.0],
                 ..bytemuck::Zeroable::zeroed()
             };
             gpu.queue
@@ -260,12 +255,17 @@ impl ShadowCasterPass {
             self.draws.push(draws);
         }
         self.instances.write(gpu, &data);
-        self.pending = self.drawn_snapshot.as_ref() != Some(&self.snapshot);
+        self.upload.record(std::mem::take(&mut self.snapshot));
     }
 
     /// Whether this frame redraws the map (and with it, the static layer that receives it).
     pub fn pending(&self) -> bool {
-        self.pending
+        self.drawn_version != Some(self.upload.current())
+    }
+
+    /// The version of the casters uploaded this frame (what the map will hold once drawn).
+    pub fn upload_version(&self) -> u64 {
+        self.upload.current()
     }
 
     /// Draws every cascade's casters into its layer of `map`, if anything changed.
@@ -276,7 +276,7 @@ impl ShadowCasterPass {
         mesh: &MeshPass,
         timer: &mut GpuTimer,
     ) {
-        if !self.pending {
+        if !self.pending() {
             return;
         }
         let mut timestamps = timer.writes(Pass::Shadow);
@@ -323,7 +323,6 @@ impl ShadowCasterPass {
                 mesh.draw_level(&mut pass, d.model, d.level, d.instances.clone());
             }
         }
-        self.drawn_snapshot = Some(std::mem::take(&mut self.snapshot));
-        self.pending = false;
+        self.drawn_version = Some(self.upload.current());
     }
 }

@@ -1,43 +1,9 @@
 //! What a frame is asked to draw (light, debug views, AO, shadows, render scale) and what it
 //! reports back, and the options an adapter cannot honour.
 
-use glam::Vec3;
-
-use super::ao_pass::AoSettings;
 use super::gpu::Gpu;
 use super::terrain_pass::{TerrainDebugView, TextureTooLarge};
-
-/// Light, sky and fog. Units: irradiance and radiance in display-relative linear units (1 ≈ white).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Lighting {
-    /// Direction towards the sun (normalised on use). Default: 35° above the south-west horizon, a
-    /// raking afternoon light that shows relief.
-    pub sun_dir: Vec3,
-    pub sun_irradiance: Vec3,
-    /// Constant sky radiance `L_i` of the ambient term.
-    pub sky_radiance: Vec3,
-    /// Fog and clear colour: the horizon sky.
-    pub fog_color: Vec3,
-    /// Fog density at height 0, per metre. Default 2.5e-5: about 22% extinction at 10 km.
-    pub fog_density_per_m: f32,
-    /// Fog height falloff, per metre. Default 1/1500: fog thins over a typical relief.
-    pub fog_falloff_per_m: f32,
-    pub exposure: f32,
-}
-
-impl Default for Lighting {
-    fn default() -> Self {
-        Self {
-            sun_dir: crate::scene::DEFAULT_SUN_DIRECTION,
-            sun_irradiance: Vec3::new(3.2, 3.0, 2.7),
-            sky_radiance: Vec3::new(0.20, 0.26, 0.36),
-            fog_color: Vec3::new(0.62, 0.72, 0.85),
-            fog_density_per_m: 6.0e-5,
-            fog_falloff_per_m: 1.0 / 2000.0,
-            exposure: 1.0,
-        }
-    }
-}
+use crate::settings::{AoSettings, Lighting};
 
 /// Per-frame render options.
 #[derive(Clone, Copy, Debug, PartialEq)]

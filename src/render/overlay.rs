@@ -4,12 +4,12 @@
 //! The text is made by [`overlay_lines`], a pure function of the frame's numbers, so a test can check
 //! exactly what egui is given.
 
-use super::ao_pass::{AoQuality, AoSettings};
 use super::gpu::Gpu;
 use super::terrain_pass::TerrainDebugView;
 use super::timing::PassTimes;
 use super::RenderOptions;
 use crate::frame_budget::BudgetFrame;
+use crate::settings::{AoQuality, AoSettings};
 use crate::visibility::{Techniques, VisibilityStats};
 
 /// Numbers one overlay frame shows.
@@ -358,7 +358,7 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
             );
             ui.horizontal(|ui| {
                 ui.checkbox(&mut controls.shadows, "sun shadows");
-                ui.checkbox(&mut controls.ao.enabled, "AO");
+                ui.label("AO:");
                 for q in AoQuality::ALL {
                     ui.radio_value(&mut controls.ao.quality, q, q.name());
                 }

@@ -127,50 +127,80 @@ mod tests {
         assert!(failures.is_empty(), "{}", failures.join("\n\n"));
     }
 
-    /// Size naga computes for a named struct type.
-    fn wgsl_struct_size(module: &naga::Module, name: &str) -> u32 {
+    /// The members (name, byte offset) and size naga computes for a named struct type.
+    fn wgsl_struct_layout(module: &naga::Module, name: &str) -> (Vec<(String, usize)>, usize) {
         let mut layouter = naga::proc::Layouter::default();
         layouter
             .update(module.to_ctx())
             .unwrap_or_else(|e| panic!("layout: {e}"));
-        let (handle, _) = module
+        let (handle, ty) = module
             .types
             .iter()
             .find(|(_, t)| t.name.as_deref() == Some(name))
             .unwrap_or_else(|| panic!("no struct {name}"));
-        layouter[handle].size
+        let naga::TypeInner::Struct { members, .. } = &ty.inner else {
+            panic!("{name} is not a struct");
+        };
+        let fields = members
+            .iter()
+            .map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize))
+            .collect();
+        (fields, layouter[handle].size as usize)
+    }
+
+    /// Every WGSL member has a Rust field of its name at its offset, every Rust field is a member
+    /// or explicit `_pad…` padding, and the sizes agree.
+    fn assert_twins<T: crate::render::gpu_data::GpuLayout>(module: &naga::Module) {
+        let (wgsl, wgsl_size) = wgsl_struct_layout(module, T::WGSL_NAME);
+        let rust: Vec<(String, usize)> = T::fields()
+            .into_iter()
+            .filter(|(name, _)| !name.starts_with("_pad"))
+            .map(|(name, offset)| (name.to_string(), offset))
+            .collect();
+        assert_eq!(rust, wgsl, "{}: fields (name, offset)", T::WGSL_NAME);
+        assert_eq!(
+            std::mem::size_of::<T>(),
+            wgsl_size,
+            "{}: size",
+            T::WGSL_NAME
+        );
     }
 
     #[test]
-    fn gpu_data_structs_match_their_wgsl_twins() {
+    fn gpu_data_structs_match_their_wgsl_twins_by_name_and_offset() {
         use crate::render::gpu_data::*;
-        let module = parse_and_validate(&TERRAIN).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(
-            wgsl_struct_size(&module, "Frame") as usize,
-            std::mem::size_of::<FrameUniform>()
-        );
-        assert_eq!(
-            wgsl_struct_size(&module, "TerrainUniform") as usize,
-            std::mem::size_of::<TerrainUniform>()
-        );
-        let ao = parse_and_validate(&AO).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(
-            wgsl_struct_size(&ao, "AoUniform") as usize,
-            std::mem::size_of::<AoUniform>()
-        );
-        assert_eq!(
-            wgsl_struct_size(&module, "SunShadow") as usize,
-            std::mem::size_of::<SunShadowUniform>()
-        );
-        let composite = parse_and_validate(&COMPOSITE).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(
-            wgsl_struct_size(&composite, "CompositeUniform") as usize,
-            std::mem::size_of::<CompositeUniform>()
-        );
-        let mesh = parse_and_validate(&MESH).unwrap_or_else(|e| panic!("{e}"));
-        assert_eq!(
-            wgsl_struct_size(&mesh, "ModelUniform") as usize,
-            std::mem::size_of::<ModelUniform>()
-        );
+        let parse = |s: &ShaderSource| parse_and_validate(s).unwrap_or_else(|e| panic!("{e}"));
+        let terrain = parse(&TERRAIN);
+        assert_twins::<FrameUniform>(&terrain);
+        assert_twins::<TerrainUniform>(&terrain);
+        assert_twins::<SunShadowUniform>(&terrain);
+        assert_twins::<AoUniform>(&parse(&AO));
+        assert_twins::<CompositeUniform>(&parse(&COMPOSITE));
+        assert_twins::<ModelUniform>(&parse(&MESH));
+    }
+
+    #[test]
+    fn a_field_out_of_place_is_caught() {
+        // The check itself: a twin whose field sits at another offset must fail it.
+        #[repr(C)]
+        struct Swapped {
+            near_m: f32,
+            world_rel_from_clip: [[f32; 4]; 4],
+        }
+        impl crate::render::gpu_data::GpuLayout for Swapped {
+            const WGSL_NAME: &'static str = "CompositeUniform";
+            fn fields() -> Vec<(&'static str, usize)> {
+                vec![
+                    ("near_m", std::mem::offset_of!(Swapped, near_m)),
+                    (
+                        "world_rel_from_clip",
+                        std::mem::offset_of!(Swapped, world_rel_from_clip),
+                    ),
+                ]
+            }
+        }
+        let module = parse_and_validate(&COMPOSITE).unwrap_or_else(|e| panic!("{e}"));
+        let caught = std::panic::catch_unwind(|| assert_twins::<Swapped>(&module));
+        assert!(caught.is_err());
     }
 }

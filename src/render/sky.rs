@@ -12,7 +12,7 @@ use super::gpu::Gpu;
 /// Atmospheric turbidity: 2 is a very clear sky, 3 a clear one, 6 and more hazy.
 pub const TURBIDITY: f32 = 2.5;
 /// Radiance per kcd/m² of the model's luminance: the zenith of a 35° sun (4.8 kcd/m²) comes out at
-/// 0.3, in the linear units of the sun irradiance in [`super::Lighting`].
+/// 0.3, in the linear units of the sun irradiance in [`crate::settings::Lighting`].
 pub const RADIANCE_PER_KCD: f32 = 0.0625;
 /// Table size: azimuth from the sun's (0..π, the sky is symmetric about it) × elevation (0..π/2,
 /// square-root spaced so the horizon, where colour changes fastest, gets most rows). Must match

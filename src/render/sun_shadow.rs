@@ -147,19 +147,19 @@ impl SunShadow {
             (Some(map), true) => {
                 let origin = (map.origin_m - glam::DVec2::new(camera_m.x, camera_m.z)).as_vec2();
                 SunShadowUniform {
-                    grid: [origin.x, origin.y, map.texel_m as f32, 1.0],
-                    params: [
-                        map.side as f32,
-                        (0.75 * map.texel_m as f32 * map.tan_elevation).max(0.25),
-                        0.0,
-                        0.0,
-                    ],
+                    grid_origin_rel_m: [origin.x, origin.y],
+                    grid_texel_m: map.texel_m as f32,
+                    terrain_shadows: 1,
+                    grid_side: map.side as f32,
+                    penumbra_half_width_m: (0.75 * map.texel_m as f32 * map.tan_elevation)
+                        .max(0.25),
                     ..bytemuck::Zeroable::zeroed()
                 }
             }
             _ => SunShadowUniform {
-                grid: [0.0, 0.0, 1.0, 0.0],
-                params: [2.0, 1.0, 0.0, 0.0],
+                grid_texel_m: 1.0,
+                grid_side: 2.0,
+                penumbra_half_width_m: 1.0,
                 ..bytemuck::Zeroable::zeroed()
             },
         };
@@ -169,7 +169,9 @@ impl SunShadow {
             }
             let texel = |i: usize| casters.cascades.get(i).map_or(1.0, |c| c.texel_m);
             let far = casters.cascades.last().map_or(0.0, |c| c.far_m);
-            uniform.cascade_params = [texel(0), texel(1), far, 1.0];
+            uniform.cascade_texel_m = [texel(0), texel(1)];
+            uniform.cascade_far_m = far;
+            uniform.object_shadows = 1;
         }
         gpu.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));

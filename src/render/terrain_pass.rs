@@ -14,6 +14,7 @@ use super::gpu::Gpu;
 use super::gpu_data::{NodeInstance, TerrainUniform, NULL_HEIGHT_SENTINEL};
 use super::instance_buffer::InstanceBuffer;
 use super::shaders;
+use super::upload_version::UploadVersion;
 use crate::camera::Camera;
 use crate::terrain::normals::packed_normals;
 use crate::terrain::select::Selection;
@@ -52,9 +53,8 @@ pub struct TerrainPass {
     depth_format: wgpu::TextureFormat,
     /// Built with the object-shadow code (the scene has trees or buildings).
     object_shadows: bool,
-    /// This frame's nodes and uniform, and whether they equal the previous frame's.
-    snapshot: Vec<u8>,
-    unchanged: bool,
+    /// This frame's nodes and uniform.
+    upload: UploadVersion,
     bind_group: wgpu::BindGroup,
     uniform: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
@@ -84,82 +84,13 @@ impl TerrainPass {
         if side > max {
             return Err(TextureTooLarge { side, max });
         }
-        let heights: Vec<f32> = heightmap
-            .raw_heights()
-            .iter()
-            .map(|h| {
-                if h.is_finite() {
-                    *h
-                } else {
-                    NULL_HEIGHT_SENTINEL
-                }
-            })
-            .collect();
-        let heights_tex = upload_texture(
-            gpu,
-            "TerrainPass::heights",
-            side,
-            wgpu::TextureFormat::R32Float,
-            bytemuck::cast_slice(&heights),
-        );
-        let normals = packed_normals(heightmap);
-        let normals_tex = upload_texture(
-            gpu,
-            "TerrainPass::normals",
-            side,
-            wgpu::TextureFormat::Rgba8Snorm,
-            bytemuck::cast_slice(&normals),
-        );
-        let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-            label: Some("TerrainPass::normal_sampler"),
-            mag_filter: wgpu::FilterMode::Linear,
-            min_filter: wgpu::FilterMode::Linear,
-            ..Default::default()
-        });
         let uniform = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("TerrainPass::uniform"),
             size: std::mem::size_of::<TerrainUniform>() as u64,
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("TerrainPass::layout"),
-            entries: &[
-                super::uniform_layout_entry(0),
-                texture_entry(1, false),
-                texture_entry(2, true),
-                wgpu::BindGroupLayoutEntry {
-                    binding: 3,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                    count: None,
-                },
-            ],
-        });
-        let heights_view = heights_tex.create_view(&Default::default());
-        let normals_view = normals_tex.create_view(&Default::default());
-        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("TerrainPass::bind_group"),
-            layout: &layout,
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: uniform.as_entire_binding(),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::TextureView(&heights_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 2,
-                    resource: wgpu::BindingResource::TextureView(&normals_view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 3,
-                    resource: wgpu::BindingResource::Sampler(&sampler),
-                },
-            ],
-        });
+        let (layout, bind_group) = heightmap_bind_group(gpu, heightmap, &uniform);
         let patch_cells = terrain.pyramid.patch_cells();
         let indices = patch_indices(patch_cells);
         let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -188,8 +119,7 @@ impl TerrainPass {
             pipeline_layout,
             depth_format,
             object_shadows,
-            snapshot: Vec::new(),
-            unchanged: false,
+            upload: UploadVersion::default(),
             bind_group,
             uniform,
             index_buffer,
@@ -265,13 +195,13 @@ impl TerrainPass {
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
         let mut snapshot: Vec<u8> = bytemuck::cast_slice(&instances).to_vec();
         snapshot.extend_from_slice(bytemuck::bytes_of(&uniform));
-        self.unchanged = snapshot == self.snapshot;
-        self.snapshot = snapshot;
+        self.upload.record(snapshot);
     }
 
-    /// Whether this frame uploaded exactly what the previous one did.
-    pub fn unchanged(&self) -> bool {
-        self.unchanged
+    /// The version of this frame's nodes and uniform: equal to an earlier frame's exactly when it
+    /// uploaded the same.
+    pub fn upload_version(&self) -> u64 {
+        self.upload.current()
     }
 
     /// The anchor is the grid sample nearest the camera: positions are `(g − anchor)·spacing + offset`,
@@ -285,24 +215,19 @@ impl TerrainPass {
             self.origin_m + DVec3::new(ax * self.spacing_m.x, 0.0, az * self.spacing_m.y);
         let offset: Vec3 = (anchor_world - camera.position_m).as_vec3();
         TerrainUniform {
-            anchor_offset_m: [offset.x, offset.y, offset.z, 0.0],
-            anchor_sample: [ax as i32, az as i32, 0, 0],
-            spacing_m: [
-                self.spacing_m.x as f32,
-                self.spacing_m.y as f32,
-                1.0 / self.side as f32,
-                0.0,
-            ],
-            params: [
-                self.patch_cells,
-                match debug_view {
-                    TerrainDebugView::Shaded | TerrainDebugView::AmbientOcclusion => 0,
-                    TerrainDebugView::LodLevels => 1,
-                },
-                self.side,
-                0,
-            ],
-            height_range_m: [self.height_range_m.0, self.height_range_m.1, 0.0, 0.0],
+            anchor_offset_m: offset.to_array(),
+            inv_side: 1.0 / self.side as f32,
+            anchor_sample: [ax as i32, az as i32],
+            spacing_m: [self.spacing_m.x as f32, self.spacing_m.y as f32],
+            patch_cells: self.patch_cells,
+            debug_view: match debug_view {
+                TerrainDebugView::Shaded | TerrainDebugView::AmbientOcclusion => 0,
+                TerrainDebugView::LodLevels => 1,
+            },
+            side: self.side,
+            _pad: 0,
+            height_range_m: [self.height_range_m.0, self.height_range_m.1],
+            _pad_end: [0.0; 2],
         }
     }
 
@@ -446,4 +371,86 @@ fn create_pipeline(
         multiview_mask: None,
         cache: None,
     })
+}
+
+/// The terrain's bind group 1: the uniform, the heights (nulls as the sentinel), the packed normals
+/// and their sampler.
+fn heightmap_bind_group(
+    gpu: &Gpu,
+    heightmap: &crate::terrain::heightmap::Heightmap,
+    uniform: &wgpu::Buffer,
+) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
+    let device = &gpu.device;
+    let side = heightmap.side();
+    let heights: Vec<f32> = heightmap
+        .raw_heights()
+        .iter()
+        .map(|h| {
+            if h.is_finite() {
+                *h
+            } else {
+                NULL_HEIGHT_SENTINEL
+            }
+        })
+        .collect();
+    let heights_tex = upload_texture(
+        gpu,
+        "TerrainPass::heights",
+        side,
+        wgpu::TextureFormat::R32Float,
+        bytemuck::cast_slice(&heights),
+    );
+    let normals = packed_normals(heightmap);
+    let normals_tex = upload_texture(
+        gpu,
+        "TerrainPass::normals",
+        side,
+        wgpu::TextureFormat::Rgba8Snorm,
+        bytemuck::cast_slice(&normals),
+    );
+    let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("TerrainPass::normal_sampler"),
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        ..Default::default()
+    });
+    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("TerrainPass::layout"),
+        entries: &[
+            super::uniform_layout_entry(0),
+            texture_entry(1, false),
+            texture_entry(2, true),
+            wgpu::BindGroupLayoutEntry {
+                binding: 3,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+        ],
+    });
+    let heights_view = heights_tex.create_view(&Default::default());
+    let normals_view = normals_tex.create_view(&Default::default());
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("TerrainPass::bind_group"),
+        layout: &layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: uniform.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&heights_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::TextureView(&normals_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::Sampler(&sampler),
+            },
+        ],
+    });
+    (layout, bind_group)
 }

@@ -179,9 +179,18 @@ impl Cpg {
                 entry: None,
             });
         }
-        // Stairs join every room they come near (the stairwell is an opening no file lists).
+        self.add_stair_portals(mesh, instance, first_cell);
+        self.add_touching_room_portals(first_cell);
+        let bounds = world_aabb(instance, mesh.bounds());
+        self.enclosures.push((bounds.0 - grow, bounds.1 + grow));
+        Ok(self.cell_of_each_part(mesh, instance, first_cell))
+    }
+
+    /// Stairs join every room (from `first_cell` on) they come near: the stairwell is an opening
+    /// no file lists.
+    fn add_stair_portals(&mut self, mesh: &Mesh, instance: &Instance, first_cell: usize) {
         for p in mesh.parts.iter().filter(|p| p.name.starts_with("IfcStair")) {
-            let (lo, hi) = world_box(p);
+            let (lo, hi) = part_world_box(mesh, p, instance);
             let reach = DVec3::splat(STAIR_REACH_M);
             let near: Vec<usize> = (first_cell..self.cells.len())
                 .filter(|&c| {
@@ -203,8 +212,12 @@ impl Cpg {
                 }
             }
         }
-        // Rooms whose volumes touch have no wall between them (an open doorway): the shared face is
-        // a portal no file lists.
+    }
+
+    /// Rooms (from `first_cell` on) whose volumes touch have no wall between them (an open
+    /// doorway): the shared face is a portal no file lists.
+    fn add_touching_room_portals(&mut self, first_cell: usize) {
+        let grow = DVec3::splat(PORTAL_MARGIN_M);
         for a in first_cell..self.cells.len() {
             for b in a + 1..self.cells.len() {
                 let (ba, bb) = (self.cells[a].boxes[0], self.cells[b].boxes[0]);
@@ -221,9 +234,6 @@ impl Cpg {
                 }
             }
         }
-        let bounds = world_aabb(instance, mesh.bounds());
-        self.enclosures.push((bounds.0 - grow, bounds.1 + grow));
-        Ok(self.cell_of_each_part(mesh, instance, first_cell))
     }
 
     /// Per part of `mesh`, the first cell from `first_cell` on whose box holds the part wholly (give

@@ -7,6 +7,7 @@ use serde::Deserialize;
 
 use super::movers::MoverKind;
 use crate::mesh::tree_gen::TreeKind;
+use crate::settings::AoQuality;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -31,21 +32,10 @@ pub(super) struct SceneFile {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct ShadingSection {
-    pub(super) ao: Option<AoName>,
+    pub(super) ao: Option<AoQuality>,
     #[serde(default, deserialize_with = "positive_metres")]
     pub(super) ao_radius_m: Option<f32>,
     pub(super) shadows: Option<bool>,
-}
-
-/// `ao = "off" | "low" | "medium" | "high" | "ultra"`.
-#[derive(Clone, Copy, Debug, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub(super) enum AoName {
-    Off,
-    Low,
-    Medium,
-    High,
-    Ultra,
 }
 
 /// A finite length above zero; serde's error carries the value's line and column.

@@ -11,31 +11,29 @@ pub mod cpg;
 pub mod file;
 pub mod forest;
 pub mod instance;
+mod load;
 pub mod model;
 pub mod movers;
 pub mod sidecar;
 mod terrain_source;
+pub mod world_source;
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use glam::{DVec2, Vec3};
+use glam::Vec3;
 
-use crate::ao_quality::AoQuality;
 use crate::mesh::gltf_load::MeshError;
-use crate::mesh::lod::LodChain;
-use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
-use crate::terrain::detail::{upsample_with_detail, DetailParams};
+use crate::settings::AoQuality;
 use crate::terrain::heightmap::{HeightSource, Heightmap, HeightmapError, HeightmapSpec};
 use crate::terrain::Terrain;
 use camera_path::{CameraPath, PathError};
 use cpg::Cpg;
 pub use file::toml_error;
-use file::{validate, ForestSection, MoverSection, SceneFile};
-use forest::ForestParams;
 use instance::{Instance, InstanceGrid};
-use model::{Model, ModelRole};
-use movers::{Mover, MoverKind, Route};
+pub use load::load_scene;
+use model::Model;
+use movers::Mover;
+pub use world_source::{HeightmapOverrides, WorldSource};
 
 /// The bundled default scene (the full heritage site: terrain, forest, temple, house, movers).
 pub fn default_scene_path() -> PathBuf {
@@ -139,8 +137,7 @@ pub struct Scene {
 /// A scene's AO and shadow settings; the command line overrides each one it names.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SceneShading {
-    /// `Some(None)`: AO off; `Some(Some(q))`: AO at quality `q`.
-    pub ao: Option<Option<AoQuality>>,
+    pub ao: Option<AoQuality>,
     pub ao_radius_m: Option<f32>,
     pub shadows: Option<bool>,
 }
@@ -151,13 +148,7 @@ impl SceneShading {
             return Self::default();
         };
         Self {
-            ao: s.ao.map(|name| match name {
-                file::AoName::Off => None,
-                file::AoName::Low => Some(AoQuality::Low),
-                file::AoName::Medium => Some(AoQuality::Medium),
-                file::AoName::High => Some(AoQuality::High),
-                file::AoName::Ultra => Some(AoQuality::Ultra),
-            }),
+            ao: s.ao,
             ao_radius_m: s.ao_radius_m,
             shadows: s.shadows,
         }
@@ -243,341 +234,5 @@ impl TerrainConfig {
     pub fn load(&self) -> Result<Terrain, HeightmapError> {
         let heightmap = Heightmap::load(&self.source, &self.spec)?;
         Ok(Terrain::new(heightmap, self.label.clone()))
-    }
-}
-
-/// Reads and loads a scene file.
-pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
-    let mut clock = Clock::new();
-    let text = std::fs::read_to_string(path).map_err(|error| SceneError::Io {
-        path: path.to_path_buf(),
-        hint: if error.kind() == std::io::ErrorKind::NotFound {
-            format!(
-                " (a bundled scene can be named alone: {})",
-                BUNDLED_SCENES.join(", ")
-            )
-        } else {
-            String::new()
-        },
-        error,
-    })?;
-    let parse_error = |message: String| SceneError::Parse {
-        path: path.to_path_buf(),
-        message,
-    };
-    let file: SceneFile = toml::from_str(&text).map_err(|e| parse_error(toml_error(&text, &e)))?;
-    validate(&file).map_err(parse_error)?;
-    let base = path.parent().unwrap_or(Path::new("."));
-    let model_error = |source: MeshError| SceneError::Model {
-        scene: path.to_path_buf(),
-        source,
-    };
-
-    // Terrain samples (not yet the pyramid: building sites are levelled first).
-    let (mut heightmap, mut terrain_label) =
-        terrain_source::load_heightmap(path, base, &file.terrain)?;
-    clock.lap("heightmap");
-    if let Some(up) = &file.terrain.upsample {
-        let params = DetailParams {
-            side: up.side,
-            seed: up.seed,
-            relief_fraction: up
-                .relief_fraction
-                .unwrap_or(DetailParams::default().relief_fraction),
-        };
-        heightmap = upsample_with_detail(&heightmap, &params)?;
-        terrain_label = format!(
-            "real DEM + synthetic detail ({}², seed {}): {terrain_label}",
-            heightmap.side(),
-            up.seed
-        );
-        clock.lap("synthetic detail");
-    }
-
-    let mut models: Vec<Model> = Vec::new();
-    let mut buildings = Vec::new();
-    let mut cpg: Option<Cpg> = None;
-    let mut footprints = Vec::new();
-    for b in &file.building {
-        let model_path = base.join(&b.model);
-        let full_mesh = crate::mesh::gltf_load::load_gltf(&model_path).map_err(model_error)?;
-        let mut mesh = full_mesh.clone();
-        mesh.remove_parts(|name| b.hide_parts.iter().any(|p| name.starts_with(p.as_str())));
-        let model = Model::new(
-            &name_of(&model_path),
-            ModelRole::Building,
-            LodChain::single(mesh.clone()),
-        );
-        let placement = building::Placement {
-            ground_m: DVec2::from_array(b.ground_m),
-            height_m: b.height_m,
-            yaw_rad: b.yaw_deg.to_radians(),
-            scale: b.scale,
-        };
-        let print = building::footprint(&model, &placement);
-        let ground = building::mean_ground_m(&heightmap, &print).ok_or_else(|| {
-            parse_error(format!(
-                "[[building]] {}: ground_m {:?} is not on the terrain",
-                b.model.display(),
-                b.ground_m
-            ))
-        })?;
-        if b.level_site {
-            building::level_site(
-                &mut heightmap,
-                &print,
-                ground,
-                b.site_margin_m.unwrap_or(30.0),
-            );
-        }
-        let origin = building::origin_on_ground(&model, &placement, ground);
-        let index = models.len() as u32;
-        let instance = Instance::new(index, &model, origin, placement.yaw_rad, placement.scale);
-        footprints.push(print);
-        let cells_source = b
-            .portals
-            .as_ref()
-            .or(b.cells.as_ref())
-            .map(|p| base.join(p));
-        let Some(portals) = cells_source else {
-            buildings.push(Building {
-                instance,
-                portals: None,
-                cell: None,
-            });
-            models.push(model);
-            continue;
-        };
-        // With cells: one model per cell's contents, plus the shell (parts spanning cells).
-        let graph = cpg.get_or_insert_with(Cpg::new);
-        let cells_of_full = if b.cells.is_some() {
-            graph.add_cells_file(&full_mesh, &instance, &portals)
-        } else {
-            graph.add_ifc_building(&full_mesh, &instance, &portals)
-        }
-        .map_err(parse_error)?;
-        let name = name_of(&model_path);
-        for (cell, sub_model) in building::split_by_cell(
-            &full_mesh,
-            &mesh,
-            &cells_of_full,
-            b.cells.is_some(),
-            graph,
-            &name,
-        ) {
-            let index = models.len() as u32;
-            buildings.push(Building {
-                instance: Instance::new(
-                    index,
-                    &sub_model,
-                    origin,
-                    placement.yaw_rad,
-                    placement.scale,
-                ),
-                portals: Some(portals.clone()),
-                cell,
-            });
-            models.push(sub_model);
-        }
-    }
-    clock.lap("buildings");
-    let terrain = Terrain::new(heightmap, terrain_label);
-    clock.lap("pyramid");
-
-    let mut trees = Vec::new();
-    for f in &file.forest {
-        let model = forest_model(base, f).map_err(model_error)?;
-        let index = models.len() as u32;
-        let crown = f64::from(model.chain.bounds.size().x.max(model.chain.bounds.size().z));
-        let params = ForestParams {
-            count: f.count,
-            seed: f.seed,
-            centre_m: DVec2::from_array(f.centre_m),
-            radius_m: f.radius_m,
-            max_slope_deg: f.max_slope_deg,
-            elevation_m: f.elevation_m.map_or((f64::MIN, f64::MAX), |[a, b]| (a, b)),
-            scale: f.scale.map_or((0.85, 1.15), |[a, b]| (a, b)),
-            min_spacing_m: f.min_spacing_m.unwrap_or(crown * 0.45),
-        };
-        trees.extend(forest::place_forest(
-            &terrain.heightmap,
-            &params,
-            index,
-            &model,
-            &footprints,
-        ));
-        models.push(model);
-    }
-    let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
-    clock.lap("forest");
-
-    let mut movers = Vec::new();
-    for m in &file.mover {
-        let index = models.len() as u32;
-        let kind_name = format!("{:?}", m.kind).to_lowercase();
-        models.push(Model::new(
-            &kind_name,
-            ModelRole::Mover,
-            LodChain::single(movers::mover_mesh(m.kind)),
-        ));
-        movers.extend(mover_group(m, index));
-    }
-    clock.lap("movers");
-
-    let camera_path =
-        match &file.camera_path {
-            Some(p) => Some(CameraPath::load(&base.join(p), &terrain.heightmap).map_err(
-                |source| SceneError::Path {
-                    scene: path.to_path_buf(),
-                    source,
-                },
-            )?),
-            None => None,
-        };
-    let start_camera = match file.camera {
-        Some(c) => {
-            let position_m = camera_path::resolve_position(
-                c.position_m,
-                c.ground_m,
-                c.above_ground_m,
-                &terrain.heightmap,
-            )
-            .map_err(|m| parse_error(format!("[camera]: {m}")))?;
-            Some(camera_path::Key {
-                t_s: 0.0,
-                position_m,
-                yaw_deg: c.yaw_deg,
-                pitch_deg: c.pitch_deg,
-            })
-        }
-        None => camera_path.as_ref().and_then(|p| p.keys.first().copied()),
-    };
-    let source_files = source_files(path, base, &file);
-    Ok(Scene {
-        label: file.label.unwrap_or_else(|| terrain.label.clone()),
-        terrain,
-        start_camera,
-        sun_direction: file.sun_direction.map(Vec3::from_array),
-        shading: SceneShading::from_file(file.shading.as_ref()),
-        objects: Objects {
-            models,
-            trees,
-            tree_grid,
-            buildings,
-            movers,
-            cpg,
-        },
-        camera_path,
-        load_times_ms: clock.laps,
-        source_files,
-    })
-}
-
-/// The files a scene file names, itself first; a heightmap's sidecar where there is one.
-fn source_files(path: &Path, base: &Path, file: &SceneFile) -> Vec<PathBuf> {
-    let heightmap = base.join(&file.terrain.heightmap);
-    let mut files = vec![
-        path.to_path_buf(),
-        sidecar::sidecar_path(&heightmap),
-        heightmap,
-    ];
-    for b in &file.building {
-        files.push(base.join(&b.model));
-        files.extend(b.portals.iter().chain(&b.cells).map(|p| base.join(p)));
-    }
-    for f in &file.forest {
-        files.extend(f.model.iter().chain(&f.lod_chain).map(|p| base.join(p)));
-    }
-    files.extend(file.camera_path.iter().map(|p| base.join(p)));
-    files.retain(|f| f.is_file());
-    files
-}
-
-fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {
-    let mut model = match (&f.model, &f.procedural) {
-        (Some(path), _) => {
-            let path = base.join(path);
-            let lods: Vec<PathBuf> = f.lod_chain.iter().map(|p| base.join(p)).collect();
-            let lod_refs: Vec<&Path> = lods.iter().map(PathBuf::as_path).collect();
-            Model::from_gltf(&name_of(&path), ModelRole::Tree, &path, &lod_refs, true)?
-        }
-        (None, Some(p)) => {
-            let params = TreeParams {
-                kind: p.kind,
-                seed: p.seed,
-                target_triangles: p.triangles.unwrap_or(PAPER_TREE_TRIANGLES),
-                height_m: p.height_m.unwrap_or(TreeParams::default().height_m),
-            };
-            Model::procedural_tree(&format!("procedural {:?} #{}", p.kind, p.seed), &params)
-        }
-        (None, None) => unreachable!("validated: a forest has a model"),
-    };
-    if let Some(px) = f.impostor_below_px {
-        model.impostor_below_px = (px > 0.0).then_some(px);
-    }
-    Ok(model)
-}
-
-fn mover_group(m: &MoverSection, model: u32) -> Vec<Mover> {
-    let mut rng = crate::rng::Rng::new(m.seed);
-    (0..m.count)
-        .map(|i| {
-            let lane = if m.count > 1 {
-                (f64::from(i) / f64::from(m.count - 1) - 0.5) * m.spread_m
-            } else {
-                0.0
-            };
-            let route = match (&m.waypoints, m.centre_m, m.radius_m) {
-                (Some(points), _, _) => Route::Loop(
-                    points
-                        .iter()
-                        .map(|p| DVec2::from_array(*p) + DVec2::splat(lane))
-                        .collect(),
-                ),
-                (None, Some(c), Some(r)) => Route::Circle {
-                    centre_m: DVec2::from_array(c),
-                    radius_m: r + lane,
-                },
-                _ => Route::Loop(vec![DVec2::ZERO, DVec2::X]),
-            };
-            let length = route.length_m();
-            Mover {
-                model,
-                phase_m: length * f64::from(i) / f64::from(m.count.max(1))
-                    + rng.range_f64(0.0, 3.0),
-                route,
-                speed_mps: m.speed_mps * rng.range_f64(0.85, 1.15),
-                above_ground_m: m.above_ground_m,
-                bob_m: if m.kind == MoverKind::Bird { 2.0 } else { 0.0 },
-            }
-        })
-        .collect()
-}
-
-fn name_of(path: &Path) -> String {
-    path.file_stem().map_or_else(
-        || path.display().to_string(),
-        |s| s.to_string_lossy().into_owned(),
-    )
-}
-
-/// Stage timer for the load report.
-struct Clock {
-    last: Instant,
-    laps: Vec<(&'static str, f64)>,
-}
-
-impl Clock {
-    fn new() -> Self {
-        Self {
-            last: Instant::now(),
-            laps: Vec::new(),
-        }
-    }
-    fn lap(&mut self, name: &'static str) {
-        let now = Instant::now();
-        self.laps
-            .push((name, (now - self.last).as_secs_f64() * 1e3));
-        self.last = now;
     }
 }

@@ -9,6 +9,8 @@ pub mod shadow;
 
 use std::time::Instant;
 
+use glam::Vec3;
+
 use crate::camera::Camera;
 use crate::scene::{Objects, Scene};
 use crate::terrain::select::{select, PreviousView, SelectParams, Selection};
@@ -203,7 +205,7 @@ impl Stages {
 }
 
 /// Everything the renderer draws this frame.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug)]
 pub struct DrawList {
     pub terrain: Selection,
     /// One entry per (model, level) with visible instances.
@@ -211,7 +213,23 @@ pub struct DrawList {
     /// Trees and buildings casting the sun's object shadows, per cascade; `None` when the scene has
     /// none.
     pub shadow_casters: Option<shadow::ShadowCasters>,
+    /// Towards the sun (unit): the scene's, for which the casters were chosen and with which the
+    /// renderer lights the frame (one source, so the two cannot disagree).
+    pub sun_dir: Vec3,
     pub stats: VisibilityStats,
+}
+
+impl Default for DrawList {
+    /// Nothing to draw, under the default sun.
+    fn default() -> Self {
+        Self {
+            terrain: Selection::default(),
+            batches: Vec::new(),
+            shadow_casters: None,
+            sun_dir: crate::scene::DEFAULT_SUN_DIRECTION.normalize(),
+            stats: VisibilityStats::default(),
+        }
+    }
 }
 
 impl DrawList {
@@ -300,10 +318,11 @@ impl Visibility {
         t_s: f64,
     ) -> DrawList {
         let mut list = self.build(&scene.terrain, &scene.objects, camera, techniques, t_s);
+        list.sun_dir = scene.sun();
         let objects = &scene.objects;
         if !objects.trees.is_empty() || !objects.buildings.is_empty() {
             let start = Instant::now();
-            let casters = shadow::shadow_casters(objects, camera, scene.sun(), techniques);
+            let casters = shadow::shadow_casters(objects, camera, list.sun_dir, techniques);
             let ms = start.elapsed().as_secs_f64() * 1e3;
             list.stats.stages.shadows = true;
             list.stats.shadow_ms = ms;
@@ -357,49 +376,19 @@ impl Visibility {
 
         // Portals: only when the scene has cells and the camera is in one.
         let portal_view = match (&objects.cpg, techniques.portal) {
-            (Some(cpg), true) => {
-                let start = Instant::now();
-                let view = portal::traverse(cpg, camera);
-                stats.stages.portal = true;
-                if let Some(v) = &view {
-                    stats.camera_cell = Some(v.camera_cell);
-                    if !v.outdoors_unrestricted() {
-                        let before = selection.nodes.len();
-                        selection.nodes.retain(|n| {
-                            terrain
-                                .pyramid
-                                .world_aabb(&terrain.heightmap, n.id)
-                                .is_none_or(|(lo, hi)| {
-                                    v.visible(crate::scene::cpg::OUTDOORS, lo, hi)
-                                })
-                        });
-                        stats.portal_terrain_culled = (before - selection.nodes.len()) as u32;
-                    }
-                }
-                stats.portal_ms = start.elapsed().as_secs_f64() * 1e3;
-                view
-            }
+            (Some(cpg), true) => portal_stage(cpg, terrain, camera, &mut selection, &mut stats),
             _ => None,
         };
-
         let culler = if techniques.occlusion {
-            let culler = match self.occlusion.take() {
-                Some(c) if c.width == techniques.occlusion_width.max(8) => c,
-                _ => OcclusionCuller::new(terrain, objects, techniques.occlusion_width),
-            };
-            let culler = self.occlusion.insert(culler);
-            stats.occlusion = culler.prepare(terrain, &selection, camera, &movers);
-            let test = Instant::now();
-            let before = selection.nodes.len();
-            selection.nodes.retain(|n| {
-                terrain
-                    .pyramid
-                    .world_aabb(&terrain.heightmap, n.id)
-                    .is_none_or(|(lo, hi)| !culler.is_occluded(lo, hi))
-            });
-            stats.occlusion.terrain_culled = (before - selection.nodes.len()) as u32;
-            stats.occlusion.test_ms += test.elapsed().as_secs_f64() * 1e3;
-            Some(&*culler)
+            Some(self.occlusion_stage(
+                terrain,
+                objects,
+                camera,
+                techniques,
+                &movers,
+                &mut selection,
+                &mut stats,
+            ))
         } else {
             None
         };
@@ -407,49 +396,128 @@ impl Visibility {
         stats.terrain_nodes = selection.nodes.len() as u32;
         stats.terrain_triangles = selection.nodes.len() as u64 * patch * patch * 2;
 
-        let mut batches = Vec::new();
-        if !objects.models.is_empty() {
-            let start = Instant::now();
-            let frustum = techniques.frustum_cull.then(|| {
-                Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m)
-            });
+        let batches = if objects.models.is_empty() {
+            Vec::new()
+        } else {
             let params = InstanceParams {
                 camera,
-                frustum: frustum.as_ref(),
+                frustum: None,
                 portal: portal_view.as_ref(),
                 occlusion: culler,
                 lod: techniques.lod,
                 tau_px: techniques.tau_px,
                 fade_band: techniques.fade_band,
             };
-            let (found, instance_stats) = select_instances(objects, &movers, &params);
-            batches = found;
-            stats.instance_select_ms = start.elapsed().as_secs_f64() * 1e3;
-            stats.instances = instance_stats;
-            stats.occlusion.instances_culled = instance_stats.occlusion_culled;
-            stats.max_error_px = stats.max_error_px.max(instance_stats.max_error_px);
-            stats.instance_draw_calls = batches.len() as u32;
-            stats.instance_triangles = batches
-                .iter()
-                .map(|b| {
-                    let model = &objects.models[b.model as usize];
-                    let per_instance = match b.level {
-                        BatchLevel::Mesh(l) => model.chain.levels[l as usize].mesh.triangle_count(),
-                        BatchLevel::Impostor => IMPOSTOR_TRIANGLES,
-                    };
-                    per_instance * b.instances.len() as u64
-                })
-                .sum();
-        }
+            instance_stage(objects, &movers, techniques, &params, &mut stats)
+        };
         stats.total_ms = began.elapsed().as_secs_f64() * 1e3;
         self.portal_view = portal_view;
         DrawList {
             terrain: selection,
             batches,
-            shadow_casters: None,
             stats,
+            ..DrawList::default()
         }
     }
+
+    /// Rasterises the occluders into `D_static` (kept while the camera is still) and
+    /// `D_dynamic`, and culls the terrain nodes behind them; returns the culler for the instances.
+    #[allow(clippy::too_many_arguments)]
+    fn occlusion_stage(
+        &mut self,
+        terrain: &Terrain,
+        objects: &Objects,
+        camera: &Camera,
+        techniques: &Techniques,
+        movers: &[crate::scene::instance::Instance],
+        selection: &mut Selection,
+        stats: &mut VisibilityStats,
+    ) -> &OcclusionCuller {
+        let culler = match self.occlusion.take() {
+            Some(c) if c.width == techniques.occlusion_width.max(8) => c,
+            _ => OcclusionCuller::new(terrain, objects, techniques.occlusion_width),
+        };
+        let culler = self.occlusion.insert(culler);
+        stats.occlusion = culler.prepare(terrain, selection, camera, movers);
+        let test = Instant::now();
+        let before = selection.nodes.len();
+        selection.nodes.retain(|n| {
+            terrain
+                .pyramid
+                .world_aabb(&terrain.heightmap, n.id)
+                .is_none_or(|(lo, hi)| !culler.is_occluded(lo, hi))
+        });
+        stats.occlusion.terrain_culled = (before - selection.nodes.len()) as u32;
+        stats.occlusion.test_ms += test.elapsed().as_secs_f64() * 1e3;
+        culler
+    }
+}
+
+/// The cells seen from the camera's cell through the portals; terrain nodes outdoors that no
+/// portal shows are culled.
+fn portal_stage(
+    cpg: &crate::scene::cpg::Cpg,
+    terrain: &Terrain,
+    camera: &Camera,
+    selection: &mut Selection,
+    stats: &mut VisibilityStats,
+) -> Option<portal::PortalView> {
+    let start = Instant::now();
+    let view = portal::traverse(cpg, camera);
+    stats.stages.portal = true;
+    if let Some(v) = &view {
+        stats.camera_cell = Some(v.camera_cell);
+        if !v.outdoors_unrestricted() {
+            let before = selection.nodes.len();
+            selection.nodes.retain(|n| {
+                terrain
+                    .pyramid
+                    .world_aabb(&terrain.heightmap, n.id)
+                    .is_none_or(|(lo, hi)| v.visible(crate::scene::cpg::OUTDOORS, lo, hi))
+            });
+            stats.portal_terrain_culled = (before - selection.nodes.len()) as u32;
+        }
+    }
+    stats.portal_ms = start.elapsed().as_secs_f64() * 1e3;
+    view
+}
+
+/// Trees, buildings and movers: frustum, portal and occlusion tests and a level each, in batches
+/// per (model, level).
+fn instance_stage(
+    objects: &Objects,
+    movers: &[crate::scene::instance::Instance],
+    techniques: &Techniques,
+    params: &InstanceParams<'_>,
+    stats: &mut VisibilityStats,
+) -> Vec<InstanceBatch> {
+    let start = Instant::now();
+    let camera = params.camera;
+    let frustum = techniques.frustum_cull.then(|| {
+        Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m)
+    });
+    let params = InstanceParams {
+        frustum: frustum.as_ref(),
+        ..*params
+    };
+    let (batches, instance_stats) = select_instances(objects, movers, &params);
+    stats.instance_select_ms = start.elapsed().as_secs_f64() * 1e3;
+    stats.instances = instance_stats;
+    stats.occlusion.instances_culled = instance_stats.occlusion_culled;
+    stats.max_error_px = stats.max_error_px.max(instance_stats.max_error_px);
+    stats.instance_draw_calls = batches.len() as u32;
+    stats.instance_triangles = batches
+        .iter()
+        .map(|b| {
+            let model = &objects.models[b.model as usize];
+            let per_instance = match b.level {
+                BatchLevel::Mesh(l) => model.chain.levels[l as usize].mesh.triangle_count(),
+                BatchLevel::Impostor => IMPOSTOR_TRIANGLES,
+            };
+            per_instance * b.instances.len() as u64
+        })
+        .sum();
+    batches
 }
 
 /// An impostor is one camera-facing quad.

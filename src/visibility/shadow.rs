@@ -49,8 +49,6 @@ pub struct Cascade {
 /// The cascades and their casters for one frame.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct ShadowCasters {
-    /// The sun direction the cascades were made for (unit, towards the sun).
-    pub sun_dir: Vec3,
     pub cascades: Vec<Cascade>,
     /// Per cascade: the batches to draw into it.
     pub batches: Vec<Vec<InstanceBatch>>,
@@ -138,11 +136,7 @@ pub fn shadow_casters(
             keep_shadows_in_view(objects, found, &view, sun, c.texel_m * FILTER_TEXELS)
         })
         .collect();
-    ShadowCasters {
-        sun_dir: sun.normalize_or(Vec3::Y),
-        cascades,
-        batches,
-    }
+    ShadowCasters { cascades, batches }
 }
 
 /// Drops casters whose shadow cannot reach the view and coarsens levels to what a filter of

@@ -1,0 +1,280 @@
+//! One viewer frame: move the camera, take the surface's texture, choose τ and scale under the
+//! frame budget, run visibility, draw, overlay, present, and keep the frame's numbers.
+
+use std::time::Instant;
+
+use anyhow::Result;
+
+use super::{capture, fly, Viewer, DEBUG_BUFFER_SIZE, FRAME_HISTORY};
+use crate::camera::Camera;
+use crate::frame_budget::BudgetFrame;
+use crate::render::overlay::OverlayInfo;
+use crate::render::upscale::at_render_scale;
+use crate::render::{RenderOptions, RenderStats};
+use crate::visibility::{DrawList, Techniques};
+
+/// What this frame draws with: the budget's choice applied to the user's camera and settings.
+struct Planned {
+    budget: Option<BudgetFrame>,
+    camera: Camera,
+    techniques: Techniques,
+    options: RenderOptions,
+}
+
+impl Viewer {
+    pub(super) fn redraw(&mut self) -> Result<()> {
+        if self.minimised {
+            self.times.skipped_minimised += 1;
+            return Ok(());
+        }
+        let frame_s = self.advance_camera();
+        let Some(frame) = self.acquire_frame()? else {
+            return Ok(());
+        };
+        self.keep_frame_time(frame_s);
+        let planned = self.plan_frame(frame_s);
+        let t_s = self.started.elapsed().as_secs_f64();
+        let list =
+            self.visibility
+                .build_for_scene(&self.scene, &planned.camera, &planned.techniques, t_s);
+        let Some(state) = &mut self.state else {
+            return Ok(());
+        };
+        let targets = capture::FrameTargets::new(
+            &state.gpu,
+            &state.config,
+            &frame.texture,
+            self.screenshot.is_some(),
+        );
+        let (view, overlay_view) = targets.views();
+        let stats = state.renderer.prepare(
+            &state.gpu,
+            &self.scene.terrain,
+            &planned.camera,
+            &list,
+            &planned.options,
+        );
+        self.last_redrew_static = !stats.static_layer_reused;
+        let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
+        state.renderer.record(&mut encoder, view);
+        let info = self.overlay_info(&stats, &list, planned.budget);
+        self.draw_overlay(&mut encoder, overlay_view, &info);
+        let Some(state) = &mut self.state else {
+            return Ok(());
+        };
+        targets.show_on_surface(&state.gpu, &mut encoder);
+        state.renderer.finish(&mut encoder);
+        state.gpu.queue.submit([encoder.finish()]);
+        // Shown by the overlay when they arrive (a few frames late): never waits for the GPU.
+        if let Some(times) = state.renderer.poll_pass_times(&state.gpu) {
+            self.pass_times = times;
+            if let Some(ms) = times.get(crate::render::timing::Pass::Overlay) {
+                self.times.overlay_gpu_ms.push(ms);
+            }
+        }
+        self.save_screenshot(targets.drawn_texture());
+        drop(targets); // its views borrow the frame, which presenting consumes
+        let Some(state) = &mut self.state else {
+            return Ok(());
+        };
+        state.window.pre_present_notify();
+        state.gpu.queue.present(frame);
+        self.frames_drawn += 1;
+        self.update_title(&stats, &list, planned.budget);
+        Ok(())
+    }
+
+    /// Moves the camera by the input (or along the path) since the last frame; returns the time
+    /// since the last frame, seconds.
+    fn advance_camera(&mut self) -> f32 {
+        let now = Instant::now();
+        let frame_s = (now - self.last_frame).as_secs_f32();
+        // The camera moves by at most a quarter second per frame, so a stall does not fling it.
+        let dt = frame_s.min(0.25);
+        self.last_frame = now;
+        let input = self.input();
+        if self.walking {
+            fly::walk_update(&mut self.camera, &input, &self.fly, dt, &self.scene);
+        } else {
+            fly::update(&mut self.camera, &input, &self.fly, dt);
+        }
+        let t_now = self.started.elapsed().as_secs_f64();
+        if let Some(path) = &self.config.path {
+            let fov = self.camera.fov_y_rad;
+            self.camera = path.camera_at(path.keys[0].t_s + t_now, self.camera.viewport_px);
+            self.camera.fov_y_rad = fov;
+        }
+        self.record_key(t_now);
+        frame_s
+    }
+
+    /// The surface's next texture, or `None` when there is nothing to draw into this time (a
+    /// zero-sized or outdated surface; a lost one or a lost device is reopened).
+    fn acquire_frame(&mut self) -> Result<Option<wgpu::SurfaceTexture>> {
+        let Some(state) = &mut self.state else {
+            return Ok(None);
+        };
+        if state.config.width == 0 || state.config.height == 0 {
+            return Ok(None);
+        }
+        if let Some(why) = state.gpu.check_lost() {
+            println!("the GPU device was lost ({why}); opening a new one");
+            return self.reattach_gpu().map(|()| None);
+        }
+        match state.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t)
+            | wgpu::CurrentSurfaceTexture::Suboptimal(t) => Ok(Some(t)),
+            wgpu::CurrentSurfaceTexture::Outdated => {
+                state.surface.configure(&state.gpu.device, &state.config);
+                Ok(None)
+            }
+            wgpu::CurrentSurfaceTexture::Lost => {
+                println!("the window surface was lost; making a new one");
+                self.reattach_gpu().map(|()| None)
+            }
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => {
+                Ok(None)
+            }
+            other => {
+                log::warn!("no frame from the surface: {other:?}");
+                Ok(None)
+            }
+        }
+    }
+
+    fn keep_frame_time(&mut self, frame_s: f32) {
+        self.frame_history_ms.push_back(frame_s * 1e3);
+        self.times.frame_ms.push(frame_s * 1e3);
+        while self.frame_history_ms.len() > FRAME_HISTORY {
+            self.frame_history_ms.pop_front();
+        }
+    }
+
+    /// The overlay's switches (changed last frame) applied, and the budget's τ and scale chosen.
+    fn plan_frame(&mut self, frame_s: f32) -> Planned {
+        self.techniques = self.controls.techniques;
+        self.controls.apply_to(&mut self.options);
+        let budget = self.budget.as_mut().map(|b| {
+            b.plan(
+                &self.camera,
+                self.techniques.tau_px,
+                f64::from(frame_s) * 1e3,
+                self.last_redrew_static,
+                self.screenshot.is_some(),
+            )
+        });
+        let (camera, techniques, options) = match &budget {
+            Some(b) => at_render_scale(&self.camera, &self.techniques, &self.options, b.choice),
+            None => (self.camera, self.techniques, self.options),
+        };
+        Planned {
+            budget,
+            camera,
+            techniques,
+            options,
+        }
+    }
+
+    fn overlay_info(
+        &self,
+        stats: &RenderStats,
+        list: &DrawList,
+        budget: Option<BudgetFrame>,
+    ) -> OverlayInfo {
+        let history: Vec<f32> = self.frame_history_ms.iter().copied().collect();
+        let state = self.state.as_ref();
+        OverlayInfo {
+            scene_label: self.scene.label.clone(),
+            terrain_label: self.scene.terrain.label.clone(),
+            adapter: state.map(|s| s.gpu.describe()).unwrap_or_default(),
+            adapter_lacks: state.map(|s| s.adapter_lacks.clone()).unwrap_or_default(),
+            techniques: self.techniques.name(),
+            tau_px: self.techniques.tau_px,
+            frame_ms: f64::from(history.iter().sum::<f32>() / history.len().max(1) as f32),
+            frame_history_ms: history,
+            draw_calls: stats.draw_calls,
+            triangles: stats.triangles,
+            full_detail_triangles: self.full_detail_triangles,
+            visibility: list.stats,
+            pass_ms: self.pass_times,
+            budget,
+            ao: self.options.ao.describe(),
+            wireframe_supported: state.is_some_and(|s| s.gpu.supports_wireframe()),
+            static_layer_reused: stats.static_layer_reused,
+            ao_reused: stats.ao_reused,
+            debug_buffers: if self.controls.show_buffers {
+                self.visibility
+                    .debug_images(&self.camera, DEBUG_BUFFER_SIZE)
+            } else {
+                Vec::new()
+            },
+        }
+    }
+
+    fn draw_overlay(
+        &mut self,
+        encoder: &mut wgpu::CommandEncoder,
+        view: &wgpu::TextureView,
+        info: &OverlayInfo,
+    ) {
+        let Some(state) = &mut self.state else {
+            return;
+        };
+        let input = state.egui.take_egui_input(&state.window);
+        let started = Instant::now();
+        let platform = state.overlay.draw(
+            &state.gpu,
+            encoder,
+            view,
+            (state.config.width, state.config.height),
+            state.window.scale_factor() as f32,
+            input,
+            info,
+            &mut self.controls,
+            state.renderer.overlay_timestamps(),
+        );
+        self.times
+            .overlay_cpu_ms
+            .push(started.elapsed().as_secs_f64() * 1e3);
+        state.egui.handle_platform_output(&state.window, platform);
+    }
+
+    /// Saves the frame where a screenshot was asked for (and leaves after the last one).
+    fn save_screenshot(&mut self, drawn: &wgpu::Texture) {
+        let (Some(out), Some(state)) = (self.screenshot.take(), &self.state) else {
+            return;
+        };
+        let saved = capture::read_surface(&state.gpu, drawn)
+            .and_then(|img| crate::output_files::save_png_atomically(&img, &out));
+        match saved {
+            Ok(()) => println!("screenshot: {}", out.display()),
+            Err(e) => self.error = Some(e),
+        }
+        if self.exit_at.is_some_and(|t| Instant::now() >= t) {
+            self.exit_now = true;
+        }
+    }
+
+    /// Twice a second: fps, triangles, draw calls, the error bound and τ in the window's title.
+    fn update_title(&mut self, stats: &RenderStats, list: &DrawList, budget: Option<BudgetFrame>) {
+        let Some(state) = &self.state else {
+            return;
+        };
+        let (since, frames) = &mut self.fps_window;
+        *frames += 1;
+        let elapsed = since.elapsed().as_secs_f64();
+        if elapsed <= 0.5 {
+            return;
+        }
+        state.window.set_title(&format!(
+            "heritage-lod — {:.1} fps, {} triangles, {} draw call(s), max error {:.2} px, τ {} px{}",
+            f64::from(*frames) / elapsed,
+            stats.triangles,
+            stats.draw_calls,
+            list.stats.max_error_px / budget.map_or(1.0, |b| b.choice.scale),
+            budget.map_or(self.techniques.tau_px, |b| b.choice.tau_px),
+            if self.techniques.lod { "" } else { ", LOD off" },
+        ));
+        self.fps_window = (Instant::now(), 0);
+    }
+}

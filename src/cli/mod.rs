@@ -1,0 +1,81 @@
+//! The command line: the only code that knows clap. Each command's arguments are parsed and
+//! checked here into the plain config struct the library takes (`RenderConfig`, `BenchConfig`, …),
+//! so a bad value is refused before any work starts, naming the flag.
+
+mod bench;
+mod render;
+mod tree;
+mod values;
+mod view;
+mod world;
+
+pub use bench::{AoErrorArgs, BenchArgs, SweepArgs};
+pub use render::RenderArgs;
+pub use tree::TreeArgs;
+pub use values::{parse_camera_pose, parse_size};
+pub use view::{ViewArgs, ViewOptions};
+pub use world::WorldArgs;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "heritage-lod",
+    version,
+    about = "Real-time LOD + occlusion renderer for heritage landscapes",
+    args_conflicts_with_subcommands = true
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    pub command: Option<Command>,
+    /// With no command: the viewer's arguments.
+    #[command(flatten)]
+    pub view: ViewArgs,
+}
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Open the interactive viewer (the default).
+    View(ViewArgs),
+    /// Render one frame headless to a PNG.
+    Render(RenderArgs),
+    /// The paper's comparisons: each scene's path under each technique configuration and size,
+    /// into a results folder (JSON, CSV, report beside the paper's tables, plots).
+    Bench(BenchArgs),
+    /// Image error against run time: τ and impostor settings against a full-detail reference.
+    Sweep(SweepArgs),
+    /// AO error against a ray-marched reference, per quality setting, with its GPU time.
+    AoError(AoErrorArgs),
+    /// Report what a scene or a `.glb` model contains (triangles, LOD chains, load times, parts).
+    Inspect(InspectArgs),
+    /// Grow a procedural tree and write it as a `.glb`.
+    Tree(TreeArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct InspectArgs {
+    /// Scene file or bundled scene name (default: `shennongjia`), or a `.glb` model.
+    pub file: Option<std::path::PathBuf>,
+    /// List a model's named parts with their boxes.
+    #[arg(long)]
+    pub parts: bool,
+}
+
+impl Cli {
+    /// Runs the command (the viewer when none is named).
+    pub fn run(self) -> Result<()> {
+        match self.command.unwrap_or(Command::View(self.view)) {
+            Command::View(args) => view::run_view(&args),
+            Command::Render(args) => crate::render_command::run_render(&args.config()?),
+            Command::Bench(args) => crate::bench::run_bench(&args.config()?),
+            Command::Sweep(args) => crate::bench::sweep::run_sweep(&args.config()?),
+            Command::AoError(args) => crate::bench::ao_error::run_ao_error(&args.config()?),
+            Command::Inspect(args) => crate::inspect::run_inspect(&crate::inspect::InspectConfig {
+                file: args.file,
+                parts: args.parts,
+            }),
+            Command::Tree(args) => tree::run_tree(&args),
+        }
+    }
+}

@@ -1,0 +1,174 @@
+//! Parsers and checks of values given as text, and clap's view of the settings enums (implemented
+//! here so that the settings stay free of clap).
+
+use anyhow::{bail, Context, Result};
+use clap::builder::PossibleValue;
+use clap::ValueEnum;
+use glam::{DVec2, DVec3};
+
+use crate::mesh::tree_gen::TreeKind;
+use crate::settings::AoQuality;
+use crate::terrain::heightmap::RawFormat;
+use crate::view_settings::CameraPose;
+use crate::visibility::Techniques;
+
+impl ValueEnum for AoQuality {
+    fn value_variants<'a>() -> &'a [Self] {
+        &AoQuality::ALL
+    }
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.name()))
+    }
+}
+
+impl ValueEnum for TreeKind {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[TreeKind::Broadleaf, TreeKind::Conifer]
+    }
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(match self {
+            TreeKind::Broadleaf => "broadleaf",
+            TreeKind::Conifer => "conifer",
+        }))
+    }
+}
+
+impl ValueEnum for RawFormat {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[RawFormat::F32, RawFormat::U16]
+    }
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(match self {
+            RawFormat::F32 => "f32",
+            RawFormat::U16 => "u16",
+        }))
+    }
+}
+
+/// Parses `WIDTHxHEIGHT`.
+pub fn parse_size(text: &str) -> Result<(u32, u32)> {
+    let (w, h) = text
+        .split_once(['x', 'X'])
+        .with_context(|| format!("size {text:?} is not WIDTHxHEIGHT"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .with_context(|| format!("width in {text:?}"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .with_context(|| format!("height in {text:?}"))?;
+    Ok((w, h))
+}
+
+/// `WIDTHxHEIGHT`, each at least 1 (for clap: `value_parser = image_size`).
+pub(super) fn image_size(text: &str) -> Result<(u32, u32), String> {
+    let size = parse_size(text).map_err(|e| format!("{e:#}"))?;
+    if size.0 == 0 || size.1 == 0 {
+        return Err(format!("{text}: width and height must be at least 1"));
+    }
+    Ok(size)
+}
+
+/// A comma-separated list of sizes.
+pub(super) fn image_sizes(flag: &str, text: &str) -> Result<Vec<(u32, u32)>> {
+    text.split(',')
+        .map(|s| image_size(s.trim()).map_err(|e| anyhow::anyhow!("{flag}: {e}")))
+        .collect()
+}
+
+pub(super) fn positive_metres(s: &str) -> Result<f32, String> {
+    match s.parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("{s:?} is not a positive number of metres")),
+    }
+}
+
+/// `X` or `X,Z` metres, each positive.
+pub(super) fn spacing(text: &str) -> Result<DVec2, String> {
+    let error = || format!("{text:?} is not X or X,Z positive metres");
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| error())?;
+    let spacing = match parts[..] {
+        [s] => DVec2::splat(s),
+        [x, z] => DVec2::new(x, z),
+        _ => return Err(error()),
+    };
+    if !(spacing.is_finite() && spacing.min_element() > 0.0) {
+        return Err(error());
+    }
+    Ok(spacing)
+}
+
+/// Parses `x,y,z,yaw,pitch`.
+pub fn parse_camera_pose(text: &str) -> Result<CameraPose> {
+    let values: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("camera {text:?} is not x,y,z,yaw,pitch numbers"))?;
+    let [x, y, z, yaw, pitch] = values[..] else {
+        bail!(
+            "camera {text:?} needs 5 values x,y,z,yaw,pitch, got {}",
+            values.len()
+        );
+    };
+    if values.iter().any(|v| !v.is_finite()) {
+        bail!("camera {text:?} has a non-finite value");
+    }
+    Ok(CameraPose {
+        position_m: DVec3::new(x, y, z),
+        yaw_deg: yaw as f32,
+        pitch_deg: pitch as f32,
+    })
+}
+
+/// Comma-separated numbers, each ≥ 0.
+pub(super) fn number_list(flag: &str, text: &str) -> Result<Vec<f32>> {
+    text.split(',')
+        .map(|t| {
+            t.trim()
+                .parse::<f32>()
+                .ok()
+                .filter(|v| v.is_finite() && *v >= 0.0)
+                .with_context(|| format!("{flag}: {t:?} is not a number ≥ 0"))
+        })
+        .collect()
+}
+
+/// `--tau`, refused when negative or not a number.
+pub(super) fn checked_tau(tau: f32) -> Result<f32> {
+    if tau.is_nan() || tau < 0.0 {
+        bail!("--tau {tau} must be a number ≥ 0");
+    }
+    Ok(tau)
+}
+
+/// `--fade-band`, refused outside 0..=1.
+pub(super) fn checked_fade_band(band: f32) -> Result<f32> {
+    if !(0.0..=1.0).contains(&band) {
+        bail!("--fade-band {band} must be between 0 and 1 (a fraction of τ)");
+    }
+    Ok(band)
+}
+
+/// One `--techniques` configuration (`none`, or techniques joined by `+`) at `tau` and `fade_band`.
+pub(super) fn techniques(text: &str, tau: f32, fade_band: f32) -> Result<Techniques> {
+    let t = Techniques::parse(text, checked_tau(tau)?)
+        .map_err(|e| anyhow::anyhow!("--techniques {text:?}: {e}"))?;
+    Ok(Techniques {
+        fade_band: checked_fade_band(fade_band)?,
+        ..t
+    })
+}
+
+/// A finite number of seconds ≥ 0.
+pub(super) fn checked_seconds(flag: &str, seconds: f64) -> Result<f64> {
+    if !(seconds.is_finite() && seconds >= 0.0) {
+        bail!("{flag} {seconds} must be a number of seconds ≥ 0");
+    }
+    Ok(seconds)
+}

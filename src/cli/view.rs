@@ -1,0 +1,183 @@
+//! The view options (`view` and `render`) and the `view` command.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use clap::Args;
+
+use super::values::{checked_seconds, parse_camera_pose, positive_metres, techniques};
+use super::world::WorldArgs;
+use crate::render::terrain_pass::TerrainDebugView;
+use crate::settings::AoQuality;
+use crate::terrain::select::DEFAULT_TAU_PX;
+use crate::view_settings::ViewSettings;
+
+/// Shared view options.
+#[derive(Debug, Args, Clone)]
+pub struct ViewOptions {
+    /// Camera: x,y,z (metres), yaw, pitch (degrees; yaw 0 looks north, 90 east). Default: frame the
+    /// whole terrain.
+    #[arg(long, allow_hyphen_values = true)]
+    pub camera: Option<String>,
+    /// Draw every visible node at full resolution (same as leaving `lod` out of --techniques).
+    #[arg(long)]
+    pub no_lod: bool,
+    /// Optimisations: `none`, or `lod`, `frustum`, `occlusion` joined by `+` (`occlusion` includes
+    /// frustum culling).
+    #[arg(long, default_value = "lod+occlusion")]
+    pub techniques: String,
+    /// Screen-space error budget, pixels.
+    #[arg(long, default_value_t = DEFAULT_TAU_PX)]
+    pub tau: f32,
+    /// Fraction of τ over which tree levels cross-fade (0: switch at once; 1: the whole budget).
+    /// Each fading tree is drawn twice: a wider band is smoother and dearer (see the README).
+    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND)]
+    pub fade_band: f32,
+    /// Vertical field of view, degrees.
+    #[arg(long, default_value_t = crate::camera::DEFAULT_FOV_Y_DEG)]
+    pub fov: f32,
+    /// Colour the terrain by LOD level.
+    #[arg(long, conflicts_with = "debug_ao")]
+    pub debug_lod: bool,
+    /// Show the AO visibility alone, as grey.
+    #[arg(long)]
+    pub debug_ao: bool,
+    /// Ambient occlusion (see the README for their costs). Default: the scene's `[shading] ao`,
+    /// else medium.
+    #[arg(long, value_enum)]
+    pub ao: Option<AoQuality>,
+    /// AO radius, metres: occluders farther than this from a point do not shade it. Default: the
+    /// scene's `[shading] ao_radius_m`, else 8.
+    #[arg(long, value_parser = positive_metres)]
+    pub ao_radius: Option<f32>,
+    /// Let the AO noise pattern change every frame (default: fixed, so frames are repeatable).
+    #[arg(long)]
+    pub ao_animated_noise: bool,
+    /// No terrain shadows from the sun.
+    #[arg(long)]
+    pub no_shadows: bool,
+    /// Terrain shadows from the sun even where the scene's `[shading] shadows` turns them off.
+    #[arg(long, conflicts_with = "no_shadows")]
+    pub shadows: bool,
+    /// Draw triangle edges only (needs an adapter with line polygon mode; AO is off in this view).
+    #[arg(long)]
+    pub wireframe: bool,
+    /// Draw every tree and building in one pass, without the depth pre-pass that lights each pixel
+    /// once (same image; for measuring what the pre-pass saves).
+    #[arg(long)]
+    pub no_depth_prepass: bool,
+}
+
+impl ViewOptions {
+    /// The options, parsed and checked.
+    pub fn settings(&self) -> Result<ViewSettings> {
+        if !(self.fov > 0.0 && self.fov < 180.0) {
+            bail!("--fov {} must be between 0 and 180 degrees", self.fov);
+        }
+        let mut techniques = techniques(&self.techniques, self.tau, self.fade_band)?;
+        if self.no_lod {
+            techniques.lod = false;
+        }
+        Ok(ViewSettings {
+            camera: self.camera.as_deref().map(parse_camera_pose).transpose()?,
+            techniques,
+            fov_deg: self.fov,
+            debug_view: if self.debug_lod {
+                TerrainDebugView::LodLevels
+            } else if self.debug_ao {
+                TerrainDebugView::AmbientOcclusion
+            } else {
+                TerrainDebugView::Shaded
+            },
+            ao: self.ao,
+            ao_radius_m: self.ao_radius,
+            ao_animated_noise: self.ao_animated_noise,
+            shadows: match (self.shadows, self.no_shadows) {
+                (true, _) => Some(true),
+                (_, true) => Some(false),
+                _ => None,
+            },
+            wireframe: self.wireframe,
+            depth_prepass: !self.no_depth_prepass,
+        })
+    }
+}
+
+#[derive(Debug, Args)]
+pub struct ViewArgs {
+    #[command(flatten)]
+    pub world: WorldArgs,
+    #[command(flatten)]
+    pub view: ViewOptions,
+    /// Close the window after this many seconds (scripted runs and tests).
+    #[arg(long)]
+    pub exit_after: Option<f64>,
+    /// Fly this camera path file (as recorded with R, or a scene's `paths/*.toml`).
+    #[arg(long)]
+    pub path: Option<PathBuf>,
+    /// With --exit-after: save the last frame (with the overlay) to this PNG.
+    #[arg(long, requires = "exit_after")]
+    pub screenshot: Option<PathBuf>,
+    /// Replace the --screenshot file if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Present frames as fast as they come instead of waiting for the display's refresh.
+    #[arg(long)]
+    pub no_vsync: bool,
+    /// Start with the stats overlay hidden (F1 shows it).
+    #[arg(long)]
+    pub no_overlay: bool,
+    /// With --exit-after: resize the window (640x360, 333x187), lose the GPU device (as a driver
+    /// reset would), resize to 1x1, minimise and restore at 800x450 during the run, to test the
+    /// window path.
+    #[arg(long, requires = "exit_after")]
+    pub exercise_window: bool,
+    /// Frame budget: each frame chooses τ (up to 16 px) and then a render scale (down to 0.5 of
+    /// each axis, upscaled) to hold this many frames per second; 0 turns it off (τ stays as given,
+    /// full resolution).
+    #[arg(long, default_value_t = crate::app::DEFAULT_TARGET_FPS)]
+    pub target_fps: f64,
+}
+
+/// `heritage-lod view`: every value checked, then the scene loaded and the window opened.
+pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
+    if !(args.target_fps.is_finite() && args.target_fps >= 0.0) {
+        bail!(
+            "--target-fps {} must be a number of frames per second ≥ 0 (0 turns the budget off)",
+            args.target_fps
+        );
+    }
+    let exit_after = args
+        .exit_after
+        .map(|t| checked_seconds("--exit-after", t))
+        .transpose()?;
+    if let Some(out) = &args.screenshot {
+        if out.exists() && !args.overwrite {
+            bail!(
+                "{}: already exists; pass --overwrite to replace it",
+                out.display()
+            );
+        }
+    }
+    let settings = args.view.settings()?;
+    let scene = args.world.source()?.load()?;
+    let camera = settings.camera(&scene, (1280, 720));
+    let options = settings.render_options_for(&scene);
+    let path = match &args.path {
+        Some(p) => Some(crate::scene::camera_path::CameraPath::load(
+            p,
+            &scene.terrain.heightmap,
+        )?),
+        None => None,
+    };
+    let config = crate::app::ViewerConfig {
+        exit_after: exit_after.map(std::time::Duration::from_secs_f64),
+        path,
+        screenshot_at_exit: args.screenshot.clone(),
+        vsync: !args.no_vsync,
+        overlay: !args.no_overlay,
+        exercise_window: args.exercise_window,
+        target_fps: args.target_fps,
+    };
+    crate::app::run_viewer(scene, camera, settings.techniques, options, config)
+}

@@ -1,0 +1,59 @@
+//! `WorldArgs`: which world a command loads.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Result};
+use clap::Args;
+use glam::DVec2;
+
+use super::values::{parse_size, spacing};
+use crate::scene::{HeightmapOverrides, WorldSource};
+use crate::terrain::heightmap::RawFormat;
+
+/// Which world to load: a scene file, or a bare heightmap.
+#[derive(Debug, Args, Clone, Default)]
+pub struct WorldArgs {
+    /// Scene file, or a bundled scene by name (`temple`, `forest`, ...); default: `shennongjia`.
+    pub scene: Option<PathBuf>,
+    /// Load a heightmap directly (PNG, TIFF, or raw with --raw-format/--raw-size). A `FILE.json`
+    /// sidecar beside it may give vertical_scale/scale_m, vertical_offset_m/offset_m and spacing_m.
+    #[arg(long, conflicts_with = "scene")]
+    pub heightmap: Option<PathBuf>,
+    /// Metres per raw height unit.
+    #[arg(long)]
+    pub vertical_scale: Option<f64>,
+    /// Metres added to every height.
+    #[arg(long, allow_hyphen_values = true)]
+    pub vertical_offset: Option<f64>,
+    /// Horizontal sample spacing in metres: `X` or `X,Z`.
+    #[arg(long, value_parser = spacing)]
+    pub spacing: Option<DVec2>,
+    /// Raw sample format (little-endian).
+    #[arg(long, value_enum, requires = "raw_size")]
+    pub raw_format: Option<RawFormat>,
+    /// Raw size: WIDTHxHEIGHT.
+    #[arg(long, requires = "raw_format")]
+    pub raw_size: Option<String>,
+}
+
+impl WorldArgs {
+    pub fn source(&self) -> Result<WorldSource> {
+        let Some(path) = &self.heightmap else {
+            return Ok(WorldSource::Scene(self.scene.clone()));
+        };
+        let raw = match (self.raw_format, &self.raw_size) {
+            (Some(format), Some(size)) => Some((format, parse_size(size)?)),
+            (None, None) => None,
+            _ => bail!("--raw-format and --raw-size must be given together"),
+        };
+        Ok(WorldSource::Heightmap {
+            path: path.clone(),
+            overrides: HeightmapOverrides {
+                vertical_scale: self.vertical_scale,
+                vertical_offset_m: self.vertical_offset,
+                spacing_m: self.spacing,
+                raw,
+            },
+        })
+    }
+}

@@ -1,0 +1,127 @@
+//! What every mesh pass shares (the colour pass, the impostor capture, the shadow casters): the
+//! vertex layouts, a model's levels in its buffers, instance rows as uploaded, impostor extents.
+
+use wgpu::util::DeviceExt;
+
+use super::gpu::Gpu;
+use super::gpu_data::{MeshInstance, ModelUniform};
+use crate::camera::Camera;
+use crate::mesh::Vertex;
+use crate::scene::model::Model;
+use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
+
+/// Side of a captured impostor view, pixels.
+pub const IMPOSTOR_SIZE: u32 = 256;
+
+pub(super) struct LevelRange {
+    pub(super) first_index: u32,
+    pub(super) index_count: u32,
+    pub(super) base_vertex: i32,
+}
+
+/// A batch's instances as uploaded: camera-relative (computed in f64), nearest first.
+pub(super) fn instance_rows(batch: &InstanceBatch, camera: &Camera) -> Vec<MeshInstance> {
+    rows_nearest_first(batch.instances.iter(), camera)
+}
+
+pub(super) fn rows_nearest_first<'a>(
+    instances: impl Iterator<Item = &'a InstanceDraw>,
+    camera: &Camera,
+) -> Vec<MeshInstance> {
+    let mut rows: Vec<(f64, MeshInstance)> = instances
+        .map(|i| {
+            let rel = i.position_m - camera.position_m;
+            let (s, c) = i.yaw_rad.sin_cos();
+            let row = MeshInstance {
+                rel_pos_scale: [rel.x as f32, rel.y as f32, rel.z as f32, i.scale],
+                rotation_fade: [c, s, i.fade[0], i.fade[1]],
+            };
+            (rel.length_squared(), row)
+        })
+        .collect();
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    rows.into_iter().map(|(_, r)| r).collect()
+}
+
+pub(super) fn level_key(level: BatchLevel) -> u64 {
+    match level {
+        BatchLevel::Mesh(l) => u64::from(l),
+        BatchLevel::Impostor => u64::MAX,
+    }
+}
+
+/// A model's uniform: its impostor quad (half width = largest horizontal half-extent, bottom, top),
+/// on texture layer 0 until an impostor is captured.
+pub(super) fn impostor_extent(model: &Model) -> ModelUniform {
+    let [half, bottom, top] = model.impostor_extent();
+    ModelUniform {
+        impostor_half_width: half,
+        impostor_bottom: bottom,
+        impostor_top: top,
+        impostor_layer: 0,
+    }
+}
+
+/// Concatenates the model's levels into one vertex and one index buffer.
+pub(super) fn upload_levels(
+    gpu: &Gpu,
+    model: &Model,
+) -> (wgpu::Buffer, wgpu::Buffer, Vec<LevelRange>) {
+    let mut vertices: Vec<Vertex> = Vec::new();
+    let mut indices: Vec<u32> = Vec::new();
+    let mut levels = Vec::new();
+    for level in &model.chain.levels {
+        levels.push(LevelRange {
+            first_index: indices.len() as u32,
+            index_count: level.mesh.indices.len() as u32,
+            base_vertex: vertices.len() as i32,
+        });
+        vertices.extend_from_slice(&level.mesh.vertices);
+        indices.extend_from_slice(&level.mesh.indices);
+    }
+    if vertices.is_empty() {
+        vertices.push(Vertex::default());
+        indices.extend_from_slice(&[0, 0, 0]);
+    }
+    let vb = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(&format!("MeshPass::vertices {}", model.name)),
+            contents: bytemuck::cast_slice(&vertices),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+    let ib = gpu
+        .device
+        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some(&format!("MeshPass::indices {}", model.name)),
+            contents: bytemuck::cast_slice(&indices),
+            usage: wgpu::BufferUsages::INDEX,
+        });
+    (vb, ib, levels)
+}
+
+const VERTEX_ATTRIBUTES: [wgpu::VertexAttribute; 5] = wgpu::vertex_attr_array![
+    0 => Float32x3,
+    1 => Float32x3,
+    2 => Float32x2,
+    3 => Unorm8x4,
+    4 => Uint32,
+];
+const INSTANCE_ATTRIBUTES: [wgpu::VertexAttribute; 2] =
+    wgpu::vertex_attr_array![5 => Float32x4, 6 => Float32x4];
+
+/// The mesh vertex buffer (slot 0) and the per-instance buffer (slot 1) of every mesh pipeline.
+pub(super) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 2] {
+    [
+        wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<Vertex>() as u64,
+            step_mode: wgpu::VertexStepMode::Vertex,
+            attributes: &VERTEX_ATTRIBUTES,
+        },
+        wgpu::VertexBufferLayout {
+            array_stride: std::mem::size_of::<MeshInstance>() as u64,
+            step_mode: wgpu::VertexStepMode::Instance,
+            attributes: &INSTANCE_ATTRIBUTES,
+        },
+    ]
+}

@@ -1,0 +1,101 @@
+//! Which world a command loads: a scene file (or a bundled scene by name), or a bare heightmap with
+//! its sidecar and any values the command line puts in place of the sidecar's.
+
+use std::path::PathBuf;
+
+use glam::DVec2;
+
+use super::{load_scene, sidecar, Scene, SceneError, TerrainConfig};
+use crate::terrain::heightmap::{HeightSource, RawFormat};
+
+/// Values given in place of a heightmap sidecar's (each `None`: the sidecar's, else the default).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct HeightmapOverrides {
+    /// Metres per raw height unit.
+    pub vertical_scale: Option<f64>,
+    /// Metres added to every height.
+    pub vertical_offset_m: Option<f64>,
+    /// Horizontal sample spacing, metres (x, z).
+    pub spacing_m: Option<DVec2>,
+    /// A headerless raw file's sample format and size; `None`: PNG or TIFF, by extension.
+    pub raw: Option<(RawFormat, (u32, u32))>,
+}
+
+/// What to load.
+#[derive(Clone, Debug, PartialEq)]
+pub enum WorldSource {
+    /// A scene file or bundled scene name; `None`: the bundled default.
+    Scene(Option<PathBuf>),
+    Heightmap {
+        path: PathBuf,
+        overrides: HeightmapOverrides,
+    },
+}
+
+impl Default for WorldSource {
+    fn default() -> Self {
+        Self::Scene(None)
+    }
+}
+
+impl WorldSource {
+    /// Loads the scene, the heightmap, or the bundled default.
+    pub fn load(&self) -> Result<Scene, SceneError> {
+        match self {
+            WorldSource::Scene(name) => {
+                let path = name
+                    .as_deref()
+                    .map_or_else(super::default_scene_path, super::resolve_scene_path);
+                load_scene(&path)
+            }
+            WorldSource::Heightmap { path, overrides } => {
+                let terrain = heightmap_config(path, overrides)?.load()?;
+                Ok(Scene::terrain_only(terrain))
+            }
+        }
+    }
+
+    /// The named file's stem (a short name for reports); `None` for the bundled default.
+    pub fn file_stem(&self) -> Option<String> {
+        let path = match self {
+            WorldSource::Scene(name) => name.as_ref()?,
+            WorldSource::Heightmap { path, .. } => path,
+        };
+        Some(path.file_stem()?.to_string_lossy().into_owned())
+    }
+
+    /// Whether this names a world rather than leaving the default.
+    pub fn is_named(&self) -> bool {
+        !matches!(self, WorldSource::Scene(None))
+    }
+}
+
+fn heightmap_config(
+    path: &std::path::Path,
+    overrides: &HeightmapOverrides,
+) -> Result<TerrainConfig, SceneError> {
+    let mut spec = sidecar::spec_for(path)?;
+    if let Some(s) = overrides.vertical_scale {
+        spec.vertical_scale = s;
+    }
+    if let Some(o) = overrides.vertical_offset_m {
+        spec.vertical_offset_m = o;
+    }
+    if let Some(s) = overrides.spacing_m {
+        spec.spacing_m = s;
+    }
+    let source = match overrides.raw {
+        Some((format, (width, height))) => HeightSource::Raw {
+            path: path.to_path_buf(),
+            format,
+            width,
+            height,
+        },
+        None => HeightSource::Image(path.to_path_buf()),
+    };
+    Ok(TerrainConfig {
+        source,
+        spec,
+        label: format!("heightmap {}", path.display()),
+    })
+}

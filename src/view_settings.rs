@@ -1,0 +1,117 @@
+//! What the viewer, `render` and the benchmark are asked to show, as plain values (the command line
+//! fills them): the camera, the techniques, and the shading, and how they combine with a scene's
+//! own settings (the command line wins over the scene, the scene over the defaults).
+
+use glam::{DVec2, DVec3};
+
+use crate::camera::Camera;
+use crate::render::terrain_pass::TerrainDebugView;
+use crate::render::RenderOptions;
+use crate::scene::Scene;
+use crate::settings::{AoQuality, AoSettings};
+use crate::terrain::Terrain;
+use crate::visibility::Techniques;
+
+/// A camera pose: position (m), yaw and pitch (degrees; yaw 0 looks north, 90 east).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraPose {
+    pub position_m: DVec3,
+    pub yaw_deg: f32,
+    pub pitch_deg: f32,
+}
+
+/// The view options shared by the viewer and `render`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ViewSettings {
+    /// `None`: the scene's start camera, else a view framing the whole terrain.
+    pub camera: Option<CameraPose>,
+    pub techniques: Techniques,
+    /// Vertical field of view, degrees (0 < fov < 180).
+    pub fov_deg: f32,
+    pub debug_view: TerrainDebugView,
+    /// `None`: the scene's `[shading] ao`, else the default.
+    pub ao: Option<AoQuality>,
+    /// `None`: the scene's `[shading] ao_radius_m`, else the default.
+    pub ao_radius_m: Option<f32>,
+    pub ao_animated_noise: bool,
+    /// `None`: the scene's `[shading] shadows`, else on.
+    pub shadows: Option<bool>,
+    pub wireframe: bool,
+    pub depth_prepass: bool,
+}
+
+impl Default for ViewSettings {
+    fn default() -> Self {
+        Self {
+            camera: None,
+            techniques: Techniques::default(),
+            fov_deg: crate::camera::DEFAULT_FOV_Y_DEG,
+            debug_view: TerrainDebugView::Shaded,
+            ao: None,
+            ao_radius_m: None,
+            ao_animated_noise: false,
+            shadows: None,
+            wireframe: false,
+            depth_prepass: true,
+        }
+    }
+}
+
+impl ViewSettings {
+    /// Render options: the scene's `[shading]`, then whatever these settings name.
+    pub fn render_options_for(&self, scene: &Scene) -> RenderOptions {
+        let mut options = scene_render_options(scene, self.ao, self.ao_radius_m);
+        options.debug_view = self.debug_view;
+        options.wireframe = self.wireframe;
+        options.depth_prepass = self.depth_prepass;
+        options.ao.deterministic = !self.ao_animated_noise;
+        options.shadows = self.shadows.unwrap_or(options.shadows);
+        options
+    }
+
+    /// The camera named, else the scene's start camera, else a framing view; with this field of
+    /// view.
+    pub fn camera(&self, scene: &Scene, viewport_px: (u32, u32)) -> Camera {
+        let mut camera = match (&self.camera, &scene.start_camera) {
+            (Some(c), _) => Camera::new(c.position_m, c.yaw_deg, c.pitch_deg, viewport_px),
+            (None, Some(c)) => Camera::new(c.position_m, c.yaw_deg, c.pitch_deg, viewport_px),
+            (None, None) => framing_camera(&scene.terrain, viewport_px),
+        };
+        camera.fov_y_rad = self.fov_deg.to_radians();
+        camera
+    }
+}
+
+/// The scene's `[shading]` (AO, its radius, shadows), with `ao` and `ao_radius_m`, where given, in
+/// place of the scene's.
+pub fn scene_render_options(
+    scene: &Scene,
+    ao: Option<AoQuality>,
+    ao_radius_m: Option<f32>,
+) -> RenderOptions {
+    let mut options = RenderOptions::default();
+    let shading = &scene.shading;
+    options.ao = AoSettings {
+        quality: ao.or(shading.ao).unwrap_or_default(),
+        radius_m: ao_radius_m
+            .or(shading.ao_radius_m)
+            .unwrap_or(options.ao.radius_m),
+        ..options.ao
+    };
+    options.shadows = shading.shadows.unwrap_or(options.shadows);
+    options
+}
+
+/// A camera south of the terrain, high enough to see all of it, looking north and down.
+pub fn framing_camera(terrain: &Terrain, viewport_px: (u32, u32)) -> Camera {
+    let hm = &terrain.heightmap;
+    let extent = hm.data_extent_m();
+    let (lo, hi) = hm.height_range_m();
+    let size = extent.x.max(extent.y).max(1.0);
+    let centre =
+        hm.origin_m() + DVec3::new(extent.x * 0.5, f64::from(lo + hi) * 0.5, extent.y * 0.5);
+    let eye = centre + DVec3::new(0.0, f64::from(hi - lo) * 0.5 + 0.45 * size, 0.95 * size);
+    let to_centre = centre - eye;
+    let pitch = (to_centre.y / DVec2::new(to_centre.x, to_centre.z).length()).atan();
+    Camera::new(eye, 0.0, pitch.to_degrees() as f32, viewport_px)
+}
