@@ -1,12 +1,14 @@
 //! Culling never changes a pixel: every bundled scene, rendered from at least 50 poses (along its
-//! camera path, random poses around it, and the hard cases — inside the house, at the temple gate, low
-//! over a ridge) with portal and occlusion culling on and off at the same LOD choice, on the real
-//! adapter.
+//! camera path, flown in order so that the frame-depth test's first pass is the previous frame's
+//! trees; random poses around it; and the hard cases — inside the house, at the temple gate, low
+//! over a ridge, inside and at the edge of the closed canopy) with portal and occlusion culling
+//! (eq. 7 and the frame-depth test) on and off at the same LOD choice, on the real adapter.
 //!
 //! Tolerance: none. Culling removes only instances and terrain nodes that are hidden; the ones left
-//! are drawn with identical data in the same order, so even depth ties resolve the same way. (A tie
-//! between a culled and a kept surface could in principle flip a pixel; it has never happened here,
-//! and if it does the failure names the pose so it can be looked at.)
+//! are drawn with identical data. The frame-depth test draws the trees it keeps in a second pass,
+//! after the terrain: a depth tie between surfaces of the two passes could in principle resolve the
+//! other way; it has never happened here, and if it does the failure names the pose so it can be
+//! looked at.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use glam::{DVec2, DVec3};
@@ -78,6 +80,39 @@ fn poses(name: &str, scene: &Scene) -> Vec<(String, f64, Camera)> {
             SIZE,
         ),
     ));
+    if name == "dense-forest" {
+        // Inside the closed canopy (its centre), at its edge looking in and along it, and just
+        // over the crowns.
+        let centre = DVec2::new(12700.0, 20300.0);
+        for (label, offset, above, yaw, pitch) in [
+            ("in the canopy, looking north", [0.0, 0.0], 1.7, 0.0, 0.0),
+            ("in the canopy, looking up", [10.0, -20.0], 1.7, 200.0, 35.0),
+            (
+                "in the canopy, looking down the slope",
+                [-40.0, 30.0],
+                3.0,
+                120.0,
+                -10.0,
+            ),
+            ("at the south edge, looking in", [0.0, 160.0], 1.7, 0.0, 0.0),
+            (
+                "at the east edge, looking along it",
+                [150.0, 0.0],
+                1.7,
+                180.0,
+                0.0,
+            ),
+            ("just over the crowns", [20.0, 10.0], 18.0, 300.0, -20.0),
+        ] {
+            let p = centre + DVec2::from_array(offset);
+            let ground = hm.height_at_world(p.x, p.y).unwrap_or(0.0);
+            out.push((
+                format!("dense-forest: {label}"),
+                0.0,
+                Camera::new(DVec3::new(p.x, ground + above, p.y), yaw, pitch, SIZE),
+            ));
+        }
+    }
     if name == "house" || name == "shennongjia" {
         // Inside the hall and the living room of the FZK-Haus (its origin is at its ground point).
         let b = &scene.objects.buildings.last().unwrap().instance;
@@ -136,13 +171,18 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     let without = Techniques::default(); // LOD + frustum
     let with = Techniques {
         occlusion: true,
+        frame_depth: true,
         ..without
     };
     let mut failures = Vec::new();
     let mut culled_total = 0u64;
+    let mut frame_depth_culled = 0u64;
     for name in BUNDLED_SCENES {
         let scene = load_scene(&bundled_scene_path(name)).unwrap();
         let options = RenderOptions::default();
+        // One renderer each: neither may keep a static layer the other drew (the culled frame's
+        // would then not be drawn at all).
+        let mut plain_renderer = Headless::for_scene(&gpu, &scene).unwrap();
         let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
         // Both keep the previous pose's camera (the terrain's hysteresis), so they choose the same
         // levels.
@@ -160,12 +200,18 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
                 + culled.stats.instances.portal_culled;
             culled_total += u64::from(removed);
             scene_culled += u64::from(removed);
-            let (a, _) = headless
+            let (a, _) = plain_renderer
                 .render_image(&gpu, &scene.terrain, camera, &plain, &options)
                 .unwrap();
-            let (b, _) = headless
+            let (b, stats) = headless
                 .render_image(&gpu, &scene.terrain, camera, &culled, &options)
                 .unwrap();
+            // The next pose's first pass: what this one saw (the first 30 poses are a flight).
+            occluding.remember_seen_trees(headless.renderer.take_seen_trees());
+            let hidden_by_frame_depth = stats.frame_depth.map_or(0, |f| f.culled);
+            culled_total += u64::from(hidden_by_frame_depth);
+            scene_culled += u64::from(hidden_by_frame_depth);
+            frame_depth_culled += u64::from(hidden_by_frame_depth);
             let differing = a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count();
             if differing > 0 {
                 let out = std::env::temp_dir().join(format!(
@@ -191,5 +237,9 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     assert!(
         culled_total > 1000,
         "occlusion culled almost nothing ({culled_total}) — is it on?"
+    );
+    assert!(
+        frame_depth_culled > 1000,
+        "the frame-depth test hid almost no tree ({frame_depth_culled}) — is it on?"
     );
 }

@@ -394,9 +394,15 @@ fn drawn_trees(
         .iter()
         .map(|t| key(t.position_m))
         .collect();
+    // The first pass's batches and the trees deferred to the frame-depth test.
+    let deferred = list
+        .deferred
+        .iter()
+        .flat_map(|t| t.draws.iter().map(|d| &d.2));
     list.batches
         .iter()
         .flat_map(|b| &b.instances)
+        .chain(deferred)
         .map(|d| key(d.position_m))
         .filter(|k| trees.contains(k))
         .collect()

@@ -20,6 +20,7 @@ fn the_overlay_text_shows_this_frames_stats() {
     let techniques = Techniques {
         portal: true,
         occlusion: true,
+        frame_depth: true,
         ..Techniques::default()
     };
     let list = Visibility::default().build_for_scene(&scene, &camera, &techniques, 14.0);
@@ -43,6 +44,7 @@ fn the_overlay_text_shows_this_frames_stats() {
             ms: [
                 None,
                 Some(12.5),
+                None,
                 None,
                 Some(3.25),
                 Some(1.0),

@@ -17,7 +17,7 @@ use heritage_lod::visibility::frustum::{Containment, Frustum};
 use heritage_lod::visibility::instances::BatchLevel;
 use heritage_lod::visibility::{build_scene_draw_list, Techniques};
 
-/// The six bundled scenes, loaded once for all tests in this file.
+/// The bundled scenes, loaded once for all tests in this file.
 fn scenes() -> &'static Vec<(String, Scene)> {
     static SCENES: OnceLock<Vec<(String, Scene)>> = OnceLock::new();
     SCENES.get_or_init(|| {

@@ -55,6 +55,8 @@ impl Viewer {
             &planned.options,
         );
         self.last_redrew_static = !stats.static_layer_reused;
+        self.visibility
+            .remember_seen_trees(state.renderer.take_seen_trees());
         let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
         state.renderer.record(&mut encoder, view);
         let info = self.overlay_info(&stats, &list, planned.budget);
@@ -202,6 +204,7 @@ impl Viewer {
             wireframe_supported: state.is_some_and(|s| s.gpu.supports_wireframe()),
             static_layer_reused: stats.static_layer_reused,
             ao_reused: stats.ao_reused,
+            frame_depth: stats.frame_depth,
             debug_buffers: if self.controls.show_buffers {
                 self.visibility
                     .debug_images(&self.camera, DEBUG_BUFFER_SIZE)

@@ -7,11 +7,11 @@ use anyhow::Result;
 
 use super::{results, shot_order, RunSummary, Shot};
 use crate::render::gpu::Gpu;
-use crate::render::headless::Headless;
+use crate::render::headless::{FrameResult, Headless};
 use crate::render::timing::{Pass, TimingSource};
 use crate::render::RenderOptions;
 use crate::scene::Scene;
-use crate::visibility::{Techniques, Visibility};
+use crate::visibility::{DrawList, Techniques, Visibility};
 
 /// How many frames a configuration draws: `warmup` unmeasured ones (stopping early after a quarter of
 /// `max_seconds`, keeping one), then measured ones until `max_seconds` has passed and at least
@@ -48,80 +48,134 @@ pub fn measure(
         }
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         headless.draw(gpu, &scene.terrain, camera, &list, options)?;
+        visibility.remember_seen_trees(headless.renderer.take_seen_trees());
     }
     // The first measured view may be the last warm-up's (a slow run warms up on one frame): it must
     // not reuse that frame's occluders or static layer, as no frame of a flight can.
     visibility.forget_last_frame();
     headless.renderer.forget_last_frame();
-    let mut static_layer_reused_frames = 0;
     let began = Instant::now();
-    let (mut frame_ms, mut select_ms, mut triangles, mut draws, mut max_error) =
-        (vec![], 0.0, vec![], 0.0, 0.0f32);
-    let mut culled = results::Culled::default();
-    let mut stage_sums = crate::visibility::VisibilityStats::default().stage_ms();
-    let mut pass_sums = [(0.0, 0u32); Pass::ALL.len()];
-    let mut timing = TimingSource::default();
-    let mut wait_sum = (0.0, 0u32);
+    let mut sums = Sums::default();
     // In an order whose every prefix spreads over the whole flight: a run that `max_seconds` cuts
     // short (`none` on the forest measures 2–3 of 30) still samples all of it, not its start.
-    for (t, camera) in shot_order::spread_order(shots.len())
-        .into_iter()
-        .map(|i| &shots[i])
-    {
+    for i in shot_order::spread_order(shots.len()) {
         if began.elapsed().as_secs_f64() > max_seconds
-            && frame_ms.len() >= min_frames.max(1) as usize
+            && sums.frame_ms.len() >= min_frames.max(1) as usize
         {
             break;
         }
+        if let Some((t, camera)) = lead_in(techniques, shots, i) {
+            // Untimed: the frame before this one in the flight, for the state a flight carries.
+            let list = visibility.build_for_scene(scene, camera, techniques, *t);
+            headless.draw(gpu, &scene.terrain, camera, &list, options)?;
+            visibility.remember_seen_trees(headless.renderer.take_seen_trees());
+        }
+        let (t, camera) = &shots[i];
         let start = Instant::now();
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         let frame = headless.draw(gpu, &scene.terrain, camera, &list, options)?;
-        frame_ms.push(start.elapsed().as_secs_f64() * 1e3);
-        static_layer_reused_frames += usize::from(frame.stats.static_layer_reused);
-        select_ms += list.stats.total_ms;
-        triangles.push(list.triangles());
-        draws += f64::from(frame.stats.draw_calls);
-        max_error = max_error.max(list.stats.max_error_px);
-        culled.frustum += f64::from(list.stats.culled_by_frustum());
-        culled.portal += f64::from(list.stats.culled_by_portals());
-        culled.occlusion += f64::from(list.stats.culled_by_occlusion());
-        for (sum, (_, ms)) in stage_sums.iter_mut().zip(list.stats.stage_ms()) {
+        visibility.remember_seen_trees(headless.renderer.take_seen_trees());
+        sums.add(start.elapsed().as_secs_f64() * 1e3, &list, &frame);
+    }
+    Ok(sums.summary(name, shots))
+}
+
+/// The measured frames' numbers, summed.
+#[derive(Default)]
+struct Sums {
+    frame_ms: Vec<f64>,
+    triangles: Vec<u64>,
+    static_layer_reused_frames: usize,
+    select_ms: f64,
+    draws: f64,
+    max_error: f32,
+    culled: results::Culled,
+    stage_ms: Option<[(&'static str, f64); 6]>,
+    /// The frame-depth step's read-back and test, milliseconds.
+    frame_depth_ms: (f64, f64),
+    pass_ms: [(f64, u32); Pass::ALL.len()],
+    timing: TimingSource,
+    wait_ms: (f64, u32),
+}
+
+impl Sums {
+    fn add(&mut self, frame_ms: f64, list: &DrawList, frame: &FrameResult) {
+        self.frame_ms.push(frame_ms);
+        self.static_layer_reused_frames += usize::from(frame.stats.static_layer_reused);
+        self.select_ms += list.stats.total_ms;
+        self.triangles.push(frame.stats.triangles);
+        self.draws += f64::from(frame.stats.draw_calls);
+        self.max_error = self.max_error.max(list.stats.max_error_px);
+        self.culled.frustum += f64::from(list.stats.culled_by_frustum());
+        self.culled.portal += f64::from(list.stats.culled_by_portals());
+        self.culled.occlusion += f64::from(list.stats.culled_by_occlusion());
+        if let Some(f) = frame.stats.frame_depth {
+            self.culled.frame_depth += f64::from(f.culled);
+            self.frame_depth_ms.0 += f.readback_ms;
+            self.frame_depth_ms.1 += f.test_ms;
+        }
+        let stages = self
+            .stage_ms
+            .get_or_insert_with(|| list.stats.stage_ms().map(|(name, _)| (name, 0.0)));
+        for (sum, (_, ms)) in stages.iter_mut().zip(list.stats.stage_ms()) {
             sum.1 += ms;
         }
-        timing = frame.pass_ms.source;
+        self.timing = frame.pass_ms.source;
         if let Some(ms) = frame.pass_ms.frame_wait_ms {
-            wait_sum = (wait_sum.0 + ms, wait_sum.1 + 1);
+            self.wait_ms = (self.wait_ms.0 + ms, self.wait_ms.1 + 1);
         }
-        for (sum, ms) in pass_sums.iter_mut().zip(frame.pass_ms.ms) {
+        for (sum, ms) in self.pass_ms.iter_mut().zip(frame.pass_ms.ms) {
             if let Some(ms) = ms {
                 *sum = (sum.0 + ms, sum.1 + 1);
             }
         }
     }
-    let n = frame_ms.len().max(1) as f64;
-    Ok(RunSummary {
-        name: name.to_string(),
-        size: shots.first().map_or((0, 0), |(_, c)| c.viewport_px),
-        frames: frame_ms.len(),
-        frame_ms: results::FrameStats::of(&frame_ms),
-        select_ms_mean: select_ms / n,
-        triangles_mean: triangles.iter().sum::<u64>() as f64 / n,
-        static_layer_reused_frames,
-        frame_ms_in_order: frame_ms,
-        triangles_in_order: triangles,
-        draw_calls_mean: draws / n,
-        culled: results::Culled {
-            frustum: culled.frustum / n,
-            portal: culled.portal / n,
-            occlusion: culled.occlusion / n,
-        },
-        stage_ms_mean: stage_sums
-            .iter()
-            .map(|(name, ms)| (*name, ms / n))
-            .collect(),
-        max_error_px: max_error,
-        pass_ms_mean: pass_sums.map(|(sum, k)| (k > 0).then(|| sum / f64::from(k))),
-        frame_wait_ms_mean: (wait_sum.1 > 0).then(|| wait_sum.0 / f64::from(wait_sum.1)),
-        timing,
-    })
+
+    fn summary(self, name: &str, shots: &[Shot]) -> RunSummary {
+        let n = self.frame_ms.len().max(1) as f64;
+        let stages = self.stage_ms.unwrap_or_default();
+        RunSummary {
+            name: name.to_string(),
+            size: shots.first().map_or((0, 0), |(_, c)| c.viewport_px),
+            frames: self.frame_ms.len(),
+            frame_ms: results::FrameStats::of(&self.frame_ms),
+            select_ms_mean: self.select_ms / n,
+            triangles_mean: self.triangles.iter().sum::<u64>() as f64 / n,
+            static_layer_reused_frames: self.static_layer_reused_frames,
+            frame_ms_in_order: self.frame_ms,
+            triangles_in_order: self.triangles,
+            draw_calls_mean: self.draws / n,
+            culled: results::Culled {
+                frustum: self.culled.frustum / n,
+                portal: self.culled.portal / n,
+                occlusion: self.culled.occlusion / n,
+                frame_depth: self.culled.frame_depth / n,
+            },
+            stage_ms_mean: stages
+                .iter()
+                .map(|(name, ms)| (*name, ms / n))
+                .chain([
+                    ("frame depth read-back", self.frame_depth_ms.0 / n),
+                    ("frame depth test", self.frame_depth_ms.1 / n),
+                ])
+                .collect(),
+            max_error_px: self.max_error,
+            pass_ms_mean: self
+                .pass_ms
+                .map(|(sum, k)| (k > 0).then(|| sum / f64::from(k))),
+            frame_wait_ms_mean: (self.wait_ms.1 > 0)
+                .then(|| self.wait_ms.0 / f64::from(self.wait_ms.1)),
+            timing: self.timing,
+        }
+    }
+}
+
+/// With the frame-depth test, the shot before shot `i`: frames are measured out of flight order
+/// (`spread_order`), and the test's first pass is the trees the previous frame saw, so each
+/// measured frame is drawn right after its predecessor in the flight, as a viewer would.
+fn lead_in<'s>(techniques: &Techniques, shots: &'s [Shot], i: usize) -> Option<&'s Shot> {
+    let two_pass = techniques.occlusion && techniques.frame_depth;
+    i.checked_sub(1)
+        .filter(|_| two_pass)
+        .and_then(|prev| shots.get(prev))
 }

@@ -36,7 +36,7 @@ use crate::visibility::Techniques;
 pub struct BenchConfig {
     /// One world to bench instead of the bundled scenes (the default: the bundled scenes).
     pub world: WorldSource,
-    /// Bundled scene names, comma-separated, or `all`; `None`: all six, unless `world` or `path`
+    /// Bundled scene names, comma-separated, or `all`; `None`: all of them, unless `world` or `path`
     /// names one.
     pub scenes: Option<String>,
     /// Measured frames per configuration.
@@ -322,7 +322,7 @@ fn scene_list(list: &str) -> Result<Vec<SceneJob>> {
         .collect())
 }
 
-/// The bundled scenes `list` names (`all`: the six), refusing unknown names.
+/// The bundled scenes `list` names (`all`: every one), refusing unknown names.
 pub fn scene_names(list: &str) -> Result<Vec<String>> {
     let names: Vec<String> = if list == "all" {
         BUNDLED_SCENES.iter().map(|s| s.to_string()).collect()

@@ -164,7 +164,11 @@ impl RunResult {
 pub struct Culled {
     pub frustum: f64,
     pub portal: f64,
+    /// By eq. 7 (`min(D_static, D_dynamic)`).
     pub occlusion: f64,
+    /// Trees hidden by the frame's own depth (the two-pass test); 0 in files from before it.
+    #[serde(default)]
+    pub frame_depth: f64,
 }
 
 /// Nearest-rank percentile `p` (0..=1) of `sorted` (ascending); NaN when empty.
@@ -429,6 +433,7 @@ pub(crate) mod tests {
                 frustum: 10.0,
                 portal: 0.0,
                 occlusion: 5.0,
+                frame_depth: 2.0,
             },
             visibility_cpu_ms_mean: 1.5,
             visibility_ms: [("selection".to_string(), 0.5)].into_iter().collect(),

@@ -199,8 +199,9 @@ impl ShotRenderer<'_> {
                 &self.options,
                 &mut |_, _, _| false,
             )?;
+            visibility.remember_seen_trees(self.headless.renderer.take_seen_trees());
             r.frame_ms += visibility_ms + frame.gpu_wait_ms;
-            r.triangles_mean += list.triangles() as f64;
+            r.triangles_mean += frame.stats.triangles as f64;
             r.max_error_px = r.max_error_px.max(list.stats.max_error_px);
             r.impostor_max_error_px = r
                 .impostor_max_error_px

@@ -16,7 +16,7 @@ use crate::settings::{AoQuality, DEFAULT_AO_RADIUS_M};
 pub struct BenchArgs {
     #[command(flatten)]
     pub world: WorldArgs,
-    /// Bench these bundled scenes (comma-separated names, or `all` for the six). Default: all six,
+    /// Bench these bundled scenes (comma-separated names, or `all` for all seven). Default: all seven,
     /// unless a scene file, heightmap or --path is given.
     #[arg(long, conflicts_with_all = ["scene", "heightmap"])]
     pub scenes: Option<String>,

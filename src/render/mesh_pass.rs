@@ -41,13 +41,23 @@ impl GpuModel {
     }
 }
 
+/// Which pass draws a batch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum DrawGroup {
+    /// The static layer's first pass (or only pass): buildings and the trees seen last frame.
+    Static,
+    /// The movers, into their own layer (Dd), not Ds.
+    Movers,
+    /// The static layer's second pass: the trees that survived the frame-depth test.
+    Late,
+}
+
 /// One batch as recorded: which model and level, which instances.
 struct DrawRange {
     model: usize,
     level: BatchLevel,
     instances: std::ops::Range<u32>,
-    /// A mover's batch: drawn into Dd, not Ds.
-    dynamic: bool,
+    group: DrawGroup,
     /// Drawn in the depth pre-pass first, then lit with an `Equal` depth test.
     prepassed: bool,
 }
@@ -69,7 +79,11 @@ pub struct MeshPass {
     /// Per model: used by a mover.
     dynamic_models: Vec<bool>,
     instances: InstanceBuffer<MeshInstance>,
+    /// This frame's instance rows, as uploaded.
+    rows: Vec<MeshInstance>,
     draws: Vec<DrawRange>,
+    /// This frame's instances may take the depth pre-pass.
+    prepass: bool,
     /// The static draws' uploaded data (when it is unchanged, Ds can be reused).
     static_upload: UploadVersion,
 }
@@ -143,7 +157,9 @@ impl MeshPass {
             models,
             dynamic_models,
             instances: InstanceBuffer::new(gpu, "MeshPass::instances", 1024),
+            rows: Vec::new(),
             draws: Vec::new(),
+            prepass: true,
             static_upload: UploadVersion::default(),
         }
     }
@@ -160,47 +176,62 @@ impl MeshPass {
         self.unshadowed = self.pipelines.shadows_compiled_in() && !options.shadows;
         self.wireframe = options.wireframe && gpu.supports_wireframe();
         self.pipelines.ensure(gpu, self.unshadowed, self.wireframe);
-        let prepass = options.depth_prepass && !self.wireframe;
-        let mut data = Vec::new();
+        self.prepass = options.depth_prepass && !self.wireframe;
+        self.rows.clear();
         self.draws.clear();
         let mut batches: Vec<_> = draw_list
             .batches
             .iter()
-            .map(|b| (self.is_dynamic(b.model as usize), b))
-            .collect();
-        batches.sort_by_key(|(dynamic, _)| *dynamic);
-        let mut snapshot = Vec::new();
-        for (dynamic, batch) in batches {
-            let (prepassed, own): (Vec<&InstanceDraw>, Vec<&InstanceDraw>) = batch
-                .instances
-                .iter()
-                .partition(|i| prepass && self.takes_prepass(batch, i, camera));
-            for (prepassed, instances) in [(true, prepassed), (false, own)] {
-                if instances.is_empty() {
-                    continue;
-                }
-                let first = data.len() as u32;
-                data.extend(rows_nearest_first(instances.into_iter(), camera));
-                let draw = DrawRange {
-                    model: batch.model as usize,
-                    level: batch.level,
-                    instances: first..data.len() as u32,
-                    dynamic,
-                    prepassed,
+            .map(|b| {
+                let group = if self.is_dynamic(b.model as usize) {
+                    DrawGroup::Movers
+                } else {
+                    DrawGroup::Static
                 };
-                if !dynamic {
-                    snapshot.extend_from_slice(bytemuck::cast_slice(&data[first as usize..]));
-                    snapshot.extend_from_slice(bytemuck::cast_slice(&[
-                        draw.model as u64,
-                        level_key(draw.level),
-                        u64::from(prepassed),
-                    ]));
-                }
-                self.draws.push(draw);
-            }
+                (group, b)
+            })
+            .collect();
+        batches.sort_by_key(|(group, _)| *group);
+        for (group, batch) in batches {
+            self.add_draws(group, batch, camera);
         }
+        let snapshot = static_snapshot(draw_list, camera, |m| self.is_dynamic(m));
         self.static_upload.record(snapshot);
-        self.instances.write(gpu, &data);
+        self.instances.write(gpu, &self.rows);
+    }
+
+    /// Adds the second pass's batches (the frame-depth test's survivors) after this frame's
+    /// [`MeshPass::prepare`].
+    pub fn prepare_late(&mut self, gpu: &Gpu, camera: &Camera, batches: &[InstanceBatch]) {
+        for batch in batches {
+            self.add_draws(DrawGroup::Late, batch, camera);
+        }
+        self.instances.write(gpu, &self.rows);
+    }
+
+    /// Appends a batch's instance rows and its draws (pre-passed and not).
+    fn add_draws(&mut self, group: DrawGroup, batch: &InstanceBatch, camera: &Camera) {
+        let prepass = self.prepass;
+        let (prepassed, own): (Vec<&InstanceDraw>, Vec<&InstanceDraw>) = batch
+            .instances
+            .iter()
+            .partition(|i| prepass && self.takes_prepass(batch, i, camera));
+        for (prepassed, instances) in [(true, prepassed), (false, own)] {
+            if instances.is_empty() {
+                continue;
+            }
+            let first = self.rows.len() as u32;
+            self.rows
+                .extend(rows_nearest_first(instances.into_iter(), camera));
+            let draw = DrawRange {
+                model: batch.model as usize,
+                level: batch.level,
+                instances: first..self.rows.len() as u32,
+                group,
+                prepassed,
+            };
+            self.draws.push(draw);
+        }
     }
 
     /// Whether an instance of a batch takes the pre-pass: it is drawn with alpha-tested cards (an
@@ -233,9 +264,21 @@ impl MeshPass {
         self.dynamic_models.get(model).copied().unwrap_or(false)
     }
 
+    /// Triangles one instance of `model` draws at `level` (an impostor is one quad).
+    pub fn level_triangles(&self, model: u32, level: BatchLevel) -> u64 {
+        match level {
+            BatchLevel::Impostor => 2,
+            BatchLevel::Mesh(l) => self
+                .models
+                .get(model as usize)
+                .and_then(|m| m.level(l))
+                .map_or(0, |r| u64::from(r.index_count / 3)),
+        }
+    }
+
     /// Whether any mover is drawn this frame.
     pub fn has_dynamic_draws(&self) -> bool {
-        self.draws.iter().any(|d| d.dynamic)
+        self.draws.iter().any(|d| d.group == DrawGroup::Movers)
     }
 
     /// The version of the static draws' upload: equal to an earlier frame's exactly when they
@@ -244,34 +287,34 @@ impl MeshPass {
         self.static_upload.current()
     }
 
-    /// Records the depth pre-pass of the static models' (`dynamic` false) or the movers' batches that
-    /// take it: record it before the terrain, and [`MeshPass::record`] after.
+    /// Records the depth pre-pass of a group's batches that take it: record it before the terrain,
+    /// and [`MeshPass::record`] after.
     pub fn record_prepass(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
-        dynamic: bool,
+        group: DrawGroup,
     ) {
         let draws = self
             .draws
             .iter()
-            .filter(|d| d.dynamic == dynamic && d.prepassed);
+            .filter(|d| d.group == group && d.prepassed);
         let prepass = self.pipelines.prepass();
         self.record_draws(pass, frame_bind_group, shadow_bind_group, draws, |_| {
             prepass
         });
     }
 
-    /// Records one lit draw per batch of the static models (`dynamic` false) or of the movers.
+    /// Records one lit draw per batch of a group.
     pub fn record(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
-        dynamic: bool,
+        group: DrawGroup,
     ) {
-        let draws = self.draws.iter().filter(|d| d.dynamic == dynamic);
+        let draws = self.draws.iter().filter(|d| d.group == group);
         let pipelines = |draw: &DrawRange| {
             let depth_use = if draw.prepassed {
                 DepthUse::AfterPrepass
@@ -465,4 +508,36 @@ fn model_bind_group(
             },
         ],
     })
+}
+
+/// What the static layer's instances show, whichever pass draws them: every static batch and every
+/// tree deferred to the frame-depth test, merged per (model, level), as camera-relative rows. The
+/// test only leaves out trees that no pixel shows, so the split between the passes (which moves
+/// from frame to frame as the trees seen change) does not change the image, and must not make a
+/// still camera's static layer look changed.
+fn static_snapshot(
+    draw_list: &DrawList,
+    camera: &Camera,
+    is_dynamic: impl Fn(usize) -> bool,
+) -> Vec<u8> {
+    let mut merged: Vec<InstanceBatch> = draw_list
+        .batches
+        .iter()
+        .filter(|b| !is_dynamic(b.model as usize))
+        .cloned()
+        .collect();
+    for tree in &draw_list.deferred {
+        crate::visibility::frame_depth::add_draws(&mut merged, tree);
+    }
+    merged.sort_by_key(|b| (b.model, b.level));
+    let mut snapshot = Vec::new();
+    for batch in &merged {
+        snapshot.extend_from_slice(bytemuck::cast_slice(&[
+            u64::from(batch.model),
+            level_key(batch.level),
+        ]));
+        let rows = rows_nearest_first(batch.instances.iter(), camera);
+        snapshot.extend_from_slice(bytemuck::cast_slice(&rows));
+    }
+    snapshot
 }

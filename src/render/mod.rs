@@ -33,13 +33,14 @@ use crate::camera::Camera;
 use crate::scene::{Objects, Scene};
 use crate::settings::Lighting;
 use crate::terrain::Terrain;
+use crate::visibility::frame_depth::{self, FrameDepthOutcome};
 use crate::visibility::DrawList;
 use ao_pass::AoPass;
 use composite_pass::CompositePass;
 use gpu::{Gpu, WaitError};
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::FrameLayers;
-use mesh_pass::MeshPass;
+use mesh_pass::{DrawGroup, MeshPass};
 pub use options::{RenderError, RenderOptions, RenderStats};
 pub use output::Output;
 use sun_shadow::SunShadow;
@@ -142,6 +143,9 @@ struct FramePlan {
     ao: bool,
     /// The static layer's clear colour.
     clear: wgpu::Color,
+    /// The static layer's first pass was drawn already (in `prepare`, for the frame-depth test):
+    /// `record` draws the second pass over it.
+    first_pass_drawn: bool,
 }
 
 /// Everything the static layer's pixels depend on. The layer is kept while this equals the key it
@@ -209,6 +213,8 @@ pub struct Renderer {
     /// What the AO target holds; `None` when nothing reusable.
     ao_key: Option<AoKey>,
     targets_key: Option<TargetsKey>,
+    /// What the frame-depth test decided this frame, if it ran.
+    frame_depth: Option<FrameDepthOutcome>,
 }
 
 impl Renderer {
@@ -307,6 +313,7 @@ impl Renderer {
             static_layer_key: None,
             ao_key: None,
             targets_key: None,
+            frame_depth: None,
         })
     }
 
@@ -320,6 +327,7 @@ impl Renderer {
         draw_list: &DrawList,
         options: &RenderOptions,
     ) -> RenderStats {
+        self.timer.begin_frame();
         self.ensure_targets(gpu, camera.viewport_px, options.ao.quality);
         let viewport = (camera.viewport_px.0.max(1), camera.viewport_px.1.max(1));
         // The upscale pass holds an intermediate exactly when this frame is drawn below the
@@ -367,7 +375,12 @@ impl Renderer {
             movers: self.mesh.as_ref().is_some_and(MeshPass::has_dynamic_draws),
             ao: false,
             clear: static_key.clear,
+            first_pass_drawn: false,
         };
+        self.frame_depth = None;
+        if self.plan.static_layer && !draw_list.deferred.is_empty() {
+            self.prepare_second_pass(gpu, camera, draw_list);
+        }
         let ao_enabled = options.ao.enabled() && !options.wireframe;
         self.plan.ao = ao_enabled && self.prepare_ao(gpu, camera, options, static_key);
         if !ao_enabled {
@@ -375,10 +388,12 @@ impl Renderer {
         }
         self.composite
             .prepare(gpu, &composite_uniform(camera, options, sun, ao_enabled));
+        let frame_depth = self.frame_depth.as_ref().map(|o| o.stats);
         RenderStats {
             draw_calls: self.terrain.draw_calls()
                 + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
-            triangles: draw_list.triangles(),
+            triangles: draw_list.triangles() - frame_depth.map_or(0, |f| f.culled_triangles),
+            frame_depth,
             static_layer_reused: static_reused,
             ao_reused: ao_enabled && !self.plan.ao,
         }
@@ -440,32 +455,17 @@ impl Renderer {
     /// Records the frame's passes into `encoder`, drawing into `target`. Call
     /// [`Renderer::finish`] after any passes recorded into the same target afterwards (the overlay).
     pub fn record(&mut self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView) {
-        self.timer.begin_frame();
+        if self.plan.static_layer {
+            if self.plan.first_pass_drawn {
+                self.record_second_pass(encoder);
+            } else {
+                // One pass: the first pass's draws and (untested) any deferred ones after them.
+                self.record_first_pass(encoder, true);
+            }
+        }
         let Some(layers) = &self.layers else {
             return;
         };
-        if self.plan.static_layer && self.object_shadows {
-            if let (Some(casters), Some(mesh)) = (&mut self.casters, &self.mesh) {
-                casters.record(encoder, &self.shadow_map, mesh, &mut self.timer);
-            }
-        }
-        if self.plan.static_layer {
-            let mut pass = layers.static_layer.begin_pass(
-                encoder,
-                "static layer",
-                Some(self.plan.clear),
-                self.timer.writes(Pass::Static),
-            );
-            let shadow = self.sun_shadow.bind_group();
-            if let Some(mesh) = &self.mesh {
-                mesh.record_prepass(&mut pass, &self.frame_bind_group, shadow, false);
-            }
-            self.terrain
-                .record(&mut pass, &self.frame_bind_group, shadow);
-            if let Some(mesh) = &self.mesh {
-                mesh.record(&mut pass, &self.frame_bind_group, shadow, false);
-            }
-        }
         let mover_layer = layers.mover_layer.as_ref().filter(|_| self.plan.movers);
         if let (Some(layer), Some(mesh)) = (mover_layer, &self.mesh) {
             layers.copy_static_to_movers(encoder);
@@ -473,8 +473,8 @@ impl Renderer {
                 layer.begin_pass(encoder, "movers", None, self.timer.writes(Pass::Movers));
             layers.record_static_copy(&mut pass);
             let shadow = self.sun_shadow.bind_group();
-            mesh.record_prepass(&mut pass, &self.frame_bind_group, shadow, true);
-            mesh.record(&mut pass, &self.frame_bind_group, shadow, true);
+            mesh.record_prepass(&mut pass, &self.frame_bind_group, shadow, DrawGroup::Movers);
+            mesh.record(&mut pass, &self.frame_bind_group, shadow, DrawGroup::Movers);
         }
         let source = usize::from(mover_layer.is_some());
         if self.plan.ao {
@@ -492,6 +492,109 @@ impl Renderer {
                     .record(encoder, target, source, self.timer.writes(Pass::Composite));
             }
         }
+    }
+
+    /// The shadow casters, then the static layer's terrain, buildings and first-pass trees, and
+    /// with `late` the second pass's trees in the same pass.
+    fn record_first_pass(&mut self, encoder: &mut wgpu::CommandEncoder, late: bool) {
+        let Some(layers) = &self.layers else {
+            return;
+        };
+        if self.object_shadows {
+            if let (Some(casters), Some(mesh)) = (&mut self.casters, &self.mesh) {
+                casters.record(encoder, &self.shadow_map, mesh, &mut self.timer);
+            }
+        }
+        let mut pass = layers.static_layer.begin_pass(
+            encoder,
+            "static layer",
+            Some(self.plan.clear),
+            self.timer.writes(Pass::Static),
+        );
+        let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
+        if let Some(mesh) = &self.mesh {
+            mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Static);
+        }
+        self.terrain.record(&mut pass, frame, shadow);
+        if let Some(mesh) = &self.mesh {
+            mesh.record(&mut pass, frame, shadow, DrawGroup::Static);
+            if late {
+                mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Late);
+                mesh.record(&mut pass, frame, shadow, DrawGroup::Late);
+            }
+        }
+    }
+
+    /// The frame-depth test's survivors, drawn over the first pass.
+    fn record_second_pass(&mut self, encoder: &mut wgpu::CommandEncoder) {
+        let (Some(layers), Some(mesh)) = (&self.layers, &self.mesh) else {
+            return;
+        };
+        let mut pass = layers.static_layer.begin_pass(
+            encoder,
+            "static layer, second pass",
+            None,
+            self.timer.writes(Pass::StaticLate),
+        );
+        let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
+        mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Late);
+        mesh.record(&mut pass, frame, shadow, DrawGroup::Late);
+    }
+
+    /// The trees deferred to the frame-depth test: where the device can copy depth, the first
+    /// pass is drawn now and read back, and only the trees its depth does not hide are added;
+    /// elsewhere (GL) all of them are, untested.
+    fn prepare_second_pass(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
+        if !gpu.copies_depth_textures() {
+            let untested = frame_depth::all_deferred(&draw_list.deferred);
+            if let Some(mesh) = &mut self.mesh {
+                mesh.prepare_late(gpu, camera, &untested);
+            }
+            return;
+        }
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        self.record_first_pass(&mut encoder, false);
+        gpu.queue.submit([encoder.finish()]);
+        // The first pass's own time is the GPU's (its timestamps); what the test adds starts here.
+        let first_pass = gpu.wait();
+        let started = std::time::Instant::now();
+        let depth = self
+            .layers
+            .as_ref()
+            .filter(|_| first_pass.is_ok())
+            .map(|l| l.static_layer.read_depth(gpu));
+        let readback_ms = started.elapsed().as_secs_f64() * 1e3;
+        let outcome = match (depth, &self.mesh) {
+            (Some(Ok(depth)), Some(mesh)) => {
+                let mut outcome = frame_depth::test_deferred(
+                    depth,
+                    camera,
+                    &draw_list.deferred,
+                    &draw_list.drawn_trees,
+                    |model, level| mesh.level_triangles(model, level),
+                );
+                outcome.stats.readback_ms = readback_ms;
+                outcome
+            }
+            // No depth to test against: draw every deferred tree.
+            _ => FrameDepthOutcome {
+                survivors: frame_depth::all_deferred(&draw_list.deferred),
+                ..FrameDepthOutcome::default()
+            },
+        };
+        if let Some(mesh) = &mut self.mesh {
+            mesh.prepare_late(gpu, camera, &outcome.survivors);
+        }
+        self.plan.first_pass_drawn = true;
+        self.frame_depth = Some(outcome);
+    }
+
+    /// The trees the frame-depth test saw this frame (for [`crate::visibility::Visibility::remember_seen_trees`]),
+    /// if it ran.
+    pub fn take_seen_trees(&mut self) -> Option<std::collections::HashSet<u32>> {
+        self.frame_depth
+            .as_mut()
+            .map(|o| std::mem::take(&mut o.seen))
     }
 
     /// Forgets what the last frame drew, so the next one draws every pass even for the same camera

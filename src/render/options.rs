@@ -56,6 +56,9 @@ pub struct RenderStats {
     pub static_layer_reused: bool,
     /// Whether the AO (and its blur) was reused from the previous frame.
     pub ao_reused: bool,
+    /// What the frame-depth test found, when it ran (the static layer redrawn with trees deferred
+    /// to it).
+    pub frame_depth: Option<crate::visibility::frame_depth::FrameDepthStats>,
 }
 
 /// Could not set up rendering for this terrain.

@@ -40,6 +40,8 @@ pub struct OverlayInfo {
     /// Whether this frame kept the static layer (and Ds) from the last one, and the AO with it.
     pub static_layer_reused: bool,
     pub ao_reused: bool,
+    /// What the frame-depth test found, when it ran this frame.
+    pub frame_depth: Option<crate::visibility::frame_depth::FrameDepthStats>,
     /// The occlusion buffers and portal regions (`Visibility::debug_images`), when
     /// [`OverlayControls::show_buffers`] asks for them.
     pub debug_buffers: Vec<(String, image::RgbaImage)>,
@@ -132,10 +134,14 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             info.draw_calls, info.triangles, info.full_detail_triangles
         ),
         format!(
-            "culled: {} by frustum, {} by portals, {} by occlusion",
+            "culled: {} by frustum, {} by portals, {} by occlusion (eq. 7){}",
             v.culled_by_frustum(),
             v.culled_by_portals(),
-            v.culled_by_occlusion()
+            v.culled_by_occlusion(),
+            info.frame_depth.map_or(String::new(), |f| format!(
+                ", {} of {} trees by the frame's depth ({} first-pass trees; read-back {:.1} ms, test {:.1} ms)",
+                f.culled, f.tested, f.first_pass, f.readback_ms, f.test_ms
+            ))
         ),
         format!(
             "largest screen-space error: {:.3} px",
@@ -350,6 +356,10 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
                 ui.checkbox(&mut t.frustum_cull, "frustum");
                 ui.checkbox(&mut t.portal, "portals");
                 ui.checkbox(&mut t.occlusion, "occlusion");
+                ui.add_enabled(
+                    t.occlusion,
+                    egui::Checkbox::new(&mut t.frame_depth, "trees hide trees"),
+                );
             });
             ui.add(
                 egui::Slider::new(&mut t.tau_px, 0.25..=16.0)

@@ -16,6 +16,8 @@ pub enum Pass {
     Shadow,
     /// Terrain, trees and buildings into the static layer (colour, ambient, Ds).
     Static,
+    /// The static layer's second pass: the trees the frame-depth test could not hide.
+    StaticLate,
     /// Movers over the copy of the static layer (their depth test resolves min(Ds, Dd)).
     Movers,
     Ao,
@@ -28,9 +30,10 @@ pub enum Pass {
 }
 
 impl Pass {
-    pub const ALL: [Pass; 8] = [
+    pub const ALL: [Pass; 9] = [
         Pass::Shadow,
         Pass::Static,
+        Pass::StaticLate,
         Pass::Movers,
         Pass::Ao,
         Pass::AoBlur,
@@ -43,6 +46,7 @@ impl Pass {
         match self {
             Pass::Shadow => "shadow map",
             Pass::Static => "static",
+            Pass::StaticLate => "static, second pass",
             Pass::Movers => "movers",
             Pass::Ao => "AO",
             Pass::AoBlur => "AO blur",

@@ -65,10 +65,12 @@ pub fn bundled_scenes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/scenes")
 }
 
-/// The six bundled benchmark scenes, in the paper's order of growing content.
-pub const BUNDLED_SCENES: [&str; 6] = [
+/// The bundled benchmark scenes, in the paper's order of growing content (`dense-forest` is the
+/// closed-canopy twin of the open-grown `forest`).
+pub const BUNDLED_SCENES: [&str; 7] = [
     "terrain",
     "forest",
+    "dense-forest",
     "temple",
     "house",
     "movers",

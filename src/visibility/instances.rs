@@ -17,6 +17,8 @@
 
 use glam::DVec3;
 
+use std::collections::HashSet;
+
 use super::frustum::{distance_to_aabb, Containment, Frustum};
 use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
@@ -58,6 +60,25 @@ pub struct InstanceBatch {
     pub instances: Vec<InstanceDraw>,
 }
 
+/// A tree deferred to the frame-depth test ([`super::frame_depth`]): its box, and what drawing it would draw.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DeferredTree {
+    /// Index into the scene's trees.
+    pub tree: u32,
+    pub box_min_m: DVec3,
+    pub box_max_m: DVec3,
+    /// (model, level, draw): one entry, or two for a cross-fading pair.
+    pub draws: Vec<(u32, BatchLevel, InstanceDraw)>,
+}
+
+/// A tree of the first pass (the frame-depth test), kept to tell whether it is still seen (for the next frame's set).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DrawnTree {
+    pub tree: u32,
+    pub box_min_m: DVec3,
+    pub box_max_m: DVec3,
+}
+
 /// Counters of the instance stage.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct InstanceStats {
@@ -90,6 +111,19 @@ pub struct InstanceParams<'a> {
     pub tau_px: f32,
     /// Fraction of τ over which mesh levels cross-fade, 0 to 1.
     pub fade_band: f32,
+    /// With the frame-depth test: the trees seen last frame. The others are deferred, to be tested
+    /// against the depth the first pass draws.
+    pub seen_last_frame: Option<&'a HashSet<u32>>,
+}
+
+/// What the instance stage found: the first pass's batches, and with the frame-depth test the
+/// trees deferred to it and the first pass's trees.
+#[derive(Clone, Debug, Default)]
+pub struct SelectedInstances {
+    pub batches: Vec<InstanceBatch>,
+    pub deferred: Vec<DeferredTree>,
+    pub drawn_trees: Vec<DrawnTree>,
+    pub stats: InstanceStats,
 }
 
 /// Collects batches for trees (via the grid), buildings and movers (already posed for this frame).
@@ -97,7 +131,7 @@ pub fn select_instances(
     scene: &Objects,
     movers: &[Instance],
     params: &InstanceParams<'_>,
-) -> (Vec<InstanceBatch>, InstanceStats) {
+) -> SelectedInstances {
     let mut collector = Collector::new(&scene.models, params);
     // Trees: blocks, then their cells, then instances; a box culled culls all it holds.
     let grid = &scene.tree_grid;
@@ -116,15 +150,20 @@ pub fn select_instances(
             }
             let test_frustum = containment == Containment::Intersects;
             for &i in grid.cell_instances(cell) {
-                collector.add(&scene.trees[i as usize], test_frustum, Some(OUTDOORS));
+                collector.add(
+                    &scene.trees[i as usize],
+                    test_frustum,
+                    Some(OUTDOORS),
+                    Some(i),
+                );
             }
         }
     }
     for b in &scene.buildings {
-        collector.add(&b.instance, true, b.cell);
+        collector.add(&b.instance, true, b.cell, None);
     }
     for m in movers {
-        collector.add(m, true, Some(OUTDOORS));
+        collector.add(m, true, Some(OUTDOORS), None);
     }
     collector.finish()
 }
@@ -134,6 +173,8 @@ struct Collector<'a> {
     params: &'a InstanceParams<'a>,
     /// Per model: one list per mesh level, then the impostor list.
     lists: Vec<Vec<Vec<InstanceDraw>>>,
+    deferred: Vec<DeferredTree>,
+    drawn_trees: Vec<DrawnTree>,
     stats: InstanceStats,
     pixels_per_radian: f32,
 }
@@ -147,6 +188,8 @@ impl<'a> Collector<'a> {
                 .iter()
                 .map(|m| vec![Vec::new(); m.chain.levels.len() + 1])
                 .collect(),
+            deferred: Vec::new(),
+            drawn_trees: Vec::new(),
             stats: InstanceStats::default(),
             pixels_per_radian: params.camera.pixels_per_radian(),
         }
@@ -195,8 +238,15 @@ impl<'a> Collector<'a> {
         true
     }
 
-    /// `cell`: the CPG cell the instance is in (`None`: not subject to portal culling).
-    fn add(&mut self, instance: &Instance, test_frustum: bool, cell: Option<usize>) {
+    /// `cell`: the CPG cell the instance is in (`None`: not subject to portal culling); `tree`: its
+    /// index among the scene's trees (`None`: a building or mover, always in the first pass).
+    fn add(
+        &mut self,
+        instance: &Instance,
+        test_frustum: bool,
+        cell: Option<usize>,
+        tree: Option<u32>,
+    ) {
         self.stats.candidates += 1;
         if test_frustum {
             if let Some(f) = self.params.frustum {
@@ -222,6 +272,47 @@ impl<'a> Collector<'a> {
             }
         }
         self.stats.visible += 1;
+        let entries = self.levels_for(instance);
+        let (lo, hi) = instance.box_m();
+        let defer = tree.filter(|t| self.params.seen_last_frame.is_some_and(|s| !s.contains(t)));
+        if let Some(tree) = defer {
+            let model = &self.models[instance.model as usize];
+            let impostor = model.chain.levels.len();
+            let draws = entries
+                .into_iter()
+                .map(|(list, draw)| {
+                    let level = if list == impostor {
+                        BatchLevel::Impostor
+                    } else {
+                        BatchLevel::Mesh(list as u32)
+                    };
+                    (instance.model, level, draw)
+                })
+                .collect();
+            self.deferred.push(DeferredTree {
+                tree,
+                box_min_m: lo,
+                box_max_m: hi,
+                draws,
+            });
+            return;
+        }
+        if let (Some(tree), Some(_)) = (tree, self.params.seen_last_frame) {
+            self.drawn_trees.push(DrawnTree {
+                tree,
+                box_min_m: lo,
+                box_max_m: hi,
+            });
+        }
+        let lists = &mut self.lists[instance.model as usize];
+        for (list, draw) in entries {
+            lists[list].push(draw);
+        }
+    }
+
+    /// The level lists (mesh levels, then the impostor) an instance is drawn in, with the dither
+    /// range of each: one, or two for a cross-fading pair.
+    fn levels_for(&mut self, instance: &Instance) -> Vec<(usize, InstanceDraw)> {
         let model = &self.models[instance.model as usize];
         let levels = &model.chain.levels;
         let draw = |fade: [f32; 2]| InstanceDraw {
@@ -230,10 +321,8 @@ impl<'a> Collector<'a> {
             scale: instance.scale,
             fade,
         };
-        let lists = &mut self.lists[instance.model as usize];
         if !self.params.lod || levels.len() <= 1 && model.impostor_below_px.is_none() {
-            lists[0].push(draw([0.0, 1.0]));
-            return;
+            return vec![(0, draw([0.0, 1.0]))];
         }
         // Nearest distance to anything the instance draws (the farther of the bounding sphere's and
         // the culling box's nearest points; both hold every level): projected errors are upper bounds.
@@ -262,18 +351,16 @@ impl<'a> Collector<'a> {
                 self.stats.impostor_max_error_px =
                     self.stats.impostor_max_error_px.max(depth_error);
                 let impostor = levels.len();
-                if t >= 1.0 {
+                return if t >= 1.0 {
                     self.stats.max_error_px = self.stats.max_error_px.max(error_px);
-                    lists[level].push(draw([0.0, 1.0]));
+                    vec![(level, draw([0.0, 1.0]))]
                 } else if t > 0.0 {
                     self.stats.fading += 1;
                     self.stats.max_error_px = self.stats.max_error_px.max(error_px);
-                    lists[level].push(draw([0.0, t]));
-                    lists[impostor].push(draw([t, 1.0]));
+                    vec![(level, draw([0.0, t])), (impostor, draw([t, 1.0]))]
                 } else {
-                    lists[impostor].push(draw([0.0, 1.0]));
-                }
-                return;
+                    vec![(impostor, draw([0.0, 1.0]))]
+                };
             }
         }
 
@@ -283,18 +370,17 @@ impl<'a> Collector<'a> {
             // Fading towards the finer level as the error nears τ.
             let t = ((error_px - start) / (tau - start)).clamp(0.0, 1.0);
             if t >= 1.0 {
-                lists[level - 1].push(draw([0.0, 1.0]));
+                vec![(level - 1, draw([0.0, 1.0]))]
             } else {
                 self.stats.fading += 1;
-                lists[level - 1].push(draw([0.0, t]));
-                lists[level].push(draw([t, 1.0]));
+                vec![(level - 1, draw([0.0, t])), (level, draw([t, 1.0]))]
             }
         } else {
-            lists[level].push(draw([0.0, 1.0]));
+            vec![(level, draw([0.0, 1.0]))]
         }
     }
 
-    fn finish(self) -> (Vec<InstanceBatch>, InstanceStats) {
+    fn finish(self) -> SelectedInstances {
         let mut batches = Vec::new();
         for (model, lists) in self.lists.into_iter().enumerate() {
             let levels = lists.len() - 1;
@@ -313,6 +399,11 @@ impl<'a> Collector<'a> {
                 });
             }
         }
-        (batches, self.stats)
+        SelectedInstances {
+            batches,
+            deferred: self.deferred,
+            drawn_trees: self.drawn_trees,
+            stats: self.stats,
+        }
     }
 }

@@ -2,11 +2,13 @@
 
 // The frustum lives below terrain (whose selection tests against it); re-exported at its old path.
 pub use crate::frustum;
+pub mod frame_depth;
 pub mod instances;
 pub mod occlusion;
 pub mod portal;
 pub mod shadow;
 
+use std::collections::HashSet;
 use std::time::Instant;
 
 use glam::Vec3;
@@ -28,6 +30,9 @@ pub struct Techniques {
     pub portal: bool,
     /// Occlusion test against `min(D_static, D_dynamic)` (eq. 7).
     pub occlusion: bool,
+    /// With `occlusion`: trees not seen last frame are tested against the depth the first pass
+    /// draws ([`frame_depth`]), so trees hide trees.
+    pub frame_depth: bool,
     /// Error budget, pixels.
     pub tau_px: f32,
     /// Fraction of τ over which instance levels cross-fade (see [`instances`]).
@@ -45,6 +50,7 @@ impl Default for Techniques {
             frustum_cull: p.frustum_cull,
             portal: false,
             occlusion: false,
+            frame_depth: false,
             tau_px: p.tau_px,
             fade_band: instances::FADE_BAND,
             occlusion_width: occlusion::DEFAULT_WIDTH,
@@ -54,7 +60,8 @@ impl Default for Techniques {
 
 impl Techniques {
     /// Parses `none`, or techniques joined by `+`: `lod`, `frustum`, `portal`, `occlusion` (which
-    /// implies frustum and portal culling, as in the paper's "occlusion" configuration).
+    /// implies frustum and portal culling, as in the paper's "occlusion" configuration, and the
+    /// frame-depth test), `eq7` (occlusion by eq. 7 alone, without the frame-depth test).
     pub fn parse(text: &str, tau_px: f32) -> Result<Self, String> {
         let mut t = Techniques {
             lod: false,
@@ -72,14 +79,15 @@ impl Techniques {
                 "lod" => t.lod = true,
                 "frustum" => t.frustum_cull = true,
                 "portal" => t.portal = true,
-                "occlusion" => {
+                "occlusion" | "eq7" => {
                     t.occlusion = true;
+                    t.frame_depth = part == "occlusion";
                     t.portal = true;
                     t.frustum_cull = true;
                 }
                 other => {
                     return Err(format!(
-                        "unknown technique {other:?}: use none, or lod, frustum, portal, occlusion joined by +"
+                        "unknown technique {other:?}: use none, or lod, frustum, portal, occlusion (or eq7: without the frame-depth test) joined by +"
                     ))
                 }
             }
@@ -93,8 +101,9 @@ impl Techniques {
         if self.lod {
             parts.push("lod");
         }
+        let occlusion = if self.frame_depth { "occlusion" } else { "eq7" };
         if self.occlusion && self.portal && self.frustum_cull {
-            parts.push("occlusion");
+            parts.push(occlusion);
         } else {
             if self.frustum_cull {
                 parts.push("frustum");
@@ -103,7 +112,7 @@ impl Techniques {
                 parts.push("portal");
             }
             if self.occlusion {
-                parts.push("occlusion");
+                parts.push(occlusion);
             }
         }
         if parts.is_empty() {
@@ -216,6 +225,11 @@ pub struct DrawList {
     /// Towards the sun (unit): the scene's, for which the casters were chosen and with which the
     /// renderer lights the frame (one source, so the two cannot disagree).
     pub sun_dir: Vec3,
+    /// With the frame-depth test: trees not seen last frame, for the renderer to test against the
+    /// depth of the first pass (`batches`) and draw second if they survive.
+    pub deferred: Vec<instances::DeferredTree>,
+    /// With the frame-depth test: the first pass's trees (tested too, for the next frame's set).
+    pub drawn_trees: Vec<instances::DrawnTree>,
     pub stats: VisibilityStats,
 }
 
@@ -227,6 +241,8 @@ impl Default for DrawList {
             batches: Vec::new(),
             shadow_casters: None,
             sun_dir: crate::scene::DEFAULT_SUN_DIRECTION.normalize(),
+            deferred: Vec::new(),
+            drawn_trees: Vec::new(),
             stats: VisibilityStats::default(),
         }
     }
@@ -263,6 +279,8 @@ pub struct Visibility {
     previous_view: Option<PreviousView>,
     /// The last portal traversal, for debug views.
     portal_view: Option<portal::PortalView>,
+    /// The trees the frame-depth test saw last frame: this frame's first pass.
+    seen_trees: HashSet<u32>,
 }
 
 impl Visibility {
@@ -276,6 +294,16 @@ impl Visibility {
     pub fn forget_last_frame(&mut self) {
         if let Some(o) = &mut self.occlusion {
             o.forget_static_occluders();
+        }
+    }
+
+    /// Keeps the trees the frame-depth test saw ([`frame_depth::FrameDepthOutcome::seen`]) for the
+    /// next frame's first pass (`None`: the test did not run, and the last set stays). A driver
+    /// that never calls this still draws exactly the same image; every tree then waits for the
+    /// test, and trees do not hide trees.
+    pub fn remember_seen_trees(&mut self, seen: Option<HashSet<u32>>) {
+        if let Some(seen) = seen {
+            self.seen_trees = seen;
         }
     }
 
@@ -374,6 +402,8 @@ impl Visibility {
         };
         let movers = objects.mover_instances(t_s, &terrain.heightmap);
 
+        // Kept while the culler borrows the rest (and back in place for the next frame).
+        let seen_trees = std::mem::take(&mut self.seen_trees);
         // Portals: only when the scene has cells and the camera is in one.
         let portal_view = match (&objects.cpg, techniques.portal) {
             (Some(cpg), true) => portal_stage(cpg, terrain, camera, &mut selection, &mut stats),
@@ -396,8 +426,9 @@ impl Visibility {
         stats.terrain_nodes = selection.nodes.len() as u32;
         stats.terrain_triangles = selection.nodes.len() as u64 * patch * patch * 2;
 
-        let batches = if objects.models.is_empty() {
-            Vec::new()
+        let seen = (techniques.occlusion && techniques.frame_depth).then_some(&seen_trees);
+        let selected = if objects.models.is_empty() {
+            instances::SelectedInstances::default()
         } else {
             let params = InstanceParams {
                 camera,
@@ -407,14 +438,18 @@ impl Visibility {
                 lod: techniques.lod,
                 tau_px: techniques.tau_px,
                 fade_band: techniques.fade_band,
+                seen_last_frame: seen,
             };
             instance_stage(objects, &movers, techniques, &params, &mut stats)
         };
         stats.total_ms = began.elapsed().as_secs_f64() * 1e3;
         self.portal_view = portal_view;
+        self.seen_trees = seen_trees;
         DrawList {
             terrain: selection,
-            batches,
+            batches: selected.batches,
+            deferred: selected.deferred,
+            drawn_trees: selected.drawn_trees,
             stats,
             ..DrawList::default()
         }
@@ -490,7 +525,7 @@ fn instance_stage(
     techniques: &Techniques,
     params: &InstanceParams<'_>,
     stats: &mut VisibilityStats,
-) -> Vec<InstanceBatch> {
+) -> instances::SelectedInstances {
     let start = Instant::now();
     let camera = params.camera;
     let frustum = techniques.frustum_cull.then(|| {
@@ -500,24 +535,31 @@ fn instance_stage(
         frustum: frustum.as_ref(),
         ..*params
     };
-    let (batches, instance_stats) = select_instances(objects, movers, &params);
+    let selected = select_instances(objects, movers, &params);
+    let (batches, instance_stats) = (&selected.batches, selected.stats);
     stats.instance_select_ms = start.elapsed().as_secs_f64() * 1e3;
     stats.instances = instance_stats;
     stats.occlusion.instances_culled = instance_stats.occlusion_culled;
     stats.max_error_px = stats.max_error_px.max(instance_stats.max_error_px);
     stats.instance_draw_calls = batches.len() as u32;
+    let deferred = selected.deferred.iter().flat_map(|t| &t.draws);
     stats.instance_triangles = batches
         .iter()
-        .map(|b| {
-            let model = &objects.models[b.model as usize];
-            let per_instance = match b.level {
-                BatchLevel::Mesh(l) => model.chain.levels[l as usize].mesh.triangle_count(),
-                BatchLevel::Impostor => IMPOSTOR_TRIANGLES,
-            };
-            per_instance * b.instances.len() as u64
-        })
-        .sum();
-    batches
+        .map(|b| level_triangles(objects, b.model, b.level) * b.instances.len() as u64)
+        .sum::<u64>()
+        + deferred
+            .map(|(model, level, _)| level_triangles(objects, *model, *level))
+            .sum::<u64>();
+    selected
+}
+
+/// Triangles one instance of `model` draws at `level`.
+pub fn level_triangles(objects: &Objects, model: u32, level: BatchLevel) -> u64 {
+    let model = &objects.models[model as usize];
+    match level {
+        BatchLevel::Mesh(l) => model.chain.levels[l as usize].mesh.triangle_count(),
+        BatchLevel::Impostor => IMPOSTOR_TRIANGLES,
+    }
 }
 
 /// An impostor is one camera-facing quad.

@@ -131,8 +131,9 @@ pub fn shadow_casters(
                 lod: techniques.lod,
                 tau_px: techniques.tau_px,
                 fade_band: techniques.fade_band,
+                seen_last_frame: None,
             };
-            let found = select_instances(objects, &[], &params).0;
+            let found = select_instances(objects, &[], &params).batches;
             keep_shadows_in_view(objects, found, &view, sun, c.texel_m * FILTER_TEXELS)
         })
         .collect();

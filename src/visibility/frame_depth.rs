@@ -1,0 +1,368 @@
+//! Occlusion against the frame's own depth: the second of two passes, where trees hide trees.
+//!
+//! The trees drawn last frame are drawn first (with the terrain and buildings). Their real depth,
+//! read back, becomes a farthest-depth pyramid (every alpha-tested leaf as it was drawn, so nothing
+//! needs proving solid), and each tree not drawn last frame is tested against it with its box: when
+//! every pixel the box could cover already holds something nearer than the box's nearest point, no
+//! part of the tree can be seen, and it is not drawn. The survivors are drawn second. The test is
+//! conservative, so the image is the one drawing every tree would give; which trees go first only
+//! decides how much the second pass saves.
+
+use std::collections::HashSet;
+
+use glam::{DVec3, Vec4Swizzles};
+
+use super::instances::{BatchLevel, DeferredTree, DrawnTree, InstanceBatch};
+use crate::camera::Camera;
+
+/// Depth as the renderer drew it: reversed-Z (1 at the near plane, 0 at infinity and where
+/// nothing was drawn), row 0 at the top.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DepthImage {
+    pub width: u32,
+    pub height: u32,
+    pub depth: Vec<f32>,
+}
+
+/// Each level halves the one below; a texel holds the farthest (smallest reversed-Z) depth of the
+/// pixels it covers.
+pub struct FarthestDepthPyramid {
+    levels: Vec<DepthImage>,
+}
+
+/// Relative margin in favour of drawing: the box's projected depth and the rasterised depth are
+/// computed differently (CPU f32 against the GPU's interpolation).
+const DEPTH_MARGIN: f32 = 1.0e-4;
+
+/// Texels per axis the test reads at most at its level.
+const TEXELS_PER_AXIS: u32 = 16;
+
+impl FarthestDepthPyramid {
+    pub fn new(image: DepthImage) -> Self {
+        let mut levels = vec![image];
+        while let Some(last) = levels.last() {
+            if last.width <= 1 && last.height <= 1 {
+                break;
+            }
+            let next = halve(last);
+            levels.push(next);
+        }
+        Self { levels }
+    }
+
+    /// Whether everything drawn over the box's screen rectangle is nearer than the box: then
+    /// nothing inside it can be seen. Boxes reaching behind the near plane are never hidden.
+    pub fn hides(&self, camera: &Camera, box_min_m: DVec3, box_max_m: DVec3) -> bool {
+        let Some(base) = self.levels.first() else {
+            return false;
+        };
+        let Some(rect) = screen_rect(camera, box_min_m, box_max_m, base.width, base.height) else {
+            return false;
+        };
+        // The coarsest level at which the rectangle spans at most a few texels per axis.
+        let mut level = 0;
+        while (rect.x1 >> level) - (rect.x0 >> level) + 1 > TEXELS_PER_AXIS
+            || (rect.y1 >> level) - (rect.y0 >> level) + 1 > TEXELS_PER_AXIS
+        {
+            level += 1;
+        }
+        let Some(image) = self.levels.get(level as usize) else {
+            return false;
+        };
+        let mut farthest = f32::INFINITY;
+        for y in (rect.y0 >> level)..=(rect.y1 >> level).min(image.height - 1) {
+            let row = (y * image.width) as usize;
+            for x in (rect.x0 >> level)..=(rect.x1 >> level).min(image.width - 1) {
+                farthest = farthest.min(image.depth[row + x as usize]);
+            }
+        }
+        rect.nearest_depth * (1.0 + DEPTH_MARGIN) < farthest
+    }
+}
+
+/// A box's pixels (inclusive, clamped to the image, a pixel wider on each side than its projected
+/// corners) and its nearest reversed-Z depth.
+struct ScreenRect {
+    x0: u32,
+    y0: u32,
+    x1: u32,
+    y1: u32,
+    nearest_depth: f32,
+}
+
+fn screen_rect(
+    camera: &Camera,
+    box_min_m: DVec3,
+    box_max_m: DVec3,
+    width: u32,
+    height: u32,
+) -> Option<ScreenRect> {
+    let clip_from_rel = camera.clip_from_world_rel();
+    let (mut x_lo, mut y_lo) = (f32::INFINITY, f32::INFINITY);
+    let (mut x_hi, mut y_hi) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
+    let mut nearest = 0.0f32;
+    for i in 0..8 {
+        let corner = DVec3::new(
+            if i & 1 == 0 { box_min_m.x } else { box_max_m.x },
+            if i & 2 == 0 { box_min_m.y } else { box_max_m.y },
+            if i & 4 == 0 { box_min_m.z } else { box_max_m.z },
+        );
+        let rel = (corner - camera.position_m).as_vec3();
+        let clip = clip_from_rel * rel.extend(1.0);
+        if clip.w <= camera.near_m {
+            return None; // reaches the near plane: its projection is unbounded
+        }
+        let ndc = clip.xyz() / clip.w;
+        let x = (ndc.x * 0.5 + 0.5) * width as f32;
+        let y = (0.5 - ndc.y * 0.5) * height as f32;
+        x_lo = x_lo.min(x);
+        x_hi = x_hi.max(x);
+        y_lo = y_lo.min(y);
+        y_hi = y_hi.max(y);
+        nearest = nearest.max(ndc.z);
+    }
+    let clamp = |v: f32, size: u32| v.clamp(0.0, (size - 1) as f32) as u32;
+    if x_hi < 0.0 || y_hi < 0.0 || x_lo >= width as f32 || y_lo >= height as f32 {
+        return None; // off the image: nothing to test against (the frustum keeps these out)
+    }
+    Some(ScreenRect {
+        x0: clamp(x_lo.floor() - 1.0, width),
+        y0: clamp(y_lo.floor() - 1.0, height),
+        x1: clamp(x_hi.ceil() + 1.0, width),
+        y1: clamp(y_hi.ceil() + 1.0, height),
+        nearest_depth: nearest,
+    })
+}
+
+/// The next level: each texel the farthest of the (up to) four below it.
+fn halve(image: &DepthImage) -> DepthImage {
+    let (w, h) = (image.width.div_ceil(2), image.height.div_ceil(2));
+    let mut depth = Vec::with_capacity((w * h) as usize);
+    for y in 0..h {
+        let (y0, y1) = (2 * y, (2 * y + 1).min(image.height - 1));
+        for x in 0..w {
+            let (x0, x1) = (2 * x, (2 * x + 1).min(image.width - 1));
+            let at = |x: u32, y: u32| image.depth[(y * image.width + x) as usize];
+            depth.push(at(x0, y0).min(at(x1, y0)).min(at(x0, y1)).min(at(x1, y1)));
+        }
+    }
+    DepthImage {
+        width: w,
+        height: h,
+        depth,
+    }
+}
+
+/// What the frame-depth test decided.
+#[derive(Clone, Debug, Default)]
+pub struct FrameDepthOutcome {
+    /// The deferred trees it could not hide, in batches per (model, level): the second pass.
+    pub survivors: Vec<InstanceBatch>,
+    /// The trees seen this frame (first-pass trees the depth does not hide, and the survivors):
+    /// the next frame's first pass.
+    pub seen: HashSet<u32>,
+    pub stats: FrameDepthStats,
+}
+
+/// Counters and cost of the frame-depth step.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameDepthStats {
+    /// Trees drawn in the first pass (drawn last frame) and deferred to the test.
+    pub first_pass: u32,
+    pub tested: u32,
+    /// Deferred trees hidden by the frame's depth (not drawn).
+    pub culled: u32,
+    /// Triangles the culled trees would have drawn.
+    pub culled_triangles: u64,
+    /// Copying the first pass's depth to the CPU, milliseconds (after the first pass finished).
+    pub readback_ms: f64,
+    /// Building the pyramid and testing every deferred and first-pass tree, milliseconds.
+    pub test_ms: f64,
+}
+
+/// Every deferred tree's draws in batches, untested (where the depth cannot be read).
+pub fn all_deferred(deferred: &[DeferredTree]) -> Vec<InstanceBatch> {
+    let mut batches: Vec<InstanceBatch> = Vec::new();
+    for tree in deferred {
+        add_draws(&mut batches, tree);
+    }
+    batches.sort_by_key(|b| (b.model, b.level));
+    batches
+}
+
+/// Adds a deferred tree's draws to the batch of their (model, level), making it where missing.
+pub fn add_draws(batches: &mut Vec<InstanceBatch>, tree: &DeferredTree) {
+    for &(model, level, draw) in &tree.draws {
+        match batches
+            .iter_mut()
+            .find(|b| b.model == model && b.level == level)
+        {
+            Some(b) => b.instances.push(draw),
+            None => batches.push(InstanceBatch {
+                model,
+                level,
+                instances: vec![draw],
+            }),
+        }
+    }
+}
+
+/// Tests the deferred trees (and, for the next frame, the first pass's) against `depth`.
+/// `triangles(model, level)` prices a draw for the stats.
+pub fn test_deferred(
+    depth: DepthImage,
+    camera: &Camera,
+    deferred: &[DeferredTree],
+    drawn: &[DrawnTree],
+    triangles: impl Fn(u32, BatchLevel) -> u64,
+) -> FrameDepthOutcome {
+    let started = std::time::Instant::now();
+    let pyramid = FarthestDepthPyramid::new(depth);
+    let mut outcome = FrameDepthOutcome::default();
+    let mut batches: Vec<InstanceBatch> = Vec::new();
+    for tree in deferred {
+        if pyramid.hides(camera, tree.box_min_m, tree.box_max_m) {
+            outcome.stats.culled += 1;
+            outcome.stats.culled_triangles += tree
+                .draws
+                .iter()
+                .map(|(model, level, _)| triangles(*model, *level))
+                .sum::<u64>();
+            continue;
+        }
+        outcome.seen.insert(tree.tree);
+        add_draws(&mut batches, tree);
+    }
+    for tree in drawn {
+        if !pyramid.hides(camera, tree.box_min_m, tree.box_max_m) {
+            outcome.seen.insert(tree.tree);
+        }
+    }
+    batches.sort_by_key(|b| (b.model, b.level));
+    outcome.survivors = batches;
+    outcome.stats.tested = deferred.len() as u32;
+    outcome.stats.first_pass = drawn.len() as u32;
+    outcome.stats.test_ms = started.elapsed().as_secs_f64() * 1e3;
+    outcome
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::visibility::instances::InstanceDraw;
+    use glam::DVec3;
+
+    fn camera() -> Camera {
+        // At the origin looking north (−z), 90° field of view.
+        let mut c = Camera::new(DVec3::ZERO, 0.0, 0.0, (64, 64));
+        c.fov_y_rad = std::f32::consts::FRAC_PI_2;
+        c
+    }
+
+    /// The reversed-Z depth of a surface `distance` metres ahead, as the renderer writes it.
+    fn depth_at(camera: &Camera, distance: f32) -> f32 {
+        let clip = camera.clip_from_world_rel() * glam::Vec4::new(0.0, 0.0, -distance, 1.0);
+        clip.z / clip.w
+    }
+
+    fn wall(camera: &Camera, distance: f32) -> DepthImage {
+        DepthImage {
+            width: 64,
+            height: 64,
+            depth: vec![depth_at(camera, distance); 64 * 64],
+        }
+    }
+
+    fn cube(centre_z: f64, half: f64) -> (DVec3, DVec3) {
+        (
+            DVec3::new(-half, -half, centre_z - half),
+            DVec3::new(half, half, centre_z + half),
+        )
+    }
+
+    #[test]
+    fn a_box_behind_a_wall_is_hidden_and_one_in_front_is_not() {
+        let c = camera();
+        let pyramid = FarthestDepthPyramid::new(wall(&c, 20.0));
+        let (lo, hi) = cube(-40.0, 2.0);
+        assert!(pyramid.hides(&c, lo, hi));
+        let (lo, hi) = cube(-10.0, 2.0);
+        assert!(!pyramid.hides(&c, lo, hi));
+        // Straddling the wall: its near face is in front.
+        let (lo, hi) = cube(-20.0, 2.0);
+        assert!(!pyramid.hides(&c, lo, hi));
+    }
+
+    #[test]
+    fn one_pixel_of_sky_behind_the_box_keeps_it() {
+        let c = camera();
+        let mut image = wall(&c, 20.0);
+        // The box projects around the image centre; one pixel there saw nothing.
+        image.depth[32 * 64 + 32] = 0.0;
+        let pyramid = FarthestDepthPyramid::new(image);
+        let (lo, hi) = cube(-40.0, 2.0);
+        assert!(!pyramid.hides(&c, lo, hi));
+        // A box elsewhere is still hidden.
+        let (lo, hi) = (DVec3::new(20.0, 20.0, -42.0), DVec3::new(24.0, 24.0, -38.0));
+        assert!(pyramid.hides(&c, lo, hi));
+    }
+
+    #[test]
+    fn a_box_reaching_the_near_plane_is_never_hidden() {
+        let c = camera();
+        let pyramid = FarthestDepthPyramid::new(wall(&c, 0.5));
+        let (lo, hi) = cube(0.0, 1.0);
+        assert!(!pyramid.hides(&c, lo, hi));
+    }
+
+    #[test]
+    fn odd_sizes_keep_every_pixel_in_the_coarse_levels() {
+        let image = DepthImage {
+            width: 5,
+            height: 3,
+            depth: (0..15).map(|i| 1.0 - i as f32 / 100.0).collect(),
+        };
+        let pyramid = FarthestDepthPyramid::new(image);
+        let top = pyramid.levels.last().unwrap();
+        assert_eq!((top.width, top.height), (1, 1));
+        assert!((top.depth[0] - 0.86).abs() < 1e-6, "{}", top.depth[0]);
+    }
+
+    #[test]
+    fn the_outcome_draws_survivors_and_remembers_what_was_seen() {
+        let c = camera();
+        let draw = InstanceDraw {
+            position_m: DVec3::ZERO,
+            yaw_rad: 0.0,
+            scale: 1.0,
+            fade: [0.0, 1.0],
+        };
+        let tree = |id: u32, z: f64| {
+            let (lo, hi) = cube(z, 2.0);
+            DeferredTree {
+                tree: id,
+                box_min_m: lo,
+                box_max_m: hi,
+                draws: vec![(0, BatchLevel::Mesh(0), draw)],
+            }
+        };
+        let (lo, hi) = cube(-10.0, 2.0);
+        let drawn = [DrawnTree {
+            tree: 7,
+            box_min_m: lo,
+            box_max_m: hi,
+        }];
+        let out = test_deferred(
+            wall(&c, 20.0),
+            &c,
+            &[tree(1, -40.0), tree(2, -12.0)],
+            &drawn,
+            |_, _| 100,
+        );
+        assert_eq!(out.stats.culled, 1);
+        assert_eq!(out.stats.culled_triangles, 100);
+        assert_eq!(out.survivors.len(), 1);
+        assert_eq!(out.survivors[0].instances.len(), 1);
+        assert_eq!(out.seen, HashSet::from([2, 7]));
+    }
+}
