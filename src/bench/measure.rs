@@ -64,10 +64,10 @@ pub fn measure(
         {
             break;
         }
-        if let Some((t, camera)) = lead_in(techniques, shots, i) {
-            // Untimed: the frame before this one in the flight, for the state a flight carries.
-            let list = visibility.build_for_scene(scene, camera, techniques, *t);
-            headless.draw(gpu, &scene.terrain, camera, &list, options)?;
+        for (t, camera) in lead_in(techniques, scene, shots, i) {
+            // Untimed: the frames before this one in the flight, for the state a flight carries.
+            let list = visibility.build_for_scene(scene, &camera, techniques, t);
+            headless.draw(gpu, &scene.terrain, &camera, &list, options)?;
             visibility.remember_seen_trees(headless.renderer.take_seen_trees());
         }
         let (t, camera) = &shots[i];
@@ -170,12 +170,39 @@ impl Sums {
     }
 }
 
-/// With the frame-depth test, the shot before shot `i`: frames are measured out of flight order
-/// (`spread_order`), and the test's first pass is the trees the previous frame saw, so each
-/// measured frame is drawn right after its predecessor in the flight, as a viewer would.
-fn lead_in<'s>(techniques: &Techniques, shots: &'s [Shot], i: usize) -> Option<&'s Shot> {
-    let two_pass = techniques.occlusion && techniques.frame_depth;
-    i.checked_sub(1)
-        .filter(|_| two_pass)
-        .and_then(|prev| shots.get(prev))
+/// A flight's frame interval for [`lead_in`]: 30 frames per second.
+const LEAD_IN_S: f64 = 1.0 / 30.0;
+/// Frames flown before each measured one: enough for the trees seen to settle (the first hides
+/// what the terrain hides, the next what those trees hide, and so on).
+const LEAD_IN_FRAMES: u32 = 3;
+
+/// With the frame-depth test, the views a flight would have drawn just before `shot`, oldest
+/// first: the test's first pass is the trees the previous frame saw, and measured frames are out
+/// of flight order (`spread_order`) and far apart, so each is drawn after the frames 1/30 s apart
+/// before it on the scene's path (the previous shot on a path-less flight), as a viewer at 30 fps
+/// would have.
+fn lead_in(techniques: &Techniques, scene: &Scene, shots: &[Shot], i: usize) -> Vec<Shot> {
+    if !(techniques.occlusion && techniques.frame_depth) {
+        return Vec::new();
+    }
+    let Some((t, camera)) = shots.get(i) else {
+        return Vec::new();
+    };
+    match &scene.camera_path {
+        Some(path) => (1..=LEAD_IN_FRAMES)
+            .rev()
+            .map(|k| {
+                let before = (t - LEAD_IN_S * f64::from(k)).max(path.keys[0].t_s);
+                let mut lead = path.camera_at(before, camera.viewport_px);
+                lead.fov_y_rad = camera.fov_y_rad;
+                (before, lead)
+            })
+            .collect(),
+        None => i
+            .checked_sub(1)
+            .and_then(|prev| shots.get(prev))
+            .copied()
+            .into_iter()
+            .collect(),
+    }
 }

@@ -357,6 +357,7 @@ pub fn markdown(file: &SweepFile) -> String {
         file.flip_pixels_per_degree,
         file.visible_step,
     );
+    md += &headline(file);
     for scene in &file.scenes {
         let scene_impostor = scene.settings.first().and_then(|s| s.impostor_below_px);
         md += &format!(
@@ -394,6 +395,46 @@ pub fn markdown(file: &SweepFile) -> String {
             format!("\n**Culling changed {changed} pixels** (lod+occlusion against lod, summed over τ and frames): it is expected to change none.\n")
         };
     }
+    md
+}
+
+/// The largest mean FLIP a setting may have to count as keeping the picture.
+pub const HEADLINE_FLIP: f64 = 0.01;
+
+/// The fastest setting of a scene whose mean FLIP against full detail is at most
+/// [`HEADLINE_FLIP`].
+pub fn fastest_within_flip(scene: &SweepScene) -> Option<&SettingResult> {
+    scene
+        .settings
+        .iter()
+        .filter(|s| s.flip_mean <= HEADLINE_FLIP)
+        .min_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms))
+}
+
+/// The paper's Fig. 8 question, per scene: how much faster than full detail, and with what share
+/// of its triangles, while the image stays within FLIP ≤ 0.01 — beside the paper's forest.
+fn headline(file: &SweepFile) -> String {
+    let mut md = format!(
+        "\n## Headline: the fastest setting within FLIP ≤ {HEADLINE_FLIP}\n\n| scene | τ px | impostors | speed-up over full detail | share of its triangles | FLIP mean |\n|---|---|---|---|---|---|\n"
+    );
+    for scene in &file.scenes {
+        md += &match fastest_within_flip(scene) {
+            Some(s) => format!(
+                "| {} | {} | {} | {:.2}× | {:.1} % | {:.4} |\n",
+                scene.name,
+                s.tau_px,
+                impostor_name(s.impostor_below_px),
+                scene.reference_frame_ms / s.frame_ms,
+                100.0 * s.triangles_mean / scene.reference_triangles_mean.max(1.0),
+                s.flip_mean
+            ),
+            None => format!(
+                "| {} | – | – | no setting within FLIP {HEADLINE_FLIP} | – | – |\n",
+                scene.name
+            ),
+        };
+    }
+    md += "\nThe paper (Shennongjia forest, its Table 1): LOD + occlusion 24.9× no optimisation with 1.9 % of the triangles; occlusion alone 15.0× with 6.5 %.\n";
     md
 }
 
@@ -504,6 +545,30 @@ mod tests {
             culling_differing_pixels: culled,
             pareto: false,
         }
+    }
+
+    #[test]
+    fn the_headline_is_the_fastest_setting_that_keeps_the_picture() {
+        let scene = SweepScene {
+            name: "forest".into(),
+            label: String::new(),
+            hash: String::new(),
+            frames: 2,
+            reference_frame_ms: 100.0,
+            reference_triangles_mean: 1000.0,
+            settings: vec![
+                setting(1.0, 40.0, 0.005, None),
+                setting(4.0, 20.0, 0.009, None),
+                setting(16.0, 10.0, 0.05, None),
+            ],
+        };
+        let best = fastest_within_flip(&scene).unwrap();
+        assert_eq!(best.tau_px, 4.0, "τ = 16 is faster but loses the picture");
+        let none = SweepScene {
+            settings: vec![setting(16.0, 10.0, 0.05, None)],
+            ..scene
+        };
+        assert!(fastest_within_flip(&none).is_none());
     }
 
     #[test]

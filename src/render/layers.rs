@@ -55,53 +55,15 @@ impl Layer {
 
     /// Reads this layer's depth back (waiting for the GPU).
     pub fn read_depth(&self, gpu: &Gpu) -> Result<DepthImage, WaitError> {
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
         let depth = &self.textures[2];
-        let (w, h) = (depth.width(), depth.height());
-        let row_bytes = w * 4;
-        let padded = row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
-            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("Layer::depth_readback"),
-            size: u64::from(padded) * u64::from(h),
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
-        encoder.copy_texture_to_buffer(
-            depth.as_image_copy(),
-            wgpu::TexelCopyBufferInfo {
-                buffer: &buffer,
-                layout: wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(padded),
-                    rows_per_image: Some(h),
-                },
-            },
-            extent((w, h)),
-        );
-        gpu.queue.submit([encoder.finish()]);
-        buffer.map_async(wgpu::MapMode::Read, .., |_| {});
-        gpu.wait()?;
-        let mut values = Vec::with_capacity((w * h) as usize);
-        {
-            // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
-            #[allow(clippy::expect_used)]
-            let mapped = buffer
-                .get_mapped_range(..)
-                .expect("buffer mapped by the poll above");
-            for row in mapped.chunks_exact(padded as usize) {
-                let row = &row[..row_bytes as usize];
-                values.extend(
-                    row.chunks_exact(4)
-                        .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
-                );
-            }
-        }
-        buffer.unmap();
+        let bytes = super::target::read_texture_bytes(gpu, depth, 4)?;
         Ok(DepthImage {
-            width: w,
-            height: h,
-            depth: values,
+            width: depth.width(),
+            height: depth.height(),
+            depth: bytes
+                .chunks_exact(4)
+                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+                .collect(),
         })
     }
 

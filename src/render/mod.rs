@@ -19,6 +19,7 @@ mod output;
 pub mod overlay;
 pub mod shaders;
 pub mod sky;
+mod static_layer;
 pub mod sun_shadow;
 pub mod target;
 pub mod terrain_pass;
@@ -33,7 +34,7 @@ use crate::camera::Camera;
 use crate::scene::{Objects, Scene};
 use crate::settings::Lighting;
 use crate::terrain::Terrain;
-use crate::visibility::frame_depth::{self, FrameDepthOutcome};
+use crate::visibility::frame_depth::FrameDepthOutcome;
 use crate::visibility::DrawList;
 use ao_pass::AoPass;
 use composite_pass::CompositePass;
@@ -492,109 +493,6 @@ impl Renderer {
                     .record(encoder, target, source, self.timer.writes(Pass::Composite));
             }
         }
-    }
-
-    /// The shadow casters, then the static layer's terrain, buildings and first-pass trees, and
-    /// with `late` the second pass's trees in the same pass.
-    fn record_first_pass(&mut self, encoder: &mut wgpu::CommandEncoder, late: bool) {
-        let Some(layers) = &self.layers else {
-            return;
-        };
-        if self.object_shadows {
-            if let (Some(casters), Some(mesh)) = (&mut self.casters, &self.mesh) {
-                casters.record(encoder, &self.shadow_map, mesh, &mut self.timer);
-            }
-        }
-        let mut pass = layers.static_layer.begin_pass(
-            encoder,
-            "static layer",
-            Some(self.plan.clear),
-            self.timer.writes(Pass::Static),
-        );
-        let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
-        if let Some(mesh) = &self.mesh {
-            mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Static);
-        }
-        self.terrain.record(&mut pass, frame, shadow);
-        if let Some(mesh) = &self.mesh {
-            mesh.record(&mut pass, frame, shadow, DrawGroup::Static);
-            if late {
-                mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Late);
-                mesh.record(&mut pass, frame, shadow, DrawGroup::Late);
-            }
-        }
-    }
-
-    /// The frame-depth test's survivors, drawn over the first pass.
-    fn record_second_pass(&mut self, encoder: &mut wgpu::CommandEncoder) {
-        let (Some(layers), Some(mesh)) = (&self.layers, &self.mesh) else {
-            return;
-        };
-        let mut pass = layers.static_layer.begin_pass(
-            encoder,
-            "static layer, second pass",
-            None,
-            self.timer.writes(Pass::StaticLate),
-        );
-        let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
-        mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Late);
-        mesh.record(&mut pass, frame, shadow, DrawGroup::Late);
-    }
-
-    /// The trees deferred to the frame-depth test: where the device can copy depth, the first
-    /// pass is drawn now and read back, and only the trees its depth does not hide are added;
-    /// elsewhere (GL) all of them are, untested.
-    fn prepare_second_pass(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
-        if !gpu.copies_depth_textures() {
-            let untested = frame_depth::all_deferred(&draw_list.deferred);
-            if let Some(mesh) = &mut self.mesh {
-                mesh.prepare_late(gpu, camera, &untested);
-            }
-            return;
-        }
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        self.record_first_pass(&mut encoder, false);
-        gpu.queue.submit([encoder.finish()]);
-        // The first pass's own time is the GPU's (its timestamps); what the test adds starts here.
-        let first_pass = gpu.wait();
-        let started = std::time::Instant::now();
-        let depth = self
-            .layers
-            .as_ref()
-            .filter(|_| first_pass.is_ok())
-            .map(|l| l.static_layer.read_depth(gpu));
-        let readback_ms = started.elapsed().as_secs_f64() * 1e3;
-        let outcome = match (depth, &self.mesh) {
-            (Some(Ok(depth)), Some(mesh)) => {
-                let mut outcome = frame_depth::test_deferred(
-                    depth,
-                    camera,
-                    &draw_list.deferred,
-                    &draw_list.drawn_trees,
-                    |model, level| mesh.level_triangles(model, level),
-                );
-                outcome.stats.readback_ms = readback_ms;
-                outcome
-            }
-            // No depth to test against: draw every deferred tree.
-            _ => FrameDepthOutcome {
-                survivors: frame_depth::all_deferred(&draw_list.deferred),
-                ..FrameDepthOutcome::default()
-            },
-        };
-        if let Some(mesh) = &mut self.mesh {
-            mesh.prepare_late(gpu, camera, &outcome.survivors);
-        }
-        self.plan.first_pass_drawn = true;
-        self.frame_depth = Some(outcome);
-    }
-
-    /// The trees the frame-depth test saw this frame (for [`crate::visibility::Visibility::remember_seen_trees`]),
-    /// if it ran.
-    pub fn take_seen_trees(&mut self) -> Option<std::collections::HashSet<u32>> {
-        self.frame_depth
-            .as_mut()
-            .map(|o| std::mem::take(&mut o.seen))
     }
 
     /// Forgets what the last frame drew, so the next one draws every pass even for the same camera

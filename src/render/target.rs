@@ -79,7 +79,30 @@ pub fn read_texture_rgba(
     texture: &wgpu::Texture,
 ) -> Result<image::RgbaImage, WaitError> {
     let (w, h) = (texture.width().max(1), texture.height().max(1));
-    let row_bytes = w * 4;
+    let mut pixels = read_texture_bytes(gpu, texture, 4)?;
+    if matches!(
+        texture.format(),
+        wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
+    ) {
+        for px in pixels.chunks_exact_mut(4) {
+            px.swap(0, 2);
+            px[3] = 255;
+        }
+    }
+    // The length is w·h·4 by construction.
+    #[allow(clippy::expect_used)]
+    Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w·h·4 bytes"))
+}
+
+/// Copies a texture (with `COPY_SRC`, `bytes_per_texel` a texel) to the CPU: its rows in order,
+/// without the copy's row padding. Waits for the GPU.
+pub fn read_texture_bytes(
+    gpu: &Gpu,
+    texture: &wgpu::Texture,
+    bytes_per_texel: u32,
+) -> Result<Vec<u8>, WaitError> {
+    let (w, h) = (texture.width().max(1), texture.height().max(1));
+    let row_bytes = w * bytes_per_texel;
     let padded =
         row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
     let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
@@ -108,11 +131,7 @@ pub fn read_texture_rgba(
     gpu.queue.submit([encoder.finish()]);
     buffer.map_async(wgpu::MapMode::Read, .., |_| {});
     gpu.wait()?;
-    let bgra = matches!(
-        texture.format(),
-        wgpu::TextureFormat::Bgra8Unorm | wgpu::TextureFormat::Bgra8UnormSrgb
-    );
-    let mut pixels = Vec::with_capacity((row_bytes * h) as usize);
+    let mut bytes = Vec::with_capacity((row_bytes * h) as usize);
     {
         // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
         #[allow(clippy::expect_used)]
@@ -120,18 +139,9 @@ pub fn read_texture_rgba(
             .get_mapped_range(..)
             .expect("buffer mapped by the poll above");
         for row in view.chunks(padded as usize) {
-            let row = &row[..row_bytes as usize];
-            if bgra {
-                for px in row.chunks_exact(4) {
-                    pixels.extend_from_slice(&[px[2], px[1], px[0], 255]);
-                }
-            } else {
-                pixels.extend_from_slice(row);
-            }
+            bytes.extend_from_slice(&row[..row_bytes as usize]);
         }
     }
     buffer.unmap();
-    // The length is w·h·4 by construction.
-    #[allow(clippy::expect_used)]
-    Ok(image::RgbaImage::from_raw(w, h, pixels).expect("w·h·4 bytes"))
+    Ok(bytes)
 }
