@@ -64,11 +64,18 @@ pub fn measure(
         {
             break;
         }
-        for (t, camera) in lead_in(techniques, scene, shots, i) {
+        let lead = lead_in(techniques, scene, shots, i);
+        for (t, camera) in &lead {
             // Untimed: the frames before this one in the flight, for the state a flight carries.
-            let list = visibility.build_for_scene(scene, &camera, techniques, t);
-            headless.draw(gpu, &scene.terrain, &camera, &list, options)?;
+            let list = visibility.build_for_scene(scene, camera, techniques, *t);
+            headless.draw(gpu, &scene.terrain, camera, &list, options)?;
             visibility.remember_seen_trees(headless.renderer.take_seen_trees());
+        }
+        if !lead.is_empty() {
+            // At the path's start the lead-in is this very view: nothing of it may be kept but
+            // the trees it saw.
+            visibility.forget_last_frame();
+            headless.renderer.forget_last_frame();
         }
         let (t, camera) = &shots[i];
         let start = Instant::now();

@@ -144,9 +144,9 @@ struct FramePlan {
     ao: bool,
     /// The static layer's clear colour.
     clear: wgpu::Color,
-    /// The static layer's first pass was drawn already (in `prepare`, for the frame-depth test):
-    /// `record` draws the second pass over it.
-    first_pass_drawn: bool,
+    /// The static layer was drawn already, in both its passes (in `prepare`, for the frame-depth
+    /// test).
+    drawn_in_prepare: bool,
 }
 
 /// Everything the static layer's pixels depend on. The layer is kept while this equals the key it
@@ -376,7 +376,7 @@ impl Renderer {
             movers: self.mesh.as_ref().is_some_and(MeshPass::has_dynamic_draws),
             ao: false,
             clear: static_key.clear,
-            first_pass_drawn: false,
+            drawn_in_prepare: false,
         };
         self.frame_depth = None;
         if self.plan.static_layer && !draw_list.deferred.is_empty() {
@@ -456,13 +456,9 @@ impl Renderer {
     /// Records the frame's passes into `encoder`, drawing into `target`. Call
     /// [`Renderer::finish`] after any passes recorded into the same target afterwards (the overlay).
     pub fn record(&mut self, encoder: &mut wgpu::CommandEncoder, target: &wgpu::TextureView) {
-        if self.plan.static_layer {
-            if self.plan.first_pass_drawn {
-                self.record_second_pass(encoder);
-            } else {
-                // One pass: the first pass's draws and (untested) any deferred ones after them.
-                self.record_first_pass(encoder, true);
-            }
+        if self.plan.static_layer && !self.plan.drawn_in_prepare {
+            // One pass: the first pass's draws and (untested) any deferred ones after them.
+            self.record_first_pass(encoder, true);
         }
         let Some(layers) = &self.layers else {
             return;

@@ -102,7 +102,27 @@ impl Renderer {
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare_late(gpu, camera, &outcome.survivors);
         }
-        self.plan.first_pass_drawn = true;
+        let mut outcome = outcome;
+        // The second pass now too, so that the trees seen are read from the frame's final depth:
+        // a first-pass tree the survivors hide is not drawn first next frame.
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        self.record_second_pass(&mut encoder);
+        gpu.queue.submit([encoder.finish()]);
+        let second_pass = gpu.wait();
+        let started = std::time::Instant::now();
+        let depth = self
+            .layers
+            .as_ref()
+            .filter(|_| second_pass.is_ok())
+            .map(|l| l.static_layer.read_depth(gpu));
+        outcome.stats.readback_ms += started.elapsed().as_secs_f64() * 1e3;
+        if let Some(Ok(depth)) = depth {
+            let started = std::time::Instant::now();
+            let drawn: [&[_]; 2] = [&draw_list.drawn_trees, &outcome.survivor_boxes];
+            outcome.seen = frame_depth::seen_in(depth, camera, &drawn);
+            outcome.stats.test_ms += started.elapsed().as_secs_f64() * 1e3;
+        }
+        self.plan.drawn_in_prepare = true;
         self.frame_depth = Some(outcome);
     }
 

@@ -158,9 +158,12 @@ fn halve(image: &DepthImage) -> DepthImage {
 pub struct FrameDepthOutcome {
     /// The deferred trees it could not hide, in batches per (model, level): the second pass.
     pub survivors: Vec<InstanceBatch>,
-    /// The trees seen this frame (first-pass trees the depth does not hide, and the survivors):
-    /// the next frame's first pass.
+    /// The trees seen this frame: the next frame's first pass. [`test_deferred`] fills it with
+    /// the survivors and the first-pass trees the first pass's depth does not hide;
+    /// [`seen_in`] against the frame's final depth narrows it.
     pub seen: HashSet<u32>,
+    /// The survivors' boxes (for [`seen_in`]).
+    pub survivor_boxes: Vec<DrawnTree>,
     pub stats: FrameDepthStats,
 }
 
@@ -178,6 +181,17 @@ pub struct FrameDepthStats {
     pub readback_ms: f64,
     /// Building the pyramid and testing every deferred and first-pass tree, milliseconds.
     pub test_ms: f64,
+}
+
+/// The trees of `drawn` the frame's final depth does not hide: what the next frame draws first.
+pub fn seen_in(depth: DepthImage, camera: &Camera, drawn: &[&[DrawnTree]]) -> HashSet<u32> {
+    let pyramid = FarthestDepthPyramid::new(depth);
+    drawn
+        .iter()
+        .flat_map(|trees| trees.iter())
+        .filter(|t| !pyramid.hides(camera, t.box_min_m, t.box_max_m))
+        .map(|t| t.tree)
+        .collect()
 }
 
 /// Every deferred tree's draws in batches, untested (where the depth cannot be read).
@@ -231,6 +245,11 @@ pub fn test_deferred(
             continue;
         }
         outcome.seen.insert(tree.tree);
+        outcome.survivor_boxes.push(DrawnTree {
+            tree: tree.tree,
+            box_min_m: tree.box_min_m,
+            box_max_m: tree.box_max_m,
+        });
         add_draws(&mut batches, tree);
     }
     for tree in drawn {
