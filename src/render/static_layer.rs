@@ -69,54 +69,31 @@ impl Renderer {
             }
             return;
         }
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        self.record_first_pass(&mut encoder, false);
-        gpu.queue.submit([encoder.finish()]);
-        // The first pass's own time is the GPU's (its timestamps); what the test adds starts here.
-        let first_pass = gpu.wait();
-        let started = std::time::Instant::now();
-        let depth = self
-            .layers
-            .as_ref()
-            .filter(|_| first_pass.is_ok())
-            .map(|l| l.static_layer.read_depth(gpu));
-        let readback_ms = started.elapsed().as_secs_f64() * 1e3;
-        let outcome = match (depth, &self.mesh) {
-            (Some(Ok(depth)), Some(mesh)) => {
-                let mut outcome = frame_depth::test_deferred(
-                    depth,
-                    camera,
-                    &draw_list.deferred,
-                    &draw_list.drawn_trees,
-                    |model, level| mesh.level_triangles(model, level),
-                );
-                outcome.stats.readback_ms = readback_ms;
-                outcome
-            }
+        let (depth, readback_ms) =
+            self.draw_and_read_depth(gpu, |r, e| r.record_first_pass(e, false));
+        let mut outcome = match (depth, &self.mesh) {
+            (Some(depth), Some(mesh)) => frame_depth::test_deferred(
+                depth,
+                camera,
+                &draw_list.deferred,
+                &draw_list.drawn_trees,
+                |model, level| mesh.level_triangles(model, level),
+            ),
             // No depth to test against: draw every deferred tree.
             _ => FrameDepthOutcome {
                 survivors: frame_depth::all_deferred(&draw_list.deferred),
                 ..FrameDepthOutcome::default()
             },
         };
+        outcome.stats.readback_ms = readback_ms;
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare_late(gpu, camera, &outcome.survivors);
         }
-        let mut outcome = outcome;
         // The second pass now too, so that the trees seen are read from the frame's final depth:
         // a first-pass tree the survivors hide is not drawn first next frame.
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        self.record_second_pass(&mut encoder);
-        gpu.queue.submit([encoder.finish()]);
-        let second_pass = gpu.wait();
-        let started = std::time::Instant::now();
-        let depth = self
-            .layers
-            .as_ref()
-            .filter(|_| second_pass.is_ok())
-            .map(|l| l.static_layer.read_depth(gpu));
-        outcome.stats.readback_ms += started.elapsed().as_secs_f64() * 1e3;
-        if let Some(Ok(depth)) = depth {
+        let (depth, readback_ms) = self.draw_and_read_depth(gpu, Self::record_second_pass);
+        outcome.stats.readback_ms += readback_ms;
+        if let Some(depth) = depth {
             let started = std::time::Instant::now();
             let drawn: [&[_]; 2] = [&draw_list.drawn_trees, &outcome.survivor_boxes];
             outcome.seen = frame_depth::seen_in(depth, camera, &drawn);
@@ -132,5 +109,26 @@ impl Renderer {
         self.frame_depth
             .as_mut()
             .map(|o| std::mem::take(&mut o.seen))
+    }
+
+    /// Records with `record`, submits, waits, and reads the static layer's depth back; returns it
+    /// (`None` if the device failed) and the read-back's milliseconds (the pass's own time is the
+    /// GPU's, in its timestamps).
+    fn draw_and_read_depth(
+        &mut self,
+        gpu: &Gpu,
+        record: impl FnOnce(&mut Self, &mut wgpu::CommandEncoder),
+    ) -> (Option<frame_depth::DepthImage>, f64) {
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        record(self, &mut encoder);
+        gpu.queue.submit([encoder.finish()]);
+        let drawn = gpu.wait();
+        let started = std::time::Instant::now();
+        let depth = self
+            .layers
+            .as_ref()
+            .filter(|_| drawn.is_ok())
+            .and_then(|l| l.static_layer.read_depth(gpu).ok());
+        (depth, started.elapsed().as_secs_f64() * 1e3)
     }
 }
