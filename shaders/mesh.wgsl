@@ -130,6 +130,14 @@ fn fs_shadow(in: VsOut) {
     }
 }
 
+// Shadow cache (object_shadow.rs): a full-screen triangle on the far plane, scissored to the texels
+// about to be redrawn, clears them (a render pass can only clear its whole attachment).
+@vertex
+fn vs_far_plane(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
+    let uv = vec2<f32>(f32((index << 1u) & 2u), f32(index & 2u));
+    return vec4<f32>(uv * 2.0 - 1.0, 1.0, 1.0);
+}
+
 // Impostor capture: unlit base colour, alpha = coverage.
 @fragment
 fn fs_unlit(in: VsOut) -> @location(0) vec4<f32> {

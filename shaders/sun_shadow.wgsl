@@ -14,6 +14,8 @@ struct SunShadow {
     penumbra_half_width_m: f32,
     // Object shadow cascades: light clip space from camera-relative world.
     cascades: array<mat4x4<f32>, 2>,
+    // Where each window starts in its toroidal map, as a fraction of it: cascade 0 in xy, 1 in zw.
+    cascade_uv_offset: vec4<f32>,
     // Texel size (m) of cascades 0 and 1.
     cascade_texel_m: vec2<f32>,
     // View distance (m) where the cascades end.
@@ -85,10 +87,12 @@ fn terrain_sun_visibility(rel: vec3<f32>) -> f32 {
 }
 
 // Lit fraction of cascade `i`'s map at a camera-relative point: four filtered comparisons half a texel
-// apart (each a bilinear 2×2 compare), so 16 texels in a 3×3-texel footprint.
+// apart (each a bilinear 2×2 compare), so 16 texels in a 3×3-texel footprint. The map is toroidal
+// (its sampler repeats): the window starts at the cascade's offset and wraps around.
 fn cascade_visibility(i: i32, rel: vec3<f32>) -> f32 {
     let p = sun_shadow.cascades[i] * vec4<f32>(rel, 1.0);
-    let uv = vec2<f32>(p.x * 0.5 + 0.5, 0.5 - p.y * 0.5);
+    let offset = select(sun_shadow.cascade_uv_offset.zw, sun_shadow.cascade_uv_offset.xy, i == 0);
+    let uv = vec2<f32>(p.x * 0.5 + 0.5, 0.5 - p.y * 0.5) + offset;
     let texel = 1.0 / f32(textureDimensions(object_shadow_map).x);
     var lit = 0.0;
     for (var k = 0; k < 4; k++) {

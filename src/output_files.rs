@@ -56,6 +56,17 @@ pub fn save_png_atomically(image: &image::RgbaImage, out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// Refuses to go on when `path` exists and the user did not ask to replace it.
+pub fn refuse_existing(path: &Path, overwrite: bool) -> Result<()> {
+    if path.exists() && !overwrite {
+        anyhow::bail!(
+            "{}: already exists; pass --overwrite to replace it",
+            path.display()
+        );
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::civil_from_days;

@@ -43,9 +43,10 @@ pub struct RenderConfig {
 
 /// `heritage-lod render`: one frame to a PNG.
 pub fn run_render(config: &RenderConfig) -> Result<()> {
-    refuse_existing(&config.out, config.overwrite)?;
+    crate::output_files::refuse_existing(&config.out, config.overwrite)?;
     let size = config.size;
-    let scene = config.world.load()?;
+    let mut scene = config.world.load()?;
+    config.view.apply_to_scene(&mut scene);
     let (camera, time) = frame_camera(config, &scene)?;
     let gpu = Gpu::headless()?;
     eprintln!("{}", gpu.adapter_lines());
@@ -102,16 +103,6 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
         write_debug_views(&visibility, &camera, &config.out, config.overwrite)?;
     }
     print_summary(config, &gpu, &draw_list.stats, &result.stats);
-    Ok(())
-}
-
-fn refuse_existing(path: &Path, overwrite: bool) -> Result<()> {
-    if path.exists() && !overwrite {
-        bail!(
-            "{}: already exists; pass --overwrite to replace it",
-            path.display()
-        );
-    }
     Ok(())
 }
 

@@ -159,3 +159,46 @@ impl Default for Lighting {
         }
     }
 }
+
+/// The unit vector towards a sun at `azimuth_deg` (clockwise from north, −z; 90 is east, +x) and
+/// `elevation_deg` above the horizon.
+pub fn sun_direction(azimuth_deg: f32, elevation_deg: f32) -> glam::Vec3 {
+    let (az, el) = (azimuth_deg.to_radians(), elevation_deg.to_radians());
+    glam::Vec3::new(az.sin() * el.cos(), el.sin(), -az.cos() * el.cos())
+}
+
+/// Azimuth and elevation, degrees, of the direction towards the sun `dir` (the inverse of
+/// [`sun_direction`]; azimuth in 0..360).
+pub fn sun_angles(dir: glam::Vec3) -> (f32, f32) {
+    let d = dir.normalize_or(glam::Vec3::Y);
+    let azimuth = d.x.atan2(-d.z).to_degrees().rem_euclid(360.0);
+    (azimuth, d.y.clamp(-1.0, 1.0).asin().to_degrees())
+}
+
+#[cfg(test)]
+mod sun_tests {
+    use super::*;
+
+    #[test]
+    fn sun_angles_and_directions_are_inverse_and_point_where_the_compass_says() {
+        assert!(
+            (sun_direction(90.0, 0.0) - glam::Vec3::X).length() < 1e-6,
+            "east"
+        );
+        assert!(
+            (sun_direction(0.0, 0.0) - glam::Vec3::NEG_Z).length() < 1e-6,
+            "north"
+        );
+        assert!(
+            (sun_direction(123.0, 90.0) - glam::Vec3::Y).length() < 1e-6,
+            "overhead"
+        );
+        for (az, el) in [(10.0, 5.0), (200.0, 45.0), (359.0, 80.0)] {
+            let (a, e) = sun_angles(sun_direction(az, el));
+            assert!(
+                (a - az).abs() < 1e-3 && (e - el).abs() < 1e-3,
+                "{az},{el} -> {a},{e}"
+            );
+        }
+    }
+}

@@ -38,6 +38,8 @@ pub struct ViewSettings {
     pub shadows: Option<bool>,
     pub wireframe: bool,
     pub depth_prepass: bool,
+    /// Towards the sun, in place of the scene's; `None`: the scene's.
+    pub sun: Option<glam::Vec3>,
 }
 
 impl Default for ViewSettings {
@@ -53,11 +55,19 @@ impl Default for ViewSettings {
             shadows: None,
             wireframe: false,
             depth_prepass: true,
+            sun: None,
         }
     }
 }
 
 impl ViewSettings {
+    /// Puts what these settings say of the world itself (the sun) into `scene`.
+    pub fn apply_to_scene(&self, scene: &mut Scene) {
+        if let Some(sun) = self.sun {
+            scene.sun_direction = Some(sun);
+        }
+    }
+
     /// Render options: the scene's `[shading]`, then whatever these settings name.
     pub fn render_options_for(&self, scene: &Scene) -> RenderOptions {
         let mut options = scene_render_options(scene, self.ao, self.ao_radius_m);

@@ -55,6 +55,12 @@ fn the_overlay_text_shows_this_frames_stats() {
         },
         ao: "medium, 8 m radius".into(),
         static_layer_reused: true,
+        shadow_cache: Some(heritage_lod::render::object_shadow::ShadowCacheStats {
+            full: false,
+            texels: 32_600,
+            fraction: 0.0155,
+            casters: 89,
+        }),
         ..OverlayInfo::default()
     };
     let text = overlay_lines(&info).join("\n");
@@ -78,7 +84,7 @@ fn the_overlay_text_shows_this_frames_stats() {
         format!("largest screen-space error: {:.3} px", s.max_error_px),
         format!("stages: {}", s.stages.describe()),
         format!(
-            "shadow casters: {}; static layer (Ds) kept, AO recomputed",
+            "shadow casters: {}, shadow map: 1.6 % redrawn (89 casters); static layer (Ds) kept, AO recomputed",
             s.shadow_casters
         ),
         format!("shadow casters {:.2}", s.shadow_ms),

@@ -113,7 +113,7 @@ fn a_scene_pays_only_for_what_it_has() {
         let list = build_scene_draw_list(s, &camera, &Techniques::default(), 0.0);
         assert_eq!(list.stats.stages.describe(), stages, "{name}");
         if name == "terrain" || name == "movers" {
-            assert!(list.shadow_casters.is_none(), "{name}");
+            assert!(list.shadows.is_none(), "{name}");
             assert_eq!(list.stats.shadow_ms, 0.0);
         }
         if name == "terrain" {
@@ -622,5 +622,91 @@ fn the_depth_prepass_changes_which_fragments_are_lit_not_the_image() {
         if name == "forest" {
             assert!(prepassed_somewhere, "forest: no instance took the pre-pass");
         }
+    }
+}
+
+/// Renders `scene` at `camera` after flying there through `before` (each drawn as a frame), with
+/// a renderer of its own; returns the last image and what its shadow cache redrew.
+fn render_after_flight(
+    gpu: &Gpu,
+    scene: &Scene,
+    before: &[(f64, Camera)],
+    (t, camera): (f64, Camera),
+) -> (
+    image::RgbaImage,
+    Option<heritage_lod::render::object_shadow::ShadowCacheStats>,
+) {
+    let mut headless = Headless::for_scene(gpu, scene).unwrap();
+    let mut visibility = heritage_lod::visibility::Visibility::default();
+    let options = RenderOptions::default();
+    let mut draw = |t: f64, camera: &Camera| {
+        let list = visibility.build_for_scene(scene, camera, &Techniques::default(), t);
+        headless
+            .render_image(gpu, &scene.terrain, camera, &list, &options)
+            .unwrap()
+    };
+    for (t, camera) in before {
+        draw(*t, camera);
+    }
+    let (image, frame) = draw(t, &camera);
+    (image, frame.shadow_cache)
+}
+
+/// The object shadow map is a cache: flown to a view, it redraws only the texels the windows
+/// gained, and the frame is the frame a fresh renderer draws there; a new sun redraws it all.
+#[test]
+fn a_shadow_cache_flown_to_a_view_draws_what_a_fresh_one_draws_there() {
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    for name in ["forest", "temple"] {
+        let s = scene(name);
+        let path = s.camera_path.as_ref().unwrap();
+        let t = path.keys[0].t_s + 0.5 * path.duration_s();
+        let at = |t: f64| (t, path.camera_at(t, (640, 360)));
+        let (fresh, fresh_stats) = render_after_flight(&gpu, s, &[], at(t));
+        let fresh_stats = fresh_stats.expect("a scene with casters has a shadow cache");
+        assert!(fresh_stats.full && (fresh_stats.fraction - 1.0).abs() < 1e-9);
+        let flight: Vec<_> = (1..=4).rev().map(|k| at(t - 0.25 * f64::from(k))).collect();
+        let (flown, flown_stats) = render_after_flight(&gpu, s, &flight, at(t));
+        let flown_stats = flown_stats.unwrap();
+        assert!(!flown_stats.full, "{name}: {flown_stats:?}");
+        assert!(
+            flown_stats.fraction < 0.25,
+            "{name}: a quarter-second step redrew {:.1} % of the map",
+            100.0 * flown_stats.fraction
+        );
+        let error = heritage_lod::bench::image_error::image_error(&fresh, &flown).unwrap();
+        eprintln!("{name}: flown vs fresh {error:?}, flown redrew {flown_stats:?}");
+        assert!(
+            error.visible_fraction < 1e-4 && error.flip_mean < 1e-3,
+            "{name}: the flown cache changed the frame: {error:?}"
+        );
+        // A new sun: everything is redrawn, and the frame is the new sun's.
+        let mut moved = s.clone();
+        moved.sun_direction = Some(glam::Vec3::new(0.6, 0.5, -0.3).normalize());
+        let (fresh_new_sun, _) = render_after_flight(&gpu, &moved, &[], at(t));
+        let mut visibility = heritage_lod::visibility::Visibility::default();
+        let mut headless = Headless::for_scene(&gpu, s).unwrap();
+        let options = RenderOptions::default();
+        let mut last = None;
+        for scene in [s, &moved] {
+            let (t, camera) = at(t);
+            let list = visibility.build_for_scene(scene, &camera, &Techniques::default(), t);
+            last = Some(
+                headless
+                    .render_image(&gpu, &scene.terrain, &camera, &list, &options)
+                    .unwrap(),
+            );
+        }
+        let (image, frame) = last.unwrap();
+        assert!(frame.shadow_cache.unwrap().full, "{name}: the sun moved");
+        let error = heritage_lod::bench::image_error::image_error(&fresh_new_sun, &image).unwrap();
+        assert!(error.visible_fraction < 1e-4, "{name}: {error:?}");
+        assert!(
+            heritage_lod::bench::image_error::image_error(&fresh, &image)
+                .unwrap()
+                .visible_fraction
+                > 0.01,
+            "{name}: the new sun's shadows fall elsewhere"
+        );
     }
 }

@@ -110,16 +110,16 @@ fn trees_and_buildings_cast_shadows_that_only_darken() {
     let size = (320, 180);
     let (gpu, scene, camera) = start_view("house", size);
     let with = build_scene_draw_list(&scene, &camera, &Techniques::default(), 0.0);
-    let casters = with
-        .shadow_casters
-        .as_ref()
-        .expect("the house scene has casters");
+    let view = with.shadows.as_ref().expect("the house scene has casters");
     assert!(
-        casters.batches[0].iter().any(|b| !b.instances.is_empty()),
+        !view
+            .casters
+            .in_rect(&view.frame, 0, view.windows[0])
+            .is_empty(),
         "the near cascade has casters"
     );
     let mut without = with.clone();
-    without.shadow_casters = None;
+    without.shadows = None;
     let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
     let options = RenderOptions::default();
     let mut render = |list| {

@@ -156,6 +156,17 @@ impl Viewer {
     fn plan_frame(&mut self, frame_s: f32) -> Planned {
         self.techniques = self.controls.techniques;
         self.controls.apply_to(&mut self.options);
+        match self.controls.sun_deg {
+            None => self.controls.sun_deg = Some(crate::settings::sun_angles(self.scene.sun())),
+            Some((azimuth, elevation)) => {
+                let sun = crate::settings::sun_direction(azimuth, elevation);
+                // Only a real change: re-deriving the scene's own sun through the angles would
+                // move it by rounding and redraw every shadow.
+                if sun.angle_between(self.scene.sun()) > 1e-4 {
+                    self.scene.sun_direction = Some(sun);
+                }
+            }
+        }
         let budget = self.budget.as_mut().map(|b| {
             b.plan(
                 &self.camera,
@@ -205,6 +216,7 @@ impl Viewer {
             static_layer_reused: stats.static_layer_reused,
             ao_reused: stats.ao_reused,
             frame_depth: stats.frame_depth,
+            shadow_cache: stats.shadow_cache,
             debug_buffers: if self.controls.show_buffers {
                 self.visibility
                     .debug_images(&self.camera, DEBUG_BUFFER_SIZE)

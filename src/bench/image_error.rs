@@ -27,6 +27,46 @@ pub struct ImageError {
     pub flip_mean: f64,
 }
 
+/// What `compare` compares, and where its error map goes.
+pub struct CompareConfig {
+    pub reference: std::path::PathBuf,
+    pub test: std::path::PathBuf,
+    pub diff: Option<std::path::PathBuf>,
+    pub overwrite: bool,
+}
+
+/// Prints the errors of the PNG `test` against the PNG `reference` (and writes the FLIP map).
+pub fn run_compare(config: &CompareConfig) -> Result<()> {
+    if let Some(diff) = &config.diff {
+        crate::output_files::refuse_existing(diff, config.overwrite)?;
+    }
+    let load = |path: &std::path::Path| -> Result<RgbaImage> {
+        let image = image::open(path)
+            .map_err(|e| anyhow::anyhow!("{}: cannot read the image: {e}", path.display()))?;
+        Ok(image.to_rgba8())
+    };
+    let (reference, test) = (load(&config.reference)?, load(&config.test)?);
+    let error = image_error(&reference, &test)?;
+    if let Some(diff) = &config.diff {
+        let map = flip_map(&reference, &test);
+        let grey = RgbaImage::from_fn(reference.width(), reference.height(), |x, y| {
+            let v = map[(y * reference.width() + x) as usize].clamp(0.0, 1.0);
+            let g = (v * 255.0).round() as u8;
+            image::Rgba([g, g, g, 255])
+        });
+        crate::output_files::save_png_atomically(&grey, diff)?;
+    }
+    println!(
+        "FLIP {:.5}, PSNR {:.2} dB, mean absolute error {:.5}, visibly different pixels {:.3} % ({} differ at all)",
+        error.flip_mean,
+        error.psnr_db,
+        error.mean_abs_error,
+        100.0 * error.visible_fraction,
+        error.differing_pixels
+    );
+    Ok(())
+}
+
 /// The errors of `test` against `reference` (same size).
 pub fn image_error(reference: &RgbaImage, test: &RgbaImage) -> Result<ImageError> {
     let mut error = pixel_error(reference, test)?;
@@ -81,6 +121,12 @@ pub fn psnr_of_mse(mse: f64) -> f64 {
 
 /// Mean FLIP error of `test` against `reference` (both sRGB, same size).
 pub fn flip_mean(reference: &RgbaImage, test: &RgbaImage) -> f64 {
+    let values = flip_map(reference, test);
+    values.iter().map(|&v| f64::from(v)).sum::<f64>() / values.len().max(1) as f64
+}
+
+/// The FLIP error per pixel (row-major) of `test` against `reference`.
+fn flip_map(reference: &RgbaImage, test: &RgbaImage) -> Vec<f32> {
     let rgb = |image: &RgbaImage| {
         let data = image::DynamicImage::ImageRgba8(image.clone()).into_rgb8();
         nv_flip::FlipImageRgb8::with_data(image.width(), image.height(), &data)
@@ -90,8 +136,7 @@ pub fn flip_mean(reference: &RgbaImage, test: &RgbaImage) -> f64 {
         rgb(test),
         nv_flip::DEFAULT_PIXELS_PER_DEGREE,
     );
-    let values = map.to_vec();
-    values.iter().map(|&v| f64::from(v)).sum::<f64>() / values.len().max(1) as f64
+    map.to_vec()
 }
 
 #[cfg(test)]

@@ -65,6 +65,14 @@ pub fn measure(
             break;
         }
         let lead = lead_in(techniques, scene, shots, i);
+        if lead.is_empty() {
+            // Untimed too: the object shadow cache as the frame 1/30 s before left it.
+            if let Some((_, before)) = flight_before(scene, shots, i, 1).first() {
+                if let Some(view) = visibility.shadow_view(scene, before) {
+                    headless.renderer.fly_shadows_to(gpu, before, &view)?;
+                }
+            }
+        }
         for (t, camera) in &lead {
             // Untimed: the frames before this one in the flight, for the state a flight carries.
             let list = visibility.build_for_scene(scene, camera, techniques, *t);
@@ -192,11 +200,17 @@ fn lead_in(techniques: &Techniques, scene: &Scene, shots: &[Shot], i: usize) -> 
     if !(techniques.occlusion && techniques.frame_depth) {
         return Vec::new();
     }
+    flight_before(scene, shots, i, LEAD_IN_FRAMES)
+}
+
+/// The `frames` views 1/30 s apart before `shots[i]` on the scene's path, oldest first (the
+/// previous shot on a path-less flight).
+pub(super) fn flight_before(scene: &Scene, shots: &[Shot], i: usize, frames: u32) -> Vec<Shot> {
     let Some((t, camera)) = shots.get(i) else {
         return Vec::new();
     };
     match &scene.camera_path {
-        Some(path) => (1..=LEAD_IN_FRAMES)
+        Some(path) => (1..=frames)
             .rev()
             .map(|k| {
                 let before = (t - LEAD_IN_S * f64::from(k)).max(path.keys[0].t_s);

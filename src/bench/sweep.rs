@@ -187,7 +187,15 @@ impl ShotRenderer<'_> {
             max_error_px: 0.0,
             impostor_max_error_px: 0.0,
         };
-        for (t, camera) in shots {
+        for (i, (t, camera)) in shots.iter().enumerate() {
+            // Untimed: the object shadow cache as the frame 1/30 s before left it.
+            if let Some((_, before)) = super::measure::flight_before(scene, shots, i, 1).first() {
+                if let Some(view) = visibility.shadow_view(scene, before) {
+                    self.headless
+                        .renderer
+                        .fly_shadows_to(self.gpu, before, &view)?;
+                }
+            }
             let start = Instant::now();
             let list = visibility.build_for_scene(scene, camera, &techniques, *t);
             let visibility_ms = start.elapsed().as_secs_f64() * 1e3;

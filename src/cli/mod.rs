@@ -51,6 +51,23 @@ pub enum Command {
     Inspect(InspectArgs),
     /// Grow a procedural tree and write it as a `.glb`.
     Tree(TreeArgs),
+    /// Image error of one render against another of the same view: FLIP, PSNR, visibly different
+    /// pixels.
+    Compare(CompareArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// The reference image (PNG).
+    pub reference: std::path::PathBuf,
+    /// The image compared with it (PNG, same size).
+    pub test: std::path::PathBuf,
+    /// Also write the FLIP error map here (grey: black identical, white an error of 1).
+    #[arg(long)]
+    pub diff: Option<std::path::PathBuf>,
+    /// Replace the --diff file if it exists.
+    #[arg(long)]
+    pub overwrite: bool,
 }
 
 #[derive(Debug, Args)]
@@ -76,6 +93,14 @@ impl Cli {
                 parts: args.parts,
             }),
             Command::Tree(args) => tree::run_tree(&args),
+            Command::Compare(args) => {
+                crate::bench::image_error::run_compare(&crate::bench::image_error::CompareConfig {
+                    reference: args.reference,
+                    test: args.test,
+                    diff: args.diff,
+                    overwrite: args.overwrite,
+                })
+            }
         }
     }
 }

@@ -103,6 +103,25 @@ pub(super) fn spacing(text: &str) -> Result<DVec2, String> {
     Ok(spacing)
 }
 
+/// Parses `AZ,EL` (degrees: azimuth clockwise from north, elevation above the horizon, 0–90)
+/// into the direction towards the sun.
+pub(super) fn sun(text: &str) -> Result<glam::Vec3> {
+    let values: Vec<f32> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("--sun {text:?} is not AZ,EL numbers (degrees)"))?;
+    let [azimuth, elevation] = values[..] else {
+        bail!("--sun {text:?} needs 2 values AZ,EL, got {}", values.len());
+    };
+    if !azimuth.is_finite() || !(0.0..=90.0).contains(&elevation) {
+        bail!(
+            "--sun {text:?}: the azimuth must be finite and the elevation between 0 and 90 degrees"
+        );
+    }
+    Ok(crate::settings::sun_direction(azimuth, elevation))
+}
+
 /// Parses `x,y,z,yaw,pitch`.
 pub fn parse_camera_pose(text: &str) -> Result<CameraPose> {
     let values: Vec<f64> = text

@@ -15,6 +15,10 @@ use crate::view_settings::ViewSettings;
 /// Shared view options.
 #[derive(Debug, Args, Clone)]
 pub struct ViewOptions {
+    /// The sun: azimuth (degrees clockwise from north) and elevation (degrees above the horizon),
+    /// `AZ,EL`, in place of the scene's `sun_direction`.
+    #[arg(long, value_parser = super::values::sun, allow_hyphen_values = true)]
+    pub sun: Option<glam::Vec3>,
     /// Camera: x,y,z (metres), yaw, pitch (degrees; yaw 0 looks north, 90 east). Default: frame the
     /// whole terrain.
     #[arg(long, allow_hyphen_values = true)]
@@ -99,6 +103,7 @@ impl ViewOptions {
             },
             wireframe: self.wireframe,
             depth_prepass: !self.no_depth_prepass,
+            sun: self.sun,
         })
     }
 }
@@ -160,7 +165,8 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
         }
     }
     let settings = args.view.settings()?;
-    let scene = args.world.source()?.load()?;
+    let mut scene = args.world.source()?.load()?;
+    settings.apply_to_scene(&mut scene);
     let camera = settings.camera(&scene, (1280, 720));
     let options = settings.render_options_for(&scene);
     let path = match &args.path {

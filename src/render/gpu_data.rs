@@ -66,8 +66,12 @@ pub struct SunShadowUniform {
     /// Penumbra half-width, metres.
     pub penumbra_half_width_m: f32,
     pub _pad: [f32; 2],
-    /// Object shadow cascades: light clip from camera-relative world, per cascade.
-    pub cascades: [[[f32; 4]; 4]; crate::visibility::shadow::CASCADE_FAR_M.len()],
+    /// Object shadow cascades: light clip from camera-relative world, per cascade, with its window
+    /// mapped onto −1..1.
+    pub cascades: [[[f32; 4]; 4]; crate::visibility::shadow::CASCADES],
+    /// Where each window starts in its toroidal map, as a fraction of the map (x, y of cascade 0,
+    /// then of cascade 1).
+    pub cascade_uv_offset: [f32; 4],
     /// Texel size of each cascade, metres.
     pub cascade_texel_m: [f32; 2],
     /// View distance where the last cascade ends, metres.
@@ -77,7 +81,7 @@ pub struct SunShadowUniform {
 }
 gpu_layout!(SunShadowUniform as "SunShadow" {
     grid_origin_rel_m, grid_texel_m, terrain_shadows, grid_side, penumbra_half_width_m, _pad,
-    cascades, cascade_texel_m, cascade_far_m, object_shadows,
+    cascades, cascade_uv_offset, cascade_texel_m, cascade_far_m, object_shadows,
 });
 
 /// `CompositeUniform` in `composite.wgsl`.

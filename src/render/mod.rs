@@ -343,7 +343,8 @@ impl Renderer {
         gpu.queue
             .write_buffer(&self.frame_uniform, 0, bytemuck::bytes_of(&frame));
         self.sky.prepare(gpu, sun);
-        let sun_shadow = self.prepare_shadows(gpu, terrain, camera, draw_list, options, sun);
+        let (sun_shadow, shadow_cache) =
+            self.prepare_shadows(gpu, terrain, camera, draw_list, options, sun);
         self.terrain
             .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
         if let Some(mesh) = &mut self.mesh {
@@ -395,13 +396,14 @@ impl Renderer {
                 + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
             triangles: draw_list.triangles() - frame_depth.map_or(0, |f| f.culled_triangles),
             frame_depth,
+            shadow_cache,
             static_layer_reused: static_reused,
             ao_reused: ao_enabled && !self.plan.ao,
         }
     }
 
     /// The terrain's sun shadows and the object shadow casters for this frame; returns the
-    /// shadows' uniform.
+    /// shadows' uniform and what the shadow cache redraws.
     fn prepare_shadows(
         &mut self,
         gpu: &Gpu,
@@ -410,17 +412,18 @@ impl Renderer {
         draw_list: &DrawList,
         options: &RenderOptions,
         sun: Vec3,
-    ) -> gpu_data::SunShadowUniform {
-        let casters = draw_list
-            .shadow_casters
-            .as_ref()
-            .filter(|_| options.shadows);
+    ) -> (
+        gpu_data::SunShadowUniform,
+        Option<object_shadow::ShadowCacheStats>,
+    ) {
+        let view = draw_list.shadows.as_ref().filter(|_| options.shadows);
         self.object_shadows = false;
-        if let (Some(pass), Some(c)) = (&mut self.casters, casters) {
-            pass.prepare(gpu, camera, c);
+        let mut cache = None;
+        if let (Some(pass), Some(v)) = (&mut self.casters, view) {
+            cache = Some(pass.prepare(gpu, camera, v));
             self.object_shadows = true;
         }
-        self.sun_shadow.prepare(
+        let uniform = self.sun_shadow.prepare(
             gpu,
             terrain,
             camera.position_m,
@@ -430,8 +433,9 @@ impl Renderer {
                 sky: &self.sky,
                 objects: &self.shadow_map,
             },
-            casters.filter(|_| self.object_shadows),
-        )
+            view.filter(|_| self.object_shadows),
+        );
+        (uniform, cache)
     }
 
     /// Uploads the AO parameters; returns whether the AO must be redrawn (else its target holds

@@ -1,24 +1,26 @@
 //! The sun's object shadow map: trees and buildings drawn depth-only from the sun into one layer per
-//! cascade ([`crate::visibility::shadow`] places the cascades and picks the casters), sampled with
-//! filtered comparisons (PCF) by every geometry pass through bind group 2. Leaves are alpha-tested
-//! as in the main pass, so crowns cast dappled shadows. A scene without trees or buildings gets a
-//! 1×1 map and no pass.
+//! cascade, sampled with filtered comparisons (PCF) by every geometry pass through bind group 2.
+//! Leaves are alpha-tested as in the main pass, so crowns cast dappled shadows. A scene without
+//! trees or buildings gets a 1×1 map and no pass.
+//!
+//! The map is a cache ([`crate::visibility::shadow`]): each layer is a toroidal window of a
+//! world-fixed texel grid, and a frame draws only the texels that entered the window since the
+//! last — scissored, cleared by a far-plane triangle, then drawn with the casters that touch them.
+//! A new sun (or scene) redraws it all.
 
 use super::gpu::Gpu;
 use super::gpu_data::{FrameUniform, MeshInstance};
 use super::instance_buffer::InstanceBuffer;
-use super::mesh_data::{instance_rows, level_key, vertex_layouts};
+use super::mesh_data::{instance_rows, vertex_layouts};
 use super::mesh_pass::MeshPass;
 use super::shaders;
-use super::timing::{GpuTimer, Pass};
 use super::upload_version::UploadVersion;
 use crate::camera::Camera;
 use crate::visibility::instances::BatchLevel;
-use crate::visibility::shadow::{ShadowCasters, CASCADE_FAR_M, SHADOW_MAP_SIDE};
+use crate::visibility::shadow::{newly_exposed, wrap_pieces, TexelRect, CASCADES, SHADOW_MAP_SIDE};
+use crate::visibility::shadow_casters::ShadowView;
 
 pub const SHADOW_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-/// Cascades (layers of the map).
-pub const CASCADES: usize = CASCADE_FAR_M.len();
 
 /// The map's texture, what the receivers bind (group 2, bindings 4 and 5).
 pub struct ShadowMap {
@@ -64,6 +66,9 @@ impl ShadowMap {
         });
         let sampler = gpu.device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("ShadowMap::sampler"),
+            // Toroidal: a window wraps around the map's edges.
+            address_mode_u: wgpu::AddressMode::Repeat,
+            address_mode_v: wgpu::AddressMode::Repeat,
             mag_filter: wgpu::FilterMode::Linear,
             min_filter: wgpu::FilterMode::Linear,
             compare: Some(wgpu::CompareFunction::LessEqual),
@@ -114,25 +119,56 @@ impl ShadowMap {
     }
 }
 
-/// One instanced draw into one cascade.
+/// One instanced draw.
 struct CasterDraw {
     model: usize,
     level: u32,
     instances: std::ops::Range<u32>,
 }
 
-/// The depth-only pass that draws the casters into each cascade.
+/// A rectangle of new texels of one cascade: drawn through its block's projection (the frame
+/// uniform `frame` of the pool), scissored to itself.
+struct Piece {
+    cascade: usize,
+    frame: usize,
+    /// x, y, width, height in map texels.
+    scissor: [u32; 4],
+    draws: Vec<CasterDraw>,
+}
+
+/// What the map holds (or will, once this frame's pieces are drawn).
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Held {
+    casters: u64,
+    windows: [TexelRect; CASCADES],
+}
+
+/// What a frame redrew of the shadow cache.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ShadowCacheStats {
+    /// The whole map was drawn: first frame, a new sun or a new scene.
+    pub full: bool,
+    /// Texels drawn, over all cascades, and the share of the map they are.
+    pub texels: u64,
+    pub fraction: f64,
+    /// Caster instances drawn (one in two pieces counts twice).
+    pub casters: u32,
+}
+
+/// The depth-only pass that draws the casters into the texels each cascade's window gained.
 pub struct ShadowCasterPass {
     pipeline: wgpu::RenderPipeline,
-    /// Per cascade: its light view as a frame uniform (so the mesh vertex shader serves unchanged).
+    /// A far-plane triangle: clears the scissored texels before their casters are drawn.
+    clear_pipeline: wgpu::RenderPipeline,
+    frame_layout: wgpu::BindGroupLayout,
+    /// Frame uniforms (a light view each, so the mesh vertex shader serves unchanged), grown as
+    /// frames need more pieces.
     frames: Vec<(wgpu::Buffer, wgpu::BindGroup)>,
     instances: InstanceBuffer<MeshInstance>,
-    draws: Vec<Vec<CasterDraw>>,
-    /// This frame's upload as it is gathered, then its version; the pass is skipped when the
-    /// version drawn last is this one.
-    snapshot: Vec<u8>,
+    pieces: Vec<Piece>,
+    held: Option<Held>,
+    planned: Option<Held>,
     upload: UploadVersion,
-    drawn_version: Option<u64>,
 }
 
 impl ShadowCasterPass {
@@ -160,18 +196,8 @@ impl ShadowCasterPass {
                 cull_mode: None,
                 ..Default::default()
             },
-            depth_stencil: Some(wgpu::DepthStencilState {
-                format: SHADOW_FORMAT,
-                depth_write_enabled: Some(true),
-                depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                stencil: Default::default(),
-                // Slope-scaled bias against acne on surfaces lit at grazing angles.
-                bias: wgpu::DepthBiasState {
-                    constant: 0,
-                    slope_scale: 1.5,
-                    clamp: 0.0,
-                },
-            }),
+            // Slope-scaled bias against acne on surfaces lit at grazing angles.
+            depth_stencil: Some(depth_state(wgpu::CompareFunction::LessEqual, 1.5)),
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {
                 module: &module,
@@ -182,107 +208,158 @@ impl ShadowCasterPass {
             multiview_mask: None,
             cache: None,
         });
-        let frames = (0..CASCADES)
-            .map(|_| {
-                let buffer = device.create_buffer(&wgpu::BufferDescriptor {
-                    label: Some("ShadowCasterPass::frame"),
-                    size: std::mem::size_of::<FrameUniform>() as u64,
-                    usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-                    mapped_at_creation: false,
-                });
-                let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-                    label: Some("ShadowCasterPass::frame_bind_group"),
-                    layout: frame_layout,
-                    entries: &[wgpu::BindGroupEntry {
-                        binding: 0,
-                        resource: buffer.as_entire_binding(),
-                    }],
-                });
-                (buffer, bind_group)
-            })
-            .collect();
+        let clear_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("ShadowCasterPass::clear_layout"),
+            bind_group_layouts: &[],
+            immediate_size: 0,
+        });
+        let clear_pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("ShadowCasterPass::clear"),
+            layout: Some(&clear_layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_far_plane"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: Default::default(),
+            depth_stencil: Some(depth_state(wgpu::CompareFunction::Always, 0.0)),
+            multisample: Default::default(),
+            fragment: None,
+            multiview_mask: None,
+            cache: None,
+        });
         Self {
             pipeline,
-            frames,
+            clear_pipeline,
+            frame_layout: frame_layout.clone(),
+            frames: Vec::new(),
             instances: InstanceBuffer::new(gpu, "ShadowCasterPass::instances", 1024),
-            draws: Vec::new(),
-            snapshot: Vec::new(),
+            pieces: Vec::new(),
+            held: None,
+            planned: None,
             upload: UploadVersion::default(),
-            drawn_version: None,
         }
     }
 
-    /// Uploads the casters of each cascade (camera-relative) and their light views; the pass runs
-    /// only when they differ from what the map already holds.
-    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, casters: &ShadowCasters) {
+    /// Plans the pieces this frame must draw (the texels each window gained since what the map
+    /// holds, or all of it for a new sun or scene) and uploads their light views and casters.
+    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, view: &ShadowView) -> ShadowCacheStats {
+        let planned = Held {
+            casters: view.casters.id(),
+            windows: view.windows,
+        };
+        let kept = self.held.filter(|h| h.casters == planned.casters);
         let mut data = Vec::new();
-        self.draws.clear();
-        self.snapshot.clear();
-        for (cascade, (batches, (buffer, _))) in casters
-            .cascades
-            .iter()
-            .zip(casters.batches.iter().zip(&self.frames))
-        {
-            let frame = FrameUniform {
-                clip_from_world_rel: cascade.clip_from_world_rel.to_cols_array_2d(),
-                ..bytemuck::Zeroable::zeroed()
-            };
-            gpu.queue
-                .write_buffer(buffer, 0, bytemuck::bytes_of(&frame));
-            self.snapshot
-                .extend_from_slice(bytemuck::bytes_of(&frame.clip_from_world_rel));
-            let mut draws = Vec::new();
-            for batch in batches {
-                let first = data.len() as u32;
-                data.extend(instance_rows(batch, camera));
-                // An impostor is a camera-facing card: its shadow comes from the coarsest mesh.
-                let level = match batch.level {
-                    BatchLevel::Mesh(l) => l,
-                    BatchLevel::Impostor => u32::MAX,
-                };
-                self.snapshot.extend_from_slice(bytemuck::cast_slice(&[
-                    batch.model as u64,
-                    level_key(batch.level),
-                ]));
-                self.snapshot
-                    .extend_from_slice(bytemuck::cast_slice(&data[first as usize..]));
-                draws.push(CasterDraw {
-                    model: batch.model as usize,
-                    level,
-                    instances: first..data.len() as u32,
-                });
+        let mut stats = ShadowCacheStats {
+            full: kept.is_none(),
+            ..Default::default()
+        };
+        self.pieces.clear();
+        for (cascade, window) in view.windows.iter().enumerate() {
+            for rect in newly_exposed(kept.map(|h| h.windows[cascade]), *window) {
+                for (origin, texels) in wrap_pieces(rect) {
+                    let clip = view
+                        .frame
+                        .clip_from_world_rel(cascade, origin, camera.position_m);
+                    let frame = self.frame_slot(gpu, self.pieces.len());
+                    let uniform = FrameUniform {
+                        clip_from_world_rel: clip.to_cols_array_2d(),
+                        ..bytemuck::Zeroable::zeroed()
+                    };
+                    gpu.queue
+                        .write_buffer(&self.frames[frame].0, 0, bytemuck::bytes_of(&uniform));
+                    let mut draws = Vec::new();
+                    for batch in view.casters.in_rect(&view.frame, cascade, texels) {
+                        let first = data.len() as u32;
+                        data.extend(instance_rows(&batch, camera));
+                        stats.casters += batch.instances.len() as u32;
+                        draws.push(CasterDraw {
+                            model: batch.model as usize,
+                            level: match batch.level {
+                                BatchLevel::Mesh(l) => l,
+                                BatchLevel::Impostor => u32::MAX,
+                            },
+                            instances: first..data.len() as u32,
+                        });
+                    }
+                    let local = (texels.min - origin).as_uvec2();
+                    let size = (texels.max - texels.min).as_uvec2();
+                    stats.texels += texels.texels();
+                    self.pieces.push(Piece {
+                        cascade,
+                        frame,
+                        scissor: [local.x, local.y, size.x, size.y],
+                        draws,
+                    });
+                }
             }
-            self.draws.push(draws);
         }
+        let map_texels = u64::from(SHADOW_MAP_SIDE).pow(2) * CASCADES as u64;
+        stats.fraction = stats.texels as f64 / map_texels as f64;
         self.instances.write(gpu, &data);
-        self.upload.record(std::mem::take(&mut self.snapshot));
+        let mut key: Vec<i32> = planned
+            .windows
+            .iter()
+            .flat_map(|w| [w.min.x, w.min.y, w.max.x, w.max.y])
+            .collect();
+        key.extend(bytemuck::cast_slice::<u64, i32>(&[planned.casters]));
+        self.upload.record(bytemuck::cast_slice(&key).to_vec());
+        self.planned = Some(planned);
+        stats
     }
 
-    /// Whether this frame redraws the map (and with it, the static layer that receives it).
-    pub fn pending(&self) -> bool {
-        self.drawn_version != Some(self.upload.current())
+    /// The `index`th frame uniform, created when the pool is smaller.
+    fn frame_slot(&mut self, gpu: &Gpu, index: usize) -> usize {
+        while self.frames.len() <= index {
+            let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("ShadowCasterPass::frame"),
+                size: std::mem::size_of::<FrameUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("ShadowCasterPass::frame_bind_group"),
+                layout: &self.frame_layout,
+                entries: &[wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: buffer.as_entire_binding(),
+                }],
+            });
+            self.frames.push((buffer, bind_group));
+        }
+        index
     }
 
-    /// The version of the casters uploaded this frame (what the map will hold once drawn).
+    /// The version of what the map holds once this frame's pieces are drawn (part of the static
+    /// layer's key: the layer is shaded with it).
     pub fn upload_version(&self) -> u64 {
         self.upload.current()
     }
 
-    /// Draws every cascade's casters into its layer of `map`, if anything changed.
+    /// Whether this frame has texels to draw.
+    pub fn pending(&self) -> bool {
+        !self.pieces.is_empty()
+    }
+
+    /// Draws this frame's pieces into their layers of `map`, timed by `timestamps` (the frame's
+    /// [`super::timing::Pass::Shadow`] writes; ask for them only when [`Self::pending`]).
     pub fn record(
         &mut self,
         encoder: &mut wgpu::CommandEncoder,
         map: &ShadowMap,
         mesh: &MeshPass,
-        timer: &mut GpuTimer,
+        mut timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
-        if !self.pending() {
+        self.held = self.planned;
+        if self.pieces.is_empty() {
             return;
         }
-        let mut timestamps = timer.writes(Pass::Shadow);
-        let last = self.draws.len().saturating_sub(1);
-        for (i, (draws, (_, frame_bg))) in self.draws.iter().zip(&self.frames).enumerate() {
-            let Some(view) = map.layer_views.get(i) else {
+        let cascades: Vec<usize> = (0..CASCADES)
+            .filter(|c| self.pieces.iter().any(|p| p.cascade == *c))
+            .collect();
+        for (k, &cascade) in cascades.iter().enumerate() {
+            let Some(view) = map.layer_views.get(cascade) else {
                 continue;
             };
             // One timestamp pair over all cascades: begin in the first pass, end in the last.
@@ -290,12 +367,12 @@ impl ShadowCasterPass {
                 .as_mut()
                 .map(|t| wgpu::RenderPassTimestampWrites {
                     query_set: t.query_set,
-                    beginning_of_pass_write_index: if i == 0 {
+                    beginning_of_pass_write_index: if k == 0 {
                         t.beginning_of_pass_write_index
                     } else {
                         None
                     },
-                    end_of_pass_write_index: if i == last {
+                    end_of_pass_write_index: if k + 1 == cascades.len() {
                         t.end_of_pass_write_index
                     } else {
                         None
@@ -307,7 +384,7 @@ impl ShadowCasterPass {
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
                     view,
                     depth_ops: Some(wgpu::Operations {
-                        load: wgpu::LoadOp::Clear(1.0),
+                        load: wgpu::LoadOp::Load,
                         store: wgpu::StoreOp::Store,
                     }),
                     stencil_ops: None,
@@ -316,13 +393,32 @@ impl ShadowCasterPass {
                 occlusion_query_set: None,
                 multiview_mask: None,
             });
-            pass.set_pipeline(&self.pipeline);
-            pass.set_bind_group(0, frame_bg, &[]);
             pass.set_vertex_buffer(1, self.instances.slice());
-            for d in draws {
-                mesh.draw_level(&mut pass, d.model, d.level, d.instances.clone());
+            for piece in self.pieces.iter().filter(|p| p.cascade == cascade) {
+                let [x, y, w, h] = piece.scissor;
+                pass.set_scissor_rect(x, y, w, h);
+                pass.set_pipeline(&self.clear_pipeline);
+                pass.draw(0..3, 0..1);
+                pass.set_pipeline(&self.pipeline);
+                pass.set_bind_group(0, &self.frames[piece.frame].1, &[]);
+                for d in &piece.draws {
+                    mesh.draw_level(&mut pass, d.model, d.level, d.instances.clone());
+                }
             }
         }
-        self.drawn_version = Some(self.upload.current());
+    }
+}
+
+fn depth_state(compare: wgpu::CompareFunction, slope_scale: f32) -> wgpu::DepthStencilState {
+    wgpu::DepthStencilState {
+        format: SHADOW_FORMAT,
+        depth_write_enabled: Some(true),
+        depth_compare: Some(compare),
+        stencil: Default::default(),
+        bias: wgpu::DepthBiasState {
+            constant: 0,
+            slope_scale,
+            clamp: 0.0,
+        },
     }
 }

@@ -59,6 +59,8 @@ pub struct RenderStats {
     /// What the frame-depth test found, when it ran (the static layer redrawn with trees deferred
     /// to it).
     pub frame_depth: Option<crate::visibility::frame_depth::FrameDepthStats>,
+    /// What the object shadow cache redrew (scenes with casters, shadows on).
+    pub shadow_cache: Option<super::object_shadow::ShadowCacheStats>,
 }
 
 /// Could not set up rendering for this terrain.

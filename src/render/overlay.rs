@@ -42,6 +42,8 @@ pub struct OverlayInfo {
     pub ao_reused: bool,
     /// What the frame-depth test found, when it ran this frame.
     pub frame_depth: Option<crate::visibility::frame_depth::FrameDepthStats>,
+    /// What the object shadow cache redrew this frame (scenes with casters, shadows on).
+    pub shadow_cache: Option<super::object_shadow::ShadowCacheStats>,
     /// The occlusion buffers and portal regions (`Visibility::debug_images`), when
     /// [`OverlayControls::show_buffers`] asks for them.
     pub debug_buffers: Vec<(String, image::RgbaImage)>,
@@ -57,6 +59,9 @@ pub struct OverlayControls {
     pub wireframe: bool,
     /// Show the occlusion buffers and portal regions in a window of their own.
     pub show_buffers: bool,
+    /// The sun's azimuth and elevation, degrees (the time-of-day sliders); `None` leaves the
+    /// scene's.
+    pub sun_deg: Option<(f32, f32)>,
 }
 
 impl OverlayControls {
@@ -69,6 +74,7 @@ impl OverlayControls {
             shadows: options.shadows,
             wireframe: options.wireframe,
             show_buffers: false,
+            sun_deg: None,
         }
     }
 
@@ -149,8 +155,9 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         ),
         format!("CPU ms: {}", stage_ms.join(", ")),
         format!(
-            "shadow casters: {}; static layer (Ds) {}, AO {}",
+            "shadow casters: {}{}; static layer (Ds) {}, AO {}",
             v.shadow_casters,
+            info.shadow_cache.map_or(String::new(), shadow_cache_phrase),
             if info.static_layer_reused {
                 "kept"
             } else {
@@ -163,6 +170,25 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         pass_times_line(&info.pass_ms),
     ])
     .collect()
+}
+
+/// ", shadow map kept", ", shadow map: 1.6 % redrawn (89 casters)" or, for a new sun or scene,
+/// ", shadow map redrawn whole (new sun or scene; 1000 casters)".
+fn shadow_cache_phrase(c: super::object_shadow::ShadowCacheStats) -> String {
+    if c.full {
+        format!(
+            ", shadow map redrawn whole (new sun or scene; {} casters)",
+            c.casters
+        )
+    } else if c.texels == 0 {
+        ", shadow map kept".to_string()
+    } else {
+        format!(
+            ", shadow map: {:.1} % redrawn ({} casters)",
+            100.0 * c.fraction,
+            c.casters
+        )
+    }
 }
 
 /// "GPU ms: static depth 1.20, AO 3.40, … (total 9.10)", or why there are none.
@@ -366,6 +392,15 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
                     .logarithmic(true)
                     .text("τ px"),
             );
+            if let Some((azimuth, elevation)) = &mut controls.sun_deg {
+                // Each change re-lights the scene: the shadow map and the terrain's lit heights
+                // are redrawn once (the stats line says so).
+                ui.horizontal(|ui| {
+                    ui.label("sun:");
+                    ui.add(egui::Slider::new(azimuth, 0.0..=360.0).text("azimuth °"));
+                    ui.add(egui::Slider::new(elevation, 2.0..=90.0).text("elevation °"));
+                });
+            }
             ui.horizontal(|ui| {
                 ui.checkbox(&mut controls.shadows, "sun shadows");
                 ui.label("AO:");

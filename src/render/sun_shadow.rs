@@ -10,7 +10,8 @@ use super::object_shadow::ShadowMap;
 use super::sky::SkyLut;
 use crate::terrain::sun_shadow::{lit_heights, LitHeights};
 use crate::terrain::Terrain;
-use crate::visibility::shadow::ShadowCasters;
+use crate::visibility::shadow::{texel_m, OBJECT_SHADOW_FAR_M, SHADOW_MAP_SIDE};
+use crate::visibility::shadow_casters::ShadowView;
 
 /// Largest lit-height map side: 1024² texels, 4 MiB.
 const MAX_SIDE: u32 = 1024;
@@ -135,7 +136,7 @@ impl SunShadow {
         sun_dir: Vec3,
         enabled: bool,
         bound: Bound<'_>,
-        casters: Option<&ShadowCasters>,
+        objects: Option<&ShadowView>,
     ) -> SunShadowUniform {
         if enabled && self.built_for != Some(sun_dir) {
             let map = lit_heights(&terrain.heightmap, sun_dir, MAX_SIDE);
@@ -163,14 +164,18 @@ impl SunShadow {
                 ..bytemuck::Zeroable::zeroed()
             },
         };
-        if let (Some(casters), true) = (casters, enabled) {
-            for (slot, c) in uniform.cascades.iter_mut().zip(&casters.cascades) {
-                *slot = c.clip_from_world_rel.to_cols_array_2d();
+        if let (Some(view), true) = (objects, enabled) {
+            let side = SHADOW_MAP_SIDE as i32;
+            for (c, window) in view.windows.iter().enumerate() {
+                uniform.cascades[c] = view
+                    .frame
+                    .clip_from_world_rel(c, window.min, camera_m)
+                    .to_cols_array_2d();
+                let wrapped = window.min.map(|v| v.rem_euclid(side)).as_vec2() / side as f32;
+                uniform.cascade_uv_offset[2 * c..2 * c + 2].copy_from_slice(&wrapped.to_array());
+                uniform.cascade_texel_m[c] = texel_m(c) as f32;
             }
-            let texel = |i: usize| casters.cascades.get(i).map_or(1.0, |c| c.texel_m);
-            let far = casters.cascades.last().map_or(0.0, |c| c.far_m);
-            uniform.cascade_texel_m = [texel(0), texel(1)];
-            uniform.cascade_far_m = far;
+            uniform.cascade_far_m = OBJECT_SHADOW_FAR_M;
             uniform.object_shadows = 1;
         }
         gpu.queue

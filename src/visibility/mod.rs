@@ -7,6 +7,7 @@ pub mod instances;
 pub mod occlusion;
 pub mod portal;
 pub mod shadow;
+pub mod shadow_casters;
 
 use std::collections::HashSet;
 use std::time::Instant;
@@ -146,8 +147,8 @@ pub struct VisibilityStats {
     pub portal_terrain_culled: u32,
     /// The camera's CPG cell, when portal culling ran.
     pub camera_cell: Option<usize>,
-    /// Shadow cascades: CPU time of their caster selection, and casters over all cascades (trees and
-    /// buildings; an instance in two cascades counts twice).
+    /// Shadow cascades: CPU time of their windows (and, when the sun or scene changed, of indexing
+    /// the casters), and the trees and buildings that cast.
     pub shadow_ms: f64,
     pub shadow_casters: u32,
     /// CPU time of the whole visibility stage, milliseconds.
@@ -219,9 +220,9 @@ pub struct DrawList {
     pub terrain: Selection,
     /// One entry per (model, level) with visible instances.
     pub batches: Vec<InstanceBatch>,
-    /// Trees and buildings casting the sun's object shadows, per cascade; `None` when the scene has
-    /// none.
-    pub shadow_casters: Option<shadow::ShadowCasters>,
+    /// The sun's object shadows: its frame, the trees and buildings casting, and the cascades'
+    /// windows; `None` when the scene has no casters.
+    pub shadows: Option<shadow_casters::ShadowView>,
     /// Towards the sun (unit): the scene's, for which the casters were chosen and with which the
     /// renderer lights the frame (one source, so the two cannot disagree).
     pub sun_dir: Vec3,
@@ -239,7 +240,7 @@ impl Default for DrawList {
         Self {
             terrain: Selection::default(),
             batches: Vec::new(),
-            shadow_casters: None,
+            shadows: None,
             sun_dir: crate::scene::DEFAULT_SUN_DIRECTION.normalize(),
             deferred: Vec::new(),
             drawn_trees: Vec::new(),
@@ -281,6 +282,8 @@ pub struct Visibility {
     portal_view: Option<portal::PortalView>,
     /// The trees the frame-depth test saw last frame: this frame's first pass.
     seen_trees: HashSet<u32>,
+    /// The shadow casters of the last sun.
+    shadow_cache: shadow_casters::ShadowCache,
 }
 
 impl Visibility {
@@ -337,6 +340,23 @@ impl Visibility {
         images
     }
 
+    /// The object shadows' view for `camera` (`None` when the scene has no trees or buildings).
+    pub fn shadow_view(
+        &mut self,
+        scene: &Scene,
+        camera: &Camera,
+    ) -> Option<shadow_casters::ShadowView> {
+        let objects = &scene.objects;
+        (!objects.trees.is_empty() || !objects.buildings.is_empty()).then(|| {
+            self.shadow_cache.view(
+                &scene.terrain.heightmap,
+                objects,
+                scene.sun(),
+                camera.position_m,
+            )
+        })
+    }
+
     /// The draw list of a scene at time `t_s`.
     pub fn build_for_scene(
         &mut self,
@@ -347,21 +367,14 @@ impl Visibility {
     ) -> DrawList {
         let mut list = self.build(&scene.terrain, &scene.objects, camera, techniques, t_s);
         list.sun_dir = scene.sun();
-        let objects = &scene.objects;
-        if !objects.trees.is_empty() || !objects.buildings.is_empty() {
-            let start = Instant::now();
-            let casters = shadow::shadow_casters(objects, camera, list.sun_dir, techniques);
+        let start = Instant::now();
+        if let Some(view) = self.shadow_view(scene, camera) {
             let ms = start.elapsed().as_secs_f64() * 1e3;
             list.stats.stages.shadows = true;
             list.stats.shadow_ms = ms;
-            list.stats.shadow_casters = casters
-                .batches
-                .iter()
-                .flatten()
-                .map(|b| b.instances.len() as u32)
-                .sum();
+            list.stats.shadow_casters = view.casters.len() as u32;
             list.stats.total_ms += ms;
-            list.shadow_casters = Some(casters);
+            list.shadows = Some(view);
         }
         list
     }

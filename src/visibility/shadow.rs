@@ -1,293 +1,332 @@
-//! The sun's object shadow cascades (trees and buildings casting on everything; the terrain's own
-//! shadows come from the lit-height map): where each cascade's orthographic light view lies, and which
-//! instances cast into it.
+//! The sun's object shadow clipmap (trees and buildings casting on everything; the terrain's own
+//! shadows come from the lit-height map): a light-space texel grid fixed in the world, and the
+//! window of it each cascade keeps around the camera.
 //!
-//! **Stable under camera motion.** Each cascade is a box around the bounding sphere of a slice of the
-//! view frustum, so its size does not change as the camera turns, and its centre is snapped to whole
-//! shadow-map texels of a light-space grid fixed in the world, so moving the camera moves the map by
-//! whole texels and shadow edges do not crawl.
+//! **Pay once.** The sun and every caster stand still, so a texel of the grid, once drawn, holds
+//! the right depth for as long as the sun does not move. Each cascade's map is a window of
+//! [`SHADOW_MAP_SIDE`]² texels centred on the camera (whole texels, so edges never crawl) and
+//! addressed toroidally: texel `(i, j)` of the grid lives at `(i mod N, j mod N)` of the map. When
+//! the camera moves, only the texels that enter the window are drawn ([`newly_exposed`], split at
+//! the map's wrap by [`wrap_pieces`]); turning the camera draws nothing. The depth axis spans the
+//! whole scene, so a texel's value does not depend on where the camera was when it was drawn.
 //!
-//! **Casters** are culled against the light's box (stretched towards the sun by [`CASTER_REACH_M`] so
-//! that tall trees and buildings up-sun of the view are kept), then against the camera's view: a
-//! caster whose shadow — its bounding sphere swept away from the sun by the length a shadow of its
-//! height can have — misses the view frustum cannot darken anything seen. Levels are the camera's
-//! LOD choice, coarsened only where the map cannot show the difference: to the coarsest level whose
-//! error is within the shadow filter's footprint ([`FILTER_TEXELS`] texels of the cascade). Movers cast
-//! none (they would force a shadow-map redraw every frame and with it the static layer).
+//! Which casters fall in a rectangle of the grid, at which level, is
+//! [`super::shadow_casters::CasterIndex`]'s job.
 
-use glam::{DVec3, Mat4, Vec3};
+use glam::{DVec2, DVec3, IVec2, Mat4, Vec3, Vec4};
 
-use super::frustum::{Containment, Frustum};
-use super::instances::{select_instances, BatchLevel, InstanceBatch, InstanceDraw, InstanceParams};
-use crate::camera::Camera;
-use crate::scene::Objects;
-
-/// View distances (m) where the cascades end: near detail, then the middle distance. Object shadows
-/// fade out over the last tenth of the last one (the terrain's shadows go on to the horizon).
-pub const CASCADE_FAR_M: [f32; 2] = [60.0, 320.0];
+/// Half the side of each cascade's window, metres: near detail, then the middle distance. A point
+/// uses the finest cascade that covers it.
+pub const CASCADE_RADIUS_M: [f64; 2] = [80.0, 330.0];
+/// Cascades (layers of the map).
+pub const CASCADES: usize = CASCADE_RADIUS_M.len();
+/// View distance (m) where object shadows end; they fade out over its last tenth (the terrain's
+/// shadows go on to the horizon). Within the last cascade's window in every direction.
+pub const OBJECT_SHADOW_FAR_M: f32 = 320.0;
 /// Shadow-map texels per side of each cascade.
 pub const SHADOW_MAP_SIDE: u32 = 1024;
-/// How far up-sun of a cascade's box casters are looked for, metres.
-pub const CASTER_REACH_M: f32 = 400.0;
 /// Width of the receivers' shadow filter, texels (a 3×3-texel footprint): a caster level whose error
 /// is within it changes a shadow by less than the filter blurs it.
 pub const FILTER_TEXELS: f32 = 3.0;
-/// Lowest sun elevation's tangent used to bound shadow lengths (about 6°).
-const MIN_SUN_TAN: f64 = 0.1;
 
-/// One cascade's light view.
+/// Size of one texel of cascade `cascade`, metres.
+pub fn texel_m(cascade: usize) -> f64 {
+    2.0 * CASCADE_RADIUS_M[cascade] / f64::from(SHADOW_MAP_SIDE)
+}
+
+/// The sun's orthographic frame: a light-plane basis and a depth axis over the whole scene.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Cascade {
-    /// Light clip space (x, y in −1..1, depth 0 at the sun's side to 1) from camera-relative world.
-    pub clip_from_world_rel: Mat4,
-    /// Size of one shadow-map texel, metres.
-    pub texel_m: f32,
-    /// View distance the cascade covers to, metres.
-    pub far_m: f32,
+pub struct LightFrame {
+    /// Unit vector towards the sun.
+    pub sun: Vec3,
+    right: DVec3,
+    /// Light-plane "down": grid rows grow along it, as texture rows do.
+    down: DVec3,
+    /// Away from the sun: depth grows along it.
+    forward: DVec3,
+    depth_min_m: f64,
+    depth_range_m: f64,
 }
 
-/// The cascades and their casters for one frame.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct ShadowCasters {
-    pub cascades: Vec<Cascade>,
-    /// Per cascade: the batches to draw into it.
-    pub batches: Vec<Vec<InstanceBatch>>,
-}
-
-/// Orthonormal light basis for a sun in direction `sun` (towards the sun): right, up, forward.
-fn light_basis(sun: Vec3) -> (DVec3, DVec3, DVec3) {
-    let forward = -sun.as_dvec3().normalize();
-    let helper = if forward.y.abs() > 0.99 {
-        DVec3::X
-    } else {
-        DVec3::Y
-    };
-    let right = forward.cross(helper).normalize();
-    let up = right.cross(forward);
-    (right, up, forward)
-}
-
-/// The cascades for `camera` with the sun in direction `sun`.
-pub fn cascades(camera: &Camera, sun: Vec3) -> Vec<Cascade> {
-    let (right, up, forward) = light_basis(sun);
-    let tan_y = f64::from(camera.fov_y_rad * 0.5).tan();
-    let tan_x = tan_y * f64::from(camera.aspect());
-    let view_forward = camera.forward().as_dvec3();
-    let mut near = f64::from(camera.near_m);
-    CASCADE_FAR_M
-        .iter()
-        .map(|&far_m| {
-            let far = f64::from(far_m);
-            // The slice's bounding sphere about a point on the view axis: its radius depends only on
-            // the slice, not on where the camera looks.
-            let mid = 0.5 * (near + far);
-            let corner =
-                |d: f64| ((d * tan_x).powi(2) + (d * tan_y).powi(2) + (d - mid).powi(2)).sqrt();
-            let radius = corner(near).max(corner(far)).ceil();
-            near = far;
-            let side = f64::from(SHADOW_MAP_SIDE);
-            let texel = 2.0 * radius / side;
-            // Snap the centre to the world-fixed light-space texel grid.
-            let centre = camera.position_m + view_forward * mid;
-            let (u, v) = (centre.dot(right), centre.dot(up));
-            let snapped = centre
-                + right * ((u / texel).round() * texel - u)
-                + up * ((v / texel).round() * texel - v);
-            let centre_rel = (snapped - camera.position_m).as_vec3();
-            let reach = f64::from(CASTER_REACH_M);
-            let eye = centre_rel - (forward * (radius + reach)).as_vec3();
-            let view = Mat4::look_at_rh(eye, centre_rel, up.as_vec3());
-            let r = radius as f32;
-            let projection = Mat4::orthographic_rh(-r, r, -r, r, 0.0, 2.0 * r + reach as f32);
-            Cascade {
-                clip_from_world_rel: projection * view,
-                texel_m: texel as f32,
-                far_m,
-            }
-        })
-        .collect()
-}
-
-/// The cascades and casters (trees and buildings) of `objects` for `camera`, at the camera's LOD
-/// choice (`techniques`: LOD, τ and fade band).
-pub fn shadow_casters(
-    objects: &Objects,
-    camera: &Camera,
-    sun: Vec3,
-    techniques: &super::Techniques,
-) -> ShadowCasters {
-    let cascades = cascades(camera, sun);
-    let view = Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
-    let batches = cascades
-        .iter()
-        .map(|c| {
-            let frustum =
-                Frustum::from_clip_from_world_rel(c.clip_from_world_rel, camera.position_m);
-            let params = InstanceParams {
-                camera,
-                frustum: Some(&frustum),
-                portal: None,
-                occlusion: None,
-                lod: techniques.lod,
-                tau_px: techniques.tau_px,
-                fade_band: techniques.fade_band,
-                seen_last_frame: None,
-            };
-            let found = select_instances(objects, &[], &params).batches;
-            keep_shadows_in_view(objects, found, &view, sun, c.texel_m * FILTER_TEXELS)
-        })
-        .collect();
-    ShadowCasters { cascades, batches }
-}
-
-/// Drops casters whose shadow cannot reach the view and coarsens levels to what a filter of
-/// `footprint_m` can show; regroups by (model, level).
-fn keep_shadows_in_view(
-    objects: &Objects,
-    batches: Vec<InstanceBatch>,
-    view: &Frustum,
-    sun: Vec3,
-    footprint_m: f32,
-) -> Vec<InstanceBatch> {
-    let away = -sun.as_dvec3().normalize();
-    let tan_elevation = (away.y.abs() / away.with_y(0.0).length().max(1e-9)).max(MIN_SUN_TAN);
-    let mut groups: std::collections::BTreeMap<(u32, BatchLevel), Vec<InstanceDraw>> =
-        Default::default();
-    for batch in batches {
-        let model = &objects.models[batch.model as usize];
-        let coarsest = model.chain.levels.len().saturating_sub(1) as u32;
-        for i in batch.instances {
-            let radius = f64::from(model.bounding_radius() * i.scale);
-            let centre = i.position_m + (model.bounds_centre() * i.scale).as_dvec3();
-            // The shadow of something 2r tall is at most 2r / tan(elevation) long.
-            let end = centre + away * (2.0 * radius / tan_elevation).min(2000.0);
-            let lo = centre.min(end) - glam::DVec3::splat(radius);
-            let hi = centre.max(end) + glam::DVec3::splat(radius);
-            if view.classify_aabb(lo, hi) == Containment::Outside {
-                continue;
-            }
-            let level = match batch.level {
-                BatchLevel::Mesh(l) => {
-                    let filter = model.chain.choose_level(i.scale / footprint_m, 1.0) as u32;
-                    BatchLevel::Mesh(l.max(filter).min(coarsest))
-                }
-                BatchLevel::Impostor => BatchLevel::Impostor,
-            };
-            groups.entry((batch.model, level)).or_default().push(i);
+impl LightFrame {
+    /// The frame for a sun in direction `sun` over a scene inside the box `lo`..`hi`.
+    pub fn new(sun: Vec3, lo: DVec3, hi: DVec3) -> Self {
+        let forward = -sun.as_dvec3().normalize();
+        let helper = if forward.y.abs() > 0.99 {
+            DVec3::X
+        } else {
+            DVec3::Y
+        };
+        let right = forward.cross(helper).normalize();
+        let up = right.cross(forward);
+        let depths = (0..8).map(|k| {
+            let corner = DVec3::new(
+                if k & 1 == 0 { lo.x } else { hi.x },
+                if k & 2 == 0 { lo.y } else { hi.y },
+                if k & 4 == 0 { lo.z } else { hi.z },
+            );
+            corner.dot(forward)
+        });
+        let (min, max) = depths.fold((f64::MAX, f64::MIN), |(a, b), d| (a.min(d), b.max(d)));
+        // A metre of slack on each side: nothing sits exactly on the clip planes.
+        Self {
+            sun,
+            right,
+            down: -up,
+            forward,
+            depth_min_m: min - 1.0,
+            depth_range_m: (max - min + 2.0).max(1.0),
         }
     }
-    groups
-        .into_iter()
-        .map(|((model, level), instances)| InstanceBatch {
-            model,
-            level,
-            instances,
-        })
-        .collect()
+
+    /// A world point's light-plane coordinates, metres (x right, y down).
+    pub fn plane_m(&self, p: DVec3) -> DVec2 {
+        DVec2::new(p.dot(self.right), p.dot(self.down))
+    }
+
+    /// The grid texels of `cascade` whose squares a disc of `radius_m` about `centre` (light-plane
+    /// metres) touches.
+    pub fn disc_texels(&self, cascade: usize, centre: DVec2, radius_m: f64) -> TexelRect {
+        let t = texel_m(cascade);
+        let lo = ((centre - DVec2::splat(radius_m)) / t).floor();
+        let hi = ((centre + DVec2::splat(radius_m)) / t).floor() + DVec2::ONE;
+        TexelRect {
+            min: lo.as_ivec2(),
+            max: hi.as_ivec2(),
+        }
+    }
+
+    /// The window of `cascade` around a camera at `camera_m`: the N×N grid texels centred on it.
+    pub fn window(&self, cascade: usize, camera_m: DVec3) -> TexelRect {
+        let centre = (self.plane_m(camera_m) / texel_m(cascade))
+            .round()
+            .as_ivec2();
+        let half = (SHADOW_MAP_SIDE / 2) as i32;
+        TexelRect {
+            min: centre - IVec2::splat(half),
+            max: centre + IVec2::splat(half),
+        }
+    }
+
+    /// Light clip space from camera-relative world (camera at `camera_m`) for `cascade`, with grid
+    /// texels `origin`..`origin + N` mapped onto x, y in −1..1 (texel rows downwards, as a
+    /// framebuffer's) and the scene's depth onto 0 (sunward) ..1.
+    pub fn clip_from_world_rel(&self, cascade: usize, origin: IVec2, camera_m: DVec3) -> Mat4 {
+        let side = f64::from(SHADOW_MAP_SIDE);
+        let t = texel_m(cascade);
+        let scale = 2.0 / (side * t);
+        let camera = self.plane_m(camera_m) / t - origin.as_dvec2();
+        let row = |axis: DVec3, s: f64, offset: f64| {
+            let a = (axis * s).as_vec3();
+            Vec4::new(a.x, a.y, a.z, offset as f32)
+        };
+        let x = row(self.right, scale, 2.0 * camera.x / side - 1.0);
+        // Grid rows grow downwards; clip y grows upwards.
+        let y = row(self.down, -scale, 1.0 - 2.0 * camera.y / side);
+        let depth_offset = (camera_m.dot(self.forward) - self.depth_min_m) / self.depth_range_m;
+        let z = row(self.forward, 1.0 / self.depth_range_m, depth_offset);
+        Mat4::from_cols(x, y, z, Vec4::W).transpose()
+    }
+}
+
+/// A rectangle of one cascade's texel grid, `max` exclusive.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct TexelRect {
+    pub min: IVec2,
+    pub max: IVec2,
+}
+
+impl TexelRect {
+    pub fn is_empty(&self) -> bool {
+        self.max.x <= self.min.x || self.max.y <= self.min.y
+    }
+
+    pub fn intersect(&self, other: &TexelRect) -> TexelRect {
+        TexelRect {
+            min: self.min.max(other.min),
+            max: self.max.min(other.max),
+        }
+    }
+
+    pub fn overlaps(&self, other: &TexelRect) -> bool {
+        !self.intersect(other).is_empty()
+    }
+
+    pub fn texels(&self) -> u64 {
+        if self.is_empty() {
+            0
+        } else {
+            let size = (self.max - self.min).as_i64vec2();
+            (size.x * size.y) as u64
+        }
+    }
+}
+
+/// The texels of window `new` that window `old` did not hold (all of it when there was none or
+/// they do not overlap): at most two rectangles, a band of columns and a band of rows.
+pub fn newly_exposed(old: Option<TexelRect>, new: TexelRect) -> Vec<TexelRect> {
+    let Some(old) = old.filter(|o| o.overlaps(&new)) else {
+        return vec![new];
+    };
+    let mut rects = Vec::new();
+    // Columns of `new` outside `old`, over the full height.
+    let (mut x0, mut x1) = (new.min.x, new.max.x);
+    if new.min.x < old.min.x {
+        rects.push(TexelRect {
+            min: new.min,
+            max: IVec2::new(old.min.x, new.max.y),
+        });
+        x0 = old.min.x;
+    }
+    if new.max.x > old.max.x {
+        rects.push(TexelRect {
+            min: IVec2::new(old.max.x, new.min.y),
+            max: new.max,
+        });
+        x1 = old.max.x;
+    }
+    // Rows outside `old` within the remaining columns.
+    if new.min.y < old.min.y {
+        rects.push(TexelRect {
+            min: IVec2::new(x0, new.min.y),
+            max: IVec2::new(x1, old.min.y),
+        });
+    }
+    if new.max.y > old.max.y {
+        rects.push(TexelRect {
+            min: IVec2::new(x0, old.max.y),
+            max: IVec2::new(x1, new.max.y),
+        });
+    }
+    rects.retain(|r| !r.is_empty());
+    rects
+}
+
+/// `rect` split where the map wraps: pieces that each lie in one N×N block of the grid, with that
+/// block's first texel (a multiple of N). A piece is drawn through its block's projection, so its
+/// texels land at `texel − origin` of the map.
+pub fn wrap_pieces(rect: TexelRect) -> Vec<(IVec2, TexelRect)> {
+    let n = SHADOW_MAP_SIDE as i32;
+    let mut pieces = Vec::new();
+    let block = |v: i32| v.div_euclid(n) * n;
+    let mut y = rect.min.y;
+    while y < rect.max.y {
+        let y_end = (block(y) + n).min(rect.max.y);
+        let mut x = rect.min.x;
+        while x < rect.max.x {
+            let x_end = (block(x) + n).min(rect.max.x);
+            pieces.push((
+                IVec2::new(block(x), block(y)),
+                TexelRect {
+                    min: IVec2::new(x, y),
+                    max: IVec2::new(x_end, y_end),
+                },
+            ));
+            x = x_end;
+        }
+        y = y_end;
+    }
+    pieces
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn sun() -> Vec3 {
-        Vec3::new(-0.55, 0.57, 0.6).normalize()
-    }
-
-    /// The world point at light-space texel coordinates (0, 0) of a cascade, as seen from `camera`.
-    fn texel_origin_world(c: &Cascade, camera: &Camera) -> DVec3 {
-        let inverse = c.clip_from_world_rel.inverse();
-        let p = inverse * glam::Vec4::new(0.0, 0.0, 0.5, 1.0);
-        camera.position_m + (p.truncate() / p.w).as_dvec3()
+    fn frame() -> LightFrame {
+        let sun = Vec3::new(-0.55, 0.57, 0.6).normalize();
+        LightFrame::new(
+            sun,
+            DVec3::new(-3000.0, 0.0, -3000.0),
+            DVec3::new(3000.0, 1500.0, 3000.0),
+        )
     }
 
     #[test]
-    fn cascades_move_by_whole_texels_and_keep_their_size_as_the_camera_moves_and_turns() {
-        let (right, up, _) = light_basis(sun());
-        let a = Camera::new(DVec3::new(1000.0, 300.0, -2000.0), 30.0, -10.0, (1280, 720));
-        let mut b = a;
-        b.position_m += DVec3::new(0.37, 0.11, -0.23);
-        b.yaw_rad += 0.4;
-        b.pitch_rad -= 0.1;
-        for (ca, cb) in cascades(&a, sun()).iter().zip(cascades(&b, sun())) {
-            assert_eq!(
-                ca.texel_m, cb.texel_m,
-                "size changes with the view direction"
-            );
-            let shift = texel_origin_world(&cb, &b) - texel_origin_world(ca, &a);
-            for axis in [right, up] {
-                let texels = shift.dot(axis) / f64::from(ca.texel_m);
-                assert!(
-                    (texels - texels.round()).abs() < 1e-2,
-                    "moved {texels} texels along a light axis"
-                );
+    fn a_world_point_maps_to_the_same_map_texel_and_depth_from_any_camera() {
+        let f = frame();
+        let p = DVec3::new(123.4, 456.7, -89.1);
+        let n = f64::from(SHADOW_MAP_SIDE);
+        for cascade in 0..CASCADES {
+            let texel_of = |camera: DVec3| {
+                let window = f.window(cascade, camera);
+                let m = f.clip_from_world_rel(cascade, window.min, camera);
+                let clip = m * (p - camera).as_vec3().extend(1.0);
+                let grid = DVec2::new(
+                    f64::from(clip.x * 0.5 + 0.5) * n,
+                    f64::from(0.5 - clip.y * 0.5) * n,
+                ) + window.min.as_dvec2();
+                (grid, clip.z)
+            };
+            let (a, za) = texel_of(DVec3::new(100.0, 400.0, -50.0));
+            let (b, zb) = texel_of(DVec3::new(160.3, 420.0, -7.7));
+            assert!((a - b).abs().max_element() < 1e-2, "{a} vs {b}");
+            assert!((za - zb).abs() < 1e-6 && (0.0..=1.0).contains(&za));
+        }
+    }
+
+    #[test]
+    fn the_window_keeps_the_camera_at_its_centre_and_moves_by_whole_texels() {
+        let f = frame();
+        let camera = DVec3::new(10.0, 300.0, 20.0);
+        for cascade in 0..CASCADES {
+            let w = f.window(cascade, camera);
+            let m = f.clip_from_world_rel(cascade, w.min, camera);
+            let clip = m * Vec4::W;
+            assert!(clip.x.abs() < 2.0 / SHADOW_MAP_SIDE as f32, "{clip}");
+            assert!(clip.y.abs() < 2.0 / SHADOW_MAP_SIDE as f32, "{clip}");
+            assert_eq!(w.texels(), u64::from(SHADOW_MAP_SIDE).pow(2));
+        }
+    }
+
+    #[test]
+    fn newly_exposed_texels_are_exactly_the_new_window_minus_the_old() {
+        let n = SHADOW_MAP_SIDE as i32;
+        let old = TexelRect {
+            min: IVec2::new(-5, 7),
+            max: IVec2::new(-5 + n, 7 + n),
+        };
+        for shift in [
+            IVec2::new(3, 0),
+            IVec2::new(-2, 9),
+            IVec2::new(0, -4),
+            IVec2::ZERO,
+        ] {
+            let new = TexelRect {
+                min: old.min + shift,
+                max: old.max + shift,
+            };
+            let rects = newly_exposed(Some(old), new);
+            let total: u64 = rects.iter().map(TexelRect::texels).sum();
+            assert_eq!(total, new.texels() - new.intersect(&old).texels());
+            for (i, r) in rects.iter().enumerate() {
+                assert!(!r.overlaps(&old) && r.intersect(&new) == *r);
+                assert!(rects[i + 1..].iter().all(|s| !s.overlaps(r)));
             }
         }
+        let far = TexelRect {
+            min: old.min + IVec2::splat(2 * n),
+            max: old.max + IVec2::splat(2 * n),
+        };
+        assert_eq!(newly_exposed(Some(old), far), vec![far]);
+        assert_eq!(newly_exposed(None, old), vec![old]);
     }
 
     #[test]
-    fn the_view_slice_lies_inside_its_cascade_and_the_cascades_grow() {
-        let camera = Camera::new(DVec3::new(0.0, 100.0, 0.0), 75.0, -20.0, (1280, 720));
-        let all = cascades(&camera, sun());
-        assert_eq!(all.len(), CASCADE_FAR_M.len());
-        assert!(all[0].texel_m < all[1].texel_m);
-        // Points on the view axis at each cascade's far distance project inside its map.
-        for c in &all {
-            let p = camera.forward() * (c.far_m * 0.99);
-            let clip = c.clip_from_world_rel * p.extend(1.0);
-            assert!(clip.x.abs() < 1.0 && clip.y.abs() < 1.0, "{clip}");
-            assert!((0.0..=1.0).contains(&clip.z), "{clip}");
+    fn wrap_pieces_cover_the_rect_once_each_within_one_block() {
+        let n = SHADOW_MAP_SIDE as i32;
+        let rect = TexelRect {
+            min: IVec2::new(-10, n - 3),
+            max: IVec2::new(n - 10, 2 * n - 3),
+        };
+        let pieces = wrap_pieces(rect);
+        assert_eq!(pieces.len(), 4);
+        let total: u64 = pieces.iter().map(|(_, p)| p.texels()).sum();
+        assert_eq!(total, rect.texels());
+        for (origin, piece) in &pieces {
+            assert_eq!(origin.x.rem_euclid(n), 0);
+            let local = (piece.min - *origin, piece.max - *origin);
+            assert!(local.0.min_element() >= 0 && local.1.max_element() <= n);
         }
-    }
-
-    #[test]
-    fn casters_are_those_whose_shadows_can_reach_the_view_within_the_cascade() {
-        use crate::mesh::lod::LodChain;
-        use crate::scene::instance::Instance;
-        use crate::scene::model::{Model, ModelRole};
-        let mesh = crate::mesh::tree_gen::generate_tree(&crate::mesh::tree_gen::TreeParams {
-            target_triangles: 2000,
-            ..Default::default()
-        });
-        let model = Model::new("tree", ModelRole::Tree, LodChain::single(mesh));
-        let camera = Camera::new(DVec3::new(0.0, 2.0, 0.0), 0.0, 0.0, (640, 360));
-        // Looking north (−z) with the sun in the south-west (−x, +z): shadows fall to the north-east.
-        let s = sun();
-        let ahead = DVec3::new(0.0, 0.0, -30.0);
-        let up_sun = ahead + (s.as_dvec3() * 10.0).with_y(0.0);
-        let down_sun = ahead - (s.as_dvec3() * 200.0).with_y(0.0);
-        // Behind the camera: its shadow, falling north-east, ends before the view begins.
-        let behind = DVec3::new(0.0, 0.0, 35.0);
-        let mut objects = Objects::default();
-        for p in [up_sun, down_sun, behind] {
-            objects.trees.push(Instance::new(0, &model, p, 0.0, 1.0));
-        }
-        objects.models.push(model);
-        objects.tree_grid = crate::scene::instance::InstanceGrid::build(
-            &objects.trees,
-            crate::scene::TREE_GRID_CELL_M,
-        );
-        let casters = shadow_casters(
-            &objects,
-            &camera,
-            s,
-            &crate::visibility::Techniques::default(),
-        );
-        let kept: Vec<DVec3> = casters.batches[0]
-            .iter()
-            .flat_map(|b| b.instances.iter().map(|i| i.position_m))
-            .collect();
-        assert!(
-            kept.contains(&up_sun),
-            "the up-sun tree casts into the view"
-        );
-        assert!(
-            !kept.contains(&down_sun),
-            "the tree far down-sun is outside the cascade"
-        );
-        assert!(
-            !kept.contains(&behind),
-            "a shadow that cannot reach the view"
-        );
     }
 }

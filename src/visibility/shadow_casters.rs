@@ -1,0 +1,334 @@
+//! Which trees and buildings cast into a rectangle of a cascade's texel grid
+//! ([`super::shadow`]), and at which level: built once per sun, asked per frame for the texels that
+//! entered a window.
+//!
+//! Under an orthographic sun a caster darkens only the texels its bounding sphere projects onto, so
+//! a caster is kept for a rectangle exactly when its light-plane disc touches it — wherever the
+//! camera is, whatever it looks at. Its level depends on the cascade alone: the coarsest whose
+//! error is within the shadow filter's footprint ([`super::shadow::FILTER_TEXELS`] texels), so a
+//! texel drawn now equals one drawn from any other view. Movers cast none (they would force a
+//! redraw every frame, and with it the static layer).
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::Arc;
+
+use glam::{DVec2, DVec3, IVec2, Vec3};
+
+use super::instances::{BatchLevel, InstanceBatch, InstanceDraw};
+use super::shadow::{texel_m, LightFrame, TexelRect, CASCADES, FILTER_TEXELS};
+use crate::scene::instance::Instance;
+use crate::scene::Objects;
+use crate::terrain::heightmap::Heightmap;
+
+/// What the renderer needs for this frame's object shadows: the sun's frame, the casters, and
+/// each cascade's window around the camera.
+#[derive(Clone)]
+pub struct ShadowView {
+    pub frame: LightFrame,
+    pub casters: Arc<CasterIndex>,
+    pub windows: [TexelRect; CASCADES],
+}
+
+impl std::fmt::Debug for ShadowView {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ShadowView")
+            .field("frame", &self.frame)
+            .field("casters", &self.casters.len())
+            .field("windows", &self.windows)
+            .finish()
+    }
+}
+
+/// The index of the last sun and scene, kept while neither changes.
+#[derive(Default)]
+pub struct ShadowCache {
+    built: Option<(CacheKey, LightFrame, Arc<CasterIndex>)>,
+}
+
+/// The sun, and which trees and buildings (by address and count: a scene's objects do not change
+/// in place).
+#[derive(Clone, Copy, PartialEq)]
+struct CacheKey {
+    sun: [u32; 3],
+    trees: (usize, usize),
+    buildings: (usize, usize),
+}
+
+impl ShadowCache {
+    /// This frame's shadow view; builds the index when the sun or the scene changed.
+    pub fn view(
+        &mut self,
+        heightmap: &Heightmap,
+        objects: &Objects,
+        sun: Vec3,
+        camera_m: DVec3,
+    ) -> ShadowView {
+        let key = CacheKey {
+            sun: sun.to_array().map(f32::to_bits),
+            trees: (objects.trees.as_ptr() as usize, objects.trees.len()),
+            buildings: (objects.buildings.as_ptr() as usize, objects.buildings.len()),
+        };
+        let (frame, casters) = match &self.built {
+            Some((k, frame, index)) if *k == key => (*frame, index.clone()),
+            _ => {
+                let (lo, hi) = scene_box(heightmap, objects);
+                let frame = LightFrame::new(sun, lo, hi);
+                let index = Arc::new(CasterIndex::build(objects, &frame));
+                self.built = Some((key, frame, index.clone()));
+                (frame, index)
+            }
+        };
+        ShadowView {
+            frame,
+            casters,
+            windows: std::array::from_fn(|c| frame.window(c, camera_m)),
+        }
+    }
+}
+
+/// A box around the terrain and every caster: the receivers and casters the depth axis must hold.
+fn scene_box(heightmap: &Heightmap, objects: &Objects) -> (DVec3, DVec3) {
+    let (w, h) = heightmap.data_size();
+    let (low, high) = heightmap.height_range_m();
+    let a = heightmap.world_position(0.0, 0.0, f64::from(low));
+    let b = heightmap.world_position(
+        f64::from(w.saturating_sub(1)),
+        f64::from(h.saturating_sub(1)),
+        f64::from(high),
+    );
+    let (mut lo, mut hi) = (a.min(b), a.max(b));
+    let instances = objects
+        .trees
+        .iter()
+        .chain(objects.buildings.iter().map(|b| &b.instance));
+    for i in instances {
+        lo = lo.min(i.box_min_m);
+        hi = hi.max(i.box_max_m);
+    }
+    (lo, hi)
+}
+
+/// Light-plane bucket side, metres: a few trees' widths, so a thin band of new texels visits few.
+const BUCKET_M: f64 = 32.0;
+
+struct Caster {
+    model: u32,
+    draw: InstanceDraw,
+    centre_m: DVec2,
+    radius_m: f64,
+    /// Mesh level per cascade.
+    levels: [u32; CASCADES],
+}
+
+/// The scene's static casters in the light plane of one sun.
+pub struct CasterIndex {
+    /// Different for every index built, so a map drawn from one is never taken for another's.
+    id: u64,
+    casters: Vec<Caster>,
+    buckets: HashMap<IVec2, Vec<u32>>,
+}
+
+impl CasterIndex {
+    /// Every tree and building of `objects`, placed in `frame`'s light plane.
+    pub fn build(objects: &Objects, frame: &LightFrame) -> Self {
+        static NEXT_ID: AtomicU64 = AtomicU64::new(1);
+        let footprints =
+            std::array::from_fn::<f64, CASCADES, _>(|c| texel_m(c) * f64::from(FILTER_TEXELS));
+        let all = objects
+            .trees
+            .iter()
+            .chain(objects.buildings.iter().map(|b| &b.instance));
+        let casters: Vec<Caster> = all
+            .map(|i| caster(objects, i, frame, &footprints))
+            .collect();
+        let mut buckets: HashMap<IVec2, Vec<u32>> = HashMap::new();
+        for (index, c) in casters.iter().enumerate() {
+            let (lo, hi) = bucket_span(c.centre_m, c.radius_m);
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    buckets
+                        .entry(IVec2::new(x, y))
+                        .or_default()
+                        .push(index as u32);
+                }
+            }
+        }
+        Self {
+            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+            casters,
+            buckets,
+        }
+    }
+
+    pub fn id(&self) -> u64 {
+        self.id
+    }
+
+    pub fn len(&self) -> usize {
+        self.casters.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.casters.is_empty()
+    }
+
+    /// The casters whose shadows can fall on `rect` of `cascade`'s grid, batched by (model,
+    /// level) in a stable order.
+    pub fn in_rect(
+        &self,
+        frame: &LightFrame,
+        cascade: usize,
+        rect: TexelRect,
+    ) -> Vec<InstanceBatch> {
+        if rect.is_empty() {
+            return Vec::new();
+        }
+        let t = texel_m(cascade);
+        let lo_m = rect.min.as_dvec2() * t;
+        let hi_m = rect.max.as_dvec2() * t;
+        let (lo, _) = bucket_span(lo_m, 0.0);
+        let (hi, _) = bucket_span(hi_m, 0.0);
+        let mut found: Vec<u32> = Vec::new();
+        for y in lo.y..=hi.y {
+            for x in lo.x..=hi.x {
+                if let Some(list) = self.buckets.get(&IVec2::new(x, y)) {
+                    found.extend(list.iter().copied().filter(|&i| {
+                        let c = &self.casters[i as usize];
+                        frame
+                            .disc_texels(cascade, c.centre_m, c.radius_m)
+                            .overlaps(&rect)
+                    }));
+                }
+            }
+        }
+        found.sort_unstable();
+        found.dedup();
+        let mut groups: std::collections::BTreeMap<(u32, u32), Vec<InstanceDraw>> =
+            Default::default();
+        for i in found {
+            let c = &self.casters[i as usize];
+            groups
+                .entry((c.model, c.levels[cascade]))
+                .or_default()
+                .push(c.draw);
+        }
+        groups
+            .into_iter()
+            .map(|((model, level), instances)| InstanceBatch {
+                model,
+                level: BatchLevel::Mesh(level),
+                instances,
+            })
+            .collect()
+    }
+}
+
+fn caster(
+    objects: &Objects,
+    instance: &Instance,
+    frame: &LightFrame,
+    footprints: &[f64; CASCADES],
+) -> Caster {
+    let model = &objects.models[instance.model as usize];
+    let scale = f64::from(instance.scale);
+    Caster {
+        model: instance.model,
+        draw: InstanceDraw {
+            position_m: instance.position_m,
+            yaw_rad: instance.yaw_rad,
+            scale: instance.scale,
+            fade: [0.0, 1.0],
+        },
+        centre_m: frame.plane_m(instance.sphere_centre_m),
+        radius_m: f64::from(instance.sphere_radius_m),
+        levels: footprints.map(|f| model.chain.choose_level((scale / f) as f32, 1.0) as u32),
+    }
+}
+
+/// The buckets a disc of `radius_m` about `centre_m` touches: first and last, inclusive.
+fn bucket_span(centre_m: DVec2, radius_m: f64) -> (IVec2, IVec2) {
+    let lo = ((centre_m - DVec2::splat(radius_m)) / BUCKET_M)
+        .floor()
+        .as_ivec2();
+    let hi = ((centre_m + DVec2::splat(radius_m)) / BUCKET_M)
+        .floor()
+        .as_ivec2();
+    (lo, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::lod::LodChain;
+    use crate::scene::instance::InstanceGrid;
+    use crate::scene::model::{Model, ModelRole};
+
+    fn forest() -> (Objects, LightFrame) {
+        let mesh = crate::mesh::tree_gen::generate_tree(&crate::mesh::tree_gen::TreeParams {
+            target_triangles: 2000,
+            ..Default::default()
+        });
+        let model = Model::new("tree", ModelRole::Tree, LodChain::single(mesh));
+        let mut objects = Objects::default();
+        for k in 0..400 {
+            let p = DVec3::new(f64::from(k % 20) * 15.0, 0.0, f64::from(k / 20) * 15.0);
+            objects.trees.push(Instance::new(0, &model, p, 0.0, 1.0));
+        }
+        objects.models.push(model);
+        objects.tree_grid = InstanceGrid::build(&objects.trees, crate::scene::TREE_GRID_CELL_M);
+        let sun = Vec3::new(-0.55, 0.57, 0.6).normalize();
+        let frame = LightFrame::new(
+            sun,
+            DVec3::new(-100.0, -10.0, -100.0),
+            DVec3::new(400.0, 100.0, 400.0),
+        );
+        (objects, frame)
+    }
+
+    #[test]
+    fn a_rect_gets_exactly_the_casters_whose_discs_touch_it() {
+        let (objects, frame) = forest();
+        let index = CasterIndex::build(&objects, &frame);
+        assert_eq!(index.len(), 400);
+        for cascade in 0..CASCADES {
+            let centre = frame.plane_m(DVec3::new(150.0, 0.0, 150.0)) / texel_m(cascade);
+            let c = centre.as_ivec2();
+            let rect = TexelRect {
+                min: c,
+                max: c + IVec2::new(7, 300),
+            };
+            let got: Vec<DVec3> = index
+                .in_rect(&frame, cascade, rect)
+                .iter()
+                .flat_map(|b| b.instances.iter().map(|d| d.position_m))
+                .collect();
+            let expected: Vec<DVec3> = objects
+                .trees
+                .iter()
+                .filter(|t| {
+                    let centre = frame.plane_m(t.sphere_centre_m);
+                    frame
+                        .disc_texels(cascade, centre, f64::from(t.sphere_radius_m))
+                        .overlaps(&rect)
+                })
+                .map(|t| t.position_m)
+                .collect();
+            assert!(!expected.is_empty() && expected.len() < 400);
+            let mut got_sorted = got.clone();
+            got_sorted.sort_by(|a, b| a.to_array().partial_cmp(&b.to_array()).unwrap());
+            let mut expected_sorted = expected.clone();
+            expected_sorted.sort_by(|a, b| a.to_array().partial_cmp(&b.to_array()).unwrap());
+            assert_eq!(got_sorted, expected_sorted, "each caster once, none missed");
+        }
+    }
+
+    #[test]
+    fn each_index_has_its_own_id() {
+        let (objects, frame) = forest();
+        assert_ne!(
+            CasterIndex::build(&objects, &frame).id(),
+            CasterIndex::build(&objects, &frame).id()
+        );
+    }
+}
