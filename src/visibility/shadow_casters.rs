@@ -10,7 +10,7 @@
 //! redraw every frame, and with it the static layer).
 
 use std::collections::HashMap;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::hash::{Hash, Hasher};
 use std::sync::Arc;
 
 use glam::{DVec2, DVec3, IVec2, Vec3};
@@ -123,7 +123,9 @@ struct Caster {
 
 /// The scene's static casters in the light plane of one sun.
 pub struct CasterIndex {
-    /// Different for every index built, so a map drawn from one is never taken for another's.
+    /// A hash of the light frame and every caster (model, place, turn, scale): equal for indexes
+    /// of the same casters under the same sun, so a map drawn from one serves the other (two
+    /// drivers of one renderer), and different as soon as anything that casts differs.
     id: u64,
     casters: Vec<Caster>,
     buckets: HashMap<IVec2, Vec<u32>>,
@@ -132,7 +134,6 @@ pub struct CasterIndex {
 impl CasterIndex {
     /// Every tree and building of `objects`, placed in `frame`'s light plane.
     pub fn build(objects: &Objects, frame: &LightFrame) -> Self {
-        static NEXT_ID: AtomicU64 = AtomicU64::new(1);
         let footprints =
             std::array::from_fn::<f64, CASCADES, _>(|c| texel_m(c) * f64::from(FILTER_TEXELS));
         let all = objects
@@ -155,7 +156,7 @@ impl CasterIndex {
             }
         }
         Self {
-            id: NEXT_ID.fetch_add(1, Ordering::Relaxed),
+            id: content_id(frame, &casters),
             casters,
             buckets,
         }
@@ -222,6 +223,23 @@ impl CasterIndex {
             })
             .collect()
     }
+}
+
+fn content_id(frame: &LightFrame, casters: &[Caster]) -> u64 {
+    let mut hasher = std::collections::hash_map::DefaultHasher::new();
+    format!("{frame:?}").hash(&mut hasher);
+    for c in casters {
+        (c.model, c.levels).hash(&mut hasher);
+        c.draw
+            .position_m
+            .to_array()
+            .map(f64::to_bits)
+            .hash(&mut hasher);
+        [c.draw.yaw_rad, c.draw.scale]
+            .map(f32::to_bits)
+            .hash(&mut hasher);
+    }
+    hasher.finish()
 }
 
 fn caster(
@@ -324,11 +342,25 @@ mod tests {
     }
 
     #[test]
-    fn each_index_has_its_own_id() {
-        let (objects, frame) = forest();
-        assert_ne!(
+    fn the_id_names_the_casters_and_the_sun() {
+        let (mut objects, frame) = forest();
+        let id = CasterIndex::build(&objects, &frame).id();
+        assert_eq!(
+            id,
             CasterIndex::build(&objects, &frame).id(),
-            CasterIndex::build(&objects, &frame).id()
+            "same casters, same sun"
+        );
+        let other_sun = LightFrame::new(
+            Vec3::new(0.3, 0.8, 0.1).normalize(),
+            DVec3::new(-100.0, -10.0, -100.0),
+            DVec3::new(400.0, 100.0, 400.0),
+        );
+        assert_ne!(id, CasterIndex::build(&objects, &other_sun).id());
+        objects.trees[17].position_m.x += 0.5;
+        assert_ne!(
+            id,
+            CasterIndex::build(&objects, &frame).id(),
+            "a tree moved"
         );
     }
 }
