@@ -66,12 +66,7 @@ pub fn measure(
         }
         let lead = lead_in(techniques, scene, shots, i);
         if lead.is_empty() {
-            // Untimed too: the object shadow cache as the frame 1/30 s before left it.
-            if let Some((_, before)) = flight_before(scene, shots, i, 1).first() {
-                if let Some(view) = visibility.shadow_view(scene, before) {
-                    headless.renderer.fly_shadows_to(gpu, before, &view)?;
-                }
-            }
+            fly_shadows_before(gpu, headless, &mut visibility, scene, shots, i)?;
         }
         for (t, camera) in &lead {
             // Untimed: the frames before this one in the flight, for the state a flight carries.
@@ -203,9 +198,27 @@ fn lead_in(techniques: &Techniques, scene: &Scene, shots: &[Shot], i: usize) -> 
     flight_before(scene, shots, i, LEAD_IN_FRAMES)
 }
 
+/// Untimed: brings the object shadow cache to where the frame 1/30 s before `shots[i]` left it, so
+/// the measured frame pays for its shadows what a frame of a flight pays.
+pub(super) fn fly_shadows_before(
+    gpu: &Gpu,
+    headless: &mut Headless,
+    visibility: &mut Visibility,
+    scene: &Scene,
+    shots: &[Shot],
+    i: usize,
+) -> Result<()> {
+    if let Some((_, before)) = flight_before(scene, shots, i, 1).first() {
+        if let Some(view) = visibility.shadow_view(scene, before) {
+            headless.renderer.fly_shadows_to(gpu, before, &view)?;
+        }
+    }
+    Ok(())
+}
+
 /// The `frames` views 1/30 s apart before `shots[i]` on the scene's path, oldest first (the
 /// previous shot on a path-less flight).
-pub(super) fn flight_before(scene: &Scene, shots: &[Shot], i: usize, frames: u32) -> Vec<Shot> {
+fn flight_before(scene: &Scene, shots: &[Shot], i: usize, frames: u32) -> Vec<Shot> {
     let Some((t, camera)) = shots.get(i) else {
         return Vec::new();
     };

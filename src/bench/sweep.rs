@@ -188,14 +188,14 @@ impl ShotRenderer<'_> {
             impostor_max_error_px: 0.0,
         };
         for (i, (t, camera)) in shots.iter().enumerate() {
-            // Untimed: the object shadow cache as the frame 1/30 s before left it.
-            if let Some((_, before)) = super::measure::flight_before(scene, shots, i, 1).first() {
-                if let Some(view) = visibility.shadow_view(scene, before) {
-                    self.headless
-                        .renderer
-                        .fly_shadows_to(self.gpu, before, &view)?;
-                }
-            }
+            super::measure::fly_shadows_before(
+                self.gpu,
+                &mut self.headless,
+                &mut visibility,
+                scene,
+                shots,
+                i,
+            )?;
             let start = Instant::now();
             let list = visibility.build_for_scene(scene, camera, &techniques, *t);
             let visibility_ms = start.elapsed().as_secs_f64() * 1e3;
