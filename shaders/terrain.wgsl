@@ -19,14 +19,21 @@ struct TerrainUniform {
     debug_view: u32,
     // Samples per side of the map.
     side: u32,
+    // 1 when imagery is draped.
+    imagery_on: u32,
     // Lowest and highest height of the map (m), for elevation tinting.
     height_range_m: vec2<f32>,
+    // Local metres (from sample (0, 0)) of the imagery's north-west corner, and 1 / its size.
+    imagery_min_m: vec2<f32>,
+    imagery_inv_size_m: vec2<f32>,
 };
 
 @group(1) @binding(0) var<uniform> terrain: TerrainUniform;
 @group(1) @binding(1) var heights: texture_2d<f32>;
 @group(1) @binding(2) var normals: texture_2d<f32>;
 @group(1) @binding(3) var normal_sampler: sampler;
+@group(1) @binding(4) var imagery: texture_2d<f32>;
+@group(1) @binding(5) var imagery_sampler: sampler;
 
 // Null samples are stored as -3e38: WGSL implementations may assume floats are never NaN.
 const NULL_BELOW: f32 = -1.0e38;
@@ -48,6 +55,10 @@ struct VsOut {
     // 0 at non-null vertices, 1 at null ones: any fragment with a positive value touches a null.
     @location(2) null_weight: f32,
     @location(3) @interpolate(flat) depth: u32,
+    // Map-local ground position (m from sample (0, 0)): imagery and the ground material are
+    // fixed to the ground, so they never swim as nodes change level, and stay precise far from
+    // the world origin.
+    @location(4) ground_m: vec2<f32>,
 };
 
 fn load_height(g: vec2<i32>) -> f32 {
@@ -109,6 +120,7 @@ fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOu
     out.rel_pos_m = rel;
     out.normal_uv = (vec2<f32>(g) + 0.5) * terrain.inv_side;
     out.depth = node.stride_depth.y;
+    out.ground_m = vec2<f32>(g) * terrain.spacing_m;
     return out;
 }
 
@@ -119,23 +131,60 @@ fn lod_colour(depth: u32) -> vec3<f32> {
     return palette[depth % 6u];
 }
 
-fn albedo(n: vec3<f32>, height_m: f32) -> vec3<f32> {
+// Value noise in [0, 1] on a unit lattice (integer hash, so it is the same on every backend).
+fn hash2(p: vec2<i32>) -> f32 {
+    var h = u32(p.x) * 374761393u + u32(p.y) * 668265263u;
+    h = (h ^ (h >> 13u)) * 1274126177u;
+    return f32(h ^ (h >> 16u)) / 4294967295.0;
+}
+
+fn value_noise(p: vec2<f32>) -> f32 {
+    let i = vec2<i32>(floor(p));
+    let f = fract(p);
+    let u = f * f * (3.0 - 2.0 * f);
+    let a = hash2(i);
+    let b = hash2(i + vec2<i32>(1, 0));
+    let c = hash2(i + vec2<i32>(0, 1));
+    let d = hash2(i + vec2<i32>(1, 1));
+    return mix(mix(a, b, u.x), mix(c, d, u.x), u.y);
+}
+
+// The ground without imagery: grass and soil varying at field scale (≈ 90 m and 23 m), rock on
+// steep faces (the threshold itself varies so rock edges are ragged), drier grass high up, and a
+// metre-scale mottle that fades out by 150 m, before it could alias.
+fn albedo(n: vec3<f32>, height_m: f32, ground_m: vec2<f32>, distance_m: f32) -> vec3<f32> {
     let range = max(terrain.height_range_m.y - terrain.height_range_m.x, 1.0);
     let elevation = clamp((height_m - terrain.height_range_m.x) / range, 0.0, 1.0);
-    let meadow = mix(vec3<f32>(0.16, 0.24, 0.08), vec3<f32>(0.30, 0.30, 0.17), elevation);
-    let rock = vec3<f32>(0.34, 0.31, 0.28);
-    let steep = smoothstep(0.18, 0.45, 1.0 - n.y);
-    return mix(meadow, rock, steep);
+    let macro_n = 0.6 * value_noise(ground_m * (1.0 / 90.0)) + 0.4 * value_noise(ground_m * (1.0 / 23.0));
+    let lush = vec3<f32>(0.13, 0.22, 0.06);
+    let dry = vec3<f32>(0.30, 0.29, 0.14);
+    let soil = vec3<f32>(0.27, 0.21, 0.14);
+    var ground = mix(lush, dry, clamp(elevation * 0.8 + (macro_n - 0.5) * 0.7, 0.0, 1.0));
+    ground = mix(ground, soil, smoothstep(0.62, 0.8, macro_n) * 0.6);
+    let rock = vec3<f32>(0.34, 0.31, 0.28) * (0.85 + 0.3 * value_noise(ground_m * (1.0 / 7.0)));
+    let slope = 1.0 - n.y;
+    let steep = smoothstep(0.16, 0.40, slope + (macro_n - 0.5) * 0.12);
+    var base = mix(ground, rock, steep);
+    let fine = value_noise(ground_m * (1.0 / 1.3)) - 0.5;
+    base = base * (1.0 + 0.35 * fine * (1.0 - smoothstep(40.0, 150.0, distance_m)));
+    return base;
 }
 
 @fragment
 fn fs_main(in: VsOut) -> Shaded {
     let n = normalize(textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0).xyz);
+    // Sampled before the discard: implicit derivatives need uniform control flow.
+    let uv = (in.ground_m - terrain.imagery_min_m) * terrain.imagery_inv_size_m;
+    let photo = textureSample(imagery, imagery_sampler, uv);
     if (in.null_weight > 0.0) {
         discard;
     }
     let height_m = in.rel_pos_m.y + frame.camera_height_m;
-    var base = albedo(n, height_m);
+    var base = albedo(n, height_m, in.ground_m, length(in.rel_pos_m));
+    let inside = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0));
+    if (terrain.imagery_on == 1u && inside) {
+        base = mix(base, photo.rgb, photo.a);
+    }
     if (terrain.debug_view == 1u) {
         base = lod_colour(in.depth) * 0.6;
     }

@@ -1,5 +1,6 @@
-//! `heritage-lod inspect`: what a scene or a model contains: triangles at full detail, LOD chains with
-//! their errors, load time per stage, bounds and named parts.
+//! `heritage-lod inspect`: what a scene, a model or a heightmap contains: triangles at full detail,
+//! LOD chains with their errors, load time per stage, bounds and named parts; a heightmap's format,
+//! georeference, spacing, extent, heights, nulls and the memory it will need.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -8,12 +9,14 @@ use anyhow::Result;
 
 use crate::mesh::gltf_load::load_gltf;
 use crate::mesh::lod::LodChain;
-use crate::scene::{default_scene_path, load_scene};
+use crate::scene::{default_scene_path, load_scene, sidecar};
+use crate::terrain::heightmap::{HeightSource, Heightmap};
 
 /// What `inspect` reports on.
 #[derive(Clone, Debug, Default)]
 pub struct InspectConfig {
-    /// Scene file or bundled scene name (`None`: the default scene), or a `.glb` model.
+    /// Scene file or bundled scene name (`None`: the default scene), a `.glb` model, or a heightmap
+    /// (`.tif`, `.hgt`, `.asc`, `.png`).
     pub file: Option<PathBuf>,
     /// List a model's named parts with their boxes.
     pub parts: bool,
@@ -29,40 +32,16 @@ pub fn run_inspect(args: &InspectConfig) -> Result<()> {
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"));
+    let is_heightmap = path.extension().and_then(|e| e.to_str()).is_some_and(|e| {
+        ["tif", "tiff", "hgt", "asc", "png"]
+            .iter()
+            .any(|h| e.eq_ignore_ascii_case(h))
+    });
+    if is_heightmap {
+        return inspect_heightmap(&path);
+    }
     if is_model {
-        let mesh = load_gltf(&path)?;
-        let b = mesh.bounds();
-        println!(
-            "{}: {} triangles, {} vertices, {} textures, bounds {:.2?} .. {:.2?}",
-            path.display(),
-            mesh.triangle_count(),
-            mesh.vertices.len(),
-            mesh.textures.len(),
-            b.min.to_array(),
-            b.max.to_array()
-        );
-        if args.parts {
-            for p in &mesh.parts {
-                let part = crate::mesh::Mesh {
-                    vertices: mesh.vertices.clone(),
-                    indices: mesh.indices
-                        [p.first_index as usize..(p.first_index + p.index_count) as usize]
-                        .to_vec(),
-                    ..Default::default()
-                };
-                let mut part = part;
-                part.compact();
-                let pb = part.bounds();
-                println!(
-                    "  {:<60} {:>7} tris  {:.2?} .. {:.2?}",
-                    p.name,
-                    p.index_count / 3,
-                    pb.min.to_array(),
-                    pb.max.to_array()
-                );
-            }
-        }
-        return Ok(());
+        return inspect_model(&path, args.parts);
     }
     let start = Instant::now();
     let scene = load_scene(&path)?;
@@ -127,4 +106,110 @@ fn print_chain(chain: &LodChain) {
             level.origin
         );
     }
+}
+
+/// A heightmap's format, georeference, metres, heights, nulls and memory.
+fn inspect_heightmap(path: &std::path::Path) -> Result<()> {
+    let options = sidecar::options_for(path)?;
+    let start = Instant::now();
+    let map = Heightmap::load(&HeightSource::Image(path.to_path_buf()), &options)?;
+    let load_s = start.elapsed().as_secs_f64();
+    let p = map.provenance();
+    let info = &p.info;
+    let layout = if info.layout.is_empty() {
+        String::new()
+    } else {
+        format!(", {}", info.layout)
+    };
+    println!(
+        "{}: {}, {}{layout}",
+        path.display(),
+        info.format,
+        info.sample_type
+    );
+    let (fw, fh) = p.file_size;
+    let nodata = info.nodata.map_or("no nodata value".to_string(), |v| {
+        if v.abs() >= 1e7 {
+            format!("nodata {v:e}")
+        } else {
+            format!("nodata {v}")
+        }
+    });
+    println!(
+        "  file: {fw}×{fh} samples, {nodata}, {} null samples",
+        info.null_samples
+    );
+    match &p.georef {
+        Some(g) => {
+            let (nw, se) = g.bounds(fw, fh);
+            println!(
+                "  georeference: {}, {}, cell {} × {}, bounds x {} .. {}, y {} .. {}",
+                g.crs_summary(),
+                if g.pixel_is_point {
+                    "PixelIsPoint"
+                } else {
+                    "PixelIsArea"
+                },
+                g.step.x.abs(),
+                g.step.y.abs(),
+                nw.x,
+                se.x,
+                se.y,
+                nw.y
+            );
+        }
+        None => println!("  georeference: none"),
+    }
+    println!("  {}", map.summary());
+    for note in &p.notes {
+        println!("  note: {note}");
+    }
+    let side = u64::from(map.side());
+    let mib = |bytes: u64| bytes as f64 / (1024.0 * 1024.0);
+    println!(
+        "  padded to {side}×{side} = {} samples: {:.1} MiB of heights in memory, {:.1} MiB on the GPU (heights and normals); {} null in all",
+        side * side,
+        mib(side * side * 4),
+        mib(side * side * 8),
+        map.null_count()
+    );
+    println!("  read in {:.2} s", load_s);
+    Ok(())
+}
+
+/// A glTF model's triangles, vertices, textures, bounds and (with `parts`) its named parts.
+fn inspect_model(path: &std::path::Path, parts: bool) -> Result<()> {
+    let mesh = load_gltf(path)?;
+    let b = mesh.bounds();
+    println!(
+        "{}: {} triangles, {} vertices, {} textures, bounds {:.2?} .. {:.2?}",
+        path.display(),
+        mesh.triangle_count(),
+        mesh.vertices.len(),
+        mesh.textures.len(),
+        b.min.to_array(),
+        b.max.to_array()
+    );
+    if parts {
+        for p in &mesh.parts {
+            let part = crate::mesh::Mesh {
+                vertices: mesh.vertices.clone(),
+                indices: mesh.indices
+                    [p.first_index as usize..(p.first_index + p.index_count) as usize]
+                    .to_vec(),
+                ..Default::default()
+            };
+            let mut part = part;
+            part.compact();
+            let pb = part.bounds();
+            println!(
+                "  {:<60} {:>7} tris  {:.2?} .. {:.2?}",
+                p.name,
+                p.index_count / 3,
+                pb.min.to_array(),
+                pb.max.to_array()
+            );
+        }
+    }
+    Ok(())
 }

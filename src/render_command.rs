@@ -46,6 +46,9 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
     crate::output_files::refuse_existing(&config.out, config.overwrite)?;
     let size = config.size;
     let mut scene = config.world.load()?;
+    for line in scene.terrain.load_report() {
+        eprintln!("{line}");
+    }
     config.view.apply_to_scene(&mut scene);
     let (camera, time) = frame_camera(config, &scene)?;
     let gpu = Gpu::headless()?;

@@ -4,6 +4,7 @@
 use std::process::Command;
 
 mod common;
+mod dem_support;
 
 fn heritage_lod() -> Command {
     Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
@@ -132,6 +133,37 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
         let mut enc = TiffEncoder::new(std::fs::File::create(&rgb_tiff).unwrap()).unwrap();
         enc.write_image::<colortype::RGB8>(2, 2, &[0; 12]).unwrap();
     }
+    // A rotated GeoTIFF and one with a unit no one knows: refused, never guessed.
+    let rotated = dir.path().join("rotated.tif");
+    let matrix = vec![
+        2.0, 0.3, 0.0, 10.0, 0.3, -2.0, 0.0, 20.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0,
+    ];
+    let keys = dem_support::geokeys(&[
+        (dem_support::MODEL_TYPE, 1),
+        (dem_support::PROJECTED_CS, 26915),
+    ]);
+    let layout = dem_support::Layout::default();
+    let f32s = dem_support::SampleType::F32;
+    dem_support::write(
+        &rotated,
+        2,
+        2,
+        &[0.0; 4],
+        f32s,
+        &layout,
+        &[keys.clone(), (34264, dem_support::Value::Doubles(matrix))],
+    );
+    let feet_unknown = dem_support::geokeys(&[
+        (dem_support::MODEL_TYPE, 1),
+        (dem_support::PROJECTED_CS, 2227),
+    ]);
+    let no_unit = dir.path().join("no-unit.tif");
+    let georef = [
+        feet_unknown,
+        dem_support::pixel_scale(10.0, 10.0),
+        dem_support::tiepoint(0.0, 0.0),
+    ];
+    dem_support::write(&no_unit, 2, 2, &[0.0; 4], f32s, &layout, &georef);
     let raw = dir.path().join("heights.raw");
     std::fs::write(&raw, [0u8; 4 * 10]).unwrap();
     let raw_args = |size: &str| -> Vec<std::ffi::OsString> {
@@ -156,6 +188,14 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
         (
             vec!["--heightmap".into(), rgb_tiff.clone().into()],
             "rgb.tif",
+        ),
+        (
+            vec!["--heightmap".into(), rotated.clone().into()],
+            "rotated.tif: georeference: the grid is rotated or sheared",
+        ),
+        (
+            vec!["--heightmap".into(), no_unit.clone().into()],
+            "EPSG:2227 names no linear unit",
         ),
         (raw_args("4x4"), "heights.raw"),
         (raw_args("0x0"), "heights.raw"),

@@ -100,8 +100,8 @@ fn eight_and_sixteen_bit_pngs_map_raw_values_the_same_way() {
         vertical_scale: 2.0,
         ..spec()
     };
-    let m8 = Heightmap::load(&HeightSource::Image(p8), &s).unwrap();
-    let m16 = Heightmap::load(&HeightSource::Image(p16), &s).unwrap();
+    let m8 = Heightmap::load(&HeightSource::Image(p8), &s.into()).unwrap();
+    let m16 = Heightmap::load(&HeightSource::Image(p16), &s.into()).unwrap();
     for z in 0..3 {
         for x in 0..4 {
             let expected = 2.0 * f32::from(raw[(z * 4 + x) as usize]);
@@ -109,7 +109,7 @@ fn eight_and_sixteen_bit_pngs_map_raw_values_the_same_way() {
             assert_eq!(m16.get(x, z), Some(expected));
         }
     }
-    let m16b = Heightmap::load(&HeightSource::Image(p16b), &s).unwrap();
+    let m16b = Heightmap::load(&HeightSource::Image(p16b), &s.into()).unwrap();
     assert_eq!(
         m16b.get(1, 0),
         Some(131070.0),
@@ -125,7 +125,7 @@ fn tiff_16_bit_and_float_with_nodata() {
     let mut enc = TiffEncoder::new(std::fs::File::create(&p16).unwrap()).unwrap();
     enc.write_image::<colortype::Gray16>(3, 2, &[0, 1, 2, 300, 400, 65535])
         .unwrap();
-    let m = Heightmap::load(&HeightSource::Image(p16), &spec()).unwrap();
+    let m = Heightmap::load(&HeightSource::Image(p16), &spec().into()).unwrap();
     assert_eq!(m.get(2, 1), Some(65535.0));
     assert_eq!(m.side(), 3);
 
@@ -139,7 +139,7 @@ fn tiff_16_bit_and_float_with_nodata() {
     image
         .write_data(&[-10994.5, 8848.9, f32::NAN, -9999.0, 0.25, 1.0])
         .unwrap();
-    let m = Heightmap::load(&HeightSource::Image(pf), &spec()).unwrap();
+    let m = Heightmap::load(&HeightSource::Image(pf), &spec().into()).unwrap();
     assert_eq!(m.get(0, 0), Some(-10994.5));
     assert_eq!(m.get(1, 0), Some(8848.9));
     assert_eq!(m.get(2, 0), None, "NaN is null");
@@ -162,7 +162,7 @@ fn raw_files_load_and_wrong_sizes_are_refused() {
         width: 3,
         height: 2,
     };
-    let m = Heightmap::load(&ok, &spec()).unwrap();
+    let m = Heightmap::load(&ok, &spec().into()).unwrap();
     assert_eq!(m.get(2, 1), Some(6.5));
     let bad = HeightSource::Raw {
         path: p.clone(),
@@ -170,7 +170,7 @@ fn raw_files_load_and_wrong_sizes_are_refused() {
         width: 4,
         height: 2,
     };
-    let err = Heightmap::load(&bad, &spec()).unwrap_err();
+    let err = Heightmap::load(&bad, &spec().into()).unwrap_err();
     assert!(
         matches!(
             err,
@@ -193,7 +193,7 @@ fn raw_files_load_and_wrong_sizes_are_refused() {
             width: 2,
             height: 1,
         },
-        &spec(),
+        &spec().into(),
     )
     .unwrap();
     assert_eq!(m.get(0, 0), Some(10000.0));
@@ -205,7 +205,7 @@ fn colour_truncated_and_oversized_files_give_clear_errors() {
     let dir = tempfile::tempdir().unwrap();
     let rgb = dir.path().join("colour.png");
     image::RgbImage::new(4, 4).save(&rgb).unwrap();
-    let err = Heightmap::load(&HeightSource::Image(rgb), &spec()).unwrap_err();
+    let err = Heightmap::load(&HeightSource::Image(rgb), &spec().into()).unwrap_err();
     assert!(matches!(err, HeightmapError::NotGrayscale { .. }), "{err}");
     assert!(err.to_string().contains("colour.png"), "{err}");
 
@@ -214,7 +214,7 @@ fn colour_truncated_and_oversized_files_give_clear_errors() {
     let bytes = std::fs::read(&good).unwrap();
     let cut = dir.path().join("cut.png");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
-    let err = Heightmap::load(&HeightSource::Image(cut), &spec()).unwrap_err();
+    let err = Heightmap::load(&HeightSource::Image(cut), &spec().into()).unwrap_err();
     assert!(matches!(err, HeightmapError::Decode { .. }), "{err}");
     assert!(err.to_string().contains("cut.png"), "{err}");
 
@@ -222,7 +222,7 @@ fn colour_truncated_and_oversized_files_give_clear_errors() {
         max_samples: 1000,
         ..spec()
     };
-    let err = Heightmap::load(&HeightSource::Image(good), &small_budget).unwrap_err();
+    let err = Heightmap::load(&HeightSource::Image(good), &small_budget.into()).unwrap_err();
     assert!(
         matches!(
             err,

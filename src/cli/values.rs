@@ -8,7 +8,7 @@ use glam::{DVec2, DVec3};
 
 use crate::mesh::tree_gen::TreeKind;
 use crate::settings::AoQuality;
-use crate::terrain::heightmap::RawFormat;
+use crate::terrain::heightmap::{RawFormat, RgbEncoding};
 use crate::view_settings::CameraPose;
 use crate::visibility::Techniques;
 
@@ -41,6 +41,18 @@ impl ValueEnum for RawFormat {
         Some(PossibleValue::new(match self {
             RawFormat::F32 => "f32",
             RawFormat::U16 => "u16",
+        }))
+    }
+}
+
+impl ValueEnum for RgbEncoding {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[RgbEncoding::Terrarium, RgbEncoding::Mapbox]
+    }
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(match self {
+            RgbEncoding::Terrarium => "terrarium",
+            RgbEncoding::Mapbox => "mapbox",
         }))
     }
 }
@@ -101,6 +113,28 @@ pub(super) fn spacing(text: &str) -> Result<DVec2, String> {
         return Err(error());
     }
     Ok(spacing)
+}
+
+/// `WEST_X,NORTH_Z,EAST_X,SOUTH_Z` world metres, finite, west < east and north < south (z is south).
+pub(super) fn bounds(text: &str) -> Result<[f64; 4], String> {
+    let error = |why: &str| format!("{text:?} is not WEST_X,NORTH_Z,EAST_X,SOUTH_Z metres: {why}");
+    let parts: Vec<f64> = text
+        .split(',')
+        .map(|v| v.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| error("not numbers"))?;
+    let [w, n, e, s] = parts[..] else {
+        return Err(error("four values are needed"));
+    };
+    if !parts.iter().all(|v| v.is_finite()) {
+        return Err(error("non-finite"));
+    }
+    if !(w < e && n < s) {
+        return Err(error(
+            "west must be less than east and north less than south (z grows south)",
+        ));
+    }
+    Ok([w, n, e, s])
 }
 
 /// Parses `AZ,EL` (degrees: azimuth clockwise from north, elevation above the horizon, 0–90)

@@ -166,6 +166,9 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
     }
     let settings = args.view.settings()?;
     let mut scene = args.world.source()?.load()?;
+    for line in scene.terrain.load_report() {
+        eprintln!("{line}");
+    }
     settings.apply_to_scene(&mut scene);
     let camera = settings.camera(&scene, (1280, 720));
     let options = settings.render_options_for(&scene);

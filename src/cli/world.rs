@@ -6,17 +6,18 @@ use anyhow::{bail, Result};
 use clap::Args;
 use glam::DVec2;
 
-use super::values::{parse_size, spacing};
+use super::values::{bounds, parse_size, spacing};
 use crate::scene::{HeightmapOverrides, WorldSource};
-use crate::terrain::heightmap::RawFormat;
+use crate::terrain::heightmap::{RawFormat, RgbEncoding};
 
 /// Which world to load: a scene file, or a bare heightmap.
 #[derive(Debug, Args, Clone, Default)]
 pub struct WorldArgs {
     /// Scene file, or a bundled scene by name (`temple`, `forest`, ...); default: `shennongjia`.
     pub scene: Option<PathBuf>,
-    /// Load a heightmap directly (PNG, TIFF, or raw with --raw-format/--raw-size). A `FILE.json`
-    /// sidecar beside it may give vertical_scale/scale_m, vertical_offset_m/offset_m and spacing_m.
+    /// Load a heightmap directly: GeoTIFF/TIFF, SRTM .hgt, Esri .asc, grayscale PNG, an RGB-encoded
+    /// PNG with --encoding, or raw with --raw-format/--raw-size. Spacing and units come from the
+    /// file's georeference; a `FILE.json` sidecar or the flags below override them.
     #[arg(long, conflicts_with = "scene")]
     pub heightmap: Option<PathBuf>,
     /// Metres per raw height unit.
@@ -34,6 +35,16 @@ pub struct WorldArgs {
     /// Raw size: WIDTHxHEIGHT.
     #[arg(long, requires = "raw_format")]
     pub raw_size: Option<String>,
+    /// How an RGB PNG encodes heights (Terrarium or Mapbox Terrain-RGB); never guessed.
+    #[arg(long, value_enum, conflicts_with = "raw_format")]
+    pub encoding: Option<RgbEncoding>,
+    /// An orthophoto to drape over the --heightmap: an RGB(A) GeoTIFF in the DEM's CRS, or a
+    /// PNG/JPEG with a world file (.pgw/.jgw/.wld) or --imagery-bounds.
+    #[arg(long, requires = "heightmap")]
+    pub imagery: Option<PathBuf>,
+    /// World bounds of the imagery's outer edges: WEST_X,NORTH_Z,EAST_X,SOUTH_Z in metres.
+    #[arg(long, requires = "imagery", value_parser = bounds, allow_hyphen_values = true)]
+    pub imagery_bounds: Option<[f64; 4]>,
 }
 
 impl WorldArgs {
@@ -53,6 +64,8 @@ impl WorldArgs {
                 vertical_offset_m: self.vertical_offset,
                 spacing_m: self.spacing,
                 raw,
+                encoding: self.encoding,
+                imagery: self.imagery.clone().map(|p| (p, self.imagery_bounds)),
             },
         })
     }

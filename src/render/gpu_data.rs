@@ -153,14 +153,18 @@ pub struct TerrainUniform {
     pub debug_view: u32,
     /// Samples per side of the map.
     pub side: u32,
-    pub _pad: u32,
+    /// 1 when imagery is draped.
+    pub imagery_on: u32,
     /// Lowest and highest height of the map, metres (for elevation tinting).
     pub height_range_m: [f32; 2],
+    /// Local metres (from sample (0, 0)) of the imagery's north-west corner, and 1 / its size.
+    pub imagery_min_m: [f32; 2],
+    pub imagery_inv_size_m: [f32; 2],
     pub _pad_end: [f32; 2],
 }
 gpu_layout!(TerrainUniform as "TerrainUniform" {
-    anchor_offset_m, inv_side, anchor_sample, spacing_m, patch_cells, debug_view, side, _pad,
-    height_range_m, _pad_end,
+    anchor_offset_m, inv_side, anchor_sample, spacing_m, patch_cells, debug_view, side, imagery_on,
+    height_range_m, imagery_min_m, imagery_inv_size_m, _pad_end,
 });
 
 /// Per-node instance attributes of the terrain patch (`NodeInstance` in `terrain.wgsl`).

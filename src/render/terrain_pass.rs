@@ -12,6 +12,7 @@ use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{NodeInstance, TerrainUniform, NULL_HEIGHT_SENTINEL};
+use super::imagery_texture::ImageryTexture;
 use super::instance_buffer::InstanceBuffer;
 use super::shaders;
 use super::upload_version::UploadVersion;
@@ -66,6 +67,8 @@ pub struct TerrainPass {
     spacing_m: glam::DVec2,
     origin_m: DVec3,
     height_range_m: (f32, f32),
+    /// The imagery's north-west corner (local metres) and 1 / its size; `None`: no imagery.
+    imagery_placement: Option<(glam::DVec2, glam::DVec2)>,
 }
 
 impl TerrainPass {
@@ -90,7 +93,8 @@ impl TerrainPass {
             usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
             mapped_at_creation: false,
         });
-        let (layout, bind_group) = heightmap_bind_group(gpu, heightmap, &uniform);
+        let imagery = ImageryTexture::new(gpu, terrain.imagery.as_deref());
+        let (layout, bind_group) = heightmap_bind_group(gpu, heightmap, &uniform, &imagery.view);
         let patch_cells = terrain.pyramid.patch_cells();
         let indices = patch_indices(patch_cells);
         let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -131,6 +135,7 @@ impl TerrainPass {
             spacing_m: heightmap.spacing_m(),
             origin_m: heightmap.origin_m(),
             height_range_m: heightmap.height_range_m(),
+            imagery_placement: imagery.placement,
         })
     }
 
@@ -225,8 +230,14 @@ impl TerrainPass {
                 TerrainDebugView::LodLevels => 1,
             },
             side: self.side,
-            _pad: 0,
+            imagery_on: u32::from(self.imagery_placement.is_some()),
             height_range_m: [self.height_range_m.0, self.height_range_m.1],
+            imagery_min_m: self
+                .imagery_placement
+                .map_or([0.0; 2], |(min, _)| min.as_vec2().to_array()),
+            imagery_inv_size_m: self
+                .imagery_placement
+                .map_or([0.0; 2], |(_, inv)| inv.as_vec2().to_array()),
             _pad_end: [0.0; 2],
         }
     }
@@ -289,6 +300,31 @@ fn texture_entry(binding: u32, filterable: bool) -> wgpu::BindGroupLayoutEntry {
         },
         count: None,
     }
+}
+
+/// Group 1 of the terrain pipeline: uniform, heights, normals and their sampler, imagery and its.
+fn terrain_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("TerrainPass::layout"),
+        entries: &[
+            super::uniform_layout_entry(0),
+            texture_entry(1, false),
+            texture_entry(2, true),
+            wgpu::BindGroupLayoutEntry {
+                binding: 3,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+            texture_entry(4, true),
+            wgpu::BindGroupLayoutEntry {
+                binding: 5,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+                count: None,
+            },
+        ],
+    })
 }
 
 /// A `side`² texture of `format` filled with `data`, for sampling.
@@ -379,6 +415,7 @@ fn heightmap_bind_group(
     gpu: &Gpu,
     heightmap: &crate::terrain::heightmap::Heightmap,
     uniform: &wgpu::Buffer,
+    imagery: &wgpu::TextureView,
 ) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
     let device = &gpu.device;
     let side = heightmap.side();
@@ -414,20 +451,14 @@ fn heightmap_bind_group(
         min_filter: wgpu::FilterMode::Linear,
         ..Default::default()
     });
-    let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("TerrainPass::layout"),
-        entries: &[
-            super::uniform_layout_entry(0),
-            texture_entry(1, false),
-            texture_entry(2, true),
-            wgpu::BindGroupLayoutEntry {
-                binding: 3,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            },
-        ],
+    let imagery_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("TerrainPass::imagery_sampler"),
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        mipmap_filter: wgpu::MipmapFilterMode::Linear,
+        ..Default::default()
     });
+    let layout = terrain_layout(device);
     let heights_view = heights_tex.create_view(&Default::default());
     let normals_view = normals_tex.create_view(&Default::default());
     let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -449,6 +480,14 @@ fn heightmap_bind_group(
             wgpu::BindGroupEntry {
                 binding: 3,
                 resource: wgpu::BindingResource::Sampler(&sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 4,
+                resource: wgpu::BindingResource::TextureView(imagery),
+            },
+            wgpu::BindGroupEntry {
+                binding: 5,
+                resource: wgpu::BindingResource::Sampler(&imagery_sampler),
             },
         ],
     });

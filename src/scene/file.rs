@@ -13,6 +13,9 @@ use crate::settings::AoQuality;
 #[serde(deny_unknown_fields)]
 pub(super) struct SceneFile {
     pub(super) label: Option<String>,
+    /// "crs": horizontal positions in this file are the DEM's own coordinates (easting, northing
+    /// or longitude, latitude), not local metres.
+    pub(super) coordinates: Option<CoordinatesName>,
     pub(super) terrain: TerrainSection,
     pub(super) camera: Option<CameraSection>,
     /// Direction towards the sun (x east, y up, z south).
@@ -62,6 +65,12 @@ pub(super) struct TerrainSection {
     pub(super) origin_m: Option<[f64; 3]>,
     pub(super) raw_format: Option<RawFormatName>,
     pub(super) raw_size: Option<[u32; 2]>,
+    /// How an RGB PNG encodes heights: "terrarium" or "mapbox".
+    pub(super) encoding: Option<EncodingName>,
+    /// An orthophoto to drape: a GeoTIFF, or PNG/JPEG with a world file or `imagery_bounds_m`.
+    pub(super) imagery: Option<PathBuf>,
+    /// World [west x, north z, east x, south z] of the imagery's outer edges, metres.
+    pub(super) imagery_bounds_m: Option<[f64; 4]>,
     pub(super) label: Option<String>,
     pub(super) upsample: Option<UpsampleSection>,
 }
@@ -170,6 +179,20 @@ pub(super) struct MoverSection {
 pub(super) enum Spacing {
     Both(f64),
     Xz([f64; 2]),
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "lowercase")]
+pub(super) enum CoordinatesName {
+    Local,
+    Crs,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy)]
+#[serde(rename_all = "lowercase")]
+pub(super) enum EncodingName {
+    Terrarium,
+    Mapbox,
 }
 
 #[derive(Debug, Deserialize, Clone, Copy)]

@@ -29,15 +29,21 @@ use crate::terrain::Terrain;
 /// Reads and loads a scene file.
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     let mut clock = Clock::new();
-    let (file, base) = read_scene_file(path)?;
+    let (mut file, base) = read_scene_file(path)?;
     let at = SceneFileAt { path, base: &base };
     // Terrain samples (not yet the pyramid: building sites are levelled first).
     let (mut heightmap, terrain_label) = at.heightmap(&file, &mut clock)?;
+    super::crs_positions::resolve(&mut file, &heightmap, path)?;
     let mut models: Vec<Model> = Vec::new();
     let placed = at.buildings(&file.building, &mut heightmap, &mut models)?;
     clock.lap("buildings");
-    let terrain = Terrain::new(heightmap, terrain_label);
+    let mut terrain = Terrain::new(heightmap, terrain_label);
     clock.lap("pyramid");
+    if let Some(imagery) = &file.terrain.imagery {
+        let bounds = file.terrain.imagery_bounds_m;
+        super::terrain_source::attach_imagery(&mut terrain, &base.join(imagery), bounds)?;
+        clock.lap("imagery");
+    }
     let trees = at.forests(&file.forest, &terrain, &placed.footprints, &mut models)?;
     let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
     clock.lap("forest");

@@ -8,6 +8,7 @@ pub mod building;
 pub mod camera_path;
 pub mod cells_file;
 pub mod cpg;
+mod crs_positions;
 pub mod file;
 pub mod forest;
 pub mod instance;
@@ -24,7 +25,7 @@ use glam::Vec3;
 
 use crate::mesh::gltf_load::MeshError;
 use crate::settings::AoQuality;
-use crate::terrain::heightmap::{HeightSource, Heightmap, HeightmapError, HeightmapSpec};
+use crate::terrain::heightmap::{HeightSource, Heightmap, HeightmapError, LoadOptions};
 use crate::terrain::Terrain;
 use camera_path::{CameraPath, PathError};
 use cpg::Cpg;
@@ -105,7 +106,7 @@ pub enum SceneError {
 #[derive(Clone, Debug, PartialEq)]
 pub struct TerrainConfig {
     pub source: HeightSource,
-    pub spec: HeightmapSpec,
+    pub options: LoadOptions,
     pub label: String,
 }
 
@@ -234,7 +235,7 @@ impl Objects {
 
 impl TerrainConfig {
     pub fn load(&self) -> Result<Terrain, HeightmapError> {
-        let heightmap = Heightmap::load(&self.source, &self.spec)?;
+        let heightmap = Heightmap::load(&self.source, &self.options)?;
         Ok(Terrain::new(heightmap, self.label.clone()))
     }
 }

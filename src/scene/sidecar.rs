@@ -1,5 +1,6 @@
 //! `FILE.json` beside a heightmap `FILE.png` says how to read it: vertical scale and offset and the
-//! horizontal sample spacing. Unknown keys are ignored (real sidecars carry provenance too).
+//! horizontal sample spacing (one value for both axes, or a pair). Unknown keys are ignored (real
+//! sidecars carry provenance too). What a sidecar gives wins over the file's own georeference.
 
 use std::path::{Path, PathBuf};
 
@@ -7,7 +8,7 @@ use glam::DVec2;
 use serde::Deserialize;
 
 use super::SceneError;
-use crate::terrain::heightmap::HeightmapSpec;
+use crate::terrain::heightmap::LoadOptions;
 
 #[derive(Debug, Deserialize)]
 struct Sidecar {
@@ -15,9 +16,17 @@ struct Sidecar {
     vertical_scale: Option<f64>,
     #[serde(alias = "offset_m")]
     vertical_offset_m: Option<f64>,
-    /// [x, z] metres; `cell_size_m_approx` is the name in the bundled DEM's sidecar.
+    /// [x, z] metres or one value for both; `cell_size_m_approx` is the name in the bundled DEM's
+    /// sidecar.
     #[serde(alias = "cell_size_m_approx")]
-    spacing_m: Option<[f64; 2]>,
+    spacing_m: Option<OneOrPair>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(untagged)]
+enum OneOrPair {
+    One(f64),
+    Pair([f64; 2]),
 }
 
 /// The sidecar path for a heightmap: same name with `.json`.
@@ -25,10 +34,10 @@ pub fn sidecar_path(heightmap: &Path) -> PathBuf {
     heightmap.with_extension("json")
 }
 
-/// The spec from the heightmap's sidecar if it has one, else defaults (1 m per unit, 1 m spacing).
-pub fn spec_for(heightmap: &Path) -> Result<HeightmapSpec, SceneError> {
+/// The values the heightmap's sidecar gives, if it has one (each `None` where it is silent).
+pub fn options_for(heightmap: &Path) -> Result<LoadOptions, SceneError> {
     let path = sidecar_path(heightmap);
-    let mut spec = HeightmapSpec::default();
+    let mut spec = LoadOptions::default();
     if !path.exists() || path == heightmap {
         return Ok(spec);
     }
@@ -41,14 +50,12 @@ pub fn spec_for(heightmap: &Path) -> Result<HeightmapSpec, SceneError> {
         path: path.clone(),
         message: format!("{e} (line {}, column {})", e.line(), e.column()),
     })?;
-    if let Some(s) = sidecar.vertical_scale {
-        spec.vertical_scale = s;
-    }
-    if let Some(o) = sidecar.vertical_offset_m {
-        spec.vertical_offset_m = o;
-    }
-    if let Some([x, z]) = sidecar.spacing_m {
-        spec.spacing_m = DVec2::new(x, z);
-    }
+    spec.vertical_scale = sidecar.vertical_scale;
+    spec.vertical_offset_m = sidecar.vertical_offset_m;
+    spec.spacing_given_by = "sidecar";
+    spec.spacing_m = sidecar.spacing_m.map(|s| match s {
+        OneOrPair::One(s) => DVec2::splat(s),
+        OneOrPair::Pair([x, z]) => DVec2::new(x, z),
+    });
     Ok(spec)
 }

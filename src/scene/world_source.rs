@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use glam::DVec2;
 
 use super::{load_scene, sidecar, Scene, SceneError, TerrainConfig};
-use crate::terrain::heightmap::{HeightSource, RawFormat};
+use crate::terrain::heightmap::{HeightSource, RawFormat, RgbEncoding};
 
 /// Values given in place of a heightmap sidecar's (each `None`: the sidecar's, else the default).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -17,8 +17,13 @@ pub struct HeightmapOverrides {
     pub vertical_offset_m: Option<f64>,
     /// Horizontal sample spacing, metres (x, z).
     pub spacing_m: Option<DVec2>,
-    /// A headerless raw file's sample format and size; `None`: PNG or TIFF, by extension.
+    /// A headerless raw file's sample format and size; `None`: the format its extension names.
     pub raw: Option<(RawFormat, (u32, u32))>,
+    /// How an RGB PNG encodes heights (never guessed).
+    pub encoding: Option<RgbEncoding>,
+    /// An orthophoto to drape, and its world bounds [west x, north z, east x, south z] where the
+    /// file has no georeference.
+    pub imagery: Option<(PathBuf, Option<[f64; 4]>)>,
 }
 
 /// What to load.
@@ -49,7 +54,10 @@ impl WorldSource {
                 load_scene(&path)
             }
             WorldSource::Heightmap { path, overrides } => {
-                let terrain = heightmap_config(path, overrides)?.load()?;
+                let mut terrain = heightmap_config(path, overrides)?.load()?;
+                if let Some((imagery, bounds)) = &overrides.imagery {
+                    super::terrain_source::attach_imagery(&mut terrain, imagery, *bounds)?;
+                }
                 Ok(Scene::terrain_only(terrain))
             }
         }
@@ -74,28 +82,29 @@ fn heightmap_config(
     path: &std::path::Path,
     overrides: &HeightmapOverrides,
 ) -> Result<TerrainConfig, SceneError> {
-    let mut spec = sidecar::spec_for(path)?;
-    if let Some(s) = overrides.vertical_scale {
-        spec.vertical_scale = s;
+    let mut options = sidecar::options_for(path)?;
+    options.vertical_scale = overrides.vertical_scale.or(options.vertical_scale);
+    options.vertical_offset_m = overrides.vertical_offset_m.or(options.vertical_offset_m);
+    if overrides.spacing_m.is_some() {
+        options.spacing_m = overrides.spacing_m;
+        options.spacing_given_by = "--spacing";
     }
-    if let Some(o) = overrides.vertical_offset_m {
-        spec.vertical_offset_m = o;
-    }
-    if let Some(s) = overrides.spacing_m {
-        spec.spacing_m = s;
-    }
-    let source = match overrides.raw {
-        Some((format, (width, height))) => HeightSource::Raw {
+    let source = match (overrides.raw, overrides.encoding) {
+        (Some((format, (width, height))), _) => HeightSource::Raw {
             path: path.to_path_buf(),
             format,
             width,
             height,
         },
-        None => HeightSource::Image(path.to_path_buf()),
+        (None, Some(encoding)) => HeightSource::Encoded {
+            path: path.to_path_buf(),
+            encoding,
+        },
+        (None, None) => HeightSource::Image(path.to_path_buf()),
     };
     Ok(TerrainConfig {
         source,
-        spec,
+        options,
         label: format!("heightmap {}", path.display()),
     })
 }

@@ -67,13 +67,21 @@ pub fn upsample_with_detail(
         origin_m: source.origin_m(),
         ..HeightmapSpec::default()
     };
-    Heightmap::from_samples(
+    let map = Heightmap::from_samples(
         Path::new("upsampled-with-detail"),
         cols,
         rows,
         &samples,
         &spec,
-    )
+    )?;
+    let how = format!(
+        "up-sampled from {w}×{h} samples at {:.2} × {:.2} m, with synthetic detail ({} octaves, seed {})",
+        source.spacing_m().x,
+        source.spacing_m().y,
+        octaves,
+        params.seed
+    );
+    Ok(map.derived_from(source, how))
 }
 
 /// Catmull-Rom interpolation at source grid coordinate `g`, and the local relief. Falls back to the

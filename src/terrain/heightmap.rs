@@ -1,21 +1,22 @@
-//! Heightmap ingest: PNG, TIFF and raw files become a square (2^n+1)² grid of heights in metres,
-//! padded with **null** samples (no height) that draw nothing.
+//! Heightmaps: a square (2^n+1)² grid of heights in metres, padded with **null** samples (no height)
+//! that draw nothing, built from any file [`super::dem`] reads.
 //!
 //! Value rule: `height_m = vertical_offset_m + vertical_scale · raw`, where `raw` is the stored integer
-//! (0..255 for 8-bit, 0..65535 for 16-bit) or float. Nothing is normalised: the scene or CLI says what a
-//! raw unit means, so an 8-bit and a 16-bit file of the same raw values give the same heights.
-//! Colour PNGs are **rejected**, not converted by luminance: a colour-coded map read as luminance gives
-//! silently wrong heights. Non-finite float samples and a TIFF's declared GDAL nodata value are null.
+//! (0..255 for 8-bit, 0..65535 for 16-bit) or float. Nothing is normalised: the scene, CLI or the
+//! file's own georeference says what a raw unit means, so an 8-bit and a 16-bit file of the same raw
+//! values give the same heights. Colour PNGs are **rejected**, not converted by luminance, unless an
+//! RGB encoding is named. Non-finite samples and a file's declared nodata are null.
 
-use std::io::BufReader;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use glam::{DVec2, DVec3};
 
-/// Default memory budget for the padded height grid: 2^28 samples (1 GiB of `f32`), i.e. 16385² fits.
-pub const DEFAULT_MAX_SAMPLES: u64 = 1 << 28;
+use super::dem::{check_dimensions, georef::Georef, metric, DemInfo};
+pub use super::dem::{
+    padded_side, HeightSource, HeightmapError, RawFormat, RgbEncoding, DEFAULT_MAX_SAMPLES,
+};
 
-/// How raw samples become metres and where the grid sits in the world.
+/// How raw samples become metres and where the grid sits in the world (every value resolved).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct HeightmapSpec {
     /// Metres per raw unit.
@@ -42,73 +43,62 @@ impl Default for HeightmapSpec {
     }
 }
 
-/// Sample layout of a headerless raw file (little-endian, row-major, row 0 first).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum RawFormat {
-    F32,
-    U16,
+/// What the user says about a file (sidecar, scene keys, flags); each `None` comes from the file's
+/// georeference where it has one, else the default (1 m per unit, 1 m spacing, no offset).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoadOptions {
+    pub vertical_scale: Option<f64>,
+    pub vertical_offset_m: Option<f64>,
+    pub spacing_m: Option<DVec2>,
+    /// Who gave `spacing_m` ("sidecar", "--spacing", …), for the load summary.
+    pub spacing_given_by: &'static str,
+    pub origin_m: DVec3,
+    pub max_samples: u64,
 }
 
-/// Where heights come from.
-#[derive(Clone, Debug, PartialEq)]
-pub enum HeightSource {
-    /// PNG or TIFF, chosen by extension.
-    Image(PathBuf),
-    Raw {
-        path: PathBuf,
-        format: RawFormat,
-        width: u32,
-        height: u32,
-    },
+impl Default for LoadOptions {
+    fn default() -> Self {
+        Self {
+            vertical_scale: None,
+            vertical_offset_m: None,
+            spacing_m: None,
+            spacing_given_by: "given",
+            origin_m: DVec3::ZERO,
+            max_samples: DEFAULT_MAX_SAMPLES,
+        }
+    }
 }
 
-/// A heightmap failed to load; every message names the file.
-#[derive(Debug, thiserror::Error)]
-pub enum HeightmapError {
-    #[error("{path}: cannot read: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("{path}: not a valid {format} file: {detail}")]
-    Decode {
-        path: PathBuf,
-        format: &'static str,
-        detail: String,
-    },
-    #[error("{path}: {detail}; heightmaps must be single-channel grayscale (colour is rejected, not converted, so colour-coded maps are never read as wrong heights)")]
-    NotGrayscale { path: PathBuf, detail: String },
-    #[error("{path}: image is {width}x{height}; a heightmap needs at least one sample")]
-    Empty {
-        path: PathBuf,
-        width: u32,
-        height: u32,
-    },
-    #[error(
-        "{path}: raw {format:?} {width}x{height} needs {expected} bytes but the file has {actual}"
-    )]
-    RawSize {
-        path: PathBuf,
-        format: RawFormat,
-        width: u32,
-        height: u32,
-        expected: u64,
-        actual: u64,
-    },
-    #[error("{path}: {width}x{height} pads to {side}x{side} = {samples} samples ({bytes} bytes), over the budget of {max_samples} samples")]
-    TooLarge {
-        path: PathBuf,
-        width: u32,
-        height: u32,
-        side: u64,
-        samples: u64,
-        bytes: u64,
-        max_samples: u64,
-    },
-    #[error("{path}: unsupported extension (use .png, .tif/.tiff, or raw with an explicit format and size)")]
-    UnknownFormat { path: PathBuf },
-    #[error("{path}: invalid spec: {detail}")]
-    BadSpec { path: PathBuf, detail: String },
+impl From<HeightmapSpec> for LoadOptions {
+    /// Every value given: the file's georeference is not used.
+    fn from(spec: HeightmapSpec) -> Self {
+        Self {
+            vertical_scale: Some(spec.vertical_scale),
+            vertical_offset_m: Some(spec.vertical_offset_m),
+            spacing_m: Some(spec.spacing_m),
+            spacing_given_by: "given",
+            origin_m: spec.origin_m,
+            max_samples: spec.max_samples,
+        }
+    }
+}
+
+/// What a loaded map came from and how its metres were found (for the load summary and `inspect`).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Provenance {
+    /// The file read (empty for maps made in memory).
+    pub path: std::path::PathBuf,
+    pub info: DemInfo,
+    /// The file's size in samples, before any reprojection.
+    pub file_size: (u32, u32),
+    pub georef: Option<Georef>,
+    /// "given", "default", or the georeference used.
+    pub spacing_from: String,
+    /// Assumptions and bounds the user should see.
+    pub notes: Vec<String>,
+    /// The file's CRS to the map's local metres (before `origin_m`); `None` without a georeference
+    /// or when a spacing given for a geographic file leaves the mapping unknown.
+    pub frame: Option<metric::LocalFrame>,
 }
 
 /// A square grid of heights in metres; `None` (stored as NaN) is a null sample.
@@ -123,12 +113,7 @@ pub struct Heightmap {
     min_m: f32,
     max_m: f32,
     null_count: u64,
-}
-
-/// Smallest `2^n + 1 >= max(width, height)`, at least 2.
-pub fn padded_side(width: u32, height: u32) -> u64 {
-    let need = u64::from(width.max(height)).max(2);
-    (need - 1).next_power_of_two() + 1
+    provenance: Provenance,
 }
 
 impl Heightmap {
@@ -140,7 +125,7 @@ impl Heightmap {
         samples: &[f32],
         spec: &HeightmapSpec,
     ) -> Result<Self, HeightmapError> {
-        check_dimensions(path, width, height, spec)?;
+        check_dimensions(path, width, height, spec.max_samples)?;
         validate_spec(path, spec)?;
         let side = padded_side(width, height) as u32;
         let mut heights_m = vec![f32::NAN; side as usize * side as usize];
@@ -176,30 +161,80 @@ impl Heightmap {
             min_m,
             max_m,
             null_count,
+            provenance: Provenance {
+                file_size: (width, height),
+                spacing_from: "given".into(),
+                ..Provenance::default()
+            },
         })
     }
 
-    /// Loads a heightmap from a file.
-    pub fn load(source: &HeightSource, spec: &HeightmapSpec) -> Result<Self, HeightmapError> {
-        match source {
-            HeightSource::Image(path) => {
-                let ext = path
-                    .extension()
-                    .and_then(|e| e.to_str())
-                    .map(str::to_ascii_lowercase);
-                match ext.as_deref() {
-                    Some("png") => load_png(path, spec),
-                    Some("tif") | Some("tiff") => load_tiff(path, spec),
-                    _ => Err(HeightmapError::UnknownFormat { path: path.clone() }),
-                }
-            }
-            HeightSource::Raw {
-                path,
-                format,
-                width,
-                height,
-            } => load_raw(path, *format, *width, *height, spec),
-        }
+    /// Loads a heightmap from a file: the user's values where given, else the file's georeference.
+    pub fn load(source: &HeightSource, options: &LoadOptions) -> Result<Self, HeightmapError> {
+        let path = source.path();
+        let grid = super::dem::read(source, options.max_samples)?;
+        let (info, file_size, georef) = (grid.info.clone(), (grid.width, grid.height), grid.georef);
+        let metric = metric::to_metric(
+            path,
+            grid,
+            options.spacing_m.map(|s| (s, options.spacing_given_by)),
+            options.max_samples,
+        )?;
+        let spec = HeightmapSpec {
+            vertical_scale: options
+                .vertical_scale
+                .unwrap_or(metric.vertical_unit.map_or(1.0, |u| u.metres)),
+            vertical_offset_m: options.vertical_offset_m.unwrap_or(0.0),
+            spacing_m: metric.spacing_m,
+            origin_m: options.origin_m,
+            max_samples: options.max_samples,
+        };
+        let mut map =
+            Self::from_samples(path, metric.width, metric.height, &metric.samples, &spec)?;
+        map.provenance = Provenance {
+            path: path.to_path_buf(),
+            info,
+            file_size,
+            georef,
+            spacing_from: metric.spacing_from,
+            notes: metric.notes,
+            frame: metric.frame,
+        };
+        Ok(map)
+    }
+
+    /// The summary line, then each assumption and bound the load made (printed by `render`/`view`).
+    pub fn load_report(&self) -> Vec<String> {
+        std::iter::once(self.summary())
+            .chain(self.provenance.notes.iter().cloned())
+            .collect()
+    }
+
+    /// Keeps the provenance of the map this one was resampled from, noting how.
+    pub fn derived_from(mut self, source: &Heightmap, how: String) -> Self {
+        self.provenance = source.provenance.clone();
+        self.provenance.notes.push(how);
+        self
+    }
+
+    /// What the map was read from and how its metres were found.
+    pub fn provenance(&self) -> &Provenance {
+        &self.provenance
+    }
+
+    /// One line for the load summary: size, spacing (and where it came from), extent and heights.
+    pub fn summary(&self) -> String {
+        let (w, h) = self.data_size();
+        let e = self.data_extent_m();
+        let (lo, hi) = self.height_range_m();
+        format!(
+            "terrain: {w}×{h} samples, spacing {:.3} × {:.3} m ({}), extent {:.2} × {:.2} km, heights {lo:.1}–{hi:.1} m",
+            self.spacing_m.x,
+            self.spacing_m.y,
+            self.provenance.spacing_from,
+            e.x / 1000.0,
+            e.y / 1000.0
+        )
     }
 
     /// Side of the padded square grid, `2^n + 1`.
@@ -322,177 +357,4 @@ fn validate_spec(path: &Path, spec: &HeightmapSpec) -> Result<(), HeightmapError
         return Err(bad("origin must be finite".into()));
     }
     Ok(())
-}
-
-/// Rejects empty maps and maps over the memory budget before anything large is allocated.
-fn check_dimensions(
-    path: &Path,
-    width: u32,
-    height: u32,
-    spec: &HeightmapSpec,
-) -> Result<(), HeightmapError> {
-    if width == 0 || height == 0 {
-        return Err(HeightmapError::Empty {
-            path: path.to_path_buf(),
-            width,
-            height,
-        });
-    }
-    let side = padded_side(width, height);
-    let samples = side * side;
-    if samples > spec.max_samples || side > u64::from(u32::MAX) {
-        return Err(HeightmapError::TooLarge {
-            path: path.to_path_buf(),
-            width,
-            height,
-            side,
-            samples,
-            bytes: samples * 4,
-            max_samples: spec.max_samples,
-        });
-    }
-    Ok(())
-}
-
-fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> HeightmapError + '_ {
-    move |source| HeightmapError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
-fn load_png(path: &Path, spec: &HeightmapSpec) -> Result<Heightmap, HeightmapError> {
-    let decode_err = |detail: String| HeightmapError::Decode {
-        path: path.to_path_buf(),
-        format: "PNG",
-        detail,
-    };
-    let open = || {
-        image::ImageReader::open(path)
-            .map_err(io_err(path))
-            .map(|r| r.with_guessed_format())?
-            .map_err(io_err(path))
-    };
-    let (width, height) = open()?
-        .into_dimensions()
-        .map_err(|e| decode_err(e.to_string()))?;
-    check_dimensions(path, width, height, spec)?;
-    let mut reader = open()?;
-    reader.no_limits();
-    let image = reader.decode().map_err(|e| decode_err(e.to_string()))?;
-    let samples: Vec<f32> = match image {
-        image::DynamicImage::ImageLuma8(img) => img.into_raw().into_iter().map(f32::from).collect(),
-        image::DynamicImage::ImageLuma16(img) => {
-            img.into_raw().into_iter().map(f32::from).collect()
-        }
-        other => {
-            return Err(HeightmapError::NotGrayscale {
-                path: path.to_path_buf(),
-                detail: format!("colour type is {:?}", other.color()),
-            })
-        }
-    };
-    Heightmap::from_samples(path, width, height, &samples, spec)
-}
-
-fn load_tiff(path: &Path, spec: &HeightmapSpec) -> Result<Heightmap, HeightmapError> {
-    let decode_err = |detail: String| HeightmapError::Decode {
-        path: path.to_path_buf(),
-        format: "TIFF",
-        detail,
-    };
-    let file = std::fs::File::open(path).map_err(io_err(path))?;
-    let mut decoder =
-        tiff::decoder::Decoder::new(BufReader::new(file)).map_err(|e| decode_err(e.to_string()))?;
-    let (width, height) = decoder
-        .dimensions()
-        .map_err(|e| decode_err(e.to_string()))?;
-    check_dimensions(path, width, height, spec)?;
-    let colortype = decoder.colortype().map_err(|e| decode_err(e.to_string()))?;
-    let unsupported = |what: String| HeightmapError::NotGrayscale {
-        path: path.to_path_buf(),
-        detail: what,
-    };
-    match colortype {
-        tiff::ColorType::Gray(16) | tiff::ColorType::Gray(32) | tiff::ColorType::Gray(8) => {}
-        other => {
-            return Err(unsupported(format!(
-                "TIFF colour type {other:?} is not supported"
-            )))
-        }
-    }
-    let nodata = decoder
-        .find_tag(tiff::tags::Tag::GdalNodata)
-        .ok()
-        .flatten()
-        .and_then(|v| v.into_string().ok())
-        .and_then(|s| s.trim_matches(char::from(0)).trim().parse::<f64>().ok());
-    let result = decoder
-        .read_image()
-        .map_err(|e| decode_err(e.to_string()))?;
-    let mut samples: Vec<f32> = match result {
-        tiff::decoder::DecodingResult::U8(v) => v.into_iter().map(f32::from).collect(),
-        tiff::decoder::DecodingResult::U16(v) => v.into_iter().map(f32::from).collect(),
-        tiff::decoder::DecodingResult::F32(v) => v,
-        _ => {
-            return Err(unsupported(
-                "TIFF sample format is not 8/16-bit unsigned or 32-bit float".into(),
-            ))
-        }
-    };
-    if let Some(nodata) = nodata {
-        let nodata = nodata as f32;
-        for s in &mut samples {
-            if *s == nodata {
-                *s = f32::NAN;
-            }
-        }
-    }
-    if samples.len() != width as usize * height as usize {
-        return Err(decode_err(format!(
-            "decoded {} samples, expected {}x{}",
-            samples.len(),
-            width,
-            height
-        )));
-    }
-    Heightmap::from_samples(path, width, height, &samples, spec)
-}
-
-fn load_raw(
-    path: &Path,
-    format: RawFormat,
-    width: u32,
-    height: u32,
-    spec: &HeightmapSpec,
-) -> Result<Heightmap, HeightmapError> {
-    check_dimensions(path, width, height, spec)?;
-    let bytes_per_sample = match format {
-        RawFormat::F32 => 4,
-        RawFormat::U16 => 2,
-    };
-    let expected = u64::from(width) * u64::from(height) * bytes_per_sample;
-    let actual = std::fs::metadata(path).map_err(io_err(path))?.len();
-    if actual != expected {
-        return Err(HeightmapError::RawSize {
-            path: path.to_path_buf(),
-            format,
-            width,
-            height,
-            expected,
-            actual,
-        });
-    }
-    let bytes = std::fs::read(path).map_err(io_err(path))?;
-    let samples: Vec<f32> = match format {
-        RawFormat::F32 => bytes
-            .chunks_exact(4)
-            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
-            .collect(),
-        RawFormat::U16 => bytes
-            .chunks_exact(2)
-            .map(|c| f32::from(u16::from_le_bytes([c[0], c[1]])))
-            .collect(),
-    };
-    Heightmap::from_samples(path, width, height, &samples, spec)
 }

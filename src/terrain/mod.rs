@@ -1,8 +1,10 @@
 //! Terrain: heightmap ingest, the quadtree LOD pyramid and per-frame node selection. CPU only.
 
 pub mod ambient_reference;
+pub mod dem;
 pub mod detail;
 pub mod heightmap;
+pub mod imagery;
 pub mod normals;
 pub mod pyramid;
 pub mod resample;
@@ -19,6 +21,8 @@ pub struct Terrain {
     pub pyramid: Pyramid,
     /// What the data is, shown to the user (e.g. "real DEM: Jacksboro fault, USGS 3″").
     pub label: String,
+    /// An orthophoto draped over the ground, if the scene or command line gives one.
+    pub imagery: Option<std::sync::Arc<imagery::Imagery>>,
 }
 
 impl Terrain {
@@ -28,7 +32,30 @@ impl Terrain {
             heightmap,
             pyramid,
             label: label.into(),
+            imagery: None,
         }
+    }
+
+    /// What `render` and `view` print after loading: the heightmap's summary and notes, then the
+    /// imagery's.
+    pub fn load_report(&self) -> Vec<String> {
+        let mut lines = self.heightmap.load_report();
+        if let Some(i) = &self.imagery {
+            lines.push(format!(
+                "imagery: {} ({}×{} texels) over x {:.1} .. {:.1} m, z {:.1} .. {:.1} m ({:.2} × {:.2} m per texel)",
+                i.path.display(),
+                i.width,
+                i.height,
+                i.min_m.x,
+                i.max_m.x,
+                i.min_m.y,
+                i.max_m.y,
+                (i.max_m.x - i.min_m.x) / f64::from(i.width),
+                (i.max_m.y - i.min_m.y) / f64::from(i.height)
+            ));
+            lines.extend(i.notes.iter().cloned());
+        }
+        lines
     }
 
     /// Triangles drawn when every leaf is drawn (the full-resolution count the LOD is compared with).
