@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use super::gray_png::{decode, decode_err};
-use super::{count_nulls, DemGrid, DemInfo, HeightmapError, RgbEncoding};
+use super::{DemGrid, HeightmapError, RgbEncoding};
 
 /// Metres a colour encodes.
 pub fn decode_height(encoding: RgbEncoding, [r, g, b]: [u8; 3]) -> f64 {
@@ -46,22 +46,11 @@ pub(super) fn read(
             }
         })
         .collect();
-    let null_samples = count_nulls(&samples);
-    Ok(DemGrid {
-        width,
-        height,
-        samples,
-        georef: None,
-        info: DemInfo {
-            format: match encoding {
-                RgbEncoding::Terrarium => "Terrarium PNG",
-                RgbEncoding::Mapbox => "Terrain-RGB PNG",
-            },
-            sample_type: "RGB 8-bit".into(),
-            null_samples,
-            ..DemInfo::default()
-        },
-    })
+    let format = match encoding {
+        RgbEncoding::Terrarium => "Terrarium PNG",
+        RgbEncoding::Mapbox => "Terrain-RGB PNG",
+    };
+    Ok(DemGrid::plain(width, height, samples, format, "RGB 8-bit"))
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::{check_dimensions, io_err, DemGrid, DemInfo, HeightmapError};
+use super::{check_dimensions, io_err, DemGrid, HeightmapError};
 
 /// Opens a PNG (or any image the `image` crate recognises by content), header read only.
 pub(super) fn open(
@@ -51,15 +51,5 @@ pub(super) fn read(path: &Path, max_samples: u64) -> Result<DemGrid, HeightmapEr
             })
         }
     };
-    Ok(DemGrid {
-        width,
-        height,
-        samples,
-        georef: None,
-        info: DemInfo {
-            format: "PNG",
-            sample_type: sample_type.into(),
-            ..DemInfo::default()
-        },
-    })
+    Ok(DemGrid::plain(width, height, samples, "PNG", sample_type))
 }

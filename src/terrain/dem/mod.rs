@@ -79,6 +79,31 @@ pub struct DemGrid {
     pub info: DemInfo,
 }
 
+impl DemGrid {
+    /// A grid with no georeference and no nodata value (PNGs, raw files); nulls are counted.
+    pub(crate) fn plain(
+        width: u32,
+        height: u32,
+        samples: Vec<f32>,
+        format: &'static str,
+        sample_type: &str,
+    ) -> Self {
+        let null_samples = count_nulls(&samples);
+        Self {
+            width,
+            height,
+            samples,
+            georef: None,
+            info: DemInfo {
+                format,
+                sample_type: sample_type.into(),
+                null_samples,
+                ..DemInfo::default()
+            },
+        }
+    }
+}
+
 /// How the file stores its samples (for `inspect` and messages).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct DemInfo {

@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use super::{check_dimensions, count_nulls, io_err, DemGrid, DemInfo, HeightmapError, RawFormat};
+use super::{check_dimensions, io_err, DemGrid, HeightmapError, RawFormat};
 
 pub(super) fn read(
     path: &Path,
@@ -45,17 +45,5 @@ pub(super) fn read(
             "uint16 little-endian",
         ),
     };
-    let null_samples = count_nulls(&samples);
-    Ok(DemGrid {
-        width,
-        height,
-        samples,
-        georef: None,
-        info: DemInfo {
-            format: "raw",
-            sample_type: sample_type.into(),
-            null_samples,
-            ..DemInfo::default()
-        },
-    })
+    Ok(DemGrid::plain(width, height, samples, "raw", sample_type))
 }
