@@ -717,6 +717,19 @@ fn scene_positions_may_be_given_in_the_dems_crs() {
     std::fs::write(&scene, text("local", [100.0, 120.0])).unwrap();
     let local = heritage_lod::scene::load_scene(&scene).unwrap();
     assert_eq!(local.start_camera.unwrap().position_m, at);
+    // A camera path file may say the same for itself.
+    let path_file = dir.path().join("path.toml");
+    std::fs::write(
+        &path_file,
+        format!("coordinates = \"crs\"\n[[key]]\nt_s = 0.0\nposition_m = [{e}, 450.0, {n}]\nyaw_deg = 0.0\npitch_deg = 0.0\n[[key]]\nt_s = 1.0\nposition_m = [{}, 450.0, {n}]\nyaw_deg = 0.0\npitch_deg = 0.0\n", e + 10.0),
+    )
+    .unwrap();
+    let path = heritage_lod::scene::camera_path::CameraPath::load(&path_file, &map).unwrap();
+    let eye = path.camera_at(0.0, (640, 360)).position_m;
+    assert!(
+        (eye.x - 100.0).abs() < 1e-6 && (eye.z - 120.0).abs() < 1e-6 && eye.y == 450.0,
+        "{eye:?}"
+    );
     // A DEM with no georeference cannot take CRS positions.
     let png = dir.path().join("plain.png");
     image::GrayImage::from_pixel(9, 9, image::Luma([3]))

@@ -1,6 +1,7 @@
 //! Camera paths: timed key poses, flown by the benchmark and by `view --path`. A file is TOML with
 //! `[[key]]` tables; a key gives either `position_m = [x, y, z]` or `ground_m = [x, z]` with
-//! `above_ground_m` (resolved against the terrain when the scene loads).
+//! `above_ground_m` (resolved against the terrain when the scene loads). `coordinates = "crs"` at
+//! the top makes the keys' x/z the DEM's own coordinates, as in a scene file.
 
 use std::path::{Path, PathBuf};
 
@@ -29,6 +30,8 @@ pub struct KeyFile {
 #[derive(Clone, Debug, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 struct PathFile {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    coordinates: Option<super::file::CoordinatesName>,
     key: Vec<KeyFile>,
 }
 
@@ -71,7 +74,17 @@ impl CameraPath {
             message,
         };
         let text = std::fs::read_to_string(path).map_err(|e| fail(format!("cannot read: {e}")))?;
-        let file: PathFile = toml::from_str(&text).map_err(|e| fail(toml_error(&text, &e)))?;
+        let mut file: PathFile = toml::from_str(&text).map_err(|e| fail(toml_error(&text, &e)))?;
+        if file.coordinates == Some(super::file::CoordinatesName::Crs) {
+            let world = super::crs_positions::crs_to_world(terrain).map_err(fail)?;
+            for k in &mut file.key {
+                k.ground_m = k.ground_m.map(&world);
+                k.position_m = k.position_m.map(|[e, h, n]| {
+                    let [x, z] = world([e, n]);
+                    [x, h, z]
+                });
+            }
+        }
         let mut keys = Vec::with_capacity(file.key.len());
         for (i, k) in file.key.iter().enumerate() {
             let n = i + 1;
@@ -154,7 +167,10 @@ impl CameraPath {
         if out.exists() {
             return Err(fail("already exists".into()));
         }
-        let file = PathFile { key: keys.to_vec() };
+        let file = PathFile {
+            coordinates: None,
+            key: keys.to_vec(),
+        };
         let text = toml::to_string(&file).map_err(|e| fail(format!("cannot encode: {e}")))?;
         std::fs::write(out, text).map_err(|e| fail(format!("cannot write: {e}")))
     }

@@ -181,7 +181,7 @@ pub(super) enum Spacing {
     Xz([f64; 2]),
 }
 
-#[derive(Debug, Deserialize, Clone, Copy, PartialEq)]
+#[derive(Debug, Deserialize, serde::Serialize, Clone, Copy, PartialEq)]
 #[serde(rename_all = "lowercase")]
 pub(super) enum CoordinatesName {
     Local,
