@@ -149,10 +149,11 @@ fn value_noise(p: vec2<f32>) -> f32 {
     return mix(mix(a, b, u.x), mix(c, d, u.x), u.y);
 }
 
-// The ground without imagery: grass and soil varying at field scale (≈ 90 m and 23 m), rock on
-// steep faces (the threshold itself varies so rock edges are ragged), drier grass high up, and a
-// metre-scale mottle that fades out by 150 m, before it could alias.
-fn albedo(n: vec3<f32>, height_m: f32, ground_m: vec2<f32>, distance_m: f32) -> vec3<f32> {
+// The ground without imagery: grass and soil varying at field scale (≈ 90 m and 23 m), lusher in
+// gullies and drier on ridges (concavity, baked into the normal texture's w), rock on steep faces
+// (the threshold itself varies so rock edges are ragged), drier grass high up, and a metre-scale
+// mottle that fades out by 150 m, before it could alias.
+fn albedo(n: vec3<f32>, concavity: f32, height_m: f32, ground_m: vec2<f32>, distance_m: f32) -> vec3<f32> {
     let range = max(terrain.height_range_m.y - terrain.height_range_m.x, 1.0);
     let elevation = clamp((height_m - terrain.height_range_m.x) / range, 0.0, 1.0);
     let macro_n = 0.6 * value_noise(ground_m * (1.0 / 90.0)) + 0.4 * value_noise(ground_m * (1.0 / 23.0));
@@ -161,9 +162,13 @@ fn albedo(n: vec3<f32>, height_m: f32, ground_m: vec2<f32>, distance_m: f32) -> 
     let soil = vec3<f32>(0.27, 0.21, 0.14);
     var ground = mix(lush, dry, clamp(elevation * 0.8 + (macro_n - 0.5) * 0.7, 0.0, 1.0));
     ground = mix(ground, soil, smoothstep(0.62, 0.8, macro_n) * 0.6);
+    // Gullies and hollows (concavity > 0) hold water: lusher; ridges and knolls are drier.
+    ground = mix(ground, lush * 0.85, smoothstep(0.15, 0.6, concavity) * 0.7);
+    ground = mix(ground, dry, smoothstep(0.15, 0.6, -concavity) * 0.5);
     let rock = vec3<f32>(0.34, 0.31, 0.28) * (0.85 + 0.3 * value_noise(ground_m * (1.0 / 7.0)));
     let slope = 1.0 - n.y;
-    let steep = smoothstep(0.16, 0.40, slope + (macro_n - 0.5) * 0.12);
+    // Rock where steep, and a little sooner on ridges, where soil is thin.
+    let steep = smoothstep(0.16, 0.40, slope + (macro_n - 0.5) * 0.12 + max(-concavity, 0.0) * 0.08);
     var base = mix(ground, rock, steep);
     let fine = value_noise(ground_m * (1.0 / 1.3)) - 0.5;
     base = base * (1.0 + 0.35 * fine * (1.0 - smoothstep(40.0, 150.0, distance_m)));
@@ -172,7 +177,8 @@ fn albedo(n: vec3<f32>, height_m: f32, ground_m: vec2<f32>, distance_m: f32) -> 
 
 @fragment
 fn fs_main(in: VsOut) -> Shaded {
-    let n = normalize(textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0).xyz);
+    let packed = textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0);
+    let n = normalize(packed.xyz);
     // Sampled before the discard: implicit derivatives need uniform control flow.
     let uv = (in.ground_m - terrain.imagery_min_m) * terrain.imagery_inv_size_m;
     let photo = textureSample(imagery, imagery_sampler, uv);
@@ -180,7 +186,7 @@ fn fs_main(in: VsOut) -> Shaded {
         discard;
     }
     let height_m = in.rel_pos_m.y + frame.camera_height_m;
-    var base = albedo(n, height_m, in.ground_m, length(in.rel_pos_m));
+    var base = albedo(n, packed.w, height_m, in.ground_m, length(in.rel_pos_m));
     let inside = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0));
     if (terrain.imagery_on == 1u && inside) {
         base = mix(base, photo.rgb, photo.a);
