@@ -26,13 +26,22 @@ struct TerrainUniform {
     // Local metres (from sample (0, 0)) of the imagery's north-west corner, and 1 / its size.
     imagery_min_m: vec2<f32>,
     imagery_inv_size_m: vec2<f32>,
+    // The imagery's size in texels, each array layer's, and image texels per tile step.
+    imagery_texels: vec2<f32>,
+    imagery_tile_texels: vec2<f32>,
+    imagery_content_texels: vec2<f32>,
+    // Texels of neighbour border around each tile's content.
+    imagery_border_texels: f32,
+    // Tiles across and down (layer = row × across + column).
+    imagery_tiles_x: u32,
+    imagery_tiles_y: u32,
 };
 
 @group(1) @binding(0) var<uniform> terrain: TerrainUniform;
 @group(1) @binding(1) var heights: texture_2d<f32>;
 @group(1) @binding(2) var normals: texture_2d<f32>;
 @group(1) @binding(3) var normal_sampler: sampler;
-@group(1) @binding(4) var imagery: texture_2d<f32>;
+@group(1) @binding(4) var imagery: texture_2d_array<f32>;
 @group(1) @binding(5) var imagery_sampler: sampler;
 
 // Null samples are stored as -3e38: WGSL implementations may assume floats are never NaN.
@@ -175,13 +184,26 @@ fn albedo(n: vec3<f32>, concavity: f32, height_m: f32, ground_m: vec2<f32>, dist
     return base;
 }
 
+// The imagery at `uv` (0..1 over the image): its tile's layer, with gradients taken from the
+// continuous image coordinates so mip selection does not jump at tile edges.
+fn sample_imagery(uv: vec2<f32>) -> vec4<f32> {
+    let p = uv * terrain.imagery_texels;
+    let dx = dpdx(p) / terrain.imagery_tile_texels;
+    let dy = dpdy(p) / terrain.imagery_tile_texels;
+    let last = vec2<i32>(i32(terrain.imagery_tiles_x), i32(terrain.imagery_tiles_y)) - 1;
+    let tile = clamp(vec2<i32>(floor(p / terrain.imagery_content_texels)), vec2<i32>(0), last);
+    let local = p - vec2<f32>(tile) * terrain.imagery_content_texels + terrain.imagery_border_texels;
+    let layer = tile.y * i32(terrain.imagery_tiles_x) + tile.x;
+    return textureSampleGrad(imagery, imagery_sampler, local / terrain.imagery_tile_texels, layer, dx, dy);
+}
+
 @fragment
 fn fs_main(in: VsOut) -> Shaded {
     let packed = textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0);
     let n = normalize(packed.xyz);
-    // Sampled before the discard: implicit derivatives need uniform control flow.
+    // Sampled before the discard: derivatives need uniform control flow.
     let uv = (in.ground_m - terrain.imagery_min_m) * terrain.imagery_inv_size_m;
-    let photo = textureSample(imagery, imagery_sampler, uv);
+    let photo = sample_imagery(uv);
     if (in.null_weight > 0.0) {
         discard;
     }

@@ -91,30 +91,46 @@ const CAMERA: [f64; 2] = [60.0, 60.0];
 const CAMERA_HEIGHT: f64 = 200.0;
 
 fn render_top_down(dir: &Path, name: &str, world: &[&std::ffi::OsStr]) -> image::RgbaImage {
+    render_top_down_tiled(dir, name, world, None).0
+}
+
+/// The render, and what the command printed on stderr; `tile` caps the imagery's tile side.
+fn render_top_down_tiled(
+    dir: &Path,
+    name: &str,
+    world: &[&std::ffi::OsStr],
+    tile: Option<u32>,
+) -> (image::RgbaImage, String) {
     let out = dir.join(name);
     let camera = format!("{},{CAMERA_HEIGHT},{},0,-89.99", CAMERA[0], CAMERA[1]);
-    common::stdout_of_success(
-        Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
-            .arg("render")
-            .args(world)
-            .args([
-                "--camera",
-                &camera,
-                "--size",
-                &format!("{SIZE}x{SIZE}"),
-                "--fov",
-                &FOV_DEG.to_string(),
-            ])
-            .args(["--ao", "off", "--no-shadows", "--out"])
-            .arg(&out),
-    );
+    let mut command = Command::new(env!("CARGO_BIN_EXE_heritage-lod"));
+    if let Some(t) = tile {
+        command.env("HERITAGE_LOD_IMAGERY_TILE", t.to_string());
+    }
+    let result = command
+        .arg("render")
+        .args(world)
+        .args([
+            "--camera",
+            &camera,
+            "--size",
+            &format!("{SIZE}x{SIZE}"),
+            "--fov",
+            &FOV_DEG.to_string(),
+        ])
+        .args(["--ao", "off", "--no-shadows", "--out"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&result.stderr).into_owned();
+    assert!(result.status.success(), "{stderr}");
     // Kept where a failing run can be looked at.
     std::fs::copy(
         &out,
         std::env::temp_dir().join(format!("heritage-lod-imagery-{name}")),
     )
     .unwrap();
-    image::open(&out).unwrap().to_rgba8()
+    (image::open(&out).unwrap().to_rgba8(), stderr)
 }
 
 /// Where a ground point at local (x, z) lands on screen (pixel units, continuous).
@@ -221,6 +237,55 @@ fn a_geotiff_and_a_world_file_place_imagery_where_their_coordinates_say() {
         ],
     );
     assert_edges_where_projected(&image, "PNG + world file");
+
+    // The same as a JPEG with a .jgw (its edges lie on 8×8 block boundaries, so compression keeps
+    // them).
+    let jpg = dir.join("photo.jpg");
+    image::RgbImage::from_raw(TEXELS, TEXELS, rgb_pixels())
+        .unwrap()
+        .save(&jpg)
+        .unwrap();
+    std::fs::copy(dir.join("photo.pgw"), dir.join("photo.jgw")).unwrap();
+    let image = render_top_down(
+        dir,
+        "jpeg.png",
+        &[
+            "--heightmap".as_ref(),
+            dem.as_os_str(),
+            "--imagery".as_ref(),
+            jpg.as_os_str(),
+        ],
+    );
+    assert_edges_where_projected(&image, "JPEG + world file");
+}
+
+#[test]
+fn imagery_over_the_texture_side_is_tiled_and_draws_the_same_pixels() {
+    let temp = tempfile::tempdir().unwrap();
+    let dir = temp.path();
+    let dem = flat_dem(dir);
+    let photo = dir.join("photo.tif");
+    geotiff_imagery(&photo, 26915);
+    let world = [
+        "--heightmap".as_ref(),
+        dem.as_os_str(),
+        "--imagery".as_ref(),
+        photo.as_os_str(),
+    ];
+    let (whole, _) = render_top_down_tiled(dir, "whole.png", &world, None);
+    // 64² texels under a 32-texel side: tiles of 32² with 8-texel borders step 16 texels: 4 × 4.
+    let (tiled, stderr) = render_top_down_tiled(dir, "tiled.png", &world, Some(32));
+    assert!(
+        stderr.contains("16 tiles of 32² with 8-texel borders"),
+        "{stderr}"
+    );
+    let differing = whole
+        .pixels()
+        .zip(tiled.pixels())
+        .filter(|(a, b)| a != b)
+        .count();
+    assert_eq!(differing, 0, "tile seams changed {differing} pixels");
+    assert_edges_where_projected(&tiled, "tiled imagery");
 }
 
 #[test]

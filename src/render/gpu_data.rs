@@ -160,11 +160,21 @@ pub struct TerrainUniform {
     /// Local metres (from sample (0, 0)) of the imagery's north-west corner, and 1 / its size.
     pub imagery_min_m: [f32; 2],
     pub imagery_inv_size_m: [f32; 2],
-    pub _pad_end: [f32; 2],
+    /// The imagery's size in texels, each array layer's, and image texels per tile step.
+    pub imagery_texels: [f32; 2],
+    pub imagery_tile_texels: [f32; 2],
+    pub imagery_content_texels: [f32; 2],
+    /// Texels of neighbour border around each tile's content.
+    pub imagery_border_texels: f32,
+    /// Tiles across (layer = row × across + column).
+    pub imagery_tiles_x: u32,
+    pub imagery_tiles_y: u32,
+    pub _pad_end: u32,
 }
 gpu_layout!(TerrainUniform as "TerrainUniform" {
     anchor_offset_m, inv_side, anchor_sample, spacing_m, patch_cells, debug_view, side, imagery_on,
-    height_range_m, imagery_min_m, imagery_inv_size_m, _pad_end,
+    height_range_m, imagery_min_m, imagery_inv_size_m, imagery_texels, imagery_tile_texels,
+    imagery_content_texels, imagery_border_texels, imagery_tiles_x, imagery_tiles_y, _pad_end,
 });
 
 /// Per-node instance attributes of the terrain patch (`NodeInstance` in `terrain.wgsl`).

@@ -12,7 +12,7 @@ use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{NodeInstance, TerrainUniform, NULL_HEIGHT_SENTINEL};
-use super::imagery_texture::ImageryTexture;
+use super::imagery_texture::{ImageryTexture, Tiling};
 use super::instance_buffer::InstanceBuffer;
 use super::shaders;
 use super::upload_version::UploadVersion;
@@ -69,6 +69,7 @@ pub struct TerrainPass {
     height_range_m: (f32, f32),
     /// The imagery's north-west corner (local metres) and 1 / its size; `None`: no imagery.
     imagery_placement: Option<(glam::DVec2, glam::DVec2)>,
+    imagery_tiling: Tiling,
 }
 
 impl TerrainPass {
@@ -136,6 +137,7 @@ impl TerrainPass {
             origin_m: heightmap.origin_m(),
             height_range_m: heightmap.height_range_m(),
             imagery_placement: imagery.placement,
+            imagery_tiling: imagery.tiling,
         })
     }
 
@@ -238,7 +240,13 @@ impl TerrainPass {
             imagery_inv_size_m: self
                 .imagery_placement
                 .map_or([0.0; 2], |(_, inv)| inv.as_vec2().to_array()),
-            _pad_end: [0.0; 2],
+            imagery_texels: pair(self.imagery_tiling.image),
+            imagery_tile_texels: pair(self.imagery_tiling.tile),
+            imagery_content_texels: pair(self.imagery_tiling.content),
+            imagery_border_texels: self.imagery_tiling.border as f32,
+            imagery_tiles_x: self.imagery_tiling.tiles.0,
+            imagery_tiles_y: self.imagery_tiling.tiles.1,
+            _pad_end: 0,
         }
     }
 
@@ -302,6 +310,11 @@ fn texture_entry(binding: u32, filterable: bool) -> wgpu::BindGroupLayoutEntry {
     }
 }
 
+/// A texel size as the shader's vec2<f32>.
+fn pair((a, b): (u32, u32)) -> [f32; 2] {
+    [a as f32, b as f32]
+}
+
 /// Group 1 of the terrain pipeline: uniform, heights, normals and their sampler, imagery and its.
 fn terrain_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -316,7 +329,16 @@ fn terrain_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
                 ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                 count: None,
             },
-            texture_entry(4, true),
+            wgpu::BindGroupLayoutEntry {
+                binding: 4,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Float { filterable: true },
+                    view_dimension: wgpu::TextureViewDimension::D2Array,
+                    multisampled: false,
+                },
+                count: None,
+            },
             wgpu::BindGroupLayoutEntry {
                 binding: 5,
                 visibility: wgpu::ShaderStages::FRAGMENT,

@@ -11,8 +11,9 @@ use crate::terrain::heightmap::{HeightSource, Heightmap, RawFormat, RgbEncoding}
 use crate::terrain::imagery::{self, ImageryPlacement};
 use crate::terrain::Terrain;
 
-/// The largest imagery side loaded; the renderer halves it further for a smaller adapter limit.
-pub const IMAGERY_MAX_SIDE: u32 = 16384;
+/// The memory budget for draped imagery: 2^28 texels (1 GiB as RGBA, e.g. 16384²); larger images
+/// are halved to fit. Images over the adapter's texture side are tiled, not halved.
+pub const IMAGERY_MAX_TEXELS: u64 = 1 << 28;
 
 /// Loads an orthophoto and drapes it over `terrain`: placed by its georeference, or by `bounds`
 /// (world [west x, north z, east x, south z], metres) where given.
@@ -28,7 +29,7 @@ pub(super) fn attach_imagery(
         },
         None => ImageryPlacement::FromFile,
     };
-    let loaded = imagery::load(path, placement, &terrain.heightmap, IMAGERY_MAX_SIDE)?;
+    let loaded = imagery::load(path, placement, &terrain.heightmap, IMAGERY_MAX_TEXELS)?;
     terrain.imagery = Some(std::sync::Arc::new(loaded));
     Ok(())
 }

@@ -3,8 +3,9 @@
 //! covers. The renderer samples it by ground position, so it never swims as nodes change level.
 //!
 //! Refused, never guessed: imagery in another CRS than the DEM (both named), rotated world files,
-//! georeferenced imagery over a DEM without a georeference. Imagery larger than the adapter's
-//! texture limit is halved until it fits, and the load says so.
+//! georeferenced imagery over a DEM without a georeference. Imagery over the memory budget
+//! (`max_texels`) is halved until it fits, and the load says so; imagery over the adapter's
+//! texture limit is split into tiles by the renderer.
 
 use std::path::{Path, PathBuf};
 
@@ -198,17 +199,18 @@ fn check_same_crs(path: &Path, image: Crs, dem: Crs, dem_path: &str) -> Result<(
     ))
 }
 
-/// Halves an image (2×2 box) until both sides fit `max_side`.
-fn fit(image: image::RgbaImage, max_side: u32, notes: &mut Vec<String>) -> image::RgbaImage {
+/// Halves an image (2×2 box) until it holds at most `max_texels`.
+fn fit(image: image::RgbaImage, max_texels: u64, notes: &mut Vec<String>) -> image::RgbaImage {
     let (w0, h0) = image.dimensions();
     let mut image = image;
-    while image.width() > max_side || image.height() > max_side {
+    while u64::from(image.width()) * u64::from(image.height()) > max_texels.max(1) {
         let (w, h) = (image.width().div_ceil(2), image.height().div_ceil(2));
         image = image::imageops::resize(&image, w, h, image::imageops::FilterType::Triangle);
     }
     if image.width() != w0 {
         notes.push(format!(
-            "imagery {w0}×{h0} is over the adapter's {max_side}-texel limit; drawn at {}×{} (tiling it is not done yet)",
+            "imagery {w0}×{h0} is over the budget of {max_texels} texels ({} MiB); drawn at {}×{}",
+            (max_texels * 4) >> 20,
             image.width(),
             image.height()
         ));
@@ -251,12 +253,12 @@ fn resample_to_local(
     (out, min, max)
 }
 
-/// Loads imagery and places it over `dem`; images larger than `max_side` texels are halved to fit.
+/// Loads imagery and places it over `dem`; images over `max_texels` are halved to fit.
 pub fn load(
     path: &Path,
     placement: ImageryPlacement,
     dem: &Heightmap,
-    max_side: u32,
+    max_texels: u64,
 ) -> Result<Imagery, HeightmapError> {
     let ext = path
         .extension()
@@ -341,7 +343,7 @@ pub fn load(
             }
         }
     };
-    let image = fit(image, max_side, &mut notes);
+    let image = fit(image, max_texels, &mut notes);
     Ok(Imagery {
         width: image.width(),
         height: image.height(),
