@@ -47,6 +47,9 @@ pub fn run_inspect(args: &InspectConfig) -> Result<()> {
     let scene = load_scene(&path)?;
     let load_s = start.elapsed().as_secs_f64();
     println!("{}: {}", path.display(), scene.label);
+    for warning in &scene.warnings {
+        println!("  warning: {warning}");
+    }
     println!("  terrain: {}", scene.terrain.label);
     let hm = &scene.terrain.heightmap;
     let extent = hm.data_extent_m();

@@ -46,7 +46,7 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
     crate::output_files::refuse_existing(&config.out, config.overwrite)?;
     let size = config.size;
     let mut scene = config.world.load()?;
-    for line in scene.terrain.load_report() {
+    for line in scene.load_report() {
         eprintln!("{line}");
     }
     config.view.apply_to_scene(&mut scene);
@@ -164,6 +164,7 @@ fn overlay_info(
         terrain_label: scene.terrain.label.clone(),
         adapter: gpu.describe(),
         adapter_lacks: gpu.limitations(),
+        scene_warnings: scene.warnings.clone(),
         techniques: techniques.name(),
         tau_px: techniques.tau_px,
         full_detail_triangles: scene.full_detail_triangles(),

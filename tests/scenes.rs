@@ -136,6 +136,27 @@ fn write_scene(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
 }
 
 #[test]
+fn a_forest_that_places_nothing_says_so_in_the_scenes_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = write_scene(
+        dir.path(),
+        "off_map.toml",
+        "[[forest]]\nprocedural = { kind = \"broadleaf\", triangles = 2000 }\ncount = 5\ncentre_m = [1.0e6, 1.0e6]\nradius_m = 10.0\n",
+    );
+    let scene = load_scene(&path).unwrap();
+    assert_eq!(scene.warnings.len(), 1, "{:?}", scene.warnings);
+    let w = &scene.warnings[0];
+    assert!(
+        w.contains("[[forest]] 1: placed 0 of 5 trees") && w.contains("off the terrain"),
+        "{w}"
+    );
+    assert!(scene
+        .load_report()
+        .iter()
+        .any(|l| l == &format!("warning: {w}")));
+}
+
+#[test]
 fn bad_scenes_name_the_file_the_line_and_the_key() {
     let dir = tempfile::tempdir().unwrap();
     let cases = [
@@ -146,6 +167,9 @@ fn bad_scenes_name_the_file_the_line_and_the_key() {
         ("bad_kind.toml", "[[mover]]\nkind = \"dragon\"\ncount = 1\nspeed_mps = 1.0\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 4", "dragon"]),
         ("bad_ao.toml", "[shading]\nao = \"extreme\"\n", vec!["line 4", "extreme"]),
         ("bad_radius.toml", "[shading]\nao_radius_m = -2.0\n", vec!["line 4", "positive number of metres"]),
+        ("huge_upsample.toml", "[terrain.upsample]\nside = 65537\n", vec!["line 4", "over the budget", "8193"]),
+        ("no_triangles.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\", triangles = 0 }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 4", "from 100 to 5000000 triangles"]),
+        ("inf_birds.toml", "[[mover]]\nkind = \"bird\"\ncount = 1\nspeed_mps = 1.0\nabove_ground_m = inf\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 7", "finite height"]),
     ];
     for (file, body, needles) in cases {
         let path = write_scene(dir.path(), file, body);
@@ -161,6 +185,25 @@ fn bad_scenes_name_the_file_the_line_and_the_key() {
             assert!(message.contains(n), "{file}: {message:?} lacks {n:?}");
         }
     }
+    // A zero sun direction (a top-level key, before [terrain]).
+    let zero_sun = dir.path().join("zero_sun.toml");
+    let dem = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("assets/terrain/jacksboro_fault_dem_403x344.png");
+    std::fs::write(
+        &zero_sun,
+        format!(
+            "sun_direction = [0.0, 0.0, 0.0]\n[terrain]\nheightmap = {:?}\n",
+            dem.display().to_string()
+        ),
+    )
+    .unwrap();
+    let message = load_scene(&zero_sun).err().unwrap().to_string();
+    assert!(
+        message.contains("zero_sun.toml")
+            && message.contains("line 1")
+            && message.contains("non-zero direction"),
+        "{message}"
+    );
     // A missing model names the scene and the model file.
     let path = write_scene(
         dir.path(),

@@ -201,6 +201,7 @@ impl Viewer {
             terrain_label: self.scene.terrain.label.clone(),
             adapter: state.map(|s| s.gpu.describe()).unwrap_or_default(),
             adapter_lacks: state.map(|s| s.adapter_lacks.clone()).unwrap_or_default(),
+            scene_warnings: self.scene.warnings.clone(),
             techniques: self.techniques.name(),
             tau_px: self.techniques.tau_px,
             frame_ms: f64::from(history.iter().sum::<f32>() / history.len().max(1) as f32),

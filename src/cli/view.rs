@@ -166,7 +166,7 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
     }
     let settings = args.view.settings()?;
     let mut scene = args.world.source()?.load()?;
-    for line in scene.terrain.load_report() {
+    for line in scene.load_report() {
         eprintln!("{line}");
     }
     settings.apply_to_scene(&mut scene);

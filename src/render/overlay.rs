@@ -20,6 +20,8 @@ pub struct OverlayInfo {
     pub adapter: String,
     /// What the adapter lacks and what that turns off ([`Gpu::limitations`]).
     pub adapter_lacks: Vec<String>,
+    /// What the scene asked for but could not place (`Scene::warnings`).
+    pub scene_warnings: Vec<String>,
     pub techniques: String,
     pub tau_px: f32,
     /// Frame time, milliseconds (smoothed by the caller), and its recent history for the graph.
@@ -124,6 +126,7 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
     ]
     .into_iter()
     .chain(lacks)
+    .chain(info.scene_warnings.iter().map(|w| format!("warning: {w}")))
     .chain([format!(
         "technique: {} (τ = {} px)",
         info.techniques, info.tau_px

@@ -19,6 +19,7 @@ pub(super) struct SceneFile {
     pub(super) terrain: TerrainSection,
     pub(super) camera: Option<CameraSection>,
     /// Direction towards the sun (x east, y up, z south).
+    #[serde(default, deserialize_with = "super::value_checks::direction")]
     pub(super) sun_direction: Option<[f32; 3]>,
     /// Camera path file for the benchmark and `view --path`.
     pub(super) camera_path: Option<PathBuf>,
@@ -78,6 +79,7 @@ pub(super) struct TerrainSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct UpsampleSection {
+    #[serde(deserialize_with = "super::value_checks::upsample_side")]
     pub(super) side: u32,
     #[serde(default = "default_seed")]
     pub(super) seed: u64,
@@ -121,6 +123,7 @@ pub(super) struct ProceduralTree {
     pub(super) kind: TreeKind,
     #[serde(default = "default_seed")]
     pub(super) seed: u64,
+    #[serde(default, deserialize_with = "super::value_checks::tree_triangles")]
     pub(super) triangles: Option<u32>,
     pub(super) height_m: Option<f32>,
 }
@@ -162,7 +165,7 @@ pub(super) struct MoverSection {
     #[serde(default = "default_seed")]
     pub(super) seed: u64,
     pub(super) speed_mps: f64,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "super::value_checks::height_above_ground")]
     pub(super) above_ground_m: f64,
     /// A circle route...
     pub(super) centre_m: Option<[f64; 2]>,

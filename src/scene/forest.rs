@@ -112,12 +112,5 @@ pub fn place_forest(
             scale,
         ));
     }
-    if (placed.len() as u32) < params.count {
-        log::warn!(
-            "forest: placed {} of {} trees (the area is too small, steep or crowded)",
-            placed.len(),
-            params.count
-        );
-    }
     placed
 }

@@ -44,7 +44,14 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         super::terrain_source::attach_imagery(&mut terrain, &base.join(imagery), bounds)?;
         clock.lap("imagery");
     }
-    let trees = at.forests(&file.forest, &terrain, &placed.footprints, &mut models)?;
+    let mut warnings = Vec::new();
+    let trees = at.forests(
+        &file.forest,
+        &terrain,
+        &placed.footprints,
+        &mut models,
+        &mut warnings,
+    )?;
     let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
     clock.lap("forest");
     let movers = add_movers(&file.mover, &mut models);
@@ -77,6 +84,7 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         camera_path,
         load_times_ms: clock.laps,
         source_files: source_files(path, &base, &file),
+        warnings,
     })
 }
 
@@ -268,9 +276,10 @@ impl SceneFileAt<'_> {
         terrain: &Terrain,
         footprints: &[Footprint],
         models: &mut Vec<Model>,
+        warnings: &mut Vec<String>,
     ) -> Result<Vec<Instance>, SceneError> {
         let mut trees = Vec::new();
-        for f in sections {
+        for (i, f) in sections.iter().enumerate() {
             let model = forest_model(self.base, f).map_err(|e| self.model_error(e))?;
             let index = models.len() as u32;
             let crown = f64::from(model.chain.bounds.size().x.max(model.chain.bounds.size().z));
@@ -284,13 +293,23 @@ impl SceneFileAt<'_> {
                 scale: f.scale.map_or((0.85, 1.15), |[a, b]| (a, b)),
                 min_spacing_m: f.min_spacing_m.unwrap_or(crown * 0.45),
             };
-            trees.extend(forest::place_forest(
-                &terrain.heightmap,
-                &params,
-                index,
-                &model,
-                footprints,
-            ));
+            let placed =
+                forest::place_forest(&terrain.heightmap, &params, index, &model, footprints);
+            if (placed.len() as u32) < f.count {
+                let [x, z] = f.centre_m;
+                let why = if terrain.heightmap.height_at_world(x, z).is_none() {
+                    format!("its centre ({x}, {z}) m is off the terrain")
+                } else {
+                    "the area is too small, steep or crowded".to_string()
+                };
+                warnings.push(format!(
+                    "[[forest]] {}: placed {} of {} trees ({why})",
+                    i + 1,
+                    placed.len(),
+                    f.count
+                ));
+            }
+            trees.extend(placed);
             models.push(model);
         }
         Ok(trees)

@@ -17,6 +17,7 @@ pub mod model;
 pub mod movers;
 pub mod sidecar;
 mod terrain_source;
+mod value_checks;
 pub mod world_source;
 
 use std::path::{Path, PathBuf};
@@ -135,6 +136,9 @@ pub struct Scene {
     pub load_times_ms: Vec<(&'static str, f64)>,
     /// Every file the scene was made from (scene file first), for the benchmark's scene hash.
     pub source_files: Vec<PathBuf>,
+    /// What the file asked for but could not be placed (a forest off the map, …): shown by
+    /// `render`, `view` (and its overlay) and `inspect`.
+    pub warnings: Vec<String>,
 }
 
 /// A scene's AO and shadow settings; the command line overrides each one it names.
@@ -179,6 +183,14 @@ pub struct Objects {
 pub const TREE_GRID_CELL_M: f64 = 48.0;
 
 impl Scene {
+    /// What `render` and `view` print after loading: the terrain's summary and notes, then a
+    /// "warning:" line for each thing the scene could not place.
+    pub fn load_report(&self) -> Vec<String> {
+        let mut lines = self.terrain.load_report();
+        lines.extend(self.warnings.iter().map(|w| format!("warning: {w}")));
+        lines
+    }
+
     /// A scene of a bare terrain.
     pub fn terrain_only(terrain: Terrain) -> Self {
         Self {
@@ -191,6 +203,7 @@ impl Scene {
             camera_path: None,
             load_times_ms: Vec::new(),
             source_files: Vec::new(),
+            warnings: Vec::new(),
         }
     }
 

@@ -21,7 +21,8 @@ use std::path::{Path, PathBuf};
 
 use georef::Georef;
 
-/// Default memory budget for the padded height grid: 2^28 samples (1 GiB of `f32`), i.e. 16385² fits.
+/// Default memory budget for the padded height grid: 2^28 samples (1 GiB of `f32`): 8193² fits,
+/// 16385² is just over (and over the 16384-texel texture side of most adapters too).
 pub const DEFAULT_MAX_SAMPLES: u64 = 1 << 28;
 
 /// Sample layout of a headerless raw file (little-endian, row-major, row 0 first).
