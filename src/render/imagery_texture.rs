@@ -10,7 +10,7 @@
 use glam::DVec2;
 
 use super::gpu::Gpu;
-use super::texture_array::array_layer_count;
+use super::texture_array::{array_view, srgb_array, write_level};
 use crate::terrain::imagery::Imagery;
 
 /// The texture and what the terrain shader needs to place it.
@@ -142,47 +142,25 @@ fn mip_chain(rgba: Vec<u8>, width: u32, height: u32) -> Vec<(Vec<u8>, u32, u32)>
     levels
 }
 
-/// A texture array of `layers`, each a mip chain of the same sizes (allocated with the layer
-/// count GL takes for an array; any extra layer is never read).
+/// A texture array of `layers`, each a mip chain of the same sizes.
 fn create(gpu: &Gpu, layers: &[Vec<(Vec<u8>, u32, u32)>]) -> wgpu::Texture {
     let (_, w, h) = layers[0][0];
-    let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some("TerrainPass::imagery"),
-        size: wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: array_layer_count(layers.len() as u32),
-        },
-        mip_level_count: layers[0].len() as u32,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Rgba8UnormSrgb,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    });
+    let texture = srgb_array(
+        gpu,
+        "TerrainPass::imagery",
+        (w, h),
+        layers.len() as u32,
+        layers[0].len() as u32,
+    );
     for (layer, levels) in layers.iter().enumerate() {
         for (level, (data, lw, lh)) in levels.iter().enumerate() {
-            let at = wgpu::TexelCopyTextureInfo {
-                texture: &texture,
-                mip_level: level as u32,
-                origin: wgpu::Origin3d {
-                    x: 0,
-                    y: 0,
-                    z: layer as u32,
-                },
-                aspect: wgpu::TextureAspect::All,
-            };
-            let layout = wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(lw * 4),
-                rows_per_image: Some(*lh),
-            };
-            let size = wgpu::Extent3d {
-                width: *lw,
-                height: *lh,
-                depth_or_array_layers: 1,
-            };
-            gpu.queue.write_texture(at, data, layout, size);
+            write_level(
+                gpu,
+                &texture,
+                (layer as u32, level as u32),
+                data,
+                (*lw, *lh),
+            );
         }
     }
     texture
@@ -249,13 +227,6 @@ impl ImageryTexture {
             tiling,
         }
     }
-}
-
-fn array_view(texture: &wgpu::Texture) -> wgpu::TextureView {
-    texture.create_view(&wgpu::TextureViewDescriptor {
-        dimension: Some(wgpu::TextureViewDimension::D2Array),
-        ..Default::default()
-    })
 }
 
 #[cfg(test)]

@@ -96,6 +96,86 @@ pub fn array_layer_count(layers: u32) -> u32 {
     }
 }
 
+/// An empty `Rgba8UnormSrgb` 2D array of `layers` layers of `width × height` with `levels` mips,
+/// allocated with the layer count GL takes for an array ([`array_layer_count`]).
+pub fn srgb_array(
+    gpu: &Gpu,
+    label: &str,
+    size: (u32, u32),
+    layers: u32,
+    levels: u32,
+) -> wgpu::Texture {
+    gpu.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: size.0,
+            height: size.1,
+            depth_or_array_layers: array_layer_count(layers),
+        },
+        mip_level_count: levels,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: wgpu::TextureFormat::Rgba8UnormSrgb,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    })
+}
+
+/// Writes one mip `level` of one `layer`: `rgba` is `width × height` tightly packed texels.
+pub fn write_level(
+    gpu: &Gpu,
+    texture: &wgpu::Texture,
+    (layer, level): (u32, u32),
+    rgba: &[u8],
+    (width, height): (u32, u32),
+) {
+    gpu.queue.write_texture(
+        wgpu::TexelCopyTextureInfo {
+            texture,
+            mip_level: level,
+            origin: wgpu::Origin3d {
+                x: 0,
+                y: 0,
+                z: layer,
+            },
+            aspect: wgpu::TextureAspect::All,
+        },
+        rgba,
+        wgpu::TexelCopyBufferLayout {
+            offset: 0,
+            bytes_per_row: Some(width * 4),
+            rows_per_image: Some(height),
+        },
+        wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: 1,
+        },
+    );
+}
+
+/// A view of the whole texture as a 2D array.
+pub fn array_view(texture: &wgpu::Texture) -> wgpu::TextureView {
+    texture.create_view(&wgpu::TextureViewDescriptor {
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    })
+}
+
+/// A fragment-stage binding of a filterable 2D array texture.
+pub fn array_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable: true },
+            view_dimension: wgpu::TextureViewDimension::D2Array,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
 /// Uploads mip chains as one `Rgba8UnormSrgb` 2D array (layers resized to the largest side, capped at
 /// [`MAX_LAYER_SIDE`]). No layers: one white layer, so untextured models bind the same way.
 pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::TextureView {
@@ -119,20 +199,7 @@ pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::
         .next_power_of_two()
         .min(MAX_LAYER_SIDE);
     let levels = side.ilog2() + 1;
-    let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size: wgpu::Extent3d {
-            width: side,
-            height: side,
-            depth_or_array_layers: array_layer_count(chains.len() as u32),
-        },
-        mip_level_count: levels,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Rgba8UnormSrgb,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    });
+    let texture = srgb_array(gpu, label, (side, side), chains.len() as u32, levels);
     for (layer, chain) in chains.iter().enumerate() {
         // Re-derive the chain at the array's size when the source differs.
         let resized;
@@ -144,36 +211,16 @@ pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::
             _ => chain,
         };
         for (level, mip) in chain.iter().enumerate().take(levels as usize) {
-            let (w, h) = mip.dimensions();
-            gpu.queue.write_texture(
-                wgpu::TexelCopyTextureInfo {
-                    texture: &texture,
-                    mip_level: level as u32,
-                    origin: wgpu::Origin3d {
-                        x: 0,
-                        y: 0,
-                        z: layer as u32,
-                    },
-                    aspect: wgpu::TextureAspect::All,
-                },
+            write_level(
+                gpu,
+                &texture,
+                (layer as u32, level as u32),
                 mip.as_raw(),
-                wgpu::TexelCopyBufferLayout {
-                    offset: 0,
-                    bytes_per_row: Some(w * 4),
-                    rows_per_image: Some(h),
-                },
-                wgpu::Extent3d {
-                    width: w,
-                    height: h,
-                    depth_or_array_layers: 1,
-                },
+                mip.dimensions(),
             );
         }
     }
-    texture.create_view(&wgpu::TextureViewDescriptor {
-        dimension: Some(wgpu::TextureViewDimension::D2Array),
-        ..Default::default()
-    })
+    array_view(&texture)
 }
 
 #[cfg(test)]
