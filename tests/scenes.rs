@@ -166,10 +166,10 @@ fn bad_scenes_name_the_file_the_line_and_the_key() {
         ("both_models.toml", "[[forest]]\nmodel = \"a.glb\"\nprocedural = { kind = \"conifer\" }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["[[forest]] 1", "model"]),
         ("bad_kind.toml", "[[mover]]\nkind = \"dragon\"\ncount = 1\nspeed_mps = 1.0\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 4", "dragon"]),
         ("bad_ao.toml", "[shading]\nao = \"extreme\"\n", vec!["line 4", "extreme"]),
-        ("bad_radius.toml", "[shading]\nao_radius_m = -2.0\n", vec!["line 4", "positive number of metres"]),
+        ("bad_radius.toml", "[shading]\nao_radius_m = -2.0\n", vec!["line 4", "shading.ao_radius_m", "-2", "above 0, at most 1000 m"]),
         ("huge_upsample.toml", "[terrain.upsample]\nside = 65537\n", vec!["line 4", "over the budget", "8193"]),
-        ("no_triangles.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\", triangles = 0 }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 4", "from 100 to 5000000 triangles"]),
-        ("inf_birds.toml", "[[mover]]\nkind = \"bird\"\ncount = 1\nspeed_mps = 1.0\nabove_ground_m = inf\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 7", "finite height"]),
+        ("no_triangles.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\", triangles = 0 }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 4", "forest.procedural.triangles", "= 0", "100 to 5,000,000 triangles"]),
+        ("inf_birds.toml", "[[mover]]\nkind = \"bird\"\ncount = 1\nspeed_mps = 1.0\nabove_ground_m = inf\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 7", "mover.above_ground_m", "inf", "-1000 to 10,000 m"]),
     ];
     for (file, body, needles) in cases {
         let path = write_scene(dir.path(), file, body);
@@ -201,7 +201,8 @@ fn bad_scenes_name_the_file_the_line_and_the_key() {
     assert!(
         message.contains("zero_sun.toml")
             && message.contains("line 1")
-            && message.contains("non-zero direction"),
+            && message.contains("sun_direction")
+            && message.contains("zero vector"),
         "{message}"
     );
     // A missing model names the scene and the model file.

@@ -74,6 +74,7 @@ impl CameraPath {
             message,
         };
         let text = std::fs::read_to_string(path).map_err(|e| fail(format!("cannot read: {e}")))?;
+        super::key_check::check(&text, super::keys::PATH_KEYS).map_err(fail)?;
         let mut file: PathFile = toml::from_str(&text).map_err(|e| fail(toml_error(&text, &e)))?;
         if file.coordinates == Some(super::file::CoordinatesName::Crs) {
             let world = super::crs_positions::crs_to_world(terrain).map_err(fail)?;

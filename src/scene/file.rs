@@ -19,7 +19,7 @@ pub(super) struct SceneFile {
     pub(super) terrain: TerrainSection,
     pub(super) camera: Option<CameraSection>,
     /// Direction towards the sun (x east, y up, z south).
-    #[serde(default, deserialize_with = "super::value_checks::direction")]
+    #[serde(default)]
     pub(super) sun_direction: Option<[f32; 3]>,
     /// Camera path file for the benchmark and `view --path`.
     pub(super) camera_path: Option<PathBuf>,
@@ -37,21 +37,8 @@ pub(super) struct SceneFile {
 #[serde(deny_unknown_fields)]
 pub(super) struct ShadingSection {
     pub(super) ao: Option<AoQuality>,
-    #[serde(default, deserialize_with = "positive_metres")]
     pub(super) ao_radius_m: Option<f32>,
     pub(super) shadows: Option<bool>,
-}
-
-/// A finite length above zero; serde's error carries the value's line and column.
-fn positive_metres<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<f32>, D::Error> {
-    let v = f32::deserialize(d)?;
-    if v.is_finite() && v > 0.0 {
-        Ok(Some(v))
-    } else {
-        Err(serde::de::Error::custom(format!(
-            "must be a positive number of metres, not {v}"
-        )))
-    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -79,7 +66,6 @@ pub(super) struct TerrainSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct UpsampleSection {
-    #[serde(deserialize_with = "super::value_checks::upsample_side")]
     pub(super) side: u32,
     #[serde(default = "default_seed")]
     pub(super) seed: u64,
@@ -123,7 +109,7 @@ pub(super) struct ProceduralTree {
     pub(super) kind: TreeKind,
     #[serde(default = "default_seed")]
     pub(super) seed: u64,
-    #[serde(default, deserialize_with = "super::value_checks::tree_triangles")]
+    #[serde(default)]
     pub(super) triangles: Option<u32>,
     pub(super) height_m: Option<f32>,
 }
@@ -165,7 +151,7 @@ pub(super) struct MoverSection {
     #[serde(default = "default_seed")]
     pub(super) seed: u64,
     pub(super) speed_mps: f64,
-    #[serde(default, deserialize_with = "super::value_checks::height_above_ground")]
+    #[serde(default)]
     pub(super) above_ground_m: f64,
     /// A circle route...
     pub(super) centre_m: Option<[f64; 2]>,
@@ -215,62 +201,6 @@ pub(super) struct CameraSection {
     pub(super) above_ground_m: Option<f64>,
     pub(super) yaw_deg: f32,
     pub(super) pitch_deg: f32,
-}
-
-/// Checks the values serde cannot: counts, ranges, one-of choices. Messages name the section and key.
-pub(super) fn validate(file: &SceneFile) -> Result<(), String> {
-    for (i, f) in file.forest.iter().enumerate() {
-        let at = format!("[[forest]] {}", i + 1);
-        if f.model.is_some() == f.procedural.is_some() {
-            return Err(format!("{at}: give exactly one of `model` or `procedural`"));
-        }
-        if f.count > 100_000 {
-            return Err(format!(
-                "{at}: count {} is above the limit of 100000",
-                f.count
-            ));
-        }
-        if !(f.radius_m.is_finite() && f.radius_m > 0.0) {
-            return Err(format!("{at}: radius_m must be a positive number"));
-        }
-        if let Some([a, b]) = f.scale {
-            if !(a > 0.0 && b >= a && b.is_finite()) {
-                return Err(format!(
-                    "{at}: scale must be [min, max] with 0 < min <= max"
-                ));
-            }
-        }
-    }
-    for (i, b) in file.building.iter().enumerate() {
-        if b.portals.is_some() && b.cells.is_some() {
-            return Err(format!(
-                "[[building]] {}: give `portals` (IFC rooms) or `cells` (boxes), not both",
-                i + 1
-            ));
-        }
-        if !(b.scale.is_finite() && b.scale > 0.0) {
-            return Err(format!(
-                "[[building]] {}: scale must be a positive number",
-                i + 1
-            ));
-        }
-    }
-    for (i, m) in file.mover.iter().enumerate() {
-        let at = format!("[[mover]] {}", i + 1);
-        let circle = m.centre_m.is_some() && m.radius_m.is_some();
-        if circle == m.waypoints.is_some() {
-            return Err(format!(
-                "{at}: give either centre_m with radius_m, or waypoints"
-            ));
-        }
-        if m.waypoints.as_ref().is_some_and(|w| w.len() < 2) {
-            return Err(format!("{at}: waypoints needs at least 2 points"));
-        }
-        if !m.speed_mps.is_finite() {
-            return Err(format!("{at}: speed_mps must be a number"));
-        }
-    }
-    Ok(())
 }
 
 /// Formats a toml error as "line L, column C (`the line`): message", so the key is always named.

@@ -9,7 +9,7 @@ use glam::{DVec2, Vec3};
 use super::building;
 use super::camera_path::{self, CameraPath};
 use super::cpg::Cpg;
-use super::file::{toml_error, validate, BuildingSection, ForestSection, MoverSection, SceneFile};
+use super::file::{toml_error, BuildingSection, ForestSection, MoverSection, SceneFile};
 use super::forest::Footprint;
 use super::forest::{self, ForestParams};
 use super::instance::{Instance, InstanceGrid};
@@ -106,8 +106,9 @@ fn read_scene_file(path: &Path) -> Result<(SceneFile, PathBuf), SceneError> {
         path: path.to_path_buf(),
         message,
     };
+    // The key table first (every value's range, every table's rules), then serde's typed read.
+    super::key_check::check(&text, super::keys::SCENE_KEYS).map_err(parse_error)?;
     let file: SceneFile = toml::from_str(&text).map_err(|e| parse_error(toml_error(&text, &e)))?;
-    validate(&file).map_err(parse_error)?;
     let base = path.parent().unwrap_or(Path::new(".")).to_path_buf();
     Ok((file, base))
 }
@@ -394,7 +395,7 @@ fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {
             };
             Model::procedural_tree(&format!("procedural {:?} #{}", p.kind, p.seed), &params)
         }
-        (None, None) => unreachable!("validated: a forest has a model"),
+        (None, None) => unreachable!("key_check: a forest has a model or procedural"),
     };
     if let Some(px) = f.impostor_below_px {
         model.impostor_below_px = (px > 0.0).then_some(px);

@@ -12,12 +12,13 @@ mod crs_positions;
 pub mod file;
 pub mod forest;
 pub mod instance;
+mod key_check;
+pub mod keys;
 mod load;
 pub mod model;
 pub mod movers;
 pub mod sidecar;
 mod terrain_source;
-mod value_checks;
 pub mod world_source;
 
 use std::path::{Path, PathBuf};

@@ -1,0 +1,954 @@
+//! Every key a scene file or camera path file may hold: its type, unit, default and allowed range,
+//! and the rules between keys of one table. `key_check` validates a file against this table before
+//! serde reads it, and the README's key list is generated from it (`markdown`), so the two cannot
+//! drift.
+
+use crate::terrain::heightmap::{padded_side, DEFAULT_MAX_SAMPLES};
+
+/// One key: `path` is dotted from the file's top (`forest.procedural.kind`; an array of tables
+/// such as `[[forest]]` is one name for every element).
+#[derive(Clone, Copy, Debug)]
+pub struct Key {
+    pub path: &'static str,
+    pub kind: Kind,
+    pub unit: &'static str,
+    /// `REQUIRED`, or what applies when the key is absent.
+    pub default: &'static str,
+    pub about: &'static str,
+}
+
+/// What `default` says of a key that must be given.
+pub const REQUIRED: &str = "required";
+
+/// A closed or half-open interval of numbers.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Range {
+    pub lo: f64,
+    pub hi: f64,
+    /// The value must be above `lo`, not equal to it.
+    pub lo_open: bool,
+}
+
+impl Range {
+    pub const fn closed(lo: f64, hi: f64) -> Self {
+        Range {
+            lo,
+            hi,
+            lo_open: false,
+        }
+    }
+
+    /// Above `lo`, at most `hi`.
+    pub const fn above(lo: f64, hi: f64) -> Self {
+        Range {
+            lo,
+            hi,
+            lo_open: true,
+        }
+    }
+
+    pub fn contains(&self, v: f64) -> bool {
+        v.is_finite() && v <= self.hi && (v > self.lo || (!self.lo_open && v == self.lo))
+    }
+
+    pub fn describe(&self) -> String {
+        if self.lo_open {
+            format!("above {}, at most {}", number(self.lo), number(self.hi))
+        } else {
+            format!("{} to {}", number(self.lo), number(self.hi))
+        }
+    }
+}
+
+/// A number as a reader writes it: 100000 as 100,000.
+fn number(v: f64) -> String {
+    if v.abs() >= 1e15 || (v.fract() != 0.0 && v.abs() >= 1e7) {
+        format!("{v:e}")
+    } else if v.fract() == 0.0 && v.abs() >= 10_000.0 {
+        let digits = format!("{}", v.abs() as u64);
+        let mut grouped = String::new();
+        for (i, c) in digits.chars().enumerate() {
+            if i > 0 && (digits.len() - i) % 3 == 0 {
+                grouped.push(',');
+            }
+            grouped.push(c);
+        }
+        format!("{}{grouped}", if v < 0.0 { "-" } else { "" })
+    } else {
+        format!("{v}")
+    }
+}
+
+/// A fixed-length list of numbers and what must hold between them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Shape {
+    Free,
+    /// Not the zero vector (a direction, normalised on use).
+    NonZero,
+    /// `[min, max]` with min ≤ max.
+    Ascending,
+    /// `[west x, north z, east x, south z]` with west < east and north < south (z grows south).
+    Bounds,
+}
+
+/// A rule between the keys of one table.
+#[derive(Clone, Copy, Debug)]
+pub enum Rule {
+    /// Exactly one of these groups, each given whole.
+    OneOf(&'static [&'static [&'static str]]),
+    /// At most one of these keys.
+    AtMostOne(&'static [&'static str]),
+    /// Both or neither.
+    Together(&'static str, &'static str),
+    /// The first only with the second.
+    Needs(&'static str, &'static str),
+}
+
+impl Rule {
+    pub fn describe(&self) -> String {
+        let quoted = |keys: &[&str]| {
+            keys.iter()
+                .map(|k| format!("`{k}`"))
+                .collect::<Vec<_>>()
+                .join(" with ")
+        };
+        match self {
+            Rule::OneOf(groups) => format!(
+                "give exactly one of {}",
+                groups
+                    .iter()
+                    .map(|g| quoted(g))
+                    .collect::<Vec<_>>()
+                    .join(" or ")
+            ),
+            Rule::AtMostOne(keys) => format!(
+                "give at most one of {}",
+                keys.iter()
+                    .map(|k| format!("`{k}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+            Rule::Together(a, b) => format!("give `{a}` and `{b}` together"),
+            Rule::Needs(a, b) => format!("`{a}` needs `{b}`"),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub enum Kind {
+    /// A float or an integer in the range.
+    Number(Range),
+    Integer {
+        lo: i64,
+        hi: i64,
+    },
+    /// A terrain side in samples: from 2, with its padded (2^n + 1)² grid within the sample budget.
+    GridSide,
+    Numbers {
+        len: usize,
+        each: Range,
+        shape: Shape,
+    },
+    /// One number for both axes, or `[x, z]`.
+    NumberOrPair(Range),
+    /// A list of `[x, z]` points, at least `min_len` of them.
+    Points {
+        min_len: usize,
+        each: Range,
+    },
+    Text,
+    Texts,
+    Path,
+    Paths,
+    Choice(&'static [&'static str]),
+    Bool,
+    Table(&'static [Rule]),
+    /// An array of tables (`[[forest]]`).
+    Tables(&'static [Rule]),
+}
+
+impl Kind {
+    /// The type as the README's table names it.
+    pub fn type_name(&self) -> String {
+        match self {
+            Kind::Number(_) => "number".into(),
+            Kind::Integer { .. } | Kind::GridSide => "integer".into(),
+            Kind::Numbers { len, .. } => format!("{len} numbers"),
+            Kind::NumberOrPair(_) => "number or [x, z]".into(),
+            Kind::Points { .. } => "list of [x, z]".into(),
+            Kind::Text => "string".into(),
+            Kind::Texts => "list of strings".into(),
+            Kind::Path => "path".into(),
+            Kind::Paths => "list of paths".into(),
+            Kind::Choice(names) => names
+                .iter()
+                .map(|n| format!("\"{n}\""))
+                .collect::<Vec<_>>()
+                .join(" \\| "),
+            Kind::Bool => "true \\| false".into(),
+            Kind::Table(_) => "table".into(),
+            Kind::Tables(_) => "array of tables".into(),
+        }
+    }
+
+    /// What values are allowed, as the README and the errors say it.
+    pub fn allowed(&self) -> String {
+        match self {
+            Kind::Number(r) => r.describe(),
+            Kind::Integer { lo, hi: i64::MAX } => format!("any integer from {lo}"),
+            Kind::Integer { lo, hi } => format!("{} to {}", number(*lo as f64), number(*hi as f64)),
+            Kind::GridSide => format!(
+                "2 to {} (its padded grid within {} samples)",
+                largest_grid_side(),
+                number(DEFAULT_MAX_SAMPLES as f64)
+            ),
+            Kind::Numbers { each, shape, .. } => {
+                let rule = match shape {
+                    Shape::Free => "",
+                    Shape::NonZero => ", not all 0",
+                    Shape::Ascending => ", min ≤ max",
+                    Shape::Bounds => ", west < east, north < south",
+                };
+                format!("each {}{rule}", each.describe())
+            }
+            Kind::NumberOrPair(r) => format!("each {}", r.describe()),
+            Kind::Points { min_len, each } => {
+                format!(
+                    "at least {min_len} points, each coordinate {}",
+                    each.describe()
+                )
+            }
+            Kind::Table(rules) | Kind::Tables(rules) => rules
+                .iter()
+                .map(Rule::describe)
+                .collect::<Vec<_>>()
+                .join("; "),
+            Kind::Text | Kind::Texts | Kind::Path | Kind::Paths | Kind::Choice(_) | Kind::Bool => {
+                String::new()
+            }
+        }
+    }
+}
+
+/// The largest terrain side whose padded grid fits the sample budget.
+pub fn largest_grid_side() -> u64 {
+    let mut side = 2u64;
+    while padded_side((side * 2 - 1) as u32, 1).pow(2) <= DEFAULT_MAX_SAMPLES {
+        side = side * 2 - 1;
+    }
+    side
+}
+
+/// Positions and lengths anywhere on Earth and well past it, metres.
+const WORLD_M: Range = Range::closed(-1e9, 1e9);
+const ANY_DEGREES: Range = Range::closed(-1e6, 1e6);
+const PITCH_DEGREES: Range = Range::closed(-90.0, 90.0);
+const HEIGHT_ABOVE_GROUND_M: Range = Range::closed(-1000.0, 10_000.0);
+/// A camera may look from far above (a whole region in view).
+const EYE_ABOVE_GROUND_M: Range = Range::closed(-1000.0, 1e6);
+const SEED: Kind = Kind::Integer {
+    lo: 0,
+    hi: i64::MAX,
+};
+const COORDINATES: Kind = Kind::Choice(&["local", "crs"]);
+
+/// The keys of a scene file.
+pub const SCENE_KEYS: &[Key] = &[
+    Key {
+        path: "label",
+        kind: Kind::Text,
+        unit: "",
+        default: "the terrain's label",
+        about: "the scene's name in the overlay and reports",
+    },
+    Key {
+        path: "coordinates",
+        kind: COORDINATES,
+        unit: "",
+        default: "\"local\"",
+        about: "\"crs\": horizontal positions in this file are the DEM's own coordinates",
+    },
+    Key {
+        path: "sun_direction",
+        kind: Kind::Numbers {
+            len: 3,
+            each: Range::closed(-1e6, 1e6),
+            shape: Shape::NonZero,
+        },
+        unit: "direction (x east, y up, z south)",
+        default: "[-0.55, 0.57, 0.6]",
+        about: "towards the sun; `--sun AZ,EL` overrides it",
+    },
+    Key {
+        path: "camera_path",
+        kind: Kind::Path,
+        unit: "",
+        default: "none",
+        about: "camera path file for `bench` and `view --path`",
+    },
+    Key {
+        path: "terrain",
+        kind: Kind::Table(&[
+            Rule::Together("raw_format", "raw_size"),
+            Rule::AtMostOne(&["encoding", "raw_format"]),
+            Rule::Needs("imagery_bounds_m", "imagery"),
+        ]),
+        unit: "",
+        default: REQUIRED,
+        about: "the elevation data",
+    },
+    Key {
+        path: "terrain.heightmap",
+        kind: Kind::Path,
+        unit: "",
+        default: REQUIRED,
+        about: "GeoTIFF/TIFF, .hgt, .asc, gray or RGB-encoded PNG, or raw",
+    },
+    Key {
+        path: "terrain.vertical_scale",
+        kind: Kind::Number(Range::above(0.0, 1e6)),
+        unit: "m per raw unit",
+        default: "the georeference or sidecar, else 1",
+        about: "",
+    },
+    Key {
+        path: "terrain.vertical_offset_m",
+        kind: Kind::Number(Range::closed(-1e7, 1e7)),
+        unit: "m",
+        default: "the sidecar's, else 0",
+        about: "added to every height",
+    },
+    Key {
+        path: "terrain.spacing_m",
+        kind: Kind::NumberOrPair(Range::above(0.0, 1e6)),
+        unit: "m",
+        default: "the georeference or sidecar, else 1",
+        about: "sample spacing, both axes or [x, z]",
+    },
+    Key {
+        path: "terrain.origin_m",
+        kind: Kind::Numbers {
+            len: 3,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m",
+        default: "[0, 0, 0]",
+        about: "world position of sample (0, 0)",
+    },
+    Key {
+        path: "terrain.raw_format",
+        kind: Kind::Choice(&["f32", "u16"]),
+        unit: "",
+        default: "none",
+        about: "headerless little-endian samples",
+    },
+    Key {
+        path: "terrain.raw_size",
+        kind: Kind::Numbers {
+            len: 2,
+            each: Range::closed(1.0, 1_048_576.0),
+            shape: Shape::Free,
+        },
+        unit: "samples [width, height]",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "terrain.encoding",
+        kind: Kind::Choice(&["terrarium", "mapbox"]),
+        unit: "",
+        default: "none (never guessed)",
+        about: "how an RGB PNG encodes heights",
+    },
+    Key {
+        path: "terrain.imagery",
+        kind: Kind::Path,
+        unit: "",
+        default: "none",
+        about: "an orthophoto to drape: GeoTIFF, or PNG/JPEG with a world file",
+    },
+    Key {
+        path: "terrain.imagery_bounds_m",
+        kind: Kind::Numbers {
+            len: 4,
+            each: WORLD_M,
+            shape: Shape::Bounds,
+        },
+        unit: "m [west x, north z, east x, south z]",
+        default: "the image's georeference",
+        about: "",
+    },
+    Key {
+        path: "terrain.label",
+        kind: Kind::Text,
+        unit: "",
+        default: "from the file",
+        about: "",
+    },
+    Key {
+        path: "terrain.upsample",
+        kind: Kind::Table(&[]),
+        unit: "",
+        default: "none",
+        about: "Catmull-Rom up-sampling with synthetic detail",
+    },
+    Key {
+        path: "terrain.upsample.side",
+        kind: Kind::GridSide,
+        unit: "samples",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "terrain.upsample.seed",
+        kind: SEED,
+        unit: "",
+        default: "1",
+        about: "",
+    },
+    Key {
+        path: "terrain.upsample.relief_fraction",
+        kind: Kind::Number(Range::closed(0.0, 1.0)),
+        unit: "of the local relief",
+        default: "0.12",
+        about: "amplitude of the synthetic detail",
+    },
+    Key {
+        path: "camera",
+        kind: Kind::Table(&[Rule::OneOf(&[
+            &["position_m"],
+            &["ground_m", "above_ground_m"],
+        ])]),
+        unit: "",
+        default: "the path's first key, else framing the terrain",
+        about: "the start pose",
+    },
+    Key {
+        path: "camera.position_m",
+        kind: Kind::Numbers {
+            len: 3,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "camera.ground_m",
+        kind: Kind::Numbers {
+            len: 2,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m [x, z]",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "camera.above_ground_m",
+        kind: Kind::Number(EYE_ABOVE_GROUND_M),
+        unit: "m",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "camera.yaw_deg",
+        kind: Kind::Number(ANY_DEGREES),
+        unit: "degrees (0 north, 90 east)",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "camera.pitch_deg",
+        kind: Kind::Number(PITCH_DEGREES),
+        unit: "degrees",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "shading",
+        kind: Kind::Table(&[]),
+        unit: "",
+        default: "none",
+        about: "AO and shadows (`--ao`, `--ao-radius`, `--no-shadows`/`--shadows` override)",
+    },
+    Key {
+        path: "shading.ao",
+        kind: Kind::Choice(&["off", "low", "medium", "high", "ultra"]),
+        unit: "",
+        default: "\"medium\"",
+        about: "",
+    },
+    Key {
+        path: "shading.ao_radius_m",
+        kind: Kind::Number(Range::above(0.0, 1000.0)),
+        unit: "m",
+        default: "8",
+        about: "occluders farther than this do not shade",
+    },
+    Key {
+        path: "shading.shadows",
+        kind: Kind::Bool,
+        unit: "",
+        default: "true",
+        about: "sun shadows",
+    },
+    Key {
+        path: "forest",
+        kind: Kind::Tables(&[
+            Rule::OneOf(&[&["model"], &["procedural"]]),
+            Rule::Needs("lod_chain", "model"),
+        ]),
+        unit: "",
+        default: "none",
+        about: "one instanced tree model placed in a disc",
+    },
+    Key {
+        path: "forest.model",
+        kind: Kind::Path,
+        unit: "",
+        default: "none",
+        about: "a glTF tree",
+    },
+    Key {
+        path: "forest.lod_chain",
+        kind: Kind::Paths,
+        unit: "",
+        default: "built: ¼, 1/16, 1/64",
+        about: "authored coarser levels of `model`, finest first",
+    },
+    Key {
+        path: "forest.procedural",
+        kind: Kind::Table(&[]),
+        unit: "",
+        default: "none",
+        about: "a generated tree",
+    },
+    Key {
+        path: "forest.procedural.kind",
+        kind: Kind::Choice(&["broadleaf", "conifer"]),
+        unit: "",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "forest.procedural.seed",
+        kind: SEED,
+        unit: "",
+        default: "1",
+        about: "",
+    },
+    Key {
+        path: "forest.procedural.triangles",
+        kind: Kind::Integer {
+            lo: 100,
+            hi: 5_000_000,
+        },
+        unit: "triangles",
+        default: "49,207 (the paper's)",
+        about: "",
+    },
+    Key {
+        path: "forest.procedural.height_m",
+        kind: Kind::Number(Range::above(0.0, 200.0)),
+        unit: "m",
+        default: "the kind's",
+        about: "",
+    },
+    Key {
+        path: "forest.count",
+        kind: Kind::Integer { lo: 0, hi: 100_000 },
+        unit: "trees",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "forest.seed",
+        kind: SEED,
+        unit: "",
+        default: "1",
+        about: "placement",
+    },
+    Key {
+        path: "forest.centre_m",
+        kind: Kind::Numbers {
+            len: 2,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m [x, z]",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "forest.radius_m",
+        kind: Kind::Number(Range::above(0.0, 1e7)),
+        unit: "m",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "forest.max_slope_deg",
+        kind: Kind::Number(Range::closed(0.0, 90.0)),
+        unit: "degrees",
+        default: "35",
+        about: "steeper ground gets no tree",
+    },
+    Key {
+        path: "forest.elevation_m",
+        kind: Kind::Numbers {
+            len: 2,
+            each: Range::closed(-1e5, 1e5),
+            shape: Shape::Ascending,
+        },
+        unit: "m [min, max]",
+        default: "any",
+        about: "",
+    },
+    Key {
+        path: "forest.scale",
+        kind: Kind::Numbers {
+            len: 2,
+            each: Range::above(0.0, 100.0),
+            shape: Shape::Ascending,
+        },
+        unit: "[min, max] factor",
+        default: "the model's size",
+        about: "",
+    },
+    Key {
+        path: "forest.min_spacing_m",
+        kind: Kind::Number(Range::closed(0.0, 1e4)),
+        unit: "m",
+        default: "0.45 × the crown",
+        about: "between trunks",
+    },
+    Key {
+        path: "forest.impostor_below_px",
+        kind: Kind::Number(Range::closed(0.0, 10_000.0)),
+        unit: "px of projected height",
+        default: "24",
+        about: "drawn as an impostor below this (0: never)",
+    },
+    Key {
+        path: "building",
+        kind: Kind::Tables(&[Rule::AtMostOne(&["portals", "cells"])]),
+        unit: "",
+        default: "none",
+        about: "one placed glTF model",
+    },
+    Key {
+        path: "building.model",
+        kind: Kind::Path,
+        unit: "",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "building.ground_m",
+        kind: Kind::Numbers {
+            len: 2,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m [x, z]",
+        default: REQUIRED,
+        about: "ground point of the model origin",
+    },
+    Key {
+        path: "building.height_m",
+        kind: Kind::Number(Range::closed(-1e5, 1e5)),
+        unit: "m",
+        default: "its lowest point on the ground",
+        about: "",
+    },
+    Key {
+        path: "building.yaw_deg",
+        kind: Kind::Number(ANY_DEGREES),
+        unit: "degrees",
+        default: "0",
+        about: "",
+    },
+    Key {
+        path: "building.scale",
+        kind: Kind::Number(Range::above(0.0, 1000.0)),
+        unit: "factor",
+        default: "1",
+        about: "",
+    },
+    Key {
+        path: "building.level_site",
+        kind: Kind::Bool,
+        unit: "",
+        default: "false",
+        about: "flatten the ground under the footprint",
+    },
+    Key {
+        path: "building.site_margin_m",
+        kind: Kind::Number(Range::closed(0.0, 1e4)),
+        unit: "m",
+        default: "30",
+        about: "blend width of the levelled site",
+    },
+    Key {
+        path: "building.portals",
+        kind: Kind::Path,
+        unit: "",
+        default: "none",
+        about: "cells and portals from the model's IFC rooms (JSON)",
+    },
+    Key {
+        path: "building.cells",
+        kind: Kind::Path,
+        unit: "",
+        default: "none",
+        about: "cells and portals as boxes in model space (TOML)",
+    },
+    Key {
+        path: "building.hide_parts",
+        kind: Kind::Texts,
+        unit: "",
+        default: "none",
+        about: "glTF node name prefixes not drawn",
+    },
+    Key {
+        path: "mover",
+        kind: Kind::Tables(&[Rule::OneOf(&[&["centre_m", "radius_m"], &["waypoints"]])]),
+        unit: "",
+        default: "none",
+        about: "a group of walkers, birds or carts on a closed route",
+    },
+    Key {
+        path: "mover.kind",
+        kind: Kind::Choice(&["walker", "bird", "cart"]),
+        unit: "",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "mover.count",
+        kind: Kind::Integer { lo: 0, hi: 10_000 },
+        unit: "movers",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "mover.seed",
+        kind: SEED,
+        unit: "",
+        default: "1",
+        about: "",
+    },
+    Key {
+        path: "mover.speed_mps",
+        kind: Kind::Number(Range::closed(-1000.0, 1000.0)),
+        unit: "m/s",
+        default: REQUIRED,
+        about: "negative runs the route backwards",
+    },
+    Key {
+        path: "mover.above_ground_m",
+        kind: Kind::Number(HEIGHT_ABOVE_GROUND_M),
+        unit: "m",
+        default: "0",
+        about: "",
+    },
+    Key {
+        path: "mover.centre_m",
+        kind: Kind::Numbers {
+            len: 2,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m [x, z]",
+        default: "none",
+        about: "a circle route",
+    },
+    Key {
+        path: "mover.radius_m",
+        kind: Kind::Number(Range::above(0.0, 1e7)),
+        unit: "m",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "mover.waypoints",
+        kind: Kind::Points {
+            min_len: 2,
+            each: WORLD_M,
+        },
+        unit: "m [x, z]",
+        default: "none",
+        about: "a closed loop",
+    },
+    Key {
+        path: "mover.spread_m",
+        kind: Kind::Number(Range::closed(0.0, 1e4)),
+        unit: "m",
+        default: "0",
+        about: "across parallel lanes",
+    },
+];
+
+/// The keys of a camera path file.
+pub const PATH_KEYS: &[Key] = &[
+    Key {
+        path: "coordinates",
+        kind: COORDINATES,
+        unit: "",
+        default: "\"local\"",
+        about: "\"crs\": the keys' x, z are the DEM's own coordinates",
+    },
+    Key {
+        path: "key",
+        kind: Kind::Tables(&[Rule::OneOf(&[
+            &["position_m"],
+            &["ground_m", "above_ground_m"],
+        ])]),
+        unit: "",
+        default: REQUIRED,
+        about: "timed poses; t_s must increase",
+    },
+    Key {
+        path: "key.t_s",
+        kind: Kind::Number(Range::closed(0.0, 1e7)),
+        unit: "s",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "key.position_m",
+        kind: Kind::Numbers {
+            len: 3,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "key.ground_m",
+        kind: Kind::Numbers {
+            len: 2,
+            each: WORLD_M,
+            shape: Shape::Free,
+        },
+        unit: "m [x, z]",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "key.above_ground_m",
+        kind: Kind::Number(EYE_ABOVE_GROUND_M),
+        unit: "m",
+        default: "none",
+        about: "",
+    },
+    Key {
+        path: "key.yaw_deg",
+        kind: Kind::Number(ANY_DEGREES),
+        unit: "degrees (0 north, 90 east)",
+        default: REQUIRED,
+        about: "",
+    },
+    Key {
+        path: "key.pitch_deg",
+        kind: Kind::Number(PITCH_DEGREES),
+        unit: "degrees",
+        default: REQUIRED,
+        about: "",
+    },
+];
+
+/// The table as Markdown: one row per key, with its type, unit, default and allowed values.
+pub fn markdown(keys: &[Key]) -> String {
+    let mut out = String::from(
+        "| key | type | unit | default | allowed | meaning |\n|---|---|---|---|---|---|\n",
+    );
+    for k in keys {
+        let name = match k.kind {
+            Kind::Tables(_) => format!("`[[{}]]`", k.path),
+            Kind::Table(_) => format!("`[{}]`", k.path),
+            _ => format!("`{}`", k.path),
+        };
+        out.push_str(&format!(
+            "| {name} | {} | {} | {} | {} | {} |\n",
+            k.kind.type_name(),
+            k.unit,
+            k.default,
+            k.kind.allowed(),
+            k.about
+        ));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_largest_grid_side_fits_and_the_next_does_not() {
+        let side = largest_grid_side();
+        assert_eq!(side, 8193);
+        assert!(padded_side(side as u32, side as u32).pow(2) <= DEFAULT_MAX_SAMPLES);
+        assert!(padded_side(side as u32 + 1, 1).pow(2) > DEFAULT_MAX_SAMPLES);
+    }
+
+    #[test]
+    fn ranges_keep_their_ends() {
+        assert!(Range::closed(0.0, 1.0).contains(0.0));
+        assert!(!Range::above(0.0, 1.0).contains(0.0));
+        assert!(Range::above(0.0, 1.0).contains(1.0));
+        assert!(!Range::closed(0.0, 1.0).contains(f64::NAN));
+        assert!(!Range::closed(-1e9, 1e9).contains(f64::INFINITY));
+    }
+
+    #[test]
+    fn every_table_key_is_listed_before_its_keys() {
+        for keys in [SCENE_KEYS, PATH_KEYS] {
+            for (i, k) in keys.iter().enumerate() {
+                if let Some((parent, _)) = k.path.rsplit_once('.') {
+                    let at = keys.iter().position(|p| p.path == parent);
+                    assert!(
+                        at.is_some_and(|at| at < i),
+                        "{} has no table before it",
+                        k.path
+                    );
+                }
+            }
+        }
+    }
+
+    /// The README's key lists are this table; `HERITAGE_LOD_BLESS=1` rewrites them.
+    #[test]
+    fn the_readme_lists_the_keys_the_validator_checks() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("README.md");
+        let readme = std::fs::read_to_string(&path).expect("README.md");
+        let mut updated = readme.clone();
+        for (name, keys) in [("scene-keys", SCENE_KEYS), ("path-keys", PATH_KEYS)] {
+            let begin = format!("<!-- {name}: generated from src/scene/keys.rs -->\n");
+            let end = format!("<!-- end {name} -->");
+            let start = updated
+                .find(&begin)
+                .unwrap_or_else(|| panic!("README has no {begin}"))
+                + begin.len();
+            let stop = start
+                + updated[start..]
+                    .find(&end)
+                    .unwrap_or_else(|| panic!("README has no {end}"));
+            updated.replace_range(start..stop, &markdown(keys));
+        }
+        if std::env::var_os("HERITAGE_LOD_BLESS").is_some() {
+            std::fs::write(&path, &updated).expect("write README.md");
+        } else {
+            assert!(
+                updated == readme,
+                "README.md's key tables differ from src/scene/keys.rs: run HERITAGE_LOD_BLESS=1 cargo test --lib keys"
+            );
+        }
+    }
+}
