@@ -34,6 +34,7 @@ pub mod frustum;
 pub mod inspect;
 pub mod mesh;
 pub mod output_files;
+pub mod progress;
 pub mod render;
 pub mod render_command;
 pub mod rng;

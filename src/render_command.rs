@@ -45,16 +45,17 @@ pub struct RenderConfig {
 pub fn run_render(config: &RenderConfig) -> Result<()> {
     crate::output_files::refuse_existing(&config.out, config.overwrite)?;
     let size = config.size;
+    // The adapter first: a size it cannot draw is refused before the scene is loaded.
+    let gpu = Gpu::headless()?;
+    eprintln!("{}", gpu.adapter_lines());
+    gpu.check_target_size(size)
+        .map_err(|e| anyhow::anyhow!("--size {}x{}: {e}", size.0, size.1))?;
     let mut scene = config.world.load()?;
     for line in scene.load_report() {
         eprintln!("{line}");
     }
     config.view.apply_to_scene(&mut scene);
     let (camera, time) = frame_camera(config, &scene)?;
-    let gpu = Gpu::headless()?;
-    eprintln!("{}", gpu.adapter_lines());
-    gpu.check_target_size(size)
-        .map_err(|e| anyhow::anyhow!("--size {}x{}: {e}", size.0, size.1))?;
     let mut headless = Headless::for_scene(&gpu, &scene)?;
     let mut visibility = Visibility::default();
     let techniques = config.view.techniques;
@@ -105,7 +106,13 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
     if config.debug_occlusion {
         write_debug_views(&visibility, &camera, &config.out, config.overwrite)?;
     }
-    print_summary(config, &gpu, &draw_list.stats, &result.stats);
+    print_summary(
+        config,
+        &gpu,
+        &draw_list.stats,
+        &result.stats,
+        &scene.warnings,
+    );
     Ok(())
 }
 
@@ -239,9 +246,19 @@ fn print_visibility_times(v: &VisibilityStats) {
     );
 }
 
-fn print_summary(config: &RenderConfig, gpu: &Gpu, v: &VisibilityStats, stats: &RenderStats) {
+fn print_summary(
+    config: &RenderConfig,
+    gpu: &Gpu,
+    v: &VisibilityStats,
+    stats: &RenderStats,
+    warnings: &[String],
+) {
+    let warned = match warnings.len() {
+        0 => String::new(),
+        n => format!(", {n} scene warning(s) (printed above)"),
+    };
     println!(
-        "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}",
+        "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}{warned}",
         config.out.display(),
         config.size.0,
         config.size.1,

@@ -198,7 +198,10 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
             "EPSG:2227 names no linear unit",
         ),
         (raw_args("4x4"), "heights.raw"),
-        (raw_args("0x0"), "heights.raw"),
+        (
+            raw_args("0x0"),
+            "--raw-size <RAW_SIZE>': 0 must be 1 to 1,048,576 samples",
+        ),
         (
             vec!["--heightmap".into(), colour.clone().into()],
             "colour.png",
@@ -218,6 +221,23 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
         (
             vec!["--render-scale".into(), "1.5".into()],
             "--render-scale 1.5",
+        ),
+        (
+            vec!["--size".into(), "100000x100000".into()],
+            "MiB of render targets and read-back",
+        ),
+        (
+            vec![
+                "--heightmap".into(),
+                truncated.clone().into(),
+                "--vertical-scale".into(),
+                "nan".into(),
+            ],
+            "nan must be above 0",
+        ),
+        (
+            vec!["terrain".into(), "--path-frame".into(), "60".into()],
+            "--path-frame 60 must be below --path-frames 60",
         ),
     ];
     for (args, expected) in cases {

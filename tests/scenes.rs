@@ -135,6 +135,61 @@ fn write_scene(dir: &Path, name: &str, body: &str) -> std::path::PathBuf {
     path
 }
 
+/// A legal but degenerate scene says what it could not place: an empty group, a mover route and
+/// a building footprint that leave the terrain, a camera path that flies off it.
+#[test]
+fn degenerate_placements_are_warnings() {
+    let dir = tempfile::tempdir().unwrap();
+    let house = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/models/FZK-Haus.glb");
+    // The terrain's north-west corner (sample 0, 0) and a point 2 km inside it.
+    let plain = load_scene(&write_scene(dir.path(), "plain.toml", "")).unwrap();
+    let corner = plain.terrain.heightmap.origin_m();
+    let extent = plain.terrain.heightmap.data_extent_m();
+    let (x0, z0) = (corner.x, corner.z);
+    let (x_end, z_end) = (x0 + extent.x, z0 + extent.y);
+    let (x, z) = (x0 + 2000.0, z0 + 2000.0);
+    std::fs::write(
+        dir.path().join("off.path.toml"),
+        format!("[[key]]\nt_s = 0\nposition_m = [{x}, 2000, {z}]\nyaw_deg = 0\npitch_deg = 0\n\n[[key]]\nt_s = 10\nposition_m = [{}, 2000, {z}]\nyaw_deg = 0\npitch_deg = 0\n", x0 - 1.0e5),
+    )
+    .unwrap();
+    let body = format!(
+        "[[forest]]\nprocedural = {{ kind = \"conifer\", triangles = 500 }}\ncount = 0\ncentre_m = [{x}, {z}]\nradius_m = 10\n\
+         [[mover]]\nkind = \"walker\"\ncount = 0\nspeed_mps = 1\ncentre_m = [{x}, {z}]\nradius_m = 10\n\
+         [[mover]]\nkind = \"cart\"\ncount = 2\nspeed_mps = 1\ncentre_m = [{x0}, {z}]\nradius_m = 300\n\
+         [[building]]\nmodel = {:?}\nground_m = [{}, {}]\n",
+        house.display().to_string(),
+        x_end - 1.0,
+        z_end - 1.0,
+    );
+    let path = write_scene(dir.path(), "degenerate.toml", &body);
+    let text = std::fs::read_to_string(&path).unwrap();
+    std::fs::write(&path, format!("camera_path = \"off.path.toml\"\n{text}")).unwrap();
+    let scene = load_scene(&path).unwrap();
+    let w = scene.warnings.join("\n");
+    for needle in [
+        "[[forest]] 1: count = 0 places no trees",
+        "[[mover]] 1: count = 0 places no movers",
+        "[[mover]] 2: ",
+        "of its route is off the terrain",
+        "[[building]] FZK-Haus: ",
+        "corners are off the terrain",
+        "camera path off.path.toml: ",
+        "of its flight is outside the terrain",
+    ] {
+        assert!(w.contains(needle), "{needle:?} not in {w}");
+    }
+    assert_eq!(scene.warnings.len(), 5, "{w}");
+    assert!(
+        scene
+            .load_report()
+            .iter()
+            .filter(|l| l.starts_with("warning: "))
+            .count()
+            == 5
+    );
+}
+
 #[test]
 fn a_forest_that_places_nothing_says_so_in_the_scenes_warnings() {
     let dir = tempfile::tempdir().unwrap();

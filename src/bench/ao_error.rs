@@ -377,9 +377,9 @@ pub fn table_cameras(scene: &Scene, size: (u32, u32)) -> Vec<Camera> {
 /// `heritage-lod ao-error`: prints the table.
 pub fn run_ao_error(args: &AoErrorConfig) -> Result<()> {
     let size = args.size;
-    let scene = args.world.load()?;
     let gpu = Gpu::headless()?;
     gpu.check_target_size(size)?;
+    let scene = args.world.load()?;
     let cameras = table_cameras(&scene, size);
     let rows = ao_error_table(
         &gpu,

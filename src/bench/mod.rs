@@ -284,13 +284,7 @@ fn run_budget_bench(
 /// A progress bar on standard error with what runs and the time left (hidden when it is not a
 /// terminal).
 fn progress_bar(total: u64) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::new(total);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{bar:30} {pos}/{len} runs, {elapsed} spent, ETA {eta}: {msg}",
-    ) {
-        bar.set_style(style);
-    }
-    bar
+    crate::progress::bar(total, "runs")
 }
 
 /// What a benchmark loads: a bundled scene by name, or the scene the world arguments name.

@@ -21,7 +21,7 @@ pub struct BenchArgs {
     #[arg(long, conflicts_with_all = ["scene", "heightmap"])]
     pub scenes: Option<String>,
     /// Measured frames per configuration (fewer when --max-seconds runs out first).
-    #[arg(long, default_value_t = 30)]
+    #[arg(long, default_value_t = 30, value_parser = super::values::frame_count)]
     pub frames: u32,
     /// Warm-up frames per configuration (not measured; they stop early after a quarter of
     /// --max-seconds, keeping at least one).
@@ -33,7 +33,7 @@ pub struct BenchArgs {
     pub max_seconds: f64,
     /// Frames every configuration measures however long they take (fewer only when the path has
     /// fewer): a ratio over one view is one view's, not the flight's.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = super::values::frame_count)]
     pub min_frames: u32,
     /// Viewports, comma-separated WIDTHxHEIGHT: each scene and configuration runs at each.
     #[arg(long, alias = "size", default_value = "1280x720,1920x1080")]
@@ -49,7 +49,7 @@ pub struct BenchArgs {
     #[arg(long, default_value = "none,lod,occlusion,lod+occlusion")]
     pub techniques: String,
     /// Bilinearly up-sample the terrain to SIDE² first (adds no detail; labelled as such).
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::upsample_side)]
     pub upsample: Option<u32>,
     /// Ambient occlusion. Default: the scene's `[shading] ao`, else medium.
     #[arg(long, value_enum)]
@@ -139,7 +139,7 @@ pub struct SweepArgs {
     #[arg(long, default_value = "0,48")]
     pub impostors: String,
     /// Path frames per scene.
-    #[arg(long, default_value_t = 4)]
+    #[arg(long, default_value_t = 4, value_parser = super::values::frame_count)]
     pub frames: u32,
     /// Viewport: WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720", value_parser = image_size)]

@@ -36,7 +36,7 @@ pub struct RenderArgs {
     #[arg(long, conflicts_with_all = ["camera", "path_time"])]
     pub path_frame: Option<u32>,
     /// Frames the path is divided into for --path-frame (the benchmark's --frames).
-    #[arg(long, default_value_t = 60)]
+    #[arg(long, default_value_t = 60, value_parser = super::values::frame_count)]
     pub path_frames: u32,
     /// Draw the stats overlay into the image, as the viewer shows it.
     #[arg(long)]
@@ -64,6 +64,12 @@ impl RenderArgs {
         }
         if let Some(t) = self.path_time.filter(|t| !t.is_finite()) {
             bail!("--path-time {t} must be a finite number of seconds");
+        }
+        if let Some(n) = self.path_frame.filter(|n| *n >= self.path_frames) {
+            bail!(
+                "--path-frame {n} must be below --path-frames {} (frames count from 0)",
+                self.path_frames
+            );
         }
         Ok(RenderConfig {
             world: self.world.source()?,

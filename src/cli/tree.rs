@@ -14,10 +14,10 @@ pub struct TreeArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Triangle count to aim for (met within 2).
-    #[arg(long, default_value_t = crate::mesh::tree_gen::PAPER_TREE_TRIANGLES)]
+    #[arg(long, default_value_t = crate::mesh::tree_gen::PAPER_TREE_TRIANGLES, value_parser = super::values::tree_triangles)]
     pub triangles: u32,
     /// Height, metres.
-    #[arg(long, default_value_t = 14.0)]
+    #[arg(long, default_value_t = 14.0, value_parser = super::values::tree_height)]
     pub height: f32,
     /// Output `.glb`.
     #[arg(long, default_value = "tree.glb")]
@@ -32,12 +32,6 @@ pub(super) fn run_tree(args: &TreeArgs) -> Result<()> {
         bail!(
             "{}: already exists; pass --overwrite to replace it",
             args.out.display()
-        );
-    }
-    if !(args.height.is_finite() && args.height > 0.0) {
-        bail!(
-            "--height {} must be a positive number of metres",
-            args.height
         );
     }
     let tree = generate_tree(&TreeParams {

@@ -73,12 +73,14 @@ pub fn parse_size(text: &str) -> Result<(u32, u32)> {
     Ok((w, h))
 }
 
-/// `WIDTHxHEIGHT`, each at least 1 (for clap: `value_parser = image_size`).
+/// `WIDTHxHEIGHT`, each at least 1 and within the render-target memory budget (for clap:
+/// `value_parser = image_size`). The adapter's own limit is checked once it is open.
 pub(super) fn image_size(text: &str) -> Result<(u32, u32), String> {
     let size = parse_size(text).map_err(|e| format!("{e:#}"))?;
     if size.0 == 0 || size.1 == 0 {
         return Err(format!("{text}: width and height must be at least 1"));
     }
+    crate::render::gpu::check_target_budget(size)?;
     Ok(size)
 }
 
@@ -224,4 +226,59 @@ pub(super) fn checked_seconds(flag: &str, seconds: f64) -> Result<f64> {
         bail!("{flag} {seconds} must be a number of seconds ≥ 0");
     }
     Ok(seconds)
+}
+
+/// A number for a flag that mirrors a scene key, in the range the key table gives that key (one
+/// table for both, so a flag and its key cannot disagree).
+fn number_as_key(text: &str, key: &str) -> Result<f64, String> {
+    let v: f64 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number"))?;
+    crate::scene::keys::scene_key(key)
+        .check_number(v)
+        .map_err(|why| format!("{text} {why} (as `{key}` in a scene file)"))?;
+    Ok(v)
+}
+
+/// `--vertical-scale`: as `terrain.vertical_scale`.
+pub(super) fn vertical_scale(text: &str) -> Result<f64, String> {
+    number_as_key(text, "terrain.vertical_scale")
+}
+
+/// `--vertical-offset`: as `terrain.vertical_offset_m`.
+pub(super) fn vertical_offset(text: &str) -> Result<f64, String> {
+    number_as_key(text, "terrain.vertical_offset_m")
+}
+
+/// `--raw-size WxH`: each side as in `terrain.raw_size`.
+pub(super) fn raw_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = parse_size(text).map_err(|e| format!("{e:#}"))?;
+    for side in [w, h] {
+        number_as_key(&side.to_string(), "terrain.raw_size")?;
+    }
+    Ok((w, h))
+}
+
+/// `--upsample SIDE`: as `terrain.upsample.side` (its padded grid within the sample budget).
+pub(super) fn upsample_side(text: &str) -> Result<u32, String> {
+    Ok(number_as_key(text, "terrain.upsample.side")? as u32)
+}
+
+/// `tree --triangles`: as a procedural forest's `triangles`.
+pub(super) fn tree_triangles(text: &str) -> Result<u32, String> {
+    Ok(number_as_key(text, "forest.procedural.triangles")? as u32)
+}
+
+/// `tree --height`: as a procedural forest's `height_m`.
+pub(super) fn tree_height(text: &str) -> Result<f32, String> {
+    Ok(number_as_key(text, "forest.procedural.height_m")? as f32)
+}
+
+/// A count of frames: at least 1.
+pub(super) fn frame_count(text: &str) -> Result<u32, String> {
+    match text.trim().parse::<u32>() {
+        Ok(n) if n >= 1 => Ok(n),
+        _ => Err(format!("{text:?} is not a whole number of frames ≥ 1")),
+    }
 }

@@ -173,10 +173,14 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
     let camera = settings.camera(&scene, (1280, 720));
     let options = settings.render_options_for(&scene);
     let path = match &args.path {
-        Some(p) => Some(crate::scene::camera_path::CameraPath::load(
-            p,
-            &scene.terrain.heightmap,
-        )?),
+        Some(p) => {
+            let path = crate::scene::camera_path::CameraPath::load(p, &scene.terrain.heightmap)?;
+            if let Some(w) = crate::scene::camera_path_warning(&p.display().to_string(), &path) {
+                eprintln!("warning: {w}");
+                scene.warnings.push(w);
+            }
+            Some(path)
+        }
         None => None,
     };
     let config = crate::app::ViewerConfig {

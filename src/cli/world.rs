@@ -6,7 +6,7 @@ use anyhow::{bail, Result};
 use clap::Args;
 use glam::DVec2;
 
-use super::values::{bounds, parse_size, spacing};
+use super::values::{bounds, spacing};
 use crate::scene::{HeightmapOverrides, WorldSource};
 use crate::terrain::heightmap::{RawFormat, RgbEncoding};
 
@@ -21,10 +21,10 @@ pub struct WorldArgs {
     #[arg(long, conflicts_with = "scene")]
     pub heightmap: Option<PathBuf>,
     /// Metres per raw height unit.
-    #[arg(long)]
+    #[arg(long, value_parser = super::values::vertical_scale)]
     pub vertical_scale: Option<f64>,
     /// Metres added to every height.
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_parser = super::values::vertical_offset)]
     pub vertical_offset: Option<f64>,
     /// Horizontal sample spacing in metres: `X` or `X,Z`.
     #[arg(long, value_parser = spacing)]
@@ -33,8 +33,8 @@ pub struct WorldArgs {
     #[arg(long, value_enum, requires = "raw_size")]
     pub raw_format: Option<RawFormat>,
     /// Raw size: WIDTHxHEIGHT.
-    #[arg(long, requires = "raw_format")]
-    pub raw_size: Option<String>,
+    #[arg(long, requires = "raw_format", value_parser = super::values::raw_size)]
+    pub raw_size: Option<(u32, u32)>,
     /// How an RGB PNG encodes heights (Terrarium or Mapbox Terrain-RGB); never guessed.
     #[arg(long, value_enum, conflicts_with = "raw_format")]
     pub encoding: Option<RgbEncoding>,
@@ -53,7 +53,7 @@ impl WorldArgs {
             return Ok(WorldSource::Scene(self.scene.clone()));
         };
         let raw = match (self.raw_format, &self.raw_size) {
-            (Some(format), Some(size)) => Some((format, parse_size(size)?)),
+            (Some(format), Some(size)) => Some((format, *size)),
             (None, None) => None,
             _ => bail!("--raw-format and --raw-size must be given together"),
         };

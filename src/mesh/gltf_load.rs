@@ -23,6 +23,10 @@ pub enum MeshError {
     Invalid { path: PathBuf, message: String },
 }
 
+/// The most images a model may have: its texture array also holds its impostor, and 256 layers is
+/// WebGPU's least `max_texture_array_layers`.
+pub const MAX_MODEL_IMAGES: usize = 255;
+
 /// Loads a `.glb` (or `.gltf` with its buffers) file.
 pub fn load_gltf(path: &Path) -> Result<Mesh, MeshError> {
     // The gltf crate unwraps what it assumes validation guaranteed; the known holes are checked
@@ -66,6 +70,16 @@ fn load_unguarded(path: &Path) -> Result<Mesh, MeshError> {
     let base = path.parent();
     let buffers =
         gltf::import_buffers(&gltf.document, base, gltf.blob.clone()).map_err(gltf_error)?;
+    // Counted before any image is decoded: each is a layer of the model's one texture array.
+    let image_count = gltf.document.images().count();
+    if image_count > MAX_MODEL_IMAGES {
+        return Err(MeshError::Invalid {
+            path: path.to_path_buf(),
+            message: format!(
+                "has {image_count} images; at most {MAX_MODEL_IMAGES} are drawn (a model's textures and its impostor are one texture array of at most 256 layers, the least every adapter takes)"
+            ),
+        });
+    }
     let images = gltf::import_images(&gltf.document, base, &buffers).map_err(gltf_error)?;
     let mut loader = Loader {
         path,

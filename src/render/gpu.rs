@@ -17,14 +17,65 @@ pub enum GpuError {
     Surface(#[from] wgpu::CreateSurfaceError),
 }
 
-/// An image size the adapter cannot render into.
+/// An image size the adapter cannot render into, or that its targets would not fit in memory.
 #[derive(Debug, thiserror::Error)]
-#[error("{width}x{height} is larger than this adapter's largest texture (max_texture_dimension_2d = {limit} on {adapter})")]
-pub struct TargetTooLarge {
-    pub width: u32,
-    pub height: u32,
-    pub limit: u32,
-    pub adapter: String,
+pub enum TargetTooLarge {
+    #[error("{width}x{height} is larger than this adapter's largest texture (max_texture_dimension_2d = {limit} on {adapter})")]
+    OverLimit {
+        width: u32,
+        height: u32,
+        limit: u32,
+        adapter: String,
+    },
+    #[error("{width}x{height} needs about {need_mib} MiB of render targets and read-back ({TARGET_BYTES_PER_PIXEL} bytes a pixel), over the budget of {budget_mib} MiB (set {TARGET_BUDGET_ENV} to raise it)")]
+    OverBudget {
+        width: u32,
+        height: u32,
+        need_mib: u64,
+        budget_mib: u64,
+    },
+}
+
+/// Memory per output pixel: two layers (static and movers) of colour and ambient `Rgba16Float` and
+/// `Depth32Float` (2 × 20 B), the AO and blur targets (`Rg16Float` at up to full resolution, 8 B),
+/// the `Rgba8` output and overlay (8 B), the read-back buffer and the CPU image (8 B).
+pub const TARGET_BYTES_PER_PIXEL: u64 = 64;
+
+/// Render targets are refused above this unless [`TARGET_BUDGET_ENV`] says otherwise: 4 GiB, what a
+/// modest GPU (or lavapipe in a modest machine's memory) can hold beside the scene.
+pub const DEFAULT_TARGET_BUDGET_MIB: u64 = 4096;
+
+/// Overrides [`DEFAULT_TARGET_BUDGET_MIB`], in MiB.
+pub const TARGET_BUDGET_ENV: &str = "HERITAGE_LOD_TARGET_BUDGET_MIB";
+
+/// The render-target budget in MiB: the environment's, else the default.
+pub fn target_budget_mib() -> Result<u64, String> {
+    match std::env::var(TARGET_BUDGET_ENV) {
+        Err(_) => Ok(DEFAULT_TARGET_BUDGET_MIB),
+        Ok(text) => text
+            .trim()
+            .parse::<u64>()
+            .ok()
+            .filter(|mib| *mib > 0)
+            .ok_or_else(|| format!("{TARGET_BUDGET_ENV}={text:?} is not a positive number of MiB")),
+    }
+}
+
+/// Whether `size` fits the render-target budget (no adapter needed, so it can be asked first).
+pub fn check_target_budget(size: (u32, u32)) -> Result<(), String> {
+    let budget_mib = target_budget_mib()?;
+    let need = u64::from(size.0) * u64::from(size.1) * TARGET_BYTES_PER_PIXEL;
+    let need_mib = need.div_ceil(1 << 20);
+    if need_mib > budget_mib {
+        return Err(TargetTooLarge::OverBudget {
+            width: size.0,
+            height: size.1,
+            need_mib,
+            budget_mib,
+        }
+        .to_string());
+    }
+    Ok(())
 }
 
 /// Waiting for the GPU failed: nothing it drew can be read.
@@ -257,7 +308,7 @@ impl Gpu {
     pub fn check_target_size(&self, size: (u32, u32)) -> Result<(), TargetTooLarge> {
         let limit = self.device.limits().max_texture_dimension_2d;
         if size.0 > limit || size.1 > limit {
-            return Err(TargetTooLarge {
+            return Err(TargetTooLarge::OverLimit {
                 width: size.0,
                 height: size.1,
                 limit,

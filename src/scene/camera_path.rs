@@ -120,6 +120,21 @@ impl CameraPath {
         Ok(path)
     }
 
+    /// The share of the flight whose eye is outside the terrain, and the first time it is; `None`
+    /// when it stays over it.
+    pub fn off_terrain(&self) -> Option<(f64, f64)> {
+        let first = self.floor_m.iter().position(|f| *f == f64::NEG_INFINITY)?;
+        let off = self
+            .floor_m
+            .iter()
+            .filter(|f| **f == f64::NEG_INFINITY)
+            .count();
+        Some((
+            off as f64 / self.floor_m.len() as f64,
+            self.keys[0].t_s + first as f64 * self.floor_step_s,
+        ))
+    }
+
     /// Samples the terrain under the spline (every 0.1 s, at most 100,000 samples).
     fn sample_floor(&mut self, terrain: &Heightmap) {
         let duration = self.duration_s();

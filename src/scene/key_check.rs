@@ -8,8 +8,7 @@ use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
 use super::file::toml_error;
-use super::keys::{Key, Kind, Rule, Shape, REQUIRED};
-use crate::terrain::heightmap::{padded_side, DEFAULT_MAX_SAMPLES};
+use super::keys::{grid_side, Key, Kind, Rule, Shape, REQUIRED};
 
 /// Checks `text` against `keys`; the error names the line and key.
 pub fn check(text: &str, keys: &[Key]) -> Result<(), String> {
@@ -290,23 +289,6 @@ fn shown(v: &DeValue) -> String {
         DeValue::Array(a) => format!("a list of {}", a.len()),
         DeValue::Table(_) => "a table".into(),
     }
-}
-
-/// A terrain side from 2 whose padded grid fits the budget; the refusal gives the size it needs.
-fn grid_side(side: i64) -> Result<(), String> {
-    if side < 2 {
-        return Err("a terrain side must be at least 2 samples".into());
-    }
-    let padded = padded_side(side.min(i64::from(u32::MAX)) as u32, 1);
-    let samples = padded.saturating_mul(padded);
-    if samples <= DEFAULT_MAX_SAMPLES {
-        return Ok(());
-    }
-    Err(format!(
-        "pads to a {padded}² grid: {samples} samples, {:.1} GB as f32, over the budget of {DEFAULT_MAX_SAMPLES} samples ({} is the largest side that fits)",
-        samples as f64 * 4.0 / 1e9,
-        super::keys::largest_grid_side()
-    ))
 }
 
 fn shape_holds(shape: Shape, v: &[f64]) -> Result<(), String> {

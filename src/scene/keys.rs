@@ -239,6 +239,59 @@ pub fn largest_grid_side() -> u64 {
     side
 }
 
+/// A terrain side from 2 whose padded grid fits the budget; the refusal gives the size it needs.
+pub fn grid_side(side: i64) -> Result<(), String> {
+    if side < 2 {
+        return Err("a terrain side must be at least 2 samples".into());
+    }
+    let padded = padded_side(side.min(i64::from(u32::MAX)) as u32, 1);
+    let samples = padded.saturating_mul(padded);
+    if samples <= DEFAULT_MAX_SAMPLES {
+        return Ok(());
+    }
+    Err(format!(
+        "pads to a {padded}² grid: {samples} samples, {:.1} GB as f32, over the budget of {DEFAULT_MAX_SAMPLES} samples ({} is the largest side that fits)",
+        samples as f64 * 4.0 / 1e9,
+        largest_grid_side()
+    ))
+}
+
+/// The scene key at `path` (a programming error if it is not in the table).
+pub fn scene_key(path: &str) -> &'static Key {
+    SCENE_KEYS
+        .iter()
+        .find(|k| k.path == path)
+        .unwrap_or_else(|| panic!("no scene key {path}"))
+}
+
+impl Key {
+    /// Checks a number given for this key elsewhere (a command-line flag), with the same range.
+    pub fn check_number(&self, v: f64) -> Result<(), String> {
+        let integer = || v.fract() == 0.0 && v.is_finite();
+        let ok = match self.kind {
+            Kind::Number(range) => range.contains(v),
+            Kind::Integer { lo, hi } => integer() && v >= lo as f64 && v <= hi as f64,
+            Kind::GridSide if integer() => return grid_side(v as i64),
+            Kind::Numbers { each, .. } | Kind::NumberOrPair(each) => each.contains(v),
+            _ => false,
+        };
+        if ok {
+            Ok(())
+        } else {
+            let unit = if self.unit.is_empty() {
+                String::new()
+            } else {
+                format!(" {}", self.unit)
+            };
+            let allowed = match self.kind {
+                Kind::Numbers { each, .. } | Kind::NumberOrPair(each) => each.describe(),
+                _ => self.kind.allowed(),
+            };
+            Err(format!("must be {allowed}{unit}"))
+        }
+    }
+}
+
 /// Positions and lengths anywhere on Earth and well past it, metres.
 const WORLD_M: Range = Range::closed(-1e9, 1e9);
 const ANY_DEGREES: Range = Range::closed(-1e6, 1e6);

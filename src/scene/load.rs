@@ -16,8 +16,8 @@ use super::instance::{Instance, InstanceGrid};
 use super::model::{Model, ModelRole};
 use super::movers::{self, Mover, MoverKind, Route};
 use super::{
-    sidecar, terrain_source, Building, Objects, Scene, SceneError, SceneShading, BUNDLED_SCENES,
-    TREE_GRID_CELL_M,
+    placement_warnings, sidecar, terrain_source, Building, Objects, Scene, SceneError,
+    SceneShading, BUNDLED_SCENES, TREE_GRID_CELL_M,
 };
 use crate::mesh::gltf_load::MeshError;
 use crate::mesh::lod::LodChain;
@@ -55,6 +55,16 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
     clock.lap("forest");
     let movers = add_movers(&file.mover, &mut models);
+    for (i, m) in file.mover.iter().enumerate() {
+        let route = mover_group(m, 0).first().map(|g| g.route.clone());
+        let route = route.unwrap_or_else(|| Route::Loop(vec![DVec2::ZERO, DVec2::X]));
+        warnings.extend(placement_warnings::mover_group(
+            i,
+            m.count,
+            &route,
+            &terrain.heightmap,
+        ));
+    }
     clock.lap("movers");
     let camera_path =
         match &file.camera_path {
@@ -66,6 +76,13 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
             )?),
             None => None,
         };
+    if let (Some(p), Some(name)) = (&camera_path, &file.camera_path) {
+        warnings.extend(placement_warnings::camera_path(
+            &name.display().to_string(),
+            p,
+        ));
+    }
+    warnings.extend(placed.warnings.iter().cloned());
     let start_camera = at.start_camera(&file, &terrain, camera_path.as_ref())?;
     Ok(Scene {
         label: file.label.clone().unwrap_or_else(|| terrain.label.clone()),
@@ -125,6 +142,8 @@ struct PlacedBuildings {
     buildings: Vec<Building>,
     cpg: Option<Cpg>,
     footprints: Vec<Footprint>,
+    /// Footprints partly off the terrain.
+    warnings: Vec<String>,
 }
 
 impl SceneFileAt<'_> {
@@ -183,6 +202,7 @@ impl SceneFileAt<'_> {
             buildings: Vec::new(),
             cpg: None,
             footprints: Vec::new(),
+            warnings: Vec::new(),
         };
         for b in sections {
             self.building(b, heightmap, models, &mut placed)?;
@@ -218,6 +238,9 @@ impl SceneFileAt<'_> {
                 b.ground_m
             ))
         })?;
+        placed
+            .warnings
+            .extend(placement_warnings::building(&name, &print, heightmap));
         if b.level_site {
             building::level_site(heightmap, &print, ground, b.site_margin_m.unwrap_or(30.0));
         }
@@ -296,7 +319,9 @@ impl SceneFileAt<'_> {
             };
             let placed =
                 forest::place_forest(&terrain.heightmap, &params, index, &model, footprints);
-            if (placed.len() as u32) < f.count {
+            if f.count == 0 {
+                warnings.push(format!("[[forest]] {}: count = 0 places no trees", i + 1));
+            } else if (placed.len() as u32) < f.count {
                 let [x, z] = f.centre_m;
                 let why = if terrain.heightmap.height_at_world(x, z).is_none() {
                     format!("its centre ({x}, {z}) m is off the terrain")

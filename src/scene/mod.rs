@@ -15,6 +15,8 @@ pub mod instance;
 mod key_check;
 pub mod keys;
 mod load;
+mod placement_warnings;
+pub use placement_warnings::camera_path as camera_path_warning;
 pub mod model;
 pub mod movers;
 pub mod sidecar;

@@ -47,9 +47,16 @@ pub fn upsample_with_detail(
     let rows = ((f64::from(h - 1) / scale).floor() as u32 + 1).min(side);
     // Octaves from the source cell size down to two output cells.
     let octaves = ((1.0 / scale).log2().floor() as u32).max(1);
+    let progress = if u64::from(rows) * u64::from(cols) >= crate::progress::BAR_FROM_SAMPLES {
+        crate::progress::bar(u64::from(rows), "rows")
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    progress.set_message(format!("up-sampling the terrain to {cols}×{rows}"));
     let samples: Vec<f32> = (0..rows)
         .into_par_iter()
         .flat_map_iter(|z| {
+            progress.inc(1);
             (0..cols).map(move |x| {
                 let g = DVec2::new(f64::from(x), f64::from(z)) * scale;
                 match bicubic(source, g) {
@@ -62,6 +69,7 @@ pub fn upsample_with_detail(
             })
         })
         .collect();
+    progress.finish_and_clear();
     let spec = HeightmapSpec {
         spacing_m: spacing,
         origin_m: source.origin_m(),
