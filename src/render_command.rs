@@ -70,6 +70,10 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
     );
     let draw_list = visibility.build_for_scene(&scene, &camera, &scaled_techniques, time);
     options.check(&gpu)?;
+    if let Some(w) = nothing_in_view(&scene, &camera, &draw_list) {
+        eprintln!("warning: {w}");
+        scene.warnings.push(w);
+    }
     let frame = Frame {
         scene: &scene,
         camera: &camera,
@@ -230,6 +234,25 @@ fn draw_with_overlay(
             true
         },
     )?)
+}
+
+/// A warning when the camera sees none of the scene (only sky), saying how far away the terrain is.
+fn nothing_in_view(scene: &Scene, camera: &Camera, list: &DrawList) -> Option<String> {
+    if list.stats.terrain_nodes > 0 || list.stats.instances.visible > 0 {
+        return None;
+    }
+    let map = &scene.terrain.heightmap;
+    let (w, h) = map.data_size();
+    let (lo, hi) = map.height_range_m();
+    let centre = map.world_position(
+        f64::from(w.saturating_sub(1)) / 2.0,
+        f64::from(h.saturating_sub(1)) / 2.0,
+        f64::from(lo + hi) / 2.0,
+    );
+    Some(format!(
+        "nothing of the scene is in view from this camera (only sky): the terrain's centre is {:.1} km away",
+        camera.position_m.distance(centre) / 1000.0
+    ))
 }
 
 fn print_visibility_times(v: &VisibilityStats) {

@@ -549,7 +549,10 @@ fn camera_paths_pass_through_their_keys() {
     let e = heritage_lod::scene::camera_path::CameraPath::load(&bad, &s.terrain.heightmap)
         .unwrap_err()
         .to_string();
-    assert!(e.contains("bad.toml") && e.contains("key 1"), "{e}");
+    assert!(
+        e.contains("bad.toml") && e.contains("line 3") && e.contains("`key.position_m` has nan"),
+        "{e}"
+    );
 }
 
 // ---- Headless renders against golden images -----------------------------------------------------

@@ -148,7 +148,7 @@ impl ApplicationHandler for Viewer {
             event_loop.exit();
             return;
         }
-        if self.exit_at.is_some_and(|t| Instant::now() >= t) {
+        if self.exit_due() {
             match self.config.screenshot_at_exit.take() {
                 // One more frame, saved, then exit.
                 Some(out) => self.screenshot = Some(out),

@@ -266,7 +266,7 @@ impl Viewer {
             Ok(()) => println!("screenshot: {}", out.display()),
             Err(e) => self.error = Some(e),
         }
-        if self.exit_at.is_some_and(|t| Instant::now() >= t) {
+        if self.exit_due() {
             self.exit_now = true;
         }
     }

@@ -94,6 +94,8 @@ pub struct Viewer {
     minimised: bool,
     /// Scripted window changes still to come (`exercise_window`).
     window_script: Vec<(Instant, WindowStep)>,
+    /// `frames_drawn` when the script's last step ran: the run ends only after frames drawn since.
+    script_end_frame: Option<u64>,
     times: RunTimes,
     /// The frame budget (`--target-fps`), when on.
     budget: Option<budget::ViewerBudget>,
@@ -164,6 +166,7 @@ pub fn run_viewer(
         full_detail_triangles: 0,
         minimised: false,
         window_script: Vec::new(),
+        script_end_frame: None,
         times: RunTimes::default(),
         budget: None,
         last_redrew_static: false,

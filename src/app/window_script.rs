@@ -34,11 +34,25 @@ pub(super) const WINDOW_SCRIPT: [(f64, WindowStep); 6] = [
 ];
 
 impl Viewer {
+    /// Whether a timed run (`--exit-after`) should end now: its time has come, and its window
+    /// script (if any) has run with two frames drawn after the last change (on a slow adapter the
+    /// script's times can all pass before the window shows its last size).
+    pub(super) fn exit_due(&self) -> bool {
+        let settled = self.window_script.is_empty()
+            && self
+                .script_end_frame
+                .is_none_or(|at| self.frames_drawn >= at + 2);
+        settled && self.exit_at.is_some_and(|t| Instant::now() >= t)
+    }
+
     /// Carries out the scripted window changes that are due.
     pub(super) fn run_window_script(&mut self, event_loop: &ActiveEventLoop) {
         let now = Instant::now();
         while self.window_script.first().is_some_and(|(at, _)| *at <= now) {
             let (_, step) = self.window_script.remove(0);
+            if self.window_script.is_empty() {
+                self.script_end_frame = Some(self.frames_drawn);
+            }
             let Some(state) = &self.state else { return };
             let window = state.window.clone();
             println!("window script: {step:?}");

@@ -225,6 +225,9 @@ impl Key {
 
 /// "a number above 0, at most 1e6 (m per raw unit)": the type and range, for a wrong-type error.
 fn describe_kind(key: &Key) -> String {
+    if let Kind::Table(_) | Kind::Tables(_) = key.kind {
+        return format!("{}: {}", key.kind.type_name(), key.about);
+    }
     let allowed = key.kind.allowed();
     let unit = if key.unit.is_empty() {
         String::new()

@@ -169,6 +169,7 @@ impl SceneFileAt<'_> {
     ) -> Result<(Heightmap, String), SceneError> {
         let (heightmap, label) =
             terrain_source::load_heightmap(self.path, self.base, &file.terrain)?;
+        heightmap.check_drawable()?;
         clock.lap("heightmap");
         let Some(up) = &file.terrain.upsample else {
             return Ok((heightmap, label));

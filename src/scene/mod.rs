@@ -252,6 +252,7 @@ impl Objects {
 impl TerrainConfig {
     pub fn load(&self) -> Result<Terrain, HeightmapError> {
         let heightmap = Heightmap::load(&self.source, &self.options)?;
+        heightmap.check_drawable()?;
         Ok(Terrain::new(heightmap, self.label.clone()))
     }
 }

@@ -237,6 +237,33 @@ impl Heightmap {
         )
     }
 
+    /// Refuses heights and extents no real terrain has, saying what the scale and spacing made of
+    /// the file (the decoders take any values; this is for a map about to be drawn).
+    pub fn check_drawable(&self) -> Result<(), HeightmapError> {
+        let bad = |detail: String| HeightmapError::BadSpec {
+            path: self.provenance.path.clone(),
+            detail,
+        };
+        let (lo, hi) = (self.min_m, self.max_m);
+        if lo < -MAX_ABS_HEIGHT_M || hi > MAX_ABS_HEIGHT_M {
+            return Err(bad(format!(
+                "heights come to {lo} to {hi} m, beyond ±{MAX_ABS_HEIGHT_M} m: the vertical scale or offset is wrong for this file"
+            )));
+        }
+        let extent = self.data_extent_m();
+        if extent.max_element() > MAX_EXTENT_M {
+            return Err(bad(format!(
+                "spacing {} × {} m makes it {:.0} × {:.0} km, wider than {:.0} km (the Earth's circumference is 40,075 km)",
+                self.spacing_m.x,
+                self.spacing_m.y,
+                extent.x / 1000.0,
+                extent.y / 1000.0,
+                MAX_EXTENT_M / 1000.0
+            )));
+        }
+        Ok(())
+    }
+
     /// Side of the padded square grid, `2^n + 1`.
     pub fn side(&self) -> u32 {
         self.side
@@ -338,6 +365,13 @@ pub fn test_map(side: u32, height: impl Fn(u32, u32) -> f32) -> Heightmap {
     Heightmap::from_samples(Path::new("test"), side, side, &samples, &spec)
         .unwrap_or_else(|e| panic!("{e}"))
 }
+
+/// The highest and lowest a terrain may reach, metres: Everest ten times exaggerated is 88 km, so a
+/// height past this is a vertical scale or offset wrong for the file (drawn, it is all fog).
+pub const MAX_ABS_HEIGHT_M: f32 = 100_000.0;
+
+/// The widest a terrain may be, metres: more than the Earth's circumference (a world DEM fits).
+pub const MAX_EXTENT_M: f64 = 5e7;
 
 fn validate_spec(path: &Path, spec: &HeightmapSpec) -> Result<(), HeightmapError> {
     let bad = |detail: String| HeightmapError::BadSpec {

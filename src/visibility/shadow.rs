@@ -91,16 +91,14 @@ impl LightFrame {
         let lo = ((centre - DVec2::splat(radius_m)) / t).floor();
         let hi = ((centre + DVec2::splat(radius_m)) / t).floor() + DVec2::ONE;
         TexelRect {
-            min: lo.as_ivec2(),
-            max: hi.as_ivec2(),
+            min: texel_index(lo),
+            max: texel_index(hi),
         }
     }
 
     /// The window of `cascade` around a camera at `camera_m`: the N×N grid texels centred on it.
     pub fn window(&self, cascade: usize, camera_m: DVec3) -> TexelRect {
-        let centre = (self.plane_m(camera_m) / texel_m(cascade))
-            .round()
-            .as_ivec2();
+        let centre = texel_index((self.plane_m(camera_m) / texel_m(cascade)).round());
         let half = (SHADOW_MAP_SIDE / 2) as i32;
         TexelRect {
             min: centre - IVec2::splat(half),
@@ -227,6 +225,14 @@ pub fn wrap_pieces(rect: TexelRect) -> Vec<(IVec2, TexelRect)> {
         y = y_end;
     }
     pieces
+}
+
+/// A texel coordinate as an index, clamped to ±2^30 so that windows and rects around it never
+/// overflow (a camera 10^9 m out saturates here instead; nothing near it casts a shadow).
+fn texel_index(t: DVec2) -> IVec2 {
+    let limit = f64::from(1 << 30);
+    t.clamp(DVec2::splat(-limit), DVec2::splat(limit))
+        .as_ivec2()
 }
 
 #[cfg(test)]
