@@ -223,7 +223,7 @@ fn bad_scenes_name_the_file_the_line_and_the_key() {
         ("bad_ao.toml", "[shading]\nao = \"extreme\"\n", vec!["line 4", "extreme"]),
         ("bad_radius.toml", "[shading]\nao_radius_m = -2.0\n", vec!["line 4", "shading.ao_radius_m", "-2", "above 0, at most 1000 m"]),
         ("huge_upsample.toml", "[terrain.upsample]\nside = 65537\n", vec!["line 4", "over the budget", "8193"]),
-        ("no_triangles.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\", triangles = 0 }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 4", "forest.procedural.triangles", "= 0", "100 to 5,000,000 triangles"]),
+        ("no_triangles.toml", "[[forest]]\nprocedural = { kind = \"broadleaf\", triangles = 0 }\ncount = 3\ncentre_m = [0.0, 0.0]\nradius_m = 10.0\n", vec!["line 4", "forest.procedural.triangles", "= 0", "100 to 1,000,000 triangles"]),
         ("inf_birds.toml", "[[mover]]\nkind = \"bird\"\ncount = 1\nspeed_mps = 1.0\nabove_ground_m = inf\ncentre_m = [0.0, 0.0]\nradius_m = 5.0\n", vec!["line 7", "mover.above_ground_m", "inf", "-1000 to 10,000 m"]),
     ];
     for (file, body, needles) in cases {

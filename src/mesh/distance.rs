@@ -2,6 +2,8 @@
 //! reported (authored levels, thinned leaf cards). Exact point-to-triangle distances, accelerated by a
 //! uniform grid over the target triangles.
 
+use std::sync::atomic::{AtomicU32, Ordering};
+
 use glam::{IVec3, Vec3};
 use rayon::prelude::*;
 
@@ -15,6 +17,11 @@ pub fn two_sided_distance(a: &Mesh, b: &Mesh) -> f32 {
 }
 
 /// Largest distance from `from`'s vertices to `to`'s surface. 0 when either is empty.
+///
+/// Exact, with the early break of Taha and Hanbury (2015): a point's search stops as soon as a
+/// triangle lies within the largest distance found so far, since that point cannot raise it. Points
+/// go in a shuffled order so a large distance is found early. A 1M-triangle tree's levels took
+/// 335 s without it.
 pub fn one_sided(from: &Mesh, to: &Mesh) -> f32 {
     let mut points: Vec<[u32; 3]> = from
         .vertices
@@ -27,10 +34,25 @@ pub fn one_sided(from: &Mesh, to: &Mesh) -> f32 {
     if grid.triangles.is_empty() {
         return 0.0;
     }
-    points
-        .par_iter()
-        .map(|p| grid.distance(Vec3::from_array(p.map(f32::from_bits))))
-        .reduce(|| 0.0, f32::max)
+    shuffle(&mut points);
+    // Non-negative floats order as their bits do.
+    let largest = AtomicU32::new(0);
+    points.par_iter().for_each(|p| {
+        let floor = f32::from_bits(largest.load(Ordering::Relaxed));
+        if let Some(d) = grid.distance_above(Vec3::from_array(p.map(f32::from_bits)), floor) {
+            largest.fetch_max(d.to_bits(), Ordering::Relaxed);
+        }
+    });
+    f32::from_bits(largest.into_inner())
+}
+
+/// A fixed-seed Fisher-Yates shuffle (the result does not depend on the order; the time does).
+fn shuffle<T>(items: &mut [T]) {
+    let mut rng = crate::rng::Rng::new(0x5eed);
+    for i in (1..items.len()).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        items.swap(i, j);
+    }
 }
 
 /// Triangles binned into cubic cells by their boxes.
@@ -113,10 +135,12 @@ impl TriangleGrid {
         }
     }
 
-    /// Distance from `p` to the nearest triangle: searches shells of cells around `p` until the best
+    /// Distance from `p` to the nearest triangle if it is above `floor`, else `None` (found as soon
+    /// as any triangle is within `floor`): searches shells of cells around `p` until the best
     /// distance found is no more than the distance to the next shell.
-    fn distance(&self, p: Vec3) -> f32 {
+    fn distance_above(&self, p: Vec3, floor: f32) -> Option<f32> {
         let centre = ((p - self.origin) / self.cell).floor().as_ivec3();
+        let floor_sq = floor * floor;
         let mut best = f32::INFINITY;
         let max_ring = self.dims.max_element() + centre.abs().max_element() + 1;
         for ring in 0..=max_ring {
@@ -146,12 +170,15 @@ impl TriangleGrid {
                         {
                             best = best
                                 .min(point_triangle_distance_sq(p, &self.triangles[t as usize]));
+                            if best <= floor_sq {
+                                return None;
+                            }
                         }
                     }
                 }
             }
         }
-        best.sqrt()
+        Some(best.sqrt())
     }
 }
 
@@ -198,4 +225,62 @@ pub fn point_triangle_distance_sq(p: Vec3, t: &[Vec3; 3]) -> f32 {
     }
     let (v, w) = (vb / denom, vc / denom);
     (p - (a + ab * v + ac * w)).length_squared()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Vertex;
+
+    /// A cloud of random small triangles (leaf cards, roughly).
+    fn cloud(seed: u64, triangles: usize, spread: f32) -> Mesh {
+        let mut rng = crate::rng::Rng::new(seed);
+        let mut mesh = Mesh::default();
+        for t in 0..triangles {
+            let centre = Vec3::new(rng.unit(), rng.unit(), rng.unit()) * spread;
+            for _ in 0..3 {
+                let offset = Vec3::new(rng.unit(), rng.unit(), rng.unit()) * 0.3;
+                mesh.vertices.push(Vertex {
+                    position: (centre + offset).to_array(),
+                    ..Vertex::default()
+                });
+            }
+            mesh.indices.extend([0, 1, 2].map(|i| (3 * t + i) as u32));
+        }
+        mesh
+    }
+
+    /// Every point's nearest triangle by brute force: what the grid and the early break must give.
+    fn brute_force(from: &Mesh, to: &Mesh) -> f32 {
+        let triangles: Vec<[Vec3; 3]> = to
+            .indices
+            .chunks_exact(3)
+            .map(|t| [0, 1, 2].map(|k| Vec3::from_array(to.vertices[t[k] as usize].position)))
+            .collect();
+        from.vertices
+            .iter()
+            .map(|v| {
+                let p = Vec3::from_array(v.position);
+                triangles
+                    .iter()
+                    .map(|t| point_triangle_distance_sq(p, t))
+                    .fold(f32::INFINITY, f32::min)
+                    .sqrt()
+            })
+            .fold(0.0, f32::max)
+    }
+
+    #[test]
+    fn the_early_break_gives_the_exact_largest_distance() {
+        for seed in 0..6 {
+            let a = cloud(seed, 400, 4.0);
+            let b = cloud(seed + 100, 150, 5.0);
+            for (from, to) in [(&a, &b), (&b, &a)] {
+                let exact = brute_force(from, to);
+                assert!(exact > 0.0);
+                assert_eq!(one_sided(from, to), exact, "seed {seed}");
+            }
+        }
+        assert_eq!(one_sided(&cloud(1, 50, 2.0), &Mesh::default()), 0.0);
+    }
 }

@@ -372,7 +372,7 @@ mod tests {
         );
         let e = scene("[[forest]]\nprocedural = { kind = \"broadleaf\", triangles = 0 }\ncount = 1\ncentre_m = [0, 0]\nradius_m = 1\n").unwrap_err();
         assert!(
-            e.contains("forest.procedural.triangles") && e.contains("100 to 5,000,000"),
+            e.contains("forest.procedural.triangles") && e.contains("100 to 1,000,000"),
             "{e}"
         );
         let e = scene("[shading]\nao_radius_m = nan\n").unwrap_err();

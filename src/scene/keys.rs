@@ -597,7 +597,7 @@ pub const SCENE_KEYS: &[Key] = &[
         path: "forest.procedural.triangles",
         kind: Kind::Integer {
             lo: 100,
-            hi: 5_000_000,
+            hi: 1_000_000,
         },
         unit: "triangles",
         default: "49,207 (the paper's)",

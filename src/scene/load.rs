@@ -305,6 +305,16 @@ impl SceneFileAt<'_> {
     ) -> Result<Vec<Instance>, SceneError> {
         let mut trees = Vec::new();
         for (i, f) in sections.iter().enumerate() {
+            if !disc_touches_terrain(&terrain.heightmap, f.centre_m, f.radius_m) {
+                // Nothing to place: the model is not built (a large one takes seconds).
+                let [x, z] = f.centre_m;
+                warnings.push(format!(
+                    "[[forest]] {}: placed 0 of {} trees (its disc around ({x}, {z}) m is off the terrain)",
+                    i + 1,
+                    f.count
+                ));
+                continue;
+            }
             let model = forest_model(self.base, f).map_err(|e| self.model_error(e))?;
             let index = models.len() as u32;
             let crown = f64::from(model.chain.bounds.size().x.max(model.chain.bounds.size().z));
@@ -427,6 +437,14 @@ fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {
         model.impostor_below_px = (px > 0.0).then_some(px);
     }
     Ok(model)
+}
+
+/// Whether a forest's disc overlaps the terrain's data rectangle at all.
+fn disc_touches_terrain(map: &Heightmap, [x, z]: [f64; 2], radius_m: f64) -> bool {
+    let lo = map.origin_m();
+    let hi = DVec2::new(lo.x, lo.z) + map.data_extent_m();
+    let nearest = DVec2::new(x.clamp(lo.x, hi.x), z.clamp(lo.z, hi.y));
+    nearest.distance(DVec2::new(x, z)) <= radius_m
 }
 
 fn mover_group(m: &MoverSection, model: u32) -> Vec<Mover> {
