@@ -29,7 +29,7 @@ pub struct BenchArgs {
     pub warmup: u32,
     /// Stop measuring a configuration after this many seconds (the frames measured are reported;
     /// it bounds `none` on tens of millions of triangles), once it has --min-frames.
-    #[arg(long, default_value_t = 8.0)]
+    #[arg(long, default_value_t = 8.0, allow_hyphen_values = true)]
     pub max_seconds: f64,
     /// Frames every configuration measures however long they take (fewer only when the path has
     /// fewer): a ratio over one view is one view's, not the flight's.
@@ -39,10 +39,10 @@ pub struct BenchArgs {
     #[arg(long, alias = "size", default_value = "1280x720,1920x1080")]
     pub sizes: String,
     /// Error budget of the LOD configuration, pixels.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub tau: f32,
     /// Fraction of τ over which tree levels cross-fade (see `view --help`).
-    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND)]
+    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND, allow_hyphen_values = true)]
     pub fade_band: f32,
     /// Configurations to compare, comma-separated (each `none` or techniques joined by `+`). The
     /// paper's four: none,lod,occlusion,lod+occlusion.
@@ -78,7 +78,7 @@ pub struct BenchArgs {
     /// Instead of the comparison: fly each scene under a frame budget of this many frames per
     /// second (the viewer's controller, lod+occlusion at --tau) and report the τ, render scale and
     /// screen-space error it needed to hold it.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub target_fps: Option<f64>,
 }
 

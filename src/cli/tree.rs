@@ -17,7 +17,7 @@ pub struct TreeArgs {
     #[arg(long, default_value_t = crate::mesh::tree_gen::PAPER_TREE_TRIANGLES, value_parser = super::values::tree_triangles)]
     pub triangles: u32,
     /// Height, metres.
-    #[arg(long, default_value_t = 14.0, value_parser = super::values::tree_height)]
+    #[arg(long, default_value_t = 14.0, value_parser = super::values::tree_height, allow_hyphen_values = true)]
     pub height: f32,
     /// Output `.glb`.
     #[arg(long, default_value = "tree.glb")]

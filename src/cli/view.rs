@@ -31,14 +31,14 @@ pub struct ViewOptions {
     #[arg(long, default_value = "lod+occlusion")]
     pub techniques: String,
     /// Screen-space error budget, pixels.
-    #[arg(long, default_value_t = DEFAULT_TAU_PX)]
+    #[arg(long, default_value_t = DEFAULT_TAU_PX, allow_hyphen_values = true)]
     pub tau: f32,
     /// Fraction of τ over which tree levels cross-fade (0: switch at once; 1: the whole budget).
     /// Each fading tree is drawn twice: a wider band is smoother and dearer (see the README).
-    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND)]
+    #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND, allow_hyphen_values = true)]
     pub fade_band: f32,
     /// Vertical field of view, degrees.
-    #[arg(long, default_value_t = crate::camera::DEFAULT_FOV_Y_DEG)]
+    #[arg(long, default_value_t = crate::camera::DEFAULT_FOV_Y_DEG, allow_hyphen_values = true)]
     pub fov: f32,
     /// Colour the terrain by LOD level.
     #[arg(long, conflicts_with = "debug_ao")]
@@ -52,7 +52,7 @@ pub struct ViewOptions {
     pub ao: Option<AoQuality>,
     /// AO radius, metres: occluders farther than this from a point do not shade it. Default: the
     /// scene's `[shading] ao_radius_m`, else 8.
-    #[arg(long, value_parser = positive_metres)]
+    #[arg(long, value_parser = positive_metres, allow_hyphen_values = true)]
     pub ao_radius: Option<f32>,
     /// Let the AO noise pattern change every frame (default: fixed, so frames are repeatable).
     #[arg(long)]
@@ -115,7 +115,7 @@ pub struct ViewArgs {
     #[command(flatten)]
     pub view: ViewOptions,
     /// Close the window after this many seconds (scripted runs and tests).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub exit_after: Option<f64>,
     /// Fly this camera path file (as recorded with R, or a scene's `paths/*.toml`).
     #[arg(long)]
@@ -140,7 +140,7 @@ pub struct ViewArgs {
     /// Frame budget: each frame chooses τ (up to 16 px) and then a render scale (down to 0.5 of
     /// each axis, upscaled) to hold this many frames per second; 0 turns it off (τ stays as given,
     /// full resolution).
-    #[arg(long, default_value_t = crate::app::DEFAULT_TARGET_FPS)]
+    #[arg(long, default_value_t = crate::app::DEFAULT_TARGET_FPS, allow_hyphen_values = true)]
     pub target_fps: f64,
 }
 
