@@ -11,8 +11,8 @@
 //! that name each other in a cycle.
 //!
 //! <!-- layers -->
-//! 1. `rng`, `camera`, `frustum`, `settings`, `frame_budget`, `output_files`: core types, plain
-//!    settings, the frame-budget controller, atomic file writes
+//! 1. `rng`, `camera`, `frustum`, `settings`, `frame_budget`, `output_files`, `progress`: core
+//!    types, plain settings, the frame-budget controller, atomic file writes, progress bars
 //! 2. `mesh`: meshes, glTF, tree growth, LOD chains
 //! 3. `terrain`: heightmaps, the pyramid, selection
 //! 4. `scene`: the scene file, placement, cells and portals, movers, which world to load

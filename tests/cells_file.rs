@@ -212,7 +212,7 @@ fn bad_cells_files_name_the_file_the_entry_and_the_line() {
         ("bad face", format!("{cell}[[portal]]\nname = \"door\"\ncell = \"court\"\nface = \"+w\"\nbox = [[0.0, 0.0, 0.0], [1.0, 1.0, 1.0]]\n"), "", vec!["[[portal]] 1 (door)", "\"+w\""]),
         ("inverted box", "[[cell]]\nname = \"court\"\nbox = [[0.0, 6.0, 0.0], [10.0, 5.0, 10.0]]\n".into(), "", vec!["[[cell]] 1 (court)", "min above max"]),
         ("no cells", "".into(), "", vec!["no [[cell]]"]),
-        ("both kinds", cell.into(), "portals = \"x.json\"\n", vec!["[[building]] 1", "not both"]),
+        ("both kinds", cell.into(), "portals = \"x.json\"\n", vec!["[[building]] 1", "give at most one of `portals`, `cells`"]),
     ];
     for (label, cells, extra, needles) in cases {
         let path = scene_with_cells(dir.path(), &cells, extra);

@@ -8,7 +8,7 @@ use toml::de::{DeTable, DeValue};
 use toml::Spanned;
 
 use super::file::toml_error;
-use super::keys::{grid_side, Key, Kind, Rule, Shape, REQUIRED};
+use super::keys::{grid_side, Key, Kind, Range, Rule, Shape, REQUIRED};
 
 /// Checks `text` against `keys`; the error names the line and key.
 pub fn check(text: &str, keys: &[Key]) -> Result<(), String> {
@@ -79,148 +79,153 @@ impl Checker<'_> {
 
     fn value(&self, key: &Key, value: &Spanned<DeValue>) -> Result<(), Failure> {
         let span = value.span();
-        let fail = |what: String| Err((span.clone(), format!("`{}` {what}", key.path)));
-        let wrong = || {
-            fail(format!(
-                "is {}, not {}",
-                shown(value.get_ref()),
-                describe_kind(key)
-            ))
-        };
-        match (key.kind, value.get_ref()) {
-            (Kind::Number(range), v) => match number(v) {
-                Some(n) if range.contains(n) => Ok(()),
-                Some(n) => fail(format!(
-                    "= {} must be {} {}",
-                    show_number(n),
-                    range.describe(),
-                    key.unit
-                )),
-                None => wrong(),
-            },
-            (Kind::Integer { lo, hi }, DeValue::Integer(i)) => {
-                match i64::from_str_radix(i.as_str(), i.radix()) {
-                    Ok(n) if (lo..=hi).contains(&n) => Ok(()),
-                    _ => fail(format!("= {i} must be {} {}", key.kind.allowed(), key.unit)),
-                }
-            }
-            (Kind::GridSide, DeValue::Integer(i)) => {
-                let n = i64::from_str_radix(i.as_str(), i.radix()).unwrap_or(i64::MAX);
-                grid_side(n).or_else(|why| fail(format!("= {i}: {why}")))
-            }
-            (Kind::Numbers { len, each, shape }, DeValue::Array(items)) => {
-                let Some(v) = numbers(items) else {
-                    return wrong();
-                };
-                if v.len() != len {
-                    return fail(format!("needs {len} numbers, not {}", v.len()));
-                }
-                if let Some(bad) = v.iter().find(|n| !each.contains(**n)) {
-                    return fail(format!(
-                        "has {}: each must be {} {}",
-                        show_number(*bad),
-                        each.describe(),
-                        key.unit
-                    ));
-                }
-                shape_holds(shape, &v).or_else(|why| fail(format!("= {v:?}: {why}")))
-            }
-            (Kind::NumberOrPair(range), v) => {
-                let values = match v {
-                    DeValue::Array(items) => numbers(items).filter(|n| n.len() == 2),
-                    other => number(other).map(|n| vec![n]),
-                };
-                let Some(values) = values else {
-                    return wrong();
-                };
-                match values.iter().find(|n| !range.contains(**n)) {
-                    Some(bad) => fail(format!(
-                        "has {}: each must be {} {}",
-                        show_number(*bad),
-                        range.describe(),
-                        key.unit
-                    )),
-                    None => Ok(()),
-                }
-            }
-            (Kind::Points { min_len, each }, DeValue::Array(points)) => {
-                if points.len() < min_len {
-                    return fail(format!(
-                        "needs at least {min_len} points, not {}",
-                        points.len()
-                    ));
-                }
-                for p in points {
-                    let DeValue::Array(xz) = p.get_ref() else {
-                        return wrong();
-                    };
-                    match numbers(xz) {
-                        Some(v) if v.len() == 2 && v.iter().all(|n| each.contains(*n)) => {}
-                        _ => {
-                            return Err((
-                                p.span(),
-                                format!(
-                                    "`{}`: each point must be [x, z], {} {}",
-                                    key.path,
-                                    each.describe(),
-                                    key.unit
-                                ),
-                            ))
-                        }
-                    }
-                }
-                Ok(())
-            }
-            (Kind::Text | Kind::Path, DeValue::String(s)) => {
-                if key.kind_is_path() && s.is_empty() {
-                    fail("is an empty path".into())
-                } else {
-                    Ok(())
-                }
-            }
-            (Kind::Texts | Kind::Paths, DeValue::Array(items)) => {
-                if items.iter().all(|i| i.get_ref().is_str()) {
-                    Ok(())
-                } else {
-                    wrong()
-                }
-            }
-            (Kind::Choice(names), DeValue::String(s)) => {
-                if names.contains(&s.as_ref()) {
-                    Ok(())
-                } else {
-                    fail(format!(
-                        "= \"{s}\" must be one of {}",
-                        key.kind.type_name().replace("\\|", "|")
-                    ))
-                }
-            }
-            (Kind::Bool, DeValue::Boolean(_)) => Ok(()),
+        let checked = match (key.kind, value.get_ref()) {
             (Kind::Table(rules), DeValue::Table(t)) => {
                 self.table(key.path, t, span.clone())?;
-                rules_hold(rules, t).or_else(|why| fail(format!("(this table): {why}")))
+                rules_hold(rules, t).map_err(|why| format!("(this table): {why}"))
             }
-            (Kind::Tables(rules), DeValue::Array(items)) => {
-                for (i, item) in items.iter().enumerate() {
-                    let DeValue::Table(t) = item.get_ref() else {
-                        return wrong();
-                    };
-                    self.table(key.path, t, item.span())?;
-                    rules_hold(rules, t).map_err(|why| {
-                        (item.span(), format!("[[{}]] {}: {why}", key.path, i + 1))
-                    })?;
-                }
-                Ok(())
+            (Kind::Tables(rules), DeValue::Array(items)) => return self.tables(key, rules, items),
+            (Kind::Points { min_len, each }, DeValue::Array(points)) => {
+                return points_hold(key, (min_len, each), points, span)
             }
-            _ => wrong(),
+            (kind, v) => scalar(key, kind, v),
+        };
+        checked.map_err(|what| (span, format!("`{}` {what}", key.path)))
+    }
+
+    /// Each table of an array of tables (`[[forest]]`), with its rules.
+    fn tables(&self, key: &Key, rules: &[Rule], items: &[Spanned<DeValue>]) -> Result<(), Failure> {
+        for (i, item) in items.iter().enumerate() {
+            let DeValue::Table(t) = item.get_ref() else {
+                return Err((item.span(), wrong_type(key, item.get_ref())));
+            };
+            self.table(key.path, t, item.span())?;
+            rules_hold(rules, t)
+                .map_err(|why| (item.span(), format!("[[{}]] {}: {why}", key.path, i + 1)))?;
         }
+        Ok(())
     }
 }
 
-impl Key {
-    fn kind_is_path(&self) -> bool {
-        matches!(self.kind, Kind::Path)
+/// "`key` is the integer 3, not string": the value's type against the key's.
+fn wrong_type(key: &Key, v: &DeValue) -> String {
+    format!("`{}` is {}, not {}", key.path, shown(v), describe_kind(key))
+}
+
+/// A value that is not a table: its type and range. The message follows the key's name.
+fn scalar(key: &Key, kind: Kind, v: &DeValue) -> Result<(), String> {
+    let wrong = || Err(format!("is {}, not {}", shown(v), describe_kind(key)));
+    let unit = key.unit;
+    match (kind, v) {
+        (Kind::Number(range), v) => match number(v) {
+            Some(n) if range.contains(n) => Ok(()),
+            Some(n) => Err(format!(
+                "= {} must be {} {unit}",
+                show_number(n),
+                range.describe()
+            )),
+            None => wrong(),
+        },
+        (Kind::Integer { lo, hi }, DeValue::Integer(i)) => {
+            match i64::from_str_radix(i.as_str(), i.radix()) {
+                Ok(n) if (lo..=hi).contains(&n) => Ok(()),
+                _ => Err(format!("= {i} must be {} {unit}", kind.allowed())),
+            }
+        }
+        (Kind::GridSide, DeValue::Integer(i)) => {
+            let n = i64::from_str_radix(i.as_str(), i.radix()).unwrap_or(i64::MAX);
+            grid_side(n).map_err(|why| format!("= {i}: {why}"))
+        }
+        (Kind::Numbers { len, each, shape }, DeValue::Array(items)) => {
+            let Some(v) = numbers(items) else {
+                return wrong();
+            };
+            if v.len() != len {
+                return Err(format!("needs {len} numbers, not {}", v.len()));
+            }
+            all_within(&v, each, unit)?;
+            shape_holds(shape, &v).map_err(|why| format!("= {v:?}: {why}"))
+        }
+        (Kind::NumberOrPair(range), v) => {
+            let values = match v {
+                DeValue::Array(items) => numbers(items).filter(|n| n.len() == 2),
+                other => number(other).map(|n| vec![n]),
+            };
+            match values {
+                Some(values) => all_within(&values, range, unit),
+                None => wrong(),
+            }
+        }
+        (Kind::Path, DeValue::String(s)) if s.is_empty() => Err("is an empty path".into()),
+        (Kind::Text | Kind::Path, DeValue::String(_)) | (Kind::Bool, DeValue::Boolean(_)) => Ok(()),
+        (Kind::Texts | Kind::Paths, DeValue::Array(items)) => {
+            if items.iter().all(|i| i.get_ref().is_str()) {
+                Ok(())
+            } else {
+                wrong()
+            }
+        }
+        (Kind::Choice(names), DeValue::String(s)) => {
+            if names.contains(&s.as_ref()) {
+                Ok(())
+            } else {
+                Err(format!(
+                    "= \"{s}\" must be one of {}",
+                    kind.type_name().replace("\\|", "|")
+                ))
+            }
+        }
+        _ => wrong(),
     }
+}
+
+/// Every value within `range`, or which one is not.
+fn all_within(values: &[f64], range: Range, unit: &str) -> Result<(), String> {
+    match values.iter().find(|n| !range.contains(**n)) {
+        Some(bad) => Err(format!(
+            "has {}: each must be {} {unit}",
+            show_number(*bad),
+            range.describe()
+        )),
+        None => Ok(()),
+    }
+}
+
+/// A list of `[x, z]` points: how many, and each point's coordinates.
+fn points_hold(
+    key: &Key,
+    (min_len, each): (usize, Range),
+    points: &[Spanned<DeValue>],
+    span: Span<usize>,
+) -> Result<(), Failure> {
+    if points.len() < min_len {
+        return Err((
+            span,
+            format!(
+                "`{}` needs at least {min_len} points, not {}",
+                key.path,
+                points.len()
+            ),
+        ));
+    }
+    for p in points {
+        let xz = match p.get_ref() {
+            DeValue::Array(xz) => numbers(xz),
+            _ => None,
+        };
+        if !xz.is_some_and(|v| v.len() == 2 && v.iter().all(|n| each.contains(*n))) {
+            return Err((
+                p.span(),
+                format!(
+                    "`{}`: each point must be [x, z], {} {}",
+                    key.path,
+                    each.describe(),
+                    key.unit
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// "a number above 0, at most 1e6 (m per raw unit)": the type and range, for a wrong-type error.
