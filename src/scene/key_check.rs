@@ -1,4 +1,4 @@
-//! Checks a TOML file against a key table (`keys.rs`) before serde reads it: every key known, every
+//! Checks a TOML file against a key table (`keys/`) before serde reads it: every key known, every
 //! value of its type and within its range, every table's rules kept. The first failure is one
 //! message with the line, column, source line, key, value and what is allowed.
 

@@ -56,8 +56,7 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     clock.lap("forest");
     let movers = add_movers(&file.mover, &mut models);
     for (i, m) in file.mover.iter().enumerate() {
-        let route = mover_group(m, 0).first().map(|g| g.route.clone());
-        let route = route.unwrap_or_else(|| Route::Loop(vec![DVec2::ZERO, DVec2::X]));
+        let route = mover_route(m, 0.0);
         warnings.extend(placement_warnings::mover_group(
             i,
             m.count,
@@ -447,6 +446,24 @@ fn disc_touches_terrain(map: &Heightmap, [x, z]: [f64; 2], radius_m: f64) -> boo
     nearest.distance(DVec2::new(x, z)) <= radius_m
 }
 
+/// A group's route, moved `lane` metres across (its lane).
+fn mover_route(m: &MoverSection, lane: f64) -> Route {
+    match (&m.waypoints, m.centre_m, m.radius_m) {
+        (Some(points), _, _) => Route::Loop(
+            points
+                .iter()
+                .map(|p| DVec2::from_array(*p) + DVec2::splat(lane))
+                .collect(),
+        ),
+        (None, Some(c), Some(r)) => Route::Circle {
+            centre_m: DVec2::from_array(c),
+            radius_m: r + lane,
+        },
+        // key_check gives every group one route; this only keeps the match whole.
+        _ => Route::Loop(vec![DVec2::ZERO, DVec2::X]),
+    }
+}
+
 fn mover_group(m: &MoverSection, model: u32) -> Vec<Mover> {
     let mut rng = crate::rng::Rng::new(m.seed);
     (0..m.count)
@@ -456,19 +473,7 @@ fn mover_group(m: &MoverSection, model: u32) -> Vec<Mover> {
             } else {
                 0.0
             };
-            let route = match (&m.waypoints, m.centre_m, m.radius_m) {
-                (Some(points), _, _) => Route::Loop(
-                    points
-                        .iter()
-                        .map(|p| DVec2::from_array(*p) + DVec2::splat(lane))
-                        .collect(),
-                ),
-                (None, Some(c), Some(r)) => Route::Circle {
-                    centre_m: DVec2::from_array(c),
-                    radius_m: r + lane,
-                },
-                _ => Route::Loop(vec![DVec2::ZERO, DVec2::X]),
-            };
+            let route = mover_route(m, lane);
             let length = route.length_m();
             Mover {
                 model,
