@@ -310,6 +310,18 @@ const SEED: Kind = Kind::Integer {
     hi: i64::MAX,
 };
 const COORDINATES: Kind = Kind::Choice(&["local", "crs"]);
+/// A world point `[x, y, z]`, metres.
+const WORLD_POINT: Kind = Kind::Numbers {
+    len: 3,
+    each: WORLD_M,
+    shape: Shape::Free,
+};
+/// A ground point `[x, z]`, metres.
+const GROUND_POINT: Kind = Kind::Numbers {
+    len: 2,
+    each: WORLD_M,
+    shape: Shape::Free,
+};
 
 /// The table as Markdown: one row per key, with its type, unit, default and allowed values.
 pub fn markdown(keys: &[Key]) -> String {

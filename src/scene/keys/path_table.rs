@@ -1,8 +1,8 @@
 //! The keys of a camera path file (the README's path key table is generated from this).
 
 use super::{
-    Key, Kind, Range, Rule, Shape, ANY_DEGREES, COORDINATES, EYE_ABOVE_GROUND_M, PITCH_DEGREES,
-    REQUIRED, WORLD_M,
+    Key, Kind, Range, Rule, ANY_DEGREES, COORDINATES, EYE_ABOVE_GROUND_M, GROUND_POINT,
+    PITCH_DEGREES, REQUIRED, WORLD_POINT,
 };
 
 /// The keys of a camera path file.
@@ -33,22 +33,14 @@ pub const PATH_KEYS: &[Key] = &[
     },
     Key {
         path: "key.position_m",
-        kind: Kind::Numbers {
-            len: 3,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: WORLD_POINT,
         unit: "m",
         default: "none",
         about: "",
     },
     Key {
         path: "key.ground_m",
-        kind: Kind::Numbers {
-            len: 2,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: GROUND_POINT,
         unit: "m [x, z]",
         default: "none",
         about: "",

@@ -1,8 +1,8 @@
 //! The keys of a scene file (the README's scene key table is generated from this).
 
 use super::{
-    Key, Kind, Range, Rule, Shape, ANY_DEGREES, COORDINATES, EYE_ABOVE_GROUND_M,
-    HEIGHT_ABOVE_GROUND_M, PITCH_DEGREES, REQUIRED, SEED, WORLD_M,
+    Key, Kind, Range, Rule, Shape, ANY_DEGREES, COORDINATES, EYE_ABOVE_GROUND_M, GROUND_POINT,
+    HEIGHT_ABOVE_GROUND_M, PITCH_DEGREES, REQUIRED, SEED, WORLD_M, WORLD_POINT,
 };
 
 /// The keys of a scene file.
@@ -80,11 +80,7 @@ pub const SCENE_KEYS: &[Key] = &[
     },
     Key {
         path: "terrain.origin_m",
-        kind: Kind::Numbers {
-            len: 3,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: WORLD_POINT,
         unit: "m",
         default: "[0, 0, 0]",
         about: "world position of sample (0, 0)",
@@ -179,22 +175,14 @@ pub const SCENE_KEYS: &[Key] = &[
     },
     Key {
         path: "camera.position_m",
-        kind: Kind::Numbers {
-            len: 3,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: WORLD_POINT,
         unit: "m",
         default: "none",
         about: "",
     },
     Key {
         path: "camera.ground_m",
-        kind: Kind::Numbers {
-            len: 2,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: GROUND_POINT,
         unit: "m [x, z]",
         default: "none",
         about: "",
@@ -326,11 +314,7 @@ pub const SCENE_KEYS: &[Key] = &[
     },
     Key {
         path: "forest.centre_m",
-        kind: Kind::Numbers {
-            len: 2,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: GROUND_POINT,
         unit: "m [x, z]",
         default: REQUIRED,
         about: "",
@@ -401,11 +385,7 @@ pub const SCENE_KEYS: &[Key] = &[
     },
     Key {
         path: "building.ground_m",
-        kind: Kind::Numbers {
-            len: 2,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: GROUND_POINT,
         unit: "m [x, z]",
         default: REQUIRED,
         about: "ground point of the model origin",
@@ -510,11 +490,7 @@ pub const SCENE_KEYS: &[Key] = &[
     },
     Key {
         path: "mover.centre_m",
-        kind: Kind::Numbers {
-            len: 2,
-            each: WORLD_M,
-            shape: Shape::Free,
-        },
+        kind: GROUND_POINT,
         unit: "m [x, z]",
         default: "none",
         about: "a circle route",
