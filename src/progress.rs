@@ -3,7 +3,7 @@
 //! handler is installed, so the default one ends the process, and nothing is written half-done
 //! (outputs are written atomically).
 
-/// A bar over `total` steps with the time spent and left; `template_units` names the steps
+/// A bar over `total` steps with the time spent and left; `units` names the steps
 /// ("runs", "rows").
 pub fn bar(total: u64, units: &str) -> indicatif::ProgressBar {
     let bar = indicatif::ProgressBar::new(total);
