@@ -134,10 +134,13 @@ fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOu
 }
 
 fn lod_colour(depth: u32) -> vec3<f32> {
-    let palette = array<vec3<f32>, 6>(
+    // Ten colours, so a terrain's levels (seven for 4097² in 64-cell patches) never share one.
+    let palette = array<vec3<f32>, 10>(
         vec3<f32>(0.9, 0.2, 0.2), vec3<f32>(0.9, 0.6, 0.1), vec3<f32>(0.8, 0.9, 0.2),
-        vec3<f32>(0.2, 0.8, 0.3), vec3<f32>(0.2, 0.6, 0.9), vec3<f32>(0.6, 0.3, 0.9));
-    return palette[depth % 6u];
+        vec3<f32>(0.2, 0.8, 0.3), vec3<f32>(0.2, 0.6, 0.9), vec3<f32>(0.6, 0.3, 0.9),
+        vec3<f32>(0.9, 0.9, 0.9), vec3<f32>(0.1, 0.9, 0.9), vec3<f32>(0.9, 0.3, 0.7),
+        vec3<f32>(0.5, 0.3, 0.1));
+    return palette[depth % 10u];
 }
 
 // Value noise in [0, 1] on a unit lattice (integer hash, so it is the same on every backend).

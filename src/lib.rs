@@ -11,8 +11,9 @@
 //! that name each other in a cycle.
 //!
 //! <!-- layers -->
-//! 1. `rng`, `camera`, `frustum`, `settings`, `frame_budget`, `output_files`, `progress`: core
-//!    types, plain settings, the frame-budget controller, atomic file writes, progress bars
+//! 1. `rng`, `camera`, `frustum`, `settings`, `frame_budget`, `frame_clock`, `output_files`,
+//!    `progress`, `suggest`: core types, plain settings, the frame-budget controller, the true
+//!    frame rate, atomic file writes, progress bars, the nearest valid name for a mistyped one
 //! 2. `mesh`: meshes, glTF, tree growth, LOD chains
 //! 3. `terrain`: heightmaps, the pyramid, selection
 //! 4. `scene`: the scene file, placement, cells and portals, movers, which world to load
@@ -30,6 +31,7 @@ pub mod bench;
 pub mod camera;
 pub mod cli;
 pub mod frame_budget;
+pub mod frame_clock;
 pub mod frustum;
 pub mod inspect;
 pub mod mesh;
@@ -40,6 +42,7 @@ pub mod render_command;
 pub mod rng;
 pub mod scene;
 pub mod settings;
+pub mod suggest;
 pub mod terrain;
 pub mod view_settings;
 pub mod visibility;

@@ -2,7 +2,6 @@
 
 use std::process::ExitCode;
 
-use clap::Parser;
 use heritage_lod::cli::Cli;
 
 /// Warnings and errors, less two that are not ours to act on: wgpu's GL backend logs an error for
@@ -40,7 +39,7 @@ fn main() -> ExitCode {
     ensure_runtime_dir();
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG_FILTER))
         .init();
-    let result = Cli::parse().run();
+    let result = Cli::parse_checked().and_then(Cli::run);
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -21,6 +21,17 @@ pub fn timestamp_stem(prefix: &str) -> String {
     )
 }
 
+/// Where the viewer saves screenshots and recorded paths unless told: the user's pictures folder
+/// (`~/Pictures/heritage-lod` where the desktop names one), else their data folder
+/// (`~/.local/share/heritage-lod/captures`), else `./captures` — never loose files in the current
+/// folder, which is often a source tree.
+pub fn default_captures_dir() -> PathBuf {
+    dirs::picture_dir()
+        .map(|d| d.join("heritage-lod"))
+        .or_else(|| dirs::data_dir().map(|d| d.join("heritage-lod").join("captures")))
+        .unwrap_or_else(|| PathBuf::from("captures"))
+}
+
 /// `DIR/PREFIX-YYYYMMDD-HHMMSS.EXT` (UTC), with `-2`, `-3`, … added until the name is free.
 pub fn timestamped_path(dir: &Path, prefix: &str, ext: &str) -> PathBuf {
     let stem = timestamp_stem(prefix);

@@ -185,6 +185,7 @@ fn overlay_info(
         visibility: draw_list.stats,
         ao: frame.options.ao.describe(),
         wireframe_supported: gpu.supports_wireframe(),
+        terrain_depth: scene.terrain.pyramid.leaf_depth(),
         // With --debug-occlusion the panel shows the buffers too, as the viewer's switch does.
         debug_buffers: if config.debug_occlusion {
             visibility.debug_images(frame.camera, (320, 180))

@@ -773,3 +773,70 @@ fn a_bundled_scene_can_be_named_and_a_missing_one_is_said_once() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_mistyped_command_or_scene_name_is_answered_with_the_nearest_one() {
+    let command = heritage_lod().args(["vew", "house"]).output().unwrap();
+    assert_eq!(command.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&command.stderr);
+    assert!(
+        stderr.contains("`vew` is not a command") && stderr.contains("did you mean `view`?"),
+        "{stderr}"
+    );
+    let scene = heritage_lod().args(["inspect", "tempel"]).output().unwrap();
+    assert_eq!(scene.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&scene.stderr);
+    assert!(stderr.contains("did you mean `temple`?"), "{stderr}");
+    let bench = heritage_lod()
+        .args(["bench", "--scenes", "foerst"])
+        .output()
+        .unwrap();
+    assert_eq!(bench.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&bench.stderr);
+    assert!(stderr.contains("did you mean `forest`?"), "{stderr}");
+}
+
+/// The number before `what` in `text` ("4.8 fps" → 4.8).
+fn number_before(text: &str, what: &str) -> f64 {
+    let end = text
+        .find(what)
+        .unwrap_or_else(|| panic!("{what:?} not in {text}"));
+    let start = text[..end].trim_end().rfind(' ').map_or(0, |i| i + 1);
+    text[start..end].trim().parse().unwrap()
+}
+
+#[test]
+fn the_overlays_frame_rate_is_the_wall_time_between_presented_frames() {
+    // Every frame made 400 ms slower on the CPU: the panel must say at most 2.5 fps and a last
+    // frame of at least 400 ms, with that time counted as CPU work (not waiting for the GPU).
+    let dir = tempfile::tempdir().unwrap();
+    let args: Vec<&std::ffi::OsStr> = vec![
+        "terrain".as_ref(),
+        "--exit-after".as_ref(),
+        "5".as_ref(),
+        "--frame-delay-ms".as_ref(),
+        "400".as_ref(),
+        "--target-fps".as_ref(),
+        "0".as_ref(),
+        "--captures".as_ref(),
+        dir.path().as_os_str(),
+    ];
+    let stdout = view_under_xvfb("640x360", &args);
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("frame rate at exit: "))
+        .unwrap_or_else(|| panic!("{stdout}"));
+    let fps = number_before(line, "fps (");
+    let last_ms = number_before(line, "ms: CPU");
+    let cpu_ms = number_before(line, "ms, waiting");
+    assert!(fps > 0.5 && fps <= 2.5, "{line}");
+    assert!(last_ms >= 400.0 && cpu_ms >= 400.0, "{line}");
+    let after = &line[line.find("fps (").unwrap() + 5..];
+    let frames: f64 = after[..after.find(' ').unwrap()].parse().unwrap();
+    assert!(
+        (1.0..=3.0).contains(&frames),
+        "a 1 s window holds 1–2 such frames: {line}"
+    );
+    // Nothing was saved, so the captures folder was not even made.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+}

@@ -2,6 +2,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use heritage_lod::camera::Camera;
+use heritage_lod::frame_clock::FrameRate;
 
 mod common;
 use heritage_lod::render::overlay::{overlay_lines, OverlayInfo};
@@ -32,8 +33,16 @@ fn the_overlay_text_shows_this_frames_stats() {
         adapter_lacks: vec!["line polygon mode (no wireframe view)".into()],
         techniques: techniques.name(),
         tau_px: techniques.tau_px,
-        frame_ms: 40.0,
+        frame_rate: Some(FrameRate {
+            last_ms: 40.0,
+            fps: 25.0,
+            frames: 25,
+            window_s: 1.0,
+            cpu_ms: 6.5,
+            wait_ms: 30.0,
+        }),
         frame_history_ms: vec![40.0; 3],
+        status: vec!["mode: walking".into()],
         draw_calls: 7,
         triangles: list.triangles(),
         full_detail_triangles: scene.full_detail_triangles(),
@@ -67,7 +76,8 @@ fn the_overlay_text_shows_this_frames_stats() {
     for needle in [
         "adapter lacks: line polygon mode (no wireframe view)".to_string(),
         "technique: lod+occlusion (τ = 1 px)".to_string(),
-        "25.0 fps, 40.0 ms".to_string(),
+        "25.0 fps (25 frames presented in the last 1.00 s; window 1 s), last frame 40.0 ms: CPU 6.5 ms, waiting for the surface 30.0 ms, GPU 20.8 ms".to_string(),
+        "mode: walking".to_string(),
         "AO: medium, 8 m radius".to_string(),
         "GPU ms: static 12.50, AO 3.25, AO blur 1.00, composite 4.00 (total 20.75)".to_string(),
         format!(

@@ -1,6 +1,5 @@
 //! The viewer's window events: keys, mouse, redraws and the event loop's pacing.
 
-use std::path::Path;
 use std::time::Instant;
 
 use glam::Vec2;
@@ -10,34 +9,72 @@ use winit::event_loop::{ActiveEventLoop, ControlFlow};
 use winit::keyboard::{KeyCode, PhysicalKey};
 use winit::window::WindowId;
 
-use super::{fly, Viewer};
+use super::{status, Viewer};
 
 /// How long past `--exit-after` a scripted run may take to draw its last frame (a forest frame at full
 /// detail takes seconds on a CPU driver).
 const EXIT_GRACE: std::time::Duration = std::time::Duration::from_secs(60);
 
 impl Viewer {
-    /// What a key does the moment it goes down (held keys steer the camera in `input`).
+    /// What a key does the moment it goes down (held keys steer the camera in `input`); each says
+    /// what it did on screen.
     fn key_pressed(&mut self, code: KeyCode, event_loop: &ActiveEventLoop) {
         match code {
             KeyCode::Escape => event_loop.exit(),
-            KeyCode::KeyL => self.controls.techniques.lod = !self.controls.techniques.lod,
+            KeyCode::KeyL => {
+                let lod = &mut self.controls.techniques.lod;
+                *lod = !*lod;
+                self.notices.say(if *lod {
+                    "LOD on"
+                } else {
+                    "LOD off: every visible node and tree at full detail"
+                });
+            }
             KeyCode::F12 => {
-                let out =
-                    crate::output_files::timestamped_path(Path::new("."), "heritage-lod", "png");
-                self.screenshot = Some(out);
+                self.screenshot = self.capture_path("heritage-lod", "png");
+                if self.screenshot.is_some() {
+                    self.notices.say("screenshot: saving the next frame");
+                }
             }
             KeyCode::KeyR => self.toggle_recording(),
-            KeyCode::KeyG => self.walking = !self.walking,
+            KeyCode::KeyG => {
+                self.motion.walking = !self.motion.walking;
+                self.notices.say(if self.motion.walking {
+                    "walking: on the ground and the floors, up stairs (Shift runs; G flies)"
+                } else {
+                    "flying (G walks)"
+                });
+            }
+            KeyCode::KeyC => {
+                self.motion.ghost = !self.motion.ghost;
+                self.notices.say(if self.motion.ghost {
+                    "flying through walls and under the ground (C collides again)"
+                } else {
+                    "flying collides with the terrain and the buildings"
+                });
+            }
+            KeyCode::Home => {
+                let viewport = self.camera.viewport_px;
+                self.camera = self.start_camera;
+                self.camera.viewport_px = viewport;
+                self.notices.say("back to the starting view");
+            }
             KeyCode::F1 => {
                 if let Some(s) = &mut self.state {
                     s.overlay.visible = !s.overlay.visible;
                 }
             }
-            KeyCode::Equal | KeyCode::NumpadAdd => fly::scroll_speed(&mut self.fly, 1.0),
-            KeyCode::Minus | KeyCode::NumpadSubtract => fly::scroll_speed(&mut self.fly, -1.0),
+            KeyCode::Equal | KeyCode::NumpadAdd => self.change_speed(1.0),
+            KeyCode::Minus | KeyCode::NumpadSubtract => self.change_speed(-1.0),
             _ => {}
         }
+    }
+
+    /// Scroll notches or +/−: the speed of the current mode by the same step, said on screen.
+    fn change_speed(&mut self, notches: f32) {
+        self.motion.change_speed(notches);
+        let speed = self.motion.speed_now_mps(&self.camera, self.solids());
+        self.notices.say(format!("speed {}", status::speed(speed)));
     }
 }
 
@@ -111,7 +148,7 @@ impl ApplicationHandler for Viewer {
                     MouseScrollDelta::LineDelta(_, y) => y,
                     MouseScrollDelta::PixelDelta(p) => (p.y / 40.0) as f32,
                 };
-                fly::scroll_speed(&mut self.fly, notches);
+                self.change_speed(notches);
             }
             WindowEvent::RedrawRequested => {
                 if let Err(e) = self.redraw() {

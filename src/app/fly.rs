@@ -1,4 +1,5 @@
-//! Fly-camera control as pure functions of input state and elapsed time (testable without a window).
+//! Fly-camera control as pure functions of input state and elapsed time (testable without a window):
+//! turning and free movement. What the camera may not pass through is `motion`'s.
 
 use glam::Vec2;
 
@@ -25,7 +26,7 @@ pub struct FlyInput {
 /// Speed and sensitivity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FlySettings {
-    /// Metres per second. Default 150: a low flight over a landscape.
+    /// Metres per second (the viewer sets it each frame from `motion::Motion`).
     pub speed_mps: f32,
     /// Radians per pixel of mouse motion. Default 0.003: a 500-pixel sweep turns about 86°.
     pub look_rad_per_px: f32,
@@ -54,62 +55,4 @@ pub fn update(camera: &mut Camera, input: &FlyInput, settings: &FlySettings, dt_
     let step =
         camera.forward() * input.forward + camera.right() * input.right + glam::Vec3::Y * input.up;
     camera.position_m += (step * speed * dt_s.max(0.0)).as_dvec3();
-}
-
-/// Scroll changes speed by factors of 1.25 per notch, kept between 1 mm/s and 100 km/s.
-pub fn scroll_speed(settings: &mut FlySettings, notches: f32) {
-    settings.speed_mps = (settings.speed_mps * 1.25f32.powf(notches)).clamp(1e-3, 1e5);
-}
-
-/// Eye height above the ground in walk mode, metres: a standing adult.
-pub const WALK_EYE_HEIGHT_M: f64 = 1.7;
-/// Walking speed, metres per second (Shift still multiplies it).
-pub const WALK_SPEED_MPS: f32 = 1.6;
-
-/// The height of the ground under (x, z) for walking: a building floor when inside one of the
-/// scene's rooms (the room's floor, from the cell's volume), else the terrain surface. `None` off the
-/// terrain's data.
-pub fn walk_ground_m(scene: &crate::scene::Scene, position_m: glam::DVec3) -> Option<f64> {
-    if let Some(cpg) = &scene.objects.cpg {
-        // A room counts if the eye would be within it: floor below, ceiling above the eye height.
-        for cell in cpg.cells.iter().skip(1) {
-            for (lo, hi) in &cell.boxes {
-                let inside = position_m.x >= lo.x
-                    && position_m.x <= hi.x
-                    && position_m.z >= lo.z
-                    && position_m.z <= hi.z
-                    && position_m.y >= lo.y - 0.5
-                    && position_m.y <= hi.y + 0.5;
-                if inside {
-                    return Some(lo.y);
-                }
-            }
-        }
-    }
-    scene
-        .terrain
-        .heightmap
-        .height_at_world(position_m.x, position_m.z)
-}
-
-/// Walk mode: moves on the horizontal plane (W goes where the camera looks, levelled), then puts the
-/// eye [`WALK_EYE_HEIGHT_M`] above the ground there. Off the data the eye keeps its height.
-pub fn walk_update(
-    camera: &mut Camera,
-    input: &FlyInput,
-    settings: &FlySettings,
-    dt_s: f32,
-    scene: &crate::scene::Scene,
-) {
-    let flat = FlyInput { up: 0.0, ..*input };
-    let walking = FlySettings {
-        speed_mps: WALK_SPEED_MPS,
-        ..*settings
-    };
-    let before_y = camera.position_m.y;
-    update(camera, &flat, &walking, dt_s);
-    camera.position_m.y = before_y;
-    if let Some(ground) = walk_ground_m(scene, camera.position_m) {
-        camera.position_m.y = ground + WALK_EYE_HEIGHT_M;
-    }
 }

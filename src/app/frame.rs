@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 
-use super::{capture, fly, Viewer, DEBUG_BUFFER_SIZE, FRAME_HISTORY};
+use super::{capture, status, Viewer, DEBUG_BUFFER_SIZE};
 use crate::camera::Camera;
 use crate::frame_budget::BudgetFrame;
 use crate::render::overlay::OverlayInfo;
@@ -25,14 +25,17 @@ impl Viewer {
     pub(super) fn redraw(&mut self) -> Result<()> {
         if self.minimised {
             self.times.skipped_minimised += 1;
+            self.clock.restart();
             return Ok(());
         }
-        let frame_s = self.advance_camera();
+        self.redraw_started = Instant::now();
+        self.advance_camera();
+        let acquire = Instant::now();
         let Some(frame) = self.acquire_frame()? else {
             return Ok(());
         };
-        self.keep_frame_time(frame_s);
-        let planned = self.plan_frame(frame_s);
+        let mut waited = acquire.elapsed();
+        let planned = self.plan_frame();
         let t_s = self.started.elapsed().as_secs_f64();
         let list =
             self.visibility
@@ -79,27 +82,35 @@ impl Viewer {
         let Some(state) = &mut self.state else {
             return Ok(());
         };
+        if let Some(delay) = self.config.frame_delay {
+            std::thread::sleep(delay); // --frame-delay-ms: a slower machine's CPU work
+        }
         state.window.pre_present_notify();
+        let present = Instant::now();
         state.gpu.queue.present(frame);
+        waited += present.elapsed();
+        self.clock
+            .presented(Instant::now(), self.redraw_started, waited);
+        if let Some(rate) = self.clock.rate() {
+            self.times.frame_ms.push(rate.last_ms as f32);
+        }
         self.frames_drawn += 1;
         self.update_title(&stats, &list, planned.budget);
         Ok(())
     }
 
-    /// Moves the camera by the input (or along the path) since the last frame; returns the time
-    /// since the last frame, seconds.
-    fn advance_camera(&mut self) -> f32 {
+    /// Moves the camera by the input (or along the path) since the last frame.
+    fn advance_camera(&mut self) {
         let now = Instant::now();
         let frame_s = (now - self.last_frame).as_secs_f32();
-        // The camera moves by at most a quarter second per frame, so a stall does not fling it.
-        let dt = frame_s.min(0.25);
+        // The camera moves by at most a second per frame, so a stall does not fling it; on a slow
+        // adapter (a frame of 0.5 s) it still covers the distance the speed says.
+        let dt = frame_s.min(1.0);
         self.last_frame = now;
         let input = self.input();
-        if self.walking {
-            fly::walk_update(&mut self.camera, &input, &self.fly, dt, &self.scene);
-        } else {
-            fly::update(&mut self.camera, &input, &self.fly, dt);
-        }
+        let mut camera = self.camera;
+        self.motion.step(&mut camera, &input, dt, self.solids());
+        self.camera = camera;
         let t_now = self.started.elapsed().as_secs_f64();
         if let Some(path) = &self.config.path {
             let fov = self.camera.fov_y_rad;
@@ -107,7 +118,6 @@ impl Viewer {
             self.camera.fov_y_rad = fov;
         }
         self.record_key(t_now);
-        frame_s
     }
 
     /// The surface's next texture, or `None` when there is nothing to draw into this time (a
@@ -144,16 +154,10 @@ impl Viewer {
         }
     }
 
-    fn keep_frame_time(&mut self, frame_s: f32) {
-        self.frame_history_ms.push_back(frame_s * 1e3);
-        self.times.frame_ms.push(frame_s * 1e3);
-        while self.frame_history_ms.len() > FRAME_HISTORY {
-            self.frame_history_ms.pop_front();
-        }
-    }
-
     /// The overlay's switches (changed last frame) applied, and the budget's τ and scale chosen.
-    fn plan_frame(&mut self, frame_s: f32) -> Planned {
+    fn plan_frame(&mut self) -> Planned {
+        // The budget judges the last presented interval (none yet: a frame that met it).
+        let previous_ms = self.clock.rate().map_or(0.0, |r| r.last_ms);
         self.techniques = self.controls.techniques;
         self.controls.apply_to(&mut self.options);
         match self.controls.sun_deg {
@@ -171,7 +175,7 @@ impl Viewer {
             b.plan(
                 &self.camera,
                 self.techniques.tau_px,
-                f64::from(frame_s) * 1e3,
+                previous_ms,
                 self.last_redrew_static,
                 self.screenshot.is_some(),
             )
@@ -189,12 +193,21 @@ impl Viewer {
     }
 
     fn overlay_info(
-        &self,
+        &mut self,
         stats: &RenderStats,
         list: &DrawList,
         budget: Option<BudgetFrame>,
     ) -> OverlayInfo {
-        let history: Vec<f32> = self.frame_history_ms.iter().copied().collect();
+        let speed = self.motion.speed_now_mps(&self.camera, self.solids());
+        let status = status::status_lines(
+            &self.motion,
+            speed,
+            self.recording.as_ref().map(|(keys, _)| keys.len()),
+            &self.config.captures,
+            self.last_saved.as_deref(),
+        );
+        let notices = self.notices.current(Instant::now());
+        self.sample_memory();
         let state = self.state.as_ref();
         OverlayInfo {
             scene_label: self.scene.label.clone(),
@@ -204,8 +217,13 @@ impl Viewer {
             scene_warnings: self.scene.warnings.clone(),
             techniques: self.techniques.name(),
             tau_px: self.techniques.tau_px,
-            frame_ms: f64::from(history.iter().sum::<f32>() / history.len().max(1) as f32),
-            frame_history_ms: history,
+            frame_rate: self.clock.rate(),
+            frame_history_ms: self.clock.history_ms(),
+            status,
+            notices,
+            keys: super::keys::KEYS,
+            terrain_depth: self.scene.terrain.pyramid.leaf_depth(),
+            memory: self.memory.map(|(_, m)| m),
             draw_calls: stats.draw_calls,
             triangles: stats.triangles,
             full_detail_triangles: self.full_detail_triangles,
@@ -255,6 +273,22 @@ impl Viewer {
         state.egui.handle_platform_output(&state.window, platform);
     }
 
+    /// Reads the memory in use when the last reading is half a second old (the allocator's report
+    /// lists every allocation: not for every frame).
+    fn sample_memory(&mut self) {
+        let (Some(state), stale) = (
+            &self.state,
+            self.memory
+                .is_none_or(|(at, _)| at.elapsed() > std::time::Duration::from_millis(500)),
+        ) else {
+            return;
+        };
+        if stale {
+            let m = crate::render::memory::MemoryUse::now(&state.gpu);
+            self.memory = Some((Instant::now(), m));
+        }
+    }
+
     /// Saves the frame where a screenshot was asked for (and leaves after the last one).
     fn save_screenshot(&mut self, drawn: &wgpu::Texture) {
         let (Some(out), Some(state)) = (self.screenshot.take(), &self.state) else {
@@ -263,34 +297,37 @@ impl Viewer {
         let saved = capture::read_surface(&state.gpu, drawn)
             .and_then(|img| crate::output_files::save_png_atomically(&img, &out));
         match saved {
-            Ok(()) => println!("screenshot: {}", out.display()),
-            Err(e) => self.error = Some(e),
+            Ok(()) => {
+                self.notices.say(format!("screenshot: {}", out.display()));
+                self.last_saved = Some(out);
+            }
+            // The scripted run's final frame must be saved; a key's screenshot only says why not.
+            Err(e) if self.exit_due() => self.error = Some(e),
+            Err(e) => self
+                .notices
+                .say(format!("the screenshot was not saved: {e:#}")),
         }
         if self.exit_due() {
             self.exit_now = true;
         }
     }
 
-    /// Twice a second: fps, triangles, draw calls, the error bound and τ in the window's title.
+    /// Fps (presented frames), triangles, draw calls, the error bound and τ in the window's title.
     fn update_title(&mut self, stats: &RenderStats, list: &DrawList, budget: Option<BudgetFrame>) {
-        let Some(state) = &self.state else {
+        let (Some(state), Some(rate)) = (&self.state, self.clock.rate()) else {
             return;
         };
-        let (since, frames) = &mut self.fps_window;
-        *frames += 1;
-        let elapsed = since.elapsed().as_secs_f64();
-        if elapsed <= 0.5 {
-            return;
+        if !self.frames_drawn.is_multiple_of(10) {
+            return; // the window manager need not hear of every frame
         }
         state.window.set_title(&format!(
             "heritage-lod — {:.1} fps, {} triangles, {} draw call(s), max error {:.2} px, τ {} px{}",
-            f64::from(*frames) / elapsed,
+            rate.fps,
             stats.triangles,
             stats.draw_calls,
             list.stats.max_error_px / budget.map_or(1.0, |b| b.choice.scale),
             budget.map_or(self.techniques.tau_px, |b| b.choice.tau_px),
             if self.techniques.lod { "" } else { ", LOD off" },
         ));
-        self.fps_window = (Instant::now(), 0);
     }
 }

@@ -5,11 +5,15 @@ pub mod capture;
 mod events;
 pub mod fly;
 mod frame;
+pub mod keys;
+pub mod motion;
+mod notices;
 mod run_times;
+mod status;
 mod window_script;
 
-use std::collections::{HashSet, VecDeque};
-use std::path::{Path, PathBuf};
+use std::collections::HashSet;
+use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -20,14 +24,18 @@ use winit::keyboard::KeyCode;
 use winit::window::Window;
 
 use crate::camera::Camera;
+use crate::frame_clock::FrameClock;
 use crate::render::gpu::Gpu;
 use crate::render::overlay::{OverlayControls, OverlayPass};
 use crate::render::timing::PassTimes;
 use crate::render::{RenderOptions, Renderer};
 use crate::scene::camera_path::{CameraPath, KeyFile};
+use crate::scene::collision::Collider;
 use crate::scene::Scene;
 use crate::visibility::{Techniques, Visibility};
-use fly::{FlyInput, FlySettings};
+use fly::FlyInput;
+use motion::{Motion, Solids};
+use notices::Notices;
 use run_times::RunTimes;
 use window_script::{WindowStep, WINDOW_SCRIPT};
 
@@ -50,9 +58,6 @@ const DEBUG_BUFFER_SIZE: (u32, u32) = (320, 180);
 /// slow adapter can reach with coarser τ and a smaller render scale, and a fast one never notices.
 pub const DEFAULT_TARGET_FPS: f64 = 30.0;
 
-/// Frames kept for the overlay's frame-time graph.
-const FRAME_HISTORY: usize = 120;
-
 /// The viewer's state across events.
 pub struct Viewer {
     scene: Scene,
@@ -64,9 +69,23 @@ pub struct Viewer {
     held: HashSet<KeyCode>,
     looking: bool,
     look_px: Vec2,
-    fly: FlySettings,
+    /// Mode (fly, walk, ghost) and speeds.
+    motion: Motion,
+    /// The buildings' triangles the camera collides with.
+    collider: Collider,
+    /// Where Home goes back to.
+    start_camera: Camera,
     last_frame: Instant,
-    fps_window: (Instant, u32),
+    /// Presents, for the true frame rate.
+    clock: FrameClock,
+    /// When this frame's redraw began (its CPU time ends at its present).
+    redraw_started: Instant,
+    /// What the window says just happened (a key's effect, a file saved).
+    notices: Notices,
+    /// The last screenshot or path written, shown in the panel's status.
+    last_saved: Option<PathBuf>,
+    /// Memory in use, sampled twice a second, and when.
+    memory: Option<(Instant, crate::render::memory::MemoryUse)>,
     error: Option<anyhow::Error>,
     /// Close after this long (scripted runs); frames drawn so far are counted.
     exit_at: Option<Instant>,
@@ -80,15 +99,12 @@ pub struct Viewer {
     recording: Option<(Vec<KeyFile>, f64)>,
     /// Set once the final screenshot is written: leave at the next chance.
     exit_now: bool,
-    /// G: walk on the ground (and on building floors) instead of flying.
-    walking: bool,
     /// Occlusion buffers kept across frames.
     visibility: Visibility,
     /// What the overlay's switches say; applied at the start of each frame.
     controls: OverlayControls,
     /// GPU time per pass of the last frame.
     pass_times: PassTimes,
-    frame_history_ms: VecDeque<f32>,
     full_detail_triangles: u64,
     /// The window reported a 0×0 size: draw nothing until it has a size again.
     minimised: bool,
@@ -121,6 +137,11 @@ pub struct ViewerConfig {
     pub exercise_window: bool,
     /// Frame budget, frames per second; 0 is none.
     pub target_fps: f64,
+    /// Where F12's screenshots and R's recorded paths go (made when the first is saved).
+    pub captures: PathBuf,
+    /// Extra CPU time spent in every frame (`--frame-delay-ms`: how the viewer and its budget
+    /// behave on a slower machine, and a known slow frame for the frame-rate test).
+    pub frame_delay: Option<std::time::Duration>,
 }
 
 /// Seconds between keys of a recorded path.
@@ -137,6 +158,7 @@ pub fn run_viewer(
     let exit_after = config.exit_after;
     let event_loop =
         EventLoop::new().context("cannot open a window (no display? use `heritage-lod render`)")?;
+    let motion = Motion::for_extent(scene_extent_m(&scene));
     let mut viewer = Viewer {
         scene,
         camera,
@@ -147,9 +169,15 @@ pub fn run_viewer(
         held: HashSet::new(),
         looking: false,
         look_px: Vec2::ZERO,
-        fly: FlySettings::default(),
+        motion,
+        collider: Collider::default(),
+        start_camera: camera,
         last_frame: Instant::now(),
-        fps_window: (Instant::now(), 0),
+        clock: FrameClock::default(),
+        redraw_started: Instant::now(),
+        notices: Notices::default(),
+        last_saved: None,
+        memory: None,
         error: None,
         exit_at: exit_after.map(|d| Instant::now() + d),
         frames_drawn: 0,
@@ -158,11 +186,9 @@ pub fn run_viewer(
         screenshot: None,
         recording: None,
         exit_now: false,
-        walking: false,
         visibility: Visibility::default(),
         controls: OverlayControls::new(techniques, &options),
         pass_times: PassTimes::default(),
-        frame_history_ms: VecDeque::new(),
         full_detail_triangles: 0,
         minimised: false,
         window_script: Vec::new(),
@@ -184,8 +210,24 @@ pub fn run_viewer(
             .collect();
     }
     viewer.full_detail_triangles = viewer.scene.full_detail_triangles();
+    let started = Instant::now();
+    viewer.collider = Collider::for_buildings(&viewer.scene.objects);
+    if viewer.collider.triangles() > 0 {
+        println!(
+            "collisions: {} building triangles in {:.0} ms",
+            viewer.collider.triangles(),
+            started.elapsed().as_secs_f64() * 1e3
+        );
+    }
     event_loop.run_app(&mut viewer)?;
     println!("frames drawn: {}", viewer.frames_drawn);
+    if let Some((_, memory)) = viewer.memory {
+        println!("{} (at exit)", memory.describe());
+    }
+    println!(
+        "frame rate at exit: {}",
+        crate::render::overlay::frame_rate_line(viewer.clock.rate(), &viewer.pass_times)
+    );
     println!("{}", viewer.times.report());
     match viewer.error {
         Some(e) => Err(e),
@@ -199,15 +241,50 @@ impl Viewer {
         match self.recording.take() {
             None => {
                 self.recording = Some((Vec::new(), f64::NEG_INFINITY));
-                println!("recording the camera path (R stops)");
+                self.notices
+                    .say("recording the camera path (R stops and saves it)");
             }
             Some((keys, _)) => {
-                let out = crate::output_files::timestamped_path(Path::new("."), "path", "toml");
+                let Some(out) = self.capture_path("path", "toml") else {
+                    return;
+                };
                 match CameraPath::write_keys(&keys, &out) {
-                    Ok(()) => println!("recorded {} keys: {}", keys.len(), out.display()),
-                    Err(e) => self.error = Some(e.into()),
+                    Ok(()) => {
+                        self.notices.say(format!(
+                            "recorded {} keys: {}",
+                            keys.len(),
+                            out.display()
+                        ));
+                        self.last_saved = Some(out);
+                    }
+                    // Not fatal: the flight goes on, and the notice says why nothing was saved.
+                    Err(e) => self.notices.say(format!("the path was not saved: {e}")),
                 }
             }
+        }
+    }
+
+    /// A new timestamped file in the captures folder (made if missing), or `None` with a notice
+    /// saying why there is none.
+    fn capture_path(&mut self, prefix: &str, ext: &str) -> Option<PathBuf> {
+        let dir = self.config.captures.clone();
+        match std::fs::create_dir_all(&dir) {
+            Ok(()) => Some(crate::output_files::timestamped_path(&dir, prefix, ext)),
+            Err(e) => {
+                self.notices.say(format!(
+                    "cannot make the captures folder {}: {e} (--captures names another)",
+                    dir.display()
+                ));
+                None
+            }
+        }
+    }
+
+    /// The scene's solid parts, for the camera's collisions.
+    fn solids(&self) -> Solids<'_> {
+        Solids {
+            heightmap: &self.scene.terrain.heightmap,
+            buildings: &self.collider,
         }
     }
 
@@ -306,6 +383,7 @@ impl Viewer {
         drop(old);
         self.attach_gpu(window)?;
         self.times.gpu_reopened += 1;
+        self.clock.restart();
         if let Some(state) = &mut self.state {
             if (state.config.width, state.config.height) != size {
                 // The window's reported size may lag a scripted resize; keep the one last configured.
@@ -348,4 +426,10 @@ impl Viewer {
             look_px: std::mem::take(&mut self.look_px),
         }
     }
+}
+
+/// The larger side of the terrain's data, metres (what the flying speed is capped by).
+fn scene_extent_m(scene: &Scene) -> f64 {
+    let e = scene.terrain.heightmap.data_extent_m();
+    e.x.max(e.y)
 }

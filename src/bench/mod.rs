@@ -326,8 +326,9 @@ pub fn scene_names(list: &str) -> Result<Vec<String>> {
     for name in &names {
         if !bundled_scene_path(name).exists() {
             bail!(
-                "--scenes: no bundled scene {name:?} (have {})",
-                BUNDLED_SCENES.join(", ")
+                "--scenes: no bundled scene {name:?} (have {}){}",
+                BUNDLED_SCENES.join(", "),
+                crate::suggest::did_you_mean(name, &BUNDLED_SCENES)
             );
         }
     }

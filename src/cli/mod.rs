@@ -17,14 +17,15 @@ pub use view::{ViewArgs, ViewOptions};
 pub use world::WorldArgs;
 
 use anyhow::Result;
-use clap::{Args, Parser, Subcommand};
+use clap::{Args, CommandFactory, Parser, Subcommand};
 
 #[derive(Debug, Parser)]
 #[command(
     name = "heritage-lod",
     version,
     about = "Real-time LOD + occlusion renderer for heritage landscapes",
-    args_conflicts_with_subcommands = true
+    args_conflicts_with_subcommands = true,
+    after_help = crate::app::keys::help_text()
 )]
 pub struct Cli {
     #[command(subcommand)]
@@ -37,6 +38,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Open the interactive viewer (the default).
+    #[command(after_help = crate::app::keys::help_text())]
     View(ViewArgs),
     /// Render one frame headless to a PNG.
     Render(RenderArgs),
@@ -80,6 +82,17 @@ pub struct InspectArgs {
 }
 
 impl Cli {
+    /// Parses the process's arguments; a first word that is neither a command, a file nor a bundled
+    /// scene but is near a command's name is refused with that name (`vew` → `view`), where clap
+    /// would take it for the viewer's scene and blame the next word.
+    pub fn parse_checked() -> Result<Self> {
+        let args: Vec<std::ffi::OsString> = std::env::args_os().collect();
+        if let Some(first) = args.get(1).and_then(|a| a.to_str()) {
+            check_first_word(first)?;
+        }
+        Ok(Self::parse_from(args))
+    }
+
     /// Runs the command (the viewer when none is named).
     pub fn run(self) -> Result<()> {
         match self.command.unwrap_or(Command::View(self.view)) {
@@ -102,5 +115,25 @@ impl Cli {
                 })
             }
         }
+    }
+}
+
+/// Refuses a mistyped command name (see [`Cli::parse_checked`]).
+fn check_first_word(first: &str) -> Result<()> {
+    let command = Cli::command();
+    let names: Vec<&str> = command.get_subcommands().map(|c| c.get_name()).collect();
+    let is_scene = std::path::Path::new(first).exists()
+        || crate::scene::BUNDLED_SCENES.contains(&first)
+        || first == "real-dem";
+    if first.starts_with('-') || names.contains(&first) || first == "help" || is_scene {
+        return Ok(());
+    }
+    match crate::suggest::nearest(first, &names) {
+        Some(near) => anyhow::bail!(
+            "`{first}` is not a command, a scene file or a bundled scene (did you mean `{near}`? \
+             commands: {})",
+            names.join(", ")
+        ),
+        None => Ok(()),
     }
 }

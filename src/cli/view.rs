@@ -142,6 +142,15 @@ pub struct ViewArgs {
     /// full resolution).
     #[arg(long, default_value_t = crate::app::DEFAULT_TARGET_FPS, allow_hyphen_values = true)]
     pub target_fps: f64,
+    /// Folder for F12's screenshots and R's recorded paths (made when the first is saved).
+    /// Default: the pictures folder's `heritage-lod`, else `~/.local/share/heritage-lod/captures`,
+    /// else `./captures`.
+    #[arg(long)]
+    pub captures: Option<PathBuf>,
+    /// Add this much CPU time to every frame, milliseconds (to see how the viewer, its frame rate
+    /// and its budget behave on a slower machine).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(0..=60_000))]
+    pub frame_delay_ms: Option<u64>,
 }
 
 /// `heritage-lod view`: every value checked, then the scene loaded and the window opened.
@@ -191,6 +200,12 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
         overlay: !args.no_overlay,
         exercise_window: args.exercise_window,
         target_fps: args.target_fps,
+        captures: std::path::absolute(
+            args.captures
+                .clone()
+                .unwrap_or_else(crate::output_files::default_captures_dir),
+        )?,
+        frame_delay: args.frame_delay_ms.map(std::time::Duration::from_millis),
     };
     crate::app::run_viewer(scene, camera, settings.techniques, options, config)
 }

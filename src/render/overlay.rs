@@ -5,10 +5,12 @@
 //! exactly what egui is given.
 
 use super::gpu::Gpu;
+use super::overlay_widgets::{frame_graph, key_list, lod_legend, notices};
 use super::terrain_pass::TerrainDebugView;
 use super::timing::PassTimes;
 use super::RenderOptions;
 use crate::frame_budget::BudgetFrame;
+use crate::frame_clock::{FrameRate, RATE_WINDOW};
 use crate::settings::{AoQuality, AoSettings};
 use crate::visibility::{Techniques, VisibilityStats};
 
@@ -24,9 +26,21 @@ pub struct OverlayInfo {
     pub scene_warnings: Vec<String>,
     pub techniques: String,
     pub tau_px: f32,
-    /// Frame time, milliseconds (smoothed by the caller), and its recent history for the graph.
-    pub frame_ms: f64,
+    /// Presented-frame rate and times (`None` for a single headless frame), and the recent
+    /// intervals between presents for the graph, milliseconds.
+    pub frame_rate: Option<FrameRate>,
     pub frame_history_ms: Vec<f32>,
+    /// The viewer's state in words (mode, speed, recording, the last file saved), one per line.
+    pub status: Vec<String>,
+    /// Short notices of what just happened (a key's effect, a file saved), newest last; shown
+    /// even when the panel is hidden.
+    pub notices: Vec<String>,
+    /// The viewer's keys and what they do, for the panel's key list (empty headless).
+    pub keys: &'static [(&'static str, &'static str)],
+    /// Resident and GPU memory, sampled now and then (`None`: not sampled).
+    pub memory: Option<super::memory::MemoryUse>,
+    /// The deepest quadtree level the terrain has (the LOD-levels legend runs 0 ..= this).
+    pub terrain_depth: u32,
     pub draw_calls: u32,
     pub triangles: u64,
     pub full_detail_triangles: u64,
@@ -92,11 +106,6 @@ impl OverlayControls {
 /// The overlay's text lines, in order.
 pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
     let v = &info.visibility;
-    let fps = if info.frame_ms > 0.0 {
-        1e3 / info.frame_ms
-    } else {
-        0.0
-    };
     let stage_ms: Vec<String> = v
         .stage_ms()
         .iter()
@@ -127,17 +136,14 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
     .into_iter()
     .chain(lacks)
     .chain(info.scene_warnings.iter().map(|w| format!("warning: {w}")))
+    .chain(info.status.iter().cloned())
     .chain([format!(
         "technique: {} (τ = {} px)",
         info.techniques, info.tau_px
     )])
     .chain(budget)
     .chain([
-        if info.frame_ms > 0.0 {
-            format!("{fps:.1} fps, {:.1} ms", info.frame_ms)
-        } else {
-            "frame time: n/a (one headless frame)".to_string()
-        },
+        frame_rate_line(info.frame_rate, &info.pass_ms),
         format!(
             "{} draw calls, {} triangles of {} at full detail",
             info.draw_calls, info.triangles, info.full_detail_triangles
@@ -172,7 +178,33 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
         format!("AO: {}", info.ao),
         pass_times_line(&info.pass_ms),
     ])
+    .chain(info.memory.map(|m| m.describe()))
     .collect()
+}
+
+/// "4.8 fps (5 frames presented in the last 1.04 s; window 1 s), last frame 210.0 ms: CPU 30.0 ms,
+/// waiting for the surface 170.0 ms, GPU 180.0 ms", from the wall time between presents, or why
+/// there is none.
+pub fn frame_rate_line(rate: Option<FrameRate>, pass_ms: &PassTimes) -> String {
+    let Some(r) = rate else {
+        return "frame rate: n/a (fewer than two frames presented)".to_string();
+    };
+    let gpu = match (pass_ms.ran().next(), pass_ms.frame_wait_ms) {
+        (Some(_), _) => format!("{:.1} ms", pass_ms.total_ms()),
+        (None, Some(ms)) => format!("{ms:.1} ms (frame wait)"),
+        (None, None) => "n/a".to_string(),
+    };
+    format!(
+        "{:.1} fps ({} frame{} presented in the last {:.2} s; window {} s), last frame {:.1} ms: CPU {:.1} ms, waiting for the surface {:.1} ms, GPU {gpu}",
+        r.fps,
+        r.frames,
+        if r.frames == 1 { "" } else { "s" },
+        r.window_s,
+        RATE_WINDOW.as_secs(),
+        r.last_ms,
+        r.cpu_ms,
+        r.wait_ms,
+    )
 }
 
 /// ", shadow map kept", ", shadow map: 1.6 % redrawn (89 casters)" or, for a new sun or scene,
@@ -289,6 +321,7 @@ impl OverlayPass {
                 stats_window(ctx, info, controls);
                 buffers_window(ctx, buffers);
             }
+            notices(ctx, &info.notices);
         });
         for (id, deltas) in &output.textures_delta.set {
             for delta in deltas {
@@ -377,7 +410,9 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
             for line in overlay_lines(info) {
                 ui.label(line);
             }
-            frame_graph(ui, &info.frame_history_ms);
+            if !info.frame_history_ms.is_empty() {
+                frame_graph(ui, &info.frame_history_ms);
+            }
             ui.separator();
             let t = &mut controls.techniques;
             ui.horizontal(|ui| {
@@ -418,6 +453,9 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
                 ui.radio_value(view, TerrainDebugView::LodLevels, "LOD levels");
                 ui.radio_value(view, TerrainDebugView::AmbientOcclusion, "AO only");
             });
+            if controls.debug_view == TerrainDebugView::LodLevels {
+                lod_legend(ui, info.terrain_depth);
+            }
             ui.horizontal(|ui| {
                 ui.add_enabled(
                     info.wireframe_supported,
@@ -426,7 +464,13 @@ fn stats_window(ctx: &egui::Context, info: &OverlayInfo, controls: &mut OverlayC
                 .on_disabled_hover_text("this adapter has no line polygon mode");
                 ui.checkbox(&mut controls.show_buffers, "occlusion buffers");
             });
-            ui.label("F1 hides this panel");
+            if info.keys.is_empty() {
+                ui.label("F1 hides this panel");
+            } else {
+                egui::CollapsingHeader::new("keys (F1 hides this panel)")
+                    .default_open(false)
+                    .show(ui, |ui| key_list(ui, info.keys));
+            }
         });
 }
 
@@ -440,7 +484,11 @@ fn buffers_window(ctx: &egui::Context, buffers: &[(String, egui::TextureHandle)]
         .resizable(false)
         .fade_in(false)
         .show(ctx, |ui| {
-            ui.label("grey: nearer occluder (log depth), black: none");
+            // What each image is, so the view can be read without the README.
+            ui.label("occlusion-static: buildings (D_static); -dynamic: movers (D_dynamic);");
+            ui.label("-horizon: the terrain's horizon, beyond which it hides what lies behind.");
+            ui.label("Grey: an occluder's depth, brighter nearer (log scale); black: none.");
+            ui.label("portals: the screen regions seen through portals, one colour per cell.");
             for row in buffers.chunks(2) {
                 ui.horizontal(|ui| {
                     for (name, texture) in row {
@@ -454,36 +502,4 @@ fn buffers_window(ctx: &egui::Context, buffers: &[(String, egui::TextureHandle)]
                 });
             }
         });
-}
-
-/// A small frame-time line graph over the recent frames (0 at the bottom, the largest at the top).
-fn frame_graph(ui: &mut egui::Ui, history_ms: &[f32]) {
-    let (rect, _) = ui.allocate_exact_size(egui::vec2(240.0, 40.0), egui::Sense::hover());
-    let painter = ui.painter_at(rect);
-    painter.rect_filled(rect, 2.0, egui::Color32::from_black_alpha(96));
-    let max = history_ms.iter().copied().fold(1.0f32, f32::max);
-    let n = history_ms.len().max(2) as f32 - 1.0;
-    let points: Vec<egui::Pos2> = history_ms
-        .iter()
-        .enumerate()
-        .map(|(i, ms)| {
-            egui::pos2(
-                rect.left() + rect.width() * i as f32 / n,
-                rect.bottom() - rect.height() * (ms / max),
-            )
-        })
-        .collect();
-    if points.len() >= 2 {
-        painter.add(egui::Shape::line(
-            points,
-            egui::Stroke::new(1.5, egui::Color32::LIGHT_GREEN),
-        ));
-    }
-    painter.text(
-        rect.left_top() + egui::vec2(4.0, 2.0),
-        egui::Align2::LEFT_TOP,
-        format!("frame time, max {max:.0} ms"),
-        egui::FontId::proportional(10.0),
-        egui::Color32::WHITE,
-    );
 }

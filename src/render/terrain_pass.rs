@@ -29,6 +29,21 @@ pub struct TextureTooLarge {
     pub max: u32,
 }
 
+/// The LOD-levels view's colour per quadtree depth (repeating), as `lod_colour` in
+/// `shaders/terrain.wgsl` has it (the overlay's legend; a test compares the two).
+pub const LOD_PALETTE: [[f32; 3]; 10] = [
+    [0.9, 0.2, 0.2],
+    [0.9, 0.6, 0.1],
+    [0.8, 0.9, 0.2],
+    [0.2, 0.8, 0.3],
+    [0.2, 0.6, 0.9],
+    [0.6, 0.3, 0.9],
+    [0.9, 0.9, 0.9],
+    [0.1, 0.9, 0.9],
+    [0.9, 0.3, 0.7],
+    [0.5, 0.3, 0.1],
+];
+
 /// What the pass draws beyond plain shading.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum TerrainDebugView {

@@ -109,10 +109,18 @@ fn read_scene_file(path: &Path) -> Result<(SceneFile, PathBuf), SceneError> {
     let text = std::fs::read_to_string(path).map_err(|error| SceneError::Io {
         path: path.to_path_buf(),
         hint: if error.kind() == std::io::ErrorKind::NotFound {
-            format!(
-                " (a bundled scene can be named alone: {})",
-                BUNDLED_SCENES.join(", ")
-            )
+            let typed = path.file_stem().and_then(|s| s.to_str()).unwrap_or("");
+            let names: Vec<&str> = BUNDLED_SCENES.iter().copied().chain(["real-dem"]).collect();
+            match crate::suggest::nearest(typed, &names) {
+                Some(near) => format!(
+                    " (did you mean `{near}`? a bundled scene can be named alone: {})",
+                    BUNDLED_SCENES.join(", ")
+                ),
+                None => format!(
+                    " (a bundled scene can be named alone: {})",
+                    BUNDLED_SCENES.join(", ")
+                ),
+            }
         } else {
             String::new()
         },

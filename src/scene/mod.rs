@@ -7,6 +7,7 @@
 pub mod building;
 pub mod camera_path;
 pub mod cells_file;
+pub mod collision;
 pub mod cpg;
 mod crs_positions;
 pub mod file;
