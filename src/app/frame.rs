@@ -13,6 +13,10 @@ use crate::render::upscale::at_render_scale;
 use crate::render::{RenderOptions, RenderStats};
 use crate::visibility::{DrawList, Techniques};
 
+/// How long the panel's numbers stand before they are read again (twice a second, as a stats
+/// display's numbers can be read).
+const PANEL_REFRESH: std::time::Duration = std::time::Duration::from_millis(500);
+
 /// What this frame draws with: the budget's choice applied to the user's camera and settings.
 struct Planned {
     budget: Option<BudgetFrame>,
@@ -62,7 +66,7 @@ impl Viewer {
             .remember_seen_trees(state.renderer.take_seen_trees());
         let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
         state.renderer.record(&mut encoder, view);
-        let info = self.overlay_info(&stats, &list, planned.budget);
+        let info = self.panel_info(&stats, &list, planned.budget);
         self.draw_overlay(&mut encoder, overlay_view, &info);
         let Some(state) = &mut self.state else {
             return Ok(());
@@ -95,6 +99,9 @@ impl Viewer {
             self.times.frame_ms.push(rate.last_ms as f32);
         }
         self.frames_drawn += 1;
+        if self.trim.after_frame(self.frames_drawn, stats.triangles) {
+            self.return_freed_memory();
+        }
         self.update_title(&stats, &list, planned.budget);
         Ok(())
     }
@@ -192,6 +199,29 @@ impl Viewer {
         }
     }
 
+    /// The panel's numbers: kept for [`PANEL_REFRESH`] while the switches, the notices and the
+    /// occlusion-buffer images stay as they were, else made anew.
+    fn panel_info(
+        &mut self,
+        stats: &RenderStats,
+        list: &DrawList,
+        budget: Option<BudgetFrame>,
+    ) -> OverlayInfo {
+        let notices = self.notices.current(Instant::now());
+        if let Some((at, controls, info)) = &self.panel {
+            let fresh = at.elapsed() < PANEL_REFRESH
+                && *controls == self.controls
+                && info.notices == notices
+                && !self.controls.show_buffers;
+            if fresh {
+                return info.clone();
+            }
+        }
+        let info = self.overlay_info(stats, list, budget);
+        self.panel = Some((Instant::now(), self.controls, info.clone()));
+        info
+    }
+
     fn overlay_info(
         &mut self,
         stats: &RenderStats,
@@ -286,6 +316,21 @@ impl Viewer {
         if stale {
             let m = crate::render::memory::MemoryUse::now(&state.gpu);
             self.memory = Some((Instant::now(), m));
+        }
+    }
+
+    /// After a heavy stretch: the driver's freed working memory back to the system, said on screen.
+    fn return_freed_memory(&mut self) {
+        let started = Instant::now();
+        if let Some((before, after)) = crate::render::memory::return_freed_memory() {
+            self.notices.say(format!(
+                "returned {:.2} GB of freed memory to the system (resident {:.2} → {:.2} GB, {:.0} ms)",
+                before.saturating_sub(after) as f64 / 1e9,
+                before as f64 / 1e9,
+                after as f64 / 1e9,
+                started.elapsed().as_secs_f64() * 1e3
+            ));
+            self.memory = None; // read it again
         }
     }
 

@@ -10,6 +10,7 @@ pub mod motion;
 mod notices;
 mod run_times;
 mod status;
+mod trim;
 mod window_script;
 
 use std::collections::HashSet;
@@ -86,6 +87,15 @@ pub struct Viewer {
     last_saved: Option<PathBuf>,
     /// Memory in use, sampled twice a second, and when.
     memory: Option<(Instant, crate::render::memory::MemoryUse)>,
+    /// When freed memory goes back to the system.
+    trim: trim::TrimAfterHeavy,
+    /// The panel's numbers as last shown, when, and with which switches: refreshed twice a second
+    /// (or at once when a switch or a notice changes), so the kept panel is not redrawn every frame.
+    panel: Option<(
+        Instant,
+        OverlayControls,
+        crate::render::overlay::OverlayInfo,
+    )>,
     error: Option<anyhow::Error>,
     /// Close after this long (scripted runs); frames drawn so far are counted.
     exit_at: Option<Instant>,
@@ -178,6 +188,8 @@ pub fn run_viewer(
         notices: Notices::default(),
         last_saved: None,
         memory: None,
+        trim: trim::TrimAfterHeavy::default(),
+        panel: None,
         error: None,
         exit_at: exit_after.map(|d| Instant::now() + d),
         frames_drawn: 0,
@@ -221,6 +233,10 @@ pub fn run_viewer(
     }
     event_loop.run_app(&mut viewer)?;
     println!("frames drawn: {}", viewer.frames_drawn);
+    if let Some(state) = &viewer.state {
+        let (kept, redrawn) = state.overlay.layer_counts();
+        println!("overlay panel: kept {kept} frames, redrawn {redrawn}");
+    }
     if let Some((_, memory)) = viewer.memory {
         println!("{} (at exit)", memory.describe());
     }
@@ -348,7 +364,7 @@ impl Viewer {
         }
         surface.configure(&gpu.device, &config);
         let renderer = Renderer::for_scene(&gpu, &self.scene, format)?;
-        let mut overlay = OverlayPass::new(&gpu, overlay_format);
+        let mut overlay = OverlayPass::kept(&gpu, overlay_format);
         overlay.visible = self.config.overlay;
         let egui = egui_winit::State::new(
             overlay.ctx.clone(),

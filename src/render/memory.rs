@@ -35,8 +35,30 @@ impl MemoryUse {
     }
 }
 
+/// Hands memory that was freed but kept by the C allocator back to the system (glibc's
+/// `malloc_trim`); returns the resident bytes before and after, or `None` where there is no such
+/// call. Why: after a heavy setting (LOD off over a forest) lavapipe frees the megabytes it binned
+/// triangles into, but glibc keeps them in its per-thread arenas, so the process stays at its peak;
+/// our own buffers do not grow (the GPU allocator's count stays flat — see the README).
+pub fn return_freed_memory() -> Option<(u64, u64)> {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn malloc_trim(pad: usize) -> i32;
+        }
+        let before = resident_bytes()?;
+        // SAFETY: malloc_trim takes no pointers and may be called at any time from any thread.
+        unsafe {
+            malloc_trim(0);
+        }
+        Some((before, resident_bytes()?))
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    None
+}
+
 /// Resident set size from `/proc/self/status`'s `VmRSS` (kB, whatever the page size), Linux only.
-fn resident_bytes() -> Option<u64> {
+pub fn resident_bytes() -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     let line = status.lines().find(|l| l.starts_with("VmRSS:"))?;
     let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;

@@ -19,6 +19,7 @@ pub mod object_shadow;
 mod options;
 mod output;
 pub mod overlay;
+mod overlay_layer;
 mod overlay_widgets;
 pub mod shaders;
 pub mod sky;

@@ -5,6 +5,7 @@
 //! exactly what egui is given.
 
 use super::gpu::Gpu;
+use super::overlay_layer::{layer_key, layer_rect, OverlayLayer};
 use super::overlay_widgets::{frame_graph, key_list, lod_legend, notices};
 use super::terrain_pass::TerrainDebugView;
 use super::timing::PassTimes;
@@ -250,16 +251,36 @@ pub struct OverlayPass {
     pub ctx: egui::Context,
     renderer: egui_wgpu::Renderer,
     pub visible: bool,
+    /// The panel kept between frames where it does not change (the viewer's; a single headless
+    /// frame draws egui straight into the target).
+    layer: Option<OverlayLayer>,
     /// egui textures of the debug buffers shown, by name.
     buffer_textures: Vec<(String, egui::TextureHandle)>,
 }
 
 impl OverlayPass {
+    /// An overlay that keeps its drawn panel between frames and redraws it only when its pixels
+    /// would change (see `overlay_layer`).
+    pub fn kept(gpu: &Gpu, color_format: wgpu::TextureFormat) -> Self {
+        Self {
+            layer: Some(OverlayLayer::new(gpu, color_format)),
+            ..Self::new(gpu, color_format)
+        }
+    }
+
+    /// Frames that reused the kept panel and that redrew it (0, 0 without one).
+    pub fn layer_counts(&self) -> (u64, u64) {
+        self.layer
+            .as_ref()
+            .map_or((0, 0), |l| (l.reused, l.redrawn))
+    }
+
     pub fn new(gpu: &Gpu, color_format: wgpu::TextureFormat) -> Self {
         Self {
             ctx: egui::Context::default(),
             renderer: egui_wgpu::Renderer::new(&gpu.device, color_format, Default::default()),
             visible: true,
+            layer: None,
             buffer_textures: Vec::new(),
         }
     }
@@ -354,36 +375,77 @@ impl OverlayPass {
             size_in_pixels: [size_px.0.max(1), size_px.1.max(1)],
             pixels_per_point,
         };
-        let extra = self
-            .renderer
-            .update_buffers(&gpu.device, &gpu.queue, encoder, &jobs, &screen);
-        {
-            let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("OverlayPass::pass"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: target,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            let mut pass = pass.forget_lifetime();
-            self.renderer.render(&mut pass, &jobs, &screen);
+        let size = (screen.size_in_pixels[0], screen.size_in_pixels[1]);
+        let key = layer_key(&jobs, size, pixels_per_point);
+        let kept = self
+            .layer
+            .as_ref()
+            .is_some_and(|l| textures.set.is_empty() && l.holds(key, size));
+        // The timestamps bracket whatever this frame records: the layer's redraw and its blend,
+        // or egui's pass alone.
+        let (begin, end) = match &timestamp_writes {
+            Some(t) => (
+                Some(wgpu::RenderPassTimestampWrites {
+                    query_set: t.query_set,
+                    beginning_of_pass_write_index: t.beginning_of_pass_write_index,
+                    end_of_pass_write_index: None,
+                }),
+                Some(wgpu::RenderPassTimestampWrites {
+                    query_set: t.query_set,
+                    beginning_of_pass_write_index: None,
+                    end_of_pass_write_index: t.end_of_pass_write_index,
+                }),
+            ),
+            None => (None, None),
+        };
+        if kept {
+            let layer = self.layer.as_mut().expect("kept implies a layer");
+            layer.reused += 1;
+            layer.blend_onto(encoder, target, timestamp_writes);
+        } else {
+            let extra =
+                self.renderer
+                    .update_buffers(&gpu.device, &gpu.queue, encoder, &jobs, &screen);
+            let rect = layer_rect(&jobs, size, pixels_per_point);
+            let (view, load, writes) = match &mut self.layer {
+                Some(layer) => (
+                    layer.redraw_target(gpu, size, key, rect),
+                    wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    begin,
+                ),
+                None => (target, wgpu::LoadOp::Load, timestamp_writes),
+            };
+            {
+                let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("OverlayPass::pass"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load,
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: writes,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                });
+                let mut pass = pass.forget_lifetime();
+                self.renderer.render(&mut pass, &jobs, &screen);
+            }
+            if let Some(layer) = &self.layer {
+                layer.blend_onto(encoder, target, end);
+            }
+            if !extra.is_empty() {
+                gpu.queue.submit(extra);
+            }
         }
         for id in &textures.free {
             self.renderer.free_texture(id);
         }
         textures.clear(); // applied above; egui checks that nothing is dropped unapplied
-        if !extra.is_empty() {
-            gpu.queue.submit(extra);
-        }
         output.platform_output
     }
 }

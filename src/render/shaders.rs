@@ -77,9 +77,24 @@ pub const UPSCALE: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/upscale.wgsl"),
 };
 
+/// The overlay's cached layer blended over the frame; self-contained.
+pub const OVERLAY_LAYER: ShaderSource = ShaderSource {
+    file_name: "overlay_layer.wgsl",
+    code: include_str!("../../shaders/overlay_layer.wgsl"),
+};
+
 /// All shaders; a test checks this matches the files in `shaders/`.
 pub const ALL: &[ShaderSource] = &[
-    SKY, COMMON, SUN_SHADOW, TERRAIN, MESH, AO, COMPOSITE, LAYER_COPY, UPSCALE,
+    SKY,
+    COMMON,
+    SUN_SHADOW,
+    TERRAIN,
+    MESH,
+    AO,
+    COMPOSITE,
+    LAYER_COPY,
+    UPSCALE,
+    OVERLAY_LAYER,
 ];
 
 impl ShaderSource {
