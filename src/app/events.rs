@@ -22,13 +22,12 @@ impl Viewer {
         match code {
             KeyCode::Escape => event_loop.exit(),
             KeyCode::KeyL => {
-                let lod = &mut self.controls.techniques.lod;
-                *lod = !*lod;
-                self.notices.say(if *lod {
-                    "LOD on"
-                } else {
-                    "LOD off: every visible node and tree at full detail"
-                });
+                let said = flip(
+                    &mut self.controls.techniques.lod,
+                    "LOD on",
+                    "LOD off: every visible node and tree at full detail",
+                );
+                self.notices.say(said);
             }
             KeyCode::F12 => {
                 self.screenshot = self.capture_path("heritage-lod", "png");
@@ -38,20 +37,20 @@ impl Viewer {
             }
             KeyCode::KeyR => self.toggle_recording(),
             KeyCode::KeyG => {
-                self.motion.walking = !self.motion.walking;
-                self.notices.say(if self.motion.walking {
-                    "walking: on the ground and the floors, up stairs (Shift runs; G flies)"
-                } else {
-                    "flying (G walks)"
-                });
+                let said = flip(
+                    &mut self.motion.walking,
+                    "walking: on the ground and the floors, up stairs (Shift runs; G flies)",
+                    "flying (G walks)",
+                );
+                self.notices.say(said);
             }
             KeyCode::KeyC => {
-                self.motion.ghost = !self.motion.ghost;
-                self.notices.say(if self.motion.ghost {
-                    "flying through walls and under the ground (C collides again)"
-                } else {
-                    "flying collides with the terrain and the buildings"
-                });
+                let said = flip(
+                    &mut self.motion.ghost,
+                    "flying through walls and under the ground (C collides again)",
+                    "flying collides with the terrain and the buildings",
+                );
+                self.notices.say(said);
             }
             KeyCode::Home => {
                 let viewport = self.camera.viewport_px;
@@ -75,6 +74,16 @@ impl Viewer {
         self.motion.change_speed(notches);
         let speed = self.motion.speed_now_mps(&self.camera, self.solids());
         self.notices.say(format!("speed {}", status::speed(speed)));
+    }
+}
+
+/// Turns `flag` over and returns what to say of its new state.
+fn flip(flag: &mut bool, on: &'static str, off: &'static str) -> &'static str {
+    *flag = !*flag;
+    if *flag {
+        on
+    } else {
+        off
     }
 }
 
