@@ -20,7 +20,7 @@ struct House {
 
 fn house() -> House {
     let scene = load_scene(&bundled_scene_path("house")).unwrap();
-    let collider = Collider::for_buildings(&scene.objects);
+    let collider = Collider::for_objects(&scene.objects);
     let origin = scene.objects.buildings[0].instance.position_m;
     House {
         scene,
@@ -299,4 +299,58 @@ fn a_walker_follows_the_terrain_around_the_house() {
             "floating at step {step}: {p}"
         );
     }
+}
+
+#[test]
+fn a_walker_stops_at_a_tree_trunk_and_a_ghost_flies_through_it() {
+    let scene = load_scene(&bundled_scene_path("forest")).unwrap();
+    let collider = Collider::for_objects(&scene.objects);
+    assert_eq!(collider.trunks().len(), scene.objects.trees.len());
+    let solids = Solids {
+        heightmap: &scene.terrain.heightmap,
+        buildings: &collider,
+    };
+    let trunk = collider.trunks()[0];
+    assert!(
+        (0.1..1.0).contains(&trunk.radius_m),
+        "a broadleaf's trunk: {trunk:?}"
+    );
+    let (x, z) = (trunk.centre_m.x - 3.0, trunk.centre_m.y);
+    let ground = scene.terrain.heightmap.height_at_world(x, z).unwrap();
+    let mut camera = Camera::new(
+        DVec3::new(x, ground + WALK_EYE_HEIGHT_M, z),
+        90.0,
+        0.0,
+        (100, 100),
+    );
+    for _ in 0..100 {
+        walking().step(&mut camera, &FORWARD, 0.05, solids);
+    }
+    let gap = trunk.centre_m.x - camera.position_m.x;
+    assert!(
+        gap >= trunk.radius_m + BODY_RADIUS_M - 0.03 && gap < trunk.radius_m + BODY_RADIUS_M + 0.2,
+        "stopped {gap} m from the trunk's axis (radius {})",
+        trunk.radius_m
+    );
+    // Flying at the same height stops there too; a ghost passes.
+    let flying = Motion::for_extent(20_000.0);
+    let mut camera = Camera::new(DVec3::new(x, ground + 1.2, z), 90.0, 0.0, (100, 100));
+    for _ in 0..40 {
+        flying.step(&mut camera, &FORWARD, 0.05, solids);
+    }
+    assert!(
+        camera.position_m.x < trunk.centre_m.x - trunk.radius_m,
+        "flew into the trunk"
+    );
+    let ghost = Motion {
+        ghost: true,
+        ..flying
+    };
+    for _ in 0..40 {
+        ghost.step(&mut camera, &FORWARD, 0.05, solids);
+    }
+    assert!(
+        camera.position_m.x > trunk.centre_m.x + trunk.radius_m,
+        "a ghost passes"
+    );
 }

@@ -223,11 +223,12 @@ pub fn run_viewer(
     }
     viewer.full_detail_triangles = viewer.scene.full_detail_triangles();
     let started = Instant::now();
-    viewer.collider = Collider::for_buildings(&viewer.scene.objects);
-    if viewer.collider.triangles() > 0 {
+    viewer.collider = Collider::for_objects(&viewer.scene.objects);
+    if viewer.collider.triangles() > 0 || !viewer.collider.trunks().is_empty() {
         println!(
-            "collisions: {} building triangles in {:.0} ms",
+            "collisions: {} building triangles and {} tree trunks in {:.0} ms",
             viewer.collider.triangles(),
+            viewer.collider.trunks().len(),
             started.elapsed().as_secs_f64() * 1e3
         );
     }
