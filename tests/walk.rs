@@ -33,7 +33,7 @@ impl House {
     fn solids(&self) -> Solids<'_> {
         Solids {
             heightmap: &self.scene.terrain.heightmap,
-            buildings: &self.collider,
+            objects: &self.collider,
         }
     }
 
@@ -308,7 +308,7 @@ fn a_walker_stops_at_a_tree_trunk_and_a_ghost_flies_through_it() {
     assert_eq!(collider.trunks().len(), scene.objects.trees.len());
     let solids = Solids {
         heightmap: &scene.terrain.heightmap,
-        buildings: &collider,
+        objects: &collider,
     };
     let trunk = collider.trunks()[0];
     assert!(

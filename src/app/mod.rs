@@ -72,7 +72,7 @@ pub struct Viewer {
     look_px: Vec2,
     /// Mode (fly, walk, ghost) and speeds.
     motion: Motion,
-    /// The buildings' triangles the camera collides with.
+    /// The buildings' triangles and the trees' trunks the camera collides with.
     collider: Collider,
     /// Where Home goes back to.
     start_camera: Camera,
@@ -301,7 +301,7 @@ impl Viewer {
     fn solids(&self) -> Solids<'_> {
         Solids {
             heightmap: &self.scene.terrain.heightmap,
-            buildings: &self.collider,
+            objects: &self.collider,
         }
     }
 

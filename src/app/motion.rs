@@ -1,7 +1,8 @@
 //! The viewer's camera moving through the scene: a speed that fits where it is (height above the
-//! ground when flying, a person's pace when walking) and collisions with the terrain and the
-//! buildings' triangles, so a newcomer never ends up under the ground or inside a wall. Pure
-//! functions of the input, the elapsed time and the scene, so scripted walks can test them.
+//! ground when flying, a person's pace when walking) and collisions with the terrain, the
+//! buildings' triangles and the trees' trunks, so a newcomer never ends up under the ground or
+//! inside a wall. Pure functions of the input, the elapsed time and the scene, so scripted walks can
+//! test them.
 
 use glam::{DVec3, Vec2};
 
@@ -47,7 +48,8 @@ pub const SPEED_STEP: f32 = 1.25;
 #[derive(Clone, Copy)]
 pub struct Solids<'a> {
     pub heightmap: &'a Heightmap,
-    pub buildings: &'a Collider,
+    /// The buildings' triangles and the trees' trunks.
+    pub objects: &'a Collider,
 }
 
 impl Solids<'_> {
@@ -59,7 +61,7 @@ impl Solids<'_> {
     /// Height of the ground under `at`: the highest building surface below it within `depth_m`, or
     /// the terrain, whichever is higher.
     fn ground_m(&self, at: DVec3, depth_m: f64) -> Option<f64> {
-        let floor = self.buildings.floor_below(at, depth_m);
+        let floor = self.objects.floor_below(at, depth_m);
         match (floor, self.terrain_m(at)) {
             (Some(f), Some(t)) => Some(f.max(t)),
             (f, t) => f.or(t),
@@ -148,7 +150,7 @@ impl Motion {
         }
         let wanted = camera.position_m - before;
         let mut at = slide(before, wanted, |at, dir, max| {
-            solids.buildings.first_hit(at, dir, max)
+            solids.objects.first_hit(at, dir, max)
         });
         if let Some(ground) = solids.terrain_m(at) {
             at.y = at.y.max(ground + FLY_CLEARANCE_M);
@@ -197,7 +199,7 @@ impl Motion {
 fn eye_height_m(feet: DVec3, solids: Solids<'_>) -> f64 {
     let from = feet + DVec3::Y * (WALK_EYE_HEIGHT_M - MOST_DUCK_M - HEAD_ROOM_M);
     let ceiling = solids
-        .buildings
+        .objects
         .first_hit(from, DVec3::Y, MOST_DUCK_M + 2.0 * HEAD_ROOM_M);
     match ceiling {
         Some((t, _)) => (from.y + t - HEAD_ROOM_M - feet.y)
@@ -234,7 +236,7 @@ fn settle(feet: DVec3, solids: Solids<'_>) -> DVec3 {
 fn body_hit(feet: DVec3, dir: DVec3, max_m: f64, solids: Solids<'_>) -> Option<(f64, DVec3)> {
     BODY_HEIGHTS_M
         .iter()
-        .filter_map(|&h| solids.buildings.first_hit(feet + DVec3::Y * h, dir, max_m))
+        .filter_map(|&h| solids.objects.first_hit(feet + DVec3::Y * h, dir, max_m))
         .min_by(|a, b| a.0.total_cmp(&b.0))
         .map(|(t, n)| (t, DVec3::new(n.x, 0.0, n.z).normalize_or_zero()))
 }
