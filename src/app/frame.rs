@@ -306,14 +306,13 @@ impl Viewer {
     /// Reads the memory in use when the last reading is half a second old (the allocator's report
     /// lists every allocation: not for every frame).
     fn sample_memory(&mut self) {
-        let (Some(state), stale) = (
-            &self.state,
-            self.memory
-                .is_none_or(|(at, _)| at.elapsed() > std::time::Duration::from_millis(500)),
-        ) else {
+        let Some(state) = &self.state else {
             return;
         };
-        if stale {
+        let fresh = self
+            .memory
+            .is_some_and(|(at, _)| at.elapsed() <= std::time::Duration::from_millis(500));
+        if !fresh {
             let m = crate::render::memory::MemoryUse::now(&state.gpu);
             self.memory = Some((Instant::now(), m));
         }
