@@ -22,12 +22,96 @@ struct AoUniform {
     slices: u32,
     steps_per_side: u32,
     max_radius_px: u32,
+    // 1: points in a cell take the baked indoor sky light into account.
+    sky_light_on: u32,
 };
 
 @group(0) @binding(0) var<uniform> ao: AoUniform;
 // Bound as a plain float texture, not `texture_depth_2d`: GLSL cannot `textureLoad` a depth texture,
 // and wgpu accepts a depth view for an unfilterable-float binding on every backend.
 @group(0) @binding(1) var scene_depth_texture: texture_2d<f32>;
+
+// Indoor sky light (src/scene/sky_light.rs): probe grids over the buildings' cells, each probe the
+// sky visibility of the six hemispheres around ±x, ±y, ±z. Twins of `SkyVolumeGpu` and
+// `SkyLightUniform` (src/render/gpu_data.rs).
+struct SkyVolume {
+    grid_from_view: mat4x4<f32>,
+    dims: vec3<u32>,
+    z_offset: u32,
+};
+
+struct SkyLightUniform {
+    volumes: array<SkyVolume, 4>,
+    count: u32,
+};
+
+@group(0) @binding(2) var<uniform> sky_light: SkyLightUniform;
+// One texel a probe, volumes stacked along z: r = faces +x, −x, +y, −y (a byte each), g = +z, −z and
+// bit 16 "usable" (in a cell, not inside a solid).
+@group(0) @binding(4) var sky_probes: texture_3d<u32>;
+
+fn face(word: u32, index: u32) -> f32 {
+    return f32((word >> (8u * index)) & 255u) / 255.0;
+}
+
+// A probe's visibility for unit grid-space normal `n`; negative when the probe is unusable.
+fn probe_visibility(texel: vec3<i32>, n: vec3<f32>) -> f32 {
+    let w = textureLoad(sky_probes, texel, 0).rg;
+    if ((w.y & 65536u) == 0u) {
+        return -1.0;
+    }
+    let x = select(face(w.x, 1u), face(w.x, 0u), n.x >= 0.0);
+    let y = select(face(w.x, 3u), face(w.x, 2u), n.y >= 0.0);
+    let z = select(face(w.y, 1u), face(w.y, 0u), n.z >= 0.0);
+    let n2 = n * n;
+    return n2.x * x + n2.y * y + n2.z * z;
+}
+
+// Sky visibility from the probes at view-space point `p` with unit normal `n` (trilinear over the
+// usable probes around p pushed 0.6 spacings along n, into the room); negative outside every cell.
+// The CPU twin is `SkyVolume::visibility_at`.
+fn indoor_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
+    for (var v = 0u; v < min(sky_light.count, 4u); v++) {
+        let volume = sky_light.volumes[v];
+        let gn = normalize((volume.grid_from_view * vec4<f32>(n, 0.0)).xyz);
+        let q = (volume.grid_from_view * vec4<f32>(p, 1.0)).xyz + gn * 0.6;
+        let top = vec3<f32>(volume.dims) - 1.0;
+        if (any(q < vec3<f32>(0.0)) || any(q > top)) {
+            continue;
+        }
+        let base = max(min(floor(q), top - 1.0), vec3<f32>(0.0));
+        let f = q - base;
+        var sum = 0.0;
+        var total = 0.0;
+        for (var c = 0u; c < 8u; c++) {
+            let o = vec3<u32>(c & 1u, (c >> 1u) & 1u, (c >> 2u) & 1u);
+            let corner = vec3<f32>(o);
+            let wv = mix(1.0 - f, f, corner);
+            let w = wv.x * wv.y * wv.z;
+            let texel = vec3<i32>(base) + vec3<i32>(o) + vec3<i32>(0, 0, i32(volume.z_offset));
+            let pv = probe_visibility(texel, gn);
+            if (pv >= 0.0 && w > 0.0) {
+                sum += w * pv;
+                total += w;
+            }
+        }
+        if (total > 1.0e-6) {
+            return sum / total;
+        }
+    }
+    return -1.0;
+}
+
+// The AO result for a surface point: the screen-space estimate, or inside a cell the smaller of it
+// and the probes' sky visibility (screen-space AO keeps the contact shadows; the probes close the
+// room's walls and ceiling it cannot see).
+fn with_indoor(v_screen: f32, p: vec3<f32>, n: vec3<f32>) -> f32 {
+    if (ao.sky_light_on == 0u) {
+        return v_screen;
+    }
+    let v_indoor = indoor_visibility(p, n);
+    return select(v_screen, min(v_screen, v_indoor), v_indoor >= 0.0);
+}
 
 const PI: f32 = 3.14159265;
 const HALF_PI: f32 = 1.5707963;
@@ -92,7 +176,7 @@ fn fs_ao(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     // Projected radius in pixels, capped so near surfaces do not sample the whole screen.
     let radius_px = min(radius * ao.p00 * 0.5 * ao.screen_px.x / distance, f32(ao.max_radius_px));
     if (radius_px < 1.0) {
-        return vec4<f32>(1.0, min(distance, FAR_M), 0.0, 0.0);
+        return vec4<f32>(with_indoor(1.0, p, n), min(distance, FAR_M), 0.0, 0.0);
     }
     let noise_pixel = floor(frag.xy) + vec2<f32>(ao.noise_offset * 5.588238, ao.noise_offset * 3.1);
     let rotation = ign(noise_pixel);
@@ -155,7 +239,7 @@ fn fs_ao(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
         open += projected_len * (cos_n + angle_n * sin_n);
     }
     visibility = select(1.0, clamp(visibility / open, 0.0, 1.0), open > 1.0e-4);
-    return vec4<f32>(visibility, min(distance, FAR_M), 0.0, 0.0);
+    return vec4<f32>(with_indoor(visibility, p, n), min(distance, FAR_M), 0.0, 0.0);
 }
 
 // Depth-aware 4×4 blur of the raw AO (the noise tiles 4×4): neighbours at a different distance (another

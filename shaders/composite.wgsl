@@ -16,6 +16,10 @@ struct CompositeUniform {
     ao_on: u32,
     // 1 to show the AO visibility V alone.
     show_ao_alone: u32,
+    // The eye's adaptation: multiplies the final colour (sky included); 1 in `render` and `bench`.
+    eye_exposure: f32,
+    // Size of the exposure meter's target (texels).
+    meter_size: vec2<u32>,
 };
 
 @group(0) @binding(0) var<uniform> composite: CompositeUniform;
@@ -108,7 +112,7 @@ fn fs_composite(in: CompositeVs) -> @location(0) vec4<f32> {
     let ambient = textureLoad(ambient_texture, pixel, 0).rgb;
     let depth = textureLoad(depth_texture, pixel, 0).r;
     if (depth <= 0.0 && composite.draw_sky == 1u) {
-        return vec4<f32>(sky_background(in.sky, normalize(in.dir)), 1.0);
+        return vec4<f32>(sky_background(in.sky, normalize(in.dir)) * composite.eye_exposure, 1.0);
     }
     var v = 1.0;
     if (composite.ao_on == 1u && depth > 0.0) {
@@ -118,5 +122,51 @@ fn fs_composite(in: CompositeVs) -> @location(0) vec4<f32> {
     if (composite.show_ao_alone == 1u) {
         return vec4<f32>(select(vec3<f32>(v), color, depth <= 0.0), 1.0);
     }
-    return vec4<f32>(color + ambient * v, 1.0);
+    return vec4<f32>((color + ambient * v) * composite.eye_exposure, 1.0);
+}
+
+// Exposure metering (src/render/exposure_meter.rs): each texel of a small target is the mean log2
+// luminance of 2 × 2 pixels spread over its block of the screen, as the composite would show them
+// before the eye's adaptation (AO read at the nearest texel, sky from its table without the sun's
+// disc, which a real eye does not average in either).
+const METER_SAMPLES: i32 = 2;
+
+// One triangle over the meter's small target (no sky grid: the meter reads the sky per sample).
+@vertex
+fn vs_meter(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
+    let uv = vec2<f32>(f32((index << 1u) & 2u), f32(index & 2u));
+    return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
+}
+
+@fragment
+fn fs_meter(@builtin(position) position: vec4<f32>) -> @location(0) vec4<f32> {
+    let screen = vec2<f32>(textureDimensions(color_texture));
+    let meter_size = vec2<f32>(composite.meter_size);
+    let block = screen / meter_size;
+    var sum = 0.0;
+    for (var j = 0; j < METER_SAMPLES; j++) {
+        for (var i = 0; i < METER_SAMPLES; i++) {
+            let offset = (vec2<f32>(f32(i), f32(j)) + 0.5) / f32(METER_SAMPLES);
+            let xy = (floor(position.xy) + offset) * block;
+            let pixel = vec2<i32>(xy);
+            let depth = textureLoad(depth_texture, pixel, 0).r;
+            var c = vec3<f32>(0.0);
+            if (depth <= 0.0) {
+                let ndc = vec2<f32>(xy.x / screen.x * 2.0 - 1.0, 1.0 - xy.y / screen.y * 2.0);
+                let p = composite.world_rel_from_clip * vec4<f32>(ndc, 1.0, 1.0);
+                let uv = sky_lut_uv(normalize(p.xyz / p.w), composite.sun_dir);
+                c = textureSampleLevel(sky_lut, sky_sampler, uv, 0.0).rgb;
+            } else {
+                let ao_size = vec2<i32>(textureDimensions(ao_texture));
+                let t = min(vec2<i32>(xy / composite.pixels_per_ao_texel), ao_size - 1);
+                let v = select(1.0, textureLoad(ao_texture, t, 0).x, composite.ao_on == 1u);
+                c = textureLoad(color_texture, pixel, 0).rgb
+                    + textureLoad(ambient_texture, pixel, 0).rgb * v;
+            }
+            sum += log2(max(dot(c, vec3<f32>(0.2126, 0.7152, 0.0722)), 1.0e-4));
+        }
+    }
+    // Stored in 8 bits as (L − LOG2_MIN) / LOG2_SPAN (src/render/exposure_meter.rs).
+    let mean = sum / f32(METER_SAMPLES * METER_SAMPLES);
+    return vec4<f32>(clamp((mean + 16.0) / 20.0, 0.0, 1.0), 0.0, 0.0, 1.0);
 }

@@ -90,6 +90,9 @@ pub struct AoSettings {
     /// Fixed noise (the same image every frame for the same view); off, the noise pattern shifts
     /// every frame.
     pub deterministic: bool,
+    /// Inside a building's cells, V is also bounded by the sky light baked through its portals
+    /// (`scene::sky_light`).
+    pub portal_sky: bool,
 }
 
 /// The AO radius when neither the scene nor the command line names one, metres.
@@ -101,6 +104,7 @@ impl Default for AoSettings {
             quality: AoQuality::default(),
             radius_m: DEFAULT_AO_RADIUS_M,
             deterministic: true,
+            portal_sky: true,
         }
     }
 }

@@ -34,6 +34,8 @@ pub struct ViewSettings {
     /// `None`: the scene's `[shading] ao_radius_m`, else the default.
     pub ao_radius_m: Option<f32>,
     pub ao_animated_noise: bool,
+    /// Indoors, bound the AO by the sky light baked through the cells' portals.
+    pub sky_light: bool,
     /// `None`: the scene's `[shading] shadows`, else on.
     pub shadows: Option<bool>,
     pub wireframe: bool,
@@ -52,6 +54,7 @@ impl Default for ViewSettings {
             ao: None,
             ao_radius_m: None,
             ao_animated_noise: false,
+            sky_light: true,
             shadows: None,
             wireframe: false,
             depth_prepass: true,
@@ -66,6 +69,16 @@ impl ViewSettings {
         if let Some(sun) = self.sun {
             scene.sun_direction = Some(sun);
         }
+        // The indoor sky light is baked for one AO radius: bake it again for another.
+        let light = &scene.objects.sky_light;
+        if let Some(radius) = self.ao_radius_m.map(f64::from) {
+            if self.sky_light && !light.volumes.is_empty() && radius != light.radius_m {
+                let objects = &scene.objects;
+                let baked =
+                    crate::scene::sky_light_bake::bake(objects, &scene.terrain.heightmap, radius);
+                scene.objects.sky_light = baked;
+            }
+        }
     }
 
     /// Render options: the scene's `[shading]`, then whatever these settings name.
@@ -75,6 +88,7 @@ impl ViewSettings {
         options.wireframe = self.wireframe;
         options.depth_prepass = self.depth_prepass;
         options.ao.deterministic = !self.ao_animated_noise;
+        options.ao.portal_sky = self.sky_light;
         options.shadows = self.shadows.unwrap_or(options.shadows);
         options
     }

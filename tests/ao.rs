@@ -186,7 +186,7 @@ fn ao_renders_are_deterministic_with_fixed_noise() {
 fn default_ao_is_close_to_the_ray_marched_reference_on_the_bundled_dem() {
     let gpu = gpu();
     let scene = load_scene(&bundled_scene_path("terrain")).unwrap();
-    let cameras = table_cameras(&scene, (640, 360));
+    let cameras = table_cameras(&scene, (640, 360), 3);
     let (reference, _) = reference_pixels(&scene.terrain, &cameras[1], 8.0, 256, 16, None);
     assert!(reference.len() > 300, "the view shows terrain");
     let rows = ao_error_table(&gpu, &scene, &cameras[1..2], 8.0, 256, 16, 1).unwrap();
@@ -210,7 +210,7 @@ fn default_ao_is_close_to_the_ray_marched_reference_on_the_bundled_dem() {
 fn default_ao_is_close_to_the_reference_with_buildings_in_the_temple_scene() {
     let gpu = gpu();
     let scene = load_scene(&bundled_scene_path("temple")).unwrap();
-    let cameras = table_cameras(&scene, (640, 360));
+    let cameras = table_cameras(&scene, (640, 360), 3);
     let rows = ao_error_table(&gpu, &scene, &cameras[1..2], 8.0, 256, 12, 1).unwrap();
     let default = rows
         .iter()
@@ -222,5 +222,48 @@ fn default_ao_is_close_to_the_reference_with_buildings_in_the_temple_scene() {
         "mean abs error {} (p95 {})",
         default.mean_abs_error,
         default.p95_abs_error
+    );
+}
+
+/// Indoors, screen-space AO alone sees only the walls on screen near a pixel and lights a room as if
+/// it had no ceiling; with the sky light baked through the house's doors and windows the AO comes
+/// within the bound of the ray-cast reference (README: 0.049 mean abs error, bias +0.016,
+/// over the path's four views from inside at 1280×720 with 512 rays; screen-space alone 0.71).
+/// Bound 0.12 here (640×360, 256 rays: the reference's own noise at V ≈ 0.2 is about 0.025).
+#[test]
+fn indoor_ao_with_sky_light_through_the_portals_is_close_to_the_reference() {
+    let gpu = gpu();
+    let scene = load_scene(&bundled_scene_path("house")).unwrap();
+    assert_eq!(
+        scene.objects.sky_light.volumes.len(),
+        1,
+        "the house's cells"
+    );
+    let cameras = table_cameras(&scene, (640, 360), 3);
+    assert!(heritage_lod::bench::ao_error::eye_in_a_cell(
+        &scene,
+        &cameras[1]
+    ));
+    let rows = ao_error_table(&gpu, &scene, &cameras[1..2], 8.0, 256, 12, 1).unwrap();
+    let default = rows
+        .iter()
+        .find(|r| r.quality == AoQuality::default())
+        .unwrap();
+    assert!(default.pixels > 300, "{} pixels compared", default.pixels);
+    assert!(
+        default.mean_reference < 0.5,
+        "an interior view: mean reference V {}",
+        default.mean_reference
+    );
+    assert!(
+        default.mean_abs_error < 0.12 && default.mean_bias.abs() < 0.06,
+        "with sky light: mean abs error {}, bias {}",
+        default.mean_abs_error,
+        default.mean_bias
+    );
+    let (screen_only, bias) = default.screen_space_only.unwrap();
+    assert!(
+        screen_only > 0.3 && bias > 0.3,
+        "screen-space AO alone is far too bright indoors: {screen_only}, bias {bias}"
     );
 }

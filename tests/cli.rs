@@ -840,3 +840,47 @@ fn the_overlays_frame_rate_is_the_wall_time_between_presented_frames() {
     // Nothing was saved, so the captures folder was not even made.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
+
+/// Inside the house the frame is several stops darker than a sunlit slope: the viewer's eye opens
+/// adapted to it (the first metered frame is taken at once) and says so at exit; with
+/// `--fixed-exposure` it stays at ×1, as `render` draws.
+#[test]
+fn the_viewers_eye_adapts_to_a_room_and_a_fixed_exposure_stays_at_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let scene = root.join("assets/scenes/house.toml");
+    let path = dir.path().join("inside.toml");
+    let key = |t: f64| {
+        format!(
+            "[[key]]\nt_s = {t}\nground_m = [13304.0, 20296.0]\nabove_ground_m = 1.7\nyaw_deg = 90.0\npitch_deg = 0.0\n"
+        )
+    };
+    std::fs::write(&path, key(0.0) + &key(600.0)).unwrap();
+    let exposure_at_exit = |extra: &[&str]| {
+        let mut args: Vec<&std::ffi::OsStr> = vec![
+            scene.as_os_str(),
+            "--path".as_ref(),
+            path.as_os_str(),
+            "--exit-after".as_ref(),
+            "4".as_ref(),
+        ];
+        args.extend(extra.iter().map(|a| std::ffi::OsStr::new(*a)));
+        let stdout = view_under_xvfb("640x360", &args);
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with("eye at exit: "))
+            .unwrap_or_else(|| panic!("no eye line in {stdout}"))
+            .to_string();
+        line
+    };
+    let adapted = exposure_at_exit(&[]);
+    let factor: f64 = adapted
+        .split('×')
+        .nth(1)
+        .and_then(|s| s.split_whitespace().next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no exposure in {adapted:?}"));
+    assert!(factor >= 2.0, "a room lit through its windows: {adapted}");
+    let fixed = exposure_at_exit(&["--fixed-exposure"]);
+    assert!(fixed.contains("exposure ×1 fixed"), "{fixed}");
+}

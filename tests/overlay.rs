@@ -60,6 +60,7 @@ fn the_overlay_text_shows_this_frames_stats() {
                 Some(4.0),
                 None,
                 None,
+                None,
             ],
         },
         ao: "medium, 8 m radius".into(),

@@ -52,6 +52,10 @@ impl Viewer {
                 );
                 self.notices.say(said);
             }
+            KeyCode::KeyX => {
+                self.eye.on = !self.eye.on;
+                self.notices.say(self.eye.describe());
+            }
             KeyCode::Home => {
                 let viewport = self.camera.viewport_px;
                 self.camera = self.start_camera;

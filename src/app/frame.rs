@@ -81,6 +81,9 @@ impl Viewer {
                 self.times.overlay_gpu_ms.push(ms);
             }
         }
+        if let Some(mean_log2) = state.renderer.poll_exposure(&state.gpu) {
+            self.eye.metered(mean_log2);
+        }
         self.save_screenshot(targets.drawn_texture());
         drop(targets); // its views borrow the frame, which presenting consumes
         let Some(state) = &mut self.state else {
@@ -167,6 +170,9 @@ impl Viewer {
         let previous_ms = self.clock.rate().map_or(0.0, |r| r.last_ms);
         self.techniques = self.controls.techniques;
         self.controls.apply_to(&mut self.options);
+        self.eye.advance(std::time::Instant::now());
+        self.options.meter_exposure = self.eye.on;
+        self.options.eye_exposure = self.eye.exposure();
         match self.controls.sun_deg {
             None => self.controls.sun_deg = Some(crate::settings::sun_angles(self.scene.sun())),
             Some((azimuth, elevation)) => {
@@ -235,6 +241,7 @@ impl Viewer {
             self.recording.as_ref().map(|(keys, _)| keys.len()),
             &self.config.captures,
             self.last_saved.as_deref(),
+            &self.eye.describe(),
         );
         let notices = self.notices.current(Instant::now());
         self.sample_memory();
@@ -342,7 +349,11 @@ impl Viewer {
             .and_then(|img| crate::output_files::save_png_atomically(&img, &out));
         match saved {
             Ok(()) => {
-                self.notices.say(format!("screenshot: {}", out.display()));
+                self.notices.say(format!(
+                    "screenshot: {} ({})",
+                    out.display(),
+                    self.eye.describe()
+                ));
                 self.last_saved = Some(out);
             }
             // The scripted run's final frame must be saved; a key's screenshot only says why not.

@@ -18,6 +18,10 @@ pub const KEYS: &[(&str, &str)] = &[
     ("Home", "back to the starting view"),
     ("L", "terrain and object LOD on / off"),
     (
+        "X",
+        "exposure: adapt to the view (eye) / fixed ×1 (as `render`)",
+    ),
+    (
         "R",
         "record the camera path / stop and save it (captures folder)",
     ),

@@ -3,6 +3,7 @@
 mod budget;
 pub mod capture;
 mod events;
+pub mod eye;
 pub mod fly;
 mod frame;
 pub mod keys;
@@ -127,6 +128,8 @@ pub struct Viewer {
     budget: Option<budget::ViewerBudget>,
     /// Whether the last frame redrew the static layer (the budget judges only such frames).
     last_redrew_static: bool,
+    /// The eye's adaptation to the metered frame (X fixes the exposure).
+    eye: eye::EyeAdaptation,
 }
 
 /// Scripted-run settings of the viewer.
@@ -152,6 +155,8 @@ pub struct ViewerConfig {
     /// Extra CPU time spent in every frame (`--frame-delay-ms`: how the viewer and its budget
     /// behave on a slower machine, and a known slow frame for the frame-rate test).
     pub frame_delay: Option<std::time::Duration>,
+    /// Adapt the exposure to the view (else fixed at ×1, as `render` draws).
+    pub eye_adaptation: bool,
 }
 
 /// Seconds between keys of a recorded path.
@@ -166,6 +171,7 @@ pub fn run_viewer(
     config: ViewerConfig,
 ) -> Result<()> {
     let exit_after = config.exit_after;
+    let eye_adaptation = config.eye_adaptation;
     let event_loop =
         EventLoop::new().context("cannot open a window (no display? use `heritage-lod render`)")?;
     let motion = Motion::for_extent(scene_extent_m(&scene));
@@ -208,6 +214,7 @@ pub fn run_viewer(
         times: RunTimes::default(),
         budget: None,
         last_redrew_static: false,
+        eye: eye::EyeAdaptation::new(eye_adaptation),
     };
     if viewer.config.target_fps > 0.0 {
         viewer.budget = Some(budget::ViewerBudget::new(
@@ -233,19 +240,8 @@ pub fn run_viewer(
         );
     }
     event_loop.run_app(&mut viewer)?;
-    println!("frames drawn: {}", viewer.frames_drawn);
-    if let Some(state) = &viewer.state {
-        let (kept, redrawn) = state.overlay.layer_counts();
-        println!("overlay panel: kept {kept} frames, redrawn {redrawn}");
-    }
-    if let Some((_, memory)) = viewer.memory {
-        println!("{} (at exit)", memory.describe());
-    }
-    println!(
-        "frame rate at exit: {}",
-        crate::render::overlay::frame_rate_line(viewer.clock.rate(), &viewer.pass_times)
-    );
-    println!("{}", viewer.times.report());
+    viewer.meter_last_frame();
+    viewer.print_exit_report();
     match viewer.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -253,6 +249,44 @@ pub fn run_viewer(
 }
 
 impl Viewer {
+    /// Waits for the last frame (the run is over) and takes its metering, so the exit report says
+    /// what the eye saw even when the run was too short for a reading to arrive on its own.
+    fn meter_last_frame(&mut self) {
+        let Some(state) = &mut self.state else {
+            return;
+        };
+        if state.gpu.wait().is_ok() {
+            if let Some(mean_log2) = state.renderer.poll_exposure(&state.gpu) {
+                self.eye.metered(mean_log2);
+            }
+        }
+    }
+
+    /// What a run leaves on standard output: frames, the panel's reuse, memory, the eye, the frame
+    /// rate and the run's times.
+    fn print_exit_report(&self) {
+        println!("frames drawn: {}", self.frames_drawn);
+        if let Some(state) = &self.state {
+            let (kept, redrawn) = state.overlay.layer_counts();
+            println!("overlay panel: kept {kept} frames, redrawn {redrawn}");
+        }
+        if let Some((_, memory)) = &self.memory {
+            println!("{} (at exit)", memory.describe());
+        }
+        println!(
+            "eye at exit: {}; the frame metered at mean log2 luminance {}",
+            self.eye.describe(),
+            self.eye
+                .metered_log2
+                .map_or("n/a".to_string(), |m| format!("{m:.2}"))
+        );
+        println!(
+            "frame rate at exit: {}",
+            crate::render::overlay::frame_rate_line(self.clock.rate(), &self.pass_times)
+        );
+        println!("{}", self.times.report());
+    }
+
     /// R: start recording the flight, or stop and write it as a path file (never overwriting).
     fn toggle_recording(&mut self) {
         match self.recording.take() {

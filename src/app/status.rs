@@ -11,13 +11,15 @@ pub fn speed(mps: f64) -> String {
     format!("{mps:.digits$} m/s ({:.0} km/h)", mps * 3.6)
 }
 
-/// The status lines: mode and speed; recording; the captures folder and the last file saved.
+/// The status lines: mode and speed; the eye's exposure; recording; the captures folder and the
+/// last file saved.
 pub fn status_lines(
     motion: &Motion,
     speed_mps: f64,
     recording_keys: Option<usize>,
     captures: &Path,
     last_saved: Option<&Path>,
+    exposure: &str,
 ) -> Vec<String> {
     let (mode, shift, factor) = if motion.walking {
         (
@@ -42,6 +44,7 @@ pub fn status_lines(
         "mode: {mode}; speed {} (×{factor:.2} by scroll or +/−; {shift})",
         speed(speed_mps)
     )];
+    lines.push(exposure.to_string());
     if let Some(keys) = recording_keys {
         lines.push(format!(
             "recording the camera path: {keys} keys (R stops and saves)"
@@ -65,18 +68,21 @@ mod tests {
     #[test]
     fn the_status_says_mode_speed_recording_and_where_files_went() {
         let mut motion = Motion::for_extent(10_000.0);
-        let lines = status_lines(&motion, 75.0, None, Path::new("/tmp/caps"), None);
+        let exposure = "exposure ×1.00 (adapted to the view; X fixes it)";
+        let lines = status_lines(&motion, 75.0, None, Path::new("/tmp/caps"), None, exposure);
         assert!(lines[0].starts_with("mode: flying, kept out"), "{lines:?}");
         assert!(lines[0].contains("speed 75 m/s (270 km/h)"), "{lines:?}");
-        assert_eq!(lines.len(), 2);
+        assert_eq!(lines[1], exposure);
+        assert_eq!(lines.len(), 3);
         motion.walking = true;
         let saved = Path::new("/tmp/caps/heritage-lod-1.png");
-        let lines = status_lines(&motion, 1.4, Some(12), Path::new("/tmp/caps"), Some(saved));
+        let caps = Path::new("/tmp/caps");
+        let lines = status_lines(&motion, 1.4, Some(12), caps, Some(saved), exposure);
         assert!(lines[0].starts_with("mode: walking"), "{lines:?}");
         assert!(lines[0].contains("speed 1.4 m/s (5 km/h)"), "{lines:?}");
-        assert!(lines[1].contains("12 keys"), "{lines:?}");
+        assert!(lines[2].contains("12 keys"), "{lines:?}");
         assert!(
-            lines[2].contains("last saved: /tmp/caps/heritage-lod-1.png"),
+            lines[3].contains("last saved: /tmp/caps/heritage-lod-1.png"),
             "{lines:?}"
         );
     }

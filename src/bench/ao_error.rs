@@ -14,6 +14,7 @@ use crate::render::headless::Headless;
 use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::timing::Pass;
 use crate::render::RenderOptions;
+use crate::scene::sky_light_bake::bake;
 use crate::scene::{Scene, WorldSource};
 use crate::settings::{AoQuality, AoSettings};
 use crate::terrain::ambient_reference::{
@@ -35,6 +36,10 @@ pub struct AoErrorConfig {
     pub stride: u32,
     /// Frames timed per setting.
     pub frames: u32,
+    /// Views along the scene's path (evenly spaced, both ends included).
+    pub views: u32,
+    /// Keep only the views whose eye is inside a building's cell.
+    pub inside_only: bool,
 }
 
 /// One reference pixel.
@@ -61,6 +66,9 @@ pub struct AoErrorRow {
     pub mean_bias: f64,
     /// Mean GPU time of the AO pass plus its blur, ms (`None` without timestamp queries).
     pub gpu_ms: Option<f64>,
+    /// In a scene with indoor sky light: mean abs error and bias of screen-space AO alone (the
+    /// fields above include the baked term).
+    pub screen_space_only: Option<(f64, f64)>,
 }
 
 /// Direction of the ray through the centre of pixel (x, y).
@@ -321,6 +329,10 @@ pub fn ao_error_table(
         })
         .collect();
     let mut headless = Headless::for_scene(gpu, scene)?;
+    let reference_values: Vec<f64> = references.iter().flatten().map(|r| r.visibility).collect();
+    let mean_reference =
+        reference_values.iter().sum::<f64>() / reference_values.len().max(1) as f64;
+    let has_sky_light = !scene.objects.sky_light.volumes.is_empty();
     let mut rows = Vec::new();
     for quality in AoQuality::PRESETS {
         let ao = AoSettings {
@@ -328,46 +340,79 @@ pub fn ao_error_table(
             radius_m,
             ..AoSettings::default()
         };
-        let (mut errors, mut bias_sum) = (Vec::new(), 0.0);
-        let reference_values: Vec<f64> =
-            references.iter().flatten().map(|r| r.visibility).collect();
-        let mean_reference =
-            reference_values.iter().sum::<f64>() / reference_values.len().max(1) as f64;
-        let mut gpu_ms = Vec::new();
-        for (camera, reference) in cameras.iter().zip(&references) {
-            let image = render_ao_view(gpu, &mut headless, scene, camera, ao)?;
-            let (e, bias) = compare(&image, reference);
-            bias_sum += bias * e.len() as f64;
-            errors.extend(e);
-            gpu_ms.extend(time_ao(gpu, &mut headless, scene, camera, ao, frames)?);
-        }
+        let mut measure = |ao: AoSettings, timed: bool| -> Result<(Vec<f64>, f64, Vec<f64>)> {
+            let (mut errors, mut bias_sum, mut gpu_ms) = (Vec::new(), 0.0, Vec::new());
+            for (camera, reference) in cameras.iter().zip(&references) {
+                let image = render_ao_view(gpu, &mut headless, scene, camera, ao)?;
+                let (e, bias) = compare(&image, reference);
+                bias_sum += bias * e.len() as f64;
+                errors.extend(e);
+                if timed {
+                    gpu_ms.extend(time_ao(gpu, &mut headless, scene, camera, ao, frames)?);
+                }
+            }
+            errors.sort_by(f64::total_cmp);
+            let bias = bias_sum / errors.len().max(1) as f64;
+            Ok((errors, bias, gpu_ms))
+        };
+        let (errors, mean_bias, gpu_ms) = measure(ao, true)?;
+        let screen_space_only = if has_sky_light {
+            let (e, bias, _) = measure(
+                AoSettings {
+                    portal_sky: false,
+                    ..ao
+                },
+                false,
+            )?;
+            Some((mean(&e), bias))
+        } else {
+            None
+        };
         let n = errors.len();
-        errors.sort_by(f64::total_cmp);
         rows.push(AoErrorRow {
             quality,
             pixels: n,
             left_out,
             mean_reference,
-            mean_abs_error: errors.iter().sum::<f64>() / n.max(1) as f64,
+            mean_abs_error: mean(&errors),
             p95_abs_error: errors
                 .get(((n as f64 * 0.95) as usize).min(n.saturating_sub(1)))
                 .copied()
                 .unwrap_or(0.0),
-            mean_bias: bias_sum / n.max(1) as f64,
-            gpu_ms: (!gpu_ms.is_empty()).then(|| gpu_ms.iter().sum::<f64>() / gpu_ms.len() as f64),
+            mean_bias,
+            gpu_ms: (!gpu_ms.is_empty()).then(|| mean(&gpu_ms)),
+            screen_space_only,
         });
     }
     Ok(rows)
 }
 
-/// The cameras of the table: the scene's path at its start, middle and end (else its start camera).
-pub fn table_cameras(scene: &Scene, size: (u32, u32)) -> Vec<Camera> {
+/// Whether the camera's eye is inside one of the scene's cells (a room, a courtyard).
+pub fn eye_in_a_cell(scene: &Scene, camera: &Camera) -> bool {
+    use crate::scene::cpg::{Location, OUTDOORS};
+    scene
+        .objects
+        .cpg
+        .as_ref()
+        .is_some_and(|g| matches!(g.locate(camera.position_m), Location::Cell(c) if c != OUTDOORS))
+}
+
+fn mean(values: &[f64]) -> f64 {
+    values.iter().sum::<f64>() / values.len().max(1) as f64
+}
+
+/// The cameras of the table: `views` evenly spaced along the scene's path, both ends included (3:
+/// start, middle, end), else its start camera.
+pub fn table_cameras(scene: &Scene, size: (u32, u32), views: u32) -> Vec<Camera> {
     match &scene.camera_path {
         Some(path) => {
             let t0 = path.keys[0].t_s;
-            [0.0, 0.5, 1.0]
-                .iter()
-                .map(|f| path.camera_at(t0 + f * path.duration_s(), size))
+            let last = views.max(2) - 1;
+            (0..=last)
+                .map(|i| {
+                    let f = f64::from(i) / f64::from(last);
+                    path.camera_at(t0 + f * path.duration_s(), size)
+                })
                 .collect()
         }
         None => vec![crate::bench::default_flight(&scene.terrain, 1, size)[0]],
@@ -379,8 +424,27 @@ pub fn run_ao_error(args: &AoErrorConfig) -> Result<()> {
     let size = args.size;
     let gpu = Gpu::headless()?;
     gpu.check_target_size(size)?;
-    let scene = args.world.load()?;
-    let cameras = table_cameras(&scene, size);
+    let mut scene = args.world.load()?;
+    if f64::from(args.radius) != scene.objects.sky_light.radius_m && scene.objects.cpg.is_some() {
+        // The indoor term is baked for the scene's AO radius; measure it at the one asked for.
+        let light = bake(
+            &scene.objects,
+            &scene.terrain.heightmap,
+            f64::from(args.radius),
+        );
+        scene.objects.sky_light = light;
+    }
+    let mut cameras = table_cameras(&scene, size, args.views);
+    if args.inside_only {
+        cameras.retain(|c| eye_in_a_cell(&scene, c));
+        if cameras.is_empty() {
+            anyhow::bail!(
+                "--inside: none of the {} views along {}'s path has its eye inside a cell",
+                args.views,
+                scene.label
+            );
+        }
+    }
     let rows = ao_error_table(
         &gpu,
         &scene,
@@ -391,22 +455,35 @@ pub fn run_ao_error(args: &AoErrorConfig) -> Result<()> {
         args.frames,
     )?;
     println!(
-        "AO error against a ray-marched reference (terrain and buildings; {} rays/pixel, radius {} m), {} views of {} at {}x{}, adapter {}",
+        "AO error against a ray-marched reference (terrain and buildings; {} rays/pixel, radius {} m), {} views{} of {} at {}x{}, adapter {}",
         args.rays,
         args.radius,
         cameras.len(),
+        if args.inside_only { " from inside a cell" } else { "" },
         scene.label,
         size.0,
         size.1,
         gpu.describe()
     );
-    println!("| setting | res | slices × steps | pixels (left out) | mean reference V | mean abs error | p95 abs error | mean bias | AO + blur GPU ms |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    let light = &scene.objects.sky_light;
+    if !light.volumes.is_empty() {
+        println!(
+            "indoor sky light: {} volumes, {} probes baked in {:.0} ms ({} rays each, radius {} m); \
+             the last column is screen-space AO without it",
+            light.volumes.len(),
+            light.baked_probes,
+            light.bake_ms,
+            crate::scene::sky_light_bake::RAYS_PER_PROBE,
+            light.radius_m
+        );
+    }
+    println!("| setting | res | slices × steps | pixels (left out) | mean reference V | mean abs error | p95 abs error | mean bias | AO + blur GPU ms | screen-space only: abs error, bias |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for r in rows {
         let p = r.quality.params();
         let (scale, slices, steps) = (p.pixels_per_texel, p.slices, p.steps_per_side);
         println!(
-            "| {} | 1/{scale} | {slices} × {steps} | {} ({}) | {:.3} | {:.4} | {:.4} | {:+.4} | {} |",
+            "| {} | 1/{scale} | {slices} × {steps} | {} ({}) | {:.3} | {:.4} | {:.4} | {:+.4} | {} | {} |",
             r.quality.name(),
             r.pixels,
             r.left_out,
@@ -414,7 +491,9 @@ pub fn run_ao_error(args: &AoErrorConfig) -> Result<()> {
             r.mean_abs_error,
             r.p95_abs_error,
             r.mean_bias,
-            r.gpu_ms.map_or("n/a".to_string(), |ms| format!("{ms:.2}"))
+            r.gpu_ms.map_or("n/a".to_string(), |ms| format!("{ms:.2}")),
+            r.screen_space_only
+                .map_or("n/a".to_string(), |(e, b)| format!("{e:.4}, {b:+.4}"))
         );
     }
     Ok(())

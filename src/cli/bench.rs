@@ -185,6 +185,12 @@ pub struct AoErrorArgs {
     /// Frames timed per setting.
     #[arg(long, default_value_t = 8)]
     pub frames: u32,
+    /// Views along the scene's path, evenly spaced with both ends (3: start, middle, end).
+    #[arg(long, default_value_t = 3, value_parser = clap::value_parser!(u32).range(2..=64))]
+    pub views: u32,
+    /// Keep only the views whose eye is inside a building's cell (a room, a courtyard).
+    #[arg(long)]
+    pub inside: bool,
 }
 
 impl AoErrorArgs {
@@ -199,6 +205,8 @@ impl AoErrorArgs {
             rays: self.rays,
             stride: self.stride,
             frames: self.frames,
+            views: self.views,
+            inside_only: self.inside,
         })
     }
 }

@@ -57,6 +57,10 @@ pub struct ViewOptions {
     /// Let the AO noise pattern change every frame (default: fixed, so frames are repeatable).
     #[arg(long)]
     pub ao_animated_noise: bool,
+    /// Indoors, leave the AO to screen space alone: no sky light baked through the doors and
+    /// windows (rooms then look as if they had no ceiling).
+    #[arg(long)]
+    pub no_sky_light: bool,
     /// No terrain shadows from the sun.
     #[arg(long)]
     pub no_shadows: bool,
@@ -96,6 +100,7 @@ impl ViewOptions {
             ao: self.ao,
             ao_radius_m: self.ao_radius,
             ao_animated_noise: self.ao_animated_noise,
+            sky_light: !self.no_sky_light,
             shadows: match (self.shadows, self.no_shadows) {
                 (true, _) => Some(true),
                 (_, true) => Some(false),
@@ -151,6 +156,10 @@ pub struct ViewArgs {
     /// and its budget behave on a slower machine).
     #[arg(long, value_parser = clap::value_parser!(u64).range(0..=60_000))]
     pub frame_delay_ms: Option<u64>,
+    /// Keep the exposure fixed at ×1, as `render` draws, instead of adapting it to the view over
+    /// about a second as an eye does (X toggles it in the window).
+    #[arg(long)]
+    pub fixed_exposure: bool,
 }
 
 /// `heritage-lod view`: every value checked, then the scene loaded and the window opened.
@@ -206,6 +215,7 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
                 .unwrap_or_else(crate::output_files::default_captures_dir),
         )?,
         frame_delay: args.frame_delay_ms.map(std::time::Duration::from_millis),
+        eye_adaptation: !args.fixed_exposure,
     };
     crate::app::run_viewer(scene, camera, settings.techniques, options, config)
 }

@@ -7,6 +7,80 @@ use glam::Vec3;
 
 /// Triangles per leaf at most.
 const LEAF_SIZE: usize = 4;
+/// Levels split by the surface area heuristic; deeper ones by the median (which halves them), so
+/// the depth stays below `SAH_DEPTH` + 32 and `traverse`'s stack of `STACK` nodes cannot overflow.
+const SAH_DEPTH: u32 = 48;
+const STACK: usize = 96;
+/// Centroid bins of the surface area heuristic.
+const BINS: usize = 16;
+
+fn centroid(t: &[Vec3; 3]) -> Vec3 {
+    (t[0] + t[1] + t[2]) / 3.0
+}
+
+fn bin(c: f32, lo: f32, extent: f32) -> usize {
+    (((c - lo) / extent * BINS as f32) as usize).min(BINS - 1)
+}
+
+fn half_area(min: Vec3, max: Vec3) -> f32 {
+    let e = (max - min).max(Vec3::ZERO);
+    e.x * e.y + e.y * e.z + e.z * e.x
+}
+
+/// The bin boundary (triangles in bins below it go left) with the least surface-area cost, if any
+/// beats leaving the node's triangles in one box.
+fn sah_split(tris: &[[Vec3; 3]], axis: usize, lo: f32, extent: f32) -> Option<usize> {
+    let empty = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN), 0usize);
+    let mut bins = [empty; BINS];
+    for t in tris {
+        let b = &mut bins[bin(centroid(t)[axis], lo, extent)];
+        for v in t {
+            b.0 = b.0.min(*v);
+            b.1 = b.1.max(*v);
+        }
+        b.2 += 1;
+    }
+    // Cost of the left side of each boundary, swept from the left; then the right, from the right.
+    let mut left_cost = [0.0f32; BINS];
+    let mut acc = empty;
+    for k in 1..BINS {
+        let b = bins[k - 1];
+        acc = (acc.0.min(b.0), acc.1.max(b.1), acc.2 + b.2);
+        left_cost[k] = if acc.2 == 0 {
+            0.0
+        } else {
+            half_area(acc.0, acc.1) * acc.2 as f32
+        };
+    }
+    let mut best: Option<(f32, usize)> = None;
+    let mut acc = empty;
+    for k in (1..BINS).rev() {
+        let b = bins[k];
+        acc = (acc.0.min(b.0), acc.1.max(b.1), acc.2 + b.2);
+        let right = if acc.2 == 0 {
+            0.0
+        } else {
+            half_area(acc.0, acc.1) * acc.2 as f32
+        };
+        let (l, r) = (tris.len() - acc.2, acc.2);
+        if l > 0 && r > 0 && best.is_none_or(|(c, _)| left_cost[k] + right < c) {
+            best = Some((left_cost[k] + right, k));
+        }
+    }
+    best.map(|(_, k)| k)
+}
+
+/// Moves the triangles `goes_left` accepts to the front; returns how many there are.
+fn partition(tris: &mut [[Vec3; 3]], goes_left: impl Fn(&[Vec3; 3]) -> bool) -> usize {
+    let mut split = 0;
+    for i in 0..tris.len() {
+        if goes_left(&tris[i]) {
+            tris.swap(i, split);
+            split += 1;
+        }
+    }
+    split
+}
 
 #[derive(Clone, Copy, Debug)]
 struct Node {
@@ -32,6 +106,9 @@ pub struct Hit {
     pub t: f32,
     /// Unit geometric normal of the triangle hit, facing against the ray.
     pub normal: Vec3,
+    /// The ray met the triangle's back (its winding's normal points along the ray): from inside a
+    /// closed, outward-wound solid.
+    pub back_face: bool,
 }
 
 impl TriangleBvh {
@@ -43,7 +120,7 @@ impl TriangleBvh {
         };
         if !bvh.triangles.is_empty() {
             let n = bvh.triangles.len();
-            bvh.build(0, n);
+            bvh.build(0, n, 0);
         }
         bvh
     }
@@ -56,14 +133,21 @@ impl TriangleBvh {
         self.triangles.is_empty()
     }
 
-    /// Builds the subtree over `triangles[first..first + count]`; returns its node index.
-    fn build(&mut self, first: usize, count: usize) -> u32 {
+    /// Builds the subtree over `triangles[first..first + count]` at `depth`; returns its node index.
+    /// Splits by the surface area heuristic over binned centroids (rays through a house's rooms
+    /// visit about a third of the nodes a median split makes them visit); below `SAH_DEPTH` levels,
+    /// or where the centroids coincide, by the median, which bounds the tree's depth.
+    fn build(&mut self, first: usize, count: usize, depth: u32) -> u32 {
         let (mut min, mut max) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
+        let (mut cmin, mut cmax) = (Vec3::splat(f32::MAX), Vec3::splat(f32::MIN));
         for t in &self.triangles[first..first + count] {
             for v in t {
                 min = min.min(*v);
                 max = max.max(*v);
             }
+            let c = centroid(t);
+            cmin = cmin.min(c);
+            cmax = cmax.max(c);
         }
         let index = self.nodes.len() as u32;
         self.nodes.push(Node {
@@ -76,7 +160,7 @@ impl TriangleBvh {
         if count <= LEAF_SIZE {
             return index;
         }
-        let extent = max - min;
+        let extent = cmax - cmin;
         let axis = if extent.x >= extent.y && extent.x >= extent.z {
             0
         } else if extent.y >= extent.z {
@@ -84,12 +168,25 @@ impl TriangleBvh {
         } else {
             2
         };
-        let centroid = |t: &[Vec3; 3]| (t[0][axis] + t[1][axis] + t[2][axis]) / 3.0;
-        let half = count / 2;
-        self.triangles[first..first + count]
-            .select_nth_unstable_by(half, |a, b| centroid(a).total_cmp(&centroid(b)));
-        let left = self.build(first, half);
-        let right = self.build(first + half, count - half);
+        let tris = &mut self.triangles[first..first + count];
+        let sah = (depth < SAH_DEPTH && extent[axis] > 0.0)
+            .then(|| sah_split(tris, axis, cmin[axis], extent[axis]))
+            .flatten();
+        let half = match sah {
+            Some(split) => {
+                let bin_of = |t: &[Vec3; 3]| bin(centroid(t)[axis], cmin[axis], extent[axis]);
+                partition(tris, |t| bin_of(t) < split)
+            }
+            None => {
+                let half = count / 2;
+                tris.select_nth_unstable_by(half, |a, b| {
+                    centroid(a)[axis].total_cmp(&centroid(b)[axis])
+                });
+                half
+            }
+        };
+        let left = self.build(first, half, depth + 1);
+        let right = self.build(first + half, count - half, depth + 1);
         let node = &mut self.nodes[index as usize];
         node.count = 0;
         node.first = left;
@@ -99,61 +196,96 @@ impl TriangleBvh {
 
     /// The nearest triangle the ray `origin + t·dir` (unit `dir`) meets with `0 < t < max_t`.
     pub fn first_hit(&self, origin: Vec3, dir: Vec3, max_t: f32) -> Option<Hit> {
-        let mut best: Option<(f32, usize)> = None;
-        self.traverse(origin, dir, max_t, &mut |i, t| {
-            if best.is_none_or(|(b, _)| t < b) {
-                best = Some((t, i));
-            }
+        let mut best: Option<usize> = None;
+        let mut reach = max_t;
+        self.traverse(origin, dir, &mut reach, &mut |i| {
+            best = Some(i);
             false
         });
-        best.map(|(t, i)| {
+        best.map(|i| {
             let [a, b, c] = self.triangles[i];
-            let mut normal = (b - a).cross(c - a).normalize_or_zero();
-            if normal.dot(dir) > 0.0 {
-                normal = -normal;
+            let wound = (b - a).cross(c - a).normalize_or_zero();
+            let back_face = wound.dot(dir) > 0.0;
+            let normal = if back_face { -wound } else { wound };
+            Hit {
+                t: reach,
+                normal,
+                back_face,
             }
-            Hit { t, normal }
         })
     }
 
     /// Whether the ray meets any triangle with `0 < t < max_t`.
     pub fn any_hit(&self, origin: Vec3, dir: Vec3, max_t: f32) -> bool {
         let mut hit = false;
-        self.traverse(origin, dir, max_t, &mut |_, _| {
+        let mut reach = max_t;
+        self.traverse(origin, dir, &mut reach, &mut |_| {
             hit = true;
             true
         });
         hit
     }
 
-    /// Visits the triangles the ray meets (closer than the best so far is the visitor's business);
-    /// stops when `visit` returns true.
+    /// Visits, nearer subtrees first, the triangles the ray meets closer than `reach`, shortening
+    /// `reach` to each one's distance (so farther subtrees are skipped); stops when `visit` returns
+    /// true.
     fn traverse(
         &self,
         origin: Vec3,
         dir: Vec3,
-        max_t: f32,
-        visit: &mut dyn FnMut(usize, f32) -> bool,
+        reach: &mut f32,
+        visit: &mut dyn FnMut(usize) -> bool,
     ) {
         if self.nodes.is_empty() {
             return;
         }
         let inv = dir.recip();
-        let mut stack = vec![0u32];
-        while let Some(n) = stack.pop() {
+        // The stack holds at most the tree's depth + 1 nodes (see `SAH_DEPTH`).
+        let mut stack = [0u32; STACK];
+        let mut top = 1;
+        while top > 0 {
+            top -= 1;
+            let n = stack[top];
             let node = self.nodes[n as usize];
-            if !slab_hit(node.min, node.max, origin, inv, max_t) {
+            if slab_near(node.min, node.max, origin, inv, *reach).is_none() {
                 continue;
             }
             if node.count == 0 {
-                stack.push(node.right);
-                stack.push(node.first);
+                let near = |c: u32| {
+                    let c = self.nodes[c as usize];
+                    slab_near(c.min, c.max, origin, inv, *reach)
+                };
+                match (near(node.first), near(node.right)) {
+                    (Some(a), Some(b)) => {
+                        // The nearer child on top, visited first.
+                        let (far, near) = if b < a {
+                            (node.first, node.right)
+                        } else {
+                            (node.right, node.first)
+                        };
+                        stack[top] = far;
+                        stack[top + 1] = near;
+                        top += 2;
+                    }
+                    (Some(_), None) => {
+                        stack[top] = node.first;
+                        top += 1;
+                    }
+                    (None, Some(_)) => {
+                        stack[top] = node.right;
+                        top += 1;
+                    }
+                    (None, None) => {}
+                }
                 continue;
             }
             for i in node.first as usize..(node.first + node.count) as usize {
                 if let Some(t) = intersect(&self.triangles[i], origin, dir) {
-                    if t > 0.0 && t < max_t && visit(i, t) {
-                        return;
+                    if t > 0.0 && t < *reach {
+                        *reach = t;
+                        if visit(i) {
+                            return;
+                        }
                     }
                 }
             }
@@ -161,13 +293,13 @@ impl TriangleBvh {
     }
 }
 
-/// Ray against an axis-aligned box (slab test), for `0 ≤ t ≤ max_t`.
-fn slab_hit(min: Vec3, max: Vec3, origin: Vec3, inv: Vec3, max_t: f32) -> bool {
+/// Where the ray enters an axis-aligned box (slab test) within `0 ≤ t ≤ max_t`, if it does.
+fn slab_near(min: Vec3, max: Vec3, origin: Vec3, inv: Vec3, max_t: f32) -> Option<f32> {
     let t0 = (min - origin) * inv;
     let t1 = (max - origin) * inv;
     let near = t0.min(t1).max_element().max(0.0);
     let far = t0.max(t1).min_element().min(max_t);
-    near <= far
+    (near <= far).then_some(near)
 }
 
 /// Möller–Trumbore: distance along the ray to the triangle, if it meets it (either side).

@@ -2,10 +2,14 @@
 //! `min(Ds, Dd)` (eq. 7) by `shaders/ao.wgsl` (horizon-based, GTAO-style), then a depth-aware blur. The
 //! result (V, view distance) is read by the colour passes with a depth-aware upsample.
 
+use bytemuck::Zeroable;
+use glam::{DVec3, Mat4, Vec3};
+
 use super::gpu::Gpu;
-use super::gpu_data::AoUniform;
+use super::gpu_data::{AoUniform, SkyLightUniform, SkyVolumeGpu, MAX_SKY_VOLUMES};
 use super::shaders;
 use crate::camera::Camera;
+use crate::scene::sky_light::SkyLight;
 use crate::settings::{AoQuality, AoSettings};
 
 /// Format of the AO textures: visibility and the view distance it belongs to.
@@ -32,10 +36,111 @@ pub struct AoPass {
     targets: Option<Targets>,
     /// Noise offset of non-deterministic mode, advanced every frame.
     frame_index: u32,
+    sky: SkyProbes,
+}
+
+/// The scene's baked indoor sky light on the GPU: every volume's probes stacked along z in one 3D
+/// texture, and where each volume lies in the world.
+struct SkyProbes {
+    texture_view: wgpu::TextureView,
+    uniform: wgpu::Buffer,
+    /// Per volume: world position of probe (0, 0, 0), spacing, dims, first z slice.
+    placements: Vec<(DVec3, f64, [u32; 3], u32)>,
+}
+
+impl SkyProbes {
+    fn new(gpu: &Gpu, light: &SkyLight) -> Self {
+        let volumes = &light.volumes[..light.volumes.len().min(MAX_SKY_VOLUMES)];
+        let width = volumes.iter().map(|v| v.dims[0]).max().unwrap_or(1);
+        let height = volumes.iter().map(|v| v.dims[1]).max().unwrap_or(1);
+        let depth = volumes.iter().map(|v| v.dims[2]).sum::<u32>().max(1);
+        let mut texels = vec![[0u32; 2]; (width * height * depth) as usize];
+        let mut placements = Vec::new();
+        let mut z_offset = 0;
+        for v in volumes {
+            let [nx, ny, nz] = v.dims;
+            for k in 0..nz {
+                for j in 0..ny {
+                    for i in 0..nx {
+                        let p = v.probe(i, j, k);
+                        let f = p.faces.map(u32::from);
+                        let at = i + width * (j + height * (k + z_offset));
+                        texels[at as usize] = [
+                            f[0] | f[1] << 8 | f[2] << 16 | f[3] << 24,
+                            f[4] | f[5] << 8 | u32::from(p.usable) << 16,
+                        ];
+                    }
+                }
+            }
+            placements.push((v.origin_m, v.spacing_m, v.dims, z_offset));
+            z_offset += nz;
+        }
+        let size = wgpu::Extent3d {
+            width,
+            height,
+            depth_or_array_layers: depth,
+        };
+        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+            label: Some("AoPass::sky_probes"),
+            size,
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D3,
+            format: wgpu::TextureFormat::Rg32Uint,
+            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+            view_formats: &[],
+        });
+        gpu.queue.write_texture(
+            texture.as_image_copy(),
+            bytemuck::cast_slice(&texels),
+            wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(width * 8),
+                rows_per_image: Some(height),
+            },
+            size,
+        );
+        Self {
+            texture_view: texture.create_view(&Default::default()),
+            uniform: gpu.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("AoPass::sky_light"),
+                size: std::mem::size_of::<SkyLightUniform>() as u64,
+                usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+            placements,
+        }
+    }
+
+    /// Uploads each volume's grid-from-view transform for `camera`.
+    fn prepare(&self, gpu: &Gpu, camera: &Camera) {
+        let mut uniform = SkyLightUniform {
+            volumes: [SkyVolumeGpu::zeroed(); MAX_SKY_VOLUMES],
+            count: self.placements.len() as u32,
+            _pad: [0; 3],
+        };
+        let view_to_world_rel = Mat4::from_quat(camera.orientation());
+        for (slot, &(origin_m, spacing_m, dims, z_offset)) in
+            uniform.volumes.iter_mut().zip(&self.placements)
+        {
+            // In f64 first: the camera and the grid may both be kilometres from the world's origin.
+            let eye_in_grid = ((camera.position_m - origin_m) / spacing_m).as_vec3();
+            let grid_from_view = Mat4::from_translation(eye_in_grid)
+                * Mat4::from_scale(Vec3::splat((1.0 / spacing_m) as f32))
+                * view_to_world_rel;
+            *slot = SkyVolumeGpu {
+                grid_from_view: grid_from_view.to_cols_array_2d(),
+                dims,
+                z_offset,
+            };
+        }
+        gpu.queue
+            .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
+    }
 }
 
 impl AoPass {
-    pub fn new(gpu: &Gpu) -> Self {
+    pub fn new(gpu: &Gpu, sky_light: &SkyLight) -> Self {
         let device = &gpu.device;
         let module = shaders::AO.module(device);
         Self {
@@ -49,6 +154,7 @@ impl AoPass {
             }),
             targets: None,
             frame_index: 0,
+            sky: SkyProbes::new(gpu, sky_light),
         }
     }
 
@@ -101,6 +207,14 @@ impl AoPass {
                         wgpu::BindGroupEntry {
                             binding: 1,
                             resource: wgpu::BindingResource::TextureView(depth),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 2,
+                            resource: self.sky.uniform.as_entire_binding(),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 4,
+                            resource: wgpu::BindingResource::TextureView(&self.sky.texture_view),
                         },
                     ],
                 })
@@ -164,8 +278,9 @@ impl AoPass {
             slices,
             steps_per_side: steps,
             max_radius_px: MAX_RADIUS_PX,
-            _pad: 0,
+            sky_light_on: u32::from(settings.portal_sky && !self.sky.placements.is_empty()),
         };
+        self.sky.prepare(gpu, camera);
         gpu.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
         uniform

@@ -13,9 +13,13 @@ const SKY_GRID_VERTICES: u32 = 32 * 18 * 6;
 
 pub struct CompositePass {
     pipeline: wgpu::RenderPipeline,
+    /// `fs_meter`: the exposure meter, reading what the composite reads.
+    meter_pipeline: wgpu::RenderPipeline,
     uniform: wgpu::Buffer,
-    /// Per layer (static, then movers'), reading that layer and the blurred AO.
+    /// Per layer (static, then movers'), reading that layer and the blurred AO; for the composite,
+    /// then for the meter.
     bind_groups: Vec<wgpu::BindGroup>,
+    meter_bind_groups: Vec<wgpu::BindGroup>,
 }
 
 impl CompositePass {
@@ -23,8 +27,16 @@ impl CompositePass {
         let device = &gpu.device;
         let module = shaders::COMPOSITE.module(device);
         let pipeline = super::fullscreen_pipeline(device, &module, "fs_composite", target_format);
+        let meter_format = super::exposure_meter::ExposureMeter::FORMAT;
         Self {
             pipeline,
+            meter_pipeline: super::fullscreen_pipeline_from(
+                device,
+                &module,
+                "vs_meter",
+                "fs_meter",
+                meter_format,
+            ),
             uniform: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("CompositePass::uniform"),
                 size: std::mem::size_of::<CompositeUniform>() as u64,
@@ -32,6 +44,7 @@ impl CompositePass {
                 mapped_at_creation: false,
             }),
             bind_groups: Vec::new(),
+            meter_bind_groups: Vec::new(),
         }
     }
 
@@ -43,12 +56,11 @@ impl CompositePass {
         ao: &wgpu::TextureView,
         sky: &SkyLut,
     ) {
-        let layout = self.pipeline.get_bind_group_layout(0);
-        let bind = |layer: &Layer| {
+        let bind = |layout: &wgpu::BindGroupLayout, layer: &Layer| {
             let view = wgpu::BindingResource::TextureView;
             gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("CompositePass::bind_group"),
-                layout: &layout,
+                layout,
                 entries: &[
                     &[
                         wgpu::BindGroupEntry {
@@ -77,15 +89,41 @@ impl CompositePass {
                 .concat(),
             })
         };
-        self.bind_groups = std::iter::once(&layers.static_layer)
-            .chain(layers.mover_layer.as_ref())
-            .map(bind)
-            .collect();
+        let per_layer = |pipeline: &wgpu::RenderPipeline| {
+            let layout = pipeline.get_bind_group_layout(0);
+            std::iter::once(&layers.static_layer)
+                .chain(layers.mover_layer.as_ref())
+                .map(|l| bind(&layout, l))
+                .collect()
+        };
+        self.bind_groups = per_layer(&self.pipeline);
+        self.meter_bind_groups = per_layer(&self.meter_pipeline);
     }
 
     pub fn prepare(&self, gpu: &Gpu, uniform: &CompositeUniform) {
         gpu.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(uniform));
+    }
+
+    /// Records the exposure meter into `meter`'s target, reading layer `layer`, and its copy.
+    pub fn record_meter(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        meter: &mut super::exposure_meter::ExposureMeter,
+        layer: usize,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) {
+        let Some(bind_group) = self.meter_bind_groups.get(layer) else {
+            return;
+        };
+        {
+            let mut pass =
+                super::fullscreen_pass(encoder, "exposure meter", &meter.view, timestamp_writes);
+            pass.set_pipeline(&self.meter_pipeline);
+            pass.set_bind_group(0, bind_group, &[]);
+            pass.draw(0..3, 0..1);
+        }
+        meter.record_copy(encoder);
     }
 
     /// Records the composite into `target`, reading layer `layer` (0 static, 1 movers').

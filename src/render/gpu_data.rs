@@ -102,9 +102,15 @@ pub struct CompositeUniform {
     pub ao_on: u32,
     /// 1 to show the AO visibility V alone.
     pub show_ao_alone: u32,
+    /// The eye's adaptation: multiplies the final colour (sky included); 1 in `render` and `bench`.
+    pub eye_exposure: f32,
+    pub _pad: u32,
+    /// Size of the exposure meter's target (texels).
+    pub meter_size: [u32; 2],
 }
 gpu_layout!(CompositeUniform as "CompositeUniform" {
     world_rel_from_clip, sun_dir, draw_sky, near_m, pixels_per_ao_texel, ao_on, show_ao_alone,
+    eye_exposure, _pad, meter_size,
 });
 
 /// `AoUniform` in `ao.wgsl`.
@@ -128,12 +134,39 @@ pub struct AoUniform {
     pub steps_per_side: u32,
     /// Largest projected radius, pixels.
     pub max_radius_px: u32,
-    pub _pad: u32,
+    /// 1: points in a cell take the baked indoor sky light into account.
+    pub sky_light_on: u32,
 }
 gpu_layout!(AoUniform as "AoUniform" {
     p00, p11, near_m, radius_m, screen_px, pixels_per_texel, noise_offset, slices, steps_per_side,
-    max_radius_px, _pad,
+    max_radius_px, sky_light_on,
 });
+
+/// Volumes of indoor sky light the AO pass reads at most (`SKY_VOLUMES` in `ao.wgsl`).
+pub const MAX_SKY_VOLUMES: usize = 4;
+
+/// `SkyVolume` in `ao.wgsl`: one probe grid in the atlas.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct SkyVolumeGpu {
+    /// Probe-grid coordinates (spacings from probe (0, 0, 0)) from view space (camera looks down −z).
+    pub grid_from_view: [[f32; 4]; 4],
+    pub dims: [u32; 3],
+    /// First z slice of this volume in the atlas texture.
+    pub z_offset: u32,
+}
+gpu_layout!(SkyVolumeGpu as "SkyVolume" { grid_from_view, dims, z_offset });
+
+/// `SkyLightUniform` in `ao.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
+pub struct SkyLightUniform {
+    pub volumes: [SkyVolumeGpu; MAX_SKY_VOLUMES],
+    /// Volumes in use (0: the indoor term is off).
+    pub count: u32,
+    pub _pad: [u32; 3],
+}
+gpu_layout!(SkyLightUniform as "SkyLightUniform" { volumes, count, _pad });
 
 /// `TerrainUniform` in `terrain.wgsl`, bind group 1.
 #[repr(C)]

@@ -4,6 +4,7 @@
 
 pub mod ao_pass;
 pub mod composite_pass;
+pub mod exposure_meter;
 pub mod gpu;
 pub mod gpu_data;
 pub mod headless;
@@ -75,12 +76,23 @@ pub fn fullscreen_pipeline(
     entry: &str,
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
+    fullscreen_pipeline_from(device, module, "vs_fullscreen", entry, format)
+}
+
+/// [`fullscreen_pipeline`] with vertex entry point `vertex`.
+pub fn fullscreen_pipeline_from(
+    device: &wgpu::Device,
+    module: &wgpu::ShaderModule,
+    vertex: &str,
+    entry: &str,
+    format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
         label: Some(entry),
         layout: None,
         vertex: wgpu::VertexState {
             module,
-            entry_point: Some("vs_fullscreen"),
+            entry_point: Some(vertex),
             compilation_options: Default::default(),
             buffers: &[],
         },
@@ -151,6 +163,8 @@ struct FramePlan {
     /// The static layer was drawn already, in both its passes (in `prepare`, for the frame-depth
     /// test).
     drawn_in_prepare: bool,
+    /// Meter the frame's luminance after the composite.
+    meter: bool,
 }
 
 /// Everything the static layer's pixels depend on. The layer is kept while this equals the key it
@@ -220,6 +234,8 @@ pub struct Renderer {
     targets_key: Option<TargetsKey>,
     /// What the frame-depth test decided this frame, if it ran.
     frame_depth: Option<FrameDepthOutcome>,
+    /// Made the first time a frame asks for metering.
+    exposure_meter: Option<exposure_meter::ExposureMeter>,
 }
 
 impl Renderer {
@@ -306,7 +322,7 @@ impl Renderer {
             frame_bind_group,
             terrain,
             mesh,
-            ao: AoPass::new(gpu),
+            ao: AoPass::new(gpu, &objects.sky_light),
             composite: CompositePass::new(gpu, target_format),
             upscale: UpscalePass::new(gpu, target_format),
             sun_shadow,
@@ -319,6 +335,7 @@ impl Renderer {
             ao_key: None,
             targets_key: None,
             frame_depth: None,
+            exposure_meter: None,
         })
     }
 
@@ -382,7 +399,11 @@ impl Renderer {
             ao: false,
             clear: static_key.clear,
             drawn_in_prepare: false,
+            meter: options.meter_exposure,
         };
+        if self.plan.meter && self.exposure_meter.is_none() {
+            self.exposure_meter = Some(exposure_meter::ExposureMeter::new(gpu));
+        }
         self.frame_depth = None;
         if self.plan.static_layer && !draw_list.deferred.is_empty() {
             self.prepare_second_pass(gpu, camera, draw_list);
@@ -497,6 +518,17 @@ impl Renderer {
                     .record(encoder, target, source, self.timer.writes(Pass::Composite));
             }
         }
+        if let Some(meter) = self.exposure_meter.as_mut().filter(|_| self.plan.meter) {
+            let timestamps = self.timer.writes(Pass::Meter);
+            self.composite
+                .record_meter(encoder, meter, source, timestamps);
+        }
+    }
+
+    /// The mean log2 luminance of the newest metered frame the GPU has finished since the last
+    /// call, before the eye's adaptation; never waits.
+    pub fn poll_exposure(&mut self, gpu: &Gpu) -> Option<f32> {
+        self.exposure_meter.as_mut()?.poll(gpu)
     }
 
     /// Forgets what the last frame drew, so the next one draws every pass even for the same camera
@@ -594,5 +626,8 @@ fn composite_uniform(
         pixels_per_ao_texel: options.ao.quality.params().pixels_per_texel as f32,
         ao_on: u32::from(ao_enabled),
         show_ao_alone: u32::from(options.debug_view == TerrainDebugView::AmbientOcclusion),
+        eye_exposure: options.eye_exposure,
+        _pad: 0,
+        meter_size: [exposure_meter::METER_SIZE.0, exposure_meter::METER_SIZE.1],
     }
 }

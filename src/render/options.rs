@@ -28,6 +28,11 @@ pub struct RenderOptions {
     /// chose a render scale below 1): the frame is drawn at the viewport and upscaled onto the
     /// target. `None`: the target is the viewport's size.
     pub output_size: Option<(u32, u32)>,
+    /// The eye's adaptation, multiplying the final colour after lighting (the viewer's; `render`,
+    /// `bench` and `sweep` keep 1: a fixed exposure, the scene's `Lighting::exposure`).
+    pub eye_exposure: f32,
+    /// Meter the frame's luminance for the eye's adaptation ([`super::Renderer::poll_exposure`]).
+    pub meter_exposure: bool,
 }
 
 impl Default for RenderOptions {
@@ -42,6 +47,8 @@ impl Default for RenderOptions {
             stitch_seams: true,
             depth_prepass: true,
             output_size: None,
+            eye_exposure: 1.0,
+            meter_exposure: false,
         }
     }
 }

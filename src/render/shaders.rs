@@ -189,7 +189,10 @@ mod tests {
         assert_twins::<FrameUniform>(&terrain);
         assert_twins::<TerrainUniform>(&terrain);
         assert_twins::<SunShadowUniform>(&terrain);
-        assert_twins::<AoUniform>(&parse(&AO));
+        let ao = parse(&AO);
+        assert_twins::<AoUniform>(&ao);
+        assert_twins::<SkyVolumeGpu>(&ao);
+        assert_twins::<SkyLightUniform>(&ao);
         assert_twins::<CompositeUniform>(&parse(&COMPOSITE));
         assert_twins::<ModelUniform>(&parse(&MESH));
     }

@@ -26,11 +26,13 @@ pub enum Pass {
     Composite,
     /// The frame drawn at a render scale below 1, onto the target (the viewer's frame budget).
     Upscale,
+    /// The viewer's exposure meter (`fs_meter`) and the copy of its target.
+    Meter,
     Overlay,
 }
 
 impl Pass {
-    pub const ALL: [Pass; 9] = [
+    pub const ALL: [Pass; 10] = [
         Pass::Shadow,
         Pass::Static,
         Pass::StaticLate,
@@ -39,6 +41,7 @@ impl Pass {
         Pass::AoBlur,
         Pass::Composite,
         Pass::Upscale,
+        Pass::Meter,
         Pass::Overlay,
     ];
 
@@ -52,6 +55,7 @@ impl Pass {
             Pass::AoBlur => "AO blur",
             Pass::Composite => "composite",
             Pass::Upscale => "upscale",
+            Pass::Meter => "exposure meter",
             Pass::Overlay => "overlay",
         }
     }

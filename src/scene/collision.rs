@@ -7,6 +7,7 @@ use glam::{DVec2, DVec3, Vec3};
 use super::model::Model;
 use super::Objects;
 use crate::mesh::bvh::TriangleBvh;
+use crate::mesh::Vertex;
 
 /// The buildings' triangles, relative to `origin_m` (so `f32` keeps millimetres near them), and the
 /// trees' trunks.
@@ -48,6 +49,36 @@ pub fn trunk_radius(model: &Model) -> f64 {
         .map_or(0.1, |&r| f64::from(r).max(0.1))
 }
 
+/// Every building's level-0 triangles that `keep` accepts (given their vertices), placed, relative to
+/// `origin_m`.
+pub fn building_triangles(
+    objects: &Objects,
+    origin_m: DVec3,
+    keep: impl Fn([&Vertex; 3]) -> bool,
+) -> Vec<[Vec3; 3]> {
+    let mut triangles = Vec::new();
+    for building in &objects.buildings {
+        let instance = &building.instance;
+        let Some(level) = objects
+            .models
+            .get(instance.model as usize)
+            .and_then(|m| m.chain.levels.first())
+        else {
+            continue;
+        };
+        let mesh = &level.mesh;
+        let place =
+            |v: &Vertex| (instance.to_world(Vec3::from_array(v.position)) - origin_m).as_vec3();
+        for t in mesh.indices.chunks_exact(3) {
+            let vs = [0, 1, 2].map(|k| &mesh.vertices[t[k] as usize]);
+            if keep(vs) {
+                triangles.push(vs.map(place));
+            }
+        }
+    }
+    triangles
+}
+
 impl Collider {
     /// Every building's level 0, placed, and every tree's trunk.
     pub fn for_objects(objects: &Objects) -> Self {
@@ -55,24 +86,7 @@ impl Collider {
             .buildings
             .first()
             .map_or(DVec3::ZERO, |b| b.instance.position_m);
-        let mut triangles = Vec::new();
-        for building in &objects.buildings {
-            let instance = &building.instance;
-            let Some(model) = objects.models.get(instance.model as usize) else {
-                continue;
-            };
-            let Some(level) = model.chain.levels.first() else {
-                continue;
-            };
-            let mesh = &level.mesh;
-            let place = |i: u32| {
-                let p = Vec3::from_array(mesh.vertices[i as usize].position);
-                (instance.to_world(p) - origin_m).as_vec3()
-            };
-            for t in mesh.indices.chunks_exact(3) {
-                triangles.push([place(t[0]), place(t[1]), place(t[2])]);
-            }
-        }
+        let triangles = building_triangles(objects, origin_m, |_| true);
         let radii: Vec<f64> = objects.models.iter().map(trunk_radius).collect();
         let trunks = objects
             .trees

@@ -83,20 +83,29 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     }
     warnings.extend(placed.warnings.iter().cloned());
     let start_camera = at.start_camera(&file, &terrain, camera_path.as_ref())?;
+    let shading = SceneShading::from_file(file.shading.as_ref());
+    let mut objects = Objects {
+        models,
+        trees,
+        tree_grid,
+        buildings: placed.buildings,
+        movers,
+        cpg: placed.cpg,
+        sky_light: Default::default(),
+    };
+    let radius_m = shading
+        .ao_radius_m
+        .unwrap_or(crate::settings::DEFAULT_AO_RADIUS_M);
+    objects.sky_light =
+        super::sky_light_bake::bake(&objects, &terrain.heightmap, f64::from(radius_m));
+    clock.lap("sky light");
     Ok(Scene {
         label: file.label.clone().unwrap_or_else(|| terrain.label.clone()),
         terrain,
         start_camera,
         sun_direction: file.sun_direction.map(Vec3::from_array),
-        shading: SceneShading::from_file(file.shading.as_ref()),
-        objects: Objects {
-            models,
-            trees,
-            tree_grid,
-            buildings: placed.buildings,
-            movers,
-            cpg: placed.cpg,
-        },
+        shading,
+        objects,
         camera_path,
         load_times_ms: clock.laps,
         source_files: source_files(path, &base, &file),

@@ -21,6 +21,9 @@ pub use placement_warnings::camera_path as camera_path_warning;
 pub mod model;
 pub mod movers;
 pub mod sidecar;
+pub mod sky_light;
+pub mod sky_light_bake;
+mod sky_light_cache;
 mod terrain_source;
 pub mod world_source;
 
@@ -181,6 +184,8 @@ pub struct Objects {
     pub movers: Vec<Mover>,
     /// Cells and portals, when any building has them (everything else is outdoors).
     pub cpg: Option<Cpg>,
+    /// Sky light inside the cells, baked at load (empty without cells).
+    pub sky_light: sky_light::SkyLight,
 }
 
 /// Grid cell for tree culling: about eight trees of 15 m spacing per cell.
