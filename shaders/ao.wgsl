@@ -46,26 +46,12 @@ struct SkyLightUniform {
 };
 
 @group(0) @binding(2) var<uniform> sky_light: SkyLightUniform;
-// One texel a probe, volumes stacked along z: r = faces +x, −x, +y, −y (a byte each), g = +z, −z and
-// bit 16 "usable" (in a cell, not inside a solid).
-@group(0) @binding(4) var sky_probes: texture_3d<u32>;
-
-fn face(word: u32, index: u32) -> f32 {
-    return f32((word >> (8u * index)) & 255u) / 255.0;
-}
-
-// A probe's visibility for unit grid-space normal `n`; negative when the probe is unusable.
-fn probe_visibility(texel: vec3<i32>, n: vec3<f32>) -> f32 {
-    let w = textureLoad(sky_probes, texel, 0).rg;
-    if ((w.y & 65536u) == 0u) {
-        return -1.0;
-    }
-    let x = select(face(w.x, 1u), face(w.x, 0u), n.x >= 0.0);
-    let y = select(face(w.x, 3u), face(w.x, 2u), n.y >= 0.0);
-    let z = select(face(w.y, 1u), face(w.y, 0u), n.z >= 0.0);
-    let n2 = n * n;
-    return n2.x * x + n2.y * y + n2.z * z;
-}
+// The probes, volumes stacked along z (src/render/ao_pass.rs): faces +x, −x, +y, −y; then +z, −z and
+// "usable" (in a cell, not inside a solid). Faces are stored times usable, so the filtered faces over
+// the filtered usable are the trilinear mean over the usable probes alone.
+@group(0) @binding(4) var sky_faces: texture_3d<f32>;
+@group(0) @binding(5) var sky_faces_z: texture_3d<f32>;
+@group(0) @binding(6) var sky_sampler: sampler;
 
 // Sky visibility from the probes at view-space point `p` with unit normal `n` (trilinear over the
 // usable probes around p pushed 0.6 spacings along n, into the room); negative outside every cell.
@@ -79,25 +65,18 @@ fn indoor_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
         if (any(q < vec3<f32>(0.0)) || any(q > top)) {
             continue;
         }
-        let base = max(min(floor(q), top - 1.0), vec3<f32>(0.0));
-        let f = q - base;
-        var sum = 0.0;
-        var total = 0.0;
-        for (var c = 0u; c < 8u; c++) {
-            let o = vec3<u32>(c & 1u, (c >> 1u) & 1u, (c >> 2u) & 1u);
-            let corner = vec3<f32>(o);
-            let wv = mix(1.0 - f, f, corner);
-            let w = wv.x * wv.y * wv.z;
-            let texel = vec3<i32>(base) + vec3<i32>(o) + vec3<i32>(0, 0, i32(volume.z_offset));
-            let pv = probe_visibility(texel, gn);
-            if (pv >= 0.0 && w > 0.0) {
-                sum += w * pv;
-                total += w;
-            }
+        let atlas = vec3<f32>(textureDimensions(sky_faces));
+        let uvw = (q + vec3<f32>(0.5, 0.5, 0.5 + f32(volume.z_offset))) / atlas;
+        let a = textureSampleLevel(sky_faces, sky_sampler, uvw, 0.0);
+        let b = textureSampleLevel(sky_faces_z, sky_sampler, uvw, 0.0);
+        if (b.z < 1.0e-3) {
+            continue;
         }
-        if (total > 1.0e-6) {
-            return sum / total;
-        }
+        let x = select(a.y, a.x, gn.x >= 0.0);
+        let y = select(a.w, a.z, gn.y >= 0.0);
+        let z = select(b.y, b.x, gn.z >= 0.0);
+        let n2 = gn * gn;
+        return (n2.x * x + n2.y * y + n2.z * z) / b.z;
     }
     return -1.0;
 }

@@ -467,12 +467,15 @@ pub fn run_ao_error(args: &AoErrorConfig) -> Result<()> {
     );
     let light = &scene.objects.sky_light;
     if !light.volumes.is_empty() {
+        let source = match &light.cached {
+            Some(path) => format!("read from {}", path.display()),
+            None => format!("baked in {:.0} ms", light.bake_ms),
+        };
         println!(
-            "indoor sky light: {} volumes, {} probes baked in {:.0} ms ({} rays each, radius {} m); \
+            "indoor sky light: {} volumes, {} usable probes {source} ({} rays each, radius {} m); \
              the last column is screen-space AO without it",
             light.volumes.len(),
             light.baked_probes,
-            light.bake_ms,
             crate::scene::sky_light_bake::RAYS_PER_PROBE,
             light.radius_m
         );

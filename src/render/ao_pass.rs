@@ -39,10 +39,15 @@ pub struct AoPass {
     sky: SkyProbes,
 }
 
-/// The scene's baked indoor sky light on the GPU: every volume's probes stacked along z in one 3D
-/// texture, and where each volume lies in the world.
+/// The scene's baked indoor sky light on the GPU: every volume's probes stacked along z in two 3D
+/// textures, read with hardware trilinear filtering, and where each volume lies in the world. A
+/// probe's faces are stored multiplied by its usability (0 or 1) and the usability alongside, so
+/// the filtered faces over the filtered usability are the trilinear mean over the usable probes
+/// alone (`SkyVolume::visibility_at`, in two samples instead of eight loads).
 struct SkyProbes {
-    texture_view: wgpu::TextureView,
+    /// Faces +x, −x, +y, −y; then +z, −z, usability.
+    views: [wgpu::TextureView; 2],
+    sampler: wgpu::Sampler,
     uniform: wgpu::Buffer,
     /// Per volume: world position of probe (0, 0, 0), spacing, dims, first z slice.
     placements: Vec<(DVec3, f64, [u32; 3], u32)>,
@@ -54,7 +59,8 @@ impl SkyProbes {
         let width = volumes.iter().map(|v| v.dims[0]).max().unwrap_or(1);
         let height = volumes.iter().map(|v| v.dims[1]).max().unwrap_or(1);
         let depth = volumes.iter().map(|v| v.dims[2]).sum::<u32>().max(1);
-        let mut texels = vec![[0u32; 2]; (width * height * depth) as usize];
+        let count = (width * height * depth) as usize;
+        let (mut first, mut second) = (vec![[0u8; 4]; count], vec![[0u8; 4]; count]);
         let mut placements = Vec::new();
         let mut z_offset = 0;
         for v in volumes {
@@ -63,12 +69,10 @@ impl SkyProbes {
                 for j in 0..ny {
                     for i in 0..nx {
                         let p = v.probe(i, j, k);
-                        let f = p.faces.map(u32::from);
-                        let at = i + width * (j + height * (k + z_offset));
-                        texels[at as usize] = [
-                            f[0] | f[1] << 8 | f[2] << 16 | f[3] << 24,
-                            f[4] | f[5] << 8 | u32::from(p.usable) << 16,
-                        ];
+                        let f = p.faces.map(|x| if p.usable { x } else { 0 });
+                        let at = (i + width * (j + height * (k + z_offset))) as usize;
+                        first[at] = [f[0], f[1], f[2], f[3]];
+                        second[at] = [f[4], f[5], if p.usable { 255 } else { 0 }, 0];
                     }
                 }
             }
@@ -80,28 +84,37 @@ impl SkyProbes {
             height,
             depth_or_array_layers: depth,
         };
-        let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("AoPass::sky_probes"),
-            size,
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D3,
-            format: wgpu::TextureFormat::Rg32Uint,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
-        gpu.queue.write_texture(
-            texture.as_image_copy(),
-            bytemuck::cast_slice(&texels),
-            wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(width * 8),
-                rows_per_image: Some(height),
-            },
-            size,
-        );
+        let upload = |texels: &[[u8; 4]]| {
+            let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("AoPass::sky_probes"),
+                size,
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D3,
+                format: wgpu::TextureFormat::Rgba8Unorm,
+                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+                view_formats: &[],
+            });
+            gpu.queue.write_texture(
+                texture.as_image_copy(),
+                bytemuck::cast_slice(texels),
+                wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(width * 4),
+                    rows_per_image: Some(height),
+                },
+                size,
+            );
+            texture.create_view(&Default::default())
+        };
         Self {
-            texture_view: texture.create_view(&Default::default()),
+            views: [upload(&first), upload(&second)],
+            sampler: gpu.device.create_sampler(&wgpu::SamplerDescriptor {
+                label: Some("AoPass::sky_sampler"),
+                mag_filter: wgpu::FilterMode::Linear,
+                min_filter: wgpu::FilterMode::Linear,
+                ..Default::default()
+            }),
             uniform: gpu.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("AoPass::sky_light"),
                 size: std::mem::size_of::<SkyLightUniform>() as u64,
@@ -214,7 +227,15 @@ impl AoPass {
                         },
                         wgpu::BindGroupEntry {
                             binding: 4,
-                            resource: wgpu::BindingResource::TextureView(&self.sky.texture_view),
+                            resource: wgpu::BindingResource::TextureView(&self.sky.views[0]),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 5,
+                            resource: wgpu::BindingResource::TextureView(&self.sky.views[1]),
+                        },
+                        wgpu::BindGroupEntry {
+                            binding: 6,
+                            resource: wgpu::BindingResource::Sampler(&self.sky.sampler),
                         },
                     ],
                 })
