@@ -5,6 +5,7 @@
 pub mod ao_pass;
 pub mod composite_pass;
 pub mod exposure_meter;
+mod fullscreen;
 pub mod gpu;
 pub mod gpu_data;
 pub mod headless;
@@ -43,6 +44,7 @@ use crate::visibility::frame_depth::FrameDepthOutcome;
 use crate::visibility::DrawList;
 use ao_pass::AoPass;
 use composite_pass::CompositePass;
+pub use fullscreen::{fullscreen_pass, fullscreen_pipeline, fullscreen_pipeline_from};
 use gpu::{Gpu, WaitError};
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::FrameLayers;
@@ -66,74 +68,6 @@ pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState 
         stencil: Default::default(),
         bias: Default::default(),
     }
-}
-
-/// A pipeline drawing one full-screen triangle (`vs_fullscreen`) with fragment entry `entry` into one
-/// target; its bind group layouts are derived from the shader, each entry point's own bindings only.
-pub fn fullscreen_pipeline(
-    device: &wgpu::Device,
-    module: &wgpu::ShaderModule,
-    entry: &str,
-    format: wgpu::TextureFormat,
-) -> wgpu::RenderPipeline {
-    fullscreen_pipeline_from(device, module, "vs_fullscreen", entry, format)
-}
-
-/// [`fullscreen_pipeline`] with vertex entry point `vertex`.
-pub fn fullscreen_pipeline_from(
-    device: &wgpu::Device,
-    module: &wgpu::ShaderModule,
-    vertex: &str,
-    entry: &str,
-    format: wgpu::TextureFormat,
-) -> wgpu::RenderPipeline {
-    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(entry),
-        layout: None,
-        vertex: wgpu::VertexState {
-            module,
-            entry_point: Some(vertex),
-            compilation_options: Default::default(),
-            buffers: &[],
-        },
-        primitive: Default::default(),
-        depth_stencil: None,
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module,
-            entry_point: Some(entry),
-            compilation_options: Default::default(),
-            targets: &[Some(format.into())],
-        }),
-        multiview_mask: None,
-        cache: None,
-    })
-}
-
-/// A render pass into one colour target, cleared to black, without depth: what the full-screen
-/// passes (composite, upscale) draw in.
-pub fn fullscreen_pass<'e>(
-    encoder: &'e mut wgpu::CommandEncoder,
-    label: &str,
-    target: &wgpu::TextureView,
-    timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
-) -> wgpu::RenderPass<'e> {
-    encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-        label: Some(label),
-        color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-            view: target,
-            depth_slice: None,
-            resolve_target: None,
-            ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
-                store: wgpu::StoreOp::Store,
-            },
-        })],
-        depth_stencil_attachment: None,
-        timestamp_writes,
-        occlusion_query_set: None,
-        multiview_mask: None,
-    })
 }
 
 /// A uniform-buffer binding visible to vertex and fragment stages.
