@@ -90,8 +90,3 @@ pub struct SkyLight {
     /// The cache file it was read from (`None`: baked by this run).
     pub cached: Option<std::path::PathBuf>,
 }
-
-/// The visibility of `light` at world point `p` with unit normal `n`, if `p` is near a usable probe.
-pub fn visibility_at(light: &SkyLight, p: DVec3, n: DVec3) -> Option<f64> {
-    light.volumes.iter().find_map(|v| v.visibility_at(p, n))
-}
