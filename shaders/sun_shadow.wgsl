@@ -52,9 +52,17 @@ struct Shaded {
 // the sky's in the same direction (at the horizon for rays below it): aerial perspective, so far
 // terrain fades into the sky behind it.
 fn shaded(direct: vec3<f32>, ambient: vec3<f32>, rel_pos_m: vec3<f32>) -> Shaded {
+    return shaded_towards(direct, ambient, rel_pos_m, sky_inscatter(view_direction(rel_pos_m)));
+}
+
+// The unit direction from the camera to camera-relative point `rel` (up at the camera itself).
+fn view_direction(rel: vec3<f32>) -> vec3<f32> {
+    return select(vec3<f32>(0.0, 1.0, 0.0), normalize(rel), dot(rel, rel) > 1.0e-12);
+}
+
+// [`shaded`] with the sky's colour in the point's direction given (`inscatter`).
+fn shaded_towards(direct: vec3<f32>, ambient: vec3<f32>, rel_pos_m: vec3<f32>, inscatter: vec3<f32>) -> Shaded {
     let t = fog_transmittance(rel_pos_m);
-    let dir = select(vec3<f32>(0.0, 1.0, 0.0), normalize(rel_pos_m), dot(rel_pos_m, rel_pos_m) > 1.0e-12);
-    let inscatter = sky_inscatter(dir);
     var out: Shaded;
     out.color = vec4<f32>(mix(inscatter, direct, t), 1.0);
     out.ambient = vec4<f32>(ambient * t, 1.0);

@@ -2,9 +2,17 @@
 // Positions are rebuilt from integer sample coordinates relative to a per-frame anchor sample near the
 // camera, so neighbouring nodes compute bit-identical positions for shared vertices (no cracks) and large
 // world coordinates never enter f32 (no shimmer). `common.wgsl` is prepended (Frame, fog, dither).
+//
+// Shading is deferred: the patches are drawn depth-only (`fs_depth`), then one full-screen pass
+// (`vs_resolve`, `fs_resolve`) shades each terrain pixel once from that depth, before the trees and
+// buildings are drawn over it. A CPU rasteriser shades whole 4×4 blocks of every small triangle it
+// touches, and the terrain's triangles are a few pixels each, so shading them as drawn cost several
+// times the pixels. `fs_main` shades as drawn, for the LOD-colour and wireframe views.
 
 // Twin of `TerrainUniform` (src/render/gpu_data.rs).
 struct TerrainUniform {
+    // Camera-relative world position from clip space (the inverse of frame.clip_from_world_rel).
+    world_rel_from_clip: mat4x4<f32>,
     // World position of the anchor sample at height 0, minus the camera position (metres).
     anchor_offset_m: vec3<f32>,
     // 1 / samples per side.
@@ -60,7 +68,6 @@ struct NodeInstance {
 struct VsOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) rel_pos_m: vec3<f32>,
-    @location(1) normal_uv: vec2<f32>,
     // 0 at non-null vertices, 1 at null ones: any fragment with a positive value touches a null.
     @location(2) null_weight: f32,
     @location(3) @interpolate(flat) depth: u32,
@@ -127,7 +134,6 @@ fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOu
     let rel = terrain.anchor_offset_m + vec3<f32>(d.x, height, d.y);
     out.clip = frame.clip_from_world_rel * vec4<f32>(rel, 1.0);
     out.rel_pos_m = rel;
-    out.normal_uv = (vec2<f32>(g) + 0.5) * terrain.inv_side;
     out.depth = node.stride_depth.y;
     out.ground_m = vec2<f32>(g) * terrain.spacing_m;
     return out;
@@ -187,12 +193,18 @@ fn albedo(n: vec3<f32>, concavity: f32, height_m: f32, ground_m: vec2<f32>, dist
     return base;
 }
 
-// The imagery at `uv` (0..1 over the image): its tile's layer, with gradients taken from the
-// continuous image coordinates so mip selection does not jump at tile edges.
-fn sample_imagery(uv: vec2<f32>) -> vec4<f32> {
+// The imagery's coordinates (0..1 over the image) at map-local ground position `ground_m`.
+fn imagery_uv(ground_m: vec2<f32>) -> vec2<f32> {
+    return (ground_m - terrain.imagery_min_m) * terrain.imagery_inv_size_m;
+}
+
+// The imagery at `uv` (0..1 over the image), whose change across one pixel is `duv_dx`, `duv_dy`:
+// its tile's layer, with gradients taken from the continuous image coordinates so mip selection
+// does not jump at tile edges.
+fn sample_imagery(uv: vec2<f32>, duv_dx: vec2<f32>, duv_dy: vec2<f32>) -> vec4<f32> {
     let p = uv * terrain.imagery_texels;
-    let dx = dpdx(p) / terrain.imagery_tile_texels;
-    let dy = dpdy(p) / terrain.imagery_tile_texels;
+    let dx = duv_dx * terrain.imagery_texels / terrain.imagery_tile_texels;
+    let dy = duv_dy * terrain.imagery_texels / terrain.imagery_tile_texels;
     let last = vec2<i32>(i32(terrain.imagery_tiles_x), i32(terrain.imagery_tiles_y)) - 1;
     let tile = clamp(vec2<i32>(floor(p / terrain.imagery_content_texels)), vec2<i32>(0), last);
     let local = p - vec2<f32>(tile) * terrain.imagery_content_texels + terrain.imagery_border_texels;
@@ -200,32 +212,146 @@ fn sample_imagery(uv: vec2<f32>) -> vec4<f32> {
     return textureSampleGrad(imagery, imagery_sampler, local / terrain.imagery_tile_texels, layer, dx, dy);
 }
 
-@fragment
-fn fs_main(in: VsOut) -> Shaded {
-    let packed = textureSampleLevel(normals, normal_sampler, in.normal_uv, 0.0);
-    let n = normalize(packed.xyz);
-    // Sampled before the discard: derivatives need uniform control flow.
-    let uv = (in.ground_m - terrain.imagery_min_m) * terrain.imagery_inv_size_m;
-    let photo = sample_imagery(uv);
-    if (in.null_weight > 0.0) {
-        discard;
-    }
-    let height_m = in.rel_pos_m.y + frame.camera_height_m;
-    var base = albedo(n, packed.w, height_m, in.ground_m, length(in.rel_pos_m));
+// What the lighting needs of the ground at a point: its normal and base colour.
+struct Ground {
+    n: vec3<f32>,
+    base: vec3<f32>,
+};
+
+// The ground at camera-relative point `rel` over map-local position `ground_m`; `photo` is the
+// imagery there (unused without imagery).
+fn ground_at(rel: vec3<f32>, ground_m: vec2<f32>, photo: vec4<f32>) -> Ground {
+    let normal_uv = (ground_m / terrain.spacing_m + 0.5) * terrain.inv_side;
+    let packed = textureSampleLevel(normals, normal_sampler, normal_uv, 0.0);
+    var g: Ground;
+    g.n = normalize(packed.xyz);
+    let height_m = rel.y + frame.camera_height_m;
+    g.base = albedo(g.n, packed.w, height_m, ground_m, length(rel));
+    let uv = imagery_uv(ground_m);
     let inside = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0));
     if (terrain.imagery_on == 1u && inside) {
-        base = mix(base, photo.rgb, photo.a);
+        g.base = mix(g.base, photo.rgb, photo.a);
     }
-    if (terrain.debug_view == 1u) {
-        base = lod_colour(in.depth) * 0.6;
-    }
+    return g;
+}
+
+// Sun and sky on the ground at `rel`, fogged towards `inscatter` (the sky's colour in its direction).
+fn light_ground(g: Ground, rel: vec3<f32>, inscatter: vec3<f32>) -> Shaded {
     let l = frame.sun_dir;
-    let sun = frame.sun_irradiance * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
-        * object_sun_visibility(in.rel_pos_m, n);
+    let sun = frame.sun_irradiance * max(dot(g.n, l), 0.0) * terrain_sun_visibility(rel)
+        * object_sun_visibility(rel, g.n);
     // Eq. 3: constant sky radiance L_i times the cosine-weighted visible part of the hemisphere. The
     // composite multiplies in V, the AO pass's near-field visibility (within its radius);
     // (0.5 + 0.5 n.y) is the far field, the part of the hemisphere above the horizon plane.
-    let sky = frame.sky_radiance * 3.14159265 * (0.5 + 0.5 * n.y);
-    let k = base / 3.14159265 * frame.exposure;
-    return shaded(k * sun, k * sky, in.rel_pos_m);
+    let sky = frame.sky_radiance * 3.14159265 * (0.5 + 0.5 * g.n.y);
+    let k = g.base / 3.14159265 * frame.exposure;
+    return shaded_towards(k * sun, k * sky, rel, inscatter);
+}
+
+// Shaded as drawn: the LOD-colour and wireframe views.
+@fragment
+fn fs_main(in: VsOut) -> Shaded {
+    // Sampled before the discard: derivatives need uniform control flow.
+    let uv = imagery_uv(in.ground_m);
+    let photo = sample_imagery(uv, dpdx(uv), dpdy(uv));
+    if (in.null_weight > 0.0) {
+        discard;
+    }
+    var g = ground_at(in.rel_pos_m, in.ground_m, photo);
+    if (terrain.debug_view == 1u) {
+        g.base = lod_colour(in.depth) * 0.6;
+    }
+    return light_ground(g, in.rel_pos_m, sky_inscatter(view_direction(in.rel_pos_m)));
+}
+
+// Depth only: the deferred pass shades what this leaves in front.
+@fragment
+fn fs_depth(in: VsOut) {
+    if (in.null_weight > 0.0) {
+        discard;
+    }
+}
+
+// The static layer's depth after `fs_depth`, as a plain float texture (GLSL cannot `textureLoad` a
+// depth texture).
+@group(3) @binding(0) var scene_depth: texture_2d<f32>;
+
+// The resolve pass covers the screen with a grid of quads so the sky's colour, which the fog fades
+// to, is read per vertex (it varies slowly across the screen), as the composite reads the sky.
+const RESOLVE_GRID: vec2<u32> = vec2<u32>(32u, 18u);
+
+struct ResolveVs {
+    @builtin(position) position: vec4<f32>,
+    @location(0) ndc: vec2<f32>,
+    @location(1) inscatter: vec3<f32>,
+};
+
+@vertex
+fn vs_resolve(@builtin(vertex_index) index: u32) -> ResolveVs {
+    var corners = array<vec2<u32>, 6>(
+        vec2<u32>(0u, 0u), vec2<u32>(1u, 0u), vec2<u32>(1u, 1u),
+        vec2<u32>(0u, 0u), vec2<u32>(1u, 1u), vec2<u32>(0u, 1u),
+    );
+    let cell = index / 6u;
+    let grid = vec2<u32>(cell % RESOLVE_GRID.x, cell / RESOLVE_GRID.x) + corners[index % 6u];
+    let uv = vec2<f32>(grid) / vec2<f32>(RESOLVE_GRID);
+    var out: ResolveVs;
+    out.ndc = vec2<f32>(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
+    out.position = vec4<f32>(out.ndc, 0.0, 1.0);
+    // A point on the near plane (reversed-Z: depth 1) gives the direction through this vertex.
+    out.inscatter = sky_inscatter(normalize(rel_at(out.ndc, 1.0)));
+    return out;
+}
+
+// The camera-relative point at normalised device coordinates `ndc` and depth `depth`.
+fn rel_at(ndc: vec2<f32>, depth: f32) -> vec3<f32> {
+    let p = terrain.world_rel_from_clip * vec4<f32>(ndc, depth, 1.0);
+    return p.xyz / p.w;
+}
+
+// Map-local ground position (m from sample (0, 0)) under camera-relative point `rel`.
+fn ground_under(rel: vec3<f32>) -> vec2<f32> {
+    return vec2<f32>(terrain.anchor_sample) * terrain.spacing_m + (rel.xz - terrain.anchor_offset_m.xz);
+}
+
+// Ground position at the pixel `offset` away, or a huge one where that pixel is sky.
+fn neighbour_ground(pixel: vec2<i32>, offset: vec2<i32>, ndc: vec2<f32>, ndc_step: vec2<f32>) -> vec2<f32> {
+    let last = vec2<i32>(textureDimensions(scene_depth)) - 1;
+    let q = clamp(pixel + offset, vec2<i32>(0), last);
+    let depth = textureLoad(scene_depth, q, 0).r;
+    if (depth <= 0.0 || all(q == pixel)) {
+        return vec2<f32>(1.0e30);
+    }
+    return ground_under(rel_at(ndc + vec2<f32>(q - pixel) * ndc_step, depth));
+}
+
+// The smaller of two one-sided differences: the side that stays on the same surface, so the
+// imagery's mip level does not jump where a pixel's neighbour lies on another ridge or the sky.
+fn one_sided(ahead: vec2<f32>, behind: vec2<f32>) -> vec2<f32> {
+    return select(behind, ahead, dot(ahead, ahead) < dot(behind, behind));
+}
+
+// Deferred shading of every pixel the terrain's depth pass left in front (trees and buildings are
+// drawn over it afterwards).
+@fragment
+fn fs_resolve(in: ResolveVs) -> Shaded {
+    // The change of ndc across one pixel (constant over the screen; taken before the discard).
+    let ndc_step = vec2<f32>(dpdx(in.ndc.x), dpdy(in.ndc.y));
+    let pixel = vec2<i32>(floor(in.position.xy));
+    let depth = textureLoad(scene_depth, pixel, 0).r;
+    if (depth <= 0.0) {
+        discard;
+    }
+    let rel = rel_at(in.ndc, depth);
+    let ground_m = ground_under(rel);
+    var photo = vec4<f32>(0.0);
+    if (terrain.imagery_on == 1u) {
+        let dx = one_sided(neighbour_ground(pixel, vec2<i32>(1, 0), in.ndc, ndc_step) - ground_m,
+            ground_m - neighbour_ground(pixel, vec2<i32>(-1, 0), in.ndc, ndc_step));
+        let dy = one_sided(neighbour_ground(pixel, vec2<i32>(0, 1), in.ndc, ndc_step) - ground_m,
+            ground_m - neighbour_ground(pixel, vec2<i32>(0, -1), in.ndc, ndc_step));
+        let inv = terrain.imagery_inv_size_m;
+        photo = sample_imagery(imagery_uv(ground_m), dx * inv, dy * inv);
+    }
+    return light_ground(ground_at(rel, ground_m, photo), rel, in.inscatter);
 }

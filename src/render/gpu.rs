@@ -262,6 +262,14 @@ impl Gpu {
         self.adapter.get_info().backend != wgpu::Backend::Gl
     }
 
+    /// Whether a point rebuilt from the depth buffer is as precise as the projection (the
+    /// terrain's deferred shading relies on it): not on wgpu's GL backend, which maps clip z to
+    /// GL's −1..1 as `2z − w`, so with reversed-Z a far point's depth keeps only w's rounding
+    /// (30 m of error at 30 km).
+    pub fn depth_is_precise(&self) -> bool {
+        self.adapter.get_info().backend != wgpu::Backend::Gl
+    }
+
     /// The format the overlay draws in over a target of sRGB `format` (`surface`: a window's): its
     /// linear twin where the device can view a texture in another format (egui blends in gamma
     /// space, as it prefers), else `format` itself (GL without view formats; egui then decodes its

@@ -172,6 +172,9 @@ gpu_layout!(SkyLightUniform as "SkyLightUniform" { volumes, count, _pad });
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 pub struct TerrainUniform {
+    /// Camera-relative world position from clip space (the deferred shading pass reconstructs each
+    /// pixel's point from its depth).
+    pub world_rel_from_clip: [[f32; 4]; 4],
     /// World position of the anchor sample at height 0, minus the camera position, metres.
     pub anchor_offset_m: [f32; 3],
     /// 1 / samples per side (normal texture coordinates from sample coordinates).
@@ -205,7 +208,7 @@ pub struct TerrainUniform {
     pub _pad_end: u32,
 }
 gpu_layout!(TerrainUniform as "TerrainUniform" {
-    anchor_offset_m, inv_side, anchor_sample, spacing_m, patch_cells, debug_view, side, imagery_on,
+    world_rel_from_clip, anchor_offset_m, inv_side, anchor_sample, spacing_m, patch_cells, debug_view, side, imagery_on,
     height_range_m, imagery_min_m, imagery_inv_size_m, imagery_texels, imagery_tile_texels,
     imagery_content_texels, imagery_border_texels, imagery_tiles_x, imagery_tiles_y, _pad_end,
 });

@@ -67,6 +67,34 @@ impl Layer {
         })
     }
 
+    /// A render pass drawing into this layer's colour and ambient only, loading them (its depth free
+    /// to be read as a texture: the terrain's deferred shading).
+    pub fn begin_colour_pass<'e>(
+        &self,
+        encoder: &'e mut wgpu::CommandEncoder,
+        label: &str,
+    ) -> wgpu::RenderPass<'e> {
+        let load = |view| {
+            Some(wgpu::RenderPassColorAttachment {
+                view,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Load,
+                    store: wgpu::StoreOp::Store,
+                },
+            })
+        };
+        encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some(label),
+            color_attachments: &[load(&self.color_view), load(&self.ambient_view)],
+            depth_stencil_attachment: None,
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        })
+    }
+
     /// A render pass drawing into this layer, clearing it (`clear` = the sky colour) or loading it.
     pub fn begin_pass<'e>(
         &self,

@@ -29,6 +29,7 @@ mod static_layer;
 pub mod sun_shadow;
 pub mod target;
 pub mod terrain_pass;
+mod terrain_shade;
 pub mod texture_array;
 pub mod timing;
 pub mod upload_version;
@@ -518,6 +519,8 @@ impl Renderer {
         let Some(layers) = &self.layers else {
             return;
         };
+        self.terrain
+            .bind_depth(gpu, &layers.static_layer.depth_view);
         let depth_views: Vec<&wgpu::TextureView> = std::iter::once(&layers.static_layer)
             .chain(layers.mover_layer.as_ref())
             .map(|l| &l.depth_view)

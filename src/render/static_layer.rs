@@ -1,6 +1,7 @@
 //! The static layer's passes: one pass (terrain, buildings, trees), or with the frame-depth test
 //! two — the trees seen last frame first, then, after reading that depth back and testing the
-//! others against it, the trees it could not hide.
+//! others against it, the trees it could not hide. The first begins with the terrain's depth and
+//! its deferred shading, each a render pass of its own.
 
 use super::gpu::Gpu;
 use super::mesh_pass::DrawGroup;
@@ -26,18 +27,27 @@ impl Renderer {
                 casters.record(encoder, &self.shadow_map, mesh, timestamps);
             }
         }
+        let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
+        // The terrain's depth, its deferred shading, then trees and buildings over it (the
+        // terrain's pixels behind them are shaded too, but each once; see terrain_shade.rs).
+        let mut pass = layers.static_layer.begin_pass(
+            encoder,
+            "static layer, terrain",
+            Some(self.plan.clear),
+            self.timer.writes_part(Pass::Static, true),
+        );
+        self.terrain.record(&mut pass, frame, shadow);
+        drop(pass);
+        self.terrain
+            .record_shading(encoder, &layers.static_layer, frame, shadow);
         let mut pass = layers.static_layer.begin_pass(
             encoder,
             "static layer",
-            Some(self.plan.clear),
-            self.timer.writes(Pass::Static),
+            None,
+            self.timer.writes_part(Pass::Static, false),
         );
-        let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
         if let Some(mesh) = &self.mesh {
             mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Static);
-        }
-        self.terrain.record(&mut pass, frame, shadow);
-        if let Some(mesh) = &self.mesh {
             mesh.record(&mut pass, frame, shadow, DrawGroup::Static);
             if late {
                 mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Late);

@@ -6,6 +6,10 @@
 //! sides of a seam use identical vertices, so the seam is watertight, with no skirts (which would hang
 //! below real data and at its null-padded border) and no restriction on level differences. Null samples
 //! discard every triangle that touches them, so padding draws nothing.
+//!
+//! The patches are drawn depth-only and shaded afterwards, once per pixel, by
+//! [`super::terrain_shade`]; the LOD-colour and wireframe views, and GL (see
+//! [`Gpu::depth_is_precise`]), shade them as drawn.
 
 use glam::{DVec3, Vec3};
 use wgpu::util::DeviceExt;
@@ -14,7 +18,9 @@ use super::gpu::Gpu;
 use super::gpu_data::{NodeInstance, TerrainUniform, NULL_HEIGHT_SENTINEL};
 use super::imagery_texture::{ImageryTexture, Tiling};
 use super::instance_buffer::InstanceBuffer;
+use super::layers::Layer;
 use super::shaders;
+use super::terrain_shade::TerrainShade;
 use super::upload_version::UploadVersion;
 use crate::camera::Camera;
 use crate::terrain::normals::packed_normals;
@@ -57,14 +63,19 @@ pub enum TerrainDebugView {
 
 /// GPU state of the terrain: height and normal textures, the patch, the per-node instance buffer.
 pub struct TerrainPass {
-    pipeline: wgpu::RenderPipeline,
-    /// The same pipeline drawing lines, made the first time the wireframe view is asked for.
+    /// The patches depth-only, for the deferred shading.
+    depth_pipeline: wgpu::RenderPipeline,
+    /// Shaded as drawn, made the first time the LOD-colour view is asked for (or on GL, whose
+    /// depth is too coarse far away to rebuild points from).
+    forward_pipeline: Option<wgpu::RenderPipeline>,
+    /// The same drawing lines, made the first time the wireframe view is asked for.
     wireframe_pipeline: Option<wgpu::RenderPipeline>,
     wireframe: bool,
-    /// The fill pipeline without the object-shadow code, made the first time shadows are switched
-    /// off in a scene that has casters (a CPU rasteriser runs a disabled branch anyway).
-    unshadowed_pipeline: Option<wgpu::RenderPipeline>,
-    unshadowed: bool,
+    /// This frame shades as drawn (LOD colours, wireframe, GL), not deferred.
+    forward: bool,
+    /// This frame draws object shadows.
+    shadows: bool,
+    shade: TerrainShade,
     pipeline_layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
     /// Built with the object-shadow code (the scene has trees or buildings).
@@ -123,19 +134,22 @@ impl TerrainPass {
             bind_group_layouts: &[Some(frame_layout), Some(&layout), Some(shadow_layout)],
             immediate_size: 0,
         });
-        let pipeline = create_pipeline(
+        let depth_pipeline = create_pipeline(
             gpu,
             &pipeline_layout,
             depth_format,
             wgpu::PolygonMode::Fill,
-            object_shadows,
+            Fragment::DepthOnly,
         );
+        let shade = TerrainShade::new(gpu, frame_layout, &layout, shadow_layout, object_shadows);
         Ok(Self {
-            pipeline,
+            depth_pipeline,
+            forward_pipeline: None,
             wireframe_pipeline: None,
             wireframe: false,
-            unshadowed_pipeline: None,
-            unshadowed: false,
+            forward: false,
+            shadows: true,
+            shade,
             pipeline_layout,
             depth_format,
             object_shadows,
@@ -192,24 +206,31 @@ impl TerrainPass {
             .collect();
         self.instances.write(gpu, &instances);
         self.instance_count = instances.len() as u32;
-        self.unshadowed = self.object_shadows && !options.shadows;
-        if self.unshadowed && self.unshadowed_pipeline.is_none() {
-            self.unshadowed_pipeline = Some(create_pipeline(
-                gpu,
-                &self.pipeline_layout,
-                self.depth_format,
-                wgpu::PolygonMode::Fill,
-                false,
-            ));
-        }
+        self.shadows = options.shadows;
+        self.shade.prepare(gpu, options.shadows);
         self.wireframe = options.wireframe && gpu.supports_wireframe();
+        self.forward = self.wireframe
+            || options.debug_view == TerrainDebugView::LodLevels
+            || !gpu.depth_is_precise();
+        let shaded = Fragment::Shaded {
+            object_shadows: self.object_shadows,
+        };
         if self.wireframe && self.wireframe_pipeline.is_none() {
             self.wireframe_pipeline = Some(create_pipeline(
                 gpu,
                 &self.pipeline_layout,
                 self.depth_format,
                 wgpu::PolygonMode::Line,
-                self.object_shadows,
+                shaded,
+            ));
+        }
+        if self.forward && self.forward_pipeline.is_none() {
+            self.forward_pipeline = Some(create_pipeline(
+                gpu,
+                &self.pipeline_layout,
+                self.depth_format,
+                wgpu::PolygonMode::Fill,
+                shaded,
             ));
         }
         let uniform = self.uniform_for(camera, options.debug_view);
@@ -237,6 +258,7 @@ impl TerrainPass {
             self.origin_m + DVec3::new(ax * self.spacing_m.x, 0.0, az * self.spacing_m.y);
         let offset: Vec3 = (anchor_world - camera.position_m).as_vec3();
         TerrainUniform {
+            world_rel_from_clip: camera.clip_from_world_rel().inverse().to_cols_array_2d(),
             anchor_offset_m: offset.to_array(),
             inv_side: 1.0 / self.side as f32,
             anchor_sample: [ax as i32, az as i32],
@@ -265,7 +287,8 @@ impl TerrainPass {
         }
     }
 
-    /// Records the single instanced draw.
+    /// Records the single instanced draw: depth only, or shaded as drawn in the LOD-colour and
+    /// wireframe views.
     pub fn record(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
@@ -276,10 +299,10 @@ impl TerrainPass {
             return;
         }
         pass.push_debug_group("TerrainPass");
-        let pipeline = match (&self.wireframe_pipeline, &self.unshadowed_pipeline) {
+        let pipeline = match (&self.wireframe_pipeline, &self.forward_pipeline) {
             (Some(line), _) if self.wireframe => line,
-            (_, Some(unshadowed)) if self.unshadowed => unshadowed,
-            _ => &self.pipeline,
+            (_, Some(forward)) if self.forward => forward,
+            _ => &self.depth_pipeline,
         };
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, frame_bind_group, &[]);
@@ -291,9 +314,34 @@ impl TerrainPass {
         pass.pop_debug_group();
     }
 
-    /// Draw calls this pass issues this frame.
+    /// Shades what [`TerrainPass::record`] drew depth-only into `layer` (its own render pass, after
+    /// that one ended); nothing in the views that shade as drawn.
+    pub fn record_shading(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        layer: &Layer,
+        frame_bind_group: &wgpu::BindGroup,
+        shadow_bind_group: &wgpu::BindGroup,
+    ) {
+        if self.instance_count == 0 || self.forward {
+            return;
+        }
+        let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
+        self.shade.record(encoder, layer, groups, self.shadows);
+    }
+
+    /// Reads the static layer's depth `view` in the deferred shading (call when the layers are made).
+    pub fn bind_depth(&mut self, gpu: &Gpu, view: &wgpu::TextureView) {
+        self.shade.bind_depth(gpu, view);
+    }
+
+    /// Draw calls this pass issues this frame (the patches, and the deferred shading's grid).
     pub fn draw_calls(&self) -> u32 {
-        u32::from(self.instance_count > 0)
+        if self.instance_count == 0 {
+            0
+        } else {
+            1 + u32::from(!self.forward)
+        }
     }
 }
 
@@ -384,15 +432,38 @@ pub(super) fn upload_texture(
     )
 }
 
+/// What a patch pipeline's fragment stage does.
+#[derive(Clone, Copy, Debug)]
+enum Fragment {
+    /// Nothing but the null discard (`fs_depth`): the deferred shading follows.
+    DepthOnly,
+    /// Shaded as drawn (`fs_main`), with or without the object-shadow code.
+    Shaded { object_shadows: bool },
+}
+
 fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
     polygon_mode: wgpu::PolygonMode,
-    object_shadows: bool,
+    fragment: Fragment,
 ) -> wgpu::RenderPipeline {
-    let output = super::Output::Layer { object_shadows };
+    let (output, entry) = match fragment {
+        Fragment::DepthOnly => (
+            super::Output::Layer {
+                object_shadows: false,
+            },
+            "fs_depth",
+        ),
+        Fragment::Shaded { object_shadows } => (super::Output::Layer { object_shadows }, "fs_main"),
+    };
     let constants = output.constants();
+    let mut targets = output.targets();
+    if let Fragment::DepthOnly = fragment {
+        for target in targets.iter_mut().flatten() {
+            target.write_mask = wgpu::ColorWrites::empty();
+        }
+    }
     let device = &gpu.device;
     let module = shaders::TERRAIN.module(device);
     let attributes = wgpu::vertex_attr_array![
@@ -402,7 +473,9 @@ fn create_pipeline(
         3 => Float32,
     ];
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(&format!("TerrainPass::pipeline_{polygon_mode:?}")),
+        label: Some(&format!(
+            "TerrainPass::pipeline_{polygon_mode:?}_{fragment:?}"
+        )),
         layout: Some(layout),
         vertex: wgpu::VertexState {
             module: &module,
@@ -425,12 +498,12 @@ fn create_pipeline(
         multisample: Default::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,
-            entry_point: Some("fs_main"),
+            entry_point: Some(entry),
             compilation_options: wgpu::PipelineCompilationOptions {
                 constants: &constants,
                 ..Default::default()
             },
-            targets: &output.targets(),
+            targets: &targets,
         }),
         multiview_mask: None,
         cache: None,

@@ -246,6 +246,22 @@ impl GpuTimer {
         })
     }
 
+    /// Timestamp writes for a pass that spans several render passes: the beginning only (`start`)
+    /// for the first of them, the end only for the last.
+    pub fn writes_part(
+        &mut self,
+        pass: Pass,
+        start: bool,
+    ) -> Option<wgpu::RenderPassTimestampWrites<'_>> {
+        let q = self.queries.as_ref()?;
+        self.used[pass.slot() as usize] = true;
+        Some(wgpu::RenderPassTimestampWrites {
+            query_set: &q.set,
+            beginning_of_pass_write_index: start.then_some(2 * pass.slot()),
+            end_of_pass_write_index: (!start).then_some(2 * pass.slot() + 1),
+        })
+    }
+
     /// `pass` was given timestamp writes but did not run.
     pub fn forget(&mut self, pass: Pass) {
         self.used[pass.slot() as usize] = false;

@@ -1,0 +1,153 @@
+//! The terrain's deferred shading: after its patches are drawn depth-only, one full-screen pass
+//! (`vs_resolve`, `fs_resolve` in `shaders/terrain.wgsl`) rebuilds each terrain pixel's point from
+//! that depth and shades it once, into the layer's colour and ambient; trees and buildings are drawn
+//! over it afterwards.
+//!
+//! Why: lavapipe (and any CPU rasteriser) runs the fragment shader on whole 4×4 blocks of every
+//! triangle it touches, and the terrain's triangles are a few pixels each (τ = 1 px), so shading them
+//! as drawn ran the shader several times per pixel covered. Measured on the terrain scene at
+//! 1280×720 (lavapipe, README): see "The terrain pass" there.
+
+use super::gpu::Gpu;
+use super::layers::Layer;
+use super::output::Output;
+use super::shaders;
+
+/// Quads of the resolve's screen grid (`RESOLVE_GRID` in terrain.wgsl), six vertices each.
+const GRID_VERTICES: u32 = 32 * 18 * 6;
+
+pub struct TerrainShade {
+    /// Group 3: the static layer's depth.
+    depth_layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    pipeline: wgpu::RenderPipeline,
+    /// Without the object-shadow code, made the first time shadows are switched off in a scene
+    /// that has casters (a CPU rasteriser runs a disabled branch anyway).
+    unshadowed_pipeline: Option<wgpu::RenderPipeline>,
+    object_shadows: bool,
+    /// The depth it reads, bound when the layers are made.
+    depth_bind_group: Option<wgpu::BindGroup>,
+}
+
+impl TerrainShade {
+    pub fn new(
+        gpu: &Gpu,
+        frame_layout: &wgpu::BindGroupLayout,
+        terrain_layout: &wgpu::BindGroupLayout,
+        shadow_layout: &wgpu::BindGroupLayout,
+        object_shadows: bool,
+    ) -> Self {
+        let device = &gpu.device;
+        let depth_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("TerrainShade::depth_layout"),
+            entries: &[wgpu::BindGroupLayoutEntry {
+                binding: 0,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    // A depth view bound as unfilterable float (GLSL cannot `textureLoad` depth).
+                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
+            }],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("TerrainShade::pipeline_layout"),
+            bind_group_layouts: &[
+                Some(frame_layout),
+                Some(terrain_layout),
+                Some(shadow_layout),
+                Some(&depth_layout),
+            ],
+            immediate_size: 0,
+        });
+        let pipeline = create_pipeline(gpu, &pipeline_layout, object_shadows);
+        Self {
+            depth_layout,
+            pipeline_layout,
+            pipeline,
+            unshadowed_pipeline: None,
+            object_shadows,
+            depth_bind_group: None,
+        }
+    }
+
+    /// Reads `depth` (the static layer's) from now on.
+    pub fn bind_depth(&mut self, gpu: &Gpu, depth: &wgpu::TextureView) {
+        self.depth_bind_group = Some(gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("TerrainShade::depth"),
+            layout: &self.depth_layout,
+            entries: &[wgpu::BindGroupEntry {
+                binding: 0,
+                resource: wgpu::BindingResource::TextureView(depth),
+            }],
+        }));
+    }
+
+    /// Makes the pipeline without object shadows if this frame needs it.
+    pub fn prepare(&mut self, gpu: &Gpu, shadows: bool) {
+        if self.object_shadows && !shadows && self.unshadowed_pipeline.is_none() {
+            self.unshadowed_pipeline = Some(create_pipeline(gpu, &self.pipeline_layout, false));
+        }
+    }
+
+    /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets.
+    pub fn record(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        layer: &Layer,
+        groups: [&wgpu::BindGroup; 3],
+        shadows: bool,
+    ) {
+        let Some(depth) = &self.depth_bind_group else {
+            return;
+        };
+        let pipeline = match &self.unshadowed_pipeline {
+            Some(unshadowed) if !shadows => unshadowed,
+            _ => &self.pipeline,
+        };
+        let mut pass = layer.begin_colour_pass(encoder, "terrain shading");
+        pass.set_pipeline(pipeline);
+        for (index, group) in groups.into_iter().enumerate() {
+            pass.set_bind_group(index as u32, group, &[]);
+        }
+        pass.set_bind_group(3, depth, &[]);
+        pass.draw(0..GRID_VERTICES, 0..1);
+    }
+}
+
+fn create_pipeline(
+    gpu: &Gpu,
+    layout: &wgpu::PipelineLayout,
+    object_shadows: bool,
+) -> wgpu::RenderPipeline {
+    let output = Output::Layer { object_shadows };
+    let constants = output.constants();
+    let module = shaders::TERRAIN.module(&gpu.device);
+    gpu.device
+        .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+            label: Some("TerrainShade::pipeline"),
+            layout: Some(layout),
+            vertex: wgpu::VertexState {
+                module: &module,
+                entry_point: Some("vs_resolve"),
+                compilation_options: Default::default(),
+                buffers: &[],
+            },
+            primitive: Default::default(),
+            depth_stencil: None,
+            multisample: Default::default(),
+            fragment: Some(wgpu::FragmentState {
+                module: &module,
+                entry_point: Some("fs_resolve"),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &constants,
+                    ..Default::default()
+                },
+                targets: &output.targets(),
+            }),
+            multiview_mask: None,
+            cache: None,
+        })
+}
