@@ -42,9 +42,8 @@ fn sky_background(sky: vec3<f32>, dir: vec3<f32>) -> vec3<f32> {
     return sky + vec3<f32>(disc * SUN_DISC_RADIANCE);
 }
 
-// The screen is drawn as a grid of quads so the sky table is read per vertex (its colour varies
-// slowly across the screen) rather than per pixel; the view direction is interpolated exactly.
-const SKY_GRID: vec2<u32> = vec2<u32>(32u, 18u);
+// The screen is drawn as the sky grid (sky.wgsl) so the sky table is read per vertex rather than
+// per pixel; the view direction is interpolated exactly.
 
 struct CompositeVs {
     @builtin(position) position: vec4<f32>,
@@ -56,14 +55,7 @@ struct CompositeVs {
 
 @vertex
 fn vs_fullscreen(@builtin(vertex_index) index: u32) -> CompositeVs {
-    var corners = array<vec2<u32>, 6>(
-        vec2<u32>(0u, 0u), vec2<u32>(1u, 0u), vec2<u32>(1u, 1u),
-        vec2<u32>(0u, 0u), vec2<u32>(1u, 1u), vec2<u32>(0u, 1u),
-    );
-    let cell = index / 6u;
-    let grid = vec2<u32>(cell % SKY_GRID.x, cell / SKY_GRID.x) + corners[index % 6u];
-    let uv = vec2<f32>(grid) / vec2<f32>(SKY_GRID);
-    let ndc = vec2<f32>(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
+    let ndc = sky_grid_ndc(index);
     // A point on the near plane (reversed-Z: depth 1) gives the direction through this vertex.
     let p = composite.world_rel_from_clip * vec4<f32>(ndc, 1.0, 1.0);
     var out: CompositeVs;

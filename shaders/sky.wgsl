@@ -14,3 +14,19 @@ fn sky_lut_uv(dir: vec3<f32>, sun: vec3<f32>) -> vec2<f32> {
     // Texel centres sit at 0 and 1 of the tabulated range.
     return (vec2<f32>(u, v) * (SKY_LUT_SIZE - 1.0) + 0.5) / SKY_LUT_SIZE;
 }
+
+// Passes that read the sky per vertex draw the screen as a grid of quads (the sky's colour varies
+// slowly across the screen): 32 × 18 quads, six vertices each.
+const SKY_GRID: vec2<u32> = vec2<u32>(32u, 18u);
+
+// Normalised device coordinates of vertex `index` of the sky grid.
+fn sky_grid_ndc(index: u32) -> vec2<f32> {
+    var corners = array<vec2<u32>, 6>(
+        vec2<u32>(0u, 0u), vec2<u32>(1u, 0u), vec2<u32>(1u, 1u),
+        vec2<u32>(0u, 0u), vec2<u32>(1u, 1u), vec2<u32>(0u, 1u),
+    );
+    let cell = index / 6u;
+    let grid = vec2<u32>(cell % SKY_GRID.x, cell / SKY_GRID.x) + corners[index % 6u];
+    let uv = vec2<f32>(grid) / vec2<f32>(SKY_GRID);
+    return vec2<f32>(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
+}

@@ -276,9 +276,8 @@ fn fs_depth(in: VsOut) {
 // depth texture).
 @group(3) @binding(0) var scene_depth: texture_2d<f32>;
 
-// The resolve pass covers the screen with a grid of quads so the sky's colour, which the fog fades
-// to, is read per vertex (it varies slowly across the screen), as the composite reads the sky.
-const RESOLVE_GRID: vec2<u32> = vec2<u32>(32u, 18u);
+// The resolve pass covers the screen with the sky grid (sky.wgsl) so the sky's colour, which the
+// fog fades to, is read per vertex, as the composite reads the sky.
 
 struct ResolveVs {
     @builtin(position) position: vec4<f32>,
@@ -288,15 +287,8 @@ struct ResolveVs {
 
 @vertex
 fn vs_resolve(@builtin(vertex_index) index: u32) -> ResolveVs {
-    var corners = array<vec2<u32>, 6>(
-        vec2<u32>(0u, 0u), vec2<u32>(1u, 0u), vec2<u32>(1u, 1u),
-        vec2<u32>(0u, 0u), vec2<u32>(1u, 1u), vec2<u32>(0u, 1u),
-    );
-    let cell = index / 6u;
-    let grid = vec2<u32>(cell % RESOLVE_GRID.x, cell / RESOLVE_GRID.x) + corners[index % 6u];
-    let uv = vec2<f32>(grid) / vec2<f32>(RESOLVE_GRID);
     var out: ResolveVs;
-    out.ndc = vec2<f32>(uv.x * 2.0 - 1.0, 1.0 - uv.y * 2.0);
+    out.ndc = sky_grid_ndc(index);
     out.position = vec4<f32>(out.ndc, 0.0, 1.0);
     // A point on the near plane (reversed-Z: depth 1) gives the direction through this vertex.
     out.inscatter = sky_inscatter(normalize(rel_at(out.ndc, 1.0)));

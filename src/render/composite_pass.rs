@@ -8,8 +8,8 @@ use super::layers::{FrameLayers, Layer};
 use super::shaders;
 use super::sky::SkyLut;
 
-/// Vertices of `SKY_GRID` in composite.wgsl (32 × 18 quads, 6 vertices each).
-const SKY_GRID_VERTICES: u32 = 32 * 18 * 6;
+/// Vertices of `SKY_GRID` in sky.wgsl (32 × 18 quads, 6 vertices each).
+pub(super) const SKY_GRID_VERTICES: u32 = 32 * 18 * 6;
 
 pub struct CompositePass {
     pipeline: wgpu::RenderPipeline,

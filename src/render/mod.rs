@@ -71,6 +71,25 @@ pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState 
     }
 }
 
+/// A 2D float texture binding visible to `visibility`; `filterable` when it is sampled with
+/// filtering (an unfilterable one also takes a depth view, which GLSL cannot read as depth).
+pub fn texture_2d_layout_entry(
+    binding: u32,
+    filterable: bool,
+    visibility: wgpu::ShaderStages,
+) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility,
+        ty: wgpu::BindingType::Texture {
+            sample_type: wgpu::TextureSampleType::Float { filterable },
+            view_dimension: wgpu::TextureViewDimension::D2,
+            multisampled: false,
+        },
+        count: None,
+    }
+}
+
 /// A uniform-buffer binding visible to vertex and fragment stages.
 pub fn uniform_layout_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
     wgpu::BindGroupLayoutEntry {

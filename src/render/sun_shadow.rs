@@ -48,16 +48,7 @@ impl SunShadow {
                     },
                     count: None,
                 },
-                wgpu::BindGroupLayoutEntry {
-                    binding: 1,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
-                    ty: wgpu::BindingType::Texture {
-                        sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                        view_dimension: wgpu::TextureViewDimension::D2,
-                        multisampled: false,
-                    },
-                    count: None,
-                },
+                super::texture_2d_layout_entry(1, false, wgpu::ShaderStages::FRAGMENT),
                 SkyLut::layout_entries(2)[0],
                 SkyLut::layout_entries(2)[1],
                 ShadowMap::layout_entries(4)[0],

@@ -360,19 +360,6 @@ pub fn patch_indices(cells: u32) -> Vec<u32> {
     indices
 }
 
-fn texture_entry(binding: u32, filterable: bool) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable },
-            view_dimension: wgpu::TextureViewDimension::D2,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
 /// A texel size as the shader's vec2<f32>.
 fn pair((a, b): (u32, u32)) -> [f32; 2] {
     [a as f32, b as f32]
@@ -384,8 +371,8 @@ fn terrain_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
         label: Some("TerrainPass::layout"),
         entries: &[
             super::uniform_layout_entry(0),
-            texture_entry(1, false),
-            texture_entry(2, true),
+            super::texture_2d_layout_entry(1, false, wgpu::ShaderStages::VERTEX_FRAGMENT),
+            super::texture_2d_layout_entry(2, true, wgpu::ShaderStages::VERTEX_FRAGMENT),
             wgpu::BindGroupLayoutEntry {
                 binding: 3,
                 visibility: wgpu::ShaderStages::FRAGMENT,

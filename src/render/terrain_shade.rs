@@ -13,8 +13,8 @@ use super::layers::Layer;
 use super::output::Output;
 use super::shaders;
 
-/// Quads of the resolve's screen grid (`RESOLVE_GRID` in terrain.wgsl), six vertices each.
-const GRID_VERTICES: u32 = 32 * 18 * 6;
+/// Vertices of the screen grid the resolve draws (`SKY_GRID` in sky.wgsl: 32 × 18 quads).
+const GRID_VERTICES: u32 = super::composite_pass::SKY_GRID_VERTICES;
 
 pub struct TerrainShade {
     /// Group 3: the static layer's depth.
@@ -40,17 +40,11 @@ impl TerrainShade {
         let device = &gpu.device;
         let depth_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("TerrainShade::depth_layout"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Texture {
-                    // A depth view bound as unfilterable float (GLSL cannot `textureLoad` depth).
-                    sample_type: wgpu::TextureSampleType::Float { filterable: false },
-                    view_dimension: wgpu::TextureViewDimension::D2,
-                    multisampled: false,
-                },
-                count: None,
-            }],
+            entries: &[super::texture_2d_layout_entry(
+                0,
+                false,
+                wgpu::ShaderStages::FRAGMENT,
+            )],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("TerrainShade::pipeline_layout"),
