@@ -73,6 +73,8 @@ pub struct TerrainPass {
     wireframe: bool,
     /// This frame shades as drawn (LOD colours, wireframe, GL), not deferred.
     forward: bool,
+    /// Points rebuilt from depth are precise on this device (see [`Gpu::depth_is_precise`]).
+    depth_is_precise: bool,
     /// This frame draws object shadows.
     shadows: bool,
     shade: TerrainShade,
@@ -148,6 +150,7 @@ impl TerrainPass {
             wireframe_pipeline: None,
             wireframe: false,
             forward: false,
+            depth_is_precise: gpu.depth_is_precise(),
             shadows: true,
             shade,
             pipeline_layout,
@@ -211,7 +214,7 @@ impl TerrainPass {
         self.wireframe = options.wireframe && gpu.supports_wireframe();
         self.forward = self.wireframe
             || options.debug_view == TerrainDebugView::LodLevels
-            || !gpu.depth_is_precise();
+            || !self.depth_is_precise;
         let shaded = Fragment::Shaded {
             object_shadows: self.object_shadows,
         };
