@@ -11,6 +11,7 @@ pub mod report;
 pub mod results;
 mod shot_order;
 pub mod sweep;
+pub mod sweep_report;
 
 pub use measure::{measure, FrameBudget};
 
