@@ -75,8 +75,6 @@ pub struct TerrainPass {
     forward: bool,
     /// Points rebuilt from depth are precise on this device (see [`Gpu::depth_is_precise`]).
     depth_is_precise: bool,
-    /// This frame draws object shadows.
-    shadows: bool,
     shade: TerrainShade,
     pipeline_layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
@@ -151,7 +149,6 @@ impl TerrainPass {
             wireframe: false,
             forward: false,
             depth_is_precise: gpu.depth_is_precise(),
-            shadows: true,
             shade,
             pipeline_layout,
             depth_format,
@@ -209,7 +206,6 @@ impl TerrainPass {
             .collect();
         self.instances.write(gpu, &instances);
         self.instance_count = instances.len() as u32;
-        self.shadows = options.shadows;
         self.shade.prepare(gpu, options.shadows);
         self.wireframe = options.wireframe && gpu.supports_wireframe();
         self.forward = self.wireframe
@@ -330,7 +326,7 @@ impl TerrainPass {
             return;
         }
         let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
-        self.shade.record(encoder, layer, groups, self.shadows);
+        self.shade.record(encoder, layer, groups);
     }
 
     /// Reads the static layer's depth `view` in the deferred shading (call when the layers are made).

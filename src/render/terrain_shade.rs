@@ -25,6 +25,8 @@ pub struct TerrainShade {
     /// that has casters (a CPU rasteriser runs a disabled branch anyway).
     unshadowed_pipeline: Option<wgpu::RenderPipeline>,
     object_shadows: bool,
+    /// This frame draws object shadows.
+    shadows: bool,
     /// The depth it reads, bound when the layers are made.
     depth_bind_group: Option<wgpu::BindGroup>,
 }
@@ -63,6 +65,7 @@ impl TerrainShade {
             pipeline,
             unshadowed_pipeline: None,
             object_shadows,
+            shadows: true,
             depth_bind_group: None,
         }
     }
@@ -79,8 +82,9 @@ impl TerrainShade {
         }));
     }
 
-    /// Makes the pipeline without object shadows if this frame needs it.
+    /// Whether this frame draws object shadows; makes the pipeline without them if it needs it.
     pub fn prepare(&mut self, gpu: &Gpu, shadows: bool) {
+        self.shadows = shadows;
         if self.object_shadows && !shadows && self.unshadowed_pipeline.is_none() {
             self.unshadowed_pipeline = Some(create_pipeline(gpu, &self.pipeline_layout, false));
         }
@@ -92,13 +96,12 @@ impl TerrainShade {
         encoder: &mut wgpu::CommandEncoder,
         layer: &Layer,
         groups: [&wgpu::BindGroup; 3],
-        shadows: bool,
     ) {
         let Some(depth) = &self.depth_bind_group else {
             return;
         };
         let pipeline = match &self.unshadowed_pipeline {
-            Some(unshadowed) if !shadows => unshadowed,
+            Some(unshadowed) if !self.shadows => unshadowed,
             _ => &self.pipeline,
         };
         let mut pass = layer.begin_colour_pass(encoder, "terrain shading");
