@@ -15,6 +15,8 @@ struct ModelUniform {
 @group(1) @binding(0) var<uniform> model: ModelUniform;
 @group(1) @binding(1) var textures: texture_2d_array<f32>;
 @group(1) @binding(2) var texture_sampler: sampler;
+// Billboard clouds' colour and normal layers (mesh/cloud_bake.rs), named by BAKED_NORMALS materials.
+@group(1) @binding(3) var atlas: texture_2d_array<f32>;
 
 struct VertexIn {
     @location(0) position: vec3<f32>,
@@ -40,12 +42,16 @@ struct VsOut {
     @location(3) color: vec4<f32>,
     @location(4) @interpolate(flat) material: u32,
     @location(5) @interpolate(flat) fade: vec2<f32>,
+    // cos(yaw), sin(yaw) of the instance: turns a baked model-space normal.
+    @location(6) @interpolate(flat) yaw: vec2<f32>,
 };
 
 const ALPHA_OPAQUE: u32 = 0u;
 const ALPHA_MASK: u32 = 1u;
 const ALPHA_DITHER: u32 = 2u;
 const FOLIAGE_NORMALS: u32 = 262144u; // 1 << 18
+// The layer is an atlas layer, and the atlas layer after it holds model-space normals.
+const BAKED_NORMALS: u32 = 524288u; // 1 << 19
 
 // Turns a model-space vector by the instance's yaw (rotation about +y, as glam's from_rotation_y).
 fn turn(v: vec3<f32>, c: f32, s: f32) -> vec3<f32> {
@@ -65,6 +71,7 @@ fn vs_main(v: VertexIn, inst: InstanceIn) -> VsOut {
     out.color = v.color;
     out.material = v.material;
     out.fade = inst.rotation_fade.zw;
+    out.yaw = vec2<f32>(c, s);
     return out;
 }
 
@@ -94,6 +101,7 @@ fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
     out.color = vec4<f32>(1.0);
     out.material = (model.impostor_layer + 1u) | (ALPHA_MASK << 16u) | FOLIAGE_NORMALS;
     out.fade = inst.rotation_fade.zw;
+    out.yaw = vec2<f32>(1.0, 0.0);
     return out;
 }
 
@@ -105,12 +113,16 @@ struct Surface {
 };
 
 fn surface(in: VsOut) -> Surface {
-    // Sampled unconditionally: implicit-derivative sampling must stay in uniform control flow.
+    // Sampled unconditionally: implicit-derivative sampling must stay in uniform control flow (an
+    // atlas material's layer names an atlas layer; the array index is clamped, the texel unused).
     let layer = in.material & 0xffffu;
     let texel = textureSample(textures, texture_sampler, in.uv, max(layer, 1u) - 1u);
+    let g = uv_gradients(in);
     var out: Surface;
     out.base = in.color;
-    if (layer > 0u) {
+    if ((in.material & BAKED_NORMALS) != 0u) {
+        out.base = out.base * textureSampleGrad(atlas, texture_sampler, in.uv, layer - 1u, g.dx, g.dy);
+    } else if (layer > 0u) {
         out.base = out.base * texel;
     }
     let threshold = dither(in.clip.xy);
@@ -148,11 +160,27 @@ fn fs_unlit(in: VsOut) -> @location(0) vec4<f32> {
     return vec4<f32>(s.base.rgb, 1.0);
 }
 
+// The texture coordinates' screen gradients, taken where control flow is uniform so a baked normal
+// can be sampled in a branch.
+struct UvGradients {
+    dx: vec2<f32>,
+    dy: vec2<f32>,
+};
+
+fn uv_gradients(in: VsOut) -> UvGradients {
+    return UvGradients(dpdx(in.uv), dpdy(in.uv));
+}
+
 // Lit colour of a surface that was not cut away.
-fn lit(in: VsOut, front: bool, base: vec4<f32>) -> Shaded {
+fn lit(in: VsOut, front: bool, base: vec4<f32>, g: UvGradients) -> Shaded {
     var n = normalize(in.normal);
     if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
         n = -n;
+    }
+    if ((in.material & BAKED_NORMALS) != 0u) {
+        // Stored as sRGB-encoded (n + 1) / 2, so the sampler's decode gives it back.
+        let packed = textureSampleGrad(atlas, texture_sampler, in.uv, in.material & 0xffffu, g.dx, g.dy);
+        n = normalize(turn(packed.xyz * 2.0 - 1.0, in.yaw.x, in.yaw.y));
     }
     let l = frame.sun_dir;
     let sun = frame.sun_irradiance * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)
@@ -167,11 +195,12 @@ fn lit(in: VsOut, front: bool, base: vec4<f32>) -> Shaded {
 // Wireframe view: one pass that tests, cuts and writes depth itself.
 @fragment
 fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
+    let g = uv_gradients(in);
     let s = surface(in);
     if (s.cut) {
         discard;
     }
-    return lit(in, front, s.base);
+    return lit(in, front, s.base, g);
 }
 
 // The fill passes run after a depth pre-pass (`fs_shadow`, which does the cutting) and test depth
@@ -179,5 +208,5 @@ fn fs_main(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
 // the rasteriser shade every fragment before testing its depth (late Z).
 @fragment
 fn fs_main_prepassed(in: VsOut, @builtin(front_facing) front: bool) -> Shaded {
-    return lit(in, front, surface(in).base);
+    return lit(in, front, surface(in).base, uv_gradients(in));
 }

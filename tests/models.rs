@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use heritage_lod::mesh::glb_write::write_glb;
 use heritage_lod::mesh::gltf_load::load_gltf;
-use heritage_lod::mesh::lod::{LevelOrigin, LodChain, BUILT_FRACTIONS};
+use heritage_lod::mesh::lod::{FoliageLevels, LevelOrigin, LodChain, BUILT_FRACTIONS};
 use heritage_lod::mesh::tree_gen::{generate_tree, TreeKind, TreeParams, PAPER_TREE_TRIANGLES};
 
 fn model(name: &str) -> PathBuf {
@@ -110,7 +110,7 @@ fn the_procedural_tree_has_the_papers_triangle_count_and_round_trips_through_glb
 fn built_chains_shrink_and_their_error_grows() {
     let tree = generate_tree(&TreeParams::default());
     let full = tree.triangle_count() as f32;
-    let chain = LodChain::simplified(tree, &BUILT_FRACTIONS);
+    let chain = LodChain::simplified(tree, &BUILT_FRACTIONS, FoliageLevels::ThinnedCards);
     assert_eq!(chain.levels.len(), 4);
     for (i, pair) in chain.levels.windows(2).enumerate() {
         let (a, b) = (&pair[0], &pair[1]);
@@ -254,4 +254,40 @@ fn inputs_the_fuzzers_crashed_on_are_errors() {
         "no regression inputs found in {}",
         dir.display()
     );
+}
+
+#[test]
+fn billboard_cloud_chains_are_coarser_than_thinned_ones_at_a_smaller_error() {
+    let tree = generate_tree(&TreeParams::default());
+    let thinned = LodChain::simplified(tree.clone(), &BUILT_FRACTIONS, FoliageLevels::ThinnedCards);
+    let clouds = LodChain::simplified(tree, &BUILT_FRACTIONS, FoliageLevels::BillboardClouds);
+    assert_eq!(clouds.levels.len(), 4);
+    for (i, pair) in clouds.levels.windows(2).enumerate() {
+        assert!(pair[1].mesh.triangle_count() < pair[0].mesh.triangle_count());
+        assert!(pair[1].error_m >= pair[0].error_m && pair[1].error_m > 0.0);
+        let t = &thinned.levels[i + 1];
+        let c = &pair[1];
+        println!(
+            "level {}: thinned {} triangles, {:.3} m; clouds {} triangles, {:.3} m",
+            i + 1,
+            t.mesh.triangle_count(),
+            t.error_m,
+            c.mesh.triangle_count(),
+            c.error_m
+        );
+        if i == 0 {
+            // Level 1 keeps thinned cards (CLOUD_EPSILON_SHARES).
+            assert_eq!(c.origin, t.origin);
+            assert_eq!(c.mesh.triangle_count(), t.mesh.triangle_count());
+        } else {
+            let (ct, tt) = (c.mesh.triangle_count(), t.mesh.triangle_count());
+            assert!(ct * 2 < tt, "level {}: {ct} against {tt}", i + 1);
+            assert!(c.error_m < t.error_m, "level {}", i + 1);
+        }
+    }
+    // Every cloud atlas layer is a colour layer and its normals; the model's own textures are as
+    // before (so level 0 draws as it did).
+    assert!(!clouds.atlas.is_empty() && clouds.atlas.len().is_multiple_of(2));
+    assert!(thinned.atlas.is_empty());
+    assert_eq!(clouds.textures, thinned.textures);
 }

@@ -708,8 +708,8 @@ fn the_depth_prepass_changes_which_fragments_are_lit_not_the_image() {
             let (without, without_stats) = headless
                 .render_image(&gpu, &s.terrain, &camera, &list, &options)
                 .unwrap();
-            // A batch split into pre-passed and one-pass instances is two draws.
-            prepassed_somewhere |= with_stats.draw_calls > without_stats.draw_calls;
+            assert_eq!(without_stats.prepassed_instances, 0);
+            prepassed_somewhere |= with_stats.prepassed_instances > 0;
             let off = with
                 .pixels()
                 .zip(without.pixels())

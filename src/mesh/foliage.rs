@@ -71,7 +71,7 @@ pub fn thin_cards(foliage: &Mesh, fraction: f32, seed: u64) -> Mesh {
 }
 
 /// Triangle lists of the connected pieces (union-find over vertices with equal positions).
-fn cards(mesh: &Mesh) -> Vec<Vec<u32>> {
+pub(super) fn cards(mesh: &Mesh) -> Vec<Vec<u32>> {
     let n = mesh.vertices.len();
     let mut parent: Vec<u32> = (0..n as u32).collect();
     fn find(parent: &mut [u32], mut x: u32) -> u32 {

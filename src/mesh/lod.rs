@@ -3,6 +3,7 @@
 //! Every level carries a geometric error in model metres, so a level is chosen by its projected error
 //! in pixels against the same budget τ as the terrain.
 
+use super::billboard_cloud::billboard_cloud;
 use super::distance::two_sided_distance;
 use super::foliage::{split_foliage, thin_cards};
 use super::{Aabb, Mesh, Vertex};
@@ -20,6 +21,9 @@ pub enum LevelOrigin {
     SimplifiedSloppy,
     /// Leaf cards only, thinned; error measured as for authored levels.
     CardThinning,
+    /// Leaf cards only, as a billboard cloud; error bounded by construction (see
+    /// [`super::billboard_cloud`]).
+    BillboardCloud,
 }
 
 /// One level: vertices and indices (textures live in the chain), and its geometric error.
@@ -39,10 +43,34 @@ pub struct LodChain {
     pub textures: Vec<image::RgbaImage>,
     /// Bounds of level 0, model space.
     pub bounds: Aabb,
+    /// Billboard clouds' atlas layers (colour, then its normals), a texture array of their own: their
+    /// 512² slots would otherwise set the size every layer of `textures` is resampled to, and so
+    /// change level 0's leaves.
+    pub atlas: Vec<image::RgbaImage>,
 }
 
 /// Default triangle fractions for built chains: about ¼, 1/16, 1/64 of level 0.
 pub const BUILT_FRACTIONS: [f32; 3] = [0.25, 1.0 / 16.0, 1.0 / 64.0];
+
+/// How a built chain makes its coarser foliage (alpha-masked leaf cards).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FoliageLevels {
+    /// Every level keeps a share of the cards, grown to keep the crown's area
+    /// ([`super::foliage`]). The default: with clouds the forest's frame at τ = 1 px was slower in
+    /// every alternated run on lavapipe (README, "Billboard clouds"), though faster at τ = 4.
+    #[default]
+    ThinnedCards,
+    /// Billboard clouds ([`super::billboard_cloud`]) where [`CLOUD_EPSILON_SHARES`] names one,
+    /// thinned cards elsewhere.
+    BillboardClouds,
+}
+
+/// Per built level, the billboard cloud's plane distance ε as a share of the foliage's largest side
+/// (a 14 m broadleaf: 0.42 and 0.98 m), or `None` where the level keeps thinned cards. Level 1 stays
+/// thinned: as a cloud (ε 0.16 m, error 0.27 m against the thinned level's 0.34 m) it is chosen
+/// nearer, and at τ = 1 px it cost the forest FLIP 0.0064 → 0.0092 (same frames, own references).
+pub const CLOUD_EPSILON_SHARES: [Option<f32>; 3] = [None, Some(0.03), Some(0.07)];
 
 impl LodChain {
     /// A chain of one level (buildings, movers).
@@ -57,6 +85,7 @@ impl LodChain {
             }],
             textures,
             bounds,
+            atlas: Vec::new(),
         }
     }
 
@@ -89,18 +118,40 @@ impl LodChain {
     }
 
     /// Builds coarser levels of `mesh` at the given triangle fractions: its solid part with
-    /// meshoptimizer, its alpha-masked leaf cards by card thinning (see [`super::foliage`]).
-    pub fn simplified(mesh: Mesh, fractions: &[f32]) -> Self {
+    /// meshoptimizer, its alpha-masked leaf cards by card thinning at the same fractions or, with
+    /// [`FoliageLevels::BillboardClouds`], as a billboard cloud where [`CLOUD_EPSILON_SHARES`]
+    /// names one.
+    pub fn simplified(mesh: Mesh, fractions: &[f32], foliage_levels: FoliageLevels) -> Self {
         let mut chain = Self::single(mesh);
         let (solid, foliage) = split_foliage(&chain.levels[0].mesh);
+        let foliage_side = foliage.bounds().size().max_element();
         for (k, &fraction) in fractions.iter().enumerate() {
             let (mut level, mut error, mut origin) = simplify_solid(&solid, fraction);
             if !foliage.indices.is_empty() {
-                let thinned = thin_cards(&foliage, fraction, k as u64 + 1);
-                error = error.max(two_sided_distance(&foliage, &thinned));
-                level.append(&thinned);
+                let cloud_share = match foliage_levels {
+                    FoliageLevels::ThinnedCards => None,
+                    FoliageLevels::BillboardClouds => {
+                        CLOUD_EPSILON_SHARES.get(k).copied().flatten()
+                    }
+                };
+                let (leaves, leaf_error, leaf_origin) = match cloud_share {
+                    Some(share) => {
+                        let layer_base = chain.atlas.len() as u32;
+                        let epsilon = share * foliage_side;
+                        let cloud = billboard_cloud(&foliage, &chain.textures, epsilon, layer_base);
+                        chain.atlas.extend(cloud.textures);
+                        (cloud.mesh, cloud.error_m, LevelOrigin::BillboardCloud)
+                    }
+                    None => {
+                        let thinned = thin_cards(&foliage, fraction, k as u64 + 1);
+                        let measured = two_sided_distance(&foliage, &thinned);
+                        (thinned, measured, LevelOrigin::CardThinning)
+                    }
+                };
+                error = error.max(leaf_error);
+                level.append(&leaves);
                 if solid.indices.is_empty() {
-                    origin = LevelOrigin::CardThinning;
+                    origin = leaf_origin;
                 }
             }
             let previous = chain.levels.last().map_or(0.0, |l| l.error_m);

@@ -5,7 +5,9 @@
 //! word (texture layer, alpha mode), and a model's textures become one texture array. That is what lets
 //! a multi-material glTF draw in a single call.
 
+pub mod billboard_cloud;
 pub mod bvh;
+mod cloud_bake;
 pub mod distance;
 pub mod foliage;
 pub mod glb_write;
@@ -32,6 +34,11 @@ pub struct Vertex {
 /// Material flag: keep the vertex normal on back faces too (leaf cards whose normals point out of the
 /// crown, not along the card).
 pub const FOLIAGE_NORMALS: u32 = 1 << 18;
+
+/// Material flag: the texture layer is one of the model's atlas layers (billboard clouds' planes,
+/// `LodChain::atlas`), and the atlas layer after it holds model-space normals, sRGB-encoded
+/// `(n + 1) / 2`, so every leaf keeps its own card's normal.
+pub const BAKED_NORMALS: u32 = 1 << 19;
 
 /// How a material's alpha is used.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]

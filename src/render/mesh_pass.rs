@@ -11,7 +11,7 @@ use super::instance_buffer::InstanceBuffer;
 use super::mesh_data::{impostor_extent, level_key, rows_nearest_first, upload_levels, LevelRange};
 use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair};
 use super::target::OFFSCREEN_FORMAT;
-use super::texture_array::{mip_chain, upload_array};
+use super::texture_array::{atlas_mip_chain, mip_chain, upload_array};
 use super::upload_version::UploadVersion;
 use super::Output;
 use crate::camera::Camera;
@@ -393,6 +393,15 @@ impl MeshPass {
     pub fn draw_calls(&self) -> u32 {
         self.draws.len() as u32
     }
+
+    /// Instances drawn with the depth pre-pass this frame.
+    pub fn prepassed_instances(&self) -> u32 {
+        self.draws
+            .iter()
+            .filter(|d| d.prepassed)
+            .map(|d| d.instances.len() as u32)
+            .sum()
+    }
 }
 
 /// Pixels the bounding disc of an instance covers, at most the whole viewport: an upper bound on
@@ -405,7 +414,8 @@ fn covered_pixels(instance: &InstanceDraw, camera: &Camera, radius: f32) -> f32 
     (std::f32::consts::PI * r_px * r_px).min(viewport)
 }
 
-/// The mesh pass's bind group 1: the model uniform, its texture array and their sampler.
+/// The mesh pass's bind group 1: the model uniform, its texture array, their sampler and its
+/// billboard clouds' atlas (a white layer when it has none).
 fn model_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("MeshPass::model_layout"),
@@ -418,6 +428,7 @@ fn model_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
                 ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
                 count: None,
             },
+            super::texture_array::array_entry(3),
         ],
     })
 }
@@ -432,10 +443,15 @@ fn gpu_model(
     capture: Option<&(wgpu::RenderPipeline, &wgpu::BindGroupLayout)>,
 ) -> GpuModel {
     let (vertices, indices, levels) = upload_levels(gpu, model);
-    let mut layers: Vec<image::RgbaImage> = model.chain.textures.clone();
+    // Each layer's mips, made once (the capture below binds them, then the array with the impostor).
+    let mut layers: Vec<Vec<image::RgbaImage>> =
+        model.chain.textures.iter().map(mip_chain).collect();
+    let atlas_chains: Vec<Vec<image::RgbaImage>> =
+        model.chain.atlas.iter().map(atlas_mip_chain).collect();
+    let atlas = upload_array(gpu, "MeshPass::atlas", &atlas_chains);
     let mut uniform = impostor_extent(model);
     if let (Some(_), Some((capture_pipeline, frame_layout))) = (model.impostor_below_px, capture) {
-        let bind = model_bind_group(gpu, model_layout, sampler, &layers, &uniform);
+        let bind = model_bind_group(gpu, model_layout, sampler, (&layers, &atlas), &uniform);
         let view = super::impostor_capture::capture_impostor(
             gpu,
             capture_pipeline,
@@ -447,9 +463,9 @@ fn gpu_model(
             model,
         );
         uniform.impostor_layer = layers.len() as u32;
-        layers.push(view);
+        layers.push(mip_chain(&view));
     }
-    let bind_group = model_bind_group(gpu, model_layout, sampler, &layers, &uniform);
+    let bind_group = model_bind_group(gpu, model_layout, sampler, (&layers, &atlas), &uniform);
     GpuModel {
         vertices,
         indices,
@@ -469,7 +485,7 @@ fn model_bind_group(
     gpu: &Gpu,
     layout: &wgpu::BindGroupLayout,
     sampler: &wgpu::Sampler,
-    layers: &[image::RgbaImage],
+    (chains, atlas): (&[Vec<image::RgbaImage>], &wgpu::TextureView),
     uniform: &ModelUniform,
 ) -> wgpu::BindGroup {
     let buffer = gpu
@@ -479,8 +495,7 @@ fn model_bind_group(
             contents: bytemuck::bytes_of(uniform),
             usage: wgpu::BufferUsages::UNIFORM,
         });
-    let chains: Vec<Vec<image::RgbaImage>> = layers.iter().map(mip_chain).collect();
-    let view = upload_array(gpu, "MeshPass::textures", &chains);
+    let view = upload_array(gpu, "MeshPass::textures", chains);
     gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("MeshPass::model_bind_group"),
         layout,
@@ -496,6 +511,10 @@ fn model_bind_group(
             wgpu::BindGroupEntry {
                 binding: 2,
                 resource: wgpu::BindingResource::Sampler(sampler),
+            },
+            wgpu::BindGroupEntry {
+                binding: 3,
+                resource: wgpu::BindingResource::TextureView(atlas),
             },
         ],
     })

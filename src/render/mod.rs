@@ -373,6 +373,7 @@ impl Renderer {
         RenderStats {
             draw_calls: self.terrain.draw_calls()
                 + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
+            prepassed_instances: self.mesh.as_ref().map_or(0, MeshPass::prepassed_instances),
             triangles: draw_list.triangles() - frame_depth.map_or(0, |f| f.culled_triangles),
             frame_depth,
             shadow_cache,

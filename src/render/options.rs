@@ -57,6 +57,8 @@ impl Default for RenderOptions {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RenderStats {
     pub draw_calls: u32,
+    /// Instances drawn with the depth pre-pass (alpha-tested cards that shade each pixel once).
+    pub prepassed_instances: u32,
     pub triangles: u64,
     /// Whether the static layer (with Ds) was kept from the previous frame (camera and static world
     /// unchanged).

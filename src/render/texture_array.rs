@@ -37,6 +37,69 @@ pub fn mip_chain(image: &RgbaImage) -> Vec<RgbaImage> {
     chain
 }
 
+/// Mips of an atlas (billboard clouds' slots, [`crate::mesh::billboard_cloud`]) by 2 × 2 averages,
+/// each from the level above: a mip texel only ever averages texels of the same power-of-two
+/// aligned block, so no slot's texels reach another's (a resize from the base, as [`mip_chain`]
+/// does, reaches across a slot's 2-texel border from the second mip on). Colour is averaged
+/// weighted by alpha; alpha coverage is preserved as in [`mip_chain`].
+pub fn atlas_mip_chain(image: &RgbaImage) -> Vec<RgbaImage> {
+    let mut base = image.clone();
+    bleed_colour_into_transparency(&mut base);
+    let coverage = coverage(&base, 1.0);
+    let masked = coverage > 0.0 && coverage < 1.0;
+    let mut unscaled = base.clone();
+    let mut chain = vec![base];
+    while unscaled.dimensions() != (1, 1) {
+        unscaled = half_by_box(&unscaled);
+        let mut mip = unscaled.clone();
+        if masked {
+            let scale = coverage_scale(&mip, coverage);
+            for p in mip.pixels_mut() {
+                p[3] = (f32::from(p[3]) * scale).round().min(255.0) as u8;
+            }
+        }
+        chain.push(mip);
+    }
+    chain
+}
+
+/// Half the size (at least 1), each texel the alpha-weighted mean of its 2 × 2 block.
+fn half_by_box(image: &RgbaImage) -> RgbaImage {
+    let (w, h) = ((image.width() / 2).max(1), (image.height() / 2).max(1));
+    RgbaImage::from_fn(w, h, |x, y| {
+        let (mut rgb, mut weight, mut alpha, mut n) = ([0f32; 3], 0f32, 0f32, 0f32);
+        let mut plain = [0f32; 3];
+        for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            let (sx, sy) = (
+                (2 * x + dx).min(image.width() - 1),
+                (2 * y + dy).min(image.height() - 1),
+            );
+            let p = image.get_pixel(sx, sy);
+            let a = f32::from(p[3]);
+            for c in 0..3 {
+                rgb[c] += f32::from(p[c]) * a;
+                plain[c] += f32::from(p[c]);
+            }
+            weight += a;
+            alpha += a;
+            n += 1.0;
+        }
+        let colour = |c: usize| {
+            if weight > 0.0 {
+                rgb[c] / weight
+            } else {
+                plain[c] / n
+            }
+        };
+        image::Rgba([
+            colour(0).round() as u8,
+            colour(1).round() as u8,
+            colour(2).round() as u8,
+            (alpha / n).round() as u8,
+        ])
+    })
+}
+
 /// Fraction of pixels passing the alpha test after scaling alpha by `scale`.
 fn coverage(image: &RgbaImage, scale: f32) -> f32 {
     let n = image

@@ -97,6 +97,9 @@ pub(super) struct ForestSection {
     pub(super) min_spacing_m: Option<f64>,
     /// Draw as an impostor below this projected height in pixels (0: never).
     pub(super) impostor_below_px: Option<f32>,
+    /// How a built chain makes the coarser leaf cards.
+    #[serde(default)]
+    pub(super) foliage_levels: crate::mesh::lod::FoliageLevels,
 }
 
 pub(super) fn default_max_slope() -> f64 {

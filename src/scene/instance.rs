@@ -210,7 +210,7 @@ impl InstanceGrid {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::lod::{LodChain, BUILT_FRACTIONS};
+    use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
     use crate::mesh::tree_gen::{generate_tree, TreeParams};
     use crate::scene::model::ModelRole;
 
@@ -223,7 +223,7 @@ mod tests {
         let model = Model::new(
             "tree",
             ModelRole::Tree,
-            LodChain::simplified(mesh, &BUILT_FRACTIONS),
+            LodChain::simplified(mesh, &BUILT_FRACTIONS, FoliageLevels::ThinnedCards),
         );
         assert!(model.impostor_below_px.is_some());
         let position = DVec3::new(120.0, 35.0, -40.0);

@@ -436,7 +436,13 @@ fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {
             let path = base.join(path);
             let lods: Vec<PathBuf> = f.lod_chain.iter().map(|p| base.join(p)).collect();
             let lod_refs: Vec<&Path> = lods.iter().map(PathBuf::as_path).collect();
-            Model::from_gltf(&name_of(&path), ModelRole::Tree, &path, &lod_refs, true)?
+            Model::from_gltf(
+                &name_of(&path),
+                ModelRole::Tree,
+                &path,
+                &lod_refs,
+                Some(f.foliage_levels),
+            )?
         }
         (None, Some(p)) => {
             let params = TreeParams {
@@ -445,7 +451,11 @@ fn forest_model(base: &Path, f: &ForestSection) -> Result<Model, MeshError> {
                 target_triangles: p.triangles.unwrap_or(PAPER_TREE_TRIANGLES),
                 height_m: p.height_m.unwrap_or(TreeParams::default().height_m),
             };
-            Model::procedural_tree(&format!("procedural {:?} #{}", p.kind, p.seed), &params)
+            Model::procedural_tree(
+                &format!("procedural {:?} #{}", p.kind, p.seed),
+                &params,
+                f.foliage_levels,
+            )
         }
         (None, None) => unreachable!("key_check: a forest has a model or procedural"),
     };

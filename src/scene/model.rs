@@ -5,7 +5,7 @@ use std::path::Path;
 use glam::Vec3;
 
 use crate::mesh::gltf_load::{load_gltf, MeshError};
-use crate::mesh::lod::{LodChain, BUILT_FRACTIONS};
+use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
 use crate::mesh::tree_gen::{generate_tree, TreeParams};
 use crate::mesh::Aabb;
 
@@ -59,13 +59,14 @@ impl Model {
     }
 
     /// A glTF model with an authored chain (`lod_paths` coarser levels, finest first), or with a chain
-    /// built by meshoptimizer when `build_chain` and no authored levels are given.
+    /// built (meshoptimizer, and `foliage` for its leaf cards) when `build_chain` names how and no
+    /// authored levels are given.
     pub fn from_gltf(
         name: &str,
         role: ModelRole,
         path: &Path,
         lod_paths: &[&Path],
-        build_chain: bool,
+        build_chain: Option<FoliageLevels>,
     ) -> Result<Self, MeshError> {
         let base = load_gltf(path)?;
         let chain = if !lod_paths.is_empty() {
@@ -74,17 +75,17 @@ impl Model {
                 meshes.push(load_gltf(p)?);
             }
             LodChain::authored(meshes)
-        } else if build_chain {
-            LodChain::simplified(base, &BUILT_FRACTIONS)
+        } else if let Some(foliage) = build_chain {
+            LodChain::simplified(base, &BUILT_FRACTIONS, foliage)
         } else {
             LodChain::single(base)
         };
         Ok(Self::new(name, role, chain))
     }
 
-    /// A procedural tree with a chain built by meshoptimizer.
-    pub fn procedural_tree(name: &str, params: &TreeParams) -> Self {
-        let chain = LodChain::simplified(generate_tree(params), &BUILT_FRACTIONS);
+    /// A procedural tree with a built chain (meshoptimizer for the wood, `foliage` for the leaves).
+    pub fn procedural_tree(name: &str, params: &TreeParams, foliage: FoliageLevels) -> Self {
+        let chain = LodChain::simplified(generate_tree(params), &BUILT_FRACTIONS, foliage);
         Self::new(name, ModelRole::Tree, chain)
     }
 

@@ -363,6 +363,13 @@ pub const SCENE_KEYS: &[Key] = &[
         about: "between trunks",
     },
     Key {
+        path: "forest.foliage_levels",
+        kind: Kind::Choice(&["thinned-cards", "billboard-clouds"]),
+        unit: "",
+        default: "thinned-cards",
+        about: "how a built chain makes coarser leaf cards: every level a grown share of them, or levels 2 and 3 as billboard clouds (planes with re-baked textures; level 1 thinned)",
+    },
+    Key {
         path: "forest.impostor_below_px",
         kind: Kind::Number(Range::closed(0.0, 10_000.0)),
         unit: "px of projected height",
