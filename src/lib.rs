@@ -11,8 +11,8 @@
 //! that name each other in a cycle.
 //!
 //! <!-- layers -->
-//! 1. `rng`, `camera`, `frustum`, `settings`, `frame_budget`, `frame_clock`, `output_files`,
-//!    `progress`, `suggest`: core types, plain settings, the frame-budget controller, the true
+//! 1. `rng`, `srgb`, `camera`, `frustum`, `settings`, `frame_budget`, `frame_clock`, `output_files`,
+//!    `progress`, `suggest`: core types, the sRGB curve, plain settings, the frame-budget controller, the true
 //!    frame rate, atomic file writes, progress bars, the nearest valid name for a mistyped one
 //! 2. `mesh`: meshes, glTF, tree growth, LOD chains
 //! 3. `terrain`: heightmaps, the pyramid, selection
@@ -42,6 +42,7 @@ pub mod render_command;
 pub mod rng;
 pub mod scene;
 pub mod settings;
+pub mod srgb;
 pub mod suggest;
 pub mod terrain;
 pub mod view_settings;

@@ -97,7 +97,7 @@ pub fn billboard_cloud(
     }
 }
 
-pub(super) fn describe_cards(foliage: &Mesh) -> Vec<Card> {
+fn describe_cards(foliage: &Mesh) -> Vec<Card> {
     cards(foliage)
         .into_iter()
         .map(|triangles| {

@@ -108,7 +108,7 @@ pub(super) fn bake(
     let mut layers: Vec<Vec<Texel>> = Vec::new();
     let mut mesh = Mesh::default();
     let mut next_slot = 0u32;
-    let decode = srgb_to_linear_table();
+    let decode = crate::srgb::to_linear_table();
     for plane in planes {
         let frame = PlaneFrame::of(plane);
         let mut cells = plane_cells(cards, plane, &frame, texel, &mut next_slot);
@@ -372,7 +372,7 @@ fn resolve_layer(texels: &[Texel]) -> (RgbaImage, RgbaImage) {
         if n == 0 {
             continue;
         }
-        let rgb = t.linear.map(|c| linear_to_srgb(c / n as f32));
+        let rgb = t.linear.map(|c| crate::srgb::from_linear(c / n as f32));
         *p = image::Rgba([rgb[0], rgb[1], rgb[2], 255]);
     }
     (image, normal_layer(texels))
@@ -384,9 +384,9 @@ fn normal_layer(texels: &[Texel]) -> RgbaImage {
     let encode = |n: Vec3| {
         let c = (n.normalize_or(Vec3::Y) + 1.0) * 0.5;
         image::Rgba([
-            linear_to_srgb(c.x),
-            linear_to_srgb(c.y),
-            linear_to_srgb(c.z),
+            crate::srgb::from_linear(c.x),
+            crate::srgb::from_linear(c.y),
+            crate::srgb::from_linear(c.z),
             255,
         ])
     };
@@ -409,25 +409,4 @@ fn normal_layer(texels: &[Texel]) -> RgbaImage {
         }
     }
     image
-}
-
-fn srgb_to_linear_table() -> [f32; 256] {
-    std::array::from_fn(|i| {
-        let c = i as f32 / 255.0;
-        if c <= 0.04045 {
-            c / 12.92
-        } else {
-            ((c + 0.055) / 1.055).powf(2.4)
-        }
-    })
-}
-
-fn linear_to_srgb(c: f32) -> u8 {
-    let c = c.clamp(0.0, 1.0);
-    let s = if c <= 0.003_130_8 {
-        c * 12.92
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    };
-    (s * 255.0 + 0.5) as u8
 }

@@ -82,25 +82,6 @@ impl Tiling {
     }
 }
 
-fn srgb_to_linear(v: u8) -> f32 {
-    let c = f32::from(v) / 255.0;
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-fn linear_to_srgb(c: f32) -> u8 {
-    let c = c.clamp(0.0, 1.0);
-    let s = if c <= 0.003_130_8 {
-        c * 12.92
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    };
-    (s * 255.0 + 0.5) as u8
-}
-
 /// The next level: half size (rounded up), each texel the linear-light mean of its 2×2 block;
 /// alpha averaged as coverage.
 fn half_level(rgba: &[u8], w: u32, h: u32, lut: &[f32; 256]) -> (Vec<u8>, u32, u32) {
@@ -118,9 +99,9 @@ fn half_level(rgba: &[u8], w: u32, h: u32, lut: &[f32; 256]) -> (Vec<u8>, u32, u
                 sum[3] += f32::from(p[3]) / 255.0;
             }
             out.extend([
-                linear_to_srgb(sum[0] / 4.0),
-                linear_to_srgb(sum[1] / 4.0),
-                linear_to_srgb(sum[2] / 4.0),
+                crate::srgb::from_linear(sum[0] / 4.0),
+                crate::srgb::from_linear(sum[1] / 4.0),
+                crate::srgb::from_linear(sum[2] / 4.0),
                 (sum[3] / 4.0 * 255.0 + 0.5) as u8,
             ]);
         }
@@ -130,7 +111,7 @@ fn half_level(rgba: &[u8], w: u32, h: u32, lut: &[f32; 256]) -> (Vec<u8>, u32, u
 
 /// Every mip level of one layer, full size first.
 fn mip_chain(rgba: Vec<u8>, width: u32, height: u32) -> Vec<(Vec<u8>, u32, u32)> {
-    let lut: [f32; 256] = std::array::from_fn(|i| srgb_to_linear(i as u8));
+    let lut = crate::srgb::to_linear_table();
     let mut levels = vec![(rgba, width, height)];
     while let Some((data, w, h)) = levels.last() {
         if *w == 1 && *h == 1 {

@@ -27,10 +27,7 @@ pub fn mip_chain(image: &RgbaImage) -> Vec<RgbaImage> {
         let (w, h) = ((last.0 / 2).max(1), (last.1 / 2).max(1));
         let mut mip = resize(&chain[0], w, h, FilterType::Triangle);
         if masked {
-            let scale = coverage_scale(&mip, coverage);
-            for p in mip.pixels_mut() {
-                p[3] = (f32::from(p[3]) * scale).round().min(255.0) as u8;
-            }
+            keep_coverage(&mut mip, coverage);
         }
         chain.push(mip);
     }
@@ -53,14 +50,19 @@ pub fn atlas_mip_chain(image: &RgbaImage) -> Vec<RgbaImage> {
         unscaled = half_by_box(&unscaled);
         let mut mip = unscaled.clone();
         if masked {
-            let scale = coverage_scale(&mip, coverage);
-            for p in mip.pixels_mut() {
-                p[3] = (f32::from(p[3]) * scale).round().min(255.0) as u8;
-            }
+            keep_coverage(&mut mip, coverage);
         }
         chain.push(mip);
     }
     chain
+}
+
+/// Scales `mip`'s alpha so that the share of its texels passing the alpha test is `coverage`.
+fn keep_coverage(mip: &mut RgbaImage, coverage: f32) {
+    let scale = coverage_scale(mip, coverage);
+    for p in mip.pixels_mut() {
+        p[3] = (f32::from(p[3]) * scale).round().min(255.0) as u8;
+    }
 }
 
 /// Half the size (at least 1), each texel the alpha-weighted mean of its 2 × 2 block.
