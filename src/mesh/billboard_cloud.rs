@@ -101,25 +101,20 @@ fn describe_cards(foliage: &Mesh) -> Vec<Card> {
     cards(foliage)
         .into_iter()
         .map(|triangles| {
-            let (mut normal, mut shading, mut area) = (Vec3::ZERO, Vec3::ZERO, 0.0);
+            let (mut normal, mut area) = (Vec3::ZERO, 0.0);
             let mut corners = Vec::new();
             for &t in &triangles {
                 let tri: [u32; 3] = std::array::from_fn(|k| foliage.indices[t as usize * 3 + k]);
-                let v = tri.map(|i| foliage.vertices[i as usize]);
-                let p = v.map(|v| Vec3::from_array(v.position));
+                let p = tri.map(|i| Vec3::from_array(foliage.vertices[i as usize].position));
                 let cross = (p[1] - p[0]).cross(p[2] - p[0]);
                 normal += cross;
                 area += cross.length() * 0.5;
-                for v in v {
-                    shading += Vec3::from_array(v.normal);
-                }
                 corners.extend_from_slice(&p);
             }
             Card {
                 triangles,
                 corners,
                 normal: normal.normalize_or(Vec3::Y),
-                shading_normal: shading.normalize_or(Vec3::Y),
                 area,
             }
         })

@@ -5,10 +5,11 @@
 //! texels, so bilinear filtering and the first mips never mix in another slot's), and one quad
 //! clipped to the texels its leaves cover. Cards are projected onto the plane and rasterised with
 //! 4 × 4 samples a texel, alpha-tested against their own texture as the mesh shader would; a texel
-//! is opaque where any sample is leaf, its colour their mean (linear, texture × vertex colour). The quad's corners take the mean shading normal of the cards in the cells that
-//! meet there, and each texel the mean normal of the leaves it holds, in a layer of its own after the
-//! colour (`BAKED_NORMALS`): a crown's light and dark leaves come from the cards' own normals, so it
-//! keeps the speckle of its leaves rather than one flat tone per cell.
+//! is opaque where any sample is leaf, its colour their mean (linear, texture × vertex colour), and
+//! its normal the mean of the leaves it holds, in a layer of its own after the colour
+//! (`BAKED_NORMALS`): a crown's light and dark leaves come from the cards' own normals, so it keeps
+//! the speckle of its leaves rather than one flat tone per quad. The shader lights these quads by
+//! that layer alone, so their vertex normal is just the plane's.
 
 use std::collections::HashMap;
 
@@ -23,8 +24,6 @@ pub(super) struct Card {
     pub corners: Vec<Vec3>,
     /// Unit geometric normal of the card's plane (area-weighted over its triangles).
     pub normal: Vec3,
-    /// Mean of its vertices' shading normals (what the mesh shader lights it with).
-    pub shading_normal: Vec3,
     pub area: f32,
 }
 
@@ -62,11 +61,10 @@ struct Texel {
     normal: Vec3,
 }
 
-/// A cell of one plane: its slot, the covered interior texels' bounds, its cards' normal sum.
+/// A cell of one plane: its slot and the covered interior texels' bounds.
 struct Cell {
     slot: u32,
     covered: Option<[u32; 4]>,
-    normal: Vec3,
 }
 
 struct PlaneFrame {
@@ -140,7 +138,7 @@ fn cell_of(x: f32, texel: f32) -> i32 {
     (x / (texel * INTERIOR as f32)).floor() as i32
 }
 
-/// The cells the plane's cards reach, each with a fresh slot and its cards' normal sum.
+/// The cells the plane's cards reach, each with a fresh slot.
 fn plane_cells(
     cards: &[Card],
     plane: &CardPlane,
@@ -159,15 +157,13 @@ fn plane_cells(
         }
         for i in cell_of(lo.x, texel)..=cell_of(hi.x, texel) {
             for j in cell_of(lo.y, texel)..=cell_of(hi.y, texel) {
-                let cell = cells.entry((i, j)).or_insert_with(|| {
+                cells.entry((i, j)).or_insert_with(|| {
                     *next_slot += 1;
                     Cell {
                         slot: *next_slot - 1,
                         covered: None,
-                        normal: Vec3::ZERO,
                     }
                 });
-                cell.normal += card.shading_normal * card.area;
             }
         }
     }
@@ -340,17 +336,9 @@ fn add_quads(
                 (sx + GUTTER + x) as f32 / LAYER_SIDE as f32,
                 (sy + GUTTER + y) as f32 / LAYER_SIDE as f32,
             );
-            // The corner's normal: the cells meeting at that corner of the whole cell.
-            let (di, dj) = (i32::from(x > INTERIOR / 2), i32::from(y > INTERIOR / 2));
-            let normal = [(0, 0), (-1, 0), (0, -1), (-1, -1)]
-                .iter()
-                .filter_map(|(a, b)| cells.get(&(ci + di + a, cj + dj + b)))
-                .map(|c| c.normal)
-                .sum::<Vec3>()
-                .normalize_or(cell.normal.normalize_or(Vec3::Y));
             mesh.vertices.push(Vertex {
                 position: frame.point(plane_uv).to_array(),
-                normal: normal.to_array(),
+                normal: frame.normal.to_array(),
                 uv: atlas.to_array(),
                 color: [255; 4],
                 material,
