@@ -11,12 +11,13 @@ use crate::mesh::gltf_load::load_gltf;
 use crate::mesh::lod::LodChain;
 use crate::scene::{default_scene_path, load_scene, sidecar};
 use crate::terrain::heightmap::{HeightSource, Heightmap};
+use crate::terrain::tiles::read::TileSet;
 
 /// What `inspect` reports on.
 #[derive(Clone, Debug, Default)]
 pub struct InspectConfig {
     /// Scene file or bundled scene name (`None`: the default scene), a `.glb` model, or a heightmap
-    /// (`.tif`, `.hgt`, `.asc`, `.png`).
+    /// (`.tif`, `.hgt`, `.asc`, `.png`), or a tile set's folder.
     pub file: Option<PathBuf>,
     /// List a model's named parts with their boxes.
     pub parts: bool,
@@ -39,6 +40,9 @@ pub fn run_inspect(args: &InspectConfig) -> Result<()> {
     });
     if is_heightmap {
         return inspect_heightmap(&path);
+    }
+    if path.is_dir() {
+        return inspect_tileset(&path);
     }
     if is_model {
         return inspect_model(&path, args.parts);
@@ -112,6 +116,51 @@ fn print_chain(chain: &LodChain) {
 }
 
 /// A heightmap's format, georeference, metres, heights, nulls and memory.
+/// A tile set written by `heritage-lod tile`: what it holds, per level, and whether its files are
+/// all there.
+fn inspect_tileset(dir: &std::path::Path) -> Result<()> {
+    let set = TileSet::open(dir)?;
+    let p = &set.index.params;
+    println!("{}: tile set of {}", dir.display(), p.source);
+    println!(
+        "  {}² grid ({}×{} samples of data) at {:.2} × {:.2} m, heights {:.1} .. {:.1} m; {}-cell tiles, {} nodes of {} cells",
+        p.side,
+        p.data_size[0],
+        p.data_size[1],
+        p.spacing_m[0],
+        p.spacing_m[1],
+        set.index.height_range_m[0],
+        set.index.height_range_m[1],
+        p.tile_cells,
+        set.index.nodes,
+        p.patch_cells
+    );
+    let mut missing = 0u64;
+    for level in &set.index.levels {
+        let files = set
+            .layout
+            .tiles(level.level)
+            .filter(|id| set.has_data(*id))
+            .filter(|id| {
+                let there = crate::terrain::tiles::index::tile_path(dir, *id).exists();
+                missing += u64::from(!there);
+                there
+            })
+            .count();
+        println!(
+            "  level {}: stride {}, {} of {}² tiles hold data ({files} files), geometric error ≤ {:.3} m",
+            level.level, level.stride, level.tiles_written, level.tiles_per_side, level.max_error_m
+        );
+    }
+    if missing > 0 {
+        anyhow::bail!(
+            "{}: {missing} tiles holding data have no file",
+            dir.display()
+        );
+    }
+    Ok(())
+}
+
 fn inspect_heightmap(path: &std::path::Path) -> Result<()> {
     let options = sidecar::options_for(path)?;
     let start = Instant::now();

@@ -326,6 +326,74 @@ fn tree_writes_a_glb_that_loads_and_is_not_overwritten_unasked() {
 }
 
 #[test]
+fn tile_writes_a_set_that_resumes_and_is_not_overwritten_unasked() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("set");
+    let dem = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/terrain/jacksboro_fault_dem_403x344.png"
+    );
+    let run = |extra: &[&str]| {
+        heritage_lod()
+            .args(["tile", dem, "--upsample", "2049", "--out"])
+            .arg(&out)
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // 2049² with 32-cell patches: bands of 256 rows, eight of them.
+    let first = run(&["--max-bands", "2"]);
+    let stdout = String::from_utf8_lossy(&first.stdout);
+    assert!(
+        first.status.success(),
+        "{}",
+        String::from_utf8_lossy(&first.stderr)
+    );
+    assert!(
+        stdout.contains("2 of 8 bands") && stdout.contains("run the same command again"),
+        "{stdout}"
+    );
+    assert!(!out.join("tileset.json").exists());
+    let second = run(&[]);
+    let stdout = String::from_utf8_lossy(&second.stdout);
+    assert!(
+        second.status.success(),
+        "{}",
+        String::from_utf8_lossy(&second.stderr)
+    );
+    assert!(stdout.contains("kept from the unfinished run"), "{stdout}");
+    assert!(stdout.contains("level 3: stride 1"), "{stdout}");
+    assert!(out.join("tileset.json").exists() && out.join("nodes.bin").exists());
+    let inspect = heritage_lod().arg("inspect").arg(&out).output().unwrap();
+    let report = String::from_utf8_lossy(&inspect.stdout);
+    assert!(
+        inspect.status.success(),
+        "{}",
+        String::from_utf8_lossy(&inspect.stderr)
+    );
+    assert!(
+        report.contains("2049² grid") && report.contains("level 3: stride 1"),
+        "{report}"
+    );
+    std::fs::remove_file(out.join("3/0/0.tif")).unwrap();
+    let inspect = heritage_lod().arg("inspect").arg(&out).output().unwrap();
+    assert_eq!(inspect.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&inspect.stderr);
+    assert!(
+        stderr.contains("1 tiles holding data have no file"),
+        "{stderr}"
+    );
+    let third = run(&[]);
+    assert_eq!(third.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&third.stderr);
+    assert!(
+        stderr.contains("already holds a finished tile set"),
+        "{stderr}"
+    );
+    assert_eq!(stderr.trim().lines().count(), 1, "{stderr}");
+}
+
+#[test]
 fn inspect_reports_a_scene_and_a_model() {
     let scene = heritage_lod::scene::bundled_scene_path("temple");
     let out = heritage_lod().arg("inspect").arg(&scene).output().unwrap();

@@ -4,6 +4,7 @@
 
 mod bench;
 mod render;
+mod tile;
 mod tree;
 mod values;
 mod view;
@@ -51,6 +52,9 @@ pub enum Command {
     AoError(AoErrorArgs),
     /// Report what a scene or a `.glb` model contains (triangles, LOD chains, load times, parts).
     Inspect(InspectArgs),
+    /// Cut a DEM (optionally up-sampled far past memory) into a tiled pyramid on disk: every
+    /// level as 257² float GeoTIFF tiles, the nodes' bounds and errors, an index.
+    Tile(tile::TileArgs),
     /// Grow a procedural tree and write it as a `.glb`.
     Tree(TreeArgs),
     /// Image error of one render against another of the same view: FLIP, PSNR, visibly different
@@ -74,7 +78,8 @@ pub struct CompareArgs {
 
 #[derive(Debug, Args)]
 pub struct InspectArgs {
-    /// Scene file or bundled scene name (default: `shennongjia`), or a `.glb` model.
+    /// Scene file or bundled scene name (default: `shennongjia`), a `.glb` model, a heightmap, or a
+    /// tile set's folder (`heritage-lod tile`).
     pub file: Option<std::path::PathBuf>,
     /// List a model's named parts with their boxes.
     #[arg(long)]
@@ -105,6 +110,7 @@ impl Cli {
                 file: args.file,
                 parts: args.parts,
             }),
+            Command::Tile(args) => tile::run_tile(&args),
             Command::Tree(args) => tree::run_tree(&args),
             Command::Compare(args) => {
                 crate::bench::image_error::run_compare(&crate::bench::image_error::CompareConfig {

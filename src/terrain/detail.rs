@@ -34,19 +34,80 @@ impl Default for DetailParams {
     }
 }
 
+/// The up-sampled grid as a function: any sample on demand, so a grid far larger than memory (a
+/// 32769² map from a 403×344 DEM) can be produced a band at a time (`terrain::tiles`).
+#[derive(Clone, Copy, Debug)]
+pub struct DetailSampler<'a> {
+    source: &'a Heightmap,
+    params: DetailParams,
+    /// Source samples per output sample.
+    scale: f64,
+    octaves: u32,
+    cols: u32,
+    rows: u32,
+}
+
+impl<'a> DetailSampler<'a> {
+    pub fn new(source: &'a Heightmap, params: &DetailParams) -> Self {
+        let (w, h) = source.data_size();
+        let side = params.side.max(2);
+        let scale = f64::from(w.max(h).max(2) - 1) / f64::from(side - 1);
+        Self {
+            source,
+            params: *params,
+            scale,
+            // Octaves from the source cell size down to two output cells.
+            octaves: ((1.0 / scale).log2().floor() as u32).max(1),
+            cols: ((f64::from(w - 1) / scale).floor() as u32 + 1).min(side),
+            rows: ((f64::from(h - 1) / scale).floor() as u32 + 1).min(side),
+        }
+    }
+
+    /// Columns and rows of real data (the padded grid is `params.side` square).
+    pub fn data_size(&self) -> (u32, u32) {
+        (self.cols, self.rows)
+    }
+
+    pub fn spacing_m(&self) -> DVec2 {
+        self.source.spacing_m() * self.scale
+    }
+
+    pub fn source(&self) -> &Heightmap {
+        self.source
+    }
+
+    /// Height of output sample (x, z), NaN where the source has a null.
+    pub fn sample(&self, x: u32, z: u32) -> f32 {
+        let g = DVec2::new(f64::from(x), f64::from(z)) * self.scale;
+        match bicubic(self.source, g) {
+            Some((base, relief)) => {
+                let amplitude = self.params.relief_fraction * relief;
+                (base + amplitude * fbm(g, self.octaves, self.params.seed)) as f32
+            }
+            None => f32::NAN,
+        }
+    }
+
+    /// How the grid was made, for the load report.
+    pub fn describe(&self) -> String {
+        let (w, h) = self.source.data_size();
+        format!(
+            "up-sampled from {w}×{h} samples at {:.2} × {:.2} m, with synthetic detail ({} octaves, seed {})",
+            self.source.spacing_m().x,
+            self.source.spacing_m().y,
+            self.octaves,
+            self.params.seed
+        )
+    }
+}
+
 /// Resamples `source` onto a `side × side` grid over the same ground and adds synthetic detail.
 pub fn upsample_with_detail(
     source: &Heightmap,
     params: &DetailParams,
 ) -> Result<Heightmap, HeightmapError> {
-    let (w, h) = source.data_size();
-    let side = params.side.max(2);
-    let scale = f64::from(w.max(h).max(2) - 1) / f64::from(side - 1);
-    let spacing = source.spacing_m() * scale;
-    let cols = ((f64::from(w - 1) / scale).floor() as u32 + 1).min(side);
-    let rows = ((f64::from(h - 1) / scale).floor() as u32 + 1).min(side);
-    // Octaves from the source cell size down to two output cells.
-    let octaves = ((1.0 / scale).log2().floor() as u32).max(1);
+    let sampler = DetailSampler::new(source, params);
+    let (cols, rows) = sampler.data_size();
     let progress = if u64::from(rows) * u64::from(cols) >= crate::progress::BAR_FROM_SAMPLES {
         crate::progress::bar(u64::from(rows), "rows")
     } else {
@@ -57,21 +118,12 @@ pub fn upsample_with_detail(
         .into_par_iter()
         .flat_map_iter(|z| {
             progress.inc(1);
-            (0..cols).map(move |x| {
-                let g = DVec2::new(f64::from(x), f64::from(z)) * scale;
-                match bicubic(source, g) {
-                    Some((base, relief)) => {
-                        let amplitude = params.relief_fraction * relief;
-                        (base + amplitude * fbm(g, octaves, params.seed)) as f32
-                    }
-                    None => f32::NAN,
-                }
-            })
+            (0..cols).map(move |x| sampler.sample(x, z))
         })
         .collect();
     progress.finish_and_clear();
     let spec = HeightmapSpec {
-        spacing_m: spacing,
+        spacing_m: sampler.spacing_m(),
         origin_m: source.origin_m(),
         ..HeightmapSpec::default()
     };
@@ -82,14 +134,7 @@ pub fn upsample_with_detail(
         &samples,
         &spec,
     )?;
-    let how = format!(
-        "up-sampled from {w}×{h} samples at {:.2} × {:.2} m, with synthetic detail ({} octaves, seed {})",
-        source.spacing_m().x,
-        source.spacing_m().y,
-        octaves,
-        params.seed
-    );
-    Ok(map.derived_from(source, how))
+    Ok(map.derived_from(source, sampler.describe()))
 }
 
 /// Catmull-Rom interpolation at source grid coordinate `g`, and the local relief. Falls back to the

@@ -10,6 +10,7 @@ pub mod pyramid;
 pub mod resample;
 pub mod select;
 pub mod sun_shadow;
+pub mod tiles;
 
 use heightmap::Heightmap;
 use pyramid::Pyramid;

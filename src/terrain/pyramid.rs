@@ -66,31 +66,8 @@ impl Pyramid {
 
     /// Builds the pyramid; `patch_cells` must be a power of two and is capped at the map's cell count.
     pub fn build_with_patch(heightmap: &Heightmap, patch_cells: u32) -> Self {
-        let side = heightmap.side();
-        let cells = side - 1;
-        let patch_cells = patch_cells.max(1).next_power_of_two().min(cells);
-        let leaf_depth = (cells / patch_cells).trailing_zeros();
-        let mut level_offsets = Vec::with_capacity(leaf_depth as usize + 2);
-        let mut total = 0usize;
-        for depth in 0..=leaf_depth {
-            level_offsets.push(total);
-            total += 1usize << (2 * depth);
-        }
-        level_offsets.push(total);
-        let mut pyramid = Self {
-            side,
-            patch_cells,
-            leaf_depth,
-            level_offsets,
-            nodes: vec![
-                NodeBounds {
-                    min_m: f32::INFINITY,
-                    max_m: f32::NEG_INFINITY,
-                    error_m: 0.0,
-                };
-                total
-            ],
-        };
+        let mut pyramid = Self::empty(heightmap.side(), patch_cells);
+        let leaf_depth = pyramid.leaf_depth;
         for depth in 0..=leaf_depth {
             let n = 1u32 << depth;
             let start = pyramid.level_offsets[depth as usize];
@@ -111,6 +88,79 @@ impl Pyramid {
         }
         pyramid.make_errors_monotone();
         pyramid
+    }
+
+    /// The layout of a `side²` grid's pyramid with every node empty (bounds not yet measured):
+    /// `patch_cells` is rounded up to a power of two and capped at the map's cell count.
+    pub fn empty(side: u32, patch_cells: u32) -> Self {
+        let cells = side - 1;
+        let patch_cells = patch_cells.max(1).next_power_of_two().min(cells);
+        let leaf_depth = (cells / patch_cells).trailing_zeros();
+        let mut level_offsets = Vec::with_capacity(leaf_depth as usize + 2);
+        let mut total = 0usize;
+        for depth in 0..=leaf_depth {
+            level_offsets.push(total);
+            total += 1usize << (2 * depth);
+        }
+        level_offsets.push(total);
+        Self {
+            side,
+            patch_cells,
+            leaf_depth,
+            level_offsets,
+            nodes: vec![
+                NodeBounds {
+                    min_m: f32::INFINITY,
+                    max_m: f32::NEG_INFINITY,
+                    error_m: 0.0,
+                };
+                total
+            ],
+        }
+    }
+
+    /// A pyramid from stored node bounds (a tile set's index), in [`Pyramid::nodes`] order; `None`
+    /// when their count does not fit the layout.
+    pub fn from_nodes(side: u32, patch_cells: u32, nodes: Vec<NodeBounds>) -> Option<Self> {
+        let mut pyramid = Self::empty(side, patch_cells);
+        (pyramid.patch_cells == patch_cells && pyramid.nodes.len() == nodes.len()).then(|| {
+            pyramid.nodes = nodes;
+            pyramid
+        })
+    }
+
+    /// Every node's bounds, level by level from the root, row-major within a level.
+    pub fn nodes(&self) -> &[NodeBounds] {
+        &self.nodes
+    }
+
+    /// Mutable bounds of one node, for building a pyramid a band at a time.
+    pub(crate) fn bounds_mut(&mut self, id: NodeId) -> &mut NodeBounds {
+        let i = self.index(id);
+        &mut self.nodes[i]
+    }
+
+    /// Completes bounds measured at the leaves (heights) and per node (errors): each parent's
+    /// height range becomes its children's union (the samples they cover are exactly its own,
+    /// shared edges included) and errors are made monotone.
+    pub(crate) fn finish_from_leaves(&mut self) {
+        for depth in (0..self.leaf_depth).rev() {
+            let n = 1u32 << depth;
+            for z in 0..n {
+                for x in 0..n {
+                    let id = NodeId { depth, x, z };
+                    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+                    for c in self.children(id) {
+                        lo = lo.min(self.bounds(c).min_m);
+                        hi = hi.max(self.bounds(c).max_m);
+                    }
+                    let node = self.bounds_mut(id);
+                    node.min_m = lo;
+                    node.max_m = hi;
+                }
+            }
+        }
+        self.make_errors_monotone();
     }
 
     pub fn side(&self) -> u32 {
@@ -205,7 +255,7 @@ impl Pyramid {
             for cz in 0..self.patch_cells {
                 for cx in 0..self.patch_cells {
                     let cell_error =
-                        cell_error_m(heightmap, x0 + cx * stride, z0 + cz * stride, stride);
+                        cell_error_m(heightmap, (x0 + cx * stride, z0 + cz * stride), stride);
                     error_m = error_m.max(cell_error);
                 }
             }
@@ -245,8 +295,25 @@ pub fn quad_surface_height(h00: f32, h10: f32, h01: f32, h11: f32, u: f32, v: f3
     }
 }
 
+/// The samples a pyramid is measured on: a whole heightmap, or one band of rows of a grid too large
+/// to hold (`terrain::tiles`). Both give the same answers for the samples they hold.
+pub trait SampleGrid: Sync {
+    /// Height at grid sample (x, z), `None` for null or outside the grid.
+    fn get(&self, x: u32, z: u32) -> Option<f32>;
+    fn spacing_m(&self) -> glam::DVec2;
+}
+
+impl SampleGrid for Heightmap {
+    fn get(&self, x: u32, z: u32) -> Option<f32> {
+        Heightmap::get(self, x, z)
+    }
+    fn spacing_m(&self) -> glam::DVec2 {
+        Heightmap::spacing_m(self)
+    }
+}
+
 /// Error of one coarse cell of `stride × stride` full-resolution cells whose first sample is (x0, z0).
-fn cell_error_m(heightmap: &Heightmap, x0: u32, z0: u32, stride: u32) -> f32 {
+pub(crate) fn cell_error_m(heightmap: &impl SampleGrid, (x0, z0): (u32, u32), stride: u32) -> f32 {
     let corners = [
         heightmap.get(x0, z0),
         heightmap.get(x0 + stride, z0),

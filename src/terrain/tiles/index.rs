@@ -1,0 +1,143 @@
+//! A tile set's index: `tileset.json` (what the set is, written last), `nodes.bin` (every pyramid
+//! node's bounds) and `tileset.partial.json` (what an unfinished run was making, for resuming).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use serde::{Deserialize, Serialize};
+
+use super::TileLayout;
+use crate::terrain::pyramid::{NodeBounds, Pyramid};
+
+/// The `format` field of every index this program writes.
+pub const FORMAT: &str = "heritage-lod tile set";
+/// The version of the layout described in `terrain::tiles`.
+pub const VERSION: u32 = 1;
+
+pub const INDEX_FILE: &str = "tileset.json";
+pub const PARTIAL_FILE: &str = "tileset.partial.json";
+pub const NODES_FILE: &str = "nodes.bin";
+
+/// What a tile set is made of: enough to check a resumed run makes the same set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TileSetParams {
+    pub format: String,
+    pub version: u32,
+    /// What the samples are (the source's summary and how it was up-sampled).
+    pub source: String,
+    /// Columns and rows of real data inside the padded grid.
+    pub data_size: [u32; 2],
+    /// Side of the padded grid, `2^n + 1`.
+    pub side: u32,
+    pub tile_cells: u32,
+    /// Cells per pyramid node side (the selection's patch).
+    pub patch_cells: u32,
+    /// Metres between samples (x, z).
+    pub spacing_m: [f64; 2],
+    /// World position of sample (0, 0) at height 0.
+    pub origin_m: [f64; 3],
+}
+
+/// One level's summary in the index.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LevelSummary {
+    pub level: u32,
+    /// Full-resolution samples between a tile's samples.
+    pub stride: u32,
+    pub tiles_per_side: u32,
+    /// Tiles holding any data (the rest are null padding and have no file).
+    pub tiles_written: u32,
+    /// The largest geometric error of drawing this level's samples, metres.
+    pub max_error_m: f32,
+}
+
+/// `tileset.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TileSetIndex {
+    #[serde(flatten)]
+    pub params: TileSetParams,
+    /// Lowest and highest height, metres.
+    pub height_range_m: [f32; 2],
+    pub levels: Vec<LevelSummary>,
+    /// Node count in `nodes.bin` (12 bytes each: min, max, error as little-endian f32).
+    pub nodes: usize,
+}
+
+impl TileSetParams {
+    pub fn layout(&self) -> TileLayout {
+        TileLayout::new(self.side, self.tile_cells)
+    }
+}
+
+/// Path of a tile's file in a set.
+pub fn tile_path(dir: &Path, id: super::TileId) -> PathBuf {
+    dir.join(id.level.to_string())
+        .join(id.x.to_string())
+        .join(format!("{}.tif", id.y))
+}
+
+/// Writes JSON through a temporary file.
+pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    write_atomically(path, text.as_bytes())
+}
+
+pub fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    serde_json::from_str(&text).with_context(|| format!("{}: not a tile set index", path.display()))
+}
+
+/// Writes every node's bounds, in [`Pyramid::nodes`] order.
+pub fn write_nodes(path: &Path, pyramid: &Pyramid) -> Result<()> {
+    let mut bytes = Vec::with_capacity(pyramid.node_count() * 12);
+    for n in pyramid.nodes() {
+        for v in [n.min_m, n.max_m, n.error_m] {
+            bytes.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    write_atomically(path, &bytes)
+}
+
+/// Reads `nodes.bin` into a pyramid of the index's layout.
+pub fn read_nodes(path: &Path, params: &TileSetParams, count: usize) -> Result<Pyramid> {
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    if bytes.len() != count * 12 {
+        anyhow::bail!(
+            "{}: {} bytes, the index says {count} nodes ({} bytes)",
+            path.display(),
+            bytes.len(),
+            count * 12
+        );
+    }
+    let value = |c: &[u8]| f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
+    let nodes: Vec<NodeBounds> = bytes
+        .chunks_exact(12)
+        .map(|c| NodeBounds {
+            min_m: value(&c[0..4]),
+            max_m: value(&c[4..8]),
+            error_m: value(&c[8..12]),
+        })
+        .collect();
+    Pyramid::from_nodes(params.side, params.patch_cells, nodes).with_context(|| {
+        format!(
+            "{}: {count} nodes do not make a pyramid over a {}² grid with {}-cell patches",
+            path.display(),
+            params.side,
+            params.patch_cells
+        )
+    })
+}
+
+/// Writes a file through a temporary one beside it (creating its folder), so a file that exists is
+/// whole.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("{}: cannot create", dir.display()))?;
+    }
+    let tmp = path.with_extension("partial-write");
+    std::fs::write(&tmp, bytes).with_context(|| format!("{}: cannot write", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("{}: cannot write", path.display()))?;
+    Ok(())
+}
