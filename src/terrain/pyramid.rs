@@ -221,7 +221,7 @@ impl Pyramid {
         ]
     }
     /// World-space box of a node (min, max); `None` when it covers only null samples.
-    pub fn world_aabb(&self, heightmap: &Heightmap, id: NodeId) -> Option<(DVec3, DVec3)> {
+    pub fn world_aabb(&self, heightmap: &impl GridPlacement, id: NodeId) -> Option<(DVec3, DVec3)> {
         let b = self.bounds(id);
         if b.is_empty() {
             return None;
@@ -292,6 +292,32 @@ pub fn quad_surface_height(h00: f32, h10: f32, h01: f32, h11: f32, u: f32, v: f3
         h00 + u * (h10 - h00) + v * (h11 - h10)
     } else {
         h00 + v * (h01 - h00) + u * (h11 - h01)
+    }
+}
+
+/// Where a grid's samples lie in the world: all a node's box needs (a loaded heightmap, or a tile
+/// set's [`GridFrame`] whose samples are on disk).
+pub trait GridPlacement {
+    /// World position of grid coordinate (x, z) at height `h` metres.
+    fn world_position(&self, x: f64, z: f64, h: f64) -> DVec3;
+}
+
+impl GridPlacement for Heightmap {
+    fn world_position(&self, x: f64, z: f64, h: f64) -> DVec3 {
+        Heightmap::world_position(self, x, z, h)
+    }
+}
+
+/// A grid's placement alone: sample (0, 0) at `origin_m`, `spacing_m` apart along x and z.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct GridFrame {
+    pub origin_m: DVec3,
+    pub spacing_m: glam::DVec2,
+}
+
+impl GridPlacement for GridFrame {
+    fn world_position(&self, x: f64, z: f64, h: f64) -> DVec3 {
+        self.origin_m + DVec3::new(x * self.spacing_m.x, h, z * self.spacing_m.y)
     }
 }
 

@@ -12,8 +12,7 @@
 
 use glam::DVec3;
 
-use super::heightmap::Heightmap;
-use super::pyramid::{NodeId, Pyramid};
+use super::pyramid::{GridPlacement, NodeId, Pyramid};
 use crate::camera::Camera;
 use crate::frustum::{distance_to_aabb, Containment, Frustum};
 
@@ -117,12 +116,28 @@ pub struct Selection {
     pub frustum_culled: u32,
     /// Nodes visited.
     pub visited: u32,
+    /// Largest projected error among the nodes drawn coarser than the LOD choice because the data
+    /// their children need is not loaded yet (streaming), pixels; 0 when nothing waits.
+    pub streaming_error_px: f32,
+    /// The nodes whose data the frame wanted and lacked (children of a node it could not refine,
+    /// or the root), with the urgency of the node that waits for them.
+    pub waiting: Vec<WaitingNode>,
+}
+
+/// A node whose data is missing, and how much its absence costs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaitingNode {
+    pub id: NodeId,
+    /// Projected error of the node drawn in its place, pixels.
+    pub error_px: f32,
+    /// Distance from the camera to that node's box, metres.
+    pub distance_m: f64,
 }
 
 /// Chooses the nodes to draw for a camera.
 pub fn select(
     pyramid: &Pyramid,
-    heightmap: &Heightmap,
+    heightmap: &impl GridPlacement,
     camera: &Camera,
     params: &SelectParams,
 ) -> Selection {
@@ -134,10 +149,25 @@ pub fn select(
 /// As [`select`], with a given frustum (portal culling narrows it).
 pub fn select_with_frustum(
     pyramid: &Pyramid,
-    heightmap: &Heightmap,
+    heightmap: &impl GridPlacement,
     camera: &Camera,
     frustum: &Frustum,
     params: &SelectParams,
+) -> Selection {
+    select_drawable(pyramid, heightmap, (camera, frustum), params, &|_| true)
+}
+
+/// As [`select_with_frustum`], drawing only nodes for which `drawable` holds (a streamed terrain:
+/// whose tile is loaded). A node the LOD choice would refine is drawn itself while any child with
+/// data is not drawable, and those children are listed in [`Selection::waiting`]; its error counts
+/// in [`Selection::streaming_error_px`]. Seams stay closed: the stitching sees what is drawn. With
+/// every node drawable this is exactly [`select_with_frustum`].
+pub fn select_drawable(
+    pyramid: &Pyramid,
+    heightmap: &impl GridPlacement,
+    (camera, frustum): (&Camera, &Frustum),
+    params: &SelectParams,
+    drawable: &dyn Fn(NodeId) -> bool,
 ) -> Selection {
     let mut states = vec![State::Unvisited; pyramid.node_count()];
     let mut selection = Selection::default();
@@ -168,11 +198,20 @@ pub fn select_with_frustum(
             .world_aabb(heightmap, id)
             .map(|(lo, hi)| lod_choice(id, lo, hi).0)
     };
-    let mut stack = vec![NodeId {
+    let root = NodeId {
         depth: 0,
         x: 0,
         z: 0,
-    }];
+    };
+    if !drawable(root) {
+        selection.waiting.push(WaitingNode {
+            id: root,
+            error_px: f32::INFINITY,
+            distance_m: 0.0,
+        });
+        return selection;
+    }
+    let mut stack = vec![root];
     while let Some(id) = stack.pop() {
         selection.visited += 1;
         let index = pyramid.index(id);
@@ -186,9 +225,21 @@ pub fn select_with_frustum(
             continue;
         }
         let (refine, error_px, distance_m) = lod_choice(id, lo, hi);
-        if refine {
+        let children = pyramid.children(id);
+        let missing = |c: &NodeId| !pyramid.bounds(*c).is_empty() && !drawable(*c);
+        let waits = refine && children.iter().any(missing);
+        if waits {
+            selection.streaming_error_px = selection.streaming_error_px.max(error_px as f32);
+            let waiting = children.iter().filter(|c| missing(c)).map(|c| WaitingNode {
+                id: *c,
+                error_px: error_px as f32,
+                distance_m,
+            });
+            selection.waiting.extend(waiting);
+        }
+        if refine && !waits {
             states[index] = State::Refined;
-            stack.extend(pyramid.children(id).iter().rev());
+            stack.extend(children.iter().rev());
         } else {
             states[index] = State::Selected;
             selection.max_error_px = selection.max_error_px.max(error_px as f32);
@@ -201,18 +252,26 @@ pub fn select_with_frustum(
             });
         }
     }
+    sort_and_stitch(pyramid, &states, &would_refine, &mut selection.nodes);
+    selection
+}
+
+/// Orders the drawn nodes near first and records how coarse each one's neighbours are.
+fn sort_and_stitch(
+    pyramid: &Pyramid,
+    states: &[State],
+    would_refine: &dyn Fn(NodeId) -> Option<bool>,
+    nodes: &mut [SelectedNode],
+) {
     // Near nodes first: instances draw in order, so the depth test rejects hidden far terrain before
     // it is shaded (front-to-back order cuts overdraw shading on CPU rasterisers like lavapipe).
-    selection
-        .nodes
-        .sort_by(|a, b| a.distance_m.total_cmp(&b.distance_m));
-    for node in &mut selection.nodes {
+    nodes.sort_by(|a, b| a.distance_m.total_cmp(&b.distance_m));
+    for node in nodes {
         for (edge, (dx, dz)) in EDGES.iter().enumerate() {
             node.neighbour_coarser_by[edge] =
-                neighbour_coarser_by(pyramid, &states, &would_refine, node.id, *dx, *dz);
+                neighbour_coarser_by(pyramid, states, would_refine, node.id, *dx, *dz);
         }
     }
-    selection
 }
 
 /// `ε · pixels_per_radian / distance`, with the distance from the camera to the nearest point of the

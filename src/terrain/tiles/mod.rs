@@ -13,10 +13,12 @@
 //! runs over it before any tile is read); `tileset.json` says what the set is and is written last,
 //! so a set without it is an unfinished run (`tileset.partial.json` says which, for resuming).
 
+pub mod cache;
 pub mod index;
 mod measure;
 pub mod read;
 pub mod source;
+pub mod stream;
 mod tile_tiff;
 pub mod write;
 

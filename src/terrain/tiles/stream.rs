@@ -1,0 +1,118 @@
+//! A tile set selected as it streams: a node is drawable when the tile holding its samples is in
+//! the cache; what a frame lacks is requested, most urgent first (the largest error waiting, then
+//! the nearest), and the frame reports the error drawing ancestors costs.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use anyhow::Result;
+use glam::{DVec2, DVec3};
+
+use super::cache::{TileCache, TileSamples};
+use super::read::TileSet;
+use super::TileId;
+use crate::camera::Camera;
+use crate::frustum::Frustum;
+use crate::terrain::pyramid::{GridFrame, NodeId};
+use crate::terrain::select::{select_drawable, SelectParams, Selection};
+
+/// A tile set and the cache streaming it.
+pub struct StreamedTerrain {
+    pub set: Arc<TileSet>,
+    pub cache: TileCache,
+    pub frame: GridFrame,
+}
+
+impl StreamedTerrain {
+    /// Opens a tile set with a cache of `budget_bytes` read by `threads` loaders.
+    pub fn open(dir: &Path, budget_bytes: u64, threads: usize) -> Result<Self> {
+        Ok(Self::new(
+            Arc::new(TileSet::open(dir)?),
+            budget_bytes,
+            threads,
+        ))
+    }
+
+    pub fn new(set: Arc<TileSet>, budget_bytes: u64, threads: usize) -> Self {
+        let p = &set.index.params;
+        let frame = GridFrame {
+            origin_m: DVec3::from(p.origin_m),
+            spacing_m: DVec2::from(p.spacing_m),
+        };
+        let cache = TileCache::new(set.clone(), budget_bytes, threads);
+        Self { set, cache, frame }
+    }
+
+    /// The tile holding the samples `node` draws.
+    pub fn tile_of(&self, node: NodeId) -> TileId {
+        let level = self
+            .set
+            .layout
+            .level_for_depth(node.depth, self.set.pyramid.patch_cells());
+        let shift = node.depth - level;
+        TileId {
+            level,
+            x: node.x >> shift,
+            y: node.z >> shift,
+        }
+    }
+
+    /// One frame's selection over what is loaded; requests what it lacks and marks what it draws as
+    /// this frame's (never evicted before the next frame). Never waits.
+    pub fn select(&self, camera: &Camera, params: &SelectParams) -> Selection {
+        self.cache.begin_frame();
+        let frustum =
+            Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
+        let drawable = |node: NodeId| self.cache.is_resident(self.tile_of(node));
+        let selection = select_drawable(
+            &self.set.pyramid,
+            &self.frame,
+            (camera, &frustum),
+            params,
+            &drawable,
+        );
+        for node in &selection.nodes {
+            self.cache.get(self.tile_of(node.id));
+        }
+        let mut waiting = selection.waiting.clone();
+        waiting.sort_by(|a, b| {
+            b.error_px
+                .total_cmp(&a.error_px)
+                .then(a.distance_m.total_cmp(&b.distance_m))
+        });
+        let wanted: Vec<TileId> = waiting.iter().map(|w| self.tile_of(w.id)).collect();
+        self.cache.request(&wanted);
+        selection
+    }
+
+    /// The selection once everything it needs is loaded (`render`: its output is final). Stops
+    /// early, with the streaming error reported, when tiles can no longer arrive (failed, or over
+    /// the budget).
+    pub fn select_complete(&self, camera: &Camera, params: &SelectParams) -> Selection {
+        loop {
+            let selection = self.select(camera, params);
+            if selection.waiting.is_empty() {
+                return selection;
+            }
+            let before = self.cache.stats().loaded;
+            self.cache.wait_idle();
+            if self.cache.stats().loaded == before {
+                return selection;
+            }
+        }
+    }
+
+    /// The samples a drawn node reads: its tile's, with the node's first sample and the step
+    /// between its samples in tile samples.
+    pub fn node_samples(&self, node: NodeId) -> Option<(TileSamples, (u32, u32), u32)> {
+        let tile = self.tile_of(node);
+        let samples = self.cache.get(tile)?;
+        let layout = &self.set.layout;
+        let pyramid = &self.set.pyramid;
+        let (nx, nz) = pyramid.origin_sample(node);
+        let (tx, tz) = layout.origin_sample(tile);
+        let tile_stride = layout.stride(tile.level);
+        let first = ((nx - tx) / tile_stride, (nz - tz) / tile_stride);
+        Some((samples, first, pyramid.stride(node.depth) / tile_stride))
+    }
+}
