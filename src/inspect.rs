@@ -41,8 +41,9 @@ pub fn run_inspect(args: &InspectConfig) -> Result<()> {
     if is_heightmap {
         return inspect_heightmap(&path);
     }
-    if path.is_dir() {
-        return inspect_tileset(&path);
+    let location = path.to_string_lossy();
+    if path.is_dir() || crate::terrain::tiles::fetch::is_url(&location) {
+        return inspect_tileset(&location);
     }
     if is_model {
         return inspect_model(&path, args.parts);
@@ -116,12 +117,14 @@ fn print_chain(chain: &LodChain) {
 }
 
 /// A heightmap's format, georeference, metres, heights, nulls and memory.
-/// A tile set written by `heritage-lod tile`: what it holds, per level, and whether its files are
-/// all there.
-fn inspect_tileset(dir: &std::path::Path) -> Result<()> {
-    let set = TileSet::open(dir)?;
+/// A tile set written by `heritage-lod tile` (a folder or a base URL): what it holds, per level,
+/// and, in a folder, whether every tile holding data has its file.
+fn inspect_tileset(location: &str) -> Result<()> {
+    let set = TileSet::open_location(location)?;
+    let dir =
+        (!crate::terrain::tiles::fetch::is_url(location)).then(|| std::path::Path::new(location));
     let p = &set.index.params;
-    println!("{}: tile set of {}", dir.display(), p.source);
+    println!("{location}: tile set of {}", p.source);
     println!(
         "  {}² grid ({}×{} samples of data) at {:.2} × {:.2} m, heights {:.1} .. {:.1} m; {}-cell tiles, {} nodes of {} cells",
         p.side,
@@ -142,7 +145,8 @@ fn inspect_tileset(dir: &std::path::Path) -> Result<()> {
             .tiles(level.level)
             .filter(|id| set.has_data(*id))
             .filter(|id| {
-                let there = crate::terrain::tiles::index::tile_path(dir, *id).exists();
+                let there =
+                    dir.is_none_or(|d| crate::terrain::tiles::index::tile_path(d, *id).exists());
                 missing += u64::from(!there);
                 there
             })
@@ -153,10 +157,7 @@ fn inspect_tileset(dir: &std::path::Path) -> Result<()> {
         );
     }
     if missing > 0 {
-        anyhow::bail!(
-            "{}: {missing} tiles holding data have no file",
-            dir.display()
-        );
+        anyhow::bail!("{location}: {missing} tiles holding data have no file");
     }
     Ok(())
 }

@@ -3,60 +3,21 @@
 //! evicts the least recently used, and neither panics nor hangs when the budget is full or a tile
 //! is broken.
 
-use std::path::Path;
 use std::sync::{Arc, Condvar, Mutex};
 
 use anyhow::Result;
 use glam::DVec3;
 use heritage_lod::camera::Camera;
-use heritage_lod::terrain::detail::{upsample_with_detail, DetailParams};
-use heritage_lod::terrain::heightmap::{HeightSource, Heightmap};
 use heritage_lod::terrain::pyramid::Pyramid;
 use heritage_lod::terrain::select::{select, SelectParams};
 use heritage_lod::terrain::tiles::cache::{TileCache, TileStore};
 use heritage_lod::terrain::tiles::read::TileSet;
 use heritage_lod::terrain::tiles::stream::StreamedTerrain;
-use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
 use heritage_lod::terrain::tiles::TileId;
 
-const PATCH: u32 = 16;
-const TILE_BYTES: u64 = 65 * 65 * 4;
+mod common;
 
-/// The Jacksboro DEM up-sampled to 1025², cut into 64-cell tiles (five levels).
-fn jacksboro_set(dir: &Path) -> Heightmap {
-    let dem = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/terrain/jacksboro_fault_dem_403x344.png");
-    let options = heritage_lod::scene::sidecar::options_for(&dem).expect("its sidecar");
-    let source =
-        Heightmap::load(&HeightSource::Image(dem), &options).expect("the bundled DEM loads");
-    let params = DetailParams {
-        side: 1025,
-        seed: 7,
-        ..DetailParams::default()
-    };
-    let map = upsample_with_detail(&source, &params).expect("up-samples");
-    let options = TileOptions {
-        tile_cells: 64,
-        patch_cells: PATCH,
-        ..TileOptions::default()
-    };
-    write_tileset(&map, dir, &options).expect("tiles");
-    map
-}
-
-/// Low over the map, looking along it: every level is drawn somewhere.
-fn low_camera(map: &Heightmap) -> Camera {
-    let extent = map.data_extent_m();
-    let ground = map
-        .height_at_world(extent.x * 0.3, extent.y * 0.6)
-        .expect("on the map");
-    Camera::new(
-        DVec3::new(extent.x * 0.3, ground + 60.0, extent.y * 0.6),
-        45.0,
-        -8.0,
-        (640, 360),
-    )
-}
+use common::tile_sets::{jacksboro_set, low_camera, PATCH, TILE_BYTES};
 
 #[test]
 fn the_streamed_selection_converges_to_the_in_memory_one_reporting_what_waiting_costs() {
@@ -159,6 +120,7 @@ fn a_broken_tile_is_drawn_from_its_ancestor_and_named() {
     let params = SelectParams::default();
     let whole = StreamedTerrain::open(dir.path(), 64 << 20, 2).unwrap();
     let reference = whole.select_complete(&camera, &params);
+    assert!(reference.waiting.is_empty());
     let finest = reference
         .nodes
         .iter()

@@ -69,11 +69,14 @@ impl TileSetParams {
     }
 }
 
-/// Path of a tile's file in a set.
+/// A tile's file inside a set (`{z}/{x}/{y}.tif`, also its URL below a base).
+pub fn tile_rel(id: super::TileId) -> String {
+    format!("{}/{}/{}.tif", id.level, id.x, id.y)
+}
+
+/// Path of a tile's file in a set's folder.
 pub fn tile_path(dir: &Path, id: super::TileId) -> PathBuf {
-    dir.join(id.level.to_string())
-        .join(id.x.to_string())
-        .join(format!("{}.tif", id.y))
+    dir.join(tile_rel(id))
 }
 
 /// Writes JSON through a temporary file.
@@ -83,9 +86,13 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
 }
 
 pub fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("{}: cannot read", path.display()))?;
-    serde_json::from_str(&text).with_context(|| format!("{}: not a tile set index", path.display()))
+    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    parse_json(&bytes, &path.display().to_string())
+}
+
+/// Parses an index file's bytes; `name` (its path or URL) goes into the error.
+pub fn parse_json<T: for<'de> Deserialize<'de>>(bytes: &[u8], name: &str) -> Result<T> {
+    serde_json::from_slice(bytes).with_context(|| format!("{name}: not a tile set index"))
 }
 
 /// Writes every node's bounds, in [`Pyramid::nodes`] order.
@@ -99,13 +106,16 @@ pub fn write_nodes(path: &Path, pyramid: &Pyramid) -> Result<()> {
     write_atomically(path, &bytes)
 }
 
-/// Reads `nodes.bin` into a pyramid of the index's layout.
-pub fn read_nodes(path: &Path, params: &TileSetParams, count: usize) -> Result<Pyramid> {
-    let bytes = std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+/// Turns `nodes.bin` (its bytes; `name` its path or URL) into a pyramid of the index's layout.
+pub fn parse_nodes(
+    bytes: &[u8],
+    name: &str,
+    params: &TileSetParams,
+    count: usize,
+) -> Result<Pyramid> {
     if bytes.len() != count * 12 {
         anyhow::bail!(
-            "{}: {} bytes, the index says {count} nodes ({} bytes)",
-            path.display(),
+            "{name}: {} bytes, the index says {count} nodes ({} bytes)",
             bytes.len(),
             count * 12
         );
@@ -121,10 +131,8 @@ pub fn read_nodes(path: &Path, params: &TileSetParams, count: usize) -> Result<P
         .collect();
     Pyramid::from_nodes(params.side, params.patch_cells, nodes).with_context(|| {
         format!(
-            "{}: {count} nodes do not make a pyramid over a {}² grid with {}-cell patches",
-            path.display(),
-            params.side,
-            params.patch_cells
+            "{name}: {count} nodes do not make a pyramid over a {}² grid with {}-cell patches",
+            params.side, params.patch_cells
         )
     })
 }

@@ -14,6 +14,7 @@
 //! so a set without it is an unfinished run (`tileset.partial.json` says which, for resuming).
 
 pub mod cache;
+pub mod fetch;
 pub mod index;
 mod measure;
 pub mod read;

@@ -1,46 +1,75 @@
-//! Opening a finished tile set: its index, its pyramid (from `nodes.bin`, before any tile is read)
-//! and one tile at a time.
+//! Opening a finished tile set, from a folder or an `http(s)://` base URL: its index, its pyramid
+//! (from `nodes.bin`, before any tile is read) and one tile at a time.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use anyhow::Result;
 
+use super::fetch::{is_url, DirFetch, Fetch, HttpFetch, HttpOptions};
 use super::index::{self, TileSetIndex};
 use super::{tile_tiff, TileId, TileLayout};
 use crate::terrain::pyramid::{NodeId, Pyramid};
 
-/// A tile set on disk.
-#[derive(Debug)]
+/// A tile set, wherever it lives.
 pub struct TileSet {
-    pub dir: PathBuf,
+    /// The folder or base URL, as given.
+    pub location: String,
     pub index: TileSetIndex,
     pub layout: TileLayout,
     pub pyramid: Pyramid,
+    fetch: Box<dyn Fetch>,
+}
+
+impl std::fmt::Debug for TileSet {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("TileSet")
+            .field("location", &self.location)
+            .field("index", &self.index)
+            .finish_non_exhaustive()
+    }
 }
 
 impl TileSet {
-    /// Opens `dir`, refusing an unfinished or foreign set with what to do about it.
+    /// Opens a set in a folder.
     pub fn open(dir: &Path) -> Result<Self> {
-        let index_path = dir.join(index::INDEX_FILE);
-        if !index_path.exists() {
-            if dir.join(index::PARTIAL_FILE).exists() {
+        Self::open_with(
+            Box::new(DirFetch(dir.to_path_buf())),
+            &dir.display().to_string(),
+        )
+    }
+
+    /// Opens a folder, or a base URL with the default HTTP patience.
+    pub fn open_location(location: &str) -> Result<Self> {
+        if is_url(location) {
+            Self::open_url(location, HttpOptions::default())
+        } else {
+            Self::open(Path::new(location))
+        }
+    }
+
+    /// Opens a set below an `http(s)://` base URL.
+    pub fn open_url(base: &str, options: HttpOptions) -> Result<Self> {
+        Self::open_with(Box::new(HttpFetch::new(base, options)), base)
+    }
+
+    /// Opens a set through `fetch`, refusing an unfinished or foreign set with what to do about it.
+    fn open_with(fetch: Box<dyn Fetch>, location: &str) -> Result<Self> {
+        let Some(bytes) = fetch.fetch(index::INDEX_FILE)? else {
+            if fetch.fetch(index::PARTIAL_FILE)?.is_some() {
                 anyhow::bail!(
-                    "{}: an unfinished tile set (the `tile` run that writes it stopped); run it again to resume",
-                    dir.display()
+                    "{location}: an unfinished tile set (the `tile` run that writes it stopped); run it again to resume"
                 );
             }
             anyhow::bail!(
-                "{}: no {} here; not a tile set (make one with `heritage-lod tile DEM --out {}`)",
-                dir.display(),
-                index::INDEX_FILE,
-                dir.display()
+                "{location}: no {} here; not a tile set (make one with `heritage-lod tile DEM --out DIR`)",
+                index::INDEX_FILE
             );
-        }
-        let index: TileSetIndex = index::read_json(&index_path)?;
+        };
+        let index_name = fetch.name(index::INDEX_FILE);
+        let index: TileSetIndex = index::parse_json(&bytes, &index_name)?;
         if index.params.format != index::FORMAT || index.params.version != index::VERSION {
             anyhow::bail!(
-                "{}: format \"{}\" version {}; this program reads \"{}\" version {}",
-                index_path.display(),
+                "{index_name}: format \"{}\" version {}; this program reads \"{}\" version {}",
                 index.params.format,
                 index.params.version,
                 index::FORMAT,
@@ -50,18 +79,22 @@ impl TileSet {
         let layout = index.params.layout();
         if layout.tile_cells != index.params.tile_cells || !is_padded_side(index.params.side) {
             anyhow::bail!(
-                "{}: side {} with {}-cell tiles is not a (2^n+1)² grid cut into power-of-two tiles",
-                index_path.display(),
+                "{index_name}: side {} with {}-cell tiles is not a (2^n+1)² grid cut into power-of-two tiles",
                 index.params.side,
                 index.params.tile_cells
             );
         }
-        let pyramid = index::read_nodes(&dir.join(index::NODES_FILE), &index.params, index.nodes)?;
+        let nodes_name = fetch.name(index::NODES_FILE);
+        let Some(nodes) = fetch.fetch(index::NODES_FILE)? else {
+            anyhow::bail!("{nodes_name}: missing (the index names it)");
+        };
+        let pyramid = index::parse_nodes(&nodes, &nodes_name, &index.params, index.nodes)?;
         Ok(Self {
-            dir: dir.to_path_buf(),
+            location: location.to_string(),
             index,
             layout,
             pyramid,
+            fetch,
         })
     }
 
@@ -78,12 +111,17 @@ impl TileSet {
     }
 
     /// A tile's `(tile_cells + 1)²` samples, row-major, NaN for null; `None` for a wholly null tile.
+    /// A tile with data whose file is missing is an error naming it.
     pub fn read_tile(&self, id: TileId) -> Result<Option<Vec<f32>>> {
         if !self.has_data(id) {
             return Ok(None);
         }
-        let path = index::tile_path(&self.dir, id);
-        tile_tiff::read(&path, self.layout.tile_cells + 1).map(Some)
+        let rel = index::tile_rel(id);
+        let name = self.fetch.name(&rel);
+        let Some(bytes) = self.fetch.fetch(&rel)? else {
+            anyhow::bail!("{name}: missing (the index says this tile holds data)");
+        };
+        tile_tiff::decode(bytes, &name, self.layout.tile_cells + 1).map(Some)
     }
 }
 

@@ -61,6 +61,12 @@ impl StreamedTerrain {
     /// this frame's (never evicted before the next frame). Never waits.
     pub fn select(&self, camera: &Camera, params: &SelectParams) -> Selection {
         self.cache.begin_frame();
+        self.select_in_frame(camera, params)
+    }
+
+    /// [`StreamedTerrain::select`] within the current frame: what earlier selections of this frame
+    /// used stays pinned.
+    fn select_in_frame(&self, camera: &Camera, params: &SelectParams) -> Selection {
         let frustum =
             Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
         let drawable = |node: NodeId| self.cache.is_resident(self.tile_of(node));
@@ -86,17 +92,22 @@ impl StreamedTerrain {
     }
 
     /// The selection once everything it needs is loaded (`render`: its output is final). Stops
-    /// early, with the streaming error reported, when tiles can no longer arrive (failed, or over
-    /// the budget).
+    /// early, with the streaming error reported, when none of the tiles a frame waits for can
+    /// arrive (each failed, or did not fit the budget). All its rounds are one frame, so no round
+    /// evicts what an earlier one loaded: each round adds a tile or ends the loop.
     pub fn select_complete(&self, camera: &Camera, params: &SelectParams) -> Selection {
+        self.cache.begin_frame();
         loop {
-            let selection = self.select(camera, params);
+            let selection = self.select_in_frame(camera, params);
             if selection.waiting.is_empty() {
                 return selection;
             }
-            let before = self.cache.stats().loaded;
             self.cache.wait_idle();
-            if self.cache.stats().loaded == before {
+            let arrived = selection
+                .waiting
+                .iter()
+                .any(|w| self.cache.is_resident(self.tile_of(w.id)));
+            if !arrived {
                 return selection;
             }
         }

@@ -3,7 +3,6 @@
 //! default), so any GeoTIFF reader places it; no coordinate system is declared (the index says where the map came from).
 
 use std::io::Cursor;
-use std::path::Path;
 
 use anyhow::{Context, Result};
 use glam::DVec2;
@@ -33,28 +32,26 @@ pub fn encode(samples: &[f32], side: u32, origin_m: DVec2, step_m: DVec2) -> Res
     Ok(bytes.into_inner())
 }
 
-/// Reads a tile written by [`encode`], checking it is `side × side` float samples.
-pub fn read(path: &Path, side: u32) -> Result<Vec<f32>> {
-    let bytes =
-        std::fs::read(path).with_context(|| format!("{}: cannot read tile", path.display()))?;
-    let mut decoder = Decoder::new(Cursor::new(bytes))
-        .with_context(|| format!("{}: not a TIFF tile", path.display()))?;
+/// Decodes a tile written by [`encode`] (`name`, its path or URL, goes into errors), checking it
+/// is `side × side` float samples.
+pub fn decode(bytes: Vec<u8>, name: &str, side: u32) -> Result<Vec<f32>> {
+    let mut decoder =
+        Decoder::new(Cursor::new(bytes)).with_context(|| format!("{name}: not a TIFF tile"))?;
     let size = decoder
         .dimensions()
-        .with_context(|| format!("{}: unreadable tile", path.display()))?;
+        .with_context(|| format!("{name}: unreadable tile"))?;
     if size != (side, side) {
         anyhow::bail!(
-            "{}: tile is {}×{} samples, the index says {side}×{side}",
-            path.display(),
+            "{name}: tile is {}×{} samples, the index says {side}×{side}",
             size.0,
             size.1
         );
     }
     match decoder
         .read_image()
-        .with_context(|| format!("{}: unreadable tile", path.display()))?
+        .with_context(|| format!("{name}: unreadable tile"))?
     {
         DecodingResult::F32(samples) => Ok(samples),
-        _ => anyhow::bail!("{}: tile samples are not float32", path.display()),
+        _ => anyhow::bail!("{name}: tile samples are not float32"),
     }
 }
