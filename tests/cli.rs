@@ -394,6 +394,44 @@ fn tile_writes_a_set_that_resumes_and_is_not_overwritten_unasked() {
 }
 
 #[test]
+fn a_tile_set_renders_the_same_pixels_as_the_dem_it_was_cut_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    let dem = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/terrain/jacksboro_fault_dem_403x344.png"
+    );
+    let tiled = heritage_lod()
+        .args(["tile", dem, "--tile-cells", "128", "--out"])
+        .arg(&set)
+        .output()
+        .unwrap();
+    assert!(
+        tiled.status.success(),
+        "{}",
+        String::from_utf8_lossy(&tiled.stderr)
+    );
+    let render = |heightmap: &std::path::Path, out: &str| {
+        let out = dir.path().join(out);
+        let run = heritage_lod()
+            .args(["render", "--size", "160x90", "--heightmap"])
+            .arg(heightmap)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&run.stdout).into_owned()
+            + &String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{said}");
+        (std::fs::read(out).unwrap(), said)
+    };
+    let (from_dem, _) = render(std::path::Path::new(dem), "dem.png");
+    let (from_set, said) = render(&set, "set.png");
+    assert!(said.contains("tile set level 2 of 2"), "{said}");
+    assert!(from_dem == from_set, "the same pixels");
+}
+
+#[test]
 fn inspect_reports_a_scene_and_a_model() {
     let scene = heritage_lod::scene::bundled_scene_path("temple");
     let out = heritage_lod().arg("inspect").arg(&scene).output().unwrap();

@@ -275,3 +275,47 @@ fn a_damaged_set_is_refused_naming_the_file() {
     let err = TileSet::open(empty.path()).unwrap_err().to_string();
     assert!(err.contains("not a tile set"), "{err}");
 }
+
+#[test]
+fn a_level_assembles_into_the_map_it_was_cut_from() {
+    let map = holed_map();
+    let dir = tempfile::tempdir().unwrap();
+    write_tileset(&map, dir.path(), &options(64, 16)).unwrap();
+    let set = TileSet::open(dir.path()).unwrap();
+    assert_eq!(
+        set.finest_level_within(1 << 20),
+        3,
+        "513² fits a 2^20 budget"
+    );
+    assert_eq!(
+        set.finest_level_within(300 * 300),
+        2,
+        "257² does, 513² does not"
+    );
+    let finest = set.assemble_level(3).unwrap();
+    assert_eq!(finest.data_size(), map.data_size());
+    assert_eq!(
+        (finest.spacing_m(), finest.origin_m()),
+        (map.spacing_m(), map.origin_m())
+    );
+    let same = finest
+        .raw_heights()
+        .iter()
+        .zip(map.raw_heights())
+        .all(|(a, b)| a == b || (a.is_nan() && b.is_nan()));
+    assert!(same, "the finest level is the original, sample for sample");
+    let coarse = set.assemble_level(1).unwrap();
+    assert_eq!(coarse.data_size(), (75, 50));
+    assert_eq!(coarse.spacing_m(), map.spacing_m() * 4.0);
+    for (x, z) in [(0u32, 0u32), (74, 49), (30, 20), (1, 47)] {
+        assert_eq!(coarse.get(x, z), map.get(4 * x, 4 * z), "sample ({x}, {z})");
+    }
+    assert!(
+        coarse
+            .load_report()
+            .iter()
+            .any(|l| l.contains("level 1 of 3")),
+        "{:?}",
+        coarse.load_report()
+    );
+}

@@ -53,6 +53,7 @@ impl WorldSource {
                     .map_or_else(super::default_scene_path, super::resolve_scene_path);
                 load_scene(&path)
             }
+            WorldSource::Heightmap { path, .. } if path.is_dir() => tile_set_terrain(path),
             WorldSource::Heightmap { path, overrides } => {
                 let mut terrain = heightmap_config(path, overrides)?.load()?;
                 if let Some((imagery, bounds)) = &overrides.imagery {
@@ -76,6 +77,23 @@ impl WorldSource {
     pub fn is_named(&self) -> bool {
         !matches!(self, WorldSource::Scene(None))
     }
+}
+
+/// A tile set's finest level that fits the sample budget, as a terrain.
+fn tile_set_terrain(dir: &std::path::Path) -> Result<Scene, SceneError> {
+    use crate::terrain::heightmap::{HeightmapError, DEFAULT_MAX_SAMPLES};
+    let set =
+        crate::terrain::tiles::read::TileSet::open(dir).map_err(|e| HeightmapError::BadSpec {
+            path: dir.to_path_buf(),
+            detail: format!("{e:#}"),
+        })?;
+    let level = set.finest_level_within(DEFAULT_MAX_SAMPLES);
+    let map = set.assemble_level(level)?;
+    map.check_drawable()?;
+    let label = format!("tile set {} (level {level})", dir.display());
+    Ok(Scene::terrain_only(crate::terrain::Terrain::new(
+        map, label,
+    )))
 }
 
 fn heightmap_config(

@@ -217,6 +217,11 @@ impl Heightmap {
         self
     }
 
+    /// Adds an assumption or bound the load report shows.
+    pub fn add_note(&mut self, note: String) {
+        self.provenance.notes.push(note);
+    }
+
     /// What the map was read from and how its metres were found.
     pub fn provenance(&self) -> &Provenance {
         &self.provenance

@@ -13,6 +13,7 @@
 //! runs over it before any tile is read); `tileset.json` says what the set is and is written last,
 //! so a set without it is an unfinished run (`tileset.partial.json` says which, for resuming).
 
+mod assemble;
 pub mod cache;
 pub mod fetch;
 pub mod index;
