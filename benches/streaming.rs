@@ -8,13 +8,12 @@
 //! threads (default 2). The flight: 10 s east at 250 m/s, 40 m over the highest ground below, 30
 //! frames a second of wall time (each frame selects, then sleeps out its 33 ms).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use glam::DVec3;
 use heritage_lod::camera::Camera;
 use heritage_lod::terrain::detail::{DetailParams, DetailSampler};
-use heritage_lod::terrain::heightmap::{HeightSource, Heightmap};
 use heritage_lod::terrain::pyramid::NodeId;
 use heritage_lod::terrain::select::SelectParams;
 use heritage_lod::terrain::tiles::stream::StreamedTerrain;
@@ -32,11 +31,10 @@ fn tile_set() -> (PathBuf, Option<tempfile::TempDir>) {
     if let Ok(dir) = std::env::var("HERITAGE_LOD_TILESET") {
         return (PathBuf::from(dir), None);
     }
-    let dem = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/terrain/jacksboro_fault_dem_403x344.png");
-    let options = heritage_lod::scene::sidecar::options_for(&dem).expect("its sidecar");
-    let source =
-        Heightmap::load(&HeightSource::Image(dem), &options).expect("the bundled DEM loads");
+    let source = heritage_lod::scene::load_scene(&heritage_lod::scene::real_dem_scene_path())
+        .expect("the bundled real DEM")
+        .terrain
+        .heightmap;
     let params = DetailParams {
         side: 4097,
         seed: 7,

@@ -241,15 +241,7 @@ impl Pyramid {
         let (x0, z0) = self.origin_sample(id);
         let size = self.node_size(id.depth);
         let stride = self.stride(id.depth);
-        let (mut min_m, mut max_m) = (f32::INFINITY, f32::NEG_INFINITY);
-        for z in z0..=z0 + size {
-            for x in x0..=x0 + size {
-                if let Some(h) = heightmap.get(x, z) {
-                    min_m = min_m.min(h);
-                    max_m = max_m.max(h);
-                }
-            }
-        }
+        let (min_m, max_m) = height_range(heightmap, (x0, z0), size);
         let mut error_m = 0.0f32;
         if stride > 1 && min_m <= max_m {
             for cz in 0..self.patch_cells {
@@ -284,6 +276,21 @@ impl Pyramid {
             }
         }
     }
+}
+
+/// Lowest and highest non-null height of the `(size + 1)²` samples from (x0, z0), edges included
+/// (`INFINITY, NEG_INFINITY` when all are null).
+pub(crate) fn height_range(grid: &impl SampleGrid, (x0, z0): (u32, u32), size: u32) -> (f32, f32) {
+    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
+    for z in z0..=z0 + size {
+        for x in x0..=x0 + size {
+            if let Some(h) = grid.get(x, z) {
+                lo = lo.min(h);
+                hi = hi.max(h);
+            }
+        }
+    }
+    (lo, hi)
 }
 
 /// Height of the drawn surface at (u, v) ∈ [0,1]² inside a quad split along its (0,0)–(1,1) diagonal.

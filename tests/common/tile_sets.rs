@@ -6,7 +6,7 @@ use std::path::Path;
 use glam::DVec3;
 use heritage_lod::camera::Camera;
 use heritage_lod::terrain::detail::{upsample_with_detail, DetailParams};
-use heritage_lod::terrain::heightmap::{HeightSource, Heightmap};
+use heritage_lod::terrain::heightmap::Heightmap;
 use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
 
 pub const PATCH: u32 = 16;
@@ -14,11 +14,10 @@ pub const TILE_BYTES: u64 = 65 * 65 * 4;
 
 /// The Jacksboro DEM up-sampled to 1025², cut into 64-cell tiles (five levels).
 pub fn jacksboro_set(dir: &Path) -> Heightmap {
-    let dem = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("assets/terrain/jacksboro_fault_dem_403x344.png");
-    let options = heritage_lod::scene::sidecar::options_for(&dem).expect("its sidecar");
-    let source =
-        Heightmap::load(&HeightSource::Image(dem), &options).expect("the bundled DEM loads");
+    let source = heritage_lod::scene::load_scene(&heritage_lod::scene::real_dem_scene_path())
+        .expect("the bundled real DEM")
+        .terrain
+        .heightmap;
     let params = DetailParams {
         side: 1025,
         seed: 7,

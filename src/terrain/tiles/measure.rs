@@ -4,7 +4,7 @@
 use rayon::prelude::*;
 
 use super::source::Band;
-use crate::terrain::pyramid::{cell_error_m, NodeId, Pyramid, SampleGrid};
+use crate::terrain::pyramid::{cell_error_m, height_range, NodeId, Pyramid};
 
 /// Rows a band spans: a multiple of every node's row span at every depth, so each coarse cell and
 /// each leaf lies wholly inside one band (all sizes are powers of two), and at least 256 rows so
@@ -74,7 +74,7 @@ fn measure_leaves(pyramid: &mut Pyramid, band: &Band) {
         .into_par_iter()
         .map(|nz| {
             let row = (0..nodes)
-                .map(|nx| leaf_range(band, (nx * size, nz * size), size))
+                .map(|nx| height_range(band, (nx * size, nz * size), size))
                 .collect();
             (nz, row)
         })
@@ -91,17 +91,4 @@ fn measure_leaves(pyramid: &mut Pyramid, band: &Band) {
             node.max_m = hi;
         }
     }
-}
-
-fn leaf_range(band: &Band, (x0, z0): (u32, u32), size: u32) -> (f32, f32) {
-    let (mut lo, mut hi) = (f32::INFINITY, f32::NEG_INFINITY);
-    for z in z0..=z0 + size {
-        for x in x0..=x0 + size {
-            if let Some(h) = band.get(x, z) {
-                lo = lo.min(h);
-                hi = hi.max(h);
-            }
-        }
-    }
-    (lo, hi)
 }
