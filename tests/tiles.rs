@@ -314,7 +314,7 @@ fn a_level_assembles_into_the_map_it_was_cut_from() {
         coarse
             .load_report()
             .iter()
-            .any(|l| l.contains("level 1 of 3")),
+            .any(|l| l.contains("level 1 of 0–3 (stride 4)")),
         "{:?}",
         coarse.load_report()
     );

@@ -58,9 +58,8 @@ impl TileSet {
             .get(level as usize)
             .map_or(0.0, |l| l.max_error_m);
         map.add_note(format!(
-            "tile set level {level} of {} (every {}th sample): up to {error:.3} m from the full-resolution surface, beyond the selection's own error",
-            self.layout.levels() - 1,
-            stride
+            "tile set level {level} of 0–{} (stride {stride}): up to {error:.3} m from the full-resolution surface, beyond the selection's own error",
+            self.layout.levels() - 1
         ));
         Ok(map)
     }
