@@ -13,7 +13,7 @@ use super::index::{self, LevelSummary, TileSetIndex, TileSetParams};
 use super::measure::{band_rows, measure_band};
 use super::source::{Band, HeightRows};
 use super::{tile_tiff, TileId, TileLayout};
-use crate::terrain::pyramid::Pyramid;
+use crate::terrain::pyramid::{NodeId, Pyramid};
 
 /// How to cut the set.
 #[derive(Clone, Copy, Debug)]
@@ -341,7 +341,7 @@ impl TileWriter<'_> {
                 let n = 1u32 << depth;
                 let max_error_m = (0..n * n)
                     .map(|i| {
-                        let id = crate::terrain::pyramid::NodeId {
+                        let id = NodeId {
                             depth,
                             x: i % n,
                             z: i / n,
@@ -376,10 +376,6 @@ fn leaves_hold_data(pyramid: &Pyramid, id: TileId) -> bool {
     let depth = pyramid.leaf_depth();
     let span = 1u32 << (depth - id.level);
     (id.y * span..(id.y + 1) * span).any(|z| {
-        (id.x * span..(id.x + 1) * span).any(|x| {
-            !pyramid
-                .bounds(crate::terrain::pyramid::NodeId { depth, x, z })
-                .is_empty()
-        })
+        (id.x * span..(id.x + 1) * span).any(|x| !pyramid.bounds(NodeId { depth, x, z }).is_empty())
     })
 }
