@@ -1,23 +1,33 @@
-//! Streaming a tile set while flying (issue 26's measurements, CPU half: no drawing yet): time to
-//! the first complete frame, tiles loaded per second, the streaming error (px) frame by frame, the
-//! selection's cost, and peak RSS against the cache budget.
+//! Streaming a tile set while flying and drawing it (issue 26's measurements): time to the first
+//! complete frame, tiles loaded per second, frame time and streaming error (px) frame by frame,
+//! and peak RSS against the tile budget; on request, the same flight drawn by the in-memory path.
 //!
-//! `cargo bench --bench streaming` builds a 4097² set from the bundled DEM in a temporary folder;
-//! `HERITAGE_LOD_TILESET=DIR` flies an existing one (`heritage-lod tile … --upsample 32769`),
-//! `HERITAGE_LOD_TILE_BUDGET_MIB` sets the budget (default 256), `HERITAGE_LOD_LOADERS` the loader
-//! threads (default 2). The flight: 10 s east at 250 m/s, 40 m over the highest ground below, 30
-//! frames a second of wall time (each frame selects, then sleeps out its 33 ms).
+//! `cargo bench --bench streaming` builds a 4097² set from the bundled DEM in a temporary folder
+//! and flies it streamed, then in memory. `HERITAGE_LOD_TILESET=DIR` flies an existing set
+//! (`heritage-lod tile … --upsample 32769`), `HERITAGE_LOD_IN_MEMORY=1` also flies its finest level
+//! held whole (maps that fit), `HERITAGE_LOD_TILE_BUDGET_MIB` sets the RAM budget (default 128; the
+//! GPU atlas holds as many tiles), `HERITAGE_LOD_LOADERS` the loader threads (default 4),
+//! `HERITAGE_LOD_FRAMES` the frames (default 120).
+//!
+//! The flight: east at 250 m/s, 40 m over the highest ground below, 1280×720, 30 frames to a
+//! second of flight whatever the frames cost (so both paths draw the same cameras); the streamed
+//! path never waits for tiles, as the window does, and its loaders run while frames are drawn.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use glam::DVec3;
 use heritage_lod::camera::Camera;
+use heritage_lod::render::gpu::Gpu;
+use heritage_lod::render::headless::Headless;
+use heritage_lod::render::RenderOptions;
+use heritage_lod::scene::world_source::{streamed_terrain, STREAM_PROXY_MAX_SAMPLES};
 use heritage_lod::terrain::detail::{DetailParams, DetailSampler};
 use heritage_lod::terrain::pyramid::NodeId;
-use heritage_lod::terrain::select::SelectParams;
-use heritage_lod::terrain::tiles::stream::StreamedTerrain;
+use heritage_lod::terrain::tiles::read::TileSet;
 use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
+use heritage_lod::terrain::Terrain;
+use heritage_lod::visibility::{Techniques, Visibility};
 
 fn env_u64(name: &str, default: u64) -> u64 {
     std::env::var(name)
@@ -56,28 +66,30 @@ fn tile_set() -> (PathBuf, Option<tempfile::TempDir>) {
 }
 
 /// The highest ground under a world (x, z), from the leaves' bounds (no samples needed).
-fn ground_max_m(terrain: &StreamedTerrain, x_m: f64, z_m: f64) -> f64 {
-    let pyramid = &terrain.set.pyramid;
+fn ground_max_m(set: &TileSet, x_m: f64, z_m: f64) -> f64 {
+    let pyramid = &set.pyramid;
     let depth = pyramid.leaf_depth();
     let size = f64::from(pyramid.node_size(depth));
     let last = (1u32 << depth) - 1;
+    let spacing = set.index.params.spacing_m;
     let at = |m: f64, spacing: f64| ((m / spacing / size).floor().max(0.0) as u32).min(last);
     let node = NodeId {
         depth,
-        x: at(x_m, terrain.frame.spacing_m.x),
-        z: at(z_m, terrain.frame.spacing_m.y),
+        x: at(x_m, spacing[0]),
+        z: at(z_m, spacing[1]),
     };
     let b = pyramid.bounds(node);
     if b.is_empty() {
-        f64::from(terrain.set.index.height_range_m[1])
+        f64::from(set.index.height_range_m[1])
     } else {
         f64::from(b.max_m)
     }
 }
 
-fn percentile(values: &mut [f64], p: f64) -> f64 {
-    values.sort_by(f64::total_cmp);
-    values[((values.len() - 1) as f64 * p).round() as usize]
+fn percentile(values: &[f64], p: f64) -> f64 {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
 
 fn peak_rss_mib() -> f64 {
@@ -89,18 +101,67 @@ fn peak_rss_mib() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
+/// Frame times (visibility + drawing, GPU finished), ms, and the streaming error of each frame.
+struct Flight {
+    frame_ms: Vec<f64>,
+    streaming_px: Vec<f64>,
+    seconds: f64,
+}
+
+/// Draws `cameras` in order through `visibility`.
+fn fly(gpu: &Gpu, terrain: &Terrain, visibility: &mut Visibility, cameras: &[Camera]) -> Flight {
+    let mut headless = Headless::new(gpu, terrain).expect("renderer");
+    let options = RenderOptions::default();
+    let techniques = Techniques::default();
+    let start = Instant::now();
+    let (mut frame_ms, mut streaming_px) = (Vec::new(), Vec::new());
+    for camera in cameras {
+        let t0 = Instant::now();
+        let list = visibility.build(terrain, &Default::default(), camera, &techniques, 0.0);
+        headless
+            .draw(gpu, terrain, camera, &list, &options)
+            .expect("frame");
+        frame_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        streaming_px.push(list.stats.streaming.map_or(0.0, |s| f64::from(s.error_px)));
+    }
+    Flight {
+        frame_ms,
+        streaming_px,
+        seconds: start.elapsed().as_secs_f64(),
+    }
+}
+
+fn print_frames(label: &str, f: &Flight) {
+    println!(
+        "{label}: {} frames in {:.1} s; frame ms p50 {:.1}, p95 {:.1}, max {:.1}",
+        f.frame_ms.len(),
+        f.seconds,
+        percentile(&f.frame_ms, 0.5),
+        percentile(&f.frame_ms, 0.95),
+        percentile(&f.frame_ms, 1.0)
+    );
+}
+
 fn main() {
     let (dir, _keep) = tile_set();
-    let budget = env_u64("HERITAGE_LOD_TILE_BUDGET_MIB", 256) << 20;
-    let loaders = env_u64("HERITAGE_LOD_LOADERS", 2) as usize;
+    let budget = env_u64("HERITAGE_LOD_TILE_BUDGET_MIB", 128) << 20;
+    let loaders = env_u64("HERITAGE_LOD_LOADERS", 4) as usize;
+    let frames = env_u64("HERITAGE_LOD_FRAMES", 120) as usize;
+    let in_memory = std::env::var("HERITAGE_LOD_IN_MEMORY").is_ok() || _keep.is_some();
+    let gpu = Gpu::headless().expect("an adapter");
+    println!("adapter: {}", gpu.describe());
     let open = Instant::now();
-    let terrain = StreamedTerrain::open(&dir, budget, loaders).expect("a tile set");
-    let p = &terrain.set.index.params;
+    let streamed =
+        streamed_terrain(&dir, STREAM_PROXY_MAX_SAMPLES, budget, loaders).expect("a tile set");
+    let stream = streamed.stream.clone().expect("streamed");
+    let set = stream.set.clone();
+    let p = &set.index.params;
     println!(
-        "{}: {}² grid, {} levels; index opened in {:.2} s",
+        "{}: {}² grid, {} levels, the CPU holds {}²; opened in {:.2} s (index and that level)",
         dir.display(),
         p.side,
-        terrain.set.layout.levels(),
+        set.layout.levels(),
+        streamed.heightmap.side(),
         open.elapsed().as_secs_f64()
     );
     let extent = DVec3::new(
@@ -108,62 +169,60 @@ fn main() {
         0.0,
         f64::from(p.data_size[1] - 1) * p.spacing_m[1],
     );
-    let params = SelectParams::default();
-    let camera_at = |t: f64| {
-        let (x, z) = (extent.x * 0.2 + 250.0 * t, extent.z * 0.5);
-        let y = ground_max_m(&terrain, x, z) + 40.0;
-        Camera::new(DVec3::new(x, y, z), 90.0, -10.0, (1280, 720))
-    };
+    let cameras: Vec<Camera> = (0..=frames)
+        .map(|i| {
+            let t = i as f64 / 30.0;
+            let (x, z) = (extent.x * 0.2 + 250.0 * t, extent.z * 0.5);
+            let y = ground_max_m(&set, x, z) + 40.0;
+            Camera::new(DVec3::new(x, y, z), 90.0, -10.0, (1280, 720))
+        })
+        .collect();
+
     let start = Instant::now();
-    let first = terrain.select_complete(&camera_at(0.0), &params);
+    let mut waiting = Visibility::default();
+    let first = fly(&gpu, &streamed, &mut waiting, &cameras[..1]);
     println!(
-        "first complete frame: {:.2} s, {} nodes, {} tiles loaded, error {:.2} px",
+        "first complete frame: {:.2} s ({} tiles loaded; drawing {:.0} ms)",
         start.elapsed().as_secs_f64(),
-        first.nodes.len(),
-        terrain.cache.stats().loaded,
-        first.max_error_px
+        stream.cache.stats().loaded,
+        first.frame_ms[0]
     );
-    let frame = Duration::from_secs_f64(1.0 / 30.0);
-    let loaded_before = terrain.cache.stats().loaded;
-    let flight = Instant::now();
-    let (mut errors, mut select_ms, mut waiting_frames) = (Vec::new(), Vec::new(), 0);
-    let mut nodes = Vec::new();
-    for i in 0..300 {
-        let t0 = Instant::now();
-        let s = terrain.select(&camera_at(f64::from(i) / 30.0), &params);
-        select_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        errors.push(f64::from(s.streaming_error_px));
-        nodes.push(s.nodes.len() as f64);
-        waiting_frames += usize::from(!s.waiting.is_empty());
-        std::thread::sleep(frame.saturating_sub(t0.elapsed()));
-    }
-    let seconds = flight.elapsed().as_secs_f64();
-    let stats = terrain.cache.stats();
+    let loaded_before = stream.cache.stats().loaded;
+    let mut window = Visibility::never_waiting_for_tiles();
+    let flight = fly(&gpu, &streamed, &mut window, &cameras[1..]);
+    let stats = stream.cache.stats();
+    print_frames("streamed", &flight);
+    let waited = flight.streaming_px.iter().filter(|e| **e > 0.0).count();
     println!(
-        "flight: 300 frames in {seconds:.1} s; {} tiles loaded ({:.0}/s), {} evicted, {} over budget, {} failed",
+        "tiles: {} loaded in flight ({:.0}/s), {} evicted, {} over budget, {} failed; streaming error px p50 {:.2}, p95 {:.2}, max {:.2} ({waited} frames drew an ancestor)",
         stats.loaded - loaded_before,
-        (stats.loaded - loaded_before) as f64 / seconds,
+        (stats.loaded - loaded_before) as f64 / flight.seconds,
         stats.evicted,
         stats.over_budget,
-        stats.failed
+        stats.failed,
+        percentile(&flight.streaming_px, 0.5),
+        percentile(&flight.streaming_px, 0.95),
+        percentile(&flight.streaming_px, 1.0)
     );
+    let mib = |b: u64| b as f64 / f64::from(1u32 << 20);
     println!(
-        "streaming error px: p50 {:.2}, p95 {:.2}, max {:.2}; {waiting_frames} of 300 frames waited",
-        percentile(&mut errors, 0.5),
-        percentile(&mut errors, 0.95),
-        percentile(&mut errors, 1.0)
-    );
-    println!(
-        "selection ms: p50 {:.2}, p95 {:.2}; nodes drawn p50 {:.0}, min {:.0}",
-        percentile(&mut select_ms, 0.5),
-        percentile(&mut select_ms, 0.95),
-        percentile(&mut nodes, 0.5),
-        percentile(&mut nodes, 0.0)
-    );
-    println!(
-        "memory: cache {:.0} MiB of {:.0} MiB budget, peak RSS {:.0} MiB",
-        stats.bytes as f64 / f64::from(1u32 << 20),
-        budget as f64 / f64::from(1u32 << 20),
+        "memory: tile cache {:.0} MiB of a {:.0} MiB budget (as much again in the GPU atlas), peak RSS {:.0} MiB",
+        mib(stats.bytes),
+        mib(budget),
         peak_rss_mib()
     );
+    if in_memory {
+        let level = set.layout.levels() - 1;
+        let whole = Terrain::new(
+            set.assemble_level(level).expect("the finest level"),
+            "whole",
+        );
+        let held = fly(&gpu, &whole, &mut Visibility::default(), &cameras[1..]);
+        print_frames("in memory", &held);
+        println!(
+            "streamed / in memory: frame p50 {:.2}×, p95 {:.2}×",
+            percentile(&flight.frame_ms, 0.5) / percentile(&held.frame_ms, 0.5),
+            percentile(&flight.frame_ms, 0.95) / percentile(&held.frame_ms, 0.95)
+        );
+    }
 }

@@ -43,12 +43,18 @@ struct TerrainUniform {
     // Tiles across and down (layer = row × across + column).
     imagery_tiles_x: u32,
     imagery_tiles_y: u32,
+    // Streamed terrain only: log2 of a tile's cells, the finest level, pages per side, and log2 of
+    // the stride of the level held whole (whose normals serve where no finer tile is loaded; its
+    // samples per side are 1 / inv_side).
+    tile_cells_log2: u32,
+    finest_level: u32,
+    page_side: u32,
+    proxy_stride_log2: u32,
 };
 
 @group(1) @binding(0) var<uniform> terrain: TerrainUniform;
-@group(1) @binding(1) var heights: texture_2d<f32>;
-@group(1) @binding(2) var normals: texture_2d<f32>;
-@group(1) @binding(3) var normal_sampler: sampler;
+// Bindings 1–3 (and 6), `load_height` and `packed_normal` come from where the heights live:
+// `terrain_grid.wgsl` (one texture) or `terrain_tiles.wgsl` (a streamed tile atlas), appended.
 @group(1) @binding(4) var imagery: texture_2d_array<f32>;
 @group(1) @binding(5) var imagery_sampler: sampler;
 
@@ -77,11 +83,6 @@ struct VsOut {
     @location(4) ground_m: vec2<f32>,
 };
 
-fn load_height(g: vec2<i32>) -> f32 {
-    let last = i32(terrain.side) - 1;
-    return textureLoad(heights, clamp(g, vec2<i32>(0), vec2<i32>(last)), 0).r;
-}
-
 @vertex
 fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOut {
     let p = terrain.patch_cells;
@@ -94,18 +95,27 @@ fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOu
     // West/east edges run along z, north/south along x.
     var factor = 1u;
     var axis = 0;
+    // The neighbour's side: one sample across this edge, towards it (x, z).
+    var across = vec2<i32>(0);
     if (i == 0u && node.snap.x > 1u) {
         factor = node.snap.x;
         axis = 1;
+        across = vec2<i32>(-1, 0);
     } else if (i == p && node.snap.y > 1u) {
         factor = node.snap.y;
         axis = 1;
     } else if (j == 0u && node.snap.z > 1u) {
         factor = node.snap.z;
+        across = vec2<i32>(0, -1);
     } else if (j == p && node.snap.w > 1u) {
         factor = node.snap.w;
     }
-    var h = load_height(g);
+    // A streamed terrain reads each sample from the tile over a point (`probe`) of a node that
+    // draws it, less than a sample away: a sample on an edge is also in the neighbours' tiles,
+    // which may be coarser and not hold it. (East and south edges need no step: a point on a
+    // boundary belongs to the cell beyond it.)
+    let last_in_node = node.origin_sample + vec2<i32>(i32(p) * stride - 1);
+    var h = load_height(g, clamp(g, node.origin_sample, last_in_node));
     if (factor > 1u) {
         let coarse = i32(factor) * stride;
         let along = g[axis];
@@ -115,13 +125,16 @@ fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOu
         if (factor <= p) {
             // Collapse onto the neighbour's vertex below: shared edges then have identical vertices.
             g = a;
-            h = load_height(g);
+            h = load_height(g, clamp(g, node.origin_sample, last_in_node));
         } else {
-            // The neighbour's cell is wider than this node: lie on its edge line (a T-junction).
+            // The neighbour's cell is wider than this node: lie on its edge line (a T-junction),
+            // reading its two vertices from inside that cell.
             var b = a;
             b[axis] = g0 + coarse;
-            let ha = load_height(a);
-            let hb = load_height(b);
+            var probe_b = b + across;
+            probe_b[axis] = g0 + coarse - 1;
+            let ha = load_height(a, a + across);
+            let hb = load_height(b, probe_b);
             let t = f32(along - g0) / f32(coarse);
             h = select(mix(ha, hb, t), -3.0e38, ha < NULL_BELOW || hb < NULL_BELOW);
         }
@@ -221,8 +234,7 @@ struct Ground {
 // The ground at camera-relative point `rel` over map-local position `ground_m`; `photo` is the
 // imagery there (unused without imagery).
 fn ground_at(rel: vec3<f32>, ground_m: vec2<f32>, photo: vec4<f32>) -> Ground {
-    let normal_uv = (ground_m / terrain.spacing_m + 0.5) * terrain.inv_side;
-    let packed = textureSampleLevel(normals, normal_sampler, normal_uv, 0.0);
+    let packed = packed_normal(ground_m);
     var g: Ground;
     g.n = normalize(packed.xyz);
     let height_m = rel.y + frame.camera_height_m;

@@ -185,7 +185,7 @@ fn overlay_info(
         visibility: draw_list.stats,
         ao: frame.options.ao.describe(),
         wireframe_supported: gpu.supports_wireframe(),
-        terrain_depth: scene.terrain.pyramid.leaf_depth(),
+        terrain_depth: scene.terrain.drawn_pyramid().leaf_depth(),
         // With --debug-occlusion the panel shows the buffers too, as the viewer's switch does.
         debug_buffers: if config.debug_occlusion {
             visibility.debug_images(frame.camera, (320, 180))
@@ -281,6 +281,12 @@ fn print_summary(
         0 => String::new(),
         n => format!(", {n} scene warning(s) (printed above)"),
     };
+    if let Some(s) = &v.streaming {
+        println!("{}", s.describe());
+    }
+    if let Some(a) = &stats.tile_atlas {
+        println!("{}", a.describe());
+    }
     println!(
         "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}{warned}",
         config.out.display(),

@@ -428,10 +428,10 @@ fn a_tile_set_renders_the_same_pixels_as_the_dem_it_was_cut_from() {
     let (from_dem, _) = render(std::path::Path::new(dem), "dem.png");
     let (from_set, said) = render(&set, "set.png");
     assert!(
-        said.contains("tile set level 2 of 0–2 (stride 1)"),
+        said.contains("tile set level 2 of 0–2 (stride 1)") && said.contains("streaming: +0.00 px"),
         "{said}"
     );
-    assert!(from_dem == from_set, "the same pixels");
+    assert!(from_dem == from_set, "the same pixels, streamed");
 }
 
 #[test]

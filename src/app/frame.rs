@@ -259,7 +259,7 @@ impl Viewer {
             status,
             notices,
             keys: super::keys::KEYS,
-            terrain_depth: self.scene.terrain.pyramid.leaf_depth(),
+            terrain_depth: self.scene.terrain.drawn_pyramid().leaf_depth(),
             memory: self.memory.map(|(_, m)| m),
             draw_calls: stats.draw_calls,
             triangles: stats.triangles,
@@ -273,6 +273,7 @@ impl Viewer {
             ao_reused: stats.ao_reused,
             frame_depth: stats.frame_depth,
             shadow_cache: stats.shadow_cache,
+            tile_atlas: stats.tile_atlas,
             debug_buffers: if self.controls.show_buffers {
                 self.visibility
                     .debug_images(&self.camera, DEBUG_BUFFER_SIZE)

@@ -204,7 +204,8 @@ pub fn run_viewer(
         screenshot: None,
         recording: None,
         exit_now: false,
-        visibility: Visibility::default(),
+        // The window draws what has streamed in and never waits on disk.
+        visibility: Visibility::never_waiting_for_tiles(),
         controls: OverlayControls::new(techniques, &options),
         pass_times: PassTimes::default(),
         full_detail_triangles: 0,

@@ -205,12 +205,19 @@ pub struct TerrainUniform {
     /// Tiles across (layer = row × across + column).
     pub imagery_tiles_x: u32,
     pub imagery_tiles_y: u32,
+    /// Streamed terrain only: log2 of a tile's cells, the finest level, pages per side, log2 of
+    /// the stride of the level the CPU holds whole (its normals texture is `inv_side`'s).
+    pub tile_cells_log2: u32,
+    pub finest_level: u32,
+    pub page_side: u32,
+    pub proxy_stride_log2: u32,
     pub _pad_end: u32,
 }
 gpu_layout!(TerrainUniform as "TerrainUniform" {
     world_rel_from_clip, anchor_offset_m, inv_side, anchor_sample, spacing_m, patch_cells, debug_view, side, imagery_on,
     height_range_m, imagery_min_m, imagery_inv_size_m, imagery_texels, imagery_tile_texels,
-    imagery_content_texels, imagery_border_texels, imagery_tiles_x, imagery_tiles_y, _pad_end,
+    imagery_content_texels, imagery_border_texels, imagery_tiles_x, imagery_tiles_y,
+    tile_cells_log2, finest_level, page_side, proxy_stride_log2, _pad_end,
 });
 
 /// Per-node instance attributes of the terrain patch (`NodeInstance` in `terrain.wgsl`).

@@ -28,9 +28,12 @@ pub mod sky;
 mod static_layer;
 pub mod sun_shadow;
 pub mod target;
+mod terrain_bindings;
 pub mod terrain_pass;
 mod terrain_shade;
 pub mod texture_array;
+mod texture_upload;
+pub mod tile_atlas;
 pub mod timing;
 pub mod upload_version;
 pub mod upscale;
@@ -321,7 +324,7 @@ impl Renderer {
         let (sun_shadow, shadow_cache) =
             self.prepare_shadows(gpu, terrain, camera, draw_list, options, sun);
         self.terrain
-            .prepare(gpu, camera, &draw_list.terrain, &terrain.pyramid, options);
+            .prepare(gpu, camera, &draw_list.terrain, terrain, options);
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare(gpu, camera, draw_list, options);
         }
@@ -379,6 +382,7 @@ impl Renderer {
             shadow_cache,
             static_layer_reused: static_reused,
             ao_reused: ao_enabled && !self.plan.ao,
+            tile_atlas: self.terrain.tile_atlas_stats(),
         }
     }
 

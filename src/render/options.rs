@@ -70,6 +70,8 @@ pub struct RenderStats {
     pub frame_depth: Option<crate::visibility::frame_depth::FrameDepthStats>,
     /// What the object shadow cache redrew (scenes with casters, shadows on).
     pub shadow_cache: Option<super::object_shadow::ShadowCacheStats>,
+    /// A streamed terrain's GPU tiles.
+    pub tile_atlas: Option<super::tile_atlas::AtlasStats>,
 }
 
 /// Could not set up rendering for this terrain.

@@ -61,6 +61,8 @@ pub struct OverlayInfo {
     pub frame_depth: Option<crate::visibility::frame_depth::FrameDepthStats>,
     /// What the object shadow cache redrew this frame (scenes with casters, shadows on).
     pub shadow_cache: Option<super::object_shadow::ShadowCacheStats>,
+    /// A streamed terrain's GPU tiles.
+    pub tile_atlas: Option<super::tile_atlas::AtlasStats>,
     /// The occlusion buffers and portal regions (`Visibility::debug_images`), when
     /// [`OverlayControls::show_buffers`] asks for them.
     pub debug_buffers: Vec<(String, image::RgbaImage)>,
@@ -163,6 +165,10 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             "largest screen-space error: {:.3} px",
             v.max_error_px / scale
         ),
+    ])
+    .chain(v.streaming.map(|s| s.describe()))
+    .chain(info.tile_atlas.map(|a| a.describe()))
+    .chain([
         format!("CPU ms: {}", stage_ms.join(", ")),
         format!(
             "shadow casters: {}{}; static layer (Ds) {}, AO {}",

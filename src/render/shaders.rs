@@ -30,13 +30,27 @@ pub const SUN_SHADOW: ShaderSource = ShaderSource {
     ),
 };
 
+/// The terrain held whole (`terrain_grid.wgsl`: one height and one normal texture).
 pub const TERRAIN: ShaderSource = ShaderSource {
     file_name: "terrain.wgsl",
     code: concat!(
         include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl"),
-        include_str!("../../shaders/terrain.wgsl")
+        include_str!("../../shaders/terrain.wgsl"),
+        include_str!("../../shaders/terrain_grid.wgsl")
+    ),
+};
+
+/// The terrain streamed from a tile atlas.
+pub const TERRAIN_TILES: ShaderSource = ShaderSource {
+    file_name: "terrain_tiles.wgsl",
+    code: concat!(
+        include_str!("../../shaders/sky.wgsl"),
+        include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/sun_shadow.wgsl"),
+        include_str!("../../shaders/terrain.wgsl"),
+        include_str!("../../shaders/terrain_tiles.wgsl")
     ),
 };
 
@@ -89,6 +103,7 @@ pub const ALL: &[ShaderSource] = &[
     COMMON,
     SUN_SHADOW,
     TERRAIN,
+    TERRAIN_TILES,
     MESH,
     AO,
     COMPOSITE,
@@ -110,6 +125,9 @@ impl ShaderSource {
 mod tests {
     use super::*;
 
+    /// Files only ever appended to another (named by the source they complete), never a program.
+    const PARTS: &[&str] = &["terrain_grid.wgsl"];
+
     fn parse_and_validate(source: &ShaderSource) -> Result<naga::Module, String> {
         let module = naga::front::wgsl::parse_str(source.code)
             .map_err(|e| format!("{}: {}", source.file_name, e.emit_to_string(source.code)))?;
@@ -129,7 +147,7 @@ mod tests {
             .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
             .filter_map(|e| e.ok())
             .map(|e| e.file_name().to_string_lossy().into_owned())
-            .filter(|n| n.ends_with(".wgsl"))
+            .filter(|n| n.ends_with(".wgsl") && !PARTS.contains(&n.as_str()))
             .collect();
         on_disk.sort();
         let mut registered: Vec<String> = ALL.iter().map(|s| s.file_name.to_string()).collect();
@@ -188,6 +206,7 @@ mod tests {
         let terrain = parse(&TERRAIN);
         assert_twins::<FrameUniform>(&terrain);
         assert_twins::<TerrainUniform>(&terrain);
+        assert_twins::<TerrainUniform>(&parse(&TERRAIN_TILES));
         assert_twins::<SunShadowUniform>(&terrain);
         let ao = parse(&AO);
         assert_twins::<AoUniform>(&ao);

@@ -86,7 +86,7 @@ impl SunShadow {
         map: &LitHeights,
         bound: Bound<'_>,
     ) -> wgpu::BindGroup {
-        let texture = super::terrain_pass::upload_texture(
+        let texture = super::texture_upload::upload_texture(
             gpu,
             "SunShadow::lit_heights",
             map.side,

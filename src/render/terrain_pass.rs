@@ -11,20 +11,24 @@
 //! [`super::terrain_shade`]; the LOD-colour and wireframe views, and GL (see
 //! [`Gpu::depth_is_precise`]), shade them as drawn.
 
+use std::sync::Arc;
+
 use glam::{DVec3, Vec3};
 use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
-use super::gpu_data::{NodeInstance, TerrainUniform, NULL_HEIGHT_SENTINEL};
+use super::gpu_data::{NodeInstance, TerrainUniform};
 use super::imagery_texture::{ImageryTexture, Tiling};
 use super::instance_buffer::InstanceBuffer;
 use super::layers::Layer;
 use super::shaders;
+use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group};
 use super::terrain_shade::TerrainShade;
+use super::tile_atlas::TileAtlas;
 use super::upload_version::UploadVersion;
 use crate::camera::Camera;
-use crate::terrain::normals::packed_normals;
 use crate::terrain::select::Selection;
+use crate::terrain::tiles::stream::StreamedTerrain;
 use crate::terrain::Terrain;
 
 /// The heightmap does not fit this device.
@@ -96,6 +100,44 @@ pub struct TerrainPass {
     /// The imagery's north-west corner (local metres) and 1 / its size; `None`: no imagery.
     imagery_placement: Option<(glam::DVec2, glam::DVec2)>,
     imagery_tiling: Tiling,
+    /// The terrain program: heights held whole, or streamed.
+    shader: shaders::ShaderSource,
+    /// A streamed terrain's GPU tiles, and the stream they come from.
+    tiles: Option<(TileAtlas, Arc<StreamedTerrain>)>,
+}
+
+/// Where a drawn terrain's samples lie: its grid's size, spacing, origin and height range.
+struct DrawnGrid {
+    side: u32,
+    spacing_m: glam::DVec2,
+    origin_m: DVec3,
+    height_range_m: (f32, f32),
+}
+
+impl DrawnGrid {
+    fn of(terrain: &Terrain) -> Self {
+        match &terrain.stream {
+            Some(s) => {
+                let p = &s.set.index.params;
+                let [lo, hi] = s.set.index.height_range_m;
+                Self {
+                    side: p.side,
+                    spacing_m: glam::DVec2::from(p.spacing_m),
+                    origin_m: DVec3::from(p.origin_m),
+                    height_range_m: (lo, hi),
+                }
+            }
+            None => {
+                let h = &terrain.heightmap;
+                Self {
+                    side: h.side(),
+                    spacing_m: h.spacing_m(),
+                    origin_m: h.origin_m(),
+                    height_range_m: h.height_range_m(),
+                }
+            }
+        }
+    }
 }
 
 impl TerrainPass {
@@ -108,11 +150,13 @@ impl TerrainPass {
         object_shadows: bool,
     ) -> Result<Self, TextureTooLarge> {
         let device = &gpu.device;
-        let heightmap = &terrain.heightmap;
-        let side = heightmap.side();
+        let grid = DrawnGrid::of(terrain);
         let max = device.limits().max_texture_dimension_2d;
-        if side > max {
-            return Err(TextureTooLarge { side, max });
+        if terrain.stream.is_none() && grid.side > max {
+            return Err(TextureTooLarge {
+                side: grid.side,
+                max,
+            });
         }
         let uniform = device.create_buffer(&wgpu::BufferDescriptor {
             label: Some("TerrainPass::uniform"),
@@ -121,8 +165,23 @@ impl TerrainPass {
             mapped_at_creation: false,
         });
         let imagery = ImageryTexture::new(gpu, terrain.imagery.as_deref());
-        let (layout, bind_group) = heightmap_bind_group(gpu, heightmap, &uniform, &imagery.view);
-        let patch_cells = terrain.pyramid.patch_cells();
+        let (shader, tiles, (layout, bind_group)) = match &terrain.stream {
+            Some(stream) => {
+                let atlas = TileAtlas::new(gpu, stream, &terrain.heightmap);
+                let groups = tile_atlas_bind_group(gpu, &atlas, &uniform, &imagery.view);
+                (
+                    shaders::TERRAIN_TILES,
+                    Some((atlas, stream.clone())),
+                    groups,
+                )
+            }
+            None => (
+                shaders::TERRAIN,
+                None,
+                heightmap_bind_group(gpu, &terrain.heightmap, &uniform, &imagery.view),
+            ),
+        };
+        let patch_cells = terrain.drawn_pyramid().patch_cells();
         let indices = patch_indices(patch_cells);
         let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
             label: Some("TerrainPass::patch_indices"),
@@ -140,8 +199,16 @@ impl TerrainPass {
             depth_format,
             wgpu::PolygonMode::Fill,
             Fragment::DepthOnly,
+            shader,
         );
-        let shade = TerrainShade::new(gpu, frame_layout, &layout, shadow_layout, object_shadows);
+        let shade = TerrainShade::new(
+            gpu,
+            frame_layout,
+            &layout,
+            shadow_layout,
+            object_shadows,
+            shader,
+        );
         Ok(Self {
             depth_pipeline,
             forward_pipeline: None,
@@ -161,12 +228,14 @@ impl TerrainPass {
             instances: InstanceBuffer::new(gpu, "TerrainPass::instances", 256),
             instance_count: 0,
             patch_cells,
-            side,
-            spacing_m: heightmap.spacing_m(),
-            origin_m: heightmap.origin_m(),
-            height_range_m: heightmap.height_range_m(),
+            side: grid.side,
+            spacing_m: grid.spacing_m,
+            origin_m: grid.origin_m,
+            height_range_m: grid.height_range_m,
             imagery_placement: imagery.placement,
             imagery_tiling: imagery.tiling,
+            shader,
+            tiles,
         })
     }
 
@@ -176,9 +245,13 @@ impl TerrainPass {
         gpu: &Gpu,
         camera: &Camera,
         selection: &Selection,
-        pyramid: &crate::terrain::pyramid::Pyramid,
+        terrain: &Terrain,
         options: &super::RenderOptions,
     ) {
+        let pyramid = terrain.drawn_pyramid();
+        if let Some((atlas, stream)) = &mut self.tiles {
+            atlas.sync(gpu, stream, selection);
+        }
         let max_snap = if options.stitch_seams {
             1u32 << pyramid.leaf_depth()
         } else {
@@ -221,6 +294,7 @@ impl TerrainPass {
                 self.depth_format,
                 wgpu::PolygonMode::Line,
                 shaded,
+                self.shader,
             ));
         }
         if self.forward && self.forward_pipeline.is_none() {
@@ -230,6 +304,7 @@ impl TerrainPass {
                 self.depth_format,
                 wgpu::PolygonMode::Fill,
                 shaded,
+                self.shader,
             ));
         }
         let uniform = self.uniform_for(camera, options.debug_view);
@@ -237,6 +312,9 @@ impl TerrainPass {
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
         let mut snapshot: Vec<u8> = bytemuck::cast_slice(&instances).to_vec();
         snapshot.extend_from_slice(bytemuck::bytes_of(&uniform));
+        if let Some((atlas, _)) = &self.tiles {
+            snapshot.extend_from_slice(&atlas.version().to_le_bytes());
+        }
         self.upload.record(snapshot);
     }
 
@@ -256,10 +334,17 @@ impl TerrainPass {
         let anchor_world =
             self.origin_m + DVec3::new(ax * self.spacing_m.x, 0.0, az * self.spacing_m.y);
         let offset: Vec3 = (anchor_world - camera.position_m).as_vec3();
+        let tiles = self
+            .tiles
+            .as_ref()
+            .map_or(Default::default(), |(atlas, _)| atlas.params);
         TerrainUniform {
             world_rel_from_clip: camera.clip_from_world_rel().inverse().to_cols_array_2d(),
             anchor_offset_m: offset.to_array(),
-            inv_side: 1.0 / self.side as f32,
+            inv_side: match &self.tiles {
+                Some((atlas, _)) => 1.0 / atlas.params.proxy_side as f32,
+                None => 1.0 / self.side as f32,
+            },
             anchor_sample: [ax as i32, az as i32],
             spacing_m: [self.spacing_m.x as f32, self.spacing_m.y as f32],
             patch_cells: self.patch_cells,
@@ -282,6 +367,10 @@ impl TerrainPass {
             imagery_border_texels: self.imagery_tiling.border as f32,
             imagery_tiles_x: self.imagery_tiling.tiles.0,
             imagery_tiles_y: self.imagery_tiling.tiles.1,
+            tile_cells_log2: tiles.tile_cells_log2,
+            finest_level: tiles.finest_level,
+            page_side: tiles.page_side,
+            proxy_stride_log2: tiles.proxy_stride_log2,
             _pad_end: 0,
         }
     }
@@ -334,6 +423,11 @@ impl TerrainPass {
         self.shade.bind_depth(gpu, view);
     }
 
+    /// A streamed terrain's GPU tiles.
+    pub fn tile_atlas_stats(&self) -> Option<super::tile_atlas::AtlasStats> {
+        self.tiles.as_ref().map(|(atlas, _)| atlas.stats())
+    }
+
     /// Draw calls this pass issues this frame (the patches, and the deferred shading's grid).
     pub fn draw_calls(&self) -> u32 {
         if self.instance_count == 0 {
@@ -364,60 +458,6 @@ fn pair((a, b): (u32, u32)) -> [f32; 2] {
     [a as f32, b as f32]
 }
 
-/// Group 1 of the terrain pipeline: uniform, heights, normals and their sampler, imagery and its.
-fn terrain_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
-    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-        label: Some("TerrainPass::layout"),
-        entries: &[
-            super::uniform_layout_entry(0),
-            super::texture_2d_layout_entry(1, false, wgpu::ShaderStages::VERTEX_FRAGMENT),
-            super::texture_2d_layout_entry(2, true, wgpu::ShaderStages::VERTEX_FRAGMENT),
-            wgpu::BindGroupLayoutEntry {
-                binding: 3,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            },
-            super::texture_array::array_entry(4),
-            wgpu::BindGroupLayoutEntry {
-                binding: 5,
-                visibility: wgpu::ShaderStages::FRAGMENT,
-                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
-                count: None,
-            },
-        ],
-    })
-}
-
-/// A `side`² texture of `format` filled with `data`, for sampling.
-pub(super) fn upload_texture(
-    gpu: &Gpu,
-    label: &str,
-    side: u32,
-    format: wgpu::TextureFormat,
-    data: &[u8],
-) -> wgpu::Texture {
-    gpu.device.create_texture_with_data(
-        &gpu.queue,
-        &wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width: side,
-                height: side,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        },
-        wgpu::util::TextureDataOrder::LayerMajor,
-        data,
-    )
-}
-
 /// What a patch pipeline's fragment stage does.
 #[derive(Clone, Copy, Debug)]
 enum Fragment {
@@ -433,6 +473,7 @@ fn create_pipeline(
     depth_format: wgpu::TextureFormat,
     polygon_mode: wgpu::PolygonMode,
     fragment: Fragment,
+    shader: shaders::ShaderSource,
 ) -> wgpu::RenderPipeline {
     let (output, entry) = match fragment {
         Fragment::DepthOnly => (
@@ -451,7 +492,7 @@ fn create_pipeline(
         }
     }
     let device = &gpu.device;
-    let module = shaders::TERRAIN.module(device);
+    let module = shader.module(device);
     let attributes = wgpu::vertex_attr_array![
         0 => Sint32x2,
         1 => Uint32x2,
@@ -494,89 +535,4 @@ fn create_pipeline(
         multiview_mask: None,
         cache: None,
     })
-}
-
-/// The terrain's bind group 1: the uniform, the heights (nulls as the sentinel), the packed normals
-/// and their sampler.
-fn heightmap_bind_group(
-    gpu: &Gpu,
-    heightmap: &crate::terrain::heightmap::Heightmap,
-    uniform: &wgpu::Buffer,
-    imagery: &wgpu::TextureView,
-) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
-    let device = &gpu.device;
-    let side = heightmap.side();
-    let heights: Vec<f32> = heightmap
-        .raw_heights()
-        .iter()
-        .map(|h| {
-            if h.is_finite() {
-                *h
-            } else {
-                NULL_HEIGHT_SENTINEL
-            }
-        })
-        .collect();
-    let heights_tex = upload_texture(
-        gpu,
-        "TerrainPass::heights",
-        side,
-        wgpu::TextureFormat::R32Float,
-        bytemuck::cast_slice(&heights),
-    );
-    let normals = packed_normals(heightmap);
-    let normals_tex = upload_texture(
-        gpu,
-        "TerrainPass::normals",
-        side,
-        wgpu::TextureFormat::Rgba8Snorm,
-        bytemuck::cast_slice(&normals),
-    );
-    let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-        label: Some("TerrainPass::normal_sampler"),
-        mag_filter: wgpu::FilterMode::Linear,
-        min_filter: wgpu::FilterMode::Linear,
-        ..Default::default()
-    });
-    let imagery_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
-        label: Some("TerrainPass::imagery_sampler"),
-        mag_filter: wgpu::FilterMode::Linear,
-        min_filter: wgpu::FilterMode::Linear,
-        mipmap_filter: wgpu::MipmapFilterMode::Linear,
-        ..Default::default()
-    });
-    let layout = terrain_layout(device);
-    let heights_view = heights_tex.create_view(&Default::default());
-    let normals_view = normals_tex.create_view(&Default::default());
-    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("TerrainPass::bind_group"),
-        layout: &layout,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: uniform.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: wgpu::BindingResource::TextureView(&heights_view),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: wgpu::BindingResource::TextureView(&normals_view),
-            },
-            wgpu::BindGroupEntry {
-                binding: 3,
-                resource: wgpu::BindingResource::Sampler(&sampler),
-            },
-            wgpu::BindGroupEntry {
-                binding: 4,
-                resource: wgpu::BindingResource::TextureView(imagery),
-            },
-            wgpu::BindGroupEntry {
-                binding: 5,
-                resource: wgpu::BindingResource::Sampler(&imagery_sampler),
-            },
-        ],
-    });
-    (layout, bind_group)
 }

@@ -17,6 +17,8 @@ use super::shaders;
 const GRID_VERTICES: u32 = super::composite_pass::SKY_GRID_VERTICES;
 
 pub struct TerrainShade {
+    /// The terrain program (heights held whole or streamed).
+    shader: shaders::ShaderSource,
     /// Group 3: the static layer's depth.
     depth_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
@@ -38,6 +40,7 @@ impl TerrainShade {
         terrain_layout: &wgpu::BindGroupLayout,
         shadow_layout: &wgpu::BindGroupLayout,
         object_shadows: bool,
+        shader: shaders::ShaderSource,
     ) -> Self {
         let device = &gpu.device;
         let depth_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -58,8 +61,9 @@ impl TerrainShade {
             ],
             immediate_size: 0,
         });
-        let pipeline = create_pipeline(gpu, &pipeline_layout, object_shadows);
+        let pipeline = create_pipeline(gpu, &pipeline_layout, object_shadows, shader);
         Self {
+            shader,
             depth_layout,
             pipeline_layout,
             pipeline,
@@ -86,7 +90,12 @@ impl TerrainShade {
     pub fn prepare(&mut self, gpu: &Gpu, shadows: bool) {
         self.shadows = shadows;
         if self.object_shadows && !shadows && self.unshadowed_pipeline.is_none() {
-            self.unshadowed_pipeline = Some(create_pipeline(gpu, &self.pipeline_layout, false));
+            self.unshadowed_pipeline = Some(create_pipeline(
+                gpu,
+                &self.pipeline_layout,
+                false,
+                self.shader,
+            ));
         }
     }
 
@@ -118,10 +127,11 @@ fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
     object_shadows: bool,
+    shader: shaders::ShaderSource,
 ) -> wgpu::RenderPipeline {
     let output = Output::Layer { object_shadows };
     let constants = output.constants();
-    let module = shaders::TERRAIN.module(&gpu.device);
+    let module = shader.module(&gpu.device);
     gpu.device
         .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("TerrainShade::pipeline"),

@@ -3,6 +3,8 @@
 
 use std::path::PathBuf;
 
+use crate::terrain::heightmap::HeightmapError;
+
 use glam::DVec2;
 
 use super::{load_scene, sidecar, Scene, SceneError, TerrainConfig};
@@ -79,22 +81,53 @@ impl WorldSource {
     }
 }
 
-/// A tile set's finest level that fits the sample budget, as a terrain.
+/// A tile set, drawn as it streams; the CPU works on its finest level within
+/// [`STREAM_PROXY_MAX_SAMPLES`], held whole.
 fn tile_set_terrain(dir: &std::path::Path) -> Result<Scene, SceneError> {
-    use crate::terrain::heightmap::{HeightmapError, DEFAULT_MAX_SAMPLES};
+    use crate::terrain::tiles::stream::{DEFAULT_LOADERS, DEFAULT_TILE_BUDGET_BYTES};
+    let terrain = streamed_terrain(
+        dir,
+        STREAM_PROXY_MAX_SAMPLES,
+        DEFAULT_TILE_BUDGET_BYTES,
+        DEFAULT_LOADERS,
+    )?;
+    Ok(Scene::terrain_only(terrain))
+}
+
+/// A tile set as a terrain drawn as it streams (tiles in `budget_bytes` of RAM, read by `loaders`
+/// threads), over its finest level within `proxy_max_samples` held whole for the CPU.
+pub fn streamed_terrain(
+    dir: &std::path::Path,
+    proxy_max_samples: u64,
+    budget_bytes: u64,
+    loaders: usize,
+) -> Result<crate::terrain::Terrain, HeightmapError> {
+    use crate::terrain::tiles::stream::StreamedTerrain;
     let set =
         crate::terrain::tiles::read::TileSet::open(dir).map_err(|e| HeightmapError::BadSpec {
             path: dir.to_path_buf(),
             detail: format!("{e:#}"),
         })?;
-    let level = set.finest_level_within(DEFAULT_MAX_SAMPLES);
-    let map = set.assemble_level(level)?;
+    let level = set.finest_level_within(proxy_max_samples);
+    let mut map = set.assemble_level(level)?;
     map.check_drawable()?;
-    let label = format!("tile set {} (level {level})", dir.display());
-    Ok(Scene::terrain_only(crate::terrain::Terrain::new(
-        map, label,
-    )))
+    map.add_note(
+        "drawn at full resolution as its tiles stream; this level serves placement, collisions and the sun's horizon (terrain occlusion off: it would not be conservative for the finer surface drawn)"
+            .to_string(),
+    );
+    let label = format!("tile set {} (streamed)", dir.display());
+    let mut terrain = crate::terrain::Terrain::new(map, label);
+    terrain.stream = Some(std::sync::Arc::new(StreamedTerrain::new(
+        std::sync::Arc::new(set),
+        budget_bytes,
+        loaders,
+    )));
+    Ok(terrain)
 }
+
+/// Samples of the level of a tile set the CPU holds whole (placement, collisions, sun horizon):
+/// 4097², 64 MiB of heights.
+pub const STREAM_PROXY_MAX_SAMPLES: u64 = 4097 * 4097;
 
 fn heightmap_config(
     path: &std::path::Path,

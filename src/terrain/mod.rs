@@ -12,14 +12,21 @@ pub mod select;
 pub mod sun_shadow;
 pub mod tiles;
 
+use std::sync::Arc;
+
 use heightmap::Heightmap;
 use pyramid::Pyramid;
+use tiles::stream::StreamedTerrain;
 
 /// A loaded terrain: its samples, its pyramid and what it is.
 #[derive(Clone, Debug)]
 pub struct Terrain {
+    /// The samples the CPU works on (placement, collisions, shadows, culling). For a streamed
+    /// terrain, a coarse level of its tile set held whole.
     pub heightmap: Heightmap,
     pub pyramid: Pyramid,
+    /// Drawn from this tile set as it streams, not from `heightmap`.
+    pub stream: Option<Arc<StreamedTerrain>>,
     /// What the data is, shown to the user (e.g. "real DEM: Jacksboro fault, USGS 3″").
     pub label: String,
     /// An orthophoto draped over the ground, if the scene or command line gives one.
@@ -34,6 +41,24 @@ impl Terrain {
             pyramid,
             label: label.into(),
             imagery: None,
+            stream: None,
+        }
+    }
+
+    /// The pyramid the terrain is drawn from: the tile set's when streamed (full resolution), else
+    /// the heightmap's.
+    pub fn drawn_pyramid(&self) -> &Pyramid {
+        match &self.stream {
+            Some(s) => &s.set.pyramid,
+            None => &self.pyramid,
+        }
+    }
+
+    /// World box of a node of [`Terrain::drawn_pyramid`]; `None` where it holds no data.
+    pub fn node_aabb(&self, id: pyramid::NodeId) -> Option<(glam::DVec3, glam::DVec3)> {
+        match &self.stream {
+            Some(s) => s.set.pyramid.world_aabb(&s.frame, id),
+            None => self.pyramid.world_aabb(&self.heightmap, id),
         }
     }
 
@@ -61,7 +86,8 @@ impl Terrain {
 
     /// Triangles drawn when every leaf is drawn (the full-resolution count the LOD is compared with).
     pub fn full_resolution_triangles(&self) -> u64 {
-        let leaves = 1u64 << (2 * self.pyramid.leaf_depth());
-        leaves * 2 * u64::from(self.pyramid.patch_cells()).pow(2)
+        let pyramid = self.drawn_pyramid();
+        let leaves = 1u64 << (2 * pyramid.leaf_depth());
+        leaves * 2 * u64::from(pyramid.patch_cells()).pow(2)
     }
 }

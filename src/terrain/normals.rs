@@ -4,10 +4,11 @@
 use glam::Vec3;
 
 use super::heightmap::Heightmap;
+use super::pyramid::SampleGrid;
 
 /// Unit normal at grid sample (x, z) by central differences (one-sided at nulls and edges);
 /// straight up where no neighbour in a direction exists.
-pub fn normal_at(heightmap: &Heightmap, x: u32, z: u32) -> Vec3 {
+pub fn normal_at(heightmap: &impl SampleGrid, x: u32, z: u32) -> Vec3 {
     let Some(h) = heightmap.get(x, z) else {
         return Vec3::Y;
     };
@@ -32,7 +33,7 @@ pub const CONCAVITY_RADIUS_M: f64 = 25.0;
 /// How far the ground at (x, z) lies below the mean of the non-null samples
 /// [`CONCAVITY_RADIUS_M`] away along ±x and ±z, per metre of that distance: positive in gullies
 /// and hollows, negative on ridges and knolls, 0 on a plane (and where no neighbour exists).
-pub fn concavity_at(heightmap: &Heightmap, x: u32, z: u32) -> f32 {
+pub fn concavity_at(heightmap: &impl SampleGrid, x: u32, z: u32) -> f32 {
     let Some(h) = heightmap.get(x, z) else {
         return 0.0;
     };
@@ -70,16 +71,15 @@ pub fn packed_normals(heightmap: &Heightmap) -> Vec<[i8; 4]> {
         .into_par_iter()
         .map(|i| {
             let (x, z) = (i % side, i / side);
-            let n = normal_at(heightmap, x, z);
-            let q = |v: f32| (v.clamp(-1.0, 1.0) * 127.0).round() as i8;
-            [
-                q(n.x),
-                q(n.y),
-                q(n.z),
-                q(4.0 * concavity_at(heightmap, x, z)),
-            ]
+            pack_normal(normal_at(heightmap, x, z), concavity_at(heightmap, x, z))
         })
         .collect()
+}
+
+/// A normal and a concavity as one `Rgba8Snorm` texel (w = concavity ×4, clamped to ±1).
+pub fn pack_normal(n: Vec3, concavity: f32) -> [i8; 4] {
+    let q = |v: f32| (v.clamp(-1.0, 1.0) * 127.0).round() as i8;
+    [q(n.x), q(n.y), q(n.z), q(4.0 * concavity)]
 }
 
 #[cfg(test)]

@@ -153,6 +153,8 @@ pub struct VisibilityStats {
     pub shadow_casters: u32,
     /// CPU time of the whole visibility stage, milliseconds.
     pub total_ms: f64,
+    /// A streamed terrain's extra error and tile cache.
+    pub streaming: Option<crate::terrain::tiles::stream::StreamingStats>,
 }
 
 impl VisibilityStats {
@@ -284,9 +286,20 @@ pub struct Visibility {
     seen_trees: HashSet<u32>,
     /// The shadow casters of the last sun.
     shadow_cache: shadow_casters::ShadowCache,
+    /// A streamed terrain draws what is loaded and never waits for tiles (the window); otherwise
+    /// every frame waits for the tiles it needs (headless output is final).
+    stream_without_waiting: bool,
 }
 
 impl Visibility {
+    /// State for a window: a streamed terrain draws what has loaded, never waiting for tiles.
+    pub fn never_waiting_for_tiles() -> Self {
+        Self {
+            stream_without_waiting: true,
+            ..Self::default()
+        }
+    }
+
     /// The occlusion culler, once occlusion has run.
     pub fn occlusion(&self) -> Option<&OcclusionCuller> {
         self.occlusion.as_ref()
@@ -397,11 +410,16 @@ impl Visibility {
             frustum_cull: techniques.frustum_cull,
             previous: self.previous_view.replace(PreviousView::of(camera)),
         };
-        let mut selection = select(&terrain.pyramid, &terrain.heightmap, camera, &params);
+        let mut selection = match &terrain.stream {
+            Some(s) if self.stream_without_waiting => s.select(camera, &params),
+            Some(s) => s.select_complete(camera, &params),
+            None => select(&terrain.pyramid, &terrain.heightmap, camera, &params),
+        };
         let mut stats = VisibilityStats {
             terrain_select_ms: start.elapsed().as_secs_f64() * 1e3,
             terrain_frustum_culled: selection.frustum_culled,
             max_error_px: selection.max_error_px,
+            streaming: terrain.stream.as_ref().map(|s| s.stats(&selection)),
             stages: Stages {
                 terrain: true,
                 trees: !objects.trees.is_empty(),
@@ -435,7 +453,7 @@ impl Visibility {
         } else {
             None
         };
-        let patch = u64::from(terrain.pyramid.patch_cells());
+        let patch = u64::from(terrain.drawn_pyramid().patch_cells());
         stats.terrain_nodes = selection.nodes.len() as u32;
         stats.terrain_triangles = selection.nodes.len() as u64 * patch * patch * 2;
 
@@ -491,8 +509,7 @@ impl Visibility {
         let before = selection.nodes.len();
         selection.nodes.retain(|n| {
             terrain
-                .pyramid
-                .world_aabb(&terrain.heightmap, n.id)
+                .node_aabb(n.id)
                 .is_none_or(|(lo, hi)| !culler.is_occluded(lo, hi))
         });
         stats.occlusion.terrain_culled = (before - selection.nodes.len()) as u32;
@@ -519,8 +536,7 @@ fn portal_stage(
             let before = selection.nodes.len();
             selection.nodes.retain(|n| {
                 terrain
-                    .pyramid
-                    .world_aabb(&terrain.heightmap, n.id)
+                    .node_aabb(n.id)
                     .is_none_or(|(lo, hi)| v.visible(crate::scene::cpg::OUTDOORS, lo, hi))
             });
             stats.portal_terrain_culled = (before - selection.nodes.len()) as u32;

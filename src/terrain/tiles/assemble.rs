@@ -58,7 +58,7 @@ impl TileSet {
             .get(level as usize)
             .map_or(0.0, |l| l.max_error_m);
         map.add_note(format!(
-            "tile set level {level} of 0–{} (stride {stride}): up to {error:.3} m from the full-resolution surface, beyond the selection's own error",
+            "tile set level {level} of 0–{} (stride {stride}): up to {error:.3} m from the full-resolution surface",
             self.layout.levels() - 1
         ));
         Ok(map)

@@ -122,6 +122,18 @@ impl TileCache {
         self.lock().resident.contains_key(&id)
     }
 
+    /// Every resident tile (without marking any used).
+    pub fn resident(&self) -> Vec<TileId> {
+        self.lock().resident.keys().copied().collect()
+    }
+
+    /// Caps the samples held at `bytes` from the next tile loaded on (the GPU atlas has room for
+    /// no more).
+    pub fn limit_budget_bytes(&self, bytes: u64) {
+        let mut state = self.lock();
+        state.stats.budget_bytes = state.stats.budget_bytes.min(bytes);
+    }
+
     /// Why a tile failed to load, if it did.
     pub fn failure(&self, id: TileId) -> Option<String> {
         self.lock().failed.get(&id).cloned()

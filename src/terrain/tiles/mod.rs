@@ -18,9 +18,11 @@ pub mod cache;
 pub mod fetch;
 pub mod index;
 mod measure;
+pub mod pages;
 pub mod read;
 pub mod source;
 pub mod stream;
+pub mod tile_grid;
 mod tile_tiff;
 pub mod write;
 

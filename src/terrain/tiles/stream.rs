@@ -8,7 +8,7 @@ use std::sync::Arc;
 use anyhow::Result;
 use glam::{DVec2, DVec3};
 
-use super::cache::{TileCache, TileSamples};
+use super::cache::{CacheStats, TileCache, TileSamples};
 use super::read::TileSet;
 use super::TileId;
 use crate::camera::Camera;
@@ -16,11 +16,58 @@ use crate::frustum::Frustum;
 use crate::terrain::pyramid::{GridFrame, NodeId};
 use crate::terrain::select::{select_drawable, SelectParams, Selection};
 
+/// RAM for a streamed terrain's tiles unless told otherwise (the GPU atlas holds as many).
+pub const DEFAULT_TILE_BUDGET_BYTES: u64 = 128 << 20;
+
+/// Loader threads reading tiles (more than cores: they mostly wait on disk or network).
+pub const DEFAULT_LOADERS: usize = 4;
+
+/// What streaming cost a frame and where the cache stands, for the overlay, `render` and the bench.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StreamingStats {
+    /// Extra screen-space error of drawing loaded ancestors for nodes still waiting, pixels.
+    pub error_px: f32,
+    /// Nodes drawn by an ancestor while their tile loads (or failed).
+    pub waiting_nodes: u32,
+    pub cache: CacheStats,
+}
+
+impl StreamingStats {
+    /// "streaming: +0.00 px (0 nodes waiting); tiles 120 in RAM (30.2 of 128 MiB), 3 loading,
+    /// 10 queued, 0 failed, 431 loaded".
+    pub fn describe(&self) -> String {
+        let c = &self.cache;
+        let mib = |b: u64| b as f64 / f64::from(1u32 << 20);
+        format!(
+            "streaming: +{:.2} px ({} node{} waiting); tiles {} in RAM ({:.1} of {:.0} MiB), {} loading, {} queued, {} failed, {} loaded",
+            self.error_px,
+            self.waiting_nodes,
+            if self.waiting_nodes == 1 { "" } else { "s" },
+            c.resident,
+            mib(c.bytes),
+            mib(c.budget_bytes),
+            c.in_flight,
+            c.queued,
+            c.failed,
+            c.loaded
+        )
+    }
+}
+
 /// A tile set and the cache streaming it.
 pub struct StreamedTerrain {
     pub set: Arc<TileSet>,
     pub cache: TileCache,
     pub frame: GridFrame,
+}
+
+impl std::fmt::Debug for StreamedTerrain {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StreamedTerrain")
+            .field("location", &self.set.location)
+            .field("cache", &self.cache.stats())
+            .finish()
+    }
 }
 
 impl StreamedTerrain {
@@ -110,6 +157,15 @@ impl StreamedTerrain {
             if !arrived {
                 return selection;
             }
+        }
+    }
+
+    /// What `selection` (one of this stream's) cost, and the cache now.
+    pub fn stats(&self, selection: &Selection) -> StreamingStats {
+        StreamingStats {
+            error_px: selection.streaming_error_px,
+            waiting_nodes: selection.waiting.len() as u32,
+            cache: self.cache.stats(),
         }
     }
 

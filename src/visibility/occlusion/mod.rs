@@ -157,7 +157,10 @@ impl OcclusionCuller {
             stats.static_reused = true;
         } else {
             let horizon_start = Instant::now();
+            // A streamed terrain draws finer than the samples held here, so a horizon from them
+            // could hide what its real surface shows.
             self.horizon = (self.cells.usable
+                && terrain.stream.is_none()
                 && self.camera_above_terrain(terrain, selection, camera))
             .then(|| {
                 Horizon::build(

@@ -1,0 +1,180 @@
+//! Group 1 of the terrain pipelines: the uniform, the heights and normals (one texture each, or a
+//! streamed terrain's tile atlas and page table), the imagery and the samplers.
+
+use super::gpu::Gpu;
+use super::gpu_data::NULL_HEIGHT_SENTINEL;
+use super::texture_upload::upload_texture;
+use super::tile_atlas::TileAtlas;
+use crate::terrain::heightmap::Heightmap;
+use crate::terrain::normals::packed_normals;
+
+/// Where group 1 finds the heights and normals.
+#[derive(Clone, Copy)]
+enum Heights {
+    /// One 2D texture each.
+    Grid,
+    /// Texture arrays of tiles, and the page table (binding 6).
+    Tiles,
+}
+
+fn terrain_layout(device: &wgpu::Device, heights: Heights) -> wgpu::BindGroupLayout {
+    let dimension = match heights {
+        Heights::Grid => wgpu::TextureViewDimension::D2,
+        Heights::Tiles => wgpu::TextureViewDimension::D2Array,
+    };
+    let texture = |binding, sample_type| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+        ty: wgpu::BindingType::Texture {
+            sample_type,
+            view_dimension: dimension,
+            multisampled: false,
+        },
+        count: None,
+    };
+    let sampler = |binding| wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::FRAGMENT,
+        ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Filtering),
+        count: None,
+    };
+    let mut entries = vec![
+        super::uniform_layout_entry(0),
+        texture(1, wgpu::TextureSampleType::Float { filterable: false }),
+        texture(2, wgpu::TextureSampleType::Float { filterable: true }),
+        sampler(3),
+        super::texture_array::array_entry(4),
+        sampler(5),
+    ];
+    if let Heights::Tiles = heights {
+        entries.push(wgpu::BindGroupLayoutEntry {
+            binding: 6,
+            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+            ty: wgpu::BindingType::Texture {
+                sample_type: wgpu::TextureSampleType::Uint,
+                view_dimension: wgpu::TextureViewDimension::D2,
+                multisampled: false,
+            },
+            count: None,
+        });
+        entries.push(super::texture_2d_layout_entry(
+            7,
+            true,
+            wgpu::ShaderStages::FRAGMENT,
+        ));
+    }
+    device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("TerrainPass::layout"),
+        entries: &entries,
+    })
+}
+
+/// Group 1 over the given height and normal views (and page table, for tiles).
+fn bind_group(
+    gpu: &Gpu,
+    heights: Heights,
+    uniform: &wgpu::Buffer,
+    views: [&wgpu::TextureView; 2],
+    pages_and_proxy: Option<[&wgpu::TextureView; 2]>,
+    imagery: &wgpu::TextureView,
+) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
+    let device = &gpu.device;
+    let normal_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("TerrainPass::normal_sampler"),
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        ..Default::default()
+    });
+    let imagery_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("TerrainPass::imagery_sampler"),
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        mipmap_filter: wgpu::MipmapFilterMode::Linear,
+        ..Default::default()
+    });
+    let layout = terrain_layout(device, heights);
+    let view = |binding, view| wgpu::BindGroupEntry {
+        binding,
+        resource: wgpu::BindingResource::TextureView(view),
+    };
+    let mut entries = vec![
+        wgpu::BindGroupEntry {
+            binding: 0,
+            resource: uniform.as_entire_binding(),
+        },
+        view(1, views[0]),
+        view(2, views[1]),
+        wgpu::BindGroupEntry {
+            binding: 3,
+            resource: wgpu::BindingResource::Sampler(&normal_sampler),
+        },
+        view(4, imagery),
+        wgpu::BindGroupEntry {
+            binding: 5,
+            resource: wgpu::BindingResource::Sampler(&imagery_sampler),
+        },
+    ];
+    if let Some([pages, proxy_normals]) = pages_and_proxy {
+        entries.push(view(6, pages));
+        entries.push(view(7, proxy_normals));
+    }
+    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("TerrainPass::bind_group"),
+        layout: &layout,
+        entries: &entries,
+    });
+    (layout, group)
+}
+
+/// Group 1 of a terrain held whole: its heights (nulls as the sentinel) and packed normals.
+pub(super) fn heightmap_bind_group(
+    gpu: &Gpu,
+    heightmap: &Heightmap,
+    uniform: &wgpu::Buffer,
+    imagery: &wgpu::TextureView,
+) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
+    let side = heightmap.side();
+    let heights: Vec<f32> = heightmap
+        .raw_heights()
+        .iter()
+        .map(|h| {
+            if h.is_finite() {
+                *h
+            } else {
+                NULL_HEIGHT_SENTINEL
+            }
+        })
+        .collect();
+    let heights_tex = upload_texture(
+        gpu,
+        "TerrainPass::heights",
+        side,
+        wgpu::TextureFormat::R32Float,
+        bytemuck::cast_slice(&heights),
+    );
+    let normals = packed_normals(heightmap);
+    let normals_tex = upload_texture(
+        gpu,
+        "TerrainPass::normals",
+        side,
+        wgpu::TextureFormat::Rgba8Snorm,
+        bytemuck::cast_slice(&normals),
+    );
+    let heights_view = heights_tex.create_view(&Default::default());
+    let normals_view = normals_tex.create_view(&Default::default());
+    let views = [&heights_view, &normals_view];
+    bind_group(gpu, Heights::Grid, uniform, views, None, imagery)
+}
+
+/// Group 1 of a streamed terrain: its tile atlas, page table and the normals of the level held
+/// whole.
+pub(super) fn tile_atlas_bind_group(
+    gpu: &Gpu,
+    atlas: &TileAtlas,
+    uniform: &wgpu::Buffer,
+    imagery: &wgpu::TextureView,
+) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
+    let views = [&atlas.heights_view, &atlas.normals_view];
+    let extra = Some([&atlas.pages_view, &atlas.proxy_normals_view]);
+    bind_group(gpu, Heights::Tiles, uniform, views, extra, imagery)
+}
