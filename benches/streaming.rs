@@ -7,7 +7,7 @@
 //! (`heritage-lod tile … --upsample 32769`), `HERITAGE_LOD_IN_MEMORY=1` also flies its finest level
 //! held whole (maps that fit), `HERITAGE_LOD_TILE_BUDGET_MIB` sets the RAM budget (default 128; the
 //! GPU atlas holds as many tiles), `HERITAGE_LOD_LOADERS` the loader threads (default 4),
-//! `HERITAGE_LOD_FRAMES` the frames (default 120).
+//! `HERITAGE_LOD_FRAMES` the frames (default 300: 10 s of flight).
 //!
 //! The flight: east at 250 m/s, 40 m over the highest ground below, 1280×720, 30 frames to a
 //! second of flight whatever the frames cost (so both paths draw the same cameras); the streamed
@@ -106,6 +106,8 @@ struct Flight {
     frame_ms: Vec<f64>,
     streaming_px: Vec<f64>,
     seconds: f64,
+    /// The GPU tiles after the last frame (streamed terrains).
+    atlas: Option<heritage_lod::render::tile_atlas::AtlasStats>,
 }
 
 /// Draws `cameras` in order through `visibility`.
@@ -114,13 +116,14 @@ fn fly(gpu: &Gpu, terrain: &Terrain, visibility: &mut Visibility, cameras: &[Cam
     let options = RenderOptions::default();
     let techniques = Techniques::default();
     let start = Instant::now();
-    let (mut frame_ms, mut streaming_px) = (Vec::new(), Vec::new());
+    let (mut frame_ms, mut streaming_px, mut atlas) = (Vec::new(), Vec::new(), None);
     for camera in cameras {
         let t0 = Instant::now();
         let list = visibility.build(terrain, &Default::default(), camera, &techniques, 0.0);
-        headless
+        let frame = headless
             .draw(gpu, terrain, camera, &list, &options)
             .expect("frame");
+        atlas = frame.stats.tile_atlas;
         frame_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         streaming_px.push(list.stats.streaming.map_or(0.0, |s| f64::from(s.error_px)));
     }
@@ -128,6 +131,7 @@ fn fly(gpu: &Gpu, terrain: &Terrain, visibility: &mut Visibility, cameras: &[Cam
         frame_ms,
         streaming_px,
         seconds: start.elapsed().as_secs_f64(),
+        atlas,
     }
 }
 
@@ -146,13 +150,18 @@ fn main() {
     let (dir, _keep) = tile_set();
     let budget = env_u64("HERITAGE_LOD_TILE_BUDGET_MIB", 128) << 20;
     let loaders = env_u64("HERITAGE_LOD_LOADERS", 4) as usize;
-    let frames = env_u64("HERITAGE_LOD_FRAMES", 120) as usize;
+    let frames = env_u64("HERITAGE_LOD_FRAMES", 300) as usize;
     let in_memory = std::env::var("HERITAGE_LOD_IN_MEMORY").is_ok() || _keep.is_some();
     let gpu = Gpu::headless().expect("an adapter");
     println!("adapter: {}", gpu.describe());
     let open = Instant::now();
-    let streamed =
-        streamed_terrain(&dir, STREAM_PROXY_MAX_SAMPLES, budget, loaders).expect("a tile set");
+    let streamed = streamed_terrain(
+        &dir.to_string_lossy(),
+        STREAM_PROXY_MAX_SAMPLES,
+        budget,
+        loaders,
+    )
+    .expect("a tile set");
     let stream = streamed.stream.clone().expect("streamed");
     let set = stream.set.clone();
     let p = &set.index.params;
@@ -205,10 +214,15 @@ fn main() {
         percentile(&flight.streaming_px, 1.0)
     );
     let mib = |b: u64| b as f64 / f64::from(1u32 << 20);
+    let atlas = flight.atlas.unwrap_or_default();
+    let tile_side = u64::from(set.layout.tile_cells + 1);
     println!(
-        "memory: tile cache {:.0} MiB of a {:.0} MiB budget (as much again in the GPU atlas), peak RSS {:.0} MiB",
+        "memory: tile cache {:.0} MiB of a {:.0} MiB budget; GPU atlas {} tiles in {} slots ({:.0} MiB); peak RSS {:.0} MiB",
         mib(stats.bytes),
         mib(budget),
+        atlas.used,
+        atlas.slots,
+        mib(u64::from(atlas.slots) * tile_side * tile_side * 8),
         peak_rss_mib()
     );
     if in_memory {

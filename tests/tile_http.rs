@@ -230,3 +230,31 @@ fn no_server_or_no_set_is_a_clear_error() {
         .to_string();
     assert!(err.contains("not a tile set"), "{err}");
 }
+
+#[test]
+fn render_draws_a_served_tile_set_as_it_draws_the_folder() {
+    let dir = tempfile::tempdir().unwrap();
+    let set = dir.path().join("set");
+    jacksboro_set(&set);
+    let server = serve(set.clone(), Answer::Serve);
+    let render = |heightmap: &std::ffi::OsStr, out: &str| {
+        let out = dir.path().join(out);
+        let run = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
+            .args(["render", "--size", "160x90", "--heightmap"])
+            .arg(heightmap)
+            .arg("--out")
+            .arg(&out)
+            .output()
+            .unwrap();
+        let said = String::from_utf8_lossy(&run.stdout).into_owned()
+            + &String::from_utf8_lossy(&run.stderr);
+        assert!(run.status.success(), "{said}");
+        (std::fs::read(out).unwrap(), said)
+    };
+    let (from_folder, _) = render(set.as_os_str(), "folder.png");
+    let (served, said) = render(std::ffi::OsStr::new(&server.base), "served.png");
+    assert!(said.contains("streaming: +0.00 px"), "{said}");
+    assert!(from_folder == served, "the same pixels over HTTP");
+    let log = server.log.lock().unwrap();
+    assert!(log.iter().any(|p| p == "tileset.json") && log.iter().any(|p| p.ends_with(".tif")));
+}

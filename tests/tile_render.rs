@@ -61,7 +61,7 @@ fn the_streamed_surface_is_the_full_resolution_one_whatever_level_the_cpu_holds(
     let camera = low_camera(&map);
     let gpu = gpu();
     // The CPU holds level 2 of 0–4 (257², stride 4); the tiles carry the 1025² surface.
-    let streamed = streamed_terrain(dir.path(), 257 * 257, 64 << 20, 2).unwrap();
+    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 64 << 20, 2).unwrap();
     assert_eq!(streamed.heightmap.side(), 257);
     let reference = in_memory(&map);
     // AO alone comes from depth only: equal images mean equal geometry, pixel for pixel.
@@ -109,7 +109,7 @@ fn a_map_that_fits_streams_to_the_same_pixels_as_the_in_memory_path() {
     let map = jacksboro_set(dir.path());
     let camera = low_camera(&map);
     let gpu = gpu();
-    let streamed = streamed_terrain(dir.path(), 1 << 24, 64 << 20, 2).unwrap();
+    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 1 << 24, 64 << 20, 2).unwrap();
     assert_eq!(
         streamed.heightmap.side(),
         1025,
@@ -140,7 +140,7 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     let camera = low_camera(&map);
     let gpu = gpu();
     let shaded = options(TerrainDebugView::Shaded);
-    let streamed = streamed_terrain(dir.path(), 257 * 257, 64 << 20, 2).unwrap();
+    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 64 << 20, 2).unwrap();
     let mut window = Visibility::never_waiting_for_tiles();
     let (_, first) = render(&gpu, &streamed, &mut window, &camera, &shaded);
     assert!(first.terrain.nodes.is_empty(), "nothing is loaded yet");
@@ -159,7 +159,8 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     }
 
     // Room for six tiles: the frame draws coarser ancestors and says what that costs.
-    let tight = streamed_terrain(dir.path(), 257 * 257, 6 * TILE_BYTES, 2).unwrap();
+    let tight =
+        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 6 * TILE_BYTES, 2).unwrap();
     let (image, list) = render(&gpu, &tight, &mut Visibility::default(), &camera, &shaded);
     let streaming = list.stats.streaming.unwrap();
     assert!(streaming.error_px > 0.0 && streaming.waiting_nodes > 0);

@@ -34,6 +34,7 @@ mod terrain_shade;
 pub mod texture_array;
 mod texture_upload;
 pub mod tile_atlas;
+mod tile_slots;
 pub mod timing;
 pub mod upload_version;
 pub mod upscale;

@@ -3,10 +3,9 @@
 
 use super::gpu::Gpu;
 use super::gpu_data::NULL_HEIGHT_SENTINEL;
-use super::texture_upload::upload_texture;
+use super::texture_upload::{normals_texture, upload_texture};
 use super::tile_atlas::TileAtlas;
 use crate::terrain::heightmap::Heightmap;
-use crate::terrain::normals::packed_normals;
 
 /// Where group 1 finds the heights and normals.
 #[derive(Clone, Copy)]
@@ -72,12 +71,12 @@ fn terrain_layout(device: &wgpu::Device, heights: Heights) -> wgpu::BindGroupLay
 /// Group 1 over the given height and normal views (and page table, for tiles).
 fn bind_group(
     gpu: &Gpu,
-    heights: Heights,
+    layout: &wgpu::BindGroupLayout,
     uniform: &wgpu::Buffer,
     views: [&wgpu::TextureView; 2],
     pages_and_proxy: Option<[&wgpu::TextureView; 2]>,
     imagery: &wgpu::TextureView,
-) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
+) -> wgpu::BindGroup {
     let device = &gpu.device;
     let normal_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
         label: Some("TerrainPass::normal_sampler"),
@@ -92,7 +91,6 @@ fn bind_group(
         mipmap_filter: wgpu::MipmapFilterMode::Linear,
         ..Default::default()
     });
-    let layout = terrain_layout(device, heights);
     let view = |binding, view| wgpu::BindGroupEntry {
         binding,
         resource: wgpu::BindingResource::TextureView(view),
@@ -118,12 +116,11 @@ fn bind_group(
         entries.push(view(6, pages));
         entries.push(view(7, proxy_normals));
     }
-    let group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+    device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("TerrainPass::bind_group"),
-        layout: &layout,
+        layout,
         entries: &entries,
-    });
-    (layout, group)
+    })
 }
 
 /// Group 1 of a terrain held whole: its heights (nulls as the sentinel) and packed normals.
@@ -152,29 +149,30 @@ pub(super) fn heightmap_bind_group(
         wgpu::TextureFormat::R32Float,
         bytemuck::cast_slice(&heights),
     );
-    let normals = packed_normals(heightmap);
-    let normals_tex = upload_texture(
-        gpu,
-        "TerrainPass::normals",
-        side,
-        wgpu::TextureFormat::Rgba8Snorm,
-        bytemuck::cast_slice(&normals),
-    );
+    let normals_tex = normals_texture(gpu, "TerrainPass::normals", heightmap);
     let heights_view = heights_tex.create_view(&Default::default());
     let normals_view = normals_tex.create_view(&Default::default());
     let views = [&heights_view, &normals_view];
-    bind_group(gpu, Heights::Grid, uniform, views, None, imagery)
+    let layout = terrain_layout(&gpu.device, Heights::Grid);
+    let group = bind_group(gpu, &layout, uniform, views, None, imagery);
+    (layout, group)
+}
+
+/// The layout of a streamed terrain's group 1.
+pub(super) fn tile_atlas_layout(gpu: &Gpu) -> wgpu::BindGroupLayout {
+    terrain_layout(&gpu.device, Heights::Tiles)
 }
 
 /// Group 1 of a streamed terrain: its tile atlas, page table and the normals of the level held
-/// whole.
+/// whole (made again whenever the atlas grows).
 pub(super) fn tile_atlas_bind_group(
     gpu: &Gpu,
+    layout: &wgpu::BindGroupLayout,
     atlas: &TileAtlas,
     uniform: &wgpu::Buffer,
     imagery: &wgpu::TextureView,
-) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
-    let views = [&atlas.heights_view, &atlas.normals_view];
+) -> wgpu::BindGroup {
+    let views = [&atlas.slots.heights_view, &atlas.slots.normals_view];
     let extra = Some([&atlas.pages_view, &atlas.proxy_normals_view]);
-    bind_group(gpu, Heights::Tiles, uniform, views, extra, imagery)
+    bind_group(gpu, layout, uniform, views, extra, imagery)
 }

@@ -22,7 +22,7 @@ use super::imagery_texture::{ImageryTexture, Tiling};
 use super::instance_buffer::InstanceBuffer;
 use super::layers::Layer;
 use super::shaders;
-use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group};
+use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group, tile_atlas_layout};
 use super::terrain_shade::TerrainShade;
 use super::tile_atlas::TileAtlas;
 use super::upload_version::UploadVersion;
@@ -80,6 +80,10 @@ pub struct TerrainPass {
     /// Points rebuilt from depth are precise on this device (see [`Gpu::depth_is_precise`]).
     depth_is_precise: bool,
     shade: TerrainShade,
+    /// Group 1's layout and the imagery it binds (kept to make the group again when a streamed
+    /// terrain's atlas grows).
+    layout: wgpu::BindGroupLayout,
+    imagery_view: wgpu::TextureView,
     pipeline_layout: wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
     /// Built with the object-shadow code (the scene has trees or buildings).
@@ -168,12 +172,10 @@ impl TerrainPass {
         let (shader, tiles, (layout, bind_group)) = match &terrain.stream {
             Some(stream) => {
                 let atlas = TileAtlas::new(gpu, stream, &terrain.heightmap);
-                let groups = tile_atlas_bind_group(gpu, &atlas, &uniform, &imagery.view);
-                (
-                    shaders::TERRAIN_TILES,
-                    Some((atlas, stream.clone())),
-                    groups,
-                )
+                let layout = tile_atlas_layout(gpu);
+                let group = tile_atlas_bind_group(gpu, &layout, &atlas, &uniform, &imagery.view);
+                let tiles = Some((atlas, stream.clone()));
+                (shaders::TERRAIN_TILES, tiles, (layout, group))
             }
             None => (
                 shaders::TERRAIN,
@@ -217,6 +219,8 @@ impl TerrainPass {
             forward: false,
             depth_is_precise: gpu.depth_is_precise(),
             shade,
+            layout,
+            imagery_view: imagery.view.clone(),
             pipeline_layout,
             depth_format,
             object_shadows,
@@ -250,7 +254,17 @@ impl TerrainPass {
     ) {
         let pyramid = terrain.drawn_pyramid();
         if let Some((atlas, stream)) = &mut self.tiles {
+            let generation = atlas.generation();
             atlas.sync(gpu, stream, selection);
+            if atlas.generation() != generation {
+                self.bind_group = tile_atlas_bind_group(
+                    gpu,
+                    &self.layout,
+                    atlas,
+                    &self.uniform,
+                    &self.imagery_view,
+                );
+            }
         }
         let max_snap = if options.stitch_seams {
             1u32 << pyramid.leaf_depth()

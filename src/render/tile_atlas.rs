@@ -2,19 +2,20 @@
 //! tiles' heights and normals, and the page table through which the terrain shader finds a
 //! sample's tile (see [`crate::terrain::tiles::pages`]).
 //!
-//! The atlas mirrors the RAM cache: it has a slot for every tile the cache can hold (the cache's
-//! budget is lowered where the adapter has fewer layers), a tile gets a slot the first frame a
-//! drawn node needs it, and gives it back once the cache evicts it. So every node the selection
-//! finds drawable (its tile in RAM) has its tile on the GPU that frame, and a full atlas never
-//! refuses one.
+//! The atlas may grow to a slot for every tile the RAM cache can hold (the cache's budget is
+//! lowered where the adapter has fewer layers), so every node the selection finds drawable (its
+//! tile in RAM) has its tile on the GPU that frame and a full atlas never refuses one. A tile gets
+//! a slot the first frame a drawn node needs it, taking the least recently used slot before the
+//! arrays grow, and gives it back once the cache evicts it: the arrays hold about one frame's
+//! working set, not the cache.
 
 use std::collections::HashMap;
 
 use super::gpu::Gpu;
 use super::gpu_data::NULL_HEIGHT_SENTINEL;
 use super::texture_array::array_layer_count;
+use super::tile_slots::{write_layer, TileSlots};
 use crate::terrain::heightmap::Heightmap;
-use crate::terrain::normals::packed_normals;
 use crate::terrain::select::Selection;
 use crate::terrain::tiles::pages::{PageTable, MAX_SLOTS};
 use crate::terrain::tiles::stream::StreamedTerrain;
@@ -58,18 +59,20 @@ pub struct TileAtlas {
     pub params: TileParams,
     /// The packed normals of the level the CPU holds whole, where no finer tile is loaded.
     pub proxy_normals_view: wgpu::TextureView,
-    heights: wgpu::Texture,
-    normals: wgpu::Texture,
+    pub slots: TileSlots,
+    /// Slots the atlas may grow to: as many tiles as the cache holds.
+    most_slots: u32,
     pages: wgpu::Texture,
-    pub heights_view: wgpu::TextureView,
-    pub normals_view: wgpu::TextureView,
     pub pages_view: wgpu::TextureView,
-    tile_side: u32,
-    slot_of: HashMap<TileId, u32>,
+    /// Each tile on the GPU: its slot and the last frame a drawn node read it.
+    slot_of: HashMap<TileId, (u32, u64)>,
+    frame: u64,
     free: Vec<u32>,
     pages_dirty: bool,
     /// Bumped whenever what the shader reads changes (uploads, page table).
     version: u64,
+    /// Bumped when the arrays are replaced by larger ones (the bind group must follow).
+    generation: u64,
     stats: AtlasStats,
 }
 
@@ -86,13 +89,8 @@ impl TileAtlas {
             proxy_stride_log2: (proxy_stride.max(1.0) as u32).ilog2(),
             proxy_side: proxy.side(),
         };
-        let proxy_normals = super::texture_upload::upload_texture(
-            gpu,
-            "TileAtlas::proxy_normals",
-            proxy.side(),
-            wgpu::TextureFormat::Rgba8Snorm,
-            bytemuck::cast_slice(&packed_normals(proxy)),
-        );
+        let proxy_normals =
+            super::texture_upload::normals_texture(gpu, "TileAtlas::proxy_normals", proxy);
         let tile_side = layout.tile_cells + 1;
         let tile_bytes = u64::from(tile_side).pow(2) * 4;
         let capacity = stream.cache.stats().budget_bytes / tile_bytes;
@@ -113,24 +111,6 @@ impl TileAtlas {
                 .cache
                 .limit_budget_bytes(u64::from(slots) * tile_bytes);
         }
-        let array = |label: &str, format: wgpu::TextureFormat| {
-            gpu.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some(label),
-                size: wgpu::Extent3d {
-                    width: tile_side,
-                    height: tile_side,
-                    depth_or_array_layers: array_layer_count(slots),
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-                view_formats: &[],
-            })
-        };
-        let heights = array("TileAtlas::heights", wgpu::TextureFormat::R32Float);
-        let normals = array("TileAtlas::normals", wgpu::TextureFormat::Rgba8Snorm);
         let page_side = params.page_side;
         let pages = gpu.device.create_texture(&wgpu::TextureDescriptor {
             label: Some("TileAtlas::pages"),
@@ -146,26 +126,20 @@ impl TileAtlas {
             usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
             view_formats: &[],
         });
-        let array_view = |t: &wgpu::Texture| {
-            t.create_view(&wgpu::TextureViewDescriptor {
-                dimension: Some(wgpu::TextureViewDimension::D2Array),
-                ..Default::default()
-            })
-        };
+        let slot_arrays = TileSlots::new(gpu, tile_side, slots);
         Self {
             params,
             proxy_normals_view: proxy_normals.create_view(&Default::default()),
-            heights_view: array_view(&heights),
-            normals_view: array_view(&normals),
+            free: (0..slot_arrays.slots).rev().collect(),
+            slots: slot_arrays,
+            most_slots: slots,
             pages_view: pages.create_view(&Default::default()),
-            heights,
-            normals,
             pages,
-            tile_side,
             slot_of: HashMap::new(),
-            free: (0..slots).rev().collect(),
+            frame: 0,
             pages_dirty: true,
             version: 0,
+            generation: 0,
             stats: AtlasStats {
                 slots,
                 ..AtlasStats::default()
@@ -174,13 +148,16 @@ impl TileAtlas {
     }
 
     /// Frees the slots of tiles the cache let go, uploads the tiles this frame's nodes draw from
-    /// that are not here yet, and rewrites the page table if anything changed.
+    /// that are not here yet (into a free slot, else the least recently used one this frame does
+    /// not read, else a new one), and rewrites the page table if anything changed. So the arrays
+    /// grow only to the most tiles one frame has read.
     pub fn sync(&mut self, gpu: &Gpu, stream: &StreamedTerrain, selection: &Selection) {
+        self.frame += 1;
         let resident: std::collections::HashSet<TileId> =
             stream.cache.resident().into_iter().collect();
         let before = self.slot_of.len();
         let free = &mut self.free;
-        self.slot_of.retain(|id, slot| {
+        self.slot_of.retain(|id, (slot, _)| {
             let keep = resident.contains(id);
             if !keep {
                 free.push(*slot);
@@ -191,37 +168,65 @@ impl TileAtlas {
         self.stats.uploads_last_frame = 0;
         for node in &selection.nodes {
             let tile = stream.tile_of(node.id);
-            if self.slot_of.contains_key(&tile) {
+            if let Some((_, used)) = self.slot_of.get_mut(&tile) {
+                *used = self.frame;
                 continue;
             }
             let Some(samples) = stream.cache.get(tile).filter(|s| !s.is_empty()) else {
                 continue;
             };
-            let Some(slot) = self.free.pop() else {
+            let Some(slot) = self.free_slot(gpu) else {
                 log::warn!("tile atlas full: tile {tile:?} not uploaded");
                 continue;
             };
             self.upload(gpu, stream, tile, slot, &samples);
-            self.slot_of.insert(tile, slot);
+            self.slot_of.insert(tile, (slot, self.frame));
             self.pages_dirty = true;
         }
         if self.pages_dirty {
             let table = PageTable::build(
                 &stream.set.layout,
-                self.slot_of.iter().map(|(id, slot)| (*id, *slot)),
+                self.slot_of.iter().map(|(id, (slot, _))| (*id, *slot)),
             );
             write_layer(
                 gpu,
                 &self.pages,
                 0,
                 table.side,
-                4,
                 bytemuck::cast_slice(&table.entries),
             );
             self.pages_dirty = false;
             self.version += 1;
         }
         self.stats.used = self.slot_of.len() as u32;
+        self.stats.slots = self.slots.slots;
+    }
+
+    /// A free slot; else the least recently used one this frame has not read; else a new one.
+    fn free_slot(&mut self, gpu: &Gpu) -> Option<u32> {
+        if let Some(slot) = self.free.pop() {
+            return Some(slot);
+        }
+        let oldest = self
+            .slot_of
+            .iter()
+            .filter(|(_, (_, used))| *used < self.frame)
+            .min_by_key(|(_, (_, used))| *used)
+            .map(|(id, (slot, _))| (*id, *slot));
+        if let Some((id, slot)) = oldest {
+            self.slot_of.remove(&id);
+            return Some(slot);
+        }
+        let bigger = self.slots.grown(gpu, self.most_slots)?;
+        self.free.extend((self.slots.slots..bigger.slots).rev());
+        self.slots = bigger;
+        self.generation += 1;
+        self.free.pop()
+    }
+
+    /// Changes whenever the arrays are replaced (the bind group must be made again).
+    pub fn generation(&self) -> u64 {
+        self.generation
     }
 
     fn upload(
@@ -244,23 +249,7 @@ impl TileAtlas {
                 }
             })
             .collect();
-        let side = self.tile_side;
-        write_layer(
-            gpu,
-            &self.heights,
-            slot,
-            side,
-            4,
-            bytemuck::cast_slice(&heights),
-        );
-        write_layer(
-            gpu,
-            &self.normals,
-            slot,
-            side,
-            4,
-            bytemuck::cast_slice(&normals),
-        );
+        self.slots.write(gpu, slot, &heights, &normals);
         self.stats.uploads += 1;
         self.stats.uploads_last_frame += 1;
     }
@@ -273,38 +262,4 @@ impl TileAtlas {
     pub fn stats(&self) -> AtlasStats {
         self.stats
     }
-}
-
-/// Writes a `side²` layer of `texel_bytes`-byte texels.
-fn write_layer(
-    gpu: &Gpu,
-    texture: &wgpu::Texture,
-    layer: u32,
-    side: u32,
-    texel_bytes: u32,
-    data: &[u8],
-) {
-    gpu.queue.write_texture(
-        wgpu::TexelCopyTextureInfo {
-            texture,
-            mip_level: 0,
-            origin: wgpu::Origin3d {
-                x: 0,
-                y: 0,
-                z: layer,
-            },
-            aspect: wgpu::TextureAspect::All,
-        },
-        data,
-        wgpu::TexelCopyBufferLayout {
-            offset: 0,
-            bytes_per_row: Some(side * texel_bytes),
-            rows_per_image: Some(side),
-        },
-        wgpu::Extent3d {
-            width: side,
-            height: side,
-            depth_or_array_layers: 1,
-        },
-    );
 }

@@ -55,7 +55,13 @@ impl WorldSource {
                     .map_or_else(super::default_scene_path, super::resolve_scene_path);
                 load_scene(&path)
             }
-            WorldSource::Heightmap { path, .. } if path.is_dir() => tile_set_terrain(path),
+            WorldSource::Heightmap { path, overrides } if is_tile_set(path) => {
+                let mut terrain = tile_set_terrain(path)?;
+                if let Some((imagery, bounds)) = &overrides.imagery {
+                    super::terrain_source::attach_imagery(&mut terrain, imagery, *bounds)?;
+                }
+                Ok(Scene::terrain_only(terrain))
+            }
             WorldSource::Heightmap { path, overrides } => {
                 let mut terrain = heightmap_config(path, overrides)?.load()?;
                 if let Some((imagery, bounds)) = &overrides.imagery {
@@ -81,33 +87,42 @@ impl WorldSource {
     }
 }
 
+/// A folder (a tile set is the only folder `--heightmap` takes) or an `http(s)://` base URL.
+fn is_tile_set(path: &std::path::Path) -> bool {
+    path.is_dir()
+        || path
+            .to_str()
+            .is_some_and(crate::terrain::tiles::fetch::is_url)
+}
+
 /// A tile set, drawn as it streams; the CPU works on its finest level within
 /// [`STREAM_PROXY_MAX_SAMPLES`], held whole.
-fn tile_set_terrain(dir: &std::path::Path) -> Result<Scene, SceneError> {
+fn tile_set_terrain(location: &std::path::Path) -> Result<crate::terrain::Terrain, SceneError> {
     use crate::terrain::tiles::stream::{DEFAULT_LOADERS, DEFAULT_TILE_BUDGET_BYTES};
-    let terrain = streamed_terrain(
-        dir,
+    Ok(streamed_terrain(
+        &location.to_string_lossy(),
         STREAM_PROXY_MAX_SAMPLES,
         DEFAULT_TILE_BUDGET_BYTES,
         DEFAULT_LOADERS,
-    )?;
-    Ok(Scene::terrain_only(terrain))
+    )?)
 }
 
-/// A tile set as a terrain drawn as it streams (tiles in `budget_bytes` of RAM, read by `loaders`
-/// threads), over its finest level within `proxy_max_samples` held whole for the CPU.
+/// A tile set (a folder or an `http(s)://` base URL) as a terrain drawn as it streams (tiles in
+/// `budget_bytes` of RAM, read by `loaders` threads), over its finest level within
+/// `proxy_max_samples` held whole for the CPU.
 pub fn streamed_terrain(
-    dir: &std::path::Path,
+    location: &str,
     proxy_max_samples: u64,
     budget_bytes: u64,
     loaders: usize,
 ) -> Result<crate::terrain::Terrain, HeightmapError> {
     use crate::terrain::tiles::stream::StreamedTerrain;
-    let set =
-        crate::terrain::tiles::read::TileSet::open(dir).map_err(|e| HeightmapError::BadSpec {
-            path: dir.to_path_buf(),
+    let set = crate::terrain::tiles::read::TileSet::open_location(location).map_err(|e| {
+        HeightmapError::BadSpec {
+            path: PathBuf::from(location),
             detail: format!("{e:#}"),
-        })?;
+        }
+    })?;
     let level = set.finest_level_within(proxy_max_samples);
     let mut map = set.assemble_level(level)?;
     map.check_drawable()?;
@@ -115,7 +130,7 @@ pub fn streamed_terrain(
         "drawn at full resolution as its tiles stream; this level serves placement, collisions and the sun's horizon (terrain occlusion off: it would not be conservative for the finer surface drawn)"
             .to_string(),
     );
-    let label = format!("tile set {} (streamed)", dir.display());
+    let label = format!("tile set {location} (streamed)");
     let mut terrain = crate::terrain::Terrain::new(map, label);
     terrain.stream = Some(std::sync::Arc::new(StreamedTerrain::new(
         std::sync::Arc::new(set),
@@ -126,8 +141,9 @@ pub fn streamed_terrain(
 }
 
 /// Samples of the level of a tile set the CPU holds whole (placement, collisions, sun horizon):
-/// 4097², 64 MiB of heights.
-pub const STREAM_PROXY_MAX_SAMPLES: u64 = 4097 * 4097;
+/// 2049². Each held sample costs about 12 bytes (heights, and normals on the GPU, which a CPU
+/// adapter keeps in RAM): 4097² would add 150 MiB to a process that streams in 128.
+pub const STREAM_PROXY_MAX_SAMPLES: u64 = 2049 * 2049;
 
 fn heightmap_config(
     path: &std::path::Path,

@@ -65,9 +65,15 @@ pub fn concavity_at(heightmap: &impl SampleGrid, x: u32, z: u32) -> f32 {
 /// All normals, row-major, packed as `Rgba8Snorm` texels; w is the concavity ×4 (clamped to ±1),
 /// for the ground material.
 pub fn packed_normals(heightmap: &Heightmap) -> Vec<[i8; 4]> {
+    packed_normal_rows(heightmap, 0..heightmap.side())
+}
+
+/// [`packed_normals`] of rows `rows` only (a texture is filled a band at a time, never holding
+/// the whole grid's normals).
+pub fn packed_normal_rows(heightmap: &Heightmap, rows: std::ops::Range<u32>) -> Vec<[i8; 4]> {
     use rayon::prelude::*;
     let side = heightmap.side();
-    (0..side * side)
+    (rows.start * side..rows.end * side)
         .into_par_iter()
         .map(|i| {
             let (x, z) = (i % side, i / side);
