@@ -198,3 +198,33 @@ fn the_latest_frame_decides_what_loads_next_and_the_least_recently_used_goes_fir
     assert!(cache.is_resident(b) && cache.is_resident(c) && !cache.is_resident(a));
     assert_eq!(cache.stats().evicted, 1);
 }
+
+#[test]
+fn the_ground_under_a_point_comes_from_the_finest_loaded_tile() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = jacksboro_set(dir.path());
+    let terrain = StreamedTerrain::open(dir.path(), 64 << 20, 2).unwrap();
+    let extent = map.data_extent_m();
+    let (x, z) = (extent.x * 0.37, extent.y * 0.61);
+    assert_eq!(terrain.height_at(x, z), None, "nothing loaded yet");
+    terrain.select_complete(&low_camera(&map), &SelectParams::default());
+    // Every loaded tile holds the map's own samples: at a sample of the finest level loaded there
+    // the height is the map's exactly, and between samples never outside their range.
+    let got = terrain.height_at(x, z).expect("a tile over it is loaded");
+    let want = map.height_at_world(x, z).unwrap();
+    let (lo, hi) = (
+        f64::from(map.height_range_m().0),
+        f64::from(map.height_range_m().1),
+    );
+    assert!((lo..=hi).contains(&got), "{got} outside {lo}..{hi}");
+    assert!((got - want).abs() < 60.0, "{got} vs {want}");
+    // A sample on every level's grid (a multiple of the root's stride): exactly the map's, whichever
+    // level serves it.
+    let root = terrain.set.layout.stride(0);
+    let (gx, gz) = (root * 20, root * 37);
+    let spacing = map.spacing_m();
+    let at = terrain.height_at(f64::from(gx) * spacing.x, f64::from(gz) * spacing.y);
+    let sample = f64::from(map.get(gx, gz).unwrap());
+    assert!((at.unwrap() - sample).abs() < 1e-3, "{at:?} vs {sample}");
+    assert_eq!(terrain.height_at(-1.0, z), None, "off the map");
+}

@@ -32,7 +32,7 @@ fn house() -> House {
 impl House {
     fn solids(&self) -> Solids<'_> {
         Solids {
-            heightmap: &self.scene.terrain.heightmap,
+            terrain: &self.scene.terrain,
             objects: &self.collider,
         }
     }
@@ -307,7 +307,7 @@ fn a_walker_stops_at_a_tree_trunk_and_a_ghost_flies_through_it() {
     let collider = Collider::for_objects(&scene.objects);
     assert_eq!(collider.trunks().len(), scene.objects.trees.len());
     let solids = Solids {
-        heightmap: &scene.terrain.heightmap,
+        terrain: &scene.terrain,
         objects: &collider,
     };
     let trunk = collider.trunks()[0];

@@ -335,7 +335,7 @@ impl Viewer {
     /// The scene's solid parts, for the camera's collisions.
     fn solids(&self) -> Solids<'_> {
         Solids {
-            heightmap: &self.scene.terrain.heightmap,
+            terrain: &self.scene.terrain,
             objects: &self.collider,
         }
     }

@@ -9,7 +9,7 @@ use glam::{DVec3, Vec2};
 use super::fly::{update, FlyInput, FlySettings};
 use crate::camera::Camera;
 use crate::scene::collision::Collider;
-use crate::terrain::heightmap::Heightmap;
+use crate::terrain::Terrain;
 
 /// Eye height above the floor when walking, metres: a standing adult.
 pub const WALK_EYE_HEIGHT_M: f64 = 1.7;
@@ -47,7 +47,8 @@ pub const SPEED_STEP: f32 = 1.25;
 /// The scene's solid parts.
 #[derive(Clone, Copy)]
 pub struct Solids<'a> {
-    pub heightmap: &'a Heightmap,
+    /// The ground (a streamed terrain's from its finest loaded tiles).
+    pub terrain: &'a Terrain,
     /// The buildings' triangles and the trees' trunks.
     pub objects: &'a Collider,
 }
@@ -55,7 +56,7 @@ pub struct Solids<'a> {
 impl Solids<'_> {
     /// The terrain's height under (x, z); `None` off its data.
     fn terrain_m(&self, at: DVec3) -> Option<f64> {
-        self.heightmap.height_at_world(at.x, at.z)
+        self.terrain.ground_height_m(at.x, at.z)
     }
 
     /// Height of the ground under `at`: the highest building surface below it within `depth_m`, or

@@ -54,6 +54,15 @@ impl Terrain {
         }
     }
 
+    /// The ground under world (x, z): a streamed terrain's finest loaded tile there, else the
+    /// heightmap's; `None` off the data or over null.
+    pub fn ground_height_m(&self, x_m: f64, z_m: f64) -> Option<f64> {
+        self.stream
+            .as_ref()
+            .and_then(|s| s.height_at(x_m, z_m))
+            .or_else(|| self.heightmap.height_at_world(x_m, z_m))
+    }
+
     /// World box of a node of [`Terrain::drawn_pyramid`]; `None` where it holds no data.
     pub fn node_aabb(&self, id: pyramid::NodeId) -> Option<(glam::DVec3, glam::DVec3)> {
         match &self.stream {

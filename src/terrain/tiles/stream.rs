@@ -169,6 +169,45 @@ impl StreamedTerrain {
         }
     }
 
+    /// The ground under world (x, z) from the finest tile in RAM over it (bilinear between its
+    /// samples); `None` off the data, where it is null, or where no tile over it is loaded.
+    pub fn height_at(&self, x_m: f64, z_m: f64) -> Option<f64> {
+        let layout = &self.set.layout;
+        let gx = (x_m - self.frame.origin_m.x) / self.frame.spacing_m.x;
+        let gz = (z_m - self.frame.origin_m.z) / self.frame.spacing_m.y;
+        let last = f64::from(layout.side - 1);
+        if !(0.0..=last).contains(&gx) || !(0.0..=last).contains(&gz) {
+            return None;
+        }
+        let side = layout.tile_cells + 1;
+        for level in (0..layout.levels()).rev() {
+            let stride = f64::from(layout.stride(level));
+            let span = f64::from(layout.tile_cells) * stride;
+            let most = layout.tiles_per_side(level) - 1;
+            let id = TileId {
+                level,
+                x: ((gx / span) as u32).min(most),
+                y: ((gz / span) as u32).min(most),
+            };
+            let Some(samples) = self.cache.get(id) else {
+                continue;
+            };
+            let (ox, oz) = layout.origin_sample(id);
+            let lx = ((gx - f64::from(ox)) / stride).min(f64::from(side - 1));
+            let lz = ((gz - f64::from(oz)) / stride).min(f64::from(side - 1));
+            let (x0, z0) = ((lx as u32).min(side - 2), (lz as u32).min(side - 2));
+            let (fx, fz) = (lx - f64::from(x0), lz - f64::from(z0));
+            let h = |x: u32, z: u32| {
+                let v = *samples.get((z * side + x) as usize)?;
+                v.is_finite().then_some(f64::from(v))
+            };
+            let (a, b) = (h(x0, z0)?, h(x0 + 1, z0)?);
+            let (c, d) = (h(x0, z0 + 1)?, h(x0 + 1, z0 + 1)?);
+            return Some((a * (1.0 - fx) + b * fx) * (1.0 - fz) + (c * (1.0 - fx) + d * fx) * fz);
+        }
+        None
+    }
+
     /// The samples a drawn node reads: its tile's, with the node's first sample and the step
     /// between its samples in tile samples.
     pub fn node_samples(&self, node: NodeId) -> Option<(TileSamples, (u32, u32), u32)> {
