@@ -411,22 +411,8 @@ fn a_tile_set_renders_the_same_pixels_as_the_dem_it_was_cut_from() {
         "{}",
         String::from_utf8_lossy(&tiled.stderr)
     );
-    let render = |heightmap: &std::path::Path, out: &str| {
-        let out = dir.path().join(out);
-        let run = heritage_lod()
-            .args(["render", "--size", "160x90", "--heightmap"])
-            .arg(heightmap)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let said = String::from_utf8_lossy(&run.stdout).into_owned()
-            + &String::from_utf8_lossy(&run.stderr);
-        assert!(run.status.success(), "{said}");
-        (std::fs::read(out).unwrap(), said)
-    };
-    let (from_dem, _) = render(std::path::Path::new(dem), "dem.png");
-    let (from_set, said) = render(&set, "set.png");
+    let (from_dem, _) = common::render_heightmap(dir.path(), std::ffi::OsStr::new(dem), "dem.png");
+    let (from_set, said) = common::render_heightmap(dir.path(), set.as_os_str(), "set.png");
     assert!(
         said.contains("tile set level 2 of 0–2 (stride 1)") && said.contains("streaming: +0.00 px"),
         "{said}"

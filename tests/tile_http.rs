@@ -237,22 +237,9 @@ fn render_draws_a_served_tile_set_as_it_draws_the_folder() {
     let set = dir.path().join("set");
     jacksboro_set(&set);
     let server = serve(set.clone(), Answer::Serve);
-    let render = |heightmap: &std::ffi::OsStr, out: &str| {
-        let out = dir.path().join(out);
-        let run = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
-            .args(["render", "--size", "160x90", "--heightmap"])
-            .arg(heightmap)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        let said = String::from_utf8_lossy(&run.stdout).into_owned()
-            + &String::from_utf8_lossy(&run.stderr);
-        assert!(run.status.success(), "{said}");
-        (std::fs::read(out).unwrap(), said)
-    };
-    let (from_folder, _) = render(set.as_os_str(), "folder.png");
-    let (served, said) = render(std::ffi::OsStr::new(&server.base), "served.png");
+    let (from_folder, _) = common::render_heightmap(dir.path(), set.as_os_str(), "folder.png");
+    let served = std::ffi::OsStr::new(&server.base);
+    let (served, said) = common::render_heightmap(dir.path(), served, "served.png");
     assert!(said.contains("streaming: +0.00 px"), "{said}");
     assert!(from_folder == served, "the same pixels over HTTP");
     let log = server.log.lock().unwrap();

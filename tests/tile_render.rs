@@ -50,6 +50,16 @@ fn render(
     (image, list)
 }
 
+/// One frame of `terrain` from `camera`, waiting for its tiles.
+fn image(
+    gpu: &Gpu,
+    terrain: &Terrain,
+    camera: &Camera,
+    options: &RenderOptions,
+) -> image::RgbaImage {
+    render(gpu, terrain, &mut Visibility::default(), camera, options).0
+}
+
 fn in_memory(map: &Heightmap) -> Terrain {
     Terrain::new(map.clone(), "in memory")
 }
@@ -66,7 +76,7 @@ fn the_streamed_surface_is_the_full_resolution_one_whatever_level_the_cpu_holds(
     let reference = in_memory(&map);
     // AO alone comes from depth only: equal images mean equal geometry, pixel for pixel.
     let ao = options(TerrainDebugView::AmbientOcclusion);
-    let (want, _) = render(&gpu, &reference, &mut Visibility::default(), &camera, &ao);
+    let want = image(&gpu, &reference, &camera, &ao);
     let (got, list) = render(&gpu, &streamed, &mut Visibility::default(), &camera, &ao);
     let streaming = list.stats.streaming.expect("streaming stats");
     assert_eq!(streaming.waiting_nodes, 0, "render waits for every tile");
@@ -78,23 +88,11 @@ fn the_streamed_surface_is_the_full_resolution_one_whatever_level_the_cpu_holds(
     // Shaded, the normals where no finer tile is loaded and the concavity come from the 257² level:
     // closer to the reference than drawing that level, though not equal.
     let shaded = options(TerrainDebugView::Shaded);
-    let (want, _) = render(
-        &gpu,
-        &reference,
-        &mut Visibility::default(),
-        &camera,
-        &shaded,
-    );
-    let (got, _) = render(
-        &gpu,
-        &streamed,
-        &mut Visibility::default(),
-        &camera,
-        &shaded,
-    );
+    let want = image(&gpu, &reference, &camera, &shaded);
+    let got = image(&gpu, &streamed, &camera, &shaded);
     let flip = flip_mean(&want, &got);
     let coarse = Terrain::new(streamed.heightmap.clone(), "257² level");
-    let (coarse_image, _) = render(&gpu, &coarse, &mut Visibility::default(), &camera, &shaded);
+    let coarse_image = image(&gpu, &coarse, &camera, &shaded);
     let coarse_flip = flip_mean(&want, &coarse_image);
     // Measured: 0.055 against 0.109 (the concavity's 25 m scale is one 117 m sample of this level).
     assert!(
@@ -116,20 +114,8 @@ fn a_map_that_fits_streams_to_the_same_pixels_as_the_in_memory_path() {
         "the CPU holds the finest level"
     );
     let shaded = options(TerrainDebugView::Shaded);
-    let (want, _) = render(
-        &gpu,
-        &in_memory(&map),
-        &mut Visibility::default(),
-        &camera,
-        &shaded,
-    );
-    let (got, _) = render(
-        &gpu,
-        &streamed,
-        &mut Visibility::default(),
-        &camera,
-        &shaded,
-    );
+    let want = image(&gpu, &in_memory(&map), &camera, &shaded);
+    let got = image(&gpu, &streamed, &camera, &shaded);
     assert!(want == got, "FLIP {:.5}", flip_mean(&want, &got));
 }
 

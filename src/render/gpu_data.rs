@@ -6,6 +6,20 @@ use bytemuck::{Pod, Zeroable};
 /// Height value that marks a null sample on the GPU (WGSL may assume floats are never NaN).
 pub const NULL_HEIGHT_SENTINEL: f32 = -3.0e38;
 
+/// Heights as the terrain shader reads them: null (NaN) as [`NULL_HEIGHT_SENTINEL`].
+pub fn gpu_heights(heights_m: &[f32]) -> Vec<f32> {
+    heights_m
+        .iter()
+        .map(|h| {
+            if h.is_finite() {
+                *h
+            } else {
+                NULL_HEIGHT_SENTINEL
+            }
+        })
+        .collect()
+}
+
 /// A struct's fields by name and byte offset, for the test that checks each struct against its
 /// WGSL twin's layout as naga computes it. Fields named `_pad…` are explicit padding with no twin.
 pub trait GpuLayout {

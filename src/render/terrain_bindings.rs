@@ -2,7 +2,7 @@
 //! streamed terrain's tile atlas and page table), the imagery and the samplers.
 
 use super::gpu::Gpu;
-use super::gpu_data::NULL_HEIGHT_SENTINEL;
+use super::gpu_data::gpu_heights;
 use super::texture_upload::{normals_texture, upload_texture};
 use super::tile_atlas::TileAtlas;
 use crate::terrain::heightmap::Heightmap;
@@ -131,17 +131,7 @@ pub(super) fn heightmap_bind_group(
     imagery: &wgpu::TextureView,
 ) -> (wgpu::BindGroupLayout, wgpu::BindGroup) {
     let side = heightmap.side();
-    let heights: Vec<f32> = heightmap
-        .raw_heights()
-        .iter()
-        .map(|h| {
-            if h.is_finite() {
-                *h
-            } else {
-                NULL_HEIGHT_SENTINEL
-            }
-        })
-        .collect();
+    let heights = gpu_heights(heightmap.raw_heights());
     let heights_tex = upload_texture(
         gpu,
         "TerrainPass::heights",

@@ -13,20 +13,11 @@ const NORMAL_BAND_TEXELS: u32 = 1 << 22;
 /// written a band of rows at a time, so the whole grid's normals are never held in RAM.
 pub(super) fn normals_texture(gpu: &Gpu, label: &str, heightmap: &Heightmap) -> wgpu::Texture {
     let side = heightmap.side();
-    let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
-        label: Some(label),
-        size: wgpu::Extent3d {
-            width: side,
-            height: side,
-            depth_or_array_layers: 1,
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format: wgpu::TextureFormat::Rgba8Snorm,
-        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-        view_formats: &[],
-    });
+    let texture = gpu.device.create_texture(&sampled_square(
+        label,
+        side,
+        wgpu::TextureFormat::Rgba8Snorm,
+    ));
     let band = (NORMAL_BAND_TEXELS / side).max(1);
     for first in (0..side).step_by(band as usize) {
         let rows = first..(first + band).min(side);
@@ -68,21 +59,30 @@ pub(super) fn upload_texture(
 ) -> wgpu::Texture {
     gpu.device.create_texture_with_data(
         &gpu.queue,
-        &wgpu::TextureDescriptor {
-            label: Some(label),
-            size: wgpu::Extent3d {
-                width: side,
-                height: side,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        },
+        &sampled_square(label, side, format),
         wgpu::util::TextureDataOrder::LayerMajor,
         data,
     )
+}
+
+/// A `side²` 2D texture of `format` that is sampled and written to.
+pub(super) fn sampled_square(
+    label: &str,
+    side: u32,
+    format: wgpu::TextureFormat,
+) -> wgpu::TextureDescriptor<'_> {
+    wgpu::TextureDescriptor {
+        label: Some(label),
+        size: wgpu::Extent3d {
+            width: side,
+            height: side,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
+        view_formats: &[],
+    }
 }

@@ -12,7 +12,7 @@
 use std::collections::HashMap;
 
 use super::gpu::Gpu;
-use super::gpu_data::NULL_HEIGHT_SENTINEL;
+use super::gpu_data::gpu_heights;
 use super::texture_array::array_layer_count;
 use super::tile_slots::{write_layer, TileSlots};
 use crate::terrain::heightmap::Heightmap;
@@ -112,20 +112,13 @@ impl TileAtlas {
                 .limit_budget_bytes(u64::from(slots) * tile_bytes);
         }
         let page_side = params.page_side;
-        let pages = gpu.device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("TileAtlas::pages"),
-            size: wgpu::Extent3d {
-                width: page_side,
-                height: page_side,
-                depth_or_array_layers: 1,
-            },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format: wgpu::TextureFormat::R32Uint,
-            usage: wgpu::TextureUsages::TEXTURE_BINDING | wgpu::TextureUsages::COPY_DST,
-            view_formats: &[],
-        });
+        let pages = gpu
+            .device
+            .create_texture(&super::texture_upload::sampled_square(
+                "TileAtlas::pages",
+                page_side,
+                wgpu::TextureFormat::R32Uint,
+            ));
         let slot_arrays = TileSlots::new(gpu, tile_side, slots);
         Self {
             params,
@@ -239,16 +232,7 @@ impl TileAtlas {
     ) {
         let spacing = glam::DVec2::from(stream.set.index.params.spacing_m);
         let normals = TileGrid::new(&stream.set.layout, tile, spacing, samples).packed_normals();
-        let heights: Vec<f32> = samples
-            .iter()
-            .map(|h| {
-                if h.is_finite() {
-                    *h
-                } else {
-                    NULL_HEIGHT_SENTINEL
-                }
-            })
-            .collect();
+        let heights = gpu_heights(samples);
         self.slots.write(gpu, slot, &heights, &normals);
         self.stats.uploads += 1;
         self.stats.uploads_last_frame += 1;

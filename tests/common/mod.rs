@@ -77,6 +77,23 @@ pub fn render_png(dir: &Path, name: &str, args: &[&str]) -> image::RgbaImage {
     image::open(&out).unwrap().to_rgba8()
 }
 
+/// Runs `heritage-lod render --size 160x90 --heightmap HEIGHTMAP --out DIR/NAME` (asserting it
+/// exits 0); returns the PNG's bytes and everything it printed.
+pub fn render_heightmap(dir: &Path, heightmap: &std::ffi::OsStr, name: &str) -> (Vec<u8>, String) {
+    let out = dir.join(name);
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
+        .args(["render", "--size", "160x90", "--heightmap"])
+        .arg(heightmap)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .expect("runs");
+    let said =
+        String::from_utf8_lossy(&run.stdout).into_owned() + &String::from_utf8_lossy(&run.stderr);
+    assert!(run.status.success(), "{said}");
+    (std::fs::read(out).expect("the PNG"), said)
+}
+
 /// Every node of the pyramid, coarse to fine.
 pub fn all_nodes(p: &Pyramid) -> Vec<NodeId> {
     (0..=p.leaf_depth())
