@@ -36,14 +36,26 @@ fn render(
     camera: &Camera,
     options: &RenderOptions,
 ) -> (image::RgbaImage, heritage_lod::visibility::DrawList) {
-    let mut headless = Headless::new(gpu, terrain).expect("renderer");
-    let list = visibility.build(
+    render_with(
+        gpu,
         terrain,
-        &Default::default(),
+        visibility,
         camera,
+        options,
         &Techniques::default(),
-        0.0,
-    );
+    )
+}
+
+fn render_with(
+    gpu: &Gpu,
+    terrain: &Terrain,
+    visibility: &mut Visibility,
+    camera: &Camera,
+    options: &RenderOptions,
+    techniques: &Techniques,
+) -> (image::RgbaImage, heritage_lod::visibility::DrawList) {
+    let mut headless = Headless::new(gpu, terrain).expect("renderer");
+    let list = visibility.build(terrain, &Default::default(), camera, techniques, 0.0);
     let (image, _) = headless
         .render_image(gpu, terrain, camera, &list, options)
         .expect("frame");
@@ -155,4 +167,48 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     let sky = *image.get_pixel(0, 0);
     let ground = image.pixels().filter(|p| **p != sky).count();
     assert!(ground > image.pixels().len() / 4, "the ancestors are drawn");
+}
+
+#[test]
+fn terrain_occlusion_over_a_streamed_terrain_culls_behind_hills_and_changes_no_pixel() {
+    let dir = tempfile::tempdir().unwrap();
+    let map = jacksboro_set(dir.path());
+    let gpu = gpu();
+    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 64 << 20, 2).unwrap();
+    let stream = streamed.stream.clone().unwrap();
+    assert_eq!(
+        stream.set.index.data_nulls,
+        Some(0),
+        "the set counted its nulls"
+    );
+    let shaded = options(TerrainDebugView::Shaded);
+    let occluding = Techniques {
+        occlusion: true,
+        ..Techniques::default()
+    };
+    let mut culled_somewhere = false;
+    // Low over the map, looking across it at several headings: hills hide what lies behind them.
+    for yaw in [0.0, 90.0, 180.0, 270.0] {
+        let low = low_camera(&map);
+        let camera = Camera::new(low.position_m, yaw, -4.0, low.viewport_px);
+        let plain = render(
+            &gpu,
+            &streamed,
+            &mut Visibility::default(),
+            &camera,
+            &shaded,
+        );
+        let culled = render_with(
+            &gpu,
+            &streamed,
+            &mut Visibility::default(),
+            &camera,
+            &shaded,
+            &occluding,
+        );
+        let stats = culled.1.stats.occlusion;
+        culled_somewhere |= stats.terrain_occluders_used && stats.terrain_culled > 0;
+        assert!(plain.0 == culled.0, "yaw {yaw}: occlusion changed pixels");
+    }
+    assert!(culled_somewhere, "the horizon hid terrain somewhere");
 }

@@ -61,6 +61,10 @@ pub struct TileSetIndex {
     pub levels: Vec<LevelSummary>,
     /// Node count in `nodes.bin` (12 bytes each: min, max, error as little-endian f32).
     pub nodes: usize,
+    /// Null samples inside the data rectangle; `None` for a set written before they were counted.
+    /// Terrain occlusion needs none: a hole would let a ray pass under the horizon.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub data_nulls: Option<u64>,
 }
 
 impl TileSetParams {

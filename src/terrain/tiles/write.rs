@@ -109,6 +109,7 @@ pub fn write_tileset(
         dir.display()
     ));
     let mut bands_done = 0;
+    let mut data_nulls = 0u64;
     let mut stages = StageSeconds::default();
     for k in 0..bands {
         if options.max_bands.is_some_and(|m| bands_done >= m) {
@@ -124,6 +125,11 @@ pub fn write_tileset(
         stages.bounds += t.elapsed().as_secs_f64();
         let t = Instant::now();
         let last = if k + 1 == bands { band } else { band - 1 };
+        data_nulls += data_nulls_in(
+            &rows,
+            rows.first_row..=rows.first_row + last,
+            params.data_size,
+        );
         for z in rows.first_row..=rows.first_row + last {
             for level in &mut levels {
                 if let Some((y, samples)) = level.push(z, rows.row(z)) {
@@ -137,7 +143,7 @@ pub fn write_tileset(
     }
     progress.finish_and_clear();
     let index = (bands_done == bands)
-        .then(|| writer.finish(pyramid))
+        .then(|| writer.finish(pyramid, data_nulls))
         .transpose()?;
     Ok(TileReport {
         index,
@@ -331,7 +337,7 @@ impl TileWriter<'_> {
     }
 
     /// Writes the node bounds and the index (last), and drops the partial marker.
-    fn finish(&self, mut pyramid: Pyramid) -> Result<TileSetIndex> {
+    fn finish(&self, mut pyramid: Pyramid, data_nulls: u64) -> Result<TileSetIndex> {
         pyramid.finish_from_leaves();
         index::write_nodes(&self.dir.join(index::NODES_FILE), &pyramid)?;
         let finer = (self.layout.tile_cells / pyramid.patch_cells()).trailing_zeros();
@@ -364,11 +370,22 @@ impl TileWriter<'_> {
             height_range_m: [root.min_m, root.max_m],
             levels,
             nodes: pyramid.node_count(),
+            data_nulls: Some(data_nulls),
         };
         index::write_json(&self.dir.join(index::INDEX_FILE), &index)?;
         std::fs::remove_file(self.dir.join(index::PARTIAL_FILE))?;
         Ok(index)
     }
+}
+
+/// Null samples of `rows` inside the data rectangle (`data_size` columns × rows).
+fn data_nulls_in(band: &Band, rows: std::ops::RangeInclusive<u32>, data_size: [u32; 2]) -> u64 {
+    rows.filter(|z| *z < data_size[1])
+        .map(|z| {
+            let row = &band.row(z)[..data_size[0] as usize];
+            row.iter().filter(|h| !h.is_finite()).count() as u64
+        })
+        .sum()
 }
 
 /// Whether any leaf under the tile's node covers a non-null sample.

@@ -16,9 +16,8 @@
 use glam::{DVec2, DVec3};
 use rayon::prelude::*;
 
-use super::cells::CellPyramid;
+use super::bounds::HeightBounds;
 use crate::camera::Camera;
-use crate::terrain::heightmap::Heightmap;
 use crate::terrain::pyramid::Pyramid;
 use crate::terrain::select::Selection;
 
@@ -126,16 +125,16 @@ impl Horizon {
     /// never correctness.
     pub fn build(
         eye_m: DVec3,
-        hm: &Heightmap,
+        bounds: &impl HeightBounds,
         pyramid: &Pyramid,
-        cells: &CellPyramid,
         selection: &Selection,
         view_azimuths: Option<(f64, f64)>,
     ) -> Self {
         let reach = ReachGrid::build(pyramid, selection);
-        let spacing = hm.spacing_m();
-        let origin = hm.origin_m();
-        let extent = hm.data_extent_m();
+        let grid = bounds.grid();
+        let spacing = grid.spacing_m;
+        let origin = grid.origin_m;
+        let extent = grid.data_extent_m();
         let eye = DVec2::new(eye_m.x - origin.x, eye_m.z - origin.z);
         let far = [
             DVec2::ZERO,
@@ -154,7 +153,7 @@ impl Horizon {
         }
         let rings = radii.len();
         let dphi = std::f64::consts::TAU / BINS as f64;
-        let (w, h) = hm.data_size();
+        let (w, h) = grid.data_size;
         let wanted = |b: usize| match view_azimuths {
             None => true,
             Some((centre, half)) => {
@@ -204,7 +203,7 @@ impl Horizon {
                     let grow = reach.over(x0, z0, x1, z1);
                     let (x0, z0) = (x0.saturating_sub(grow), z0.saturating_sub(grow));
                     let (x1, z1) = ((x1 + grow).min(w - 1), (z1 + grow).min(h - 1));
-                    let Some(min) = cells.min_over(hm, x0, z0, x1, z1) else {
+                    let Some(min) = bounds.min_over(x0, z0, x1, z1) else {
                         continue;
                     };
                     let dy = f64::from(min) + origin.y - eye_m.y;

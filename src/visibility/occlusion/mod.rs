@@ -8,6 +8,7 @@
 //! a conservative rasteriser ([`raster`]) and merged per pixel (the nearer wins); candidates are
 //! tested against the horizon and against a farthest-depth pyramid ([`hiz`]), a few texels a box.
 
+pub mod bounds;
 pub mod cells;
 pub mod hiz;
 pub mod horizon;
@@ -25,6 +26,7 @@ use crate::scene::Objects;
 use crate::terrain::select::Selection;
 use crate::terrain::Terrain;
 use crate::visibility::frustum::{Containment, Frustum};
+use bounds::{HeightBounds, HeldBounds, StreamBounds};
 use cells::CellPyramid;
 use hiz::{HiZ, PixelRect};
 use horizon::Horizon;
@@ -107,7 +109,12 @@ impl OcclusionCuller {
             .collect();
         Self {
             width: width.max(8),
-            cells: CellPyramid::build(&terrain.heightmap),
+            // A streamed terrain's horizon reads its set's node bounds instead.
+            cells: if terrain.stream.is_some() {
+                CellPyramid::default()
+            } else {
+                CellPyramid::build(&terrain.heightmap)
+            },
             building_triangles,
             building_cells,
             mover_triangles,
@@ -157,21 +164,7 @@ impl OcclusionCuller {
             stats.static_reused = true;
         } else {
             let horizon_start = Instant::now();
-            // A streamed terrain draws finer than the samples held here, so a horizon from them
-            // could hide what its real surface shows.
-            self.horizon = (self.cells.usable
-                && terrain.stream.is_none()
-                && self.camera_above_terrain(terrain, selection, camera))
-            .then(|| {
-                Horizon::build(
-                    camera.position_m,
-                    &terrain.heightmap,
-                    &terrain.pyramid,
-                    &self.cells,
-                    selection,
-                    horizon::view_azimuths(camera),
-                )
-            });
+            self.horizon = self.terrain_horizon(terrain, selection, camera);
             stats.terrain_occluders_used = self.horizon.is_some();
             stats.horizon_ms = horizon_start.elapsed().as_secs_f64() * 1e3;
             stats.occluder_triangles += self.draw_buildings(w, h);
@@ -303,53 +296,31 @@ impl OcclusionCuller {
         self.clip_from_world_rel * (p - self.eye_m).as_vec3().extend(1.0)
     }
 
-    /// True when the camera is over the data rectangle and above the drawn surface there: above every
-    /// sample the drawn triangle under it can interpolate (the node's stride, widened where a
-    /// neighbour is coarser, around the camera's grid point).
-    fn camera_above_terrain(
+    /// The terrain's horizon for this camera, when occluders are allowed (no nulls inside the data)
+    /// and the camera is above the drawn surface. A streamed terrain's comes from its set's node
+    /// bounds, measured on the full-resolution surface it draws (never from the coarser samples
+    /// held here, which could hide what that surface shows).
+    fn terrain_horizon(
         &self,
         terrain: &Terrain,
         selection: &Selection,
         camera: &Camera,
-    ) -> bool {
-        let hm = &terrain.heightmap;
-        let local = camera.position_m - hm.origin_m();
-        let (gx, gz) = (local.x / hm.spacing_m().x, local.z / hm.spacing_m().y);
-        let (w, h) = hm.data_size();
-        if !(gx >= 0.0 && gz >= 0.0 && gx <= f64::from(w - 1) && gz <= f64::from(h - 1)) {
-            return false;
+    ) -> Option<Horizon> {
+        match &terrain.stream {
+            Some(s) if s.set.index.data_nulls == Some(0) => {
+                let bounds = StreamBounds::new(s);
+                horizon_over(&bounds, &s.set.pyramid, selection, camera)
+            }
+            Some(_) => None,
+            None if self.cells.usable => {
+                let bounds = HeldBounds {
+                    cells: &self.cells,
+                    heightmap: &terrain.heightmap,
+                };
+                horizon_over(&bounds, &terrain.pyramid, selection, camera)
+            }
+            None => None,
         }
-        let pyramid = &terrain.pyramid;
-        let under = selection.nodes.iter().find(|n| {
-            let (x0, z0) = pyramid.origin_sample(n.id);
-            let size = f64::from(pyramid.node_size(n.id.depth));
-            gx >= f64::from(x0)
-                && gx <= f64::from(x0) + size
-                && gz >= f64::from(z0)
-                && gz <= f64::from(z0) + size
-        });
-        let Some(under) = under else {
-            // The node under the camera was frustum-culled, so the camera lies outside its box;
-            // above the leaf it covers, it is above that box too (and above anything drawn there).
-            let leaf = pyramid.leaf_depth();
-            let size = f64::from(pyramid.node_size(leaf));
-            let id = crate::terrain::pyramid::NodeId {
-                depth: leaf,
-                x: (gx / size) as u32,
-                z: (gz / size) as u32,
-            };
-            let b = pyramid.bounds(id);
-            return !b.is_empty() && local.y > f64::from(b.max_m);
-        };
-        let reach = under.sample_reach(pyramid);
-        let clamp = |v: f64, hi: u32| (v.max(0.0) as u32).min(hi - 1);
-        let x0 = clamp(gx - f64::from(reach), w);
-        let x1 = clamp(gx + f64::from(reach) + 1.0, w);
-        let z0 = clamp(gz - f64::from(reach), h);
-        let z1 = clamp(gz + f64::from(reach) + 1.0, h);
-        self.cells
-            .max_over(hm, x0, z0, x1, z1)
-            .is_some_and(|top| local.y > f64::from(top))
     }
 
     /// Eq. 7: true when the box is wholly behind the nearer of the two depth buffers over its
@@ -481,4 +452,70 @@ fn opaque_triangles(mesh: &Mesh, min_area_m2: f32) -> Vec<[Vec3; 3]> {
             (area >= min_area_m2).then_some(p)
         })
         .collect()
+}
+
+/// The horizon over `bounds` when the camera is above the surface `selection` draws of `pyramid`.
+fn horizon_over(
+    bounds: &impl HeightBounds,
+    pyramid: &crate::terrain::pyramid::Pyramid,
+    selection: &Selection,
+    camera: &Camera,
+) -> Option<Horizon> {
+    camera_above_terrain(bounds, pyramid, selection, camera).then(|| {
+        Horizon::build(
+            camera.position_m,
+            bounds,
+            pyramid,
+            selection,
+            horizon::view_azimuths(camera),
+        )
+    })
+}
+
+/// True when the camera is over the data rectangle and above the drawn surface there: above every
+/// sample the drawn triangle under it can interpolate (the node's stride, widened where a
+/// neighbour is coarser, around the camera's grid point).
+fn camera_above_terrain(
+    bounds: &impl HeightBounds,
+    pyramid: &crate::terrain::pyramid::Pyramid,
+    selection: &Selection,
+    camera: &Camera,
+) -> bool {
+    let grid = bounds.grid();
+    let local = camera.position_m - grid.origin_m;
+    let (gx, gz) = (local.x / grid.spacing_m.x, local.z / grid.spacing_m.y);
+    let (w, h) = grid.data_size;
+    if !(gx >= 0.0 && gz >= 0.0 && gx <= f64::from(w - 1) && gz <= f64::from(h - 1)) {
+        return false;
+    }
+    let under = selection.nodes.iter().find(|n| {
+        let (x0, z0) = pyramid.origin_sample(n.id);
+        let size = f64::from(pyramid.node_size(n.id.depth));
+        gx >= f64::from(x0)
+            && gx <= f64::from(x0) + size
+            && gz >= f64::from(z0)
+            && gz <= f64::from(z0) + size
+    });
+    let Some(under) = under else {
+        // The node under the camera was frustum-culled, so the camera lies outside its box;
+        // above the leaf it covers, it is above that box too (and above anything drawn there).
+        let leaf = pyramid.leaf_depth();
+        let size = f64::from(pyramid.node_size(leaf));
+        let id = crate::terrain::pyramid::NodeId {
+            depth: leaf,
+            x: (gx / size) as u32,
+            z: (gz / size) as u32,
+        };
+        let b = pyramid.bounds(id);
+        return !b.is_empty() && local.y > f64::from(b.max_m);
+    };
+    let reach = under.sample_reach(pyramid);
+    let clamp = |v: f64, hi: u32| (v.max(0.0) as u32).min(hi - 1);
+    let x0 = clamp(gx - f64::from(reach), w);
+    let x1 = clamp(gx + f64::from(reach) + 1.0, w);
+    let z0 = clamp(gz - f64::from(reach), h);
+    let z1 = clamp(gz + f64::from(reach) + 1.0, h);
+    bounds
+        .max_over(x0, z0, x1, z1)
+        .is_some_and(|top| local.y > f64::from(top))
 }
