@@ -127,6 +127,19 @@ fn numbers(rng: &mut Rng, len: usize, each: Range, shape: Shape) -> String {
 }
 
 /// A real file for a path key, or now and then one that does not exist.
+/// The bundled DEM as a tile set, for `terrain.tiles`.
+fn write_tile_set(out: &Path) {
+    use heritage_lod::terrain::heightmap::{HeightSource, Heightmap};
+    let dem = assets().join("terrain/jacksboro_fault_dem_403x344.png");
+    let options = heritage_lod::scene::sidecar::options_for(&dem).expect("the DEM's sidecar");
+    let map = Heightmap::load(&HeightSource::Image(dem), &options).expect("the bundled DEM");
+    let tiles = heritage_lod::terrain::tiles::write::TileOptions {
+        tile_cells: 64,
+        ..Default::default()
+    };
+    heritage_lod::terrain::tiles::write::write_tileset(&map, out, &tiles).expect("tiles the DEM");
+}
+
 fn path_value(rng: &mut Rng, key: &str, dir: &Path) -> String {
     if bad(rng) {
         return "\"no-such-file.glb\"".into();
@@ -136,6 +149,7 @@ fn path_value(rng: &mut Rng, key: &str, dir: &Path) -> String {
         "terrain.heightmap" => a.join("terrain/jacksboro_fault_dem_403x344.png"),
         "terrain.imagery" => a.join("terrain/jacksboro_fault_dem_403x344.png"),
         "camera_path" => dir.join("path.toml"),
+        "terrain.tiles" => dir.join("tiles"),
         "forest.model" => a.join("models/stk_pinetree_a_lod0.glb"),
         "building.model" => a.join("models/FZK-Haus.glb"),
         "building.portals" => a.join("models/FZK-Haus.portals.json"),
@@ -268,6 +282,13 @@ fn keep_rules(rng: &mut Rng, rules: &[Rule], chosen: &mut Vec<String>) {
             Rule::AtMostOne(keys) => {
                 for k in keys.iter().skip(1) {
                     drop(chosen, k);
+                }
+            }
+            Rule::Excludes(a, others) => {
+                if chosen.iter().any(|c| c == a) {
+                    for k in others {
+                        drop(chosen, k);
+                    }
                 }
             }
             Rule::Together(a, b) | Rule::Needs(a, b) => {
@@ -416,6 +437,7 @@ fn generated_scenes_and_flags_render_or_exit_2_with_one_error_line() {
         .and_then(|v| v.parse().ok())
         .unwrap_or(1);
     let dir = tempfile::tempdir().unwrap();
+    write_tile_set(&dir.path().join("tiles"));
     let (mut rendered, mut refused) = (0, 0);
     let mut failures = Vec::new();
     let start = Instant::now();

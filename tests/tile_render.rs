@@ -212,3 +212,104 @@ fn terrain_occlusion_over_a_streamed_terrain_culls_behind_hills_and_changes_no_p
     }
     assert!(culled_somewhere, "the horizon hid terrain somewhere");
 }
+
+/// The bundled forest scene with its terrain read from a tile set of the same samples
+/// (`[terrain] tiles`): the trees stand where they did, every pixel is the in-memory scene's, and
+/// occlusion culling (eq. 7 and the frame-depth test) over the streamed terrain changes none.
+#[test]
+fn a_forest_on_a_tile_set_draws_as_on_its_dem_and_culls_exactly() {
+    use heritage_lod::scene::{bundled_scene_path, load_scene};
+    use heritage_lod::terrain::detail::{upsample_with_detail, DetailParams};
+    use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
+
+    let gpu = gpu();
+    let dir = tempfile::tempdir().unwrap();
+    let forest_path = bundled_scene_path("forest");
+    let held = load_scene(&forest_path).expect("the forest scene");
+    // The scene's own samples (its DEM up-sampled as its [terrain.upsample] says), tiled.
+    let source = heritage_lod::scene::load_scene(&heritage_lod::scene::real_dem_scene_path())
+        .expect("the bundled real DEM")
+        .terrain
+        .heightmap;
+    let params = DetailParams {
+        side: 2049,
+        seed: 7,
+        ..DetailParams::default()
+    };
+    let map = upsample_with_detail(&source, &params).expect("up-samples");
+    let same_bits = |a: &[f32], b: &[f32]| {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+    };
+    assert!(same_bits(
+        map.raw_heights(),
+        held.terrain.heightmap.raw_heights()
+    ));
+    let set = dir.path().join("set");
+    write_tileset(&map, &set, &TileOptions::default()).expect("tiles");
+    let text = std::fs::read_to_string(&forest_path).unwrap();
+    let paths = forest_path.parent().unwrap().join("paths");
+    let text = text
+        .replace(
+            "heightmap = \"../terrain/jacksboro_fault_dem_403x344.png\"",
+            &format!("tiles = {:?}", set.display().to_string()),
+        )
+        .replace("[terrain.upsample]\nside = 2049\nseed = 7\n", "")
+        .replace(
+            "camera_path = \"paths/",
+            &format!("camera_path = \"{}/", paths.display()),
+        );
+    let scene_file = dir.path().join("forest-tiled.toml");
+    std::fs::write(&scene_file, &text).unwrap();
+    let streamed = load_scene(&scene_file).unwrap_or_else(|e| panic!("{e}\n{text}"));
+    assert!(streamed.terrain.stream.is_some(), "drawn from the tile set");
+    assert_eq!(streamed.objects.trees.len(), held.objects.trees.len());
+    for (a, b) in streamed.objects.trees.iter().zip(&held.objects.trees) {
+        assert_eq!(a.position_m, b.position_m, "a tree moved");
+    }
+
+    let plain = Techniques::default();
+    let culling = Techniques {
+        occlusion: true,
+        frame_depth: true,
+        ..plain
+    };
+    let path = held.camera_path.as_ref().unwrap();
+    let size = (320, 180);
+    let options = RenderOptions::default();
+    let mut culled_total = 0;
+    for i in 0..3 {
+        let t = path.keys[0].t_s + path.duration_s() * f64::from(i) / 2.0;
+        let camera = path.camera_at(t, size);
+        let frame = |scene: &heritage_lod::scene::Scene, techniques: &Techniques| {
+            let mut headless = Headless::for_scene(&gpu, scene).unwrap();
+            let list = Visibility::default().build_for_scene(scene, &camera, techniques, t);
+            let culled =
+                list.stats.occlusion.terrain_culled + list.stats.occlusion.instances_culled;
+            let (image, _) = headless
+                .render_image(&gpu, &scene.terrain, &camera, &list, &options)
+                .unwrap();
+            (image, culled)
+        };
+        let (in_memory, _) = frame(&held, &plain);
+        let (streamed_plain, _) = frame(&streamed, &plain);
+        let (streamed_culled, culled) = frame(&streamed, &culling);
+        culled_total += culled;
+        let differing = |a: &image::RgbaImage, b: &image::RgbaImage| {
+            a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
+        };
+        assert_eq!(
+            differing(&in_memory, &streamed_plain),
+            0,
+            "t = {t:.1}: the streamed scene differs from the in-memory one"
+        );
+        assert_eq!(
+            differing(&streamed_plain, &streamed_culled),
+            0,
+            "t = {t:.1}: culling over the streamed terrain changed pixels"
+        );
+    }
+    assert!(
+        culled_total > 0,
+        "occlusion culled nothing over the tile set"
+    );
+}

@@ -319,3 +319,76 @@ fn a_level_assembles_into_the_map_it_was_cut_from() {
         coarse.load_report()
     );
 }
+
+/// A scene on a tile set finer than the level the CPU holds whole (4097 samples wide: held at
+/// 2049): its trees stand on the full-resolution surface, not on the held level, and a building
+/// that would level its site is refused (a streamed set's ground cannot be edited).
+#[test]
+fn objects_on_a_tile_set_stand_on_its_full_resolution_surface() {
+    let dir = tempfile::tempdir().unwrap();
+    let (w, h) = (4097u32, 65u32);
+    let samples: Vec<f32> = (0..w * h)
+        .map(|i| {
+            let (x, z) = (f64::from(i % w), f64::from(i / w));
+            (100.0 + 20.0 * (x * 0.9).sin() + 8.0 * (z * 0.7).cos()) as f32
+        })
+        .collect();
+    let spec = HeightmapSpec {
+        spacing_m: DVec2::splat(1.0),
+        ..HeightmapSpec::default()
+    };
+    let map = Heightmap::from_samples(Path::new("strip"), w, h, &samples, &spec).unwrap();
+    let set = dir.path().join("set");
+    let options = TileOptions {
+        tile_cells: 64,
+        ..TileOptions::default()
+    };
+    write_tileset(&map, &set, &options).unwrap();
+    let scene_text = |building: &str| {
+        format!(
+            "[terrain]\ntiles = {:?}\n\n[[forest]]\nprocedural = {{ kind = \"broadleaf\", seed = 3, triangles = 500 }}\ncount = 40\nseed = 5\ncentre_m = [2000.0, 32.0]\nradius_m = 30.0\nmax_slope_deg = 89.0\nmin_spacing_m = 1.0\n{building}",
+            set.display().to_string()
+        )
+    };
+    let house = std::fs::canonicalize("assets/models/FZK-Haus.glb").unwrap();
+    let building = |level: bool| {
+        format!(
+            "\n[[building]]\nmodel = {house:?}\nground_m = [1000.0, 30.0]\nlevel_site = {level}\n"
+        )
+    };
+    let file = dir.path().join("on-tiles.toml");
+    std::fs::write(&file, scene_text(&building(false))).unwrap();
+    let scene = heritage_lod::scene::load_scene(&file).unwrap_or_else(|e| panic!("{e}"));
+    let held = &scene.terrain.heightmap;
+    assert!(held.side() < 4097, "the CPU holds a coarser level");
+    assert!(scene.terrain.stream.is_some());
+    assert_eq!(scene.objects.trees.len(), 40);
+    assert_eq!(scene.objects.buildings.len(), 1);
+    let mut off_held = 0.0f64;
+    for tree in &scene.objects.trees {
+        let p = tree.position_m;
+        let exact = map.height_at_world(p.x, p.z).unwrap();
+        assert!(
+            (p.y - exact).abs() < 1e-3,
+            "a tree at ({:.1}, {:.1}) stands at {:.3} m, the surface is at {exact:.3}",
+            p.x,
+            p.z,
+            p.y
+        );
+        off_held = off_held.max((held.height_at_world(p.x, p.z).unwrap() - exact).abs());
+    }
+    assert!(
+        off_held > 1.0,
+        "the held level is this far off: {off_held} m"
+    );
+
+    std::fs::write(&file, scene_text(&building(true))).unwrap();
+    let e = heritage_lod::scene::load_scene(&file)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("level_site") && e.contains("on-tiles.toml"),
+        "{e}"
+    );
+}

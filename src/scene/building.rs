@@ -49,13 +49,21 @@ pub fn footprint(model: &Model, placement: &Placement) -> Footprint {
 
 /// Mean natural ground height over a footprint (sampled on the grid); `None` if it is all null.
 pub fn mean_ground_m(terrain: &Heightmap, f: &Footprint) -> Option<f64> {
-    let s = terrain.spacing_m();
+    mean_ground_by(terrain.spacing_m(), f, |x, z| terrain.height_at_world(x, z))
+}
+
+/// The mean of `ground` over `f`'s points `s` apart (`None` where it has no ground there).
+pub fn mean_ground_by(
+    s: DVec2,
+    f: &Footprint,
+    mut ground: impl FnMut(f64, f64) -> Option<f64>,
+) -> Option<f64> {
     let (mut sum, mut n) = (0.0, 0u32);
     let mut z = f.min_m.y;
     while z <= f.max_m.y {
         let mut x = f.min_m.x;
         while x <= f.max_m.x {
-            if let Some(h) = terrain.height_at_world(x, z) {
+            if let Some(h) = ground(x, z) {
                 sum += h;
                 n += 1;
             }

@@ -44,7 +44,10 @@ pub(super) struct ShadingSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(super) struct TerrainSection {
-    pub(super) heightmap: PathBuf,
+    /// The elevation file; `None` with `tiles`.
+    pub(super) heightmap: Option<PathBuf>,
+    /// A tile set (folder or `http(s)://` base URL) drawn as it streams.
+    pub(super) tiles: Option<String>,
     /// Metres per raw unit (default: from the sidecar, else 1).
     pub(super) vertical_scale: Option<f64>,
     pub(super) vertical_offset_m: Option<f64>,

@@ -325,6 +325,7 @@ fn rules_hold(rules: &[Rule], table: &DeTable) -> Result<(), String> {
             Rule::AtMostOne(keys) => keys.iter().filter(|k| has(k)).count() <= 1,
             Rule::Together(a, b) => has(a) == has(b),
             Rule::Needs(a, b) => !has(a) || has(b),
+            Rule::Excludes(a, others) => !has(a) || !others.iter().any(|k| has(k)),
         };
         if !holds {
             return Err(rule.describe());
@@ -395,7 +396,23 @@ mod tests {
             "{e}"
         );
         let e = check("[terrain]\nvertical_scale = 2\n", SCENE_KEYS).unwrap_err();
-        assert!(e.contains("`terrain.heightmap` is missing"), "{e}");
+        assert!(e.contains("exactly one of `heightmap` or `tiles`"), "{e}");
+        let e = check(
+            "[terrain]\ntiles = \"set\"\nheightmap = \"a\"\n",
+            SCENE_KEYS,
+        )
+        .unwrap_err();
+        assert!(e.contains("exactly one of `heightmap` or `tiles`"), "{e}");
+        let e = check(
+            "[terrain]\ntiles = \"set\"\n[terrain.upsample]\nside = 4097\n",
+            SCENE_KEYS,
+        )
+        .unwrap_err();
+        assert!(
+            e.contains("`tiles` cannot be given with") && e.contains("`upsample`"),
+            "{e}"
+        );
+        assert_eq!(check("[terrain]\ntiles = \"set\"\n", SCENE_KEYS), Ok(()));
         let e = scene("[[forest]]\ncount = 1\ncentre_m = [0, 0]\nradius_m = 1\n").unwrap_err();
         assert!(
             e.contains("[[forest]] 1") && e.contains("`model` or `procedural`"),

@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use glam::{DVec2, Vec3};
+use glam::{DVec2, DVec3, Vec3};
 
 use super::building;
 use super::camera_path::{self, CameraPath};
@@ -15,6 +15,7 @@ use super::forest::{self, ForestParams};
 use super::instance::{Instance, InstanceGrid};
 use super::model::{Model, ModelRole};
 use super::movers::{self, Mover, MoverKind, Route};
+use super::world_source::{open_tile_set, OpenedTileSet, STREAM_PROXY_MAX_SAMPLES};
 use super::{
     placement_warnings, sidecar, terrain_source, Building, Objects, Scene, SceneError,
     SceneShading, BUNDLED_SCENES, TREE_GRID_CELL_M,
@@ -24,6 +25,8 @@ use crate::mesh::lod::LodChain;
 use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
 use crate::terrain::detail::{upsample_with_detail, DetailParams};
 use crate::terrain::heightmap::Heightmap;
+use crate::terrain::tiles::ground::FinestGround;
+use crate::terrain::tiles::stream::{DEFAULT_LOADERS, DEFAULT_TILE_BUDGET_BYTES};
 use crate::terrain::Terrain;
 
 /// Reads and loads a scene file.
@@ -32,12 +35,21 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
     let (mut file, base) = read_scene_file(path)?;
     let at = SceneFileAt { path, base: &base };
     // Terrain samples (not yet the pyramid: building sites are levelled first).
-    let (mut heightmap, terrain_label) = at.heightmap(&file, &mut clock)?;
+    let (mut heightmap, terrain_label, stream) = at.heightmap(&file, &mut clock)?;
     super::crs_positions::resolve(&mut file, &heightmap, path)?;
     let mut models: Vec<Model> = Vec::new();
-    let placed = at.buildings(&file.building, &mut heightmap, &mut models)?;
+    let finest = stream.as_ref().filter(|s| s.held_is_coarser);
+    let mut finest_ground = finest.map(|s| FinestGround::new(&s.stream.set));
+    let placed = at.buildings(
+        &file.building,
+        &mut heightmap,
+        finest_ground.as_mut(),
+        stream.is_some(),
+        &mut models,
+    )?;
     clock.lap("buildings");
     let mut terrain = Terrain::new(heightmap, terrain_label);
+    terrain.stream = stream.as_ref().map(|s| s.stream.clone());
     clock.lap("pyramid");
     if let Some(imagery) = &file.terrain.imagery {
         let bounds = file.terrain.imagery_bounds_m;
@@ -45,13 +57,16 @@ pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
         clock.lap("imagery");
     }
     let mut warnings = Vec::new();
-    let trees = at.forests(
+    let mut trees = at.forests(
         &file.forest,
         &terrain,
         &placed.footprints,
         &mut models,
         &mut warnings,
     )?;
+    if let Some(ground) = finest_ground.as_mut() {
+        at.settle_on_finest(&mut trees, &models, ground)?;
+    }
     let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
     clock.lap("forest");
     let movers = add_movers(&file.mover, &mut models);
@@ -177,18 +192,31 @@ impl SceneFileAt<'_> {
         }
     }
 
-    /// The terrain's samples, with synthetic detail where the file asks for it, and its label.
+    /// The terrain's samples, with synthetic detail where the file asks for it, and its label;
+    /// for a tile set, the level held whole and the stream.
     fn heightmap(
         &self,
         file: &SceneFile,
         clock: &mut Clock,
-    ) -> Result<(Heightmap, String), SceneError> {
+    ) -> Result<(Heightmap, String, Option<OpenedTileSet>), SceneError> {
+        if let Some(location) = &file.terrain.tiles {
+            let location = tile_set_location(self.base, location);
+            let (held, opened) = open_tile_set(
+                &location,
+                STREAM_PROXY_MAX_SAMPLES,
+                DEFAULT_TILE_BUDGET_BYTES,
+                DEFAULT_LOADERS,
+            )?;
+            clock.lap("tile set");
+            let label = file.terrain.label.clone().unwrap_or(opened.label.clone());
+            return Ok((held, label, Some(opened)));
+        }
         let (heightmap, label) =
             terrain_source::load_heightmap(self.path, self.base, &file.terrain)?;
         heightmap.check_drawable()?;
         clock.lap("heightmap");
         let Some(up) = &file.terrain.upsample else {
-            return Ok((heightmap, label));
+            return Ok((heightmap, label, None));
         };
         let params = DetailParams {
             side: up.side,
@@ -204,7 +232,34 @@ impl SceneFileAt<'_> {
             up.seed
         );
         clock.lap("synthetic detail");
-        Ok((detailed, label))
+        Ok((detailed, label, None))
+    }
+
+    /// Sets every tree on the full-resolution surface at its trunk (they were placed, and their
+    /// slopes judged, on the coarser level held whole).
+    fn settle_on_finest(
+        &self,
+        trees: &mut [Instance],
+        models: &[Model],
+        ground: &mut FinestGround,
+    ) -> Result<(), SceneError> {
+        for tree in trees.iter_mut() {
+            let p = tree.position_m;
+            let h = ground
+                .height_at(p.x, p.z)
+                .map_err(|e| self.parse_error(format!("[terrain] tiles: {e:#}")))?;
+            if let Some(h) = h {
+                let model = &models[tree.model as usize];
+                *tree = Instance::new(
+                    tree.model,
+                    model,
+                    DVec3::new(p.x, h, p.z),
+                    tree.yaw_rad,
+                    tree.scale,
+                );
+            }
+        }
+        Ok(())
     }
 
     /// Places every building on the terrain (levelling its site where asked), its models added
@@ -213,6 +268,8 @@ impl SceneFileAt<'_> {
         &self,
         sections: &[BuildingSection],
         heightmap: &mut Heightmap,
+        mut finest: Option<&mut FinestGround>,
+        streamed: bool,
         models: &mut Vec<Model>,
     ) -> Result<PlacedBuildings, SceneError> {
         let mut placed = PlacedBuildings {
@@ -222,7 +279,13 @@ impl SceneFileAt<'_> {
             warnings: Vec::new(),
         };
         for b in sections {
-            self.building(b, heightmap, models, &mut placed)?;
+            if streamed && b.level_site {
+                return Err(self.parse_error(format!(
+                    "[[building]] {}: level_site cannot level a streamed tile set's ground; level the DEM before `heritage-lod tile`, or set level_site = false",
+                    b.model.display()
+                )));
+            }
+            self.building(b, heightmap, finest.as_deref_mut(), models, &mut placed)?;
         }
         Ok(placed)
     }
@@ -231,6 +294,7 @@ impl SceneFileAt<'_> {
         &self,
         b: &BuildingSection,
         heightmap: &mut Heightmap,
+        finest: Option<&mut FinestGround>,
         models: &mut Vec<Model>,
         placed: &mut PlacedBuildings,
     ) -> Result<(), SceneError> {
@@ -248,7 +312,24 @@ impl SceneFileAt<'_> {
             scale: b.scale,
         };
         let print = building::footprint(&model, &placement);
-        let ground = building::mean_ground_m(heightmap, &print).ok_or_else(|| {
+        let ground = match finest {
+            // The drawn surface's mean over the footprint, at the held level's spacing.
+            Some(finest) => {
+                let mut failed = None;
+                let mean = building::mean_ground_by(heightmap.spacing_m(), &print, |x, z| {
+                    finest.height_at(x, z).unwrap_or_else(|e| {
+                        failed.get_or_insert(e);
+                        None
+                    })
+                });
+                if let Some(e) = failed {
+                    return Err(self.parse_error(format!("[terrain] tiles: {e:#}")));
+                }
+                mean
+            }
+            None => building::mean_ground_m(heightmap, &print),
+        };
+        let ground = ground.ok_or_else(|| {
             self.parse_error(format!(
                 "[[building]] {}: ground_m {:?} is not on the terrain",
                 b.model.display(),
@@ -410,14 +491,30 @@ fn add_movers(sections: &[MoverSection], models: &mut Vec<Model>) -> Vec<Mover> 
     movers
 }
 
-/// The files a scene file names, itself first; a heightmap's sidecar where there is one.
+/// A `[terrain] tiles` value: a URL as it is, a folder relative to the scene file.
+fn tile_set_location(base: &Path, location: &str) -> String {
+    if crate::terrain::tiles::fetch::is_url(location) {
+        location.to_string()
+    } else {
+        base.join(location).to_string_lossy().into_owned()
+    }
+}
+
+/// The files a scene file names, itself first; a heightmap's sidecar where there is one (a local
+/// tile set's index).
 fn source_files(path: &Path, base: &Path, file: &SceneFile) -> Vec<PathBuf> {
-    let heightmap = base.join(&file.terrain.heightmap);
-    let mut files = vec![
-        path.to_path_buf(),
-        sidecar::sidecar_path(&heightmap),
-        heightmap,
-    ];
+    let mut files = vec![path.to_path_buf()];
+    if let Some(heightmap) = &file.terrain.heightmap {
+        let heightmap = base.join(heightmap);
+        files.push(sidecar::sidecar_path(&heightmap));
+        files.push(heightmap);
+    }
+    if let Some(tiles) = &file.terrain.tiles {
+        files.push(
+            base.join(tiles)
+                .join(crate::terrain::tiles::index::INDEX_FILE),
+        );
+    }
     for b in &file.building {
         files.push(base.join(&b.model));
         files.extend(b.portals.iter().chain(&b.cells).map(|p| base.join(p)));

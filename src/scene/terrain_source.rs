@@ -40,7 +40,13 @@ pub(super) fn load_heightmap(
     base: &Path,
     t: &TerrainSection,
 ) -> Result<(Heightmap, String), SceneError> {
-    let heightmap_path = base.join(&t.heightmap);
+    let Some(heightmap) = &t.heightmap else {
+        return Err(SceneError::Parse {
+            path: scene.to_path_buf(),
+            message: "[terrain] needs `heightmap` or `tiles`".into(),
+        });
+    };
+    let heightmap_path = base.join(heightmap);
     let mut options = sidecar::options_for(&heightmap_path)?;
     options.vertical_scale = t.vertical_scale.or(options.vertical_scale);
     options.vertical_offset_m = t.vertical_offset_m.or(options.vertical_offset_m);

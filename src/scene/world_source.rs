@@ -116,6 +116,27 @@ pub fn streamed_terrain(
     budget_bytes: u64,
     loaders: usize,
 ) -> Result<crate::terrain::Terrain, HeightmapError> {
+    let (held, opened) = open_tile_set(location, proxy_max_samples, budget_bytes, loaders)?;
+    let mut terrain = crate::terrain::Terrain::new(held, opened.label);
+    terrain.stream = Some(opened.stream);
+    Ok(terrain)
+}
+
+/// A tile set opened for streaming (beside the level the CPU holds whole).
+pub(super) struct OpenedTileSet {
+    pub label: String,
+    pub stream: std::sync::Arc<crate::terrain::tiles::stream::StreamedTerrain>,
+    /// Whether the held level is coarser than the set's finest (objects then need
+    /// [`crate::terrain::tiles::ground::FinestGround`] to stand on what is drawn).
+    pub held_is_coarser: bool,
+}
+
+pub(super) fn open_tile_set(
+    location: &str,
+    proxy_max_samples: u64,
+    budget_bytes: u64,
+    loaders: usize,
+) -> Result<(crate::terrain::heightmap::Heightmap, OpenedTileSet), HeightmapError> {
     use crate::terrain::tiles::stream::StreamedTerrain;
     let set = crate::terrain::tiles::read::TileSet::open_location(location).map_err(|e| {
         HeightmapError::BadSpec {
@@ -124,20 +145,23 @@ pub fn streamed_terrain(
         }
     })?;
     let level = set.finest_level_within(proxy_max_samples);
-    let mut map = set.assemble_level(level)?;
-    map.check_drawable()?;
-    map.add_note(
-        "drawn at full resolution as its tiles stream; this level serves placement, collisions and the sun's horizon (terrain occlusion off: it would not be conservative for the finer surface drawn)"
+    let mut held = set.assemble_level(level)?;
+    held.check_drawable()?;
+    held.add_note(
+        "drawn at full resolution as its tiles stream; this level, held whole, serves the sun's horizon, movers and camera paths (collisions, objects and terrain occlusion read the full-resolution tiles)"
             .to_string(),
     );
-    let label = format!("tile set {location} (streamed)");
-    let mut terrain = crate::terrain::Terrain::new(map, label);
-    terrain.stream = Some(std::sync::Arc::new(StreamedTerrain::new(
-        std::sync::Arc::new(set),
-        budget_bytes,
-        loaders,
-    )));
-    Ok(terrain)
+    let held_is_coarser = level + 1 < set.layout.levels();
+    let opened = OpenedTileSet {
+        label: format!("tile set {location} (streamed)"),
+        stream: std::sync::Arc::new(StreamedTerrain::new(
+            std::sync::Arc::new(set),
+            budget_bytes,
+            loaders,
+        )),
+        held_is_coarser,
+    };
+    Ok((held, opened))
 }
 
 /// Samples of the level of a tile set the CPU holds whole (placement, collisions, sun horizon):

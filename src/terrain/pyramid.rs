@@ -322,6 +322,16 @@ pub struct GridFrame {
     pub spacing_m: glam::DVec2,
 }
 
+impl GridFrame {
+    /// World (x, z) in grid samples (fractional).
+    pub fn grid_point(&self, x_m: f64, z_m: f64) -> glam::DVec2 {
+        glam::DVec2::new(
+            (x_m - self.origin_m.x) / self.spacing_m.x,
+            (z_m - self.origin_m.z) / self.spacing_m.y,
+        )
+    }
+}
+
 impl GridPlacement for GridFrame {
     fn world_position(&self, x: f64, z: f64, h: f64) -> DVec3 {
         self.origin_m + DVec3::new(x * self.spacing_m.x, h, z * self.spacing_m.y)

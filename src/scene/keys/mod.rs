@@ -108,6 +108,8 @@ pub enum Rule {
     Together(&'static str, &'static str),
     /// The first only with the second.
     Needs(&'static str, &'static str),
+    /// The first never with any of the others.
+    Excludes(&'static str, &'static [&'static str]),
 }
 
 impl Rule {
@@ -136,6 +138,14 @@ impl Rule {
             ),
             Rule::Together(a, b) => format!("give `{a}` and `{b}` together"),
             Rule::Needs(a, b) => format!("`{a}` needs `{b}`"),
+            Rule::Excludes(a, others) => format!(
+                "`{a}` cannot be given with {}",
+                others
+                    .iter()
+                    .map(|k| format!("`{k}`"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
         }
     }
 }

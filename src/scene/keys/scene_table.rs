@@ -42,9 +42,22 @@ pub const SCENE_KEYS: &[Key] = &[
     Key {
         path: "terrain",
         kind: Kind::Table(&[
+            Rule::OneOf(&[&["heightmap"], &["tiles"]]),
             Rule::Together("raw_format", "raw_size"),
             Rule::AtMostOne(&["encoding", "raw_format"]),
             Rule::Needs("imagery_bounds_m", "imagery"),
+            Rule::Excludes(
+                "tiles",
+                &[
+                    "vertical_scale",
+                    "vertical_offset_m",
+                    "spacing_m",
+                    "origin_m",
+                    "raw_format",
+                    "encoding",
+                    "upsample",
+                ],
+            ),
         ]),
         unit: "",
         default: REQUIRED,
@@ -54,8 +67,15 @@ pub const SCENE_KEYS: &[Key] = &[
         path: "terrain.heightmap",
         kind: Kind::Path,
         unit: "",
-        default: REQUIRED,
+        default: "required unless `tiles`",
         about: "GeoTIFF/TIFF, .hgt, .asc, gray or RGB-encoded PNG, or raw",
+    },
+    Key {
+        path: "terrain.tiles",
+        kind: Kind::Path,
+        unit: "",
+        default: "none",
+        about: "a tile set written by `heritage-lod tile` (a folder, or an `http(s)://` base URL), drawn as it streams; the set carries its spacing, scale and origin",
     },
     Key {
         path: "terrain.vertical_scale",

@@ -16,6 +16,7 @@
 mod assemble;
 pub mod cache;
 pub mod fetch;
+pub mod ground;
 pub mod index;
 mod measure;
 pub mod pages;

@@ -8,7 +8,7 @@ use anyhow::Result;
 use super::fetch::{is_url, DirFetch, Fetch, HttpFetch, HttpOptions};
 use super::index::{self, TileSetIndex};
 use super::{tile_tiff, TileId, TileLayout};
-use crate::terrain::pyramid::{NodeId, Pyramid};
+use crate::terrain::pyramid::{GridFrame, NodeId, Pyramid};
 
 /// A tile set, wherever it lives.
 pub struct TileSet {
@@ -96,6 +96,15 @@ impl TileSet {
             pyramid,
             fetch,
         })
+    }
+
+    /// Where the set's full-resolution grid lies in the world.
+    pub fn frame(&self) -> GridFrame {
+        let p = &self.index.params;
+        GridFrame {
+            origin_m: glam::DVec3::from(p.origin_m),
+            spacing_m: glam::DVec2::from(p.spacing_m),
+        }
     }
 
     /// Whether a tile holds any data (a wholly null tile has no file).

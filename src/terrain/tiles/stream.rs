@@ -6,10 +6,10 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::Result;
-use glam::{DVec2, DVec3};
 
 use super::cache::{CacheStats, TileCache, TileSamples};
 use super::read::TileSet;
+use super::tile_grid::{bilinear_in_tile, tile_over};
 use super::TileId;
 use crate::camera::Camera;
 use crate::frustum::Frustum;
@@ -81,11 +81,7 @@ impl StreamedTerrain {
     }
 
     pub fn new(set: Arc<TileSet>, budget_bytes: u64, threads: usize) -> Self {
-        let p = &set.index.params;
-        let frame = GridFrame {
-            origin_m: DVec3::from(p.origin_m),
-            spacing_m: DVec2::from(p.spacing_m),
-        };
+        let frame = set.frame();
         let cache = TileCache::new(set.clone(), budget_bytes, threads);
         Self { set, cache, frame }
     }
@@ -173,39 +169,12 @@ impl StreamedTerrain {
     /// samples); `None` off the data, where it is null, or where no tile over it is loaded.
     pub fn height_at(&self, x_m: f64, z_m: f64) -> Option<f64> {
         let layout = &self.set.layout;
-        let gx = (x_m - self.frame.origin_m.x) / self.frame.spacing_m.x;
-        let gz = (z_m - self.frame.origin_m.z) / self.frame.spacing_m.y;
-        let last = f64::from(layout.side - 1);
-        if !(0.0..=last).contains(&gx) || !(0.0..=last).contains(&gz) {
-            return None;
-        }
-        let side = layout.tile_cells + 1;
-        for level in (0..layout.levels()).rev() {
-            let stride = f64::from(layout.stride(level));
-            let span = f64::from(layout.tile_cells) * stride;
-            let most = layout.tiles_per_side(level) - 1;
-            let id = TileId {
-                level,
-                x: ((gx / span) as u32).min(most),
-                y: ((gz / span) as u32).min(most),
-            };
-            let Some(samples) = self.cache.get(id) else {
-                continue;
-            };
-            let (ox, oz) = layout.origin_sample(id);
-            let lx = ((gx - f64::from(ox)) / stride).min(f64::from(side - 1));
-            let lz = ((gz - f64::from(oz)) / stride).min(f64::from(side - 1));
-            let (x0, z0) = ((lx as u32).min(side - 2), (lz as u32).min(side - 2));
-            let (fx, fz) = (lx - f64::from(x0), lz - f64::from(z0));
-            let h = |x: u32, z: u32| {
-                let v = *samples.get((z * side + x) as usize)?;
-                v.is_finite().then_some(f64::from(v))
-            };
-            let (a, b) = (h(x0, z0)?, h(x0 + 1, z0)?);
-            let (c, d) = (h(x0, z0 + 1)?, h(x0 + 1, z0 + 1)?);
-            return Some((a * (1.0 - fx) + b * fx) * (1.0 - fz) + (c * (1.0 - fx) + d * fx) * fz);
-        }
-        None
+        let g = self.frame.grid_point(x_m, z_m);
+        (0..layout.levels()).rev().find_map(|level| {
+            let id = tile_over(layout, level, g)?;
+            let samples = self.cache.get(id)?;
+            Some(bilinear_in_tile(layout, id, &samples, g))
+        })?
     }
 
     /// The samples a drawn node reads: its tile's, with the node's first sample and the step

@@ -5,6 +5,7 @@ use glam::DVec2;
 use super::{TileId, TileLayout};
 use crate::terrain::normals::{normal_at, pack_normal};
 use crate::terrain::pyramid::SampleGrid;
+use glam::DVec2 as GridPoint;
 
 /// A tile's `side × side` samples (NaN = null), `spacing_m` apart (the map's spacing × the level's
 /// stride).
@@ -45,4 +46,43 @@ impl SampleGrid for TileGrid<'_> {
     fn spacing_m(&self) -> DVec2 {
         self.spacing_m
     }
+}
+
+/// The tile of `level` over grid point `g` (full-resolution samples); `None` off the grid.
+pub fn tile_over(layout: &TileLayout, level: u32, g: GridPoint) -> Option<TileId> {
+    let last = f64::from(layout.side - 1);
+    if !(0.0..=last).contains(&g.x) || !(0.0..=last).contains(&g.y) {
+        return None;
+    }
+    let span = f64::from(layout.tile_cells) * f64::from(layout.stride(level));
+    let most = layout.tiles_per_side(level) - 1;
+    Some(TileId {
+        level,
+        x: ((g.x / span) as u32).min(most),
+        y: ((g.y / span) as u32).min(most),
+    })
+}
+
+/// Bilinear height at grid point `g` (full-resolution samples) from tile `id`'s samples; `None`
+/// where a corner is null.
+pub fn bilinear_in_tile(
+    layout: &TileLayout,
+    id: TileId,
+    samples: &[f32],
+    g: GridPoint,
+) -> Option<f64> {
+    let side = layout.tile_cells + 1;
+    let stride = f64::from(layout.stride(id.level));
+    let (ox, oz) = layout.origin_sample(id);
+    let lx = ((g.x - f64::from(ox)) / stride).clamp(0.0, f64::from(side - 1));
+    let lz = ((g.y - f64::from(oz)) / stride).clamp(0.0, f64::from(side - 1));
+    let (x0, z0) = ((lx as u32).min(side - 2), (lz as u32).min(side - 2));
+    let (fx, fz) = (lx - f64::from(x0), lz - f64::from(z0));
+    let h = |x: u32, z: u32| {
+        let v = *samples.get((z * side + x) as usize)?;
+        v.is_finite().then_some(f64::from(v))
+    };
+    let (a, b) = (h(x0, z0)?, h(x0 + 1, z0)?);
+    let (c, d) = (h(x0, z0 + 1)?, h(x0 + 1, z0 + 1)?);
+    Some((a * (1.0 - fx) + b * fx) * (1.0 - fz) + (c * (1.0 - fx) + d * fx) * fz)
 }
