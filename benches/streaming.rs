@@ -25,6 +25,7 @@ use heritage_lod::scene::world_source::{streamed_terrain, STREAM_PROXY_MAX_SAMPL
 use heritage_lod::terrain::detail::{DetailParams, DetailSampler};
 use heritage_lod::terrain::pyramid::NodeId;
 use heritage_lod::terrain::tiles::read::TileSet;
+use heritage_lod::terrain::tiles::stream::StreamBudget;
 use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
 use heritage_lod::terrain::Terrain;
 use heritage_lod::visibility::{Techniques, Visibility};
@@ -158,8 +159,11 @@ fn main() {
     let streamed = streamed_terrain(
         &dir.to_string_lossy(),
         STREAM_PROXY_MAX_SAMPLES,
-        budget,
-        loaders,
+        &StreamBudget {
+            ram_bytes: budget,
+            gpu_bytes: budget * 2,
+            loaders,
+        },
     )
     .expect("a tile set");
     let stream = streamed.stream.clone().expect("streamed");

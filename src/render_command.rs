@@ -14,6 +14,7 @@ use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, Overl
 use crate::render::upscale::at_render_scale;
 use crate::render::{RenderOptions, RenderStats};
 use crate::scene::{Scene, WorldSource};
+use crate::terrain::tiles::stream::StreamBudget;
 use crate::view_settings::ViewSettings;
 use crate::visibility::{DrawList, Techniques, Visibility, VisibilityStats};
 
@@ -21,6 +22,8 @@ use crate::visibility::{DrawList, Techniques, Visibility, VisibilityStats};
 #[derive(Clone, Debug)]
 pub struct RenderConfig {
     pub world: WorldSource,
+    /// Budgets a tile set streams under.
+    pub stream: StreamBudget,
     pub view: ViewSettings,
     pub size: (u32, u32),
     pub out: PathBuf,
@@ -50,7 +53,7 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
     eprintln!("{}", gpu.adapter_lines());
     gpu.check_target_size(size)
         .map_err(|e| anyhow::anyhow!("--size {}x{}: {e}", size.0, size.1))?;
-    let mut scene = config.world.load()?;
+    let mut scene = config.world.load_with(&config.stream)?;
     for line in scene.load_report() {
         eprintln!("{line}");
     }

@@ -418,6 +418,39 @@ fn a_tile_set_renders_the_same_pixels_as_the_dem_it_was_cut_from() {
         "{said}"
     );
     assert!(from_dem == from_set, "the same pixels, streamed");
+
+    // The budgets are the user's: the tile atlas line names the slots a 1 MiB GPU budget allows
+    // (a 129² slot is 130 KiB: 7), and a zero budget is a clear refusal.
+    let budgeted = heritage_lod()
+        .args([
+            "render",
+            "--size",
+            "160x90",
+            "--gpu-tile-budget-mib",
+            "1",
+            "--tile-loaders",
+            "1",
+            "--heightmap",
+        ])
+        .arg(&set)
+        .arg("--out")
+        .arg(dir.path().join("budgeted.png"))
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&budgeted.stdout).into_owned()
+        + &String::from_utf8_lossy(&budgeted.stderr);
+    assert!(budgeted.status.success(), "{said}");
+    assert!(said.contains("of 7 slots"), "{said}");
+    let refused = heritage_lod()
+        .args(["render", "--tile-budget-mib", "0", "--heightmap"])
+        .arg(&set)
+        .arg("--out")
+        .arg(dir.path().join("refused.png"))
+        .output()
+        .unwrap();
+    assert_eq!(refused.status.code(), Some(2));
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(stderr.contains("--tile-budget-mib"), "{stderr}");
 }
 
 #[test]

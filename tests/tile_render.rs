@@ -10,12 +10,22 @@ use heritage_lod::render::terrain_pass::TerrainDebugView;
 use heritage_lod::render::RenderOptions;
 use heritage_lod::scene::world_source::streamed_terrain;
 use heritage_lod::terrain::heightmap::Heightmap;
+use heritage_lod::terrain::tiles::stream::StreamBudget;
 use heritage_lod::terrain::Terrain;
 use heritage_lod::visibility::{Techniques, Visibility};
 
 mod common;
 
 use common::tile_sets::{jacksboro_set, low_camera, TILE_BYTES};
+
+/// A RAM budget of `ram_bytes`, two loaders, the default GPU budget.
+fn budget(ram_bytes: u64) -> StreamBudget {
+    StreamBudget {
+        ram_bytes,
+        loaders: 2,
+        ..StreamBudget::default()
+    }
+}
 
 fn gpu() -> Gpu {
     Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
@@ -83,7 +93,8 @@ fn the_streamed_surface_is_the_full_resolution_one_whatever_level_the_cpu_holds(
     let camera = low_camera(&map);
     let gpu = gpu();
     // The CPU holds level 2 of 0–4 (257², stride 4); the tiles carry the 1025² surface.
-    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 64 << 20, 2).unwrap();
+    let streamed =
+        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &budget(64 << 20)).unwrap();
     assert_eq!(streamed.heightmap.side(), 257);
     let reference = in_memory(&map);
     // AO alone comes from depth only: equal images mean equal geometry, pixel for pixel.
@@ -119,7 +130,8 @@ fn a_map_that_fits_streams_to_the_same_pixels_as_the_in_memory_path() {
     let map = jacksboro_set(dir.path());
     let camera = low_camera(&map);
     let gpu = gpu();
-    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 1 << 24, 64 << 20, 2).unwrap();
+    let streamed =
+        streamed_terrain(&dir.path().to_string_lossy(), 1 << 24, &budget(64 << 20)).unwrap();
     assert_eq!(
         streamed.heightmap.side(),
         1025,
@@ -138,7 +150,8 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     let camera = low_camera(&map);
     let gpu = gpu();
     let shaded = options(TerrainDebugView::Shaded);
-    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 64 << 20, 2).unwrap();
+    let streamed =
+        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &budget(64 << 20)).unwrap();
     let mut window = Visibility::never_waiting_for_tiles();
     let (_, first) = render(&gpu, &streamed, &mut window, &camera, &shaded);
     assert!(first.terrain.nodes.is_empty(), "nothing is loaded yet");
@@ -157,8 +170,12 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     }
 
     // Room for six tiles: the frame draws coarser ancestors and says what that costs.
-    let tight =
-        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 6 * TILE_BYTES, 2).unwrap();
+    let tight = streamed_terrain(
+        &dir.path().to_string_lossy(),
+        257 * 257,
+        &budget(6 * TILE_BYTES),
+    )
+    .unwrap();
     let (image, list) = render(&gpu, &tight, &mut Visibility::default(), &camera, &shaded);
     let streaming = list.stats.streaming.unwrap();
     assert!(streaming.error_px > 0.0 && streaming.waiting_nodes > 0);
@@ -167,6 +184,25 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     let sky = *image.get_pixel(0, 0);
     let ground = image.pixels().filter(|p| **p != sky).count();
     assert!(ground > image.pixels().len() / 4, "the ancestors are drawn");
+
+    // Room for six tiles on the GPU (a slot: heights and normals, 8 bytes a sample) and plenty of
+    // RAM: the GPU budget binds the cache too, the same frame is drawn, nothing panics.
+    let gpu_tight = StreamBudget {
+        gpu_bytes: 6 * TILE_BYTES * 2,
+        ..budget(64 << 20)
+    };
+    let gpu_bound = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &gpu_tight).unwrap();
+    let (gpu_image, list) = render(
+        &gpu,
+        &gpu_bound,
+        &mut Visibility::default(),
+        &camera,
+        &shaded,
+    );
+    let streaming = list.stats.streaming.unwrap();
+    assert_eq!(streaming.cache.budget_bytes, 6 * TILE_BYTES);
+    assert!(streaming.cache.resident <= 6 && streaming.waiting_nodes > 0);
+    assert!(gpu_image == image, "the same six-tile frame");
 }
 
 #[test]
@@ -174,7 +210,8 @@ fn terrain_occlusion_over_a_streamed_terrain_culls_behind_hills_and_changes_no_p
     let dir = tempfile::tempdir().unwrap();
     let map = jacksboro_set(dir.path());
     let gpu = gpu();
-    let streamed = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, 64 << 20, 2).unwrap();
+    let streamed =
+        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &budget(64 << 20)).unwrap();
     let stream = streamed.stream.clone().unwrap();
     assert_eq!(
         stream.set.index.data_nulls,

@@ -4,6 +4,7 @@
 
 mod bench;
 mod render;
+mod stream;
 mod tile;
 mod tree;
 mod values;

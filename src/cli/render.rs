@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use clap::Args;
 
+use super::stream::StreamArgs;
 use super::values::image_size;
 use super::view::ViewOptions;
 use super::world::WorldArgs;
@@ -16,6 +17,8 @@ pub struct RenderArgs {
     pub world: WorldArgs,
     #[command(flatten)]
     pub view: ViewOptions,
+    #[command(flatten)]
+    pub stream: StreamArgs,
     /// Image size: WIDTHxHEIGHT.
     #[arg(long, default_value = "1280x720", value_parser = image_size)]
     pub size: (u32, u32),
@@ -73,6 +76,7 @@ impl RenderArgs {
         }
         Ok(RenderConfig {
             world: self.world.source()?,
+            stream: self.stream.budget()?,
             view: self.view.settings()?,
             size: self.size,
             out: self.out.clone(),

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use clap::Args;
 
+use super::stream::StreamArgs;
 use super::values::{checked_seconds, parse_camera_pose, positive_metres, techniques};
 use super::world::WorldArgs;
 use crate::render::terrain_pass::TerrainDebugView;
@@ -119,6 +120,8 @@ pub struct ViewArgs {
     pub world: WorldArgs,
     #[command(flatten)]
     pub view: ViewOptions,
+    #[command(flatten)]
+    pub stream: StreamArgs,
     /// Close the window after this many seconds (scripted runs and tests).
     #[arg(long, allow_hyphen_values = true)]
     pub exit_after: Option<f64>,
@@ -183,7 +186,7 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
         }
     }
     let settings = args.view.settings()?;
-    let mut scene = args.world.source()?.load()?;
+    let mut scene = args.world.source()?.load_with(&args.stream.budget()?)?;
     for line in scene.load_report() {
         eprintln!("{line}");
     }

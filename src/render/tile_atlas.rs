@@ -3,7 +3,7 @@
 //! sample's tile (see [`crate::terrain::tiles::pages`]).
 //!
 //! The atlas may grow to a slot for every tile the RAM cache can hold (the cache's budget is
-//! lowered where the adapter has fewer layers), so every node the selection finds drawable (its
+//! lowered where the GPU tile budget or the adapter's array layers allow fewer), so every node the selection finds drawable (its
 //! tile in RAM) has its tile on the GPU that frame and a full atlas never refuses one. A tile gets
 //! a slot the first frame a drawn node needs it, taking the least recently used slot before the
 //! arrays grow, and gives it back once the cache evicts it: the arrays hold about one frame's
@@ -93,7 +93,11 @@ impl TileAtlas {
             super::texture_upload::normals_texture(gpu, "TileAtlas::proxy_normals", proxy);
         let tile_side = layout.tile_cells + 1;
         let tile_bytes = u64::from(tile_side).pow(2) * 4;
-        let capacity = stream.cache.stats().budget_bytes / tile_bytes;
+        // A slot holds a tile's heights (R32Float) and normals (Rgba8Snorm).
+        let slot_bytes = u64::from(tile_side).pow(2) * 8;
+        let ram_tiles = stream.cache.stats().budget_bytes / tile_bytes;
+        let gpu_tiles = stream.gpu_budget_bytes / slot_bytes;
+        let capacity = ram_tiles.min(gpu_tiles);
         let max_layers = gpu.device.limits().max_texture_array_layers;
         let most = max_layers.min(MAX_SLOTS);
         let slots = capacity.clamp(1, u64::from(most)) as u32;
@@ -103,10 +107,13 @@ impl TileAtlas {
         } else {
             slots
         };
-        if u64::from(slots) < capacity {
-            log::info!(
-                "tile atlas: {slots} slots (this adapter's array layers); the tile cache holds as many"
-            );
+        if u64::from(slots) < ram_tiles {
+            let why = if u64::from(slots) < gpu_tiles {
+                "this adapter's array layers"
+            } else {
+                "the GPU tile budget"
+            };
+            log::info!("tile atlas: {slots} slots ({why}); the tile cache holds as many");
             stream
                 .cache
                 .limit_budget_bytes(u64::from(slots) * tile_bytes);

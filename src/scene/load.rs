@@ -26,14 +26,23 @@ use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
 use crate::terrain::detail::{upsample_with_detail, DetailParams};
 use crate::terrain::heightmap::Heightmap;
 use crate::terrain::tiles::ground::FinestGround;
-use crate::terrain::tiles::stream::{DEFAULT_LOADERS, DEFAULT_TILE_BUDGET_BYTES};
+use crate::terrain::tiles::stream::StreamBudget;
 use crate::terrain::Terrain;
 
-/// Reads and loads a scene file.
+/// Reads and loads a scene file (a tile set under the default budgets).
 pub fn load_scene(path: &Path) -> Result<Scene, SceneError> {
+    load_scene_with(path, &StreamBudget::default())
+}
+
+/// Reads and loads a scene file, streaming a `[terrain] tiles` set under `budget`.
+pub fn load_scene_with(path: &Path, budget: &StreamBudget) -> Result<Scene, SceneError> {
     let mut clock = Clock::new();
     let (mut file, base) = read_scene_file(path)?;
-    let at = SceneFileAt { path, base: &base };
+    let at = SceneFileAt {
+        path,
+        base: &base,
+        budget,
+    };
     // Terrain samples (not yet the pyramid: building sites are levelled first).
     let (mut heightmap, terrain_label, stream) = at.heightmap(&file, &mut clock)?;
     super::crs_positions::resolve(&mut file, &heightmap, path)?;
@@ -165,6 +174,7 @@ fn read_scene_file(path: &Path) -> Result<(SceneFile, PathBuf), SceneError> {
 struct SceneFileAt<'a> {
     path: &'a Path,
     base: &'a Path,
+    budget: &'a StreamBudget,
 }
 
 /// The buildings as placed: their instances, the cells and portals, their footprints (which the
@@ -201,12 +211,7 @@ impl SceneFileAt<'_> {
     ) -> Result<(Heightmap, String, Option<OpenedTileSet>), SceneError> {
         if let Some(location) = &file.terrain.tiles {
             let location = tile_set_location(self.base, location);
-            let (held, opened) = open_tile_set(
-                &location,
-                STREAM_PROXY_MAX_SAMPLES,
-                DEFAULT_TILE_BUDGET_BYTES,
-                DEFAULT_LOADERS,
-            )?;
+            let (held, opened) = open_tile_set(&location, STREAM_PROXY_MAX_SAMPLES, self.budget)?;
             clock.lap("tile set");
             let label = file.terrain.label.clone().unwrap_or(opened.label.clone());
             return Ok((held, label, Some(opened)));

@@ -39,7 +39,7 @@ use camera_path::{CameraPath, PathError};
 use cpg::Cpg;
 pub use file::toml_error;
 use instance::{Instance, InstanceGrid};
-pub use load::load_scene;
+pub use load::{load_scene, load_scene_with};
 use model::Model;
 use movers::Mover;
 pub use world_source::{HeightmapOverrides, WorldSource};

@@ -7,8 +7,9 @@ use crate::terrain::heightmap::HeightmapError;
 
 use glam::DVec2;
 
-use super::{load_scene, sidecar, Scene, SceneError, TerrainConfig};
+use super::{sidecar, Scene, SceneError, TerrainConfig};
 use crate::terrain::heightmap::{HeightSource, RawFormat, RgbEncoding};
+use crate::terrain::tiles::stream::StreamBudget;
 
 /// Values given in place of a heightmap sidecar's (each `None`: the sidecar's, else the default).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -46,17 +47,23 @@ impl Default for WorldSource {
 }
 
 impl WorldSource {
-    /// Loads the scene, the heightmap, or the bundled default.
+    /// Loads the scene, the heightmap, or the bundled default (a tile set under the default
+    /// budgets).
     pub fn load(&self) -> Result<Scene, SceneError> {
+        self.load_with(&StreamBudget::default())
+    }
+
+    /// Loads it, streaming a tile set under `budget`.
+    pub fn load_with(&self, budget: &StreamBudget) -> Result<Scene, SceneError> {
         match self {
             WorldSource::Scene(name) => {
                 let path = name
                     .as_deref()
                     .map_or_else(super::default_scene_path, super::resolve_scene_path);
-                load_scene(&path)
+                super::load::load_scene_with(&path, budget)
             }
             WorldSource::Heightmap { path, overrides } if is_tile_set(path) => {
-                let mut terrain = tile_set_terrain(path)?;
+                let mut terrain = tile_set_terrain(path, budget)?;
                 if let Some((imagery, bounds)) = &overrides.imagery {
                     super::terrain_source::attach_imagery(&mut terrain, imagery, *bounds)?;
                 }
@@ -97,26 +104,25 @@ fn is_tile_set(path: &std::path::Path) -> bool {
 
 /// A tile set, drawn as it streams; the CPU works on its finest level within
 /// [`STREAM_PROXY_MAX_SAMPLES`], held whole.
-fn tile_set_terrain(location: &std::path::Path) -> Result<crate::terrain::Terrain, SceneError> {
-    use crate::terrain::tiles::stream::{DEFAULT_LOADERS, DEFAULT_TILE_BUDGET_BYTES};
+fn tile_set_terrain(
+    location: &std::path::Path,
+    budget: &StreamBudget,
+) -> Result<crate::terrain::Terrain, SceneError> {
     Ok(streamed_terrain(
         &location.to_string_lossy(),
         STREAM_PROXY_MAX_SAMPLES,
-        DEFAULT_TILE_BUDGET_BYTES,
-        DEFAULT_LOADERS,
+        budget,
     )?)
 }
 
-/// A tile set (a folder or an `http(s)://` base URL) as a terrain drawn as it streams (tiles in
-/// `budget_bytes` of RAM, read by `loaders` threads), over its finest level within
-/// `proxy_max_samples` held whole for the CPU.
+/// A tile set (a folder or an `http(s)://` base URL) as a terrain drawn as it streams under
+/// `budget`, over its finest level within `proxy_max_samples` held whole for the CPU.
 pub fn streamed_terrain(
     location: &str,
     proxy_max_samples: u64,
-    budget_bytes: u64,
-    loaders: usize,
+    budget: &StreamBudget,
 ) -> Result<crate::terrain::Terrain, HeightmapError> {
-    let (held, opened) = open_tile_set(location, proxy_max_samples, budget_bytes, loaders)?;
+    let (held, opened) = open_tile_set(location, proxy_max_samples, budget)?;
     let mut terrain = crate::terrain::Terrain::new(held, opened.label);
     terrain.stream = Some(opened.stream);
     Ok(terrain)
@@ -134,8 +140,7 @@ pub(super) struct OpenedTileSet {
 pub(super) fn open_tile_set(
     location: &str,
     proxy_max_samples: u64,
-    budget_bytes: u64,
-    loaders: usize,
+    budget: &StreamBudget,
 ) -> Result<(crate::terrain::heightmap::Heightmap, OpenedTileSet), HeightmapError> {
     use crate::terrain::tiles::stream::StreamedTerrain;
     let set = crate::terrain::tiles::read::TileSet::open_location(location).map_err(|e| {
@@ -154,10 +159,9 @@ pub(super) fn open_tile_set(
     let held_is_coarser = level + 1 < set.layout.levels();
     let opened = OpenedTileSet {
         label: format!("tile set {location} (streamed)"),
-        stream: std::sync::Arc::new(StreamedTerrain::new(
+        stream: std::sync::Arc::new(StreamedTerrain::with_budget(
             std::sync::Arc::new(set),
-            budget_bytes,
-            loaders,
+            budget,
         )),
         held_is_coarser,
     };

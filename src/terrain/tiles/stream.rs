@@ -19,6 +19,30 @@ use crate::terrain::select::{select_drawable, SelectParams, Selection};
 /// RAM for a streamed terrain's tiles unless told otherwise (the GPU atlas holds as many).
 pub const DEFAULT_TILE_BUDGET_BYTES: u64 = 128 << 20;
 
+/// GPU memory for a streamed terrain's tile atlas unless told otherwise (a slot is a tile's heights
+/// and normals, 8 bytes a sample: 528 KiB for 257², so 256 MiB holds as many tiles as 128 MiB of RAM).
+pub const DEFAULT_GPU_TILE_BUDGET_BYTES: u64 = 256 << 20;
+
+/// The byte budgets and loader threads of a streamed terrain.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StreamBudget {
+    /// Tiles' samples in RAM.
+    pub ram_bytes: u64,
+    /// The GPU tile atlas (the smaller of the two budgets, in tiles, binds both).
+    pub gpu_bytes: u64,
+    pub loaders: usize,
+}
+
+impl Default for StreamBudget {
+    fn default() -> Self {
+        Self {
+            ram_bytes: DEFAULT_TILE_BUDGET_BYTES,
+            gpu_bytes: DEFAULT_GPU_TILE_BUDGET_BYTES,
+            loaders: DEFAULT_LOADERS,
+        }
+    }
+}
+
 /// Loader threads reading tiles (more than cores: they mostly wait on disk or network).
 pub const DEFAULT_LOADERS: usize = 4;
 
@@ -59,6 +83,8 @@ pub struct StreamedTerrain {
     pub set: Arc<TileSet>,
     pub cache: TileCache,
     pub frame: GridFrame,
+    /// Bytes the GPU tile atlas may grow to.
+    pub gpu_budget_bytes: u64,
 }
 
 impl std::fmt::Debug for StreamedTerrain {
@@ -83,7 +109,20 @@ impl StreamedTerrain {
     pub fn new(set: Arc<TileSet>, budget_bytes: u64, threads: usize) -> Self {
         let frame = set.frame();
         let cache = TileCache::new(set.clone(), budget_bytes, threads);
-        Self { set, cache, frame }
+        Self {
+            set,
+            cache,
+            frame,
+            gpu_budget_bytes: DEFAULT_GPU_TILE_BUDGET_BYTES,
+        }
+    }
+
+    /// Opened under `budget`'s RAM, GPU and loader counts.
+    pub fn with_budget(set: Arc<TileSet>, budget: &StreamBudget) -> Self {
+        Self {
+            gpu_budget_bytes: budget.gpu_bytes,
+            ..Self::new(set, budget.ram_bytes, budget.loaders)
+        }
     }
 
     /// The tile holding the samples `node` draws.
