@@ -118,6 +118,7 @@ fn the_streamed_surface_is_the_full_resolution_one_whatever_level_the_cpu_holds(
     let coarse_image = image(&gpu, &coarse, &camera, &shaded);
     let coarse_flip = flip_mean(&want, &coarse_image);
     // Measured: 0.055 against 0.109 (the concavity's 25 m scale is one 117 m sample of this level).
+    eprintln!("shaded FLIP: streamed {flip:.4}, the held level drawn {coarse_flip:.4}");
     assert!(
         flip < 0.7 * coarse_flip,
         "streamed FLIP {flip:.4} against drawing the held level, {coarse_flip:.4}"

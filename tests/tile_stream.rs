@@ -13,6 +13,7 @@ use heritage_lod::terrain::select::{select, SelectParams};
 use heritage_lod::terrain::tiles::cache::{TileCache, TileStore};
 use heritage_lod::terrain::tiles::read::TileSet;
 use heritage_lod::terrain::tiles::stream::StreamedTerrain;
+use heritage_lod::terrain::tiles::tile_grid::TileData;
 use heritage_lod::terrain::tiles::TileId;
 
 mod common;
@@ -151,14 +152,14 @@ struct GatedStore {
 }
 
 impl TileStore for GatedStore {
-    fn read(&self, id: TileId) -> Result<Option<Vec<f32>>> {
+    fn read(&self, id: TileId) -> Result<Option<TileData>> {
         self.log.lock().expect("log").push(id);
         let mut open = self.gate.0.lock().expect("gate");
         while !*open {
             open = self.gate.1.wait(open).expect("gate");
         }
         drop(open);
-        self.set.read_tile(id)
+        self.set.read_tile_with_apron(id)
     }
 }
 

@@ -8,8 +8,10 @@ use std::path::{Path, PathBuf};
 use glam::DVec2;
 use heritage_lod::terrain::detail::{upsample_with_detail, DetailParams, DetailSampler};
 use heritage_lod::terrain::heightmap::{HeightSource, Heightmap, HeightmapSpec, LoadOptions};
+use heritage_lod::terrain::pyramid::SampleGrid;
 use heritage_lod::terrain::pyramid::{NodeId, Pyramid};
 use heritage_lod::terrain::tiles::read::TileSet;
+use heritage_lod::terrain::tiles::tile_grid::TileGrid;
 use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
 
 /// A 300×200 map (padded to 513²) with a hole of nulls and a single null, rough enough that every
@@ -101,21 +103,27 @@ fn a_tile_set_holds_the_in_memory_pyramid_and_samples_exactly() {
                 !reference.bounds(node).is_empty(),
                 "{id:?}: a file exactly where the node has data"
             );
-            let Some(samples) = set.read_tile(id).unwrap() else {
+            let Some(tile) = set.read_tile_with_apron(id).unwrap() else {
                 continue;
             };
             tiles_read += 1;
             let (x0, z0) = set.layout.origin_sample(id);
-            for j in 0..65u32 {
-                for i in 0..65u32 {
-                    let got = samples[(j * 65 + i) as usize];
-                    let want = map.get(x0 + i * stride, z0 + j * stride);
-                    match want {
-                        Some(h) => assert_eq!(got, h, "{id:?} sample ({i}, {j})"),
-                        None => assert!(got.is_nan(), "{id:?} sample ({i}, {j}) is null"),
-                    }
+            // The tile's samples and its apron (one more row and column each side, null off the
+            // grid), through the grid the normals are computed on.
+            let grid = TileGrid::new(&set.layout, id, map.spacing_m(), &tile);
+            for j in 0..67u32 {
+                for i in 0..67u32 {
+                    let got = grid.get(i, j);
+                    let at = |c: u32, o: u32| (o + c * stride).checked_sub(stride);
+                    let want = at(i, x0).zip(at(j, z0)).and_then(|(x, z)| map.get(x, z));
+                    assert_eq!(got, want, "{id:?} grid sample ({i}, {j})");
                 }
             }
+            let core = set.read_tile(id).unwrap().unwrap();
+            assert!(core
+                .iter()
+                .zip(&tile.samples)
+                .all(|(a, b)| a.to_bits() == b.to_bits()));
         }
     }
     let index = &set.index;
@@ -138,15 +146,26 @@ fn a_tile_is_a_geotiff_placed_in_the_maps_metres() {
     let path = dir.path().join("1/1/0.tif");
     let tile = Heightmap::load(&HeightSource::Image(path.clone()), &LoadOptions::default())
         .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
-    assert_eq!(tile.data_size(), (65, 65));
+    // 65² samples and the apron around them (the neighbours' next row and column).
+    assert_eq!(tile.data_size(), (67, 67));
     assert_eq!(tile.spacing_m(), DVec2::new(8.0, 12.0), "spacing × stride");
-    for (i, j) in [(0u32, 0u32), (10, 20), (11, 49)] {
+    for (i, j) in [(0u32, 0u32), (10, 20), (11, 49), (64, 64)] {
         assert_eq!(
-            tile.get(i, j),
+            tile.get(i + 1, j + 1),
             map.get(256 + 4 * i, 4 * j),
             "sample ({i}, {j})"
         );
     }
+    assert_eq!(
+        tile.get(0, 5),
+        map.get(256 - 4, 16),
+        "the apron to the west"
+    );
+    assert_eq!(
+        tile.get(5, 0),
+        None,
+        "the apron above the grid's first row is null"
+    );
 }
 
 #[test]
@@ -391,4 +410,40 @@ fn objects_on_a_tile_set_stand_on_its_full_resolution_surface() {
         e.contains("level_site") && e.contains("on-tiles.toml"),
         "{e}"
     );
+}
+
+/// A tile's normals, computed from its samples and apron alone, are the whole map's at every
+/// sample of the finest level, its border included (without the apron they were one-sided there).
+#[test]
+fn tile_normals_across_their_border_are_the_whole_maps() {
+    use heritage_lod::terrain::normals::{normal_at, pack_normal};
+    let map = holed_map();
+    let dir = tempfile::tempdir().unwrap();
+    write_tileset(&map, dir.path(), &options(64, 16)).unwrap();
+    let set = TileSet::open(dir.path()).unwrap();
+    let finest = set.layout.levels() - 1;
+    let mut compared = 0;
+    for id in set.layout.tiles(finest) {
+        let Some(tile) = set.read_tile_with_apron(id).unwrap() else {
+            continue;
+        };
+        let normals = TileGrid::new(&set.layout, id, map.spacing_m(), &tile).packed_normals();
+        let (x0, z0) = set.layout.origin_sample(id);
+        for j in 0..65u32 {
+            for i in 0..65u32 {
+                let (x, z) = (x0 + i, z0 + j);
+                if map.get(x, z).is_none() {
+                    continue;
+                }
+                let want = pack_normal(normal_at(&map, x, z), 0.0);
+                assert_eq!(
+                    normals[(j * 65 + i) as usize],
+                    want,
+                    "{id:?} sample ({i}, {j})"
+                );
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 60_000, "{compared}");
 }

@@ -19,7 +19,7 @@ use crate::terrain::heightmap::Heightmap;
 use crate::terrain::select::Selection;
 use crate::terrain::tiles::pages::{PageTable, MAX_SLOTS};
 use crate::terrain::tiles::stream::StreamedTerrain;
-use crate::terrain::tiles::tile_grid::TileGrid;
+use crate::terrain::tiles::tile_grid::{TileData, TileGrid};
 use crate::terrain::tiles::TileId;
 
 /// What the atlas holds and has done, for the overlay and the bench.
@@ -92,7 +92,7 @@ impl TileAtlas {
         let proxy_normals =
             super::texture_upload::normals_texture(gpu, "TileAtlas::proxy_normals", proxy);
         let tile_side = layout.tile_cells + 1;
-        let tile_bytes = u64::from(tile_side).pow(2) * 4;
+        let tile_bytes = stream.set.tile_ram_bytes();
         // A slot holds a tile's heights (R32Float) and normals (Rgba8Snorm).
         let slot_bytes = u64::from(tile_side).pow(2) * 8;
         let ram_tiles = stream.cache.stats().budget_bytes / tile_bytes;
@@ -235,7 +235,7 @@ impl TileAtlas {
         stream: &StreamedTerrain,
         tile: TileId,
         slot: u32,
-        samples: &[f32],
+        samples: &TileData,
     ) {
         let spacing = glam::DVec2::from(stream.set.index.params.spacing_m);
         let normals = TileGrid::new(&stream.set.layout, tile, spacing, samples).packed_normals();

@@ -10,7 +10,8 @@ use heritage_lod::terrain::heightmap::Heightmap;
 use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
 
 pub const PATCH: u32 = 16;
-pub const TILE_BYTES: u64 = 65 * 65 * 4;
+/// RAM a loaded tile holds: its 65² samples and the apron around them.
+pub const TILE_BYTES: u64 = 67 * 67 * 4;
 
 /// The Jacksboro DEM up-sampled to 1025², cut into 64-cell tiles (five levels).
 pub fn jacksboro_set(dir: &Path) -> Heightmap {

@@ -14,22 +14,23 @@ use std::sync::{Arc, Condvar, Mutex, MutexGuard};
 
 use anyhow::Result;
 
+use super::tile_grid::TileData;
 use super::TileId;
 
 /// Where tiles come from (a folder; later an HTTP base URL).
 pub trait TileStore: Send + Sync {
-    /// A tile's samples, `None` for a tile without data.
-    fn read(&self, id: TileId) -> Result<Option<Vec<f32>>>;
+    /// A tile's samples (and apron), `None` for a tile without data.
+    fn read(&self, id: TileId) -> Result<Option<TileData>>;
 }
 
 impl TileStore for super::read::TileSet {
-    fn read(&self, id: TileId) -> Result<Option<Vec<f32>>> {
-        self.read_tile(id)
+    fn read(&self, id: TileId) -> Result<Option<TileData>> {
+        self.read_tile_with_apron(id)
     }
 }
 
 /// A loaded tile's samples, shared with whoever draws it.
-pub type TileSamples = Arc<Vec<f32>>;
+pub type TileSamples = Arc<TileData>;
 
 /// What the cache holds and has done, for the overlay and the bench.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -236,8 +237,8 @@ fn load_loop(shared: &Shared, store: &dyn TileStore) {
 
 /// Stores a tile, evicting least recently used tiles of earlier frames to make room; drops it
 /// when the current frame's tiles fill the budget.
-fn insert(state: &mut State, id: TileId, samples: Vec<f32>) {
-    let bytes = (samples.len() * std::mem::size_of::<f32>()) as u64;
+fn insert(state: &mut State, id: TileId, samples: TileData) {
+    let bytes = samples.bytes();
     while state.stats.bytes + bytes > state.stats.budget_bytes {
         let frame = state.frame;
         let oldest = state
@@ -251,7 +252,7 @@ fn insert(state: &mut State, id: TileId, samples: Vec<f32>) {
             return;
         };
         if let Some(e) = state.resident.remove(&victim) {
-            state.stats.bytes -= (e.samples.len() * std::mem::size_of::<f32>()) as u64;
+            state.stats.bytes -= e.samples.bytes();
             state.stats.evicted += 1;
         }
     }

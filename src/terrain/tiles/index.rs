@@ -11,8 +11,12 @@ use crate::terrain::pyramid::{NodeBounds, Pyramid};
 
 /// The `format` field of every index this program writes.
 pub const FORMAT: &str = "heritage-lod tile set";
-/// The version of the layout described in `terrain::tiles`.
-pub const VERSION: u32 = 1;
+/// The version of the layout described in `terrain::tiles`: 2 stores each tile with a one-sample
+/// apron (its neighbours' next row and column); 1, without, is still read.
+pub const VERSION: u32 = 2;
+
+/// The oldest version this program reads.
+pub const OLDEST_VERSION: u32 = 1;
 
 pub const INDEX_FILE: &str = "tileset.json";
 pub const PARTIAL_FILE: &str = "tileset.partial.json";
@@ -68,6 +72,11 @@ pub struct TileSetIndex {
 }
 
 impl TileSetParams {
+    /// Samples stored around each tile beyond its own (version 2 on: 1).
+    pub fn apron(&self) -> u32 {
+        u32::from(self.version >= 2)
+    }
+
     pub fn layout(&self) -> TileLayout {
         TileLayout::new(self.side, self.tile_cells)
     }

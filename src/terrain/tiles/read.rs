@@ -7,6 +7,7 @@ use anyhow::Result;
 
 use super::fetch::{is_url, DirFetch, Fetch, HttpFetch, HttpOptions};
 use super::index::{self, TileSetIndex};
+use super::tile_grid::TileData;
 use super::{tile_tiff, TileId, TileLayout};
 use crate::terrain::pyramid::{GridFrame, NodeId, Pyramid};
 
@@ -67,12 +68,14 @@ impl TileSet {
         };
         let index_name = fetch.name(index::INDEX_FILE);
         let index: TileSetIndex = index::parse_json(&bytes, &index_name)?;
-        if index.params.format != index::FORMAT || index.params.version != index::VERSION {
+        let known = index::OLDEST_VERSION..=index::VERSION;
+        if index.params.format != index::FORMAT || !known.contains(&index.params.version) {
             anyhow::bail!(
-                "{index_name}: format \"{}\" version {}; this program reads \"{}\" version {}",
+                "{index_name}: format \"{}\" version {}; this program reads \"{}\" versions {} to {}",
                 index.params.format,
                 index.params.version,
                 index::FORMAT,
+                index::OLDEST_VERSION,
                 index::VERSION
             );
         }
@@ -107,6 +110,12 @@ impl TileSet {
         }
     }
 
+    /// Bytes a loaded tile holds in RAM: its samples and apron ([`TileData::bytes`]).
+    pub fn tile_ram_bytes(&self) -> u64 {
+        let stored = u64::from(self.layout.tile_cells + 1 + 2 * self.index.params.apron());
+        stored * stored * std::mem::size_of::<f32>() as u64
+    }
+
     /// Whether a tile holds any data (a wholly null tile has no file).
     pub fn has_data(&self, id: TileId) -> bool {
         !self
@@ -122,6 +131,11 @@ impl TileSet {
     /// A tile's `(tile_cells + 1)²` samples, row-major, NaN for null; `None` for a wholly null tile.
     /// A tile with data whose file is missing is an error naming it.
     pub fn read_tile(&self, id: TileId) -> Result<Option<Vec<f32>>> {
+        Ok(self.read_tile_with_apron(id)?.map(|t| t.samples))
+    }
+
+    /// A tile's samples and, where the set stores one, its apron.
+    pub fn read_tile_with_apron(&self, id: TileId) -> Result<Option<TileData>> {
         if !self.has_data(id) {
             return Ok(None);
         }
@@ -130,7 +144,17 @@ impl TileSet {
         let Some(bytes) = self.fetch.fetch(&rel)? else {
             anyhow::bail!("{name}: missing (the index says this tile holds data)");
         };
-        tile_tiff::decode(bytes, &name, self.layout.tile_cells + 1).map(Some)
+        let side = self.layout.tile_cells + 1;
+        let apron = self.index.params.apron();
+        let grid = tile_tiff::decode(bytes, &name, side + 2 * apron)?;
+        Ok(Some(if apron == 0 {
+            TileData {
+                samples: grid,
+                apron: None,
+            }
+        } else {
+            TileData::from_grid_with_apron(&grid, side)
+        }))
     }
 }
 

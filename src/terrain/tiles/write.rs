@@ -137,6 +137,13 @@ pub fn write_tileset(
                 }
             }
         }
+        if k + 1 == bands {
+            for level in &mut levels {
+                if let Some((y, samples)) = level.finish() {
+                    writer.write_tile_row(&pyramid, (level.level, y), &samples)?;
+                }
+            }
+        }
         stages.tiles += t.elapsed().as_secs_f64();
         bands_done += 1;
         progress.inc(1);
@@ -235,7 +242,8 @@ fn clear_set(dir: &Path) -> Result<()> {
     Ok(())
 }
 
-/// The rows one level keeps until a row of its tiles is complete.
+/// The rows one level keeps until a row of its tiles is complete, with the apron: a tile row is
+/// the `tile_cells + 1` rows it covers and one more on either side (NaN beyond the grid).
 struct LevelRows {
     level: u32,
     stride: u32,
@@ -250,29 +258,46 @@ impl LevelRows {
     fn new(layout: &TileLayout, level: u32) -> Self {
         let stride = layout.stride(level);
         let width = ((layout.side - 1) / stride + 1) as usize;
+        let mut rows = Vec::with_capacity(width * (layout.tile_cells as usize + 3));
+        // The first tile row's apron above: off the grid.
+        rows.resize(width, f32::NAN);
         Self {
             level,
             stride,
             tile_cells: layout.tile_cells,
             width,
-            rows: Vec::with_capacity(width * (layout.tile_cells as usize + 1)),
+            rows,
             tile_row: 0,
         }
     }
 
     /// Takes grid row `z` (rows arrive in order); returns a completed row of tiles (its index and
-    /// its `tile_cells + 1` kept rows), keeping the last row as the next one's first.
+    /// its `tile_cells + 3` kept rows), keeping the last three rows (the next one's apron above,
+    /// the shared row, and its second row).
     fn push(&mut self, z: u32, row: &[f32]) -> Option<(u32, Vec<f32>)> {
         if !z.is_multiple_of(self.stride) {
             return None;
         }
-        self.rows
-            .extend(row.iter().step_by(self.stride as usize).take(self.width));
-        if self.rows.len() < self.width * (self.tile_cells as usize + 1) {
+        self.push_kept(
+            row.iter()
+                .step_by(self.stride as usize)
+                .take(self.width)
+                .copied(),
+        )
+    }
+
+    /// Completes the last tile row with its apron below (off the grid).
+    fn finish(&mut self) -> Option<(u32, Vec<f32>)> {
+        self.push_kept(std::iter::repeat_n(f32::NAN, self.width))
+    }
+
+    fn push_kept(&mut self, row: impl Iterator<Item = f32>) -> Option<(u32, Vec<f32>)> {
+        self.rows.extend(row);
+        if self.rows.len() < self.width * (self.tile_cells as usize + 3) {
             return None;
         }
-        let last = self.rows[self.rows.len() - self.width..].to_vec();
-        let done = std::mem::replace(&mut self.rows, last);
+        let keep = self.rows[self.rows.len() - 3 * self.width..].to_vec();
+        let done = std::mem::replace(&mut self.rows, keep);
         self.tile_row += 1;
         Some((self.tile_row - 1, done))
     }
@@ -300,7 +325,8 @@ impl TileWriter<'_> {
         rows: &[f32],
     ) -> Result<()> {
         let n = self.layout.tile_cells as usize + 1;
-        let width = rows.len() / n;
+        // With the apron: n + 2 rows and columns a tile.
+        let (stored, width) = (n + 2, rows.len() / (n + 2));
         let stride = self.layout.stride(level);
         let spacing = DVec2::from(self.params.spacing_m);
         let origin = DVec2::new(self.params.origin_m[0], self.params.origin_m[2]);
@@ -311,17 +337,25 @@ impl TileWriter<'_> {
                 if !leaves_hold_data(pyramid, id) {
                     return Ok(None);
                 }
+                // Columns x0 - 1 ..= x0 + n - 1 + 1 of the level, NaN off the grid.
                 let x0 = x as usize * (n - 1);
-                let samples: Vec<f32> = (0..n)
-                    .flat_map(|r| rows[r * width + x0..r * width + x0 + n].iter().copied())
+                let samples: Vec<f32> = (0..stored)
+                    .flat_map(|r| {
+                        (0..stored).map(move |c| {
+                            let column = (x0 + c).checked_sub(1).filter(|&col| col < width);
+                            column.map_or(f32::NAN, |col| rows[r * width + col])
+                        })
+                    })
                     .collect();
                 let path = index::tile_path(self.dir, id);
                 if self.resume && path.exists() {
                     return Ok(Some((true, 0)));
                 }
                 let (sx, sz) = self.layout.origin_sample(id);
-                let at = origin + DVec2::new(f64::from(sx), f64::from(sz)) * spacing;
-                let bytes = tile_tiff::encode(&samples, n as u32, at, spacing * f64::from(stride))?;
+                let step = spacing * f64::from(stride);
+                // The file's first sample is the apron's, one step before the tile's.
+                let at = origin + DVec2::new(f64::from(sx), f64::from(sz)) * spacing - step;
+                let bytes = tile_tiff::encode(&samples, stored as u32, at, step)?;
                 index::write_atomically(&path, &bytes)?;
                 Ok(Some((false, bytes.len() as u64)))
             })
