@@ -808,3 +808,87 @@ fn damaged_files_of_every_format_give_errors_never_panics() {
         }
     }
 }
+
+/// `tile` reads a TIFF a chunk row at a time (`WindowedDem`): the set it writes is the set of the
+/// same file held whole, file for file — for the two real lidar GeoTIFFs (tiles, strips of 5 rows)
+/// and an LZW-tiled int16 grid with nodata whose last tiles are partial.
+#[test]
+fn a_tiff_tiled_in_windows_gives_the_set_of_the_tiff_held_whole() {
+    use heritage_lod::terrain::heightmap::HeightSource;
+    use heritage_lod::terrain::tiles::windowed::WindowedDem;
+    use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
+
+    let dir = tempfile::tempdir().unwrap();
+    let lzw = dir.path().join("lzw-tiles.tif");
+    let (w, h) = (300u32, 210u32);
+    let values: Vec<f64> = (0..w * h)
+        .map(|i| {
+            let (x, z) = (f64::from(i % w), f64::from(i / w));
+            if (x - 100.0).powi(2) + (z - 60.0).powi(2) < 90.0 {
+                -9999.0
+            } else {
+                200.0 + 40.0 * (x * 0.05).sin() + 25.0 * (z * 0.07).cos()
+            }
+        })
+        .collect();
+    let layout = Layout {
+        compression: Compression::Lzw,
+        predictor: 2,
+        tile: Some((64, 48)),
+        ..Layout::default()
+    };
+    let mut tags = utm_tags();
+    tags.push(nodata("-9999"));
+    write(&lzw, w, h, &values, SampleType::I16, &layout, &tags);
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/terrain");
+    for file in [
+        assets.join("lidar_dem_1m_utm15n_tiled.tif"),
+        assets.join("lidar_dsm_1m_utm15n_strips.tif"),
+        lzw,
+    ] {
+        let options = LoadOptions::default();
+        let windowed = WindowedDem::open(&file, &options)
+            .unwrap()
+            .expect("a projected grid is read in windows");
+        let whole = Heightmap::load(&HeightSource::Image(file.clone()), &options).unwrap();
+        let tiles = TileOptions {
+            tile_cells: 64,
+            ..TileOptions::default()
+        };
+        let (a, b) = (dir.path().join("windowed"), dir.path().join("whole"));
+        for out in [&a, &b] {
+            let _ = std::fs::remove_dir_all(out);
+        }
+        write_tileset(&windowed, &a, &tiles).unwrap();
+        write_tileset(&whole, &b, &tiles).unwrap();
+        let mut compared = 0;
+        for entry in walk(&b) {
+            let rel = entry.strip_prefix(&b).unwrap();
+            if rel == Path::new("tileset.json") {
+                continue; // its `source` line says how the file was read
+            }
+            let (x, y) = (
+                std::fs::read(a.join(rel)).unwrap(),
+                std::fs::read(&entry).unwrap(),
+            );
+            assert!(x == y, "{}: {} differs", file.display(), rel.display());
+            compared += 1;
+        }
+        assert!(compared > 10, "{compared} files");
+        assert_eq!(walk(&a).len(), walk(&b).len());
+    }
+}
+
+/// Every file below `dir`.
+fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
+    let mut out = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            out.extend(walk(&path));
+        } else {
+            out.push(path);
+        }
+    }
+    out
+}

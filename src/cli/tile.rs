@@ -9,6 +9,7 @@ use clap::Args;
 use crate::scene::sidecar;
 use crate::terrain::detail::{DetailParams, DetailSampler};
 use crate::terrain::heightmap::{HeightSource, Heightmap};
+use crate::terrain::tiles::windowed::WindowedDem;
 use crate::terrain::tiles::write::{write_tileset, TileOptions, TileReport};
 
 #[derive(Debug, Args)]
@@ -38,14 +39,26 @@ pub struct TileArgs {
 
 pub(super) fn run_tile(args: &TileArgs) -> Result<()> {
     let load = sidecar::options_for(&args.dem)?;
-    let map = Heightmap::load(&HeightSource::Image(args.dem.clone()), &load)?;
-    map.check_drawable()?;
     let options = TileOptions {
         tile_cells: args.tile_cells,
         overwrite: args.overwrite,
         max_bands: args.max_bands,
         ..TileOptions::default()
     };
+    // A TIFF is read a chunk row at a time, never held (unless it must be reprojected or
+    // up-sampled, which needs it whole).
+    if args.upsample.is_none() && is_tiff(&args.dem) {
+        if let Some(windowed) = WindowedDem::open(&args.dem, &load)? {
+            for note in &windowed.notes {
+                eprintln!("{note}");
+            }
+            let report = write_tileset(&windowed, &args.out, &options)?;
+            print_report(&args.out, &report);
+            return Ok(());
+        }
+    }
+    let map = Heightmap::load(&HeightSource::Image(args.dem.clone()), &load)?;
+    map.check_drawable()?;
     let report = match args.upsample {
         Some(side) => {
             let params = DetailParams {
@@ -59,6 +72,12 @@ pub(super) fn run_tile(args: &TileArgs) -> Result<()> {
     };
     print_report(&args.out, &report);
     Ok(())
+}
+
+fn is_tiff(path: &std::path::Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("tif") || e.eq_ignore_ascii_case("tiff"))
 }
 
 fn print_report(out: &std::path::Path, report: &TileReport) {

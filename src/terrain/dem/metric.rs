@@ -365,3 +365,18 @@ fn reproject_geographic(
         }),
     })
 }
+
+/// What [`to_metric`] gives for a grid known by its header alone (`grid.samples` empty: the
+/// placement, spacing and notes, never the samples), for grids read in windows; `None` for a
+/// geographic grid without a given spacing, which is reprojected and so must be held whole.
+pub fn header_to_metric(
+    path: &Path,
+    grid: DemGrid,
+    given: Option<(DVec2, &str)>,
+) -> Result<Option<MetricGrid>, HeightmapError> {
+    let geographic = matches!(grid.georef.map(|g| g.crs), Some(Crs::Geographic { .. }));
+    if geographic && given.is_none() {
+        return Ok(None);
+    }
+    to_metric(path, grid, given, u64::MAX).map(Some)
+}

@@ -253,3 +253,116 @@ pub(super) fn read(path: &Path, max_samples: u64) -> Result<DemGrid, HeightmapEr
         },
     })
 }
+
+/// A TIFF DEM read one row of chunks at a time (a strip, or a row of tiles), for grids too large
+/// to hold whole (`heritage-lod tile`): memory is one chunk row, whatever the image's size.
+pub struct TiffWindow {
+    decoder: Decoder<BufReader<std::fs::File>>,
+    path: std::path::PathBuf,
+    /// The file's size, georeference and description; its samples are left empty.
+    pub header: DemGrid,
+    nodata: Option<f64>,
+    /// Chunk width and height, and chunks across the image.
+    chunk: (u32, u32),
+    across: u32,
+    tiled: bool,
+    /// Bytes a sample.
+    sample_bytes: usize,
+}
+
+impl TiffWindow {
+    /// Opens `path` and reads its tags (no samples yet).
+    pub fn open(path: &Path) -> Result<Self, HeightmapError> {
+        let big = is_big_tiff(path)?;
+        let file = std::fs::File::open(path).map_err(io_err(path))?;
+        let decoder = Decoder::new(BufReader::new(file)).map_err(|e| decode_err(path, e))?;
+        let mut decoder = decoder.with_limits(Limits::unlimited());
+        let (width, height) = decoder.dimensions().map_err(|e| decode_err(path, e))?;
+        let samples_per_pixel = unsigned_tag(&mut decoder, Tag::SamplesPerPixel).unwrap_or(1);
+        if samples_per_pixel != 1 {
+            return Err(HeightmapError::NotGrayscale {
+                path: path.to_path_buf(),
+                detail: format!(
+                    "TIFF has {samples_per_pixel} samples per pixel; a DEM has one band"
+                ),
+            });
+        }
+        let tags = geo_tags(&mut decoder);
+        let georef = georef(&tags).map_err(|detail| HeightmapError::Georef {
+            path: path.to_path_buf(),
+            detail,
+        })?;
+        let nodata = gdal_nodata(&mut decoder);
+        let layout = layout(&mut decoder, big);
+        let chunk = decoder.chunk_dimensions();
+        let tiled = decoder.get_chunk_type() == tiff::decoder::ChunkType::Tile;
+        let sample_type = format!(
+            "{:?}",
+            decoder.colortype().map_err(|e| decode_err(path, e))?
+        );
+        let sample_bytes = unsigned_tag(&mut decoder, Tag::BitsPerSample)
+            .unwrap_or(8)
+            .div_ceil(8) as usize;
+        Ok(Self {
+            decoder,
+            path: path.to_path_buf(),
+            header: DemGrid {
+                width,
+                height,
+                samples: Vec::new(),
+                georef,
+                info: DemInfo {
+                    format: if tags.key_directory.is_some() {
+                        "GeoTIFF"
+                    } else {
+                        "TIFF"
+                    },
+                    sample_type,
+                    layout,
+                    nodata,
+                    null_samples: 0,
+                },
+            },
+            nodata,
+            across: if tiled {
+                width.div_ceil(chunk.0.max(1))
+            } else {
+                1
+            },
+            chunk,
+            tiled,
+            sample_bytes,
+        })
+    }
+
+    /// Rows in one chunk row.
+    pub fn rows_per_chunk(&self) -> u32 {
+        self.chunk.1.max(1)
+    }
+
+    /// Chunk row `r` as stored: `rows × width` samples (fewer rows at the image's end), the file's
+    /// nodata made NaN.
+    pub fn read_chunk_row(&mut self, r: u32) -> Result<Vec<f32>, HeightmapError> {
+        let width = self.header.width as usize;
+        let (chunk_w, chunk_h) = (self.chunk.0 as usize, self.rows_per_chunk());
+        let rows = chunk_h.min(self.header.height - r * chunk_h) as usize;
+        let mut out = vec![f32::NAN; rows * width];
+        for c in 0..self.across {
+            let index = r * self.across + c;
+            // A chunk is read at its own full width (see `read_image` on LZW tiles).
+            let mut chunk = DecodingResult::U8(Vec::new());
+            let stride = if self.tiled { chunk_w } else { width };
+            self.decoder
+                .read_chunk_to_buffer(&mut chunk, index, stride * self.sample_bytes)
+                .map_err(|e| decode_err(&self.path, format!("chunk {index}: {e}")))?;
+            let (data_w, data_h) = self.decoder.chunk_data_dimensions(index);
+            let (samples, _) = samples_of(chunk, self.nodata);
+            let x0 = c as usize * chunk_w;
+            for row in 0..(data_h as usize).min(rows) {
+                let from = &samples[row * stride..row * stride + data_w as usize];
+                out[row * width + x0..row * width + x0 + data_w as usize].copy_from_slice(from);
+            }
+        }
+        Ok(out)
+    }
+}

@@ -25,6 +25,7 @@ pub mod source;
 pub mod stream;
 pub mod tile_grid;
 mod tile_tiff;
+pub mod windowed;
 pub mod write;
 
 /// Where a tile sits: level (0 coarsest) and column/row within it.

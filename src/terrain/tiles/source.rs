@@ -20,6 +20,11 @@ pub trait HeightRows: Sync {
     /// Row `z` of the real data, NaN for null; `out` has the data's width.
     fn read_row(&self, z: u32, out: &mut [f32]);
 
+    /// An error a `read_row` met (a source that reads files); the run stops before writing more.
+    fn check(&self) -> anyhow::Result<()> {
+        Ok(())
+    }
+
     /// Side of the padded `2^n + 1` grid.
     fn side(&self) -> u32 {
         let (w, h) = self.data_size();

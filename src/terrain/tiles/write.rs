@@ -117,6 +117,7 @@ pub fn write_tileset(
         }
         let t = Instant::now();
         let rows = Band::read(source, k * band, band);
+        source.check()?;
         stages.rows += t.elapsed().as_secs_f64();
         let t = Instant::now();
         if rows.first_row < params.data_size[1] {
