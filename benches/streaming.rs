@@ -207,7 +207,7 @@ fn main() {
     print_frames("streamed", &flight);
     let waited = flight.streaming_px.iter().filter(|e| **e > 0.0).count();
     println!(
-        "tiles: {} loaded in flight ({:.0}/s), {} evicted, {} over budget, {} failed; streaming error px p50 {:.2}, p95 {:.2}, max {:.2} ({waited} frames drew an ancestor)",
+        "tiles: {} loaded in flight ({:.1}/s), {} evicted, {} over budget, {} failed; streaming error px p50 {:.2}, p95 {:.2}, max {:.2} ({waited} frames drew an ancestor)",
         stats.loaded - loaded_before,
         (stats.loaded - loaded_before) as f64 / flight.seconds,
         stats.evicted,

@@ -11,6 +11,15 @@ use super::read::TileSet;
 use super::TileId;
 use crate::terrain::heightmap::{padded_side, Heightmap, HeightmapError, HeightmapSpec};
 
+/// One tile read: its samples, `None` without data.
+type TileRead = anyhow::Result<Option<Vec<f32>>>;
+
+/// Threads reading a level's tiles.
+const READERS: usize = 8;
+
+/// Tiles read before they are copied (bounds the memory of tiles in flight: 64 × 264 KiB).
+const READ_AT_ONCE: usize = 64;
+
 impl TileSet {
     /// The finest level whose padded grid holds at most `max_samples` samples.
     pub fn finest_level_within(&self, max_samples: u64) -> u32 {
@@ -30,18 +39,50 @@ impl TileSet {
         ((w - 1) / stride + 1, (h - 1) / stride + 1)
     }
 
+    /// `ids`' tiles, read by up to [`READERS`] threads at once (over HTTP a read is mostly waiting).
+    fn read_tiles(&self, ids: &[TileId]) -> Vec<TileRead> {
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let results: Vec<std::sync::Mutex<Option<TileRead>>> =
+            ids.iter().map(|_| std::sync::Mutex::new(None)).collect();
+        std::thread::scope(|scope| {
+            for _ in 0..READERS.min(ids.len()) {
+                scope.spawn(|| loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(id) = ids.get(i) else { break };
+                    let read = self.read_tile(*id);
+                    *results[i].lock().unwrap_or_else(|e| e.into_inner()) = Some(read);
+                });
+            }
+        });
+        results
+            .into_iter()
+            .map(|r| {
+                r.into_inner()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .unwrap_or_else(|| Err(anyhow::anyhow!("tile not read")))
+            })
+            .collect()
+    }
+
     /// A level's samples as a heightmap placed where the set says (spacing × stride).
     pub fn assemble_level(&self, level: u32) -> Result<Heightmap, HeightmapError> {
         let path = PathBuf::from(&self.location);
         let (w, h) = self.level_data_size(level);
         let n = self.layout.tile_cells as usize;
         let mut samples = vec![f32::NAN; w as usize * h as usize];
-        for id in self.layout.tiles(level) {
-            let tile = self
-                .read_tile(id)
-                .map_err(|e| bad(&path, format!("{e:#}")))?;
-            if let Some(tile) = tile {
-                copy_tile(&mut samples, (w, h), &tile, self.origin_in_level(id), n + 1);
+        let ids: Vec<TileId> = self.layout.tiles(level).collect();
+        for chunk in ids.chunks(READ_AT_ONCE) {
+            for (id, tile) in chunk.iter().zip(self.read_tiles(chunk)) {
+                let tile = tile.map_err(|e| bad(&path, format!("{e:#}")))?;
+                if let Some(tile) = tile {
+                    copy_tile(
+                        &mut samples,
+                        (w, h),
+                        &tile,
+                        self.origin_in_level(*id),
+                        n + 1,
+                    );
+                }
             }
         }
         let p = &self.index.params;
