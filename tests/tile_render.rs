@@ -251,103 +251,139 @@ fn terrain_occlusion_over_a_streamed_terrain_culls_behind_hills_and_changes_no_p
     assert!(culled_somewhere, "the horizon hid terrain somewhere");
 }
 
-/// The bundled forest scene with its terrain read from a tile set of the same samples
-/// (`[terrain] tiles`): the trees stand where they did, every pixel is the in-memory scene's, and
-/// occlusion culling (eq. 7 and the frame-depth test) over the streamed terrain changes none.
+/// Every bundled scene whose map the CPU holds whole when streamed (2049² and smaller: all but
+/// `terrain` and `shennongjia`, 4097²), with its terrain read from a tile set of the scene's own
+/// final samples (`[terrain] tiles`; a levelled building site is tiled levelled, and the building
+/// keeps its height): the same trees and buildings, every pixel the in-memory scene's, and portal
+/// and occlusion culling (eq. 7 and the frame-depth test) over the streamed terrain change none.
 #[test]
-fn a_forest_on_a_tile_set_draws_as_on_its_dem_and_culls_exactly() {
-    use heritage_lod::scene::{bundled_scene_path, load_scene};
-    use heritage_lod::terrain::detail::{upsample_with_detail, DetailParams};
+fn the_bundled_scenes_on_tile_sets_draw_as_in_memory_and_cull_exactly() {
+    use heritage_lod::scene::{bundled_scene_path, load_scene, Scene};
     use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
 
     let gpu = gpu();
     let dir = tempfile::tempdir().unwrap();
-    let forest_path = bundled_scene_path("forest");
-    let held = load_scene(&forest_path).expect("the forest scene");
-    // The scene's own samples (its DEM up-sampled as its [terrain.upsample] says), tiled.
-    let source = heritage_lod::scene::load_scene(&heritage_lod::scene::real_dem_scene_path())
-        .expect("the bundled real DEM")
-        .terrain
-        .heightmap;
-    let params = DetailParams {
-        side: 2049,
-        seed: 7,
-        ..DetailParams::default()
-    };
-    let map = upsample_with_detail(&source, &params).expect("up-samples");
-    let same_bits = |a: &[f32], b: &[f32]| {
-        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
-    };
-    assert!(same_bits(
-        map.raw_heights(),
-        held.terrain.heightmap.raw_heights()
-    ));
-    let set = dir.path().join("set");
-    write_tileset(&map, &set, &TileOptions::default()).expect("tiles");
-    let text = std::fs::read_to_string(&forest_path).unwrap();
-    let paths = forest_path.parent().unwrap().join("paths");
-    let text = text
-        .replace(
-            "heightmap = \"../terrain/jacksboro_fault_dem_403x344.png\"",
-            &format!("tiles = {:?}", set.display().to_string()),
-        )
-        .replace("[terrain.upsample]\nside = 2049\nseed = 7\n", "")
-        .replace(
-            "camera_path = \"paths/",
-            &format!("camera_path = \"{}/", paths.display()),
-        );
-    let scene_file = dir.path().join("forest-tiled.toml");
-    std::fs::write(&scene_file, &text).unwrap();
-    let streamed = load_scene(&scene_file).unwrap_or_else(|e| panic!("{e}\n{text}"));
-    assert!(streamed.terrain.stream.is_some(), "drawn from the tile set");
-    assert_eq!(streamed.objects.trees.len(), held.objects.trees.len());
-    for (a, b) in streamed.objects.trees.iter().zip(&held.objects.trees) {
-        assert_eq!(a.position_m, b.position_m, "a tree moved");
-    }
-
     let plain = Techniques::default();
     let culling = Techniques {
         occlusion: true,
         frame_depth: true,
         ..plain
     };
-    let path = held.camera_path.as_ref().unwrap();
     let size = (320, 180);
     let options = RenderOptions::default();
     let mut culled_total = 0;
-    for i in 0..3 {
-        let t = path.keys[0].t_s + path.duration_s() * f64::from(i) / 2.0;
-        let camera = path.camera_at(t, size);
-        let frame = |scene: &heritage_lod::scene::Scene, techniques: &Techniques| {
-            let mut headless = Headless::for_scene(&gpu, scene).unwrap();
-            let list = Visibility::default().build_for_scene(scene, &camera, techniques, t);
-            let culled =
-                list.stats.occlusion.terrain_culled + list.stats.occlusion.instances_culled;
-            let (image, _) = headless
-                .render_image(&gpu, &scene.terrain, &camera, &list, &options)
-                .unwrap();
-            (image, culled)
-        };
-        let (in_memory, _) = frame(&held, &plain);
-        let (streamed_plain, _) = frame(&streamed, &plain);
-        let (streamed_culled, culled) = frame(&streamed, &culling);
-        culled_total += culled;
-        let differing = |a: &image::RgbaImage, b: &image::RgbaImage| {
-            a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
-        };
-        assert_eq!(
-            differing(&in_memory, &streamed_plain),
-            0,
-            "t = {t:.1}: the streamed scene differs from the in-memory one"
+    for name in ["forest", "dense-forest", "house", "movers", "temple"] {
+        let path = bundled_scene_path(name);
+        let held = load_scene(&path).expect("the bundled scene");
+        let set = dir.path().join(name);
+        write_tileset(&held.terrain.heightmap, &set, &TileOptions::default()).expect("tiles");
+        let file = dir.path().join(format!("{name}-tiled.toml"));
+        std::fs::write(&file, on_tiles(&path, &set, &held)).unwrap();
+        let streamed = load_scene(&file).unwrap_or_else(|e| panic!("{name}: {e}"));
+        assert!(
+            streamed.terrain.stream.is_some(),
+            "{name}: drawn from the tile set"
         );
-        assert_eq!(
-            differing(&streamed_plain, &streamed_culled),
-            0,
-            "t = {t:.1}: culling over the streamed terrain changed pixels"
-        );
+        let (a, b) = (&streamed.objects, &held.objects);
+        assert_eq!(a.trees.len(), b.trees.len(), "{name}");
+        for (x, y) in a.trees.iter().zip(&b.trees) {
+            assert_eq!(x.position_m, y.position_m, "{name}: a tree moved");
+        }
+        for (x, y) in a.buildings.iter().zip(&b.buildings) {
+            assert_eq!(x.instance.position_m, y.instance.position_m, "{name}");
+        }
+        let camera_path = held.camera_path.as_ref().unwrap();
+        for i in 0..2 {
+            let t = camera_path.keys[0].t_s + camera_path.duration_s() * f64::from(i) * 0.5;
+            let camera = camera_path.camera_at(t, size);
+            let frame = |scene: &Scene, techniques: &Techniques| {
+                let mut headless = Headless::for_scene(&gpu, scene).unwrap();
+                let list = Visibility::default().build_for_scene(scene, &camera, techniques, t);
+                let culled = list.stats.occlusion.terrain_culled
+                    + list.stats.occlusion.instances_culled
+                    + list.stats.portal_terrain_culled
+                    + list.stats.instances.portal_culled;
+                let (image, _) = headless
+                    .render_image(&gpu, &scene.terrain, &camera, &list, &options)
+                    .unwrap();
+                (image, culled)
+            };
+            let (in_memory, _) = frame(&held, &plain);
+            let (streamed_plain, _) = frame(&streamed, &plain);
+            let (streamed_culled, culled) = frame(&streamed, &culling);
+            culled_total += culled;
+            let differing = |a: &image::RgbaImage, b: &image::RgbaImage| {
+                a.pixels().zip(b.pixels()).filter(|(p, q)| p != q).count()
+            };
+            assert_eq!(
+                differing(&in_memory, &streamed_plain),
+                0,
+                "{name}, t = {t:.1}: the streamed scene differs from the in-memory one"
+            );
+            assert_eq!(
+                differing(&streamed_plain, &streamed_culled),
+                0,
+                "{name}, t = {t:.1}: culling over the streamed terrain changed pixels"
+            );
+        }
     }
-    assert!(
-        culled_total > 0,
-        "occlusion culled nothing over the tile set"
-    );
+    assert!(culled_total > 0, "nothing was culled over the tile sets");
+}
+
+/// The scene file at `path` with its terrain read from the tile set `set` (paths made absolute,
+/// building sites not levelled again but placed at the height they were).
+fn on_tiles(
+    path: &std::path::Path,
+    set: &std::path::Path,
+    held: &heritage_lod::scene::Scene,
+) -> String {
+    let base = path.parent().unwrap();
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut file: toml::Table = text.parse().unwrap();
+    let absolute = |v: &mut toml::Value| {
+        if let Some(p) = v.as_str() {
+            *v = toml::Value::String(base.join(p).display().to_string());
+        }
+    };
+    if let Some(p) = file.get_mut("camera_path") {
+        absolute(p);
+    }
+    let terrain = file["terrain"].as_table_mut().unwrap();
+    for key in [
+        "heightmap",
+        "upsample",
+        "vertical_scale",
+        "vertical_offset_m",
+        "spacing_m",
+        "origin_m",
+    ] {
+        terrain.remove(key);
+    }
+    terrain.insert("tiles".into(), set.display().to_string().into());
+    if let Some(p) = terrain.get_mut("imagery") {
+        absolute(p);
+    }
+    for table in ["forest", "building"] {
+        let Some(items) = file.get_mut(table).and_then(|v| v.as_array_mut()) else {
+            continue;
+        };
+        for item in items {
+            let item = item.as_table_mut().unwrap();
+            for key in ["model", "portals", "cells"] {
+                if let Some(p) = item.get_mut(key) {
+                    absolute(p);
+                }
+            }
+            if let Some(chain) = item.get_mut("lod_chain").and_then(|v| v.as_array_mut()) {
+                chain.iter_mut().for_each(absolute);
+            }
+            if table == "building" {
+                item.insert("level_site".into(), false.into());
+                let y = held.objects.buildings[0].instance.position_m.y;
+                item.insert("height_m".into(), y.into());
+                item.remove("site_margin_m");
+            }
+        }
+    }
+    toml::to_string(&file).unwrap()
 }
