@@ -337,9 +337,9 @@ fn on_tiles(
     set: &std::path::Path,
     held: &heritage_lod::scene::Scene,
 ) -> String {
-    let base = path.parent().unwrap();
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut file: toml::Table = text.parse().unwrap();
+    let base = path.parent().expect("a scene file in a folder");
+    let text = std::fs::read_to_string(path).expect("the scene file");
+    let mut file: toml::Table = text.parse().expect("TOML");
     let absolute = |v: &mut toml::Value| {
         if let Some(p) = v.as_str() {
             *v = toml::Value::String(base.join(p).display().to_string());
@@ -348,7 +348,7 @@ fn on_tiles(
     if let Some(p) = file.get_mut("camera_path") {
         absolute(p);
     }
-    let terrain = file["terrain"].as_table_mut().unwrap();
+    let terrain = file["terrain"].as_table_mut().expect("[terrain]");
     for key in [
         "heightmap",
         "upsample",
@@ -368,7 +368,7 @@ fn on_tiles(
             continue;
         };
         for item in items {
-            let item = item.as_table_mut().unwrap();
+            let item = item.as_table_mut().expect("a table");
             for key in ["model", "portals", "cells"] {
                 if let Some(p) = item.get_mut(key) {
                     absolute(p);
@@ -385,5 +385,5 @@ fn on_tiles(
             }
         }
     }
-    toml::to_string(&file).unwrap()
+    toml::to_string(&file).expect("serialises")
 }
