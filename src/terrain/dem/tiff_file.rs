@@ -200,30 +200,12 @@ pub fn read_image<R: std::io::Read + std::io::Seek>(
 }
 
 pub(super) fn read(path: &Path, max_samples: u64) -> Result<DemGrid, HeightmapError> {
-    let big = is_big_tiff(path)?;
-    let file = std::fs::File::open(path).map_err(io_err(path))?;
-    let mut decoder = Decoder::new(BufReader::new(file)).map_err(|e| decode_err(path, e))?;
-    let (width, height) = decoder.dimensions().map_err(|e| decode_err(path, e))?;
+    let mut window = TiffWindow::open(path)?;
+    let (width, height) = (window.header.width, window.header.height);
+    // The budget bounds memory (the crate's own 256 MiB default would refuse 16385² floats).
     check_dimensions(path, width, height, max_samples)?;
-    // The budget above bounds memory; the crate's own 256 MiB default would refuse 16385² floats.
-    let mut decoder = decoder.with_limits(Limits::unlimited());
-    let samples_per_pixel = unsigned_tag(&mut decoder, Tag::SamplesPerPixel).unwrap_or(1);
-    if samples_per_pixel != 1 {
-        let colortype = decoder.colortype().map_err(|e| decode_err(path, e))?;
-        return Err(HeightmapError::NotGrayscale {
-            path: path.to_path_buf(),
-            detail: format!("TIFF has {samples_per_pixel} samples per pixel ({colortype:?}); a DEM has one band"),
-        });
-    }
-    let tags = geo_tags(&mut decoder);
-    let georef = georef(&tags).map_err(|detail| HeightmapError::Georef {
-        path: path.to_path_buf(),
-        detail,
-    })?;
-    let nodata = gdal_nodata(&mut decoder);
-    let layout = layout(&mut decoder, big);
-    let (samples, sample_type) = read_image(&mut decoder)
-        .map(|r| samples_of(r, nodata))
+    let (samples, sample_type) = read_image(&mut window.decoder)
+        .map(|r| samples_of(r, window.nodata))
         .map_err(|e| decode_err(path, e))?;
     if samples.len() != width as usize * height as usize {
         return Err(decode_err(
@@ -234,24 +216,11 @@ pub(super) fn read(path: &Path, max_samples: u64) -> Result<DemGrid, HeightmapEr
             ),
         ));
     }
-    let null_samples = count_nulls(&samples);
-    Ok(DemGrid {
-        width,
-        height,
-        samples,
-        georef,
-        info: DemInfo {
-            format: if tags.key_directory.is_some() {
-                "GeoTIFF"
-            } else {
-                "TIFF"
-            },
-            sample_type: sample_type.into(),
-            layout,
-            nodata,
-            null_samples,
-        },
-    })
+    let mut grid = window.header;
+    grid.info.sample_type = sample_type.into();
+    grid.info.null_samples = count_nulls(&samples);
+    grid.samples = samples;
+    Ok(grid)
 }
 
 /// A TIFF DEM read one row of chunks at a time (a strip, or a row of tiles), for grids too large
@@ -280,11 +249,10 @@ impl TiffWindow {
         let (width, height) = decoder.dimensions().map_err(|e| decode_err(path, e))?;
         let samples_per_pixel = unsigned_tag(&mut decoder, Tag::SamplesPerPixel).unwrap_or(1);
         if samples_per_pixel != 1 {
+            let colortype = decoder.colortype().map_err(|e| decode_err(path, e))?;
             return Err(HeightmapError::NotGrayscale {
                 path: path.to_path_buf(),
-                detail: format!(
-                    "TIFF has {samples_per_pixel} samples per pixel; a DEM has one band"
-                ),
+                detail: format!("TIFF has {samples_per_pixel} samples per pixel ({colortype:?}); a DEM has one band"),
             });
         }
         let tags = geo_tags(&mut decoder);
@@ -296,13 +264,15 @@ impl TiffWindow {
         let layout = layout(&mut decoder, big);
         let chunk = decoder.chunk_dimensions();
         let tiled = decoder.get_chunk_type() == tiff::decoder::ChunkType::Tile;
-        let sample_type = format!(
-            "{:?}",
-            decoder.colortype().map_err(|e| decode_err(path, e))?
-        );
-        let sample_bytes = unsigned_tag(&mut decoder, Tag::BitsPerSample)
-            .unwrap_or(8)
-            .div_ceil(8) as usize;
+        let bits = unsigned_tag(&mut decoder, Tag::BitsPerSample).unwrap_or(8);
+        // As `samples_of` names them: SampleFormat 1 unsigned, 2 signed, 3 float.
+        let kind = match unsigned_tag(&mut decoder, Tag::SampleFormat).unwrap_or(1) {
+            2 => "int",
+            3 => "float",
+            _ => "uint",
+        };
+        let sample_type = format!("{kind}{bits}");
+        let sample_bytes = bits.div_ceil(8) as usize;
         Ok(Self {
             decoder,
             path: path.to_path_buf(),
