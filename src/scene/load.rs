@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use glam::{DVec2, DVec3, Vec3};
+use glam::{DVec2, Vec3};
 
 use super::building;
 use super::camera_path::{self, CameraPath};
@@ -15,6 +15,7 @@ use super::forest::{self, ForestParams};
 use super::instance::{Instance, InstanceGrid};
 use super::model::{Model, ModelRole};
 use super::movers::{self, Mover, MoverKind, Route};
+use super::on_tile_set;
 use super::world_source::{open_tile_set, OpenedTileSet, STREAM_PROXY_MAX_SAMPLES};
 use super::{
     placement_warnings, sidecar, terrain_source, Building, Objects, Scene, SceneError,
@@ -74,7 +75,8 @@ pub fn load_scene_with(path: &Path, budget: &StreamBudget) -> Result<Scene, Scen
         &mut warnings,
     )?;
     if let Some(ground) = finest_ground.as_mut() {
-        at.settle_on_finest(&mut trees, &models, ground)?;
+        on_tile_set::settle_trees(&mut trees, &models, ground)
+            .map_err(|e| at.parse_error(format!("[terrain] tiles: {e:#}")))?;
     }
     let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
     clock.lap("forest");
@@ -210,7 +212,7 @@ impl SceneFileAt<'_> {
         clock: &mut Clock,
     ) -> Result<(Heightmap, String, Option<OpenedTileSet>), SceneError> {
         if let Some(location) = &file.terrain.tiles {
-            let location = tile_set_location(self.base, location);
+            let location = on_tile_set::tile_set_location(self.base, location);
             let (held, opened) = open_tile_set(&location, STREAM_PROXY_MAX_SAMPLES, self.budget)?;
             clock.lap("tile set");
             let label = file.terrain.label.clone().unwrap_or(opened.label.clone());
@@ -238,33 +240,6 @@ impl SceneFileAt<'_> {
         );
         clock.lap("synthetic detail");
         Ok((detailed, label, None))
-    }
-
-    /// Sets every tree on the full-resolution surface at its trunk (they were placed, and their
-    /// slopes judged, on the coarser level held whole).
-    fn settle_on_finest(
-        &self,
-        trees: &mut [Instance],
-        models: &[Model],
-        ground: &mut FinestGround,
-    ) -> Result<(), SceneError> {
-        for tree in trees.iter_mut() {
-            let p = tree.position_m;
-            let h = ground
-                .height_at(p.x, p.z)
-                .map_err(|e| self.parse_error(format!("[terrain] tiles: {e:#}")))?;
-            if let Some(h) = h {
-                let model = &models[tree.model as usize];
-                *tree = Instance::new(
-                    tree.model,
-                    model,
-                    DVec3::new(p.x, h, p.z),
-                    tree.yaw_rad,
-                    tree.scale,
-                );
-            }
-        }
-        Ok(())
     }
 
     /// Places every building on the terrain (levelling its site where asked), its models added
@@ -318,20 +293,8 @@ impl SceneFileAt<'_> {
         };
         let print = building::footprint(&model, &placement);
         let ground = match finest {
-            // The drawn surface's mean over the footprint, at the held level's spacing.
-            Some(finest) => {
-                let mut failed = None;
-                let mean = building::mean_ground_by(heightmap.spacing_m(), &print, |x, z| {
-                    finest.height_at(x, z).unwrap_or_else(|e| {
-                        failed.get_or_insert(e);
-                        None
-                    })
-                });
-                if let Some(e) = failed {
-                    return Err(self.parse_error(format!("[terrain] tiles: {e:#}")));
-                }
-                mean
-            }
+            Some(finest) => on_tile_set::mean_ground(heightmap.spacing_m(), &print, finest)
+                .map_err(|e| self.parse_error(format!("[terrain] tiles: {e:#}")))?,
             None => building::mean_ground_m(heightmap, &print),
         };
         let ground = ground.ok_or_else(|| {
@@ -494,15 +457,6 @@ fn add_movers(sections: &[MoverSection], models: &mut Vec<Model>) -> Vec<Mover> 
         movers.extend(mover_group(m, index));
     }
     movers
-}
-
-/// A `[terrain] tiles` value: a URL as it is, a folder relative to the scene file.
-fn tile_set_location(base: &Path, location: &str) -> String {
-    if crate::terrain::tiles::fetch::is_url(location) {
-        location.to_string()
-    } else {
-        base.join(location).to_string_lossy().into_owned()
-    }
 }
 
 /// The files a scene file names, itself first; a heightmap's sidecar where there is one (a local

@@ -16,6 +16,7 @@ pub mod instance;
 mod key_check;
 pub mod keys;
 mod load;
+mod on_tile_set;
 mod placement_warnings;
 pub use placement_warnings::camera_path as camera_path_warning;
 pub mod model;
