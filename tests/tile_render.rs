@@ -8,7 +8,7 @@ use heritage_lod::render::gpu::Gpu;
 use heritage_lod::render::headless::Headless;
 use heritage_lod::render::terrain_pass::TerrainDebugView;
 use heritage_lod::render::RenderOptions;
-use heritage_lod::scene::world_source::streamed_terrain;
+use heritage_lod::scene::world_source::{streamed_terrain, HeldLevel};
 use heritage_lod::terrain::heightmap::Heightmap;
 use heritage_lod::terrain::tiles::stream::StreamBudget;
 use heritage_lod::terrain::Terrain;
@@ -93,8 +93,12 @@ fn the_streamed_surface_is_the_full_resolution_one_whatever_level_the_cpu_holds(
     let camera = low_camera(&map);
     let gpu = gpu();
     // The CPU holds level 2 of 0–4 (257², stride 4); the tiles carry the 1025² surface.
-    let streamed =
-        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &budget(64 << 20)).unwrap();
+    let streamed = streamed_terrain(
+        &dir.path().to_string_lossy(),
+        HeldLevel::Within(257 * 257),
+        &budget(64 << 20),
+    )
+    .unwrap();
     assert_eq!(streamed.heightmap.side(), 257);
     let reference = in_memory(&map);
     // AO alone comes from depth only: equal images mean equal geometry, pixel for pixel.
@@ -131,8 +135,12 @@ fn a_map_that_fits_streams_to_the_same_pixels_as_the_in_memory_path() {
     let map = jacksboro_set(dir.path());
     let camera = low_camera(&map);
     let gpu = gpu();
-    let streamed =
-        streamed_terrain(&dir.path().to_string_lossy(), 1 << 24, &budget(64 << 20)).unwrap();
+    let streamed = streamed_terrain(
+        &dir.path().to_string_lossy(),
+        HeldLevel::Within(1 << 24),
+        &budget(64 << 20),
+    )
+    .unwrap();
     assert_eq!(
         streamed.heightmap.side(),
         1025,
@@ -151,8 +159,12 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     let camera = low_camera(&map);
     let gpu = gpu();
     let shaded = options(TerrainDebugView::Shaded);
-    let streamed =
-        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &budget(64 << 20)).unwrap();
+    let streamed = streamed_terrain(
+        &dir.path().to_string_lossy(),
+        HeldLevel::Within(257 * 257),
+        &budget(64 << 20),
+    )
+    .unwrap();
     let mut window = Visibility::never_waiting_for_tiles();
     let (_, first) = render(&gpu, &streamed, &mut window, &camera, &shaded);
     assert!(first.terrain.nodes.is_empty(), "nothing is loaded yet");
@@ -173,7 +185,7 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     // Room for six tiles: the frame draws coarser ancestors and says what that costs.
     let tight = streamed_terrain(
         &dir.path().to_string_lossy(),
-        257 * 257,
+        HeldLevel::Within(257 * 257),
         &budget(6 * TILE_BYTES),
     )
     .unwrap();
@@ -192,7 +204,12 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
         gpu_bytes: 6 * TILE_BYTES * 2,
         ..budget(64 << 20)
     };
-    let gpu_bound = streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &gpu_tight).unwrap();
+    let gpu_bound = streamed_terrain(
+        &dir.path().to_string_lossy(),
+        HeldLevel::Within(257 * 257),
+        &gpu_tight,
+    )
+    .unwrap();
     let (gpu_image, list) = render(
         &gpu,
         &gpu_bound,
@@ -211,8 +228,12 @@ fn terrain_occlusion_over_a_streamed_terrain_culls_behind_hills_and_changes_no_p
     let dir = tempfile::tempdir().unwrap();
     let map = jacksboro_set(dir.path());
     let gpu = gpu();
-    let streamed =
-        streamed_terrain(&dir.path().to_string_lossy(), 257 * 257, &budget(64 << 20)).unwrap();
+    let streamed = streamed_terrain(
+        &dir.path().to_string_lossy(),
+        HeldLevel::Within(257 * 257),
+        &budget(64 << 20),
+    )
+    .unwrap();
     let stream = streamed.stream.clone().unwrap();
     assert_eq!(
         stream.set.index.data_nulls,
@@ -251,9 +272,8 @@ fn terrain_occlusion_over_a_streamed_terrain_culls_behind_hills_and_changes_no_p
     assert!(culled_somewhere, "the horizon hid terrain somewhere");
 }
 
-/// Every bundled scene whose map the CPU holds whole when streamed (2049² and smaller: all but
-/// `terrain` and `shennongjia`, 4097²), with its terrain read from a tile set of the scene's own
-/// final samples (`[terrain] tiles`; a levelled building site is tiled levelled, and the building
+/// Every bundled scene (the CPU holds sets up to 4097² whole), with its terrain read from a tile
+/// set of the scene's own final samples (`[terrain] tiles`; a levelled building site is tiled levelled, and the building
 /// keeps its height): the same trees and buildings, every pixel the in-memory scene's, and portal
 /// and occlusion culling (eq. 7 and the frame-depth test) over the streamed terrain change none.
 #[test]
@@ -272,7 +292,7 @@ fn the_bundled_scenes_on_tile_sets_draw_as_in_memory_and_cull_exactly() {
     let size = (320, 180);
     let options = RenderOptions::default();
     let mut culled_total = 0;
-    for name in ["forest", "dense-forest", "house", "movers", "temple"] {
+    for name in heritage_lod::scene::BUNDLED_SCENES {
         let path = bundled_scene_path(name);
         let held = load_scene(&path).expect("the bundled scene");
         let set = dir.path().join(name);
@@ -348,6 +368,16 @@ fn on_tiles(
     if let Some(p) = file.get_mut("camera_path") {
         absolute(p);
     }
+    // Each [[building]]'s origin, in file order (a building split by cells places every part at
+    // its origin).
+    let mut placed: Vec<glam::DVec3> = held
+        .objects
+        .buildings
+        .iter()
+        .map(|b| b.instance.position_m)
+        .collect();
+    placed.dedup();
+    let mut origins = placed.into_iter();
     let terrain = file["terrain"].as_table_mut().expect("[terrain]");
     for key in [
         "heightmap",
@@ -379,7 +409,10 @@ fn on_tiles(
             }
             if table == "building" {
                 item.insert("level_site".into(), false.into());
-                let y = held.objects.buildings[0].instance.position_m.y;
+                let y = origins
+                    .next()
+                    .expect("a placed building per [[building]]")
+                    .y;
                 item.insert("height_m".into(), y.into());
                 item.remove("site_margin_m");
             }

@@ -339,13 +339,13 @@ fn a_level_assembles_into_the_map_it_was_cut_from() {
     );
 }
 
-/// A scene on a tile set finer than the level the CPU holds whole (4097 samples wide: held at
+/// A scene on a tile set finer than the level the CPU holds whole (8193 samples wide: held at
 /// 2049): its trees stand on the full-resolution surface, not on the held level, and a building
 /// that would level its site is refused (a streamed set's ground cannot be edited).
 #[test]
 fn objects_on_a_tile_set_stand_on_its_full_resolution_surface() {
     let dir = tempfile::tempdir().unwrap();
-    let (w, h) = (4097u32, 65u32);
+    let (w, h) = (8193u32, 65u32);
     let samples: Vec<f32> = (0..w * h)
         .map(|i| {
             let (x, z) = (f64::from(i % w), f64::from(i / w));
@@ -379,7 +379,7 @@ fn objects_on_a_tile_set_stand_on_its_full_resolution_surface() {
     std::fs::write(&file, scene_text(&building(false))).unwrap();
     let scene = heritage_lod::scene::load_scene(&file).unwrap_or_else(|e| panic!("{e}"));
     let held = &scene.terrain.heightmap;
-    assert!(held.side() < 4097, "the CPU holds a coarser level");
+    assert!(held.side() < 8193, "the CPU holds a coarser level");
     assert!(scene.terrain.stream.is_some());
     assert_eq!(scene.objects.trees.len(), 40);
     assert_eq!(scene.objects.buildings.len(), 1);

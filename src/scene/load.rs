@@ -16,7 +16,7 @@ use super::instance::{Instance, InstanceGrid};
 use super::model::{Model, ModelRole};
 use super::movers::{self, Mover, MoverKind, Route};
 use super::on_tile_set;
-use super::world_source::{open_tile_set, OpenedTileSet, STREAM_PROXY_MAX_SAMPLES};
+use super::on_tile_set::{open_tile_set, HeldLevel, OpenedTileSet};
 use super::{
     placement_warnings, sidecar, terrain_source, Building, Objects, Scene, SceneError,
     SceneShading, BUNDLED_SCENES, TREE_GRID_CELL_M,
@@ -67,17 +67,13 @@ pub fn load_scene_with(path: &Path, budget: &StreamBudget) -> Result<Scene, Scen
         clock.lap("imagery");
     }
     let mut warnings = Vec::new();
-    let mut trees = at.forests(
+    let trees = at.forests(
         &file.forest,
         &terrain,
-        &placed.footprints,
+        (&placed.footprints, finest_ground.as_mut()),
         &mut models,
         &mut warnings,
     )?;
-    if let Some(ground) = finest_ground.as_mut() {
-        on_tile_set::settle_trees(&mut trees, &models, ground)
-            .map_err(|e| at.parse_error(format!("[terrain] tiles: {e:#}")))?;
-    }
     let tree_grid = InstanceGrid::build(&trees, TREE_GRID_CELL_M);
     clock.lap("forest");
     let movers = add_movers(&file.mover, &mut models);
@@ -213,7 +209,7 @@ impl SceneFileAt<'_> {
     ) -> Result<(Heightmap, String, Option<OpenedTileSet>), SceneError> {
         if let Some(location) = &file.terrain.tiles {
             let location = on_tile_set::tile_set_location(self.base, location);
-            let (held, opened) = open_tile_set(&location, STREAM_PROXY_MAX_SAMPLES, self.budget)?;
+            let (held, opened) = open_tile_set(&location, HeldLevel::Default, self.budget)?;
             clock.lap("tile set");
             let label = file.terrain.label.clone().unwrap_or(opened.label.clone());
             return Ok((held, label, Some(opened)));
@@ -359,12 +355,13 @@ impl SceneFileAt<'_> {
         Ok(())
     }
 
-    /// Every forest placed on the terrain clear of the buildings, its model added to `models`.
+    /// Every forest placed on the terrain clear of the buildings' footprints, its model added to
+    /// `models`; on a tile set finer than the level held, its trees then stand on the finest tiles.
     fn forests(
         &self,
         sections: &[ForestSection],
         terrain: &Terrain,
-        footprints: &[Footprint],
+        (footprints, mut finest): (&[Footprint], Option<&mut FinestGround>),
         models: &mut Vec<Model>,
         warnings: &mut Vec<String>,
     ) -> Result<Vec<Instance>, SceneError> {
@@ -393,8 +390,12 @@ impl SceneFileAt<'_> {
                 scale: f.scale.map_or((0.85, 1.15), |[a, b]| (a, b)),
                 min_spacing_m: f.min_spacing_m.unwrap_or(crown * 0.45),
             };
-            let placed =
+            let mut placed =
                 forest::place_forest(&terrain.heightmap, &params, index, &model, footprints);
+            if let Some(ground) = finest.as_deref_mut() {
+                on_tile_set::settle_trees(&mut placed, &model, ground)
+                    .map_err(|e| self.parse_error(format!("[terrain] tiles: {e:#}")))?;
+            }
             if f.count == 0 {
                 warnings.push(format!("[[forest]] {}: count = 0 places no trees", i + 1));
             } else if (placed.len() as u32) < f.count {

@@ -1,7 +1,8 @@
-//! Objects on a streamed tile set (`[terrain] tiles`): where the set is, and standing what was
-//! placed on the level held whole onto the full-resolution surface drawn.
+//! A streamed tile set as a world's terrain (`--heightmap DIR|URL`, `[terrain] tiles`): opening
+//! it with the level the CPU holds whole, and standing the objects placed on that level onto the
+//! full-resolution surface drawn.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use glam::{DVec2, DVec3};
 
@@ -9,7 +10,9 @@ use super::building;
 use super::forest::Footprint;
 use super::instance::Instance;
 use super::model::Model;
+use crate::terrain::heightmap::HeightmapError;
 use crate::terrain::tiles::ground::FinestGround;
+use crate::terrain::tiles::stream::StreamBudget;
 
 /// A `[terrain] tiles` value: a URL as it is, a folder relative to the scene file.
 pub(super) fn tile_set_location(base: &Path, location: &str) -> String {
@@ -24,13 +27,12 @@ pub(super) fn tile_set_location(base: &Path, location: &str) -> String {
 /// slopes judged, on the coarser level held whole).
 pub(super) fn settle_trees(
     trees: &mut [Instance],
-    models: &[Model],
+    model: &Model,
     ground: &mut FinestGround,
 ) -> anyhow::Result<()> {
     for tree in trees.iter_mut() {
         let p = tree.position_m;
         if let Some(h) = ground.height_at(p.x, p.z)? {
-            let model = &models[tree.model as usize];
             *tree = Instance::new(
                 tree.model,
                 model,
@@ -61,3 +63,84 @@ pub(super) fn mean_ground(
         None => Ok(mean),
     }
 }
+
+/// Which level of a tile set the CPU holds whole (placement, movers, camera paths, the sun's
+/// horizon).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HeldLevel {
+    /// The finest level if the set is at most [`HOLD_WHOLE_MAX_SAMPLES`] (what the in-memory path
+    /// holds of it anyway, so such a set streams to the in-memory path's results, objects, paths
+    /// and shading included), else its finest level within [`STREAM_PROXY_MAX_SAMPLES`].
+    Default,
+    /// Its finest level within this many samples.
+    Within(u64),
+}
+
+/// A tile set (a folder or an `http(s)://` base URL) as a terrain drawn as it streams under
+/// `budget`, over the level `held` chooses, held whole for the CPU.
+pub fn streamed_terrain(
+    location: &str,
+    held: HeldLevel,
+    budget: &StreamBudget,
+) -> Result<crate::terrain::Terrain, HeightmapError> {
+    let (held, opened) = open_tile_set(location, held, budget)?;
+    let mut terrain = crate::terrain::Terrain::new(held, opened.label);
+    terrain.stream = Some(opened.stream);
+    Ok(terrain)
+}
+
+/// A tile set opened for streaming (beside the level the CPU holds whole).
+pub(super) struct OpenedTileSet {
+    pub label: String,
+    pub stream: std::sync::Arc<crate::terrain::tiles::stream::StreamedTerrain>,
+    /// Whether the held level is coarser than the set's finest (objects then need
+    /// [`crate::terrain::tiles::ground::FinestGround`] to stand on what is drawn).
+    pub held_is_coarser: bool,
+}
+
+pub(super) fn open_tile_set(
+    location: &str,
+    held: HeldLevel,
+    budget: &StreamBudget,
+) -> Result<(crate::terrain::heightmap::Heightmap, OpenedTileSet), HeightmapError> {
+    use crate::terrain::tiles::stream::StreamedTerrain;
+    let set = crate::terrain::tiles::read::TileSet::open_location(location).map_err(|e| {
+        HeightmapError::BadSpec {
+            path: PathBuf::from(location),
+            detail: format!("{e:#}"),
+        }
+    })?;
+    let max_samples = match held {
+        HeldLevel::Within(samples) => samples,
+        HeldLevel::Default if u64::from(set.layout.side).pow(2) <= HOLD_WHOLE_MAX_SAMPLES => {
+            u64::MAX
+        }
+        HeldLevel::Default => STREAM_PROXY_MAX_SAMPLES,
+    };
+    let level = set.finest_level_within(max_samples);
+    let mut held = set.assemble_level(level)?;
+    held.check_drawable()?;
+    held.add_note(
+        "drawn at full resolution as its tiles stream; this level, held whole, serves the sun's horizon, movers and camera paths (collisions, objects and terrain occlusion read the full-resolution tiles)"
+            .to_string(),
+    );
+    let held_is_coarser = level + 1 < set.layout.levels();
+    let opened = OpenedTileSet {
+        label: format!("tile set {location} (streamed)"),
+        stream: std::sync::Arc::new(StreamedTerrain::with_budget(
+            std::sync::Arc::new(set),
+            budget,
+        )),
+        held_is_coarser,
+    };
+    Ok((held, opened))
+}
+
+/// Samples of the level of a large tile set the CPU holds whole (placement, movers, sun horizon):
+/// 2049². Each held sample costs about 12 bytes (heights, and normals on the GPU, which a CPU
+/// adapter keeps in RAM): 4097² would add 150 MiB to a process that streams in 128.
+pub const STREAM_PROXY_MAX_SAMPLES: u64 = 2049 * 2049;
+
+/// A set this small (4097², the bundled scenes' largest) is held whole by default: about 200 MB,
+/// what the in-memory path spends on it.
+pub const HOLD_WHOLE_MAX_SAMPLES: u64 = 4097 * 4097;

@@ -3,13 +3,15 @@
 
 use std::path::PathBuf;
 
-use crate::terrain::heightmap::HeightmapError;
-
 use glam::DVec2;
 
 use super::{sidecar, Scene, SceneError, TerrainConfig};
 use crate::terrain::heightmap::{HeightSource, RawFormat, RgbEncoding};
 use crate::terrain::tiles::stream::StreamBudget;
+
+pub use super::on_tile_set::{
+    streamed_terrain, HeldLevel, HOLD_WHOLE_MAX_SAMPLES, STREAM_PROXY_MAX_SAMPLES,
+};
 
 /// Values given in place of a heightmap sidecar's (each `None`: the sidecar's, else the default).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -102,76 +104,17 @@ fn is_tile_set(path: &std::path::Path) -> bool {
             .is_some_and(crate::terrain::tiles::fetch::is_url)
 }
 
-/// A tile set, drawn as it streams; the CPU works on its finest level within
-/// [`STREAM_PROXY_MAX_SAMPLES`], held whole.
+/// A tile set, drawn as it streams; the CPU holds the level [`HeldLevel::Default`] chooses.
 fn tile_set_terrain(
     location: &std::path::Path,
     budget: &StreamBudget,
 ) -> Result<crate::terrain::Terrain, SceneError> {
     Ok(streamed_terrain(
         &location.to_string_lossy(),
-        STREAM_PROXY_MAX_SAMPLES,
+        HeldLevel::Default,
         budget,
     )?)
 }
-
-/// A tile set (a folder or an `http(s)://` base URL) as a terrain drawn as it streams under
-/// `budget`, over its finest level within `proxy_max_samples` held whole for the CPU.
-pub fn streamed_terrain(
-    location: &str,
-    proxy_max_samples: u64,
-    budget: &StreamBudget,
-) -> Result<crate::terrain::Terrain, HeightmapError> {
-    let (held, opened) = open_tile_set(location, proxy_max_samples, budget)?;
-    let mut terrain = crate::terrain::Terrain::new(held, opened.label);
-    terrain.stream = Some(opened.stream);
-    Ok(terrain)
-}
-
-/// A tile set opened for streaming (beside the level the CPU holds whole).
-pub(super) struct OpenedTileSet {
-    pub label: String,
-    pub stream: std::sync::Arc<crate::terrain::tiles::stream::StreamedTerrain>,
-    /// Whether the held level is coarser than the set's finest (objects then need
-    /// [`crate::terrain::tiles::ground::FinestGround`] to stand on what is drawn).
-    pub held_is_coarser: bool,
-}
-
-pub(super) fn open_tile_set(
-    location: &str,
-    proxy_max_samples: u64,
-    budget: &StreamBudget,
-) -> Result<(crate::terrain::heightmap::Heightmap, OpenedTileSet), HeightmapError> {
-    use crate::terrain::tiles::stream::StreamedTerrain;
-    let set = crate::terrain::tiles::read::TileSet::open_location(location).map_err(|e| {
-        HeightmapError::BadSpec {
-            path: PathBuf::from(location),
-            detail: format!("{e:#}"),
-        }
-    })?;
-    let level = set.finest_level_within(proxy_max_samples);
-    let mut held = set.assemble_level(level)?;
-    held.check_drawable()?;
-    held.add_note(
-        "drawn at full resolution as its tiles stream; this level, held whole, serves the sun's horizon, movers and camera paths (collisions, objects and terrain occlusion read the full-resolution tiles)"
-            .to_string(),
-    );
-    let held_is_coarser = level + 1 < set.layout.levels();
-    let opened = OpenedTileSet {
-        label: format!("tile set {location} (streamed)"),
-        stream: std::sync::Arc::new(StreamedTerrain::with_budget(
-            std::sync::Arc::new(set),
-            budget,
-        )),
-        held_is_coarser,
-    };
-    Ok((held, opened))
-}
-
-/// Samples of the level of a tile set the CPU holds whole (placement, collisions, sun horizon):
-/// 2049². Each held sample costs about 12 bytes (heights, and normals on the GPU, which a CPU
-/// adapter keeps in RAM): 4097² would add 150 MiB to a process that streams in 128.
-pub const STREAM_PROXY_MAX_SAMPLES: u64 = 2049 * 2049;
 
 fn heightmap_config(
     path: &std::path::Path,
