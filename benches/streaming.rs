@@ -21,7 +21,7 @@ use heritage_lod::camera::Camera;
 use heritage_lod::render::gpu::Gpu;
 use heritage_lod::render::headless::Headless;
 use heritage_lod::render::RenderOptions;
-use heritage_lod::scene::world_source::{streamed_terrain, HeldLevel};
+use heritage_lod::scene::world_source::{streamed_terrain, HeldLevel, STREAM_PROXY_MAX_SAMPLES};
 use heritage_lod::terrain::detail::{DetailParams, DetailSampler};
 use heritage_lod::terrain::pyramid::NodeId;
 use heritage_lod::terrain::tiles::read::TileSet;
@@ -158,7 +158,7 @@ fn main() {
     let open = Instant::now();
     let streamed = streamed_terrain(
         &dir.to_string_lossy(),
-        HeldLevel::Default,
+        HeldLevel::Within(STREAM_PROXY_MAX_SAMPLES),
         &StreamBudget {
             ram_bytes: budget,
             gpu_bytes: budget * 2,

@@ -209,7 +209,7 @@ impl SceneFileAt<'_> {
     ) -> Result<(Heightmap, String, Option<OpenedTileSet>), SceneError> {
         if let Some(location) = &file.terrain.tiles {
             let location = on_tile_set::tile_set_location(self.base, location);
-            let (held, opened) = open_tile_set(&location, HeldLevel::Default, self.budget)?;
+            let (held, opened) = open_tile_set(&location, HeldLevel::WholeIfSmall, self.budget)?;
             clock.lap("tile set");
             let label = file.terrain.label.clone().unwrap_or(opened.label.clone());
             return Ok((held, label, Some(opened)));

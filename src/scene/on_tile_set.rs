@@ -69,9 +69,10 @@ pub(super) fn mean_ground(
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum HeldLevel {
     /// The finest level if the set is at most [`HOLD_WHOLE_MAX_SAMPLES`] (what the in-memory path
-    /// holds of it anyway, so such a set streams to the in-memory path's results, objects, paths
-    /// and shading included), else its finest level within [`STREAM_PROXY_MAX_SAMPLES`].
-    Default,
+    /// holds of it anyway, so a scene on such a set gives the in-memory scene's results: objects,
+    /// paths, movers and shading), else its finest level within [`STREAM_PROXY_MAX_SAMPLES`].
+    /// What scenes use.
+    WholeIfSmall,
     /// Its finest level within this many samples.
     Within(u64),
 }
@@ -112,10 +113,10 @@ pub(super) fn open_tile_set(
     })?;
     let max_samples = match held {
         HeldLevel::Within(samples) => samples,
-        HeldLevel::Default if u64::from(set.layout.side).pow(2) <= HOLD_WHOLE_MAX_SAMPLES => {
+        HeldLevel::WholeIfSmall if u64::from(set.layout.side).pow(2) <= HOLD_WHOLE_MAX_SAMPLES => {
             u64::MAX
         }
-        HeldLevel::Default => STREAM_PROXY_MAX_SAMPLES,
+        HeldLevel::WholeIfSmall => STREAM_PROXY_MAX_SAMPLES,
     };
     let level = set.finest_level_within(max_samples);
     let mut held = set.assemble_level(level)?;

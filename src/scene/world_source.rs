@@ -104,14 +104,17 @@ fn is_tile_set(path: &std::path::Path) -> bool {
             .is_some_and(crate::terrain::tiles::fetch::is_url)
 }
 
-/// A tile set, drawn as it streams; the CPU holds the level [`HeldLevel::Default`] chooses.
+/// A tile set alone, drawn as it streams; the CPU holds its finest level within
+/// [`STREAM_PROXY_MAX_SAMPLES`] (with no objects to place, holding a 4097² set whole would cost
+/// frame time and memory for nothing: the streaming bench's 4097² flight, p95 1.27× the in-memory
+/// path's and 516 MiB held whole, against 1.06× and 352 MiB).
 fn tile_set_terrain(
     location: &std::path::Path,
     budget: &StreamBudget,
 ) -> Result<crate::terrain::Terrain, SceneError> {
     Ok(streamed_terrain(
         &location.to_string_lossy(),
-        HeldLevel::Default,
+        HeldLevel::Within(STREAM_PROXY_MAX_SAMPLES),
         budget,
     )?)
 }
