@@ -892,3 +892,44 @@ fn walk(dir: &Path) -> Vec<std::path::PathBuf> {
     }
     out
 }
+
+/// A TIFF tiled in windows is checked as the whole-file path checks it: an undeclared sentinel
+/// (-3.4e38 with no GDAL_NODATA) stops the run with the file, the row and what to do, and leaves no
+/// set that looks finished.
+#[test]
+fn a_windowed_tiff_with_impossible_heights_is_refused_and_leaves_no_finished_set() {
+    use heritage_lod::terrain::tiles::windowed::WindowedDem;
+    use heritage_lod::terrain::tiles::write::{write_tileset, TileOptions};
+
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("sentinel.tif");
+    let (w, h) = (200u32, 150u32);
+    let values: Vec<f64> = (0..w * h)
+        .map(|i| {
+            if i == 140 * w + 7 {
+                -3.402_823e38
+            } else {
+                250.0
+            }
+        })
+        .collect();
+    let layout = Layout {
+        rows_per_strip: 8,
+        ..Layout::default()
+    };
+    write(&file, w, h, &values, SampleType::F32, &layout, &utm_tags());
+    let windowed = WindowedDem::open(&file, &LoadOptions::default())
+        .unwrap()
+        .expect("read in windows");
+    let out = dir.path().join("set");
+    let tiles = TileOptions {
+        tile_cells: 64,
+        ..TileOptions::default()
+    };
+    let e = format!("{:#}", write_tileset(&windowed, &out, &tiles).unwrap_err());
+    assert!(
+        e.contains("sentinel.tif") && e.contains("row 140") && e.contains("nodata"),
+        "{e}"
+    );
+    assert!(!out.join("tileset.json").exists(), "no finished set");
+}

@@ -26,6 +26,7 @@ use crate::mesh::lod::LodChain;
 use crate::mesh::tree_gen::{TreeParams, PAPER_TREE_TRIANGLES};
 use crate::terrain::detail::{upsample_with_detail, DetailParams};
 use crate::terrain::heightmap::Heightmap;
+use crate::terrain::tiles::fetch::is_url;
 use crate::terrain::tiles::ground::FinestGround;
 use crate::terrain::tiles::stream::StreamBudget;
 use crate::terrain::Terrain;
@@ -44,6 +45,7 @@ pub fn load_scene_with(path: &Path, budget: &StreamBudget) -> Result<Scene, Scen
         base: &base,
         budget,
     };
+    at.refuse_levelling_tiles(&file)?;
     // Terrain samples (not yet the pyramid: building sites are levelled first).
     let (mut heightmap, terrain_label, stream) = at.heightmap(&file, &mut clock)?;
     super::crs_positions::resolve(&mut file, &heightmap, path)?;
@@ -54,7 +56,6 @@ pub fn load_scene_with(path: &Path, budget: &StreamBudget) -> Result<Scene, Scen
         &file.building,
         &mut heightmap,
         finest_ground.as_mut(),
-        stream.is_some(),
         &mut models,
     )?;
     clock.lap("buildings");
@@ -200,6 +201,18 @@ impl SceneFileAt<'_> {
         }
     }
 
+    /// A streamed tile set's ground cannot be edited: refused before anything is read.
+    fn refuse_levelling_tiles(&self, file: &SceneFile) -> Result<(), SceneError> {
+        let levelled = file.building.iter().find(|b| b.level_site);
+        match (&file.terrain.tiles, levelled) {
+            (Some(_), Some(b)) => Err(self.parse_error(format!(
+                "[[building]] {}: level_site cannot level a streamed tile set's ground; level the DEM before `heritage-lod tile`, or set level_site = false",
+                b.model.display()
+            ))),
+            _ => Ok(()),
+        }
+    }
+
     /// The terrain's samples, with synthetic detail where the file asks for it, and its label;
     /// for a tile set, the level held whole and the stream.
     fn heightmap(
@@ -245,7 +258,6 @@ impl SceneFileAt<'_> {
         sections: &[BuildingSection],
         heightmap: &mut Heightmap,
         mut finest: Option<&mut FinestGround>,
-        streamed: bool,
         models: &mut Vec<Model>,
     ) -> Result<PlacedBuildings, SceneError> {
         let mut placed = PlacedBuildings {
@@ -255,12 +267,6 @@ impl SceneFileAt<'_> {
             warnings: Vec::new(),
         };
         for b in sections {
-            if streamed && b.level_site {
-                return Err(self.parse_error(format!(
-                    "[[building]] {}: level_site cannot level a streamed tile set's ground; level the DEM before `heritage-lod tile`, or set level_site = false",
-                    b.model.display()
-                )));
-            }
             self.building(b, heightmap, finest.as_deref_mut(), models, &mut placed)?;
         }
         Ok(placed)
@@ -469,7 +475,8 @@ fn source_files(path: &Path, base: &Path, file: &SceneFile) -> Vec<PathBuf> {
         files.push(sidecar::sidecar_path(&heightmap));
         files.push(heightmap);
     }
-    if let Some(tiles) = &file.terrain.tiles {
+    // A local set's index (a served one is not a file here).
+    if let Some(tiles) = file.terrain.tiles.as_deref().filter(|t| !is_url(t)) {
         files.push(
             base.join(tiles)
                 .join(crate::terrain::tiles::index::INDEX_FILE),

@@ -378,7 +378,8 @@ pub const MAX_ABS_HEIGHT_M: f32 = 100_000.0;
 /// The widest a terrain may be, metres: more than the Earth's circumference (a world DEM fits).
 pub const MAX_EXTENT_M: f64 = 5e7;
 
-fn validate_spec(path: &Path, spec: &HeightmapSpec) -> Result<(), HeightmapError> {
+/// Refuses a spacing, scale, offset or origin that is not finite (or a spacing not above 0).
+pub(crate) fn validate_spec(path: &Path, spec: &HeightmapSpec) -> Result<(), HeightmapError> {
     let bad = |detail: String| HeightmapError::BadSpec {
         path: path.to_path_buf(),
         detail,

@@ -128,5 +128,10 @@ impl Fetch for HttpFetch {
 
 /// Whether a location names a URL rather than a folder.
 pub fn is_url(location: &str) -> bool {
-    location.starts_with("http://") || location.starts_with("https://")
+    let scheme = |s: &str| {
+        location
+            .get(..s.len())
+            .is_some_and(|p| p.eq_ignore_ascii_case(s))
+    };
+    scheme("http://") || scheme("https://")
 }

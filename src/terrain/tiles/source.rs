@@ -25,6 +25,12 @@ pub trait HeightRows: Sync {
         Ok(())
     }
 
+    /// Whether rows may be read in parallel (a source decoding a file in chunks reads in order, so
+    /// that each chunk is decoded once).
+    fn parallel_rows(&self) -> bool {
+        true
+    }
+
     /// Side of the padded `2^n + 1` grid.
     fn side(&self) -> u32 {
         let (w, h) = self.data_size();
@@ -94,15 +100,20 @@ impl Band {
         let side = source.side();
         let (width, height) = source.data_size();
         let mut heights = vec![f32::NAN; (rows as usize + 1) * side as usize];
-        heights
-            .par_chunks_mut(side as usize)
-            .enumerate()
-            .for_each(|(i, row)| {
-                let z = first_row + i as u32;
-                if z < height {
-                    source.read_row(z, &mut row[..width as usize]);
-                }
-            });
+        let read = |(i, row): (usize, &mut [f32])| {
+            let z = first_row + i as u32;
+            if z < height {
+                source.read_row(z, &mut row[..width as usize]);
+            }
+        };
+        if source.parallel_rows() {
+            heights
+                .par_chunks_mut(side as usize)
+                .enumerate()
+                .for_each(read);
+        } else {
+            heights.chunks_mut(side as usize).enumerate().for_each(read);
+        }
         Self {
             first_row,
             rows,

@@ -9,9 +9,16 @@ use std::sync::Mutex;
 use glam::{DVec2, DVec3};
 
 use super::source::HeightRows;
+use crate::terrain::dem::check_dimensions;
 use crate::terrain::dem::metric::header_to_metric;
 use crate::terrain::dem::tiff_file::TiffWindow;
-use crate::terrain::heightmap::{HeightmapError, LoadOptions};
+use crate::terrain::heightmap::{
+    validate_spec, HeightmapError, HeightmapSpec, LoadOptions, MAX_ABS_HEIGHT_M, MAX_EXTENT_M,
+};
+
+/// The largest grid `tile` cuts (the 1,048,577² `--upsample` allows): its node bounds are held
+/// while tiling.
+const MAX_TILED_SAMPLES: u64 = 1_048_577 * 1_048_577;
 
 /// A TIFF DEM read in windows.
 pub struct WindowedDem {
@@ -25,6 +32,7 @@ pub struct WindowedDem {
     vertical_scale: f64,
     vertical_offset_m: f64,
     summary: String,
+    path: std::path::PathBuf,
     pub notes: Vec<String>,
 }
 
@@ -43,6 +51,7 @@ impl WindowedDem {
         let window = TiffWindow::open(path)?;
         let header = window.header.clone();
         let (width, height) = (header.width, header.height);
+        check_dimensions(path, width, height, MAX_TILED_SAMPLES)?;
         let georef = header.georef;
         let (format, layout) = (header.info.format, header.info.layout.clone());
         let given = options.spacing_m.map(|s| (s, options.spacing_given_by));
@@ -53,6 +62,28 @@ impl WindowedDem {
         let vertical_scale = options
             .vertical_scale
             .unwrap_or(metric.vertical_unit.map_or(1.0, |u| u.metres));
+        let spec = HeightmapSpec {
+            vertical_scale,
+            vertical_offset_m: options.vertical_offset_m.unwrap_or(0.0),
+            spacing_m: metric.spacing_m,
+            origin_m: options.origin_m,
+            max_samples: MAX_TILED_SAMPLES,
+        };
+        validate_spec(path, &spec)?;
+        let extent = metric.spacing_m * DVec2::new(f64::from(width - 1), f64::from(height - 1));
+        if extent.max_element() > MAX_EXTENT_M {
+            return Err(HeightmapError::BadSpec {
+                path: path.to_path_buf(),
+                detail: format!(
+                    "spacing {} × {} m makes it {:.0} × {:.0} km, wider than {:.0} km",
+                    spec.spacing_m.x,
+                    spec.spacing_m.y,
+                    extent.x / 1000.0,
+                    extent.y / 1000.0,
+                    MAX_EXTENT_M / 1000.0
+                ),
+            });
+        }
         let summary = format!(
             "{}: {width}×{height} samples ({format}, {layout}), spacing {:.3} × {:.3} m ({}), read a chunk row at a time",
             path.display(),
@@ -69,10 +100,11 @@ impl WindowedDem {
             size: (width, height),
             flip,
             spacing_m: metric.spacing_m,
-            origin_m: options.origin_m,
+            origin_m: spec.origin_m,
             vertical_scale,
-            vertical_offset_m: options.vertical_offset_m.unwrap_or(0.0),
+            vertical_offset_m: spec.vertical_offset_m,
             summary,
+            path: path.to_path_buf(),
             notes: metric.notes,
         }))
     }
@@ -118,8 +150,20 @@ impl HeightRows for WindowedDem {
             } else {
                 row[x]
             };
-            *h = (self.vertical_offset_m + self.vertical_scale * f64::from(raw)) as f32;
+            // As the in-memory loader stores them: what is not finite is null.
+            let m = (self.vertical_offset_m + self.vertical_scale * f64::from(raw)) as f32;
+            *h = if m.is_finite() { m } else { f32::NAN };
         }
+        if let Some(h) = out.iter().find(|h| h.abs() > MAX_ABS_HEIGHT_M) {
+            state.error.get_or_insert(format!(
+                "{}: row {z} has a height of {h} m, beyond ±{MAX_ABS_HEIGHT_M} m: the vertical scale or offset is wrong for this file (or it has an undeclared nodata value)",
+                self.path.display()
+            ));
+        }
+    }
+
+    fn parallel_rows(&self) -> bool {
+        false
     }
     fn check(&self) -> anyhow::Result<()> {
         let state = self.state.lock().unwrap_or_else(|e| e.into_inner());
