@@ -199,7 +199,8 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     assert!(ground > image.pixels().len() / 4, "the ancestors are drawn");
 
     // Room for six tiles on the GPU (a slot: heights and normals, 8 bytes a sample) and plenty of
-    // RAM: the GPU budget binds the cache too, the same frame is drawn, nothing panics.
+    // RAM: the GPU budget binds the cache too, ancestors are drawn, nothing panics. (Which six
+    // tiles fit depends on the order the loaders deliver them, so the image is not compared.)
     let gpu_tight = StreamBudget {
         gpu_bytes: 6 * TILE_BYTES * 2,
         ..budget(64 << 20)
@@ -220,7 +221,12 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     let streaming = list.stats.streaming.unwrap();
     assert_eq!(streaming.cache.budget_bytes, 6 * TILE_BYTES);
     assert!(streaming.cache.resident <= 6 && streaming.waiting_nodes > 0);
-    assert!(gpu_image == image, "the same six-tile frame");
+    assert!(streaming.error_px > 0.0 && !list.terrain.nodes.is_empty());
+    let ground = gpu_image.pixels().filter(|p| **p != sky).count();
+    assert!(
+        ground > gpu_image.pixels().len() / 4,
+        "the ancestors are drawn"
+    );
 }
 
 #[test]
