@@ -45,7 +45,9 @@ pub fn load_scene_with(path: &Path, budget: &StreamBudget) -> Result<Scene, Scen
         base: &base,
         budget,
     };
-    at.refuse_levelling_tiles(&file)?;
+    if let Some(why) = on_tile_set::refuse_levelling(&file) {
+        return Err(at.parse_error(why));
+    }
     // Terrain samples (not yet the pyramid: building sites are levelled first).
     let (mut heightmap, terrain_label, stream) = at.heightmap(&file, &mut clock)?;
     super::crs_positions::resolve(&mut file, &heightmap, path)?;
@@ -198,18 +200,6 @@ impl SceneFileAt<'_> {
         SceneError::Model {
             scene: self.path.to_path_buf(),
             source,
-        }
-    }
-
-    /// A streamed tile set's ground cannot be edited: refused before anything is read.
-    fn refuse_levelling_tiles(&self, file: &SceneFile) -> Result<(), SceneError> {
-        let levelled = file.building.iter().find(|b| b.level_site);
-        match (&file.terrain.tiles, levelled) {
-            (Some(_), Some(b)) => Err(self.parse_error(format!(
-                "[[building]] {}: level_site cannot level a streamed tile set's ground; level the DEM before `heritage-lod tile`, or set level_site = false",
-                b.model.display()
-            ))),
-            _ => Ok(()),
         }
     }
 

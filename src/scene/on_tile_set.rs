@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use glam::{DVec2, DVec3};
 
 use super::building;
+use super::file::SceneFile;
 use super::forest::Footprint;
 use super::instance::Instance;
 use super::model::Model;
@@ -21,6 +22,17 @@ pub(super) fn tile_set_location(base: &Path, location: &str) -> String {
     } else {
         base.join(location).to_string_lossy().into_owned()
     }
+}
+
+/// Why a scene on a tile set cannot load, checked before anything is read: a streamed set's
+/// ground cannot be edited, so no building may level its site.
+pub(super) fn refuse_levelling(file: &SceneFile) -> Option<String> {
+    file.terrain.tiles.as_ref()?;
+    let b = file.building.iter().find(|b| b.level_site)?;
+    Some(format!(
+        "[[building]] {}: level_site cannot level a streamed tile set's ground; level the DEM before `heritage-lod tile`, or set level_site = false",
+        b.model.display()
+    ))
 }
 
 /// Sets every tree on the full-resolution surface at its trunk (they were placed, and their
