@@ -27,6 +27,16 @@ fn budget(ram_bytes: u64) -> StreamBudget {
     }
 }
 
+/// The tile set in `dir` streamed with the CPU holding its 257² level, 64 MiB of tiles.
+fn held_at_257(dir: &std::path::Path) -> Terrain {
+    streamed_terrain(
+        &dir.to_string_lossy(),
+        HeldLevel::Within(257 * 257),
+        &budget(64 << 20),
+    )
+    .expect("the tile set streams")
+}
+
 fn gpu() -> Gpu {
     Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"))
 }
@@ -93,12 +103,7 @@ fn the_streamed_surface_is_the_full_resolution_one_whatever_level_the_cpu_holds(
     let camera = low_camera(&map);
     let gpu = gpu();
     // The CPU holds level 2 of 0–4 (257², stride 4); the tiles carry the 1025² surface.
-    let streamed = streamed_terrain(
-        &dir.path().to_string_lossy(),
-        HeldLevel::Within(257 * 257),
-        &budget(64 << 20),
-    )
-    .unwrap();
+    let streamed = held_at_257(dir.path());
     assert_eq!(streamed.heightmap.side(), 257);
     let reference = in_memory(&map);
     // AO alone comes from depth only: equal images mean equal geometry, pixel for pixel.
@@ -159,12 +164,7 @@ fn the_window_never_waits_and_a_full_budget_draws_ancestors_without_panicking() 
     let camera = low_camera(&map);
     let gpu = gpu();
     let shaded = options(TerrainDebugView::Shaded);
-    let streamed = streamed_terrain(
-        &dir.path().to_string_lossy(),
-        HeldLevel::Within(257 * 257),
-        &budget(64 << 20),
-    )
-    .unwrap();
+    let streamed = held_at_257(dir.path());
     let mut window = Visibility::never_waiting_for_tiles();
     let (_, first) = render(&gpu, &streamed, &mut window, &camera, &shaded);
     assert!(first.terrain.nodes.is_empty(), "nothing is loaded yet");
@@ -234,12 +234,7 @@ fn terrain_occlusion_over_a_streamed_terrain_culls_behind_hills_and_changes_no_p
     let dir = tempfile::tempdir().unwrap();
     let map = jacksboro_set(dir.path());
     let gpu = gpu();
-    let streamed = streamed_terrain(
-        &dir.path().to_string_lossy(),
-        HeldLevel::Within(257 * 257),
-        &budget(64 << 20),
-    )
-    .unwrap();
+    let streamed = held_at_257(dir.path());
     let stream = streamed.stream.clone().unwrap();
     assert_eq!(
         stream.set.index.data_nulls,
