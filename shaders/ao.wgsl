@@ -85,7 +85,7 @@ fn indoor_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
 // and the probes' sky visibility (screen-space AO keeps the contact shadows; the probes close the
 // room's walls and ceiling it cannot see).
 fn with_indoor(v_screen: f32, p: vec3<f32>, n: vec3<f32>) -> f32 {
-    if (ao.sky_light_on == 0u) {
+    if (opaque(ao.sky_light_on, p.z) == 0u) {
         return v_screen;
     }
     let v_indoor = indoor_visibility(p, n);

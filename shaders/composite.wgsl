@@ -111,7 +111,7 @@ fn fs_composite(in: CompositeVs) -> @location(0) vec4<f32> {
         // Reversed-Z infinite far: depth = near / distance.
         v = ambient_visibility(frag.xy, composite.near_m / depth);
     }
-    if (composite.show_ao_alone == 1u) {
+    if (opaque(composite.show_ao_alone, frag.w) == 1u) {
         return vec4<f32>(select(vec3<f32>(v), color, depth <= 0.0), 1.0);
     }
     return vec4<f32>((color + ambient * v) * composite.eye_exposure, 1.0);

@@ -73,7 +73,7 @@ fn shaded_towards(direct: vec3<f32>, ambient: vec3<f32>, rel_pos_m: vec3<f32>, i
 // 1 where a camera-relative point sees the sun past the terrain, 0 in the terrain's shadow, with a
 // penumbra of the map's resolution.
 fn terrain_sun_visibility(rel: vec3<f32>) -> f32 {
-    if (sun_shadow.terrain_shadows == 0u) {
+    if (opaque(sun_shadow.terrain_shadows, rel.y) == 0u) {
         return 1.0;
     }
     let g = (rel.xz - sun_shadow.grid_origin_rel_m) / sun_shadow.grid_texel_m;
@@ -120,7 +120,7 @@ fn in_cascade(i: i32, rel: vec3<f32>) -> bool {
 // 0 in their shadow: the finest cascade that covers it, offset along the normal by a texel and a
 // half against self-shadowing, faded out over the last tenth of the range.
 fn object_sun_visibility(rel: vec3<f32>, n: vec3<f32>) -> f32 {
-    if (!OBJECT_SHADOWS || sun_shadow.object_shadows == 0u) {
+    if (!OBJECT_SHADOWS || opaque(sun_shadow.object_shadows, rel.y) == 0u) {
         return 1.0;
     }
     let far = sun_shadow.cascade_far_m;

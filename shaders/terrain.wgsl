@@ -270,7 +270,7 @@ fn fs_main(in: VsOut) -> Shaded {
         discard;
     }
     var g = ground_at(in.rel_pos_m, in.ground_m, photo);
-    if (terrain.debug_view == 1u) {
+    if (opaque(terrain.debug_view, in.clip.w) == 1u) {
         g.base = lod_colour(in.depth) * 0.6;
     }
     return light_ground(g, in.rel_pos_m, sky_inscatter(view_direction(in.rel_pos_m)));
@@ -349,7 +349,7 @@ fn fs_resolve(in: ResolveVs) -> Shaded {
     let rel = rel_at(in.ndc, depth);
     let ground_m = ground_under(rel);
     var photo = vec4<f32>(0.0);
-    if (terrain.imagery_on == 1u) {
+    if (opaque(terrain.imagery_on, rel.y) == 1u) {
         let dx = one_sided(neighbour_ground(pixel, vec2<i32>(1, 0), in.ndc, ndc_step) - ground_m,
             ground_m - neighbour_ground(pixel, vec2<i32>(-1, 0), in.ndc, ndc_step));
         let dy = one_sided(neighbour_ground(pixel, vec2<i32>(0, 1), in.ndc, ndc_step) - ground_m,

@@ -1012,3 +1012,61 @@ fn the_viewers_eye_adapts_to_a_room_and_a_fixed_exposure_stays_at_one() {
     let fixed = exposure_at_exit(&["--fixed-exposure"]);
     assert!(fixed.contains("exposure ×1 fixed"), "{fixed}");
 }
+
+/// Shader variants the driver's disk cache holds after `bench temple` measures `frames` path frames
+/// (each after its untimed lead-in frames) with a cache of its own, and the adapter line.
+fn shader_variants_after_flight(frames: &str) -> (usize, String) {
+    let dir = tempfile::tempdir().unwrap();
+    let cache = dir.path().join("shader-cache");
+    let stdout = common::stdout_of_success(
+        heritage_lod()
+            .env("MESA_SHADER_CACHE_DIR", &cache)
+            .env_remove("MESA_SHADER_CACHE_DISABLE")
+            .env_remove("MESA_DISK_CACHE_SINGLE_FILE")
+            .args(["bench", "temple", "--sizes", "160x90", "--warmup", "1"])
+            .args(["--frames", frames, "--min-frames", frames])
+            .args(["--techniques", "lod+occlusion", "--out"])
+            .arg(dir.path().join("results")),
+    );
+    let mut files = 0;
+    let mut pending = vec![cache];
+    while let Some(d) = pending.pop() {
+        for entry in std::fs::read_dir(&d).into_iter().flatten().flatten() {
+            let path = entry.path();
+            if path.is_dir() {
+                pending.push(path);
+            } else if path.file_name().is_some_and(|n| n != "index") {
+                files += 1;
+            }
+        }
+    }
+    let adapter = stdout
+        .lines()
+        .find(|l| l.starts_with("adapter:"))
+        .unwrap_or_default()
+        .to_string();
+    (files, adapter)
+}
+
+/// lavapipe (Mesa 22.3) compiles a shader again whenever a branch that tests a uniform alone can be
+/// folded to much less code (shaders/uniform_branch.wgsl): the terrain's shading and the trees'
+/// fragment shader were compiled anew every frame of a flight (29 → 50 variants between 2 and 6
+/// measured frames here, a third of the viewer's CPU time). A longer flight over the same path
+/// may meet a state or level first used later (one variant, measured), never one per frame.
+#[test]
+fn a_flight_compiles_no_new_shader_variants_frame_after_frame() {
+    let (short, adapter) = shader_variants_after_flight("2");
+    let (long, _) = shader_variants_after_flight("6");
+    println!("{adapter}: {short} shader variants after 2 frames, {long} after 6");
+    if adapter.contains("llvmpipe") {
+        assert!(
+            short > 0,
+            "no shader cache was written on llvmpipe: the test sees nothing"
+        );
+    }
+    assert!(
+        long <= short + 2,
+        "{adapter}: {short} shader variants after 2 measured frames, {long} after 6: shaders are \
+         compiled again frame after frame"
+    );
+}

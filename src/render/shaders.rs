@@ -13,6 +13,13 @@ pub const SKY: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/sky.wgsl"),
 };
 
+/// `opaque`: how a branch tests a uniform alone (lavapipe recompiles shaders whose branches do so
+/// directly); prepended to the files that branch on uniform flags.
+pub const UNIFORM_BRANCH: ShaderSource = ShaderSource {
+    file_name: "uniform_branch.wgsl",
+    code: include_str!("../../shaders/uniform_branch.wgsl"),
+};
+
 /// Declarations every geometry pass shares (frame uniform, fog, dither); prepended to them.
 pub const COMMON: ShaderSource = ShaderSource {
     file_name: "common.wgsl",
@@ -26,6 +33,7 @@ pub const SUN_SHADOW: ShaderSource = ShaderSource {
     code: concat!(
         include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/uniform_branch.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl")
     ),
 };
@@ -36,6 +44,7 @@ pub const TERRAIN: ShaderSource = ShaderSource {
     code: concat!(
         include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/uniform_branch.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl"),
         include_str!("../../shaders/terrain.wgsl"),
         include_str!("../../shaders/terrain_grid.wgsl")
@@ -48,6 +57,7 @@ pub const TERRAIN_TILES: ShaderSource = ShaderSource {
     code: concat!(
         include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/uniform_branch.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl"),
         include_str!("../../shaders/terrain.wgsl"),
         include_str!("../../shaders/terrain_tiles.wgsl")
@@ -59,15 +69,19 @@ pub const MESH: ShaderSource = ShaderSource {
     code: concat!(
         include_str!("../../shaders/sky.wgsl"),
         include_str!("../../shaders/common.wgsl"),
+        include_str!("../../shaders/uniform_branch.wgsl"),
         include_str!("../../shaders/sun_shadow.wgsl"),
         include_str!("../../shaders/mesh.wgsl")
     ),
 };
 
-/// AO visibility and its blur; self-contained.
+/// AO visibility and its blur.
 pub const AO: ShaderSource = ShaderSource {
     file_name: "ao.wgsl",
-    code: include_str!("../../shaders/ao.wgsl"),
+    code: concat!(
+        include_str!("../../shaders/uniform_branch.wgsl"),
+        include_str!("../../shaders/ao.wgsl")
+    ),
 };
 
 /// colour + ambient · V, and the sky behind everything, into the final target; needs `sky.wgsl`.
@@ -75,6 +89,7 @@ pub const COMPOSITE: ShaderSource = ShaderSource {
     file_name: "composite.wgsl",
     code: concat!(
         include_str!("../../shaders/sky.wgsl"),
+        include_str!("../../shaders/uniform_branch.wgsl"),
         include_str!("../../shaders/composite.wgsl")
     ),
 };
@@ -100,6 +115,7 @@ pub const OVERLAY_LAYER: ShaderSource = ShaderSource {
 /// All shaders; a test checks this matches the files in `shaders/`.
 pub const ALL: &[ShaderSource] = &[
     SKY,
+    UNIFORM_BRANCH,
     COMMON,
     SUN_SHADOW,
     TERRAIN,

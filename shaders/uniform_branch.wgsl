@@ -1,0 +1,11 @@
+// Branches that test a uniform alone go through `opaque`: lavapipe (Mesa 22.3, Vulkan on the CPU)
+// inlines the uniforms such a branch tests and, when that removes half the shader, compiles the
+// shader again at every bind — for the terrain's shading and the trees' fragment shader that was a
+// new LLVM compile every frame (a third of the viewer's CPU time on the default scene). Tying the
+// value to a per-invocation one that is never below -3e38 (a position, a distance) leaves it
+// unchanged but makes the branch per-invocation to the driver, at the cost of one compare.
+// `tests/render.rs` checks that a flight compiles no new shader variants. Prepended by the shader
+// registry to every file that uses it.
+fn opaque(uniform_value: u32, per_invocation: f32) -> u32 {
+    return uniform_value + u32(per_invocation < -3.0e38);
+}
