@@ -107,7 +107,7 @@ fn fs_composite(in: CompositeVs) -> @location(0) vec4<f32> {
         return vec4<f32>(sky_background(in.sky, normalize(in.dir)) * composite.eye_exposure, 1.0);
     }
     var v = 1.0;
-    if (composite.ao_on == 1u && depth > 0.0) {
+    if (opaque(composite.ao_on, frag.w) == 1u && depth > 0.0) {
         // Reversed-Z infinite far: depth = near / distance.
         v = ambient_visibility(frag.xy, composite.near_m / depth);
     }

@@ -241,7 +241,7 @@ fn ground_at(rel: vec3<f32>, ground_m: vec2<f32>, photo: vec4<f32>) -> Ground {
     g.base = albedo(g.n, packed.w, height_m, ground_m, length(rel));
     let uv = imagery_uv(ground_m);
     let inside = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0));
-    if (terrain.imagery_on == 1u && inside) {
+    if (opaque(terrain.imagery_on, rel.y) == 1u && inside) {
         g.base = mix(g.base, photo.rgb, photo.a);
     }
     return g;
