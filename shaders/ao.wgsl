@@ -57,7 +57,7 @@ struct SkyLightUniform {
 // usable probes around p pushed 0.6 spacings along n, into the room); negative outside every cell.
 // The CPU twin is `SkyVolume::visibility_at`.
 fn indoor_visibility(p: vec3<f32>, n: vec3<f32>) -> f32 {
-    for (var v = 0u; v < min(sky_light.count, 4u); v++) {
+    for (var v = 0u; v < min(opaque(sky_light.count, p.z), 4u); v++) {
         let volume = sky_light.volumes[v];
         let gn = normalize((volume.grid_from_view * vec4<f32>(n, 0.0)).xyz);
         let q = (volume.grid_from_view * vec4<f32>(p, 1.0)).xyz + gn * 0.6;
@@ -160,8 +160,9 @@ fn fs_ao(@builtin(position) frag: vec4<f32>) -> @location(0) vec4<f32> {
     let noise_pixel = floor(frag.xy) + vec2<f32>(ao.noise_offset * 5.588238, ao.noise_offset * 3.1);
     let rotation = ign(noise_pixel);
     let jitter = ign(noise_pixel.yx + vec2<f32>(17.0, 41.0));
-    let slices = ao.slices;
-    let steps = ao.steps_per_side;
+    // Loop bounds too: lavapipe's inlining also looks at loop terminators.
+    let slices = opaque(ao.slices, p.z);
+    let steps = opaque(ao.steps_per_side, p.z);
     // Ratio estimator: the slices' visible integral over what the same slices would see unoccluded.
     // Both tend to their true values with many slices (the open one to 1); with few, the ratio is
     // exactly 1 on open ground instead of scattering around it.

@@ -1020,9 +1020,13 @@ fn shader_variants_after_flight(frames: &str) -> (usize, String) {
     let cache = dir.path().join("shader-cache");
     let stdout = common::stdout_of_success(
         heritage_lod()
+            // One file per variant, whatever the machine's Mesa defaults to.
             .env("MESA_SHADER_CACHE_DIR", &cache)
-            .env_remove("MESA_SHADER_CACHE_DISABLE")
+            .env("MESA_SHADER_CACHE_DISABLE", "false")
+            .env("MESA_DISK_CACHE_MULTI_FILE", "1")
+            .env_remove("MESA_GLSL_CACHE_DISABLE")
             .env_remove("MESA_DISK_CACHE_SINGLE_FILE")
+            .env_remove("MESA_DISK_CACHE_DATABASE")
             .args(["bench", "temple", "--sizes", "160x90", "--warmup", "1"])
             .args(["--frames", frames, "--min-frames", frames])
             .args(["--techniques", "lod+occlusion", "--out"])
@@ -1050,9 +1054,12 @@ fn shader_variants_after_flight(frames: &str) -> (usize, String) {
 
 /// lavapipe (Mesa 22.3) compiles a shader again whenever a branch that tests a uniform alone can be
 /// folded to much less code (shaders/uniform_branch.wgsl): the terrain's shading and the trees'
-/// fragment shader were compiled anew every frame of a flight (29 → 50 variants between 2 and 6
-/// measured frames here, a third of the viewer's CPU time). A longer flight over the same path
-/// may meet a state or level first used later (one variant, measured), never one per frame.
+/// fragment shader were compiled anew every frame of a flight (28 → 49 variants between 2 and 6
+/// measured frames here, a third of the viewer's CPU time). The 6-frame flight visits 4 poses the
+/// 2-frame one does not and may meet a state or level first used there (one variant, measured; the
+/// bound allows one more), never one per frame. What it counts is new variants: a recompile whose
+/// values repeat would hit the cache and add none (the unit test `no_branch_tests_a_uniform_alone`
+/// is the check that does not depend on values).
 #[test]
 fn a_flight_compiles_no_new_shader_variants_frame_after_frame() {
     let (short, adapter) = shader_variants_after_flight("2");

@@ -320,6 +320,7 @@ mod tests {
                 S::Loop {
                     body, continuing, ..
                 } => {
+                    *out += usize::from(bound_varies_per_draw(module, f, body));
                     uniform_branches(module, f, body, out);
                     uniform_branches(module, f, continuing, out);
                 }
@@ -328,7 +329,41 @@ mod tests {
         }
     }
 
-    /// Per function (and entry point) of `module`, how many `if`s test uniforms alone.
+    /// Whether a loop's terminator (naga lowers `for` and `while` to a leading `if … { } else {
+    /// break; }`) compares the counter with a value that varies per draw at most and with a
+    /// uniform: lavapipe's inlining takes loop bounds too.
+    fn bound_varies_per_draw(
+        module: &naga::Module,
+        f: &naga::Function,
+        body: &naga::Block,
+    ) -> bool {
+        let breaks = |b: &naga::Block| b.iter().any(|s| matches!(s, naga::Statement::Break));
+        let terminator = body.iter().find_map(|s| match s {
+            naga::Statement::Emit(_) => None,
+            naga::Statement::If {
+                condition,
+                accept,
+                reject,
+            } if breaks(accept) || breaks(reject) => Some(Some(*condition)),
+            _ => Some(None),
+        });
+        let Some(Some(condition)) = terminator else {
+            return false;
+        };
+        let condition = match &f.expressions[condition] {
+            naga::Expression::Unary { expr, .. } => *expr,
+            _ => condition,
+        };
+        match &f.expressions[condition] {
+            naga::Expression::Binary { left, right, .. } => [left, right]
+                .iter()
+                .any(|&&side| varies(module, f, side) == Varies::PerDraw),
+            _ => false,
+        }
+    }
+
+    /// Per function (and entry point) of `module`, how many `if`s and loop bounds test uniforms
+    /// alone.
     fn uniform_branch_counts(module: &naga::Module) -> Vec<(String, usize)> {
         let functions = module.functions.iter().map(|(_, f)| f);
         let entries = module.entry_points.iter().map(|e| &e.function);
@@ -392,6 +427,15 @@ mod tests {
             vec![("fs".to_string(), 1)]
         );
         assert!(counts("p.x > 0.0 && u.flag == 1u").is_empty());
+        // A loop bounded by a uniform (the statement goes where the condition would).
+        let looped = |bound: &str| {
+            counts(&format!(
+                "true) {{}} for (var i = 0u; i < {bound}; i++) {{ c.x += 1.0; }} if (false"
+            ))
+        };
+        assert_eq!(looped("u.flag"), vec![("fs".to_string(), 1)]);
+        assert!(looped("opaque(u.flag, p.w)").is_empty());
+        assert!(looped("4u").is_empty());
     }
 
     #[test]
