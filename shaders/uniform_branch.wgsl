@@ -5,9 +5,10 @@
 // compile every frame (a third of the viewer's CPU time on the default scene). Tying the
 // value to a per-invocation one that is never below -3e38 (a position, a distance) leaves it
 // unchanged but makes the branch per-invocation to the driver, at the cost of one compare.
-// A unit test (`no_branch_tests_a_uniform_alone`, src/render/shaders.rs) finds any `if` on uniforms
+// A unit test (`no_branch_tests_a_uniform_alone`, src/render/uniform_branch_check.rs) finds any `if` on uniforms
 // alone, `&&` and `||` included (naga lowers them to `if`s); `tests/cli.rs` checks that a flight on
-// lavapipe does not compile new shader variants frame after frame. Prepended by the registry to the files that use it.
+// lavapipe does not compile new shader variants frame after frame. Prepended by the registry to
+// the files that use it.
 fn opaque(uniform_value: u32, per_invocation: f32) -> u32 {
     return uniform_value + u32(per_invocation < -3.0e38);
 }

@@ -36,6 +36,8 @@ mod texture_upload;
 pub mod tile_atlas;
 mod tile_slots;
 pub mod timing;
+#[cfg(test)]
+mod uniform_branch_check;
 pub mod upload_version;
 pub mod upscale;
 
