@@ -57,6 +57,10 @@ struct TerrainUniform {
 // `terrain_grid.wgsl` (one texture) or `terrain_tiles.wgsl` (a streamed tile atlas), appended.
 @group(1) @binding(4) var imagery: texture_2d_array<f32>;
 @group(1) @binding(5) var imagery_sampler: sampler;
+// Off for terrains without imagery (every bundled scene): the pipelines are then built without the
+// imagery code, which a CPU rasteriser runs under masks even where `imagery_on` is 0 — in the
+// deferred shading that is four neighbour reconstructions and a filtered array fetch per pixel.
+override IMAGERY: bool = true;
 
 // Null samples are stored as -3e38: WGSL implementations may assume floats are never NaN.
 const NULL_BELOW: f32 = -1.0e38;
@@ -115,30 +119,39 @@ fn vs_main(@builtin(vertex_index) vertex_index: u32, node: NodeInstance) -> VsOu
     // which may be coarser and not hold it. (East and south edges need no step: a point on a
     // boundary belongs to the cell beyond it.)
     let last_in_node = node.origin_sample + vec2<i32>(i32(p) * stride - 1);
-    var h = load_height(g, clamp(g, node.origin_sample, last_in_node));
+    // The height is `mix(h(a), h(b), t)`: one sample (b = a, t = 0) except on a T-junction. Every
+    // vertex reads exactly two samples, chosen by the branches: a CPU rasteriser runs both sides
+    // of a branch under masks, so loads inside them were paid by every vertex (four per vertex).
+    var a = g;
+    var probe_a = clamp(g, node.origin_sample, last_in_node);
+    var b = a;
+    var probe_b = probe_a;
+    var t = 0.0;
     if (factor > 1u) {
         let coarse = i32(factor) * stride;
         let along = g[axis];
         let g0 = (along / coarse) * coarse;
-        var a = g;
         a[axis] = g0;
         if (factor <= p) {
             // Collapse onto the neighbour's vertex below: shared edges then have identical vertices.
             g = a;
-            h = load_height(g, clamp(g, node.origin_sample, last_in_node));
+            probe_a = clamp(a, node.origin_sample, last_in_node);
+            b = a;
+            probe_b = probe_a;
         } else {
             // The neighbour's cell is wider than this node: lie on its edge line (a T-junction),
             // reading its two vertices from inside that cell.
-            var b = a;
+            b = a;
             b[axis] = g0 + coarse;
-            var probe_b = b + across;
+            probe_a = a + across;
+            probe_b = b + across;
             probe_b[axis] = g0 + coarse - 1;
-            let ha = load_height(a, a + across);
-            let hb = load_height(b, probe_b);
-            let t = f32(along - g0) / f32(coarse);
-            h = select(mix(ha, hb, t), -3.0e38, ha < NULL_BELOW || hb < NULL_BELOW);
+            t = f32(along - g0) / f32(coarse);
         }
     }
+    let ha = load_height(a, probe_a);
+    let hb = load_height(b, probe_b);
+    let h = select(select(mix(ha, hb, t), ha, t == 0.0), -3.0e38, ha < NULL_BELOW || hb < NULL_BELOW);
 
     var out: VsOut;
     out.null_weight = select(0.0, 1.0, h < NULL_BELOW);
@@ -241,8 +254,10 @@ fn ground_at(rel: vec3<f32>, ground_m: vec2<f32>, photo: vec4<f32>) -> Ground {
     g.base = albedo(g.n, packed.w, height_m, ground_m, length(rel));
     let uv = imagery_uv(ground_m);
     let inside = all(uv >= vec2<f32>(0.0)) && all(uv <= vec2<f32>(1.0));
-    if (opaque(terrain.imagery_on, rel.y) == 1u && inside) {
-        g.base = mix(g.base, photo.rgb, photo.a);
+    if (IMAGERY) {
+        if (opaque(terrain.imagery_on, rel.y) == 1u && inside) {
+            g.base = mix(g.base, photo.rgb, photo.a);
+        }
     }
     return g;
 }
@@ -263,9 +278,14 @@ fn light_ground(g: Ground, rel: vec3<f32>, inscatter: vec3<f32>) -> Shaded {
 // Shaded as drawn: the LOD-colour and wireframe views.
 @fragment
 fn fs_main(in: VsOut) -> Shaded {
-    // Sampled before the discard: derivatives need uniform control flow.
+    // Derivatives before the discard: they need uniform control flow.
     let uv = imagery_uv(in.ground_m);
-    let photo = sample_imagery(uv, dpdx(uv), dpdy(uv));
+    let duv_dx = dpdx(uv);
+    let duv_dy = dpdy(uv);
+    var photo = vec4<f32>(0.0);
+    if (IMAGERY) {
+        photo = sample_imagery(uv, duv_dx, duv_dy);
+    }
     if (in.null_weight > 0.0) {
         discard;
     }
@@ -349,7 +369,7 @@ fn fs_resolve(in: ResolveVs) -> Shaded {
     let rel = rel_at(in.ndc, depth);
     let ground_m = ground_under(rel);
     var photo = vec4<f32>(0.0);
-    if (opaque(terrain.imagery_on, rel.y) == 1u) {
+    if (IMAGERY && opaque(terrain.imagery_on, rel.y) == 1u) {
         let dx = one_sided(neighbour_ground(pixel, vec2<i32>(1, 0), in.ndc, ndc_step) - ground_m,
             ground_m - neighbour_ground(pixel, vec2<i32>(-1, 0), in.ndc, ndc_step));
         let dy = one_sided(neighbour_ground(pixel, vec2<i32>(0, 1), in.ndc, ndc_step) - ground_m,

@@ -67,29 +67,63 @@ impl Layer {
         })
     }
 
-    /// A render pass drawing into this layer's colour and ambient only, loading them (its depth free
-    /// to be read as a texture: the terrain's deferred shading).
+    /// A render pass drawing into this layer's colour and ambient only, clearing them (`clear` = the
+    /// sky colour) or loading them, its depth free to be read as a texture: the terrain's deferred
+    /// shading.
     pub fn begin_colour_pass<'e>(
         &self,
         encoder: &'e mut wgpu::CommandEncoder,
         label: &str,
+        clear: Option<wgpu::Color>,
     ) -> wgpu::RenderPass<'e> {
-        let load = |view| {
+        let target = |view, colour| {
             Some(wgpu::RenderPassColorAttachment {
                 view,
                 depth_slice: None,
                 resolve_target: None,
                 ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Load,
+                    load: match clear {
+                        Some(_) => wgpu::LoadOp::Clear(colour),
+                        None => wgpu::LoadOp::Load,
+                    },
                     store: wgpu::StoreOp::Store,
                 },
             })
         };
+        let sky = clear.unwrap_or(wgpu::Color::BLACK);
         encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some(label),
-            color_attachments: &[load(&self.color_view), load(&self.ambient_view)],
+            color_attachments: &[
+                target(&self.color_view, sky),
+                target(&self.ambient_view, wgpu::Color::TRANSPARENT),
+            ],
             depth_stencil_attachment: None,
             timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        })
+    }
+
+    /// A render pass drawing into this layer's depth only, cleared: the terrain's patches before
+    /// their deferred shading (no colour targets, so a CPU rasteriser runs no fragment shader).
+    pub fn begin_depth_pass<'e>(
+        &self,
+        encoder: &'e mut wgpu::CommandEncoder,
+        label: &str,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> wgpu::RenderPass<'e> {
+        encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some(label),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(0.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes,
             occlusion_query_set: None,
             multiview_mask: None,
         })

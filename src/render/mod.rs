@@ -30,6 +30,7 @@ pub mod sun_shadow;
 pub mod target;
 mod terrain_bindings;
 pub mod terrain_pass;
+mod terrain_program;
 mod terrain_shade;
 pub mod texture_array;
 mod texture_upload;

@@ -30,16 +30,31 @@ impl Renderer {
         let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
         // The terrain's depth, its deferred shading, then trees and buildings over it (the
         // terrain's pixels behind them are shaded too, but each once; see terrain_shade.rs).
-        let mut pass = layers.static_layer.begin_pass(
-            encoder,
-            "static layer, terrain",
-            Some(self.plan.clear),
-            self.timer.writes_part(Pass::Static, true),
-        );
-        self.terrain.record(&mut pass, frame, shadow);
-        drop(pass);
-        self.terrain
-            .record_shading(encoder, &layers.static_layer, frame, shadow);
+        let timestamps = self.timer.writes_part(Pass::Static, true);
+        if self.terrain.shades_deferred() {
+            let mut pass = layers.static_layer.begin_depth_pass(
+                encoder,
+                "static layer, terrain depth",
+                timestamps,
+            );
+            self.terrain.record(&mut pass, frame, shadow);
+            drop(pass);
+            self.terrain.record_shading(
+                encoder,
+                &layers.static_layer,
+                frame,
+                shadow,
+                self.plan.clear,
+            );
+        } else {
+            let mut pass = layers.static_layer.begin_pass(
+                encoder,
+                "static layer, terrain",
+                Some(self.plan.clear),
+                timestamps,
+            );
+            self.terrain.record(&mut pass, frame, shadow);
+        }
         let mut pass = layers.static_layer.begin_pass(
             encoder,
             "static layer",

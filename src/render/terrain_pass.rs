@@ -23,6 +23,7 @@ use super::instance_buffer::InstanceBuffer;
 use super::layers::Layer;
 use super::shaders;
 use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group, tile_atlas_layout};
+use super::terrain_program::TerrainProgram;
 use super::terrain_shade::TerrainShade;
 use super::tile_atlas::TileAtlas;
 use super::upload_version::UploadVersion;
@@ -104,8 +105,8 @@ pub struct TerrainPass {
     /// The imagery's north-west corner (local metres) and 1 / its size; `None`: no imagery.
     imagery_placement: Option<(glam::DVec2, glam::DVec2)>,
     imagery_tiling: Tiling,
-    /// The terrain program: heights held whole, or streamed.
-    shader: shaders::ShaderSource,
+    /// The terrain program: heights held whole, or streamed; imagery or not.
+    program: TerrainProgram,
     /// A streamed terrain's GPU tiles, and the stream they come from.
     tiles: Option<(TileAtlas, Arc<StreamedTerrain>)>,
 }
@@ -169,7 +170,7 @@ impl TerrainPass {
             mapped_at_creation: false,
         });
         let imagery = ImageryTexture::new(gpu, terrain.imagery.as_deref());
-        let (shader, tiles, (layout, bind_group)) = match &terrain.stream {
+        let (source, tiles, (layout, bind_group)) = match &terrain.stream {
             Some(stream) => {
                 let atlas = TileAtlas::new(gpu, stream, &terrain.heightmap);
                 let layout = tile_atlas_layout(gpu);
@@ -183,6 +184,7 @@ impl TerrainPass {
                 heightmap_bind_group(gpu, &terrain.heightmap, &uniform, &imagery.view),
             ),
         };
+        let program = TerrainProgram::new(source, imagery.placement.is_some());
         let patch_cells = terrain.drawn_pyramid().patch_cells();
         let indices = patch_indices(patch_cells);
         let index_buffer = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
@@ -201,7 +203,7 @@ impl TerrainPass {
             depth_format,
             wgpu::PolygonMode::Fill,
             Fragment::DepthOnly,
-            shader,
+            program,
         );
         let shade = TerrainShade::new(
             gpu,
@@ -209,7 +211,7 @@ impl TerrainPass {
             &layout,
             shadow_layout,
             object_shadows,
-            shader,
+            program,
         );
         Ok(Self {
             depth_pipeline,
@@ -238,7 +240,7 @@ impl TerrainPass {
             height_range_m: grid.height_range_m,
             imagery_placement: imagery.placement,
             imagery_tiling: imagery.tiling,
-            shader,
+            program,
             tiles,
         })
     }
@@ -308,7 +310,7 @@ impl TerrainPass {
                 self.depth_format,
                 wgpu::PolygonMode::Line,
                 shaded,
-                self.shader,
+                self.program,
             ));
         }
         if self.forward && self.forward_pipeline.is_none() {
@@ -318,7 +320,7 @@ impl TerrainPass {
                 self.depth_format,
                 wgpu::PolygonMode::Fill,
                 shaded,
-                self.shader,
+                self.program,
             ));
         }
         let uniform = self.uniform_for(camera, options.debug_view);
@@ -416,20 +418,29 @@ impl TerrainPass {
         pass.pop_debug_group();
     }
 
+    /// Whether this frame draws the patches depth-only and shades them afterwards: then
+    /// [`TerrainPass::record`] goes into a depth-only pass and [`TerrainPass::record_shading`]
+    /// after it; otherwise (nothing to draw, or the views that shade as drawn) into a layer pass.
+    pub fn shades_deferred(&self) -> bool {
+        self.instance_count > 0 && !self.forward
+    }
+
     /// Shades what [`TerrainPass::record`] drew depth-only into `layer` (its own render pass, after
-    /// that one ended); nothing in the views that shade as drawn.
+    /// that one ended), clearing the rest of its colour to `clear`; only when
+    /// [`TerrainPass::shades_deferred`].
     pub fn record_shading(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         layer: &Layer,
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
+        clear: wgpu::Color,
     ) {
-        if self.instance_count == 0 || self.forward {
+        if !self.shades_deferred() {
             return;
         }
         let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
-        self.shade.record(encoder, layer, groups);
+        self.shade.record(encoder, layer, groups, clear);
     }
 
     /// Reads the static layer's depth `view` in the deferred shading (call when the layers are made).
@@ -487,7 +498,7 @@ fn create_pipeline(
     depth_format: wgpu::TextureFormat,
     polygon_mode: wgpu::PolygonMode,
     fragment: Fragment,
-    shader: shaders::ShaderSource,
+    program: TerrainProgram,
 ) -> wgpu::RenderPipeline {
     let (output, entry) = match fragment {
         Fragment::DepthOnly => (
@@ -498,15 +509,14 @@ fn create_pipeline(
         ),
         Fragment::Shaded { object_shadows } => (super::Output::Layer { object_shadows }, "fs_main"),
     };
-    let constants = output.constants();
-    let mut targets = output.targets();
-    if let Fragment::DepthOnly = fragment {
-        for target in targets.iter_mut().flatten() {
-            target.write_mask = wgpu::ColorWrites::empty();
-        }
-    }
+    let constants = program.constants(output);
+    // Depth only: drawn in a pass of its own with no colour targets.
+    let targets = match fragment {
+        Fragment::DepthOnly => Vec::new(),
+        Fragment::Shaded { .. } => output.targets(),
+    };
     let device = &gpu.device;
-    let module = shader.module(device);
+    let module = program.module(device);
     let attributes = wgpu::vertex_attr_array![
         0 => Sint32x2,
         1 => Uint32x2,

@@ -11,14 +11,14 @@
 use super::gpu::Gpu;
 use super::layers::Layer;
 use super::output::Output;
-use super::shaders;
+use super::terrain_program::TerrainProgram;
 
 /// Vertices of the screen grid the resolve draws (`SKY_GRID` in sky.wgsl: 32 × 18 quads).
 const GRID_VERTICES: u32 = super::composite_pass::SKY_GRID_VERTICES;
 
 pub struct TerrainShade {
-    /// The terrain program (heights held whole or streamed).
-    shader: shaders::ShaderSource,
+    /// The terrain program (heights held whole or streamed, imagery or not).
+    program: TerrainProgram,
     /// Group 3: the static layer's depth.
     depth_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
@@ -40,7 +40,7 @@ impl TerrainShade {
         terrain_layout: &wgpu::BindGroupLayout,
         shadow_layout: &wgpu::BindGroupLayout,
         object_shadows: bool,
-        shader: shaders::ShaderSource,
+        program: TerrainProgram,
     ) -> Self {
         let device = &gpu.device;
         let depth_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -61,9 +61,9 @@ impl TerrainShade {
             ],
             immediate_size: 0,
         });
-        let pipeline = create_pipeline(gpu, &pipeline_layout, object_shadows, shader);
+        let pipeline = create_pipeline(gpu, &pipeline_layout, object_shadows, program);
         Self {
-            shader,
+            program,
             depth_layout,
             pipeline_layout,
             pipeline,
@@ -94,7 +94,7 @@ impl TerrainShade {
                 gpu,
                 &self.pipeline_layout,
                 false,
-                self.shader,
+                self.program,
             ));
         }
     }
@@ -105,6 +105,7 @@ impl TerrainShade {
         encoder: &mut wgpu::CommandEncoder,
         layer: &Layer,
         groups: [&wgpu::BindGroup; 3],
+        clear: wgpu::Color,
     ) {
         let Some(depth) = &self.depth_bind_group else {
             return;
@@ -113,7 +114,7 @@ impl TerrainShade {
             Some(unshadowed) if !self.shadows => unshadowed,
             _ => &self.pipeline,
         };
-        let mut pass = layer.begin_colour_pass(encoder, "terrain shading");
+        let mut pass = layer.begin_colour_pass(encoder, "terrain shading", Some(clear));
         pass.set_pipeline(pipeline);
         for (index, group) in groups.into_iter().enumerate() {
             pass.set_bind_group(index as u32, group, &[]);
@@ -127,11 +128,11 @@ fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
     object_shadows: bool,
-    shader: shaders::ShaderSource,
+    program: TerrainProgram,
 ) -> wgpu::RenderPipeline {
     let output = Output::Layer { object_shadows };
-    let constants = output.constants();
-    let module = shader.module(&gpu.device);
+    let constants = program.constants(output);
+    let module = program.module(&gpu.device);
     gpu.device
         .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some("TerrainShade::pipeline"),
