@@ -17,6 +17,10 @@ struct ModelUniform {
 @group(1) @binding(2) var texture_sampler: sampler;
 // Billboard clouds' colour and normal layers (mesh/cloud_bake.rs), named by BAKED_NORMALS materials.
 @group(1) @binding(3) var atlas: texture_2d_array<f32>;
+// Off where no model has billboard clouds (the default foliage) and for impostor cards: the
+// pipeline is then built without the atlas reads, which a CPU rasteriser would otherwise run under
+// masks for every fragment — two filtered array fetches of a lit leaf, one of a cut-out.
+override BILLBOARD_CLOUDS: bool = true;
 
 struct VertexIn {
     @location(0) position: vec3<f32>,
@@ -120,7 +124,7 @@ fn surface(in: VsOut) -> Surface {
     let g = uv_gradients(in);
     var out: Surface;
     out.base = in.color;
-    if ((in.material & BAKED_NORMALS) != 0u) {
+    if (BILLBOARD_CLOUDS && (in.material & BAKED_NORMALS) != 0u) {
         out.base = out.base * textureSampleGrad(atlas, texture_sampler, in.uv, layer - 1u, g.dx, g.dy);
     } else if (layer > 0u) {
         out.base = out.base * texel;
@@ -177,7 +181,7 @@ fn lit(in: VsOut, front: bool, base: vec4<f32>, g: UvGradients) -> Shaded {
     if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
         n = -n;
     }
-    if ((in.material & BAKED_NORMALS) != 0u) {
+    if (BILLBOARD_CLOUDS && (in.material & BAKED_NORMALS) != 0u) {
         // Stored as sRGB-encoded (n + 1) / 2, so the sampler's decode gives it back.
         let packed = textureSampleGrad(atlas, texture_sampler, in.uv, in.material & 0xffffu, g.dx, g.dy);
         n = normalize(turn(packed.xyz * 2.0 - 1.0, in.yaw.x, in.yaw.y));

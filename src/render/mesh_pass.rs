@@ -9,7 +9,7 @@ use super::gpu::Gpu;
 use super::gpu_data::{MeshInstance, ModelUniform};
 use super::instance_buffer::InstanceBuffer;
 use super::mesh_data::{impostor_extent, level_key, rows_nearest_first, upload_levels, LevelRange};
-use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair};
+use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair, Program};
 use super::target::OFFSCREEN_FORMAT;
 use super::texture_array::{atlas_mip_chain, mip_chain, upload_array};
 use super::upload_version::UploadVersion;
@@ -112,7 +112,8 @@ impl MeshPass {
         });
         let fill = wgpu::PolygonMode::Fill;
         let lit = Output::Layer { object_shadows };
-        let pipelines = MeshPipelines::new(gpu, layout, depth_format, lit);
+        let billboard_clouds = objects.models.iter().any(|m| !m.chain.atlas.is_empty());
+        let pipelines = MeshPipelines::new(gpu, layout, depth_format, lit, billboard_clouds);
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("MeshPass::sampler"),
             address_mode_u: wgpu::AddressMode::Repeat,
@@ -132,7 +133,7 @@ impl MeshPass {
                     &capture_layout,
                     depth_format,
                     Output::Unlit(OFFSCREEN_FORMAT),
-                    false,
+                    Program::Mesh { billboard_clouds },
                     fill,
                     DepthUse::Own,
                 );
@@ -387,6 +388,12 @@ impl MeshPass {
             range.base_vertex,
             instances,
         );
+    }
+
+    /// The program of model levels (not impostors): other passes drawing models with mesh.wgsl
+    /// build their pipelines with its constants.
+    pub(super) fn mesh_program(&self) -> Program {
+        self.pipelines.mesh_program()
     }
 
     /// Draw calls this frame.

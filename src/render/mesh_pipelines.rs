@@ -32,6 +32,27 @@ pub(super) enum DepthUse {
     AfterPrepass,
 }
 
+/// What a mesh pipeline draws: model levels (with or without the billboard clouds' atlas code,
+/// `BILLBOARD_CLOUDS` in mesh.wgsl), or impostor cards (which never read the atlas).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum Program {
+    Mesh { billboard_clouds: bool },
+    Impostor,
+}
+
+impl Program {
+    /// The fragment stage's constants beyond the output's.
+    pub(super) fn constants(self) -> [(&'static str, f64); 1] {
+        let billboard_clouds = matches!(
+            self,
+            Program::Mesh {
+                billboard_clouds: true
+            }
+        );
+        [("BILLBOARD_CLOUDS", f64::from(u8::from(billboard_clouds)))]
+    }
+}
+
 /// One pipeline for mesh levels and one for impostor cards.
 pub(super) struct PipelinePair {
     pub(super) mesh: wgpu::RenderPipeline,
@@ -46,21 +67,22 @@ impl PipelinePair {
         output: Output,
         polygon_mode: wgpu::PolygonMode,
         depth_use: DepthUse,
+        billboard_clouds: bool,
     ) -> Self {
-        let make = |impostor| {
+        let make = |program| {
             create_pipeline(
                 gpu,
                 layout,
                 depth_format,
                 output,
-                impostor,
+                program,
                 polygon_mode,
                 depth_use,
             )
         };
         Self {
-            mesh: make(false),
-            impostor: make(true),
+            mesh: make(Program::Mesh { billboard_clouds }),
+            impostor: make(Program::Impostor),
         }
     }
 }
@@ -77,18 +99,23 @@ impl LitPair {
         layout: &wgpu::PipelineLayout,
         depth: wgpu::TextureFormat,
         output: Output,
+        billboard_clouds: bool,
     ) -> Self {
         let fill = wgpu::PolygonMode::Fill;
-        Self {
-            own: PipelinePair::new(gpu, layout, depth, output, fill, DepthUse::Own),
-            after_prepass: PipelinePair::new(
+        let pair = |depth_use| {
+            PipelinePair::new(
                 gpu,
                 layout,
                 depth,
                 output,
                 fill,
-                DepthUse::AfterPrepass,
-            ),
+                depth_use,
+                billboard_clouds,
+            )
+        };
+        Self {
+            own: pair(DepthUse::Own),
+            after_prepass: pair(DepthUse::AfterPrepass),
         }
     }
 
@@ -113,6 +140,8 @@ pub(super) struct MeshPipelines {
     unshadowed: Option<LitPair>,
     /// Lines, made the first time the wireframe view is asked for.
     wireframe: Option<PipelinePair>,
+    /// Some model has billboard clouds: the mesh pipelines carry the atlas code.
+    billboard_clouds: bool,
 }
 
 impl MeshPipelines {
@@ -121,6 +150,7 @@ impl MeshPipelines {
         layout: wgpu::PipelineLayout,
         depth_format: wgpu::TextureFormat,
         lit_output: Output,
+        billboard_clouds: bool,
     ) -> Self {
         let fill = wgpu::PolygonMode::Fill;
         Self {
@@ -131,13 +161,15 @@ impl MeshPipelines {
                 lit_output,
                 fill,
                 DepthUse::Prepass,
+                billboard_clouds,
             ),
-            lit: LitPair::new(gpu, &layout, depth_format, lit_output),
+            lit: LitPair::new(gpu, &layout, depth_format, lit_output, billboard_clouds),
             unshadowed: None,
             wireframe: None,
             layout,
             depth_format,
             lit_output,
+            billboard_clouds,
         }
     }
 
@@ -156,7 +188,13 @@ impl MeshPipelines {
             let plain = Output::Layer {
                 object_shadows: false,
             };
-            self.unshadowed = Some(LitPair::new(gpu, layout, depth, plain));
+            self.unshadowed = Some(LitPair::new(
+                gpu,
+                layout,
+                depth,
+                plain,
+                self.billboard_clouds,
+            ));
         }
         if wireframe && self.wireframe.is_none() {
             let line = wgpu::PolygonMode::Line;
@@ -168,7 +206,15 @@ impl MeshPipelines {
                 output,
                 line,
                 DepthUse::Own,
+                self.billboard_clouds,
             ));
+        }
+    }
+
+    /// What the model levels' pipelines are built for.
+    pub(super) fn mesh_program(&self) -> Program {
+        Program::Mesh {
+            billboard_clouds: self.billboard_clouds,
         }
     }
 
@@ -199,13 +245,15 @@ pub(super) fn create_pipeline(
     layout: &wgpu::PipelineLayout,
     depth_format: wgpu::TextureFormat,
     output: Output,
-    impostor: bool,
+    program: Program,
     polygon_mode: wgpu::PolygonMode,
     depth_use: DepthUse,
 ) -> wgpu::RenderPipeline {
     let module = shaders::MESH.module(&gpu.device);
     let [vertex_layout, instance_layout] = vertex_layouts();
-    let constants = output.constants();
+    let mut constants = output.constants();
+    constants.extend(program.constants());
+    let impostor = program == Program::Impostor;
     let mesh_buffers = [Some(vertex_layout), Some(instance_layout.clone())];
     let impostor_buffers = [Some(instance_layout)];
     let mut depth_stencil = super::reversed_z_depth(depth_format);

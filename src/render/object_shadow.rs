@@ -202,7 +202,10 @@ impl ShadowCasterPass {
             fragment: Some(wgpu::FragmentState {
                 module: &module,
                 entry_point: Some("fs_shadow"),
-                compilation_options: Default::default(),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants: &mesh.mesh_program().constants(),
+                    ..Default::default()
+                },
                 targets: &[],
             }),
             multiview_mask: None,
