@@ -131,10 +131,11 @@ fn object_sun_visibility(rel: vec3<f32>, n: vec3<f32>) -> f32 {
     var v = 1.0;
     let near_offset = rel + n * (1.5 * sun_shadow.cascade_texel_m.x);
     let far_offset = rel + n * (1.5 * sun_shadow.cascade_texel_m.y);
-    if (in_cascade(0, near_offset)) {
-        v = cascade_visibility(0, near_offset);
-    } else if (in_cascade(1, far_offset)) {
-        v = cascade_visibility(1, far_offset);
+    // One lookup into the cascade chosen, not one per cascade in an if/else: a CPU rasteriser runs
+    // both sides of a branch under masks, which paid for eight filtered compares per pixel.
+    let near = in_cascade(0, near_offset);
+    if (near || in_cascade(1, far_offset)) {
+        v = cascade_visibility(select(1, 0, near), select(far_offset, near_offset, near));
     }
     return mix(v, 1.0, smoothstep(0.9 * far, far, distance));
 }
