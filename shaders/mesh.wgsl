@@ -19,7 +19,8 @@ struct ModelUniform {
 @group(1) @binding(3) var atlas: texture_2d_array<f32>;
 // Off where no model has billboard clouds (the default foliage) and for impostor cards: the
 // pipeline is then built without the atlas reads, which a CPU rasteriser would otherwise run under
-// masks for every fragment — two filtered array fetches of a lit leaf, one of a cut-out.
+// masks for every fragment — two filtered array fetches of a lit leaf, one of a cut-out. Every
+// read of `atlas` sits in an `if (BILLBOARD_CLOUDS)` of its own (src/render/override_guard_check.rs).
 override BILLBOARD_CLOUDS: bool = true;
 
 struct VertexIn {
@@ -122,13 +123,14 @@ fn surface(in: VsOut) -> Surface {
     let layer = in.material & 0xffffu;
     let texel = textureSample(textures, texture_sampler, in.uv, max(layer, 1u) - 1u);
     let g = uv_gradients(in);
-    var out: Surface;
-    out.base = in.color;
-    if (BILLBOARD_CLOUDS && (in.material & BAKED_NORMALS) != 0u) {
-        out.base = out.base * textureSampleGrad(atlas, texture_sampler, in.uv, layer - 1u, g.dx, g.dy);
-    } else if (layer > 0u) {
-        out.base = out.base * texel;
+    var colour = select(vec4<f32>(1.0), texel, layer > 0u);
+    if (BILLBOARD_CLOUDS) {
+        if ((in.material & BAKED_NORMALS) != 0u) {
+            colour = textureSampleGrad(atlas, texture_sampler, in.uv, layer - 1u, g.dx, g.dy);
+        }
     }
+    var out: Surface;
+    out.base = in.color * colour;
     let threshold = dither(in.clip.xy);
     let alpha_mode = (in.material >> 16u) & 3u;
     out.cut = threshold < in.fade.x || threshold >= in.fade.y
@@ -181,10 +183,12 @@ fn lit(in: VsOut, front: bool, base: vec4<f32>, g: UvGradients) -> Shaded {
     if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
         n = -n;
     }
-    if (BILLBOARD_CLOUDS && (in.material & BAKED_NORMALS) != 0u) {
-        // Stored as sRGB-encoded (n + 1) / 2, so the sampler's decode gives it back.
-        let packed = textureSampleGrad(atlas, texture_sampler, in.uv, in.material & 0xffffu, g.dx, g.dy);
-        n = normalize(turn(packed.xyz * 2.0 - 1.0, in.yaw.x, in.yaw.y));
+    if (BILLBOARD_CLOUDS) {
+        if ((in.material & BAKED_NORMALS) != 0u) {
+            // Stored as sRGB-encoded (n + 1) / 2, so the sampler's decode gives it back.
+            let packed = textureSampleGrad(atlas, texture_sampler, in.uv, in.material & 0xffffu, g.dx, g.dy);
+            n = normalize(turn(packed.xyz * 2.0 - 1.0, in.yaw.x, in.yaw.y));
+        }
     }
     let l = frame.sun_dir;
     let sun = frame.sun_irradiance * max(dot(n, l), 0.0) * terrain_sun_visibility(in.rel_pos_m)

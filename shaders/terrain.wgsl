@@ -60,6 +60,8 @@ struct TerrainUniform {
 // Off for terrains without imagery (every bundled scene): the pipelines are then built without the
 // imagery code, which a CPU rasteriser runs under masks even where `imagery_on` is 0 — in the
 // deferred shading that is four neighbour reconstructions and a filtered array fetch per pixel.
+// Every read of `imagery` sits in an `if (IMAGERY)` of its own (a unit test checks:
+// src/render/override_guard_check.rs).
 override IMAGERY: bool = true;
 
 // Null samples are stored as -3e38: WGSL implementations may assume floats are never NaN.
@@ -369,13 +371,15 @@ fn fs_resolve(in: ResolveVs) -> Shaded {
     let rel = rel_at(in.ndc, depth);
     let ground_m = ground_under(rel);
     var photo = vec4<f32>(0.0);
-    if (IMAGERY && opaque(terrain.imagery_on, rel.y) == 1u) {
-        let dx = one_sided(neighbour_ground(pixel, vec2<i32>(1, 0), in.ndc, ndc_step) - ground_m,
-            ground_m - neighbour_ground(pixel, vec2<i32>(-1, 0), in.ndc, ndc_step));
-        let dy = one_sided(neighbour_ground(pixel, vec2<i32>(0, 1), in.ndc, ndc_step) - ground_m,
-            ground_m - neighbour_ground(pixel, vec2<i32>(0, -1), in.ndc, ndc_step));
-        let inv = terrain.imagery_inv_size_m;
-        photo = sample_imagery(imagery_uv(ground_m), dx * inv, dy * inv);
+    if (IMAGERY) {
+        if (opaque(terrain.imagery_on, rel.y) == 1u) {
+            let dx = one_sided(neighbour_ground(pixel, vec2<i32>(1, 0), in.ndc, ndc_step) - ground_m,
+                ground_m - neighbour_ground(pixel, vec2<i32>(-1, 0), in.ndc, ndc_step));
+            let dy = one_sided(neighbour_ground(pixel, vec2<i32>(0, 1), in.ndc, ndc_step) - ground_m,
+                ground_m - neighbour_ground(pixel, vec2<i32>(0, -1), in.ndc, ndc_step));
+            let inv = terrain.imagery_inv_size_m;
+            photo = sample_imagery(imagery_uv(ground_m), dx * inv, dy * inv);
+        }
     }
     return light_ground(ground_at(rel, ground_m, photo), rel, in.inscatter);
 }

@@ -105,7 +105,8 @@ impl Layer {
     }
 
     /// A render pass drawing into this layer's depth only, cleared: the terrain's patches before
-    /// their deferred shading (no colour targets, so a CPU rasteriser runs no fragment shader).
+    /// their deferred shading (no colour targets: a CPU rasteriser then writes no colour at all,
+    /// though `fs_depth` still runs for its `discard` of null samples).
     pub fn begin_depth_pass<'e>(
         &self,
         encoder: &'e mut wgpu::CommandEncoder,

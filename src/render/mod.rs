@@ -23,6 +23,8 @@ mod output;
 pub mod overlay;
 mod overlay_layer;
 mod overlay_widgets;
+#[cfg(test)]
+mod override_guard_check;
 pub mod shaders;
 pub mod sky;
 mod static_layer;

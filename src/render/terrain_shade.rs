@@ -99,7 +99,8 @@ impl TerrainShade {
         }
     }
 
-    /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets.
+    /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets, the rest
+    /// cleared to `clear` (the terrain's depth pass before it cleared only the depth).
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
@@ -107,6 +108,7 @@ impl TerrainShade {
         groups: [&wgpu::BindGroup; 3],
         clear: wgpu::Color,
     ) {
+        let mut pass = layer.begin_colour_pass(encoder, "terrain shading", Some(clear));
         let Some(depth) = &self.depth_bind_group else {
             return;
         };
@@ -114,7 +116,6 @@ impl TerrainShade {
             Some(unshadowed) if !self.shadows => unshadowed,
             _ => &self.pipeline,
         };
-        let mut pass = layer.begin_colour_pass(encoder, "terrain shading", Some(clear));
         pass.set_pipeline(pipeline);
         for (index, group) in groups.into_iter().enumerate() {
             pass.set_bind_group(index as u32, group, &[]);
