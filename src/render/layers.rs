@@ -67,35 +67,31 @@ impl Layer {
         })
     }
 
-    /// A render pass drawing into this layer's colour and ambient only, clearing them (`clear` = the
-    /// sky colour) or loading them, its depth free to be read as a texture: the terrain's deferred
-    /// shading.
+    /// A render pass drawing into this layer's colour and ambient only, clearing them (`sky` is the
+    /// colour's clear value), its depth free to be read as a texture: the terrain's deferred
+    /// shading, after the depth-only pass that cleared the depth.
     pub fn begin_colour_pass<'e>(
         &self,
         encoder: &'e mut wgpu::CommandEncoder,
         label: &str,
-        clear: Option<wgpu::Color>,
+        sky: wgpu::Color,
     ) -> wgpu::RenderPass<'e> {
-        let target = |view, colour| {
+        let cleared = |view, colour| {
             Some(wgpu::RenderPassColorAttachment {
                 view,
                 depth_slice: None,
                 resolve_target: None,
                 ops: wgpu::Operations {
-                    load: match clear {
-                        Some(_) => wgpu::LoadOp::Clear(colour),
-                        None => wgpu::LoadOp::Load,
-                    },
+                    load: wgpu::LoadOp::Clear(colour),
                     store: wgpu::StoreOp::Store,
                 },
             })
         };
-        let sky = clear.unwrap_or(wgpu::Color::BLACK);
         encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some(label),
             color_attachments: &[
-                target(&self.color_view, sky),
-                target(&self.ambient_view, wgpu::Color::TRANSPARENT),
+                cleared(&self.color_view, sky),
+                cleared(&self.ambient_view, wgpu::Color::TRANSPARENT),
             ],
             depth_stencil_attachment: None,
             timestamp_writes: None,

@@ -6,6 +6,7 @@
 //! local, which the driver's folding follows but this check does not.
 
 use super::shaders::{ShaderSource, MESH, TERRAIN, TERRAIN_TILES};
+use super::uniform_branch_check::parse;
 
 /// A texture that only code under an override may read.
 struct Guarded {
@@ -22,10 +23,6 @@ const ATLAS: Guarded = Guarded {
     texture: "atlas",
     guard: "BILLBOARD_CLOUDS",
 };
-
-fn parse(code: &str) -> naga::Module {
-    naga::front::wgsl::parse_str(code).unwrap_or_else(|e| panic!("{}", e.emit_to_string(code)))
-}
 
 /// Whether expression `h` of `f` reads the guarded texture.
 fn reads_texture(

@@ -108,7 +108,7 @@ impl TerrainShade {
         groups: [&wgpu::BindGroup; 3],
         clear: wgpu::Color,
     ) {
-        let mut pass = layer.begin_colour_pass(encoder, "terrain shading", Some(clear));
+        let mut pass = layer.begin_colour_pass(encoder, "terrain shading", clear);
         let Some(depth) = &self.depth_bind_group else {
             return;
         };

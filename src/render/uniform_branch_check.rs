@@ -3,7 +3,8 @@
 
 use super::shaders::{ALL, UNIFORM_BRANCH};
 
-fn parse(code: &str) -> naga::Module {
+/// The naga module of a WGSL source (a parse error panics with naga's report).
+pub(super) fn parse(code: &str) -> naga::Module {
     naga::front::wgsl::parse_str(code).unwrap_or_else(|e| panic!("{}", e.emit_to_string(code)))
 }
 
