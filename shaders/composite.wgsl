@@ -70,27 +70,33 @@ fn vs_fullscreen(@builtin(vertex_index) index: u32) -> CompositeVs {
 // texture, each weighted by how close its surface's distance is to this pixel's, so AO does not
 // bleed across silhouettes; the nearest in distance when none is close.
 fn ambient_visibility(frag_xy: vec2<f32>, distance: f32) -> f32 {
-    let size = vec2<i32>(textureDimensions(ao_texture));
+    let size = vec2<f32>(textureDimensions(ao_texture));
     let q = frag_xy / composite.pixels_per_ao_texel - 0.5;
-    let base = vec2<i32>(floor(q));
     let f = q - floor(q);
+    // The 2×2 texels from floor(q), clamped at the edges, in two gathers (on a CPU rasteriser
+    // each texel load costs what a gather of four does): x = (0, 1), y = (1, 1), z = (1, 0),
+    // w = (0, 0) from the quad's top-left texel.
+    let corner = (floor(q) + 1.0) / size;
+    let gv = textureGather(0, ao_texture, sky_sampler, corner);
+    let gd = textureGather(1, ao_texture, sky_sampler, corner);
+    // In the order (0, 0), (1, 0), (0, 1), (1, 1): the nearest keeps the first of equals.
+    let v = array<f32, 4>(gv.w, gv.z, gv.x, gv.y);
+    let d = array<f32, 4>(gd.w, gd.z, gd.x, gd.y);
     var sum = 0.0;
     var total = 0.0;
     var nearest = 1.0;
     var nearest_gap = 1.0e30;
-    for (var j = 0; j < 2; j++) {
-        for (var i = 0; i < 2; i++) {
-            let c = clamp(base + vec2<i32>(i, j), vec2<i32>(0), size - 1);
-            let s = textureLoad(ao_texture, c, 0).xy;
-            let bilinear = select(1.0 - f.x, f.x, i == 1) * select(1.0 - f.y, f.y, j == 1);
-            let gap = abs(s.y - distance);
-            let w = bilinear * max(1.0 - gap / (0.05 * distance + 0.1), 0.0);
-            sum += s.x * w;
-            total += w;
-            if (gap < nearest_gap) {
-                nearest_gap = gap;
-                nearest = s.x;
-            }
+    for (var k = 0; k < 4; k++) {
+        let i = k & 1;
+        let j = k >> 1u;
+        let bilinear = select(1.0 - f.x, f.x, i == 1) * select(1.0 - f.y, f.y, j == 1);
+        let gap = abs(d[k] - distance);
+        let w = bilinear * max(1.0 - gap / (0.05 * distance + 0.1), 0.0);
+        sum += v[k] * w;
+        total += w;
+        if (gap < nearest_gap) {
+            nearest_gap = gap;
+            nearest = v[k];
         }
     }
     return select(nearest, sum / total, total > 1.0e-3);

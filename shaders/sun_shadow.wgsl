@@ -34,6 +34,9 @@ override OBJECT_SHADOWS: bool = true;
 
 @group(2) @binding(4) var object_shadow_map: texture_depth_2d_array;
 @group(2) @binding(5) var object_shadow_sampler: sampler_comparison;
+// Nearest, clamped: `lit_heights` is read by gathers (one fetch of a 2×2 quad, where four loads
+// cost four on a CPU rasteriser).
+@group(2) @binding(6) var lit_heights_sampler: sampler;
 
 // The sky's radiance in unit direction `dir` (at the horizon for rays below it).
 fn sky_inscatter(dir: vec3<f32>) -> vec3<f32> {
@@ -83,12 +86,9 @@ fn terrain_sun_visibility(rel: vec3<f32>) -> f32 {
     }
     let g0 = min(floor(g), vec2<f32>(last - 1.0));
     let f = g - g0;
-    let c = vec2<i32>(g0);
-    let l00 = textureLoad(lit_heights, c, 0).r;
-    let l10 = textureLoad(lit_heights, c + vec2<i32>(1, 0), 0).r;
-    let l01 = textureLoad(lit_heights, c + vec2<i32>(0, 1), 0).r;
-    let l11 = textureLoad(lit_heights, c + vec2<i32>(1, 1), 0).r;
-    let lit_height = mix(mix(l00, l10, f.x), mix(l01, l11, f.x), f.y);
+    // The quad whose corner is texel g0's far corner: x = (0, 1), y = (1, 1), z = (1, 0), w = (0, 0).
+    let q = textureGather(0, lit_heights, lit_heights_sampler, (g0 + 1.0) / sun_shadow.grid_side);
+    let lit_height = mix(mix(q.w, q.z, f.x), mix(q.x, q.y, f.x), f.y);
     let height = rel.y + frame.camera_height_m;
     let soft = sun_shadow.penumbra_half_width_m;
     return smoothstep(-soft, soft, height - lit_height);

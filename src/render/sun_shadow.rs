@@ -53,6 +53,12 @@ impl SunShadow {
                 SkyLut::layout_entries(2)[1],
                 ShadowMap::layout_entries(4)[0],
                 ShadowMap::layout_entries(4)[1],
+                wgpu::BindGroupLayoutEntry {
+                    binding: 6,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::NonFiltering),
+                    count: None,
+                },
             ],
         });
         let uniform = device.create_buffer(&wgpu::BufferDescriptor {
@@ -94,6 +100,11 @@ impl SunShadow {
             bytemuck::cast_slice(&map.heights),
         );
         let view = texture.create_view(&Default::default());
+        // Gathers read the 2×2 texels around a point in one fetch; clamped at the map's edge.
+        let gather_sampler = gpu.device.create_sampler(&wgpu::SamplerDescriptor {
+            label: Some("SunShadow::gather_sampler"),
+            ..Default::default()
+        });
         let sky_entries = bound.sky.entries(2);
         let object_entries = bound.objects.entries(4);
         gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -112,6 +123,10 @@ impl SunShadow {
                 sky_entries[1].clone(),
                 object_entries[0].clone(),
                 object_entries[1].clone(),
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: wgpu::BindingResource::Sampler(&gather_sampler),
+                },
             ],
         })
     }
