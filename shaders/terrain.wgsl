@@ -364,10 +364,8 @@ fn fs_resolve(in: ResolveVs) -> Shaded {
     // The change of ndc across one pixel (constant over the screen; taken before the discard).
     let ndc_step = vec2<f32>(dpdx(in.ndc.x), dpdy(in.ndc.y));
     let pixel = vec2<i32>(floor(in.position.xy));
+    // Only terrain pixels get here (depth > 0): the pipeline's depth test keeps the sky out.
     let depth = textureLoad(scene_depth, pixel, 0).r;
-    if (depth <= 0.0) {
-        discard;
-    }
     let rel = rel_at(in.ndc, depth);
     let ground_m = ground_under(rel);
     var photo = vec4<f32>(0.0);

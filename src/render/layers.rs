@@ -67,9 +67,9 @@ impl Layer {
         })
     }
 
-    /// A render pass drawing into this layer's colour and ambient only, clearing them (`sky` is the
-    /// colour's clear value), its depth free to be read as a texture: the terrain's deferred
-    /// shading, after the depth-only pass that cleared the depth.
+    /// A render pass drawing into this layer's colour and ambient, clearing them (`sky` is the
+    /// colour's clear value), with its depth attached read-only (so it may be read as a texture
+    /// too): the terrain's deferred shading, after the depth-only pass that cleared the depth.
     pub fn begin_colour_pass<'e>(
         &self,
         encoder: &'e mut wgpu::CommandEncoder,
@@ -93,7 +93,12 @@ impl Layer {
                 cleared(&self.color_view, sky),
                 cleared(&self.ambient_view, wgpu::Color::TRANSPARENT),
             ],
-            depth_stencil_attachment: None,
+            // Read-only: the shading's depth test passes terrain pixels only, before the shader.
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth_view,
+                depth_ops: None,
+                stencil_ops: None,
+            }),
             timestamp_writes: None,
             occlusion_query_set: None,
             multiview_mask: None,

@@ -145,7 +145,15 @@ fn create_pipeline(
                 buffers: &[],
             },
             primitive: Default::default(),
-            depth_stencil: None,
+            // The grid lies at depth 0 (the sky's): `Less` passes exactly where the terrain was
+            // drawn, and being early (no `discard`) the sky's pixels are never shaded.
+            depth_stencil: Some(wgpu::DepthStencilState {
+                format: super::DEPTH_FORMAT,
+                depth_write_enabled: Some(false),
+                depth_compare: Some(wgpu::CompareFunction::Less),
+                stencil: Default::default(),
+                bias: Default::default(),
+            }),
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {
                 module: &module,
