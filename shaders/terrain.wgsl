@@ -361,7 +361,7 @@ fn one_sided(ahead: vec2<f32>, behind: vec2<f32>) -> vec2<f32> {
 // drawn over it afterwards).
 @fragment
 fn fs_resolve(in: ResolveVs) -> Shaded {
-    // The change of ndc across one pixel (constant over the screen; taken before the discard).
+    // The change of ndc across one pixel (constant over the screen).
     let ndc_step = vec2<f32>(dpdx(in.ndc.x), dpdy(in.ndc.y));
     let pixel = vec2<i32>(floor(in.position.xy));
     // Only terrain pixels get here (depth > 0): the pipeline's depth test keeps the sky out.

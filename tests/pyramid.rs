@@ -109,9 +109,7 @@ fn build_time_of_a_1025_map_is_reasonable() {
     let start = std::time::Instant::now();
     let p = Pyramid::build(&map);
     assert!(start.elapsed().as_secs() < 60, "took {:?}", start.elapsed());
-    // 1024 cells in patches of DEFAULT_PATCH_CELLS: leaves at depth log2(1024 / patch).
-    let patch = heritage_lod::terrain::pyramid::DEFAULT_PATCH_CELLS;
-    assert_eq!(p.leaf_depth(), (1024 / patch).trailing_zeros());
+    assert_eq!(p.leaf_depth(), 5);
 }
 
 /// An 8193² map (67 M samples): the pyramid builds, its bounds hold and it reports its build time and

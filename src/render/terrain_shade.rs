@@ -146,7 +146,9 @@ fn create_pipeline(
             },
             primitive: Default::default(),
             // The grid lies at depth 0 (the sky's): `Less` passes exactly where the terrain was
-            // drawn, and being early (no `discard`) the sky's pixels are never shaded.
+            // drawn, and being early (no `discard`) the sky's pixels are never shaded. (Vulkan
+            // only: GL lacks `READ_ONLY_DEPTH_STENCIL`, where wgpu counts a read-only attachment
+            // sampled in its own pass as a conflict, and GL shades the terrain forward anyway.)
             depth_stencil: Some(wgpu::DepthStencilState {
                 format: super::DEPTH_FORMAT,
                 depth_write_enabled: Some(false),

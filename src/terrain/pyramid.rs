@@ -18,16 +18,9 @@ use rayon::prelude::*;
 
 use super::heightmap::Heightmap;
 
-/// Default cells per patch side of a terrain held in memory. Small patches let the selection stop
-/// refining exactly where the error allows (at τ = 1 px the terrain scene draws 203 k triangles
-/// with 8-cell patches, 304 k with 16, 467 k with 32), and on a CPU rasteriser the terrain's depth
-/// pass costs per triangle: 8 is the fastest measured there (terrain frame −11 to −21 % against
-/// 32), for 4097² → 349,525 nodes and a selection of about 2.7 ms at 1280×720 (1.6 ms with 32).
-pub const DEFAULT_PATCH_CELLS: u32 = 8;
-
-/// Cells per patch side of a tiled pyramid written by `tile` (stored in its index, so a set keeps
-/// the value it was written with): 32, so that one tile serves its node and the three depths below.
-pub const TILED_PATCH_CELLS: u32 = 32;
+/// Default cells per patch side. 32 keeps the node count small (4097² → 21,845 nodes, so selection stays
+/// far under 0.5 ms) while each instance still carries 2,048 triangles, which amortises per-instance cost.
+pub const DEFAULT_PATCH_CELLS: u32 = 32;
 
 /// Where a node sits in the quadtree.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

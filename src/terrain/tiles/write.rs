@@ -32,7 +32,7 @@ impl Default for TileOptions {
     fn default() -> Self {
         Self {
             tile_cells: super::DEFAULT_TILE_CELLS,
-            patch_cells: crate::terrain::pyramid::TILED_PATCH_CELLS,
+            patch_cells: crate::terrain::pyramid::DEFAULT_PATCH_CELLS,
             overwrite: false,
             max_bands: None,
         }
