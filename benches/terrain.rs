@@ -27,7 +27,7 @@ fn benches(c: &mut Criterion) {
     }
     group.finish();
 
-    let terrain = Terrain::new(upsampled_dem(4097), "DEM up-sampled to 4097²");
+    let mut terrain = Terrain::new(upsampled_dem(4097), "DEM up-sampled to 4097²");
     let ext = terrain.heightmap.data_extent_m();
     let (_, hi) = terrain.heightmap.height_range_m();
     let camera = Camera::new(
@@ -36,16 +36,20 @@ fn benches(c: &mut Criterion) {
         -12.0,
         (1280, 720),
     );
-    c.bench_function("select_4097_tau1_1280x720", |b| {
-        b.iter(|| {
-            select(
-                &terrain.pyramid,
-                &terrain.heightmap,
-                &camera,
-                &SelectParams::default(),
-            )
-        })
-    });
+    // 32-cell patches (a GPU's), then 8 (a CPU rasteriser's: about seven times the nodes).
+    for patch in [32, 8] {
+        terrain.use_patch_cells(patch);
+        c.bench_function(&format!("select_4097_tau1_1280x720_patch{patch}"), |b| {
+            b.iter(|| {
+                select(
+                    &terrain.pyramid,
+                    &terrain.heightmap,
+                    &camera,
+                    &SelectParams::default(),
+                )
+            })
+        });
+    }
 }
 
 criterion_group!(terrain_benches, benches);

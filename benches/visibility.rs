@@ -85,6 +85,13 @@ fn frame(c: &mut Criterion) {
     group.bench_function("shennongjia_lod+occlusion_flying", |b| {
         flying(b, &scene, path, &all)
     });
+    // The same with the 8-cell patches a CPU rasteriser gets (`Gpu::terrain_patch_cells`): about
+    // seven times the terrain nodes to select, stitch and test.
+    let mut small_patches = scene.clone();
+    small_patches.terrain.use_patch_cells(8);
+    group.bench_function("shennongjia_lod+occlusion_flying_patch8", |b| {
+        flying(b, &small_patches, path, &all)
+    });
     group.bench_function("shennongjia_lod+occlusion_still", |b| {
         let mut t = 0.0;
         let mut visibility = Visibility::default();

@@ -58,6 +58,10 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
         eprintln!("{line}");
     }
     config.view.apply_to_scene(&mut scene);
+    eprintln!(
+        "{}",
+        crate::view_settings::fit_terrain_patches(&mut scene, config.view.patch_cells, &gpu)
+    );
     let (camera, time) = frame_camera(config, &scene)?;
     let mut headless = Headless::for_scene(&gpu, &scene)?;
     let mut visibility = Visibility::default();

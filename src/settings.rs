@@ -3,6 +3,17 @@
 
 use glam::Vec3;
 
+/// Cells per side of the terrain's patches (`--patch-cells`): the adapter's choice, or the user's.
+/// A tile set is always drawn with the patches it was written with.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PatchCells {
+    /// 8 on a CPU rasteriser, 32 on a GPU (`Gpu::terrain_patch_cells` says why).
+    #[default]
+    Auto,
+    /// A power of two.
+    Cells(u32),
+}
+
 /// AO off, or a cost/quality preset: resolution, slices and steps per side of a slice. Priced on
 /// lavapipe (2 cores) at 1280×720, where the default must cost at most two full-screen passes
 /// (≈ 8 ms) with its blur; the README has the measured error and time of each. A scene file says

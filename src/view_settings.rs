@@ -5,10 +5,11 @@
 use glam::{DVec2, DVec3};
 
 use crate::camera::Camera;
+use crate::render::gpu::Gpu;
 use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::RenderOptions;
 use crate::scene::Scene;
-use crate::settings::{AoQuality, AoSettings};
+use crate::settings::{AoQuality, AoSettings, PatchCells};
 use crate::terrain::Terrain;
 use crate::visibility::Techniques;
 
@@ -42,6 +43,8 @@ pub struct ViewSettings {
     pub depth_prepass: bool,
     /// Towards the sun, in place of the scene's; `None`: the scene's.
     pub sun: Option<glam::Vec3>,
+    /// The terrain's patch size (`Auto`: the adapter's).
+    pub patch_cells: PatchCells,
 }
 
 impl Default for ViewSettings {
@@ -59,6 +62,7 @@ impl Default for ViewSettings {
             wireframe: false,
             depth_prepass: true,
             sun: None,
+            patch_cells: PatchCells::Auto,
         }
     }
 }
@@ -103,6 +107,32 @@ impl ViewSettings {
         };
         camera.fov_y_rad = self.fov_deg.to_radians();
         camera
+    }
+}
+
+/// Draws the scene's terrain in the patches `choice` names (`Auto`: the adapter's), rebuilding an
+/// in-memory pyramid if needed, and returns the line that says which and why.
+pub fn fit_terrain_patches(scene: &mut Scene, choice: PatchCells, gpu: &Gpu) -> String {
+    let (asked, why) = match choice {
+        PatchCells::Cells(n) => (n, "--patch-cells"),
+        PatchCells::Auto
+            if gpu.terrain_patch_cells() < crate::terrain::pyramid::DEFAULT_PATCH_CELLS =>
+        {
+            (
+                gpu.terrain_patch_cells(),
+                "a CPU rasteriser pays per triangle; --patch-cells N to choose",
+            )
+        }
+        PatchCells::Auto => (
+            gpu.terrain_patch_cells(),
+            "the adapter's; --patch-cells N to choose",
+        ),
+    };
+    let drawn = scene.terrain.use_patch_cells(asked);
+    if scene.terrain.stream.is_some() {
+        format!("terrain patches: {drawn} cells (the tile set's; it was written with them)")
+    } else {
+        format!("terrain patches: {drawn} cells ({why})")
     }
 }
 

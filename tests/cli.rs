@@ -239,6 +239,10 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
             vec!["terrain".into(), "--path-frame".into(), "60".into()],
             "--path-frame 60 must be below --path-frames 60",
         ),
+        (
+            vec!["--patch-cells".into(), "12".into()],
+            "\"12\" is not `auto` or a power of two from 2 to 256",
+        ),
     ];
     for (args, expected) in cases {
         let result = heritage_lod()
@@ -411,13 +415,24 @@ fn a_tile_set_renders_the_same_pixels_as_the_dem_it_was_cut_from() {
         "{}",
         String::from_utf8_lossy(&tiled.stderr)
     );
-    let (from_dem, _) = common::render_heightmap(dir.path(), std::ffi::OsStr::new(dem), "dem.png");
+    // A set is drawn in the patches it was written with (32 cells by default); the DEM held in
+    // memory gets the adapter's (8 on a CPU rasteriser) unless asked for the same.
+    let dem = std::ffi::OsStr::new(dem);
+    let (from_dem, _) =
+        common::render_heightmap_with(dir.path(), dem, "dem.png", &["--patch-cells", "32"]);
     let (from_set, said) = common::render_heightmap(dir.path(), set.as_os_str(), "set.png");
     assert!(
         said.contains("tile set level 2 of 0–2 (stride 1)") && said.contains("streaming: +0.00 px"),
         "{said}"
     );
+    assert!(
+        said.contains("terrain patches: 32 cells (the tile set's"),
+        "{said}"
+    );
     assert!(from_dem == from_set, "the same pixels, streamed");
+    let (_, said) = common::render_heightmap(dir.path(), dem, "dem-auto.png");
+    let auto = ["8 cells (a CPU rasteriser", "32 cells (the adapter's"];
+    assert!(auto.iter().any(|a| said.contains(a)), "{said}");
 
     // The budgets are the user's: the tile atlas line names the slots a 1 MiB GPU budget allows
     // (a 129² slot is 130 KiB: 7), and a zero budget is a clear refusal.

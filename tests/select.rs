@@ -6,7 +6,7 @@ mod common;
 use glam::{DVec3, Vec4Swizzles};
 use heritage_lod::camera::Camera;
 use heritage_lod::terrain::pyramid::{NodeId, Pyramid};
-use heritage_lod::terrain::select::{select, PreviousView, SelectParams};
+use heritage_lod::terrain::select::{select, PreviousView, SelectParams, SelectedNode, EDGES};
 use heritage_lod::terrain::Terrain;
 
 fn terrain() -> Terrain {
@@ -183,12 +183,83 @@ fn neighbour_levels_are_recorded_for_stitching() {
         .nodes
         .iter()
         .any(|n| n.neighbour_coarser_by.iter().any(|k| *k > 0)));
-    // A coarser neighbour is recorded exactly: the drawn node across the edge is that many levels up.
     for n in &s.nodes {
         for k in n.neighbour_coarser_by {
             assert!(k <= n.id.depth);
         }
     }
+}
+
+/// The drawn node covering sample (x, z), found by looking through every selected node.
+fn drawn_at(p: &Pyramid, nodes: &[SelectedNode], x: i64, z: i64) -> Option<NodeId> {
+    nodes.iter().map(|n| n.id).find(|id| {
+        let (x0, z0) = p.origin_sample(*id);
+        let size = i64::from(p.node_size(id.depth));
+        (i64::from(x0)..i64::from(x0) + size).contains(&x)
+            && (i64::from(z0)..i64::from(z0) + size).contains(&z)
+    })
+}
+
+#[test]
+fn every_recorded_neighbour_level_matches_the_node_drawn_across_the_edge() {
+    // Brute force: for every drawn node and edge, the drawn node over the sample just across the
+    // edge's midpoint, and how many levels coarser it is (0 when as fine, finer or absent). With
+    // 8- and 32-cell patches, every test view, no frustum culling (so every neighbour is drawn).
+    let mut t = terrain();
+    let mut coarser_seen = 0;
+    for patch in [8, 32] {
+        assert_eq!(t.use_patch_cells(patch), patch);
+        let p = &t.pyramid;
+        let cells = i64::from(p.side()) - 1;
+        for cam in cameras() {
+            let params = SelectParams {
+                tau_px: 2.0,
+                frustum_cull: false,
+                ..SelectParams::default()
+            };
+            let s = select(p, &t.heightmap, &cam, &params);
+            for n in &s.nodes {
+                let (x0, z0) = p.origin_sample(n.id);
+                let (x0, z0) = (i64::from(x0), i64::from(z0));
+                let size = i64::from(p.node_size(n.id.depth));
+                for (edge, (dx, dz)) in EDGES.iter().enumerate() {
+                    let probe = |d: i32, o: i64| match d {
+                        -1 => o - 1,
+                        1 => o + size + 1,
+                        _ => o + size / 2,
+                    };
+                    let (x, z) = (probe(*dx, x0), probe(*dz, z0));
+                    let inside = (0..cells).contains(&x) && (0..cells).contains(&z);
+                    let want = drawn_at(p, &s.nodes, x, z)
+                        .filter(|_| inside)
+                        .map_or(0, |m| n.id.depth.saturating_sub(m.depth));
+                    assert_eq!(
+                        n.neighbour_coarser_by[edge], want,
+                        "patch {patch}, {cam:?}: {:?} edge {edge}",
+                        n.id
+                    );
+                    coarser_seen += usize::from(want > 0);
+                }
+            }
+        }
+    }
+    assert!(coarser_seen > 20, "only {coarser_seen} coarser neighbours");
+}
+
+#[test]
+fn smaller_patches_draw_fewer_triangles_within_the_same_error() {
+    // What the CPU rasteriser's 8-cell patches buy: the selection stops refining closer to where
+    // the error allows, so fewer triangles are drawn for the same τ, still all within it.
+    let mut t = terrain();
+    let cam = cameras()[0];
+    let mut triangles = Vec::new();
+    for patch in [32, 8] {
+        t.use_patch_cells(patch);
+        let s = select(&t.pyramid, &t.heightmap, &cam, &SelectParams::default());
+        assert!(s.max_error_px <= 1.0, "patch {patch}: {}", s.max_error_px);
+        triangles.push(s.nodes.len() as u64 * 2 * u64::from(patch * patch));
+    }
+    assert!(triangles[1] < triangles[0], "{triangles:?}");
 }
 
 #[test]

@@ -157,6 +157,8 @@ pub struct ViewerConfig {
     pub frame_delay: Option<std::time::Duration>,
     /// Adapt the exposure to the view (else fixed at ×1, as `render` draws).
     pub eye_adaptation: bool,
+    /// The terrain's patch size, fitted to the adapter when the window opens.
+    pub patch_cells: crate::settings::PatchCells,
 }
 
 /// Seconds between keys of a recorded path.
@@ -399,6 +401,12 @@ impl Viewer {
             config.usage |= wgpu::TextureUsages::COPY_SRC; // screenshots
         }
         surface.configure(&gpu.device, &config);
+        let patches = crate::view_settings::fit_terrain_patches(
+            &mut self.scene,
+            self.config.patch_cells,
+            &gpu,
+        );
+        println!("{patches}");
         let renderer = Renderer::for_scene(&gpu, &self.scene, format)?;
         let mut overlay = OverlayPass::kept(&gpu, overlay_format);
         overlay.visible = self.config.overlay;

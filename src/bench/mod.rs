@@ -70,6 +70,8 @@ pub struct BenchConfig {
     pub path: Option<PathBuf>,
     /// Fly each scene under a frame budget of this many frames per second instead.
     pub target_fps: Option<f64>,
+    /// The terrain's patch size (`Auto`: the adapter's).
+    pub patch_cells: crate::settings::PatchCells,
 }
 
 /// A deterministic low flight across the terrain: from its south-west to its north-east quarter,
@@ -191,12 +193,18 @@ pub fn run_bench(args: &BenchConfig) -> Result<()> {
         let reset = reset_peak_memory();
         let rss_before = resident_mib();
         let start = Instant::now();
-        let (name, scene) = job.load(args)?;
+        let (name, scene) = job.load(args, &gpu)?;
         let mut headless = Headless::for_scene(&gpu, &scene)?;
         let load_s = start.elapsed().as_secs_f64();
         let memory = resident_mib().zip(rss_before).map(|(a, b)| a - b);
         // (`ProgressBar::println` prints nothing when the bar is hidden, e.g. into a pipe.)
-        progress.suspend(|| println!("== {name}: {} (load {load_s:.2} s)", scene.label));
+        let patches = scene.terrain.drawn_pyramid().patch_cells();
+        progress.suspend(|| {
+            println!(
+                "== {name}: {} (load {load_s:.2} s, terrain patches of {patches} cells)",
+                scene.label
+            )
+        });
         let mut runs = Vec::new();
         for &size in &plan.sizes {
             let shots = shots(&scene, plan.frames, size);
@@ -245,7 +253,7 @@ fn run_budget_bench(
         .map_err(|e| anyhow::anyhow!("--tau {}: {e}", args.tau))?;
     let mut runs = Vec::new();
     for job in jobs {
-        let (name, scene) = job.load(args)?;
+        let (name, scene) = job.load(args, gpu)?;
         let mut headless = Headless::for_scene(gpu, &scene)?;
         let options = bench_render_options(args, &scene);
         for &size in &plan.sizes {
@@ -295,17 +303,20 @@ enum SceneJob {
 }
 
 impl SceneJob {
-    fn load(&self, args: &BenchConfig) -> Result<(String, Scene)> {
-        match self {
-            SceneJob::Bundled(name) => Ok((name.clone(), load_scene(&bundled_scene_path(name))?)),
+    /// The scene, its terrain in the patches `--patch-cells` (or the adapter) asks for.
+    fn load(&self, args: &BenchConfig, gpu: &Gpu) -> Result<(String, Scene)> {
+        let (name, mut scene) = match self {
+            SceneJob::Bundled(name) => (name.clone(), load_scene(&bundled_scene_path(name))?),
             SceneJob::World => {
                 let name = args
                     .world
                     .file_stem()
                     .unwrap_or_else(|| "scene".to_string());
-                Ok((name, world_scene(args)?))
+                (name, world_scene(args)?)
             }
-        }
+        };
+        crate::view_settings::fit_terrain_patches(&mut scene, args.patch_cells, gpu);
+        Ok((name, scene))
     }
 }
 
@@ -416,6 +427,7 @@ fn scene_result(
         label: scene.label.clone(),
         hash: results::files_hash(&scene.source_files),
         full_detail_triangles: scene.full_detail_triangles(),
+        patch_cells: scene.terrain.drawn_pyramid().patch_cells(),
         load_s,
         memory_mib: memory.load_mib,
         start_memory_mib: memory.start_mib,

@@ -78,6 +78,9 @@ pub struct SceneResult {
     pub label: String,
     pub hash: String,
     pub full_detail_triangles: u64,
+    /// Cells per side of the terrain's patches as drawn (0 in runs written before it was recorded).
+    #[serde(default)]
+    pub patch_cells: u32,
     pub load_s: f64,
     pub memory_mib: Option<f64>,
     pub start_memory_mib: Option<f64>,
@@ -467,6 +470,7 @@ pub(crate) mod tests {
                 label: "a forest".into(),
                 hash: "0123456789abcdef".into(),
                 full_detail_triangles: 57_600_000,
+                patch_cells: 32,
                 load_s: 1.2,
                 memory_mib: Some(100.0),
                 start_memory_mib: Some(50.0),

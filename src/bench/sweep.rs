@@ -37,6 +37,8 @@ pub struct SweepConfig {
     pub size: (u32, u32),
     /// The run's folder is made under this one.
     pub out: PathBuf,
+    /// The terrain's patch size (`Auto`: the adapter's).
+    pub patch_cells: crate::settings::PatchCells,
 }
 
 /// `heritage-lod sweep`.
@@ -49,7 +51,8 @@ pub fn run_sweep(args: &SweepConfig) -> Result<()> {
     let mut scenes = Vec::new();
     for name in &names {
         let mut scene = load_scene(&bundled_scene_path(name))?;
-        println!("== {name}: {}", scene.label);
+        let patches = crate::view_settings::fit_terrain_patches(&mut scene, args.patch_cells, &gpu);
+        println!("== {name}: {} ({patches})", scene.label);
         scenes.push(sweep_scene(
             &gpu,
             name,

@@ -41,6 +41,10 @@ pub struct BenchArgs {
     /// Error budget of the LOD configuration, pixels.
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub tau: f32,
+    /// Cells per side of the terrain's patches: `auto` (8 on a CPU rasteriser, 32 on a GPU) or a
+    /// power of two from 2 to 256 (see `view --help`).
+    #[arg(long, default_value = "auto", value_parser = super::values::patch_cells)]
+    pub patch_cells: crate::settings::PatchCells,
     /// Fraction of τ over which tree levels cross-fade (see `view --help`).
     #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND, allow_hyphen_values = true)]
     pub fade_band: f32,
@@ -122,6 +126,7 @@ impl BenchArgs {
                 .map(|pair| [pair[0].clone(), pair[1].clone()]),
             path: self.path.clone(),
             target_fps: self.target_fps,
+            patch_cells: self.patch_cells,
         })
     }
 }
@@ -147,6 +152,10 @@ pub struct SweepArgs {
     /// Write sweep.json, sweep.csv, sweep.md and the plots into a new folder under this one.
     #[arg(long, default_value = "sweep-results")]
     pub out: PathBuf,
+    /// Cells per side of the terrain's patches: `auto` (8 on a CPU rasteriser, 32 on a GPU) or a
+    /// power of two from 2 to 256 (see `view --help`).
+    #[arg(long, default_value = "auto", value_parser = super::values::patch_cells)]
+    pub patch_cells: crate::settings::PatchCells,
 }
 
 impl SweepArgs {
@@ -162,6 +171,7 @@ impl SweepArgs {
             frames: self.frames,
             size: self.size,
             out: self.out.clone(),
+            patch_cells: self.patch_cells,
         })
     }
 }

@@ -98,6 +98,20 @@ pub(super) fn positive_metres(s: &str) -> Result<f32, String> {
     }
 }
 
+/// `auto` (the adapter's choice) or a power of two from 2 to 256: cells per terrain patch side.
+pub(super) fn patch_cells(s: &str) -> Result<crate::settings::PatchCells, String> {
+    use crate::settings::PatchCells;
+    if s == "auto" {
+        return Ok(PatchCells::Auto);
+    }
+    match s.parse::<u32>() {
+        Ok(n) if (2..=256).contains(&n) && n.is_power_of_two() => Ok(PatchCells::Cells(n)),
+        _ => Err(format!(
+            "{s:?} is not `auto` or a power of two from 2 to 256 (cells per patch side)"
+        )),
+    }
+}
+
 /// `X` or `X,Z` metres, each positive.
 pub(super) fn spacing(text: &str) -> Result<DVec2, String> {
     let error = || format!("{text:?} is not X or X,Z positive metres");

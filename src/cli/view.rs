@@ -34,6 +34,11 @@ pub struct ViewOptions {
     /// Screen-space error budget, pixels.
     #[arg(long, default_value_t = DEFAULT_TAU_PX, allow_hyphen_values = true)]
     pub tau: f32,
+    /// Cells per side of the terrain's patches: `auto` (8 on a CPU rasteriser such as lavapipe,
+    /// which pays per triangle; 32 on a GPU) or a power of two from 2 to 256. A tile set keeps the
+    /// patches it was written with.
+    #[arg(long, default_value = "auto", value_parser = super::values::patch_cells)]
+    pub patch_cells: crate::settings::PatchCells,
     /// Fraction of τ over which tree levels cross-fade (0: switch at once; 1: the whole budget).
     /// Each fading tree is drawn twice: a wider band is smoother and dearer (see the README).
     #[arg(long, default_value_t = crate::visibility::instances::FADE_BAND, allow_hyphen_values = true)]
@@ -110,6 +115,7 @@ impl ViewOptions {
             wireframe: self.wireframe,
             depth_prepass: !self.no_depth_prepass,
             sun: self.sun,
+            patch_cells: self.patch_cells,
         })
     }
 }
@@ -212,6 +218,7 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
         overlay: !args.no_overlay,
         exercise_window: args.exercise_window,
         target_fps: args.target_fps,
+        patch_cells: settings.patch_cells,
         captures: std::path::absolute(
             args.captures
                 .clone()

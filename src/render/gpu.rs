@@ -270,6 +270,21 @@ impl Gpu {
         self.adapter.get_info().backend != wgpu::Backend::Gl
     }
 
+    /// Cells per terrain patch side for this adapter, where the user leaves it to us. A CPU
+    /// rasteriser (lavapipe, llvmpipe, SwiftShader) pays for every triangle it sets up, so small
+    /// patches, which let the selection stop refining exactly where the error allows, are cheaper
+    /// there (the terrain scene at τ = 1 px: 467 k triangles with 32-cell patches, 203 k with 8, its
+    /// frame about −15 %; see the README's "Texel loads, gathers and patch size"). A GPU sets
+    /// triangles up for next to nothing and pays per instance, so there 32 keeps the node count and
+    /// the CPU's selection small.
+    pub fn terrain_patch_cells(&self) -> u32 {
+        if self.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+            crate::terrain::pyramid::CPU_RASTERISER_PATCH_CELLS
+        } else {
+            crate::terrain::pyramid::DEFAULT_PATCH_CELLS
+        }
+    }
+
     /// The format the overlay draws in over a target of sRGB `format` (`surface`: a window's): its
     /// linear twin where the device can view a texture in another format (egui blends in gamma
     /// space, as it prefers), else `format` itself (GL without view formats; egui then decodes its

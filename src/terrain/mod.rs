@@ -45,6 +45,19 @@ impl Terrain {
         }
     }
 
+    /// Draws an in-memory terrain in patches of `patch_cells` (a power of two, capped at the map's
+    /// cells), rebuilding the pyramid if it has another size; returns the patch size drawn. A
+    /// streamed terrain keeps the size its tile set was written with.
+    pub fn use_patch_cells(&mut self, patch_cells: u32) -> u32 {
+        if self.stream.is_none() {
+            let wanted = Pyramid::patch_cells_for(self.heightmap.side(), patch_cells);
+            if wanted != self.pyramid.patch_cells() {
+                self.pyramid = Pyramid::build_with_patch(&self.heightmap, wanted);
+            }
+        }
+        self.drawn_pyramid().patch_cells()
+    }
+
     /// The pyramid the terrain is drawn from: the tile set's when streamed (full resolution), else
     /// the heightmap's.
     pub fn drawn_pyramid(&self) -> &Pyramid {

@@ -22,6 +22,11 @@ use super::heightmap::Heightmap;
 /// far under 0.5 ms) while each instance still carries 2,048 triangles, which amortises per-instance cost.
 pub const DEFAULT_PATCH_CELLS: u32 = 32;
 
+/// Cells per patch side of an in-memory terrain drawn by a CPU rasteriser (chosen by
+/// `Gpu::terrain_patch_cells`): its cost is per triangle, and 8-cell patches draw fewer of them at
+/// the same τ (4097² → 349,525 nodes; the selection stays near 1 ms).
+pub const CPU_RASTERISER_PATCH_CELLS: u32 = 8;
+
 /// Where a node sits in the quadtree.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct NodeId {
@@ -90,11 +95,17 @@ impl Pyramid {
         pyramid
     }
 
+    /// The patch size a `side²` grid's pyramid draws when `patch_cells` is asked for: rounded up to
+    /// a power of two and capped at the map's cell count.
+    pub fn patch_cells_for(side: u32, patch_cells: u32) -> u32 {
+        patch_cells.max(1).next_power_of_two().min(side - 1)
+    }
+
     /// The layout of a `side²` grid's pyramid with every node empty (bounds not yet measured):
     /// `patch_cells` is rounded up to a power of two and capped at the map's cell count.
     pub fn empty(side: u32, patch_cells: u32) -> Self {
         let cells = side - 1;
-        let patch_cells = patch_cells.max(1).next_power_of_two().min(cells);
+        let patch_cells = Self::patch_cells_for(side, patch_cells);
         let leaf_depth = (cells / patch_cells).trailing_zeros();
         let mut level_offsets = Vec::with_capacity(leaf_depth as usize + 2);
         let mut total = 0usize;

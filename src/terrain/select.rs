@@ -324,22 +324,33 @@ fn neighbour_coarser_by(
             z: (probe_z / node_size) as u32,
         }
     };
-    for depth in 0..id.depth {
-        match states[pyramid.index(at(depth))] {
-            State::Selected => return id.depth - depth,
-            State::Refined => continue,
-            State::FrustumCulled => {
-                for d in depth..id.depth {
-                    match would_refine(at(d)) {
-                        Some(true) => continue,
-                        Some(false) => return id.depth - d,
-                        None => return 0,
-                    }
-                }
-                return 0;
-            }
-            State::Culled | State::Unvisited => return 0,
-        }
+    let state_at = |depth: u32| states[pyramid.index(at(depth))];
+    // Every visited node's ancestors are refined, so the probe's chain of ancestors reads refined
+    // down to one node (selected, frustum-culled or empty) and unvisited below it. Walk up from this
+    // node's depth to find that one: neighbours are mostly within a level, so this is a step or two
+    // where walking down from the root took `id.depth` (it was half the selection's time with
+    // 8-cell patches). A visited node at this depth is as fine or finer, or its parent refined.
+    if state_at(id.depth) != State::Unvisited {
+        return 0;
     }
-    0
+    let Some(depth) = (0..id.depth)
+        .rev()
+        .find(|&d| state_at(d) != State::Unvisited)
+    else {
+        return 0;
+    };
+    match state_at(depth) {
+        State::Selected => id.depth - depth,
+        State::FrustumCulled => {
+            for d in depth..id.depth {
+                match would_refine(at(d)) {
+                    Some(true) => continue,
+                    Some(false) => return id.depth - d,
+                    None => return 0,
+                }
+            }
+            0
+        }
+        State::Refined | State::Culled | State::Unvisited => 0,
+    }
 }

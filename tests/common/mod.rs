@@ -80,9 +80,21 @@ pub fn render_png(dir: &Path, name: &str, args: &[&str]) -> image::RgbaImage {
 /// Runs `heritage-lod render --size 160x90 --heightmap HEIGHTMAP --out DIR/NAME` (asserting it
 /// exits 0); returns the PNG's bytes and everything it printed.
 pub fn render_heightmap(dir: &Path, heightmap: &std::ffi::OsStr, name: &str) -> (Vec<u8>, String) {
+    render_heightmap_with(dir, heightmap, name, &[])
+}
+
+/// As [`render_heightmap`], with more arguments for `render`.
+pub fn render_heightmap_with(
+    dir: &Path,
+    heightmap: &std::ffi::OsStr,
+    name: &str,
+    args: &[&str],
+) -> (Vec<u8>, String) {
     let out = dir.join(name);
     let run = std::process::Command::new(env!("CARGO_BIN_EXE_heritage-lod"))
-        .args(["render", "--size", "160x90", "--heightmap"])
+        .args(["render", "--size", "160x90"])
+        .args(args)
+        .arg("--heightmap")
         .arg(heightmap)
         .arg("--out")
         .arg(&out)
