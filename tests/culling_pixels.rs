@@ -178,7 +178,9 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     let mut culled_total = 0u64;
     let mut frame_depth_culled = 0u64;
     for name in BUNDLED_SCENES {
-        let scene = load_scene(&bundled_scene_path(name)).unwrap();
+        let mut scene = load_scene(&bundled_scene_path(name)).unwrap();
+        // The patches this adapter draws in the commands (8 cells on a CPU rasteriser).
+        scene.terrain.use_patch_cells(gpu.terrain_patch_cells());
         let options = RenderOptions::default();
         // One renderer each: neither may keep a static layer the other drew (the culled frame's
         // would then not be drawn at all).
