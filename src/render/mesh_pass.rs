@@ -30,6 +30,8 @@ struct GpuModel {
     radius: f32,
     /// Whether any material is alpha-tested (leaf cards; see [`MeshPass::takes_prepass`]).
     has_cards: bool,
+    /// Per level: whether it reads the billboard clouds' atlas (a cloud level).
+    reads_atlas: Vec<bool>,
 }
 
 impl GpuModel {
@@ -38,6 +40,15 @@ impl GpuModel {
         self.levels
             .get(level as usize)
             .or_else(|| self.levels.last())
+    }
+
+    /// Whether mesh level `level` (as [`GpuModel::level`] picks it) reads the atlas.
+    fn level_reads_atlas(&self, level: u32) -> bool {
+        self.reads_atlas
+            .get(level as usize)
+            .or_else(|| self.reads_atlas.last())
+            .copied()
+            .unwrap_or(false)
     }
 }
 
@@ -350,7 +361,7 @@ impl MeshPass {
             pass.set_bind_group(1, &model.bind_group, &[]);
             match draw.level {
                 BatchLevel::Mesh(level) => {
-                    pass.set_pipeline(&pipelines(draw).mesh);
+                    pass.set_pipeline(pipelines(draw).mesh(model.level_reads_atlas(level)));
                     pass.set_vertex_buffer(1, self.instances.slice());
                     self.draw_level(pass, draw.model, level, draw.instances.clone());
                 }
@@ -390,10 +401,26 @@ impl MeshPass {
         );
     }
 
-    /// The program of model levels (not impostors): other passes drawing models with mesh.wgsl
-    /// build their pipelines with its constants.
-    pub(super) fn mesh_program(&self) -> Program {
-        self.pipelines.mesh_program()
+    /// The programs of model levels (not impostors) other passes drawing models with mesh.wgsl
+    /// build pipelines for: without the atlas code, and with it where some model has clouds.
+    pub(super) fn mesh_programs(&self) -> (Program, Option<Program>) {
+        let cloud = self
+            .pipelines
+            .has_billboard_clouds()
+            .then_some(Program::Mesh {
+                billboard_clouds: true,
+            });
+        let plain = Program::Mesh {
+            billboard_clouds: false,
+        };
+        (plain, cloud)
+    }
+
+    /// Whether mesh level `level` of model `model` reads the billboard clouds' atlas.
+    pub(super) fn level_reads_atlas(&self, model: usize, level: u32) -> bool {
+        self.models
+            .get(model)
+            .is_some_and(|m| m.level_reads_atlas(level))
     }
 
     /// Draw calls this frame.
@@ -485,6 +512,17 @@ fn gpu_model(
                 .iter()
                 .any(|v| alpha_mode(v.material) == AlphaMode::Mask)
         }),
+        reads_atlas: model
+            .chain
+            .levels
+            .iter()
+            .map(|l| {
+                l.mesh
+                    .vertices
+                    .iter()
+                    .any(|v| v.material & crate::mesh::BAKED_NORMALS != 0)
+            })
+            .collect(),
     }
 }
 

@@ -53,9 +53,11 @@ impl Program {
     }
 }
 
-/// One pipeline for mesh levels and one for impostor cards.
+/// One pipeline for mesh levels, one for the levels that read the billboard clouds' atlas (where
+/// the scene has any), and one for impostor cards.
 pub(super) struct PipelinePair {
-    pub(super) mesh: wgpu::RenderPipeline,
+    mesh: wgpu::RenderPipeline,
+    cloud: Option<wgpu::RenderPipeline>,
     pub(super) impostor: wgpu::RenderPipeline,
 }
 
@@ -81,8 +83,24 @@ impl PipelinePair {
             )
         };
         Self {
-            mesh: make(Program::Mesh { billboard_clouds }),
+            mesh: make(Program::Mesh {
+                billboard_clouds: false,
+            }),
+            cloud: billboard_clouds.then(|| {
+                make(Program::Mesh {
+                    billboard_clouds: true,
+                })
+            }),
             impostor: make(Program::Impostor),
+        }
+    }
+
+    /// The pipeline for a mesh level: with the atlas code only where the level reads the atlas, so
+    /// a scene's thinned and full levels do not run it under masks on a CPU rasteriser.
+    pub(super) fn mesh(&self, reads_atlas: bool) -> &wgpu::RenderPipeline {
+        match &self.cloud {
+            Some(cloud) if reads_atlas => cloud,
+            _ => &self.mesh,
         }
     }
 }
@@ -211,11 +229,9 @@ impl MeshPipelines {
         }
     }
 
-    /// What the model levels' pipelines are built for.
-    pub(super) fn mesh_program(&self) -> Program {
-        Program::Mesh {
-            billboard_clouds: self.billboard_clouds,
-        }
+    /// Whether some model has billboard clouds (their levels get pipelines with the atlas code).
+    pub(super) fn has_billboard_clouds(&self) -> bool {
+        self.billboard_clouds
     }
 
     /// The depth pre-pass.

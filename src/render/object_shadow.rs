@@ -158,6 +158,8 @@ pub struct ShadowCacheStats {
 /// The depth-only pass that draws the casters into the texels each cascade's window gained.
 pub struct ShadowCasterPass {
     pipeline: wgpu::RenderPipeline,
+    /// For the levels that read the billboard clouds' atlas (scenes with clouds).
+    cloud_pipeline: Option<wgpu::RenderPipeline>,
     /// A far-plane triangle: clears the scissored texels before their casters are drawn.
     clear_pipeline: wgpu::RenderPipeline,
     frame_layout: wgpu::BindGroupLayout,
@@ -180,37 +182,9 @@ impl ShadowCasterPass {
             bind_group_layouts: &[Some(frame_layout), Some(&mesh.model_layout)],
             immediate_size: 0,
         });
-        let [vertex_layout, instance_layout] = vertex_layouts();
-        let buffers = [Some(vertex_layout), Some(instance_layout)];
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("ShadowCasterPass::pipeline"),
-            layout: Some(&layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &buffers,
-            },
-            primitive: wgpu::PrimitiveState {
-                topology: wgpu::PrimitiveTopology::TriangleList,
-                cull_mode: None,
-                ..Default::default()
-            },
-            // Slope-scaled bias against acne on surfaces lit at grazing angles.
-            depth_stencil: Some(depth_state(wgpu::CompareFunction::LessEqual, 1.5)),
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some("fs_shadow"),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants: &mesh.mesh_program().constants(),
-                    ..Default::default()
-                },
-                targets: &[],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let (plain, cloud) = mesh.mesh_programs();
+        let pipeline = caster_pipeline(gpu, &layout, plain);
+        let cloud_pipeline = cloud.map(|program| caster_pipeline(gpu, &layout, program));
         let clear_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("ShadowCasterPass::clear_layout"),
             bind_group_layouts: &[],
@@ -234,6 +208,7 @@ impl ShadowCasterPass {
         });
         Self {
             pipeline,
+            cloud_pipeline,
             clear_pipeline,
             frame_layout: frame_layout.clone(),
             frames: Vec::new(),
@@ -402,14 +377,59 @@ impl ShadowCasterPass {
                 pass.set_scissor_rect(x, y, w, h);
                 pass.set_pipeline(&self.clear_pipeline);
                 pass.draw(0..3, 0..1);
-                pass.set_pipeline(&self.pipeline);
                 pass.set_bind_group(0, &self.frames[piece.frame].1, &[]);
                 for d in &piece.draws {
+                    let pipeline = match &self.cloud_pipeline {
+                        Some(cloud) if mesh.level_reads_atlas(d.model, d.level) => cloud,
+                        _ => &self.pipeline,
+                    };
+                    pass.set_pipeline(pipeline);
                     mesh.draw_level(&mut pass, d.model, d.level, d.instances.clone());
                 }
             }
         }
     }
+}
+
+/// The casters' depth-only pipeline for one mesh program (with or without the atlas code).
+fn caster_pipeline(
+    gpu: &Gpu,
+    layout: &wgpu::PipelineLayout,
+    program: super::mesh_pipelines::Program,
+) -> wgpu::RenderPipeline {
+    let device = &gpu.device;
+    let module = shaders::MESH.module(device);
+    let [vertex_layout, instance_layout] = vertex_layouts();
+    let buffers = [Some(vertex_layout), Some(instance_layout)];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("ShadowCasterPass::pipeline"),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &buffers,
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            cull_mode: None,
+            ..Default::default()
+        },
+        // Slope-scaled bias against acne on surfaces lit at grazing angles.
+        depth_stencil: Some(depth_state(wgpu::CompareFunction::LessEqual, 1.5)),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_shadow"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &program.constants(),
+                ..Default::default()
+            },
+            targets: &[],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 fn depth_state(compare: wgpu::CompareFunction, slope_scale: f32) -> wgpu::DepthStencilState {
