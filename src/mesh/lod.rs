@@ -57,12 +57,14 @@ pub const BUILT_FRACTIONS: [f32; 3] = [0.25, 1.0 / 16.0, 1.0 / 64.0];
 #[serde(rename_all = "kebab-case")]
 pub enum FoliageLevels {
     /// Every level keeps a share of the cards, grown to keep the crown's area
-    /// ([`super::foliage`]). The default: with clouds the forest's frame at τ = 1 px was slower in
-    /// every alternated run on lavapipe (README, "Billboard clouds"), though faster at τ = 4.
-    #[default]
+    /// ([`super::foliage`]).
     ThinnedCards,
     /// Billboard clouds ([`super::billboard_cloud`]) where [`CLOUD_EPSILON_SHARES`] names one,
-    /// thinned cards elsewhere.
+    /// thinned cards elsewhere. The default since their levels got pipelines of their own (the
+    /// atlas code had run under masks in every level's fragments): a picture at least as close to
+    /// full detail at every τ, with fewer triangles and, on lavapipe, a faster frame (README,
+    /// "Billboard clouds").
+    #[default]
     BillboardClouds,
 }
 

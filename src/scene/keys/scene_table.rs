@@ -386,7 +386,7 @@ pub const SCENE_KEYS: &[Key] = &[
         path: "forest.foliage_levels",
         kind: Kind::Choice(&["thinned-cards", "billboard-clouds"]),
         unit: "",
-        default: "thinned-cards",
+        default: "billboard-clouds",
         about: "how a built chain makes coarser leaf cards: every level a grown share of them, or levels 2 and 3 as billboard clouds (planes with re-baked textures; level 1 thinned)",
     },
     Key {
