@@ -17,9 +17,10 @@ struct ModelUniform {
 @group(1) @binding(2) var texture_sampler: sampler;
 // Billboard clouds' colour and normal layers (mesh/cloud_bake.rs), named by BAKED_NORMALS materials.
 @group(1) @binding(3) var atlas: texture_2d_array<f32>;
-// Off where no model has billboard clouds (the default foliage) and for impostor cards: the
-// pipeline is then built without the atlas reads, which a CPU rasteriser would otherwise run under
-// masks for every fragment — two filtered array fetches of a lit leaf, one of a cut-out. Every
+// On only in the pipelines of levels that read the atlas (cloud levels; src/render/mesh_pass.rs
+// `reads_atlas`): every other level, and impostor cards, are built without the atlas reads, which a
+// CPU rasteriser would otherwise run under masks for every fragment — two filtered array fetches
+// of a lit leaf, one of a cut-out. Every
 // read of `atlas` sits in an `if (BILLBOARD_CLOUDS)` of its own (src/render/override_guard_check.rs).
 override BILLBOARD_CLOUDS: bool = true;
 

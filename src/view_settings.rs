@@ -128,11 +128,32 @@ pub fn fit_terrain_patches(scene: &mut Scene, choice: PatchCells, gpu: &Gpu) -> 
             "the adapter's; --patch-cells N to choose",
         ),
     };
+    let (before, start) = (
+        scene.terrain.pyramid.patch_cells(),
+        std::time::Instant::now(),
+    );
     let drawn = scene.terrain.use_patch_cells(asked);
-    if scene.terrain.stream.is_some() {
-        format!("terrain patches: {drawn} cells (the tile set's; it was written with them)")
+    // Built at the library's default while loading, rebuilt here: say what that cost.
+    let rebuilt = if scene.terrain.stream.is_none() && drawn != before {
+        format!(
+            ", pyramid rebuilt in {:.2} s",
+            start.elapsed().as_secs_f64()
+        )
     } else {
-        format!("terrain patches: {drawn} cells ({why})")
+        String::new()
+    };
+    if scene.terrain.stream.is_some() {
+        let ignored = match choice {
+            PatchCells::Cells(n) if n != drawn => {
+                format!("; --patch-cells {n} applies to terrains held in memory only")
+            }
+            _ => String::new(),
+        };
+        format!(
+            "terrain patches: {drawn} cells (the tile set's; it was written with them{ignored})"
+        )
+    } else {
+        format!("terrain patches: {drawn} cells ({why}{rebuilt})")
     }
 }
 

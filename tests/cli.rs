@@ -241,7 +241,7 @@ fn bad_inputs_exit_2_with_one_clear_line_and_no_output() {
         ),
         (
             vec!["--patch-cells".into(), "12".into()],
-            "\"12\" is not `auto` or a power of two from 2 to 256",
+            "\"12\" is not `auto` or a power of two from 4 to 256",
         ),
     ];
     for (args, expected) in cases {
@@ -430,6 +430,18 @@ fn a_tile_set_renders_the_same_pixels_as_the_dem_it_was_cut_from() {
         "{said}"
     );
     assert!(from_dem == from_set, "the same pixels, streamed");
+    // Asked for other patches, the set says it keeps its own, and draws the same.
+    let (other, said) = common::render_heightmap_with(
+        dir.path(),
+        set.as_os_str(),
+        "set-8.png",
+        &["--patch-cells", "8"],
+    );
+    assert!(
+        said.contains("--patch-cells 8 applies to terrains held in memory only"),
+        "{said}"
+    );
+    assert!(other == from_set);
     let (_, said) = common::render_heightmap(dir.path(), dem, "dem-auto.png");
     let auto = ["8 cells (a CPU rasteriser", "32 cells (the adapter's"];
     assert!(auto.iter().any(|a| said.contains(a)), "{said}");

@@ -425,6 +425,13 @@ pub fn run_ao_error(args: &AoErrorConfig) -> Result<()> {
     let gpu = Gpu::headless()?;
     gpu.check_target_size(size)?;
     let mut scene = args.world.load()?;
+    // The terrain as `render` draws it on this adapter.
+    let patches = crate::view_settings::fit_terrain_patches(
+        &mut scene,
+        crate::settings::PatchCells::Auto,
+        &gpu,
+    );
+    println!("{patches}");
     if f64::from(args.radius) != scene.objects.sky_light.radius_m && scene.objects.cpg.is_some() {
         // The indoor term is baked for the scene's AO radius; measure it at the one asked for.
         let light = bake(

@@ -5,7 +5,9 @@
 //! with uncommitted changes, or "unknown"); `adapter` (name, backend, driver); `machine` {`cpus`,
 //! `os`}; `settings` {`sizes` [[w, h], …], `tau_px`, `fade_band`, `frames`, `warmup`, `max_seconds`, `min_frames`, `ao`,
 //! `shadows`}; `scenes` [{`name`, `label`, `hash` (FNV-1a 64 of every file the scene was made from,
-//! hex), `full_detail_triangles`, `load_s`, `memory_mib` (RSS growth while loading, or null),
+//! hex), `full_detail_triangles`, `patch_cells` (the terrain's cells per patch side as drawn; 0 in
+//! files written before it was recorded), `load_s` (including a pyramid rebuilt for the adapter's
+//! patch size), `memory_mib` (RSS growth while loading, or null),
 //! `start_memory_mib` (RSS before loading), `peak_memory_mib` (the process's peak RSS while this
 //! scene ran — it includes what earlier scenes left resident — or null), `runs` [{`config`,
 //! `size` [w, h], `frames`, `fps_mean`, `frame_ms` {`mean`, `p50`, `p95`, `p99`}, `triangles_mean`,

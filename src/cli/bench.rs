@@ -42,7 +42,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 1.0, allow_hyphen_values = true)]
     pub tau: f32,
     /// Cells per side of the terrain's patches: `auto` (8 on a CPU rasteriser, 32 on a GPU) or a
-    /// power of two from 2 to 256 (see `view --help`).
+    /// power of two from 4 to 256 (see `view --help`).
     #[arg(long, default_value = "auto", value_parser = super::values::patch_cells)]
     pub patch_cells: crate::settings::PatchCells,
     /// Fraction of τ over which tree levels cross-fade (see `view --help`).

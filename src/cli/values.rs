@@ -98,16 +98,18 @@ pub(super) fn positive_metres(s: &str) -> Result<f32, String> {
     }
 }
 
-/// `auto` (the adapter's choice) or a power of two from 2 to 256: cells per terrain patch side.
+/// `auto` (the adapter's choice) or a power of two from 4 to 256: cells per terrain patch side.
+/// From 4, a pyramid's nodes (12 bytes each, about one per 12 samples) stay under a third of the
+/// heightmap's memory, which the load budget already bounds.
 pub(super) fn patch_cells(s: &str) -> Result<crate::settings::PatchCells, String> {
     use crate::settings::PatchCells;
     if s == "auto" {
         return Ok(PatchCells::Auto);
     }
     match s.parse::<u32>() {
-        Ok(n) if (2..=256).contains(&n) && n.is_power_of_two() => Ok(PatchCells::Cells(n)),
+        Ok(n) if (4..=256).contains(&n) && n.is_power_of_two() => Ok(PatchCells::Cells(n)),
         _ => Err(format!(
-            "{s:?} is not `auto` or a power of two from 2 to 256 (cells per patch side)"
+            "{s:?} is not `auto` or a power of two from 4 to 256 (cells per patch side)"
         )),
     }
 }

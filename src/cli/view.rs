@@ -35,7 +35,7 @@ pub struct ViewOptions {
     #[arg(long, default_value_t = DEFAULT_TAU_PX, allow_hyphen_values = true)]
     pub tau: f32,
     /// Cells per side of the terrain's patches: `auto` (8 on a CPU rasteriser such as lavapipe,
-    /// which pays per triangle; 32 on a GPU) or a power of two from 2 to 256. A tile set keeps the
+    /// which pays per triangle; 32 on a GPU) or a power of two from 4 to 256. A tile set keeps the
     /// patches it was written with.
     #[arg(long, default_value = "auto", value_parser = super::values::patch_cells)]
     pub patch_cells: crate::settings::PatchCells,

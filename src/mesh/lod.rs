@@ -62,8 +62,8 @@ pub enum FoliageLevels {
     /// Billboard clouds ([`super::billboard_cloud`]) where [`CLOUD_EPSILON_SHARES`] names one,
     /// thinned cards elsewhere. The default since their levels got pipelines of their own (the
     /// atlas code had run under masks in every level's fragments): a picture at least as close to
-    /// full detail at every τ, with fewer triangles and, on lavapipe, a faster frame (README,
-    /// "Billboard clouds").
+    /// full detail at every τ, fewer triangles wherever coarse levels are drawn (dense-forest, all
+    /// near trees, draws 2 % more), and on lavapipe a faster frame (README, "Billboard clouds").
     #[default]
     BillboardClouds,
 }

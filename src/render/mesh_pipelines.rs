@@ -158,7 +158,8 @@ pub(super) struct MeshPipelines {
     unshadowed: Option<LitPair>,
     /// Lines, made the first time the wireframe view is asked for.
     wireframe: Option<PipelinePair>,
-    /// Some model has billboard clouds: the mesh pipelines carry the atlas code.
+    /// Some model has billboard clouds: each pair also has a mesh pipeline with the atlas code,
+    /// for the levels that read it.
     billboard_clouds: bool,
 }
 
@@ -293,7 +294,13 @@ pub(super) fn create_pipeline(
         .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
             label: Some(&format!(
                 "MeshPass::{}{output:?}_{polygon_mode:?}_{depth_use:?}",
-                if impostor { "impostor_" } else { "" }
+                match program {
+                    Program::Impostor => "impostor_",
+                    Program::Mesh {
+                        billboard_clouds: true,
+                    } => "clouds_",
+                    Program::Mesh { .. } => "",
+                }
             )),
             layout: Some(layout),
             vertex: wgpu::VertexState {

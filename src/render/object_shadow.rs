@@ -402,7 +402,12 @@ fn caster_pipeline(
     let [vertex_layout, instance_layout] = vertex_layouts();
     let buffers = [Some(vertex_layout), Some(instance_layout)];
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("ShadowCasterPass::pipeline"),
+        label: Some(match program {
+            super::mesh_pipelines::Program::Mesh {
+                billboard_clouds: true,
+            } => "ShadowCasterPass::pipeline (clouds)",
+            _ => "ShadowCasterPass::pipeline",
+        }),
         layout: Some(layout),
         vertex: wgpu::VertexState {
             module: &module,

@@ -82,7 +82,7 @@ pub(super) fn mean_ground(
 pub enum HeldLevel {
     /// The finest level if the set is at most [`HOLD_WHOLE_MAX_SAMPLES`] (what the in-memory path
     /// holds of it anyway, so a scene on such a set gives the in-memory scene's results: objects,
-    /// paths, movers and shading), else its finest level within [`STREAM_PROXY_MAX_SAMPLES`].
+    /// paths, movers and shading — drawn with the same patch size), else its finest level within [`STREAM_PROXY_MAX_SAMPLES`].
     /// What scenes use.
     WholeIfSmall,
     /// Its finest level within this many samples.

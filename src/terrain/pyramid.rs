@@ -24,7 +24,8 @@ pub const DEFAULT_PATCH_CELLS: u32 = 32;
 
 /// Cells per patch side of an in-memory terrain drawn by a CPU rasteriser (chosen by
 /// `Gpu::terrain_patch_cells`): its cost is per triangle, and 8-cell patches draw fewer of them at
-/// the same τ (4097² → 349,525 nodes; the selection stays near 1 ms).
+/// the same τ (4097² → 349,525 nodes; the selection about 0.5 ms a frame on one core, flying over
+/// Shennongjia, against 0.07 ms with 32 cells).
 pub const CPU_RASTERISER_PATCH_CELLS: u32 = 8;
 
 /// Where a node sits in the quadtree.
