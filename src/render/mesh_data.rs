@@ -17,6 +17,9 @@ pub(super) struct LevelRange {
     pub(super) first_index: u32,
     pub(super) index_count: u32,
     pub(super) base_vertex: i32,
+    /// Whether the level reads the billboard clouds' atlas (a cloud level: `BAKED_NORMALS`
+    /// materials), so it is drawn with the pipelines that carry the atlas code.
+    pub(super) reads_atlas: bool,
 }
 
 /// A batch's instances as uploaded: camera-relative (computed in f64), nearest first.
@@ -75,6 +78,11 @@ pub(super) fn upload_levels(
             first_index: indices.len() as u32,
             index_count: level.mesh.indices.len() as u32,
             base_vertex: vertices.len() as i32,
+            reads_atlas: level
+                .mesh
+                .vertices
+                .iter()
+                .any(|v| v.material & crate::mesh::BAKED_NORMALS != 0),
         });
         vertices.extend_from_slice(&level.mesh.vertices);
         indices.extend_from_slice(&level.mesh.indices);

@@ -30,8 +30,6 @@ struct GpuModel {
     radius: f32,
     /// Whether any material is alpha-tested (leaf cards; see [`MeshPass::takes_prepass`]).
     has_cards: bool,
-    /// Per level: whether it reads the billboard clouds' atlas (a cloud level).
-    reads_atlas: Vec<bool>,
 }
 
 impl GpuModel {
@@ -44,11 +42,7 @@ impl GpuModel {
 
     /// Whether mesh level `level` (as [`GpuModel::level`] picks it) reads the atlas.
     fn level_reads_atlas(&self, level: u32) -> bool {
-        self.reads_atlas
-            .get(level as usize)
-            .or_else(|| self.reads_atlas.last())
-            .copied()
-            .unwrap_or(false)
+        self.level(level).is_some_and(|l| l.reads_atlas)
     }
 }
 
@@ -512,17 +506,6 @@ fn gpu_model(
                 .iter()
                 .any(|v| alpha_mode(v.material) == AlphaMode::Mask)
         }),
-        reads_atlas: model
-            .chain
-            .levels
-            .iter()
-            .map(|l| {
-                l.mesh
-                    .vertices
-                    .iter()
-                    .any(|v| v.material & crate::mesh::BAKED_NORMALS != 0)
-            })
-            .collect(),
     }
 }
 

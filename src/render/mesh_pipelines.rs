@@ -98,10 +98,19 @@ impl PipelinePair {
     /// The pipeline for a mesh level: with the atlas code only where the level reads the atlas, so
     /// a scene's thinned and full levels do not run it under masks on a CPU rasteriser.
     pub(super) fn mesh(&self, reads_atlas: bool) -> &wgpu::RenderPipeline {
-        match &self.cloud {
-            Some(cloud) if reads_atlas => cloud,
-            _ => &self.mesh,
-        }
+        for_level(&self.mesh, self.cloud.as_ref(), reads_atlas)
+    }
+}
+
+/// `cloud` for a level that reads the atlas where the scene has one, else `plain`.
+pub(super) fn for_level<'p>(
+    plain: &'p wgpu::RenderPipeline,
+    cloud: Option<&'p wgpu::RenderPipeline>,
+    reads_atlas: bool,
+) -> &'p wgpu::RenderPipeline {
+    match cloud {
+        Some(cloud) if reads_atlas => cloud,
+        _ => plain,
     }
 }
 

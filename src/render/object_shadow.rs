@@ -379,11 +379,12 @@ impl ShadowCasterPass {
                 pass.draw(0..3, 0..1);
                 pass.set_bind_group(0, &self.frames[piece.frame].1, &[]);
                 for d in &piece.draws {
-                    let pipeline = match &self.cloud_pipeline {
-                        Some(cloud) if mesh.level_reads_atlas(d.model, d.level) => cloud,
-                        _ => &self.pipeline,
-                    };
-                    pass.set_pipeline(pipeline);
+                    let reads_atlas = mesh.level_reads_atlas(d.model, d.level);
+                    pass.set_pipeline(super::mesh_pipelines::for_level(
+                        &self.pipeline,
+                        self.cloud_pipeline.as_ref(),
+                        reads_atlas,
+                    ));
                     mesh.draw_level(&mut pass, d.model, d.level, d.instances.clone());
                 }
             }
