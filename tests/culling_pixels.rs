@@ -240,16 +240,9 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
         culled_total > 1000,
         "occlusion culled almost nothing ({culled_total}) — is it on?"
     );
-    if gpu.copies_depth_textures() {
-        assert!(
-            frame_depth_culled > 1000,
-            "the frame-depth test hid almost no tree ({frame_depth_culled}) — is it on?"
-        );
-    } else {
-        // GL cannot copy depth: the deferred trees are drawn untested, so nothing is hidden.
-        assert_eq!(frame_depth_culled, 0, "no depth to test against on GL");
-        eprintln!(
-            "(GL: the frame-depth test does not run here; deferred trees are drawn untested)"
-        );
-    }
+    // GL too: the depth is reduced by a draw and read back as colour.
+    assert!(
+        frame_depth_culled > 1000,
+        "the frame-depth test hid almost no tree ({frame_depth_culled}) — is it on?"
+    );
 }

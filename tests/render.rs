@@ -610,3 +610,58 @@ fn a_benchmark_run_measures_its_minimum_frames_past_the_time_cap_and_no_more() {
     assert_eq!(frames(3), 3);
     assert_eq!(frames(9), 5, "no more frames than the path has");
 }
+
+#[test]
+fn the_gpus_depth_reduction_is_the_cpus_exactly_at_odd_sizes() {
+    use heritage_lod::scene::{bundled_scene_path, load_scene};
+    use heritage_lod::visibility::frame_depth::reduce;
+    use heritage_lod::visibility::Visibility;
+    let gpu = gpu();
+    // Inside a closed canopy: leaves, trunks and sky in every block, so a block's farthest pixel
+    // may be anywhere in it.
+    let scene = load_scene(&bundled_scene_path("dense-forest")).unwrap();
+    let path = scene.camera_path.as_ref().unwrap();
+    let t = path.keys[0].t_s + path.duration_s() * 0.3;
+    // 203 × 117: neither divisible by 4, so the last blocks reach past the image.
+    for size in [(203, 117), (64, 36)] {
+        let camera = path.camera_at(t, size);
+        let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+        let list =
+            Visibility::default().build_for_scene(&scene, &camera, &Techniques::default(), t);
+        headless
+            .render_image(
+                &gpu,
+                &scene.terrain,
+                &camera,
+                &list,
+                &RenderOptions::default(),
+            )
+            .unwrap();
+        let full = headless.renderer.read_static_depth(&gpu).unwrap().unwrap();
+        let sky = full.depth.iter().filter(|d| **d <= 0.0).count();
+        assert!(
+            sky > 0 && sky < full.depth.len(),
+            "something and sky both in view"
+        );
+        let on_cpu = reduce(full, 2);
+        let on_gpu = headless
+            .renderer
+            .read_static_depth_reduced(&gpu)
+            .unwrap()
+            .unwrap();
+        assert_eq!(on_gpu.level, 2);
+        assert_eq!(on_gpu.screen, size);
+        assert_eq!(
+            (on_gpu.image.width, on_gpu.image.height),
+            (size.0.div_ceil(4), size.1.div_ceil(4))
+        );
+        let differing = on_cpu
+            .image
+            .depth
+            .iter()
+            .zip(&on_gpu.image.depth)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(differing, 0, "{size:?}: texels the GPU reduced otherwise");
+    }
+}

@@ -4,6 +4,7 @@
 
 pub mod ao_pass;
 pub mod composite_pass;
+mod depth_reduce;
 pub mod exposure_meter;
 mod fullscreen;
 pub mod gpu;
@@ -197,6 +198,8 @@ pub struct Renderer {
     targets_key: Option<TargetsKey>,
     /// What the frame-depth test decided this frame, if it ran.
     frame_depth: Option<FrameDepthOutcome>,
+    /// Made the first time the frame-depth test reads depth back.
+    depth_reducer: Option<depth_reduce::DepthReducer>,
     /// Made the first time a frame asks for metering.
     exposure_meter: Option<exposure_meter::ExposureMeter>,
 }
@@ -298,6 +301,7 @@ impl Renderer {
             ao_key: None,
             targets_key: None,
             frame_depth: None,
+            depth_reducer: None,
             exposure_meter: None,
         })
     }
@@ -545,6 +549,9 @@ impl Renderer {
         if self.targets_key.is_none_or(|k| k.size != key.size) {
             self.layers = Some(FrameLayers::new(gpu, key.size, self.scene_has_movers));
             self.static_layer_key = None;
+            if let Some(reducer) = &mut self.depth_reducer {
+                reducer.forget_target();
+            }
         }
         let Some(layers) = &self.layers else {
             return;

@@ -100,6 +100,12 @@ pub const LAYER_COPY: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/layer_copy.wgsl"),
 };
 
+/// The static layer's depth reduced by 4 × 4 for the frame-depth test's read-back; self-contained.
+pub const DEPTH_REDUCE: ShaderSource = ShaderSource {
+    file_name: "depth_reduce.wgsl",
+    code: include_str!("../../shaders/depth_reduce.wgsl"),
+};
+
 /// The frame drawn at a render scale below 1, upscaled to the target; self-contained.
 pub const UPSCALE: ShaderSource = ShaderSource {
     file_name: "upscale.wgsl",
@@ -124,6 +130,7 @@ pub const ALL: &[ShaderSource] = &[
     AO,
     COMPOSITE,
     LAYER_COPY,
+    DEPTH_REDUCE,
     UPSCALE,
     OVERLAY_LAYER,
 ];

@@ -3,12 +3,13 @@
 //! others against it, the trees it could not hide. The first begins with the terrain's depth and
 //! its deferred shading, each a render pass of its own.
 
-use super::gpu::Gpu;
+use super::depth_reduce::DepthReducer;
+use super::gpu::{Gpu, WaitError};
 use super::mesh_pass::DrawGroup;
 use super::timing::Pass;
 use super::Renderer;
 use crate::camera::Camera;
-use crate::visibility::frame_depth::{self, FrameDepthOutcome};
+use crate::visibility::frame_depth::{self, DepthImage, FrameDepthOutcome, ReducedDepth};
 use crate::visibility::DrawList;
 
 impl Renderer {
@@ -87,17 +88,9 @@ impl Renderer {
         mesh.record(&mut pass, frame, shadow, DrawGroup::Late);
     }
 
-    /// The trees deferred to the frame-depth test: where the device can copy depth, the first
-    /// pass is drawn now and read back, and only the trees its depth does not hide are added;
-    /// elsewhere (GL) all of them are, untested.
+    /// The trees deferred to the frame-depth test: the first pass is drawn now, its depth
+    /// reduced and read back, and only the trees it does not hide are added.
     pub(super) fn prepare_second_pass(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
-        if !gpu.copies_depth_textures() {
-            let untested = frame_depth::all_deferred(&draw_list.deferred);
-            if let Some(mesh) = &mut self.mesh {
-                mesh.prepare_late(gpu, camera, &untested);
-            }
-            return;
-        }
         let (depth, readback_ms) =
             self.draw_and_read_depth(gpu, |r, e| r.record_first_pass(e, false));
         let mut outcome = match (depth, &self.mesh) {
@@ -163,24 +156,51 @@ impl Renderer {
             .map(|o| std::mem::take(&mut o.seen))
     }
 
-    /// Records with `record`, submits, waits, and reads the static layer's depth back; returns it
-    /// (`None` if the device failed) and the read-back's milliseconds (the pass's own time is the
-    /// GPU's, in its timestamps).
+    /// The static layer's depth as last drawn, whole (diagnostics and tests; waits for the GPU):
+    /// copied, or where depth cannot be copied (GL) drawn into a float target and read.
+    pub fn read_static_depth(&self, gpu: &Gpu) -> Option<Result<DepthImage, WaitError>> {
+        let layers = self.layers.as_ref()?;
+        if gpu.copies_depth_textures() {
+            return Some(layers.static_layer.read_depth(gpu));
+        }
+        let copy =
+            DepthReducer::copier(gpu).read(gpu, &layers.static_layer.depth_view, layers.size);
+        Some(copy.map(|d| d.image))
+    }
+
+    /// The static layer's depth as last drawn, reduced on the GPU as the frame-depth test reads it.
+    pub fn read_static_depth_reduced(
+        &mut self,
+        gpu: &Gpu,
+    ) -> Option<Result<ReducedDepth, WaitError>> {
+        let layers = self.layers.as_ref()?;
+        let reducer = self
+            .depth_reducer
+            .get_or_insert_with(|| DepthReducer::new(gpu));
+        Some(reducer.read(gpu, &layers.static_layer.depth_view, layers.size))
+    }
+
+    /// Records with `record`, submits, waits, and reads the static layer's depth back reduced
+    /// ([`DepthReducer`]); returns it (`None` if the device failed) and the milliseconds of the
+    /// reduction and read-back (the pass's own time is the GPU's, in its timestamps).
     fn draw_and_read_depth(
         &mut self,
         gpu: &Gpu,
         record: impl FnOnce(&mut Self, &mut wgpu::CommandEncoder),
-    ) -> (Option<frame_depth::DepthImage>, f64) {
+    ) -> (Option<ReducedDepth>, f64) {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         record(self, &mut encoder);
         gpu.queue.submit([encoder.finish()]);
         let drawn = gpu.wait();
         let started = std::time::Instant::now();
+        let reducer = self
+            .depth_reducer
+            .get_or_insert_with(|| DepthReducer::new(gpu));
         let depth = self
             .layers
             .as_ref()
             .filter(|_| drawn.is_ok())
-            .and_then(|l| l.static_layer.read_depth(gpu).ok());
+            .and_then(|l| reducer.read(gpu, &l.static_layer.depth_view, l.size).ok());
         (depth, started.elapsed().as_secs_f64() * 1e3)
     }
 }

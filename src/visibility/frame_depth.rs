@@ -24,10 +24,32 @@ pub struct DepthImage {
     pub depth: Vec<f32>,
 }
 
+/// A frame's depth already reduced `level` times: each texel the farthest depth of its
+/// 2^level × 2^level block of a `screen`-sized frame (what the GPU's reduction reads back;
+/// level 0 is the depth itself).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReducedDepth {
+    pub image: DepthImage,
+    pub level: u32,
+    pub screen: (u32, u32),
+}
+
+impl From<DepthImage> for ReducedDepth {
+    fn from(image: DepthImage) -> Self {
+        Self {
+            screen: (image.width, image.height),
+            image,
+            level: 0,
+        }
+    }
+}
+
 /// Each level halves the one below; a texel holds the farthest (smallest reversed-Z) depth of the
-/// pixels it covers.
+/// pixels it covers. It starts at the level its depth was reduced to.
 pub struct FarthestDepthPyramid {
     levels: Vec<DepthImage>,
+    first_level: u32,
+    screen: (u32, u32),
 }
 
 /// Relative margin in favour of drawing: the box's projected depth and the rasterised depth are
@@ -38,7 +60,12 @@ const DEPTH_MARGIN: f32 = 1.0e-4;
 const TEXELS_PER_AXIS: u32 = 16;
 
 impl FarthestDepthPyramid {
-    pub fn new(image: DepthImage) -> Self {
+    pub fn new(depth: impl Into<ReducedDepth>) -> Self {
+        let ReducedDepth {
+            image,
+            level: first_level,
+            screen,
+        } = depth.into();
         let mut levels = vec![image];
         while let Some(last) = levels.last() {
             if last.width <= 1 && last.height <= 1 {
@@ -47,26 +74,29 @@ impl FarthestDepthPyramid {
             let next = halve(last);
             levels.push(next);
         }
-        Self { levels }
+        Self {
+            levels,
+            first_level,
+            screen,
+        }
     }
 
     /// Whether everything drawn over the box's screen rectangle is nearer than the box: then
     /// nothing inside it can be seen. Boxes reaching behind the near plane are never hidden.
     pub fn hides(&self, camera: &Camera, box_min_m: DVec3, box_max_m: DVec3) -> bool {
-        let Some(base) = self.levels.first() else {
+        let (width, height) = self.screen;
+        let Some(rect) = screen_rect(camera, box_min_m, box_max_m, width, height) else {
             return false;
         };
-        let Some(rect) = screen_rect(camera, box_min_m, box_max_m, base.width, base.height) else {
-            return false;
-        };
-        // The coarsest level at which the rectangle spans at most a few texels per axis.
-        let mut level = 0;
+        // The coarsest level at which the rectangle spans at most a few texels per axis (or the
+        // first there is, which spans fewer).
+        let mut level = self.first_level;
         while (rect.x1 >> level) - (rect.x0 >> level) + 1 > TEXELS_PER_AXIS
             || (rect.y1 >> level) - (rect.y0 >> level) + 1 > TEXELS_PER_AXIS
         {
             level += 1;
         }
-        let Some(image) = self.levels.get(level as usize) else {
+        let Some(image) = self.levels.get((level - self.first_level) as usize) else {
             return false;
         };
         let mut farthest = f32::INFINITY;
@@ -134,6 +164,20 @@ fn screen_rect(
     })
 }
 
+/// `image` reduced `levels` times on the CPU: what the GPU's reduction computes (tests compare them).
+pub fn reduce(image: DepthImage, levels: u32) -> ReducedDepth {
+    let screen = (image.width, image.height);
+    let mut image = image;
+    for _ in 0..levels {
+        image = halve(&image);
+    }
+    ReducedDepth {
+        image,
+        level: levels,
+        screen,
+    }
+}
+
 /// The next level: each texel the farthest of the (up to) four below it.
 fn halve(image: &DepthImage) -> DepthImage {
     let (w, h) = (image.width.div_ceil(2), image.height.div_ceil(2));
@@ -184,7 +228,7 @@ pub struct FrameDepthStats {
 }
 
 /// The trees of `drawn` the frame's final depth does not hide: what the next frame draws first.
-pub fn seen_in(depth: DepthImage, camera: &Camera, drawn: &[&[DrawnTree]]) -> HashSet<u32> {
+pub fn seen_in(depth: ReducedDepth, camera: &Camera, drawn: &[&[DrawnTree]]) -> HashSet<u32> {
     let pyramid = FarthestDepthPyramid::new(depth);
     drawn
         .iter()
@@ -224,7 +268,7 @@ pub fn add_draws(batches: &mut Vec<InstanceBatch>, tree: &DeferredTree) {
 /// Tests the deferred trees (and, for the next frame, the first pass's) against `depth`.
 /// `triangles(model, level)` prices a draw for the stats.
 pub fn test_deferred(
-    depth: DepthImage,
+    depth: ReducedDepth,
     camera: &Camera,
     deferred: &[DeferredTree],
     drawn: &[DrawnTree],
@@ -348,6 +392,65 @@ mod tests {
     }
 
     #[test]
+    fn a_pyramid_from_reduced_depth_hides_only_what_the_full_one_hides() {
+        let c = camera();
+        // Surfaces 10–17 m away, with single pixels of sky in the left quarter.
+        let depth = (0..64 * 64)
+            .map(|i| {
+                let (x, y) = (i % 64, i / 64);
+                let sky = x < 16 && (x * 7 + y * 13) % 23 == 0;
+                if sky {
+                    0.0
+                } else {
+                    depth_at(&c, 10.0 + ((x + y) % 8) as f32)
+                }
+            })
+            .collect();
+        let image = DepthImage {
+            width: 64,
+            height: 64,
+            depth,
+        };
+        let full = FarthestDepthPyramid::new(image.clone());
+        let reduced = FarthestDepthPyramid::new(ReducedDepth {
+            image: halve(&halve(&image)),
+            level: 2,
+            screen: (64, 64),
+        });
+        let (mut hidden, mut coarse_hidden, mut coarse_kept) = (0, 0, 0);
+        for step in 0..2000 {
+            let x = f64::from(step % 41) - 20.0;
+            let y = f64::from((step / 41) % 7) * 4.0 - 12.0;
+            let half = 0.25 + f64::from(step % 5) * 2.5;
+            let z = -30.0 - f64::from(step % 13) * 3.0;
+            let (lo, hi) = (
+                DVec3::new(x - half, y - half, z - half),
+                DVec3::new(x + half, y + half, z + half),
+            );
+            let (f, r) = (full.hides(&c, lo, hi), reduced.hides(&c, lo, hi));
+            assert!(
+                !r || f,
+                "the reduced pyramid hid a box the full one keeps: {lo} {hi}"
+            );
+            hidden += u32::from(r);
+            // Where the full pyramid reads level 2 or coarser anyway, both read the same texels.
+            if let Some(rect) = screen_rect(&c, lo, hi, 64, 64) {
+                if (rect.x1 >> 1) - (rect.x0 >> 1) + 1 > TEXELS_PER_AXIS
+                    || (rect.y1 >> 1) - (rect.y0 >> 1) + 1 > TEXELS_PER_AXIS
+                {
+                    assert_eq!(f, r, "{lo} {hi}");
+                    coarse_hidden += u32::from(r);
+                    coarse_kept += u32::from(!r);
+                }
+            }
+        }
+        assert!(
+            hidden > 100 && coarse_hidden > 10 && coarse_kept > 10,
+            "{hidden} hidden; coarse boxes {coarse_hidden} hidden, {coarse_kept} kept"
+        );
+    }
+
+    #[test]
     fn the_outcome_draws_survivors_and_remembers_what_was_seen() {
         let c = camera();
         let draw = InstanceDraw {
@@ -372,7 +475,7 @@ mod tests {
             box_max_m: hi,
         }];
         let out = test_deferred(
-            wall(&c, 20.0),
+            wall(&c, 20.0).into(),
             &c,
             &[tree(1, -40.0), tree(2, -12.0)],
             &drawn,
