@@ -79,6 +79,34 @@ pub fn world_box(b: Aabb, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3
     (lo, hi)
 }
 
+/// World box of the impostor card, which turns about the origin to face the camera: a disc of its
+/// half-width.
+fn impostor_box(model: &Model, position_m: DVec3, scale: f32) -> (DVec3, DVec3) {
+    let [half, bottom, top] = model.impostor_extent();
+    let card = Aabb {
+        min: Vec3::new(-half, bottom, -half),
+        max: Vec3::new(half, top, half),
+    };
+    world_box(card, position_m, 0.0, scale)
+}
+
+/// World box of what drawing `model` at `level` draws (`None`: its impostor), turned, scaled
+/// and placed: tighter than the culling box, which holds every level and the impostor.
+pub fn level_box(
+    model: &Model,
+    level: Option<usize>,
+    position_m: DVec3,
+    yaw_rad: f32,
+    scale: f32,
+) -> (DVec3, DVec3) {
+    match level.map(|l| model.level_bounds.get(l).copied()) {
+        None => impostor_box(model, position_m, scale),
+        Some(Some(b)) if !b.is_empty() => world_box(b, position_m, yaw_rad, scale),
+        // A level the model lacks, or an empty one: the box of everything.
+        Some(_) => culling_box(model, position_m, yaw_rad, scale),
+    }
+}
+
 /// The box an instance is culled by: every level turned, and the impostor, a camera-facing card about
 /// the origin (so a disc of its half-width), when the model has one. An empty model is a point.
 fn culling_box(model: &Model, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3, DVec3) {
@@ -88,12 +116,7 @@ fn culling_box(model: &Model, position_m: DVec3, yaw_rad: f32, scale: f32) -> (D
     }
     let (mut lo, mut hi) = world_box(b, position_m, yaw_rad, scale);
     if model.impostor_below_px.is_some() {
-        let [half, bottom, top] = model.impostor_extent();
-        let card = Aabb {
-            min: Vec3::new(-half, bottom, -half),
-            max: Vec3::new(half, top, half),
-        };
-        let (card_lo, card_hi) = world_box(card, position_m, 0.0, scale);
+        let (card_lo, card_hi) = impostor_box(model, position_m, scale);
         lo = lo.min(card_lo);
         hi = hi.max(card_hi);
     }
@@ -213,6 +236,51 @@ mod tests {
     use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
     use crate::mesh::tree_gen::{generate_tree, TreeParams};
     use crate::scene::model::ModelRole;
+
+    #[test]
+    fn a_level_box_holds_that_level_and_no_more_than_the_culling_box() {
+        let mesh = generate_tree(&TreeParams {
+            target_triangles: 4000,
+            ..Default::default()
+        });
+        let model = Model::new(
+            "tree",
+            ModelRole::Tree,
+            LodChain::simplified(mesh, &BUILT_FRACTIONS, FoliageLevels::BillboardClouds),
+        );
+        let position = DVec3::new(120.0, 35.0, -40.0);
+        let mut tighter = 0;
+        for yaw_deg in [0.0f32, 17.0, 45.0, 133.0, 260.0] {
+            let yaw = yaw_deg.to_radians();
+            let i = Instance::new(0, &model, position, yaw, 1.3);
+            let (clo, chi) = i.box_m();
+            for (l, level) in model.chain.levels.iter().enumerate() {
+                let (lo, hi) = level_box(&model, Some(l), position, yaw, 1.3);
+                let inside = |p: DVec3| p.cmpge(lo - 1e-4).all() && p.cmple(hi + 1e-4).all();
+                for v in &level.mesh.vertices {
+                    let p = i.to_world(Vec3::from(v.position));
+                    assert!(
+                        inside(p),
+                        "level {l}, yaw {yaw_deg}: vertex {p} outside {lo}..{hi}"
+                    );
+                }
+                assert!(lo.cmpge(clo - 1e-4).all() && hi.cmple(chi + 1e-4).all());
+                tighter +=
+                    usize::from((hi - lo).element_product() < 0.9 * (chi - clo).element_product());
+            }
+            // The impostor's: the card at every facing.
+            let (lo, hi) = level_box(&model, None, position, yaw, 1.3);
+            let [half, bottom, top] = model.impostor_extent();
+            for facing_deg in (0..360).step_by(15) {
+                let (s, c) = (facing_deg as f32).to_radians().sin_cos();
+                for (x, y) in [(-half, bottom), (half, bottom), (-half, top), (half, top)] {
+                    let p = position + (Vec3::new(c * x, y, s * x) * 1.3).as_dvec3();
+                    assert!(p.cmpge(lo - 1e-4).all() && p.cmple(hi + 1e-4).all());
+                }
+            }
+        }
+        assert!(tighter > 0, "no level box is tighter than the culling box");
+    }
 
     #[test]
     fn the_culling_box_holds_every_level_and_the_impostor_and_is_lower_than_the_spheres_cube() {

@@ -28,6 +28,9 @@ pub struct Model {
     /// Box around every level (a thinned level's cards may reach past level 0's), model space:
     /// what an instance's culling box is made from.
     pub levels_bounds: Aabb,
+    /// Each mesh level's own box, model space: what the frame-depth test tests a tree by, since it
+    /// knows which levels the tree is drawn at.
+    pub level_bounds: Vec<Aabb>,
 }
 
 /// Default impostor switch: a tree smaller than this on screen is a billboard.
@@ -96,6 +99,7 @@ impl Model {
             .fold(chain.bounds, |b, level| b.union(level.mesh.bounds()));
         Self {
             levels_bounds,
+            level_bounds: chain.levels.iter().map(|l| l.mesh.bounds()).collect(),
             name: name.to_string(),
             role,
             chain,

@@ -24,7 +24,7 @@ use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
 use crate::camera::Camera;
 use crate::scene::cpg::OUTDOORS;
-use crate::scene::instance::Instance;
+use crate::scene::instance::{level_box, Instance};
 use crate::scene::model::Model;
 use crate::scene::Objects;
 
@@ -273,11 +273,23 @@ impl<'a> Collector<'a> {
         }
         self.stats.visible += 1;
         let entries = self.levels_for(instance);
-        let (lo, hi) = instance.box_m();
+        let model = &self.models[instance.model as usize];
+        let impostor = model.chain.levels.len();
+        // The frame-depth test knows the levels drawn, so it tests their own boxes, not the
+        // culling box of every level and the impostor's disc.
+        let drawn_box = || {
+            entries.iter().fold(
+                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                |(lo, hi), (list, d)| {
+                    let level = (*list != impostor).then_some(*list);
+                    let (l, h) = level_box(model, level, d.position_m, d.yaw_rad, d.scale);
+                    (lo.min(l), hi.max(h))
+                },
+            )
+        };
         let defer = tree.filter(|t| self.params.seen_last_frame.is_some_and(|s| !s.contains(t)));
         if let Some(tree) = defer {
-            let model = &self.models[instance.model as usize];
-            let impostor = model.chain.levels.len();
+            let (lo, hi) = drawn_box();
             let draws = entries
                 .into_iter()
                 .map(|(list, draw)| {
@@ -298,6 +310,7 @@ impl<'a> Collector<'a> {
             return;
         }
         if let (Some(tree), Some(_)) = (tree, self.params.seen_last_frame) {
+            let (lo, hi) = drawn_box();
             self.drawn_trees.push(DrawnTree {
                 tree,
                 box_min_m: lo,
