@@ -5,7 +5,7 @@
 
 use super::gpu::{Gpu, WaitError};
 use super::shaders::DEPTH_REDUCE;
-use crate::visibility::frame_depth::{DepthImage, ReducedDepth};
+use crate::visibility::frame_depth::{DepthImage, ReducedDepth, IMPRECISE_DEPTH_ERROR};
 
 /// Pyramid levels the GPU reduces (each halves the image per axis): 4 × 4 pixels a texel.
 pub const REDUCED_LEVELS: u32 = 2;
@@ -110,6 +110,8 @@ impl DepthReducer {
     }
 
     /// Reduces `depth` (a `screen`-sized depth view) and reads the result back, waiting for the GPU.
+    /// The target and its bind group are kept for the next call of the same size: call
+    /// [`DepthReducer::forget_target`] when the view is replaced.
     pub fn read(
         &mut self,
         gpu: &Gpu,
@@ -146,6 +148,11 @@ impl DepthReducer {
             },
             level: self.levels,
             screen,
+            depth_error: if gpu.depth_is_precise() {
+                0.0
+            } else {
+                IMPRECISE_DEPTH_ERROR
+            },
         })
     }
 }

@@ -157,7 +157,8 @@ impl Renderer {
     }
 
     /// The static layer's depth as last drawn, whole (diagnostics and tests; waits for the GPU):
-    /// copied, or where depth cannot be copied (GL) drawn into a float target and read.
+    /// copied, or where depth cannot be copied (GL) drawn as the floats' bits into an integer
+    /// target and read.
     pub fn read_static_depth(&self, gpu: &Gpu) -> Option<Result<DepthImage, WaitError>> {
         let layers = self.layers.as_ref()?;
         if gpu.copies_depth_textures() {

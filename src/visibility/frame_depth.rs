@@ -32,7 +32,17 @@ pub struct ReducedDepth {
     pub image: DepthImage,
     pub level: u32,
     pub screen: (u32, u32),
+    /// How far a stored depth may be from the one the same surface would get at another pixel or
+    /// in another draw, absolute: 0 where the device stores z/w as computed, more where it
+    /// rewrites it ([`IMPRECISE_DEPTH_ERROR`]).
+    pub depth_error: f32,
 }
+
+/// The absolute error of a stored reversed-Z depth on wgpu's GL backend, which writes clip z as
+/// `2z − w` for GL's −1..1 range: with an infinite far plane that cancels to a few units of the
+/// last place of 1.0 (≈ 1.2e-7 each) whatever the distance, so far away the relative margin alone
+/// no longer covers it. Eight such units, in favour of drawing.
+pub const IMPRECISE_DEPTH_ERROR: f32 = 1.0e-6;
 
 impl From<DepthImage> for ReducedDepth {
     fn from(image: DepthImage) -> Self {
@@ -40,6 +50,7 @@ impl From<DepthImage> for ReducedDepth {
             screen: (image.width, image.height),
             image,
             level: 0,
+            depth_error: 0.0,
         }
     }
 }
@@ -50,6 +61,7 @@ pub struct FarthestDepthPyramid {
     levels: Vec<DepthImage>,
     first_level: u32,
     screen: (u32, u32),
+    depth_error: f32,
 }
 
 /// Relative margin in favour of drawing: the box's projected depth and the rasterised depth are
@@ -65,6 +77,7 @@ impl FarthestDepthPyramid {
             image,
             level: first_level,
             screen,
+            depth_error,
         } = depth.into();
         let mut levels = vec![image];
         while let Some(last) = levels.last() {
@@ -78,6 +91,7 @@ impl FarthestDepthPyramid {
             levels,
             first_level,
             screen,
+            depth_error,
         }
     }
 
@@ -106,7 +120,7 @@ impl FarthestDepthPyramid {
                 farthest = farthest.min(image.depth[row + x as usize]);
             }
         }
-        rect.nearest_depth * (1.0 + DEPTH_MARGIN) < farthest
+        rect.nearest_depth * (1.0 + DEPTH_MARGIN) + self.depth_error < farthest
     }
 }
 
@@ -175,6 +189,7 @@ pub fn reduce(image: DepthImage, levels: u32) -> ReducedDepth {
         image,
         level: levels,
         screen,
+        depth_error: 0.0,
     }
 }
 
@@ -221,7 +236,8 @@ pub struct FrameDepthStats {
     pub culled: u32,
     /// Triangles the culled trees would have drawn.
     pub culled_triangles: u64,
-    /// Copying the first pass's depth to the CPU, milliseconds (after the first pass finished).
+    /// Reducing the depth on the GPU and copying it to the CPU, milliseconds, after the first
+    /// pass and after the second (each once it finished).
     pub readback_ms: f64,
     /// Building the pyramid and testing every deferred and first-pass tree, milliseconds.
     pub test_ms: f64,
@@ -371,6 +387,27 @@ mod tests {
     }
 
     #[test]
+    fn an_imprecise_depth_keeps_a_far_box_just_behind_a_wall() {
+        let c = camera();
+        // 2 km away, the box's nearest face 1 m behind the wall: about 5e-8 apart in depth.
+        let (lo, hi) = cube(-2003.0, 2.0);
+        let exact = FarthestDepthPyramid::new(wall(&c, 2000.0));
+        assert!(exact.hides(&c, lo, hi));
+        let imprecise = FarthestDepthPyramid::new(ReducedDepth {
+            depth_error: IMPRECISE_DEPTH_ERROR,
+            ..wall(&c, 2000.0).into()
+        });
+        assert!(!imprecise.hides(&c, lo, hi));
+        // Near, the same gap is far above the error.
+        let near_wall = FarthestDepthPyramid::new(ReducedDepth {
+            depth_error: IMPRECISE_DEPTH_ERROR,
+            ..wall(&c, 20.0).into()
+        });
+        let (lo, hi) = cube(-23.0, 2.0);
+        assert!(near_wall.hides(&c, lo, hi));
+    }
+
+    #[test]
     fn a_box_reaching_the_near_plane_is_never_hidden() {
         let c = camera();
         let pyramid = FarthestDepthPyramid::new(wall(&c, 0.5));
@@ -416,6 +453,7 @@ mod tests {
             image: halve(&halve(&image)),
             level: 2,
             screen: (64, 64),
+            depth_error: 0.0,
         });
         let (mut hidden, mut coarse_hidden, mut coarse_kept) = (0, 0, 0);
         for step in 0..2000 {
