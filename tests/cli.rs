@@ -601,7 +601,8 @@ fn the_viewer_flies_a_path_and_exits_with_a_screenshot_with_and_without_the_over
             "--path".as_ref(),
             path.as_os_str(),
             "--exit-after".as_ref(),
-            "3".as_ref(),
+            // Time for a few frames even on a loaded machine (3 s gave a grey one).
+            "6".as_ref(),
             "--screenshot".as_ref(),
             shot.as_os_str(),
         ];
@@ -799,7 +800,10 @@ fn bench_quick_writes_a_results_folder_that_round_trips_and_never_overwrites() {
     let out = dir.path().join("runs");
     let run = || {
         common::results_folder(&common::stdout_of_success(
-            heritage_lod().args(["bench", "--quick", "--out"]).arg(&out),
+            // No time cap: the frames counted below must not depend on this machine's speed.
+            heritage_lod()
+                .args(["bench", "--quick", "--max-seconds", "600", "--out"])
+                .arg(&out),
         ))
     };
     let first = run();
@@ -968,7 +972,8 @@ fn the_overlays_frame_rate_is_the_wall_time_between_presented_frames() {
     let args: Vec<&std::ffi::OsStr> = vec![
         "terrain".as_ref(),
         "--exit-after".as_ref(),
-        "5".as_ref(),
+        // Long enough for several 400 ms frames on a loaded machine.
+        "8".as_ref(),
         "--frame-delay-ms".as_ref(),
         "400".as_ref(),
         "--target-fps".as_ref(),
