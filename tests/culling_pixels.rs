@@ -177,6 +177,7 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     let mut failures = Vec::new();
     let mut culled_total = 0u64;
     let mut frame_depth_culled = 0u64;
+    let mut frame_depth_clusters = 0u64;
     for name in BUNDLED_SCENES {
         let mut scene = load_scene(&bundled_scene_path(name)).unwrap();
         // The patches this adapter draws in the commands (8 cells on a CPU rasteriser).
@@ -211,6 +212,7 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
             // The next pose's first pass: what this one saw (the first 30 poses are a flight).
             occluding.remember_seen_trees(headless.renderer.take_seen_trees());
             let hidden_by_frame_depth = stats.frame_depth.map_or(0, |f| f.culled);
+            frame_depth_clusters += u64::from(stats.frame_depth.map_or(0, |f| f.culled_clusters));
             culled_total += u64::from(hidden_by_frame_depth);
             scene_culled += u64::from(hidden_by_frame_depth);
             frame_depth_culled += u64::from(hidden_by_frame_depth);
@@ -244,5 +246,13 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     assert!(
         frame_depth_culled > 1000,
         "the frame-depth test hid almost no tree ({frame_depth_culled}) — is it on?"
+    );
+    // And parts of trees it could not hide whole (their clusters).
+    assert!(
+        frame_depth_clusters > 300,
+        "the frame-depth test hid almost no cluster ({frame_depth_clusters})"
+    );
+    eprintln!(
+        "frame-depth test: {frame_depth_culled} trees and {frame_depth_clusters} clusters hidden"
     );
 }

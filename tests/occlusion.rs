@@ -7,7 +7,16 @@ mod common;
 
 use glam::{DVec3, Vec2, Vec4};
 use heritage_lod::camera::Camera;
+use heritage_lod::mesh::clusters::non_empty;
+use heritage_lod::mesh::lod::LodChain;
+use heritage_lod::mesh::tree_gen::{generate_tree, TreeParams};
 use heritage_lod::rng::Rng;
+use heritage_lod::scene::instance::{Instance, InstanceGrid};
+use heritage_lod::scene::model::{Model, ModelRole};
+use heritage_lod::scene::Objects;
+use heritage_lod::visibility::instances::{
+    select_instances, InstanceParams, SeenTrees, SelectedInstances, FADE_BAND,
+};
 use heritage_lod::visibility::occlusion::hiz::{HiZ, PixelRect};
 use heritage_lod::visibility::occlusion::raster::{DepthBuffer, MaskedDepth, ScreenVertex};
 use heritage_lod::visibility::{Techniques, Visibility};
@@ -467,4 +476,82 @@ fn forgetting_the_last_frame_redraws_the_static_occluders_for_the_same_camera() 
     assert!(reused(&mut visibility), "an unchanged view keeps D_static");
     visibility.forget_last_frame();
     assert!(!reused(&mut visibility));
+}
+
+/// One full-detail tree 30 m north of a camera looking at it, and the stage's inputs.
+fn one_full_detail_tree() -> (Objects, Camera) {
+    let mesh = generate_tree(&TreeParams {
+        target_triangles: 8000,
+        ..Default::default()
+    });
+    let model = Model::new("tree", ModelRole::Tree, LodChain::single(mesh));
+    let tree = Instance::new(0, &model, DVec3::new(0.0, 0.0, -30.0), 0.3, 1.0);
+    let objects = Objects {
+        tree_grid: InstanceGrid::build(&[tree], 48.0),
+        trees: vec![tree],
+        models: vec![model],
+        ..Objects::default()
+    };
+    (
+        objects,
+        Camera::new(DVec3::new(0.0, 5.0, 0.0), 0.0, 0.0, (640, 360)),
+    )
+}
+
+fn select(objects: &Objects, camera: &Camera, seen: &SeenTrees) -> SelectedInstances {
+    let params = InstanceParams {
+        camera,
+        frustum: None,
+        portal: None,
+        occlusion: None,
+        lod: false,
+        tau_px: 1.0,
+        fade_band: FADE_BAND,
+        seen_last_frame: Some(seen),
+    };
+    select_instances(objects, &[], &params)
+}
+
+#[test]
+fn a_tree_seen_in_part_draws_those_clusters_first_and_defers_the_rest() {
+    let (objects, camera) = one_full_detail_tree();
+    let clusters = non_empty(&objects.models[0].level_clusters[0]);
+    assert!(clusters.count_ones() >= 4, "clusters {clusters:b}");
+    // Not seen: deferred whole, every cluster waiting.
+    let out = select(&objects, &camera, &SeenTrees::new());
+    assert!(out.batches.is_empty());
+    assert_eq!(out.deferred.len(), 1);
+    assert!(out.deferred[0].whole);
+    assert_eq!(out.deferred[0].clusters.len() as u32, clusters.count_ones());
+    // Seen whole: one whole batch, nothing deferred.
+    let out = select(&objects, &camera, &SeenTrees::from([(0, u64::MAX)]));
+    assert!(out.deferred.is_empty());
+    assert_eq!(out.batches.len(), 1);
+    assert_eq!(out.batches[0].cluster, None);
+    // Seen in part: a batch per seen cluster, the others deferred without the tree's box test.
+    let lowest = clusters & clusters.wrapping_neg();
+    let out = select(&objects, &camera, &SeenTrees::from([(0, lowest | 1 << 63)]));
+    let first: Vec<_> = out.batches.iter().map(|b| b.cluster).collect();
+    assert_eq!(first, vec![Some(lowest.trailing_zeros() as u8)]);
+    assert_eq!(out.deferred.len(), 1);
+    assert!(!out.deferred[0].whole);
+    let waiting = out.deferred[0]
+        .clusters
+        .iter()
+        .fold(0, |m, c| m | 1 << c.cluster);
+    assert_eq!(waiting, clusters & !lowest);
+    assert_eq!(out.drawn_trees[0].clusters.len(), 1);
+    // Each cluster's box holds its triangles and is within the tree's.
+    let tree = &objects.trees[0];
+    let level = &objects.models[0].chain.levels[0].mesh;
+    for c in &out.deferred[0].clusters {
+        let range = objects.models[0].level_clusters[0][c.cluster as usize];
+        let indices = &level.indices[range.first_index as usize..][..range.index_count as usize];
+        for &i in indices {
+            let p = tree.to_world(glam::Vec3::from(level.vertices[i as usize].position));
+            assert!(p.cmpge(c.min_m - 1e-4).all() && p.cmple(c.max_m + 1e-4).all());
+        }
+        assert!(c.min_m.cmpge(out.deferred[0].box_min_m - 1e-4).all());
+        assert!(c.max_m.cmple(out.deferred[0].box_max_m + 1e-4).all());
+    }
 }

@@ -121,6 +121,7 @@ impl Sums {
         self.culled.occlusion += f64::from(list.stats.culled_by_occlusion());
         if let Some(f) = frame.stats.frame_depth {
             self.culled.frame_depth += f64::from(f.culled);
+            self.culled.frame_depth_clusters += f64::from(f.culled_clusters);
             self.frame_depth_ms.0 += f.readback_ms;
             self.frame_depth_ms.1 += f.test_ms;
         }
@@ -160,6 +161,7 @@ impl Sums {
                 portal: self.culled.portal / n,
                 occlusion: self.culled.occlusion / n,
                 frame_depth: self.culled.frame_depth / n,
+                frame_depth_clusters: self.culled.frame_depth_clusters / n,
             },
             stage_ms_mean: stages
                 .iter()

@@ -174,6 +174,9 @@ pub struct Culled {
     /// Trees hidden by the frame's own depth (the two-pass test); 0 in files from before it.
     #[serde(default)]
     pub frame_depth: f64,
+    /// Clusters of trees not hidden whole that the frame's depth hid; 0 in files from before it.
+    #[serde(default)]
+    pub frame_depth_clusters: f64,
 }
 
 /// Nearest-rank percentile `p` (0..=1) of `sorted` (ascending); NaN when empty.
@@ -439,6 +442,7 @@ pub(crate) mod tests {
                 portal: 0.0,
                 occlusion: 5.0,
                 frame_depth: 2.0,
+                frame_depth_clusters: 3.0,
             },
             visibility_cpu_ms_mean: 1.5,
             visibility_ms: [("selection".to_string(), 0.5)].into_iter().collect(),

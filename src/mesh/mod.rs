@@ -8,6 +8,7 @@
 pub mod billboard_cloud;
 pub mod bvh;
 mod cloud_bake;
+pub mod clusters;
 pub mod distance;
 pub mod foliage;
 pub mod glb_write;

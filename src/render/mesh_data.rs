@@ -20,6 +20,19 @@ pub(super) struct LevelRange {
     /// Whether the level reads the billboard clouds' atlas (a cloud level: `BAKED_NORMALS`
     /// materials), so it is drawn with the pipelines that carry the atlas code.
     pub(super) reads_atlas: bool,
+    /// The level's clusters as (first index within the level, index count); empty when it has none.
+    pub(super) clusters: Vec<(u32, u32)>,
+}
+
+impl LevelRange {
+    /// The indices that draw the level, or only its cluster `cluster` (the whole level where it
+    /// has no such cluster): first index, count.
+    pub(super) fn indices(&self, cluster: Option<u8>) -> (u32, u32) {
+        match cluster.and_then(|k| self.clusters.get(k as usize)) {
+            Some(&(first, count)) => (self.first_index + first, count),
+            None => (self.first_index, self.index_count),
+        }
+    }
 }
 
 /// A batch's instances as uploaded: camera-relative (computed in f64), nearest first.
@@ -73,8 +86,12 @@ pub(super) fn upload_levels(
     let mut vertices: Vec<Vertex> = Vec::new();
     let mut indices: Vec<u32> = Vec::new();
     let mut levels = Vec::new();
-    for level in &model.chain.levels {
+    for (l, level) in model.chain.levels.iter().enumerate() {
+        let clusters = model.level_clusters.get(l).map_or(Vec::new(), |c| {
+            c.iter().map(|c| (c.first_index, c.index_count)).collect()
+        });
         levels.push(LevelRange {
+            clusters,
             first_index: indices.len() as u32,
             index_count: level.mesh.indices.len() as u32,
             base_vertex: vertices.len() as i32,

@@ -61,6 +61,7 @@ pub enum DrawGroup {
 struct DrawRange {
     model: usize,
     level: BatchLevel,
+    cluster: Option<u8>,
     instances: std::ops::Range<u32>,
     group: DrawGroup,
     /// Drawn in the depth pre-pass first, then lit with an `Equal` depth test.
@@ -232,6 +233,7 @@ impl MeshPass {
             let draw = DrawRange {
                 model: batch.model as usize,
                 level: batch.level,
+                cluster: batch.cluster,
                 instances: first..self.rows.len() as u32,
                 group,
                 prepassed,
@@ -270,15 +272,16 @@ impl MeshPass {
         self.dynamic_models.get(model).copied().unwrap_or(false)
     }
 
-    /// Triangles one instance of `model` draws at `level` (an impostor is one quad).
-    pub fn level_triangles(&self, model: u32, level: BatchLevel) -> u64 {
+    /// Triangles one instance of `model` draws at `level`, whole or only its `cluster` (an
+    /// impostor is one quad).
+    pub fn draw_triangles(&self, model: u32, level: BatchLevel, cluster: Option<u8>) -> u64 {
         match level {
             BatchLevel::Impostor => 2,
             BatchLevel::Mesh(l) => self
                 .models
                 .get(model as usize)
                 .and_then(|m| m.level(l))
-                .map_or(0, |r| u64::from(r.index_count / 3)),
+                .map_or(0, |r| u64::from(r.indices(cluster).1 / 3)),
         }
     }
 
@@ -357,7 +360,8 @@ impl MeshPass {
                 BatchLevel::Mesh(level) => {
                     pass.set_pipeline(pipelines(draw).mesh(model.level_reads_atlas(level)));
                     pass.set_vertex_buffer(1, self.instances.slice());
-                    self.draw_level(pass, draw.model, level, draw.instances.clone());
+                    let instances = draw.instances.clone();
+                    self.draw_level(pass, draw.model, level, draw.cluster, instances);
                 }
                 BatchLevel::Impostor => {
                     pass.set_pipeline(&pipelines(draw).impostor);
@@ -369,14 +373,15 @@ impl MeshPass {
         pass.pop_debug_group();
     }
 
-    /// Draws mesh level `level` of model `model` (its geometry and bind group 1) for `instances` of
-    /// the instance buffer bound at vertex slot 1. The coarsest level stands in for a level the model
-    /// lacks.
+    /// Draws mesh level `level` of model `model` (its geometry and bind group 1), whole or only its
+    /// `cluster`, for `instances` of the instance buffer bound at vertex slot 1. The coarsest level
+    /// stands in for a level the model lacks.
     pub(super) fn draw_level(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         model: usize,
         level: u32,
+        cluster: Option<u8>,
         instances: std::ops::Range<u32>,
     ) {
         let Some(model) = self.models.get(model) else {
@@ -388,11 +393,8 @@ impl MeshPass {
         pass.set_bind_group(1, &model.bind_group, &[]);
         pass.set_vertex_buffer(0, model.vertices.slice(..));
         pass.set_index_buffer(model.indices.slice(..), wgpu::IndexFormat::Uint32);
-        pass.draw_indexed(
-            range.first_index..range.first_index + range.index_count,
-            range.base_vertex,
-            instances,
-        );
+        let (first, count) = range.indices(cluster);
+        pass.draw_indexed(first..first + count, range.base_vertex, instances);
     }
 
     /// The programs of model levels (not impostors) other passes drawing models with mesh.wgsl
@@ -549,10 +551,11 @@ fn model_bind_group(
 }
 
 /// What the static layer's instances show, whichever pass draws them: every static batch and every
-/// tree deferred to the frame-depth test, merged per (model, level), as camera-relative rows. The
-/// test only leaves out trees that no pixel shows, so the split between the passes (which moves
-/// from frame to frame as the trees seen change) does not change the image, and must not make a
-/// still camera's static layer look changed.
+/// tree deferred to the frame-depth test, as (model, level, camera-relative row), sorted, each
+/// once. The test only leaves out trees and clusters that no pixel shows, so the split between the
+/// passes and between a tree's clusters (which moves from frame to frame as what was seen
+/// changes) does not change the image, and must not make a still camera's static layer look
+/// changed; a tree drawn in parts is in several batches with the same row, counted once.
 fn static_snapshot(
     draw_list: &DrawList,
     camera: &Camera,
@@ -565,17 +568,19 @@ fn static_snapshot(
         .cloned()
         .collect();
     for tree in &draw_list.deferred {
-        crate::visibility::frame_depth::add_draws(&mut merged, tree);
+        crate::visibility::frame_depth::add_draws(&mut merged, tree, None);
     }
-    merged.sort_by_key(|b| (b.model, b.level));
-    let mut snapshot = Vec::new();
+    let mut rows: Vec<[u8; 16 + std::mem::size_of::<MeshInstance>()]> = Vec::new();
     for batch in &merged {
-        snapshot.extend_from_slice(bytemuck::cast_slice(&[
-            u64::from(batch.model),
-            level_key(batch.level),
-        ]));
-        let rows = rows_nearest_first(batch.instances.iter(), camera);
-        snapshot.extend_from_slice(bytemuck::cast_slice(&rows));
+        let key = [u64::from(batch.model), level_key(batch.level)];
+        for row in rows_nearest_first(batch.instances.iter(), camera) {
+            let mut entry = [0u8; 16 + std::mem::size_of::<MeshInstance>()];
+            entry[..16].copy_from_slice(bytemuck::cast_slice(&key));
+            entry[16..].copy_from_slice(bytemuck::bytes_of(&row));
+            rows.push(entry);
+        }
     }
-    snapshot
+    rows.sort_unstable();
+    rows.dedup();
+    rows.concat()
 }

@@ -385,7 +385,7 @@ impl ShadowCasterPass {
                         self.cloud_pipeline.as_ref(),
                         reads_atlas,
                     ));
-                    mesh.draw_level(&mut pass, d.model, d.level, d.instances.clone());
+                    mesh.draw_level(&mut pass, d.model, d.level, None, d.instances.clone());
                 }
             }
         }

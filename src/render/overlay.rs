@@ -157,8 +157,8 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             v.culled_by_portals(),
             v.culled_by_occlusion(),
             info.frame_depth.map_or(String::new(), |f| format!(
-                ", {} of {} trees by the frame's depth ({} first-pass trees; read-back {:.1} ms, test {:.1} ms)",
-                f.culled, f.tested, f.first_pass, f.readback_ms, f.test_ms
+                ", {} of {} trees and {} clusters by the frame's depth ({} first-pass trees; read-back {:.1} ms, test {:.1} ms)",
+                f.culled, f.tested, f.culled_clusters, f.first_pass, f.readback_ms, f.test_ms
             ))
         ),
         format!(

@@ -99,7 +99,7 @@ impl Renderer {
                 camera,
                 &draw_list.deferred,
                 &draw_list.drawn_trees,
-                |model, level| mesh.level_triangles(model, level),
+                |model, level, cluster| mesh.draw_triangles(model, level, cluster),
             ),
             // No depth to test against: draw every deferred tree.
             _ => FrameDepthOutcome {
@@ -150,7 +150,7 @@ impl Renderer {
 
     /// The trees the frame-depth test saw this frame (for [`crate::visibility::Visibility::remember_seen_trees`]),
     /// if it ran.
-    pub fn take_seen_trees(&mut self) -> Option<std::collections::HashSet<u32>> {
+    pub fn take_seen_trees(&mut self) -> Option<crate::visibility::instances::SeenTrees> {
         self.frame_depth
             .as_mut()
             .map(|o| std::mem::take(&mut o.seen))

@@ -62,21 +62,26 @@ impl Instance {
     }
 }
 
-/// World box of a model-space box turned by `yaw_rad`, scaled and placed at `position_m`.
+/// World box of a model-space box turned by `yaw_rad`, scaled and placed at `position_m` (empty
+/// stays empty): the turned centre, and the half-extents through the rotation's absolute values —
+/// the box of the eight turned corners without turning each (the frame-depth test boxes every
+/// cluster of every tree it tests with this, each frame).
 pub fn world_box(b: Aabb, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3, DVec3) {
-    let rotation = Quat::from_rotation_y(yaw_rad);
-    let (mut lo, mut hi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
-    for i in 0..8 {
-        let p = Vec3::new(
-            if i & 1 == 0 { b.min.x } else { b.max.x },
-            if i & 2 == 0 { b.min.y } else { b.max.y },
-            if i & 4 == 0 { b.min.z } else { b.max.z },
-        );
-        let w = position_m + (rotation * (p * scale)).as_dvec3();
-        lo = lo.min(w);
-        hi = hi.max(w);
+    if b.is_empty() {
+        return (DVec3::INFINITY, DVec3::NEG_INFINITY);
     }
-    (lo, hi)
+    let rotation = Quat::from_rotation_y(yaw_rad);
+    let centre = position_m + (rotation * (b.centre() * scale)).as_dvec3();
+    let half = (b.max - b.min) * (0.5 * scale);
+    let (x_axis, z_axis) = (rotation * Vec3::X, rotation * Vec3::Z);
+    let reach = Vec3::new(
+        x_axis.x.abs() * half.x + z_axis.x.abs() * half.z,
+        half.y,
+        x_axis.z.abs() * half.x + z_axis.z.abs() * half.z,
+    );
+    // Slack for the rounding that turning each corner would have had instead.
+    let reach = reach.as_dvec3() * (1.0 + 1e-6);
+    (centre - reach, centre + reach)
 }
 
 /// World box of the impostor card, which turns about the origin to face the camera: a disc of its
@@ -236,6 +241,46 @@ mod tests {
     use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
     use crate::mesh::tree_gen::{generate_tree, TreeParams};
     use crate::scene::model::ModelRole;
+
+    #[test]
+    fn a_world_box_is_the_box_of_the_turned_corners() {
+        let b = Aabb {
+            min: Vec3::new(-1.5, 0.2, -4.0),
+            max: Vec3::new(3.0, 9.0, 0.5),
+        };
+        let position = DVec3::new(1000.0, 40.0, -2000.0);
+        for yaw_deg in [0.0f32, 10.0, 45.0, 90.0, 135.0, 200.0, 333.0] {
+            let yaw = yaw_deg.to_radians();
+            let rotation = Quat::from_rotation_y(yaw);
+            let (lo, hi) = world_box(b, position, yaw, 1.7);
+            let (mut clo, mut chi) = (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY));
+            for i in 0..8 {
+                let p = Vec3::new(
+                    if i & 1 == 0 { b.min.x } else { b.max.x },
+                    if i & 2 == 0 { b.min.y } else { b.max.y },
+                    if i & 4 == 0 { b.min.z } else { b.max.z },
+                );
+                let w = position + (rotation * (p * 1.7)).as_dvec3();
+                assert!(
+                    w.cmpge(lo).all() && w.cmple(hi).all(),
+                    "yaw {yaw_deg}: {w} outside"
+                );
+                (clo, chi) = (clo.min(w), chi.max(w));
+            }
+            assert!(
+                (lo - clo).abs().max_element() < 1e-3,
+                "yaw {yaw_deg}: {lo} vs {clo}"
+            );
+            assert!(
+                (hi - chi).abs().max_element() < 1e-3,
+                "yaw {yaw_deg}: {hi} vs {chi}"
+            );
+        }
+        assert_eq!(
+            world_box(Aabb::EMPTY, position, 0.3, 1.0),
+            (DVec3::INFINITY, DVec3::NEG_INFINITY)
+        );
+    }
 
     #[test]
     fn a_level_box_holds_that_level_and_no_more_than_the_culling_box() {

@@ -4,6 +4,7 @@ use std::path::Path;
 
 use glam::Vec3;
 
+use crate::mesh::clusters::{cluster_mesh, Cluster};
 use crate::mesh::gltf_load::{load_gltf, MeshError};
 use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
 use crate::mesh::tree_gen::{generate_tree, TreeParams};
@@ -31,7 +32,14 @@ pub struct Model {
     /// Each mesh level's own box, model space: what the frame-depth test tests a tree by, since it
     /// knows which levels the tree is drawn at.
     pub level_bounds: Vec<Aabb>,
+    /// Per mesh level, its clusters ([`crate::mesh::clusters`]): trees only, which the
+    /// frame-depth test culls in parts; empty for other models, and for a level with named parts.
+    pub level_clusters: Vec<Vec<Cluster>>,
 }
+
+/// A tree level with fewer triangles is drawn whole: its parts would save less than the draw
+/// calls and box tests they cost.
+pub const MIN_CLUSTERED_TRIANGLES: u64 = 2048;
 
 /// Default impostor switch: a tree smaller than this on screen is a billboard.
 pub const DEFAULT_IMPOSTOR_BELOW_PX: f32 = 24.0;
@@ -92,13 +100,28 @@ impl Model {
         Self::new(name, ModelRole::Tree, chain)
     }
 
-    pub fn new(name: &str, role: ModelRole, chain: LodChain) -> Self {
+    pub fn new(name: &str, role: ModelRole, mut chain: LodChain) -> Self {
         let levels_bounds = chain
             .levels
             .iter()
             .fold(chain.bounds, |b, level| b.union(level.mesh.bounds()));
+        let level_clusters = chain
+            .levels
+            .iter_mut()
+            .map(|level| {
+                let clustered = role == ModelRole::Tree
+                    && level.mesh.parts.is_empty()
+                    && level.mesh.triangle_count() >= MIN_CLUSTERED_TRIANGLES;
+                if clustered {
+                    cluster_mesh(&mut level.mesh, levels_bounds)
+                } else {
+                    Vec::new()
+                }
+            })
+            .collect();
         Self {
             levels_bounds,
+            level_clusters,
             level_bounds: chain.levels.iter().map(|l| l.mesh.bounds()).collect(),
             name: name.to_string(),
             role,

@@ -17,14 +17,15 @@
 
 use glam::DVec3;
 
-use std::collections::HashSet;
+use std::collections::{BTreeMap, HashMap};
 
 use super::frustum::{distance_to_aabb, Containment, Frustum};
 use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
 use crate::camera::Camera;
+use crate::mesh::clusters::ClusterMask;
 use crate::scene::cpg::OUTDOORS;
-use crate::scene::instance::{level_box, Instance};
+use crate::scene::instance::{level_box, world_box, Instance};
 use crate::scene::model::Model;
 use crate::scene::Objects;
 
@@ -52,12 +53,26 @@ pub struct InstanceDraw {
     pub fade: [f32; 2],
 }
 
-/// All visible instances of one (model, level): one instanced draw.
+/// All visible instances of one (model, level), or of one cluster of it: one instanced draw.
 #[derive(Clone, Debug, PartialEq)]
 pub struct InstanceBatch {
     pub model: u32,
     pub level: BatchLevel,
+    /// `None`: the whole level; `Some(k)`: only its cluster `k` ([`crate::mesh::clusters`]).
+    pub cluster: Option<u8>,
     pub instances: Vec<InstanceDraw>,
+}
+
+/// The trees the frame-depth test saw, each with the clusters of it that were seen (every bit
+/// set for a tree drawn whole, unclustered): the next frame's first pass.
+pub type SeenTrees = HashMap<u32, ClusterMask>;
+
+/// One cluster of a tree as drawn: its world box, around that cluster at every level drawn.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ClusterBox {
+    pub cluster: u8,
+    pub min_m: DVec3,
+    pub max_m: DVec3,
 }
 
 /// A tree deferred to the frame-depth test ([`super::frame_depth`]): its box, and what drawing it would draw.
@@ -67,16 +82,25 @@ pub struct DeferredTree {
     pub tree: u32,
     pub box_min_m: DVec3,
     pub box_max_m: DVec3,
+    /// Whether the whole tree waits for the test (it was not seen last frame). Otherwise the
+    /// clusters seen last frame are in the first pass and only `clusters` wait: the tree's box then
+    /// holds drawn parts of it and is not tested.
+    pub whole: bool,
+    /// The clusters that wait, each tested by its box; empty for a tree drawn unclustered (an
+    /// impostor, a level too coarse to cluster), tested and drawn whole.
+    pub clusters: Vec<ClusterBox>,
     /// (model, level, draw): one entry, or two for a cross-fading pair.
     pub draws: Vec<(u32, BatchLevel, InstanceDraw)>,
 }
 
 /// A tree of the first pass (the frame-depth test), kept to tell whether it is still seen (for the next frame's set).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct DrawnTree {
     pub tree: u32,
     pub box_min_m: DVec3,
     pub box_max_m: DVec3,
+    /// The clusters drawn, each with its box; empty: drawn whole, unclustered.
+    pub clusters: Vec<ClusterBox>,
 }
 
 /// Counters of the instance stage.
@@ -113,7 +137,7 @@ pub struct InstanceParams<'a> {
     pub fade_band: f32,
     /// With the frame-depth test: the trees seen last frame. The others are deferred, to be tested
     /// against the depth the first pass draws.
-    pub seen_last_frame: Option<&'a HashSet<u32>>,
+    pub seen_last_frame: Option<&'a SeenTrees>,
 }
 
 /// What the instance stage found: the first pass's batches, and with the frame-depth test the
@@ -173,6 +197,8 @@ struct Collector<'a> {
     params: &'a InstanceParams<'a>,
     /// Per model: one list per mesh level, then the impostor list.
     lists: Vec<Vec<Vec<InstanceDraw>>>,
+    /// Parts of trees the first pass draws: per (model, mesh level, cluster).
+    cluster_lists: BTreeMap<(u32, u32, u8), Vec<InstanceDraw>>,
     deferred: Vec<DeferredTree>,
     drawn_trees: Vec<DrawnTree>,
     stats: InstanceStats,
@@ -188,6 +214,7 @@ impl<'a> Collector<'a> {
                 .iter()
                 .map(|m| vec![Vec::new(); m.chain.levels.len() + 1])
                 .collect(),
+            cluster_lists: BTreeMap::new(),
             deferred: Vec::new(),
             drawn_trees: Vec::new(),
             stats: InstanceStats::default(),
@@ -273,54 +300,121 @@ impl<'a> Collector<'a> {
         }
         self.stats.visible += 1;
         let entries = self.levels_for(instance);
-        let model = &self.models[instance.model as usize];
-        let impostor = model.chain.levels.len();
+        let seen = self.params.seen_last_frame;
+        let Some((tree, seen)) = tree.zip(seen) else {
+            self.draw_whole(instance.model, entries);
+            return;
+        };
         // The frame-depth test knows the levels drawn, so it tests their own boxes, not the
         // culling box of every level and the impostor's disc.
-        let drawn_box = || {
-            entries.iter().fold(
-                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-                |(lo, hi), (list, d)| {
-                    let level = (*list != impostor).then_some(*list);
-                    let (l, h) = level_box(model, level, d.position_m, d.yaw_rad, d.scale);
-                    (lo.min(l), hi.max(h))
-                },
-            )
-        };
-        let defer = tree.filter(|t| self.params.seen_last_frame.is_some_and(|s| !s.contains(t)));
-        if let Some(tree) = defer {
-            let (lo, hi) = drawn_box();
+        let (box_min_m, box_max_m) = self.drawn_box(instance.model, &entries);
+        let clusters = self.cluster_boxes(instance.model, &entries);
+        let seen_mask = seen.get(&tree).copied().unwrap_or(0);
+        let (first, rest): (Vec<ClusterBox>, Vec<ClusterBox>) = clusters
+            .iter()
+            .copied()
+            .partition(|c| seen_mask & 1 << c.cluster != 0);
+        let unseen = seen_mask == 0 || !clusters.is_empty() && first.is_empty();
+        let whole = first.len() == clusters.len();
+        if unseen || !rest.is_empty() {
             let draws = entries
-                .into_iter()
-                .map(|(list, draw)| {
-                    let level = if list == impostor {
-                        BatchLevel::Impostor
-                    } else {
-                        BatchLevel::Mesh(list as u32)
-                    };
-                    (instance.model, level, draw)
-                })
+                .iter()
+                .map(|&(list, draw)| (instance.model, self.batch_level(instance.model, list), draw))
                 .collect();
             self.deferred.push(DeferredTree {
                 tree,
-                box_min_m: lo,
-                box_max_m: hi,
+                box_min_m,
+                box_max_m,
+                whole: unseen,
+                clusters: if unseen { clusters } else { rest },
                 draws,
             });
+            if unseen {
+                return;
+            }
+        }
+        self.drawn_trees.push(DrawnTree {
+            tree,
+            box_min_m,
+            box_max_m,
+            clusters: first.clone(),
+        });
+        if whole {
+            self.draw_whole(instance.model, entries);
             return;
         }
-        if let (Some(tree), Some(_)) = (tree, self.params.seen_last_frame) {
-            let (lo, hi) = drawn_box();
-            self.drawn_trees.push(DrawnTree {
-                tree,
-                box_min_m: lo,
-                box_max_m: hi,
-            });
+        for (list, draw) in entries {
+            for c in &first {
+                self.cluster_lists
+                    .entry((instance.model, list as u32, c.cluster))
+                    .or_default()
+                    .push(draw);
+            }
         }
-        let lists = &mut self.lists[instance.model as usize];
+    }
+
+    fn draw_whole(&mut self, model: u32, entries: Vec<(usize, InstanceDraw)>) {
+        let lists = &mut self.lists[model as usize];
         for (list, draw) in entries {
             lists[list].push(draw);
         }
+    }
+
+    /// Mesh level `list`, or the impostor after the last.
+    fn batch_level(&self, model: u32, list: usize) -> BatchLevel {
+        if list == self.models[model as usize].chain.levels.len() {
+            BatchLevel::Impostor
+        } else {
+            BatchLevel::Mesh(list as u32)
+        }
+    }
+
+    /// The box around the levels an instance is drawn at (see [`level_box`]).
+    fn drawn_box(&self, model: u32, entries: &[(usize, InstanceDraw)]) -> (DVec3, DVec3) {
+        let model = &self.models[model as usize];
+        let impostor = model.chain.levels.len();
+        entries.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), (list, d)| {
+                let level = (*list != impostor).then_some(*list);
+                let (l, h) = level_box(model, level, d.position_m, d.yaw_rad, d.scale);
+                (lo.min(l), hi.max(h))
+            },
+        )
+    }
+
+    /// Each cluster holding triangles at some level drawn, boxed around that cluster at every
+    /// level drawn; empty when a level drawn is not clustered (the impostor, a coarse level).
+    fn cluster_boxes(&self, model: u32, entries: &[(usize, InstanceDraw)]) -> Vec<ClusterBox> {
+        let model = &self.models[model as usize];
+        let levels: Option<Vec<_>> = entries
+            .iter()
+            .map(|(list, _)| model.level_clusters.get(*list).filter(|c| !c.is_empty()))
+            .collect();
+        let Some(levels) = levels else {
+            return Vec::new();
+        };
+        let Some((_, draw)) = entries.first() else {
+            return Vec::new();
+        };
+        let clusters = levels.iter().map(|l| l.len()).min().unwrap_or(0);
+        (0..clusters)
+            .filter_map(|k| {
+                let bounds = levels
+                    .iter()
+                    .map(|l| l[k].bounds)
+                    .reduce(|a, b| a.union(b))?;
+                (!bounds.is_empty()).then(|| {
+                    let (min_m, max_m) =
+                        world_box(bounds, draw.position_m, draw.yaw_rad, draw.scale);
+                    ClusterBox {
+                        cluster: k as u8,
+                        min_m,
+                        max_m,
+                    }
+                })
+            })
+            .collect()
     }
 
     /// The level lists (mesh levels, then the impostor) an instance is drawn in, with the dither
@@ -408,9 +502,18 @@ impl<'a> Collector<'a> {
                     } else {
                         BatchLevel::Mesh(level as u32)
                     },
+                    cluster: None,
                     instances,
                 });
             }
+        }
+        for ((model, level, cluster), instances) in self.cluster_lists {
+            batches.push(InstanceBatch {
+                model,
+                level: BatchLevel::Mesh(level),
+                cluster: Some(cluster),
+                instances,
+            });
         }
         SelectedInstances {
             batches,

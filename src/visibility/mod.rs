@@ -9,7 +9,6 @@ pub mod portal;
 pub mod shadow;
 pub mod shadow_casters;
 
-use std::collections::HashSet;
 use std::time::Instant;
 
 use glam::Vec3;
@@ -283,7 +282,7 @@ pub struct Visibility {
     /// The last portal traversal, for debug views.
     portal_view: Option<portal::PortalView>,
     /// The trees the frame-depth test saw last frame: this frame's first pass.
-    seen_trees: HashSet<u32>,
+    seen_trees: instances::SeenTrees,
     /// The shadow casters of the last sun.
     shadow_cache: shadow_casters::ShadowCache,
     /// A streamed terrain draws what is loaded and never waits for tiles (the window); otherwise
@@ -317,7 +316,7 @@ impl Visibility {
     /// next frame's first pass (`None`: the test did not run, and the last set stays). A driver
     /// that never calls this still draws exactly the same image; every tree then waits for the
     /// test, and trees do not hide trees.
-    pub fn remember_seen_trees(&mut self, seen: Option<HashSet<u32>>) {
+    pub fn remember_seen_trees(&mut self, seen: Option<instances::SeenTrees>) {
         if let Some(seen) = seen {
             self.seen_trees = seen;
         }
@@ -571,23 +570,54 @@ fn instance_stage(
     stats.occlusion.instances_culled = instance_stats.occlusion_culled;
     stats.max_error_px = stats.max_error_px.max(instance_stats.max_error_px);
     stats.instance_draw_calls = batches.len() as u32;
-    let deferred = selected.deferred.iter().flat_map(|t| &t.draws);
     stats.instance_triangles = batches
         .iter()
-        .map(|b| level_triangles(objects, b.model, b.level) * b.instances.len() as u64)
+        .map(|b| draw_triangles(objects, b.model, b.level, b.cluster) * b.instances.len() as u64)
         .sum::<u64>()
-        + deferred
-            .map(|(model, level, _)| level_triangles(objects, *model, *level))
+        + selected
+            .deferred
+            .iter()
+            .map(|t| deferred_triangles(objects, t))
             .sum::<u64>();
     selected
 }
 
+/// Triangles the waiting part of a deferred tree would draw: all of it, or its clusters.
+fn deferred_triangles(objects: &Objects, tree: &instances::DeferredTree) -> u64 {
+    let clusters: Vec<Option<u8>> = if tree.whole || tree.clusters.is_empty() {
+        vec![None]
+    } else {
+        tree.clusters.iter().map(|c| Some(c.cluster)).collect()
+    };
+    tree.draws
+        .iter()
+        .flat_map(|(model, level, _)| {
+            clusters
+                .iter()
+                .map(|c| draw_triangles(objects, *model, *level, *c))
+        })
+        .sum()
+}
+
 /// Triangles one instance of `model` draws at `level`.
 pub fn level_triangles(objects: &Objects, model: u32, level: BatchLevel) -> u64 {
+    draw_triangles(objects, model, level, None)
+}
+
+/// Triangles one instance of `model` draws at `level`, whole or only its `cluster`.
+pub fn draw_triangles(
+    objects: &Objects,
+    model: u32,
+    level: BatchLevel,
+    cluster: Option<u8>,
+) -> u64 {
     let model = &objects.models[model as usize];
-    match level {
-        BatchLevel::Mesh(l) => model.chain.levels[l as usize].mesh.triangle_count(),
-        BatchLevel::Impostor => IMPOSTOR_TRIANGLES,
+    match (level, cluster) {
+        (BatchLevel::Mesh(l), None) => model.chain.levels[l as usize].mesh.triangle_count(),
+        (BatchLevel::Mesh(l), Some(k)) => {
+            model.level_clusters[l as usize][k as usize].index_count as u64 / 3
+        }
+        (BatchLevel::Impostor, _) => IMPOSTOR_TRIANGLES,
     }
 }
 

@@ -217,6 +217,7 @@ impl CasterIndex {
         groups
             .into_iter()
             .map(|((model, level), instances)| InstanceBatch {
+                cluster: None,
                 model,
                 level: BatchLevel::Mesh(level),
                 instances,

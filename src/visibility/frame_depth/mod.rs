@@ -6,14 +6,17 @@
 //! every pixel the box could cover already holds something nearer than the box's nearest point, no
 //! part of the tree can be seen, and it is not drawn. The survivors are drawn second. The test is
 //! conservative, so the image is the one drawing every tree would give; which trees go first only
-//! decides how much the second pass saves.
-
-use std::collections::HashSet;
+//! decides how much the second pass saves. A tree is tested in parts too, its clusters
+//! ([`crate::mesh::clusters`]): one seen through a gap draws only what the gap shows (`trees`).
 
 use glam::{DVec3, Vec4Swizzles};
 
-use super::instances::{BatchLevel, DeferredTree, DrawnTree, InstanceBatch};
 use crate::camera::Camera;
+
+mod trees;
+pub use trees::{
+    add_draws, all_deferred, seen_in, test_deferred, FrameDepthOutcome, FrameDepthStats,
+};
 
 /// Depth as the renderer drew it: reversed-Z (1 at the near plane, 0 at infinity and where
 /// nothing was drawn), row 0 at the top.
@@ -212,126 +215,12 @@ fn halve(image: &DepthImage) -> DepthImage {
     }
 }
 
-/// What the frame-depth test decided.
-#[derive(Clone, Debug, Default)]
-pub struct FrameDepthOutcome {
-    /// The deferred trees it could not hide, in batches per (model, level): the second pass.
-    pub survivors: Vec<InstanceBatch>,
-    /// The trees seen this frame: the next frame's first pass. [`test_deferred`] fills it with
-    /// the survivors and the first-pass trees the first pass's depth does not hide;
-    /// [`seen_in`] against the frame's final depth narrows it.
-    pub seen: HashSet<u32>,
-    /// The survivors' boxes (for [`seen_in`]).
-    pub survivor_boxes: Vec<DrawnTree>,
-    pub stats: FrameDepthStats,
-}
-
-/// Counters and cost of the frame-depth step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct FrameDepthStats {
-    /// Trees drawn in the first pass (drawn last frame) and deferred to the test.
-    pub first_pass: u32,
-    pub tested: u32,
-    /// Deferred trees hidden by the frame's depth (not drawn).
-    pub culled: u32,
-    /// Triangles the culled trees would have drawn.
-    pub culled_triangles: u64,
-    /// Reducing the depth on the GPU and copying it to the CPU, milliseconds, after the first
-    /// pass and after the second (each once it finished).
-    pub readback_ms: f64,
-    /// Building the pyramid and testing every deferred and first-pass tree, milliseconds.
-    pub test_ms: f64,
-}
-
-/// The trees of `drawn` the frame's final depth does not hide: what the next frame draws first.
-pub fn seen_in(depth: ReducedDepth, camera: &Camera, drawn: &[&[DrawnTree]]) -> HashSet<u32> {
-    let pyramid = FarthestDepthPyramid::new(depth);
-    drawn
-        .iter()
-        .flat_map(|trees| trees.iter())
-        .filter(|t| !pyramid.hides(camera, t.box_min_m, t.box_max_m))
-        .map(|t| t.tree)
-        .collect()
-}
-
-/// Every deferred tree's draws in batches, untested (where the depth cannot be read).
-pub fn all_deferred(deferred: &[DeferredTree]) -> Vec<InstanceBatch> {
-    let mut batches: Vec<InstanceBatch> = Vec::new();
-    for tree in deferred {
-        add_draws(&mut batches, tree);
-    }
-    batches.sort_by_key(|b| (b.model, b.level));
-    batches
-}
-
-/// Adds a deferred tree's draws to the batch of their (model, level), making it where missing.
-pub fn add_draws(batches: &mut Vec<InstanceBatch>, tree: &DeferredTree) {
-    for &(model, level, draw) in &tree.draws {
-        match batches
-            .iter_mut()
-            .find(|b| b.model == model && b.level == level)
-        {
-            Some(b) => b.instances.push(draw),
-            None => batches.push(InstanceBatch {
-                model,
-                level,
-                instances: vec![draw],
-            }),
-        }
-    }
-}
-
-/// Tests the deferred trees (and, for the next frame, the first pass's) against `depth`.
-/// `triangles(model, level)` prices a draw for the stats.
-pub fn test_deferred(
-    depth: ReducedDepth,
-    camera: &Camera,
-    deferred: &[DeferredTree],
-    drawn: &[DrawnTree],
-    triangles: impl Fn(u32, BatchLevel) -> u64,
-) -> FrameDepthOutcome {
-    let started = std::time::Instant::now();
-    let pyramid = FarthestDepthPyramid::new(depth);
-    let mut outcome = FrameDepthOutcome::default();
-    let mut batches: Vec<InstanceBatch> = Vec::new();
-    for tree in deferred {
-        if pyramid.hides(camera, tree.box_min_m, tree.box_max_m) {
-            outcome.stats.culled += 1;
-            outcome.stats.culled_triangles += tree
-                .draws
-                .iter()
-                .map(|(model, level, _)| triangles(*model, *level))
-                .sum::<u64>();
-            continue;
-        }
-        outcome.seen.insert(tree.tree);
-        outcome.survivor_boxes.push(DrawnTree {
-            tree: tree.tree,
-            box_min_m: tree.box_min_m,
-            box_max_m: tree.box_max_m,
-        });
-        add_draws(&mut batches, tree);
-    }
-    for tree in drawn {
-        if !pyramid.hides(camera, tree.box_min_m, tree.box_max_m) {
-            outcome.seen.insert(tree.tree);
-        }
-    }
-    batches.sort_by_key(|b| (b.model, b.level));
-    outcome.survivors = batches;
-    outcome.stats.tested = deferred.len() as u32;
-    outcome.stats.first_pass = drawn.len() as u32;
-    outcome.stats.test_ms = started.elapsed().as_secs_f64() * 1e3;
-    outcome
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::visibility::instances::InstanceDraw;
     use glam::DVec3;
 
-    fn camera() -> Camera {
+    pub(super) fn camera() -> Camera {
         // At the origin looking north (−z), 90° field of view.
         let mut c = Camera::new(DVec3::ZERO, 0.0, 0.0, (64, 64));
         c.fov_y_rad = std::f32::consts::FRAC_PI_2;
@@ -339,12 +228,12 @@ mod tests {
     }
 
     /// The reversed-Z depth of a surface `distance` metres ahead, as the renderer writes it.
-    fn depth_at(camera: &Camera, distance: f32) -> f32 {
+    pub(super) fn depth_at(camera: &Camera, distance: f32) -> f32 {
         let clip = camera.clip_from_world_rel() * glam::Vec4::new(0.0, 0.0, -distance, 1.0);
         clip.z / clip.w
     }
 
-    fn wall(camera: &Camera, distance: f32) -> DepthImage {
+    pub(super) fn wall(camera: &Camera, distance: f32) -> DepthImage {
         DepthImage {
             width: 64,
             height: 64,
@@ -352,7 +241,7 @@ mod tests {
         }
     }
 
-    fn cube(centre_z: f64, half: f64) -> (DVec3, DVec3) {
+    pub(super) fn cube(centre_z: f64, half: f64) -> (DVec3, DVec3) {
         (
             DVec3::new(-half, -half, centre_z - half),
             DVec3::new(half, half, centre_z + half),
@@ -486,43 +375,5 @@ mod tests {
             hidden > 100 && coarse_hidden > 10 && coarse_kept > 10,
             "{hidden} hidden; coarse boxes {coarse_hidden} hidden, {coarse_kept} kept"
         );
-    }
-
-    #[test]
-    fn the_outcome_draws_survivors_and_remembers_what_was_seen() {
-        let c = camera();
-        let draw = InstanceDraw {
-            position_m: DVec3::ZERO,
-            yaw_rad: 0.0,
-            scale: 1.0,
-            fade: [0.0, 1.0],
-        };
-        let tree = |id: u32, z: f64| {
-            let (lo, hi) = cube(z, 2.0);
-            DeferredTree {
-                tree: id,
-                box_min_m: lo,
-                box_max_m: hi,
-                draws: vec![(0, BatchLevel::Mesh(0), draw)],
-            }
-        };
-        let (lo, hi) = cube(-10.0, 2.0);
-        let drawn = [DrawnTree {
-            tree: 7,
-            box_min_m: lo,
-            box_max_m: hi,
-        }];
-        let out = test_deferred(
-            wall(&c, 20.0).into(),
-            &c,
-            &[tree(1, -40.0), tree(2, -12.0)],
-            &drawn,
-            |_, _| 100,
-        );
-        assert_eq!(out.stats.culled, 1);
-        assert_eq!(out.stats.culled_triangles, 100);
-        assert_eq!(out.survivors.len(), 1);
-        assert_eq!(out.survivors[0].instances.len(), 1);
-        assert_eq!(out.seen, HashSet::from([2, 7]));
     }
 }
