@@ -25,12 +25,14 @@ pub(super) struct LevelRange {
 }
 
 impl LevelRange {
-    /// The indices that draw the level, or only its cluster `cluster` (the whole level where it
-    /// has no such cluster): first index, count.
+    /// The indices that draw the level, or only its cluster `cluster`: first index, count.
     pub(super) fn indices(&self, cluster: Option<u8>) -> (u32, u32) {
-        match cluster.and_then(|k| self.clusters.get(k as usize)) {
-            Some(&(first, count)) => (self.first_index + first, count),
+        match cluster.map(|k| self.clusters.get(k as usize)) {
             None => (self.first_index, self.index_count),
+            Some(Some(&(first, count))) => (self.first_index + first, count),
+            // A cluster of a level without one: never made (the instance stage clusters only
+            // clustered levels); drawing the level whole would draw it once per cluster.
+            Some(None) => (self.first_index, 0),
         }
     }
 }

@@ -218,6 +218,11 @@ impl MeshPass {
 
     /// Appends a batch's instance rows and its draws (pre-passed and not).
     fn add_draws(&mut self, group: DrawGroup, batch: &InstanceBatch, camera: &Camera) {
+        if batch.cluster.is_some()
+            && self.draw_triangles(batch.model, batch.level, batch.cluster) == 0
+        {
+            return; // a cluster empty at this level (one of a cross-fading pair)
+        }
         let prepass = self.prepass;
         let (prepassed, own): (Vec<&InstanceDraw>, Vec<&InstanceDraw>) = batch
             .instances
@@ -291,7 +296,8 @@ impl MeshPass {
     }
 
     /// The version of the static draws' upload: equal to an earlier frame's exactly when they
-    /// uploaded the same (positions are camera-relative, so any camera move counts as a change).
+    /// show the same instances at the same levels, however split between the passes and into
+    /// clusters (positions are camera-relative, so any camera move counts as a change).
     pub fn static_upload_version(&self) -> u64 {
         self.static_upload.current()
     }

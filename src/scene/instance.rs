@@ -72,7 +72,7 @@ pub fn world_box(b: Aabb, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3
     }
     let rotation = Quat::from_rotation_y(yaw_rad);
     let centre = position_m + (rotation * (b.centre() * scale)).as_dvec3();
-    let half = (b.max - b.min) * (0.5 * scale);
+    let half = (b.max - b.min) * (0.5 * scale.abs());
     let (x_axis, z_axis) = (rotation * Vec3::X, rotation * Vec3::Z);
     let reach = Vec3::new(
         x_axis.x.abs() * half.x + z_axis.x.abs() * half.z,

@@ -33,7 +33,8 @@ pub struct Model {
     /// knows which levels the tree is drawn at.
     pub level_bounds: Vec<Aabb>,
     /// Per mesh level, its clusters ([`crate::mesh::clusters`]): trees only, which the
-    /// frame-depth test culls in parts; empty for other models, and for a level with named parts.
+    /// frame-depth test culls in parts; empty for other models, for a level with named parts and
+    /// for one of fewer than [`MIN_CLUSTERED_TRIANGLES`].
     pub level_clusters: Vec<Vec<Cluster>>,
 }
 

@@ -135,8 +135,9 @@ pub struct InstanceParams<'a> {
     pub tau_px: f32,
     /// Fraction of τ over which mesh levels cross-fade, 0 to 1.
     pub fade_band: f32,
-    /// With the frame-depth test: the trees seen last frame. The others are deferred, to be tested
-    /// against the depth the first pass draws.
+    /// With the frame-depth test: the trees and clusters seen last frame. The other trees, and
+    /// the unseen clusters of trees seen in part, are deferred, to be tested against the depth
+    /// the first pass draws.
     pub seen_last_frame: Option<&'a SeenTrees>,
 }
 
@@ -315,7 +316,7 @@ impl<'a> Collector<'a> {
             .copied()
             .partition(|c| seen_mask & 1 << c.cluster != 0);
         let unseen = seen_mask == 0 || !clusters.is_empty() && first.is_empty();
-        let whole = first.len() == clusters.len();
+        let all_seen = first.len() == clusters.len();
         if unseen || !rest.is_empty() {
             let draws = entries
                 .iter()
@@ -339,7 +340,7 @@ impl<'a> Collector<'a> {
             box_max_m,
             clusters: first.clone(),
         });
-        if whole {
+        if all_seen {
             self.draw_whole(instance.model, entries);
             return;
         }

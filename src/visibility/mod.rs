@@ -599,11 +599,6 @@ fn deferred_triangles(objects: &Objects, tree: &instances::DeferredTree) -> u64 
         .sum()
 }
 
-/// Triangles one instance of `model` draws at `level`.
-pub fn level_triangles(objects: &Objects, model: u32, level: BatchLevel) -> u64 {
-    draw_triangles(objects, model, level, None)
-}
-
 /// Triangles one instance of `model` draws at `level`, whole or only its `cluster`.
 pub fn draw_triangles(
     objects: &Objects,
@@ -614,9 +609,9 @@ pub fn draw_triangles(
     let model = &objects.models[model as usize];
     match (level, cluster) {
         (BatchLevel::Mesh(l), None) => model.chain.levels[l as usize].mesh.triangle_count(),
-        (BatchLevel::Mesh(l), Some(k)) => {
-            model.level_clusters[l as usize][k as usize].index_count as u64 / 3
-        }
+        (BatchLevel::Mesh(l), Some(k)) => model.level_clusters[l as usize]
+            .get(k as usize)
+            .map_or(0, |c| u64::from(c.index_count) / 3),
         (BatchLevel::Impostor, _) => IMPOSTOR_TRIANGLES,
     }
 }
