@@ -8,6 +8,9 @@ pub mod occlusion;
 pub mod portal;
 pub mod shadow;
 pub mod shadow_casters;
+mod triangles;
+
+pub use triangles::{draw_triangles, IMPOSTOR_TRIANGLES};
 
 use std::time::Instant;
 
@@ -18,7 +21,7 @@ use crate::scene::{Objects, Scene};
 use crate::terrain::select::{select, PreviousView, SelectParams, Selection};
 use crate::terrain::Terrain;
 use frustum::Frustum;
-use instances::{select_instances, BatchLevel, InstanceBatch, InstanceParams, InstanceStats};
+use instances::{select_instances, InstanceBatch, InstanceParams, InstanceStats};
 use occlusion::{OcclusionCuller, OcclusionStats};
 
 /// Which optimisations are on.
@@ -570,51 +573,11 @@ fn instance_stage(
     stats.occlusion.instances_culled = instance_stats.occlusion_culled;
     stats.max_error_px = stats.max_error_px.max(instance_stats.max_error_px);
     stats.instance_draw_calls = batches.len() as u32;
-    stats.instance_triangles = batches
-        .iter()
-        .map(|b| draw_triangles(objects, b.model, b.level, b.cluster) * b.instances.len() as u64)
-        .sum::<u64>()
+    stats.instance_triangles = triangles::batch_triangles(objects, batches)
         + selected
             .deferred
             .iter()
-            .map(|t| deferred_triangles(objects, t))
+            .map(|t| triangles::deferred_triangles(objects, t))
             .sum::<u64>();
     selected
 }
-
-/// Triangles the waiting part of a deferred tree would draw: all of it, or its clusters.
-fn deferred_triangles(objects: &Objects, tree: &instances::DeferredTree) -> u64 {
-    let clusters: Vec<Option<u8>> = if tree.whole || tree.clusters.is_empty() {
-        vec![None]
-    } else {
-        tree.clusters.iter().map(|c| Some(c.cluster)).collect()
-    };
-    tree.draws
-        .iter()
-        .flat_map(|(model, level, _)| {
-            clusters
-                .iter()
-                .map(|c| draw_triangles(objects, *model, *level, *c))
-        })
-        .sum()
-}
-
-/// Triangles one instance of `model` draws at `level`, whole or only its `cluster`.
-pub fn draw_triangles(
-    objects: &Objects,
-    model: u32,
-    level: BatchLevel,
-    cluster: Option<u8>,
-) -> u64 {
-    let model = &objects.models[model as usize];
-    match (level, cluster) {
-        (BatchLevel::Mesh(l), None) => model.chain.levels[l as usize].mesh.triangle_count(),
-        (BatchLevel::Mesh(l), Some(k)) => model.level_clusters[l as usize]
-            .get(k as usize)
-            .map_or(0, |c| u64::from(c.index_count) / 3),
-        (BatchLevel::Impostor, _) => IMPOSTOR_TRIANGLES,
-    }
-}
-
-/// An impostor is one camera-facing quad.
-pub const IMPOSTOR_TRIANGLES: u64 = 2;
