@@ -247,9 +247,10 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
         frame_depth_culled > 1000,
         "the frame-depth test hid almost no tree ({frame_depth_culled}) — is it on?"
     );
-    // And parts of trees it could not hide whole (their clusters).
+    // And parts of trees it could not hide whole (their clusters: 9,117 on Vulkan when 64 a tree
+    // came in, 1,100 with 8).
     assert!(
-        frame_depth_clusters > 300,
+        frame_depth_clusters > 3000,
         "the frame-depth test hid almost no cluster ({frame_depth_clusters})"
     );
     eprintln!(

@@ -12,9 +12,10 @@ use glam::Vec3;
 
 use super::{Aabb, Mesh};
 
-/// Cells of the cluster grid along x, y and z (model space). Clusters are named by a bit in a
-/// [`ClusterMask`], so there are at most 64.
-pub const CLUSTER_GRID: [u32; 3] = [2, 2, 2];
+/// Cells of the cluster grid along x, y and z (model space): the model's box split into 2 × 2 × 2
+/// octants, each split again into 2 × 2 × 2. Clusters are named by a bit in a [`ClusterMask`], so
+/// there are at most 64.
+pub const CLUSTER_GRID: [u32; 3] = [4, 4, 4];
 
 /// A set of clusters of one model, bit `k` for cluster `k`.
 pub type ClusterMask = u64;
@@ -22,7 +23,22 @@ pub type ClusterMask = u64;
 /// Clusters per model.
 pub const CLUSTERS: usize = (CLUSTER_GRID[0] * CLUSTER_GRID[1] * CLUSTER_GRID[2]) as usize;
 
+/// Octants per model. Cluster `k` lies in octant `k / CLUSTERS_PER_OCTANT` (clusters are numbered
+/// octant by octant), so an octant's clusters are consecutive bits of a mask and its triangles one
+/// index range; the test tries an octant's box before its clusters'.
+pub const OCTANTS: usize = 8;
+
+/// Clusters in each octant.
+pub const CLUSTERS_PER_OCTANT: usize = CLUSTERS / OCTANTS;
+
 const _: () = assert!(CLUSTERS <= 64);
+const _: () = assert!(CLUSTER_GRID[0].is_multiple_of(2) && CLUSTER_GRID[1].is_multiple_of(2));
+const _: () = assert!(CLUSTER_GRID[2].is_multiple_of(2) && CLUSTERS.is_multiple_of(OCTANTS));
+
+/// The octant holding cluster `cluster`.
+pub fn octant_of(cluster: u8) -> u8 {
+    cluster / CLUSTERS_PER_OCTANT as u8
+}
 
 /// One cluster of a level: its index range within the level and the box around its triangles
 /// (empty when the cell holds none).
@@ -79,14 +95,18 @@ pub fn cluster_mesh(mesh: &mut Mesh, grid_box: Aabb) -> Vec<Cluster> {
     clusters
 }
 
-/// The grid cell (cluster index) of a model-space point, clamped to the grid.
+/// The cluster of a model-space point (clamped to the grid): its octant's number, then its cell's
+/// within the octant.
 fn cluster_of(p: Vec3, grid_box: Aabb) -> usize {
     let size = grid_box.size().max(Vec3::splat(1e-6));
     let t = (p - grid_box.min) / size;
     let cell = |t: f32, n: u32| ((t * n as f32) as i64).clamp(0, i64::from(n) - 1) as usize;
     let [nx, ny, nz] = CLUSTER_GRID;
     let (x, y, z) = (cell(t.x, nx), cell(t.y, ny), cell(t.z, nz));
-    (z * ny as usize + y) * nx as usize + x
+    let [hx, hy, hz] = CLUSTER_GRID.map(|n| n as usize / 2);
+    let octant = usize::from(x >= hx) | usize::from(y >= hy) << 1 | usize::from(z >= hz) << 2;
+    let (x, y, z) = (x % hx, y % hy, z % hz);
+    octant * CLUSTERS_PER_OCTANT + (z * hy + y) * hx + x
 }
 
 /// The clusters of `clusters` that hold triangles.
@@ -112,7 +132,7 @@ mod tests {
             state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             (state >> 8) as f32 / (1u32 << 24) as f32 * 10.0
         };
-        for i in 0..300u32 {
+        for i in 0..3000u32 {
             let base = Vec3::new(next(), next(), next());
             let reach = if i % 10 == 0 { 4.0 } else { 0.3 };
             for corner in [Vec3::ZERO, Vec3::X * reach, Vec3::Y * reach] {
@@ -178,8 +198,13 @@ mod tests {
         }
         let clusters = cluster_mesh(&mut mesh, scattered().bounds());
         let empty: Vec<_> = clusters.iter().filter(|c| c.index_count == 0).collect();
-        assert_eq!(empty.len(), CLUSTERS / CLUSTER_GRID[0] as usize);
+        assert_eq!(empty.len(), CLUSTERS / 2);
         assert!(empty.iter().all(|c| c.bounds.is_empty()));
+        // The high-x half is the odd octants, whole: an octant's clusters are numbered together.
+        for (k, cluster) in clusters.iter().enumerate() {
+            let high_x = octant_of(k as u8) % 2 == 1;
+            assert_eq!(cluster.index_count == 0, high_x, "cluster {k}");
+        }
         assert_eq!(
             non_empty(&clusters).count_ones() as usize,
             CLUSTERS - empty.len()

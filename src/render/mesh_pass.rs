@@ -573,9 +573,7 @@ fn static_snapshot(
         .filter(|b| !is_dynamic(b.model as usize))
         .cloned()
         .collect();
-    for tree in &draw_list.deferred {
-        crate::visibility::frame_depth::add_draws(&mut merged, tree, None);
-    }
+    crate::visibility::frame_depth::add_whole_draws(&mut merged, &draw_list.deferred);
     let mut rows: Vec<[u8; 16 + std::mem::size_of::<MeshInstance>()]> = Vec::new();
     for batch in &merged {
         let key = [u64::from(batch.model), level_key(batch.level)];

@@ -67,21 +67,48 @@ impl Instance {
 /// the box of the eight turned corners without turning each (the frame-depth test boxes every
 /// cluster of every tree it tests with this, each frame).
 pub fn world_box(b: Aabb, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3, DVec3) {
-    if b.is_empty() {
-        return (DVec3::INFINITY, DVec3::NEG_INFINITY);
+    Placement::new(position_m, yaw_rad, scale).world_box(b)
+}
+
+/// An instance's turn, scale and place, made once to box many parts of it ([`world_box`]): the
+/// turn's sine and cosine cost more than a box.
+pub struct Placement {
+    position_m: DVec3,
+    rotation: Quat,
+    x_axis: Vec3,
+    z_axis: Vec3,
+    scale: f32,
+}
+
+impl Placement {
+    pub fn new(position_m: DVec3, yaw_rad: f32, scale: f32) -> Self {
+        let rotation = Quat::from_rotation_y(yaw_rad);
+        Self {
+            position_m,
+            rotation,
+            x_axis: rotation * Vec3::X,
+            z_axis: rotation * Vec3::Z,
+            scale,
+        }
     }
-    let rotation = Quat::from_rotation_y(yaw_rad);
-    let centre = position_m + (rotation * (b.centre() * scale)).as_dvec3();
-    let half = (b.max - b.min) * (0.5 * scale.abs());
-    let (x_axis, z_axis) = (rotation * Vec3::X, rotation * Vec3::Z);
-    let reach = Vec3::new(
-        x_axis.x.abs() * half.x + z_axis.x.abs() * half.z,
-        half.y,
-        x_axis.z.abs() * half.x + z_axis.z.abs() * half.z,
-    );
-    // Slack for the rounding that turning each corner would have had instead.
-    let reach = reach.as_dvec3() * (1.0 + 1e-6);
-    (centre - reach, centre + reach)
+
+    /// The world box around model-space box `b` placed so (empty stays empty).
+    pub fn world_box(&self, b: Aabb) -> (DVec3, DVec3) {
+        if b.is_empty() {
+            return (DVec3::INFINITY, DVec3::NEG_INFINITY);
+        }
+        let centre = self.position_m + (self.rotation * (b.centre() * self.scale)).as_dvec3();
+        let half = (b.max - b.min) * (0.5 * self.scale.abs());
+        let (x_axis, z_axis) = (self.x_axis, self.z_axis);
+        let reach = Vec3::new(
+            x_axis.x.abs() * half.x + z_axis.x.abs() * half.z,
+            half.y,
+            x_axis.z.abs() * half.x + z_axis.z.abs() * half.z,
+        );
+        // Slack for the rounding that turning each corner would have had instead.
+        let reach = reach.as_dvec3() * (1.0 + 1e-6);
+        (centre - reach, centre + reach)
+    }
 }
 
 /// World box of the impostor card, which turns about the origin to face the camera: a disc of its

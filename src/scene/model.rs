@@ -38,8 +38,8 @@ pub struct Model {
     pub level_clusters: Vec<Vec<Cluster>>,
 }
 
-/// A tree level with fewer triangles is drawn whole: its parts would save less than the draw
-/// calls and box tests they cost.
+/// A tree level with fewer triangles is drawn whole: its parts (64 clusters, some 32 triangles
+/// each at this size) would save less than the draw calls and box tests they cost.
 pub const MIN_CLUSTERED_TRIANGLES: u64 = 2048;
 
 /// Default impostor switch: a tree smaller than this on screen is a billboard.

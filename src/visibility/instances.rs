@@ -23,9 +23,10 @@ use super::frustum::{distance_to_aabb, Containment, Frustum};
 use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
 use crate::camera::Camera;
-use crate::mesh::clusters::ClusterMask;
+use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS, OCTANTS};
+use crate::mesh::Aabb;
 use crate::scene::cpg::OUTDOORS;
-use crate::scene::instance::{level_box, world_box, Instance};
+use crate::scene::instance::{level_box, Instance, Placement};
 use crate::scene::model::Model;
 use crate::scene::Objects;
 
@@ -75,6 +76,14 @@ pub struct ClusterBox {
     pub max_m: DVec3,
 }
 
+/// The cluster of each draw of a tree drawn whole (`None`: `[None]`) or in the clusters `parts`.
+pub fn cluster_keys(parts: Option<&[ClusterBox]>) -> Vec<Option<u8>> {
+    match parts {
+        None => vec![None],
+        Some(parts) => parts.iter().map(|c| Some(c.cluster)).collect(),
+    }
+}
+
 /// A tree deferred to the frame-depth test ([`super::frame_depth`]): its box, and what drawing it would draw.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DeferredTree {
@@ -89,6 +98,10 @@ pub struct DeferredTree {
     /// The clusters that wait, each tested by its box; empty for a tree drawn unclustered (an
     /// impostor, a level too coarse to cluster), tested and drawn whole.
     pub clusters: Vec<ClusterBox>,
+    /// The boxes of the tree's octants that hold clusters (`cluster` = the octant's number), each
+    /// around all of its clusters (drawn first or waiting), tried before the waiting ones in it;
+    /// empty for a tree drawn unclustered.
+    pub octants: Vec<ClusterBox>,
     /// (model, level, draw): one entry, or two for a cross-fading pair.
     pub draws: Vec<(u32, BatchLevel, InstanceDraw)>,
 }
@@ -101,6 +114,8 @@ pub struct DrawnTree {
     pub box_max_m: DVec3,
     /// The clusters drawn, each with its box; empty: drawn whole, unclustered.
     pub clusters: Vec<ClusterBox>,
+    /// The boxes of its octants, as in [`DeferredTree::octants`].
+    pub octants: Vec<ClusterBox>,
 }
 
 /// Counters of the instance stage.
@@ -198,8 +213,8 @@ struct Collector<'a> {
     params: &'a InstanceParams<'a>,
     /// Per model: one list per mesh level, then the impostor list.
     lists: Vec<Vec<Vec<InstanceDraw>>>,
-    /// Parts of trees the first pass draws: per (model, mesh level, cluster).
-    cluster_lists: BTreeMap<(u32, u32, u8), Vec<InstanceDraw>>,
+    /// Parts of trees the first pass draws: per (model, mesh level), one list per cluster.
+    cluster_lists: BTreeMap<(u32, u32), Vec<Vec<InstanceDraw>>>,
     deferred: Vec<DeferredTree>,
     drawn_trees: Vec<DrawnTree>,
     stats: InstanceStats,
@@ -309,7 +324,7 @@ impl<'a> Collector<'a> {
         // The frame-depth test knows the levels drawn, so it tests their own boxes, not the
         // culling box of every level and the impostor's disc.
         let (box_min_m, box_max_m) = self.drawn_box(instance.model, &entries);
-        let clusters = self.cluster_boxes(instance.model, &entries);
+        let (octants, clusters) = self.cluster_boxes(instance.model, &entries);
         let seen_mask = seen.get(&tree).copied().unwrap_or(0);
         let (first, rest): (Vec<ClusterBox>, Vec<ClusterBox>) = clusters
             .iter()
@@ -328,28 +343,34 @@ impl<'a> Collector<'a> {
                 box_max_m,
                 whole: unseen,
                 clusters: if unseen { clusters } else { rest },
+                octants: octants.clone(),
                 draws,
             });
             if unseen {
                 return;
             }
         }
+        let first_mask = first.iter().fold(0, |m: ClusterMask, c| m | 1 << c.cluster);
         self.drawn_trees.push(DrawnTree {
             tree,
             box_min_m,
             box_max_m,
-            clusters: first.clone(),
+            clusters: first,
+            octants,
         });
         if all_seen {
             self.draw_whole(instance.model, entries);
             return;
         }
         for (list, draw) in entries {
-            for c in &first {
-                self.cluster_lists
-                    .entry((instance.model, list as u32, c.cluster))
-                    .or_default()
-                    .push(draw);
+            let lists = self
+                .cluster_lists
+                .entry((instance.model, list as u32))
+                .or_insert_with(|| vec![Vec::new(); CLUSTERS]);
+            let mut clusters = first_mask;
+            while clusters != 0 {
+                lists[clusters.trailing_zeros() as usize].push(draw);
+                clusters &= clusters - 1;
             }
         }
     }
@@ -384,38 +405,48 @@ impl<'a> Collector<'a> {
         )
     }
 
-    /// Each cluster holding triangles at some level drawn, boxed around that cluster at every
-    /// level drawn; empty when a level drawn is not clustered (the impostor, a coarse level).
-    fn cluster_boxes(&self, model: u32, entries: &[(usize, InstanceDraw)]) -> Vec<ClusterBox> {
+    /// The octants and the clusters holding triangles at some level drawn, each boxed around its
+    /// triangles at every level drawn; both empty when a level drawn is not clustered (the
+    /// impostor, a coarse level).
+    fn cluster_boxes(
+        &self,
+        model: u32,
+        entries: &[(usize, InstanceDraw)],
+    ) -> (Vec<ClusterBox>, Vec<ClusterBox>) {
         let model = &self.models[model as usize];
         let levels: Option<Vec<_>> = entries
             .iter()
             .map(|(list, _)| model.level_clusters.get(*list).filter(|c| !c.is_empty()))
             .collect();
-        let Some(levels) = levels else {
-            return Vec::new();
+        let (Some(levels), Some((_, draw))) = (levels, entries.first()) else {
+            return (Vec::new(), Vec::new());
         };
-        let Some((_, draw)) = entries.first() else {
-            return Vec::new();
+        let placement = Placement::new(draw.position_m, draw.yaw_rad, draw.scale);
+        let boxed = |k: usize, bounds: Aabb| {
+            let (min_m, max_m) = placement.world_box(bounds);
+            ClusterBox {
+                cluster: k as u8,
+                min_m,
+                max_m,
+            }
         };
-        let clusters = levels.iter().map(|l| l.len()).min().unwrap_or(0);
-        (0..clusters)
-            .filter_map(|k| {
-                let bounds = levels
-                    .iter()
-                    .map(|l| l[k].bounds)
-                    .reduce(|a, b| a.union(b))?;
-                (!bounds.is_empty()).then(|| {
-                    let (min_m, max_m) =
-                        world_box(bounds, draw.position_m, draw.yaw_rad, draw.scale);
-                    ClusterBox {
-                        cluster: k as u8,
-                        min_m,
-                        max_m,
-                    }
-                })
-            })
-            .collect()
+        let mut octant_bounds = [Aabb::EMPTY; OCTANTS];
+        let mut clusters = Vec::new();
+        for k in 0..levels.iter().map(|l| l.len()).min().unwrap_or(0) {
+            let bounds = levels
+                .iter()
+                .fold(Aabb::EMPTY, |b, level| b.union(level[k].bounds));
+            if !bounds.is_empty() {
+                let octant = &mut octant_bounds[usize::from(octant_of(k as u8))];
+                *octant = octant.union(bounds);
+                clusters.push(boxed(k, bounds));
+            }
+        }
+        let octants = (0..OCTANTS)
+            .filter(|&o| !octant_bounds[o].is_empty())
+            .map(|o| boxed(o, octant_bounds[o]))
+            .collect();
+        (octants, clusters)
     }
 
     /// The level lists (mesh levels, then the impostor) an instance is drawn in, with the dither
@@ -508,13 +539,17 @@ impl<'a> Collector<'a> {
                 });
             }
         }
-        for ((model, level, cluster), instances) in self.cluster_lists {
-            batches.push(InstanceBatch {
-                model,
-                level: BatchLevel::Mesh(level),
-                cluster: Some(cluster),
-                instances,
-            });
+        for ((model, level), lists) in self.cluster_lists {
+            for (cluster, instances) in lists.into_iter().enumerate() {
+                if !instances.is_empty() {
+                    batches.push(InstanceBatch {
+                        model,
+                        level: BatchLevel::Mesh(level),
+                        cluster: Some(cluster as u8),
+                        instances,
+                    });
+                }
+            }
         }
         SelectedInstances {
             batches,

@@ -1,7 +1,7 @@
 //! Triangle counts of what the instance stage hands the renderer: whole levels, clusters and the
 //! impostor's quad.
 
-use super::instances::{BatchLevel, DeferredTree, InstanceBatch};
+use super::instances::{cluster_keys, BatchLevel, DeferredTree, InstanceBatch};
 use crate::scene::Objects;
 
 /// Triangles the batches draw, every instance.
@@ -14,11 +14,8 @@ pub(super) fn batch_triangles(objects: &Objects, batches: &[InstanceBatch]) -> u
 
 /// Triangles the waiting part of a deferred tree would draw: all of it, or its clusters.
 pub(super) fn deferred_triangles(objects: &Objects, tree: &DeferredTree) -> u64 {
-    let clusters: Vec<Option<u8>> = if tree.whole || tree.clusters.is_empty() {
-        vec![None]
-    } else {
-        tree.clusters.iter().map(|c| Some(c.cluster)).collect()
-    };
+    let waiting = (!tree.whole && !tree.clusters.is_empty()).then_some(&tree.clusters[..]);
+    let clusters = cluster_keys(waiting);
     tree.draws
         .iter()
         .flat_map(|(model, level, _)| {

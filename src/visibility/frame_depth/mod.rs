@@ -9,13 +9,13 @@
 //! decides how much the second pass saves. A tree is tested in parts too, its clusters
 //! ([`crate::mesh::clusters`]): one seen through a gap draws only what the gap shows (`trees`).
 
-use glam::{DVec3, Vec4Swizzles};
+use glam::{DVec3, Mat4, Vec4, Vec4Swizzles};
 
 use crate::camera::Camera;
 
 mod trees;
 pub use trees::{
-    add_draws, all_deferred, seen_in, test_deferred, FrameDepthOutcome, FrameDepthStats,
+    add_whole_draws, all_deferred, seen_in, test_deferred, FrameDepthOutcome, FrameDepthStats,
 };
 
 /// Depth as the renderer drew it: reversed-Z (1 at the near plane, 0 at infinity and where
@@ -100,9 +100,9 @@ impl FarthestDepthPyramid {
 
     /// Whether everything drawn over the box's screen rectangle is nearer than the box: then
     /// nothing inside it can be seen. Boxes reaching behind the near plane are never hidden.
-    pub fn hides(&self, camera: &Camera, box_min_m: DVec3, box_max_m: DVec3) -> bool {
+    pub fn hides(&self, view: &ScreenProjection, box_min_m: DVec3, box_max_m: DVec3) -> bool {
         let (width, height) = self.screen;
-        let Some(rect) = screen_rect(camera, box_min_m, box_max_m, width, height) else {
+        let Some(rect) = view.rect(box_min_m, box_max_m, width, height) else {
             return false;
         };
         // The coarsest level at which the rectangle spans at most a few texels per axis (or the
@@ -116,14 +116,83 @@ impl FarthestDepthPyramid {
         let Some(image) = self.levels.get((level - self.first_level) as usize) else {
             return false;
         };
-        let mut farthest = f32::INFINITY;
+        // Hidden when every texel is nearer than the box: the first one that is not decides.
+        let box_depth = rect.nearest_depth * (1.0 + DEPTH_MARGIN) + self.depth_error;
+        debug_assert!(!box_depth.is_nan(), "a NaN box depth would be hidden");
         for y in (rect.y0 >> level)..=(rect.y1 >> level).min(image.height - 1) {
             let row = (y * image.width) as usize;
             for x in (rect.x0 >> level)..=(rect.x1 >> level).min(image.width - 1) {
-                farthest = farthest.min(image.depth[row + x as usize]);
+                if box_depth >= image.depth[row + x as usize] {
+                    return false;
+                }
             }
         }
-        rect.nearest_depth * (1.0 + DEPTH_MARGIN) + self.depth_error < farthest
+        true
+    }
+}
+
+/// A camera's projection of world boxes onto the screen, made once for a whole set of tests (the
+/// matrix costs more than a box).
+pub struct ScreenProjection {
+    clip_from_rel: Mat4,
+    eye_m: DVec3,
+    near_m: f32,
+}
+
+impl ScreenProjection {
+    pub fn new(camera: &Camera) -> Self {
+        Self {
+            clip_from_rel: camera.clip_from_world_rel(),
+            eye_m: camera.position_m,
+            near_m: camera.near_m,
+        }
+    }
+
+    /// The box's pixels on a `width` × `height` screen, or `None` where it reaches the near plane
+    /// or lies off the screen.
+    fn rect(
+        &self,
+        box_min_m: DVec3,
+        box_max_m: DVec3,
+        width: u32,
+        height: u32,
+    ) -> Option<ScreenRect> {
+        // Corner = centre ± half along each axis, so its clip position is the centre's plus or
+        // minus each axis's column: three columns instead of eight products.
+        let centre = ((box_min_m + box_max_m) * 0.5 - self.eye_m).as_vec3();
+        let half = ((box_max_m - box_min_m) * 0.5).as_vec3();
+        let m = self.clip_from_rel;
+        let base = m * centre.extend(1.0);
+        let axes: [Vec4; 3] = [m.x_axis * half.x, m.y_axis * half.y, m.z_axis * half.z];
+        let (mut x_lo, mut y_lo) = (f32::INFINITY, f32::INFINITY);
+        let (mut x_hi, mut y_hi) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
+        let mut nearest = 0.0f32;
+        for i in 0..8 {
+            let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
+            let clip = base + axes[0] * sign(1) + axes[1] * sign(2) + axes[2] * sign(4);
+            if clip.w <= self.near_m {
+                return None; // reaches the near plane: its projection is unbounded
+            }
+            let ndc = clip.xyz() / clip.w;
+            let x = (ndc.x * 0.5 + 0.5) * width as f32;
+            let y = (0.5 - ndc.y * 0.5) * height as f32;
+            x_lo = x_lo.min(x);
+            x_hi = x_hi.max(x);
+            y_lo = y_lo.min(y);
+            y_hi = y_hi.max(y);
+            nearest = nearest.max(ndc.z);
+        }
+        let clamp = |v: f32, size: u32| v.clamp(0.0, (size - 1) as f32) as u32;
+        if x_hi < 0.0 || y_hi < 0.0 || x_lo >= width as f32 || y_lo >= height as f32 {
+            return None; // off the image: nothing to test against (the frustum keeps these out)
+        }
+        Some(ScreenRect {
+            x0: clamp(x_lo.floor() - 1.0, width),
+            y0: clamp(y_lo.floor() - 1.0, height),
+            x1: clamp(x_hi.ceil() + 1.0, width),
+            y1: clamp(y_hi.ceil() + 1.0, height),
+            nearest_depth: nearest,
+        })
     }
 }
 
@@ -135,50 +204,6 @@ struct ScreenRect {
     x1: u32,
     y1: u32,
     nearest_depth: f32,
-}
-
-fn screen_rect(
-    camera: &Camera,
-    box_min_m: DVec3,
-    box_max_m: DVec3,
-    width: u32,
-    height: u32,
-) -> Option<ScreenRect> {
-    let clip_from_rel = camera.clip_from_world_rel();
-    let (mut x_lo, mut y_lo) = (f32::INFINITY, f32::INFINITY);
-    let (mut x_hi, mut y_hi) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
-    let mut nearest = 0.0f32;
-    for i in 0..8 {
-        let corner = DVec3::new(
-            if i & 1 == 0 { box_min_m.x } else { box_max_m.x },
-            if i & 2 == 0 { box_min_m.y } else { box_max_m.y },
-            if i & 4 == 0 { box_min_m.z } else { box_max_m.z },
-        );
-        let rel = (corner - camera.position_m).as_vec3();
-        let clip = clip_from_rel * rel.extend(1.0);
-        if clip.w <= camera.near_m {
-            return None; // reaches the near plane: its projection is unbounded
-        }
-        let ndc = clip.xyz() / clip.w;
-        let x = (ndc.x * 0.5 + 0.5) * width as f32;
-        let y = (0.5 - ndc.y * 0.5) * height as f32;
-        x_lo = x_lo.min(x);
-        x_hi = x_hi.max(x);
-        y_lo = y_lo.min(y);
-        y_hi = y_hi.max(y);
-        nearest = nearest.max(ndc.z);
-    }
-    let clamp = |v: f32, size: u32| v.clamp(0.0, (size - 1) as f32) as u32;
-    if x_hi < 0.0 || y_hi < 0.0 || x_lo >= width as f32 || y_lo >= height as f32 {
-        return None; // off the image: nothing to test against (the frustum keeps these out)
-    }
-    Some(ScreenRect {
-        x0: clamp(x_lo.floor() - 1.0, width),
-        y0: clamp(y_lo.floor() - 1.0, height),
-        x1: clamp(x_hi.ceil() + 1.0, width),
-        y1: clamp(y_hi.ceil() + 1.0, height),
-        nearest_depth: nearest,
-    })
 }
 
 /// `image` reduced `levels` times on the CPU: what the GPU's reduction computes (tests compare them).
@@ -253,12 +278,12 @@ mod tests {
         let c = camera();
         let pyramid = FarthestDepthPyramid::new(wall(&c, 20.0));
         let (lo, hi) = cube(-40.0, 2.0);
-        assert!(pyramid.hides(&c, lo, hi));
+        assert!(pyramid.hides(&ScreenProjection::new(&c), lo, hi));
         let (lo, hi) = cube(-10.0, 2.0);
-        assert!(!pyramid.hides(&c, lo, hi));
+        assert!(!pyramid.hides(&ScreenProjection::new(&c), lo, hi));
         // Straddling the wall: its near face is in front.
         let (lo, hi) = cube(-20.0, 2.0);
-        assert!(!pyramid.hides(&c, lo, hi));
+        assert!(!pyramid.hides(&ScreenProjection::new(&c), lo, hi));
     }
 
     #[test]
@@ -269,10 +294,10 @@ mod tests {
         image.depth[32 * 64 + 32] = 0.0;
         let pyramid = FarthestDepthPyramid::new(image);
         let (lo, hi) = cube(-40.0, 2.0);
-        assert!(!pyramid.hides(&c, lo, hi));
+        assert!(!pyramid.hides(&ScreenProjection::new(&c), lo, hi));
         // A box elsewhere is still hidden.
         let (lo, hi) = (DVec3::new(20.0, 20.0, -42.0), DVec3::new(24.0, 24.0, -38.0));
-        assert!(pyramid.hides(&c, lo, hi));
+        assert!(pyramid.hides(&ScreenProjection::new(&c), lo, hi));
     }
 
     #[test]
@@ -281,19 +306,19 @@ mod tests {
         // 2 km away, the box's nearest face 1 m behind the wall: about 5e-8 apart in depth.
         let (lo, hi) = cube(-2003.0, 2.0);
         let exact = FarthestDepthPyramid::new(wall(&c, 2000.0));
-        assert!(exact.hides(&c, lo, hi));
+        assert!(exact.hides(&ScreenProjection::new(&c), lo, hi));
         let imprecise = FarthestDepthPyramid::new(ReducedDepth {
             depth_error: IMPRECISE_DEPTH_ERROR,
             ..wall(&c, 2000.0).into()
         });
-        assert!(!imprecise.hides(&c, lo, hi));
+        assert!(!imprecise.hides(&ScreenProjection::new(&c), lo, hi));
         // Near, the same gap is far above the error.
         let near_wall = FarthestDepthPyramid::new(ReducedDepth {
             depth_error: IMPRECISE_DEPTH_ERROR,
             ..wall(&c, 20.0).into()
         });
         let (lo, hi) = cube(-23.0, 2.0);
-        assert!(near_wall.hides(&c, lo, hi));
+        assert!(near_wall.hides(&ScreenProjection::new(&c), lo, hi));
     }
 
     #[test]
@@ -301,7 +326,7 @@ mod tests {
         let c = camera();
         let pyramid = FarthestDepthPyramid::new(wall(&c, 0.5));
         let (lo, hi) = cube(0.0, 1.0);
-        assert!(!pyramid.hides(&c, lo, hi));
+        assert!(!pyramid.hides(&ScreenProjection::new(&c), lo, hi));
     }
 
     #[test]
@@ -344,6 +369,7 @@ mod tests {
             screen: (64, 64),
             depth_error: 0.0,
         });
+        let view = ScreenProjection::new(&c);
         let (mut hidden, mut coarse_hidden, mut coarse_kept) = (0, 0, 0);
         for step in 0..2000 {
             let x = f64::from(step % 41) - 20.0;
@@ -354,14 +380,14 @@ mod tests {
                 DVec3::new(x - half, y - half, z - half),
                 DVec3::new(x + half, y + half, z + half),
             );
-            let (f, r) = (full.hides(&c, lo, hi), reduced.hides(&c, lo, hi));
+            let (f, r) = (full.hides(&view, lo, hi), reduced.hides(&view, lo, hi));
             assert!(
                 !r || f,
                 "the reduced pyramid hid a box the full one keeps: {lo} {hi}"
             );
             hidden += u32::from(r);
             // Where the full pyramid reads level 2 or coarser anyway, both read the same texels.
-            if let Some(rect) = screen_rect(&c, lo, hi, 64, 64) {
+            if let Some(rect) = view.rect(lo, hi, 64, 64) {
                 if (rect.x1 >> 1) - (rect.x0 >> 1) + 1 > TEXELS_PER_AXIS
                     || (rect.y1 >> 1) - (rect.y0 >> 1) + 1 > TEXELS_PER_AXIS
                 {

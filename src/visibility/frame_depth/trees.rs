@@ -2,11 +2,15 @@
 //! hides, what the second pass draws, and what the frame's final depth still shows (the next
 //! frame's first pass).
 
-use super::{FarthestDepthPyramid, ReducedDepth};
+use std::collections::HashMap;
+
+use glam::DVec3;
+
+use super::{FarthestDepthPyramid, ReducedDepth, ScreenProjection};
 use crate::camera::Camera;
-use crate::mesh::clusters::ClusterMask;
+use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS};
 use crate::visibility::instances::{
-    BatchLevel, ClusterBox, DeferredTree, DrawnTree, InstanceBatch, SeenTrees,
+    cluster_keys, BatchLevel, ClusterBox, DeferredTree, DrawnTree, InstanceBatch, SeenTrees,
 };
 
 /// What the frame-depth test decided.
@@ -47,26 +51,74 @@ pub struct FrameDepthStats {
 /// Every cluster set for a tree drawn whole, unclustered.
 const WHOLE: ClusterMask = ClusterMask::MAX;
 
-/// The parts of `drawn` the frame's final depth does not hide: what the next frame draws first.
-pub fn seen_in(depth: ReducedDepth, camera: &Camera, drawn: &[&[DrawnTree]]) -> SeenTrees {
-    let pyramid = FarthestDepthPyramid::new(depth);
-    let mut seen = SeenTrees::new();
-    for tree in drawn.iter().flat_map(|trees| trees.iter()) {
-        see(&mut seen, tree.tree, visible_mask(&pyramid, camera, tree));
-    }
-    seen
+/// One depth's box test: its pyramid and the camera's projection.
+struct DepthTest {
+    pyramid: FarthestDepthPyramid,
+    view: ScreenProjection,
 }
 
-/// The clusters of a drawn tree that `pyramid` does not hide ([`WHOLE`] or 0 for an unclustered one).
-fn visible_mask(pyramid: &FarthestDepthPyramid, camera: &Camera, tree: &DrawnTree) -> ClusterMask {
-    if tree.clusters.is_empty() {
-        let hidden = pyramid.hides(camera, tree.box_min_m, tree.box_max_m);
-        return if hidden { 0 } else { WHOLE };
+impl DepthTest {
+    fn new(depth: ReducedDepth, camera: &Camera) -> Self {
+        Self {
+            pyramid: FarthestDepthPyramid::new(depth),
+            view: ScreenProjection::new(camera),
+        }
     }
-    tree.clusters
-        .iter()
-        .filter(|c| !pyramid.hides(camera, c.min_m, c.max_m))
-        .fold(0, |mask, c| mask | 1 << c.cluster)
+
+    fn hides(&self, min_m: DVec3, max_m: DVec3) -> bool {
+        self.pyramid.hides(&self.view, min_m, max_m)
+    }
+
+    /// The clusters of `clusters` it does not hide. Each octant holding some of them is tried
+    /// first: its box holds theirs, so a hidden octant hides them all, untested.
+    fn visible(&self, octants: &[ClusterBox], clusters: &[ClusterBox]) -> ClusterMask {
+        let wanted = clusters
+            .iter()
+            .fold(0u8, |m, c| m | 1 << octant_of(c.cluster));
+        let hidden_octants = octants
+            .iter()
+            .filter(|o| wanted & 1 << o.cluster != 0 && self.hides(o.min_m, o.max_m))
+            .fold(0u8, |m, o| m | 1 << o.cluster);
+        clusters
+            .iter()
+            .filter(|c| hidden_octants & 1 << octant_of(c.cluster) == 0)
+            .filter(|c| !self.hides(c.min_m, c.max_m))
+            .fold(0, |mask, c| mask | 1 << c.cluster)
+    }
+
+    /// What it leaves of a deferred tree: `None` where it hides the tree whole, else the mask of
+    /// its waiting clusters it does not hide.
+    fn deferred_mask(&self, tree: &DeferredTree) -> Option<ClusterMask> {
+        let hidden = tree.whole && self.hides(tree.box_min_m, tree.box_max_m);
+        (!hidden).then(|| self.visible(&tree.octants, &tree.clusters))
+    }
+
+    /// The clusters of a drawn tree it does not hide ([`WHOLE`] or 0 for an unclustered one).
+    fn visible_mask(&self, tree: &DrawnTree) -> ClusterMask {
+        if tree.clusters.is_empty() {
+            return if self.hides(tree.box_min_m, tree.box_max_m) {
+                0
+            } else {
+                WHOLE
+            };
+        }
+        self.visible(&tree.octants, &tree.clusters)
+    }
+}
+
+/// The clusters of `clusters`, as a mask.
+fn mask_of(clusters: &[ClusterBox]) -> ClusterMask {
+    clusters.iter().fold(0, |mask, c| mask | 1 << c.cluster)
+}
+
+/// The parts of `drawn` the frame's final depth does not hide: what the next frame draws first.
+pub fn seen_in(depth: ReducedDepth, camera: &Camera, drawn: &[&[DrawnTree]]) -> SeenTrees {
+    let test = DepthTest::new(depth, camera);
+    let mut seen = SeenTrees::new();
+    for tree in drawn.iter().flat_map(|trees| trees.iter()) {
+        see(&mut seen, tree.tree, test.visible_mask(tree));
+    }
+    seen
 }
 
 /// Adds the clusters `mask` of `tree` to `seen` (a tree may be drawn in both passes, in parts).
@@ -78,9 +130,9 @@ fn see(seen: &mut SeenTrees, tree: u32, mask: ClusterMask) {
 
 /// Every deferred tree's draws in batches, untested (where the depth cannot be read).
 pub fn all_deferred(deferred: &[DeferredTree]) -> Vec<InstanceBatch> {
-    let mut batches: Vec<InstanceBatch> = Vec::new();
+    let (mut batches, mut index) = (Vec::new(), BatchIndex::default());
     for tree in deferred {
-        add_draws(&mut batches, tree, drawn_parts(tree, &tree.clusters));
+        index.add_draws(&mut batches, tree, drawn_parts(tree, &tree.clusters));
     }
     sort_batches(&mut batches);
     batches
@@ -97,31 +149,72 @@ fn sort_batches(batches: &mut [InstanceBatch]) {
     batches.sort_by_key(|b| (b.model, b.level, b.cluster));
 }
 
-/// Adds a deferred tree's draws (whole, or only the clusters `parts`) to the batch of their
-/// (model, level, cluster), making it where missing.
-pub fn add_draws(
+/// Adds every tree's draws, whole, to the batches of their (model, level).
+pub fn add_whole_draws<'t>(
     batches: &mut Vec<InstanceBatch>,
-    tree: &DeferredTree,
-    parts: Option<&[ClusterBox]>,
+    trees: impl IntoIterator<Item = &'t DeferredTree>,
 ) {
-    let whole = [None];
-    let clusters: Vec<Option<u8>> = match parts {
-        None => whole.to_vec(),
-        Some(parts) => parts.iter().map(|c| Some(c.cluster)).collect(),
-    };
-    for &(model, level, draw) in &tree.draws {
-        for &cluster in &clusters {
-            match batches
-                .iter_mut()
-                .find(|b| b.model == model && b.level == level && b.cluster == cluster)
-            {
-                Some(b) => b.instances.push(draw),
-                None => batches.push(InstanceBatch {
-                    model,
-                    level,
-                    cluster,
-                    instances: vec![draw],
-                }),
+    let mut index = BatchIndex::of(batches);
+    for tree in trees {
+        index.add_draws(batches, tree, None);
+    }
+}
+
+/// Where each (model, level, cluster)'s batch is in a list being built, so that adding a draw
+/// does not search a list of up to a few hundred batches: per (model, level), the batch of the
+/// whole level (slot 0) and of each cluster `k` (slot `k + 1`), `NO_BATCH` where none yet.
+#[derive(Default)]
+struct BatchIndex(HashMap<(u32, BatchLevel), [u32; CLUSTERS + 1]>);
+
+const NO_BATCH: u32 = u32::MAX;
+
+fn slot_of(cluster: Option<u8>) -> usize {
+    cluster.map_or(0, |k| usize::from(k) + 1)
+}
+
+impl BatchIndex {
+    fn of(batches: &[InstanceBatch]) -> Self {
+        let mut index = Self::default();
+        for (i, b) in batches.iter().enumerate() {
+            *index.slot(b.model, b.level, b.cluster) = i as u32;
+        }
+        index
+    }
+
+    fn slot(&mut self, model: u32, level: BatchLevel, cluster: Option<u8>) -> &mut u32 {
+        let slots = self
+            .0
+            .entry((model, level))
+            .or_insert([NO_BATCH; CLUSTERS + 1]);
+        &mut slots[slot_of(cluster)]
+    }
+
+    /// Adds a deferred tree's draws (whole, or only the clusters `parts`) to the batch of their
+    /// (model, level, cluster), making it where missing.
+    fn add_draws(
+        &mut self,
+        batches: &mut Vec<InstanceBatch>,
+        tree: &DeferredTree,
+        parts: Option<&[ClusterBox]>,
+    ) {
+        let clusters = cluster_keys(parts);
+        for &(model, level, draw) in &tree.draws {
+            let slots = self
+                .0
+                .entry((model, level))
+                .or_insert([NO_BATCH; CLUSTERS + 1]);
+            for &cluster in &clusters {
+                let slot = &mut slots[slot_of(cluster)];
+                if *slot == NO_BATCH {
+                    *slot = batches.len() as u32;
+                    batches.push(InstanceBatch {
+                        model,
+                        level,
+                        cluster,
+                        instances: Vec::new(),
+                    });
+                }
+                batches[*slot as usize].instances.push(draw);
             }
         }
     }
@@ -137,65 +230,60 @@ pub fn test_deferred(
     triangles: impl Fn(u32, BatchLevel, Option<u8>) -> u64,
 ) -> FrameDepthOutcome {
     let started = std::time::Instant::now();
-    let pyramid = FarthestDepthPyramid::new(depth);
+    let test = DepthTest::new(depth, camera);
     let mut outcome = FrameDepthOutcome::default();
-    let mut batches: Vec<InstanceBatch> = Vec::new();
+    let (mut batches, mut index) = (Vec::new(), BatchIndex::default());
     let price = |tree: &DeferredTree, cluster: Option<u8>| {
         tree.draws
             .iter()
             .map(|(model, level, _)| triangles(*model, *level, cluster))
             .sum::<u64>()
     };
+    let price_all = |tree: &DeferredTree, clusters: &[ClusterBox]| {
+        clusters
+            .iter()
+            .map(|c| price(tree, Some(c.cluster)))
+            .sum::<u64>()
+    };
     for tree in deferred {
-        if tree.whole && pyramid.hides(camera, tree.box_min_m, tree.box_max_m) {
+        let Some(visible) = test.deferred_mask(tree) else {
             outcome.stats.culled += 1;
             outcome.stats.culled_triangles += if tree.clusters.is_empty() {
                 price(tree, None)
             } else {
-                tree.clusters
-                    .iter()
-                    .map(|c| price(tree, Some(c.cluster)))
-                    .sum()
+                price_all(tree, &tree.clusters)
             };
             continue;
-        }
+        };
         let (kept, hidden): (Vec<ClusterBox>, Vec<ClusterBox>) = tree
             .clusters
             .iter()
-            .partition(|c| !pyramid.hides(camera, c.min_m, c.max_m));
+            .partition(|c| visible & 1 << c.cluster != 0);
         outcome.stats.culled_clusters += hidden.len() as u32;
-        outcome.stats.culled_triangles += hidden
-            .iter()
-            .map(|c| price(tree, Some(c.cluster)))
-            .sum::<u64>();
+        outcome.stats.culled_triangles += price_all(tree, &hidden);
         if !tree.clusters.is_empty() && kept.is_empty() {
             continue;
         }
-        let survivor = DrawnTree {
-            tree: tree.tree,
-            box_min_m: tree.box_min_m,
-            box_max_m: tree.box_max_m,
-            clusters: kept,
-        };
-        let kept_mask = survivor.clusters.iter().fold(0, |m, c| m | 1 << c.cluster);
         see(
             &mut outcome.seen,
             tree.tree,
             if tree.clusters.is_empty() {
                 WHOLE
             } else {
-                kept_mask
+                mask_of(&kept)
             },
         );
-        add_draws(&mut batches, tree, drawn_parts(tree, &survivor.clusters));
-        outcome.survivor_boxes.push(survivor);
+        index.add_draws(&mut batches, tree, drawn_parts(tree, &kept));
+        outcome.survivor_boxes.push(DrawnTree {
+            tree: tree.tree,
+            box_min_m: tree.box_min_m,
+            box_max_m: tree.box_max_m,
+            clusters: kept,
+            octants: tree.octants.clone(),
+        });
     }
     for tree in drawn {
-        see(
-            &mut outcome.seen,
-            tree.tree,
-            visible_mask(&pyramid, camera, tree),
-        );
+        see(&mut outcome.seen, tree.tree, test.visible_mask(tree));
     }
     sort_batches(&mut batches);
     outcome.survivors = batches;
@@ -210,6 +298,7 @@ mod tests {
     use super::super::tests::{camera, cube, wall};
     use super::super::DepthImage;
     use super::*;
+    use crate::mesh::clusters::CLUSTERS_PER_OCTANT;
     use crate::visibility::instances::InstanceDraw;
     use glam::DVec3;
 
@@ -230,6 +319,7 @@ mod tests {
                 box_max_m: hi,
                 whole: true,
                 clusters: Vec::new(),
+                octants: Vec::new(),
                 draws: vec![(0, BatchLevel::Mesh(0), draw)],
             }
         };
@@ -239,6 +329,7 @@ mod tests {
             box_min_m: lo,
             box_max_m: hi,
             clusters: Vec::new(),
+            octants: Vec::new(),
         }];
         let out = test_deferred(
             wall(&c, 20.0).into(),
@@ -265,7 +356,10 @@ mod tests {
         image
     }
 
-    /// A tree 30 m ahead whose cluster 0 is behind the wall (left) and cluster 3 in the open.
+    /// The cluster of [`straddling_tree`] in the open: the second of octant 1.
+    const OPEN: u8 = CLUSTERS_PER_OCTANT as u8 + 1;
+
+    /// A tree 30 m ahead whose cluster 0 is behind the wall (left) and cluster [`OPEN`] in the open.
     fn straddling_tree(whole: bool) -> DeferredTree {
         let draw = InstanceDraw {
             position_m: DVec3::new(0.0, 0.0, -30.0),
@@ -283,7 +377,9 @@ mod tests {
             box_min_m: DVec3::new(-8.0, -2.0, -32.0),
             box_max_m: DVec3::new(8.0, 2.0, -28.0),
             whole,
-            clusters: vec![part(0, -8.0, -2.0), part(3, 2.0, 8.0)],
+            clusters: vec![part(0, -8.0, -2.0), part(OPEN, 2.0, 8.0)],
+            // Cluster 0 is octant 0's only one, OPEN octant 1's.
+            octants: vec![part(0, -8.0, -2.0), part(1, 2.0, 8.0)],
             draws: vec![(0, BatchLevel::Mesh(0), draw)],
         }
     }
@@ -306,11 +402,11 @@ mod tests {
             assert_eq!(out.stats.culled_clusters, 1);
             assert_eq!(out.stats.culled_triangles, 10);
             assert_eq!(out.survivors.len(), 1);
-            assert_eq!(out.survivors[0].cluster, Some(3));
-            assert_eq!(out.seen, SeenTrees::from([(5, 1 << 3)]));
+            assert_eq!(out.survivors[0].cluster, Some(OPEN));
+            assert_eq!(out.seen, SeenTrees::from([(5, 1 << OPEN)]));
             // What the final depth then sees of it: the drawn cluster, still in the open.
             let seen = seen_in(half_wall(&c).into(), &c, &[&out.survivor_boxes]);
-            assert_eq!(seen, SeenTrees::from([(5, 1 << 3)]));
+            assert_eq!(seen, SeenTrees::from([(5, 1 << OPEN)]));
         }
         // Every cluster in the open: a wholly deferred tree is drawn whole, one batch.
         let open = DepthImage {
@@ -320,7 +416,7 @@ mod tests {
         let out = test_deferred(open.into(), &c, &[straddling_tree(true)], &[], price);
         assert_eq!(out.survivors.len(), 1);
         assert_eq!(out.survivors[0].cluster, None);
-        assert_eq!(out.seen, SeenTrees::from([(5, 1 | 1 << 3)]));
+        assert_eq!(out.seen, SeenTrees::from([(5, 1 | 1 << OPEN)]));
         // All behind a full wall: hidden whole, priced by its clusters.
         let out = test_deferred(
             wall(&c, 10.0).into(),
@@ -329,7 +425,27 @@ mod tests {
             &[],
             price,
         );
-        assert_eq!((out.stats.culled, out.stats.culled_triangles), (1, 50));
+        let open_price = 10 * (u64::from(OPEN) + 1);
+        assert_eq!(
+            (out.stats.culled, out.stats.culled_triangles),
+            (1, 10 + open_price)
+        );
+        assert!(out.survivors.is_empty() && out.seen.is_empty());
+    }
+
+    #[test]
+    fn a_hidden_octant_hides_its_clusters_untested() {
+        // An octant's box holds its clusters', so hiding it hides them. Here octant 1's box is
+        // set behind the wall while its cluster's box is in the open: the cluster goes with it,
+        // which only the octant can have decided.
+        let c = camera();
+        let mut tree = straddling_tree(false);
+        tree.octants[1] = ClusterBox {
+            cluster: 1,
+            ..tree.octants[0]
+        };
+        let out = test_deferred(half_wall(&c).into(), &c, &[tree], &[], |_, _, _| 1);
+        assert_eq!(out.stats.culled_clusters, 2);
         assert!(out.survivors.is_empty() && out.seen.is_empty());
     }
 }
