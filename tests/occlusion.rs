@@ -7,7 +7,7 @@ mod common;
 
 use glam::{DVec3, Vec2, Vec4};
 use heritage_lod::camera::Camera;
-use heritage_lod::mesh::clusters::{non_empty, octant_of};
+use heritage_lod::mesh::clusters::non_empty;
 use heritage_lod::mesh::lod::LodChain;
 use heritage_lod::mesh::tree_gen::{generate_tree, TreeParams};
 use heritage_lod::rng::Rng;
@@ -555,14 +555,5 @@ fn a_tree_seen_in_part_draws_those_clusters_first_and_defers_the_rest() {
         }
         assert!(c.min_m.cmpge(out.deferred[0].box_min_m - 1e-4).all());
         assert!(c.max_m.cmple(out.deferred[0].box_max_m + 1e-4).all());
-        // ...and within its octant's, which the test tries first.
-        let octant = out.deferred[0]
-            .octants
-            .iter()
-            .find(|o| o.cluster == octant_of(c.cluster))
-            .expect("the octant of a waiting cluster is boxed");
-        assert!(
-            c.min_m.cmpge(octant.min_m - 1e-6).all() && c.max_m.cmple(octant.max_m + 1e-6).all()
-        );
     }
 }

@@ -23,7 +23,7 @@ use super::frustum::{distance_to_aabb, Containment, Frustum};
 use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
 use crate::camera::Camera;
-use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS, OCTANTS};
+use crate::mesh::clusters::{ClusterMask, CLUSTERS};
 use crate::mesh::Aabb;
 use crate::scene::cpg::OUTDOORS;
 use crate::scene::instance::{level_box, Instance, Placement};
@@ -98,10 +98,6 @@ pub struct DeferredTree {
     /// The clusters that wait, each tested by its box; empty for a tree drawn unclustered (an
     /// impostor, a level too coarse to cluster), tested and drawn whole.
     pub clusters: Vec<ClusterBox>,
-    /// The boxes of the tree's octants that hold clusters (`cluster` = the octant's number), each
-    /// around all of its clusters (drawn first or waiting), tried before the waiting ones in it;
-    /// empty for a tree drawn unclustered.
-    pub octants: Vec<ClusterBox>,
     /// (model, level, draw): one entry, or two for a cross-fading pair.
     pub draws: Vec<(u32, BatchLevel, InstanceDraw)>,
 }
@@ -114,8 +110,6 @@ pub struct DrawnTree {
     pub box_max_m: DVec3,
     /// The clusters drawn, each with its box; empty: drawn whole, unclustered.
     pub clusters: Vec<ClusterBox>,
-    /// The boxes of its octants, as in [`DeferredTree::octants`].
-    pub octants: Vec<ClusterBox>,
 }
 
 /// Counters of the instance stage.
@@ -324,7 +318,7 @@ impl<'a> Collector<'a> {
         // The frame-depth test knows the levels drawn, so it tests their own boxes, not the
         // culling box of every level and the impostor's disc.
         let (box_min_m, box_max_m) = self.drawn_box(instance.model, &entries);
-        let (octants, clusters) = self.cluster_boxes(instance.model, &entries);
+        let clusters = self.cluster_boxes(instance.model, &entries);
         let seen_mask = seen.get(&tree).copied().unwrap_or(0);
         let (first, rest): (Vec<ClusterBox>, Vec<ClusterBox>) = clusters
             .iter()
@@ -343,7 +337,6 @@ impl<'a> Collector<'a> {
                 box_max_m,
                 whole: unseen,
                 clusters: if unseen { clusters } else { rest },
-                octants: octants.clone(),
                 draws,
             });
             if unseen {
@@ -356,7 +349,6 @@ impl<'a> Collector<'a> {
             box_min_m,
             box_max_m,
             clusters: first,
-            octants,
         });
         if all_seen {
             self.draw_whole(instance.model, entries);
@@ -405,48 +397,34 @@ impl<'a> Collector<'a> {
         )
     }
 
-    /// The octants and the clusters holding triangles at some level drawn, each boxed around its
-    /// triangles at every level drawn; both empty when a level drawn is not clustered (the
-    /// impostor, a coarse level).
-    fn cluster_boxes(
-        &self,
-        model: u32,
-        entries: &[(usize, InstanceDraw)],
-    ) -> (Vec<ClusterBox>, Vec<ClusterBox>) {
+    /// Each cluster holding triangles at some level drawn, boxed around that cluster at every
+    /// level drawn; empty when a level drawn is not clustered (the impostor, a coarse level).
+    fn cluster_boxes(&self, model: u32, entries: &[(usize, InstanceDraw)]) -> Vec<ClusterBox> {
         let model = &self.models[model as usize];
         let levels: Option<Vec<_>> = entries
             .iter()
             .map(|(list, _)| model.level_clusters.get(*list).filter(|c| !c.is_empty()))
             .collect();
         let (Some(levels), Some((_, draw))) = (levels, entries.first()) else {
-            return (Vec::new(), Vec::new());
+            return Vec::new();
         };
         let placement = Placement::new(draw.position_m, draw.yaw_rad, draw.scale);
-        let boxed = |k: usize, bounds: Aabb| {
-            let (min_m, max_m) = placement.world_box(bounds);
-            ClusterBox {
-                cluster: k as u8,
-                min_m,
-                max_m,
-            }
-        };
-        let mut octant_bounds = [Aabb::EMPTY; OCTANTS];
-        let mut clusters = Vec::new();
-        for k in 0..levels.iter().map(|l| l.len()).min().unwrap_or(0) {
-            let bounds = levels
-                .iter()
-                .fold(Aabb::EMPTY, |b, level| b.union(level[k].bounds));
-            if !bounds.is_empty() {
-                let octant = &mut octant_bounds[usize::from(octant_of(k as u8))];
-                *octant = octant.union(bounds);
-                clusters.push(boxed(k, bounds));
-            }
-        }
-        let octants = (0..OCTANTS)
-            .filter(|&o| !octant_bounds[o].is_empty())
-            .map(|o| boxed(o, octant_bounds[o]))
-            .collect();
-        (octants, clusters)
+        let clusters = levels.iter().map(|l| l.len()).min().unwrap_or(0);
+        (0..clusters)
+            .filter_map(|k| {
+                let bounds = levels
+                    .iter()
+                    .fold(Aabb::EMPTY, |b, level| b.union(level[k].bounds));
+                (!bounds.is_empty()).then(|| {
+                    let (min_m, max_m) = placement.world_box(bounds);
+                    ClusterBox {
+                        cluster: k as u8,
+                        min_m,
+                        max_m,
+                    }
+                })
+            })
+            .collect()
     }
 
     /// The level lists (mesh levels, then the impostor) an instance is drawn in, with the dither

@@ -118,7 +118,9 @@ impl FarthestDepthPyramid {
         };
         // Hidden when every texel is nearer than the box: the first one that is not decides.
         let box_depth = rect.nearest_depth * (1.0 + DEPTH_MARGIN) + self.depth_error;
-        debug_assert!(!box_depth.is_nan(), "a NaN box depth would be hidden");
+        if box_depth.is_nan() {
+            return false; // the comparisons below would call it hidden
+        }
         for y in (rect.y0 >> level)..=(rect.y1 >> level).min(image.height - 1) {
             let row = (y * image.width) as usize;
             for x in (rect.x0 >> level)..=(rect.x1 >> level).min(image.width - 1) {
@@ -319,6 +321,66 @@ mod tests {
         });
         let (lo, hi) = cube(-23.0, 2.0);
         assert!(near_wall.hides(&ScreenProjection::new(&c), lo, hi));
+    }
+
+    #[test]
+    fn a_box_projects_onto_the_rectangle_of_its_turned_corners() {
+        let mut c = camera();
+        c.position_m = DVec3::new(1200.0, 35.0, -800.0);
+        c.yaw_rad = 0.7;
+        c.pitch_rad = -0.2;
+        let view = ScreenProjection::new(&c);
+        let m = c.clip_from_world_rel();
+        let mut state = 99u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            f64::from(state >> 8) / f64::from(1u32 << 24)
+        };
+        let mut compared = 0;
+        for i in 0..500 {
+            // Boxes of 0.5–40 m from a few metres to 2 km ahead of the camera.
+            let reach = if i % 2 == 0 { 30.0 } else { 2000.0 };
+            let ahead = c.forward().as_dvec3() * (5.0 + next() * reach);
+            let offset = DVec3::new(next(), next(), next()) * 40.0 - 20.0;
+            let centre = c.position_m + ahead + offset;
+            let half = DVec3::new(next(), next(), next()) * 20.0 + 0.25;
+            let (lo, hi) = (centre - half, centre + half);
+            let Some(rect) = view.rect(lo, hi, 64, 64) else {
+                continue;
+            };
+            // Each corner projected on its own.
+            let (mut x0, mut y0) = (f32::MAX, f32::MAX);
+            let (mut x1, mut y1, mut near) = (f32::MIN, f32::MIN, 0.0f32);
+            for k in 0..8 {
+                let pick = |bit: usize, a: f64, b: f64| if k & bit == 0 { a } else { b };
+                let corner = DVec3::new(
+                    pick(1, lo.x, hi.x),
+                    pick(2, lo.y, hi.y),
+                    pick(4, lo.z, hi.z),
+                );
+                let clip = m * (corner - c.position_m).as_vec3().extend(1.0);
+                let ndc = clip.xyz() / clip.w;
+                let (x, y) = ((ndc.x * 0.5 + 0.5) * 64.0, (0.5 - ndc.y * 0.5) * 64.0);
+                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+                near = near.max(ndc.z);
+            }
+            let clamp = |v: f32| v.clamp(0.0, 63.0) as u32;
+            // The rectangle is a pixel wider than the corners on each side: it must hold theirs.
+            assert!(
+                rect.x0 <= clamp(x0.floor()) && rect.x1 >= clamp(x1.ceil()),
+                "{lo} {hi}"
+            );
+            assert!(
+                rect.y0 <= clamp(y0.floor()) && rect.y1 >= clamp(y1.ceil()),
+                "{lo} {hi}"
+            );
+            assert!(
+                (rect.nearest_depth - near).abs() <= near * 1e-5,
+                "{lo} {hi}"
+            );
+            compared += 1;
+        }
+        assert!(compared > 100, "{compared} boxes on screen");
     }
 
     #[test]

@@ -8,7 +8,7 @@ use glam::DVec3;
 
 use super::{FarthestDepthPyramid, ReducedDepth, ScreenProjection};
 use crate::camera::Camera;
-use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS};
+use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS, OCTANTS};
 use crate::visibility::instances::{
     cluster_keys, BatchLevel, ClusterBox, DeferredTree, DrawnTree, InstanceBatch, SeenTrees,
 };
@@ -69,16 +69,20 @@ impl DepthTest {
         self.pyramid.hides(&self.view, min_m, max_m)
     }
 
-    /// The clusters of `clusters` it does not hide. Each octant holding some of them is tried
-    /// first: its box holds theirs, so a hidden octant hides them all, untested.
-    fn visible(&self, octants: &[ClusterBox], clusters: &[ClusterBox]) -> ClusterMask {
-        let wanted = clusters
-            .iter()
-            .fold(0u8, |m, c| m | 1 << octant_of(c.cluster));
+    /// The clusters of `clusters` it does not hide. The box around those of each octant is tried
+    /// first where it holds several: a hidden octant hides them all, untested (its box holds
+    /// theirs, so this gives the answer of testing each).
+    fn visible(&self, clusters: &[ClusterBox]) -> ClusterMask {
+        let mut octants = [(DVec3::INFINITY, DVec3::NEG_INFINITY, 0u32); OCTANTS];
+        for c in clusters {
+            let (lo, hi, n) = &mut octants[usize::from(octant_of(c.cluster))];
+            (*lo, *hi, *n) = (lo.min(c.min_m), hi.max(c.max_m), *n + 1);
+        }
         let hidden_octants = octants
             .iter()
-            .filter(|o| wanted & 1 << o.cluster != 0 && self.hides(o.min_m, o.max_m))
-            .fold(0u8, |m, o| m | 1 << o.cluster);
+            .enumerate()
+            .filter(|(_, (lo, hi, n))| *n > 1 && self.hides(*lo, *hi))
+            .fold(0u8, |m, (o, _)| m | 1 << o);
         clusters
             .iter()
             .filter(|c| hidden_octants & 1 << octant_of(c.cluster) == 0)
@@ -90,7 +94,7 @@ impl DepthTest {
     /// its waiting clusters it does not hide.
     fn deferred_mask(&self, tree: &DeferredTree) -> Option<ClusterMask> {
         let hidden = tree.whole && self.hides(tree.box_min_m, tree.box_max_m);
-        (!hidden).then(|| self.visible(&tree.octants, &tree.clusters))
+        (!hidden).then(|| self.visible(&tree.clusters))
     }
 
     /// The clusters of a drawn tree it does not hide ([`WHOLE`] or 0 for an unclustered one).
@@ -102,7 +106,7 @@ impl DepthTest {
                 WHOLE
             };
         }
-        self.visible(&tree.octants, &tree.clusters)
+        self.visible(&tree.clusters)
     }
 }
 
@@ -173,20 +177,21 @@ fn slot_of(cluster: Option<u8>) -> usize {
 }
 
 impl BatchIndex {
+    /// The index of `batches`, whose keys are distinct (a list of the instance stage's).
     fn of(batches: &[InstanceBatch]) -> Self {
         let mut index = Self::default();
         for (i, b) in batches.iter().enumerate() {
-            *index.slot(b.model, b.level, b.cluster) = i as u32;
+            let slot = &mut index.slots(b.model, b.level)[slot_of(b.cluster)];
+            debug_assert_eq!(*slot, NO_BATCH, "two batches of one key");
+            *slot = i as u32;
         }
         index
     }
 
-    fn slot(&mut self, model: u32, level: BatchLevel, cluster: Option<u8>) -> &mut u32 {
-        let slots = self
-            .0
+    fn slots(&mut self, model: u32, level: BatchLevel) -> &mut [u32; CLUSTERS + 1] {
+        self.0
             .entry((model, level))
-            .or_insert([NO_BATCH; CLUSTERS + 1]);
-        &mut slots[slot_of(cluster)]
+            .or_insert([NO_BATCH; CLUSTERS + 1])
     }
 
     /// Adds a deferred tree's draws (whole, or only the clusters `parts`) to the batch of their
@@ -199,10 +204,7 @@ impl BatchIndex {
     ) {
         let clusters = cluster_keys(parts);
         for &(model, level, draw) in &tree.draws {
-            let slots = self
-                .0
-                .entry((model, level))
-                .or_insert([NO_BATCH; CLUSTERS + 1]);
+            let slots = self.slots(model, level);
             for &cluster in &clusters {
                 let slot = &mut slots[slot_of(cluster)];
                 if *slot == NO_BATCH {
@@ -279,7 +281,6 @@ pub fn test_deferred(
             box_min_m: tree.box_min_m,
             box_max_m: tree.box_max_m,
             clusters: kept,
-            octants: tree.octants.clone(),
         });
     }
     for tree in drawn {
@@ -295,7 +296,7 @@ pub fn test_deferred(
 
 #[cfg(test)]
 mod tests {
-    use super::super::tests::{camera, cube, wall};
+    use super::super::tests::{camera, cube, depth_at, wall};
     use super::super::DepthImage;
     use super::*;
     use crate::mesh::clusters::CLUSTERS_PER_OCTANT;
@@ -319,7 +320,6 @@ mod tests {
                 box_max_m: hi,
                 whole: true,
                 clusters: Vec::new(),
-                octants: Vec::new(),
                 draws: vec![(0, BatchLevel::Mesh(0), draw)],
             }
         };
@@ -329,7 +329,6 @@ mod tests {
             box_min_m: lo,
             box_max_m: hi,
             clusters: Vec::new(),
-            octants: Vec::new(),
         }];
         let out = test_deferred(
             wall(&c, 20.0).into(),
@@ -378,8 +377,6 @@ mod tests {
             box_max_m: DVec3::new(8.0, 2.0, -28.0),
             whole,
             clusters: vec![part(0, -8.0, -2.0), part(OPEN, 2.0, 8.0)],
-            // Cluster 0 is octant 0's only one, OPEN octant 1's.
-            octants: vec![part(0, -8.0, -2.0), part(1, 2.0, 8.0)],
             draws: vec![(0, BatchLevel::Mesh(0), draw)],
         }
     }
@@ -434,18 +431,58 @@ mod tests {
     }
 
     #[test]
-    fn a_hidden_octant_hides_its_clusters_untested() {
-        // An octant's box holds its clusters', so hiding it hides them. Here octant 1's box is
-        // set behind the wall while its cluster's box is in the open: the cluster goes with it,
-        // which only the octant can have decided.
+    fn trying_octants_first_gives_the_answer_of_testing_each_cluster() {
         let c = camera();
-        let mut tree = straddling_tree(false);
-        tree.octants[1] = ClusterBox {
-            cluster: 1,
-            ..tree.octants[0]
+        // Surfaces 10–25 m away with scattered pixels of sky.
+        let depth = (0..64 * 64)
+            .map(|i| {
+                let (x, y) = (i % 64, i / 64);
+                if (x * 7 + y * 13) % 97 == 0 {
+                    0.0
+                } else {
+                    depth_at(&c, 10.0 + ((x * 3 + y) % 16) as f32)
+                }
+            })
+            .collect();
+        let image = DepthImage {
+            width: 64,
+            height: 64,
+            depth,
         };
-        let out = test_deferred(half_wall(&c).into(), &c, &[tree], &[], |_, _, _| 1);
-        assert_eq!(out.stats.culled_clusters, 2);
-        assert!(out.survivors.is_empty() && out.seen.is_empty());
+        let test = DepthTest::new(image.into(), &c);
+        let mut state = 7u32;
+        let mut next = || {
+            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            f64::from(state >> 8) / f64::from(1u32 << 24)
+        };
+        let (mut hidden, mut kept) = (0, 0);
+        for _ in 0..200 {
+            // A tree of 64 small clusters 12–40 m ahead, scattered through a 6 m box.
+            let centre = DVec3::new(
+                next() * 40.0 - 20.0,
+                next() * 20.0 - 10.0,
+                -12.0 - next() * 28.0,
+            );
+            let mut clusters = Vec::new();
+            for cluster in 0..64u8 {
+                if next() < 0.7 {
+                    let offset = DVec3::new(next(), next(), next()) * 6.0 - 3.0;
+                    let half = 0.2 + next() * 0.8;
+                    clusters.push(ClusterBox {
+                        cluster,
+                        min_m: centre + offset - half,
+                        max_m: centre + offset + half,
+                    });
+                }
+            }
+            let each = clusters
+                .iter()
+                .filter(|b| !test.hides(b.min_m, b.max_m))
+                .fold(0, |m, b| m | 1 << b.cluster);
+            assert_eq!(test.visible(&clusters), each);
+            hidden += (mask_of(&clusters) & !each).count_ones();
+            kept += each.count_ones();
+        }
+        assert!(hidden > 500 && kept > 500, "{hidden} hidden, {kept} kept");
     }
 }
