@@ -70,8 +70,9 @@ impl DepthTest {
     }
 
     /// The clusters of `clusters` it does not hide. The box around those of each octant is tried
-    /// first where it holds several: a hidden octant hides them all, untested (its box holds
-    /// theirs, so this gives the answer of testing each).
+    /// first where it holds several: a hidden octant hides them all, untested. Its box holds
+    /// theirs, so it hides only what is hidden, and the answer is that of testing each cluster but
+    /// for boxes whose rounded projections differ at a texel's edge (either way conservative).
     fn visible(&self, clusters: &[ClusterBox]) -> ClusterMask {
         let mut octants = [(DVec3::INFINITY, DVec3::NEG_INFINITY, 0u32); OCTANTS];
         for c in clusters {
