@@ -76,7 +76,13 @@ pub struct ClusterBox {
     pub max_m: DVec3,
 }
 
-/// The cluster of each draw of a tree drawn whole (`None`: `[None]`) or in the clusters `parts`.
+/// The clusters of `clusters`, as a mask.
+pub fn mask_of(clusters: &[ClusterBox]) -> ClusterMask {
+    clusters.iter().fold(0, |mask, c| mask | 1 << c.cluster)
+}
+
+/// The cluster of each draw of a tree: `[None]` for a tree drawn whole (`parts` is `None`), else
+/// `Some(k)` for each cluster `k` of `parts`.
 pub fn cluster_keys(parts: Option<&[ClusterBox]>) -> Vec<Option<u8>> {
     match parts {
         None => vec![None],
@@ -343,7 +349,7 @@ impl<'a> Collector<'a> {
                 return;
             }
         }
-        let first_mask = first.iter().fold(0, |m: ClusterMask, c| m | 1 << c.cluster);
+        let first_mask = mask_of(&first);
         self.drawn_trees.push(DrawnTree {
             tree,
             box_min_m,

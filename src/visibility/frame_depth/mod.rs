@@ -331,11 +331,8 @@ mod tests {
         c.pitch_rad = -0.2;
         let view = ScreenProjection::new(&c);
         let m = c.clip_from_world_rel();
-        let mut state = 99u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            f64::from(state >> 8) / f64::from(1u32 << 24)
-        };
+        let mut rng = crate::rng::Rng::new(99);
+        let mut next = || rng.range_f64(0.0, 1.0);
         let mut compared = 0;
         for i in 0..500 {
             // Boxes of 0.5–40 m from a few metres to 2 km ahead of the camera.

@@ -10,7 +10,8 @@ use super::{FarthestDepthPyramid, ReducedDepth, ScreenProjection};
 use crate::camera::Camera;
 use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS, OCTANTS};
 use crate::visibility::instances::{
-    cluster_keys, BatchLevel, ClusterBox, DeferredTree, DrawnTree, InstanceBatch, SeenTrees,
+    cluster_keys, mask_of, BatchLevel, ClusterBox, DeferredTree, DrawnTree, InstanceBatch,
+    SeenTrees,
 };
 
 /// What the frame-depth test decided.
@@ -109,11 +110,6 @@ impl DepthTest {
         }
         self.visible(&tree.clusters)
     }
-}
-
-/// The clusters of `clusters`, as a mask.
-fn mask_of(clusters: &[ClusterBox]) -> ClusterMask {
-    clusters.iter().fold(0, |mask, c| mask | 1 << c.cluster)
 }
 
 /// The parts of `drawn` the frame's final depth does not hide: what the next frame draws first.
@@ -451,11 +447,8 @@ mod tests {
             depth,
         };
         let test = DepthTest::new(image.into(), &c);
-        let mut state = 7u32;
-        let mut next = || {
-            state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            f64::from(state >> 8) / f64::from(1u32 << 24)
-        };
+        let mut rng = crate::rng::Rng::new(7);
+        let mut next = || rng.range_f64(0.0, 1.0);
         let (mut hidden, mut kept) = (0, 0);
         for _ in 0..200 {
             // A tree of 64 small clusters 12–40 m ahead, scattered through a 6 m box.
