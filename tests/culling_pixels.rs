@@ -210,7 +210,7 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
                 .render_image(&gpu, &scene.terrain, camera, &culled, &options)
                 .unwrap();
             // The next pose's first pass: what this one saw (the first 30 poses are a flight).
-            occluding.remember_seen_trees(headless.renderer.take_seen_trees());
+            occluding.remember_seen_trees(headless.renderer.take_seen_trees(&gpu, &culled));
             let hidden_by_frame_depth = stats.frame_depth.map_or(0, |f| f.culled);
             frame_depth_clusters += u64::from(stats.frame_depth.map_or(0, |f| f.culled_clusters));
             culled_total += u64::from(hidden_by_frame_depth);

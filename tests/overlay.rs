@@ -55,6 +55,8 @@ fn the_overlay_text_shows_this_frames_stats() {
                 Some(12.5),
                 None,
                 None,
+                None,
+                None,
                 Some(3.25),
                 Some(1.0),
                 Some(4.0),

@@ -62,8 +62,6 @@ impl Viewer {
             &planned.options,
         );
         self.last_redrew_static = !stats.static_layer_reused;
-        self.visibility
-            .remember_seen_trees(state.renderer.take_seen_trees());
         let mut encoder = state.gpu.device.create_command_encoder(&Default::default());
         state.renderer.record(&mut encoder, view);
         let info = self.panel_info(&stats, &list, planned.budget);
@@ -74,6 +72,9 @@ impl Viewer {
         targets.show_on_surface(&state.gpu, &mut encoder);
         state.renderer.finish(&mut encoder);
         state.gpu.queue.submit([encoder.finish()]);
+        // Once the frame is submitted: the GPU goes on with it while the CPU tests the final depth.
+        self.visibility
+            .remember_seen_trees(state.renderer.take_seen_trees(&state.gpu, &list));
         // Shown by the overlay when they arrive (a few frames late): never waits for the GPU.
         if let Some(times) = state.renderer.poll_pass_times(&state.gpu) {
             self.pass_times = times;

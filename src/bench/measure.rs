@@ -48,7 +48,7 @@ pub fn measure(
         }
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         headless.draw(gpu, &scene.terrain, camera, &list, options)?;
-        visibility.remember_seen_trees(headless.renderer.take_seen_trees());
+        visibility.remember_seen_trees(headless.renderer.take_seen_trees(gpu, &list));
     }
     // The first measured view may be the last warm-up's (a slow run warms up on one frame): it must
     // not reuse that frame's occluders or static layer, as no frame of a flight can.
@@ -72,7 +72,7 @@ pub fn measure(
             // Untimed: the frames before this one in the flight, for the state a flight carries.
             let list = visibility.build_for_scene(scene, camera, techniques, *t);
             headless.draw(gpu, &scene.terrain, camera, &list, options)?;
-            visibility.remember_seen_trees(headless.renderer.take_seen_trees());
+            visibility.remember_seen_trees(headless.renderer.take_seen_trees(gpu, &list));
         }
         if !lead.is_empty() {
             // At the path's start the lead-in is this very view: nothing of it may be kept but
@@ -84,7 +84,7 @@ pub fn measure(
         let start = Instant::now();
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         let frame = headless.draw(gpu, &scene.terrain, camera, &list, options)?;
-        visibility.remember_seen_trees(headless.renderer.take_seen_trees());
+        visibility.remember_seen_trees(headless.renderer.take_seen_trees(gpu, &list));
         sums.add(start.elapsed().as_secs_f64() * 1e3, &list, &frame);
     }
     Ok(sums.summary(name, shots))

@@ -158,8 +158,12 @@ impl ShotRenderer<'_> {
                 &self.options,
                 &mut |_, _, _| false,
             )?;
-            visibility.remember_seen_trees(self.headless.renderer.take_seen_trees());
-            r.frame_ms += visibility_ms + frame.gpu_wait_ms;
+            // The final depth's read-back and seen test run here, after the frame's wait.
+            let seen_test = Instant::now();
+            let seen = self.headless.renderer.take_seen_trees(self.gpu, &list);
+            visibility.remember_seen_trees(seen);
+            let seen_test_ms = seen_test.elapsed().as_secs_f64() * 1e3;
+            r.frame_ms += visibility_ms + frame.gpu_wait_ms + seen_test_ms;
             r.triangles_mean += frame.stats.triangles as f64;
             r.max_error_px = r.max_error_px.max(list.stats.max_error_px);
             r.impostor_max_error_px = r

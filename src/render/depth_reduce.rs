@@ -5,6 +5,7 @@
 
 use super::gpu::{Gpu, WaitError};
 use super::shaders::DEPTH_REDUCE;
+use super::target::TextureReadback;
 use crate::visibility::frame_depth::{DepthImage, ReducedDepth, IMPRECISE_DEPTH_ERROR};
 
 /// Pyramid levels the GPU reduces (each halves the image per axis): 4 × 4 pixels a texel.
@@ -118,6 +119,23 @@ impl DepthReducer {
         depth: &wgpu::TextureView,
         screen: (u32, u32),
     ) -> Result<ReducedDepth, WaitError> {
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        let pending = self.record(gpu, &mut encoder, depth, screen, None);
+        let submission = gpu.queue.submit([encoder.finish()]);
+        pending.map();
+        pending.read(gpu, submission)
+    }
+
+    /// Records the reduction of `depth` and its copy to the CPU into `encoder` (behind the passes
+    /// that draw it); read it with [`PendingReducedDepth::read`] once the encoder is submitted.
+    pub fn record(
+        &mut self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        depth: &wgpu::TextureView,
+        screen: (u32, u32),
+        timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> PendingReducedDepth {
         let target = match &mut self.target {
             Some(t) if t.screen == screen => t,
             slot => slot.insert(ReducedTarget::new(
@@ -128,24 +146,16 @@ impl DepthReducer {
                 self.levels,
             )),
         };
-        let mut encoder = gpu.device.create_command_encoder(&Default::default());
         {
-            let mut pass = super::fullscreen_pass(&mut encoder, "depth reduce", &target.view, None);
+            let mut pass =
+                super::fullscreen_pass(encoder, "depth reduce", &target.view, timestamps);
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &target.bind_group, &[]);
             pass.draw(0..3, 0..1);
         }
-        gpu.queue.submit([encoder.finish()]);
-        let bytes = super::target::read_texture_bytes(gpu, &target.texture, 4)?;
-        Ok(ReducedDepth {
-            image: DepthImage {
-                width: target.texture.width(),
-                height: target.texture.height(),
-                depth: bytes
-                    .chunks_exact(4)
-                    .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
-                    .collect(),
-            },
+        PendingReducedDepth {
+            copy: TextureReadback::record(gpu, encoder, &target.texture, 4),
+            size: (target.texture.width(), target.texture.height()),
             level: self.levels,
             screen,
             depth_error: if gpu.depth_is_precise() {
@@ -153,6 +163,44 @@ impl DepthReducer {
             } else {
                 IMPRECISE_DEPTH_ERROR
             },
+        }
+    }
+}
+
+/// A reduced depth recorded into an encoder, on its way to the CPU.
+pub struct PendingReducedDepth {
+    copy: TextureReadback,
+    size: (u32, u32),
+    level: u32,
+    screen: (u32, u32),
+    depth_error: f32,
+}
+
+impl PendingReducedDepth {
+    /// Asks for the copy to be mapped; call once after the encoder holding it is submitted.
+    pub fn map(&self) {
+        self.copy.map();
+    }
+
+    /// The reduced depth, once the GPU has run `submission` (the submit that held it).
+    pub fn read(
+        self,
+        gpu: &Gpu,
+        submission: wgpu::SubmissionIndex,
+    ) -> Result<ReducedDepth, WaitError> {
+        let bytes = self.copy.read(gpu, submission)?;
+        Ok(ReducedDepth {
+            image: DepthImage {
+                width: self.size.0,
+                height: self.size.1,
+                depth: bytes
+                    .chunks_exact(4)
+                    .map(|b| f32::from_bits(u32::from_le_bytes([b[0], b[1], b[2], b[3]])))
+                    .collect(),
+            },
+            level: self.level,
+            screen: self.screen,
+            depth_error: self.depth_error,
         })
     }
 }

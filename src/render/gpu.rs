@@ -249,6 +249,19 @@ impl Gpu {
         }
     }
 
+    /// Waits until the GPU has run `submission` (and the map callbacks it completes), not the work
+    /// submitted after it; fails as [`Gpu::wait`] does.
+    pub fn wait_for(&self, submission: wgpu::SubmissionIndex) -> Result<(), WaitError> {
+        self.device.poll(wgpu::PollType::Wait {
+            submission_index: Some(submission),
+            timeout: None,
+        })?;
+        match self.check_lost() {
+            Some(why) => Err(WaitError::DeviceLost(why)),
+            None => Ok(()),
+        }
+    }
+
     /// Whether the device can draw triangles as lines (the wireframe view).
     pub fn supports_wireframe(&self) -> bool {
         self.device

@@ -200,6 +200,7 @@ pub struct Renderer {
     frame_depth: Option<FrameDepthOutcome>,
     /// Made the first time the frame-depth test reads depth back.
     depth_reducer: Option<depth_reduce::DepthReducer>,
+    final_depth: static_layer::FinalDepth,
     /// Made the first time a frame asks for metering.
     exposure_meter: Option<exposure_meter::ExposureMeter>,
 }
@@ -302,6 +303,7 @@ impl Renderer {
             targets_key: None,
             frame_depth: None,
             depth_reducer: None,
+            final_depth: Default::default(),
             exposure_meter: None,
         })
     }
@@ -372,6 +374,7 @@ impl Renderer {
             self.exposure_meter = Some(exposure_meter::ExposureMeter::new(gpu));
         }
         self.frame_depth = None;
+        self.final_depth.drop_pending();
         if self.plan.static_layer && !draw_list.deferred.is_empty() {
             self.prepare_second_pass(gpu, camera, draw_list);
         }

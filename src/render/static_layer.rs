@@ -3,14 +3,33 @@
 //! others against it, the trees it could not hide. The first begins with the terrain's depth and
 //! its deferred shading, each a render pass of its own.
 
-use super::depth_reduce::DepthReducer;
+use super::depth_reduce::{DepthReducer, PendingReducedDepth};
 use super::gpu::{Gpu, WaitError};
 use super::mesh_pass::DrawGroup;
 use super::timing::Pass;
 use super::Renderer;
 use crate::camera::Camera;
 use crate::visibility::frame_depth::{self, DepthImage, FrameDepthOutcome, ReducedDepth};
+use crate::visibility::instances::SeenTrees;
 use crate::visibility::DrawList;
+
+/// The frame's final depth on its way to the CPU, for the seen test of
+/// [`Renderer::take_seen_trees`].
+#[derive(Default)]
+pub(super) struct FinalDepth {
+    /// The reduced depth recorded behind the second pass, its submit, and the frame's camera.
+    pending: Option<(PendingReducedDepth, wgpu::SubmissionIndex, Camera)>,
+    /// What reading and testing the last one cost, milliseconds (read-back, test): the next
+    /// frame's step counts them.
+    cost_ms: (f64, f64),
+}
+
+impl FinalDepth {
+    /// Forgets a depth no driver took (the next frame's test replaces it).
+    pub(super) fn drop_pending(&mut self) {
+        self.pending = None;
+    }
+}
 
 impl Renderer {
     /// The shadow casters, then the static layer's terrain, buildings and first-pass trees, and
@@ -89,7 +108,9 @@ impl Renderer {
     }
 
     /// The trees deferred to the frame-depth test: the first pass is drawn now, its depth
-    /// reduced and read back, and only the trees it does not hide are added.
+    /// reduced and read back, and only the trees it does not hide are added. The second pass is
+    /// submitted too, with the reduction and copy of the frame's final depth behind it, which
+    /// nothing waits for here: [`Renderer::take_seen_trees`] reads it.
     pub(super) fn prepare_second_pass(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
         let (depth, readback_ms) =
             self.draw_and_read_depth(gpu, |r, e| r.record_first_pass(e, false));
@@ -98,7 +119,7 @@ impl Renderer {
                 depth,
                 camera,
                 &draw_list.deferred,
-                &draw_list.drawn_trees,
+                draw_list.drawn_trees.len(),
                 |model, level, cluster| mesh.draw_triangles(model, level, cluster),
             ),
             // No depth to test against: draw every deferred tree.
@@ -107,22 +128,45 @@ impl Renderer {
                 ..FrameDepthOutcome::default()
             },
         };
-        outcome.stats.readback_ms = readback_ms;
+        let (carried_readback_ms, carried_test_ms) = std::mem::take(&mut self.final_depth.cost_ms);
+        outcome.stats.readback_ms = readback_ms + carried_readback_ms;
+        outcome.stats.test_ms += carried_test_ms;
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare_late(gpu, camera, &outcome.survivors);
         }
-        // The second pass now too, so that the trees seen are read from the frame's final depth:
-        // a first-pass tree the survivors hide is not drawn first next frame.
-        let (depth, readback_ms) = self.draw_and_read_depth(gpu, Self::record_second_pass);
-        outcome.stats.readback_ms += readback_ms;
-        if let Some(depth) = depth {
-            let started = std::time::Instant::now();
-            let drawn: [&[_]; 2] = [&draw_list.drawn_trees, &outcome.survivor_boxes];
-            outcome.seen = frame_depth::seen_in(depth, camera, &drawn);
-            outcome.stats.test_ms += started.elapsed().as_secs_f64() * 1e3;
-        }
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        self.record_second_pass(&mut encoder);
+        let final_depth = self.record_depth_reduction(gpu, &mut encoder, Pass::DepthReduce);
+        let submission = gpu.queue.submit([encoder.finish()]);
+        self.final_depth.pending = final_depth.map(|depth| {
+            depth.map();
+            (depth, submission, *camera)
+        });
         self.plan.drawn_in_prepare = true;
         self.frame_depth = Some(outcome);
+    }
+
+    /// The trees the frame-depth test saw this frame (for
+    /// [`crate::visibility::Visibility::remember_seen_trees`]), if it ran: the parts of the first
+    /// pass's trees (`draw_list`, the list the frame was prepared with) and of the second pass's
+    /// that the frame's final depth does not hide, the next frame's first pass. Waits for the GPU
+    /// to have drawn the second pass, not the rest of the frame: call it once the frame is
+    /// submitted. Reading and testing are counted in the next frame's step.
+    pub fn take_seen_trees(&mut self, gpu: &Gpu, draw_list: &DrawList) -> Option<SeenTrees> {
+        let (depth, submission, camera) = self.final_depth.pending.take()?;
+        // The GPU's drawing, untimed here (the reduction is timed on the GPU).
+        gpu.wait_for(submission.clone()).ok()?;
+        let started = std::time::Instant::now();
+        let depth = depth.read(gpu, submission).ok()?;
+        let tested = std::time::Instant::now();
+        let survivors = self
+            .frame_depth
+            .as_ref()
+            .map_or(&[][..], |o| &o.survivor_boxes);
+        let seen = frame_depth::seen_in(depth, &camera, &[&draw_list.drawn_trees, survivors]);
+        let ms = |from: std::time::Instant, to: std::time::Instant| (to - from).as_secs_f64() * 1e3;
+        self.final_depth.cost_ms = (ms(started, tested), ms(tested, std::time::Instant::now()));
+        Some(seen)
     }
 
     /// Brings the object shadow cache to where a flight at `camera` would have left it (untimed):
@@ -146,14 +190,6 @@ impl Renderer {
         casters.record(&mut encoder, &self.shadow_map, mesh, None);
         gpu.queue.submit([encoder.finish()]);
         gpu.wait()
-    }
-
-    /// The trees the frame-depth test saw this frame (for [`crate::visibility::Visibility::remember_seen_trees`]),
-    /// if it ran.
-    pub fn take_seen_trees(&mut self) -> Option<crate::visibility::instances::SeenTrees> {
-        self.frame_depth
-            .as_mut()
-            .map(|o| std::mem::take(&mut o.seen))
     }
 
     /// The static layer's depth as last drawn, whole (diagnostics and tests; waits for the GPU):
@@ -181,9 +217,10 @@ impl Renderer {
         Some(reducer.read(gpu, &layers.static_layer.depth_view, layers.size))
     }
 
-    /// Records with `record`, submits, waits, and reads the static layer's depth back reduced
-    /// ([`DepthReducer`]); returns it (`None` if the device failed) and the milliseconds of the
-    /// reduction and read-back (the pass's own time is the GPU's, in its timestamps).
+    /// Records with `record` and then the depth's reduction ([`DepthReducer`]) and copy, submits
+    /// once, waits, and reads the reduced depth; returns it (`None` if the device failed) and the
+    /// milliseconds of the read-back after the wait (the pass's and the reduction's own times are
+    /// the GPU's, in their timestamps).
     fn draw_and_read_depth(
         &mut self,
         gpu: &Gpu,
@@ -191,17 +228,37 @@ impl Renderer {
     ) -> (Option<ReducedDepth>, f64) {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         record(self, &mut encoder);
-        gpu.queue.submit([encoder.finish()]);
-        let drawn = gpu.wait();
+        let reduced = self.record_depth_reduction(gpu, &mut encoder, Pass::DepthReduceFirst);
+        let submission = gpu.queue.submit([encoder.finish()]);
+        let Some(reduced) = reduced else {
+            return (None, 0.0);
+        };
+        reduced.map();
+        let drawn = gpu.wait_for(submission.clone());
         let started = std::time::Instant::now();
+        let depth = drawn.ok().and_then(|()| reduced.read(gpu, submission).ok());
+        (depth, started.elapsed().as_secs_f64() * 1e3)
+    }
+
+    /// Records the static layer's depth reduced and copied for the CPU into `encoder`, timed as
+    /// `pass`; `None` before the layers exist.
+    fn record_depth_reduction(
+        &mut self,
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        pass: Pass,
+    ) -> Option<PendingReducedDepth> {
+        let layers = self.layers.as_ref()?;
         let reducer = self
             .depth_reducer
             .get_or_insert_with(|| DepthReducer::new(gpu));
-        let depth = self
-            .layers
-            .as_ref()
-            .filter(|_| drawn.is_ok())
-            .and_then(|l| reducer.read(gpu, &l.static_layer.depth_view, l.size).ok());
-        (depth, started.elapsed().as_secs_f64() * 1e3)
+        let timestamps = self.timer.writes(pass);
+        Some(reducer.record(
+            gpu,
+            encoder,
+            &layers.static_layer.depth_view,
+            layers.size,
+            timestamps,
+        ))
     }
 }

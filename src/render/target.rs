@@ -101,47 +101,86 @@ pub fn read_texture_bytes(
     texture: &wgpu::Texture,
     bytes_per_texel: u32,
 ) -> Result<Vec<u8>, WaitError> {
-    let (w, h) = (texture.width().max(1), texture.height().max(1));
-    let row_bytes = w * bytes_per_texel;
-    let padded =
-        row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-    let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("target::readback"),
-        size: u64::from(padded) * u64::from(h),
-        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-        mapped_at_creation: false,
-    });
     let mut encoder = gpu.device.create_command_encoder(&Default::default());
-    encoder.copy_texture_to_buffer(
-        texture.as_image_copy(),
-        wgpu::TexelCopyBufferInfo {
-            buffer: &buffer,
-            layout: wgpu::TexelCopyBufferLayout {
-                offset: 0,
-                bytes_per_row: Some(padded),
-                rows_per_image: Some(h),
+    let copy = TextureReadback::record(gpu, &mut encoder, texture, bytes_per_texel);
+    let submission = gpu.queue.submit([encoder.finish()]);
+    copy.map();
+    copy.read(gpu, submission)
+}
+
+/// A texture's copy to the CPU: recorded into an encoder (behind the passes that draw the
+/// texture, so it needs no submit of its own), mapped once that encoder is submitted, and read when
+/// the GPU has got there.
+pub struct TextureReadback {
+    buffer: wgpu::Buffer,
+    row_bytes: u32,
+    padded_row_bytes: u32,
+}
+
+impl TextureReadback {
+    /// Records the copy of `texture` (with `COPY_SRC`, `bytes_per_texel` a texel) into `encoder`.
+    pub fn record(
+        gpu: &Gpu,
+        encoder: &mut wgpu::CommandEncoder,
+        texture: &wgpu::Texture,
+        bytes_per_texel: u32,
+    ) -> Self {
+        let (w, h) = (texture.width().max(1), texture.height().max(1));
+        let row_bytes = w * bytes_per_texel;
+        let padded_row_bytes = row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT)
+            * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("target::readback"),
+            size: u64::from(padded_row_bytes) * u64::from(h),
+            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+            mapped_at_creation: false,
+        });
+        encoder.copy_texture_to_buffer(
+            texture.as_image_copy(),
+            wgpu::TexelCopyBufferInfo {
+                buffer: &buffer,
+                layout: wgpu::TexelCopyBufferLayout {
+                    offset: 0,
+                    bytes_per_row: Some(padded_row_bytes),
+                    rows_per_image: Some(h),
+                },
             },
-        },
-        wgpu::Extent3d {
-            width: w,
-            height: h,
-            depth_or_array_layers: 1,
-        },
-    );
-    gpu.queue.submit([encoder.finish()]);
-    buffer.map_async(wgpu::MapMode::Read, .., |_| {});
-    gpu.wait()?;
-    let mut bytes = Vec::with_capacity((row_bytes * h) as usize);
-    {
-        // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
-        #[allow(clippy::expect_used)]
-        let view = buffer
-            .get_mapped_range(..)
-            .expect("buffer mapped by the poll above");
-        for row in view.chunks(padded as usize) {
-            bytes.extend_from_slice(&row[..row_bytes as usize]);
+            wgpu::Extent3d {
+                width: w,
+                height: h,
+                depth_or_array_layers: 1,
+            },
+        );
+        Self {
+            buffer,
+            row_bytes,
+            padded_row_bytes,
         }
     }
-    buffer.unmap();
-    Ok(bytes)
+
+    /// Asks for the copy to be mapped; call once after the encoder holding it is submitted.
+    pub fn map(&self) {
+        self.buffer.map_async(wgpu::MapMode::Read, .., |_| {});
+    }
+
+    /// The texture's rows, once the GPU has run `submission` (the submit that held the copy;
+    /// [`TextureReadback::map`] called after it). Waits for that submission only.
+    pub fn read(self, gpu: &Gpu, submission: wgpu::SubmissionIndex) -> Result<Vec<u8>, WaitError> {
+        gpu.wait_for(submission)?;
+        let rows = self.buffer.size() / u64::from(self.padded_row_bytes);
+        let mut bytes = Vec::with_capacity(self.row_bytes as usize * rows as usize);
+        {
+            // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
+            #[allow(clippy::expect_used)]
+            let view = self
+                .buffer
+                .get_mapped_range(..)
+                .expect("buffer mapped by the poll above");
+            for row in view.chunks(self.padded_row_bytes as usize) {
+                bytes.extend_from_slice(&row[..self.row_bytes as usize]);
+            }
+        }
+        self.buffer.unmap();
+        Ok(bytes)
+    }
 }

@@ -16,8 +16,13 @@ pub enum Pass {
     Shadow,
     /// Terrain, trees and buildings into the static layer (colour, ambient, Ds).
     Static,
+    /// The first pass's depth reduced for the frame-depth test's read-back (behind that pass, in
+    /// its submit).
+    DepthReduceFirst,
     /// The static layer's second pass: the trees the frame-depth test could not hide.
     StaticLate,
+    /// The frame's final depth reduced for the next frame's first pass (behind the second pass).
+    DepthReduce,
     /// Movers over the copy of the static layer (their depth test resolves min(Ds, Dd)).
     Movers,
     Ao,
@@ -32,10 +37,12 @@ pub enum Pass {
 }
 
 impl Pass {
-    pub const ALL: [Pass; 10] = [
+    pub const ALL: [Pass; 12] = [
         Pass::Shadow,
         Pass::Static,
+        Pass::DepthReduceFirst,
         Pass::StaticLate,
+        Pass::DepthReduce,
         Pass::Movers,
         Pass::Ao,
         Pass::AoBlur,
@@ -50,6 +57,8 @@ impl Pass {
             Pass::Shadow => "shadow map",
             Pass::Static => "static",
             Pass::StaticLate => "static, second pass",
+            Pass::DepthReduceFirst => "depth reduce, first pass",
+            Pass::DepthReduce => "depth reduce, final",
             Pass::Movers => "movers",
             Pass::Ao => "AO",
             Pass::AoBlur => "AO blur",

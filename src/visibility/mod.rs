@@ -315,7 +315,7 @@ impl Visibility {
         }
     }
 
-    /// Keeps the trees the frame-depth test saw ([`frame_depth::FrameDepthOutcome::seen`]) for the
+    /// Keeps the trees the frame-depth test saw (`Renderer::take_seen_trees`) for the
     /// next frame's first pass (`None`: the test did not run, and the last set stays). A driver
     /// that never calls this still draws exactly the same image; every tree then waits for the
     /// test, and trees do not hide trees.

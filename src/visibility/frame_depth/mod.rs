@@ -9,7 +9,7 @@
 //! decides how much the second pass saves. A tree is tested in parts too, its clusters
 //! ([`crate::mesh::clusters`]): one seen through a gap draws only what the gap shows (`trees`).
 
-use glam::{DVec3, Mat4, Vec4, Vec4Swizzles};
+use glam::{DVec3, Mat4, Vec4};
 
 use crate::camera::Camera;
 
@@ -133,6 +133,25 @@ impl FarthestDepthPyramid {
     }
 }
 
+/// Corner `i`'s sign along each box axis: bit 0 of `i` for x, bit 1 for y, bit 2 for z.
+const CORNER_SIGNS: [[f32; 8]; 3] = [
+    [-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0],
+    [-1.0, -1.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0],
+    [-1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0],
+];
+
+/// One clip component at a box's eight corners, from its value at the centre and each half-axis's.
+fn corners(centre: f32, axes: [f32; 3]) -> [f32; 8] {
+    let mut out = [0.0; 8];
+    for (i, v) in out.iter_mut().enumerate() {
+        *v = centre
+            + axes[0] * CORNER_SIGNS[0][i]
+            + axes[1] * CORNER_SIGNS[1][i]
+            + axes[2] * CORNER_SIGNS[2][i];
+    }
+    out
+}
+
 /// A camera's projection of world boxes onto the screen, made once for a whole set of tests (the
 /// matrix costs more than a box).
 pub struct ScreenProjection {
@@ -160,29 +179,30 @@ impl ScreenProjection {
         height: u32,
     ) -> Option<ScreenRect> {
         // Corner = centre ± half along each axis, so its clip position is the centre's plus or
-        // minus each axis's column: three columns instead of eight products.
+        // minus each axis's column: three columns instead of eight products. Each clip component
+        // of the eight corners in an array of its own, which the compiler turns into SIMD.
         let centre = ((box_min_m + box_max_m) * 0.5 - self.eye_m).as_vec3();
         let half = ((box_max_m - box_min_m) * 0.5).as_vec3();
         let m = self.clip_from_rel;
         let base = m * centre.extend(1.0);
         let axes: [Vec4; 3] = [m.x_axis * half.x, m.y_axis * half.y, m.z_axis * half.z];
+        let component = |c: usize| corners(base[c], [axes[0][c], axes[1][c], axes[2][c]]);
+        let w = component(3);
+        if w.iter().any(|&w| w <= self.near_m) {
+            return None; // reaches the near plane: its projection is unbounded
+        }
+        let (cx, cy, cz) = (component(0), component(1), component(2));
         let (mut x_lo, mut y_lo) = (f32::INFINITY, f32::INFINITY);
         let (mut x_hi, mut y_hi) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
         let mut nearest = 0.0f32;
         for i in 0..8 {
-            let sign = |bit: usize| if i & bit == 0 { -1.0 } else { 1.0 };
-            let clip = base + axes[0] * sign(1) + axes[1] * sign(2) + axes[2] * sign(4);
-            if clip.w <= self.near_m {
-                return None; // reaches the near plane: its projection is unbounded
-            }
-            let ndc = clip.xyz() / clip.w;
-            let x = (ndc.x * 0.5 + 0.5) * width as f32;
-            let y = (0.5 - ndc.y * 0.5) * height as f32;
+            let x = (cx[i] / w[i] * 0.5 + 0.5) * width as f32;
+            let y = (0.5 - cy[i] / w[i] * 0.5) * height as f32;
             x_lo = x_lo.min(x);
             x_hi = x_hi.max(x);
             y_lo = y_lo.min(y);
             y_hi = y_hi.max(y);
-            nearest = nearest.max(ndc.z);
+            nearest = nearest.max(cz[i] / w[i]);
         }
         let clamp = |v: f32, size: u32| v.clamp(0.0, (size - 1) as f32) as u32;
         if x_hi < 0.0 || y_hi < 0.0 || x_lo >= width as f32 || y_lo >= height as f32 {
@@ -245,7 +265,7 @@ fn halve(image: &DepthImage) -> DepthImage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::DVec3;
+    use glam::{DVec3, Vec4Swizzles};
 
     pub(super) fn camera() -> Camera {
         // At the origin looking north (−z), 90° field of view.

@@ -10,8 +10,7 @@ use super::{FarthestDepthPyramid, ReducedDepth, ScreenProjection};
 use crate::camera::Camera;
 use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS, OCTANTS};
 use crate::visibility::instances::{
-    cluster_keys, mask_of, BatchLevel, ClusterBox, DeferredTree, DrawnTree, InstanceBatch,
-    SeenTrees,
+    cluster_keys, BatchLevel, ClusterBox, DeferredTree, DrawnTree, InstanceBatch, SeenTrees,
 };
 
 /// What the frame-depth test decided.
@@ -20,11 +19,8 @@ pub struct FrameDepthOutcome {
     /// The deferred trees and clusters it could not hide, in batches per (model, level,
     /// cluster): the second pass.
     pub survivors: Vec<InstanceBatch>,
-    /// The trees and clusters seen this frame: the next frame's first pass. [`test_deferred`]
-    /// fills it with the survivors and the first-pass parts the first pass's depth does not hide;
-    /// [`seen_in`] against the frame's final depth narrows it.
-    pub seen: SeenTrees,
-    /// The survivors' boxes (for [`seen_in`]).
+    /// The survivors' boxes: with the first pass's, what [`seen_in`] tests against the frame's
+    /// final depth for the next frame's first pass.
     pub survivor_boxes: Vec<DrawnTree>,
     pub stats: FrameDepthStats,
 }
@@ -42,10 +38,13 @@ pub struct FrameDepthStats {
     pub culled_clusters: u32,
     /// Triangles the culled trees and clusters would have drawn.
     pub culled_triangles: u64,
-    /// Reducing the depth on the GPU and copying it to the CPU, milliseconds, after the first
-    /// pass and after the second (each once it finished).
+    /// Reading the reduced depths back once the GPU has got there (map and unpack), milliseconds:
+    /// the first pass's, and the final depth of the frame before (read when its driver took the
+    /// trees seen). The reductions themselves are the GPU's, in the timestamps of
+    /// `Pass::DepthReduceFirst` and `Pass::DepthReduce` (`crate::render::timing`).
     pub readback_ms: f64,
-    /// Building the pyramid and testing every deferred and first-pass tree, milliseconds.
+    /// Building the pyramids and testing the deferred trees against the first pass's depth and
+    /// the drawn ones against the final depth (the frame before's, as above), milliseconds.
     pub test_ms: f64,
 }
 
@@ -219,13 +218,13 @@ impl BatchIndex {
     }
 }
 
-/// Tests the deferred trees and clusters (and, for the next frame, the first pass's) against
-/// `depth`. `triangles(model, level, cluster)` prices a draw for the stats.
+/// Tests the deferred trees and clusters against the first pass's `depth` (that pass drew
+/// `first_pass` trees). `triangles(model, level, cluster)` prices a draw for the stats.
 pub fn test_deferred(
     depth: ReducedDepth,
     camera: &Camera,
     deferred: &[DeferredTree],
-    drawn: &[DrawnTree],
+    first_pass: usize,
     triangles: impl Fn(u32, BatchLevel, Option<u8>) -> u64,
 ) -> FrameDepthOutcome {
     let started = std::time::Instant::now();
@@ -263,15 +262,6 @@ pub fn test_deferred(
         if !tree.clusters.is_empty() && kept.is_empty() {
             continue;
         }
-        see(
-            &mut outcome.seen,
-            tree.tree,
-            if tree.clusters.is_empty() {
-                WHOLE
-            } else {
-                mask_of(&kept)
-            },
-        );
         index.add_draws(&mut batches, tree, drawn_parts(tree, &kept));
         outcome.survivor_boxes.push(DrawnTree {
             tree: tree.tree,
@@ -280,13 +270,10 @@ pub fn test_deferred(
             clusters: kept,
         });
     }
-    for tree in drawn {
-        see(&mut outcome.seen, tree.tree, test.visible_mask(tree));
-    }
     sort_batches(&mut batches);
     outcome.survivors = batches;
     outcome.stats.tested = deferred.len() as u32;
-    outcome.stats.first_pass = drawn.len() as u32;
+    outcome.stats.first_pass = first_pass as u32;
     outcome.stats.test_ms = started.elapsed().as_secs_f64() * 1e3;
     outcome
 }
@@ -297,11 +284,11 @@ mod tests {
     use super::super::DepthImage;
     use super::*;
     use crate::mesh::clusters::CLUSTERS_PER_OCTANT;
-    use crate::visibility::instances::InstanceDraw;
+    use crate::visibility::instances::{mask_of, InstanceDraw};
     use glam::DVec3;
 
     #[test]
-    fn the_outcome_draws_survivors_and_remembers_what_was_seen() {
+    fn the_outcome_draws_survivors_and_the_final_depth_says_what_was_seen() {
         let c = camera();
         let draw = InstanceDraw {
             position_m: DVec3::ZERO,
@@ -331,14 +318,16 @@ mod tests {
             wall(&c, 20.0).into(),
             &c,
             &[tree(1, -40.0), tree(2, -12.0)],
-            &drawn,
+            drawn.len(),
             |_, _, _| 100,
         );
         assert_eq!(out.stats.culled, 1);
         assert_eq!(out.stats.culled_triangles, 100);
         assert_eq!(out.survivors.len(), 1);
         assert_eq!(out.survivors[0].instances.len(), 1);
-        assert_eq!(out.seen, SeenTrees::from([(2, WHOLE), (7, WHOLE)]));
+        // Seen, for the next frame: the survivor and the first-pass tree, both before the wall.
+        let seen = seen_in(wall(&c, 20.0).into(), &c, &[&drawn, &out.survivor_boxes]);
+        assert_eq!(seen, SeenTrees::from([(2, WHOLE), (7, WHOLE)]));
     }
 
     /// A wall 10 m ahead over the left half of the image, sky over the right.
@@ -389,7 +378,7 @@ mod tests {
                 half_wall(&c).into(),
                 &c,
                 &[straddling_tree(whole)],
-                &[],
+                0,
                 price,
             );
             assert_eq!(out.stats.culled, 0);
@@ -397,7 +386,6 @@ mod tests {
             assert_eq!(out.stats.culled_triangles, 10);
             assert_eq!(out.survivors.len(), 1);
             assert_eq!(out.survivors[0].cluster, Some(OPEN));
-            assert_eq!(out.seen, SeenTrees::from([(5, 1 << OPEN)]));
             // What the final depth then sees of it: the drawn cluster, still in the open.
             let seen = seen_in(half_wall(&c).into(), &c, &[&out.survivor_boxes]);
             assert_eq!(seen, SeenTrees::from([(5, 1 << OPEN)]));
@@ -407,16 +395,16 @@ mod tests {
             depth: vec![0.0; 64 * 64],
             ..wall(&c, 10.0)
         };
-        let out = test_deferred(open.into(), &c, &[straddling_tree(true)], &[], price);
+        let out = test_deferred(open.into(), &c, &[straddling_tree(true)], 0, price);
         assert_eq!(out.survivors.len(), 1);
         assert_eq!(out.survivors[0].cluster, None);
-        assert_eq!(out.seen, SeenTrees::from([(5, 1 | 1 << OPEN)]));
+        assert_eq!(mask_of(&out.survivor_boxes[0].clusters), 1 | 1 << OPEN);
         // All behind a full wall: hidden whole, priced by its clusters.
         let out = test_deferred(
             wall(&c, 10.0).into(),
             &c,
             &[straddling_tree(true)],
-            &[],
+            0,
             price,
         );
         let open_price = 10 * (u64::from(OPEN) + 1);
@@ -424,7 +412,7 @@ mod tests {
             (out.stats.culled, out.stats.culled_triangles),
             (1, 10 + open_price)
         );
-        assert!(out.survivors.is_empty() && out.seen.is_empty());
+        assert!(out.survivors.is_empty() && out.survivor_boxes.is_empty());
     }
 
     #[test]
