@@ -26,6 +26,7 @@ mod overlay_layer;
 mod overlay_widgets;
 #[cfg(test)]
 mod override_guard_check;
+mod pipeline_parts;
 pub mod shaders;
 pub mod sky;
 mod static_layer;
@@ -62,57 +63,13 @@ use layers::FrameLayers;
 use mesh_pass::{DrawGroup, MeshPass};
 pub use options::{RenderError, RenderOptions, RenderStats};
 pub use output::Output;
+pub use pipeline_parts::{
+    reversed_z_depth, texture_2d_layout_entry, uniform_layout_entry, DEPTH_FORMAT,
+};
 use sun_shadow::SunShadow;
 use terrain_pass::{TerrainDebugView, TerrainPass};
 use timing::{GpuTimer, Pass, PassTimes};
 use upscale::UpscalePass;
-
-/// Depth format: 32-bit float, used reversed (1 near, 0 at infinity) for even precision with distance.
-pub const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
-
-/// Depth state of an opaque pass with its own depth: reversed-Z (nearer is greater), writing depth.
-pub fn reversed_z_depth(format: wgpu::TextureFormat) -> wgpu::DepthStencilState {
-    wgpu::DepthStencilState {
-        format,
-        depth_write_enabled: Some(true),
-        depth_compare: Some(wgpu::CompareFunction::Greater),
-        stencil: Default::default(),
-        bias: Default::default(),
-    }
-}
-
-/// A 2D float texture binding visible to `visibility`; `filterable` when it is sampled with
-/// filtering (an unfilterable one also takes a depth view, which GLSL cannot read as depth).
-pub fn texture_2d_layout_entry(
-    binding: u32,
-    filterable: bool,
-    visibility: wgpu::ShaderStages,
-) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility,
-        ty: wgpu::BindingType::Texture {
-            sample_type: wgpu::TextureSampleType::Float { filterable },
-            view_dimension: wgpu::TextureViewDimension::D2,
-            multisampled: false,
-        },
-        count: None,
-    }
-}
-
-/// A uniform-buffer binding visible to vertex and fragment stages.
-pub fn uniform_layout_entry(binding: u32) -> wgpu::BindGroupLayoutEntry {
-    wgpu::BindGroupLayoutEntry {
-        binding,
-        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-        ty: wgpu::BindingType::Buffer {
-            ty: wgpu::BufferBindingType::Uniform,
-            has_dynamic_offset: false,
-            min_binding_size: None,
-        },
-        count: None,
-    }
-}
 
 /// What this frame's `record` does, decided in `prepare`.
 #[derive(Clone, Copy, Debug, Default)]
