@@ -331,9 +331,9 @@ impl Renderer {
             self.exposure_meter = Some(exposure_meter::ExposureMeter::new(gpu));
         }
         self.frame_depth = None;
-        self.final_depth.drop_pending();
+        let carried_ms = self.final_depth.begin_frame();
         if self.plan.static_layer && !draw_list.deferred.is_empty() {
-            self.prepare_second_pass(gpu, camera, draw_list);
+            self.prepare_second_pass(gpu, camera, draw_list, carried_ms);
         }
         let ao_enabled = options.ao.enabled() && !options.wireframe;
         self.plan.ao = ao_enabled && self.prepare_ao(gpu, camera, options, static_key);

@@ -1,7 +1,8 @@
 //! The static layer's passes: one pass (terrain, buildings, trees), or with the frame-depth test
 //! two — the trees seen last frame first, then, after reading that depth back and testing the
-//! others against it, the trees it could not hide. The first begins with the terrain's depth and
-//! its deferred shading, each a render pass of its own.
+//! others against it, the trees it could not hide, with the final depth's reduction and copy
+//! behind them, read by [`Renderer::take_seen_trees`] once the frame is submitted. The first
+//! begins with the terrain's depth and its deferred shading, each a render pass of its own.
 
 use super::depth_reduce::{DepthReducer, PendingReducedDepth};
 use super::gpu::{Gpu, WaitError};
@@ -25,9 +26,11 @@ pub(super) struct FinalDepth {
 }
 
 impl FinalDepth {
-    /// Forgets a depth no driver took (the next frame's test replaces it).
-    pub(super) fn drop_pending(&mut self) {
+    /// At a frame's start: forgets a depth no driver took (this frame's test replaces it) and
+    /// hands over what the last one cost (for this frame's step; lost if it runs no test).
+    pub(super) fn begin_frame(&mut self) -> (f64, f64) {
         self.pending = None;
+        std::mem::take(&mut self.cost_ms)
     }
 }
 
@@ -111,7 +114,14 @@ impl Renderer {
     /// reduced and read back, and only the trees it does not hide are added. The second pass is
     /// submitted too, with the reduction and copy of the frame's final depth behind it, which
     /// nothing waits for here: [`Renderer::take_seen_trees`] reads it.
-    pub(super) fn prepare_second_pass(&mut self, gpu: &Gpu, camera: &Camera, draw_list: &DrawList) {
+    /// `carried_ms` is the last frame's final-depth read-back and test ([`FinalDepth::begin_frame`]).
+    pub(super) fn prepare_second_pass(
+        &mut self,
+        gpu: &Gpu,
+        camera: &Camera,
+        draw_list: &DrawList,
+        (carried_readback_ms, carried_test_ms): (f64, f64),
+    ) {
         let (depth, readback_ms) =
             self.draw_and_read_depth(gpu, |r, e| r.record_first_pass(e, false));
         let mut outcome = match (depth, &self.mesh) {
@@ -128,7 +138,6 @@ impl Renderer {
                 ..FrameDepthOutcome::default()
             },
         };
-        let (carried_readback_ms, carried_test_ms) = std::mem::take(&mut self.final_depth.cost_ms);
         outcome.stats.readback_ms = readback_ms + carried_readback_ms;
         outcome.stats.test_ms += carried_test_ms;
         if let Some(mesh) = &mut self.mesh {

@@ -316,7 +316,8 @@ impl Visibility {
     }
 
     /// Keeps the trees the frame-depth test saw (`Renderer::take_seen_trees`) for the
-    /// next frame's first pass (`None`: the test did not run, and the last set stays). A driver
+    /// next frame's first pass (`None`: no final depth was read — the test did not run, or the
+    /// read failed — and the last set stays). A driver
     /// that never calls this still draws exactly the same image; every tree then waits for the
     /// test, and trees do not hide trees.
     pub fn remember_seen_trees(&mut self, seen: Option<instances::SeenTrees>) {

@@ -1,8 +1,9 @@
 //! Occlusion against the frame's own depth: the second of two passes, where trees hide trees.
 //!
-//! The trees drawn last frame are drawn first (with the terrain and buildings). Their real depth,
-//! read back, becomes a farthest-depth pyramid (every alpha-tested leaf as it was drawn, so nothing
-//! needs proving solid), and each tree not drawn last frame is tested against it with its box: when
+//! The trees seen last frame (drawn, and not hidden by its final depth) are drawn first (with the
+//! terrain and buildings). Their real depth, read back, becomes a farthest-depth pyramid (every
+//! alpha-tested leaf as it was drawn, so nothing needs proving solid), and each other tree is
+//! tested against it with its box: when
 //! every pixel the box could cover already holds something nearer than the box's nearest point, no
 //! part of the tree can be seen, and it is not drawn. The survivors are drawn second. The test is
 //! conservative, so the image is the one drawing every tree would give; which trees go first only
