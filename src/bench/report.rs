@@ -1,7 +1,7 @@
 //! `report.md` and `results.csv` of a benchmark run: our numbers per scene, size and configuration,
 //! with the paper's beside them.
 
-use super::results::{run_of, ResultsFile, RunResult, SceneResult};
+use super::results::{percentile, run_of, ResultsFile, RunResult, SceneResult};
 
 /// The paper's forest comparison (its Fig. 8 and §3.2, 1000 trees of 49,207 triangles): fps and
 /// rendered triangles (millions). Its text gives LOD 16.78 M and occlusion 3.64 M ("LOD reduces
@@ -39,6 +39,23 @@ pub fn runs_at(scene: &SceneResult, size: [u32; 2]) -> Vec<&RunResult> {
 fn frames_compared(a: &super::results::Against) -> String {
     a.shared_frames
         .map_or_else(|| "means".to_string(), |n| n.to_string())
+}
+
+/// A run's triangles a frame, millions: mean / median (nearest rank) / largest view. A path's mean
+/// can be a few views': dense-forest's three views over the canopy draw half of `occlusion`'s.
+/// The mean alone where the frames were not recorded (results written before they were).
+fn triangle_spread(r: &RunResult) -> String {
+    let mut views: Vec<f64> = r
+        .triangles_in_order
+        .iter()
+        .map(|&t| t as f64 / 1e6)
+        .collect();
+    let mean = r.triangles_mean / 1e6;
+    let Some(&max) = views.iter().max_by(|a, b| a.total_cmp(b)) else {
+        return format!("{mean:.2}");
+    };
+    views.sort_by(f64::total_cmp);
+    format!("{mean:.2} / {:.2} / {max:.2}", percentile(&views, 0.5))
 }
 
 fn size_name(size: [u32; 2]) -> String {
@@ -219,13 +236,13 @@ fn scene_section(scene: &SceneResult, sizes: &[[u32; 2]]) -> String {
         let runs = runs_at(scene, size);
         let Some(first) = runs.first() else { continue };
         md += &format!(
-            "\n{}:\n\n| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles | draw calls | culled frustum / portal / occlusion | visibility CPU ms | speed-up | triangles vs first | frames compared |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "\n{}:\n\n| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles mean / p50 / max | draw calls | culled frustum / portal / occlusion | visibility CPU ms | speed-up | triangles vs first | frames compared |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
             size_name(size)
         );
         for r in &runs {
             let a = r.against(first);
             md += &format!(
-                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {:.2} | {:.1} | {:.0} / {:.0} / {:.0} | {:.2} | {:.2}× | {:.1} % | {} |\n",
+                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {} | {:.1} | {:.0} / {:.0} / {:.0} | {:.2} | {:.2}× | {:.1} % | {} |\n",
                 r.config,
                 r.frames,
                 r.fps_mean,
@@ -233,7 +250,7 @@ fn scene_section(scene: &SceneResult, sizes: &[[u32; 2]]) -> String {
                 r.frame_ms.p50,
                 r.frame_ms.p95,
                 r.frame_ms.p99,
-                r.triangles_mean / 1e6,
+                triangle_spread(r),
                 r.draw_calls_mean,
                 r.culled.frustum,
                 r.culled.portal,
@@ -324,5 +341,16 @@ mod tests {
         let csv = results_csv(&results);
         assert_eq!(csv.lines().count(), 1 + 4);
         assert!(csv.contains("forest,1280,720,lod+occlusion,"), "{csv}");
+    }
+
+    #[test]
+    fn the_scene_table_shows_the_views_behind_a_mean() {
+        let mut run = sample().scenes[0].runs[0].clone();
+        // Three small views and one large: the mean is the large view's.
+        run.triangles_in_order = vec![1_000_000, 5_000_000, 2_000_000, 30_000_000];
+        run.triangles_mean = 9_500_000.0;
+        assert_eq!(triangle_spread(&run), "9.50 / 2.00 / 30.00");
+        run.triangles_in_order.clear();
+        assert_eq!(triangle_spread(&run), "9.50");
     }
 }
