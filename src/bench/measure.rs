@@ -95,6 +95,7 @@ pub fn measure(
 struct Sums {
     frame_ms: Vec<f64>,
     triangles: Vec<u64>,
+    terrain_triangles: u64,
     static_layer_reused_frames: usize,
     select_ms: f64,
     draws: f64,
@@ -114,6 +115,7 @@ impl Sums {
         self.static_layer_reused_frames += usize::from(frame.stats.static_layer_reused);
         self.select_ms += list.stats.total_ms;
         self.triangles.push(frame.stats.triangles);
+        self.terrain_triangles += list.stats.terrain_triangles;
         self.draws += f64::from(frame.stats.draw_calls);
         self.max_error = self.max_error.max(list.stats.max_error_px);
         self.culled.frustum += f64::from(list.stats.culled_by_frustum());
@@ -152,6 +154,7 @@ impl Sums {
             frame_ms: results::FrameStats::of(&self.frame_ms),
             select_ms_mean: self.select_ms / n,
             triangles_mean: self.triangles.iter().sum::<u64>() as f64 / n,
+            terrain_triangles_mean: self.terrain_triangles as f64 / n,
             static_layer_reused_frames: self.static_layer_reused_frames,
             frame_ms_in_order: self.frame_ms,
             triangles_in_order: self.triangles,

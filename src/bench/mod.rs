@@ -106,6 +106,8 @@ pub struct RunSummary {
     pub static_layer_reused_frames: usize,
     pub select_ms_mean: f64,
     pub triangles_mean: f64,
+    /// Of them, the terrain's.
+    pub terrain_triangles_mean: f64,
     pub draw_calls_mean: f64,
     pub culled: results::Culled,
     /// Mean CPU ms of each visibility stage ([`crate::visibility::VisibilityStats::stage_ms`]).

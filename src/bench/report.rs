@@ -42,7 +42,7 @@ fn frames_compared(a: &super::results::Against) -> String {
 }
 
 /// A run's triangles a frame, millions: mean / median (nearest rank) / largest view. A path's mean
-/// can be a few views': dense-forest's three views over the canopy draw half of `occlusion`'s.
+/// can be a few views': dense-forest's five views over the canopy draw half of `occlusion`'s.
 /// The mean alone where the frames were not recorded (results written before they were).
 fn triangle_spread(r: &RunResult) -> String {
     let mut views: Vec<f64> = r
@@ -236,13 +236,13 @@ fn scene_section(scene: &SceneResult, sizes: &[[u32; 2]]) -> String {
         let runs = runs_at(scene, size);
         let Some(first) = runs.first() else { continue };
         md += &format!(
-            "\n{}:\n\n| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles mean / p50 / max | draw calls | culled frustum / portal / occlusion | visibility CPU ms | speed-up | triangles vs first | frames compared |\n|---|---|---|---|---|---|---|---|---|---|---|\n",
+            "\n{}:\n\n| config | frames | fps | frame ms mean / p50 / p95 / p99 | M triangles mean / p50 / max | of them terrain | draw calls | culled frustum / portal / occlusion | visibility CPU ms | speed-up | triangles vs first | frames compared |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n",
             size_name(size)
         );
         for r in &runs {
             let a = r.against(first);
             md += &format!(
-                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {} | {:.1} | {:.0} / {:.0} / {:.0} | {:.2} | {:.2}× | {:.1} % | {} |\n",
+                "| {} | {} | {:.2} | {:.1} / {:.1} / {:.1} / {:.1} | {} | {:.2} | {:.1} | {:.0} / {:.0} / {:.0} | {:.2} | {:.2}× | {:.1} % | {} |\n",
                 r.config,
                 r.frames,
                 r.fps_mean,
@@ -251,6 +251,7 @@ fn scene_section(scene: &SceneResult, sizes: &[[u32; 2]]) -> String {
                 r.frame_ms.p95,
                 r.frame_ms.p99,
                 triangle_spread(r),
+                r.terrain_triangles_mean / 1e6,
                 r.draw_calls_mean,
                 r.culled.frustum,
                 r.culled.portal,
@@ -268,12 +269,12 @@ fn scene_section(scene: &SceneResult, sizes: &[[u32; 2]]) -> String {
 /// `results.csv`: one row per (scene, size, configuration).
 pub fn results_csv(results: &ResultsFile) -> String {
     let mut csv = String::from(
-        "scene,width,height,config,frames,fps_mean,frame_ms_mean,frame_ms_p50,frame_ms_p95,frame_ms_p99,triangles_mean,draw_calls_mean,culled_frustum,culled_portal,culled_occlusion,visibility_cpu_ms_mean,max_error_px,gpu_ms_total\n",
+        "scene,width,height,config,frames,fps_mean,frame_ms_mean,frame_ms_p50,frame_ms_p95,frame_ms_p99,triangles_mean,draw_calls_mean,culled_frustum,culled_portal,culled_occlusion,visibility_cpu_ms_mean,max_error_px,gpu_ms_total,terrain_triangles_mean\n",
     );
     for s in &results.scenes {
         for r in &s.runs {
             csv += &format!(
-                "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.1},{:.2},{:.1},{:.1},{:.1},{:.4},{:.4},{:.4}\n",
+                "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.1},{:.2},{:.1},{:.1},{:.1},{:.4},{:.4},{:.4},{:.1}\n",
                 s.name,
                 r.size[0],
                 r.size[1],
@@ -292,6 +293,7 @@ pub fn results_csv(results: &ResultsFile) -> String {
                 r.visibility_cpu_ms_mean,
                 r.max_error_px,
                 r.pass_ms.values().sum::<f64>(),
+                r.terrain_triangles_mean,
             );
         }
     }
@@ -341,6 +343,9 @@ mod tests {
         let csv = results_csv(&results);
         assert_eq!(csv.lines().count(), 1 + 4);
         assert!(csv.contains("forest,1280,720,lod+occlusion,"), "{csv}");
+        // Each row ends with the terrain's triangles (a tenth of the sample's 5e7 for `none`).
+        let row = csv.lines().find(|l| l.starts_with("forest,640,360,none,"));
+        assert!(row.is_some_and(|r| r.ends_with(",5000000.0")), "{csv}");
     }
 
     #[test]

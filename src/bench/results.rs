@@ -16,7 +16,8 @@
 //! name: mean GPU ms}, `frame_wait_ms` (whole frame by CPU submit/wait, without timestamp queries,
 //! or null), `timing`, `frame_ms_in_order` and `triangles_in_order` (each measured frame, in the
 //! measuring order every configuration shares), `static_layer_reused_frames` (measured frames that
-//! kept the last frame's static layer); the last three absent in older files}]}]. A reader refuses another `schema`. Version 2 added per-run sizes, scene
+//! kept the last frame's static layer), `terrain_triangles_mean` (of `triangles_mean`, the
+//! terrain's); the last four absent in older files}]}]. A reader refuses another `schema`. Version 2 added per-run sizes, scene
 //! hashes, peak memory, culled counts and per-stage CPU times (version 1 had one `settings.size`).
 
 use std::collections::BTreeMap;
@@ -123,6 +124,9 @@ pub struct RunResult {
     /// Measured frames that kept the previous frame's static layer (a still camera).
     #[serde(default)]
     pub static_layer_reused_frames: usize,
+    /// Of `triangles_mean`, the terrain's (0 in files written before it was recorded).
+    #[serde(default)]
+    pub terrain_triangles_mean: f64,
 }
 
 /// One configuration against another: how much faster, and what share of the triangles.
@@ -230,6 +234,7 @@ impl RunResult {
             frame_ms_in_order: r.frame_ms_in_order.clone(),
             triangles_in_order: r.triangles_in_order.clone(),
             static_layer_reused_frames: r.static_layer_reused_frames,
+            terrain_triangles_mean: r.terrain_triangles_mean,
         }
     }
 }
@@ -453,6 +458,7 @@ pub(crate) mod tests {
             frame_ms_in_order: vec![ms; 3],
             triangles_in_order: vec![tris as u64; 3],
             static_layer_reused_frames: 0,
+            terrain_triangles_mean: tris / 10.0,
         };
         ResultsFile {
             schema: SCHEMA.into(),
