@@ -106,7 +106,7 @@ pub struct RunSummary {
     pub static_layer_reused_frames: usize,
     pub select_ms_mean: f64,
     pub triangles_mean: f64,
-    /// Of them, the terrain's.
+    /// Of them, the terrain's (the draw list's nodes: the frame-depth test defers no terrain).
     pub terrain_triangles_mean: f64,
     pub draw_calls_mean: f64,
     pub culled: results::Culled,

@@ -50,12 +50,12 @@ fn triangle_spread(r: &RunResult) -> String {
         .iter()
         .map(|&t| t as f64 / 1e6)
         .collect();
-    let mean = r.triangles_mean / 1e6;
-    let Some(&max) = views.iter().max_by(|a, b| a.total_cmp(b)) else {
-        return format!("{mean:.2}");
-    };
     views.sort_by(f64::total_cmp);
-    format!("{mean:.2} / {:.2} / {max:.2}", percentile(&views, 0.5))
+    let mean = r.triangles_mean / 1e6;
+    match views.last() {
+        Some(max) => format!("{mean:.2} / {:.2} / {max:.2}", percentile(&views, 0.5)),
+        None => format!("{mean:.2}"),
+    }
 }
 
 fn size_name(size: [u32; 2]) -> String {
