@@ -306,9 +306,21 @@ fn fs_depth(in: VsOut) {
     }
 }
 
+// The same for the second pass's nodes (those the frame-depth test could not hide), marking the
+// pixels they win for `fs_resolve_marked`.
+@fragment
+fn fs_depth_marked(in: VsOut) -> @location(0) vec4<f32> {
+    if (in.null_weight > 0.0) {
+        discard;
+    }
+    return vec4<f32>(1.0);
+}
+
 // The static layer's depth after `fs_depth`, as a plain float texture (GLSL cannot `textureLoad` a
 // depth texture).
 @group(3) @binding(0) var scene_depth: texture_2d<f32>;
+// 1 where the second pass's nodes won the depth test (`fs_depth_marked`), else 0.
+@group(3) @binding(1) var second_pass_mark: texture_2d<f32>;
 
 // The resolve pass covers the screen with the sky grid (sky.wgsl) so the sky's colour, which the
 // fog fades to, is read per vertex, as the composite reads the sky.
@@ -363,6 +375,21 @@ fn one_sided(ahead: vec2<f32>, behind: vec2<f32>) -> vec2<f32> {
 fn fs_resolve(in: ResolveVs) -> Shaded {
     // The change of ndc across one pixel (constant over the screen).
     let ndc_step = vec2<f32>(dpdx(in.ndc.x), dpdy(in.ndc.y));
+    return resolve(in, ndc_step);
+}
+
+// The second pass's shading: `fs_resolve` where the second pass's nodes are in front (the mark),
+// nothing elsewhere (the first pass's trees there, and its terrain, are shaded already).
+@fragment
+fn fs_resolve_marked(in: ResolveVs) -> Shaded {
+    let ndc_step = vec2<f32>(dpdx(in.ndc.x), dpdy(in.ndc.y));
+    if (textureLoad(second_pass_mark, vec2<i32>(floor(in.position.xy)), 0).r == 0.0) {
+        discard;
+    }
+    return resolve(in, ndc_step);
+}
+
+fn resolve(in: ResolveVs, ndc_step: vec2<f32>) -> Shaded {
     let pixel = vec2<i32>(floor(in.position.xy));
     // Only terrain pixels get here (depth > 0): the pipeline's depth test keeps the sky out.
     let depth = textureLoad(scene_depth, pixel, 0).r;

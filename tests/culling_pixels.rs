@@ -5,10 +5,11 @@
 //! (eq. 7 and the frame-depth test) on and off at the same LOD choice, on the real adapter.
 //!
 //! Tolerance: none. Culling removes only instances and terrain nodes that are hidden; the ones left
-//! are drawn with identical data. The frame-depth test draws the trees it keeps in a second pass,
-//! after the terrain: a depth tie between surfaces of the two passes could in principle resolve the
-//! other way; it has never happened here, and if it does the failure names the pose so it can be
-//! looked at.
+//! are drawn with identical data. The frame-depth test draws the trees and terrain nodes it keeps
+//! in a second pass (the nodes' pixels shaded by a second, marked run of the terrain's deferred
+//! shading): a depth tie between surfaces of the two passes could in principle resolve the other
+//! way; it has never happened here, and if it does the failure names the pose so it can be looked
+//! at.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use glam::{DVec2, DVec3};
@@ -178,6 +179,7 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     let mut culled_total = 0u64;
     let mut frame_depth_culled = 0u64;
     let mut frame_depth_clusters = 0u64;
+    let mut frame_depth_nodes = 0u64;
     for name in BUNDLED_SCENES {
         let mut scene = load_scene(&bundled_scene_path(name)).unwrap();
         // The patches this adapter draws in the commands (8 cells on a CPU rasteriser).
@@ -210,9 +212,10 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
                 .render_image(&gpu, &scene.terrain, camera, &culled, &options)
                 .unwrap();
             // The next pose's first pass: what this one saw (the first 30 poses are a flight).
-            occluding.remember_seen_trees(headless.renderer.take_seen_trees(&gpu, &culled));
+            occluding.remember_seen(headless.renderer.take_seen(&gpu, &culled));
             let hidden_by_frame_depth = stats.frame_depth.map_or(0, |f| f.culled);
             frame_depth_clusters += u64::from(stats.frame_depth.map_or(0, |f| f.culled_clusters));
+            frame_depth_nodes += u64::from(stats.frame_depth.map_or(0, |f| f.nodes_culled));
             culled_total += u64::from(hidden_by_frame_depth);
             scene_culled += u64::from(hidden_by_frame_depth);
             frame_depth_culled += u64::from(hidden_by_frame_depth);
@@ -253,7 +256,12 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
         frame_depth_clusters > 3000,
         "the frame-depth test hid almost no cluster ({frame_depth_clusters})"
     );
+    // And terrain nodes waiting for it (behind the trees of a flight through the stand).
+    assert!(
+        frame_depth_nodes > 1000,
+        "the frame-depth test hid almost no terrain node ({frame_depth_nodes})"
+    );
     eprintln!(
-        "frame-depth test: {frame_depth_culled} trees and {frame_depth_clusters} clusters hidden"
+        "frame-depth test: {frame_depth_culled} trees, {frame_depth_clusters} clusters and {frame_depth_nodes} terrain nodes hidden"
     );
 }

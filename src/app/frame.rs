@@ -74,7 +74,7 @@ impl Viewer {
         state.gpu.queue.submit([encoder.finish()]);
         // Once the frame is submitted: the GPU goes on with it while the CPU tests the final depth.
         self.visibility
-            .remember_seen_trees(state.renderer.take_seen_trees(&state.gpu, &list));
+            .remember_seen(state.renderer.take_seen(&state.gpu, &list));
         // Shown by the overlay when they arrive (a few frames late): never waits for the GPU.
         if let Some(times) = state.renderer.poll_pass_times(&state.gpu) {
             self.pass_times = times;

@@ -72,7 +72,7 @@ pub fn hold_budget(
         let start = Instant::now();
         let list = visibility.build_for_scene(scene, &camera, &scaled, *t);
         headless.draw(gpu, &scene.terrain, &camera, &list, &opts)?;
-        visibility.remember_seen_trees(headless.renderer.take_seen_trees(gpu, &list));
+        visibility.remember_seen(headless.renderer.take_seen(gpu, &list));
         let ms = start.elapsed().as_secs_f64() * 1e3;
         controller.update(ms);
         measured.push((choice, ms, list.stats.max_error_px / choice.scale));

@@ -48,7 +48,7 @@ pub fn measure(
         }
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         headless.draw(gpu, &scene.terrain, camera, &list, options)?;
-        visibility.remember_seen_trees(headless.renderer.take_seen_trees(gpu, &list));
+        visibility.remember_seen(headless.renderer.take_seen(gpu, &list));
     }
     // The first measured view may be the last warm-up's (a slow run warms up on one frame): it must
     // not reuse that frame's occluders or static layer, as no frame of a flight can.
@@ -72,7 +72,7 @@ pub fn measure(
             // Untimed: the frames before this one in the flight, for the state a flight carries.
             let list = visibility.build_for_scene(scene, camera, techniques, *t);
             headless.draw(gpu, &scene.terrain, camera, &list, options)?;
-            visibility.remember_seen_trees(headless.renderer.take_seen_trees(gpu, &list));
+            visibility.remember_seen(headless.renderer.take_seen(gpu, &list));
         }
         if !lead.is_empty() {
             // At the path's start the lead-in is this very view: nothing of it may be kept but
@@ -84,7 +84,7 @@ pub fn measure(
         let start = Instant::now();
         let list = visibility.build_for_scene(scene, camera, techniques, *t);
         let frame = headless.draw(gpu, &scene.terrain, camera, &list, options)?;
-        visibility.remember_seen_trees(headless.renderer.take_seen_trees(gpu, &list));
+        visibility.remember_seen(headless.renderer.take_seen(gpu, &list));
         sums.add(start.elapsed().as_secs_f64() * 1e3, &list, &frame);
     }
     Ok(sums.summary(name, shots))
@@ -115,7 +115,13 @@ impl Sums {
         self.static_layer_reused_frames += usize::from(frame.stats.static_layer_reused);
         self.select_ms += list.stats.total_ms;
         self.triangles.push(frame.stats.triangles);
-        self.terrain_triangles += list.stats.terrain_triangles;
+        // Less the nodes the frame's depth hid (the frame's triangles count them out too).
+        let hidden_nodes = frame
+            .stats
+            .frame_depth
+            .map_or(0, |f| u64::from(f.nodes_culled));
+        self.terrain_triangles +=
+            list.stats.terrain_triangles - hidden_nodes * list.terrain_deferral.node_triangles;
         self.draws += f64::from(frame.stats.draw_calls);
         self.max_error = self.max_error.max(list.stats.max_error_px);
         self.culled.frustum += f64::from(list.stats.culled_by_frustum());
@@ -124,6 +130,7 @@ impl Sums {
         if let Some(f) = frame.stats.frame_depth {
             self.culled.frame_depth += f64::from(f.culled);
             self.culled.frame_depth_clusters += f64::from(f.culled_clusters);
+            self.culled.frame_depth_nodes += f64::from(f.nodes_culled);
             self.frame_depth_ms.0 += f.readback_ms;
             self.frame_depth_ms.1 += f.test_ms;
         }
@@ -165,6 +172,7 @@ impl Sums {
                 occlusion: self.culled.occlusion / n,
                 frame_depth: self.culled.frame_depth / n,
                 frame_depth_clusters: self.culled.frame_depth_clusters / n,
+                frame_depth_nodes: self.culled.frame_depth_nodes / n,
             },
             stage_ms_mean: stages
                 .iter()

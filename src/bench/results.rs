@@ -181,6 +181,9 @@ pub struct Culled {
     /// Clusters of trees not hidden whole that the frame's depth hid; 0 in files from before it.
     #[serde(default)]
     pub frame_depth_clusters: f64,
+    /// Terrain nodes the frame's depth hid; 0 in files from before it.
+    #[serde(default)]
+    pub frame_depth_nodes: f64,
 }
 
 /// Nearest-rank percentile `p` (0..=1) of `sorted` (ascending); NaN when empty.
@@ -448,6 +451,7 @@ pub(crate) mod tests {
                 occlusion: 5.0,
                 frame_depth: 2.0,
                 frame_depth_clusters: 3.0,
+                frame_depth_nodes: 4.0,
             },
             visibility_cpu_ms_mean: 1.5,
             visibility_ms: [("selection".to_string(), 0.5)].into_iter().collect(),

@@ -160,8 +160,8 @@ impl ShotRenderer<'_> {
             )?;
             // The final depth's read-back and seen test run here, after the frame's wait.
             let seen_test = Instant::now();
-            let seen = self.headless.renderer.take_seen_trees(self.gpu, &list);
-            visibility.remember_seen_trees(seen);
+            let seen = self.headless.renderer.take_seen(self.gpu, &list);
+            visibility.remember_seen(seen);
             let seen_test_ms = seen_test.elapsed().as_secs_f64() * 1e3;
             r.frame_ms += visibility_ms + frame.gpu_wait_ms + seen_test_ms;
             r.triangles_mean += frame.stats.triangles as f64;

@@ -68,21 +68,22 @@ impl Layer {
     }
 
     /// A render pass drawing into this layer's colour and ambient, clearing them (`sky` is the
-    /// colour's clear value), with its depth attached read-only (so it may be read as a texture
-    /// too): the terrain's deferred shading, after the depth-only pass that cleared the depth.
+    /// colour's clear value) or, without `sky`, loading them, with its depth attached read-only
+    /// (so it may be read as a texture too): the terrain's deferred shading, after the depth-only
+    /// pass that cleared the depth (or, in the second pass, added to it).
     pub fn begin_colour_pass<'e>(
         &self,
         encoder: &'e mut wgpu::CommandEncoder,
         label: &str,
-        sky: wgpu::Color,
+        sky: Option<wgpu::Color>,
     ) -> wgpu::RenderPass<'e> {
-        let cleared = |view, colour| {
+        let attachment = |view, colour| {
             Some(wgpu::RenderPassColorAttachment {
                 view,
                 depth_slice: None,
                 resolve_target: None,
                 ops: wgpu::Operations {
-                    load: wgpu::LoadOp::Clear(colour),
+                    load: sky.map_or(wgpu::LoadOp::Load, |_| wgpu::LoadOp::Clear(colour)),
                     store: wgpu::StoreOp::Store,
                 },
             })
@@ -90,8 +91,8 @@ impl Layer {
         encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some(label),
             color_attachments: &[
-                cleared(&self.color_view, sky),
-                cleared(&self.ambient_view, wgpu::Color::TRANSPARENT),
+                attachment(&self.color_view, sky.unwrap_or(wgpu::Color::BLACK)),
+                attachment(&self.ambient_view, wgpu::Color::TRANSPARENT),
             ],
             // Read-only: the shading's depth test passes terrain pixels only, before the shader.
             depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
@@ -100,6 +101,40 @@ impl Layer {
                 stencil_ops: None,
             }),
             timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        })
+    }
+
+    /// A render pass adding to this layer's depth, with `mark` (cleared to 0) set where a draw
+    /// wins the depth test: the second pass's terrain nodes before their marked shading.
+    pub fn begin_marked_depth_pass<'e>(
+        &self,
+        encoder: &'e mut wgpu::CommandEncoder,
+        label: &str,
+        mark: &wgpu::TextureView,
+        timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+    ) -> wgpu::RenderPass<'e> {
+        encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some(label),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: mark,
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Load,
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes,
             occlusion_query_set: None,
             multiview_mask: None,
         })

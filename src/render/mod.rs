@@ -33,7 +33,9 @@ mod static_layer;
 pub mod sun_shadow;
 pub mod target;
 mod terrain_bindings;
+mod terrain_late;
 pub mod terrain_pass;
+mod terrain_pipeline;
 mod terrain_program;
 mod terrain_shade;
 pub mod texture_array;
@@ -292,8 +294,14 @@ impl Renderer {
         self.sky.prepare(gpu, sun);
         let (sun_shadow, shadow_cache) =
             self.prepare_shadows(gpu, terrain, camera, draw_list, options, sun);
-        self.terrain
-            .prepare(gpu, camera, &draw_list.terrain, terrain, options);
+        self.terrain.prepare(
+            gpu,
+            camera,
+            &draw_list.terrain,
+            &draw_list.terrain_deferral,
+            terrain,
+            options,
+        );
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare(gpu, camera, draw_list, options);
         }
@@ -332,7 +340,9 @@ impl Renderer {
         }
         self.frame_depth = None;
         let carried_ms = self.final_depth.begin_frame();
-        if self.plan.static_layer && !draw_list.deferred.is_empty() {
+        let waiting =
+            !draw_list.deferred.is_empty() || !draw_list.terrain_deferral.deferred.is_empty();
+        if self.plan.static_layer && waiting {
             self.prepare_second_pass(gpu, camera, draw_list, carried_ms);
         }
         let ao_enabled = options.ao.enabled() && !options.wireframe;
@@ -517,7 +527,7 @@ impl Renderer {
             return;
         };
         self.terrain
-            .bind_depth(gpu, &layers.static_layer.depth_view);
+            .bind_depth(gpu, &layers.static_layer.depth_view, layers.size);
         let depth_views: Vec<&wgpu::TextureView> = std::iter::once(&layers.static_layer)
             .chain(layers.mover_layer.as_ref())
             .map(|l| &l.depth_view)

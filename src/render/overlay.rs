@@ -157,8 +157,16 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             v.culled_by_portals(),
             v.culled_by_occlusion(),
             info.frame_depth.map_or(String::new(), |f| format!(
-                ", {} of {} trees and {} clusters by the frame's depth ({} first-pass trees; read-back {:.1} ms, test {:.1} ms)",
-                f.culled, f.tested, f.culled_clusters, f.first_pass, f.readback_ms, f.test_ms
+                ", {} of {} trees, {} clusters and {} of {} terrain nodes by the frame's depth ({} trees and {} nodes first; read-back {:.1} ms, test {:.1} ms)",
+                f.culled,
+                f.tested,
+                f.culled_clusters,
+                f.nodes_culled,
+                f.nodes_tested,
+                f.first_pass,
+                f.nodes_first_pass,
+                f.readback_ms,
+                f.test_ms
             ))
         ),
         format!(

@@ -1,8 +1,9 @@
 //! The static layer's passes: one pass (terrain, buildings, trees), or with the frame-depth test
-//! two — the trees seen last frame first, then, after reading that depth back and testing the
-//! others against it, the trees it could not hide, with the final depth's reduction and copy
-//! behind them, read by [`Renderer::take_seen_trees`] once the frame is submitted. The first
-//! begins with the terrain's depth and its deferred shading, each a render pass of its own.
+//! two — the trees and terrain nodes seen last frame first, then, after reading that depth back
+//! and testing the others against it, the nodes and trees it could not hide, with the final
+//! depth's reduction and copy behind them, read by [`Renderer::take_seen`] once the frame is
+//! submitted. Each pass begins with its terrain's depth and deferred shading, each a render pass
+//! of its own (the second's shades only the pixels its nodes won).
 
 use super::depth_reduce::{DepthReducer, PendingReducedDepth};
 use super::gpu::{Gpu, WaitError};
@@ -10,12 +11,10 @@ use super::mesh_pass::DrawGroup;
 use super::timing::Pass;
 use super::Renderer;
 use crate::camera::Camera;
-use crate::visibility::frame_depth::{self, DepthImage, FrameDepthOutcome, ReducedDepth};
-use crate::visibility::instances::SeenTrees;
+use crate::visibility::frame_depth::{self, DepthImage, FrameDepthOutcome, ReducedDepth, Seen};
 use crate::visibility::DrawList;
 
-/// The frame's final depth on its way to the CPU, for the seen test of
-/// [`Renderer::take_seen_trees`].
+/// The frame's final depth on its way to the CPU, for the seen test of [`Renderer::take_seen`].
 #[derive(Default)]
 pub(super) struct FinalDepth {
     /// The reduced depth recorded behind the second pass, its submit, and the frame's camera.
@@ -94,26 +93,46 @@ impl Renderer {
         }
     }
 
-    /// The frame-depth test's survivors, drawn over the first pass.
+    /// The frame-depth test's survivors, drawn over the first pass: the terrain nodes (depth
+    /// and mark, then their shading, where the terrain's shading is deferred), then the trees.
     pub(super) fn record_second_pass(&mut self, encoder: &mut wgpu::CommandEncoder) {
-        let (Some(layers), Some(mesh)) = (&self.layers, &self.mesh) else {
+        let Some(layers) = &self.layers else {
             return;
         };
-        let mut pass = layers.static_layer.begin_pass(
-            encoder,
-            "static layer, second pass",
-            None,
-            self.timer.writes(Pass::StaticLate),
-        );
         let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
-        mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Late);
-        mesh.record(&mut pass, frame, shadow, DrawGroup::Late);
+        let terrain = &self.terrain;
+        let marked = terrain.late_shades_deferred().then(|| terrain.mark_view());
+        let timestamps = if let Some(Some(mark)) = marked {
+            let mut pass = layers.static_layer.begin_marked_depth_pass(
+                encoder,
+                "static layer, second pass terrain depth",
+                mark,
+                self.timer.writes_part(Pass::StaticLate, true),
+            );
+            terrain.record_late(&mut pass, frame, shadow);
+            drop(pass);
+            terrain.record_late_shading(encoder, &layers.static_layer, frame, shadow);
+            self.timer.writes_part(Pass::StaticLate, false)
+        } else {
+            self.timer.writes(Pass::StaticLate)
+        };
+        let mut pass =
+            layers
+                .static_layer
+                .begin_pass(encoder, "static layer, second pass", None, timestamps);
+        if marked.is_none() {
+            terrain.record_late(&mut pass, frame, shadow);
+        }
+        if let Some(mesh) = &self.mesh {
+            mesh.record_prepass(&mut pass, frame, shadow, DrawGroup::Late);
+            mesh.record(&mut pass, frame, shadow, DrawGroup::Late);
+        }
     }
 
-    /// The trees deferred to the frame-depth test: the first pass is drawn now, its depth
-    /// reduced and read back, and only the trees it does not hide are added. The second pass is
+    /// The trees and terrain nodes deferred to the frame-depth test: the first pass is drawn now,
+    /// its depth reduced and read back, and only the trees and nodes it does not hide are added. The second pass is
     /// submitted too, with the reduction and copy of the frame's final depth behind it, which
-    /// nothing waits for here: [`Renderer::take_seen_trees`] reads it.
+    /// nothing waits for here: [`Renderer::take_seen`] reads it.
     /// `carried_ms` is the last frame's final-depth read-back and test ([`FinalDepth::begin_frame`]).
     pub(super) fn prepare_second_pass(
         &mut self,
@@ -125,16 +144,21 @@ impl Renderer {
         let (depth, readback_ms) =
             self.draw_and_read_depth(gpu, |r, e| r.record_first_pass(e, false));
         let mut outcome = match (depth, &self.mesh) {
-            (Some(depth), Some(mesh)) => frame_depth::test_deferred(
+            (Some(depth), mesh) => frame_depth::test_deferred(
                 depth,
                 camera,
                 &draw_list.deferred,
+                &draw_list.terrain_deferral,
                 draw_list.drawn_trees.len(),
-                |model, level, cluster| mesh.draw_triangles(model, level, cluster),
+                |model, level, cluster| {
+                    mesh.as_ref()
+                        .map_or(0, |m| m.draw_triangles(model, level, cluster))
+                },
             ),
-            // No depth to test against: draw every deferred tree.
-            _ => FrameDepthOutcome {
+            // No depth to test against: draw every deferred tree and node.
+            (None, _) => FrameDepthOutcome {
                 survivors: frame_depth::all_deferred(&draw_list.deferred),
+                node_survivors: draw_list.terrain_deferral.deferred.clone(),
                 ..FrameDepthOutcome::default()
             },
         };
@@ -143,6 +167,7 @@ impl Renderer {
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare_late(gpu, camera, &outcome.survivors);
         }
+        self.terrain.prepare_late(gpu, &outcome.node_survivors);
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         self.record_second_pass(&mut encoder);
         let final_depth = self.record_depth_reduction(gpu, &mut encoder, Pass::DepthReduce);
@@ -155,24 +180,29 @@ impl Renderer {
         self.frame_depth = Some(outcome);
     }
 
-    /// The trees the frame-depth test saw this frame (for
-    /// [`crate::visibility::Visibility::remember_seen_trees`]), if it ran: the parts of the first
-    /// pass's trees (`draw_list`, the list the frame was prepared with) and of the second pass's
-    /// that the frame's final depth does not hide, the next frame's first pass. Waits for the GPU
+    /// The trees and terrain nodes the frame-depth test saw this frame (for
+    /// [`crate::visibility::Visibility::remember_seen`]), if it ran: the parts of the first
+    /// pass's trees and its nodes (`draw_list`, the list the frame was prepared with) and of the
+    /// second pass's that the frame's final depth does not hide, the next frame's first pass. Waits for the GPU
     /// to have drawn the second pass, not the rest of the frame: call it once the frame is
     /// submitted. Reading and testing are counted in the next frame's step.
-    pub fn take_seen_trees(&mut self, gpu: &Gpu, draw_list: &DrawList) -> Option<SeenTrees> {
+    pub fn take_seen(&mut self, gpu: &Gpu, draw_list: &DrawList) -> Option<Seen> {
         let (depth, submission, camera) = self.final_depth.pending.take()?;
         // The GPU's drawing, untimed here (the reduction is timed on the GPU).
         gpu.wait_for(submission.clone()).ok()?;
         let started = std::time::Instant::now();
         let depth = depth.read(gpu, submission).ok()?;
         let tested = std::time::Instant::now();
-        let survivors = self
-            .frame_depth
-            .as_ref()
-            .map_or(&[][..], |o| &o.survivor_boxes);
-        let seen = frame_depth::seen_in(depth, &camera, &[&draw_list.drawn_trees, survivors]);
+        let (survivors, node_survivors) =
+            self.frame_depth.as_ref().map_or((&[][..], &[][..]), |o| {
+                (&o.survivor_boxes[..], &o.node_survivors[..])
+            });
+        let seen = frame_depth::seen_in(
+            depth,
+            &camera,
+            &[&draw_list.drawn_trees, survivors],
+            &[&draw_list.terrain_deferral.first_pass, node_survivors],
+        );
         let ms = |from: std::time::Instant, to: std::time::Instant| (to - from).as_secs_f64() * 1e3;
         self.final_depth.cost_ms = (ms(started, tested), ms(tested, std::time::Instant::now()));
         Some(seen)

@@ -23,6 +23,8 @@ use super::instance_buffer::InstanceBuffer;
 use super::layers::Layer;
 use super::shaders;
 use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group, tile_atlas_layout};
+use super::terrain_late::LateNodes;
+use super::terrain_pipeline::{create_pipeline, Fragment};
 use super::terrain_program::TerrainProgram;
 use super::terrain_shade::TerrainShade;
 use super::tile_atlas::TileAtlas;
@@ -31,6 +33,7 @@ use crate::camera::Camera;
 use crate::terrain::select::Selection;
 use crate::terrain::tiles::stream::StreamedTerrain;
 use crate::terrain::Terrain;
+use crate::visibility::frame_depth::{NodeBox, TerrainDeferral};
 
 /// The heightmap does not fit this device.
 #[derive(Debug, thiserror::Error)]
@@ -95,8 +98,11 @@ pub struct TerrainPass {
     uniform: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
     index_count: u32,
+    /// The first pass's nodes.
     instances: InstanceBuffer<NodeInstance>,
     instance_count: u32,
+    /// The second pass's.
+    late: LateNodes,
     patch_cells: u32,
     side: u32,
     spacing_m: glam::DVec2,
@@ -233,6 +239,7 @@ impl TerrainPass {
             index_count: indices.len() as u32,
             instances: InstanceBuffer::new(gpu, "TerrainPass::instances", 256),
             instance_count: 0,
+            late: LateNodes::new(gpu),
             patch_cells,
             side: grid.side,
             spacing_m: grid.spacing_m,
@@ -245,12 +252,14 @@ impl TerrainPass {
         })
     }
 
-    /// Uploads this frame's nodes and the camera-relative anchor.
+    /// Uploads this frame's nodes and the camera-relative anchor: the first pass's, all but
+    /// those `deferral` has waiting for the frame-depth test ([`TerrainPass::prepare_late`]).
     pub fn prepare(
         &mut self,
         gpu: &Gpu,
         camera: &Camera,
         selection: &Selection,
+        deferral: &TerrainDeferral,
         terrain: &Terrain,
         options: &super::RenderOptions,
     ) {
@@ -293,8 +302,11 @@ impl TerrainPass {
                 }
             })
             .collect();
-        self.instances.write(gpu, &instances);
-        self.instance_count = instances.len() as u32;
+        // What the layer holds does not depend on which pass drew each node.
+        let mut snapshot: Vec<u8> = bytemuck::cast_slice(&instances).to_vec();
+        let first = self.late.split(instances, deferral);
+        self.instances.write(gpu, &first);
+        self.instance_count = first.len() as u32;
         self.shade.prepare(gpu, options.shadows);
         self.wireframe = options.wireframe && gpu.supports_wireframe();
         self.forward = self.wireframe
@@ -326,7 +338,6 @@ impl TerrainPass {
         let uniform = self.uniform_for(camera, options.debug_view);
         gpu.queue
             .write_buffer(&self.uniform, 0, bytemuck::bytes_of(&uniform));
-        let mut snapshot: Vec<u8> = bytemuck::cast_slice(&instances).to_vec();
         snapshot.extend_from_slice(bytemuck::bytes_of(&uniform));
         if let Some((atlas, _)) = &self.tiles {
             snapshot.extend_from_slice(&atlas.version().to_le_bytes());
@@ -391,30 +402,122 @@ impl TerrainPass {
         }
     }
 
-    /// Records the single instanced draw: depth only, or shaded as drawn in the LOD-colour and
-    /// wireframe views.
+    /// Records the first pass's instanced draw: depth only, or shaded as drawn in the LOD-colour
+    /// and wireframe views (and on GL).
     pub fn record(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
     ) {
-        if self.instance_count == 0 {
-            return;
-        }
-        pass.push_debug_group("TerrainPass");
         let pipeline = match (&self.wireframe_pipeline, &self.forward_pipeline) {
             (Some(line), _) if self.wireframe => line,
             (_, Some(forward)) if self.forward => forward,
             _ => &self.depth_pipeline,
         };
+        let instances = (self.instances.slice(), self.instance_count);
+        self.draw(
+            pass,
+            pipeline,
+            instances,
+            [frame_bind_group, shadow_bind_group],
+        );
+    }
+
+    /// Uploads the nodes the frame-depth test left of those that waited (`survivors`), for
+    /// [`TerrainPass::record_late`]; makes what drawing them needs the first time.
+    pub fn prepare_late(&mut self, gpu: &Gpu, survivors: &[NodeBox]) {
+        self.late.prepare(gpu, survivors);
+        if self.late.count() == 0 || self.forward {
+            return;
+        }
+        if self.late.marked_pipeline.is_none() {
+            self.late.marked_pipeline = Some(create_pipeline(
+                gpu,
+                &self.pipeline_layout,
+                self.depth_format,
+                wgpu::PolygonMode::Fill,
+                Fragment::DepthMarked,
+                self.program,
+            ));
+        }
+        self.shade.prepare_marked(gpu);
+    }
+
+    /// Whether the second pass draws terrain nodes.
+    pub fn has_late_nodes(&self) -> bool {
+        self.late.count() > 0
+    }
+
+    /// Whether the second pass's nodes are drawn depth and mark, into the pass of
+    /// [`TerrainPass::mark_view`], and shaded by [`TerrainPass::record_late_shading`] (else they
+    /// go shaded, as the first pass's, into the second pass's layer pass).
+    pub fn late_shades_deferred(&self) -> bool {
+        self.has_late_nodes() && !self.forward
+    }
+
+    /// The second pass's nodes: with the first pass's pipeline where it shades as drawn, else
+    /// depth and mark.
+    pub fn record_late(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        frame_bind_group: &wgpu::BindGroup,
+        shadow_bind_group: &wgpu::BindGroup,
+    ) {
+        let pipeline = match (&self.wireframe_pipeline, &self.forward_pipeline) {
+            (Some(line), _) if self.wireframe => line,
+            (_, Some(forward)) if self.forward => forward,
+            _ => match &self.late.marked_pipeline {
+                Some(marked) => marked,
+                None => return,
+            },
+        };
+        let instances = (self.late.slice(), self.late.count());
+        self.draw(
+            pass,
+            pipeline,
+            instances,
+            [frame_bind_group, shadow_bind_group],
+        );
+    }
+
+    /// Where the second pass's nodes mark the pixels they win (once the layers are made).
+    pub fn mark_view(&self) -> Option<&wgpu::TextureView> {
+        self.shade.mark_view()
+    }
+
+    /// Shades the pixels the second pass's nodes marked, over the first pass's colour.
+    pub fn record_late_shading(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        layer: &Layer,
+        frame_bind_group: &wgpu::BindGroup,
+        shadow_bind_group: &wgpu::BindGroup,
+    ) {
+        if self.late_shades_deferred() {
+            let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
+            self.shade.record(encoder, layer, groups, None);
+        }
+    }
+
+    fn draw(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        pipeline: &wgpu::RenderPipeline,
+        (instances, count): (wgpu::BufferSlice<'_>, u32),
+        [frame_bind_group, shadow_bind_group]: [&wgpu::BindGroup; 2],
+    ) {
+        if count == 0 {
+            return;
+        }
+        pass.push_debug_group("TerrainPass");
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, frame_bind_group, &[]);
         pass.set_bind_group(2, shadow_bind_group, &[]);
         pass.set_bind_group(1, &self.bind_group, &[]);
-        pass.set_vertex_buffer(0, self.instances.slice());
+        pass.set_vertex_buffer(0, instances);
         pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
-        pass.draw_indexed(0..self.index_count, 0, 0..self.instance_count);
+        pass.draw_indexed(0..self.index_count, 0, 0..count);
         pass.pop_debug_group();
     }
 
@@ -440,12 +543,13 @@ impl TerrainPass {
             return;
         }
         let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
-        self.shade.record(encoder, layer, groups, clear);
+        self.shade.record(encoder, layer, groups, Some(clear));
     }
 
-    /// Reads the static layer's depth `view` in the deferred shading (call when the layers are made).
-    pub fn bind_depth(&mut self, gpu: &Gpu, view: &wgpu::TextureView) {
-        self.shade.bind_depth(gpu, view);
+    /// Reads the static layer's depth `view` (`size` pixels) in the deferred shading (call when
+    /// the layers are made).
+    pub fn bind_depth(&mut self, gpu: &Gpu, view: &wgpu::TextureView, size: (u32, u32)) {
+        self.shade.bind_depth(gpu, view, size);
     }
 
     /// A streamed terrain's GPU tiles.
@@ -453,13 +557,14 @@ impl TerrainPass {
         self.tiles.as_ref().map(|(atlas, _)| atlas.stats())
     }
 
-    /// Draw calls this pass issues this frame (the patches, and the deferred shading's grid).
+    /// Draw calls this pass issues this frame (each pass's patches, and the deferred shading's
+    /// grid after them).
     pub fn draw_calls(&self) -> u32 {
-        if self.instance_count == 0 {
-            0
-        } else {
-            1 + u32::from(!self.forward)
-        }
+        let per_pass = 1 + u32::from(!self.forward);
+        [self.instance_count, self.late.count()]
+            .iter()
+            .map(|&n| if n == 0 { 0 } else { per_pass })
+            .sum()
     }
 }
 
@@ -481,82 +586,4 @@ pub fn patch_indices(cells: u32) -> Vec<u32> {
 /// A texel size as the shader's vec2<f32>.
 fn pair((a, b): (u32, u32)) -> [f32; 2] {
     [a as f32, b as f32]
-}
-
-/// What a patch pipeline's fragment stage does.
-#[derive(Clone, Copy, Debug)]
-enum Fragment {
-    /// Nothing but the null discard (`fs_depth`): the deferred shading follows.
-    DepthOnly,
-    /// Shaded as drawn (`fs_main`), with or without the object-shadow code.
-    Shaded { object_shadows: bool },
-}
-
-fn create_pipeline(
-    gpu: &Gpu,
-    layout: &wgpu::PipelineLayout,
-    depth_format: wgpu::TextureFormat,
-    polygon_mode: wgpu::PolygonMode,
-    fragment: Fragment,
-    program: TerrainProgram,
-) -> wgpu::RenderPipeline {
-    let (output, entry) = match fragment {
-        Fragment::DepthOnly => (
-            super::Output::Layer {
-                object_shadows: false,
-            },
-            "fs_depth",
-        ),
-        Fragment::Shaded { object_shadows } => (super::Output::Layer { object_shadows }, "fs_main"),
-    };
-    let constants = program.constants(output);
-    // Depth only: drawn in a pass of its own with no colour targets.
-    let targets = match fragment {
-        Fragment::DepthOnly => Vec::new(),
-        Fragment::Shaded { .. } => output.targets(),
-    };
-    let device = &gpu.device;
-    let module = program.module(device);
-    let attributes = wgpu::vertex_attr_array![
-        0 => Sint32x2,
-        1 => Uint32x2,
-        2 => Uint32x4,
-        3 => Float32,
-    ];
-    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(&format!(
-            "TerrainPass::pipeline_{polygon_mode:?}_{fragment:?}"
-        )),
-        layout: Some(layout),
-        vertex: wgpu::VertexState {
-            module: &module,
-            entry_point: Some("vs_main"),
-            compilation_options: Default::default(),
-            buffers: &[Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<NodeInstance>() as u64,
-                step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &attributes,
-            })],
-        },
-        primitive: wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleList,
-            front_face: wgpu::FrontFace::Ccw,
-            cull_mode: Some(wgpu::Face::Back),
-            polygon_mode,
-            ..Default::default()
-        },
-        depth_stencil: Some(super::reversed_z_depth(depth_format)),
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module: &module,
-            entry_point: Some(entry),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &constants,
-                ..Default::default()
-            },
-            targets: &targets,
-        }),
-        multiview_mask: None,
-        cache: None,
-    })
 }

@@ -16,21 +16,33 @@ use super::terrain_program::TerrainProgram;
 /// Vertices of the screen grid the resolve draws (`SKY_GRID` in sky.wgsl: 32 × 18 quads).
 const GRID_VERTICES: u32 = super::composite_pass::SKY_GRID_VERTICES;
 
+/// Format of the mark the second pass's terrain leaves where it wins the depth test.
+pub const MARK_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
+
+/// Which resolve: with the object-shadow code or not, and reading every terrain pixel or only the
+/// marked ones (the second pass's).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+struct Variant {
+    object_shadows: bool,
+    marked: bool,
+}
+
 pub struct TerrainShade {
     /// The terrain program (heights held whole or streamed, imagery or not).
     program: TerrainProgram,
-    /// Group 3: the static layer's depth.
+    /// Group 3: the static layer's depth and the mark.
     depth_layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
-    pipeline: wgpu::RenderPipeline,
-    /// Without the object-shadow code, made the first time shadows are switched off in a scene
-    /// that has casters (a CPU rasteriser runs a disabled branch anyway).
-    unshadowed_pipeline: Option<wgpu::RenderPipeline>,
+    /// Made as first needed: a CPU rasteriser runs a disabled branch anyway, so shadows off and
+    /// the mark are pipelines of their own, not branches.
+    pipelines: std::collections::HashMap<Variant, wgpu::RenderPipeline>,
     object_shadows: bool,
     /// This frame draws object shadows.
     shadows: bool,
-    /// The depth it reads, bound when the layers are made.
+    /// The depth and mark it reads, bound when the layers are made.
     depth_bind_group: Option<wgpu::BindGroup>,
+    /// Where the second pass's terrain won the depth test (`fs_depth_marked`), at the layer's size.
+    mark: Option<wgpu::TextureView>,
 }
 
 impl TerrainShade {
@@ -45,11 +57,9 @@ impl TerrainShade {
         let device = &gpu.device;
         let depth_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("TerrainShade::depth_layout"),
-            entries: &[super::texture_2d_layout_entry(
-                0,
-                false,
-                wgpu::ShaderStages::FRAGMENT,
-            )],
+            entries: &[0, 1].map(|binding| {
+                super::texture_2d_layout_entry(binding, false, wgpu::ShaderStages::FRAGMENT)
+            }),
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some("TerrainShade::pipeline_layout"),
@@ -61,60 +71,105 @@ impl TerrainShade {
             ],
             immediate_size: 0,
         });
-        let pipeline = create_pipeline(gpu, &pipeline_layout, object_shadows, program);
-        Self {
+        let mut shade = Self {
             program,
             depth_layout,
             pipeline_layout,
-            pipeline,
-            unshadowed_pipeline: None,
+            pipelines: Default::default(),
             object_shadows,
             shadows: true,
             depth_bind_group: None,
-        }
+            mark: None,
+        };
+        shade.ensure(gpu, false);
+        shade
     }
 
-    /// Reads `depth` (the static layer's) from now on.
-    pub fn bind_depth(&mut self, gpu: &Gpu, depth: &wgpu::TextureView) {
+    /// Reads `depth` (the static layer's, `size` pixels) from now on, with a mark of that size.
+    pub fn bind_depth(&mut self, gpu: &Gpu, depth: &wgpu::TextureView, size: (u32, u32)) {
+        let mark = gpu
+            .device
+            .create_texture(&wgpu::TextureDescriptor {
+                label: Some("TerrainShade::mark"),
+                size: wgpu::Extent3d {
+                    width: size.0.max(1),
+                    height: size.1.max(1),
+                    depth_or_array_layers: 1,
+                },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format: MARK_FORMAT,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+                    | wgpu::TextureUsages::TEXTURE_BINDING,
+                view_formats: &[],
+            })
+            .create_view(&Default::default());
         self.depth_bind_group = Some(gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("TerrainShade::depth"),
             layout: &self.depth_layout,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: wgpu::BindingResource::TextureView(depth),
-            }],
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: wgpu::BindingResource::TextureView(depth),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: wgpu::BindingResource::TextureView(&mark),
+                },
+            ],
         }));
+        self.mark = Some(mark);
+    }
+
+    /// The mark the second pass's terrain depth writes (once the layers are made).
+    pub fn mark_view(&self) -> Option<&wgpu::TextureView> {
+        self.mark.as_ref()
     }
 
     /// Whether this frame draws object shadows; makes the pipeline without them if it needs it.
     pub fn prepare(&mut self, gpu: &Gpu, shadows: bool) {
         self.shadows = shadows;
-        if self.object_shadows && !shadows && self.unshadowed_pipeline.is_none() {
-            self.unshadowed_pipeline = Some(create_pipeline(
-                gpu,
-                &self.pipeline_layout,
-                false,
-                self.program,
-            ));
+        self.ensure(gpu, false);
+    }
+
+    /// Makes the marked resolve of this frame's variant if it is missing.
+    pub fn prepare_marked(&mut self, gpu: &Gpu) {
+        self.ensure(gpu, true);
+    }
+
+    fn variant(&self, marked: bool) -> Variant {
+        Variant {
+            object_shadows: self.object_shadows && self.shadows,
+            marked,
         }
     }
 
-    /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets, the rest
-    /// cleared to `clear` (the terrain's depth pass before it cleared only the depth).
+    fn ensure(&mut self, gpu: &Gpu, marked: bool) {
+        let variant = self.variant(marked);
+        if !self.pipelines.contains_key(&variant) {
+            let pipeline = create_pipeline(gpu, &self.pipeline_layout, variant, self.program);
+            self.pipelines.insert(variant, pipeline);
+        }
+    }
+
+    /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets: with
+    /// `clear` (the first pass) every terrain pixel, the rest cleared to `clear` (the terrain's
+    /// depth pass before it cleared only the depth); without (the second pass) only the marked
+    /// pixels, over what is there, with the same code (so the same bits as the first pass).
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         layer: &Layer,
         groups: [&wgpu::BindGroup; 3],
-        clear: wgpu::Color,
+        clear: Option<wgpu::Color>,
     ) {
         let mut pass = layer.begin_colour_pass(encoder, "terrain shading", clear);
-        let Some(depth) = &self.depth_bind_group else {
+        let (Some(depth), Some(pipeline)) = (
+            &self.depth_bind_group,
+            self.pipelines.get(&self.variant(clear.is_none())),
+        ) else {
             return;
-        };
-        let pipeline = match &self.unshadowed_pipeline {
-            Some(unshadowed) if !self.shadows => unshadowed,
-            _ => &self.pipeline,
         };
         pass.set_pipeline(pipeline);
         for (index, group) in groups.into_iter().enumerate() {
@@ -128,15 +183,17 @@ impl TerrainShade {
 fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
-    object_shadows: bool,
+    variant: Variant,
     program: TerrainProgram,
 ) -> wgpu::RenderPipeline {
-    let output = Output::Layer { object_shadows };
+    let output = Output::Layer {
+        object_shadows: variant.object_shadows,
+    };
     let constants = program.constants(output);
     let module = program.module(&gpu.device);
     gpu.device
         .create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("TerrainShade::pipeline"),
+            label: Some(&format!("TerrainShade::pipeline_{variant:?}")),
             layout: Some(layout),
             vertex: wgpu::VertexState {
                 module: &module,
@@ -159,7 +216,11 @@ fn create_pipeline(
             multisample: Default::default(),
             fragment: Some(wgpu::FragmentState {
                 module: &module,
-                entry_point: Some("fs_resolve"),
+                entry_point: Some(if variant.marked {
+                    "fs_resolve_marked"
+                } else {
+                    "fs_resolve"
+                }),
                 compilation_options: wgpu::PipelineCompilationOptions {
                     constants: &constants,
                     ..Default::default()

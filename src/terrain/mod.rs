@@ -84,6 +84,33 @@ impl Terrain {
         }
     }
 
+    /// World box of a selected node's triangles as drawn: [`Terrain::node_aabb`], its heights
+    /// widened where stitching lays an edge on a T-junction (a neighbour so much coarser that its
+    /// cell is wider than this node: the edge's heights are then interpolated between two samples
+    /// of that cell, outside this node but inside its ancestor of the cell's size).
+    pub fn drawn_node_aabb(
+        &self,
+        node: &select::SelectedNode,
+    ) -> Option<(glam::DVec3, glam::DVec3)> {
+        let (mut lo, mut hi) = self.node_aabb(node.id)?;
+        let patch = self.drawn_pyramid().patch_cells();
+        let coarsest = node.neighbour_coarser_by.into_iter().max().unwrap_or(0);
+        // The neighbour's cell is 2^k of this node's strides: wider than the node when 2^k > patch.
+        let up = coarsest.saturating_sub(patch.ilog2()).min(node.id.depth);
+        if up > 0 {
+            let ancestor = pyramid::NodeId {
+                depth: node.id.depth - up,
+                x: node.id.x >> up,
+                z: node.id.z >> up,
+            };
+            if let Some((a_lo, a_hi)) = self.node_aabb(ancestor) {
+                lo.y = lo.y.min(a_lo.y);
+                hi.y = hi.y.max(a_hi.y);
+            }
+        }
+        Some((lo, hi))
+    }
+
     /// What `render` and `view` print after loading: the heightmap's summary and notes, then the
     /// imagery's.
     pub fn load_report(&self) -> Vec<String> {

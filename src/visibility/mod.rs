@@ -235,6 +235,8 @@ pub struct DrawList {
     pub deferred: Vec<instances::DeferredTree>,
     /// With the frame-depth test: the first pass's trees (tested too, for the next frame's set).
     pub drawn_trees: Vec<instances::DrawnTree>,
+    /// With the frame-depth test: the terrain nodes (of `terrain`) drawn first and those waiting.
+    pub terrain_deferral: frame_depth::TerrainDeferral,
     pub stats: VisibilityStats,
 }
 
@@ -248,6 +250,7 @@ impl Default for DrawList {
             sun_dir: crate::scene::DEFAULT_SUN_DIRECTION.normalize(),
             deferred: Vec::new(),
             drawn_trees: Vec::new(),
+            terrain_deferral: frame_depth::TerrainDeferral::default(),
             stats: VisibilityStats::default(),
         }
     }
@@ -284,8 +287,8 @@ pub struct Visibility {
     previous_view: Option<PreviousView>,
     /// The last portal traversal, for debug views.
     portal_view: Option<portal::PortalView>,
-    /// The trees the frame-depth test saw last frame: this frame's first pass.
-    seen_trees: instances::SeenTrees,
+    /// The trees and terrain nodes the frame-depth test saw last frame: this frame's first pass.
+    seen: frame_depth::Seen,
     /// The shadow casters of the last sun.
     shadow_cache: shadow_casters::ShadowCache,
     /// A streamed terrain draws what is loaded and never waits for tiles (the window); otherwise
@@ -315,14 +318,13 @@ impl Visibility {
         }
     }
 
-    /// Keeps the trees the frame-depth test saw (`Renderer::take_seen_trees`) for the
-    /// next frame's first pass (`None`: no final depth was read — the test did not run, or the
-    /// read failed — and the last set stays). A driver
-    /// that never calls this still draws exactly the same image; every tree then waits for the
-    /// test, and trees do not hide trees.
-    pub fn remember_seen_trees(&mut self, seen: Option<instances::SeenTrees>) {
+    /// Keeps the trees and terrain nodes the frame-depth test saw (`Renderer::take_seen`) for
+    /// the next frame's first pass (`None`: no final depth was read — the test did not run, or the
+    /// read failed — and the last set stays). A driver that never calls this still draws exactly
+    /// the same image; every tree and node then waits for the test, and trees do not hide trees.
+    pub fn remember_seen(&mut self, seen: Option<frame_depth::Seen>) {
         if let Some(seen) = seen {
-            self.seen_trees = seen;
+            self.seen = seen;
         }
     }
 
@@ -437,7 +439,7 @@ impl Visibility {
         let movers = objects.mover_instances(t_s, &terrain.heightmap);
 
         // Kept while the culler borrows the rest (and back in place for the next frame).
-        let seen_trees = std::mem::take(&mut self.seen_trees);
+        let seen_last_frame = std::mem::take(&mut self.seen);
         // Portals: only when the scene has cells and the camera is in one.
         let portal_view = match (&objects.cpg, techniques.portal) {
             (Some(cpg), true) => portal_stage(cpg, terrain, camera, &mut selection, &mut stats),
@@ -460,7 +462,14 @@ impl Visibility {
         stats.terrain_nodes = selection.nodes.len() as u32;
         stats.terrain_triangles = selection.nodes.len() as u64 * patch * patch * 2;
 
-        let seen = (techniques.occlusion && techniques.frame_depth).then_some(&seen_trees);
+        let frame_depth = techniques.occlusion && techniques.frame_depth;
+        // A terrain with imagery keeps every node in the first pass (see `TerrainDeferral`).
+        let terrain_deferral = if frame_depth && terrain.imagery.is_none() {
+            frame_depth::TerrainDeferral::split(terrain, &selection.nodes, &seen_last_frame.nodes)
+        } else {
+            frame_depth::TerrainDeferral::default()
+        };
+        let seen = frame_depth.then_some(&seen_last_frame.trees);
         let selected = if objects.models.is_empty() {
             instances::SelectedInstances::default()
         } else {
@@ -478,12 +487,13 @@ impl Visibility {
         };
         stats.total_ms = began.elapsed().as_secs_f64() * 1e3;
         self.portal_view = portal_view;
-        self.seen_trees = seen_trees;
+        self.seen = seen_last_frame;
         DrawList {
             terrain: selection,
             batches: selected.batches,
             deferred: selected.deferred,
             drawn_trees: selected.drawn_trees,
+            terrain_deferral,
             stats,
             ..DrawList::default()
         }

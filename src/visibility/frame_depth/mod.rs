@@ -14,9 +14,11 @@ use glam::{DVec3, Mat4, Vec4};
 
 use crate::camera::Camera;
 
+mod terrain_nodes;
 mod trees;
+pub use terrain_nodes::{NodeBox, SeenNodes, TerrainDeferral};
 pub use trees::{
-    add_whole_draws, all_deferred, seen_in, test_deferred, FrameDepthOutcome, FrameDepthStats,
+    add_whole_draws, all_deferred, seen_in, test_deferred, FrameDepthOutcome, FrameDepthStats, Seen,
 };
 
 /// Depth as the renderer drew it: reversed-Z (1 at the near plane, 0 at infinity and where
@@ -56,6 +58,25 @@ impl From<DepthImage> for ReducedDepth {
             level: 0,
             depth_error: 0.0,
         }
+    }
+}
+
+/// One depth's box test: its pyramid and the camera's projection.
+struct DepthTest {
+    pyramid: FarthestDepthPyramid,
+    view: ScreenProjection,
+}
+
+impl DepthTest {
+    fn new(depth: ReducedDepth, camera: &Camera) -> Self {
+        Self {
+            pyramid: FarthestDepthPyramid::new(depth),
+            view: ScreenProjection::new(camera),
+        }
+    }
+
+    fn hides(&self, min_m: DVec3, max_m: DVec3) -> bool {
+        self.pyramid.hides(&self.view, min_m, max_m)
     }
 }
 

@@ -6,7 +6,8 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use super::{FarthestDepthPyramid, ReducedDepth, ScreenProjection};
+use super::terrain_nodes::{seen_nodes, surviving_nodes, NodeBox, SeenNodes, TerrainDeferral};
+use super::{DepthTest, ReducedDepth};
 use crate::camera::Camera;
 use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS, OCTANTS};
 use crate::visibility::instances::{
@@ -22,6 +23,8 @@ pub struct FrameDepthOutcome {
     /// The survivors' boxes: with the first pass's, what [`seen_in`] tests against the frame's
     /// final depth for the next frame's first pass.
     pub survivor_boxes: Vec<DrawnTree>,
+    /// The deferred terrain nodes it could not hide: drawn in the second pass, before its trees.
+    pub node_survivors: Vec<NodeBox>,
     pub stats: FrameDepthStats,
 }
 
@@ -36,7 +39,12 @@ pub struct FrameDepthStats {
     pub culled: u32,
     /// Clusters of trees not hidden whole that it hid (not drawn).
     pub culled_clusters: u32,
-    /// Triangles the culled trees and clusters would have drawn.
+    /// Terrain nodes drawn in the first pass (seen last frame), deferred to the test, and hidden
+    /// by it (not drawn).
+    pub nodes_first_pass: u32,
+    pub nodes_tested: u32,
+    pub nodes_culled: u32,
+    /// Triangles the culled trees, clusters and terrain nodes would have drawn.
     pub culled_triangles: u64,
     /// Reading the reduced depths back once the GPU has got there (map and unpack), milliseconds:
     /// the first pass's, and the final depth of the frame before (read when its driver took the
@@ -51,24 +59,7 @@ pub struct FrameDepthStats {
 /// Every cluster set for a tree drawn whole, unclustered.
 const WHOLE: ClusterMask = ClusterMask::MAX;
 
-/// One depth's box test: its pyramid and the camera's projection.
-struct DepthTest {
-    pyramid: FarthestDepthPyramid,
-    view: ScreenProjection,
-}
-
 impl DepthTest {
-    fn new(depth: ReducedDepth, camera: &Camera) -> Self {
-        Self {
-            pyramid: FarthestDepthPyramid::new(depth),
-            view: ScreenProjection::new(camera),
-        }
-    }
-
-    fn hides(&self, min_m: DVec3, max_m: DVec3) -> bool {
-        self.pyramid.hides(&self.view, min_m, max_m)
-    }
-
     /// The clusters of `clusters` it does not hide. The box around those of each octant is tried
     /// first where it holds several: a hidden octant hides them all, untested. Its box holds
     /// theirs, so it hides only what is hidden, and the answer is that of testing each cluster but
@@ -111,14 +102,30 @@ impl DepthTest {
     }
 }
 
-/// The parts of `drawn` the frame's final depth does not hide: what the next frame draws first.
-pub fn seen_in(depth: ReducedDepth, camera: &Camera, drawn: &[&[DrawnTree]]) -> SeenTrees {
+/// What a frame's final depth showed of what it drew: the next frame's first pass.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Seen {
+    pub trees: SeenTrees,
+    pub nodes: SeenNodes,
+}
+
+/// The parts of the trees `drawn` and the terrain nodes `nodes` the frame's final depth does not
+/// hide: what the next frame draws first.
+pub fn seen_in(
+    depth: ReducedDepth,
+    camera: &Camera,
+    drawn: &[&[DrawnTree]],
+    nodes: &[&[NodeBox]],
+) -> Seen {
     let test = DepthTest::new(depth, camera);
-    let mut seen = SeenTrees::new();
+    let mut trees = SeenTrees::new();
     for tree in drawn.iter().flat_map(|trees| trees.iter()) {
-        see(&mut seen, tree.tree, test.visible_mask(tree));
+        see(&mut trees, tree.tree, test.visible_mask(tree));
     }
-    seen
+    Seen {
+        trees,
+        nodes: seen_nodes(&test, nodes),
+    }
 }
 
 /// Adds the clusters `mask` of `tree` to `seen` (a tree may be drawn in both passes, in parts).
@@ -218,12 +225,14 @@ impl BatchIndex {
     }
 }
 
-/// Tests the deferred trees and clusters against the first pass's `depth` (that pass drew
-/// `first_pass` trees). `triangles(model, level, cluster)` prices a draw for the stats.
+/// Tests the deferred trees and clusters and the deferred terrain nodes (`terrain`) against the
+/// first pass's `depth` (that pass drew `first_pass` trees). `triangles(model, level, cluster)`
+/// prices a draw for the stats.
 pub fn test_deferred(
     depth: ReducedDepth,
     camera: &Camera,
     deferred: &[DeferredTree],
+    terrain: &TerrainDeferral,
     first_pass: usize,
     triangles: impl Fn(u32, BatchLevel, Option<u8>) -> u64,
 ) -> FrameDepthOutcome {
@@ -274,6 +283,12 @@ pub fn test_deferred(
     outcome.survivors = batches;
     outcome.stats.tested = deferred.len() as u32;
     outcome.stats.first_pass = first_pass as u32;
+    let (node_survivors, nodes_culled) = surviving_nodes(&test, &terrain.deferred);
+    outcome.node_survivors = node_survivors;
+    outcome.stats.nodes_first_pass = terrain.first_pass.len() as u32;
+    outcome.stats.nodes_tested = terrain.deferred.len() as u32;
+    outcome.stats.nodes_culled = nodes_culled;
+    outcome.stats.culled_triangles += u64::from(nodes_culled) * terrain.node_triangles;
     outcome.stats.test_ms = started.elapsed().as_secs_f64() * 1e3;
     outcome
 }
@@ -314,20 +329,54 @@ mod tests {
             box_max_m: hi,
             clusters: Vec::new(),
         }];
+        // Two terrain nodes wait too: one behind the wall, one before it.
+        let node = |index: u32, z: f64| {
+            let (min_m, max_m) = cube(z, 2.0);
+            let id = crate::terrain::pyramid::NodeId {
+                depth: 2,
+                x: index,
+                z: 1,
+            };
+            NodeBox {
+                index,
+                id,
+                min_m,
+                max_m,
+            }
+        };
+        let terrain = TerrainDeferral {
+            first_pass: vec![node(0, -5.0)],
+            deferred: vec![node(1, -30.0), node(2, -15.0)],
+            node_triangles: 128,
+        };
         let out = test_deferred(
             wall(&c, 20.0).into(),
             &c,
             &[tree(1, -40.0), tree(2, -12.0)],
+            &terrain,
             drawn.len(),
             |_, _, _| 100,
         );
         assert_eq!(out.stats.culled, 1);
-        assert_eq!(out.stats.culled_triangles, 100);
+        assert_eq!((out.stats.nodes_first_pass, out.stats.nodes_tested), (1, 2));
+        assert_eq!(out.stats.nodes_culled, 1);
+        assert_eq!(out.node_survivors, vec![node(2, -15.0)]);
+        // The hidden tree's 100 and the hidden node's 128.
+        assert_eq!(out.stats.culled_triangles, 228);
         assert_eq!(out.survivors.len(), 1);
         assert_eq!(out.survivors[0].instances.len(), 1);
         // Seen, for the next frame: the survivor and the first-pass tree, both before the wall.
-        let seen = seen_in(wall(&c, 20.0).into(), &c, &[&drawn, &out.survivor_boxes]);
-        assert_eq!(seen, SeenTrees::from([(2, WHOLE), (7, WHOLE)]));
+        let seen = seen_in(
+            wall(&c, 20.0).into(),
+            &c,
+            &[&drawn, &out.survivor_boxes],
+            &[&terrain.first_pass, &out.node_survivors],
+        );
+        assert_eq!(seen.trees, SeenTrees::from([(2, WHOLE), (7, WHOLE)]));
+        assert_eq!(
+            seen.nodes,
+            SeenNodes::from_iter([node(0, 0.0).id, node(2, 0.0).id])
+        );
     }
 
     /// A wall 10 m ahead over the left half of the image, sky over the right.
@@ -378,6 +427,7 @@ mod tests {
                 half_wall(&c).into(),
                 &c,
                 &[straddling_tree(whole)],
+                &TerrainDeferral::default(),
                 0,
                 price,
             );
@@ -387,15 +437,22 @@ mod tests {
             assert_eq!(out.survivors.len(), 1);
             assert_eq!(out.survivors[0].cluster, Some(OPEN));
             // What the final depth then sees of it: the drawn cluster, still in the open.
-            let seen = seen_in(half_wall(&c).into(), &c, &[&out.survivor_boxes]);
-            assert_eq!(seen, SeenTrees::from([(5, 1 << OPEN)]));
+            let seen = seen_in(half_wall(&c).into(), &c, &[&out.survivor_boxes], &[]);
+            assert_eq!(seen.trees, SeenTrees::from([(5, 1 << OPEN)]));
         }
         // Every cluster in the open: a wholly deferred tree is drawn whole, one batch.
         let open = DepthImage {
             depth: vec![0.0; 64 * 64],
             ..wall(&c, 10.0)
         };
-        let out = test_deferred(open.into(), &c, &[straddling_tree(true)], 0, price);
+        let out = test_deferred(
+            open.into(),
+            &c,
+            &[straddling_tree(true)],
+            &TerrainDeferral::default(),
+            0,
+            price,
+        );
         assert_eq!(out.survivors.len(), 1);
         assert_eq!(out.survivors[0].cluster, None);
         assert_eq!(mask_of(&out.survivor_boxes[0].clusters), 1 | 1 << OPEN);
@@ -404,6 +461,7 @@ mod tests {
             wall(&c, 10.0).into(),
             &c,
             &[straddling_tree(true)],
+            &TerrainDeferral::default(),
             0,
             price,
         );

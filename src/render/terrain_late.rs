@@ -1,0 +1,75 @@
+//! The terrain nodes of the second pass: those the frame-depth test could not hide of the nodes
+//! that waited for it. They are drawn after the first pass, depth and a mark where they win, and
+//! the deferred shading then runs again over the marked pixels only (GL, which shades the terrain
+//! as drawn, draws them shaded).
+
+use super::gpu::Gpu;
+use super::gpu_data::NodeInstance;
+use super::instance_buffer::InstanceBuffer;
+use crate::visibility::frame_depth::{NodeBox, TerrainDeferral};
+
+pub(super) struct LateNodes {
+    /// Every node of this frame as the shader takes it, by its index in the selection.
+    all: Vec<NodeInstance>,
+    instances: InstanceBuffer<NodeInstance>,
+    count: u32,
+    /// Depth and mark, made the first time nodes are drawn second with deferred shading.
+    pub(super) marked_pipeline: Option<wgpu::RenderPipeline>,
+}
+
+impl LateNodes {
+    pub(super) fn new(gpu: &Gpu) -> Self {
+        Self {
+            all: Vec::new(),
+            instances: InstanceBuffer::new(gpu, "TerrainPass::late_instances", 64),
+            count: 0,
+            marked_pipeline: None,
+        }
+    }
+
+    /// This frame's nodes (`all`, in the selection's order): returns the first pass's, those not
+    /// in `deferral`'s waiting list, and keeps all for [`LateNodes::prepare`]. Until then no node
+    /// is drawn second.
+    pub(super) fn split(
+        &mut self,
+        all: Vec<NodeInstance>,
+        deferral: &TerrainDeferral,
+    ) -> Vec<NodeInstance> {
+        self.count = 0;
+        self.all.clear();
+        if deferral.deferred.is_empty() {
+            return all;
+        }
+        let mut waits = vec![false; all.len()];
+        for node in &deferral.deferred {
+            waits[node.index as usize] = true;
+        }
+        let first = all
+            .iter()
+            .zip(&waits)
+            .filter(|(_, &w)| !w)
+            .map(|(n, _)| *n)
+            .collect();
+        self.all = all;
+        first
+    }
+
+    /// Uploads the nodes the frame-depth test left (`survivors`, of this frame's waiting ones).
+    pub(super) fn prepare(&mut self, gpu: &Gpu, survivors: &[NodeBox]) {
+        let nodes: Vec<NodeInstance> = survivors
+            .iter()
+            .filter_map(|n| self.all.get(n.index as usize).copied())
+            .collect();
+        self.instances.write(gpu, &nodes);
+        self.count = nodes.len() as u32;
+    }
+
+    /// Nodes to draw in the second pass.
+    pub(super) fn count(&self) -> u32 {
+        self.count
+    }
+
+    pub(super) fn slice(&self) -> wgpu::BufferSlice<'_> {
+        self.instances.slice()
+    }
+}

@@ -1,0 +1,96 @@
+//! The terrain patches' pipelines: one vertex stage (`vs_main`, stitching and null samples) with
+//! the fragment stage each use needs.
+
+use super::gpu::Gpu;
+use super::gpu_data::NodeInstance;
+use super::terrain_program::TerrainProgram;
+
+/// What a patch pipeline's fragment stage does.
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Fragment {
+    /// Nothing but the null discard (`fs_depth`): the deferred shading follows.
+    DepthOnly,
+    /// The same, and a mark where it wins the depth test (`fs_depth_marked`): the second pass's
+    /// nodes, whose deferred shading then shades only the marked pixels.
+    DepthMarked,
+    /// Shaded as drawn (`fs_main`), with or without the object-shadow code.
+    Shaded { object_shadows: bool },
+}
+
+pub(super) fn create_pipeline(
+    gpu: &Gpu,
+    layout: &wgpu::PipelineLayout,
+    depth_format: wgpu::TextureFormat,
+    polygon_mode: wgpu::PolygonMode,
+    fragment: Fragment,
+    program: TerrainProgram,
+) -> wgpu::RenderPipeline {
+    let (output, entry) = match fragment {
+        Fragment::DepthOnly => (
+            super::Output::Layer {
+                object_shadows: false,
+            },
+            "fs_depth",
+        ),
+        Fragment::DepthMarked => (
+            super::Output::Layer {
+                object_shadows: false,
+            },
+            "fs_depth_marked",
+        ),
+        Fragment::Shaded { object_shadows } => (super::Output::Layer { object_shadows }, "fs_main"),
+    };
+    let constants = program.constants(output);
+    // Depth only: drawn in a pass of its own with no colour targets (or the mark alone).
+    let targets = match fragment {
+        Fragment::DepthOnly => Vec::new(),
+        Fragment::DepthMarked => vec![Some(wgpu::ColorTargetState::from(
+            super::terrain_shade::MARK_FORMAT,
+        ))],
+        Fragment::Shaded { .. } => output.targets(),
+    };
+    let device = &gpu.device;
+    let module = program.module(device);
+    let attributes = wgpu::vertex_attr_array![
+        0 => Sint32x2,
+        1 => Uint32x2,
+        2 => Uint32x4,
+        3 => Float32,
+    ];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some(&format!(
+            "TerrainPass::pipeline_{polygon_mode:?}_{fragment:?}"
+        )),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &[Some(wgpu::VertexBufferLayout {
+                array_stride: std::mem::size_of::<NodeInstance>() as u64,
+                step_mode: wgpu::VertexStepMode::Instance,
+                attributes: &attributes,
+            })],
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode: Some(wgpu::Face::Back),
+            polygon_mode,
+            ..Default::default()
+        },
+        depth_stencil: Some(super::reversed_z_depth(depth_format)),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some(entry),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &constants,
+                ..Default::default()
+            },
+            targets: &targets,
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
