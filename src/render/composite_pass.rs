@@ -8,8 +8,10 @@ use super::layers::{FrameLayers, Layer};
 use super::shaders;
 use super::sky::SkyLut;
 
-/// Vertices of `SKY_GRID` in sky.wgsl (32 × 18 quads, 6 vertices each).
-pub(super) const SKY_GRID_VERTICES: u32 = 32 * 18 * 6;
+/// `SKY_GRID` in sky.wgsl: quads across and down, each 6 vertices (row by row from the top).
+pub(super) const SKY_GRID: (u32, u32) = (32, 18);
+/// Its vertices.
+pub(super) const SKY_GRID_VERTICES: u32 = SKY_GRID.0 * SKY_GRID.1 * 6;
 
 pub struct CompositePass {
     pipeline: wgpu::RenderPipeline,

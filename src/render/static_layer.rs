@@ -163,11 +163,14 @@ impl Renderer {
             },
         };
         outcome.stats.readback_ms = readback_ms + carried_readback_ms;
-        outcome.stats.test_ms += carried_test_ms;
+        // The split of the terrain's nodes is the test's too (made with the draw list).
+        outcome.stats.test_ms += carried_test_ms + draw_list.terrain_deferral.split_ms;
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare_late(gpu, camera, &outcome.survivors);
         }
-        self.terrain.prepare_late(gpu, &outcome.node_survivors);
+        let size = self.layers.as_ref().map_or((1, 1), |l| l.size);
+        self.terrain
+            .prepare_late(gpu, &outcome.node_survivors, &outcome.node_pixels, size);
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         self.record_second_pass(&mut encoder);
         let final_depth = self.record_depth_reduction(gpu, &mut encoder, Pass::DepthReduce);

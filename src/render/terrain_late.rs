@@ -13,6 +13,8 @@ pub(super) struct LateNodes {
     all: Vec<NodeInstance>,
     instances: InstanceBuffer<NodeInstance>,
     count: u32,
+    /// The grid cells their shading runs over (`terrain_shade::grid_cells`; empty: all).
+    pub(super) cells: Vec<std::ops::Range<u32>>,
     /// Depth and mark, made the first time nodes are drawn second with deferred shading.
     pub(super) marked_pipeline: Option<wgpu::RenderPipeline>,
 }
@@ -23,6 +25,7 @@ impl LateNodes {
             all: Vec::new(),
             instances: InstanceBuffer::new(gpu, "TerrainPass::late_instances", 64),
             count: 0,
+            cells: Vec::new(),
             marked_pipeline: None,
         }
     }
@@ -54,8 +57,16 @@ impl LateNodes {
         first
     }
 
-    /// Uploads the nodes the frame-depth test left (`survivors`, of this frame's waiting ones).
-    pub(super) fn prepare(&mut self, gpu: &Gpu, survivors: &[NodeBox]) {
+    /// Uploads the nodes the frame-depth test left (`survivors`, of this frame's waiting ones),
+    /// which cover `pixels` of a `size` screen (empty: anywhere).
+    pub(super) fn prepare(
+        &mut self,
+        gpu: &Gpu,
+        survivors: &[NodeBox],
+        pixels: &[[u32; 4]],
+        size: (u32, u32),
+    ) {
+        self.cells = super::terrain_shade::grid_cells(pixels, size);
         let nodes: Vec<NodeInstance> = survivors
             .iter()
             .filter_map(|n| self.all.get(n.index as usize).copied())

@@ -424,10 +424,17 @@ impl TerrainPass {
         );
     }
 
-    /// Uploads the nodes the frame-depth test left of those that waited (`survivors`), for
-    /// [`TerrainPass::record_late`]; makes what drawing them needs the first time.
-    pub fn prepare_late(&mut self, gpu: &Gpu, survivors: &[NodeBox]) {
-        self.late.prepare(gpu, survivors);
+    /// Uploads the nodes the frame-depth test left of those that waited (`survivors`, which
+    /// cover `pixels` of a `size` screen; empty: anywhere), for [`TerrainPass::record_late`];
+    /// makes what drawing them needs the first time.
+    pub fn prepare_late(
+        &mut self,
+        gpu: &Gpu,
+        survivors: &[NodeBox],
+        pixels: &[[u32; 4]],
+        size: (u32, u32),
+    ) {
+        self.late.prepare(gpu, survivors, pixels, size);
         if self.late.count() == 0 || self.forward {
             return;
         }
@@ -496,7 +503,8 @@ impl TerrainPass {
     ) {
         if self.late_shades_deferred() {
             let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
-            self.shade.record(encoder, layer, groups, None);
+            self.shade
+                .record(encoder, layer, groups, None, &self.late.cells);
         }
     }
 
@@ -543,7 +551,7 @@ impl TerrainPass {
             return;
         }
         let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
-        self.shade.record(encoder, layer, groups, Some(clear));
+        self.shade.record(encoder, layer, groups, Some(clear), &[]);
     }
 
     /// Reads the static layer's depth `view` (`size` pixels) in the deferred shading (call when

@@ -15,6 +15,7 @@ use super::terrain_program::TerrainProgram;
 
 /// Vertices of the screen grid the resolve draws (`SKY_GRID` in sky.wgsl: 32 × 18 quads).
 const GRID_VERTICES: u32 = super::composite_pass::SKY_GRID_VERTICES;
+use super::composite_pass::SKY_GRID;
 
 /// Format of the mark the second pass's terrain leaves where it wins the depth test.
 pub const MARK_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
@@ -156,13 +157,15 @@ impl TerrainShade {
     /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets: with
     /// `clear` (the first pass) every terrain pixel, the rest cleared to `clear` (the terrain's
     /// depth pass before it cleared only the depth); without (the second pass) only the marked
-    /// pixels, over what is there, with the same code (so the same bits as the first pass).
+    /// pixels, over what is there, with the same code (so the same bits as the first pass), and
+    /// only over `cells` (vertex ranges of the grid, [`grid_cells`]; all of it when empty).
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         layer: &Layer,
         groups: [&wgpu::BindGroup; 3],
         clear: Option<wgpu::Color>,
+        cells: &[std::ops::Range<u32>],
     ) {
         let mut pass = layer.begin_colour_pass(encoder, "terrain shading", clear);
         let (Some(depth), Some(pipeline)) = (
@@ -176,8 +179,51 @@ impl TerrainShade {
             pass.set_bind_group(index as u32, group, &[]);
         }
         pass.set_bind_group(3, depth, &[]);
-        pass.draw(0..GRID_VERTICES, 0..1);
+        if cells.is_empty() {
+            pass.draw(0..GRID_VERTICES, 0..1);
+        }
+        // A pixel's interpolated values come from the one grid triangle over it, drawn or not
+        // with its neighbours, so drawing some cells shades their pixels as drawing all would.
+        for range in cells {
+            pass.draw(range.clone(), 0..1);
+        }
     }
+}
+
+/// The grid's cells over the pixel rectangles `rects` (`[x0, y0, x1, y1]` inclusive, of a
+/// `size` screen), as vertex ranges, one per run of cells in a row: where the second pass's nodes
+/// can be, so the marked shading runs only there.
+pub fn grid_cells(rects: &[[u32; 4]], size: (u32, u32)) -> Vec<std::ops::Range<u32>> {
+    let (across, down) = SKY_GRID;
+    let mut on = vec![false; (across * down) as usize];
+    // A pixel's centre (x + 0.5) lies in cell ⌊(x + 0.5) · across / width⌋: bounded by the
+    // cells of x and of x + 1.
+    let cell = |p: u32, cells: u32, side: u32| {
+        (u64::from(p) * u64::from(cells) / u64::from(side.max(1))).min(u64::from(cells - 1)) as u32
+    };
+    for &[x0, y0, x1, y1] in rects {
+        for y in cell(y0, down, size.1)..=cell(y1 + 1, down, size.1) {
+            for x in cell(x0, across, size.0)..=cell(x1 + 1, across, size.0) {
+                on[(y * across + x) as usize] = true;
+            }
+        }
+    }
+    let mut ranges = Vec::new();
+    for y in 0..down {
+        let mut x = 0;
+        while x < across {
+            if !on[(y * across + x) as usize] {
+                x += 1;
+                continue;
+            }
+            let start = x;
+            while x < across && on[(y * across + x) as usize] {
+                x += 1;
+            }
+            ranges.push((y * across + start) * 6..(y * across + x) * 6);
+        }
+    }
+    ranges
 }
 
 fn create_pipeline(
@@ -230,4 +276,27 @@ fn create_pipeline(
             multiview_mask: None,
             cache: None,
         })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cells_over_a_rectangle_are_its_rows_runs() {
+        // 320 × 180: cells of 10 × 10 pixels. Pixels 15..=24 across, 5..=5 down: cells 1..=2
+        // (and 2 for the pixel past the edge), rows 0..=0 (and the row of pixel 6).
+        let ranges = grid_cells(&[[15, 5, 24, 5]], (320, 180));
+        assert_eq!(ranges, vec![6..18]);
+        // Two rectangles in one row merge into one run where they touch, two where they do not.
+        let ranges = grid_cells(&[[0, 0, 9, 0], [40, 0, 49, 0]], (320, 180));
+        assert_eq!(ranges, vec![0..12, 24..36]);
+        // The whole screen is every vertex, row by row.
+        let ranges = grid_cells(&[[0, 0, 319, 179]], (320, 180));
+        assert_eq!(ranges.len(), 18);
+        assert_eq!(
+            ranges.iter().map(|r| r.len() as u32).sum::<u32>(),
+            GRID_VERTICES
+        );
+    }
 }

@@ -78,6 +78,15 @@ impl DepthTest {
     fn hides(&self, min_m: DVec3, max_m: DVec3) -> bool {
         self.pyramid.hides(&self.view, min_m, max_m)
     }
+
+    /// The pixels `[x0, y0, x1, y1]` (inclusive) the box may cover: the whole screen where it
+    /// reaches the near plane (or, never for a drawn box, lies off the screen).
+    fn pixels(&self, min_m: DVec3, max_m: DVec3) -> [u32; 4] {
+        let (width, height) = self.pyramid.screen;
+        self.view
+            .rect(min_m, max_m, width, height)
+            .map_or([0, 0, width - 1, height - 1], |r| [r.x0, r.y0, r.x1, r.y1])
+    }
 }
 
 /// Each level halves the one below; a texel holds the farthest (smallest reversed-Z) depth of the

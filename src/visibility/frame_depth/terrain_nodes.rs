@@ -9,7 +9,7 @@
 //! (`crate::render`, the marked resolve).
 
 use glam::DVec3;
-use rustc_hash::FxHashSet;
+use rustc_hash::{FxHashMap, FxHashSet};
 
 use super::DepthTest;
 use crate::terrain::pyramid::NodeId;
@@ -42,6 +42,8 @@ pub struct TerrainDeferral {
     pub deferred: Vec<NodeBox>,
     /// Triangles one node draws.
     pub node_triangles: u64,
+    /// What splitting cost, milliseconds (part of the frame-depth step's test time).
+    pub split_ms: f64,
 }
 
 impl TerrainDeferral {
@@ -51,6 +53,7 @@ impl TerrainDeferral {
     /// so that the trees have the ground to hide behind. A node without a box (no data) is drawn
     /// first and never tested.
     pub fn split(terrain: &Terrain, nodes: &[SelectedNode], seen: &SeenNodes) -> Self {
+        let started = std::time::Instant::now();
         let patch = u64::from(terrain.drawn_pyramid().patch_cells());
         let mut split = Self {
             node_triangles: patch * patch * 2,
@@ -66,52 +69,100 @@ impl TerrainDeferral {
                 min_m,
                 max_m,
             };
-            if seen.is_empty() || was_seen(node.id, seen) {
+            if seen.is_empty() || seen.contains(&node.id) {
                 split.first_pass.push(entry);
             } else {
                 split.deferred.push(entry);
             }
         }
+        split.split_ms = started.elapsed().as_secs_f64() * 1e3;
         split
     }
 }
 
-fn was_seen(id: NodeId, seen: &SeenNodes) -> bool {
-    let parent = (id.depth > 0).then(|| NodeId {
-        depth: id.depth - 1,
-        x: id.x / 2,
-        z: id.z / 2,
-    });
-    let child = |k: u32| NodeId {
-        depth: id.depth + 1,
-        x: id.x * 2 + (k & 1),
-        z: id.z * 2 + (k >> 1),
-    };
-    seen.contains(&id)
-        || parent.is_some_and(|p| seen.contains(&p))
-        || (0..4).any(|k| seen.contains(&child(k)))
+/// Adds a node seen to `seen` with its parent and its children: the nodes that stand for it when
+/// it merges or splits (one look-up a node at the split, and few nodes are seen).
+fn see(seen: &mut SeenNodes, id: NodeId) {
+    seen.insert(id);
+    if id.depth > 0 {
+        seen.insert(NodeId {
+            depth: id.depth - 1,
+            x: id.x / 2,
+            z: id.z / 2,
+        });
+    }
+    for k in 0..4 {
+        seen.insert(NodeId {
+            depth: id.depth + 1,
+            x: id.x * 2 + (k & 1),
+            z: id.z * 2 + (k >> 1),
+        });
+    }
 }
 
-/// The deferred nodes `test` does not hide (the second pass's), and how many it hid.
+/// Levels up to the ancestor whose waiting descendants (up to 16) are first tried together.
+const GROUP_LEVELS: u32 = 2;
+
+/// The deferred nodes `test` does not hide (the second pass's), and how many it hid. The box
+/// around the waiting nodes under each ancestor [`GROUP_LEVELS`] up is tried first where it holds
+/// several: in a stand nearly all the ground is hidden, and one test then stands for up to 16.
+/// A box around others hides only what hides each of them (its rectangle covers theirs, its
+/// nearest point is nearer), so the answer is theirs but where the levels read round differently
+/// (either way conservative).
 pub(super) fn surviving_nodes(test: &DepthTest, deferred: &[NodeBox]) -> (Vec<NodeBox>, u32) {
+    let mut index = FxHashMap::<NodeId, u32>::default();
+    let mut groups: Vec<(DVec3, DVec3, u32)> = Vec::new();
+    let group_of: Vec<u32> = deferred
+        .iter()
+        .map(|n| {
+            let up = GROUP_LEVELS.min(n.id.depth);
+            let key = NodeId {
+                depth: n.id.depth - up,
+                x: n.id.x >> up,
+                z: n.id.z >> up,
+            };
+            let g = *index.entry(key).or_insert_with(|| {
+                groups.push((DVec3::INFINITY, DVec3::NEG_INFINITY, 0));
+                groups.len() as u32 - 1
+            });
+            let (lo, hi, count) = &mut groups[g as usize];
+            (*lo, *hi, *count) = (lo.min(n.min_m), hi.max(n.max_m), *count + 1);
+            g
+        })
+        .collect();
+    let hidden_group: Vec<bool> = groups
+        .iter()
+        .map(|(lo, hi, count)| *count > 1 && test.hides(*lo, *hi))
+        .collect();
     let survivors: Vec<NodeBox> = deferred
         .iter()
-        .filter(|n| !test.hides(n.min_m, n.max_m))
-        .copied()
+        .zip(&group_of)
+        .filter(|(n, &g)| !hidden_group[g as usize] && !test.hides(n.min_m, n.max_m))
+        .map(|(n, _)| *n)
         .collect();
     let hidden = (deferred.len() - survivors.len()) as u32;
     (survivors, hidden)
 }
 
+/// The pixels each of `nodes` may cover (`[x0, y0, x1, y1]`, inclusive): where the second pass's
+/// shading of its nodes runs.
+pub(super) fn node_pixels(test: &DepthTest, nodes: &[NodeBox]) -> Vec<[u32; 4]> {
+    nodes
+        .iter()
+        .map(|n| test.pixels(n.min_m, n.max_m))
+        .collect()
+}
+
 /// The nodes of `drawn` that `test` (the frame's final depth) does not hide: the next frame's
 /// first pass.
 pub(super) fn seen_nodes(test: &DepthTest, drawn: &[&[NodeBox]]) -> SeenNodes {
-    drawn
-        .iter()
-        .flat_map(|nodes| nodes.iter())
-        .filter(|n| !test.hides(n.min_m, n.max_m))
-        .map(|n| n.id)
-        .collect()
+    let mut seen = SeenNodes::default();
+    for node in drawn.iter().flat_map(|nodes| nodes.iter()) {
+        if !test.hides(node.min_m, node.max_m) {
+            see(&mut seen, node.id);
+        }
+    }
+    seen
 }
 
 #[cfg(test)]
@@ -141,20 +192,54 @@ mod tests {
         assert_eq!(hidden, 1);
         assert_eq!(survivors, vec![node(1, -12.0)]);
         let seen = seen_nodes(&test, &[&[node(2, -10.0)], &survivors]);
-        assert_eq!(
-            seen,
-            SeenNodes::from_iter([node(1, 0.0).id, node(2, 0.0).id])
-        );
+        assert!(seen.contains(&node(1, 0.0).id) && seen.contains(&node(2, 0.0).id));
+        assert!(!seen.contains(&node(0, 0.0).id));
+    }
+
+    #[test]
+    fn trying_groups_first_gives_the_answer_of_testing_each_node() {
+        let c = camera();
+        // A wall 20 m ahead over the left half of the image, open sky over the right.
+        let mut image = wall(&c, 20.0);
+        for (i, d) in image.depth.iter_mut().enumerate() {
+            if i % 64 >= 32 {
+                *d = 0.0;
+            }
+        }
+        let test = DepthTest::new(image.into(), &c);
+        // A 16 × 16 block of depth-6 nodes 2 m wide across the view, 25–40 m ahead.
+        let nodes: Vec<NodeBox> = (0..256u32)
+            .map(|i| {
+                let (x, z) = (i % 16, i / 16);
+                let min_m = DVec3::new(f64::from(x) * 2.0 - 16.0, -1.0, -40.0 + f64::from(z));
+                NodeBox {
+                    index: i,
+                    id: NodeId { depth: 6, x, z },
+                    min_m,
+                    max_m: min_m + DVec3::new(2.0, 1.0, 1.0),
+                }
+            })
+            .collect();
+        let each: Vec<NodeBox> = nodes
+            .iter()
+            .filter(|n| !test.hides(n.min_m, n.max_m))
+            .copied()
+            .collect();
+        let (survivors, hidden) = surviving_nodes(&test, &nodes);
+        assert_eq!(survivors, each);
+        assert!(hidden > 64 && survivors.len() > 64, "{hidden} hidden");
     }
 
     #[test]
     fn a_node_that_splits_or_merges_counts_as_seen() {
         let id = |depth, x, z| NodeId { depth, x, z };
-        let seen = SeenNodes::from_iter([id(4, 6, 9)]);
-        assert!(was_seen(id(4, 6, 9), &seen));
-        assert!(was_seen(id(5, 13, 19), &seen), "a child of a seen node");
-        assert!(was_seen(id(3, 3, 4), &seen), "the parent of a seen node");
-        assert!(!was_seen(id(4, 7, 9), &seen), "its neighbour");
-        assert!(!was_seen(id(6, 26, 38), &seen), "a grandchild");
+        let mut seen = SeenNodes::default();
+        see(&mut seen, id(4, 6, 9));
+        assert!(seen.contains(&id(4, 6, 9)));
+        assert!(seen.contains(&id(5, 13, 19)), "a child of a seen node");
+        assert!(seen.contains(&id(3, 3, 4)), "the parent of a seen node");
+        assert!(!seen.contains(&id(4, 7, 9)), "its neighbour");
+        assert!(!seen.contains(&id(6, 26, 38)), "a grandchild");
+        assert_eq!(seen.len(), 6);
     }
 }

@@ -6,7 +6,9 @@ use std::collections::HashMap;
 
 use glam::DVec3;
 
-use super::terrain_nodes::{seen_nodes, surviving_nodes, NodeBox, SeenNodes, TerrainDeferral};
+use super::terrain_nodes::{
+    node_pixels, seen_nodes, surviving_nodes, NodeBox, SeenNodes, TerrainDeferral,
+};
 use super::{DepthTest, ReducedDepth};
 use crate::camera::Camera;
 use crate::mesh::clusters::{octant_of, ClusterMask, CLUSTERS, OCTANTS};
@@ -25,6 +27,9 @@ pub struct FrameDepthOutcome {
     pub survivor_boxes: Vec<DrawnTree>,
     /// The deferred terrain nodes it could not hide: drawn in the second pass, before its trees.
     pub node_survivors: Vec<NodeBox>,
+    /// The pixels each survivor may cover, `[x0, y0, x1, y1]` inclusive (empty: the whole
+    /// screen): where the second pass shades its nodes.
+    pub node_pixels: Vec<[u32; 4]>,
     pub stats: FrameDepthStats,
 }
 
@@ -284,6 +289,7 @@ pub fn test_deferred(
     outcome.stats.tested = deferred.len() as u32;
     outcome.stats.first_pass = first_pass as u32;
     let (node_survivors, nodes_culled) = surviving_nodes(&test, &terrain.deferred);
+    outcome.node_pixels = node_pixels(&test, &node_survivors);
     outcome.node_survivors = node_survivors;
     outcome.stats.nodes_first_pass = terrain.first_pass.len() as u32;
     outcome.stats.nodes_tested = terrain.deferred.len() as u32;
@@ -348,6 +354,7 @@ mod tests {
             first_pass: vec![node(0, -5.0)],
             deferred: vec![node(1, -30.0), node(2, -15.0)],
             node_triangles: 128,
+            split_ms: 0.0,
         };
         let out = test_deferred(
             wall(&c, 20.0).into(),
@@ -373,10 +380,8 @@ mod tests {
             &[&terrain.first_pass, &out.node_survivors],
         );
         assert_eq!(seen.trees, SeenTrees::from([(2, WHOLE), (7, WHOLE)]));
-        assert_eq!(
-            seen.nodes,
-            SeenNodes::from_iter([node(0, 0.0).id, node(2, 0.0).id])
-        );
+        let seen_ids = [0, 1, 2].map(|i| seen.nodes.contains(&node(i, 0.0).id));
+        assert_eq!(seen_ids, [true, false, true]);
     }
 
     /// A wall 10 m ahead over the left half of the image, sky over the right.
