@@ -78,7 +78,9 @@ struct NodeInstance {
 };
 
 struct VsOut {
-    @builtin(position) clip: vec4<f32>,
+    // Invariant: the first and second pass draw nodes with different pipelines, whose depths the
+    // deferred shading must find bit for bit the same.
+    @invariant @builtin(position) clip: vec4<f32>,
     @location(0) rel_pos_m: vec3<f32>,
     // 0 at non-null vertices, 1 at null ones: any fragment with a positive value touches a null.
     @location(2) null_weight: f32,

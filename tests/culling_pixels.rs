@@ -8,8 +8,8 @@
 //! are drawn with identical data. The frame-depth test draws the trees and terrain nodes it keeps
 //! in a second pass (the nodes' pixels shaded by a second, marked run of the terrain's deferred
 //! shading): a depth tie between surfaces of the two passes could in principle resolve the other
-//! way; it has never happened here, and if it does the failure names the pose so it can be looked
-//! at.
+//! way (on GL, where the terrain is shaded as drawn, also between terrain nodes of the two passes);
+//! it has never happened here, and if it does the failure names the pose so it can be looked at.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use glam::{DVec2, DVec3};

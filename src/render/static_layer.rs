@@ -51,7 +51,7 @@ impl Renderer {
         }
         let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
         // The terrain's depth, its deferred shading, then trees and buildings over it (the
-        // terrain's pixels behind them are shaded too, but each once; see terrain_shade.rs).
+        // terrain's pixels behind them are shaded too, but each once a pass; see terrain_shade.rs).
         let timestamps = self.timer.writes_part(Pass::Static, true);
         if self.terrain.shades_deferred() {
             let mut pass = layers.static_layer.begin_depth_pass(
@@ -101,8 +101,13 @@ impl Renderer {
         };
         let (frame, shadow) = (&self.frame_bind_group, self.sun_shadow.bind_group());
         let terrain = &self.terrain;
-        let marked = terrain.late_shades_deferred().then(|| terrain.mark_view());
-        let timestamps = if let Some(Some(mark)) = marked {
+        // The mark exists once the layers do (`TerrainPass::bind_depth`).
+        let marked = terrain
+            .late_shades_deferred()
+            .then(|| terrain.mark_view())
+            .flatten();
+        debug_assert!(marked.is_some() || !terrain.late_shades_deferred());
+        let timestamps = if let Some(mark) = marked {
             let mut pass = layers.static_layer.begin_marked_depth_pass(
                 encoder,
                 "static layer, second pass terrain depth",

@@ -1,4 +1,5 @@
-//! Terrain pass: one instanced draw of a shared grid patch for all selected quadtree nodes.
+//! Terrain pass: one instanced draw of a shared grid patch for all selected quadtree nodes (two
+//! with the frame-depth test: the nodes seen last frame, then those it could not hide).
 //!
 //! Seams between nodes of different levels are closed by **stitching in the vertex shader**: a vertex on
 //! an edge whose neighbour is `k` levels coarser moves onto the neighbour's vertices (collapse, when the
@@ -7,7 +8,7 @@
 //! below real data and at its null-padded border) and no restriction on level differences. Null samples
 //! discard every triangle that touches them, so padding draws nothing.
 //!
-//! The patches are drawn depth-only and shaded afterwards, once per pixel, by
+//! The patches are drawn depth-only and shaded afterwards, once per pixel of each pass, by
 //! [`super::terrain_shade`]; the LOD-colour and wireframe views, and GL (see
 //! [`Gpu::depth_is_precise`]), shade them as drawn.
 
@@ -26,7 +27,7 @@ use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group, tile_
 use super::terrain_late::LateNodes;
 use super::terrain_pipeline::{create_pipeline, Fragment};
 use super::terrain_program::TerrainProgram;
-use super::terrain_shade::TerrainShade;
+use super::terrain_shade::{Shading, TerrainShade};
 use super::tile_atlas::TileAtlas;
 use super::upload_version::UploadVersion;
 use crate::camera::Camera;
@@ -503,8 +504,8 @@ impl TerrainPass {
     ) {
         if self.late_shades_deferred() {
             let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
-            self.shade
-                .record(encoder, layer, groups, None, &self.late.cells);
+            let cells = Shading::Marked(&self.late.cells);
+            self.shade.record(encoder, layer, groups, cells);
         }
     }
 
@@ -551,7 +552,8 @@ impl TerrainPass {
             return;
         }
         let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
-        self.shade.record(encoder, layer, groups, Some(clear), &[]);
+        self.shade
+            .record(encoder, layer, groups, Shading::Every(clear));
     }
 
     /// Reads the static layer's depth `view` (`size` pixels) in the deferred shading (call when
@@ -566,13 +568,20 @@ impl TerrainPass {
     }
 
     /// Draw calls this pass issues this frame (each pass's patches, and the deferred shading's
-    /// grid after them).
+    /// grid after them: whole in the first, a draw per run of cells in the second).
     pub fn draw_calls(&self) -> u32 {
-        let per_pass = 1 + u32::from(!self.forward);
-        [self.instance_count, self.late.count()]
-            .iter()
-            .map(|&n| if n == 0 { 0 } else { per_pass })
-            .sum()
+        let shading = u32::from(!self.forward);
+        let first = if self.instance_count == 0 {
+            0
+        } else {
+            1 + shading
+        };
+        let late = if self.late.count() == 0 {
+            0
+        } else {
+            1 + shading * self.late.cells.len().max(1) as u32
+        };
+        first + late
     }
 }
 

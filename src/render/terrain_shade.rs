@@ -1,13 +1,15 @@
 //! The terrain's deferred shading: after its patches are drawn depth-only, one full-screen pass
 //! (`vs_resolve`, `fs_resolve` in `shaders/terrain.wgsl`) rebuilds each terrain pixel's point from
 //! that depth and shades it once, into the layer's colour and ambient; trees and buildings are drawn
-//! over it afterwards.
+//! over it afterwards. With the frame-depth test the second pass's nodes are shaded by a second
+//! run (`fs_resolve_marked`) over the pixels they marked, within the grid cells they can cover.
 //!
 //! Why: lavapipe (and any CPU rasteriser) runs the fragment shader on whole 4×4 blocks of every
 //! triangle it touches, and the terrain's triangles are a few pixels each (τ = 1 px), so shading them
 //! as drawn ran the shader several times per pixel covered. Measured on the terrain scene at
 //! 1280×720 (lavapipe, README): see "The terrain pass" there.
 
+use super::composite_pass::SKY_GRID;
 use super::gpu::Gpu;
 use super::layers::Layer;
 use super::output::Output;
@@ -15,10 +17,19 @@ use super::terrain_program::TerrainProgram;
 
 /// Vertices of the screen grid the resolve draws (`SKY_GRID` in sky.wgsl: 32 × 18 quads).
 const GRID_VERTICES: u32 = super::composite_pass::SKY_GRID_VERTICES;
-use super::composite_pass::SKY_GRID;
 
 /// Format of the mark the second pass's terrain leaves where it wins the depth test.
 pub const MARK_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R8Unorm;
+
+/// Which pixels a run of the shading shades.
+pub enum Shading<'c> {
+    /// The first pass's: every terrain pixel, the rest of the colour cleared to this (the
+    /// terrain's depth pass before it cleared only the depth).
+    Every(wgpu::Color),
+    /// The second pass's: the pixels its nodes marked, over what is there, within these cells
+    /// (vertex ranges of the grid, [`grid_cells`]; all of it when empty).
+    Marked(&'c [std::ops::Range<u32>]),
+}
 
 /// Which resolve: with the object-shadow code or not, and reading every terrain pixel or only the
 /// marked ones (the second pass's).
@@ -154,19 +165,19 @@ impl TerrainShade {
         }
     }
 
-    /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets: with
-    /// `clear` (the first pass) every terrain pixel, the rest cleared to `clear` (the terrain's
-    /// depth pass before it cleared only the depth); without (the second pass) only the marked
-    /// pixels, over what is there, with the same code (so the same bits as the first pass), and
-    /// only over `cells` (vertex ranges of the grid, [`grid_cells`]; all of it when empty).
+    /// Shades the terrain pixels of `layer`'s depth into its colour and ambient targets, those
+    /// `shading` says; the marked run with the same code as the first (so the same bits).
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         layer: &Layer,
         groups: [&wgpu::BindGroup; 3],
-        clear: Option<wgpu::Color>,
-        cells: &[std::ops::Range<u32>],
+        shading: Shading<'_>,
     ) {
+        let (clear, cells) = match shading {
+            Shading::Every(clear) => (Some(clear), &[][..]),
+            Shading::Marked(cells) => (None, cells),
+        };
         let mut pass = layer.begin_colour_pass(encoder, "terrain shading", clear);
         let (Some(depth), Some(pipeline)) = (
             &self.depth_bind_group,
@@ -249,7 +260,8 @@ fn create_pipeline(
             },
             primitive: Default::default(),
             // The grid lies at depth 0 (the sky's): `Less` passes exactly where the terrain was
-            // drawn, and being early (no `discard`) the sky's pixels are never shaded. (Vulkan
+            // drawn, and with no depth written the test is early even with the marked run's
+            // `discard`: the sky's pixels are never shaded. (Vulkan
             // only: GL lacks `READ_ONLY_DEPTH_STENCIL`, where wgpu counts a read-only attachment
             // sampled in its own pass as a conflict, and GL shades the terrain forward anyway.)
             depth_stencil: Some(wgpu::DepthStencilState {

@@ -19,7 +19,8 @@ pub enum Pass {
     /// The first pass's depth reduced for the frame-depth test's read-back (behind that pass, in
     /// its submit).
     DepthReduceFirst,
-    /// The static layer's second pass: the trees the frame-depth test could not hide.
+    /// The static layer's second pass: the terrain nodes and trees the frame-depth test could not
+    /// hide.
     StaticLate,
     /// The frame's final depth reduced for the next frame's first pass (behind the second pass).
     DepthReduce,

@@ -140,3 +140,39 @@ impl Terrain {
         leaves * 2 * u64::from(pyramid.patch_cells()).pow(2)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_node_on_a_t_junction_takes_its_ancestors_heights() {
+        // 64 cells a side in patches of 4: leaves at depth 4, 4 samples wide. A spike inside
+        // the depth-3 node (0, 0) but outside its leaf (1, 0).
+        let map = heightmap::test_map(65, |x, z| if (x, z) == (6, 7) { 100.0 } else { 0.0 });
+        let mut terrain = Terrain::new(map, "test");
+        assert_eq!(terrain.use_patch_cells(4), 4);
+        let node = |coarser: u32| select::SelectedNode {
+            id: pyramid::NodeId {
+                depth: 4,
+                x: 1,
+                z: 0,
+            },
+            error_px: 0.0,
+            neighbour_coarser_by: [coarser, 0, 0, 0],
+            min_height_m: 0.0,
+            distance_m: 0.0,
+        };
+        let own = terrain.node_aabb(node(0).id).expect("data");
+        assert_eq!(terrain.drawn_node_aabb(&node(0)), Some(own));
+        // A neighbour 2 levels coarser has cells 4 strides wide, the node's width: no T-junction.
+        assert_eq!(terrain.drawn_node_aabb(&node(2)), Some(own));
+        // 3 levels: 8 strides, wider than the node; its edge is interpolated inside the ancestor.
+        let (lo, hi) = terrain.drawn_node_aabb(&node(3)).expect("data");
+        assert_eq!(
+            (lo.x, lo.z, hi.x, hi.z),
+            (own.0.x, own.0.z, own.1.x, own.1.z)
+        );
+        assert!(own.1.y < 100.0 && hi.y >= 100.0, "{own:?} → {hi}");
+    }
+}

@@ -33,8 +33,8 @@ pub struct Techniques {
     pub portal: bool,
     /// Occlusion test against `min(D_static, D_dynamic)` (eq. 7).
     pub occlusion: bool,
-    /// With `occlusion`: trees not seen last frame are tested against the depth the first pass
-    /// draws ([`frame_depth`]), so trees hide trees.
+    /// With `occlusion`: trees and terrain nodes not seen last frame are tested against the depth
+    /// the first pass draws ([`frame_depth`]), so trees hide trees and the ground.
     pub frame_depth: bool,
     /// Error budget, pixels.
     pub tau_px: f32,
@@ -321,7 +321,8 @@ impl Visibility {
     /// Keeps the trees and terrain nodes the frame-depth test saw (`Renderer::take_seen`) for
     /// the next frame's first pass (`None`: no final depth was read — the test did not run, or the
     /// read failed — and the last set stays). A driver that never calls this still draws exactly
-    /// the same image; every tree and node then waits for the test, and trees do not hide trees.
+    /// the same image; every tree then waits for the test (trees do not hide trees) and every
+    /// terrain node goes first.
     pub fn remember_seen(&mut self, seen: Option<frame_depth::Seen>) {
         if let Some(seen) = seen {
             self.seen = seen;
@@ -463,9 +464,8 @@ impl Visibility {
         stats.terrain_triangles = selection.nodes.len() as u64 * patch * patch * 2;
 
         let frame_depth = techniques.occlusion && techniques.frame_depth;
-        // A terrain with imagery keeps every node in the first pass (see `TerrainDeferral`).
-        let terrain_deferral = if frame_depth && terrain.imagery.is_none() {
-            frame_depth::TerrainDeferral::split(terrain, &selection.nodes, &seen_last_frame.nodes)
+        let terrain_deferral = if frame_depth {
+            terrain_deferral(terrain, objects, &selection, &seen_last_frame)
         } else {
             frame_depth::TerrainDeferral::default()
         };
@@ -485,7 +485,8 @@ impl Visibility {
             };
             instance_stage(objects, &movers, techniques, &params, &mut stats)
         };
-        stats.total_ms = began.elapsed().as_secs_f64() * 1e3;
+        // The node split is the frame-depth step's (its test time), not counted here too.
+        stats.total_ms = began.elapsed().as_secs_f64() * 1e3 - terrain_deferral.split_ms;
         self.portal_view = portal_view;
         self.seen = seen_last_frame;
         DrawList {
@@ -522,13 +523,30 @@ impl Visibility {
         let before = selection.nodes.len();
         selection.nodes.retain(|n| {
             terrain
-                .node_aabb(n.id)
+                .drawn_node_aabb(n)
                 .is_none_or(|(lo, hi)| !culler.is_occluded(lo, hi))
         });
         stats.occlusion.terrain_culled = (before - selection.nodes.len()) as u32;
         stats.occlusion.test_ms += test.elapsed().as_secs_f64() * 1e3;
         culler
     }
+}
+
+/// With the frame-depth test: which terrain nodes wait for it. None where nothing of the static
+/// layer but the terrain can hide them (eq. 7's horizon already lets terrain hide terrain, and a
+/// second pass would only add a mid-frame wait), nor for a terrain with imagery (see
+/// `TerrainDeferral`).
+fn terrain_deferral(
+    terrain: &Terrain,
+    objects: &Objects,
+    selection: &Selection,
+    seen: &frame_depth::Seen,
+) -> frame_depth::TerrainDeferral {
+    let occluders = !objects.trees.is_empty() || !objects.buildings.is_empty();
+    if !occluders || terrain.imagery.is_some() {
+        return frame_depth::TerrainDeferral::default();
+    }
+    frame_depth::TerrainDeferral::split(terrain, &selection.nodes, seen.nodes.as_ref())
 }
 
 /// The cells seen from the camera's cell through the portals; terrain nodes outdoors that no
@@ -549,7 +567,7 @@ fn portal_stage(
             let before = selection.nodes.len();
             selection.nodes.retain(|n| {
                 terrain
-                    .node_aabb(n.id)
+                    .drawn_node_aabb(n)
                     .is_none_or(|(lo, hi)| v.visible(crate::scene::cpg::OUTDOORS, lo, hi))
             });
             stats.portal_terrain_culled = (before - selection.nodes.len()) as u32;

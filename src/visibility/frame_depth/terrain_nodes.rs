@@ -49,10 +49,10 @@ pub struct TerrainDeferral {
 impl TerrainDeferral {
     /// Splits `nodes`: a node goes first when it, its parent or one of its children was seen last
     /// frame (a node that splits or merges as the camera moves covers what was seen); the rest
-    /// wait. With nothing seen (the first frame, or the test did not run) every node goes first,
-    /// so that the trees have the ground to hide behind. A node without a box (no data) is drawn
-    /// first and never tested.
-    pub fn split(terrain: &Terrain, nodes: &[SelectedNode], seen: &SeenNodes) -> Self {
+    /// wait. Before any frame's depth was read (`seen` is `None`: the first frame, or a driver
+    /// that never hands the seen set back) every node goes first, so that the trees have the
+    /// ground to hide behind. A node without a box (no data) is drawn first and never tested.
+    pub fn split(terrain: &Terrain, nodes: &[SelectedNode], seen: Option<&SeenNodes>) -> Self {
         let started = std::time::Instant::now();
         let patch = u64::from(terrain.drawn_pyramid().patch_cells());
         let mut split = Self {
@@ -69,7 +69,7 @@ impl TerrainDeferral {
                 min_m,
                 max_m,
             };
-            if seen.is_empty() || seen.contains(&node.id) {
+            if seen.is_none_or(|s| s.contains(&node.id)) {
                 split.first_pass.push(entry);
             } else {
                 split.deferred.push(entry);

@@ -1,6 +1,6 @@
-//! The trees of the frame-depth test: which deferred trees and clusters the first pass's depth
-//! hides, what the second pass draws, and what the frame's final depth still shows (the next
-//! frame's first pass).
+//! The frame-depth test's two tests: which deferred trees and clusters (and, with
+//! `terrain_nodes`, terrain nodes) the first pass's depth hides, what the second pass draws, and
+//! what the frame's final depth still shows (the next frame's first pass).
 
 use std::collections::HashMap;
 
@@ -56,8 +56,9 @@ pub struct FrameDepthStats {
     /// trees seen). The reductions themselves are the GPU's, in the timestamps of
     /// `Pass::DepthReduceFirst` and `Pass::DepthReduce` (`crate::render::timing`).
     pub readback_ms: f64,
-    /// Building the pyramids and testing the deferred trees against the first pass's depth and
-    /// the drawn ones against the final depth (the frame before's, as above), milliseconds.
+    /// Splitting the terrain's nodes, building the pyramids and testing the deferred trees and
+    /// nodes against the first pass's depth and the drawn ones against the final depth (the frame
+    /// before's, as above), milliseconds.
     pub test_ms: f64,
 }
 
@@ -111,7 +112,9 @@ impl DepthTest {
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Seen {
     pub trees: SeenTrees,
-    pub nodes: SeenNodes,
+    /// `None` before any frame's depth was read (then every node goes first); an empty set is a
+    /// frame that saw no terrain.
+    pub nodes: Option<SeenNodes>,
 }
 
 /// The parts of the trees `drawn` and the terrain nodes `nodes` the frame's final depth does not
@@ -129,7 +132,7 @@ pub fn seen_in(
     }
     Seen {
         trees,
-        nodes: seen_nodes(&test, nodes),
+        nodes: Some(seen_nodes(&test, nodes)),
     }
 }
 
@@ -380,7 +383,8 @@ mod tests {
             &[&terrain.first_pass, &out.node_survivors],
         );
         assert_eq!(seen.trees, SeenTrees::from([(2, WHOLE), (7, WHOLE)]));
-        let seen_ids = [0, 1, 2].map(|i| seen.nodes.contains(&node(i, 0.0).id));
+        let seen_nodes = seen.nodes.unwrap_or_default();
+        let seen_ids = [0, 1, 2].map(|i| seen_nodes.contains(&node(i, 0.0).id));
         assert_eq!(seen_ids, [true, false, true]);
     }
 
