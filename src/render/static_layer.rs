@@ -135,10 +135,10 @@ impl Renderer {
     }
 
     /// The trees and terrain nodes deferred to the frame-depth test: the first pass is drawn now,
-    /// its depth reduced and read back, and only the trees and nodes it does not hide are added. The second pass is
-    /// submitted too, with the reduction and copy of the frame's final depth behind it, which
-    /// nothing waits for here: [`Renderer::take_seen`] reads it.
-    /// `carried_ms` is the last frame's final-depth read-back and test ([`FinalDepth::begin_frame`]).
+    /// its depth reduced and read back, and only the trees and nodes it does not hide are added.
+    /// The second pass is submitted too, with the reduction and copy of the frame's final depth
+    /// behind it, which nothing waits for here: [`Renderer::take_seen`] reads it. `carried_ms` is
+    /// the last frame's final-depth read-back and test ([`FinalDepth::begin_frame`]).
     pub(super) fn prepare_second_pass(
         &mut self,
         gpu: &Gpu,
@@ -191,9 +191,9 @@ impl Renderer {
     /// The trees and terrain nodes the frame-depth test saw this frame (for
     /// [`crate::visibility::Visibility::remember_seen`]), if it ran: the parts of the first
     /// pass's trees and its nodes (`draw_list`, the list the frame was prepared with) and of the
-    /// second pass's that the frame's final depth does not hide, the next frame's first pass. Waits for the GPU
-    /// to have drawn the second pass, not the rest of the frame: call it once the frame is
-    /// submitted. Reading and testing are counted in the next frame's step.
+    /// second pass's that the frame's final depth does not hide, the next frame's first pass.
+    /// Waits for the GPU to have drawn the second pass, not the rest of the frame: call it once
+    /// the frame is submitted. Reading and testing are counted in the next frame's step.
     pub fn take_seen(&mut self, gpu: &Gpu, draw_list: &DrawList) -> Option<Seen> {
         let (depth, submission, camera) = self.final_depth.pending.take()?;
         // The GPU's drawing, untimed here (the reduction is timed on the GPU).

@@ -99,24 +99,15 @@ impl TerrainShade {
 
     /// Reads `depth` (the static layer's, `size` pixels) from now on, with a mark of that size.
     pub fn bind_depth(&mut self, gpu: &Gpu, depth: &wgpu::TextureView, size: (u32, u32)) {
-        let mark = gpu
-            .device
-            .create_texture(&wgpu::TextureDescriptor {
-                label: Some("TerrainShade::mark"),
-                size: wgpu::Extent3d {
-                    width: size.0.max(1),
-                    height: size.1.max(1),
-                    depth_or_array_layers: 1,
-                },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: MARK_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT
-                    | wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            })
-            .create_view(&Default::default());
+        let mark = super::target::target_texture(
+            gpu,
+            "TerrainShade::mark",
+            size,
+            MARK_FORMAT,
+            wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            &[],
+        )
+        .create_view(&Default::default());
         self.depth_bind_group = Some(gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("TerrainShade::depth"),
             layout: &self.depth_layout,

@@ -24,6 +24,9 @@ use frustum::Frustum;
 use instances::{select_instances, InstanceBatch, InstanceParams, InstanceStats};
 use occlusion::{OcclusionCuller, OcclusionStats};
 
+/// A terrain node's box as drawn; `None` where it holds no data.
+type NodeAabb = Option<(glam::DVec3, glam::DVec3)>;
+
 /// Which optimisations are on.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Techniques {
@@ -446,29 +449,29 @@ impl Visibility {
             (Some(cpg), true) => portal_stage(cpg, terrain, camera, &mut selection, &mut stats),
             _ => None,
         };
-        let culler = if techniques.occlusion {
-            Some(self.occlusion_stage(
-                terrain,
-                objects,
-                camera,
-                techniques,
-                &movers,
-                &mut selection,
-                &mut stats,
-            ))
-        } else {
-            None
-        };
+        // With the boxes eq. 7 tested the nodes with, for the frame-depth test's split.
+        let (culler, node_boxes) = self.occlusion_stage(
+            terrain,
+            objects,
+            camera,
+            techniques,
+            &movers,
+            &mut selection,
+            &mut stats,
+        );
         let patch = u64::from(terrain.drawn_pyramid().patch_cells());
         stats.terrain_nodes = selection.nodes.len() as u32;
         stats.terrain_triangles = selection.nodes.len() as u64 * patch * patch * 2;
 
         let frame_depth = techniques.occlusion && techniques.frame_depth;
-        let terrain_deferral = if frame_depth {
-            terrain_deferral(terrain, objects, &selection, &seen_last_frame)
-        } else {
-            frame_depth::TerrainDeferral::default()
-        };
+        let terrain_deferral = terrain_deferral(
+            frame_depth,
+            terrain,
+            objects,
+            &selection,
+            &node_boxes,
+            &seen_last_frame,
+        );
         let seen = frame_depth.then_some(&seen_last_frame.trees);
         let selected = if objects.models.is_empty() {
             instances::SelectedInstances::default()
@@ -500,8 +503,9 @@ impl Visibility {
         }
     }
 
-    /// Rasterises the occluders into `D_static` (kept while the camera is still) and
-    /// `D_dynamic`, and culls the terrain nodes behind them; returns the culler for the instances.
+    /// With occlusion on: rasterises the occluders into `D_static` (kept while the camera is still)
+    /// and `D_dynamic`, and culls the terrain nodes behind them; returns the culler for the instances
+    /// and the boxes of the nodes kept (`Terrain::drawn_node_aabb`, in `selection`'s order).
     #[allow(clippy::too_many_arguments)]
     fn occlusion_stage(
         &mut self,
@@ -512,7 +516,10 @@ impl Visibility {
         movers: &[crate::scene::instance::Instance],
         selection: &mut Selection,
         stats: &mut VisibilityStats,
-    ) -> &OcclusionCuller {
+    ) -> (Option<&OcclusionCuller>, Vec<NodeAabb>) {
+        if !techniques.occlusion {
+            return (None, Vec::new());
+        }
         let culler = match self.occlusion.take() {
             Some(c) if c.width == techniques.occlusion_width.max(8) => c,
             _ => OcclusionCuller::new(terrain, objects, techniques.occlusion_width),
@@ -521,32 +528,39 @@ impl Visibility {
         stats.occlusion = culler.prepare(terrain, selection, camera, movers);
         let test = Instant::now();
         let before = selection.nodes.len();
+        let mut boxes = Vec::with_capacity(before);
         selection.nodes.retain(|n| {
-            terrain
-                .drawn_node_aabb(n)
-                .is_none_or(|(lo, hi)| !culler.is_occluded(lo, hi))
+            let aabb = terrain.drawn_node_aabb(n);
+            let kept = aabb.is_none_or(|(lo, hi)| !culler.is_occluded(lo, hi));
+            if kept {
+                boxes.push(aabb);
+            }
+            kept
         });
         stats.occlusion.terrain_culled = (before - selection.nodes.len()) as u32;
         stats.occlusion.test_ms += test.elapsed().as_secs_f64() * 1e3;
-        culler
+        (Some(culler), boxes)
     }
 }
 
-/// With the frame-depth test: which terrain nodes wait for it. None where nothing of the static
+/// With the frame-depth test (`frame_depth`): which terrain nodes wait for it. None where nothing of the static
 /// layer but the terrain can hide them (eq. 7's horizon already lets terrain hide terrain, and a
 /// second pass would only add a mid-frame wait), nor for a terrain with imagery (see
 /// `TerrainDeferral`).
 fn terrain_deferral(
+    frame_depth: bool,
     terrain: &Terrain,
     objects: &Objects,
     selection: &Selection,
+    boxes: &[NodeAabb],
     seen: &frame_depth::Seen,
 ) -> frame_depth::TerrainDeferral {
     let occluders = !objects.trees.is_empty() || !objects.buildings.is_empty();
-    if !occluders || terrain.imagery.is_some() {
+    if !frame_depth || !occluders || terrain.imagery.is_some() {
         return frame_depth::TerrainDeferral::default();
     }
-    frame_depth::TerrainDeferral::split(terrain, &selection.nodes, seen.nodes.as_ref())
+    let patch = u64::from(terrain.drawn_pyramid().patch_cells());
+    frame_depth::TerrainDeferral::split(&selection.nodes, boxes, seen.nodes.as_ref(), patch)
 }
 
 /// The cells seen from the camera's cell through the portals; terrain nodes outdoors that no

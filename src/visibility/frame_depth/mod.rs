@@ -1,9 +1,10 @@
 //! Occlusion against the frame's own depth: the second of two passes, where trees hide trees.
 //!
 //! The trees and terrain nodes seen last frame (drawn, and not hidden by its final depth) are
-//! drawn first (with the buildings); the other nodes wait as trees do (`terrain_nodes`). Their real depth, read back, becomes a farthest-depth pyramid (every
-//! alpha-tested leaf as it was drawn, so nothing needs proving solid), and each other tree is
-//! tested against it with its box: when
+//! drawn first (with the buildings); the other nodes wait as trees do (`terrain_nodes`). Their
+//! real depth, read back, becomes a farthest-depth pyramid (every alpha-tested leaf as it was
+//! drawn, so nothing needs proving solid), and each other tree is tested against it with its box:
+//! when
 //! every pixel the box could cover already holds something nearer than the box's nearest point, no
 //! part of the tree can be seen, and it is not drawn. The survivors are drawn second. The test is
 //! conservative, so the image is the one drawing every tree would give; which trees go first only

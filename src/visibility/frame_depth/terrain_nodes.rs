@@ -14,10 +14,9 @@ use rustc_hash::{FxHashMap, FxHashSet};
 use super::DepthTest;
 use crate::terrain::pyramid::NodeId;
 use crate::terrain::select::SelectedNode;
-use crate::terrain::Terrain;
 
 /// A terrain node in the frame-depth test: where it is in the frame's selection and its box as
-/// drawn ([`Terrain::drawn_node_aabb`]).
+/// drawn ([`crate::terrain::Terrain::drawn_node_aabb`]).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NodeBox {
     /// Index into the frame's `Selection::nodes`.
@@ -36,7 +35,8 @@ pub type SeenNodes = FxHashSet<NodeId>;
 /// would be shaded.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct TerrainDeferral {
-    /// Nodes drawn in the first pass (seen last frame), tested against the final depth for the next.
+    /// Nodes drawn in the first pass (seen last frame), tested against the final depth for the
+    /// next.
     pub first_pass: Vec<NodeBox>,
     /// Nodes waiting for the test.
     pub deferred: Vec<NodeBox>,
@@ -52,15 +52,22 @@ impl TerrainDeferral {
     /// wait. Before any frame's depth was read (`seen` is `None`: the first frame, or a driver
     /// that never hands the seen set back) every node goes first, so that the trees have the
     /// ground to hide behind. A node without a box (no data) is drawn first and never tested.
-    pub fn split(terrain: &Terrain, nodes: &[SelectedNode], seen: Option<&SeenNodes>) -> Self {
+    /// `boxes` are the nodes' as drawn ([`crate::terrain::Terrain::drawn_node_aabb`], in the
+    /// order of `nodes`), and each node draws patches of `patch_cells`².
+    pub fn split(
+        nodes: &[SelectedNode],
+        boxes: &[Option<(DVec3, DVec3)>],
+        seen: Option<&SeenNodes>,
+        patch_cells: u64,
+    ) -> Self {
+        debug_assert_eq!(nodes.len(), boxes.len());
         let started = std::time::Instant::now();
-        let patch = u64::from(terrain.drawn_pyramid().patch_cells());
         let mut split = Self {
-            node_triangles: patch * patch * 2,
+            node_triangles: patch_cells * patch_cells * 2,
             ..Self::default()
         };
-        for (index, node) in nodes.iter().enumerate() {
-            let Some((min_m, max_m)) = terrain.drawn_node_aabb(node) else {
+        for (index, (node, aabb)) in nodes.iter().zip(boxes).enumerate() {
+            let Some((min_m, max_m)) = *aabb else {
                 continue;
             };
             let entry = NodeBox {
@@ -228,6 +235,34 @@ mod tests {
         let (survivors, hidden) = surviving_nodes(&test, &nodes);
         assert_eq!(survivors, each);
         assert!(hidden > 64 && survivors.len() > 64, "{hidden} hidden");
+    }
+
+    #[test]
+    fn the_split_puts_first_what_was_seen_and_everything_before_a_depth_was_read() {
+        let selected = |x: u32| SelectedNode {
+            id: NodeId { depth: 3, x, z: 0 },
+            error_px: 0.0,
+            neighbour_coarser_by: [0; 4],
+            min_height_m: 0.0,
+            distance_m: 0.0,
+        };
+        let nodes = [selected(0), selected(1), selected(2)];
+        let boxes = [Some(cube(-10.0, 1.0)), None, Some(cube(-20.0, 1.0))];
+        let indices = |list: &[NodeBox]| list.iter().map(|n| n.index).collect::<Vec<_>>();
+        // Nothing read yet: every node with data first, the one without untested.
+        let cold = TerrainDeferral::split(&nodes, &boxes, None, 8);
+        assert_eq!(indices(&cold.first_pass), [0, 2]);
+        assert!(cold.deferred.is_empty());
+        assert_eq!(cold.node_triangles, 128);
+        // Node 0 seen: node 2 waits.
+        let mut seen = SeenNodes::default();
+        see(&mut seen, nodes[0].id);
+        let warm = TerrainDeferral::split(&nodes, &boxes, Some(&seen), 8);
+        assert_eq!(indices(&warm.first_pass), [0]);
+        assert_eq!(indices(&warm.deferred), [2]);
+        // A frame that saw no terrain: everything waits.
+        let none_seen = TerrainDeferral::split(&nodes, &boxes, Some(&SeenNodes::default()), 8);
+        assert_eq!(indices(&none_seen.deferred), [0, 2]);
     }
 
     #[test]
