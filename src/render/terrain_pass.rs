@@ -25,6 +25,7 @@ use super::layers::Layer;
 use super::shaders;
 use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group, tile_atlas_layout};
 use super::terrain_late::LateNodes;
+pub use super::terrain_pipeline::patch_indices;
 use super::terrain_pipeline::{create_pipeline, Fragment};
 use super::terrain_program::TerrainProgram;
 use super::terrain_shade::{Shading, TerrainShade};
@@ -583,21 +584,6 @@ impl TerrainPass {
         };
         first + late
     }
-}
-
-/// Index list of a `cells × cells` patch; each quad split along its (0,0)–(1,1) diagonal, counter-clockwise
-/// seen from above (+y), matching `pyramid::quad_surface_height`.
-pub fn patch_indices(cells: u32) -> Vec<u32> {
-    let row = cells + 1;
-    let mut indices = Vec::with_capacity((cells * cells * 6) as usize);
-    for j in 0..cells {
-        for i in 0..cells {
-            let v00 = j * row + i;
-            let (v10, v01, v11) = (v00 + 1, v00 + row, v00 + row + 1);
-            indices.extend_from_slice(&[v00, v11, v10, v00, v01, v11]);
-        }
-    }
-    indices
 }
 
 /// A texel size as the shader's vec2<f32>.

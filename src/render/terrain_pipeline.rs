@@ -1,5 +1,5 @@
-//! The terrain patches' pipelines: one vertex stage (`vs_main`, stitching and null samples) with
-//! the fragment stage each use needs.
+//! The terrain patches' pipelines and index list: one vertex stage (`vs_main`, stitching and null
+//! samples) with the fragment stage each use needs.
 
 use super::gpu::Gpu;
 use super::gpu_data::NodeInstance;
@@ -93,4 +93,19 @@ pub(super) fn create_pipeline(
         multiview_mask: None,
         cache: None,
     })
+}
+
+/// Index list of a `cells × cells` patch; each quad split along its (0,0)–(1,1) diagonal, counter-clockwise
+/// seen from above (+y), matching `pyramid::quad_surface_height`.
+pub fn patch_indices(cells: u32) -> Vec<u32> {
+    let row = cells + 1;
+    let mut indices = Vec::with_capacity((cells * cells * 6) as usize);
+    for j in 0..cells {
+        for i in 0..cells {
+            let v00 = j * row + i;
+            let (v10, v01, v11) = (v00 + 1, v00 + row, v00 + row + 1);
+            indices.extend_from_slice(&[v00, v11, v10, v00, v01, v11]);
+        }
+    }
+    indices
 }
