@@ -412,11 +412,7 @@ impl TerrainPass {
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
     ) {
-        let pipeline = match (&self.wireframe_pipeline, &self.forward_pipeline) {
-            (Some(line), _) if self.wireframe => line,
-            (_, Some(forward)) if self.forward => forward,
-            _ => &self.depth_pipeline,
-        };
+        let pipeline = self.shaded_pipeline().unwrap_or(&self.depth_pipeline);
         let instances = (self.instances.slice(), self.instance_count);
         self.draw(
             pass,
@@ -473,13 +469,11 @@ impl TerrainPass {
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
     ) {
-        let pipeline = match (&self.wireframe_pipeline, &self.forward_pipeline) {
-            (Some(line), _) if self.wireframe => line,
-            (_, Some(forward)) if self.forward => forward,
-            _ => match &self.late.marked_pipeline {
-                Some(marked) => marked,
-                None => return,
-            },
+        let Some(pipeline) = self
+            .shaded_pipeline()
+            .or(self.late.marked_pipeline.as_ref())
+        else {
+            return;
         };
         let instances = (self.late.slice(), self.late.count());
         self.draw(
@@ -507,6 +501,16 @@ impl TerrainPass {
             let groups = [frame_bind_group, &self.bind_group, shadow_bind_group];
             let cells = Shading::Marked(&self.late.cells);
             self.shade.record(encoder, layer, groups, cells);
+        }
+    }
+
+    /// The pipeline that shades as drawn this frame (wireframe, LOD colours, GL); `None` when the
+    /// shading is deferred.
+    fn shaded_pipeline(&self) -> Option<&wgpu::RenderPipeline> {
+        match (&self.wireframe_pipeline, &self.forward_pipeline) {
+            (Some(line), _) if self.wireframe => Some(line),
+            (_, Some(forward)) if self.forward => Some(forward),
+            _ => None,
         }
     }
 
