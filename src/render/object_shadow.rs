@@ -123,6 +123,7 @@ impl ShadowMap {
 struct CasterDraw {
     model: usize,
     level: u32,
+    cluster: Option<u8>,
     instances: std::ops::Range<u32>,
 }
 
@@ -248,11 +249,22 @@ impl ShadowCasterPass {
                     gpu.queue
                         .write_buffer(&self.frames[frame].0, 0, bytemuck::bytes_of(&uniform));
                     let mut draws = Vec::new();
+                    // A caster drawn in clusters appears in several batches: count it once.
+                    let mut in_parts = std::collections::HashSet::new();
                     for batch in view.casters.in_rect(&view.frame, cascade, texels) {
                         let first = data.len() as u32;
                         data.extend(instance_rows(&batch, camera));
-                        stats.casters += batch.instances.len() as u32;
+                        match batch.cluster {
+                            None => stats.casters += batch.instances.len() as u32,
+                            Some(_) => in_parts.extend(
+                                batch
+                                    .instances
+                                    .iter()
+                                    .map(|d| d.position_m.to_array().map(f64::to_bits)),
+                            ),
+                        }
                         draws.push(CasterDraw {
+                            cluster: batch.cluster,
                             model: batch.model as usize,
                             level: match batch.level {
                                 BatchLevel::Mesh(l) => l,
@@ -261,6 +273,7 @@ impl ShadowCasterPass {
                             instances: first..data.len() as u32,
                         });
                     }
+                    stats.casters += in_parts.len() as u32;
                     let local = (texels.min - origin).as_uvec2();
                     let size = (texels.max - texels.min).as_uvec2();
                     stats.texels += texels.texels();
@@ -385,7 +398,7 @@ impl ShadowCasterPass {
                         self.cloud_pipeline.as_ref(),
                         reads_atlas,
                     ));
-                    mesh.draw_level(&mut pass, d.model, d.level, None, d.instances.clone());
+                    mesh.draw_level(&mut pass, d.model, d.level, d.cluster, d.instances.clone());
                 }
             }
         }

@@ -70,7 +70,7 @@ impl Pass {
         }
     }
 
-    fn slot(self) -> u32 {
+    pub(crate) fn slot(self) -> u32 {
         self as u32
     }
 }

@@ -96,6 +96,33 @@ impl LightFrame {
         }
     }
 
+    /// The light-plane rectangle (metres) around the eight corners of the world box `lo`..`hi`.
+    pub fn box_plane_m(&self, lo: DVec3, hi: DVec3) -> (DVec2, DVec2) {
+        (0..8).fold(
+            (DVec2::INFINITY, DVec2::NEG_INFINITY),
+            |(min, max), corner| {
+                let pick = |bit: u32, a: f64, b: f64| if corner & bit == 0 { a } else { b };
+                let p = DVec3::new(
+                    pick(1, lo.x, hi.x),
+                    pick(2, lo.y, hi.y),
+                    pick(4, lo.z, hi.z),
+                );
+                let q = self.plane_m(p);
+                (min.min(q), max.max(q))
+            },
+        )
+    }
+
+    /// The grid texels of `cascade` a light-plane rectangle `lo_m`..`hi_m` (metres) can reach: the
+    /// squares it touches and one more on each side, for the rasteriser's f32 projection.
+    pub fn rect_texels(&self, cascade: usize, lo_m: DVec2, hi_m: DVec2) -> TexelRect {
+        let t = texel_m(cascade);
+        TexelRect {
+            min: texel_index((lo_m / t).floor() - DVec2::ONE),
+            max: texel_index((hi_m / t).floor() + DVec2::splat(2.0)),
+        }
+    }
+
     /// The window of `cascade` around a camera at `camera_m`: the N×N grid texels centred on it.
     pub fn window(&self, cascade: usize, camera_m: DVec3) -> TexelRect {
         let centre = texel_index((self.plane_m(camera_m) / texel_m(cascade)).round());

@@ -17,7 +17,7 @@ use glam::{DVec2, DVec3, IVec2, Vec3};
 
 use super::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use super::shadow::{texel_m, LightFrame, TexelRect, CASCADES, FILTER_TEXELS};
-use crate::scene::instance::Instance;
+use crate::scene::instance::{Instance, Placement};
 use crate::scene::Objects;
 use crate::terrain::heightmap::Heightmap;
 
@@ -119,6 +119,16 @@ struct Caster {
     radius_m: f64,
     /// Mesh level per cascade.
     levels: [u32; CASCADES],
+    /// Per cascade, the light-plane rectangle of each non-empty cluster of that level (empty for
+    /// an unclustered level): a band of new texels draws only the clusters that reach it.
+    clusters: [Vec<ClusterRect>; CASCADES],
+}
+
+/// A cluster's light-plane rectangle (metres), around its placed box's corners.
+struct ClusterRect {
+    cluster: u8,
+    lo_m: DVec2,
+    hi_m: DVec2,
 }
 
 /// The scene's static casters in the light plane of one sun.
@@ -175,7 +185,9 @@ impl CasterIndex {
     }
 
     /// The casters whose shadows can fall on `rect` of `cascade`'s grid, batched by (model,
-    /// level) in a stable order.
+    /// level, cluster) in a stable order: a clustered caster only partly over `rect` draws the
+    /// clusters whose light-plane rectangles touch it (the others cannot reach a texel of it), and
+    /// one that none of them touch not at all.
     pub fn in_rect(
         &self,
         frame: &LightFrame,
@@ -205,19 +217,35 @@ impl CasterIndex {
         }
         found.sort_unstable();
         found.dedup();
-        let mut groups: std::collections::BTreeMap<(u32, u32), Vec<InstanceDraw>> =
-            Default::default();
+        type Key = (u32, u32, Option<u8>);
+        let mut groups: std::collections::BTreeMap<Key, Vec<InstanceDraw>> = Default::default();
         for i in found {
             let c = &self.casters[i as usize];
-            groups
-                .entry((c.model, c.levels[cascade]))
-                .or_default()
-                .push(c.draw);
+            let level = c.levels[cascade];
+            let clusters = &c.clusters[cascade];
+            let touching: Vec<u8> = clusters
+                .iter()
+                .filter(|k| frame.rect_texels(cascade, k.lo_m, k.hi_m).overlaps(&rect))
+                .map(|k| k.cluster)
+                .collect();
+            if clusters.is_empty() || touching.len() == clusters.len() {
+                groups
+                    .entry((c.model, level, None))
+                    .or_default()
+                    .push(c.draw);
+            } else {
+                for k in touching {
+                    groups
+                        .entry((c.model, level, Some(k)))
+                        .or_default()
+                        .push(c.draw);
+                }
+            }
         }
         groups
             .into_iter()
-            .map(|((model, level), instances)| InstanceBatch {
-                cluster: None,
+            .map(|((model, level, cluster), instances)| InstanceBatch {
+                cluster,
                 model,
                 level: BatchLevel::Mesh(level),
                 instances,
@@ -251,6 +279,26 @@ fn caster(
 ) -> Caster {
     let model = &objects.models[instance.model as usize];
     let scale = f64::from(instance.scale);
+    let levels = footprints.map(|f| model.chain.choose_level((scale / f) as f32, 1.0) as u32);
+    let placement = Placement::new(instance.position_m, instance.yaw_rad, instance.scale);
+    let clusters = levels.map(|level| {
+        let clusters = model.level_clusters.get(level as usize);
+        clusters
+            .into_iter()
+            .flatten()
+            .enumerate()
+            .filter(|(_, k)| !k.bounds.is_empty())
+            .map(|(index, k)| {
+                let (lo, hi) = placement.world_box(k.bounds);
+                let (lo_m, hi_m) = frame.box_plane_m(lo, hi);
+                ClusterRect {
+                    cluster: index as u8,
+                    lo_m,
+                    hi_m,
+                }
+            })
+            .collect()
+    });
     Caster {
         model: instance.model,
         draw: InstanceDraw {
@@ -261,7 +309,8 @@ fn caster(
         },
         centre_m: frame.plane_m(instance.sphere_centre_m),
         radius_m: f64::from(instance.sphere_radius_m),
-        levels: footprints.map(|f| model.chain.choose_level((scale / f) as f32, 1.0) as u32),
+        levels,
+        clusters,
     }
 }
 
@@ -283,9 +332,18 @@ mod tests {
     use crate::scene::instance::InstanceGrid;
     use crate::scene::model::{Model, ModelRole};
 
+    /// A forest of trees drawn whole (their clusters taken away).
     fn forest() -> (Objects, LightFrame) {
+        let (mut objects, frame) = forest_of(2000);
+        for clusters in &mut objects.models[0].level_clusters {
+            clusters.clear();
+        }
+        (objects, frame)
+    }
+
+    fn forest_of(triangles: u32) -> (Objects, LightFrame) {
         let mesh = crate::mesh::tree_gen::generate_tree(&crate::mesh::tree_gen::TreeParams {
-            target_triangles: 2000,
+            target_triangles: triangles,
             ..Default::default()
         });
         let model = Model::new("tree", ModelRole::Tree, LodChain::single(mesh));
@@ -340,6 +398,70 @@ mod tests {
             expected_sorted.sort_by(|a, b| a.to_array().partial_cmp(&b.to_array()).unwrap());
             assert_eq!(got_sorted, expected_sorted, "each caster once, none missed");
         }
+    }
+
+    #[test]
+    fn a_thin_rect_draws_every_cluster_whose_triangles_reach_it_and_leaves_others_out() {
+        let (objects, frame) = forest_of(6000);
+        let model = &objects.models[0];
+        let clusters = &model.level_clusters[0];
+        assert_eq!(clusters.len(), crate::mesh::clusters::CLUSTERS, "clustered");
+        let index = CasterIndex::build(&objects, &frame);
+        let cascade = 0;
+        let t = texel_m(cascade);
+        let centre = (frame.plane_m(DVec3::new(150.0, 0.0, 150.0)) / t).as_ivec2();
+        let rect = TexelRect {
+            min: centre,
+            max: centre + IVec2::new(4, 400),
+        };
+        let batches = index.in_rect(&frame, cascade, rect);
+        let key = |p: DVec3| p.to_array().map(f64::to_bits);
+        let drawn = |tree: &Instance, k: usize| {
+            batches.iter().any(|b| {
+                (b.cluster.is_none() || b.cluster == Some(k as u8))
+                    && b.instances
+                        .iter()
+                        .any(|d| key(d.position_m) == key(tree.position_m))
+            })
+        };
+        let mesh = &model.chain.levels[0].mesh;
+        let (mut reaching, mut left_out) = (0, 0);
+        for tree in &objects.trees {
+            let turn = glam::Quat::from_rotation_y(tree.yaw_rad);
+            let place = |i: u32| {
+                let v = Vec3::from_array(mesh.vertices[i as usize].position);
+                frame.plane_m(tree.position_m + (turn * (v * tree.scale)).as_dvec3())
+            };
+            for (k, cluster) in clusters.iter().enumerate() {
+                let first = cluster.first_index as usize;
+                let indices = &mesh.indices[first..first + cluster.index_count as usize];
+                let reaches = indices.chunks(3).any(|tri| {
+                    let p: Vec<DVec2> = tri.iter().map(|&i| place(i)).collect();
+                    let lo = p[0].min(p[1]).min(p[2]) / t;
+                    let hi = p[0].max(p[1]).max(p[2]) / t;
+                    let texels = TexelRect {
+                        min: lo.floor().as_ivec2(),
+                        max: hi.floor().as_ivec2() + IVec2::ONE,
+                    };
+                    texels.overlaps(&rect)
+                });
+                match (reaches, drawn(tree, k)) {
+                    (true, false) => panic!("cluster {k} reaches the rect and was left out"),
+                    (true, true) => reaching += 1,
+                    (false, false) if cluster.index_count > 0 => left_out += 1,
+                    _ => {}
+                }
+            }
+        }
+        assert!(reaching > 0, "the rect crosses some trees");
+        assert!(
+            left_out > 0,
+            "clusters that cannot reach the rect are not drawn"
+        );
+        assert!(
+            batches.iter().any(|b| b.cluster.is_some()),
+            "some tree is drawn in parts"
+        );
     }
 
     #[test]
