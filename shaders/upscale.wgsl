@@ -1,4 +1,5 @@
-// Upscales the composited frame, drawn at a render scale below 1, to the window: Catmull-Rom
+// Upscales the composited frame, drawn at a render scale below 1, to the window: bilinear
+// (`fs_upscale_bilinear`, one tap: what a CPU rasteriser gets, src/render/upscale.rs) or Catmull-Rom
 // (bicubic, sharper than bilinear and without its blur) in five bilinear taps: the four middle
 // weights of each axis folded into one tap at their weighted centre, and the four corner taps,
 // whose weights are small, left out and the rest renormalised (as temporal upsamplers do; nine
@@ -24,6 +25,11 @@ fn vs_fullscreen(@builtin(vertex_index) index: u32) -> UpscaleVs {
 
 fn tap(uv: vec2<f32>) -> vec3<f32> {
     return textureSampleLevel(source, source_sampler, uv, 0.0).rgb;
+}
+
+@fragment
+fn fs_upscale_bilinear(in: UpscaleVs) -> @location(0) vec4<f32> {
+    return vec4<f32>(tap(in.uv), 1.0);
 }
 
 @fragment

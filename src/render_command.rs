@@ -295,10 +295,19 @@ fn print_summary(
         println!("{}", a.describe());
     }
     println!(
-        "{}: {}x{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}{warned}",
+        "{}: {}x{}{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}{warned}",
         config.out.display(),
         config.size.0,
         config.size.1,
+        if config.render_scale < 1.0 {
+            format!(
+                " (drawn at render scale {}, upscaled {})",
+                config.render_scale,
+                gpu.upscale_filter(config.view.upscale).name()
+            )
+        } else {
+            String::new()
+        },
         config.view.techniques.name(),
         v.stages.describe(),
         v.terrain_nodes,

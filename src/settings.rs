@@ -14,6 +14,34 @@ pub enum PatchCells {
     Cells(u32),
 }
 
+/// The filter that draws a frame drawn below the window's size onto it (`--upscale`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum UpscaleFilter {
+    /// Bilinear on a CPU rasteriser, Catmull-Rom on a GPU (`Gpu::upscale_filter` says why).
+    #[default]
+    Auto,
+    /// One bilinear tap a pixel.
+    Bilinear,
+    /// Five-tap Catmull-Rom (bicubic): sharper, about twice the cost.
+    CatmullRom,
+}
+
+impl UpscaleFilter {
+    pub const ALL: [UpscaleFilter; 3] = [
+        UpscaleFilter::Auto,
+        UpscaleFilter::Bilinear,
+        UpscaleFilter::CatmullRom,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            UpscaleFilter::Auto => "auto",
+            UpscaleFilter::Bilinear => "bilinear",
+            UpscaleFilter::CatmullRom => "catmull-rom",
+        }
+    }
+}
+
 /// AO off, or a cost/quality preset: resolution, slices and steps per side of a slice. Priced on
 /// lavapipe (2 cores) at 1280×720, where the default must cost at most two full-screen passes
 /// (≈ 8 ms) with its blur; the README has the measured error and time of each. A scene file says

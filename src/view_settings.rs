@@ -9,7 +9,7 @@ use crate::render::gpu::Gpu;
 use crate::render::terrain_pass::TerrainDebugView;
 use crate::render::RenderOptions;
 use crate::scene::Scene;
-use crate::settings::{AoQuality, AoSettings, PatchCells};
+use crate::settings::{AoQuality, AoSettings, PatchCells, UpscaleFilter};
 use crate::terrain::Terrain;
 use crate::visibility::Techniques;
 
@@ -41,6 +41,7 @@ pub struct ViewSettings {
     pub shadows: Option<bool>,
     pub wireframe: bool,
     pub depth_prepass: bool,
+    pub upscale: UpscaleFilter,
     /// Towards the sun, in place of the scene's; `None`: the scene's.
     pub sun: Option<glam::Vec3>,
     /// The terrain's patch size (`Auto`: the adapter's).
@@ -61,6 +62,7 @@ impl Default for ViewSettings {
             shadows: None,
             wireframe: false,
             depth_prepass: true,
+            upscale: UpscaleFilter::Auto,
             sun: None,
             patch_cells: PatchCells::Auto,
         }
@@ -91,6 +93,7 @@ impl ViewSettings {
         options.debug_view = self.debug_view;
         options.wireframe = self.wireframe;
         options.depth_prepass = self.depth_prepass;
+        options.upscale = self.upscale;
         options.ao.deterministic = !self.ao_animated_noise;
         options.ao.portal_sky = self.sky_light;
         options.shadows = self.shadows.unwrap_or(options.shadows);

@@ -308,7 +308,7 @@ fn is_table(k: &Key) -> bool {
 
 /// Random flags for `render`: (flag, legal values, bad values).
 fn flags(rng: &mut Rng) -> Vec<String> {
-    let choices: [(&str, &[&str], &[&str]); 9] = [
+    let choices: [(&str, &[&str], &[&str]); 10] = [
         ("--tau", &["0", "1", "16", "1e30"], &["-1", "nan"]),
         ("--fade-band", &["0", "0.1", "1"], &["2", "nan"]),
         ("--fov", &["1", "60", "179"], &["0", "180", "inf"]),
@@ -320,6 +320,11 @@ fn flags(rng: &mut Rng) -> Vec<String> {
         ("--ao", &["off", "low", "ultra"], &["max"]),
         ("--ao-radius", &["0.5", "8", "1000"], &["0", "-3", "inf"]),
         ("--render-scale", &["0.1", "0.5", "1"], &["0", "2"]),
+        (
+            "--upscale",
+            &["auto", "bilinear", "catmull-rom"],
+            &["cubic"],
+        ),
         ("--time", &["0", "12.5", "-3"], &["nan", "inf"]),
         (
             "--camera",

@@ -8,6 +8,7 @@ use heritage_lod::camera::Camera;
 use heritage_lod::render::gpu::Gpu;
 use heritage_lod::render::headless::Headless;
 use heritage_lod::render::RenderOptions;
+use heritage_lod::settings::UpscaleFilter;
 use heritage_lod::terrain::Terrain;
 use heritage_lod::view_settings::framing_camera;
 use heritage_lod::visibility::{build_draw_list, Techniques};
@@ -168,13 +169,6 @@ fn a_frame_drawn_at_half_scale_is_upscaled_to_the_target_closer_than_nearest_nei
     );
     let mut half = camera;
     half.viewport_px = (320, 180);
-    let options = RenderOptions {
-        output_size: Some(full_size),
-        ..RenderOptions::default()
-    };
-    // τ in the half-size image's pixels: the same screen-space error as τ = 1 at full size.
-    let upscaled = render(&gpu, &terrain, &half, &lod(0.5), &options);
-    assert_eq!(upscaled.dimensions(), full_res.dimensions());
     let small = render(&gpu, &terrain, &half, &lod(0.5), &RenderOptions::default());
     let nearest = image::imageops::resize(
         &small,
@@ -182,13 +176,29 @@ fn a_frame_drawn_at_half_scale_is_upscaled_to_the_target_closer_than_nearest_nei
         full_size.1,
         image::imageops::FilterType::Nearest,
     );
-    let (p_up, p_nearest) = (psnr(&full_res, &upscaled), psnr(&full_res, &nearest));
-    println!("PSNR against full resolution: upscaled {p_up:.2} dB, nearest {p_nearest:.2} dB");
-    assert!(
-        p_up > p_nearest,
-        "{p_up:.2} dB against nearest's {p_nearest:.2}"
-    );
-    assert!(p_up > 30.0, "{p_up:.2} dB");
+    let p_nearest = psnr(&full_res, &nearest);
+    let mut images = Vec::new();
+    for filter in [UpscaleFilter::Bilinear, UpscaleFilter::CatmullRom] {
+        let options = RenderOptions {
+            output_size: Some(full_size),
+            upscale: filter,
+            ..RenderOptions::default()
+        };
+        // τ in the half-size image's pixels: the same screen-space error as τ = 1 at full size.
+        let upscaled = render(&gpu, &terrain, &half, &lod(0.5), &options);
+        assert_eq!(upscaled.dimensions(), full_res.dimensions());
+        let p_up = psnr(&full_res, &upscaled);
+        println!(
+            "PSNR against full resolution: {filter:?} {p_up:.2} dB, nearest {p_nearest:.2} dB"
+        );
+        assert!(
+            p_up > p_nearest,
+            "{filter:?}: {p_up:.2} dB against nearest's {p_nearest:.2}"
+        );
+        assert!(p_up > 30.0, "{filter:?}: {p_up:.2} dB");
+        images.push(upscaled);
+    }
+    assert_ne!(images[0], images[1], "the two filters are two filters");
 }
 
 fn crack_views(terrain: &Terrain) -> Vec<Camera> {

@@ -48,7 +48,7 @@ pub struct RenderArgs {
     /// portal regions (OUT.portals.png) as images.
     #[arg(long)]
     pub debug_occlusion: bool,
-    /// Draw at this fraction of --size on each axis (0.1 to 1) and upscale (Catmull-Rom), with τ
+    /// Draw at this fraction of --size on each axis (0.1 to 1) and upscale (see --upscale), with τ
     /// kept in output pixels: what the viewer's frame budget does.
     #[arg(long, default_value_t = 1.0)]
     pub render_scale: f32,

@@ -7,7 +7,7 @@ use clap::ValueEnum;
 use glam::{DVec2, DVec3};
 
 use crate::mesh::tree_gen::TreeKind;
-use crate::settings::AoQuality;
+use crate::settings::{AoQuality, UpscaleFilter};
 use crate::terrain::heightmap::{RawFormat, RgbEncoding};
 use crate::view_settings::CameraPose;
 use crate::visibility::Techniques;
@@ -15,6 +15,15 @@ use crate::visibility::Techniques;
 impl ValueEnum for AoQuality {
     fn value_variants<'a>() -> &'a [Self] {
         &AoQuality::ALL
+    }
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.name()))
+    }
+}
+
+impl ValueEnum for UpscaleFilter {
+    fn value_variants<'a>() -> &'a [Self] {
+        &UpscaleFilter::ALL
     }
     fn to_possible_value(&self) -> Option<PossibleValue> {
         Some(PossibleValue::new(self.name()))

@@ -9,7 +9,7 @@ use super::stream::StreamArgs;
 use super::values::{checked_seconds, parse_camera_pose, positive_metres, techniques};
 use super::world::WorldArgs;
 use crate::render::terrain_pass::TerrainDebugView;
-use crate::settings::AoQuality;
+use crate::settings::{AoQuality, UpscaleFilter};
 use crate::terrain::select::DEFAULT_TAU_PX;
 use crate::view_settings::ViewSettings;
 
@@ -80,6 +80,12 @@ pub struct ViewOptions {
     /// once (same image; for measuring what the pre-pass saves).
     #[arg(long)]
     pub no_depth_prepass: bool,
+    /// How a frame drawn below the window's size (the frame budget's render scale, or
+    /// `render --render-scale`) is drawn onto it: `auto` takes bilinear on a CPU rasteriser (half
+    /// the cost of Catmull-Rom there, for a FLIP about 0.001 worse; see the README) and
+    /// Catmull-Rom on a GPU
+    #[arg(long, value_enum, default_value_t = UpscaleFilter::Auto)]
+    pub upscale: UpscaleFilter,
 }
 
 impl ViewOptions {
@@ -114,6 +120,7 @@ impl ViewOptions {
             },
             wireframe: self.wireframe,
             depth_prepass: !self.no_depth_prepass,
+            upscale: self.upscale,
             sun: self.sun,
             patch_cells: self.patch_cells,
         })

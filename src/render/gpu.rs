@@ -3,6 +3,8 @@
 
 use std::sync::{Arc, Mutex, PoisonError};
 
+use crate::settings::UpscaleFilter;
+
 /// No adapter could be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
@@ -295,6 +297,20 @@ impl Gpu {
             crate::terrain::pyramid::CPU_RASTERISER_PATCH_CELLS
         } else {
             crate::terrain::pyramid::DEFAULT_PATCH_CELLS
+        }
+    }
+
+    /// The upscale filter for this adapter, where the user leaves it to us: bilinear on a CPU
+    /// rasteriser, which pays per texel fetched (Catmull-Rom's five taps cost 18–29 ms at 1280×720
+    /// on lavapipe, bilinear 9–13, for a FLIP against full resolution about 0.001 worse: README,
+    /// "Frame budget"), Catmull-Rom on a GPU, where either costs next to nothing.
+    pub fn upscale_filter(&self, asked: UpscaleFilter) -> UpscaleFilter {
+        match asked {
+            UpscaleFilter::Auto if self.adapter.get_info().device_type == wgpu::DeviceType::Cpu => {
+                UpscaleFilter::Bilinear
+            }
+            UpscaleFilter::Auto => UpscaleFilter::CatmullRom,
+            other => other,
         }
     }
 

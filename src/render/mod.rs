@@ -88,6 +88,9 @@ struct FramePlan {
     drawn_in_prepare: bool,
     /// Meter the frame's luminance after the composite.
     meter: bool,
+    /// The upscale's filter (the adapter's, for `Auto`), where the frame is drawn below its
+    /// target's size.
+    upscale: crate::settings::UpscaleFilter,
 }
 
 /// Everything the static layer's pixels depend on. The layer is kept while this equals the key it
@@ -334,6 +337,7 @@ impl Renderer {
             clear: static_key.clear,
             drawn_in_prepare: false,
             meter: options.meter_exposure,
+            upscale: gpu.upscale_filter(options.upscale),
         };
         if self.plan.meter && self.exposure_meter.is_none() {
             self.exposure_meter = Some(exposure_meter::ExposureMeter::new(gpu));
@@ -449,8 +453,12 @@ impl Renderer {
             Some(scaled) => {
                 self.composite
                     .record(encoder, scaled, source, self.timer.writes(Pass::Composite));
-                self.upscale
-                    .record(encoder, target, self.timer.writes(Pass::Upscale));
+                self.upscale.record(
+                    encoder,
+                    target,
+                    self.plan.upscale,
+                    self.timer.writes(Pass::Upscale),
+                );
             }
             None => {
                 self.composite

@@ -3,7 +3,7 @@
 
 use super::gpu::Gpu;
 use super::terrain_pass::{TerrainDebugView, TextureTooLarge};
-use crate::settings::{AoSettings, Lighting};
+use crate::settings::{AoSettings, Lighting, UpscaleFilter};
 
 /// Per-frame render options.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -28,6 +28,8 @@ pub struct RenderOptions {
     /// chose a render scale below 1): the frame is drawn at the viewport and upscaled onto the
     /// target. `None`: the target is the viewport's size.
     pub output_size: Option<(u32, u32)>,
+    /// The filter of that upscale.
+    pub upscale: UpscaleFilter,
     /// The eye's adaptation, multiplying the final colour after lighting (the viewer's; `render`,
     /// `bench` and `sweep` keep 1: a fixed exposure, the scene's `Lighting::exposure`).
     pub eye_exposure: f32,
@@ -47,6 +49,7 @@ impl Default for RenderOptions {
             stitch_seams: true,
             depth_prepass: true,
             output_size: None,
+            upscale: UpscaleFilter::Auto,
             eye_exposure: 1.0,
             meter_exposure: false,
         }

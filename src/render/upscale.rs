@@ -1,11 +1,13 @@
 //! Render scale: when the target is larger than the frame's viewport (the viewer's frame budget drew
 //! it smaller), the composite goes into an intermediate texture of the viewport's size, and this
-//! pass draws it onto the target with a five-tap Catmull-Rom filter (`shaders/upscale.wgsl`).
+//! pass draws it onto the target, bilinear or with a five-tap Catmull-Rom filter
+//! (`shaders/upscale.wgsl`; [`super::gpu::Gpu::upscale_filter`] chooses for `auto`).
 
 use super::gpu::Gpu;
 use super::{shaders, RenderOptions};
 use crate::camera::Camera;
 use crate::frame_budget::BudgetChoice;
+use crate::settings::UpscaleFilter;
 use crate::visibility::Techniques;
 
 /// The camera, techniques and options that draw a frame for a target of `camera`'s viewport at
@@ -26,7 +28,8 @@ pub fn at_render_scale(
 }
 
 pub struct UpscalePass {
-    pipeline: wgpu::RenderPipeline,
+    catmull_rom: wgpu::RenderPipeline,
+    bilinear: wgpu::RenderPipeline,
     sampler: wgpu::Sampler,
     format: wgpu::TextureFormat,
     /// The intermediate at the size it was made for, and its bind group.
@@ -36,7 +39,8 @@ pub struct UpscalePass {
 struct Source {
     size: (u32, u32),
     view: wgpu::TextureView,
-    bind_group: wgpu::BindGroup,
+    /// For the bilinear and the Catmull-Rom pipeline.
+    bind_groups: [wgpu::BindGroup; 2],
 }
 
 impl UpscalePass {
@@ -44,7 +48,13 @@ impl UpscalePass {
     pub fn new(gpu: &Gpu, format: wgpu::TextureFormat) -> Self {
         let module = shaders::UPSCALE.module(&gpu.device);
         Self {
-            pipeline: super::fullscreen_pipeline(&gpu.device, &module, "fs_upscale", format),
+            catmull_rom: super::fullscreen_pipeline(&gpu.device, &module, "fs_upscale", format),
+            bilinear: super::fullscreen_pipeline(
+                &gpu.device,
+                &module,
+                "fs_upscale_bilinear",
+                format,
+            ),
             sampler: gpu.device.create_sampler(&wgpu::SamplerDescriptor {
                 label: Some("UpscalePass::sampler"),
                 mag_filter: wgpu::FilterMode::Linear,
@@ -71,24 +81,28 @@ impl UpscalePass {
             &[],
         );
         let view = texture.create_view(&Default::default());
-        let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("UpscalePass::bind_group"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry {
-                    binding: 0,
-                    resource: wgpu::BindingResource::TextureView(&view),
-                },
-                wgpu::BindGroupEntry {
-                    binding: 1,
-                    resource: wgpu::BindingResource::Sampler(&self.sampler),
-                },
-            ],
-        });
+        // Each pipeline's layout is its own (derived from its entry point): a bind group each.
+        let bind_group = |pipeline: &wgpu::RenderPipeline| {
+            gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("UpscalePass::bind_group"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &[
+                    wgpu::BindGroupEntry {
+                        binding: 0,
+                        resource: wgpu::BindingResource::TextureView(&view),
+                    },
+                    wgpu::BindGroupEntry {
+                        binding: 1,
+                        resource: wgpu::BindingResource::Sampler(&self.sampler),
+                    },
+                ],
+            })
+        };
+        let bind_groups = [bind_group(&self.bilinear), bind_group(&self.catmull_rom)];
         self.source = Some(Source {
             size,
             view,
-            bind_group,
+            bind_groups,
         });
     }
 
@@ -102,19 +116,27 @@ impl UpscalePass {
         self.source = None;
     }
 
-    /// Records the upscale of the intermediate onto `target`.
+    /// Records the upscale of the intermediate onto `target` with `filter` (not `Auto`: the
+    /// adapter's choice is made by the caller).
     pub fn record(
         &self,
         encoder: &mut wgpu::CommandEncoder,
         target: &wgpu::TextureView,
+        filter: UpscaleFilter,
         timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) {
         let Some(source) = &self.source else {
             return;
         };
         let mut pass = super::fullscreen_pass(encoder, "upscale", target, timestamp_writes);
-        pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &source.bind_group, &[]);
+        let (pipeline, bind_group) = match filter {
+            UpscaleFilter::Bilinear => (&self.bilinear, &source.bind_groups[0]),
+            UpscaleFilter::CatmullRom | UpscaleFilter::Auto => {
+                (&self.catmull_rom, &source.bind_groups[1])
+            }
+        };
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, bind_group, &[]);
         pass.draw(0..3, 0..1);
     }
 }
