@@ -14,8 +14,25 @@ use crate::render::{RenderOptions, RenderStats};
 use crate::visibility::{DrawList, Techniques};
 
 /// How long the panel's numbers stand before they are read again (twice a second, as a stats
-/// display's numbers can be read).
+/// display's numbers can be read)...
 const PANEL_REFRESH: std::time::Duration = std::time::Duration::from_millis(500);
+
+/// ...and at least this many frames: each new set of numbers redraws the panel, which costs egui's
+/// pass over the panel's pixels (about 25 ms on lavapipe), so at 4 fps a twice-a-second refresh
+/// made every other frame pay it.
+const PANEL_REFRESH_FRAMES: f64 = 4.0;
+
+/// How long the panel's numbers stand when frames take `frame_ms`.
+fn panel_refresh(frame_ms: f64) -> std::time::Duration {
+    let ms = if frame_ms.is_nan() {
+        0.0
+    } else {
+        frame_ms.clamp(0.0, 60e3)
+    };
+    PANEL_REFRESH.max(std::time::Duration::from_secs_f64(
+        PANEL_REFRESH_FRAMES * ms / 1e3,
+    ))
+}
 
 /// What this frame draws with: the budget's choice applied to the user's camera and settings.
 struct Planned {
@@ -207,7 +224,7 @@ impl Viewer {
         }
     }
 
-    /// The panel's numbers: kept for [`PANEL_REFRESH`] while the switches, the notices and the
+    /// The panel's numbers: kept for [`panel_refresh`] while the switches, the notices and the
     /// occlusion-buffer images stay as they were, else made anew.
     fn panel_info(
         &mut self,
@@ -217,7 +234,8 @@ impl Viewer {
     ) -> OverlayInfo {
         let notices = self.notices.current(Instant::now());
         if let Some((at, controls, info)) = &self.panel {
-            let fresh = at.elapsed() < PANEL_REFRESH
+            let frame_ms = self.clock.rate().map_or(0.0, |r| r.last_ms);
+            let fresh = at.elapsed() < panel_refresh(frame_ms)
                 && *controls == self.controls
                 && info.notices == notices
                 && !self.controls.show_buffers;
@@ -387,5 +405,22 @@ impl Viewer {
             budget.map_or(self.techniques.tau_px, |b| b.choice.tau_px),
             if self.techniques.lod { "" } else { ", LOD off" },
         ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_panel_refreshes_twice_a_second_or_every_fourth_frame_whichever_is_rarer() {
+        assert_eq!(panel_refresh(16.7), PANEL_REFRESH);
+        assert_eq!(panel_refresh(0.0), PANEL_REFRESH);
+        assert_eq!(panel_refresh(250.0), std::time::Duration::from_secs(1));
+        assert_eq!(panel_refresh(f64::NAN), PANEL_REFRESH);
+        assert_eq!(
+            panel_refresh(f64::INFINITY),
+            std::time::Duration::from_secs(240)
+        );
     }
 }
