@@ -14,6 +14,7 @@ use crate::render::overlay::{headless_input, OverlayControls, OverlayInfo, Overl
 use crate::render::upscale::at_render_scale;
 use crate::render::{RenderOptions, RenderStats};
 use crate::scene::{Scene, WorldSource};
+use crate::settings::UpscaleFilter;
 use crate::terrain::tiles::stream::StreamBudget;
 use crate::view_settings::ViewSettings;
 use crate::visibility::{DrawList, Techniques, Visibility, VisibilityStats};
@@ -117,12 +118,18 @@ pub fn run_render(config: &RenderConfig) -> Result<()> {
     if config.debug_occlusion {
         write_debug_views(&visibility, &camera, &config.out, config.overwrite)?;
     }
+    // Drawn smaller and upscaled only where the scaled viewport is smaller (0.999 rounds back).
+    let upscaled = options
+        .output_size
+        .filter(|size| *size != camera.viewport_px)
+        .map(|_| gpu.upscale_filter(options.upscale));
     print_summary(
         config,
         &gpu,
         &draw_list.stats,
         &result.stats,
         &scene.warnings,
+        upscaled,
     );
     Ok(())
 }
@@ -283,6 +290,7 @@ fn print_summary(
     v: &VisibilityStats,
     stats: &RenderStats,
     warnings: &[String],
+    upscaled: Option<UpscaleFilter>,
 ) {
     let warned = match warnings.len() {
         0 => String::new(),
@@ -299,15 +307,11 @@ fn print_summary(
         config.out.display(),
         config.size.0,
         config.size.1,
-        if config.render_scale < 1.0 {
-            format!(
-                " (drawn at render scale {}, upscaled {})",
-                config.render_scale,
-                gpu.upscale_filter(config.view.upscale).name()
-            )
-        } else {
-            String::new()
-        },
+        upscaled.map_or(String::new(), |filter| format!(
+            " (drawn at render scale {}, upscaled {})",
+            config.render_scale,
+            filter.name()
+        )),
         config.view.techniques.name(),
         v.stages.describe(),
         v.terrain_nodes,

@@ -95,7 +95,7 @@ impl Viewer {
         // Shown by the overlay when they arrive (a few frames late): never waits for the GPU.
         if let Some(times) = state.renderer.poll_pass_times(&state.gpu) {
             self.pass_times = times;
-            self.times.pass_ms.push(times);
+            self.times.pass_ms.add(&times);
             if let Some(ms) = times.get(crate::render::timing::Pass::Overlay) {
                 self.times.overlay_gpu_ms.push(ms);
             }

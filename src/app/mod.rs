@@ -91,7 +91,8 @@ pub struct Viewer {
     /// When freed memory goes back to the system.
     trim: trim::TrimAfterHeavy,
     /// The panel's numbers as last shown, when, and with which switches: refreshed twice a second
-    /// (or at once when a switch or a notice changes), so the kept panel is not redrawn every frame.
+    /// or every fourth frame, whichever is rarer (`frame::panel_refresh`; at once when a switch or a
+    /// notice changes), so the kept panel is not redrawn every frame.
     panel: Option<(
         Instant,
         OverlayControls,

@@ -1,7 +1,7 @@
-//! Frame-time statistics of a viewer run (frame time, overlay CPU and GPU time), printed at exit so
-//! the overlay's cost can be measured.
+//! Frame-time statistics of a viewer run (frame time, overlay CPU and GPU time, each pass's mean GPU
+//! time), printed at exit so the overlay's cost, and where a flight's frame goes, can be measured.
 
-use crate::render::timing::{Pass, PassTimes};
+use crate::render::timing::{Pass, PassTimes, TimingSource};
 
 /// Frame-time statistics of a run, printed when the viewer closes.
 #[derive(Debug, Default)]
@@ -9,8 +9,8 @@ pub(super) struct RunTimes {
     pub frame_ms: Vec<f32>,
     pub overlay_cpu_ms: Vec<f64>,
     pub overlay_gpu_ms: Vec<f64>,
-    /// Each frame's GPU times per pass, as they arrived (a few frames late).
-    pub pass_ms: Vec<PassTimes>,
+    /// The frames' GPU times per pass, as they arrived (a few frames late).
+    pub pass_ms: PassMeans,
     pub skipped_minimised: u64,
     /// Times the device or surface was lost and opened again.
     pub gpu_reopened: u64,
@@ -51,38 +51,64 @@ impl RunTimes {
             },
             self.skipped_minimised,
             self.gpu_reopened,
-        ) + &self.pass_means()
+        ) + &self.pass_ms.report()
+    }
+}
+
+/// Each pass's summed GPU time over the timed frames (the first [`RunTimes::WARM_UP`] left out),
+/// and the frames it ran in: a run's means without keeping every frame.
+#[derive(Debug, Default)]
+pub(super) struct PassMeans {
+    arrived: usize,
+    frames: u64,
+    sums: [f64; Pass::ALL.len()],
+    ran: [u64; Pass::ALL.len()],
+}
+
+impl PassMeans {
+    /// Adds a frame's times; only timestamps count (an adapter without them reports none).
+    pub fn add(&mut self, times: &PassTimes) {
+        if times.source != TimingSource::Timestamps {
+            return;
+        }
+        self.arrived += 1;
+        if self.arrived <= RunTimes::WARM_UP {
+            return;
+        }
+        self.frames += 1;
+        for (pass, ms) in times.ran() {
+            let slot = pass.slot() as usize;
+            self.sums[slot] += ms;
+            self.ran[slot] += 1;
+        }
     }
 
-    /// Each pass's mean GPU time over the frames whose times arrived (first ones left out), and
-    /// the share of frames it ran in: where a flight's frame goes.
-    fn pass_means(&self) -> String {
-        let frames = &self.pass_ms[Self::WARM_UP.min(self.pass_ms.len())..];
-        if frames.is_empty() {
+    /// `\nGPU ms per frame, mean over N timed frames: …`: each pass's mean per frame (over every
+    /// timed frame, so a pass that ran in some says in how many), or nothing without timed frames.
+    fn report(&self) -> String {
+        if self.frames == 0 {
             return String::new();
         }
-        let mut parts = Vec::new();
+        let frames = self.frames as f64;
         let mut total = 0.0;
-        for pass in Pass::ALL {
-            let ran: Vec<f64> = frames.iter().filter_map(|t| t.get(pass)).collect();
-            if ran.is_empty() {
-                continue;
-            }
-            let per_frame = ran.iter().sum::<f64>() / frames.len() as f64;
-            total += per_frame;
-            parts.push(format!(
-                "{} {per_frame:.2}{}",
-                pass.name(),
-                if ran.len() < frames.len() {
-                    format!(" (in {} %)", 100 * ran.len() / frames.len())
+        let parts: Vec<String> = Pass::ALL
+            .iter()
+            .filter(|p| self.ran[p.slot() as usize] > 0)
+            .map(|pass| {
+                let slot = pass.slot() as usize;
+                let per_frame = self.sums[slot] / frames;
+                total += per_frame;
+                let share = if self.ran[slot] < self.frames {
+                    format!(" (in {} %)", 100 * self.ran[slot] / self.frames)
                 } else {
                     String::new()
-                }
-            ));
-        }
+                };
+                format!("{} {per_frame:.2}{share}", pass.name())
+            })
+            .collect();
         format!(
             "\nGPU ms per frame, mean over {} timed frames: {} (total {total:.1})",
-            frames.len(),
+            self.frames,
             parts.join(", ")
         )
     }
@@ -98,7 +124,7 @@ mod tests {
             frame_ms: vec![900.0, 800.0, 10.0, 20.0, 30.0, 40.0, 50.0],
             overlay_cpu_ms: vec![9.0, 9.0, 1.0, 1.0, 1.0, 1.0, 1.0],
             overlay_gpu_ms: vec![2.0, 4.0],
-            pass_ms: Vec::new(),
+            pass_ms: PassMeans::default(),
             skipped_minimised: 3,
             gpu_reopened: 1,
         };
@@ -124,20 +150,24 @@ mod tests {
     #[test]
     fn pass_means_are_per_timed_frame_and_say_how_often_a_pass_ran() {
         let frame = |shadow: Option<f64>, upscale: f64| {
-            let mut t = PassTimes::default();
+            let mut t = PassTimes {
+                source: TimingSource::Timestamps,
+                ..Default::default()
+            };
             t.ms[Pass::Shadow.slot() as usize] = shadow;
             t.ms[Pass::Upscale.slot() as usize] = Some(upscale);
             t
         };
-        let times = RunTimes {
-            pass_ms: vec![
-                frame(Some(500.0), 99.0), // warm-up, left out
-                frame(Some(500.0), 99.0),
-                frame(Some(8.0), 2.0),
-                frame(None, 4.0),
-            ],
-            ..Default::default()
-        };
+        let mut times = RunTimes::default();
+        for t in [
+            frame(Some(500.0), 99.0), // warm-up, left out
+            frame(Some(500.0), 99.0),
+            frame(Some(8.0), 2.0),
+            PassTimes::default(), // not timed (an adapter without timestamps): not counted
+            frame(None, 4.0),
+        ] {
+            times.pass_ms.add(&t);
+        }
         let text = times.report();
         for needle in [
             "mean over 2 timed frames",

@@ -81,9 +81,9 @@ pub struct ViewOptions {
     #[arg(long)]
     pub no_depth_prepass: bool,
     /// How a frame drawn below the window's size (the frame budget's render scale, or
-    /// `render --render-scale`) is drawn onto it: `auto` takes bilinear on a CPU rasteriser (half
-    /// the cost of Catmull-Rom there, for a FLIP about 0.001 worse; see the README) and
-    /// Catmull-Rom on a GPU
+    /// `render --render-scale`) is drawn onto it: `auto` takes bilinear on a CPU rasteriser (about
+    /// half the cost of Catmull-Rom there, for a FLIP 0.0012–0.0019 worse against full
+    /// resolution; see the README's "Frame budget") and Catmull-Rom on a GPU.
     #[arg(long, value_enum, default_value_t = UpscaleFilter::Auto)]
     pub upscale: UpscaleFilter,
 }

@@ -293,22 +293,26 @@ impl Gpu {
     /// triangles up for next to nothing and pays per instance, so there 32 keeps the node count and
     /// the CPU's selection small.
     pub fn terrain_patch_cells(&self) -> u32 {
-        if self.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+        if self.is_cpu_rasteriser() {
             crate::terrain::pyramid::CPU_RASTERISER_PATCH_CELLS
         } else {
             crate::terrain::pyramid::DEFAULT_PATCH_CELLS
         }
     }
 
+    /// A CPU rasteriser (lavapipe, llvmpipe, SwiftShader): it pays for every triangle set up and
+    /// every texel fetched, where a GPU pays next to nothing for either.
+    pub fn is_cpu_rasteriser(&self) -> bool {
+        self.adapter.get_info().device_type == wgpu::DeviceType::Cpu
+    }
+
     /// The upscale filter for this adapter, where the user leaves it to us: bilinear on a CPU
-    /// rasteriser, which pays per texel fetched (Catmull-Rom's five taps cost 18–29 ms at 1280×720
-    /// on lavapipe, bilinear 9–13, for a FLIP against full resolution about 0.001 worse: README,
-    /// "Frame budget"), Catmull-Rom on a GPU, where either costs next to nothing.
+    /// rasteriser, where Catmull-Rom's five taps cost about twice one bilinear tap for a picture
+    /// little closer to full resolution (README, "Frame budget": the times and FLIP measured),
+    /// Catmull-Rom on a GPU, where either costs next to nothing.
     pub fn upscale_filter(&self, asked: UpscaleFilter) -> UpscaleFilter {
         match asked {
-            UpscaleFilter::Auto if self.adapter.get_info().device_type == wgpu::DeviceType::Cpu => {
-                UpscaleFilter::Bilinear
-            }
+            UpscaleFilter::Auto if self.is_cpu_rasteriser() => UpscaleFilter::Bilinear,
             UpscaleFilter::Auto => UpscaleFilter::CatmullRom,
             other => other,
         }

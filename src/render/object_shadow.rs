@@ -256,12 +256,11 @@ impl ShadowCasterPass {
                         data.extend(instance_rows(&batch, camera));
                         match batch.cluster {
                             None => stats.casters += batch.instances.len() as u32,
-                            Some(_) => in_parts.extend(
-                                batch
-                                    .instances
-                                    .iter()
-                                    .map(|d| d.position_m.to_array().map(f64::to_bits)),
-                            ),
+                            Some(_) => {
+                                in_parts.extend(batch.instances.iter().map(|d| {
+                                    (batch.model, d.position_m.to_array().map(f64::to_bits))
+                                }))
+                            }
                         }
                         draws.push(CasterDraw {
                             cluster: batch.cluster,

@@ -40,7 +40,8 @@ struct Source {
     size: (u32, u32),
     view: wgpu::TextureView,
     /// For the bilinear and the Catmull-Rom pipeline.
-    bind_groups: [wgpu::BindGroup; 2],
+    bilinear: wgpu::BindGroup,
+    catmull_rom: wgpu::BindGroup,
 }
 
 impl UpscalePass {
@@ -98,11 +99,12 @@ impl UpscalePass {
                 ],
             })
         };
-        let bind_groups = [bind_group(&self.bilinear), bind_group(&self.catmull_rom)];
+        let (bilinear, catmull_rom) = (bind_group(&self.bilinear), bind_group(&self.catmull_rom));
         self.source = Some(Source {
             size,
             view,
-            bind_groups,
+            bilinear,
+            catmull_rom,
         });
     }
 
@@ -130,9 +132,9 @@ impl UpscalePass {
         };
         let mut pass = super::fullscreen_pass(encoder, "upscale", target, timestamp_writes);
         let (pipeline, bind_group) = match filter {
-            UpscaleFilter::Bilinear => (&self.bilinear, &source.bind_groups[0]),
+            UpscaleFilter::Bilinear => (&self.bilinear, &source.bilinear),
             UpscaleFilter::CatmullRom | UpscaleFilter::Auto => {
-                (&self.catmull_rom, &source.bind_groups[1])
+                (&self.catmull_rom, &source.catmull_rom)
             }
         };
         pass.set_pipeline(pipeline);

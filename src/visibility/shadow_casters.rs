@@ -4,7 +4,8 @@
 //!
 //! Under an orthographic sun a caster darkens only the texels its bounding sphere projects onto, so
 //! a caster is kept for a rectangle exactly when its light-plane disc touches it — wherever the
-//! camera is, whatever it looks at. Its level depends on the cascade alone: the coarsest whose
+//! camera is, whatever it looks at — and of a clustered level only the clusters whose light-plane
+//! rectangles touch it are drawn (the others have no fragment there). Its level depends on the cascade alone: the coarsest whose
 //! error is within the shadow filter's footprint ([`super::shadow::FILTER_TEXELS`] texels), so a
 //! texel drawn now equals one drawn from any other view. Movers cast none (they would force a
 //! redraw every frame, and with it the static layer).
@@ -119,16 +120,29 @@ struct Caster {
     radius_m: f64,
     /// Mesh level per cascade.
     levels: [u32; CASCADES],
-    /// Per cascade, the light-plane rectangle of each non-empty cluster of that level (empty for
-    /// an unclustered level): a band of new texels draws only the clusters that reach it.
-    clusters: [Vec<ClusterRect>; CASCADES],
+    /// For each clustered level among `levels` (once per level), the light-plane rectangle of each
+    /// non-empty cluster: a band of new texels draws only the clusters that reach it.
+    cluster_rects: Vec<(u32, Vec<ClusterRect>)>,
 }
 
-/// A cluster's light-plane rectangle (metres), around its placed box's corners.
+/// A cluster's light-plane rectangle around its placed box's corners: metres from the caster's
+/// `centre_m`, in f32 (a forest of 100,000 trees keeps 64 of these a tree), widened by
+/// [`RECT_SLACK_M`] so that rounding to f32 cannot narrow it.
 struct ClusterRect {
     cluster: u8,
-    lo_m: DVec2,
-    hi_m: DVec2,
+    lo: [f32; 2],
+    hi: [f32; 2],
+}
+
+/// Far more than f32's rounding of an offset of a few tens of metres (micrometres), far less than
+/// a texel's margin ([`LightFrame::rect_texels`]).
+const RECT_SLACK_M: f64 = 1e-3;
+
+impl ClusterRect {
+    fn texels(&self, frame: &LightFrame, cascade: usize, centre_m: DVec2) -> TexelRect {
+        let at = |o: [f32; 2]| centre_m + DVec2::new(f64::from(o[0]), f64::from(o[1]));
+        frame.rect_texels(cascade, at(self.lo), at(self.hi))
+    }
 }
 
 /// The scene's static casters in the light plane of one sun.
@@ -222,10 +236,14 @@ impl CasterIndex {
         for i in found {
             let c = &self.casters[i as usize];
             let level = c.levels[cascade];
-            let clusters = &c.clusters[cascade];
+            let clusters = c
+                .cluster_rects
+                .iter()
+                .find(|(l, _)| *l == level)
+                .map_or(&[][..], |(_, rects)| rects.as_slice());
             let touching: Vec<u8> = clusters
                 .iter()
-                .filter(|k| frame.rect_texels(cascade, k.lo_m, k.hi_m).overlaps(&rect))
+                .filter(|k| k.texels(frame, cascade, c.centre_m).overlaps(&rect))
                 .map(|k| k.cluster)
                 .collect();
             if clusters.is_empty() || touching.len() == clusters.len() {
@@ -281,9 +299,15 @@ fn caster(
     let scale = f64::from(instance.scale);
     let levels = footprints.map(|f| model.chain.choose_level((scale / f) as f32, 1.0) as u32);
     let placement = Placement::new(instance.position_m, instance.yaw_rad, instance.scale);
-    let clusters = levels.map(|level| {
+    let centre_m = frame.plane_m(instance.sphere_centre_m);
+    let offset = |p: DVec2| [p.x as f32, p.y as f32];
+    let mut cluster_rects: Vec<(u32, Vec<ClusterRect>)> = Vec::new();
+    for level in levels {
         let clusters = model.level_clusters.get(level as usize);
-        clusters
+        if clusters.is_none_or(Vec::is_empty) || cluster_rects.iter().any(|(l, _)| *l == level) {
+            continue;
+        }
+        let rects = clusters
             .into_iter()
             .flatten()
             .enumerate()
@@ -293,12 +317,13 @@ fn caster(
                 let (lo_m, hi_m) = frame.box_plane_m(lo, hi);
                 ClusterRect {
                     cluster: index as u8,
-                    lo_m,
-                    hi_m,
+                    lo: offset(lo_m - centre_m - DVec2::splat(RECT_SLACK_M)),
+                    hi: offset(hi_m - centre_m + DVec2::splat(RECT_SLACK_M)),
                 }
             })
-            .collect()
-    });
+            .collect();
+        cluster_rects.push((level, rects));
+    }
     Caster {
         model: instance.model,
         draw: InstanceDraw {
@@ -307,10 +332,10 @@ fn caster(
             scale: instance.scale,
             fade: [0.0, 1.0],
         },
-        centre_m: frame.plane_m(instance.sphere_centre_m),
+        centre_m,
         radius_m: f64::from(instance.sphere_radius_m),
         levels,
-        clusters,
+        cluster_rects,
     }
 }
 
@@ -407,61 +432,73 @@ mod tests {
         let clusters = &model.level_clusters[0];
         assert_eq!(clusters.len(), crate::mesh::clusters::CLUSTERS, "clustered");
         let index = CasterIndex::build(&objects, &frame);
-        let cascade = 0;
-        let t = texel_m(cascade);
-        let centre = (frame.plane_m(DVec3::new(150.0, 0.0, 150.0)) / t).as_ivec2();
-        let rect = TexelRect {
-            min: centre,
-            max: centre + IVec2::new(4, 400),
-        };
-        let batches = index.in_rect(&frame, cascade, rect);
-        let key = |p: DVec3| p.to_array().map(f64::to_bits);
-        let drawn = |tree: &Instance, k: usize| {
-            batches.iter().any(|b| {
-                (b.cluster.is_none() || b.cluster == Some(k as u8))
-                    && b.instances
-                        .iter()
-                        .any(|d| key(d.position_m) == key(tree.position_m))
-            })
-        };
         let mesh = &model.chain.levels[0].mesh;
-        let (mut reaching, mut left_out) = (0, 0);
-        for tree in &objects.trees {
-            let turn = glam::Quat::from_rotation_y(tree.yaw_rad);
-            let place = |i: u32| {
-                let v = Vec3::from_array(mesh.vertices[i as usize].position);
-                frame.plane_m(tree.position_m + (turn * (v * tree.scale)).as_dvec3())
+        for cascade in 0..CASCADES {
+            let t = texel_m(cascade);
+            let centre = (frame.plane_m(DVec3::new(150.0, 0.0, 150.0)) / t).as_ivec2();
+            let rect = TexelRect {
+                min: centre,
+                max: centre + IVec2::new(4, 400),
             };
-            for (k, cluster) in clusters.iter().enumerate() {
-                let first = cluster.first_index as usize;
-                let indices = &mesh.indices[first..first + cluster.index_count as usize];
-                let reaches = indices.chunks(3).any(|tri| {
-                    let p: Vec<DVec2> = tri.iter().map(|&i| place(i)).collect();
-                    let lo = p[0].min(p[1]).min(p[2]) / t;
-                    let hi = p[0].max(p[1]).max(p[2]) / t;
-                    let texels = TexelRect {
-                        min: lo.floor().as_ivec2(),
-                        max: hi.floor().as_ivec2() + IVec2::ONE,
-                    };
-                    texels.overlaps(&rect)
-                });
-                match (reaches, drawn(tree, k)) {
-                    (true, false) => panic!("cluster {k} reaches the rect and was left out"),
-                    (true, true) => reaching += 1,
-                    (false, false) if cluster.index_count > 0 => left_out += 1,
-                    _ => {}
+            let batches = index.in_rect(&frame, cascade, rect);
+            let key = |p: DVec3| p.to_array().map(f64::to_bits);
+            let drawn = |tree: &Instance, k: usize| {
+                batches.iter().any(|b| {
+                    (b.cluster.is_none() || b.cluster == Some(k as u8))
+                        && b.instances
+                            .iter()
+                            .any(|d| key(d.position_m) == key(tree.position_m))
+                })
+            };
+            // Only trees whose disc touches the rect count: the others were never candidates.
+            let (mut reaching, mut left_out) = (0, 0);
+            for tree in objects.trees.iter().filter(|tree| {
+                let centre = frame.plane_m(tree.sphere_centre_m);
+                frame
+                    .disc_texels(cascade, centre, f64::from(tree.sphere_radius_m))
+                    .overlaps(&rect)
+            }) {
+                let turn = glam::Quat::from_rotation_y(tree.yaw_rad);
+                let place = |i: u32| {
+                    let v = Vec3::from_array(mesh.vertices[i as usize].position);
+                    frame.plane_m(tree.position_m + (turn * (v * tree.scale)).as_dvec3())
+                };
+                for (k, cluster) in clusters.iter().enumerate() {
+                    let first = cluster.first_index as usize;
+                    let indices = &mesh.indices[first..first + cluster.index_count as usize];
+                    let reaches = indices.chunks(3).any(|tri| {
+                        let p: Vec<DVec2> = tri.iter().map(|&i| place(i)).collect();
+                        let lo = p[0].min(p[1]).min(p[2]) / t;
+                        let hi = p[0].max(p[1]).max(p[2]) / t;
+                        let texels = TexelRect {
+                            min: lo.floor().as_ivec2(),
+                            max: hi.floor().as_ivec2() + IVec2::ONE,
+                        };
+                        texels.overlaps(&rect)
+                    });
+                    match (reaches, drawn(tree, k)) {
+                        (true, false) => {
+                            panic!("cascade {cascade}: cluster {k} reaches the rect, left out")
+                        }
+                        (true, true) => reaching += 1,
+                        (false, false) if cluster.index_count > 0 => left_out += 1,
+                        _ => {}
+                    }
                 }
             }
+            assert!(
+                reaching > 0,
+                "cascade {cascade}: the rect crosses some trees"
+            );
+            assert!(
+                left_out > 0,
+                "cascade {cascade}: clusters of trees over the rect that cannot reach it are not drawn"
+            );
+            assert!(
+                batches.iter().any(|b| b.cluster.is_some()),
+                "cascade {cascade}: some tree is drawn in parts"
+            );
         }
-        assert!(reaching > 0, "the rect crosses some trees");
-        assert!(
-            left_out > 0,
-            "clusters that cannot reach the rect are not drawn"
-        );
-        assert!(
-            batches.iter().any(|b| b.cluster.is_some()),
-            "some tree is drawn in parts"
-        );
     }
 
     #[test]
