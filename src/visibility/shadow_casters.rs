@@ -5,8 +5,8 @@
 //! Under an orthographic sun a caster darkens only the texels its bounding sphere projects onto, so
 //! a caster is kept for a rectangle exactly when its light-plane disc touches it — wherever the
 //! camera is, whatever it looks at — and of a clustered level only the clusters whose light-plane
-//! rectangles touch it are drawn (the others have no fragment there). Its level depends on the cascade alone: the coarsest whose
-//! error is within the shadow filter's footprint ([`super::shadow::FILTER_TEXELS`] texels), so a
+//! rectangles touch it are drawn (the others have no fragment there). Its level depends on the
+//! cascade alone: the coarsest whose error is within the shadow filter's footprint ([`super::shadow::FILTER_TEXELS`] texels), so a
 //! texel drawn now equals one drawn from any other view. Movers cast none (they would force a
 //! redraw every frame, and with it the static layer).
 
@@ -18,6 +18,7 @@ use glam::{DVec2, DVec3, IVec2, Vec3};
 
 use super::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use super::shadow::{texel_m, LightFrame, TexelRect, CASCADES, FILTER_TEXELS};
+use crate::mesh::clusters::{ClusterMask, CLUSTERS};
 use crate::scene::instance::{Instance, Placement};
 use crate::scene::Objects;
 use crate::terrain::heightmap::Heightmap;
@@ -241,23 +242,19 @@ impl CasterIndex {
                 .iter()
                 .find(|(l, _)| *l == level)
                 .map_or(&[][..], |(_, rects)| rects.as_slice());
-            let touching: Vec<u8> = clusters
+            let touching: ClusterMask = clusters
                 .iter()
                 .filter(|k| k.texels(frame, cascade, c.centre_m).overlaps(&rect))
-                .map(|k| k.cluster)
-                .collect();
-            if clusters.is_empty() || touching.len() == clusters.len() {
+                .fold(0, |mask, k| mask | 1 << k.cluster);
+            let whole = clusters.is_empty() || touching.count_ones() as usize == clusters.len();
+            let parts = (0..CLUSTERS as u8)
+                .filter(|k| !whole && touching & 1 << k != 0)
+                .map(Some);
+            for part in std::iter::once(None).filter(|_| whole).chain(parts) {
                 groups
-                    .entry((c.model, level, None))
+                    .entry((c.model, level, part))
                     .or_default()
                     .push(c.draw);
-            } else {
-                for k in touching {
-                    groups
-                        .entry((c.model, level, Some(k)))
-                        .or_default()
-                        .push(c.draw);
-                }
             }
         }
         groups
