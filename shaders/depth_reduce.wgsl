@@ -15,6 +15,27 @@ fn vs_fullscreen(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f
     return vec4<f32>(uv * 2.0 - 1.0, 0.0, 1.0);
 }
 
+// A partial reduction's cells: CELL_TEXELS × CELL_TEXELS texels of the target each (the last row
+// and column reach past it), 6 vertices a cell, row by row from the top. Their edges lie on
+// texel edges, so a texel is drawn exactly when its cell is. Matches `CELL_TEXELS` in
+// depth_reduce.rs.
+const CELL_TEXELS: u32 = 8u;
+
+@vertex
+fn vs_cells(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f32> {
+    // The target is the depth's size in 4 × 4 blocks, rounded up.
+    let target_size = (textureDimensions(depth_texture) + vec2<u32>(3u)) / 4u;
+    let across = (target_size.x + CELL_TEXELS - 1u) / CELL_TEXELS;
+    let cell = index / 6u;
+    var corners = array<vec2<u32>, 6>(
+        vec2<u32>(0u, 0u), vec2<u32>(1u, 0u), vec2<u32>(0u, 1u),
+        vec2<u32>(0u, 1u), vec2<u32>(1u, 0u), vec2<u32>(1u, 1u),
+    );
+    let texel = (vec2<u32>(cell % across, cell / across) + corners[index % 6u]) * CELL_TEXELS;
+    let ndc = vec2<f32>(texel) / vec2<f32>(target_size) * 2.0 - 1.0;
+    return vec4<f32>(ndc.x, -ndc.y, 0.0, 1.0);
+}
+
 // The target is R32Uint holding the float's bits: exact, and renderable on GL, where R32Float
 // is not.
 fn depth_bits(depth: f32) -> vec4<u32> {

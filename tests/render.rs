@@ -675,3 +675,57 @@ fn the_gpus_depth_reduction_is_the_cpus_exactly_at_odd_sizes() {
         assert_eq!(differing, 0, "{size:?}: texels the GPU reduced otherwise");
     }
 }
+
+#[test]
+fn the_final_depth_reduced_only_where_the_second_pass_drew_is_the_whole_reduction() {
+    use heritage_lod::scene::{bundled_scene_path, load_scene};
+    use heritage_lod::visibility::frame_depth::reduce;
+    use heritage_lod::visibility::Visibility;
+    let gpu = gpu();
+    let scene = load_scene(&bundled_scene_path("dense-forest")).unwrap();
+    let path = scene.camera_path.as_ref().unwrap();
+    let techniques = Techniques::parse("lod+occlusion", 1.0).unwrap();
+    let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+    let mut visibility = Visibility::default();
+    // A flight at 30 fps through the stand, at a size not divisible by the 32-pixel cells.
+    let size = (300, 170);
+    let start = path.keys[0].t_s + path.duration_s() * 0.3;
+    let (mut partial, mut shares) = (0, Vec::new());
+    for step in 0..8 {
+        let t = start + f64::from(step) / 30.0;
+        let camera = path.camera_at(t, size);
+        let list = visibility.build_for_scene(&scene, &camera, &techniques, t);
+        let (_, stats) = headless
+            .render_image(
+                &gpu,
+                &scene.terrain,
+                &camera,
+                &list,
+                &RenderOptions::default(),
+            )
+            .unwrap();
+        let full = headless.renderer.read_static_depth(&gpu).unwrap().unwrap();
+        let (seen, on_gpu) = headless
+            .renderer
+            .take_seen_and_final_depth(&gpu, &list)
+            .unwrap();
+        visibility.remember_seen(Some(seen));
+        let share = stats.frame_depth.unwrap().final_reduced_share;
+        shares.push(share);
+        let on_cpu = reduce(full, 2);
+        let differing = on_cpu
+            .image
+            .depth
+            .iter()
+            .zip(&on_gpu.image.depth)
+            .filter(|(a, b)| a.to_bits() != b.to_bits())
+            .count();
+        assert_eq!(
+            differing, 0,
+            "step {step} (share reduced {share}): stale texels"
+        );
+        partial += usize::from(share > 0.0 && share < 1.0);
+    }
+    // The first frame has no seen set (everything but the ground waits), so reduces all.
+    assert!(partial >= 4, "frames reduced in part: {shares:?}");
+}

@@ -19,6 +19,8 @@ pub struct DepthReducer {
     /// Pyramid levels reduced: [`REDUCED_LEVELS`], or 0 for a copy.
     levels: u32,
     pipeline: wgpu::RenderPipeline,
+    /// Over the cells of [`changed_cells`] only, onto the last reduction (none for a copy).
+    update_pipeline: Option<wgpu::RenderPipeline>,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     target: Option<ReducedTarget>,
@@ -49,7 +51,8 @@ impl DepthReducer {
             entries: &[
                 wgpu::BindGroupLayoutEntry {
                     binding: 0,
-                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    // The vertex stage of a partial reduction reads its size.
+                    visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
                     ty: wgpu::BindingType::Texture {
                         sample_type: wgpu::TextureSampleType::Float { filterable: false },
                         view_dimension: wgpu::TextureViewDimension::D2,
@@ -71,27 +74,11 @@ impl DepthReducer {
             immediate_size: 0,
         });
         let module = DEPTH_REDUCE.module(device);
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("depth reduce"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &module,
-                entry_point: Some("vs_fullscreen"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            primitive: Default::default(),
-            depth_stencil: None,
-            multisample: Default::default(),
-            fragment: Some(wgpu::FragmentState {
-                module: &module,
-                entry_point: Some(if levels == 0 { "fs_copy" } else { "fs_reduce" }),
-                compilation_options: Default::default(),
-                targets: &[Some(REDUCED_FORMAT.into())],
-            }),
-            multiview_mask: None,
-            cache: None,
-        });
+        let fragment = if levels == 0 { "fs_copy" } else { "fs_reduce" };
+        let pipeline =
+            reduce_pipeline(device, &pipeline_layout, &module, "vs_fullscreen", fragment);
+        let update_pipeline = (levels > 0)
+            .then(|| reduce_pipeline(device, &pipeline_layout, &module, "vs_cells", "fs_reduce"));
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("depth reduce"),
             ..Default::default()
@@ -99,6 +86,7 @@ impl DepthReducer {
         Self {
             levels,
             pipeline,
+            update_pipeline,
             layout,
             sampler,
             target: None,
@@ -120,22 +108,27 @@ impl DepthReducer {
         screen: (u32, u32),
     ) -> Result<ReducedDepth, WaitError> {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
-        let pending = self.record(gpu, &mut encoder, depth, screen, None);
+        let pending = self.record(gpu, &mut encoder, (depth, screen), None, None);
         let submission = gpu.queue.submit([encoder.finish()]);
         pending.map();
         pending.read(gpu, submission)
     }
 
-    /// Records the reduction of `depth` and its copy to the CPU into `encoder` (behind the passes
-    /// that draw it); read it with [`PendingReducedDepth::read`] once the encoder is submitted.
+    /// Records the reduction of `depth` (`screen`-sized) and its copy to the CPU into `encoder`
+    /// (behind the passes that draw it); read it with [`PendingReducedDepth::read`] once the
+    /// encoder is submitted. With `changed`, the target still holds the last reduction of this
+    /// same depth, and only the pixels in those rectangles (`[x0, y0, x1, y1]`, inclusive) were
+    /// drawn since: only the cells of the target under them are reduced again (all of it when the
+    /// target is new).
     pub fn record(
         &mut self,
         gpu: &Gpu,
         encoder: &mut wgpu::CommandEncoder,
-        depth: &wgpu::TextureView,
-        screen: (u32, u32),
+        (depth, screen): (&wgpu::TextureView, (u32, u32)),
+        changed: Option<&[[u32; 4]]>,
         timestamps: Option<wgpu::RenderPassTimestampWrites<'_>>,
     ) -> PendingReducedDepth {
+        let kept = matches!(&self.target, Some(t) if t.screen == screen);
         let target = match &mut self.target {
             Some(t) if t.screen == screen => t,
             slot => slot.insert(ReducedTarget::new(
@@ -146,18 +139,46 @@ impl DepthReducer {
                 self.levels,
             )),
         };
-        {
+        let size = (target.texture.width(), target.texture.height());
+        let update = changed.filter(|_| kept).zip(self.update_pipeline.as_ref());
+        let texels_reduced = if let Some((changed, pipeline)) = update {
+            let cells = changed_cells(changed, size);
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("depth reduce, update"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &target.view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: timestamps,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, &target.bind_group, &[]);
+            for range in &cells.ranges {
+                pass.draw(range.clone(), 0..1);
+            }
+            cells.texels
+        } else {
             let mut pass =
                 super::fullscreen_pass(encoder, "depth reduce", &target.view, timestamps);
             pass.set_pipeline(&self.pipeline);
             pass.set_bind_group(0, &target.bind_group, &[]);
             pass.draw(0..3, 0..1);
-        }
+            u64::from(size.0) * u64::from(size.1)
+        };
         PendingReducedDepth {
             copy: TextureReadback::record(gpu, encoder, &target.texture, 4),
-            size: (target.texture.width(), target.texture.height()),
+            size,
             level: self.levels,
             screen,
+            texels_reduced,
             depth_error: if gpu.depth_is_precise() {
                 0.0
             } else {
@@ -167,16 +188,103 @@ impl DepthReducer {
     }
 }
 
+fn reduce_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    module: &wgpu::ShaderModule,
+    vertex: &str,
+    fragment: &str,
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("depth reduce"),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some(vertex),
+            compilation_options: Default::default(),
+            buffers: &[],
+        },
+        primitive: Default::default(),
+        depth_stencil: None,
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module,
+            entry_point: Some(fragment),
+            compilation_options: Default::default(),
+            targets: &[Some(REDUCED_FORMAT.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// Texels per side of the cells a partial reduction draws (`CELL_TEXELS` in depth_reduce.wgsl):
+/// 32 × 32 pixels at 4 × 4 a texel.
+const CELL_TEXELS: u32 = 8;
+
+/// The cells of a partial reduction: vertex ranges (6 a cell, row by row, a run of cells one
+/// range) and the texels they hold.
+struct Cells {
+    ranges: Vec<std::ops::Range<u32>>,
+    texels: u64,
+}
+
+/// The cells of a `target`-sized reduction (4 × 4 pixels a texel) under any pixel of `pixels`.
+fn changed_cells(pixels: &[[u32; 4]], target: (u32, u32)) -> Cells {
+    let across = target.0.div_ceil(CELL_TEXELS);
+    let down = target.1.div_ceil(CELL_TEXELS);
+    let cell = |p: u32, cells: u32| ((p >> REDUCED_LEVELS) / CELL_TEXELS).min(cells - 1);
+    let mut on = vec![false; (across * down) as usize];
+    for &[x0, y0, x1, y1] in pixels {
+        for y in cell(y0, down)..=cell(y1, down) {
+            let row = (y * across) as usize;
+            on[row + cell(x0, across) as usize..=row + cell(x1, across) as usize].fill(true);
+        }
+    }
+    let mut cells = Cells {
+        ranges: Vec::new(),
+        texels: 0,
+    };
+    for y in 0..down {
+        let row = &on[(y * across) as usize..((y + 1) * across) as usize];
+        let mut x = 0;
+        while x < across {
+            if !row[x as usize] {
+                x += 1;
+                continue;
+            }
+            let start = x;
+            while x < across && row[x as usize] {
+                x += 1;
+            }
+            cells
+                .ranges
+                .push((y * across + start) * 6..(y * across + x) * 6);
+            let width = (x * CELL_TEXELS).min(target.0) - start * CELL_TEXELS;
+            let height = ((y + 1) * CELL_TEXELS).min(target.1) - y * CELL_TEXELS;
+            cells.texels += u64::from(width) * u64::from(height);
+        }
+    }
+    cells
+}
+
 /// A reduced depth recorded into an encoder, on its way to the CPU.
 pub struct PendingReducedDepth {
     copy: TextureReadback,
     size: (u32, u32),
     level: u32,
     screen: (u32, u32),
+    /// Texels the GPU reduced (all of them unless it updated only changed cells).
+    texels_reduced: u64,
     depth_error: f32,
 }
 
 impl PendingReducedDepth {
+    /// The share of the target the GPU reduced (1 for a whole reduction).
+    pub fn share_reduced(&self) -> f32 {
+        (self.texels_reduced as f64 / (f64::from(self.size.0) * f64::from(self.size.1))) as f32
+    }
+
     /// Asks for the copy to be mapped; call once after the encoder holding it is submitted.
     pub fn map(&self) {
         self.copy.map();
@@ -249,5 +357,27 @@ impl ReducedTarget {
             view,
             bind_group,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cells_under_a_rectangle_hold_its_texels_and_count_them() {
+        // 1280 × 720: a 320 × 180 target, 40 × 23 cells of 8 × 8 texels (the last row 4 high).
+        let target = (320, 180);
+        // Pixels 40..=70 across (texels 10..=17: cells 1..=2), 0..=0 down (cell 0).
+        let cells = changed_cells(&[[40, 0, 70, 0]], target);
+        assert_eq!(cells.ranges, vec![6..18]);
+        assert_eq!(cells.texels, 2 * 64);
+        // The bottom row's cells are 4 texels high; the whole screen is every texel once.
+        let cells = changed_cells(&[[0, 716, 31, 719]], target);
+        assert_eq!((cells.ranges.len(), cells.texels), (1, 8 * 4));
+        let all = changed_cells(&[[0, 0, 1279, 719], [5, 5, 9, 9]], target);
+        assert_eq!(all.texels, 320 * 180);
+        assert_eq!(all.ranges.len(), 23, "one run a row");
+        assert!(changed_cells(&[], target).ranges.is_empty());
     }
 }

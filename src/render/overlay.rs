@@ -157,7 +157,7 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             v.culled_by_portals(),
             v.culled_by_occlusion(),
             info.frame_depth.map_or(String::new(), |f| format!(
-                ", {} of {} trees, {} clusters and {} of {} terrain nodes by the frame's depth ({} trees and {} nodes first; read-back {:.1} ms, test {:.1} ms)",
+                ", {} of {} trees, {} clusters and {} of {} terrain nodes by the frame's depth ({} trees and {} nodes first; read-back {:.1} ms, test {:.1} ms; final depth reduced over {:.0} %)",
                 f.culled,
                 f.tested,
                 f.culled_clusters,
@@ -166,7 +166,8 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
                 f.first_pass,
                 f.nodes_first_pass,
                 f.readback_ms,
-                f.test_ms
+                f.test_ms,
+                f.final_reduced_share * 100.0
             ))
         ),
         format!(

@@ -148,6 +148,7 @@ impl Renderer {
     ) {
         let (depth, readback_ms) =
             self.draw_and_read_depth(gpu, |r, e| r.record_first_pass(e, false));
+        let tested = depth.is_some();
         let mut outcome = match (depth, &self.mesh) {
             (Some(depth), mesh) => frame_depth::test_deferred(
                 depth,
@@ -178,7 +179,22 @@ impl Renderer {
             .prepare_late(gpu, &outcome.node_survivors, &outcome.node_pixels, size);
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         self.record_second_pass(&mut encoder);
-        let final_depth = self.record_depth_reduction(gpu, &mut encoder, Pass::DepthReduce);
+        // The reduction still holds the first pass's depth: only where the second pass drew can
+        // the final depth differ (untested, anything may have been drawn anywhere).
+        let changed: Vec<[u32; 4]> = [&outcome.node_pixels, &outcome.tree_pixels]
+            .into_iter()
+            .flatten()
+            .copied()
+            .collect();
+        let final_depth = self.record_depth_reduction(
+            gpu,
+            &mut encoder,
+            Pass::DepthReduce,
+            tested.then_some(&changed[..]),
+        );
+        if let Some(depth) = &final_depth {
+            outcome.stats.final_reduced_share = depth.share_reduced();
+        }
         let submission = gpu.queue.submit([encoder.finish()]);
         self.final_depth.pending = final_depth.map(|depth| {
             depth.map();
@@ -195,11 +211,32 @@ impl Renderer {
     /// Waits for the GPU to have drawn the second pass, not the rest of the frame: call it once
     /// the frame is submitted. Reading and testing are counted in the next frame's step.
     pub fn take_seen(&mut self, gpu: &Gpu, draw_list: &DrawList) -> Option<Seen> {
+        self.take_seen_keeping(gpu, draw_list, false)
+            .map(|(seen, _)| seen)
+    }
+
+    /// [`Renderer::take_seen`], and a copy of the final depth as reduced for it (tests).
+    pub fn take_seen_and_final_depth(
+        &mut self,
+        gpu: &Gpu,
+        draw_list: &DrawList,
+    ) -> Option<(Seen, ReducedDepth)> {
+        let (seen, depth) = self.take_seen_keeping(gpu, draw_list, true)?;
+        Some((seen, depth?))
+    }
+
+    fn take_seen_keeping(
+        &mut self,
+        gpu: &Gpu,
+        draw_list: &DrawList,
+        keep_depth: bool,
+    ) -> Option<(Seen, Option<ReducedDepth>)> {
         let (depth, submission, camera) = self.final_depth.pending.take()?;
         // The GPU's drawing, untimed here (the reduction is timed on the GPU).
         gpu.wait_for(submission.clone()).ok()?;
         let started = std::time::Instant::now();
         let depth = depth.read(gpu, submission).ok()?;
+        let kept = keep_depth.then(|| depth.clone());
         let tested = std::time::Instant::now();
         let (survivors, node_survivors) =
             self.frame_depth.as_ref().map_or((&[][..], &[][..]), |o| {
@@ -213,7 +250,7 @@ impl Renderer {
         );
         let ms = |from: std::time::Instant, to: std::time::Instant| (to - from).as_secs_f64() * 1e3;
         self.final_depth.cost_ms = (ms(started, tested), ms(tested, std::time::Instant::now()));
-        Some(seen)
+        Some((seen, kept))
     }
 
     /// Brings the object shadow cache to where a flight at `camera` would have left it (untimed):
@@ -275,7 +312,7 @@ impl Renderer {
     ) -> (Option<ReducedDepth>, f64) {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         record(self, &mut encoder);
-        let reduced = self.record_depth_reduction(gpu, &mut encoder, Pass::DepthReduceFirst);
+        let reduced = self.record_depth_reduction(gpu, &mut encoder, Pass::DepthReduceFirst, None);
         let submission = gpu.queue.submit([encoder.finish()]);
         let Some(reduced) = reduced else {
             return (None, 0.0);
@@ -288,12 +325,14 @@ impl Renderer {
     }
 
     /// Records the static layer's depth reduced and copied for the CPU into `encoder`, timed as
-    /// `pass`; `None` before the layers exist.
+    /// `pass`, only where `changed` since the last reduction if given
+    /// ([`DepthReducer::record`]); `None` before the layers exist.
     fn record_depth_reduction(
         &mut self,
         gpu: &Gpu,
         encoder: &mut wgpu::CommandEncoder,
         pass: Pass,
+        changed: Option<&[[u32; 4]]>,
     ) -> Option<PendingReducedDepth> {
         let layers = self.layers.as_ref()?;
         let reducer = self
@@ -303,8 +342,8 @@ impl Renderer {
         Some(reducer.record(
             gpu,
             encoder,
-            &layers.static_layer.depth_view,
-            layers.size,
+            (&layers.static_layer.depth_view, layers.size),
+            changed,
             timestamps,
         ))
     }

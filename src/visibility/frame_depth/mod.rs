@@ -11,12 +11,14 @@
 //! decides how much the second pass saves. A tree is tested in parts too, its clusters
 //! ([`crate::mesh::clusters`]): one seen through a gap draws only what the gap shows (`trees`).
 
-use glam::{DVec3, Mat4, Vec4};
+use glam::DVec3;
 
 use crate::camera::Camera;
 
+mod projection;
 mod terrain_nodes;
 mod trees;
+pub use projection::ScreenProjection;
 pub use terrain_nodes::{NodeBox, SeenNodes, TerrainDeferral};
 pub use trees::{
     add_whole_draws, all_deferred, seen_in, test_deferred, FrameDepthOutcome, FrameDepthStats, Seen,
@@ -80,13 +82,11 @@ impl DepthTest {
         self.pyramid.hides(&self.view, min_m, max_m)
     }
 
-    /// The pixels `[x0, y0, x1, y1]` (inclusive) the box may cover: the whole screen where it
-    /// reaches the near plane (or, never for a drawn box, lies off the screen).
-    fn pixels(&self, min_m: DVec3, max_m: DVec3) -> [u32; 4] {
+    /// The pixels `[x0, y0, x1, y1]` (inclusive) of the screen where anything inside the box may
+    /// be drawn; `None` where it cannot show on the screen at all.
+    fn pixels(&self, min_m: DVec3, max_m: DVec3) -> Option<[u32; 4]> {
         let (width, height) = self.pyramid.screen;
-        self.view
-            .rect(min_m, max_m, width, height)
-            .map_or([0, 0, width - 1, height - 1], |r| [r.x0, r.y0, r.x1, r.y1])
+        self.view.drawn_pixels(min_m, max_m, width, height)
     }
 }
 
@@ -165,101 +165,6 @@ impl FarthestDepthPyramid {
     }
 }
 
-/// Corner `i`'s sign along each box axis: bit 0 of `i` for x, bit 1 for y, bit 2 for z.
-const CORNER_SIGNS: [[f32; 8]; 3] = [
-    [-1.0, 1.0, -1.0, 1.0, -1.0, 1.0, -1.0, 1.0],
-    [-1.0, -1.0, 1.0, 1.0, -1.0, -1.0, 1.0, 1.0],
-    [-1.0, -1.0, -1.0, -1.0, 1.0, 1.0, 1.0, 1.0],
-];
-
-/// One clip component at a box's eight corners, from its value at the centre and each half-axis's.
-fn corners(centre: f32, axes: [f32; 3]) -> [f32; 8] {
-    let mut out = [0.0; 8];
-    for (i, v) in out.iter_mut().enumerate() {
-        *v = centre
-            + axes[0] * CORNER_SIGNS[0][i]
-            + axes[1] * CORNER_SIGNS[1][i]
-            + axes[2] * CORNER_SIGNS[2][i];
-    }
-    out
-}
-
-/// A camera's projection of world boxes onto the screen, made once for a whole set of tests (the
-/// matrix costs more than a box).
-pub struct ScreenProjection {
-    clip_from_rel: Mat4,
-    eye_m: DVec3,
-    near_m: f32,
-}
-
-impl ScreenProjection {
-    pub fn new(camera: &Camera) -> Self {
-        Self {
-            clip_from_rel: camera.clip_from_world_rel(),
-            eye_m: camera.position_m,
-            near_m: camera.near_m,
-        }
-    }
-
-    /// The box's pixels on a `width` × `height` screen, or `None` where it reaches the near plane
-    /// or lies off the screen.
-    fn rect(
-        &self,
-        box_min_m: DVec3,
-        box_max_m: DVec3,
-        width: u32,
-        height: u32,
-    ) -> Option<ScreenRect> {
-        // Corner = centre ± half along each axis, so its clip position is the centre's plus or
-        // minus each axis's column: three columns instead of eight products. Each clip component
-        // of the eight corners in an array of its own, which the compiler turns into SIMD.
-        let centre = ((box_min_m + box_max_m) * 0.5 - self.eye_m).as_vec3();
-        let half = ((box_max_m - box_min_m) * 0.5).as_vec3();
-        let m = self.clip_from_rel;
-        let base = m * centre.extend(1.0);
-        let axes: [Vec4; 3] = [m.x_axis * half.x, m.y_axis * half.y, m.z_axis * half.z];
-        let component = |c: usize| corners(base[c], [axes[0][c], axes[1][c], axes[2][c]]);
-        let w = component(3);
-        if w.iter().any(|&w| w <= self.near_m) {
-            return None; // reaches the near plane: its projection is unbounded
-        }
-        let (cx, cy, cz) = (component(0), component(1), component(2));
-        let (mut x_lo, mut y_lo) = (f32::INFINITY, f32::INFINITY);
-        let (mut x_hi, mut y_hi) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
-        let mut nearest = 0.0f32;
-        for i in 0..8 {
-            let x = (cx[i] / w[i] * 0.5 + 0.5) * width as f32;
-            let y = (0.5 - cy[i] / w[i] * 0.5) * height as f32;
-            x_lo = x_lo.min(x);
-            x_hi = x_hi.max(x);
-            y_lo = y_lo.min(y);
-            y_hi = y_hi.max(y);
-            nearest = nearest.max(cz[i] / w[i]);
-        }
-        let clamp = |v: f32, size: u32| v.clamp(0.0, (size - 1) as f32) as u32;
-        if x_hi < 0.0 || y_hi < 0.0 || x_lo >= width as f32 || y_lo >= height as f32 {
-            return None; // off the image: nothing to test against (the frustum keeps these out)
-        }
-        Some(ScreenRect {
-            x0: clamp(x_lo.floor() - 1.0, width),
-            y0: clamp(y_lo.floor() - 1.0, height),
-            x1: clamp(x_hi.ceil() + 1.0, width),
-            y1: clamp(y_hi.ceil() + 1.0, height),
-            nearest_depth: nearest,
-        })
-    }
-}
-
-/// A box's pixels (inclusive, clamped to the image, a pixel wider on each side than its projected
-/// corners) and its nearest reversed-Z depth.
-struct ScreenRect {
-    x0: u32,
-    y0: u32,
-    x1: u32,
-    y1: u32,
-    nearest_depth: f32,
-}
-
 /// `image` reduced `levels` times on the CPU: what the GPU's reduction computes (tests compare them).
 pub fn reduce(image: DepthImage, levels: u32) -> ReducedDepth {
     let screen = (image.width, image.height);
@@ -297,7 +202,7 @@ fn halve(image: &DepthImage) -> DepthImage {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use glam::{DVec3, Vec4Swizzles};
+    use glam::DVec3;
 
     pub(super) fn camera() -> Camera {
         // At the origin looking north (−z), 90° field of view.
@@ -373,63 +278,6 @@ mod tests {
         });
         let (lo, hi) = cube(-23.0, 2.0);
         assert!(near_wall.hides(&ScreenProjection::new(&c), lo, hi));
-    }
-
-    #[test]
-    fn a_box_projects_onto_the_rectangle_of_its_turned_corners() {
-        let mut c = camera();
-        c.position_m = DVec3::new(1200.0, 35.0, -800.0);
-        c.yaw_rad = 0.7;
-        c.pitch_rad = -0.2;
-        let view = ScreenProjection::new(&c);
-        let m = c.clip_from_world_rel();
-        let mut rng = crate::rng::Rng::new(99);
-        let mut next = || rng.range_f64(0.0, 1.0);
-        let mut compared = 0;
-        for i in 0..500 {
-            // Boxes of 0.5–40 m from a few metres to 2 km ahead of the camera.
-            let reach = if i % 2 == 0 { 30.0 } else { 2000.0 };
-            let ahead = c.forward().as_dvec3() * (5.0 + next() * reach);
-            let offset = DVec3::new(next(), next(), next()) * 40.0 - 20.0;
-            let centre = c.position_m + ahead + offset;
-            let half = DVec3::new(next(), next(), next()) * 20.0 + 0.25;
-            let (lo, hi) = (centre - half, centre + half);
-            let Some(rect) = view.rect(lo, hi, 64, 64) else {
-                continue;
-            };
-            // Each corner projected on its own.
-            let (mut x0, mut y0) = (f32::MAX, f32::MAX);
-            let (mut x1, mut y1, mut near) = (f32::MIN, f32::MIN, 0.0f32);
-            for k in 0..8 {
-                let pick = |bit: usize, a: f64, b: f64| if k & bit == 0 { a } else { b };
-                let corner = DVec3::new(
-                    pick(1, lo.x, hi.x),
-                    pick(2, lo.y, hi.y),
-                    pick(4, lo.z, hi.z),
-                );
-                let clip = m * (corner - c.position_m).as_vec3().extend(1.0);
-                let ndc = clip.xyz() / clip.w;
-                let (x, y) = ((ndc.x * 0.5 + 0.5) * 64.0, (0.5 - ndc.y * 0.5) * 64.0);
-                (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
-                near = near.max(ndc.z);
-            }
-            let clamp = |v: f32| v.clamp(0.0, 63.0) as u32;
-            // The rectangle is a pixel wider than the corners on each side: it must hold theirs.
-            assert!(
-                rect.x0 <= clamp(x0.floor()) && rect.x1 >= clamp(x1.ceil()),
-                "{lo} {hi}"
-            );
-            assert!(
-                rect.y0 <= clamp(y0.floor()) && rect.y1 >= clamp(y1.ceil()),
-                "{lo} {hi}"
-            );
-            assert!(
-                (rect.nearest_depth - near).abs() <= near * 1e-5,
-                "{lo} {hi}"
-            );
-            compared += 1;
-        }
-        assert!(compared > 100, "{compared} boxes on screen");
     }
 
     #[test]

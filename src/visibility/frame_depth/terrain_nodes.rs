@@ -156,7 +156,7 @@ pub(super) fn surviving_nodes(test: &DepthTest, deferred: &[NodeBox]) -> (Vec<No
 pub(super) fn node_pixels(test: &DepthTest, nodes: &[NodeBox]) -> Vec<[u32; 4]> {
     nodes
         .iter()
-        .map(|n| test.pixels(n.min_m, n.max_m))
+        .filter_map(|n| test.pixels(n.min_m, n.max_m))
         .collect()
 }
 

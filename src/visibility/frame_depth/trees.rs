@@ -30,6 +30,9 @@ pub struct FrameDepthOutcome {
     /// The pixels each survivor may cover, `[x0, y0, x1, y1]` inclusive (empty: the whole
     /// screen): where the second pass shades its nodes.
     pub node_pixels: Vec<[u32; 4]>,
+    /// The pixels each tree or cluster drawn second may cover, as `node_pixels`: with them, where
+    /// the second pass can change the depth.
+    pub tree_pixels: Vec<[u32; 4]>,
     pub stats: FrameDepthStats,
 }
 
@@ -60,6 +63,9 @@ pub struct FrameDepthStats {
     /// nodes against the first pass's depth and the drawn ones against the final depth (the frame
     /// before's, as above), milliseconds.
     pub test_ms: f64,
+    /// The share of the final depth's reduction the GPU redrew: only where the second pass drew
+    /// (1: all of it).
+    pub final_reduced_share: f32,
 }
 
 /// Every cluster set for a tree drawn whole, unclustered.
@@ -279,7 +285,17 @@ pub fn test_deferred(
         if !tree.clusters.is_empty() && kept.is_empty() {
             continue;
         }
-        index.add_draws(&mut batches, tree, drawn_parts(tree, &kept));
+        let parts = drawn_parts(tree, &kept);
+        match parts {
+            None => outcome
+                .tree_pixels
+                .extend(test.pixels(tree.box_min_m, tree.box_max_m)),
+            Some(parts) => {
+                let pixels = parts.iter().filter_map(|c| test.pixels(c.min_m, c.max_m));
+                outcome.tree_pixels.extend(pixels);
+            }
+        }
+        index.add_draws(&mut batches, tree, parts);
         outcome.survivor_boxes.push(DrawnTree {
             tree: tree.tree,
             box_min_m: tree.box_min_m,
