@@ -621,6 +621,19 @@ fn a_benchmark_run_measures_its_minimum_frames_past_the_time_cap_and_no_more() {
     assert_eq!(frames(9), 5, "no more frames than the path has");
 }
 
+/// Texels whose bits differ between two reduced depths of one size.
+fn differing_texels(
+    a: &heritage_lod::visibility::frame_depth::ReducedDepth,
+    b: &heritage_lod::visibility::frame_depth::ReducedDepth,
+) -> usize {
+    let (a, b) = (&a.image.depth, &b.image.depth);
+    assert_eq!(a.len(), b.len());
+    a.iter()
+        .zip(b)
+        .filter(|(x, y)| x.to_bits() != y.to_bits())
+        .count()
+}
+
 #[test]
 fn the_gpus_depth_reduction_is_the_cpus_exactly_at_odd_sizes() {
     use heritage_lod::scene::{bundled_scene_path, load_scene};
@@ -665,13 +678,7 @@ fn the_gpus_depth_reduction_is_the_cpus_exactly_at_odd_sizes() {
             (on_gpu.image.width, on_gpu.image.height),
             (size.0.div_ceil(4), size.1.div_ceil(4))
         );
-        let differing = on_cpu
-            .image
-            .depth
-            .iter()
-            .zip(&on_gpu.image.depth)
-            .filter(|(a, b)| a.to_bits() != b.to_bits())
-            .count();
+        let differing = differing_texels(&on_cpu, &on_gpu);
         assert_eq!(differing, 0, "{size:?}: texels the GPU reduced otherwise");
     }
 }
@@ -713,19 +720,13 @@ fn the_final_depth_reduced_only_where_the_second_pass_drew_is_the_whole_reductio
         let share = stats.frame_depth.unwrap().final_reduced_share;
         shares.push(share);
         let on_cpu = reduce(full, 2);
-        let differing = on_cpu
-            .image
-            .depth
-            .iter()
-            .zip(&on_gpu.image.depth)
-            .filter(|(a, b)| a.to_bits() != b.to_bits())
-            .count();
+        let differing = differing_texels(&on_cpu, &on_gpu);
         assert_eq!(
             differing, 0,
             "step {step} (share reduced {share}): stale texels"
         );
         partial += usize::from(share > 0.0 && share < 1.0);
     }
-    // The first frame has no seen set (everything but the ground waits), so reduces all.
+    // The first frame has no seen set: every tree waits, so its cells cover most of the target.
     assert!(partial >= 4, "frames reduced in part: {shares:?}");
 }

@@ -4,6 +4,7 @@
 //! colour copy, it works where depth textures cannot be copied (GL).
 
 use super::gpu::{Gpu, WaitError};
+use super::grid_runs::{row_runs, run_vertices};
 use super::shaders::DEPTH_REDUCE;
 use super::target::TextureReadback;
 use crate::visibility::frame_depth::{DepthImage, ReducedDepth, IMPRECISE_DEPTH_ERROR};
@@ -75,10 +76,22 @@ impl DepthReducer {
         });
         let module = DEPTH_REDUCE.module(device);
         let fragment = if levels == 0 { "fs_copy" } else { "fs_reduce" };
-        let pipeline =
-            reduce_pipeline(device, &pipeline_layout, &module, "vs_fullscreen", fragment);
-        let update_pipeline = (levels > 0)
-            .then(|| reduce_pipeline(device, &pipeline_layout, &module, "vs_cells", "fs_reduce"));
+        let pipeline = super::fullscreen_pipeline_in(
+            device,
+            ("DepthReducer::pipeline", Some(&pipeline_layout)),
+            &module,
+            ("vs_fullscreen", fragment),
+            REDUCED_FORMAT,
+        );
+        let update_pipeline = (levels > 0).then(|| {
+            super::fullscreen_pipeline_in(
+                device,
+                ("DepthReducer::update_pipeline", Some(&pipeline_layout)),
+                &module,
+                ("vs_cells", "fs_reduce"),
+                REDUCED_FORMAT,
+            )
+        });
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("depth reduce"),
             ..Default::default()
@@ -143,22 +156,8 @@ impl DepthReducer {
         let update = changed.filter(|_| kept).zip(self.update_pipeline.as_ref());
         let texels_reduced = if let Some((changed, pipeline)) = update {
             let cells = changed_cells(changed, size);
-            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("depth reduce, update"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &target.view,
-                    depth_slice: None,
-                    resolve_target: None,
-                    ops: wgpu::Operations {
-                        load: wgpu::LoadOp::Load,
-                        store: wgpu::StoreOp::Store,
-                    },
-                })],
-                depth_stencil_attachment: None,
-                timestamp_writes: timestamps,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
+            let mut pass =
+                super::pass_over(encoder, "depth reduce, update", &target.view, timestamps);
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, &target.bind_group, &[]);
             for range in &cells.ranges {
@@ -188,38 +187,9 @@ impl DepthReducer {
     }
 }
 
-fn reduce_pipeline(
-    device: &wgpu::Device,
-    layout: &wgpu::PipelineLayout,
-    module: &wgpu::ShaderModule,
-    vertex: &str,
-    fragment: &str,
-) -> wgpu::RenderPipeline {
-    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("depth reduce"),
-        layout: Some(layout),
-        vertex: wgpu::VertexState {
-            module,
-            entry_point: Some(vertex),
-            compilation_options: Default::default(),
-            buffers: &[],
-        },
-        primitive: Default::default(),
-        depth_stencil: None,
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module,
-            entry_point: Some(fragment),
-            compilation_options: Default::default(),
-            targets: &[Some(REDUCED_FORMAT.into())],
-        }),
-        multiview_mask: None,
-        cache: None,
-    })
-}
-
 /// Texels per side of the cells a partial reduction draws (`CELL_TEXELS` in depth_reduce.wgsl):
-/// 32 × 32 pixels at 4 × 4 a texel.
+/// 32 × 32 pixels at 4 × 4 a texel. Smaller cells reduce less around each rectangle but cost a
+/// draw a run; the second pass's rectangles are mostly tens to hundreds of pixels wide.
 const CELL_TEXELS: u32 = 8;
 
 /// The cells of a partial reduction: vertex ranges (6 a cell, row by row, a run of cells one
@@ -245,25 +215,12 @@ fn changed_cells(pixels: &[[u32; 4]], target: (u32, u32)) -> Cells {
         ranges: Vec::new(),
         texels: 0,
     };
-    for y in 0..down {
-        let row = &on[(y * across) as usize..((y + 1) * across) as usize];
-        let mut x = 0;
-        while x < across {
-            if !row[x as usize] {
-                x += 1;
-                continue;
-            }
-            let start = x;
-            while x < across && row[x as usize] {
-                x += 1;
-            }
-            cells
-                .ranges
-                .push((y * across + start) * 6..(y * across + x) * 6);
-            let width = (x * CELL_TEXELS).min(target.0) - start * CELL_TEXELS;
-            let height = ((y + 1) * CELL_TEXELS).min(target.1) - y * CELL_TEXELS;
-            cells.texels += u64::from(width) * u64::from(height);
-        }
+    for (y, columns) in row_runs(&on, across) {
+        cells.ranges.push(run_vertices(y, &columns, across));
+        // The last row and column of cells reach past the target.
+        let width = (columns.end * CELL_TEXELS).min(target.0) - columns.start * CELL_TEXELS;
+        let height = ((y + 1) * CELL_TEXELS).min(target.1) - y * CELL_TEXELS;
+        cells.texels += u64::from(width) * u64::from(height);
     }
     cells
 }
@@ -379,5 +336,14 @@ mod tests {
         assert_eq!(all.texels, 320 * 180);
         assert_eq!(all.ranges.len(), 23, "one run a row");
         assert!(changed_cells(&[], target).ranges.is_empty());
+    }
+
+    #[test]
+    fn the_shader_reduces_the_blocks_and_cells_the_cpu_counts() {
+        let code = crate::render::shaders::DEPTH_REDUCE.code;
+        assert!(code.contains(&format!("const CELL_TEXELS: u32 = {CELL_TEXELS}u;")));
+        let block = 1 << REDUCED_LEVELS;
+        assert!(code.contains(&format!("floor(frag.xy) * {block}.0")));
+        assert!(code.contains(&format!("+ vec2<u32>({}u)) / {block}u", block - 1)));
     }
 }

@@ -20,9 +20,22 @@ pub fn fullscreen_pipeline_from(
     entry: &str,
     format: wgpu::TextureFormat,
 ) -> wgpu::RenderPipeline {
+    let entries = (vertex, entry);
+    fullscreen_pipeline_in(device, (entry, None), module, entries, format)
+}
+
+/// [`fullscreen_pipeline_from`] labelled `label`, with `layout` (`None`: derived from the shader)
+/// and the vertex and fragment entry points `entries`.
+pub fn fullscreen_pipeline_in(
+    device: &wgpu::Device,
+    (label, layout): (&str, Option<&wgpu::PipelineLayout>),
+    module: &wgpu::ShaderModule,
+    (vertex, entry): (&str, &str),
+    format: wgpu::TextureFormat,
+) -> wgpu::RenderPipeline {
     device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some(entry),
-        layout: None,
+        label: Some(label),
+        layout,
         vertex: wgpu::VertexState {
             module,
             entry_point: Some(vertex),
@@ -51,6 +64,31 @@ pub fn fullscreen_pass<'e>(
     target: &wgpu::TextureView,
     timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
 ) -> wgpu::RenderPass<'e> {
+    let clear = wgpu::LoadOp::Clear(wgpu::Color::BLACK);
+    colour_pass(encoder, label, (target, clear), timestamp_writes)
+}
+
+/// [`fullscreen_pass`] keeping what the target holds: for passes that draw over part of it.
+pub fn pass_over<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    target: &wgpu::TextureView,
+    timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+) -> wgpu::RenderPass<'e> {
+    colour_pass(
+        encoder,
+        label,
+        (target, wgpu::LoadOp::Load),
+        timestamp_writes,
+    )
+}
+
+fn colour_pass<'e>(
+    encoder: &'e mut wgpu::CommandEncoder,
+    label: &str,
+    (target, load): (&wgpu::TextureView, wgpu::LoadOp<wgpu::Color>),
+    timestamp_writes: Option<wgpu::RenderPassTimestampWrites<'_>>,
+) -> wgpu::RenderPass<'e> {
     encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
         label: Some(label),
         color_attachments: &[Some(wgpu::RenderPassColorAttachment {
@@ -58,7 +96,7 @@ pub fn fullscreen_pass<'e>(
             depth_slice: None,
             resolve_target: None,
             ops: wgpu::Operations {
-                load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                load,
                 store: wgpu::StoreOp::Store,
             },
         })],

@@ -9,6 +9,7 @@ pub mod exposure_meter;
 mod fullscreen;
 pub mod gpu;
 pub mod gpu_data;
+mod grid_runs;
 pub mod headless;
 mod imagery_texture;
 mod impostor_capture;
@@ -58,7 +59,10 @@ use crate::visibility::frame_depth::FrameDepthOutcome;
 use crate::visibility::DrawList;
 use ao_pass::AoPass;
 use composite_pass::CompositePass;
-pub use fullscreen::{fullscreen_pass, fullscreen_pipeline, fullscreen_pipeline_from};
+pub use fullscreen::{
+    fullscreen_pass, fullscreen_pipeline, fullscreen_pipeline_from, fullscreen_pipeline_in,
+    pass_over,
+};
 use gpu::{Gpu, WaitError};
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::FrameLayers;

@@ -146,6 +146,7 @@ impl Renderer {
         draw_list: &DrawList,
         (carried_readback_ms, carried_test_ms): (f64, f64),
     ) {
+        let size = self.layers.as_ref().map_or((1, 1), |l| l.size);
         let (depth, readback_ms) =
             self.draw_and_read_depth(gpu, |r, e| r.record_first_pass(e, false));
         let tested = depth.is_some();
@@ -161,10 +162,11 @@ impl Renderer {
                         .map_or(0, |m| m.draw_triangles(model, level, cluster))
                 },
             ),
-            // No depth to test against: draw every deferred tree and node.
+            // No depth to test against: draw every deferred tree and node, anywhere.
             (None, _) => FrameDepthOutcome {
                 survivors: frame_depth::all_deferred(&draw_list.deferred),
                 node_survivors: draw_list.terrain_deferral.deferred.clone(),
+                node_pixels: vec![[0, 0, size.0 - 1, size.1 - 1]],
                 ..FrameDepthOutcome::default()
             },
         };
@@ -174,7 +176,6 @@ impl Renderer {
         if let Some(mesh) = &mut self.mesh {
             mesh.prepare_late(gpu, camera, &outcome.survivors);
         }
-        let size = self.layers.as_ref().map_or((1, 1), |l| l.size);
         self.terrain
             .prepare_late(gpu, &outcome.node_survivors, &outcome.node_pixels, size);
         let mut encoder = gpu.device.create_command_encoder(&Default::default());

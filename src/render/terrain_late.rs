@@ -13,7 +13,7 @@ pub(super) struct LateNodes {
     all: Vec<NodeInstance>,
     instances: InstanceBuffer<NodeInstance>,
     count: u32,
-    /// The grid cells their shading runs over (`terrain_shade::grid_cells`; empty: all).
+    /// The grid cells their shading runs over (`terrain_shade::grid_cells`; empty: none).
     pub(super) cells: Vec<std::ops::Range<u32>>,
     /// Depth and mark, made the first time nodes are drawn second with deferred shading.
     pub(super) marked_pipeline: Option<wgpu::RenderPipeline>,
@@ -58,7 +58,7 @@ impl LateNodes {
     }
 
     /// Uploads the nodes the frame-depth test left (`survivors`, of this frame's waiting ones),
-    /// which cover `pixels` of a `size` screen (empty: anywhere).
+    /// which cover `pixels` of a `size` screen (and no others).
     pub(super) fn prepare(
         &mut self,
         gpu: &Gpu,

@@ -584,7 +584,7 @@ impl TerrainPass {
         let late = if self.late.count() == 0 {
             0
         } else {
-            1 + shading * self.late.cells.len().max(1) as u32
+            1 + shading * self.late.cells.len() as u32
         };
         first + late
     }

@@ -11,6 +11,7 @@
 
 use super::composite_pass::SKY_GRID;
 use super::gpu::Gpu;
+use super::grid_runs::{row_runs, run_vertices};
 use super::layers::Layer;
 use super::output::Output;
 use super::terrain_program::TerrainProgram;
@@ -27,7 +28,7 @@ pub enum Shading<'c> {
     /// terrain's depth pass before it cleared only the depth).
     Every(wgpu::Color),
     /// The second pass's: the pixels its nodes marked, over what is there, within these cells
-    /// (vertex ranges of the grid, [`grid_cells`]; all of it when empty).
+    /// (vertex ranges of the grid, [`grid_cells`]; none when empty).
     Marked(&'c [std::ops::Range<u32>]),
 }
 
@@ -166,8 +167,8 @@ impl TerrainShade {
         shading: Shading<'_>,
     ) {
         let (clear, cells) = match shading {
-            Shading::Every(clear) => (Some(clear), &[][..]),
-            Shading::Marked(cells) => (None, cells),
+            Shading::Every(clear) => (Some(clear), None),
+            Shading::Marked(cells) => (None, Some(cells)),
         };
         let mut pass = layer.begin_colour_pass(encoder, "terrain shading", clear);
         let (Some(depth), Some(pipeline)) = (
@@ -181,13 +182,13 @@ impl TerrainShade {
             pass.set_bind_group(index as u32, group, &[]);
         }
         pass.set_bind_group(3, depth, &[]);
-        if cells.is_empty() {
-            pass.draw(0..GRID_VERTICES, 0..1);
-        }
         // A pixel's interpolated values come from the one grid triangle over it, drawn or not
         // with its neighbours, so drawing some cells shades their pixels as drawing all would.
-        for range in cells {
-            pass.draw(range.clone(), 0..1);
+        match cells {
+            None => pass.draw(0..GRID_VERTICES, 0..1),
+            Some(cells) => cells
+                .iter()
+                .for_each(|range| pass.draw(range.clone(), 0..1)),
         }
     }
 }
@@ -210,22 +211,10 @@ pub fn grid_cells(rects: &[[u32; 4]], size: (u32, u32)) -> Vec<std::ops::Range<u
             }
         }
     }
-    let mut ranges = Vec::new();
-    for y in 0..down {
-        let mut x = 0;
-        while x < across {
-            if !on[(y * across + x) as usize] {
-                x += 1;
-                continue;
-            }
-            let start = x;
-            while x < across && on[(y * across + x) as usize] {
-                x += 1;
-            }
-            ranges.push((y * across + start) * 6..(y * across + x) * 6);
-        }
-    }
-    ranges
+    row_runs(&on, across)
+        .iter()
+        .map(|(y, columns)| run_vertices(*y, columns, across))
+        .collect()
 }
 
 fn create_pipeline(

@@ -153,12 +153,17 @@ impl FarthestDepthPyramid {
         if box_depth.is_nan() {
             return false; // the comparisons below would call it hidden
         }
+        let (x0, x1) = (rect.x0 >> level, (rect.x1 >> level).min(image.width - 1));
         for y in (rect.y0 >> level)..=(rect.y1 >> level).min(image.height - 1) {
             let row = (y * image.width) as usize;
-            for x in (rect.x0 >> level)..=(rect.x1 >> level).min(image.width - 1) {
-                if box_depth >= image.depth[row + x as usize] {
-                    return false;
-                }
+            let texels = &image.depth[row + x0 as usize..=row + x1 as usize];
+            // A row at a time with no branch per texel (SIMD): a visible box usually shows in its
+            // first row, a hidden one reads every texel anyway.
+            if texels
+                .iter()
+                .fold(false, |shows, &d| shows | (box_depth >= d))
+            {
+                return false;
             }
         }
         true

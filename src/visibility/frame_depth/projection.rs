@@ -61,32 +61,40 @@ impl ScreenProjection {
         let base = m * centre.extend(1.0);
         let axes: [Vec4; 3] = [m.x_axis * half.x, m.y_axis * half.y, m.z_axis * half.z];
         let component = |c: usize| corners(base[c], [axes[0][c], axes[1][c], axes[2][c]]);
-        let w = component(3);
+        let (cx, cy, cz, w) = (component(0), component(1), component(2), component(3));
+        let finite = |v: &[f32; 8]| v.iter().all(|c| c.is_finite());
+        if !(finite(&w) && finite(&cx) && finite(&cy) && finite(&cz)) {
+            return None; // a box out of f32's range (or NaN): never hidden
+        }
         if w.iter().any(|&w| w <= self.near_m) {
             return None; // reaches the near plane: its projection is unbounded
         }
-        let (cx, cy, cz) = (component(0), component(1), component(2));
         let (mut x_lo, mut y_lo) = (f32::INFINITY, f32::INFINITY);
         let (mut x_hi, mut y_hi) = (f32::NEG_INFINITY, f32::NEG_INFINITY);
         let mut nearest = 0.0f32;
+        let (half_width, half_height) = (width as f32 * 0.5, height as f32 * 0.5);
         for i in 0..8 {
-            let x = (cx[i] / w[i] * 0.5 + 0.5) * width as f32;
-            let y = (0.5 - cy[i] / w[i] * 0.5) * height as f32;
-            x_lo = x_lo.min(x);
-            x_hi = x_hi.max(x);
-            y_lo = y_lo.min(y);
-            y_hi = y_hi.max(y);
-            nearest = nearest.max(cz[i] / w[i]);
+            // One division a corner, three products (the comparisons' ±1 pixel and the depth
+            // margin dwarf the last place this moves).
+            let inv_w = 1.0 / w[i];
+            let x = (cx[i] * inv_w + 1.0) * half_width;
+            let y = (1.0 - cy[i] * inv_w) * half_height;
+            // Plain comparisons: the lanes have no NaN (w is checked), so no NaN-aware min.
+            x_lo = if x < x_lo { x } else { x_lo };
+            x_hi = if x > x_hi { x } else { x_hi };
+            y_lo = if y < y_lo { y } else { y_lo };
+            y_hi = if y > y_hi { y } else { y_hi };
+            let depth = cz[i] * inv_w;
+            nearest = if depth > nearest { depth } else { nearest };
         }
-        let clamp = |v: f32, size: u32| v.clamp(0.0, (size - 1) as f32) as u32;
         if x_hi < 0.0 || y_hi < 0.0 || x_lo >= width as f32 || y_lo >= height as f32 {
             return None; // off the image: nothing to test against (the frustum keeps these out)
         }
         Some(ScreenRect {
-            x0: clamp(x_lo.floor() - 1.0, width),
-            y0: clamp(y_lo.floor() - 1.0, height),
-            x1: clamp(x_hi.ceil() + 1.0, width),
-            y1: clamp(y_hi.ceil() + 1.0, height),
+            x0: floor_px(x_lo, width).saturating_sub(1),
+            y0: floor_px(y_lo, height).saturating_sub(1),
+            x1: (ceil_px(x_hi, width) + 1).min(width - 1),
+            y1: (ceil_px(y_hi, height) + 1).min(height - 1),
             nearest_depth: nearest,
         })
     }
@@ -116,8 +124,8 @@ impl ScreenProjection {
             m * (p - self.eye_m).as_vec3().extend(1.0)
         };
         let clip: [Vec4; 8] = std::array::from_fn(corner);
-        if clip.iter().any(|c| c.is_nan()) {
-            return Some([0, 0, width - 1, height - 1]); // a box with no place: anywhere
+        if clip.iter().any(|c| !c.is_finite()) {
+            return Some([0, 0, width - 1, height - 1]); // a box out of f32's range: anywhere
         }
         let cut = self.near_m * 0.5;
         let (mut x_lo, mut y_lo) = (f32::INFINITY, f32::INFINITY);
@@ -143,14 +151,26 @@ impl ScreenProjection {
         if x_hi < 0.0 || y_hi < 0.0 || x_lo >= width as f32 || y_lo >= height as f32 {
             return None;
         }
-        let clamp = |v: f32, size: u32| v.clamp(0.0, (size - 1) as f32) as u32;
         Some([
-            clamp(x_lo.floor() - 1.0, width),
-            clamp(y_lo.floor() - 1.0, height),
-            clamp(x_hi.ceil() + 1.0, width),
-            clamp(y_hi.ceil() + 1.0, height),
+            floor_px(x_lo, width).saturating_sub(1),
+            floor_px(y_lo, height).saturating_sub(1),
+            (ceil_px(x_hi, width) + 1).min(width - 1),
+            (ceil_px(y_hi, height) + 1).min(height - 1),
         ])
     }
+}
+
+/// ⌊v⌋ clamped to `0..size` (`floor` is a library call on baseline x86-64; clamped first, the
+/// truncation is the floor).
+fn floor_px(v: f32, size: u32) -> u32 {
+    v.clamp(0.0, (size - 1) as f32) as u32
+}
+
+/// ⌈v⌉ clamped to `0..size`.
+fn ceil_px(v: f32, size: u32) -> u32 {
+    let clamped = v.clamp(0.0, (size - 1) as f32);
+    let t = clamped as u32;
+    t + u32::from((t as f32) < clamped)
 }
 
 /// A box's pixels (inclusive, clamped to the image, a pixel wider on each side than its projected
@@ -237,15 +257,31 @@ mod tests {
         let mut rng = crate::rng::Rng::new(7);
         let mut next = || rng.range_f64(0.0, 1.0);
         let (mut cut, mut cut_smaller, mut behind) = (0, 0, 0);
-        for _ in 0..400 {
-            // Boxes of 0.2–8 m within 6 m of the eye: many reach behind it.
-            let centre = c.position_m + (DVec3::new(next(), next(), next()) * 2.0 - 1.0) * 6.0;
-            let half = DVec3::new(next(), next(), next()) * 4.0 + 0.1;
+        for i in 0..400 {
+            // Boxes of 0.2–8 m within 6 m of the eye, many reaching behind it, and every other
+            // one of 2–30 cm within 40 cm ahead of it, across the near plane (0.1 m).
+            let (centre, half) = if i % 2 == 0 {
+                let centre = c.position_m + (DVec3::new(next(), next(), next()) * 2.0 - 1.0) * 6.0;
+                (centre, DVec3::new(next(), next(), next()) * 4.0 + 0.1)
+            } else {
+                let ahead = c.forward().as_dvec3() * next() * 0.4;
+                let aside = (DVec3::new(next(), next(), next()) - 0.5) * 0.1;
+                let half = DVec3::new(next(), next(), next()) * 0.14 + 0.01;
+                (c.position_m + ahead + aside, half)
+            };
             let (lo, hi) = (centre - half, centre + half);
             let pixels = view.drawn_pixels(lo, hi, 64, 64);
             let mut in_front = 0;
-            for _ in 0..300 {
-                let p = lo + (hi - lo) * DVec3::new(next(), next(), next());
+            for k in 0..300 {
+                // Every other point on an edge of the box, where a hull that missed a corner or
+                // a crossing of the near plane would show.
+                let mut f = [next(), next(), next()];
+                if k % 2 == 0 {
+                    let axis = k / 2 % 3;
+                    f[axis] = f[axis].round();
+                    f[(axis + 1) % 3] = f[(axis + 1) % 3].round();
+                }
+                let p = lo + (hi - lo) * DVec3::from(f);
                 let clip = m * (p - c.position_m).as_vec3().extend(1.0);
                 if clip.w < c.near_m {
                     continue; // clipped away by the GPU
@@ -280,5 +316,21 @@ mod tests {
             cut > 50 && cut_smaller > 20 && behind > 5,
             "{cut} cut at the near plane ({cut_smaller} to less than the screen), {behind} with nothing in front"
         );
+    }
+
+    #[test]
+    fn pixel_floors_and_ceilings_are_clamped_to_the_screen() {
+        for (v, floor, ceil) in [
+            (-3.5, 0, 0),
+            (0.0, 0, 0),
+            (2.0, 2, 2),
+            (2.25, 2, 3),
+            (63.0, 63, 63),
+            (63.5, 63, 63),
+            (f32::INFINITY, 63, 63),
+            (f32::NEG_INFINITY, 0, 0),
+        ] {
+            assert_eq!((floor_px(v, 64), ceil_px(v, 64)), (floor, ceil), "{v}");
+        }
     }
 }

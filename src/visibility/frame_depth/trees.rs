@@ -27,8 +27,8 @@ pub struct FrameDepthOutcome {
     pub survivor_boxes: Vec<DrawnTree>,
     /// The deferred terrain nodes it could not hide: drawn in the second pass, before its trees.
     pub node_survivors: Vec<NodeBox>,
-    /// The pixels each survivor may cover, `[x0, y0, x1, y1]` inclusive (empty: the whole
-    /// screen): where the second pass shades its nodes.
+    /// The pixels the survivors may cover, `[x0, y0, x1, y1]` inclusive (none for one off the
+    /// screen or behind the eye): where the second pass shades its nodes.
     pub node_pixels: Vec<[u32; 4]>,
     /// The pixels each tree or cluster drawn second may cover, as `node_pixels`: with them, where
     /// the second pass can change the depth.
