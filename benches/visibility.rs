@@ -11,6 +11,9 @@
 //! - `frame/trees_lod+frustum/N`, `frame/trees_lod+occlusion/N`: the visibility stage over N trees at
 //!   constant density on the `forest` terrain (one still view, so `D_static` is reused), for
 //!   sub-linear scaling.
+//! - `frame_depth/box_test_visible`, `frame_depth/box_test_hidden`: the frame-depth test of one
+//!   box (4–12 m, 20–120 m ahead) against a 1280×720 depth reduced by 4 × 4, over 4,096 boxes,
+//!   the depth behind them all (every box visible) or in front of them all (every box hidden).
 
 use criterion::{criterion_group, criterion_main, Bencher, BenchmarkId, Criterion, Throughput};
 use glam::{DVec2, DVec3, Vec2};
@@ -158,5 +161,57 @@ fn frame(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, raster, frame);
+fn frame_depth(c: &mut Criterion) {
+    use heritage_lod::camera::Camera;
+    use heritage_lod::visibility::frame_depth::{
+        reduce, DepthImage, FarthestDepthPyramid, ScreenProjection,
+    };
+    let camera = Camera::new(DVec3::new(0.0, 10.0, 0.0), 0.0, 0.0, (1280, 720));
+    let mut rng = Rng::new(11);
+    let boxes: Vec<(DVec3, DVec3)> = (0..4096)
+        .map(|_| {
+            // On the screen: within 17° of the view axis across and 11° up or down.
+            let ahead = f64::from(rng.range(20.0, 120.0));
+            let centre = DVec3::new(
+                f64::from(rng.range(-0.3, 0.3)) * ahead,
+                10.0 + f64::from(rng.range(-0.2, 0.2)) * ahead,
+                -ahead,
+            );
+            let half = DVec3::splat(f64::from(rng.range(2.0, 6.0)));
+            (centre - half, centre + half)
+        })
+        .collect();
+    let view = ScreenProjection::new(&camera);
+    let mut group = c.benchmark_group("frame_depth");
+    group.throughput(Throughput::Elements(boxes.len() as u64));
+    // Reversed-Z: a surface at distance d has depth near / d.
+    for (name, distance) in [("box_test_visible", 1.0e4f32), ("box_test_hidden", 5.0)] {
+        let depth = DepthImage {
+            width: 1280,
+            height: 720,
+            depth: vec![camera.near_m / distance; 1280 * 720],
+        };
+        let pyramid = FarthestDepthPyramid::new(reduce(depth, 2));
+        let hidden = boxes
+            .iter()
+            .filter(|(lo, hi)| pyramid.hides(&view, *lo, *hi))
+            .count();
+        assert_eq!(
+            hidden == boxes.len(),
+            distance < 10.0,
+            "{name}: {hidden} hidden"
+        );
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                boxes
+                    .iter()
+                    .filter(|(lo, hi)| pyramid.hides(&view, *lo, *hi))
+                    .count()
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, raster, frame, frame_depth);
 criterion_main!(benches);
