@@ -181,7 +181,7 @@ impl Renderer {
         let mut encoder = gpu.device.create_command_encoder(&Default::default());
         self.record_second_pass(&mut encoder);
         // The reduction still holds the first pass's depth: only where the second pass drew can
-        // the final depth differ (untested, anything may have been drawn anywhere).
+        // the final depth differ. Without a first depth (not tested) all of it is reduced again.
         let changed: Vec<[u32; 4]> = [&outcome.node_pixels, &outcome.tree_pixels]
             .into_iter()
             .flatten()
