@@ -98,9 +98,7 @@ impl ScreenProjection {
             nearest_depth: nearest,
         })
     }
-}
 
-impl ScreenProjection {
     /// The pixels (inclusive, a pixel wider on each side) of a `width` × `height` screen where
     /// anything inside the box may be drawn, or `None` where nothing can. A box reaching the near
     /// plane or behind the eye is cut there first: the GPU clips what is drawn to the near plane,
