@@ -7,9 +7,12 @@
 //! Tolerance: none. Culling removes only instances and terrain nodes that are hidden; the ones left
 //! are drawn with identical data. The frame-depth test draws the trees and terrain nodes it keeps
 //! in a second pass (the nodes' pixels shaded by a second, marked run of the terrain's deferred
-//! shading): a depth tie between surfaces of the two passes could in principle resolve the other
-//! way (on GL, where the terrain is shaded as drawn, also between terrain nodes of the two passes);
-//! it has never happened here, and if it does the failure names the pose so it can be looked at.
+//! shading). A depth tie between surfaces of the two passes must resolve as in the one-pass
+//! render: there the nodes are drawn first and win ties, so the second pass's nodes win them too
+//! (`GreaterEqual`). Before that rule, a random pose over Shennongjia once differed by one pixel:
+//! the temple's simplified shell, drawn first, kept a pixel it shares exactly with a node in front.
+//! Between terrain nodes of the two passes on GL (shaded as drawn) a tie on a shared edge could
+//! still resolve the other way; it has not happened here, and the failure would name the pose.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use glam::{DVec2, DVec3};

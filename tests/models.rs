@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 
+use heritage_lod::mesh::distance::point_triangle_distance_sq;
 use heritage_lod::mesh::glb_write::write_glb;
 use heritage_lod::mesh::gltf_load::load_gltf;
 use heritage_lod::mesh::lod::{FoliageLevels, LevelOrigin, LodChain, BUILT_FRACTIONS};
@@ -136,6 +137,82 @@ fn built_chains_shrink_and_their_error_grows() {
             b.origin
         );
     }
+}
+
+/// Triangles of a mesh, positions only.
+fn triangles_of(mesh: &heritage_lod::mesh::Mesh) -> Vec<[glam::Vec3; 3]> {
+    mesh.indices
+        .chunks_exact(3)
+        .map(|t| [0, 1, 2].map(|k| glam::Vec3::from(mesh.vertices[t[k] as usize].position)))
+        .collect()
+}
+
+/// Largest distance from `points` random points on `from`'s triangles to `to`'s, by brute force.
+fn random_surface_distance(
+    from: &heritage_lod::mesh::Mesh,
+    to: &heritage_lod::mesh::Mesh,
+    points: usize,
+) -> f32 {
+    let mut rng = heritage_lod::rng::Rng::new(7);
+    let (from, to) = (triangles_of(from), triangles_of(to));
+    (0..points)
+        .map(|_| {
+            let t = &from[(rng.next_u64() % from.len() as u64) as usize];
+            let (mut u, mut v) = (rng.unit().abs(), rng.unit().abs());
+            if u + v > 1.0 {
+                (u, v) = (1.0 - u, 1.0 - v);
+            }
+            let p = t[0] + (t[1] - t[0]) * u + (t[2] - t[0]) * v;
+            to.iter()
+                .map(|t| point_triangle_distance_sq(p, t))
+                .fold(f32::INFINITY, f32::min)
+                .sqrt()
+        })
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn a_building_chain_reaches_its_fractions_and_its_errors_hold_at_random_surface_points() {
+    let house = load_gltf(&model("FZK-Haus.glb")).unwrap();
+    let full = house.triangle_count() as f32;
+    let chain = LodChain::building(house);
+    assert_eq!(chain.levels.len(), 4, "three coarser levels");
+    for (i, pair) in chain.levels.windows(2).enumerate() {
+        let (finer, level) = (&pair[0], &pair[1]);
+        let ratio = level.mesh.triangle_count() as f32 / full;
+        assert!(
+            ratio <= BUILT_FRACTIONS[i] * 1.1,
+            "level {}: {ratio}",
+            i + 1
+        );
+        assert!(level.error_m >= finer.error_m && level.error_m > 0.0);
+        // The error is sampled at vertices, edge midpoints and centroids; random points on
+        // either surface come within a few per cent of it (2 % over, at most, when measured).
+        let level0 = &chain.levels[0].mesh;
+        let random = random_surface_distance(&level.mesh, level0, 400)
+            .max(random_surface_distance(level0, &level.mesh, 400));
+        assert!(
+            random <= level.error_m * 1.1 + 0.01,
+            "level {}: random points {random} m from the other surface, error {} m",
+            i + 1,
+            level.error_m
+        );
+    }
+}
+
+#[test]
+fn the_temple_simplifies_across_its_texture_seams() {
+    // Hundreds of pieces, each with its own seams: without collapses across them meshopt stops at
+    // 96 % of the triangles.
+    let temple = load_gltf(&model("pybullet_samurai_monastry.glb")).unwrap();
+    let full = temple.triangle_count() as f32;
+    let chain = LodChain::building(temple);
+    let level1 = chain.levels[1].mesh.triangle_count() as f32;
+    assert!(
+        level1 <= full * BUILT_FRACTIONS[0] * 1.1,
+        "{level1} of {full}"
+    );
+    assert_eq!(chain.levels[1].origin, LevelOrigin::Simplified);
 }
 
 #[test]

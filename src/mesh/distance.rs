@@ -16,6 +16,33 @@ pub fn two_sided_distance(a: &Mesh, b: &Mesh) -> f32 {
     one_sided(a, b).max(one_sided(b, a))
 }
 
+/// Largest distance from either mesh's surface to the other's, sampled at every vertex, edge
+/// midpoint and triangle centroid: a simplified level's vertices all lie on the original, so
+/// vertices alone would miss a new triangle spanning a removed feature (a building's large
+/// triangles); the midpoints and centroids see it.
+pub fn two_sided_surface_distance(a: &Mesh, b: &Mesh) -> f32 {
+    largest_distance(surface_points(a), b).max(largest_distance(surface_points(b), a))
+}
+
+/// Every vertex of `mesh`, and the midpoints of its edges and the centroids of its triangles.
+fn surface_points(mesh: &Mesh) -> Vec<[u32; 3]> {
+    let position = |i: u32| Vec3::from_array(mesh.vertices[i as usize].position);
+    let mut points: Vec<Vec3> = mesh.vertices.iter().map(|v| v.position.into()).collect();
+    for t in mesh.indices.chunks_exact(3) {
+        let [a, b, c] = [t[0], t[1], t[2]].map(position);
+        points.extend([
+            (a + b) * 0.5,
+            (b + c) * 0.5,
+            (c + a) * 0.5,
+            (a + b + c) / 3.0,
+        ]);
+    }
+    points
+        .iter()
+        .map(|p| p.to_array().map(f32::to_bits))
+        .collect()
+}
+
 /// Largest distance from `from`'s vertices to `to`'s surface. 0 when either is empty.
 ///
 /// Exact, with the early break of Taha and Hanbury (2015): a point's search stops as soon as a
@@ -23,11 +50,16 @@ pub fn two_sided_distance(a: &Mesh, b: &Mesh) -> f32 {
 /// go in a shuffled order so a large distance is found early. A 1M-triangle tree's levels took
 /// 335 s without it.
 pub fn one_sided(from: &Mesh, to: &Mesh) -> f32 {
-    let mut points: Vec<[u32; 3]> = from
+    let points = from
         .vertices
         .iter()
         .map(|v| v.position.map(f32::to_bits))
         .collect();
+    largest_distance(points, to)
+}
+
+/// Largest distance from `points` (as bits) to `to`'s surface. 0 when either is empty.
+fn largest_distance(mut points: Vec<[u32; 3]>, to: &Mesh) -> f32 {
     points.sort_unstable();
     points.dedup();
     let grid = TriangleGrid::new(to);
@@ -282,5 +314,45 @@ mod tests {
             }
         }
         assert_eq!(one_sided(&cloud(1, 50, 2.0), &Mesh::default()), 0.0);
+    }
+
+    fn mesh_of(triangles: &[[Vec3; 3]]) -> Mesh {
+        let mut mesh = Mesh::default();
+        for (t, tri) in triangles.iter().enumerate() {
+            for p in tri {
+                mesh.vertices.push(Vertex {
+                    position: p.to_array(),
+                    ..Vertex::default()
+                });
+            }
+            mesh.indices.extend([0, 1, 2].map(|i| (3 * t + i) as u32));
+        }
+        mesh
+    }
+
+    #[test]
+    fn the_surface_distance_sees_a_triangle_spanning_a_gap_that_vertices_miss() {
+        // Three slivers at the corners of a 10 m triangle, in its plane, and the big triangle
+        // over them: every vertex of either lies on the other, yet the big triangle's middle is
+        // metres from any sliver.
+        let corners = [
+            Vec3::ZERO,
+            Vec3::new(10.0, 0.0, 0.0),
+            Vec3::new(0.0, 0.0, 10.0),
+        ];
+        let centre = (corners[0] + corners[1] + corners[2]) / 3.0;
+        let slivers: Vec<[Vec3; 3]> = corners
+            .iter()
+            .map(|&c| {
+                let inward = (centre - c).normalize() * 0.5;
+                let side = Vec3::new(-inward.z, 0.0, inward.x) * 0.1;
+                [c, c + inward + side, c + inward - side]
+            })
+            .collect();
+        let (detail, spanning) = (mesh_of(&slivers), mesh_of(&[corners]));
+        assert!(two_sided_distance(&detail, &spanning) < 1e-5);
+        let surface = two_sided_surface_distance(&detail, &spanning);
+        // The centroid is about 4.2 m from the nearest sliver tip.
+        assert!(surface > 2.5, "{surface}");
     }
 }

@@ -4,7 +4,7 @@
 //! in pixels against the same budget τ as the terrain.
 
 use super::billboard_cloud::billboard_cloud;
-use super::distance::two_sided_distance;
+use super::distance::{two_sided_distance, two_sided_surface_distance};
 use super::foliage::{split_foliage, thin_cards};
 use super::{Aabb, Mesh, Vertex};
 
@@ -51,6 +51,12 @@ pub struct LodChain {
 
 /// Default triangle fractions for built chains: about ¼, 1/16, 1/64 of level 0.
 pub const BUILT_FRACTIONS: [f32; 3] = [0.25, 1.0 / 16.0, 1.0 / 64.0];
+
+/// Buildings with fewer triangles than this keep one level (a room's furniture, a hut).
+pub const MIN_BUILT_BUILDING_TRIANGLES: u64 = 2048;
+/// A building level is built only when it keeps at most this share of the level before's
+/// triangles.
+pub const MIN_LEVEL_SAVING: f32 = 0.75;
 
 /// How a built chain makes its coarser foliage (alpha-masked leaf cards).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
@@ -128,7 +134,7 @@ impl LodChain {
         let (solid, foliage) = split_foliage(&chain.levels[0].mesh);
         let foliage_side = foliage.bounds().size().max_element();
         for (k, &fraction) in fractions.iter().enumerate() {
-            let (mut level, mut error, mut origin) = simplify_solid(&solid, fraction);
+            let (mut level, mut error, mut origin) = simplify_solid(&solid, fraction, false);
             if !foliage.indices.is_empty() {
                 let cloud_share = match foliage_levels {
                     FoliageLevels::ThinnedCards => None,
@@ -166,6 +172,42 @@ impl LodChain {
         chain
     }
 
+    /// A building's chain: its solid triangles simplified with meshoptimizer at about
+    /// [`BUILT_FRACTIONS`] (alpha-tested ones, a fence or a hedge, kept whole in every level), each
+    /// level's error the larger of the simplifier's estimate and the measured two-sided surface
+    /// distance to level 0. A building of fewer than [`MIN_BUILT_BUILDING_TRIANGLES`] keeps one
+    /// level, and a level that would keep more than [`MIN_LEVEL_SAVING`] of the one before it is
+    /// not built: neither saves more than the draw and the error it adds.
+    pub fn building(mesh: Mesh) -> Self {
+        let mut chain = Self::single(mesh);
+        if chain.full_detail_triangles() < MIN_BUILT_BUILDING_TRIANGLES {
+            return chain;
+        }
+        let full = &chain.levels[0].mesh;
+        let (solid, masked) = split_foliage(full);
+        let mut levels = Vec::new();
+        let mut previous = (full.triangle_count(), 0.0f32);
+        for &fraction in &BUILT_FRACTIONS {
+            let (mut level, simplifier_error, origin) = simplify_solid(&solid, fraction, true);
+            level.append(&masked);
+            let triangles = level.triangle_count();
+            if triangles as f32 > previous.0 as f32 * MIN_LEVEL_SAVING {
+                break;
+            }
+            let error_m = simplifier_error
+                .max(two_sided_surface_distance(full, &level))
+                .max(previous.1);
+            previous = (triangles, error_m);
+            levels.push(LodLevel {
+                mesh: level,
+                error_m,
+                origin,
+            });
+        }
+        chain.levels.extend(levels);
+        chain
+    }
+
     pub fn full_detail_triangles(&self) -> u64 {
         self.levels.first().map_or(0, |l| l.mesh.triangle_count())
     }
@@ -180,9 +222,12 @@ impl LodChain {
 }
 
 /// meshopt simplification of a solid mesh to about `fraction` of its triangles; falls back to the
-/// sloppy simplifier when topology stops the exact one far above the target. Returns the level, its
-/// error in model metres, and how it was made.
-fn simplify_solid(mesh: &Mesh, fraction: f32) -> (Mesh, f32, LevelOrigin) {
+/// sloppy simplifier when topology stops the exact one far above the target. `across_seams` lets it
+/// collapse across texture seams (meshopt's `Permissive`): the temple's shell, hundreds of pieces
+/// each with its own seams, otherwise stops at 96 % of its triangles, and the sloppy fallback
+/// then costs it 4.2 m at ¼ where this costs 1.8 m (measured). Returns the level, the
+/// simplifier's error estimate in model metres, and how it was made.
+fn simplify_solid(mesh: &Mesh, fraction: f32, across_seams: bool) -> (Mesh, f32, LevelOrigin) {
     if mesh.indices.is_empty() {
         return (Mesh::default(), 0.0, LevelOrigin::Simplified);
     }
@@ -198,7 +243,11 @@ fn simplify_solid(mesh: &Mesh, fraction: f32) -> (Mesh, f32, LevelOrigin) {
         &adapter,
         target,
         f32::MAX,
-        meshopt::SimplifyOptions::ErrorAbsolute,
+        if across_seams {
+            meshopt::SimplifyOptions::ErrorAbsolute | meshopt::SimplifyOptions::Permissive
+        } else {
+            meshopt::SimplifyOptions::ErrorAbsolute
+        },
         Some(&mut error),
     );
     let mut origin = LevelOrigin::Simplified;

@@ -17,6 +17,9 @@ pub(super) struct LateNodes {
     pub(super) cells: Vec<std::ops::Range<u32>>,
     /// Depth and mark, made the first time nodes are drawn second with deferred shading.
     pub(super) marked_pipeline: Option<wgpu::RenderPipeline>,
+    /// Shaded as drawn, made the first time nodes are drawn second where the terrain is so
+    /// shaded (GL).
+    pub(super) forward_pipeline: Option<wgpu::RenderPipeline>,
 }
 
 impl LateNodes {
@@ -27,6 +30,7 @@ impl LateNodes {
             count: 0,
             cells: Vec::new(),
             marked_pipeline: None,
+            forward_pipeline: None,
         }
     }
 

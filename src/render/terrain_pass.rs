@@ -26,7 +26,7 @@ use super::shaders;
 use super::terrain_bindings::{heightmap_bind_group, tile_atlas_bind_group, tile_atlas_layout};
 use super::terrain_late::LateNodes;
 pub use super::terrain_pipeline::patch_indices;
-use super::terrain_pipeline::{create_pipeline, Fragment};
+use super::terrain_pipeline::{create_pipeline, Fragment, NodePass};
 use super::terrain_program::TerrainProgram;
 use super::terrain_shade::{Shading, TerrainShade};
 use super::tile_atlas::TileAtlas;
@@ -208,7 +208,7 @@ impl TerrainPass {
         let depth_pipeline = create_pipeline(
             gpu,
             &pipeline_layout,
-            depth_format,
+            (depth_format, NodePass::First),
             wgpu::PolygonMode::Fill,
             Fragment::DepthOnly,
             program,
@@ -321,7 +321,7 @@ impl TerrainPass {
             self.wireframe_pipeline = Some(create_pipeline(
                 gpu,
                 &self.pipeline_layout,
-                self.depth_format,
+                (self.depth_format, NodePass::First),
                 wgpu::PolygonMode::Line,
                 shaded,
                 self.program,
@@ -331,7 +331,7 @@ impl TerrainPass {
             self.forward_pipeline = Some(create_pipeline(
                 gpu,
                 &self.pipeline_layout,
-                self.depth_format,
+                (self.depth_format, NodePass::First),
                 wgpu::PolygonMode::Fill,
                 shaded,
                 self.program,
@@ -433,20 +433,30 @@ impl TerrainPass {
         size: (u32, u32),
     ) {
         self.late.prepare(gpu, survivors, pixels, size);
-        if self.late.count() == 0 || self.forward {
+        if self.late.count() == 0 || self.wireframe {
             return;
         }
-        if self.late.marked_pipeline.is_none() {
-            self.late.marked_pipeline = Some(create_pipeline(
+        let (pipeline, fragment) = if self.forward {
+            let shaded = Fragment::Shaded {
+                object_shadows: self.object_shadows,
+            };
+            (&mut self.late.forward_pipeline, shaded)
+        } else {
+            (&mut self.late.marked_pipeline, Fragment::DepthMarked)
+        };
+        if pipeline.is_none() {
+            *pipeline = Some(create_pipeline(
                 gpu,
                 &self.pipeline_layout,
-                self.depth_format,
+                (self.depth_format, NodePass::Second),
                 wgpu::PolygonMode::Fill,
-                Fragment::DepthMarked,
+                fragment,
                 self.program,
             ));
         }
-        self.shade.prepare_marked(gpu);
+        if !self.forward {
+            self.shade.prepare_marked(gpu);
+        }
     }
 
     /// Whether the second pass draws terrain nodes.
@@ -461,18 +471,21 @@ impl TerrainPass {
         self.has_late_nodes() && !self.forward
     }
 
-    /// The second pass's nodes: with the first pass's pipeline where it shades as drawn, else
-    /// depth and mark.
+    /// The second pass's nodes, winning depth ties ([`NodePass::Second`]): shaded as drawn where
+    /// the first pass shades so, else depth and mark (a wireframe, a debug view, is drawn as the
+    /// first pass's).
     pub fn record_late(
         &self,
         pass: &mut wgpu::RenderPass<'_>,
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
     ) {
-        let Some(pipeline) = self
-            .shaded_pipeline()
-            .or(self.late.marked_pipeline.as_ref())
-        else {
+        let pipeline = match (self.wireframe, self.forward) {
+            (true, _) => self.wireframe_pipeline.as_ref(),
+            (false, true) => self.late.forward_pipeline.as_ref(),
+            (false, false) => self.late.marked_pipeline.as_ref(),
+        };
+        let Some(pipeline) = pipeline else {
             return;
         };
         let instances = (self.late.slice(), self.late.count());

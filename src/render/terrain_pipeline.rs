@@ -17,10 +17,23 @@ pub(super) enum Fragment {
     Shaded { object_shadows: bool },
 }
 
+/// Which pass of the frame-depth test a pipeline draws nodes in, for its depth test.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum NodePass {
+    /// Nearer wins; a tie keeps what was drawn first.
+    First,
+    /// The second pass's nodes win ties too (`GreaterEqual`). Without the frame-depth test every
+    /// node is drawn before anything else, so a surface at exactly a node's depth (a building's
+    /// floor on its levelled site) loses to it; drawn after the first pass, the node must still
+    /// win, or culling would change that pixel (it did: one pixel of the temple's simplified
+    /// shell over a node in front of it, in `tests/culling_pixels.rs`).
+    Second,
+}
+
 pub(super) fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
-    depth_format: wgpu::TextureFormat,
+    (depth_format, pass): (wgpu::TextureFormat, NodePass),
     polygon_mode: wgpu::PolygonMode,
     fragment: Fragment,
     program: TerrainProgram,
@@ -79,7 +92,13 @@ pub(super) fn create_pipeline(
             polygon_mode,
             ..Default::default()
         },
-        depth_stencil: Some(super::reversed_z_depth(depth_format)),
+        depth_stencil: Some(wgpu::DepthStencilState {
+            depth_compare: Some(match pass {
+                NodePass::First => wgpu::CompareFunction::Greater,
+                NodePass::Second => wgpu::CompareFunction::GreaterEqual,
+            }),
+            ..super::reversed_z_depth(depth_format)
+        }),
         multisample: Default::default(),
         fragment: Some(wgpu::FragmentState {
             module: &module,

@@ -138,7 +138,7 @@ pub fn split_by_cell(
                 (Some(c), None) => format!("{name} / {}", graph.cells[c].name),
                 (None, _) => format!("{name} / shell"),
             };
-            let chain = LodChain::single(drawn.subset(&parts));
+            let chain = LodChain::building(drawn.subset(&parts));
             (cell, Model::new(&label, ModelRole::Building, chain))
         })
         .collect()

@@ -315,6 +315,8 @@ impl SceneFileAt<'_> {
         placed.footprints.push(print);
         let cells_source = b.portals.as_ref().or(b.cells.as_ref());
         let Some(portals) = cells_source.map(|p| self.base.join(p)) else {
+            // Its coarser levels only now: a building with cells builds them per cell's model.
+            let model = Model::new(&name, ModelRole::Building, LodChain::building(mesh));
             placed.buildings.push(Building {
                 instance: at(models.len(), &model),
                 portals: None,

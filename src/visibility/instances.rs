@@ -19,7 +19,8 @@ use glam::DVec3;
 
 use std::collections::{BTreeMap, HashMap};
 
-use super::frustum::{distance_to_aabb, Containment, Frustum};
+use super::frustum::{Containment, Frustum};
+use super::instance_levels::{choose_levels, LevelView};
 use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
 use crate::camera::Camera;
@@ -30,12 +31,7 @@ use crate::scene::instance::{level_box, Instance, Placement};
 use crate::scene::model::Model;
 use crate::scene::Objects;
 
-/// Default fraction of τ over which a level fades into the next finer one.
-pub const FADE_BAND: f32 = 0.1;
-/// Fraction of the impostor threshold over which the coarsest mesh fades into the impostor. Wider
-/// than [`FADE_BAND`]: that mesh, at 17–24 px, costs little, and the impostor is most of a forest's
-/// far error (the temple's PSNR at τ = 1 px fell from 42.6 to 40.0 dB when this band was 0.1 too).
-pub const IMPOSTOR_FADE_BAND: f32 = 0.3;
+pub use super::instance_levels::{FADE_BAND, IMPOSTOR_FADE_BAND};
 
 /// Which representation of a model a batch draws.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -218,7 +214,7 @@ struct Collector<'a> {
     deferred: Vec<DeferredTree>,
     drawn_trees: Vec<DrawnTree>,
     stats: InstanceStats,
-    pixels_per_radian: f32,
+    level_view: LevelView,
 }
 
 impl<'a> Collector<'a> {
@@ -234,7 +230,7 @@ impl<'a> Collector<'a> {
             deferred: Vec::new(),
             drawn_trees: Vec::new(),
             stats: InstanceStats::default(),
-            pixels_per_radian: params.camera.pixels_per_radian(),
+            level_view: LevelView::new(params.camera, params.lod, params.tau_px, params.fade_band),
         }
     }
 
@@ -437,70 +433,29 @@ impl<'a> Collector<'a> {
     /// range of each: one, or two for a cross-fading pair.
     fn levels_for(&mut self, instance: &Instance) -> Vec<(usize, InstanceDraw)> {
         let model = &self.models[instance.model as usize];
-        let levels = &model.chain.levels;
-        let draw = |fade: [f32; 2]| InstanceDraw {
-            position_m: instance.position_m,
-            yaw_rad: instance.yaw_rad,
-            scale: instance.scale,
-            fade,
-        };
-        if !self.params.lod || levels.len() <= 1 && model.impostor_below_px.is_none() {
-            return vec![(0, draw([0.0, 1.0]))];
+        let choice = choose_levels(model, instance, &self.level_view);
+        let stats = &mut self.stats;
+        if let Some(error) = choice.error_px {
+            stats.max_error_px = stats.max_error_px.max(error);
         }
-        // Nearest distance to anything the instance draws (the farther of the bounding sphere's and
-        // the culling box's nearest points; both hold every level): projected errors are upper bounds.
-        let eye = self.params.camera.position_m;
-        let centre_distance = (instance.sphere_centre_m - eye).length();
-        let (lo, hi) = instance.box_m();
-        let distance = (centre_distance - f64::from(instance.sphere_radius_m))
-            .max(distance_to_aabb(eye, lo, hi))
-            .max(f64::from(self.params.camera.near_m)) as f32;
-        let metres_to_px = instance.scale * self.pixels_per_radian / distance;
-        let tau = self.params.tau_px;
-
-        let level = model.chain.choose_level(metres_to_px, tau);
-        let error_px = levels[level].error_m * metres_to_px;
-
-        // Impostor band, by projected size of the whole model; it fades with the level τ allows.
-        if let Some(below) = model.impostor_below_px {
-            let size_px = 2.0 * instance.sphere_radius_m * self.pixels_per_radian
-                / (centre_distance as f32).max(1e-3);
-            if size_px < below {
-                let start = below * (1.0 - IMPOSTOR_FADE_BAND);
-                let t = ((size_px - start) / (below - start)).clamp(0.0, 1.0);
-                let size = model.chain.bounds.size();
-                let depth_error = size.x.max(size.z) * 0.5 * metres_to_px;
-                self.stats.impostors += 1;
-                self.stats.impostor_max_error_px =
-                    self.stats.impostor_max_error_px.max(depth_error);
-                let impostor = levels.len();
-                return if t >= 1.0 {
-                    self.stats.max_error_px = self.stats.max_error_px.max(error_px);
-                    vec![(level, draw([0.0, 1.0]))]
-                } else if t > 0.0 {
-                    self.stats.fading += 1;
-                    self.stats.max_error_px = self.stats.max_error_px.max(error_px);
-                    vec![(level, draw([0.0, t])), (impostor, draw([t, 1.0]))]
-                } else {
-                    vec![(impostor, draw([0.0, 1.0]))]
+        if let Some(error) = choice.impostor_error_px {
+            stats.impostors += 1;
+            stats.impostor_max_error_px = stats.impostor_max_error_px.max(error);
+        }
+        stats.fading += u32::from(choice.fading);
+        choice
+            .draws
+            .into_iter()
+            .map(|(list, fade)| {
+                let draw = InstanceDraw {
+                    position_m: instance.position_m,
+                    yaw_rad: instance.yaw_rad,
+                    scale: instance.scale,
+                    fade,
                 };
-            }
-        }
-
-        self.stats.max_error_px = self.stats.max_error_px.max(error_px);
-        let start = tau * (1.0 - self.params.fade_band);
-        if level > 0 && error_px > start && tau > 0.0 {
-            // Fading towards the finer level as the error nears τ.
-            let t = ((error_px - start) / (tau - start)).clamp(0.0, 1.0);
-            if t >= 1.0 {
-                vec![(level - 1, draw([0.0, 1.0]))]
-            } else {
-                self.stats.fading += 1;
-                vec![(level - 1, draw([0.0, t])), (level, draw([t, 1.0]))]
-            }
-        } else {
-            vec![(level, draw([0.0, 1.0]))]
-        }
+                (list, draw)
+            })
+            .collect()
     }
 
     fn finish(self) -> SelectedInstances {

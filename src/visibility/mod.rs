@@ -3,6 +3,7 @@
 // The frustum lives below terrain (whose selection tests against it); re-exported at its old path.
 pub use crate::frustum;
 pub mod frame_depth;
+pub mod instance_levels;
 pub mod instances;
 pub mod occlusion;
 pub mod portal;
@@ -23,6 +24,7 @@ use crate::scene::{Objects, Scene};
 use crate::terrain::select::{select, PreviousView, SelectParams, Selection};
 use crate::terrain::Terrain;
 use frustum::Frustum;
+use instance_levels::LevelView;
 use instances::{select_instances, InstanceBatch, InstanceParams, InstanceStats};
 use occlusion::{OcclusionCuller, OcclusionStats};
 
@@ -425,7 +427,14 @@ impl Visibility {
             _ => OcclusionCuller::new(terrain, objects, techniques.occlusion_width),
         };
         let culler = self.occlusion.insert(culler);
-        stats.occlusion = culler.prepare(terrain, selection, camera, movers);
+        let view = LevelView::new(
+            camera,
+            techniques.lod,
+            techniques.tau_px,
+            techniques.fade_band,
+        );
+        let levels = occlusion::building_occluder_levels(objects, &view);
+        stats.occlusion = culler.prepare(terrain, selection, camera, (levels, movers));
         let test = Instant::now();
         let before = selection.nodes.len();
         let mut boxes = Vec::with_capacity(before);

@@ -2,8 +2,10 @@
 //! `min(D_static, D_dynamic)` over its screen footprint.
 //!
 //! `D_static` is the static occluders: the terrain, kept as an occlusion horizon built from per-cell
-//! minimum heights ([`horizon`], [`cells`]), and the opaque triangles of buildings, rasterised. It is
-//! reused while the camera and the terrain selection are unchanged. `D_dynamic` holds the movers'
+//! minimum heights ([`horizon`], [`cells`]), and the opaque triangles of buildings, rasterised, each
+//! at the level the frame draws it ([`building_occluder_levels`]): a coarser level's triangles may
+//! leave a gap where level 0's would hide what is behind. It is reused while the camera, the
+//! terrain selection and the buildings' levels are unchanged. `D_dynamic` holds the movers'
 //! triangles; it exists only when the scene has movers and is redrawn every frame. Both are drawn by
 //! a conservative rasteriser ([`raster`]) and merged per pixel (the nearer wins); candidates are
 //! tested against the horizon and against a farthest-depth pyramid ([`hiz`]), a few texels a box.
@@ -26,6 +28,7 @@ use crate::scene::Objects;
 use crate::terrain::select::Selection;
 use crate::terrain::Terrain;
 use crate::visibility::frustum::{Containment, Frustum};
+use crate::visibility::instance_levels::{choose_levels, LevelView};
 use bounds::{HeightBounds, HeldBounds, StreamBounds};
 use cells::CellPyramid;
 use hiz::{HiZ, PixelRect};
@@ -61,7 +64,8 @@ pub struct OcclusionStats {
 pub struct OcclusionCuller {
     pub width: u32,
     cells: CellPyramid,
-    /// Static building occluder triangles, world metres, grouped by [`OccluderCell`].
+    /// Static building occluder triangles of every building at every level, world metres, grouped
+    /// by [`OccluderCell`].
     building_triangles: Vec<[DVec3; 3]>,
     building_cells: Vec<OccluderCell>,
     /// Per mover model: its opaque triangles in model space (empty for non-movers).
@@ -81,20 +85,45 @@ struct StaticKey {
     camera: Camera,
     width: u32,
     nodes: Vec<crate::terrain::pyramid::NodeId>,
+    building_levels: Vec<Option<u32>>,
+}
+
+/// Per building, the level whose triangles occlude this frame: the level the instance stage draws
+/// it at when it draws it whole at one level. `None` while it fades between two levels or into an
+/// impostor: its pixels are then dithered between them, and neither level's triangles alone are
+/// what the frame shows.
+pub fn building_occluder_levels(objects: &Objects, view: &LevelView) -> Vec<Option<u32>> {
+    objects
+        .buildings
+        .iter()
+        .map(|b| {
+            let model = &objects.models[b.instance.model as usize];
+            let choice = choose_levels(model, &b.instance, view);
+            choice
+                .whole_mesh_level(model.chain.levels.len())
+                .map(|l| l as u32)
+        })
+        .collect()
 }
 
 impl OcclusionCuller {
     /// Prepares the occluders of a world: the terrain's cell pyramid, the buildings' opaque triangles
-    /// and the movers' models.
+    /// at each of their levels and the movers' models.
     pub fn new(terrain: &Terrain, objects: &Objects, width: u32) -> Self {
         let (mut building_triangles, mut building_cells) = (Vec::new(), Vec::new());
-        for b in &objects.buildings {
+        for (building, b) in objects.buildings.iter().enumerate() {
             let model = &objects.models[b.instance.model as usize];
-            let tris: Vec<_> = opaque_triangles(&model.chain.levels[0].mesh, MIN_OCCLUDER_AREA_M2)
-                .iter()
-                .map(|tri| tri.map(|p| b.instance.to_world(p)))
-                .collect();
-            OccluderCell::group(tris, &mut building_triangles, &mut building_cells);
+            for (level, l) in model.chain.levels.iter().enumerate() {
+                let tris: Vec<_> = opaque_triangles(&l.mesh, MIN_OCCLUDER_AREA_M2)
+                    .iter()
+                    .map(|tri| tri.map(|p| b.instance.to_world(p)))
+                    .collect();
+                let of = OccluderOf {
+                    building: building as u32,
+                    level: level as u32,
+                };
+                OccluderCell::group(tris, of, &mut building_triangles, &mut building_cells);
+            }
         }
         let mover_triangles = objects
             .models
@@ -142,13 +171,14 @@ impl OcclusionCuller {
         )
     }
 
-    /// Draws this frame's occluders and builds the pyramid. `movers` are this frame's mover poses.
+    /// Draws this frame's occluders and builds the pyramid. `building_levels` are
+    /// [`building_occluder_levels`] for this frame, `movers` this frame's mover poses.
     pub fn prepare(
         &mut self,
         terrain: &Terrain,
         selection: &Selection,
         camera: &Camera,
-        movers: &[Instance],
+        (building_levels, movers): (Vec<Option<u32>>, &[Instance]),
     ) -> OcclusionStats {
         let start = Instant::now();
         let mut stats = OcclusionStats::default();
@@ -159,6 +189,7 @@ impl OcclusionCuller {
             camera: *camera,
             width: self.width,
             nodes: selection.nodes.iter().map(|n| n.id).collect(),
+            building_levels,
         };
         if self.static_key.as_ref() == Some(&key) {
             stats.static_reused = true;
@@ -167,7 +198,7 @@ impl OcclusionCuller {
             self.horizon = self.terrain_horizon(terrain, selection, camera);
             stats.terrain_occluders_used = self.horizon.is_some();
             stats.horizon_ms = horizon_start.elapsed().as_secs_f64() * 1e3;
-            stats.occluder_triangles += self.draw_buildings(w, h);
+            stats.occluder_triangles += self.draw_buildings(w, h, &key.building_levels);
             self.static_key = Some(key);
         }
         if stats.static_reused && movers.is_empty() {
@@ -214,14 +245,16 @@ impl OcclusionCuller {
     /// Rasterises the building occluders into `D_static`, nearest cells first (the blocks' layer
     /// heuristic keeps more of what comes first), split over both cores when there are many (each
     /// half into its own buffer, merged per pixel after).
-    /// Returns how many triangles it drew (those of groups in view).
-    fn draw_buildings(&mut self, w: u32, h: u32) -> u32 {
+    /// Returns how many triangles it drew (those of groups in view). `levels`: each building's
+    /// occluding level, if any.
+    fn draw_buildings(&mut self, w: u32, h: u32, levels: &[Option<u32>]) -> u32 {
         let (m, eye) = (self.clip_from_world_rel, self.eye_m);
         // Groups wholly outside the view draw nothing: skip them before any triangle set-up.
         let frustum = Frustum::from_clip_from_world_rel(m, eye);
         let mut cells: Vec<&OccluderCell> = self
             .building_cells
             .iter()
+            .filter(|c| levels.get(c.of.building as usize) == Some(&Some(c.of.level)))
             .filter(|c| frustum.classify_aabb(c.min_m, c.max_m) != Containment::Outside)
             .collect();
         cells.sort_unstable_by(|a, b| {
@@ -374,10 +407,18 @@ impl OcclusionCuller {
     }
 }
 
-/// A group of a building's occluder triangles, for drawing them roughly front to back: the
+/// Which building and level occluder triangles are of.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct OccluderOf {
+    building: u32,
+    level: u32,
+}
+
+/// A group of a building level's occluder triangles, for drawing them roughly front to back: the
 /// building's footprint is cut into `OCCLUDER_GRID`² cells by triangle centroid.
 #[derive(Clone, Debug)]
 struct OccluderCell {
+    of: OccluderOf,
     /// The mean of the triangles' centroids.
     centre_m: DVec3,
     /// The box of the triangles' vertices.
@@ -390,7 +431,12 @@ const OCCLUDER_GRID: usize = 4;
 
 impl OccluderCell {
     /// Appends `tris` to `all`, grouped by cell, and the cells to `cells`.
-    fn group(tris: Vec<[DVec3; 3]>, all: &mut Vec<[DVec3; 3]>, cells: &mut Vec<OccluderCell>) {
+    fn group(
+        tris: Vec<[DVec3; 3]>,
+        of: OccluderOf,
+        all: &mut Vec<[DVec3; 3]>,
+        cells: &mut Vec<OccluderCell>,
+    ) {
         let centroid = |t: &[DVec3; 3]| (t[0] + t[1] + t[2]) / 3.0;
         let (lo, hi) = tris.iter().fold((DVec3::MAX, DVec3::MIN), |(lo, hi), t| {
             (lo.min(centroid(t)), hi.max(centroid(t)))
@@ -416,6 +462,7 @@ impl OccluderCell {
             let start = all.len();
             all.extend(group);
             cells.push(OccluderCell {
+                of,
                 centre_m,
                 min_m,
                 max_m,

@@ -1,0 +1,142 @@
+//! The levels an instance is drawn at: its mesh level by projected error against τ, the dithered
+//! cross-fade at each level switch and the impostor band (see [`super::instances`] for why they
+//! fade). A pure function of the model, the instance and the view, so that eq. 7's building
+//! occluders can be the very levels the instance stage draws.
+
+use glam::DVec3;
+
+use super::frustum::distance_to_aabb;
+use crate::camera::Camera;
+use crate::scene::instance::Instance;
+use crate::scene::model::Model;
+
+/// Default fraction of τ over which a level fades into the next finer one.
+pub const FADE_BAND: f32 = 0.1;
+/// Fraction of the impostor threshold over which the coarsest mesh fades into the impostor. Wider
+/// than [`FADE_BAND`]: that mesh, at 17–24 px, costs little, and the impostor is most of a forest's
+/// far error (the temple's PSNR at τ = 1 px fell from 42.6 to 40.0 dB when this band was 0.1 too).
+pub const IMPOSTOR_FADE_BAND: f32 = 0.3;
+
+/// What the level choice needs of the frame.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LevelView {
+    pub eye_m: DVec3,
+    pub pixels_per_radian: f32,
+    pub near_m: f32,
+    pub lod: bool,
+    pub tau_px: f32,
+    /// Fraction of τ over which mesh levels cross-fade, 0 to 1.
+    pub fade_band: f32,
+}
+
+impl LevelView {
+    pub fn new(camera: &Camera, lod: bool, tau_px: f32, fade_band: f32) -> Self {
+        Self {
+            eye_m: camera.position_m,
+            pixels_per_radian: camera.pixels_per_radian(),
+            near_m: camera.near_m,
+            lod,
+            tau_px,
+            fade_band,
+        }
+    }
+}
+
+/// The lists an instance is drawn in (mesh levels, then the impostor as the list after the last
+/// level), each with its dither range, and the errors that choice accepts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LevelChoice {
+    /// One, or two for a cross-fading pair.
+    pub draws: Vec<(usize, [f32; 2])>,
+    /// Projected error of the mesh level drawn, pixels; `None` when only the impostor is drawn or
+    /// the level is not chosen by error (LOD off, one level).
+    pub error_px: Option<f32>,
+    /// In the impostor band: the impostor's projected depth error (its half-depth flattened).
+    pub impostor_error_px: Option<f32>,
+    /// Drawn twice, fading between two representations.
+    pub fading: bool,
+}
+
+impl LevelChoice {
+    /// The mesh level drawn, when the instance is drawn whole at that one level (no fade, no
+    /// impostor): the only case where its triangles are exactly what the frame shows of it.
+    pub fn whole_mesh_level(&self, mesh_levels: usize) -> Option<usize> {
+        match self.draws[..] {
+            [(level, [0.0, 1.0])] if level < mesh_levels => Some(level),
+            _ => None,
+        }
+    }
+}
+
+/// The levels `instance` of `model` is drawn at from `view`.
+pub fn choose_levels(model: &Model, instance: &Instance, view: &LevelView) -> LevelChoice {
+    let levels = &model.chain.levels;
+    let whole = |list: usize| LevelChoice {
+        draws: vec![(list, [0.0, 1.0])],
+        error_px: None,
+        impostor_error_px: None,
+        fading: false,
+    };
+    if !view.lod || levels.len() <= 1 && model.impostor_below_px.is_none() {
+        return whole(0);
+    }
+    // Nearest distance to anything the instance draws (the farther of the bounding sphere's and
+    // the culling box's nearest points; both hold every level): projected errors are upper bounds.
+    let centre_distance = (instance.sphere_centre_m - view.eye_m).length();
+    let (lo, hi) = instance.box_m();
+    let distance = (centre_distance - f64::from(instance.sphere_radius_m))
+        .max(distance_to_aabb(view.eye_m, lo, hi))
+        .max(f64::from(view.near_m)) as f32;
+    let metres_to_px = instance.scale * view.pixels_per_radian / distance;
+    let tau = view.tau_px;
+    let level = model.chain.choose_level(metres_to_px, tau);
+    let error_px = levels[level].error_m * metres_to_px;
+
+    // Impostor band, by projected size of the whole model; it fades with the level τ allows.
+    if let Some(below) = model.impostor_below_px {
+        let size_px = 2.0 * instance.sphere_radius_m * view.pixels_per_radian
+            / (centre_distance as f32).max(1e-3);
+        if size_px < below {
+            let start = below * (1.0 - IMPOSTOR_FADE_BAND);
+            let t = ((size_px - start) / (below - start)).clamp(0.0, 1.0);
+            let size = model.chain.bounds.size();
+            let impostor_error_px = Some(size.x.max(size.z) * 0.5 * metres_to_px);
+            let impostor = levels.len();
+            let (draws, error_px) = if t >= 1.0 {
+                (vec![(level, [0.0, 1.0])], Some(error_px))
+            } else if t > 0.0 {
+                (
+                    vec![(level, [0.0, t]), (impostor, [t, 1.0])],
+                    Some(error_px),
+                )
+            } else {
+                (vec![(impostor, [0.0, 1.0])], None)
+            };
+            return LevelChoice {
+                fading: draws.len() == 2,
+                draws,
+                error_px,
+                impostor_error_px,
+            };
+        }
+    }
+
+    let start = tau * (1.0 - view.fade_band);
+    let draws = if level > 0 && error_px > start && tau > 0.0 {
+        // Fading towards the finer level as the error nears τ.
+        let t = ((error_px - start) / (tau - start)).clamp(0.0, 1.0);
+        if t >= 1.0 {
+            vec![(level - 1, [0.0, 1.0])]
+        } else {
+            vec![(level - 1, [0.0, t]), (level, [t, 1.0])]
+        }
+    } else {
+        vec![(level, [0.0, 1.0])]
+    };
+    LevelChoice {
+        fading: draws.len() == 2,
+        draws,
+        error_px: Some(error_px),
+        impostor_error_px: None,
+    }
+}
