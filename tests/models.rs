@@ -1,13 +1,22 @@
-//! Models: glTF import, the procedural tree, LOD chains.
+//! Models: glTF import, the procedural tree, LOD chains (and a building's occluders at its level).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
 
+use std::collections::BTreeSet;
+
+use glam::DVec3;
+use heritage_lod::camera::Camera;
 use heritage_lod::mesh::distance::point_triangle_distance_sq;
 use heritage_lod::mesh::glb_write::write_glb;
 use heritage_lod::mesh::gltf_load::load_gltf;
 use heritage_lod::mesh::lod::{FoliageLevels, LevelOrigin, LodChain, BUILT_FRACTIONS};
 use heritage_lod::mesh::tree_gen::{generate_tree, TreeKind, TreeParams, PAPER_TREE_TRIANGLES};
+use heritage_lod::scene::{bundled_scene_path, load_scene};
+use heritage_lod::visibility::instance_levels::LevelView;
+use heritage_lod::visibility::instances::BatchLevel;
+use heritage_lod::visibility::occlusion::{building_occluder_levels, MIN_OCCLUDER_AREA_M2};
+use heritage_lod::visibility::{Techniques, Visibility};
 
 fn model(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -213,6 +222,118 @@ fn the_temple_simplifies_across_its_texture_seams() {
         "{level1} of {full}"
     );
     assert_eq!(chain.levels[1].origin, LevelOrigin::Simplified);
+}
+
+/// Opaque triangles of at least `MIN_OCCLUDER_AREA_M2` (model space): a level's eq. 7 occluders.
+fn occluder_triangles(mesh: &heritage_lod::mesh::Mesh) -> u32 {
+    let area = |t: &[glam::Vec3; 3]| 0.5 * (t[1] - t[0]).cross(t[2] - t[0]).length();
+    mesh.indices
+        .chunks_exact(3)
+        .filter(|t| {
+            t.iter()
+                .all(|&i| mesh.vertices[i as usize].material >> 16 & 3 == 0)
+        })
+        .zip(triangles_of(mesh))
+        .filter(|(_, t)| area(t) >= MIN_OCCLUDER_AREA_M2)
+        .count() as u32
+}
+
+#[test]
+fn a_building_occludes_with_the_level_it_is_drawn_at_and_not_while_it_fades() {
+    // Eq. 7's building occluders must be what the frame draws: a coarser level's triangles in
+    // level 0's place could hide what the coarser level shows. A camera flies out from the
+    // temple, looking at it, with every occluder in view beyond a few hundred metres.
+    let scene = load_scene(&bundled_scene_path("temple")).unwrap();
+    let objects = &scene.objects;
+    let shell = objects
+        .buildings
+        .iter()
+        .position(|b| {
+            objects.models[b.instance.model as usize]
+                .name
+                .ends_with("shell")
+        })
+        .unwrap();
+    let (lo, hi) = objects.buildings[shell].instance.box_m();
+    let centre = (lo + hi) * 0.5;
+    let techniques = Techniques::parse("lod+eq7", 4.0).unwrap();
+    let (mut whole, mut fading, mut counted) = (BTreeSet::new(), 0, 0);
+    let mut distance = 10.0;
+    while distance < 4000.0 {
+        let eye = DVec3::new(hi.x + distance, hi.y + 10.0, centre.z);
+        let pitch = -((eye.y - centre.y) / (eye.x - centre.x))
+            .atan()
+            .to_degrees() as f32;
+        let camera = Camera::new(eye, -90.0, pitch, (640, 360));
+        let list = Visibility::default().build_for_scene(&scene, &camera, &techniques, 0.0);
+        let view = LevelView::new(&camera, true, techniques.tau_px, techniques.fade_band);
+        let levels = building_occluder_levels(objects, &view);
+        let model = objects.buildings[shell].instance.model;
+        let drawn: Vec<_> = list.batches.iter().filter(|b| b.model == model).collect();
+        match drawn[..] {
+            [b] if b.instances[0].fade == [0.0, 1.0] => {
+                let BatchLevel::Mesh(level) = b.level else {
+                    panic!("a building has no impostor")
+                };
+                assert_eq!(levels[shell], Some(level), "{distance} m");
+                whole.insert(level);
+            }
+            [_, _] => {
+                assert_eq!(levels[shell], None, "{distance} m: fading");
+                fading += 1;
+            }
+            _ => panic!("{distance} m: the shell drawn in {} batches", drawn.len()),
+        }
+        if distance > 400.0 {
+            // What the culler rasterised: each building's occluders at its level, none fading.
+            let want: u32 = objects
+                .buildings
+                .iter()
+                .zip(&levels)
+                .filter_map(|(b, level)| {
+                    let chain = &objects.models[b.instance.model as usize].chain;
+                    level.map(|l| occluder_triangles(&chain.levels[l as usize].mesh))
+                })
+                .sum();
+            assert_eq!(
+                list.stats.occlusion.occluder_triangles, want,
+                "{distance} m"
+            );
+            counted += 1;
+        }
+        distance *= 1.02;
+    }
+    assert_eq!(
+        whole.len(),
+        4,
+        "every level drawn whole somewhere: {whole:?}"
+    );
+    assert!(
+        fading > 0 && counted > 10,
+        "{fading} fading, {counted} counted"
+    );
+
+    // The same camera at another τ draws other levels: the static occluders are redrawn.
+    let camera = Camera::new(
+        DVec3::new(hi.x + 600.0, hi.y + 10.0, centre.z),
+        -90.0,
+        -3.0,
+        (640, 360),
+    );
+    let mut visibility = Visibility::default();
+    let reused = |v: &mut Visibility, tau: f32| {
+        let t = Techniques::parse("lod+eq7", tau).unwrap();
+        v.build_for_scene(&scene, &camera, &t, 0.0)
+            .stats
+            .occlusion
+            .static_reused
+    };
+    assert!(!reused(&mut visibility, 1.0));
+    assert!(
+        reused(&mut visibility, 1.0),
+        "an unchanged view keeps D_static"
+    );
+    assert!(!reused(&mut visibility, 16.0), "new levels redraw it");
 }
 
 #[test]

@@ -14,11 +14,9 @@ use heritage_lod::rng::Rng;
 use heritage_lod::scene::instance::{Instance, InstanceGrid};
 use heritage_lod::scene::model::{Model, ModelRole};
 use heritage_lod::scene::Objects;
-use heritage_lod::visibility::instance_levels::LevelView;
 use heritage_lod::visibility::instances::{
-    select_instances, BatchLevel, InstanceParams, SeenTrees, SelectedInstances, FADE_BAND,
+    select_instances, InstanceParams, SeenTrees, SelectedInstances, FADE_BAND,
 };
-use heritage_lod::visibility::occlusion::building_occluder_levels;
 use heritage_lod::visibility::occlusion::hiz::{HiZ, PixelRect};
 use heritage_lod::visibility::occlusion::raster::{DepthBuffer, MaskedDepth, ScreenVertex};
 use heritage_lod::visibility::{Techniques, Visibility};
@@ -478,57 +476,6 @@ fn forgetting_the_last_frame_redraws_the_static_occluders_for_the_same_camera() 
     assert!(reused(&mut visibility), "an unchanged view keeps D_static");
     visibility.forget_last_frame();
     assert!(!reused(&mut visibility));
-}
-
-#[test]
-fn a_building_occludes_by_the_level_it_is_drawn_at_and_not_while_it_fades() {
-    // Eq. 7's building occluders must be what the frame draws: a coarser level's triangles in
-    // level 0's place could hide what the coarser level shows.
-    let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path("temple"))
-        .unwrap();
-    let objects = &scene.objects;
-    let (shell, building) = objects
-        .buildings
-        .iter()
-        .enumerate()
-        .map(|(i, b)| (b.instance.model, i))
-        .find(|(m, _)| objects.models[*m as usize].name.ends_with("shell"))
-        .unwrap();
-    let (lo, hi) = objects.buildings[building].instance.box_m();
-    let centre = (lo + hi) * 0.5;
-    let techniques = Techniques::parse("lod", 4.0).unwrap();
-    let (mut whole, mut fading) = (std::collections::BTreeSet::new(), 0);
-    let mut distance = 10.0;
-    while distance < 4000.0 {
-        let eye = DVec3::new(hi.x + distance, hi.y + 10.0, centre.z);
-        let camera = Camera::new(eye, 0.0, 0.0, (640, 360));
-        let list =
-            heritage_lod::visibility::build_scene_draw_list(&scene, &camera, &techniques, 0.0);
-        let drawn: Vec<_> = list.batches.iter().filter(|b| b.model == shell).collect();
-        let view = LevelView::new(&camera, true, techniques.tau_px, techniques.fade_band);
-        let occluding = building_occluder_levels(objects, &view)[building];
-        match drawn[..] {
-            [b] if b.instances[0].fade == [0.0, 1.0] => {
-                let BatchLevel::Mesh(level) = b.level else {
-                    panic!("a building has no impostor")
-                };
-                assert_eq!(occluding, Some(level), "{distance} m");
-                whole.insert(level);
-            }
-            [_, _] => {
-                assert_eq!(occluding, None, "{distance} m: fading");
-                fading += 1;
-            }
-            _ => panic!("{distance} m: the shell drawn in {} batches", drawn.len()),
-        }
-        distance *= 1.02;
-    }
-    assert_eq!(
-        whole.len(),
-        4,
-        "every level drawn whole somewhere: {whole:?}"
-    );
-    assert!(fading > 0, "some distance fades");
 }
 
 /// One full-detail tree 30 m north of a camera looking at it, and the stage's inputs.

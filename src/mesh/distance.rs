@@ -21,11 +21,12 @@ pub fn two_sided_distance(a: &Mesh, b: &Mesh) -> f32 {
 /// vertices alone would miss a new triangle spanning a removed feature (a building's large
 /// triangles); the midpoints and centroids see it.
 pub fn two_sided_surface_distance(a: &Mesh, b: &Mesh) -> f32 {
-    largest_distance(surface_points(a), b).max(largest_distance(surface_points(b), a))
+    largest_distance(surface_point_bits(a), b).max(largest_distance(surface_point_bits(b), a))
 }
 
-/// Every vertex of `mesh`, and the midpoints of its edges and the centroids of its triangles.
-fn surface_points(mesh: &Mesh) -> Vec<[u32; 3]> {
+/// Every vertex of `mesh`, the midpoints of its edges and the centroids of its triangles, as the
+/// bits of their coordinates.
+fn surface_point_bits(mesh: &Mesh) -> Vec<[u32; 3]> {
     let position = |i: u32| Vec3::from_array(mesh.vertices[i as usize].position);
     let mut points: Vec<Vec3> = mesh.vertices.iter().map(|v| v.position.into()).collect();
     for t in mesh.indices.chunks_exact(3) {

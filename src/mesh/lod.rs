@@ -1,7 +1,12 @@
 //! Level-of-detail chains for models: an artist's chain (errors measured here), or one built with
-//! meshoptimizer at about ¼, 1/16 and 1/64 of the triangles (errors as the simplifier reports them).
+//! meshoptimizer at about ¼, 1/16 and 1/64 of the triangles (errors as the simplifier reports them;
+//! for buildings, the larger of that and the measured surface distance).
 //! Every level carries a geometric error in model metres, so a level is chosen by its projected error
 //! in pixels against the same budget τ as the terrain.
+
+use std::collections::HashMap;
+
+use rayon::prelude::*;
 
 use super::billboard_cloud::billboard_cloud;
 use super::distance::{two_sided_distance, two_sided_surface_distance};
@@ -15,7 +20,8 @@ pub enum LevelOrigin {
     Original,
     /// An artist-made level; error = measured two-sided vertex-to-surface distance to level 0.
     Authored,
-    /// meshopt `simplify` (topology-preserving); error reported by the simplifier.
+    /// meshopt `simplify` (topology-preserving); error reported by the simplifier (a building's:
+    /// at least the measured surface distance too, [`LodChain::building`]).
     Simplified,
     /// meshopt `simplify_sloppy` (used where topology blocks the target).
     SimplifiedSloppy,
@@ -54,9 +60,9 @@ pub const BUILT_FRACTIONS: [f32; 3] = [0.25, 1.0 / 16.0, 1.0 / 64.0];
 
 /// Buildings with fewer triangles than this keep one level (a room's furniture, a hut).
 pub const MIN_BUILT_BUILDING_TRIANGLES: u64 = 2048;
-/// A building level is built only when it keeps at most this share of the level before's
+/// A building level is kept only when it has at most this share of the last level kept's
 /// triangles.
-pub const MIN_LEVEL_SAVING: f32 = 0.75;
+pub const MAX_LEVEL_SHARE: f32 = 0.75;
 
 /// How a built chain makes its coarser foliage (alpha-masked leaf cards).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
@@ -175,9 +181,10 @@ impl LodChain {
     /// A building's chain: its solid triangles simplified with meshoptimizer at about
     /// [`BUILT_FRACTIONS`] (alpha-tested ones, a fence or a hedge, kept whole in every level), each
     /// level's error the larger of the simplifier's estimate and the measured two-sided surface
-    /// distance to level 0. A building of fewer than [`MIN_BUILT_BUILDING_TRIANGLES`] keeps one
-    /// level, and a level that would keep more than [`MIN_LEVEL_SAVING`] of the one before it is
-    /// not built: neither saves more than the draw and the error it adds.
+    /// distance to level 0 (sampled at vertices, edge midpoints and centroids, so it can fall a
+    /// little short between them). A building of fewer than [`MIN_BUILT_BUILDING_TRIANGLES`] keeps
+    /// one level, and a level with more than [`MAX_LEVEL_SHARE`] of the last one kept's triangles
+    /// is left out: neither saves more than the draw and the error it adds.
     pub fn building(mesh: Mesh) -> Self {
         let mut chain = Self::single(mesh);
         if chain.full_detail_triangles() < MIN_BUILT_BUILDING_TRIANGLES {
@@ -185,18 +192,26 @@ impl LodChain {
         }
         let full = &chain.levels[0].mesh;
         let (solid, masked) = split_foliage(full);
+        // Each level from level 0 (from the level before, the shell's level 2 measured 12.5 m
+        // instead of 6.0), all three at once: weighing normals makes meshopt's collapse ranking
+        // the largest cost of loading a scene with the temple.
+        let built: Vec<(Mesh, f32, LevelOrigin)> = BUILT_FRACTIONS
+            .par_iter()
+            .map(|&fraction| {
+                let (mut level, simplifier_error, origin) = simplify_solid(&solid, fraction, true);
+                level.append(&masked);
+                let measured = two_sided_surface_distance(full, &level);
+                (level, simplifier_error.max(measured), origin)
+            })
+            .collect();
         let mut levels = Vec::new();
         let mut previous = (full.triangle_count(), 0.0f32);
-        for &fraction in &BUILT_FRACTIONS {
-            let (mut level, simplifier_error, origin) = simplify_solid(&solid, fraction, true);
-            level.append(&masked);
+        for (level, error_m, origin) in built {
             let triangles = level.triangle_count();
-            if triangles as f32 > previous.0 as f32 * MIN_LEVEL_SAVING {
-                break;
+            if triangles as f32 > previous.0 as f32 * MAX_LEVEL_SHARE {
+                continue;
             }
-            let error_m = simplifier_error
-                .max(two_sided_surface_distance(full, &level))
-                .max(previous.1);
+            let error_m = error_m.max(previous.1);
             previous = (triangles, error_m);
             levels.push(LodLevel {
                 mesh: level,
@@ -223,10 +238,11 @@ impl LodChain {
 
 /// meshopt simplification of a solid mesh to about `fraction` of its triangles; falls back to the
 /// sloppy simplifier when topology stops the exact one far above the target. `across_seams` lets it
-/// collapse across texture seams (meshopt's `Permissive`): the temple's shell, hundreds of pieces
-/// each with its own seams, otherwise stops at 96 % of its triangles, and the sloppy fallback
-/// then costs it 4.2 m at ¼ where this costs 1.8 m (measured). Returns the level, the
-/// simplifier's error estimate in model metres, and how it was made.
+/// collapse across texture seams (meshopt's `Permissive`, [`simplify_across_seams`]): the temple's
+/// shell, hundreds of pieces each with its own seams, otherwise stops at 96 % of its triangles, and
+/// the sloppy fallback then costs it 4.2 m at ¼ where this costs 1.8 m (measured), so it has no
+/// sloppy fallback. Returns the level, the simplifier's error estimate in model metres, and how it
+/// was made.
 fn simplify_solid(mesh: &Mesh, fraction: f32, across_seams: bool) -> (Mesh, f32, LevelOrigin) {
     if mesh.indices.is_empty() {
         return (Mesh::default(), 0.0, LevelOrigin::Simplified);
@@ -238,20 +254,20 @@ fn simplify_solid(mesh: &Mesh, fraction: f32, across_seams: bool) -> (Mesh, f32,
     };
     let target = ((mesh.indices.len() as f32 * fraction) as usize / 3).max(1) * 3;
     let mut error = 0.0f32;
-    let mut indices = meshopt::simplify(
-        &mesh.indices,
-        &adapter,
-        target,
-        f32::MAX,
-        if across_seams {
-            meshopt::SimplifyOptions::ErrorAbsolute | meshopt::SimplifyOptions::Permissive
-        } else {
-            meshopt::SimplifyOptions::ErrorAbsolute
-        },
-        Some(&mut error),
-    );
+    let mut indices = if across_seams {
+        simplify_across_seams(mesh, &adapter, target, &mut error)
+    } else {
+        meshopt::simplify(
+            &mesh.indices,
+            &adapter,
+            target,
+            f32::MAX,
+            meshopt::SimplifyOptions::ErrorAbsolute,
+            Some(&mut error),
+        )
+    };
     let mut origin = LevelOrigin::Simplified;
-    if indices.len() > target + target / 3 {
+    if !across_seams && indices.len() > target + target / 3 {
         let mut relative = 0.0f32;
         indices = meshopt::simplify_sloppy(
             &mesh.indices,
@@ -270,4 +286,47 @@ fn simplify_solid(mesh: &Mesh, fraction: f32, across_seams: bool) -> (Mesh, f32,
     };
     level.compact();
     (level, error, origin)
+}
+
+/// Weight of a vertex normal's change against a metre of displacement, in the simplifier's error.
+const NORMAL_WEIGHT: f32 = 0.5;
+
+/// meshopt's `Permissive` simplification: edges may collapse across texture seams, weighing the
+/// change of normals, but never across a change of material. A vertex whose copies at its
+/// position differ in material word (texture layer, alpha mode) is protected, since a collapsed
+/// wedge takes its target's attributes and a wall triangle could otherwise take a window's
+/// dithered glass or another texture.
+fn simplify_across_seams(
+    mesh: &Mesh,
+    adapter: &meshopt::VertexDataAdapter<'_>,
+    target: usize,
+    error: &mut f32,
+) -> Vec<u32> {
+    let mut materials: HashMap<[u32; 3], (u32, bool)> = HashMap::new();
+    for v in &mesh.vertices {
+        let key = v.position.map(f32::to_bits);
+        let entry = materials.entry(key).or_insert((v.material, false));
+        entry.1 |= entry.0 != v.material;
+    }
+    let locks: Vec<meshopt::SimplifyVertex> = mesh
+        .vertices
+        .iter()
+        .map(|v| match materials[&v.position.map(f32::to_bits)] {
+            (_, true) => meshopt::SimplifyVertex::Protect,
+            _ => meshopt::SimplifyVertex::None,
+        })
+        .collect();
+    let normals: Vec<f32> = mesh.vertices.iter().flat_map(|v| v.normal).collect();
+    meshopt::simplify_with_attributes_and_locks(
+        &mesh.indices,
+        adapter,
+        &normals,
+        &[NORMAL_WEIGHT; 3],
+        3 * std::mem::size_of::<f32>(),
+        &locks,
+        target,
+        f32::MAX,
+        meshopt::SimplifyOptions::ErrorAbsolute | meshopt::SimplifyOptions::Permissive,
+        Some(error),
+    )
 }

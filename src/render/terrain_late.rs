@@ -6,6 +6,8 @@
 use super::gpu::Gpu;
 use super::gpu_data::NodeInstance;
 use super::instance_buffer::InstanceBuffer;
+use super::terrain_pipeline::{create_pipeline, Fragment, NodePass};
+use super::terrain_program::TerrainProgram;
 use crate::visibility::frame_depth::{NodeBox, TerrainDeferral};
 
 pub(super) struct LateNodes {
@@ -31,6 +33,35 @@ impl LateNodes {
             cells: Vec::new(),
             marked_pipeline: None,
             forward_pipeline: None,
+        }
+    }
+
+    /// Makes the pipeline the nodes are drawn with for `fragment` (shaded as drawn, or depth and
+    /// mark) the first time it is needed, winning depth ties (`NodePass::Second`).
+    pub(super) fn make_pipeline(
+        &mut self,
+        gpu: &Gpu,
+        (layout, depth_format, program): (
+            &wgpu::PipelineLayout,
+            wgpu::TextureFormat,
+            TerrainProgram,
+        ),
+        fragment: Fragment,
+    ) {
+        let pipeline = match fragment {
+            Fragment::Shaded { .. } => &mut self.forward_pipeline,
+            _ => &mut self.marked_pipeline,
+        };
+        if pipeline.is_none() {
+            *pipeline = Some(create_pipeline(
+                gpu,
+                layout,
+                depth_format,
+                NodePass::Second,
+                wgpu::PolygonMode::Fill,
+                fragment,
+                program,
+            ));
         }
     }
 

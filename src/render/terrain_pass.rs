@@ -208,7 +208,8 @@ impl TerrainPass {
         let depth_pipeline = create_pipeline(
             gpu,
             &pipeline_layout,
-            (depth_format, NodePass::First),
+            depth_format,
+            NodePass::First,
             wgpu::PolygonMode::Fill,
             Fragment::DepthOnly,
             program,
@@ -321,7 +322,8 @@ impl TerrainPass {
             self.wireframe_pipeline = Some(create_pipeline(
                 gpu,
                 &self.pipeline_layout,
-                (self.depth_format, NodePass::First),
+                self.depth_format,
+                NodePass::First,
                 wgpu::PolygonMode::Line,
                 shaded,
                 self.program,
@@ -331,7 +333,8 @@ impl TerrainPass {
             self.forward_pipeline = Some(create_pipeline(
                 gpu,
                 &self.pipeline_layout,
-                (self.depth_format, NodePass::First),
+                self.depth_format,
+                NodePass::First,
                 wgpu::PolygonMode::Fill,
                 shaded,
                 self.program,
@@ -436,24 +439,14 @@ impl TerrainPass {
         if self.late.count() == 0 || self.wireframe {
             return;
         }
-        let (pipeline, fragment) = if self.forward {
-            let shaded = Fragment::Shaded {
+        let fragment = match self.forward {
+            true => Fragment::Shaded {
                 object_shadows: self.object_shadows,
-            };
-            (&mut self.late.forward_pipeline, shaded)
-        } else {
-            (&mut self.late.marked_pipeline, Fragment::DepthMarked)
+            },
+            false => Fragment::DepthMarked,
         };
-        if pipeline.is_none() {
-            *pipeline = Some(create_pipeline(
-                gpu,
-                &self.pipeline_layout,
-                (self.depth_format, NodePass::Second),
-                wgpu::PolygonMode::Fill,
-                fragment,
-                self.program,
-            ));
-        }
+        let parts = (&self.pipeline_layout, self.depth_format, self.program);
+        self.late.make_pipeline(gpu, parts, fragment);
         if !self.forward {
             self.shade.prepare_marked(gpu);
         }
@@ -471,9 +464,9 @@ impl TerrainPass {
         self.has_late_nodes() && !self.forward
     }
 
-    /// The second pass's nodes, winning depth ties ([`NodePass::Second`]): shaded as drawn where
-    /// the first pass shades so, else depth and mark (a wireframe, a debug view, is drawn as the
-    /// first pass's).
+    /// The second pass's nodes, winning depth ties (`NodePass::Second`): shaded as drawn where
+    /// the first pass shades so (GL, the LOD-colour view), else depth and mark; a wireframe is
+    /// drawn with the first pass's pipeline.
     pub fn record_late(
         &self,
         pass: &mut wgpu::RenderPass<'_>,

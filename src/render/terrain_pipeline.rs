@@ -33,7 +33,8 @@ pub(super) enum NodePass {
 pub(super) fn create_pipeline(
     gpu: &Gpu,
     layout: &wgpu::PipelineLayout,
-    (depth_format, pass): (wgpu::TextureFormat, NodePass),
+    depth_format: wgpu::TextureFormat,
+    pass: NodePass,
     polygon_mode: wgpu::PolygonMode,
     fragment: Fragment,
     program: TerrainProgram,

@@ -434,7 +434,7 @@ impl Visibility {
             techniques.fade_band,
         );
         let levels = occlusion::building_occluder_levels(objects, &view);
-        stats.occlusion = culler.prepare(terrain, selection, camera, (levels, movers));
+        stats.occlusion = culler.prepare(terrain, selection, camera, levels, movers);
         let test = Instant::now();
         let before = selection.nodes.len();
         let mut boxes = Vec::with_capacity(before);

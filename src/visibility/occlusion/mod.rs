@@ -178,7 +178,8 @@ impl OcclusionCuller {
         terrain: &Terrain,
         selection: &Selection,
         camera: &Camera,
-        (building_levels, movers): (Vec<Option<u32>>, &[Instance]),
+        building_levels: Vec<Option<u32>>,
+        movers: &[Instance],
     ) -> OcclusionStats {
         let start = Instant::now();
         let mut stats = OcclusionStats::default();
