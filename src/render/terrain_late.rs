@@ -18,10 +18,10 @@ pub(super) struct LateNodes {
     /// The grid cells their shading runs over (`terrain_shade::grid_cells`; empty: none).
     pub(super) cells: Vec<std::ops::Range<u32>>,
     /// Depth and mark, made the first time nodes are drawn second with deferred shading.
-    pub(super) marked_pipeline: Option<wgpu::RenderPipeline>,
+    marked_pipeline: Option<wgpu::RenderPipeline>,
     /// Shaded as drawn, made the first time nodes are drawn second where the terrain is so
     /// shaded (GL).
-    pub(super) forward_pipeline: Option<wgpu::RenderPipeline>,
+    forward_pipeline: Option<wgpu::RenderPipeline>,
 }
 
 impl LateNodes {
@@ -33,6 +33,14 @@ impl LateNodes {
             cells: Vec::new(),
             marked_pipeline: None,
             forward_pipeline: None,
+        }
+    }
+
+    /// The pipeline the nodes are drawn with: shaded as drawn (`forward`), or depth and mark.
+    pub(super) fn pipeline(&self, forward: bool) -> Option<&wgpu::RenderPipeline> {
+        match forward {
+            true => self.forward_pipeline.as_ref(),
+            false => self.marked_pipeline.as_ref(),
         }
     }
 

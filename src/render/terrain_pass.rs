@@ -439,14 +439,11 @@ impl TerrainPass {
         if self.late.count() == 0 || self.wireframe {
             return;
         }
-        let fragment = match self.forward {
-            true => Fragment::Shaded {
-                object_shadows: self.object_shadows,
-            },
-            false => Fragment::DepthMarked,
-        };
+        let object_shadows = self.object_shadows;
+        let shaded = self.forward.then_some(Fragment::Shaded { object_shadows });
         let parts = (&self.pipeline_layout, self.depth_format, self.program);
-        self.late.make_pipeline(gpu, parts, fragment);
+        self.late
+            .make_pipeline(gpu, parts, shaded.unwrap_or(Fragment::DepthMarked));
         if !self.forward {
             self.shade.prepare_marked(gpu);
         }
@@ -473,10 +470,9 @@ impl TerrainPass {
         frame_bind_group: &wgpu::BindGroup,
         shadow_bind_group: &wgpu::BindGroup,
     ) {
-        let pipeline = match (self.wireframe, self.forward) {
-            (true, _) => self.wireframe_pipeline.as_ref(),
-            (false, true) => self.late.forward_pipeline.as_ref(),
-            (false, false) => self.late.marked_pipeline.as_ref(),
+        let pipeline = match self.wireframe {
+            true => self.wireframe_pipeline.as_ref(),
+            false => self.late.pipeline(self.forward),
         };
         let Some(pipeline) = pipeline else {
             return;
