@@ -7,7 +7,7 @@ use glam::{DVec2, DVec3};
 use crate::camera::Camera;
 use crate::render::gpu::Gpu;
 use crate::render::terrain_pass::TerrainDebugView;
-use crate::render::RenderOptions;
+use crate::render::{LeftOut, RenderOptions};
 use crate::scene::Scene;
 use crate::settings::{AoQuality, AoSettings, PatchCells, UpscaleFilter};
 use crate::terrain::Terrain;
@@ -41,6 +41,8 @@ pub struct ViewSettings {
     pub shadows: Option<bool>,
     pub wireframe: bool,
     pub depth_prepass: bool,
+    /// Draws left out of the view, to price them (`--leave-out`).
+    pub left_out: LeftOut,
     pub upscale: UpscaleFilter,
     /// Towards the sun, in place of the scene's; `None`: the scene's.
     pub sun: Option<glam::Vec3>,
@@ -62,6 +64,7 @@ impl Default for ViewSettings {
             shadows: None,
             wireframe: false,
             depth_prepass: true,
+            left_out: LeftOut::NONE,
             upscale: UpscaleFilter::Auto,
             sun: None,
             patch_cells: PatchCells::Auto,
@@ -70,10 +73,20 @@ impl Default for ViewSettings {
 }
 
 impl ViewSettings {
-    /// Puts what these settings say of the world itself (the sun) into `scene`.
+    /// Puts what these settings say of the world itself (the sun) into `scene`, and a warning when
+    /// draws are left out of the view.
     pub fn apply_to_scene(&self, scene: &mut Scene) {
         if let Some(sun) = self.sun {
             scene.sun_direction = Some(sun);
+        }
+        if !self.left_out.is_empty() {
+            let w = format!(
+                "--leave-out {}: those draws are left out of the view to price them; the image is \
+                 incomplete",
+                self.left_out.describe()
+            );
+            eprintln!("warning: {w}");
+            scene.warnings.push(w);
         }
         // The indoor sky light is baked for one AO radius: bake it again for another.
         let light = &scene.objects.sky_light;
@@ -93,6 +106,7 @@ impl ViewSettings {
         options.debug_view = self.debug_view;
         options.wireframe = self.wireframe;
         options.depth_prepass = self.depth_prepass;
+        options.left_out = self.left_out;
         options.upscale = self.upscale;
         options.ao.deterministic = !self.ao_animated_noise;
         options.ao.portal_sky = self.sky_light;

@@ -489,3 +489,70 @@ fn billboard_cloud_chains_are_coarser_than_thinned_ones_at_a_smaller_error() {
     assert!(thinned.atlas.is_empty());
     assert_eq!(clouds.textures, thinned.textures);
 }
+
+/// `--leave-out` prices a kind of draw by leaving it out: each kind removes its own triangles, the
+/// kinds together are every instanced draw, and the image loses what was left out.
+#[test]
+fn leaving_out_a_kind_of_draw_removes_its_triangles_and_the_kinds_cover_every_draw() {
+    use heritage_lod::render::gpu::Gpu;
+    use heritage_lod::render::headless::Headless;
+    use heritage_lod::render::{DrawKind, LeftOut, RenderOptions};
+    let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+    let scene = load_scene(&bundled_scene_path("temple")).unwrap();
+    let path = scene.camera_path.as_ref().unwrap();
+    let t = path.keys[0].t_s + path.duration_s() * 0.5;
+    let camera = path.camera_at(t, (640, 360));
+    let techniques = Techniques::parse("lod", 8.0).unwrap();
+    let list = Visibility::default().build_for_scene(&scene, &camera, &techniques, t);
+    let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+    let mut render = |left_out: &str| {
+        let options = RenderOptions {
+            left_out: LeftOut::parse(left_out).unwrap(),
+            ..RenderOptions::default()
+        };
+        headless
+            .render_image(&gpu, &scene.terrain, &camera, &list, &options)
+            .unwrap()
+    };
+    let (full, full_stats) = render("");
+    assert_eq!(full_stats.left_out_triangles, 0);
+    let mut removed = 0;
+    for kind in DrawKind::ALL {
+        let (image, stats) = render(kind.name());
+        assert_eq!(
+            stats.triangles + stats.left_out_triangles,
+            full_stats.triangles,
+            "{}",
+            kind.name()
+        );
+        let changed = image.pixels().zip(full.pixels()).any(|(a, b)| a != b);
+        assert!(
+            !changed || stats.left_out_triangles > 0,
+            "{}: the image changed with nothing left out",
+            kind.name()
+        );
+        // The temple at mid-path has these in view.
+        if matches!(
+            kind,
+            DrawKind::Buildings | DrawKind::NearTrees | DrawKind::FarTrees
+        ) {
+            assert!(
+                changed && stats.left_out_triangles > 0,
+                "{}: left out, the image lost nothing ({} triangles)",
+                kind.name(),
+                stats.left_out_triangles
+            );
+        }
+        removed += stats.left_out_triangles;
+    }
+    let every: Vec<_> = DrawKind::ALL.iter().map(|k| k.name()).collect();
+    let (_, none_drawn) = render(&every.join(","));
+    assert_eq!(
+        none_drawn.left_out_triangles, removed,
+        "the kinds do not overlap"
+    );
+    assert_eq!(
+        none_drawn.triangles, list.stats.terrain_triangles,
+        "the kinds cover every instanced draw"
+    );
+}

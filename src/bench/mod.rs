@@ -25,7 +25,7 @@ use crate::camera::Camera;
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::timing::{Pass, TimingSource};
-use crate::render::RenderOptions;
+use crate::render::{LeftOut, RenderOptions};
 use crate::scene::{bundled_scene_path, load_scene, Scene, WorldSource, BUNDLED_SCENES};
 use crate::settings::AoQuality;
 use crate::terrain::resample::bilinear_upsample;
@@ -60,6 +60,8 @@ pub struct BenchConfig {
     pub ao: Option<AoQuality>,
     pub no_shadows: bool,
     pub no_depth_prepass: bool,
+    /// Draws left out of every frame, to price them.
+    pub left_out: LeftOut,
     /// The run's folder is made under this one.
     pub out: PathBuf,
     /// The smoke test: movers, 640x360, 4 frames after 1 warm-up.
@@ -467,6 +469,7 @@ fn write_results(
             }),
             shadows: !args.no_shadows,
             depth_prepass: !args.no_depth_prepass,
+            left_out: args.left_out.describe(),
         },
         scenes,
     };
@@ -482,6 +485,7 @@ fn bench_render_options(args: &BenchConfig, scene: &Scene) -> RenderOptions {
     RenderOptions {
         shadows: !args.no_shadows && options.shadows,
         depth_prepass: !args.no_depth_prepass,
+        left_out: args.left_out,
         ..options
     }
 }

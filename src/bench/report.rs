@@ -83,6 +83,13 @@ pub fn report_markdown(results: &ResultsFile) -> String {
         results.settings.max_seconds,
         results.settings.min_frames,
     );
+    if !results.settings.left_out.is_empty() {
+        md += &format!(
+            "\n**Left out of every frame, to price them: {}.** The images are incomplete; compare \
+             frame times only with a run that left nothing out.\n",
+            results.settings.left_out
+        );
+    }
     md += &headline(results);
     md += &forest_table(results);
     md += &pass_time_table(results);

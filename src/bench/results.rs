@@ -65,6 +65,9 @@ pub struct Settings {
     /// Leaf cards drawn with the depth pre-pass (absent in results written before it existed).
     #[serde(default = "written_before_the_pre_pass")]
     pub depth_prepass: bool,
+    /// Draws left out of every frame to price them (`--leave-out`; empty: none).
+    #[serde(default)]
+    pub left_out: String,
 }
 
 fn one_frame_before_it_was_recorded() -> u32 {
@@ -480,6 +483,7 @@ pub(crate) mod tests {
                 ao: "medium".into(),
                 shadows: true,
                 depth_prepass: true,
+                left_out: String::new(),
             },
             scenes: vec![SceneResult {
                 name: "forest".into(),

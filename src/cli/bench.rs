@@ -10,6 +10,7 @@ use super::world::WorldArgs;
 use crate::bench::ao_error::AoErrorConfig;
 use crate::bench::sweep::SweepConfig;
 use crate::bench::BenchConfig;
+use crate::render::LeftOut;
 use crate::settings::{AoQuality, DEFAULT_AO_RADIUS_M};
 
 #[derive(Debug, Args)]
@@ -64,6 +65,10 @@ pub struct BenchArgs {
     /// Draw every tree in one pass, without the leaf cards' depth pre-pass, to price it.
     #[arg(long)]
     pub no_depth_prepass: bool,
+    /// Leave these kinds of draw out of every frame, to price them (comma-separated: buildings,
+    /// movers, near-trees, far-trees, impostors). For measurement only: the images are incomplete.
+    #[arg(long, value_parser = LeftOut::parse, default_value = "")]
+    pub leave_out: LeftOut,
     /// Write results.json, results.csv, report.md and the plots into a new folder under this one
     /// (never an existing folder).
     #[arg(long, default_value = "bench-results")]
@@ -118,6 +123,7 @@ impl BenchArgs {
             ao: self.ao,
             no_shadows: self.no_shadows,
             no_depth_prepass: self.no_depth_prepass,
+            left_out: self.leave_out,
             out: self.out.clone(),
             quick: self.quick,
             compare: self

@@ -9,6 +9,7 @@ use super::stream::StreamArgs;
 use super::values::{checked_seconds, parse_camera_pose, positive_metres, techniques};
 use super::world::WorldArgs;
 use crate::render::terrain_pass::TerrainDebugView;
+use crate::render::LeftOut;
 use crate::settings::{AoQuality, UpscaleFilter};
 use crate::terrain::select::DEFAULT_TAU_PX;
 use crate::view_settings::ViewSettings;
@@ -80,6 +81,10 @@ pub struct ViewOptions {
     /// once (same image; for measuring what the pre-pass saves).
     #[arg(long)]
     pub no_depth_prepass: bool,
+    /// Leave these kinds of draw out of the view, to price them (comma-separated: buildings,
+    /// movers, near-trees, far-trees, impostors). For measurement only: the image is incomplete.
+    #[arg(long, value_parser = LeftOut::parse, default_value = "")]
+    pub leave_out: LeftOut,
     /// How a frame drawn below the window's size (the frame budget's render scale, or
     /// `render --render-scale`) is drawn onto it: `auto` takes bilinear on a CPU rasteriser (about
     /// half the cost of Catmull-Rom there, for a FLIP 0.0012–0.0019 worse against full
@@ -120,6 +125,7 @@ impl ViewOptions {
             },
             wireframe: self.wireframe,
             depth_prepass: !self.no_depth_prepass,
+            left_out: self.leave_out,
             upscale: self.upscale,
             sun: self.sun,
             patch_cells: self.patch_cells,

@@ -10,6 +10,7 @@ use super::gpu_data::{MeshInstance, ModelUniform};
 use super::instance_buffer::InstanceBuffer;
 use super::mesh_data::{impostor_extent, level_key, rows_nearest_first, upload_levels, LevelRange};
 use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair, Program};
+use super::options::{DrawKind, LeftOut};
 use super::target::OFFSCREEN_FORMAT;
 use super::texture_array::{atlas_mip_chain, mip_chain, upload_array};
 use super::upload_version::UploadVersion;
@@ -90,6 +91,9 @@ pub struct MeshPass {
     draws: Vec<DrawRange>,
     /// This frame's instances may take the depth pre-pass.
     prepass: bool,
+    /// Kinds of draw this frame leaves out, and the triangles they would have drawn.
+    left_out: LeftOut,
+    left_out_triangles: u64,
     /// The static draws' uploaded data (when it is unchanged, Ds can be reused).
     static_upload: UploadVersion,
 }
@@ -167,6 +171,8 @@ impl MeshPass {
             rows: Vec::new(),
             draws: Vec::new(),
             prepass: true,
+            left_out: LeftOut::NONE,
+            left_out_triangles: 0,
             static_upload: UploadVersion::default(),
         }
     }
@@ -184,6 +190,8 @@ impl MeshPass {
         self.wireframe = options.wireframe && gpu.supports_wireframe();
         self.pipelines.ensure(gpu, self.unshadowed, self.wireframe);
         self.prepass = options.depth_prepass && !self.wireframe;
+        self.left_out = options.left_out;
+        self.left_out_triangles = 0;
         self.rows.clear();
         self.draws.clear();
         let mut batches: Vec<_> = draw_list
@@ -222,6 +230,11 @@ impl MeshPass {
             && self.draw_triangles(batch.model, batch.level, batch.cluster) == 0
         {
             return; // a cluster empty at this level (one of a cross-fading pair)
+        }
+        if self.left_out.contains(self.draw_kind(group, batch)) {
+            let each = self.draw_triangles(batch.model, batch.level, batch.cluster);
+            self.left_out_triangles += each * batch.instances.len() as u64;
+            return;
         }
         let prepass = self.prepass;
         let (prepassed, own): (Vec<&InstanceDraw>, Vec<&InstanceDraw>) = batch
@@ -271,6 +284,26 @@ impl MeshPass {
         };
         triangles
             <= PREPASS_MAX_TRIANGLES_PER_PIXEL * covered_pixels(instance, camera, model.radius)
+    }
+
+    /// Which `--leave-out` kind a batch is.
+    fn draw_kind(&self, group: DrawGroup, batch: &InstanceBatch) -> DrawKind {
+        let has_cards = self
+            .models
+            .get(batch.model as usize)
+            .is_some_and(|m| m.has_cards);
+        match batch.level {
+            BatchLevel::Impostor => DrawKind::Impostors,
+            _ if group == DrawGroup::Movers => DrawKind::Movers,
+            BatchLevel::Mesh(_) if !has_cards => DrawKind::Buildings,
+            BatchLevel::Mesh(level) if level <= 1 => DrawKind::NearTrees,
+            BatchLevel::Mesh(_) => DrawKind::FarTrees,
+        }
+    }
+
+    /// Triangles this frame's left-out draws would have drawn.
+    pub fn left_out_triangles(&self) -> u64 {
+        self.left_out_triangles
     }
 
     fn is_dynamic(&self, model: usize) -> bool {

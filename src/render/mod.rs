@@ -67,7 +67,7 @@ use gpu::{Gpu, WaitError};
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::FrameLayers;
 use mesh_pass::{DrawGroup, MeshPass};
-pub use options::{RenderError, RenderOptions, RenderStats};
+pub use options::{DrawKind, LeftOut, RenderError, RenderOptions, RenderStats};
 pub use output::Output;
 pub use pipeline_parts::{
     reversed_z_depth, texture_2d_layout_entry, uniform_layout_entry, DEPTH_FORMAT,
@@ -109,6 +109,7 @@ struct StaticLayerKey {
     /// shadows are drawn) the shadow casters the map was drawn from.
     terrain: u64,
     static_meshes: Option<u64>,
+    left_out: options::LeftOut,
     shadow_map: Option<u64>,
 }
 
@@ -326,6 +327,7 @@ impl Renderer {
             clear: wgpu::Color { r, g, b, a },
             terrain: self.terrain.upload_version(),
             static_meshes: self.mesh.as_ref().map(MeshPass::static_upload_version),
+            left_out: options.left_out,
             shadow_map: self
                 .casters
                 .as_ref()
@@ -361,11 +363,15 @@ impl Renderer {
         self.composite
             .prepare(gpu, &composite_uniform(camera, options, sun, ao_enabled));
         let frame_depth = self.frame_depth.as_ref().map(|o| o.stats);
+        let left_out_triangles = self.mesh.as_ref().map_or(0, MeshPass::left_out_triangles);
         RenderStats {
             draw_calls: self.terrain.draw_calls()
                 + self.mesh.as_ref().map_or(0, MeshPass::draw_calls),
             prepassed_instances: self.mesh.as_ref().map_or(0, MeshPass::prepassed_instances),
-            triangles: draw_list.triangles() - frame_depth.map_or(0, |f| f.culled_triangles),
+            left_out_triangles,
+            triangles: draw_list.triangles()
+                - frame_depth.map_or(0, |f| f.culled_triangles)
+                - left_out_triangles,
             frame_depth,
             shadow_cache,
             static_layer_reused: static_reused,
