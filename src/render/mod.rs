@@ -15,6 +15,7 @@ mod imagery_texture;
 mod impostor_capture;
 mod instance_buffer;
 pub mod layers;
+mod left_out;
 pub mod memory;
 mod mesh_data;
 pub mod mesh_pass;
@@ -66,8 +67,9 @@ pub use fullscreen::{
 use gpu::{Gpu, WaitError};
 use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
 use layers::FrameLayers;
+pub use left_out::{DrawKind, LeftOut};
 use mesh_pass::{DrawGroup, MeshPass};
-pub use options::{DrawKind, LeftOut, RenderError, RenderOptions, RenderStats};
+pub use options::{RenderError, RenderOptions, RenderStats};
 pub use output::Output;
 pub use pipeline_parts::{
     reversed_z_depth, texture_2d_layout_entry, uniform_layout_entry, DEPTH_FORMAT,
@@ -109,7 +111,7 @@ struct StaticLayerKey {
     /// shadows are drawn) the shadow casters the map was drawn from.
     terrain: u64,
     static_meshes: Option<u64>,
-    left_out: options::LeftOut,
+    left_out: LeftOut,
     shadow_map: Option<u64>,
 }
 
@@ -362,6 +364,19 @@ impl Renderer {
         }
         self.composite
             .prepare(gpu, &composite_uniform(camera, options, sun, ao_enabled));
+        let ao_reused = ao_enabled && !self.plan.ao;
+        self.frame_stats(draw_list, shadow_cache, static_reused, ao_reused)
+    }
+
+    /// What this frame draws: its draw calls, and its triangles less those the frame-depth test
+    /// culled and those left out (`RenderOptions::left_out`).
+    fn frame_stats(
+        &self,
+        draw_list: &DrawList,
+        shadow_cache: Option<object_shadow::ShadowCacheStats>,
+        static_layer_reused: bool,
+        ao_reused: bool,
+    ) -> RenderStats {
         let frame_depth = self.frame_depth.as_ref().map(|o| o.stats);
         let left_out_triangles = self.mesh.as_ref().map_or(0, MeshPass::left_out_triangles);
         RenderStats {
@@ -374,8 +389,8 @@ impl Renderer {
                 - left_out_triangles,
             frame_depth,
             shadow_cache,
-            static_layer_reused: static_reused,
-            ao_reused: ao_enabled && !self.plan.ao,
+            static_layer_reused,
+            ao_reused,
             tile_atlas: self.terrain.tile_atlas_stats(),
         }
     }
