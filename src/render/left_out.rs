@@ -1,5 +1,7 @@
 //! Kinds of instanced draw a frame can leave out of its view, to price them (`--leave-out`).
 
+use crate::visibility::instances::BatchLevel;
+
 /// A kind of instanced draw, as `--leave-out` names it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DrawKind {
@@ -31,6 +33,17 @@ impl DrawKind {
             DrawKind::NearTrees => "near-trees",
             DrawKind::FarTrees => "far-trees",
             DrawKind::Impostors => "impostors",
+        }
+    }
+
+    /// The kind of a batch drawn at `level`, of a model with or without leaf cards, moving or not.
+    pub fn of(level: BatchLevel, has_cards: bool, moving: bool) -> DrawKind {
+        match level {
+            BatchLevel::Impostor => DrawKind::Impostors,
+            _ if moving => DrawKind::Movers,
+            BatchLevel::Mesh(_) if !has_cards => DrawKind::Buildings,
+            BatchLevel::Mesh(level) if level <= 1 => DrawKind::NearTrees,
+            BatchLevel::Mesh(_) => DrawKind::FarTrees,
         }
     }
 

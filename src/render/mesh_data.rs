@@ -9,6 +9,7 @@ use crate::camera::Camera;
 use crate::mesh::Vertex;
 use crate::scene::model::Model;
 use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
+use crate::visibility::DrawList;
 
 /// Side of a captured impostor view, pixels.
 pub const IMPOSTOR_SIZE: u32 = 256;
@@ -151,4 +152,37 @@ pub(super) fn vertex_layouts() -> [wgpu::VertexBufferLayout<'static>; 2] {
             attributes: &INSTANCE_ATTRIBUTES,
         },
     ]
+}
+
+/// What the static layer's instances show, whichever pass draws them: every static batch and every
+/// tree deferred to the frame-depth test, as (model, level, camera-relative row), sorted, each
+/// once. The test only leaves out trees and clusters that no pixel shows, so the split between the
+/// passes and between a tree's clusters (which moves from frame to frame as what was seen
+/// changes) does not change the image, and must not make a still camera's static layer look
+/// changed; a tree drawn in parts is in several batches with the same row, counted once.
+pub(super) fn static_snapshot(
+    draw_list: &DrawList,
+    camera: &Camera,
+    is_dynamic: impl Fn(usize) -> bool,
+) -> Vec<u8> {
+    let mut merged: Vec<InstanceBatch> = draw_list
+        .batches
+        .iter()
+        .filter(|b| !is_dynamic(b.model as usize))
+        .cloned()
+        .collect();
+    crate::visibility::frame_depth::add_whole_draws(&mut merged, &draw_list.deferred);
+    let mut rows: Vec<[u8; 16 + std::mem::size_of::<MeshInstance>()]> = Vec::new();
+    for batch in &merged {
+        let key = [u64::from(batch.model), level_key(batch.level)];
+        for row in rows_nearest_first(batch.instances.iter(), camera) {
+            let mut entry = [0u8; 16 + std::mem::size_of::<MeshInstance>()];
+            entry[..16].copy_from_slice(bytemuck::cast_slice(&key));
+            entry[16..].copy_from_slice(bytemuck::bytes_of(&row));
+            rows.push(entry);
+        }
+    }
+    rows.sort_unstable();
+    rows.dedup();
+    rows.concat()
 }

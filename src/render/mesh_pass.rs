@@ -9,7 +9,9 @@ use super::gpu::Gpu;
 use super::gpu_data::{MeshInstance, ModelUniform};
 use super::instance_buffer::InstanceBuffer;
 use super::left_out::{DrawKind, LeftOut};
-use super::mesh_data::{impostor_extent, level_key, rows_nearest_first, upload_levels, LevelRange};
+use super::mesh_data::{
+    impostor_extent, rows_nearest_first, static_snapshot, upload_levels, LevelRange,
+};
 use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair, Program};
 use super::target::OFFSCREEN_FORMAT;
 use super::texture_array::{atlas_mip_chain, mip_chain, upload_array};
@@ -292,13 +294,7 @@ impl MeshPass {
             .models
             .get(batch.model as usize)
             .is_some_and(|m| m.has_cards);
-        match batch.level {
-            BatchLevel::Impostor => DrawKind::Impostors,
-            _ if group == DrawGroup::Movers => DrawKind::Movers,
-            BatchLevel::Mesh(_) if !has_cards => DrawKind::Buildings,
-            BatchLevel::Mesh(level) if level <= 1 => DrawKind::NearTrees,
-            BatchLevel::Mesh(_) => DrawKind::FarTrees,
-        }
+        DrawKind::of(batch.level, has_cards, group == DrawGroup::Movers)
     }
 
     /// Triangles this frame's left-out draws would have drawn.
@@ -587,37 +583,4 @@ fn model_bind_group(
             },
         ],
     })
-}
-
-/// What the static layer's instances show, whichever pass draws them: every static batch and every
-/// tree deferred to the frame-depth test, as (model, level, camera-relative row), sorted, each
-/// once. The test only leaves out trees and clusters that no pixel shows, so the split between the
-/// passes and between a tree's clusters (which moves from frame to frame as what was seen
-/// changes) does not change the image, and must not make a still camera's static layer look
-/// changed; a tree drawn in parts is in several batches with the same row, counted once.
-fn static_snapshot(
-    draw_list: &DrawList,
-    camera: &Camera,
-    is_dynamic: impl Fn(usize) -> bool,
-) -> Vec<u8> {
-    let mut merged: Vec<InstanceBatch> = draw_list
-        .batches
-        .iter()
-        .filter(|b| !is_dynamic(b.model as usize))
-        .cloned()
-        .collect();
-    crate::visibility::frame_depth::add_whole_draws(&mut merged, &draw_list.deferred);
-    let mut rows: Vec<[u8; 16 + std::mem::size_of::<MeshInstance>()]> = Vec::new();
-    for batch in &merged {
-        let key = [u64::from(batch.model), level_key(batch.level)];
-        for row in rows_nearest_first(batch.instances.iter(), camera) {
-            let mut entry = [0u8; 16 + std::mem::size_of::<MeshInstance>()];
-            entry[..16].copy_from_slice(bytemuck::cast_slice(&key));
-            entry[16..].copy_from_slice(bytemuck::bytes_of(&row));
-            rows.push(entry);
-        }
-    }
-    rows.sort_unstable();
-    rows.dedup();
-    rows.concat()
 }

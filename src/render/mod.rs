@@ -6,6 +6,7 @@ pub mod ao_pass;
 pub mod composite_pass;
 mod depth_reduce;
 pub mod exposure_meter;
+mod frame_uniforms;
 mod fullscreen;
 pub mod gpu;
 pub mod gpu_data;
@@ -54,18 +55,18 @@ use glam::Vec3;
 
 use crate::camera::Camera;
 use crate::scene::{Objects, Scene};
-use crate::settings::Lighting;
 use crate::terrain::Terrain;
 use crate::visibility::frame_depth::FrameDepthOutcome;
 use crate::visibility::DrawList;
 use ao_pass::AoPass;
 use composite_pass::CompositePass;
+use frame_uniforms::{composite_uniform, frame_uniform};
 pub use fullscreen::{
     fullscreen_pass, fullscreen_pipeline, fullscreen_pipeline_from, fullscreen_pipeline_in,
     pass_over,
 };
 use gpu::{Gpu, WaitError};
-use gpu_data::{AoUniform, CompositeUniform, FrameUniform};
+use gpu_data::{AoUniform, FrameUniform};
 use layers::FrameLayers;
 pub use left_out::{DrawKind, LeftOut};
 use mesh_pass::{DrawGroup, MeshPass};
@@ -75,7 +76,7 @@ pub use pipeline_parts::{
     reversed_z_depth, texture_2d_layout_entry, uniform_layout_entry, DEPTH_FORMAT,
 };
 use sun_shadow::SunShadow;
-use terrain_pass::{TerrainDebugView, TerrainPass};
+use terrain_pass::TerrainPass;
 use timing::{GpuTimer, Pass, PassTimes};
 use upscale::UpscalePass;
 
@@ -571,40 +572,5 @@ impl Renderer {
         }
         self.targets_key = Some(key);
         self.ao_key = None;
-    }
-}
-
-/// The frame uniform: the camera, and the lighting under the draw list's sun.
-fn frame_uniform(terrain: &Terrain, camera: &Camera, l: &Lighting, sun: Vec3) -> FrameUniform {
-    FrameUniform {
-        clip_from_world_rel: camera.clip_from_world_rel().to_cols_array_2d(),
-        sun_dir: sun.to_array(),
-        exposure: l.exposure,
-        sun_irradiance: l.sun_irradiance.to_array(),
-        fog_density_per_m: l.fog_density_per_m,
-        sky_radiance: l.sky_radiance.to_array(),
-        fog_falloff_per_m: l.fog_falloff_per_m,
-        camera_height_m: (camera.position_m.y - terrain.heightmap.origin_m().y) as f32,
-        _pad: [0.0; 3],
-    }
-}
-
-fn composite_uniform(
-    camera: &Camera,
-    options: &RenderOptions,
-    sun: Vec3,
-    ao_enabled: bool,
-) -> CompositeUniform {
-    CompositeUniform {
-        world_rel_from_clip: camera.clip_from_world_rel().inverse().to_cols_array_2d(),
-        sun_dir: sun.to_array(),
-        draw_sky: u32::from(options.clear_color.is_none()),
-        near_m: camera.near_m,
-        pixels_per_ao_texel: options.ao.quality.params().pixels_per_texel as f32,
-        ao_on: u32::from(ao_enabled),
-        show_ao_alone: u32::from(options.debug_view == TerrainDebugView::AmbientOcclusion),
-        eye_exposure: options.eye_exposure,
-        _pad: 0,
-        meter_size: [exposure_meter::METER_SIZE.0, exposure_meter::METER_SIZE.1],
     }
 }
