@@ -490,69 +490,86 @@ fn billboard_cloud_chains_are_coarser_than_thinned_ones_at_a_smaller_error() {
     assert_eq!(clouds.textures, thinned.textures);
 }
 
-/// `--leave-out` prices a kind of draw by leaving it out: each kind removes its own triangles, the
-/// kinds together are every instanced draw, and the image loses what was left out.
+/// `--leave-out` prices a kind of draw by leaving it out: each kind removes exactly the triangles
+/// of its batches (counted here from the draw list, the model's role and the level), the image
+/// changes with them, and the kinds together are every instanced draw.
 #[test]
 fn leaving_out_a_kind_of_draw_removes_its_triangles_and_the_kinds_cover_every_draw() {
     use heritage_lod::render::gpu::Gpu;
     use heritage_lod::render::headless::Headless;
     use heritage_lod::render::{DrawKind, LeftOut, RenderOptions};
+    use heritage_lod::scene::model::ModelRole;
+    use heritage_lod::visibility::draw_triangles;
     let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
-    let scene = load_scene(&bundled_scene_path("temple")).unwrap();
-    let path = scene.camera_path.as_ref().unwrap();
-    let t = path.keys[0].t_s + path.duration_s() * 0.5;
-    let camera = path.camera_at(t, (640, 360));
-    let techniques = Techniques::parse("lod", 8.0).unwrap();
-    let list = Visibility::default().build_for_scene(&scene, &camera, &techniques, t);
-    let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
-    let mut render = |left_out: &str| {
-        let options = RenderOptions {
-            left_out: LeftOut::parse(left_out).unwrap(),
-            ..RenderOptions::default()
+    // Each scene at mid-path has these kinds in view.
+    for (name, in_view) in [
+        (
+            "temple",
+            &[DrawKind::Buildings, DrawKind::NearTrees, DrawKind::FarTrees][..],
+        ),
+        ("movers", &[DrawKind::Movers][..]),
+    ] {
+        let scene = load_scene(&bundled_scene_path(name)).unwrap();
+        let path = scene.camera_path.as_ref().unwrap();
+        let t = path.keys[0].t_s + path.duration_s() * 0.5;
+        let camera = path.camera_at(t, (640, 360));
+        let techniques = Techniques::parse("lod", 8.0).unwrap();
+        let list = Visibility::default().build_for_scene(&scene, &camera, &techniques, t);
+        let expected = |kind: DrawKind| -> u64 {
+            list.batches
+                .iter()
+                .filter(|b| {
+                    let role = scene.objects.models[b.model as usize].role;
+                    let moving = role == ModelRole::Mover;
+                    DrawKind::of(b.level, role == ModelRole::Tree, moving) == kind
+                })
+                .map(|b| {
+                    let each = draw_triangles(&scene.objects, b.model, b.level, b.cluster);
+                    each * b.instances.len() as u64
+                })
+                .sum()
         };
-        headless
-            .render_image(&gpu, &scene.terrain, &camera, &list, &options)
-            .unwrap()
-    };
-    let (full, full_stats) = render("");
-    assert_eq!(full_stats.left_out_triangles, 0);
-    let mut removed = 0;
-    for kind in DrawKind::ALL {
-        let (image, stats) = render(kind.name());
-        assert_eq!(
-            stats.triangles + stats.left_out_triangles,
-            full_stats.triangles,
-            "{}",
-            kind.name()
-        );
-        let changed = image.pixels().zip(full.pixels()).any(|(a, b)| a != b);
-        assert!(
-            !changed || stats.left_out_triangles > 0,
-            "{}: the image changed with nothing left out",
-            kind.name()
-        );
-        // The temple at mid-path has these in view.
-        if matches!(
-            kind,
-            DrawKind::Buildings | DrawKind::NearTrees | DrawKind::FarTrees
-        ) {
-            assert!(
-                changed && stats.left_out_triangles > 0,
-                "{}: left out, the image lost nothing ({} triangles)",
-                kind.name(),
-                stats.left_out_triangles
+        let mut headless = Headless::for_scene(&gpu, &scene).unwrap();
+        let mut render = |left_out: &str| {
+            let options = RenderOptions {
+                left_out: LeftOut::parse(left_out).unwrap(),
+                ..RenderOptions::default()
+            };
+            headless
+                .render_image(&gpu, &scene.terrain, &camera, &list, &options)
+                .unwrap()
+        };
+        let (full, full_stats) = render("");
+        assert_eq!(full_stats.left_out_triangles, 0);
+        for kind in DrawKind::ALL {
+            let (image, stats) = render(kind.name());
+            assert_eq!(
+                stats.left_out_triangles,
+                expected(kind),
+                "{name}: {}",
+                kind.name()
             );
+            assert!(!stats.static_layer_reused, "{name}: {}", kind.name());
+            let changed = image.pixels().zip(full.pixels()).any(|(a, b)| a != b);
+            assert!(
+                !changed || stats.left_out_triangles > 0,
+                "{name}: the image changed with nothing of {} left out",
+                kind.name()
+            );
+            if in_view.contains(&kind) {
+                assert!(
+                    changed && stats.left_out_triangles > 0,
+                    "{name}: {} left out, the image lost nothing ({} triangles)",
+                    kind.name(),
+                    stats.left_out_triangles
+                );
+            }
         }
-        removed += stats.left_out_triangles;
+        let every: Vec<_> = DrawKind::ALL.iter().map(|k| k.name()).collect();
+        let (_, none_drawn) = render(&every.join(","));
+        assert_eq!(
+            none_drawn.triangles, list.stats.terrain_triangles,
+            "{name}: the kinds cover every instanced draw"
+        );
     }
-    let every: Vec<_> = DrawKind::ALL.iter().map(|k| k.name()).collect();
-    let (_, none_drawn) = render(&every.join(","));
-    assert_eq!(
-        none_drawn.left_out_triangles, removed,
-        "the kinds do not overlap"
-    );
-    assert_eq!(
-        none_drawn.triangles, list.stats.terrain_triangles,
-        "the kinds cover every instanced draw"
-    );
 }

@@ -172,6 +172,13 @@ pub fn run_bench(args: &BenchConfig) -> Result<()> {
         return Ok(());
     }
     let plan = Plan::of(args)?;
+    if !args.left_out.is_empty() {
+        eprintln!(
+            "warning: --leave-out {}: those draws are left out of every frame to price them; the \
+             images are incomplete",
+            args.left_out.describe()
+        );
+    }
     let one_scene = args.world.is_named() || args.path.is_some();
     let jobs: Vec<SceneJob> = if args.quick {
         vec![SceneJob::Bundled("movers".into())]

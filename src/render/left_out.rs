@@ -5,11 +5,11 @@ use crate::visibility::instances::BatchLevel;
 /// A kind of instanced draw, as `--leave-out` names it.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DrawKind {
-    /// Static models without leaf cards (buildings, walls, props).
+    /// Static models that are not trees (buildings, walls, props).
     Buildings,
     /// Models that move (walkers, carts, birds).
     Movers,
-    /// Levels 0 and 1 of models with leaf cards (trees near the camera).
+    /// Levels 0 and 1 of trees (the ones near the camera).
     NearTrees,
     /// Their levels 2 and coarser (billboard clouds by default).
     FarTrees,
@@ -36,12 +36,14 @@ impl DrawKind {
         }
     }
 
-    /// The kind of a batch drawn at `level`, of a model with or without leaf cards, moving or not.
-    pub fn of(level: BatchLevel, has_cards: bool, moving: bool) -> DrawKind {
+    /// The kind of a batch drawn at `level`, of a tree or not, in the movers' pass or not. Levels
+    /// 2 and coarser are the far ones: where a built tree chain's billboard clouds start
+    /// (`mesh::lod`'s `CLOUD_EPSILON_SHARES`).
+    pub fn of(level: BatchLevel, is_tree: bool, moving: bool) -> DrawKind {
         match level {
-            BatchLevel::Impostor => DrawKind::Impostors,
             _ if moving => DrawKind::Movers,
-            BatchLevel::Mesh(_) if !has_cards => DrawKind::Buildings,
+            BatchLevel::Impostor => DrawKind::Impostors,
+            BatchLevel::Mesh(_) if !is_tree => DrawKind::Buildings,
             BatchLevel::Mesh(level) if level <= 1 => DrawKind::NearTrees,
             BatchLevel::Mesh(_) => DrawKind::FarTrees,
         }
@@ -113,5 +115,15 @@ mod tests {
             err.contains("`trees`") && err.contains("near-trees, far-trees"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_batch_is_the_kind_its_level_and_model_make_it() {
+        use crate::visibility::instances::BatchLevel::{Impostor, Mesh};
+        assert_eq!(DrawKind::of(Impostor, true, false), DrawKind::Impostors);
+        assert_eq!(DrawKind::of(Mesh(0), false, true), DrawKind::Movers);
+        assert_eq!(DrawKind::of(Mesh(3), false, false), DrawKind::Buildings);
+        assert_eq!(DrawKind::of(Mesh(1), true, false), DrawKind::NearTrees);
+        assert_eq!(DrawKind::of(Mesh(2), true, false), DrawKind::FarTrees);
     }
 }

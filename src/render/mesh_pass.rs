@@ -19,7 +19,7 @@ use super::upload_version::UploadVersion;
 use super::Output;
 use crate::camera::Camera;
 use crate::mesh::{alpha_mode, AlphaMode};
-use crate::scene::model::Model;
+use crate::scene::model::{Model, ModelRole};
 use crate::scene::Objects;
 use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use crate::visibility::DrawList;
@@ -33,6 +33,8 @@ struct GpuModel {
     radius: f32,
     /// Whether any material is alpha-tested (leaf cards; see [`MeshPass::takes_prepass`]).
     has_cards: bool,
+    /// A tree (its levels 2+ are the far ones `--leave-out far-trees` names).
+    is_tree: bool,
 }
 
 impl GpuModel {
@@ -290,11 +292,11 @@ impl MeshPass {
 
     /// Which `--leave-out` kind a batch is.
     fn draw_kind(&self, group: DrawGroup, batch: &InstanceBatch) -> DrawKind {
-        let has_cards = self
+        let is_tree = self
             .models
             .get(batch.model as usize)
-            .is_some_and(|m| m.has_cards);
-        DrawKind::of(batch.level, has_cards, group == DrawGroup::Movers)
+            .is_some_and(|m| m.is_tree);
+        DrawKind::of(batch.level, is_tree, group == DrawGroup::Movers)
     }
 
     /// Triangles this frame's left-out draws would have drawn.
@@ -543,6 +545,7 @@ fn gpu_model(
                 .iter()
                 .any(|v| alpha_mode(v.material) == AlphaMode::Mask)
         }),
+        is_tree: model.role == ModelRole::Tree,
     }
 }
 

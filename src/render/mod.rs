@@ -112,8 +112,9 @@ struct StaticLayerKey {
     /// shadows are drawn) the shadow casters the map was drawn from.
     terrain: u64,
     static_meshes: Option<u64>,
-    left_out: LeftOut,
     shadow_map: Option<u64>,
+    /// The draws left out of the view (`--leave-out`).
+    left_out: LeftOut,
 }
 
 /// Everything the AO target depends on: its parameters, the depth it reads, and that depth's

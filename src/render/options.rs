@@ -64,11 +64,11 @@ impl Default for RenderOptions {
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RenderStats {
     pub draw_calls: u32,
-    /// Triangles of the draws left out (`RenderOptions::left_out`), not counted in `triangles`.
-    pub left_out_triangles: u64,
     /// Instances drawn with the depth pre-pass (alpha-tested cards that shade each pixel once).
     pub prepassed_instances: u32,
     pub triangles: u64,
+    /// Triangles of the draws left out (`RenderOptions::left_out`), not counted in `triangles`.
+    pub left_out_triangles: u64,
     /// Whether the static layer (with Ds) was kept from the previous frame (camera and static world
     /// unchanged).
     pub static_layer_reused: bool,
