@@ -4,12 +4,15 @@
 
 // Twin of `ModelUniform` (src/render/gpu_data.rs).
 struct ModelUniform {
-    // Impostor quad (model metres).
-    impostor_half_width: f32,
-    impostor_bottom: f32,
-    impostor_top: f32,
-    // The impostor's layer in the texture array.
+    // The impostor cards' centre (model metres) and views per side of their grid (0: none).
+    impostor_centre: vec3<f32>,
+    impostor_views: u32,
+    // The first atlas layer of the views (colour; normals in the layer after each), and views
+    // per side of a layer.
     impostor_layer: u32,
+    impostor_views_per_layer_side: u32,
+    // Per view, its card about the centre in the view's (right, up): right lo, hi, up lo, hi.
+    impostor_rects: array<vec4<f32>, 576>,
 };
 
 @group(1) @binding(0) var<uniform> model: ModelUniform;
@@ -81,7 +84,34 @@ fn vs_main(v: VertexIn, inst: InstanceIn) -> VsOut {
     return out;
 }
 
-// A camera-facing (about +y) quad per instance, textured with the model's captured side view.
+// The impostor's view for a direction from the model towards the eye (model space): the grid point
+// of the hemi-octahedral square nearest it, after a direction below the horizon is put on it. Twin
+// of `view_for` (src/mesh/impostor_views.rs), whose error bound assumes this very rule.
+fn impostor_view(d: vec3<f32>) -> u32 {
+    var h = vec3<f32>(d.x, max(d.y, 0.0), d.z);
+    if (dot(h, h) < 1.0e-12) {
+        h = vec3<f32>(1.0, 0.0, 0.0);
+    }
+    h = normalize(h);
+    let s = abs(h.x) + abs(h.y) + abs(h.z);
+    let x = h.x / s;
+    let z = h.z / s;
+    let last = f32(model.impostor_views - 1u);
+    let ij = clamp(round((vec2<f32>(x + z, x - z) * 0.5 + 0.5) * last), vec2<f32>(0.0), vec2<f32>(last));
+    return u32(ij.x) + u32(ij.y) * model.impostor_views;
+}
+
+// The direction a view was captured from (twin of `view_direction`).
+fn impostor_view_direction(view: u32) -> vec3<f32> {
+    let last = f32(model.impostor_views - 1u);
+    let uv = vec2<f32>(f32(view % model.impostor_views), f32(view / model.impostor_views)) / last * 2.0 - 1.0;
+    let x = (uv.x + uv.y) * 0.5;
+    let z = (uv.x - uv.y) * 0.5;
+    return normalize(vec3<f32>(x, 1.0 - abs(x) - abs(z), z));
+}
+
+// A view's card per instance: the rectangle its capture framed, through the cards' centre, facing
+// the view's direction, textured with that view's colour and baked model-space normals.
 @vertex
 fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
     var corners = array<vec2<f32>, 6>(
@@ -89,25 +119,37 @@ fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
         vec2<f32>(0.0, 0.0), vec2<f32>(1.0, 1.0), vec2<f32>(0.0, 1.0),
     );
     let corner = corners[index % 6u];
+    let c = inst.rotation_fade.x;
+    let s = inst.rotation_fade.y;
     let scale = inst.rel_pos_scale.w;
-    let to_instance = inst.rel_pos_scale.xz;
-    let len = max(length(to_instance), 1.0e-3);
-    let forward = to_instance / len;
-    let right = vec3<f32>(-forward.y, 0.0, forward.x);
-    let half_width = model.impostor_half_width * scale;
-    let y = mix(model.impostor_bottom, model.impostor_top, corner.y) * scale;
-    let rel = inst.rel_pos_scale.xyz + right * (corner.x * 2.0 - 1.0) * half_width + vec3<f32>(0.0, y, 0.0);
+    // The eye is at the origin of camera-relative space; turned back by the yaw into model space.
+    let centre = inst.rel_pos_scale.xyz + turn(model.impostor_centre * scale, c, s);
+    let view = impostor_view(turn(-centre, c, -s));
+    let d = impostor_view_direction(view);
+    // The view's screen axes (twin of `view_basis`).
+    var right = vec3<f32>(1.0, 0.0, 0.0);
+    if (abs(d.y) <= 0.9999) {
+        right = normalize(cross(vec3<f32>(0.0, 1.0, 0.0), d));
+    }
+    let up = cross(d, right);
+    let rect = model.impostor_rects[view];
+    let p = model.impostor_centre + right * mix(rect.x, rect.y, corner.x) + up * mix(rect.z, rect.w, corner.y);
+    let rel = inst.rel_pos_scale.xyz + turn(p * scale, c, s);
     var out: VsOut;
     out.clip = frame.clip_from_world_rel * vec4<f32>(rel, 1.0);
     out.rel_pos_m = rel;
-    // A rounded crown: the normal turns with the position across the quad, towards the camera.
-    let toward = -vec3<f32>(forward.x, 0.0, forward.y);
-    out.normal = normalize(right * (corner.x * 2.0 - 1.0) * 0.8 + toward * 0.6 + vec3<f32>(0.0, corner.y * 0.6, 0.0));
-    out.uv = vec2<f32>(corner.x, 1.0 - corner.y);
+    out.normal = turn(d, c, s);
+    // The view's slot (twin of `view_slot`): its colour layer, and its place in it.
+    let per_side = model.impostor_views_per_layer_side;
+    let per_layer = per_side * per_side;
+    let in_layer = view % per_layer;
+    let slot = vec2<f32>(f32(in_layer % per_side), f32(in_layer / per_side));
+    out.uv = (slot + vec2<f32>(corner.x, 1.0 - corner.y)) / f32(per_side);
     out.color = vec4<f32>(1.0);
-    out.material = (model.impostor_layer + 1u) | (ALPHA_MASK << 16u) | FOLIAGE_NORMALS;
+    let layer = model.impostor_layer + 2u * (view / per_layer);
+    out.material = (layer + 1u) | (ALPHA_MASK << 16u) | BAKED_NORMALS;
     out.fade = inst.rotation_fade.zw;
-    out.yaw = vec2<f32>(1.0, 0.0);
+    out.yaw = vec2<f32>(c, s);
     return out;
 }
 
@@ -157,14 +199,24 @@ fn vs_far_plane(@builtin(vertex_index) index: u32) -> @builtin(position) vec4<f3
     return vec4<f32>(uv * 2.0 - 1.0, 1.0, 1.0);
 }
 
-// Impostor capture: unlit base colour, alpha = coverage.
+// Impostor capture (impostor_capture.rs): unlit base colour (alpha = coverage), and the normal the
+// lit pass would use, model space, stored as sRGB-encoded (n + 1) / 2 like the clouds' normals.
+struct Captured {
+    @location(0) colour: vec4<f32>,
+    @location(1) normal: vec4<f32>,
+};
+
 @fragment
-fn fs_unlit(in: VsOut) -> @location(0) vec4<f32> {
+fn fs_capture(in: VsOut, @builtin(front_facing) front: bool) -> Captured {
     let s = surface(in);
     if (s.cut) {
         discard;
     }
-    return vec4<f32>(s.base.rgb, 1.0);
+    var n = normalize(in.normal);
+    if (!front && (in.material & FOLIAGE_NORMALS) == 0u) {
+        n = -n;
+    }
+    return Captured(vec4<f32>(s.base.rgb, 1.0), vec4<f32>(n * 0.5 + 0.5, 1.0));
 }
 
 // The texture coordinates' screen gradients, taken where control flow is uniform so a baked normal

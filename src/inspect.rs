@@ -82,6 +82,17 @@ pub fn run_inspect(args: &InspectConfig) -> Result<()> {
             m.role, m.name, count, m.impostor_below_px
         );
         print_chain(&m.chain);
+        if let Some(cards) = m.impostor_cards() {
+            use crate::mesh::impostor_views::{max_view_angle, VIEWS_PER_SIDE, VIEW_TEXELS};
+            println!(
+                "    impostor: {VIEWS_PER_SIDE}² views of {VIEW_TEXELS}² texels, crown radius {:.2} m, \
+                 worst view angle {:.1}°, error bound at 100 m {:.2} m, 300 m {:.2} m",
+                cards.radius,
+                max_view_angle().to_degrees(),
+                cards.error_m(glam::Vec3::X, 100.0, 1.0),
+                cards.error_m(glam::Vec3::X, 300.0, 1.0),
+            );
+        }
     }
     println!(
         "  triangles at full detail: {} (terrain {}, objects {})",

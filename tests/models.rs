@@ -501,19 +501,30 @@ fn leaving_out_a_kind_of_draw_removes_its_triangles_and_the_kinds_cover_every_dr
     use heritage_lod::scene::model::ModelRole;
     use heritage_lod::visibility::draw_triangles;
     let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
-    // Each scene at mid-path has these kinds in view.
-    for (name, in_view) in [
+    // Each scene at mid-path, at τ, has these kinds in view (the temple's coarse pines, between
+    // its near trees and its impostors, stand behind a ridge there; the forest's are in view).
+    for (name, tau, in_view) in [
         (
             "temple",
-            &[DrawKind::Buildings, DrawKind::NearTrees, DrawKind::FarTrees][..],
+            8.0,
+            &[
+                DrawKind::Buildings,
+                DrawKind::NearTrees,
+                DrawKind::Impostors,
+            ][..],
         ),
-        ("movers", &[DrawKind::Movers][..]),
+        (
+            "forest",
+            4.0,
+            &[DrawKind::NearTrees, DrawKind::FarTrees][..],
+        ),
+        ("movers", 8.0, &[DrawKind::Movers][..]),
     ] {
         let scene = load_scene(&bundled_scene_path(name)).unwrap();
         let path = scene.camera_path.as_ref().unwrap();
         let t = path.keys[0].t_s + path.duration_s() * 0.5;
         let camera = path.camera_at(t, (640, 360));
-        let techniques = Techniques::parse("lod", 8.0).unwrap();
+        let techniques = Techniques::parse("lod", tau).unwrap();
         let list = Visibility::default().build_for_scene(&scene, &camera, &techniques, t);
         let expected = |kind: DrawKind| -> u64 {
             list.batches

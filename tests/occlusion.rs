@@ -432,6 +432,10 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
             let camera = path.camera_at(t, (1280, 720));
             let list = visibility.build_for_scene(&scene, &camera, &techniques, t);
             let culler = visibility.occlusion().expect("occlusion ran");
+            // With the camera in a cell (the temple's courtyard), the outdoors is seen through
+            // its portals, which the grid tests too.
+            let portals = visibility.portal_view();
+            let outdoors = heritage_lod::scene::cpg::OUTDOORS;
             let frustum =
                 Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
             let one_by_one: std::collections::BTreeSet<_> = scene
@@ -441,6 +445,7 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
                 .filter(|tree| {
                     let (lo, hi) = tree.box_m();
                     frustum.classify_aabb(lo, hi) != Containment::Outside
+                        && portals.is_none_or(|p| p.visible(outdoors, lo, hi))
                         && !culler.is_occluded(lo, hi)
                 })
                 .map(|tree| {
@@ -449,7 +454,12 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
                 })
                 .collect();
             let drawn = drawn_trees(&scene, &list);
-            assert_eq!(drawn, one_by_one, "{name} at t = {t:.1} s");
+            assert!(
+                drawn == one_by_one,
+                "{name} at t = {t:.1} s: {} drawn that one-by-one tests cull, {} culled that they keep",
+                drawn.difference(&one_by_one).count(),
+                one_by_one.difference(&drawn).count()
+            );
             checked.0 += drawn.len();
             checked.1 += scene.objects.trees.len() - drawn.len();
         }

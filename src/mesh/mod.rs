@@ -13,6 +13,7 @@ pub mod distance;
 pub mod foliage;
 pub mod glb_write;
 pub mod gltf_load;
+pub mod impostor_views;
 pub mod lod;
 pub mod tree_gen;
 

@@ -249,15 +249,20 @@ pub struct NodeInstance {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Pod, Zeroable, PartialEq)]
 pub struct ModelUniform {
-    /// The impostor quad: half width, bottom and top, model metres.
-    pub impostor_half_width: f32,
-    pub impostor_bottom: f32,
-    pub impostor_top: f32,
-    /// The impostor's layer in the model's texture array.
+    /// The impostor cards' centre, model metres, and the views per side of their grid.
+    pub impostor_centre: [f32; 3],
+    pub impostor_views: u32,
+    /// The first atlas layer of the impostor's views, and views per side of a layer.
     pub impostor_layer: u32,
+    pub impostor_views_per_layer_side: u32,
+    pub _pad: [u32; 2],
+    /// Per view, its card: `[right lo, right hi, up lo, up hi]` about the centre, model metres
+    /// ([`crate::mesh::impostor_views::ImpostorCards::rects`]).
+    pub impostor_rects: [[f32; 4]; crate::mesh::impostor_views::VIEW_COUNT as usize],
 }
 gpu_layout!(ModelUniform as "ModelUniform" {
-    impostor_half_width, impostor_bottom, impostor_top, impostor_layer,
+    impostor_centre, impostor_views, impostor_layer, impostor_views_per_layer_side, _pad,
+    impostor_rects,
 });
 
 /// Per-instance attributes of the mesh pass (`InstanceIn` in `mesh.wgsl`).

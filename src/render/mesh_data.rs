@@ -1,18 +1,16 @@
 //! What every mesh pass shares (the colour pass, the impostor capture, the shadow casters): the
-//! vertex layouts, a model's levels in its buffers, instance rows as uploaded, impostor extents.
+//! vertex layouts, a model's levels in its buffers, instance rows as uploaded, the model uniform.
 
 use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{MeshInstance, ModelUniform};
 use crate::camera::Camera;
+use crate::mesh::impostor_views::{VIEWS_PER_LAYER_SIDE, VIEWS_PER_SIDE};
 use crate::mesh::Vertex;
 use crate::scene::model::Model;
 use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use crate::visibility::DrawList;
-
-/// Side of a captured impostor view, pixels.
-pub const IMPOSTOR_SIZE: u32 = 256;
 
 pub(super) struct LevelRange {
     pub(super) first_index: u32,
@@ -69,16 +67,19 @@ pub(super) fn level_key(level: BatchLevel) -> u64 {
     }
 }
 
-/// A model's uniform: its impostor quad (half width = largest horizontal half-extent, bottom, top),
-/// on texture layer 0 until an impostor is captured.
-pub(super) fn impostor_extent(model: &Model) -> ModelUniform {
-    let [half, bottom, top] = model.impostor_extent();
-    ModelUniform {
-        impostor_half_width: half,
-        impostor_bottom: bottom,
-        impostor_top: top,
-        impostor_layer: 0,
+/// A model's uniform: its impostor's cards (zero views where it has none); their atlas layer is
+/// set once they are captured.
+pub(super) fn model_uniform(model: &Model) -> ModelUniform {
+    let mut uniform: ModelUniform = bytemuck::Zeroable::zeroed();
+    if let Some(cards) = model.impostor_cards() {
+        uniform.impostor_centre = cards.centre.into();
+        uniform.impostor_views = VIEWS_PER_SIDE;
+        uniform.impostor_views_per_layer_side = VIEWS_PER_LAYER_SIDE;
+        for (to, rect) in uniform.impostor_rects.iter_mut().zip(&cards.rects) {
+            *to = *rect;
+        }
     }
+    uniform
 }
 
 /// Concatenates the model's levels into one vertex and one index buffer.

@@ -1,16 +1,18 @@
 //! Mesh pass: every (model, LOD level) batch of the [`DrawList`] is one instanced draw, or two when some
 //! of its instances take the depth pre-pass ([`super::mesh_pipelines`]). Each model's
-//! levels share one vertex and one index buffer and one texture array (its textures, plus the impostor
-//! captured here from level 0 when the model has one). Only built when the scene has objects.
+//! levels share one vertex and one index buffer, one texture array (its textures) and one atlas (its
+//! billboard clouds, plus the impostor's views captured here from level 0 when the model has
+//! them). Only built when the scene has objects.
 
 use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{MeshInstance, ModelUniform};
+use super::impostor_capture::{impostor_views, CaptureInputs};
 use super::instance_buffer::InstanceBuffer;
 use super::left_out::{DrawKind, LeftOut};
 use super::mesh_data::{
-    impostor_extent, rows_nearest_first, static_snapshot, upload_levels, LevelRange,
+    model_uniform, rows_nearest_first, static_snapshot, upload_levels, LevelRange,
 };
 use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair, Program};
 use super::target::OFFSCREEN_FORMAT;
@@ -140,13 +142,13 @@ impl MeshPass {
         let capture = objects
             .models
             .iter()
-            .any(|m| m.impostor_below_px.is_some())
+            .any(|m| m.impostor_cards().is_some())
             .then(|| {
                 let pipeline = create_pipeline(
                     gpu,
                     &capture_layout,
                     depth_format,
-                    Output::Unlit(OFFSCREEN_FORMAT),
+                    Output::Capture(OFFSCREEN_FORMAT),
                     Program::Mesh { billboard_clouds },
                     fill,
                     DepthUse::Own,
@@ -500,8 +502,8 @@ fn model_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
     })
 }
 
-/// A model's buffers and bind group, with its impostor captured into its texture array when it
-/// has one (`capture`: the capture pipeline and its frame layout).
+/// A model's buffers and bind group, with its impostor's views captured into its atlas when it
+/// has them (`capture`: the capture pipeline and its frame layout).
 fn gpu_model(
     gpu: &Gpu,
     model: &Model,
@@ -510,27 +512,30 @@ fn gpu_model(
     capture: Option<&(wgpu::RenderPipeline, &wgpu::BindGroupLayout)>,
 ) -> GpuModel {
     let (vertices, indices, levels) = upload_levels(gpu, model);
-    // Each layer's mips, made once (the capture below binds them, then the array with the impostor).
-    let mut layers: Vec<Vec<image::RgbaImage>> =
-        model.chain.textures.iter().map(mip_chain).collect();
-    let atlas_chains: Vec<Vec<image::RgbaImage>> =
+    // Each layer's mips, made once.
+    let layers: Vec<Vec<image::RgbaImage>> = model.chain.textures.iter().map(mip_chain).collect();
+    let mut atlas_chains: Vec<Vec<image::RgbaImage>> =
         model.chain.atlas.iter().map(atlas_mip_chain).collect();
-    let atlas = upload_array(gpu, "MeshPass::atlas", &atlas_chains);
-    let mut uniform = impostor_extent(model);
-    if let (Some(_), Some((capture_pipeline, frame_layout))) = (model.impostor_below_px, capture) {
-        let bind = model_bind_group(gpu, model_layout, sampler, (&layers, &atlas), &uniform);
-        let view = super::impostor_capture::capture_impostor(
-            gpu,
-            capture_pipeline,
+    let mut atlas = upload_array(gpu, "MeshPass::atlas", &atlas_chains);
+    let mut uniform = model_uniform(model);
+    if let (Some(cards), Some((pipeline, frame_layout))) = (model.impostor_cards(), capture) {
+        let model_bind = model_bind_group(gpu, model_layout, sampler, (&layers, &atlas), &uniform);
+        let inputs = CaptureInputs {
+            pipeline,
             frame_layout,
-            &bind,
-            &vertices,
-            &indices,
-            &levels[0],
-            model,
-        );
-        uniform.impostor_layer = layers.len() as u32;
-        layers.push(mip_chain(&view));
+            model_bind: &model_bind,
+            vertices: &vertices,
+            indices: &indices,
+            level: &levels[0],
+        };
+        match impostor_views(gpu, &inputs, model, cards) {
+            Ok(views) => {
+                uniform.impostor_layer = atlas_chains.len() as u32;
+                atlas_chains.extend(views.iter().map(atlas_mip_chain));
+                atlas = upload_array(gpu, "MeshPass::atlas", &atlas_chains);
+            }
+            Err(e) => log::warn!("impostor capture of {} failed: {e}", model.name),
+        }
     }
     let bind_group = model_bind_group(gpu, model_layout, sampler, (&layers, &atlas), &uniform);
     GpuModel {

@@ -33,7 +33,7 @@ pub(super) enum DepthUse {
 }
 
 /// What a mesh pipeline draws: model levels (with or without the billboard clouds' atlas code,
-/// `BILLBOARD_CLOUDS` in mesh.wgsl), or impostor cards (which never read the atlas).
+/// `BILLBOARD_CLOUDS` in mesh.wgsl), or impostor cards (whose views are in the atlas).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(super) enum Program {
     Mesh { billboard_clouds: bool },
@@ -43,13 +43,11 @@ pub(super) enum Program {
 impl Program {
     /// The fragment stage's constants beyond the output's.
     pub(super) fn constants(self) -> [(&'static str, f64); 1] {
-        let billboard_clouds = matches!(
-            self,
-            Program::Mesh {
-                billboard_clouds: true
-            }
-        );
-        [("BILLBOARD_CLOUDS", f64::from(u8::from(billboard_clouds)))]
+        let reads_atlas = match self {
+            Program::Mesh { billboard_clouds } => billboard_clouds,
+            Program::Impostor => true,
+        };
+        [("BILLBOARD_CLOUDS", f64::from(u8::from(reads_atlas)))]
     }
 }
 

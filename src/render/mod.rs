@@ -13,6 +13,7 @@ pub mod gpu_data;
 mod grid_runs;
 pub mod headless;
 mod imagery_texture;
+mod impostor_cache;
 mod impostor_capture;
 mod instance_buffer;
 pub mod layers;

@@ -7,15 +7,16 @@ use super::layers::LAYER_FORMAT;
 pub enum Output {
     /// A layer's colour and ambient targets (`fs_main`), with or without the object-shadow code.
     Layer { object_shadows: bool },
-    /// Unlit base colour into one target of this format (`fs_unlit`, impostor capture).
-    Unlit(wgpu::TextureFormat),
+    /// Impostor capture (`fs_capture`): unlit base colour and the model-space normal, each into a
+    /// target of this format.
+    Capture(wgpu::TextureFormat),
 }
 
 impl Output {
     pub fn fragment_entry(self) -> &'static str {
         match self {
             Output::Layer { .. } => "fs_main",
-            Output::Unlit(_) => "fs_unlit",
+            Output::Capture(_) => "fs_capture",
         }
     }
 
@@ -24,7 +25,7 @@ impl Output {
             Output::Layer { .. } => {
                 vec![Some(LAYER_FORMAT.into()), Some(LAYER_FORMAT.into())]
             }
-            Output::Unlit(format) => vec![Some(format.into())],
+            Output::Capture(format) => vec![Some(format.into()), Some(format.into())],
         }
     }
 
@@ -34,7 +35,7 @@ impl Output {
             Output::Layer { object_shadows } => {
                 vec![("OBJECT_SHADOWS", f64::from(u8::from(object_shadows)))]
             }
-            Output::Unlit(_) => Vec::new(),
+            Output::Capture(_) => Vec::new(),
         }
     }
 }

@@ -111,15 +111,13 @@ impl Placement {
     }
 }
 
-/// World box of the impostor card, which turns about the origin to face the camera: a disc of its
-/// half-width.
-fn impostor_box(model: &Model, position_m: DVec3, scale: f32) -> (DVec3, DVec3) {
-    let [half, bottom, top] = model.impostor_extent();
-    let card = Aabb {
-        min: Vec3::new(-half, bottom, -half),
-        max: Vec3::new(half, top, half),
-    };
-    world_box(card, position_m, 0.0, scale)
+/// World box of the impostor's cards (every view's), turned, scaled and placed; a point where the
+/// model has none.
+fn impostor_box(model: &Model, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3, DVec3) {
+    match model.impostor_cards() {
+        Some(cards) => world_box(cards.bounds, position_m, yaw_rad, scale),
+        None => (position_m, position_m),
+    }
 }
 
 /// World box of what drawing `model` at `level` draws (`None`: its impostor), turned, scaled
@@ -132,23 +130,23 @@ pub fn level_box(
     scale: f32,
 ) -> (DVec3, DVec3) {
     match level.map(|l| model.level_bounds.get(l).copied()) {
-        None => impostor_box(model, position_m, scale),
+        None => impostor_box(model, position_m, yaw_rad, scale),
         Some(Some(b)) if !b.is_empty() => world_box(b, position_m, yaw_rad, scale),
         // A level the model lacks, or an empty one: the box of everything.
         Some(_) => culling_box(model, position_m, yaw_rad, scale),
     }
 }
 
-/// The box an instance is culled by: every level turned, and the impostor, a camera-facing card about
-/// the origin (so a disc of its half-width), when the model has one. An empty model is a point.
+/// The box an instance is culled by: every level turned, and the impostor's cards, when the model
+/// has them. An empty model is a point.
 fn culling_box(model: &Model, position_m: DVec3, yaw_rad: f32, scale: f32) -> (DVec3, DVec3) {
     let b = model.levels_bounds;
     if b.is_empty() {
         return (position_m, position_m);
     }
     let (mut lo, mut hi) = world_box(b, position_m, yaw_rad, scale);
-    if model.impostor_below_px.is_some() {
-        let (card_lo, card_hi) = impostor_box(model, position_m, scale);
+    if model.impostor_cards().is_some() {
+        let (card_lo, card_hi) = impostor_box(model, position_m, yaw_rad, scale);
         lo = lo.min(card_lo);
         hi = hi.max(card_hi);
     }
@@ -269,6 +267,20 @@ mod tests {
     use crate::mesh::tree_gen::{generate_tree, TreeParams};
     use crate::scene::model::ModelRole;
 
+    /// The world corners of every view's impostor card of instance `i`.
+    fn card_corners(model: &Model, i: &Instance) -> Vec<DVec3> {
+        use crate::mesh::impostor_views::{view_basis, view_direction};
+        let cards = model.impostor_cards().expect("a tree has cards");
+        let mut corners = Vec::new();
+        for (view, r) in cards.rects.iter().enumerate() {
+            let (right, up) = view_basis(view_direction(view as u32));
+            for (x, y) in [(r[0], r[2]), (r[1], r[2]), (r[0], r[3]), (r[1], r[3])] {
+                corners.push(i.to_world(cards.centre + right * x + up * y));
+            }
+        }
+        corners
+    }
+
     #[test]
     fn a_world_box_is_the_box_of_the_turned_corners() {
         let b = Aabb {
@@ -340,15 +352,10 @@ mod tests {
                 tighter +=
                     usize::from((hi - lo).element_product() < 0.9 * (chi - clo).element_product());
             }
-            // The impostor's: the card at every facing.
+            // The impostor's: every view's card.
             let (lo, hi) = level_box(&model, None, position, yaw, 1.3);
-            let [half, bottom, top] = model.impostor_extent();
-            for facing_deg in (0..360).step_by(15) {
-                let (s, c) = (facing_deg as f32).to_radians().sin_cos();
-                for (x, y) in [(-half, bottom), (half, bottom), (-half, top), (half, top)] {
-                    let p = position + (Vec3::new(c * x, y, s * x) * 1.3).as_dvec3();
-                    assert!(p.cmpge(lo - 1e-4).all() && p.cmple(hi + 1e-4).all());
-                }
+            for p in card_corners(&model, &i) {
+                assert!(p.cmpge(lo - 1e-4).all() && p.cmple(hi + 1e-4).all());
             }
         }
         assert!(tighter > 0, "no level box is tighter than the culling box");
@@ -378,14 +385,9 @@ mod tests {
                     assert!(inside(p), "yaw {yaw_deg}: vertex {p} outside {lo}..{hi}");
                 }
             }
-            // The impostor card faces the camera from any side: its corners at every facing.
-            let [half, bottom, top] = model.impostor_extent();
-            for facing_deg in (0..360).step_by(15) {
-                let (s, c) = (facing_deg as f32).to_radians().sin_cos();
-                for (x, y) in [(-half, bottom), (half, bottom), (-half, top), (half, top)] {
-                    let p = position + (Vec3::new(c * x, y, s * x) * 1.3).as_dvec3();
-                    assert!(inside(p), "impostor corner {p} outside {lo}..{hi}");
-                }
+            // The impostor's cards, one per view.
+            for p in card_corners(&model, &i) {
+                assert!(inside(p), "impostor corner {p} outside {lo}..{hi}");
             }
             // Tighter than the sphere's cube where it matters for a tree: its height.
             let (slo, shi) = {

@@ -6,6 +6,7 @@ use glam::Vec3;
 
 use crate::mesh::clusters::{cluster_mesh, Cluster};
 use crate::mesh::gltf_load::{load_gltf, MeshError};
+use crate::mesh::impostor_views::ImpostorCards;
 use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
 use crate::mesh::tree_gen::{generate_tree, TreeParams};
 use crate::mesh::Aabb;
@@ -24,8 +25,11 @@ pub struct Model {
     pub name: String,
     pub role: ModelRole,
     pub chain: LodChain,
-    /// Below this projected height (pixels) the model is drawn as a camera-facing impostor.
+    /// Below this projected height (pixels) the model is drawn as an impostor, and farther
+    /// wherever the impostor's error is within τ; `None`: never an impostor.
     pub impostor_below_px: Option<f32>,
+    /// Its impostor's cards, captured from level 0 along a grid of views (trees only).
+    pub impostor: Option<ImpostorCards>,
     /// Box around every level (a thinned level's cards may reach past level 0's), model space:
     /// what an instance's culling box is made from.
     pub levels_bounds: Aabb,
@@ -53,18 +57,9 @@ impl Model {
     pub fn bounds_centre(&self) -> Vec3 {
         self.chain.bounds.centre()
     }
-    /// The impostor card turns about the origin to face the camera: its half-width (level 0's largest
-    /// |x| or |z|), bottom and top, model units.
-    pub fn impostor_extent(&self) -> [f32; 3] {
-        let b = self.chain.bounds;
-        let half = b
-            .min
-            .x
-            .abs()
-            .max(b.max.x.abs())
-            .max(b.min.z.abs())
-            .max(b.max.z.abs());
-        [half, b.min.y, b.max.y]
+    /// The impostor's cards, where the model is drawn as one.
+    pub fn impostor_cards(&self) -> Option<&ImpostorCards> {
+        self.impostor_below_px.and(self.impostor.as_ref())
     }
     pub fn full_detail_triangles(&self) -> u64 {
         self.chain.full_detail_triangles()
@@ -126,6 +121,14 @@ impl Model {
             level_bounds: chain.levels.iter().map(|l| l.mesh.bounds()).collect(),
             name: name.to_string(),
             role,
+            impostor: (role == ModelRole::Tree)
+                .then(|| {
+                    chain
+                        .levels
+                        .first()
+                        .and_then(|l| ImpostorCards::of(&l.mesh))
+                })
+                .flatten(),
             chain,
             impostor_below_px: (role == ModelRole::Tree).then_some(DEFAULT_IMPOSTOR_BELOW_PX),
         }

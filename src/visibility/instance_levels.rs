@@ -51,7 +51,8 @@ pub struct LevelChoice {
     /// Projected error of the mesh level drawn, pixels; `None` when only the impostor is drawn or
     /// the level is not chosen by error (LOD off, one level).
     pub error_px: Option<f32>,
-    /// In the impostor band: the impostor's projected depth error (its half-depth flattened).
+    /// Where the impostor is drawn: its projected error, pixels (a bound, see
+    /// [`crate::mesh::impostor_views`]).
     pub impostor_error_px: Option<f32>,
     /// Drawn twice, fading between two representations.
     pub fading: bool,
@@ -92,19 +93,30 @@ pub fn choose_levels(model: &Model, instance: &Instance, view: &LevelView) -> Le
     let level = model.chain.choose_level(metres_to_px, tau);
     let error_px = levels[level].error_m * metres_to_px;
 
-    // Impostor band, by projected size of the whole model; it fades with the level τ allows.
-    if let Some(below) = model.impostor_below_px {
-        let size_px = 2.0 * instance.sphere_radius_m * view.pixels_per_radian
-            / (centre_distance as f32).max(1e-3);
-        if size_px < below {
-            let start = below * (1.0 - IMPOSTOR_FADE_BAND);
-            let t = ((size_px - start) / (below - start)).clamp(0.0, 1.0);
-            let size = model.chain.bounds.size();
-            let impostor_error_px = Some(size.x.max(size.z) * 0.5 * metres_to_px);
+    // The impostor, below its size on screen or where its error is within τ; it fades with the
+    // level τ allows.
+    if let (Some(below), Some(cards)) = (model.impostor_below_px, model.impostor_cards()) {
+        let centre_distance = centre_distance as f32;
+        let size_px =
+            2.0 * instance.sphere_radius_m * view.pixels_per_radian / centre_distance.max(1e-3);
+        let to_eye = (view.eye_m - instance.sphere_centre_m).as_vec3();
+        let scale = instance.scale.abs();
+        let card_distance = (centre_distance - cards.radius * scale).max(view.near_m);
+        let card_error_px =
+            cards.error_m(to_eye, card_distance, scale) * view.pixels_per_radian / card_distance;
+        let band = |value: f32, threshold: f32| {
+            let start = threshold * (1.0 - IMPOSTOR_FADE_BAND);
+            ((value - start) / (threshold - start)).clamp(0.0, 1.0)
+        };
+        // The mesh's share of the dither: 1 (mesh only) down to 0 (impostor only).
+        let t = band(size_px, below).min(if tau > 0.0 {
+            band(card_error_px, tau)
+        } else {
+            1.0
+        });
+        if t < 1.0 {
             let impostor = levels.len();
-            let (draws, error_px) = if t >= 1.0 {
-                (vec![(level, [0.0, 1.0])], Some(error_px))
-            } else if t > 0.0 {
+            let (draws, error_px) = if t > 0.0 {
                 (
                     vec![(level, [0.0, t]), (impostor, [t, 1.0])],
                     Some(error_px),
@@ -116,7 +128,7 @@ pub fn choose_levels(model: &Model, instance: &Instance, view: &LevelView) -> Le
                 fading: draws.len() == 2,
                 draws,
                 error_px,
-                impostor_error_px,
+                impostor_error_px: Some(card_error_px),
             };
         }
     }

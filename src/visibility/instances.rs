@@ -130,7 +130,7 @@ pub struct InstanceStats {
     pub impostors: u32,
     /// Largest projected error of a chosen mesh level, pixels (≤ τ).
     pub max_error_px: f32,
-    /// Largest projected depth error of an impostor drawn (its half-depth flattened), pixels.
+    /// Largest projected error of an impostor drawn (its bound, [`crate::mesh::impostor_views`]), pixels.
     pub impostor_max_error_px: f32,
 }
 

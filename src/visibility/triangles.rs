@@ -43,5 +43,5 @@ pub fn draw_triangles(
     }
 }
 
-/// An impostor is one camera-facing quad.
+/// An impostor is one quad (its view's card).
 pub const IMPOSTOR_TRIANGLES: u64 = 2;

@@ -1,0 +1,108 @@
+//! A tree's impostor views are captured once per model and adapter, not once per run: 256 views of
+//! a 49 k-triangle tree cost about 4 s on a CPU rasteriser. They are stored in the user's cache
+//! folder (`~/.cache/heritage-lod/impostors/KEY.bin`), keyed by a hash of what the capture reads
+//! (level 0's vertices, indices and textures, the view grid) and of the adapter, whose rasteriser
+//! decides the texels. A file that does not read back whole is ignored and captured again; one that
+//! cannot be written costs only the next load's capture.
+
+use std::hash::Hasher;
+use std::path::{Path, PathBuf};
+
+use image::RgbaImage;
+
+use super::gpu::Gpu;
+use crate::mesh::impostor_views::{COLOUR_LAYERS, LAYER_TEXELS, VIEWS_PER_SIDE, VIEW_TEXELS};
+use crate::scene::model::Model;
+
+/// Bumped whenever the capture's result for the same inputs changes.
+const FORMAT: &[u8; 8] = b"HLIMP001";
+
+/// The cache file of `model`'s views on `gpu`'s adapter, if the platform has a cache folder.
+pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    h.write(FORMAT);
+    let info = gpu.adapter.get_info();
+    h.write(format!("{} {:?} {}", info.name, info.backend, info.driver_info).as_bytes());
+    for n in [VIEWS_PER_SIDE, VIEW_TEXELS, LAYER_TEXELS, COLOUR_LAYERS] {
+        h.write_u32(n);
+    }
+    if let Some(level) = model.chain.levels.first() {
+        h.write(bytemuck::cast_slice(&level.mesh.indices));
+        for v in &level.mesh.vertices {
+            h.write(bytemuck::cast_slice(&v.position));
+            h.write(bytemuck::cast_slice(&v.normal));
+            h.write(bytemuck::cast_slice(&v.uv));
+            h.write(&v.color);
+            h.write_u32(v.material);
+        }
+    }
+    for texture in &model.chain.textures {
+        h.write_u32(texture.width());
+        h.write(texture.as_raw());
+    }
+    let key = h.finish();
+    dirs::cache_dir().map(|d| {
+        d.join("heritage-lod")
+            .join("impostors")
+            .join(format!("{key:016x}.bin"))
+    })
+}
+
+/// The stored views at `path`, if they are there and whole.
+pub(super) fn read(path: &Path) -> Option<Vec<RgbaImage>> {
+    let bytes = std::fs::read(path).ok()?;
+    let (format, rest) = bytes.split_at_checked(FORMAT.len())?;
+    if format != FORMAT {
+        return None;
+    }
+    let side = LAYER_TEXELS as usize;
+    let layer_bytes = side * side * 4;
+    let layers = 2 * COLOUR_LAYERS as usize;
+    if rest.len() != layers * layer_bytes {
+        return None;
+    }
+    rest.chunks_exact(layer_bytes)
+        .map(|raw| RgbaImage::from_raw(LAYER_TEXELS, LAYER_TEXELS, raw.to_vec()))
+        .collect()
+}
+
+/// Stores `views` at `path` (written aside, then renamed, so a reader never sees half a file).
+pub(super) fn write(path: &Path, views: &[RgbaImage]) -> std::io::Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    let mut out = FORMAT.to_vec();
+    for view in views {
+        out.extend_from_slice(view.as_raw());
+    }
+    let tmp = path.with_extension(format!("partial.{}", std::process::id()));
+    std::fs::write(&tmp, &out)?;
+    std::fs::rename(&tmp, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn views_read_back_as_written_and_a_short_or_foreign_file_is_ignored() {
+        let dir = std::env::temp_dir().join(format!("hl-impostor-cache-{}", std::process::id()));
+        let path = dir.join("k.bin");
+        let views: Vec<RgbaImage> = (0..2 * COLOUR_LAYERS)
+            .map(|i| {
+                RgbaImage::from_pixel(LAYER_TEXELS, LAYER_TEXELS, image::Rgba([i as u8, 1, 2, 3]))
+            })
+            .collect();
+        write(&path, &views).unwrap();
+        assert_eq!(read(&path).as_deref(), Some(&views[..]));
+        let mut bytes = std::fs::read(&path).unwrap();
+        bytes.pop();
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(read(&path).is_none(), "a short file");
+        bytes.push(0);
+        bytes[0] = b'X';
+        std::fs::write(&path, &bytes).unwrap();
+        assert!(read(&path).is_none(), "another format");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
