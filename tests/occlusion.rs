@@ -420,6 +420,8 @@ fn drawn_trees(
 #[test]
 fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tree() {
     use heritage_lod::visibility::frustum::{Containment, Frustum};
+    use heritage_lod::visibility::instance_levels::{choose_levels, drawn_box, LevelView};
+    use heritage_lod::visibility::instances::FADE_BAND;
     let mut checked = (0usize, 0usize);
     for name in ["shennongjia", "forest"] {
         let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path(name))
@@ -438,12 +440,18 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
             let outdoors = heritage_lod::scene::cpg::OUTDOORS;
             let frustum =
                 Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
+            // Each tree is boxed by the levels it is drawn at, as the instance stage boxes it.
+            let view = LevelView::new(&camera, true, 1.0, FADE_BAND);
+            let drawn_box = |tree: &heritage_lod::scene::instance::Instance| {
+                let model = &scene.objects.models[tree.model as usize];
+                drawn_box(model, tree, &choose_levels(model, tree, &view))
+            };
             let one_by_one: std::collections::BTreeSet<_> = scene
                 .objects
                 .trees
                 .iter()
                 .filter(|tree| {
-                    let (lo, hi) = tree.box_m();
+                    let (lo, hi) = drawn_box(tree);
                     frustum.classify_aabb(lo, hi) != Containment::Outside
                         && portals.is_none_or(|p| p.visible(outdoors, lo, hi))
                         && !culler.is_occluded(lo, hi)

@@ -12,9 +12,11 @@ use heritage_lod::render::headless::Headless;
 use heritage_lod::render::RenderOptions;
 use heritage_lod::scene::camera_path::PATH_GROUND_CLEARANCE_M;
 use heritage_lod::scene::forest::slope_deg_at;
+use heritage_lod::scene::instance::Instance;
 use heritage_lod::scene::{bundled_scene_path, load_scene, Scene, BUNDLED_SCENES};
 use heritage_lod::visibility::frustum::{Containment, Frustum};
-use heritage_lod::visibility::instances::BatchLevel;
+use heritage_lod::visibility::instance_levels::{choose_levels, drawn_box, LevelView};
+use heritage_lod::visibility::instances::{BatchLevel, FADE_BAND};
 use heritage_lod::visibility::{build_scene_draw_list, Techniques};
 
 /// The bundled scenes, loaded once for all tests in this file.
@@ -403,20 +405,19 @@ fn chosen_levels_stay_within_tau_and_the_grid_culls_like_brute_force() {
                     );
                 }
             }
-            // Grid culling keeps exactly the trees a per-tree test keeps.
+            // Grid culling keeps exactly the trees a per-tree test keeps (each instance boxed by
+            // the levels it is drawn at, as the instance stage boxes it).
             let frustum =
                 Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
-            let brute = s
-                .objects
-                .trees
-                .iter()
-                .filter(|i| {
-                    let (lo, hi) = i.box_m();
-                    frustum.classify_aabb(lo, hi) != Containment::Outside
-                })
-                .count() as u32;
+            let view = LevelView::new(&camera, true, tau, FADE_BAND);
+            let outside = |i: &Instance| {
+                let model = &s.objects.models[i.model as usize];
+                let (lo, hi) = drawn_box(model, i, &choose_levels(model, i, &view));
+                frustum.classify_aabb(lo, hi) == Containment::Outside
+            };
+            let brute = s.objects.trees.iter().filter(|i| !outside(i)).count() as u32;
             let culled_trees =
-                list.stats.instances.frustum_culled - count_culled_non_trees(s, &frustum, t);
+                list.stats.instances.frustum_culled - count_culled_non_trees(s, &outside, t);
             assert_eq!(
                 s.objects.trees.len() as u32 - culled_trees,
                 brute,
@@ -426,17 +427,14 @@ fn chosen_levels_stay_within_tau_and_the_grid_culls_like_brute_force() {
     }
 }
 
-fn count_culled_non_trees(s: &Scene, frustum: &Frustum, t: f64) -> u32 {
+fn count_culled_non_trees(s: &Scene, outside: &dyn Fn(&Instance) -> bool, t: f64) -> u32 {
     let movers = s.objects.mover_instances(t, &s.terrain.heightmap);
     s.objects
         .buildings
         .iter()
         .map(|b| &b.instance)
         .chain(movers.iter())
-        .filter(|i| {
-            let (lo, hi) = i.box_m();
-            frustum.classify_aabb(lo, hi) == Containment::Outside
-        })
+        .filter(|i| outside(i))
         .count() as u32
 }
 

@@ -7,7 +7,7 @@ use glam::DVec3;
 
 use super::frustum::distance_to_aabb;
 use crate::camera::Camera;
-use crate::scene::instance::Instance;
+use crate::scene::instance::{level_box, Instance};
 use crate::scene::model::Model;
 
 /// Default fraction of τ over which a level fades into the next finer one.
@@ -151,4 +151,25 @@ pub fn choose_levels(model: &Model, instance: &Instance, view: &LevelView) -> Le
         error_px: Some(error_px),
         impostor_error_px: None,
     }
+}
+
+/// The box around what `choice` draws of `instance`: its levels' own boxes (see [`level_box`]),
+/// which the instance stage culls it by, tighter than its culling box of every level and the
+/// impostor's cards.
+pub fn drawn_box(model: &Model, instance: &Instance, choice: &LevelChoice) -> (DVec3, DVec3) {
+    let impostor = model.chain.levels.len();
+    choice.draws.iter().fold(
+        (DVec3::INFINITY, DVec3::NEG_INFINITY),
+        |(lo, hi), &(list, _)| {
+            let level = (list != impostor).then_some(list);
+            let (l, h) = level_box(
+                model,
+                level,
+                instance.position_m,
+                instance.yaw_rad,
+                instance.scale,
+            );
+            (lo.min(l), hi.max(h))
+        },
+    )
 }

@@ -20,14 +20,14 @@ use glam::DVec3;
 use std::collections::{BTreeMap, HashMap};
 
 use super::frustum::{Containment, Frustum};
-use super::instance_levels::{choose_levels, LevelView};
+use super::instance_levels::{choose_levels, drawn_box, LevelChoice, LevelView};
 use super::occlusion::OcclusionCuller;
 use super::portal::PortalView;
 use crate::camera::Camera;
 use crate::mesh::clusters::{ClusterMask, CLUSTERS};
 use crate::mesh::Aabb;
 use crate::scene::cpg::OUTDOORS;
-use crate::scene::instance::{level_box, Instance, Placement};
+use crate::scene::instance::{Instance, Placement};
 use crate::scene::model::Model;
 use crate::scene::Objects;
 
@@ -287,9 +287,12 @@ impl<'a> Collector<'a> {
         tree: Option<u32>,
     ) {
         self.stats.candidates += 1;
+        // The levels first: the tests below box the instance by what it draws this frame
+        // ([`drawn_box`]), tighter than the culling box the grid's cells are made of.
+        let (choice, entries) = self.levels_for(instance);
+        let (lo, hi) = drawn_box(&self.models[instance.model as usize], instance, &choice);
         if test_frustum {
             if let Some(f) = self.params.frustum {
-                let (lo, hi) = instance.box_m();
                 if f.classify_aabb(lo, hi) == Containment::Outside {
                     self.stats.frustum_culled += 1;
                     return;
@@ -297,29 +300,25 @@ impl<'a> Collector<'a> {
             }
         }
         if let (Some(view), Some(cell)) = (self.params.portal, cell) {
-            let (lo, hi) = instance.box_m();
             if !view.visible(cell, lo, hi) {
                 self.stats.portal_culled += 1;
                 return;
             }
         }
         if let Some(occlusion) = self.params.occlusion {
-            let (lo, hi) = instance.box_m();
             if occlusion.is_occluded(lo, hi) {
                 self.stats.occlusion_culled += 1;
                 return;
             }
         }
         self.stats.visible += 1;
-        let entries = self.levels_for(instance);
+        self.count_choice(&choice);
         let seen = self.params.seen_last_frame;
         let Some((tree, seen)) = tree.zip(seen) else {
             self.draw_whole(instance.model, entries);
             return;
         };
-        // The frame-depth test knows the levels drawn, so it tests their own boxes, not the
-        // culling box of every level and the impostor's disc.
-        let (box_min_m, box_max_m) = self.drawn_box(instance.model, &entries);
+        let (box_min_m, box_max_m) = (lo, hi);
         let clusters = self.cluster_boxes(instance.model, &entries);
         let seen_mask = seen.get(&tree).copied().unwrap_or(0);
         let (first, rest): (Vec<ClusterBox>, Vec<ClusterBox>) = clusters
@@ -385,20 +384,6 @@ impl<'a> Collector<'a> {
         }
     }
 
-    /// The box around the levels an instance is drawn at (see [`level_box`]).
-    fn drawn_box(&self, model: u32, entries: &[(usize, InstanceDraw)]) -> (DVec3, DVec3) {
-        let model = &self.models[model as usize];
-        let impostor = model.chain.levels.len();
-        entries.iter().fold(
-            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
-            |(lo, hi), (list, d)| {
-                let level = (*list != impostor).then_some(*list);
-                let (l, h) = level_box(model, level, d.position_m, d.yaw_rad, d.scale);
-                (lo.min(l), hi.max(h))
-            },
-        )
-    }
-
     /// Each cluster holding triangles at some level drawn, boxed around that cluster at every
     /// level drawn; empty when a level drawn is not clustered (the impostor, a coarse level).
     fn cluster_boxes(&self, model: u32, entries: &[(usize, InstanceDraw)]) -> Vec<ClusterBox> {
@@ -430,10 +415,28 @@ impl<'a> Collector<'a> {
     }
 
     /// The level lists (mesh levels, then the impostor) an instance is drawn in, with the dither
-    /// range of each: one, or two for a cross-fading pair.
-    fn levels_for(&mut self, instance: &Instance) -> Vec<(usize, InstanceDraw)> {
+    /// range of each: one, or two for a cross-fading pair; and the choice they come from.
+    fn levels_for(&self, instance: &Instance) -> (LevelChoice, Vec<(usize, InstanceDraw)>) {
         let model = &self.models[instance.model as usize];
         let choice = choose_levels(model, instance, &self.level_view);
+        let entries = choice
+            .draws
+            .iter()
+            .map(|&(list, fade)| {
+                let draw = InstanceDraw {
+                    position_m: instance.position_m,
+                    yaw_rad: instance.yaw_rad,
+                    scale: instance.scale,
+                    fade,
+                };
+                (list, draw)
+            })
+            .collect();
+        (choice, entries)
+    }
+
+    /// Counts a drawn instance's levels: the errors accepted, impostors and fades.
+    fn count_choice(&mut self, choice: &LevelChoice) {
         let stats = &mut self.stats;
         if let Some(error) = choice.error_px {
             stats.max_error_px = stats.max_error_px.max(error);
@@ -443,19 +446,6 @@ impl<'a> Collector<'a> {
             stats.impostor_max_error_px = stats.impostor_max_error_px.max(error);
         }
         stats.fading += u32::from(choice.fading);
-        choice
-            .draws
-            .into_iter()
-            .map(|(list, fade)| {
-                let draw = InstanceDraw {
-                    position_m: instance.position_m,
-                    yaw_rad: instance.yaw_rad,
-                    scale: instance.scale,
-                    fade,
-                };
-                (list, draw)
-            })
-            .collect()
     }
 
     fn finish(self) -> SelectedInstances {
