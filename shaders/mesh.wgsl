@@ -11,6 +11,8 @@ struct ModelUniform {
     // per side of a layer.
     impostor_layer: u32,
     impostor_views_per_layer_side: u32,
+    // The gutter around each view in its slot, as a fraction of the slot's side.
+    impostor_inset: f32,
     // Per view, its card about the centre in the view's (right, up): right lo, hi, up lo, hi.
     impostor_rects: array<vec4<f32>, 576>,
 };
@@ -18,10 +20,11 @@ struct ModelUniform {
 @group(1) @binding(0) var<uniform> model: ModelUniform;
 @group(1) @binding(1) var textures: texture_2d_array<f32>;
 @group(1) @binding(2) var texture_sampler: sampler;
-// Billboard clouds' colour and normal layers (mesh/cloud_bake.rs), named by BAKED_NORMALS materials.
+// Billboard clouds' colour and normal layers (mesh/cloud_bake.rs), named by BAKED_NORMALS materials,
+// then the impostor's views (render/impostor_capture.rs).
 @group(1) @binding(3) var atlas: texture_2d_array<f32>;
 // On only in the pipelines of levels that read the atlas (cloud levels; src/render/mesh_pass.rs
-// `reads_atlas`): every other level, and impostor cards, are built without the atlas reads, which a
+// `reads_atlas`) and of impostor cards: every other level is built without the atlas reads, which a
 // CPU rasteriser would otherwise run under masks for every fragment — two filtered array fetches
 // of a lit leaf, one of a cut-out. Every
 // read of `atlas` sits in an `if (BILLBOARD_CLOUDS)` of its own (src/render/override_guard_check.rs).
@@ -144,7 +147,8 @@ fn vs_impostor(@builtin(vertex_index) index: u32, inst: InstanceIn) -> VsOut {
     let per_layer = per_side * per_side;
     let in_layer = view % per_layer;
     let slot = vec2<f32>(f32(in_layer % per_side), f32(in_layer / per_side));
-    out.uv = (slot + vec2<f32>(corner.x, 1.0 - corner.y)) / f32(per_side);
+    let inset = model.impostor_inset;
+    out.uv = (slot + inset + vec2<f32>(corner.x, 1.0 - corner.y) * (1.0 - 2.0 * inset)) / f32(per_side);
     out.color = vec4<f32>(1.0);
     let layer = model.impostor_layer + 2u * (view / per_layer);
     out.material = (layer + 1u) | (ALPHA_MASK << 16u) | BAKED_NORMALS;

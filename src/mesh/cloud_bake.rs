@@ -41,7 +41,7 @@ pub(super) struct Baked {
     pub textures: Vec<RgbaImage>,
 }
 
-const LAYER_SIDE: u32 = 512;
+pub(super) const LAYER_SIDE: u32 = 512;
 const SLOT: u32 = 32;
 const GUTTER: u32 = 2;
 const INTERIOR: u32 = SLOT - 2 * GUTTER;

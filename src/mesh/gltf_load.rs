@@ -23,8 +23,8 @@ pub enum MeshError {
     Invalid { path: PathBuf, message: String },
 }
 
-/// The most images a model may have: its texture array also holds its impostor, and 256 layers is
-/// WebGPU's least `max_texture_array_layers`.
+/// The most images a model may have in its texture array: 256 layers is WebGPU's least
+/// `max_texture_array_layers`, and one is left spare (the impostor lived there until 2026-12-24).
 pub const MAX_MODEL_IMAGES: usize = 255;
 
 /// Loads a `.glb` (or `.gltf` with its buffers) file.

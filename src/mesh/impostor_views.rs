@@ -11,8 +11,9 @@
 //! `h` (level 0's farthest reach along it, at most `R`). Seen from `d`, that move shows as at
 //! most `h · sin(angle(d, d_c) + l / D)`, where `l / D` is how far the ray to `p` turns from `d`
 //! across the crown (`l` the point's offset across the view, `D` the distance). With
-//! `(p − c)·d_c · l ≤ R² / 2` inside the sphere, that is at most `h · θ + R² / (2 D)`. Then add a
-//! texel, for the capture's sampling. `θ` is at most [`max_view_angle`] (sampled densely, not
+//! `|(p − c)·d_c| · l ≤ R²` inside the sphere (the depth is along `d_c`, the offset across `d`, so
+//! the two are not quite orthogonal and `R² / 2` would not hold), that is at most
+//! `h · θ + R² / D`. Then add a texel, for the capture's sampling. `θ` is at most [`max_view_angle`] (sampled densely, not
 //! proven) plus the angle below the horizon.
 
 use std::sync::OnceLock;
@@ -23,10 +24,15 @@ use super::{Aabb, Mesh};
 
 /// Views per side of the grid.
 pub const VIEWS_PER_SIDE: u32 = 24;
-/// Side of one captured view, texels.
+/// Side of one view's slot, texels.
 pub const VIEW_TEXELS: u32 = 64;
+/// Texels left empty around each view in its slot, so that filtering at a card's edge reads its
+/// own view, not the next one (as the billboard clouds' slots do).
+pub const VIEW_GUTTER: u32 = 2;
+/// Side of the view itself within its slot, texels.
+pub const VIEW_INTERIOR: u32 = VIEW_TEXELS - 2 * VIEW_GUTTER;
 /// Side of an atlas layer of views: the billboard clouds' layer side, so both share one array.
-pub const LAYER_TEXELS: u32 = 512;
+pub const LAYER_TEXELS: u32 = super::cloud_bake::LAYER_SIDE;
 /// Views per side of one atlas layer.
 pub const VIEWS_PER_LAYER_SIDE: u32 = LAYER_TEXELS / VIEW_TEXELS;
 
@@ -122,7 +128,8 @@ pub fn max_view_angle() -> f32 {
                 }
             }
         }
-        worst + step
+        // A direction lies within √2 steps of a sample; two, for the neighbour's other side.
+        worst + 2.0 * step
     })
 }
 
@@ -146,6 +153,8 @@ pub struct ImpostorCards {
     pub rects: Vec<[f32; 4]>,
     /// Box around every view's card, model space.
     pub bounds: Aabb,
+    /// Largest side of a view's texel, model metres.
+    pub texel_m: f32,
     /// Per view, the farthest level 0 reaches from the card along the view: how far the card
     /// moves any point.
     pub depths: Vec<f32>,
@@ -177,7 +186,7 @@ impl ImpostorCards {
                 offsets.iter().fold(0.0f32, |m, o| m.max(o.dot(d).abs())) + margin
             })
             .collect();
-        let rects = (0..VIEW_COUNT)
+        let rects: Vec<[f32; 4]> = (0..VIEW_COUNT)
             .map(|view| {
                 let (right, up) = view_basis(view_direction(view));
                 let mut rect = [
@@ -212,9 +221,15 @@ impl ImpostorCards {
                 rect
             })
             .collect();
+        let side = rects.iter().fold(0.0f32, |s: f32, r: &[f32; 4]| {
+            s.max(r[1] - r[0]).max(r[3] - r[2])
+        });
+        // Paid at load, not in the first frame that needs it.
+        let _ = max_view_angle();
         Some(Self {
             centre,
             radius,
+            texel_m: side / VIEW_INTERIOR as f32,
             rects,
             depths,
             bounds: Aabb {
@@ -222,15 +237,6 @@ impl ImpostorCards {
                 max: bounds.max + Vec3::splat(margin),
             },
         })
-    }
-
-    /// Largest side of a view's texel, model metres.
-    pub fn texel_m(&self) -> f32 {
-        let side = self
-            .rects
-            .iter()
-            .fold(0.0f32, |s, r| s.max(r[1] - r[0]).max(r[3] - r[2]));
-        side / VIEW_TEXELS as f32
     }
 
     /// Bound on how far, in metres, the card shown to an eye in direction `to_eye` (model space)
@@ -245,8 +251,8 @@ impl ImpostorCards {
             * scale;
         let view_angle = view_angle_bound(to_eye);
         depth * view_angle.min(1.0)
-            + radius * radius / (2.0 * distance_m.max(radius))
-            + self.texel_m() * scale
+            + radius * radius / distance_m.max(radius)
+            + self.texel_m * scale
     }
 }
 
@@ -295,7 +301,7 @@ mod tests {
     #[test]
     fn no_direction_is_shown_a_view_farther_than_the_bound() {
         let bound = max_view_angle();
-        // 16 views a side: about half the grid's 12° spacing, plus the diagonals' stretch.
+        // 24 views a side: about half the grid's 8° spacing, plus the diagonals' stretch.
         assert!(bound > 0.05 && bound < 0.2, "{bound}");
         let mut rng = Rng::new(3);
         let mut worst = 0.0f32;
@@ -360,7 +366,7 @@ mod tests {
             .iter()
             .fold(0.0f32, |m, &v| m.max(cards.depths[v as usize]));
         assert!(h <= r + 1e-3 && h > 0.2 * r, "{h} {r}");
-        let expected = h * max_view_angle() + r * r / 100.0 + cards.texel_m();
+        let expected = h * max_view_angle() + r * r / 50.0 + cards.texel_m;
         assert!(
             (near - expected).abs() < 1e-4 * expected,
             "{near} {expected}"
@@ -399,7 +405,7 @@ mod tests {
             let view = view_for(to_eye);
             let d = view_direction(view);
             let (right, up) = view_basis(d);
-            let bound = cards.error_m(to_eye, distance - cards.radius, 1.0) - cards.texel_m();
+            let bound = cards.error_m(to_eye, distance - cards.radius, 1.0) - cards.texel_m;
             let mut worst = 0.0f32;
             for v in &mesh.vertices {
                 let p = Vec3::from(v.position);

@@ -255,13 +255,15 @@ pub struct ModelUniform {
     /// The first atlas layer of the impostor's views, and views per side of a layer.
     pub impostor_layer: u32,
     pub impostor_views_per_layer_side: u32,
-    pub _pad: [u32; 2],
+    /// The gutter around each view in its slot, as a fraction of the slot's side.
+    pub impostor_inset: f32,
+    pub _pad: u32,
     /// Per view, its card: `[right lo, right hi, up lo, up hi]` about the centre, model metres
     /// ([`crate::mesh::impostor_views::ImpostorCards::rects`]).
     pub impostor_rects: [[f32; 4]; crate::mesh::impostor_views::VIEW_COUNT as usize],
 }
 gpu_layout!(ModelUniform as "ModelUniform" {
-    impostor_centre, impostor_views, impostor_layer, impostor_views_per_layer_side, _pad,
+    impostor_centre, impostor_views, impostor_layer, impostor_views_per_layer_side, impostor_inset, _pad,
     impostor_rects,
 });
 

@@ -1,8 +1,9 @@
-//! A tree's impostor views are captured once per model and adapter, not once per run: 256 views of
-//! a 49 k-triangle tree cost about 4 s on a CPU rasteriser. They are stored in the user's cache
+//! A tree's impostor views are captured once per model and adapter, not once per run: 576 views of
+//! a 49 k-triangle tree cost about 11 s on a CPU rasteriser. They are stored in the user's cache
 //! folder (`~/.cache/heritage-lod/impostors/KEY.bin`), keyed by a hash of what the capture reads
-//! (level 0's vertices, indices and textures, the view grid) and of the adapter, whose rasteriser
-//! decides the texels. A file that does not read back whole is ignored and captured again; one that
+//! (level 0's vertices, indices and textures, the views' cards, the grid, the mesh shader's source
+//! and this crate's version) and of the adapter, whose rasteriser decides the texels. `FORMAT` is
+//! bumped when the capture's code changes in a way none of those show. A file that does not read back whole is ignored and captured again; one that
 //! cannot be written costs only the next load's capture.
 
 use std::hash::Hasher;
@@ -11,11 +12,13 @@ use std::path::{Path, PathBuf};
 use image::RgbaImage;
 
 use super::gpu::Gpu;
-use crate::mesh::impostor_views::{COLOUR_LAYERS, LAYER_TEXELS, VIEWS_PER_SIDE, VIEW_TEXELS};
+use crate::mesh::impostor_views::{
+    COLOUR_LAYERS, LAYER_TEXELS, VIEWS_PER_SIDE, VIEW_GUTTER, VIEW_TEXELS,
+};
 use crate::scene::model::Model;
 
 /// Bumped whenever the capture's result for the same inputs changes.
-const FORMAT: &[u8; 8] = b"HLIMP001";
+const FORMAT: &[u8; 8] = b"HLIMP002";
 
 /// The cache file of `model`'s views on `gpu`'s adapter, if the platform has a cache folder.
 pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
@@ -23,8 +26,21 @@ pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
     h.write(FORMAT);
     let info = gpu.adapter.get_info();
     h.write(format!("{} {:?} {}", info.name, info.backend, info.driver_info).as_bytes());
-    for n in [VIEWS_PER_SIDE, VIEW_TEXELS, LAYER_TEXELS, COLOUR_LAYERS] {
+    for n in [
+        VIEWS_PER_SIDE,
+        VIEW_TEXELS,
+        VIEW_GUTTER,
+        LAYER_TEXELS,
+        COLOUR_LAYERS,
+    ] {
         h.write_u32(n);
+    }
+    h.write(super::shaders::MESH.code.as_bytes());
+    h.write(env!("CARGO_PKG_VERSION").as_bytes());
+    if let Some(cards) = model.impostor_cards() {
+        for rect in &cards.rects {
+            h.write(bytemuck::cast_slice(rect));
+        }
     }
     if let Some(level) = model.chain.levels.first() {
         h.write(bytemuck::cast_slice(&level.mesh.indices));

@@ -14,7 +14,7 @@ use super::mesh_data::LevelRange;
 use super::target::{read_texture_rgba, target_texture, OFFSCREEN_FORMAT};
 use crate::mesh::impostor_views::{
     view_basis, view_direction, view_slot, ImpostorCards, COLOUR_LAYERS, LAYER_TEXELS, VIEW_COUNT,
-    VIEW_TEXELS,
+    VIEW_GUTTER, VIEW_INTERIOR,
 };
 use crate::scene::model::Model;
 
@@ -211,9 +211,10 @@ impl ViewDraws<'_> {
         pass.set_index_buffer(inputs.indices.slice(..), wgpu::IndexFormat::Uint32);
         let level = inputs.level;
         for &view in views {
-            let [x, y] = view_slot(view).1;
-            let texels = VIEW_TEXELS as f32;
-            pass.set_viewport(x as f32, y as f32, texels, texels, 0.0, 1.0);
+            // The view inside its slot's gutter.
+            let [x, y] = view_slot(view).1.map(|t| (t + VIEW_GUTTER) as f32);
+            let texels = VIEW_INTERIOR as f32;
+            pass.set_viewport(x, y, texels, texels, 0.0, 1.0);
             pass.set_bind_group(0, &self.frames[view as usize], &[]);
             pass.draw_indexed(
                 level.first_index..level.first_index + level.index_count,

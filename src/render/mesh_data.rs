@@ -6,7 +6,7 @@ use wgpu::util::DeviceExt;
 use super::gpu::Gpu;
 use super::gpu_data::{MeshInstance, ModelUniform};
 use crate::camera::Camera;
-use crate::mesh::impostor_views::{VIEWS_PER_LAYER_SIDE, VIEWS_PER_SIDE};
+use crate::mesh::impostor_views::{VIEWS_PER_LAYER_SIDE, VIEWS_PER_SIDE, VIEW_GUTTER, VIEW_TEXELS};
 use crate::mesh::Vertex;
 use crate::scene::model::Model;
 use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
@@ -75,6 +75,7 @@ pub(super) fn model_uniform(model: &Model) -> ModelUniform {
         uniform.impostor_centre = cards.centre.into();
         uniform.impostor_views = VIEWS_PER_SIDE;
         uniform.impostor_views_per_layer_side = VIEWS_PER_LAYER_SIDE;
+        uniform.impostor_inset = VIEW_GUTTER as f32 / VIEW_TEXELS as f32;
         for (to, rect) in uniform.impostor_rects.iter_mut().zip(&cards.rects) {
             *to = *rect;
         }

@@ -99,7 +99,9 @@ pub fn choose_levels(model: &Model, instance: &Instance, view: &LevelView) -> Le
         let centre_distance = centre_distance as f32;
         let size_px =
             2.0 * instance.sphere_radius_m * view.pixels_per_radian / centre_distance.max(1e-3);
-        let to_eye = (view.eye_m - instance.sphere_centre_m).as_vec3();
+        // Into model space, where the views are: turned back by the yaw.
+        let to_eye = glam::Quat::from_rotation_y(-instance.yaw_rad)
+            * (view.eye_m - instance.sphere_centre_m).as_vec3();
         let scale = instance.scale.abs();
         let card_distance = (centre_distance - cards.radius * scale).max(view.near_m);
         let card_error_px =
@@ -172,4 +174,49 @@ pub fn drawn_box(model: &Model, instance: &Instance, choice: &LevelChoice) -> (D
             (lo.min(l), hi.max(h))
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use glam::{DVec3, Quat, Vec3};
+
+    use super::*;
+    use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
+    use crate::mesh::tree_gen::{generate_tree, TreeParams};
+    use crate::scene::model::ModelRole;
+
+    #[test]
+    fn the_impostors_error_is_taken_along_the_eyes_direction_in_model_space() {
+        let mesh = generate_tree(&TreeParams {
+            target_triangles: 3000,
+            ..Default::default()
+        });
+        let chain = LodChain::simplified(mesh, &BUILT_FRACTIONS, FoliageLevels::ThinnedCards);
+        let model = Model::new("tree", ModelRole::Tree, chain);
+        let position = DVec3::new(100.0, 20.0, -50.0);
+        // The same model-space direction to the eye, for a tree turned by each yaw: the same error.
+        let model_direction = Vec3::new(0.6, 0.25, -0.76).normalize();
+        let error = |yaw: f32| {
+            let instance = Instance::new(0, &model, position, yaw, 1.0);
+            let to_eye = (Quat::from_rotation_y(yaw) * model_direction).as_dvec3();
+            let view = LevelView {
+                eye_m: instance.sphere_centre_m + to_eye * 1500.0,
+                pixels_per_radian: 1000.0,
+                near_m: 0.1,
+                lod: true,
+                tau_px: 16.0,
+                fade_band: FADE_BAND,
+            };
+            let choice = choose_levels(&model, &instance, &view);
+            choice.impostor_error_px.expect("an impostor that far")
+        };
+        let straight = error(0.0);
+        for yaw in [0.7f32, 1.9, 3.0, 4.4] {
+            let turned = error(yaw);
+            assert!(
+                (turned - straight).abs() <= 1e-3 * straight,
+                "yaw {yaw}: {turned} px against {straight} px"
+            );
+        }
+    }
 }
