@@ -278,6 +278,25 @@ mod tests {
     use super::*;
     use crate::rng::Rng;
 
+    /// A small procedural tree and its cards.
+    fn small_tree() -> (Mesh, ImpostorCards) {
+        let mesh = crate::mesh::tree_gen::generate_tree(&crate::mesh::tree_gen::TreeParams {
+            target_triangles: 3000,
+            ..Default::default()
+        });
+        let cards = ImpostorCards::of(&mesh).expect("a tree has vertices");
+        (mesh, cards)
+    }
+
+    /// A vector with x and z in [-1, 1] and y in [`y_lo`, 1].
+    fn random_vector(rng: &mut Rng, y_lo: f32) -> Vec3 {
+        Vec3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(y_lo, 1.0),
+            rng.range(-1.0, 1.0),
+        )
+    }
+
     #[test]
     fn every_view_is_shown_for_its_own_direction_and_the_square_covers_the_hemisphere() {
         for view in 0..VIEW_COUNT {
@@ -306,11 +325,7 @@ mod tests {
         let mut rng = Rng::new(3);
         let mut worst = 0.0f32;
         for _ in 0..20_000 {
-            let d = Vec3::new(
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-            );
+            let d = random_vector(&mut rng, -1.0);
             if d.length() < 1e-3 {
                 continue;
             }
@@ -338,11 +353,7 @@ mod tests {
 
     #[test]
     fn cards_hold_every_vertex_projected_and_their_error_grows_with_angle_and_nearness() {
-        let mesh = crate::mesh::tree_gen::generate_tree(&crate::mesh::tree_gen::TreeParams {
-            target_triangles: 3000,
-            ..Default::default()
-        });
-        let cards = ImpostorCards::of(&mesh).expect("a tree has vertices");
+        let (mesh, cards) = small_tree();
         for view in (0..VIEW_COUNT).step_by(7) {
             let d = view_direction(view);
             let (right, up) = view_basis(d);
@@ -386,20 +397,11 @@ mod tests {
     fn a_point_on_the_card_is_seen_within_the_bound_of_where_it_is() {
         // The bound without its texel: every vertex, moved onto the card of the view chosen for
         // an eye at random directions and distances, seen from that eye (perspective).
-        let mesh = crate::mesh::tree_gen::generate_tree(&crate::mesh::tree_gen::TreeParams {
-            target_triangles: 3000,
-            ..Default::default()
-        });
-        let cards = ImpostorCards::of(&mesh).expect("a tree has vertices");
+        let (mesh, cards) = small_tree();
         let mut rng = Rng::new(9);
         let mut closest = 0.0f32;
         for _ in 0..300 {
-            let to_eye = Vec3::new(
-                rng.range(-1.0, 1.0),
-                rng.range(-0.4, 1.0),
-                rng.range(-1.0, 1.0),
-            )
-            .normalize_or(Vec3::X);
+            let to_eye = random_vector(&mut rng, -0.4).normalize_or(Vec3::X);
             let distance = cards.radius * rng.range(1.5, 40.0);
             let eye = cards.centre + to_eye * distance;
             let view = view_for(to_eye);
