@@ -287,17 +287,22 @@ impl<'a> Collector<'a> {
         tree: Option<u32>,
     ) {
         self.stats.candidates += 1;
-        // The levels first: the tests below box the instance by what it draws this frame
+        let frustum = self.params.frustum.filter(|_| test_frustum);
+        // Outside by its culling box (every level and card) is outside by any box it draws: no
+        // level choice is paid for it.
+        let outside =
+            |f: &Frustum, (lo, hi): (DVec3, DVec3)| f.classify_aabb(lo, hi) == Containment::Outside;
+        if frustum.is_some_and(|f| outside(f, instance.box_m())) {
+            self.stats.frustum_culled += 1;
+            return;
+        }
+        // Then the levels: the tests below box the instance by what it draws this frame
         // ([`drawn_box`]), tighter than the culling box the grid's cells are made of.
         let (choice, entries) = self.levels_for(instance);
         let (lo, hi) = drawn_box(&self.models[instance.model as usize], instance, &choice);
-        if test_frustum {
-            if let Some(f) = self.params.frustum {
-                if f.classify_aabb(lo, hi) == Containment::Outside {
-                    self.stats.frustum_culled += 1;
-                    return;
-                }
-            }
+        if frustum.is_some_and(|f| outside(f, (lo, hi))) {
+            self.stats.frustum_culled += 1;
+            return;
         }
         if let (Some(view), Some(cell)) = (self.params.portal, cell) {
             if !view.visible(cell, lo, hi) {
