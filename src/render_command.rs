@@ -303,7 +303,7 @@ fn print_summary(
         println!("{}", a.describe());
     }
     println!(
-        "{}: {}x{}{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {:.3} px, adapter {}{warned}",
+        "{}: {}x{}{}, techniques {}, stages {}, {} terrain nodes, {} instances, {} portal/occlusion-culled, {} triangles, {} draw call(s), max error {}, adapter {}{warned}",
         config.out.display(),
         config.size.0,
         config.size.1,
@@ -322,7 +322,7 @@ fn print_summary(
             + v.instances.portal_culled,
         stats.triangles,
         stats.draw_calls,
-        v.max_error_px / config.render_scale,
+        v.error_phrase(config.render_scale),
         gpu.describe()
     );
 }

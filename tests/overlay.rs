@@ -148,6 +148,22 @@ fn the_overlay_shows_the_frame_budget_and_the_error_in_display_pixels() {
         text.contains("largest screen-space error: 3.000 px"),
         "{text}"
     );
+    // Impostors' bound is shown apart (by size it may pass τ), in display pixels too.
+    info.visibility.instances.impostors = 3;
+    info.visibility.instances.impostor_max_error_px = 1.5;
+    info.budget = Some(BudgetFrame {
+        choice: BudgetChoice {
+            tau_px: 8.0,
+            scale: 0.5,
+        },
+        full_detail: None,
+        ..info.budget.unwrap()
+    });
+    let text = overlay_lines(&info).join("\n");
+    assert!(
+        text.contains("largest screen-space error: 6.000 px, impostors up to 3.000 px\n"),
+        "{text}"
+    );
     // Without a budget there is no budget line.
     info.budget = None;
     assert!(!overlay_lines(&info).join("\n").contains("frame budget"));

@@ -397,11 +397,12 @@ impl Viewer {
             return; // the window manager need not hear of every frame
         }
         state.window.set_title(&format!(
-            "heritage-lod — {:.1} fps, {} triangles, {} draw call(s), max error {:.2} px, τ {} px{}",
+            "heritage-lod — {:.1} fps, {} triangles, {} draw call(s), max error {}, τ {} px{}",
             rate.fps,
             stats.triangles,
             stats.draw_calls,
-            list.stats.max_error_px / budget.map_or(1.0, |b| b.choice.scale),
+            list.stats
+                .error_phrase(budget.map_or(1.0, |b| b.choice.scale)),
             budget.map_or(self.techniques.tau_px, |b| b.choice.tau_px),
             if self.techniques.lod { "" } else { ", LOD off" },
         ));

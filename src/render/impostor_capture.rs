@@ -18,6 +18,14 @@ use crate::mesh::impostor_views::{
 };
 use crate::scene::model::Model;
 
+/// A model's impostor that could not be made (its views captured or held).
+#[derive(Debug, thiserror::Error)]
+#[error("model {model}: cannot make its impostor: {message}")]
+pub struct ImpostorError {
+    pub model: String,
+    pub message: String,
+}
+
 /// Views drawn in one submission.
 const VIEWS_PER_SUBMIT: usize = 4;
 

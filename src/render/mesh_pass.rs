@@ -4,54 +4,20 @@
 //! billboard clouds, plus the impostor's views captured here from level 0 when the model has
 //! them). Only built when the scene has objects.
 
-use wgpu::util::DeviceExt;
-
 use super::gpu::Gpu;
-use super::gpu_data::{MeshInstance, ModelUniform};
-use super::impostor_capture::{impostor_views, CaptureInputs};
+use super::gpu_data::MeshInstance;
+use super::gpu_model::GpuModel;
 use super::instance_buffer::InstanceBuffer;
 use super::left_out::{DrawKind, LeftOut};
-use super::mesh_data::{
-    model_uniform, rows_nearest_first, static_snapshot, upload_levels, LevelRange,
-};
+use super::mesh_data::{rows_nearest_first, static_snapshot};
 use super::mesh_pipelines::{create_pipeline, DepthUse, MeshPipelines, PipelinePair, Program};
 use super::target::OFFSCREEN_FORMAT;
-use super::texture_array::{atlas_mip_chain, mip_chain, upload_array};
 use super::upload_version::UploadVersion;
 use super::Output;
 use crate::camera::Camera;
-use crate::mesh::{alpha_mode, AlphaMode};
-use crate::scene::model::{Model, ModelRole};
 use crate::scene::Objects;
 use crate::visibility::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use crate::visibility::DrawList;
-
-struct GpuModel {
-    vertices: wgpu::Buffer,
-    indices: wgpu::Buffer,
-    levels: Vec<LevelRange>,
-    bind_group: wgpu::BindGroup,
-    /// Radius of the model's bounding sphere, model units.
-    radius: f32,
-    /// Whether any material is alpha-tested (leaf cards; see [`MeshPass::takes_prepass`]).
-    has_cards: bool,
-    /// A tree (its levels 2+ are the far ones `--leave-out far-trees` names).
-    is_tree: bool,
-}
-
-impl GpuModel {
-    /// Mesh level `level`, the coarsest standing in for a level the model lacks.
-    fn level(&self, level: u32) -> Option<&LevelRange> {
-        self.levels
-            .get(level as usize)
-            .or_else(|| self.levels.last())
-    }
-
-    /// Whether mesh level `level` (as [`GpuModel::level`] picks it) reads the atlas.
-    fn level_reads_atlas(&self, level: u32) -> bool {
-        self.level(level).is_some_and(|l| l.reads_atlas)
-    }
-}
 
 /// Which pass draws a batch.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -112,7 +78,7 @@ impl MeshPass {
         objects: &Objects,
         depth_format: wgpu::TextureFormat,
         object_shadows: bool,
-    ) -> Self {
+    ) -> Result<Self, super::RenderError> {
         let device = &gpu.device;
         let model_layout = model_layout(device);
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -158,15 +124,15 @@ impl MeshPass {
         let models = objects
             .models
             .iter()
-            .map(|model| gpu_model(gpu, model, &model_layout, &sampler, capture.as_ref()))
-            .collect::<Vec<_>>();
+            .map(|model| GpuModel::upload(gpu, model, &model_layout, &sampler, capture.as_ref()))
+            .collect::<Result<Vec<_>, _>>()?;
         let mut dynamic_models = vec![false; models.len()];
         for mover in &objects.movers {
             if let Some(d) = dynamic_models.get_mut(mover.model as usize) {
                 *d = true;
             }
         }
-        Self {
+        Ok(Self {
             pipelines,
             wireframe: false,
             unshadowed: false,
@@ -180,7 +146,7 @@ impl MeshPass {
             left_out: LeftOut::NONE,
             left_out_triangles: 0,
             static_upload: UploadVersion::default(),
-        }
+        })
     }
 
     /// Uploads this frame's instances, camera-relative (computed in f64), nearest first per batch;
@@ -498,97 +464,6 @@ fn model_layout(device: &wgpu::Device) -> wgpu::BindGroupLayout {
                 count: None,
             },
             super::texture_array::array_entry(3),
-        ],
-    })
-}
-
-/// A model's buffers and bind group, with its impostor's views captured into its atlas when it
-/// has them (`capture`: the capture pipeline and its frame layout).
-fn gpu_model(
-    gpu: &Gpu,
-    model: &Model,
-    model_layout: &wgpu::BindGroupLayout,
-    sampler: &wgpu::Sampler,
-    capture: Option<&(wgpu::RenderPipeline, &wgpu::BindGroupLayout)>,
-) -> GpuModel {
-    let (vertices, indices, levels) = upload_levels(gpu, model);
-    // Each layer's mips, made once.
-    let layers: Vec<Vec<image::RgbaImage>> = model.chain.textures.iter().map(mip_chain).collect();
-    let mut atlas_chains: Vec<Vec<image::RgbaImage>> =
-        model.chain.atlas.iter().map(atlas_mip_chain).collect();
-    let mut atlas = upload_array(gpu, "MeshPass::atlas", &atlas_chains);
-    let mut uniform = model_uniform(model);
-    if let (Some(cards), Some((pipeline, frame_layout))) = (model.impostor_cards(), capture) {
-        let model_bind = model_bind_group(gpu, model_layout, sampler, (&layers, &atlas), &uniform);
-        let inputs = CaptureInputs {
-            pipeline,
-            frame_layout,
-            model_bind: &model_bind,
-            vertices: &vertices,
-            indices: &indices,
-            level: &levels[0],
-        };
-        match impostor_views(gpu, &inputs, model, cards) {
-            Ok(views) => {
-                uniform.impostor_layer = atlas_chains.len() as u32;
-                atlas_chains.extend(views.iter().map(atlas_mip_chain));
-                atlas = upload_array(gpu, "MeshPass::atlas", &atlas_chains);
-            }
-            Err(e) => log::warn!("impostor capture of {} failed: {e}", model.name),
-        }
-    }
-    let bind_group = model_bind_group(gpu, model_layout, sampler, (&layers, &atlas), &uniform);
-    GpuModel {
-        vertices,
-        indices,
-        levels,
-        bind_group,
-        radius: model.bounding_radius(),
-        has_cards: model.chain.levels.iter().any(|l| {
-            l.mesh
-                .vertices
-                .iter()
-                .any(|v| alpha_mode(v.material) == AlphaMode::Mask)
-        }),
-        is_tree: model.role == ModelRole::Tree,
-    }
-}
-
-fn model_bind_group(
-    gpu: &Gpu,
-    layout: &wgpu::BindGroupLayout,
-    sampler: &wgpu::Sampler,
-    (chains, atlas): (&[Vec<image::RgbaImage>], &wgpu::TextureView),
-    uniform: &ModelUniform,
-) -> wgpu::BindGroup {
-    let buffer = gpu
-        .device
-        .create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("MeshPass::model_uniform"),
-            contents: bytemuck::bytes_of(uniform),
-            usage: wgpu::BufferUsages::UNIFORM,
-        });
-    let view = upload_array(gpu, "MeshPass::textures", chains);
-    gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some("MeshPass::model_bind_group"),
-        layout,
-        entries: &[
-            wgpu::BindGroupEntry {
-                binding: 0,
-                resource: buffer.as_entire_binding(),
-            },
-            wgpu::BindGroupEntry {
-                binding: 1,
-                resource: wgpu::BindingResource::TextureView(&view),
-            },
-            wgpu::BindGroupEntry {
-                binding: 2,
-                resource: wgpu::BindingResource::Sampler(sampler),
-            },
-            wgpu::BindGroupEntry {
-                binding: 3,
-                resource: wgpu::BindingResource::TextureView(atlas),
-            },
         ],
     })
 }

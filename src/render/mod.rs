@@ -10,6 +10,7 @@ mod frame_uniforms;
 mod fullscreen;
 pub mod gpu;
 pub mod gpu_data;
+mod gpu_model;
 mod grid_runs;
 pub mod headless;
 mod imagery_texture;
@@ -239,16 +240,18 @@ impl Renderer {
             DEPTH_FORMAT,
             has_casters,
         )?;
-        let mesh = (!objects.models.is_empty()).then(|| {
-            MeshPass::new(
-                gpu,
-                &frame_layout,
-                &sun_shadow.layout,
-                objects,
-                DEPTH_FORMAT,
-                has_casters,
-            )
-        });
+        let mesh = (!objects.models.is_empty())
+            .then(|| {
+                MeshPass::new(
+                    gpu,
+                    &frame_layout,
+                    &sun_shadow.layout,
+                    objects,
+                    DEPTH_FORMAT,
+                    has_casters,
+                )
+            })
+            .transpose()?;
         let casters = mesh
             .as_ref()
             .filter(|_| has_casters)

@@ -2,6 +2,7 @@
 //! reports back, and the options an adapter cannot honour.
 
 use super::gpu::Gpu;
+use super::impostor_capture::ImpostorError;
 use super::left_out::LeftOut;
 use super::terrain_pass::{TerrainDebugView, TextureTooLarge};
 use crate::settings::{AoSettings, Lighting, UpscaleFilter};
@@ -92,6 +93,8 @@ pub enum RenderError {
         "the wireframe view needs line polygon mode, which the adapter {adapter} does not offer"
     )]
     WireframeUnsupported { adapter: String },
+    #[error(transparent)]
+    Impostor(#[from] ImpostorError),
 }
 
 impl RenderOptions {

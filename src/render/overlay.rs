@@ -170,10 +170,7 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
                 f.final_reduced_share * 100.0
             ))
         ),
-        format!(
-            "largest screen-space error: {:.3} px",
-            v.max_error_px / scale
-        ),
+        format!("largest screen-space error: {}", v.error_phrase(scale)),
     ])
     .chain(v.streaming.map(|s| s.describe()))
     .chain(info.tile_atlas.map(|a| a.describe()))

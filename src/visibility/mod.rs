@@ -80,6 +80,20 @@ impl VisibilityStats {
         self.occlusion.terrain_culled + self.occlusion.instances_culled
     }
 
+    /// The errors the frame accepted, in display pixels (`scale`: the render scale): the terrain's
+    /// and mesh levels' (within τ), and apart from them the impostors' bound, which an impostor
+    /// chosen by its size alone may take past τ.
+    pub fn error_phrase(&self, scale: f32) -> String {
+        let mut phrase = format!("{:.3} px", self.max_error_px / scale);
+        if self.instances.impostors > 0 {
+            phrase += &format!(
+                ", impostors up to {:.3} px",
+                self.instances.impostor_max_error_px / scale
+            );
+        }
+        phrase
+    }
+
     /// CPU milliseconds of each visibility stage, named as the overlay and benchmark show them.
     pub fn stage_ms(&self) -> [(&'static str, f64); 6] {
         [
