@@ -906,8 +906,18 @@ fn sweep_reports_error_against_time_and_that_culling_changes_no_pixel() {
     // A coarser budget draws fewer triangles and is not more faithful.
     assert!(scene.settings[1].triangles_mean < scene.settings[0].triangles_mean);
     assert!(scene.settings[1].flip_mean >= scene.settings[0].flip_mean);
+    // The noise floor: the reference turned by ¼ and 1 px changes the picture, the larger turn more.
+    let turns: Vec<f32> = scene.reference_turned.iter().map(|t| t.turn_px).collect();
+    assert_eq!(turns, [0.25, 1.0]);
+    let floor = &scene.reference_turned;
+    assert!(floor[0].flip_mean > 0.0, "{floor:?}");
+    assert!(floor[1].flip_mean > floor[0].flip_mean, "{floor:?}");
     let md = std::fs::read_to_string(folder.join("sweep.md")).unwrap();
     assert!(md.contains("changed no pixel"), "{md}");
+    assert!(
+        md.contains("noise floor, full detail against itself"),
+        "{md}"
+    );
     assert!(image::open(folder.join("pareto-movers.png")).is_ok());
 }
 

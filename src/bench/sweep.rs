@@ -13,7 +13,7 @@ use image::RgbaImage;
 
 use super::image_error::{image_error, pixel_error, psnr_of_mse, VISIBLE_STEP};
 use super::sweep_report::{mark_pareto, markdown, setting_line, write, SCHEMA};
-pub use super::sweep_report::{SettingResult, SweepFile, SweepScene};
+pub use super::sweep_report::{SettingResult, SweepFile, SweepScene, TurnedReference};
 use super::{results, shots, Shot};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
@@ -32,6 +32,9 @@ pub struct SweepConfig {
     pub taus: Vec<f32>,
     /// Tree impostor thresholds to sweep at the default τ, projected pixels (0: no impostors).
     pub impostors: Vec<f32>,
+    /// Turns of the camera, pixels, at which the full-detail reference is compared with itself
+    /// (the metric's noise floor; empty: not measured).
+    pub reference_turns_px: Vec<f32>,
     /// Path frames per scene.
     pub frames: u32,
     pub size: (u32, u32),
@@ -59,8 +62,7 @@ pub fn run_sweep(args: &SweepConfig) -> Result<()> {
             &mut scene,
             size,
             args.frames,
-            taus,
-            impostors,
+            (taus, impostors, &args.reference_turns_px),
         )?);
     }
     let file = SweepFile {
@@ -189,8 +191,7 @@ fn sweep_scene(
     scene: &mut Scene,
     size: (u32, u32),
     frames: u32,
-    taus: &[f32],
-    impostors: &[f32],
+    (taus, impostors, turns_px): (&[f32], &[f32], &[f32]),
 ) -> Result<SweepScene> {
     let mut renderer = ShotRenderer {
         gpu,
@@ -207,6 +208,7 @@ fn sweep_scene(
         reference.frame_ms,
         reference.triangles_mean / 1e6
     );
+    let reference_turned = turned_references(&mut renderer, scene, &reference, turns_px)?;
     let with_impostors = impostor_models(scene);
     let default_impostor = (!with_impostors.is_empty()).then_some(DEFAULT_IMPOSTOR_BELOW_PX);
     let mut settings_to_run: Vec<(f32, Option<f32>)> =
@@ -270,6 +272,54 @@ fn sweep_scene(
         frames: renderer.shots.len(),
         reference_frame_ms: reference.frame_ms,
         reference_triangles_mean: reference.triangles_mean,
+        reference_turned,
         settings,
     })
+}
+
+/// The camera turned to the right by `px` pixels at the image's centre.
+fn turned_by_pixels(camera: &crate::camera::Camera, px: f32) -> crate::camera::Camera {
+    let mut turned = *camera;
+    turned.yaw_rad += px / camera.pixels_per_radian();
+    turned
+}
+
+/// The full-detail reference against itself with each shot's camera turned by each of `turns_px`:
+/// what the metric reads for a picture that is right but moved by a fraction of a pixel (on
+/// alpha-tested foliage, every leaf's coverage of its pixels changes).
+fn turned_references(
+    renderer: &mut ShotRenderer,
+    scene: &Scene,
+    reference: &Renders,
+    turns_px: &[f32],
+) -> Result<Vec<TurnedReference>> {
+    let shots = renderer.shots.clone();
+    let mut turned = Vec::new();
+    for &turn_px in turns_px {
+        renderer.shots = shots
+            .iter()
+            .map(|(t, camera)| (*t, turned_by_pixels(camera, turn_px)))
+            .collect();
+        let renders = renderer.render_all(scene, "none", SelectParams::default().tau_px);
+        renderer.shots.clone_from(&shots);
+        let images = renders?.images;
+        let (mut squared, mut flip) = (0.0, 0.0);
+        for (r, image) in reference.images.iter().zip(&images) {
+            let e = image_error(r, image)?;
+            squared += e.mse;
+            flip += e.flip_mean;
+        }
+        let n = images.len().max(1) as f64;
+        let result = TurnedReference {
+            turn_px,
+            flip_mean: flip / n,
+            psnr_db: psnr_of_mse(squared / n),
+        };
+        println!(
+            "reference turned by {turn_px} px: FLIP {:.4}, PSNR {:.2} dB",
+            result.flip_mean, result.psnr_db
+        );
+        turned.push(result);
+    }
+    Ok(turned)
 }

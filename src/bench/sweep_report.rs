@@ -44,7 +44,19 @@ pub struct SweepScene {
     pub frames: usize,
     pub reference_frame_ms: f64,
     pub reference_triangles_mean: f64,
+    /// The reference against itself turned by a few pixels: the metric's noise floor (absent in
+    /// files written before 2026-12-25).
+    #[serde(default)]
+    pub reference_turned: Vec<TurnedReference>,
     pub settings: Vec<SettingResult>,
+}
+
+/// The full-detail reference compared with itself drawn with the camera turned by `turn_px`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TurnedReference {
+    pub turn_px: f32,
+    pub flip_mean: f64,
+    pub psnr_db: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -111,9 +123,20 @@ pub fn markdown(file: &SweepFile) -> String {
     for scene in &file.scenes {
         let scene_impostor = scene.settings.first().and_then(|s| s.impostor_below_px);
         md += &format!(
-            "\n## {} — {}\n\n{} frames; reference: {:.1} ms, {:.2} M triangles.\n\n| τ px | impostors | frame ms | speed-up | M triangles | PSNR dB | MAE | visible % | FLIP mean | max error px | impostor error px | culling: differing pixels | Pareto |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
-            scene.name, scene.label, scene.frames, scene.reference_frame_ms, scene.reference_triangles_mean / 1e6
+            "\n## {} — {}\n\n{} frames; reference: {:.1} ms, {:.2} M triangles.\n",
+            scene.name,
+            scene.label,
+            scene.frames,
+            scene.reference_frame_ms,
+            scene.reference_triangles_mean / 1e6
         );
+        if !scene.reference_turned.is_empty() {
+            md += &format!(
+                "\nThe metric's noise floor, full detail against itself with the camera turned: {}. A setting's FLIP near these is the picture moved, not lost.\n",
+                turned_phrase(scene, true)
+            );
+        }
+        md += "\n| τ px | impostors | frame ms | speed-up | M triangles | PSNR dB | MAE | visible % | FLIP mean | max error px | impostor error px | culling: differing pixels | Pareto |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
         for s in &scene.settings {
             let default = s.tau_px == file.default_tau_px && s.impostor_below_px == scene_impostor;
             md += &format!(
@@ -154,24 +177,71 @@ pub const HEADLINE_FLIP: f64 = 0.01;
 /// The fastest setting of a scene whose mean FLIP against full detail is at most
 /// [`HEADLINE_FLIP`].
 pub fn fastest_within_flip(scene: &SweepScene) -> Option<&SettingResult> {
+    fastest_within(scene, HEADLINE_FLIP)
+}
+
+/// The fastest setting of a scene whose mean FLIP is at most `limit`.
+fn fastest_within(scene: &SweepScene, limit: f64) -> Option<&SettingResult> {
     scene
         .settings
         .iter()
-        .filter(|s| s.flip_mean <= HEADLINE_FLIP)
+        .filter(|s| s.flip_mean <= limit)
         .min_by(|a, b| a.frame_ms.total_cmp(&b.frame_ms))
+}
+
+/// The fastest setting whose FLIP is within the smallest turn's noise floor: no farther from full
+/// detail than full detail is from itself turned by that fraction of a pixel. With the floor.
+pub fn fastest_within_floor(scene: &SweepScene) -> Option<(&TurnedReference, &SettingResult)> {
+    let floor = scene
+        .reference_turned
+        .iter()
+        .min_by(|a, b| a.turn_px.total_cmp(&b.turn_px))?;
+    Some((floor, fastest_within(scene, floor.flip_mean)?))
 }
 
 /// The paper's Fig. 8 question, per scene: how much faster than full detail, and with what share
 /// of its triangles, while the image stays within FLIP ≤ 0.01 — beside the paper's forest.
 fn headline(file: &SweepFile) -> String {
     let mut md = format!(
-        "\n## Headline: the fastest setting within FLIP ≤ {HEADLINE_FLIP}\n\n| scene | τ px | impostors | speed-up over full detail | share of its triangles | FLIP mean |\n|---|---|---|---|---|---|\n"
+        "\n## Headline: the fastest setting within FLIP ≤ {HEADLINE_FLIP}\n\n| scene | τ px | impostors | speed-up over full detail | share of its triangles | FLIP mean | full detail turned: FLIP |\n|---|---|---|---|---|---|---|\n"
     );
     for scene in &file.scenes {
         md += &match fastest_within_flip(scene) {
             Some(s) => format!(
-                "| {} | {} | {} | {:.2}× | {:.1} % | {:.4} |\n",
+                "| {} | {} | {} | {:.2}× | {:.1} % | {:.4} | {} |\n",
                 scene.name,
+                s.tau_px,
+                impostor_name(s.impostor_below_px),
+                scene.reference_frame_ms / s.frame_ms,
+                100.0 * s.triangles_mean / scene.reference_triangles_mean.max(1.0),
+                s.flip_mean,
+                turned_phrase(scene, false)
+            ),
+            None => format!(
+                "| {} | – | – | no setting within FLIP {HEADLINE_FLIP} | – | – | {} |\n",
+                scene.name,
+                turned_phrase(scene, false)
+            ),
+        };
+    }
+    md += &floor_headline(file);
+    md += "\nThe paper (Shennongjia forest, its Table 1): LOD + occlusion 24.9× no optimisation with 1.9 % of the triangles; occlusion alone 15.0× with 6.5 %.\n";
+    md
+}
+
+/// The same question against each scene's noise floor instead of a fixed FLIP.
+fn floor_headline(file: &SweepFile) -> String {
+    if file.scenes.iter().all(|s| s.reference_turned.is_empty()) {
+        return String::new();
+    }
+    let mut md = "\nAnd the fastest setting no farther from full detail than full detail is from itself turned by a fraction of a pixel (the smallest turn measured):\n\n| scene | turn px | its FLIP | τ px | impostors | speed-up over full detail | share of its triangles | FLIP mean |\n|---|---|---|---|---|---|---|---|\n".to_string();
+    for scene in &file.scenes {
+        md += &match fastest_within_floor(scene) {
+            Some((floor, s)) => format!(
+                "| {} | {} | {:.4} | {} | {} | {:.2}× | {:.1} % | {:.4} |\n",
+                scene.name,
+                floor.turn_px,
+                floor.flip_mean,
                 s.tau_px,
                 impostor_name(s.impostor_below_px),
                 scene.reference_frame_ms / s.frame_ms,
@@ -179,13 +249,32 @@ fn headline(file: &SweepFile) -> String {
                 s.flip_mean
             ),
             None => format!(
-                "| {} | – | – | no setting within FLIP {HEADLINE_FLIP} | – | – |\n",
+                "| {} | – | – | no setting within it | – | – | – | – |\n",
                 scene.name
             ),
         };
     }
-    md += "\nThe paper (Shennongjia forest, its Table 1): LOD + occlusion 24.9× no optimisation with 1.9 % of the triangles; occlusion alone 15.0× with 6.5 %.\n";
     md
+}
+
+/// e.g. "0.25 px: FLIP 0.0123 (PSNR 35.1 dB), 1 px: …", or "–" when not measured.
+fn turned_phrase(scene: &SweepScene, with_psnr: bool) -> String {
+    if scene.reference_turned.is_empty() {
+        return "–".into();
+    }
+    scene
+        .reference_turned
+        .iter()
+        .map(|t| {
+            let psnr = if with_psnr {
+                format!(" (PSNR {:.2} dB)", t.psnr_db)
+            } else {
+                String::new()
+            };
+            format!("{} px: {:.4}{psnr}", t.turn_px, t.flip_mean)
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn csv(file: &SweepFile) -> String {
@@ -307,6 +396,7 @@ mod tests {
             frames: 2,
             reference_frame_ms: 100.0,
             reference_triangles_mean: 1000.0,
+            reference_turned: Vec::new(),
             settings: vec![
                 setting(1.0, 40.0, 0.005, None),
                 setting(4.0, 20.0, 0.009, None),
@@ -315,6 +405,26 @@ mod tests {
         };
         let best = fastest_within_flip(&scene).unwrap();
         assert_eq!(best.tau_px, 4.0, "τ = 16 is faster but loses the picture");
+        assert!(fastest_within_floor(&scene).is_none(), "no floor measured");
+        // Against a floor of 0.02 (the reference turned by ¼ px), τ = 4 is the fastest; the
+        // smallest turn is the floor.
+        let floored = SweepScene {
+            reference_turned: [(1.0, 0.06), (0.25, 0.02)]
+                .map(|(turn_px, flip_mean)| TurnedReference {
+                    turn_px,
+                    flip_mean,
+                    psnr_db: 30.0,
+                })
+                .to_vec(),
+            settings: vec![
+                setting(1.0, 40.0, 0.005, None),
+                setting(4.0, 20.0, 0.019, None),
+                setting(16.0, 10.0, 0.05, None),
+            ],
+            ..scene.clone()
+        };
+        let (floor, best) = fastest_within_floor(&floored).unwrap();
+        assert_eq!((floor.turn_px, best.tau_px), (0.25, 4.0));
         let none = SweepScene {
             settings: vec![setting(16.0, 10.0, 0.05, None)],
             ..scene
@@ -344,6 +454,11 @@ mod tests {
             frames: 2,
             reference_frame_ms: 100.0,
             reference_triangles_mean: 5e7,
+            reference_turned: vec![TurnedReference {
+                turn_px: 0.25,
+                flip_mean: 0.0123,
+                psnr_db: 35.0,
+            }],
             settings: vec![
                 setting(1.0, 20.0, 0.005, Some(culled)),
                 setting(4.0, 10.0, 0.02, None),
@@ -363,6 +478,14 @@ mod tests {
         };
         let md = markdown(&file);
         assert!(md.contains("changed no pixel"), "{md}");
+        assert!(
+            md.contains("with the camera turned: 0.25 px: 0.0123 (PSNR 35.00 dB)"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| forest | 0.25 | 0.0123 | 1 | 24 px |"),
+            "{md}"
+        );
         assert!(
             md.contains("| 1 (default) | 24 px | 20.0 | 5.00× |"),
             "{md}"

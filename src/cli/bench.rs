@@ -149,6 +149,11 @@ pub struct SweepArgs {
     /// Scenes whose trees have impostors off keep them off.
     #[arg(long, default_value = "0,48")]
     pub impostors: String,
+    /// The metric's noise floor: the full-detail reference rendered again with the camera turned
+    /// by these many pixels and compared with itself (`none`: not measured). Any shortcut's FLIP
+    /// is read against what a sub-pixel turn of the full-detail picture already costs.
+    #[arg(long, default_value = "0.25,1")]
+    pub reference_turns: String,
     /// Path frames per scene.
     #[arg(long, default_value_t = 4, value_parser = super::values::frame_count)]
     pub frames: u32,
@@ -174,12 +179,25 @@ impl SweepArgs {
             scenes: self.scenes.clone(),
             taus,
             impostors: number_list("--impostors", &self.impostors)?,
+            reference_turns_px: reference_turns(&self.reference_turns)?,
             frames: self.frames,
             size: self.size,
             out: self.out.clone(),
             patch_cells: self.patch_cells,
         })
     }
+}
+
+/// `--reference-turns`: pixels above 0, or `none`.
+fn reference_turns(list: &str) -> Result<Vec<f32>> {
+    if list.trim() == "none" {
+        return Ok(Vec::new());
+    }
+    let turns = number_list("--reference-turns", list)?;
+    if turns.iter().any(|t| *t <= 0.0) {
+        bail!("--reference-turns: a turn must be above 0 px (or the whole list `none`)");
+    }
+    Ok(turns)
 }
 
 #[derive(Debug, Args)]
