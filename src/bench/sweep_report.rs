@@ -351,6 +351,26 @@ pub fn write(dir: &Path, file: &SweepFile) -> Result<()> {
                 marked: Vec::new(),
             });
         }
+        // The noise floor as a level line across the settings' times.
+        if let Some(floor) = scene
+            .reference_turned
+            .iter()
+            .min_by(|a, b| a.turn_px.total_cmp(&b.turn_px))
+        {
+            let slowest = scene
+                .settings
+                .iter()
+                .map(|s| s.frame_ms)
+                .fold(0.0, f64::max);
+            all.push(ScatterSeries {
+                name: format!("full detail turned {} px (noise floor)", floor.turn_px),
+                points: vec![
+                    (0.0, floor.flip_mean, String::new()),
+                    (slowest, floor.flip_mean, String::new()),
+                ],
+                marked: Vec::new(),
+            });
+        }
         scatter_chart(
             &dir.join(format!("pareto-{}.png", scene.name)),
             &format!(
