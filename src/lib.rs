@@ -12,8 +12,9 @@
 //!
 //! <!-- layers -->
 //! 1. `rng`, `srgb`, `camera`, `frustum`, `settings`, `frame_budget`, `frame_clock`, `output_files`,
-//!    `progress`, `suggest`: core types, the sRGB curve, plain settings, the frame-budget controller, the true
-//!    frame rate, atomic file writes, progress bars, the nearest valid name for a mistyped one
+//!    `cache_files`, `progress`, `suggest`: core types, the sRGB curve, plain settings, the frame-budget
+//!    controller, the true frame rate, atomic file writes, bounded cache folders, progress bars, the
+//!    nearest valid name for a mistyped one
 //! 2. `mesh`: meshes, glTF, tree growth, LOD chains
 //! 3. `terrain`: heightmaps, the pyramid, selection
 //! 4. `scene`: the scene file, placement, cells and portals, movers, which world to load
@@ -28,6 +29,7 @@
 
 pub mod app;
 pub mod bench;
+pub mod cache_files;
 pub mod camera;
 pub mod cli;
 pub mod frame_budget;

@@ -4,7 +4,8 @@
 //! (level 0's vertices, indices and textures, the views' cards, the grid, the mesh shader's source
 //! and this crate's version) and of the adapter, whose rasteriser decides the texels. `FORMAT` is
 //! bumped when the capture's code changes in a way none of those show. A file that does not read back whole is ignored and captured again; one that
-//! cannot be written costs only the next load's capture.
+//! cannot be written costs only the next load's capture. The folder keeps at most
+//! [`MAX_CACHE_BYTES`], least recently used first out ([`crate::cache_files`]).
 
 use std::hash::Hasher;
 use std::path::{Path, PathBuf};
@@ -19,6 +20,9 @@ use crate::scene::model::Model;
 
 /// Bumped whenever the capture's result for the same inputs changes.
 const FORMAT: &[u8; 8] = b"HLIMP002";
+
+/// The folder's budget: about 28 models' views (18 MB each); the least recently used go first.
+const MAX_CACHE_BYTES: u64 = 512 << 20;
 
 /// The cache file of `model`'s views on `gpu`'s adapter, if the platform has a cache folder.
 pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
@@ -67,6 +71,7 @@ pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
 /// The stored views at `path`, if they are there and whole.
 pub(super) fn read(path: &Path) -> Option<Vec<RgbaImage>> {
     let bytes = std::fs::read(path).ok()?;
+    crate::cache_files::touch(path);
     let (format, rest) = bytes.split_at_checked(FORMAT.len())?;
     if format != FORMAT {
         return None;
@@ -93,7 +98,11 @@ pub(super) fn write(path: &Path, views: &[RgbaImage]) -> std::io::Result<()> {
     }
     let tmp = path.with_extension(format!("partial.{}", std::process::id()));
     std::fs::write(&tmp, &out)?;
-    std::fs::rename(&tmp, path)
+    std::fs::rename(&tmp, path)?;
+    if let Some(dir) = path.parent() {
+        crate::cache_files::prune(dir, path, MAX_CACHE_BYTES)?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

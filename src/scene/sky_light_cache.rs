@@ -2,7 +2,8 @@
 //! cache folder (`~/.cache/heritage-lod/sky-light/KEY.bin`), keyed by a hash of everything it
 //! depends on (the buildings' opaque triangles, the cells, the terrain under the cells' volumes, the
 //! radius and the bake's own parameters). A file that does not read back exactly is ignored and baked
-//! again; one that cannot be written costs only the next load's bake.
+//! again; one that cannot be written costs only the next load's bake. The folder keeps at most
+//! [`MAX_CACHE_BYTES`], least recently used first out ([`crate::cache_files`]).
 
 use std::hash::Hasher;
 use std::path::{Path, PathBuf};
@@ -13,6 +14,9 @@ use super::sky_light::{Probe, SkyLight, SkyVolume};
 
 /// Bumped whenever the bake's result for the same inputs changes.
 const FORMAT: &[u8; 8] = b"HLSKY001";
+
+/// The folder's budget (a bake is 0.2–1.5 MB); the least recently used go first.
+const MAX_CACHE_BYTES: u64 = 64 << 20;
 
 /// The cache file for `key`, if the platform has a cache folder.
 pub fn cache_path(key: u64) -> Option<PathBuf> {
@@ -59,6 +63,7 @@ impl Default for KeyHasher {
 /// The stored bake at `path`, if it is there and whole.
 pub fn read(path: &Path) -> Option<SkyLight> {
     let bytes = std::fs::read(path).ok()?;
+    crate::cache_files::touch(path);
     let mut r = Reader(&bytes);
     if r.take(8)? != FORMAT {
         return None;
@@ -122,7 +127,11 @@ pub fn write(path: &Path, light: &SkyLight) -> std::io::Result<()> {
     // Unique per process, so two runs baking the same scene at once do not share a temporary file.
     let tmp = path.with_extension(format!("partial.{}", std::process::id()));
     std::fs::write(&tmp, &out)?;
-    std::fs::rename(&tmp, path)
+    std::fs::rename(&tmp, path)?;
+    if let Some(dir) = path.parent() {
+        crate::cache_files::prune(dir, path, MAX_CACHE_BYTES)?;
+    }
+    Ok(())
 }
 
 struct Reader<'a>(&'a [u8]);

@@ -1,0 +1,92 @@
+//! The user's cache folders (`~/.cache/heritage-lod/*/KEY.bin`) stay bounded: every input that
+//! changes (a shader, a tree, a driver update, a new crate version) gives a new key, and nothing
+//! else would ever remove the old files. A hit refreshes its file's time; after a write, the least
+//! recently used files of that folder go until it is within its budget. Only files named as the
+//! caches name theirs (16 hex digits, `.bin`) are ever removed, and never the one just written.
+
+use std::path::Path;
+use std::time::SystemTime;
+
+/// Marks `path` as used now, so pruning keeps it over older ones. Best effort: a cache that cannot
+/// be touched only risks being pruned early.
+pub fn touch(path: &Path) {
+    if let Ok(file) = std::fs::File::options().append(true).open(path) {
+        let _ = file.set_modified(SystemTime::now());
+    }
+}
+
+/// Whether `path` is named as a cache entry: `0123456789abcdef.bin`.
+fn is_cache_entry(path: &Path) -> bool {
+    path.extension().is_some_and(|e| e == "bin")
+        && path
+            .file_stem()
+            .and_then(|s| s.to_str())
+            .is_some_and(|s| s.len() == 16 && s.bytes().all(|b| b.is_ascii_hexdigit()))
+}
+
+/// Removes the least recently used cache entries of `dir` until the entries together take at most
+/// `max_bytes`, never `keep`. Returns how many were removed.
+pub fn prune(dir: &Path, keep: &Path, max_bytes: u64) -> std::io::Result<usize> {
+    let mut entries: Vec<(SystemTime, u64, std::path::PathBuf)> = Vec::new();
+    for entry in std::fs::read_dir(dir)? {
+        let path = entry?.path();
+        if !is_cache_entry(&path) {
+            continue;
+        }
+        let Ok(meta) = std::fs::metadata(&path) else {
+            continue;
+        };
+        let used = meta.modified().unwrap_or(SystemTime::UNIX_EPOCH);
+        entries.push((used, meta.len(), path));
+    }
+    // Newest first: what fits the budget stays.
+    entries.sort_by_key(|e| std::cmp::Reverse(e.0));
+    let mut total = 0u64;
+    let mut removed = 0;
+    for (_, bytes, path) in entries {
+        total += bytes;
+        if total > max_bytes && path != keep && std::fs::remove_file(&path).is_ok() {
+            removed += 1;
+            total -= bytes;
+        }
+    }
+    Ok(removed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn the_least_recently_used_entries_go_first_and_nothing_else_is_touched() {
+        let dir = tempfile::tempdir().unwrap();
+        let entry = |i: u64| dir.path().join(format!("{i:016x}.bin"));
+        let start = SystemTime::now() - Duration::from_secs(3600);
+        // Five entries of 100 bytes, entry i used at start + i minutes.
+        for i in 0..5 {
+            std::fs::write(entry(i), [0u8; 100]).unwrap();
+            let file = std::fs::File::options()
+                .append(true)
+                .open(entry(i))
+                .unwrap();
+            file.set_modified(start + Duration::from_secs(60 * i))
+                .unwrap();
+        }
+        // Not cache entries: kept whatever their age.
+        let other = dir.path().join("notes.bin");
+        std::fs::write(&other, [0u8; 1000]).unwrap();
+        let partial = dir.path().join("0000000000000000.partial.7");
+        std::fs::write(&partial, [0u8; 1000]).unwrap();
+        // Entry 0 was just read: it is now the newest.
+        touch(&entry(0));
+        // The oldest, entry 1, is the one just written: it stays too, so only entry 2 goes.
+        let removed = prune(dir.path(), &entry(1), 300).unwrap();
+        assert_eq!(removed, 1);
+        let left: Vec<bool> = (0..5).map(|i| entry(i).exists()).collect();
+        assert_eq!(left, [true, true, false, true, true]);
+        assert!(other.exists() && partial.exists());
+        // Within the budget, nothing goes.
+        assert_eq!(prune(dir.path(), &entry(1), 10_000).unwrap(), 0);
+    }
+}
