@@ -906,6 +906,12 @@ fn sweep_reports_error_against_time_and_that_culling_changes_no_pixel() {
     // A coarser budget draws fewer triangles and is not more faithful.
     assert!(scene.settings[1].triangles_mean < scene.settings[0].triangles_mean);
     assert!(scene.settings[1].flip_mean >= scene.settings[0].flip_mean);
+    // The reference is timed before and after the settings, and the speed-ups divide the mean.
+    let [before, after] = scene.reference_times_ms[..] else {
+        panic!("{:?}", scene.reference_times_ms)
+    };
+    assert!(before > 0.0 && after > 0.0);
+    assert!((scene.reference_frame_ms - (before + after) / 2.0).abs() < 1e-9);
     // The noise floor: the reference turned by ¼ and 1 px changes the picture, the larger turn more.
     let turns: Vec<f32> = scene.reference_turned.iter().map(|t| t.turn_px).collect();
     assert_eq!(turns, [0.25, 1.0]);

@@ -265,16 +265,39 @@ fn sweep_scene(
     }
     set_impostors(scene, &with_impostors, default_impostor);
     mark_pareto(&mut settings);
+    let reference_times_ms = time_reference_again(&mut renderer, scene, &reference)?;
     Ok(SweepScene {
         name: name.to_string(),
         label: scene.label.clone(),
         hash: results::files_hash(&scene.source_files),
         frames: renderer.shots.len(),
-        reference_frame_ms: reference.frame_ms,
+        reference_frame_ms: reference_times_ms.iter().sum::<f64>() / 2.0,
+        reference_times_ms,
         reference_triangles_mean: reference.triangles_mean,
         reference_turned,
         settings,
     })
+}
+
+/// The reference's frame time before the settings and again after them: the machine's speed drifts
+/// over the minutes between (on a shared 2-core VM by a third), so each speed-up divides their
+/// mean. The second run's images are compared with the first's and any difference is said (the
+/// shadow cache reached by another flight may round a few texels differently).
+fn time_reference_again(
+    renderer: &mut ShotRenderer,
+    scene: &Scene,
+    reference: &Renders,
+) -> Result<Vec<f64>> {
+    let again = renderer.render_all(scene, "none", SelectParams::default().tau_px)?;
+    let mut differing = 0;
+    for (a, b) in reference.images.iter().zip(&again.images) {
+        differing += pixel_error(a, b)?.differing_pixels;
+    }
+    println!(
+        "reference (none) timed again after the settings: {:.1} ms (first {:.1} ms); {differing} pixels differ from the first",
+        again.frame_ms, reference.frame_ms
+    );
+    Ok(vec![reference.frame_ms, again.frame_ms])
 }
 
 /// The camera turned to the right by `px` pixels at the image's centre.

@@ -42,7 +42,13 @@ pub struct SweepScene {
     pub label: String,
     pub hash: String,
     pub frames: usize,
+    /// The mean of [`SweepScene::reference_times_ms`] where that was measured; every speed-up
+    /// divides it.
     pub reference_frame_ms: f64,
+    /// The reference's frame time before the settings and after them (empty in files written
+    /// before 2026-12-25).
+    #[serde(default)]
+    pub reference_times_ms: Vec<f64>,
     pub reference_triangles_mean: f64,
     /// The reference against itself turned by a few pixels: the metric's noise floor (absent in
     /// files written before 2026-12-25).
@@ -123,11 +129,16 @@ pub fn markdown(file: &SweepFile) -> String {
     for scene in &file.scenes {
         let scene_impostor = scene.settings.first().and_then(|s| s.impostor_below_px);
         md += &format!(
-            "\n## {} — {}\n\n{} frames; reference: {:.1} ms, {:.2} M triangles.\n",
+            "\n## {} — {}\n\n{} frames; reference: {:.1} ms{}, {:.2} M triangles.\n",
             scene.name,
             scene.label,
             scene.frames,
             scene.reference_frame_ms,
+            match scene.reference_times_ms[..] {
+                [before, after] =>
+                    format!(" (the mean of {before:.1} before the settings and {after:.1} after)"),
+                _ => String::new(),
+            },
             scene.reference_triangles_mean / 1e6
         );
         if !scene.reference_turned.is_empty() {
@@ -415,6 +426,7 @@ mod tests {
             hash: String::new(),
             frames: 2,
             reference_frame_ms: 100.0,
+            reference_times_ms: Vec::new(),
             reference_triangles_mean: 1000.0,
             reference_turned: Vec::new(),
             settings: vec![
@@ -473,6 +485,7 @@ mod tests {
             hash: "0".into(),
             frames: 2,
             reference_frame_ms: 100.0,
+            reference_times_ms: Vec::new(),
             reference_triangles_mean: 5e7,
             reference_turned: vec![TurnedReference {
                 turn_px: 0.25,
