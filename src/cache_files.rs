@@ -1,7 +1,8 @@
 //! The user's cache folders (`~/.cache/heritage-lod/*/KEY.bin`) stay bounded: every input that
 //! changes (a shader, a tree, a driver update, a new crate version) gives a new key, and nothing
 //! else would ever remove the old files. A hit refreshes its file's time; after a write, the least
-//! recently used files of that folder go until it is within its budget. Only files named as the
+//! recently used files of that folder go until it is within its budget (a failed prune is only
+//! logged: the entry itself was stored). Only files named as the
 //! caches name theirs (16 hex digits, `.bin`) are ever removed, and never the one just written.
 
 use std::path::Path;
@@ -25,9 +26,11 @@ fn is_cache_entry(path: &Path) -> bool {
 }
 
 /// Removes the least recently used cache entries of `dir` until the entries together take at most
-/// `max_bytes`, never `keep`. Returns how many were removed.
+/// `max_bytes`: `keep` counts first and always stays; then the rest, newest first, and from the
+/// first that does not fit, every older one goes. Returns how many were removed.
 pub fn prune(dir: &Path, keep: &Path, max_bytes: u64) -> std::io::Result<usize> {
     let mut entries: Vec<(SystemTime, u64, std::path::PathBuf)> = Vec::new();
+    let mut total = 0u64;
     for entry in std::fs::read_dir(dir)? {
         let path = entry?.path();
         if !is_cache_entry(&path) {
@@ -36,18 +39,22 @@ pub fn prune(dir: &Path, keep: &Path, max_bytes: u64) -> std::io::Result<usize> 
         let Ok(meta) = std::fs::metadata(&path) else {
             continue;
         };
+        if path == keep {
+            total += meta.len();
+            continue;
+        }
         let used = meta.modified().unwrap_or(SystemTime::UNIX_EPOCH);
         entries.push((used, meta.len(), path));
     }
-    // Newest first: what fits the budget stays.
     entries.sort_by_key(|e| std::cmp::Reverse(e.0));
-    let mut total = 0u64;
     let mut removed = 0;
+    let mut over = false;
     for (_, bytes, path) in entries {
-        total += bytes;
-        if total > max_bytes && path != keep && std::fs::remove_file(&path).is_ok() {
+        over = over || total + bytes > max_bytes;
+        if !over {
+            total += bytes;
+        } else if std::fs::remove_file(&path).is_ok() {
             removed += 1;
-            total -= bytes;
         }
     }
     Ok(removed)
@@ -80,11 +87,12 @@ mod tests {
         std::fs::write(&partial, [0u8; 1000]).unwrap();
         // Entry 0 was just read: it is now the newest.
         touch(&entry(0));
-        // The oldest, entry 1, is the one just written: it stays too, so only entry 2 goes.
+        // Entry 1 (the oldest by time) was just written: it stays and counts first, then entries
+        // 0 and 4 fit the 300 bytes, and 3 and 2 go.
         let removed = prune(dir.path(), &entry(1), 300).unwrap();
-        assert_eq!(removed, 1);
+        assert_eq!(removed, 2);
         let left: Vec<bool> = (0..5).map(|i| entry(i).exists()).collect();
-        assert_eq!(left, [true, true, false, true, true]);
+        assert_eq!(left, [true, true, false, false, true]);
         assert!(other.exists() && partial.exists());
         // Within the budget, nothing goes.
         assert_eq!(prune(dir.path(), &entry(1), 10_000).unwrap(), 0);

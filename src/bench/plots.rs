@@ -41,7 +41,7 @@ pub struct BarChart {
     pub stacked: bool,
 }
 
-/// One scatter series: points (x, y, label) joined in order.
+/// One scatter series: points (x, y, label) joined in order; each labelled point gets a dot.
 pub struct ScatterSeries {
     pub name: String,
     pub points: Vec<(f64, f64, String)>,
@@ -256,7 +256,8 @@ fn draw_scatter(
             ))?
             .label(s.name.as_str())
             .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 14, y + 6)], style.filled()));
-        chart.draw_series(finite.iter().map(|p| {
+        // An unlabelled point only shapes the line (e.g. a level line's ends): no dot.
+        chart.draw_series(finite.iter().filter(|p| !p.2.is_empty()).map(|p| {
             EmptyElement::at((p.0, p.1))
                 + Circle::new((0, 0), 4, style.filled())
                 + Text::new(p.2.clone(), (6, -16), (FONT, 14))

@@ -3,7 +3,9 @@
 //! then under `lod+occlusion` for each error budget τ and each impostor threshold; every setting
 //! reports its frame time, its image error against the reference and the largest screen-space
 //! error its selection accepted. Each τ is also rendered under `lod` alone: culling must not change
-//! a pixel, and the report says when it does.
+//! a pixel, and the report says when it does. The reference is also drawn with the camera turned by
+//! a fraction of a pixel (the metric's noise floor) and timed again after the settings (speed-ups
+//! divide the mean of its two times).
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -11,7 +13,7 @@ use std::time::Instant;
 use anyhow::Result;
 use image::RgbaImage;
 
-use super::image_error::{image_error, pixel_error, psnr_of_mse, VISIBLE_STEP};
+use super::image_error::{image_error, pixel_error, psnr_of_mse, ImageError, VISIBLE_STEP};
 use super::sweep_report::{mark_pareto, markdown, setting_line, write, SCHEMA};
 pub use super::sweep_report::{SettingResult, SweepFile, SweepScene, TurnedReference};
 use super::{results, shots, Shot};
@@ -226,35 +228,23 @@ fn sweep_scene(
         set_impostors(scene, &with_impostors, impostor);
         let culled = renderer.render_all(scene, "lod+occlusion", tau)?;
         let images = &culled.images;
-        let (mut squared, mut abs, mut visible, mut flip) = (0.0, 0.0, 0.0, 0.0);
-        for (r, image) in reference.images.iter().zip(images) {
-            let e = image_error(r, image)?;
-            squared += e.mse;
-            abs += e.mean_abs_error;
-            visible += e.visible_fraction;
-            flip += e.flip_mean;
-        }
+        let error = mean_error(&reference.images, images)?;
         // Culling against no culling at the same τ (only once per τ: impostors do not cull).
         let culling_differing_pixels = if impostor == default_impostor {
             let plain = renderer.render_all(scene, "lod", tau)?;
-            let mut differing = 0;
-            for (a, b) in plain.images.iter().zip(images) {
-                differing += pixel_error(a, b)?.differing_pixels;
-            }
-            Some(differing)
+            Some(differing_pixels(&plain.images, images)?)
         } else {
             None
         };
-        let n = images.len().max(1) as f64;
         let result = SettingResult {
             tau_px: tau,
             impostor_below_px: impostor,
             frame_ms: culled.frame_ms,
             triangles_mean: culled.triangles_mean,
-            psnr_db: psnr_of_mse(squared / n),
-            mean_abs_error: abs / n,
-            visible_fraction: visible / n,
-            flip_mean: flip / n,
+            psnr_db: error.psnr_db,
+            mean_abs_error: error.mean_abs_error,
+            visible_fraction: error.visible_fraction,
+            flip_mean: error.flip_mean,
             max_error_px: culled.max_error_px,
             impostor_max_error_px: culled.impostor_max_error_px,
             culling_differing_pixels,
@@ -271,7 +261,8 @@ fn sweep_scene(
         label: scene.label.clone(),
         hash: results::files_hash(&scene.source_files),
         frames: renderer.shots.len(),
-        reference_frame_ms: reference_times_ms.iter().sum::<f64>() / 2.0,
+        reference_frame_ms: reference_times_ms.iter().sum::<f64>()
+            / reference_times_ms.len() as f64,
         reference_times_ms,
         reference_triangles_mean: reference.triangles_mean,
         reference_turned,
@@ -289,10 +280,7 @@ fn time_reference_again(
     reference: &Renders,
 ) -> Result<Vec<f64>> {
     let again = renderer.render_all(scene, "none", SelectParams::default().tau_px)?;
-    let mut differing = 0;
-    for (a, b) in reference.images.iter().zip(&again.images) {
-        differing += pixel_error(a, b)?.differing_pixels;
-    }
+    let differing = differing_pixels(&reference.images, &again.images)?;
     println!(
         "reference (none) timed again after the settings: {:.1} ms (first {:.1} ms); {differing} pixels differ from the first",
         again.frame_ms, reference.frame_ms
@@ -300,10 +288,41 @@ fn time_reference_again(
     Ok(vec![reference.frame_ms, again.frame_ms])
 }
 
-/// The camera turned to the right by `px` pixels at the image's centre.
+/// The mean of each image error over the frames; PSNR from the mean squared error over all.
+fn mean_error(reference: &[RgbaImage], images: &[RgbaImage]) -> Result<ImageError> {
+    let mut mean = ImageError::default();
+    for (r, image) in reference.iter().zip(images) {
+        let e = image_error(r, image)?;
+        mean.mse += e.mse;
+        mean.mean_abs_error += e.mean_abs_error;
+        mean.visible_fraction += e.visible_fraction;
+        mean.flip_mean += e.flip_mean;
+    }
+    let n = images.len().max(1) as f64;
+    mean.mse /= n;
+    mean.mean_abs_error /= n;
+    mean.visible_fraction /= n;
+    mean.flip_mean /= n;
+    mean.psnr_db = psnr_of_mse(mean.mse);
+    Ok(mean)
+}
+
+/// Pixels that differ between two renders of the same frames, summed.
+fn differing_pixels(a: &[RgbaImage], b: &[RgbaImage]) -> Result<u64> {
+    let mut differing = 0;
+    for (a, b) in a.iter().zip(b) {
+        differing += pixel_error(a, b)?.differing_pixels;
+    }
+    Ok(differing)
+}
+
+/// The camera turned to the right so that the image's centre moves by `px` pixels. Yaw turns about
+/// the world's up, which moves the centre by `cos(pitch)` of the angle; away from the centre a
+/// turn moves the picture more (about twice at the edges of a 60° × 16:9 view).
 fn turned_by_pixels(camera: &crate::camera::Camera, px: f32) -> crate::camera::Camera {
     let mut turned = *camera;
-    turned.yaw_rad += px / camera.pixels_per_radian();
+    let cos_pitch = camera.pitch_rad.cos().max(0.05);
+    turned.yaw_rad += px / (camera.pixels_per_radian() * cos_pitch);
     turned
 }
 
@@ -325,18 +344,11 @@ fn turned_references(
             .collect();
         let renders = renderer.render_all(scene, "none", SelectParams::default().tau_px);
         renderer.shots.clone_from(&shots);
-        let images = renders?.images;
-        let (mut squared, mut flip) = (0.0, 0.0);
-        for (r, image) in reference.images.iter().zip(&images) {
-            let e = image_error(r, image)?;
-            squared += e.mse;
-            flip += e.flip_mean;
-        }
-        let n = images.len().max(1) as f64;
+        let error = mean_error(&reference.images, &renders?.images)?;
         let result = TurnedReference {
             turn_px,
-            flip_mean: flip / n,
-            psnr_db: psnr_of_mse(squared / n),
+            flip_mean: error.flip_mean,
+            psnr_db: error.psnr_db,
         };
         println!(
             "reference turned by {turn_px} px: FLIP {:.4}, PSNR {:.2} dB",

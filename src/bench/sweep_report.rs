@@ -203,11 +203,16 @@ fn fastest_within(scene: &SweepScene, limit: f64) -> Option<&SettingResult> {
 /// The fastest setting whose FLIP is within the smallest turn's noise floor: no farther from full
 /// detail than full detail is from itself turned by that fraction of a pixel. With the floor.
 pub fn fastest_within_floor(scene: &SweepScene) -> Option<(&TurnedReference, &SettingResult)> {
-    let floor = scene
+    let floor = noise_floor(scene)?;
+    Some((floor, fastest_within(scene, floor.flip_mean)?))
+}
+
+/// The smallest turn of the reference measured: the noise floor the report reads FLIP against.
+fn noise_floor(scene: &SweepScene) -> Option<&TurnedReference> {
+    scene
         .reference_turned
         .iter()
-        .min_by(|a, b| a.turn_px.total_cmp(&b.turn_px))?;
-    Some((floor, fastest_within(scene, floor.flip_mean)?))
+        .min_by(|a, b| a.turn_px.total_cmp(&b.turn_px))
 }
 
 /// The paper's Fig. 8 question, per scene: how much faster than full detail, and with what share
@@ -260,8 +265,13 @@ fn floor_headline(file: &SweepFile) -> String {
                 s.flip_mean
             ),
             None => format!(
-                "| {} | – | – | no setting within it | – | – | – | – |\n",
-                scene.name
+                "| {} | – | – | {} | – | – | – | – |\n",
+                scene.name,
+                if noise_floor(scene).is_some() {
+                    "no setting within it"
+                } else {
+                    "not measured"
+                }
             ),
         };
     }
@@ -363,11 +373,7 @@ pub fn write(dir: &Path, file: &SweepFile) -> Result<()> {
             });
         }
         // The noise floor as a level line across the settings' times.
-        if let Some(floor) = scene
-            .reference_turned
-            .iter()
-            .min_by(|a, b| a.turn_px.total_cmp(&b.turn_px))
-        {
+        if let Some(floor) = noise_floor(scene) {
             let slowest = scene
                 .settings
                 .iter()

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use clap::Args;
 
-use super::values::{image_size, image_sizes, number_list, techniques};
+use super::values::{image_size, image_sizes, number_list, positive_list, techniques};
 use super::world::WorldArgs;
 use crate::bench::ao_error::AoErrorConfig;
 use crate::bench::sweep::SweepConfig;
@@ -150,7 +150,8 @@ pub struct SweepArgs {
     #[arg(long, default_value = "0,48")]
     pub impostors: String,
     /// The metric's noise floor: the full-detail reference rendered again with the camera turned
-    /// by these many pixels and compared with itself (`none`: not measured). Any shortcut's FLIP
+    /// so that the image's centre moves by these many pixels, and compared with itself (`none`:
+    /// not measured). Any shortcut's FLIP
     /// is read against what a sub-pixel turn of the full-detail picture already costs.
     #[arg(long, default_value = "0.25,1")]
     pub reference_turns: String,
@@ -171,10 +172,7 @@ pub struct SweepArgs {
 
 impl SweepArgs {
     pub fn config(&self) -> Result<SweepConfig> {
-        let taus = number_list("--taus", &self.taus)?;
-        if taus.iter().any(|t| *t <= 0.0) {
-            bail!("--taus: an error budget must be above 0 px");
-        }
+        let taus = positive_list("--taus", &self.taus, "an error budget")?;
         Ok(SweepConfig {
             scenes: self.scenes.clone(),
             taus,
@@ -193,11 +191,11 @@ fn reference_turns(list: &str) -> Result<Vec<f32>> {
     if list.trim() == "none" {
         return Ok(Vec::new());
     }
-    let turns = number_list("--reference-turns", list)?;
-    if turns.iter().any(|t| *t <= 0.0) {
-        bail!("--reference-turns: a turn must be above 0 px (or the whole list `none`)");
-    }
-    Ok(turns)
+    positive_list(
+        "--reference-turns",
+        list,
+        "a turn (or the whole list `none`)",
+    )
 }
 
 #[derive(Debug, Args)]

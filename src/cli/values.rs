@@ -219,6 +219,15 @@ pub(super) fn number_list(flag: &str, text: &str) -> Result<Vec<f32>> {
         .collect()
 }
 
+/// A comma-separated list of numbers each above 0 (`what`: what one is, for the error).
+pub(super) fn positive_list(flag: &str, text: &str, what: &str) -> Result<Vec<f32>> {
+    let values = number_list(flag, text)?;
+    if values.iter().any(|v| *v <= 0.0) {
+        bail!("{flag}: {what} must be above 0 px");
+    }
+    Ok(values)
+}
+
 /// `--tau`, refused when negative or not a number.
 pub(super) fn checked_tau(tau: f32) -> Result<f32> {
     if tau.is_nan() || tau < 0.0 {

@@ -76,7 +76,7 @@ fn load_unguarded(path: &Path) -> Result<Mesh, MeshError> {
         return Err(MeshError::Invalid {
             path: path.to_path_buf(),
             message: format!(
-                "has {image_count} images; at most {MAX_MODEL_IMAGES} are drawn (a model's textures and its impostor are one texture array of at most 256 layers, the least every adapter takes)"
+                "has {image_count} images; at most {MAX_MODEL_IMAGES} are drawn (a model's textures are one texture array of at most 256 layers, the least every adapter takes)"
             ),
         });
     }

@@ -100,7 +100,9 @@ pub(super) fn write(path: &Path, views: &[RgbaImage]) -> std::io::Result<()> {
     std::fs::write(&tmp, &out)?;
     std::fs::rename(&tmp, path)?;
     if let Some(dir) = path.parent() {
-        crate::cache_files::prune(dir, path, MAX_CACHE_BYTES)?;
+        if let Err(e) = crate::cache_files::prune(dir, path, MAX_CACHE_BYTES) {
+            log::debug!("impostor cache at {} not pruned: {e}", dir.display());
+        }
     }
     Ok(())
 }

@@ -1,8 +1,8 @@
 //! Mesh pass: every (model, LOD level) batch of the [`DrawList`] is one instanced draw, or two when some
 //! of its instances take the depth pre-pass ([`super::mesh_pipelines`]). Each model's
 //! levels share one vertex and one index buffer, one texture array (its textures) and one atlas (its
-//! billboard clouds, plus the impostor's views captured here from level 0 when the model has
-//! them). Only built when the scene has objects.
+//! billboard clouds, plus the impostor's views captured from level 0 when the model has them;
+//! see [`super::gpu_model`]). Only built when the scene has objects.
 
 use super::gpu::Gpu;
 use super::gpu_data::MeshInstance;

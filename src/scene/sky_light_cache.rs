@@ -129,7 +129,9 @@ pub fn write(path: &Path, light: &SkyLight) -> std::io::Result<()> {
     std::fs::write(&tmp, &out)?;
     std::fs::rename(&tmp, path)?;
     if let Some(dir) = path.parent() {
-        crate::cache_files::prune(dir, path, MAX_CACHE_BYTES)?;
+        if let Err(e) = crate::cache_files::prune(dir, path, MAX_CACHE_BYTES) {
+            log::debug!("sky light cache at {} not pruned: {e}", dir.display());
+        }
     }
     Ok(())
 }
