@@ -195,6 +195,17 @@ fn fs_shadow(in: VsOut) {
     }
 }
 
+// Shadow stamps (shadow_stamps.rs): the casters' cut-outs, each fragment's depth kept as the bits
+// of an integer colour (the nearest wins the depth test; GL renders no float colour), so the stamp
+// pass can read it as a texture.
+@fragment
+fn fs_stamp_capture(in: VsOut) -> @location(0) vec4<u32> {
+    if (surface(in).cut) {
+        discard;
+    }
+    return vec4<u32>(bitcast<u32>(in.clip.z), 0u, 0u, 1u);
+}
+
 // Shadow cache (object_shadow.rs): a full-screen triangle on the far plane, scissored to the texels
 // about to be redrawn, clears them (a render pass can only clear its whole attachment).
 @vertex

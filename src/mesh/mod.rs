@@ -15,6 +15,7 @@ pub mod glb_write;
 pub mod gltf_load;
 pub mod impostor_views;
 pub mod lod;
+pub mod shadow_stamp;
 pub mod tree_gen;
 
 use bytemuck::{Pod, Zeroable};

@@ -33,6 +33,7 @@ mod overlay_widgets;
 mod override_guard_check;
 mod pipeline_parts;
 pub mod shaders;
+mod shadow_stamps;
 pub mod sky;
 mod static_layer;
 pub mod sun_shadow;
@@ -255,7 +256,7 @@ impl Renderer {
         let casters = mesh
             .as_ref()
             .filter(|_| has_casters)
-            .map(|m| object_shadow::ShadowCasterPass::new(gpu, &frame_layout, m));
+            .map(|m| object_shadow::ShadowCasterPass::new(gpu, &frame_layout, m, objects));
         Ok(Self {
             shadow_map,
             casters,
@@ -418,8 +419,8 @@ impl Renderer {
         let view = draw_list.shadows.as_ref().filter(|_| options.shadows);
         self.object_shadows = false;
         let mut cache = None;
-        if let (Some(pass), Some(v)) = (&mut self.casters, view) {
-            cache = Some(pass.prepare(gpu, camera, v));
+        if let (Some(pass), Some(v), Some(mesh)) = (&mut self.casters, view, &self.mesh) {
+            cache = Some(pass.prepare(gpu, camera, v, mesh));
             self.object_shadows = true;
         }
         let uniform = self.sun_shadow.prepare(

@@ -14,8 +14,10 @@ use super::instance_buffer::InstanceBuffer;
 use super::mesh_data::{instance_rows, vertex_layouts};
 use super::mesh_pass::MeshPass;
 use super::shaders;
+use super::shadow_stamps::ShadowStamps;
 use super::upload_version::UploadVersion;
 use crate::camera::Camera;
+use crate::scene::Objects;
 use crate::visibility::instances::BatchLevel;
 use crate::visibility::shadow::{newly_exposed, wrap_pieces, TexelRect, CASCADES, SHADOW_MAP_SIDE};
 use crate::visibility::shadow_casters::ShadowView;
@@ -119,6 +121,9 @@ impl ShadowMap {
     }
 }
 
+/// A [`CasterDraw`]'s level when it stamps trees ([`ShadowStamps`]): a caster batch's impostor.
+const STAMP_LEVEL: u32 = u32::MAX;
+
 /// One instanced draw.
 struct CasterDraw {
     model: usize,
@@ -172,10 +177,17 @@ pub struct ShadowCasterPass {
     held: Option<Held>,
     planned: Option<Held>,
     upload: UploadVersion,
+    /// The trees' shadow stamps (scenes with trees).
+    stamps: Option<ShadowStamps>,
 }
 
 impl ShadowCasterPass {
-    pub fn new(gpu: &Gpu, frame_layout: &wgpu::BindGroupLayout, mesh: &MeshPass) -> Self {
+    pub fn new(
+        gpu: &Gpu,
+        frame_layout: &wgpu::BindGroupLayout,
+        mesh: &MeshPass,
+        objects: &Objects,
+    ) -> Self {
         let device = &gpu.device;
         let module = shaders::MESH.module(device);
         let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -218,12 +230,24 @@ impl ShadowCasterPass {
             held: None,
             planned: None,
             upload: UploadVersion::default(),
+            stamps: ShadowStamps::new(gpu, (frame_layout, SHADOW_FORMAT), mesh, objects),
         }
     }
 
     /// Plans the pieces this frame must draw (the texels each window gained since what the map
-    /// holds, or all of it for a new sun or scene) and uploads their light views and casters.
-    pub fn prepare(&mut self, gpu: &Gpu, camera: &Camera, view: &ShadowView) -> ShadowCacheStats {
+    /// holds, or all of it for a new sun or scene) and uploads their light views and casters; a
+    /// new sun captures the trees' stamps first (submitted here, so before the pieces draw).
+    pub fn prepare(
+        &mut self,
+        gpu: &Gpu,
+        camera: &Camera,
+        view: &ShadowView,
+        mesh: &MeshPass,
+    ) -> ShadowCacheStats {
+        if let Some(stamps) = &mut self.stamps {
+            stamps.prepare(gpu, &view.frame);
+            stamps.record_capture(gpu, mesh);
+        }
         let planned = Held {
             casters: view.casters.id(),
             windows: view.windows,
@@ -267,7 +291,7 @@ impl ShadowCasterPass {
                             model: batch.model as usize,
                             level: match batch.level {
                                 BatchLevel::Mesh(l) => l,
-                                BatchLevel::Impostor => u32::MAX,
+                                BatchLevel::Impostor => STAMP_LEVEL,
                             },
                             instances: first..data.len() as u32,
                         });
@@ -391,6 +415,12 @@ impl ShadowCasterPass {
                 pass.draw(0..3, 0..1);
                 pass.set_bind_group(0, &self.frames[piece.frame].1, &[]);
                 for d in &piece.draws {
+                    if d.level == STAMP_LEVEL {
+                        if let Some(stamps) = &self.stamps {
+                            stamps.draw(&mut pass, d.model, d.instances.clone());
+                        }
+                        continue;
+                    }
                     let reads_atlas = mesh.level_reads_atlas(d.model, d.level);
                     pass.set_pipeline(super::mesh_pipelines::for_level(
                         &self.pipeline,

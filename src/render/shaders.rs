@@ -101,6 +101,12 @@ pub const LAYER_COPY: ShaderSource = ShaderSource {
 };
 
 /// The static layer's depth reduced by 4 × 4 for the frame-depth test's read-back; self-contained.
+/// Trees drawn into the shadow cascades as their stamps; self-contained.
+pub const SHADOW_STAMP: ShaderSource = ShaderSource {
+    file_name: "shadow_stamp.wgsl",
+    code: include_str!("../../shaders/shadow_stamp.wgsl"),
+};
+
 pub const DEPTH_REDUCE: ShaderSource = ShaderSource {
     file_name: "depth_reduce.wgsl",
     code: include_str!("../../shaders/depth_reduce.wgsl"),
@@ -131,6 +137,7 @@ pub const ALL: &[ShaderSource] = &[
     COMPOSITE,
     LAYER_COPY,
     DEPTH_REDUCE,
+    SHADOW_STAMP,
     UPSCALE,
     OVERLAY_LAYER,
 ];

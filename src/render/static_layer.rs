@@ -266,7 +266,7 @@ impl Renderer {
         let (Some(casters), Some(mesh)) = (&mut self.casters, &self.mesh) else {
             return Ok(());
         };
-        casters.prepare(gpu, camera, view);
+        casters.prepare(gpu, camera, view, mesh);
         let mut encoder = gpu
             .device
             .create_command_encoder(&wgpu::CommandEncoderDescriptor {

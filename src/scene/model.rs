@@ -61,6 +61,14 @@ impl Model {
     pub fn impostor_cards(&self) -> Option<&ImpostorCards> {
         self.impostor_below_px.and(self.impostor.as_ref())
     }
+    /// Where a tree's shadow stamp sits (around level 0); `None` for other models, which cast
+    /// their mesh levels.
+    pub fn shadow_stamp(&self) -> Option<crate::mesh::shadow_stamp::StampFrame> {
+        if self.role != ModelRole::Tree {
+            return None;
+        }
+        crate::mesh::shadow_stamp::StampFrame::of(&self.chain.levels.first()?.mesh)
+    }
     pub fn full_detail_triangles(&self) -> u64 {
         self.chain.full_detail_triangles()
     }

@@ -79,6 +79,12 @@ impl LightFrame {
         }
     }
 
+    /// The frame's axes: right and down in the light plane, and forward (away from the sun, the
+    /// way depth grows).
+    pub fn axes(&self) -> [DVec3; 3] {
+        [self.right, self.down, self.forward]
+    }
+
     /// A world point's light-plane coordinates, metres (x right, y down).
     pub fn plane_m(&self, p: DVec3) -> DVec2 {
         DVec2::new(p.dot(self.right), p.dot(self.down))

@@ -7,7 +7,8 @@
 //! camera is, whatever it looks at — and of a clustered level only the clusters whose light-plane
 //! rectangles touch it are drawn (the others have no fragment there). Its level depends on the
 //! cascade alone: the coarsest whose error is within the shadow filter's footprint ([`super::shadow::FILTER_TEXELS`] texels), so a
-//! texel drawn now equals one drawn from any other view. Movers cast none (they would force a
+//! texel drawn now equals one drawn from any other view. A tree whose shadow stamp's error fits a
+//! cascade's footprint is drawn there as its stamp, one quad ([`crate::mesh::shadow_stamp`]). Movers cast none (they would force a
 //! redraw every frame, and with it the static layer).
 
 use std::collections::HashMap;
@@ -19,6 +20,7 @@ use glam::{DVec2, DVec3, IVec2, Vec3};
 use super::instances::{BatchLevel, InstanceBatch, InstanceDraw};
 use super::shadow::{texel_m, LightFrame, TexelRect, CASCADES, FILTER_TEXELS};
 use crate::mesh::clusters::{ClusterMask, CLUSTERS};
+use crate::mesh::shadow_stamp::StampFrame;
 use crate::scene::instance::{Instance, Placement};
 use crate::scene::Objects;
 use crate::terrain::heightmap::Heightmap;
@@ -111,6 +113,10 @@ fn scene_box(heightmap: &Heightmap, objects: &Objects) -> (DVec3, DVec3) {
     (lo, hi)
 }
 
+/// The level a stamped caster's batch carries in [`CasterIndex::in_rect`]'s grouping (its batch
+/// says [`BatchLevel::Impostor`]: in the shadow map, a tree's impostor is its stamp).
+const STAMP_LEVEL: u32 = u32::MAX;
+
 /// Light-plane bucket side, metres: a few trees' widths, so a thin band of new texels visits few.
 const BUCKET_M: f64 = 32.0;
 
@@ -121,6 +127,9 @@ struct Caster {
     radius_m: f64,
     /// Mesh level per cascade.
     levels: [u32; CASCADES],
+    /// Per cascade, whether the caster is drawn as its shadow stamp there (its error fits that
+    /// cascade's footprint) instead of `levels`' mesh level.
+    stamped: [bool; CASCADES],
     /// For each clustered level among `levels` (once per level), the light-plane rectangle of each
     /// non-empty cluster: a band of new texels draws only the clusters that reach it.
     cluster_rects: Vec<(u32, Vec<ClusterRect>)>,
@@ -159,14 +168,24 @@ pub struct CasterIndex {
 impl CasterIndex {
     /// Every tree and building of `objects`, placed in `frame`'s light plane.
     pub fn build(objects: &Objects, frame: &LightFrame) -> Self {
+        Self::build_with(objects, frame, true)
+    }
+
+    /// [`CasterIndex::build`], with trees' stamps or (`stamps` false) their mesh levels only.
+    fn build_with(objects: &Objects, frame: &LightFrame, stamps: bool) -> Self {
         let footprints =
             std::array::from_fn::<f64, CASCADES, _>(|c| texel_m(c) * f64::from(FILTER_TEXELS));
         let all = objects
             .trees
             .iter()
             .chain(objects.buildings.iter().map(|b| &b.instance));
+        let stamps: Vec<Option<StampFrame>> = objects
+            .models
+            .iter()
+            .map(|m| m.shadow_stamp().filter(|_| stamps))
+            .collect();
         let casters: Vec<Caster> = all
-            .map(|i| caster(objects, i, frame, &footprints))
+            .map(|i| caster(objects, i, frame, (&footprints, &stamps)))
             .collect();
         let mut buckets: HashMap<IVec2, Vec<u32>> = HashMap::new();
         for (index, c) in casters.iter().enumerate() {
@@ -236,6 +255,13 @@ impl CasterIndex {
         let mut groups: std::collections::BTreeMap<Key, Vec<InstanceDraw>> = Default::default();
         for i in found {
             let c = &self.casters[i as usize];
+            if c.stamped[cascade] {
+                groups
+                    .entry((c.model, STAMP_LEVEL, None))
+                    .or_default()
+                    .push(c.draw);
+                continue;
+            }
             let level = c.levels[cascade];
             let clusters = c
                 .cluster_rects
@@ -262,7 +288,11 @@ impl CasterIndex {
             .map(|((model, level, cluster), instances)| InstanceBatch {
                 cluster,
                 model,
-                level: BatchLevel::Mesh(level),
+                level: if level == STAMP_LEVEL {
+                    BatchLevel::Impostor
+                } else {
+                    BatchLevel::Mesh(level)
+                },
                 instances,
             })
             .collect()
@@ -273,7 +303,7 @@ fn content_id(frame: &LightFrame, casters: &[Caster]) -> u64 {
     let mut hasher = std::collections::hash_map::DefaultHasher::new();
     format!("{frame:?}").hash(&mut hasher);
     for c in casters {
-        (c.model, c.levels).hash(&mut hasher);
+        (c.model, c.levels, c.stamped).hash(&mut hasher);
         c.draw
             .position_m
             .to_array()
@@ -290,16 +320,19 @@ fn caster(
     objects: &Objects,
     instance: &Instance,
     frame: &LightFrame,
-    footprints: &[f64; CASCADES],
+    (footprints, stamps): (&[f64; CASCADES], &[Option<StampFrame>]),
 ) -> Caster {
     let model = &objects.models[instance.model as usize];
     let scale = f64::from(instance.scale);
     let levels = footprints.map(|f| model.chain.choose_level((scale / f) as f32, 1.0) as u32);
+    let stamp = stamps.get(instance.model as usize).copied().flatten();
+    let stamped = footprints.map(|f| stamp.is_some_and(|s| f64::from(s.error()) * scale <= f));
     let placement = Placement::new(instance.position_m, instance.yaw_rad, instance.scale);
     let centre_m = frame.plane_m(instance.sphere_centre_m);
     let offset = |p: DVec2| [p.x as f32, p.y as f32];
     let mut cluster_rects: Vec<(u32, Vec<ClusterRect>)> = Vec::new();
-    for level in levels {
+    let mesh_levels = (0..CASCADES).filter(|&c| !stamped[c]).map(|c| levels[c]);
+    for level in mesh_levels {
         let clusters = model.level_clusters.get(level as usize);
         if clusters.is_none_or(Vec::is_empty) || cluster_rects.iter().any(|(l, _)| *l == level) {
             continue;
@@ -332,6 +365,7 @@ fn caster(
         centre_m,
         radius_m: f64::from(instance.sphere_radius_m),
         levels,
+        stamped,
         cluster_rects,
     }
 }
@@ -428,7 +462,8 @@ mod tests {
         let model = &objects.models[0];
         let clusters = &model.level_clusters[0];
         assert_eq!(clusters.len(), crate::mesh::clusters::CLUSTERS, "clustered");
-        let index = CasterIndex::build(&objects, &frame);
+        // Mesh levels, as a tree too large for its stamp casts.
+        let index = CasterIndex::build_with(&objects, &frame, false);
         let mesh = &model.chain.levels[0].mesh;
         for cascade in 0..CASCADES {
             let t = texel_m(cascade);
@@ -496,6 +531,49 @@ mod tests {
                 "cascade {cascade}: some tree is drawn in parts"
             );
         }
+    }
+
+    #[test]
+    fn a_tree_within_its_stamps_error_casts_its_stamp_and_a_larger_one_its_mesh() {
+        let (mut objects, frame) = forest_of(6000);
+        let stamp = objects.models[0].shadow_stamp().unwrap();
+        // Scaled so that the stamp's error passes the near cascade's footprint, not the far's.
+        let near = texel_m(0) * f64::from(FILTER_TEXELS);
+        let far = texel_m(1) * f64::from(FILTER_TEXELS);
+        let big = (1.5 * near / f64::from(stamp.error())) as f32;
+        assert!(
+            f64::from(stamp.error() * big) < far,
+            "the test needs a scale between"
+        );
+        let at = objects.trees[0].position_m;
+        objects.trees[0] = Instance::new(0, &objects.models[0], at, 0.0, big);
+        let index = CasterIndex::build(&objects, &frame);
+        for cascade in 0..CASCADES {
+            let all = TexelRect {
+                min: IVec2::splat(-100_000),
+                max: IVec2::splat(100_000),
+            };
+            let batches = index.in_rect(&frame, cascade, all);
+            let stamped: usize = batches
+                .iter()
+                .filter(|b| b.level == BatchLevel::Impostor)
+                .map(|b| b.instances.len())
+                .sum();
+            assert!(
+                batches
+                    .iter()
+                    .filter(|b| b.level == BatchLevel::Impostor)
+                    .all(|b| b.cluster.is_none()),
+                "a stamp is one quad"
+            );
+            let expected = if cascade == 0 { 399 } else { 400 };
+            assert_eq!(stamped, expected, "cascade {cascade}");
+        }
+        assert_ne!(
+            index.id(),
+            CasterIndex::build_with(&objects, &frame, false).id(),
+            "stamps or meshes: another map"
+        );
     }
 
     #[test]

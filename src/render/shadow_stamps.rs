@@ -1,0 +1,439 @@
+//! Shadow stamps on the GPU ([`crate::mesh::shadow_stamp`]): per tree model, a texture array of
+//! its level 0's nearest depth along the sun, one layer per captured turn, drawn once per sun with
+//! the casters' own cut-outs (`fs_stamp_capture`); and the pass that stamps a tree into a shadow
+//! cascade as one quad (`shaders/shadow_stamp.wgsl`).
+
+use wgpu::util::DeviceExt;
+
+use super::gpu::Gpu;
+use super::gpu_data::{FrameUniform, MeshInstance};
+use super::mesh_data::vertex_layouts;
+use super::mesh_pass::MeshPass;
+use super::shaders;
+use crate::mesh::shadow_stamp::{bucket_yaw, StampFrame, STAMP_BUCKETS, STAMP_TEXELS};
+use crate::scene::Objects;
+use crate::visibility::shadow::LightFrame;
+
+/// A stamp texel: the bits of the f32 depth along the sun, 0..1 over the stamp's ± half side
+/// ([`EMPTY`]: nothing there). An integer format, since GL cannot render into `R32Float`.
+const STAMP_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
+
+/// A stamp texel no caster covers (`EMPTY` in `shadow_stamp.wgsl`).
+const EMPTY: f64 = u32::MAX as f64;
+
+/// Captured turns drawn in one submission (a CPU rasteriser bins a submission's work at once).
+const TURNS_PER_SUBMIT: u32 = 16;
+
+/// One model's stamps.
+struct ModelStamps {
+    frame: StampFrame,
+    layers: Vec<wgpu::TextureView>,
+    uniform: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+}
+
+/// Every tree model's stamps, captured for the sun of [`ShadowStamps::prepare`].
+pub struct ShadowStamps {
+    models: Vec<Option<ModelStamps>>,
+    draw_pipeline: wgpu::RenderPipeline,
+    capture_pipeline: wgpu::RenderPipeline,
+    capture_frame: (wgpu::Buffer, wgpu::BindGroup),
+    /// One instance row per captured turn (the model at the origin, turned).
+    turns: wgpu::Buffer,
+    depth: wgpu::TextureView,
+    /// The light axes the stamps hold, and those the next capture must draw.
+    captured: Option<[glam::DVec3; 3]>,
+    pending: Option<[glam::DVec3; 3]>,
+}
+
+impl ShadowStamps {
+    /// Stamps for the tree models of `objects`, or `None` when it has none; `depth_format`: the
+    /// shadow map's.
+    pub fn new(
+        gpu: &Gpu,
+        (frame_layout, depth_format): (&wgpu::BindGroupLayout, wgpu::TextureFormat),
+        mesh: &MeshPass,
+        objects: &Objects,
+    ) -> Option<Self> {
+        let frames: Vec<Option<StampFrame>> =
+            objects.models.iter().map(|m| m.shadow_stamp()).collect();
+        if frames.iter().all(Option::is_none) {
+            return None;
+        }
+        let device = &gpu.device;
+        let stamp_layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("ShadowStamps::layout"),
+            entries: &[
+                super::pipeline_parts::uniform_layout_entry(0),
+                wgpu::BindGroupLayoutEntry {
+                    binding: 1,
+                    visibility: wgpu::ShaderStages::FRAGMENT,
+                    ty: wgpu::BindingType::Texture {
+                        sample_type: wgpu::TextureSampleType::Uint,
+                        view_dimension: wgpu::TextureViewDimension::D2Array,
+                        multisampled: false,
+                    },
+                    count: None,
+                },
+            ],
+        });
+        let models = frames
+            .into_iter()
+            .map(|f| f.map(|frame| model_stamps(gpu, &stamp_layout, frame)))
+            .collect();
+        let capture_frame = frame_buffer(gpu, frame_layout);
+        let turns: Vec<MeshInstance> = (0..STAMP_BUCKETS)
+            .map(|b| {
+                let (s, c) = bucket_yaw(b).sin_cos();
+                MeshInstance {
+                    rel_pos_scale: [0.0, 0.0, 0.0, 1.0],
+                    rotation_fade: [c, s, 0.0, 1.0],
+                }
+            })
+            .collect();
+        let turns = device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+            label: Some("ShadowStamps::turns"),
+            contents: bytemuck::cast_slice(&turns),
+            usage: wgpu::BufferUsages::VERTEX,
+        });
+        let depth = super::target::target_texture(
+            gpu,
+            "ShadowStamps::depth",
+            (STAMP_TEXELS, STAMP_TEXELS),
+            depth_format,
+            wgpu::TextureUsages::RENDER_ATTACHMENT,
+            &[],
+        )
+        .create_view(&Default::default());
+        Some(Self {
+            models,
+            draw_pipeline: draw_pipeline(gpu, (frame_layout, depth_format), &stamp_layout),
+            capture_pipeline: capture_pipeline(gpu, (frame_layout, depth_format), mesh),
+            capture_frame,
+            turns,
+            depth,
+            captured: None,
+            pending: None,
+        })
+    }
+
+    /// Readies the stamps for `light`'s sun: a new sun rewrites each model's axes and asks
+    /// [`Self::record_capture`] to draw its turns again.
+    pub fn prepare(&mut self, gpu: &Gpu, light: &LightFrame) {
+        let axes = light.axes();
+        if self.captured == Some(axes) {
+            self.pending = None;
+            return;
+        }
+        self.pending = Some(axes);
+        for m in self.models.iter().flatten() {
+            gpu.queue.write_buffer(
+                &m.uniform,
+                0,
+                bytemuck::bytes_of(&stamp_uniform(&m.frame, axes)),
+            );
+        }
+    }
+
+    /// Draws every model's turns when [`Self::prepare`] found a new sun: level 0 along the sun
+    /// into each turn's layer, in submissions of [`TURNS_PER_SUBMIT`].
+    pub fn record_capture(&mut self, gpu: &Gpu, mesh: &MeshPass) {
+        let Some(axes) = self.pending.take() else {
+            return;
+        };
+        for (model, stamps) in self.models.iter().enumerate() {
+            let Some(stamps) = stamps else {
+                continue;
+            };
+            let uniform = FrameUniform {
+                clip_from_world_rel: capture_clip(&stamps.frame, axes).to_cols_array_2d(),
+                ..bytemuck::Zeroable::zeroed()
+            };
+            gpu.queue
+                .write_buffer(&self.capture_frame.0, 0, bytemuck::bytes_of(&uniform));
+            for first in (0..STAMP_BUCKETS).step_by(TURNS_PER_SUBMIT as usize) {
+                let mut encoder = gpu.device.create_command_encoder(&Default::default());
+                for turn in first..(first + TURNS_PER_SUBMIT).min(STAMP_BUCKETS) {
+                    self.capture_turn(&mut encoder, mesh, (model, stamps), turn);
+                }
+                gpu.queue.submit([encoder.finish()]);
+            }
+        }
+        self.captured = Some(axes);
+    }
+
+    fn capture_turn(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        mesh: &MeshPass,
+        (model, stamps): (usize, &ModelStamps),
+        turn: u32,
+    ) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("ShadowStamps::capture"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &stamps.layers[turn as usize],
+                depth_slice: None,
+                resolve_target: None,
+                ops: wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(wgpu::Color {
+                        r: EMPTY,
+                        g: 0.0,
+                        b: 0.0,
+                        a: 0.0,
+                    }),
+                    store: wgpu::StoreOp::Store,
+                },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.depth,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Discard,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_pipeline(&self.capture_pipeline);
+        pass.set_bind_group(0, &self.capture_frame.1, &[]);
+        pass.set_vertex_buffer(1, self.turns.slice(..));
+        mesh.draw_level(&mut pass, model, 0, None, turn..turn + 1);
+    }
+
+    /// Stamps `instances` (rows of the pass's bound instance buffer, slot 1) of `model`.
+    pub fn draw(
+        &self,
+        pass: &mut wgpu::RenderPass<'_>,
+        model: usize,
+        instances: std::ops::Range<u32>,
+    ) {
+        let Some(Some(stamps)) = self.models.get(model) else {
+            return;
+        };
+        pass.set_pipeline(&self.draw_pipeline);
+        pass.set_bind_group(1, &stamps.bind_group, &[]);
+        pass.draw(0..4, instances);
+    }
+}
+
+fn model_stamps(gpu: &Gpu, layout: &wgpu::BindGroupLayout, frame: StampFrame) -> ModelStamps {
+    let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
+        label: Some("ShadowStamps::stamps"),
+        size: wgpu::Extent3d {
+            width: STAMP_TEXELS,
+            height: STAMP_TEXELS,
+            depth_or_array_layers: super::texture_array::array_layer_count(STAMP_BUCKETS),
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format: STAMP_FORMAT,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        view_formats: &[],
+    });
+    let layers = (0..STAMP_BUCKETS)
+        .map(|layer| {
+            texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some("ShadowStamps::turn"),
+                dimension: Some(wgpu::TextureViewDimension::D2),
+                base_array_layer: layer,
+                array_layer_count: Some(1),
+                ..Default::default()
+            })
+        })
+        .collect();
+    let array = texture.create_view(&wgpu::TextureViewDescriptor {
+        label: Some("ShadowStamps::array"),
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    });
+    let uniform = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("ShadowStamps::uniform"),
+        size: std::mem::size_of::<StampUniform>() as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("ShadowStamps::bind_group"),
+        layout,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: uniform.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&array),
+            },
+        ],
+    });
+    ModelStamps {
+        frame,
+        layers,
+        uniform,
+        bind_group,
+    }
+}
+
+/// `Stamp` in `shadow_stamp.wgsl`.
+#[repr(C)]
+#[derive(Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+struct StampUniform {
+    right_half: [f32; 4],
+    down_centre: [f32; 4],
+    forward: [f32; 4],
+}
+
+fn stamp_uniform(frame: &StampFrame, [right, down, forward]: [glam::DVec3; 3]) -> StampUniform {
+    let v = |a: glam::DVec3, w: f32| [a.x as f32, a.y as f32, a.z as f32, w];
+    StampUniform {
+        right_half: v(right, frame.half_extent),
+        down_centre: v(down, frame.centre_y),
+        forward: v(forward, 0.0),
+    }
+}
+
+/// Clip space of a capture: the model at the origin (turned by its instance row), its stamp's
+/// square onto x, y in −1..1 (rows downwards, as the stamp pass reads them) and its ± half side
+/// along `forward` onto depth 0..1.
+fn capture_clip(frame: &StampFrame, [right, down, forward]: [glam::DVec3; 3]) -> glam::Mat4 {
+    let h = f64::from(frame.half_extent);
+    let centre = glam::DVec3::new(0.0, f64::from(frame.centre_y), 0.0);
+    let row = |axis: glam::DVec3, k: f64, add: f64| {
+        glam::DVec4::new(
+            axis.x * k,
+            axis.y * k,
+            axis.z * k,
+            add - centre.dot(axis) * k,
+        )
+    };
+    let rows = [
+        row(right, 1.0 / h, 0.0),
+        row(down, -1.0 / h, 0.0),
+        row(forward, 0.5 / h, 0.5),
+        glam::DVec4::W,
+    ];
+    glam::DMat4::from_cols(rows[0], rows[1], rows[2], rows[3])
+        .transpose()
+        .as_mat4()
+}
+
+fn frame_buffer(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> (wgpu::Buffer, wgpu::BindGroup) {
+    let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("ShadowStamps::capture_frame"),
+        size: std::mem::size_of::<FrameUniform>() as u64,
+        usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let bind_group = gpu.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("ShadowStamps::capture_frame"),
+        layout,
+        entries: &[wgpu::BindGroupEntry {
+            binding: 0,
+            resource: buffer.as_entire_binding(),
+        }],
+    });
+    (buffer, bind_group)
+}
+
+/// Level 0 with the casters' cut-outs, its nearest depth as colour.
+fn capture_pipeline(
+    gpu: &Gpu,
+    (frame_layout, depth_format): (&wgpu::BindGroupLayout, wgpu::TextureFormat),
+    mesh: &MeshPass,
+) -> wgpu::RenderPipeline {
+    let device = &gpu.device;
+    let module = shaders::MESH.module(device);
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("ShadowStamps::capture_layout"),
+        bind_group_layouts: &[Some(frame_layout), Some(&mesh.model_layout)],
+        immediate_size: 0,
+    });
+    let [vertex_layout, instance_layout] = vertex_layouts();
+    let buffers = [Some(vertex_layout), Some(instance_layout)];
+    let (plain, _) = mesh.mesh_programs();
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("ShadowStamps::capture"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers: &buffers,
+        },
+        primitive: wgpu::PrimitiveState {
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: depth_format,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::Less),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_stamp_capture"),
+            compilation_options: wgpu::PipelineCompilationOptions {
+                constants: &plain.constants(),
+                ..Default::default()
+            },
+            targets: &[Some(STAMP_FORMAT.into())],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
+
+/// One quad per tree into a cascade, each texel at its stamped depth.
+fn draw_pipeline(
+    gpu: &Gpu,
+    (frame_layout, depth_format): (&wgpu::BindGroupLayout, wgpu::TextureFormat),
+    stamp_layout: &wgpu::BindGroupLayout,
+) -> wgpu::RenderPipeline {
+    let device = &gpu.device;
+    let module = shaders::SHADOW_STAMP.module(device);
+    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("ShadowStamps::draw_layout"),
+        bind_group_layouts: &[Some(frame_layout), Some(stamp_layout)],
+        immediate_size: 0,
+    });
+    let [_, instance_layout] = vertex_layouts();
+    let buffers = [None, Some(instance_layout)];
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("ShadowStamps::draw"),
+        layout: Some(&layout),
+        vertex: wgpu::VertexState {
+            module: &module,
+            entry_point: Some("vs_stamp"),
+            compilation_options: Default::default(),
+            buffers: &buffers,
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleStrip,
+            cull_mode: None,
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: depth_format,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: Default::default(),
+            bias: Default::default(),
+        }),
+        multisample: Default::default(),
+        fragment: Some(wgpu::FragmentState {
+            module: &module,
+            entry_point: Some("fs_stamp"),
+            compilation_options: Default::default(),
+            targets: &[],
+        }),
+        multiview_mask: None,
+        cache: None,
+    })
+}
