@@ -28,8 +28,7 @@ const MAX_CACHE_BYTES: u64 = 512 << 20;
 pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     h.write(FORMAT);
-    let info = gpu.adapter.get_info();
-    h.write(format!("{} {:?} {}", info.name, info.backend, info.driver_info).as_bytes());
+    hash_capture_source(&mut h, gpu, model);
     for n in [
         VIEWS_PER_SIDE,
         VIEW_TEXELS,
@@ -39,13 +38,26 @@ pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
     ] {
         h.write_u32(n);
     }
-    h.write(super::shaders::MESH.code.as_bytes());
-    h.write(env!("CARGO_PKG_VERSION").as_bytes());
     if let Some(cards) = model.impostor_cards() {
         for rect in &cards.rects {
             h.write(bytemuck::cast_slice(rect));
         }
     }
+    let key = h.finish();
+    dirs::cache_dir().map(|d| {
+        d.join("heritage-lod")
+            .join("impostors")
+            .join(format!("{key:016x}.bin"))
+    })
+}
+
+/// What any capture of `model`'s level 0 reads, into `h`: the adapter (whose rasteriser decides
+/// the texels), the mesh shader's source, this crate's version, level 0's mesh and the textures.
+pub(super) fn hash_capture_source(h: &mut impl Hasher, gpu: &Gpu, model: &Model) {
+    let info = gpu.adapter.get_info();
+    h.write(format!("{} {:?} {}", info.name, info.backend, info.driver_info).as_bytes());
+    h.write(super::shaders::MESH.code.as_bytes());
+    h.write(env!("CARGO_PKG_VERSION").as_bytes());
     if let Some(level) = model.chain.levels.first() {
         h.write(bytemuck::cast_slice(&level.mesh.indices));
         for v in &level.mesh.vertices {
@@ -60,12 +72,6 @@ pub(super) fn cache_path(gpu: &Gpu, model: &Model) -> Option<PathBuf> {
         h.write_u32(texture.width());
         h.write(texture.as_raw());
     }
-    let key = h.finish();
-    dirs::cache_dir().map(|d| {
-        d.join("heritage-lod")
-            .join("impostors")
-            .join(format!("{key:016x}.bin"))
-    })
 }
 
 /// The stored views at `path`, if they are there and whole.

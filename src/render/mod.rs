@@ -35,6 +35,7 @@ mod pipeline_parts;
 pub mod shaders;
 mod shadow_stamps;
 pub mod sky;
+mod stamp_cache;
 mod static_layer;
 pub mod sun_shadow;
 pub mod target;

@@ -10,6 +10,7 @@ use super::gpu_data::{FrameUniform, MeshInstance};
 use super::mesh_data::vertex_layouts;
 use super::mesh_pass::MeshPass;
 use super::shaders;
+use super::stamp_cache;
 use crate::mesh::shadow_stamp::{bucket_yaw, StampFrame, STAMP_BUCKETS, STAMP_TEXELS};
 use crate::scene::Objects;
 use crate::visibility::shadow::LightFrame;
@@ -27,6 +28,9 @@ const TURNS_PER_SUBMIT: u32 = 16;
 /// One model's stamps.
 struct ModelStamps {
     frame: StampFrame,
+    /// What they depend on apart from the sun ([`stamp_cache::model_key`]).
+    key: u64,
+    texture: wgpu::Texture,
     layers: Vec<wgpu::TextureView>,
     uniform: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
@@ -55,8 +59,11 @@ impl ShadowStamps {
         mesh: &MeshPass,
         objects: &Objects,
     ) -> Option<Self> {
-        let frames: Vec<Option<StampFrame>> =
-            objects.models.iter().map(|m| m.shadow_stamp()).collect();
+        let frames: Vec<Option<(StampFrame, u64)>> = objects
+            .models
+            .iter()
+            .map(|m| Some((m.shadow_stamp()?, stamp_cache::model_key(gpu, m))))
+            .collect();
         if frames.iter().all(Option::is_none) {
             return None;
         }
@@ -79,7 +86,7 @@ impl ShadowStamps {
         });
         let models = frames
             .into_iter()
-            .map(|f| f.map(|frame| model_stamps(gpu, &stamp_layout, frame)))
+            .map(|f| f.map(|(frame, key)| model_stamps(gpu, &stamp_layout, frame, key)))
             .collect();
         let capture_frame = frame_buffer(gpu, frame_layout);
         let turns: Vec<MeshInstance> = (0..STAMP_BUCKETS)
@@ -135,8 +142,8 @@ impl ShadowStamps {
         }
     }
 
-    /// Draws every model's turns when [`Self::prepare`] found a new sun: level 0 along the sun
-    /// into each turn's layer, in submissions of [`TURNS_PER_SUBMIT`].
+    /// Fills every model's turns when [`Self::prepare`] found a new sun: from the cache where
+    /// this adapter captured them before, else drawn now ([`Self::capture`]) and stored.
     pub fn record_capture(&mut self, gpu: &Gpu, mesh: &MeshPass) {
         let Some(axes) = self.pending.take() else {
             return;
@@ -145,21 +152,54 @@ impl ShadowStamps {
             let Some(stamps) = stamps else {
                 continue;
             };
-            let uniform = FrameUniform {
-                clip_from_world_rel: capture_clip(&stamps.frame, axes).to_cols_array_2d(),
-                ..bytemuck::Zeroable::zeroed()
+            let path = stamp_cache::cache_path(stamps.key, axes);
+            if let Some(bytes) = path.as_deref().and_then(stamp_cache::read) {
+                write_stamps(gpu, &stamps.texture, &bytes);
+                continue;
+            }
+            let started = std::time::Instant::now();
+            self.capture(gpu, mesh, (model, stamps), axes);
+            let Some(path) = path else {
+                continue;
             };
-            gpu.queue
-                .write_buffer(&self.capture_frame.0, 0, bytemuck::bytes_of(&uniform));
-            for first in (0..STAMP_BUCKETS).step_by(TURNS_PER_SUBMIT as usize) {
-                let mut encoder = gpu.device.create_command_encoder(&Default::default());
-                for turn in first..(first + TURNS_PER_SUBMIT).min(STAMP_BUCKETS) {
-                    self.capture_turn(&mut encoder, mesh, (model, stamps), turn);
+            match read_stamps(gpu, &stamps.texture) {
+                Ok(bytes) => {
+                    log::debug!(
+                        "shadow stamps of model {model}: captured in {:.2} s",
+                        started.elapsed().as_secs_f64()
+                    );
+                    if let Err(e) = stamp_cache::write(&path, &bytes) {
+                        log::debug!("shadow stamps not stored at {}: {e}", path.display());
+                    }
                 }
-                gpu.queue.submit([encoder.finish()]);
+                Err(e) => log::debug!("shadow stamps not read back for the cache: {e}"),
             }
         }
         self.captured = Some(axes);
+    }
+
+    /// Draws level 0 along the sun into each turn's layer, in submissions of
+    /// [`TURNS_PER_SUBMIT`].
+    fn capture(
+        &self,
+        gpu: &Gpu,
+        mesh: &MeshPass,
+        (model, stamps): (usize, &ModelStamps),
+        axes: [glam::DVec3; 3],
+    ) {
+        let uniform = FrameUniform {
+            clip_from_world_rel: capture_clip(&stamps.frame, axes).to_cols_array_2d(),
+            ..bytemuck::Zeroable::zeroed()
+        };
+        gpu.queue
+            .write_buffer(&self.capture_frame.0, 0, bytemuck::bytes_of(&uniform));
+        for first in (0..STAMP_BUCKETS).step_by(TURNS_PER_SUBMIT as usize) {
+            let mut encoder = gpu.device.create_command_encoder(&Default::default());
+            for turn in first..(first + TURNS_PER_SUBMIT).min(STAMP_BUCKETS) {
+                self.capture_turn(&mut encoder, mesh, (model, stamps), turn);
+            }
+            gpu.queue.submit([encoder.finish()]);
+        }
     }
 
     fn capture_turn(
@@ -219,7 +259,69 @@ impl ShadowStamps {
     }
 }
 
-fn model_stamps(gpu: &Gpu, layout: &wgpu::BindGroupLayout, frame: StampFrame) -> ModelStamps {
+/// The layout of a model's stamps in bytes: rows of [`STAMP_TEXELS`] texels of 4 bytes (a
+/// multiple of the copy alignment), turn after turn.
+fn stamp_layout() -> wgpu::TexelCopyBufferLayout {
+    wgpu::TexelCopyBufferLayout {
+        offset: 0,
+        bytes_per_row: Some(STAMP_TEXELS * 4),
+        rows_per_image: Some(STAMP_TEXELS),
+    }
+}
+
+fn stamp_extent() -> wgpu::Extent3d {
+    wgpu::Extent3d {
+        width: STAMP_TEXELS,
+        height: STAMP_TEXELS,
+        depth_or_array_layers: STAMP_BUCKETS,
+    }
+}
+
+/// Uploads stamps read from the cache.
+fn write_stamps(gpu: &Gpu, texture: &wgpu::Texture, bytes: &[u8]) {
+    gpu.queue.write_texture(
+        texture.as_image_copy(),
+        bytes,
+        stamp_layout(),
+        stamp_extent(),
+    );
+}
+
+/// A model's captured stamps, for the cache (waits for the GPU).
+fn read_stamps(gpu: &Gpu, texture: &wgpu::Texture) -> Result<Vec<u8>, super::gpu::WaitError> {
+    let buffer = gpu.device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some("ShadowStamps::readback"),
+        size: stamp_cache::STAMP_BYTES as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    let mut encoder = gpu.device.create_command_encoder(&Default::default());
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: stamp_layout(),
+        },
+        stamp_extent(),
+    );
+    let submission = gpu.queue.submit([encoder.finish()]);
+    buffer.map_async(wgpu::MapMode::Read, .., |_| {});
+    gpu.wait_for(submission)?;
+    // The map was waited for above, so the range is mapped; a failure here is a wgpu bug.
+    #[allow(clippy::expect_used)]
+    let bytes = buffer
+        .get_mapped_range(..)
+        .expect("mapped after the wait")
+        .to_vec();
+    Ok(bytes)
+}
+
+fn model_stamps(
+    gpu: &Gpu,
+    layout: &wgpu::BindGroupLayout,
+    frame: StampFrame,
+    key: u64,
+) -> ModelStamps {
     let texture = gpu.device.create_texture(&wgpu::TextureDescriptor {
         label: Some("ShadowStamps::stamps"),
         size: wgpu::Extent3d {
@@ -231,7 +333,10 @@ fn model_stamps(gpu: &Gpu, layout: &wgpu::BindGroupLayout, frame: StampFrame) ->
         sample_count: 1,
         dimension: wgpu::TextureDimension::D2,
         format: STAMP_FORMAT,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT
+            | wgpu::TextureUsages::TEXTURE_BINDING
+            | wgpu::TextureUsages::COPY_SRC
+            | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
     let layers = (0..STAMP_BUCKETS)
@@ -272,6 +377,8 @@ fn model_stamps(gpu: &Gpu, layout: &wgpu::BindGroupLayout, frame: StampFrame) ->
     });
     ModelStamps {
         frame,
+        key,
+        texture,
         layers,
         uniform,
         bind_group,
