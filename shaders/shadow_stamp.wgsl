@@ -1,7 +1,9 @@
 // Shadow stamps (shadow_stamps.rs, mesh/shadow_stamp.rs): a tree drawn into a shadow cascade as
 // one light-facing quad through its stamp, the nearest depth of its level 0 along the sun as
 // captured for the turn nearest its yaw (fs_stamp_capture in mesh.wgsl). Each texel is written at
-// its captured depth, so the cascade holds what the mesh would have written, resampled.
+// its captured depth, so the cascade holds what level 0 would have written, resampled, but without
+// the mesh casters' slope-scaled bias (frag_depth bypasses it); the receivers' normal offset is
+// what keeps the crowns from shadowing themselves.
 
 struct FrameHead {
     clip_from_world_rel: mat4x4<f32>,

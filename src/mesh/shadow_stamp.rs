@@ -118,11 +118,12 @@ mod tests {
                     "yaw {yaw}: {moved} > {turn_bound}"
                 );
             }
-            let offset = [0.0, frame.centre_y, 0.0];
-            for v in &mesh.vertices {
-                let d: f32 = (0..3).map(|i| (v.position[i] - offset[i]).powi(2)).sum();
-                assert!(d.sqrt() <= frame.half_extent + 1e-4);
-            }
+        }
+        // No turn takes a vertex off the stamp: its distance from the centre bounds every axis.
+        let offset = [0.0, frame.centre_y, 0.0];
+        for v in &mesh.vertices {
+            let d: f32 = (0..3).map(|i| (v.position[i] - offset[i]).powi(2)).sum();
+            assert!(d.sqrt() <= frame.half_extent + 1e-4);
         }
         assert!(
             worst > 0.5 * turn_bound,

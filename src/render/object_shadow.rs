@@ -1,7 +1,8 @@
 //! The sun's object shadow map: trees and buildings drawn depth-only from the sun into one layer per
 //! cascade, sampled with filtered comparisons (PCF) by every geometry pass through bind group 2.
-//! Leaves are alpha-tested as in the main pass, so crowns cast dappled shadows. A scene without
-//! trees or buildings gets a 1×1 map and no pass.
+//! Leaves are alpha-tested as in the main pass, so crowns cast dappled shadows. A tree within its
+//! stamp's error in a cascade is drawn there as one quad through its shadow stamp instead
+//! ([`super::shadow_stamps`]). A scene without trees or buildings gets a 1×1 map and no pass.
 //!
 //! The map is a cache ([`crate::visibility::shadow`]): each layer is a toroidal window of a
 //! world-fixed texel grid, and a frame draws only the texels that entered the window since the

@@ -100,13 +100,13 @@ pub const LAYER_COPY: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/layer_copy.wgsl"),
 };
 
-/// The static layer's depth reduced by 4 × 4 for the frame-depth test's read-back; self-contained.
 /// Trees drawn into the shadow cascades as their stamps; self-contained.
 pub const SHADOW_STAMP: ShaderSource = ShaderSource {
     file_name: "shadow_stamp.wgsl",
     code: include_str!("../../shaders/shadow_stamp.wgsl"),
 };
 
+/// The static layer's depth reduced by 4 × 4 for the frame-depth test's read-back; self-contained.
 pub const DEPTH_REDUCE: ShaderSource = ShaderSource {
     file_name: "depth_reduce.wgsl",
     code: include_str!("../../shaders/depth_reduce.wgsl"),

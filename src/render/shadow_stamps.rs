@@ -62,7 +62,10 @@ impl ShadowStamps {
         let frames: Vec<Option<(StampFrame, u64)>> = objects
             .models
             .iter()
-            .map(|m| Some((m.shadow_stamp()?, stamp_cache::model_key(gpu, m))))
+            .map(|m| {
+                let frame = m.shadow_stamp()?;
+                Some((frame, stamp_cache::model_key(gpu, m, &frame)))
+            })
             .collect();
         if frames.iter().all(Option::is_none) {
             return None;
@@ -543,4 +546,53 @@ fn draw_pipeline(
         multiview_mask: None,
         cache: None,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_shader_takes_the_stamps_grid_rust_captures() {
+        let code = shaders::SHADOW_STAMP.code;
+        assert!(code.contains(&format!("const BUCKETS: i32 = {STAMP_BUCKETS};")));
+        assert!(code.contains(&format!("const TEXELS: f32 = {STAMP_TEXELS}.0;")));
+        assert!(code.contains(&format!("const EMPTY: u32 = 0x{:x}u;", EMPTY as u32)));
+    }
+
+    #[test]
+    fn a_point_captured_is_found_where_the_stamp_pass_puts_it() {
+        let frame = StampFrame {
+            centre_y: 6.0,
+            half_extent: 9.0,
+            axis_radius: 5.0,
+        };
+        let light = crate::visibility::shadow::LightFrame::new(
+            glam::Vec3::new(-0.55, 0.57, 0.6).normalize(),
+            glam::DVec3::splat(-50.0),
+            glam::DVec3::splat(50.0),
+        );
+        let [right, down, forward] = light.axes();
+        let clip = capture_clip(&frame, light.axes()).as_dmat4();
+        for p in [
+            glam::DVec3::new(1.0, 2.0, 3.0),
+            glam::DVec3::new(-4.0, 11.0, 0.5),
+            glam::DVec3::new(0.0, 6.0, 0.0),
+        ] {
+            let c = clip * p.extend(1.0);
+            // The framebuffer's texel coordinates (rows downwards) and the stored depth.
+            let (u, v, z) = ((c.x + 1.0) / 2.0, (1.0 - c.y) / 2.0, c.z);
+            // `vs_stamp` and `fs_stamp` at scale 1, the instance at the origin.
+            let centre = glam::DVec3::new(0.0, f64::from(frame.centre_y), 0.0);
+            let h = f64::from(frame.half_extent);
+            let back = centre
+                + (right * (2.0 * u - 1.0) + down * (2.0 * v - 1.0)) * h
+                + forward * (z * 2.0 - 1.0) * h;
+            // The capture's matrix is f32.
+            assert!((back - p).length() < 1e-5, "{p} came back at {back}");
+            assert!(
+                (0.0..=1.0).contains(&z) && (0.0..=1.0).contains(&u) && (0.0..=1.0).contains(&v)
+            );
+        }
+    }
 }

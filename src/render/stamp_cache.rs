@@ -11,7 +11,7 @@ use std::path::{Path, PathBuf};
 use glam::DVec3;
 
 use super::gpu::Gpu;
-use crate::mesh::shadow_stamp::{STAMP_BUCKETS, STAMP_TEXELS};
+use crate::mesh::shadow_stamp::{StampFrame, STAMP_BUCKETS, STAMP_TEXELS};
 use crate::scene::model::Model;
 
 /// Bumped whenever the capture's result for the same inputs changes.
@@ -23,18 +23,24 @@ const MAX_CACHE_BYTES: u64 = 256 << 20;
 /// The bytes of one model's stamps: every turn's texels, 4 bytes each.
 pub(super) const STAMP_BYTES: usize = (STAMP_BUCKETS * STAMP_TEXELS * STAMP_TEXELS * 4) as usize;
 
-/// What `model`'s stamps depend on apart from the sun.
-pub(super) fn model_key(gpu: &Gpu, model: &Model) -> u64 {
+/// What `model`'s stamps depend on apart from the sun: what the capture reads, the stamps' grid,
+/// their frame (which the capture's projection and the stamp pass both take) and the shader that
+/// reads them.
+pub(super) fn model_key(gpu: &Gpu, model: &Model, frame: &StampFrame) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     h.write(FORMAT);
     super::impostor_cache::hash_capture_source(&mut h, gpu, model);
     h.write_u32(STAMP_BUCKETS);
     h.write_u32(STAMP_TEXELS);
+    for v in [frame.centre_y, frame.half_extent] {
+        h.write_u32(v.to_bits());
+    }
+    h.write(super::shaders::SHADOW_STAMP.code.as_bytes());
     h.finish()
 }
 
-/// The cache file of the stamps of the model with `model_key` under the light `axes`.
-pub(super) fn cache_path(model_key: u64, axes: [DVec3; 3]) -> Option<PathBuf> {
+/// The key of the stamps of the model with `model_key` under the light `axes`.
+fn sun_key(model_key: u64, axes: [DVec3; 3]) -> u64 {
     let mut h = std::collections::hash_map::DefaultHasher::new();
     h.write_u64(model_key);
     for axis in axes {
@@ -42,7 +48,12 @@ pub(super) fn cache_path(model_key: u64, axes: [DVec3; 3]) -> Option<PathBuf> {
             h.write_u64(v.to_bits());
         }
     }
-    let key = h.finish();
+    h.finish()
+}
+
+/// The cache file of the stamps of the model with `model_key` under the light `axes`.
+pub(super) fn cache_path(model_key: u64, axes: [DVec3; 3]) -> Option<PathBuf> {
+    let key = sun_key(model_key, axes);
     dirs::cache_dir().map(|d| {
         d.join("heritage-lod")
             .join("shadow-stamps")
@@ -101,8 +112,8 @@ mod tests {
     fn another_sun_is_another_file() {
         let axes = [DVec3::X, DVec3::Y, DVec3::Z];
         let turned = [DVec3::Z, DVec3::Y, -DVec3::X];
-        assert_ne!(cache_path(1, axes), cache_path(1, turned));
-        assert_ne!(cache_path(1, axes), cache_path(2, axes));
-        assert_eq!(cache_path(1, axes), cache_path(1, axes));
+        assert_ne!(sun_key(1, axes), sun_key(1, turned));
+        assert_ne!(sun_key(1, axes), sun_key(2, axes));
+        assert_eq!(sun_key(1, axes), sun_key(1, axes));
     }
 }

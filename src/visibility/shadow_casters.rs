@@ -221,7 +221,8 @@ impl CasterIndex {
     /// The casters whose shadows can fall on `rect` of `cascade`'s grid, batched by (model,
     /// level, cluster) in a stable order: a clustered caster only partly over `rect` draws the
     /// clusters whose light-plane rectangles touch it (the others cannot reach a texel of it), and
-    /// one that none of them touch not at all.
+    /// one that none of them touch not at all. A tree stamped in `cascade` comes back whole in a
+    /// batch whose level is [`BatchLevel::Impostor`]: in the shadow map, that means its stamp.
     pub fn in_rect(
         &self,
         frame: &LightFrame,
@@ -363,7 +364,12 @@ fn caster(
             fade: [0.0, 1.0],
         },
         centre_m,
-        radius_m: f64::from(instance.sphere_radius_m),
+        // A stamp shows the tree turned by up to half a step, resampled: its texels can lie that
+        // much outside the turned tree's sphere.
+        radius_m: f64::from(instance.sphere_radius_m)
+            + stamp
+                .filter(|_| stamped.contains(&true))
+                .map_or(0.0, |s| f64::from(s.error()) * scale),
         levels,
         stamped,
         cluster_rects,
@@ -422,7 +428,8 @@ mod tests {
     #[test]
     fn a_rect_gets_exactly_the_casters_whose_discs_touch_it() {
         let (objects, frame) = forest();
-        let index = CasterIndex::build(&objects, &frame);
+        // Mesh casters: a stamped one's disc is widened by its stamp's error.
+        let index = CasterIndex::build_with(&objects, &frame, false);
         assert_eq!(index.len(), 400);
         for cascade in 0..CASCADES {
             let centre = frame.plane_m(DVec3::new(150.0, 0.0, 150.0)) / texel_m(cascade);
@@ -548,6 +555,12 @@ mod tests {
         let at = objects.trees[0].position_m;
         objects.trees[0] = Instance::new(0, &objects.models[0], at, 0.0, big);
         let index = CasterIndex::build(&objects, &frame);
+        let stamped = &index.casters[1];
+        let widened = f64::from(objects.trees[1].sphere_radius_m) + f64::from(stamp.error());
+        assert!(
+            (stamped.radius_m - widened).abs() < 1e-9,
+            "a stamp's disc takes its error in"
+        );
         for cascade in 0..CASCADES {
             let all = TexelRect {
                 min: IVec2::splat(-100_000),
