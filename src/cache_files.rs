@@ -1,12 +1,35 @@
 //! The user's cache folders (`~/.cache/heritage-lod/*/KEY.bin`) stay bounded: every input that
 //! changes (a shader, a tree, a driver update, a new crate version) gives a new key, and nothing
 //! else would ever remove the old files. A hit refreshes its file's time; after a write, the least
-//! recently used files of that folder go until it is within its budget (a failed prune is only
-//! logged: the entry itself was stored). Only files named as the
+//! recently used files of that folder go until it is within its budget ([`store`], [`load`]). Only files named as the
 //! caches name theirs (16 hex digits, `.bin`) are ever removed, and never the one just written.
 
 use std::path::Path;
 use std::time::SystemTime;
+
+/// Stores `bytes` at `path` (written aside, then renamed, so a reader never sees half a file; the
+/// temporary name is unique per process, so two runs storing the same entry do not share it), then
+/// prunes its folder to `max_bytes`. A failed prune is only logged: the entry itself was stored.
+pub fn store(path: &Path, bytes: &[u8], max_bytes: u64) -> std::io::Result<()> {
+    let Some(dir) = path.parent() else {
+        return std::fs::write(path, bytes);
+    };
+    std::fs::create_dir_all(dir)?;
+    let tmp = path.with_extension(format!("partial.{}", std::process::id()));
+    std::fs::write(&tmp, bytes)?;
+    std::fs::rename(&tmp, path)?;
+    if let Err(e) = prune(dir, path, max_bytes) {
+        log::debug!("cache folder {} not pruned: {e}", dir.display());
+    }
+    Ok(())
+}
+
+/// The entry at `path`, marked as used now; `None` when it cannot be read.
+pub fn load(path: &Path) -> Option<Vec<u8>> {
+    let bytes = std::fs::read(path).ok()?;
+    touch(path);
+    Some(bytes)
+}
 
 /// Marks `path` as used now, so pruning keeps it over older ones. Best effort: a cache that cannot
 /// be touched only risks being pruned early.

@@ -76,8 +76,7 @@ pub(super) fn hash_capture_source(h: &mut impl Hasher, gpu: &Gpu, model: &Model)
 
 /// The stored views at `path`, if they are there and whole.
 pub(super) fn read(path: &Path) -> Option<Vec<RgbaImage>> {
-    let bytes = std::fs::read(path).ok()?;
-    crate::cache_files::touch(path);
+    let bytes = crate::cache_files::load(path)?;
     let (format, rest) = bytes.split_at_checked(FORMAT.len())?;
     if format != FORMAT {
         return None;
@@ -93,24 +92,13 @@ pub(super) fn read(path: &Path) -> Option<Vec<RgbaImage>> {
         .collect()
 }
 
-/// Stores `views` at `path` (written aside, then renamed, so a reader never sees half a file).
+/// Stores `views` at `path`.
 pub(super) fn write(path: &Path, views: &[RgbaImage]) -> std::io::Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
     let mut out = FORMAT.to_vec();
     for view in views {
         out.extend_from_slice(view.as_raw());
     }
-    let tmp = path.with_extension(format!("partial.{}", std::process::id()));
-    std::fs::write(&tmp, &out)?;
-    std::fs::rename(&tmp, path)?;
-    if let Some(dir) = path.parent() {
-        if let Err(e) = crate::cache_files::prune(dir, path, MAX_CACHE_BYTES) {
-            log::debug!("impostor cache at {} not pruned: {e}", dir.display());
-        }
-    }
-    Ok(())
+    crate::cache_files::store(path, &out, MAX_CACHE_BYTES)
 }
 
 #[cfg(test)]

@@ -21,7 +21,7 @@ use crate::camera::Camera;
 use crate::scene::Objects;
 use crate::visibility::instances::BatchLevel;
 use crate::visibility::shadow::{newly_exposed, wrap_pieces, TexelRect, CASCADES, SHADOW_MAP_SIDE};
-use crate::visibility::shadow_casters::ShadowView;
+use crate::visibility::shadow_view::ShadowView;
 
 pub const SHADOW_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
@@ -51,22 +51,8 @@ impl ShadowMap {
             usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
             view_formats: &[],
         });
-        let layer_views = (0..CASCADES as u32)
-            .map(|layer| {
-                texture.create_view(&wgpu::TextureViewDescriptor {
-                    label: Some("ShadowMap::layer"),
-                    dimension: Some(wgpu::TextureViewDimension::D2),
-                    base_array_layer: layer,
-                    array_layer_count: Some(1),
-                    ..Default::default()
-                })
-            })
-            .collect();
-        let array_view = texture.create_view(&wgpu::TextureViewDescriptor {
-            label: Some("ShadowMap::array"),
-            dimension: Some(wgpu::TextureViewDimension::D2Array),
-            ..Default::default()
-        });
+        let (layer_views, array_view) =
+            super::texture_array::layer_views(&texture, "ShadowMap", CASCADES as u32);
         let sampler = gpu.device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("ShadowMap::sampler"),
             // Toroidal: a window wraps around the map's edges.

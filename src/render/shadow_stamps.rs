@@ -342,22 +342,8 @@ fn model_stamps(
             | wgpu::TextureUsages::COPY_DST,
         view_formats: &[],
     });
-    let layers = (0..STAMP_BUCKETS)
-        .map(|layer| {
-            texture.create_view(&wgpu::TextureViewDescriptor {
-                label: Some("ShadowStamps::turn"),
-                dimension: Some(wgpu::TextureViewDimension::D2),
-                base_array_layer: layer,
-                array_layer_count: Some(1),
-                ..Default::default()
-            })
-        })
-        .collect();
-    let array = texture.create_view(&wgpu::TextureViewDescriptor {
-        label: Some("ShadowStamps::array"),
-        dimension: Some(wgpu::TextureViewDimension::D2Array),
-        ..Default::default()
-    });
+    let (layers, array) =
+        super::texture_array::layer_views(&texture, "ShadowStamps::turns", STAMP_BUCKETS);
     let uniform = gpu.device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("ShadowStamps::uniform"),
         size: std::mem::size_of::<StampUniform>() as u64,

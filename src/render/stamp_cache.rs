@@ -63,28 +63,16 @@ pub(super) fn cache_path(model_key: u64, axes: [DVec3; 3]) -> Option<PathBuf> {
 
 /// The stored stamps at `path`, if they are there and whole.
 pub(super) fn read(path: &Path) -> Option<Vec<u8>> {
-    let bytes = std::fs::read(path).ok()?;
-    crate::cache_files::touch(path);
+    let bytes = crate::cache_files::load(path)?;
     let (format, rest) = bytes.split_at_checked(FORMAT.len())?;
     (format == FORMAT && rest.len() == STAMP_BYTES).then(|| rest.to_vec())
 }
 
-/// Stores `stamps` at `path` (written aside, then renamed, so a reader never sees half a file).
+/// Stores `stamps` at `path`.
 pub(super) fn write(path: &Path, stamps: &[u8]) -> std::io::Result<()> {
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
     let mut out = FORMAT.to_vec();
     out.extend_from_slice(stamps);
-    let tmp = path.with_extension(format!("partial.{}", std::process::id()));
-    std::fs::write(&tmp, &out)?;
-    std::fs::rename(&tmp, path)?;
-    if let Some(dir) = path.parent() {
-        if let Err(e) = crate::cache_files::prune(dir, path, MAX_CACHE_BYTES) {
-            log::debug!("shadow stamp cache at {} not pruned: {e}", dir.display());
-        }
-    }
-    Ok(())
+    crate::cache_files::store(path, &out, MAX_CACHE_BYTES)
 }
 
 #[cfg(test)]

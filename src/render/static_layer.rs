@@ -261,7 +261,7 @@ impl Renderer {
         &mut self,
         gpu: &Gpu,
         camera: &Camera,
-        view: &crate::visibility::shadow_casters::ShadowView,
+        view: &crate::visibility::shadow_view::ShadowView,
     ) -> Result<(), super::gpu::WaitError> {
         let (Some(casters), Some(mesh)) = (&mut self.casters, &self.mesh) else {
             return Ok(());

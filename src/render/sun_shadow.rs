@@ -11,7 +11,7 @@ use super::sky::SkyLut;
 use crate::terrain::sun_shadow::{lit_heights, LitHeights};
 use crate::terrain::Terrain;
 use crate::visibility::shadow::{texel_m, OBJECT_SHADOW_FAR_M, SHADOW_MAP_SIDE};
-use crate::visibility::shadow_casters::ShadowView;
+use crate::visibility::shadow_view::ShadowView;
 
 /// Largest lit-height map side: 1024² texels, 4 MiB.
 const MAX_SIDE: u32 = 1024;

@@ -288,6 +288,32 @@ pub fn upload_array(gpu: &Gpu, label: &str, chains: &[Vec<RgbaImage>]) -> wgpu::
     array_view(&texture)
 }
 
+/// Views of each of the first `layers` layers of `texture` (for drawing into one) and of them all
+/// as an array (for reading them).
+pub fn layer_views(
+    texture: &wgpu::Texture,
+    label: &str,
+    layers: u32,
+) -> (Vec<wgpu::TextureView>, wgpu::TextureView) {
+    let single = (0..layers)
+        .map(|layer| {
+            texture.create_view(&wgpu::TextureViewDescriptor {
+                label: Some(label),
+                dimension: Some(wgpu::TextureViewDimension::D2),
+                base_array_layer: layer,
+                array_layer_count: Some(1),
+                ..Default::default()
+            })
+        })
+        .collect();
+    let array = texture.create_view(&wgpu::TextureViewDescriptor {
+        label: Some(label),
+        dimension: Some(wgpu::TextureViewDimension::D2Array),
+        ..Default::default()
+    });
+    (single, array)
+}
+
 #[cfg(test)]
 mod tests {
     use super::array_layer_count;

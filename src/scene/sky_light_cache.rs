@@ -62,8 +62,7 @@ impl Default for KeyHasher {
 
 /// The stored bake at `path`, if it is there and whole.
 pub fn read(path: &Path) -> Option<SkyLight> {
-    let bytes = std::fs::read(path).ok()?;
-    crate::cache_files::touch(path);
+    let bytes = crate::cache_files::load(path)?;
     let mut r = Reader(&bytes);
     if r.take(8)? != FORMAT {
         return None;
@@ -121,19 +120,7 @@ pub fn write(path: &Path, light: &SkyLight) -> std::io::Result<()> {
             out.push(u8::from(p.usable));
         }
     }
-    if let Some(dir) = path.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    // Unique per process, so two runs baking the same scene at once do not share a temporary file.
-    let tmp = path.with_extension(format!("partial.{}", std::process::id()));
-    std::fs::write(&tmp, &out)?;
-    std::fs::rename(&tmp, path)?;
-    if let Some(dir) = path.parent() {
-        if let Err(e) = crate::cache_files::prune(dir, path, MAX_CACHE_BYTES) {
-            log::debug!("sky light cache at {} not pruned: {e}", dir.display());
-        }
-    }
-    Ok(())
+    crate::cache_files::store(path, &out, MAX_CACHE_BYTES)
 }
 
 struct Reader<'a>(&'a [u8]);

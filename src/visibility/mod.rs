@@ -9,6 +9,7 @@ pub mod occlusion;
 pub mod portal;
 pub mod shadow;
 pub mod shadow_casters;
+pub mod shadow_view;
 mod techniques;
 mod triangles;
 
@@ -145,7 +146,7 @@ pub struct DrawList {
     pub batches: Vec<InstanceBatch>,
     /// The sun's object shadows: its frame, the trees and buildings casting, and the cascades'
     /// windows; `None` when the scene has no casters.
-    pub shadows: Option<shadow_casters::ShadowView>,
+    pub shadows: Option<shadow_view::ShadowView>,
     /// Towards the sun (unit): the scene's, for which the casters were chosen and with which the
     /// renderer lights the frame (one source, so the two cannot disagree).
     pub sun_dir: Vec3,
@@ -209,7 +210,7 @@ pub struct Visibility {
     /// The trees and terrain nodes the frame-depth test saw last frame: this frame's first pass.
     seen: frame_depth::Seen,
     /// The shadow casters of the last sun.
-    shadow_cache: shadow_casters::ShadowCache,
+    shadow_cache: shadow_view::ShadowCache,
     /// A streamed terrain draws what is loaded and never waits for tiles (the window); otherwise
     /// every frame waits for the tiles it needs (headless output is final).
     stream_without_waiting: bool,
@@ -283,7 +284,7 @@ impl Visibility {
         &mut self,
         scene: &Scene,
         camera: &Camera,
-    ) -> Option<shadow_casters::ShadowView> {
+    ) -> Option<shadow_view::ShadowView> {
         let objects = &scene.objects;
         (!objects.trees.is_empty() || !objects.buildings.is_empty()).then(|| {
             self.shadow_cache.view(
