@@ -780,25 +780,35 @@ fn a_shadow_cache_flown_to_a_view_draws_what_a_fresh_one_draws_there() {
             error.visible_fraction < 1e-4 && error.flip_mean < 1e-3,
             "{name}: the flown cache changed the frame: {error:?}"
         );
-        // A new sun: everything is redrawn, and the frame is the new sun's.
+        // A new sun: everything is redrawn, by mesh levels while the sun may still be moving, and
+        // with the trees' stamps again (redrawn whole) once it has rested three frames: that frame
+        // is the new sun's as a fresh renderer draws it.
         let mut moved = s.clone();
         moved.sun_direction = Some(glam::Vec3::new(0.6, 0.5, -0.3).normalize());
         let (fresh_new_sun, _) = render_after_flight(&gpu, &moved, &[], at(t));
         let mut visibility = heritage_lod::visibility::Visibility::default();
         let mut headless = Headless::for_scene(&gpu, s).unwrap();
         let options = RenderOptions::default();
-        let mut last = None;
-        for scene in [s, &moved] {
+        let mut frames = Vec::new();
+        for scene in [s, &moved, &moved, &moved] {
             let (t, camera) = at(t);
             let list = visibility.build_for_scene(scene, &camera, &Techniques::default(), t);
-            last = Some(
+            frames.push(
                 headless
                     .render_image(&gpu, &scene.terrain, &camera, &list, &options)
                     .unwrap(),
             );
         }
-        let (image, frame) = last.unwrap();
-        assert!(frame.shadow_cache.unwrap().full, "{name}: the sun moved");
+        let full: Vec<bool> = frames
+            .iter()
+            .map(|(_, f)| f.shadow_cache.unwrap().full)
+            .collect();
+        assert_eq!(
+            full,
+            [true, true, false, true],
+            "{name}: the sun moved, then rested"
+        );
+        let (image, _) = frames.pop().unwrap();
         let error = heritage_lod::bench::image_error::image_error(&fresh_new_sun, &image).unwrap();
         assert!(error.visible_fraction < 1e-4, "{name}: {error:?}");
         assert!(

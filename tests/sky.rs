@@ -114,7 +114,7 @@ fn trees_and_buildings_cast_shadows_that_only_darken() {
     assert!(
         !view
             .casters
-            .in_rect(&view.frame, 0, view.windows[0])
+            .in_rect(&view.frame, 0, view.windows[0], true)
             .is_empty(),
         "the near cascade has casters"
     );

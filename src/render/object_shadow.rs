@@ -133,6 +133,8 @@ struct Piece {
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Held {
     casters: u64,
+    /// Whether the trees were drawn as their stamps (or, while the sun moves, mesh levels).
+    stamped: bool,
     windows: [TexelRect; CASCADES],
 }
 
@@ -231,15 +233,20 @@ impl ShadowCasterPass {
         view: &ShadowView,
         mesh: &MeshPass,
     ) -> ShadowCacheStats {
-        if let Some(stamps) = &mut self.stamps {
-            stamps.prepare(gpu, &view.frame);
+        let stamped = self.stamps.as_mut().is_some_and(|stamps| {
+            let ready = stamps.prepare(gpu, &view.frame);
             stamps.record_capture(gpu, mesh);
-        }
+            ready
+        });
         let planned = Held {
             casters: view.casters.id(),
+            stamped,
             windows: view.windows,
         };
-        let kept = self.held.filter(|h| h.casters == planned.casters);
+        // Stamps or mesh levels: another map, drawn whole.
+        let kept = self
+            .held
+            .filter(|h| h.casters == planned.casters && h.stamped == planned.stamped);
         let mut data = Vec::new();
         let mut stats = ShadowCacheStats {
             full: kept.is_none(),
@@ -262,7 +269,7 @@ impl ShadowCasterPass {
                     let mut draws = Vec::new();
                     // A caster drawn in clusters appears in several batches: count it once.
                     let mut in_parts = std::collections::HashSet::new();
-                    for batch in view.casters.in_rect(&view.frame, cascade, texels) {
+                    for batch in view.casters.in_rect(&view.frame, cascade, texels, stamped) {
                         let first = data.len() as u32;
                         data.extend(instance_rows(&batch, camera));
                         match batch.cluster {
@@ -305,6 +312,7 @@ impl ShadowCasterPass {
             .flat_map(|w| [w.min.x, w.min.y, w.max.x, w.max.y])
             .collect();
         key.extend(bytemuck::cast_slice::<u64, i32>(&[planned.casters]));
+        key.push(i32::from(planned.stamped));
         self.upload.record(bytemuck::cast_slice(&key).to_vec());
         self.planned = Some(planned);
         stats

@@ -48,6 +48,35 @@ pub struct ShadowStamps {
     /// The light axes the stamps hold, and those the next capture must draw.
     captured: Option<[glam::DVec3; 3]>,
     pending: Option<[glam::DVec3; 3]>,
+    rest: SunRest,
+}
+
+/// Frames a new sun must stay before its stamps are captured: while a sun slider moves, each step
+/// would otherwise pay a capture (seconds on a CPU rasteriser), so the casters draw their mesh
+/// levels until the sun rests.
+const REST_FRAMES: u32 = 3;
+
+/// Whether this frame's sun has rested long enough to capture stamps for: the first sun at once
+/// (`render`, `bench` and a viewer's first frame draw stamps from their first frame), a later one
+/// after [`REST_FRAMES`] frames unchanged.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct SunRest {
+    seen: Option<[glam::DVec3; 3]>,
+    frames: u32,
+    any_captured: bool,
+}
+
+impl SunRest {
+    /// Counts a frame under `axes`; true when stamps may be captured for it.
+    fn rested(&mut self, axes: [glam::DVec3; 3]) -> bool {
+        if self.seen == Some(axes) {
+            self.frames += 1;
+        } else {
+            self.seen = Some(axes);
+            self.frames = 1;
+        }
+        !self.any_captured || self.frames >= REST_FRAMES
+    }
 }
 
 impl ShadowStamps {
@@ -124,18 +153,26 @@ impl ShadowStamps {
             depth,
             captured: None,
             pending: None,
+            rest: SunRest::default(),
         })
     }
 
-    /// Readies the stamps for `light`'s sun: a new sun rewrites each model's axes and asks
-    /// [`Self::record_capture`] to draw its turns again.
-    pub fn prepare(&mut self, gpu: &Gpu, light: &LightFrame) {
+    /// Readies the stamps for `light`'s sun and says whether the casters draw them this frame: a
+    /// new sun that has rested ([`SunRest`]) rewrites each model's axes and asks
+    /// [`Self::record_capture`] to draw its turns again; one still moving is cast by mesh levels.
+    pub fn prepare(&mut self, gpu: &Gpu, light: &LightFrame) -> bool {
         let axes = light.axes();
+        let rested = self.rest.rested(axes);
         if self.captured == Some(axes) {
             self.pending = None;
-            return;
+            return true;
+        }
+        if !rested {
+            self.pending = None;
+            return false;
         }
         self.pending = Some(axes);
+        self.rest.any_captured = true;
         for m in self.models.iter().flatten() {
             gpu.queue.write_buffer(
                 &m.uniform,
@@ -143,6 +180,7 @@ impl ShadowStamps {
                 bytemuck::bytes_of(&stamp_uniform(&m.frame, axes)),
             );
         }
+        true
     }
 
     /// Fills every model's turns when [`Self::prepare`] found a new sun: from the cache where
@@ -537,6 +575,27 @@ fn draw_pipeline(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_first_sun_is_stamped_at_once_and_a_later_one_once_it_rests() {
+        let sun = |k: f64| {
+            [
+                glam::DVec3::new(k, 0.0, 0.0),
+                glam::DVec3::Y,
+                glam::DVec3::Z,
+            ]
+        };
+        let mut rest = SunRest::default();
+        assert!(rest.rested(sun(0.0)), "the first frame");
+        rest.any_captured = true;
+        // A slider dragged: every frame another sun, none captured.
+        for k in 1..6 {
+            assert!(!rest.rested(sun(f64::from(k))));
+        }
+        // It stops: captured on the third frame under the same sun.
+        let stopped: Vec<bool> = (0..4).map(|_| rest.rested(sun(9.0))).collect();
+        assert_eq!(stopped, [false, false, true, true]);
+    }
 
     #[test]
     fn the_shader_takes_the_stamps_grid_rust_captures() {

@@ -131,13 +131,15 @@ impl CasterIndex {
     /// The casters whose shadows can fall on `rect` of `cascade`'s grid, batched by (model,
     /// level, cluster) in a stable order: a clustered caster only partly over `rect` draws the
     /// clusters whose light-plane rectangles touch it (the others cannot reach a texel of it), and
-    /// one that none of them touch not at all. A tree stamped in `cascade` comes back whole in a
-    /// batch whose level is [`BatchLevel::Impostor`]: in the shadow map, that means its stamp.
+    /// one that none of them touch not at all. With `stamps`, a tree stamped in `cascade` comes
+    /// back whole in a batch whose level is [`BatchLevel::Impostor`]: in the shadow map, that
+    /// means its stamp (without, its mesh level, as while a sun slider moves).
     pub fn in_rect(
         &self,
         frame: &LightFrame,
         cascade: usize,
         rect: TexelRect,
+        stamps: bool,
     ) -> Vec<InstanceBatch> {
         if rect.is_empty() {
             return Vec::new();
@@ -166,7 +168,7 @@ impl CasterIndex {
         let mut groups: std::collections::BTreeMap<Key, Vec<InstanceDraw>> = Default::default();
         for i in found {
             let c = &self.casters[i as usize];
-            if c.stamped[cascade] {
+            if stamps && c.stamped[cascade] {
                 groups
                     .entry((c.model, STAMP_LEVEL, None))
                     .or_default()
@@ -242,8 +244,8 @@ fn caster(
     let centre_m = frame.plane_m(instance.sphere_centre_m);
     let offset = |p: DVec2| [p.x as f32, p.y as f32];
     let mut cluster_rects: Vec<(u32, Vec<ClusterRect>)> = Vec::new();
-    let mesh_levels = (0..CASCADES).filter(|&c| !stamped[c]).map(|c| levels[c]);
-    for level in mesh_levels {
+    // Every cascade's mesh level, stamped or not: a sun still moving casts mesh levels.
+    for level in levels {
         let clusters = model.level_clusters.get(level as usize);
         if clusters.is_none_or(Vec::is_empty) || cluster_rects.iter().any(|(l, _)| *l == level) {
             continue;
@@ -350,7 +352,7 @@ mod tests {
                 max: c + IVec2::new(7, 300),
             };
             let got: Vec<DVec3> = index
-                .in_rect(&frame, cascade, rect)
+                .in_rect(&frame, cascade, rect, true)
                 .iter()
                 .flat_map(|b| b.instances.iter().map(|d| d.position_m))
                 .collect();
@@ -390,7 +392,7 @@ mod tests {
                 min: centre,
                 max: centre + IVec2::new(4, 400),
             };
-            let batches = index.in_rect(&frame, cascade, rect);
+            let batches = index.in_rect(&frame, cascade, rect, true);
             let key = |p: DVec3| p.to_array().map(f64::to_bits);
             let drawn = |tree: &Instance, k: usize| {
                 batches.iter().any(|b| {
@@ -477,7 +479,7 @@ mod tests {
                 min: IVec2::splat(-100_000),
                 max: IVec2::splat(100_000),
             };
-            let batches = index.in_rect(&frame, cascade, all);
+            let batches = index.in_rect(&frame, cascade, all, true);
             let stamped: usize = batches
                 .iter()
                 .filter(|b| b.level == BatchLevel::Impostor)
@@ -492,6 +494,15 @@ mod tests {
             );
             let expected = if cascade == 0 { 399 } else { 400 };
             assert_eq!(stamped, expected, "cascade {cascade}");
+            // While the sun moves, every tree casts its mesh level.
+            let meshes = index.in_rect(&frame, cascade, all, false);
+            assert!(meshes.iter().all(|b| b.level != BatchLevel::Impostor));
+            let cast: usize = meshes
+                .iter()
+                .filter(|b| b.cluster.is_none())
+                .map(|b| b.instances.len())
+                .sum();
+            assert_eq!(cast, 400, "cascade {cascade}: every tree, whole");
         }
         assert_ne!(
             index.id(),
