@@ -33,6 +33,7 @@ mod overlay_widgets;
 mod override_guard_check;
 mod pipeline_parts;
 pub mod shaders;
+mod shadow_stamp_pipelines;
 mod shadow_stamps;
 pub mod sky;
 mod stamp_cache;

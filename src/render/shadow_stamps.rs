@@ -7,17 +7,12 @@ use wgpu::util::DeviceExt;
 
 use super::gpu::Gpu;
 use super::gpu_data::{FrameUniform, MeshInstance};
-use super::mesh_data::vertex_layouts;
 use super::mesh_pass::MeshPass;
-use super::shaders;
+use super::shadow_stamp_pipelines::{capture_pipeline, draw_pipeline, STAMP_FORMAT};
 use super::stamp_cache;
 use crate::mesh::shadow_stamp::{bucket_yaw, StampFrame, STAMP_BUCKETS, STAMP_TEXELS};
 use crate::scene::Objects;
 use crate::visibility::shadow::LightFrame;
-
-/// A stamp texel: the bits of the f32 depth along the sun, 0..1 over the stamp's ± half side
-/// ([`EMPTY`]: nothing there). An integer format, since GL cannot render into `R32Float`.
-const STAMP_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::R32Uint;
 
 /// A stamp texel no caster covers (`EMPTY` in `shadow_stamp.wgsl`).
 const EMPTY: f64 = u32::MAX as f64;
@@ -473,107 +468,9 @@ fn frame_buffer(gpu: &Gpu, layout: &wgpu::BindGroupLayout) -> (wgpu::Buffer, wgp
     (buffer, bind_group)
 }
 
-/// Level 0 with the casters' cut-outs, its nearest depth as colour.
-fn capture_pipeline(
-    gpu: &Gpu,
-    (frame_layout, depth_format): (&wgpu::BindGroupLayout, wgpu::TextureFormat),
-    mesh: &MeshPass,
-) -> wgpu::RenderPipeline {
-    let device = &gpu.device;
-    let module = shaders::MESH.module(device);
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some("ShadowStamps::capture_layout"),
-        bind_group_layouts: &[Some(frame_layout), Some(&mesh.model_layout)],
-        immediate_size: 0,
-    });
-    let [vertex_layout, instance_layout] = vertex_layouts();
-    let buffers = [Some(vertex_layout), Some(instance_layout)];
-    let (plain, _) = mesh.mesh_programs();
-    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("ShadowStamps::capture"),
-        layout: Some(&layout),
-        vertex: wgpu::VertexState {
-            module: &module,
-            entry_point: Some("vs_main"),
-            compilation_options: Default::default(),
-            buffers: &buffers,
-        },
-        primitive: wgpu::PrimitiveState {
-            cull_mode: None,
-            ..Default::default()
-        },
-        depth_stencil: Some(wgpu::DepthStencilState {
-            format: depth_format,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::Less),
-            stencil: Default::default(),
-            bias: Default::default(),
-        }),
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module: &module,
-            entry_point: Some("fs_stamp_capture"),
-            compilation_options: wgpu::PipelineCompilationOptions {
-                constants: &plain.constants(),
-                ..Default::default()
-            },
-            targets: &[Some(STAMP_FORMAT.into())],
-        }),
-        multiview_mask: None,
-        cache: None,
-    })
-}
-
-/// One quad per tree into a cascade, each texel at its stamped depth.
-fn draw_pipeline(
-    gpu: &Gpu,
-    (frame_layout, depth_format): (&wgpu::BindGroupLayout, wgpu::TextureFormat),
-    stamp_layout: &wgpu::BindGroupLayout,
-) -> wgpu::RenderPipeline {
-    let device = &gpu.device;
-    let module = shaders::SHADOW_STAMP.module(device);
-    let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-        label: Some("ShadowStamps::draw_layout"),
-        bind_group_layouts: &[Some(frame_layout), Some(stamp_layout)],
-        immediate_size: 0,
-    });
-    let [_, instance_layout] = vertex_layouts();
-    let buffers = [None, Some(instance_layout)];
-    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-        label: Some("ShadowStamps::draw"),
-        layout: Some(&layout),
-        vertex: wgpu::VertexState {
-            module: &module,
-            entry_point: Some("vs_stamp"),
-            compilation_options: Default::default(),
-            buffers: &buffers,
-        },
-        primitive: wgpu::PrimitiveState {
-            topology: wgpu::PrimitiveTopology::TriangleStrip,
-            cull_mode: None,
-            ..Default::default()
-        },
-        depth_stencil: Some(wgpu::DepthStencilState {
-            format: depth_format,
-            depth_write_enabled: Some(true),
-            depth_compare: Some(wgpu::CompareFunction::LessEqual),
-            stencil: Default::default(),
-            bias: Default::default(),
-        }),
-        multisample: Default::default(),
-        fragment: Some(wgpu::FragmentState {
-            module: &module,
-            entry_point: Some("fs_stamp"),
-            compilation_options: Default::default(),
-            targets: &[],
-        }),
-        multiview_mask: None,
-        cache: None,
-    })
-}
-
 #[cfg(test)]
 mod tests {
+    use super::super::shaders;
     use super::*;
 
     #[test]
