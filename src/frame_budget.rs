@@ -26,23 +26,74 @@ pub const SCALE_STEP: f32 = 0.125;
 /// Weight of a new frame in the smoothed frame time.
 const SMOOTHING: f64 = 0.35;
 
+/// How far from full detail a budget may go: its coarsest τ and its smallest render scale (the
+/// user's: `--budget-max-tau`, `--budget-min-scale`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BudgetLimits {
+    /// The coarsest τ, display pixels.
+    pub tau_max_px: f32,
+    /// The smallest render scale, of each axis.
+    pub scale_min: f32,
+}
+
+/// Default coarsest τ: the forest sweep's FLIP is 0.062 there.
+pub const DEFAULT_TAU_MAX_PX: f32 = 16.0;
+/// Default smallest render scale: a quarter of the pixels. Below it the picture turns blocky
+/// (README, "Frame budget": at 0.375 the crowns' edges show their texels).
+pub const DEFAULT_SCALE_MIN: f32 = 0.5;
+/// The smallest render scale a user may ask for (a 1280×720 window drawn at 160×90).
+pub const SCALE_MIN_FLOOR: f32 = SCALE_STEP;
+/// The coarsest τ a user may ask for, display pixels.
+pub const TAU_MAX_CEILING_PX: f32 = 256.0;
+
+impl Default for BudgetLimits {
+    fn default() -> Self {
+        Self {
+            tau_max_px: DEFAULT_TAU_MAX_PX,
+            scale_min: DEFAULT_SCALE_MIN,
+        }
+    }
+}
+
+impl BudgetLimits {
+    /// Limits from the user's values, or why they cannot be used (naming the flag).
+    pub fn checked(tau_max_px: f32, scale_min: f32) -> Result<Self, String> {
+        if !(tau_max_px.is_finite() && (1.0..=TAU_MAX_CEILING_PX).contains(&tau_max_px)) {
+            return Err(format!(
+                "--budget-max-tau {tau_max_px} must be a screen-space error from 1 to \
+                 {TAU_MAX_CEILING_PX} pixels"
+            ));
+        }
+        if !(scale_min.is_finite() && (SCALE_MIN_FLOOR..=1.0).contains(&scale_min)) {
+            return Err(format!(
+                "--budget-min-scale {scale_min} must be a render scale from {SCALE_MIN_FLOOR} \
+                 to 1 (of each axis; 1 keeps full resolution)"
+            ));
+        }
+        Ok(Self {
+            tau_max_px,
+            scale_min,
+        })
+    }
+}
+
 /// The range the budget may move in.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BudgetBounds {
     /// The user's τ (px): the budget never asks for more detail than this.
     pub tau_min_px: f32,
-    /// The coarsest τ it may choose (px). Default 16: the forest sweep's FLIP is 0.062 there.
+    /// The coarsest τ it may choose (px); never below `tau_min_px`.
     pub tau_max_px: f32,
-    /// The smallest render scale (of each axis). Default 0.5: a quarter of the pixels.
+    /// The smallest render scale (of each axis).
     pub scale_min: f32,
 }
 
 impl BudgetBounds {
-    pub fn new(tau_min_px: f32) -> Self {
+    pub fn new(tau_min_px: f32, limits: BudgetLimits) -> Self {
         Self {
             tau_min_px,
-            tau_max_px: tau_min_px.max(16.0),
-            scale_min: 0.5,
+            tau_max_px: tau_min_px.max(limits.tau_max_px),
+            scale_min: limits.scale_min,
         }
     }
 }
@@ -73,6 +124,8 @@ impl BudgetChoice {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BudgetFrame {
     pub target_fps: f64,
+    /// The range the budget moved in.
+    pub bounds: BudgetBounds,
     pub choice: BudgetChoice,
     /// Why this frame is drawn at full detail instead of the budget's choice, if it is.
     pub full_detail: Option<FullDetail>,
@@ -231,7 +284,7 @@ mod tests {
 
     #[test]
     fn a_fast_scene_keeps_full_detail_and_scale() {
-        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, BudgetLimits::default()));
         let choices = run(&mut b, 200, |c| cost_ms(c, 2.0, 10.0, 5.0));
         assert!(choices.iter().all(|c| c.tau_px == 1.0 && c.scale == 1.0));
         assert_eq!(b.steps, 0);
@@ -239,7 +292,7 @@ mod tests {
 
     #[test]
     fn a_slow_scene_coarsens_tau_first_then_scale_and_settles_within_the_budget() {
-        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, BudgetLimits::default()));
         let cost = |c| cost_ms(c, 5.0, 60.0, 25.0);
         let choices = run(&mut b, 300, cost);
         let last = *choices.last().unwrap();
@@ -263,7 +316,7 @@ mod tests {
 
     #[test]
     fn a_scene_that_never_fits_stops_at_the_bounds() {
-        let mut b = FrameBudget::new(60.0, BudgetBounds::new(1.0));
+        let mut b = FrameBudget::new(60.0, BudgetBounds::new(1.0, BudgetLimits::default()));
         let choices = run(&mut b, 300, |c| cost_ms(c, 200.0, 100.0, 100.0));
         let last = *choices.last().unwrap();
         assert_eq!(
@@ -276,8 +329,45 @@ mod tests {
     }
 
     #[test]
+    fn the_users_limits_are_where_it_stops() {
+        for (tau_max_px, scale_min) in [(64.0, 0.25), (32.0, 0.3), (4.0, 1.0)] {
+            let limits = BudgetLimits::checked(tau_max_px, scale_min).unwrap();
+            let mut b = FrameBudget::new(60.0, BudgetBounds::new(1.0, limits));
+            let choices = run(&mut b, 300, |c| cost_ms(c, 200.0, 100.0, 100.0));
+            assert!(choices
+                .iter()
+                .all(|c| c.tau_px <= tau_max_px && c.scale >= scale_min));
+            assert_eq!(
+                *choices.last().unwrap(),
+                BudgetChoice {
+                    tau_px: tau_max_px,
+                    scale: scale_min
+                }
+            );
+        }
+        // A user's τ above the limit is kept: the budget never asks for more detail than it.
+        let b = BudgetBounds::new(20.0, BudgetLimits::checked(8.0, 0.5).unwrap());
+        assert_eq!(b.tau_max_px, 20.0);
+    }
+
+    #[test]
+    fn limits_out_of_range_are_refused_by_name() {
+        for (tau, scale, flag) in [
+            (0.5, 0.5, "--budget-max-tau"),
+            (f32::NAN, 0.5, "--budget-max-tau"),
+            (1e6, 0.5, "--budget-max-tau"),
+            (16.0, 0.0, "--budget-min-scale"),
+            (16.0, 1.5, "--budget-min-scale"),
+            (16.0, f32::INFINITY, "--budget-min-scale"),
+        ] {
+            let e = BudgetLimits::checked(tau, scale).unwrap_err();
+            assert!(e.starts_with(flag), "{e}");
+        }
+    }
+
+    #[test]
     fn when_the_load_drops_detail_comes_back_scale_first() {
-        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, BudgetLimits::default()));
         run(&mut b, 300, |c| cost_ms(c, 200.0, 100.0, 100.0));
         let back = run(&mut b, 300, |c| cost_ms(c, 1.0, 4.0, 2.0));
         let first_finer_tau = back.iter().position(|c| c.tau_px < 16.0).unwrap();
@@ -295,7 +385,7 @@ mod tests {
     fn a_cost_on_the_edge_of_a_step_does_not_flip_every_frame() {
         // Costs that put one step just over the budget and the next just under it: the dead band
         // and the settling frames keep the choice from alternating.
-        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, BudgetLimits::default()));
         let choices = run(&mut b, 400, |c| if c.tau_px < 4.0 { 36.0 } else { 25.0 });
         let changes = choices.windows(2).filter(|w| w[0] != w[1]).count();
         assert!(changes <= 3, "{changes} changes: {:?}", &choices[..40]);
@@ -303,7 +393,7 @@ mod tests {
 
     #[test]
     fn a_frame_far_over_the_budget_takes_several_steps_at_once() {
-        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, BudgetLimits::default()));
         // 3 s against 33 ms: four steps, τ 1 → 16.
         assert_eq!(
             b.update(3000.0),
@@ -323,7 +413,7 @@ mod tests {
             }
         );
         // Just over: one step.
-        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0));
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, BudgetLimits::default()));
         assert_eq!(b.update(40.0).tau_px, 2.0);
     }
 

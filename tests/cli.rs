@@ -738,11 +738,12 @@ fn bench_flies_a_users_own_path() {
 fn bench_target_fps_reports_the_tau_and_scale_a_budget_needs() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("runs");
-    let run = |fps: &str| {
+    let run = |fps: &str, bounds: &[&str]| {
         let stdout = common::stdout_of_success(
             heritage_lod()
                 .args(["bench", "--quick", "--target-fps", fps, "--out"])
-                .arg(&out),
+                .arg(&out)
+                .args(bounds),
         );
         let folder = common::results_folder(&stdout);
         let table = std::fs::read_to_string(folder.join("budget.md")).unwrap();
@@ -758,17 +759,28 @@ fn bench_target_fps_reports_the_tau_and_scale_a_budget_needs() {
     };
     // No adapter draws this scene at 10,000 fps: the budget coarsens to its bounds, says it did
     // not hold, and the error it accepted is over the 1 px it started at.
-    let fast = run("10000");
-    assert_eq!(fast[5], "no", "{fast:?}");
-    assert!(fast[6].starts_with("16 "), "{fast:?}");
-    assert!(fast[7].starts_with("0.500 "), "{fast:?}");
-    let error: f64 = fast[8].parse().unwrap();
+    let fast = run("10000", &[]);
+    assert_eq!(fast[4], "≤ 16, ≥ 0.500", "{fast:?}");
+    assert_eq!(fast[6], "no", "{fast:?}");
+    assert!(fast[7].starts_with("16 "), "{fast:?}");
+    assert!(fast[8].starts_with("0.500 "), "{fast:?}");
+    let error: f64 = fast[9].parse().unwrap();
     assert!(error > 1.0, "{fast:?}");
-    // A budget of one frame in 1000 s holds at full detail.
-    let slow = run("0.001");
-    assert_eq!(slow[5], "yes", "{slow:?}");
+    // The user's bounds are where it stops.
+    let bounded = run(
+        "10000",
+        &["--budget-max-tau", "4", "--budget-min-scale", "0.75"],
+    );
+    assert_eq!(bounded[4], "≤ 4, ≥ 0.750", "{bounded:?}");
     assert!(
-        slow[6].starts_with("1 ") && slow[7].starts_with("1.000 "),
+        bounded[7].starts_with("4 ") && bounded[8].starts_with("0.750 "),
+        "{bounded:?}"
+    );
+    // A budget of one frame in 1000 s holds at full detail.
+    let slow = run("0.001", &[]);
+    assert_eq!(slow[6], "yes", "{slow:?}");
+    assert!(
+        slow[7].starts_with("1 ") && slow[8].starts_with("1.000 "),
         "{slow:?}"
     );
 }
@@ -784,13 +796,46 @@ fn a_bad_frame_budget_is_refused_before_a_window_opens() {
         assert_eq!(result.status.code(), Some(2), "{value}: {stderr}");
         assert!(stderr.contains(expected), "{value}: {stderr}");
     }
-    let result = heritage_lod()
-        .args(["bench", "--quick", "--target-fps", "0"])
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&result.stderr);
-    assert_eq!(result.status.code(), Some(2), "{stderr}");
-    assert!(stderr.contains("--target-fps 0"), "{stderr}");
+    for (args, expected) in [
+        (
+            &["bench", "--quick", "--target-fps", "0"][..],
+            "--target-fps 0",
+        ),
+        (
+            &[
+                "bench",
+                "--quick",
+                "--target-fps",
+                "5",
+                "--budget-max-tau",
+                "0.5",
+            ],
+            "--budget-max-tau 0.5 must be",
+        ),
+        (
+            &["view", "--budget-min-scale", "0"],
+            "--budget-min-scale 0 must be",
+        ),
+        (
+            &["view", "--budget-min-scale", "1.5"],
+            "--budget-min-scale 1.5 must be",
+        ),
+        (
+            &["view", "--target-fps", "0", "--budget-max-tau", "32"],
+            "--budget-max-tau bounds a frame budget",
+        ),
+        (
+            &["bench", "--quick", "--budget-min-scale", "0.25"],
+            "--budget-min-scale bounds a frame budget",
+        ),
+    ] {
+        let result = heritage_lod().args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.contains(expected), "{args:?}: {stderr}");
+        // Refused before any scene is loaded.
+        assert!(!stderr.contains("terrain:"), "{args:?}: {stderr}");
+    }
 }
 
 #[test]

@@ -110,12 +110,15 @@ fn the_overlay_text_shows_this_frames_stats() {
 
 #[test]
 fn the_overlay_shows_the_frame_budget_and_the_error_in_display_pixels() {
-    use heritage_lod::frame_budget::{BudgetChoice, BudgetFrame, FullDetail};
+    use heritage_lod::frame_budget::{
+        BudgetBounds, BudgetChoice, BudgetFrame, BudgetLimits, FullDetail,
+    };
     let mut info = OverlayInfo::default();
     // The selection ran at half scale: 3 px of the small image are 6 display pixels.
     info.visibility.max_error_px = 3.0;
     info.budget = Some(BudgetFrame {
         target_fps: 30.0,
+        bounds: BudgetBounds::new(1.0, BudgetLimits::checked(32.0, 0.375).unwrap()),
         choice: BudgetChoice {
             tau_px: 8.0,
             scale: 0.5,
@@ -124,7 +127,9 @@ fn the_overlay_shows_the_frame_budget_and_the_error_in_display_pixels() {
     });
     let text = overlay_lines(&info).join("\n");
     assert!(
-        text.contains("frame budget 30 fps (33.3 ms): τ 8 px, render scale 0.500\n"),
+        text.contains(
+            "frame budget 30 fps (33.3 ms): τ 8 px (≤ 32), render scale 0.500 (≥ 0.375)\n"
+        ),
         "{text}"
     );
     assert!(
@@ -141,7 +146,7 @@ fn the_overlay_shows_the_frame_budget_and_the_error_in_display_pixels() {
     });
     let text = overlay_lines(&info).join("\n");
     assert!(
-        text.contains("render scale 1.000 (camera still: full detail)"),
+        text.contains("render scale 1.000 (≥ 0.375) (camera still: full detail)"),
         "{text}"
     );
     assert!(

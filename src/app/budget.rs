@@ -8,13 +8,16 @@
 //! budget's choice. A frame being saved as a screenshot is drawn at full detail too.
 
 use crate::camera::Camera;
-use crate::frame_budget::{BudgetBounds, BudgetChoice, BudgetFrame, FrameBudget, FullDetail};
+use crate::frame_budget::{
+    BudgetBounds, BudgetChoice, BudgetFrame, BudgetLimits, FrameBudget, FullDetail,
+};
 
 /// Frames of an unmoved camera before it is drawn at full detail.
 pub const STILL_FRAMES: u32 = 2;
 
 pub struct ViewerBudget {
     target_fps: f64,
+    limits: BudgetLimits,
     controller: FrameBudget,
     last_pose: Option<Pose>,
     still_for: u32,
@@ -45,11 +48,12 @@ impl Pose {
 }
 
 impl ViewerBudget {
-    /// A budget of `target_fps` (> 0) whose finest τ is `user_tau_px`.
-    pub fn new(target_fps: f64, user_tau_px: f32) -> Self {
+    /// A budget of `target_fps` (> 0) whose finest τ is `user_tau_px`, within `limits`.
+    pub fn new(target_fps: f64, user_tau_px: f32, limits: BudgetLimits) -> Self {
         Self {
             target_fps,
-            controller: FrameBudget::new(target_fps, BudgetBounds::new(user_tau_px)),
+            limits,
+            controller: FrameBudget::new(target_fps, BudgetBounds::new(user_tau_px, limits)),
             last_pose: None,
             still_for: 0,
             judge_previous: false,
@@ -70,7 +74,8 @@ impl ViewerBudget {
     ) -> BudgetFrame {
         if self.controller.bounds.tau_min_px != user_tau_px {
             // The previous frame was drawn for the old τ: not a judgement of the new one.
-            self.controller = FrameBudget::new(self.target_fps, BudgetBounds::new(user_tau_px));
+            self.controller =
+                FrameBudget::new(self.target_fps, BudgetBounds::new(user_tau_px, self.limits));
             self.judge_previous = false;
         }
         if self.judge_previous && previous_redrew {
@@ -99,6 +104,7 @@ impl ViewerBudget {
         };
         BudgetFrame {
             target_fps: self.target_fps,
+            bounds: self.controller.bounds,
             choice,
             full_detail,
         }
@@ -125,7 +131,7 @@ mod tests {
 
     #[test]
     fn slow_moving_frames_coarsen_and_a_still_camera_gets_full_detail() {
-        let mut b = ViewerBudget::new(30.0, 1.0);
+        let mut b = ViewerBudget::new(30.0, 1.0, BudgetLimits::default());
         let frame = after_slow_flight(&mut b);
         assert_eq!(frame.full_detail, None);
         assert!(frame.choice.tau_px > 1.0, "{frame:?}");
@@ -150,7 +156,7 @@ mod tests {
 
     #[test]
     fn a_screenshot_is_drawn_at_full_detail_and_not_held_against_the_budget() {
-        let mut b = ViewerBudget::new(30.0, 1.0);
+        let mut b = ViewerBudget::new(30.0, 1.0, BudgetLimits::default());
         let frame = after_slow_flight(&mut b);
         let shot = b.plan(&camera_at(40.0), 1.0, 500.0, true, true);
         assert_eq!(shot.full_detail, Some(FullDetail::Screenshot));
@@ -168,7 +174,7 @@ mod tests {
 
     #[test]
     fn frames_that_kept_the_static_layer_are_not_judged() {
-        let mut b = ViewerBudget::new(30.0, 1.0);
+        let mut b = ViewerBudget::new(30.0, 1.0, BudgetLimits::default());
         for i in 0..40 {
             // Fast frames that redrew nothing must not refine, slow ones must not coarsen.
             let f = b.plan(&camera_at(f64::from(i)), 1.0, 900.0, false, false);
@@ -178,7 +184,7 @@ mod tests {
 
     #[test]
     fn moving_the_tau_slider_restarts_the_budget_at_the_new_tau() {
-        let mut b = ViewerBudget::new(30.0, 1.0);
+        let mut b = ViewerBudget::new(30.0, 1.0, BudgetLimits::default());
         for i in 0..40 {
             b.plan(&camera_at(f64::from(i)), 1.0, 500.0, true, false);
         }

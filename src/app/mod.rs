@@ -151,6 +151,8 @@ pub struct ViewerConfig {
     pub exercise_window: bool,
     /// Frame budget, frames per second; 0 is none.
     pub target_fps: f64,
+    /// The bounds that budget moves in.
+    pub budget_limits: crate::frame_budget::BudgetLimits,
     /// Where F12's screenshots and R's recorded paths go (made when the first is saved).
     pub captures: PathBuf,
     /// Extra CPU time spent in every frame (`--frame-delay-ms`: how the viewer and its budget
@@ -224,6 +226,7 @@ pub fn run_viewer(
         viewer.budget = Some(budget::ViewerBudget::new(
             viewer.config.target_fps,
             techniques.tau_px,
+            viewer.config.budget_limits,
         ));
     }
     if let (Some(after), true) = (exit_after, viewer.config.exercise_window) {

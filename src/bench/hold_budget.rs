@@ -10,7 +10,7 @@ use std::time::Instant;
 use anyhow::Result;
 
 use super::Shot;
-use crate::frame_budget::{BudgetBounds, BudgetChoice, FrameBudget, OVER};
+use crate::frame_budget::{BudgetBounds, BudgetChoice, BudgetLimits, FrameBudget, OVER};
 use crate::render::gpu::Gpu;
 use crate::render::headless::Headless;
 use crate::render::upscale::at_render_scale;
@@ -24,6 +24,8 @@ pub struct BudgetRun {
     pub scene: String,
     pub size: (u32, u32),
     pub target_fps: f64,
+    /// How far from full detail the budget could go.
+    pub limits: BudgetLimits,
     /// Frames flown, and how many (the last half) the summary is over.
     pub frames: usize,
     pub settled_frames: usize,
@@ -58,9 +60,10 @@ pub fn hold_budget(
     techniques: &Techniques,
     options: &RenderOptions,
     target_fps: f64,
+    limits: BudgetLimits,
     frames: usize,
 ) -> Result<BudgetRun> {
-    let mut controller = FrameBudget::new(target_fps, BudgetBounds::new(techniques.tau_px));
+    let mut controller = FrameBudget::new(target_fps, BudgetBounds::new(techniques.tau_px, limits));
     let mut visibility = Visibility::default();
     let mut measured = Vec::with_capacity(frames);
     for i in 0..frames.max(1) {
@@ -84,6 +87,7 @@ pub fn hold_budget(
         scene: scene_name.to_string(),
         size: shots.first().map_or((0, 0), |(_, c)| c.viewport_px),
         target_fps,
+        limits,
         frames: measured.len(),
         settled_frames: settled.len(),
         settled_ms_mean: settled.iter().map(|(_, ms, _)| ms).sum::<f64>() / n,
@@ -107,18 +111,20 @@ pub fn table(runs: &[BudgetRun], adapter: &str) -> String {
     );
     let _ = writeln!(
         out,
-        "| scene | size | budget | settled frame ms | held | τ px (coarsest) | scale (smallest) | max error, display px | frames over |"
+        "| scene | size | budget | bounds: τ px, scale | settled frame ms | held | τ px (coarsest) | scale (smallest) | max error, display px | frames over |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|");
     for r in runs {
         let _ = writeln!(
             out,
-            "| {} | {}x{} | {:.0} fps ({:.1} ms) | {:.1} | {} | {} ({}) | {:.3} ({:.3}) | {:.2} | {}/{} |",
+            "| {} | {}x{} | {:.0} fps ({:.1} ms) | ≤ {}, ≥ {:.3} | {:.1} | {} | {} ({}) | {:.3} ({:.3}) | {:.2} | {}/{} |",
             r.scene,
             r.size.0,
             r.size.1,
             r.target_fps,
             1e3 / r.target_fps,
+            r.limits.tau_max_px,
+            r.limits.scale_min,
             r.settled_ms_mean,
             if r.held() { "yes" } else { "no" },
             r.final_choice.tau_px,

@@ -72,6 +72,8 @@ pub struct BenchConfig {
     pub path: Option<PathBuf>,
     /// Fly each scene under a frame budget of this many frames per second instead.
     pub target_fps: Option<f64>,
+    /// The bounds the budget moves in (`--budget-max-tau`, `--budget-min-scale`).
+    pub budget_limits: crate::frame_budget::BudgetLimits,
     /// The terrain's patch size (`Auto`: the adapter's).
     pub patch_cells: crate::settings::PatchCells,
 }
@@ -278,6 +280,7 @@ fn run_budget_bench(
                 &techniques,
                 &options,
                 target_fps,
+                args.budget_limits,
                 2 * shots.len(),
             )?;
             println!(

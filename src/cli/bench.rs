@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use clap::Args;
 
+use super::budget::BudgetArgs;
 use super::values::{image_size, image_sizes, number_list, positive_list, techniques};
 use super::world::WorldArgs;
 use crate::bench::ao_error::AoErrorConfig;
@@ -89,6 +90,8 @@ pub struct BenchArgs {
     /// screen-space error it needed to hold it.
     #[arg(long, allow_hyphen_values = true)]
     pub target_fps: Option<f64>,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
 }
 
 impl BenchArgs {
@@ -132,6 +135,7 @@ impl BenchArgs {
                 .map(|pair| [pair[0].clone(), pair[1].clone()]),
             path: self.path.clone(),
             target_fps: self.target_fps,
+            budget_limits: self.budget.limits(self.target_fps.is_some())?,
             patch_cells: self.patch_cells,
         })
     }

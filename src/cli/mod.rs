@@ -3,6 +3,7 @@
 //! so a bad value is refused before any work starts, naming the flag.
 
 mod bench;
+mod budget;
 mod render;
 mod stream;
 mod tile;

@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use anyhow::{bail, Result};
 use clap::Args;
 
+use super::budget::BudgetArgs;
 use super::stream::StreamArgs;
 use super::values::{checked_seconds, parse_camera_pose, positive_metres, techniques};
 use super::world::WorldArgs;
@@ -141,6 +142,8 @@ pub struct ViewArgs {
     pub view: ViewOptions,
     #[command(flatten)]
     pub stream: StreamArgs,
+    #[command(flatten)]
+    pub budget: BudgetArgs,
     /// Close the window after this many seconds (scripted runs and tests).
     #[arg(long, allow_hyphen_values = true)]
     pub exit_after: Option<f64>,
@@ -164,9 +167,9 @@ pub struct ViewArgs {
     /// window path.
     #[arg(long, requires = "exit_after")]
     pub exercise_window: bool,
-    /// Frame budget: each frame chooses τ (up to 16 px) and then a render scale (down to 0.5 of
-    /// each axis, upscaled) to hold this many frames per second; 0 turns it off (τ stays as given,
-    /// full resolution).
+    /// Frame budget: each frame chooses τ (up to --budget-max-tau) and then a render scale (down
+    /// to --budget-min-scale of each axis, upscaled) to hold this many frames per second; 0 turns
+    /// it off (τ stays as given, full resolution).
     #[arg(long, default_value_t = crate::app::DEFAULT_TARGET_FPS, allow_hyphen_values = true)]
     pub target_fps: f64,
     /// Folder for F12's screenshots and R's recorded paths (made when the first is saved).
@@ -192,6 +195,7 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
             args.target_fps
         );
     }
+    let budget_limits = args.budget.limits(args.target_fps > 0.0)?;
     let exit_after = args
         .exit_after
         .map(|t| checked_seconds("--exit-after", t))
@@ -231,6 +235,7 @@ pub(super) fn run_view(args: &ViewArgs) -> Result<()> {
         overlay: !args.no_overlay,
         exercise_window: args.exercise_window,
         target_fps: args.target_fps,
+        budget_limits,
         patch_cells: settings.patch_cells,
         captures: std::path::absolute(
             args.captures

@@ -119,11 +119,13 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
     let scale = info.budget.map_or(1.0, |b| b.choice.scale);
     let budget = info.budget.map(|b| {
         format!(
-            "frame budget {:.0} fps ({:.1} ms): τ {} px, render scale {:.3}{}",
+            "frame budget {:.0} fps ({:.1} ms): τ {} px (≤ {}), render scale {:.3} (≥ {:.3}){}",
             b.target_fps,
             1e3 / b.target_fps,
             b.choice.tau_px,
+            b.bounds.tau_max_px,
             b.choice.scale,
+            b.bounds.scale_min,
             b.full_detail
                 .map(|f| format!(" ({})", f.describe()))
                 .unwrap_or_default()
