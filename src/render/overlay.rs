@@ -290,8 +290,15 @@ impl OverlayPass {
     }
 
     pub fn new(gpu: &Gpu, color_format: wgpu::TextureFormat) -> Self {
+        let ctx = egui::Context::default();
+        // No drop shadows: on a CPU rasteriser a window's shadow, a feathered rectangle larger
+        // than the window, was about a quarter of each panel redraw's ~40 ms (README, "Overlay").
+        ctx.all_styles_mut(|style| {
+            style.visuals.window_shadow = egui::epaint::Shadow::NONE;
+            style.visuals.popup_shadow = egui::epaint::Shadow::NONE;
+        });
         Self {
-            ctx: egui::Context::default(),
+            ctx,
             renderer: egui_wgpu::Renderer::new(&gpu.device, color_format, Default::default()),
             visible: true,
             layer: None,
