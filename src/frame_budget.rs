@@ -9,7 +9,7 @@
 //! restarts its average, so it judges a step by frames drawn with it (the viewer's timestamps and
 //! presents lag a frame or two). Far over the budget it takes one step per doubling of the
 //! overshoot (up to four). Coarsening raises τ first (×2 up to [`BudgetBounds::tau_max_px`]),
-//! then lowers the scale (by [`SCALE_STEP`] down to [`BudgetBounds::scale_min`]); refining undoes
+//! then lowers the scale (through [`scale_steps`] down to [`BudgetBounds::scale_min`]); refining undoes
 //! the scale first, then τ, so the image gets back to full resolution before it gets back its
 //! detail. τ is in display pixels: with a render scale s the selection runs at τ·s of the smaller
 //! image, so the error it accepts, divided by s, stays within τ on the screen.
@@ -21,8 +21,12 @@ pub const OVER: f64 = 1.15;
 pub const UNDER: f64 = 0.6;
 /// Frames drawn after a step before the controller judges it.
 pub const SETTLE_FRAMES: u32 = 3;
-/// Render-scale step (of each axis).
+/// Render-scale step (of each axis) from 1 down to [`DEFAULT_SCALE_MIN`]; below it each step is
+/// [`SCALE_RATIO`] of the one before, so no step back up costs more than 0.625 → 0.5's 1.56× the
+/// pixels (a fixed step would cost 4× from 0.125 to 0.25, past the dead band).
 pub const SCALE_STEP: f32 = 0.125;
+/// Each render scale below [`DEFAULT_SCALE_MIN`] is this much of the one before.
+pub const SCALE_RATIO: f32 = 0.8;
 /// Weight of a new frame in the smoothed frame time.
 const SMOOTHING: f64 = 0.35;
 
@@ -42,7 +46,7 @@ pub const DEFAULT_TAU_MAX_PX: f32 = 16.0;
 /// (README, "Frame budget": at 0.375 the crowns' edges show their texels).
 pub const DEFAULT_SCALE_MIN: f32 = 0.5;
 /// The smallest render scale a user may ask for (a 1280×720 window drawn at 160×90).
-pub const SCALE_MIN_FLOOR: f32 = SCALE_STEP;
+pub const SCALE_MIN_FLOOR: f32 = 0.125;
 /// The coarsest τ a user may ask for, display pixels.
 pub const TAU_MAX_CEILING_PX: f32 = 256.0;
 
@@ -97,6 +101,27 @@ impl BudgetBounds {
         }
     }
 }
+
+/// The render scales the budget steps through, largest first: 1 down to [`DEFAULT_SCALE_MIN`] by
+/// [`SCALE_STEP`], then by [`SCALE_RATIO`], ending at `scale_min` (which need not be one of them).
+pub fn scale_steps(scale_min: f32) -> Vec<f32> {
+    let mut steps = Vec::new();
+    let mut s = 1.0_f32;
+    while s > scale_min + 1e-4 {
+        steps.push(s);
+        s = if s > DEFAULT_SCALE_MIN + 1e-4 {
+            s - SCALE_STEP
+        } else {
+            s * SCALE_RATIO
+        };
+    }
+    steps.push(scale_min);
+    steps
+}
+
+/// The smallest τ the budget steps to when refining towards a user's τ of 0 (full detail at any
+/// size): halving towards 0 would never end.
+const TAU_REFINE_FLOOR_PX: f32 = 1.0 / 64.0;
 
 /// What the budget chose for the next frame.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -159,6 +184,8 @@ pub struct FrameBudget {
     settle: u32,
     /// Steps taken so far (coarser or finer).
     pub steps: u32,
+    /// [`scale_steps`] of the bounds' smallest scale.
+    scale_steps: Vec<f32>,
 }
 
 impl FrameBudget {
@@ -174,6 +201,7 @@ impl FrameBudget {
             smoothed_ms: None,
             settle: 0,
             steps: 0,
+            scale_steps: scale_steps(bounds.scale_min),
         }
     }
 
@@ -226,30 +254,45 @@ impl FrameBudget {
     fn coarser(&self, from: BudgetChoice) -> Option<BudgetChoice> {
         let BudgetChoice { tau_px, scale } = from;
         if tau_px < self.bounds.tau_max_px {
+            // From a τ of 0, to 1 px: doubling 0 would never move.
+            let doubled = if tau_px > 0.0 { tau_px * 2.0 } else { 1.0 };
             Some(BudgetChoice {
-                tau_px: (tau_px * 2.0).min(self.bounds.tau_max_px),
+                tau_px: doubled.min(self.bounds.tau_max_px),
                 scale,
             })
-        } else if scale > self.bounds.scale_min {
+        } else {
+            let smaller = self.scale_steps.iter().find(|&&s| s < scale - 1e-4)?;
             Some(BudgetChoice {
                 tau_px,
-                scale: (scale - SCALE_STEP).max(self.bounds.scale_min),
+                scale: *smaller,
             })
-        } else {
-            None
         }
     }
 
     fn finer(&self, from: BudgetChoice) -> Option<BudgetChoice> {
         let BudgetChoice { tau_px, scale } = from;
         if scale < 1.0 {
+            // The next step up (from a `scale_min` between steps, the step above it).
+            let larger = self
+                .scale_steps
+                .iter()
+                .rev()
+                .find(|&&s| s > scale + 1e-4)
+                .copied()
+                .unwrap_or(1.0);
             Some(BudgetChoice {
                 tau_px,
-                scale: (scale + SCALE_STEP).min(1.0),
+                scale: larger,
             })
         } else if tau_px > self.bounds.tau_min_px {
+            let half = tau_px / 2.0;
+            let floor = self.bounds.tau_min_px.max(TAU_REFINE_FLOOR_PX);
             Some(BudgetChoice {
-                tau_px: (tau_px / 2.0).max(self.bounds.tau_min_px),
+                tau_px: if half < floor {
+                    self.bounds.tau_min_px
+                } else {
+                    half
+                },
                 scale,
             })
         } else {
@@ -389,6 +432,71 @@ mod tests {
         let choices = run(&mut b, 400, |c| if c.tau_px < 4.0 { 36.0 } else { 25.0 });
         let changes = choices.windows(2).filter(|w| w[0] != w[1]).count();
         assert!(changes <= 3, "{changes} changes: {:?}", &choices[..40]);
+    }
+
+    #[test]
+    fn no_scale_step_back_up_costs_more_than_the_dead_band_allows() {
+        for min in [0.5, 0.3, 0.25, 0.125] {
+            let steps = scale_steps(min);
+            assert_eq!(
+                &steps[..5],
+                &[1.0, 0.875, 0.75, 0.625, 0.5][..steps.len().min(5)]
+            );
+            assert_eq!(*steps.last().unwrap(), min);
+            for w in steps.windows(2) {
+                // Pixels of the step up over those of the step down: at most 0.625 → 0.5's,
+                // well inside the dead band's OVER / UNDER (1.92).
+                let ratio = f64::from(w[0] / w[1]).powi(2);
+                assert!(ratio <= 1.5626, "{min}: {w:?} costs {ratio}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_pixel_bound_scene_at_a_small_scale_settles_and_refines_onto_the_steps() {
+        // Nearly all pixel cost, so the scale decides: 40 ms at 0.25 (target 33): it settles on
+        // one scale near the floor and does not swing between two.
+        let limits = BudgetLimits::checked(1.0, 0.125).unwrap();
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, limits));
+        let choices = run(&mut b, 600, |c| cost_ms(c, 1.0, 0.0, 640.0));
+        let tail = &choices[300..];
+        let changes = tail.windows(2).filter(|w| w[0] != w[1]).count();
+        assert_eq!(changes, 0, "{:?}", &tail[..20]);
+        assert!(cost_ms(tail[0], 1.0, 0.0, 640.0) <= OVER * 1e3 / 30.0);
+        // From a smallest scale between steps, refining goes onto the steps.
+        let limits = BudgetLimits::checked(1.0, 0.3).unwrap();
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(1.0, limits));
+        run(&mut b, 300, |c| cost_ms(c, 200.0, 0.0, 100.0));
+        assert_eq!(b.choice().scale, 0.3);
+        let back = run(&mut b, 300, |c| cost_ms(c, 1.0, 0.0, 2.0));
+        let mut seen: Vec<f32> = back.iter().map(|c| c.scale).collect();
+        seen.dedup();
+        let mut steps_up = scale_steps(0.3);
+        steps_up.reverse();
+        assert_eq!(seen, steps_up);
+    }
+
+    #[test]
+    fn a_user_tau_of_zero_still_coarsens_and_comes_back() {
+        let mut b = FrameBudget::new(30.0, BudgetBounds::new(0.0, BudgetLimits::default()));
+        // (The cost model's geometry term at τ 0 is what 1 px costs, not infinite.)
+        let at_least_1px = |c: BudgetChoice| BudgetChoice {
+            tau_px: c.tau_px.max(1.0),
+            ..c
+        };
+        let slow = run(&mut b, 300, |c| {
+            cost_ms(at_least_1px(c), 200.0, 100.0, 100.0)
+        });
+        assert_eq!(
+            *slow.last().unwrap(),
+            BudgetChoice {
+                tau_px: 16.0,
+                scale: 0.5
+            }
+        );
+        let back = run(&mut b, 600, |c| cost_ms(at_least_1px(c), 1.0, 0.0, 2.0));
+        assert_eq!(back.last().unwrap().tau_px, 0.0);
+        assert!(b.steps < 60, "{} steps", b.steps);
     }
 
     #[test]

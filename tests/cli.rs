@@ -817,6 +817,10 @@ fn a_bad_frame_budget_is_refused_before_a_window_opens() {
             "--budget-min-scale 0 must be",
         ),
         (
+            &["view", "--budget-min-scale", "-1"],
+            "--budget-min-scale -1 must be",
+        ),
+        (
             &["view", "--budget-min-scale", "1.5"],
             "--budget-min-scale 1.5 must be",
         ),
@@ -833,8 +837,10 @@ fn a_bad_frame_budget_is_refused_before_a_window_opens() {
         let stderr = String::from_utf8_lossy(&result.stderr);
         assert_eq!(result.status.code(), Some(2), "{args:?}: {stderr}");
         assert!(stderr.contains(expected), "{args:?}: {stderr}");
-        // Refused before any scene is loaded.
+        // Refused before any scene is loaded (its report goes to stderr, bench's adapter lines
+        // to stdout).
         assert!(!stderr.contains("terrain:"), "{args:?}: {stderr}");
+        assert!(result.stdout.is_empty(), "{args:?}: {stderr}");
     }
 }
 

@@ -146,7 +146,7 @@ fn the_overlay_shows_the_frame_budget_and_the_error_in_display_pixels() {
     });
     let text = overlay_lines(&info).join("\n");
     assert!(
-        text.contains("render scale 1.000 (≥ 0.375) (camera still: full detail)"),
+        text.contains("render scale 1.000 (≥ 0.375), camera still: full detail"),
         "{text}"
     );
     assert!(

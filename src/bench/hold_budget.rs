@@ -24,8 +24,8 @@ pub struct BudgetRun {
     pub scene: String,
     pub size: (u32, u32),
     pub target_fps: f64,
-    /// How far from full detail the budget could go.
-    pub limits: BudgetLimits,
+    /// The range the budget moved in (the user's limits, τ never below `--tau`).
+    pub bounds: BudgetBounds,
     /// Frames flown, and how many (the last half) the summary is over.
     pub frames: usize,
     pub settled_frames: usize,
@@ -87,7 +87,7 @@ pub fn hold_budget(
         scene: scene_name.to_string(),
         size: shots.first().map_or((0, 0), |(_, c)| c.viewport_px),
         target_fps,
-        limits,
+        bounds: controller.bounds,
         frames: measured.len(),
         settled_frames: settled.len(),
         settled_ms_mean: settled.iter().map(|(_, ms, _)| ms).sum::<f64>() / n,
@@ -123,8 +123,8 @@ pub fn table(runs: &[BudgetRun], adapter: &str) -> String {
             r.size.1,
             r.target_fps,
             1e3 / r.target_fps,
-            r.limits.tau_max_px,
-            r.limits.scale_min,
+            r.bounds.tau_max_px,
+            r.bounds.scale_min,
             r.settled_ms_mean,
             if r.held() { "yes" } else { "no" },
             r.final_choice.tau_px,

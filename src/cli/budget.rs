@@ -11,11 +11,11 @@ pub struct BudgetArgs {
     /// The coarsest screen-space error the frame budget may choose, pixels (1 to 256). Larger
     /// holds the frame rate on a slower adapter with coarser trees and terrain; the overlay shows
     /// the error accepted. [default: 16]
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub budget_max_tau: Option<f32>,
     /// The smallest render scale the frame budget may choose, of each axis (0.125 to 1; 1 keeps
     /// full resolution). The frame is drawn that much smaller and upscaled. [default: 0.5]
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub budget_min_scale: Option<f32>,
 }
 

@@ -127,7 +127,7 @@ pub fn overlay_lines(info: &OverlayInfo) -> Vec<String> {
             b.choice.scale,
             b.bounds.scale_min,
             b.full_detail
-                .map(|f| format!(" ({})", f.describe()))
+                .map(|f| format!(", {}", f.describe()))
                 .unwrap_or_default()
         )
     });
