@@ -92,9 +92,11 @@ pub(super) fn upload_levels(
     let mut indices: Vec<u32> = Vec::new();
     let mut levels = Vec::new();
     for (l, level) in model.chain.levels.iter().enumerate() {
-        let clusters = model.level_clusters.get(l).map_or(Vec::new(), |c| {
-            c.iter().map(|c| (c.first_index, c.index_count)).collect()
-        });
+        let clusters = model
+            .drawn_clusters(l)
+            .iter()
+            .map(|c| (c.first_index, c.index_count))
+            .collect();
         levels.push(LevelRange {
             clusters,
             first_index: indices.len() as u32,

@@ -40,6 +40,11 @@ pub struct Model {
     /// frame-depth test culls in parts; empty for other models, for a level with named parts and
     /// for one of fewer than [`MIN_CLUSTERED_TRIANGLES`].
     pub level_clusters: Vec<Vec<Cluster>>,
+    /// Per mesh level, the clusters a building is drawn by in the shadow map's bands only (a band
+    /// that touches a corner of the temple draws that corner's clusters, not its whole level):
+    /// the instance stage and the frame-depth test take buildings whole, as they are always drawn
+    /// first. Empty for other models and for levels of fewer than [`MIN_CLUSTERED_TRIANGLES`].
+    pub caster_clusters: Vec<Vec<Cluster>>,
 }
 
 /// A tree level with fewer triangles is drawn whole: its parts (64 clusters, some 32 triangles
@@ -51,6 +56,16 @@ pub const DEFAULT_IMPOSTOR_BELOW_PX: f32 = 24.0;
 
 impl Model {
     /// Radius of the sphere around level 0's box, about the box centre, model units.
+    /// The clusters mesh level `level` can be drawn by (a tree's or, in the shadow map, a
+    /// building's); empty when it is drawn whole.
+    pub fn drawn_clusters(&self, level: usize) -> &[Cluster] {
+        [&self.level_clusters, &self.caster_clusters]
+            .into_iter()
+            .filter_map(|c| c.get(level))
+            .find(|c| !c.is_empty())
+            .map_or(&[], Vec::as_slice)
+    }
+
     pub fn bounding_radius(&self) -> f32 {
         self.chain.bounds.size().length() * 0.5
     }
@@ -109,23 +124,29 @@ impl Model {
             .levels
             .iter()
             .fold(chain.bounds, |b, level| b.union(level.mesh.bounds()));
-        let level_clusters = chain
-            .levels
-            .iter_mut()
-            .map(|level| {
-                let clustered = role == ModelRole::Tree
-                    && level.mesh.parts.is_empty()
-                    && level.mesh.triangle_count() >= MIN_CLUSTERED_TRIANGLES;
-                if clustered {
-                    cluster_mesh(&mut level.mesh, levels_bounds)
-                } else {
-                    Vec::new()
+        let mut level_clusters = Vec::new();
+        let mut caster_clusters = Vec::new();
+        for level in &mut chain.levels {
+            let large = level.mesh.triangle_count() >= MIN_CLUSTERED_TRIANGLES;
+            let (tree, building) = match role {
+                ModelRole::Tree if large && level.mesh.parts.is_empty() => {
+                    (cluster_mesh(&mut level.mesh, levels_bounds), Vec::new())
                 }
-            })
-            .collect();
+                ModelRole::Building if large => {
+                    // Its named parts were used when the scene was built (cells, hidden parts);
+                    // sorting the triangles would leave their index ranges wrong, so they go.
+                    level.mesh.parts.clear();
+                    (Vec::new(), cluster_mesh(&mut level.mesh, levels_bounds))
+                }
+                _ => (Vec::new(), Vec::new()),
+            };
+            level_clusters.push(tree);
+            caster_clusters.push(building);
+        }
         Self {
             levels_bounds,
             level_clusters,
+            caster_clusters,
             level_bounds: chain.levels.iter().map(|l| l.mesh.bounds()).collect(),
             name: name.to_string(),
             role,

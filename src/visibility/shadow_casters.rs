@@ -246,13 +246,12 @@ fn caster(
     let mut cluster_rects: Vec<(u32, Vec<ClusterRect>)> = Vec::new();
     // Every cascade's mesh level, stamped or not: a sun still moving casts mesh levels.
     for level in levels {
-        let clusters = model.level_clusters.get(level as usize);
-        if clusters.is_none_or(Vec::is_empty) || cluster_rects.iter().any(|(l, _)| *l == level) {
+        let clusters = model.drawn_clusters(level as usize);
+        if clusters.is_empty() || cluster_rects.iter().any(|(l, _)| *l == level) {
             continue;
         }
         let rects = clusters
-            .into_iter()
-            .flatten()
+            .iter()
             .enumerate()
             .filter(|(_, k)| !k.bounds.is_empty())
             .map(|(index, k)| {
@@ -373,6 +372,70 @@ mod tests {
             let mut expected_sorted = expected.clone();
             expected_sorted.sort_by(|a, b| a.to_array().partial_cmp(&b.to_array()).unwrap());
             assert_eq!(got_sorted, expected_sorted, "each caster once, none missed");
+        }
+    }
+
+    #[test]
+    fn a_band_over_a_corner_of_a_large_building_draws_that_corner_only() {
+        // A 60 m "building" of a tree's triangles (any mesh of enough triangles will do).
+        let mesh = crate::mesh::tree_gen::generate_tree(&crate::mesh::tree_gen::TreeParams {
+            target_triangles: 6000,
+            ..Default::default()
+        });
+        let model = Model::new("hall", ModelRole::Building, LodChain::single(mesh));
+        assert!(
+            model.level_clusters[0].is_empty(),
+            "not in parts outside the shadow map"
+        );
+        assert_eq!(
+            model.drawn_clusters(0).len(),
+            crate::mesh::clusters::CLUSTERS
+        );
+        let mut objects = Objects::default();
+        let instance = Instance::new(0, &model, DVec3::new(150.0, 0.0, 150.0), 0.3, 4.0);
+        objects.buildings.push(crate::scene::Building {
+            instance,
+            portals: None,
+            cell: None,
+        });
+        objects.models.push(model);
+        let sun = Vec3::new(-0.55, 0.57, 0.6).normalize();
+        let frame = LightFrame::new(
+            sun,
+            DVec3::new(-100.0, -10.0, -100.0),
+            DVec3::new(400.0, 100.0, 400.0),
+        );
+        let index = CasterIndex::build_with(&objects, &frame, true);
+        let building = &objects.buildings[0].instance;
+        for cascade in 0..CASCADES {
+            let t = texel_m(cascade);
+            let centre = (frame.plane_m(building.sphere_centre_m) / t).as_ivec2();
+            let edge = (f64::from(building.sphere_radius_m) * 0.5 / t) as i32;
+            // A band 4 texels wide through the building's right half.
+            let rect = TexelRect {
+                min: centre + IVec2::new(edge, -4 * edge),
+                max: centre + IVec2::new(edge + 4, 4 * edge),
+            };
+            let batches = index.in_rect(&frame, cascade, rect, true);
+            let clusters: Vec<u8> = batches.iter().filter_map(|b| b.cluster).collect();
+            assert!(
+                batches.iter().all(|b| b.cluster.is_some()) && !clusters.is_empty(),
+                "cascade {cascade}: drawn in parts, {batches:?}"
+            );
+            let drawn: u64 = batches
+                .iter()
+                .map(|b| {
+                    crate::visibility::triangles::draw_triangles(
+                        &objects, b.model, b.level, b.cluster,
+                    )
+                })
+                .sum();
+            let level = batches[0].level;
+            let whole = crate::visibility::triangles::draw_triangles(&objects, 0, level, None);
+            assert!(
+                drawn < whole / 2,
+                "cascade {cascade}: {drawn} of {whole} triangles"
+            );
         }
     }
 

@@ -36,7 +36,8 @@ pub fn draw_triangles(
     let model = &objects.models[model as usize];
     match (level, cluster) {
         (BatchLevel::Mesh(l), None) => model.chain.levels[l as usize].mesh.triangle_count(),
-        (BatchLevel::Mesh(l), Some(k)) => model.level_clusters[l as usize]
+        (BatchLevel::Mesh(l), Some(k)) => model
+            .drawn_clusters(l as usize)
             .get(k as usize)
             .map_or(0, |c| u64::from(c.index_count) / 3),
         (BatchLevel::Impostor, _) => IMPOSTOR_TRIANGLES,
