@@ -52,6 +52,14 @@ pub struct Cluster {
 /// Reorders `mesh`'s triangles by the cluster of their centroid in a [`CLUSTER_GRID`] over
 /// `grid_box`, and returns the [`CLUSTERS`] clusters in index order. The triangle set is unchanged.
 pub fn cluster_mesh(mesh: &mut Mesh, grid_box: Aabb) -> Vec<Cluster> {
+    let (indices, clusters) = clustered_indices(mesh, grid_box);
+    mesh.indices = indices;
+    clusters
+}
+
+/// `mesh`'s indices sorted as [`cluster_mesh`] sorts them, and their clusters, leaving the mesh
+/// as it is (a building keeps its own order for the colour pass: see `Model::caster_clusters`).
+pub fn clustered_indices(mesh: &Mesh, grid_box: Aabb) -> (Vec<u32>, Vec<Cluster>) {
     let position = |i: u32| Vec3::from_array(mesh.vertices[i as usize].position);
     let cell_of = |t: &[u32]| {
         let centroid = (position(t[0]) + position(t[1]) + position(t[2])) / 3.0;
@@ -91,8 +99,7 @@ pub fn cluster_mesh(mesh: &mut Mesh, grid_box: Aabb) -> Vec<Cluster> {
         }
         next = cluster.first_index + cluster.index_count;
     }
-    mesh.indices = indices;
-    clusters
+    (indices, clusters)
 }
 
 /// The cluster of a model-space point (clamped to the grid): its octant's number, then its cell's

@@ -83,7 +83,9 @@ pub(super) fn model_uniform(model: &Model) -> ModelUniform {
     uniform
 }
 
-/// Concatenates the model's levels into one vertex and one index buffer.
+/// Concatenates the model's levels into one vertex and one index buffer. A building level sorted
+/// into clusters for the shadow map has that copy right after its own indices, and its clusters
+/// point into it.
 pub(super) fn upload_levels(
     gpu: &Gpu,
     model: &Model,
@@ -92,14 +94,26 @@ pub(super) fn upload_levels(
     let mut indices: Vec<u32> = Vec::new();
     let mut levels = Vec::new();
     for (l, level) in model.chain.levels.iter().enumerate() {
+        let first_index = indices.len() as u32;
+        indices.extend_from_slice(&level.mesh.indices);
+        let sorted = model.caster_clusters.get(l).and_then(Option::as_ref);
+        // Cluster ranges are within the level (`LevelRange::indices` adds its first index).
+        let cluster_base = match sorted {
+            Some(c) => {
+                let base = indices.len() as u32 - first_index;
+                indices.extend_from_slice(&c.indices);
+                base
+            }
+            None => 0,
+        };
         let clusters = model
             .drawn_clusters(l)
             .iter()
-            .map(|c| (c.first_index, c.index_count))
+            .map(|c| (cluster_base + c.first_index, c.index_count))
             .collect();
         levels.push(LevelRange {
             clusters,
-            first_index: indices.len() as u32,
+            first_index,
             index_count: level.mesh.indices.len() as u32,
             base_vertex: vertices.len() as i32,
             reads_atlas: level
@@ -109,7 +123,6 @@ pub(super) fn upload_levels(
                 .any(|v| v.material & crate::mesh::BAKED_NORMALS != 0),
         });
         vertices.extend_from_slice(&level.mesh.vertices);
-        indices.extend_from_slice(&level.mesh.indices);
     }
     if vertices.is_empty() {
         vertices.push(Vertex::default());

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use glam::Vec3;
 
-use crate::mesh::clusters::{cluster_mesh, Cluster};
+use crate::mesh::clusters::{cluster_mesh, clustered_indices, Cluster};
 use crate::mesh::gltf_load::{load_gltf, MeshError};
 use crate::mesh::impostor_views::ImpostorCards;
 use crate::mesh::lod::{FoliageLevels, LodChain, BUILT_FRACTIONS};
@@ -40,32 +40,44 @@ pub struct Model {
     /// frame-depth test culls in parts; empty for other models, for a level with named parts and
     /// for one of fewer than [`MIN_CLUSTERED_TRIANGLES`].
     pub level_clusters: Vec<Vec<Cluster>>,
-    /// Per mesh level, the clusters a building is drawn by in the shadow map's bands only (a band
-    /// that touches a corner of the temple draws that corner's clusters, not its whole level):
-    /// the instance stage and the frame-depth test take buildings whole, as they are always drawn
-    /// first. Empty for other models and for levels of fewer than [`MIN_CLUSTERED_TRIANGLES`].
-    pub caster_clusters: Vec<Vec<Cluster>>,
+    /// Per mesh level, a building's triangles sorted into clusters for the shadow map's bands only
+    /// (a band that touches a corner of the temple draws that corner's clusters, not its whole
+    /// level). A copy beside the level's own order, which the colour pass keeps: where two of a
+    /// building's faces lie at one depth, the one drawn first wins. The instance stage and the
+    /// frame-depth test take buildings whole, as they are always drawn first. `None` for other
+    /// models and for levels of fewer than [`MIN_CLUSTERED_TRIANGLES`].
+    pub caster_clusters: Vec<Option<CasterClusters>>,
 }
 
-/// A tree level with fewer triangles is drawn whole: its parts (64 clusters, some 32 triangles
-/// each at this size) would save less than the draw calls and box tests they cost.
+/// A level's indices sorted by cluster, and those clusters' ranges within them.
+#[derive(Clone, Debug)]
+pub struct CasterClusters {
+    pub indices: Vec<u32>,
+    pub clusters: Vec<Cluster>,
+}
+
+/// A tree or building level with fewer triangles is drawn whole: its parts (64 clusters, some 32
+/// triangles each at this size) would save less than the draw calls and box tests they cost.
 pub const MIN_CLUSTERED_TRIANGLES: u64 = 2048;
 
 /// Default impostor switch: a tree smaller than this on screen is a billboard.
 pub const DEFAULT_IMPOSTOR_BELOW_PX: f32 = 24.0;
 
 impl Model {
-    /// Radius of the sphere around level 0's box, about the box centre, model units.
     /// The clusters mesh level `level` can be drawn by (a tree's or, in the shadow map, a
     /// building's); empty when it is drawn whole.
     pub fn drawn_clusters(&self, level: usize) -> &[Cluster] {
-        [&self.level_clusters, &self.caster_clusters]
-            .into_iter()
-            .filter_map(|c| c.get(level))
-            .find(|c| !c.is_empty())
-            .map_or(&[], Vec::as_slice)
+        match self.level_clusters.get(level) {
+            Some(tree) if !tree.is_empty() => tree,
+            _ => self
+                .caster_clusters
+                .get(level)
+                .and_then(Option::as_ref)
+                .map_or(&[], |c| &c.clusters),
+        }
     }
 
+    /// Radius of the sphere around level 0's box, about the box centre, model units.
     pub fn bounding_radius(&self) -> f32 {
         self.chain.bounds.size().length() * 0.5
     }
@@ -130,15 +142,13 @@ impl Model {
             let large = level.mesh.triangle_count() >= MIN_CLUSTERED_TRIANGLES;
             let (tree, building) = match role {
                 ModelRole::Tree if large && level.mesh.parts.is_empty() => {
-                    (cluster_mesh(&mut level.mesh, levels_bounds), Vec::new())
+                    (cluster_mesh(&mut level.mesh, levels_bounds), None)
                 }
                 ModelRole::Building if large => {
-                    // Its named parts were used when the scene was built (cells, hidden parts);
-                    // sorting the triangles would leave their index ranges wrong, so they go.
-                    level.mesh.parts.clear();
-                    (Vec::new(), cluster_mesh(&mut level.mesh, levels_bounds))
+                    let (indices, clusters) = clustered_indices(&level.mesh, levels_bounds);
+                    (Vec::new(), Some(CasterClusters { indices, clusters }))
                 }
-                _ => (Vec::new(), Vec::new()),
+                _ => (Vec::new(), None),
             };
             level_clusters.push(tree);
             caster_clusters.push(building);

@@ -375,6 +375,34 @@ mod tests {
         }
     }
 
+    /// Whether any of the triangles `indices` of `mesh`, placed as `instance`, covers a texel of
+    /// `rect` in `cascade` (their light-plane bounds, a texel wider at the top).
+    fn reaches_rect(
+        frame: &LightFrame,
+        cascade: usize,
+        rect: TexelRect,
+        instance: &Instance,
+        mesh: &crate::mesh::Mesh,
+        indices: &[u32],
+    ) -> bool {
+        let t = texel_m(cascade);
+        let turn = glam::Quat::from_rotation_y(instance.yaw_rad);
+        let place = |i: u32| {
+            let v = Vec3::from_array(mesh.vertices[i as usize].position);
+            frame.plane_m(instance.position_m + (turn * (v * instance.scale)).as_dvec3())
+        };
+        indices.chunks(3).any(|tri| {
+            let p: Vec<DVec2> = tri.iter().map(|&i| place(i)).collect();
+            let lo = p[0].min(p[1]).min(p[2]) / t;
+            let hi = p[0].max(p[1]).max(p[2]) / t;
+            let texels = TexelRect {
+                min: lo.floor().as_ivec2(),
+                max: hi.floor().as_ivec2() + IVec2::ONE,
+            };
+            texels.overlaps(&rect)
+        })
+    }
+
     #[test]
     fn a_band_over_a_corner_of_a_large_building_draws_that_corner_only() {
         // A 60 m "building" of a tree's triangles (any mesh of enough triangles will do).
@@ -382,7 +410,13 @@ mod tests {
             target_triangles: 6000,
             ..Default::default()
         });
-        let model = Model::new("hall", ModelRole::Building, LodChain::single(mesh));
+        let model = Model::new("hall", ModelRole::Building, LodChain::single(mesh.clone()));
+        let level = &model.chain.levels[0].mesh;
+        assert_eq!(
+            level.indices, mesh.indices,
+            "the colour pass keeps the level's own order"
+        );
+        let sorted = model.caster_clusters[0].clone().unwrap();
         assert!(
             model.level_clusters[0].is_empty(),
             "not in parts outside the shadow map"
@@ -436,6 +470,16 @@ mod tests {
                 drawn < whole / 2,
                 "cascade {cascade}: {drawn} of {whole} triangles"
             );
+            // Every cluster with a triangle over the band is drawn.
+            for (k, c) in sorted.clusters.iter().enumerate() {
+                let range = c.first_index as usize..(c.first_index + c.index_count) as usize;
+                let indices = &sorted.indices[range];
+                assert!(
+                    !reaches_rect(&frame, cascade, rect, building, &mesh, indices)
+                        || clusters.contains(&(k as u8)),
+                    "cascade {cascade}: cluster {k} reaches the band, left out"
+                );
+            }
         }
     }
 
@@ -473,24 +517,10 @@ mod tests {
                     .disc_texels(cascade, centre, f64::from(tree.sphere_radius_m))
                     .overlaps(&rect)
             }) {
-                let turn = glam::Quat::from_rotation_y(tree.yaw_rad);
-                let place = |i: u32| {
-                    let v = Vec3::from_array(mesh.vertices[i as usize].position);
-                    frame.plane_m(tree.position_m + (turn * (v * tree.scale)).as_dvec3())
-                };
                 for (k, cluster) in clusters.iter().enumerate() {
                     let first = cluster.first_index as usize;
                     let indices = &mesh.indices[first..first + cluster.index_count as usize];
-                    let reaches = indices.chunks(3).any(|tri| {
-                        let p: Vec<DVec2> = tri.iter().map(|&i| place(i)).collect();
-                        let lo = p[0].min(p[1]).min(p[2]) / t;
-                        let hi = p[0].max(p[1]).max(p[2]) / t;
-                        let texels = TexelRect {
-                            min: lo.floor().as_ivec2(),
-                            max: hi.floor().as_ivec2() + IVec2::ONE,
-                        };
-                        texels.overlaps(&rect)
-                    });
+                    let reaches = reaches_rect(&frame, cascade, rect, tree, mesh, indices);
                     match (reaches, drawn(tree, k)) {
                         (true, false) => {
                             panic!("cascade {cascade}: cluster {k} reaches the rect, left out")
