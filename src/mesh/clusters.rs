@@ -7,6 +7,8 @@
 //! one contiguous index range with its own box (around the whole triangles, which may reach past
 //! the cell). The grid is the same for every level of a model, so cluster `k` is the same part of
 //! the model whichever level draws it, and what was seen of it at one level carries to the next.
+//! The shadow map's bands draw clusters too: a tree's, and a sorted copy of a building's indices
+//! ([`clustered_indices`]; the building keeps its own order for the colour pass).
 
 use glam::Vec3;
 
