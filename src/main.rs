@@ -4,11 +4,10 @@ use std::process::ExitCode;
 
 use heritage_lod::cli::Cli;
 
-/// Warnings and errors, less two that are not ours to act on: wgpu's GL backend logs an error for
+/// Warnings and errors, less one that is not ours to act on: wgpu's GL backend logs an error for
 /// every EGL platform it probes and skips (`eglInitialize … DRI2: failed to load driver` without a
-/// display) before it opens the one that works, and egui-wgpu warns when it draws into an sRGB view
-/// (what the overlay must do where the device has no view formats). `RUST_LOG` replaces this.
-const DEFAULT_LOG_FILTER: &str = "warn,wgpu_hal::gles::egl=off,egui_wgpu::renderer=error";
+/// display) before it opens the one that works. `RUST_LOG` replaces this.
+const DEFAULT_LOG_FILTER: &str = "warn,wgpu_hal::gles::egl=off";
 
 /// libwayland (loaded by Mesa's Vulkan drivers even headless) prints "error: XDG_RUNTIME_DIR is
 /// invalid or not set" on every device it opens when that variable is unset (an ssh shell, a test

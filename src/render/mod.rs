@@ -5,6 +5,7 @@
 pub mod ao_pass;
 pub mod composite_pass;
 mod depth_reduce;
+mod egui_painter;
 pub mod exposure_meter;
 mod frame_uniforms;
 mod fullscreen;

@@ -4,6 +4,7 @@
 //! The text is made by [`overlay_lines`], a pure function of the frame's numbers, so a test can check
 //! exactly what egui is given.
 
+use super::egui_painter::EguiPainter;
 use super::gpu::Gpu;
 use super::overlay_layer::{layer_key, layer_rect, OverlayLayer};
 use super::overlay_widgets::{frame_graph, key_list, lod_legend, notices};
@@ -263,7 +264,7 @@ pub fn pass_times_line(times: &PassTimes) -> String {
 /// egui state and its wgpu renderer.
 pub struct OverlayPass {
     pub ctx: egui::Context,
-    renderer: egui_wgpu::Renderer,
+    painter: EguiPainter,
     pub visible: bool,
     /// The panel kept between frames where it does not change (the viewer's; a single headless
     /// frame draws egui straight into the target).
@@ -299,7 +300,7 @@ impl OverlayPass {
         });
         Self {
             ctx,
-            renderer: egui_wgpu::Renderer::new(&gpu.device, color_format, Default::default()),
+            painter: EguiPainter::new(gpu, color_format),
             visible: true,
             layer: None,
             buffer_textures: Vec::new(),
@@ -367,8 +368,7 @@ impl OverlayPass {
         });
         for (id, deltas) in &output.textures_delta.set {
             for delta in deltas {
-                self.renderer
-                    .update_texture(&gpu.device, &gpu.queue, *id, delta);
+                self.painter.update_texture(gpu, *id, delta);
             }
         }
         output
@@ -392,11 +392,7 @@ impl OverlayPass {
         let output = self.run_ui(gpu, input, info, controls);
         let mut textures = output.textures_delta;
         let jobs = self.ctx.tessellate(output.shapes, output.pixels_per_point);
-        let screen = egui_wgpu::ScreenDescriptor {
-            size_in_pixels: [size_px.0.max(1), size_px.1.max(1)],
-            pixels_per_point,
-        };
-        let size = (screen.size_in_pixels[0], screen.size_in_pixels[1]);
+        let size = (size_px.0.max(1), size_px.1.max(1));
         let key = layer_key(&jobs, size, pixels_per_point);
         let kept = self
             .layer
@@ -424,9 +420,7 @@ impl OverlayPass {
             layer.reused += 1;
             layer.blend_onto(encoder, target, timestamp_writes);
         } else {
-            let extra =
-                self.renderer
-                    .update_buffers(&gpu.device, &gpu.queue, encoder, &jobs, &screen);
+            self.painter.prepare(gpu, &jobs, size, pixels_per_point);
             let rect = layer_rect(&jobs, size, pixels_per_point);
             let (view, load, writes) = match &mut self.layer {
                 Some(layer) => (
@@ -437,7 +431,7 @@ impl OverlayPass {
                 None => (target, wgpu::LoadOp::Load, timestamp_writes),
             };
             {
-                let pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
                     label: Some("OverlayPass::pass"),
                     color_attachments: &[Some(wgpu::RenderPassColorAttachment {
                         view,
@@ -453,18 +447,14 @@ impl OverlayPass {
                     occlusion_query_set: None,
                     multiview_mask: None,
                 });
-                let mut pass = pass.forget_lifetime();
-                self.renderer.render(&mut pass, &jobs, &screen);
+                self.painter.paint(&mut pass);
             }
             if let Some(layer) = &self.layer {
                 layer.blend_onto(encoder, target, end);
             }
-            if !extra.is_empty() {
-                gpu.queue.submit(extra);
-            }
         }
         for id in &textures.free {
-            self.renderer.free_texture(id);
+            self.painter.free_texture(id);
         }
         textures.clear(); // applied above; egui checks that nothing is dropped unapplied
         output.platform_output

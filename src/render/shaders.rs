@@ -124,6 +124,12 @@ pub const OVERLAY_LAYER: ShaderSource = ShaderSource {
     code: include_str!("../../shaders/overlay_layer.wgsl"),
 };
 
+/// egui's meshes, drawn by the overlay's own painter; self-contained.
+pub const EGUI_PAINT: ShaderSource = ShaderSource {
+    file_name: "egui_paint.wgsl",
+    code: include_str!("../../shaders/egui_paint.wgsl"),
+};
+
 /// All shaders; a test checks this matches the files in `shaders/`.
 pub const ALL: &[ShaderSource] = &[
     SKY,
@@ -140,6 +146,7 @@ pub const ALL: &[ShaderSource] = &[
     SHADOW_STAMP,
     UPSCALE,
     OVERLAY_LAYER,
+    EGUI_PAINT,
 ];
 
 impl ShaderSource {
