@@ -120,24 +120,37 @@ pub fn mover_mesh(kind: MoverKind) -> Mesh {
             );
         }
         MoverKind::Bird => {
-            box_part(
-                &mut mesh,
-                Vec3::ZERO,
-                Vec3::new(0.12, 0.1, 0.4),
-                [40, 40, 40, 255],
-            );
-            box_part(
-                &mut mesh,
-                Vec3::new(-0.7, 0.05, 0.0),
-                Vec3::new(0.6, 0.02, 0.18),
-                [60, 60, 60, 255],
-            );
-            box_part(
-                &mut mesh,
-                Vec3::new(0.7, 0.05, 0.0),
-                Vec3::new(0.6, 0.02, 0.18),
-                [60, 60, 60, 255],
-            );
+            // A soaring raptor, 1.7 m across: a body, and wings and tail as thin plates
+            // (drawn from both sides). The wings are tapered, swept back and raised in a shallow
+            // V, so that a bird seen edge-on near the camera reads as a bird, not as the grey
+            // slab that boxes for wings made of it.
+            let (body, wing) = ([52, 44, 36, 255], [64, 54, 44, 255]);
+            // The body: a spindle from the beak to the tail's root, widest at the shoulders.
+            let (beak, rump) = (Vec3::new(0.0, 0.02, -0.5), Vec3::new(0.0, 0.0, 0.32));
+            let ring = [(0.1, 0.0), (0.0, 0.09), (-0.1, 0.0), (0.0, -0.08)]
+                .map(|(x, y)| Vec3::new(x, y, -0.12));
+            let inside = Vec3::new(0.0, 0.0, -0.1);
+            for i in 0..ring.len() {
+                let (a, b) = (ring[i], ring[(i + 1) % ring.len()]);
+                solid_triangle(&mut mesh, [beak, a, b], inside, body);
+                solid_triangle(&mut mesh, [rump, a, b], inside, body);
+            }
+            for side in [-1.0f32, 1.0] {
+                let outline = [
+                    (0.08, -0.14),
+                    (0.5, -0.1),
+                    (0.85, 0.05),
+                    (0.85, 0.2),
+                    (0.5, 0.24),
+                    (0.08, 0.16),
+                ];
+                // Dihedral: the wing rises 0.18 m from root to tip.
+                let points =
+                    outline.map(|(x, z)| Vec3::new(side * x, 0.02 + (x - 0.08) * 0.2338, z));
+                flat_plate(&mut mesh, &points, wing);
+            }
+            let tail = [(-0.05, 0.3), (0.05, 0.3), (0.12, 0.52), (-0.12, 0.52)];
+            flat_plate(&mut mesh, &tail.map(|(x, z)| Vec3::new(x, 0.0, z)), body);
         }
         MoverKind::Cart => {
             box_part(
@@ -157,6 +170,59 @@ pub fn mover_mesh(kind: MoverKind) -> Mesh {
         }
     }
     mesh
+}
+
+/// A flat convex polygon (corners in order) with its normal facing up; the mesh pass draws it from
+/// both sides, turning the normal towards the viewer.
+fn flat_plate(mesh: &mut Mesh, corners: &[Vec3], color: [u8; 4]) {
+    let word = material_word(None, AlphaMode::Opaque);
+    let mut n = (corners[1] - corners[0])
+        .cross(corners[2] - corners[0])
+        .normalize_or_zero();
+    let order_down = n.y < 0.0;
+    if order_down {
+        n = -n;
+    }
+    let base = mesh.vertices.len() as u32;
+    for p in corners {
+        mesh.vertices.push(Vertex {
+            position: p.to_array(),
+            normal: n.to_array(),
+            uv: [0.0; 2],
+            color,
+            material: word,
+        });
+    }
+    for i in 1..corners.len() as u32 - 1 {
+        let tri = if order_down {
+            [0, i + 1, i]
+        } else {
+            [0, i, i + 1]
+        };
+        mesh.indices.extend(tri.map(|k| base + k));
+    }
+}
+
+/// A face of a closed solid, wound and lit facing away from a point `inside` it.
+fn solid_triangle(mesh: &mut Mesh, corners: [Vec3; 3], inside: Vec3, color: [u8; 4]) {
+    let [a, mut b, mut c] = corners;
+    let mut n = (b - a).cross(c - a).normalize_or_zero();
+    if n.dot(a - inside) < 0.0 {
+        std::mem::swap(&mut b, &mut c);
+        n = -n;
+    }
+    let word = material_word(None, AlphaMode::Opaque);
+    let base = mesh.vertices.len() as u32;
+    for p in [a, b, c] {
+        mesh.vertices.push(Vertex {
+            position: p.to_array(),
+            normal: n.to_array(),
+            uv: [0.0; 2],
+            color,
+            material: word,
+        });
+    }
+    mesh.indices.extend([base, base + 1, base + 2]);
 }
 
 /// An axis-aligned box with flat normals.
@@ -185,5 +251,40 @@ fn box_part(mesh: &mut Mesh, centre: Vec3, half: Vec3, color: [u8; 4]) {
             };
             mesh.indices.extend(quad.map(|i| base + i));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_mover_triangle_winds_the_way_its_normal_faces() {
+        for kind in [MoverKind::Walker, MoverKind::Bird, MoverKind::Cart] {
+            let mesh = mover_mesh(kind);
+            assert!(!mesh.indices.is_empty(), "{kind:?}");
+            for tri in mesh.indices.chunks(3) {
+                let [a, b, c] = [0, 1, 2].map(|k| mesh.vertices[tri[k] as usize]);
+                let (pa, pb, pc) = (
+                    Vec3::from(a.position),
+                    Vec3::from(b.position),
+                    Vec3::from(c.position),
+                );
+                let winding = (pb - pa).cross(pc - pa);
+                assert!(winding.length() > 1e-6, "{kind:?}: a degenerate triangle");
+                assert!(winding.dot(Vec3::from(a.normal)) > 0.0, "{kind:?}: {tri:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_bird_is_a_bird_sized_v() {
+        let mesh = mover_mesh(MoverKind::Bird);
+        let xs = mesh.vertices.iter().map(|v| v.position[0]);
+        let span = xs.clone().fold(f32::MIN, f32::max) - xs.fold(f32::MAX, f32::min);
+        assert!((span - 1.7).abs() < 0.01, "wingspan {span}");
+        // The wing tips sit higher than the roots: a shallow V, not a flat slab.
+        let tip = mesh.vertices.iter().find(|v| v.position[0] > 0.84).unwrap();
+        assert!(tip.position[1] > 0.15, "{:?}", tip.position);
     }
 }
