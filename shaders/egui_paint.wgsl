@@ -1,8 +1,8 @@
 // egui's meshes (src/render/egui_painter.rs): each vertex's colour (sRGB-encoded, premultiplied
 // alpha) times its texture's texel, blended premultiplied over the target. No branches and no
 // dithering: egui-wgpu's own shader tests uniforms for dithering and for a manual bilinear filter
-// with integer wrapping, and a CPU rasteriser runs every side of those branches under masks, which
-// made a panel redraw about 2.4 times slower on lavapipe (README, "Overlay"). Self-contained.
+// with integer wrapping, and on lavapipe those branches made a panel redraw about 2.4 times slower
+// (README, "Overlay"). Self-contained.
 
 // The screen's size in egui points.
 struct Screen {

@@ -1,8 +1,8 @@
 //! egui's tessellated meshes drawn by a pipeline of our own (`shaders/egui_paint.wgsl`), in place of
 //! egui-wgpu's renderer: same vertex format, texture handling, scissors and premultiplied blend,
 //! but a fragment shader without branches or dithering. egui-wgpu's shader branches on uniforms
-//! (dithering, a manual bilinear filter with integer wrap arithmetic) and a CPU rasteriser runs
-//! every side of them: the panel's pass took 19–22 ms on lavapipe, 8–9 ms with this one (README,
+//! (dithering, a manual bilinear filter with integer wrap arithmetic), and on lavapipe they cost
+//! about what running them would: the panel's pass took 19–22 ms, 8–9 ms with this one (README,
 //! "Overlay"). The picture differs only by egui's dither, at most one level of eight bits.
 
 use std::collections::HashMap;
@@ -93,6 +93,8 @@ impl EguiPainter {
     }
 
     /// Applies one of egui's texture changes: a whole new image, or a patch of one already set.
+    /// A patch for a texture never set or beyond its edge, or an image whose pixels do not fill
+    /// it, is refused with a warning (egui sends none of these; egui-wgpu would panic).
     pub fn update_texture(
         &mut self,
         gpu: &Gpu,
@@ -101,17 +103,31 @@ impl EguiPainter {
     ) {
         let egui::ImageData::Color(image) = &delta.image;
         let (width, height) = (image.width() as u32, image.height() as u32);
-        let patch = delta
-            .pos
-            .and_then(|pos| Some((pos, self.textures.remove(&id)?)));
-        let (texture, origin, kept_bind_group) = match patch {
-            Some(([x, y], old)) => {
-                let same_options = old.options == delta.options;
+        if image.pixels.len() != image.width() * image.height() || width == 0 || height == 0 {
+            log::warn!(
+                "egui sent a {width}×{height} image with {} pixels",
+                image.pixels.len()
+            );
+            return;
+        }
+        let (texture, origin, kept_bind_group) = match delta.pos {
+            Some([x, y]) => {
                 let origin = wgpu::Origin3d {
                     x: x as u32,
                     y: y as u32,
                     z: 0,
                 };
+                let fits = |t: &PaintTexture| {
+                    let size = t.texture.size();
+                    origin.x + width <= size.width && origin.y + height <= size.height
+                };
+                let Some(old) = self.textures.remove(&id).filter(|t| fits(t)) else {
+                    // (An unfitting patch drops the texture: egui draws nothing with it rather
+                    // than wrong texels.)
+                    log::warn!("egui patched a texture it never set, or beyond its edge: {id:?}");
+                    return;
+                };
+                let same_options = old.options == delta.options;
                 (old.texture, origin, same_options.then_some(old.bind_group))
             }
             None => {
@@ -259,6 +275,8 @@ impl EguiPainter {
             return;
         }
         pass.set_pipeline(&self.pipeline);
+        let (w, h) = (self.size_px.0 as f32, self.size_px.1 as f32);
+        pass.set_viewport(0.0, 0.0, w, h, 0.0, 1.0);
         pass.set_bind_group(0, &self.screen_bind_group, &[]);
         pass.set_vertex_buffer(0, vertices.slice(..));
         pass.set_index_buffer(indices.slice(..), wgpu::IndexFormat::Uint32);
@@ -399,6 +417,83 @@ mod tests {
             std::mem::size_of::<egui::epaint::Vertex>() as u64,
             VERTEX_BYTES
         );
+    }
+
+    /// A 4×4 white texture patched red in its bottom-right 2×2, drawn over an 8×8 target (one texel
+    /// to 2×2 pixels) through a clip that leaves the bottom two rows out.
+    #[test]
+    fn patches_land_where_egui_puts_them_and_clips_hold() {
+        use egui::{pos2, Color32, ColorImage, Rect, TextureId, TextureOptions};
+        let gpu = Gpu::headless().unwrap_or_else(|e| panic!("GPU tests need an adapter: {e}"));
+        let format = wgpu::TextureFormat::Rgba8Unorm;
+        let mut painter = EguiPainter::new(&gpu, format);
+        let (id, nearest) = (TextureId::Managed(7), TextureOptions::NEAREST);
+        let delta = |pos: Option<[usize; 2]>, image: ColorImage| egui::epaint::ImageDelta {
+            image: image.into(),
+            options: nearest,
+            pos,
+        };
+        painter.update_texture(
+            &gpu,
+            id,
+            &delta(None, ColorImage::filled([4, 4], Color32::WHITE)),
+        );
+        let red = ColorImage::filled([2, 2], Color32::RED);
+        painter.update_texture(&gpu, id, &delta(Some([2, 2]), red.clone()));
+        // A patch of a texture never set, and one past the edge, are refused.
+        let unknown = TextureId::Managed(8);
+        painter.update_texture(&gpu, unknown, &delta(Some([0, 0]), red.clone()));
+        assert!(!painter.textures.contains_key(&unknown));
+        let mut mesh = egui::Mesh::with_texture(id);
+        let whole = Rect::from_min_max(pos2(0.0, 0.0), pos2(1.0, 1.0));
+        mesh.add_rect_with_uv(
+            Rect::from_min_max(pos2(0.0, 0.0), pos2(8.0, 8.0)),
+            whole,
+            Color32::WHITE,
+        );
+        let clip = Rect::from_min_max(pos2(0.0, 0.0), pos2(8.0, 6.0));
+        let jobs = [egui::ClippedPrimitive {
+            clip_rect: clip,
+            primitive: egui::epaint::Primitive::Mesh(mesh),
+        }];
+        let usage = wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC;
+        let target = super::super::target::target_texture(&gpu, "test", (8, 8), format, usage, &[]);
+        let view = target.create_view(&Default::default());
+        painter.prepare(&gpu, &jobs, (8, 8), 1.0);
+        let mut encoder = gpu.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: None,
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::TRANSPARENT),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            });
+            painter.paint(&mut pass);
+        }
+        gpu.queue.submit([encoder.finish()]);
+        let image = super::super::target::read_texture_rgba(&gpu, &target).unwrap();
+        for (x, y, pixel) in image.enumerate_pixels() {
+            let want = match (x, y) {
+                (_, 6..) => [0, 0, 0, 0],
+                (4.., 4..) => [255, 0, 0, 255],
+                _ => [255; 4],
+            };
+            assert_eq!(pixel.0, want, "pixel ({x}, {y})");
+        }
+        // A patch beyond the edge is refused, and the texture with it: none is better than wrong
+        // texels.
+        painter.update_texture(&gpu, id, &delta(Some([3, 3]), red));
+        assert!(!painter.textures.contains_key(&id));
     }
 
     #[test]

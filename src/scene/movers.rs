@@ -123,7 +123,7 @@ pub fn mover_mesh(kind: MoverKind) -> Mesh {
             // A soaring raptor, 1.7 m across: a body, and wings and tail as thin plates
             // (drawn from both sides). The wings are tapered, swept back and raised in a shallow
             // V, so that a bird seen edge-on near the camera reads as a bird, not as the grey
-            // slab that boxes for wings made of it.
+            // slab that box wings made.
             let (body, wing) = ([52, 44, 36, 255], [64, 54, 44, 255]);
             // The body: a spindle from the beak to the tail's root, widest at the shoulders.
             let (beak, rump) = (Vec3::new(0.0, 0.02, -0.5), Vec3::new(0.0, 0.0, 0.32));
@@ -136,17 +136,18 @@ pub fn mover_mesh(kind: MoverKind) -> Mesh {
                 solid_triangle(&mut mesh, [rump, a, b], inside, body);
             }
             for side in [-1.0f32, 1.0] {
+                // The root inside the body, the tip 0.85 m out.
                 let outline = [
-                    (0.08, -0.14),
+                    (0.03, -0.14),
                     (0.5, -0.1),
                     (0.85, 0.05),
                     (0.85, 0.2),
                     (0.5, 0.24),
-                    (0.08, 0.16),
+                    (0.03, 0.16),
                 ];
                 // Dihedral: the wing rises 0.18 m from root to tip.
-                let points =
-                    outline.map(|(x, z)| Vec3::new(side * x, 0.02 + (x - 0.08) * 0.2338, z));
+                let rise = |x: f32| 0.02 + (x - 0.03) * (0.18 / 0.82);
+                let points = outline.map(|(x, z)| Vec3::new(side * x, rise(x), z));
                 flat_plate(&mut mesh, &points, wing);
             }
             let tail = [(-0.05, 0.3), (0.05, 0.3), (0.12, 0.52), (-0.12, 0.52)];
