@@ -176,14 +176,37 @@ pub fn mover_mesh(kind: MoverKind) -> Mesh {
 /// A flat convex polygon (corners in order) with its normal facing up; the mesh pass draws it from
 /// both sides, turning the normal towards the viewer.
 fn flat_plate(mesh: &mut Mesh, corners: &[Vec3], color: [u8; 4]) {
-    let word = material_word(None, AlphaMode::Opaque);
-    let mut n = (corners[1] - corners[0])
+    face(mesh, corners, Vec3::Y, color);
+}
+
+/// A face of a closed solid, wound and lit facing away from a point `inside` it.
+fn solid_triangle(mesh: &mut Mesh, corners: [Vec3; 3], inside: Vec3, color: [u8; 4]) {
+    face(mesh, &corners, corners[0] - inside, color);
+}
+
+/// An axis-aligned box with flat normals.
+fn box_part(mesh: &mut Mesh, centre: Vec3, half: Vec3, color: [u8; 4]) {
+    for axis in 0..3 {
+        for sign in [-1.0f32, 1.0] {
+            let mut n = Vec3::ZERO;
+            n[axis] = sign;
+            let (u, v) = (Vec3::new(n.y, n.z, n.x), Vec3::new(n.z, n.x, n.y));
+            let corners = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                .map(|(a, b)| centre + (n + u * a + v * b) * half);
+            face(mesh, &corners, n, color);
+        }
+    }
+}
+
+/// A flat convex polygon with flat normals, fanned from its first corner and wound so that its
+/// normal points to the side of `facing` (the lighting flips a back face's normal by its winding).
+fn face(mesh: &mut Mesh, corners: &[Vec3], facing: Vec3, color: [u8; 4]) {
+    let geometric = (corners[1] - corners[0])
         .cross(corners[2] - corners[0])
         .normalize_or_zero();
-    let order_down = n.y < 0.0;
-    if order_down {
-        n = -n;
-    }
+    let reversed = geometric.dot(facing) < 0.0;
+    let n = if reversed { -geometric } else { geometric };
+    let word = material_word(None, AlphaMode::Opaque);
     let base = mesh.vertices.len() as u32;
     for p in corners {
         mesh.vertices.push(Vertex {
@@ -195,63 +218,12 @@ fn flat_plate(mesh: &mut Mesh, corners: &[Vec3], color: [u8; 4]) {
         });
     }
     for i in 1..corners.len() as u32 - 1 {
-        let tri = if order_down {
+        let tri = if reversed {
             [0, i + 1, i]
         } else {
             [0, i, i + 1]
         };
         mesh.indices.extend(tri.map(|k| base + k));
-    }
-}
-
-/// A face of a closed solid, wound and lit facing away from a point `inside` it.
-fn solid_triangle(mesh: &mut Mesh, corners: [Vec3; 3], inside: Vec3, color: [u8; 4]) {
-    let [a, mut b, mut c] = corners;
-    let mut n = (b - a).cross(c - a).normalize_or_zero();
-    if n.dot(a - inside) < 0.0 {
-        std::mem::swap(&mut b, &mut c);
-        n = -n;
-    }
-    let word = material_word(None, AlphaMode::Opaque);
-    let base = mesh.vertices.len() as u32;
-    for p in [a, b, c] {
-        mesh.vertices.push(Vertex {
-            position: p.to_array(),
-            normal: n.to_array(),
-            uv: [0.0; 2],
-            color,
-            material: word,
-        });
-    }
-    mesh.indices.extend([base, base + 1, base + 2]);
-}
-
-/// An axis-aligned box with flat normals.
-fn box_part(mesh: &mut Mesh, centre: Vec3, half: Vec3, color: [u8; 4]) {
-    let word = material_word(None, AlphaMode::Opaque);
-    for axis in 0..3 {
-        for sign in [-1.0f32, 1.0] {
-            let mut n = Vec3::ZERO;
-            n[axis] = sign;
-            let (u, v) = (Vec3::new(n.y, n.z, n.x), Vec3::new(n.z, n.x, n.y));
-            let base = mesh.vertices.len() as u32;
-            for (a, b) in [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)] {
-                let p = centre + (n + u * a + v * b) * half;
-                mesh.vertices.push(Vertex {
-                    position: p.to_array(),
-                    normal: n.to_array(),
-                    uv: [0.0; 2],
-                    color,
-                    material: word,
-                });
-            }
-            let quad = if u.cross(v).dot(n) > 0.0 {
-                [0, 1, 2, 0, 2, 3]
-            } else {
-                [0, 2, 1, 0, 3, 2]
-            };
-            mesh.indices.extend(quad.map(|i| base + i));
-        }
     }
 }
 
