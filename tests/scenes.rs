@@ -707,6 +707,10 @@ fn the_depth_prepass_changes_which_fragments_are_lit_not_the_image() {
                 .render_image(&gpu, &s.terrain, &camera, &list, &options)
                 .unwrap();
             assert_eq!(without_stats.prepassed_instances, 0);
+            assert!(
+                !without_stats.static_layer_reused,
+                "{name}: the layer was not redrawn"
+            );
             prepassed_somewhere |= with_stats.prepassed_instances > 0;
             let off = with
                 .pixels()

@@ -121,6 +121,9 @@ struct StaticLayerKey {
     shadow_map: Option<u64>,
     /// The draws left out of the view (`--leave-out`).
     left_out: LeftOut,
+    /// Whether leaf cards take the depth pre-pass: no pixel should change with it, which is what a
+    /// test compares, so a layer drawn the other way is not the one asked for.
+    depth_prepass: bool,
 }
 
 /// Everything the AO target depends on: its parameters, the depth it reads, and that depth's
@@ -340,6 +343,7 @@ impl Renderer {
             terrain: self.terrain.upload_version(),
             static_meshes: self.mesh.as_ref().map(MeshPass::static_upload_version),
             left_out: options.left_out,
+            depth_prepass: options.depth_prepass,
             shadow_map: self
                 .casters
                 .as_ref()
