@@ -183,6 +183,7 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
     let mut frame_depth_culled = 0u64;
     let mut frame_depth_clusters = 0u64;
     let mut frame_depth_nodes = 0u64;
+    let mut frustum_clusters = 0u64;
     for name in BUNDLED_SCENES {
         let mut scene = load_scene(&bundled_scene_path(name)).unwrap();
         // The patches this adapter draws in the commands (8 cells on a CPU rasteriser).
@@ -202,6 +203,7 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
         for (label, t, camera) in &poses {
             let plain = plain_visibility.build_for_scene(&scene, camera, &without, *t);
             let culled = occluding.build_for_scene(&scene, camera, &with, *t);
+            frustum_clusters += u64::from(culled.stats.instances.frustum_culled_clusters);
             let removed = culled.stats.occlusion.terrain_culled
                 + culled.stats.occlusion.instances_culled
                 + culled.stats.portal_terrain_culled
@@ -259,12 +261,17 @@ fn portal_and_occlusion_culling_never_change_a_pixel() {
         frame_depth_clusters > 3000,
         "the frame-depth test hid almost no cluster ({frame_depth_clusters})"
     );
+    // Clusters of trees across the frustum's edge were left out too (they must change no pixel).
+    assert!(
+        frustum_clusters > 1000,
+        "almost no cluster outside the frustum was left out ({frustum_clusters})"
+    );
     // And terrain nodes waiting for it (behind the trees of a flight through the stand).
     assert!(
         frame_depth_nodes > 1000,
         "the frame-depth test hid almost no terrain node ({frame_depth_nodes})"
     );
     eprintln!(
-        "frame-depth test: {frame_depth_culled} trees, {frame_depth_clusters} clusters and {frame_depth_nodes} terrain nodes hidden"
+        "frame-depth test: {frame_depth_culled} trees, {frame_depth_clusters} clusters and {frame_depth_nodes} terrain nodes hidden; {frustum_clusters} clusters outside the frustum"
     );
 }

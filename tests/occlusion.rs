@@ -15,7 +15,7 @@ use heritage_lod::scene::instance::{Instance, InstanceGrid};
 use heritage_lod::scene::model::{Model, ModelRole};
 use heritage_lod::scene::Objects;
 use heritage_lod::visibility::instances::{
-    select_instances, InstanceParams, SeenTrees, SelectedInstances, FADE_BAND,
+    select_instances, ClusterBox, InstanceParams, SeenTrees, SelectedInstances, FADE_BAND,
 };
 use heritage_lod::visibility::occlusion::hiz::{HiZ, PixelRect};
 use heritage_lod::visibility::occlusion::raster::{DepthBuffer, MaskedDepth, ScreenVertex};
@@ -422,7 +422,7 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
     use heritage_lod::visibility::frustum::{Containment, Frustum};
     use heritage_lod::visibility::instance_levels::{choose_levels, drawn_box, LevelView};
     use heritage_lod::visibility::instances::FADE_BAND;
-    let mut checked = (0usize, 0usize);
+    let mut checked = (0usize, 0usize, 0usize);
     for name in ["shennongjia", "forest"] {
         let scene = heritage_lod::scene::load_scene(&heritage_lod::scene::bundled_scene_path(name))
             .unwrap();
@@ -462,6 +462,45 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
                 })
                 .collect();
             let drawn = drawn_trees(&scene, &list);
+            // A tree across the frustum's edge whose every cluster lies outside it is culled too
+            // (the instance stage draws clusters inside only): the one-by-one test checks that.
+            let key = |tree: &heritage_lod::scene::instance::Instance| {
+                let p = tree.position_m;
+                (p.x.to_bits(), p.y.to_bits(), p.z.to_bits())
+            };
+            let clusters_all_outside = |tree: &heritage_lod::scene::instance::Instance| {
+                let model = &scene.objects.models[tree.model as usize];
+                let levels: Vec<_> = choose_levels(model, tree, &view)
+                    .draws
+                    .iter()
+                    .map(|(l, _)| model.level_clusters.get(*l).filter(|c| !c.is_empty()))
+                    .collect::<Option<_>>()
+                    .unwrap_or_default();
+                let count = levels.iter().map(|c| c.len()).min().unwrap_or(0);
+                count > 0
+                    && (0..count).all(|k| {
+                        let b = levels
+                            .iter()
+                            .fold(heritage_lod::mesh::Aabb::EMPTY, |b, l| b.union(l[k].bounds));
+                        let (lo, hi) = heritage_lod::scene::instance::world_box(
+                            b,
+                            tree.position_m,
+                            tree.yaw_rad,
+                            tree.scale,
+                        );
+                        b.is_empty() || frustum.classify_aabb(lo, hi) == Containment::Outside
+                    })
+            };
+            let cut: std::collections::BTreeSet<_> = scene
+                .objects
+                .trees
+                .iter()
+                .filter(|tree| one_by_one.contains(&key(tree)) && clusters_all_outside(tree))
+                .map(key)
+                .collect();
+            checked.2 += cut.len();
+            let one_by_one: std::collections::BTreeSet<_> =
+                one_by_one.difference(&cut).copied().collect();
             assert!(
                 drawn == one_by_one,
                 "{name} at t = {t:.1} s: {} drawn that one-by-one tests cull, {} culled that they keep",
@@ -472,8 +511,12 @@ fn culling_trees_by_grid_block_and_cell_draws_the_same_trees_as_testing_each_tre
             checked.1 += scene.objects.trees.len() - drawn.len();
         }
     }
-    // Both kinds must occur, or the comparison proves nothing.
-    assert!(checked.0 > 1000 && checked.1 > 1000, "{checked:?}");
+    // Both kinds must occur, or the comparison proves nothing (and some trees across the edge
+    // had every cluster outside).
+    assert!(
+        checked.0 > 1000 && checked.1 > 1000 && checked.2 > 0,
+        "{checked:?}"
+    );
 }
 
 #[test]
@@ -574,4 +617,66 @@ fn a_tree_seen_in_part_draws_those_clusters_first_and_defers_the_rest() {
         assert!(c.min_m.cmpge(out.deferred[0].box_min_m - 1e-4).all());
         assert!(c.max_m.cmple(out.deferred[0].box_max_m + 1e-4).all());
     }
+}
+
+/// A tree across the frustum's right edge (the camera turned so its centre lies just outside the
+/// view) draws only the clusters that reach into the frustum, whether it was seen whole last
+/// frame (first pass, a batch per cluster) or not at all (deferred with those clusters alone,
+/// never drawn whole).
+#[test]
+fn a_tree_across_the_frustums_edge_draws_only_its_clusters_inside() {
+    use heritage_lod::frustum::{Containment, Frustum};
+    use heritage_lod::visibility::frame_depth::all_deferred;
+    let (objects, _) = one_full_detail_tree();
+    // 30 m north; the half-angle across is about 45.7°, so looking 50° west of north the tree's
+    // centre is just outside the right edge and its west side inside.
+    let camera = Camera::new(DVec3::new(0.0, 5.0, 0.0), -50.0, 0.0, (640, 360));
+    let frustum =
+        Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
+    fn params<'a>(
+        camera: &'a Camera,
+        frustum: &'a Frustum,
+        seen: &'a SeenTrees,
+    ) -> InstanceParams<'a> {
+        InstanceParams {
+            camera,
+            frustum: Some(frustum),
+            portal: None,
+            occlusion: None,
+            lod: false,
+            tau_px: 1.0,
+            fade_band: FADE_BAND,
+            seen_last_frame: Some(seen),
+        }
+    }
+    let inside = |c: &ClusterBox| frustum.classify_aabb(c.min_m, c.max_m) != Containment::Outside;
+    // Not seen: deferred whole but cut, with only the clusters inside waiting.
+    let unseen = SeenTrees::new();
+    let out = select_instances(&objects, &[], &params(&camera, &frustum, &unseen));
+    assert_eq!(out.deferred.len(), 1);
+    let tree = &out.deferred[0];
+    assert!(tree.whole && tree.cut_by_frustum);
+    let all = non_empty(&objects.models[0].level_clusters[0]).count_ones() as usize;
+    assert!(
+        !tree.clusters.is_empty() && tree.clusters.len() < all,
+        "{} of {all}",
+        tree.clusters.len()
+    );
+    assert!(tree.clusters.iter().all(inside));
+    assert_eq!(
+        out.stats.frustum_culled_clusters as usize,
+        all - tree.clusters.len()
+    );
+    // Drawn untested, it is drawn in those clusters, not whole.
+    let batches = all_deferred(&out.deferred);
+    assert_eq!(batches.len(), tree.clusters.len());
+    assert!(batches.iter().all(|b| b.cluster.is_some()));
+    // Seen whole last frame: a batch per cluster inside, nothing deferred.
+    let seen = SeenTrees::from([(0, u64::MAX)]);
+    let out = select_instances(&objects, &[], &params(&camera, &frustum, &seen));
+    assert!(out.deferred.is_empty());
+    let drawn: Vec<Option<u8>> = out.batches.iter().map(|b| b.cluster).collect();
+    let expected: Vec<Option<u8>> = tree.clusters.iter().map(|c| Some(c.cluster)).collect();
+    assert_eq!(drawn, expected);
+    assert_eq!(out.drawn_trees[0].clusters.len(), tree.clusters.len());
 }

@@ -127,6 +127,7 @@ impl Sums {
         self.culled.frustum += f64::from(list.stats.culled_by_frustum());
         self.culled.portal += f64::from(list.stats.culled_by_portals());
         self.culled.occlusion += f64::from(list.stats.culled_by_occlusion());
+        self.culled.frustum_clusters += f64::from(list.stats.instances.frustum_culled_clusters);
         if let Some(f) = frame.stats.frame_depth {
             self.culled.frame_depth += f64::from(f.culled);
             self.culled.frame_depth_clusters += f64::from(f.culled_clusters);
@@ -173,6 +174,7 @@ impl Sums {
                 frame_depth: self.culled.frame_depth / n,
                 frame_depth_clusters: self.culled.frame_depth_clusters / n,
                 frame_depth_nodes: self.culled.frame_depth_nodes / n,
+                frustum_clusters: self.culled.frustum_clusters / n,
             },
             stage_ms_mean: stages
                 .iter()

@@ -187,6 +187,10 @@ pub struct Culled {
     /// Terrain nodes the frame's depth hid; 0 in files from before it.
     #[serde(default)]
     pub frame_depth_nodes: f64,
+    /// Clusters outside the frustum of trees across its edge (not drawn); 0 in files from before
+    /// trees were cut so.
+    #[serde(default)]
+    pub frustum_clusters: f64,
 }
 
 /// Nearest-rank percentile `p` (0..=1) of `sorted` (ascending); NaN when empty.
@@ -454,6 +458,7 @@ pub(crate) mod tests {
                 occlusion: 5.0,
                 frame_depth: 2.0,
                 frame_depth_clusters: 3.0,
+                frustum_clusters: 2.0,
                 frame_depth_nodes: 4.0,
             },
             visibility_cpu_ms_mean: 1.5,

@@ -95,11 +95,15 @@ pub struct DeferredTree {
     pub box_max_m: DVec3,
     /// Whether the whole tree waits for the test (it was not seen last frame). Otherwise the
     /// clusters seen last frame are in the first pass and only `clusters` wait: the tree's box then
-    /// holds drawn parts of it and is not tested.
+    /// holds drawn parts of it and is not tested. A whole tree cut by the frustum
+    /// (`cut_by_frustum`) is tested by its box too, but never drawn whole.
     pub whole: bool,
     /// The clusters that wait, each tested by its box; empty for a tree drawn unclustered (an
     /// impostor, a level too coarse to cluster), tested and drawn whole.
     pub clusters: Vec<ClusterBox>,
+    /// Some of its clusters lie outside the frustum and are in neither pass: it is never drawn
+    /// whole.
+    pub cut_by_frustum: bool,
     /// (model, level, draw): one entry, or two for a cross-fading pair.
     pub draws: Vec<(u32, BatchLevel, InstanceDraw)>,
 }
@@ -120,6 +124,10 @@ pub struct InstanceStats {
     pub candidates: u32,
     pub visible: u32,
     pub frustum_culled: u32,
+    /// Clusters outside the frustum of the trees across its edge that are drawn in part (a tree
+    /// with none inside counts in `frustum_culled` alone); with the frame-depth test only, where
+    /// trees are drawn in clusters.
+    pub frustum_culled_clusters: u32,
     pub occlusion_culled: u32,
     pub portal_culled: u32,
     /// Grid blocks and cells tested against the frustum (a block or cell may be accepted or rejected
@@ -300,7 +308,8 @@ impl<'a> Collector<'a> {
         // ([`drawn_box`]), tighter than the culling box the grid's cells are made of.
         let (choice, entries) = self.levels_for(instance);
         let (lo, hi) = drawn_box(&self.models[instance.model as usize], instance, &choice);
-        if frustum.is_some_and(|f| outside(f, (lo, hi))) {
+        let containment = frustum.map(|f| f.classify_aabb(lo, hi));
+        if containment == Some(Containment::Outside) {
             self.stats.frustum_culled += 1;
             return;
         }
@@ -316,22 +325,31 @@ impl<'a> Collector<'a> {
                 return;
             }
         }
-        self.stats.visible += 1;
-        self.count_choice(&choice);
         let seen = self.params.seen_last_frame;
         let Some((tree, seen)) = tree.zip(seen) else {
+            self.stats.visible += 1;
+            self.count_choice(&choice);
             self.draw_whole(instance.model, entries);
             return;
         };
         let (box_min_m, box_max_m) = (lo, hi);
-        let clusters = self.cluster_boxes(instance.model, &entries);
+        let mut clusters = self.cluster_boxes(instance.model, &entries);
+        let across_edge = containment == Some(Containment::Intersects);
+        let Some(cut_by_frustum) =
+            self.cut_at_frustum(frustum.filter(|_| across_edge), &mut clusters)
+        else {
+            self.stats.frustum_culled += 1; // every cluster outside: the tree is
+            return;
+        };
+        self.stats.visible += 1;
+        self.count_choice(&choice);
         let seen_mask = seen.get(&tree).copied().unwrap_or(0);
         let (first, rest): (Vec<ClusterBox>, Vec<ClusterBox>) = clusters
             .iter()
             .copied()
             .partition(|c| seen_mask & 1 << c.cluster != 0);
         let unseen = seen_mask == 0 || !clusters.is_empty() && first.is_empty();
-        let all_seen = first.len() == clusters.len();
+        let all_seen = first.len() == clusters.len() && !cut_by_frustum;
         if unseen || !rest.is_empty() {
             let draws = entries
                 .iter()
@@ -343,6 +361,7 @@ impl<'a> Collector<'a> {
                 box_max_m,
                 whole: unseen,
                 clusters: if unseen { clusters } else { rest },
+                cut_by_frustum,
                 draws,
             });
             if unseen {
@@ -360,17 +379,47 @@ impl<'a> Collector<'a> {
             self.draw_whole(instance.model, entries);
             return;
         }
+        self.draw_clusters(instance.model, entries, first_mask);
+    }
+
+    /// Adds each draw of `entries` to the batches of the clusters in `mask`.
+    fn draw_clusters(
+        &mut self,
+        model: u32,
+        entries: Vec<(usize, InstanceDraw)>,
+        mask: ClusterMask,
+    ) {
         for (list, draw) in entries {
             let lists = self
                 .cluster_lists
-                .entry((instance.model, list as u32))
+                .entry((model, list as u32))
                 .or_insert_with(|| vec![Vec::new(); CLUSTERS]);
-            let mut clusters = first_mask;
+            let mut clusters = mask;
             while clusters != 0 {
                 lists[clusters.trailing_zeros() as usize].push(draw);
                 clusters &= clusters - 1;
             }
         }
+    }
+
+    /// A tree across the frustum's edge (`frustum` given) keeps only its clusters that reach into
+    /// it (the GPU would clip the others away whole): a near tree is often mostly off the screen.
+    /// Whether it lost any; `None` when it lost them all.
+    fn cut_at_frustum(
+        &mut self,
+        frustum: Option<&Frustum>,
+        clusters: &mut Vec<ClusterBox>,
+    ) -> Option<bool> {
+        let Some(f) = frustum.filter(|_| !clusters.is_empty()) else {
+            return Some(false);
+        };
+        let before = clusters.len();
+        clusters.retain(|c| f.classify_aabb(c.min_m, c.max_m) != Containment::Outside);
+        if clusters.is_empty() {
+            return None;
+        }
+        self.stats.frustum_culled_clusters += (before - clusters.len()) as u32;
+        Some(clusters.len() < before)
     }
 
     fn draw_whole(&mut self, model: u32, entries: Vec<(usize, InstanceDraw)>) {

@@ -12,9 +12,11 @@ pub(super) fn batch_triangles(objects: &Objects, batches: &[InstanceBatch]) -> u
         .sum()
 }
 
-/// Triangles the waiting part of a deferred tree would draw: all of it, or its clusters.
+/// Triangles the waiting part of a deferred tree would draw: all of it, or its clusters (those
+/// in the frustum, where it lies across its edge).
 pub(super) fn deferred_triangles(objects: &Objects, tree: &DeferredTree) -> u64 {
-    let waiting = (!tree.whole && !tree.clusters.is_empty()).then_some(&tree.clusters[..]);
+    let in_part = !tree.whole || tree.cut_by_frustum;
+    let waiting = (in_part && !tree.clusters.is_empty()).then_some(&tree.clusters[..]);
     let clusters = cluster_keys(waiting);
     tree.draws
         .iter()

@@ -160,9 +160,11 @@ pub fn all_deferred(deferred: &[DeferredTree]) -> Vec<InstanceBatch> {
 }
 
 /// Which parts of a deferred tree to draw when `kept` of its waiting clusters survive: `None`
-/// for the whole tree (unclustered, or wholly deferred with every cluster kept).
+/// for the whole tree (unclustered, or wholly deferred, inside the frustum, with every cluster
+/// kept).
 fn drawn_parts<'c>(tree: &DeferredTree, kept: &'c [ClusterBox]) -> Option<&'c [ClusterBox]> {
-    let whole = tree.clusters.is_empty() || tree.whole && kept.len() == tree.clusters.len();
+    let complete = tree.whole && !tree.cut_by_frustum && kept.len() == tree.clusters.len();
+    let whole = tree.clusters.is_empty() || complete;
     (!whole).then_some(kept)
 }
 
@@ -344,6 +346,7 @@ mod tests {
                 box_max_m: hi,
                 whole: true,
                 clusters: Vec::new(),
+                cut_by_frustum: false,
                 draws: vec![(0, BatchLevel::Mesh(0), draw)],
             }
         };
@@ -437,6 +440,7 @@ mod tests {
             box_max_m: DVec3::new(8.0, 2.0, -28.0),
             whole,
             clusters: vec![part(0, -8.0, -2.0), part(OPEN, 2.0, 8.0)],
+            cut_by_frustum: false,
             draws: vec![(0, BatchLevel::Mesh(0), draw)],
         }
     }
