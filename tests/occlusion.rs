@@ -560,9 +560,19 @@ fn one_full_detail_tree() -> (Objects, Camera) {
 }
 
 fn select(objects: &Objects, camera: &Camera, seen: &SeenTrees) -> SelectedInstances {
+    select_in(objects, camera, None, seen)
+}
+
+/// [`select`] with frustum culling against `frustum` where given.
+fn select_in(
+    objects: &Objects,
+    camera: &Camera,
+    frustum: Option<&heritage_lod::frustum::Frustum>,
+    seen: &SeenTrees,
+) -> SelectedInstances {
     let params = InstanceParams {
         camera,
-        frustum: None,
+        frustum,
         portal: None,
         occlusion: None,
         lod: false,
@@ -633,26 +643,10 @@ fn a_tree_across_the_frustums_edge_draws_only_its_clusters_inside() {
     let camera = Camera::new(DVec3::new(0.0, 5.0, 0.0), -50.0, 0.0, (640, 360));
     let frustum =
         Frustum::from_clip_from_world_rel(camera.clip_from_world_rel(), camera.position_m);
-    fn params<'a>(
-        camera: &'a Camera,
-        frustum: &'a Frustum,
-        seen: &'a SeenTrees,
-    ) -> InstanceParams<'a> {
-        InstanceParams {
-            camera,
-            frustum: Some(frustum),
-            portal: None,
-            occlusion: None,
-            lod: false,
-            tau_px: 1.0,
-            fade_band: FADE_BAND,
-            seen_last_frame: Some(seen),
-        }
-    }
     let inside = |c: &ClusterBox| frustum.classify_aabb(c.min_m, c.max_m) != Containment::Outside;
     // Not seen: deferred whole but cut, with only the clusters inside waiting.
     let unseen = SeenTrees::new();
-    let out = select_instances(&objects, &[], &params(&camera, &frustum, &unseen));
+    let out = select_in(&objects, &camera, Some(&frustum), &unseen);
     assert_eq!(out.deferred.len(), 1);
     let tree = &out.deferred[0];
     assert!(tree.whole && tree.cut_by_frustum);
@@ -673,7 +667,7 @@ fn a_tree_across_the_frustums_edge_draws_only_its_clusters_inside() {
     assert!(batches.iter().all(|b| b.cluster.is_some()));
     // Seen whole last frame: a batch per cluster inside, nothing deferred.
     let seen = SeenTrees::from([(0, u64::MAX)]);
-    let out = select_instances(&objects, &[], &params(&camera, &frustum, &seen));
+    let out = select_in(&objects, &camera, Some(&frustum), &seen);
     assert!(out.deferred.is_empty());
     let drawn: Vec<Option<u8>> = out.batches.iter().map(|b| b.cluster).collect();
     let expected: Vec<Option<u8>> = tree.clusters.iter().map(|c| Some(c.cluster)).collect();
