@@ -7,7 +7,7 @@ mod common;
 
 use glam::{DVec3, Vec2, Vec4};
 use heritage_lod::camera::Camera;
-use heritage_lod::mesh::clusters::non_empty;
+use heritage_lod::mesh::clusters::{non_empty, ClusterMask};
 use heritage_lod::mesh::lod::LodChain;
 use heritage_lod::mesh::tree_gen::{generate_tree, TreeParams};
 use heritage_lod::rng::Rng;
@@ -595,7 +595,7 @@ fn a_tree_seen_in_part_draws_those_clusters_first_and_defers_the_rest() {
     assert!(out.deferred[0].whole);
     assert_eq!(out.deferred[0].clusters.len() as u32, clusters.count_ones());
     // Seen whole: one whole batch, nothing deferred.
-    let out = select(&objects, &camera, &SeenTrees::from([(0, u64::MAX)]));
+    let out = select(&objects, &camera, &SeenTrees::from([(0, ClusterMask::MAX)]));
     assert!(out.deferred.is_empty());
     assert_eq!(out.batches.len(), 1);
     assert_eq!(out.batches[0].cluster, None);
@@ -666,7 +666,7 @@ fn a_tree_across_the_frustums_edge_draws_only_its_clusters_inside() {
     assert_eq!(batches.len(), tree.clusters.len());
     assert!(batches.iter().all(|b| b.cluster.is_some()));
     // Seen whole last frame: a batch per cluster inside, nothing deferred.
-    let seen = SeenTrees::from([(0, u64::MAX)]);
+    let seen = SeenTrees::from([(0, ClusterMask::MAX)]);
     let out = select_in(&objects, &camera, Some(&frustum), &seen);
     assert!(out.deferred.is_empty());
     let drawn: Vec<Option<u8>> = out.batches.iter().map(|b| b.cluster).collect();

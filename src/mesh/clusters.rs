@@ -14,13 +14,16 @@ use glam::Vec3;
 
 use super::{Aabb, Mesh};
 
-/// Cells of the cluster grid along x, y and z (model space): the model's box split into 2 × 2 × 2
-/// octants, each split again into 2 × 2 × 2. Clusters are named by a bit in a [`ClusterMask`], so
-/// there are at most 64.
-pub const CLUSTER_GRID: [u32; 3] = [4, 4, 4];
+/// Cells of the cluster grid along x, y and z (model space, y up): the model's box split into
+/// 2 × 2 × 2 octants, each split again into 4 × 1 × 4. Clusters are named by a bit in a
+/// [`ClusterMask`], so there are at most 128. Why fine across and coarse in height: on the
+/// closed-canopy stand 8 × 2 × 8 and 4 × 8 × 4 hide the same triangles over its path, but at
+/// walking height, where a trunk or a crown hides a column of the tree behind, 8 × 2 × 8 draws a
+/// quarter fewer (README, "Trees in parts").
+pub const CLUSTER_GRID: [u32; 3] = [8, 2, 8];
 
 /// A set of clusters of one model, bit `k` for cluster `k`.
-pub type ClusterMask = u64;
+pub type ClusterMask = u128;
 
 /// Clusters per model.
 pub const CLUSTERS: usize = (CLUSTER_GRID[0] * CLUSTER_GRID[1] * CLUSTER_GRID[2]) as usize;
@@ -33,7 +36,7 @@ pub const OCTANTS: usize = 8;
 /// Clusters in each octant.
 pub const CLUSTERS_PER_OCTANT: usize = CLUSTERS / OCTANTS;
 
-const _: () = assert!(CLUSTERS <= 64);
+const _: () = assert!(CLUSTERS <= 128);
 const _: () = assert!(CLUSTER_GRID[0].is_multiple_of(2) && CLUSTER_GRID[1].is_multiple_of(2));
 const _: () = assert!(CLUSTER_GRID[2].is_multiple_of(2) && CLUSTERS.is_multiple_of(OCTANTS));
 

@@ -526,14 +526,14 @@ mod tests {
         let mut next = || rng.range_f64(0.0, 1.0);
         let (mut hidden, mut kept) = (0, 0);
         for _ in 0..200 {
-            // A tree of 64 small clusters 12–40 m ahead, scattered through a 6 m box.
+            // A tree of small clusters 12–40 m ahead, scattered through a 6 m box.
             let centre = DVec3::new(
                 next() * 40.0 - 20.0,
                 next() * 20.0 - 10.0,
                 -12.0 - next() * 28.0,
             );
             let mut clusters = Vec::new();
-            for cluster in 0..64u8 {
+            for cluster in 0..CLUSTERS as u8 {
                 if next() < 0.7 {
                     let offset = DVec3::new(next(), next(), next()) * 6.0 - 3.0;
                     let half = 0.2 + next() * 0.8;
