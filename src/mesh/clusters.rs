@@ -18,8 +18,8 @@ use super::{Aabb, Mesh};
 /// 2 × 2 × 2 octants, each split again into 4 × 1 × 4. Clusters are named by a bit in a
 /// [`ClusterMask`], so there are at most 128. Why fine across and coarse in height: on the
 /// closed-canopy stand 8 × 2 × 8 and 4 × 8 × 4 hide the same triangles over its path, but at
-/// walking height, where a trunk or a crown hides a column of the tree behind, 8 × 2 × 8 draws a
-/// quarter fewer (README, "Trees in parts").
+/// walking height, where a trunk or a crown hides a column of the tree behind, 8 × 2 × 8 draws 28 %
+/// fewer (README, "Trees in parts").
 pub const CLUSTER_GRID: [u32; 3] = [8, 2, 8];
 
 /// A set of clusters of one model, bit `k` for cluster `k`.

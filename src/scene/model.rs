@@ -56,7 +56,7 @@ pub struct CasterClusters {
     pub clusters: Vec<Cluster>,
 }
 
-/// A tree or building level with fewer triangles is drawn whole: its parts (64 clusters, some 32
+/// A tree or building level with fewer triangles is drawn whole: its parts (128 clusters, some 16
 /// triangles each at this size) would save less than the draw calls and box tests they cost.
 pub const MIN_CLUSTERED_TRIANGLES: u64 = 2048;
 

@@ -46,7 +46,7 @@ struct Caster {
 }
 
 /// A cluster's light-plane rectangle around its placed box's corners: metres from the caster's
-/// `centre_m`, in f32 (a forest of 100,000 trees keeps 64 of these a tree), widened by
+/// `centre_m`, in f32 (a forest of 100,000 trees keeps 128 of these a tree), widened by
 /// [`RECT_SLACK_M`] so that rounding to f32 cannot narrow it.
 struct ClusterRect {
     cluster: u8,
