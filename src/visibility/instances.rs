@@ -108,6 +108,16 @@ pub struct DeferredTree {
     pub draws: Vec<(u32, BatchLevel, InstanceDraw)>,
 }
 
+impl DeferredTree {
+    /// Which parts of it to draw when `kept` of its waiting clusters survive: `None` for the whole
+    /// tree (unclustered, or wholly deferred, inside the frustum, with every cluster kept).
+    pub fn drawn_parts<'c>(&self, kept: &'c [ClusterBox]) -> Option<&'c [ClusterBox]> {
+        let complete = self.whole && !self.cut_by_frustum && kept.len() == self.clusters.len();
+        let whole = self.clusters.is_empty() || complete;
+        (!whole).then_some(kept)
+    }
+}
+
 /// A tree of the first pass (the frame-depth test), kept to tell whether it is still seen (for the next frame's set).
 #[derive(Clone, Debug, PartialEq)]
 pub struct DrawnTree {

@@ -15,9 +15,7 @@ pub(super) fn batch_triangles(objects: &Objects, batches: &[InstanceBatch]) -> u
 /// Triangles the waiting part of a deferred tree would draw: all of it, or its clusters (those
 /// in the frustum, where it lies across its edge).
 pub(super) fn deferred_triangles(objects: &Objects, tree: &DeferredTree) -> u64 {
-    let in_part = !tree.whole || tree.cut_by_frustum;
-    let waiting = (in_part && !tree.clusters.is_empty()).then_some(&tree.clusters[..]);
-    let clusters = cluster_keys(waiting);
+    let clusters = cluster_keys(tree.drawn_parts(&tree.clusters));
     tree.draws
         .iter()
         .flat_map(|(model, level, _)| {

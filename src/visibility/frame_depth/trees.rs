@@ -153,19 +153,10 @@ fn see(seen: &mut SeenTrees, tree: u32, mask: ClusterMask) {
 pub fn all_deferred(deferred: &[DeferredTree]) -> Vec<InstanceBatch> {
     let (mut batches, mut index) = (Vec::new(), BatchIndex::default());
     for tree in deferred {
-        index.add_draws(&mut batches, tree, drawn_parts(tree, &tree.clusters));
+        index.add_draws(&mut batches, tree, tree.drawn_parts(&tree.clusters));
     }
     sort_batches(&mut batches);
     batches
-}
-
-/// Which parts of a deferred tree to draw when `kept` of its waiting clusters survive: `None`
-/// for the whole tree (unclustered, or wholly deferred, inside the frustum, with every cluster
-/// kept).
-fn drawn_parts<'c>(tree: &DeferredTree, kept: &'c [ClusterBox]) -> Option<&'c [ClusterBox]> {
-    let complete = tree.whole && !tree.cut_by_frustum && kept.len() == tree.clusters.len();
-    let whole = tree.clusters.is_empty() || complete;
-    (!whole).then_some(kept)
 }
 
 fn sort_batches(batches: &mut [InstanceBatch]) {
@@ -287,7 +278,7 @@ pub fn test_deferred(
         if !tree.clusters.is_empty() && kept.is_empty() {
             continue;
         }
-        let parts = drawn_parts(tree, &kept);
+        let parts = tree.drawn_parts(&kept);
         match parts {
             None => outcome
                 .tree_pixels
